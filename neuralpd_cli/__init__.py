@@ -1,0 +1,3 @@
+"""neuralpd: experiment runner for adaptive neural PD control of a KUKA youBot mobile manipulator."""
+
+__version__ = "0.1.0"

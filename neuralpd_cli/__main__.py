@@ -1,0 +1,3 @@
+from neuralpd_cli.cli import app
+
+app(prog_name="neuralpd")

@@ -1,0 +1,131 @@
+"""Closed-form youBot position kinematics, compiled with numba: the fast path.
+
+With the standard DH table of reference.md the arm's tool point in the arm-base frame is
+(cos(theta_1) r, sin(theta_1) r, h), where
+    r = a1 + a2 cos(t2) + a3 cos(t23) + d5 sin(t234),   h = d1 + a2 sin(t2) + a3 sin(t23) - d5 cos(t234)
+(t23 = theta_2 + theta_3, ...). The platform adds (x_b, y_b) and turns the arm by theta_b; on the paper
+chain it also turns the arm-base offset. tests/test_kinematics.py checks these against homogeneous DH
+transforms and against Pinocchio.
+"""
+
+import numpy as np
+from numba import njit
+
+from neuralpd_cli.kinematics.youbot import (
+    G_A1, G_A2, G_A3, G_CHAIN, G_D1, G_D5, G_OX, G_OY, G_OZ, JACOBIAN_DEPENDS_ON, N_JOINTS,
+)
+
+assert JACOBIAN_DEPENDS_ON == (2, 3, 4, 5, 6)  # unrolled in manipulability_gradient
+
+
+@njit(cache=True)
+def fk_position(q, g):
+    """End-effector position in the world frame.
+
+    q : (8,) joints; g : (9,) geometry from youbot.geometry(). Returns (3,) m.
+    """
+    t1, t2, t3, t4 = q[3], q[4], q[5], q[6]
+    r = g[G_A1] + g[G_A2] * np.cos(t2) + g[G_A3] * np.cos(t2 + t3) + g[G_D5] * np.sin(t2 + t3 + t4)
+    h = g[G_D1] + g[G_A2] * np.sin(t2) + g[G_A3] * np.sin(t2 + t3) - g[G_D5] * np.cos(t2 + t3 + t4)
+    phi = q[2] + t1
+    x = np.empty(3)
+    if g[G_CHAIN] == 0.0:  # published: offset fixed in the world frame
+        ox, oy = g[G_OX], g[G_OY]
+    else:  # paper: offset turns with the platform
+        cb, sb = np.cos(q[2]), np.sin(q[2])
+        ox, oy = cb * g[G_OX] - sb * g[G_OY], sb * g[G_OX] + cb * g[G_OY]
+    x[0] = q[0] + ox + r * np.cos(phi)
+    x[1] = q[1] + oy + r * np.sin(phi)
+    x[2] = g[G_OZ] + h
+    return x
+
+
+@njit(cache=True)
+def position_jacobian(q, g):
+    """3x8 position Jacobian dx/dq (Eq. 23). Its last column is zero."""
+    t2, t3, t4 = q[4], q[5], q[6]
+    s2, c2 = np.sin(t2), np.cos(t2)
+    s23, c23 = np.sin(t2 + t3), np.cos(t2 + t3)
+    s234, c234 = np.sin(t2 + t3 + t4), np.cos(t2 + t3 + t4)
+    a2, a3, d5 = g[G_A2], g[G_A3], g[G_D5]
+    r = g[G_A1] + a2 * c2 + a3 * c23 + d5 * s234
+    phi = q[2] + q[3]
+    cp, sp = np.cos(phi), np.sin(phi)
+    # dr/dtheta_j and dh/dtheta_j for j = 2, 3, 4
+    dr4 = d5 * c234
+    dr3 = -a3 * s23 + dr4
+    dr2 = -a2 * s2 + dr3
+    dh4 = d5 * s234
+    dh3 = a3 * c23 + dh4
+    dh2 = a2 * c2 + dh3
+    J = np.zeros((3, N_JOINTS))
+    J[0, 0] = 1.0
+    J[1, 1] = 1.0
+    J[0, 3] = -r * sp
+    J[1, 3] = r * cp
+    J[0, 2] = J[0, 3]
+    J[1, 2] = J[1, 3]
+    if g[G_CHAIN] != 0.0:
+        cb, sb = np.cos(q[2]), np.sin(q[2])
+        J[0, 2] -= sb * g[G_OX] + cb * g[G_OY]
+        J[1, 2] += cb * g[G_OX] - sb * g[G_OY]
+    J[0, 4], J[1, 4], J[2, 4] = cp * dr2, sp * dr2, dh2
+    J[0, 5], J[1, 5], J[2, 5] = cp * dr3, sp * dr3, dh3
+    J[0, 6], J[1, 6], J[2, 6] = cp * dr4, sp * dr4, dh4
+    return J
+
+
+@njit(cache=True)
+def manipulability_at(q, g):
+    """m(q) = sqrt(det(J J^T)) from the closed-form columns of J, with no array allocated.
+
+    Equals redundancy.manipulability(position_jacobian(q, g)); this form keeps the 10 evaluations
+    per step of the central-difference gradient cheap.
+    """
+    t2, t3, t4 = q[4], q[5], q[6]
+    s2, c2 = np.sin(t2), np.cos(t2)
+    s23, c23 = np.sin(t2 + t3), np.cos(t2 + t3)
+    s234, c234 = np.sin(t2 + t3 + t4), np.cos(t2 + t3 + t4)
+    a2, a3, d5 = g[G_A2], g[G_A3], g[G_D5]
+    r = g[G_A1] + a2 * c2 + a3 * c23 + d5 * s234
+    phi = q[2] + q[3]
+    cp, sp = np.cos(phi), np.sin(phi)
+    dr4 = d5 * c234
+    dr3 = -a3 * s23 + dr4
+    dr2 = -a2 * s2 + dr3
+    dh4 = d5 * s234
+    dh3 = a3 * c23 + dh4
+    dh2 = a2 * c2 + dh3
+    j02, j12 = -r * sp, r * cp  # the yaw column; the paper chain adds the turning offset
+    if g[G_CHAIN] != 0.0:
+        cb, sb = np.cos(q[2]), np.sin(q[2])
+        j02 -= sb * g[G_OX] + cb * g[G_OY]
+        j12 += cb * g[G_OX] - sb * g[G_OY]
+    srr = dr2 * dr2 + dr3 * dr3 + dr4 * dr4
+    srh = dr2 * dh2 + dr3 * dh3 + dr4 * dh4
+    shh = dh2 * dh2 + dh3 * dh3 + dh4 * dh4
+    # A = J J^T summed over the columns: base x, base y, yaw, theta_1, theta_2..theta_4
+    A00 = 1.0 + j02 * j02 + r * r * sp * sp + cp * cp * srr
+    A11 = 1.0 + j12 * j12 + r * r * cp * cp + sp * sp * srr
+    A01 = j02 * j12 - r * r * sp * cp + cp * sp * srr
+    A02 = cp * srh
+    A12 = sp * srh
+    A22 = shh
+    det = (A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02))
+    return np.sqrt(det)
+
+
+@njit(cache=True)
+def manipulability_gradient(q, g, step):
+    """grad m(q) by central differences of width `step` (the published code's scheme, step 0.001):
+    dm/dq_i = (m(q + step/2 e_i) - m(q - step/2 e_i)) / step, over every joint J depends on."""
+    grad = np.zeros(N_JOINTS)
+    qp = q.copy()
+    for i in (2, 3, 4, 5, 6):  # JACOBIAN_DEPENDS_ON; a literal tuple unrolls in numba
+        qp[i] = q[i] + 0.5 * step
+        m_plus = manipulability_at(qp, g)
+        qp[i] = q[i] - 0.5 * step
+        m_minus = manipulability_at(qp, g)
+        qp[i] = q[i]
+        grad[i] = (m_plus - m_minus) / step
+    return grad

@@ -1,0 +1,36 @@
+"""Tracking-error measures per axis: pure functions of e (N, 3) m."""
+
+import numpy as np
+
+METRICS = ("rms", "mad", "medad", "max_abs", "iae", "mean")
+
+
+def rms(e):
+    return np.sqrt(np.mean(e**2, axis=0))
+
+
+def mad(e):
+    """Mean absolute deviation about the mean: the published tables' "MAD" (MATLAB's mad default)."""
+    return np.mean(np.abs(e - np.mean(e, axis=0)), axis=0)
+
+
+def medad(e):
+    """Median absolute deviation about the median (what the paper's text names MAD)."""
+    return np.median(np.abs(e - np.median(e, axis=0)), axis=0)
+
+
+def max_abs(e):
+    return np.max(np.abs(e), axis=0)
+
+
+def iae(e, dt):
+    """Integral of |e| over time (m s), rectangle rule on the step grid."""
+    return np.sum(np.abs(e), axis=0) * dt
+
+
+def summarize(e: np.ndarray, dt: float) -> dict[str, np.ndarray]:
+    """Every measure of METRICS, each (3,) for e_x, e_y, e_z; NaN rows for an empty e."""
+    if len(e) == 0:
+        return {m: np.full(3, np.nan) for m in METRICS}
+    return {"rms": rms(e), "mad": mad(e), "medad": medad(e), "max_abs": max_abs(e), "iae": iae(e, dt),
+            "mean": np.mean(e, axis=0)}

@@ -1,0 +1,1 @@
+"""Experiment specs: pydantic models (models.py) and loading with overrides and readable errors (load.py)."""

@@ -1,0 +1,102 @@
+"""Load a spec: YAML file, then --set overrides (command line over file over defaults), then validation.
+
+Every problem becomes one `FILE: field: message` line in SpecError, never a traceback.
+"""
+
+from pathlib import Path
+
+import yaml
+from pydantic import ValidationError
+
+from neuralpd_cli.spec.models import Spec
+
+
+class SpecError(Exception):
+    """A spec that cannot be used; .lines holds one `FILE: field: message` line per problem."""
+
+    def __init__(self, lines: list[str]):
+        super().__init__("\n".join(lines))
+        self.lines = lines
+
+
+def parse_override(item: str) -> tuple[list[str], object]:
+    """'controller.kp=2' -> (['controller', 'kp'], 2); the value is read as a YAML scalar or list."""
+    key, sep, raw = item.partition("=")
+    if not sep or not key.strip() or any(not part for part in key.strip().split(".")):
+        raise ValueError(f"--set {item!r}: expected dotted.key=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else raw
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--set {item!r}: value is not YAML: {exc}") from None
+    return key.strip().split("."), value
+
+
+def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
+    for item in overrides:
+        keys, value = parse_override(item)
+        node = data
+        for k in keys[:-1]:
+            if not isinstance(node.get(k), dict):
+                node[k] = {}
+            node = node[k]
+        node[keys[-1]] = value
+    return data
+
+
+def _field_path(loc: tuple, data) -> str:
+    """Join a pydantic error location, dropping the discriminator tags pydantic inserts for unions."""
+    parts, node = [], data
+    for item in loc:
+        if isinstance(node, dict) and item not in node and node.get("kind") == item:
+            continue  # the union member's tag, not a key of the file
+        parts.append(str(item))
+        node = node.get(item) if isinstance(node, dict) else (
+            node[item] if isinstance(node, list) and isinstance(item, int) and item < len(node) else None)
+    return ".".join(parts) or "spec"
+
+
+def _message(err: dict) -> str:
+    msg = err["msg"]
+    for prefix in ("Value error, ", "Assertion failed, "):
+        if msg.startswith(prefix):
+            msg = msg[len(prefix):]
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key"
+    return msg
+
+
+def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
+    if not isinstance(data, dict):
+        raise SpecError([f"{source}: spec: the top level must be a mapping of keys to values"])
+    try:
+        return Spec.model_validate(data, context={"base_dir": str(base_dir)})
+    except ValidationError as exc:
+        raise SpecError([f"{source}: {_field_path(e['loc'], data)}: {_message(e)}" for e in exc.errors()]) from None
+
+
+def load_spec(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Spec:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise SpecError([f"{path}: yaml: {where}{problem}"]) from None
+    if data is None:
+        data = {}
+    if isinstance(data, dict):
+        try:
+            apply_overrides(data, overrides)
+        except ValueError as exc:
+            raise SpecError([f"{path}: {exc}"]) from None
+    return validate_spec(data, str(path), base_dir=path.parent)
+
+
+def dump_spec(spec: Spec) -> str:
+    """The resolved spec as YAML, every default filled in."""
+    return yaml.safe_dump(spec.model_dump(mode="json"), sort_keys=False)

@@ -1,0 +1,207 @@
+"""The experiment spec. Every default is the paper's (reference.md); every model rejects unknown keys.
+
+One model per concept; a `kind:` field chooses among variants (trajectories, controllers).
+"""
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+
+from neuralpd_cli.kinematics.youbot import D5_PAPER, D5_PUBLISHED, Q0
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
+
+
+def _broadcast3(v):
+    """A number stands for the same value on x, y and z."""
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return [v, v, v]
+    return v
+
+
+Vec3 = tuple[float, float, float]
+PerAxis = Annotated[Vec3, BeforeValidator(_broadcast3)]  # a number or an (x, y, z) vector
+Positive = Annotated[float, Field(gt=0)]
+
+
+# --- robot, kinematics, redundancy ------------------------------------------------------------
+
+class Robot(Strict):
+    model: Literal["youbot"] = "youbot"
+    chain: Literal["paper", "published"] = Field(
+        "paper", description="paper: Eq. 18-20; published: the authors' code and robot logs")
+    d5: float | None = Field(None, gt=0, description="tool length (m); default 0.2175 paper, 0.2174 published")
+    q0: tuple[float, float, float, float, float, float, float, float] = Q0
+
+    @model_validator(mode="after")
+    def _default_d5(self):
+        if self.d5 is None:
+            self.d5 = D5_PUBLISHED if self.chain == "published" else D5_PAPER
+        return self
+
+
+class Redundancy(Strict):
+    k0: float = Field(0.2, ge=0, description="null-space gain on grad m(q) (Eq. 27)")
+    gradient_step: Positive = Field(
+        0.001, description="central-difference width for grad m (the published code's 0.001)")
+
+
+# --- trajectories -------------------------------------------------------------------------------
+
+class Circle(Strict):
+    kind: Literal["circle"]
+    center: Vec3 = (0.5, 0.0, 0.45)
+    radius: Positive = 0.05
+    omega: float = Field(0.2 * math.pi, description="angular rate (rad/s)")
+
+
+class Rose(Strict):
+    kind: Literal["rose"]
+    center: Vec3 = (0.5, 0.0, 0.45)
+    radius: Positive = Field(0.035, description="mean radius (m)")
+    petal_amplitude: float = Field(0.015, description="radius modulation (m)")
+    petal_omega: float = Field(0.6 * math.pi, description="radius modulation rate (rad/s)")
+    omega: float = Field(0.2 * math.pi, description="angular rate (rad/s)")
+
+
+class _AlongY(Strict):
+    start: Vec3 = (0.5, 0.0, 0.45)
+    speed: float = Field(0.1, description="y speed (m/s)")
+    wavelength: Positive = Field(1.0, description="spatial period along y (m)")
+
+
+class Trapezoid(_AlongY):
+    kind: Literal["trapezoid"]
+    amplitude: float = 0.08
+    clip: tuple[float, float] = (0.4, 0.5)
+
+    @field_validator("clip")
+    @classmethod
+    def _ordered(cls, v):
+        if v[0] >= v[1]:
+            raise ValueError("clip must be [low, high] with low < high")
+        return v
+
+
+class Sinusoid(_AlongY):
+    kind: Literal["sinusoid"]
+    amplitude: float = 0.05
+
+
+class ZSine(_AlongY):
+    kind: Literal["zsine"]
+    amplitude: float = 0.05
+
+
+class Line(Strict):
+    kind: Literal["line"]
+    start: Vec3 = (0.5, 0.0, 0.45)
+    speed: float = 0.1
+
+
+def read_trajectory_csv(path) -> np.ndarray:
+    """(M, 4) array of t, x, y, z from a CSV with that header; raises ValueError on a bad file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"no such file: {path}")
+    with path.open() as f:
+        header = [c.strip() for c in f.readline().strip().split(",")]
+        if header != ["t", "x", "y", "z"]:
+            raise ValueError(f"{path}: header must be t,x,y,z, not {','.join(header)}")
+        try:
+            table = np.loadtxt(f, delimiter=",", ndmin=2)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+    if table.shape[0] < 2 or table.shape[1] != 4:
+        raise ValueError(f"{path}: needs at least two rows of 4 numbers")
+    if not np.all(np.isfinite(table)):
+        raise ValueError(f"{path}: non-finite value")
+    if np.any(np.diff(table[:, 0]) <= 0):
+        raise ValueError(f"{path}: times must increase")
+    return table
+
+
+class CsvTrajectory(Strict):
+    kind: Literal["csv"]
+    path: str = Field(description="CSV with header t,x,y,z; relative paths are from the spec's folder")
+
+    @field_validator("path")
+    @classmethod
+    def _resolve(cls, v: str, info: ValidationInfo):
+        base = (info.context or {}).get("base_dir", ".")
+        path = (Path(base) / v).resolve()
+        read_trajectory_csv(path)
+        return str(path)
+
+
+Trajectory = Annotated[Union[Circle, Rose, Trapezoid, Sinusoid, Line, ZSine, CsvTrajectory],
+                       Field(discriminator="kind")]
+
+
+# --- controllers --------------------------------------------------------------------------------
+
+class PID(Strict):
+    """Discrete PID, gains per sample (Eq. 28-30): u = Kp e + Ki sum e + Kd (e_k - e_{k-1})."""
+    kind: Literal["pid"]
+    kp: PerAxis = 1.5
+    ki: PerAxis = 0.001
+    kd: PerAxis = 0.5
+
+
+Controller = Annotated[Union[PID], Field(discriminator="kind")]
+
+
+# --- run-level ----------------------------------------------------------------------------------
+
+class Divergence(Strict):
+    max_joint_speed: Positive = Field(
+        100.0, description="a run whose |qdot_i| passes this (m/s or rad/s) stops as diverged")
+
+
+class Output(Strict):
+    root: str = Field("runs", description="where run directories go when --out is not given")
+    mcap: bool = Field(True, description="write log.mcap")
+
+
+class Spec(Strict):
+    name: str = Field("run", min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    seed: int = 0
+    duration: Positive = 60.0
+    dt: Positive = 0.001
+    robot: Robot = Robot()
+    backend: Literal["analytic", "pinocchio"] = "analytic"
+    redundancy: Redundancy = Redundancy()
+    trajectory: Trajectory
+    controller: Controller
+    divergence: Divergence = Divergence()
+    output: Output = Output()
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    # Field validators run in declaration order, so duration is already in info.data here.
+    @field_validator("dt")
+    @classmethod
+    def _whole_steps(cls, dt: float, info: ValidationInfo):
+        duration = info.data.get("duration")
+        if duration is not None:
+            n = duration / dt
+            if abs(n - round(n)) > 1e-9 * max(1.0, n):
+                raise ValueError(f"duration / dt = {n:.12g} is not a whole number of steps")
+        return dt
+
+    @field_validator("trajectory")
+    @classmethod
+    def _csv_covers_duration(cls, trajectory, info: ValidationInfo):
+        duration = info.data.get("duration")
+        if trajectory.kind == "csv" and duration is not None:
+            last = read_trajectory_csv(trajectory.path)[-1, 0]
+            if duration > last + 1e-12:
+                raise ValueError(f"duration {duration:g} s is past the last time in {trajectory.path} ({last:g} s)")
+        return trajectory
