@@ -20,10 +20,11 @@ class Controller:
     """Holds one controller's parameters and state; calling it with e returns u."""
 
     def __init__(self, spec, rng: np.random.Generator | None = None):
+        """spec: a controller spec; rng: the stream initial weights are drawn from (adaptive kinds)."""
         self.kind_name = spec.kind
         self.kind = KINDS[spec.kind]
         module = _MODULES[spec.kind]
-        self.params, self.state = module.initial(spec)
+        self.params, self.state = module.initial(spec, rng)
         self.n_weights = module.N_WEIGHTS
         self.weights_at = module.WEIGHTS_AT
 

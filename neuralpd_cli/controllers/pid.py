@@ -10,7 +10,7 @@ N_WEIGHTS = 0
 WEIGHTS_AT = 0  # no adaptive weights
 
 
-def initial(spec) -> tuple[np.ndarray, np.ndarray]:
+def initial(spec, rng=None) -> tuple[np.ndarray, np.ndarray]:
     """params (3, 3) rows x, y, z of [Kp, Ki, Kd]; state (3, 2) zeros."""
     params = np.column_stack([spec.kp, spec.ki, spec.kd]).astype(np.float64)
     return params, np.zeros((3, STATE_SIZE))

@@ -5,6 +5,7 @@ Two paths compute it: `_compiled_loop` (numba, analytic kinematics, the fast pat
 (any kinematics object, used for Pinocchio and as the reference the compiled loop is tested against).
 """
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,7 @@ class Trace:
     weights: np.ndarray  # (n, 3, n_weights) adaptive weights after the step's update
     final_weights: np.ndarray  # (3, n_weights)
     steps_planned: int
+    loop_wall_s: float = 0.0  # seconds inside the closed loop (compilation and cache loading excluded)
     status: str = "ok"  # or "diverged"
     diverged_step: int | None = None  # 1-based step at which the run stopped
     reason: str | None = None
@@ -134,8 +136,11 @@ def simulate(spec, controller: Controller, x_ref: np.ndarray, path: str = "auto"
     if path == "compiled":
         if spec.backend != "analytic":
             raise ValueError("the compiled loop runs the analytic backend only")
-        done, reason = _compiled_loop(q0, x_ref, spec.dt, g, args[1], args[2], controller.kind, controller.params,
-                                      controller.state, controller.weights_at, max_speed, X, U, Q, QD, W)
+        loop_args = (spec.dt, g, args[1], args[2], controller.kind, controller.params, controller.state,
+                     controller.weights_at, max_speed)
+        _compiled_loop(q0, x_ref[:0], *loop_args, X, U, Q, QD, W)  # zero steps: compiles or loads the cache
+        start = time.perf_counter()
+        done, reason = _compiled_loop(q0, x_ref, *loop_args, X, U, Q, QD, W)
     else:
         if spec.backend == "pinocchio":
             from neuralpd_cli.kinematics.pinocchio_backend import PinocchioKinematics
@@ -143,9 +148,11 @@ def simulate(spec, controller: Controller, x_ref: np.ndarray, path: str = "auto"
             kin = PinocchioKinematics(g)
         else:
             kin = AnalyticKinematics(g)
+        start = time.perf_counter()
         done, reason = _python_loop(kin, q0, x_ref, *args, controller, max_speed, X, U, Q, QD, W)
+    loop_wall_s = time.perf_counter() - start
     t = np.arange(1, n + 1) * spec.dt
-    trace = Trace(t=t[:done], x=X[:done], x_ref=x_ref[:done], u=U[:done], q=Q[:done], qdot=QD[:done],
+    trace = Trace(loop_wall_s=loop_wall_s, t=t[:done], x=X[:done], x_ref=x_ref[:done], u=U[:done], q=Q[:done], qdot=QD[:done],
                   weights=W[:done], final_weights=controller.weights, steps_planned=n)
     if reason != OK:
         trace.status, trace.diverged_step, trace.reason = "diverged", done + 1, REASONS[reason]

@@ -1,0 +1,114 @@
+"""The neuralpd command line. Each command parses its arguments and calls one function.
+
+Exit codes: 0 done, 2 bad input (spec, arguments, files), 3 the run diverged (its outputs are written).
+"""
+
+import json
+import os
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from neuralpd_cli.spec.load import SpecError, dump_spec, load_spec
+
+EXIT_BAD_INPUT, EXIT_DIVERGED = 2, 3
+
+app = typer.Typer(
+    help="Run, compare and reproduce adaptive neural PD control experiments on a KUKA youBot.",
+    no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+)
+
+ConfigArg = Annotated[Path, typer.Argument(help="experiment spec (YAML)", show_default=False)]
+SetOpt = Annotated[Optional[list[str]], typer.Option(
+    "--set", help="override a spec value: dotted.key=value (repeatable; value read as YAML)")]
+
+
+def _fail(lines: list[str], code: int = EXIT_BAD_INPUT):
+    for line in lines:
+        typer.echo(line, err=True)
+    raise typer.Exit(code)
+
+
+def _load(config: Path, overrides):
+    try:
+        return load_spec(config, overrides or [])
+    except SpecError as exc:
+        _fail(exc.lines)
+
+
+@app.command()
+def run(
+    config: ConfigArg,
+    set_: SetOpt = None,
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="run directory to write (must not exist or be empty); default runs/<UTC time>-<name>")] = None,
+):
+    """Run one experiment and write its run directory; prints the directory's path last."""
+    from neuralpd_cli.experiment import run_experiment
+    from neuralpd_cli.outputs.run_dir import RunDirError
+
+    spec = _load(config, set_)
+    try:
+        result = run_experiment(spec, out)
+    except RunDirError as exc:
+        _fail([str(exc)])
+    if result.status != "ok":
+        trace = result.trace
+        typer.echo(f"{config}: diverged at step {trace.diverged_step} (t = {trace.diverged_step * spec.dt:g} s): "
+                   f"{trace.reason}; outputs cover the {trace.steps} steps before it", err=True)
+    typer.echo(str(result.path))
+    if result.status != "ok":
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+@app.command()
+def validate(
+    config: ConfigArg,
+    set_: SetOpt = None,
+    resolved: Annotated[bool, typer.Option("--resolved", help="print the resolved spec")] = False,
+):
+    """Check a spec; exit 0 if it is valid, 2 with one line per problem if not."""
+    spec = _load(config, set_)
+    typer.echo(dump_spec(spec) if resolved else f"{config}: ok ({spec.steps} steps)")
+
+
+@app.command()
+def schema():
+    """Print the spec's JSON Schema (for editor completion and checking)."""
+    from neuralpd_cli.spec.models import Spec
+
+    typer.echo(json.dumps(Spec.model_json_schema(), indent=2))
+
+
+class ExportFormat(str, Enum):
+    csv = "csv"
+
+
+@app.command()
+def export(
+    run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a run directory", show_default=False)],
+    format: Annotated[ExportFormat, typer.Option("--format", help="table format")] = ExportFormat.csv,
+    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="file to write; default stdout")] = None,
+):
+    """Read a run's log.mcap back into its per-step table."""
+    from neuralpd_cli.outputs import mcap_log, tables
+
+    log_path = run_directory / "log.mcap"
+    if not log_path.is_file():
+        _fail([f"{log_path}: no such file (is {run_directory} a run directory with output.mcap on?)"])
+    try:
+        text = tables.export_csv(mcap_log.read_log(log_path))
+    except Exception as exc:  # a damaged log: say which file, not a traceback
+        _fail([f"{log_path}: cannot read: {exc}"])
+    if output is None:
+        typer.echo(text, nl=False)
+        return
+    partial = output.with_name(f".{output.name}.partial-{os.getpid()}")
+    partial.write_text(text)
+    partial.replace(output)
+
+
+def main():
+    app(prog_name="neuralpd")

@@ -1,0 +1,101 @@
+"""log.mcap: one JSON message per step on /neuralpd/step (and /neuralpd/weights for adaptive
+controllers), JSON Schemas so Foxglove plots fields by path, zstd chunks, the resolved spec as metadata."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+STEP_TOPIC = "/neuralpd/step"
+WEIGHTS_TOPIC = "/neuralpd/weights"
+
+
+def _array(n: int, unit: str) -> dict:
+    return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n, "description": unit}
+
+
+STEP_SCHEMA = {
+    "title": "neuralpd.Step",
+    "type": "object",
+    "properties": {
+        "t": {"type": "number", "description": "s"},
+        "x": _array(3, "measured end-effector position (m), FK(q)"),
+        "x_ref": _array(3, "reference position (m)"),
+        "e": _array(3, "x_ref - x (m)"),
+        "u": _array(3, "commanded end-effector velocity (m/s)"),
+        "q": _array(8, "joints x_b, y_b (m), theta_b, theta_1..5 (rad) at which x was measured"),
+        "qdot": _array(8, "joint velocities (m/s, rad/s)"),
+    },
+    "required": ["t", "x", "x_ref", "e", "u", "q", "qdot"],
+}
+
+
+def _weights_schema(n: int) -> dict:
+    return {
+        "title": "neuralpd.Weights",
+        "type": "object",
+        "properties": {"t": {"type": "number", "description": "s"},
+                       **{axis: _array(n, f"adaptive weights of the {axis} controller") for axis in "xyz"}},
+        "required": ["t", "x", "y", "z"],
+    }
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def write_log(path: Path, trace, metadata: dict[str, dict[str, str]]) -> None:
+    """Write the trace as log.mcap. metadata: name -> {key: value} records (e.g. the resolved spec)."""
+    with open(path, "wb") as f:
+        writer = Writer(f, compression=CompressionType.ZSTD)
+        writer.start(profile="", library="neuralpd")
+        step_channel = writer.register_channel(
+            topic=STEP_TOPIC, message_encoding="json",
+            schema_id=writer.register_schema("neuralpd.Step", "jsonschema", json.dumps(STEP_SCHEMA).encode()))
+        n_weights = trace.weights.shape[2]
+        if n_weights:
+            weights_channel = writer.register_channel(
+                topic=WEIGHTS_TOPIC, message_encoding="json",
+                schema_id=writer.register_schema("neuralpd.Weights", "jsonschema",
+                                                 json.dumps(_weights_schema(n_weights)).encode()))
+        t, x, x_ref, e, u, q, qdot = (trace.t.tolist(), trace.x.tolist(), trace.x_ref.tolist(), trace.e.tolist(),
+                                      trace.u.tolist(), trace.q.tolist(), trace.qdot.tolist())
+        weights = trace.weights.tolist()
+        dumps = json.JSONEncoder(separators=(",", ":")).encode
+        for k in range(len(t)):
+            stamp = _ns(t[k])
+            msg = {"t": t[k], "x": x[k], "x_ref": x_ref[k], "e": e[k], "u": u[k], "q": q[k], "qdot": qdot[k]}
+            writer.add_message(step_channel, log_time=stamp, publish_time=stamp, sequence=k,
+                               data=dumps(msg).encode())
+            if n_weights:
+                w = weights[k]
+                writer.add_message(weights_channel, log_time=stamp, publish_time=stamp, sequence=k,
+                                   data=dumps({"t": t[k], "x": w[0], "y": w[1], "z": w[2]}).encode())
+        for name, record in metadata.items():
+            writer.add_metadata(name, record)
+        writer.finish()
+
+
+def read_log(path: Path) -> dict[str, np.ndarray]:
+    """Per-step arrays from log.mcap: t (n,), x, x_ref, e, u (n, 3), q, qdot (n, 8), weights (n, 3, nw)."""
+    steps, weights = [], []
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=[STEP_TOPIC, WEIGHTS_TOPIC],
+                                                                  log_time_order=False):
+            record = json.loads(message.data)
+            (steps if channel.topic == STEP_TOPIC else weights).append(record)
+    out = {key: np.array([s[key] for s in steps], dtype=np.float64).reshape(len(steps), -1)
+           for key in ("x", "x_ref", "e", "u", "q", "qdot")}
+    out["t"] = np.array([s["t"] for s in steps], dtype=np.float64)
+    if weights:
+        out["weights"] = np.array([[w["x"], w["y"], w["z"]] for w in weights], dtype=np.float64)
+    else:
+        out["weights"] = np.zeros((len(steps), 3, 0))
+    return out
+
+
+def read_metadata(path: Path) -> dict[str, dict[str, str]]:
+    with open(path, "rb") as f:
+        return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}

@@ -1,0 +1,29 @@
+"""Whole runs agree across the compiled loop, the Python loop and the Pinocchio backend."""
+
+import numpy as np
+import pytest
+
+from neuralpd_cli.experiment import simulate_spec
+
+
+@pytest.mark.parametrize("chain", ["published", "paper"])
+def test_compiled_python_and_pinocchio_runs_agree(make_spec, chain):
+    base = dict(duration=10.0, robot={"chain": chain}, trajectory={"kind": "circle"}, controller={"kind": "pid"})
+    compiled = simulate_spec(make_spec(backend="analytic", **base), path="compiled")
+    python = simulate_spec(make_spec(backend="analytic", **base), path="python")
+    pinocchio = simulate_spec(make_spec(backend="pinocchio", **base))
+    assert compiled.steps == python.steps == pinocchio.steps == 10000
+    np.testing.assert_allclose(python.x, compiled.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pinocchio.x, compiled.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pinocchio.q, compiled.q, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(pinocchio.qdot, compiled.qdot, rtol=0, atol=1e-10)
+
+
+def test_runs_track_and_use_the_null_space(make_spec):
+    """A closed loop, not a replay: the error shrinks from the start offset, and k0 moves the joints."""
+    spec = make_spec(trajectory={"kind": "circle"})
+    trace = simulate_spec(spec)
+    assert np.linalg.norm(trace.e[0]) > 0.05 and np.abs(trace.e[-5000:]).max() < 0.03
+    no_null = simulate_spec(make_spec(trajectory={"kind": "circle"}, redundancy={"k0": 0.0}))
+    assert np.abs(no_null.q - trace.q).max() > 1e-2  # a different joint motion ...
+    np.testing.assert_allclose(no_null.x, trace.x, atol=5e-4)  # ... for nearly the same tool path
