@@ -17,15 +17,22 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
 
 
-def _broadcast3(v):
-    """A number stands for the same value on x, y and z."""
-    if isinstance(v, (int, float)) and not isinstance(v, bool):
-        return [v, v, v]
-    return v
+def _vector(n: int, names: str, broadcast: bool = False):
+    """A list of n finite numbers; with broadcast, a single number stands for all n."""
+
+    def check(v):
+        if broadcast and isinstance(v, (int, float)) and not isinstance(v, bool):
+            return [v] * n
+        if isinstance(v, (list, tuple)) and len(v) != n:
+            raise ValueError(f"expected {n} values ({names}), got {len(v)}")
+        return v
+
+    return Annotated[list[float], BeforeValidator(check), Field(min_length=n, max_length=n)]
 
 
-Vec3 = tuple[float, float, float]
-PerAxis = Annotated[Vec3, BeforeValidator(_broadcast3)]  # a number or an (x, y, z) vector
+Vec3 = _vector(3, "x, y, z")
+PerAxis = _vector(3, "x, y, z", broadcast=True)  # a number or an (x, y, z) vector
+Joints = _vector(8, "x_b, y_b, theta_b, theta_1..theta_5")
 Positive = Annotated[float, Field(gt=0)]
 
 
@@ -36,7 +43,7 @@ class Robot(Strict):
     chain: Literal["paper", "published"] = Field(
         "paper", description="paper: Eq. 18-20; published: the authors' code and robot logs")
     d5: float | None = Field(None, gt=0, description="tool length (m); default 0.2175 paper, 0.2174 published")
-    q0: tuple[float, float, float, float, float, float, float, float] = Q0
+    q0: Joints = list(Q0)
 
     @model_validator(mode="after")
     def _default_d5(self):
@@ -55,14 +62,14 @@ class Redundancy(Strict):
 
 class Circle(Strict):
     kind: Literal["circle"]
-    center: Vec3 = (0.5, 0.0, 0.45)
+    center: Vec3 = [0.5, 0.0, 0.45]
     radius: Positive = 0.05
     omega: float = Field(0.2 * math.pi, description="angular rate (rad/s)")
 
 
 class Rose(Strict):
     kind: Literal["rose"]
-    center: Vec3 = (0.5, 0.0, 0.45)
+    center: Vec3 = [0.5, 0.0, 0.45]
     radius: Positive = Field(0.035, description="mean radius (m)")
     petal_amplitude: float = Field(0.015, description="radius modulation (m)")
     petal_omega: float = Field(0.6 * math.pi, description="radius modulation rate (rad/s)")
@@ -70,7 +77,7 @@ class Rose(Strict):
 
 
 class _AlongY(Strict):
-    start: Vec3 = (0.5, 0.0, 0.45)
+    start: Vec3 = [0.5, 0.0, 0.45]
     speed: float = Field(0.1, description="y speed (m/s)")
     wavelength: Positive = Field(1.0, description="spatial period along y (m)")
 
@@ -78,7 +85,7 @@ class _AlongY(Strict):
 class Trapezoid(_AlongY):
     kind: Literal["trapezoid"]
     amplitude: float = 0.08
-    clip: tuple[float, float] = (0.4, 0.5)
+    clip: _vector(2, "low, high") = [0.4, 0.5]
 
     @field_validator("clip")
     @classmethod
@@ -100,7 +107,7 @@ class ZSine(_AlongY):
 
 class Line(Strict):
     kind: Literal["line"]
-    start: Vec3 = (0.5, 0.0, 0.45)
+    start: Vec3 = [0.5, 0.0, 0.45]
     speed: float = 0.1
 
 

@@ -1,0 +1,106 @@
+"""Bad input: one `FILE: field: message` line per problem on stderr, exit 2, no traceback, no run directory."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from neuralpd_cli.cli import app
+
+GOOD = """\
+name: t
+duration: 0.01
+trajectory:
+  kind: circle
+controller:
+  kind: pid
+"""
+
+CASES = {
+    "malformed_yaml": (GOOD + "robot: [unclosed\n", r"yaml: line \d+, column \d+: "),
+    "unknown_key": (GOOD + "colour: red\n", r": colour: unknown key"),
+    "unknown_nested_key": (GOOD.replace("kind: pid", "kind: pid\n  kq: 1"), r": controller\.kq: unknown key"),
+    "wrong_type": (GOOD.replace("duration: 0.01", "duration: soon"), r": duration: Input should be a valid number"),
+    "non_finite": (GOOD.replace("kind: pid", "kind: pid\n  kp: .nan"), r": controller\.kp\.0: Input should be a finite number"),
+    "vector_length": (GOOD.replace("kind: pid", "kind: pid\n  kd: [1, 2]"), r": controller\.kd: expected 3 values \(x, y, z\), got 2"),
+    "q0_length": (GOOD + "robot:\n  q0: [0, 0, 0]\n", r": robot\.q0: expected 8 values .*got 3"),
+    "negative_dt": (GOOD + "dt: -0.001\n", r": dt: Input should be greater than 0"),
+    "non_whole_steps": (GOOD.replace("duration: 0.01", "duration: 0.0105"), r": dt: duration / dt = 10\.5 is not a whole number"),
+    "missing_csv": (GOOD.replace("kind: circle", "kind: csv\n  path: nowhere.csv"), r": trajectory\.path: no such file: .*nowhere\.csv"),
+    "unknown_trajectory": (GOOD.replace("kind: circle", "kind: spiral"), r": trajectory: Input tag 'spiral' .* does not match"),
+    "unknown_controller": (GOOD.replace("kind: pid", "kind: lqr"), r": controller: Input tag 'lqr' .* does not match"),
+    "unknown_backend": (GOOD + "backend: mujoco\n", r": backend: Input should be 'analytic' or 'pinocchio'"),
+}
+
+
+@pytest.fixture
+def runner():
+    return CliRunner()
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_spec_is_refused_cleanly(tmp_path, runner, case):
+    text, pattern = CASES[case]
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(text)
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["run", str(spec), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert lines and all(line.startswith(f"{spec}: ") for line in lines), lines
+    assert any(__import__("re").search(pattern, line) for line in lines), lines
+    assert "Traceback" not in result.output
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml"]
+
+
+def test_every_problem_gets_its_own_line(tmp_path, runner):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(GOOD.replace("duration: 0.01", "duration: -1") + "seed: many\nextra: 1\n")
+    result = runner.invoke(app, ["validate", str(spec)])
+    assert result.exit_code == 2
+    fields = sorted(line.split(": ")[1] for line in result.stderr.strip().splitlines())
+    assert fields == ["duration", "extra", "seed"]
+
+
+def test_csv_shorter_than_duration(tmp_path, runner):
+    (tmp_path / "ref.csv").write_text("t,x,y,z\n0,0.5,0,0.45\n0.005,0.5,0.001,0.45\n")
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(GOOD.replace("kind: circle", "kind: csv\n  path: ref.csv"))
+    result = runner.invoke(app, ["validate", str(spec)])
+    assert result.exit_code == 2
+    assert "trajectory: duration 0.01 s is past the last time" in result.stderr
+
+
+def test_bad_override_and_missing_file(tmp_path, runner):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(GOOD)
+    result = runner.invoke(app, ["validate", str(spec), "--set", "controller.kp=[1, 2]"])
+    assert result.exit_code == 2 and f"{spec}: controller.kp: " in result.stderr
+    result = runner.invoke(app, ["validate", str(spec), "--set", "noequals"])
+    assert result.exit_code == 2 and "expected dotted.key=value" in result.stderr
+    result = runner.invoke(app, ["validate", str(tmp_path / "absent.yaml")])
+    assert result.exit_code == 2 and "absent.yaml: cannot read" in result.stderr
+
+
+def test_non_empty_out_is_refused(tmp_path, runner):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(GOOD)
+    out = tmp_path / "taken"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    result = runner.invoke(app, ["run", str(spec), "--out", str(out)])
+    assert result.exit_code == 2 and "not an empty directory" in result.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+def test_console_script_has_no_traceback(tmp_path):
+    """The installed entry point, as a user runs it."""
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(GOOD + "colour: red\n")
+    exe = Path(sys.executable).parent / "neuralpd"
+    proc = subprocess.run([str(exe), "run", str(spec)], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"{spec}: colour: unknown key"
+    assert not (tmp_path / "runs").exists()

@@ -1,0 +1,106 @@
+"""A run directory holds what the issue promises, readable back, byte-identical for the same spec."""
+
+import json
+
+import numpy as np
+import yaml
+from mcap.reader import make_reader
+from typer.testing import CliRunner
+
+from neuralpd_cli.cli import app
+from neuralpd_cli.kinematics import analytic, youbot
+from neuralpd_cli.outputs import mcap_log, tables
+
+SPEC = """\
+name: out-test
+duration: 2.0
+robot:
+  chain: published
+trajectory:
+  kind: circle
+controller:
+  kind: pid
+"""
+
+
+def run(tmp_path, name, *extra):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC)
+    out = tmp_path / name
+    result = CliRunner().invoke(app, ["run", str(spec), "--out", str(out), *extra])
+    assert result.exit_code == 0, result.output
+    assert result.stdout.strip().splitlines()[-1] == str(out)
+    return out
+
+
+def test_run_directory_contents(tmp_path):
+    out = run(tmp_path, "a", "--set", "controller.kp=[1.5, 1.4, 1.3]")
+    assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "log.mcap", "run.json", "summary.csv"]
+    config = yaml.safe_load((out / "config.yaml").read_text())
+    assert config["controller"] == {"kind": "pid", "kp": [1.5, 1.4, 1.3], "ki": [0.001] * 3, "kd": [0.5] * 3}
+    assert config["robot"]["d5"] == youbot.D5_PUBLISHED and config["redundancy"]["k0"] == 0.2
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "ok" and record["steps"] == 2000 and record["seed"] == 0
+    assert record["sim_wall_s"] > 0 and record["versions"]["numpy"] == np.__version__
+    assert "revision" in record["git"] and record["command"]
+    summary = tables.read_summary(out / "summary.csv")
+    assert {"rms", "mad", "medad", "max_abs", "iae"} <= set(summary)
+
+
+def test_mcap_is_self_describing(tmp_path):
+    out = run(tmp_path, "a")
+    with open(out / "log.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        (channel,) = summary.channels.values()
+        assert channel.topic == "/neuralpd/step" and channel.message_encoding == "json"
+        schema = summary.schemas[channel.schema_id]
+        assert schema.encoding == "jsonschema" and "qdot" in json.loads(schema.data)["properties"]
+        assert summary.statistics.message_count == 2000
+        assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+    meta = mcap_log.read_metadata(out / "log.mcap")
+    assert yaml.safe_load(meta["neuralpd.spec"]["yaml"]) == yaml.safe_load((out / "config.yaml").read_text())
+
+
+def test_export_rows_are_fk_of_their_joints(tmp_path):
+    out = run(tmp_path, "a")
+    csv_path = tmp_path / "a.csv"
+    result = CliRunner().invoke(app, ["export", str(out), "--format", "csv", "-o", str(csv_path)])
+    assert result.exit_code == 0, result.output
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert header == (["t", "x", "y", "z", "x_ref", "y_ref", "z_ref", "u_x", "u_y", "u_z"]
+                      + [f"q{i}" for i in range(1, 9)] + [f"qdot{i}" for i in range(1, 9)])
+    rows = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    assert rows.shape == (2000, 26)
+    np.testing.assert_allclose(rows[:, 0], np.arange(1, 2001) * 0.001, rtol=0, atol=1e-15)
+    g = youbot.geometry("published")
+    fk = np.array([analytic.fk_position(q, g) for q in rows[:, 10:18]])
+    np.testing.assert_array_equal(fk, rows[:, 1:4])
+    # the step's command moves the joints to the next row's configuration
+    np.testing.assert_allclose(rows[1:, 10:18], rows[:-1, 10:18] + 0.001 * rows[:-1, 18:26], atol=1e-15)
+
+
+def test_same_spec_and_seed_give_the_same_bytes(tmp_path):
+    a, b = run(tmp_path, "a"), run(tmp_path, "b")
+    assert (a / "summary.csv").read_bytes() == (b / "summary.csv").read_bytes()
+    exports = []
+    for d in (a, b):
+        result = CliRunner().invoke(app, ["export", str(d), "--format", "csv"])
+        assert result.exit_code == 0
+        exports.append(result.stdout)
+    assert exports[0] == exports[1] and len(exports[0].splitlines()) == 2001
+
+
+def test_export_of_a_non_run_fails_cleanly(tmp_path):
+    result = CliRunner().invoke(app, ["export", str(tmp_path), "--format", "csv"])
+    assert result.exit_code == 2 and "log.mcap: no such file" in result.stderr
+
+
+def test_validate_and_schema(tmp_path):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SPEC)
+    result = CliRunner().invoke(app, ["validate", str(spec)])
+    assert result.exit_code == 0 and "ok (2000 steps)" in result.stdout
+    result = CliRunner().invoke(app, ["schema"])
+    schema = json.loads(result.stdout)
+    assert schema["additionalProperties"] is False and "trajectory" in schema["required"]

@@ -1,0 +1,68 @@
+"""Each built-in trajectory is reference.md's formula at its paper parameters; csv interpolates."""
+
+import numpy as np
+import pytest
+
+from neuralpd_cli import trajectories
+from neuralpd_cli.spec.load import validate_spec
+
+T = np.array([0.0, 0.7, 2.5, 4.2, 7.5, 13.0, 59.999])
+PI = np.pi
+
+
+def ref(kind, **params):
+    spec = validate_spec({"trajectory": {"kind": kind, **params}, "controller": {"kind": "pid"}}, "t")
+    return trajectories.reference(T, spec.trajectory)
+
+
+def test_circle():
+    expected = np.column_stack([np.full_like(T, 0.5), 0.05 * np.cos(0.2 * PI * T), 0.45 + 0.05 * np.sin(0.2 * PI * T)])
+    np.testing.assert_allclose(ref("circle"), expected, atol=1e-15)
+
+
+def test_rose():
+    r = 0.035 + 0.015 * np.cos(0.6 * PI * T)
+    expected = np.column_stack([np.full_like(T, 0.5), r * np.cos(0.2 * PI * T), 0.45 + r * np.sin(0.2 * PI * T)])
+    np.testing.assert_allclose(ref("rose"), expected, atol=1e-15)
+
+
+def test_trapezoid_is_clipped():
+    y = 0.1 * T
+    z = np.clip(0.45 + 0.08 * np.sin(2 * PI * y), 0.4, 0.5)
+    np.testing.assert_allclose(ref("trapezoid"), np.column_stack([np.full_like(T, 0.5), y, z]), atol=1e-15)
+    assert ref("trapezoid")[:, 2].max() == 0.5 and ref("trapezoid")[:, 2].min() == 0.4
+
+
+def test_sinusoid_line_zsine():
+    y = 0.1 * T
+    np.testing.assert_allclose(ref("sinusoid"), np.column_stack(
+        [0.5 + 0.05 * np.cos(2 * PI * y), y, 0.45 + 0.05 * np.sin(2 * PI * y)]), atol=1e-15)
+    np.testing.assert_allclose(ref("line"), np.column_stack([np.full_like(T, 0.5), y, np.full_like(T, 0.45)]))
+    np.testing.assert_allclose(ref("zsine"), np.column_stack(
+        [np.full_like(T, 0.5), y, 0.45 + 0.05 * np.sin(2 * PI * y)]), atol=1e-15)
+
+
+def test_parameters_change_the_curve():
+    np.testing.assert_allclose(ref("circle", radius=0.1, center=[0.4, 0.1, 0.5])[0], [0.4, 0.2, 0.5])
+
+
+def test_csv_is_linear_in_time(tmp_path):
+    (tmp_path / "ref.csv").write_text("t,x,y,z\n0,0.5,0.0,0.45\n10,0.5,1.0,0.45\n70,0.5,1.0,0.75\n")
+    spec = validate_spec({"trajectory": {"kind": "csv", "path": "ref.csv"}, "controller": {"kind": "pid"}},
+                         "t", base_dir=tmp_path)
+    got = trajectories.reference(np.array([5.0, 10.0, 40.0]), spec.trajectory)
+    np.testing.assert_allclose(got, [[0.5, 0.5, 0.45], [0.5, 1.0, 0.45], [0.5, 1.0, 0.6]])
+
+
+@pytest.mark.parametrize("body,message", [
+    ("x,y,z,t\n0,0,0,0\n1,0,0,0\n", "header must be t,x,y,z"),
+    ("t,x,y,z\n0,0,0,0\n0,0,0,0\n", "times must increase"),
+    ("t,x,y,z\n0,0,0\n1,0,0\n", "at least two rows of 4 numbers"),
+])
+def test_bad_csv_files(tmp_path, body, message):
+    from neuralpd_cli.spec.load import SpecError
+
+    (tmp_path / "ref.csv").write_text(body)
+    with pytest.raises(SpecError, match=message):
+        validate_spec({"trajectory": {"kind": "csv", "path": "ref.csv"}, "controller": {"kind": "pid"}},
+                      "t", base_dir=tmp_path)
