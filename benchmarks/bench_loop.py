@@ -1,0 +1,53 @@
+"""Closed-loop speed, printed: microseconds per step and wall time of a 60 s run, per backend and
+controller, on one core; plus start-up costs (imports, numba compilation, cache loading).
+
+Run with `make bench`. Figures, not assertions: the issue's targets are printed beside them.
+"""
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
+
+from neuralpd_cli.experiment import simulate_spec  # noqa: E402
+from neuralpd_cli.spec.load import validate_spec  # noqa: E402
+
+CASES = [  # (label, controller spec, backend, target µs/step)
+    ("PID", {"kind": "pid"}, "analytic", 5.0),
+    ("PID", {"kind": "pid"}, "pinocchio", 40.0),
+]
+
+
+def startup_costs():
+    code = ("import time; t=time.perf_counter(); import neuralpd_cli.experiment as e; t1=time.perf_counter(); "
+            "from neuralpd_cli.spec.load import validate_spec as v; "
+            "s=v({'duration':0.001,'trajectory':{'kind':'circle'},'controller':{'kind':'pid'}},'b'); "
+            "e.simulate_spec(s); print(t1-t, time.perf_counter()-t1)")
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        cold = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        warm = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    imp, compile_s = map(float, cold.stdout.split())
+    _, load_s = map(float, warm.stdout.split())
+    print(f"start-up: import {imp:.2f} s; first run compiling the loop {compile_s:.1f} s; "
+          f"later runs loading numba's on-disk cache {load_s:.2f} s")
+
+
+def main():
+    startup_costs()
+    print(f"{'controller':<10} {'backend':<10} {'us/step':>9} {'60 s run (s)':>13} {'target us/step':>15}")
+    for label, controller, backend, target in CASES:
+        spec = validate_spec({"robot": {"chain": "published"}, "backend": backend, "trajectory": {"kind": "circle"},
+                              "controller": controller}, "bench")
+        simulate_spec(validate_spec({**spec.model_dump(), "duration": 0.01}, "bench"))  # compile/load first
+        best = min(simulate_spec(spec).loop_wall_s for _ in range(3 if backend == "analytic" else 1))
+        print(f"{label:<10} {backend:<10} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target:15.1f}")
+
+
+if __name__ == "__main__":
+    t0 = time.perf_counter()
+    main()
+    print(f"bench took {time.perf_counter() - t0:.0f} s")
