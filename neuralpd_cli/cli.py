@@ -44,12 +44,18 @@ def run(
     set_: SetOpt = None,
     out: Annotated[Optional[Path], typer.Option(
         "--out", help="run directory to write (must not exist or be empty); default runs/<UTC time>-<name>")] = None,
+    seeds: Annotated[Optional[str], typer.Option(
+        "--seeds", help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
+                        "with aggregate.csv")] = None,
 ):
-    """Run one experiment and write its run directory; prints the directory's path last."""
+    """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
     from neuralpd_cli.experiment import run_experiment
     from neuralpd_cli.outputs.run_dir import RunDirError
 
     spec = _load(config, set_)
+    if seeds is not None:
+        _run_seeds(config, spec, seeds, out)
+        return
     try:
         result = run_experiment(spec, out)
     except RunDirError as exc:
@@ -60,6 +66,32 @@ def run(
                    f"{trace.reason}; outputs cover the {trace.steps} steps before it", err=True)
     typer.echo(str(result.path))
     if result.status != "ok":
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
+    import sys
+
+    from rich.progress import Progress
+
+    from neuralpd_cli.experiment import parse_seeds, run_seeds
+    from neuralpd_cli.outputs.run_dir import RunDirError
+
+    try:
+        seeds = parse_seeds(seeds_text, spec.seed)
+    except ValueError as exc:
+        _fail([str(exc)])
+    with Progress(disable=not sys.stderr.isatty(), transient=True) as bar:
+        task = bar.add_task(f"{spec.name}: {len(seeds)} seeds", total=len(seeds))
+        try:
+            result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
+        except RunDirError as exc:
+            _fail([str(exc)])
+    if result.diverged:
+        typer.echo(f"{config}: diverged with seed(s) {', '.join(map(str, result.diverged))}; "
+                   "aggregate.csv covers the others", err=True)
+    typer.echo(str(result.path))
+    if result.diverged:
         raise typer.Exit(EXIT_DIVERGED)
 
 

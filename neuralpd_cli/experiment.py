@@ -1,5 +1,6 @@
 """One experiment from spec to run directory: reference, controller, closed loop, outputs."""
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -7,7 +8,7 @@ import numpy as np
 
 from neuralpd_cli import metrics, seeding, trajectories
 from neuralpd_cli.controllers.dispatch import Controller
-from neuralpd_cli.outputs import mcap_log, run_dir, tables
+from neuralpd_cli.outputs import mcap_log, run_dir, tables, weights
 from neuralpd_cli.simulation.loop import Trace, simulate
 from neuralpd_cli.spec.load import dump_spec
 from neuralpd_cli.spec.models import Spec
@@ -35,6 +36,8 @@ def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
     spec_yaml = dump_spec(spec)
     (directory / "config.yaml").write_text(spec_yaml)
     tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, spec.dt))
+    if trace.final_weights.size:
+        weights.write_weights(directory, spec.controller.kind, trace.final_weights, trace.initial_weights)
     if spec.output.mcap:
         mcap_log.write_log(directory / "log.mcap", trace,
                            {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}})
@@ -62,3 +65,96 @@ def run_experiment(spec: Spec, out: Path | None = None) -> RunResult:
     with run_dir.staged_dir(final) as staging:
         write_outputs(staging, spec, trace)
     return RunResult(final, trace.status, trace)
+
+
+# --- many seeds --------------------------------------------------------------------------------
+
+STATS = ("mean", "std", "min", "median", "max")
+
+
+def parse_seeds(text: str, base_seed: int) -> list[int]:
+    """'20' -> the 20 seeds base_seed .. base_seed + 19; '3,7,11' -> those seeds."""
+    text = text.strip()
+    try:
+        if "," in text:
+            seeds = [int(s) for s in text.split(",") if s.strip()]
+        else:
+            count = int(text)
+            if count < 1:
+                raise ValueError
+            seeds = list(range(base_seed, base_seed + count))
+    except ValueError:
+        raise ValueError(f"--seeds {text!r}: expected a count (20) or a list (3,7,11)") from None
+    if len(set(seeds)) != len(seeds) or not seeds:
+        raise ValueError(f"--seeds {text!r}: seeds must be distinct")
+    return seeds
+
+
+def aggregate(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], np.ndarray]:
+    """(metric, stat) -> (3,) over runs; std is the sample standard deviation (ddof 1)."""
+    out = {}
+    for metric in summaries[0]:
+        values = np.array([s[metric] for s in summaries])
+        out[(metric, "mean")] = values.mean(axis=0)
+        out[(metric, "std")] = values.std(axis=0, ddof=1) if len(values) > 1 else np.full(3, np.nan)
+        out[(metric, "min")] = values.min(axis=0)
+        out[(metric, "median")] = np.median(values, axis=0)
+        out[(metric, "max")] = values.max(axis=0)
+    return out
+
+
+@dataclass
+class SeedsResult:
+    path: Path
+    seeds: list[int]
+    statuses: dict[int, str]
+
+    @property
+    def diverged(self) -> list[int]:
+        return [s for s, status in self.statuses.items() if status != "ok"]
+
+
+def _run_one_seed(args) -> tuple[int, str, dict]:
+    spec, target = args
+    result = run_experiment(spec, target)
+    return spec.seed, result.status, metrics.summarize(result.trace.e, spec.dt)
+
+
+def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: int | None = None,
+              progress=None) -> SeedsResult:
+    """One run per seed in `out`/seed-<seed>, in parallel, and aggregate.csv over the runs that finished.
+
+    progress: optional callable advanced once per finished seed.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    final = Path(out) if out is not None else run_dir.default_run_dir(Path(spec.output.root), f"{spec.name}-seeds")
+    run_dir.check_target(final)
+    workers = workers or min(len(seeds), len(os.sched_getaffinity(0)))
+    simulate_spec(spec.model_copy(update={"duration": spec.dt}))  # compile (or load) once, before forking
+    with run_dir.staged_dir(final) as staging:
+        tasks = [(spec.model_copy(update={"seed": s}), staging / f"seed-{s}") for s in seeds]
+        results = {}
+        if workers == 1:
+            for task in tasks:
+                seed, status, summary = _run_one_seed(task)
+                results[seed] = (status, summary)
+                progress and progress()
+        else:
+            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+                for seed, status, summary in pool.map(_run_one_seed, tasks):
+                    results[seed] = (status, summary)
+                    progress and progress()
+        (staging / "config.yaml").write_text(dump_spec(spec))
+        finished = [results[s][1] for s in seeds if results[s][0] == "ok"]
+        if finished:
+            lines = ["metric,stat,e_x,e_y,e_z"]
+            for (metric, stat), values in aggregate(finished).items():
+                lines.append(",".join([metric, stat, *(repr(float(v)) for v in values)]))
+            (staging / "aggregate.csv").write_text("\n".join(lines) + "\n")
+        statuses = {s: results[s][0] for s in seeds}
+        run_dir.write_json(staging / "seeds.json", {
+            "seeds": seeds, "statuses": {str(s): v for s, v in statuses.items()},
+            "aggregated_over": [s for s in seeds if statuses[s] == "ok"], **run_dir.provenance()})
+    return SeedsResult(final, seeds, statuses)

@@ -3,10 +3,9 @@
 import numpy as np
 from numba import njit
 
-from neuralpd_cli.controllers import pid
+from neuralpd_cli.controllers import mnpd, pid, snapid, snpd
 
-KINDS = {"pid": 0}
-_MODULES = {"pid": pid}
+KINDS = {"pid": 0, "snapid": 1, "snpd": 2, "mnpd": 3}
 
 
 @njit(cache=True)
@@ -14,19 +13,54 @@ def controller_step(kind, params, state, e, u):
     """Advance controller `kind` by one step: reads e (3,), writes u (3,), updates state in place."""
     if kind == 0:
         pid.step(params, state, e, u)
+    elif kind == 1:
+        snapid.step(params, state, e, u)
+    elif kind == 2:
+        snpd.step(params, state, e, u)
+    else:
+        mnpd.step(params, state, e, u)
+
+
+def n_weights(spec) -> int:
+    """Adaptive weights per axis of a controller spec (0 for the fixed-gain PID)."""
+    return {"pid": 0, "snapid": snapid.N_WEIGHTS, "snpd": snpd.N_WEIGHTS}.get(spec.kind) or (
+        mnpd.n_weights(spec.hidden) if spec.kind == "mnpd" else 0)
+
+
+def initial_weights(spec, rng: np.random.Generator | None) -> np.ndarray:
+    """(3, n) initial weights, rows x, y, z, as the spec's `init` says (SNA-PID: its w0 on every axis)."""
+    n = n_weights(spec)
+    if spec.kind == "snapid":
+        return np.tile(np.asarray(spec.w0, dtype=np.float64), (3, 1))
+    if n == 0:
+        return np.zeros((3, 0))
+    init = spec.init
+    if init.kind == "uniform":
+        if rng is None:
+            raise ValueError("uniform initial weights need a random stream")
+        return rng.uniform(init.low, init.high, size=(3, n))
+    if init.kind == "values":
+        return np.array(init.weights, dtype=np.float64)
+    from neuralpd_cli.outputs.weights import read_weights  # init.kind == "run"
+
+    return read_weights(init.path)["weights"]
 
 
 class Controller:
     """Holds one controller's parameters and state; calling it with e returns u."""
 
     def __init__(self, spec, rng: np.random.Generator | None = None):
-        """spec: a controller spec; rng: the stream initial weights are drawn from (adaptive kinds)."""
+        """spec: a controller spec; rng: the stream uniform initial weights are drawn from."""
         self.kind_name = spec.kind
         self.kind = KINDS[spec.kind]
-        module = _MODULES[spec.kind]
-        self.params, self.state = module.initial(spec, rng)
-        self.n_weights = module.N_WEIGHTS
-        self.weights_at = module.WEIGHTS_AT
+        self.n_weights = n_weights(spec)
+        if spec.kind == "pid":
+            self.params, self.state = pid.initial(spec)
+            self.weights_at = 0
+        else:
+            module = {"snapid": snapid, "snpd": snpd, "mnpd": mnpd}[spec.kind]
+            self.params, self.state = module.initial(spec, initial_weights(spec, rng))
+            self.weights_at = module.W0
 
     @property
     def weights(self) -> np.ndarray:

@@ -6,11 +6,9 @@ from numba import njit
 # state columns, per axis
 INTEGRAL, E_PREV = 0, 1
 STATE_SIZE = 2
-N_WEIGHTS = 0
-WEIGHTS_AT = 0  # no adaptive weights
 
 
-def initial(spec, rng=None) -> tuple[np.ndarray, np.ndarray]:
+def initial(spec) -> tuple[np.ndarray, np.ndarray]:
     """params (3, 3) rows x, y, z of [Kp, Ki, Kd]; state (3, 2) zeros."""
     params = np.column_stack([spec.kp, spec.ki, spec.kd]).astype(np.float64)
     return params, np.zeros((3, STATE_SIZE))

@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import orjson
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
@@ -46,6 +47,23 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
+def _json_rows(a: np.ndarray) -> list[bytes]:
+    """Each row of a (n, m) float array as JSON numbers without brackets, b"1.5,2.0,...".
+
+    One orjson call formats every number (shortest round-trip text, so reading back gives the same
+    doubles); splitting its output is much cheaper than encoding 60,000 messages one by one.
+    """
+    if a.shape[0] == 0:
+        return []
+    text = orjson.dumps(np.ascontiguousarray(a, dtype=np.float64), option=orjson.OPT_SERIALIZE_NUMPY)
+    return text[2:-2].split(b"],[")
+
+
+def _json_numbers(v: np.ndarray) -> list[bytes]:
+    return [] if len(v) == 0 else orjson.dumps(np.ascontiguousarray(v, dtype=np.float64),
+                                               option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
+
+
 def write_log(path: Path, trace, metadata: dict[str, dict[str, str]]) -> None:
     """Write the trace as log.mcap. metadata: name -> {key: value} records (e.g. the resolved spec)."""
     with open(path, "wb") as f:
@@ -60,22 +78,23 @@ def write_log(path: Path, trace, metadata: dict[str, dict[str, str]]) -> None:
                 topic=WEIGHTS_TOPIC, message_encoding="json",
                 schema_id=writer.register_schema("neuralpd.Weights", "jsonschema",
                                                  json.dumps(_weights_schema(n_weights)).encode()))
-        t, x, x_ref, e, u, q, qdot = (trace.t.tolist(), trace.x.tolist(), trace.x_ref.tolist(), trace.e.tolist(),
-                                      trace.u.tolist(), trace.q.tolist(), trace.qdot.tolist())
-        weights = trace.weights.tolist()
-        dumps = json.JSONEncoder(separators=(",", ":")).encode
-        for k in range(len(t)):
-            stamp = _ns(t[k])
-            msg = {"t": t[k], "x": x[k], "x_ref": x_ref[k], "e": e[k], "u": u[k], "q": q[k], "qdot": qdot[k]}
-            writer.add_message(step_channel, log_time=stamp, publish_time=stamp, sequence=k,
-                               data=dumps(msg).encode())
+            wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
+        t = _json_numbers(trace.t)
+        fields = [_json_rows(a) for a in (trace.x, trace.x_ref, trace.e, trace.u, trace.q, trace.qdot)]
+        stamps = [_ns(v) for v in trace.t.tolist()]
+        for k, row in enumerate(zip(t, *fields)):
+            writer.add_message(step_channel, log_time=stamps[k], publish_time=stamps[k], sequence=k,
+                               data=STEP_JSON % row)
             if n_weights:
-                w = weights[k]
-                writer.add_message(weights_channel, log_time=stamp, publish_time=stamp, sequence=k,
-                                   data=dumps({"t": t[k], "x": w[0], "y": w[1], "z": w[2]}).encode())
+                writer.add_message(weights_channel, log_time=stamps[k], publish_time=stamps[k], sequence=k,
+                                   data=WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k]))
         for name, record in metadata.items():
             writer.add_metadata(name, record)
         writer.finish()
+
+
+STEP_JSON = b'{"t":%b,"x":[%b],"x_ref":[%b],"e":[%b],"u":[%b],"q":[%b],"qdot":[%b]}'
+WEIGHTS_JSON = b'{"t":%b,"x":[%b],"y":[%b],"z":[%b]}'
 
 
 def read_log(path: Path) -> dict[str, np.ndarray]:
@@ -86,8 +105,9 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
                                                                   log_time_order=False):
             record = json.loads(message.data)
             (steps if channel.topic == STEP_TOPIC else weights).append(record)
-    out = {key: np.array([s[key] for s in steps], dtype=np.float64).reshape(len(steps), -1)
-           for key in ("x", "x_ref", "e", "u", "q", "qdot")}
+    widths = {"x": 3, "x_ref": 3, "e": 3, "u": 3, "q": 8, "qdot": 8}
+    out = {key: np.array([s[key] for s in steps], dtype=np.float64).reshape(len(steps), width)
+           for key, width in widths.items()}
     out["t"] = np.array([s["t"] for s in steps], dtype=np.float64)
     if weights:
         out["weights"] = np.array([[w["x"], w["y"], w["z"]] for w in weights], dtype=np.float64)

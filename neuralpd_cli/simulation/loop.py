@@ -31,6 +31,7 @@ class Trace:
     q: np.ndarray  # (n, 8) configuration at which x was measured
     qdot: np.ndarray  # (n, 8)
     weights: np.ndarray  # (n, 3, n_weights) adaptive weights after the step's update
+    initial_weights: np.ndarray  # (3, n_weights), as drawn or given
     final_weights: np.ndarray  # (3, n_weights)
     steps_planned: int
     loop_wall_s: float = 0.0  # seconds inside the closed loop (compilation and cache loading excluded)
@@ -124,6 +125,7 @@ def simulate(spec, controller: Controller, x_ref: np.ndarray, path: str = "auto"
     the Python loop over Pinocchio for pinocchio).
     """
     g = geometry(spec.robot.chain, spec.robot.d5)
+    initial_weights = controller.weights
     n = x_ref.shape[0]
     X, U = np.zeros((n, 3)), np.zeros((n, 3))
     Q, QD = np.zeros((n, N_JOINTS)), np.zeros((n, N_JOINTS))
@@ -153,7 +155,8 @@ def simulate(spec, controller: Controller, x_ref: np.ndarray, path: str = "auto"
     loop_wall_s = time.perf_counter() - start
     t = np.arange(1, n + 1) * spec.dt
     trace = Trace(loop_wall_s=loop_wall_s, t=t[:done], x=X[:done], x_ref=x_ref[:done], u=U[:done], q=Q[:done], qdot=QD[:done],
-                  weights=W[:done], final_weights=controller.weights, steps_planned=n)
+                  weights=W[:done], initial_weights=initial_weights,
+                  final_weights=W[done - 1].copy() if done else initial_weights, steps_planned=n)
     if reason != OK:
         trace.status, trace.diverged_step, trace.reason = "diverged", done + 1, REASONS[reason]
     return trace

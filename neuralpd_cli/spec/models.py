@@ -160,7 +160,106 @@ class PID(Strict):
     kd: PerAxis = 0.5
 
 
-Controller = Annotated[Union[PID], Field(discriminator="kind")]
+class SNAPID(Strict):
+    """Single-neuron adaptive PID (Tang et al. 2020) as the paper configures it."""
+    kind: Literal["snapid"]
+    K: PerAxis = Field(2.5, description="neuron gain (a number or per axis)")
+    eta: _vector(3, "one per input: de, e, d2e", broadcast=True) = Field(
+        1e-5, description="learning rates of the three weights (a number or a 3-vector)")
+    w0: Vec3 = Field([1.0, 0.0, 0.0], description="initial weights (the published code's; the text says random)")
+
+
+class UniformInit(Strict):
+    kind: Literal["uniform"]
+    low: float = 0.0
+    high: float = 1.0
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.low >= self.high:
+            raise ValueError("low must be below high")
+        return self
+
+
+class ValuesInit(Strict):
+    kind: Literal["values"]
+    weights: list[list[float]] = Field(description="one list per axis x, y, z, in reference.md's weight order")
+
+
+class RunInit(Strict):
+    kind: Literal["run"]
+    path: str = Field(description="an earlier run directory; its weights.json final weights (relative to the spec)")
+
+    @field_validator("path")
+    @classmethod
+    def _resolve(cls, v: str, info: ValidationInfo):
+        from neuralpd_cli.outputs.weights import read_weights
+
+        path = (Path((info.context or {}).get("base_dir", ".")) / v).resolve()
+        read_weights(path)
+        return str(path)
+
+
+Init = Annotated[Union[UniformInit, ValuesInit, RunInit], Field(discriminator="kind")]
+
+
+class EKF(Strict):
+    """EKF training (Eq. 10-13): K = P H / (R + H^T P H), w += eta K e, P += -K H^T P + Q."""
+    eta: Positive = Field(description="learning rate")
+    p0: Positive = Field(1.0, description="P_0 = p0 I")
+    q: float = Field(0.1, ge=0, description="Q = q I")
+    r: Positive = Field(0.001, description="R")
+
+
+class SNPDEKF(EKF):
+    eta: Positive = 0.2
+
+
+class MNPDEKF(EKF):
+    eta: Positive = 0.05
+
+
+class _Neural(Strict):
+    init: Init = Field(UniformInit(kind="uniform"), description="initial weights (default U[0, 1) from the seed)")
+    trainer: Literal["ekf", "gd"] = Field("ekf", description="ekf (the paper) or plain gradient descent")
+    lr: Positive = Field(0.1, description="learning rate of trainer: gd")
+
+    @model_validator(mode="after")
+    def _init_shape(self):
+        from neuralpd_cli.controllers.dispatch import n_weights
+
+        n = n_weights(self)
+        if self.init.kind == "values":
+            got = [len(w) for w in self.init.weights]
+            if got != [n] * 3:
+                raise ValueError(f"init.weights must be 3 lists (x, y, z) of {n} numbers, got lengths {got}")
+        if self.init.kind == "run":
+            from neuralpd_cli.outputs.weights import read_weights
+
+            record = read_weights(self.init.path)
+            if record["controller"] != self.kind or record["weights"].shape[1] != n:
+                raise ValueError(f"init.path: {self.init.path} holds {record['controller']} weights of "
+                                 f"{record['weights'].shape[1]} per axis, not {self.kind} weights of {n}")
+        return self
+
+
+class SNPD(_Neural):
+    """Single-neuron PD (Eq. 1-5, 14)."""
+    kind: Literal["snpd"]
+    ekf: SNPDEKF = SNPDEKF()
+    alpha: Positive = Field(1.0, description="output scale: u = alpha tanh(v)")
+    clip_weights: bool = Field(True, description="set negative weights to 0 after each update (published code)")
+
+
+class MNPD(_Neural):
+    """Multilayer-network PD (Eq. 6-9, 15-17)."""
+    kind: Literal["mnpd"]
+    hidden: int = Field(10, ge=1, le=200, description="hidden tanh nodes")
+    output: Literal["tanh", "linear"] = Field("tanh", description="tanh (published code) or linear (Eq. 9)")
+    ekf: MNPDEKF = MNPDEKF()
+
+
+Controller = Annotated[Union[PID, SNAPID, SNPD, MNPD], Field(discriminator="kind")]
 
 
 # --- run-level ----------------------------------------------------------------------------------

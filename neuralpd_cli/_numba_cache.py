@@ -1,0 +1,31 @@
+"""Point numba's on-disk cache at a folder named by a hash of this package's source.
+
+numba invalidates a cached function only when its own file changes, not when a compiled function it
+calls (in another file) does, so a stale cache could run old maths. Keying the folder on all of the
+package's source makes any edit start from a fresh cache; NUMBA_CACHE_DIR set by the user wins.
+"""
+
+import hashlib
+import os
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent
+
+
+def source_hash() -> str:
+    h = hashlib.sha256()
+    for path in sorted(PACKAGE.rglob("*.py")):
+        h.update(str(path.relative_to(PACKAGE)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def configure() -> None:
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "neuralpd"
+    folder = root / f"numba-{source_hash()}"
+    os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    import numba.core.config
+
+    numba.core.config.CACHE_DIR = str(folder)
