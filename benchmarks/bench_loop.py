@@ -10,15 +10,31 @@ import sys
 import tempfile
 import time
 
-os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
+ALL_CORES = os.sched_getaffinity(0)
+os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})  # one core for the per-step figures
 
 from neuralpd_cli.experiment import simulate_spec  # noqa: E402
 from neuralpd_cli.spec.load import validate_spec  # noqa: E402
 
-CASES = [  # (label, controller spec, backend, target µs/step)
+CASES = [  # (label, controller spec, backend, target µs/step or None)
     ("PID", {"kind": "pid"}, "analytic", 5.0),
     ("PID", {"kind": "pid"}, "pinocchio", 40.0),
+    ("SNA-PID", {"kind": "snapid"}, "analytic", None),
+    ("SNPD", {"kind": "snpd"}, "analytic", 8.0),
+    ("SNPD", {"kind": "snpd"}, "pinocchio", None),
+    ("MNPD", {"kind": "mnpd"}, "analytic", 40.0),
+    ("MNPD", {"kind": "mnpd"}, "pinocchio", None),
 ]
+
+
+def seeds_wall_time(mcap: bool) -> float:
+    """Wall time of `neuralpd run configs/circle-snpd.yaml --seeds 20` on every core, end to end."""
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        subprocess.run([os.path.join(os.path.dirname(sys.executable), "neuralpd"), "run", "configs/circle-snpd.yaml",
+                        "--seeds", "20", "--out", os.path.join(tmp, "s"), "--set", f"output.mcap={str(mcap).lower()}"],
+                       check=True, capture_output=True, env={k: v for k, v in os.environ.items()})
+        return time.perf_counter() - start
 
 
 def startup_costs():
@@ -44,7 +60,11 @@ def main():
                               "controller": controller}, "bench")
         simulate_spec(validate_spec({**spec.model_dump(), "duration": 0.01}, "bench"))  # compile/load first
         best = min(simulate_spec(spec).loop_wall_s for _ in range(3 if backend == "analytic" else 1))
-        print(f"{label:<10} {backend:<10} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target:15.1f}")
+        target_text = f"{target:15.1f}" if target else f"{'-':>15}"
+        print(f"{label:<10} {backend:<10} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target_text}")
+    os.sched_setaffinity(0, ALL_CORES)
+    print(f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
+          f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 10 s)")
 
 
 if __name__ == "__main__":

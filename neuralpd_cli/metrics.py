@@ -2,7 +2,7 @@
 
 import numpy as np
 
-METRICS = ("rms", "mad", "medad", "max_abs", "iae", "mean")
+METRICS = ("rms", "mad", "medad", "max_abs", "iae", "mean", "settle_1mm")
 
 
 def rms(e):
@@ -28,9 +28,25 @@ def iae(e, dt):
     return np.sum(np.abs(e), axis=0) * dt
 
 
+def settling_time(e, t, band=1e-3):
+    """Per axis, the time from which |e| stays below `band` to the end (s): t of the first sample
+    after the last one outside the band; inf if the last sample is outside it."""
+    out = np.empty(e.shape[1])
+    for a in range(e.shape[1]):
+        outside = np.flatnonzero(np.abs(e[:, a]) >= band)
+        if len(outside) == 0:
+            out[a] = t[0]
+        elif outside[-1] == len(t) - 1:
+            out[a] = np.inf
+        else:
+            out[a] = t[outside[-1] + 1]
+    return out
+
+
 def summarize(e: np.ndarray, dt: float) -> dict[str, np.ndarray]:
-    """Every measure of METRICS, each (3,) for e_x, e_y, e_z; NaN rows for an empty e."""
+    """Every measure of METRICS, each (3,) for e_x, e_y, e_z; NaN rows for an empty e.
+    e is sampled at t_k = k dt, k = 1..N."""
     if len(e) == 0:
         return {m: np.full(3, np.nan) for m in METRICS}
     return {"rms": rms(e), "mad": mad(e), "medad": medad(e), "max_abs": max_abs(e), "iae": iae(e, dt),
-            "mean": np.mean(e, axis=0)}
+            "mean": np.mean(e, axis=0), "settle_1mm": settling_time(e, np.arange(1, len(e) + 1) * dt)}

@@ -66,3 +66,14 @@ def test_bad_csv_files(tmp_path, body, message):
     with pytest.raises(SpecError, match=message):
         validate_spec({"trajectory": {"kind": "csv", "path": "ref.csv"}, "controller": {"kind": "pid"}},
                       "t", base_dir=tmp_path)
+
+
+def test_metrics_by_hand():
+    from neuralpd_cli import metrics
+
+    e = np.array([[0.0, -2e-3, 0.0], [0.0, 5e-4, 0.0], [0.0, 2e-3, 0.0], [4.0, 1e-4, 0.0]])
+    s = metrics.summarize(e, 0.5)
+    assert s["rms"][0] == 2.0 and s["max_abs"][0] == 4.0 and s["iae"][0] == 2.0
+    assert s["mad"][0] == 1.5  # about the mean 1: 1, 1, 1, 3
+    assert s["medad"][0] == 0.0  # about the median 0: 0, 0, 0, 4
+    assert list(s["settle_1mm"]) == [np.inf, 2.0, 0.5]  # y leaves the band last at t = 1.5 s

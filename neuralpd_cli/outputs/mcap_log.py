@@ -7,7 +7,10 @@ from pathlib import Path
 import numpy as np
 import orjson
 from mcap.reader import make_reader
+from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
+
+from neuralpd_cli.outputs.mcap_bulk import write_mcap
 
 STEP_TOPIC = "/neuralpd/step"
 WEIGHTS_TOPIC = "/neuralpd/weights"
@@ -64,35 +67,49 @@ def _json_numbers(v: np.ndarray) -> list[bytes]:
                                                option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
 
 
-def write_log(path: Path, trace, metadata: dict[str, dict[str, str]]) -> None:
-    """Write the trace as log.mcap. metadata: name -> {key: value} records (e.g. the resolved spec)."""
+def encode_messages(trace) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
+    """The log's channels (schema, topic, encoding) and its messages (channel id, sequence, log time ns,
+    JSON), in time order: each step's /neuralpd/step message, then its /neuralpd/weights message."""
+    topics = [(Schema(id=1, name="neuralpd.Step", encoding="jsonschema", data=json.dumps(STEP_SCHEMA).encode()),
+               STEP_TOPIC, "json")]
+    n_weights = trace.weights.shape[2]
+    t = _json_numbers(trace.t)
+    fields = [_json_rows(a) for a in (trace.x, trace.x_ref, trace.e, trace.u, trace.q, trace.qdot)]
+    stamps = [_ns(v) for v in trace.t.tolist()]
+    if not n_weights:
+        return topics, [(1, k, stamps[k], STEP_JSON % row) for k, row in enumerate(zip(t, *fields))]
+    topics.append((Schema(id=2, name="neuralpd.Weights", encoding="jsonschema",
+                          data=json.dumps(_weights_schema(n_weights)).encode()), WEIGHTS_TOPIC, "json"))
+    wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
+    messages = []
+    for k, row in enumerate(zip(t, *fields)):
+        messages.append((1, k, stamps[k], STEP_JSON % row))
+        messages.append((2, k, stamps[k], WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k])))
+    return topics, messages
+
+
+def write_log(path: Path, trace, metadata: dict[str, dict[str, str]], bulk: bool = True) -> None:
+    """Write the trace as log.mcap. metadata: name -> {key: value} records (e.g. the resolved spec).
+
+    bulk=False writes through mcap's own Writer, message by message: the reference for the bulk path.
+    """
+    topics, messages = encode_messages(trace)
     with open(path, "wb") as f:
+        if bulk:
+            write_mcap(f, topics, messages, metadata, library=LIBRARY)
+            return
         writer = Writer(f, compression=CompressionType.ZSTD)
-        writer.start(profile="", library="neuralpd")
-        step_channel = writer.register_channel(
-            topic=STEP_TOPIC, message_encoding="json",
-            schema_id=writer.register_schema("neuralpd.Step", "jsonschema", json.dumps(STEP_SCHEMA).encode()))
-        n_weights = trace.weights.shape[2]
-        if n_weights:
-            weights_channel = writer.register_channel(
-                topic=WEIGHTS_TOPIC, message_encoding="json",
-                schema_id=writer.register_schema("neuralpd.Weights", "jsonschema",
-                                                 json.dumps(_weights_schema(n_weights)).encode()))
-            wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
-        t = _json_numbers(trace.t)
-        fields = [_json_rows(a) for a in (trace.x, trace.x_ref, trace.e, trace.u, trace.q, trace.qdot)]
-        stamps = [_ns(v) for v in trace.t.tolist()]
-        for k, row in enumerate(zip(t, *fields)):
-            writer.add_message(step_channel, log_time=stamps[k], publish_time=stamps[k], sequence=k,
-                               data=STEP_JSON % row)
-            if n_weights:
-                writer.add_message(weights_channel, log_time=stamps[k], publish_time=stamps[k], sequence=k,
-                                   data=WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k]))
+        writer.start(profile="", library=LIBRARY)
+        for schema, topic, encoding in topics:
+            writer.register_channel(topic, encoding, writer.register_schema(schema.name, schema.encoding, schema.data))
+        for channel, sequence, stamp, data in messages:
+            writer.add_message(channel, log_time=stamp, publish_time=stamp, sequence=sequence, data=data)
         for name, record in metadata.items():
             writer.add_metadata(name, record)
         writer.finish()
 
 
+LIBRARY = "neuralpd"
 STEP_JSON = b'{"t":%b,"x":[%b],"x_ref":[%b],"e":[%b],"u":[%b],"q":[%b],"qdot":[%b]}'
 WEIGHTS_JSON = b'{"t":%b,"x":[%b],"y":[%b],"z":[%b]}'
 

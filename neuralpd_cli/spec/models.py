@@ -222,7 +222,6 @@ class MNPDEKF(EKF):
 class _Neural(Strict):
     init: Init = Field(UniformInit(kind="uniform"), description="initial weights (default U[0, 1) from the seed)")
     trainer: Literal["ekf", "gd"] = Field("ekf", description="ekf (the paper) or plain gradient descent")
-    lr: Positive = Field(0.1, description="learning rate of trainer: gd")
 
     @model_validator(mode="after")
     def _init_shape(self):
@@ -249,6 +248,7 @@ class SNPD(_Neural):
     ekf: SNPDEKF = SNPDEKF()
     alpha: Positive = Field(1.0, description="output scale: u = alpha tanh(v)")
     clip_weights: bool = Field(True, description="set negative weights to 0 after each update (published code)")
+    lr: Positive = Field(1000.0, description="learning rate of trainer: gd (studies/ekf_vs_gd.py)")
 
 
 class MNPD(_Neural):
@@ -257,6 +257,7 @@ class MNPD(_Neural):
     hidden: int = Field(10, ge=1, le=200, description="hidden tanh nodes")
     output: Literal["tanh", "linear"] = Field("tanh", description="tanh (published code) or linear (Eq. 9)")
     ekf: MNPDEKF = MNPDEKF()
+    lr: Positive = Field(1.0, description="learning rate of trainer: gd (10 diverges; studies/ekf_vs_gd.py)")
 
 
 Controller = Annotated[Union[PID, SNAPID, SNPD, MNPD], Field(discriminator="kind")]

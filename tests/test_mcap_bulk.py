@@ -1,0 +1,72 @@
+"""The bulk MCAP writer (fast path) writes the very bytes of mcap's own Writer (reference path)."""
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from neuralpd_cli.experiment import simulate_spec
+from neuralpd_cli.outputs import mcap_log
+
+
+@pytest.mark.parametrize("controller,duration", [("pid", 3.0), ("snpd", 8.0), ("mnpd", 0.001)])
+def test_bulk_and_library_writers_give_identical_files(tmp_path, make_spec, controller, duration):
+    trace = simulate_spec(make_spec(duration=duration, controller={"kind": controller}))
+    meta = {"neuralpd.spec": {"yaml": "a: 1\n"}, "neuralpd.run": {"seed": "0"}}
+    mcap_log.write_log(tmp_path / "bulk.mcap", trace, meta, bulk=True)
+    mcap_log.write_log(tmp_path / "library.mcap", trace, meta, bulk=False)
+    bulk, library = (tmp_path / "bulk.mcap").read_bytes(), (tmp_path / "library.mcap").read_bytes()
+    assert len(bulk) == len(library) and bulk == library
+    with open(tmp_path / "bulk.mcap", "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        stats = reader.get_summary().statistics
+        assert stats.message_count == trace.steps * (2 if controller != "pid" else 1)
+        times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=True)]
+        assert times == sorted(times)
+    assert (duration < 5) or stats.chunk_count > 1  # the long run crosses chunk boundaries
+
+
+def test_empty_trace(tmp_path, make_spec):
+    trace = simulate_spec(make_spec(duration=0.001))
+    for field in ("t", "x", "x_ref", "u", "q", "qdot", "weights"):
+        setattr(trace, field, getattr(trace, field)[:0])
+    mcap_log.write_log(tmp_path / "bulk.mcap", trace, {}, bulk=True)
+    mcap_log.write_log(tmp_path / "library.mcap", trace, {}, bulk=False)
+    assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "library.mcap").read_bytes()
+    assert len(mcap_log.read_log(tmp_path / "bulk.mcap")["t"]) == 0
+
+
+def library_bytes(topics, messages, metadata):
+    import io
+
+    from mcap.writer import CompressionType, Writer
+
+    f = io.BytesIO()
+    w = Writer(f, compression=CompressionType.ZSTD)
+    w.start(profile="", library="neuralpd")
+    for schema, topic, encoding in topics:
+        w.register_channel(topic, encoding, w.register_schema(schema.name, schema.encoding, schema.data))
+    for channel, sequence, stamp, data in messages:
+        w.add_message(channel, log_time=stamp, publish_time=stamp, sequence=sequence, data=data)
+    for name, record in metadata.items():
+        w.add_metadata(name, record)
+    w.finish()
+    return f.getvalue()
+
+
+def test_chunk_boundaries_match_the_library_writer():
+    """Around the message count at which the last message closes a chunk exactly."""
+    import io
+
+    from mcap.records import Schema
+
+    from neuralpd_cli.outputs.mcap_bulk import write_mcap
+
+    topics = [(Schema(id=1, name="a", encoding="jsonschema", data=b"{}"), "/a", "json"),
+              (Schema(id=2, name="b", encoding="jsonschema", data=b"{}"), "/b", "json")]
+    payload = b"x" * 1000
+    per_chunk = (1024 * 1024) // (22 + 9 + 1000) + 1
+    for n in (0, 1, per_chunk - 1, per_chunk, per_chunk + 1, 2 * per_chunk + 3):
+        messages = [(1 + k % 2, k, 1000 * k, payload) for k in range(n)]
+        f = io.BytesIO()
+        write_mcap(f, topics, messages, {"m": {"k": "v"}})
+        assert f.getvalue() == library_bytes(topics, messages, {"m": {"k": "v"}}), n
