@@ -6,16 +6,24 @@ from mcap.reader import make_reader
 
 from neuralpd_cli.experiment import simulate_spec
 from neuralpd_cli.outputs import mcap_log
+from neuralpd_cli.outputs.mcap_bulk import write_mcap
 
 
 @pytest.mark.parametrize("controller,duration", [("pid", 3.0), ("snpd", 8.0), ("mnpd", 0.001)])
 def test_bulk_and_library_writers_give_identical_files(tmp_path, make_spec, controller, duration):
     trace = simulate_spec(make_spec(duration=duration, controller={"kind": controller}))
     meta = {"neuralpd.spec": {"yaml": "a: 1\n"}, "neuralpd.run": {"seed": "0"}}
-    mcap_log.write_log(tmp_path / "bulk.mcap", trace, meta, bulk=True)
     mcap_log.write_log(tmp_path / "library.mcap", trace, meta, bulk=False)
+    topics, messages = mcap_log.encode_messages(trace)
+    with open(tmp_path / "bulk.mcap", "wb") as f:  # at the library's zstd level
+        write_mcap(f, topics, messages, meta, library=mcap_log.LIBRARY)
     bulk, library = (tmp_path / "bulk.mcap").read_bytes(), (tmp_path / "library.mcap").read_bytes()
     assert len(bulk) == len(library) and bulk == library
+    # what runs write: the same file but for the chunks' compression level, so the same content
+    mcap_log.write_log(tmp_path / "fast.mcap", trace, meta, bulk=True)
+    fast, ref = mcap_log.read_log(tmp_path / "fast.mcap"), mcap_log.read_log(tmp_path / "library.mcap")
+    assert fast.keys() == ref.keys() and all(np.array_equal(fast[k], ref[k]) for k in fast)
+    assert mcap_log.read_metadata(tmp_path / "fast.mcap") == meta
     with open(tmp_path / "bulk.mcap", "rb") as f:
         reader = make_reader(f, validate_crcs=True)
         stats = reader.get_summary().statistics
@@ -29,7 +37,8 @@ def test_empty_trace(tmp_path, make_spec):
     trace = simulate_spec(make_spec(duration=0.001))
     for field in ("t", "x", "x_ref", "u", "q", "qdot", "weights"):
         setattr(trace, field, getattr(trace, field)[:0])
-    mcap_log.write_log(tmp_path / "bulk.mcap", trace, {}, bulk=True)
+    with open(tmp_path / "bulk.mcap", "wb") as f:
+        write_mcap(f, *mcap_log.encode_messages(trace), {}, library=mcap_log.LIBRARY)
     mcap_log.write_log(tmp_path / "library.mcap", trace, {}, bulk=False)
     assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "library.mcap").read_bytes()
     assert len(mcap_log.read_log(tmp_path / "bulk.mcap")["t"]) == 0
@@ -58,8 +67,6 @@ def test_chunk_boundaries_match_the_library_writer():
     import io
 
     from mcap.records import Schema
-
-    from neuralpd_cli.outputs.mcap_bulk import write_mcap
 
     topics = [(Schema(id=1, name="a", encoding="jsonschema", data=b"{}"), "/a", "json"),
               (Schema(id=2, name="b", encoding="jsonschema", data=b"{}"), "/b", "json")]

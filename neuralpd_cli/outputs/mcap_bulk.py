@@ -23,6 +23,7 @@ from mcap.records import (
 from mcap.writer import MCAP0_MAGIC
 
 CHUNK_SIZE = 1024 * 1024  # mcap.writer.Writer's default
+LIBRARY_LEVEL = 3  # zstandard.compress's default level, which mcap.writer.Writer uses
 _MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log time, publish time
 
 
@@ -41,13 +42,15 @@ def _message_index(channel_id: int, entries: np.ndarray) -> bytes:
 
 def write_mcap(stream: BinaryIO, topics: Sequence[tuple[Schema, str, str]],
                messages: Sequence[tuple[int, int, int, bytes]], metadata: dict[str, dict[str, str]],
-               library: str = "neuralpd") -> None:
+               library: str = "neuralpd", level: int = LIBRARY_LEVEL) -> None:
     """Write a whole MCAP file.
 
     topics: (schema, topic, message_encoding) per channel; schema and channel ids are 1, 2, ... in order.
     messages: (channel_id, sequence, log_time, data) in log-time order; publish_time = log_time.
     metadata: name -> {key: value}, written as Writer.add_metadata before finish() would write them.
+    level: zstd level of the chunks; at LIBRARY_LEVEL the file is byte for byte Writer's.
     """
+    compressor = zstandard.ZstdCompressor(level=level)
     out = [MCAP0_MAGIC, _records(Header(profile="", library=library))]
     offset = len(out[0]) + len(out[1])
     schemas, channels = [], []
@@ -61,7 +64,7 @@ def write_mcap(stream: BinaryIO, topics: Sequence[tuple[Schema, str, str]],
     def finalize(pending, index, start, end):
         nonlocal offset
         data = b"".join(pending)
-        compressed = zstandard.compress(data)
+        compressed = compressor.compress(data)
         chunk = _records(Chunk(compression="zstd", data=compressed, message_start_time=start, message_end_time=end,
                                uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data)))
         chunk_start = offset
