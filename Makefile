@@ -25,9 +25,9 @@ test: setup
 bench: setup
 	$(BIN)/python benchmarks/bench_loop.py
 
-# numba's on-disk cache does not notice edits to a function's callees in other files: clear it after such edits.
+# numba's compiled closed loop, keyed on a hash of the source (neuralpd_cli/_numba_cache.py)
 clean-cache:
-	find neuralpd_cli -name '*.nbi' -delete -o -name '*.nbc' -delete
+	rm -rf $${XDG_CACHE_HOME:-$$HOME/.cache}/neuralpd
 
 clean: clean-cache
 	rm -rf $(VENV) .pytest_cache *.egg-info
