@@ -35,7 +35,7 @@ def simulate_spec(spec: Spec, path: str = "auto") -> Trace:
 def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
     spec_yaml = dump_spec(spec)
     (directory / "config.yaml").write_text(spec_yaml)
-    tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, spec.dt))
+    tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
     if trace.final_weights.size:
         weights.write_weights(directory, spec.controller.kind, trace.final_weights, trace.initial_weights)
     if spec.output.mcap:
@@ -119,7 +119,7 @@ class SeedsResult:
 def _run_one_seed(args) -> tuple[int, str, dict]:
     spec, target = args
     result = run_experiment(spec, target)
-    return spec.seed, result.status, metrics.summarize(result.trace.e, spec.dt)
+    return spec.seed, result.status, metrics.summarize(result.trace.e, result.trace.t)
 
 
 def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: int | None = None,

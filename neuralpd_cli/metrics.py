@@ -23,9 +23,10 @@ def max_abs(e):
     return np.max(np.abs(e), axis=0)
 
 
-def iae(e, dt):
-    """Integral of |e| over time (m s), rectangle rule on the step grid."""
-    return np.sum(np.abs(e), axis=0) * dt
+def iae(e, t):
+    """Integral of |e| over time (m s): each sample holds for the time since the previous one
+    (t_0 = 0), so irregularly sampled logs are weighted right."""
+    return np.sum(np.abs(e) * np.diff(t, prepend=0.0)[:, None], axis=0)
 
 
 def settling_time(e, t, band=1e-3):
@@ -43,10 +44,10 @@ def settling_time(e, t, band=1e-3):
     return out
 
 
-def summarize(e: np.ndarray, dt: float) -> dict[str, np.ndarray]:
-    """Every measure of METRICS, each (3,) for e_x, e_y, e_z; NaN rows for an empty e.
-    e is sampled at t_k = k dt, k = 1..N."""
+def summarize(e: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
+    """Every measure of METRICS, each (3,) for e_x, e_y, e_z, of errors e (N, 3) sampled at t (N,);
+    NaN rows for an empty e."""
     if len(e) == 0:
         return {m: np.full(3, np.nan) for m in METRICS}
-    return {"rms": rms(e), "mad": mad(e), "medad": medad(e), "max_abs": max_abs(e), "iae": iae(e, dt),
-            "mean": np.mean(e, axis=0), "settle_1mm": settling_time(e, np.arange(1, len(e) + 1) * dt)}
+    return {"rms": rms(e), "mad": mad(e), "medad": medad(e), "max_abs": max_abs(e), "iae": iae(e, t),
+            "mean": np.mean(e, axis=0), "settle_1mm": settling_time(e, t)}

@@ -29,7 +29,7 @@ def one(args):
     trace = simulate_spec(spec)
     if trace.status != "ok":
         return None
-    s = metrics.summarize(trace.e, spec.dt)
+    s = metrics.summarize(trace.e, trace.t)
     return s["rms"], s["settle_1mm"]
 
 

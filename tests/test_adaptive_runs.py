@@ -11,13 +11,14 @@ from neuralpd_cli import metrics
 from neuralpd_cli.cli import app
 from neuralpd_cli.experiment import simulate_spec
 from neuralpd_cli.outputs import tables
-from paper_numbers import TABLES, printed
+from neuralpd_cli.paper.published import TABLES, printed
 
 
 @pytest.mark.parametrize("table,trajectory", [("table2", "circle"), ("table3", "rose")])
 def test_snapid_rows(make_spec, table, trajectory):
     spec = make_spec(robot={"chain": "published"}, trajectory={"kind": trajectory}, controller={"kind": "snapid"})
-    summary = metrics.summarize(simulate_spec(spec).e, spec.dt)
+    trace = simulate_spec(spec)
+    summary = metrics.summarize(trace.e, trace.t)
     for measure in ("rms", "mad"):
         assert [printed(v) for v in summary[measure]] == [printed(v) for v in TABLES[table]["SNA-PID"][measure]]
 

@@ -4,7 +4,7 @@ import pytest
 
 from neuralpd_cli import metrics
 from neuralpd_cli.experiment import simulate_spec
-from paper_numbers import TABLES, printed
+from neuralpd_cli.paper.published import TABLES, printed
 
 PAPER_PID = {"kind": "pid", "kp": 1.5, "ki": 0.001, "kd": 0.5}
 
@@ -14,7 +14,7 @@ def test_pid_rows(make_spec, table, trajectory):
     spec = make_spec(robot={"chain": "published"}, trajectory={"kind": trajectory}, controller=PAPER_PID)
     trace = simulate_spec(spec)
     assert trace.status == "ok" and trace.steps == 60000
-    summary = metrics.summarize(trace.e, spec.dt)
+    summary = metrics.summarize(trace.e, trace.t)
     for measure in ("rms", "mad"):
         got = [printed(v) for v in summary[measure]]
         assert got == [printed(v) for v in TABLES[table]["PID"][measure]], measure

@@ -72,8 +72,10 @@ def test_metrics_by_hand():
     from neuralpd_cli import metrics
 
     e = np.array([[0.0, -2e-3, 0.0], [0.0, 5e-4, 0.0], [0.0, 2e-3, 0.0], [4.0, 1e-4, 0.0]])
-    s = metrics.summarize(e, 0.5)
+    s = metrics.summarize(e, 0.5 * np.arange(1, 5))
     assert s["rms"][0] == 2.0 and s["max_abs"][0] == 4.0 and s["iae"][0] == 2.0
     assert s["mad"][0] == 1.5  # about the mean 1: 1, 1, 1, 3
     assert s["medad"][0] == 0.0  # about the median 0: 0, 0, 0, 4
     assert list(s["settle_1mm"]) == [np.inf, 2.0, 0.5]  # y leaves the band last at t = 1.5 s
+    irregular = metrics.summarize(e, np.array([0.1, 0.2, 1.2, 1.5]))
+    assert irregular["iae"][0] == pytest.approx(4.0 * 0.3, rel=1e-15)  # the last sample holds 0.3 s
