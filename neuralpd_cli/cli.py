@@ -142,5 +142,57 @@ def export(
     partial.replace(output)
 
 
+class Alignment(str, Enum):
+    own = "own"
+    paper = "paper"
+
+
+@app.command()
+def compare(
+    runs: Annotated[list[Path], typer.Argument(metavar="RUN...", help="run directories or multi-seed directories",
+                                               show_default=False)],
+    out: Annotated[Optional[Path], typer.Option("--out", help="directory to write; default runs/<UTC time>-compare")] = None,
+    align: Annotated[Alignment, typer.Option("--align", help="own: each run against its own reference; paper: the "
+                                                             "published tables' way")] = Alignment.own,
+    reference: Annotated[Optional[str], typer.Option("--reference", help="with --align paper: the run whose x_ref "
+                                                                         "every run is measured against")] = None,
+    until: Annotated[Optional[float], typer.Option("--until", help="with --align paper: keep t <= T (s)")] = None,
+):
+    """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
+    from neuralpd_cli.analysis.compare import compare as build, write_comparison
+    from neuralpd_cli.analysis.runs import RunLoadError
+    from neuralpd_cli.outputs import run_dir
+
+    try:
+        comparison = build(runs, align.value, reference, until)
+        final = out if out is not None else run_dir.default_run_dir(Path("runs"), "compare")
+        with run_dir.staged_dir(final) as staging:
+            write_comparison(comparison, staging)
+    except (RunLoadError, ValueError, run_dir.RunDirError) as exc:
+        _fail([str(exc)])
+    for note in comparison.notes:
+        typer.echo(f"note: {note}", err=True)
+    typer.echo(str(final))
+
+
+@app.command("import-logs")
+def import_logs(
+    path: Annotated[Path, typer.Argument(help="one of the authors' run folders (t, x, xd, e, q, qp .dat files), "
+                                              "or a tree of them such as `Experimental results`", show_default=False)],
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="directory to write; default runs/imported-<name> or runs/youbot-logs")] = None,
+):
+    """Import the authors' real youBot logs as run directories (measured, not simulated)."""
+    from neuralpd_cli import robot_logs
+    from neuralpd_cli.outputs.run_dir import RunDirError
+
+    try:
+        written = robot_logs.import_logs(path, out)
+    except (robot_logs.LogError, RunDirError) as exc:
+        _fail([str(exc)])
+    for directory in written:
+        typer.echo(str(directory))
+
+
 def main():
     app(prog_name="neuralpd")

@@ -2,6 +2,7 @@
 per sample (../shared/data/youbot-experiments/README.md)."""
 
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,3 +59,84 @@ def read_run(folder: Path) -> RobotRun:
         if len(m) != n:
             raise LogError(f"{folder / (stem + '.dat')}: {len(m)} samples, but t.dat has {n}")
     return RobotRun(folder, data["t"][:, 0], data["x"], data["xd"], data["e"], data["q"], data["qp"])
+
+
+# --- importing into run directories ------------------------------------------------------------
+
+# The authors' layout: Experimental results/{npd,pid}/Prueba_N, and `_Model test/Prueba_3 test K`
+# (sinusoid, SNPD). Prueba_N is trajectory N of their code.
+CONTROLLER_FOLDERS = {"npd": "snpd", "pid": "pid", "_Model test": "snpd"}
+TRAJECTORY_NUMBERS = {1: "line", 2: "zsine", 3: "circle", 4: "rose", 5: "trapezoid"}
+
+
+def describe(folder: Path) -> dict[str, str]:
+    """Controller and trajectory of one of the authors' run folders, from its place in their tree."""
+    folder = Path(folder)
+    parent = folder.parent.name
+    controller = CONTROLLER_FOLDERS.get(parent, "unknown")
+    if parent == "_Model test":
+        trajectory = "sinusoid"
+    else:
+        match = re.fullmatch(r"Prueba_(\d+)", folder.name)
+        trajectory = TRAJECTORY_NUMBERS.get(int(match.group(1)), "unknown") if match else "unknown"
+    return {"controller": controller, "trajectory": trajectory}
+
+
+def run_name(folder: Path) -> str:
+    """'npd/Prueba_4' -> 'npd-Prueba_4'; '_Model test/Prueba_3 test 1' -> 'Model-test-Prueba_3-test-1'."""
+    text = f"{Path(folder).parent.name}/{Path(folder).name}"
+    return re.sub(r"[^A-Za-z0-9_.]+", "-", text).strip("-_")
+
+
+def as_trace(run: RobotRun):
+    """The log as a Trace: x_ref = xd, q, qdot = qp, and u = J(q) qp, the end-effector velocity the
+    commanded joint velocities give on the published chain (J J+ = I makes it the controllers' u)."""
+    from neuralpd_cli.kinematics import analytic, youbot
+    from neuralpd_cli.simulation.loop import Trace
+
+    g = youbot.geometry("published")
+    u = np.array([analytic.position_jacobian(q, g) @ qp for q, qp in zip(run.q, run.qp)]).reshape(-1, 3)
+    empty = np.zeros((3, 0))
+    return Trace(t=run.t, x=run.x, x_ref=run.xd, u=u, q=run.q, qdot=run.qp, weights=np.zeros((len(run.t), 3, 0)),
+                 initial_weights=empty, final_weights=empty, steps_planned=len(run.t))
+
+
+def write_imported(directory: Path, run: RobotRun) -> None:
+    from neuralpd_cli import metrics
+    from neuralpd_cli.outputs import mcap_log, run_dir, tables
+
+    trace = as_trace(run)
+    source = {"source": "measured", "imported_from": str(run.folder.resolve()), **describe(run.folder)}
+    tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
+    mcap_log.write_log(directory / "log.mcap", trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}})
+    run_dir.write_json(directory / "run.json", {
+        "status": "ok", "steps": trace.steps, **source,
+        "note": "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
+        **run_dir.provenance()})
+
+
+def import_logs(path: Path, out: Path | None = None) -> list[Path]:
+    """Import one run folder, or every run folder below `path`, into run directories; returns them.
+
+    Everything is read and checked before anything is written; the output appears whole or not at all.
+    """
+    from neuralpd_cli.outputs import run_dir
+
+    path = Path(path)
+    if not path.exists():
+        raise LogError(f"{path}: no such file or directory")
+    folders = [path] if (path / "t.dat").exists() else run_folders(path)
+    if not folders:
+        raise LogError(f"{path}: no run folders (folders holding t.dat) below it")
+    runs = [read_run(f) for f in folders]
+    single = folders == [path]
+    final = Path(out) if out is not None else Path("runs") / (f"imported-{run_name(path)}" if single else "youbot-logs")
+    with run_dir.staged_dir(final) as staging:
+        if single:
+            write_imported(staging, runs[0])
+            return [final]
+        names = [run_name(f) for f in folders]
+        for name, run in zip(names, runs):
+            (staging / name).mkdir()
+            write_imported(staging / name, run)
+    return [final / name for name in names]
