@@ -58,20 +58,20 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
         ref = _find(runs, reference)
         until = np.inf if until is None else until
         groups = [_seed_logs(r) for r in runs]
-        ref_log = runs[ref].log  # a multi-seed reference contributes its representative seed's x_ref
-        values, stds = [], []
+        # one cut for every log compared (each seed of a multi-seed run too); a multi-seed reference
+        # contributes its representative seed's x_ref
+        flat = [runs[ref].log] + [log for logs in groups for log in logs]
+        errors, t = paper_errors(flat, 0, until)
+        values, stds, k = [], [], 1
         for logs in groups:
-            per_seed = []
-            for log in logs:
-                (e_ref, e), t = paper_errors([ref_log, log], 0, until)
-                per_seed.append(metrics.summarize(e, t))
+            per_seed = [metrics.summarize(e, t) for e in errors[k:k + len(logs)]]
+            k += len(logs)
             values.append({m: np.mean([s[m] for s in per_seed], axis=0) for m in per_seed[0]})
             with np.errstate(invalid="ignore"):
                 stds.append({m: np.std([s[m] for s in per_seed], axis=0, ddof=1) for m in per_seed[0]}
                             if len(per_seed) > 1 else None)
-        n = min(int(np.count_nonzero(r.log["t"] <= until)) for r in runs)
         comparison = Comparison(runs, values, stds,
-                                f"paper: t <= {until:g} s, cut to the shortest run ({n} samples), every run's "
+                                f"paper: t <= {until:g} s, cut to the shortest run ({len(t)} samples), every run's "
                                 f"error against {runs[ref].name}'s reference sample by sample")
     else:
         raise ValueError(f"--align {align}: expected own or paper")

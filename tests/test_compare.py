@@ -1,0 +1,167 @@
+"""neuralpd compare and import-logs: tables against hand-computed values, bold best, paper alignment,
+the real-robot Tables 4-6 in every printed digit, and clean refusals."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from conftest import require_shared_data
+from neuralpd_cli import metrics, robot_logs
+from neuralpd_cli.analysis.alignment import paper_errors
+from neuralpd_cli.analysis.compare import compare, markdown
+from neuralpd_cli.cli import app
+from neuralpd_cli.outputs import mcap_log
+from neuralpd_cli.paper.published import TABLES, printed
+
+SPEC = """\
+name: {name}
+duration: 1.0
+robot: {{chain: published}}
+trajectory: {{kind: circle}}
+controller: {controller}
+"""
+
+
+@pytest.fixture(scope="module")
+def small_runs(tmp_path_factory):
+    """A PID run, an SNPD run and a 3-seed SNPD directory, 1 s each."""
+    root = tmp_path_factory.mktemp("runs")
+    runner = CliRunner()
+    for name, controller, extra in [("pid", "{kind: pid}", []), ("snpd", "{kind: snpd}", []),
+                                    ("snpd3", "{kind: snpd}", ["--seeds", "3"])]:
+        spec = root / f"{name}.yaml"
+        spec.write_text(SPEC.format(name=name, controller=controller))
+        result = runner.invoke(app, ["run", str(spec), "--out", str(root / name), *extra])
+        assert result.exit_code == 0, result.output
+    return root
+
+
+def test_compare_tables_match_hand_computation(small_runs, tmp_path):
+    out = tmp_path / "cmp"
+    result = CliRunner().invoke(app, ["compare", str(small_runs / "pid"), str(small_runs / "snpd"),
+                                      str(small_runs / "snpd3"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert {p.name for p in out.iterdir()} >= {"comparison.csv", "comparison.md", "report.html", "response.png",
+                                              "response.svg", "tracking.png", "tracking.svg", "weights.svg"}
+    rows = list(csv.DictReader(open(out / "comparison.csv")))
+    assert list(rows[0]) == ["metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat"]
+    by = {(r["metric"], r["run"], r["stat"]): np.array([float(r[k]) for k in ("e_x", "e_y", "e_z")]) for r in rows}
+    log = mcap_log.read_log(small_runs / "pid" / "log.mcap")
+    e = log["x_ref"] - log["x"]
+    np.testing.assert_array_equal(by[("rms", "pid", "value")], np.sqrt(np.mean(e**2, axis=0)))
+    np.testing.assert_array_equal(by[("mad", "pid", "value")], np.mean(np.abs(e - e.mean(axis=0)), axis=0))
+    seeds = [mcap_log.read_log(small_runs / "snpd3" / f"seed-{s}" / "log.mcap") for s in range(3)]
+    rms = np.array([metrics.rms(s["x_ref"] - s["x"]) for s in seeds])
+    np.testing.assert_allclose(by[("rms", "snpd3", "mean")], rms.mean(axis=0), rtol=1e-14)
+    np.testing.assert_allclose(by[("rms", "snpd3", "std")], rms.std(axis=0, ddof=1), rtol=1e-12)
+    assert by[("rms", "snpd3", "mean")].tolist() == by[("rms", "snpd3", "mean")].tolist()
+    html = (out / "report.html").read_text()
+    assert "<svg" in html and "src=" not in html  # self-contained
+    assert "3 seeds" in (out / "comparison.md").read_text()
+
+
+def test_best_value_is_bold(small_runs):
+    c = compare([small_runs / "pid", small_runs / "snpd"])
+    md = markdown(c)
+    rms = np.array([v["rms"] for v in c.values])
+    rows = [line for line in md.splitlines() if line.startswith("| RMS") or line.startswith("|  |")][:2]
+    for a in range(3):
+        best = int(np.argmin(rms[:, a]))
+        cells = [row.split("|")[3 + a] for row in rows]
+        assert "**" in cells[best] and "**" not in cells[1 - best]
+        assert f"{rms[best, a]:.4e}" in cells[best]
+
+
+def test_paper_alignment_by_hand():
+    t1, t2 = np.array([0.0, 0.5, 1.0, 1.5, 2.0]), np.array([0.1, 0.6, 1.1, 1.6])
+    a = {"t": t1, "x": np.zeros((5, 3)), "x_ref": np.arange(15.0).reshape(5, 3)}
+    b = {"t": t2, "x": np.ones((4, 3)), "x_ref": np.full((4, 3), 99.0)}
+    (ea, eb), t = paper_errors([a, b], reference=0, until=1.2)  # a keeps 3 samples, b keeps 3
+    np.testing.assert_array_equal(t, [0.0, 0.5, 1.0])
+    np.testing.assert_array_equal(ea, a["x_ref"][:3])
+    np.testing.assert_array_equal(eb, a["x_ref"][:3] - 1.0)  # against a's reference, not b's
+
+
+def test_notes_for_different_runs(small_runs, tmp_path):
+    spec = tmp_path / "rose.yaml"
+    spec.write_text(SPEC.format(name="rose", controller="{kind: pid}").replace("circle", "rose")
+                    .replace("duration: 1.0", "duration: 0.5\ndt: 0.0005"))
+    assert CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "rose")]).exit_code == 0
+    notes = " ".join(compare([small_runs / "pid", tmp_path / "rose"]).notes)
+    assert "different trajectories (circle, rose)" in notes and "last different times" in notes
+    assert "different time bases" in notes
+
+
+def test_compare_refuses_bad_input(small_runs, tmp_path):
+    runner = CliRunner()
+    result = runner.invoke(app, ["compare", str(tmp_path), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "not a run directory" in result.stderr and not (tmp_path / "o").exists()
+    result = runner.invoke(app, ["compare", str(small_runs / "pid"), "--align", "paper", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "needs --reference" in result.stderr
+    result = runner.invoke(app, ["compare", str(small_runs / "pid"), "--align", "paper", "--reference", "nope"])
+    assert result.exit_code == 2 and "not one of the compared runs" in result.stderr
+
+
+REAL_TABLES = {  # table: ([(method, folder)], reference index, until)
+    "table4": ([("SNPD", "npd/Prueba_4"), ("PID", "pid/Prueba_4")], 0, 60.0),
+    "table5": ([("SNPD", "npd/Prueba_5"), ("PID", "pid/Prueba_5")], 0, 60.0),
+    "table6": ([("Test 1", "_Model test/Prueba_3 test 1"), ("Test 2", "_Model test/Prueba_3 test 2"),
+                ("Test 3", "_Model test/Prueba_3 test 3")], 0, 20.0),
+}
+
+
+@pytest.fixture(scope="module")
+def imported(tmp_path_factory):
+    root = robot_logs.logs_root()
+    require_shared_data(root)
+    out = tmp_path_factory.mktemp("imported") / "logs"
+    result = CliRunner().invoke(app, ["import-logs", str(root / "Experimental results"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+@pytest.mark.parametrize("table", sorted(REAL_TABLES))
+def test_real_robot_tables_in_every_printed_digit(imported, table, tmp_path):
+    entries, ref, until = REAL_TABLES[table]
+    names = [robot_logs.run_name(robot_logs.logs_root() / "Experimental results" / f) for _, f in entries]
+    out = tmp_path / "cmp"
+    result = CliRunner().invoke(app, ["compare", *(str(imported / n) for n in names), "--align", "paper",
+                                      "--reference", names[ref], "--until", str(until), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    rows = {(r["metric"], r["run"]): [float(r[k]) for k in ("e_x", "e_y", "e_z")]
+            for r in csv.DictReader(open(out / "comparison.csv"))}
+    for (method, _), name in zip(entries, names):
+        for measure in ("rms", "mad"):
+            assert [printed(v) for v in rows[(measure, name)]] == [printed(v) for v in TABLES[table][method][measure]]
+
+
+def test_imported_run_is_measured_and_its_own_summary(imported):
+    run = imported / "pid-Prueba_5"
+    record = json.loads((run / "run.json").read_text())
+    assert record["source"] == "measured" and record["controller"] == "pid" and record["trajectory"] == "trapezoid"
+    log = mcap_log.read_log(run / "log.mcap")
+    original = robot_logs.read_run(robot_logs.logs_root() / "Experimental results" / "pid" / "Prueba_5")
+    np.testing.assert_array_equal(log["q"], original.q)
+    np.testing.assert_array_equal(log["x_ref"], original.xd)
+    rms = metrics.rms(original.xd - original.x)
+    assert rms[1] == pytest.approx(6.1e-3, rel=0.05)  # own reference, whole log: not Table 5's 5.5684e-2
+    result = CliRunner().invoke(app, ["export", str(run), "--format", "csv"])
+    assert result.exit_code == 0 and len(result.stdout.splitlines()) == len(original.t) + 1
+
+
+def test_import_refuses_malformed_logs(tmp_path):
+    folder = tmp_path / "pid" / "Prueba_4"
+    folder.mkdir(parents=True)
+    for stem, rows in robot_logs.FILES.items():
+        np.savetxt(folder / f"{stem}.dat", np.zeros((rows, 4)))
+    (folder / "x.dat").write_text("1 2 three\n4 5 6\n7 8 9\n")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["import-logs", str(tmp_path), "--out", str(out)])
+    assert result.exit_code == 2 and "x.dat: not a numeric matrix" in result.stderr
+    assert not out.exists() and not list(tmp_path.glob(".out*"))
+    (folder / "x.dat").unlink()
+    result = CliRunner().invoke(app, ["import-logs", str(folder), "--out", str(out)])
+    assert result.exit_code == 2 and "x.dat: missing file" in result.stderr and not out.exists()
