@@ -5,7 +5,11 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/rose.yaml
 
-.PHONY: setup run test bench clean-cache clean
+# The authors' real youBot logs: a folder holding `Experimental results`.
+YOUBOT_LOGS ?= $(if $(wildcard ../shared/data/youbot-experiments/Experimental?results),../shared/data/youbot-experiments,)
+export YOUBOT_LOGS
+
+.PHONY: setup run test bench paper figures table2 table3 table4 table5 table6 robot-logs clean-cache clean
 
 setup: $(STAMP)
 
@@ -24,6 +28,23 @@ test: setup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_loop.py
+
+# The paper's Tables 2-6 and Figures 7-16 into runs/paper (report.md, report.html beside them).
+paper: setup robot-logs
+	$(BIN)/neuralpd paper --out runs/paper
+
+figures: setup robot-logs
+	$(BIN)/neuralpd paper --out runs/paper --only figures
+
+table2 table3: setup
+	$(BIN)/neuralpd paper --out runs/paper --only $@
+
+table4 table5 table6: setup robot-logs
+	$(BIN)/neuralpd paper --out runs/paper --only $@
+
+robot-logs:
+	@test -n "$(YOUBOT_LOGS)" -a -d "$(YOUBOT_LOGS)/Experimental results" || { \
+	  echo "YOUBOT_LOGS: set it to a folder holding 'Experimental results': clone the authors' GitHub repository JesusHernandezBarragan/Adaptive-neural-PD-controllers-for-mobile-manipulator-trajectory-tracking"; exit 2; }
 
 # numba's compiled closed loop, keyed on a hash of the source (neuralpd_cli/_numba_cache.py)
 clean-cache:

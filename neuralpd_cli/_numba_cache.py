@@ -1,8 +1,9 @@
 """Point numba's on-disk cache at a folder named by a hash of this package's source.
 
 numba invalidates a cached function only when its own file changes, not when a compiled function it
-calls (in another file) does, so a stale cache could run old maths. Keying the folder on all of the
-package's source makes any edit start from a fresh cache; NUMBA_CACHE_DIR set by the user wins.
+calls (in another file) does, so a stale cache could run old maths. Keying the folder on the source
+of every compiled module makes any edit to them start from a fresh cache; NUMBA_CACHE_DIR set by the
+user wins.
 """
 
 import hashlib
@@ -10,11 +11,12 @@ import os
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
+COMPILED = ("kinematics", "controllers", "simulation")  # the folders holding numba-compiled functions
 
 
 def source_hash() -> str:
     h = hashlib.sha256()
-    for path in sorted(PACKAGE.rglob("*.py")):
+    for path in sorted(p for folder in COMPILED for p in (PACKAGE / folder).rglob("*.py")):
         h.update(str(path.relative_to(PACKAGE)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]

@@ -194,5 +194,38 @@ def import_logs(
         typer.echo(str(directory))
 
 
+@app.command()
+def paper(
+    only: Annotated[Optional[str], typer.Option(
+        "--only", help="comma-separated targets among table2..table6 and figures (default: all)")] = None,
+    out: Annotated[Path, typer.Option("--out", help="where the tables, figures and report go")] = Path("runs/paper"),
+    logs: Annotated[Optional[Path], typer.Option(
+        "--logs", envvar="YOUBOT_LOGS", help="folder holding `Experimental results` (the authors' youBot logs)")] = None,
+):
+    """Rebuild the paper's Tables 2-6 and Figures 7-16, each number beside the published one."""
+    import sys
+    import time
+
+    from rich.console import Console
+
+    from neuralpd_cli import robot_logs
+    from neuralpd_cli.paper.build import TARGETS, build
+
+    targets = TARGETS if only is None else [t.strip() for t in only.split(",") if t.strip()]
+    unknown = [t for t in targets if t not in TARGETS]
+    if unknown:
+        _fail([f"--only: unknown target(s) {', '.join(unknown)}; expected {', '.join(TARGETS)}"])
+    logs = logs if logs is not None else (robot_logs.DEFAULT_LOGS if robot_logs.DEFAULT_LOGS.is_dir() else None)
+    console = Console(stderr=True)
+    start = time.perf_counter()
+    try:
+        with console.status("paper") as status:
+            progress = (lambda msg: status.update(f"paper: {msg}")) if sys.stderr.isatty() else (lambda msg: None)
+            build(out, targets, logs, progress=progress)
+    except FileNotFoundError as exc:
+        _fail([str(exc)])
+    typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
+
+
 def main():
     app(prog_name="neuralpd")

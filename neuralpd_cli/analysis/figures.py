@@ -16,6 +16,19 @@ STYLE = {"figure.dpi": 110, "savefig.dpi": 150, "axes.grid": True, "grid.alpha":
          "svg.fonttype": "none"}
 
 
+MAX_POINTS = 6000  # per line: a 60 s run at 1 kHz is drawn from every 10th sample
+
+
+def thin(log: dict) -> dict:
+    """The log at most MAX_POINTS samples long, keeping the first and last: figures look the same
+    and their SVGs stay small."""
+    n = len(log["t"])
+    if n <= MAX_POINTS:
+        return log
+    keep = np.unique(np.r_[np.arange(0, n, int(np.ceil(n / MAX_POINTS))), n - 1])
+    return {k: v[keep] for k, v in log.items()}
+
+
 def save(fig, stem: Path) -> list[Path]:
     """stem.png and stem.svg (SVG without a creation date, so the same figure gives the same bytes)."""
     stem.parent.mkdir(parents=True, exist_ok=True)
@@ -33,10 +46,12 @@ def response(runs, stem: Path, title: str = "") -> list[Path]:
         references = _distinct_references(runs)
         for a, ax in enumerate(axes):
             for k, (label, log) in enumerate(references):
+                log = thin(log)
                 ax.plot(log["t"], log["x_ref"][:, a], "k--", lw=1.0, alpha=0.8 if k == 0 else 0.5,
                         label=label if a == 0 else None)
             for run in runs:
-                ax.plot(run.log["t"], run.log["x"][:, a], label=run.label if a == 0 else None)
+                log = thin(run.log)
+                ax.plot(log["t"], log["x"][:, a], label=run.label if a == 0 else None)
             ax.set_ylabel(f"{AXES[a]} (m)")
             ax.set_title(f"({'ABC'[a]}) {AXES[a]}-axis", loc="left")
         axes[-1].set_xlabel("t (s)")
@@ -51,7 +66,7 @@ def tracking(runs, stem: Path, title: str = "") -> list[Path]:
     with plt.rc_context(STYLE):
         fig = plt.figure(figsize=(3.6 * n, 6.4))
         for k, run in enumerate(runs):
-            log = run.log
+            log = thin(run.log)
             ax = fig.add_subplot(2, n, k + 1, projection="3d")
             ax.plot(*log["x_ref"].T, "k--", lw=1.0, label="reference")
             ax.plot(*log["x"].T, lw=1.0, color=f"C{k}", label=run.label)
@@ -76,8 +91,9 @@ def joint_velocities(runs, stem: Path) -> list[Path]:
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(len(runs), 1, figsize=(7.5, 2.3 * len(runs)), sharex=True, squeeze=False)
         for ax, run in zip(axes[:, 0], runs):
+            log = thin(run.log)
             for j in range(8):
-                ax.plot(run.log["t"], run.log["qdot"][:, j], lw=0.9, label=JOINTS[j])
+                ax.plot(log["t"], log["qdot"][:, j], lw=0.9, label=JOINTS[j])
             ax.set_title(run.label, loc="left")
             ax.set_ylabel("qdot (m/s, rad/s)")
         axes[0, 0].legend(ncol=8, loc="upper right", fontsize=7)
@@ -94,9 +110,10 @@ def weights(runs, stem: Path) -> list[Path] | None:
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(len(adaptive), 3, figsize=(10, 2.5 * len(adaptive)), sharex=True, squeeze=False)
         for row, run in zip(axes, adaptive):
-            w = run.log["weights"]
+            log = thin(run.log)
+            w = log["weights"]
             for a, ax in enumerate(row):
-                ax.plot(run.log["t"], w[:, a, :], lw=0.8)
+                ax.plot(log["t"], w[:, a, :], lw=0.8)
                 ax.set_title(f"{run.label}: {AXES[a]} ({w.shape[2]} weights)", loc="left")
         for ax in axes[-1]:
             ax.set_xlabel("t (s)")

@@ -35,7 +35,7 @@ class LoadedRun:
     @property
     def label(self) -> str:
         method = CONTROLLER_NAMES.get(self.controller, self.controller)
-        return f"{method} ({self.name})" if method != self.name else method
+        return self.name if self.name.startswith(method) else f"{method} ({self.name})"
 
     @property
     def log(self) -> dict[str, np.ndarray]:

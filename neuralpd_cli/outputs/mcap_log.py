@@ -118,12 +118,13 @@ WEIGHTS_JSON = b'{"t":%b,"x":[%b],"y":[%b],"z":[%b]}'
 
 def read_log(path: Path) -> dict[str, np.ndarray]:
     """Per-step arrays from log.mcap: t (n,), x, x_ref, e, u (n, 3), q, qdot (n, 8), weights (n, 3, nw)."""
-    steps, weights = [], []
+    data = {STEP_TOPIC: [], WEIGHTS_TOPIC: []}
     with open(path, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=[STEP_TOPIC, WEIGHTS_TOPIC],
-                                                                  log_time_order=False):
-            record = json.loads(message.data)
-            (steps if channel.topic == STEP_TOPIC else weights).append(record)
+        for _, channel, message in make_reader(f).iter_messages(topics=list(data), log_time_order=False):
+            data[channel.topic].append(message.data)
+    # one JSON array of all messages, decoded in one call
+    steps = orjson.loads(b"[" + b",".join(data[STEP_TOPIC]) + b"]")
+    weights = orjson.loads(b"[" + b",".join(data[WEIGHTS_TOPIC]) + b"]")
     widths = {"x": 3, "x_ref": 3, "e": 3, "u": 3, "q": 8, "qdot": 8}
     out = {key: np.array([s[key] for s in steps], dtype=np.float64).reshape(len(steps), width)
            for key, width in widths.items()}
