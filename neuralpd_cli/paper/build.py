@@ -198,7 +198,7 @@ def make_figure(number: int, out: Path, cache: dict) -> Path:
     if table not in cache:
         cache[table] = figure_runs(out, table)
     runs = cache[table]
-    title = f"Figure {number}: {CAPTIONS[table].lower()}"
+    title = f"Figure {number}: {CAPTIONS[table][0].lower()}{CAPTIONS[table][1:]}"
     stem = out / "figures" / f"figure{number}"
     (figures.response if kind == "response" else figures.tracking)(runs, stem, title=title)
     return stem.with_suffix(".png")
