@@ -200,7 +200,8 @@ def paper(
         "--only", help="comma-separated targets among table2..table6 and figures (default: all)")] = None,
     out: Annotated[Path, typer.Option("--out", help="where the tables, figures and report go")] = Path("runs/paper"),
     logs: Annotated[Optional[Path], typer.Option(
-        "--logs", envvar="YOUBOT_LOGS", help="folder holding `Experimental results` (the authors' youBot logs)")] = None,
+        "--logs", help="folder holding `Experimental results` (the authors' youBot logs); default $YOUBOT_LOGS, "
+                       "else ../shared/data/youbot-experiments")] = None,
 ):
     """Rebuild the paper's Tables 2-6 and Figures 7-16, each number beside the published one."""
     import sys
@@ -215,7 +216,7 @@ def paper(
     unknown = [t for t in targets if t not in TARGETS]
     if unknown:
         _fail([f"--only: unknown target(s) {', '.join(unknown)}; expected {', '.join(TARGETS)}"])
-    logs = logs if logs is not None else (robot_logs.DEFAULT_LOGS if robot_logs.DEFAULT_LOGS.is_dir() else None)
+    logs = logs if logs is not None else robot_logs.logs_root()
     console = Console(stderr=True)
     start = time.perf_counter()
     try:

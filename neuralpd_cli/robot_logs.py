@@ -28,8 +28,8 @@ class RobotRun:
 
 
 def logs_root() -> Path:
-    """The folder holding `Experimental results`: $YOUBOT_LOGS, else the shared copy."""
-    return Path(os.environ.get("YOUBOT_LOGS", DEFAULT_LOGS))
+    """The folder holding `Experimental results`: $YOUBOT_LOGS (when set and not empty), else the shared copy."""
+    return Path(os.environ.get("YOUBOT_LOGS") or DEFAULT_LOGS)
 
 
 def run_folders(root: Path) -> list[Path]:

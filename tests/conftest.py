@@ -25,7 +25,7 @@ def rng():
 
 def require_shared_data(path):
     """Skip (saying why) when the authors' logs are absent, except under CI=true where that fails."""
-    if not path.is_dir():
+    if not (path / "Experimental results").is_dir():
         message = f"the authors' youBot logs are not at {path} (set YOUBOT_LOGS)"
         if os.environ.get("CI") == "true":
             pytest.fail(message)
