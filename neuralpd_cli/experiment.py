@@ -32,6 +32,13 @@ def simulate_spec(spec: Spec, path: str = "auto") -> Trace:
     return simulate(spec, controller, reference_for(spec), path=path)
 
 
+def limit_counts(trace: Trace) -> dict:
+    """Steps per joint at which a speed limit clipped the command, or a joint stood at a position limit."""
+    first = np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1))
+    return {"saturated_steps": trace.saturated.sum(axis=0).tolist(), "at_limit_steps": trace.at_limit.sum(axis=0).tolist(),
+            "first_t": float(trace.t[first[0]]) if len(first) else None}
+
+
 def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
     spec_yaml = dump_spec(spec)
     (directory / "config.yaml").write_text(spec_yaml)
@@ -52,6 +59,7 @@ def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
         "backend": spec.backend,
         "controller": spec.controller.kind,
         "trajectory": spec.trajectory.kind,
+        **({"limits": limit_counts(trace)} if trace.saturated is not None else {}),
         **run_dir.provenance(),
     }
     run_dir.write_json(directory / "run.json", record)

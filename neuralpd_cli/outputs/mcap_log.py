@@ -14,6 +14,7 @@ from neuralpd_cli.outputs.mcap_bulk import write_mcap
 
 STEP_TOPIC = "/neuralpd/step"
 WEIGHTS_TOPIC = "/neuralpd/weights"
+LIMITS_TOPIC = "/neuralpd/limits"
 
 
 def _array(n: int, unit: str) -> dict:
@@ -33,6 +34,19 @@ STEP_SCHEMA = {
         "qdot": _array(8, "joint velocities (m/s, rad/s)"),
     },
     "required": ["t", "x", "x_ref", "e", "u", "q", "qdot"],
+}
+DISTURBED_FIELDS = {  # in step messages of runs with disturbance models
+    "x_measured": _array(3, "the position the controllers saw (m): x plus measurement noise"),
+    "qdot_applied": _array(8, "joint velocities that moved the joints, after delay, saturation, actuator, floor"),
+}
+LIMITS_SCHEMA = {
+    "title": "neuralpd.Limits",
+    "type": "object",
+    "description": "one message per step at which a joint was at a speed or position limit",
+    "properties": {"t": {"type": "number", "description": "s"},
+                   "saturated": {"type": "array", "items": {"type": "boolean"}, "description": "per joint"},
+                   "at_limit": {"type": "array", "items": {"type": "boolean"}, "description": "per joint"}},
+    "required": ["t", "saturated", "at_limit"],
 }
 
 
@@ -69,23 +83,36 @@ def _json_numbers(v: np.ndarray) -> list[bytes]:
 
 def encode_messages(trace) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
     """The log's channels (schema, topic, encoding) and its messages (channel id, sequence, log time ns,
-    JSON), in time order: each step's /neuralpd/step message, then its /neuralpd/weights message."""
-    topics = [(Schema(id=1, name="neuralpd.Step", encoding="jsonschema", data=json.dumps(STEP_SCHEMA).encode()),
+    JSON), in time order: each step's /neuralpd/step message, then its /neuralpd/weights message, then
+    (at a limit) its /neuralpd/limits message."""
+    disturbed = trace.qdot_applied is not None
+    step_schema = STEP_SCHEMA if not disturbed else {
+        **STEP_SCHEMA, "properties": {**STEP_SCHEMA["properties"], **DISTURBED_FIELDS}}
+    topics = [(Schema(id=1, name="neuralpd.Step", encoding="jsonschema", data=json.dumps(step_schema).encode()),
                STEP_TOPIC, "json")]
-    n_weights = trace.weights.shape[2]
     t = _json_numbers(trace.t)
-    fields = [_json_rows(a) for a in (trace.x, trace.x_ref, trace.e, trace.u, trace.q, trace.qdot)]
     stamps = [_ns(v) for v in trace.t.tolist()]
-    if not n_weights:
-        return topics, [(1, k, stamps[k], STEP_JSON % row) for k, row in enumerate(zip(t, *fields))]
-    topics.append((Schema(id=2, name="neuralpd.Weights", encoding="jsonschema",
-                          data=json.dumps(_weights_schema(n_weights)).encode()), WEIGHTS_TOPIC, "json"))
-    wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
-    messages = []
-    for k, row in enumerate(zip(t, *fields)):
-        messages.append((1, k, stamps[k], STEP_JSON % row))
-        messages.append((2, k, stamps[k], WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k])))
-    return topics, messages
+    fields = [_json_rows(a) for a in (trace.x, trace.x_ref, trace.e, trace.u, trace.q, trace.qdot)]
+    if disturbed:
+        fields += [_json_rows(trace.x_measured), _json_rows(trace.qdot_applied)]
+    template = STEP_JSON if not disturbed else STEP_JSON[:-1] + b',"x_measured":[%b],"qdot_applied":[%b]}'
+    per_step = [[(1, k, stamps[k], template % row)] for k, row in enumerate(zip(t, *fields))]
+    n_weights = trace.weights.shape[2]
+    if n_weights:
+        channel = len(topics) + 1
+        topics.append((Schema(id=channel, name="neuralpd.Weights", encoding="jsonschema",
+                              data=json.dumps(_weights_schema(n_weights)).encode()), WEIGHTS_TOPIC, "json"))
+        wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
+        for k, messages in enumerate(per_step):
+            messages.append((channel, k, stamps[k], WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k])))
+    if trace.saturated is not None:
+        channel = len(topics) + 1
+        topics.append((Schema(id=channel, name="neuralpd.Limits", encoding="jsonschema",
+                              data=json.dumps(LIMITS_SCHEMA).encode()), LIMITS_TOPIC, "json"))
+        for n, k in enumerate(np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1)).tolist()):
+            per_step[k].append((channel, n, stamps[k], orjson.dumps(
+                {"t": float(trace.t[k]), "saturated": trace.saturated[k].tolist(), "at_limit": trace.at_limit[k].tolist()})))
+    return topics, [m for messages in per_step for m in messages]
 
 
 def write_log(path: Path, trace, metadata: dict[str, dict[str, str]], bulk: bool = True) -> None:
@@ -117,7 +144,8 @@ WEIGHTS_JSON = b'{"t":%b,"x":[%b],"y":[%b],"z":[%b]}'
 
 
 def read_log(path: Path) -> dict[str, np.ndarray]:
-    """Per-step arrays from log.mcap: t (n,), x, x_ref, e, u (n, 3), q, qdot (n, 8), weights (n, 3, nw)."""
+    """Per-step arrays from log.mcap: t (n,), x, x_ref, e, u (n, 3), q, qdot (n, 8), weights (n, 3, nw);
+    with disturbance models also x_measured (n, 3) and qdot_applied (n, 8)."""
     data = {STEP_TOPIC: [], WEIGHTS_TOPIC: []}
     with open(path, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(topics=list(data), log_time_order=False):
@@ -126,6 +154,8 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
     steps = orjson.loads(b"[" + b",".join(data[STEP_TOPIC]) + b"]")
     weights = orjson.loads(b"[" + b",".join(data[WEIGHTS_TOPIC]) + b"]")
     widths = {"x": 3, "x_ref": 3, "e": 3, "u": 3, "q": 8, "qdot": 8}
+    if steps and "qdot_applied" in steps[0]:
+        widths.update(x_measured=3, qdot_applied=8)
     out = {key: np.array([s[key] for s in steps], dtype=np.float64).reshape(len(steps), width)
            for key, width in widths.items()}
     out["t"] = np.array([s["t"] for s in steps], dtype=np.float64)

@@ -263,6 +263,88 @@ class MNPD(_Neural):
 Controller = Annotated[Union[PID, SNAPID, SNPD, MNPD], Field(discriminator="kind")]
 
 
+# --- disturbances and unmodeled dynamics ------------------------------------------------------------
+
+# youBot limits in this model's joint convention (approximate: the datasheet's ranges about the
+# candle pose theta = (0, pi/2, 0, pi/2, 0)); override them for a particular robot.
+YOUBOT_MAX_SPEED = [0.8, 0.8, 1.0, 1.57, 1.57, 1.57, 1.57, 1.57]  # m/s (base x, y), rad/s
+YOUBOT_ARM_LOWER = [-2.95, 0.44, -2.64, -0.22, -2.92]  # rad, theta_1..theta_5
+YOUBOT_ARM_UPPER = [2.95, 3.14, 2.55, 3.36, 2.92]
+
+
+class MeasurementNoise(Strict):
+    """Gaussian noise on the measured end-effector position: the controllers see x + n, the
+    metrics the true x."""
+    kind: Literal["measurement_noise"]
+    std: _vector(3, "x, y, z", broadcast=True) = Field(description="standard deviation per axis (m)")
+
+    @field_validator("std")
+    @classmethod
+    def _non_negative(cls, v):
+        if min(v) < 0:
+            raise ValueError("std must be >= 0")
+        return v
+
+
+class Floor(Strict):
+    """A rough floor: the base's velocities are perturbed by coloured noise, an Ornstein-Uhlenbeck
+    process with stationary standard deviation `std` per base joint and correlation time `tau`."""
+    kind: Literal["floor"]
+    std: _vector(3, "x_b, y_b, theta_b", broadcast=True) = Field(description="m/s, m/s, rad/s")
+    tau: Positive = Field(0.2, description="correlation time (s)")
+
+    @field_validator("std")
+    @classmethod
+    def _non_negative(cls, v):
+        if min(v) < 0:
+            raise ValueError("std must be >= 0")
+        return v
+
+
+class Actuator(Strict):
+    """Unmodeled actuator dynamics: each joint follows gain * command through a first-order lag."""
+    kind: Literal["actuator"]
+    tau: float = Field(0.0, ge=0, description="lag time constant (s); 0 for none")
+    gain: _vector(8, "one per joint", broadcast=True) = Field(1.0, description="steady-state gain per joint")
+
+
+class Delay(Strict):
+    """Commands reach the plant `steps` steps late (zero velocity until the first arrives)."""
+    kind: Literal["delay"]
+    steps: int = Field(ge=1, le=100000)
+
+
+class Saturation(Strict):
+    """Joint-velocity limits; a command past one is clipped to it, and the step is logged."""
+    kind: Literal["saturation"]
+    max_speed: _vector(8, "one per joint", broadcast=True) = Field(
+        YOUBOT_MAX_SPEED, description="|qdot_i| limit (m/s, rad/s); youBot values by default")
+
+    @field_validator("max_speed")
+    @classmethod
+    def _positive(cls, v):
+        if min(v) <= 0:
+            raise ValueError("max_speed must be > 0")
+        return v
+
+
+class JointLimits(Strict):
+    """The arm's joint position limits; a joint reaching one stops there, and the step is logged."""
+    kind: Literal["joint_limits"]
+    lower: _vector(5, "theta_1..theta_5") = YOUBOT_ARM_LOWER
+    upper: _vector(5, "theta_1..theta_5") = YOUBOT_ARM_UPPER
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if any(lo >= hi for lo, hi in zip(self.lower, self.upper)):
+            raise ValueError("each lower limit must be below its upper limit")
+        return self
+
+
+Disturbance = Annotated[Union[MeasurementNoise, Floor, Actuator, Delay, Saturation, JointLimits],
+                        Field(discriminator="kind")]
+
+
 # --- run-level ----------------------------------------------------------------------------------
 
 class Divergence(Strict):
@@ -273,6 +355,7 @@ class Divergence(Strict):
 class Output(Strict):
     root: str = Field("runs", description="where run directories go when --out is not given")
     mcap: bool = Field(True, description="write log.mcap")
+    rerun: bool = Field(False, description="write recording.rrd, a 3D recording for the rerun viewer")
 
 
 class Spec(Strict):
@@ -285,6 +368,7 @@ class Spec(Strict):
     redundancy: Redundancy = Redundancy()
     trajectory: Trajectory
     controller: Controller
+    disturbance: list[Disturbance] = Field(default_factory=list, description="disturbance models, each kind once")
     divergence: Divergence = Divergence()
     output: Output = Output()
 
@@ -302,6 +386,15 @@ class Spec(Strict):
             if abs(n - round(n)) > 1e-9 * max(1.0, n):
                 raise ValueError(f"duration / dt = {n:.12g} is not a whole number of steps")
         return dt
+
+    @field_validator("disturbance")
+    @classmethod
+    def _each_kind_once(cls, models):
+        kinds = [m.kind for m in models]
+        repeated = sorted({k for k in kinds if kinds.count(k) > 1})
+        if repeated:
+            raise ValueError(f"each disturbance kind may appear once; repeated: {', '.join(repeated)}")
+        return models
 
     @field_validator("trajectory")
     @classmethod
