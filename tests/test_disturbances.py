@@ -55,9 +55,10 @@ def test_actuator_lag_step_response():
     command = np.ones(8)
     inf = np.full(8, np.inf)
     responses = []
+    applied = np.empty(8)
     for k in range(200):
-        q, applied = plant_step(k, q, command, dt, 0, np.zeros((1, 8)), inf, lag, np.full(8, gain), v,
-                                np.zeros((200, 3)), -inf, inf, np.zeros(8, bool), np.zeros(8, bool))
+        plant_step(k, q, command, dt, 0, np.zeros((1, 8)), inf, lag, np.full(8, gain), v, np.zeros((200, 3)), -inf,
+                   inf, applied, np.zeros(8, bool), np.zeros(8, bool))
         responses.append(applied[0])
     n = np.arange(1, 201)
     np.testing.assert_allclose(responses, gain * (1 - lag**n), rtol=1e-12)

@@ -95,8 +95,7 @@ def _compiled_loop(q0, x_ref, dt, g, k0, grad_step, kind, params, state, w_at, m
         for a in range(3):
             for i in range(nw):
                 W[k, a, i] = state[a, w_at + i]
-        q, QA[k] = plant_step(k, q, qdot, dt, delay, buffer, speed_limit, lag, gain, v, floor, lower, upper,
-                              SAT[k], LIM[k])
+        plant_step(k, q, qdot, dt, delay, buffer, speed_limit, lag, gain, v, floor, lower, upper, QA[k], SAT[k], LIM[k])
     return x_ref.shape[0], OK
 
 
@@ -127,8 +126,12 @@ def _python_loop(kin, q0, x_ref, dt, k0, grad_step, controller: Controller, max_
             return k, reason
         X[k], U[k], Q[k], QD[k] = x, u, q, qdot
         W[k] = controller.weights
-        q, QA[k] = plant_step(k, q, qdot, dt, plant.delay, buffer, plant.max_speed, plant.lag, plant.gain, v,
-                              plant.floor, plant.lower, plant.upper, SAT[k], LIM[k])
+        if plant.identity:  # the same arithmetic as plant_step with no model, without a compiled call per step
+            q += dt * qdot
+            QA[k] = qdot
+        else:
+            plant_step(k, q, qdot, dt, plant.delay, buffer, plant.max_speed, plant.lag, plant.gain, v, plant.floor,
+                       plant.lower, plant.upper, QA[k], SAT[k], LIM[k])
     return x_ref.shape[0], OK
 
 

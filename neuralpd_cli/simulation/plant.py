@@ -29,6 +29,7 @@ class Plant:
     floor: np.ndarray  # (N, 3) base velocity perturbation per step
     noise: np.ndarray  # (N, 3) measurement noise per step
     logs_limits: bool  # saturation or joint limits are modelled
+    identity: bool  # no model at all: the joints follow the command exactly
 
     def state(self):
         """Fresh (delay buffer, actuator velocity) for one run."""
@@ -55,7 +56,7 @@ def build_plant(spec, n: int) -> Plant:
     inf = np.full(N_JOINTS, np.inf)
     plant = Plant(delay=0, max_speed=inf.copy(), lag=0.0, gain=np.ones(N_JOINTS), lower=-inf, upper=inf.copy(),
                   floor=np.zeros((n, 3)), noise=np.zeros((n, 3)),
-                  logs_limits="saturation" in models or "joint_limits" in models)
+                  logs_limits="saturation" in models or "joint_limits" in models, identity=not models)
     if "measurement_noise" in models:
         rng = seeding.stream(spec.seed, "disturbance.measurement_noise")
         plant.noise = rng.standard_normal((n, 3)) * np.asarray(models["measurement_noise"].std)
@@ -78,34 +79,26 @@ def build_plant(spec, n: int) -> Plant:
 
 
 @njit(cache=True)
-def plant_step(k, q, qdot_cmd, dt, delay, buffer, max_speed, lag, gain, v, floor, lower, upper, saturated, at_limit):
-    """Advance the joints one step under the disturbance models.
+def plant_step(k, q, qdot_cmd, dt, delay, buffer, max_speed, lag, gain, v, floor, lower, upper,
+               applied, saturated, at_limit):
+    """Advance the joints q (8,) one step under the disturbance models, in place.
 
-    Returns (q_next (8,), qdot_applied (8,)); buffer and v are the delay line and the actuator state,
-    updated in place; saturated, at_limit (8,) booleans are set for this step.
+    Writes applied (8,), the joint velocities that moved the joints, and this step's saturated and
+    at_limit (8,) flags; buffer and v (the delay line and the actuator state) are updated in place.
     """
-    n = q.shape[0]
-    if delay > 0:
-        slot = k % delay
-        command = buffer[slot].copy()  # the command of step k - delay (zeros before the first)
-        buffer[slot] = qdot_cmd
-    else:
-        command = qdot_cmd.copy()
-    applied = np.empty(n)
-    for i in range(n):
-        c = command[i]
+    slot = k % delay if delay > 0 else 0
+    for i in range(q.shape[0]):
+        c = qdot_cmd[i]
+        if delay > 0:  # the command of step k - delay (zeros before the first)
+            c, buffer[slot, i] = buffer[slot, i], c
         saturated[i] = abs(c) > max_speed[i]
         if saturated[i]:
             c = max_speed[i] if c > 0 else -max_speed[i]
         v[i] = lag * v[i] + (1.0 - lag) * (gain[i] * c)
-        applied[i] = v[i]
-    for i in range(3):
-        applied[i] += floor[k, i]
-    q_next = q + dt * applied
-    for i in range(n):
-        at_limit[i] = q_next[i] < lower[i] or q_next[i] > upper[i]
-        if q_next[i] < lower[i]:
-            q_next[i] = lower[i]
-        elif q_next[i] > upper[i]:
-            q_next[i] = upper[i]
-    return q_next, applied
+        applied[i] = v[i] + floor[k, i] if i < 3 else v[i]
+        q[i] += dt * applied[i]
+        at_limit[i] = q[i] < lower[i] or q[i] > upper[i]
+        if q[i] < lower[i]:
+            q[i] = lower[i]
+        elif q[i] > upper[i]:
+            q[i] = upper[i]
