@@ -9,7 +9,9 @@ CONFIG ?= configs/rose.yaml
 YOUBOT_LOGS ?= $(if $(wildcard ../shared/data/youbot-experiments/Experimental?results),../shared/data/youbot-experiments,)
 export YOUBOT_LOGS
 
-.PHONY: setup run test bench paper figures table2 table3 table4 table5 table6 robot-logs clean-cache clean
+ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
+
+.PHONY: setup run test bench robustness paper figures table2 table3 table4 table5 table6 robot-logs clean-cache clean
 
 setup: $(STAMP)
 
@@ -28,6 +30,15 @@ test: setup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_loop.py
+
+# SNPD against PID under the three conditions of Table 6, in simulation: 20 seeds each, then a
+# comparison report (runs/robustness/report).
+robustness: setup
+	rm -rf runs/robustness
+	@for name in $(ROBUSTNESS); do \
+	  $(BIN)/neuralpd run configs/robustness/$$name.yaml --seeds 20 --out runs/robustness/$$name > /dev/null || exit $$?; \
+	done
+	$(BIN)/neuralpd compare $(addprefix runs/robustness/,$(ROBUSTNESS)) --out runs/robustness/report
 
 # The paper's Tables 2-6 and Figures 7-16 into runs/paper (report.md, report.html beside them).
 paper: setup robot-logs

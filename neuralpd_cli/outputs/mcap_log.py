@@ -96,23 +96,34 @@ def encode_messages(trace) -> tuple[list[tuple[Schema, str, str]], list[tuple[in
     if disturbed:
         fields += [_json_rows(trace.x_measured), _json_rows(trace.qdot_applied)]
     template = STEP_JSON if not disturbed else STEP_JSON[:-1] + b',"x_measured":[%b],"qdot_applied":[%b]}'
-    per_step = [[(1, k, stamps[k], template % row)] for k, row in enumerate(zip(t, *fields))]
+    streams = [[(1, k, stamps[k], template % row) for k, row in enumerate(zip(t, *fields))]]
     n_weights = trace.weights.shape[2]
     if n_weights:
         channel = len(topics) + 1
         topics.append((Schema(id=channel, name="neuralpd.Weights", encoding="jsonschema",
                               data=json.dumps(_weights_schema(n_weights)).encode()), WEIGHTS_TOPIC, "json"))
         wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
-        for k, messages in enumerate(per_step):
-            messages.append((channel, k, stamps[k], WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k])))
+        streams.append([(channel, k, stamps[k], WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k])) for k in range(len(t))])
+    if len(streams) == 2:  # step, weights, step, weights, ...
+        messages = [m for pair in zip(*streams) for m in pair]
+    else:
+        messages = streams[0]
     if trace.saturated is not None:
         channel = len(topics) + 1
         topics.append((Schema(id=channel, name="neuralpd.Limits", encoding="jsonschema",
                               data=json.dumps(LIMITS_SCHEMA).encode()), LIMITS_TOPIC, "json"))
-        for n, k in enumerate(np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1)).tolist()):
-            per_step[k].append((channel, n, stamps[k], orjson.dumps(
-                {"t": float(trace.t[k]), "saturated": trace.saturated[k].tolist(), "at_limit": trace.at_limit[k].tolist()})))
-    return topics, [m for messages in per_step for m in messages]
+        steps = np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1)).tolist()
+        limits = {k: (channel, n, stamps[k], orjson.dumps({"t": float(trace.t[k]), "saturated": trace.saturated[k].tolist(),
+                                                          "at_limit": trace.at_limit[k].tolist()}))
+                  for n, k in enumerate(steps)}
+        per_step = len(streams)  # messages per step before the limits message
+        merged = []
+        for k in range(len(t)):
+            merged += messages[per_step * k:per_step * (k + 1)]
+            if k in limits:
+                merged.append(limits[k])
+        messages = merged
+    return topics, messages
 
 
 def write_log(path: Path, trace, metadata: dict[str, dict[str, str]], bulk: bool = True) -> None:
