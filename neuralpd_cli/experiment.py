@@ -8,6 +8,7 @@ import numpy as np
 
 from neuralpd_cli import metrics, seeding, trajectories
 from neuralpd_cli.controllers.dispatch import Controller
+from neuralpd_cli.kinematics.youbot import geometry
 from neuralpd_cli.outputs import mcap_log, run_dir, tables, weights
 from neuralpd_cli.simulation.loop import Trace, simulate
 from neuralpd_cli.spec.load import dump_spec
@@ -47,7 +48,8 @@ def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
         weights.write_weights(directory, spec.controller.kind, trace.final_weights, trace.initial_weights)
     if spec.output.mcap:
         mcap_log.write_log(directory / "log.mcap", trace,
-                           {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}})
+                           {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}},
+                           geometry=geometry(spec.robot.chain, spec.robot.d5))
     record = {
         "status": trace.status,
         "seed": spec.seed,

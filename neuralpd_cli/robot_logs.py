@@ -108,7 +108,10 @@ def write_imported(directory: Path, run: RobotRun) -> None:
     trace = as_trace(run)
     source = {"source": "measured", "imported_from": str(run.folder.resolve()), **describe(run.folder)}
     tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
-    mcap_log.write_log(directory / "log.mcap", trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}})
+    from neuralpd_cli.kinematics import youbot
+
+    mcap_log.write_log(directory / "log.mcap", trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
+                       geometry=youbot.geometry("published"))
     run_dir.write_json(directory / "run.json", {
         "status": "ok", "steps": trace.steps, **source,
         "note": "measured on the real youBot by the paper's authors; u is derived as J(q) qp",

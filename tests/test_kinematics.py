@@ -94,3 +94,14 @@ def test_published_chain_manipulability_ignores_base_and_theta1(rng):
     grad = analytic.manipulability_gradient(random_configs(rng, 1)[0], g, 1e-3)
     assert np.all(np.abs(grad[[0, 1, 2, 3, 7]]) < 1e-12)  # reference.md: only theta_2..theta_4 matter
 
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_link_frames_end_at_the_tool_point(chain, rng):
+    g = youbot.geometry(chain)
+    for q in random_configs(rng, 10):
+        poses = dh_reference.frame_poses(q, g)
+        np.testing.assert_allclose(poses[-1][:3, 3], analytic.fk_position(q, g), atol=1e-12)
+        np.testing.assert_allclose(poses[0][:3, 3], [q[0], q[1], 0.0], atol=1e-15)
+        for T in poses:  # proper rigid transforms
+            np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)

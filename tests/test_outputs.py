@@ -52,14 +52,41 @@ def test_mcap_is_self_describing(tmp_path):
     with open(out / "log.mcap", "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
-        (channel,) = summary.channels.values()
-        assert channel.topic == "/neuralpd/step" and channel.message_encoding == "json"
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert sorted(channels) == ["/neuralpd/step", "/tf"]
+        channel = channels["/neuralpd/step"]
+        assert channel.message_encoding == "json"
         schema = summary.schemas[channel.schema_id]
         assert schema.encoding == "jsonschema" and "qdot" in json.loads(schema.data)["properties"]
-        assert summary.statistics.message_count == 2000
+        assert summary.schemas[channels["/tf"].schema_id].name == "foxglove.FrameTransforms"
+        assert summary.statistics.channel_message_counts[channel.id] == 2000
+        assert summary.statistics.channel_message_counts[channels["/tf"].id] == 100  # 50 Hz over 2 s
         assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
     meta = mcap_log.read_metadata(out / "log.mcap")
     assert yaml.safe_load(meta["neuralpd.spec"]["yaml"]) == yaml.safe_load((out / "config.yaml").read_text())
+
+
+def test_frame_transforms_compose_to_the_tool_point(tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    out = run(tmp_path, "a")
+    log = mcap_log.read_log(out / "log.mcap")
+    with open(out / "log.mcap", "rb") as f:
+        tf = [(m.log_time, json.loads(m.data)) for _, _, m in make_reader(f).iter_messages(topics=["/tf"])]
+    for log_time, message in tf[::10]:
+        k = int(np.flatnonzero(np.round(log["t"] * 1e9).astype(np.int64) == log_time)[0])
+        T = np.eye(4)
+        names = ["world"]
+        for tr in message["transforms"]:
+            assert tr["parent_frame_id"] == names[-1]
+            names.append(tr["child_frame_id"])
+            local = np.eye(4)
+            r = tr["rotation"]
+            local[:3, :3] = Rotation.from_quat([r["x"], r["y"], r["z"], r["w"]]).as_matrix()
+            local[:3, 3] = [tr["translation"][a] for a in "xyz"]
+            T = T @ local
+        assert names[-1] == "arm_link_5"
+        np.testing.assert_allclose(T[:3, 3], log["x"][k], atol=1e-12)
 
 
 def test_export_rows_are_fk_of_their_joints(tmp_path):

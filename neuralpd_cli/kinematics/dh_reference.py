@@ -44,3 +44,21 @@ def end_effector_pose(q: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 def fk_position(q: np.ndarray, g: np.ndarray) -> np.ndarray:
     return end_effector_pose(q, g)[:3, 3]
+
+
+FRAME_NAMES = ("base_link", "arm_base", "arm_link_1", "arm_link_2", "arm_link_3", "arm_link_4", "arm_link_5")
+
+
+def frame_poses(q: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """World poses (7, 4, 4) of the platform, the arm base and the five DH link frames (the last one's
+    origin is the tool point): what a 3D view draws. The platform frame is Trans(x_b, y_b, 0) Rz(theta_b)
+    on both chains; the arm base sits where the chain puts it."""
+    base = trans(q[0], q[1], 0) @ rot_z(q[2])
+    offset = trans(g[G_OX], g[G_OY], g[G_OZ])
+    arm = trans(q[0], q[1], 0) @ offset @ rot_z(q[2]) if g[G_CHAIN] == CHAIN_PUBLISHED else base @ offset
+    poses = [base, arm]
+    T = arm
+    for theta, (a, alpha, d) in zip(q[3:8], dh_table(g)):
+        T = T @ dh_transform(theta, a, alpha, d)
+        poses.append(T)
+    return np.array(poses)

@@ -15,6 +15,8 @@ from neuralpd_cli.outputs.mcap_bulk import write_mcap
 STEP_TOPIC = "/neuralpd/step"
 WEIGHTS_TOPIC = "/neuralpd/weights"
 LIMITS_TOPIC = "/neuralpd/limits"
+TF_TOPIC = "/tf"
+TF_RATE = 50.0  # Hz: enough for the 3D panel, a fiftieth of the messages of 1 kHz
 
 
 def _array(n: int, unit: str) -> dict:
@@ -60,6 +62,57 @@ def _weights_schema(n: int) -> dict:
     }
 
 
+def _vector3(names: str) -> dict:
+    return {"type": "object", "properties": {n: {"type": "number"} for n in names}, "required": list(names)}
+
+
+FRAME_TRANSFORMS_SCHEMA = {  # Foxglove recognises the schema by its name, foxglove.FrameTransforms
+    "title": "foxglove.FrameTransforms",
+    "type": "object",
+    "properties": {"transforms": {"type": "array", "items": {
+        "type": "object",
+        "properties": {
+            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+            "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
+            "translation": _vector3("xyz"), "rotation": _vector3("xyzw")},
+        "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"]}}},
+    "required": ["transforms"],
+}
+
+
+def tf_steps(t: np.ndarray) -> np.ndarray:
+    """Indices of the steps that carry a /tf message: about TF_RATE per second."""
+    if len(t) < 2:
+        return np.arange(len(t))
+    stride = max(1, int(round(1.0 / (TF_RATE * float(np.median(np.diff(t)))))))
+    return np.arange(0, len(t), stride)
+
+
+def frame_transform_messages(trace, g: np.ndarray, stamps: list[int]) -> dict[int, bytes]:
+    """step index -> foxglove.FrameTransforms JSON: the chain world -> base_link -> arm_base ->
+    arm_link_1 .. arm_link_5 (the tool point), each link relative to its parent."""
+    from scipy.spatial.transform import Rotation
+
+    from neuralpd_cli.kinematics.dh_reference import FRAME_NAMES, frame_poses
+
+    steps = tf_steps(trace.t)
+    if not len(steps):
+        return {}
+    world = np.array([frame_poses(trace.q[k], g) for k in steps])  # (m, 7, 4, 4)
+    parents = np.concatenate([np.broadcast_to(np.eye(4), (len(steps), 1, 4, 4)), world[:, :-1]], axis=1)
+    local = np.linalg.inv(parents) @ world
+    quats = Rotation.from_matrix(local[..., :3, :3].reshape(-1, 3, 3)).as_quat().reshape(len(steps), -1, 4)
+    names = ("world", *FRAME_NAMES)
+    out = {}
+    for i, k in enumerate(steps.tolist()):
+        sec, nsec = divmod(stamps[k], 1_000_000_000)
+        out[k] = orjson.dumps({"transforms": [
+            {"timestamp": {"sec": sec, "nsec": nsec}, "parent_frame_id": names[j], "child_frame_id": names[j + 1],
+             "translation": dict(zip("xyz", local[i, j, :3, 3].tolist())),
+             "rotation": dict(zip("xyzw", quats[i, j].tolist()))} for j in range(len(FRAME_NAMES))]})
+    return out
+
+
 def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
@@ -81,10 +134,11 @@ def _json_numbers(v: np.ndarray) -> list[bytes]:
                                                option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
 
 
-def encode_messages(trace) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
+def encode_messages(trace, g: np.ndarray | None = None
+                    ) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
     """The log's channels (schema, topic, encoding) and its messages (channel id, sequence, log time ns,
     JSON), in time order: each step's /neuralpd/step message, then its /neuralpd/weights message, then
-    (at a limit) its /neuralpd/limits message."""
+    (at a limit) its /neuralpd/limits message, then (at about 50 Hz, given the geometry g) /tf."""
     disturbed = trace.qdot_applied is not None
     step_schema = STEP_SCHEMA if not disturbed else {
         **STEP_SCHEMA, "properties": {**STEP_SCHEMA["properties"], **DISTURBED_FIELDS}}
@@ -108,31 +162,40 @@ def encode_messages(trace) -> tuple[list[tuple[Schema, str, str]], list[tuple[in
         messages = [m for pair in zip(*streams) for m in pair]
     else:
         messages = streams[0]
+    extras: dict[int, list] = {}  # step -> messages after the step's own
     if trace.saturated is not None:
         channel = len(topics) + 1
         topics.append((Schema(id=channel, name="neuralpd.Limits", encoding="jsonschema",
                               data=json.dumps(LIMITS_SCHEMA).encode()), LIMITS_TOPIC, "json"))
         steps = np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1)).tolist()
-        limits = {k: (channel, n, stamps[k], orjson.dumps({"t": float(trace.t[k]), "saturated": trace.saturated[k].tolist(),
-                                                          "at_limit": trace.at_limit[k].tolist()}))
-                  for n, k in enumerate(steps)}
-        per_step = len(streams)  # messages per step before the limits message
+        for n, k in enumerate(steps):
+            extras.setdefault(k, []).append((channel, n, stamps[k], orjson.dumps(
+                {"t": float(trace.t[k]), "saturated": trace.saturated[k].tolist(), "at_limit": trace.at_limit[k].tolist()})))
+    if g is not None:
+        channel = len(topics) + 1
+        topics.append((Schema(id=channel, name="foxglove.FrameTransforms", encoding="jsonschema",
+                              data=json.dumps(FRAME_TRANSFORMS_SCHEMA).encode()), TF_TOPIC, "json"))
+        for n, (k, data) in enumerate(frame_transform_messages(trace, g, stamps).items()):
+            extras.setdefault(k, []).append((channel, n, stamps[k], data))
+    if extras:
+        per_step = len(streams)
         merged = []
         for k in range(len(t)):
             merged += messages[per_step * k:per_step * (k + 1)]
-            if k in limits:
-                merged.append(limits[k])
+            merged += extras.get(k, [])
         messages = merged
     return topics, messages
 
 
-def write_log(path: Path, trace, metadata: dict[str, dict[str, str]], bulk: bool = True) -> None:
-    """Write the trace as log.mcap. metadata: name -> {key: value} records (e.g. the resolved spec).
+def write_log(path: Path, trace, metadata: dict[str, dict[str, str]], bulk: bool = True,
+              geometry: np.ndarray | None = None) -> None:
+    """Write the trace as log.mcap. metadata: name -> {key: value} records (e.g. the resolved spec);
+    geometry: the robot's (youbot.geometry()), for the links' transforms on /tf.
 
     bulk=False writes through mcap's own Writer, message by message: the reference for the bulk path
     (the two differ only in the zstd level of the chunks).
     """
-    topics, messages = encode_messages(trace)
+    topics, messages = encode_messages(trace, geometry)
     with open(path, "wb") as f:
         if bulk:
             write_mcap(f, topics, messages, metadata, library=LIBRARY, level=ZSTD_LEVEL)
