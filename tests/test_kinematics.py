@@ -105,3 +105,4 @@ def test_link_frames_end_at_the_tool_point(chain, rng):
         np.testing.assert_allclose(poses[0][:3, 3], [q[0], q[1], 0.0], atol=1e-15)
         for T in poses:  # proper rigid transforms
             np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(poses[-1], dh_reference.end_effector_pose(q, g), atol=1e-12)

@@ -49,16 +49,33 @@ def fk_position(q: np.ndarray, g: np.ndarray) -> np.ndarray:
 FRAME_NAMES = ("base_link", "arm_base", "arm_link_1", "arm_link_2", "arm_link_3", "arm_link_4", "arm_link_5")
 
 
-def frame_poses(q: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """World poses (7, 4, 4) of the platform, the arm base and the five DH link frames (the last one's
-    origin is the tool point): what a 3D view draws. The platform frame is Trans(x_b, y_b, 0) Rz(theta_b)
-    on both chains; the arm base sits where the chain puts it."""
-    base = trans(q[0], q[1], 0) @ rot_z(q[2])
+def _rot_z_batch(theta: np.ndarray) -> np.ndarray:
+    T = np.zeros((len(theta), 4, 4))
+    c, s = np.cos(theta), np.sin(theta)
+    T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
+    T[:, 2, 2] = T[:, 3, 3] = 1.0
+    return T
+
+
+def frame_poses_batch(Q: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """World poses (m, 7, 4, 4) of the platform, the arm base and the five DH link frames for each of
+    m configurations Q (m, 8); the last frame's origin is the tool point. The platform frame is
+    Trans(x_b, y_b, 0) Rz(theta_b) on both chains; the arm base sits where the chain puts it."""
+    m = len(Q)
+    to_base = np.broadcast_to(np.eye(4), (m, 4, 4)).copy()
+    to_base[:, 0, 3], to_base[:, 1, 3] = Q[:, 0], Q[:, 1]
+    yaw = _rot_z_batch(Q[:, 2])
     offset = trans(g[G_OX], g[G_OY], g[G_OZ])
-    arm = trans(q[0], q[1], 0) @ offset @ rot_z(q[2]) if g[G_CHAIN] == CHAIN_PUBLISHED else base @ offset
+    base = to_base @ yaw
+    arm = to_base @ offset @ yaw if g[G_CHAIN] == CHAIN_PUBLISHED else base @ offset
     poses = [base, arm]
     T = arm
-    for theta, (a, alpha, d) in zip(q[3:8], dh_table(g)):
-        T = T @ dh_transform(theta, a, alpha, d)
+    for i, (a, alpha, d) in enumerate(dh_table(g)):
+        T = T @ _rot_z_batch(Q[:, 3 + i]) @ (trans(0, 0, d) @ trans(a, 0, 0) @ rot_x(alpha))
         poses.append(T)
-    return np.array(poses)
+    return np.stack(poses, axis=1)
+
+
+def frame_poses(q: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """frame_poses_batch for one configuration: (7, 4, 4)."""
+    return frame_poses_batch(np.asarray(q, dtype=np.float64)[None], g)[0]

@@ -93,12 +93,12 @@ def frame_transform_messages(trace, g: np.ndarray, stamps: list[int]) -> dict[in
     arm_link_1 .. arm_link_5 (the tool point), each link relative to its parent."""
     from scipy.spatial.transform import Rotation
 
-    from neuralpd_cli.kinematics.dh_reference import FRAME_NAMES, frame_poses
+    from neuralpd_cli.kinematics.dh_reference import FRAME_NAMES, frame_poses_batch
 
     steps = tf_steps(trace.t)
     if not len(steps):
         return {}
-    world = np.array([frame_poses(trace.q[k], g) for k in steps])  # (m, 7, 4, 4)
+    world = frame_poses_batch(trace.q[steps], g)  # (m, 7, 4, 4)
     parents = np.concatenate([np.broadcast_to(np.eye(4), (len(steps), 1, 4, 4)), world[:, :-1]], axis=1)
     local = np.linalg.inv(parents) @ world
     quats = Rotation.from_matrix(local[..., :3, :3].reshape(-1, 3, 3)).as_quat().reshape(len(steps), -1, 4)
