@@ -47,12 +47,13 @@ def run(
     seeds: Annotated[Optional[str], typer.Option(
         "--seeds", help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
                         "with aggregate.csv")] = None,
+    rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
     from neuralpd_cli.experiment import run_experiment
     from neuralpd_cli.outputs.run_dir import RunDirError
 
-    spec = _load(config, set_)
+    spec = _load(config, [*(set_ or []), *(["output.rerun=true"] if rerun else [])])
     if seeds is not None:
         _run_seeds(config, spec, seeds, out)
         return
@@ -173,6 +174,29 @@ def compare(
     for note in comparison.notes:
         typer.echo(f"note: {note}", err=True)
     typer.echo(str(final))
+
+
+@app.command()
+def view(run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a run directory with recording.rrd",
+                                                       show_default=False)]):
+    """Open a run's recording.rrd in the rerun viewer (or, without a display, print the command)."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    recording = run_directory / "recording.rrd"
+    if not recording.is_file():
+        _fail([f"{recording}: no such file; run with --rerun (or output.rerun: true) to record one"])
+    viewer = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
+    command = [viewer, str(recording)]
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        typer.echo("no display here; on a machine with one, run:")
+        typer.echo("  " + " ".join(command))
+        typer.echo(f"or serve it to a browser: {viewer} --web-viewer {recording}")
+        return
+    subprocess.Popen(command, start_new_session=True)
+    typer.echo(f"opened {recording} in the rerun viewer")
 
 
 @app.command("import-logs")

@@ -50,6 +50,11 @@ def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
         mcap_log.write_log(directory / "log.mcap", trace,
                            {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}},
                            geometry=geometry(spec.robot.chain, spec.robot.d5))
+    if spec.output.rerun:
+        from neuralpd_cli.outputs.recording import write_recording
+
+        write_recording(directory / "recording.rrd", trace, geometry(spec.robot.chain, spec.robot.d5),
+                        name=spec.name, recording_id=f"{spec.name}-seed-{spec.seed}")
     record = {
         "status": trace.status,
         "seed": spec.seed,

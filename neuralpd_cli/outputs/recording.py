@@ -1,0 +1,73 @@
+"""recording.rrd: a run in 3D for the rerun viewer, sent column by column (send_columns), not step by
+step: the robot's links over time, the reference and actual end-effector paths, and errors, control
+signals and adaptive weights as time series.
+
+rerun-sdk is pinned in pyproject.toml: a recording is only readable by a viewer of the same version.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd_cli.kinematics.dh_reference import frame_poses_batch
+
+VIEW_RATE = 50.0  # Hz, for the 3D entities; time series keep every step
+PLATFORM_HALF = (0.29, 0.19)  # m: the youBot platform is about 0.58 m x 0.38 m
+
+
+def _view_steps(t: np.ndarray) -> np.ndarray:
+    if len(t) < 2:
+        return np.arange(len(t))
+    stride = max(1, int(round(1.0 / (VIEW_RATE * float(np.median(np.diff(t)))))))
+    return np.unique(np.r_[np.arange(0, len(t), stride), len(t) - 1])
+
+
+def platform_outline(q: np.ndarray) -> np.ndarray:
+    """(m, 5, 3) closed rectangle of the platform for configurations q (m, 8), on the floor."""
+    hx, hy = PLATFORM_HALF
+    corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
+    c, s = np.cos(q[:, 2])[:, None], np.sin(q[:, 2])[:, None]
+    x = q[:, 0:1] + c * corners[:, 0] - s * corners[:, 1]
+    y = q[:, 1:2] + s * corners[:, 0] + c * corners[:, 1]
+    return np.stack([x, y, np.zeros_like(x)], axis=-1)
+
+
+def write_recording(path: Path, trace, g: np.ndarray, name: str, recording_id: str) -> None:
+    import rerun as rr
+
+    rec = rr.RecordingStream("neuralpd", recording_id=recording_id)
+    rec.save(str(path))
+    rec.send_recording_name(name)
+    n = trace.steps
+    ns = np.round(trace.t * 1e9).astype(np.int64).astype("timedelta64[ns]")  # the stamps of log.mcap
+    every = rr.TimeColumn("time", duration=ns)
+    view = _view_steps(trace.t)
+    at_view = rr.TimeColumn("time", duration=ns[view])
+
+    # the robot: the chain of link origins (platform, arm base, joints, tool) and the platform outline
+    poses = frame_poses_batch(trace.q[view], g)
+    links = poses[:, :, :3, 3]  # (m, 7, 3)
+    rec.send_columns("robot/links", indexes=[at_view], columns=rr.LineStrips3D.columns(strips=list(links)))
+    rec.send_columns("robot/joints", indexes=[at_view],
+                     columns=rr.Points3D.columns(positions=links.reshape(-1, 3)).partition(np.full(len(view), 7)))
+    rec.send_columns("robot/platform", indexes=[at_view],
+                     columns=rr.LineStrips3D.columns(strips=list(platform_outline(trace.q[view]))))
+    rec.send_columns("robot/tool", indexes=[at_view], columns=rr.Points3D.columns(positions=trace.x[view]))
+    rec.log("paths/reference", rr.LineStrips3D([trace.x_ref[view]], colors=[(40, 40, 40)]), static=True)
+    rec.log("paths/actual", rr.LineStrips3D([trace.x[view]], colors=[(31, 119, 180)]), static=True)
+
+    # time series, every step
+    def series(entity: str, values: np.ndarray, names: list[str]) -> None:
+        rec.log(entity, rr.SeriesLines(names=names), static=True)
+        rec.send_columns(entity, indexes=[every],
+                         columns=rr.Scalars.columns(scalars=values.ravel()).partition(np.full(n, values.shape[1])))
+
+    series("errors", trace.e, ["e_x", "e_y", "e_z"])
+    series("control", trace.u, ["u_x", "u_y", "u_z"])
+    series("joint_velocities", trace.qdot, [f"qdot{i}" for i in range(1, 9)])
+    for a, axis in enumerate("xyz"):
+        if trace.weights.shape[2]:
+            series(f"weights/{axis}", trace.weights[:, a, :],
+                   [f"w_{axis}{i}" for i in range(1, trace.weights.shape[2] + 1)])
+    rec.flush()
+    rec.disconnect()
