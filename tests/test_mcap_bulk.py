@@ -47,18 +47,8 @@ def test_empty_trace(tmp_path, make_spec):
 def library_bytes(topics, messages, metadata):
     import io
 
-    from mcap.writer import CompressionType, Writer
-
     f = io.BytesIO()
-    w = Writer(f, compression=CompressionType.ZSTD)
-    w.start(profile="", library="neuralpd")
-    for schema, topic, encoding in topics:
-        w.register_channel(topic, encoding, w.register_schema(schema.name, schema.encoding, schema.data))
-    for channel, sequence, stamp, data in messages:
-        w.add_message(channel, log_time=stamp, publish_time=stamp, sequence=sequence, data=data)
-    for name, record in metadata.items():
-        w.add_metadata(name, record)
-    w.finish()
+    mcap_log.write_with_library(f, topics, messages, metadata)
     return f.getvalue()
 
 

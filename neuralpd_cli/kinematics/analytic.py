@@ -41,8 +41,9 @@ def fk_position(q, g):
 
 
 @njit(cache=True)
-def position_jacobian(q, g):
-    """3x8 position Jacobian dx/dq (Eq. 23). Its last column is zero."""
+def _jacobian_terms(q, g):
+    """The scalars the Jacobian's columns are made of: (cos phi, sin phi, the yaw column's x and y,
+    the theta_1 column's x and y, dr/dtheta_j and dh/dtheta_j for j = 2, 3, 4), phi = theta_b + theta_1."""
     t2, t3, t4 = q[4], q[5], q[6]
     s2, c2 = np.sin(t2), np.cos(t2)
     s23, c23 = np.sin(t2 + t3), np.cos(t2 + t3)
@@ -51,24 +52,30 @@ def position_jacobian(q, g):
     r = g[G_A1] + a2 * c2 + a3 * c23 + d5 * s234
     phi = q[2] + q[3]
     cp, sp = np.cos(phi), np.sin(phi)
-    # dr/dtheta_j and dh/dtheta_j for j = 2, 3, 4
     dr4 = d5 * c234
     dr3 = -a3 * s23 + dr4
     dr2 = -a2 * s2 + dr3
     dh4 = d5 * s234
     dh3 = a3 * c23 + dh4
     dh2 = a2 * c2 + dh3
+    j13, j23 = -r * sp, r * cp  # theta_1's column; the yaw column is the same on the published chain
+    j02, j12 = j13, j23
+    if g[G_CHAIN] != 0.0:  # the paper chain turns the arm-base offset too
+        cb, sb = np.cos(q[2]), np.sin(q[2])
+        j02 -= sb * g[G_OX] + cb * g[G_OY]
+        j12 += cb * g[G_OX] - sb * g[G_OY]
+    return cp, sp, j02, j12, j13, j23, dr2, dr3, dr4, dh2, dh3, dh4
+
+
+@njit(cache=True)
+def position_jacobian(q, g):
+    """3x8 position Jacobian dx/dq (Eq. 23). Its last column is zero."""
+    cp, sp, j02, j12, j13, j23, dr2, dr3, dr4, dh2, dh3, dh4 = _jacobian_terms(q, g)
     J = np.zeros((3, N_JOINTS))
     J[0, 0] = 1.0
     J[1, 1] = 1.0
-    J[0, 3] = -r * sp
-    J[1, 3] = r * cp
-    J[0, 2] = J[0, 3]
-    J[1, 2] = J[1, 3]
-    if g[G_CHAIN] != 0.0:
-        cb, sb = np.cos(q[2]), np.sin(q[2])
-        J[0, 2] -= sb * g[G_OX] + cb * g[G_OY]
-        J[1, 2] += cb * g[G_OX] - sb * g[G_OY]
+    J[0, 2], J[1, 2] = j02, j12
+    J[0, 3], J[1, 3] = j13, j23
     J[0, 4], J[1, 4], J[2, 4] = cp * dr2, sp * dr2, dh2
     J[0, 5], J[1, 5], J[2, 5] = cp * dr3, sp * dr3, dh3
     J[0, 6], J[1, 6], J[2, 6] = cp * dr4, sp * dr4, dh4
@@ -82,32 +89,14 @@ def manipulability_at(q, g):
     Equals redundancy.manipulability(position_jacobian(q, g)); this form keeps the 10 evaluations
     per step of the central-difference gradient cheap.
     """
-    t2, t3, t4 = q[4], q[5], q[6]
-    s2, c2 = np.sin(t2), np.cos(t2)
-    s23, c23 = np.sin(t2 + t3), np.cos(t2 + t3)
-    s234, c234 = np.sin(t2 + t3 + t4), np.cos(t2 + t3 + t4)
-    a2, a3, d5 = g[G_A2], g[G_A3], g[G_D5]
-    r = g[G_A1] + a2 * c2 + a3 * c23 + d5 * s234
-    phi = q[2] + q[3]
-    cp, sp = np.cos(phi), np.sin(phi)
-    dr4 = d5 * c234
-    dr3 = -a3 * s23 + dr4
-    dr2 = -a2 * s2 + dr3
-    dh4 = d5 * s234
-    dh3 = a3 * c23 + dh4
-    dh2 = a2 * c2 + dh3
-    j02, j12 = -r * sp, r * cp  # the yaw column; the paper chain adds the turning offset
-    if g[G_CHAIN] != 0.0:
-        cb, sb = np.cos(q[2]), np.sin(q[2])
-        j02 -= sb * g[G_OX] + cb * g[G_OY]
-        j12 += cb * g[G_OX] - sb * g[G_OY]
+    cp, sp, j02, j12, j13, j23, dr2, dr3, dr4, dh2, dh3, dh4 = _jacobian_terms(q, g)
     srr = dr2 * dr2 + dr3 * dr3 + dr4 * dr4
     srh = dr2 * dh2 + dr3 * dh3 + dr4 * dh4
     shh = dh2 * dh2 + dh3 * dh3 + dh4 * dh4
     # A = J J^T summed over the columns: base x, base y, yaw, theta_1, theta_2..theta_4
-    A00 = 1.0 + j02 * j02 + r * r * sp * sp + cp * cp * srr
-    A11 = 1.0 + j12 * j12 + r * r * cp * cp + sp * sp * srr
-    A01 = j02 * j12 - r * r * sp * cp + cp * sp * srr
+    A00 = 1.0 + j02 * j02 + j13 * j13 + cp * cp * srr
+    A11 = 1.0 + j12 * j12 + j23 * j23 + sp * sp * srr
+    A01 = j02 * j12 + j13 * j23 + cp * sp * srr
     A02 = cp * srh
     A12 = sp * srh
     A22 = shh

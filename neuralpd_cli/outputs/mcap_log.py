@@ -199,16 +199,21 @@ def write_log(path: Path, trace, metadata: dict[str, dict[str, str]], bulk: bool
     with open(path, "wb") as f:
         if bulk:
             write_mcap(f, topics, messages, metadata, library=LIBRARY, level=ZSTD_LEVEL)
-            return
-        writer = Writer(f, compression=CompressionType.ZSTD)
-        writer.start(profile="", library=LIBRARY)
-        for schema, topic, encoding in topics:
-            writer.register_channel(topic, encoding, writer.register_schema(schema.name, schema.encoding, schema.data))
-        for channel, sequence, stamp, data in messages:
-            writer.add_message(channel, log_time=stamp, publish_time=stamp, sequence=sequence, data=data)
-        for name, record in metadata.items():
-            writer.add_metadata(name, record)
-        writer.finish()
+        else:
+            write_with_library(f, topics, messages, metadata)
+
+
+def write_with_library(stream, topics, messages, metadata) -> None:
+    """write_mcap's arguments written by mcap's own Writer, message by message (the reference path)."""
+    writer = Writer(stream, compression=CompressionType.ZSTD)
+    writer.start(profile="", library=LIBRARY)
+    for schema, topic, encoding in topics:
+        writer.register_channel(topic, encoding, writer.register_schema(schema.name, schema.encoding, schema.data))
+    for channel, sequence, stamp, data in messages:
+        writer.add_message(channel, log_time=stamp, publish_time=stamp, sequence=sequence, data=data)
+    for name, record in metadata.items():
+        writer.add_metadata(name, record)
+    writer.finish()
 
 
 LIBRARY = "neuralpd"

@@ -17,8 +17,9 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
 
 
-def _vector(n: int, names: str, broadcast: bool = False):
-    """A list of n finite numbers; with broadcast, a single number stands for all n."""
+def _vector(n: int, names: str, broadcast: bool = False, item=float):
+    """A list of n finite numbers (of type `item`, e.g. NonNegative); with broadcast, a single number
+    stands for all n."""
 
     def check(v):
         if broadcast and isinstance(v, (int, float)) and not isinstance(v, bool):
@@ -27,13 +28,14 @@ def _vector(n: int, names: str, broadcast: bool = False):
             raise ValueError(f"expected {n} values ({names}), got {len(v)}")
         return v
 
-    return Annotated[list[float], BeforeValidator(check), Field(min_length=n, max_length=n)]
+    return Annotated[list[item], BeforeValidator(check), Field(min_length=n, max_length=n)]
 
 
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
 Vec3 = _vector(3, "x, y, z")
 PerAxis = _vector(3, "x, y, z", broadcast=True)  # a number or an (x, y, z) vector
 Joints = _vector(8, "x_b, y_b, theta_b, theta_1..theta_5")
-Positive = Annotated[float, Field(gt=0)]
 
 
 # --- robot, kinematics, redundancy ------------------------------------------------------------
@@ -276,29 +278,15 @@ class MeasurementNoise(Strict):
     """Gaussian noise on the measured end-effector position: the controllers see x + n, the
     metrics the true x."""
     kind: Literal["measurement_noise"]
-    std: _vector(3, "x, y, z", broadcast=True) = Field(description="standard deviation per axis (m)")
-
-    @field_validator("std")
-    @classmethod
-    def _non_negative(cls, v):
-        if min(v) < 0:
-            raise ValueError("std must be >= 0")
-        return v
+    std: _vector(3, "x, y, z", broadcast=True, item=NonNegative) = Field(description="standard deviation per axis (m)")
 
 
 class Floor(Strict):
     """A rough floor: the base's velocities are perturbed by coloured noise, an Ornstein-Uhlenbeck
     process with stationary standard deviation `std` per base joint and correlation time `tau`."""
     kind: Literal["floor"]
-    std: _vector(3, "x_b, y_b, theta_b", broadcast=True) = Field(description="m/s, m/s, rad/s")
+    std: _vector(3, "x_b, y_b, theta_b", broadcast=True, item=NonNegative) = Field(description="m/s, m/s, rad/s")
     tau: Positive = Field(0.2, description="correlation time (s)")
-
-    @field_validator("std")
-    @classmethod
-    def _non_negative(cls, v):
-        if min(v) < 0:
-            raise ValueError("std must be >= 0")
-        return v
 
 
 class Actuator(Strict):
@@ -317,15 +305,8 @@ class Delay(Strict):
 class Saturation(Strict):
     """Joint-velocity limits; a command past one is clipped to it, and the step is logged."""
     kind: Literal["saturation"]
-    max_speed: _vector(8, "one per joint", broadcast=True) = Field(
+    max_speed: _vector(8, "one per joint", broadcast=True, item=Positive) = Field(
         YOUBOT_MAX_SPEED, description="|qdot_i| limit (m/s, rad/s); youBot values by default")
-
-    @field_validator("max_speed")
-    @classmethod
-    def _positive(cls, v):
-        if min(v) <= 0:
-            raise ValueError("max_speed must be > 0")
-        return v
 
 
 class JointLimits(Strict):
