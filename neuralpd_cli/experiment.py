@@ -42,6 +42,7 @@ def limit_counts(trace: Trace) -> dict:
 
 def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
     spec_yaml = dump_spec(spec)
+    g = geometry(spec.robot.chain, spec.robot.d5)
     (directory / "config.yaml").write_text(spec_yaml)
     tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
     if trace.final_weights.size:
@@ -49,12 +50,12 @@ def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
     if spec.output.mcap:
         mcap_log.write_log(directory / "log.mcap", trace,
                            {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}},
-                           geometry=geometry(spec.robot.chain, spec.robot.d5))
+                           geometry=g)
     if spec.output.rerun:
         from neuralpd_cli.outputs.recording import write_recording
 
-        write_recording(directory / "recording.rrd", trace, geometry(spec.robot.chain, spec.robot.d5),
-                        name=spec.name, recording_id=f"{spec.name}-seed-{spec.seed}")
+        write_recording(directory / "recording.rrd", trace, g, name=spec.name,
+                        recording_id=f"{spec.name}-seed-{spec.seed}")
     record = {
         "status": trace.status,
         "seed": spec.seed,

@@ -37,7 +37,7 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=10)
     n = parser.parse_args().seeds
-    print(f"| trajectory | controller | trainer | diverged | RMS e_x | RMS e_y | RMS e_z | settle x (s) | settle y (s) | settle z (s) |")
+    print("| trajectory | controller | trainer | diverged | RMS e_x | RMS e_y | RMS e_z | settle x (s) | settle y (s) | settle z (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     with ProcessPoolExecutor(len(os.sched_getaffinity(0))) as pool:
         for trajectory in ("circle", "rose"):

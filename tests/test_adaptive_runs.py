@@ -136,7 +136,7 @@ def test_seeds_make_subruns_and_an_aggregate(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["aggregate.csv", "config.yaml", "seed-11", "seed-3", "seed-7",
                                                      "seeds.json"]
     rms = np.array([tables.read_summary(out / f"seed-{s}" / "summary.csv")["rms"] for s in (3, 7, 11)])
-    assert json.loads((out / f"seed-7" / "run.json").read_text())["seed"] == 7
+    assert json.loads((out / "seed-7" / "run.json").read_text())["seed"] == 7
     assert len({tuple(r) for r in rms}) == 3  # each seed its own draw
     rows = {(r[0], r[1]): np.array(r[2:], dtype=float)
             for r in (line.split(",") for line in (out / "aggregate.csv").read_text().splitlines()[1:])}

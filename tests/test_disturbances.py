@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd_cli import metrics
 from neuralpd_cli.cli import app
 from neuralpd_cli.experiment import simulate_spec
 from neuralpd_cli.simulation.plant import build_plant, ornstein_uhlenbeck, plant_step

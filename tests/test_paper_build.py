@@ -1,7 +1,6 @@
 """make paper's builder on short simulations (the real-robot tables are the published ones)."""
 
 import csv
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -23,8 +23,9 @@ def controller_step(kind, params, state, e, u):
 
 def n_weights(spec) -> int:
     """Adaptive weights per axis of a controller spec (0 for the fixed-gain PID)."""
-    return {"pid": 0, "snapid": snapid.N_WEIGHTS, "snpd": snpd.N_WEIGHTS}.get(spec.kind) or (
-        mnpd.n_weights(spec.hidden) if spec.kind == "mnpd" else 0)
+    if spec.kind == "mnpd":
+        return mnpd.n_weights(spec.hidden)
+    return {"pid": 0, "snapid": snapid.N_WEIGHTS, "snpd": snpd.N_WEIGHTS}[spec.kind]
 
 
 def initial_weights(spec, rng: np.random.Generator | None) -> np.ndarray:
