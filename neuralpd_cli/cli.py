@@ -50,6 +50,8 @@ def run(
     rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
+    import numpy as np
+
     from neuralpd_cli.experiment import run_experiment
     from neuralpd_cli.outputs.run_dir import RunDirError
 
@@ -61,6 +63,9 @@ def run(
         result = run_experiment(spec, out)
     except RunDirError as exc:
         _fail([str(exc)])
+    rms = np.sqrt(np.mean(result.trace.e ** 2, axis=0)) if result.trace.steps else np.full(3, np.nan)
+    typer.echo(f"{spec.name}: {result.trace.steps} steps, {result.trace.loop_wall_s:.2f} s in the loop; "
+               f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
     if result.status != "ok":
         trace = result.trace
         typer.echo(f"{config}: diverged at step {trace.diverged_step} (t = {trace.diverged_step * spec.dt:g} s): "

@@ -104,3 +104,17 @@ def test_console_script_has_no_traceback(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"{spec}: colour: unknown key"
     assert not (tmp_path / "runs").exists()
+
+
+def test_override_into_a_list(tmp_path, runner):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(GOOD + "robot:\n  q0: [0, 0, 0, 0, 1.5, -0.7, 0.7, 0]\n")
+    result = runner.invoke(app, ["validate", str(spec), "--set", "robot.q0.4=1.2", "--resolved"])
+    assert result.exit_code == 0, result.output
+    import yaml
+
+    assert yaml.safe_load(result.stdout)["robot"]["q0"] == [0, 0, 0, 0, 1.2, -0.7, 0.7, 0]
+    result = runner.invoke(app, ["validate", str(spec), "--set", "robot.q0.8=1"])
+    assert result.exit_code == 2 and "robot.q0 has no element 8" in result.stderr
+    result = runner.invoke(app, ["validate", str(spec), "--set", "redundancy.k0.1=1"])
+    assert result.exit_code == 2 and "set the whole list" in result.stderr

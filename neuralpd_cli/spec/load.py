@@ -32,14 +32,29 @@ def parse_override(item: str) -> tuple[list[str], object]:
 
 
 def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
+    """Set each dotted key; a numeric part indexes into a list (robot.q0.4=1.2)."""
     for item in overrides:
         keys, value = parse_override(item)
         node = data
-        for k in keys[:-1]:
-            if not isinstance(node.get(k), dict):
-                node[k] = {}
-            node = node[k]
-        node[keys[-1]] = value
+        for depth, k in enumerate(keys):
+            last = depth == len(keys) - 1
+            if isinstance(node, list):
+                if not (k.isdigit() and int(k) < len(node)):
+                    raise ValueError(f"--set {item!r}: {'.'.join(keys[:depth])} has no element {k}")
+                if last:
+                    node[int(k)] = value
+                else:
+                    node = node[int(k)]
+                continue
+            if k.isdigit():
+                raise ValueError(f"--set {item!r}: {'.'.join(keys[:depth])} is not a list in the file; "
+                                 f"set the whole list ({'.'.join(keys[:depth])}=[...])")
+            if last:
+                node[k] = value
+            else:
+                if not isinstance(node.get(k), (dict, list)):
+                    node[k] = {}
+                node = node[k]
     return data
 
 
