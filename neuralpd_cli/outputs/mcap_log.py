@@ -145,7 +145,7 @@ def encode_messages(trace, g: np.ndarray | None = None
     topics = [(Schema(id=1, name="neuralpd.Step", encoding="jsonschema", data=json.dumps(step_schema).encode()),
                STEP_TOPIC, "json")]
     t = _json_numbers(trace.t)
-    stamps = [_ns(v) for v in trace.t.tolist()]
+    stamps = np.round(trace.t * 1e9).astype(np.int64).tolist()
     fields = [_json_rows(a) for a in (trace.x, trace.x_ref, trace.e, trace.u, trace.q, trace.qdot)]
     if disturbed:
         fields += [_json_rows(trace.x_measured), _json_rows(trace.qdot_applied)]
