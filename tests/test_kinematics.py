@@ -106,3 +106,17 @@ def test_link_frames_end_at_the_tool_point(chain, rng):
         for T in poses:  # proper rigid transforms
             np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
         np.testing.assert_allclose(poses[-1], dh_reference.end_effector_pose(q, g), atol=1e-12)
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_exact_manipulability_gradient_two_ways(chain, rng):
+    """Complex step on the closed form against Pinocchio's Jacobian derivatives, and both against
+    central differences whose error shrinks as step^2."""
+    g = youbot.geometry(chain)
+    pin_kin = PinocchioKinematics(g)
+    for q in random_configs(rng, 10):
+        exact = analytic.manipulability_gradient_exact(q, g)
+        np.testing.assert_allclose(exact, pin_kin.manipulability_gradient_exact(q), rtol=0, atol=1e-12)
+        coarse = np.abs(analytic.manipulability_gradient(q, g, 1e-2) - exact).max()
+        fine = np.abs(analytic.manipulability_gradient(q, g, 1e-3) - exact).max()
+        assert fine < 1e-6 and (coarse < 1e-12 or 50 < coarse / fine < 150)  # second order: 100x per decade

@@ -118,3 +118,21 @@ def manipulability_gradient(q, g, step):
         qp[i] = q[i]
         grad[i] = (m_plus - m_minus) / step
     return grad
+
+
+COMPLEX_STEP = 1e-30
+
+
+@njit(cache=True)
+def manipulability_gradient_exact(q, g):
+    """The exact grad m(q) (the paper's dm/dq, Eq. 27), by complex-step differentiation:
+    dm/dq_i = Im m(q + i h e_i) / h. No difference is taken, so h = 1e-30 costs no precision and the
+    result is exact to rounding; m is analytic in q (products, sines, a square root of a positive det)."""
+    grad = np.zeros(N_JOINTS)
+    qc = q.astype(np.complex128)
+    for i in (2, 3, 4, 5, 6):  # JACOBIAN_DEPENDS_ON
+        qc[i] = q[i] + 1j * COMPLEX_STEP
+        grad[i] = manipulability_at(qc, g).imag / COMPLEX_STEP
+        qc[i] = q[i]
+    return grad
+

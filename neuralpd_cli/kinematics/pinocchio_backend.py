@@ -10,7 +10,7 @@ import pinocchio as pin
 from neuralpd_cli.kinematics.youbot import (
     CHAIN_PUBLISHED, G_CHAIN, G_OX, G_OY, G_OZ, JACOBIAN_DEPENDS_ON, JOINT_NAMES, N_JOINTS, dh_table,
 )
-from neuralpd_cli.kinematics.redundancy import manipulability
+from neuralpd_cli.kinematics.redundancy import gram, manipulability
 
 EE_FRAME = "end_effector"
 
@@ -74,3 +74,18 @@ class PinocchioKinematics:
             qp[i] = q[i]
             grad[i] = (m_plus - m_minus) / step
         return grad
+
+    def manipulability_gradient_exact(self, q: np.ndarray) -> np.ndarray:
+        """The exact grad m(q): dm/dq_i = m sum((J J^T)^-1 J * dJ/dq_i), with dJ/dq_i from Pinocchio's
+        Jacobian time variation along e_i (an independent path to analytic's complex step)."""
+        J = self.position_jacobian(q)
+        m = manipulability(J)
+        weights = np.linalg.solve(gram(J), J)  # (J J^T)^-1 J
+        grad = np.zeros(N_JOINTS)
+        for i in JACOBIAN_DEPENDS_ON:
+            pin.computeJointJacobiansTimeVariation(self.model, self.data, q, np.eye(N_JOINTS)[i])
+            pin.updateFramePlacements(self.model, self.data)
+            dJ = pin.getFrameJacobianTimeVariation(self.model, self.data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+            grad[i] = m * np.sum(weights * dJ)
+        return grad
+

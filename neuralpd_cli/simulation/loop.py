@@ -68,7 +68,7 @@ def _check(u, qdot, max_speed):
 
 
 @njit(cache=True)
-def _compiled_loop(q0, x_ref, dt, g, k0, grad_step, kind, params, state, w_at, max_speed,
+def _compiled_loop(q0, x_ref, dt, g, k0, exact_gradient, grad_step, kind, params, state, w_at, max_speed,
                    delay, buffer, speed_limit, lag, gain, v, floor, noise, lower, upper,
                    X, XM, U, Q, QD, QA, W, SAT, LIM):
     """Fill the per-step arrays row by row; return (steps completed, reason code)."""
@@ -83,7 +83,10 @@ def _compiled_loop(q0, x_ref, dt, g, k0, grad_step, kind, params, state, w_at, m
             e[a] = x_ref[k, a] - XM[k, a]
         controller_step(kind, params, state, e, u)
         J = analytic.position_jacobian(q, g)
-        grad = analytic.manipulability_gradient(q, g, grad_step)
+        if exact_gradient:
+            grad = analytic.manipulability_gradient_exact(q, g)
+        else:
+            grad = analytic.manipulability_gradient(q, g, grad_step)
         qdot = resolved_rate(J, u, grad, k0)
         reason = _check(u, qdot, max_speed)
         if reason != OK:
@@ -111,8 +114,11 @@ class AnalyticKinematics:
     def manipulability_gradient(self, q, step):
         return analytic.manipulability_gradient(q, self.g, step)
 
+    def manipulability_gradient_exact(self, q):
+        return analytic.manipulability_gradient_exact(q, self.g)
 
-def _python_loop(kin, q0, x_ref, dt, k0, grad_step, controller: Controller, max_speed, plant: Plant,
+
+def _python_loop(kin, q0, x_ref, dt, k0, exact_gradient, grad_step, controller: Controller, max_speed, plant: Plant,
                  X, XM, U, Q, QD, QA, W, SAT, LIM):
     q = np.array(q0, dtype=np.float64)
     buffer, v = plant.state()
@@ -120,7 +126,8 @@ def _python_loop(kin, q0, x_ref, dt, k0, grad_step, controller: Controller, max_
         x, J = kin.fk_and_jacobian(q)
         XM[k] = x + plant.noise[k]
         u = controller(x_ref[k] - XM[k])
-        qdot = resolved_rate(J, u, kin.manipulability_gradient(q, grad_step), k0)
+        grad = kin.manipulability_gradient_exact(q) if exact_gradient else kin.manipulability_gradient(q, grad_step)
+        qdot = resolved_rate(J, u, grad, k0)
         reason = _check(u, qdot, max_speed)
         if reason != OK:
             return k, reason
@@ -152,6 +159,7 @@ def simulate(spec, controller: Controller, x_ref: np.ndarray, path: str = "auto"
     out = (X, XM, U, Q, QD, QA, W, SAT, LIM)
     q0 = np.array(spec.robot.q0, dtype=np.float64)
     k0, grad_step = spec.redundancy.k0, spec.redundancy.gradient_step
+    exact_gradient = spec.redundancy.gradient == "exact"
     max_speed = spec.divergence.max_joint_speed
     if path == "auto":
         path = "compiled" if spec.backend == "analytic" else "python"
@@ -161,7 +169,7 @@ def simulate(spec, controller: Controller, x_ref: np.ndarray, path: str = "auto"
 
         def run(x_ref, out):
             buffer, v = plant.state()
-            return _compiled_loop(q0, x_ref, spec.dt, g, k0, grad_step, controller.kind, controller.params,
+            return _compiled_loop(q0, x_ref, spec.dt, g, k0, exact_gradient, grad_step, controller.kind, controller.params,
                                   controller.state, controller.weights_at, max_speed, plant.delay, buffer,
                                   plant.max_speed, plant.lag, plant.gain, v, plant.floor, plant.noise,
                                   plant.lower, plant.upper, *out)
@@ -177,7 +185,8 @@ def simulate(spec, controller: Controller, x_ref: np.ndarray, path: str = "auto"
         else:
             kin = AnalyticKinematics(g)
         start = time.perf_counter()
-        done, reason = _python_loop(kin, q0, x_ref, spec.dt, k0, grad_step, controller, max_speed, plant, *out)
+        done, reason = _python_loop(kin, q0, x_ref, spec.dt, k0, exact_gradient, grad_step, controller, max_speed,
+                                    plant, *out)
     loop_wall_s = time.perf_counter() - start
     t = np.arange(1, n + 1) * spec.dt
     trace = Trace(t=t[:done], x=X[:done], x_ref=x_ref[:done], u=U[:done], q=Q[:done], qdot=QD[:done],

@@ -56,6 +56,9 @@ class Robot(Strict):
 
 class Redundancy(Strict):
     k0: float = Field(0.2, ge=0, description="null-space gain on grad m(q) (Eq. 27)")
+    gradient: Literal["central", "exact"] = Field(
+        "central", description="central: differences of width gradient_step, as the published code; "
+                               "exact: the true dm/dq of the paper's Eq. 27")
     gradient_step: Positive = Field(
         0.001, description="central-difference width for grad m (the published code's 0.001)")
 
