@@ -139,10 +139,11 @@ def _run_one_seed(args) -> tuple[int, str, dict]:
 
 
 def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: int | None = None,
-              progress=None) -> SeedsResult:
+              progress=None, spec_for_seed=None) -> SeedsResult:
     """One run per seed in `out`/seed-<seed>, in parallel, and aggregate.csv over the runs that finished.
 
-    progress: optional callable advanced once per finished seed.
+    progress: optional callable advanced once per finished seed. spec_for_seed: optional seed -> spec,
+    for studies whose runs differ by more than the seed (default: spec with that seed).
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -152,7 +153,8 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
     workers = workers or min(len(seeds), len(os.sched_getaffinity(0)))
     simulate_spec(spec.model_copy(update={"duration": spec.dt}))  # compile (or load) once, before forking
     with run_dir.staged_dir(final) as staging:
-        tasks = [(spec.model_copy(update={"seed": s}), staging / f"seed-{s}") for s in seeds]
+        spec_for_seed = spec_for_seed or (lambda s: spec.model_copy(update={"seed": s}))
+        tasks = [(spec_for_seed(s), staging / f"seed-{s}") for s in seeds]
         results = {}
         if workers == 1:
             for task in tasks:

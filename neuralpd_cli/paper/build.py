@@ -17,12 +17,14 @@ from neuralpd_cli.experiment import run_experiment, run_seeds, simulate_spec
 from neuralpd_cli.outputs import mcap_log, tables
 from neuralpd_cli.paper.published import TABLES as PUBLISHED
 from neuralpd_cli.spec.load import load_spec
+from neuralpd_cli.spec.models import RunInit
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "paper"
 N_SEEDS = 20
 SIM_TABLES = {"table2": "circle", "table3": "rose"}
 SIM_METHODS = {"MNPD": "mnpd", "SNA-PID": "snapid", "PID": "pid", "SNPD": "snpd"}  # the paper's row order
 SEEDED = {"snpd", "mnpd"}  # random initial weights: a seed study, not one draw
+PRETRAINED = "MNPD (pretrained)"  # MNPD started from the final weights of its own first run, per seed
 REAL_TABLES = {  # runs (method, folder under `Experimental results`), the reference run, t <= until
     "table4": {"trajectory": "rose", "runs": [("SNPD", "npd/Prueba_4"), ("PID", "pid/Prueba_4")], "until": 60.0},
     "table5": {"trajectory": "trapezoid", "runs": [("SNPD", "npd/Prueba_5"), ("PID", "pid/Prueba_5")], "until": 60.0},
@@ -50,7 +52,7 @@ TABLE_HEADER = ["measure", "method", "e_x", "e_y", "e_z", "published_e_x", "publ
 @dataclass
 class Row:
     measure: str
-    method: str
+    method: str  # as the table prints it
     values: np.ndarray
     run: str  # run directory, relative to the paper folder
     std: np.ndarray | None = None
@@ -62,9 +64,14 @@ class Row:
 
     @property
     def published(self) -> np.ndarray:
-        return np.array(PUBLISHED[self.table][self.method][self.measure])
+        return published_row(self.table, self.method, self.measure)
 
     table: str = field(default="", repr=False)
+
+
+def published_row(table: str, method: str, measure: str) -> np.ndarray:
+    """The published (e_x, e_y, e_z); the pretrained MNPD is set beside the published MNPD row."""
+    return np.array(PUBLISHED[table]["MNPD" if method == PRETRAINED else method][measure])
 
 
 def _cells(v):
@@ -114,21 +121,44 @@ def simulate_table(table: str, out: Path, configs: Path, progress) -> list[Row]:
         # the seed study without logs (they are most of a run's cost), then the seed the figures show again
         # with its log: the same spec and seed give the same run
         no_log = spec.model_copy(update={"output": spec.output.model_copy(update={"mcap": False})})
-        result = run_seeds(no_log, list(range(spec.seed, spec.seed + N_SEEDS)), target)
-        seeds = [s for s in result.seeds if result.statuses[s] == "ok"]
-        summaries = {s: tables.read_summary(target / f"seed-{s}" / "summary.csv") for s in seeds}
-        published = {m: np.array(PUBLISHED[table][method][m]) for m in rows}
-        # the seed closest to the published row: least squares in log ratio over its six numbers
-        distance = {s: sum(np.sum(np.log(summaries[s][m] / published[m]) ** 2) for m in rows) for s in seeds}
-        closest = min(distance, key=distance.get)
-        seed_dir = target / f"seed-{closest}"
-        shutil.rmtree(seed_dir)
-        run_experiment(spec.model_copy(update={"seed": closest}), seed_dir)
-        for m in rows:
-            values = np.array([summaries[s][m] for s in seeds])
-            rows[m].append(Row(m, method, values.mean(axis=0), run, values.std(axis=0, ddof=1), len(seeds), closest,
-                               summaries[closest][m], 100.0 * np.mean(values < published[m], axis=0), table=table))
+        for m, row in _seed_study(table, method, spec, no_log, target, out, rows).items():
+            rows[m].append(row)
+        if kind == "mnpd":
+            # the paper says pretrained weights remove MNPD's early oscillations: each seed again, from
+            # the final weights of its own first run
+            progress(f"{table}: {PRETRAINED}, {N_SEEDS} seeds")
+            pretrained = out / "sim" / table / "mnpd-pretrained"
+            shutil.rmtree(pretrained, ignore_errors=True)
+
+            def from_first_run(s, spec=no_log, first=target):
+                init = RunInit(kind="run", path=str((first / f"seed-{s}").resolve()))
+                return spec.model_copy(update={"seed": s, "controller": spec.controller.model_copy(update={"init": init})})
+
+            for m, row in _seed_study(table, PRETRAINED, spec, no_log, pretrained, out, rows, from_first_run).items():
+                rows[m].append(row)
     return rows["rms"] + rows["mad"]
+
+
+def _seed_study(table, method, spec, no_log, target, out, measures, spec_for_seed=None) -> dict[str, Row]:
+    """N_SEEDS runs without logs, then the seed closest to the published row again with its log."""
+    result = run_seeds(no_log, list(range(spec.seed, spec.seed + N_SEEDS)), target, spec_for_seed=spec_for_seed)
+    seeds = [s for s in result.seeds if result.statuses[s] == "ok"]
+    summaries = {s: tables.read_summary(target / f"seed-{s}" / "summary.csv") for s in seeds}
+    published = {m: published_row(table, method, m) for m in measures}
+    # the seed closest to the published row: least squares in log ratio over its six numbers
+    distance = {s: sum(np.sum(np.log(summaries[s][m] / published[m]) ** 2) for m in measures) for s in seeds}
+    closest = min(distance, key=distance.get)
+    seed_dir = target / f"seed-{closest}"
+    with_log = (spec_for_seed or (lambda s: no_log.model_copy(update={"seed": s})))(closest)
+    shutil.rmtree(seed_dir)
+    run_experiment(with_log.model_copy(update={"output": spec.output}), seed_dir)
+    run = str(target.relative_to(out))
+    out_rows = {}
+    for m in measures:
+        values = np.array([summaries[s][m] for s in seeds])
+        out_rows[m] = Row(m, method, values.mean(axis=0), run, values.std(axis=0, ddof=1), len(seeds), closest,
+                          summaries[closest][m], 100.0 * np.mean(values < published[m], axis=0), table=table)
+    return out_rows
 
 
 # --- real-robot tables -------------------------------------------------------------------------
