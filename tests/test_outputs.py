@@ -60,7 +60,7 @@ def test_mcap_is_self_describing(tmp_path):
         assert schema.encoding == "jsonschema" and "qdot" in json.loads(schema.data)["properties"]
         assert summary.schemas[channels["/tf"].schema_id].name == "foxglove.FrameTransforms"
         assert summary.statistics.channel_message_counts[channel.id] == 2000
-        assert summary.statistics.channel_message_counts[channels["/tf"].id] == 100  # 50 Hz over 2 s
+        assert summary.statistics.channel_message_counts[channels["/tf"].id] == 101  # 50 Hz over 2 s, and the last step
         assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
     meta = mcap_log.read_metadata(out / "log.mcap")
     assert yaml.safe_load(meta["neuralpd.spec"]["yaml"]) == yaml.safe_load((out / "config.yaml").read_text())

@@ -80,12 +80,12 @@ FRAME_TRANSFORMS_SCHEMA = {  # Foxglove recognises the schema by its name, foxgl
 }
 
 
-def tf_steps(t: np.ndarray) -> np.ndarray:
-    """Indices of the steps that carry a /tf message: about TF_RATE per second."""
+def steps_at_rate(t: np.ndarray, rate: float) -> np.ndarray:
+    """Indices of about `rate` samples per second of the time base t (every k-th step), and the last."""
     if len(t) < 2:
         return np.arange(len(t))
-    stride = max(1, int(round(1.0 / (TF_RATE * float(np.median(np.diff(t)))))))
-    return np.arange(0, len(t), stride)
+    stride = max(1, int(round(1.0 / (rate * float(np.median(np.diff(t)))))))
+    return np.unique(np.r_[np.arange(0, len(t), stride), len(t) - 1])
 
 
 def frame_transform_messages(trace, g: np.ndarray, stamps: list[int]) -> dict[int, bytes]:
@@ -95,7 +95,7 @@ def frame_transform_messages(trace, g: np.ndarray, stamps: list[int]) -> dict[in
 
     from neuralpd_cli.kinematics.dh_reference import FRAME_NAMES, frame_poses_batch
 
-    steps = tf_steps(trace.t)
+    steps = steps_at_rate(trace.t, TF_RATE)
     if not len(steps):
         return {}
     world = frame_poses_batch(trace.q[steps], g)  # (m, 7, 4, 4)
@@ -111,10 +111,6 @@ def frame_transform_messages(trace, g: np.ndarray, stamps: list[int]) -> dict[in
              "translation": dict(zip("xyz", local[i, j, :3, 3].tolist())),
              "rotation": dict(zip("xyzw", quats[i, j].tolist()))} for j in range(len(FRAME_NAMES))]})
     return out
-
-
-def _ns(t: float) -> int:
-    return int(round(t * 1e9))
 
 
 def _json_rows(a: np.ndarray) -> list[bytes]:

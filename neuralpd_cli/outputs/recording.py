@@ -10,16 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd_cli.kinematics.dh_reference import frame_poses_batch
+from neuralpd_cli.outputs.mcap_log import steps_at_rate
 
 VIEW_RATE = 50.0  # Hz, for the 3D entities; time series keep every step
 PLATFORM_HALF = (0.29, 0.19)  # m: the youBot platform is about 0.58 m x 0.38 m
-
-
-def _view_steps(t: np.ndarray) -> np.ndarray:
-    if len(t) < 2:
-        return np.arange(len(t))
-    stride = max(1, int(round(1.0 / (VIEW_RATE * float(np.median(np.diff(t)))))))
-    return np.unique(np.r_[np.arange(0, len(t), stride), len(t) - 1])
 
 
 def platform_outline(q: np.ndarray) -> np.ndarray:
@@ -41,7 +35,7 @@ def write_recording(path: Path, trace, g: np.ndarray, name: str, recording_id: s
     n = trace.steps
     ns = np.round(trace.t * 1e9).astype(np.int64).astype("timedelta64[ns]")  # the stamps of log.mcap
     every = rr.TimeColumn("time", duration=ns)
-    view = _view_steps(trace.t)
+    view = steps_at_rate(trace.t, VIEW_RATE)
     at_view = rr.TimeColumn("time", duration=ns[view])
 
     # the robot: the chain of link origins (platform, arm base, joints, tool) and the platform outline
