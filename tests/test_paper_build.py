@@ -82,3 +82,10 @@ def test_simulated_rows(built):
     # only the seed the figures show keeps its log
     assert sorted(p.parent.name for p in seeds_dir.glob("seed-*/log.mcap")) == [f"seed-{closest}"]
     assert snpd["seeds"] == "3"
+
+
+def test_clock_offset_explains_the_trapezoid(built):
+    r = rows(built, "table5")[("rms", "PID")]
+    assert float(r["clock_offset_s"]) == pytest.approx(0.992, abs=0.001)  # PID's samples run ahead of SNPD's
+    assert float(rows(built, "table5")[("rms", "SNPD")]["clock_offset_s"]) == 0.0
+    assert "clock is +0.992 s from the reference run's" in (built / "report.md").read_text()

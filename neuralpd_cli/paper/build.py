@@ -46,7 +46,7 @@ TARGETS = [*SIM_TABLES, *REAL_TABLES, "figures"]
 TABLE_HEADER = ["measure", "method", "e_x", "e_y", "e_z", "published_e_x", "published_e_y", "published_e_z",
                 "std_e_x", "std_e_y", "std_e_z", "seeds", "closest_seed", "closest_e_x", "closest_e_y", "closest_e_z",
                 "published_percentile_e_x", "published_percentile_e_y", "published_percentile_e_z",
-                "own_e_x", "own_e_y", "own_e_z", "run"]
+                "own_e_x", "own_e_y", "own_e_z", "clock_offset_s", "run"]
 
 
 @dataclass
@@ -61,6 +61,7 @@ class Row:
     closest: np.ndarray | None = None
     percentile: np.ndarray | None = None  # % of seeds below the published value
     own: np.ndarray | None = None  # real robot: against the run's own reference
+    clock_offset: float | None = None  # real robot: its clock minus the reference run's at the last sample compared (s)
 
     @property
     def published(self) -> np.ndarray:
@@ -85,7 +86,8 @@ def write_table(path: Path, rows: list[Row]) -> None:
         for r in rows:
             writer.writerow([r.measure, r.method, *_cells(r.values), *_cells(r.published), *_cells(r.std),
                              r.seeds or "", "" if r.closest_seed is None else r.closest_seed, *_cells(r.closest),
-                             *_cells(r.percentile), *_cells(r.own), r.run])
+                             *_cells(r.percentile), *_cells(r.own),
+                             "" if r.clock_offset is None else repr(r.clock_offset), r.run])
 
 
 def read_table(path: Path, table: str) -> list[Row]:
@@ -97,7 +99,8 @@ def read_table(path: Path, table: str) -> list[Row]:
         rows.append(Row(rec["measure"], rec["method"], vec(rec, ""), rec["run"], vec(rec, "std_"),
                         int(rec["seeds"]) if rec["seeds"] else None,
                         int(rec["closest_seed"]) if rec["closest_seed"] else None, vec(rec, "closest_"),
-                        vec(rec, "published_percentile_"), vec(rec, "own_"), table=table))
+                        vec(rec, "published_percentile_"), vec(rec, "own_"),
+                        float(rec["clock_offset_s"]) if rec["clock_offset_s"] else None, table=table))
     return rows
 
 
@@ -176,23 +179,16 @@ def real_table(table: str, out: Path, real: Path) -> list[Row]:
     names = [robot_logs.run_name(Path(folder)) for _, folder in spec["runs"]]
     logs = [mcap_log.read_log(real / n / "log.mcap") for n in names]
     errors, t = paper_errors(logs, 0, spec["until"])
+    n = len(t)
     rows = {"rms": [], "mad": []}
     for (method, _), name, log, e in zip(spec["runs"], names, logs, errors):
         keep = log["t"] <= spec["until"]
         own = metrics.summarize((log["x_ref"] - log["x"])[keep], log["t"][keep])
         aligned = metrics.summarize(e, t)
+        offset = float(log["t"][keep][n - 1] - t[n - 1])
         for m in rows:
-            rows[m].append(Row(m, method, aligned[m], f"real/{name}", own=own[m], table=table))
+            rows[m].append(Row(m, method, aligned[m], f"real/{name}", own=own[m], clock_offset=offset, table=table))
     return rows["rms"] + rows["mad"]
-
-
-def clock_drift(out: Path, table: str) -> dict[str, float]:
-    """Per run, how far its sample clock is from the reference run's at the last sample compared (s)."""
-    spec = REAL_TABLES[table]
-    names = [robot_logs.run_name(Path(folder)) for _, folder in spec["runs"]]
-    logs = [mcap_log.read_log(out / "real" / n / "log.mcap") for n in names]
-    n = min(int(np.count_nonzero(log["t"] <= spec["until"])) for log in logs)
-    return {name: float(log["t"][n - 1] - logs[0]["t"][n - 1]) for name, log in zip(names, logs)}
 
 
 # --- figures ---------------------------------------------------------------------------------------
@@ -272,16 +268,15 @@ def report_markdown(out: Path) -> str:
                              f"{r.published[a]:.4e} | {_relative(r.values[a], r.published[a]):+.1e} | {note} |")
         lines.append("")
         if table in REAL_TABLES:
-            lines += _real_explanations(out, table, rows)
+            lines += _real_explanations(rows)
     figure_files = sorted((out / "figures").glob("figure*.png"), key=lambda p: int(p.stem[6:]))
     if figure_files:
         lines += ["## Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in figure_files] + [""]
     return "\n".join(lines) + "\n"
 
 
-def _real_explanations(out: Path, table: str, rows: list[Row]) -> list[str]:
+def _real_explanations(rows: list[Row]) -> list[str]:
     lines = []
-    drift = clock_drift(out, table)
     for r in rows:
         for a, axis in enumerate("xyz"):
             if r.own is not None and abs(_relative(r.values[a], r.own[a])) > 0.5:
@@ -289,9 +284,9 @@ def _real_explanations(out: Path, table: str, rows: list[Row]) -> list[str]:
                 lines.append(
                     f"- {r.method} {r.measure.upper()} e_{axis}: {r.values[a]:.4e} published way, {r.own[a]:.4e} against "
                     f"its own reference. The runs were sampled at different instants and the published tables pair "
-                    f"them sample by sample: by the last sample compared, {name}'s clock is {drift[name]:+.3f} s from "
-                    f"the reference run's, so it is measured against where the reference was {abs(drift[name]):.3f} s "
-                    f"{'earlier' if drift[name] > 0 else 'later'}.")
+                    f"them sample by sample: by the last sample compared, {name}'s clock is {r.clock_offset:+.3f} s "
+                    f"from the reference run's, so it is measured against where the reference was "
+                    f"{abs(r.clock_offset):.3f} s {'earlier' if r.clock_offset > 0 else 'later'}.")
     return lines + ([""] if lines else [])
 
 
