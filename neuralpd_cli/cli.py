@@ -50,8 +50,7 @@ def run(
     rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
-    import numpy as np
-
+    from neuralpd_cli import metrics
     from neuralpd_cli.experiment import run_experiment
     from neuralpd_cli.outputs.run_dir import RunDirError
 
@@ -63,7 +62,7 @@ def run(
         result = run_experiment(spec, out)
     except RunDirError as exc:
         _fail([str(exc)])
-    rms = np.sqrt(np.mean(result.trace.e ** 2, axis=0)) if result.trace.steps else np.full(3, np.nan)
+    rms = metrics.summarize(result.trace.e, result.trace.t)["rms"]
     typer.echo(f"{spec.name}: {result.trace.steps} steps, {result.trace.loop_wall_s:.2f} s in the loop; "
                f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
     if result.status != "ok":
