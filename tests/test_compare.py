@@ -57,7 +57,6 @@ def test_compare_tables_match_hand_computation(small_runs, tmp_path):
     rms = np.array([metrics.rms(s["x_ref"] - s["x"]) for s in seeds])
     np.testing.assert_allclose(by[("rms", "snpd3", "mean")], rms.mean(axis=0), rtol=1e-14)
     np.testing.assert_allclose(by[("rms", "snpd3", "std")], rms.std(axis=0, ddof=1), rtol=1e-12)
-    assert by[("rms", "snpd3", "mean")].tolist() == by[("rms", "snpd3", "mean")].tolist()
     html = (out / "report.html").read_text()
     assert "<svg" in html and "src=" not in html  # self-contained
     assert "3 seeds" in (out / "comparison.md").read_text()

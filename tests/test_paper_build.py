@@ -63,7 +63,7 @@ def test_pid_trapezoid_against_its_own_reference(built):
     assert vec(r)[1] == pytest.approx(5.5684e-2, rel=1e-4)
     assert vec(r, "own_")[1] == pytest.approx(6.2e-3, rel=0.02)  # reference.md: about 6.2e-3
     report = (built / "report.md").read_text()
-    assert "PID RMS e_y: 5.5684e-02 published way, 6.1" in report or "PID RMS e_y: 5.5684e-02 published way, 6.2" in report
+    assert f"PID RMS e_y: 5.5684e-02 published way, {vec(r, 'own_')[1]:.4e} against its own reference" in report
 
 
 def test_simulated_rows(built):
