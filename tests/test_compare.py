@@ -164,3 +164,13 @@ def test_import_refuses_malformed_logs(tmp_path):
     (folder / "x.dat").unlink()
     result = CliRunner().invoke(app, ["import-logs", str(folder), "--out", str(out)])
     assert result.exit_code == 2 and "x.dat: missing file" in result.stderr and not out.exists()
+
+
+def test_seeds_without_logs_are_refused_cleanly(tmp_path):
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC.format(name="nolog", controller="{kind: snpd}") + "output: {mcap: false}\n")
+    runner = CliRunner()
+    assert runner.invoke(app, ["run", str(spec), "--seeds", "2", "--out", str(tmp_path / "s")]).exit_code == 0
+    result = runner.invoke(app, ["compare", str(tmp_path / "s"), "--out", str(tmp_path / "c")])
+    assert result.exit_code == 2 and "log.mcap: no such file (the run was made with output.mcap: false)" in result.stderr
+    assert not (tmp_path / "c").exists() and "Traceback" not in result.output

@@ -12,8 +12,7 @@ import numpy as np
 from neuralpd_cli import metrics
 from neuralpd_cli.analysis import figures
 from neuralpd_cli.analysis.alignment import paper_errors
-from neuralpd_cli.analysis.runs import LoadedRun, load_run
-from neuralpd_cli.outputs import mcap_log
+from neuralpd_cli.analysis.runs import LoadedRun, load_run, read_run_log
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat")
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables
@@ -38,7 +37,7 @@ def _find(runs: list[LoadedRun], key: str) -> int:
 
 
 def _seed_logs(run: LoadedRun) -> list[dict]:
-    return [run.log] if run.seeds is None else [mcap_log.read_log(p / "log.mcap") for p in run.seed_paths]
+    return [run.log] if run.seeds is None else [read_run_log(p) for p in run.seed_paths]
 
 
 def compare(paths: list[Path], align: str = "own", reference: str | None = None,

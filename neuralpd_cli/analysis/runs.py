@@ -41,8 +41,15 @@ class LoadedRun:
     def log(self) -> dict[str, np.ndarray]:
         if self._log is None:
             directory = self.path if self.seeds is None else self.seed_paths[self.seeds.index(self.representative)]
-            self._log = mcap_log.read_log(directory / "log.mcap")
+            self._log = read_run_log(directory)
         return self._log
+
+
+def read_run_log(directory: Path) -> dict[str, np.ndarray]:
+    path = directory / "log.mcap"
+    if not path.is_file():
+        raise RunLoadError(f"{path}: no such file (the run was made with output.mcap: false)")
+    return mcap_log.read_log(path)
 
 
 def _run_record(directory: Path) -> dict:
