@@ -89,3 +89,10 @@ def test_clock_offset_explains_the_trapezoid(built):
     assert float(r["clock_offset_s"]) == pytest.approx(0.992, abs=0.001)  # PID's samples run ahead of SNPD's
     assert float(rows(built, "table5")[("rms", "SNPD")]["clock_offset_s"]) == 0.0
     assert "clock is +0.992 s from the reference run's" in (built / "report.md").read_text()
+
+
+def test_report_marks_the_exact_rows(built):
+    report = (built / "report.md").read_text()
+    assert "| RMS | PID | e_y | 5.5684e-02 | 5.5684e-02 | " in report
+    table5 = report[report.index("## Table 5"):report.index("## Table 6")]
+    assert table5.count("| equal |") == 12 and "| differ |" not in table5

@@ -15,7 +15,7 @@ from neuralpd_cli.analysis.alignment import paper_errors
 from neuralpd_cli.analysis.runs import load_run
 from neuralpd_cli.experiment import run_experiment, run_seeds, simulate_spec
 from neuralpd_cli.outputs import mcap_log, tables
-from neuralpd_cli.paper.published import TABLES as PUBLISHED
+from neuralpd_cli.paper.published import TABLES as PUBLISHED, printed
 from neuralpd_cli.spec.load import load_spec
 from neuralpd_cli.spec.models import RunInit
 
@@ -255,7 +255,8 @@ def report_markdown(out: Path) -> str:
             spec = REAL_TABLES[table]
             lines += [f"From the authors' logs, the published way: t <= {spec['until']:g} s, cut to the shortest run, "
                       f"every run against {spec['runs'][0][0]}'s reference sample by sample.", ""]
-        lines += ["| measure | method | axis | reproduced | published | rel. diff | notes |", "|---|---|---|---|---|---|---|"]
+        lines += ["| measure | method | axis | reproduced | published | rel. diff | printed digits | notes |",
+                  "|---|---|---|---|---|---|---|---|"]
         for r in rows:
             for a, axis in enumerate("xyz"):
                 note = ""
@@ -264,8 +265,9 @@ def report_markdown(out: Path) -> str:
                             f"{r.closest[a]:.4e}; published above {r.percentile[a]:.0f} % of seeds")
                 elif r.own is not None:
                     note = f"own reference: {r.own[a]:.4e}"
+                same = "equal" if printed(r.values[a]) == printed(r.published[a]) else "differ"
                 lines.append(f"| {r.measure.upper()} | {r.method} | e_{axis} | {r.values[a]:.4e} | "
-                             f"{r.published[a]:.4e} | {_relative(r.values[a], r.published[a]):+.1e} | {note} |")
+                             f"{r.published[a]:.4e} | {_relative(r.values[a], r.published[a]):+.1e} | {same} | {note} |")
         lines.append("")
         if table in REAL_TABLES:
             lines += _real_explanations(rows)
