@@ -112,7 +112,8 @@ def _number(v: float) -> str:
 def _cell(value: float, std: float | None) -> str:
     text = _number(value)
     if std is not None and np.isfinite(std):
-        text += f" ± {std:.1e}"
+        # identical seeds give a std of rounding noise (1e-18): show it as the 0 it is
+        text += f" ± {0.0 if std <= 1e-12 * abs(value) else std:.1e}"
     return text
 
 
