@@ -32,6 +32,7 @@ CASES = {
     "unknown_trajectory": (GOOD.replace("kind: circle", "kind: spiral"), r": trajectory: Input tag 'spiral' .* does not match"),
     "unknown_controller": (GOOD.replace("kind: pid", "kind: lqr"), r": controller: Input tag 'lqr' .* does not match"),
     "unknown_backend": (GOOD + "backend: mujoco\n", r": backend: Input should be 'analytic' or 'pinocchio'"),
+    "negative_seed": (GOOD + "seed: -1\n", r": seed: Input should be greater than or equal to 0"),
 }
 
 

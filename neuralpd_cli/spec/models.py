@@ -344,7 +344,7 @@ class Output(Strict):
 
 class Spec(Strict):
     name: str = Field("run", min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
-    seed: int = 0
+    seed: int = Field(0, ge=0, description="every random draw comes from this")
     duration: Positive = 60.0
     dt: Positive = 0.001
     robot: Robot = Robot()
