@@ -103,6 +103,8 @@ def parse_seeds(text: str, base_seed: int) -> list[int]:
         raise ValueError(f"--seeds {text!r}: expected a count (20) or a list (3,7,11)") from None
     if len(set(seeds)) != len(seeds) or not seeds:
         raise ValueError(f"--seeds {text!r}: seeds must be distinct")
+    if min(seeds) < 0:
+        raise ValueError(f"--seeds {text!r}: seeds must be >= 0")
     return seeds
 
 

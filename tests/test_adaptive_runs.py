@@ -151,5 +151,6 @@ def test_seeds_make_subruns_and_an_aggregate(tmp_path):
     assert runner.invoke(app, ["run", str(spec), "--seeds", "2", "--out", str(out2), "--set", "seed=7"]).exit_code == 0
     assert (out2 / "seed-7" / "summary.csv").read_bytes() == (out / "seed-7" / "summary.csv").read_bytes()
     assert (out2 / "seed-8").is_dir()
-    bad = runner.invoke(app, ["run", str(spec), "--seeds", "zero", "--out", str(tmp_path / "x")])
-    assert bad.exit_code == 2 and not (tmp_path / "x").exists()
+    for text in ("zero", "3,3", "2,-1"):
+        bad = runner.invoke(app, ["run", str(spec), "--seeds", text, "--out", str(tmp_path / "x")])
+        assert bad.exit_code == 2 and "--seeds" in bad.stderr and not (tmp_path / "x").exists()
