@@ -109,17 +109,16 @@ def parse_seeds(text: str, base_seed: int) -> list[int]:
 
 
 def aggregate(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], np.ndarray]:
-    """(metric, stat) -> (3,) over runs; std is the sample standard deviation (ddof 1).
-    settle_1mm is inf for a run that never settles, which makes its std nan."""
+    """(metric, stat) -> (3,) over runs; std is the sample standard deviation (metrics.mean_and_std)."""
+    mean, std = metrics.mean_and_std(summaries)
     out = {}
-    with np.errstate(invalid="ignore"):
-        for metric in summaries[0]:
-            values = np.array([s[metric] for s in summaries])
-            out[(metric, "mean")] = values.mean(axis=0)
-            out[(metric, "std")] = values.std(axis=0, ddof=1) if len(values) > 1 else np.full(3, np.nan)
-            out[(metric, "min")] = values.min(axis=0)
-            out[(metric, "median")] = np.median(values, axis=0)
-            out[(metric, "max")] = values.max(axis=0)
+    for metric in summaries[0]:
+        values = np.array([s[metric] for s in summaries])
+        out[(metric, "mean")] = mean[metric]
+        out[(metric, "std")] = std[metric]
+        out[(metric, "min")] = values.min(axis=0)
+        out[(metric, "median")] = np.median(values, axis=0)
+        out[(metric, "max")] = values.max(axis=0)
     return out
 
 

@@ -51,3 +51,16 @@ def summarize(e: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
         return {m: np.full(3, np.nan) for m in METRICS}
     return {"rms": rms(e), "mad": mad(e), "medad": medad(e), "max_abs": max_abs(e), "iae": iae(e, t),
             "mean": np.mean(e, axis=0), "settle_1mm": settling_time(e, t)}
+
+
+def mean_and_std(summaries: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Per metric, the mean and the sample standard deviation (ddof 1; NaN for one run) over runs.
+    settle_1mm is inf for a run that never settles, which makes its std NaN."""
+    mean, std = {}, {}
+    with np.errstate(invalid="ignore"):
+        for metric in summaries[0]:
+            values = np.array([s[metric] for s in summaries])
+            mean[metric] = values.mean(axis=0)
+            std[metric] = values.std(axis=0, ddof=1) if len(values) > 1 else np.full(values.shape[1], np.nan)
+    return mean, std
+

@@ -62,13 +62,11 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
         flat = [runs[ref].log] + [log for logs in groups for log in logs]
         errors, t = paper_errors(flat, 0, until)
         values, stds, k = [], [], 1
-        for logs in groups:
-            per_seed = [metrics.summarize(e, t) for e in errors[k:k + len(logs)]]
+        for run, logs in zip(runs, groups):
+            mean, std = metrics.mean_and_std([metrics.summarize(e, t) for e in errors[k:k + len(logs)]])
             k += len(logs)
-            values.append({m: np.mean([s[m] for s in per_seed], axis=0) for m in per_seed[0]})
-            with np.errstate(invalid="ignore"):
-                stds.append({m: np.std([s[m] for s in per_seed], axis=0, ddof=1) for m in per_seed[0]}
-                            if len(per_seed) > 1 else None)
+            values.append(mean)
+            stds.append(std if run.seeds is not None else None)  # a single run has no spread
         comparison = Comparison(runs, values, stds,
                                 f"paper: t <= {until:g} s, cut to the shortest run ({len(t)} samples), every run's "
                                 f"error against {runs[ref].name}'s reference sample by sample")

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuralpd_cli import metrics
 from neuralpd_cli.outputs import mcap_log, tables
 
 CONTROLLER_NAMES = {"pid": "PID", "snapid": "SNA-PID", "snpd": "SNPD", "mnpd": "MNPD"}
@@ -79,10 +80,7 @@ def _load_seeds(path: Path) -> LoadedRun:
         raise RunLoadError(f"{path}: no seed finished, nothing to compare")
     paths = [path / f"seed-{s}" for s in seeds]
     summaries = [tables.read_summary(p / "summary.csv") for p in paths]
-    mean = {m: np.mean([s[m] for s in summaries], axis=0) for m in summaries[0]}
-    with np.errstate(invalid="ignore"):
-        std = {m: np.std([s[m] for s in summaries], axis=0, ddof=1) if len(seeds) > 1 else np.full(3, np.nan)
-               for m in summaries[0]}
+    mean, std = metrics.mean_and_std(summaries)
     closest = int(np.argmin([np.linalg.norm(s["rms"] - mean["rms"]) for s in summaries]))
     first = _run_record(paths[0])
     return LoadedRun(name=path.name, path=path, controller=first.get("controller", "unknown"),
