@@ -138,6 +138,11 @@ def read_trajectory_csv(path) -> np.ndarray:
     return table
 
 
+def spec_relative(v: str, info: ValidationInfo) -> Path:
+    """A path as written in the spec, made absolute against the spec file's folder."""
+    return (Path((info.context or {}).get("base_dir", ".")) / v).resolve()
+
+
 class CsvTrajectory(Strict):
     kind: Literal["csv"]
     path: str = Field(description="CSV with header t,x,y,z; relative paths are from the spec's folder")
@@ -145,8 +150,7 @@ class CsvTrajectory(Strict):
     @field_validator("path")
     @classmethod
     def _resolve(cls, v: str, info: ValidationInfo):
-        base = (info.context or {}).get("base_dir", ".")
-        path = (Path(base) / v).resolve()
+        path = spec_relative(v, info)
         read_trajectory_csv(path)
         return str(path)
 
@@ -200,7 +204,7 @@ class RunInit(Strict):
     def _resolve(cls, v: str, info: ValidationInfo):
         from neuralpd_cli.outputs.weights import read_weights
 
-        path = (Path((info.context or {}).get("base_dir", ".")) / v).resolve()
+        path = spec_relative(v, info)
         read_weights(path)
         return str(path)
 
