@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
-COMPILED = ("kinematics", "controllers", "simulation")  # the folders holding numba-compiled functions
+COMPILED = ("robots", "controllers", "disturbances", "simulation")  # the folders holding numba-compiled functions
 
 
 def source_hash() -> str:

@@ -51,7 +51,7 @@ def run(
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
     from neuralpd_cli import metrics
-    from neuralpd_cli.experiment import run_experiment
+    from neuralpd_cli.experiment import AssemblyError, run_experiment
     from neuralpd_cli.outputs.run_dir import RunDirError
 
     spec = _load(config, [*(set_ or []), *(["output.rerun=true"] if rerun else [])])
@@ -62,12 +62,14 @@ def run(
         result = run_experiment(spec, out)
     except RunDirError as exc:
         _fail([str(exc)])
+    except AssemblyError as exc:
+        _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
     rms = metrics.summarize(result.trace.e, result.trace.t)["rms"]
     typer.echo(f"{spec.name}: {result.trace.steps} steps, {result.trace.loop_wall_s:.2f} s in the loop; "
                f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
     if result.status != "ok":
         trace = result.trace
-        typer.echo(f"{config}: diverged at step {trace.diverged_step} (t = {trace.diverged_step * spec.dt:g} s): "
+        typer.echo(f"{config}: {trace.status} at step {trace.diverged_step} (t = {trace.diverged_step * spec.dt:g} s): "
                    f"{trace.reason}; outputs cover the {trace.steps} steps before it", err=True)
     typer.echo(str(result.path))
     if result.status != "ok":
@@ -79,7 +81,7 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
 
     from rich.progress import Progress
 
-    from neuralpd_cli.experiment import parse_seeds, run_seeds
+    from neuralpd_cli.experiment import AssemblyError, parse_seeds, run_seeds
     from neuralpd_cli.outputs.run_dir import RunDirError
 
     try:
@@ -92,6 +94,8 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
             result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
         except RunDirError as exc:
             _fail([str(exc)])
+        except AssemblyError as exc:
+            _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
     if result.diverged:
         typer.echo(f"{config}: diverged with seed(s) {', '.join(map(str, result.diverged))}; "
                    "aggregate.csv covers the others", err=True)
@@ -107,7 +111,13 @@ def validate(
     resolved: Annotated[bool, typer.Option("--resolved", help="print the resolved spec")] = False,
 ):
     """Check a spec; exit 0 if it is valid, 2 with one line per problem if not."""
+    from neuralpd_cli.experiment import AssemblyError, preflight
+
     spec = _load(config, set_)
+    try:
+        preflight(spec)
+    except AssemblyError as exc:
+        _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
     typer.echo(dump_spec(spec) if resolved else f"{config}: ok ({spec.steps} steps)")
 
 
@@ -254,6 +264,14 @@ def paper(
     except FileNotFoundError as exc:
         _fail([str(exc)])
     typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
+
+
+@app.command("plugins")
+def plugins_():
+    """List the controller and trajectory kinds available (built-in and installed) with their parameters."""
+    from neuralpd_cli.plugins import listing
+
+    typer.echo(listing(), nl=False)
 
 
 def main():

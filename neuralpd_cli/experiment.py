@@ -1,25 +1,48 @@
-"""One experiment from spec to run directory: reference, controller, closed loop, outputs."""
+"""One experiment from spec to run directory: assembled (robot, reference, controller, plant), run
+through the closed loop block by block, written."""
 
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from neuralpd_cli import metrics, seeding, trajectories
-from neuralpd_cli.controllers.dispatch import Controller
-from neuralpd_cli.kinematics.youbot import geometry
+from neuralpd_cli import metrics, record, seeding, trajectories
+from neuralpd_cli.controllers.instances import PluginStepError, instantiate
+from neuralpd_cli.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
+from neuralpd_cli.disturbances.registry import LOGS_LIMITS, BuildContext, build_plant, fresh_state
 from neuralpd_cli.outputs import mcap_log, run_dir, tables, weights
-from neuralpd_cli.simulation.loop import Trace, simulate
+from neuralpd_cli.plugins import PluginError
+from neuralpd_cli.record import Trace
+from neuralpd_cli.robots.registry import build_robot
+from neuralpd_cli.simulation import loop
 from neuralpd_cli.spec.load import dump_spec
 from neuralpd_cli.spec.models import Spec
 
+BLOCK_STEPS = 100_000  # rows per block of the closed loop
+
+
+class AssemblyError(ValueError):
+    """A spec that validated but cannot be assembled (an unreadable weights.json, a plugin that fails
+    its first call); .lines holds (field, message) pairs."""
+
+    def __init__(self, lines: list[tuple[str, str]]):
+        super().__init__("; ".join(f"{f}: {m}" for f, m in lines))
+        self.lines = lines
+
 
 @dataclass
-class RunResult:
-    path: Path
-    status: str
-    trace: Trace
+class Experiment:
+    """Everything a run needs, made from its spec once: files are read here, never in the loop."""
+
+    spec: Spec
+    robot: object  # robots.model.Robot
+    reference: np.ndarray  # (N, 3) m, x_r(t_k) for k = 1..N
+    controller: object  # controllers.instances.BuiltinController or PluginController
+    initial_weights: np.ndarray  # (3, n_weights)
+    plant: object  # disturbances.registry.Plant
+    path: str  # "compiled" or "python"
 
 
 def reference_for(spec: Spec) -> np.ndarray:
@@ -27,10 +50,152 @@ def reference_for(spec: Spec) -> np.ndarray:
     return trajectories.reference(np.arange(1, spec.steps + 1) * spec.dt, spec.trajectory)
 
 
-def simulate_spec(spec: Spec, path: str = "auto") -> Trace:
+def initial_weights(spec, rng: np.random.Generator) -> np.ndarray:
+    """(3, n) initial weights of a built-in controller, rows x, y, z, as the spec's `init` says."""
+    module = BUILTIN_CONTROLLERS[spec.kind]
+    n = module.n_weights(spec)
+    if hasattr(module, "initial_weights"):  # given by the spec (SNA-PID's w0)
+        return module.initial_weights(spec)
+    if n == 0:
+        return np.zeros((3, 0))
+    init = spec.init
+    if init.kind == "uniform":
+        return rng.uniform(init.low, init.high, size=(3, n))
+    if init.kind == "values":
+        return np.array(init.weights, dtype=np.float64)
+    try:  # init.kind == "run": the one place weights.json is read
+        stored = weights.read_weights(init.path)
+    except ValueError as exc:
+        raise AssemblyError([("controller.init.path", str(exc))]) from None
+    if stored["controller"] != spec.kind or stored["weights"].shape[1] != n:
+        raise AssemblyError([("controller", f"init.path: {init.path} holds {stored['controller']} weights of "
+                                            f"{stored['weights'].shape[1]} per axis, not {spec.kind} weights of {n}")])
+    return stored["weights"]
+
+
+def controller_for(spec, rng: np.random.Generator | None = None):
+    """A built-in controller of a controller spec with its initial weights (uniform ones from rng)."""
+    return instantiate(spec, rng, 0.0, initial_weights(spec, rng))
+
+
+def plant_for(spec: Spec, steps: int | None = None):
+    """The Plant of a spec's disturbance models for `steps` steps (default the spec's)."""
+    info = build_robot(spec.robot).info
+    ctx = BuildContext(spec.seed, spec.dt, spec.steps if steps is None else steps, info.n_joints, info.base_joints)
+    return build_plant(spec.disturbance, ctx)
+
+
+def _probe_plugin(spec) -> None:
+    """A plugin controller's first step on a throwaway instance: wrong shapes and NaN fail here, before
+    any output exists, rather than as a run that stops at step 1."""
+    try:
+        probe = instantiate(spec.controller, np.random.default_rng(0), spec.dt, None)
+        u = probe(np.zeros(3))
+        probe.weights
+    except PluginStepError as exc:
+        raise AssemblyError([("controller", str(exc))]) from None
+    if not np.all(np.isfinite(u)):
+        raise AssemblyError([("controller", f"step returned a non-finite command {u.tolist()} for e = 0")])
+
+
+def preflight(spec: Spec) -> None:
+    """What assembling would refuse, without building the reference or the plant: the robot, the
+    initial weights from a run, a plugin controller's first step."""
+    build_robot(spec.robot)
+    if spec.controller.kind in BUILTIN_CONTROLLERS:
+        initial_weights(spec.controller, seeding.stream(spec.seed, "controller.init"))
+    else:
+        _probe_plugin(spec)
+
+
+def assemble(spec: Spec, path: str = "auto") -> Experiment:
+    """The experiment of a validated spec. path: compiled (the youBot's closed form with a built-in
+    controller), python, or auto (compiled where it can be)."""
+    robot = build_robot(spec.robot)
+    builtin = spec.controller.kind in BUILTIN_CONTROLLERS
+    rng = seeding.stream(spec.seed, "controller.init")
+    if builtin:
+        w0 = initial_weights(spec.controller, rng)
+    else:
+        _probe_plugin(spec)
+        w0 = None
+    try:
+        controller = instantiate(spec.controller, rng, spec.dt, w0)
+        reference = reference_for(spec)
+    except PluginStepError as exc:
+        raise AssemblyError([("controller", str(exc))]) from None
+    except PluginError as exc:
+        raise AssemblyError(exc.lines) from None
+    info = robot.info
+    plant = build_plant(spec.disturbance, BuildContext(spec.seed, spec.dt, spec.steps, info.n_joints, info.base_joints))
+    can_compile = builtin and spec.backend == "analytic" and robot.geometry is not None
+    if path == "auto":
+        path = "compiled" if can_compile else "python"
+    if path == "compiled" and not can_compile:
+        raise ValueError("the compiled loop runs the youBot's analytic backend with a built-in controller only")
+    return Experiment(spec, robot, reference, controller, controller.weights if builtin else controller.weights,
+                      plant, path)
+
+
+def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
+    """The closed loop of an assembled experiment, yielding one Trace per block of at most block_steps
+    rows; the last block carries the run's status. State carries over between blocks."""
+    spec, info = exp.spec, exp.robot.info
+    n, nw = spec.steps, exp.controller.n_weights
+    params = loop.LoopParams(spec.dt, spec.redundancy.k0, spec.redundancy.gradient == "exact",
+                             spec.redundancy.gradient_step, spec.divergence.max_joint_speed)
+    q = np.array(spec.robot.q0, dtype=np.float64)
+    plant_state = fresh_state(exp.plant)
+    disturbed = bool(spec.disturbance)
+    limits = any(m.kind in LOGS_LIMITS for m in spec.disturbance)
+    meta = dict(initial_weights=exp.initial_weights, steps_planned=n, joint_names=info.joint_names,
+                weight_names=tuple(exp.controller.weight_names))
+    if exp.path == "compiled":
+        g = exp.robot.geometry
+        empty = loop.allocate_rows(0, info.n_joints, nw)
+        loop.compiled_block(q.copy(), exp.reference[:0], 0, g, params, exp.controller, exp.plant, plant_state, empty)
+
+        def block(x_ref, k_first, rows):  # compiles or loads the cache above, not inside the timing
+            return loop.compiled_block(q, x_ref, k_first, g, params, exp.controller, exp.plant, plant_state, rows)
+    else:
+        kin = exp.robot.kinematics(spec.backend)
+
+        def block(x_ref, k_first, rows):
+            return loop.python_block(kin, q, x_ref, k_first, params, exp.controller, exp.plant, plant_state,
+                                     not disturbed, rows)
+    final = exp.initial_weights
+    for k_first in range(0, n, block_steps):
+        x_ref = exp.reference[k_first:k_first + block_steps]
+        rows = loop.allocate_rows(len(x_ref), info.n_joints, nw)
+        start = time.perf_counter()
+        done, reason, message = block(x_ref, k_first, rows)
+        wall = time.perf_counter() - start
+        data = {"t": np.arange(k_first + 1, k_first + len(x_ref) + 1)[:done] * spec.dt, "x_ref": x_ref[:done]}
+        for name in loop.Rows._fields:
+            data[name] = getattr(rows, name)[:done]
+        if not disturbed:
+            data["x_measured"] = data["qdot_applied"] = None
+        if not limits:
+            data["saturated"] = data["at_limit"] = None
+        if done:
+            final = rows.weights[done - 1].copy()
+        trace = Trace(data, final_weights=final, loop_wall_s=wall, **meta)
+        if reason != loop.OK:
+            trace.status = "failed" if reason == loop.FAILED else "diverged"
+            trace.diverged_step, trace.reason = k_first + done + 1, message
+            yield trace
+            return
+        yield trace
+
+
+def simulate(exp: Experiment, block_steps: int = BLOCK_STEPS) -> Trace:
+    """The whole run as one Trace."""
+    return record.concat(list(run_blocks(exp, block_steps)))
+
+
+def simulate_spec(spec: Spec, path: str = "auto", block_steps: int = BLOCK_STEPS) -> Trace:
     """The closed loop of a spec, every random draw from its seed."""
-    controller = Controller(spec.controller, seeding.stream(spec.seed, "controller.init"))
-    return simulate(spec, controller, reference_for(spec), path=path)
+    return simulate(assemble(spec, path), block_steps)
 
 
 def limit_counts(trace: Trace) -> dict:
@@ -40,23 +205,21 @@ def limit_counts(trace: Trace) -> dict:
             "first_t": float(trace.t[first[0]]) if len(first) else None}
 
 
-def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
+def write_outputs(directory: Path, spec: Spec, trace: Trace, robot) -> None:
     spec_yaml = dump_spec(spec)
-    g = geometry(spec.robot.chain, spec.robot.d5)
     (directory / "config.yaml").write_text(spec_yaml)
     tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
     if trace.final_weights.size:
         weights.write_weights(directory, spec.controller.kind, trace.final_weights, trace.initial_weights)
     if spec.output.mcap:
-        mcap_log.write_log(directory / "log.mcap", trace,
-                           {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}},
-                           geometry=g)
+        meta = {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}}
+        mcap_log.write_log(directory / "log.mcap", trace, meta, robot=robot)
     if spec.output.rerun:
         from neuralpd_cli.outputs.recording import write_recording
 
-        write_recording(directory / "recording.rrd", trace, g, name=spec.name,
+        write_recording(directory / "recording.rrd", trace, robot, name=spec.name,
                         recording_id=f"{spec.name}-seed-{spec.seed}")
-    record = {
+    record_ = {
         "status": trace.status,
         "seed": spec.seed,
         "steps": trace.steps,
@@ -67,19 +230,27 @@ def write_outputs(directory: Path, spec: Spec, trace: Trace) -> None:
         "backend": spec.backend,
         "controller": spec.controller.kind,
         "trajectory": spec.trajectory.kind,
-        **({"limits": limit_counts(trace)} if trace.saturated is not None else {}),
+        **({"limits": limit_counts(trace)} if trace.has_limits else {}),
         **run_dir.provenance(),
     }
-    run_dir.write_json(directory / "run.json", record)
+    run_dir.write_json(directory / "run.json", record_)
+
+
+@dataclass
+class RunResult:
+    path: Path
+    status: str
+    trace: Trace
 
 
 def run_experiment(spec: Spec, out: Path | None = None) -> RunResult:
     """Run `spec` and write its run directory (out, or a new one under spec.output.root)."""
     final = Path(out) if out is not None else run_dir.default_run_dir(Path(spec.output.root), spec.name)
     run_dir.check_target(final)  # refuse before spending the simulation time
-    trace = simulate_spec(spec)
+    exp = assemble(spec)
+    trace = simulate(exp)
     with run_dir.staged_dir(final) as staging:
-        write_outputs(staging, spec, trace)
+        write_outputs(staging, spec, trace, exp.robot)
     return RunResult(final, trace.status, trace)
 
 

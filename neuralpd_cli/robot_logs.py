@@ -91,14 +91,17 @@ def run_name(folder: Path) -> str:
 def as_trace(run: RobotRun):
     """The log as a Trace: x_ref = xd, q, qdot = qp, and u = J(q) qp, the end-effector velocity the
     commanded joint velocities give on the published chain (J J+ = I makes it the controllers' u)."""
-    from neuralpd_cli.kinematics import analytic, youbot
-    from neuralpd_cli.simulation.loop import Trace
+    from neuralpd_cli.record import Trace
+    from neuralpd_cli.robots import analytic, youbot
 
     g = youbot.geometry("published")
     u = np.array([analytic.position_jacobian(q, g) @ qp for q, qp in zip(run.q, run.qp)]).reshape(-1, 3)
     empty = np.zeros((3, 0))
-    return Trace(t=run.t, x=run.x, x_ref=run.xd, u=u, q=run.q, qdot=run.qp, weights=np.zeros((len(run.t), 3, 0)),
-                 initial_weights=empty, final_weights=empty, steps_planned=len(run.t))
+    data = {"t": run.t, "x": run.x, "x_ref": run.xd, "u": u, "q": run.q, "qdot": run.qp,
+            "weights": np.zeros((len(run.t), 3, 0)), "x_measured": None, "qdot_applied": None,
+            "saturated": None, "at_limit": None}
+    return Trace(data, initial_weights=empty, final_weights=empty, steps_planned=len(run.t),
+                 joint_names=youbot.JOINT_NAMES)
 
 
 def write_imported(directory: Path, run: RobotRun) -> None:
@@ -108,10 +111,12 @@ def write_imported(directory: Path, run: RobotRun) -> None:
     trace = as_trace(run)
     source = {"source": "measured", "imported_from": str(run.folder.resolve()), **describe(run.folder)}
     tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
-    from neuralpd_cli.kinematics import youbot
+    from neuralpd_cli.robots import youbot
+    from neuralpd_cli.robots.youbot_robot import YoubotRobot
 
+    robot = YoubotRobot(youbot.Spec(chain="published"))
     mcap_log.write_log(directory / "log.mcap", trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
-                       geometry=youbot.geometry("published"))
+                       robot=robot)
     run_dir.write_json(directory / "run.json", {
         "status": "ok", "steps": trace.steps, **source,
         "note": "measured on the real youBot by the paper's authors; u is derived as J(q) qp",

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from neuralpd_cli.controllers import ekf, mnpd, snpd
-from neuralpd_cli.controllers.dispatch import Controller
+from neuralpd_cli.experiment import controller_for as Controller
 from neuralpd_cli.spec.load import validate_spec
 
 

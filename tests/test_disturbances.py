@@ -8,7 +8,9 @@ from typer.testing import CliRunner
 
 from neuralpd_cli.cli import app
 from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.simulation.plant import build_plant, ornstein_uhlenbeck, plant_step
+from neuralpd_cli.disturbances.floor import ornstein_uhlenbeck
+from neuralpd_cli.disturbances.registry import Plant, PlantState, plant_step
+from neuralpd_cli.experiment import plant_for as build_plant
 
 
 def run(make_spec, disturbance, duration=10.0, path="auto", **fields):
@@ -56,8 +58,9 @@ def test_actuator_lag_step_response():
     responses = []
     applied = np.empty(8)
     for k in range(200):
-        plant_step(k, q, command, dt, 0, np.zeros((1, 8)), inf, lag, np.full(8, gain), v, np.zeros((200, 3)), -inf,
-                   inf, applied, np.zeros(8, bool), np.zeros(8, bool))
+        plant = Plant(np.zeros((200, 3)), 0, inf, lag, np.full(8, gain), np.zeros((200, 3)), -inf, inf)
+        plant_step(k, q, command, dt, plant, PlantState(np.zeros((1, 8)), v), applied, np.zeros(8, bool),
+                   np.zeros(8, bool))
         responses.append(applied[0])
     n = np.arange(1, 201)
     np.testing.assert_allclose(responses, gain * (1 - lag**n), rtol=1e-12)

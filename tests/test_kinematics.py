@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from neuralpd_cli.kinematics import analytic, dh_reference, redundancy, youbot
-from neuralpd_cli.kinematics.pinocchio_backend import PinocchioKinematics
+from neuralpd_cli.robots import analytic, dh_reference, redundancy, youbot
+from neuralpd_cli.robots.pinocchio_backend import PinocchioKinematics
 
 CHAINS = ["published", "paper"]
 

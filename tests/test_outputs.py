@@ -8,7 +8,7 @@ from mcap.reader import make_reader
 from typer.testing import CliRunner
 
 from neuralpd_cli.cli import app
-from neuralpd_cli.kinematics import analytic, youbot
+from neuralpd_cli.robots import analytic, youbot
 from neuralpd_cli.outputs import mcap_log, tables
 
 SPEC = """\

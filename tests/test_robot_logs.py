@@ -6,7 +6,7 @@ import pytest
 
 from conftest import require_shared_data
 from neuralpd_cli import robot_logs
-from neuralpd_cli.kinematics import analytic, youbot
+from neuralpd_cli.robots import analytic, youbot
 
 
 def test_fk_reproduces_every_logged_position():

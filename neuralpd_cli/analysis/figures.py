@@ -9,6 +9,8 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from neuralpd_cli.robots.youbot import JOINT_NAMES  # noqa: E402
+
 AXES = ("x", "y", "z")
 JOINTS = ("$x_b$", "$y_b$", r"$\theta_b$", r"$\theta_1$", r"$\theta_2$", r"$\theta_3$", r"$\theta_4$", r"$\theta_5$")
 STYLE = {"figure.dpi": 110, "savefig.dpi": 150, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9,
@@ -19,14 +21,14 @@ STYLE = {"figure.dpi": 110, "savefig.dpi": 150, "axes.grid": True, "grid.alpha":
 MAX_POINTS = 6000  # per line: a 60 s run at 1 kHz is drawn from every 10th sample
 
 
-def thin(log: dict) -> dict:
+def thin(log):
     """The log at most MAX_POINTS samples long, keeping the first and last: figures look the same
     and their SVGs stay small."""
     n = len(log["t"])
     if n <= MAX_POINTS:
         return log
     keep = np.unique(np.r_[np.arange(0, n, int(np.ceil(n / MAX_POINTS))), n - 1])
-    return {k: v[keep] for k, v in log.items()}
+    return log.take(keep)
 
 
 def save(fig, stem: Path) -> list[Path]:
@@ -87,16 +89,25 @@ def tracking(runs, stem: Path, title: str = "") -> list[Path]:
         return save(fig, stem)
 
 
+def joint_labels(log) -> list[str]:
+    """The youBot's joints as the paper writes them; other robots' by their URDF names."""
+    n = log["qdot"].shape[1]
+    if log.joint_names is not None and tuple(log.joint_names) != tuple(JOINT_NAMES):
+        return list(log.joint_names)
+    return list(JOINTS) if n == len(JOINTS) else [f"q{i}" for i in range(1, n + 1)]
+
+
 def joint_velocities(runs, stem: Path) -> list[Path]:
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(len(runs), 1, figsize=(7.5, 2.3 * len(runs)), sharex=True, squeeze=False)
         for ax, run in zip(axes[:, 0], runs):
             log = thin(run.log)
-            for j in range(8):
-                ax.plot(log["t"], log["qdot"][:, j], lw=0.9, label=JOINTS[j])
+            names = joint_labels(log)
+            for j in range(log["qdot"].shape[1]):
+                ax.plot(log["t"], log["qdot"][:, j], lw=0.9, label=names[j])
             ax.set_title(run.label, loc="left")
             ax.set_ylabel("qdot (m/s, rad/s)")
-        axes[0, 0].legend(ncol=8, loc="upper right", fontsize=7)
+        axes[0, 0].legend(ncol=min(8, len(joint_labels(runs[0].log))), loc="upper right", fontsize=7)
         axes[-1, 0].set_xlabel("t (s)")
         fig.suptitle("Joint velocities")
         return save(fig, stem)

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd_cli import metrics
+from neuralpd_cli.controllers.registry import label as method_label
 from neuralpd_cli.outputs import mcap_log, tables
-
-CONTROLLER_NAMES = {"pid": "PID", "snapid": "SNA-PID", "snpd": "SNPD", "mnpd": "MNPD"}
+from neuralpd_cli.record import Trace
 
 
 class RunLoadError(ValueError):
@@ -31,22 +31,22 @@ class LoadedRun:
     seeds: list[int] | None = None
     representative: int | None = None
     seed_paths: list[Path] = field(default_factory=list)
-    _log: dict | None = None
+    _log: Trace | None = None
 
     @property
     def label(self) -> str:
-        method = CONTROLLER_NAMES.get(self.controller, self.controller)
+        method = method_label(self.controller)
         return self.name if self.name.startswith(method) else f"{method} ({self.name})"
 
     @property
-    def log(self) -> dict[str, np.ndarray]:
+    def log(self) -> Trace:
         if self._log is None:
             directory = self.path if self.seeds is None else self.seed_paths[self.seeds.index(self.representative)]
             self._log = read_run_log(directory)
         return self._log
 
 
-def read_run_log(directory: Path) -> dict[str, np.ndarray]:
+def read_run_log(directory: Path) -> Trace:
     path = directory / "log.mcap"
     if not path.is_file():
         raise RunLoadError(f"{path}: no such file (the run was made with output.mcap: false)")

@@ -1,2 +1,3 @@
-"""Controllers: error e in, command u out, one per axis. Each module holds one controller's pure
-step function (numba-compiled, called by both simulation loops); dispatch.py selects among them."""
+"""Controllers: error e in, command u out, one per axis. One file per built-in kind (spec model, initial
+state, compiled step, label), registry.py listing them, plugin.py for user classes, instances.py holding
+one run's controller."""

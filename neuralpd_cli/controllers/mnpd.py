@@ -5,22 +5,53 @@ Weight order (reference.md): for each hidden node [bias, e, de], then the output
 Output: tanh as in the published code (its derivative (1 - y^2) in every entry of H) or linear (Eq. 9).
 """
 
+from typing import Literal
+
 import numpy as np
 from numba import njit
+from pydantic import Field
 
 from neuralpd_cli.controllers.ekf import ekf_update, gradient_update
+from neuralpd_cli.controllers.neural import EKF, Neural
+from neuralpd_cli.spec.types import Positive
+
+KIND = "mnpd"
+LABEL = "MNPD"
+
+
+class MNPDEKF(EKF):
+    eta: Positive = 0.05
+
+
+class Spec(Neural):
+    """Multilayer-network PD (Eq. 6-9, 15-17)."""
+    kind: Literal["mnpd"]
+    hidden: int = Field(10, ge=1, le=200, description="hidden tanh nodes")
+    output: Literal["tanh", "linear"] = Field("tanh", description="tanh (published code) or linear (Eq. 9)")
+    ekf: MNPDEKF = MNPDEKF()
+    lr: Positive = Field(1.0, description="learning rate of trainer: gd (10 diverges; studies/ekf_vs_gd.py)")
+
+    def n_weights(self) -> int:
+        return 4 * self.hidden + 1
 
 E_PREV, W0 = 0, 1  # state columns: e_{k-1}, then w (n), then P (n x n) row-major
 HIDDEN, LINEAR, ETA, Q, R, TRAINER, LR = range(7)  # params columns
 TRAINERS = {"ekf": 0.0, "gd": 1.0}
 
 
-def n_weights(hidden: int) -> int:
-    return 4 * hidden + 1
+def n_weights(spec) -> int:
+    """Weights per axis, 4 hidden + 1, of a spec (or of a hidden-node count)."""
+    return 4 * spec + 1 if isinstance(spec, int) else spec.n_weights()
+
+
+def weight_names(spec) -> list[str]:
+    """By layer: hidden node j's bias, e and de weights, then the output node's bias and inputs."""
+    names = [f"h{j}_{w}" for j in range(1, spec.hidden + 1) for w in ("b", "e", "de")]
+    return names + ["out_b"] + [f"out_h{j}" for j in range(1, spec.hidden + 1)]
 
 
 def initial(spec, weights: np.ndarray):
-    n = n_weights(spec.hidden)
+    n = spec.n_weights()
     e = spec.ekf
     params = np.tile([spec.hidden, float(spec.output == "linear"), e.eta, e.q, e.r, TRAINERS[spec.trainer], spec.lr],
                      (3, 1))

@@ -1,15 +1,47 @@
 """Single-neuron PD (SNPD, Eq. 1-5, 14): u = alpha tanh(w . [e_k, e_k - e_{k-1}]), one neuron per axis,
 weights trained online by the EKF (or by gradient descent, trainer: gd)."""
 
+from typing import Literal
+
 import numpy as np
 from numba import njit
+from pydantic import Field
 
 from neuralpd_cli.controllers.ekf import ekf_update, gradient_update
+from neuralpd_cli.controllers.neural import EKF, Neural
+from neuralpd_cli.spec.types import Positive
+
+KIND = "snpd"
+LABEL = "SNPD"
+
+
+class SNPDEKF(EKF):
+    eta: Positive = 0.2
+
+
+class Spec(Neural):
+    """Single-neuron PD (Eq. 1-5, 14)."""
+    kind: Literal["snpd"]
+    ekf: SNPDEKF = SNPDEKF()
+    alpha: Positive = Field(1.0, description="output scale: u = alpha tanh(v)")
+    clip_weights: bool = Field(True, description="set negative weights to 0 after each update (published code)")
+    lr: Positive = Field(1000.0, description="learning rate of trainer: gd (studies/ekf_vs_gd.py)")
+
+    def n_weights(self) -> int:
+        return N_WEIGHTS
 
 N_WEIGHTS = 2
 E_PREV, W0 = 0, 1  # state columns: e_{k-1}, then w (2), then P (2 x 2) row-major
 ALPHA, ETA, Q, R, CLIP, TRAINER, LR = range(7)  # params columns
 TRAINERS = {"ekf": 0.0, "gd": 1.0}
+
+
+def n_weights(spec) -> int:
+    return N_WEIGHTS
+
+
+def weight_names(spec) -> list[str]:
+    return ["w_p", "w_d"]  # the gains on e_k and e_k - e_{k-1}
 
 
 def initial(spec, weights: np.ndarray):

@@ -9,16 +9,16 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd_cli.kinematics.dh_reference import frame_poses_batch
+from neuralpd_cli import record
 from neuralpd_cli.outputs.mcap_log import steps_at_rate
 
 VIEW_RATE = 50.0  # Hz, for the 3D entities; time series keep every step
-PLATFORM_HALF = (0.29, 0.19)  # m: the youBot platform is about 0.58 m x 0.38 m
 
 
-def platform_outline(q: np.ndarray) -> np.ndarray:
-    """(m, 5, 3) closed rectangle of the platform for configurations q (m, 8), on the floor."""
-    hx, hy = PLATFORM_HALF
+def platform_outline(q: np.ndarray, half: tuple[float, float] = (0.29, 0.19)) -> np.ndarray:
+    """(m, 5, 3) closed rectangle of the platform for configurations q (m, n) whose first three joints
+    are the base's x, y, yaw, on the floor; half: the footprint's half length and width (m)."""
+    hx, hy = half
     corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
     c, s = np.cos(q[:, 2])[:, None], np.sin(q[:, 2])[:, None]
     x = q[:, 0:1] + c * corners[:, 0] - s * corners[:, 1]
@@ -26,7 +26,7 @@ def platform_outline(q: np.ndarray) -> np.ndarray:
     return np.stack([x, y, np.zeros_like(x)], axis=-1)
 
 
-def write_recording(path: Path, trace, g: np.ndarray, name: str, recording_id: str) -> None:
+def write_recording(path: Path, trace, robot, name: str, recording_id: str) -> None:
     import rerun as rr
 
     rec = rr.RecordingStream("neuralpd", recording_id=recording_id)
@@ -39,13 +39,14 @@ def write_recording(path: Path, trace, g: np.ndarray, name: str, recording_id: s
     at_view = rr.TimeColumn("time", duration=ns[view])
 
     # the robot: the chain of link origins (platform, arm base, joints, tool) and the platform outline
-    poses = frame_poses_batch(trace.q[view], g)
-    links = poses[:, :, :3, 3]  # (m, 7, 3)
+    poses = robot.link_poses(trace.q[view])
+    links = poses[:, :, :3, 3]  # (m, frames, 3)
     rec.send_columns("robot/links", indexes=[at_view], columns=rr.LineStrips3D.columns(strips=list(links)))
-    rec.send_columns("robot/joints", indexes=[at_view],
-                     columns=rr.Points3D.columns(positions=links.reshape(-1, 3)).partition(np.full(len(view), 7)))
-    rec.send_columns("robot/platform", indexes=[at_view],
-                     columns=rr.LineStrips3D.columns(strips=list(platform_outline(trace.q[view]))))
+    rec.send_columns("robot/joints", indexes=[at_view], columns=rr.Points3D.columns(
+        positions=links.reshape(-1, 3)).partition(np.full(len(view), links.shape[1])))
+    if robot.platform_half is not None:
+        rec.send_columns("robot/platform", indexes=[at_view], columns=rr.LineStrips3D.columns(
+            strips=list(platform_outline(trace.q[view], robot.platform_half))))
     rec.send_columns("robot/tool", indexes=[at_view], columns=rr.Points3D.columns(positions=trace.x[view]))
     rec.log("paths/reference", rr.LineStrips3D([trace.x_ref[view]], colors=[(40, 40, 40)]), static=True)
     rec.log("paths/actual", rr.LineStrips3D([trace.x[view]], colors=[(31, 119, 180)]), static=True)
@@ -56,12 +57,13 @@ def write_recording(path: Path, trace, g: np.ndarray, name: str, recording_id: s
         rec.send_columns(entity, indexes=[every],
                          columns=rr.Scalars.columns(scalars=values.ravel()).partition(np.full(n, values.shape[1])))
 
-    series("errors", trace.e, ["e_x", "e_y", "e_z"])
-    series("control", trace.u, ["u_x", "u_y", "u_z"])
-    series("joint_velocities", trace.qdot, [f"qdot{i}" for i in range(1, 9)])
-    for a, axis in enumerate("xyz"):
-        if trace.weights.shape[2]:
-            series(f"weights/{axis}", trace.weights[:, a, :],
-                   [f"w_{axis}{i}" for i in range(1, trace.weights.shape[2] + 1)])
+    labels = {f.name: f.labels(trace.n_joints) for f in record.FIELDS if f.width != "weights"}
+    series("errors", trace.e, labels["e"])
+    series("control", trace.u, labels["u"])
+    series("joint_velocities", trace.qdot, list(trace.joint_names) if trace.joint_names else labels["qdot"])
+    weight_labels = record.BY_NAME["weights"].labels(trace.n_weights)
+    for a, axis in enumerate(record.AXES):
+        if trace.n_weights:
+            series(f"weights/{axis}", trace.weights[:, a, :], weight_labels[a * trace.n_weights:(a + 1) * trace.n_weights])
     rec.flush()
     rec.disconnect()

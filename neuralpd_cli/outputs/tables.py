@@ -29,26 +29,10 @@ def read_summary(path: Path) -> dict[str, np.ndarray]:
     return {r["metric"]: np.array([float(r["e_x"]), float(r["e_y"]), float(r["e_z"])]) for r in rows}
 
 
-def export_header(n_weights: int, disturbed: bool = False) -> list[str]:
-    header = ["t", "x", "y", "z", "x_ref", "y_ref", "z_ref", "u_x", "u_y", "u_z"]
-    header += [f"q{i}" for i in range(1, 9)] + [f"qdot{i}" for i in range(1, 9)]
-    header += [f"w_{axis}{i}" for axis in "xyz" for i in range(1, n_weights + 1)]
-    if disturbed:
-        header += ["x_measured", "y_measured", "z_measured"] + [f"qdot_applied{i}" for i in range(1, 9)]
-    return header
-
-
-def export_csv(log: dict[str, np.ndarray]) -> str:
-    """The per-step table of a read-back log, one row per step in order."""
-    n_weights = log["weights"].shape[2]
-    disturbed = "qdot_applied" in log
-    columns = [log["t"], log["x"], log["x_ref"], log["u"], log["q"], log["qdot"],
-               log["weights"].reshape(len(log["t"]), 3 * n_weights)]
-    if disturbed:
-        columns += [log["x_measured"], log["qdot_applied"]]
-    table = np.column_stack(columns)
+def export_csv(trace) -> str:
+    """The per-step table of a run (columns from the record's field table), one row per step in order."""
     out = io.StringIO()
-    out.write(",".join(export_header(n_weights, disturbed)) + "\n")
-    for row in table.tolist():
+    out.write(",".join(trace.columns()) + "\n")
+    for row in trace.table().tolist():
         out.write(",".join(map(repr, row)) + "\n")
     return out.getvalue()

@@ -17,7 +17,7 @@ from neuralpd_cli.experiment import run_experiment, run_seeds, simulate_spec
 from neuralpd_cli.outputs import mcap_log, tables
 from neuralpd_cli.paper.published import TABLES as PUBLISHED, printed
 from neuralpd_cli.spec.load import load_spec
-from neuralpd_cli.spec.models import RunInit
+from neuralpd_cli.controllers.neural import RunInit
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "paper"
 N_SEEDS = 20
@@ -193,12 +193,10 @@ def real_table(table: str, out: Path, real: Path) -> list[Row]:
 
 # --- figures ---------------------------------------------------------------------------------------
 
-def _simulated_log(run_directory: Path) -> dict[str, np.ndarray]:
+def _simulated_log(run_directory: Path):
     """A simulated run's per-step arrays, by running its resolved spec again: the same spec and seed
     give the same run, and simulating is faster than decoding its log."""
-    trace = simulate_spec(load_spec(run_directory / "config.yaml"))
-    return {"t": trace.t, "x": trace.x, "x_ref": trace.x_ref, "e": trace.e, "u": trace.u, "q": trace.q,
-            "qdot": trace.qdot, "weights": trace.weights}
+    return simulate_spec(load_spec(run_directory / "config.yaml"))
 
 
 def figure_runs(out: Path, table: str):

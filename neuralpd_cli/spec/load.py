@@ -8,7 +8,7 @@ from pathlib import Path
 import yaml
 from pydantic import ValidationError
 
-from neuralpd_cli.spec.models import Spec
+from neuralpd_cli.spec.models import Spec, finish
 
 
 class SpecError(Exception):
@@ -62,7 +62,9 @@ def _field_path(loc: tuple, data) -> str:
     """Join a pydantic error location, dropping the discriminator tags pydantic inserts for unions."""
     parts, node = [], data
     for item in loc:
-        if isinstance(node, dict) and item not in node and node.get("kind") == item:
+        implied_robot = item == "youbot" and parts == ["robot"] and "model" not in node  # the default model
+        if isinstance(node, dict) and item not in node and (item in (node.get("kind"), node.get("model"))
+                                                            or implied_robot):
             continue  # the union member's tag, not a key of the file
         parts.append(str(item))
         node = node.get(item) if isinstance(node, dict) else (
@@ -84,9 +86,13 @@ def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
     if not isinstance(data, dict):
         raise SpecError([f"{source}: spec: the top level must be a mapping of keys to values"])
     try:
-        return Spec.model_validate(data, context={"base_dir": str(base_dir)})
+        spec = Spec.model_validate(data, context={"base_dir": str(base_dir)})
     except ValidationError as exc:
         raise SpecError([f"{source}: {_field_path(e['loc'], data)}: {_message(e)}" for e in exc.errors()]) from None
+    problems = finish(spec)
+    if problems:
+        raise SpecError([f"{source}: {field}: {message}" for field, message in problems])
+    return spec
 
 
 def load_spec(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Spec:

@@ -3,7 +3,12 @@
 Joint vector q = [x_b, y_b, theta_b, theta_1 .. theta_5] (m, m, rad, rad ...), 8 joints.
 """
 
+from typing import Literal
+
 import numpy as np
+from pydantic import Field, model_validator
+
+from neuralpd_cli.spec.types import Strict, vector
 
 N_JOINTS = 8
 JOINT_NAMES = ("base_x", "base_y", "base_yaw", "arm_1", "arm_2", "arm_3", "arm_4", "arm_5")
@@ -48,3 +53,32 @@ def dh_table(g: np.ndarray) -> list[tuple[float, float, float]]:
     a = (g[G_A1], g[G_A2], g[G_A3], DH_A[3], DH_A[4])
     d = (g[G_D1], DH_D[1], DH_D[2], DH_D[3], g[G_D5])
     return [(float(a[i]), float(DH_ALPHA[i]), float(d[i])) for i in range(5)]
+
+
+# youBot limits in this model's joint convention (approximate: the datasheet's ranges about the
+# candle pose theta = (0, pi/2, 0, pi/2, 0)); override them for a particular robot.
+MAX_SPEED = (0.8, 0.8, 1.0, 1.57, 1.57, 1.57, 1.57, 1.57)  # m/s (base x, y), rad/s
+ARM_LOWER = (-2.95, 0.44, -2.64, -0.22, -2.92)  # rad, theta_1..theta_5
+ARM_UPPER = (2.95, 3.14, 2.55, 3.36, 2.92)
+JOINT_DESCRIPTION = "joints x_b, y_b (m), theta_b, theta_1..5 (rad)"
+
+
+class Spec(Strict):
+    """The KUKA youBot of the paper, in closed form (analytic backend) or built in Pinocchio from its DH table."""
+    model: Literal["youbot"] = "youbot"
+    chain: Literal["paper", "published"] = Field(
+        "paper", description="paper: Eq. 18-20; published: the authors' code and robot logs")
+    d5: float | None = Field(None, gt=0, description="tool length (m); default 0.2175 paper, 0.2174 published")
+    q0: vector(8, "x_b, y_b, theta_b, theta_1..theta_5") = list(Q0)
+
+    @model_validator(mode="after")
+    def _default_d5(self):
+        if self.d5 is None:
+            self.d5 = D5_PUBLISHED if self.chain == "published" else D5_PAPER
+        return self
+
+    def info(self):
+        from neuralpd_cli.robots.model import RobotInfo
+
+        return RobotInfo(name="youbot", joint_names=JOINT_NAMES, base_joints=3, max_speed=MAX_SPEED,
+                         arm_lower=ARM_LOWER, arm_upper=ARM_UPPER, joint_description=JOINT_DESCRIPTION)

@@ -11,7 +11,7 @@ transforms and against Pinocchio.
 import numpy as np
 from numba import njit
 
-from neuralpd_cli.kinematics.youbot import (
+from neuralpd_cli.robots.youbot import (
     G_A1, G_A2, G_A3, G_CHAIN, G_D1, G_D5, G_OX, G_OY, G_OZ, JACOBIAN_DEPENDS_ON, N_JOINTS,
 )
 

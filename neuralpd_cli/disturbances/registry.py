@@ -1,0 +1,81 @@
+"""The disturbance models and the plant step that chains them.
+
+The command passes, in order: delay, saturation, actuator, floor; then the Euler step; then the joint
+position limits. Measurement noise is added to the position the controllers see. Without a model
+every stage is an exact identity, so undisturbed runs are bit for bit what they were.
+
+A new model is one file (Spec with fit_robot, build, a compiled stage) plus, here, one entry in
+MODELS, its fields in Plant with their neutral values, and its stage's call in plant_step.
+"""
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from neuralpd_cli.disturbances import actuator, delay, floor, joint_limits, measurement_noise, saturation
+
+MODELS = (measurement_noise, floor, actuator, delay, saturation, joint_limits)
+BY_KIND = {m.KIND: m for m in MODELS}
+LOGS_LIMITS = ("saturation", "joint_limits")  # models whose steps at a limit are logged
+
+
+class Plant(NamedTuple):
+    """The models' parameters as the compiled plant step takes them."""
+
+    noise: np.ndarray  # (N, 3) m, measurement noise per step
+    delay: int  # steps; 0 for none
+    speed_limit: np.ndarray  # (n,) |qdot| limits, inf where unlimited
+    lag: float  # a = exp(-dt / tau), 0 for no lag
+    gain: np.ndarray  # (n,) actuator gains
+    floor: np.ndarray  # (N, 3) base velocity perturbation per step ((N, 0) without a mobile base)
+    lower: np.ndarray  # (n,) joint position limits, -inf where none
+    upper: np.ndarray  # (n,)
+
+
+class PlantState(NamedTuple):
+    buffer: np.ndarray  # (max(delay, 1), n) the delay line
+    v: np.ndarray  # (n,) the actuators' velocities
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    seed: int
+    dt: float
+    steps: int
+    n_joints: int
+    base_joints: int
+
+
+def build_plant(models: list, ctx: BuildContext) -> Plant:
+    """The Plant of a spec's disturbance list for ctx.steps steps; each model draws from its own stream."""
+    n, inf = ctx.n_joints, np.full(ctx.n_joints, np.inf)
+    fields = dict(noise=np.zeros((ctx.steps, 3)), delay=0, speed_limit=inf.copy(), lag=0.0, gain=np.ones(n),
+                  floor=np.zeros((ctx.steps, 3 if ctx.base_joints == 3 else 0)), lower=-inf, upper=inf.copy())
+    for m in models:
+        fields.update(BY_KIND[m.kind].build(m, ctx))
+    return Plant(**fields)
+
+
+def fresh_state(plant: Plant) -> PlantState:
+    n = plant.gain.shape[0]
+    return PlantState(np.zeros((max(plant.delay, 1), n)), np.zeros(n))
+
+
+@njit(cache=True)
+def plant_step(k, q, qdot_cmd, dt, plant, state, applied, saturated, at_limit):
+    """Advance the joints q (n,) one step under the models, in place.
+
+    Writes applied (n,), the joint velocities that moved the joints, and this step's saturated and
+    at_limit (n,) flags; the delay line and the actuator state are updated in place.
+    """
+    for i in range(q.shape[0]):
+        applied[i] = qdot_cmd[i]
+    delay.stage(k, applied, plant.delay, state.buffer)
+    saturation.stage(applied, plant.speed_limit, saturated)
+    actuator.stage(applied, plant.lag, plant.gain, state.v)
+    floor.stage(k, applied, plant.floor)
+    for i in range(q.shape[0]):
+        q[i] += dt * applied[i]
+    joint_limits.stage(q, plant.lower, plant.upper, at_limit)

@@ -1,0 +1,113 @@
+"""User code as neuralpd kinds: `module:Name` entries and installed packages' entry points.
+
+Controllers come from the `neuralpd.controllers` entry-point group or `{kind: python, entry: ...}`;
+trajectories from `neuralpd.trajectories` or the same `python` kind. A class may declare `Params`, a
+pydantic model that validates its parameters like a built-in's fields. Everything that can go wrong
+here is a PluginError with a one-line message, never a traceback.
+"""
+
+import importlib
+from functools import lru_cache
+from importlib import metadata
+
+from pydantic import BaseModel, ValidationError
+
+GROUPS = {"controller": "neuralpd.controllers", "trajectory": "neuralpd.trajectories"}
+
+
+class PluginError(ValueError):
+    """A plugin that cannot be used; `lines` are (field, message) pairs."""
+
+    def __init__(self, lines: list[tuple[str, str]]):
+        super().__init__("; ".join(f"{f}: {m}" for f, m in lines))
+        self.lines = lines
+
+
+@lru_cache(maxsize=None)
+def installed(group: str) -> dict[str, str]:
+    """kind name -> "module:attr" for every installed entry point of the group (nothing is imported)."""
+    return {ep.name: ep.value for ep in metadata.entry_points(group=group)}
+
+
+def load_entry(entry: str, field: str = "entry"):
+    """The object named by "package.module:Name"."""
+    module_name, sep, attr = entry.partition(":")
+    if not sep or not module_name or not attr:
+        raise PluginError([(field, f"{entry!r}: expected package.module:Name")])
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:  # ImportError, or the module's own error at import
+        raise PluginError([(field, f"cannot import {module_name}: {type(exc).__name__}: {exc}")]) from None
+    obj = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise PluginError([(field, f"{module_name} has no attribute {attr!r}")])
+        obj = getattr(obj, part)
+    return obj
+
+
+def validate_params(cls, params: dict, field: str):
+    """params through cls.Params when the class declares one (the validated model), else the dict."""
+    model = getattr(cls, "Params", None)
+    if model is None:
+        return dict(params)
+    if not (isinstance(model, type) and issubclass(model, BaseModel)):
+        raise PluginError([(field, f"{cls.__name__}.Params must be a pydantic BaseModel subclass")])
+    try:
+        return model.model_validate(params)
+    except ValidationError as exc:
+        lines = []
+        for err in exc.errors():
+            path = ".".join([field, *map(str, err["loc"])]) if err["loc"] else field
+            msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+            lines.append((path, msg))
+        raise PluginError(lines) from None
+
+
+def dump_params(params) -> dict:
+    return params.model_dump(mode="json") if isinstance(params, BaseModel) else dict(params)
+
+
+def describe(cls) -> str:
+    """The parameters a plugin class takes, for `neuralpd plugins`."""
+    model = getattr(cls, "Params", None)
+    if model is None:
+        return "(any parameters, passed as a dict)"
+    parts = []
+    for name, f in model.model_fields.items():
+        default = "required" if f.is_required() else repr(f.default)
+        parts.append(f"{name} ({default})")
+    return ", ".join(parts) or "(none)"
+
+
+def listing() -> str:
+    """Every controller and trajectory kind with its parameters: built-ins from the registries,
+    installed ones from their entry points (a broken one says why)."""
+    from neuralpd_cli.controllers.registry import BUILTIN as CONTROLLERS
+    from neuralpd_cli.trajectories.registry import BUILTIN as TRAJECTORIES
+
+    def fields(model) -> str:
+        parts = []
+        for name, f in model.model_fields.items():
+            if name == "kind":
+                continue
+            default = "required" if f.is_required() else repr(f.get_default(call_default_factory=True))
+            if hasattr(default, "__len__") and len(default) > 40:
+                default = default[:37] + "..."
+            parts.append(f"{name}={default}")
+        return ", ".join(parts) or "(none)"
+
+    lines = []
+    for part, builtin in (("controller", CONTROLLERS), ("trajectory", TRAJECTORIES)):
+        lines.append(f"{part} kinds:")
+        for m in builtin:
+            lines.append(f"  {m.KIND:<18} built-in   {fields(m.Spec)}")
+        lines.append(f"  {'python':<18} built-in   entry=\"package.module:Name\", params={{...}}")
+        for name, entry in sorted(installed(GROUPS[part]).items()):
+            try:
+                cls = load_entry(entry, "kind")
+                text = describe(cls)
+            except PluginError as exc:
+                text = f"(cannot load: {exc})"
+            lines.append(f"  {name:<18} {entry}   {text}")
+    return "\n".join(lines) + "\n"
