@@ -15,11 +15,12 @@ ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
 
 setup: $(STAMP)
 
-# Re-installs only when pyproject.toml changes; the package is installed editable.
-$(STAMP): pyproject.toml
+# Re-installs only when a pyproject.toml changes; the package is installed editable, and so is the
+# example plugin package (examples/neuralpd-smc), whose entry points the plugin tests use.
+$(STAMP): pyproject.toml examples/neuralpd-smc/pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet -e ".[test]" -e examples/neuralpd-smc
 	touch $(STAMP)
 
 run: setup

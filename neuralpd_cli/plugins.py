@@ -58,7 +58,7 @@ def validate_params(cls, params: dict, field: str):
     except ValidationError as exc:
         lines = []
         for err in exc.errors():
-            path = ".".join([field, *map(str, err["loc"])]) if err["loc"] else field
+            path = ".".join(p for p in [field, *map(str, err["loc"])] if p) or "params"
             msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
             lines.append((path, msg))
         raise PluginError(lines) from None
@@ -68,16 +68,29 @@ def dump_params(params) -> dict:
     return params.model_dump(mode="json") if isinstance(params, BaseModel) else dict(params)
 
 
+def fields_text(model, skip=("kind",)) -> str:
+    """A model's fields with their defaults, `name=default` (JSON), for `neuralpd plugins`."""
+    import json
+
+    parts = []
+    for name, f in model.model_fields.items():
+        if name in skip:
+            continue
+        if f.is_required():
+            parts.append(f"{name}=(required)")
+            continue
+        default = f.get_default(call_default_factory=True)
+        default = default.model_dump(mode="json") if isinstance(default, BaseModel) else default
+        parts.append(f"{name}={json.dumps(default, separators=(',', ':'))}")
+    return ", ".join(parts) or "(none)"
+
+
 def describe(cls) -> str:
     """The parameters a plugin class takes, for `neuralpd plugins`."""
     model = getattr(cls, "Params", None)
     if model is None:
         return "(any parameters, passed as a dict)"
-    parts = []
-    for name, f in model.model_fields.items():
-        default = "required" if f.is_required() else repr(f.default)
-        parts.append(f"{name} ({default})")
-    return ", ".join(parts) or "(none)"
+    return fields_text(model)
 
 
 def listing() -> str:
@@ -86,28 +99,17 @@ def listing() -> str:
     from neuralpd_cli.controllers.registry import BUILTIN as CONTROLLERS
     from neuralpd_cli.trajectories.registry import BUILTIN as TRAJECTORIES
 
-    def fields(model) -> str:
-        parts = []
-        for name, f in model.model_fields.items():
-            if name == "kind":
-                continue
-            default = "required" if f.is_required() else repr(f.get_default(call_default_factory=True))
-            if hasattr(default, "__len__") and len(default) > 40:
-                default = default[:37] + "..."
-            parts.append(f"{name}={default}")
-        return ", ".join(parts) or "(none)"
-
     lines = []
     for part, builtin in (("controller", CONTROLLERS), ("trajectory", TRAJECTORIES)):
         lines.append(f"{part} kinds:")
         for m in builtin:
-            lines.append(f"  {m.KIND:<18} built-in   {fields(m.Spec)}")
-        lines.append(f"  {'python':<18} built-in   entry=\"package.module:Name\", params={{...}}")
+            lines.append(f"  {m.KIND:<14} built-in  {fields_text(m.Spec)}")
+        lines.append(f"  {'python':<14} built-in  entry=\"package.module:Name\", params={{...}}")
         for name, entry in sorted(installed(GROUPS[part]).items()):
             try:
                 cls = load_entry(entry, "kind")
                 text = describe(cls)
             except PluginError as exc:
                 text = f"(cannot load: {exc})"
-            lines.append(f"  {name:<18} {entry}   {text}")
+            lines.append(f"  {name:<14} {entry}  {text}")
     return "\n".join(lines) + "\n"

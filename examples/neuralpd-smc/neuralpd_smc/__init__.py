@@ -1,0 +1,1 @@
+"""An example neuralpd plugin package: sliding-mode controllers and a Lissajous trajectory."""
