@@ -16,14 +16,21 @@ os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})  # one core for the per-step fig
 from neuralpd_cli.experiment import simulate_spec  # noqa: E402
 from neuralpd_cli.spec.load import validate_spec  # noqa: E402
 
-CASES = [  # (label, controller spec, backend, target µs/step or None)
-    ("PID", {"kind": "pid"}, "analytic", 5.0),
-    ("PID", {"kind": "pid"}, "pinocchio", 40.0),
-    ("SNA-PID", {"kind": "snapid"}, "analytic", None),
-    ("SNPD", {"kind": "snpd"}, "analytic", 8.0),
-    ("SNPD", {"kind": "snpd"}, "pinocchio", None),
-    ("MNPD", {"kind": "mnpd"}, "analytic", 40.0),
-    ("MNPD", {"kind": "mnpd"}, "pinocchio", None),
+YOUBOT = {"chain": "published"}
+YOUBOT_URDF = {"model": "urdf", "path": "youbot"}  # 8 joints
+PANDA_OMNI = {"model": "urdf", "path": "panda_omni", "q0": [0, 0, 0, 0.06, -0.27, 0.07, -2.53, 0.05, 1.9, 0.79]}
+CASES = [  # (label, controller spec, backend, robot, target µs/step or None)
+    ("PID", {"kind": "pid"}, "analytic", YOUBOT, 5.0),
+    ("PID", {"kind": "pid"}, "pinocchio", YOUBOT, 40.0),
+    ("SNA-PID", {"kind": "snapid"}, "analytic", YOUBOT, None),
+    ("SNPD", {"kind": "snpd"}, "analytic", YOUBOT, 8.0),
+    ("SNPD", {"kind": "snpd"}, "pinocchio", YOUBOT, None),
+    ("MNPD", {"kind": "mnpd"}, "analytic", YOUBOT, 40.0),
+    ("MNPD", {"kind": "mnpd"}, "pinocchio", YOUBOT, None),
+    ("PID", {"kind": "pid"}, "urdf youbot", YOUBOT_URDF, None),
+    ("PID", {"kind": "pid"}, "urdf panda", PANDA_OMNI, 40.0),  # 10 joints
+    ("SNPD", {"kind": "snpd"}, "urdf panda", PANDA_OMNI, None),
+    ("SMC", {"kind": "smc"}, "plugin", YOUBOT, None),  # a Python plugin on the Python loop
 ]
 
 
@@ -54,14 +61,16 @@ def startup_costs():
 
 def main():
     startup_costs()
-    print(f"{'controller':<10} {'backend':<10} {'us/step':>9} {'60 s run (s)':>13} {'target us/step':>15}")
-    for label, controller, backend, target in CASES:
-        spec = validate_spec({"robot": {"chain": "published"}, "backend": backend, "trajectory": {"kind": "circle"},
-                              "controller": controller}, "bench")
-        simulate_spec(validate_spec({**spec.model_dump(), "duration": 0.01}, "bench"))  # compile/load first
+    print(f"{'controller':<10} {'backend':<12} {'us/step':>9} {'60 s run (s)':>13} {'target us/step':>15}")
+    for label, controller, backend, robot, target in CASES:
+        fields = {"robot": robot, "trajectory": {"kind": "circle"}, "controller": controller}
+        if backend in ("analytic", "pinocchio"):
+            fields["backend"] = backend
+        spec = validate_spec(fields, "bench")
+        simulate_spec(validate_spec({**fields, "duration": 0.01}, "bench"))  # compile/load first
         best = min(simulate_spec(spec).loop_wall_s for _ in range(3 if backend == "analytic" else 1))
         target_text = f"{target:15.1f}" if target else f"{'-':>15}"
-        print(f"{label:<10} {backend:<10} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target_text}")
+        print(f"{label:<10} {backend:<12} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target_text}")
     os.sched_setaffinity(0, ALL_CORES)
     print(f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
           f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 10 s)")

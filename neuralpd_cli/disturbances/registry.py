@@ -72,7 +72,8 @@ def plant_step(k, q, qdot_cmd, dt, plant, state, applied, saturated, at_limit):
     """
     for i in range(q.shape[0]):
         applied[i] = qdot_cmd[i]
-    delay.stage(k, applied, plant.delay, state.buffer)
+    if plant.delay > 0:
+        delay.stage(k, applied, plant.delay, state.buffer)
     saturation.stage(applied, plant.speed_limit, saturated)
     actuator.stage(applied, plant.lag, plant.gain, state.v)
     floor.stage(k, applied, plant.floor)

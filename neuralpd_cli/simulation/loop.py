@@ -72,31 +72,35 @@ def _compiled_loop(q, x_ref, k_first, g, loop, ctrl, plant, plant_state, rows):
     the plant's state carry over. Returns (steps completed, reason code)."""
     e = np.empty(3)
     u = np.empty(3)
-    nw = rows.weights.shape[2]
+    # the bundles' fields taken out once: each access inside the loop would cost a refcount pair
+    X, XM, U, Q, QD, QA, W, SAT, LIM = rows
+    kind, params, state, w_at = ctrl
+    dt, k0, exact_gradient, gradient_step, max_joint_speed = loop
+    noise = plant.noise
+    nw = W.shape[2]
     for k in range(x_ref.shape[0]):
         x = analytic.fk_position(q, g)
         for a in range(3):
-            rows.x_measured[k, a] = x[a] + plant.noise[k_first + k, a]
-            e[a] = x_ref[k, a] - rows.x_measured[k, a]
-        controller_step(ctrl.kind, ctrl.params, ctrl.state, e, u)
+            XM[k, a] = x[a] + noise[k_first + k, a]
+            e[a] = x_ref[k, a] - XM[k, a]
+        controller_step(kind, params, state, e, u)
         J = analytic.position_jacobian(q, g)
-        if loop.exact_gradient:
+        if exact_gradient:
             grad = analytic.manipulability_gradient_exact(q, g)
         else:
-            grad = analytic.manipulability_gradient(q, g, loop.gradient_step)
-        qdot = resolved_rate(J, u, grad, loop.k0)
-        reason = _check(u, qdot, loop.max_joint_speed)
+            grad = analytic.manipulability_gradient(q, g, gradient_step)
+        qdot = resolved_rate(J, u, grad, k0)
+        reason = _check(u, qdot, max_joint_speed)
         if reason != OK:
             return k, reason
-        rows.x[k] = x
-        rows.u[k] = u
-        rows.q[k] = q
-        rows.qdot[k] = qdot
+        X[k] = x
+        U[k] = u
+        Q[k] = q
+        QD[k] = qdot
         for a in range(3):
             for i in range(nw):
-                rows.weights[k, a, i] = ctrl.state[a, ctrl.weights_at + i]
-        plant_step(k_first + k, q, qdot, loop.dt, plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
-                   rows.at_limit[k])
+                W[k, a, i] = state[a, w_at + i]
+        plant_step(k_first + k, q, qdot, dt, plant, plant_state, QA[k], SAT[k], LIM[k])
     return x_ref.shape[0], OK
 
 
