@@ -267,11 +267,12 @@ def paper(
 
 
 @app.command("plugins")
-def plugins_():
+def plugins_(markdown: Annotated[bool, typer.Option(
+        "--markdown", help="the README's tables of built-in kinds instead (made from the registries)")] = False):
     """List the controller and trajectory kinds available (built-in and installed) with their parameters."""
-    from neuralpd_cli.plugins import listing
+    from neuralpd_cli.plugins import kinds_markdown, listing
 
-    typer.echo(listing(), nl=False)
+    typer.echo(kinds_markdown() if markdown else listing(), nl=False)
 
 
 def main():

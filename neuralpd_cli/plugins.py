@@ -113,3 +113,42 @@ def listing() -> str:
                 text = f"(cannot load: {exc})"
             lines.append(f"  {name:<14} {entry}  {text}")
     return "\n".join(lines) + "\n"
+
+
+def _what(module) -> str:
+    """A kind's description: the first paragraph of its spec model's docstring, else of its module's."""
+    doc = (module.Spec.__doc__ if module.Spec.__doc__ and module.Spec.__doc__ != module.Spec.__base__.__doc__
+           else module.__doc__) or ""
+    return " ".join(doc.strip().split("\n\n")[0].split()).rstrip(".")
+
+
+def kinds_markdown() -> str:
+    """The README's tables of built-in kinds (controllers, disturbance models, trajectories), made
+    from the registries: tests/test_readme.py checks that the README holds exactly this text."""
+    import json
+
+    from neuralpd_cli.controllers.registry import BUILTIN as CONTROLLERS
+    from neuralpd_cli.disturbances.registry import MODELS as DISTURBANCES
+    from neuralpd_cli.trajectories.registry import BUILTIN as TRAJECTORIES
+
+    def params(model) -> str:
+        parts = []
+        for name, f in model.model_fields.items():
+            if name == "kind":
+                continue
+            if f.is_required():
+                parts.append(f"`{name}` (required)")
+                continue
+            default = f.get_default(call_default_factory=True)
+            default = default.model_dump(mode="json") if isinstance(default, BaseModel) else default
+            text = "(the robot's)" if default is None else json.dumps(default, separators=(", ", ": "))
+            parts.append(f"`{name}` {text}")
+        return ", ".join(parts)
+
+    out = []
+    for title, modules in (("controller.kind", CONTROLLERS), ("disturbance[].kind", DISTURBANCES),
+                           ("trajectory.kind", TRAJECTORIES)):
+        out += [f"| `{title}` | what | parameters (defaults) |", "|---|---|---|"]
+        out += [f"| `{m.KIND}` | {_what(m)} | {params(m.Spec)} |" for m in modules]
+        out.append("")
+    return "\n".join(out)

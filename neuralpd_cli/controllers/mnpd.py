@@ -24,7 +24,7 @@ class MNPDEKF(EKF):
 
 
 class Spec(Neural):
-    """Multilayer-network PD (Eq. 6-9, 15-17)."""
+    """Multilayer-network PD trained by an EKF (Eq. 6-9, 15-17): `hidden` tanh nodes over [1, e_k, e_k - e_{k-1}]."""
     kind: Literal["mnpd"]
     hidden: int = Field(10, ge=1, le=200, description="hidden tanh nodes")
     output: Literal["tanh", "linear"] = Field("tanh", description="tanh (published code) or linear (Eq. 9)")

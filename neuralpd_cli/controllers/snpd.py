@@ -20,7 +20,7 @@ class SNPDEKF(EKF):
 
 
 class Spec(Neural):
-    """Single-neuron PD (Eq. 1-5, 14)."""
+    """Single-neuron PD trained by an EKF (Eq. 1-5, 14): u = alpha tanh(w . [e_k, e_k - e_{k-1}]) per axis."""
     kind: Literal["snpd"]
     ekf: SNPDEKF = SNPDEKF()
     alpha: Positive = Field(1.0, description="output scale: u = alpha tanh(v)")
