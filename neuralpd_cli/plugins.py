@@ -7,10 +7,14 @@ here is a PluginError with a one-line message, never a traceback.
 """
 
 import importlib
+import sys
 from functools import lru_cache
 from importlib import metadata
+from typing import ClassVar, Literal
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, create_model
+
+from neuralpd_cli.spec.types import Strict
 
 GROUPS = {"controller": "neuralpd.controllers", "trajectory": "neuralpd.trajectories"}
 
@@ -68,21 +72,76 @@ def dump_params(params) -> dict:
     return params.model_dump(mode="json") if isinstance(params, BaseModel) else dict(params)
 
 
-def fields_text(model, skip=("kind",)) -> str:
-    """A model's fields with their defaults, `name=default` (JSON), for `neuralpd plugins`."""
-    import json
-
-    parts = []
+def defaults(model, skip=("kind",)) -> list[tuple[str, object, bool]]:
+    """(name, default as JSON data, required) per field of a model."""
+    out = []
     for name, f in model.model_fields.items():
         if name in skip:
             continue
-        if f.is_required():
-            parts.append(f"{name}=(required)")
-            continue
-        default = f.get_default(call_default_factory=True)
-        default = default.model_dump(mode="json") if isinstance(default, BaseModel) else default
-        parts.append(f"{name}={json.dumps(default, separators=(',', ':'))}")
+        default = None if f.is_required() else f.get_default(call_default_factory=True)
+        out.append((name, default.model_dump(mode="json") if isinstance(default, BaseModel) else default,
+                    f.is_required()))
+    return out
+
+
+def fields_text(model) -> str:
+    """A model's fields with their defaults, `name=default` (JSON), for `neuralpd plugins`."""
+    import json
+
+    parts = [f"{name}=(required)" if required else f"{name}={json.dumps(default, separators=(',', ':'))}"
+             for name, default, required in defaults(model)]
     return ", ".join(parts) or "(none)"
+
+
+class PythonKind(Strict):
+    """A kind named by import path: `{kind: python, entry: "package.module:Name", params: {...}}`."""
+    kind: Literal["python"]
+    entry: str = Field(description='"package.module:Name" of a class with the contract of its part (README, "Plugins")')
+    params: dict = Field(default_factory=dict, description="its parameters (validated by its Params model)")
+    _cls: type | None = PrivateAttr(None)
+    _params: object = PrivateAttr(None)
+
+    def check_class(self, cls, field: str) -> None:  # each part checks its contract
+        raise NotImplementedError
+
+    def resolve(self) -> None:
+        """Import the class and validate the parameters; PluginError lines name the fields."""
+        self._cls = load_entry(self.entry, "entry")
+        self.check_class(self._cls, "entry")
+        self._params = validate_params(self._cls, self.params, "params")
+        self.params = dump_params(self._params)
+
+
+class InstalledKind(Strict):
+    """Base of the models made for installed kinds: their parameters sit beside `kind`."""
+    model_config = ConfigDict(extra="allow")
+    group: ClassVar[str] = ""  # the entry-point group, set by each part's subclass
+    _cls: type | None = PrivateAttr(None)
+    _params: object = PrivateAttr(None)
+
+    def check_class(self, cls, field: str) -> None:
+        raise NotImplementedError
+
+    def resolve(self) -> None:
+        self._cls = load_entry(installed(self.group)[self.kind], "kind")
+        self.check_class(self._cls, "kind")
+        self._params = validate_params(self._cls, dict(self.__pydantic_extra__ or {}), "")
+        self.__pydantic_extra__ = dump_params(self._params)
+
+
+def installed_models(base: type, reserved: set[str], module_name: str) -> list[type]:
+    """One spec model per installed kind of base.group (a kind that shadows a built-in is left out),
+    each set on module_name so that specs pickle for worker processes."""
+    models, module = [], sys.modules[module_name]
+    for name in sorted(installed(base.group)):
+        if name in reserved:
+            continue
+        cls_name = f"{base.__name__}_" + "".join(c if c.isalnum() else "_" for c in name)
+        model = create_model(cls_name, __base__=base, __module__=module_name,
+                             kind=(Literal[name], Field(description=f"installed kind ({installed(base.group)[name]})")))
+        setattr(module, cls_name, model)
+        models.append(model)
+    return models
 
 
 def describe(cls) -> str:
@@ -132,18 +191,12 @@ def kinds_markdown() -> str:
     from neuralpd_cli.trajectories.registry import BUILTIN as TRAJECTORIES
 
     def params(model) -> str:
-        parts = []
-        for name, f in model.model_fields.items():
-            if name == "kind":
-                continue
-            if f.is_required():
-                parts.append(f"`{name}` (required)")
-                continue
-            default = f.get_default(call_default_factory=True)
-            default = default.model_dump(mode="json") if isinstance(default, BaseModel) else default
-            text = "(the robot's)" if default is None else json.dumps(default, separators=(", ", ": "))
-            parts.append(f"`{name}` {text}")
-        return ", ".join(parts)
+        def text(default, required):
+            if required:
+                return "(required)"
+            return "(the robot's)" if default is None else json.dumps(default, separators=(", ", ": "))
+
+        return ", ".join(f"`{name}` {text(default, required)}" for name, default, required in defaults(model))
 
     out = []
     for title, modules in (("controller.kind", CONTROLLERS), ("disturbance[].kind", DISTURBANCES),

@@ -11,46 +11,11 @@ The contract (README, "Plugins"):
         weights: numpy.ndarray | None          # optional, (3, n): logged and exported like SNPD's
 """
 
-import sys
-from typing import Literal
-
-from pydantic import ConfigDict, Field, PrivateAttr, create_model
+from typing import ClassVar
 
 from neuralpd_cli import plugins
-from neuralpd_cli.spec.types import Strict
 
 GROUP = plugins.GROUPS["controller"]
-
-
-class PythonController(Strict):
-    """A controller class named by its import path."""
-    kind: Literal["python"]
-    entry: str = Field(description='"package.module:Name" of a class with step(e) -> u (README, "Plugins")')
-    params: dict = Field(default_factory=dict, description="its parameters (validated by its Params model)")
-    _cls: type | None = PrivateAttr(None)
-    _params: object = PrivateAttr(None)
-
-    def resolve(self) -> None:
-        """Import the class and validate the parameters; PluginError lines name the fields."""
-        self._cls = plugins.load_entry(self.entry, "entry")
-        check_class(self._cls, "entry")
-        self._params = plugins.validate_params(self._cls, self.params, "params")
-        self.params = plugins.dump_params(self._params)
-
-
-class InstalledController(Strict):
-    """Base of the models made for installed kinds: their parameters sit beside `kind`."""
-    model_config = ConfigDict(extra="allow")
-    _cls: type | None = PrivateAttr(None)
-    _params: object = PrivateAttr(None)
-
-    def resolve(self) -> None:
-        entry = plugins.installed(GROUP)[self.kind]
-        self._cls = plugins.load_entry(entry, "kind")
-        check_class(self._cls, "kind")
-        extra = dict(self.__pydantic_extra__ or {})
-        self._params = plugins.validate_params(self._cls, extra, "")
-        self.__pydantic_extra__ = plugins.dump_params(self._params)
 
 
 def check_class(cls, field: str) -> None:
@@ -60,16 +25,19 @@ def check_class(cls, field: str) -> None:
         raise plugins.PluginError([(field, f"{cls.__name__} has no step(e) method")])
 
 
+class PythonController(plugins.PythonKind):
+    """A controller class named by its import path."""
+
+    def check_class(self, cls, field):
+        check_class(cls, field)
+
+
+class InstalledController(plugins.InstalledKind):
+    group: ClassVar[str] = GROUP
+
+    def check_class(self, cls, field):
+        check_class(cls, field)
+
+
 def installed_models(reserved: set[str]) -> list[type]:
-    """One spec model per installed kind (a kind that shadows a built-in name is left out)."""
-    models = []
-    module = sys.modules[__name__]
-    for name in sorted(plugins.installed(GROUP)):
-        if name in reserved:
-            continue
-        cls_name = "InstalledController_" + "".join(c if c.isalnum() else "_" for c in name)
-        model = create_model(cls_name, __base__=InstalledController, __module__=__name__,
-                             kind=(Literal[name], Field(description=f"installed kind ({plugins.installed(GROUP)[name]})")))
-        setattr(module, cls_name, model)  # importable by name, so specs pickle for worker processes
-        models.append(model)
-    return models
+    return plugins.installed_models(InstalledController, reserved, __name__)

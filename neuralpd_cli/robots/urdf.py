@@ -14,7 +14,7 @@ import numpy as np
 from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 from neuralpd_cli.robots.model import Robot, RobotInfo
-from neuralpd_cli.robots.redundancy import gram, manipulability
+from neuralpd_cli.robots.pinocchio_backend import ModelKinematics
 from neuralpd_cli.spec.types import Strict
 
 SHIPPED_DIR = Path(__file__).resolve().parent
@@ -114,70 +114,6 @@ class Spec(Strict):
         return self._info
 
 
-class UrdfKinematics:
-    """Holds the immutable model and its data workspace; every method is a pure function of q."""
-
-    def __init__(self, model, frame: str):
-        import pinocchio as pin
-
-        self.pin = pin
-        self.model = model
-        self.data = model.createData()
-        self.frame_id = model.getFrameId(frame)
-        self.depends_on = self._jacobian_depends_on()
-
-    def position_jacobian(self, q: np.ndarray) -> np.ndarray:
-        pin = self.pin
-        return pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3].copy()
-
-    def fk_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pin = self.pin
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        pin.updateFramePlacement(self.model, self.data, self.frame_id)
-        return self.data.oMf[self.frame_id].translation.copy(), J[:3].copy()
-
-    def _jacobian_depends_on(self) -> tuple[int, ...]:
-        """The joints J changes with (found on random configurations): only these need differencing."""
-        rng = np.random.default_rng(0)
-        n, h = self.model.nq, 1e-6
-        moves = np.zeros(n, dtype=bool)
-        for _ in range(3):
-            q = rng.uniform(-1.0, 1.0, n)
-            for i in range(n):
-                dq = np.zeros(n)
-                dq[i] = h
-                moves[i] |= np.abs(self.position_jacobian(q + dq) - self.position_jacobian(q - dq)).max() > 1e-12
-        return tuple(int(i) for i in np.flatnonzero(moves))
-
-    def manipulability_gradient(self, q: np.ndarray, step: float) -> np.ndarray:
-        """Central differences of m(q) = sqrt(det(J J^T)) of width `step` over the joints J depends on."""
-        grad = np.zeros(self.model.nq)
-        qp = q.copy()
-        for i in self.depends_on:
-            qp[i] = q[i] + 0.5 * step
-            m_plus = manipulability(self.position_jacobian(qp))
-            qp[i] = q[i] - 0.5 * step
-            m_minus = manipulability(self.position_jacobian(qp))
-            qp[i] = q[i]
-            grad[i] = (m_plus - m_minus) / step
-        return grad
-
-    def manipulability_gradient_exact(self, q: np.ndarray) -> np.ndarray:
-        """dm/dq_i = m sum((J J^T)^-1 J * dJ/dq_i), dJ/dq_i from Pinocchio's Jacobian time variation along e_i."""
-        pin = self.pin
-        J = self.position_jacobian(q)
-        m = manipulability(J)
-        weights = np.linalg.solve(gram(J), J)
-        grad = np.zeros(self.model.nq)
-        eye = np.eye(self.model.nq)
-        for i in self.depends_on:
-            pin.computeJointJacobiansTimeVariation(self.model, self.data, q, eye[i])
-            pin.updateFramePlacements(self.model, self.data)
-            dJ = pin.getFrameJacobianTimeVariation(self.model, self.data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
-            grad[i] = m * np.sum(weights * dJ)
-        return grad
-
-
 class UrdfRobot(Robot):
     def __init__(self, spec: Spec):
         self.info = spec.info()
@@ -193,7 +129,7 @@ class UrdfRobot(Robot):
         self.platform_half = (0.29, 0.19) if spec.base == "holonomic" else None
 
     def kinematics(self, backend: str = "pinocchio"):
-        return UrdfKinematics(self.model, self.end_effector)
+        return ModelKinematics(self.model, self.end_effector)
 
     def link_poses(self, Q: np.ndarray) -> np.ndarray:
         import pinocchio as pin
