@@ -48,9 +48,11 @@ def run(
         "--seeds", help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
                         "with aggregate.csv")] = None,
     rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
+    block_steps: Annotated[int, typer.Option(
+        "--block-steps", min=1, help="steps the loop runs between writes (memory holds one block); results do not "
+                                     "depend on it")] = 100_000,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
-    from neuralpd_cli import metrics
     from neuralpd_cli.experiment import AssemblyError, run_experiment
     from neuralpd_cli.outputs.run_dir import RunDirError
 
@@ -59,18 +61,18 @@ def run(
         _run_seeds(config, spec, seeds, out)
         return
     try:
-        result = run_experiment(spec, out)
+        result = run_experiment(spec, out, block_steps=block_steps)
     except RunDirError as exc:
         _fail([str(exc)])
     except AssemblyError as exc:
         _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
-    rms = metrics.summarize(result.trace.e, result.trace.t)["rms"]
-    typer.echo(f"{spec.name}: {result.trace.steps} steps, {result.trace.loop_wall_s:.2f} s in the loop; "
+    rms = result.summary["rms"]
+    typer.echo(f"{spec.name}: {result.steps} steps, {result.loop_wall_s:.2f} s in the loop; "
                f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
     if result.status != "ok":
-        trace = result.trace
-        typer.echo(f"{config}: {trace.status} at step {trace.diverged_step} (t = {trace.diverged_step * spec.dt:g} s): "
-                   f"{trace.reason}; outputs cover the {trace.steps} steps before it", err=True)
+        typer.echo(f"{config}: {result.status} at step {result.diverged_step} "
+                   f"(t = {result.diverged_step * spec.dt:g} s): {result.reason}; outputs cover the {result.steps} "
+                   "steps before it", err=True)
     typer.echo(str(result.path))
     if result.status != "ok":
         raise typer.Exit(EXIT_DIVERGED)

@@ -12,7 +12,8 @@ from neuralpd_cli import metrics, record, seeding, trajectories
 from neuralpd_cli.controllers.instances import PluginStepError, instantiate
 from neuralpd_cli.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
 from neuralpd_cli.disturbances.registry import LOGS_LIMITS, BuildContext, build_plant, fresh_state
-from neuralpd_cli.outputs import mcap_log, run_dir, tables, weights
+from neuralpd_cli.outputs import run_dir, weights
+from neuralpd_cli.outputs.run_outputs import RunOutputs
 from neuralpd_cli.plugins import PluginError
 from neuralpd_cli.record import Trace
 from neuralpd_cli.robots.registry import build_robot
@@ -198,60 +199,38 @@ def simulate_spec(spec: Spec, path: str = "auto", block_steps: int = BLOCK_STEPS
     return simulate(assemble(spec, path), block_steps)
 
 
-def limit_counts(trace: Trace) -> dict:
-    """Steps per joint at which a speed limit clipped the command, or a joint stood at a position limit."""
-    first = np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1))
-    return {"saturated_steps": trace.saturated.sum(axis=0).tolist(), "at_limit_steps": trace.at_limit.sum(axis=0).tolist(),
-            "first_t": float(trace.t[first[0]]) if len(first) else None}
-
-
-def write_outputs(directory: Path, spec: Spec, trace: Trace, robot) -> None:
-    spec_yaml = dump_spec(spec)
-    (directory / "config.yaml").write_text(spec_yaml)
-    tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
-    if trace.final_weights.size:
-        weights.write_weights(directory, spec.controller.kind, trace.final_weights, trace.initial_weights)
-    if spec.output.mcap:
-        meta = {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}}
-        mcap_log.write_log(directory / "log.mcap", trace, meta, robot=robot)
-    if spec.output.rerun:
-        from neuralpd_cli.outputs.recording import write_recording
-
-        write_recording(directory / "recording.rrd", trace, robot, name=spec.name,
-                        recording_id=f"{spec.name}-seed-{spec.seed}")
-    record_ = {
-        "status": trace.status,
-        "seed": spec.seed,
-        "steps": trace.steps,
-        "steps_planned": trace.steps_planned,
-        "diverged_step": trace.diverged_step,
-        "reason": trace.reason,
-        "sim_wall_s": round(trace.loop_wall_s, 6),
-        "backend": spec.backend,
-        "controller": spec.controller.kind,
-        "trajectory": spec.trajectory.kind,
-        **({"limits": limit_counts(trace)} if trace.has_limits else {}),
-        **run_dir.provenance(),
-    }
-    run_dir.write_json(directory / "run.json", record_)
-
-
 @dataclass
 class RunResult:
     path: Path
-    status: str
-    trace: Trace
+    status: str  # ok, diverged or failed
+    steps: int
+    steps_planned: int
+    loop_wall_s: float
+    summary: dict[str, np.ndarray]
+    diverged_step: int | None = None
+    reason: str | None = None
 
 
-def run_experiment(spec: Spec, out: Path | None = None) -> RunResult:
-    """Run `spec` and write its run directory (out, or a new one under spec.output.root)."""
+def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK_STEPS) -> RunResult:
+    """Run `spec` and write its run directory (out, or a new one under spec.output.root), block by
+    block: memory holds one block, whatever the run's length."""
     final = Path(out) if out is not None else run_dir.default_run_dir(Path(spec.output.root), spec.name)
     run_dir.check_target(final)  # refuse before spending the simulation time
     exp = assemble(spec)
-    trace = simulate(exp)
+    disturbed = bool(spec.disturbance)
+    limits = any(m.kind in LOGS_LIMITS for m in spec.disturbance)
     with run_dir.staged_dir(final) as staging:
-        write_outputs(staging, spec, trace, exp.robot)
-    return RunResult(final, trace.status, trace)
+        outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
+                             exp.controller.weight_names, disturbed, limits)
+        previous = None
+        for block in run_blocks(exp, block_steps):  # one block behind: the last one is known when it comes
+            if previous is not None:
+                outputs.add(previous, last=False)
+            previous = block
+        outputs.add(previous, last=True)
+        summary = outputs.close()
+    return RunResult(final, previous.status, outputs.steps, previous.steps_planned, outputs.loop_wall_s, summary,
+                     previous.diverged_step, previous.reason)
 
 
 # --- many seeds --------------------------------------------------------------------------------
@@ -307,7 +286,7 @@ class SeedsResult:
 def _run_one_seed(args) -> tuple[int, str, dict]:
     spec, target = args
     result = run_experiment(spec, target)
-    return spec.seed, result.status, metrics.summarize(result.trace.e, result.trace.t)
+    return spec.seed, result.status, result.summary
 
 
 def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: int | None = None,

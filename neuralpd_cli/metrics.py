@@ -64,3 +64,130 @@ def mean_and_std(summaries: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.n
             std[metric] = values.std(axis=0, ddof=1) if len(values) > 1 else np.full(values.shape[1], np.nan)
     return mean, std
 
+
+
+# --- the same measures, accumulated block by block ----------------------------------------------
+
+EXACT_IN_MEMORY = 1_000_000  # rows up to which the median pass loads the spilled errors at once
+
+
+def _running_sum(acc: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """acc + x[0] + x[1] + ... in row order: numpy reduces (N, 3) along axis 0 row by row, so the
+    sum over blocks equals the sum over the whole array bit for bit."""
+    return np.add.reduce(np.concatenate([acc[None], x]), axis=0)
+
+
+class StreamingSummary:
+    """summarize(e, t) for errors that arrive block by block, with memory bounded by a block.
+
+    rms, mean, max_abs, iae and settle_1mm accumulate as the blocks come; mad (about the mean) and
+    medad (about the median) need the whole e, so e is spilled to a file and read back block by block
+    after the run: mad in one sequential pass, the medians exactly, either at once (up to
+    EXACT_IN_MEMORY rows) or by histogram passes that narrow to the median's bin. Every measure equals
+    summarize() on the concatenated blocks bit for bit.
+    """
+
+    def __init__(self, spill_path, band: float = 1e-3):
+        self.spill_path = spill_path
+        self.spill = open(spill_path, "wb")
+        self.n, self.band = 0, band
+        self.sum, self.sum2, self.iae = np.zeros(3), np.zeros(3), np.zeros(3)
+        self.max_abs = np.full(3, -np.inf)
+        self.t_prev, self.t_first = 0.0, None
+        self.last_outside = np.full(3, -1, dtype=np.int64)  # run index of the last sample with |e| >= band
+        self.t_after = np.full(3, np.nan)  # t of the sample after it
+        self.t_last = None
+
+    def update(self, e: np.ndarray, t: np.ndarray) -> None:
+        if not len(e):
+            return
+        e = np.ascontiguousarray(e, dtype=np.float64)
+        self.spill.write(e.tobytes())
+        a = np.abs(e)
+        self.sum = _running_sum(self.sum, e)
+        self.sum2 = _running_sum(self.sum2, e**2)
+        self.max_abs = np.maximum(self.max_abs, a.max(axis=0))
+        self.iae = _running_sum(self.iae, a * np.diff(t, prepend=self.t_prev)[:, None])
+        outside = a >= self.band
+        for axis in range(3):
+            idx = np.flatnonzero(outside[:, axis])
+            if len(idx):
+                self.last_outside[axis] = self.n + idx[-1]
+                self.t_after[axis] = t[idx[-1] + 1] if idx[-1] + 1 < len(t) else np.nan
+            elif self.last_outside[axis] == self.n - 1 and self.n:  # the previous block ended outside
+                self.t_after[axis] = t[0]
+        if self.t_first is None:
+            self.t_first = float(t[0])
+        self.t_prev = float(t[-1])
+        self.n += len(e)
+
+    def _blocks(self, rows: int = 100_000):
+        with open(self.spill_path, "rb") as f:
+            while True:
+                data = np.fromfile(f, dtype=np.float64, count=rows * 3)
+                if not len(data):
+                    return
+                yield data.reshape(-1, 3)
+
+    def _median(self, transform) -> np.ndarray:
+        """np.median(transform(e), axis=0), exactly, reading e block by block."""
+        if self.n <= EXACT_IN_MEMORY:
+            return np.median(transform(np.fromfile(self.spill_path, dtype=np.float64).reshape(-1, 3)), axis=0)
+        ranks = [self.n // 2] if self.n % 2 else [self.n // 2 - 1, self.n // 2]
+        out = np.empty(3)
+        for axis in range(3):
+            values = [self._kth(lambda b: transform(b)[:, axis], k) for k in ranks]
+            out[axis] = values[0] if len(values) == 1 else np.mean(values)
+        return out
+
+    def _kth(self, column, k: int) -> float:
+        """The k-th smallest (0-based) of column(block) over all blocks: histogram passes narrow the
+        range until the bin that holds it is small enough to sort."""
+        lo, hi = np.inf, -np.inf
+        for block in self._blocks():
+            c = column(block)
+            lo, hi = min(lo, c.min()), max(hi, c.max())
+        below = 0  # values < lo
+        while True:
+            inside = []
+            count_inside = 0
+            edges = np.linspace(lo, hi, 4097)
+            counts = np.zeros(4096, dtype=np.int64)
+            for block in self._blocks():
+                c = column(block)
+                c = c[(c >= lo) & (c <= hi)]
+                counts += np.bincount(np.clip(np.searchsorted(edges, c, side="right") - 1, 0, 4095), minlength=4096)
+            cum = below + np.cumsum(counts)
+            b = int(np.searchsorted(cum, k, side="right"))
+            new_lo, new_hi = edges[b], edges[b + 1]
+            below_new = below + (int(cum[b - 1] - below) if b else 0)
+            if counts[b] <= EXACT_IN_MEMORY or new_lo == new_hi or (new_lo, new_hi) == (lo, hi):
+                for block in self._blocks():
+                    c = column(block)
+                    keep = (c >= new_lo) & ((c < new_hi) if b < 4095 else (c <= new_hi))
+                    inside.append(c[keep])
+                    count_inside += int(keep.sum())
+                values = np.sort(np.concatenate(inside))
+                return float(values[k - below_new])
+            lo, hi, below = new_lo, new_hi, below_new
+
+    def finish(self) -> dict[str, np.ndarray]:
+        """The measures of summarize(); the spill file is removed."""
+        self.spill.close()
+        try:
+            if self.n == 0:
+                return {m: np.full(3, np.nan) for m in METRICS}
+            mean = self.sum / self.n
+            dev = np.zeros(3)
+            for block in self._blocks():
+                dev = _running_sum(dev, np.abs(block - mean))
+            med = self._median(lambda b: b)
+            medad_ = self._median(lambda b: np.abs(b - med))
+            settle = np.where(self.last_outside < 0, self.t_first,
+                              np.where(self.last_outside == self.n - 1, np.inf, self.t_after))
+            return {"rms": np.sqrt(self.sum2 / self.n), "mad": dev / self.n, "medad": medad_, "max_abs": self.max_abs,
+                    "iae": self.iae, "mean": mean, "settle_1mm": settle}
+        finally:
+            import os
+
+            os.unlink(self.spill_path)

@@ -19,9 +19,12 @@ EXPECTED = json.loads((GOLDEN / "sha256.json").read_text())
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
-def test_outputs_are_byte_identical_to_main(tmp_path, name):
+@pytest.mark.parametrize("block_steps", [100_000, 7])
+def test_outputs_are_byte_identical_to_main(tmp_path, name, block_steps):
+    """Streamed in blocks of 7 steps or whole, every file is main's (which held the run in memory)."""
     out = tmp_path / name
-    result = CliRunner().invoke(app, ["run", str(GOLDEN / f"{name}.yaml"), "--out", str(out)])
+    result = CliRunner().invoke(app, ["run", str(GOLDEN / f"{name}.yaml"), "--out", str(out),
+                                      "--block-steps", str(block_steps)])
     assert result.exit_code == 0, result.output
     export = CliRunner().invoke(app, ["export", str(out)])
     assert export.exit_code == 0

@@ -11,7 +11,7 @@ from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
 
 from neuralpd_cli import record
-from neuralpd_cli.outputs.mcap_bulk import write_mcap
+from neuralpd_cli.outputs.mcap_bulk import BulkWriter
 
 STEP_TOPIC = "/neuralpd/step"
 WEIGHTS_TOPIC = "/neuralpd/weights"
@@ -85,20 +85,39 @@ FRAME_TRANSFORMS_SCHEMA = {  # Foxglove recognises the schema by its name, foxgl
 }
 
 
+def stride_for(t: np.ndarray, rate: float) -> int:
+    """Every how many steps of the time base t make about `rate` samples per second."""
+    if len(t) < 2:
+        return 1
+    return stride_for_dt(float(np.median(np.diff(t))), rate)
+
+
+def stride_for_dt(dt: float, rate: float) -> int:
+    """stride_for a fixed time step dt (s)."""
+    return max(1, int(round(1.0 / (rate * dt))))
+
+
+def decimated(k_first: int, n: int, stride: int, last: bool) -> np.ndarray:
+    """Block-local indices of the block's steps k_first .. k_first + n - 1 that fall on the stride,
+    and the run's last step when this is the last block (the decimation of the whole run, in pieces)."""
+    start = (-k_first) % stride
+    steps = np.arange(start, n, stride)
+    if last and n and (not len(steps) or steps[-1] != n - 1):
+        steps = np.r_[steps, n - 1]
+    return steps
+
+
 def steps_at_rate(t: np.ndarray, rate: float) -> np.ndarray:
     """Indices of about `rate` samples per second of the time base t (every k-th step), and the last."""
-    if len(t) < 2:
-        return np.arange(len(t))
-    stride = max(1, int(round(1.0 / (rate * float(np.median(np.diff(t)))))))
-    return np.unique(np.r_[np.arange(0, len(t), stride), len(t) - 1])
+    return decimated(0, len(t), stride_for(t, rate), last=True)
 
 
-def frame_transform_messages(trace, robot, stamps: list[int]) -> dict[int, bytes]:
-    """step index -> foxglove.FrameTransforms JSON: every frame of the robot (youBot: world ->
-    base_link -> arm_base -> arm_link_1 .. arm_link_5, the last at the tool point), each relative to its parent."""
+def frame_transform_messages(trace, robot, stamps: list[int], steps: np.ndarray) -> dict[int, bytes]:
+    """step index -> foxglove.FrameTransforms JSON for the given steps: every frame of the robot (youBot:
+    world -> base_link -> arm_base -> arm_link_1 .. arm_link_5, the last at the tool point), each
+    relative to its parent."""
     from scipy.spatial.transform import Rotation
 
-    steps = steps_at_rate(trace.t, TF_RATE)
     if not len(steps):
         return {}
     world = robot.link_poses(trace.q[steps])  # (m, L, 4, 4)
@@ -141,51 +160,77 @@ def _schema(channel: int, name: str, schema: dict) -> Schema:
     return Schema(id=channel, name=name, encoding="jsonschema", data=json.dumps(schema).encode())
 
 
-def encode_messages(trace, robot=None, joints: str | None = None
-                    ) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
-    """The log's channels (schema, topic, encoding) and its messages (channel id, sequence, log time ns,
-    JSON), in time order: each step's /neuralpd/step message, then its /neuralpd/weights message, then
-    (at a limit) its /neuralpd/limits message, then (at about 50 Hz, given the robot) /tf."""
-    disturbed = trace.disturbed
-    joints = joints or (robot.info.joint_description if robot is not None else YOUBOT_JOINTS)
-    topics = [(_schema(1, "neuralpd.Step", step_schema(trace.n_joints, disturbed, joints)), STEP_TOPIC, "json")]
-    t = _json_numbers(trace.t)
-    stamps = np.round(trace.t * 1e9).astype(np.int64).tolist()
-    fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
-    columns = [_json_rows(getattr(trace, f.name)) for f in fields if f.name != "t"]
-    template = step_template(disturbed)
-    streams = [[(1, k, stamps[k], template % row) for k, row in enumerate(zip(t, *columns))]]
-    n_weights = trace.n_weights
-    if n_weights:
-        channel = len(topics) + 1
-        topics.append((_schema(channel, "neuralpd.Weights", _weights_schema(n_weights)), WEIGHTS_TOPIC, "json"))
-        wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
-        streams.append([(channel, k, stamps[k], WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k])) for k in range(len(t))])
-    if len(streams) == 2:  # step, weights, step, weights, ...
-        messages = [m for pair in zip(*streams) for m in pair]
-    else:
-        messages = streams[0]
-    extras: dict[int, list] = {}  # step -> messages after the step's own
-    if trace.has_limits:
-        channel = len(topics) + 1
-        topics.append((_schema(channel, "neuralpd.Limits", LIMITS_SCHEMA), LIMITS_TOPIC, "json"))
-        steps = np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1)).tolist()
-        for n, k in enumerate(steps):
-            extras.setdefault(k, []).append((channel, n, stamps[k], orjson.dumps(
-                {"t": float(trace.t[k]), **{f.name: getattr(trace, f.name)[k].tolist() for f in record.LIMIT_FIELDS}})))
-    if robot is not None:
-        channel = len(topics) + 1
-        topics.append((_schema(channel, "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA), TF_TOPIC, "json"))
-        for n, (k, data) in enumerate(frame_transform_messages(trace, robot, stamps).items()):
-            extras.setdefault(k, []).append((channel, n, stamps[k], data))
-    if extras:
-        per_step = len(streams)
-        merged = []
-        for k in range(len(t)):
-            merged += messages[per_step * k:per_step * (k + 1)]
-            merged += extras.get(k, [])
-        messages = merged
-    return topics, messages
+class LogEncoder:
+    """A run's log messages, block by block: the channels (schema, topic, encoding) are fixed by the run's
+    kind; encode(block) gives its messages (channel id, sequence, log time ns, JSON) in time order: each
+    step's /neuralpd/step message, then its /neuralpd/weights message, then (at a limit) its
+    /neuralpd/limits message, then (at about 50 Hz, given a robot) /tf."""
+
+    def __init__(self, n_joints: int, n_weights: int, disturbed: bool, limits: bool, robot=None,
+                 tf_stride: int | None = None):
+        self.disturbed, self.robot, self.tf_stride = disturbed, robot, tf_stride
+        joints = robot.info.joint_description if robot is not None else YOUBOT_JOINTS
+        self.topics = [(_schema(1, "neuralpd.Step", step_schema(n_joints, disturbed, joints)), STEP_TOPIC, "json")]
+        self.weights_channel = self.limits_channel = self.tf_channel = None
+        if n_weights:
+            self.weights_channel = len(self.topics) + 1
+            self.topics.append((_schema(self.weights_channel, "neuralpd.Weights", _weights_schema(n_weights)),
+                                WEIGHTS_TOPIC, "json"))
+        if limits:
+            self.limits_channel = len(self.topics) + 1
+            self.topics.append((_schema(self.limits_channel, "neuralpd.Limits", LIMITS_SCHEMA), LIMITS_TOPIC, "json"))
+        if robot is not None:
+            self.tf_channel = len(self.topics) + 1
+            self.topics.append((_schema(self.tf_channel, "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA),
+                                TF_TOPIC, "json"))
+        self.template = step_template(disturbed)
+        self.fields = [f for f in record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ()) if f.name != "t"]
+        self.k_first = 0  # run step of the next block's first row
+        self.sequence = {}  # per extra channel: messages so far
+
+    def encode(self, trace, last: bool = True) -> list[tuple[int, int, int, bytes]]:
+        k0 = self.k_first
+        t = _json_numbers(trace.t)
+        stamps = np.round(trace.t * 1e9).astype(np.int64).tolist()
+        columns = [_json_rows(getattr(trace, f.name)) for f in self.fields]
+        steps = [(1, k0 + k, stamps[k], self.template % row) for k, row in enumerate(zip(t, *columns))]
+        if self.weights_channel:
+            wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
+            weights = [(self.weights_channel, k0 + k, stamps[k], WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k]))
+                       for k in range(len(t))]
+            messages = [m for pair in zip(steps, weights) for m in pair]  # step, weights, step, weights, ...
+            per_step = 2
+        else:
+            messages, per_step = steps, 1
+        extras: dict[int, list] = {}  # step -> messages after the step's own
+        if self.limits_channel:
+            at = np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1)).tolist()
+            n = self.sequence.get(self.limits_channel, 0)
+            for i, k in enumerate(at):
+                extras.setdefault(k, []).append((self.limits_channel, n + i, stamps[k], orjson.dumps(
+                    {"t": float(trace.t[k]), **{f.name: getattr(trace, f.name)[k].tolist() for f in record.LIMIT_FIELDS}})))
+            self.sequence[self.limits_channel] = n + len(at)
+        if self.tf_channel:
+            stride = self.tf_stride or stride_for(trace.t, TF_RATE)
+            chosen = decimated(k0, len(t), stride, last)
+            n = self.sequence.get(self.tf_channel, 0)
+            for i, (k, data) in enumerate(frame_transform_messages(trace, self.robot, stamps, chosen).items()):
+                extras.setdefault(k, []).append((self.tf_channel, n + i, stamps[k], data))
+            self.sequence[self.tf_channel] = n + len(chosen)
+        if extras:
+            merged = []
+            for k in range(len(t)):
+                merged += messages[per_step * k:per_step * (k + 1)]
+                merged += extras.get(k, [])
+            messages = merged
+        self.k_first += len(t)
+        return messages
+
+
+def encode_messages(trace, robot=None) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
+    """A whole trace's channels and messages (LogEncoder with one block)."""
+    encoder = LogEncoder(trace.n_joints, trace.n_weights, trace.disturbed, trace.has_limits, robot)
+    return encoder.topics, encoder.encode(trace, last=True)
 
 
 def robot_metadata(robot) -> dict[str, dict[str, str]]:
@@ -195,20 +240,39 @@ def robot_metadata(robot) -> dict[str, dict[str, str]]:
     return {"neuralpd.robot": {"joint_names": json.dumps(list(robot.info.joint_names))}}
 
 
+class LogWriter:
+    """log.mcap written block by block as the run goes: memory holds a block and one chunk."""
+
+    def __init__(self, path: Path, metadata: dict[str, dict[str, str]], n_joints: int, n_weights: int,
+                 disturbed: bool, limits: bool, robot=None, tf_stride: int | None = None):
+        self.encoder = LogEncoder(n_joints, n_weights, disturbed, limits, robot, tf_stride)
+        self.metadata = {**metadata, **robot_metadata(robot)}
+        self.file = open(path, "wb")
+        self.writer = BulkWriter(self.file, self.encoder.topics, library=LIBRARY, level=ZSTD_LEVEL)
+
+    def add(self, block, last: bool) -> None:
+        self.writer.add(self.encoder.encode(block, last))
+
+    def close(self) -> None:
+        self.writer.finish(self.metadata)
+        self.file.close()
+
+
 def write_log(path: Path, trace, metadata: dict[str, dict[str, str]], bulk: bool = True, robot=None) -> None:
-    """Write the trace as log.mcap. metadata: name -> {key: value} records (e.g. the resolved spec);
+    """Write a whole trace as log.mcap. metadata: name -> {key: value} records (e.g. the resolved spec);
     robot: the run's (robots.model.Robot), for the links' transforms on /tf.
 
     bulk=False writes through mcap's own Writer, message by message: the reference for the bulk path
     (the two differ only in the zstd level of the chunks).
     """
+    if bulk:
+        writer = LogWriter(path, metadata, trace.n_joints, trace.n_weights, trace.disturbed, trace.has_limits, robot)
+        writer.add(trace, last=True)
+        writer.close()
+        return
     topics, messages = encode_messages(trace, robot)
-    metadata = {**metadata, **robot_metadata(robot)}
     with open(path, "wb") as f:
-        if bulk:
-            write_mcap(f, topics, messages, metadata, library=LIBRARY, level=ZSTD_LEVEL)
-        else:
-            write_with_library(f, topics, messages, metadata)
+        write_with_library(f, topics, messages, {**metadata, **robot_metadata(robot)})
 
 
 def write_with_library(stream, topics, messages, metadata) -> None:
