@@ -50,7 +50,7 @@ def run(
     rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
     block_steps: Annotated[int, typer.Option(
         "--block-steps", min=1, help="steps the loop runs between writes (memory holds one block); results do not "
-                                     "depend on it")] = 100_000,
+                                     "depend on it")] = 20_000,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
     from neuralpd_cli.experiment import AssemblyError, run_experiment

@@ -11,7 +11,7 @@ import numpy as np
 from neuralpd_cli import metrics, record, seeding, trajectories
 from neuralpd_cli.controllers.instances import PluginStepError, instantiate
 from neuralpd_cli.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
-from neuralpd_cli.disturbances.registry import LOGS_LIMITS, BuildContext, build_plant, fresh_state
+from neuralpd_cli.disturbances.registry import LOGS_LIMITS, BuildContext, PlantSource, build_plant, fresh_state
 from neuralpd_cli.outputs import run_dir, weights
 from neuralpd_cli.outputs.run_outputs import RunOutputs
 from neuralpd_cli.plugins import PluginError
@@ -21,7 +21,7 @@ from neuralpd_cli.simulation import loop
 from neuralpd_cli.spec.load import dump_spec
 from neuralpd_cli.spec.models import Spec
 
-BLOCK_STEPS = 100_000  # rows per block of the closed loop
+BLOCK_STEPS = 20_000  # rows per block of the closed loop: 20 s at 1 kHz, 20 MB of MNPD weights
 
 
 class AssemblyError(ValueError):
@@ -35,20 +35,26 @@ class AssemblyError(ValueError):
 
 @dataclass
 class Experiment:
-    """Everything a run needs, made from its spec once: files are read here, never in the loop."""
+    """Everything one run needs, made from its spec once: files are read here, never in the loop. The
+    controller and the plant's random sequences carry state: an Experiment runs once."""
 
     spec: Spec
     robot: object  # robots.model.Robot
-    reference: np.ndarray  # (N, 3) m, x_r(t_k) for k = 1..N
     controller: object  # controllers.instances.BuiltinController or PluginController
     initial_weights: np.ndarray  # (3, n_weights)
-    plant: object  # disturbances.registry.Plant
+    plant: PlantSource  # the disturbance models, their sequences drawn block by block
     path: str  # "compiled" or "python"
 
 
-def reference_for(spec: Spec) -> np.ndarray:
-    """x_r(t_k) for k = 1..N: (N, 3) m."""
-    return trajectories.reference(np.arange(1, spec.steps + 1) * spec.dt, spec.trajectory)
+def times(spec: Spec, k_first: int, n: int) -> np.ndarray:
+    """t_k = k dt for the run steps k = k_first + 1 .. k_first + n (s)."""
+    return np.arange(k_first + 1, k_first + n + 1) * spec.dt
+
+
+def reference_for(spec: Spec, k_first: int = 0, n: int | None = None) -> np.ndarray:
+    """x_r(t_k) of n steps from k_first (default the whole run): (n, 3) m."""
+    n = spec.steps - k_first if n is None else n
+    return trajectories.reference(times(spec, k_first, n), spec.trajectory)
 
 
 def initial_weights(spec, rng: np.random.Generator) -> np.ndarray:
@@ -122,56 +128,65 @@ def assemble(spec: Spec, path: str = "auto") -> Experiment:
         w0 = None
     try:
         controller = instantiate(spec.controller, rng, spec.dt, w0)
-        reference = reference_for(spec)
+        reference_for(spec, 0, min(2, spec.steps))  # a plugin trajectory's first call, before any output
     except PluginStepError as exc:
         raise AssemblyError([("controller", str(exc))]) from None
     except PluginError as exc:
         raise AssemblyError(exc.lines) from None
     info = robot.info
-    plant = build_plant(spec.disturbance, BuildContext(spec.seed, spec.dt, spec.steps, info.n_joints, info.base_joints))
+    plant = PlantSource(spec.disturbance, BuildContext(spec.seed, spec.dt, spec.steps, info.n_joints, info.base_joints))
     can_compile = builtin and spec.backend == "analytic" and robot.geometry is not None
     if path == "auto":
         path = "compiled" if can_compile else "python"
     if path == "compiled" and not can_compile:
         raise ValueError("the compiled loop runs the youBot's analytic backend with a built-in controller only")
-    return Experiment(spec, robot, reference, controller, controller.weights if builtin else controller.weights,
-                      plant, path)
+    return Experiment(spec, robot, controller, controller.weights, plant, path)
 
 
 def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
     """The closed loop of an assembled experiment, yielding one Trace per block of at most block_steps
-    rows; the last block carries the run's status. State carries over between blocks."""
+    rows: its reference and disturbance sequences are made for the block, its state carries over.
+    The last block carries the run's status and extra["last"] = True."""
     spec, info = exp.spec, exp.robot.info
     n, nw = spec.steps, exp.controller.n_weights
     params = loop.LoopParams(spec.dt, spec.redundancy.k0, spec.redundancy.gradient == "exact",
                              spec.redundancy.gradient_step, spec.divergence.max_joint_speed)
     q = np.array(spec.robot.q0, dtype=np.float64)
-    plant_state = fresh_state(exp.plant)
+    plant_state = fresh_state(exp.plant.fixed)
     disturbed = bool(spec.disturbance)
     limits = any(m.kind in LOGS_LIMITS for m in spec.disturbance)
     meta = dict(initial_weights=exp.initial_weights, steps_planned=n, joint_names=info.joint_names,
                 weight_names=tuple(exp.controller.weight_names))
     if exp.path == "compiled":
         g = exp.robot.geometry
-        empty = loop.allocate_rows(0, info.n_joints, nw)
-        loop.compiled_block(q.copy(), exp.reference[:0], 0, g, params, exp.controller, exp.plant, plant_state, empty)
+        empty = loop.allocate_rows(0, info.n_joints, nw)  # compiles or loads the cache, not inside the timing
+        loop.compiled_block(q.copy(), np.zeros((0, 3)), 0, g, params, exp.controller, exp.plant.fixed,
+                            fresh_state(exp.plant.fixed), empty)
 
-        def block(x_ref, k_first, rows):  # compiles or loads the cache above, not inside the timing
-            return loop.compiled_block(q, x_ref, k_first, g, params, exp.controller, exp.plant, plant_state, rows)
+        def block(x_ref, k_first, plant, rows):
+            return loop.compiled_block(q, x_ref, k_first, g, params, exp.controller, plant, plant_state, rows)
     else:
         kin = exp.robot.kinematics(spec.backend)
 
-        def block(x_ref, k_first, rows):
-            return loop.python_block(kin, q, x_ref, k_first, params, exp.controller, exp.plant, plant_state,
+        def block(x_ref, k_first, plant, rows):
+            return loop.python_block(kin, q, x_ref, k_first, params, exp.controller, plant, plant_state,
                                      not disturbed, rows)
     final = exp.initial_weights
     for k_first in range(0, n, block_steps):
-        x_ref = exp.reference[k_first:k_first + block_steps]
+        size = min(block_steps, n - k_first)
+        t = times(spec, k_first, size)
+        try:
+            x_ref = trajectories.reference(t, spec.trajectory)
+            failure = None
+        except PluginError as exc:  # a plugin trajectory that fails part-way: the run stops here
+            x_ref, failure = np.zeros((0, 3)), "; ".join(f"{f}: {m}" for f, m in exc.lines)
         rows = loop.allocate_rows(len(x_ref), info.n_joints, nw)
         start = time.perf_counter()
-        done, reason, message = block(x_ref, k_first, rows)
+        done, reason, message = block(x_ref, k_first, exp.plant.block(len(x_ref)), rows)
+        if failure:
+            reason, message = loop.FAILED, failure
         wall = time.perf_counter() - start
-        data = {"t": np.arange(k_first + 1, k_first + len(x_ref) + 1)[:done] * spec.dt, "x_ref": x_ref[:done]}
+        data = {"t": t[:done], "x_ref": x_ref[:done]}
         for name in loop.Rows._fields:
             data[name] = getattr(rows, name)[:done]
         if not disturbed:
@@ -184,8 +199,10 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
         if reason != loop.OK:
             trace.status = "failed" if reason == loop.FAILED else "diverged"
             trace.diverged_step, trace.reason = k_first + done + 1, message
+            trace.extra["last"] = True
             yield trace
             return
+        trace.extra["last"] = k_first + size >= n
         yield trace
 
 
@@ -222,15 +239,11 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
     with run_dir.staged_dir(final) as staging:
         outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
                              exp.controller.weight_names, disturbed, limits)
-        previous = None
-        for block in run_blocks(exp, block_steps):  # one block behind: the last one is known when it comes
-            if previous is not None:
-                outputs.add(previous, last=False)
-            previous = block
-        outputs.add(previous, last=True)
+        for block in run_blocks(exp, block_steps):
+            outputs.add(block, last=block.extra["last"])
         summary = outputs.close()
-    return RunResult(final, previous.status, outputs.steps, previous.steps_planned, outputs.loop_wall_s, summary,
-                     previous.diverged_step, previous.reason)
+    return RunResult(final, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
+                     block.diverged_step, block.reason)
 
 
 # --- many seeds --------------------------------------------------------------------------------

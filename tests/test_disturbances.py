@@ -59,7 +59,7 @@ def test_actuator_lag_step_response():
     applied = np.empty(8)
     for k in range(200):
         plant = Plant(np.zeros((200, 3)), 0, inf, lag, np.full(8, gain), np.zeros((200, 3)), -inf, inf)
-        plant_step(k, q, command, dt, plant, PlantState(np.zeros((1, 8)), v), applied, np.zeros(8, bool),
+        plant_step(k, k, q, command, dt, plant, PlantState(np.zeros((1, 8)), v), applied, np.zeros(8, bool),
                    np.zeros(8, bool))
         responses.append(applied[0])
     n = np.arange(1, 201)

@@ -1,36 +1,75 @@
-"""The redesigned core writes the same bytes as main did before it (tests/golden/sha256.json was
-made by main at 79f8bdd): config.yaml, summary.csv, log.mcap, weights.json and the export, for PID,
-SNA-PID, SNPD, MNPD, Pinocchio and every disturbance model."""
+"""The redesigned, streaming core computes what main computed before it (tests/golden/main/, made by
+main at 79f8bdd): summary.csv and weights.json byte for byte, config.yaml and the log's spec equal but
+for keys added since, every message main's log.mcap had (topic, schema, stamp, bytes), and the export
+byte for byte but for columns added since; for PID, SNA-PID, SNPD, MNPD, Pinocchio and every
+disturbance model, run whole or in blocks of 7 steps."""
 
+import csv
 import hashlib
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
+from mcap.reader import make_reader
 from typer.testing import CliRunner
 
 from neuralpd_cli.cli import app
 from neuralpd_cli.experiment import simulate_spec
+from neuralpd_cli.outputs import mcap_log
 from neuralpd_cli.spec.load import load_spec
 
 GOLDEN = Path(__file__).parent / "golden"
-EXPECTED = json.loads((GOLDEN / "sha256.json").read_text())
+MAIN = GOLDEN / "main"
+EXPORT_SHA256 = {name: files["export.csv"] for name, files in json.loads((GOLDEN / "sha256.json").read_text()).items()}
+TOPICS_SHA256 = json.loads((GOLDEN / "topics.sha256.json").read_text())
+ADDED_KEYS = [("output", "max_log_bytes")]  # spec keys added since main
+ADDED_COLUMNS = {"e_x", "e_y", "e_z"}  # export columns added since main
 
 
-@pytest.mark.parametrize("name", sorted(EXPECTED))
-@pytest.mark.parametrize("block_steps", [100_000, 7])
-def test_outputs_are_byte_identical_to_main(tmp_path, name, block_steps):
-    """Streamed in blocks of 7 steps or whole, every file is main's (which held the run in memory)."""
+def without_added_keys(config: dict) -> dict:
+    for section, key in ADDED_KEYS:
+        config.get(section, {}).pop(key, None)
+    return config
+
+
+def main_export(text: str) -> bytes:
+    rows = list(csv.reader(io.StringIO(text)))
+    keep = [i for i, c in enumerate(rows[0]) if c not in ADDED_COLUMNS]
+    return "".join(",".join(r[i] for i in keep) + "\n" for r in rows).encode()
+
+
+def topic_digests(path: Path) -> dict[str, str]:
+    per_topic = {}
+    with open(path, "rb") as f:
+        for schema, channel, m in make_reader(f).iter_messages(log_time_order=False):
+            h = per_topic.setdefault(channel.topic, hashlib.sha256())
+            h.update(schema.name.encode() + b"\0" + schema.data + b"\0" + str(m.log_time).encode() + b"\0" + m.data)
+    return {t: h.hexdigest() for t, h in per_topic.items()}
+
+
+@pytest.mark.parametrize("name", sorted(EXPORT_SHA256))
+@pytest.mark.parametrize("block_steps", [20_000, 7])
+def test_outputs_equal_main(tmp_path, name, block_steps):
     out = tmp_path / name
     result = CliRunner().invoke(app, ["run", str(GOLDEN / f"{name}.yaml"), "--out", str(out),
                                       "--block-steps", str(block_steps)])
     assert result.exit_code == 0, result.output
+    for file in ("summary.csv", "weights.json"):
+        assert (out / file).exists() == (MAIN / name / file).exists()
+        if (out / file).exists():
+            assert (out / file).read_bytes() == (MAIN / name / file).read_bytes(), file
+    main_config = yaml.safe_load((MAIN / name / "config.yaml").read_text())
+    assert without_added_keys(yaml.safe_load((out / "config.yaml").read_text())) == main_config
+    logged = yaml.safe_load(mcap_log.read_metadata(out / "log.mcap")["neuralpd.spec"]["yaml"])
+    assert without_added_keys(logged) == main_config
+    digests = topic_digests(out / "log.mcap")
+    assert {t: digests.get(t) for t in TOPICS_SHA256[name]} == TOPICS_SHA256[name]
     export = CliRunner().invoke(app, ["export", str(out)])
     assert export.exit_code == 0
-    got = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in out.iterdir() if p.name != "run.json"}
-    got["export.csv"] = hashlib.sha256(export.stdout_bytes).hexdigest()
-    assert got == EXPECTED[name]
+    assert hashlib.sha256(main_export(export.stdout)).hexdigest() == EXPORT_SHA256[name]
 
 
 @pytest.mark.parametrize("name,path", [("snpd-disturbed", "compiled"), ("snpd-disturbed", "python"),

@@ -184,7 +184,7 @@ def test_bad_plugins_are_refused_cleanly(tmp_path, user_module, case):
 
 def test_bad_trajectory_plugin(tmp_path, user_module):
     spec, out, result = run_cli(tmp_path, "{kind: pid}", "{kind: python, entry: 'my_plugins:BadTrajectory'}")
-    assert result.exit_code == 2 and "trajectory: position(t) returned shape (500, 2), expected (500, 3)" in result.stderr
+    assert result.exit_code == 2 and "trajectory: position(t) returned shape (2, 2), expected (2, 3)" in result.stderr
     assert not out.exists()
 
 

@@ -23,24 +23,46 @@ class Spec(Strict):
         return [] if robot.base_joints == 3 else ["a rough floor needs a mobile base (robot.base: holonomic)"]
 
 
+def _ou_unit(w: np.ndarray, a: float, previous: np.ndarray | None) -> np.ndarray:
+    """The unit-variance OU recursion d_k = a d_{k-1} + sqrt(1 - a^2) w_k over the rows of w, continuing
+    from `previous` (the last row before them), or starting at d_1 = w_1."""
+    d = np.empty_like(w)
+    scale = np.sqrt(1.0 - a * a)
+    for k in range(len(w)):
+        if k == 0 and previous is None:
+            d[0] = w[0]
+        else:
+            d[k] = a * (d[k - 1] if k else previous) + scale * w[k]
+    return d
+
+
 def ornstein_uhlenbeck(rng: np.random.Generator, n: int, std: np.ndarray, tau: float, dt: float) -> np.ndarray:
     """(n, m) stationary OU samples: d_k = a d_{k-1} + sqrt(1 - a^2) std w_k, a = exp(-dt / tau),
     d_1 drawn from the stationary law N(0, std^2)."""
-    a = np.exp(-dt / tau)
-    w = rng.standard_normal((n, len(std)))
-    d = np.empty_like(w)
-    if n:
-        d[0] = w[0]
-    scale = np.sqrt(1.0 - a * a)
-    for k in range(1, n):
-        d[k] = a * d[k - 1] + scale * w[k]
-    return d * np.asarray(std)
+    return _ou_unit(rng.standard_normal((n, len(std))), np.exp(-dt / tau), None) * np.asarray(std)
 
 
 def build(m: Spec, ctx) -> dict:
-    """floor (N, 3): the base-velocity perturbation per step, from its own stream."""
-    rng = seeding.stream(ctx.seed, "disturbance.floor")
-    return {"floor": ornstein_uhlenbeck(rng, ctx.steps, np.asarray(m.std), m.tau, ctx.dt)}
+    return {}
+
+
+class Sequence:
+    """The base-velocity perturbation, drawn block by block from its own stream: the recursion carries
+    over, so the blocks join into ornstein_uhlenbeck() of the whole run, bit for bit."""
+
+    field = "floor"
+
+    def __init__(self, m: Spec, ctx):
+        self.rng = seeding.stream(ctx.seed, "disturbance.floor")
+        self.std, self.a = np.asarray(m.std), np.exp(-ctx.dt / m.tau)
+        self.previous = None  # the last unit-variance sample drawn
+
+    def draw(self, n: int) -> np.ndarray:
+        """(n, 3) the next n steps' perturbation (m/s, m/s, rad/s)."""
+        d = _ou_unit(self.rng.standard_normal((n, len(self.std))), self.a, self.previous)
+        if n:
+            self.previous = d[-1]
+        return d * self.std
 
 
 @njit(cache=True)

@@ -22,6 +22,18 @@ class Spec(Strict):
 
 
 def build(m: Spec, ctx) -> dict:
-    """noise (N, 3), drawn up front from its own stream."""
-    rng = seeding.stream(ctx.seed, "disturbance.measurement_noise")
-    return {"noise": rng.standard_normal((ctx.steps, 3)) * np.asarray(m.std)}
+    return {}
+
+
+class Sequence:
+    """The noise, drawn block by block from its own stream (the same numbers as one draw of them all)."""
+
+    field = "noise"
+
+    def __init__(self, m: Spec, ctx):
+        self.rng = seeding.stream(ctx.seed, "disturbance.measurement_noise")
+        self.std = np.asarray(m.std)
+
+    def draw(self, n: int) -> np.ndarray:
+        """(n, 3) m, the next n steps' noise."""
+        return self.rng.standard_normal((n, 3)) * self.std

@@ -48,14 +48,35 @@ class BuildContext:
     base_joints: int
 
 
+class PlantSource:
+    """A spec's disturbance models for a run: the fixed parameters once, and the random sequences
+    (measurement noise, floor) drawn block by block from their own streams, so memory holds one block
+    and the numbers are those of one draw over the whole run."""
+
+    def __init__(self, models: list, ctx: BuildContext):
+        n, inf = ctx.n_joints, np.full(ctx.n_joints, np.inf)
+        self.floor_columns = 3 if ctx.base_joints == 3 else 0
+        fields = dict(noise=np.zeros((0, 3)), delay=0, speed_limit=inf.copy(), lag=0.0, gain=np.ones(n),
+                      floor=np.zeros((0, self.floor_columns)), lower=-inf, upper=inf.copy())
+        self.sequences = []
+        for m in models:
+            module = BY_KIND[m.kind]
+            fields.update(module.build(m, ctx))
+            if hasattr(module, "Sequence"):
+                self.sequences.append(module.Sequence(m, ctx))
+        self.fixed = Plant(**fields)
+
+    def block(self, n: int) -> Plant:
+        """The Plant of the next n steps."""
+        drawn = {"noise": np.zeros((n, 3)), "floor": np.zeros((n, self.floor_columns))}
+        for sequence in self.sequences:
+            drawn[sequence.field] = sequence.draw(n)
+        return self.fixed._replace(**drawn)
+
+
 def build_plant(models: list, ctx: BuildContext) -> Plant:
-    """The Plant of a spec's disturbance list for ctx.steps steps; each model draws from its own stream."""
-    n, inf = ctx.n_joints, np.full(ctx.n_joints, np.inf)
-    fields = dict(noise=np.zeros((ctx.steps, 3)), delay=0, speed_limit=inf.copy(), lag=0.0, gain=np.ones(n),
-                  floor=np.zeros((ctx.steps, 3 if ctx.base_joints == 3 else 0)), lower=-inf, upper=inf.copy())
-    for m in models:
-        fields.update(BY_KIND[m.kind].build(m, ctx))
-    return Plant(**fields)
+    """The Plant of a spec's disturbance list for all ctx.steps steps at once."""
+    return PlantSource(models, ctx).block(ctx.steps)
 
 
 def fresh_state(plant: Plant) -> PlantState:
@@ -64,8 +85,9 @@ def fresh_state(plant: Plant) -> PlantState:
 
 
 @njit(cache=True)
-def plant_step(k, q, qdot_cmd, dt, plant, state, applied, saturated, at_limit):
-    """Advance the joints q (n,) one step under the models, in place.
+def plant_step(k, i_block, q, qdot_cmd, dt, plant, state, applied, saturated, at_limit):
+    """Advance the joints q (n,) one step (step k of the run, row i_block of the plant's block) under the
+    models, in place.
 
     Writes applied (n,), the joint velocities that moved the joints, and this step's saturated and
     at_limit (n,) flags; the delay line and the actuator state are updated in place.
@@ -76,7 +98,7 @@ def plant_step(k, q, qdot_cmd, dt, plant, state, applied, saturated, at_limit):
         delay.stage(k, applied, plant.delay, state.buffer)
     saturation.stage(applied, plant.speed_limit, saturated)
     actuator.stage(applied, plant.lag, plant.gain, state.v)
-    floor.stage(k, applied, plant.floor)
+    floor.stage(i_block, applied, plant.floor)
     for i in range(q.shape[0]):
         q[i] += dt * applied[i]
     joint_limits.stage(q, plant.lower, plant.upper, at_limit)

@@ -251,7 +251,12 @@ class LogWriter:
         self.writer = BulkWriter(self.file, self.encoder.topics, library=LIBRARY, level=ZSTD_LEVEL)
 
     def add(self, block, last: bool) -> None:
-        self.writer.add(self.encoder.encode(block, last))
+        """Encode and write a block, ENCODE_STEPS rows at a time: the messages of MNPD's 123 weights
+        take about 3 kB a step as JSON, several copies of it while a batch is encoded."""
+        n = block.steps
+        for i in range(0, max(n, 1), ENCODE_STEPS):
+            part = block.take(slice(i, i + ENCODE_STEPS))
+            self.writer.add(self.encoder.encode(part, last and i + ENCODE_STEPS >= n))
 
     def close(self) -> None:
         self.writer.finish(self.metadata)
@@ -288,6 +293,7 @@ def write_with_library(stream, topics, messages, metadata) -> None:
     writer.finish()
 
 
+ENCODE_STEPS = 8192  # rows encoded at a time (the log's bytes do not depend on it)
 LIBRARY = "neuralpd"
 ZSTD_LEVEL = 1  # on these logs both faster (2.3x) and smaller than the library's level 3
 WEIGHTS_JSON = b'{"t":%b,"x":[%b],"y":[%b],"z":[%b]}'

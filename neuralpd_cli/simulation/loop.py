@@ -68,8 +68,8 @@ def _check(u, qdot, max_joint_speed):
 
 @njit(cache=True)
 def _compiled_loop(q, x_ref, k_first, g, loop, ctrl, plant, plant_state, rows):
-    """Fill rows for the steps of x_ref (block-local k, run step k_first + k); q, the controller's and
-    the plant's state carry over. Returns (steps completed, reason code)."""
+    """Fill rows for the steps of x_ref (block-local k, run step k_first + k; the plant's sequences are
+    the block's); q, the controller's and the plant's state carry over. Returns (steps completed, reason)."""
     e = np.empty(3)
     u = np.empty(3)
     # the bundles' fields taken out once: each access inside the loop would cost a refcount pair
@@ -81,7 +81,7 @@ def _compiled_loop(q, x_ref, k_first, g, loop, ctrl, plant, plant_state, rows):
     for k in range(x_ref.shape[0]):
         x = analytic.fk_position(q, g)
         for a in range(3):
-            XM[k, a] = x[a] + noise[k_first + k, a]
+            XM[k, a] = x[a] + noise[k, a]
             e[a] = x_ref[k, a] - XM[k, a]
         controller_step(kind, params, state, e, u)
         J = analytic.position_jacobian(q, g)
@@ -100,7 +100,7 @@ def _compiled_loop(q, x_ref, k_first, g, loop, ctrl, plant, plant_state, rows):
         for a in range(3):
             for i in range(nw):
                 W[k, a, i] = state[a, w_at + i]
-        plant_step(k_first + k, q, qdot, dt, plant, plant_state, QA[k], SAT[k], LIM[k])
+        plant_step(k_first + k, k, q, qdot, dt, plant, plant_state, QA[k], SAT[k], LIM[k])
     return x_ref.shape[0], OK
 
 
@@ -109,7 +109,7 @@ def _python_loop(kin, q, x_ref, k_first, loop: LoopParams, controller, plant: Pl
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message)."""
     for k in range(x_ref.shape[0]):
         x, J = kin.fk_and_jacobian(q)
-        rows.x_measured[k] = x + plant.noise[k_first + k]
+        rows.x_measured[k] = x + plant.noise[k]
         try:
             u = controller(x_ref[k] - rows.x_measured[k])
         except PluginStepError as exc:
@@ -131,7 +131,7 @@ def _python_loop(kin, q, x_ref, k_first, loop: LoopParams, controller, plant: Pl
             q += loop.dt * qdot
             rows.qdot_applied[k] = qdot
         else:
-            plant_step(k_first + k, q, qdot, loop.dt, plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
+            plant_step(k_first + k, k, q, qdot, loop.dt, plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
                        rows.at_limit[k])
     return x_ref.shape[0], OK, None
 
