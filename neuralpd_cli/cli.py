@@ -1,6 +1,7 @@
 """The neuralpd command line. Each command parses its arguments and calls one function.
 
-Exit codes: 0 done, 2 bad input (spec, arguments, files), 3 the run diverged (its outputs are written).
+Exit codes: 0 done, 2 bad input (spec, arguments, files), 3 the run diverged or a plugin failed (its outputs
+are written), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): nothing half-written is left behind.
 """
 
 import json
@@ -13,12 +14,35 @@ import typer
 
 from neuralpd_cli.spec.load import SpecError, dump_spec, load_spec
 
-EXIT_BAD_INPUT, EXIT_DIVERGED = 2, 3
+EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
 
 app = typer.Typer(
     help="Run, compare and reproduce adaptive neural PD control experiments on a KUKA youBot.",
-    no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+    no_args_is_help=True, add_completion=True, pretty_exceptions_enable=False,
 )
+
+
+class Stopped(BaseException):
+    """SIGINT or SIGTERM, raised where the program is, so that it unwinds and removes its staging
+    directories; not a KeyboardInterrupt, which Typer would swallow."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _version(value: bool):
+    if value:
+        from importlib import metadata
+
+        typer.echo(f"neuralpd {metadata.version('neuralpd-cli')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: Annotated[Optional[bool], typer.Option(
+        "--version", callback=_version, is_eager=True, help="print the version and exit")] = None):
+    """Run, compare and reproduce adaptive neural PD control experiments on a KUKA youBot."""
 
 ConfigArg = Annotated[Path, typer.Argument(help="experiment spec (YAML)", show_default=False)]
 SetOpt = Annotated[Optional[list[str]], typer.Option(
@@ -61,7 +85,8 @@ def run(
         _run_seeds(config, spec, seeds, out)
         return
     try:
-        result = run_experiment(spec, out, block_steps=block_steps)
+        result = run_experiment(spec, out, block_steps=block_steps,
+                                on_start=lambda: typer.echo(f"{spec.name}: {_size_line(spec)}", err=True))
     except RunDirError as exc:
         _fail([str(exc)])
     except AssemblyError as exc:
@@ -73,9 +98,19 @@ def run(
         typer.echo(f"{config}: {result.status} at step {result.diverged_step} "
                    f"(t = {result.diverged_step * spec.dt:g} s): {result.reason}; outputs cover the {result.steps} "
                    "steps before it", err=True)
+    if result.moved:
+        typer.echo(f"note: {out} was filled by another run meanwhile; this run's results are in {result.path}",
+                   err=True)
     typer.echo(str(result.path))
     if result.status != "ok":
         raise typer.Exit(EXIT_DIVERGED)
+
+
+def _size_line(spec) -> str:
+    from neuralpd_cli.outputs.mcap_log import estimate_log_bytes
+
+    log = f"log.mcap about {estimate_log_bytes(spec) / 1e6:.0f} MB" if spec.output.mcap else "no log.mcap"
+    return f"{spec.steps} steps, {log}"
 
 
 def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
@@ -120,7 +155,7 @@ def validate(
         preflight(spec)
     except AssemblyError as exc:
         _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
-    typer.echo(dump_spec(spec) if resolved else f"{config}: ok ({spec.steps} steps)")
+    typer.echo(dump_spec(spec) if resolved else f"{config}: ok ({_size_line(spec)})")
 
 
 @app.command()
@@ -278,4 +313,17 @@ def plugins_(markdown: Annotated[bool, typer.Option(
 
 
 def main():
-    app(prog_name="neuralpd")
+    import signal
+    import sys
+
+    def stop(signum, frame):
+        raise Stopped(signum)
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        app(prog_name="neuralpd")
+    except Stopped as exc:
+        what = "interrupted" if exc.signum == signal.SIGINT else "terminated"
+        typer.echo(f"{what}: nothing half-written is left behind; finished runs are kept", err=True)
+        sys.exit(EXIT_INTERRUPTED if exc.signum == signal.SIGINT else EXIT_TERMINATED)

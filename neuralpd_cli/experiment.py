@@ -3,6 +3,7 @@ through the closed loop block by block, written."""
 
 import os
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -226,29 +227,56 @@ class RunResult:
     summary: dict[str, np.ndarray]
     diverged_step: int | None = None
     reason: str | None = None
+    moved: bool = False  # the directory asked for was taken meanwhile: path is a fresh sibling
 
 
-def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK_STEPS) -> RunResult:
+@contextmanager
+def run_location(out: Path | None, root: Path, name: str):
+    """The run directory to fill: out (checked) or a new one under root (reserved, and removed again
+    if the run never fills it)."""
+    if out is not None:
+        run_dir.check_target(Path(out))
+        yield Path(out)
+        return
+    final = run_dir.default_run_dir(Path(root), name)
+    try:
+        yield final
+    except BaseException:
+        if final.is_dir() and not any(final.iterdir()):
+            final.rmdir()
+        raise
+
+
+def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK_STEPS, on_start=None) -> RunResult:
     """Run `spec` and write its run directory (out, or a new one under spec.output.root), block by
-    block: memory holds one block, whatever the run's length."""
-    final = Path(out) if out is not None else run_dir.default_run_dir(Path(spec.output.root), spec.name)
-    run_dir.check_target(final)  # refuse before spending the simulation time
+    block: memory holds one block, whatever the run's length. Every output location is checked, and
+    the experiment assembled, before the first step."""
+    if out is None:
+        run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
+    else:
+        run_dir.check_target(Path(out))
     exp = assemble(spec)
     disturbed = bool(spec.disturbance)
     limits = any(m.kind in LOGS_LIMITS for m in spec.disturbance)
-    with run_dir.staged_dir(final) as staging:
-        outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
-                             exp.controller.weight_names, disturbed, limits)
-        for block in run_blocks(exp, block_steps):
-            outputs.add(block, last=block.extra["last"])
-        summary = outputs.close()
-    return RunResult(final, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
-                     block.diverged_step, block.reason)
+    on_start and on_start()  # every check passed: the simulation starts
+    with run_location(out, spec.output.root, spec.name) as final:
+        placed = run_dir.Placed(final)
+        with run_dir.staged_dir(final, placed) as staging:
+            outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
+                                 exp.controller.weight_names, disturbed, limits)
+            for block in run_blocks(exp, block_steps):
+                outputs.add(block, last=block.extra["last"])
+            summary = outputs.close()
+    return RunResult(placed.path, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
+                     block.diverged_step, block.reason, placed.moved)
 
 
 # --- many seeds --------------------------------------------------------------------------------
 
 STATS = ("mean", "std", "min", "median", "max")
+
+
+MAX_SEEDS = 100_000  # runs of one study: more is a typo, not a study
 
 
 def parse_seeds(text: str, base_seed: int) -> list[int]:
@@ -261,13 +289,19 @@ def parse_seeds(text: str, base_seed: int) -> list[int]:
             count = int(text)
             if count < 1:
                 raise ValueError
+            if count > MAX_SEEDS:
+                raise OverflowError
             seeds = list(range(base_seed, base_seed + count))
+    except OverflowError:
+        raise ValueError(f"--seeds {text!r}: at most {MAX_SEEDS} seeds in one study") from None
     except ValueError:
         raise ValueError(f"--seeds {text!r}: expected a count (20) or a list (3,7,11)") from None
     if len(set(seeds)) != len(seeds) or not seeds:
         raise ValueError(f"--seeds {text!r}: seeds must be distinct")
     if min(seeds) < 0:
         raise ValueError(f"--seeds {text!r}: seeds must be >= 0")
+    if len(seeds) > MAX_SEEDS:
+        raise ValueError(f"--seeds {text!r}: at most {MAX_SEEDS} seeds in one study")
     return seeds
 
 
@@ -302,6 +336,41 @@ def _run_one_seed(args) -> tuple[int, str, dict]:
     return spec.seed, result.status, result.summary
 
 
+def _die_with_parent(parent: int) -> None:
+    """In a worker: exit when the parent does, however it dies (SIGKILL included), and leave Ctrl-C to
+    the parent, which stops the workers itself."""
+    import ctypes
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+@contextmanager
+def worker_pool(workers: int):
+    """A fork process pool whose workers never outlive the parent: they die with it (parent-death
+    signal), and any exception here (Ctrl-C, SIGTERM, a failure) kills them before it propagates."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_die_with_parent, initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
 def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: int | None = None,
               progress=None, spec_for_seed=None) -> SeedsResult:
     """One run per seed in `out`/seed-<seed>, in parallel, and aggregate.csv over the runs that finished.
@@ -309,14 +378,13 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
     progress: optional callable advanced once per finished seed. spec_for_seed: optional seed -> spec,
     for studies whose runs differ by more than the seed (default: spec with that seed).
     """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    final = Path(out) if out is not None else run_dir.default_run_dir(Path(spec.output.root), f"{spec.name}-seeds")
-    run_dir.check_target(final)
+    if out is None:
+        run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
+    else:
+        run_dir.check_target(Path(out))
     workers = workers or min(len(seeds), len(os.sched_getaffinity(0)))
     simulate_spec(spec.model_copy(update={"duration": spec.dt}))  # compile (or load) once, before forking
-    with run_dir.staged_dir(final) as staging:
+    with run_location(out, spec.output.root, f"{spec.name}-seeds") as final, run_dir.staged_dir(final) as staging:
         spec_for_seed = spec_for_seed or (lambda s: spec.model_copy(update={"seed": s}))
         tasks = [(spec_for_seed(s), staging / f"seed-{s}") for s in seeds]
         results = {}
@@ -326,7 +394,7 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
                 results[seed] = (status, summary)
                 progress and progress()
         else:
-            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            with worker_pool(workers) as pool:
                 for seed, status, summary in pool.map(_run_one_seed, tasks):
                     results[seed] = (status, summary)
                     progress and progress()

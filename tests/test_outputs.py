@@ -127,7 +127,7 @@ def test_validate_and_schema(tmp_path):
     spec = tmp_path / "spec.yaml"
     spec.write_text(SPEC)
     result = CliRunner().invoke(app, ["validate", str(spec)])
-    assert result.exit_code == 0 and "ok (2000 steps)" in result.stdout
+    assert result.exit_code == 0 and "ok (2000 steps, log.mcap about 1 MB)" in result.stdout
     result = CliRunner().invoke(app, ["schema"])
     schema = json.loads(result.stdout)
     assert schema["additionalProperties"] is False and "trajectory" in schema["required"]

@@ -233,6 +233,19 @@ def encode_messages(trace, robot=None) -> tuple[list[tuple[Schema, str, str]], l
     return encoder.topics, encoder.encode(trace, last=True)
 
 
+def estimate_log_bytes(spec) -> int:
+    """About how large a spec's log.mcap will be: per step, some 6 bytes per logged number and 120 for
+    the rest (keys, record headers, /tf at 50 Hz), after zstd; within about 20 % of the runs measured
+    (PID, SNPD, MNPD, with and without disturbances)."""
+    from neuralpd_cli.controllers.registry import BY_KIND
+
+    n_joints = spec.robot.info().n_joints
+    module = BY_KIND.get(spec.controller.kind)
+    n_weights = module.n_weights(spec.controller) if module else 0
+    numbers = 1 + 4 * 3 + 2 * n_joints + (3 + n_joints if spec.disturbance else 0) + (1 + 3 * n_weights if n_weights else 0)
+    return int(spec.steps * (6 * numbers + 120))
+
+
 def robot_metadata(robot) -> dict[str, dict[str, str]]:
     """Joint and weight names for readers, for robots other than the youBot (whose logs stay as they were)."""
     if robot is None or robot.info.name == "youbot" and robot.geometry is not None:

@@ -3,12 +3,42 @@
 Every problem becomes one `FILE: field: message` line in SpecError, never a traceback.
 """
 
+import re
 from pathlib import Path
 
 import yaml
 from pydantic import ValidationError
 
 from neuralpd_cli.spec.models import Spec, finish
+
+
+class SpecLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, stricter: a key given twice is an error (PyYAML keeps the last), and
+    numbers like 1e-3 are floats as in YAML 1.2 (PyYAML, following YAML 1.1, reads them as strings)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} appears twice (first on line {seen[key] + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
+
+
+SpecLoader.add_implicit_resolver(  # YAML 1.2's float, which also has 1e-3 and 1E+3 without a dot
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def read_yaml(text: str):
+    return yaml.load(text, Loader=SpecLoader)
 
 
 class SpecError(Exception):
@@ -25,7 +55,7 @@ def parse_override(item: str) -> tuple[list[str], object]:
     if not sep or not key.strip() or any(not part for part in key.strip().split(".")):
         raise ValueError(f"--set {item!r}: expected dotted.key=value")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else raw
+        value = read_yaml(raw) if raw.strip() else raw
     except yaml.YAMLError as exc:
         raise ValueError(f"--set {item!r}: value is not YAML: {exc}") from None
     return key.strip().split("."), value
@@ -49,7 +79,14 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
             if k.isdigit():
                 raise ValueError(f"--set {item!r}: {'.'.join(keys[:depth])} is not a list in the file; "
                                  f"set the whole list ({'.'.join(keys[:depth])}=[...])")
+            if not isinstance(node, dict):
+                where = ".".join(keys[:depth])
+                raise ValueError(f"--set {item!r}: {where} is {type(node).__name__} {node!r} in the file, "
+                                 f"not a mapping with keys")
             if last:
+                if k == "kind" and isinstance(node.get("kind"), str) and node["kind"] != value:
+                    # kinds do not share keys: switching one drops the other's (its defaults come back)
+                    node.clear()
                 node[k] = value
             else:
                 if not isinstance(node.get(k), (dict, list)):
@@ -98,11 +135,13 @@ def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
 def load_spec(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Spec:
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    except UnicodeDecodeError as exc:
+        raise SpecError([f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the spec as UTF-8"]) from None
     try:
-        data = yaml.safe_load(text)
+        data = read_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""

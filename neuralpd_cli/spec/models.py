@@ -61,13 +61,16 @@ class Divergence(Strict):
 
 
 class Output(Strict):
-    root: str = Field("runs", description="where run directories go when --out is not given")
+    root: str = Field("runs", min_length=1, description="where run directories go when --out is not given")
     mcap: bool = Field(True, description="write log.mcap")
     rerun: bool = Field(False, description="write recording.rrd, a 3D recording for the rerun viewer")
+    max_log_bytes: int = Field(4_000_000_000, gt=0, description="a run whose log.mcap would be larger (estimated) "
+                                                                "is refused before it starts; raise it to allow one")
 
 
 class Spec(Strict):
-    name: str = Field("run", min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    name: str = Field("run", min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$",
+                      description="run directory suffix: letters, digits, _ . - (at most 100)")
     seed: int = Field(0, ge=0, description="every random draw comes from this")
     duration: Positive = 60.0
     dt: Positive = 0.001
@@ -135,6 +138,17 @@ def finish(spec: Spec) -> list[tuple[str, str]]:
         problems += [(f"disturbance.{i}", msg) if not msg.split(":")[0].isidentifier() or ":" not in msg
                      else (f"disturbance.{i}.{msg.split(':')[0]}", msg.split(":", 1)[1].strip())
                      for msg in m.fit_robot(robot)]
+    if spec.trajectory.kind == "csv" and spec.trajectory.first_time > spec.dt + 1e-12:
+        problems.append(("trajectory.path", f"{spec.trajectory.path} starts at t = {spec.trajectory.first_time:g} s, "
+                                            f"after the run's first step (t = {spec.dt:g} s); give samples from t = 0"))
+    if spec.output.mcap and not problems:
+        from neuralpd_cli.outputs.mcap_log import estimate_log_bytes
+
+        estimate = estimate_log_bytes(spec)
+        if estimate > spec.output.max_log_bytes:
+            problems.append(("output.max_log_bytes", f"the log would take about {estimate / 1e9:.1f} GB ({spec.steps} "
+                                                     f"steps), over the limit of {spec.output.max_log_bytes / 1e9:.1f} GB;"
+                                                     " raise output.max_log_bytes or set output.mcap: false"))
     for part in ("trajectory", "controller"):
         model = getattr(spec, part)
         if hasattr(model, "resolve"):

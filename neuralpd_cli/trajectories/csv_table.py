@@ -12,18 +12,25 @@ from neuralpd_cli.spec.types import Strict, spec_relative
 KIND = "csv"
 
 
+MAX_BYTES = 512 * 1024**2  # a reference of 10^7 samples; larger files are refused, not loaded
+
+
 def read_trajectory_csv(path) -> np.ndarray:
     """(M, 4) array of t, x, y, z from a CSV with that header; raises ValueError on a bad file."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no such file: {path}")
-    with path.open() as f:
+    size = path.stat().st_size
+    if size > MAX_BYTES:
+        raise ValueError(f"{path} is {size / 1024**2:.0f} MiB, over the {MAX_BYTES // 1024**2} MiB a CSV trajectory "
+                         "may be; resample it")
+    with path.open(encoding="utf-8", errors="strict") as f:
         header = [c.strip() for c in f.readline().strip().split(",")]
         if header != ["t", "x", "y", "z"]:
             raise ValueError(f"{path}: header must be t,x,y,z, not {','.join(header)}")
         try:
             table = np.loadtxt(f, delimiter=",", ndmin=2)
-        except ValueError as exc:
+        except (ValueError, UnicodeDecodeError) as exc:
             raise ValueError(f"{path}: {exc}") from None
     if table.shape[0] < 2 or table.shape[1] != 4:
         raise ValueError(f"{path}: needs at least two rows of 4 numbers")
@@ -57,6 +64,10 @@ class Spec(Strict):
     @property
     def last_time(self) -> float:
         return float(self._table[-1, 0])
+
+    @property
+    def first_time(self) -> float:
+        return float(self._table[0, 0])
 
 
 def position(t, s: Spec):
