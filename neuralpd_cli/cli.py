@@ -66,8 +66,9 @@ def _load(config: Path, overrides):
 def run(
     config: ConfigArg,
     set_: SetOpt = None,
-    out: Annotated[Optional[Path], typer.Option(
-        "--out", help="run directory to write (must not exist or be empty); default runs/<UTC time>-<name>")] = None,
+    out: Annotated[Optional[str], typer.Option(
+        "--out", help="run directory to write (must not exist or be empty); default runs/<UTC time>-<name>-<4 hex>",
+        show_default=False)] = None,
     seeds: Annotated[Optional[str], typer.Option(
         "--seeds", help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
                         "with aggregate.csv")] = None,
@@ -81,6 +82,9 @@ def run(
     from neuralpd_cli.outputs.run_dir import RunDirError
 
     spec = _load(config, [*(set_ or []), *(["output.rerun=true"] if rerun else [])])
+    if out is not None and not out.strip():
+        _fail(["--out: an empty path; name a directory"])
+    out = Path(out) if out is not None else None
     if seeds is not None:
         _run_seeds(config, spec, seeds, out)
         return
