@@ -172,30 +172,29 @@ def schema():
 
 class ExportFormat(str, Enum):
     csv = "csv"
+    parquet = "parquet"
 
 
 @app.command()
 def export(
     run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a run directory", show_default=False)],
-    format: Annotated[ExportFormat, typer.Option("--format", help="table format")] = ExportFormat.csv,
+    format: Annotated[ExportFormat, typer.Option("--format", help="csv, or parquet (needs -o)")] = ExportFormat.csv,
     output: Annotated[Optional[Path], typer.Option("-o", "--output", help="file to write; default stdout")] = None,
 ):
-    """Read a run's log.mcap back into its per-step table."""
+    """Read a run's log.mcap back into its per-step table, block by block (memory holds one block)."""
     from neuralpd_cli.outputs import mcap_log, tables
 
     log_path = run_directory / "log.mcap"
     if not log_path.is_file():
         _fail([f"{log_path}: no such file (is {run_directory} a run directory with output.mcap on?)"])
     try:
-        text = tables.export_csv(mcap_log.read_log(log_path))
-    except Exception as exc:  # a damaged log: say which file, not a traceback
-        _fail([f"{log_path}: cannot read: {exc}"])
-    if output is None:
-        typer.echo(text, nl=False)
-        return
-    partial = output.with_name(f".{output.name}.partial-{os.getpid()}")
-    partial.write_text(text)
-    partial.replace(output)
+        if output is not None:
+            tables.check_destination(output)
+        tables.export(mcap_log.iter_log(log_path), format.value, output)
+    except (tables.ExportError, mcap_log.LogReadError) as exc:
+        _fail([str(exc)])
+    except OSError as exc:  # the disk filled up, say: which file, not a traceback
+        _fail([f"{output or 'stdout'}: cannot write: {exc.strerror or exc}"])
 
 
 class Alignment(str, Enum):

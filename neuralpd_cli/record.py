@@ -37,7 +37,7 @@ FIELDS = (
     Field("t", "1", "s", "s", lambda n: ["t"]),
     Field("x", "3", "m", "measured end-effector position (m), FK(q)", lambda n: list(AXES)),
     Field("x_ref", "3", "m", "reference position (m)", _per_axis("{}_ref")),
-    Field("e", "3", "m", "x_ref - x (m)", _per_axis("e_{}"), exported=False),
+    Field("e", "3", "m", "x_ref - x (m)", _per_axis("e_{}")),
     Field("u", "3", "m/s", "commanded end-effector velocity (m/s)", _per_axis("u_{}")),
     Field("q", "joints", "m, rad", "{joints} at which x was measured", _numbered("q")),
     Field("qdot", "joints", "m/s, rad/s", "joint velocities (m/s, rad/s)", _numbered("qdot")),

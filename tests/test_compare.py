@@ -166,11 +166,54 @@ def test_import_refuses_malformed_logs(tmp_path):
     assert result.exit_code == 2 and "x.dat: missing file" in result.stderr and not out.exists()
 
 
-def test_seeds_without_logs_are_refused_cleanly(tmp_path):
+def test_runs_without_logs_compare_from_their_summaries(tmp_path, small_runs):
+    """As make paper's seed studies are (one seed of twenty has a log): tables from summary.csv, figures
+    of the runs that have logs, and a note saying which do not; --align paper needs every log."""
     spec = tmp_path / "s.yaml"
     spec.write_text(SPEC.format(name="nolog", controller="{kind: snpd}") + "output: {mcap: false}\n")
     runner = CliRunner()
     assert runner.invoke(app, ["run", str(spec), "--seeds", "2", "--out", str(tmp_path / "s")]).exit_code == 0
-    result = runner.invoke(app, ["compare", str(tmp_path / "s"), "--out", str(tmp_path / "c")])
-    assert result.exit_code == 2 and "log.mcap: no such file (the run was made with output.mcap: false)" in result.stderr
-    assert not (tmp_path / "c").exists() and "Traceback" not in result.output
+    result = runner.invoke(app, ["compare", str(tmp_path / "s"), str(small_runs / "pid"), "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    assert "No log.mcap for s (run with output.mcap: false): the tables come from the summaries" in result.stderr
+    rows = list(csv.DictReader(open(tmp_path / "c" / "comparison.csv")))
+    seeds = [json.loads((tmp_path / "s" / f"seed-{s}" / "run.json").read_text()) for s in (0, 1)]
+    assert {r["run"] for r in rows} == {"s", "pid"} and all(s["status"] == "ok" for s in seeds)
+    assert (tmp_path / "c" / "response.svg").exists()  # pid's log alone
+    result = runner.invoke(app, ["compare", str(tmp_path / "s"), str(small_runs / "pid"), "--align", "paper",
+                                 "--reference", "pid", "--out", str(tmp_path / "c2")])
+    assert result.exit_code == 2 and "log.mcap: no such file (2 of 2 logs missing" in result.stderr
+    assert not (tmp_path / "c2").exists() and "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("damage", ["empty", "truncated", "corrupted"])
+def test_damaged_logs_are_named(tmp_path, small_runs, damage):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(small_runs / "pid", run)
+    log = run / "log.mcap"
+    data = log.read_bytes()
+    log.write_bytes({"empty": b"", "truncated": data[: len(data) // 2],
+                     "corrupted": data[:2000] + bytes(200) + data[2200:]}[damage])
+    for command in (["compare", str(run), str(small_runs / "snpd"), "--out", str(tmp_path / "c")],
+                    ["export", str(run), "-o", str(tmp_path / "e.csv")]):
+        result = CliRunner().invoke(app, command)
+        assert result.exit_code == 2, (command, result.output)
+        assert result.stderr.startswith(f"{log}: ") and len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert "Traceback" not in result.output
+        assert not (tmp_path / "c").exists() and not (tmp_path / "e.csv").exists()
+        assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no hidden partial file either
+
+
+def test_diverged_runs_are_marked(tmp_path, small_runs):
+    spec = tmp_path / "d.yaml"
+    spec.write_text(SPEC.format(name="div", controller="{kind: pid, kp: 50000}"))
+    assert CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "div")]).exit_code == 3
+    result = CliRunner().invoke(app, ["compare", str(tmp_path / "div"), str(small_runs / "pid"),
+                                      "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    record = json.loads((tmp_path / "div" / "run.json").read_text())
+    mark = f"diverged at step {record['diverged_step']}"
+    assert mark in (tmp_path / "c" / "comparison.md").read_text() and mark in (tmp_path / "c" / "report.html").read_text()
+    assert f"div: {mark}; its measures cover the steps before it stopped." in result.stderr

@@ -95,16 +95,17 @@ def test_export_rows_are_fk_of_their_joints(tmp_path):
     result = CliRunner().invoke(app, ["export", str(out), "--format", "csv", "-o", str(csv_path)])
     assert result.exit_code == 0, result.output
     header = csv_path.read_text().splitlines()[0].split(",")
-    assert header == (["t", "x", "y", "z", "x_ref", "y_ref", "z_ref", "u_x", "u_y", "u_z"]
+    assert header == (["t", "x", "y", "z", "x_ref", "y_ref", "z_ref", "e_x", "e_y", "e_z", "u_x", "u_y", "u_z"]
                       + [f"q{i}" for i in range(1, 9)] + [f"qdot{i}" for i in range(1, 9)])
     rows = np.loadtxt(csv_path, delimiter=",", skiprows=1)
-    assert rows.shape == (2000, 26)
+    assert rows.shape == (2000, 29)
     np.testing.assert_allclose(rows[:, 0], np.arange(1, 2001) * 0.001, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(rows[:, 7:10], rows[:, 4:7] - rows[:, 1:4])  # e = x_ref - x
     g = youbot.geometry("published")
-    fk = np.array([analytic.fk_position(q, g) for q in rows[:, 10:18]])
+    fk = np.array([analytic.fk_position(q, g) for q in rows[:, 13:21]])
     np.testing.assert_array_equal(fk, rows[:, 1:4])
     # the step's command moves the joints to the next row's configuration
-    np.testing.assert_allclose(rows[1:, 10:18], rows[:-1, 10:18] + 0.001 * rows[:-1, 18:26], atol=1e-15)
+    np.testing.assert_allclose(rows[1:, 13:21], rows[:-1, 13:21] + 0.001 * rows[:-1, 21:29], atol=1e-15)
 
 
 def test_same_spec_and_seed_give_the_same_bytes(tmp_path):

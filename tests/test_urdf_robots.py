@@ -72,7 +72,7 @@ def test_panda_on_an_omni_base_tracks_the_rose(tmp_path, kind):
     assert log["q"].shape == (20000, 10) and log.joint_names[3] == "panda_joint1"
     assert np.abs(log["e"][-5000:]).max() < {"pid": 0.03, "snpd": 0.01}[kind]
     header = CliRunner().invoke(app, ["export", str(out)]).stdout.splitlines()[0].split(",")
-    assert header[10:20] == [f"q{i}" for i in range(1, 11)] and header[20:30] == [f"qdot{i}" for i in range(1, 11)]
+    assert header[13:23] == [f"q{i}" for i in range(1, 11)] and header[23:33] == [f"qdot{i}" for i in range(1, 11)]
     # /tf composes to the tool point through the Panda's own frames
     from mcap.reader import make_reader
     from scipy.spatial.transform import Rotation

@@ -11,8 +11,8 @@ import numpy as np
 
 from neuralpd_cli import metrics
 from neuralpd_cli.analysis import figures
-from neuralpd_cli.analysis.alignment import paper_errors
-from neuralpd_cli.analysis.runs import LoadedRun, load_run, read_run_log
+from neuralpd_cli.analysis.alignment import paper_summaries
+from neuralpd_cli.analysis.runs import LoadedRun, RunLoadError, load_run, log_facts
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat")
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables
@@ -36,10 +36,6 @@ def _find(runs: list[LoadedRun], key: str) -> int:
     raise ValueError(f"--reference {key}: not one of the compared runs ({', '.join(r.name for r in runs)})")
 
 
-def _seed_logs(run: LoadedRun) -> list[dict]:
-    return [run.log] if run.seeds is None else [read_run_log(p) for p in run.seed_paths]
-
-
 def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             until: float | None = None) -> Comparison:
     runs = [load_run(p) for p in paths]
@@ -56,19 +52,22 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             raise ValueError("--align paper needs --reference RUN")
         ref = _find(runs, reference)
         until = np.inf if until is None else until
-        groups = [_seed_logs(r) for r in runs]
+        groups = [r.log_paths() for r in runs]
         # one cut for every log compared (each seed of a multi-seed run too); a multi-seed reference
-        # contributes its representative seed's x_ref
-        flat = [runs[ref].log] + [log for logs in groups for log in logs]
-        errors, t = paper_errors(flat, 0, until)
+        # contributes its representative seed's x_ref. Streamed: a block of each log at a time.
+        flat = [runs[ref].log_path] + [p for paths in groups for p in paths]
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as spill:
+            summaries, n = paper_summaries(flat, 0, until, spill)
         values, stds, k = [], [], 1
-        for run, logs in zip(runs, groups):
-            mean, std = metrics.mean_and_std([metrics.summarize(e, t) for e in errors[k:k + len(logs)]])
-            k += len(logs)
+        for run, paths in zip(runs, groups):
+            mean, std = metrics.mean_and_std(summaries[k:k + len(paths)])
+            k += len(paths)
             values.append(mean)
             stds.append(std if run.seeds is not None else None)  # a single run has no spread
         comparison = Comparison(runs, values, stds,
-                                f"paper: t <= {until:g} s, cut to the shortest run ({len(t)} samples), every run's "
+                                f"paper: t <= {until:g} s, cut to the shortest run ({n} samples), every run's "
                                 f"error against {runs[ref].name}'s reference sample by sample")
     else:
         raise ValueError(f"--align {align}: expected own or paper")
@@ -82,17 +81,25 @@ def _notes(runs: list[LoadedRun]) -> list[str]:
     if len(trajectories) > 1:
         notes.append(f"The runs follow different trajectories ({', '.join(trajectories)}): their errors are not "
                      "measured on the same task.")
-    durations = {r.name: float(r.log["t"][-1]) if len(r.log["t"]) else 0.0 for r in runs}
-    step = max(float(np.median(np.diff(r.log["t"]))) if len(r.log["t"]) > 1 else 0.0 for r in runs)
-    if max(durations.values()) - min(durations.values()) > max(step, 1e-9):  # more than a sample apart
-        notes.append("The runs last different times: " + ", ".join(f"{k} {v:.3f} s" for k, v in durations.items()) + ".")
-    bases = {}
     for r in runs:
-        dt = np.diff(r.log["t"])
-        bases[r.name] = (f"dt {np.median(dt) * 1e3:.3g} ms" if len(dt) and np.ptp(dt) < 1e-9
-                         else f"irregular, median dt {np.median(dt) * 1e3:.3g} ms" if len(dt) else "one sample")
-    if len(set(bases.values())) > 1:
-        notes.append("The runs have different time bases: " + ", ".join(f"{k} ({v})" for k, v in bases.items()) + ".")
+        if r.status_note:
+            notes.append(f"{r.name}: {r.status_note}; its measures cover the steps before it stopped.")
+    without = [r.name for r in runs if not r.has_log]
+    if without:
+        notes.append(f"No log.mcap for {', '.join(without)} (run with output.mcap: false): the tables come from the "
+                     "summaries; the figures (response, tracking, joint velocities, weights) need logs and leave "
+                     "these runs out.")
+    facts = {r.name: log_facts(r.log_path) for r in runs if r.has_log}
+    if len(facts) > 1:
+        durations = {k: f.last_t for k, f in facts.items()}
+        step = max(f.median_dt for f in facts.values())
+        if max(durations.values()) - min(durations.values()) > max(step, 1e-9):  # more than a sample apart
+            notes.append("The runs last different times: " + ", ".join(f"{k} {v:.3f} s" for k, v in durations.items())
+                         + ".")
+        bases = {k: (f"dt {f.median_dt * 1e3:.3g} ms" if f.regular else f"irregular, median dt {f.median_dt * 1e3:.3g} ms")
+                 if f.samples > 1 else "one sample" for k, f in facts.items()}
+        if len(set(bases.values())) > 1:
+            notes.append("The runs have different time bases: " + ", ".join(f"{k} ({v})" for k, v in bases.items()) + ".")
     sources = {r.source for r in runs}
     if len(sources) > 1:
         notes.append("Simulated and measured (real-robot) runs are compared.")
@@ -167,11 +174,15 @@ def comparison_csv(c: Comparison) -> str:
 
 
 def make_figures(c: Comparison, directory: Path) -> list[Path]:
+    """The figures of the runs that have logs (none without any)."""
+    runs = [r for r in c.runs if r.has_log and len(r.log["t"])]  # a run that diverged at step 1 has nothing to draw
+    if not runs:
+        return []
     written = []
-    written += figures.response(c.runs, directory / "response")
-    written += figures.tracking(c.runs, directory / "tracking")
-    written += figures.joint_velocities(c.runs, directory / "joint_velocities")
-    written += figures.weights(c.runs, directory / "weights") or []
+    written += figures.response(runs, directory / "response")
+    written += figures.tracking(runs, directory / "tracking")
+    written += figures.joint_velocities(runs, directory / "joint_velocities")
+    written += figures.weights(runs, directory / "weights") or []
     return written
 
 

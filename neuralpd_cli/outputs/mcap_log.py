@@ -257,9 +257,11 @@ class LogWriter:
     """log.mcap written block by block as the run goes: memory holds a block and one chunk."""
 
     def __init__(self, path: Path, metadata: dict[str, dict[str, str]], n_joints: int, n_weights: int,
-                 disturbed: bool, limits: bool, robot=None, tf_stride: int | None = None):
+                 disturbed: bool, limits: bool, robot=None, tf_stride: int | None = None, weight_names=None):
         self.encoder = LogEncoder(n_joints, n_weights, disturbed, limits, robot, tf_stride)
         self.metadata = {**metadata, **robot_metadata(robot)}
+        if n_weights and weight_names:  # how the figures and readers name them (MNPD's by layer)
+            self.metadata["neuralpd.weights"] = {"names": json.dumps(list(weight_names))}
         self.file = open(path, "wb")
         self.writer = BulkWriter(self.file, self.encoder.topics, library=LIBRARY, level=ZSTD_LEVEL)
 
@@ -312,39 +314,93 @@ ZSTD_LEVEL = 1  # on these logs both faster (2.3x) and smaller than the library'
 WEIGHTS_JSON = b'{"t":%b,"x":[%b],"y":[%b],"z":[%b]}'
 
 
-def read_log(path: Path) -> record.Trace:
-    """The Trace of a log.mcap: every field the log carries (e is derived from x_ref - x, as written)."""
-    data = {STEP_TOPIC: [], WEIGHTS_TOPIC: []}
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        for _, channel, message in reader.iter_messages(topics=list(data), log_time_order=False):
-            data[channel.topic].append(message.data)
-    metadata = read_metadata(path)
-    # one JSON array of all messages, decoded in one call
-    steps = orjson.loads(b"[" + b",".join(data[STEP_TOPIC]) + b"]")
-    weights = orjson.loads(b"[" + b",".join(data[WEIGHTS_TOPIC]) + b"]")
-    disturbed = bool(steps) and "qdot_applied" in steps[0]
-    n_joints = len(steps[0]["q"]) if steps else 0
-    out = {"t": np.array([s["t"] for s in steps], dtype=np.float64)}
+class LogReadError(ValueError):
+    """A log.mcap that cannot be read (missing, empty, truncated, corrupted): one line naming the file."""
+
+
+READ_STEPS = 20_000  # rows decoded at a time
+
+
+def _decode(steps: list[bytes], weights: list[bytes], joint_names, weight_names=None) -> record.Trace:
+    """One block of the log: step messages and (for adaptive controllers) weight messages, decoded in
+    one orjson call each."""
+    rows = orjson.loads(b"[" + b",".join(steps) + b"]")
+    w = orjson.loads(b"[" + b",".join(weights) + b"]")
+    disturbed = bool(rows) and "qdot_applied" in rows[0]
+    n_joints = len(rows[0]["q"]) if rows else 0
+    out = {"t": np.array([r["t"] for r in rows], dtype=np.float64)}
     for f in record.STEP_FIELDS + record.DISTURBED_FIELDS:
-        if f.name == "t" or f.name == "e":
+        if f.name in ("t", "e"):
             continue
         if f.group == "disturbed" and not disturbed:
             out[f.name] = None
             continue
         width = 3 if f.width == "3" else n_joints
-        out[f.name] = np.array([s[f.name] for s in steps], dtype=np.float64).reshape(len(steps), width)
-    if weights:
-        out["weights"] = np.array([[w[a] for a in record.AXES] for w in weights], dtype=np.float64)
-    else:
-        out["weights"] = np.zeros((len(steps), 3, 0))
+        out[f.name] = np.array([r[f.name] for r in rows], dtype=np.float64).reshape(len(rows), width)
+    out["weights"] = (np.array([[m[a] for a in record.AXES] for m in w], dtype=np.float64) if w
+                      else np.zeros((len(rows), 3, 0)))
     out["saturated"] = out["at_limit"] = None
-    names = metadata.get("neuralpd.robot", {}).get("joint_names")
     n_weights = out["weights"].shape[2]
-    first = out["weights"][0] if len(steps) else np.zeros((3, n_weights))
-    last = out["weights"][-1] if len(steps) else first
-    return record.Trace(out, initial_weights=first, final_weights=last, steps_planned=len(steps),
-                        joint_names=tuple(json.loads(names)) if names else None)
+    first = out["weights"][0] if len(rows) else np.zeros((3, n_weights))
+    last = out["weights"][-1] if len(rows) else first
+    return record.Trace(out, initial_weights=first, final_weights=last, steps_planned=len(rows),
+                        joint_names=joint_names, weight_names=weight_names)
+
+
+def iter_log(path: Path, block_steps: int = READ_STEPS):
+    """The log's steps as Traces of at most block_steps rows, read chunk by chunk: memory holds a
+    block, whatever the log's length. LogReadError for a file that is not a complete MCAP log."""
+    path = Path(path)
+    if not path.is_file():
+        raise LogReadError(f"{path}: no such file")
+    if path.stat().st_size == 0:
+        raise LogReadError(f"{path}: an empty file, not an MCAP log")
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            names = meta.get("neuralpd.robot", {}).get("joint_names")
+            names = tuple(json.loads(names)) if names else None
+            weight_names = meta.get("neuralpd.weights", {}).get("names")
+            weight_names = tuple(json.loads(weight_names)) if weight_names else None
+            summary = reader.get_summary()
+            if summary is None:
+                raise LogReadError(f"{path}: no summary section (the file was cut short?)")
+            has_weights = any(c.topic == WEIGHTS_TOPIC for c in summary.channels.values())
+            steps, weights, yielded = [], [], False
+            for _, channel, message in reader.iter_messages(topics=[STEP_TOPIC, WEIGHTS_TOPIC], log_time_order=False):
+                (steps if channel.topic == STEP_TOPIC else weights).append(message.data)
+                if len(steps) >= block_steps and (not has_weights or len(weights) >= block_steps):
+                    yield _decode(steps[:block_steps], weights[:block_steps], names, weight_names)
+                    steps, weights, yielded = steps[block_steps:], weights[block_steps:], True
+            if steps or not yielded:
+                yield _decode(steps, weights, names, weight_names)
+    except LogReadError:
+        raise
+    except Exception as exc:  # the mcap reader's own errors for truncated or corrupted files, JSON errors
+        raise LogReadError(f"{path}: not a readable MCAP log ({type(exc).__name__}: {exc})") from None
+
+
+def read_log(path: Path) -> record.Trace:
+    """The whole Trace of a log.mcap (iter_log's blocks joined): every field the log carries, e derived
+    from x_ref - x as it was written."""
+    return record.concat(list(iter_log(path, block_steps=10**12)))
+
+
+def read_thinned(path: Path, max_points: int) -> record.Trace:
+    """The log at about max_points rows, every k-th step and the last (for figures), read block by block."""
+    with open(path, "rb") as f:
+        stats = make_reader(f).get_summary().statistics
+    n = stats.channel_message_counts.get(1, 0) if stats else 0
+    stride = max(1, int(np.ceil(n / max_points))) if n else 1
+    kept, k_first, last = [], 0, None
+    for block in iter_log(path):
+        rows = np.arange((-k_first) % stride, block.steps, stride)
+        kept.append(block.take(rows))
+        last, k_first = block, k_first + block.steps
+    if last is not None and last.steps and (n - 1) % stride:
+        kept.append(last.take(slice(last.steps - 1, last.steps)))
+    return record.concat(kept)
 
 
 def read_metadata(path: Path) -> dict[str, dict[str, str]]:

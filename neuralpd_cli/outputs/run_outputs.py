@@ -21,7 +21,8 @@ class RunOutputs:
         if spec.output.mcap:
             meta = {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}}
             self.log = mcap_log.LogWriter(directory / "log.mcap", meta, n_joints, n_weights, disturbed, limits, robot,
-                                          tf_stride=mcap_log.stride_for_dt(spec.dt, mcap_log.TF_RATE))
+                                          tf_stride=mcap_log.stride_for_dt(spec.dt, mcap_log.TF_RATE),
+                                          weight_names=weight_names)
         if spec.output.rerun:
             from neuralpd_cli.outputs.recording import VIEW_RATE, RecordingWriter
 

@@ -6,6 +6,7 @@ are exact and the same run gives the same bytes.
 
 import csv
 import io
+import os
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +32,59 @@ def read_summary(path: Path) -> dict[str, np.ndarray]:
 
 def export_csv(trace) -> str:
     """The per-step table of a run (columns from the record's field table), one row per step in order."""
-    out = io.StringIO()
-    out.write(",".join(trace.columns()) + "\n")
-    for row in trace.table().tolist():
-        out.write(",".join(map(repr, row)) + "\n")
-    return out.getvalue()
+    return ",".join(trace.columns()) + "\n" + csv_rows(trace)
+
+
+def csv_rows(trace) -> str:
+    return "".join(",".join(map(repr, row)) + "\n" for row in trace.table().tolist())
+
+
+class ExportError(ValueError):
+    """An export destination that cannot take the table: one line naming it."""
+
+
+def check_destination(path: Path) -> None:
+    path = Path(path)
+    if path.is_dir():
+        raise ExportError(f"{path}: is a directory; give a file name for -o")
+    if not path.parent.is_dir():
+        raise ExportError(f"{path}: no such directory {path.parent}")
+    if not os.access(path.parent, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ExportError(f"{path}: not writable")
+
+
+def export(blocks, fmt: str, output: Path | None, stdout=None) -> None:
+    """Write the per-step table of a run's log, block by block: CSV (to output or stdout) or Parquet
+    (one row group per block). A file appears whole or not at all."""
+    import sys
+
+    if output is None:
+        if fmt != "csv":
+            raise ExportError(f"--format {fmt} writes a binary file: give -o FILE")
+        stream = stdout or sys.stdout
+        for i, block in enumerate(blocks):
+            stream.write((",".join(block.columns()) + "\n" if i == 0 else "") + csv_rows(block))
+        return
+    check_destination(output)
+    partial = output.with_name(f".{output.name}.partial-{os.getpid()}")
+    try:
+        if fmt == "csv":
+            with open(partial, "w") as f:
+                for i, block in enumerate(blocks):
+                    f.write((",".join(block.columns()) + "\n" if i == 0 else "") + csv_rows(block))
+        else:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            writer = None
+            for block in blocks:
+                table = pa.Table.from_arrays(list(block.table().T), names=block.columns())
+                if writer is None:
+                    writer = pq.ParquetWriter(partial, table.schema, compression="zstd")
+                writer.write_table(table)
+            if writer is not None:
+                writer.close()
+        os.replace(partial, output)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
