@@ -165,9 +165,9 @@ def validate(
 @app.command()
 def schema():
     """Print the spec's JSON Schema (for editor completion and checking)."""
-    from neuralpd_cli.spec.models import Spec
+    from neuralpd_cli.spec.models import json_schema
 
-    typer.echo(json.dumps(Spec.model_json_schema(), indent=2))
+    typer.echo(json.dumps(json_schema(), indent=2))
 
 
 class ExportFormat(str, Enum):
@@ -304,6 +304,24 @@ def paper(
     except FileNotFoundError as exc:
         _fail([str(exc)])
     typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
+
+
+@app.command("ls")
+def ls(
+    root: Annotated[Path, typer.Argument(help="folder to list (default runs)")] = Path("runs"),
+    as_json: Annotated[bool, typer.Option("--json", help="a JSON list instead of the table")] = False,
+):
+    """Past runs and seed studies under ROOT, newest first: status, controller, trajectory, duration,
+    RMS per axis (the mean over seeds for a study) and date."""
+    from neuralpd_cli.analysis.listing import list_runs, table
+
+    if not root.is_dir():
+        _fail([f"{root}: no such directory"])
+    entries = list_runs(root)
+    if as_json:
+        typer.echo(json.dumps(entries, indent=1))
+    else:
+        typer.echo(table(entries), nl=False)
 
 
 @app.command("plugins")

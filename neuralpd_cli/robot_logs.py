@@ -88,6 +88,21 @@ def run_name(folder: Path) -> str:
     return re.sub(r"[^A-Za-z0-9_.]+", "-", text).strip("-_")
 
 
+def distinct_names(names: list[str]) -> list[str]:
+    """Run names made distinct where two folders map to one (a/npd/Prueba_4 and b/npd/Prueba_4): the
+    later ones get -2, -3, ... in folder order."""
+    seen: dict[str, int] = {}
+    out = []
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        candidate = name if seen[name] == 1 else f"{name}-{seen[name]}"
+        while candidate in out:
+            seen[name] += 1
+            candidate = f"{name}-{seen[name]}"
+        out.append(candidate)
+    return out
+
+
 def as_trace(run: RobotRun):
     """The log as a Trace: x_ref = xd, q, qdot = qp, and u = J(q) qp, the end-effector velocity the
     commanded joint velocities give on the published chain (J J+ = I makes it the controllers' u)."""
@@ -143,7 +158,7 @@ def import_logs(path: Path, out: Path | None = None) -> list[Path]:
         if single:
             write_imported(staging, runs[0])
             return [final]
-        names = [run_name(f) for f in folders]
+        names = distinct_names([run_name(f) for f in folders])
         for name, run in zip(names, runs):
             (staging / name).mkdir()
             write_imported(staging / name, run)

@@ -217,3 +217,18 @@ def test_diverged_runs_are_marked(tmp_path, small_runs):
     mark = f"diverged at step {record['diverged_step']}"
     assert mark in (tmp_path / "c" / "comparison.md").read_text() and mark in (tmp_path / "c" / "report.html").read_text()
     assert f"div: {mark}; its measures cover the steps before it stopped." in result.stderr
+
+
+def test_import_logs_names_runs_of_the_same_name_apart(tmp_path):
+    import shutil
+
+    logs = robot_logs.logs_root()
+    require_shared_data(logs)
+    for tree in ("a", "b"):
+        shutil.copytree(logs / "Experimental results" / "pid" / "Prueba_4", tmp_path / "tree" / tree / "pid" / "Prueba_4")
+    result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "tree"), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["pid-Prueba_4", "pid-Prueba_4-2"]
+    sources = [json.loads((tmp_path / "out" / n / "run.json").read_text())["imported_from"]
+               for n in ("pid-Prueba_4", "pid-Prueba_4-2")]
+    assert sources[0].endswith("a/pid/Prueba_4") and sources[1].endswith("b/pid/Prueba_4")

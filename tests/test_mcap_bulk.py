@@ -67,3 +67,14 @@ def test_chunk_boundaries_match_the_library_writer():
         f = io.BytesIO()
         write_mcap(f, topics, messages, {"m": {"k": "v"}})
         assert f.getvalue() == library_bytes(topics, messages, {"m": {"k": "v"}}), n
+
+
+def test_the_compared_mcap_writer_is_the_pinned_one():
+    """The byte-for-byte comparison above is with mcap's Writer at the version constraints.txt pins:
+    another version may lay out files differently, and make setup installs this one."""
+    from importlib import metadata
+    from pathlib import Path
+
+    pins = dict(line.split("==") for line in (Path(__file__).parents[1] / "constraints.txt").read_text().split()
+                if "==" in line)
+    assert metadata.version("mcap") == pins["mcap"]

@@ -347,9 +347,11 @@ def _decode(steps: list[bytes], weights: list[bytes], joint_names, weight_names=
                         joint_names=joint_names, weight_names=weight_names)
 
 
-def iter_log(path: Path, block_steps: int = READ_STEPS):
-    """The log's steps as Traces of at most block_steps rows, read chunk by chunk: memory holds a
-    block, whatever the log's length. LogReadError for a file that is not a complete MCAP log."""
+def iter_log(path: Path, block_steps: int | None = None):
+    """The log's steps as Traces of at most block_steps (default READ_STEPS) rows, read chunk by chunk:
+    memory holds a block, whatever the log's length. LogReadError for a file that is not a complete
+    MCAP log."""
+    block_steps = block_steps or READ_STEPS
     path = Path(path)
     if not path.is_file():
         raise LogReadError(f"{path}: no such file")

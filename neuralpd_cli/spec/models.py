@@ -123,6 +123,17 @@ class Spec(Strict):
         return trajectory
 
 
+SCHEMA_ID = "https://neuralpd.dev/schema/spec.json"
+
+
+def json_schema() -> dict:
+    """The spec's JSON Schema (draft 2020-12), what `neuralpd schema` prints: numbers or vectors where
+    the spec takes either, every kind (installed plugins' too)."""
+    schema = Spec.model_json_schema()
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "$id": SCHEMA_ID,
+            "title": "neuralpd experiment spec", **{k: v for k, v in schema.items() if k != "title"}}
+
+
 def finish(spec: Spec) -> list[tuple[str, str]]:
     """What needs the whole spec: the backend and disturbance defaults for its robot, plugin classes
     and their parameters. Fills them in place; returns (field, message) per problem."""

@@ -7,11 +7,28 @@ from these, and spec/models.py assembles the Spec from their registries.
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, WithJsonSchema
 
 
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
+
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+
+
+def _number_schema(item) -> dict:
+    """The JSON Schema of one number of type item (float, Positive, NonNegative)."""
+    return {Positive: {"type": "number", "exclusiveMinimum": 0}, NonNegative: {"type": "number", "minimum": 0}}.get(
+        item, {"type": "number"})
+
+
+def _vector_schema(n: int | None, names: str, broadcast: bool, item) -> dict:
+    """What the file may hold: n numbers (at least one when n is None), or with broadcast one number."""
+    array = {"type": "array", "items": _number_schema(item), "description": names}
+    array.update({"minItems": n, "maxItems": n} if n else {"minItems": 1})
+    return {"anyOf": [_number_schema(item), array]} if broadcast else array
 
 
 def vector(n: int, names: str, broadcast: bool = False, item=float):
@@ -25,7 +42,8 @@ def vector(n: int, names: str, broadcast: bool = False, item=float):
             raise ValueError(f"expected {n} values ({names}), got {len(v)}")
         return v
 
-    return Annotated[list[item], BeforeValidator(check), Field(min_length=n, max_length=n)]
+    return Annotated[list[item], BeforeValidator(check), Field(min_length=n, max_length=n),
+                     WithJsonSchema(_vector_schema(n, names, broadcast, item))]
 
 
 def any_length(names: str, broadcast: bool = False, item=float):
@@ -37,11 +55,8 @@ def any_length(names: str, broadcast: bool = False, item=float):
             return [v]
         return v
 
-    return Annotated[list[item], BeforeValidator(check), Field(min_length=1, description=names)]
-
-
-Positive = Annotated[float, Field(gt=0)]
-NonNegative = Annotated[float, Field(ge=0)]
+    return Annotated[list[item], BeforeValidator(check), Field(min_length=1, description=names),
+                     WithJsonSchema(_vector_schema(None, names, broadcast, item))]
 Vec3 = vector(3, "x, y, z")
 PerAxis = vector(3, "x, y, z", broadcast=True)  # a number or an (x, y, z) vector
 

@@ -1,0 +1,88 @@
+"""neuralpd ls: the runs and seed studies under a folder, newest first, from their small files only
+(run.json, seeds.json, summary.csv, aggregate.csv, config.yaml), never their logs."""
+
+import csv
+import json
+import os
+from datetime import datetime, timezone
+from pathlib import Path
+
+import yaml
+
+COLUMNS = ("path", "kind", "status", "controller", "trajectory", "duration_s", "rms_x", "rms_y", "rms_z", "date")
+
+
+def _rms(path: Path, stat: str | None) -> list[float | None]:
+    try:
+        with open(path, newline="") as f:
+            for row in csv.DictReader(f):
+                if row["metric"] == "rms" and (stat is None or row.get("stat") == stat):
+                    return [float(row[f"e_{a}"]) for a in "xyz"]
+    except (OSError, KeyError, ValueError):
+        pass
+    return [None, None, None]
+
+
+def _duration(config: Path, steps) -> float | None:
+    try:
+        dt = yaml.safe_load(config.read_text()).get("dt")
+        return round(steps * dt, 9) if steps is not None and dt else None
+    except (OSError, yaml.YAMLError, AttributeError):
+        return None
+
+
+def _entry(directory: Path, root: Path) -> dict | None:
+    if (directory / "seeds.json").is_file():
+        try:
+            record = json.loads((directory / "seeds.json").read_text())
+        except (OSError, ValueError):
+            return None
+        statuses = record.get("statuses", {})
+        bad = sum(1 for s in statuses.values() if s != "ok")
+        first = directory / f"seed-{record['seeds'][0]}" if record.get("seeds") else directory
+        try:
+            run = json.loads((first / "run.json").read_text())
+        except (OSError, ValueError):
+            run = {}
+        return {"kind": f"{len(statuses)} seeds", "status": "ok" if not bad else f"{bad} diverged",
+                "controller": run.get("controller"), "trajectory": run.get("trajectory"),
+                "duration_s": _duration(directory / "config.yaml", run.get("steps_planned")),
+                **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / "aggregate.csv", "mean"))),
+                "_time": (directory / "seeds.json").stat().st_mtime, "path": str(directory.relative_to(root))}
+    if (directory / "run.json").is_file():
+        try:
+            run = json.loads((directory / "run.json").read_text())
+        except (OSError, ValueError):
+            return None
+        return {"kind": run.get("source", "simulated"), "status": run.get("status"),
+                "controller": run.get("controller"), "trajectory": run.get("trajectory"),
+                "duration_s": _duration(directory / "config.yaml", run.get("steps")),
+                **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / "summary.csv", None))),
+                "_time": (directory / "run.json").stat().st_mtime, "path": str(directory.relative_to(root))}
+    return None
+
+
+def list_runs(root: Path) -> list[dict]:
+    """Every run directory and seed study below root (not inside one another), newest first."""
+    entries = []
+    for current, dirs, _ in os.walk(root):
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        entry = _entry(Path(current), Path(root))
+        if entry is not None:
+            entries.append(entry)
+            dirs[:] = []  # a run's own folders (seed-N) are part of it
+    entries.sort(key=lambda e: e["_time"], reverse=True)
+    for e in entries:
+        e["date"] = datetime.fromtimestamp(e.pop("_time"), timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
+    return [{c: e.get(c) for c in COLUMNS} for e in entries]
+
+
+def table(entries: list[dict]) -> str:
+    def cell(c, v):
+        if v is None:
+            return "-"
+        return f"{v:.3e}" if c.startswith("rms") else f"{v:g}" if isinstance(v, float) else str(v)
+
+    rows = [list(COLUMNS)] + [[cell(c, e[c]) for c in COLUMNS] for e in entries]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(COLUMNS))]
+    return "\n".join("  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip() for r in rows) + "\n"
