@@ -53,7 +53,7 @@ def test_mcap_is_self_describing(tmp_path):
         reader = make_reader(f)
         summary = reader.get_summary()
         channels = {c.topic: c for c in summary.channels.values()}
-        assert sorted(channels) == ["/neuralpd/step", "/tf"]
+        assert sorted(channels) == ["/neuralpd/step", "/scene", "/tf"]
         channel = channels["/neuralpd/step"]
         assert channel.message_encoding == "json"
         schema = summary.schemas[channel.schema_id]
@@ -61,6 +61,8 @@ def test_mcap_is_self_describing(tmp_path):
         assert summary.schemas[channels["/tf"].schema_id].name == "foxglove.FrameTransforms"
         assert summary.statistics.channel_message_counts[channel.id] == 2000
         assert summary.statistics.channel_message_counts[channels["/tf"].id] == 101  # 50 Hz over 2 s, and the last step
+        assert summary.schemas[channels["/scene"].schema_id].name == "foxglove.SceneUpdate"
+        assert summary.statistics.channel_message_counts[channels["/scene"].id] == 101
         assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
     meta = mcap_log.read_metadata(out / "log.mcap")
     assert yaml.safe_load(meta["neuralpd.spec"]["yaml"]) == yaml.safe_load((out / "config.yaml").read_text())
@@ -132,3 +134,40 @@ def test_validate_and_schema(tmp_path):
     result = CliRunner().invoke(app, ["schema"])
     schema = json.loads(result.stdout)
     assert schema["additionalProperties"] is False and "trajectory" in schema["required"]
+
+
+def test_scene_shows_the_robot_and_its_paths(tmp_path):
+    """/scene's robot line runs through the frames /tf composes to; the actual path's segments join
+    the logged tool positions; the reference is the logged one; the platform box sits on the base."""
+    from scipy.spatial.transform import Rotation
+
+    out = run(tmp_path, "a", "--set", "trajectory.kind=line", "--block-steps", "700")
+    log = mcap_log.read_log(out / "log.mcap")
+    stamps = np.round(log["t"] * 1e9).astype(np.int64)
+    with open(out / "log.mcap", "rb") as f:
+        reader = make_reader(f)
+        scene = [(m.log_time, json.loads(m.data)) for _, _, m in reader.iter_messages(topics=["/scene"])]
+    with open(out / "log.mcap", "rb") as f:
+        tf = {m.log_time: json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=["/tf"])}
+    segments, references = [], []
+    for log_time, message in scene:
+        k = int(np.flatnonzero(stamps == log_time)[0])
+        entities = {e["id"]: e for e in message["entities"]}
+        frames, origins = {"world": np.eye(4)}, []
+        for tr in tf[log_time]["transforms"]:
+            local = np.eye(4)
+            r = tr["rotation"]
+            local[:3, :3] = Rotation.from_quat([r["x"], r["y"], r["z"], r["w"]]).as_matrix()
+            local[:3, 3] = [tr["translation"][a] for a in "xyz"]
+            frames[tr["child_frame_id"]] = frames[tr["parent_frame_id"]] @ local
+            origins.append(frames[tr["child_frame_id"]][:3, 3])
+        points = np.array([[p[a] for a in "xyz"] for p in entities["robot"]["lines"][0]["points"]])
+        np.testing.assert_allclose(points, origins, atol=1e-12)
+        box = entities["robot"]["cubes"][0]["pose"]["position"]
+        np.testing.assert_allclose([box["x"], box["y"]], log["q"][k, :2], atol=1e-15)
+        segments += [(k, e["lines"][0]["points"]) for i, e in entities.items() if i.startswith("path/actual/")]
+        references += [e["lines"][0]["points"] for i, e in entities.items() if i.startswith("path/reference/")]
+    assert len(references) == 3  # one per block: 2000 steps in blocks of 700
+    drawn = [k for k, _ in segments]
+    np.testing.assert_allclose([[p[-1][a] for a in "xyz"] for _, p in segments], log["x"][drawn], atol=0)
+    assert all(a[-1] == b[0] for (_, a), (_, b) in zip(segments, segments[1:]))  # one continuous path

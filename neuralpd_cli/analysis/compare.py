@@ -16,8 +16,8 @@ from neuralpd_cli.analysis.runs import LoadedRun, RunLoadError, load_run, log_fa
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat")
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables
-MEASURE_NAMES = {"rms": "RMS", "mad": "MAD", "medad": "MedAD", "max_abs": "max |e|", "iae": "IAE", "mean": "mean",
-                 "settle_1mm": "settle 1 mm (s)"}
+MEASURE_NAMES = {"rms": "RMS (m)", "mad": "MAD (m)", "medad": "MedAD (m)", "max_abs": "max abs e (m)",
+                 "iae": "IAE (m s)", "mean": "mean (m)", "settle_1mm": "settle 1 mm (s)"}
 
 
 @dataclass

@@ -17,6 +17,7 @@ STEP_TOPIC = "/neuralpd/step"
 WEIGHTS_TOPIC = "/neuralpd/weights"
 LIMITS_TOPIC = "/neuralpd/limits"
 TF_TOPIC = "/tf"
+SCENE_TOPIC = "/scene"
 TF_RATE = 50.0  # Hz: enough for the 3D panel, a fiftieth of the messages of 1 kHz
 YOUBOT_JOINTS = "joints x_b, y_b (m), theta_b, theta_1..5 (rad)"
 
@@ -179,10 +180,17 @@ class LogEncoder:
         if limits:
             self.limits_channel = len(self.topics) + 1
             self.topics.append((_schema(self.limits_channel, "neuralpd.Limits", LIMITS_SCHEMA), LIMITS_TOPIC, "json"))
+        self.scene_channel, self.scene = None, None
         if robot is not None:
+            from neuralpd_cli.outputs.foxglove_scene import SCENE_UPDATE_SCHEMA, SceneEncoder
+
             self.tf_channel = len(self.topics) + 1
             self.topics.append((_schema(self.tf_channel, "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA),
                                 TF_TOPIC, "json"))
+            self.scene_channel = len(self.topics) + 1
+            self.topics.append((_schema(self.scene_channel, "foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA),
+                                SCENE_TOPIC, "json"))
+            self.scene = SceneEncoder(robot)
         self.template = step_template(disturbed)
         self.fields = [f for f in record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ()) if f.name != "t"]
         self.k_first = 0  # run step of the next block's first row
@@ -217,6 +225,10 @@ class LogEncoder:
             for i, (k, data) in enumerate(frame_transform_messages(trace, self.robot, stamps, chosen).items()):
                 extras.setdefault(k, []).append((self.tf_channel, n + i, stamps[k], data))
             self.sequence[self.tf_channel] = n + len(chosen)
+            n = self.sequence.get(self.scene_channel, 0)
+            for i, (k, data) in enumerate(self.scene.encode(trace, stamps, chosen).items()):
+                extras.setdefault(k, []).append((self.scene_channel, n + i, stamps[k], data))
+            self.sequence[self.scene_channel] = n + len(chosen)
         if extras:
             merged = []
             for k in range(len(t)):

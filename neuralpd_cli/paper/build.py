@@ -253,7 +253,7 @@ def report_markdown(out: Path) -> str:
             spec = REAL_TABLES[table]
             lines += [f"From the authors' logs, the published way: t <= {spec['until']:g} s, cut to the shortest run, "
                       f"every run against {spec['runs'][0][0]}'s reference sample by sample.", ""]
-        lines += ["| measure | method | axis | reproduced | published | rel. diff | printed digits | notes |",
+        lines += ["| measure | method | axis | reproduced (m) | published (m) | rel. diff | printed digits | notes |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in rows:
             for a, axis in enumerate("xyz"):
@@ -291,41 +291,25 @@ def _real_explanations(rows: list[Row]) -> list[str]:
 
 
 def report_html(markdown_text: str, out: Path) -> str:
-    """The report as one self-contained page (figures inline as SVG)."""
-    body = []
-    in_table = False
-    for line in markdown_text.splitlines():
-        if line.startswith("|"):
-            cells = [c.strip() for c in line.strip("|").split("|")]
-            if set("".join(cells)) <= set("-"):
-                continue
-            tag = "th" if not in_table else "td"
-            body.append(("<table>" if not in_table else "") + "<tr>" +
-                        "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>")
-            in_table = True
-            continue
-        if in_table:
-            body.append("</table>")
-            in_table = False
-        if line.startswith("# "):
-            body.append(f"<h1>{html.escape(line[2:])}</h1>")
-        elif line.startswith("## "):
-            body.append(f"<h2>{html.escape(line[3:])}</h2>")
-        elif line.startswith("![") and "](" in line:
-            svg = out / line[line.index("](") + 2:-1]
-            svg = svg.with_suffix(".svg")
-            text = svg.read_text()
-            body.append(f"<figure>{text[text.index('<svg'):]}</figure>")
-        elif line.startswith("- "):
-            body.append(f"<p>&bull; {html.escape(line[2:])}</p>")
-        elif line:
-            body.append(f"<p>{html.escape(line)}</p>")
-    if in_table:
-        body.append("</table>")
+    """The report as one self-contained page: the Markdown rendered by markdown-it-py (CommonMark and
+    its tables), each figure's SVG inline in place of its image link."""
+    import re
+
+    from markdown_it import MarkdownIt
+
+    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(markdown_text)
+
+    def inline_svg(match):
+        svg = (out / html.unescape(match.group(1))).with_suffix(".svg")
+        text = svg.read_text()
+        return f"<figure>{text[text.index('<svg'):]}</figure>"
+
+    body = re.sub(r'<img src="([^"]+)" alt="[^"]*" ?/?>', inline_svg, body)
     return ("<!doctype html><html><head><meta charset='utf-8'><title>neuralpd: the paper reproduced</title><style>"
-            "body{font-family:sans-serif;max-width:1150px;margin:2em auto;color:#222}table{border-collapse:collapse;"
-            "margin:1em 0;font-size:90%}td,th{border:1px solid #ccc;padding:3px 7px}th{background:#f3f3f3}"
-            "svg{max-width:100%;height:auto}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+            "body{font-family:sans-serif;max-width:1250px;margin:2em auto;color:#222}table{border-collapse:collapse;"
+            "margin:1em 0;font-size:90%}td,th{border:1px solid #ccc;padding:3px 7px;white-space:nowrap}"
+            "td:last-child{white-space:normal}th{background:#f3f3f3}code{background:#f4f4f4;padding:0 3px}"
+            "svg{max-width:100%;height:auto}</style></head><body>\n" + body + "</body></html>\n")
 
 
 # --- the whole build -----------------------------------------------------------------------------
