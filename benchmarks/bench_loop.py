@@ -44,6 +44,36 @@ def seeds_wall_time(mcap: bool) -> float:
         return time.perf_counter() - start
 
 
+def peak_rss(command: list[str]) -> tuple[float, float]:
+    """(peak RSS in MiB, wall seconds) of a command, from the kernel's accounting of that child."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    if status != 0:
+        raise SystemExit(f"{' '.join(command)} failed: {proc.stderr.read().decode()}")
+    return usage.ru_maxrss / 1024, time.perf_counter() - start
+
+
+def memory_against_duration():
+    """Peak RSS of MNPD runs with their log against duration (it must not grow), and of exporting the
+    600 s log: memory holds a block, whatever the length."""
+    exe = os.path.join(os.path.dirname(sys.executable), "neuralpd")
+    print(f"{'MNPD run with log.mcap':<24} {'peak RSS (MiB)':>15} {'wall (s)':>9} {'log (MB)':>9}   target <= 500 MiB")
+    with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_TMP")) as tmp:
+        for duration in (60, 600, 3600):
+            out = os.path.join(tmp, f"mnpd-{duration}")
+            rss, wall = peak_rss([exe, "run", "configs/circle-snpd.yaml", "--set", "controller.kind=mnpd",
+                                  "--set", f"duration={duration}", "--set", "output.max_log_bytes=20000000000",
+                                  "--out", out])
+            size = os.path.getsize(os.path.join(out, "log.mcap")) / 1e6
+            print(f"{f'{duration} s':<24} {rss:15.0f} {wall:9.1f} {size:9.0f}")
+            if duration == 600:
+                rss, wall = peak_rss([exe, "export", out, "-o", os.path.join(tmp, "export.csv")])
+                print(f"{'export of the 600 s log':<24} {rss:15.0f} {wall:9.1f}")
+            if duration != 600:
+                subprocess.run(["rm", "-rf", out], check=True)
+
+
 def startup_costs():
     code = ("import time; t=time.perf_counter(); import neuralpd_cli.experiment as e; t1=time.perf_counter(); "
             "from neuralpd_cli.spec.load import validate_spec as v; "
@@ -74,6 +104,8 @@ def main():
     os.sched_setaffinity(0, ALL_CORES)
     print(f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
           f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 10 s)")
+    if os.environ.get("BENCH_MEMORY", "1") != "0":
+        memory_against_duration()
 
 
 if __name__ == "__main__":

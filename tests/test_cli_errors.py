@@ -192,3 +192,11 @@ def test_override_into_a_list(tmp_path, runner):
     assert result.exit_code == 2 and "robot.q0 has no element 8" in result.stderr
     result = runner.invoke(app, ["validate", str(spec), "--set", "redundancy.k0.1=1"])
     assert result.exit_code == 2 and "set the whole list" in result.stderr
+
+
+def test_version_and_completion(runner):
+    from importlib import metadata
+
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0 and result.stdout.strip() == f"neuralpd {metadata.version('neuralpd-cli')}"
+    assert "--install-completion" in runner.invoke(app, ["--help"]).stdout

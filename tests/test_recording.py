@@ -76,3 +76,16 @@ def test_view_without_a_display_prints_the_command(recorded, monkeypatch):
     assert result.exit_code == 0 and "recording.rrd" in result.stdout and "no display" in result.stdout
     result = CliRunner().invoke(app, ["view", str(recorded.parent)])
     assert result.exit_code == 2 and "run with --rerun" in result.stderr
+
+
+def test_recording_is_z_up_with_a_layout_and_named_joints(recorded):
+    import rerun as rr
+
+    reader = rr.chunk.RrdReader(recorded / "recording.rrd")
+    assert len(reader.blueprints()) == 1 and len(reader.recordings()) == 1  # the default layout travels along
+    text = {}
+    for chunk in reader.stream().collect().stream():
+        text[chunk.entity_path] = text.get(chunk.entity_path, "") + chunk.format()
+    assert "ViewCoordinates" in text["/"]
+    assert "θ_1" in text["/joint_velocities"] and "x_b" in text["/joint_velocities"]
+    assert "w_x w_p" in text["/weights/x"] and "w_x w_d" in text["/weights/x"]  # SNPD's gains by name
