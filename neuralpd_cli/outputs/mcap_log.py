@@ -330,7 +330,7 @@ class LogReadError(ValueError):
     """A log.mcap that cannot be read (missing, empty, truncated, corrupted): one line naming the file."""
 
 
-READ_STEPS = 20_000  # rows decoded at a time
+READ_STEPS = 5_000  # rows decoded at a time: MNPD's messages decode to some 50 MB of Python objects
 
 
 def _decode(steps: list[bytes], weights: list[bytes], joint_names, weight_names=None) -> record.Trace:
@@ -359,6 +359,24 @@ def _decode(steps: list[bytes], weights: list[bytes], joint_names, weight_names=
                         joint_names=joint_names, weight_names=weight_names)
 
 
+def _messages_chunk_by_chunk(f, summary, topics):
+    """(topic, data) of the messages of `topics` in file order, one chunk decompressed at a time.
+    mcap's SeekingReader.iter_messages(log_time_order=False) queues every chunk's messages before it
+    yields the first, which holds the whole log in memory."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import breakup_chunk
+    from mcap.records import Chunk, Message
+
+    wanted = {cid: c.topic for cid, c in summary.channels.items() if c.topic in topics}
+    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        if not any(cid in wanted for cid in index.message_index_offsets):
+            continue
+        f.seek(index.chunk_start_offset + 1 + 8)  # past the record's opcode and length
+        for record in breakup_chunk(Chunk.read(ReadDataStream(f)), validate_crc=True):
+            if isinstance(record, Message) and record.channel_id in wanted:
+                yield wanted[record.channel_id], record.data
+
+
 def iter_log(path: Path, block_steps: int | None = None):
     """The log's steps as Traces of at most block_steps (default READ_STEPS) rows, read chunk by chunk:
     memory holds a block, whatever the log's length. LogReadError for a file that is not a complete
@@ -382,8 +400,8 @@ def iter_log(path: Path, block_steps: int | None = None):
                 raise LogReadError(f"{path}: no summary section (the file was cut short?)")
             has_weights = any(c.topic == WEIGHTS_TOPIC for c in summary.channels.values())
             steps, weights, yielded = [], [], False
-            for _, channel, message in reader.iter_messages(topics=[STEP_TOPIC, WEIGHTS_TOPIC], log_time_order=False):
-                (steps if channel.topic == STEP_TOPIC else weights).append(message.data)
+            for topic, data in _messages_chunk_by_chunk(f, summary, (STEP_TOPIC, WEIGHTS_TOPIC)):
+                (steps if topic == STEP_TOPIC else weights).append(data)
                 if len(steps) >= block_steps and (not has_weights or len(weights) >= block_steps):
                     yield _decode(steps[:block_steps], weights[:block_steps], names, weight_names)
                     steps, weights, yielded = steps[block_steps:], weights[block_steps:], True
