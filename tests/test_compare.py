@@ -47,7 +47,7 @@ def test_compare_tables_match_hand_computation(small_runs, tmp_path):
     assert {p.name for p in out.iterdir()} >= {"comparison.csv", "comparison.md", "report.html", "response.png",
                                               "response.svg", "tracking.png", "tracking.svg", "weights.svg"}
     rows = list(csv.DictReader(open(out / "comparison.csv")))
-    assert list(rows[0]) == ["metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat"]
+    assert list(rows[0]) == ["metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status"]
     by = {(r["metric"], r["run"], r["stat"]): np.array([float(r[k]) for k in ("e_x", "e_y", "e_z")]) for r in rows}
     log = mcap_log.read_log(small_runs / "pid" / "log.mcap")
     e = log["x_ref"] - log["x"]
@@ -215,6 +215,8 @@ def test_diverged_runs_are_marked(tmp_path, small_runs):
     assert result.exit_code == 0, result.output
     record = json.loads((tmp_path / "div" / "run.json").read_text())
     mark = f"diverged at step {record['diverged_step']}"
+    statuses = {r["run"]: r["status"] for r in csv.DictReader(open(tmp_path / "c" / "comparison.csv"))}
+    assert statuses == {"div": mark, "pid": "ok"}
     assert mark in (tmp_path / "c" / "comparison.md").read_text() and mark in (tmp_path / "c" / "report.html").read_text()
     assert f"div: {mark}; its measures cover the steps before it stopped." in result.stderr
 

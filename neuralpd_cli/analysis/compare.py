@@ -14,7 +14,7 @@ from neuralpd_cli.analysis import figures
 from neuralpd_cli.analysis.alignment import paper_summaries
 from neuralpd_cli.analysis.runs import LoadedRun, RunLoadError, load_run, log_facts
 
-CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat")
+CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables
 MEASURE_NAMES = {"rms": "RMS (m)", "mad": "MAD (m)", "medad": "MedAD (m)", "max_abs": "max abs e (m)",
                  "iae": "IAE (m s)", "mean": "mean (m)", "settle_1mm": "settle 1 mm (s)"}
@@ -166,10 +166,12 @@ def comparison_csv(c: Comparison) -> str:
     for metric in metrics.METRICS:
         for run, v, std in zip(c.runs, c.values, c.stds):
             stat = "value" if run.seeds is None else "mean"
-            writer.writerow([metric, run.name, run.controller, run.trajectory, *map(repr, map(float, v[metric])), stat])
+            status = run.status_note or run.status
+            writer.writerow([metric, run.name, run.controller, run.trajectory, *map(repr, map(float, v[metric])), stat,
+                             status])
             if std is not None:
                 writer.writerow([metric, run.name, run.controller, run.trajectory, *map(repr, map(float, std[metric])),
-                                 "std"])
+                                 "std", status])
     return out.getvalue()
 
 
