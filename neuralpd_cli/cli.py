@@ -22,15 +22,6 @@ app = typer.Typer(
 )
 
 
-class Stopped(BaseException):
-    """SIGINT or SIGTERM, raised where the program is, so that it unwinds and removes its staging
-    directories; not a KeyboardInterrupt, which Typer would swallow."""
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = signum
-
-
 def _version(value: bool):
     if value:
         from importlib import metadata
@@ -337,11 +328,9 @@ def main():
     import signal
     import sys
 
-    def stop(signum, frame):
-        raise Stopped(signum)
+    from neuralpd_cli.interrupts import Stopped, install
 
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
+    install()
     try:
         app(prog_name="neuralpd")
     except Stopped as exc:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd_cli import metrics, record, seeding, trajectories
+from neuralpd_cli import interrupts, metrics, record, seeding, trajectories
 from neuralpd_cli.controllers.instances import PluginStepError, instantiate
 from neuralpd_cli.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
 from neuralpd_cli.disturbances.registry import LOGS_LIMITS, BuildContext, PlantSource, build_plant, fresh_state
@@ -265,7 +265,9 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
             outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
                                  exp.controller.weight_names, disturbed, limits)
             for block in run_blocks(exp, block_steps):
+                interrupts.check()  # a signal whose exception was lost (it came while numba compiled)
                 outputs.add(block, last=block.extra["last"])
+            interrupts.check()
             summary = outputs.close()
     return RunResult(placed.path, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
                      block.diverged_step, block.reason, placed.moved)
@@ -344,6 +346,7 @@ def _die_with_parent(parent: int) -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    interrupts._requested.clear()  # the parent's, inherited by the fork
     try:
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
     except (OSError, AttributeError):
@@ -396,6 +399,7 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
         else:
             with worker_pool(workers) as pool:
                 for seed, status, summary in pool.map(_run_one_seed, tasks):
+                    interrupts.check()
                     results[seed] = (status, summary)
                     progress and progress()
         (staging / "config.yaml").write_text(dump_spec(spec))

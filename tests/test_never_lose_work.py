@@ -157,7 +157,8 @@ def test_signals_stop_a_run_cleanly(tmp_path, signum, code):
     spec.write_text(LONG)
     out = tmp_path / "out"
     proc = subprocess.Popen([NEURALPD, "run", str(spec), "--out", str(out)], stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: any((d / "log.mcap").exists() for d in staging_dirs(tmp_path)), "the run writing its log")
+    # a signal while numba compiles (a cold cache: CI) lands in a C callback; it must stop the run all the same
+    wait_for(lambda: any((d / "config.yaml").exists() for d in staging_dirs(tmp_path)), "the run starting")
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err

@@ -1,0 +1,32 @@
+"""SIGINT and SIGTERM as an exception, Stopped, that unwinds the program and so removes its staging
+directories. The handler raises where Python is; where that is inside a C callback (numba compiling,
+say) the exception is lost, so the signal is also remembered and check() raises it at the next block."""
+
+import signal
+
+_requested: list[int] = []
+
+
+class Stopped(BaseException):
+    """SIGINT or SIGTERM; not a KeyboardInterrupt, which Typer would swallow."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _handler(signum, frame):
+    _requested.append(signum)
+    raise Stopped(signum)
+
+
+def install() -> None:
+    """Turn SIGINT and SIGTERM into Stopped (the command line does; a library user keeps their own)."""
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+
+
+def check() -> None:
+    """Raise Stopped if a signal came and its exception was lost."""
+    if _requested:
+        raise Stopped(_requested[0])
