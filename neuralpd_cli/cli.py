@@ -334,6 +334,8 @@ def main():
     try:
         app(prog_name="neuralpd")
     except Stopped as exc:
+        # objects torn mid-construction (a compile cut short) complain from their __del__ at exit: noise
+        sys.unraisablehook = lambda unraisable: None
         what = "interrupted" if exc.signum == signal.SIGINT else "terminated"
         typer.echo(f"{what}: nothing half-written is left behind; finished runs are kept", err=True)
         sys.exit(EXIT_INTERRUPTED if exc.signum == signal.SIGINT else EXIT_TERMINATED)

@@ -161,8 +161,9 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
     if exp.path == "compiled":
         g = exp.robot.geometry
         empty = loop.allocate_rows(0, info.n_joints, nw)  # compiles or loads the cache, not inside the timing
-        loop.compiled_block(q.copy(), np.zeros((0, 3)), 0, g, params, exp.controller, exp.plant.fixed,
-                            fresh_state(exp.plant.fixed), empty)
+        with interrupts.deferred():
+            loop.compiled_block(q.copy(), np.zeros((0, 3)), 0, g, params, exp.controller, exp.plant.fixed,
+                                fresh_state(exp.plant.fixed), empty)
 
         def block(x_ref, k_first, plant, rows):
             return loop.compiled_block(q, x_ref, k_first, g, params, exp.controller, plant, plant_state, rows)

@@ -3,8 +3,10 @@ directories. The handler raises where Python is; where that is inside a C callba
 say) the exception is lost, so the signal is also remembered and check() raises it at the next block."""
 
 import signal
+from contextlib import contextmanager
 
 _requested: list[int] = []
+_deferring = [False]
 
 
 class Stopped(BaseException):
@@ -17,7 +19,20 @@ class Stopped(BaseException):
 
 def _handler(signum, frame):
     _requested.append(signum)
-    raise Stopped(signum)
+    if not _deferring[0]:
+        raise Stopped(signum)
+
+
+@contextmanager
+def deferred():
+    """Signals only remembered inside (numba compiling: an exception raised in LLVM's callbacks is lost
+    and leaves half-built objects behind), raised as Stopped when it ends."""
+    _deferring[0] = True
+    try:
+        yield
+    finally:
+        _deferring[0] = False
+    check()
 
 
 def install() -> None:

@@ -120,3 +120,13 @@ def test_exact_manipulability_gradient_two_ways(chain, rng):
         coarse = np.abs(analytic.manipulability_gradient(q, g, 1e-2) - exact).max()
         fine = np.abs(analytic.manipulability_gradient(q, g, 1e-3) - exact).max()
         assert fine < 1e-6 and (coarse < 1e-12 or 50 < coarse / fine < 150)  # second order: 100x per decade
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_fast_gradient_is_the_reference_bit_for_bit(chain, rng):
+    """The central-difference gradient that reuses the unperturbed angles' sines and cosines gives the
+    very bits of the one that evaluates every m(q +- h e_i) from scratch."""
+    g = youbot.geometry(chain)
+    for q in random_configs(rng, 2000):
+        np.testing.assert_array_equal(analytic.manipulability_gradient(q, g, 1e-3),
+                                      analytic.manipulability_gradient_reference(q, g, 1e-3))

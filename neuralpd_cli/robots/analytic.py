@@ -105,9 +105,10 @@ def manipulability_at(q, g):
 
 
 @njit(cache=True)
-def manipulability_gradient(q, g, step):
+def manipulability_gradient_reference(q, g, step):
     """grad m(q) by central differences of width `step` (the published code's scheme, step 0.001):
-    dm/dq_i = (m(q + step/2 e_i) - m(q - step/2 e_i)) / step, over every joint J depends on."""
+    dm/dq_i = (m(q + step/2 e_i) - m(q - step/2 e_i)) / step, over every joint J depends on; each m
+    from scratch (the reference manipulability_gradient is tested against)."""
     grad = np.zeros(N_JOINTS)
     qp = q.copy()
     for i in (2, 3, 4, 5, 6):  # JACOBIAN_DEPENDS_ON; a literal tuple unrolls in numba
@@ -117,6 +118,77 @@ def manipulability_gradient(q, g, step):
         m_minus = manipulability_at(qp, g)
         qp[i] = q[i]
         grad[i] = (m_plus - m_minus) / step
+    return grad
+
+
+@njit(cache=True)
+def _m_from_trig(g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb):
+    """manipulability_at from the configuration's sines and cosines, with _jacobian_terms' arithmetic
+    operation for operation (so the same bits): t2 = theta_2, t23 = t2 + theta_3, t234 = t23 + theta_4,
+    phi = theta_b + theta_1, b = theta_b (cb, sb used on the paper chain only)."""
+    a2, a3, d5 = g[G_A2], g[G_A3], g[G_D5]
+    r = g[G_A1] + a2 * c2 + a3 * c23 + d5 * s234
+    dr4 = d5 * c234
+    dr3 = -a3 * s23 + dr4
+    dr2 = -a2 * s2 + dr3
+    dh4 = d5 * s234
+    dh3 = a3 * c23 + dh4
+    dh2 = a2 * c2 + dh3
+    j13, j23 = -r * sp, r * cp
+    j02, j12 = j13, j23
+    if g[G_CHAIN] != 0.0:
+        j02 -= sb * g[G_OX] + cb * g[G_OY]
+        j12 += cb * g[G_OX] - sb * g[G_OY]
+    srr = dr2 * dr2 + dr3 * dr3 + dr4 * dr4
+    srh = dr2 * dh2 + dr3 * dh3 + dr4 * dh4
+    shh = dh2 * dh2 + dh3 * dh3 + dh4 * dh4
+    A00 = 1.0 + j02 * j02 + j13 * j13 + cp * cp * srr
+    A11 = 1.0 + j12 * j12 + j23 * j23 + sp * sp * srr
+    A01 = j02 * j12 + j13 * j23 + cp * sp * srr
+    A02 = cp * srh
+    A12 = sp * srh
+    A22 = shh
+    det = (A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02))
+    return np.sqrt(det)
+
+
+@njit(cache=True)
+def manipulability_gradient(q, g, step):
+    """grad m(q) by central differences of width `step` (the published code's scheme, step 0.001),
+    bit for bit manipulability_gradient_reference's: each perturbed m recomputes only the sines and
+    cosines of the angles its joint enters (the angles are summed in the same order), and reuses the
+    others' (a third of the trigonometry)."""
+    grad = np.zeros(N_JOINTS)
+    h = 0.5 * step
+    t2, t3, t4, yaw, t1 = q[4], q[5], q[6], q[2], q[3]
+    c2, s2 = np.cos(t2), np.sin(t2)
+    c23, s23 = np.cos(t2 + t3), np.sin(t2 + t3)
+    c234, s234 = np.cos(t2 + t3 + t4), np.sin(t2 + t3 + t4)
+    cp, sp = np.cos(yaw + t1), np.sin(yaw + t1)
+    cb, sb = np.cos(yaw), np.sin(yaw)
+    m = np.empty(2)
+    for k in range(2):
+        y = yaw + h if k == 0 else yaw - h  # theta_b: phi and (paper chain) the offset's turn
+        m[k] = _m_from_trig(g, c2, s2, c23, s23, c234, s234, np.cos(y + t1), np.sin(y + t1), np.cos(y), np.sin(y))
+    grad[2] = (m[0] - m[1]) / step
+    for k in range(2):
+        a = t1 + h if k == 0 else t1 - h  # theta_1: phi only
+        m[k] = _m_from_trig(g, c2, s2, c23, s23, c234, s234, np.cos(yaw + a), np.sin(yaw + a), cb, sb)
+    grad[3] = (m[0] - m[1]) / step
+    for k in range(2):
+        a = t2 + h if k == 0 else t2 - h  # theta_2: every arm angle
+        m[k] = _m_from_trig(g, np.cos(a), np.sin(a), np.cos(a + t3), np.sin(a + t3), np.cos(a + t3 + t4),
+                            np.sin(a + t3 + t4), cp, sp, cb, sb)
+    grad[4] = (m[0] - m[1]) / step
+    for k in range(2):
+        a = t3 + h if k == 0 else t3 - h  # theta_3: t23 and t234
+        m[k] = _m_from_trig(g, c2, s2, np.cos(t2 + a), np.sin(t2 + a), np.cos(t2 + a + t4), np.sin(t2 + a + t4),
+                            cp, sp, cb, sb)
+    grad[5] = (m[0] - m[1]) / step
+    for k in range(2):
+        a = t4 + h if k == 0 else t4 - h  # theta_4: t234 only
+        m[k] = _m_from_trig(g, c2, s2, c23, s23, np.cos(t2 + t3 + a), np.sin(t2 + t3 + a), cp, sp, cb, sb)
+    grad[6] = (m[0] - m[1]) / step
     return grad
 
 
