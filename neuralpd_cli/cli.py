@@ -5,7 +5,6 @@ are written), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): nothing half-w
 """
 
 import json
-import os
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
@@ -113,7 +112,8 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
 
     from rich.progress import Progress
 
-    from neuralpd_cli.experiment import AssemblyError, parse_seeds, run_seeds
+    from neuralpd_cli.experiment import AssemblyError
+    from neuralpd_cli.studies.seeds import parse_seeds, run_seeds
     from neuralpd_cli.outputs.run_dir import RunDirError
 
     try:

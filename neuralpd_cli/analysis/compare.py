@@ -12,7 +12,7 @@ import numpy as np
 from neuralpd_cli import metrics
 from neuralpd_cli.analysis import figures
 from neuralpd_cli.analysis.alignment import paper_summaries
-from neuralpd_cli.analysis.runs import LoadedRun, RunLoadError, load_run, log_facts
+from neuralpd_cli.analysis.runs import LoadedRun, load_run, log_facts
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables

@@ -134,7 +134,7 @@ def _status_note(record: dict) -> str:
     status = record.get("status", "ok")
     if status == "ok":
         return ""
-    step, steps = record.get("diverged_step"), record.get("steps")
+    step = record.get("diverged_step")
     return f"{status} at step {step}" if step else status
 
 

@@ -372,9 +372,9 @@ def _messages_chunk_by_chunk(f, summary, topics):
         if not any(cid in wanted for cid in index.message_index_offsets):
             continue
         f.seek(index.chunk_start_offset + 1 + 8)  # past the record's opcode and length
-        for record in breakup_chunk(Chunk.read(ReadDataStream(f)), validate_crc=True):
-            if isinstance(record, Message) and record.channel_id in wanted:
-                yield wanted[record.channel_id], record.data
+        for item in breakup_chunk(Chunk.read(ReadDataStream(f)), validate_crc=True):
+            if isinstance(item, Message) and item.channel_id in wanted:
+                yield wanted[item.channel_id], item.data
 
 
 def iter_log(path: Path, block_steps: int | None = None):

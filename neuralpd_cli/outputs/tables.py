@@ -5,7 +5,6 @@ are exact and the same run gives the same bytes.
 """
 
 import csv
-import io
 import os
 from pathlib import Path
 

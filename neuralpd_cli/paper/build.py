@@ -13,7 +13,8 @@ from neuralpd_cli import metrics, robot_logs
 from neuralpd_cli.analysis import figures
 from neuralpd_cli.analysis.alignment import paper_errors
 from neuralpd_cli.analysis.runs import load_run
-from neuralpd_cli.experiment import run_experiment, run_seeds, simulate_spec
+from neuralpd_cli.experiment import run_experiment, simulate_spec
+from neuralpd_cli.studies.seeds import run_seeds
 from neuralpd_cli.outputs import mcap_log, tables
 from neuralpd_cli.paper.published import TABLES as PUBLISHED, printed
 from neuralpd_cli.spec.load import load_spec

@@ -1,0 +1,1 @@
+"""Studies of many runs: seeds, sweeps, tuning; executors (local process pool, Dask)."""
