@@ -297,6 +297,53 @@ def paper(
     typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
 
 
+class Engine(str, Enum):
+    local = "local"
+    dask = "dask"
+
+
+@app.command()
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(metavar="SWEEP.yaml", help="a sweep file", show_default=False)],
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="sweep directory (again with the same one: resume); default runs/<UTC time>-<name>-<4 hex>")] = None,
+    engine: Annotated[Engine, typer.Option("--engine", help="local: a process pool here; dask: dask.distributed")] = Engine.local,
+    scheduler: Annotated[Optional[str], typer.Option(
+        "--scheduler", help="with --engine dask: an existing scheduler, tcp://HOST:8786 (default: a LocalCluster)")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="processes (default: every core)")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="say what would run and about how long; write nothing")] = False,
+):
+    """Run a grid of specs over seeds, resumably: points/<point>/seed-N run directories, runs.csv,
+    points.csv and report.html."""
+    import os
+    import sys
+
+    from neuralpd_cli.studies import executors
+    from neuralpd_cli.studies.sweep import SweepError, dry_run as show_plan, run_sweep
+    from neuralpd_cli.outputs.run_dir import RunDirError
+
+    count = workers or len(os.sched_getaffinity(0))
+    if scheduler and engine != Engine.dask:
+        _fail(["--scheduler goes with --engine dask"])
+    try:
+        if dry_run:
+            show_plan(sweep_file, count, typer.echo)
+            return
+        runner = executors.DaskEngine(scheduler, count) if engine == Engine.dask else executors.LocalEngine(count)
+        try:
+            result = run_sweep(sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty())
+        finally:
+            if engine == Engine.dask:
+                runner.close()
+    except SweepError as exc:
+        _fail(exc.lines)
+    except (RunDirError, executors.EngineError) as exc:
+        _fail([str(exc)])
+    typer.echo(f"{result.points} points, {result.runs} runs: {result.ran} run now ({result.not_ok} diverged or failed), "
+               f"{result.skipped} already done", err=True)
+    typer.echo(str(result.path))
+
+
 @app.command("ls")
 def ls(
     root: Annotated[Path, typer.Argument(help="folder to list (default runs)")] = Path("runs"),

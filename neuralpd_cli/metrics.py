@@ -191,3 +191,33 @@ class StreamingSummary:
             import os
 
             os.unlink(self.spill_path)
+
+
+# --- objectives: one number from a summary ------------------------------------------------------
+
+AXIS_NAMES = {"x": 0, "y": 1, "z": 2, "e_x": 0, "e_y": 1, "e_z": 2}
+REDUCERS = {"mean": np.mean, "max": np.max, "min": np.min, "sum": np.sum}
+
+
+def parse_objective(text: str):
+    """'rms.e_y' (or rms.y), 'mean(rms)', 'max(mad)', ... -> a function of a summary returning one
+    number; ValueError with a one-line reason for anything else."""
+    import re
+
+    text = text.strip()
+    match = re.fullmatch(r"(\w+)\((\w+)\)", text)
+    if match:
+        reducer, metric = match.groups()
+        if reducer not in REDUCERS:
+            raise ValueError(f"{text!r}: {reducer} is not one of {', '.join(REDUCERS)}")
+        if metric not in METRICS:
+            raise ValueError(f"{text!r} names no metric: {metric} is not one of {', '.join(METRICS)}")
+        return lambda summary: float(REDUCERS[reducer](summary[metric]))
+    metric, _, axis = text.partition(".")
+    if metric not in METRICS:
+        raise ValueError(f"{text!r} names no metric: expected one of {', '.join(METRICS)}, as rms.e_y or mean(rms)")
+    if not axis:
+        raise ValueError(f"{text!r}: give an axis (rms.e_y) or a reduction over the axes (mean(rms))")
+    if axis not in AXIS_NAMES:
+        raise ValueError(f"{text!r}: {axis} is not an axis (x, y, z or e_x, e_y, e_z)")
+    return lambda summary: float(summary[metric][AXIS_NAMES[axis]])

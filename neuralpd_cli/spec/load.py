@@ -65,34 +65,39 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
     """Set each dotted key; a numeric part indexes into a list (robot.q0.4=1.2)."""
     for item in overrides:
         keys, value = parse_override(item)
-        node = data
-        for depth, k in enumerate(keys):
-            last = depth == len(keys) - 1
-            if isinstance(node, list):
-                if not (k.isdigit() and int(k) < len(node)):
-                    raise ValueError(f"--set {item!r}: {'.'.join(keys[:depth])} has no element {k}")
-                if last:
-                    node[int(k)] = value
-                else:
-                    node = node[int(k)]
-                continue
-            if k.isdigit():
-                raise ValueError(f"--set {item!r}: {'.'.join(keys[:depth])} is not a list in the file; "
-                                 f"set the whole list ({'.'.join(keys[:depth])}=[...])")
-            if not isinstance(node, dict):
-                where = ".".join(keys[:depth])
-                raise ValueError(f"--set {item!r}: {where} is {type(node).__name__} {node!r} in the file, "
-                                 f"not a mapping with keys")
-            if last:
-                if k == "kind" and isinstance(node.get("kind"), str) and node["kind"] != value:
-                    # kinds do not share keys: switching one drops the other's (its defaults come back)
-                    node.clear()
-                node[k] = value
-            else:
-                if not isinstance(node.get(k), (dict, list)):
-                    node[k] = {}
-                node = node[k]
+        set_dotted(data, keys, value, f"--set {item!r}")
     return data
+
+
+def set_dotted(data: dict, keys: list[str], value, item: str) -> None:
+    """data[keys[0]][keys[1]]... = value, making mappings on the way; item names the setting in errors."""
+    node = data
+    for depth, k in enumerate(keys):
+        last = depth == len(keys) - 1
+        if isinstance(node, list):
+            if not (k.isdigit() and int(k) < len(node)):
+                raise ValueError(f"{item}: {'.'.join(keys[:depth])} has no element {k}")
+            if last:
+                node[int(k)] = value
+            else:
+                node = node[int(k)]
+            continue
+        if k.isdigit():
+            raise ValueError(f"{item}: {'.'.join(keys[:depth])} is not a list in the file; "
+                             f"set the whole list ({'.'.join(keys[:depth])}=[...])")
+        if not isinstance(node, dict):
+            where = ".".join(keys[:depth])
+            raise ValueError(f"{item}: {where} is {type(node).__name__} {node!r} in the file, "
+                             f"not a mapping with keys")
+        if last:
+            if k == "kind" and isinstance(node.get("kind"), str) and node["kind"] != value:
+                # kinds do not share keys: switching one drops the other's (its defaults come back)
+                node.clear()
+            node[k] = value
+        else:
+            if not isinstance(node.get(k), (dict, list)):
+                node[k] = {}
+            node = node[k]
 
 
 def _field_path(loc: tuple, data) -> str:

@@ -1,0 +1,184 @@
+"""neuralpd sweep: points as `neuralpd run` would run them, the same tables on the local pool and on a
+Dask LocalCluster, resumption, signals, a dry run, and clean refusals."""
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from neuralpd_cli.cli import app
+
+NEURALPD = str(Path(sys.executable).parent / "neuralpd")
+BASE = "name: base\nduration: 0.5\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
+SWEEP = """\
+name: small
+base: base.yaml
+set: {duration: 0.5}
+seeds: 2
+grid:
+  controller.ekf.q: [0.01, 0.1]
+  controller.ekf.eta: [0.1, 0.2]
+variants:
+  snpd: {}
+  mnpd: {controller: {kind: mnpd, hidden: 3}}
+"""
+
+
+def write(tmp_path, sweep=SWEEP, base=BASE):
+    (tmp_path / "base.yaml").write_text(base)
+    (tmp_path / "sweep.yaml").write_text(sweep)
+    return tmp_path / "sweep.yaml"
+
+
+def table(path):
+    return list(csv.DictReader(open(path)))
+
+
+def without_wall(rows):
+    return [{k: v for k, v in r.items() if k != "sim_wall_s"} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    result = CliRunner().invoke(app, ["sweep", str(write(root)), "--out", str(root / "local")])
+    assert result.exit_code == 0, result.output
+    return root
+
+
+def test_outputs(swept):
+    out = swept / "local"
+    assert {p.name for p in out.iterdir()} >= {"sweep.yaml", "points", "runs.csv", "points.csv", "report.html",
+                                              "heatmap.svg", "measures-controller_ekf_q.svg"}
+    ids = sorted(p.name for p in (out / "points").iterdir())
+    assert ids == sorted(f"{v}-q{q}-eta{e}" for v in ("snpd", "mnpd") for q in ("0.01", "0.1") for e in ("0.1", "0.2"))
+    rows = table(out / "runs.csv")
+    assert list(rows[0])[:8] == ["point", "variant", "controller.ekf.q", "controller.ekf.eta", "seed", "status",
+                                 "sim_wall_s", "rms_x"]
+    assert len(rows) == 16 and {r["status"] for r in rows} == {"ok"}
+    points = table(out / "points.csv")
+    assert len(points) == 8 * 5 and {r["stat"] for r in points} == {"mean", "std", "min", "median", "max"}
+    config = yaml.safe_load((out / "points" / "mnpd-q0.1-eta0.2" / "seed-1" / "config.yaml").read_text())
+    assert config["controller"]["kind"] == "mnpd" and config["controller"]["hidden"] == 3
+    assert config["controller"]["ekf"]["q"] == 0.1 and config["controller"]["ekf"]["eta"] == 0.2 and config["seed"] == 1
+    assert config["output"]["mcap"] is False and not list((out / "points").rglob("log.mcap"))  # no logs by default
+    html = (out / "report.html").read_text()
+    assert "Points ranked by the objective" in html and html.count("<svg") == 3 and "class='best'" in html
+
+
+def test_each_run_is_what_neuralpd_run_writes(swept, tmp_path):
+    point = swept / "local" / "points" / "snpd-q0.01-eta0.2" / "seed-0"
+    result = CliRunner().invoke(app, ["run", str(point / "config.yaml"), "--out", str(tmp_path / "again")])
+    assert result.exit_code == 0, result.output
+    for name in ("config.yaml", "summary.csv", "weights.json"):
+        assert (tmp_path / "again" / name).read_bytes() == (point / name).read_bytes(), name
+
+
+def test_dask_local_cluster_gives_the_same_tables(swept):
+    result = CliRunner().invoke(app, ["sweep", str(swept / "sweep.yaml"), "--out", str(swept / "dask"),
+                                      "--engine", "dask", "--workers", "2"])
+    assert result.exit_code == 0, result.output
+    assert without_wall(table(swept / "dask" / "runs.csv")) == without_wall(table(swept / "local" / "runs.csv"))
+    assert table(swept / "dask" / "points.csv") == table(swept / "local" / "points.csv")
+
+
+def test_resume_runs_only_what_is_missing_and_refuses_a_changed_sweep(swept, tmp_path):
+    import shutil
+
+    out = tmp_path / "resume"
+    shutil.copytree(swept / "local", out)
+    shutil.rmtree(out / "points" / "snpd-q0.1-eta0.1" / "seed-1")
+    before = (out / "points" / "mnpd-q0.01-eta0.1" / "seed-0" / "run.json").stat().st_mtime_ns
+    result = CliRunner().invoke(app, ["sweep", str(swept / "sweep.yaml"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "8 points, 16 runs: 1 run now (0 diverged or failed), 15 already done" in result.stderr
+    assert (out / "points" / "mnpd-q0.01-eta0.1" / "seed-0" / "run.json").stat().st_mtime_ns == before
+    assert without_wall(table(out / "runs.csv")) == without_wall(table(swept / "local" / "runs.csv"))
+    changed = tmp_path / "changed.yaml"
+    changed.write_text(SWEEP.replace("base: base.yaml", f"base: {swept / 'base.yaml'}").replace(
+        "set: {duration: 0.5}", "set: {duration: 0.4}"))
+    result = CliRunner().invoke(app, ["sweep", str(changed), "--out", str(out)])
+    assert result.exit_code == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 8 and all("were run with another spec; the sweep file changed what this point means" in l
+                                   for l in lines)
+
+
+def test_dry_run_writes_nothing(swept, tmp_path):
+    result = CliRunner().invoke(app, ["sweep", str(swept / "sweep.yaml"), "--dry-run", "--out", str(tmp_path / "x")])
+    assert result.exit_code == 0, result.output
+    assert "8 points x seeds = 16 runs" in result.stdout and "snpd-q0.01-eta0.1" in result.stdout
+    assert "estimate:" in result.stdout and not (tmp_path / "x").exists()
+
+
+def test_a_sweep_that_asks_for_logs_gets_them_and_diverged_runs_are_counted(tmp_path):
+    sweep = write(tmp_path, "name: d\nbase: base.yaml\nseeds: 1\nset: {output.mcap: true}\n"
+                            "grid:\n  controller.kp: [1.5, 50000]\n", BASE.replace("snpd", "pid"))
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    assert "2 points, 2 runs: 2 run now (1 diverged or failed)" in result.stderr
+    statuses = {r["point"]: r["status"] for r in table(tmp_path / "o" / "runs.csv")}
+    assert statuses == {"kp1.5": "ok", "kp50000": "diverged"}
+    assert (tmp_path / "o" / "points" / "kp1.5" / "seed-0" / "log.mcap").is_file()
+    assert "1 diverged or failed" in (tmp_path / "o" / "report.html").read_text()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_signals_keep_finished_runs(tmp_path, signum):
+    sweep = write(tmp_path, SWEEP.replace("set: {duration: 0.5}", "set: {duration: 30}").replace("seeds: 2", "seeds: 4"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([NEURALPD, "sweep", str(sweep), "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((out / "points").glob("*/seed-*/run.json")) if (out / "points").exists() else True:
+        assert time.monotonic() < deadline, "no run finished"
+        time.sleep(0.05)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == (130 if signum == signal.SIGINT else 143), err
+    assert "small: stopped;" in err and "Traceback" not in err
+    finished = list((out / "points").glob("*/seed-*"))
+    assert finished and all((d / "run.json").is_file() and (d / "summary.csv").is_file() for d in finished)
+    assert not list(out.rglob(".*partial*"))  # nothing half-written
+    assert len(table(out / "runs.csv")) == len(finished)
+
+
+BAD = {
+    "unknown key": (SWEEP + "colour: red\n", "colour: unknown key"),
+    "empty grid values": (SWEEP.replace("[0.01, 0.1]", "[]"), "grid.controller.ekf.q: List should have at least 1 item"),
+    "key not in the spec": (SWEEP.replace("controller.ekf.eta", "controller.ekf.zeta"),
+                            "point snpd-q0.01-zeta0.1: controller.ekf.zeta: unknown key"),
+    "value refused at a point": (SWEEP.replace("[0.1, 0.2]", "[0.1, -1]"),
+                                 "point mnpd-q0.1-eta-1: controller.ekf.eta: Input should be greater than 0"),
+    "variant lacks the key": (SWEEP.replace("controller.ekf.eta", "controller.alpha").replace("[0.1, 0.2]", "[1, 2]"),
+                              "point mnpd-q0.01-alpha1: controller.alpha: unknown key"),
+    "missing base": (SWEEP.replace("base.yaml", "nowhere.yaml"), "base: cannot read"),
+    "objective without a metric": (SWEEP + "objective: mean(speed)\n", "names no metric"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, case):
+    text, message = BAD[case]
+    sweep = write(tmp_path, text)
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert lines and all(line.startswith(f"{sweep}: ") for line in lines), lines
+    assert any(message in line for line in lines), lines
+    assert not (tmp_path / "o").exists() and "Traceback" not in result.output
+
+
+def test_unreachable_scheduler(tmp_path):
+    sweep = write(tmp_path)
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--engine", "dask", "--scheduler", "tcp://127.0.0.1:9",
+                                      "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "no Dask scheduler answered within 10 s" in result.stderr
+    assert not (tmp_path / "o").exists()
