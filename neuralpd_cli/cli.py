@@ -344,6 +344,45 @@ def sweep(
     typer.echo(str(result.path))
 
 
+@app.command()
+def tune(
+    tune_file: Annotated[Path, typer.Argument(metavar="TUNE.yaml", help="a tuning file", show_default=False)],
+    trials: Annotated[int, typer.Option("--trials", min=1, help="trials to run in this invocation")] = 20,
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="study directory (with study.db); default runs/<UTC time>-<name>-<4 hex>")] = None,
+    engine: Annotated[Engine, typer.Option("--engine", help="local or dask")] = Engine.local,
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="with --engine dask: tcp://HOST:8786")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="trials at once (default: every core)")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue the study in --out (the same as giving it again)")] = False,
+):
+    """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
+    import os
+
+    from neuralpd_cli.outputs.run_dir import RunDirError
+    from neuralpd_cli.studies import executors
+    from neuralpd_cli.studies.sweep import SweepError
+    from neuralpd_cli.studies.tune import run_tune
+
+    if resume and out is None:
+        _fail(["--resume needs --out DIR, the study to continue"])
+    count = workers or len(os.sched_getaffinity(0))
+    try:
+        runner = executors.DaskEngine(scheduler, count) if engine == Engine.dask else executors.LocalEngine(count)
+        try:
+            result = run_tune(tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count)
+        finally:
+            if engine == Engine.dask:
+                runner.close()
+    except SweepError as exc:
+        _fail(exc.lines)
+    except (RunDirError, executors.EngineError) as exc:
+        _fail([str(exc)])
+    best = "none" if result.best_value is None else f"{result.best_value:.4e}"
+    typer.echo(f"{result.trials} trials ({result.complete} complete, {result.pruned} pruned, {result.failed} failed); "
+               f"best objective {best}", err=True)
+    typer.echo(str(result.path))
+
+
 @app.command("ls")
 def ls(
     root: Annotated[Path, typer.Argument(help="folder to list (default runs)")] = Path("runs"),

@@ -171,26 +171,34 @@ class StreamingSummary:
                 return float(values[k - below_new])
             lo, hi, below = new_lo, new_hi, below_new
 
+    def partial(self) -> dict[str, np.ndarray]:
+        """The measures of the errors so far (a pruner's look part-way); accumulating goes on."""
+        self.spill.flush()
+        return self._measures()
+
     def finish(self) -> dict[str, np.ndarray]:
         """The measures of summarize(); the spill file is removed."""
         self.spill.close()
         try:
-            if self.n == 0:
-                return {m: np.full(3, np.nan) for m in METRICS}
-            mean = self.sum / self.n
-            dev = np.zeros(3)
-            for block in self._blocks():
-                dev = _running_sum(dev, np.abs(block - mean))
-            med = self._median(lambda b: b)
-            medad_ = self._median(lambda b: np.abs(b - med))
-            settle = np.where(self.last_outside < 0, self.t_first,
-                              np.where(self.last_outside == self.n - 1, np.inf, self.t_after))
-            return {"rms": np.sqrt(self.sum2 / self.n), "mad": dev / self.n, "medad": medad_, "max_abs": self.max_abs,
-                    "iae": self.iae, "mean": mean, "settle_1mm": settle}
+            return self._measures()
         finally:
             import os
 
             os.unlink(self.spill_path)
+
+    def _measures(self) -> dict[str, np.ndarray]:
+        if self.n == 0:
+            return {m: np.full(3, np.nan) for m in METRICS}
+        mean = self.sum / self.n
+        dev = np.zeros(3)
+        for block in self._blocks():
+            dev = _running_sum(dev, np.abs(block - mean))
+        med = self._median(lambda b: b)
+        medad_ = self._median(lambda b: np.abs(b - med))
+        settle = np.where(self.last_outside < 0, self.t_first,
+                          np.where(self.last_outside == self.n - 1, np.inf, self.t_after))
+        return {"rms": np.sqrt(self.sum2 / self.n), "mad": dev / self.n, "medad": medad_, "max_abs": self.max_abs,
+                "iae": self.iae, "mean": mean, "settle_1mm": settle}
 
 
 # --- objectives: one number from a summary ------------------------------------------------------

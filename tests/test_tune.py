@@ -1,0 +1,98 @@
+"""neuralpd tune: Optuna over spec values with SQLite storage, pruning part-way, best.yaml that
+reproduces the best objective, resumption, both engines, clean refusals."""
+
+import csv
+import json
+import sqlite3
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from neuralpd_cli import metrics
+from neuralpd_cli.cli import app
+from neuralpd_cli.outputs import tables
+
+BASE = "name: base\nduration: 3\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
+TUNE = """\
+name: small-tune
+base: base.yaml
+seeds: 2
+objective: mean(rms)
+space:
+  controller.ekf.q: {low: 1.0e-3, high: 1.0, log: true}
+  controller.ekf.eta: {low: 0.05, high: 0.8}
+sampler: {kind: tpe, seed: 3}
+pruner: {kind: median, every: 1.0}
+"""
+
+
+def write(tmp_path, text=TUNE):
+    (tmp_path / "base.yaml").write_text(BASE)
+    (tmp_path / "tune.yaml").write_text(text)
+    return tmp_path / "tune.yaml"
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tune")
+    result = CliRunner().invoke(app, ["tune", str(write(root)), "--trials", "8", "--out", str(root / "out")])
+    assert result.exit_code == 0, result.output
+    return root
+
+
+def test_outputs_and_storage(tuned):
+    out = tuned / "out"
+    assert {p.name for p in out.iterdir()} >= {"study.db", "trials.csv", "best.yaml", "history.svg", "report.html"}
+    rows = list(csv.DictReader(open(out / "trials.csv")))
+    assert len(rows) == 8 and {r["state"] for r in rows} <= {"complete", "pruned"} and "complete" in {r["state"] for r in rows}
+    assert list(rows[0])[:5] == ["number", "state", "objective", "controller.ekf.q", "controller.ekf.eta"]
+    with sqlite3.connect(out / "study.db") as db:  # a real database, as optuna-dashboard opens it
+        assert db.execute("select count(*) from trials").fetchone()[0] == 8
+
+
+def test_best_yaml_reproduces_the_best_objective(tuned, tmp_path):
+    rows = [r for r in csv.DictReader(open(tuned / "out" / "trials.csv")) if r["state"] == "complete"]
+    best = min(float(r["objective"]) for r in rows)
+    result = CliRunner().invoke(app, ["run", str(tuned / "out" / "best.yaml"), "--seeds", "0,1",
+                                      "--set", "output.mcap=false", "--out", str(tmp_path / "best")])
+    assert result.exit_code == 0, result.output
+    objective = metrics.parse_objective("mean(rms)")
+    values = [objective(tables.read_summary(tmp_path / "best" / f"seed-{s}" / "summary.csv")) for s in (0, 1)]
+    assert float(np.mean(values)) == pytest.approx(best, rel=1e-12)
+
+
+def test_resume_continues_the_study(tuned):
+    result = CliRunner().invoke(app, ["tune", str(tuned / "tune.yaml"), "--trials", "2", "--out", str(tuned / "out"),
+                                      "--resume"])
+    assert result.exit_code == 0, result.output
+    assert "8 trials already in" in result.stderr and "10 trials" in result.stderr
+    assert len(list(csv.DictReader(open(tuned / "out" / "trials.csv")))) == 10
+
+
+def test_dask_engine(tmp_path):
+    result = CliRunner().invoke(app, ["tune", str(write(tmp_path)), "--trials", "2", "--engine", "dask", "--workers", "2",
+                                      "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    assert len(list(csv.DictReader(open(tmp_path / "out" / "trials.csv")))) == 2
+
+
+BAD = {
+    "low above high": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.8, high: 0.05}"), "low must be below high"),
+    "no metric": (TUNE.replace("mean(rms)", "mean(speed)"), "names no metric"),
+    "key not in the spec": (TUNE.replace("controller.ekf.eta", "controller.ekf.zeta"), "controller.ekf.zeta: unknown key"),
+    "unknown key": (TUNE + "colour: red\n", "colour: unknown key"),
+    "value the spec refuses": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: -1, high: 0.8}"),
+                               "controller.ekf.eta: Input should be greater than 0"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_tuning_files(tmp_path, case):
+    text, message = BAD[case]
+    path = write(tmp_path, text)
+    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "2", "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    assert any(message in line for line in result.stderr.splitlines()), result.stderr
+    assert all(line.startswith(f"{path}: ") for line in result.stderr.strip().splitlines())
+    assert not (tmp_path / "out").exists() and "Traceback" not in result.output
