@@ -11,7 +11,7 @@ export YOUBOT_LOGS
 
 ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
 
-.PHONY: setup lock run test bench robustness paper figures table2 table3 table4 table5 table6 robot-logs clean-cache clean
+.PHONY: setup lock run test bench studies robustness paper figures table2 table3 table4 table5 table6 robot-logs clean-cache clean
 
 setup: $(STAMP)
 
@@ -41,6 +41,7 @@ test: setup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_loop.py
+	$(BIN)/python benchmarks/bench_studies.py
 
 # SNPD against PID under the three conditions of Table 6, in simulation: 20 seeds each, then a
 # comparison report (runs/robustness/report).
@@ -50,6 +51,19 @@ robustness: setup
 	  $(BIN)/neuralpd run configs/robustness/$$name.yaml --seeds 20 --out runs/robustness/$$name > /dev/null || exit $$?; \
 	done
 	$(BIN)/neuralpd compare $(addprefix runs/robustness/,$(ROBUSTNESS)) --out runs/robustness/report
+
+# Tuning studies: SNPD's EKF and the PID's gains tuned on the circle (100 trials each), then both
+# checked on the rose (held out, 20 seeds) against the paper's settings: runs/studies/report.
+STUDY := runs/studies
+studies: setup
+	rm -rf $(STUDY)
+	$(BIN)/neuralpd tune configs/tune/snpd-ekf-circle.yaml --trials 100 --out $(STUDY)/tune-snpd-ekf
+	$(BIN)/neuralpd tune configs/tune/pid-circle.yaml --trials 100 --out $(STUDY)/tune-pid
+	$(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml --set trajectory.kind=rose --set output.mcap=false --seeds 20 --out $(STUDY)/rose-snpd-tuned > /dev/null
+	$(BIN)/neuralpd run configs/paper/table3-snpd.yaml --set output.mcap=false --seeds 20 --out $(STUDY)/rose-snpd-paper > /dev/null
+	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml --set trajectory.kind=rose --out $(STUDY)/rose-pid-tuned > /dev/null
+	$(BIN)/neuralpd run configs/paper/table3-pid.yaml --out $(STUDY)/rose-pid-paper > /dev/null
+	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-paper $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-paper $(STUDY)/rose-pid-tuned --out $(STUDY)/report
 
 # The paper's Tables 2-6 and Figures 7-16 into runs/paper (report.md, report.html beside them).
 paper: setup robot-logs

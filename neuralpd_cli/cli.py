@@ -333,8 +333,7 @@ def sweep(
         try:
             result = run_sweep(sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty())
         finally:
-            if engine == Engine.dask:
-                runner.close()
+            runner.close()
     except SweepError as exc:
         _fail(exc.lines)
     except (RunDirError, executors.EngineError) as exc:
@@ -371,8 +370,7 @@ def tune(
         try:
             result = run_tune(tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count)
         finally:
-            if engine == Engine.dask:
-                runner.close()
+            runner.close()
     except SweepError as exc:
         _fail(exc.lines)
     except (RunDirError, executors.EngineError) as exc:

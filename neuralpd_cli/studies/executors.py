@@ -49,27 +49,41 @@ def worker_pool(workers: int):
 
 
 class LocalEngine:
-    """A process pool on this machine's cores (the one --seeds uses)."""
+    """A process pool on this machine's cores (the one --seeds uses), kept between calls of run (a
+    tuning study's batches) and closed by close()."""
 
     name = "local"
 
     def __init__(self, workers: int | None = None):
+        from contextlib import ExitStack
+
         self.workers = workers or len(os.sched_getaffinity(0))
+        self.stack, self.pool = ExitStack(), None
 
     def run(self, fn, tasks: list, on_result) -> None:
         """fn(task) for every task, on_result(task, result) in the driver as each finishes."""
         from concurrent.futures import as_completed
 
-        if self.workers == 1 or len(tasks) <= 1:
+        if self.workers == 1:
             for task in tasks:
                 interrupts.check()
                 on_result(task, fn(task))
             return
-        with worker_pool(min(self.workers, len(tasks))) as pool:
-            futures = {pool.submit(fn, task): task for task in tasks}
+        if self.pool is None:
+            self.pool = self.stack.enter_context(worker_pool(self.workers))
+        try:
+            futures = {self.pool.submit(fn, task): task for task in tasks}
             for future in as_completed(futures):
                 interrupts.check()
                 on_result(futures[future], future.result())
+        except BaseException as exc:
+            self.stack.__exit__(type(exc), exc, exc.__traceback__)  # worker_pool kills the workers
+            self.pool = None
+            raise
+
+    def close(self) -> None:
+        self.stack.close()
+        self.pool = None
 
 
 class EngineError(RuntimeError):

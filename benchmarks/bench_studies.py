@@ -1,0 +1,69 @@
+"""Sweeps and tuning at scale, printed (make bench): the local engine's overhead over the runs' own
+loop time, Dask's LocalCluster against the local pool, the driver's memory for 200 and 2000 runs, and
+100 Optuna trials. Figures, not assertions."""
+
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+EXE = os.path.join(os.path.dirname(sys.executable), "neuralpd")
+CORES = len(os.sched_getaffinity(0))
+BASE = "name: b\nduration: {d}\nrobot: {{chain: published}}\ntrajectory: {{kind: circle}}\ncontroller: {{kind: {c}}}\n"
+
+
+def sweep_file(tmp: Path, name: str, runs: int, duration: float, controller: str = "pid") -> Path:
+    (tmp / "base.yaml").write_text(BASE.format(d=duration, c=controller))
+    values = ", ".join(f"{1.0 + 0.001 * i:.3f}" for i in range(runs))
+    path = tmp / f"{name}.yaml"
+    path.write_text(f"name: {name}\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [{values}]\n")
+    return path
+
+
+def timed(command: list[str]) -> tuple[float, float]:
+    """(wall s, the driver's peak RSS MiB)."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    if status:
+        raise SystemExit(proc.stderr.read().decode())
+    return time.perf_counter() - start, usage.ru_maxrss / 1024
+
+
+def loop_seconds(out: Path) -> float:
+    return sum(float(r["sim_wall_s"]) for r in csv.DictReader(open(out / "runs.csv")))
+
+
+def main():
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        path = sweep_file(tmp, "s200", 200, 10.0)
+        wall, rss = timed([EXE, "sweep", str(path), "--out", str(tmp / "local")])
+        loops = loop_seconds(tmp / "local")
+        print(f"local sweep, 200 runs of a 10 s PID spec on {CORES} cores: {wall:.1f} s wall, summed loop time / cores "
+              f"{loops / CORES:.1f} s; overhead {100 * (wall - loops / CORES) / (loops / CORES):.0f} % "
+              f"(target 10 %); driver peak RSS {rss:.0f} MiB")
+        dwall, _ = timed([EXE, "sweep", str(path), "--out", str(tmp / "dask"), "--engine", "dask", "--workers",
+                          str(CORES)])
+        print(f"the same on a Dask LocalCluster of {CORES} workers: {dwall:.1f} s "
+              f"({100 * (dwall - wall) / wall:+.0f} % against local; target within 20 %)")
+        path = sweep_file(tmp, "s2000", 2000, 0.2)
+        wall2000, rss2000 = timed([EXE, "sweep", str(path), "--out", str(tmp / "many")])
+        path = sweep_file(tmp, "s200b", 200, 0.2)
+        _, rss200 = timed([EXE, "sweep", str(path), "--out", str(tmp / "few")])
+        print(f"driver peak RSS, sweeps of 0.2 s runs: 200 runs {rss200:.0f} MiB, 2000 runs {rss2000:.0f} MiB "
+              f"({wall2000:.0f} s for the 2000)")
+        (tmp / "snpd.yaml").write_text(BASE.format(d=10.0, c="snpd"))
+        (tmp / "tune.yaml").write_text("name: t\nbase: snpd.yaml\nseeds: 5\nspace:\n"
+                                       "  controller.ekf.q: {low: 1.0e-3, high: 10.0, log: true}\n"
+                                       "  controller.ekf.eta: {low: 0.01, high: 2.0, log: true}\n"
+                                       "pruner: {kind: median, every: 2.0}\n")
+        twall, _ = timed([EXE, "tune", str(tmp / "tune.yaml"), "--trials", "100", "--out", str(tmp / "tune")])
+        print(f"Optuna: 100 trials of a 10 s SNPD spec, 5 seeds each, median pruner, {CORES} cores: {twall:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

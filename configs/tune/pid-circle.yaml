@@ -1,0 +1,12 @@
+# Study 2: the PID's gains (shared by the three axes, per sample as in Eq. 28-30) tuned on the same
+# circle: is SNPD's advantage over PID (Tables 2-3) still there against a tuned PID?
+name: tune-pid
+base: ../paper/table2-pid.yaml
+seeds: 1
+objective: mean(rms)
+space:
+  controller.kp: {low: 0.1, high: 100.0, log: true}
+  controller.ki: {low: 1.0e-6, high: 0.1, log: true}
+  controller.kd: {low: 0.0, high: 20.0}
+sampler: {kind: tpe, seed: 0}
+pruner: {kind: median, every: 10.0, warmup: 1}

@@ -1,0 +1,13 @@
+# Study 1: SNPD's EKF settings (the paper found them by hand) tuned on the circle of Table 2, 60 s,
+# the objective averaged over 5 seeds; then checked on the rose (held out) by make studies.
+name: tune-snpd-ekf
+base: ../circle-snpd.yaml
+seeds: 5
+objective: mean(rms)
+space:
+  controller.ekf.q: {low: 1.0e-4, high: 10.0, log: true}
+  controller.ekf.r: {low: 1.0e-5, high: 1.0e-1, log: true}
+  controller.ekf.eta: {low: 0.01, high: 2.0, log: true}
+  controller.ekf.p0: {low: 0.01, high: 100.0, log: true}
+sampler: {kind: tpe, seed: 0}
+pruner: {kind: median, every: 10.0, warmup: 1}
