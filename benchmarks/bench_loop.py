@@ -20,7 +20,8 @@ YOUBOT = {"chain": "published"}
 YOUBOT_URDF = {"model": "urdf", "path": "youbot"}  # 8 joints
 PANDA_OMNI = {"model": "urdf", "path": "panda_omni", "q0": [0, 0, 0, 0.06, -0.27, 0.07, -2.53, 0.05, 1.9, 0.79]}
 CASES = [  # (label, controller spec, backend, robot, target µs/step or None)
-    ("PID", {"kind": "pid"}, "analytic", YOUBOT, 5.0),
+    ("PID", {"kind": "pid"}, "analytic", YOUBOT, 1.5),
+    ("PID exact", {"kind": "pid"}, "analytic", {**YOUBOT, "gradient": "exact"}, 1.5),
     ("PID", {"kind": "pid"}, "pinocchio", YOUBOT, 40.0),
     ("SNA-PID", {"kind": "snapid"}, "analytic", YOUBOT, None),
     ("SNPD", {"kind": "snpd"}, "analytic", YOUBOT, 8.0),
@@ -93,7 +94,9 @@ def main():
     startup_costs()
     print(f"{'controller':<10} {'backend':<12} {'us/step':>9} {'60 s run (s)':>13} {'target us/step':>15}")
     for label, controller, backend, robot, target in CASES:
-        fields = {"robot": robot, "trajectory": {"kind": "circle"}, "controller": controller}
+        robot = dict(robot)
+        redundancy = {"gradient": robot.pop("gradient")} if "gradient" in robot else {}
+        fields = {"robot": robot, "trajectory": {"kind": "circle"}, "controller": controller, "redundancy": redundancy}
         if backend in ("analytic", "pinocchio"):
             fields["backend"] = backend
         spec = validate_spec(fields, "bench")

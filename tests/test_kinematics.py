@@ -130,3 +130,14 @@ def test_fast_gradient_is_the_reference_bit_for_bit(chain, rng):
     for q in random_configs(rng, 2000):
         np.testing.assert_array_equal(analytic.manipulability_gradient(q, g, 1e-3),
                                       analytic.manipulability_gradient_reference(q, g, 1e-3))
+
+
+@pytest.mark.parametrize("chain", CHAINS)
+def test_closed_form_gradient_is_the_complex_step_one(chain, rng):
+    """The loop's exact dm/dq (forward-mode through the closed form's sines and cosines) against the
+    complex-step derivative of m(q), an independent path, to rounding."""
+    g = youbot.geometry(chain)
+    for q in random_configs(rng, 2000):
+        exact = analytic.manipulability_gradient_exact(q, g)
+        np.testing.assert_allclose(analytic.manipulability_gradient_closed_form(q, g), exact, rtol=0,
+                                   atol=1e-13 * max(1.0, np.abs(exact).max()))

@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 from contextlib import contextmanager
+from functools import lru_cache
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -28,6 +29,7 @@ class RunDirError(Exception):
     pass
 
 
+@lru_cache(maxsize=1)
 def package_versions() -> dict[str, str | None]:
     versions = {"python": platform.python_version()}
     for name in _packages():
@@ -38,6 +40,7 @@ def package_versions() -> dict[str, str | None]:
     return versions
 
 
+@lru_cache(maxsize=1)
 def git_revision() -> dict[str, object]:
     """Revision of the checkout neuralpd runs from (None outside one), and whether it had local changes."""
     here = Path(__file__).resolve().parent
@@ -53,7 +56,9 @@ def git_revision() -> dict[str, object]:
 
 
 def provenance() -> dict[str, object]:
-    return {"versions": package_versions(), "git": git_revision(), "command": sys.argv}
+    """Versions, revision and command line; the first two looked up once per process (a sweep's
+    worker writes hundreds of runs, and git takes 10 ms a call)."""
+    return {"versions": dict(package_versions()), "git": dict(git_revision()), "command": list(sys.argv)}
 
 
 def default_run_dir(root: Path, name: str) -> Path:

@@ -192,6 +192,73 @@ def manipulability_gradient(q, g, step):
     return grad
 
 
+@njit(cache=True)
+def _dm_from_trig(g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb,
+                  dc2, ds2, dc23, ds23, dc234, ds234, dcp, dsp, dcb, dsb):
+    """d m / d q_i by forward-mode differentiation of _m_from_trig, given the derivatives of the sines
+    and cosines along q_i: each intermediate carries its derivative (the product and chain rules)."""
+    a2, a3, d5 = g[G_A2], g[G_A3], g[G_D5]
+    r = g[G_A1] + a2 * c2 + a3 * c23 + d5 * s234
+    dr = a2 * dc2 + a3 * dc23 + d5 * ds234
+    dr4, ddr4 = d5 * c234, d5 * dc234
+    dr3, ddr3 = -a3 * s23 + dr4, -a3 * ds23 + ddr4
+    dr2, ddr2 = -a2 * s2 + dr3, -a2 * ds2 + ddr3
+    dh4, ddh4 = d5 * s234, d5 * ds234
+    dh3, ddh3 = a3 * c23 + dh4, a3 * dc23 + ddh4
+    dh2, ddh2 = a2 * c2 + dh3, a2 * dc2 + ddh3
+    j13, dj13 = -r * sp, -(dr * sp + r * dsp)
+    j23, dj23 = r * cp, dr * cp + r * dcp
+    j02, dj02, j12, dj12 = j13, dj13, j23, dj23
+    if g[G_CHAIN] != 0.0:
+        j02 -= sb * g[G_OX] + cb * g[G_OY]
+        dj02 -= dsb * g[G_OX] + dcb * g[G_OY]
+        j12 += cb * g[G_OX] - sb * g[G_OY]
+        dj12 += dcb * g[G_OX] - dsb * g[G_OY]
+    srr = dr2 * dr2 + dr3 * dr3 + dr4 * dr4
+    dsrr = 2.0 * (dr2 * ddr2 + dr3 * ddr3 + dr4 * ddr4)
+    srh = dr2 * dh2 + dr3 * dh3 + dr4 * dh4
+    dsrh = ddr2 * dh2 + dr2 * ddh2 + ddr3 * dh3 + dr3 * ddh3 + ddr4 * dh4 + dr4 * ddh4
+    shh = dh2 * dh2 + dh3 * dh3 + dh4 * dh4
+    dshh = 2.0 * (dh2 * ddh2 + dh3 * ddh3 + dh4 * ddh4)
+    A00 = 1.0 + j02 * j02 + j13 * j13 + cp * cp * srr
+    dA00 = 2.0 * (j02 * dj02 + j13 * dj13 + cp * dcp * srr) + cp * cp * dsrr
+    A11 = 1.0 + j12 * j12 + j23 * j23 + sp * sp * srr
+    dA11 = 2.0 * (j12 * dj12 + j23 * dj23 + sp * dsp * srr) + sp * sp * dsrr
+    A01 = j02 * j12 + j13 * j23 + cp * sp * srr
+    dA01 = dj02 * j12 + j02 * dj12 + dj13 * j23 + j13 * dj23 + (dcp * sp + cp * dsp) * srr + cp * sp * dsrr
+    A02, dA02 = cp * srh, dcp * srh + cp * dsrh
+    A12, dA12 = sp * srh, dsp * srh + sp * dsrh
+    A22, dA22 = shh, dshh
+    det = (A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02))
+    ddet = (dA00 * (A11 * A22 - A12 * A12) + A00 * (dA11 * A22 + A11 * dA22 - 2.0 * A12 * dA12)
+            - dA01 * (A01 * A22 - A12 * A02) - A01 * (dA01 * A22 + A01 * dA22 - dA12 * A02 - A12 * dA02)
+            + dA02 * (A01 * A12 - A11 * A02) + A02 * (dA01 * A12 + A01 * dA12 - dA11 * A02 - A11 * dA02))
+    return 0.5 * ddet / np.sqrt(det)  # m = sqrt(det)
+
+
+@njit(cache=True)
+def manipulability_gradient_closed_form(q, g):
+    """The exact grad m(q) in closed form: m(q) differentiated along each joint J depends on by forward
+    mode through its sines and cosines (no step, no complex arithmetic); equals the complex-step
+    manipulability_gradient_exact to rounding."""
+    grad = np.zeros(N_JOINTS)
+    t2, t3, t4, yaw, t1 = q[4], q[5], q[6], q[2], q[3]
+    c2, s2 = np.cos(t2), np.sin(t2)
+    c23, s23 = np.cos(t2 + t3), np.sin(t2 + t3)
+    c234, s234 = np.cos(t2 + t3 + t4), np.sin(t2 + t3 + t4)
+    cp, sp = np.cos(yaw + t1), np.sin(yaw + t1)
+    cb, sb = np.cos(yaw), np.sin(yaw)
+    z = 0.0
+    base = (c2, s2, c23, s23, c234, s234, cp, sp, cb, sb)
+    # theta_b turns phi and (paper chain) the offset; theta_1 turns phi; theta_2..4 the arm's angles
+    grad[2] = _dm_from_trig(g, *base, z, z, z, z, z, z, -sp, cp, -sb, cb)
+    grad[3] = _dm_from_trig(g, *base, z, z, z, z, z, z, -sp, cp, z, z)
+    grad[4] = _dm_from_trig(g, *base, -s2, c2, -s23, c23, -s234, c234, z, z, z, z)
+    grad[5] = _dm_from_trig(g, *base, z, z, -s23, c23, -s234, c234, z, z, z, z)
+    grad[6] = _dm_from_trig(g, *base, z, z, z, z, -s234, c234, z, z, z, z)
+    return grad
+
+
 COMPLEX_STEP = 1e-30
 
 

@@ -20,7 +20,7 @@ class AnalyticKinematics:
         return analytic.manipulability_gradient(q, self.g, step)
 
     def manipulability_gradient_exact(self, q):
-        return analytic.manipulability_gradient_exact(q, self.g)
+        return analytic.manipulability_gradient_closed_form(q, self.g)
 
 
 class YoubotRobot(Robot):

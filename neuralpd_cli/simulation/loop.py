@@ -86,7 +86,7 @@ def _compiled_loop(q, x_ref, k_first, g, loop, ctrl, plant, plant_state, rows):
         controller_step(kind, params, state, e, u)
         J = analytic.position_jacobian(q, g)
         if exact_gradient:
-            grad = analytic.manipulability_gradient_exact(q, g)
+            grad = analytic.manipulability_gradient_closed_form(q, g)
         else:
             grad = analytic.manipulability_gradient(q, g, gradient_step)
         qdot = resolved_rate(J, u, grad, k0)
