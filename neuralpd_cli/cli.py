@@ -302,6 +302,14 @@ class Engine(str, Enum):
     dask = "dask"
 
 
+def _engine(engine: "Engine", scheduler: Optional[str], workers: int):
+    from neuralpd_cli.studies import executors
+
+    if scheduler and engine != Engine.dask:
+        _fail(["--scheduler goes with --engine dask"])
+    return executors.DaskEngine(scheduler, workers) if engine == Engine.dask else executors.LocalEngine(workers)
+
+
 @app.command()
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(metavar="SWEEP.yaml", help="a sweep file", show_default=False)],
@@ -323,13 +331,11 @@ def sweep(
     from neuralpd_cli.outputs.run_dir import RunDirError
 
     count = workers or len(os.sched_getaffinity(0))
-    if scheduler and engine != Engine.dask:
-        _fail(["--scheduler goes with --engine dask"])
     try:
         if dry_run:
             show_plan(sweep_file, count, typer.echo)
             return
-        runner = executors.DaskEngine(scheduler, count) if engine == Engine.dask else executors.LocalEngine(count)
+        runner = _engine(engine, scheduler, count)
         try:
             result = run_sweep(sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty())
         finally:
@@ -366,7 +372,7 @@ def tune(
         _fail(["--resume needs --out DIR, the study to continue"])
     count = workers or len(os.sched_getaffinity(0))
     try:
-        runner = executors.DaskEngine(scheduler, count) if engine == Engine.dask else executors.LocalEngine(count)
+        runner = _engine(engine, scheduler, count)
         try:
             result = run_tune(tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count)
         finally:

@@ -84,24 +84,16 @@ def position_jacobian(q, g):
 
 @njit(cache=True)
 def manipulability_at(q, g):
-    """m(q) = sqrt(det(J J^T)) from the closed-form columns of J, with no array allocated.
+    """m(q) = sqrt(det(J J^T)) from the closed-form columns of J, with no array allocated (complex q
+    too, for the complex-step derivative).
 
     Equals redundancy.manipulability(position_jacobian(q, g)); this form keeps the 10 evaluations
     per step of the central-difference gradient cheap.
     """
-    cp, sp, j02, j12, j13, j23, dr2, dr3, dr4, dh2, dh3, dh4 = _jacobian_terms(q, g)
-    srr = dr2 * dr2 + dr3 * dr3 + dr4 * dr4
-    srh = dr2 * dh2 + dr3 * dh3 + dr4 * dh4
-    shh = dh2 * dh2 + dh3 * dh3 + dh4 * dh4
-    # A = J J^T summed over the columns: base x, base y, yaw, theta_1, theta_2..theta_4
-    A00 = 1.0 + j02 * j02 + j13 * j13 + cp * cp * srr
-    A11 = 1.0 + j12 * j12 + j23 * j23 + sp * sp * srr
-    A01 = j02 * j12 + j13 * j23 + cp * sp * srr
-    A02 = cp * srh
-    A12 = sp * srh
-    A22 = shh
-    det = (A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02))
-    return np.sqrt(det)
+    t2, t3, t4 = q[4], q[5], q[6]
+    phi = q[2] + q[3]
+    return _m_from_trig(g, np.cos(t2), np.sin(t2), np.cos(t2 + t3), np.sin(t2 + t3), np.cos(t2 + t3 + t4),
+                        np.sin(t2 + t3 + t4), np.cos(phi), np.sin(phi), np.cos(q[2]), np.sin(q[2]))
 
 
 @njit(cache=True)

@@ -93,8 +93,9 @@ def _message(err) -> str:
     return "unknown key" if err["type"] == "extra_forbidden" else msg
 
 
-def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
-    """The validated sweep, the base spec's data and the folder its relative paths start from."""
+def load_study_file(path: Path, model, what: str):
+    """A sweep or tune file validated by `model`, the base spec's data and the folder its relative
+    paths start from; SweepError with one line per problem."""
     path = Path(path)
     try:
         data = read_yaml(path.read_bytes().decode("utf-8"))
@@ -105,22 +106,26 @@ def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
     except yaml.YAMLError as exc:
         raise SweepError([f"{path}: yaml: {getattr(exc, 'problem', None) or exc}"]) from None
     if not isinstance(data, dict):
-        raise SweepError([f"{path}: sweep: the top level must be a mapping of keys to values"])
+        raise SweepError([f"{path}: {what}: the top level must be a mapping of keys to values"])
     try:
-        sweep = SweepSpec.model_validate(data)
+        study = model.model_validate(data)
     except ValidationError as exc:
-        raise SweepError([f"{path}: {'.'.join(map(str, e['loc'])) or 'sweep'}: {_message(e)}"
+        raise SweepError([f"{path}: {'.'.join(map(str, e['loc'])) or what}: {_message(e)}"
                           for e in exc.errors()]) from None
-    if isinstance(sweep.base, str):
-        base_path = (path.parent / sweep.base).resolve()
+    if isinstance(study.base, str):
+        base_path = (path.parent / study.base).resolve()
         try:
             base = read_yaml(base_path.read_bytes().decode("utf-8")) or {}
         except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
             raise SweepError([f"{path}: base: cannot read {base_path} ({getattr(exc, 'strerror', None) or exc})"]) from None
         if not isinstance(base, dict):
             raise SweepError([f"{path}: base: {base_path} is not a mapping of keys to values"])
-        return sweep, base, base_path.parent
-    return sweep, copy.deepcopy(sweep.base), path.parent
+        return study, base, base_path.parent
+    return study, copy.deepcopy(study.base), path.parent
+
+
+def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
+    return load_study_file(path, SweepSpec, "sweep")
 
 
 def _merge(base: dict, variant: dict) -> dict:

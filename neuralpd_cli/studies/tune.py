@@ -6,19 +6,17 @@ runs advance in segments of simulated time and report the objective after each.
 
 import copy
 import csv
-import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Any, Literal, Union
 
 import numpy as np
-import yaml
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from neuralpd_cli import metrics
-from neuralpd_cli.spec.load import SpecError, dump_spec, read_yaml, set_dotted, validate_spec
+from neuralpd_cli.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd_cli.spec.types import Positive, Strict
-from neuralpd_cli.studies.sweep import NAME, SweepError, _message
+from neuralpd_cli.studies.sweep import NAME, SweepError
 
 SEGMENT_STEPS_MIN = 1
 
@@ -73,27 +71,9 @@ class TuneSpec(Strict):
 
 
 def load_tune(path: Path) -> tuple[TuneSpec, dict, Path]:
-    from neuralpd_cli.studies.sweep import load_sweep  # the same reading of base files
+    from neuralpd_cli.studies.sweep import load_study_file
 
-    path = Path(path)
-    try:
-        data = read_yaml(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise SweepError([f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}"]) from None
-    if not isinstance(data, dict):
-        raise SweepError([f"{path}: tune: the top level must be a mapping"])
-    try:
-        tune = TuneSpec.model_validate(data)
-    except ValidationError as exc:
-        raise SweepError([f"{path}: {'.'.join(map(str, e['loc'])) or 'tune'}: {_message(e)}" for e in exc.errors()]) from None
-    if isinstance(tune.base, str):
-        base_path = (path.parent / tune.base).resolve()
-        try:
-            base = read_yaml(base_path.read_text()) or {}
-        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-            raise SweepError([f"{path}: base: cannot read {base_path} ({getattr(exc, 'strerror', None) or exc})"]) from None
-        return tune, base, base_path.parent
-    return tune, copy.deepcopy(tune.base), path.parent
+    return load_study_file(path, TuneSpec, "tune")
 
 
 def build_spec(tune: TuneSpec, base: dict, base_dir: Path, params: dict, source: str):
