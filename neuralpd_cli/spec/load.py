@@ -164,4 +164,6 @@ def load_spec(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> 
 
 def dump_spec(spec: Spec) -> str:
     """The resolved spec as YAML, every default filled in."""
-    return yaml.safe_dump(spec.model_dump(mode="json"), sort_keys=False)
+    # libyaml's emitter where PyYAML has it: the same text (tests/test_golden_outputs.py), a tenth of the time
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    return yaml.dump(spec.model_dump(mode="json"), Dumper=dumper, sort_keys=False)
