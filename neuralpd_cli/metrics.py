@@ -66,6 +66,24 @@ def mean_and_std(summaries: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.n
 
 
 
+STATS = ("mean", "std", "min", "median", "max")
+
+
+def statistics(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], np.ndarray]:
+    """(metric, stat) -> values over runs, stat one of STATS; std is the sample standard deviation
+    (mean_and_std's: NaN for one run)."""
+    mean, std = mean_and_std(summaries)
+    out = {}
+    for metric in summaries[0]:
+        values = np.array([s[metric] for s in summaries])
+        out[(metric, "mean")] = mean[metric]
+        out[(metric, "std")] = std[metric]
+        out[(metric, "min")] = values.min(axis=0)
+        out[(metric, "median")] = np.median(values, axis=0)
+        out[(metric, "max")] = values.max(axis=0)
+    return out
+
+
 # --- the same measures, accumulated block by block ----------------------------------------------
 
 EXACT_IN_MEMORY = 1_000_000  # rows up to which the median pass loads the spilled errors at once

@@ -108,11 +108,6 @@ def decimated(k_first: int, n: int, stride: int, last: bool) -> np.ndarray:
     return steps
 
 
-def steps_at_rate(t: np.ndarray, rate: float) -> np.ndarray:
-    """Indices of about `rate` samples per second of the time base t (every k-th step), and the last."""
-    return decimated(0, len(t), stride_for(t, rate), last=True)
-
-
 def frame_transform_messages(trace, robot, stamps: list[int], steps: np.ndarray) -> dict[int, bytes]:
     """step index -> foxglove.FrameTransforms JSON for the given steps: every frame of the robot (youBot:
     world -> base_link -> arm_base -> arm_link_1 .. arm_link_5, the last at the tool point), each

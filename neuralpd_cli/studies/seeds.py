@@ -13,9 +13,6 @@ from neuralpd_cli.spec.load import dump_spec
 from neuralpd_cli.spec.models import Spec
 from neuralpd_cli.studies.executors import worker_pool
 
-STATS = ("mean", "std", "min", "median", "max")
-
-
 MAX_SEEDS = 100_000  # runs of one study: more is a typo, not a study
 
 
@@ -46,17 +43,8 @@ def parse_seeds(text: str, base_seed: int) -> list[int]:
 
 
 def aggregate(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], np.ndarray]:
-    """(metric, stat) -> (3,) over runs; std is the sample standard deviation (metrics.mean_and_std)."""
-    mean, std = metrics.mean_and_std(summaries)
-    out = {}
-    for metric in summaries[0]:
-        values = np.array([s[metric] for s in summaries])
-        out[(metric, "mean")] = mean[metric]
-        out[(metric, "std")] = std[metric]
-        out[(metric, "min")] = values.min(axis=0)
-        out[(metric, "median")] = np.median(values, axis=0)
-        out[(metric, "max")] = values.max(axis=0)
-    return out
+    """aggregate.csv's rows: (metric, stat) -> (3,) over the seeds that finished."""
+    return metrics.statistics(summaries)
 
 
 @dataclass

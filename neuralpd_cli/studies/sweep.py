@@ -25,8 +25,7 @@ from neuralpd_cli.spec.load import SpecError, dump_spec, read_yaml, set_dotted, 
 from neuralpd_cli.spec.types import Strict
 
 NAME = r"^[A-Za-z0-9_.-]+$"
-STATS = ("mean", "std", "min", "median", "max")
-RUN_METRICS = ("rms", "mad", "medad", "max_abs", "iae", "mean", "settle_1mm")
+RUN_METRICS = metrics.METRICS
 
 
 class SweepSpec(Strict):
@@ -377,22 +376,17 @@ def write_tables(sweep: SweepSpec, points: list[Point], out: Path) -> list[dict]
             rows = by_point.get(p.id, [])
             ok = [r for r in rows if r["status"] == "ok"]
             summaries = [{m: np.array([r[f"{m}_{a}"] for a in "xyz"]) for m in RUN_METRICS} for r in ok]
-            objectives = np.array([objective(s) for s in summaries])
+            for s in summaries:  # the objective as one more measure, so that it gets the same statistics
+                s["objective"] = np.array([objective(s)])
+            stats = metrics.statistics(summaries) if ok else {}
             entry = {"point": p.id, "variant": p.variant, "values": p.values, "runs": len(rows), "finished": len(ok),
-                     "objective": float(objectives.mean()) if len(ok) else None,
-                     "objective_std": float(objectives.std(ddof=1)) if len(ok) > 1 else None, "stats": {}}
-            for stat in STATS:
-                if not ok:
-                    continue
-                with np.errstate(invalid="ignore"):
-                    fn = {"mean": np.mean, "std": lambda v, axis: np.std(v, axis=axis, ddof=1) if len(v) > 1 else
-                          np.full(v.shape[1:], np.nan), "min": np.min, "median": np.median, "max": np.max}[stat]
-                    values = {m: fn(np.array([s[m] for s in summaries]), axis=0) for m in RUN_METRICS}
-                    obj = {"mean": np.mean, "std": lambda v: np.std(v, ddof=1) if len(v) > 1 else np.nan,
-                           "min": np.min, "median": np.median, "max": np.max}[stat](objectives)
-                entry["stats"][stat] = values
+                     "objective": float(stats[("objective", "mean")][0]) if ok else None,
+                     "objective_std": float(stats[("objective", "std")][0]) if len(ok) > 1 else None,
+                     "stats": {stat: {m: stats[(m, stat)] for m in RUN_METRICS} for stat in metrics.STATS if ok}}
+            for stat in metrics.STATS if ok else ():
                 writer.writerow([p.id, p.variant, *[_cell(p.values[k]) for k in keys], stat, len(rows), len(ok),
-                                 repr(float(obj)), *[repr(float(values[m][a])) for m in RUN_METRICS for a in range(3)]])
+                                 repr(float(stats[("objective", stat)][0])),
+                                 *[repr(float(stats[(m, stat)][a])) for m in RUN_METRICS for a in range(3)]])
             point_rows.append(entry)
     (out / ".points.csv.partial").replace(out / "points.csv")
     return point_rows
