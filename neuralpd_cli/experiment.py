@@ -232,10 +232,9 @@ class RunResult:
 
 @contextmanager
 def run_location(out: Path | None, root: Path, name: str):
-    """The run directory to fill: out (checked) or a new one under root (reserved, and removed again
-    if the run never fills it)."""
+    """The run directory to fill: out (which the caller has checked) or a new one under root (reserved,
+    and removed again if the run never fills it)."""
     if out is not None:
-        run_dir.check_target(Path(out))
         yield Path(out)
         return
     final = run_dir.default_run_dir(Path(root), name)
