@@ -1,0 +1,45 @@
+"""Recovering the controller that ran from a log: its Cartesian command and, for a PID, its gains.
+
+Because J(q) J+(q) = I and J (I - J+ J) = 0, the end-effector command of every logged sample is
+recovered exactly from the commanded joint velocities, u = J(q) qp, null-space term and all. A discrete
+PID (Eq. 28-30, gains per sample) is then a linear least-squares fit of u against e, the running sum of
+e and its first difference, per axis.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def commanded_velocity(q: np.ndarray, qp: np.ndarray, jacobian) -> np.ndarray:
+    """u (N, 3) m/s from joints q (N, n) and commanded joint velocities qp (N, n); jacobian(q) -> (3, n)."""
+    return np.array([jacobian(qk) @ v for qk, v in zip(q, qp)]).reshape(-1, 3)
+
+
+@dataclass
+class PIDFit:
+    kp: np.ndarray  # (3,) per axis, gains per sample
+    ki: np.ndarray
+    kd: np.ndarray
+    explained: np.ndarray  # (3,) fraction of u's variance the fit explains
+
+
+def recover_pid(e: np.ndarray, u: np.ndarray) -> PIDFit:
+    """Least squares of u_k = kp e_k + ki sum_{j<=k} e_j + kd (e_k - e_{k-1}), e_0 = 0, per axis.
+
+    e, u : (N, 3). Raises ValueError for fewer than 3 samples or a degenerate (rank-deficient) fit.
+    """
+    e, u = np.asarray(e, dtype=np.float64), np.asarray(u, dtype=np.float64)
+    if e.shape != u.shape or e.ndim != 2 or e.shape[1] != 3 or len(e) < 3:
+        raise ValueError(f"need matching (N, 3) errors and commands with N >= 3, got {e.shape} and {u.shape}")
+    gains = np.empty((3, 3))
+    explained = np.empty(3)
+    for a in range(3):
+        A = np.column_stack([e[:, a], np.cumsum(e[:, a]), np.diff(e[:, a], prepend=0.0)])
+        coef, _, rank, _ = np.linalg.lstsq(A, u[:, a], rcond=None)
+        if rank < 3:
+            raise ValueError(f"axis {'xyz'[a]}: the error does not excite all three terms (rank {rank})")
+        residual = u[:, a] - A @ coef
+        gains[a] = coef
+        explained[a] = 1.0 - residual.var() / u[:, a].var() if u[:, a].var() > 0 else 1.0
+    return PIDFit(gains[:, 0], gains[:, 1], gains[:, 2], explained)

@@ -1,0 +1,46 @@
+"""Recovering the controller from a log: exactly on a simulated PID run, and on the authors' PID logs."""
+
+import numpy as np
+import pytest
+
+from conftest import require_shared_data
+from neuralpd_cli import robot_logs
+from neuralpd_cli.experiment import simulate_spec
+from neuralpd_cli.realrobot.controllers import commanded_velocity, recover_pid
+from neuralpd_cli.robots import analytic, youbot
+
+
+def test_pid_gains_come_back_from_a_simulated_run(make_spec):
+    """u = J(q) qdot removes the null-space term exactly; the fit returns the spec's gains."""
+    spec = make_spec(duration=10.0, robot={"chain": "published"}, trajectory={"kind": "rose"},
+                     controller={"kind": "pid", "kp": [1.5, 2.0, 0.8], "ki": [0.001, 0.004, 0.0], "kd": [0.5, 0.2, 1.0]})
+    trace = simulate_spec(spec)
+    g = youbot.geometry("published")
+    u = commanded_velocity(trace.q, trace.qdot, lambda q: analytic.position_jacobian(q, g))
+    np.testing.assert_allclose(u, trace.u, rtol=0, atol=1e-12)
+    fit = recover_pid(trace.e, u)
+    np.testing.assert_allclose(fit.kp, [1.5, 2.0, 0.8], atol=1e-6)
+    np.testing.assert_allclose(fit.ki, [0.001, 0.004, 0.0], atol=1e-6)
+    np.testing.assert_allclose(fit.kd, [0.5, 0.2, 1.0], atol=1e-6)
+    assert np.all(fit.explained > 1 - 1e-12)
+
+
+def test_too_short_or_degenerate_logs_are_refused():
+    with pytest.raises(ValueError, match="N >= 3"):
+        recover_pid(np.zeros((2, 3)), np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="rank"):
+        recover_pid(np.zeros((10, 3)), np.ones((10, 3)))
+
+
+def test_the_real_pid_gains():
+    """The authors' PID runs: kp about 2 and ki about 0.005 on x and z, nearly all of u explained
+    (the paper never states the real PID's gains)."""
+    root = robot_logs.logs_root()
+    require_shared_data(root)
+    g = youbot.geometry("published")
+    for folder in ("pid/Prueba_4", "pid/Prueba_5"):
+        run = robot_logs.read_run(root / "Experimental results" / folder)
+        u = commanded_velocity(run.q, run.qp, lambda q: analytic.position_jacobian(q, g))
+        fit = recover_pid(run.xd - run.x, u)
+        for a in (0, 2):
+            assert fit.kp[a] == pytest.approx(2.0, rel=0.02) and fit.explained[a] > 0.999
