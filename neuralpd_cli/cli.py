@@ -302,12 +302,25 @@ class Engine(str, Enum):
     dask = "dask"
 
 
-def _engine(engine: "Engine", scheduler: Optional[str], workers: int):
+def _on_engine(engine: "Engine", scheduler: Optional[str], workers: int, study):
+    """study(runner) on the chosen engine, closed afterwards; bad input and engines that cannot start
+    become one line and exit 2."""
+    from neuralpd_cli.outputs.run_dir import RunDirError
     from neuralpd_cli.studies import executors
+    from neuralpd_cli.studies.sweep import SweepError
 
     if scheduler and engine != Engine.dask:
         _fail(["--scheduler goes with --engine dask"])
-    return executors.DaskEngine(scheduler, workers) if engine == Engine.dask else executors.LocalEngine(workers)
+    try:
+        runner = executors.DaskEngine(scheduler, workers) if engine == Engine.dask else executors.LocalEngine(workers)
+        try:
+            return study(runner)
+        finally:
+            runner.close()
+    except SweepError as exc:
+        _fail(exc.lines)
+    except (RunDirError, executors.EngineError) as exc:
+        _fail([str(exc)])
 
 
 @app.command()
@@ -326,24 +339,17 @@ def sweep(
     import os
     import sys
 
-    from neuralpd_cli.studies import executors
     from neuralpd_cli.studies.sweep import SweepError, dry_run as show_plan, run_sweep
-    from neuralpd_cli.outputs.run_dir import RunDirError
 
     count = workers or len(os.sched_getaffinity(0))
-    try:
-        if dry_run:
-            show_plan(sweep_file, count, typer.echo)
-            return
-        runner = _engine(engine, scheduler, count)
+    if dry_run:
         try:
-            result = run_sweep(sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty())
-        finally:
-            runner.close()
-    except SweepError as exc:
-        _fail(exc.lines)
-    except (RunDirError, executors.EngineError) as exc:
-        _fail([str(exc)])
+            show_plan(sweep_file, count, typer.echo)
+        except SweepError as exc:
+            _fail(exc.lines)
+        return
+    result = _on_engine(engine, scheduler, count, lambda runner: run_sweep(
+        sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty()))
     typer.echo(f"{result.points} points, {result.runs} runs: {result.ran} run now ({result.not_ok} diverged or failed), "
                f"{result.skipped} already done", err=True)
     typer.echo(str(result.path))
@@ -363,24 +369,13 @@ def tune(
     """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
     import os
 
-    from neuralpd_cli.outputs.run_dir import RunDirError
-    from neuralpd_cli.studies import executors
-    from neuralpd_cli.studies.sweep import SweepError
     from neuralpd_cli.studies.tune import run_tune
 
     if resume and out is None:
         _fail(["--resume needs --out DIR, the study to continue"])
     count = workers or len(os.sched_getaffinity(0))
-    try:
-        runner = _engine(engine, scheduler, count)
-        try:
-            result = run_tune(tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count)
-        finally:
-            runner.close()
-    except SweepError as exc:
-        _fail(exc.lines)
-    except (RunDirError, executors.EngineError) as exc:
-        _fail([str(exc)])
+    result = _on_engine(engine, scheduler, count, lambda runner: run_tune(
+        tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count))
     best = "none" if result.best_value is None else f"{result.best_value:.4e}"
     typer.echo(f"{result.trials} trials ({result.complete} complete, {result.pruned} pruned, {result.failed} failed); "
                f"best objective {best}", err=True)

@@ -40,18 +40,14 @@ def fk_position(q, g):
     return x
 
 
-@njit(cache=True)
-def _jacobian_terms(q, g):
-    """The scalars the Jacobian's columns are made of: (cos phi, sin phi, the yaw column's x and y,
-    the theta_1 column's x and y, dr/dtheta_j and dh/dtheta_j for j = 2, 3, 4), phi = theta_b + theta_1."""
-    t2, t3, t4 = q[4], q[5], q[6]
-    s2, c2 = np.sin(t2), np.cos(t2)
-    s23, c23 = np.sin(t2 + t3), np.cos(t2 + t3)
-    s234, c234 = np.sin(t2 + t3 + t4), np.cos(t2 + t3 + t4)
+@njit(cache=True, inline="always")  # inlined in numba's IR: as a call it costs the PID step about 0.15 us
+def _terms_from_trig(g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb):
+    """The scalars the Jacobian's columns are made of, from the configuration's sines and cosines
+    (t2 = theta_2, t23 = t2 + theta_3, t234 = t23 + theta_4, phi = theta_b + theta_1; cb, sb of theta_b,
+    used on the paper chain only): (cos phi, sin phi, the yaw column's x and y, the theta_1 column's x and y,
+    dr/dtheta_j and dh/dtheta_j for j = 2, 3, 4)."""
     a2, a3, d5 = g[G_A2], g[G_A3], g[G_D5]
     r = g[G_A1] + a2 * c2 + a3 * c23 + d5 * s234
-    phi = q[2] + q[3]
-    cp, sp = np.cos(phi), np.sin(phi)
     dr4 = d5 * c234
     dr3 = -a3 * s23 + dr4
     dr2 = -a2 * s2 + dr3
@@ -61,10 +57,19 @@ def _jacobian_terms(q, g):
     j13, j23 = -r * sp, r * cp  # theta_1's column; the yaw column is the same on the published chain
     j02, j12 = j13, j23
     if g[G_CHAIN] != 0.0:  # the paper chain turns the arm-base offset too
-        cb, sb = np.cos(q[2]), np.sin(q[2])
         j02 -= sb * g[G_OX] + cb * g[G_OY]
         j12 += cb * g[G_OX] - sb * g[G_OY]
     return cp, sp, j02, j12, j13, j23, dr2, dr3, dr4, dh2, dh3, dh4
+
+
+@njit(cache=True)
+def _jacobian_terms(q, g):
+    """_terms_from_trig at q (theta_b's sine and cosine only where the paper chain uses them)."""
+    t2, t3, t4 = q[4], q[5], q[6]
+    phi = q[2] + q[3]
+    cb, sb = (np.cos(q[2]), np.sin(q[2])) if g[G_CHAIN] != 0.0 else (1.0, 0.0)  # unused on the published chain
+    return _terms_from_trig(g, np.cos(t2), np.sin(t2), np.cos(t2 + t3), np.sin(t2 + t3), np.cos(t2 + t3 + t4),
+                            np.sin(t2 + t3 + t4), np.cos(phi), np.sin(phi), cb, sb)
 
 
 @njit(cache=True)
@@ -115,25 +120,13 @@ def manipulability_gradient_reference(q, g, step):
 
 @njit(cache=True)
 def _m_from_trig(g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb):
-    """manipulability_at from the configuration's sines and cosines, with _jacobian_terms' arithmetic
-    operation for operation (so the same bits): t2 = theta_2, t23 = t2 + theta_3, t234 = t23 + theta_4,
-    phi = theta_b + theta_1, b = theta_b (cb, sb used on the paper chain only)."""
-    a2, a3, d5 = g[G_A2], g[G_A3], g[G_D5]
-    r = g[G_A1] + a2 * c2 + a3 * c23 + d5 * s234
-    dr4 = d5 * c234
-    dr3 = -a3 * s23 + dr4
-    dr2 = -a2 * s2 + dr3
-    dh4 = d5 * s234
-    dh3 = a3 * c23 + dh4
-    dh2 = a2 * c2 + dh3
-    j13, j23 = -r * sp, r * cp
-    j02, j12 = j13, j23
-    if g[G_CHAIN] != 0.0:
-        j02 -= sb * g[G_OX] + cb * g[G_OY]
-        j12 += cb * g[G_OX] - sb * g[G_OY]
+    """manipulability_at from the configuration's sines and cosines, with no array allocated."""
+    cp, sp, j02, j12, j13, j23, dr2, dr3, dr4, dh2, dh3, dh4 = _terms_from_trig(g, c2, s2, c23, s23, c234, s234,
+                                                                                 cp, sp, cb, sb)
     srr = dr2 * dr2 + dr3 * dr3 + dr4 * dr4
     srh = dr2 * dh2 + dr3 * dh3 + dr4 * dh4
     shh = dh2 * dh2 + dh3 * dh3 + dh4 * dh4
+    # A = J J^T summed over the columns: base x, base y, yaw, theta_1, theta_2..theta_4
     A00 = 1.0 + j02 * j02 + j13 * j13 + cp * cp * srr
     A11 = 1.0 + j12 * j12 + j23 * j23 + sp * sp * srr
     A01 = j02 * j12 + j13 * j23 + cp * sp * srr
