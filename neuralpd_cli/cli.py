@@ -85,6 +85,8 @@ def run(
         _fail([str(exc)])
     except AssemblyError as exc:
         _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
+    except OSError as exc:  # the disk filled up while the run was written: its staging is gone, say where
+        _fail([f"{exc.filename or out or spec.output.root}: cannot write: {exc.strerror or exc}"])
     rms = result.summary["rms"]
     typer.echo(f"{spec.name}: {result.steps} steps, {result.loop_wall_s:.2f} s in the loop; "
                f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
@@ -126,6 +128,8 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
             result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
         except RunDirError as exc:
             _fail([str(exc)])
+        except OSError as exc:
+            _fail([f"{exc.filename or out or spec.output.root}: cannot write: {exc.strerror or exc}"])
         except AssemblyError as exc:
             _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
     if result.diverged:

@@ -263,10 +263,14 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
         with run_dir.staged_dir(final, placed) as staging:
             outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
                                  exp.controller.weight_names, disturbed, limits)
-            for block in run_blocks(exp, block_steps):
-                interrupts.check()  # a signal whose exception was lost (it came while numba compiled)
-                outputs.add(block, last=block.extra["last"])
-            interrupts.check()
-            summary = outputs.close()
+            try:
+                for block in run_blocks(exp, block_steps):
+                    interrupts.check()  # a signal whose exception was lost (it came while numba compiled)
+                    outputs.add(block, last=block.extra["last"])
+                interrupts.check()
+                summary = outputs.close()
+            except BaseException:
+                outputs.abort()
+                raise
     return RunResult(placed.path, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
                      block.diverged_step, block.reason, placed.moved)

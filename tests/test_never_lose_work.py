@@ -216,3 +216,45 @@ def test_stale_staging_is_removed_only_when_its_process_is_gone(tmp_path):
         assert [p.name for p in staging_dirs(tmp_path)] == [f".busy.partial-{living.pid}"]
     finally:
         living.kill()
+
+
+@pytest.fixture
+def full_dir(tmp_path):
+    """A directory on a 64 KiB tmpfs: a run's log does not fit (as root; skipped for others, who cannot mount)."""
+    folder = tmp_path / "full"
+    folder.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("mounting a tiny tmpfs needs root")
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(folder)], check=True)
+    yield folder
+    subprocess.run(["umount", str(folder)], check=True)
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, full_dir):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SHORT.replace("duration: 0.05", "duration: 2"))
+    result = CliRunner().invoke(app, ["run", str(spec), "--out", str(full_dir / "run")])
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert "cannot write: No space left on device" in lines[-1] and str(full_dir) in lines[-1]
+    assert "Traceback" not in result.output and list(full_dir.iterdir()) == []
+
+
+def test_export_to_a_full_disk(tmp_path, full_dir):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SHORT.replace("duration: 0.05", "duration: 2"))
+    assert CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "run")]).exit_code == 0
+    result = CliRunner().invoke(app, ["export", str(tmp_path / "run"), "-o", str(full_dir / "t.csv")])
+    assert result.exit_code == 2 and "cannot write: No space left on device" in result.stderr
+    assert "Traceback" not in result.output and list(full_dir.iterdir()) == []
+
+
+def test_a_corrupted_weights_file(tmp_path):
+    (tmp_path / "first").mkdir()
+    (tmp_path / "first" / "weights.json").write_text('{"controller": "snpd", "weights": [[1, 2], [3')
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(SHORT.replace("{kind: pid}", "{kind: snpd, init: {kind: run, path: first}}"))
+    result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "run")])
+    assert result.exit_code == 2
+    assert result.stderr.startswith(f"{spec}: controller.init.path: {tmp_path / 'first' / 'weights.json'}: unreadable")
+    assert "Traceback" not in result.output and not (tmp_path / "run").exists()

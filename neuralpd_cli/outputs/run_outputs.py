@@ -51,6 +51,15 @@ class RunOutputs:
         self.loop_wall_s += block.loop_wall_s
         self.last = block
 
+    def abort(self) -> None:
+        """Close every open file without finishing it (the run failed, say the disk filled up): the staging
+        directory is about to go, and an open descriptor would keep its space (and its filesystem) busy."""
+        self.summary.spill.close()
+        if self.log is not None:
+            self.log.file.close()
+        if self.recording is not None:
+            self.recording.rec.disconnect()
+
     def close(self) -> dict[str, np.ndarray]:
         """Finish every file; returns the run's measures."""
         spec, last = self.spec, self.last
