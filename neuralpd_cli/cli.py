@@ -68,7 +68,7 @@ def run(
                                      "depend on it")] = 20_000,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
-    from neuralpd_cli.experiment import AssemblyError, run_experiment
+    from neuralpd_cli.experiment import AssemblyError, run_experiment, times
     from neuralpd_cli.outputs.run_dir import RunDirError
 
     spec = _load(config, [*(set_ or []), *(["output.rerun=true"] if rerun else [])])
@@ -92,7 +92,7 @@ def run(
                f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
     if result.status != "ok":
         typer.echo(f"{config}: {result.status} at step {result.diverged_step} "
-                   f"(t = {result.diverged_step * spec.dt:g} s): {result.reason}; outputs cover the {result.steps} "
+                   f"(t = {float(times(spec, result.diverged_step - 1, 1)[0]):g} s): {result.reason}; outputs cover the {result.steps} "
                    "steps before it", err=True)
     if result.moved:
         typer.echo(f"note: {out} was filled by another run meanwhile; this run's results are in {result.path}",
@@ -256,7 +256,7 @@ def import_logs(
         "--out", help="directory to write; default runs/imported-<name> or runs/youbot-logs")] = None,
 ):
     """Import the authors' real youBot logs as run directories (measured, not simulated)."""
-    from neuralpd_cli import robot_logs
+    from neuralpd_cli.realrobot import logs as robot_logs
     from neuralpd_cli.outputs.run_dir import RunDirError
 
     try:
@@ -265,6 +265,83 @@ def import_logs(
         _fail([str(exc)])
     for directory in written:
         typer.echo(str(directory))
+
+
+LogRunsArg = Annotated[list[Path], typer.Argument(
+    help="logged runs: run folders of the authors' logs (t.dat ...), run directories (log.mcap), or folders "
+         "holding them, such as `Experimental results`", show_default=False)]
+
+
+@app.command()
+def identify(
+    logs: LogRunsArg,
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="directory to write (must not exist or be empty); default runs/<UTC time>-identify-<4 hex>",
+        show_default=False)] = None,
+    hold_out: Annotated[Optional[list[Path]], typer.Option(
+        "--hold-out", help="runs to validate on, not fit on (repeatable)")] = None,
+    no_figures: Annotated[bool, typer.Option("--no-figures", help="skip the SNPD weights figures")] = False,
+):
+    """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
+    controllers that ran (plant.yaml, identification.csv/.md, controllers.csv)."""
+    from neuralpd_cli.outputs.run_dir import RunDirError
+    from neuralpd_cli.realrobot.commands import identify_runs
+    from neuralpd_cli.realrobot.logs import LogError
+
+    try:
+        written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures)
+    except (LogError, RunDirError) as exc:
+        _fail([str(exc)])
+    except SpecError as exc:
+        _fail(exc.lines)
+    typer.echo(str(written))
+
+
+@app.command()
+def replay(
+    log_run: Annotated[Path, typer.Argument(help="one logged run: a run folder of the authors' logs or a run "
+                                                 "directory (log.mcap)", show_default=False)],
+    plant: Annotated[Optional[Path], typer.Option(
+        "--plant", help="plant file (`neuralpd identify` writes plant.yaml): a disturbance: list; default the ideal "
+                        "plant")] = None,
+    controller: Annotated[Optional[str], typer.Option(
+        "--controller", help="snpd (the paper's settings), pid (the spec's default gains) or recovered (the gains "
+                             "recovered from a PID log); default the one that ran", show_default=False)] = None,
+    seeds: Annotated[Optional[str], typer.Option(
+        "--seeds", help="a count or a list, as for run --seeds; default 20 for SNPD, 1 for a PID")] = None,
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="directory to write (must not exist or be empty); default runs/<UTC time>-replay-...",
+        show_default=False)] = None,
+    duration: Annotated[Optional[float], typer.Option(
+        "--duration", help="replay up to this time on the log's clock (s); default the whole log")] = None,
+):
+    """Replay a logged experiment in simulation (its reference, start pose and sample times) and write how
+    well it predicts the measured errors: prediction.csv and prediction.png beside the seeds' runs."""
+    from neuralpd_cli.experiment import AssemblyError
+    from neuralpd_cli.outputs.run_dir import RunDirError
+    from neuralpd_cli.realrobot.commands import prediction_table, replay_run
+    from neuralpd_cli.realrobot.logs import LogError
+    from neuralpd_cli.studies.seeds import parse_seeds
+
+    try:
+        seed_list = None if seeds is None else parse_seeds(seeds, 0)
+        result = replay_run(log_run, plant, controller, seed_list, out, duration)
+    except ValueError as exc:  # LogError, bad --seeds
+        _fail([str(exc)])
+    except SpecError as exc:
+        _fail(exc.lines)
+    except (RunDirError, AssemblyError) as exc:
+        _fail([str(exc)])
+    except OSError as exc:
+        _fail([f"{exc.filename or out or 'runs'}: cannot write: {exc.strerror or exc}"])
+    for line in prediction_table(result.prediction):
+        typer.echo(line, err=True)
+    if result.diverged:
+        typer.echo(f"{log_run}: diverged with seed(s) {', '.join(map(str, result.diverged))}; the prediction "
+                   "covers the others", err=True)
+    typer.echo(str(result.path))
+    if result.diverged:
+        raise typer.Exit(EXIT_DIVERGED)
 
 
 @app.command()
@@ -282,7 +359,7 @@ def paper(
 
     from rich.console import Console
 
-    from neuralpd_cli import robot_logs
+    from neuralpd_cli.realrobot import logs as robot_logs
     from neuralpd_cli.paper.build import TARGETS, build
 
     targets = TARGETS if only is None else [t.strip() for t in only.split(",") if t.strip()]

@@ -17,7 +17,7 @@ from neuralpd_cli.outputs.run_outputs import RunOutputs
 from neuralpd_cli.plugins import PluginError
 from neuralpd_cli.record import Trace
 from neuralpd_cli.robots.registry import build_robot
-from neuralpd_cli.simulation import loop
+from neuralpd_cli.simulation import loop, timing
 from neuralpd_cli.spec.load import dump_spec
 from neuralpd_cli.spec.models import Spec
 
@@ -47,8 +47,17 @@ class Experiment:
 
 
 def times(spec: Spec, k_first: int, n: int) -> np.ndarray:
-    """t_k = k dt for the run steps k = k_first + 1 .. k_first + n (s)."""
-    return np.arange(k_first + 1, k_first + n + 1) * spec.dt
+    """The times of n run steps from k_first (s): t_k = k dt from t_1 = dt, or a logged timing's samples."""
+    return timing.step_times(spec.timing, spec.dt, k_first, n)
+
+
+def build_context(spec: Spec, info, steps: int | None = None) -> BuildContext:
+    """What the disturbance models are built from: the seed, the steps and, on a logged timing, its times."""
+    steps = spec.steps if steps is None else steps
+    logged = spec.timing.kind == "log"
+    return BuildContext(spec.seed, spec.nominal_dt, steps, info.n_joints, info.base_joints,
+                        times(spec, 0, steps) if logged else None,
+                        timing.step_lengths(spec.timing, spec.dt, 0, steps) if logged else None)
 
 
 def reference_for(spec: Spec, k_first: int = 0, n: int | None = None) -> np.ndarray:
@@ -87,16 +96,14 @@ def controller_for(spec, rng: np.random.Generator | None = None):
 
 def plant_for(spec: Spec, steps: int | None = None):
     """The Plant of a spec's disturbance models for `steps` steps (default the spec's)."""
-    info = build_robot(spec.robot).info
-    ctx = BuildContext(spec.seed, spec.dt, spec.steps if steps is None else steps, info.n_joints, info.base_joints)
-    return build_plant(spec.disturbance, ctx)
+    return build_plant(spec.disturbance, build_context(spec, build_robot(spec.robot).info, steps))
 
 
 def _probe_plugin(spec) -> None:
     """A plugin controller's first step on a throwaway instance: wrong shapes and NaN fail here, before
     any output exists, rather than as a run that stops at step 1."""
     try:
-        probe = instantiate(spec.controller, np.random.default_rng(0), spec.dt, None)
+        probe = instantiate(spec.controller, np.random.default_rng(0), spec.nominal_dt, None)
         u = probe(np.zeros(3))
         probe.weights
     except PluginStepError as exc:
@@ -127,14 +134,14 @@ def assemble(spec: Spec, path: str = "auto") -> Experiment:
         _probe_plugin(spec)
         w0 = None
     try:
-        controller = instantiate(spec.controller, rng, spec.dt, w0)
+        controller = instantiate(spec.controller, rng, spec.nominal_dt, w0)
         reference_for(spec, 0, min(2, spec.steps))  # a plugin trajectory's first call, before any output
     except PluginStepError as exc:
         raise AssemblyError([("controller", str(exc))]) from None
     except PluginError as exc:
         raise AssemblyError(exc.lines) from None
     info = robot.info
-    plant = PlantSource(spec.disturbance, BuildContext(spec.seed, spec.dt, spec.steps, info.n_joints, info.base_joints))
+    plant = PlantSource(spec.disturbance, build_context(spec, info))
     can_compile = builtin and spec.backend == "analytic" and robot.geometry is not None
     if path == "auto":
         path = "compiled" if can_compile else "python"
@@ -161,16 +168,16 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
         g = exp.robot.geometry
         empty = loop.allocate_rows(0, info.n_joints, nw)  # compiles or loads the cache, not inside the timing
         with interrupts.deferred():
-            loop.compiled_block(q.copy(), np.zeros((0, 3)), 0, g, params, exp.controller, exp.plant.fixed,
-                                fresh_state(exp.plant.fixed), empty)
+            loop.compiled_block(q.copy(), np.zeros((0, 3)), np.zeros(0), 0, g, params, exp.controller,
+                                exp.plant.fixed, fresh_state(exp.plant.fixed), empty)
 
-        def block(x_ref, k_first, plant, rows):
-            return loop.compiled_block(q, x_ref, k_first, g, params, exp.controller, plant, plant_state, rows)
+        def block(x_ref, dts, k_first, plant, rows):
+            return loop.compiled_block(q, x_ref, dts, k_first, g, params, exp.controller, plant, plant_state, rows)
     else:
         kin = exp.robot.kinematics(spec.backend)
 
-        def block(x_ref, k_first, plant, rows):
-            return loop.python_block(kin, q, x_ref, k_first, params, exp.controller, plant, plant_state,
+        def block(x_ref, dts, k_first, plant, rows):
+            return loop.python_block(kin, q, x_ref, dts, k_first, params, exp.controller, plant, plant_state,
                                      not disturbed, rows)
     final = exp.initial_weights
     for k_first in range(0, n, block_steps):
@@ -183,7 +190,8 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
             x_ref, failure = np.zeros((0, 3)), "; ".join(f"{f}: {m}" for f, m in exc.lines)
         rows = loop.allocate_rows(len(x_ref), info.n_joints, nw)
         start = time.perf_counter()
-        done, reason, message = block(x_ref, k_first, exp.plant.block(len(x_ref)), rows)
+        dts = timing.step_lengths(spec.timing, spec.dt, k_first, len(x_ref))
+        done, reason, message = block(x_ref, dts, k_first, exp.plant.block(len(x_ref)), rows)
         if failure:
             reason, message = loop.FAILED, failure
         wall = time.perf_counter() - start

@@ -191,12 +191,16 @@ def kinds_markdown() -> str:
     from neuralpd_cli.trajectories.registry import BUILTIN as TRAJECTORIES
 
     def params(model) -> str:
-        def text(default, required):
+        special = getattr(model, "DEFAULT_TEXT", {})  # what a None default means, where it is not the robot's
+
+        def text(name, default, required):
             if required:
                 return "(required)"
-            return "(the robot's)" if default is None else json.dumps(default, separators=(", ", ": "))
+            if default is None:
+                return special.get(name, "(the robot's)")
+            return json.dumps(default, separators=(", ", ": "))
 
-        return ", ".join(f"`{name}` {text(default, required)}" for name, default, required in defaults(model))
+        return ", ".join(f"`{name}` {text(name, default, required)}" for name, default, required in defaults(model))
 
     out = []
     for title, modules in (("controller.kind", CONTROLLERS), ("disturbance[].kind", DISTURBANCES),

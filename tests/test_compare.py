@@ -9,7 +9,8 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import require_shared_data
-from neuralpd_cli import metrics, robot_logs
+from neuralpd_cli import metrics
+from neuralpd_cli.realrobot import logs as robot_logs
 from neuralpd_cli.analysis.alignment import paper_errors
 from neuralpd_cli.analysis.compare import compare, markdown
 from neuralpd_cli.cli import app

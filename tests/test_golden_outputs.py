@@ -25,13 +25,19 @@ GOLDEN = Path(__file__).parent / "golden"
 MAIN = GOLDEN / "main"
 EXPORT_SHA256 = {name: files["export.csv"] for name, files in json.loads((GOLDEN / "sha256.json").read_text()).items()}
 TOPICS_SHA256 = json.loads((GOLDEN / "topics.sha256.json").read_text())
-ADDED_KEYS = [("output", "max_log_bytes")]  # spec keys added since main
+ADDED_KEYS = [("output", "max_log_bytes"), (None, "timing")]  # spec keys added since main
 ADDED_COLUMNS = {"e_x", "e_y", "e_z"}  # export columns added since main
+
+
+ADDED_MODEL_KEYS = {"delay": ("seconds",)}  # disturbance keys added since main
 
 
 def without_added_keys(config: dict) -> dict:
     for section, key in ADDED_KEYS:
-        config.get(section, {}).pop(key, None)
+        (config if section is None else config.get(section, {})).pop(key, None)
+    for model in config.get("disturbance", []):
+        for key in ADDED_MODEL_KEYS.get(model["kind"], ()):
+            model.pop(key, None)
     return config
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import require_shared_data
-from neuralpd_cli import robot_logs
+from neuralpd_cli.realrobot import logs as robot_logs
 from neuralpd_cli.experiment import simulate_spec
 from neuralpd_cli.realrobot.controllers import commanded_velocity, recover_pid
 from neuralpd_cli.robots import analytic, youbot

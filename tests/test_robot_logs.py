@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import require_shared_data
-from neuralpd_cli import robot_logs
+from neuralpd_cli.realrobot import logs as robot_logs
 from neuralpd_cli.robots import analytic, youbot
 
 

@@ -23,14 +23,18 @@ class Spec(Strict):
         return [] if robot.base_joints == 3 else ["a rough floor needs a mobile base (robot.base: holonomic)"]
 
 
-def _ou_unit(w: np.ndarray, a: float, previous: np.ndarray | None) -> np.ndarray:
+def _ou_unit(w: np.ndarray, a, previous: np.ndarray | None) -> np.ndarray:
     """The unit-variance OU recursion d_k = a d_{k-1} + sqrt(1 - a^2) w_k over the rows of w, continuing
-    from `previous` (the last row before them), or starting at d_1 = w_1."""
+    from `previous` (the last row before them), or starting at d_1 = w_1. a is one number, or one per
+    row (a logged timing's steps)."""
     d = np.empty_like(w)
-    scale = np.sqrt(1.0 - a * a)
+    per_row = np.ndim(a) > 0
+    scale = np.sqrt(1.0 - np.asarray(a) * a)
     for k in range(len(w)):
         if k == 0 and previous is None:
             d[0] = w[0]
+        elif per_row:
+            d[k] = a[k] * (d[k - 1] if k else previous) + scale[k] * w[k]
         else:
             d[k] = a * (d[k - 1] if k else previous) + scale * w[k]
     return d
@@ -54,12 +58,13 @@ class Sequence:
 
     def __init__(self, m: Spec, ctx):
         self.rng = seeding.stream(ctx.seed, "disturbance.floor")
-        self.std, self.a = np.asarray(m.std), np.exp(-ctx.dt / m.tau)
+        self.std, self.a, self.tau = np.asarray(m.std), np.exp(-ctx.dt / m.tau), m.tau
         self.previous = None  # the last unit-variance sample drawn
 
-    def draw(self, n: int) -> np.ndarray:
-        """(n, 3) the next n steps' perturbation (m/s, m/s, rad/s)."""
-        d = _ou_unit(self.rng.standard_normal((n, len(self.std))), self.a, self.previous)
+    def draw(self, n: int, dts: np.ndarray | None = None) -> np.ndarray:
+        """(n, 3) the next n steps' perturbation (m/s, m/s, rad/s); dts: their lengths on a logged timing."""
+        a = self.a if dts is None else np.exp(-np.asarray(dts) / self.tau)
+        d = _ou_unit(self.rng.standard_normal((n, len(self.std))), a, self.previous)
         if n:
             self.previous = d[-1]
         return d * self.std

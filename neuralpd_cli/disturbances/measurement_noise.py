@@ -34,6 +34,6 @@ class Sequence:
         self.rng = seeding.stream(ctx.seed, "disturbance.measurement_noise")
         self.std = np.asarray(m.std)
 
-    def draw(self, n: int) -> np.ndarray:
+    def draw(self, n: int, dts: np.ndarray | None = None) -> np.ndarray:
         """(n, 3) m, the next n steps' noise."""
         return self.rng.standard_normal((n, 3)) * self.std

@@ -1,6 +1,6 @@
 """The disturbance models and the plant step that chains them.
 
-The command passes, in order: delay, saturation, actuator, floor; then the Euler step; then the joint
+The command passes, in order: delay, saturation, actuator, base frame, floor; then the Euler step; then the joint
 position limits. Measurement noise is added to the position the controllers see. Without a model
 every stage is an exact identity, so undisturbed runs are bit for bit what they were.
 
@@ -14,9 +14,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from neuralpd_cli.disturbances import actuator, delay, floor, joint_limits, measurement_noise, saturation
+from neuralpd_cli.disturbances import actuator, base_frame, delay, floor, joint_limits, measurement_noise, saturation
 
-MODELS = (measurement_noise, floor, actuator, delay, saturation, joint_limits)
+MODELS = (measurement_noise, floor, actuator, delay, saturation, joint_limits, base_frame)
 BY_KIND = {m.KIND: m for m in MODELS}
 LOGS_LIMITS = ("saturation", "joint_limits")  # models whose steps at a limit are logged
 
@@ -25,10 +25,12 @@ class Plant(NamedTuple):
     """The models' parameters as the compiled plant step takes them."""
 
     noise: np.ndarray  # (N, 3) m, measurement noise per step
-    delay: int  # steps; 0 for none
+    delay: np.ndarray  # (1, n) steps behind per joint, or (N, n) per step (a logged timing)
+    delay_depth: int  # the delay line's length; 0 for no delay
     speed_limit: np.ndarray  # (n,) |qdot| limits, inf where unlimited
-    lag: float  # a = exp(-dt / tau), 0 for no lag
+    lag: np.ndarray  # (1, n) a = exp(-dt / tau) per joint (0 for no lag), or (N, n) per step (a logged timing)
     gain: np.ndarray  # (n,) actuator gains
+    base_frame: bool  # the base's x, y commands are in its own frame
     floor: np.ndarray  # (N, 3) base velocity perturbation per step ((N, 0) without a mobile base)
     lower: np.ndarray  # (n,) joint position limits, -inf where none
     upper: np.ndarray  # (n,)
@@ -42,10 +44,23 @@ class PlantState(NamedTuple):
 @dataclass(frozen=True)
 class BuildContext:
     seed: int
-    dt: float
+    dt: float  # the fixed step; on a logged timing its median
     steps: int
     n_joints: int
     base_joints: int
+    times: np.ndarray | None = None  # (steps,) a logged timing's step times (s); None for a fixed dt
+    dts: np.ndarray | None = None  # (steps,) its steps (s)
+
+
+def per_step(a: np.ndarray, k_first: int, n: int) -> np.ndarray:
+    """Rows k_first .. k_first + n of a per-step parameter, or its one row when it is constant."""
+    return a if len(a) == 1 else a[k_first:k_first + n]
+
+
+@njit(cache=True)
+def row(a, k):
+    """Row k of a per-step parameter block, or its one row when it is constant."""
+    return a[0] if a.shape[0] == 1 else a[k]
 
 
 class PlantSource:
@@ -56,7 +71,8 @@ class PlantSource:
     def __init__(self, models: list, ctx: BuildContext):
         n, inf = ctx.n_joints, np.full(ctx.n_joints, np.inf)
         self.floor_columns = 3 if ctx.base_joints == 3 else 0
-        fields = dict(noise=np.zeros((0, 3)), delay=0, speed_limit=inf.copy(), lag=0.0, gain=np.ones(n),
+        fields = dict(noise=np.zeros((0, 3)), delay=np.zeros((1, n), dtype=np.int64), delay_depth=0,
+                      speed_limit=inf.copy(), lag=np.zeros((1, n)), gain=np.ones(n), base_frame=False,
                       floor=np.zeros((0, self.floor_columns)), lower=-inf, upper=inf.copy())
         self.sequences = []
         for m in models:
@@ -64,13 +80,21 @@ class PlantSource:
             fields.update(module.build(m, ctx))
             if hasattr(module, "Sequence"):
                 self.sequences.append(module.Sequence(m, ctx))
-        self.fixed = Plant(**fields)
+        self.tau = fields.pop("tau", None)
+        self.dts, self.k = ctx.dts, 0
+        self.whole_delay = fields["delay"]
+        self.fixed = Plant(**fields)._replace(delay=self.whole_delay[:1])
 
     def block(self, n: int) -> Plant:
         """The Plant of the next n steps."""
-        drawn = {"noise": np.zeros((n, 3)), "floor": np.zeros((n, self.floor_columns))}
+        k_first, self.k = self.k, self.k + n
+        dts = None if self.dts is None else self.dts[k_first:k_first + n]
+        drawn = {"noise": np.zeros((n, 3)), "floor": np.zeros((n, self.floor_columns)),
+                 "delay": per_step(self.whole_delay, k_first, n)}
         for sequence in self.sequences:
-            drawn[sequence.field] = sequence.draw(n)
+            drawn[sequence.field] = sequence.draw(n, dts)
+        if dts is not None and self.tau is not None and n:  # the lag over each logged step
+            drawn["lag"] = actuator.lag_factors(dts, self.tau)
         return self.fixed._replace(**drawn)
 
 
@@ -81,7 +105,7 @@ def build_plant(models: list, ctx: BuildContext) -> Plant:
 
 def fresh_state(plant: Plant) -> PlantState:
     n = plant.gain.shape[0]
-    return PlantState(np.zeros((max(plant.delay, 1), n)), np.zeros(n))
+    return PlantState(np.zeros((max(plant.delay_depth, 1), n)), np.zeros(n))
 
 
 @njit(cache=True)
@@ -94,10 +118,12 @@ def plant_step(k, i_block, q, qdot_cmd, dt, plant, state, applied, saturated, at
     """
     for i in range(q.shape[0]):
         applied[i] = qdot_cmd[i]
-    if plant.delay > 0:
-        delay.stage(k, applied, plant.delay, state.buffer)
+    if plant.delay_depth > 0:
+        delay.stage(k, applied, row(plant.delay, i_block), state.buffer)
     saturation.stage(applied, plant.speed_limit, saturated)
-    actuator.stage(applied, plant.lag, plant.gain, state.v)
+    actuator.stage(applied, row(plant.lag, i_block), plant.gain, state.v)
+    if plant.base_frame:
+        base_frame.stage(applied, q)
     floor.stage(i_block, applied, plant.floor)
     for i in range(q.shape[0]):
         q[i] += dt * applied[i]

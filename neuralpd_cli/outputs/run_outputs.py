@@ -21,14 +21,14 @@ class RunOutputs:
         if spec.output.mcap:
             meta = {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}}
             self.log = mcap_log.LogWriter(directory / "log.mcap", meta, n_joints, n_weights, disturbed, limits, robot,
-                                          tf_stride=mcap_log.stride_for_dt(spec.dt, mcap_log.TF_RATE),
+                                          tf_stride=mcap_log.stride_for_dt(spec.nominal_dt, mcap_log.TF_RATE),
                                           weight_names=weight_names)
         if spec.output.rerun:
             from neuralpd_cli.outputs.recording import VIEW_RATE, RecordingWriter
 
             self.recording = RecordingWriter(directory / "recording.rrd", robot, spec.name,
                                              f"{spec.name}-seed-{spec.seed}", robot.info.joint_names, weight_names,
-                                             mcap_log.stride_for_dt(spec.dt, VIEW_RATE))
+                                             mcap_log.stride_for_dt(spec.nominal_dt, VIEW_RATE))
         self.steps, self.loop_wall_s = 0, 0.0
         self.saturated = np.zeros(n_joints, dtype=np.int64) if limits else None
         self.at_limit = np.zeros(n_joints, dtype=np.int64) if limits else None

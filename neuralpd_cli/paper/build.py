@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd_cli import metrics, robot_logs
+from neuralpd_cli import metrics
+from neuralpd_cli.realrobot import logs as robot_logs
 from neuralpd_cli.analysis import figures
 from neuralpd_cli.analysis.alignment import paper_errors
 from neuralpd_cli.analysis.runs import load_run

@@ -43,3 +43,34 @@ def recover_pid(e: np.ndarray, u: np.ndarray) -> PIDFit:
         gains[a] = coef
         explained[a] = 1.0 - residual.var() / u[:, a].var() if u[:, a].var() > 0 else 1.0
     return PIDFit(gains[:, 0], gains[:, 1], gains[:, 2], explained)
+
+
+def recover_snpd_weights(e: np.ndarray, u: np.ndarray, alpha: float = 1.0, window: int = 101) -> np.ndarray:
+    """An SNPD's weights over time from its log: u = alpha tanh(w_p e_k + w_d (e_k - e_{k-1})), so
+    atanh(u / alpha) is linear in the two weights; a least-squares fit over a centred window of samples
+    per axis. Returns (N, 3, 2) (w_p, w_d), NaN where the window is too short or degenerate.
+
+    The EKF changes the weights every sample, so a window trades time resolution for noise; u at the
+    saturation (|u| = alpha) carries no information and is left out."""
+    e, u = np.asarray(e, dtype=np.float64), np.asarray(u, dtype=np.float64)
+    n = len(e)
+    ratio = u / alpha
+    usable = np.abs(ratio) < 1 - 1e-9
+    v = np.arctanh(np.where(usable, ratio, 0.0))
+    de = np.diff(e, axis=0, prepend=np.zeros((1, 3)))
+    out = np.full((n, 3, 2), np.nan)
+    half = window // 2
+    for a in range(3):
+        m = usable[:, a].astype(np.float64)
+        x1, x2, y = e[:, a] * m, de[:, a] * m, v[:, a] * m
+        # windowed sums by cumulative sums: the normal equations of each window
+        sums = [np.concatenate([[0.0], np.cumsum(s)]) for s in (x1 * x1, x1 * x2, x2 * x2, x1 * y, x2 * y, m)]
+        lo = np.clip(np.arange(n) - half, 0, n)
+        hi = np.clip(np.arange(n) + half + 1, 0, n)
+        s11, s12, s22, s1y, s2y, count = (c[hi] - c[lo] for c in sums)
+        det = s11 * s22 - s12 * s12
+        ok = (count >= 3) & (det > 1e-12 * np.maximum(s11 * s22, 1e-300))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[:, a, 0] = np.where(ok, (s22 * s1y - s12 * s2y) / det, np.nan)
+            out[:, a, 1] = np.where(ok, (s11 * s2y - s12 * s1y) / det, np.nan)
+    return out

@@ -1,5 +1,6 @@
 """The closed loop of reference.md. Steps k = 1..N, t_k = k dt; at each step:
-x = FK(q); e = x_r(t_k) - x; u = controller(e); qdot = J+ u + k0 (I - J+ J) grad m(q); q <- q + dt qdot,
+x = FK(q); e = x_r(t_k) - x; u = controller(e); qdot = J+ u + k0 (I - J+ J) grad m(q); q <- q + dt_k qdot
+(dt_k = dt, or a logged timing's t_{k+1} - t_k: simulation/timing.py),
 with the spec's disturbance models (disturbances/) between the measurement, the command and the joints.
 
 Two paths compute it: `_compiled_loop` (numba, the youBot's closed form, the fast path) and
@@ -25,7 +26,7 @@ REASONS = {NON_FINITE: "non-finite state", TOO_FAST: "joint speed above divergen
 
 
 class LoopParams(NamedTuple):
-    dt: float  # s
+    dt: float  # s, the fixed step (the steps themselves come with each block)
     k0: float  # null-space gain
     exact_gradient: bool  # the text's dm/dq instead of central differences
     gradient_step: float  # central-difference width
@@ -67,9 +68,10 @@ def _check(u, qdot, max_joint_speed):
 
 
 @njit(cache=True)
-def _compiled_loop(q, x_ref, k_first, g, loop, ctrl, plant, plant_state, rows):
-    """Fill rows for the steps of x_ref (block-local k, run step k_first + k; the plant's sequences are
-    the block's); q, the controller's and the plant's state carry over. Returns (steps completed, reason)."""
+def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows):
+    """Fill rows for the steps of x_ref, each dts[k] long (block-local k, run step k_first + k; the plant's
+    sequences are the block's); q, the controller's and the plant's state carry over. Returns (steps
+    completed, reason)."""
     e = np.empty(3)
     u = np.empty(3)
     # the bundles' fields taken out once: each access inside the loop would cost a refcount pair
@@ -100,11 +102,11 @@ def _compiled_loop(q, x_ref, k_first, g, loop, ctrl, plant, plant_state, rows):
         for a in range(3):
             for i in range(nw):
                 W[k, a, i] = state[a, w_at + i]
-        plant_step(k_first + k, k, q, qdot, dt, plant, plant_state, QA[k], SAT[k], LIM[k])
+        plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, QA[k], SAT[k], LIM[k])
     return x_ref.shape[0], OK
 
 
-def _python_loop(kin, q, x_ref, k_first, loop: LoopParams, controller, plant: Plant, plant_state: PlantState,
+def _python_loop(kin, q, x_ref, dts, k_first, loop: LoopParams, controller, plant: Plant, plant_state: PlantState,
                  identity: bool, rows: Rows):
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message)."""
     for k in range(x_ref.shape[0]):
@@ -128,10 +130,10 @@ def _python_loop(kin, q, x_ref, k_first, loop: LoopParams, controller, plant: Pl
         except PluginStepError as exc:
             return k, FAILED, f"controller: {exc}"
         if identity:  # the same arithmetic as plant_step with no model, without a compiled call per step
-            q += loop.dt * qdot
+            q += dts[k] * qdot
             rows.qdot_applied[k] = qdot
         else:
-            plant_step(k_first + k, k, q, qdot, loop.dt, plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
+            plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
                        rows.at_limit[k])
     return x_ref.shape[0], OK, None
 
@@ -143,12 +145,12 @@ def allocate_rows(steps: int, n_joints: int, n_weights: int) -> Rows:
                 z((steps, n_joints), dtype=np.bool_))
 
 
-def compiled_block(q, x_ref, k_first, g, loop, controller, plant, plant_state, rows):
+def compiled_block(q, x_ref, dts, k_first, g, loop, controller, plant, plant_state, rows):
     """One block on the compiled path (a built-in controller on the youBot's closed form)."""
     ctrl = ControllerArrays(controller.kind, controller.params, controller.state, controller.weights_at)
-    done, reason = _compiled_loop(q, x_ref, k_first, g, loop, ctrl, plant, plant_state, rows)
+    done, reason = _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
     return done, reason, REASONS.get(reason)
 
 
-def python_block(kin, q, x_ref, k_first, loop, controller, plant, plant_state, identity, rows):
-    return _python_loop(kin, q, x_ref, k_first, loop, controller, plant, plant_state, identity, rows)
+def python_block(kin, q, x_ref, dts, k_first, loop, controller, plant, plant_state, identity, rows):
+    return _python_loop(kin, q, x_ref, dts, k_first, loop, controller, plant, plant_state, identity, rows)

@@ -11,6 +11,7 @@ from neuralpd_cli.controllers import plugin as controller_plugin
 from neuralpd_cli.controllers.registry import BUILTIN as CONTROLLERS
 from neuralpd_cli.disturbances.registry import MODELS as DISTURBANCES
 from neuralpd_cli.robots.registry import SPECS as ROBOTS
+from neuralpd_cli.simulation.timing import FixedTiming, LogTiming
 from neuralpd_cli.spec.types import Positive, Strict
 from neuralpd_cli.trajectories import plugin as trajectory_plugin
 from neuralpd_cli.trajectories.registry import BUILTIN as TRAJECTORIES
@@ -73,6 +74,8 @@ class Spec(Strict):
                       description="run directory suffix: letters, digits, _ . - (at most 100)")
     seed: int = Field(0, ge=0, description="every random draw comes from this")
     duration: Positive = 60.0
+    timing: _union([FixedTiming, LogTiming], "kind") = Field(
+        default_factory=FixedTiming, description="fixed: a step every dt; log: at a logged run's sample times")
     dt: Positive = 0.001
     robot: Robot = Field(default_factory=lambda: ROBOTS[0](), description="youbot (default) or urdf")
     backend: Literal["analytic", "pinocchio"] | None = Field(
@@ -86,14 +89,33 @@ class Spec(Strict):
 
     @property
     def steps(self) -> int:
+        if self.timing.kind == "log":
+            return self.timing.steps(self.duration)
         return int(round(self.duration / self.dt))
 
-    # Field validators run in declaration order, so duration is already in info.data here.
+    @property
+    def nominal_dt(self) -> float:
+        """dt, or a logged timing's median step."""
+        from neuralpd_cli.simulation.timing import nominal_dt
+
+        return nominal_dt(self.timing, self.dt)
+
+    # Field validators run in declaration order, so duration and timing are already in info.data here.
+    @field_validator("timing")
+    @classmethod
+    def _log_covers_duration(cls, timing, info: ValidationInfo):
+        duration = info.data.get("duration")
+        if timing.kind == "log" and duration is not None and duration > timing.last_time + 1e-9:
+            raise ValueError(f"duration {duration:g} s is past the last sample of {timing.path} "
+                             f"(t = {timing.last_time:g} s)")
+        return timing
+
     @field_validator("dt")
     @classmethod
     def _whole_steps(cls, dt: float, info: ValidationInfo):
         duration = info.data.get("duration")
-        if duration is not None:
+        timing = info.data.get("timing")
+        if duration is not None and (timing is None or timing.kind == "fixed"):
             n = duration / dt
             if n > MAX_STEPS:
                 raise ValueError(f"duration / dt = {n:.3g} steps, more than the {MAX_STEPS:.0e} a run may take")
@@ -116,7 +138,7 @@ class Spec(Strict):
     @classmethod
     def _csv_covers_duration(cls, trajectory, info: ValidationInfo):
         duration = info.data.get("duration")
-        if trajectory.kind == "csv" and duration is not None:
+        if trajectory.kind in ("csv", "log") and duration is not None:
             last = trajectory.last_time
             if duration > last + 1e-12:
                 raise ValueError(f"duration {duration:g} s is past the last time in {trajectory.path} ({last:g} s)")

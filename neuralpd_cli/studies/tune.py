@@ -236,7 +236,7 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
                 trial = study.ask()
                 params = suggest(trial, tune)
                 spec = build_spec(tune, base, base_dir, params, f"{path}: trial {trial.number}")
-                every = (max(SEGMENT_STEPS_MIN, int(round(tune.pruner.every / spec.dt)))
+                every = (max(SEGMENT_STEPS_MIN, int(round(tune.pruner.every / spec.nominal_dt)))
                          if tune.pruner is not None and tune.pruner.kind != "none" else None)
                 specs = tuple(spec.model_copy(update={"seed": s}) for s in seeds_of(spec))
                 batch.append((trial, TrialTask(url, tune.name, trial._trial_id, specs, tune.objective, every)))

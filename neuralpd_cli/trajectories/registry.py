@@ -3,9 +3,9 @@ here; user kinds come from plugins."""
 
 import numpy as np
 
-from neuralpd_cli.trajectories import circle, csv_table, line, plugin, rose, sinusoid, trapezoid, zsine
+from neuralpd_cli.trajectories import circle, csv_table, line, logged, plugin, rose, sinusoid, trapezoid, zsine
 
-BUILTIN = (circle, rose, trapezoid, sinusoid, line, zsine, csv_table)
+BUILTIN = (circle, rose, trapezoid, sinusoid, line, zsine, csv_table, logged)
 BY_KIND = {m.KIND: m for m in BUILTIN}
 
 

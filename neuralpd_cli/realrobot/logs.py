@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_LOGS = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "youbot-experiments"
+DEFAULT_LOGS = Path(__file__).resolve().parent.parent.parent.parent / "shared" / "data" / "youbot-experiments"
 FILES = {"t": 1, "x": 3, "xd": 3, "e": 3, "q": 8, "qp": 8}  # file stem -> rows
 
 
@@ -51,6 +51,9 @@ def _matrix(path: Path, rows: int) -> np.ndarray:
     return m.T  # samples along axis 0
 
 
+MIN_SAMPLES = 50  # fewer is not a run to identify, replay or time a loop by
+
+
 def read_run(folder: Path) -> RobotRun:
     folder = Path(folder)
     data = {stem: _matrix(folder / f"{stem}.dat", rows) for stem, rows in FILES.items()}
@@ -59,6 +62,58 @@ def read_run(folder: Path) -> RobotRun:
         if len(m) != n:
             raise LogError(f"{folder / (stem + '.dat')}: {len(m)} samples, but t.dat has {n}")
     return RobotRun(folder, data["t"][:, 0], data["x"], data["xd"], data["e"], data["q"], data["qp"])
+
+
+def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
+    """A logged run in either form: one of the authors' run folders (t.dat ...), or a neuralpd run
+    directory (its log.mcap: imported from their logs, or simulated, whose qdot is the command).
+    Checks what identification and replay need: the youBot's 8 joints, enough samples, increasing times."""
+    path = Path(path)
+    if (path / "t.dat").is_file():
+        run = read_run(path)
+        where = path / "t.dat"
+    elif (path / "log.mcap").is_file():
+        from neuralpd_cli.outputs import mcap_log
+
+        where = path / "log.mcap"
+        try:
+            trace = mcap_log.read_log(where)
+        except mcap_log.LogReadError as exc:
+            raise LogError(str(exc)) from None
+        x = trace.x_measured if trace.x_measured is not None else trace.x
+        run = RobotRun(path, trace.t, x, trace.x_ref, trace.x_ref - x, trace.q, trace.qdot)
+    elif path.exists():
+        raise LogError(f"{path}: neither a run folder of the authors' logs (t.dat ...) nor a run directory (log.mcap)")
+    else:
+        raise LogError(f"{path}: no such file or directory")
+    if run.q.shape[1] != 8:
+        raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
+    if len(run.t) < min_samples:
+        raise LogError(f"{where}: {len(run.t)} samples, too short (at least {min_samples})")
+    if np.any(np.diff(run.t) <= 0):
+        k = int(np.argmax(np.diff(run.t) <= 0))
+        raise LogError(f"{where}: times do not increase (sample {k + 1}: {run.t[k]:g} s, then {run.t[k + 1]:g} s)")
+    return run
+
+
+def controller_of(path: Path) -> str:
+    """The controller kind that made a logged run: from its place in the authors' tree, or from the run
+    directory's run.json (imported) or config.yaml (simulated); 'unknown' when neither says."""
+    import json
+
+    import yaml
+
+    path = Path(path)
+    if (path / "t.dat").is_file():
+        return describe(path)["controller"]
+    try:
+        if (path / "config.yaml").is_file():
+            return str(yaml.safe_load((path / "config.yaml").read_text())["controller"]["kind"])
+        if (path / "run.json").is_file():
+            return str(json.loads((path / "run.json").read_text()).get("controller", "unknown"))
+    except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError):
+        pass
+    return "unknown"
 
 
 # --- importing into run directories ------------------------------------------------------------
@@ -80,6 +135,19 @@ def describe(folder: Path) -> dict[str, str]:
         match = re.fullmatch(r"Prueba_(\d+)", folder.name)
         trajectory = TRAJECTORY_NUMBERS.get(int(match.group(1)), "unknown") if match else "unknown"
     return {"controller": controller, "trajectory": trajectory}
+
+
+# The model test's three runs (README of the logs, Table 6): the floor and the load they ran on.
+MODEL_TEST_CONDITIONS = {"1": ("smooth", False), "2": ("rough", False), "3": ("rough", True)}
+
+
+def condition(folder: Path) -> tuple[str, bool]:
+    """(floor, loaded) of a run: the model test's tests 1-3 from their names, every other run smooth, unloaded."""
+    folder = Path(folder)
+    match = re.fullmatch(r"Prueba_\d+ test (\d+)", folder.name)
+    if folder.parent.name == "_Model test" and match and match.group(1) in MODEL_TEST_CONDITIONS:
+        return MODEL_TEST_CONDITIONS[match.group(1)]
+    return ("smooth", False)
 
 
 def run_name(folder: Path) -> str:

@@ -1,0 +1,152 @@
+"""Identifying the actuators from a log: each joint's delay, first-order lag and gain, fitted from the
+measured joint velocities against the commanded ones.
+
+The model is the one the simulation runs (disturbances/delay.py, actuator.py) on the log's own timing:
+the command reaching joint i at sample k is qp_i of the last sample j with t_j <= t_k - delay_i; the
+joint's velocity follows v_k = a_k v_{k-1} + (1 - a_k) gain c_k, a_k = exp(-(t_{k+1} - t_k) / tau); and
+q_{k+1} = q_k + (t_{k+1} - t_k) v_k. So the measured velocity over a step, (q_{k+1} - q_k) / (t_{k+1} - t_k),
+is v_k, and a run that neuralpd simulated with those models gives them back.
+
+The fit: for each delay on a grid, the gain is linear least squares and the time constant a 1-D
+bounded search; the best delay is refined on a finer grid around it.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from neuralpd_cli.disturbances.delay import steps_behind
+
+MAX_DELAY = 0.3  # s: the search range of the delay
+MAX_TAU = 2.0  # s: the search range of the time constant
+DELAY_GRID = 0.002  # s: the coarse grid, refined to DELAY_GRID / 20 around the best
+
+
+@dataclass
+class Segment:
+    """One run's data for one joint: what the fit compares."""
+    t: np.ndarray  # (N,) sample times
+    dt: np.ndarray  # (N - 1,) steps t_{k+1} - t_k
+    command: np.ndarray  # (N - 1,) commanded velocity qp_k
+    measured: np.ndarray  # (N - 1,) (q_{k+1} - q_k) / dt_k
+
+
+def segments(run, joint: int, base_frame: bool = False) -> Segment:
+    """One joint of a run; with base_frame, the base's x and y velocities are measured in the base's own
+    frame, R(-theta_b) times the world-frame differences (what disturbances/base_frame.py undoes)."""
+    dt = np.diff(run.t)
+    measured = np.diff(run.q[:, joint]) / dt
+    if base_frame and joint in (0, 1):
+        vx, vy = np.diff(run.q[:, 0]) / dt, np.diff(run.q[:, 1]) / dt
+        th = run.q[:-1, 2]
+        measured = np.cos(th) * vx + np.sin(th) * vy if joint == 0 else -np.sin(th) * vx + np.cos(th) * vy
+    return Segment(run.t, dt, run.qp[:-1, joint], measured)
+
+
+@njit(cache=True)
+def lag_response(c, dt, tau, out):
+    """out_k = a_k out_{k-1} + (1 - a_k) c_k, out_{-1} = 0, a_k = exp(-dt_k / tau) (tau 0: out = c)."""
+    v = 0.0
+    for k in range(c.shape[0]):
+        a = np.exp(-dt[k] / tau) if tau > 0 else 0.0
+        v = a * v + (1.0 - a) * c[k]
+        out[k] = v
+    return out
+
+
+def delayed(seg: Segment, delay: float) -> np.ndarray:
+    """The command reaching the joint at each step: qp of the last sample at or before t_k - delay."""
+    behind = steps_behind(seg.t[:-1], np.array([delay]))[:, 0]
+    j = np.arange(len(seg.command)) - behind
+    return np.where(j >= 0, seg.command[np.maximum(j, 0)], 0.0)
+
+
+def unit_response(seg: Segment, delay: float, tau: float) -> np.ndarray:
+    return lag_response(delayed(seg, delay), seg.dt, tau, np.empty(len(seg.command)))
+
+
+@njit(cache=True)
+def _accumulate(command, measured, dt, sources, taus, ym, yy):
+    """For each delay d (the source sample of each step in sources[d], -1 before the run) and time
+    constant taus[j], add this run's sums of y m and y y, y the unit-gain response: over runs, the
+    least-squares gain is sum(ym) / sum(yy) and the squared error sum(mm) - sum(ym)^2 / sum(yy)."""
+    n = command.shape[0]
+    for j in range(taus.shape[0]):
+        tau = taus[j]
+        for d in range(sources.shape[0]):
+            v = 0.0
+            s_ym = 0.0
+            s_yy = 0.0
+            for k in range(n):
+                c = command[sources[d, k]] if sources[d, k] >= 0 else 0.0
+                a = np.exp(-dt[k] / tau) if tau > 0 else 0.0
+                v = a * v + (1.0 - a) * c
+                s_ym += v * measured[k]
+                s_yy += v * v
+            ym[d, j] += s_ym
+            yy[d, j] += s_yy
+
+
+def _sources(seg: Segment, delays: np.ndarray) -> np.ndarray:
+    """(D, N - 1) the sample whose command reaches the joint at each step, per delay (-1: none yet)."""
+    behind = steps_behind(seg.t[:-1], delays)  # (N - 1, D)
+    return (np.arange(len(seg.command))[:, None] - behind).T.copy()
+
+
+def _grid(segs: list[Segment], delays: np.ndarray, taus: np.ndarray):
+    """(gain, squared error) over the delay x tau grid, summed over the runs."""
+    ym, yy = np.zeros((len(delays), len(taus))), np.zeros((len(delays), len(taus)))
+    for s in segs:
+        _accumulate(s.command, s.measured, s.dt, _sources(s, delays), taus, ym, yy)
+    mm = sum(float(s.measured @ s.measured) for s in segs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gain = np.where(yy > 0, ym / yy, 0.0)
+        sse = np.where(yy > 0, mm - ym * ym / np.where(yy > 0, yy, 1.0), mm)
+    return gain, sse
+
+
+@dataclass
+class ActuatorFit:
+    delay: float  # s
+    tau: float  # s
+    gain: float
+    explained: float  # 1 - var(residual) / var(measured) over the runs fitted
+    excited: bool = True  # False: the joint was hardly commanded, nothing to fit (delay 0, tau 0, gain 1)
+
+
+MIN_COMMAND = 1e-4  # rad/s or m/s: a joint commanded less than this (RMS) is not identified
+
+
+def fit_actuator(segs: list[Segment]) -> ActuatorFit:
+    """The delay, lag time constant and gain that best map the commanded onto the measured velocities
+    of one joint over the given runs (least squares over all their samples): a coarse delay x tau grid,
+    then three finer grids around the best point."""
+    command = np.concatenate([s.command for s in segs])
+    if np.sqrt(np.mean(command**2)) < MIN_COMMAND:
+        return ActuatorFit(0.0, 0.0, 1.0, float("nan"), excited=False)
+    delays = np.arange(0.0, MAX_DELAY + 1e-12, 4 * DELAY_GRID)
+    taus = np.concatenate([[0.0], np.geomspace(1e-3, MAX_TAU, 30)])
+    width_d, ratio = 4 * DELAY_GRID, taus[2] / taus[1]
+    for _ in range(4):
+        gain, sse = _grid(segs, delays, taus)
+        i, j = np.unravel_index(np.argmin(sse), sse.shape)
+        best_d, best_tau = delays[i], taus[j]
+        width_d, ratio = width_d / 4, ratio ** 0.25
+        delays = np.clip(best_d + width_d * np.arange(-4, 5), 0.0, MAX_DELAY)
+        low = best_tau if best_tau > 0 else 1e-3
+        taus = np.concatenate([[0.0] if best_tau < 2e-3 else [], np.minimum(low * ratio ** np.arange(-4, 5), MAX_TAU)])
+    return ActuatorFit(float(best_d), float(best_tau), float(gain[i, j]),
+                       explained(segs, best_d, best_tau, float(gain[i, j])))
+
+
+def residuals(seg: Segment, fit: ActuatorFit) -> np.ndarray:
+    return seg.measured - fit.gain * unit_response(seg, fit.delay, fit.tau)
+
+
+def explained(segs: list[Segment], delay: float, tau: float, gain: float) -> float:
+    """The fraction of the measured velocities' variance the model explains, over the runs."""
+    fit = ActuatorFit(delay, tau, gain, np.nan)
+    r = np.concatenate([residuals(s, fit) for s in segs])
+    m = np.concatenate([s.measured for s in segs])
+    return float(1.0 - r.var() / m.var()) if m.var() > 0 else float("nan")
