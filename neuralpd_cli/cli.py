@@ -345,6 +345,41 @@ def replay(
 
 
 @app.command()
+def sim2real(
+    logs: Annotated[Optional[Path], typer.Option(
+        "--logs", help="folder holding `Experimental results` (or a tree of run folders); default $YOUBOT_LOGS, "
+                       "else ../shared/data/youbot-experiments")] = None,
+    out: Annotated[Path, typer.Option("--out", help="the report's directory (replaced whole when done)")] = Path(
+        "runs/sim2real"),
+    seeds: Annotated[int, typer.Option("--seeds", min=1, help="seeds per SNPD replay")] = 20,
+):
+    """Replay every real run under the ideal plant and under a plant identified on the other runs; report
+    measured against predicted RMS and MAD (report.md, report.html, prediction.csv, figures)."""
+    import sys
+    import time
+
+    from rich.console import Console
+
+    from neuralpd_cli.outputs.run_dir import RunDirError
+    from neuralpd_cli.realrobot import logs as robot_logs
+    from neuralpd_cli.realrobot.sim2real import build
+
+    logs = logs if logs is not None else robot_logs.logs_root()
+    console = Console(stderr=True)
+    start = time.perf_counter()
+    try:
+        with console.status("sim2real") as status:
+            progress = ((lambda msg: status.update(f"sim2real: {msg}")) if sys.stderr.isatty()
+                        else (lambda msg: typer.echo(f"sim2real: {msg}", err=True)))
+            build(logs, out, seeds, progress=progress)
+    except (robot_logs.LogError, RunDirError) as exc:
+        _fail([str(exc)])
+    except SpecError as exc:
+        _fail(exc.lines)
+    typer.echo(f"{out}: report.md, report.html in {time.perf_counter() - start:.0f} s")
+
+
+@app.command()
 def paper(
     only: Annotated[Optional[str], typer.Option(
         "--only", help="comma-separated targets among table2..table6 and figures (default: all)")] = None,

@@ -20,7 +20,8 @@ from neuralpd_cli.disturbances.delay import steps_behind
 
 MAX_DELAY = 0.3  # s: the search range of the delay
 MAX_TAU = 2.0  # s: the search range of the time constant
-DELAY_GRID = 0.002  # s: the coarse grid, refined to DELAY_GRID / 20 around the best
+DELAY_GRID = 0.002  # s: a quarter of the coarse grid's step
+REFINEMENTS = 8  # finer grids around the best point, each half the last: down to 0.03 ms and 0.1 % in tau
 
 
 @dataclass
@@ -113,27 +114,72 @@ class ActuatorFit:
     gain: float
     explained: float  # 1 - var(residual) / var(measured) over the runs fitted
     excited: bool = True  # False: the joint was hardly commanded, nothing to fit (delay 0, tau 0, gain 1)
+    limit: float = float("inf")  # |command| beyond which it is clipped (disturbances/saturation.py)
 
 
 MIN_COMMAND = 1e-4  # rad/s or m/s: a joint commanded less than this (RMS) is not identified
 
 
-def fit_actuator(segs: list[Segment]) -> ActuatorFit:
-    """The delay, lag time constant and gain that best map the commanded onto the measured velocities
-    of one joint over the given runs (least squares over all their samples): a coarse delay x tau grid,
-    then three finer grids around the best point."""
+def clipped(segs: list[Segment], limit: float) -> list[Segment]:
+    """The runs with their commands clipped to +-limit, as the saturation stage clips them."""
+    return [Segment(s.t, s.dt, np.clip(s.command, -limit, limit), s.measured) for s in segs]
+
+
+SATURATION_GAIN = 0.01  # explained variance a velocity limit must add to be part of the model
+LIMIT_ROUNDS = 6
+
+
+def fit_actuator(segs: list[Segment], saturation: bool = True) -> ActuatorFit:
+    """The delay, lag time constant, gain and (with saturation) velocity limit that best map the commanded
+    onto the measured velocities of one joint over the given runs (least squares over all their samples).
+
+    A limit is searched on the fit's own delay and lag (from the commands' 10th to their 99.9th
+    percentile, on three ever finer grids), kept when it explains SATURATION_GAIN more of the variance, and the
+    delay, lag and gain refitted under it, until the limit settles (at most LIMIT_ROUNDS times)."""
+    fit = _fit_linear(segs)
+    if not (saturation and fit.excited):
+        return fit
+    magnitudes = np.abs(np.concatenate([s.command for s in segs]))
+    def score(c):
+        return explained(clipped(segs, c), fit.delay, fit.tau, _gain(clipped(segs, c), fit.delay, fit.tau))
+
+    linear = fit.explained
+    for _ in range(LIMIT_ROUNDS):  # limit on this delay and lag, then delay, lag and gain under the limit
+        candidates = np.geomspace(*np.percentile(magnitudes, [10, 99.9]), 16)
+        for _ in range(3):  # the best of 16, then 16 between its neighbours, twice
+            best, limit = max((score(c), c) for c in candidates)
+            i = int(np.searchsorted(candidates, limit))
+            candidates = np.geomspace(candidates[max(i - 1, 0)], candidates[min(i + 1, len(candidates) - 1)], 16)
+        if best < linear + SATURATION_GAIN:
+            break
+        refit = _fit_linear(clipped(segs, limit))
+        converged = np.isfinite(fit.limit) and abs(limit / fit.limit - 1) < 1e-3
+        fit = ActuatorFit(refit.delay, refit.tau, refit.gain, refit.explained, True, float(limit))
+        if converged:
+            break
+    return fit
+
+
+def _gain(segs: list[Segment], delay: float, tau: float) -> float:
+    ys = [unit_response(s, delay, tau) for s in segs]
+    yy = sum(float(y @ y) for y in ys)
+    return sum(float(y @ s.measured) for y, s in zip(ys, segs)) / yy if yy > 0 else 0.0
+
+
+def _fit_linear(segs: list[Segment]) -> ActuatorFit:
+    """Delay, lag and gain: a coarse delay x tau grid, then REFINEMENTS finer grids around the best point."""
     command = np.concatenate([s.command for s in segs])
     if np.sqrt(np.mean(command**2)) < MIN_COMMAND:
         return ActuatorFit(0.0, 0.0, 1.0, float("nan"), excited=False)
     delays = np.arange(0.0, MAX_DELAY + 1e-12, 4 * DELAY_GRID)
     taus = np.concatenate([[0.0], np.geomspace(1e-3, MAX_TAU, 30)])
     width_d, ratio = 4 * DELAY_GRID, taus[2] / taus[1]
-    for _ in range(4):
+    for _ in range(REFINEMENTS + 1):
         gain, sse = _grid(segs, delays, taus)
         i, j = np.unravel_index(np.argmin(sse), sse.shape)
         best_d, best_tau = delays[i], taus[j]
-        width_d, ratio = width_d / 4, ratio ** 0.25
-        delays = np.clip(best_d + width_d * np.arange(-4, 5), 0.0, MAX_DELAY)
+        width_d, ratio = width_d / 2, np.sqrt(ratio)  # halving: the delay and the lag trade off along a valley
+        delays = np.unique(np.clip(best_d + width_d * np.arange(-4, 5), 0.0, MAX_DELAY))
         low = best_tau if best_tau > 0 else 1e-3
         taus = np.concatenate([[0.0] if best_tau < 2e-3 else [], np.minimum(low * ratio ** np.arange(-4, 5), MAX_TAU)])
     return ActuatorFit(float(best_d), float(best_tau), float(gain[i, j]),
@@ -141,12 +187,14 @@ def fit_actuator(segs: list[Segment]) -> ActuatorFit:
 
 
 def residuals(seg: Segment, fit: ActuatorFit) -> np.ndarray:
+    if np.isfinite(fit.limit):
+        seg = clipped([seg], fit.limit)[0]
     return seg.measured - fit.gain * unit_response(seg, fit.delay, fit.tau)
 
 
-def explained(segs: list[Segment], delay: float, tau: float, gain: float) -> float:
+def explained(segs: list[Segment], delay: float, tau: float, gain: float, limit: float = float("inf")) -> float:
     """The fraction of the measured velocities' variance the model explains, over the runs."""
-    fit = ActuatorFit(delay, tau, gain, np.nan)
+    fit = ActuatorFit(delay, tau, gain, np.nan, limit=limit)
     r = np.concatenate([residuals(s, fit) for s in segs])
     m = np.concatenate([s.measured for s in segs])
     return float(1.0 - r.var() / m.var()) if m.var() > 0 else float("nan")

@@ -41,8 +41,13 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     result = identify.identify(fitted, held)
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
         identify.write(staging, result)
+        models = identify.plant_models(result)
+        lines = ["run,joint,rms_ideal,rms_identified"]  # the logged qp through each plant, open loop
+        for r in held or fitted:
+            ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, models)
+            lines += [f'"{r.name}",{j},{a!r},{b!r}' for j, a, b in zip(identify.JOINTS, ideal, identified)]
+        (staging / "open_loop.csv").write_text("\n".join(lines) + "\n")
         if figures_too:
-            models = identify.plant_models(result)
             by_name = {r.name: r for r in [*fitted, *held]}
             for name, (t, w) in result.weights.items():
                 figures.weights(staging / "figures" / f"weights-{_safe(name)}", t, w,

@@ -189,7 +189,7 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = ()) -> Identific
         held = None
         if hold_out and fit.excited:
             held = actuators.explained([actuators.segments(r.run, j, base_frame) for r in hold_out], fit.delay,
-                                       fit.tau, fit.gain)
+                                       fit.tau, fit.gain, fit.limit)
         joints.append(JointResult(name, fit, held))
     load = []
     loaded = [r for r in runs if r.loaded]
@@ -217,6 +217,9 @@ def plant_models(ident: Identification) -> list[dict]:
     fits = [j.fit for j in ident.joints]
     models = [{"kind": "delay", "seconds": [round(f.delay, 6) for f in fits]},
               {"kind": "actuator", "tau": [round(f.tau, 6) for f in fits], "gain": [round(f.gain, 6) for f in fits]}]
+    if any(np.isfinite(f.limit) for f in fits):
+        models.append({"kind": "saturation", "max_speed": [round(f.limit, 6) if np.isfinite(f.limit) else limit
+                                                           for f, limit in zip(fits, youbot.MAX_SPEED)]})
     if ident.base_frame:
         models.append({"kind": "base_frame"})
     if ident.floor and any(f.std > 0 for f in ident.floor):
@@ -242,7 +245,9 @@ def identification_rows(ident: Identification) -> list[list[str]]:
     for j in ident.joints:
         f = j.fit
         note = fitted if f.excited else f"{fitted} (not commanded: not identified)"
-        for parameter, value, unit in (("delay", f.delay, "s"), ("tau", f.tau, "s"), ("gain", f.gain, "")):
+        limit = f.limit if np.isfinite(f.limit) else None
+        for parameter, value, unit in (("delay", f.delay, "s"), ("tau", f.tau, "s"), ("gain", f.gain, ""),
+                                       ("limit", limit, UNITS.get(j.joint, "rad/s"))):
             rows.append([parameter, j.joint, _g(value), unit, _g(f.explained), _g(j.held_out), note])
     fl_runs = ";".join(ident.rough)
     for fl in ident.floor:
@@ -275,18 +280,21 @@ def markdown(ident: Identification) -> str:
     """identification.md: the plant and the controllers, as tables, with where each number came from."""
     out = ["# Identification", "", f"Fitted on: {', '.join(ident.fitted)}.",
            f"Held out: {', '.join(ident.held_out) or 'none'}.", "",
-           "Model (what the simulation runs, `disturbances/delay.py` and `actuator.py`, on the log's own times): the "
-           "command reaches joint i `delay` seconds late and its velocity follows it through a first-order lag of "
-           "time constant `tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities "
-           "(differences of q over the logged steps) against that response to the commanded qp.", "",
-           "| joint | delay (s) | tau (s) | gain | explained | held-out explained |", "|---|---|---|---|---|---|"]
+           "Model (what the simulation runs, `disturbances/delay.py`, `saturation.py` and `actuator.py`, on the log's "
+           "own times): the command reaches joint i `delay` seconds late, is clipped to +-`limit` (where a limit "
+           "explains the data better) and the joint's velocity follows it through a first-order lag of time constant "
+           "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
+           "q over the logged steps) against that response to the commanded qp.", "",
+           "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained |",
+           "|---|---|---|---|---|---|---|"]
     for j in ident.joints:
         f = j.fit
         if not f.excited:
-            out.append(f"| {j.joint} | - | - | - | not commanded | - |")
+            out.append(f"| {j.joint} | - | - | - | - | not commanded | - |")
             continue
         held = "-" if j.held_out is None else f"{j.held_out:.3f}"
-        out.append(f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {f.explained:.3f} | {held} |")
+        limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
+        out.append(f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} |")
     if ident.frame_explained:
         (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
         chosen = "its own frame" if ident.base_frame else "the world frame"

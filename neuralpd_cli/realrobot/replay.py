@@ -132,3 +132,36 @@ def replay_spec(run: LoggedRun, plant: Path | None, controller: str | None, dura
         raise SpecError([f"--controller: {controller!r} is not one of {', '.join(CONTROLLERS)}"])
     data = replay_data(run, disturbance, controller, duration, name=name)
     return validate_spec(data, str(run.path)), controller
+
+
+def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
+    """The joints (N, 8) the log's own commanded qp gives through a plant, at the logged times, from the
+    logged first pose: the simulation's own plant step (disturbances/registry.py), no controller. The
+    rough floor's noise is left out (a draw of it is not this run's floor)."""
+    from neuralpd_cli.disturbances.registry import PlantSource, fresh_state, plant_step
+    from neuralpd_cli.experiment import build_context
+    from neuralpd_cli.robots.registry import build_robot
+
+    models = [m for m in disturbance if m["kind"] != "floor"]
+    data = replay_data(run, models, "pid")
+    data["output"] = {"mcap": False}
+    spec = validate_spec(data, str(run.path))
+    info = build_robot(spec.robot).info
+    n = spec.steps
+    source = PlantSource(spec.disturbance, build_context(spec, info, n))
+    plant = source.block(n)
+    state = fresh_state(plant)
+    dts = np.append(np.diff(run.run.t), np.diff(run.run.t)[-1])[:n]
+    q = run.run.q[0].astype(np.float64).copy()
+    out = np.empty((n, len(q)))
+    applied, saturated, at_limit = np.empty(len(q)), np.zeros(len(q), bool), np.zeros(len(q), bool)
+    commands = np.ascontiguousarray(run.run.qp[:n], dtype=np.float64)
+    for k in range(n):
+        out[k] = q
+        plant_step(k, k, q, commands[k], dts[k], plant, state, applied, saturated, at_limit)
+    return out
+
+
+def open_loop_rms(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
+    """(8,) RMS over the run of the open-loop joints against the logged ones (m, rad)."""
+    return np.sqrt(np.mean((open_loop(run, disturbance) - run.run.q[:len(run.run.t)]) ** 2, axis=0))

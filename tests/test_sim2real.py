@@ -1,0 +1,277 @@
+"""Sim-to-real: the logged timing, the per-joint plant models, identification on logs neuralpd wrote
+(parameters known), open-loop replay, `identify` and `replay` end to end, and their refusals of bad logs."""
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import require_shared_data
+from neuralpd_cli.experiment import run_experiment, simulate_spec
+from neuralpd_cli.realrobot import actuators, identify, replay
+from neuralpd_cli.realrobot.logs import FILES, logs_root, read_run
+from neuralpd_cli.spec.load import SpecError
+
+ROSE_LOG = "Experimental results/npd/Prueba_4"
+DELAYS = [0.02, 0.035, 0.01, 0.04, 0.025, 0.05, 0.03, 0.0]
+TAUS = [0.1, 0.12, 0.08, 0.3, 0.2, 0.15, 0.1, 0.05]
+GAINS = [1.0, 0.95, 1.05, 0.9, 0.8, 0.7, 0.85, 1.0]
+
+
+@pytest.fixture(scope="module")
+def rose_log():
+    root = logs_root()
+    require_shared_data(root)
+    return root / ROSE_LOG
+
+
+def logged_spec(make_spec, log, duration=20.0, disturbance=(), controller=None, **fields):
+    run = read_run(log)
+    return make_spec(duration=duration, timing={"kind": "log", "path": str(log)},
+                     trajectory={"kind": "log", "path": str(log)},
+                     robot={"chain": "published", "q0": run.q[0].tolist()},
+                     controller=controller or {"kind": "pid", "kp": 2.0, "ki": 0.005, "kd": 0.5},
+                     disturbance=list(disturbance), **fields)
+
+
+def test_the_loop_steps_at_the_logged_times(make_spec, rose_log):
+    """t_k are the log's samples up to the duration, each Euler step spans t_{k+1} - t_k, and the
+    reference is the logged xd at them."""
+    run = read_run(rose_log)
+    spec = logged_spec(make_spec, rose_log, duration=10.0)
+    trace = simulate_spec(spec)
+    n = int(np.sum(run.t <= 10.0 + 1e-9))
+    assert trace.steps == spec.steps == n
+    np.testing.assert_array_equal(trace.t, run.t[:n])
+    np.testing.assert_array_equal(trace.x_ref, run.xd[:n])
+    dt = np.diff(run.t[:n])
+    np.testing.assert_allclose(np.diff(trace.q, axis=0), trace.qdot[:-1] * dt[:, None], rtol=0, atol=1e-15)
+    assert np.ptp(dt) > 1e-3  # irregular: the real loop's jitter
+
+
+def test_compiled_and_python_loops_agree_on_a_logged_timing(make_spec, rose_log):
+    models = [{"kind": "delay", "seconds": DELAYS}, {"kind": "actuator", "tau": TAUS, "gain": GAINS},
+              {"kind": "saturation", "max_speed": 0.3}, {"kind": "base_frame"},
+              {"kind": "floor", "std": [0.005, 0.005, 0.01], "tau": 0.05}]
+    spec = logged_spec(make_spec, rose_log, duration=5.0, disturbance=models)
+    fast, ref = simulate_spec(spec, path="compiled"), simulate_spec(spec, path="python")
+    np.testing.assert_allclose(ref.x, fast.x, rtol=0, atol=1e-12)
+    blocks = simulate_spec(spec, block_steps=97)  # per-step delays, lags and floor carried across blocks
+    np.testing.assert_array_equal(blocks.x, fast.x)
+
+
+def test_delay_in_seconds_on_a_fixed_dt_is_the_delay_in_steps(make_spec):
+    common = dict(duration=3.0, robot={"chain": "published"}, controller={"kind": "snpd"})
+    steps = simulate_spec(make_spec(**common, disturbance=[{"kind": "delay", "steps": 7}]))
+    seconds = simulate_spec(make_spec(**common, disturbance=[{"kind": "delay", "seconds": 0.007}]))
+    np.testing.assert_array_equal(seconds.x, steps.x)
+    per_joint = simulate_spec(make_spec(**common, disturbance=[{"kind": "delay", "seconds": [0.007] * 8}]))
+    np.testing.assert_array_equal(per_joint.x, steps.x)
+
+
+def test_per_joint_lags_follow_their_own_time_constants(make_spec):
+    tau = [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08]
+    spec = make_spec(duration=2.0, robot={"chain": "published"}, controller={"kind": "snpd"},
+                     disturbance=[{"kind": "actuator", "tau": tau, "gain": GAINS}])
+    trace = simulate_spec(spec)
+    a = np.exp(-spec.dt / np.array(tau))
+    v, expected = np.zeros(8), np.zeros_like(trace.qdot)
+    for k, cmd in enumerate(trace.qdot):
+        v = a * v + (1 - a) * np.array(GAINS) * cmd
+        expected[k] = v
+    np.testing.assert_allclose(trace.qdot_applied, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_base_frame_rotates_the_base_command_by_the_heading():
+    from neuralpd_cli.disturbances.base_frame import stage
+
+    q = np.zeros(8)
+    q[2] = 0.7
+    c = np.array([1.0, 0.0, 0.3, 0, 0, 0, 0, 0])
+    stage(c, q)
+    np.testing.assert_allclose(c[:3], [np.cos(0.7), np.sin(0.7), 0.3], rtol=0, atol=1e-15)
+
+
+def test_identification_recovers_known_parameters(make_spec, rose_log, tmp_path):
+    """A run neuralpd wrote with per-joint delays, lags and gains at the real log's irregular rate: its
+    log gives them back within 5 % (delay, tau, gain) for every joint that was commanded."""
+    spec = logged_spec(make_spec, rose_log, duration=30.0,
+                       disturbance=[{"kind": "delay", "seconds": DELAYS},
+                                    {"kind": "actuator", "tau": TAUS, "gain": GAINS}])
+    result = run_experiment(spec, tmp_path / "synthetic")
+    assert result.status == "ok"
+    runs = identify.collect([tmp_path / "synthetic"])
+    assert runs[0].controller == "pid"
+    ident = identify.identify(runs)
+    checked = 0
+    for j, joint in enumerate(ident.joints):
+        if not joint.fit.excited:
+            continue
+        checked += 1
+        assert joint.fit.delay == pytest.approx(DELAYS[j], rel=0.05, abs=1e-4), joint
+        assert joint.fit.tau == pytest.approx(TAUS[j], rel=0.05), joint
+        assert joint.fit.gain == pytest.approx(GAINS[j], rel=0.05), joint
+        assert joint.fit.limit == np.inf and joint.fit.explained > 0.999
+    assert checked == 7  # every joint but arm_5, which a position task never commands
+    assert not ident.base_frame
+    gains = {(c.axis, "kp"): c.kp for c in ident.controllers}
+    assert gains[("x", "kp")] == pytest.approx(2.0, abs=1e-6)
+
+
+def test_identification_finds_the_base_frame_and_a_velocity_limit(make_spec, rose_log, tmp_path):
+    spec = logged_spec(make_spec, rose_log, duration=30.0, controller={"kind": "snpd"},
+                       disturbance=[{"kind": "saturation", "max_speed": [0.8, 0.8, 1.0, 1.57, 0.2, 1.57, 1.57, 1.57]},
+                                    {"kind": "actuator", "tau": 0.1}, {"kind": "base_frame"}])
+    run_experiment(spec.model_copy(update={"seed": 3}), tmp_path / "run")
+    ident = identify.identify(identify.collect([tmp_path / "run"]))
+    assert ident.base_frame
+    assert ident.joints[4].fit.limit == pytest.approx(0.2, rel=0.05)
+    assert all(np.isinf(j.fit.limit) for i, j in enumerate(ident.joints) if i != 4)
+
+
+def test_open_loop_through_the_plants(rose_log):
+    """The logged qp through a zero-lag, unit-gain plant is the cumulative sum of qp dt (1e-12); through
+    the plant identified on the other runs it stays closer to the logged joints than through the ideal one."""
+    run = identify.collect([rose_log])[0]
+    q = replay.open_loop(run, [])
+    dt = np.diff(run.run.t)
+    direct = run.run.q[0] + np.vstack([np.zeros((1, 8)), np.cumsum(run.run.qp[:-1] * dt[:, None], axis=0)])
+    np.testing.assert_allclose(q, direct, rtol=0, atol=1e-12)
+    others = [r for r in identify.collect([logs_root() / "Experimental results"]) if r.name != run.name]
+    models = identify.plant_models(identify.identify(others))
+    ideal, identified = replay.open_loop_rms(run, []), replay.open_loop_rms(run, models)
+    print("open-loop RMS of q per joint, ideal:", ideal.round(4), "identified:", identified.round(4))
+    assert identified[:7].mean() < 0.2 * ideal[:7].mean()
+    assert np.sum(identified[:7] < ideal[:7]) >= 5
+
+
+def neuralpd(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "neuralpd_cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_identify_and_replay_end_to_end(rose_log, tmp_path):
+    """identify writes the plant a spec takes as is and the contracts' columns; replay with it writes
+    prediction.csv and its figure beside the seeds' runs; the identified plant predicts this run better
+    than the ideal one."""
+    root = logs_root() / "Experimental results"
+    fit = [str(root / f) for f in ("pid/Prueba_4", "npd/Prueba_5", "_Model test/Prueba_3 test 1")]
+    done = neuralpd("identify", *fit, "--hold-out", str(rose_log), "--out", str(tmp_path / "id"), "--no-figures",
+                    cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / "id"
+    assert (out / "controllers.csv").read_text().splitlines()[0] == "run,axis,kind,kp,ki,kd,explained"
+    rows = [line.split(",") for line in (out / "controllers.csv").read_text().splitlines()[1:]]
+    pid_x = next(r for r in rows if r[0] == "pid/Prueba_4" and r[1] == "x")
+    assert pid_x[2] == "pid" and float(pid_x[3]) == pytest.approx(2.0, abs=1e-6)
+    assert {r[0] for r in rows} == {"pid/Prueba_4", "npd/Prueba_5", "_Model test/Prueba_3 test 1", "npd/Prueba_4"}
+    header = (out / "identification.csv").read_text().splitlines()[0]
+    assert header == "parameter,joint,value,unit,explained,held_out_explained,runs"
+    assert (out / "open_loop.csv").read_text().startswith("run,joint,rms_ideal,rms_identified")
+    plant = yaml.safe_load((out / "plant.yaml").read_text())
+    kinds = [m["kind"] for m in plant["disturbance"]]
+    assert kinds[:2] == ["delay", "actuator"] and "base_frame" in kinds
+    results = {}
+    for name, extra in (("ideal", []), ("identified", ["--plant", str(out / "plant.yaml")])):
+        done = neuralpd("replay", str(rose_log), *extra, "--seeds", "2", "--duration", "20",
+                        "--out", str(tmp_path / name), cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+        lines = (tmp_path / name / "prediction.csv").read_text().splitlines()
+        assert lines[0] == "metric,axis,measured,predicted,ratio"
+        assert (tmp_path / name / "prediction.png").is_file() and (tmp_path / name / "seed-1" / "log.mcap").is_file()
+        results[name] = replay.read_prediction(tmp_path / name / "prediction.csv")
+    measured = replay.measured_summary(identify.collect([rose_log])[0], int(np.sum(read_run(rose_log).t <= 20 + 1e-9)))
+    for a, axis in enumerate("xyz"):
+        assert results["ideal"][("rms", axis)][0] == pytest.approx(measured["rms"][a], rel=1e-12)
+    off = {p: max(abs(np.log(results[p][("rms", a)][2])) for a in "xyz") for p in results}
+    assert off["identified"] < off["ideal"]
+    # the plant file is a spec's disturbance list as it stands
+    from neuralpd_cli.spec.load import validate_spec
+
+    validate_spec({"trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "robot": {"chain": "published"},
+                   "disturbance": plant["disturbance"]}, "plant")
+
+
+def _copy_run(src, dst):
+    dst.mkdir(parents=True)
+    for stem in FILES:
+        shutil.copy(src / f"{stem}.dat", dst / f"{stem}.dat")
+    return dst
+
+
+@pytest.mark.parametrize("damage, message", [
+    ("missing", r"qp\.dat: missing file"),
+    ("text", r"q\.dat: not a numeric matrix"),
+    ("rows", r"q\.dat: expected 8 row\(s\), found 7"),
+    ("short", r"t\.dat: 20 samples, too short \(at least 50\)"),
+    ("times", r"t\.dat: times do not increase"),
+])
+def test_bad_logs_are_refused(rose_log, tmp_path, damage, message):
+    """identify and replay on a damaged run folder: one line naming the file, exit 2, nothing written."""
+    bad = _copy_run(rose_log, tmp_path / "logs" / "npd" / "Prueba_4")
+    if damage == "missing":
+        (bad / "qp.dat").unlink()
+    elif damage == "text":
+        (bad / "q.dat").write_text("not numbers at all\n")
+    elif damage == "rows":
+        lines = (bad / "q.dat").read_text().splitlines()
+        (bad / "q.dat").write_text("\n".join(lines[:7]) + "\n")
+    elif damage == "short":
+        for stem in FILES:
+            m = np.loadtxt(bad / f"{stem}.dat", ndmin=2)[:, :20]
+            np.savetxt(bad / f"{stem}.dat", m, fmt="%.14e")
+    elif damage == "times":
+        t = np.loadtxt(bad / "t.dat", ndmin=2)
+        t[0, 30] = t[0, 29]
+        np.savetxt(bad / "t.dat", t, fmt="%.14e")
+    for command in (["identify", str(bad)], ["replay", str(bad)]):
+        done = neuralpd(*command, "--out", str(tmp_path / "out"), cwd=tmp_path)
+        assert done.returncode == 2, done.stderr
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(bad) in lines[0], done.stderr
+        assert __import__("re").search(message, lines[0]), lines[0]
+        assert "Traceback" not in done.stderr
+        assert not (tmp_path / "out").exists()
+        assert not list(tmp_path.glob(".out*"))
+
+
+def test_a_corrupted_run_directory_log_and_bad_plant_files_are_refused(rose_log, tmp_path):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "log.mcap").write_bytes(b"\x89MCAP0\r\n" + b"garbage" * 100)
+    done = neuralpd("identify", str(run_dir), "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert done.returncode == 2 and "log.mcap" in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "out").exists()
+    plant = tmp_path / "plant.yaml"
+    for text, message in (("disturbance:\n- {kind: actuator, tau: -1}\n", "disturbance.0.tau"),
+                          ("disturbance:\n- {kind: delay, seconds: [0.1, 0.2]}\n", "disturbance.0.seconds"),
+                          ("other: 1\ndisturbance: []\n", "other: unknown key"),
+                          ("[1, 2\n", "not a YAML plant file")):
+        plant.write_text(text)
+        done = neuralpd("replay", str(rose_log), "--plant", str(plant), "--out", str(tmp_path / "out"), cwd=tmp_path)
+        assert done.returncode == 2, done.stderr
+        assert str(plant) in done.stderr and message in done.stderr and "Traceback" not in done.stderr
+        assert not (tmp_path / "out").exists()
+
+
+def test_recovered_needs_a_pid_log(rose_log):
+    run = identify.collect([rose_log])[0]
+    with pytest.raises(ValueError, match="recovered needs a PID log"):
+        replay.replay_spec(run, None, "recovered")
+    with pytest.raises(SpecError, match="--controller"):
+        replay.replay_spec(run, None, "mnpd-ish")
+
+
+def test_actuator_fit_on_a_synthetic_segment_is_exact():
+    """The fit's own model, evaluated directly: a known delay, lag, gain and limit come back."""
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.002, 0.006, 3000))
+    command = np.sin(2 * np.pi * 0.5 * t) * 0.5 + 0.2 * rng.standard_normal(len(t)).cumsum() / 30
+    seg = actuators.Segment(t, np.diff(t), command[:-1], np.zeros(len(t) - 1))
+    truth = actuators.ActuatorFit(0.03, 0.12, 0.8, np.nan, limit=0.35)
+    seg.measured = truth.gain * actuators.unit_response(actuators.clipped([seg], truth.limit)[0], truth.delay, truth.tau)
+    fit = actuators.fit_actuator([seg])
+    assert fit.delay == pytest.approx(0.03, rel=0.05) and fit.tau == pytest.approx(0.12, rel=0.02)
+    assert fit.gain == pytest.approx(0.8, rel=0.02) and fit.limit == pytest.approx(0.35, rel=0.05)
