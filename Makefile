@@ -11,7 +11,7 @@ export YOUBOT_LOGS
 
 ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
 
-.PHONY: setup lock run test bench studies robustness paper figures table2 table3 table4 table5 table6 robot-logs clean-cache clean
+.PHONY: setup lock run test bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
 
 setup: $(STAMP)
 
@@ -77,6 +77,11 @@ table2 table3: setup
 
 table4 table5 table6: setup robot-logs
 	$(BIN)/neuralpd paper --out runs/paper --only $@
+
+# Sim-to-real: every real run replayed under the ideal plant and under a plant identified on the other
+# runs (leave one run out), SNPD over 20 seeds, PID with its recovered gains: runs/sim2real/report.md.
+sim2real: setup robot-logs
+	$(BIN)/neuralpd sim2real --logs "$(YOUBOT_LOGS)" --out runs/sim2real
 
 robot-logs:
 	@test -n "$(YOUBOT_LOGS)" -a -d "$(YOUBOT_LOGS)/Experimental results" || { \

@@ -59,7 +59,7 @@ def test_actuator_lag_step_response():
     applied = np.empty(8)
     for k in range(200):
         plant = Plant(np.zeros((200, 3)), np.zeros((1, 8), dtype=np.int64), 0, inf, np.full((1, 8), lag),
-                      np.full(8, gain), False, np.zeros((200, 3)), -inf, inf)
+                      np.full(8, gain), False, 0.0, np.zeros((200, 3)), -inf, inf)
         plant_step(k, k, q, command, dt, plant, PlantState(np.zeros((1, 8)), v), applied, np.zeros(8, bool),
                    np.zeros(8, bool))
         responses.append(applied[0])

@@ -54,7 +54,7 @@ def test_the_loop_steps_at_the_logged_times(make_spec, rose_log):
 
 def test_compiled_and_python_loops_agree_on_a_logged_timing(make_spec, rose_log):
     models = [{"kind": "delay", "seconds": DELAYS}, {"kind": "actuator", "tau": TAUS, "gain": GAINS},
-              {"kind": "saturation", "max_speed": 0.3}, {"kind": "base_frame"},
+              {"kind": "saturation", "max_speed": 0.3}, {"kind": "base_frame"}, {"kind": "jacobian_error", "dy_dyaw": 0.14},
               {"kind": "floor", "std": [0.005, 0.005, 0.01], "tau": 0.05}]
     spec = logged_spec(make_spec, rose_log, duration=5.0, disturbance=models)
     fast, ref = simulate_spec(spec, path="compiled"), simulate_spec(spec, path="python")
@@ -83,6 +83,38 @@ def test_per_joint_lags_follow_their_own_time_constants(make_spec):
         v = a * v + (1 - a) * np.array(GAINS) * cmd
         expected[k] = v
     np.testing.assert_allclose(trace.qdot_applied, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_the_controllers_jacobian_error_comes_back_from_a_pid_run(make_spec):
+    """A PID run whose controllers invert a Jacobian off by 0.1 m in (y, theta_b): the lever and the
+    gains come back exactly from u = J(q) qp (the published chain's), and without the lever y does not fit."""
+    from neuralpd_cli.realrobot.controllers import commanded_velocity, recover_jacobian_lever, recover_pid
+    from neuralpd_cli.robots import analytic, youbot
+
+    spec = make_spec(duration=10.0, robot={"chain": "published"}, trajectory={"kind": "rose"},
+                     controller={"kind": "pid", "kp": [1.5, 2.0, 0.8], "ki": 0.002, "kd": 0.5},
+                     disturbance=[{"kind": "jacobian_error", "dy_dyaw": 0.1}])
+    trace = simulate_spec(spec)
+    g = youbot.geometry("published")
+    u = commanded_velocity(trace.q, trace.qdot, lambda q: analytic.position_jacobian(q, g))
+    lever, fit = recover_jacobian_lever(trace.e, u, trace.qdot[:, 2])
+    assert lever == pytest.approx(0.1, abs=1e-9)
+    np.testing.assert_allclose(fit.kp, [1.5, 2.0, 0.8], atol=1e-6)
+    np.testing.assert_allclose(fit.kd, 0.5, atol=1e-6)
+    assert recover_pid(trace.e, u).explained[1] < 1 - 1e-9 < fit.explained[1]
+
+
+def test_the_real_pid_runs_used_a_jacobian_off_by_the_arm_offset():
+    """The authors' PID logs: y fits kp 2, ki 0.005, kd 0.5 like x and z once the controller's
+    dy/dtheta_b is taken as the published chain's + 0.14 m (the arm-base offset)."""
+    root = logs_root()
+    require_shared_data(root)
+    runs = identify.collect([root / "Experimental results" / "pid"])
+    ident = identify.identify(runs)
+    assert ident.jacobian_lever == pytest.approx(0.14, abs=1e-6)
+    for c in ident.controllers:
+        assert (c.kp, c.ki, c.kd) == pytest.approx((2.0, 0.005, 0.5), abs=1e-6) and c.explained > 1 - 1e-12
+    assert {"kind": "jacobian_error", "dy_dyaw": 0.14} in identify.plant_models(ident)
 
 
 def test_base_frame_rotates_the_base_command_by_the_heading():
@@ -162,7 +194,7 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
                     cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     out = tmp_path / "id"
-    assert (out / "controllers.csv").read_text().splitlines()[0] == "run,axis,kind,kp,ki,kd,explained"
+    assert (out / "controllers.csv").read_text().splitlines()[0].startswith("run,axis,kind,kp,ki,kd,explained")
     rows = [line.split(",") for line in (out / "controllers.csv").read_text().splitlines()[1:]]
     pid_x = next(r for r in rows if r[0] == "pid/Prueba_4" and r[1] == "x")
     assert pid_x[2] == "pid" and float(pid_x[3]) == pytest.approx(2.0, abs=1e-6)

@@ -1,6 +1,6 @@
 """The disturbance models and the plant step that chains them.
 
-The command passes, in order: delay, saturation, actuator, base frame, floor; then the Euler step; then the joint
+The controllers' Jacobian may be off (jacobian_error, applied in the loop). The command passes, in order: delay, saturation, actuator, base frame, floor; then the Euler step; then the joint
 position limits. Measurement noise is added to the position the controllers see. Without a model
 every stage is an exact identity, so undisturbed runs are bit for bit what they were.
 
@@ -14,9 +14,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from neuralpd_cli.disturbances import actuator, base_frame, delay, floor, joint_limits, measurement_noise, saturation
+from neuralpd_cli.disturbances import (actuator, base_frame, delay, floor, jacobian_error, joint_limits,
+                                       measurement_noise, saturation)
 
-MODELS = (measurement_noise, floor, actuator, delay, saturation, joint_limits, base_frame)
+MODELS = (measurement_noise, floor, actuator, delay, saturation, joint_limits, base_frame, jacobian_error)
 BY_KIND = {m.KIND: m for m in MODELS}
 LOGS_LIMITS = ("saturation", "joint_limits")  # models whose steps at a limit are logged
 
@@ -31,6 +32,7 @@ class Plant(NamedTuple):
     lag: np.ndarray  # (1, n) a = exp(-dt / tau) per joint (0 for no lag), or (N, n) per step (a logged timing)
     gain: np.ndarray  # (n,) actuator gains
     base_frame: bool  # the base's x, y commands are in its own frame
+    jacobian_lever: float  # m, added to dy/dtheta_b of the Jacobian the controllers invert (0: none)
     floor: np.ndarray  # (N, 3) base velocity perturbation per step ((N, 0) without a mobile base)
     lower: np.ndarray  # (n,) joint position limits, -inf where none
     upper: np.ndarray  # (n,)
@@ -72,7 +74,7 @@ class PlantSource:
         n, inf = ctx.n_joints, np.full(ctx.n_joints, np.inf)
         self.floor_columns = 3 if ctx.base_joints == 3 else 0
         fields = dict(noise=np.zeros((0, 3)), delay=np.zeros((1, n), dtype=np.int64), delay_depth=0,
-                      speed_limit=inf.copy(), lag=np.zeros((1, n)), gain=np.ones(n), base_frame=False,
+                      speed_limit=inf.copy(), lag=np.zeros((1, n)), gain=np.ones(n), base_frame=False, jacobian_lever=0.0,
                       floor=np.zeros((0, self.floor_columns)), lower=-inf, upper=inf.copy())
         self.sequences = []
         for m in models:

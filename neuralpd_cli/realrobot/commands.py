@@ -38,7 +38,7 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     if both:
         raise identify.LogError(f"{', '.join(sorted(both))}: both fitted and held out")
     _check_out(out)
-    result = identify.identify(fitted, held)
+    result = identify.identify(fitted, held, per_run=True)
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
         identify.write(staging, result)
         models = identify.plant_models(result)

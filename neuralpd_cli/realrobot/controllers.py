@@ -45,6 +45,23 @@ def recover_pid(e: np.ndarray, u: np.ndarray) -> PIDFit:
     return PIDFit(gains[:, 0], gains[:, 1], gains[:, 2], explained)
 
 
+def recover_jacobian_lever(e: np.ndarray, u: np.ndarray, yaw_rate: np.ndarray) -> tuple[float, PIDFit]:
+    """A PID log whose y command was made with a Jacobian off by c in its (y, theta_b) entry: the
+    controller's u_y is J_y(q) qp + c qp_yaw, so u_y = kp e + ki sum e + kd de - c qp_yaw in the logged
+    u = J(q) qp, still linear in (kp, ki, kd, c). Returns c (m) and the PID fit of every axis with the
+    y command corrected by it."""
+    e, u, yaw_rate = (np.asarray(a, dtype=np.float64) for a in (e, u, yaw_rate))
+    y = e[:, 1]
+    A = np.column_stack([y, np.cumsum(y), np.diff(y, prepend=0.0), -yaw_rate])
+    coef, _, rank, _ = np.linalg.lstsq(A, u[:, 1], rcond=None)
+    if rank < 4:
+        raise ValueError(f"axis y: the error and the yaw rate do not excite all four terms (rank {rank})")
+    lever = float(coef[3])
+    corrected = u.copy()
+    corrected[:, 1] += lever * yaw_rate
+    return lever, recover_pid(e, corrected)
+
+
 def recover_snpd_weights(e: np.ndarray, u: np.ndarray, alpha: float = 1.0, window: int = 101) -> np.ndarray:
     """An SNPD's weights over time from its log: u = alpha tanh(w_p e_k + w_d (e_k - e_{k-1})), so
     atanh(u / alpha) is linear in the two weights; a least-squares fit over a centred window of samples

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd_cli.realrobot import actuators
-from neuralpd_cli.realrobot.controllers import commanded_velocity, recover_pid, recover_snpd_weights
+from neuralpd_cli.realrobot.controllers import (commanded_velocity, recover_jacobian_lever, recover_pid,
+                                               recover_snpd_weights)
 from neuralpd_cli.realrobot.logs import LogError, RobotRun, condition, controller_of, read_logged, run_folders
 from neuralpd_cli.robots import analytic, youbot
 
@@ -96,6 +97,10 @@ class Identification:
     base_frame: bool = False  # the base's x, y commands act in its own frame (they fit better so)
     frame_explained: dict[str, tuple[float, float]] = field(default_factory=dict)  # frame -> (base_x, base_y)
     rough: list[str] = field(default_factory=list)  # the rough-floor runs among those fitted
+    per_run: list[tuple[str, str, actuators.ActuatorFit]] = field(default_factory=list)  # (run, joint, its own fit)
+    jacobian_lever: float | None = None  # m: the controllers' dy/dtheta_b error, from the PID runs
+    levers: dict[str, float] = field(default_factory=dict)  # PID run -> its own estimate
+    uncorrected: list[ControllerResult] = field(default_factory=list)  # PID fits with the published Jacobian
     weights: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # SNPD run -> (t, (N, 3, 2))
 
 
@@ -141,11 +146,38 @@ def _floor(runs: list[LoggedRun], joints: list[JointResult], base_frame: bool) -
     return out
 
 
-def _controllers(run: LoggedRun) -> tuple[list[ControllerResult], np.ndarray | None]:
-    """The controller of one log from u = J(q) qp: a PID's gains, or an SNPD's weights (median over the
-    run in controllers.csv, every sample in the returned (N, 3, 2))."""
+def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
+    """The controller's u of every sample: J(q) qp with the published chain's Jacobian, plus lever qp_yaw
+    on y when the controller's Jacobian was off by lever in its (y, theta_b) entry."""
     g = youbot.geometry("published")
     u = commanded_velocity(run.run.q, run.run.qp, lambda q: analytic.position_jacobian(q, g))
+    u[:, 1] += lever * run.run.qp[:, 2]
+    return u
+
+
+LEVER_AGREEMENT = 1e-3  # m: the PID runs' estimates of the lever must agree this well to be the robot's
+
+
+def _lever(runs: list[LoggedRun]) -> tuple[float | None, dict[str, float]]:
+    """The controllers' Jacobian error from every PID run (exact there: the PID is linear), and the
+    estimate kept when they agree."""
+    levers = {}
+    for r in runs:
+        if r.controller == "pid":
+            try:
+                levers[r.name] = recover_jacobian_lever(r.run.e, logged_command(r), r.run.qp[:, 2])[0]
+            except ValueError:
+                continue
+    if not levers or np.ptp(list(levers.values())) > LEVER_AGREEMENT:
+        return None, levers
+    lever = float(np.median(list(levers.values())))
+    return (lever if abs(lever) > 1e-4 else None), levers
+
+
+def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerResult], np.ndarray | None]:
+    """The controller of one log from its u (logged_command): a PID's gains, or an SNPD's weights (median
+    over the run in controllers.csv, every sample in the returned (N, 3, 2))."""
+    u = logged_command(run, lever)
     e = run.run.e
     rows = []
     if run.controller == "pid":
@@ -170,9 +202,10 @@ def _controllers(run: LoggedRun) -> tuple[list[ControllerResult], np.ndarray | N
     return [], None
 
 
-def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = ()) -> Identification:
+def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
-    and recover the controller of every run given (fitted and held out)."""
+    and recover the controller of every run given (fitted and held out). per_run: also fit each run on
+    its own (how much the robot changes from run to run)."""
     if not runs:
         raise LogError("identify: no runs to fit")
     # the base's x, y: fitted in the world frame and in the base's own; the better one is the plant's
@@ -200,15 +233,23 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = ()) -> Identific
             off = actuators.fit_actuator([actuators.segments(r.run, j) for r in unloaded])
             if on.excited and off.excited:
                 load.append((JOINTS[j], off.gain, on.gain))
-    controllers, weights = [], {}
+    lever, levers = _lever([*runs, *hold_out])
+    controllers, weights, uncorrected = [], {}, []
     for r in [*runs, *hold_out]:
-        rows, w = _controllers(r)
+        rows, w = _controllers(r, lever or 0.0)
         controllers += rows
+        if lever and r.controller == "pid":
+            uncorrected += _controllers(r, 0.0)[0]
         if w is not None:
             weights[r.name] = (r.run.t, w)
+    own = []
+    if per_run:
+        for r in [*runs, *hold_out]:
+            own += [(r.name, name, actuators.fit_actuator([actuators.segments(r.run, j, base_frame)]))
+                    for j, name in enumerate(JOINTS)]
     return Identification([r.name for r in runs], [r.name for r in hold_out], joints,
                           _floor(runs, joints, base_frame), load, controllers, base_frame, explained_by,
-                          [r.name for r in runs if r.floor == "rough"], weights)
+                          [r.name for r in runs if r.floor == "rough"], own, lever, levers, uncorrected, weights)
 
 
 def plant_models(ident: Identification) -> list[dict]:
@@ -222,6 +263,8 @@ def plant_models(ident: Identification) -> list[dict]:
                                                            for f, limit in zip(fits, youbot.MAX_SPEED)]})
     if ident.base_frame:
         models.append({"kind": "base_frame"})
+    if ident.jacobian_lever is not None:
+        models.append({"kind": "jacobian_error", "dy_dyaw": round(ident.jacobian_lever, 8)})
     if ident.floor and any(f.std > 0 for f in ident.floor):
         models.append({"kind": "floor", "std": [round(f.std, 8) for f in ident.floor],
                        "tau": round(float(np.median([f.tau for f in ident.floor])), 6)})
@@ -262,8 +305,11 @@ def identification_rows(ident: Identification) -> list[list[str]]:
 
 
 def controller_rows(ident: Identification) -> list[list[str]]:
-    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained"]]
-    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained)] for c in ident.controllers]
+    """controllers.csv: run, axis, kind, kp, ki, kd, explained (the contract), then dy_dyaw: the controllers'
+    Jacobian error the command was recovered with (0: the published chain's Jacobian)."""
+    lever = _g(ident.jacobian_lever or 0.0)
+    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained", "dy_dyaw"]]
+    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained), lever] for c in ident.controllers]
     return rows
 
 
@@ -313,6 +359,13 @@ def markdown(ident: Identification) -> str:
         out += ["", "Arm gain under the 1.5 kg load (loaded runs against the unloaded rough-floor ones):", "",
                 "| joint | gain unloaded | gain under load |", "|---|---|---|"]
         out += [f"| {j} | {off:.3f} | {on:.3f} |" for j, off, on in ident.load]
+    if ident.per_run:
+        out += ["", "Each run on its own (how the robot changes from run to run; the same model, fitted on one run):", "",
+                "| run | joint | delay (s) | tau (s) | gain | limit | explained |", "|---|---|---|---|---|---|---|"]
+        for run, joint, f in ident.per_run:
+            if f.excited:
+                limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
+                out.append(f"| {run} | {joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} |")
     out += ["", "## Controllers", "",
             "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
             "running sum and its difference, gains per sample. SNPD: u = tanh(w_p e + w_d de), windowed least squares "
@@ -321,6 +374,19 @@ def markdown(ident: Identification) -> str:
     for c in ident.controllers:
         ki = "-" if np.isnan(c.ki) else f"{c.ki:.6g}"
         out.append(f"| {c.run} | {c.axis} | {c.kind} | {c.kp:.6g} | {ki} | {c.kd:.6g} | {c.explained:.6f} |")
+    if ident.levers:
+        each = ", ".join(f"{name} {v:.8f} m" for name, v in ident.levers.items())
+        kept = (f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"
+                if ident.jacobian_lever is not None else "not kept (they disagree, or it is 0)")
+        out += ["", "The controllers' Jacobian. With the published chain's Jacobian, u = J(q) qp fits a PID on x and z "
+                    "exactly but not on y (below). Fitting u_y = kp e + ki sum e + kd de - c qp_yaw finds the "
+                    f"controller's dy/dtheta_b off by c: {each}; {kept}. With it, every axis is the same PID "
+                    "(the table above). c = 0.14 m is the arm-base offset: the robot's code differentiated the "
+                    "offset as if it turned with the platform at theta_b = 0, while the published chain (which its "
+                    "logged x matches to 1e-8 m) keeps it fixed.", "",
+                "| run | axis | kp | ki | kd | explained (published chain's Jacobian) |", "|---|---|---|---|---|---|"]
+        out += [f"| {c.run} | {c.axis} | {c.kp:.6g} | {c.ki:.6g} | {c.kd:.6g} | {c.explained:.8f} |"
+                for c in ident.uncorrected if c.axis == "y"]
     return "\n".join(out) + "\n"
 
 
@@ -334,3 +400,8 @@ def write(directory: Path, ident: Identification) -> None:
     (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
     (directory / "identification.md").write_text(markdown(ident))
     (directory / "controllers.csv").write_text(_csv(controller_rows(ident)))
+    if ident.per_run:
+        rows = [["run", "joint", "delay", "tau", "gain", "limit", "explained"]]
+        rows += [[run, joint, _g(f.delay), _g(f.tau), _g(f.gain), _g(f.limit if np.isfinite(f.limit) else None),
+                  _g(f.explained)] for run, joint, f in ident.per_run if f.excited]
+        (directory / "per_run.csv").write_text(_csv(rows))

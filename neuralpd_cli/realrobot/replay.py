@@ -8,10 +8,9 @@ import numpy as np
 import yaml
 
 from neuralpd_cli import metrics
-from neuralpd_cli.realrobot.controllers import commanded_velocity, recover_pid
+from neuralpd_cli.realrobot.controllers import recover_pid
 from neuralpd_cli.realrobot.identify import LoggedRun, collect
 from neuralpd_cli.realrobot.logs import LogError
-from neuralpd_cli.robots import analytic, youbot
 from neuralpd_cli.spec.load import SpecError, read_yaml, validate_spec
 
 CONTROLLERS = ("snpd", "pid", "recovered")
@@ -40,10 +39,13 @@ def read_plant(path: Path | None) -> list[dict]:
     return data["disturbance"]
 
 
-def recovered_gains(run: LoggedRun) -> dict:
-    """The PID gains that made a PID log (least squares on u = J(q) qp), as the spec's pid takes them."""
-    g = youbot.geometry("published")
-    u = commanded_velocity(run.run.q, run.run.qp, lambda q: analytic.position_jacobian(q, g))
+def recovered_gains(run: LoggedRun, disturbance: list[dict] = ()) -> dict:
+    """The PID gains that made a PID log (least squares on its u), as the spec's pid takes them: u as the
+    replay's controllers compute it, J(q) qp with the plant's jacobian_error when it has one."""
+    from neuralpd_cli.realrobot.identify import logged_command
+
+    lever = next((m["dy_dyaw"] for m in disturbance if m.get("kind") == "jacobian_error"), 0.0)
+    u = logged_command(run, float(lever))
     try:
         fit = recover_pid(run.run.e, u)
     except ValueError as exc:
@@ -67,7 +69,7 @@ def replay_data(run: LoggedRun, disturbance: list[dict], controller: str, durati
     if controller == "recovered":
         if run.controller != "pid":
             raise LogError(f"{run.path}: --controller recovered needs a PID log; this one is {run.controller}")
-        ctrl = recovered_gains(run)
+        ctrl = recovered_gains(run, disturbance)
     else:
         ctrl = {"kind": controller}
     last = float(run.run.t[-1])

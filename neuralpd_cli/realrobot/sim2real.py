@@ -3,8 +3,8 @@ identified on the other runs (leave one run out: never on the run it predicts), 
 each predicts the measured errors.
 
 Each run is replayed over the window its paper table uses (Tables 4-5: t <= 60 s; Table 6: t <= 20 s;
-other runs: the whole log), against its own reference. A smooth-floor run gets the identified plant
-without the rough floor's noise; a rough-floor run gets it with it.
+other runs: the whole log), against its own reference. The actuators are identified on the other runs
+on the same floor; a rough-floor run's plant also has the rough floor's noise.
 """
 
 import os
@@ -35,12 +35,48 @@ class RunPrediction:
     duration: float
     predictions: dict[str, dict[tuple[str, str], tuple[float, float, float]]]  # plant -> (metric, axis) -> row
     directories: dict[str, Path]
+    ablation: dict[str, np.ndarray] = None  # model kind left out of the identified plant -> RMS ratio per axis
+
+
+def ablation(run: identify.LoggedRun, plant: list[dict], duration: float, seeds: int) -> dict[str, np.ndarray]:
+    """What each identified model does to the prediction: the predicted / measured RMS per axis with the
+    whole identified plant ("none" left out) and with each model left out in turn (in memory, no logs)."""
+    from neuralpd_cli import metrics
+    from neuralpd_cli.experiment import simulate_spec
+    from neuralpd_cli.spec.load import validate_spec
+
+    controller = replay.default_controller(run)
+    n = seeds if commands.default_seeds(controller) > 1 else 1
+    measured = replay.measured_summary(run, int(np.searchsorted(run.run.t, duration + 1e-9, side="right")))["rms"]
+    out = {}
+    for left_out in ["none", *[m["kind"] for m in plant]]:
+        models = [m for m in plant if m["kind"] != left_out]
+        rms = []
+        for seed in range(n):
+            data = replay.replay_data(run, models, controller, duration, seed=seed)
+            data["output"] = {"mcap": False}
+            trace = simulate_spec(validate_spec(data, str(run.path)))
+            rms.append(metrics.summarize(trace.e, trace.t)["rms"])
+        out[left_out] = np.mean(rms, axis=0) / measured
+    return out
+
+
+# identified on every other run, whatever its floor: the code's Jacobian (from the PID runs), and the floor's
+# noise (the rough runs' residual beyond the smooth runs')
+WHOLE_ROBOT = ("jacobian_error", "floor")
+ABLATION_SEEDS = 5  # seeds per SNPD replay with one model left out
 
 
 def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> list[dict]:
-    """The plant identified on the other runs, with the rough floor only for a rough-floor run."""
-    models = identify.plant_models(identify.identify(others))
-    return [m for m in models if m["kind"] != "floor" or run.floor == "rough"]
+    """The plant identified on the other runs: the actuators on those on the same floor (the rough floor
+    slows the base: its lag is about twice the smooth floor's), and for a rough-floor run the floor's
+    noise, which needs smooth and rough runs to tell from the rest of the residual."""
+    same = [r for r in others if r.floor == run.floor] or others
+    models = [m for m in identify.plant_models(identify.identify(same)) if m["kind"] not in WHOLE_ROBOT]
+    everything = identify.plant_models(identify.identify(others))
+    models += [m for m in everything if m["kind"] == "jacobian_error" or (m["kind"] == "floor" and run.floor == "rough")]
+    return models
+
 
 
 def _root(logs: Path) -> Path:
@@ -66,7 +102,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
         for i, run in enumerate(runs):
             table, window = TABLE_RUNS.get(run.name, ("", float(run.run.t[-1])))
             duration = min(window, float(run.run.t[-1]))
-            progress(f"{run.name}: identifying on the other {len(runs) - 1} runs")
+            progress(f"{run.name}: identifying on the other runs")
             plant = plant_for(run, [r for j, r in enumerate(runs) if j != i])
             safe = commands._safe(run.name)
             plant_path = staging / "plants" / f"{safe}.yaml"
@@ -84,7 +120,9 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
                                              list(range(n)), target, duration)
                 predictions[kind] = replay.read_prediction(result.path / "prediction.csv")
                 directories[kind] = result.path.relative_to(staging)
-            results.append(RunPrediction(run.name, table, controller, duration, predictions, directories))
+            progress(f"{run.name}: each identified model left out in turn")
+            results.append(RunPrediction(run.name, table, controller, duration, predictions, directories,
+                                         ablation(run, plant, duration, min(seeds, ABLATION_SEEDS))))
         text = report_markdown(results, seeds)
         (staging / "report.md").write_text(text)
         (staging / "report.html").write_text(report_html(text))
@@ -136,8 +174,9 @@ def report_markdown(results: list[RunPrediction], seeds: int) -> str:
     lines = ["# Sim-to-real: predicting the real youBot's errors in simulation", "",
              "Every real run replayed at its logged sample times from its logged start pose, against its own "
              "reference, under the **ideal** plant (the paper's: joints follow the commands exactly) and under the "
-             "**identified** plant (`neuralpd identify` on the *other* runs: per-joint delay, lag and gain, the base's "
-             f"own frame, and the rough floor for the rough-floor runs). SNPD over {seeds} seeds (random initial "
+             "**identified** plant (`neuralpd identify` on the *other* runs on the same floor: per-joint delay, lag, gain "
+             "and velocity limit, the base's own frame; for the rough-floor runs also the rough floor's noise, "
+             f"identified on all the other runs). SNPD over {seeds} seeds (random initial "
              "weights, the paper's settings), PID with the gains recovered from its log. Windows: Tables 4-5 t <= 60 s, "
              "Table 6 t <= 20 s. The published Tables 4-5 take the PID run's errors against the SNPD run's reference; "
              "here each run is against its own (reference.md).", ""]
@@ -167,6 +206,14 @@ def report_markdown(results: list[RunPrediction], seeds: int) -> str:
                     _, pred, ratio = r.predictions[plant][(metric, a)]
                     cells += [f"{pred:.3e}", f"{ratio:.2f}"]
             lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "## What each identified model does", "",
+              f"Predicted / measured RMS per axis with the whole identified plant and with one model left out "
+              f"(SNPD over {ABLATION_SEEDS} seeds here): a model whose removal moves the ratios toward 1 is one the "
+              "robot does not have in that form; one whose removal moves them away is needed.", "",
+              "| run | left out | x | y | z |", "|---|---|---|---|---|"]
+    for r in results:
+        for left_out, ratio in (r.ablation or {}).items():
+            lines.append(f"| {r.name} | {left_out} | {ratio[0]:.2f} | {ratio[1]:.2f} | {ratio[2]:.2f} |")
     lines += ["", "## Figures", "", "Measured and predicted errors over time, per run and plant:", ""]
     for r in results:
         links = ", ".join(f"[{p}]({(r.directories[p] / 'prediction.png').as_posix()})" for p in PLANTS)

@@ -78,7 +78,7 @@ def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, ro
     X, XM, U, Q, QD, QA, W, SAT, LIM = rows
     kind, params, state, w_at = ctrl
     dt, k0, exact_gradient, gradient_step, max_joint_speed = loop
-    noise = plant.noise
+    noise, lever = plant.noise, plant.jacobian_lever
     nw = W.shape[2]
     for k in range(x_ref.shape[0]):
         x = analytic.fk_position(q, g)
@@ -87,6 +87,8 @@ def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, ro
             e[a] = x_ref[k, a] - XM[k, a]
         controller_step(kind, params, state, e, u)
         J = analytic.position_jacobian(q, g)
+        if lever != 0.0:  # the controllers' Jacobian, not the robot's (disturbances/jacobian_error.py)
+            J[1, 2] += lever
         if exact_gradient:
             grad = analytic.manipulability_gradient_closed_form(q, g)
         else:
@@ -111,6 +113,9 @@ def _python_loop(kin, q, x_ref, dts, k_first, loop: LoopParams, controller, plan
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message)."""
     for k in range(x_ref.shape[0]):
         x, J = kin.fk_and_jacobian(q)
+        if plant.jacobian_lever != 0.0:
+            J = J.copy()
+            J[1, 2] += plant.jacobian_lever
         rows.x_measured[k] = x + plant.noise[k]
         try:
             u = controller(x_ref[k] - rows.x_measured[k])
