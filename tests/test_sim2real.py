@@ -166,14 +166,14 @@ def test_identification_finds_the_base_frame_and_a_velocity_limit(make_spec, ros
 
 def test_open_loop_through_the_plants(rose_log):
     """The logged qp through a zero-lag, unit-gain plant is the cumulative sum of qp dt (1e-12); through
-    the plant identified on the other runs it stays closer to the logged joints than through the ideal one."""
+    a plant identified on two other runs it stays closer to the logged joints than through the ideal one."""
     run = identify.collect([rose_log])[0]
     q = replay.open_loop(run, [])
     dt = np.diff(run.run.t)
     direct = run.run.q[0] + np.vstack([np.zeros((1, 8)), np.cumsum(run.run.qp[:-1] * dt[:, None], axis=0)])
     np.testing.assert_allclose(q, direct, rtol=0, atol=1e-12)
-    others = [r for r in identify.collect([logs_root() / "Experimental results"]) if r.name != run.name]
-    models = identify.plant_models(identify.identify(others))
+    root = logs_root() / "Experimental results"
+    models = identify.plant_models(identify.identify(identify.collect([root / "npd/Prueba_5", root / "pid/Prueba_4"])))
     ideal, identified = replay.open_loop_rms(run, []), replay.open_loop_rms(run, models)
     print("open-loop RMS of q per joint, ideal:", ideal.round(4), "identified:", identified.round(4))
     assert identified[:7].mean() < 0.2 * ideal[:7].mean()
