@@ -132,11 +132,15 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
             _fail([f"{exc.filename or out or spec.output.root}: cannot write: {exc.strerror or exc}"])
         except AssemblyError as exc:
             _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
-    if result.diverged:
-        typer.echo(f"{config}: diverged with seed(s) {', '.join(map(str, result.diverged))}; "
-                   "aggregate.csv covers the others", err=True)
-    typer.echo(str(result.path))
-    if result.diverged:
+    _finish_seeds(config, result.diverged, "aggregate.csv covers", result.path)
+
+
+def _finish_seeds(source, diverged: list[int], covers: str, path: Path):
+    """The last lines of a seed study: the seeds that diverged (exit 3), then the directory written."""
+    if diverged:
+        typer.echo(f"{source}: diverged with seed(s) {', '.join(map(str, diverged))}; {covers} the others", err=True)
+    typer.echo(str(path))
+    if diverged:
         raise typer.Exit(EXIT_DIVERGED)
 
 
@@ -336,12 +340,7 @@ def replay(
         _fail([f"{exc.filename or out or 'runs'}: cannot write: {exc.strerror or exc}"])
     for line in prediction_table(result.prediction):
         typer.echo(line, err=True)
-    if result.diverged:
-        typer.echo(f"{log_run}: diverged with seed(s) {', '.join(map(str, result.diverged))}; the prediction "
-                   "covers the others", err=True)
-    typer.echo(str(result.path))
-    if result.diverged:
-        raise typer.Exit(EXIT_DIVERGED)
+    _finish_seeds(log_run, result.diverged, "the prediction covers", result.path)
 
 
 @app.command()

@@ -20,43 +20,47 @@ def logged_run(path: str, info: ValidationInfo | None):
     return cache[path]
 
 
-class FixedTiming(Strict):
-    """A step every `dt` seconds, t_k = k dt."""
-    kind: Literal["fixed"] = "fixed"
-
-
-class LogTiming(Strict):
-    """The steps of a logged run: at its sample times, up to `duration` on the log's clock."""
-    kind: Literal["log"]
+class LogReference(Strict):
+    """A spec part that names a logged run (read once, at validation): the timing and the trajectory."""
     path: str = Field(description="a run folder of the authors' logs or a run directory (log.mcap); relative "
                                   "paths are from the spec's folder")
-    _t: np.ndarray | None = PrivateAttr(None)
+    _run: object = PrivateAttr(None)  # realrobot.logs.RobotRun
 
     @field_validator("path")
     @classmethod
     def _read(cls, v: str, info: ValidationInfo):
         path = str(spec_relative(v, info))
-        logged_run(path, info)
+        logged_run(path, info)  # errors land on the path field
         return path
 
     @model_validator(mode="after")
     def _keep(self, info: ValidationInfo):
-        self._t = np.asarray(logged_run(self.path, info).t, dtype=np.float64)
+        self._run = logged_run(self.path, info)
         return self
 
     @property
     def last_time(self) -> float:
-        return float(self._t[-1])
+        return float(self._run.t[-1])
+
+
+class FixedTiming(Strict):
+    """A step every `dt` seconds, t_k = k dt."""
+    kind: Literal["fixed"] = "fixed"
+
+
+class LogTiming(LogReference):
+    """The steps of a logged run: at its sample times, up to `duration` on the log's clock."""
+    kind: Literal["log"]
 
     def steps(self, duration: float) -> int:
-        return max(1, int(np.searchsorted(self._t, duration + 1e-9, side="right")))
+        return max(1, int(np.searchsorted(self._run.t, duration + 1e-9, side="right")))
 
     def times(self) -> np.ndarray:
-        return self._t
+        return np.asarray(self._run.t, dtype=np.float64)
 
     def dts(self) -> np.ndarray:
         """The Euler step after each sample, t_{k+1} - t_k; the last sample repeats the one before."""
-        d = np.diff(self._t)
+        d = np.diff(self.times())
         return np.append(d, d[-1])
 
 
