@@ -28,8 +28,9 @@ class RobotRun:
 
 
 def logs_root() -> Path:
-    """The folder holding `Experimental results`: $YOUBOT_LOGS (when set and not empty), else the shared copy."""
-    return Path(os.environ.get("YOUBOT_LOGS") or DEFAULT_LOGS)
+    """The folder holding `Experimental results`: $YOUBOT_LOGS (when set and not empty), else the shared copy;
+    absolute, so that it names the same folder from any working directory (make exports a relative one)."""
+    return Path(os.environ.get("YOUBOT_LOGS") or DEFAULT_LOGS).absolute()
 
 
 def run_folders(root: Path) -> list[Path]:
