@@ -1,0 +1,52 @@
+"""Sim-to-real costs, printed: the closed loop on a logged timing under the identified plant (us/step,
+against the same controller at a fixed dt), identifying the robot from all seven real runs, and a
+20-seed SNPD replay. Run with `make bench`; figures, not assertions.
+"""
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from neuralpd_cli.experiment import simulate_spec
+from neuralpd_cli.realrobot import identify, logs, replay
+from neuralpd_cli.spec.load import validate_spec
+
+ROOT = logs.logs_root() / "Experimental results"
+
+
+def main():
+    if not ROOT.is_dir():
+        print(f"sim2real bench skipped: no logs at {ROOT} (set YOUBOT_LOGS)")
+        return
+    runs = identify.collect([ROOT])
+    rose = next(r for r in runs if r.name == "npd/Prueba_4")
+    start = time.perf_counter()
+    plant = identify.plant_models(identify.identify([r for r in runs if r.name != rose.name]))
+    print(f"identify on 6 runs (about 17,000 samples each, 8 joints): {time.perf_counter() - start:.1f} s")
+    for label, models in (("ideal plant", []), ("identified plant", plant)):
+        data = replay.replay_data(rose, models, "snpd")
+        data["output"] = {"mcap": False}
+        spec = validate_spec(data, "bench")
+        simulate_spec(spec)  # compile or load first
+        best = min(simulate_spec(spec).loop_wall_s for _ in range(3))
+        print(f"SNPD on the logged timing, {label}: {best / spec.steps * 1e6:.2f} us/step ({spec.steps} steps)")
+    fixed = validate_spec({"trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "output": {"mcap": False}},
+                          "bench")
+    simulate_spec(fixed)
+    best = min(simulate_spec(fixed).loop_wall_s for _ in range(3))
+    print(f"SNPD at a fixed dt (the same loop): {best / fixed.steps * 1e6:.2f} us/step")
+    with tempfile.TemporaryDirectory() as tmp:
+        plant_file = Path(tmp) / "plant.yaml"
+        plant_file.write_text(yaml.safe_dump({"disturbance": plant}))
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "neuralpd_cli", "replay", str(rose.path), "--plant", str(plant_file),
+                        "--out", str(Path(tmp) / "replay")], check=True, capture_output=True)
+        print(f"neuralpd replay npd/Prueba_4, 20 seeds with logs and the figure: {time.perf_counter() - start:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
