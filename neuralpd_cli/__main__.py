@@ -1,3 +1,3 @@
-from neuralpd_cli.cli import app
+from neuralpd_cli.cli import main
 
-app(prog_name="neuralpd")
+main()  # as the console script: signals unwind, exit 130 / 143

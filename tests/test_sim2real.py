@@ -307,3 +307,54 @@ def test_actuator_fit_on_a_synthetic_segment_is_exact():
     fit = actuators.fit_actuator([seg])
     assert fit.delay == pytest.approx(0.03, rel=0.05) and fit.tau == pytest.approx(0.12, rel=0.02)
     assert fit.gain == pytest.approx(0.8, rel=0.02) and fit.limit == pytest.approx(0.35, rel=0.05)
+
+
+def test_identify_interrupted_leaves_nothing(tmp_path):
+    """SIGINT while identify fits (before anything is written): exit 130, no output, no staging."""
+    import signal
+    import time
+
+    root = logs_root()
+    require_shared_data(root)
+    proc = subprocess.Popen([sys.executable, "-m", "neuralpd_cli", "identify", str(root / "Experimental results"),
+                             "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=tmp_path)
+    time.sleep(6)  # imports and reading the logs done; fitting
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists() and not list(tmp_path.glob(".out*"))
+
+
+def test_sim2real_on_two_short_runs(tmp_path):
+    """The leave-one-run-out study end to end on two runs cut to 15 s: each run's plant comes from the
+    other, both plants are replayed, the report and its tables are written, an old report is replaced."""
+    from neuralpd_cli.realrobot import sim2real
+
+    src = logs_root() / "Experimental results"
+    require_shared_data(logs_root())
+    for name in ("npd/Prueba_4", "pid/Prueba_4"):
+        dst = tmp_path / "logs" / "Experimental results" / name
+        dst.mkdir(parents=True)
+        t = np.loadtxt(src / name / "t.dat", ndmin=2)
+        keep = int(np.sum(t[0] <= 15.0))
+        for stem in FILES:
+            np.savetxt(dst / f"{stem}.dat", np.loadtxt(src / name / f"{stem}.dat", ndmin=2)[:, :keep], fmt="%.14e")
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "stale.txt").write_text("an old report")
+    results = sim2real.build(tmp_path / "logs", out, seeds=2)
+    assert [r.name for r in results] == ["npd/Prueba_4", "pid/Prueba_4"]
+    assert not (out / "stale.txt").exists() and not list(tmp_path.glob(".report*"))
+    text = (out / "report.md").read_text()
+    assert "## Targets" in text and "## What each identified model does" in text
+    lines = (out / "prediction.csv").read_text().splitlines()
+    assert lines[0] == "run,table,plant,metric,axis,measured,predicted,ratio" and len(lines) == 1 + 2 * 2 * 9
+    for r in results:
+        for plant in sim2real.PLANTS:
+            assert (out / r.directories[plant] / "prediction.png").is_file()
+        assert r.predictions["ideal"][("rms", "x")][0] == r.predictions["identified"][("rms", "x")][0]  # one measurement
+    npd_plant = yaml.safe_load((out / "plants" / "npd-Prueba_4.yaml").read_text())["disturbance"]
+    lever = next(m["dy_dyaw"] for m in npd_plant if m["kind"] == "jacobian_error")  # from the other run, the PID one
+    assert lever == pytest.approx(0.14, abs=1e-6)

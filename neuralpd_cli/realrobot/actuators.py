@@ -73,16 +73,18 @@ def _accumulate(command, measured, dt, sources, taus, ym, yy):
     constant taus[j], add this run's sums of y m and y y, y the unit-gain response: over runs, the
     least-squares gain is sum(ym) / sum(yy) and the squared error sum(mm) - sum(ym)^2 / sum(yy)."""
     n = command.shape[0]
+    a = np.empty(n)
     for j in range(taus.shape[0]):
         tau = taus[j]
+        for k in range(n):  # the lag factors once per time constant, not once per delay
+            a[k] = np.exp(-dt[k] / tau) if tau > 0 else 0.0
         for d in range(sources.shape[0]):
             v = 0.0
             s_ym = 0.0
             s_yy = 0.0
             for k in range(n):
                 c = command[sources[d, k]] if sources[d, k] >= 0 else 0.0
-                a = np.exp(-dt[k] / tau) if tau > 0 else 0.0
-                v = a * v + (1.0 - a) * c
+                v = a[k] * v + (1.0 - a[k]) * c
                 s_ym += v * measured[k]
                 s_yy += v * v
             ym[d, j] += s_ym
@@ -140,11 +142,9 @@ def fit_actuator(segs: list[Segment], saturation: bool = True) -> ActuatorFit:
     if not (saturation and fit.excited):
         return fit
     magnitudes = np.abs(np.concatenate([s.command for s in segs]))
-    def score(c):
-        return explained(clipped(segs, c), fit.delay, fit.tau, _gain(clipped(segs, c), fit.delay, fit.tau))
-
     linear = fit.explained
     for _ in range(LIMIT_ROUNDS):  # limit on this delay and lag, then delay, lag and gain under the limit
+        score = _limit_scorer(segs, fit.delay, fit.tau)
         candidates = np.geomspace(*np.percentile(magnitudes, [10, 99.9]), 16)
         for _ in range(3):  # the best of 16, then 16 between its neighbours, twice
             best, limit = max((score(c), c) for c in candidates)
@@ -152,7 +152,7 @@ def fit_actuator(segs: list[Segment], saturation: bool = True) -> ActuatorFit:
             candidates = np.geomspace(candidates[max(i - 1, 0)], candidates[min(i + 1, len(candidates) - 1)], 16)
         if best < linear + SATURATION_GAIN:
             break
-        refit = _fit_linear(clipped(segs, limit))
+        refit = _fit_linear(clipped(segs, limit), start=(fit.delay, fit.tau))
         converged = np.isfinite(fit.limit) and abs(limit / fit.limit - 1) < 1e-3
         fit = ActuatorFit(refit.delay, refit.tau, refit.gain, refit.explained, True, float(limit))
         if converged:
@@ -160,28 +160,51 @@ def fit_actuator(segs: list[Segment], saturation: bool = True) -> ActuatorFit:
     return fit
 
 
-def _gain(segs: list[Segment], delay: float, tau: float) -> float:
-    ys = [unit_response(s, delay, tau) for s in segs]
-    yy = sum(float(y @ y) for y in ys)
-    return sum(float(y @ s.measured) for y, s in zip(ys, segs)) / yy if yy > 0 else 0.0
+def _limit_scorer(segs: list[Segment], delay: float, tau: float):
+    """limit -> the variance explained with the commands clipped to it (delay and lag fixed, gain fitted):
+    the delayed commands are made once, and each limit costs one lag pass per run."""
+    arriving = [delayed(s, delay) for s in segs]
+    measured = np.concatenate([s.measured for s in segs])
+    buffers = [np.empty(len(s.command)) for s in segs]
+
+    def score(limit: float) -> float:
+        y = np.concatenate([lag_response(np.clip(a, -limit, limit), s.dt, tau, b)
+                            for a, s, b in zip(arriving, segs, buffers)])
+        yy = float(y @ y)
+        gain = float(y @ measured) / yy if yy > 0 else 0.0
+        return float(1.0 - (measured - gain * y).var() / measured.var()) if measured.var() > 0 else float("nan")
+
+    return score
 
 
-def _fit_linear(segs: list[Segment]) -> ActuatorFit:
-    """Delay, lag and gain: a coarse delay x tau grid, then REFINEMENTS finer grids around the best point."""
+def _around(d: float, tau: float, width_d: float, ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """A 9 x 9 grid of delays and time constants centred on (d, tau) (tau 0 kept as a candidate near 0)."""
+    delays = np.unique(np.clip(d + width_d * np.arange(-4, 5), 0.0, MAX_DELAY))
+    low = tau if tau > 0 else 1e-3
+    taus = np.concatenate([[0.0] if tau < 2e-3 else [], np.minimum(low * ratio ** np.arange(-4, 5), MAX_TAU)])
+    return delays, taus
+
+
+def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -> ActuatorFit:
+    """Delay, lag and gain: a coarse delay x tau grid (or, from a start, a grid around it), then
+    REFINEMENTS finer grids around the best point."""
     command = np.concatenate([s.command for s in segs])
     if np.sqrt(np.mean(command**2)) < MIN_COMMAND:
         return ActuatorFit(0.0, 0.0, 1.0, float("nan"), excited=False)
-    delays = np.arange(0.0, MAX_DELAY + 1e-12, 4 * DELAY_GRID)
-    taus = np.concatenate([[0.0], np.geomspace(1e-3, MAX_TAU, 30)])
-    width_d, ratio = 4 * DELAY_GRID, taus[2] / taus[1]
+    coarse_ratio = (MAX_TAU / 1e-3) ** (1 / 29)
+    if start is None:
+        delays = np.arange(0.0, MAX_DELAY + 1e-12, 4 * DELAY_GRID)
+        taus = np.concatenate([[0.0], np.geomspace(1e-3, MAX_TAU, 30)])
+        width_d, ratio = 4 * DELAY_GRID, coarse_ratio
+    else:  # a refit near a known answer: begin two halvings down, where a start moves little
+        width_d, ratio = DELAY_GRID, coarse_ratio ** 0.25
+        delays, taus = _around(*start, width_d, ratio)
     for _ in range(REFINEMENTS + 1):
         gain, sse = _grid(segs, delays, taus)
         i, j = np.unravel_index(np.argmin(sse), sse.shape)
         best_d, best_tau = delays[i], taus[j]
         width_d, ratio = width_d / 2, np.sqrt(ratio)  # halving: the delay and the lag trade off along a valley
-        delays = np.unique(np.clip(best_d + width_d * np.arange(-4, 5), 0.0, MAX_DELAY))
-        low = best_tau if best_tau > 0 else 1e-3
-        taus = np.concatenate([[0.0] if best_tau < 2e-3 else [], np.minimum(low * ratio ** np.arange(-4, 5), MAX_TAU)])
+        delays, taus = _around(best_d, best_tau, width_d, ratio)
     return ActuatorFit(float(best_d), float(best_tau), float(gain[i, j]),
                        explained(segs, best_d, best_tau, float(gain[i, j])))
 

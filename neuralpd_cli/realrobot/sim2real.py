@@ -90,6 +90,8 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
     if len(runs) < 2:
         raise identify.LogError(f"{logs}: leave-one-run-out needs at least two runs, found {len(runs)}")
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise run_dir.RunDirError(f"{out}: --out is a file, not a directory")
     run_dir.check_location(out.parent if out.parent != Path("") else Path("."), "--out", want_directory=True)
     staging = out.with_name(f".{out.name}.partial-{os.getpid()}")
     if staging.exists():
