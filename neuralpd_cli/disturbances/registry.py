@@ -1,8 +1,9 @@
 """The disturbance models and the plant step that chains them.
 
-The controllers' Jacobian may be off (jacobian_error, applied in the loop). The command passes, in order: delay, saturation, actuator, base frame, floor; then the Euler step; then the joint
-position limits. Measurement noise is added to the position the controllers see. Without a model
-every stage is an exact identity, so undisturbed runs are bit for bit what they were.
+The command passes, in order: delay, saturation, actuator, base frame, floor; then the Euler step; then
+the joint position limits. Measurement noise is added to the position the controllers see, and the
+Jacobian they invert may be off (jacobian_error): those two act in the loop. Without a model every
+stage is an exact identity, so undisturbed runs are bit for bit what they were.
 
 A new model is one file (Spec with fit_robot, build, a compiled stage) plus, here, one entry in
 MODELS, its fields in Plant with their neutral values, and its stage's call in plant_step.
@@ -74,8 +75,8 @@ class PlantSource:
         n, inf = ctx.n_joints, np.full(ctx.n_joints, np.inf)
         self.floor_columns = 3 if ctx.base_joints == 3 else 0
         fields = dict(noise=np.zeros((0, 3)), delay=np.zeros((1, n), dtype=np.int64), delay_depth=0,
-                      speed_limit=inf.copy(), lag=np.zeros((1, n)), gain=np.ones(n), base_frame=False, jacobian_lever=0.0,
-                      floor=np.zeros((0, self.floor_columns)), lower=-inf, upper=inf.copy())
+                      speed_limit=inf.copy(), lag=np.zeros((1, n)), gain=np.ones(n), base_frame=False,
+                      jacobian_lever=0.0, floor=np.zeros((0, self.floor_columns)), lower=-inf, upper=inf.copy())
         self.sequences = []
         for m in models:
             module = BY_KIND[m.kind]

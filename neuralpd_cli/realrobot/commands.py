@@ -10,7 +10,8 @@ from neuralpd_cli.realrobot import figures, identify, replay
 from neuralpd_cli.spec.load import validate_spec
 
 
-def _safe(name: str) -> str:
+def safe_name(name: str) -> str:
+    """A run's name as a file name: npd/Prueba_4 -> npd-Prueba_4."""
     return "".join(c if c.isalnum() or c in "._" else "-" for c in name).strip("-")
 
 
@@ -50,7 +51,7 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
         if figures_too:
             by_name = {r.name: r for r in [*fitted, *held]}
             for name, (t, w) in result.weights.items():
-                figures.weights(staging / "figures" / f"weights-{_safe(name)}", t, w,
+                figures.weights(staging / "figures" / f"weights-{safe_name(name)}", t, w,
                                 simulated_weights(by_name[name], models),
                                 title=f"{name}: SNPD weights, recovered and simulated (identified plant, seed 0)")
         run_dir.write_json(staging / "identify.json", {
@@ -79,7 +80,7 @@ def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: li
     from neuralpd_cli.studies.seeds import run_seeds
 
     run = replay.one_run(path)
-    spec, controller = replay.replay_spec(run, plant, controller, duration, name=f"replay-{_safe(run.name)}")
+    spec, controller = replay.replay_spec(run, plant, controller, duration, name=f"replay-{safe_name(run.name)}")
     seeds = seeds if seeds is not None else list(range(default_seeds(controller)))
     result = run_seeds(spec, seeds, out, workers=workers)
     finished = [s for s in seeds if result.statuses[s] == "ok"]

@@ -143,6 +143,7 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
     from neuralpd_cli.disturbances.registry import PlantSource, fresh_state, plant_step
     from neuralpd_cli.experiment import build_context
     from neuralpd_cli.robots.registry import build_robot
+    from neuralpd_cli.simulation.timing import step_lengths
 
     models = [m for m in disturbance if m["kind"] != "floor"]
     data = replay_data(run, models, "pid")
@@ -153,7 +154,7 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
     source = PlantSource(spec.disturbance, build_context(spec, info, n))
     plant = source.block(n)
     state = fresh_state(plant)
-    dts = np.append(np.diff(run.run.t), np.diff(run.run.t)[-1])[:n]
+    dts = step_lengths(spec.timing, spec.dt, 0, n)
     q = run.run.q[0].astype(np.float64).copy()
     out = np.empty((n, len(q)))
     applied, saturated, at_limit = np.empty(len(q)), np.zeros(len(q), bool), np.zeros(len(q), bool)

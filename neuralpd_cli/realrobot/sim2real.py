@@ -106,7 +106,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
             duration = min(window, float(run.run.t[-1]))
             progress(f"{run.name}: identifying on the other runs")
             plant = plant_for(run, [r for j, r in enumerate(runs) if j != i])
-            safe = commands._safe(run.name)
+            safe = commands.safe_name(run.name)
             plant_path = staging / "plants" / f"{safe}.yaml"
             plant_path.parent.mkdir(exist_ok=True)
             plant_path.write_text(f"# identified without {run.name} (leave one run out)\n"
