@@ -358,3 +358,21 @@ def test_sim2real_on_two_short_runs(tmp_path):
     npd_plant = yaml.safe_load((out / "plants" / "npd-Prueba_4.yaml").read_text())["disturbance"]
     lever = next(m["dy_dyaw"] for m in npd_plant if m["kind"] == "jacobian_error")  # from the other run, the PID one
     assert lever == pytest.approx(0.14, abs=1e-6)
+
+
+def test_q0_log_is_the_logged_first_pose(make_spec, rose_log):
+    """robot.q0: log takes the logged timing's first sample (and is refused without a logged timing); the
+    schema allows it."""
+    import jsonschema
+
+    from neuralpd_cli.spec.models import json_schema
+
+    run = read_run(rose_log)
+    data = {"duration": 5.0, "timing": {"kind": "log", "path": str(rose_log)},
+            "trajectory": {"kind": "log", "path": str(rose_log)}, "robot": {"chain": "published", "q0": "log"},
+            "controller": {"kind": "snpd"}}
+    jsonschema.validate(data, json_schema())
+    spec = make_spec(**data)
+    assert spec.robot.q0 == run.q[0].tolist()
+    with pytest.raises(SpecError, match="robot.q0: log takes the first sample of a logged timing"):
+        make_spec(robot={"q0": "log"})

@@ -76,7 +76,7 @@ def replay_data(run: LoggedRun, disturbance: list[dict], controller: str, durati
     return {"name": name, "seed": seed, "duration": last if duration is None else duration,
             "timing": {"kind": "log", "path": str(run.path.resolve())},
             "trajectory": {"kind": "log", "path": str(run.path.resolve())},
-            "robot": {"chain": "published", "q0": run.run.q[0].tolist()},
+            "robot": {"chain": "published", "q0": "log"},
             "controller": ctrl, "disturbance": disturbance, "output": {"mcap": True}}
 
 

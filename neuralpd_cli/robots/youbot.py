@@ -3,12 +3,12 @@
 Joint vector q = [x_b, y_b, theta_b, theta_1 .. theta_5] (m, m, rad, rad ...), 8 joints.
 """
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, PrivateAttr, WithJsonSchema, model_validator
 
-from neuralpd_cli.spec.types import Strict, vector
+from neuralpd_cli.spec.types import Strict, vector, vector_schema
 
 N_JOINTS = 8
 JOINT_NAMES = ("base_x", "base_y", "base_yaw", "arm_1", "arm_2", "arm_3", "arm_4", "arm_5")
@@ -69,7 +69,19 @@ class Spec(Strict):
     chain: Literal["paper", "published"] = Field(
         "paper", description="paper: Eq. 18-20; published: the authors' code and robot logs")
     d5: float | None = Field(None, gt=0, description="tool length (m); default 0.2175 paper, 0.2174 published")
-    q0: vector(8, "x_b, y_b, theta_b, theta_1..theta_5") = list(Q0)
+    q0: Annotated[vector(8, "x_b, y_b, theta_b, theta_1..theta_5"), WithJsonSchema(
+        {"anyOf": [vector_schema(8, "x_b, y_b, theta_b, theta_1..theta_5", False, float), {"const": "log"}]})] = Field(
+        list(Q0), description="start configuration; `log`: a logged timing's first sample")
+    _q0_from_log: bool = PrivateAttr(False)
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _q0_log(cls, data, handler):
+        """q0: log stands for the logged timing's first pose, filled in once the spec is whole (spec.models.finish)."""
+        from_log = isinstance(data, dict) and data.get("q0") == "log"
+        model = handler({**data, "q0": list(Q0)} if from_log else data)
+        model._q0_from_log = from_log
+        return model
 
     @model_validator(mode="after")
     def _default_d5(self):

@@ -58,6 +58,10 @@ class LogTiming(LogReference):
     def times(self) -> np.ndarray:
         return np.asarray(self._run.t, dtype=np.float64)
 
+    def first_pose(self) -> np.ndarray:
+        """The joints at the log's first sample."""
+        return self._run.q[0]
+
     def dts(self) -> np.ndarray:
         """The Euler step after each sample, t_{k+1} - t_k; the last sample repeats the one before."""
         d = np.diff(self.times())

@@ -162,6 +162,10 @@ def finish(spec: Spec) -> list[tuple[str, str]]:
     from neuralpd_cli.plugins import PluginError
 
     problems = []
+    if getattr(spec.robot, "_q0_from_log", False):  # q0: log, the pose the logged run started from
+        if spec.timing.kind != "log":
+            return [("robot.q0", "log takes the first sample of a logged timing; set timing: {kind: log, path: ...}")]
+        spec.robot.q0 = [float(v) for v in spec.timing.first_pose()]
     robot = spec.robot.info()
     if spec.backend is None:
         spec.backend = "analytic" if spec.robot.model == "youbot" else "pinocchio"

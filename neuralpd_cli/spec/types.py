@@ -24,7 +24,7 @@ def _number_schema(item) -> dict:
         item, {"type": "number"})
 
 
-def _vector_schema(n: int | None, names: str, broadcast: bool, item) -> dict:
+def vector_schema(n: int | None, names: str, broadcast: bool, item) -> dict:
     """What the file may hold: n numbers (at least one when n is None), or with broadcast one number."""
     array = {"type": "array", "items": _number_schema(item), "description": names}
     array.update({"minItems": n, "maxItems": n} if n else {"minItems": 1})
@@ -43,7 +43,7 @@ def vector(n: int, names: str, broadcast: bool = False, item=float):
         return v
 
     return Annotated[list[item], BeforeValidator(check), Field(min_length=n, max_length=n),
-                     WithJsonSchema(_vector_schema(n, names, broadcast, item))]
+                     WithJsonSchema(vector_schema(n, names, broadcast, item))]
 
 
 def any_length(names: str, broadcast: bool = False, item=float):
@@ -56,7 +56,7 @@ def any_length(names: str, broadcast: bool = False, item=float):
         return v
 
     return Annotated[list[item], BeforeValidator(check), Field(min_length=1, description=names),
-                     WithJsonSchema(_vector_schema(None, names, broadcast, item))]
+                     WithJsonSchema(vector_schema(None, names, broadcast, item))]
 Vec3 = vector(3, "x, y, z")
 PerAxis = vector(3, "x, y, z", broadcast=True)  # a number or an (x, y, z) vector
 
