@@ -329,12 +329,13 @@ def replay(
 
     try:
         seed_list = None if seeds is None else parse_seeds(seeds, 0)
-        result = replay_run(log_run, plant, controller, seed_list, out, duration)
-    except ValueError as exc:  # LogError, bad --seeds
+    except ValueError as exc:
         _fail([str(exc)])
+    try:
+        result = replay_run(log_run, plant, controller, seed_list, out, duration)
     except SpecError as exc:
         _fail(exc.lines)
-    except (RunDirError, AssemblyError) as exc:
+    except (LogError, AssemblyError, RunDirError) as exc:
         _fail([str(exc)])
     except OSError as exc:
         _fail([f"{exc.filename or out or 'runs'}: cannot write: {exc.strerror or exc}"])

@@ -4,6 +4,7 @@ the rough floor's base-velocity noise; the arm's gain under load) and the contro
 module gathers the runs, applies them and writes the results."""
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,12 @@ class LoggedRun:
     controller: str  # snpd, pid, ... or unknown
     floor: str  # smooth or rough
     loaded: bool
+
+    @cached_property
+    def published_command(self) -> np.ndarray:
+        """(N, 3) J(q) qp with the published chain's Jacobian, made once per run."""
+        g = youbot.geometry("published")
+        return commanded_velocity(self.run.q, self.run.qp, lambda q: analytic.position_jacobian(q, g))
 
 
 def _is_run(path: Path) -> bool:
@@ -149,8 +156,7 @@ def _floor(runs: list[LoggedRun], joints: list[JointResult], base_frame: bool) -
 def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
     """The controller's u of every sample: J(q) qp with the published chain's Jacobian, plus lever qp_yaw
     on y when the controller's Jacobian was off by lever in its (y, theta_b) entry."""
-    g = youbot.geometry("published")
-    u = commanded_velocity(run.run.q, run.run.qp, lambda q: analytic.position_jacobian(q, g))
+    u = run.published_command.copy()
     u[:, 1] += lever * run.run.qp[:, 2]
     return u
 

@@ -176,10 +176,11 @@ def as_trace(run: RobotRun):
     """The log as a Trace: x_ref = xd, q, qdot = qp, and u = J(q) qp, the end-effector velocity the
     commanded joint velocities give on the published chain (J J+ = I makes it the controllers' u)."""
     from neuralpd_cli.record import Trace
+    from neuralpd_cli.realrobot.controllers import commanded_velocity
     from neuralpd_cli.robots import analytic, youbot
 
     g = youbot.geometry("published")
-    u = np.array([analytic.position_jacobian(q, g) @ qp for q, qp in zip(run.q, run.qp)]).reshape(-1, 3)
+    u = commanded_velocity(run.q, run.qp, lambda q: analytic.position_jacobian(q, g))
     empty = np.zeros((3, 0))
     data = {"t": run.t, "x": run.x, "x_ref": run.xd, "u": u, "q": run.q, "qdot": run.qp,
             "weights": np.zeros((len(run.t), 3, 0)), "x_measured": None, "qdot_applied": None,

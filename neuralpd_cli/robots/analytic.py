@@ -87,6 +87,15 @@ def position_jacobian(q, g):
     return J
 
 
+@njit(cache=True, inline="always")
+def _trig(q):
+    """The sines and cosines _m_from_trig and _dm_from_trig take, at q (real or complex): of theta_2,
+    theta_2 + theta_3, theta_2 + theta_3 + theta_4, phi = theta_b + theta_1 and theta_b."""
+    t2, t3, t4, yaw, t1 = q[4], q[5], q[6], q[2], q[3]
+    return (np.cos(t2), np.sin(t2), np.cos(t2 + t3), np.sin(t2 + t3), np.cos(t2 + t3 + t4), np.sin(t2 + t3 + t4),
+            np.cos(yaw + t1), np.sin(yaw + t1), np.cos(yaw), np.sin(yaw))
+
+
 @njit(cache=True)
 def manipulability_at(q, g):
     """m(q) = sqrt(det(J J^T)) from the closed-form columns of J, with no array allocated (complex q
@@ -95,10 +104,7 @@ def manipulability_at(q, g):
     Equals redundancy.manipulability(position_jacobian(q, g)); this form keeps the 10 evaluations
     per step of the central-difference gradient cheap.
     """
-    t2, t3, t4 = q[4], q[5], q[6]
-    phi = q[2] + q[3]
-    return _m_from_trig(g, np.cos(t2), np.sin(t2), np.cos(t2 + t3), np.sin(t2 + t3), np.cos(t2 + t3 + t4),
-                        np.sin(t2 + t3 + t4), np.cos(phi), np.sin(phi), np.cos(q[2]), np.sin(q[2]))
+    return _m_from_trig(g, *_trig(q))
 
 
 @njit(cache=True)
@@ -146,11 +152,7 @@ def manipulability_gradient(q, g, step):
     grad = np.zeros(N_JOINTS)
     h = 0.5 * step
     t2, t3, t4, yaw, t1 = q[4], q[5], q[6], q[2], q[3]
-    c2, s2 = np.cos(t2), np.sin(t2)
-    c23, s23 = np.cos(t2 + t3), np.sin(t2 + t3)
-    c234, s234 = np.cos(t2 + t3 + t4), np.sin(t2 + t3 + t4)
-    cp, sp = np.cos(yaw + t1), np.sin(yaw + t1)
-    cb, sb = np.cos(yaw), np.sin(yaw)
+    c2, s2, c23, s23, c234, s234, cp, sp, cb, sb = _trig(q)
     m = np.empty(2)
     for k in range(2):
         y = yaw + h if k == 0 else yaw - h  # theta_b: phi and (paper chain) the offset's turn
@@ -227,14 +229,8 @@ def manipulability_gradient_closed_form(q, g):
     mode through its sines and cosines (no step, no complex arithmetic); equals the complex-step
     manipulability_gradient_exact to rounding."""
     grad = np.zeros(N_JOINTS)
-    t2, t3, t4, yaw, t1 = q[4], q[5], q[6], q[2], q[3]
-    c2, s2 = np.cos(t2), np.sin(t2)
-    c23, s23 = np.cos(t2 + t3), np.sin(t2 + t3)
-    c234, s234 = np.cos(t2 + t3 + t4), np.sin(t2 + t3 + t4)
-    cp, sp = np.cos(yaw + t1), np.sin(yaw + t1)
-    cb, sb = np.cos(yaw), np.sin(yaw)
+    base = c2, s2, c23, s23, c234, s234, cp, sp, cb, sb = _trig(q)
     z = 0.0
-    base = (c2, s2, c23, s23, c234, s234, cp, sp, cb, sb)
     # theta_b turns phi and (paper chain) the offset; theta_1 turns phi; theta_2..4 the arm's angles
     grad[2] = _dm_from_trig(g, *base, z, z, z, z, z, z, -sp, cp, -sb, cb)
     grad[3] = _dm_from_trig(g, *base, z, z, z, z, z, z, -sp, cp, z, z)
