@@ -376,3 +376,23 @@ def test_q0_log_is_the_logged_first_pose(make_spec, rose_log):
     assert spec.robot.q0 == run.q[0].tolist()
     with pytest.raises(SpecError, match="robot.q0: log takes the first sample of a logged timing"):
         make_spec(robot={"q0": "log"})
+
+
+def test_taken_or_impossible_output_places_are_refused_before_any_work(rose_log, tmp_path):
+    """identify, replay and sim2real: an --out under a file, a non-empty --out, an --out that is a file:
+    one line naming it, exit 2, nothing written."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "keep.txt").write_text("someone's results")
+    cases = [(["identify", str(rose_log), "--out", str(blocker / "out")], str(blocker)),
+             (["replay", str(rose_log), "--out", str(taken)], str(taken)),
+             (["sim2real", "--logs", str(logs_root()), "--out", str(blocker)], str(blocker))]
+    for args, named in cases:
+        done = neuralpd(*args, cwd=tmp_path)
+        assert done.returncode == 2, (args, done.stderr)
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and named in lines[0] and "Traceback" not in done.stderr, done.stderr
+    assert (taken / "keep.txt").read_text() == "someone's results" and sorted(p.name for p in taken.iterdir()) == ["keep.txt"]
+    assert blocker.read_text() == "x"
