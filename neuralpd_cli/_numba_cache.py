@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
-COMPILED = ("robots", "controllers", "disturbances", "simulation")  # the folders holding numba-compiled functions
+COMPILED = ("robots", "controllers", "disturbances", "simulation", "realrobot")  # folders with numba-compiled functions
 
 
 def source_hash() -> str:

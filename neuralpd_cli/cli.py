@@ -529,14 +529,29 @@ def main():
     import signal
     import sys
 
-    from neuralpd_cli.interrupts import Stopped, install
+    from neuralpd_cli.interrupts import install
 
     install()
     try:
         app(prog_name="neuralpd")
-    except Stopped as exc:
+    except BaseException as exc:
+        stopped = _stopped_by(exc)
+        if stopped is None:
+            raise
         # objects torn mid-construction (a compile cut short) complain from their __del__ at exit: noise
         sys.unraisablehook = lambda unraisable: None
-        what = "interrupted" if exc.signum == signal.SIGINT else "terminated"
+        what = "interrupted" if stopped.signum == signal.SIGINT else "terminated"
         typer.echo(f"{what}: nothing half-written is left behind; finished runs are kept", err=True)
-        sys.exit(EXIT_INTERRUPTED if exc.signum == signal.SIGINT else EXIT_TERMINATED)
+        sys.exit(EXIT_INTERRUPTED if stopped.signum == signal.SIGINT else EXIT_TERMINATED)
+
+
+def _stopped_by(exc: BaseException):
+    """The Stopped behind exc: itself, or the cause of the SystemError numba raises when a signal's
+    exception comes out of a compiled function's dispatch (its first call compiling or loading the cache)."""
+    from neuralpd_cli.interrupts import Stopped
+
+    while exc is not None:
+        if isinstance(exc, Stopped):
+            return exc
+        exc = exc.__cause__ or exc.__context__
+    return None

@@ -309,19 +309,23 @@ def test_actuator_fit_on_a_synthetic_segment_is_exact():
     assert fit.gain == pytest.approx(0.8, rel=0.02) and fit.limit == pytest.approx(0.35, rel=0.05)
 
 
-def test_identify_interrupted_leaves_nothing(tmp_path):
-    """SIGINT while identify fits (before anything is written): exit 130, no output, no staging."""
+@pytest.mark.parametrize("cache", ["warm", "cold"])
+def test_identify_interrupted_leaves_nothing(tmp_path, cache):
+    """SIGINT while identify works, with numba's cache warm and cold (wherever the signal lands: reading,
+    numba loading or compiling the kernels, fitting): exit 130, no traceback, no output, no staging."""
+    import os
     import signal
     import time
 
     root = logs_root()
     require_shared_data(root)
+    env = {**os.environ, **({"NUMBA_CACHE_DIR": str(tmp_path / "numba")} if cache == "cold" else {})}
     proc = subprocess.Popen([sys.executable, "-m", "neuralpd_cli", "identify", str(root / "Experimental results"),
                              "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=tmp_path)
-    time.sleep(6)  # imports and reading the logs done; fitting
+                            text=True, cwd=tmp_path, env=env)
+    time.sleep(6)  # imports and reading the logs done
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     assert not (tmp_path / "out").exists() and not list(tmp_path.glob(".out*"))

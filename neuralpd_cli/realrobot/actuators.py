@@ -221,3 +221,16 @@ def explained(segs: list[Segment], delay: float, tau: float, gain: float, limit:
     r = np.concatenate([residuals(s, fit) for s in segs])
     m = np.concatenate([s.measured for s in segs])
     return float(1.0 - r.var() / m.var()) if m.var() > 0 else float("nan")
+
+
+def load_kernels() -> None:
+    """Compile or load from numba's cache this module's kernels and the plant step, on tiny inputs: a
+    signal while numba does that is lost in its C code (interrupts.deferred is the place to call this)."""
+    from neuralpd_cli.disturbances.registry import BuildContext, build_plant, fresh_state, plant_step
+
+    one, index = np.zeros(1), np.zeros((1, 1), dtype=np.int64)
+    lag_response(one, one, 0.1, np.empty(1))
+    _accumulate(one, one, one, index, np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)))
+    plant = build_plant([], BuildContext(0, 0.001, 1, 8, 3))
+    q, flags = np.zeros(8), np.zeros(8, dtype=np.bool_)
+    plant_step(0, 0, q, np.zeros(8), 0.001, plant, fresh_state(plant), np.zeros(8), flags, flags.copy())

@@ -4,9 +4,10 @@ and file read and checked, and the output location checked, before anything is c
 from dataclasses import dataclass
 from pathlib import Path
 
+from neuralpd_cli import interrupts
 from neuralpd_cli.experiment import run_location, simulate_spec
 from neuralpd_cli.outputs import run_dir, tables
-from neuralpd_cli.realrobot import figures, identify, replay
+from neuralpd_cli.realrobot import actuators, figures, identify, replay
 from neuralpd_cli.spec.load import validate_spec
 
 
@@ -39,6 +40,8 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     if both:
         raise identify.LogError(f"{', '.join(sorted(both))}: both fitted and held out")
     _check_out(out)
+    with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
+        actuators.load_kernels()
     result = identify.identify(fitted, held, per_run=True)
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
         identify.write(staging, result)
