@@ -13,8 +13,8 @@ import time
 ALL_CORES = os.sched_getaffinity(0)
 os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})  # one core for the per-step figures
 
-from neuralpd_cli.experiment import simulate_spec  # noqa: E402
-from neuralpd_cli.spec.load import validate_spec  # noqa: E402
+from neuralpd.experiment import simulate_spec  # noqa: E402
+from neuralpd.spec.load import validate_spec  # noqa: E402
 
 YOUBOT = {"chain": "published"}
 YOUBOT_URDF = {"model": "urdf", "path": "youbot"}  # 8 joints
@@ -76,8 +76,8 @@ def memory_against_duration():
 
 
 def startup_costs():
-    code = ("import time; t=time.perf_counter(); import neuralpd_cli.experiment as e; t1=time.perf_counter(); "
-            "from neuralpd_cli.spec.load import validate_spec as v; "
+    code = ("import time; t=time.perf_counter(); import neuralpd.experiment as e; t1=time.perf_counter(); "
+            "from neuralpd.spec.load import validate_spec as v; "
             "s=v({'duration':0.001,'trajectory':{'kind':'circle'},'controller':{'kind':'pid'}},'b'); "
             "e.simulate_spec(s); print(t1-t, time.perf_counter()-t1)")
     with tempfile.TemporaryDirectory() as cache:

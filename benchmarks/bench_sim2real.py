@@ -11,9 +11,9 @@ from pathlib import Path
 
 import yaml
 
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.realrobot import identify, logs, replay
-from neuralpd_cli.spec.load import validate_spec
+from neuralpd.experiment import simulate_spec
+from neuralpd.realrobot import identify, logs, replay
+from neuralpd.spec.load import validate_spec
 
 ROOT = logs.logs_root() / "Experimental results"
 
@@ -43,7 +43,7 @@ def main():
         plant_file = Path(tmp) / "plant.yaml"
         plant_file.write_text(yaml.safe_dump({"disturbance": plant}))
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "neuralpd_cli", "replay", str(rose.path), "--plant", str(plant_file),
+        subprocess.run([sys.executable, "-m", "neuralpd", "replay", str(rose.path), "--plant", str(plant_file),
                         "--out", str(Path(tmp) / "replay")], check=True, capture_output=True)
         print(f"neuralpd replay npd/Prueba_4, 20 seeds with logs and the figure: {time.perf_counter() - start:.1f} s")
 

@@ -10,9 +10,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from neuralpd_cli import metrics
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.spec.load import validate_spec
+from neuralpd import metrics
+from neuralpd.experiment import simulate_spec
+from neuralpd.spec.load import validate_spec
 
 TRAINERS = {  # label -> controller fields
     "snpd": [("EKF", {}), ("GD lr=10", {"trainer": "gd", "lr": 10}), ("GD lr=100", {"trainer": "gd", "lr": 100}),

@@ -3,7 +3,7 @@ import os
 import numpy as np
 import pytest
 
-from neuralpd_cli.spec.load import validate_spec
+from neuralpd.spec.load import validate_spec
 
 
 @pytest.fixture

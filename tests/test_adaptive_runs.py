@@ -7,11 +7,11 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from neuralpd_cli import metrics
-from neuralpd_cli.cli import app
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.outputs import tables
-from neuralpd_cli.paper.published import TABLES, printed
+from neuralpd import metrics
+from neuralpd.cli import app
+from neuralpd.experiment import simulate_spec
+from neuralpd.outputs import tables
+from neuralpd.paper.published import TABLES, printed
 
 
 @pytest.mark.parametrize("table,trajectory", [("table2", "circle"), ("table3", "rose")])
@@ -119,7 +119,7 @@ def test_divergence_stops_the_run_and_keeps_readable_outputs(tmp_path):
 
 
 def test_non_finite_states_count_as_divergence():
-    from neuralpd_cli.simulation.loop import NON_FINITE, OK, TOO_FAST, _check
+    from neuralpd.simulation.loop import NON_FINITE, OK, TOO_FAST, _check
 
     assert _check(np.zeros(3), np.zeros(8), 1.0) == OK
     assert _check(np.array([0, np.nan, 0]), np.zeros(8), 1.0) == NON_FINITE

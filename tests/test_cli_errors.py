@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
+from neuralpd.cli import app
 
 GOOD = """\
 name: t
@@ -198,5 +198,5 @@ def test_version_and_completion(runner):
     from importlib import metadata
 
     result = runner.invoke(app, ["--version"])
-    assert result.exit_code == 0 and result.stdout.strip() == f"neuralpd {metadata.version('neuralpd-cli')}"
+    assert result.exit_code == 0 and result.stdout.strip() == f"neuralpd {metadata.version('neuralpd')}"
     assert "--install-completion" in runner.invoke(app, ["--help"]).stdout

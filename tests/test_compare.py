@@ -9,13 +9,13 @@ import pytest
 from typer.testing import CliRunner
 
 from conftest import require_shared_data
-from neuralpd_cli import metrics
-from neuralpd_cli.realrobot import logs as robot_logs
-from neuralpd_cli.analysis.alignment import paper_errors
-from neuralpd_cli.analysis.compare import compare, markdown
-from neuralpd_cli.cli import app
-from neuralpd_cli.outputs import mcap_log
-from neuralpd_cli.paper.published import TABLES, printed
+from neuralpd import metrics
+from neuralpd.realrobot import logs as robot_logs
+from neuralpd.analysis.alignment import paper_errors
+from neuralpd.analysis.compare import compare, markdown
+from neuralpd.cli import app
+from neuralpd.outputs import mcap_log
+from neuralpd.paper.published import TABLES, printed
 
 SPEC = """\
 name: {name}

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from neuralpd_cli.controllers import ekf, mnpd, snpd
-from neuralpd_cli.experiment import controller_for as Controller
-from neuralpd_cli.spec.load import validate_spec
+from neuralpd.controllers import ekf, mnpd, snpd
+from neuralpd.experiment import controller_for as Controller
+from neuralpd.spec.load import validate_spec
 
 
 def controller_spec(**c):
@@ -96,7 +96,7 @@ def test_snpd_sends_the_output_before_its_update_and_clips():
 
 
 def test_uniform_init_comes_from_the_stream():
-    from neuralpd_cli.seeding import stream
+    from neuralpd.seeding import stream
 
     spec = controller_spec(kind="mnpd", init={"kind": "uniform", "low": -0.5, "high": 0.5})
     a = Controller(spec, stream(3, "controller.init")).weights

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.disturbances.floor import ornstein_uhlenbeck
-from neuralpd_cli.disturbances.registry import Plant, PlantState, plant_step
-from neuralpd_cli.experiment import plant_for as build_plant
+from neuralpd.cli import app
+from neuralpd.experiment import simulate_spec
+from neuralpd.disturbances.floor import ornstein_uhlenbeck
+from neuralpd.disturbances.registry import Plant, PlantState, plant_step
+from neuralpd.experiment import plant_for as build_plant
 
 
 def run(make_spec, disturbance, duration=10.0, path="auto", **fields):
@@ -137,7 +137,7 @@ def test_compiled_and_python_loops_agree_under_every_model(make_spec):
 
 
 def test_repeated_kind_is_refused(make_spec):
-    from neuralpd_cli.spec.load import SpecError
+    from neuralpd.spec.load import SpecError
 
     with pytest.raises(SpecError, match="disturbance: each disturbance kind may appear once; repeated: delay"):
         make_spec(disturbance=[{"kind": "delay", "steps": 1}, {"kind": "delay", "steps": 2}])

@@ -16,10 +16,10 @@ import yaml
 from mcap.reader import make_reader
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.outputs import mcap_log
-from neuralpd_cli.spec.load import load_spec
+from neuralpd.cli import app
+from neuralpd.experiment import simulate_spec
+from neuralpd.outputs import mcap_log
+from neuralpd.spec.load import load_spec
 
 GOLDEN = Path(__file__).parent / "golden"
 MAIN = GOLDEN / "main"

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from neuralpd_cli.robots import analytic, dh_reference, redundancy, youbot
-from neuralpd_cli.robots.pinocchio_backend import PinocchioKinematics
+from neuralpd.robots import analytic, dh_reference, redundancy, youbot
+from neuralpd.robots.pinocchio_backend import PinocchioKinematics
 
 CHAINS = ["published", "paper"]
 

@@ -5,8 +5,8 @@ import os
 
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
-from neuralpd_cli.outputs import tables
+from neuralpd.cli import app
+from neuralpd.outputs import tables
 
 SPEC = "name: {name}\nduration: 0.5\nrobot: {{chain: published}}\ntrajectory: {{kind: circle}}\ncontroller: {controller}\n"
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.outputs import mcap_log
-from neuralpd_cli.outputs.mcap_bulk import write_mcap
+from neuralpd.experiment import simulate_spec
+from neuralpd.outputs import mcap_log
+from neuralpd.outputs.mcap_bulk import write_mcap
 
 
 @pytest.mark.parametrize("controller,duration", [("pid", 3.0), ("snpd", 8.0), ("mnpd", 0.001)])

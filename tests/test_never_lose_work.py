@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
+from neuralpd.cli import app
 
 NEURALPD = str(Path(sys.executable).parent / "neuralpd")
 SHORT = "name: t\nduration: 0.05\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"

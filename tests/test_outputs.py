@@ -7,9 +7,9 @@ import yaml
 from mcap.reader import make_reader
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
-from neuralpd_cli.robots import analytic, youbot
-from neuralpd_cli.outputs import mcap_log, tables
+from neuralpd.cli import app
+from neuralpd.robots import analytic, youbot
+from neuralpd.outputs import mcap_log, tables
 
 SPEC = """\
 name: out-test

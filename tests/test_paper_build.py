@@ -7,10 +7,10 @@ import pytest
 import yaml
 
 from conftest import require_shared_data
-from neuralpd_cli.realrobot import logs as robot_logs
-from neuralpd_cli.outputs import tables
-from neuralpd_cli.paper import build as paper
-from neuralpd_cli.paper.published import TABLES, printed
+from neuralpd.realrobot import logs as robot_logs
+from neuralpd.outputs import tables
+from neuralpd.paper import build as paper
+from neuralpd.paper.published import TABLES, printed
 
 
 @pytest.fixture(scope="module")

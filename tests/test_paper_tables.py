@@ -2,9 +2,9 @@
 
 import pytest
 
-from neuralpd_cli import metrics
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.paper.published import TABLES, printed
+from neuralpd import metrics
+from neuralpd.experiment import simulate_spec
+from neuralpd.paper.published import TABLES, printed
 
 PAPER_PID = {"kind": "pid", "kp": 1.5, "ki": 0.001, "kd": 0.5}
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.outputs import mcap_log
-from neuralpd_cli.spec.load import SpecError, validate_spec
+from neuralpd.cli import app
+from neuralpd.experiment import simulate_spec
+from neuralpd.outputs import mcap_log
+from neuralpd.spec.load import SpecError, validate_spec
 
 PLUGIN = '''
 import numpy as np

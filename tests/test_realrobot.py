@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from conftest import require_shared_data
-from neuralpd_cli.realrobot import logs as robot_logs
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.realrobot.controllers import commanded_velocity, recover_pid
-from neuralpd_cli.robots import analytic, youbot
+from neuralpd.realrobot import logs as robot_logs
+from neuralpd.experiment import simulate_spec
+from neuralpd.realrobot.controllers import commanded_velocity, recover_pid
+from neuralpd.robots import analytic, youbot
 
 
 def test_pid_gains_come_back_from_a_simulated_run(make_spec):

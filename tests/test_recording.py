@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
-from neuralpd_cli.outputs import mcap_log
+from neuralpd.cli import app
+from neuralpd.outputs import mcap_log
 
 SPEC = "name: rec\nduration: 2.0\nrobot: {chain: published}\ntrajectory: {kind: rose}\ncontroller: {kind: snpd}\n"
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from conftest import require_shared_data
-from neuralpd_cli.realrobot import logs as robot_logs
-from neuralpd_cli.robots import analytic, youbot
+from neuralpd.realrobot import logs as robot_logs
+from neuralpd.robots import analytic, youbot
 
 
 def test_fk_reproduces_every_logged_position():

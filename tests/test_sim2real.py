@@ -10,10 +10,10 @@ import pytest
 import yaml
 
 from conftest import require_shared_data
-from neuralpd_cli.experiment import run_experiment, simulate_spec
-from neuralpd_cli.realrobot import actuators, identify, replay
-from neuralpd_cli.realrobot.logs import FILES, logs_root, read_run
-from neuralpd_cli.spec.load import SpecError
+from neuralpd.experiment import run_experiment, simulate_spec
+from neuralpd.realrobot import actuators, identify, replay
+from neuralpd.realrobot.logs import FILES, logs_root, read_run
+from neuralpd.spec.load import SpecError
 
 ROSE_LOG = "Experimental results/npd/Prueba_4"
 DELAYS = [0.02, 0.035, 0.01, 0.04, 0.025, 0.05, 0.03, 0.0]
@@ -88,8 +88,8 @@ def test_per_joint_lags_follow_their_own_time_constants(make_spec):
 def test_the_controllers_jacobian_error_comes_back_from_a_pid_run(make_spec):
     """A PID run whose controllers invert a Jacobian off by 0.1 m in (y, theta_b): the lever and the
     gains come back exactly from u = J(q) qp (the published chain's), and without the lever y does not fit."""
-    from neuralpd_cli.realrobot.controllers import commanded_velocity, recover_jacobian_lever, recover_pid
-    from neuralpd_cli.robots import analytic, youbot
+    from neuralpd.realrobot.controllers import commanded_velocity, recover_jacobian_lever, recover_pid
+    from neuralpd.robots import analytic, youbot
 
     spec = make_spec(duration=10.0, robot={"chain": "published"}, trajectory={"kind": "rose"},
                      controller={"kind": "pid", "kp": [1.5, 2.0, 0.8], "ki": 0.002, "kd": 0.5},
@@ -118,7 +118,7 @@ def test_the_real_pid_runs_used_a_jacobian_off_by_the_arm_offset():
 
 
 def test_base_frame_rotates_the_base_command_by_the_heading():
-    from neuralpd_cli.disturbances.base_frame import stage
+    from neuralpd.disturbances.base_frame import stage
 
     q = np.zeros(8)
     q[2] = 0.7
@@ -181,7 +181,7 @@ def test_open_loop_through_the_plants(rose_log):
 
 
 def neuralpd(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "neuralpd_cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "neuralpd", *args], capture_output=True, text=True, cwd=cwd)
 
 
 def test_identify_and_replay_end_to_end(rose_log, tmp_path):
@@ -220,7 +220,7 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     off = {p: max(abs(np.log(results[p][("rms", a)][2])) for a in "xyz") for p in results}
     assert off["identified"] < off["ideal"]
     # the plant file is a spec's disturbance list as it stands
-    from neuralpd_cli.spec.load import validate_spec
+    from neuralpd.spec.load import validate_spec
 
     validate_spec({"trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "robot": {"chain": "published"},
                    "disturbance": plant["disturbance"]}, "plant")
@@ -320,7 +320,7 @@ def test_identify_interrupted_leaves_nothing(tmp_path, cache):
     root = logs_root()
     require_shared_data(root)
     env = {**os.environ, **({"NUMBA_CACHE_DIR": str(tmp_path / "numba")} if cache == "cold" else {})}
-    proc = subprocess.Popen([sys.executable, "-m", "neuralpd_cli", "identify", str(root / "Experimental results"),
+    proc = subprocess.Popen([sys.executable, "-m", "neuralpd", "identify", str(root / "Experimental results"),
                              "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=tmp_path, env=env)
     time.sleep(6)  # imports and reading the logs done
@@ -334,7 +334,7 @@ def test_identify_interrupted_leaves_nothing(tmp_path, cache):
 def test_sim2real_on_two_short_runs(tmp_path):
     """The leave-one-run-out study end to end on two runs cut to 15 s: each run's plant comes from the
     other, both plants are replayed, the report and its tables are written, an old report is replaced."""
-    from neuralpd_cli.realrobot import sim2real
+    from neuralpd.realrobot import sim2real
 
     src = logs_root() / "Experimental results"
     require_shared_data(logs_root())
@@ -369,7 +369,7 @@ def test_q0_log_is_the_logged_first_pose(make_spec, rose_log):
     schema allows it."""
     import jsonschema
 
-    from neuralpd_cli.spec.models import json_schema
+    from neuralpd.spec.models import json_schema
 
     run = read_run(rose_log)
     data = {"duration": 5.0, "timing": {"kind": "log", "path": str(rose_log)},

@@ -13,7 +13,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
+from neuralpd.cli import app
 
 NEURALPD = str(Path(sys.executable).parent / "neuralpd")
 BASE = "name: base\nduration: 0.5\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"

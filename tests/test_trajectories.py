@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from neuralpd_cli import trajectories
-from neuralpd_cli.spec.load import validate_spec
+from neuralpd import trajectories
+from neuralpd.spec.load import validate_spec
 
 T = np.array([0.0, 0.7, 2.5, 4.2, 7.5, 13.0, 59.999])
 PI = np.pi
@@ -60,7 +60,7 @@ def test_csv_is_linear_in_time(tmp_path):
     ("t,x,y,z\n0,0,0\n1,0,0\n", "at least two rows of 4 numbers"),
 ])
 def test_bad_csv_files(tmp_path, body, message):
-    from neuralpd_cli.spec.load import SpecError
+    from neuralpd.spec.load import SpecError
 
     (tmp_path / "ref.csv").write_text(body)
     with pytest.raises(SpecError, match=message):
@@ -69,7 +69,7 @@ def test_bad_csv_files(tmp_path, body, message):
 
 
 def test_metrics_by_hand():
-    from neuralpd_cli import metrics
+    from neuralpd import metrics
 
     e = np.array([[0.0, -2e-3, 0.0], [0.0, 5e-4, 0.0], [0.0, 2e-3, 0.0], [4.0, 1e-4, 0.0]])
     s = metrics.summarize(e, 0.5 * np.arange(1, 5))

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd_cli import metrics
-from neuralpd_cli.cli import app
-from neuralpd_cli.outputs import tables
+from neuralpd import metrics
+from neuralpd.cli import app
+from neuralpd.outputs import tables
 
 BASE = "name: base\nduration: 3\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
 TUNE = """\

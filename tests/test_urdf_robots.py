@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd_cli.cli import app
-from neuralpd_cli.experiment import simulate_spec
-from neuralpd_cli.outputs import mcap_log
-from neuralpd_cli.robots import analytic, youbot
-from neuralpd_cli.robots.registry import build_robot
-from neuralpd_cli.spec.load import SpecError, load_spec, validate_spec
+from neuralpd.cli import app
+from neuralpd.experiment import simulate_spec
+from neuralpd.outputs import mcap_log
+from neuralpd.robots import analytic, youbot
+from neuralpd.robots.registry import build_robot
+from neuralpd.spec.load import SpecError, load_spec, validate_spec
 
 URDF_YOUBOT = {"model": "urdf", "path": "youbot"}
 PANDA = "configs/robots/panda-omni-rose-{}.yaml"

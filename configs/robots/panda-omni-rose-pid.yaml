@@ -1,4 +1,4 @@
-# The rose curve tracked by PID on a Franka Panda arm on an omnidirectional base (neuralpd_cli/robots/panda_omni.urdf):
+# The rose curve tracked by PID on a Franka Panda arm on an omnidirectional base (neuralpd/robots/panda_omni.urdf):
 # 10 joints (base x, y, yaw and the Panda's seven), Pinocchio kinematics, the youBot's null-space term.
 name: panda-omni-rose-pid
 robot:

@@ -33,9 +33,9 @@ def test_lissajous():
 
 @pytest.fixture
 def neuralpd():
-    pytest.importorskip("neuralpd_cli")
-    from neuralpd_cli.experiment import simulate_spec
-    from neuralpd_cli.spec.load import validate_spec
+    pytest.importorskip("neuralpd")
+    from neuralpd.experiment import simulate_spec
+    from neuralpd.spec.load import validate_spec
 
     return validate_spec, simulate_spec
 

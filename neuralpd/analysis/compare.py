@@ -1,0 +1,223 @@
+"""neuralpd compare: runs side by side as a CSV, a Markdown table in the paper's layout, figures and
+a self-contained HTML report."""
+
+import csv
+import html
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd import metrics
+from neuralpd.analysis import figures
+from neuralpd.analysis.alignment import paper_summaries
+from neuralpd.analysis.runs import LoadedRun, load_run, log_facts
+
+CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
+TABLE_MEASURES = ("rms", "mad")  # the paper's tables
+MEASURE_NAMES = {"rms": "RMS (m)", "mad": "MAD (m)", "medad": "MedAD (m)", "max_abs": "max abs e (m)",
+                 "iae": "IAE (m s)", "mean": "mean (m)", "settle_1mm": "settle 1 mm (s)"}
+
+
+@dataclass
+class Comparison:
+    runs: list[LoadedRun]
+    values: list[dict[str, np.ndarray]]  # per run: metric -> (3,) (mean over seeds for multi-seed runs)
+    stds: list[dict[str, np.ndarray] | None]
+    alignment: str
+    notes: list[str] = field(default_factory=list)
+
+
+def _find(runs: list[LoadedRun], key: str) -> int:
+    for i, run in enumerate(runs):
+        if key in (run.name, str(run.path)) or Path(key).resolve() == run.path.resolve():
+            return i
+    raise ValueError(f"--reference {key}: not one of the compared runs ({', '.join(r.name for r in runs)})")
+
+
+def compare(paths: list[Path], align: str = "own", reference: str | None = None,
+            until: float | None = None) -> Comparison:
+    runs = [load_run(p) for p in paths]
+    names = [r.name for r in runs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"runs must have distinct directory names: {', '.join(names)}")
+    if align == "own":
+        if reference is not None or until is not None:
+            raise ValueError("--reference and --until go with --align paper")
+        comparison = Comparison(runs, [r.summary for r in runs], [r.summary_std for r in runs],
+                                "own: each run's errors against its own reference, on its own time base, whole log")
+    elif align == "paper":
+        if reference is None:
+            raise ValueError("--align paper needs --reference RUN")
+        ref = _find(runs, reference)
+        until = np.inf if until is None else until
+        groups = [r.log_paths() for r in runs]
+        # one cut for every log compared (each seed of a multi-seed run too); a multi-seed reference
+        # contributes its representative seed's x_ref. Streamed: a block of each log at a time.
+        flat = [runs[ref].log_path] + [p for paths in groups for p in paths]
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as spill:
+            summaries, n = paper_summaries(flat, 0, until, spill)
+        values, stds, k = [], [], 1
+        for run, paths in zip(runs, groups):
+            mean, std = metrics.mean_and_std(summaries[k:k + len(paths)])
+            k += len(paths)
+            values.append(mean)
+            stds.append(std if run.seeds is not None else None)  # a single run has no spread
+        comparison = Comparison(runs, values, stds,
+                                f"paper: t <= {until:g} s, cut to the shortest run ({n} samples), every run's "
+                                f"error against {runs[ref].name}'s reference sample by sample")
+    else:
+        raise ValueError(f"--align {align}: expected own or paper")
+    comparison.notes = _notes(runs)
+    return comparison
+
+
+def _notes(runs: list[LoadedRun]) -> list[str]:
+    notes = []
+    trajectories = sorted({r.trajectory for r in runs})
+    if len(trajectories) > 1:
+        notes.append(f"The runs follow different trajectories ({', '.join(trajectories)}): their errors are not "
+                     "measured on the same task.")
+    for r in runs:
+        if r.status_note:
+            notes.append(f"{r.name}: {r.status_note}; its measures cover the steps before it stopped.")
+    without = [r.name for r in runs if not r.has_log]
+    if without:
+        notes.append(f"No log.mcap for {', '.join(without)} (run with output.mcap: false): the tables come from the "
+                     "summaries; the figures (response, tracking, joint velocities, weights) need logs and leave "
+                     "these runs out.")
+    facts = {r.name: log_facts(r.log_path) for r in runs if r.has_log}
+    if len(facts) > 1:
+        durations = {k: f.last_t for k, f in facts.items()}
+        step = max(f.median_dt for f in facts.values())
+        if max(durations.values()) - min(durations.values()) > max(step, 1e-9):  # more than a sample apart
+            notes.append("The runs last different times: " + ", ".join(f"{k} {v:.3f} s" for k, v in durations.items())
+                         + ".")
+        bases = {k: (f"dt {f.median_dt * 1e3:.3g} ms" if f.regular else f"irregular, median dt {f.median_dt * 1e3:.3g} ms")
+                 if f.samples > 1 else "one sample" for k, f in facts.items()}
+        if len(set(bases.values())) > 1:
+            notes.append("The runs have different time bases: " + ", ".join(f"{k} ({v})" for k, v in bases.items()) + ".")
+    sources = {r.source for r in runs}
+    if len(sources) > 1:
+        notes.append("Simulated and measured (real-robot) runs are compared.")
+    for r in runs:
+        if r.seeds is not None:
+            notes.append(f"{r.name}: mean ± sample std over {len(r.seeds)} seeds; figures show seed "
+                         f"{r.representative}, the one closest to the mean RMS.")
+    return notes
+
+
+def _number(v: float) -> str:
+    return f"{v:.4e}" if np.isfinite(v) else str(v)
+
+
+def _cell(value: float, std: float | None) -> str:
+    text = _number(value)
+    if std is not None and np.isfinite(std):
+        # identical seeds give a std of rounding noise (1e-18): show it as the 0 it is
+        text += f" ± {0.0 if std <= 1e-12 * abs(value) else std:.1e}"
+    return text
+
+
+def _best(values: list[dict], metric: str) -> np.ndarray:
+    """Index of the best run per axis: the smallest magnitude (a mean error is best near zero)."""
+    return np.argmin(np.abs(np.array([v[metric] for v in values])), axis=0)
+
+
+def table_rows(c: Comparison, measures=TABLE_MEASURES):
+    """(measure name, run label, [cell x, y, z], [bold x, y, z]) in the paper's layout."""
+    rows = []
+    for metric in measures:
+        best = _best(c.values, metric)
+        for i, (run, v) in enumerate(zip(c.runs, c.values)):
+            std = c.stds[i]
+            cells = [_cell(v[metric][a], None if std is None else std[metric][a]) for a in range(3)]
+            rows.append((MEASURE_NAMES[metric], run.label, cells, [best[a] == i for a in range(3)]))
+    return rows
+
+
+def markdown(c: Comparison) -> str:
+    def table(measures):
+        lines = ["| Measure | Method | e_x | e_y | e_z |", "|---|---|---|---|---|"]
+        last = None
+        for measure, label, cells, bold in table_rows(c, measures):
+            shown = [f"**{t}**" if b else t for t, b in zip(cells, bold)]
+            lines.append(f"| {measure if measure != last else ''} | {label} | " + " | ".join(shown) + " |")
+            last = measure
+        return lines
+
+    out = ["# Comparison", "", f"Alignment: {c.alignment}.", ""]
+    out += [f"- {n}" for n in c.notes] + ([""] if c.notes else [])
+    out += ["Best value per measure and axis in bold (smallest magnitude).", ""]
+    out += table(TABLE_MEASURES) + ["", "## Every measure", ""]
+    out += table([m for m in metrics.METRICS if m not in TABLE_MEASURES]) + [""]
+    out += ["## Runs", "", "| run | controller | trajectory | source | path |", "|---|---|---|---|---|"]
+    out += [f"| {r.name} | {r.controller} | {r.trajectory} | {r.source} | {r.path} |" for r in c.runs]
+    return "\n".join(out) + "\n"
+
+
+def comparison_csv(c: Comparison) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(CSV_HEADER)
+    for metric in metrics.METRICS:
+        for run, v, std in zip(c.runs, c.values, c.stds):
+            stat = "value" if run.seeds is None else "mean"
+            status = run.status_note or run.status
+            writer.writerow([metric, run.name, run.controller, run.trajectory, *map(repr, map(float, v[metric])), stat,
+                             status])
+            if std is not None:
+                writer.writerow([metric, run.name, run.controller, run.trajectory, *map(repr, map(float, std[metric])),
+                                 "std", status])
+    return out.getvalue()
+
+
+def make_figures(c: Comparison, directory: Path) -> list[Path]:
+    """The figures of the runs that have logs (none without any)."""
+    runs = [r for r in c.runs if r.has_log and len(r.log["t"])]  # a run that diverged at step 1 has nothing to draw
+    if not runs:
+        return []
+    written = []
+    written += figures.response(runs, directory / "response")
+    written += figures.tracking(runs, directory / "tracking")
+    written += figures.joint_velocities(runs, directory / "joint_velocities")
+    written += figures.weights(runs, directory / "weights") or []
+    return written
+
+
+def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd comparison") -> str:
+    """One self-contained page: the tables and the SVG figures inline."""
+    def table(measures):
+        rows = ["<table><tr><th>Measure</th><th>Method</th><th>e_x</th><th>e_y</th><th>e_z</th></tr>"]
+        for measure, label, cells, bold in table_rows(c, measures):
+            tds = "".join(f"<td>{'<b>' + html.escape(t) + '</b>' if b else html.escape(t)}</td>" for t, b in zip(cells, bold))
+            rows.append(f"<tr><td>{html.escape(measure)}</td><td>{html.escape(label)}</td>{tds}</tr>")
+        return "\n".join(rows + ["</table>"])
+
+    svgs = [p for p in figure_paths if p.suffix == ".svg"]
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
+             "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;"
+             "text-align:right}th{background:#f3f3f3}figure{margin:2em 0}svg{max-width:100%;height:auto}</style>",
+             f"</head><body><h1>{html.escape(title)}</h1>",
+             f"<p>Alignment: {html.escape(c.alignment)}.</p>"]
+    if c.notes:
+        parts.append("<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in c.notes) + "</ul>")
+    parts += ["<p>Best value per measure and axis in bold.</p>", table(TABLE_MEASURES),
+              "<h2>Every measure</h2>", table([m for m in metrics.METRICS if m not in TABLE_MEASURES]),
+              "<h2>Figures</h2>"]
+    for svg in svgs:
+        text = svg.read_text()
+        parts.append(f"<figure>{text[text.index('<svg'):]}<figcaption>{html.escape(svg.stem)}</figcaption></figure>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def write_comparison(c: Comparison, directory: Path) -> None:
+    (directory / "comparison.csv").write_text(comparison_csv(c))
+    (directory / "comparison.md").write_text(markdown(c))
+    figure_paths = make_figures(c, directory)
+    (directory / "report.html").write_text(html_report(c, figure_paths))

@@ -1,0 +1,211 @@
+"""Figures in the paper's style (per-axis response, trajectory following with control signals) and
+beyond (tracking errors on a log scale, joint velocities, adaptive weights), each saved as PNG and SVG.
+Legends sit outside the data; multi-seed runs are drawn as their mean with a band of ± one std."""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from neuralpd.robots.youbot import JOINT_NAMES  # noqa: E402
+
+AXES = ("x", "y", "z")
+JOINTS = ("$x_b$", "$y_b$", r"$\theta_b$", r"$\theta_1$", r"$\theta_2$", r"$\theta_3$", r"$\theta_4$", r"$\theta_5$")
+STYLE = {"figure.dpi": 110, "savefig.dpi": 150, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9,
+         "axes.titlesize": 10, "legend.fontsize": 8, "lines.linewidth": 1.2, "svg.hashsalt": "neuralpd",
+         "svg.fonttype": "none"}
+MAX_POINTS = 6000  # per line: a 60 s run at 1 kHz is drawn from every 10th sample
+FLOOR = 1e-10  # m: |e| below this is drawn at it on the log scale
+
+
+def thin(log):
+    """The log at most MAX_POINTS samples long, keeping the first and last: figures look the same
+    and their SVGs stay small."""
+    n = len(log["t"])
+    if n <= MAX_POINTS:
+        return log
+    keep = np.unique(np.r_[np.arange(0, n, int(np.ceil(n / MAX_POINTS))), n - 1])
+    return log.take(keep)
+
+
+def save(fig, stem: Path) -> list[Path]:
+    """stem.png and stem.svg (SVG without a creation date, so the same figure gives the same bytes)."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
+    fig.savefig(paths[0], bbox_inches="tight", metadata={"Software": None})
+    fig.savefig(paths[1], bbox_inches="tight", metadata={"Date": None, "Creator": None})
+    plt.close(fig)
+    return paths
+
+
+def _legend_below(fig, handles, labels, ncol=None):
+    """One legend for the figure, under its axes: never on the data."""
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=ncol or min(len(labels), 4), frameon=False)
+
+
+def _drawn(runs):
+    """The runs with at least one sample to draw."""
+    return [r for r in runs if len(r.log["t"])]
+
+
+def _band(run, field: str, column, transform=lambda v: v):
+    """(t, mean, std) of transform(log[field][:, column]) over a multi-seed run's seeds, on the
+    representative's thinned time base; None for single runs or seeds without logs."""
+    logs = run.seed_logs
+    if not logs or len(logs) < 2 or len({len(log["t"]) for log in logs}) != 1:
+        return None
+    values = np.array([transform(log[field][:, column]) for log in logs])
+    return logs[0]["t"], values.mean(axis=0), values.std(axis=0, ddof=1)
+
+
+def response(runs, stem: Path, title: str = "") -> list[Path]:
+    """Each axis against time, the reference dashed (the paper's Figs. 7, 9, 11, 13, 15), and under it
+    |e| on a log scale, where the millimetre differences between controllers show."""
+    runs = _drawn(runs)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(3, 2, figsize=(11, 7.2), sharex=True, layout="constrained")
+        references = _distinct_references(runs)
+        for a in range(3):
+            ax, err = axes[a, 0], axes[a, 1]
+            for k, (label, log) in enumerate(references):
+                log = thin(log)
+                ax.plot(log["t"], log["x_ref"][:, a], "k--", lw=1.0, alpha=0.8 if k == 0 else 0.5,
+                        label=label)
+            for i, run in enumerate(runs):
+                color = f"C{i}"
+                log = thin(run.log)
+                band = _band(run, "x", a)
+                if band is None:
+                    ax.plot(log["t"], log["x"][:, a], color=color, label=run.label)
+                else:
+                    t, mean, std = band
+                    ax.plot(t, mean, color=color, label=f"{run.label}, mean ± std of {len(run.seeds)} seeds")
+                    ax.fill_between(t, mean - std, mean + std, color=color, alpha=0.25, lw=0)
+                eband = _band(run, "e", a, np.abs)
+                if eband is None:
+                    err.semilogy(log["t"], np.maximum(np.abs(log["e"][:, a]), FLOOR), color=color, lw=0.9)
+                else:
+                    t, mean, std = eband
+                    err.semilogy(t, np.maximum(mean, FLOOR), color=color, lw=0.9)
+                    err.fill_between(t, np.maximum(mean - std, FLOOR), mean + std, color=color, alpha=0.25, lw=0)
+            ax.set_ylabel(f"{AXES[a]} (m)")
+            ax.set_title(f"({'ACE'[a]}) {AXES[a]}-axis", loc="left")
+            err.set_ylabel(f"|e_{AXES[a]}| (m)")
+            err.set_title(f"({'BDF'[a]}) tracking error, {AXES[a]}", loc="left")
+        for ax in axes[-1]:
+            ax.set_xlabel("t (s)")
+        _legend_below(fig, *axes[0, 0].get_legend_handles_labels())
+        fig.suptitle(title or "System response")
+        return save(fig, stem)
+
+
+def tracking(runs, stem: Path, title: str = "") -> list[Path]:
+    """Per run, the path against the reference in two equal-aspect projections (y-z, the plane the
+    trajectories are drawn in, and x-y, seen from above), and the control signals u on one shared
+    scale (the paper's Figs. 8, 10, 12, 14, 16)."""
+    runs = _drawn(runs)
+    n = len(runs)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(3, n, figsize=(3.8 * n + 0.5, 9.5), squeeze=False, layout="constrained")
+        u_lim = max((np.abs(thin(r.log)["u"]).max() for r in runs), default=1.0) * 1.05 or 1.0
+        handles = {}
+        for k, run in enumerate(runs):
+            log = thin(run.log)
+            for row, (i, j) in enumerate(((1, 2), (0, 1))):
+                ax = axes[row, k]
+                ax.plot(log["x_ref"][:, i], log["x_ref"][:, j], "k--", lw=1.0, label="reference")
+                ax.plot(log["x"][:, i], log["x"][:, j], lw=1.0, color=f"C{k}", label="actual")
+                ax.set_aspect("equal", adjustable="datalim")
+                ax.set_xlabel(f"{AXES[i]} (m)")
+                ax.set_ylabel(f"{AXES[j]} (m)")
+                ax.set_title(f"({chr(65 + row * n + k)}) {run.label}: {AXES[i]}-{AXES[j]}", loc="left")
+            ax = axes[2, k]
+            for a in range(3):
+                line, = ax.plot(log["t"], log["u"][:, a], color=f"C{a + 3}")
+                handles[f"$u_{AXES[a]}$"] = line
+            ax.set_ylim(-u_lim, u_lim)
+            ax.set_xlabel("t (s)")
+            ax.set_ylabel("u (m/s)")
+            ax.set_title(f"({chr(65 + 2 * n + k)}) control signals", loc="left")
+        ref_handles, ref_labels = axes[0, 0].get_legend_handles_labels() if runs else ([], [])
+        _legend_below(fig, ref_handles + list(handles.values()), ["reference", "actual path"] + list(handles),
+                      ncol=5)
+        fig.suptitle(title or "Trajectory following and control signals")
+        return save(fig, stem)
+
+
+def joint_labels(log) -> list[str]:
+    """The youBot's joints as the paper writes them; other robots' by their URDF names."""
+    n = log["qdot"].shape[1]
+    if log.joint_names is not None and tuple(log.joint_names) != tuple(JOINT_NAMES):
+        return list(log.joint_names)
+    return list(JOINTS) if n == len(JOINTS) else [f"q{i}" for i in range(1, n + 1)]
+
+
+def joint_velocities(runs, stem: Path) -> list[Path]:
+    runs = _drawn(runs)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(max(len(runs), 1), 1, figsize=(8, 2.4 * max(len(runs), 1) + 0.6), sharex=True,
+                                 squeeze=False, layout="constrained")
+        for ax, run in zip(axes[:, 0], runs):
+            log = thin(run.log)
+            names = joint_labels(log)
+            for j in range(log["qdot"].shape[1]):
+                ax.plot(log["t"], log["qdot"][:, j], lw=0.9, label=names[j])
+            ax.set_title(run.label, loc="left")
+            ax.set_ylabel("qdot (m/s, rad/s)")
+        axes[-1, 0].set_xlabel("t (s)")
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        _legend_below(fig, handles, labels, ncol=min(len(labels), 8) or 1)
+        fig.suptitle("Joint velocities")
+        return save(fig, stem)
+
+
+def weight_labels(run, n: int) -> list[str]:
+    names = run.log.weight_names
+    return list(names) if names and len(names) == n else [f"w{i}" for i in range(1, n + 1)]
+
+
+def weights(runs, stem: Path) -> list[Path] | None:
+    """Adaptive weights over time, one row per run that has them, one column per axis; named by the
+    controller (SNPD's w_p, w_d; MNPD's by layer, its 123 drawn thin and unlabelled but for the output node)."""
+    adaptive = [r for r in _drawn(runs) if r.log["weights"].shape[2]]
+    if not adaptive:
+        return None
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(adaptive), 3, figsize=(11, 2.7 * len(adaptive) + 0.8), sharex=True,
+                                 squeeze=False, layout="constrained")
+        for row, run in zip(axes, adaptive):
+            log = thin(run.log)
+            w = log["weights"]
+            names = weight_labels(run, w.shape[2])
+            many = w.shape[2] > 12
+            for a, ax in enumerate(row):
+                for i in range(w.shape[2]):
+                    hidden = many and not names[i].startswith("out")
+                    ax.plot(log["t"], w[:, a, i], lw=0.5 if hidden else 0.9, alpha=0.35 if hidden else 1.0,
+                            color="0.5" if hidden else None, label=None if hidden else names[i])
+                ax.set_title(f"{run.label}: {AXES[a]} ({w.shape[2]} weights)", loc="left")
+                ax.set_ylabel("weight")
+            handles, labels = row[0].get_legend_handles_labels()
+            if handles:
+                row[-1].legend(handles, labels, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False,
+                               ncol=1 if len(labels) <= 12 else 2, title="hidden layer in grey" if many else None)
+        for ax in axes[-1]:
+            ax.set_xlabel("t (s)")
+        fig.suptitle("Adaptive weights")
+        return save(fig, stem)
+
+
+def _distinct_references(runs):
+    """(label, log) for each distinct reference among the runs (one when they all share it)."""
+    out = []
+    for run in runs:
+        log = run.log
+        if not any(len(l["t"]) == len(log["t"]) and np.allclose(l["x_ref"], log["x_ref"]) for _, l in out):
+            out.append(("reference" if not out else f"reference of {run.label}", log))
+    return out

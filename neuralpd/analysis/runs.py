@@ -1,0 +1,175 @@
+"""Load run directories (simulated, imported or multi-seed) for comparison: their summaries always,
+their logs only as figures need them, thinned and read block by block."""
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd import metrics
+from neuralpd.controllers.registry import label as method_label
+from neuralpd.outputs import mcap_log, tables
+from neuralpd.record import Trace
+
+FIGURE_POINTS = 6000  # samples per line in a figure: a 60 s run at 1 kHz is drawn from every 10th
+
+
+class RunLoadError(ValueError):
+    pass
+
+
+@dataclass
+class LogFacts:
+    """What the notes say of a log, from one pass over it: its samples, last time and time base."""
+
+    samples: int
+    last_t: float
+    median_dt: float  # of the first block
+    regular: bool  # every step the same length (to 1e-9 s)
+
+
+def log_facts(path: Path) -> LogFacts:
+    n, last, median, lo, hi, t_prev = 0, 0.0, 0.0, np.inf, -np.inf, None
+    for block in mcap_log.iter_log(path):
+        if not block.steps:
+            continue
+        dt = np.diff(block.t if t_prev is None else np.r_[t_prev, block.t])
+        if n == 0 and len(dt):
+            median = float(np.median(dt))
+        if len(dt):
+            lo, hi = min(lo, dt.min()), max(hi, dt.max())
+        n, last, t_prev = n + block.steps, float(block.t[-1]), float(block.t[-1])
+    return LogFacts(n, last, median, bool(hi - lo < 1e-9) if n > 1 else True)
+
+
+@dataclass
+class LoadedRun:
+    """One entry of a comparison. A multi-seed directory is one entry: its summary is the mean over
+    seeds (with std), its figures the seed whose RMS is closest to that mean (`representative`) and,
+    where every seed has a log, a band over the seeds."""
+
+    name: str
+    path: Path
+    controller: str
+    trajectory: str
+    source: str  # "simulated" or "measured"
+    summary: dict[str, np.ndarray]
+    status: str = "ok"  # ok, diverged or failed (multi-seed: ok unless a seed did not finish)
+    status_note: str = ""  # e.g. "diverged at t = 1.234 s", "2 of 20 seeds diverged"
+    summary_std: dict[str, np.ndarray] | None = None
+    seeds: list[int] | None = None
+    representative: int | None = None
+    seed_paths: list[Path] = field(default_factory=list)
+    _log: Trace | None = None
+    _seed_logs: list[Trace] | None = None
+
+    @property
+    def label(self) -> str:
+        method = method_label(self.controller)
+        text = self.name if self.name.startswith(method) else f"{method} ({self.name})"
+        return text + (f" [{self.status_note}]" if self.status_note else "")
+
+    @property
+    def log_path(self) -> Path:
+        directory = self.path if self.seeds is None else self.seed_paths[self.seeds.index(self.representative)]
+        return directory / "log.mcap"
+
+    @property
+    def has_log(self) -> bool:
+        return self._log is not None or self.log_path.is_file()
+
+    @property
+    def log(self) -> Trace:
+        """The (representative) log, thinned to FIGURE_POINTS samples for the figures."""
+        if self._log is None:
+            self._log = read_run_log(self.log_path.parent, thinned=True)
+        return self._log
+
+    @property
+    def seed_logs(self) -> list[Trace] | None:
+        """Every seed's log, thinned, when each seed has one (for the bands); None otherwise."""
+        if self.seeds is None or not all((p / "log.mcap").is_file() for p in self.seed_paths):
+            return None
+        if self._seed_logs is None:
+            self._seed_logs = [read_run_log(p, thinned=True) for p in self.seed_paths]
+        return self._seed_logs
+
+    def log_paths(self) -> list[Path]:
+        """Every log the run's measures come from (each seed's), checked to exist."""
+        paths = [self.path / "log.mcap"] if self.seeds is None else [p / "log.mcap" for p in self.seed_paths]
+        missing = [p for p in paths if not p.is_file()]
+        if missing:
+            raise RunLoadError(f"{missing[0]}: no such file ({len(missing)} of {len(paths)} logs missing: the run was "
+                               "made with output.mcap: false); --align paper needs every log")
+        return paths
+
+
+def read_run_log(directory: Path, thinned: bool = False) -> Trace:
+    path = directory / "log.mcap"
+    if not path.is_file():
+        raise RunLoadError(f"{path}: no such file (the run was made with output.mcap: false)")
+    try:
+        return mcap_log.read_thinned(path, FIGURE_POINTS) if thinned else mcap_log.read_log(path)
+    except mcap_log.LogReadError as exc:
+        raise RunLoadError(str(exc)) from None
+
+
+def _run_record(directory: Path) -> dict:
+    path = directory / "run.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise RunLoadError(f"{path}: not readable ({exc})") from None
+
+
+def _summary(path: Path) -> dict[str, np.ndarray]:
+    try:
+        return tables.read_summary(path)
+    except (OSError, ValueError, KeyError) as exc:
+        raise RunLoadError(f"{path}: not a readable summary ({exc})") from None
+
+
+def _status_note(record: dict) -> str:
+    status = record.get("status", "ok")
+    if status == "ok":
+        return ""
+    step = record.get("diverged_step")
+    return f"{status} at step {step}" if step else status
+
+
+def load_run(path: Path) -> LoadedRun:
+    path = Path(path)
+    if (path / "seeds.json").is_file():
+        return _load_seeds(path)
+    if not (path / "summary.csv").is_file():
+        raise RunLoadError(f"{path}: not a run directory (needs summary.csv) nor a multi-seed one (seeds.json)")
+    record = _run_record(path)
+    return LoadedRun(name=path.name, path=path, controller=record.get("controller", "unknown"),
+                     trajectory=record.get("trajectory", "unknown"), source=record.get("source", "simulated"),
+                     summary=_summary(path / "summary.csv"), status=record.get("status", "ok"),
+                     status_note=_status_note(record))
+
+
+def _load_seeds(path: Path) -> LoadedRun:
+    try:
+        record = json.loads((path / "seeds.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise RunLoadError(f"{path / 'seeds.json'}: not readable ({exc})") from None
+    seeds = [int(s) for s in record["aggregated_over"]]
+    if not seeds:
+        raise RunLoadError(f"{path}: no seed finished, nothing to compare")
+    paths = [path / f"seed-{s}" for s in seeds]
+    summaries = [_summary(p / "summary.csv") for p in paths]
+    mean, std = metrics.mean_and_std(summaries)
+    closest = int(np.argmin([np.linalg.norm(s["rms"] - mean["rms"]) for s in summaries]))
+    with_logs = [s for s, p in zip(seeds, paths) if (p / "log.mcap").is_file()]
+    representative = seeds[closest] if seeds[closest] in with_logs or not with_logs else min(
+        with_logs, key=lambda s: np.linalg.norm(summaries[seeds.index(s)]["rms"] - mean["rms"]))
+    first = _run_record(paths[0])
+    unfinished = [s for s, status in record.get("statuses", {}).items() if status != "ok"]
+    return LoadedRun(name=path.name, path=path, controller=first.get("controller", "unknown"),
+                     trajectory=first.get("trajectory", "unknown"), source="simulated", summary=mean,
+                     status="ok" if not unfinished else "diverged",
+                     status_note=f"{len(unfinished)} of {len(record.get('seeds', seeds))} seeds diverged" if unfinished
+                     else "", summary_std=std, seeds=seeds, representative=representative, seed_paths=paths)

@@ -1,0 +1,557 @@
+"""The neuralpd command line. Each command parses its arguments and calls one function.
+
+Exit codes: 0 done, 2 bad input (spec, arguments, files), 3 the run diverged or a plugin failed (its outputs
+are written), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): nothing half-written is left behind.
+"""
+
+import json
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from neuralpd.spec.load import SpecError, dump_spec, load_spec
+
+EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
+
+app = typer.Typer(
+    help="Run, compare and reproduce adaptive neural PD control experiments on a KUKA youBot.",
+    no_args_is_help=True, add_completion=True, pretty_exceptions_enable=False,
+)
+
+
+def _version(value: bool):
+    if value:
+        from importlib import metadata
+
+        typer.echo(f"neuralpd {metadata.version('neuralpd')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: Annotated[Optional[bool], typer.Option(
+        "--version", callback=_version, is_eager=True, help="print the version and exit")] = None):
+    """Run, compare and reproduce adaptive neural PD control experiments on a KUKA youBot."""
+
+ConfigArg = Annotated[Path, typer.Argument(help="experiment spec (YAML)", show_default=False)]
+SetOpt = Annotated[Optional[list[str]], typer.Option(
+    "--set", help="override a spec value: dotted.key=value (repeatable; value read as YAML)")]
+
+
+def _fail(lines: list[str], code: int = EXIT_BAD_INPUT):
+    for line in lines:
+        typer.echo(line, err=True)
+    raise typer.Exit(code)
+
+
+def _load(config: Path, overrides):
+    try:
+        return load_spec(config, overrides or [])
+    except SpecError as exc:
+        _fail(exc.lines)
+
+
+@app.command()
+def run(
+    config: ConfigArg,
+    set_: SetOpt = None,
+    out: Annotated[Optional[str], typer.Option(
+        "--out", help="run directory to write (must not exist or be empty); default runs/<UTC time>-<name>-<4 hex>",
+        show_default=False)] = None,
+    seeds: Annotated[Optional[str], typer.Option(
+        "--seeds", help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
+                        "with aggregate.csv")] = None,
+    rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
+    block_steps: Annotated[int, typer.Option(
+        "--block-steps", min=1, help="steps the loop runs between writes (memory holds one block); results do not "
+                                     "depend on it")] = 20_000,
+):
+    """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
+    from neuralpd.experiment import AssemblyError, run_experiment, times
+    from neuralpd.outputs.run_dir import RunDirError
+
+    spec = _load(config, [*(set_ or []), *(["output.rerun=true"] if rerun else [])])
+    if out is not None and not out.strip():
+        _fail(["--out: an empty path; name a directory"])
+    out = Path(out) if out is not None else None
+    if seeds is not None:
+        _run_seeds(config, spec, seeds, out)
+        return
+    try:
+        result = run_experiment(spec, out, block_steps=block_steps,
+                                on_start=lambda: typer.echo(f"{spec.name}: {_size_line(spec)}", err=True))
+    except RunDirError as exc:
+        _fail([str(exc)])
+    except AssemblyError as exc:
+        _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
+    except OSError as exc:  # the disk filled up while the run was written: its staging is gone, say where
+        _fail([f"{exc.filename or out or spec.output.root}: cannot write: {exc.strerror or exc}"])
+    rms = result.summary["rms"]
+    typer.echo(f"{spec.name}: {result.steps} steps, {result.loop_wall_s:.2f} s in the loop; "
+               f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
+    if result.status != "ok":
+        typer.echo(f"{config}: {result.status} at step {result.diverged_step} "
+                   f"(t = {float(times(spec, result.diverged_step - 1, 1)[0]):g} s): {result.reason}; outputs cover the {result.steps} "
+                   "steps before it", err=True)
+    if result.moved:
+        typer.echo(f"note: {out} was filled by another run meanwhile; this run's results are in {result.path}",
+                   err=True)
+    typer.echo(str(result.path))
+    if result.status != "ok":
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+def _size_line(spec) -> str:
+    from neuralpd.outputs.mcap_log import estimate_log_bytes
+
+    log = f"log.mcap about {estimate_log_bytes(spec) / 1e6:.0f} MB" if spec.output.mcap else "no log.mcap"
+    return f"{spec.steps} steps, {log}"
+
+
+def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
+    import sys
+
+    from rich.progress import Progress
+
+    from neuralpd.experiment import AssemblyError
+    from neuralpd.studies.seeds import parse_seeds, run_seeds
+    from neuralpd.outputs.run_dir import RunDirError
+
+    try:
+        seeds = parse_seeds(seeds_text, spec.seed)
+    except ValueError as exc:
+        _fail([str(exc)])
+    with Progress(disable=not sys.stderr.isatty(), transient=True) as bar:
+        task = bar.add_task(f"{spec.name}: {len(seeds)} seeds", total=len(seeds))
+        try:
+            result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
+        except RunDirError as exc:
+            _fail([str(exc)])
+        except OSError as exc:
+            _fail([f"{exc.filename or out or spec.output.root}: cannot write: {exc.strerror or exc}"])
+        except AssemblyError as exc:
+            _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
+    _finish_seeds(config, result.diverged, "aggregate.csv covers", result.path)
+
+
+def _finish_seeds(source, diverged: list[int], covers: str, path: Path):
+    """The last lines of a seed study: the seeds that diverged (exit 3), then the directory written."""
+    if diverged:
+        typer.echo(f"{source}: diverged with seed(s) {', '.join(map(str, diverged))}; {covers} the others", err=True)
+    typer.echo(str(path))
+    if diverged:
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+@app.command()
+def validate(
+    config: ConfigArg,
+    set_: SetOpt = None,
+    resolved: Annotated[bool, typer.Option("--resolved", help="print the resolved spec")] = False,
+):
+    """Check a spec; exit 0 if it is valid, 2 with one line per problem if not."""
+    from neuralpd.experiment import AssemblyError, preflight
+
+    spec = _load(config, set_)
+    try:
+        preflight(spec)
+    except AssemblyError as exc:
+        _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
+    typer.echo(dump_spec(spec) if resolved else f"{config}: ok ({_size_line(spec)})")
+
+
+@app.command()
+def schema():
+    """Print the spec's JSON Schema (for editor completion and checking)."""
+    from neuralpd.spec.models import json_schema
+
+    typer.echo(json.dumps(json_schema(), indent=2))
+
+
+class ExportFormat(str, Enum):
+    csv = "csv"
+    parquet = "parquet"
+
+
+@app.command()
+def export(
+    run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a run directory", show_default=False)],
+    format: Annotated[ExportFormat, typer.Option("--format", help="csv, or parquet (needs -o)")] = ExportFormat.csv,
+    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="file to write; default stdout")] = None,
+):
+    """Read a run's log.mcap back into its per-step table, block by block (memory holds one block)."""
+    from neuralpd.outputs import mcap_log, tables
+
+    log_path = run_directory / "log.mcap"
+    if not log_path.is_file():
+        _fail([f"{log_path}: no such file (is {run_directory} a run directory with output.mcap on?)"])
+    try:
+        if output is not None:
+            tables.check_destination(output)
+        tables.export(mcap_log.iter_log(log_path), format.value, output)
+    except (tables.ExportError, mcap_log.LogReadError) as exc:
+        _fail([str(exc)])
+    except OSError as exc:  # the disk filled up, say: which file, not a traceback
+        _fail([f"{output or 'stdout'}: cannot write: {exc.strerror or exc}"])
+
+
+class Alignment(str, Enum):
+    own = "own"
+    paper = "paper"
+
+
+@app.command()
+def compare(
+    runs: Annotated[list[Path], typer.Argument(metavar="RUN...", help="run directories or multi-seed directories",
+                                               show_default=False)],
+    out: Annotated[Optional[Path], typer.Option("--out", help="directory to write; default runs/<UTC time>-compare")] = None,
+    align: Annotated[Alignment, typer.Option("--align", help="own: each run against its own reference; paper: the "
+                                                             "published tables' way")] = Alignment.own,
+    reference: Annotated[Optional[str], typer.Option("--reference", help="with --align paper: the run whose x_ref "
+                                                                         "every run is measured against")] = None,
+    until: Annotated[Optional[float], typer.Option("--until", help="with --align paper: keep t <= T (s)")] = None,
+):
+    """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
+    from neuralpd.analysis.compare import compare as build, write_comparison
+    from neuralpd.analysis.runs import RunLoadError
+    from neuralpd.outputs import run_dir
+
+    try:
+        comparison = build(runs, align.value, reference, until)
+        final = out if out is not None else run_dir.default_run_dir(Path("runs"), "compare")
+        with run_dir.staged_dir(final) as staging:
+            write_comparison(comparison, staging)
+    except (RunLoadError, ValueError, run_dir.RunDirError) as exc:
+        _fail([str(exc)])
+    for note in comparison.notes:
+        typer.echo(f"note: {note}", err=True)
+    typer.echo(str(final))
+
+
+@app.command()
+def view(run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a run directory with recording.rrd",
+                                                       show_default=False)]):
+    """Open a run's recording.rrd in the rerun viewer (or, without a display, print the command)."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    recording = run_directory / "recording.rrd"
+    if not recording.is_file():
+        _fail([f"{recording}: no such file; run with --rerun (or output.rerun: true) to record one"])
+    viewer = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
+    command = [viewer, str(recording)]
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        typer.echo("no display here; on a machine with one, run:")
+        typer.echo("  " + " ".join(command))
+        typer.echo(f"or serve it to a browser: {viewer} --web-viewer {recording}")
+        return
+    subprocess.Popen(command, start_new_session=True)
+    typer.echo(f"opened {recording} in the rerun viewer")
+
+
+@app.command("import-logs")
+def import_logs(
+    path: Annotated[Path, typer.Argument(help="one of the authors' run folders (t, x, xd, e, q, qp .dat files), "
+                                              "or a tree of them such as `Experimental results`", show_default=False)],
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="directory to write; default runs/imported-<name> or runs/youbot-logs")] = None,
+):
+    """Import the authors' real youBot logs as run directories (measured, not simulated)."""
+    from neuralpd.realrobot import logs as robot_logs
+    from neuralpd.outputs.run_dir import RunDirError
+
+    try:
+        written = robot_logs.import_logs(path, out)
+    except (robot_logs.LogError, RunDirError) as exc:
+        _fail([str(exc)])
+    for directory in written:
+        typer.echo(str(directory))
+
+
+LogRunsArg = Annotated[list[Path], typer.Argument(
+    help="logged runs: run folders of the authors' logs (t.dat ...), run directories (log.mcap), or folders "
+         "holding them, such as `Experimental results`", show_default=False)]
+
+
+@app.command()
+def identify(
+    logs: LogRunsArg,
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="directory to write (must not exist or be empty); default runs/<UTC time>-identify-<4 hex>",
+        show_default=False)] = None,
+    hold_out: Annotated[Optional[list[Path]], typer.Option(
+        "--hold-out", help="runs to validate on, not fit on (repeatable)")] = None,
+    no_figures: Annotated[bool, typer.Option("--no-figures", help="skip the SNPD weights figures")] = False,
+):
+    """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
+    controllers that ran (plant.yaml, identification.csv/.md, controllers.csv)."""
+    from neuralpd.outputs.run_dir import RunDirError
+    from neuralpd.realrobot.commands import identify_runs
+    from neuralpd.realrobot.logs import LogError
+
+    try:
+        written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures)
+    except (LogError, RunDirError) as exc:
+        _fail([str(exc)])
+    except SpecError as exc:
+        _fail(exc.lines)
+    typer.echo(str(written))
+
+
+@app.command()
+def replay(
+    log_run: Annotated[Path, typer.Argument(help="one logged run: a run folder of the authors' logs or a run "
+                                                 "directory (log.mcap)", show_default=False)],
+    plant: Annotated[Optional[Path], typer.Option(
+        "--plant", help="plant file (`neuralpd identify` writes plant.yaml): a disturbance: list; default the ideal "
+                        "plant")] = None,
+    controller: Annotated[Optional[str], typer.Option(
+        "--controller", help="snpd (the paper's settings), pid (the spec's default gains) or recovered (the gains "
+                             "recovered from a PID log); default the one that ran", show_default=False)] = None,
+    seeds: Annotated[Optional[str], typer.Option(
+        "--seeds", help="a count or a list, as for run --seeds; default 20 for SNPD, 1 for a PID")] = None,
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="directory to write (must not exist or be empty); default runs/<UTC time>-replay-...",
+        show_default=False)] = None,
+    duration: Annotated[Optional[float], typer.Option(
+        "--duration", help="replay up to this time on the log's clock (s); default the whole log")] = None,
+):
+    """Replay a logged experiment in simulation (its reference, start pose and sample times) and write how
+    well it predicts the measured errors: prediction.csv and prediction.png beside the seeds' runs."""
+    from neuralpd.experiment import AssemblyError
+    from neuralpd.outputs.run_dir import RunDirError
+    from neuralpd.realrobot.commands import prediction_table, replay_run
+    from neuralpd.realrobot.logs import LogError
+    from neuralpd.studies.seeds import parse_seeds
+
+    try:
+        seed_list = None if seeds is None else parse_seeds(seeds, 0)
+    except ValueError as exc:
+        _fail([str(exc)])
+    try:
+        result = replay_run(log_run, plant, controller, seed_list, out, duration)
+    except SpecError as exc:
+        _fail(exc.lines)
+    except (LogError, AssemblyError, RunDirError) as exc:
+        _fail([str(exc)])
+    except OSError as exc:
+        _fail([f"{exc.filename or out or 'runs'}: cannot write: {exc.strerror or exc}"])
+    for line in prediction_table(result.prediction):
+        typer.echo(line, err=True)
+    _finish_seeds(log_run, result.diverged, "the prediction covers", result.path)
+
+
+@app.command()
+def sim2real(
+    logs: Annotated[Optional[Path], typer.Option(
+        "--logs", help="folder holding `Experimental results` (or a tree of run folders); default $YOUBOT_LOGS, "
+                       "else ../shared/data/youbot-experiments")] = None,
+    out: Annotated[Path, typer.Option("--out", help="the report's directory (replaced whole when done)")] = Path(
+        "runs/sim2real"),
+    seeds: Annotated[int, typer.Option("--seeds", min=1, help="seeds per SNPD replay")] = 20,
+):
+    """Replay every real run under the ideal plant and under a plant identified on the other runs; report
+    measured against predicted RMS and MAD (report.md, report.html, prediction.csv, figures)."""
+    import sys
+    import time
+
+    from rich.console import Console
+
+    from neuralpd.outputs.run_dir import RunDirError
+    from neuralpd.realrobot import logs as robot_logs
+    from neuralpd.realrobot.sim2real import build
+
+    logs = logs if logs is not None else robot_logs.logs_root()
+    console = Console(stderr=True)
+    start = time.perf_counter()
+    try:
+        with console.status("sim2real") as status:
+            progress = ((lambda msg: status.update(f"sim2real: {msg}")) if sys.stderr.isatty()
+                        else (lambda msg: typer.echo(f"sim2real: {msg}", err=True)))
+            build(logs, out, seeds, progress=progress)
+    except (robot_logs.LogError, RunDirError) as exc:
+        _fail([str(exc)])
+    except SpecError as exc:
+        _fail(exc.lines)
+    typer.echo(f"{out}: report.md, report.html in {time.perf_counter() - start:.0f} s")
+
+
+@app.command()
+def paper(
+    only: Annotated[Optional[str], typer.Option(
+        "--only", help="comma-separated targets among table2..table6 and figures (default: all)")] = None,
+    out: Annotated[Path, typer.Option("--out", help="where the tables, figures and report go")] = Path("runs/paper"),
+    logs: Annotated[Optional[Path], typer.Option(
+        "--logs", help="folder holding `Experimental results` (the authors' youBot logs); default $YOUBOT_LOGS, "
+                       "else ../shared/data/youbot-experiments")] = None,
+):
+    """Rebuild the paper's Tables 2-6 and Figures 7-16, each number beside the published one."""
+    import sys
+    import time
+
+    from rich.console import Console
+
+    from neuralpd.realrobot import logs as robot_logs
+    from neuralpd.paper.build import TARGETS, build
+
+    targets = TARGETS if only is None else [t.strip() for t in only.split(",") if t.strip()]
+    unknown = [t for t in targets if t not in TARGETS]
+    if unknown:
+        _fail([f"--only: unknown target(s) {', '.join(unknown)}; expected {', '.join(TARGETS)}"])
+    logs = logs if logs is not None else robot_logs.logs_root()
+    console = Console(stderr=True)
+    start = time.perf_counter()
+    try:
+        with console.status("paper") as status:
+            progress = (lambda msg: status.update(f"paper: {msg}")) if sys.stderr.isatty() else (lambda msg: None)
+            build(out, targets, logs, progress=progress)
+    except FileNotFoundError as exc:
+        _fail([str(exc)])
+    typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
+
+
+class Engine(str, Enum):
+    local = "local"
+    dask = "dask"
+
+
+def _on_engine(engine: "Engine", scheduler: Optional[str], workers: int, study):
+    """study(runner) on the chosen engine, closed afterwards; bad input and engines that cannot start
+    become one line and exit 2."""
+    from neuralpd.outputs.run_dir import RunDirError
+    from neuralpd.studies import executors
+    from neuralpd.studies.sweep import SweepError
+
+    if scheduler and engine != Engine.dask:
+        _fail(["--scheduler goes with --engine dask"])
+    try:
+        runner = executors.DaskEngine(scheduler, workers) if engine == Engine.dask else executors.LocalEngine(workers)
+        try:
+            return study(runner)
+        finally:
+            runner.close()
+    except SweepError as exc:
+        _fail(exc.lines)
+    except (RunDirError, executors.EngineError) as exc:
+        _fail([str(exc)])
+
+
+@app.command()
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(metavar="SWEEP.yaml", help="a sweep file", show_default=False)],
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="sweep directory (again with the same one: resume); default runs/<UTC time>-<name>-<4 hex>")] = None,
+    engine: Annotated[Engine, typer.Option("--engine", help="local: a process pool here; dask: dask.distributed")] = Engine.local,
+    scheduler: Annotated[Optional[str], typer.Option(
+        "--scheduler", help="with --engine dask: an existing scheduler, tcp://HOST:8786 (default: a LocalCluster)")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="processes (default: every core)")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="say what would run and about how long; write nothing")] = False,
+):
+    """Run a grid of specs over seeds, resumably: points/<point>/seed-N run directories, runs.csv,
+    points.csv and report.html."""
+    import os
+    import sys
+
+    from neuralpd.studies.sweep import SweepError, dry_run as show_plan, run_sweep
+
+    count = workers or len(os.sched_getaffinity(0))
+    if dry_run:
+        try:
+            show_plan(sweep_file, count, typer.echo)
+        except SweepError as exc:
+            _fail(exc.lines)
+        return
+    result = _on_engine(engine, scheduler, count, lambda runner: run_sweep(
+        sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty()))
+    typer.echo(f"{result.points} points, {result.runs} runs: {result.ran} run now ({result.not_ok} diverged or failed), "
+               f"{result.skipped} already done", err=True)
+    typer.echo(str(result.path))
+
+
+@app.command()
+def tune(
+    tune_file: Annotated[Path, typer.Argument(metavar="TUNE.yaml", help="a tuning file", show_default=False)],
+    trials: Annotated[int, typer.Option("--trials", min=1, help="trials to run in this invocation")] = 20,
+    out: Annotated[Optional[Path], typer.Option(
+        "--out", help="study directory (with study.db); default runs/<UTC time>-<name>-<4 hex>")] = None,
+    engine: Annotated[Engine, typer.Option("--engine", help="local or dask")] = Engine.local,
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="with --engine dask: tcp://HOST:8786")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="trials at once (default: every core)")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue the study in --out (the same as giving it again)")] = False,
+):
+    """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
+    import os
+
+    from neuralpd.studies.tune import run_tune
+
+    if resume and out is None:
+        _fail(["--resume needs --out DIR, the study to continue"])
+    count = workers or len(os.sched_getaffinity(0))
+    result = _on_engine(engine, scheduler, count, lambda runner: run_tune(
+        tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count))
+    best = "none" if result.best_value is None else f"{result.best_value:.4e}"
+    typer.echo(f"{result.trials} trials ({result.complete} complete, {result.pruned} pruned, {result.failed} failed); "
+               f"best objective {best}", err=True)
+    typer.echo(str(result.path))
+
+
+@app.command("ls")
+def ls(
+    root: Annotated[Path, typer.Argument(help="folder to list (default runs)")] = Path("runs"),
+    as_json: Annotated[bool, typer.Option("--json", help="a JSON list instead of the table")] = False,
+):
+    """Past runs and seed studies under ROOT, newest first: status, controller, trajectory, duration,
+    RMS per axis (the mean over seeds for a study) and date."""
+    from neuralpd.analysis.listing import list_runs, table
+
+    if not root.is_dir():
+        _fail([f"{root}: no such directory"])
+    entries = list_runs(root)
+    if as_json:
+        typer.echo(json.dumps(entries, indent=1))
+    else:
+        typer.echo(table(entries), nl=False)
+
+
+@app.command("plugins")
+def plugins_(markdown: Annotated[bool, typer.Option(
+        "--markdown", help="the README's tables of built-in kinds instead (made from the registries)")] = False):
+    """List the controller and trajectory kinds available (built-in and installed) with their parameters."""
+    from neuralpd.plugins import kinds_markdown, listing
+
+    typer.echo(kinds_markdown() if markdown else listing(), nl=False)
+
+
+def main():
+    import signal
+    import sys
+
+    from neuralpd.interrupts import install
+
+    install()
+    try:
+        app(prog_name="neuralpd")
+    except BaseException as exc:
+        stopped = _stopped_by(exc)
+        if stopped is None:
+            raise
+        # objects torn mid-construction (a compile cut short) complain from their __del__ at exit: noise
+        sys.unraisablehook = lambda unraisable: None
+        what = "interrupted" if stopped.signum == signal.SIGINT else "terminated"
+        typer.echo(f"{what}: nothing half-written is left behind; finished runs are kept", err=True)
+        sys.exit(EXIT_INTERRUPTED if stopped.signum == signal.SIGINT else EXIT_TERMINATED)
+
+
+def _stopped_by(exc: BaseException):
+    """The Stopped behind exc: itself, or the cause of the SystemError numba raises when a signal's
+    exception comes out of a compiled function's dispatch (its first call compiling or loading the cache)."""
+    from neuralpd.interrupts import Stopped
+
+    while exc is not None:
+        if isinstance(exc, Stopped):
+            return exc
+        exc = exc.__cause__ or exc.__context__
+    return None

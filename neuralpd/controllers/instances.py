@@ -1,0 +1,88 @@
+"""A controller for one run: parameters and state, called once per step with e, returning u."""
+
+import numpy as np
+
+from neuralpd.controllers.registry import BY_KIND, CODES, controller_step
+
+
+class PluginStepError(RuntimeError):
+    """A plugin's step misbehaved (raised, or returned something that is not a (3,) vector)."""
+
+
+class BuiltinController:
+    """Holds a built-in controller's parameter and state arrays; the step is the compiled one."""
+
+    compiled = True
+
+    def __init__(self, spec, weights: np.ndarray):
+        module = BY_KIND[spec.kind]
+        self.kind_name = spec.kind
+        self.kind = CODES[spec.kind]
+        self.n_weights = module.n_weights(spec)
+        self.weight_names = module.weight_names(spec)
+        self.params, self.state = module.initial(spec, weights)
+        self.weights_at = module.W0
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(3, n_weights) adaptive weights, rows x, y, z (empty for fixed-gain controllers)."""
+        return self.state[:, self.weights_at:self.weights_at + self.n_weights].copy()
+
+    def __call__(self, e: np.ndarray) -> np.ndarray:
+        u = np.empty(3)
+        controller_step(self.kind, self.params, self.state, np.ascontiguousarray(e, dtype=np.float64), u)
+        return u
+
+
+def plugin_weights(obj) -> np.ndarray | None:
+    w = getattr(obj, "weights", None)
+    return None if w is None else np.asarray(w, dtype=np.float64)
+
+
+class PluginController:
+    """A user's controller object behind the same interface; every output is checked."""
+
+    compiled = False
+
+    def __init__(self, instance, kind: str):
+        self.instance = instance
+        self.kind_name = kind
+        w = plugin_weights(instance)
+        if w is not None and (w.ndim != 2 or w.shape[0] != 3):
+            raise PluginStepError(f"weights has shape {w.shape}, expected (3, n)")
+        self.n_weights = 0 if w is None else w.shape[1]
+        self.weight_names = [str(i) for i in range(1, self.n_weights + 1)]
+
+    @property
+    def weights(self) -> np.ndarray:
+        if not self.n_weights:
+            return np.zeros((3, 0))
+        w = plugin_weights(self.instance)
+        if w is None or w.shape != (3, self.n_weights):
+            raise PluginStepError(f"weights changed shape to {None if w is None else w.shape}, "
+                                  f"expected (3, {self.n_weights})")
+        return w.copy()
+
+    def __call__(self, e: np.ndarray) -> np.ndarray:
+        try:
+            u = self.instance.step(np.array(e, dtype=np.float64))
+        except Exception as exc:
+            raise PluginStepError(f"step raised {type(exc).__name__}: {exc}") from None
+        try:
+            u = np.asarray(u, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise PluginStepError(f"step returned {type(u).__name__}, not an array of 3 numbers") from None
+        if u.shape != (3,):
+            raise PluginStepError(f"step returned shape {u.shape}, expected (3,)")
+        return u
+
+
+def instantiate(spec, rng: np.random.Generator, dt: float, weights: np.ndarray | None):
+    """The controller of a controller spec: built-in (with its initial weights) or plugin (resolved)."""
+    if spec.kind in BY_KIND:
+        return BuiltinController(spec, weights)
+    try:
+        instance = spec._cls(spec._params, rng, dt)
+    except Exception as exc:
+        raise PluginStepError(f"{spec._cls.__name__}(params, rng, dt) raised {type(exc).__name__}: {exc}") from None
+    return PluginController(instance, spec.kind)

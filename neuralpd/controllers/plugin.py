@@ -1,0 +1,43 @@
+"""Controllers from outside the package: `{kind: python, entry: "package.module:Name", params: {...}}`
+and installed packages' kinds from the `neuralpd.controllers` entry-point group (`{kind: name, ...}`,
+their parameters beside `kind`).
+
+The contract (README, "Plugins"):
+
+    class MyController:
+        Params: type[pydantic.BaseModel]      # optional; validates the parameters
+        def __init__(self, params, rng: numpy.random.Generator, dt: float): ...
+        def step(self, e: numpy.ndarray) -> numpy.ndarray: ...   # e: (3,) m -> u: (3,) m/s
+        weights: numpy.ndarray | None          # optional, (3, n): logged and exported like SNPD's
+"""
+
+from typing import ClassVar
+
+from neuralpd import plugins
+
+GROUP = plugins.GROUPS["controller"]
+
+
+def check_class(cls, field: str) -> None:
+    if not isinstance(cls, type):
+        raise plugins.PluginError([(field, f"{cls!r} is not a class")])
+    if not callable(getattr(cls, "step", None)):
+        raise plugins.PluginError([(field, f"{cls.__name__} has no step(e) method")])
+
+
+class PythonController(plugins.PythonKind):
+    """A controller class named by its import path."""
+
+    def check_class(self, cls, field):
+        check_class(cls, field)
+
+
+class InstalledController(plugins.InstalledKind):
+    group: ClassVar[str] = GROUP
+
+    def check_class(self, cls, field):
+        check_class(cls, field)
+
+
+def installed_models(reserved: set[str]) -> list[type]:
+    return plugins.installed_models(InstalledController, reserved, __name__)

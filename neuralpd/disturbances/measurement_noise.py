@@ -1,0 +1,39 @@
+"""Gaussian noise on the measured end-effector position: the controllers see x + n, the metrics the true x."""
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from neuralpd import seeding
+from neuralpd.spec.types import NonNegative, Strict, vector
+
+KIND = "measurement_noise"
+
+
+class Spec(Strict):
+    """Gaussian noise on the measured end-effector position: the controllers see x + n, the
+    metrics the true x."""
+    kind: Literal["measurement_noise"]
+    std: vector(3, "x, y, z", broadcast=True, item=NonNegative) = Field(description="standard deviation per axis (m)")
+
+    def fit_robot(self, robot) -> list[str]:
+        return []
+
+
+def build(m: Spec, ctx) -> dict:
+    return {}
+
+
+class Sequence:
+    """The noise, drawn block by block from its own stream (the same numbers as one draw of them all)."""
+
+    field = "noise"
+
+    def __init__(self, m: Spec, ctx):
+        self.rng = seeding.stream(ctx.seed, "disturbance.measurement_noise")
+        self.std = np.asarray(m.std)
+
+    def draw(self, n: int, dts: np.ndarray | None = None) -> np.ndarray:
+        """(n, 3) m, the next n steps' noise."""
+        return self.rng.standard_normal((n, 3)) * self.std

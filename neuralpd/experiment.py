@@ -1,0 +1,284 @@
+"""One experiment from spec to run directory: assembled (robot, reference, controller, plant), run
+through the closed loop block by block, written."""
+
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd import interrupts, record, seeding, trajectories
+from neuralpd.controllers.instances import PluginStepError, instantiate
+from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
+from neuralpd.disturbances.registry import LOGS_LIMITS, BuildContext, PlantSource, build_plant, fresh_state
+from neuralpd.outputs import run_dir, weights
+from neuralpd.outputs.run_outputs import RunOutputs
+from neuralpd.plugins import PluginError
+from neuralpd.record import Trace
+from neuralpd.robots.registry import build_robot
+from neuralpd.simulation import loop, timing
+from neuralpd.spec.load import dump_spec
+from neuralpd.spec.models import Spec
+
+BLOCK_STEPS = 20_000  # rows per block of the closed loop: 20 s at 1 kHz, 20 MB of MNPD weights
+
+
+class AssemblyError(ValueError):
+    """A spec that validated but cannot be assembled (an unreadable weights.json, a plugin that fails
+    its first call); .lines holds (field, message) pairs."""
+
+    def __init__(self, lines: list[tuple[str, str]]):
+        super().__init__("; ".join(f"{f}: {m}" for f, m in lines))
+        self.lines = lines
+
+
+@dataclass
+class Experiment:
+    """Everything one run needs, made from its spec once: files are read here, never in the loop. The
+    controller and the plant's random sequences carry state: an Experiment runs once."""
+
+    spec: Spec
+    robot: object  # robots.model.Robot
+    controller: object  # controllers.instances.BuiltinController or PluginController
+    initial_weights: np.ndarray  # (3, n_weights)
+    plant: PlantSource  # the disturbance models, their sequences drawn block by block
+    path: str  # "compiled" or "python"
+
+
+def times(spec: Spec, k_first: int, n: int) -> np.ndarray:
+    """The times of n run steps from k_first (s): t_k = k dt from t_1 = dt, or a logged timing's samples."""
+    return timing.step_times(spec.timing, spec.dt, k_first, n)
+
+
+def build_context(spec: Spec, info, steps: int | None = None) -> BuildContext:
+    """What the disturbance models are built from: the seed, the steps and, on a logged timing, its times."""
+    steps = spec.steps if steps is None else steps
+    logged = spec.timing.kind == "log"
+    return BuildContext(spec.seed, spec.nominal_dt, steps, info.n_joints, info.base_joints,
+                        times(spec, 0, steps) if logged else None,
+                        timing.step_lengths(spec.timing, spec.dt, 0, steps) if logged else None)
+
+
+def reference_for(spec: Spec, k_first: int = 0, n: int | None = None) -> np.ndarray:
+    """x_r(t_k) of n steps from k_first (default the whole run): (n, 3) m."""
+    n = spec.steps - k_first if n is None else n
+    return trajectories.reference(times(spec, k_first, n), spec.trajectory)
+
+
+def initial_weights(spec, rng: np.random.Generator) -> np.ndarray:
+    """(3, n) initial weights of a built-in controller, rows x, y, z, as the spec's `init` says."""
+    module = BUILTIN_CONTROLLERS[spec.kind]
+    n = module.n_weights(spec)
+    if hasattr(module, "initial_weights"):  # given by the spec (SNA-PID's w0)
+        return module.initial_weights(spec)
+    if n == 0:
+        return np.zeros((3, 0))
+    init = spec.init
+    if init.kind == "uniform":
+        return rng.uniform(init.low, init.high, size=(3, n))
+    if init.kind == "values":
+        return np.array(init.weights, dtype=np.float64)
+    try:  # init.kind == "run": the one place weights.json is read
+        stored = weights.read_weights(init.path)
+    except ValueError as exc:
+        raise AssemblyError([("controller.init.path", str(exc))]) from None
+    if stored["controller"] != spec.kind or stored["weights"].shape[1] != n:
+        raise AssemblyError([("controller", f"init.path: {init.path} holds {stored['controller']} weights of "
+                                            f"{stored['weights'].shape[1]} per axis, not {spec.kind} weights of {n}")])
+    return stored["weights"]
+
+
+def controller_for(spec, rng: np.random.Generator | None = None):
+    """A built-in controller of a controller spec with its initial weights (uniform ones from rng)."""
+    return instantiate(spec, rng, 0.0, initial_weights(spec, rng))
+
+
+def plant_for(spec: Spec, steps: int | None = None):
+    """The Plant of a spec's disturbance models for `steps` steps (default the spec's)."""
+    return build_plant(spec.disturbance, build_context(spec, build_robot(spec.robot).info, steps))
+
+
+def _probe_plugin(spec) -> None:
+    """A plugin controller's first step on a throwaway instance: wrong shapes and NaN fail here, before
+    any output exists, rather than as a run that stops at step 1."""
+    try:
+        probe = instantiate(spec.controller, np.random.default_rng(0), spec.nominal_dt, None)
+        u = probe(np.zeros(3))
+        probe.weights
+    except PluginStepError as exc:
+        raise AssemblyError([("controller", str(exc))]) from None
+    if not np.all(np.isfinite(u)):
+        raise AssemblyError([("controller", f"step returned a non-finite command {u.tolist()} for e = 0")])
+
+
+def preflight(spec: Spec) -> None:
+    """What assembling would refuse, without building the reference or the plant: the robot, the
+    initial weights from a run, a plugin controller's first step."""
+    build_robot(spec.robot)
+    if spec.controller.kind in BUILTIN_CONTROLLERS:
+        initial_weights(spec.controller, seeding.stream(spec.seed, "controller.init"))
+    else:
+        _probe_plugin(spec)
+
+
+def assemble(spec: Spec, path: str = "auto") -> Experiment:
+    """The experiment of a validated spec. path: compiled (the youBot's closed form with a built-in
+    controller), python, or auto (compiled where it can be)."""
+    robot = build_robot(spec.robot)
+    builtin = spec.controller.kind in BUILTIN_CONTROLLERS
+    rng = seeding.stream(spec.seed, "controller.init")
+    if builtin:
+        w0 = initial_weights(spec.controller, rng)
+    else:
+        _probe_plugin(spec)
+        w0 = None
+    try:
+        controller = instantiate(spec.controller, rng, spec.nominal_dt, w0)
+        reference_for(spec, 0, min(2, spec.steps))  # a plugin trajectory's first call, before any output
+    except PluginStepError as exc:
+        raise AssemblyError([("controller", str(exc))]) from None
+    except PluginError as exc:
+        raise AssemblyError(exc.lines) from None
+    info = robot.info
+    plant = PlantSource(spec.disturbance, build_context(spec, info))
+    can_compile = builtin and spec.backend == "analytic" and robot.geometry is not None
+    if path == "auto":
+        path = "compiled" if can_compile else "python"
+    if path == "compiled" and not can_compile:
+        raise ValueError("the compiled loop runs the youBot's analytic backend with a built-in controller only")
+    return Experiment(spec, robot, controller, controller.weights, plant, path)
+
+
+def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
+    """The closed loop of an assembled experiment, yielding one Trace per block of at most block_steps
+    rows: its reference and disturbance sequences are made for the block, its state carries over.
+    The last block carries the run's status and extra["last"] = True."""
+    spec, info = exp.spec, exp.robot.info
+    n, nw = spec.steps, exp.controller.n_weights
+    params = loop.LoopParams(spec.dt, spec.redundancy.k0, spec.redundancy.gradient == "exact",
+                             spec.redundancy.gradient_step, spec.divergence.max_joint_speed)
+    q = np.array(spec.robot.q0, dtype=np.float64)
+    plant_state = fresh_state(exp.plant.fixed)
+    disturbed = bool(spec.disturbance)
+    limits = any(m.kind in LOGS_LIMITS for m in spec.disturbance)
+    meta = dict(initial_weights=exp.initial_weights, steps_planned=n, joint_names=info.joint_names,
+                weight_names=tuple(exp.controller.weight_names))
+    if exp.path == "compiled":
+        g = exp.robot.geometry
+        empty = loop.allocate_rows(0, info.n_joints, nw)  # compiles or loads the cache, not inside the timing
+        with interrupts.deferred():
+            loop.compiled_block(q.copy(), np.zeros((0, 3)), np.zeros(0), 0, g, params, exp.controller,
+                                exp.plant.fixed, fresh_state(exp.plant.fixed), empty)
+
+        def block(x_ref, dts, k_first, plant, rows):
+            return loop.compiled_block(q, x_ref, dts, k_first, g, params, exp.controller, plant, plant_state, rows)
+    else:
+        kin = exp.robot.kinematics(spec.backend)
+
+        def block(x_ref, dts, k_first, plant, rows):
+            return loop.python_block(kin, q, x_ref, dts, k_first, params, exp.controller, plant, plant_state,
+                                     not disturbed, rows)
+    final = exp.initial_weights
+    for k_first in range(0, n, block_steps):
+        size = min(block_steps, n - k_first)
+        t = times(spec, k_first, size)
+        try:
+            x_ref = trajectories.reference(t, spec.trajectory)
+            failure = None
+        except PluginError as exc:  # a plugin trajectory that fails part-way: the run stops here
+            x_ref, failure = np.zeros((0, 3)), "; ".join(f"{f}: {m}" for f, m in exc.lines)
+        rows = loop.allocate_rows(len(x_ref), info.n_joints, nw)
+        start = time.perf_counter()
+        dts = timing.step_lengths(spec.timing, spec.dt, k_first, len(x_ref))
+        done, reason, message = block(x_ref, dts, k_first, exp.plant.block(len(x_ref)), rows)
+        if failure:
+            reason, message = loop.FAILED, failure
+        wall = time.perf_counter() - start
+        data = {"t": t[:done], "x_ref": x_ref[:done]}
+        for name in loop.Rows._fields:
+            data[name] = getattr(rows, name)[:done]
+        if not disturbed:
+            data["x_measured"] = data["qdot_applied"] = None
+        if not limits:
+            data["saturated"] = data["at_limit"] = None
+        if done:
+            final = rows.weights[done - 1].copy()
+        trace = Trace(data, final_weights=final, loop_wall_s=wall, **meta)
+        if reason != loop.OK:
+            trace.status = "failed" if reason == loop.FAILED else "diverged"
+            trace.diverged_step, trace.reason = k_first + done + 1, message
+            trace.extra["last"] = True
+            yield trace
+            return
+        trace.extra["last"] = k_first + size >= n
+        yield trace
+
+
+def simulate(exp: Experiment, block_steps: int = BLOCK_STEPS) -> Trace:
+    """The whole run as one Trace."""
+    return record.concat(list(run_blocks(exp, block_steps)))
+
+
+def simulate_spec(spec: Spec, path: str = "auto", block_steps: int = BLOCK_STEPS) -> Trace:
+    """The closed loop of a spec, every random draw from its seed."""
+    return simulate(assemble(spec, path), block_steps)
+
+
+@dataclass
+class RunResult:
+    path: Path
+    status: str  # ok, diverged or failed
+    steps: int
+    steps_planned: int
+    loop_wall_s: float
+    summary: dict[str, np.ndarray]
+    diverged_step: int | None = None
+    reason: str | None = None
+    moved: bool = False  # the directory asked for was taken meanwhile: path is a fresh sibling
+
+
+@contextmanager
+def run_location(out: Path | None, root: Path, name: str):
+    """The run directory to fill: out (which the caller has checked) or a new one under root (reserved,
+    and removed again if the run never fills it)."""
+    if out is not None:
+        yield Path(out)
+        return
+    final = run_dir.default_run_dir(Path(root), name)
+    try:
+        yield final
+    except BaseException:
+        if final.is_dir() and not any(final.iterdir()):
+            final.rmdir()
+        raise
+
+
+def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK_STEPS, on_start=None) -> RunResult:
+    """Run `spec` and write its run directory (out, or a new one under spec.output.root), block by
+    block: memory holds one block, whatever the run's length. Every output location is checked, and
+    the experiment assembled, before the first step."""
+    if out is None:
+        run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
+    else:
+        run_dir.check_target(Path(out))
+    exp = assemble(spec)
+    disturbed = bool(spec.disturbance)
+    limits = any(m.kind in LOGS_LIMITS for m in spec.disturbance)
+    on_start and on_start()  # every check passed: the simulation starts
+    with run_location(out, spec.output.root, spec.name) as final:
+        placed = run_dir.Placed(final)
+        with run_dir.staged_dir(final, placed) as staging:
+            outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
+                                 exp.controller.weight_names, disturbed, limits)
+            try:
+                for block in run_blocks(exp, block_steps):
+                    interrupts.check()  # a signal whose exception was lost (it came while numba compiled)
+                    outputs.add(block, last=block.extra["last"])
+                interrupts.check()
+                summary = outputs.close()
+            except BaseException:
+                outputs.abort()
+                raise
+    return RunResult(placed.path, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
+                     block.diverged_step, block.reason, placed.moved)

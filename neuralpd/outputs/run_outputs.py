@@ -1,0 +1,91 @@
+"""Everything a simulated run writes into its (staging) directory, fed block by block: config.yaml
+first, then log.mcap and recording.rrd streamed, the measures accumulated, and at the end
+summary.csv, weights.json and run.json."""
+
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd import metrics
+from neuralpd.outputs import mcap_log, run_dir, tables, weights
+
+
+class RunOutputs:
+    def __init__(self, directory: Path, spec, spec_yaml: str, robot, n_weights: int, weight_names, disturbed: bool,
+                 limits: bool):
+        self.directory, self.spec = directory, spec
+        (directory / "config.yaml").write_text(spec_yaml)
+        self.summary = metrics.StreamingSummary(directory / ".errors.f64")
+        n_joints = robot.info.n_joints
+        self.log = self.recording = None
+        if spec.output.mcap:
+            meta = {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}}
+            self.log = mcap_log.LogWriter(directory / "log.mcap", meta, n_joints, n_weights, disturbed, limits, robot,
+                                          tf_stride=mcap_log.stride_for_dt(spec.nominal_dt, mcap_log.TF_RATE),
+                                          weight_names=weight_names)
+        if spec.output.rerun:
+            from neuralpd.outputs.recording import VIEW_RATE, RecordingWriter
+
+            self.recording = RecordingWriter(directory / "recording.rrd", robot, spec.name,
+                                             f"{spec.name}-seed-{spec.seed}", robot.info.joint_names, weight_names,
+                                             mcap_log.stride_for_dt(spec.nominal_dt, VIEW_RATE))
+        self.steps, self.loop_wall_s = 0, 0.0
+        self.saturated = np.zeros(n_joints, dtype=np.int64) if limits else None
+        self.at_limit = np.zeros(n_joints, dtype=np.int64) if limits else None
+        self.first_limit_t = None
+        self.last = None
+
+    def add(self, block, last: bool) -> None:
+        self.summary.update(block.e, block.t)
+        if self.log is not None:
+            self.log.add(block, last)
+        if self.recording is not None:
+            self.recording.add(block, last)
+        if self.saturated is not None:
+            self.saturated += block.saturated.sum(axis=0)
+            self.at_limit += block.at_limit.sum(axis=0)
+            hit = np.flatnonzero(block.saturated.any(axis=1) | block.at_limit.any(axis=1))
+            if self.first_limit_t is None and len(hit):
+                self.first_limit_t = float(block.t[hit[0]])
+        self.steps += block.steps
+        self.loop_wall_s += block.loop_wall_s
+        self.last = block
+
+    def abort(self) -> None:
+        """Close every open file without finishing it (the run failed, say the disk filled up): the staging
+        directory is about to go, and an open descriptor would keep its space (and its filesystem) busy."""
+        self.summary.spill.close()
+        if self.log is not None:
+            self.log.file.close()
+        if self.recording is not None:
+            self.recording.rec.disconnect()
+
+    def close(self) -> dict[str, np.ndarray]:
+        """Finish every file; returns the run's measures."""
+        spec, last = self.spec, self.last
+        if self.log is not None:
+            self.log.close()
+        if self.recording is not None:
+            self.recording.close()
+        summary = self.summary.finish()
+        tables.write_summary(self.directory / "summary.csv", summary)
+        if last.final_weights.size:
+            weights.write_weights(self.directory, spec.controller.kind, last.final_weights, last.initial_weights)
+        limits = {} if self.saturated is None else {"limits": {
+            "saturated_steps": self.saturated.tolist(), "at_limit_steps": self.at_limit.tolist(),
+            "first_t": self.first_limit_t}}
+        run_dir.write_json(self.directory / "run.json", {
+            "status": last.status,
+            "seed": spec.seed,
+            "steps": self.steps,
+            "steps_planned": last.steps_planned,
+            "diverged_step": last.diverged_step,
+            "reason": last.reason,
+            "sim_wall_s": round(self.loop_wall_s, 6),
+            "backend": spec.backend,
+            "controller": spec.controller.kind,
+            "trajectory": spec.trajectory.kind,
+            **limits,
+            **run_dir.provenance(),
+        })
+        return summary

@@ -1,0 +1,211 @@
+"""User code as neuralpd kinds: `module:Name` entries and installed packages' entry points.
+
+Controllers come from the `neuralpd.controllers` entry-point group or `{kind: python, entry: ...}`;
+trajectories from `neuralpd.trajectories` or the same `python` kind. A class may declare `Params`, a
+pydantic model that validates its parameters like a built-in's fields. Everything that can go wrong
+here is a PluginError with a one-line message, never a traceback.
+"""
+
+import importlib
+import sys
+from functools import lru_cache
+from importlib import metadata
+from typing import ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, create_model
+
+from neuralpd.spec.types import Strict
+
+GROUPS = {"controller": "neuralpd.controllers", "trajectory": "neuralpd.trajectories"}
+
+
+class PluginError(ValueError):
+    """A plugin that cannot be used; `lines` are (field, message) pairs."""
+
+    def __init__(self, lines: list[tuple[str, str]]):
+        super().__init__("; ".join(f"{f}: {m}" for f, m in lines))
+        self.lines = lines
+
+
+@lru_cache(maxsize=None)
+def installed(group: str) -> dict[str, str]:
+    """kind name -> "module:attr" for every installed entry point of the group (nothing is imported)."""
+    return {ep.name: ep.value for ep in metadata.entry_points(group=group)}
+
+
+def load_entry(entry: str, field: str = "entry"):
+    """The object named by "package.module:Name"."""
+    module_name, sep, attr = entry.partition(":")
+    if not sep or not module_name or not attr:
+        raise PluginError([(field, f"{entry!r}: expected package.module:Name")])
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:  # ImportError, or the module's own error at import
+        raise PluginError([(field, f"cannot import {module_name}: {type(exc).__name__}: {exc}")]) from None
+    obj = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise PluginError([(field, f"{module_name} has no attribute {attr!r}")])
+        obj = getattr(obj, part)
+    return obj
+
+
+def validate_params(cls, params: dict, field: str):
+    """params through cls.Params when the class declares one (the validated model), else the dict."""
+    model = getattr(cls, "Params", None)
+    if model is None:
+        return dict(params)
+    if not (isinstance(model, type) and issubclass(model, BaseModel)):
+        raise PluginError([(field, f"{cls.__name__}.Params must be a pydantic BaseModel subclass")])
+    try:
+        return model.model_validate(params)
+    except ValidationError as exc:
+        lines = []
+        for err in exc.errors():
+            path = ".".join(p for p in [field, *map(str, err["loc"])] if p) or "params"
+            msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+            lines.append((path, msg))
+        raise PluginError(lines) from None
+
+
+def dump_params(params) -> dict:
+    return params.model_dump(mode="json") if isinstance(params, BaseModel) else dict(params)
+
+
+def defaults(model, skip=("kind",)) -> list[tuple[str, object, bool]]:
+    """(name, default as JSON data, required) per field of a model."""
+    out = []
+    for name, f in model.model_fields.items():
+        if name in skip:
+            continue
+        default = None if f.is_required() else f.get_default(call_default_factory=True)
+        out.append((name, default.model_dump(mode="json") if isinstance(default, BaseModel) else default,
+                    f.is_required()))
+    return out
+
+
+def fields_text(model) -> str:
+    """A model's fields with their defaults, `name=default` (JSON), for `neuralpd plugins`."""
+    import json
+
+    parts = [f"{name}=(required)" if required else f"{name}={json.dumps(default, separators=(',', ':'))}"
+             for name, default, required in defaults(model)]
+    return ", ".join(parts) or "(none)"
+
+
+class PythonKind(Strict):
+    """A kind named by import path: `{kind: python, entry: "package.module:Name", params: {...}}`."""
+    kind: Literal["python"]
+    entry: str = Field(description='"package.module:Name" of a class with the contract of its part (README, "Plugins")')
+    params: dict = Field(default_factory=dict, description="its parameters (validated by its Params model)")
+    _cls: type | None = PrivateAttr(None)
+    _params: object = PrivateAttr(None)
+
+    def check_class(self, cls, field: str) -> None:  # each part checks its contract
+        raise NotImplementedError
+
+    def resolve(self) -> None:
+        """Import the class and validate the parameters; PluginError lines name the fields."""
+        self._cls = load_entry(self.entry, "entry")
+        self.check_class(self._cls, "entry")
+        self._params = validate_params(self._cls, self.params, "params")
+        self.params = dump_params(self._params)
+
+
+class InstalledKind(Strict):
+    """Base of the models made for installed kinds: their parameters sit beside `kind`."""
+    model_config = ConfigDict(extra="allow")
+    group: ClassVar[str] = ""  # the entry-point group, set by each part's subclass
+    _cls: type | None = PrivateAttr(None)
+    _params: object = PrivateAttr(None)
+
+    def check_class(self, cls, field: str) -> None:
+        raise NotImplementedError
+
+    def resolve(self) -> None:
+        self._cls = load_entry(installed(self.group)[self.kind], "kind")
+        self.check_class(self._cls, "kind")
+        self._params = validate_params(self._cls, dict(self.__pydantic_extra__ or {}), "")
+        self.__pydantic_extra__ = dump_params(self._params)
+
+
+def installed_models(base: type, reserved: set[str], module_name: str) -> list[type]:
+    """One spec model per installed kind of base.group (a kind that shadows a built-in is left out),
+    each set on module_name so that specs pickle for worker processes."""
+    models, module = [], sys.modules[module_name]
+    for name in sorted(installed(base.group)):
+        if name in reserved:
+            continue
+        cls_name = f"{base.__name__}_" + "".join(c if c.isalnum() else "_" for c in name)
+        model = create_model(cls_name, __base__=base, __module__=module_name,
+                             kind=(Literal[name], Field(description=f"installed kind ({installed(base.group)[name]})")))
+        setattr(module, cls_name, model)
+        models.append(model)
+    return models
+
+
+def describe(cls) -> str:
+    """The parameters a plugin class takes, for `neuralpd plugins`."""
+    model = getattr(cls, "Params", None)
+    if model is None:
+        return "(any parameters, passed as a dict)"
+    return fields_text(model)
+
+
+def listing() -> str:
+    """Every controller and trajectory kind with its parameters: built-ins from the registries,
+    installed ones from their entry points (a broken one says why)."""
+    from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
+    from neuralpd.trajectories.registry import BUILTIN as TRAJECTORIES
+
+    lines = []
+    for part, builtin in (("controller", CONTROLLERS), ("trajectory", TRAJECTORIES)):
+        lines.append(f"{part} kinds:")
+        for m in builtin:
+            lines.append(f"  {m.KIND:<14} built-in  {fields_text(m.Spec)}")
+        lines.append(f"  {'python':<14} built-in  entry=\"package.module:Name\", params={{...}}")
+        for name, entry in sorted(installed(GROUPS[part]).items()):
+            try:
+                cls = load_entry(entry, "kind")
+                text = describe(cls)
+            except PluginError as exc:
+                text = f"(cannot load: {exc})"
+            lines.append(f"  {name:<14} {entry}  {text}")
+    return "\n".join(lines) + "\n"
+
+
+def _what(module) -> str:
+    """A kind's description: the first paragraph of its spec model's docstring, else of its module's."""
+    doc = (module.Spec.__doc__ if module.Spec.__doc__ and module.Spec.__doc__ != module.Spec.__base__.__doc__
+           else module.__doc__) or ""
+    return " ".join(doc.strip().split("\n\n")[0].split()).rstrip(".")
+
+
+def kinds_markdown() -> str:
+    """The README's tables of built-in kinds (controllers, disturbance models, trajectories), made
+    from the registries: tests/test_readme.py checks that the README holds exactly this text."""
+    import json
+
+    from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
+    from neuralpd.disturbances.registry import MODELS as DISTURBANCES
+    from neuralpd.trajectories.registry import BUILTIN as TRAJECTORIES
+
+    def params(model) -> str:
+        special = getattr(model, "DEFAULT_TEXT", {})  # what a None default means, where it is not the robot's
+
+        def text(name, default, required):
+            if required:
+                return "(required)"
+            if default is None:
+                return special.get(name, "(the robot's)")
+            return json.dumps(default, separators=(", ", ": "))
+
+        return ", ".join(f"`{name}` {text(name, default, required)}" for name, default, required in defaults(model))
+
+    out = []
+    for title, modules in (("controller.kind", CONTROLLERS), ("disturbance[].kind", DISTURBANCES),
+                           ("trajectory.kind", TRAJECTORIES)):
+        out += [f"| `{title}` | what | parameters (defaults) |", "|---|---|---|"]
+        out += [f"| `{m.KIND}` | {_what(m)} | {params(m.Spec)} |" for m in modules]
+        out.append("")
+    return "\n".join(out)

@@ -1,0 +1,236 @@
+"""Identifying the actuators from a log: each joint's delay, first-order lag and gain, fitted from the
+measured joint velocities against the commanded ones.
+
+The model is the one the simulation runs (disturbances/delay.py, actuator.py) on the log's own timing:
+the command reaching joint i at sample k is qp_i of the last sample j with t_j <= t_k - delay_i; the
+joint's velocity follows v_k = a_k v_{k-1} + (1 - a_k) gain c_k, a_k = exp(-(t_{k+1} - t_k) / tau); and
+q_{k+1} = q_k + (t_{k+1} - t_k) v_k. So the measured velocity over a step, (q_{k+1} - q_k) / (t_{k+1} - t_k),
+is v_k, and a run that neuralpd simulated with those models gives them back.
+
+The fit: for each delay on a grid, the gain is linear least squares and the time constant a 1-D
+bounded search; the best delay is refined on a finer grid around it.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from neuralpd.disturbances.delay import steps_behind
+
+MAX_DELAY = 0.3  # s: the search range of the delay
+MAX_TAU = 2.0  # s: the search range of the time constant
+DELAY_GRID = 0.002  # s: a quarter of the coarse grid's step
+REFINEMENTS = 8  # finer grids around the best point, each half the last: down to 0.03 ms and 0.1 % in tau
+
+
+@dataclass
+class Segment:
+    """One run's data for one joint: what the fit compares."""
+    t: np.ndarray  # (N,) sample times
+    dt: np.ndarray  # (N - 1,) steps t_{k+1} - t_k
+    command: np.ndarray  # (N - 1,) commanded velocity qp_k
+    measured: np.ndarray  # (N - 1,) (q_{k+1} - q_k) / dt_k
+
+
+def segments(run, joint: int, base_frame: bool = False) -> Segment:
+    """One joint of a run; with base_frame, the base's x and y velocities are measured in the base's own
+    frame, R(-theta_b) times the world-frame differences (what disturbances/base_frame.py undoes)."""
+    dt = np.diff(run.t)
+    measured = np.diff(run.q[:, joint]) / dt
+    if base_frame and joint in (0, 1):
+        vx, vy = np.diff(run.q[:, 0]) / dt, np.diff(run.q[:, 1]) / dt
+        th = run.q[:-1, 2]
+        measured = np.cos(th) * vx + np.sin(th) * vy if joint == 0 else -np.sin(th) * vx + np.cos(th) * vy
+    return Segment(run.t, dt, run.qp[:-1, joint], measured)
+
+
+@njit(cache=True)
+def lag_response(c, dt, tau, out):
+    """out_k = a_k out_{k-1} + (1 - a_k) c_k, out_{-1} = 0, a_k = exp(-dt_k / tau) (tau 0: out = c)."""
+    v = 0.0
+    for k in range(c.shape[0]):
+        a = np.exp(-dt[k] / tau) if tau > 0 else 0.0
+        v = a * v + (1.0 - a) * c[k]
+        out[k] = v
+    return out
+
+
+def delayed(seg: Segment, delay: float) -> np.ndarray:
+    """The command reaching the joint at each step: qp of the last sample at or before t_k - delay."""
+    behind = steps_behind(seg.t[:-1], np.array([delay]))[:, 0]
+    j = np.arange(len(seg.command)) - behind
+    return np.where(j >= 0, seg.command[np.maximum(j, 0)], 0.0)
+
+
+def unit_response(seg: Segment, delay: float, tau: float) -> np.ndarray:
+    return lag_response(delayed(seg, delay), seg.dt, tau, np.empty(len(seg.command)))
+
+
+@njit(cache=True)
+def _accumulate(command, measured, dt, sources, taus, ym, yy):
+    """For each delay d (the source sample of each step in sources[d], -1 before the run) and time
+    constant taus[j], add this run's sums of y m and y y, y the unit-gain response: over runs, the
+    least-squares gain is sum(ym) / sum(yy) and the squared error sum(mm) - sum(ym)^2 / sum(yy)."""
+    n = command.shape[0]
+    a = np.empty(n)
+    for j in range(taus.shape[0]):
+        tau = taus[j]
+        for k in range(n):  # the lag factors once per time constant, not once per delay
+            a[k] = np.exp(-dt[k] / tau) if tau > 0 else 0.0
+        for d in range(sources.shape[0]):
+            v = 0.0
+            s_ym = 0.0
+            s_yy = 0.0
+            for k in range(n):
+                c = command[sources[d, k]] if sources[d, k] >= 0 else 0.0
+                v = a[k] * v + (1.0 - a[k]) * c
+                s_ym += v * measured[k]
+                s_yy += v * v
+            ym[d, j] += s_ym
+            yy[d, j] += s_yy
+
+
+def _sources(seg: Segment, delays: np.ndarray) -> np.ndarray:
+    """(D, N - 1) the sample whose command reaches the joint at each step, per delay (-1: none yet)."""
+    behind = steps_behind(seg.t[:-1], delays)  # (N - 1, D)
+    return (np.arange(len(seg.command))[:, None] - behind).T.copy()
+
+
+def _grid(segs: list[Segment], delays: np.ndarray, taus: np.ndarray):
+    """(gain, squared error) over the delay x tau grid, summed over the runs."""
+    ym, yy = np.zeros((len(delays), len(taus))), np.zeros((len(delays), len(taus)))
+    for s in segs:
+        _accumulate(s.command, s.measured, s.dt, _sources(s, delays), taus, ym, yy)
+    mm = sum(float(s.measured @ s.measured) for s in segs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gain = np.where(yy > 0, ym / yy, 0.0)
+        sse = np.where(yy > 0, mm - ym * ym / np.where(yy > 0, yy, 1.0), mm)
+    return gain, sse
+
+
+@dataclass
+class ActuatorFit:
+    delay: float  # s
+    tau: float  # s
+    gain: float
+    explained: float  # 1 - var(residual) / var(measured) over the runs fitted
+    excited: bool = True  # False: the joint was hardly commanded, nothing to fit (delay 0, tau 0, gain 1)
+    limit: float = float("inf")  # |command| beyond which it is clipped (disturbances/saturation.py)
+
+
+MIN_COMMAND = 1e-4  # rad/s or m/s: a joint commanded less than this (RMS) is not identified
+
+
+def clipped(segs: list[Segment], limit: float) -> list[Segment]:
+    """The runs with their commands clipped to +-limit, as the saturation stage clips them."""
+    return [Segment(s.t, s.dt, np.clip(s.command, -limit, limit), s.measured) for s in segs]
+
+
+SATURATION_GAIN = 0.01  # explained variance a velocity limit must add to be part of the model
+LIMIT_ROUNDS = 6
+
+
+def fit_actuator(segs: list[Segment], saturation: bool = True) -> ActuatorFit:
+    """The delay, lag time constant, gain and (with saturation) velocity limit that best map the commanded
+    onto the measured velocities of one joint over the given runs (least squares over all their samples).
+
+    A limit is searched on the fit's own delay and lag (from the commands' 10th to their 99.9th
+    percentile, on three ever finer grids), kept when it explains SATURATION_GAIN more of the variance, and the
+    delay, lag and gain refitted under it, until the limit settles (at most LIMIT_ROUNDS times)."""
+    fit = _fit_linear(segs)
+    if not (saturation and fit.excited):
+        return fit
+    magnitudes = np.abs(np.concatenate([s.command for s in segs]))
+    linear = fit.explained
+    for _ in range(LIMIT_ROUNDS):  # limit on this delay and lag, then delay, lag and gain under the limit
+        score = _limit_scorer(segs, fit.delay, fit.tau)
+        candidates = np.geomspace(*np.percentile(magnitudes, [10, 99.9]), 16)
+        for _ in range(3):  # the best of 16, then 16 between its neighbours, twice
+            best, limit = max((score(c), c) for c in candidates)
+            i = int(np.searchsorted(candidates, limit))
+            candidates = np.geomspace(candidates[max(i - 1, 0)], candidates[min(i + 1, len(candidates) - 1)], 16)
+        if best < linear + SATURATION_GAIN:
+            break
+        refit = _fit_linear(clipped(segs, limit), start=(fit.delay, fit.tau))
+        converged = np.isfinite(fit.limit) and abs(limit / fit.limit - 1) < 1e-3
+        fit = ActuatorFit(refit.delay, refit.tau, refit.gain, refit.explained, True, float(limit))
+        if converged:
+            break
+    return fit
+
+
+def _limit_scorer(segs: list[Segment], delay: float, tau: float):
+    """limit -> the variance explained with the commands clipped to it (delay and lag fixed, gain fitted):
+    the delayed commands are made once, and each limit costs one lag pass per run."""
+    arriving = [delayed(s, delay) for s in segs]
+    measured = np.concatenate([s.measured for s in segs])
+    buffers = [np.empty(len(s.command)) for s in segs]
+
+    def score(limit: float) -> float:
+        y = np.concatenate([lag_response(np.clip(a, -limit, limit), s.dt, tau, b)
+                            for a, s, b in zip(arriving, segs, buffers)])
+        yy = float(y @ y)
+        gain = float(y @ measured) / yy if yy > 0 else 0.0
+        return float(1.0 - (measured - gain * y).var() / measured.var()) if measured.var() > 0 else float("nan")
+
+    return score
+
+
+def _around(d: float, tau: float, width_d: float, ratio: float) -> tuple[np.ndarray, np.ndarray]:
+    """A 9 x 9 grid of delays and time constants centred on (d, tau) (tau 0 kept as a candidate near 0)."""
+    delays = np.unique(np.clip(d + width_d * np.arange(-4, 5), 0.0, MAX_DELAY))
+    low = tau if tau > 0 else 1e-3
+    taus = np.concatenate([[0.0] if tau < 2e-3 else [], np.minimum(low * ratio ** np.arange(-4, 5), MAX_TAU)])
+    return delays, taus
+
+
+def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -> ActuatorFit:
+    """Delay, lag and gain: a coarse delay x tau grid (or, from a start, a grid around it), then
+    REFINEMENTS finer grids around the best point."""
+    command = np.concatenate([s.command for s in segs])
+    if np.sqrt(np.mean(command**2)) < MIN_COMMAND:
+        return ActuatorFit(0.0, 0.0, 1.0, float("nan"), excited=False)
+    coarse_ratio = (MAX_TAU / 1e-3) ** (1 / 29)
+    if start is None:
+        delays = np.arange(0.0, MAX_DELAY + 1e-12, 4 * DELAY_GRID)
+        taus = np.concatenate([[0.0], np.geomspace(1e-3, MAX_TAU, 30)])
+        width_d, ratio = 4 * DELAY_GRID, coarse_ratio
+    else:  # a refit near a known answer: begin two halvings down, where a start moves little
+        width_d, ratio = DELAY_GRID, coarse_ratio ** 0.25
+        delays, taus = _around(*start, width_d, ratio)
+    for _ in range(REFINEMENTS + 1):
+        gain, sse = _grid(segs, delays, taus)
+        i, j = np.unravel_index(np.argmin(sse), sse.shape)
+        best_d, best_tau = delays[i], taus[j]
+        width_d, ratio = width_d / 2, np.sqrt(ratio)  # halving: the delay and the lag trade off along a valley
+        delays, taus = _around(best_d, best_tau, width_d, ratio)
+    return ActuatorFit(float(best_d), float(best_tau), float(gain[i, j]),
+                       explained(segs, best_d, best_tau, float(gain[i, j])))
+
+
+def residuals(seg: Segment, fit: ActuatorFit) -> np.ndarray:
+    if np.isfinite(fit.limit):
+        seg = clipped([seg], fit.limit)[0]
+    return seg.measured - fit.gain * unit_response(seg, fit.delay, fit.tau)
+
+
+def explained(segs: list[Segment], delay: float, tau: float, gain: float, limit: float = float("inf")) -> float:
+    """The fraction of the measured velocities' variance the model explains, over the runs."""
+    fit = ActuatorFit(delay, tau, gain, np.nan, limit=limit)
+    r = np.concatenate([residuals(s, fit) for s in segs])
+    m = np.concatenate([s.measured for s in segs])
+    return float(1.0 - r.var() / m.var()) if m.var() > 0 else float("nan")
+
+
+def load_kernels() -> None:
+    """Compile or load from numba's cache this module's kernels and the plant step, on tiny inputs: a
+    signal while numba does that is lost in its C code (interrupts.deferred is the place to call this)."""
+    from neuralpd.disturbances.registry import BuildContext, build_plant, fresh_state, plant_step
+
+    one, index = np.zeros(1), np.zeros((1, 1), dtype=np.int64)
+    lag_response(one, one, 0.1, np.empty(1))
+    _accumulate(one, one, one, index, np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)))
+    plant = build_plant([], BuildContext(0, 0.001, 1, 8, 3))
+    q, flags = np.zeros(8), np.zeros(8, dtype=np.bool_)
+    plant_step(0, 0, q, np.zeros(8), 0.001, plant, fresh_state(plant), np.zeros(8), flags, flags.copy())

@@ -1,0 +1,112 @@
+"""What `neuralpd identify` and `neuralpd replay` do, from arguments to written directories: every log
+and file read and checked, and the output location checked, before anything is computed or written."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from neuralpd import interrupts
+from neuralpd.experiment import run_location, simulate_spec
+from neuralpd.outputs import run_dir, tables
+from neuralpd.realrobot import actuators, figures, identify, replay
+from neuralpd.spec.load import validate_spec
+
+
+def safe_name(name: str) -> str:
+    """A run's name as a file name: npd/Prueba_4 -> npd-Prueba_4."""
+    return "".join(c if c.isalnum() or c in "._" else "-" for c in name).strip("-")
+
+
+def _check_out(out: Path | None) -> None:
+    if out is None:
+        run_dir.check_location(Path("runs"), "--out", want_directory=True)
+    else:
+        run_dir.check_target(Path(out))
+
+
+def simulated_weights(run: identify.LoggedRun, disturbance: list[dict], seed: int = 0):
+    """(t, (N, 3, 2)) the weights of an SNPD replay of the run (seed 0), for the weights figure."""
+    data = replay.replay_data(run, disturbance, "snpd", seed=seed)
+    data["output"] = {"mcap": False}
+    trace = simulate_spec(validate_spec(data, str(run.path)))
+    return trace.t, trace.weights
+
+
+def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = (), figures_too: bool = True) -> Path:
+    """Identify the plant and the controllers from the logged runs, write them to out (or a new runs/
+    directory) whole or not at all; returns the directory."""
+    fitted = identify.collect(paths)
+    held = identify.collect(hold_out) if hold_out else []
+    both = {r.name for r in fitted} & {r.name for r in held}
+    if both:
+        raise identify.LogError(f"{', '.join(sorted(both))}: both fitted and held out")
+    _check_out(out)
+    with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
+        actuators.load_kernels()
+    result = identify.identify(fitted, held, per_run=True)
+    with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
+        identify.write(staging, result)
+        models = identify.plant_models(result)
+        lines = ["run,joint,rms_ideal,rms_identified"]  # the logged qp through each plant, open loop
+        for r in held or fitted:
+            ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, models)
+            lines += [f'"{r.name}",{j},{a!r},{b!r}' for j, a, b in zip(identify.JOINTS, ideal, identified)]
+        (staging / "open_loop.csv").write_text("\n".join(lines) + "\n")
+        if figures_too:
+            by_name = {r.name: r for r in [*fitted, *held]}
+            for name, (t, w) in result.weights.items():
+                figures.weights(staging / "figures" / f"weights-{safe_name(name)}", t, w,
+                                simulated_weights(by_name[name], models),
+                                title=f"{name}: SNPD weights, recovered and simulated (identified plant, seed 0)")
+        run_dir.write_json(staging / "identify.json", {
+            "fitted": [str(r.path.resolve()) for r in fitted], "held_out": [str(r.path.resolve()) for r in held],
+            **run_dir.provenance()})
+    return final
+
+
+@dataclass
+class ReplayResult:
+    path: Path
+    controller: str
+    prediction: replay.Prediction
+    diverged: list[int]
+
+
+def default_seeds(controller: str) -> int:
+    """20 seeds for a controller with random initial weights, 1 for a deterministic one."""
+    return 20 if controller in ("snpd", "mnpd") else 1
+
+
+def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: list[int] | None, out: Path | None,
+               duration: float | None = None, workers: int | None = None) -> ReplayResult:
+    """Replay one logged run in simulation over seeds and say how well it predicts the measured errors:
+    the seeds' run directories, prediction.csv and the figure in out."""
+    from neuralpd.studies.seeds import run_seeds
+
+    run = replay.one_run(path)
+    spec, controller = replay.replay_spec(run, plant, controller, duration, name=f"replay-{safe_name(run.name)}")
+    seeds = seeds if seeds is not None else list(range(default_seeds(controller)))
+    result = run_seeds(spec, seeds, out, workers=workers)
+    finished = [s for s in seeds if result.statuses[s] == "ok"]
+    summaries = [tables.read_summary(result.path / f"seed-{s}" / "summary.csv") for s in finished]
+    prediction = replay.predict(replay.measured_summary(run, spec.steps), summaries)
+    replay.write_prediction(result.path / "prediction.csv", prediction)
+    predicted = []
+    from neuralpd.outputs.mcap_log import read_log
+
+    for s in finished:
+        trace = read_log(result.path / f"seed-{s}" / "log.mcap")
+        predicted.append((trace.t, trace.e))
+    label = f"simulated, {'identified' if plant else 'ideal'} plant"
+    figures.prediction(result.path / "prediction", run.run.t[:spec.steps], run.run.e[:spec.steps], predicted,
+                       title=f"{run.name}: measured and simulated tracking errors ({controller})", label=label)
+    return ReplayResult(result.path, controller, prediction, result.diverged)
+
+
+def prediction_table(prediction: replay.Prediction) -> list[str]:
+    lines = []
+    for m in ("rms", "mad"):
+        rows = [r for r in prediction.rows if r[0] == m]
+        lines.append(f"{m.upper()} measured  " + "  ".join(f"{a} {meas:.3e}" for _, a, meas, _, _ in rows))
+        lines.append(f"{m.upper()} predicted " + "  ".join(f"{a} {pred:.3e} ({ratio:.2f}x)"
+                                                           for _, a, _, pred, ratio in rows))
+    return lines

@@ -1,0 +1,413 @@
+"""`neuralpd identify`: a plant for the simulation from logged runs (each joint's delay, lag and gain;
+the rough floor's base-velocity noise; the arm's gain under load) and the controllers that made them
+(the PID's gains, the SNPD's weights over time). The fits are in actuators.py and controllers.py; this
+module gathers the runs, applies them and writes the results."""
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd.realrobot import actuators
+from neuralpd.realrobot.controllers import (commanded_velocity, recover_jacobian_lever, recover_pid,
+                                               recover_snpd_weights)
+from neuralpd.realrobot.logs import LogError, RobotRun, condition, controller_of, read_logged, run_folders
+from neuralpd.robots import analytic, youbot
+
+JOINTS = youbot.JOINT_NAMES
+BASE_JOINTS = 3
+WEIGHTS_WINDOW = 101  # samples (about 0.35 s at the logs' rate) per windowed fit of the SNPD's weights
+
+
+@dataclass
+class LoggedRun:
+    name: str  # its folder relative to the root given (pid/Prueba_4), or the run directory's name
+    path: Path
+    run: RobotRun
+    controller: str  # snpd, pid, ... or unknown
+    floor: str  # smooth or rough
+    loaded: bool
+
+    @cached_property
+    def published_command(self) -> np.ndarray:
+        """(N, 3) J(q) qp with the published chain's Jacobian, made once per run."""
+        g = youbot.geometry("published")
+        return commanded_velocity(self.run.q, self.run.qp, lambda q: analytic.position_jacobian(q, g))
+
+
+def _is_run(path: Path) -> bool:
+    return (path / "t.dat").is_file() or (path / "log.mcap").is_file()
+
+
+def collect(paths: list[Path]) -> list[LoggedRun]:
+    """Every logged run the paths name: a run folder or run directory itself, or each one below a folder
+    (named relative to it). Every file is read and checked here; a LogError names the first bad one."""
+    found = []
+    for given in map(Path, paths):
+        if not given.exists():
+            raise LogError(f"{given}: no such file or directory")
+        if _is_run(given):
+            name = f"{given.parent.name}/{given.name}" if (given / "t.dat").is_file() else given.name
+            found.append((name, given))
+            continue
+        below = sorted(set(run_folders(given)) | {p.parent for p in given.rglob("log.mcap")})
+        if not below:
+            raise LogError(f"{given}: no logged runs (folders holding t.dat, or run directories with log.mcap) below it")
+        found += [(p.relative_to(given).as_posix(), p) for p in below]
+    names = [n for n, _ in found]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise LogError(f"{', '.join(repeated)}: named twice; give each run once")
+    runs = []
+    for name, path in found:
+        floor, loaded = condition(path)
+        runs.append(LoggedRun(name, path, read_logged(path), controller_of(path), floor, loaded))
+    return runs
+
+
+@dataclass
+class JointResult:
+    joint: str
+    fit: actuators.ActuatorFit
+    held_out: float | None  # explained variance on the held-out runs
+
+
+@dataclass
+class FloorResult:
+    joint: str
+    std: float  # m/s or rad/s: the base velocity noise the rough floor adds
+    tau: float  # s, its correlation time
+    residual_rough: float  # std of the actuator fit's residual on the rough-floor runs
+    residual_smooth: float | None  # ... and on the smooth ones (the part the floor does not explain)
+
+
+@dataclass
+class ControllerResult:
+    run: str
+    axis: str
+    kind: str
+    kp: float
+    ki: float
+    kd: float
+    explained: float
+
+
+@dataclass
+class Identification:
+    fitted: list[str]
+    held_out: list[str]
+    joints: list[JointResult]
+    floor: list[FloorResult]
+    load: list[tuple[str, float, float]]  # (arm joint, gain unloaded, gain under load)
+    controllers: list[ControllerResult]
+    base_frame: bool = False  # the base's x, y commands act in its own frame (they fit better so)
+    frame_explained: dict[str, tuple[float, float]] = field(default_factory=dict)  # frame -> (base_x, base_y)
+    rough: list[str] = field(default_factory=list)  # the rough-floor runs among those fitted
+    per_run: list[tuple[str, str, actuators.ActuatorFit]] = field(default_factory=list)  # (run, joint, its own fit)
+    jacobian_lever: float | None = None  # m: the controllers' dy/dtheta_b error, from the PID runs
+    levers: dict[str, float] = field(default_factory=dict)  # PID run -> its own estimate
+    uncorrected: list[ControllerResult] = field(default_factory=list)  # PID fits with the published Jacobian
+    weights: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # SNPD run -> (t, (N, 3, 2))
+
+
+def _correlation_time(r: np.ndarray, dt: float) -> float:
+    """The lag at which r's autocorrelation falls to 1/e (linearly interpolated), in seconds."""
+    r = r - r.mean()
+    if r.var() == 0:
+        return dt
+    n = len(r)
+    spectrum = np.fft.rfft(r, 2 * n)
+    acf = np.fft.irfft(spectrum * np.conj(spectrum))[:n]
+    acf = acf / acf[0]
+    below = np.flatnonzero(acf < np.exp(-1))
+    if not len(below):
+        return dt * n
+    k = below[0]
+    if k == 0:
+        return dt
+    frac = (acf[k - 1] - np.exp(-1)) / (acf[k - 1] - acf[k])
+    return float(dt * (k - 1 + frac))
+
+
+def _floor(runs: list[LoggedRun], joints: list[JointResult], base_frame: bool) -> list[FloorResult]:
+    """The rough floor's noise on each base joint: the variance of the actuator fit's residual on the
+    rough-floor runs beyond that on the smooth runs (which holds the odometry's and the model's own
+    error), and the rough residual's correlation time."""
+    rough = [r for r in runs if r.floor == "rough"]
+    smooth = [r for r in runs if r.floor == "smooth"]
+    if not rough:
+        return []
+    out = []
+    for j in range(BASE_JOINTS):
+        fit = joints[j].fit
+        res_rough = [actuators.residuals(actuators.segments(r.run, j, base_frame), fit) for r in rough]
+        var_rough = float(np.mean(np.concatenate(res_rough) ** 2))
+        var_smooth = (float(np.mean(np.concatenate([actuators.residuals(actuators.segments(r.run, j, base_frame), fit)
+                                                    for r in smooth]) ** 2)) if smooth else None)
+        excess = var_rough - (var_smooth or 0.0)
+        dt = float(np.median(np.concatenate([np.diff(r.run.t) for r in rough])))
+        tau = float(np.median([_correlation_time(res, dt) for res in res_rough]))
+        out.append(FloorResult(JOINTS[j], float(np.sqrt(max(excess, 0.0))), tau, float(np.sqrt(var_rough)),
+                               None if var_smooth is None else float(np.sqrt(var_smooth))))
+    return out
+
+
+def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
+    """The controller's u of every sample: J(q) qp with the published chain's Jacobian, plus lever qp_yaw
+    on y when the controller's Jacobian was off by lever in its (y, theta_b) entry."""
+    u = run.published_command.copy()
+    u[:, 1] += lever * run.run.qp[:, 2]
+    return u
+
+
+LEVER_AGREEMENT = 1e-3  # m: the PID runs' estimates of the lever must agree this well to be the robot's
+
+
+def _lever(runs: list[LoggedRun]) -> tuple[float | None, dict[str, float]]:
+    """The controllers' Jacobian error from every PID run (exact there: the PID is linear), and the
+    estimate kept when they agree."""
+    levers = {}
+    for r in runs:
+        if r.controller == "pid":
+            try:
+                levers[r.name] = recover_jacobian_lever(r.run.e, logged_command(r), r.run.qp[:, 2])[0]
+            except ValueError:
+                continue
+    if not levers or np.ptp(list(levers.values())) > LEVER_AGREEMENT:
+        return None, levers
+    lever = float(np.median(list(levers.values())))
+    return (lever if abs(lever) > 1e-4 else None), levers
+
+
+def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerResult], np.ndarray | None]:
+    """The controller of one log from its u (logged_command): a PID's gains, or an SNPD's weights (median
+    over the run in controllers.csv, every sample in the returned (N, 3, 2))."""
+    u = logged_command(run, lever)
+    e = run.run.e
+    rows = []
+    if run.controller == "pid":
+        try:
+            fit = recover_pid(e, u)
+        except ValueError as exc:
+            raise LogError(f"{run.path}: {exc}") from None
+        rows = [ControllerResult(run.name, a, "pid", fit.kp[i], fit.ki[i], fit.kd[i], fit.explained[i])
+                for i, a in enumerate("xyz")]
+        return rows, None
+    if run.controller == "snpd":
+        w = recover_snpd_weights(e, u, window=WEIGHTS_WINDOW)
+        de = np.diff(e, axis=0, prepend=np.zeros((1, 3)))
+        for i, a in enumerate("xyz"):
+            ok = np.all(np.isfinite(w[:, i]), axis=1) & (np.abs(u[:, i]) < 1 - 1e-9)
+            v = np.arctanh(u[ok, i])
+            fitted = w[ok, i, 0] * e[ok, i] + w[ok, i, 1] * de[ok, i]
+            explained = float(1 - (v - fitted).var() / v.var()) if ok.sum() > 2 and v.var() > 0 else float("nan")
+            rows.append(ControllerResult(run.name, a, "snpd", float(np.nanmedian(w[:, i, 0])), float("nan"),
+                                         float(np.nanmedian(w[:, i, 1])), explained))
+        return rows, w
+    return [], None
+
+
+def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False) -> Identification:
+    """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
+    and recover the controller of every run given (fitted and held out). per_run: also fit each run on
+    its own (how much the robot changes from run to run)."""
+    if not runs:
+        raise LogError("identify: no runs to fit")
+    # the base's x, y: fitted in the world frame and in the base's own; the better one is the plant's
+    frames = {}
+    for frame in ("world", "base"):
+        frames[frame] = [actuators.fit_actuator([actuators.segments(r.run, j, frame == "base") for r in runs])
+                         for j in (0, 1)]
+    explained_by = {f: tuple(fit.explained for fit in fits) for f, fits in frames.items()}
+    base_frame = bool(np.nanmean(explained_by["base"]) > np.nanmean(explained_by["world"]))
+    joints = []
+    for j, name in enumerate(JOINTS):
+        fit = frames["base" if base_frame else "world"][j] if j < 2 else actuators.fit_actuator(
+            [actuators.segments(r.run, j) for r in runs])
+        held = None
+        if hold_out and fit.excited:
+            held = actuators.explained([actuators.segments(r.run, j, base_frame) for r in hold_out], fit.delay,
+                                       fit.tau, fit.gain, fit.limit)
+        joints.append(JointResult(name, fit, held))
+    load = []
+    loaded = [r for r in runs if r.loaded]
+    unloaded = [r for r in runs if not r.loaded and r.floor == "rough"] or [r for r in runs if not r.loaded]
+    if loaded and unloaded:
+        for j in range(BASE_JOINTS, len(JOINTS)):
+            on = actuators.fit_actuator([actuators.segments(r.run, j) for r in loaded])
+            off = actuators.fit_actuator([actuators.segments(r.run, j) for r in unloaded])
+            if on.excited and off.excited:
+                load.append((JOINTS[j], off.gain, on.gain))
+    lever, levers = _lever([*runs, *hold_out])
+    controllers, weights, uncorrected = [], {}, []
+    for r in [*runs, *hold_out]:
+        rows, w = _controllers(r, lever or 0.0)
+        controllers += rows
+        if lever and r.controller == "pid":
+            uncorrected += _controllers(r, 0.0)[0]
+        if w is not None:
+            weights[r.name] = (r.run.t, w)
+    own = []
+    if per_run:
+        for r in [*runs, *hold_out]:
+            own += [(r.name, name, actuators.fit_actuator([actuators.segments(r.run, j, base_frame)]))
+                    for j, name in enumerate(JOINTS)]
+    return Identification([r.name for r in runs], [r.name for r in hold_out], joints,
+                          _floor(runs, joints, base_frame), load, controllers, base_frame, explained_by,
+                          [r.name for r in runs if r.floor == "rough"], own, lever, levers, uncorrected, weights)
+
+
+def plant_models(ident: Identification) -> list[dict]:
+    """The identified plant as a spec's `disturbance:` list: per-joint delays and lags, and the rough
+    floor when the runs fitted had one."""
+    fits = [j.fit for j in ident.joints]
+    models = [{"kind": "delay", "seconds": [round(f.delay, 6) for f in fits]},
+              {"kind": "actuator", "tau": [round(f.tau, 6) for f in fits], "gain": [round(f.gain, 6) for f in fits]}]
+    if any(np.isfinite(f.limit) for f in fits):
+        models.append({"kind": "saturation", "max_speed": [round(f.limit, 6) if np.isfinite(f.limit) else limit
+                                                           for f, limit in zip(fits, youbot.MAX_SPEED)]})
+    if ident.base_frame:
+        models.append({"kind": "base_frame"})
+    if ident.jacobian_lever is not None:
+        models.append({"kind": "jacobian_error", "dy_dyaw": round(ident.jacobian_lever, 8)})
+    if ident.floor and any(f.std > 0 for f in ident.floor):
+        models.append({"kind": "floor", "std": [round(f.std, 8) for f in ident.floor],
+                       "tau": round(float(np.median([f.tau for f in ident.floor])), 6)})
+    return models
+
+
+# --- the files identify writes ------------------------------------------------------------------
+
+UNITS = {"base_x": "m/s", "base_y": "m/s", "base_yaw": "rad/s"}
+
+
+def _g(v) -> str:
+    return "" if v is None or (isinstance(v, float) and np.isnan(v)) else repr(float(v))
+
+
+def identification_rows(ident: Identification) -> list[list[str]]:
+    """identification.csv: parameter, joint, value, unit, explained (on the runs fitted), held_out_explained,
+    runs (those it came from, ; separated)."""
+    fitted = ";".join(ident.fitted)
+    rows = [["parameter", "joint", "value", "unit", "explained", "held_out_explained", "runs"]]
+    for j in ident.joints:
+        f = j.fit
+        note = fitted if f.excited else f"{fitted} (not commanded: not identified)"
+        limit = f.limit if np.isfinite(f.limit) else None
+        for parameter, value, unit in (("delay", f.delay, "s"), ("tau", f.tau, "s"), ("gain", f.gain, ""),
+                                       ("limit", limit, UNITS.get(j.joint, "rad/s"))):
+            rows.append([parameter, j.joint, _g(value), unit, _g(f.explained), _g(j.held_out), note])
+    fl_runs = ";".join(ident.rough)
+    for fl in ident.floor:
+        rows.append(["floor_std", fl.joint, _g(fl.std), UNITS[fl.joint], "", "", fl_runs])
+        rows.append(["floor_tau", fl.joint, _g(fl.tau), "s", "", "", fl_runs])
+        rows.append(["residual_std_rough", fl.joint, _g(fl.residual_rough), UNITS[fl.joint], "", "", fl_runs])
+        rows.append(["residual_std_smooth", fl.joint, _g(fl.residual_smooth), UNITS[fl.joint], "", "", fitted])
+    for joint, off, on in ident.load:
+        rows.append(["gain_unloaded", joint, _g(off), "", "", "", fitted])
+        rows.append(["gain_under_load", joint, _g(on), "", "", "", fitted])
+    return rows
+
+
+def controller_rows(ident: Identification) -> list[list[str]]:
+    """controllers.csv: run, axis, kind, kp, ki, kd, explained (the contract), then dy_dyaw: the controllers'
+    Jacobian error the command was recovered with (0: the published chain's Jacobian)."""
+    lever = _g(ident.jacobian_lever or 0.0)
+    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained", "dy_dyaw"]]
+    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained), lever] for c in ident.controllers]
+    return rows
+
+
+def _csv(rows: list[list[str]]) -> str:
+    import csv
+    import io
+
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(rows)
+    return buf.getvalue()
+
+
+def markdown(ident: Identification) -> str:
+    """identification.md: the plant and the controllers, as tables, with where each number came from."""
+    out = ["# Identification", "", f"Fitted on: {', '.join(ident.fitted)}.",
+           f"Held out: {', '.join(ident.held_out) or 'none'}.", "",
+           "Model (what the simulation runs, `disturbances/delay.py`, `saturation.py` and `actuator.py`, on the log's "
+           "own times): the command reaches joint i `delay` seconds late, is clipped to +-`limit` (where a limit "
+           "explains the data better) and the joint's velocity follows it through a first-order lag of time constant "
+           "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
+           "q over the logged steps) against that response to the commanded qp.", "",
+           "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained |",
+           "|---|---|---|---|---|---|---|"]
+    for j in ident.joints:
+        f = j.fit
+        if not f.excited:
+            out.append(f"| {j.joint} | - | - | - | - | not commanded | - |")
+            continue
+        held = "-" if j.held_out is None else f"{j.held_out:.3f}"
+        limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
+        out.append(f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} |")
+    if ident.frame_explained:
+        (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
+        chosen = "its own frame" if ident.base_frame else "the world frame"
+        out += ["", f"The base's x, y velocity commands act in {chosen}: with them taken in the base's frame "
+                    f"(rotated by theta_b) the fit explains {bx:.3f} and {by:.3f} of base_x's and base_y's velocity, "
+                    f"taken as world-frame velocities (the paper's Jacobian) {wx:.3f} and {wy:.3f}."
+                    + (" The plant gets the `base_frame` model." if ident.base_frame else "")]
+    if ident.floor:
+        out += ["", "Rough floor (the base joints' residual after the actuator fit, beyond the smooth runs'):", "",
+                "| joint | floor std | correlation time (s) | residual std rough | residual std smooth |",
+                "|---|---|---|---|---|"]
+        for fl in ident.floor:
+            smooth = "-" if fl.residual_smooth is None else f"{fl.residual_smooth:.3e}"
+            out.append(f"| {fl.joint} | {fl.std:.3e} {UNITS[fl.joint]} | {fl.tau:.4f} | {fl.residual_rough:.3e} | {smooth} |")
+    if ident.load:
+        out += ["", "Arm gain under the 1.5 kg load (loaded runs against the unloaded rough-floor ones):", "",
+                "| joint | gain unloaded | gain under load |", "|---|---|---|"]
+        out += [f"| {j} | {off:.3f} | {on:.3f} |" for j, off, on in ident.load]
+    if ident.per_run:
+        out += ["", "Each run on its own (how the robot changes from run to run; the same model, fitted on one run):", "",
+                "| run | joint | delay (s) | tau (s) | gain | limit | explained |", "|---|---|---|---|---|---|---|"]
+        for run, joint, f in ident.per_run:
+            if f.excited:
+                limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
+                out.append(f"| {run} | {joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} |")
+    out += ["", "## Controllers", "",
+            "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
+            "running sum and its difference, gains per sample. SNPD: u = tanh(w_p e + w_d de), windowed least squares "
+            f"on atanh(u) over {WEIGHTS_WINDOW} samples; the medians over the run are listed, the weights over time are "
+            "in the figures.", "", "| run | axis | kind | kp (w_p) | ki | kd (w_d) | explained |", "|---|---|---|---|---|---|---|"]
+    for c in ident.controllers:
+        ki = "-" if np.isnan(c.ki) else f"{c.ki:.6g}"
+        out.append(f"| {c.run} | {c.axis} | {c.kind} | {c.kp:.6g} | {ki} | {c.kd:.6g} | {c.explained:.6f} |")
+    if ident.levers:
+        each = ", ".join(f"{name} {v:.8f} m" for name, v in ident.levers.items())
+        kept = (f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"
+                if ident.jacobian_lever is not None else "not kept (they disagree, or it is 0)")
+        out += ["", "The controllers' Jacobian. With the published chain's Jacobian, u = J(q) qp fits a PID on x and z "
+                    "exactly but not on y (below). Fitting u_y = kp e + ki sum e + kd de - c qp_yaw finds the "
+                    f"controller's dy/dtheta_b off by c: {each}; {kept}. With it, every axis is the same PID "
+                    "(the table above). c = 0.14 m is the arm-base offset: the robot's code differentiated the "
+                    "offset as if it turned with the platform at theta_b = 0, while the published chain (which its "
+                    "logged x matches to 1e-8 m) keeps it fixed.", "",
+                "| run | axis | kp | ki | kd | explained (published chain's Jacobian) |", "|---|---|---|---|---|---|"]
+        out += [f"| {c.run} | {c.axis} | {c.kp:.6g} | {c.ki:.6g} | {c.kd:.6g} | {c.explained:.8f} |"
+                for c in ident.uncorrected if c.axis == "y"]
+    return "\n".join(out) + "\n"
+
+
+def write(directory: Path, ident: Identification) -> None:
+    """plant.yaml, identification.csv, identification.md and controllers.csv into directory."""
+    import yaml
+
+    header = (f"# neuralpd identify: fitted on {', '.join(ident.fitted)}; a spec takes this list as its disturbance:\n")
+    (directory / "plant.yaml").write_text(header + yaml.safe_dump({"disturbance": plant_models(ident)},
+                                                                  sort_keys=False, default_flow_style=None))
+    (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
+    (directory / "identification.md").write_text(markdown(ident))
+    (directory / "controllers.csv").write_text(_csv(controller_rows(ident)))
+    if ident.per_run:
+        rows = [["run", "joint", "delay", "tau", "gain", "limit", "explained"]]
+        rows += [[run, joint, _g(f.delay), _g(f.tau), _g(f.gain), _g(f.limit if np.isfinite(f.limit) else None),
+                  _g(f.explained)] for run, joint, f in ident.per_run if f.excited]
+        (directory / "per_run.csv").write_text(_csv(rows))

@@ -1,0 +1,235 @@
+"""The authors' real youBot logs: run folders of six whitespace-separated .dat matrices, one column
+per sample (../shared/data/youbot-experiments/README.md)."""
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_LOGS = Path(__file__).resolve().parent.parent.parent.parent / "shared" / "data" / "youbot-experiments"
+FILES = {"t": 1, "x": 3, "xd": 3, "e": 3, "q": 8, "qp": 8}  # file stem -> rows
+
+
+class LogError(ValueError):
+    pass
+
+
+@dataclass
+class RobotRun:
+    folder: Path
+    t: np.ndarray  # (N,) s
+    x: np.ndarray  # (N, 3) measured end effector (m)
+    xd: np.ndarray  # (N, 3) reference (m)
+    e: np.ndarray  # (N, 3)
+    q: np.ndarray  # (N, 8)
+    qp: np.ndarray  # (N, 8) commanded joint velocities
+
+
+def logs_root() -> Path:
+    """The folder holding `Experimental results`: $YOUBOT_LOGS (when set and not empty), else the shared copy;
+    absolute, so that it names the same folder from any working directory (make exports a relative one)."""
+    return Path(os.environ.get("YOUBOT_LOGS") or DEFAULT_LOGS).absolute()
+
+
+def run_folders(root: Path) -> list[Path]:
+    """Every run folder (one holding t.dat) under root, sorted."""
+    return sorted(p.parent for p in Path(root).rglob("t.dat"))
+
+
+def _matrix(path: Path, rows: int) -> np.ndarray:
+    if not path.is_file():
+        raise LogError(f"{path}: missing file")
+    try:
+        m = np.loadtxt(path, ndmin=2)
+    except ValueError as exc:
+        raise LogError(f"{path}: not a numeric matrix ({exc})") from None
+    if m.shape[0] != rows:
+        raise LogError(f"{path}: expected {rows} row(s), found {m.shape[0]}")
+    if not np.all(np.isfinite(m)):
+        raise LogError(f"{path}: non-finite value")
+    return m.T  # samples along axis 0
+
+
+MIN_SAMPLES = 50  # fewer is not a run to identify, replay or time a loop by
+
+
+def read_run(folder: Path) -> RobotRun:
+    folder = Path(folder)
+    data = {stem: _matrix(folder / f"{stem}.dat", rows) for stem, rows in FILES.items()}
+    n = len(data["t"])
+    for stem, m in data.items():
+        if len(m) != n:
+            raise LogError(f"{folder / (stem + '.dat')}: {len(m)} samples, but t.dat has {n}")
+    return RobotRun(folder, data["t"][:, 0], data["x"], data["xd"], data["e"], data["q"], data["qp"])
+
+
+def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
+    """A logged run in either form: one of the authors' run folders (t.dat ...), or a neuralpd run
+    directory (its log.mcap: imported from their logs, or simulated, whose qdot is the command).
+    Checks what identification and replay need: the youBot's 8 joints, enough samples, increasing times."""
+    path = Path(path)
+    if (path / "t.dat").is_file():
+        run = read_run(path)
+        where = path / "t.dat"
+    elif (path / "log.mcap").is_file():
+        from neuralpd.outputs import mcap_log
+
+        where = path / "log.mcap"
+        try:
+            trace = mcap_log.read_log(where)
+        except mcap_log.LogReadError as exc:
+            raise LogError(str(exc)) from None
+        x = trace.x_measured if trace.x_measured is not None else trace.x
+        run = RobotRun(path, trace.t, x, trace.x_ref, trace.x_ref - x, trace.q, trace.qdot)
+    elif path.exists():
+        raise LogError(f"{path}: neither a run folder of the authors' logs (t.dat ...) nor a run directory (log.mcap)")
+    else:
+        raise LogError(f"{path}: no such file or directory")
+    if run.q.shape[1] != 8:
+        raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
+    if len(run.t) < min_samples:
+        raise LogError(f"{where}: {len(run.t)} samples, too short (at least {min_samples})")
+    if np.any(np.diff(run.t) <= 0):
+        k = int(np.argmax(np.diff(run.t) <= 0))
+        raise LogError(f"{where}: times do not increase (sample {k + 1}: {run.t[k]:g} s, then {run.t[k + 1]:g} s)")
+    return run
+
+
+def controller_of(path: Path) -> str:
+    """The controller kind that made a logged run: from its place in the authors' tree, or from the run
+    directory's run.json (imported) or config.yaml (simulated); 'unknown' when neither says."""
+    import json
+
+    import yaml
+
+    path = Path(path)
+    if (path / "t.dat").is_file():
+        return describe(path)["controller"]
+    try:
+        if (path / "config.yaml").is_file():
+            return str(yaml.safe_load((path / "config.yaml").read_text())["controller"]["kind"])
+        if (path / "run.json").is_file():
+            return str(json.loads((path / "run.json").read_text()).get("controller", "unknown"))
+    except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError):
+        pass
+    return "unknown"
+
+
+# --- importing into run directories ------------------------------------------------------------
+
+# The authors' layout: Experimental results/{npd,pid}/Prueba_N, and `_Model test/Prueba_3 test K`
+# (sinusoid, SNPD). Prueba_N is trajectory N of their code.
+CONTROLLER_FOLDERS = {"npd": "snpd", "pid": "pid", "_Model test": "snpd"}
+TRAJECTORY_NUMBERS = {1: "line", 2: "zsine", 3: "circle", 4: "rose", 5: "trapezoid"}
+
+
+def describe(folder: Path) -> dict[str, str]:
+    """Controller and trajectory of one of the authors' run folders, from its place in their tree."""
+    folder = Path(folder)
+    parent = folder.parent.name
+    controller = CONTROLLER_FOLDERS.get(parent, "unknown")
+    if parent == "_Model test":
+        trajectory = "sinusoid"
+    else:
+        match = re.fullmatch(r"Prueba_(\d+)", folder.name)
+        trajectory = TRAJECTORY_NUMBERS.get(int(match.group(1)), "unknown") if match else "unknown"
+    return {"controller": controller, "trajectory": trajectory}
+
+
+# The model test's three runs (README of the logs, Table 6): the floor and the load they ran on.
+MODEL_TEST_CONDITIONS = {"1": ("smooth", False), "2": ("rough", False), "3": ("rough", True)}
+
+
+def condition(folder: Path) -> tuple[str, bool]:
+    """(floor, loaded) of a run: the model test's tests 1-3 from their names, every other run smooth, unloaded."""
+    folder = Path(folder)
+    match = re.fullmatch(r"Prueba_\d+ test (\d+)", folder.name)
+    if folder.parent.name == "_Model test" and match and match.group(1) in MODEL_TEST_CONDITIONS:
+        return MODEL_TEST_CONDITIONS[match.group(1)]
+    return ("smooth", False)
+
+
+def run_name(folder: Path) -> str:
+    """'npd/Prueba_4' -> 'npd-Prueba_4'; '_Model test/Prueba_3 test 1' -> 'Model-test-Prueba_3-test-1'."""
+    text = f"{Path(folder).parent.name}/{Path(folder).name}"
+    return re.sub(r"[^A-Za-z0-9_.]+", "-", text).strip("-_")
+
+
+def distinct_names(names: list[str]) -> list[str]:
+    """Run names made distinct where two folders map to one (a/npd/Prueba_4 and b/npd/Prueba_4): the
+    later ones get -2, -3, ... in folder order."""
+    seen: dict[str, int] = {}
+    out = []
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        candidate = name if seen[name] == 1 else f"{name}-{seen[name]}"
+        while candidate in out:
+            seen[name] += 1
+            candidate = f"{name}-{seen[name]}"
+        out.append(candidate)
+    return out
+
+
+def as_trace(run: RobotRun):
+    """The log as a Trace: x_ref = xd, q, qdot = qp, and u = J(q) qp, the end-effector velocity the
+    commanded joint velocities give on the published chain (J J+ = I makes it the controllers' u)."""
+    from neuralpd.record import Trace
+    from neuralpd.realrobot.controllers import commanded_velocity
+    from neuralpd.robots import analytic, youbot
+
+    g = youbot.geometry("published")
+    u = commanded_velocity(run.q, run.qp, lambda q: analytic.position_jacobian(q, g))
+    empty = np.zeros((3, 0))
+    data = {"t": run.t, "x": run.x, "x_ref": run.xd, "u": u, "q": run.q, "qdot": run.qp,
+            "weights": np.zeros((len(run.t), 3, 0)), "x_measured": None, "qdot_applied": None,
+            "saturated": None, "at_limit": None}
+    return Trace(data, initial_weights=empty, final_weights=empty, steps_planned=len(run.t),
+                 joint_names=youbot.JOINT_NAMES)
+
+
+def write_imported(directory: Path, run: RobotRun) -> None:
+    from neuralpd import metrics
+    from neuralpd.outputs import mcap_log, run_dir, tables
+
+    trace = as_trace(run)
+    source = {"source": "measured", "imported_from": str(run.folder.resolve()), **describe(run.folder)}
+    tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
+    from neuralpd.robots import youbot
+    from neuralpd.robots.youbot_robot import YoubotRobot
+
+    robot = YoubotRobot(youbot.Spec(chain="published"))
+    mcap_log.write_log(directory / "log.mcap", trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
+                       robot=robot)
+    run_dir.write_json(directory / "run.json", {
+        "status": "ok", "steps": trace.steps, **source,
+        "note": "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
+        **run_dir.provenance()})
+
+
+def import_logs(path: Path, out: Path | None = None) -> list[Path]:
+    """Import one run folder, or every run folder below `path`, into run directories; returns them.
+
+    Everything is read and checked before anything is written; the output appears whole or not at all.
+    """
+    from neuralpd.outputs import run_dir
+
+    path = Path(path)
+    if not path.exists():
+        raise LogError(f"{path}: no such file or directory")
+    folders = [path] if (path / "t.dat").exists() else run_folders(path)
+    if not folders:
+        raise LogError(f"{path}: no run folders (folders holding t.dat) below it")
+    runs = [read_run(f) for f in folders]
+    single = folders == [path]
+    final = Path(out) if out is not None else Path("runs") / (f"imported-{run_name(path)}" if single else "youbot-logs")
+    with run_dir.staged_dir(final) as staging:
+        if single:
+            write_imported(staging, runs[0])
+            return [final]
+        names = distinct_names([run_name(f) for f in folders])
+        for name, run in zip(names, runs):
+            (staging / name).mkdir()
+            write_imported(staging / name, run)
+    return [final / name for name in names]

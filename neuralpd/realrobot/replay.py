@@ -1,0 +1,170 @@
+"""`neuralpd replay`: a logged experiment run again in simulation (its reference, start pose and sample
+times, under a plant: ideal, or identified) and how well the simulation predicts the errors measured."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from neuralpd import metrics
+from neuralpd.realrobot.controllers import recover_pid
+from neuralpd.realrobot.identify import LoggedRun, collect
+from neuralpd.realrobot.logs import LogError
+from neuralpd.spec.load import SpecError, read_yaml, validate_spec
+
+CONTROLLERS = ("snpd", "pid", "recovered")
+PREDICTED_METRICS = ("rms", "mad", "max_abs")
+
+
+def read_plant(path: Path | None) -> list[dict]:
+    """The `disturbance:` list of a plant file (what `neuralpd identify` writes), checked as a spec would
+    check it; None for the ideal plant. SpecError lines name the file and the field."""
+    if path is None:
+        return []
+    path = Path(path)
+    try:
+        data = read_yaml(path.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    except (UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise SpecError([f"{path}: not a YAML plant file ({str(exc).splitlines()[0]})"]) from None
+    if not isinstance(data, dict) or "disturbance" not in data:
+        raise SpecError([f"{path}: disturbance: missing (a plant file holds a `disturbance:` list)"])
+    unknown = sorted(set(data) - {"disturbance"})
+    if unknown:
+        raise SpecError([f"{path}: {k}: unknown key" for k in unknown])
+    probe = {"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": data["disturbance"]}
+    validate_spec(probe, str(path))
+    return data["disturbance"]
+
+
+def recovered_gains(run: LoggedRun, disturbance: list[dict] = ()) -> dict:
+    """The PID gains that made a PID log (least squares on its u), as the spec's pid takes them: u as the
+    replay's controllers compute it, J(q) qp with the plant's jacobian_error when it has one."""
+    from neuralpd.realrobot.identify import logged_command
+
+    lever = next((m["dy_dyaw"] for m in disturbance if m.get("kind") == "jacobian_error"), 0.0)
+    u = logged_command(run, float(lever))
+    try:
+        fit = recover_pid(run.run.e, u)
+    except ValueError as exc:
+        raise LogError(f"{run.path}: {exc}") from None
+    return {"kind": "pid", "kp": fit.kp.tolist(), "ki": fit.ki.tolist(), "kd": fit.kd.tolist()}
+
+
+def default_controller(run: LoggedRun) -> str:
+    """The controller that ran: recovered gains for a PID log, SNPD for an SNPD log."""
+    if run.controller == "pid":
+        return "recovered"
+    if run.controller == "snpd":
+        return "snpd"
+    raise LogError(f"{run.path}: cannot tell which controller made this log (not under npd/ or pid/, no run.json "
+                   "or config.yaml saying); give --controller")
+
+
+def replay_data(run: LoggedRun, disturbance: list[dict], controller: str, duration: float | None = None,
+                seed: int = 0, name: str = "replay") -> dict:
+    """The spec (as data) that replays a log: its reference at its times, its first pose, the controller."""
+    if controller == "recovered":
+        if run.controller != "pid":
+            raise LogError(f"{run.path}: --controller recovered needs a PID log; this one is {run.controller}")
+        ctrl = recovered_gains(run, disturbance)
+    else:
+        ctrl = {"kind": controller}
+    last = float(run.run.t[-1])
+    return {"name": name, "seed": seed, "duration": last if duration is None else duration,
+            "timing": {"kind": "log", "path": str(run.path.resolve())},
+            "trajectory": {"kind": "log", "path": str(run.path.resolve())},
+            "robot": {"chain": "published", "q0": "log"},
+            "controller": ctrl, "disturbance": disturbance, "output": {"mcap": True}}
+
+
+def measured_summary(run: LoggedRun, steps: int) -> dict[str, np.ndarray]:
+    """The log's own errors (against its own reference) over the samples replayed."""
+    return metrics.summarize(run.run.e[:steps], run.run.t[:steps])
+
+
+@dataclass
+class Prediction:
+    rows: list[tuple[str, str, float, float, float]]  # metric, axis, measured, predicted, ratio
+    seeds_used: int
+
+
+def predict(measured: dict[str, np.ndarray], predicted: list[dict[str, np.ndarray]]) -> Prediction:
+    """prediction.csv's rows: per metric and axis, the log's value, the mean over the seeds' and their ratio."""
+    rows = []
+    for m in PREDICTED_METRICS:
+        mean = np.mean([p[m] for p in predicted], axis=0) if predicted else np.full(3, np.nan)
+        for i, a in enumerate("xyz"):
+            ratio = mean[i] / measured[m][i] if measured[m][i] > 0 else float("nan")
+            rows.append((m, a, float(measured[m][i]), float(mean[i]), float(ratio)))
+    return Prediction(rows, len(predicted))
+
+
+def write_prediction(path: Path, prediction: Prediction) -> None:
+    lines = ["metric,axis,measured,predicted,ratio"]
+    lines += [f"{m},{a},{meas!r},{pred!r},{ratio!r}" for m, a, meas, pred, ratio in prediction.rows]
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
+
+
+def read_prediction(path: Path) -> dict[tuple[str, str], tuple[float, float, float]]:
+    out = {}
+    for line in Path(path).read_text().splitlines()[1:]:
+        m, a, meas, pred, ratio = line.split(",")
+        out[(m, a)] = (float(meas), float(pred), float(ratio))
+    return out
+
+
+def one_run(path: Path) -> LoggedRun:
+    runs = collect([path])
+    if len(runs) != 1:
+        raise LogError(f"{path}: holds {len(runs)} logged runs; replay takes one")
+    return runs[0]
+
+
+def replay_spec(run: LoggedRun, plant: Path | None, controller: str | None, duration: float | None = None,
+                name: str = "replay"):
+    """The validated spec replaying `run` (SpecError names the plant file or the log)."""
+    disturbance = read_plant(plant)
+    controller = controller or default_controller(run)
+    if controller not in CONTROLLERS:
+        raise SpecError([f"--controller: {controller!r} is not one of {', '.join(CONTROLLERS)}"])
+    data = replay_data(run, disturbance, controller, duration, name=name)
+    return validate_spec(data, str(run.path)), controller
+
+
+def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
+    """The joints (N, 8) the log's own commanded qp gives through a plant, at the logged times, from the
+    logged first pose: the simulation's own plant step (disturbances/registry.py), no controller. The
+    rough floor's noise is left out (a draw of it is not this run's floor)."""
+    from neuralpd.disturbances.registry import PlantSource, fresh_state, plant_step
+    from neuralpd.experiment import build_context
+    from neuralpd.robots.registry import build_robot
+    from neuralpd.simulation.timing import step_lengths
+
+    models = [m for m in disturbance if m["kind"] != "floor"]
+    data = replay_data(run, models, "pid")
+    data["output"] = {"mcap": False}
+    spec = validate_spec(data, str(run.path))
+    info = build_robot(spec.robot).info
+    n = spec.steps
+    source = PlantSource(spec.disturbance, build_context(spec, info, n))
+    plant = source.block(n)
+    state = fresh_state(plant)
+    dts = step_lengths(spec.timing, spec.dt, 0, n)
+    q = run.run.q[0].astype(np.float64).copy()
+    out = np.empty((n, len(q)))
+    applied, saturated, at_limit = np.empty(len(q)), np.zeros(len(q), bool), np.zeros(len(q), bool)
+    commands = np.ascontiguousarray(run.run.qp[:n], dtype=np.float64)
+    for k in range(n):
+        out[k] = q
+        plant_step(k, k, q, commands[k], dts[k], plant, state, applied, saturated, at_limit)
+    return out
+
+
+def open_loop_rms(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
+    """(8,) RMS over the run of the open-loop joints against the logged ones (m, rad)."""
+    return np.sqrt(np.mean((open_loop(run, disturbance) - run.run.q[:len(run.run.t)]) ** 2, axis=0))

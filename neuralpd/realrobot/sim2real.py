@@ -1,0 +1,235 @@
+"""`neuralpd sim2real` (`make sim2real`): every real run replayed under the ideal plant and under a plant
+identified on the other runs (leave one run out: never on the run it predicts), and a report of how well
+each predicts the measured errors.
+
+Each run is replayed over the window its paper table uses (Tables 4-5: t <= 60 s; Table 6: t <= 20 s;
+other runs: the whole log), against its own reference. The actuators are identified on the other runs
+on the same floor; a rough-floor run's plant also has the rough floor's noise.
+"""
+
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from neuralpd.outputs import run_dir
+from neuralpd.realrobot import commands, identify, replay
+
+# run name (relative to `Experimental results`) -> (paper table, window on the log's clock in s)
+TABLE_RUNS = {"npd/Prueba_4": ("Table 4", 60.0), "pid/Prueba_4": ("Table 4", 60.0),
+              "npd/Prueba_5": ("Table 5", 60.0), "pid/Prueba_5": ("Table 5", 60.0),
+              "_Model test/Prueba_3 test 1": ("Table 6", 20.0), "_Model test/Prueba_3 test 2": ("Table 6", 20.0),
+              "_Model test/Prueba_3 test 3": ("Table 6", 20.0)}
+TARGET = 0.25  # the identified plant's predicted RMS within 25 % of the measured one (Tables 4 and 5)
+PLANTS = ("ideal", "identified")
+
+
+@dataclass
+class RunPrediction:
+    name: str
+    table: str
+    controller: str
+    duration: float
+    predictions: dict[str, dict[tuple[str, str], tuple[float, float, float]]]  # plant -> (metric, axis) -> row
+    directories: dict[str, Path]
+    ablation: dict[str, np.ndarray] = None  # model kind left out of the identified plant -> RMS ratio per axis
+
+
+def ablation(run: identify.LoggedRun, plant: list[dict], duration: float, seeds: int) -> dict[str, np.ndarray]:
+    """What each identified model does to the prediction: the predicted / measured RMS per axis with the
+    whole identified plant ("none" left out) and with each model left out in turn (in memory, no logs)."""
+    from neuralpd import metrics
+    from neuralpd.experiment import simulate_spec
+    from neuralpd.spec.load import validate_spec
+
+    controller = replay.default_controller(run)
+    n = seeds if commands.default_seeds(controller) > 1 else 1
+    measured = replay.measured_summary(run, int(np.searchsorted(run.run.t, duration + 1e-9, side="right")))["rms"]
+    out = {}
+    for left_out in ["none", *[m["kind"] for m in plant]]:
+        models = [m for m in plant if m["kind"] != left_out]
+        rms = []
+        for seed in range(n):
+            data = replay.replay_data(run, models, controller, duration, seed=seed)
+            data["output"] = {"mcap": False}
+            trace = simulate_spec(validate_spec(data, str(run.path)))
+            rms.append(metrics.summarize(trace.e, trace.t)["rms"])
+        out[left_out] = np.mean(rms, axis=0) / measured
+    return out
+
+
+# identified on every other run, whatever its floor: the code's Jacobian (from the PID runs), and the floor's
+# noise (the rough runs' residual beyond the smooth runs')
+WHOLE_ROBOT = ("jacobian_error", "floor")
+ABLATION_SEEDS = 5  # seeds per SNPD replay with one model left out
+
+
+def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> list[dict]:
+    """The plant identified on the other runs: the actuators on those on the same floor (the rough floor
+    slows the base: its lag is about twice the smooth floor's), and for a rough-floor run the floor's
+    noise, which needs smooth and rough runs to tell from the rest of the residual."""
+    same = [r for r in others if r.floor == run.floor] or others
+    models = [m for m in identify.plant_models(identify.identify(same)) if m["kind"] not in WHOLE_ROBOT]
+    everything = identify.plant_models(identify.identify(others))
+    models += [m for m in everything if m["kind"] == "jacobian_error" or (m["kind"] == "floor" and run.floor == "rough")]
+    return models
+
+
+
+def _root(logs: Path) -> Path:
+    inner = Path(logs) / "Experimental results"
+    return inner if inner.is_dir() else Path(logs)
+
+
+def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> list[RunPrediction]:
+    """The whole study into out (replaced whole when done)."""
+    runs = identify.collect([_root(logs)])
+    if len(runs) < 2:
+        raise identify.LogError(f"{logs}: leave-one-run-out needs at least two runs, found {len(runs)}")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise run_dir.RunDirError(f"{out}: --out is a file, not a directory")
+    run_dir.check_location(out.parent if out.parent != Path("") else Path("."), "--out", want_directory=True)
+    staging = out.with_name(f".{out.name}.partial-{os.getpid()}")
+    if staging.exists():
+        shutil.rmtree(staging)
+    staging.mkdir(parents=True)
+    results = []
+    try:
+        progress("identification on every run")
+        commands.identify_runs([_root(logs)], staging / "identification", figures_too=True)
+        for i, run in enumerate(runs):
+            table, window = TABLE_RUNS.get(run.name, ("", float(run.run.t[-1])))
+            duration = min(window, float(run.run.t[-1]))
+            progress(f"{run.name}: identifying on the other runs")
+            plant = plant_for(run, [r for j, r in enumerate(runs) if j != i])
+            safe = commands.safe_name(run.name)
+            plant_path = staging / "plants" / f"{safe}.yaml"
+            plant_path.parent.mkdir(exist_ok=True)
+            plant_path.write_text(f"# identified without {run.name} (leave one run out)\n"
+                                  + yaml.safe_dump({"disturbance": plant}, sort_keys=False, default_flow_style=None))
+            predictions, directories = {}, {}
+            for kind in PLANTS:
+                progress(f"{run.name}: replay, {kind} plant")
+                controller = replay.default_controller(run)
+                n = seeds if commands.default_seeds(controller) > 1 else 1
+                target = staging / "runs" / safe / kind
+                target.parent.mkdir(parents=True, exist_ok=True)
+                result = commands.replay_run(run.path, plant_path if kind == "identified" else None, None,
+                                             list(range(n)), target, duration)
+                predictions[kind] = replay.read_prediction(result.path / "prediction.csv")
+                directories[kind] = result.path.relative_to(staging)
+            progress(f"{run.name}: each identified model left out in turn")
+            results.append(RunPrediction(run.name, table, controller, duration, predictions, directories,
+                                         ablation(run, plant, duration, min(seeds, ABLATION_SEEDS))))
+        text = report_markdown(results, seeds)
+        (staging / "report.md").write_text(text)
+        (staging / "report.html").write_text(report_html(text))
+        _write_csv(staging / "prediction.csv", results)
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            out.rename(old)
+            staging.rename(out)
+            shutil.rmtree(old)
+        else:
+            staging.rename(out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return results
+
+
+def _write_csv(path: Path, results: list[RunPrediction]) -> None:
+    lines = ["run,table,plant,metric,axis,measured,predicted,ratio"]
+    for r in results:
+        for plant, rows in r.predictions.items():
+            for (metric, axis), (meas, pred, ratio) in rows.items():
+                lines.append(f'"{r.name}",{r.table},{plant},{metric},{axis},{meas!r},{pred!r},{ratio!r}')
+    path.write_text("\n".join(lines) + "\n")
+
+
+def targets(results: list[RunPrediction]) -> dict:
+    """What the issue asks to measure: the worst |ratio - 1| of RMS on the Tables 4-5 runs per plant, and
+    whether Table 6's three conditions come out in the measured order per axis."""
+    out = {}
+    t45 = [r for r in results if r.table in ("Table 4", "Table 5")]
+    for plant in PLANTS:
+        worst = max((abs(r.predictions[plant][("rms", a)][2] - 1), r.name, a) for r in t45 for a in "xyz") if t45 else None
+        out[f"worst_{plant}"] = worst
+    t6 = sorted((r for r in results if r.table == "Table 6"), key=lambda r: r.name)
+    if len(t6) == 3:
+        order = {}
+        for a in "xyz":
+            measured = list(np.argsort([r.predictions["ideal"][("rms", a)][0] for r in t6]))
+            order[a] = {"measured": measured}
+            for plant in PLANTS:
+                order[a][plant] = list(np.argsort([r.predictions[plant][("rms", a)][1] for r in t6]))
+        out["table6_order"] = order
+    return out
+
+
+def report_markdown(results: list[RunPrediction], seeds: int) -> str:
+    t = targets(results)
+    lines = ["# Sim-to-real: predicting the real youBot's errors in simulation", "",
+             "Every real run replayed at its logged sample times from its logged start pose, against its own "
+             "reference, under the **ideal** plant (the paper's: joints follow the commands exactly) and under the "
+             "**identified** plant (`neuralpd identify` on the *other* runs on the same floor: per-joint delay, lag, gain "
+             "and velocity limit, the base's own frame; for the rough-floor runs also the rough floor's noise, "
+             f"identified on all the other runs). SNPD over {seeds} seeds (random initial "
+             "weights, the paper's settings), PID with the gains recovered from its log. Windows: Tables 4-5 t <= 60 s, "
+             "Table 6 t <= 20 s. The published Tables 4-5 take the PID run's errors against the SNPD run's reference; "
+             "here each run is against its own (reference.md).", ""]
+    lines += ["## Targets", ""]
+    for plant in PLANTS:
+        worst = t.get(f"worst_{plant}")
+        if worst:
+            ok = "met" if worst[0] <= TARGET else "not met"
+            lines.append(f"- {plant} plant, Tables 4-5 runs: the worst predicted RMS is {worst[0] * 100:.0f} % off "
+                         f"({worst[1]}, {worst[2]}); target 25 %: {ok}.")
+    if "table6_order" in t:
+        names = ("test 1 (smooth)", "test 2 (rough)", "test 3 (rough, load)")
+        for a, order in t["table6_order"].items():
+            meas = " < ".join(names[i] for i in order["measured"])
+            parts = [f"{p} {'same' if order[p] == order['measured'] else ' < '.join(names[i] for i in order[p])}"
+                     for p in PLANTS]
+            lines.append(f"- Table 6, RMS e_{a}: measured {meas}; predicted: {'; '.join(parts)}.")
+    lines += ["", "## Per run and axis", "",
+              "| run | table | axis | RMS measured | ideal | ratio | identified | ratio | MAD measured | ideal | ratio | "
+              "identified | ratio |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        for a in "xyz":
+            cells = [r.name, r.table or "-", a]
+            for metric in ("rms", "mad"):
+                cells.append(f"{r.predictions['ideal'][(metric, a)][0]:.3e}")
+                for plant in PLANTS:
+                    _, pred, ratio = r.predictions[plant][(metric, a)]
+                    cells += [f"{pred:.3e}", f"{ratio:.2f}"]
+            lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "## What each identified model does", "",
+              f"Predicted / measured RMS per axis with the whole identified plant and with one model left out "
+              f"(SNPD over {ABLATION_SEEDS} seeds here): a model whose removal moves the ratios toward 1 is one the "
+              "robot does not have in that form; one whose removal moves them away is needed.", "",
+              "| run | left out | x | y | z |", "|---|---|---|---|---|"]
+    for r in results:
+        for left_out, ratio in (r.ablation or {}).items():
+            lines.append(f"| {r.name} | {left_out} | {ratio[0]:.2f} | {ratio[1]:.2f} | {ratio[2]:.2f} |")
+    lines += ["", "## Figures", "", "Measured and predicted errors over time, per run and plant:", ""]
+    for r in results:
+        links = ", ".join(f"[{p}]({(r.directories[p] / 'prediction.png').as_posix()})" for p in PLANTS)
+        lines.append(f"- {r.name}: {links}")
+    lines += ["", "The plant of each replay: `plants/<run>.yaml`. The identification on every run (the plant, "
+                  "the recovered controllers, the SNPD weights recovered beside simulated): "
+                  "[identification/identification.md](identification/identification.md).", ""]
+    return "\n".join(lines)
+
+
+def report_html(text: str) -> str:
+    from markdown_it import MarkdownIt
+
+    body = MarkdownIt("commonmark").enable("table").render(text)
+    return ("<!doctype html><html><head><meta charset='utf-8'><title>neuralpd sim2real</title>"
+            "<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto}table{border-collapse:collapse}"
+            "td,th{border:1px solid #ccc;padding:2px 6px;font-size:13px}</style></head><body>" + body + "</body></html>")

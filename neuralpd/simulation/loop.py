@@ -1,0 +1,161 @@
+"""The closed loop of reference.md. Steps k = 1..N, t_k = k dt; at each step:
+x = FK(q); e = x_r(t_k) - x; u = controller(e); qdot = J+ u + k0 (I - J+ J) grad m(q); q <- q + dt_k qdot
+(dt_k = dt, or a logged timing's t_{k+1} - t_k: simulation/timing.py),
+with the spec's disturbance models (disturbances/) between the measurement, the command and the joints.
+
+Two paths compute it: `_compiled_loop` (numba, the youBot's closed form, the fast path) and
+`_python_loop` (any kinematics object and any controller: Pinocchio, URDF robots, plugins; the
+reference the compiled loop is tested against). Both fill one block of rows at a time and keep their
+state (q, the controller's and the plant's) between blocks, so a run of any length goes block by block.
+Parameters, state and rows travel as the NamedTuple bundles below (numba caches functions of them).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from neuralpd.controllers.instances import PluginStepError
+from neuralpd.controllers.registry import controller_step
+from neuralpd.disturbances.registry import Plant, PlantState, plant_step
+from neuralpd.robots import analytic
+from neuralpd.robots.redundancy import resolved_rate
+
+OK, NON_FINITE, TOO_FAST, FAILED = 0, 1, 2, 3
+REASONS = {NON_FINITE: "non-finite state", TOO_FAST: "joint speed above divergence.max_joint_speed"}
+
+
+class LoopParams(NamedTuple):
+    dt: float  # s, the fixed step (the steps themselves come with each block)
+    k0: float  # null-space gain
+    exact_gradient: bool  # the text's dm/dq instead of central differences
+    gradient_step: float  # central-difference width
+    max_joint_speed: float  # the divergence bound on |qdot_i| (not a saturation: that is a plant model)
+
+
+class ControllerArrays(NamedTuple):
+    kind: int  # code of a built-in kind (controllers/registry.py)
+    params: np.ndarray  # (3, p)
+    state: np.ndarray  # (3, s), updated in place
+    weights_at: int  # first weight column of state
+
+
+class Rows(NamedTuple):
+    """The block being filled, one row per step (record.FIELDS names them)."""
+
+    x: np.ndarray  # (n, 3)
+    x_measured: np.ndarray  # (n, 3)
+    u: np.ndarray  # (n, 3)
+    q: np.ndarray  # (n, joints)
+    qdot: np.ndarray  # (n, joints)
+    qdot_applied: np.ndarray  # (n, joints)
+    weights: np.ndarray  # (n, 3, n_weights)
+    saturated: np.ndarray  # (n, joints) bool
+    at_limit: np.ndarray  # (n, joints) bool
+
+
+@njit(cache=True)
+def _check(u, qdot, max_joint_speed):
+    for v in u:
+        if not np.isfinite(v):
+            return NON_FINITE
+    for v in qdot:
+        if not np.isfinite(v):
+            return NON_FINITE
+        if abs(v) > max_joint_speed:
+            return TOO_FAST
+    return OK
+
+
+@njit(cache=True)
+def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows):
+    """Fill rows for the steps of x_ref, each dts[k] long (block-local k, run step k_first + k; the plant's
+    sequences are the block's); q, the controller's and the plant's state carry over. Returns (steps
+    completed, reason)."""
+    e = np.empty(3)
+    u = np.empty(3)
+    # the bundles' fields taken out once: each access inside the loop would cost a refcount pair
+    X, XM, U, Q, QD, QA, W, SAT, LIM = rows
+    kind, params, state, w_at = ctrl
+    dt, k0, exact_gradient, gradient_step, max_joint_speed = loop
+    noise, lever = plant.noise, plant.jacobian_lever
+    nw = W.shape[2]
+    for k in range(x_ref.shape[0]):
+        x = analytic.fk_position(q, g)
+        for a in range(3):
+            XM[k, a] = x[a] + noise[k, a]
+            e[a] = x_ref[k, a] - XM[k, a]
+        controller_step(kind, params, state, e, u)
+        J = analytic.position_jacobian(q, g)
+        if lever != 0.0:  # the controllers' Jacobian, not the robot's (disturbances/jacobian_error.py)
+            J[1, 2] += lever
+        if exact_gradient:
+            grad = analytic.manipulability_gradient_closed_form(q, g)
+        else:
+            grad = analytic.manipulability_gradient(q, g, gradient_step)
+        qdot = resolved_rate(J, u, grad, k0)
+        reason = _check(u, qdot, max_joint_speed)
+        if reason != OK:
+            return k, reason
+        X[k] = x
+        U[k] = u
+        Q[k] = q
+        QD[k] = qdot
+        for a in range(3):
+            for i in range(nw):
+                W[k, a, i] = state[a, w_at + i]
+        plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, QA[k], SAT[k], LIM[k])
+    return x_ref.shape[0], OK
+
+
+def _python_loop(kin, q, x_ref, dts, k_first, loop: LoopParams, controller, plant: Plant, plant_state: PlantState,
+                 identity: bool, rows: Rows):
+    """_compiled_loop over any kinematics object and controller; returns (steps, reason, message)."""
+    for k in range(x_ref.shape[0]):
+        x, J = kin.fk_and_jacobian(q)
+        if plant.jacobian_lever != 0.0:
+            J = J.copy()
+            J[1, 2] += plant.jacobian_lever
+        rows.x_measured[k] = x + plant.noise[k]
+        try:
+            u = controller(x_ref[k] - rows.x_measured[k])
+        except PluginStepError as exc:
+            return k, FAILED, f"controller: {exc}"
+        if loop.exact_gradient:
+            grad = kin.manipulability_gradient_exact(q)
+        else:
+            grad = kin.manipulability_gradient(q, loop.gradient_step)
+        qdot = resolved_rate(J, u, grad, loop.k0)
+        reason = _check(u, qdot, loop.max_joint_speed)
+        if reason != OK:
+            return k, reason, REASONS[reason]
+        rows.x[k], rows.u[k], rows.q[k], rows.qdot[k] = x, u, q, qdot
+        try:
+            rows.weights[k] = controller.weights
+        except PluginStepError as exc:
+            return k, FAILED, f"controller: {exc}"
+        if identity:  # the same arithmetic as plant_step with no model, without a compiled call per step
+            q += dts[k] * qdot
+            rows.qdot_applied[k] = qdot
+        else:
+            plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
+                       rows.at_limit[k])
+    return x_ref.shape[0], OK, None
+
+
+def allocate_rows(steps: int, n_joints: int, n_weights: int) -> Rows:
+    z = np.zeros
+    return Rows(z((steps, 3)), z((steps, 3)), z((steps, 3)), z((steps, n_joints)), z((steps, n_joints)),
+                z((steps, n_joints)), z((steps, 3, n_weights)), z((steps, n_joints), dtype=np.bool_),
+                z((steps, n_joints), dtype=np.bool_))
+
+
+def compiled_block(q, x_ref, dts, k_first, g, loop, controller, plant, plant_state, rows):
+    """One block on the compiled path (a built-in controller on the youBot's closed form)."""
+    ctrl = ControllerArrays(controller.kind, controller.params, controller.state, controller.weights_at)
+    done, reason = _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
+    return done, reason, REASONS.get(reason)
+
+
+def python_block(kin, q, x_ref, dts, k_first, loop, controller, plant, plant_state, identity, rows):
+    return _python_loop(kin, q, x_ref, dts, k_first, loop, controller, plant, plant_state, identity, rows)

@@ -1,0 +1,169 @@
+"""Load a spec: YAML file, then --set overrides (command line over file over defaults), then validation.
+
+Every problem becomes one `FILE: field: message` line in SpecError, never a traceback.
+"""
+
+import re
+from pathlib import Path
+
+import yaml
+from pydantic import ValidationError
+
+from neuralpd.spec.models import Spec, finish
+
+
+class SpecLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, stricter: a key given twice is an error (PyYAML keeps the last), and
+    numbers like 1e-3 are floats as in YAML 1.2 (PyYAML, following YAML 1.1, reads them as strings)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} appears twice (first on line {seen[key] + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
+
+
+SpecLoader.add_implicit_resolver(  # YAML 1.2's float, which also has 1e-3 and 1E+3 without a dot
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def read_yaml(text: str):
+    return yaml.load(text, Loader=SpecLoader)
+
+
+class SpecError(Exception):
+    """A spec that cannot be used; .lines holds one `FILE: field: message` line per problem."""
+
+    def __init__(self, lines: list[str]):
+        super().__init__("\n".join(lines))
+        self.lines = lines
+
+
+def parse_override(item: str) -> tuple[list[str], object]:
+    """'controller.kp=2' -> (['controller', 'kp'], 2); the value is read as a YAML scalar or list."""
+    key, sep, raw = item.partition("=")
+    if not sep or not key.strip() or any(not part for part in key.strip().split(".")):
+        raise ValueError(f"--set {item!r}: expected dotted.key=value")
+    try:
+        value = read_yaml(raw) if raw.strip() else raw
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--set {item!r}: value is not YAML: {exc}") from None
+    return key.strip().split("."), value
+
+
+def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
+    """Set each dotted key; a numeric part indexes into a list (robot.q0.4=1.2)."""
+    for item in overrides:
+        keys, value = parse_override(item)
+        set_dotted(data, keys, value, f"--set {item!r}")
+    return data
+
+
+def set_dotted(data: dict, keys: list[str], value, item: str) -> None:
+    """data[keys[0]][keys[1]]... = value, making mappings on the way; item names the setting in errors."""
+    node = data
+    for depth, k in enumerate(keys):
+        last = depth == len(keys) - 1
+        if isinstance(node, list):
+            if not (k.isdigit() and int(k) < len(node)):
+                raise ValueError(f"{item}: {'.'.join(keys[:depth])} has no element {k}")
+            if last:
+                node[int(k)] = value
+            else:
+                node = node[int(k)]
+            continue
+        if k.isdigit():
+            raise ValueError(f"{item}: {'.'.join(keys[:depth])} is not a list in the file; "
+                             f"set the whole list ({'.'.join(keys[:depth])}=[...])")
+        if not isinstance(node, dict):
+            where = ".".join(keys[:depth])
+            raise ValueError(f"{item}: {where} is {type(node).__name__} {node!r} in the file, "
+                             f"not a mapping with keys")
+        if last:
+            if k == "kind" and isinstance(node.get("kind"), str) and node["kind"] != value:
+                # kinds do not share keys: switching one drops the other's (its defaults come back)
+                node.clear()
+            node[k] = value
+        else:
+            if not isinstance(node.get(k), (dict, list)):
+                node[k] = {}
+            node = node[k]
+
+
+def _field_path(loc: tuple, data) -> str:
+    """Join a pydantic error location, dropping the discriminator tags pydantic inserts for unions."""
+    parts, node = [], data
+    for item in loc:
+        implied_robot = item == "youbot" and parts == ["robot"] and "model" not in node  # the default model
+        if isinstance(node, dict) and item not in node and (item in (node.get("kind"), node.get("model"))
+                                                            or implied_robot):
+            continue  # the union member's tag, not a key of the file
+        parts.append(str(item))
+        node = node.get(item) if isinstance(node, dict) else (
+            node[item] if isinstance(node, list) and isinstance(item, int) and item < len(node) else None)
+    return ".".join(parts) or "spec"
+
+
+def _message(err: dict) -> str:
+    msg = err["msg"]
+    for prefix in ("Value error, ", "Assertion failed, "):
+        if msg.startswith(prefix):
+            msg = msg[len(prefix):]
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key"
+    return msg
+
+
+def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
+    if not isinstance(data, dict):
+        raise SpecError([f"{source}: spec: the top level must be a mapping of keys to values"])
+    try:
+        spec = Spec.model_validate(data, context={"base_dir": str(base_dir)})
+    except ValidationError as exc:
+        raise SpecError([f"{source}: {_field_path(e['loc'], data)}: {_message(e)}" for e in exc.errors()]) from None
+    problems = finish(spec)
+    if problems:
+        raise SpecError([f"{source}: {field}: {message}" for field, message in problems])
+    return spec
+
+
+def load_spec(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Spec:
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    except UnicodeDecodeError as exc:
+        raise SpecError([f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the spec as UTF-8"]) from None
+    try:
+        data = read_yaml(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise SpecError([f"{path}: yaml: {where}{problem}"]) from None
+    if data is None:
+        data = {}
+    if isinstance(data, dict):
+        try:
+            apply_overrides(data, overrides)
+        except ValueError as exc:
+            raise SpecError([f"{path}: {exc}"]) from None
+    return validate_spec(data, str(path), base_dir=path.parent)
+
+
+def dump_spec(spec: Spec) -> str:
+    """The resolved spec as YAML, every default filled in."""
+    # libyaml's emitter where PyYAML has it: the same text (tests/test_golden_outputs.py), a tenth of the time
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    return yaml.dump(spec.model_dump(mode="json"), Dumper=dumper, sort_keys=False)

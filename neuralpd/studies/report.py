@@ -1,0 +1,133 @@
+"""A sweep's report.html: each measure against a 1-D swept key (a line per variant and axis, a band
+of ± one std over seeds), a heatmap per axis for 2-D grids, the best point marked, and the points
+ranked by the objective. Figures are saved as PNG and SVG beside it."""
+
+import html
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd.analysis import figures
+
+MEASURES = ("rms", "mad")
+
+
+def _numeric(values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _line_figure(sweep, rows, key: str, stem: Path, best) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    values = sweep.grid[key]
+    x = np.arange(len(values)) if not _numeric(values) else np.array(values, dtype=float)
+    log_x = _numeric(values) and min(values) > 0 and max(values) / min(values) >= 100
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    with plt.rc_context(figures.STYLE):
+        fig, axes = plt.subplots(len(MEASURES), 3, figsize=(11, 3.2 * len(MEASURES)), squeeze=False, layout="constrained")
+        for row_axes, measure in zip(axes, MEASURES):
+            for a, ax in enumerate(row_axes):
+                for i, variant in enumerate(variants):
+                    pts = [r for r in rows if r["variant"] == variant and "mean" in r["stats"]]
+                    # one line per variant: other swept keys (a multi-key grid) at the best point's values
+                    others = {k: v for k, v in best["values"].items() if k != key} if best else {}
+                    pts = [r for r in pts if all(r["values"][k] == v for k, v in others.items())]
+                    pts.sort(key=lambda r: values.index(r["values"][key]))
+                    if not pts:
+                        continue
+                    xs = np.array([x[values.index(r["values"][key])] for r in pts])
+                    mean = np.array([r["stats"]["mean"][measure][a] for r in pts])
+                    std = np.array([r["stats"]["std"][measure][a] for r in pts])
+                    color = f"C{i}"
+                    ax.plot(xs, mean, "o-", color=color, label=variant or "points")
+                    ok = np.isfinite(std)
+                    ax.fill_between(xs[ok], (mean - std)[ok], (mean + std)[ok], color=color, alpha=0.2, lw=0)
+                if best is not None and best["values"].get(key) in values and "mean" in best["stats"]:
+                    ax.plot(x[values.index(best["values"][key])], best["stats"]["mean"][measure][a], "*",
+                            color="k", ms=12, label="best point")
+                if log_x:
+                    ax.set_xscale("log")
+                if not _numeric(values):
+                    ax.set_xticks(x, [str(v) for v in values])
+                ax.set_xlabel(key)
+                ax.set_ylabel(f"{measure.upper()} e_{'xyz'[a]} (m)")
+                ax.set_title(f"{measure.upper()} e_{'xyz'[a]} against {key}", loc="left")
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5), frameon=False)
+        fig.suptitle(f"{sweep.name}: measures against {key} (mean ± std over seeds)")
+        return figures.save(fig, stem)
+
+
+def _heatmaps(sweep, rows, stem: Path, best) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    kx, ky = list(sweep.grid)[:2]
+    vx, vy = sweep.grid[kx], sweep.grid[ky]
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    with plt.rc_context(figures.STYLE):
+        fig, axes = plt.subplots(len(variants), 3, figsize=(11, 3.4 * len(variants)), squeeze=False, layout="constrained")
+        for axes_row, variant in zip(axes, variants):
+            for a, ax in enumerate(axes_row):
+                grid = np.full((len(vy), len(vx)), np.nan)
+                for r in rows:
+                    if r["variant"] == variant and "mean" in r["stats"]:
+                        grid[vy.index(r["values"][ky]), vx.index(r["values"][kx])] = r["stats"]["mean"]["rms"][a]
+                image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+                fig.colorbar(image, ax=ax, label=f"RMS e_{'xyz'[a]} (m)")
+                ax.set_xticks(range(len(vx)), [f"{v:g}" if isinstance(v, float) else str(v) for v in vx])
+                ax.set_yticks(range(len(vy)), [f"{v:g}" if isinstance(v, float) else str(v) for v in vy])
+                ax.set_xlabel(kx)
+                ax.set_ylabel(ky)
+                ax.set_title(f"{variant + ': ' if variant else ''}RMS e_{'xyz'[a]}", loc="left")
+                if best is not None and best["variant"] == variant:
+                    ax.plot(vx.index(best["values"][kx]), vy.index(best["values"][ky]), "*", color="w", ms=14,
+                            markeredgecolor="k")
+        fig.suptitle(f"{sweep.name}: mean RMS over seeds ({kx} x {ky}; the best point starred)")
+        return figures.save(fig, stem)
+
+
+def write_report(sweep, rows: list[dict], out: Path) -> Path:
+    ranked = sorted([r for r in rows if r["objective"] is not None], key=lambda r: r["objective"])
+    best = ranked[0] if ranked else None
+    paths = []
+    if ranked:
+        for key in sweep.grid:
+            paths += _line_figure(sweep, rows, key, out / f"measures-{key.replace('.', '_')}", best)
+        if len(sweep.grid) >= 2:
+            paths += _heatmaps(sweep, rows, out / "heatmap", best)
+    keys = list(sweep.grid)
+    diverged = sum(r["runs"] - r["finished"] for r in rows)
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(sweep.name)}</title>",
+             "<style>body{font-family:sans-serif;max-width:1150px;margin:2em auto;color:#222}table{border-collapse:"
+             "collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #ccc;padding:3px 7px;white-space:nowrap}"
+             "th{background:#f3f3f3}tr.best{background:#fff4c2}svg{max-width:100%;height:auto}</style></head><body>",
+             f"<h1>Sweep {html.escape(sweep.name)}</h1>",
+             f"<p>{len(rows)} points, {sum(r['runs'] for r in rows)} runs, {diverged} diverged or failed. Objective: "
+             f"<code>{html.escape(sweep.objective)}</code>, the mean over each point's finished seeds; smaller is "
+             "better.</p>"]
+    if best is not None:
+        parts.append(f"<p>Best point: <b>{html.escape(best['point'])}</b> (objective {best['objective']:.4e}).</p>")
+    header = ["rank", "point", "variant", *keys, "objective (mean ± std)", "finished", "RMS e_x (m)", "RMS e_y (m)",
+              "RMS e_z (m)"]
+    parts.append("<h2>Points ranked by the objective</h2><table><tr>" + "".join(
+        f"<th>{html.escape(h)}</th>" for h in header) + "</tr>")
+    unfinished = [r for r in rows if r["objective"] is None]
+    for rank, r in enumerate(ranked + unfinished, start=1):
+        rms = r["stats"].get("mean", {}).get("rms")
+        std = f" ± {r['objective_std']:.1e}" if r.get("objective_std") is not None else ""
+        cells = [rank if r["objective"] is not None else "-", r["point"], r["variant"],
+                 *[r["values"][k] for k in keys],
+                 f"{r['objective']:.4e}{std}" if r["objective"] is not None else "no seed finished",
+                 f"{r['finished']}/{r['runs']}", *([f"{v:.4e}" for v in rms] if rms is not None else ["-"] * 3)]
+        cls = " class='best'" if best is not None and r is best else ""
+        parts.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
+    parts.append("</table><h2>Figures</h2>")
+    for svg in [p for p in paths if p.suffix == ".svg"]:
+        text = svg.read_text()
+        parts.append(f"<figure>{text[text.index('<svg'):]}<figcaption>{html.escape(svg.stem)}</figcaption></figure>")
+    parts.append("</body></html>")
+    report = out / "report.html"
+    (out / ".report.html.partial").write_text("\n".join(parts) + "\n")
+    (out / ".report.html.partial").replace(report)
+    return report

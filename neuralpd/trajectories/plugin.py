@@ -1,0 +1,56 @@
+"""Trajectories from outside the package: `{kind: python, entry: "package.module:Name", params: {...}}`
+and installed kinds of the `neuralpd.trajectories` entry-point group (parameters beside `kind`).
+
+The contract (README, "Plugins"):
+
+    class MyTrajectory:
+        Params: type[pydantic.BaseModel]      # optional; validates the parameters
+        def __init__(self, params): ...
+        def position(self, t: numpy.ndarray) -> numpy.ndarray: ...   # t: (N,) s -> (N, 3) m
+"""
+
+from typing import ClassVar
+
+import numpy as np
+
+from neuralpd import plugins
+
+GROUP = plugins.GROUPS["trajectory"]
+
+
+def check_class(cls, field):
+    if not isinstance(cls, type):
+        raise plugins.PluginError([(field, f"{cls!r} is not a class")])
+    if not callable(getattr(cls, "position", None)):
+        raise plugins.PluginError([(field, f"{cls.__name__} has no position(t) method")])
+
+
+class PythonTrajectory(plugins.PythonKind):
+    """A trajectory class named by its import path."""
+
+    def check_class(self, cls, field):
+        check_class(cls, field)
+
+
+class InstalledTrajectory(plugins.InstalledKind):
+    group: ClassVar[str] = GROUP
+
+    def check_class(self, cls, field):
+        check_class(cls, field)
+
+
+def installed_models(reserved: set[str]) -> list[type]:
+    return plugins.installed_models(InstalledTrajectory, reserved, __name__)
+
+
+def position(t, s) -> np.ndarray:
+    """The plugin's reference at t, checked: (N, 3) finite metres."""
+    try:
+        x = np.asarray(s._cls(s._params).position(t), dtype=np.float64)
+    except Exception as exc:
+        raise plugins.PluginError([("trajectory", f"{s._cls.__name__}.position raised {type(exc).__name__}: {exc}")]) from None
+    if x.shape != (len(t), 3):
+        raise plugins.PluginError([("trajectory", f"position(t) returned shape {x.shape}, expected ({len(t)}, 3)")])
+    if not np.all(np.isfinite(x)):
+        raise plugins.PluginError([("trajectory", "position(t) returned a non-finite value")])
+    return x

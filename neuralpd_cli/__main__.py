@@ -1,3 +1,0 @@
-from neuralpd_cli.cli import main
-
-main()  # as the console script: signals unwind, exit 130 / 143

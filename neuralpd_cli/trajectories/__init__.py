@@ -1,5 +1,0 @@
-"""Reference trajectories x_r(t): one file per kind (spec model and position function), registry.py
-lists them. The paper writes them in the step index k; like the authors' code they are evaluated at
-t_k = k dt."""
-
-from neuralpd_cli.trajectories.registry import reference  # noqa: E402,F401
