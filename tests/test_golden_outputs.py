@@ -1,8 +1,10 @@
 """The redesigned, streaming core computes what main computed before it (tests/golden/main/, made by
 main at 79f8bdd): summary.csv and weights.json byte for byte, config.yaml and the log's spec equal but
 for keys added since, every message main's log.mcap had (topic, schema, stamp, bytes), and the export
-byte for byte but for columns added since; for PID, SNA-PID, SNPD, MNPD, Pinocchio and every
-disturbance model, run whole or in blocks of 7 steps."""
+byte for byte but for columns added since; for PID, SNA-PID, SNPD, MNPD, Pinocchio and the six
+disturbance models main had (measurement noise, floor, actuator, delay in steps, saturation, joint limits),
+run whole or in blocks of 7 steps. The models and timing added since (base_frame, jacobian_error, per-joint
+lags, delays in seconds, a logged timing and trajectory) are held by tests/golden/since/, below."""
 
 import csv
 import hashlib
@@ -87,3 +89,48 @@ def test_blocks_of_any_size_give_the_same_run(name, path):
     assert blocked.steps == whole.steps
     for field in whole.keys():
         np.testing.assert_array_equal(getattr(blocked, field), getattr(whole, field), err_msg=field)
+
+
+# --- outputs held since main: the models and timing found in the real logs (made at 0.2.0 before the
+# registry and loop changes of that round; NEURALPD_GOLDEN_WRITE=1 rewrites them, on purpose only) ---
+
+SINCE = GOLDEN / "since"
+SINCE_FILES = ("summary.csv", "weights.json")
+SINCE_TOPICS = (mcap_log.STEP_TOPIC, mcap_log.WEIGHTS_TOPIC, mcap_log.LIMITS_TOPIC)
+
+
+def _since_args(name: str) -> list[str]:
+    """The run's --set lines: the authors' npd/Prueba_4 wherever the logs are on this machine."""
+    from neuralpd.realrobot.logs import logs_root
+
+    if "PRUEBA_4" not in (SINCE / f"{name}.yaml").read_text():
+        return []
+    from conftest import require_shared_data
+
+    require_shared_data(logs_root())
+    log = logs_root() / "Experimental results" / "npd" / "Prueba_4"
+    return ["--set", f"timing.path={log}", "--set", f"trajectory.path={log}"]
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in SINCE.glob("*.yaml")))
+@pytest.mark.parametrize("block_steps", [20_000, 7])
+def test_outputs_equal_those_held_since_main(tmp_path, name, block_steps):
+    import os
+
+    out = tmp_path / name
+    result = CliRunner().invoke(app, ["run", str(SINCE / f"{name}.yaml"), *_since_args(name), "--out", str(out),
+                                      "--block-steps", str(block_steps)])
+    assert result.exit_code == 0, result.output
+    held = SINCE / name
+    digests = {t: d for t, d in topic_digests(out / "log.mcap").items() if t in SINCE_TOPICS}
+    if os.environ.get("NEURALPD_GOLDEN_WRITE") == "1" and block_steps == 20_000:
+        held.mkdir(exist_ok=True)
+        for file in SINCE_FILES:
+            if (out / file).exists():
+                (held / file).write_bytes((out / file).read_bytes())
+        (held / "topics.sha256.json").write_text(json.dumps(digests, indent=1, sort_keys=True) + "\n")
+    for file in SINCE_FILES:
+        assert (out / file).exists() == (held / file).exists(), file
+        if (out / file).exists():
+            assert (out / file).read_bytes() == (held / file).read_bytes(), file
+    assert digests == json.loads((held / "topics.sha256.json").read_text())
