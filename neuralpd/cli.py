@@ -5,13 +5,15 @@ are written), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): nothing half-w
 """
 
 import json
+from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
-from neuralpd.spec.load import SpecError, dump_spec, load_spec
+from neuralpd.errors import FieldError, NeuralpdError
+from neuralpd.spec.load import dump_spec, load_spec
 
 EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
 
@@ -45,11 +47,26 @@ def _fail(lines: list[str], code: int = EXIT_BAD_INPUT):
     raise typer.Exit(code)
 
 
-def _load(config: Path, overrides):
+@contextmanager
+def refused(source=None, writing=None):
+    """The one error mapping: every refusal the package raises (a NeuralpdError) becomes its lines on
+    stderr and exit 2, no traceback. Errors about a spec's fields get the spec's file (source) in front;
+    an OSError (a full disk, a read-only place) names the file, or `writing`, the place being written."""
     try:
-        return load_spec(config, overrides or [])
-    except SpecError as exc:
+        yield
+    except FieldError as exc:
+        _fail([f"{source}: {line}" if source is not None else line for line in exc.lines])
+    except NeuralpdError as exc:
         _fail(exc.lines)
+    except OSError as exc:
+        if writing is None and exc.filename is None:
+            _fail([str(exc)])
+        _fail([f"{exc.filename or writing}: {'cannot write: ' if writing is not None else ''}{exc.strerror or exc}"])
+
+
+def _load(config: Path, overrides):
+    with refused(config):
+        return load_spec(config, overrides or [])
 
 
 @app.command()
@@ -68,8 +85,7 @@ def run(
                                      "depend on it")] = 20_000,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
-    from neuralpd.experiment import AssemblyError, run_experiment, times
-    from neuralpd.outputs.run_dir import RunDirError
+    from neuralpd.experiment import run_experiment, times
 
     spec = _load(config, [*(set_ or []), *(["output.rerun=true"] if rerun else [])])
     if out is not None and not out.strip():
@@ -78,15 +94,9 @@ def run(
     if seeds is not None:
         _run_seeds(config, spec, seeds, out)
         return
-    try:
+    with refused(config, writing=out or spec.output.root):  # a full disk: the staging is gone, say where
         result = run_experiment(spec, out, block_steps=block_steps,
                                 on_start=lambda: typer.echo(f"{spec.name}: {_size_line(spec)}", err=True))
-    except RunDirError as exc:
-        _fail([str(exc)])
-    except AssemblyError as exc:
-        _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
-    except OSError as exc:  # the disk filled up while the run was written: its staging is gone, say where
-        _fail([f"{exc.filename or out or spec.output.root}: cannot write: {exc.strerror or exc}"])
     rms = result.summary["rms"]
     typer.echo(f"{spec.name}: {result.steps} steps, {result.loop_wall_s:.2f} s in the loop; "
                f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
@@ -103,9 +113,9 @@ def run(
 
 
 def _size_line(spec) -> str:
-    from neuralpd.outputs.mcap_log import estimate_log_bytes
+    from neuralpd.spec.models import log_bytes
 
-    log = f"log.mcap about {estimate_log_bytes(spec) / 1e6:.0f} MB" if spec.output.mcap else "no log.mcap"
+    log = f"log.mcap about {log_bytes(spec) / 1e6:.0f} MB" if spec.output.mcap else "no log.mcap"
     return f"{spec.steps} steps, {log}"
 
 
@@ -114,24 +124,14 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
 
     from rich.progress import Progress
 
-    from neuralpd.experiment import AssemblyError
     from neuralpd.studies.seeds import parse_seeds, run_seeds
-    from neuralpd.outputs.run_dir import RunDirError
 
-    try:
+    with refused():
         seeds = parse_seeds(seeds_text, spec.seed)
-    except ValueError as exc:
-        _fail([str(exc)])
     with Progress(disable=not sys.stderr.isatty(), transient=True) as bar:
         task = bar.add_task(f"{spec.name}: {len(seeds)} seeds", total=len(seeds))
-        try:
+        with refused(config, writing=out or spec.output.root):
             result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
-        except RunDirError as exc:
-            _fail([str(exc)])
-        except OSError as exc:
-            _fail([f"{exc.filename or out or spec.output.root}: cannot write: {exc.strerror or exc}"])
-        except AssemblyError as exc:
-            _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
     _finish_seeds(config, result.diverged, "aggregate.csv covers", result.path)
 
 
@@ -151,13 +151,11 @@ def validate(
     resolved: Annotated[bool, typer.Option("--resolved", help="print the resolved spec")] = False,
 ):
     """Check a spec; exit 0 if it is valid, 2 with one line per problem if not."""
-    from neuralpd.experiment import AssemblyError, preflight
+    from neuralpd.experiment import preflight
 
     spec = _load(config, set_)
-    try:
+    with refused(config):
         preflight(spec)
-    except AssemblyError as exc:
-        _fail([f"{config}: {field}: {message}" for field, message in exc.lines])
     typer.echo(dump_spec(spec) if resolved else f"{config}: ok ({_size_line(spec)})")
 
 
@@ -186,14 +184,10 @@ def export(
     log_path = run_directory / "log.mcap"
     if not log_path.is_file():
         _fail([f"{log_path}: no such file (is {run_directory} a run directory with output.mcap on?)"])
-    try:
+    with refused(writing=output or "stdout"):  # the disk filled up, say: which file, not a traceback
         if output is not None:
             tables.check_destination(output)
         tables.export(mcap_log.iter_log(log_path), format.value, output)
-    except (tables.ExportError, mcap_log.LogReadError) as exc:
-        _fail([str(exc)])
-    except OSError as exc:  # the disk filled up, say: which file, not a traceback
-        _fail([f"{output or 'stdout'}: cannot write: {exc.strerror or exc}"])
 
 
 class Alignment(str, Enum):
@@ -214,16 +208,13 @@ def compare(
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
     from neuralpd.analysis.compare import compare as build, write_comparison
-    from neuralpd.analysis.runs import RunLoadError
     from neuralpd.outputs import run_dir
 
-    try:
+    with refused(writing=out or "runs"):
         comparison = build(runs, align.value, reference, until)
         final = out if out is not None else run_dir.default_run_dir(Path("runs"), "compare")
         with run_dir.staged_dir(final) as staging:
             write_comparison(comparison, staging)
-    except (RunLoadError, ValueError, run_dir.RunDirError) as exc:
-        _fail([str(exc)])
     for note in comparison.notes:
         typer.echo(f"note: {note}", err=True)
     typer.echo(str(final))
@@ -261,12 +252,9 @@ def import_logs(
 ):
     """Import the authors' real youBot logs as run directories (measured, not simulated)."""
     from neuralpd.realrobot import logs as robot_logs
-    from neuralpd.outputs.run_dir import RunDirError
 
-    try:
+    with refused(writing=out or "runs"):
         written = robot_logs.import_logs(path, out)
-    except (robot_logs.LogError, RunDirError) as exc:
-        _fail([str(exc)])
     for directory in written:
         typer.echo(str(directory))
 
@@ -288,16 +276,10 @@ def identify(
 ):
     """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
     controllers that ran (plant.yaml, identification.csv/.md, controllers.csv)."""
-    from neuralpd.outputs.run_dir import RunDirError
     from neuralpd.realrobot.commands import identify_runs
-    from neuralpd.realrobot.logs import LogError
 
-    try:
+    with refused(writing=out or "runs"):
         written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures)
-    except (LogError, RunDirError) as exc:
-        _fail([str(exc)])
-    except SpecError as exc:
-        _fail(exc.lines)
     typer.echo(str(written))
 
 
@@ -321,24 +303,12 @@ def replay(
 ):
     """Replay a logged experiment in simulation (its reference, start pose and sample times) and write how
     well it predicts the measured errors: prediction.csv and prediction.png beside the seeds' runs."""
-    from neuralpd.experiment import AssemblyError
-    from neuralpd.outputs.run_dir import RunDirError
     from neuralpd.realrobot.commands import prediction_table, replay_run
-    from neuralpd.realrobot.logs import LogError
     from neuralpd.studies.seeds import parse_seeds
 
-    try:
+    with refused(writing=out or "runs"):
         seed_list = None if seeds is None else parse_seeds(seeds, 0)
-    except ValueError as exc:
-        _fail([str(exc)])
-    try:
         result = replay_run(log_run, plant, controller, seed_list, out, duration)
-    except SpecError as exc:
-        _fail(exc.lines)
-    except (LogError, AssemblyError, RunDirError) as exc:
-        _fail([str(exc)])
-    except OSError as exc:
-        _fail([f"{exc.filename or out or 'runs'}: cannot write: {exc.strerror or exc}"])
     for line in prediction_table(result.prediction):
         typer.echo(line, err=True)
     _finish_seeds(log_run, result.diverged, "the prediction covers", result.path)
@@ -360,22 +330,17 @@ def sim2real(
 
     from rich.console import Console
 
-    from neuralpd.outputs.run_dir import RunDirError
     from neuralpd.realrobot import logs as robot_logs
     from neuralpd.realrobot.sim2real import build
 
     logs = logs if logs is not None else robot_logs.logs_root()
     console = Console(stderr=True)
     start = time.perf_counter()
-    try:
+    with refused(writing=out):
         with console.status("sim2real") as status:
             progress = ((lambda msg: status.update(f"sim2real: {msg}")) if sys.stderr.isatty()
                         else (lambda msg: typer.echo(f"sim2real: {msg}", err=True)))
             build(logs, out, seeds, progress=progress)
-    except (robot_logs.LogError, RunDirError) as exc:
-        _fail([str(exc)])
-    except SpecError as exc:
-        _fail(exc.lines)
     typer.echo(f"{out}: report.md, report.html in {time.perf_counter() - start:.0f} s")
 
 
@@ -404,12 +369,10 @@ def paper(
     logs = logs if logs is not None else robot_logs.logs_root()
     console = Console(stderr=True)
     start = time.perf_counter()
-    try:
+    with refused(writing=out):
         with console.status("paper") as status:
             progress = (lambda msg: status.update(f"paper: {msg}")) if sys.stderr.isatty() else (lambda msg: None)
             build(out, targets, logs, progress=progress)
-    except FileNotFoundError as exc:
-        _fail([str(exc)])
     typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
 
 
@@ -421,22 +384,16 @@ class Engine(str, Enum):
 def _on_engine(engine: "Engine", scheduler: Optional[str], workers: int, study):
     """study(runner) on the chosen engine, closed afterwards; bad input and engines that cannot start
     become one line and exit 2."""
-    from neuralpd.outputs.run_dir import RunDirError
     from neuralpd.studies import executors
-    from neuralpd.studies.sweep import SweepError
 
     if scheduler and engine != Engine.dask:
         _fail(["--scheduler goes with --engine dask"])
-    try:
+    with refused():
         runner = executors.DaskEngine(scheduler, workers) if engine == Engine.dask else executors.LocalEngine(workers)
         try:
             return study(runner)
         finally:
             runner.close()
-    except SweepError as exc:
-        _fail(exc.lines)
-    except (RunDirError, executors.EngineError) as exc:
-        _fail([str(exc)])
 
 
 @app.command()
@@ -455,14 +412,12 @@ def sweep(
     import os
     import sys
 
-    from neuralpd.studies.sweep import SweepError, dry_run as show_plan, run_sweep
+    from neuralpd.studies.sweep import dry_run as show_plan, run_sweep
 
     count = workers or len(os.sched_getaffinity(0))
     if dry_run:
-        try:
+        with refused():
             show_plan(sweep_file, count, typer.echo)
-        except SweepError as exc:
-            _fail(exc.lines)
         return
     result = _on_engine(engine, scheduler, count, lambda runner: run_sweep(
         sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty()))
@@ -520,7 +475,7 @@ def ls(
 def plugins_(markdown: Annotated[bool, typer.Option(
         "--markdown", help="the README's tables of built-in kinds instead (made from the registries)")] = False):
     """List the controller and trajectory kinds available (built-in and installed) with their parameters."""
-    from neuralpd.plugins import kinds_markdown, listing
+    from neuralpd.kinds import kinds_markdown, listing
 
     typer.echo(kinds_markdown() if markdown else listing(), nl=False)
 

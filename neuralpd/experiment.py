@@ -9,28 +9,26 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import interrupts, record, seeding, trajectories
+from neuralpd.errors import FieldError
 from neuralpd.controllers.instances import PluginStepError, instantiate
 from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
-from neuralpd.disturbances.registry import LOGS_LIMITS, BuildContext, PlantSource, build_plant, fresh_state
+from neuralpd.disturbances.registry import BuildContext, PlantSource, build_plant, fresh_state, logged_groups
 from neuralpd.outputs import run_dir, weights
 from neuralpd.outputs.run_outputs import RunOutputs
 from neuralpd.plugins import PluginError
 from neuralpd.record import Trace
 from neuralpd.robots.registry import build_robot
-from neuralpd.simulation import loop, timing
+from neuralpd.simulation import loop
+from neuralpd.spec import timing
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
 
 BLOCK_STEPS = 20_000  # rows per block of the closed loop: 20 s at 1 kHz, 20 MB of MNPD weights
 
 
-class AssemblyError(ValueError):
+class AssemblyError(FieldError):
     """A spec that validated but cannot be assembled (an unreadable weights.json, a plugin that fails
-    its first call); .lines holds (field, message) pairs."""
-
-    def __init__(self, lines: list[tuple[str, str]]):
-        super().__init__("; ".join(f"{f}: {m}" for f, m in lines))
-        self.lines = lines
+    its first call); .fields holds (field, message) pairs."""
 
 
 @dataclass
@@ -44,6 +42,16 @@ class Experiment:
     initial_weights: np.ndarray  # (3, n_weights)
     plant: PlantSource  # the disturbance models, their sequences drawn block by block
     path: str  # "compiled" or "python"
+
+    @property
+    def disturbed(self) -> bool:
+        """The run logs x_measured and qdot_applied (it has disturbance models)."""
+        return logged_groups(self.spec.disturbance)[0]
+
+    @property
+    def limits(self) -> bool:
+        """The run logs the steps at a speed or position limit."""
+        return logged_groups(self.spec.disturbance)[1]
 
 
 def times(spec: Spec, k_first: int, n: int) -> np.ndarray:
@@ -139,7 +147,7 @@ def assemble(spec: Spec, path: str = "auto") -> Experiment:
     except PluginStepError as exc:
         raise AssemblyError([("controller", str(exc))]) from None
     except PluginError as exc:
-        raise AssemblyError(exc.lines) from None
+        raise AssemblyError(exc.fields) from None
     info = robot.info
     plant = PlantSource(spec.disturbance, build_context(spec, info))
     can_compile = builtin and spec.backend == "analytic" and robot.geometry is not None
@@ -160,8 +168,7 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
                              spec.redundancy.gradient_step, spec.divergence.max_joint_speed)
     q = np.array(spec.robot.q0, dtype=np.float64)
     plant_state = fresh_state(exp.plant.fixed)
-    disturbed = bool(spec.disturbance)
-    limits = any(m.kind in LOGS_LIMITS for m in spec.disturbance)
+    disturbed, limits = exp.disturbed, exp.limits
     meta = dict(initial_weights=exp.initial_weights, steps_planned=n, joint_names=info.joint_names,
                 weight_names=tuple(exp.controller.weight_names))
     if exp.path == "compiled":
@@ -187,7 +194,7 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
             x_ref = trajectories.reference(t, spec.trajectory)
             failure = None
         except PluginError as exc:  # a plugin trajectory that fails part-way: the run stops here
-            x_ref, failure = np.zeros((0, 3)), "; ".join(f"{f}: {m}" for f, m in exc.lines)
+            x_ref, failure = np.zeros((0, 3)), str(exc)
         rows = loop.allocate_rows(len(x_ref), info.n_joints, nw)
         start = time.perf_counter()
         dts = timing.step_lengths(spec.timing, spec.dt, k_first, len(x_ref))
@@ -263,14 +270,12 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
     else:
         run_dir.check_target(Path(out))
     exp = assemble(spec)
-    disturbed = bool(spec.disturbance)
-    limits = any(m.kind in LOGS_LIMITS for m in spec.disturbance)
     on_start and on_start()  # every check passed: the simulation starts
     with run_location(out, spec.output.root, spec.name) as final:
         placed = run_dir.Placed(final)
         with run_dir.staged_dir(final, placed) as staging:
             outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
-                                 exp.controller.weight_names, disturbed, limits)
+                                 exp.controller.weight_names, exp.disturbed, exp.limits)
             try:
                 for block in run_blocks(exp, block_steps):
                     interrupts.check()  # a signal whose exception was lost (it came while numba compiled)

@@ -14,17 +14,15 @@ from typing import ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, create_model
 
+from neuralpd.errors import FieldError
 from neuralpd.spec.types import Strict
 
 GROUPS = {"controller": "neuralpd.controllers", "trajectory": "neuralpd.trajectories"}
 
 
-class PluginError(ValueError):
-    """A plugin that cannot be used; `lines` are (field, message) pairs."""
-
-    def __init__(self, lines: list[tuple[str, str]]):
-        super().__init__("; ".join(f"{f}: {m}" for f, m in lines))
-        self.lines = lines
+class PluginError(FieldError, ValueError):
+    """A plugin that cannot be used; `fields` are (field, message) pairs (ValueError: it lands on the
+    spec field that names the plugin)."""
 
 
 @lru_cache(maxsize=None)
@@ -142,70 +140,3 @@ def installed_models(base: type, reserved: set[str], module_name: str) -> list[t
         setattr(module, cls_name, model)
         models.append(model)
     return models
-
-
-def describe(cls) -> str:
-    """The parameters a plugin class takes, for `neuralpd plugins`."""
-    model = getattr(cls, "Params", None)
-    if model is None:
-        return "(any parameters, passed as a dict)"
-    return fields_text(model)
-
-
-def listing() -> str:
-    """Every controller and trajectory kind with its parameters: built-ins from the registries,
-    installed ones from their entry points (a broken one says why)."""
-    from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
-    from neuralpd.trajectories.registry import BUILTIN as TRAJECTORIES
-
-    lines = []
-    for part, builtin in (("controller", CONTROLLERS), ("trajectory", TRAJECTORIES)):
-        lines.append(f"{part} kinds:")
-        for m in builtin:
-            lines.append(f"  {m.KIND:<14} built-in  {fields_text(m.Spec)}")
-        lines.append(f"  {'python':<14} built-in  entry=\"package.module:Name\", params={{...}}")
-        for name, entry in sorted(installed(GROUPS[part]).items()):
-            try:
-                cls = load_entry(entry, "kind")
-                text = describe(cls)
-            except PluginError as exc:
-                text = f"(cannot load: {exc})"
-            lines.append(f"  {name:<14} {entry}  {text}")
-    return "\n".join(lines) + "\n"
-
-
-def _what(module) -> str:
-    """A kind's description: the first paragraph of its spec model's docstring, else of its module's."""
-    doc = (module.Spec.__doc__ if module.Spec.__doc__ and module.Spec.__doc__ != module.Spec.__base__.__doc__
-           else module.__doc__) or ""
-    return " ".join(doc.strip().split("\n\n")[0].split()).rstrip(".")
-
-
-def kinds_markdown() -> str:
-    """The README's tables of built-in kinds (controllers, disturbance models, trajectories), made
-    from the registries: tests/test_readme.py checks that the README holds exactly this text."""
-    import json
-
-    from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
-    from neuralpd.disturbances.registry import MODELS as DISTURBANCES
-    from neuralpd.trajectories.registry import BUILTIN as TRAJECTORIES
-
-    def params(model) -> str:
-        special = getattr(model, "DEFAULT_TEXT", {})  # what a None default means, where it is not the robot's
-
-        def text(name, default, required):
-            if required:
-                return "(required)"
-            if default is None:
-                return special.get(name, "(the robot's)")
-            return json.dumps(default, separators=(", ", ": "))
-
-        return ", ".join(f"`{name}` {text(name, default, required)}" for name, default, required in defaults(model))
-
-    out = []
-    for title, modules in (("controller.kind", CONTROLLERS), ("disturbance[].kind", DISTURBANCES),
-                           ("trajectory.kind", TRAJECTORIES)):
-        out += [f"| `{title}` | what | parameters (defaults) |", "|---|---|---|"]
-        out += [f"| `{m.KIND}` | {_what(m)} | {params(m.Spec)} |" for m in modules]
-        out.append("")
-    return "\n".join(out)

@@ -57,11 +57,31 @@ BY_NAME = {f.name: f for f in FIELDS}
 STEP_FIELDS = tuple(f for f in FIELDS if f.group == "step")
 DISTURBED_FIELDS = tuple(f for f in FIELDS if f.group == "disturbed")
 LIMIT_FIELDS = tuple(f for f in FIELDS if f.group == "limits")
-LABELS = {"x": "x (m)", "y": "y (m)", "z": "z (m)"}
 
 
 def shape(f: Field, steps: int, n_joints: int, n_weights: int) -> tuple[int, ...]:
     return {"1": (steps,), "3": (steps, 3), "joints": (steps, n_joints), "weights": (steps, 3, n_weights)}[f.width]
+
+
+def groups(disturbed: bool, limits: bool, n_weights: int) -> frozenset[str]:
+    """The field groups a run fills: step always, weights for adaptive controllers, disturbed with any
+    disturbance model, limits with a model that can hold a joint at a limit."""
+    return frozenset({"step"} | ({"weights"} if n_weights else set()) | ({"disturbed"} if disturbed else set())
+                     | ({"limits"} if limits else set()))
+
+
+def logged_numbers(n_joints: int, n_weights: int, disturbed: bool) -> int:
+    """Numbers a run's log carries per step: its exported fields (the weights message adds its own t)."""
+    present = groups(disturbed, False, n_weights)
+    widths = {"1": 1, "3": 3, "joints": n_joints, "weights": 3 * n_weights}
+    return sum(widths[f.width] for f in FIELDS if f.exported and f.group in present) + (1 if n_weights else 0)
+
+
+def estimate_log_bytes(steps: int, n_joints: int, n_weights: int, disturbed: bool) -> int:
+    """About how large a run's log.mcap will be: per step, some 6 bytes per logged number and 120 for
+    the rest (keys, record headers, /tf at 50 Hz), after zstd; within about 20 % of the runs measured
+    (PID, SNPD, MNPD, with and without disturbances)."""
+    return int(steps * (6 * logged_numbers(n_joints, n_weights, disturbed) + 120))
 
 
 @dataclass
@@ -151,18 +171,6 @@ class Trace:
         return Trace({k: None if v is None else v[rows] for k, v in self.data.items()}, self.initial_weights,
                      self.final_weights, self.steps_planned, self.joint_names, self.weight_names, self.loop_wall_s,
                      self.status, self.diverged_step, self.reason, dict(self.extra))
-
-
-def empty(steps: int, n_joints: int, n_weights: int, disturbed: bool, limits: bool) -> dict[str, np.ndarray]:
-    """Zeroed arrays for `steps` rows of every field a run of this kind fills (e is derived)."""
-    out = {}
-    for f in FIELDS:
-        if f.name == "e":
-            continue
-        wanted = f.group in ("step", "weights") or (f.group == "disturbed" and disturbed) or (
-            f.group == "limits" and limits)
-        out[f.name] = np.zeros(shape(f, steps, n_joints, n_weights), dtype=f.dtype) if wanted else None
-    return out
 
 
 def concat(blocks: list[Trace]) -> Trace:

@@ -8,6 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
+from neuralpd.logs import mcap_read
 from neuralpd.outputs import mcap_log
 
 SPEC = "name: ex\nduration: 1.0\nrobot: {chain: published}\ntrajectory: {kind: rose}\ncontroller: {kind: snpd}\n"
@@ -25,7 +26,7 @@ def run(tmp_path_factory):
 def test_parquet_and_csv_hold_the_same_table(run, tmp_path, monkeypatch):
     import pyarrow.parquet as pq
 
-    monkeypatch.setattr(mcap_log, "READ_STEPS", 300)  # several blocks, several row groups
+    monkeypatch.setattr(mcap_read, "READ_STEPS", 300)  # several blocks, several row groups
     for fmt in ("csv", "parquet"):
         result = CliRunner().invoke(app, ["export", str(run), "--format", fmt, "-o", str(tmp_path / f"t.{fmt}")])
         assert result.exit_code == 0, result.output

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from neuralpd.plugins import kinds_markdown
+from neuralpd.kinds import kinds_markdown
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

@@ -4,6 +4,8 @@ sample by sample (the real runs were sampled at different instants)."""
 
 import numpy as np
 
+from neuralpd.analysis.runs import CompareError
+
 
 def paper_errors(logs: list[dict[str, np.ndarray]], reference: int, until: float) -> tuple[list[np.ndarray], np.ndarray]:
     """Errors (n, 3) of each log against logs[reference]'s x_ref, and the reference's times (n,).
@@ -13,7 +15,7 @@ def paper_errors(logs: list[dict[str, np.ndarray]], reference: int, until: float
     masks = [log["t"] <= until for log in logs]
     n = min(int(np.count_nonzero(m)) for m in masks)
     if n == 0:
-        raise ValueError(f"a log has no sample at or before t = {until:g} s")
+        raise CompareError(f"a log has no sample at or before t = {until:g} s")
     x_ref = logs[reference]["x_ref"][masks[reference]][:n]
     errors = [x_ref - log["x"][m][:n] for log, m in zip(logs, masks)]
     return errors, logs[reference]["t"][masks[reference]][:n]
@@ -58,7 +60,7 @@ def paper_summaries(paths: list, reference: int, until: float, spill_dir) -> tup
             buffers = [[b[0][take:], b[1][take:], b[2][take:]] for b in buffers]
             n += take
         if n == 0:
-            raise ValueError(f"a log has no sample at or before t = {until:g} s")
+            raise CompareError(f"a log has no sample at or before t = {until:g} s")
         return [s.finish() for s in summaries], n
     finally:
         for s in summaries:

@@ -12,7 +12,8 @@ import numpy as np
 from neuralpd import metrics
 from neuralpd.analysis import figures
 from neuralpd.analysis.alignment import paper_summaries
-from neuralpd.analysis.runs import LoadedRun, load_run, log_facts
+from neuralpd.analysis.runs import CompareError, LoadedRun, load_run, log_facts
+from neuralpd.outputs import html_page
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables
@@ -33,7 +34,7 @@ def _find(runs: list[LoadedRun], key: str) -> int:
     for i, run in enumerate(runs):
         if key in (run.name, str(run.path)) or Path(key).resolve() == run.path.resolve():
             return i
-    raise ValueError(f"--reference {key}: not one of the compared runs ({', '.join(r.name for r in runs)})")
+    raise CompareError(f"--reference {key}: not one of the compared runs ({', '.join(r.name for r in runs)})")
 
 
 def compare(paths: list[Path], align: str = "own", reference: str | None = None,
@@ -41,15 +42,15 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
     runs = [load_run(p) for p in paths]
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
-        raise ValueError(f"runs must have distinct directory names: {', '.join(names)}")
+        raise CompareError(f"runs must have distinct directory names: {', '.join(names)}")
     if align == "own":
         if reference is not None or until is not None:
-            raise ValueError("--reference and --until go with --align paper")
+            raise CompareError("--reference and --until go with --align paper")
         comparison = Comparison(runs, [r.summary for r in runs], [r.summary_std for r in runs],
                                 "own: each run's errors against its own reference, on its own time base, whole log")
     elif align == "paper":
         if reference is None:
-            raise ValueError("--align paper needs --reference RUN")
+            raise CompareError("--align paper needs --reference RUN")
         ref = _find(runs, reference)
         until = np.inf if until is None else until
         groups = [r.log_paths() for r in runs]
@@ -70,7 +71,7 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
                                 f"paper: t <= {until:g} s, cut to the shortest run ({n} samples), every run's "
                                 f"error against {runs[ref].name}'s reference sample by sample")
     else:
-        raise ValueError(f"--align {align}: expected own or paper")
+        raise CompareError(f"--align {align}: expected own or paper")
     comparison.notes = _notes(runs)
     return comparison
 
@@ -105,8 +106,9 @@ def _notes(runs: list[LoadedRun]) -> list[str]:
         notes.append("Simulated and measured (real-robot) runs are compared.")
     for r in runs:
         if r.seeds is not None:
-            notes.append(f"{r.name}: mean ± sample std over {len(r.seeds)} seeds; figures show seed "
-                         f"{r.representative}, the one closest to the mean RMS.")
+            notes.append(f"{r.name}: mean ± sample std over {len(r.seeds)} seeds; the response figure draws the "
+                         f"seeds' mean ± std, the tracking, joint velocity and weight figures seed {r.representative}, "
+                         "the one closest to the mean RMS.")
     return notes
 
 
@@ -188,6 +190,14 @@ def make_figures(c: Comparison, directory: Path) -> list[Path]:
     return written
 
 
+def runs_table(c: Comparison) -> str:
+    """The HTML of the Markdown's Runs table: what each compared run is and where it lives."""
+    rows = ["<table><tr><th>run</th><th>controller</th><th>trajectory</th><th>source</th><th>path</th></tr>"]
+    rows += ["<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in (r.name, r.controller, r.trajectory, r.source,
+                                                                          r.path)) + "</tr>" for r in c.runs]
+    return "\n".join(rows + ["</table>"])
+
+
 def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd comparison") -> str:
     """One self-contained page: the tables and the SVG figures inline."""
     def table(measures):
@@ -197,23 +207,22 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
             rows.append(f"<tr><td>{html.escape(measure)}</td><td>{html.escape(label)}</td>{tds}</tr>")
         return "\n".join(rows + ["</table>"])
 
-    svgs = [p for p in figure_paths if p.suffix == ".svg"]
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
-             "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
-             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;"
-             "text-align:right}th{background:#f3f3f3}figure{margin:2em 0}svg{max-width:100%;height:auto}</style>",
-             f"</head><body><h1>{html.escape(title)}</h1>",
-             f"<p>Alignment: {html.escape(c.alignment)}.</p>"]
+    parts = [f"<p>Alignment: {html.escape(c.alignment)}.</p>"]
     if c.notes:
         parts.append("<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in c.notes) + "</ul>")
     parts += ["<p>Best value per measure and axis in bold.</p>", table(TABLE_MEASURES),
               "<h2>Every measure</h2>", table([m for m in metrics.METRICS if m not in TABLE_MEASURES]),
-              "<h2>Figures</h2>"]
-    for svg in svgs:
-        text = svg.read_text()
-        parts.append(f"<figure>{text[text.index('<svg'):]}<figcaption>{html.escape(svg.stem)}</figcaption></figure>")
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
+              "<h2>Runs</h2>", runs_table(c), "<h2>Figures</h2>"]
+    shown = [html_page.figure(p, FIGURE_CAPTIONS.get(p.stem, p.stem)) for p in figure_paths if p.suffix == ".svg"]
+    return html_page.page(title, "\n".join(parts), shown, heading=title)
+
+
+FIGURE_CAPTIONS = {
+    "response": "The end effector's position on each axis against its reference, over time.",
+    "tracking": "The tracking error on each axis over time (log scale of |e|).",
+    "joint_velocities": "The joint velocities the controllers commanded.",
+    "weights": "The adaptive weights of each axis' controller over time.",
+}
 
 
 def write_comparison(c: Comparison, directory: Path) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import metrics
+from neuralpd.errors import NeuralpdError
 from neuralpd.controllers.registry import label as method_label
 from neuralpd.outputs import mcap_log, tables
 from neuralpd.record import Trace
@@ -15,7 +16,11 @@ from neuralpd.record import Trace
 FIGURE_POINTS = 6000  # samples per line in a figure: a 60 s run at 1 kHz is drawn from every 10th
 
 
-class RunLoadError(ValueError):
+class CompareError(NeuralpdError, ValueError):
+    """Runs that cannot be compared as asked (names that clash, an alignment without its reference)."""
+
+
+class RunLoadError(NeuralpdError, ValueError):
     pass
 
 

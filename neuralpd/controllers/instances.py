@@ -12,8 +12,6 @@ class PluginStepError(RuntimeError):
 class BuiltinController:
     """Holds a built-in controller's parameter and state arrays; the step is the compiled one."""
 
-    compiled = True
-
     def __init__(self, spec, weights: np.ndarray):
         module = BY_KIND[spec.kind]
         self.kind_name = spec.kind
@@ -41,8 +39,6 @@ def plugin_weights(obj) -> np.ndarray | None:
 
 class PluginController:
     """A user's controller object behind the same interface; every output is checked."""
-
-    compiled = False
 
     def __init__(self, instance, kind: str):
         self.instance = instance

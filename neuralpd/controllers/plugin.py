@@ -14,14 +14,16 @@ The contract (README, "Plugins"):
 from typing import ClassVar
 
 from neuralpd import plugins
+from neuralpd.contracts import ControllerPlugin, missing
 
 GROUP = plugins.GROUPS["controller"]
 
 
 def check_class(cls, field: str) -> None:
+    """cls against contracts.ControllerPlugin."""
     if not isinstance(cls, type):
         raise plugins.PluginError([(field, f"{cls!r} is not a class")])
-    if not callable(getattr(cls, "step", None)):
+    if missing(cls, ControllerPlugin):
         raise plugins.PluginError([(field, f"{cls.__name__} has no step(e) method")])
 
 

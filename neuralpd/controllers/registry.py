@@ -12,9 +12,11 @@ import warnings
 from numba import literal_unroll, njit
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
+from neuralpd.contracts import ControllerKind, check_kinds
 from neuralpd.controllers import mnpd, pid, snapid, snpd
 
 BUILTIN = (pid, snapid, snpd, mnpd)  # the compiled step's kind code is the position here
+check_kinds(BUILTIN, ControllerKind)
 BY_KIND = {m.KIND: m for m in BUILTIN}
 CODES = {m.KIND: i for i, m in enumerate(BUILTIN)}
 _STEPS = tuple(m.step for m in BUILTIN)

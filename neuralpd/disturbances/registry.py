@@ -15,12 +15,19 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from neuralpd.contracts import DisturbanceKind, check_kinds
 from neuralpd.disturbances import (actuator, base_frame, delay, floor, jacobian_error, joint_limits,
                                        measurement_noise, saturation)
 
 MODELS = (measurement_noise, floor, actuator, delay, saturation, joint_limits, base_frame, jacobian_error)
+check_kinds(MODELS, DisturbanceKind)
 BY_KIND = {m.KIND: m for m in MODELS}
 LOGS_LIMITS = ("saturation", "joint_limits")  # models whose steps at a limit are logged
+
+
+def logged_groups(models: list) -> tuple[bool, bool]:
+    """(disturbed, limits): whether a run under these models logs the disturbed fields and the limits."""
+    return bool(models), any(m.kind in LOGS_LIMITS for m in models)
 
 
 class Plant(NamedTuple):

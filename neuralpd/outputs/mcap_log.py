@@ -1,90 +1,22 @@
-"""log.mcap: one JSON message per step on /neuralpd/step (and /neuralpd/weights for adaptive
-controllers), JSON Schemas so Foxglove plots fields by path, zstd chunks, the resolved spec as metadata."""
+"""Writing log.mcap: one JSON message per step on /neuralpd/step (and /neuralpd/weights for adaptive
+controllers), zstd chunks, the resolved spec as metadata. The topics and schemas are logs/mcap_schema.py's,
+the reader logs/mcap_read.py's (both re-exported here, where the writers' callers look for them)."""
 
 import json
 from pathlib import Path
 
 import numpy as np
 import orjson
-from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
 
 from neuralpd import record
+from neuralpd.logs.mcap_read import (READ_STEPS, LogReadError, iter_log, read_log, read_metadata,  # noqa: F401
+                                     read_thinned)
+from neuralpd.logs.mcap_schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,  # noqa: F401
+                                       SCENE_TOPIC, STEP_TOPIC, TF_RATE, TF_TOPIC, WEIGHTS_TOPIC, YOUBOT_JOINTS,
+                                       _weights_schema, step_schema, step_template)
 from neuralpd.outputs.mcap_bulk import BulkWriter
-
-STEP_TOPIC = "/neuralpd/step"
-WEIGHTS_TOPIC = "/neuralpd/weights"
-LIMITS_TOPIC = "/neuralpd/limits"
-TF_TOPIC = "/tf"
-SCENE_TOPIC = "/scene"
-TF_RATE = 50.0  # Hz: enough for the 3D panel, a fiftieth of the messages of 1 kHz
-YOUBOT_JOINTS = "joints x_b, y_b (m), theta_b, theta_1..5 (rad)"
-
-
-def _array(n: int, unit: str) -> dict:
-    return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n, "description": unit}
-
-
-def _property(f: record.Field, n_joints: int, joints: str) -> dict:
-    description = f.description.format(joints=joints)
-    if f.width == "1":
-        return {"type": "number", "description": description}
-    return _array(3 if f.width == "3" else n_joints, description)
-
-
-def step_schema(n_joints: int, disturbed: bool, joints: str = YOUBOT_JOINTS) -> dict:
-    """The JSON Schema of /neuralpd/step messages, from the record's field table."""
-    fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
-    return {"title": "neuralpd.Step", "type": "object",
-            "properties": {f.name: _property(f, n_joints, joints) for f in fields},
-            "required": [f.name for f in record.STEP_FIELDS]}
-
-
-def step_template(disturbed: bool) -> bytes:
-    """The message text with a %b per field: numbers for scalars, bracketed lists for vectors."""
-    fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
-    return ("{" + ",".join(f'"{f.name}":' + ("%b" if f.width == "1" else "[%b]") for f in fields) + "}").encode()
-
-
-LIMITS_SCHEMA = {
-    "title": "neuralpd.Limits",
-    "type": "object",
-    "description": "one message per step at which a joint was at a speed or position limit",
-    "properties": {"t": {"type": "number", "description": "s"},
-                   **{f.name: {"type": "array", "items": {"type": "boolean"}, "description": "per joint"}
-                      for f in record.LIMIT_FIELDS}},
-    "required": ["t", *(f.name for f in record.LIMIT_FIELDS)],
-}
-
-
-def _weights_schema(n: int) -> dict:
-    return {
-        "title": "neuralpd.Weights",
-        "type": "object",
-        "properties": {"t": {"type": "number", "description": "s"},
-                       **{axis: _array(n, f"adaptive weights of the {axis} controller") for axis in record.AXES}},
-        "required": ["t", *record.AXES],
-    }
-
-
-def _vector3(names: str) -> dict:
-    return {"type": "object", "properties": {n: {"type": "number"} for n in names}, "required": list(names)}
-
-
-FRAME_TRANSFORMS_SCHEMA = {  # Foxglove recognises the schema by its name, foxglove.FrameTransforms
-    "title": "foxglove.FrameTransforms",
-    "type": "object",
-    "properties": {"transforms": {"type": "array", "items": {
-        "type": "object",
-        "properties": {
-            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
-            "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
-            "translation": _vector3("xyz"), "rotation": _vector3("xyzw")},
-        "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"]}}},
-    "required": ["transforms"],
-}
-
 
 def stride_for(t: np.ndarray, rate: float) -> int:
     """Every how many steps of the time base t make about `rate` samples per second."""
@@ -240,19 +172,6 @@ def encode_messages(trace, robot=None) -> tuple[list[tuple[Schema, str, str]], l
     return encoder.topics, encoder.encode(trace, last=True)
 
 
-def estimate_log_bytes(spec) -> int:
-    """About how large a spec's log.mcap will be: per step, some 6 bytes per logged number and 120 for
-    the rest (keys, record headers, /tf at 50 Hz), after zstd; within about 20 % of the runs measured
-    (PID, SNPD, MNPD, with and without disturbances)."""
-    from neuralpd.controllers.registry import BY_KIND
-
-    n_joints = spec.robot.info().n_joints
-    module = BY_KIND.get(spec.controller.kind)
-    n_weights = module.n_weights(spec.controller) if module else 0
-    numbers = 1 + 4 * 3 + 2 * n_joints + (3 + n_joints if spec.disturbance else 0) + (1 + 3 * n_weights if n_weights else 0)
-    return int(spec.steps * (6 * numbers + 120))
-
-
 def robot_metadata(robot) -> dict[str, dict[str, str]]:
     """Joint and weight names for readers, for robots other than the youBot (whose logs stay as they were)."""
     if robot is None or robot.info.name == "youbot" and robot.geometry is not None:
@@ -319,117 +238,3 @@ ENCODE_STEPS = 8192  # rows encoded at a time (the log's bytes do not depend on 
 LIBRARY = "neuralpd"
 ZSTD_LEVEL = 1  # on these logs both faster (2.3x) and smaller than the library's level 3
 WEIGHTS_JSON = b'{"t":%b,"x":[%b],"y":[%b],"z":[%b]}'
-
-
-class LogReadError(ValueError):
-    """A log.mcap that cannot be read (missing, empty, truncated, corrupted): one line naming the file."""
-
-
-READ_STEPS = 5_000  # rows decoded at a time: MNPD's messages decode to some 50 MB of Python objects
-
-
-def _decode(steps: list[bytes], weights: list[bytes], joint_names, weight_names=None) -> record.Trace:
-    """One block of the log: step messages and (for adaptive controllers) weight messages, decoded in
-    one orjson call each."""
-    rows = orjson.loads(b"[" + b",".join(steps) + b"]")
-    w = orjson.loads(b"[" + b",".join(weights) + b"]")
-    disturbed = bool(rows) and "qdot_applied" in rows[0]
-    n_joints = len(rows[0]["q"]) if rows else 0
-    out = {"t": np.array([r["t"] for r in rows], dtype=np.float64)}
-    for f in record.STEP_FIELDS + record.DISTURBED_FIELDS:
-        if f.name in ("t", "e"):
-            continue
-        if f.group == "disturbed" and not disturbed:
-            out[f.name] = None
-            continue
-        width = 3 if f.width == "3" else n_joints
-        out[f.name] = np.array([r[f.name] for r in rows], dtype=np.float64).reshape(len(rows), width)
-    out["weights"] = (np.array([[m[a] for a in record.AXES] for m in w], dtype=np.float64) if w
-                      else np.zeros((len(rows), 3, 0)))
-    out["saturated"] = out["at_limit"] = None
-    n_weights = out["weights"].shape[2]
-    first = out["weights"][0] if len(rows) else np.zeros((3, n_weights))
-    last = out["weights"][-1] if len(rows) else first
-    return record.Trace(out, initial_weights=first, final_weights=last, steps_planned=len(rows),
-                        joint_names=joint_names, weight_names=weight_names)
-
-
-def _messages_chunk_by_chunk(f, summary, topics):
-    """(topic, data) of the messages of `topics` in file order, one chunk decompressed at a time.
-    mcap's SeekingReader.iter_messages(log_time_order=False) queues every chunk's messages before it
-    yields the first, which holds the whole log in memory."""
-    from mcap.data_stream import ReadDataStream
-    from mcap.reader import breakup_chunk
-    from mcap.records import Chunk, Message
-
-    wanted = {cid: c.topic for cid, c in summary.channels.items() if c.topic in topics}
-    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        if not any(cid in wanted for cid in index.message_index_offsets):
-            continue
-        f.seek(index.chunk_start_offset + 1 + 8)  # past the record's opcode and length
-        for item in breakup_chunk(Chunk.read(ReadDataStream(f)), validate_crc=True):
-            if isinstance(item, Message) and item.channel_id in wanted:
-                yield wanted[item.channel_id], item.data
-
-
-def iter_log(path: Path, block_steps: int | None = None):
-    """The log's steps as Traces of at most block_steps (default READ_STEPS) rows, read chunk by chunk:
-    memory holds a block, whatever the log's length. LogReadError for a file that is not a complete
-    MCAP log."""
-    block_steps = block_steps or READ_STEPS
-    path = Path(path)
-    if not path.is_file():
-        raise LogReadError(f"{path}: no such file")
-    if path.stat().st_size == 0:
-        raise LogReadError(f"{path}: an empty file, not an MCAP log")
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-            names = meta.get("neuralpd.robot", {}).get("joint_names")
-            names = tuple(json.loads(names)) if names else None
-            weight_names = meta.get("neuralpd.weights", {}).get("names")
-            weight_names = tuple(json.loads(weight_names)) if weight_names else None
-            summary = reader.get_summary()
-            if summary is None:
-                raise LogReadError(f"{path}: no summary section (the file was cut short?)")
-            has_weights = any(c.topic == WEIGHTS_TOPIC for c in summary.channels.values())
-            steps, weights, yielded = [], [], False
-            for topic, data in _messages_chunk_by_chunk(f, summary, (STEP_TOPIC, WEIGHTS_TOPIC)):
-                (steps if topic == STEP_TOPIC else weights).append(data)
-                if len(steps) >= block_steps and (not has_weights or len(weights) >= block_steps):
-                    yield _decode(steps[:block_steps], weights[:block_steps], names, weight_names)
-                    steps, weights, yielded = steps[block_steps:], weights[block_steps:], True
-            if steps or not yielded:
-                yield _decode(steps, weights, names, weight_names)
-    except LogReadError:
-        raise
-    except Exception as exc:  # the mcap reader's own errors for truncated or corrupted files, JSON errors
-        raise LogReadError(f"{path}: not a readable MCAP log ({type(exc).__name__}: {exc})") from None
-
-
-def read_log(path: Path) -> record.Trace:
-    """The whole Trace of a log.mcap (iter_log's blocks joined): every field the log carries, e derived
-    from x_ref - x as it was written."""
-    return record.concat(list(iter_log(path, block_steps=10**12)))
-
-
-def read_thinned(path: Path, max_points: int) -> record.Trace:
-    """The log at about max_points rows, every k-th step and the last (for figures), read block by block."""
-    with open(path, "rb") as f:
-        stats = make_reader(f).get_summary().statistics
-    n = stats.channel_message_counts.get(1, 0) if stats else 0
-    stride = max(1, int(np.ceil(n / max_points))) if n else 1
-    kept, k_first, last = [], 0, None
-    for block in iter_log(path):
-        rows = np.arange((-k_first) % stride, block.steps, stride)
-        kept.append(block.take(rows))
-        last, k_first = block, k_first + block.steps
-    if last is not None and last.steps and (n - 1) % stride:
-        kept.append(last.take(slice(last.steps - 1, last.steps)))
-    return record.concat(kept)
-
-
-def read_metadata(path: Path) -> dict[str, dict[str, str]]:
-    with open(path, "rb") as f:
-        return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}

@@ -116,12 +116,3 @@ class RecordingWriter:
         self.rec.flush()
         self.rec.disconnect()
 
-
-def write_recording(path: Path, trace, robot, name: str, recording_id: str) -> None:
-    """A whole trace as recording.rrd (RecordingWriter with one block)."""
-    from neuralpd.outputs.mcap_log import stride_for
-
-    writer = RecordingWriter(path, robot, name, recording_id, trace.joint_names, trace.weight_names,
-                             stride_for(trace.t, VIEW_RATE))
-    writer.add(trace, last=True)
-    writer.close()

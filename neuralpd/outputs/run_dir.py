@@ -13,6 +13,8 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
+from neuralpd.errors import NeuralpdError
+
 def _packages() -> tuple[str, ...]:
     """neuralpd and every package it requires (its metadata's Requires-Dist, extras left out)."""
     import re
@@ -25,8 +27,8 @@ def _packages() -> tuple[str, ...]:
     return ("neuralpd", *names)
 
 
-class RunDirError(Exception):
-    pass
+class RunDirError(NeuralpdError):
+    """An output location that cannot take the results: one line naming it."""
 
 
 @lru_cache(maxsize=1)

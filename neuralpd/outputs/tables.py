@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from neuralpd.errors import NeuralpdError
+
 SUMMARY_HEADER = ("metric", "e_x", "e_y", "e_z")
 
 
@@ -29,16 +31,11 @@ def read_summary(path: Path) -> dict[str, np.ndarray]:
     return {r["metric"]: np.array([float(r["e_x"]), float(r["e_y"]), float(r["e_z"])]) for r in rows}
 
 
-def export_csv(trace) -> str:
-    """The per-step table of a run (columns from the record's field table), one row per step in order."""
-    return ",".join(trace.columns()) + "\n" + csv_rows(trace)
-
-
 def csv_rows(trace) -> str:
     return "".join(",".join(map(repr, row)) + "\n" for row in trace.table().tolist())
 
 
-class ExportError(ValueError):
+class ExportError(NeuralpdError, ValueError):
     """An export destination that cannot take the table: one line naming it."""
 
 

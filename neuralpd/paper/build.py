@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import metrics
+from neuralpd.errors import NeuralpdError
 from neuralpd.realrobot import logs as robot_logs
 from neuralpd.analysis import figures
 from neuralpd.analysis.alignment import paper_errors
@@ -219,12 +220,17 @@ def figure_runs(out: Path, table: str):
     return runs
 
 
+def figure_title(number: int) -> str:
+    table = FIGURES[number][1]
+    return f"Figure {number}: {CAPTIONS[table][0].lower()}{CAPTIONS[table][1:]}"
+
+
 def make_figure(number: int, out: Path, cache: dict) -> Path:
     kind, table = FIGURES[number]
     if table not in cache:
         cache[table] = figure_runs(out, table)
     runs = cache[table]
-    title = f"Figure {number}: {CAPTIONS[table][0].lower()}{CAPTIONS[table][1:]}"
+    title = figure_title(number)
     stem = out / "figures" / f"figure{number}"
     (figures.response if kind == "response" else figures.tracking)(runs, stem, title=title)
     return stem.with_suffix(".png")
@@ -273,7 +279,7 @@ def report_markdown(out: Path) -> str:
             lines += _real_explanations(rows)
     figure_files = sorted((out / "figures").glob("figure*.png"), key=lambda p: int(p.stem[6:]))
     if figure_files:
-        lines += ["## Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in figure_files] + [""]
+        lines += ["## Figures", ""] + [f"![{figure_title(int(p.stem[6:]))}](figures/{p.name})" for p in figure_files] + [""]
     return "\n".join(lines) + "\n"
 
 
@@ -301,20 +307,23 @@ def report_html(markdown_text: str, out: Path) -> str:
 
     body = MarkdownIt("commonmark", {"html": False}).enable("table").render(markdown_text)
 
-    def inline_svg(match):
-        svg = (out / html.unescape(match.group(1))).with_suffix(".svg")
-        text = svg.read_text()
-        return f"<figure>{text[text.index('<svg'):]}</figure>"
+    from neuralpd.outputs import html_page
 
-    body = re.sub(r'<img src="([^"]+)" alt="[^"]*" ?/?>', inline_svg, body)
-    return ("<!doctype html><html><head><meta charset='utf-8'><title>neuralpd: the paper reproduced</title><style>"
-            "body{font-family:sans-serif;max-width:1250px;margin:2em auto;color:#222}table{border-collapse:collapse;"
-            "margin:1em 0;font-size:90%}td,th{border:1px solid #ccc;padding:3px 7px;white-space:nowrap}"
-            "td:last-child{white-space:normal}th{background:#f3f3f3}code{background:#f4f4f4;padding:0 3px}"
-            "svg{max-width:100%;height:auto}</style></head><body>\n" + body + "</body></html>\n")
+    def inline_svg(match):  # the image's alt text (already escaped by markdown-it) is its caption
+        svg = html_page.inline_svg((out / html.unescape(match.group(1))).with_suffix(".svg"))
+        caption = f"<figcaption>{match.group(2)}</figcaption>" if match.group(2) else ""
+        return f"<figure>{svg}{caption}</figure>"
+
+    body = re.sub(r'<img src="([^"]+)" alt="([^"]*)" ?/?>', inline_svg, body)
+
+    return html_page.page("neuralpd: the paper reproduced", body, width=1250)
 
 
 # --- the whole build -----------------------------------------------------------------------------
+
+class MissingLogs(NeuralpdError, FileNotFoundError):
+    """The real-robot tables need the authors' logs, which are not where they were looked for."""
+
 
 def build(out: Path, targets: list[str], logs: Path | None, configs: Path = CONFIGS, progress=lambda msg: None):
     """Rebuild the requested targets (table2 .. table6, figures) into out; then the report."""
@@ -326,7 +335,7 @@ def build(out: Path, targets: list[str], logs: Path | None, configs: Path = CONF
     needs_real = any(t in REAL_TABLES for t in wanted_tables)
     if needs_real:
         if logs is None or not (logs / "Experimental results").is_dir():
-            raise FileNotFoundError(
+            raise MissingLogs(
                 f"no `Experimental results` folder in {logs}: set YOUBOT_LOGS to a folder that holds it (a clone of "
                 "the authors' GitHub repository JesusHernandezBarragan/Adaptive-neural-PD-controllers-for-mobile-"
                 "manipulator-trajectory-tracking works)")

@@ -143,7 +143,7 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
     from neuralpd.disturbances.registry import PlantSource, fresh_state, plant_step
     from neuralpd.experiment import build_context
     from neuralpd.robots.registry import build_robot
-    from neuralpd.simulation.timing import step_lengths
+    from neuralpd.spec.timing import step_lengths
 
     models = [m for m in disturbance if m["kind"] != "floor"]
     data = replay_data(run, models, "pid")

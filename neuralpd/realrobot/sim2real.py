@@ -230,6 +230,6 @@ def report_html(text: str) -> str:
     from markdown_it import MarkdownIt
 
     body = MarkdownIt("commonmark").enable("table").render(text)
-    return ("<!doctype html><html><head><meta charset='utf-8'><title>neuralpd sim2real</title>"
-            "<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto}table{border-collapse:collapse}"
-            "td,th{border:1px solid #ccc;padding:2px 6px;font-size:13px}</style></head><body>" + body + "</body></html>")
+    from neuralpd.outputs import html_page
+
+    return html_page.page("neuralpd sim2real", body, width=1200)

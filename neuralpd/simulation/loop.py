@@ -1,10 +1,10 @@
 """The closed loop of reference.md. Steps k = 1..N, t_k = k dt; at each step:
 x = FK(q); e = x_r(t_k) - x; u = controller(e); qdot = J+ u + k0 (I - J+ J) grad m(q); q <- q + dt_k qdot
-(dt_k = dt, or a logged timing's t_{k+1} - t_k: simulation/timing.py),
+(dt_k = dt, or a logged timing's t_{k+1} - t_k: spec/timing.py),
 with the spec's disturbance models (disturbances/) between the measurement, the command and the joints.
 
 Two paths compute it: `_compiled_loop` (numba, the youBot's closed form, the fast path) and
-`_python_loop` (any kinematics object and any controller: Pinocchio, URDF robots, plugins; the
+`python_block` (any kinematics object and any controller: Pinocchio, URDF robots, plugins; the
 reference the compiled loop is tested against). Both fill one block of rows at a time and keep their
 state (q, the controller's and the plant's) between blocks, so a run of any length goes block by block.
 Parameters, state and rows travel as the NamedTuple bundles below (numba caches functions of them).
@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from neuralpd import record
 from neuralpd.controllers.instances import PluginStepError
 from neuralpd.controllers.registry import controller_step
 from neuralpd.disturbances.registry import Plant, PlantState, plant_step
@@ -108,7 +109,7 @@ def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, ro
     return x_ref.shape[0], OK
 
 
-def _python_loop(kin, q, x_ref, dts, k_first, loop: LoopParams, controller, plant: Plant, plant_state: PlantState,
+def python_block(kin, q, x_ref, dts, k_first, loop: LoopParams, controller, plant: Plant, plant_state: PlantState,
                  identity: bool, rows: Rows):
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message)."""
     for k in range(x_ref.shape[0]):
@@ -144,10 +145,13 @@ def _python_loop(kin, q, x_ref, dts, k_first, loop: LoopParams, controller, plan
 
 
 def allocate_rows(steps: int, n_joints: int, n_weights: int) -> Rows:
-    z = np.zeros
-    return Rows(z((steps, 3)), z((steps, 3)), z((steps, 3)), z((steps, n_joints)), z((steps, n_joints)),
-                z((steps, n_joints)), z((steps, 3, n_weights)), z((steps, n_joints), dtype=np.bool_),
-                z((steps, n_joints), dtype=np.bool_))
+    """Zeroed rows for a block, each field shaped and typed as record.FIELDS says."""
+    return Rows(*(np.zeros(record.shape(record.BY_NAME[name], steps, n_joints, n_weights),
+                           dtype=record.BY_NAME[name].dtype) for name in Rows._fields))
+
+
+# The loop fills every field of the record but those the block already has (t, x_ref) or derives (e).
+assert set(Rows._fields) == {f.name for f in record.FIELDS} - {"t", "x_ref", "e"}, "Rows and record.FIELDS differ"
 
 
 def compiled_block(q, x_ref, dts, k_first, g, loop, controller, plant, plant_state, rows):
@@ -156,6 +160,3 @@ def compiled_block(q, x_ref, dts, k_first, g, loop, controller, plant, plant_sta
     done, reason = _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
     return done, reason, REASONS.get(reason)
 
-
-def python_block(kin, q, x_ref, dts, k_first, loop, controller, plant, plant_state, identity, rows):
-    return _python_loop(kin, q, x_ref, dts, k_first, loop, controller, plant, plant_state, identity, rows)

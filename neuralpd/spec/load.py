@@ -9,6 +9,7 @@ from pathlib import Path
 import yaml
 from pydantic import ValidationError
 
+from neuralpd.errors import NeuralpdError
 from neuralpd.spec.models import Spec, finish
 
 
@@ -41,12 +42,8 @@ def read_yaml(text: str):
     return yaml.load(text, Loader=SpecLoader)
 
 
-class SpecError(Exception):
+class SpecError(NeuralpdError):
     """A spec that cannot be used; .lines holds one `FILE: field: message` line per problem."""
-
-    def __init__(self, lines: list[str]):
-        super().__init__("\n".join(lines))
-        self.lines = lines
 
 
 def parse_override(item: str) -> tuple[list[str], object]:

@@ -8,10 +8,11 @@ from typing import Annotated, Literal, Union
 from pydantic import BeforeValidator, Field, ValidationInfo, field_validator
 
 from neuralpd.controllers import plugin as controller_plugin
+from neuralpd.record import estimate_log_bytes
 from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
 from neuralpd.disturbances.registry import MODELS as DISTURBANCES
 from neuralpd.robots.registry import SPECS as ROBOTS
-from neuralpd.simulation.timing import FixedTiming, LogTiming
+from neuralpd.spec.timing import FixedTiming, LogTiming
 from neuralpd.spec.types import Positive, Strict
 from neuralpd.trajectories import plugin as trajectory_plugin
 from neuralpd.trajectories.registry import BUILTIN as TRAJECTORIES
@@ -96,7 +97,7 @@ class Spec(Strict):
     @property
     def nominal_dt(self) -> float:
         """dt, or a logged timing's median step."""
-        from neuralpd.simulation.timing import nominal_dt
+        from neuralpd.spec.timing import nominal_dt
 
         return nominal_dt(self.timing, self.dt)
 
@@ -156,6 +157,13 @@ def json_schema() -> dict:
             "title": "neuralpd experiment spec", **{k: v for k, v in schema.items() if k != "title"}}
 
 
+def log_bytes(spec: Spec) -> int:
+    """The estimated size of the spec's log.mcap (record.estimate_log_bytes of its robot and controller)."""
+    module = {m.KIND: m for m in CONTROLLERS}.get(spec.controller.kind)
+    n_weights = module.n_weights(spec.controller) if module else 0
+    return estimate_log_bytes(spec.steps, spec.robot.info().n_joints, n_weights, bool(spec.disturbance))
+
+
 def finish(spec: Spec) -> list[tuple[str, str]]:
     """What needs the whole spec: the backend and disturbance defaults for its robot, plugin classes
     and their parameters. Fills them in place; returns (field, message) per problem."""
@@ -179,9 +187,7 @@ def finish(spec: Spec) -> list[tuple[str, str]]:
         problems.append(("trajectory.path", f"{spec.trajectory.path} starts at t = {spec.trajectory.first_time:g} s, "
                                             f"after the run's first step (t = {spec.dt:g} s); give samples from t = 0"))
     if spec.output.mcap and not problems:
-        from neuralpd.outputs.mcap_log import estimate_log_bytes
-
-        estimate = estimate_log_bytes(spec)
+        estimate = log_bytes(spec)
         if estimate > spec.output.max_log_bytes:
             problems.append(("output.max_log_bytes", f"the log would take about {estimate / 1e9:.1f} GB ({spec.steps} "
                                                      f"steps), over the limit of {spec.output.max_log_bytes / 1e9:.1f} GB;"
@@ -192,5 +198,5 @@ def finish(spec: Spec) -> list[tuple[str, str]]:
             try:
                 model.resolve()
             except PluginError as exc:
-                problems += [(".".join(p for p in (part, f) if p), msg) for f, msg in exc.lines]
+                problems += [(".".join(p for p in (part, f) if p), msg) for f, msg in exc.fields]
     return problems

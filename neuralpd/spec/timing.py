@@ -12,7 +12,7 @@ from neuralpd.spec.types import Strict, spec_relative
 
 def logged_run(path: str, info: ValidationInfo | None):
     """A logged run read once per validation (a spec's trajectory and timing may name the same one)."""
-    from neuralpd.realrobot.logs import read_logged
+    from neuralpd.logs.robot_runs import read_logged
 
     cache = (info.context or {}).setdefault("logged_runs", {}) if info is not None and info.context is not None else {}
     if path not in cache:
@@ -66,9 +66,6 @@ class LogTiming(LogReference):
         """The Euler step after each sample, t_{k+1} - t_k; the last sample repeats the one before."""
         d = np.diff(self.times())
         return np.append(d, d[-1])
-
-
-Timing = FixedTiming | LogTiming
 
 
 def step_times(timing, dt: float, k_first: int, n: int) -> np.ndarray:

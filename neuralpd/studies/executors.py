@@ -5,6 +5,7 @@ import os
 from contextlib import contextmanager
 
 from neuralpd import interrupts
+from neuralpd.errors import NeuralpdError
 
 
 def _die_with_parent(parent: int) -> None:
@@ -86,7 +87,7 @@ class LocalEngine:
         self.pool = None
 
 
-class EngineError(RuntimeError):
+class EngineError(NeuralpdError, RuntimeError):
     """An engine that cannot start (an unreachable scheduler): one line."""
 
 

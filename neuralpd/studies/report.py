@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd.analysis import figures
+from neuralpd.outputs import html_page
 
 MEASURES = ("rms", "mad")
 
@@ -87,6 +88,20 @@ def _heatmaps(sweep, rows, stem: Path, best) -> list[Path]:
         return figures.save(fig, stem)
 
 
+def _caption(stem: str, sweep) -> str:
+    """What a sweep figure shows, from the name write_report gave it."""
+    for key in sweep.grid:
+        if stem == f"measures-{key.replace('.', '_')}":
+            others = [k for k in sweep.grid if k != key]
+            held = f", the other keys ({', '.join(others)}) at the best point's values" if others else ""
+            return (f"RMS, MAD and max |e| per axis against {key} (mean ± std over each point's finished seeds{held}); "
+                    "the best point starred.")
+    if stem.startswith("heatmap"):
+        a, b = list(sweep.grid)[:2]
+        return f"The objective over {a} and {b} (mean over finished seeds); the best point marked."
+    return stem
+
+
 def write_report(sweep, rows: list[dict], out: Path) -> Path:
     ranked = sorted([r for r in rows if r["objective"] is not None], key=lambda r: r["objective"])
     best = ranked[0] if ranked else None
@@ -98,12 +113,7 @@ def write_report(sweep, rows: list[dict], out: Path) -> Path:
             paths += _heatmaps(sweep, rows, out / "heatmap", best)
     keys = list(sweep.grid)
     diverged = sum(r["runs"] - r["finished"] for r in rows)
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(sweep.name)}</title>",
-             "<style>body{font-family:sans-serif;max-width:1150px;margin:2em auto;color:#222}table{border-collapse:"
-             "collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #ccc;padding:3px 7px;white-space:nowrap}"
-             "th{background:#f3f3f3}tr.best{background:#fff4c2}svg{max-width:100%;height:auto}</style></head><body>",
-             f"<h1>Sweep {html.escape(sweep.name)}</h1>",
-             f"<p>{len(rows)} points, {sum(r['runs'] for r in rows)} runs, {diverged} diverged or failed. Objective: "
+    parts = [f"<p>{len(rows)} points, {sum(r['runs'] for r in rows)} runs, {diverged} diverged or failed. Objective: "
              f"<code>{html.escape(sweep.objective)}</code>, the mean over each point's finished seeds; smaller is "
              "better.</p>"]
     if best is not None:
@@ -123,11 +133,9 @@ def write_report(sweep, rows: list[dict], out: Path) -> Path:
         cls = " class='best'" if best is not None and r is best else ""
         parts.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
     parts.append("</table><h2>Figures</h2>")
-    for svg in [p for p in paths if p.suffix == ".svg"]:
-        text = svg.read_text()
-        parts.append(f"<figure>{text[text.index('<svg'):]}<figcaption>{html.escape(svg.stem)}</figcaption></figure>")
-    parts.append("</body></html>")
+    shown = [html_page.figure(p, _caption(p.stem, sweep)) for p in paths if p.suffix == ".svg"]
     report = out / "report.html"
-    (out / ".report.html.partial").write_text("\n".join(parts) + "\n")
+    (out / ".report.html.partial").write_text(html_page.page(sweep.name, "\n".join(parts), shown,
+                                                             heading=f"Sweep {sweep.name}", width=1150))
     (out / ".report.html.partial").replace(report)
     return report

@@ -4,9 +4,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from neuralpd import interrupts, metrics
+from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import run_experiment, run_location, simulate_spec
 from neuralpd.outputs import run_dir
 from neuralpd.spec.load import dump_spec
@@ -14,6 +14,10 @@ from neuralpd.spec.models import Spec
 from neuralpd.studies.executors import worker_pool
 
 MAX_SEEDS = 100_000  # runs of one study: more is a typo, not a study
+
+
+class SeedsError(NeuralpdError, ValueError):
+    """A --seeds value that names no seeds: one line."""
 
 
 def parse_seeds(text: str, base_seed: int) -> list[int]:
@@ -30,21 +34,16 @@ def parse_seeds(text: str, base_seed: int) -> list[int]:
                 raise OverflowError
             seeds = list(range(base_seed, base_seed + count))
     except OverflowError:
-        raise ValueError(f"--seeds {text!r}: at most {MAX_SEEDS} seeds in one study") from None
+        raise SeedsError(f"--seeds {text!r}: at most {MAX_SEEDS} seeds in one study") from None
     except ValueError:
-        raise ValueError(f"--seeds {text!r}: expected a count (20) or a list (3,7,11)") from None
+        raise SeedsError(f"--seeds {text!r}: expected a count (20) or a list (3,7,11)") from None
     if len(set(seeds)) != len(seeds) or not seeds:
-        raise ValueError(f"--seeds {text!r}: seeds must be distinct")
+        raise SeedsError(f"--seeds {text!r}: seeds must be distinct")
     if min(seeds) < 0:
-        raise ValueError(f"--seeds {text!r}: seeds must be >= 0")
+        raise SeedsError(f"--seeds {text!r}: seeds must be >= 0")
     if len(seeds) > MAX_SEEDS:
-        raise ValueError(f"--seeds {text!r}: at most {MAX_SEEDS} seeds in one study")
+        raise SeedsError(f"--seeds {text!r}: at most {MAX_SEEDS} seeds in one study")
     return seeds
-
-
-def aggregate(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], np.ndarray]:
-    """aggregate.csv's rows: (metric, stat) -> (3,) over the seeds that finished."""
-    return metrics.statistics(summaries)
 
 
 @dataclass
@@ -96,7 +95,7 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
         finished = [results[s][1] for s in seeds if results[s][0] == "ok"]
         if finished:
             lines = ["metric,stat,e_x,e_y,e_z"]
-            for (metric, stat), values in aggregate(finished).items():
+            for (metric, stat), values in metrics.statistics(finished).items():
                 lines.append(",".join([metric, stat, *(repr(float(v)) for v in values)]))
             (staging / "aggregate.csv").write_text("\n".join(lines) + "\n")
         statuses = {s: results[s][0] for s in seeds}

@@ -5,7 +5,7 @@ from typing import Literal
 
 import numpy as np
 
-from neuralpd.simulation.timing import LogReference
+from neuralpd.spec.timing import LogReference
 
 KIND = "log"
 

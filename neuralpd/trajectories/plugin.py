@@ -14,14 +14,16 @@ from typing import ClassVar
 import numpy as np
 
 from neuralpd import plugins
+from neuralpd.contracts import TrajectoryPlugin, missing
 
 GROUP = plugins.GROUPS["trajectory"]
 
 
 def check_class(cls, field):
+    """cls against contracts.TrajectoryPlugin."""
     if not isinstance(cls, type):
         raise plugins.PluginError([(field, f"{cls!r} is not a class")])
-    if not callable(getattr(cls, "position", None)):
+    if missing(cls, TrajectoryPlugin):
         raise plugins.PluginError([(field, f"{cls.__name__} has no position(t) method")])
 
 

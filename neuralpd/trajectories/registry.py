@@ -3,9 +3,11 @@ here; user kinds come from plugins."""
 
 import numpy as np
 
+from neuralpd.contracts import TrajectoryKind, check_kinds
 from neuralpd.trajectories import circle, csv_table, line, logged, plugin, rose, sinusoid, trapezoid, zsine
 
 BUILTIN = (circle, rose, trapezoid, sinusoid, line, zsine, csv_table, logged)
+check_kinds(BUILTIN, TrajectoryKind)
 BY_KIND = {m.KIND: m for m in BUILTIN}
 
 

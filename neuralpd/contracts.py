@@ -1,0 +1,80 @@
+"""The kinds' contracts as typing.Protocol: what a built-in kind's module and a plugin's class must
+have. Registries check their members against these when they are made (a module missing a part fails
+at import, naming it), and the plugin loader checks a user's class when a spec names it.
+
+runtime_checkable protocols test that the members exist; `missing` also tells which ones do not, for
+the one-line error.
+"""
+
+from typing import Any, Callable, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class ControllerKind(Protocol):
+    """A built-in controller's module (controllers/pid.py and its siblings)."""
+    KIND: str
+    LABEL: str
+    Spec: type  # pydantic model with kind: Literal[KIND]
+    W0: int  # first weight column of the state
+    n_weights: Callable[[Any], int]
+    weight_names: Callable[[Any], list[str]]
+    initial: Callable[[Any, np.ndarray], tuple[np.ndarray, np.ndarray]]  # (spec, weights) -> (params, state)
+    step: Callable  # numba: step(params, state, e, u), u written in place
+
+
+@runtime_checkable
+class TrajectoryKind(Protocol):
+    """A built-in trajectory's module: position(t, spec) -> (N, 3) m."""
+    KIND: str
+    Spec: type
+    position: Callable[[np.ndarray, Any], np.ndarray]
+
+
+@runtime_checkable
+class DisturbanceKind(Protocol):
+    """A built-in disturbance model's module: its Spec (with fit_robot(robot) -> problems) and
+    build(spec, ctx) -> the Plant fields it sets."""
+    KIND: str
+    Spec: type
+    build: Callable[[Any, Any], dict]
+
+
+@runtime_checkable
+class ControllerPlugin(Protocol):
+    """A user's controller class: made as Cls(params, rng, dt); step(e) -> u, e (3,) m, u (3,) m/s.
+    Optional: Params (a pydantic model for the parameters), weights ((3, n), logged like SNPD's)."""
+    def step(self, e: np.ndarray) -> np.ndarray: ...
+
+
+@runtime_checkable
+class TrajectoryPlugin(Protocol):
+    """A user's trajectory class: made as Cls(params); position(t) -> (N, 3) m for t (N,) s."""
+    def position(self, t: np.ndarray) -> np.ndarray: ...
+
+
+def members(protocol: type) -> list[str]:
+    """The names a protocol asks for (its annotations and its methods)."""
+    names = [n for n in getattr(protocol, "__annotations__", {}) if getattr(protocol, "__annotations__")[n] is not ClassVar]
+    names += [n for n, v in vars(protocol).items() if callable(v) and not n.startswith("_")]
+    return list(dict.fromkeys(names))
+
+
+def missing(obj, protocol: type) -> list[str]:
+    """The members of `protocol` that obj lacks (or has but cannot call, where the protocol calls them)."""
+    out = []
+    for name in members(protocol):
+        value = getattr(obj, name, None)
+        wants_callable = name in vars(protocol) or "Callable" in str(protocol.__annotations__.get(name, ""))
+        if value is None or (wants_callable and not callable(value)):
+            out.append(name)
+    return out
+
+
+def check_kinds(modules, protocol: type) -> None:
+    """Every module of a registry against its contract: TypeError naming what is missing where."""
+    for module in modules:
+        lacking = missing(module, protocol)
+        if lacking or not isinstance(module, protocol):
+            raise TypeError(f"{module.__name__} is not a {protocol.__name__}: it lacks {', '.join(lacking)}")

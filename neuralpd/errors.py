@@ -1,0 +1,26 @@
+"""The one error type a user can act on. Every module's refusal (a bad spec, a taken directory, an
+unreadable log, an engine that cannot start) is a NeuralpdError, so the command line maps them all in
+one place: one line per problem on stderr, exit 2, no traceback.
+
+`lines` are the lines to print. Errors about a part of a spec carry `fields`, (field, message) pairs,
+and their lines are `field: message`; the caller that knows the spec's file puts its name in front.
+"""
+
+
+class NeuralpdError(Exception):
+    """A problem in the user's input or files: `lines`, one per problem."""
+
+    def __init__(self, lines: str | list[str] = ()):
+        self.lines = [lines] if isinstance(lines, str) else list(lines)
+        super().__init__("; ".join(self.lines))
+
+    def __str__(self) -> str:
+        return "; ".join(self.lines)
+
+
+class FieldError(NeuralpdError):
+    """Problems with named fields of a spec: `fields` holds (field, message) pairs."""
+
+    def __init__(self, fields: list[tuple[str, str]]):
+        self.fields = list(fields)
+        super().__init__([f"{f}: {m}" if f else m for f, m in self.fields])

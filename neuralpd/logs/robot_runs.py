@@ -1,0 +1,90 @@
+"""A logged run in either form: one of the authors' run folders (six whitespace-separated .dat matrices,
+one column per sample: ../shared/data/youbot-experiments/README.md), or a neuralpd run directory (its
+log.mcap). What a logged timing, a logged trajectory, identification and replay read."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd.errors import NeuralpdError
+from neuralpd.logs.mcap_read import LogReadError, read_log
+
+FILES = {"t": 1, "x": 3, "xd": 3, "e": 3, "q": 8, "qp": 8}  # file stem -> rows
+
+
+class LogError(NeuralpdError, ValueError):
+    pass
+
+
+@dataclass
+class RobotRun:
+    folder: Path
+    t: np.ndarray  # (N,) s
+    x: np.ndarray  # (N, 3) measured end effector (m)
+    xd: np.ndarray  # (N, 3) reference (m)
+    e: np.ndarray  # (N, 3)
+    q: np.ndarray  # (N, 8)
+    qp: np.ndarray  # (N, 8) commanded joint velocities
+
+
+def run_folders(root: Path) -> list[Path]:
+    """Every run folder (one holding t.dat) under root, sorted."""
+    return sorted(p.parent for p in Path(root).rglob("t.dat"))
+
+
+def _matrix(path: Path, rows: int) -> np.ndarray:
+    if not path.is_file():
+        raise LogError(f"{path}: missing file")
+    try:
+        m = np.loadtxt(path, ndmin=2)
+    except ValueError as exc:
+        raise LogError(f"{path}: not a numeric matrix ({exc})") from None
+    if m.shape[0] != rows:
+        raise LogError(f"{path}: expected {rows} row(s), found {m.shape[0]}")
+    if not np.all(np.isfinite(m)):
+        raise LogError(f"{path}: non-finite value")
+    return m.T  # samples along axis 0
+
+
+MIN_SAMPLES = 50  # fewer is not a run to identify, replay or time a loop by
+
+
+def read_run(folder: Path) -> RobotRun:
+    folder = Path(folder)
+    data = {stem: _matrix(folder / f"{stem}.dat", rows) for stem, rows in FILES.items()}
+    n = len(data["t"])
+    for stem, m in data.items():
+        if len(m) != n:
+            raise LogError(f"{folder / (stem + '.dat')}: {len(m)} samples, but t.dat has {n}")
+    return RobotRun(folder, data["t"][:, 0], data["x"], data["xd"], data["e"], data["q"], data["qp"])
+
+
+def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
+    """A logged run in either form: one of the authors' run folders (t.dat ...), or a neuralpd run
+    directory (its log.mcap: imported from their logs, or simulated, whose qdot is the command).
+    Checks what identification and replay need: the youBot's 8 joints, enough samples, increasing times."""
+    path = Path(path)
+    if (path / "t.dat").is_file():
+        run = read_run(path)
+        where = path / "t.dat"
+    elif (path / "log.mcap").is_file():
+        where = path / "log.mcap"
+        try:
+            trace = read_log(where)
+        except LogReadError as exc:
+            raise LogError(str(exc)) from None
+        x = trace.x_measured if trace.x_measured is not None else trace.x
+        run = RobotRun(path, trace.t, x, trace.x_ref, trace.x_ref - x, trace.q, trace.qdot)
+    elif path.exists():
+        raise LogError(f"{path}: neither a run folder of the authors' logs (t.dat ...) nor a run directory (log.mcap)")
+    else:
+        raise LogError(f"{path}: no such file or directory")
+    if run.q.shape[1] != 8:
+        raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
+    if len(run.t) < min_samples:
+        raise LogError(f"{where}: {len(run.t)} samples, too short (at least {min_samples})")
+    if np.any(np.diff(run.t) <= 0):
+        k = int(np.argmax(np.diff(run.t) <= 0))
+        raise LogError(f"{where}: times do not increase (sample {k + 1}: {run.t[k]:g} s, then {run.t[k + 1]:g} s)")
+    return run
