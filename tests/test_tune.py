@@ -78,7 +78,21 @@ def test_dask_engine(tmp_path):
 
 
 BAD = {
-    "low above high": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.8, high: 0.05}"), "low must be below high"),
+    "low above high": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.8, high: 0.05}"),
+                       "space.controller.ekf.eta: low (0.8) must be below high (0.05)"),
+    "log range from 0": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0, high: 0.8, log: true}"),
+                         "space.controller.ekf.eta: a log range needs low > 0"),
+    "NaN bound": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: .nan, high: 0.8}"),
+                  "space.controller.ekf.eta.low: Input should be a finite number"),
+    "infinite bound": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.05, high: .inf}"),
+                       "space.controller.ekf.eta.high: Input should be a finite number"),
+    "int range without an integer": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.05, high: 0.8, int: true}"),
+                                     "no integer lies in [0.05, 0.8]"),
+    "grid over a continuous range": (TUNE.replace("sampler: {kind: tpe, seed: 3}", "sampler: {kind: grid}"),
+                                     "needs a step (or int: true)"),
+    "no seeds": (TUNE.replace("seeds: 2", "seeds: 0"), "seeds: a count of seeds from 1 to 10000"),
+    "negative seeds": (TUNE.replace("seeds: 2", "seeds: -3"), "seeds: a count of seeds from 1 to 10000"),
+    "too many seeds": (TUNE.replace("seeds: 2", "seeds: 10001"), "seeds: a count of seeds from 1 to 10000"),
     "no metric": (TUNE.replace("mean(rms)", "mean(speed)"), "names no metric"),
     "key not in the spec": (TUNE.replace("controller.ekf.eta", "controller.ekf.zeta"), "controller.ekf.zeta: unknown key"),
     "unknown key": (TUNE + "colour: red\n", "colour: unknown key"),
@@ -95,4 +109,39 @@ def test_bad_tuning_files(tmp_path, case):
     assert result.exit_code == 2, result.output
     assert any(message in line for line in result.stderr.splitlines()), result.stderr
     assert all(line.startswith(f"{path}: ") for line in result.stderr.strip().splitlines())
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr  # one problem, one line
     assert not (tmp_path / "out").exists() and "Traceback" not in result.output
+
+
+def test_grid_sampler_visits_every_combination_once(tmp_path):
+    text = ("name: grid\nbase: base.yaml\nset: {duration: 0.2, controller.kind: pid}\nobjective: mean(rms)\n"
+            "space:\n  controller.kp: {choices: [1.0, 2.0]}\n  controller.kd: {low: 0.25, high: 0.75, step: 0.25}\n"
+            "sampler: {kind: grid}\n")
+    path = write(tmp_path, text)
+    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "6", "--workers", "1", "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(open(tmp_path / "out" / "trials.csv")))
+    visited = sorted((float(r["controller.kp"]), float(r["controller.kd"])) for r in rows)
+    assert visited == [(kp, kd) for kp in (1.0, 2.0) for kd in (0.25, 0.5, 0.75)]
+    assert all(r["state"] == "complete" for r in rows)
+
+
+def test_best_yaml_header_command_runs_for_a_one_seed_study(tmp_path):
+    from neuralpd.studies.tune import reproduce_command
+
+    assert reproduce_command(0, [0]) == "neuralpd run best.yaml"
+    assert reproduce_command(4, [4, 5, 6]) == "neuralpd run best.yaml --seeds 3"
+    assert reproduce_command(0, [3, 7]) == "neuralpd run best.yaml --seeds 3,7"
+    text = TUNE.replace("seeds: 2", "seeds: [5]").replace("pruner: {kind: median, every: 1.0}\n", "") + "set: {duration: 0.3}\n"
+    path = write(tmp_path, text)
+    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "2", "--workers", "1", "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    best = tmp_path / "out" / "best.yaml"
+    header = best.read_text().splitlines()[1]
+    assert "`neuralpd run best.yaml`" in header, header
+    claimed = float(best.read_text().split(" = ")[1].split(",")[0])
+    run = CliRunner().invoke(app, ["run", str(best), "--out", str(tmp_path / "again")])
+    assert run.exit_code == 0, run.output
+    from neuralpd.outputs.tables import read_summary
+
+    assert np.mean(read_summary(tmp_path / "again" / "summary.csv")["rms"]) == pytest.approx(claimed, rel=1e-6)

@@ -18,50 +18,27 @@ from typing import Annotated, Any
 
 import numpy as np
 import yaml
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from neuralpd import metrics
-from neuralpd.spec.load import SpecError, dump_spec, read_yaml, set_dotted, validate_spec
-from neuralpd.spec.types import Strict
+from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
+from neuralpd.studies.study_file import (NAME, StudyError, StudyFile, dotted_keys, load_study_file,
+                                         merge)
 
-NAME = r"^[A-Za-z0-9_.-]+$"
 RUN_METRICS = metrics.METRICS
 
 
-class SweepSpec(Strict):
+class SweepSpec(StudyFile):
     """A sweep file."""
-    name: str = Field(min_length=1, max_length=100, pattern=NAME)
-    base: str | dict = Field(description="a spec file (relative to the sweep file) or an inline mapping")
-    set: dict[str, Any] = Field(default_factory=dict, description="dotted keys set at every point")
-    seeds: int | list[int] = Field(1, description="a count (seed .. seed + n - 1 of each point) or a list")
     grid: dict[str, Annotated[list, Field(min_length=1)]] = Field(
         default_factory=dict, description="dotted key -> values; the points are their cartesian product")
     variants: dict[Annotated[str, Field(pattern=NAME)], dict] = Field(
         default_factory=dict, description="named alternatives merged into the base, crossed with the grid")
-    objective: str = Field("mean(rms)", description="what ranks the points: rms.e_y, mean(rms), max(mad), ...")
 
-    @field_validator("seeds")
+    @field_validator("grid")
     @classmethod
-    def _seeds(cls, v):
-        if isinstance(v, int) and not 1 <= v <= 100_000:
-            raise ValueError("a count of seeds from 1 to 100000")
-        if isinstance(v, list) and (not v or len(set(v)) != len(v) or min(v) < 0):
-            raise ValueError("a list of distinct seeds >= 0")
-        return v
-
-    @field_validator("grid", "set")
-    @classmethod
-    def _dotted(cls, v):
-        for key in v:
-            if not key or any(not part for part in key.split(".")):
-                raise ValueError(f"{key!r}: expected a dotted key such as controller.ekf.q")
-        return v
-
-    @field_validator("objective")
-    @classmethod
-    def _objective(cls, v):
-        metrics.parse_objective(v)
-        return v
+    def _grid_keys(cls, v):
+        return dotted_keys(v)
 
     @model_validator(mode="after")
     def _not_empty(self):
@@ -79,66 +56,8 @@ class Point:
     seeds: list[int]
 
 
-class SweepError(Exception):
-    """A sweep that cannot run; .lines holds one line per problem."""
-
-    def __init__(self, lines: list[str]):
-        super().__init__("\n".join(lines))
-        self.lines = lines
-
-
-def _message(err) -> str:
-    msg = err["msg"].removeprefix("Value error, ")
-    return "unknown key" if err["type"] == "extra_forbidden" else msg
-
-
-def load_study_file(path: Path, model, what: str):
-    """A sweep or tune file validated by `model`, the base spec's data and the folder its relative
-    paths start from; SweepError with one line per problem."""
-    path = Path(path)
-    try:
-        data = read_yaml(path.read_bytes().decode("utf-8"))
-    except OSError as exc:
-        raise SweepError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
-    except UnicodeDecodeError:
-        raise SweepError([f"{path}: not UTF-8 text"]) from None
-    except yaml.YAMLError as exc:
-        raise SweepError([f"{path}: yaml: {getattr(exc, 'problem', None) or exc}"]) from None
-    if not isinstance(data, dict):
-        raise SweepError([f"{path}: {what}: the top level must be a mapping of keys to values"])
-    try:
-        study = model.model_validate(data)
-    except ValidationError as exc:
-        raise SweepError([f"{path}: {'.'.join(map(str, e['loc'])) or what}: {_message(e)}"
-                          for e in exc.errors()]) from None
-    if isinstance(study.base, str):
-        base_path = (path.parent / study.base).resolve()
-        try:
-            base = read_yaml(base_path.read_bytes().decode("utf-8")) or {}
-        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-            raise SweepError([f"{path}: base: cannot read {base_path} ({getattr(exc, 'strerror', None) or exc})"]) from None
-        if not isinstance(base, dict):
-            raise SweepError([f"{path}: base: {base_path} is not a mapping of keys to values"])
-        return study, base, base_path.parent
-    return study, copy.deepcopy(study.base), path.parent
-
-
 def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
     return load_study_file(path, SweepSpec, "sweep")
-
-
-def _merge(base: dict, variant: dict) -> dict:
-    """variant merged into base key by key (mappings recursively, lists and values replaced whole); a
-    variant that sets controller.kind replaces the whole controller, since kinds share no keys."""
-    out = copy.deepcopy(base)
-    for key, value in variant.items():
-        if key == "controller" and isinstance(value, dict) and "kind" in value:
-            out[key] = copy.deepcopy(value)
-        elif isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
 
 
 def _mentions(data: dict, keys: list[str]) -> bool:
@@ -172,7 +91,7 @@ def _value_text(v) -> str:
 
 
 def expand(path: Path) -> tuple[SweepSpec, list[Point]]:
-    """Every point of the sweep file, validated; SweepError with one line per problem otherwise."""
+    """Every point of the sweep file, validated; StudyError with one line per problem otherwise."""
     sweep, base, base_dir = load_sweep(path)
     keys = list(sweep.grid)
     short = _short_names(keys)
@@ -189,7 +108,7 @@ def expand(path: Path) -> tuple[SweepSpec, list[Point]]:
                 problems.append(f"{path}: point {point_id}: two points have this id; give the grid distinct values")
                 continue
             seen.add(point_id)
-            data = _merge(base, overrides)
+            data = merge(base, overrides)
             try:
                 for key, value in [*sweep.set.items(), *values.items()]:
                     set_dotted(data, key.split("."), copy.deepcopy(value), key)
@@ -203,10 +122,10 @@ def expand(path: Path) -> tuple[SweepSpec, list[Point]]:
             except SpecError as exc:
                 problems += exc.lines
                 continue
-            seeds = list(range(spec.seed, spec.seed + sweep.seeds)) if isinstance(sweep.seeds, int) else list(sweep.seeds)
+            seeds = sweep.seeds_of(spec.seed)
             points.append(Point(point_id, variant, values, spec, seeds))
     if problems:
-        raise SweepError(problems)
+        raise StudyError(problems)
     return sweep, points
 
 
@@ -445,7 +364,7 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepRes
     out = sweep_out(sweep, out)
     todo, done, problems = plan(points, out)
     if problems:
-        raise SweepError(problems)
+        raise StudyError(problems)
     (out / "points").mkdir(parents=True, exist_ok=True)
     (out / ".sweep.yaml.partial").write_text(resolved(sweep, path))
     (out / ".sweep.yaml.partial").replace(out / "sweep.yaml")

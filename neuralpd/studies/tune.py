@@ -8,37 +8,65 @@ import copy
 import csv
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Union
+import math
+from typing import Annotated, ClassVar, Literal, Union
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
 from neuralpd import metrics
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.spec.types import Positive, Strict
-from neuralpd.studies.sweep import NAME, SweepError
-
-SEGMENT_STEPS_MIN = 1
+from neuralpd.studies.study_file import StudyError, StudyFile, dotted_keys, load_study_file, merge
 
 
 class Range(Strict):
-    low: float
-    high: float
+    """A range of numbers [low, high]: on a log scale, on a grid of `step`, or integers."""
+    low: float = Field(allow_inf_nan=False)
+    high: float = Field(allow_inf_nan=False)
     log: bool = False
-    step: float | None = Field(None, gt=0, description="a grid step inside [low, high]")
+    step: float | None = Field(None, gt=0, allow_inf_nan=False, description="a grid step inside [low, high]")
     int: bool = Field(False, description="integer values")
 
     @model_validator(mode="after")
     def _ordered(self):
         if self.low >= self.high:
-            raise ValueError("low must be below high")
+            raise ValueError(f"low ({self.low:g}) must be below high ({self.high:g})")
         if self.log and self.low <= 0:
-            raise ValueError("a log range needs low > 0")
+            raise ValueError(f"a log range needs low > 0 (low is {self.low:g})")
+        if self.int and math.ceil(self.low) > math.floor(self.high):
+            raise ValueError(f"int: true, but no integer lies in [{self.low:g}, {self.high:g}]")
+        if self.log and self.step is not None:
+            raise ValueError("a range is on a log scale or on a grid of step, not both")
         return self
+
+    @property
+    def int_bounds(self) -> tuple[int, int]:
+        """The integers' range: the smallest and largest integers inside [low, high]."""
+        return math.ceil(self.low), math.floor(self.high)
+
+    def grid(self) -> list:
+        """The values a grid sampler visits: every step (or integer) from low to high."""
+        if self.int:
+            lo, hi = self.int_bounds
+            return list(range(lo, hi + 1, int(self.step or 1)))
+        if self.step is None:
+            raise ValueError("a grid sampler needs a step (or int: true) on every range")
+        n = int(math.floor((self.high - self.low) / self.step + 1e-9))
+        return [self.low + i * self.step for i in range(n + 1)]
 
 
 class Choices(Strict):
+    """A finite set of values (numbers, strings, lists)."""
     choices: list = Field(min_length=1)
+
+
+def _space_kind(v) -> str:
+    return "choices" if isinstance(v, dict) and "choices" in v else "range"
+
+
+SpaceEntry = Annotated[Union[Annotated[Range, Tag("range")], Annotated[Choices, Tag("choices")]],
+                       Discriminator(_space_kind)]
 
 
 class Sampler(Strict):
@@ -53,37 +81,49 @@ class Pruner(Strict):
     percentile: float = Field(50.0, gt=0, lt=100)
 
 
-class TuneSpec(Strict):
-    name: str = Field(min_length=1, max_length=100, pattern=NAME)
-    base: str | dict
-    set: dict[str, Any] = Field(default_factory=dict)
-    seeds: int | list[int] = 1
-    objective: str = "mean(rms)"
-    space: dict[str, Union[Range, Choices]] = Field(min_length=1)
+class TuneSpec(StudyFile):
+    """A tune file."""
+    space: dict[str, SpaceEntry] = Field(min_length=1, description="dotted key -> a range or choices")
     sampler: Sampler = Sampler()
     pruner: Pruner | None = None
+    MAX_GRID: ClassVar[int] = 1_000_000
 
-    @field_validator("objective")
+    @field_validator("space")
     @classmethod
-    def _objective(cls, v):
-        metrics.parse_objective(v)
-        return v
+    def _space_keys(cls, v):
+        return dotted_keys(v)
+
+    @model_validator(mode="after")
+    def _grid(self):
+        if self.sampler.kind == "grid":
+            sizes = 1
+            for key, entry in self.space.items():
+                if isinstance(entry, Range) and not entry.int and entry.step is None:
+                    raise ValueError(f"sampler: grid visits every value: space.{key} needs a step (or int: true)")
+                sizes *= len(entry.choices if isinstance(entry, Choices) else entry.grid())
+            if sizes > self.MAX_GRID:
+                raise ValueError(f"sampler: grid: {sizes} combinations, more than {self.MAX_GRID}")
+        return self
+
+    @property
+    def grid_size(self) -> int:
+        return math.prod(len(v) for v in self.grid_space().values())
+
+    def grid_space(self) -> dict[str, list]:
+        """GridSampler's search space: every key's values."""
+        return {k: e.choices if isinstance(e, Choices) else e.grid() for k, e in self.space.items()}
 
 
 def load_tune(path: Path) -> tuple[TuneSpec, dict, Path]:
-    from neuralpd.studies.sweep import load_study_file
-
     return load_study_file(path, TuneSpec, "tune")
 
 
 def build_spec(tune: TuneSpec, base: dict, base_dir: Path, params: dict, source: str):
     """The spec of one set of parameters (the sweep's order: base, set, then the parameters)."""
-    from neuralpd.studies.sweep import _merge
-
     data = copy.deepcopy(base)
     kind = params.get("controller.kind")
     if kind is not None and kind != data.get("controller", {}).get("kind"):
-        data = _merge(data, {"controller": {"kind": kind}})
+        data = merge(data, {"controller": {"kind": kind}})
     for key, value in [*tune.set.items(), *((k, v) for k, v in params.items() if k != "controller.kind")]:
         set_dotted(data, key.split("."), value, key)
     data.setdefault("output", {})["mcap"] = False
@@ -103,8 +143,7 @@ def corners(tune: TuneSpec) -> list[dict]:
             params = dict(zip(choice_keys, combo))
             for k in range_keys:
                 d = tune.space[k]
-                v = getattr(d, end)
-                params[k] = int(v) if d.int else v
+                params[k] = d.int_bounds[end == "high"] if d.int else getattr(d, end)
             out.append(params)
     return out
 
@@ -115,7 +154,8 @@ def suggest(trial, tune: TuneSpec) -> dict:
         if isinstance(d, Choices):
             params[key] = trial.suggest_categorical(key, d.choices)
         elif d.int:
-            params[key] = trial.suggest_int(key, int(d.low), int(d.high), log=d.log, step=int(d.step or 1))
+            low, high = d.int_bounds
+            params[key] = trial.suggest_int(key, low, high, log=d.log, step=int(d.step or 1))
         else:
             params[key] = trial.suggest_float(key, d.low, d.high, log=d.log, step=d.step)
     return params
@@ -198,14 +238,16 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
     from neuralpd.outputs import run_dir
 
     tune, base, base_dir = load_tune(path)
-    problems = []
+    problems = {}  # one line per distinct problem, naming the first corner of the space that shows it
     for params in corners(tune):
+        source = f"{path}: space at {params}"
         try:
-            build_spec(tune, base, base_dir, params, f"{path}: space at {params}")
+            build_spec(tune, base, base_dir, params, source)
         except (SpecError, ValueError) as exc:
-            problems += exc.lines if isinstance(exc, SpecError) else [f"{path}: space: {exc}"]
+            for line in exc.lines if isinstance(exc, SpecError) else [f"{source}: {exc}"]:
+                problems.setdefault(line.removeprefix(source), line)
     if problems:
-        raise SweepError(sorted(set(problems)))
+        raise StudyError(list(problems.values()))
     if out is None:
         out = run_dir.default_run_dir(Path("runs"), tune.name)
     else:
@@ -213,9 +255,11 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     url = f"sqlite:///{(out / 'study.db').resolve()}"
-    sampler = {"tpe": optuna.samplers.TPESampler, "random": optuna.samplers.RandomSampler,
-               "cmaes": optuna.samplers.CmaEsSampler}.get(tune.sampler.kind, optuna.samplers.TPESampler)(
-        seed=tune.sampler.seed)
+    if tune.sampler.kind == "grid":  # every combination once; grid_space() was checked at loading
+        sampler = grid_sampler(tune.grid_space(), tune.sampler.seed)
+    else:
+        sampler = {"tpe": optuna.samplers.TPESampler, "random": optuna.samplers.RandomSampler,
+                   "cmaes": optuna.samplers.CmaEsSampler}[tune.sampler.kind](seed=tune.sampler.seed)
     pruner = optuna.pruners.NopPruner()
     if tune.pruner is not None and tune.pruner.kind != "none":
         pruner = (optuna.pruners.MedianPruner(n_warmup_steps=tune.pruner.warmup) if tune.pruner.kind == "median" else
@@ -223,10 +267,15 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(study_name=tune.name, storage=_storage(url), sampler=sampler, pruner=pruner,
                                 direction="minimize", load_if_exists=True)
-    seeds_of = lambda spec: list(range(spec.seed, spec.seed + tune.seeds)) if isinstance(tune.seeds, int) else list(tune.seeds)
     already = len([t for t in study.trials if t.state.is_finished()])
     for stale in [t for t in study.trials if t.state == optuna.trial.TrialState.RUNNING]:
         study.tell(stale.number, state=optuna.trial.TrialState.FAIL)  # a run stopped before it finished
+    if tune.sampler.kind == "grid":  # a grid is done when every combination has been visited once
+        left = tune.grid_size - len(study.trials)
+        if left < trials:
+            echo(f"{tune.name}: the grid has {tune.grid_size} combinations, {max(left, 0)} not yet visited; "
+                 f"running those")
+            trials = max(left, 0)
     echo(f"{tune.name}: {already} trials already in {out / 'study.db'}, {trials} to run")
     done = 0
     try:
@@ -236,9 +285,9 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
                 trial = study.ask()
                 params = suggest(trial, tune)
                 spec = build_spec(tune, base, base_dir, params, f"{path}: trial {trial.number}")
-                every = (max(SEGMENT_STEPS_MIN, int(round(tune.pruner.every / spec.nominal_dt)))
+                every = (max(1, int(round(tune.pruner.every / spec.nominal_dt)))
                          if tune.pruner is not None and tune.pruner.kind != "none" else None)
-                specs = tuple(spec.model_copy(update={"seed": s}) for s in seeds_of(spec))
+                specs = tuple(spec.model_copy(update={"seed": s}) for s in tune.seeds_of(spec.seed))
                 batch.append((trial, TrialTask(url, tune.name, trial._trial_id, specs, tune.objective, every)))
             results = {}
             engine.run(run_trial, [task for _, task in batch], lambda task, result: results.__setitem__(task.trial_id, result))
@@ -265,6 +314,18 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
                       _best_value(study))
 
 
+def grid_sampler(space: dict[str, list], seed: int):
+    """Optuna's GridSampler over `space`, without its study.stop() once every combination is visited:
+    that works inside study.optimize only, and run_tune asks for no more trials than the grid has."""
+    import optuna
+
+    class GridSampler(optuna.samplers.GridSampler):
+        def after_trial(self, study, trial, state, values):
+            pass
+
+    return GridSampler(space, seed=seed)
+
+
 def _best_value(study):
     try:
         return study.best_value
@@ -275,6 +336,15 @@ def _best_value(study):
 def _best_text(study) -> str:
     v = _best_value(study)
     return "none yet" if v is None else f"{v:.4e} ({study.best_trial.params})"
+
+
+def reproduce_command(spec_seed: int, seeds: list[int]) -> str:
+    """The `neuralpd run` line that runs best.yaml on exactly these seeds (its spec has seed spec_seed)."""
+    if seeds == [spec_seed]:
+        return "neuralpd run best.yaml"
+    if seeds == list(range(spec_seed, spec_seed + len(seeds))):
+        return f"neuralpd run best.yaml --seeds {len(seeds)}"
+    return f"neuralpd run best.yaml --seeds {','.join(map(str, seeds))}"
 
 
 def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path) -> None:
@@ -310,11 +380,13 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path) -> Non
     paths = []
     if best is not None:
         spec = build_spec(tune, base, base_dir, study.best_trial.params, f"{path}: best")
-        seeds = list(range(spec.seed, spec.seed + tune.seeds)) if isinstance(tune.seeds, int) else list(tune.seeds)
+        seeds = tune.seeds_of(spec.seed)
         spec = spec.model_copy(update={"output": spec.output.model_copy(update={"mcap": True})})
+        if len(seeds) == 1:  # the spec's own seed is the study's one seed
+            spec = spec.model_copy(update={"seed": seeds[0]})
         (out / "best.yaml").write_text(
             f"# The best of {len(study.trials)} trials of {tune.name}: {tune.objective} = {best:.6e}, the mean over\n"
-            f"# seeds {seeds}: neuralpd run best.yaml --seeds {','.join(map(str, seeds))} reproduces it.\n"
+            f"# seeds {seeds}: `{reproduce_command(spec.seed, seeds)}` reproduces it.\n"
             + dump_spec(spec))
         complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
         with plt.rc_context(figures.STYLE):
@@ -327,17 +399,15 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path) -> Non
                 except (ValueError, RuntimeError):  # importances need variation in the parameters
                     pass
     states = {s.name.lower(): sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(tune.name)}</title><style>"
-             "body{font-family:sans-serif;max-width:1100px;margin:2em auto}table{border-collapse:collapse}"
-             "td,th{border:1px solid #ccc;padding:3px 7px}svg{max-width:100%;height:auto}</style></head><body>",
-             f"<h1>Tuning {html.escape(tune.name)}</h1><p>Objective <code>{html.escape(tune.objective)}</code> "
+    parts = [f"<p>Objective <code>{html.escape(tune.objective)}</code> "
              f"(minimised), {len(study.trials)} trials: " + ", ".join(f"{n} {s}" for s, n in states.items() if n) + ".</p>"]
     if best is not None:
         parts.append(f"<p>Best: trial {study.best_trial.number}, {best:.4e}, with "
                      + ", ".join(f"<code>{html.escape(k)}</code> = {html.escape(repr(v))}"
                                  for k, v in study.best_trial.params.items()) + ". <code>best.yaml</code> holds it.</p>")
-    for svg in [p for p in paths if p.suffix == ".svg"]:
-        text = svg.read_text()
-        parts.append(f"<figure>{text[text.index('<svg'):]}</figure>")
-    parts.append("</body></html>")
-    (out / "report.html").write_text("\n".join(parts) + "\n")
+    from neuralpd.outputs import html_page
+
+    captions = {"history": "The objective of every trial in order, and the best so far.",
+                "importances": "How much each tuned key explains of the objective's variation (Optuna's fANOVA)."}
+    shown = [html_page.figure(p, captions.get(p.stem, p.stem)) for p in paths if p.suffix == ".svg"]
+    (out / "report.html").write_text(html_page.page(tune.name, "\n".join(parts), shown, heading=f"Tuning {tune.name}"))
