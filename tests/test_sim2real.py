@@ -238,7 +238,9 @@ def _copy_run(src, dst):
     ("text", r"q\.dat: not a numeric matrix"),
     ("rows", r"q\.dat: expected 8 row\(s\), found 7"),
     ("short", r"t\.dat: 20 samples, too short \(at least 50\)"),
-    ("times", r"t\.dat: times do not increase"),
+    ("times", r"t\.dat: times repeat \(sample 30"),
+    ("backwards", r"t\.dat: times go backwards \(sample 30"),
+    ("one sample", r"t\.dat: 1 samples, too short \(at least 50\)"),
 ])
 def test_bad_logs_are_refused(rose_log, tmp_path, damage, message):
     """identify and replay on a damaged run folder: one line naming the file, exit 2, nothing written."""
@@ -250,15 +252,16 @@ def test_bad_logs_are_refused(rose_log, tmp_path, damage, message):
     elif damage == "rows":
         lines = (bad / "q.dat").read_text().splitlines()
         (bad / "q.dat").write_text("\n".join(lines[:7]) + "\n")
-    elif damage == "short":
+    elif damage in ("short", "one sample"):
         for stem in FILES:
-            m = np.loadtxt(bad / f"{stem}.dat", ndmin=2)[:, :20]
+            m = np.loadtxt(bad / f"{stem}.dat", ndmin=2)[:, :20 if damage == "short" else 1]
             np.savetxt(bad / f"{stem}.dat", m, fmt="%.14e")
-    elif damage == "times":
+    elif damage in ("times", "backwards"):
         t = np.loadtxt(bad / "t.dat", ndmin=2)
-        t[0, 30] = t[0, 29]
+        t[0, 30] = t[0, 29] if damage == "times" else t[0, 29] - 0.01
         np.savetxt(bad / "t.dat", t, fmt="%.14e")
-    for command in (["identify", str(bad)], ["replay", str(bad)]):
+    for command in (["identify", str(bad)], ["replay", str(bad)], ["import-logs", str(bad)],
+                    ["import-logs", str(tmp_path / "logs")]):
         done = neuralpd(*command, "--out", str(tmp_path / "out"), cwd=tmp_path)
         assert done.returncode == 2, done.stderr
         lines = done.stderr.strip().splitlines()

@@ -80,11 +80,18 @@ def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
         raise LogError(f"{path}: neither a run folder of the authors' logs (t.dat ...) nor a run directory (log.mcap)")
     else:
         raise LogError(f"{path}: no such file or directory")
+    return check_run(run, where, min_samples)
+
+
+def check_run(run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
+    """What importing, identification and replay need of a logged run: the youBot's 8 joints, enough
+    samples, strictly increasing times; LogError naming `where` otherwise."""
     if run.q.shape[1] != 8:
         raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
     if len(run.t) < min_samples:
         raise LogError(f"{where}: {len(run.t)} samples, too short (at least {min_samples})")
     if np.any(np.diff(run.t) <= 0):
         k = int(np.argmax(np.diff(run.t) <= 0))
-        raise LogError(f"{where}: times do not increase (sample {k + 1}: {run.t[k]:g} s, then {run.t[k + 1]:g} s)")
+        what = "repeat" if run.t[k + 1] == run.t[k] else "go backwards"
+        raise LogError(f"{where}: times {what} (sample {k + 1}: {run.t[k]:g} s, then {run.t[k + 1]:g} s)")
     return run

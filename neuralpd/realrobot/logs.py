@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd.logs.robot_runs import (FILES, MIN_SAMPLES, LogError, RobotRun, read_logged,  # noqa: F401
-                                     read_run, run_folders)
+from neuralpd.logs.robot_runs import (FILES, MIN_SAMPLES, LogError, RobotRun, check_run,  # noqa: F401
+                                     read_logged, read_run, run_folders)
 
 DEFAULT_LOGS = Path(__file__).resolve().parent.parent.parent.parent / "shared" / "data" / "youbot-experiments"
 
@@ -143,7 +143,7 @@ def import_logs(path: Path, out: Path | None = None) -> list[Path]:
     folders = [path] if (path / "t.dat").exists() else run_folders(path)
     if not folders:
         raise LogError(f"{path}: no run folders (folders holding t.dat) below it")
-    runs = [read_run(f) for f in folders]
+    runs = [check_run(read_run(f), f / "t.dat") for f in folders]  # as identify and replay check them
     single = folders == [path]
     final = Path(out) if out is not None else Path("runs") / (f"imported-{run_name(path)}" if single else "youbot-logs")
     with run_dir.staged_dir(final) as staging:
