@@ -376,6 +376,20 @@ def paper(
     typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
 
 
+MAX_WORKERS = 512  # processes of one study: more than a node has cores, fewer than would exhaust it
+
+
+def _worker_count(workers: Optional[int]) -> int:
+    """--workers, checked (one line of our own, not the option parser's box), or every core."""
+    import os
+
+    if workers is None:
+        return len(os.sched_getaffinity(0))
+    if not 1 <= workers <= MAX_WORKERS:
+        _fail([f"--workers {workers}: give a number of processes from 1 to {MAX_WORKERS}"])
+    return workers
+
+
 class Engine(str, Enum):
     local = "local"
     dask = "dask"
@@ -404,17 +418,17 @@ def sweep(
     engine: Annotated[Engine, typer.Option("--engine", help="local: a process pool here; dask: dask.distributed")] = Engine.local,
     scheduler: Annotated[Optional[str], typer.Option(
         "--scheduler", help="with --engine dask: an existing scheduler, tcp://HOST:8786 (default: a LocalCluster)")] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="processes (default: every core)")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", help=f"processes, 1 to {MAX_WORKERS} (default: every core)",
+                                                   show_default=False)] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="say what would run and about how long; write nothing")] = False,
 ):
     """Run a grid of specs over seeds, resumably: points/<point>/seed-N run directories, runs.csv,
     points.csv and report.html."""
-    import os
     import sys
 
     from neuralpd.studies.sweep import dry_run as show_plan, run_sweep
 
-    count = workers or len(os.sched_getaffinity(0))
+    count = _worker_count(workers)
     if dry_run:
         with refused():
             show_plan(sweep_file, count, typer.echo)
@@ -434,17 +448,16 @@ def tune(
         "--out", help="study directory (with study.db); default runs/<UTC time>-<name>-<4 hex>")] = None,
     engine: Annotated[Engine, typer.Option("--engine", help="local or dask")] = Engine.local,
     scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="with --engine dask: tcp://HOST:8786")] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", min=1, help="trials at once (default: every core)")] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", help=f"trials at once, 1 to {MAX_WORKERS} (default: every "
+                                                                    "core)", show_default=False)] = None,
     resume: Annotated[bool, typer.Option("--resume", help="continue the study in --out (the same as giving it again)")] = False,
 ):
     """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
-    import os
-
     from neuralpd.studies.tune import run_tune
 
     if resume and out is None:
         _fail(["--resume needs --out DIR, the study to continue"])
-    count = workers or len(os.sched_getaffinity(0))
+    count = _worker_count(workers)
     result = _on_engine(engine, scheduler, count, lambda runner: run_tune(
         tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count))
     best = "none" if result.best_value is None else f"{result.best_value:.4e}"

@@ -161,6 +161,12 @@ BAD = {
                               "point mnpd-q0.01-alpha1: controller.alpha: unknown key"),
     "missing base": (SWEEP.replace("base.yaml", "nowhere.yaml"), "base: cannot read"),
     "objective without a metric": (SWEEP + "objective: mean(speed)\n", "names no metric"),
+    "variant named ..": (SWEEP.replace("  snpd: {}", "  ..: {}"), "variants: '..': a variant's name becomes a folder"),
+    "variant named .": (SWEEP.replace("  snpd: {}", "  '.': {}"), "variants: '.': a variant's name becomes a folder"),
+    "variant with a separator": (SWEEP.replace("  snpd: {}", "  a/b: {}"), "variants: 'a/b': a variant's name"),
+    "no seeds": (SWEEP.replace("seeds: 2", "seeds: 0"), "seeds: a count of seeds from 1 to 10000"),
+    "too many seeds": (SWEEP.replace("seeds: 2", "seeds: [" + ", ".join(map(str, range(10001))) + "]"),
+                       "seeds: a list of 1 to 10000 distinct seeds"),
 }
 
 
@@ -174,6 +180,16 @@ def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, case):
     assert lines and all(line.startswith(f"{sweep}: ") for line in lines), lines
     assert any(message in line for line in lines), lines
     assert not (tmp_path / "o").exists() and "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("workers", ["0", "-2", "100000"])
+def test_worker_counts_out_of_range_are_one_line(tmp_path, workers):
+    sweep = write(tmp_path)
+    for command in (["sweep", str(sweep)], ["tune", str(sweep)]):
+        result = CliRunner().invoke(app, [*command, "--workers", workers, "--out", str(tmp_path / "o")])
+        assert result.exit_code == 2, result.output
+        assert result.stderr.strip().splitlines() == [f"--workers {workers}: give a number of processes from 1 to 512"]
+        assert not (tmp_path / "o").exists()
 
 
 def test_unreachable_scheduler(tmp_path):

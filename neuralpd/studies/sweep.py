@@ -32,13 +32,22 @@ class SweepSpec(StudyFile):
     """A sweep file."""
     grid: dict[str, Annotated[list, Field(min_length=1)]] = Field(
         default_factory=dict, description="dotted key -> values; the points are their cartesian product")
-    variants: dict[Annotated[str, Field(pattern=NAME)], dict] = Field(
+    variants: dict[str, dict] = Field(
         default_factory=dict, description="named alternatives merged into the base, crossed with the grid")
 
     @field_validator("grid")
     @classmethod
     def _grid_keys(cls, v):
         return dotted_keys(v)
+
+    @field_validator("variants")
+    @classmethod
+    def _variant_names(cls, v):
+        for name in v:  # a variant names a folder under points/: nothing that leaves it
+            if not re.fullmatch(NAME, name):
+                raise ValueError(f"{name!r}: a variant's name becomes a folder name: letters, digits, _, - and . "
+                                 "(not starting with .), no separator")
+        return v
 
     @model_validator(mode="after")
     def _not_empty(self):
