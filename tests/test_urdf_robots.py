@@ -117,6 +117,17 @@ def test_bad_urdf_robots(case):
     assert any(message in line for line in err.value.lines), err.value.lines
 
 
+def test_a_urdf_with_nothing_to_move_is_refused(tmp_path):
+    urdf = tmp_path / "statue.urdf"
+    urdf.write_text('<robot name="statue"><link name="base"/><link name="tip"/>'
+                    '<joint name="weld" type="fixed"><parent link="base"/><child link="tip"/></joint></robot>')
+    with pytest.raises(SpecError) as err:
+        spec({"model": "urdf", "path": str(urdf), "base": "fixed"})
+    assert any("no movable (revolute or prismatic) joint, and base: fixed" in line for line in err.value.lines)
+    assert len(err.value.lines) == 1, err.value.lines
+    assert spec({"model": "urdf", "path": str(urdf), "base": "holonomic"}).robot.info().n_joints == 3  # the base moves
+
+
 def test_urdf_errors_that_need_the_whole_spec(tmp_path):
     with pytest.raises(SpecError, match="backend: analytic is the youBot's closed form"):
         spec(URDF_YOUBOT, backend="analytic")

@@ -88,6 +88,9 @@ class Spec(Strict):
         if model.nq != model.nv:
             raise ValueError(f"{self._file}: continuous, planar or floating joints are not supported (nq {model.nq} "
                              f"!= nv {model.nv}); use revolute or prismatic joints")
+        if model.nv == 0:  # nothing moves the end effector: every "run" would only measure the reference
+            raise ValueError(f"{self._file}: no movable (revolute or prismatic) joint, and base: {self.base}; "
+                             "nothing can move the end effector")
         if self.end_effector is None:
             if len(ends) != 1:
                 raise ValueError(f"{self._file} has several tips ({', '.join(ends)}): set robot.end_effector")
