@@ -6,7 +6,8 @@ runtime_checkable protocols test that the members exist; `missing` also tells wh
 the one-line error.
 """
 
-from typing import Any, Callable, ClassVar, Protocol, runtime_checkable
+import collections.abc
+from typing import Any, Callable, Protocol, get_origin, runtime_checkable
 
 import numpy as np
 
@@ -56,25 +57,26 @@ class TrajectoryPlugin(Protocol):
 
 def members(protocol: type) -> list[str]:
     """The names a protocol asks for (its annotations and its methods)."""
-    names = [n for n in getattr(protocol, "__annotations__", {}) if getattr(protocol, "__annotations__")[n] is not ClassVar]
+    names = list(getattr(protocol, "__annotations__", {}))
     names += [n for n, v in vars(protocol).items() if callable(v) and not n.startswith("_")]
     return list(dict.fromkeys(names))
 
 
+def _called(protocol: type, name: str) -> bool:
+    """Whether the protocol calls the member: a method, or an attribute annotated Callable."""
+    annotation = getattr(protocol, "__annotations__", {}).get(name)
+    return name in vars(protocol) or get_origin(annotation) is collections.abc.Callable
+
+
 def missing(obj, protocol: type) -> list[str]:
     """The members of `protocol` that obj lacks (or has but cannot call, where the protocol calls them)."""
-    out = []
-    for name in members(protocol):
-        value = getattr(obj, name, None)
-        wants_callable = name in vars(protocol) or "Callable" in str(protocol.__annotations__.get(name, ""))
-        if value is None or (wants_callable and not callable(value)):
-            out.append(name)
-    return out
+    return [name for name in members(protocol)
+            if getattr(obj, name, None) is None or (_called(protocol, name) and not callable(getattr(obj, name)))]
 
 
 def check_kinds(modules, protocol: type) -> None:
     """Every module of a registry against its contract: TypeError naming what is missing where."""
     for module in modules:
         lacking = missing(module, protocol)
-        if lacking or not isinstance(module, protocol):
+        if lacking:
             raise TypeError(f"{module.__name__} is not a {protocol.__name__}: it lacks {', '.join(lacking)}")
