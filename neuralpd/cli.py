@@ -12,7 +12,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from neuralpd.errors import FieldError, NeuralpdError
+from neuralpd.errors import FieldError, NeuralpdError, one_line
 from neuralpd.spec.load import dump_spec, load_spec
 
 EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
@@ -43,7 +43,7 @@ SetOpt = Annotated[Optional[list[str]], typer.Option(
 
 def _fail(lines: list[str], code: int = EXIT_BAD_INPUT):
     for line in lines:
-        typer.echo(line, err=True)
+        typer.echo(one_line(line), err=True)
     raise typer.Exit(code)
 
 
@@ -149,14 +149,22 @@ def validate(
     config: ConfigArg,
     set_: SetOpt = None,
     resolved: Annotated[bool, typer.Option("--resolved", help="print the resolved spec")] = False,
+    no_plugins: Annotated[bool, typer.Option(
+        "--no-plugins", help="import no code the spec names: python and installed kinds are checked by name only "
+                             "(a spec may name any Python code; this checks one you do not trust yet)")] = False,
 ):
     """Check a spec; exit 0 if it is valid, 2 with one line per problem if not."""
-    from neuralpd.experiment import preflight
+    from contextlib import nullcontext
 
-    spec = _load(config, set_)
-    with refused(config):
-        preflight(spec)
-    typer.echo(dump_spec(spec) if resolved else f"{config}: ok ({_size_line(spec)})")
+    from neuralpd.experiment import preflight
+    from neuralpd.plugins import not_imported
+
+    with not_imported() if no_plugins else nullcontext():
+        spec = _load(config, set_)
+        with refused(config):
+            preflight(spec)
+    note = "; plugins not imported" if no_plugins else ""
+    typer.echo(dump_spec(spec) if resolved else f"{config}: ok ({_size_line(spec)}{note})")
 
 
 @app.command()

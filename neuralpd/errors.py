@@ -7,11 +7,17 @@ and their lines are `field: message`; the caller that knows the spec's file puts
 """
 
 
+def one_line(text: str) -> str:
+    """A message on one line: the lines of a multi-line one (a plugin's exception, say) joined by '; '."""
+    parts = [part.strip() for part in str(text).splitlines() if part.strip()]
+    return "; ".join(parts)
+
+
 class NeuralpdError(Exception):
     """A problem in the user's input or files: `lines`, one per problem."""
 
     def __init__(self, lines: str | list[str] = ()):
-        self.lines = [lines] if isinstance(lines, str) else list(lines)
+        self.lines = [one_line(line) for line in ([lines] if isinstance(lines, str) else lines)]
         super().__init__("; ".join(self.lines))
 
     def __str__(self) -> str:
@@ -22,5 +28,5 @@ class FieldError(NeuralpdError):
     """Problems with named fields of a spec: `fields` holds (field, message) pairs."""
 
     def __init__(self, fields: list[tuple[str, str]]):
-        self.fields = list(fields)
+        self.fields = [(f, one_line(m)) for f, m in fields]
         super().__init__([f"{f}: {m}" if f else m for f, m in self.fields])

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import interrupts, record, seeding, trajectories
+from neuralpd import interrupts, plugins, record, seeding, trajectories
 from neuralpd.errors import FieldError
 from neuralpd.controllers.instances import PluginStepError, instantiate
 from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
@@ -126,7 +126,7 @@ def preflight(spec: Spec) -> None:
     build_robot(spec.robot)
     if spec.controller.kind in BUILTIN_CONTROLLERS:
         initial_weights(spec.controller, seeding.stream(spec.seed, "controller.init"))
-    else:
+    elif plugins.importing():
         _probe_plugin(spec)
 
 
@@ -193,13 +193,13 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
         try:
             x_ref = trajectories.reference(t, spec.trajectory)
             failure = None
-        except PluginError as exc:  # a plugin trajectory that fails part-way: the run stops here
-            x_ref, failure = np.zeros((0, 3)), str(exc)
+        except PluginError as exc:  # a plugin trajectory that fails part-way: the run stops there
+            x_ref, failure = getattr(exc, "finite", np.zeros((0, 3))), str(exc)
         rows = loop.allocate_rows(len(x_ref), info.n_joints, nw)
         start = time.perf_counter()
         dts = timing.step_lengths(spec.timing, spec.dt, k_first, len(x_ref))
         done, reason, message = block(x_ref, dts, k_first, exp.plant.block(len(x_ref)), rows)
-        if failure:
+        if failure and reason == loop.OK:  # the rows before the failure ran; a divergence among them comes first
             reason, message = loop.FAILED, failure
         wall = time.perf_counter() - start
         data = {"t": t[:done], "x_ref": x_ref[:done]}

@@ -6,18 +6,36 @@ pydantic model that validates its parameters like a built-in's fields. Everythin
 here is a PluginError with a one-line message, never a traceback.
 """
 
+import contextvars
 import importlib
 import sys
+from contextlib import contextmanager
 from functools import lru_cache
 from importlib import metadata
 from typing import ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, create_model
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, create_model, field_validator
 
 from neuralpd.errors import FieldError
 from neuralpd.spec.types import Strict
 
 GROUPS = {"controller": "neuralpd.controllers", "trajectory": "neuralpd.trajectories"}
+_importing = contextvars.ContextVar("neuralpd_plugins_importing", default=True)
+
+
+@contextmanager
+def not_imported():
+    """Inside, specs are checked without importing the code they name (`validate --no-plugins`): a
+    plugin kind's entry is checked for its form only, its class and parameters not at all."""
+    token = _importing.set(False)
+    try:
+        yield
+    finally:
+        _importing.reset(token)
+
+
+def importing() -> bool:
+    return _importing.get()
 
 
 class PluginError(FieldError, ValueError):
@@ -31,6 +49,13 @@ def installed(group: str) -> dict[str, str]:
     return {ep.name: ep.value for ep in metadata.entry_points(group=group)}
 
 
+def raised(exc: BaseException) -> str:
+    """What user code raised, in words: a sys.exit() says so (its exit code alone means nothing here)."""
+    if isinstance(exc, SystemExit):
+        return f"called sys.exit({exc.code!r})"
+    return f"raised {type(exc).__name__}: {exc}"
+
+
 def load_entry(entry: str, field: str = "entry"):
     """The object named by "package.module:Name"."""
     module_name, sep, attr = entry.partition(":")
@@ -38,8 +63,8 @@ def load_entry(entry: str, field: str = "entry"):
         raise PluginError([(field, f"{entry!r}: expected package.module:Name")])
     try:
         module = importlib.import_module(module_name)
-    except Exception as exc:  # ImportError, or the module's own error at import
-        raise PluginError([(field, f"cannot import {module_name}: {type(exc).__name__}: {exc}")]) from None
+    except (Exception, SystemExit) as exc:  # ImportError, the module's own error, or its sys.exit()
+        raise PluginError([(field, f"cannot import {module_name}: {raised(exc).removeprefix('raised ')}")]) from None
     obj = module
     for part in attr.split("."):
         if not hasattr(obj, part):
@@ -98,6 +123,14 @@ class PythonKind(Strict):
     params: dict = Field(default_factory=dict, description="its parameters (validated by its Params model)")
     _cls: type | None = PrivateAttr(None)
     _params: object = PrivateAttr(None)
+
+    @field_validator("entry")
+    @classmethod
+    def _entry_form(cls, v: str) -> str:  # checked without importing (validate --no-plugins relies on it)
+        module_name, sep, attr = v.partition(":")
+        if not sep or not module_name or not attr:
+            raise ValueError(f"{v!r}: expected package.module:Name")
+        return v
 
     def check_class(self, cls, field: str) -> None:  # each part checks its contract
         raise NotImplementedError

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 import yaml
 from mcap.reader import make_reader
 from typer.testing import CliRunner
@@ -171,3 +172,41 @@ def test_scene_shows_the_robot_and_its_paths(tmp_path):
     drawn = [k for k, _ in segments]
     np.testing.assert_allclose([[p[-1][a] for a in "xyz"] for _, p in segments], log["x"][drawn], atol=0)
     assert all(a[-1] == b[0] for (_, a), (_, b) in zip(segments, segments[1:]))  # one continuous path
+
+
+def chain_urdf(n: int) -> str:
+    """A chain of n revolute joints (axes z, y, x in turn) ending in a tool link."""
+    links, joints, parent = ['<link name="base_link"/>'], [], "base_link"
+    inertial = ('<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+                '</inertial>')
+    for i in range(n):
+        links.append(f'<link name="l{i}">{inertial}</link>')
+        joints.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>'
+                      f'<origin xyz="0 0 {0.6 / n:.5f}"/><axis xyz="{["0 0 1", "0 1 0", "1 0 0"][i % 3]}"/>'
+                      '<limit lower="-3" upper="3" velocity="2" effort="1"/></joint>')
+        parent = f"l{i}"
+    links.append('<link name="tool"/>')
+    joints.append(f'<joint name="tool_joint" type="fixed"><parent link="{parent}"/><child link="tool"/>'
+                  '<origin xyz="0.1 0 0"/></joint>')
+    return f'<robot name="chain{n}">{"".join(links + joints)}</robot>'
+
+
+@pytest.mark.parametrize("case", ["pid", "snpd", "mnpd-disturbed", "urdf-12", "urdf-50"])
+def test_the_log_size_estimate_is_within_20_percent(tmp_path, case):
+    """validate's `log.mcap about N MB` (and output.max_log_bytes) against what a run writes."""
+    from neuralpd.spec.load import load_spec
+    from neuralpd.spec.models import log_bytes
+
+    data = {"name": case, "duration": 4.0, "trajectory": {"kind": "circle"},
+            "controller": {"kind": case.split("-")[0] if not case.startswith("urdf") else "snpd"}}
+    if case == "mnpd-disturbed":
+        data["disturbance"] = [{"kind": "measurement_noise", "std": 1e-4}]
+    if case.startswith("urdf"):
+        (tmp_path / "chain.urdf").write_text(chain_urdf(int(case.split("-")[1])))
+        data["robot"] = {"model": "urdf", "path": "chain.urdf", "base": "holonomic", "end_effector": "tool"}
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(data))
+    result = CliRunner().invoke(app, ["run", str(tmp_path / "spec.yaml"), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    written = (tmp_path / "o" / "log.mcap").stat().st_size
+    estimate = log_bytes(load_spec(tmp_path / "spec.yaml", []))
+    assert 0.8 < estimate / written < 1.2, (estimate, written)

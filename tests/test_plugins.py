@@ -76,6 +76,35 @@ class RaisesLater:
         return 1.5 * e
 
 
+class ExitsLater:
+    def __init__(self, params, rng, dt):
+        self.k = 0
+
+    def step(self, e):
+        self.k += 1
+        if self.k > 250:
+            raise SystemExit(3)
+        return 1.5 * e
+
+
+class SaysTwoLines:
+    def __init__(self, params, rng, dt):
+        raise ValueError("first line\\n  second line")
+
+    def step(self, e):
+        return e
+
+
+class TurnsNaN:
+    def __init__(self, params):
+        pass
+
+    def position(self, t):
+        x = np.column_stack([0.5 + 0 * t, 0.04 * np.cos(t), 0.45 + 0.04 * np.sin(t)])
+        x[t > 0.3] = np.nan
+        return x
+
+
 class NoStep:
     def __init__(self, params, rng, dt):
         pass
@@ -208,3 +237,56 @@ def test_plugins_command_lists_every_kind():
     assert "  smc            neuralpd_smc.controllers:SlidingMode  lam=2.0, K=0.1, phi=0.005" in text
     assert "lissajous" in text and "kp=1.5, ki=0.001, kd=0.5" in text
     assert 'ekf={"eta":0.2,"p0":1.0,"q":0.1,"r":0.001}' in text
+
+
+def test_a_plugin_that_calls_sys_exit_mid_run_is_a_failed_run_that_says_so(tmp_path, user_module):
+    spec, out, result = run_cli(tmp_path, "{kind: python, entry: 'my_plugins:ExitsLater'}")
+    assert result.exit_code == 3, result.output
+    assert "failed at step 251 (t = 0.251 s): controller: step called sys.exit(3)" in result.stderr
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "failed" and record["steps"] == 250
+
+
+def test_a_plugin_that_calls_sys_exit_at_import_is_a_refused_spec(tmp_path, user_module):
+    (tmp_path / "exits_at_import.py").write_text("import sys\nsys.exit(4)\n")
+    spec, out, result = run_cli(tmp_path, "{kind: python, entry: 'exits_at_import:X'}")
+    assert result.exit_code == 2, result.output
+    assert result.stderr.strip() == f"{spec}: controller.entry: cannot import exits_at_import: called sys.exit(4)"
+    assert not out.exists()
+
+
+def test_a_multi_line_message_is_one_line(tmp_path, user_module):
+    spec, out, result = run_cli(tmp_path, "{kind: python, entry: 'my_plugins:SaysTwoLines'}")
+    assert result.exit_code == 2, result.output
+    assert result.stderr.splitlines() == [f"{spec}: controller: SaysTwoLines(params, rng, dt) raised ValueError: "
+                                          "first line; second line"]
+
+
+def test_a_trajectory_that_turns_nan_keeps_the_finite_steps_before_it(tmp_path, user_module):
+    spec, out, result = run_cli(tmp_path, "{kind: pid}", "{kind: python, entry: 'my_plugins:TurnsNaN'}")
+    assert result.exit_code == 3, result.output
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "failed" and record["steps"] == 300, record
+    assert record["reason"] == "trajectory: position(t) returned a non-finite value at t = 0.301 s"
+    log = mcap_log.read_log(out / "log.mcap")
+    assert len(log["t"]) == 300 and np.isfinite(log["x_ref"]).all()
+
+
+def test_validate_no_plugins_imports_nothing(tmp_path):
+    """A spec may name any code (the README says so); --no-plugins checks one without running it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "hostile.py").write_text("import os\nos._exit(0)\n")
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("duration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: python, entry: 'hostile:X'}\n")
+    neuralpd = str(Path(sys.executable).parent / "neuralpd")
+    env = {"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"}
+    safe = subprocess.run([neuralpd, "validate", str(spec), "--no-plugins"], capture_output=True, text=True, env=env)
+    assert safe.returncode == 0 and safe.stdout.strip() == f"{spec}: ok (500 steps, log.mcap about 0 MB; plugins not imported)"
+    trusting = subprocess.run([neuralpd, "validate", str(spec)], capture_output=True, text=True, env=env)
+    assert trusting.returncode == 0 and trusting.stdout == ""  # the module ran, and ended the process
+    bad = subprocess.run([neuralpd, "validate", str(spec), "--no-plugins", "--set", "controller.entry=nocolon"],
+                         capture_output=True, text=True, env=env)
+    assert bad.returncode == 2 and "expected package.module:Name" in bad.stderr

@@ -10,6 +10,7 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from neuralpd import files  # noqa: E402
 from neuralpd.robots.youbot import JOINT_NAMES  # noqa: E402
 
 AXES = ("x", "y", "z")
@@ -35,9 +36,13 @@ def save(fig, stem: Path) -> list[Path]:
     """stem.png and stem.svg (SVG without a creation date, so the same figure gives the same bytes)."""
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    fig.savefig(paths[0], bbox_inches="tight", metadata={"Software": None})
-    fig.savefig(paths[1], bbox_inches="tight", metadata={"Date": None, "Creator": None})
-    plt.close(fig)
+    try:  # each through a staging file: a full disk leaves the old figure (or none), never half of one
+        with files.replaced_path(paths[0]) as staging:
+            fig.savefig(staging, format="png", bbox_inches="tight", metadata={"Software": None})
+        with files.replaced_path(paths[1]) as staging:
+            fig.savefig(staging, format="svg", bbox_inches="tight", metadata={"Date": None, "Creator": None})
+    finally:
+        plt.close(fig)
     return paths
 
 

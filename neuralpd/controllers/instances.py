@@ -3,10 +3,16 @@
 import numpy as np
 
 from neuralpd.controllers.registry import BY_KIND, CODES, controller_step
+from neuralpd.errors import one_line
+from neuralpd.plugins import raised
 
 
 class PluginStepError(RuntimeError):
-    """A plugin's step misbehaved (raised, or returned something that is not a (3,) vector)."""
+    """A plugin's step misbehaved (raised, or returned something that is not a (3,) vector); the
+    message is one line (it becomes the run's reason)."""
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))
 
 
 class BuiltinController:
@@ -62,8 +68,8 @@ class PluginController:
     def __call__(self, e: np.ndarray) -> np.ndarray:
         try:
             u = self.instance.step(np.array(e, dtype=np.float64))
-        except Exception as exc:
-            raise PluginStepError(f"step raised {type(exc).__name__}: {exc}") from None
+        except (Exception, SystemExit) as exc:
+            raise PluginStepError(f"step {raised(exc)}") from None
         try:
             u = np.asarray(u, dtype=np.float64)
         except (TypeError, ValueError):
@@ -79,6 +85,6 @@ def instantiate(spec, rng: np.random.Generator, dt: float, weights: np.ndarray |
         return BuiltinController(spec, weights)
     try:
         instance = spec._cls(spec._params, rng, dt)
-    except Exception as exc:
-        raise PluginStepError(f"{spec._cls.__name__}(params, rng, dt) raised {type(exc).__name__}: {exc}") from None
+    except (Exception, SystemExit) as exc:
+        raise PluginStepError(f"{spec._cls.__name__}(params, rng, dt) {raised(exc)}") from None
     return PluginController(instance, spec.kind)

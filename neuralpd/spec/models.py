@@ -192,9 +192,11 @@ def finish(spec: Spec) -> list[tuple[str, str]]:
             problems.append(("output.max_log_bytes", f"the log would take about {estimate / 1e9:.1f} GB ({spec.steps} "
                                                      f"steps), over the limit of {spec.output.max_log_bytes / 1e9:.1f} GB;"
                                                      " raise output.max_log_bytes or set output.mcap: false"))
+    from neuralpd.plugins import importing
+
     for part in ("trajectory", "controller"):
         model = getattr(spec, part)
-        if hasattr(model, "resolve"):
+        if hasattr(model, "resolve") and importing():
             try:
                 model.resolve()
             except PluginError as exc:

@@ -45,14 +45,26 @@ def installed_models(reserved: set[str]) -> list[type]:
     return plugins.installed_models(InstalledTrajectory, reserved, __name__)
 
 
+class PartialReference(plugins.PluginError):
+    """A reference that turns non-finite part-way: `finite` holds the rows before it, which the run
+    still follows (its steps are kept, as a diverging run's are)."""
+
+    def __init__(self, fields, finite: np.ndarray):
+        super().__init__(fields)
+        self.finite = finite
+
+
 def position(t, s) -> np.ndarray:
     """The plugin's reference at t, checked: (N, 3) finite metres."""
     try:
         x = np.asarray(s._cls(s._params).position(t), dtype=np.float64)
-    except Exception as exc:
-        raise plugins.PluginError([("trajectory", f"{s._cls.__name__}.position raised {type(exc).__name__}: {exc}")]) from None
+    except (Exception, SystemExit) as exc:
+        raise plugins.PluginError([("trajectory", f"{s._cls.__name__}.position {plugins.raised(exc)}")]) from None
     if x.shape != (len(t), 3):
         raise plugins.PluginError([("trajectory", f"position(t) returned shape {x.shape}, expected ({len(t)}, 3)")])
-    if not np.all(np.isfinite(x)):
-        raise plugins.PluginError([("trajectory", "position(t) returned a non-finite value")])
+    finite = np.isfinite(x).all(axis=1)
+    if not finite.all():
+        first = int(np.argmin(finite))
+        raise PartialReference([("trajectory", f"position(t) returned a non-finite value at t = {t[first]:.6g} s")],
+                               x[:first])
     return x

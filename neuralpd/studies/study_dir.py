@@ -1,0 +1,100 @@
+"""A study's folder (a sweep's or a tuning study's --out): whose it is, who is using it, and what in it
+neuralpd will not write through.
+
+- A folder belongs to one study: the sweep or tune file of that name that made it (sweep.yaml or
+  tune.yaml inside says which). Anything else given as --out is refused: another study, the other kind
+  of study, or a folder with files of someone else's. A new or empty folder is fine.
+- One process at a time: `.neuralpd.lock` inside is held with flock(2) while a study runs. The kernel
+  lets go of it when its holder dies (kill -9 included), so a stale lock is simply taken over.
+- neuralpd writes into folders it made. A symlink where it would make one (points/, a point's folder)
+  is refused; a symlink planted at a file's name is replaced by the file, never written through
+  (neuralpd.files).
+"""
+
+import fcntl
+import os
+from pathlib import Path
+
+import yaml
+
+from neuralpd.studies.study_file import StudyError
+
+LOCK = ".neuralpd.lock"
+MARKERS = {"sweep": "sweep.yaml", "tune": "tune.yaml"}
+TUNE_FILES = ("tune.yaml", "study.db")
+
+
+def _study_name(marker: Path) -> str | None:
+    try:
+        data = yaml.safe_load(marker.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+    return data.get("name") if isinstance(data, dict) and isinstance(data.get("name"), str) else None
+
+
+def check_folder(out: Path, kind: str, name: str) -> None:
+    """Refuse an --out that is not new, empty, or this study's own folder (one line, nothing written)."""
+    if not out.is_dir():
+        return
+    entries = {p.name for p in out.iterdir()} - {LOCK}
+    if not entries:
+        return
+    other = "tune" if kind == "sweep" else "sweep"
+    if MARKERS[other] in entries or (kind == "sweep" and "study.db" in entries):
+        raise StudyError(f"{out}: holds a {other} study, not a {kind}; give this {kind} another --out")
+    marker = out / MARKERS[kind]
+    if os.path.islink(marker):
+        raise StudyError(f"{marker}: a symlink; a study's own {marker.name} is a file neuralpd wrote")
+    if marker.is_file():
+        found = _study_name(marker)
+        if found is None:
+            raise StudyError(f"{marker}: unreadable, so {out} cannot be told to be this {kind}'s; give another --out")
+        if found != name:
+            raise StudyError(f"{out}: holds the {kind} {found!r}, not {name!r}; give {name!r} another --out")
+        return
+    if kind == "tune" and entries <= {"study.db", *(f"study.db{s}" for s in ("-journal", "-wal", "-shm"))}:
+        return  # a study begun before tune.yaml was kept: study.db is checked on its own
+    shown = ", ".join(sorted(entries)[:4]) + (", ..." if len(entries) > 4 else "")
+    raise StudyError(f"{out}: is not empty and is no {kind} of neuralpd's (it holds {shown}); give a new or empty "
+                     "folder as --out")
+
+
+def check_no_links(*folders: Path) -> None:
+    """Refuse folders of a study's that are symlinks: neuralpd would write runs into their targets."""
+    for folder in folders:
+        if os.path.islink(folder):
+            raise StudyError(f"{folder}: a symlink (to {os.readlink(folder)}); neuralpd writes runs only into "
+                             "folders it made; remove the link")
+
+
+class FolderLock:
+    """flock(2) on DIR/.neuralpd.lock for as long as the study runs; the holder's PID is written in it so
+    that the one refused can say who holds it."""
+
+    def __init__(self, out: Path, what: str):
+        self.path, self.what, self.fd = out / LOCK, what, None
+
+    def __enter__(self):
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            if os.path.islink(self.path):
+                raise StudyError(f"{self.path}: a symlink; remove it (neuralpd's lock is a file of its own)") from None
+            raise
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise StudyError(f"{self.path.parent}: another neuralpd (PID {holder}) is running a study in this "
+                             f"folder; wait for it to finish, or give {self.what} another folder") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            os.close(self.fd)  # releases the lock; the file stays (removing it would race a waiting taker)
+            self.fd = None
+        return False
