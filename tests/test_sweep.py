@@ -148,6 +148,10 @@ def test_signals_keep_finished_runs(tmp_path, signum):
     assert finished and all((d / "run.json").is_file() and (d / "summary.csv").is_file() for d in finished)
     assert not list(out.rglob(".*partial*"))  # nothing half-written
     assert len(table(out / "runs.csv")) == len(finished)
+    import re
+
+    held = re.search(r"small: stopped; \d+ runs finished now, (\d+) of 32 in ", err)
+    assert held and int(held.group(1)) == len(finished), err  # the count said is the count on disk
 
 
 BAD = {

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuralpd import files
 from neuralpd.analysis import figures
 from neuralpd.outputs import html_page
 
@@ -102,11 +103,20 @@ def _caption(stem: str, sweep) -> str:
     return stem
 
 
-def write_report(sweep, rows: list[dict], out: Path) -> Path:
+DRAWN = "<!-- neuralpd: figures drawn -->"  # in a report whose figures match its tables
+TABLE_ROWS = 500  # the ranked table's rows in the report (points.csv has them all)
+
+
+def write_report(sweep, rows: list[dict], out: Path, draw: bool = True, changed: bool = True) -> Path:
+    """report.html and its figures. draw=False (a stopped sweep): the table only, said so; an
+    unchanged points.csv under a report whose figures were drawn: nothing to do."""
+    report = out / "report.html"
+    if not changed and draw and report.is_file() and DRAWN in report.read_text(errors="replace"):
+        return report
     ranked = sorted([r for r in rows if r["objective"] is not None], key=lambda r: r["objective"])
     best = ranked[0] if ranked else None
     paths = []
-    if ranked:
+    if ranked and draw:
         for key in sweep.grid:
             paths += _line_figure(sweep, rows, key, out / f"measures-{key.replace('.', '_')}", best)
         if len(sweep.grid) >= 2:
@@ -123,7 +133,8 @@ def write_report(sweep, rows: list[dict], out: Path) -> Path:
     parts.append("<h2>Points ranked by the objective</h2><table><tr>" + "".join(
         f"<th>{html.escape(h)}</th>" for h in header) + "</tr>")
     unfinished = [r for r in rows if r["objective"] is None]
-    for rank, r in enumerate(ranked + unfinished, start=1):
+    listed = (ranked + unfinished)[:TABLE_ROWS]
+    for rank, r in enumerate(listed, start=1):
         rms = r["stats"].get("mean", {}).get("rms")
         std = f" ± {r['objective_std']:.1e}" if r.get("objective_std") is not None else ""
         cells = [rank if r["objective"] is not None else "-", r["point"], r["variant"],
@@ -132,10 +143,14 @@ def write_report(sweep, rows: list[dict], out: Path) -> Path:
                  f"{r['finished']}/{r['runs']}", *([f"{v:.4e}" for v in rms] if rms is not None else ["-"] * 3)]
         cls = " class='best'" if best is not None and r is best else ""
         parts.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
-    parts.append("</table><h2>Figures</h2>")
+    parts.append("</table>")
+    if len(rows) > len(listed):
+        parts.append(f"<p>The first {len(listed)} of {len(rows)} points; <code>points.csv</code> has them all.</p>")
+    parts.append("<h2>Figures</h2>")
+    if not draw:
+        parts.append("<p>The sweep was stopped: the figures are drawn when it finishes (the same command resumes "
+                     "it). The table above is up to date.</p>")
     shown = [html_page.figure(p, _caption(p.stem, sweep)) for p in paths if p.suffix == ".svg"]
-    report = out / "report.html"
-    (out / ".report.html.partial").write_text(html_page.page(sweep.name, "\n".join(parts), shown,
-                                                             heading=f"Sweep {sweep.name}", width=1150))
-    (out / ".report.html.partial").replace(report)
+    page = html_page.page(sweep.name, "\n".join(parts), shown, heading=f"Sweep {sweep.name}", width=1150)
+    files.write_text(report, page + (DRAWN + "\n" if draw else ""))
     return report

@@ -5,13 +5,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
-from neuralpd import interrupts, metrics
+from neuralpd import metrics
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import run_experiment, run_location, simulate_spec
 from neuralpd.outputs import run_dir
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
-from neuralpd.studies.executors import worker_pool
+from neuralpd.studies.executors import LocalEngine
 
 MAX_SEEDS = 100_000  # runs of one study: more is a typo, not a study
 
@@ -79,18 +79,23 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
     with run_location(out, spec.output.root, f"{spec.name}-seeds") as final, run_dir.staged_dir(final) as staging:
         spec_for_seed = spec_for_seed or (lambda s: spec.model_copy(update={"seed": s}))
         tasks = [(spec_for_seed(s), staging / f"seed-{s}") for s in seeds]
-        results = {}
-        if workers == 1:
-            for task in tasks:
-                seed, status, summary = _run_one_seed(task)
-                results[seed] = (status, summary)
-                progress and progress()
-        else:
-            with worker_pool(workers) as pool:
-                for seed, status, summary in pool.map(_run_one_seed, tasks):
-                    interrupts.check()
-                    results[seed] = (status, summary)
-                    progress and progress()
+        results, reasons = {}, {}
+
+        def finished(task, result):
+            seed, status, summary = result
+            results[seed] = (status, summary)
+            progress and progress()
+
+        def lost(task, reason):  # its worker died: no run directory, the reason in seeds.json
+            results[task[0].seed] = ("failed", None)
+            reasons[str(task[0].seed)] = reason
+            progress and progress()
+
+        engine = LocalEngine(workers)
+        try:
+            engine.run(_run_one_seed, tasks, finished, lost)
+        finally:
+            engine.close()
         (staging / "config.yaml").write_text(dump_spec(spec))
         finished = [results[s][1] for s in seeds if results[s][0] == "ok"]
         if finished:
@@ -101,5 +106,6 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
         statuses = {s: results[s][0] for s in seeds}
         run_dir.write_json(staging / "seeds.json", {
             "seeds": seeds, "statuses": {str(s): v for s, v in statuses.items()},
-            "aggregated_over": [s for s in seeds if statuses[s] == "ok"], **run_dir.provenance()})
+            "aggregated_over": [s for s in seeds if statuses[s] == "ok"], **({"lost": reasons} if reasons else {}),
+            **run_dir.provenance()})
     return SeedsResult(final, seeds, statuses)

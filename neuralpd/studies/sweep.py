@@ -10,7 +10,10 @@ import copy
 import csv
 import itertools
 import json
+import math
+import os
 import re
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,9 +23,10 @@ import numpy as np
 import yaml
 from pydantic import Field, field_validator, model_validator
 
-from neuralpd import metrics
+from neuralpd import files, metrics
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
-from neuralpd.studies.study_file import (NAME, StudyError, StudyFile, dotted_keys, load_study_file,
+from neuralpd.studies import study_dir
+from neuralpd.studies.study_file import (MAX_RUNS, NAME, StudyError, StudyFile, dotted_keys, load_study_file,
                                          merge)
 
 RUN_METRICS = metrics.METRICS
@@ -61,8 +65,13 @@ class Point:
     id: str
     variant: str
     values: dict[str, Any]  # swept key -> value
-    spec: object  # the validated Spec (its own seed)
+    spec: object  # the validated Spec (its own seed), or None where only the point's name is needed
     seeds: list[int]
+
+
+MAX_POINTS = 100_000  # points of one sweep (variants x grid): more is a typo, or a search for `neuralpd tune`
+CACHED_POINTS = 2_000  # up to this many points stay validated in memory between the passes over them
+MAX_PROBLEM_LINES = 50
 
 
 def load_sweep(path: Path) -> tuple[SweepSpec, dict, Path]:
@@ -99,43 +108,127 @@ def _value_text(v) -> str:
     return re.sub(r"[^A-Za-z0-9_.+-]+", "_", str(v))
 
 
+class Grid:
+    """The points of a sweep file, made one at a time: a sweep's memory does not grow with its points
+    (beyond a small row per point for the report). The counts come first, from the file alone, so a
+    grid past the caps is refused before any point is made."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.sweep, self.base, self.base_dir = load_sweep(self.path)
+        sweep = self.sweep
+        self.keys = list(sweep.grid)
+        self.short = _short_names(self.keys)
+        self.variants = sweep.variants or {"": {}}
+        self.count = len(self.variants) * math.prod(len(v) for v in sweep.grid.values())
+        self.runs = self.count * sweep.seed_count
+        sizes = " x ".join([*([f"{len(self.variants)} variants"] if sweep.variants else []),
+                            *(f"{len(v)} {k}" for k, v in sweep.grid.items())])
+        if self.count > MAX_POINTS:
+            raise StudyError(f"{self.path}: grid: {sizes} = {self.count:,} points, more than the {MAX_POINTS:,} a sweep "
+                             "may have; split it, or search the space with `neuralpd tune`")
+        if self.runs > MAX_RUNS:
+            raise StudyError(f"{self.path}: seeds: {self.count:,} points x {sweep.seed_count} seeds = {self.runs:,} runs, "
+                             f"more than the {MAX_RUNS:,} a study may have")
+        problems = []
+        for key, values in sweep.grid.items():  # two values one name: two points one folder
+            texts = {}
+            for v in values:
+                other = texts.setdefault(_value_text(v), v)
+                if other is not v and other != v:
+                    problems.append(f"{self.path}: grid.{key}: {other!r} and {v!r} give the same point name "
+                                    f"({self.short[key]}{_value_text(v)}); give distinct values")
+                elif other is not v:
+                    problems.append(f"{self.path}: grid.{key}: {v!r} is given twice")
+        if problems:
+            raise StudyError(problems)
+        self.logs_asked = (_mentions(self.base, ["output", "mcap"]) or "output.mcap" in sweep.set
+                           or "output.mcap" in sweep.grid or any(_mentions(v, ["output", "mcap"])
+                                                                 for v in self.variants.values()))
+        self._cached: list[Point] | None = None
+
+    @property
+    def name(self) -> str:
+        return self.sweep.name
+
+    def labels(self):
+        """(point id, variant, swept values) of every point, in order; nothing validated."""
+        for variant in self.variants:
+            for combo in itertools.product(*self.sweep.grid.values()):
+                values = dict(zip(self.keys, combo))
+                parts = [variant] + [f"{self.short[k]}{_value_text(v)}" for k, v in values.items()]
+                yield "-".join(p for p in parts if p) or "base", variant, values
+
+    def _data(self, variant: str, values: dict) -> dict:
+        data = merge(self.base, self.variants[variant])
+        for key, value in [*self.sweep.set.items(), *values.items()]:
+            set_dotted(data, key.split("."), copy.deepcopy(value), key)
+        if not self.logs_asked:  # a thousand 20 MB logs is not what a sweep wants
+            data.setdefault("output", {})["mcap"] = False
+        return data
+
+    def _point(self, point_id: str, variant: str, values: dict) -> Point:
+        """The validated point; StudyError with its problems otherwise."""
+        try:
+            data = self._data(variant, values)
+        except ValueError as exc:
+            raise StudyError(f"{self.path}: point {point_id}: {exc}") from None
+        try:
+            spec = validate_spec(data, f"{self.path}: point {point_id}", base_dir=self.base_dir)
+        except SpecError as exc:
+            raise StudyError(exc.lines) from None
+        return Point(point_id, variant, values, spec, self.sweep.seeds_of(spec.seed))
+
+    def check(self) -> None:
+        """Validate every point (one pass, nothing kept unless the grid is small); StudyError with one
+        line per problem, at most MAX_PROBLEM_LINES of them and a count of the rest."""
+        problems, more, seen = [], 0, set()
+        cache = [] if self.count <= CACHED_POINTS else None
+        for label in self.labels():
+            if label[0] in seen:
+                problems.append(f"{self.path}: point {label[0]}: two points have this id; rename a variant")
+                continue
+            seen.add(label[0])
+            try:
+                point = self._point(*label)
+            except StudyError as exc:
+                if len(problems) < MAX_PROBLEM_LINES:
+                    problems += exc.lines
+                else:
+                    more += 1
+                continue
+            if cache is not None:
+                cache.append(point)
+        if more:
+            problems.append(f"{self.path}: ... and problems at {more:,} more points")
+        if problems:
+            raise StudyError(problems)
+        self._cached = cache
+
+    def points(self):
+        """Every point, validated (check() passed: none fails)."""
+        if self._cached is not None:
+            yield from self._cached
+            return
+        for label in self.labels():
+            yield self._point(*label)
+
+    def named_points(self):
+        """Every point's name, values and seeds, without validating it again (for the tables)."""
+        if self._cached is not None:
+            yield from self._cached
+            return
+        default_seed = 0
+        for point_id, variant, values in self.labels():
+            seed = self._data(variant, values).get("seed", default_seed)
+            yield Point(point_id, variant, values, None, self.sweep.seeds_of(seed if isinstance(seed, int) else 0))
+
+
 def expand(path: Path) -> tuple[SweepSpec, list[Point]]:
-    """Every point of the sweep file, validated; StudyError with one line per problem otherwise."""
-    sweep, base, base_dir = load_sweep(path)
-    keys = list(sweep.grid)
-    short = _short_names(keys)
-    variants = sweep.variants or {"": {}}
-    logs_asked = _mentions(base, ["output", "mcap"]) or "output.mcap" in sweep.set or "output.mcap" in sweep.grid or any(
-        _mentions(v, ["output", "mcap"]) for v in variants.values())
-    points, problems, seen = [], [], set()
-    for variant, overrides in variants.items():
-        for combo in itertools.product(*sweep.grid.values()):
-            values = dict(zip(keys, combo))
-            point_id = "-".join([p for p in [variant] + [f"{short[k]}{_value_text(v)}" for k, v in values.items()] if p])
-            point_id = point_id or "base"
-            if point_id in seen:
-                problems.append(f"{path}: point {point_id}: two points have this id; give the grid distinct values")
-                continue
-            seen.add(point_id)
-            data = merge(base, overrides)
-            try:
-                for key, value in [*sweep.set.items(), *values.items()]:
-                    set_dotted(data, key.split("."), copy.deepcopy(value), key)
-            except ValueError as exc:
-                problems.append(f"{path}: point {point_id}: {exc}")
-                continue
-            if not logs_asked:  # a thousand 20 MB logs is not what a sweep wants
-                data.setdefault("output", {})["mcap"] = False
-            try:
-                spec = validate_spec(data, f"{path}: point {point_id}", base_dir=base_dir)
-            except SpecError as exc:
-                problems += exc.lines
-                continue
-            seeds = sweep.seeds_of(spec.seed)
-            points.append(Point(point_id, variant, values, spec, seeds))
-    if problems:
-        raise StudyError(problems)
-    return sweep, points
+    """Every point of a (small) sweep file, validated; StudyError with one line per problem otherwise."""
+    grid = Grid(path)
+    grid.check()
+    return grid.sweep, list(grid.points())
 
 
 def resolved(sweep: SweepSpec, path: Path) -> str:
@@ -156,11 +249,27 @@ class Task:
     target: Path
 
 
+class DiskFull(StudyError):
+    """No room left where the runs go: the sweep stops (finished runs are kept) and says so."""
+
+
 def run_task(task: Task) -> tuple[str, float]:
     """One run of a sweep, in a worker: exactly `neuralpd run` of the resolved spec into its folder."""
+    import errno
+
     from neuralpd.experiment import run_experiment
 
-    result = run_experiment(task.spec, task.target)
+    if os.path.lexists(task.target):  # run already: Dask recomputes a task whose result died with its worker
+        state, _ = run_state(task.target, dump_spec(task.spec))
+        if state == "done":
+            return json.loads((task.target / "run.json").read_text())["status"], 0.0
+    try:
+        result = run_experiment(task.spec, task.target)
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise DiskFull(f"{exc.filename or task.target.parent}: {exc.strerror}; the sweep stopped: free some space "
+                           "and run the same command again (finished runs are kept)") from None
+        raise
     return result.status, result.loop_wall_s
 
 
@@ -168,38 +277,118 @@ def run_spec(spec, seed: int):
     return spec.model_copy(update={"seed": seed})
 
 
-def plan(points: list[Point], out: Path) -> tuple[list[Task], list[Task], list[str]]:
-    """(to run, already done, problems): a run is done when its directory is complete and holds the
-    same resolved spec; a directory with another spec means the sweep file changed under it."""
-    todo, done, changed = [], [], {}
-    for p in points:
+def run_state(target: Path, spec_text: str) -> tuple[str, str | None]:
+    """What a run's folder holds: ("new", None), ("done", None), ("changed", None): another spec's run,
+    ("rerun", why): a run whose worker died, or ("damaged", why): a folder that is not a whole run."""
+    if os.path.islink(target):
+        return "link", None
+    if not os.path.lexists(target):
+        return "new", None
+    try:
+        config = (target / "config.yaml").read_text()
+    except (OSError, UnicodeDecodeError):
+        config = None
+    if config is not None and config != spec_text:
+        return "changed", None
+    try:
+        record = json.loads((target / "run.json").read_text())
+        status = record["status"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "damaged", "run.json is missing or unreadable"
+    if config is None:
+        return "damaged", "config.yaml is missing"
+    if record.get("lost"):
+        return "rerun", record.get("reason")
+    if status in ("ok", "diverged") and _summary(target) is None:
+        return "damaged", "summary.csv is missing or unreadable"
+    return "done", None
+
+
+@dataclass
+class Survey:
+    done: int = 0
+    todo: int = 0
+    rerun: list = None  # lines: runs that are run again, and why
+    problems: list = None
+    beyond: int = 0  # run folders of seeds the sweep file no longer has
+
+
+def survey(grid: Grid, out: Path) -> Survey:
+    """One pass over the points and their folders: what is done, what is to run, what is damaged (and
+    will be run again), and what another spec made (which refuses the sweep)."""
+    result, changed, links = Survey(rerun=[], problems=[]), {}, []
+    points_dir = out / "points"
+    for p in grid.points():
+        point_dir = points_dir / p.id
+        if os.path.islink(point_dir):
+            links.append(point_dir)
+            continue
         for seed in p.seeds:
-            spec = run_spec(p.spec, seed)
-            target = out / "points" / p.id / f"seed-{seed}"
-            task = Task(p.id, seed, spec, target)
-            config = target / "config.yaml"
-            if (target / "run.json").is_file() and config.is_file():
-                if config.read_text() == dump_spec(spec):
-                    done.append(task)
-                else:
-                    changed.setdefault(p.id, []).append(seed)
-            elif target.exists():
+            target = point_dir / f"seed-{seed}"
+            state, why = run_state(target, dump_spec(run_spec(p.spec, seed)))
+            if state == "done":
+                result.done += 1
+            elif state == "new":
+                result.todo += 1
+            elif state == "link":
+                links.append(target)
+            elif state == "changed":
                 changed.setdefault(p.id, []).append(seed)
             else:
-                todo.append(task)
-    problems = [f"{out}: point {pid}: seed(s) {', '.join(map(str, seeds))} were run with another spec; the sweep "
-                "file changed what this point means (use another --out, or remove those runs)"
-                for pid, seeds in changed.items()]
-    return todo, done, problems
+                result.todo += 1
+                result.rerun.append(f"{out}: point {p.id}: seed {seed}: {why}; it is run again")
+        if point_dir.is_dir():
+            wanted = {f"seed-{s}" for s in p.seeds}
+            result.beyond += sum(1 for d in point_dir.iterdir() if d.name.startswith("seed-") and d.name not in wanted
+                                 and (d / "run.json").is_file())
+    result.problems += [f"{out}: point {pid}: seed(s) {', '.join(map(str, seeds))} were run with another spec; the "
+                        "sweep file changed what this point means (use another --out, or remove those runs)"
+                        for pid, seeds in changed.items()]
+    result.problems += [f"{link}: a symlink; neuralpd writes runs only into folders it made (remove it)"
+                        for link in links]
+    return result
 
 
-def warm_up(points: list[Point]) -> None:
+def tasks(grid: Grid, out: Path):
+    """The runs still to do, made one at a time as the engine takes them; a damaged folder or one whose
+    worker died is removed just before its run starts again."""
+    import shutil
+
+    for p in grid.points():
+        for seed in p.seeds:
+            target = out / "points" / p.id / f"seed-{seed}"
+            spec = run_spec(p.spec, seed)
+            if os.path.lexists(target):
+                state, _ = run_state(target, dump_spec(spec))
+                if state not in ("damaged", "rerun"):
+                    continue
+                shutil.rmtree(target)
+            yield Task(p.id, seed, spec, target)
+
+
+def write_lost(task: Task, reason: str) -> None:
+    """The folder of a run whose worker died: its spec and a run.json that says why (lost: true, so
+    that a resume runs it again)."""
+    from neuralpd.outputs import run_dir
+
+    if os.path.lexists(task.target):
+        return
+    with run_dir.staged_dir(task.target) as staging:
+        (staging / "config.yaml").write_text(dump_spec(task.spec))
+        run_dir.write_json(staging / "run.json", {"status": "failed", "seed": task.seed, "steps": 0,
+                                                  "steps_planned": task.spec.steps, "reason": reason, "lost": True,
+                                                  **run_dir.provenance()})
+
+
+def warm_up(grid: Grid) -> None:
     """Compile (or load) the loop once in the driver for each kind of run, so that the workers only
     load numba's cache."""
     from neuralpd.experiment import simulate_spec
 
     seen = set()
-    for p in points:
+    for i, p in enumerate(grid.points()):
+        if i >= CACHED_POINTS:  # a huge grid: the kinds of its first points stand for the rest
+            break
         key = (p.spec.controller.kind, p.spec.backend, bool(p.spec.disturbance), p.spec.redundancy.gradient)
         if key not in seen:
             seen.add(key)
@@ -252,22 +441,24 @@ def _summary(target: Path) -> dict | None:
         return None
 
 
-def run_rows(points: list[Point], out: Path):
-    """One row per run whose directory exists, read from it (memory holds one row)."""
-    for p in points:
-        for seed in p.seeds:
-            target = out / "points" / p.id / f"seed-{seed}"
-            try:
-                record = json.loads((target / "run.json").read_text())
-            except (OSError, ValueError):
-                continue
-            summary = _summary(target)
-            row = {"point": p.id, "variant": p.variant, **p.values, "seed": seed, "status": record.get("status"),
-                   "sim_wall_s": record.get("sim_wall_s")}
-            for m in RUN_METRICS:
-                for a, axis in enumerate("xyz"):
-                    row[f"{m}_{axis}"] = None if summary is None else float(summary[m][a])
-            yield row
+def point_runs(p: Point, out: Path) -> list[dict]:
+    """One row per run of the point whose folder holds a readable run.json, read from it."""
+    rows = []
+    for seed in p.seeds:
+        target = out / "points" / p.id / f"seed-{seed}"
+        try:
+            record = json.loads((target / "run.json").read_text())
+            status = record["status"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        summary = _summary(target)
+        row = {"point": p.id, "variant": p.variant, **p.values, "seed": seed, "status": status,
+               "sim_wall_s": record.get("sim_wall_s"), "reason": record.get("reason")}
+        for m in RUN_METRICS:
+            for a, axis in enumerate("xyz"):
+                row[f"{m}_{axis}"] = None if summary is None else float(summary[m][a])
+        rows.append(row)
+    return rows
 
 
 def _cell(v) -> str:
@@ -280,44 +471,57 @@ def _cell(v) -> str:
     return str(v)
 
 
-def write_tables(sweep: SweepSpec, points: list[Point], out: Path) -> list[dict]:
-    """runs.csv and points.csv from the run directories; returns the points' rows (for the report)."""
-    keys = list(sweep.grid)
+@dataclass
+class Tables:
+    points: list[dict]  # a small row per point, for the report
+    on_disk: int  # runs with a folder: what the tables hold
+    changed: bool  # points.csv differs from the one before
+
+
+def write_tables(grid: Grid, out: Path) -> Tables:
+    """runs.csv and points.csv from the run directories, point by point (memory holds one point's runs).
+    A point with no finished seed keeps its row in points.csv, with its status counts."""
+    keys = grid.keys
     run_columns = ["point", "variant", *keys, "seed", "status", "sim_wall_s",
-                   *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"]]
-    objective = metrics.parse_objective(sweep.objective)
-    point_rows = []
-    with open(out / ".runs.csv.partial", "w", newline="") as f:
-        writer = csv.writer(f, lineterminator="\n")
-        writer.writerow(run_columns)
-        by_point: dict[str, list[dict]] = {}
-        for row in run_rows(points, out):
-            writer.writerow([_cell(row.get(c)) for c in run_columns])
-            by_point.setdefault(row["point"], []).append(row)
-    (out / ".runs.csv.partial").replace(out / "runs.csv")
+                   *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"], "reason"]
     point_columns = ["point", "variant", *keys, "stat", "runs", "finished", "objective",
-                     *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"]]
-    with open(out / ".points.csv.partial", "w", newline="") as f:
-        writer = csv.writer(f, lineterminator="\n")
-        writer.writerow(point_columns)
-        for p in points:
-            rows = by_point.get(p.id, [])
-            ok = [r for r in rows if r["status"] == "ok"]
+                     *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"], "diverged", "failed"]
+    objective = metrics.parse_objective(grid.sweep.objective)
+    point_rows, on_disk = [], 0
+    old = (out / "points.csv").read_bytes() if (out / "points.csv").is_file() else None
+    with files.replaced(out / "runs.csv", newline="") as runs_file, \
+            files.replaced(out / "points.csv", newline="") as points_file:
+        runs_csv, points_csv = csv.writer(runs_file, lineterminator="\n"), csv.writer(points_file, lineterminator="\n")
+        runs_csv.writerow(run_columns)
+        points_csv.writerow(point_columns)
+        for p in grid.named_points():
+            rows = point_runs(p, out)
+            on_disk += len(rows)
+            for row in rows:
+                runs_csv.writerow([_cell(row.get(c)) for c in run_columns])
+            ok = [r for r in rows if r["status"] == "ok" and r["rms_x"] is not None]
+            counts = [sum(r["status"] == "diverged" for r in rows), sum(r["status"] == "failed" for r in rows)]
             summaries = [{m: np.array([r[f"{m}_{a}"] for a in "xyz"]) for m in RUN_METRICS} for r in ok]
             for s in summaries:  # the objective as one more measure, so that it gets the same statistics
                 s["objective"] = np.array([objective(s)])
             stats = metrics.statistics(summaries) if ok else {}
-            entry = {"point": p.id, "variant": p.variant, "values": p.values, "runs": len(rows), "finished": len(ok),
-                     "objective": float(stats[("objective", "mean")][0]) if ok else None,
-                     "objective_std": float(stats[("objective", "std")][0]) if len(ok) > 1 else None,
-                     "stats": {stat: {m: stats[(m, stat)] for m in RUN_METRICS} for stat in metrics.STATS if ok}}
-            for stat in metrics.STATS if ok else ():
-                writer.writerow([p.id, p.variant, *[_cell(p.values[k]) for k in keys], stat, len(rows), len(ok),
-                                 repr(float(stats[("objective", stat)][0])),
-                                 *[repr(float(stats[(m, stat)][a])) for m in RUN_METRICS for a in range(3)]])
-            point_rows.append(entry)
-    (out / ".points.csv.partial").replace(out / "points.csv")
-    return point_rows
+            values = [_cell(p.values[k]) for k in keys]
+            if ok:
+                for stat in metrics.STATS:
+                    points_csv.writerow([p.id, p.variant, *values, stat, len(rows), len(ok),
+                                         repr(float(stats[("objective", stat)][0])),
+                                         *[repr(float(stats[(m, stat)][a])) for m in RUN_METRICS for a in range(3)],
+                                         *counts])
+            else:  # kept, with its counts: a point where nothing finished is an answer too
+                points_csv.writerow([p.id, p.variant, *values, "mean", len(rows), 0, "",
+                                     *[""] * (3 * len(RUN_METRICS)), *counts])
+            point_rows.append({"point": p.id, "variant": p.variant, "values": p.values, "runs": len(rows),
+                               "finished": len(ok), "diverged": counts[0], "failed": counts[1],
+                               "objective": float(stats[("objective", "mean")][0]) if ok else None,
+                               "objective_std": float(stats[("objective", "std")][0]) if len(ok) > 1 else None,
+                               "stats": {stat: {m: stats[(m, stat)] for m in RUN_METRICS} for stat in ("mean", "std")
+                                         if ok}})
+    return Tables(point_rows, on_disk, (out / "points.csv").read_bytes() != old)
 
 
 # --- the command -----------------------------------------------------------------------------------
@@ -343,66 +547,111 @@ def sweep_out(sweep: SweepSpec, out: Path | None) -> Path:
 
 
 def dry_run(path: Path, workers: int, echo) -> None:
-    """What a sweep would do, and about how long it would take, from a short probe run; writes nothing."""
+    """What a sweep would do, and about how long it would take, from a short probe run; writes nothing.
+    Quick whatever the grid's size: it checks each value of each key once (at the first point's other
+    values), not every point, which the sweep itself does before its first run."""
     from neuralpd.experiment import simulate_spec
 
-    sweep, points = expand(path)
-    runs = sum(len(p.seeds) for p in points)
-    echo(f"{path}: {len(points)} points x seeds = {runs} runs")
-    for p in points[:5]:
-        echo(f"  {p.id}")
-    if len(points) > 5:
-        echo(f"  ... and {len(points) - 5} more")
-    probe = points[0].spec
+    grid = Grid(path)
+    echo(f"{path}: {grid.count} points x seeds = {grid.runs} runs")
+    for i, (point_id, _, _) in enumerate(grid.labels()):
+        if i == 5:
+            echo(f"  ... and {grid.count - 5} more")
+            break
+        echo(f"  {point_id}")
+    probes, problems = [], []
+    for variant in grid.variants:
+        first = {k: v[0] for k, v in grid.sweep.grid.items()}
+        combos = [first] + [{**first, k: v} for k, values in grid.sweep.grid.items() for v in values[1:]]
+        for values in combos:
+            point_id = "-".join(p for p in [variant] + [f"{grid.short[k]}{_value_text(v)}" for k, v in values.items()]
+                                if p) or "base"
+            try:
+                probes.append(grid._point(point_id, variant, values))
+            except StudyError as exc:
+                problems += exc.lines
+    if problems:
+        raise StudyError(problems)
+    echo(f"checked {len(probes)} of {grid.count} points (every value of every key once); the sweep checks them all "
+         "before its first run")
+    probe = probes[0].spec
     steps = min(probe.steps, int(round(1.0 / probe.dt)))  # a 1 s probe (or the whole run if shorter)
     simulate_spec(probe.model_copy(update={"duration": probe.dt}))  # compile first: not part of the estimate
     trace = simulate_spec(probe.model_copy(update={"duration": steps * probe.dt}))
     per_step = trace.loop_wall_s / max(trace.steps, 1)
-    total_steps = sum(p.spec.steps * len(p.seeds) for p in points)
-    echo(f"estimate: {per_step * 1e6:.1f} us a step (probe: {points[0].id}), {total_steps:.3g} steps, about "
+    total_steps = probe.steps * grid.runs
+    echo(f"estimate: {per_step * 1e6:.1f} us a step (probe: {probes[0].id}), about {total_steps:.3g} steps, about "
          f"{per_step * total_steps / workers:.0f} s of loop on {workers} workers, plus about 0.1 s a run of overhead")
 
 
 def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepResult:
-    """Expand and validate every point, refuse a changed sweep, run what is not done yet on the engine,
-    and (always, even when stopped) rewrite runs.csv, points.csv and the report from the run directories."""
+    """Check the grid's size and every point, refuse a folder that is not this sweep's (or is in use),
+    refuse a changed sweep, run what is not done yet on the engine, and rewrite runs.csv and points.csv
+    from the run directories (always, even when stopped) and the report (when its inputs changed)."""
     from neuralpd import interrupts
     from neuralpd.studies.report import write_report
 
-    sweep, points = expand(path)
-    out = sweep_out(sweep, out)
-    todo, done, problems = plan(points, out)
-    if problems:
-        raise StudyError(problems)
-    (out / "points").mkdir(parents=True, exist_ok=True)
-    (out / ".sweep.yaml.partial").write_text(resolved(sweep, path))
-    (out / ".sweep.yaml.partial").replace(out / "sweep.yaml")
-    total = len(todo) + len(done)
-    progress = Progress(len(todo), len(done), sweep.name, tty, echo)
-    ran, not_ok, stopped = 0, 0, False
-    try:
-        if todo:
-            warm_up(points)
+    grid = Grid(path)
+    grid.check()
+    out = sweep_out(grid.sweep, out)
+    study_dir.check_folder(out, "sweep", grid.name)
+    out.mkdir(parents=True, exist_ok=True)
+    with study_dir.FolderLock(out, "--out"):
+        study_dir.check_no_links(out / "points")
+        plan = survey(grid, out)
+        if plan.problems:
+            raise StudyError(plan.problems[:MAX_PROBLEM_LINES])
+        for line in plan.rerun[:MAX_PROBLEM_LINES]:
+            echo(line)
+        if plan.beyond:
+            echo(f"{grid.name}: {plan.beyond} runs in {out / 'points'} are of seeds this sweep file no longer has; "
+                 "they are left out of the tables")
+        (out / "points").mkdir(exist_ok=True)
+        files.write_text(out / "sweep.yaml", resolved(grid.sweep, path))
+        progress = Progress(plan.todo, plan.done, grid.name, tty, echo)
+        ran, not_ok, stopped = 0, 0, False
 
-            def finished(task, result):
-                nonlocal ran, not_ok
-                status, _ = result
-                ran += 1
-                not_ok += status != "ok"
-                progress.advance(status)
+        def finished(task, result):
+            nonlocal ran, not_ok
+            status, _ = result
+            ran += 1
+            not_ok += status != "ok"
+            progress.advance(status)
 
-            engine.run(run_task, todo, finished)
-    except interrupts.Stopped:
-        stopped = True
-        raise
-    finally:
-        progress.close()
-        from neuralpd.outputs.run_dir import remove_stale_staging
+        def lost(task, reason):  # its worker died, or it raised: a failed run that says why
+            nonlocal ran, not_ok
+            write_lost(task, reason)
+            echo(f"{grid.name}: point {task.point}: seed {task.seed}: {reason}")
+            ran += 1
+            not_ok += 1
+            progress.advance("failed")
 
-        for p in points:  # the staging of runs whose workers were stopped
-            remove_stale_staging(out / "points" / p.id)
-        rows = write_tables(sweep, points, out)
-        write_report(sweep, rows, out)
-        if stopped:
-            echo(f"{sweep.name}: stopped; {ran} runs finished now, {len(done) + ran} of {total} in {out}")
-    return SweepResult(out, len(points), total, ran, len(done), not_ok)
+        try:
+            if plan.todo:
+                warm_up(grid)
+                engine.run(run_task, tasks(grid, out), finished, lost)
+        except interrupts.Stopped:
+            stopped = True
+            raise
+        finally:
+            in_flight = sys.exc_info()[1]  # the error that stops the sweep, if one does
+            progress.close()
+            from neuralpd.outputs.run_dir import remove_stale_staging
+
+            for p in grid.named_points():  # the staging of runs whose workers were stopped
+                remove_stale_staging(out / "points" / p.id)
+            try:
+                written = write_tables(grid, out)
+                # figures take seconds: on a stop the report keeps its table only; unchanged tables keep it all
+                write_report(grid.sweep, written.points, out, draw=not stopped, changed=written.changed)
+            except OSError as exc:  # a full disk, say: the tables from before stay whole, the runs are kept
+                if in_flight is None:
+                    raise
+                echo(f"{grid.name}: the tables could not be rewritten ({exc.strerror or exc}); the next run of this "
+                     "sweep writes them")
+                written = None
+            if stopped:
+                held = written.on_disk if written else "?"
+                echo(f"{grid.name}: stopped; {ran} runs finished now, {held} of {grid.runs} in {out}; "
+                     "the same command resumes")
+    return SweepResult(out, grid.count, grid.runs, ran, plan.done, not_ok)

@@ -14,10 +14,13 @@ from typing import Annotated, ClassVar, Literal, Union
 import numpy as np
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
-from neuralpd import metrics
+import yaml
+
+from neuralpd import files, metrics
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.spec.types import Positive, Strict
-from neuralpd.studies.study_file import StudyError, StudyFile, dotted_keys, load_study_file, merge
+from neuralpd.studies import study_dir
+from neuralpd.studies.study_file import MAX_RUNS, StudyError, StudyFile, dotted_keys, load_study_file, merge
 
 
 class Range(Strict):
@@ -62,7 +65,8 @@ class Choices(Strict):
 
 
 def _space_kind(v) -> str:
-    return "choices" if isinstance(v, dict) and "choices" in v else "range"
+    """The union member of a space entry: from the data when validating, from the model when dumping."""
+    return "choices" if isinstance(v, Choices) or (isinstance(v, dict) and "choices" in v) else "range"
 
 
 SpaceEntry = Annotated[Union[Annotated[Range, Tag("range")], Annotated[Choices, Tag("choices")]],
@@ -231,10 +235,9 @@ class TuneResult:
     best_value: float | None
 
 
-def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: int) -> TuneResult:
-    import optuna
-
-    from neuralpd import interrupts
+def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: int) -> "TuneResult":
+    """Check the file, the space's corners and --out (this study's folder, not in use, its study.db
+    Optuna's and whole, its tune file unchanged), then run `trials` more trials under the folder's lock."""
     from neuralpd.outputs import run_dir
 
     tune, base, base_dir = load_tune(path)
@@ -248,12 +251,31 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
                 problems.setdefault(line.removeprefix(source), line)
     if problems:
         raise StudyError(list(problems.values()))
-    if out is None:
-        out = run_dir.default_run_dir(Path("runs"), tune.name)
-    else:
+    if trials * tune.seed_count > MAX_RUNS:
+        raise StudyError(f"--trials {trials} x {tune.seed_count} seeds = {trials * tune.seed_count:,} runs, more than "
+                         f"the {MAX_RUNS:,} a study may have")
+    if out is not None:
         run_dir.check_location(Path(out), "--out", want_directory=True)
-    out = Path(out)
+        out = Path(out)
+        study_dir.check_folder(out, "tune", tune.name)
+        check_study_db(out / "study.db")
+        check_unchanged(out / "tune.yaml", tune, base)
+    else:
+        out = run_dir.default_run_dir(Path("runs"), tune.name)
     out.mkdir(parents=True, exist_ok=True)
+    with study_dir.FolderLock(out, "--out"):
+        return _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers)
+
+
+def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers) -> "TuneResult":
+    import optuna
+
+    from neuralpd import interrupts
+
+    check_study_db(out / "study.db")  # again, now that no other tune can be writing it
+    check_unchanged(out / "tune.yaml", tune, base)
+    if not (out / "tune.yaml").is_file():
+        files.write_text(out / "tune.yaml", study_record(tune, base))
     url = f"sqlite:///{(out / 'study.db').resolve()}"
     if tune.sampler.kind == "grid":  # every combination once; grid_space() was checked at loading
         sampler = grid_sampler(tune.grid_space(), tune.sampler.seed)
@@ -269,15 +291,22 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
                                 direction="minimize", load_if_exists=True)
     already = len([t for t in study.trials if t.state.is_finished()])
     for stale in [t for t in study.trials if t.state == optuna.trial.TrialState.RUNNING]:
-        study.tell(stale.number, state=optuna.trial.TrialState.FAIL)  # a run stopped before it finished
+        # a process killed before it could mark its trials (the lock says it is gone)
+        study._storage.set_trial_user_attr(stale._trial_id, "reason", INTERRUPTED)
+        study.tell(stale.number, state=optuna.trial.TrialState.FAIL)
+    retried = requeue_interrupted(study)
+    if retried:
+        echo(f"{tune.name}: {retried} trials interrupted before they finished are proposed again first")
     if tune.sampler.kind == "grid":  # a grid is done when every combination has been visited once
-        left = tune.grid_size - len(study.trials)
+        left = tune.grid_size - len([t for t in study.trials if t.user_attrs.get("reason") != INTERRUPTED
+                                     or t.state != optuna.trial.TrialState.FAIL])
         if left < trials:
             echo(f"{tune.name}: the grid has {tune.grid_size} combinations, {max(left, 0)} not yet visited; "
                  f"running those")
             trials = max(left, 0)
     echo(f"{tune.name}: {already} trials already in {out / 'study.db'}, {trials} to run")
     done = 0
+    batch = []
     try:
         while done < trials:
             batch = []
@@ -290,10 +319,14 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
                 specs = tuple(spec.model_copy(update={"seed": s}) for s in tune.seeds_of(spec.seed))
                 batch.append((trial, TrialTask(url, tune.name, trial._trial_id, specs, tune.objective, every)))
             results = {}
-            engine.run(run_trial, [task for _, task in batch], lambda task, result: results.__setitem__(task.trial_id, result))
+            engine.run(run_trial, [task for _, task in batch], lambda task, result: results.__setitem__(task.trial_id, result),
+                       lambda task, reason: results.__setitem__(task.trial_id, ("lost", reason, None)))
             for trial, task in batch:
                 state, value, mean = results[task.trial_id]
-                if state == "complete":
+                if state == "lost":
+                    trial.set_user_attr("reason", value)
+                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                elif state == "complete":
                     for m in ("rms", "mad", "max_abs"):
                         for a, axis in enumerate("xyz"):
                             trial.set_user_attr(f"{m}_{axis}", float(mean[m][a]))
@@ -304,14 +337,114 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
                     trial.set_user_attr("reason", "a seed diverged")
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
             done += len(batch)
+            batch = []
             interrupts.check()
             echo(f"{tune.name}: {already + done} trials, best {_best_text(study)}")
+    except BaseException:
+        mark_interrupted(study, [trial for trial, _ in batch])
+        raise
     finally:
         write_outputs(study, tune, base, base_dir, path, out)
     counts = {s: sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
     return TuneResult(out, len(study.trials), counts[optuna.trial.TrialState.COMPLETE],
                       counts[optuna.trial.TrialState.PRUNED], counts[optuna.trial.TrialState.FAIL],
                       _best_value(study))
+
+
+INTERRUPTED = "interrupted"  # the reason of a trial that a stop (SIGINT, SIGTERM, kill) left unfinished
+
+
+def mark_interrupted(study, trials) -> None:
+    """A stopped tune leaves no trial RUNNING: each unfinished one becomes FAIL with reason
+    "interrupted", which the next tune on the study proposes again (requeue_interrupted)."""
+    import optuna
+
+    for trial in trials:
+        try:
+            if study._storage.get_trial(trial._trial_id).state == optuna.trial.TrialState.RUNNING:
+                trial.set_user_attr("reason", INTERRUPTED)
+                study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        except Exception:  # the storage itself is what failed: the next run marks them instead
+            pass
+
+
+def requeue_interrupted(study) -> int:
+    """Enqueue the parameters of every interrupted trial not proposed again yet (the enqueued trial
+    names it in retry_of): a stop costs the trials it cut short their time, not their place."""
+    import optuna
+
+    trials = study.get_trials(deepcopy=False)
+    retried = {t.user_attrs.get("retry_of") for t in trials}
+    count = 0
+    for t in trials:
+        if t.state == optuna.trial.TrialState.FAIL and t.user_attrs.get("reason") == INTERRUPTED \
+                and t.number not in retried and t.params:
+            study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
+            count += 1
+    return count
+
+
+STUDY_KEYS = ("base", "set", "seeds", "objective", "space")  # what a study's trials mean
+
+
+def study_record(tune: TuneSpec, base: dict) -> str:
+    """tune.yaml: the tune file with its base spec inlined, the record a resume is checked against."""
+    data = tune.model_dump(mode="json")
+    data["base"] = base
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+def check_unchanged(record: Path, tune: TuneSpec, base: dict) -> None:
+    """Refuse to continue a study whose tune file (or base spec) now says something else: its trials
+    would mix two objectives, and best.yaml would claim a value it does not reproduce."""
+    if not record.is_file():
+        return
+    try:
+        before = yaml.safe_load(record.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        raise StudyError(f"{record}: unreadable, so this study's tune file cannot be checked; give another --out") from None
+    now = yaml.safe_load(study_record(tune, base))
+    changed = [k for k in STUDY_KEYS if not isinstance(before, dict) or before.get(k) != now.get(k)]
+    if changed:
+        raise StudyError(f"{record.parent}: the tune file changed {', '.join(changed)} since this study began "
+                         f"({record.name} holds what it was); its trials would mean something else: give another "
+                         "--out, or another name")
+
+
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
+
+def check_study_db(path: Path) -> None:
+    """Refuse, leaving it as it is, a study.db that is not a whole SQLite database of Optuna's: junk, a
+    truncated or damaged file, or someone else's database (Optuna would add its tables to it)."""
+    import sqlite3
+
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    if path.is_symlink():
+        raise StudyError(f"{path}: a symlink; a study's database is a file of its own")
+    with open(path, "rb") as f:
+        if f.read(16) != SQLITE_MAGIC:
+            raise StudyError(f"{path}: not an SQLite database (damaged, or some other file); left as it is: give "
+                             "another --out, or move it away")
+    try:
+        connection = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        try:
+            check = connection.execute("PRAGMA quick_check").fetchone()
+            tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        finally:
+            connection.close()
+    except sqlite3.DatabaseError as exc:
+        raise StudyError(f"{path}: a damaged SQLite database ({exc}); left as it is") from None
+    if not check or check[0] != "ok":
+        raise StudyError(f"{path}: a damaged SQLite database ({check[0] if check else 'no answer'}); left as it is")
+    if tables and not OPTUNA_TABLES <= tables:
+        foreign = ", ".join(sorted(tables - OPTUNA_TABLES)[:4]) or ", ".join(sorted(tables)[:4])
+        raise StudyError(f"{path}: an SQLite database that is not an Optuna study (it has {foreign}); left as it is: "
+                         "give another --out")
+
+
+OPTUNA_TABLES = {"studies", "trials", "trial_params", "trial_values", "version_info"}
 
 
 def grid_sampler(space: dict[str, list], seed: int):
@@ -365,17 +498,16 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path) -> Non
 
     keys = list(tune.space)
     columns = ["number", "state", "objective", *keys, *[f"{m}_{a}" for m in ("rms", "mad", "max_abs") for a in "xyz"],
-               "seconds"]
-    with open(out / ".trials.csv.partial", "w", newline="") as f:
+               "seconds", "reason"]
+    with files.replaced(out / "trials.csv", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(columns)
         for t in study.trials:
             seconds = (t.datetime_complete - t.datetime_start).total_seconds() if t.datetime_complete and t.datetime_start else ""
             writer.writerow([t.number, t.state.name.lower(), "" if t.value is None else repr(float(t.value)),
                              *[t.params.get(k, "") for k in keys],
-                             *[repr(t.user_attrs[c]) if c in t.user_attrs else "" for c in columns[3 + len(keys):-1]],
-                             seconds])
-    (out / ".trials.csv.partial").replace(out / "trials.csv")
+                             *[repr(t.user_attrs[c]) if c in t.user_attrs else "" for c in columns[3 + len(keys):-2]],
+                             seconds, t.user_attrs.get("reason", "")])
     best = _best_value(study)
     paths = []
     if best is not None:
@@ -384,7 +516,7 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path) -> Non
         spec = spec.model_copy(update={"output": spec.output.model_copy(update={"mcap": True})})
         if len(seeds) == 1:  # the spec's own seed is the study's one seed
             spec = spec.model_copy(update={"seed": seeds[0]})
-        (out / "best.yaml").write_text(
+        files.write_text(out / "best.yaml",
             f"# The best of {len(study.trials)} trials of {tune.name}: {tune.objective} = {best:.6e}, the mean over\n"
             f"# seeds {seeds}: `{reproduce_command(spec.seed, seeds)}` reproduces it.\n"
             + dump_spec(spec))
@@ -410,4 +542,4 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path) -> Non
     captions = {"history": "The objective of every trial in order, and the best so far.",
                 "importances": "How much each tuned key explains of the objective's variation (Optuna's fANOVA)."}
     shown = [html_page.figure(p, captions.get(p.stem, p.stem)) for p in paths if p.suffix == ".svg"]
-    (out / "report.html").write_text(html_page.page(tune.name, "\n".join(parts), shown, heading=f"Tuning {tune.name}"))
+    files.write_text(out / "report.html", html_page.page(tune.name, "\n".join(parts), shown, heading=f"Tuning {tune.name}"))
