@@ -78,3 +78,31 @@ def test_the_compared_mcap_writer_is_the_pinned_one():
     pins = dict(line.split("==") for line in (Path(__file__).parents[1] / "constraints.txt").read_text().split()
                 if "==" in line)
     assert metadata.version("mcap") == pins["mcap"]
+
+
+@pytest.mark.parametrize("controller", ["pid", "mnpd"])
+def test_the_chunk_walker_reads_what_the_library_reads(tmp_path, make_spec, controller):
+    """mcap_read.chunk_messages (the fast path) against mcap's own breakup_chunk (the reference), on
+    every chunk of a written log: the same messages of the same channels in the same order."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import breakup_chunk
+    from mcap.records import Chunk, Message
+
+    from neuralpd.logs.mcap_read import chunk_messages, chunk_records
+
+    trace = simulate_spec(make_spec(duration=8.0, controller={"kind": controller}))
+    path = tmp_path / "log.mcap"
+    mcap_log.write_log(path, trace, {"neuralpd.run": {"seed": "0"}}, bulk=True)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+        topics = {cid: c.topic for cid, c in summary.channels.items()}
+        for index in summary.chunk_indexes:
+            f.seek(index.chunk_start_offset + 9)
+            chunk = Chunk.read(ReadDataStream(f))
+            reference = [(topics[m.channel_id], m.data) for m in breakup_chunk(chunk, validate_crc=True)
+                         if isinstance(m, Message)]
+            assert list(chunk_messages(chunk_records(chunk), topics)) == reference
+            assert reference
+        broken = chunk.__class__(**{**chunk.__dict__, "uncompressed_crc": chunk.uncompressed_crc ^ 1})
+        with pytest.raises(ValueError, match="CRC"):
+            chunk_records(broken)

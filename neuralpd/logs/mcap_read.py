@@ -2,6 +2,7 @@
 thinned for a figure."""
 
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -46,22 +47,64 @@ def _decode(steps: list[bytes], weights: list[bytes], joint_names, weight_names=
                         joint_names=joint_names, weight_names=weight_names)
 
 
+MESSAGE_OPCODE = 0x05
+_RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
+_CHANNEL_ID = struct.Struct("<H")
+MESSAGE_HEADER = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
+
+
+def chunk_messages(records: bytes, wanted: dict[int, str]):
+    """(topic, data) of the Message records of `wanted` channels in a chunk's decompressed records, in
+    order. The same walk as mcap's breakup_chunk (tests/test_mcap_bulk.py checks them against each
+    other), without building a record object per message: a tenth of the time."""
+    view, n, at = memoryview(records), len(records), 0
+    head, channel = _RECORD_HEAD.unpack_from, _CHANNEL_ID.unpack_from
+    while at < n:
+        opcode, length = head(view, at)
+        body = at + 9
+        at = body + length
+        if at > n:
+            raise ValueError("a chunk record runs past the chunk's end")
+        if opcode == MESSAGE_OPCODE:
+            topic = wanted.get(channel(view, body)[0])
+            if topic is not None:
+                yield topic, bytes(view[body + MESSAGE_HEADER:at])
+
+
 def _messages_chunk_by_chunk(f, summary, topics):
     """(topic, data) of the messages of `topics` in file order, one chunk decompressed at a time.
     mcap's SeekingReader.iter_messages(log_time_order=False) queues every chunk's messages before it
     yields the first, which holds the whole log in memory."""
     from mcap.data_stream import ReadDataStream
-    from mcap.reader import breakup_chunk
-    from mcap.records import Chunk, Message
+    from mcap.records import Chunk
 
     wanted = {cid: c.topic for cid, c in summary.channels.items() if c.topic in topics}
     for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         if not any(cid in wanted for cid in index.message_index_offsets):
             continue
         f.seek(index.chunk_start_offset + 1 + 8)  # past the record's opcode and length
-        for item in breakup_chunk(Chunk.read(ReadDataStream(f)), validate_crc=True):
-            if isinstance(item, Message) and item.channel_id in wanted:
-                yield wanted[item.channel_id], item.data
+        yield from chunk_messages(chunk_records(Chunk.read(ReadDataStream(f))), wanted)
+
+
+def chunk_records(chunk) -> bytes:
+    """A chunk's records, decompressed and checked against its CRC (as mcap's reader does)."""
+    import zlib
+
+    if chunk.compression == "zstd":
+        import zstandard
+
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise ValueError(f"a chunk compressed with {chunk.compression!r}, which this reader does not know")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("a chunk whose CRC does not match its data (the file is corrupted)")
+    return data
 
 
 def iter_log(path: Path, block_steps: int | None = None):
