@@ -11,7 +11,7 @@ export YOUBOT_LOGS
 
 ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
 
-.PHONY: setup lock run test bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
+.PHONY: setup lock run test docs bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,12 @@ run: setup
 
 test: setup
 	$(BIN)/python -m pytest -q
+
+# The Python API's reference pages from its docstrings (pdoc: it reads the docstrings and type hints as
+# they are, with no site configuration to keep in step), in docs/api/ (not in git).
+docs: setup
+	$(BIN)/pdoc neuralpd.api neuralpd.errors --docformat restructuredtext -o docs/api
+	@echo docs/api/index.html
 
 bench: setup
 	$(BIN)/python benchmarks/bench_loop.py

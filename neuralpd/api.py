@@ -1,0 +1,353 @@
+"""neuralpd from Python: run a spec, load a run, sweep, tune and compare, with pandas tables back.
+
+Every function does what the command of the same name does, and writes the same files; errors are
+`neuralpd.errors.NeuralpdError` (its `.lines` hold one line per problem), never a process exit.
+Signals stay the caller's: nothing here installs a handler.
+
+>>> import neuralpd
+>>> run = neuralpd.run("configs/rose.yaml", duration=0.05)
+>>> run.status, run.steps
+('ok', 50)
+>>> list(run.summary.columns)
+['metric', 'e_x', 'e_y', 'e_z']
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+from neuralpd.errors import NeuralpdError
+
+__all__ = ["run", "load_run", "sweep", "tune", "compare", "Run", "RunGroup", "SweepResult", "TuneResult"]
+
+
+class ApiError(NeuralpdError, ValueError):
+    """A call the API cannot carry out (a missing run directory, a run that kept no log): one line."""
+
+
+def _spec_of(spec, set: dict | None, overrides: dict):
+    """A validated Spec from a path, a mapping or a Spec, with `set` (dotted keys) and keyword overrides
+    (top-level keys) applied in that order, as `--set` would."""
+    from neuralpd.spec.load import read_yaml, set_dotted, validate_spec
+    from neuralpd.spec.models import Spec
+
+    if isinstance(spec, Spec):
+        data, source, base_dir = spec.model_dump(mode="json"), "spec", Path.cwd()
+    elif isinstance(spec, dict):
+        data, source, base_dir = copy.deepcopy(spec), "spec", Path.cwd()
+    else:
+        path = Path(spec)
+        try:
+            data = read_yaml(path.read_bytes().decode("utf-8"))
+        except OSError as exc:
+            raise ApiError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        source, base_dir = str(path), path.parent
+    if not isinstance(data, dict):
+        raise ApiError(f"{source}: spec: the top level must be a mapping of keys to values")
+    try:
+        for key, value in [*(set or {}).items(), *overrides.items()]:
+            set_dotted(data, key.split("."), copy.deepcopy(value), key)
+    except ValueError as exc:
+        raise ApiError(f"{source}: {exc}") from None
+    return validate_spec(data, source, base_dir=base_dir)
+
+
+@dataclass
+class Run:
+    """One run directory: what `neuralpd run` wrote, read back lazily.
+
+    `spec` is the resolved Spec, `status` ok, diverged or failed, `record` the run.json mapping.
+    """
+
+    path: Path
+    spec: Any
+    record: dict
+    _keep: Any = field(default=None, repr=False)  # a temporary directory that lives as long as the Run
+
+    @property
+    def status(self) -> str:
+        return self.record["status"]
+
+    @property
+    def steps(self) -> int:
+        """Steps the run made (fewer than planned when it diverged or failed)."""
+        return int(self.record["steps"])
+
+    @property
+    def summary(self):
+        """summary.csv as a DataFrame (columns metric, e_x, e_y, e_z).
+
+        >>> neuralpd.run("configs/rose.yaml", duration=0.05).summary.iloc[0]["metric"]
+        'rms'
+        """
+        import pandas as pd
+
+        path = self.path / "summary.csv"
+        if not path.is_file():
+            raise ApiError(f"{path}: no summary (the run stopped before its first step)")
+        return pd.read_csv(path)
+
+    @property
+    def weights(self) -> dict | None:
+        """weights.json (initial and final adaptive weights), or None for fixed-gain controllers."""
+        path = self.path / "weights.json"
+        return json.loads(path.read_text()) if path.is_file() else None
+
+    def _log(self) -> Path:
+        path = self.path / "log.mcap"
+        if not path.is_file():
+            raise ApiError(f"{self.path}: this run kept no log (output.mcap: false), so it has no per-step table")
+        return path
+
+    def table(self, columns: Iterable[str] | None = None, every: int = 1):
+        """The per-step table (`neuralpd export`'s columns) as a DataFrame, read block by block;
+        `columns` keeps some, `every` keeps every k-th step.
+
+        >>> t = neuralpd.run("configs/rose.yaml", duration=0.05).table(["t", "e_x"], every=10)
+        >>> t.shape
+        (5, 2)
+        """
+        import numpy as np
+        import pandas as pd
+
+        from neuralpd.logs.mcap_read import iter_log
+
+        if every < 1:
+            raise ApiError(f"every={every}: keep every k-th step, k >= 1")
+        wanted = None if columns is None else list(columns)
+        frames, k_first = [], 0
+        for block in iter_log(self._log()):
+            names = block.columns()
+            if wanted is not None:
+                unknown = [c for c in wanted if c not in names]
+                if unknown:
+                    raise ApiError(f"{self.path}: no column {unknown[0]!r} (the columns: {', '.join(names)})")
+            rows = np.arange((-k_first) % every, block.steps, every)
+            frame = pd.DataFrame(block.table()[rows], columns=names)
+            frames.append(frame if wanted is None else frame[wanted])
+            k_first += block.steps
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=wanted or [])
+
+    def to_arrow(self):
+        """The per-step table as a pyarrow Table (what `export --format parquet` writes)."""
+        import pyarrow as pa
+
+        return pa.Table.from_pandas(self.table(), preserve_index=False)
+
+
+@dataclass
+class RunGroup:
+    """The runs of one spec over several seeds (`neuralpd run --seeds`): `runs` in seed order."""
+
+    path: Path
+    runs: list[Run]
+    _keep: Any = field(default=None, repr=False)
+
+    @property
+    def seeds(self) -> list[int]:
+        return [r.spec.seed for r in self.runs]
+
+    @property
+    def summary(self):
+        """Every seed's summary.csv stacked, with a seed column first.
+
+        >>> g = neuralpd.run("configs/rose.yaml", duration=0.05, seeds=2)
+        >>> sorted(set(g.summary["seed"]))
+        [0, 1]
+        """
+        import pandas as pd
+
+        frames = [r.summary.assign(seed=r.spec.seed) for r in self.runs if (r.path / "summary.csv").is_file()]
+        table = pd.concat(frames, ignore_index=True)
+        return table[["seed", *[c for c in table.columns if c != "seed"]]]
+
+    @property
+    def aggregate(self):
+        """aggregate.csv (metric, stat, e_x, e_y, e_z over the seeds that finished) as a DataFrame."""
+        import pandas as pd
+
+        return pd.read_csv(self.path / "aggregate.csv")
+
+
+def _temporary(name: str):
+    """A temporary directory that lasts as long as the object holding it, and the run directory in it
+    (named as runs/ would name it, so that compare tells runs apart)."""
+    import secrets
+
+    holder = tempfile.TemporaryDirectory(prefix="neuralpd-")
+    return holder, Path(holder.name) / f"{name}-{secrets.token_hex(2)}"
+
+
+def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = None, set: dict | None = None,
+        **overrides) -> Run | RunGroup:
+    """Run a spec: a path, a mapping or a Spec. `set` takes dotted keys as `--set` does
+    (`{"controller.kp": 2.0}`); keyword overrides set top-level keys (`seed=3`, `duration=5.0`).
+
+    With `out`, it writes exactly what `neuralpd run` writes there (a new directory). Without, nothing
+    lands in runs/: the run goes to a temporary directory that lives as long as the returned object.
+    `seeds` (a count from the spec's seed, or a list) gives a RunGroup, as `--seeds` does.
+
+    >>> r = neuralpd.run({"duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}},
+    ...                  set={"controller.kp": 2.0})
+    >>> r.spec.controller.kp, r.status
+    ([2.0, 2.0, 2.0], 'ok')
+    """
+    from neuralpd.experiment import run_experiment
+    from neuralpd.studies.seeds import parse_seeds, run_seeds
+
+    spec = _spec_of(spec, set, overrides)
+    keep = None
+    if out is None:
+        keep, out = _temporary(spec.name)
+    out = Path(out)
+    if seeds is None:
+        result = run_experiment(spec, out)
+        return _loaded(result.path, keep)
+    seed_list = parse_seeds(str(seeds) if isinstance(seeds, int) else ",".join(map(str, seeds)), spec.seed)
+    study = run_seeds(spec, seed_list, out)
+    group = RunGroup(study.path, [_loaded(study.path / f"seed-{s}") for s in study.seeds])
+    group._keep = keep
+    return group
+
+
+def _loaded(path: Path, keep=None) -> Run:
+    from neuralpd.spec.load import load_spec
+
+    path = Path(path)
+    try:
+        record = json.loads((path / "run.json").read_text())
+    except (OSError, ValueError):
+        raise ApiError(f"{path}: not a run directory (no readable run.json)") from None
+    spec = load_spec(path / "config.yaml") if (path / "config.yaml").is_file() else None
+    return Run(path, spec, record, keep)
+
+
+def load_run(path: str | Path) -> Run | RunGroup:
+    """A run directory read back (a multi-seed directory gives a RunGroup).
+
+    >>> first = neuralpd.run("configs/rose.yaml", duration=0.05)
+    >>> neuralpd.load_run(first.path).summary.equals(first.summary)
+    True
+    """
+    path = Path(path)
+    if (path / "seeds.json").is_file():
+        seeds = json.loads((path / "seeds.json").read_text())["seeds"]
+        return RunGroup(path, [_loaded(path / f"seed-{s}") for s in seeds])
+    return _loaded(path)
+
+
+@dataclass
+class SweepResult:
+    """A sweep's folder and its tables: `runs` (runs.csv) and `points` (points.csv) as DataFrames."""
+
+    path: Path
+    runs: Any
+    points: Any
+    _keep: Any = field(default=None, repr=False)
+
+
+def _engine(engine: str, workers: int | None, scheduler: str | None):
+    from neuralpd.studies import executors
+
+    if engine not in ("local", "dask"):
+        raise ApiError(f"engine={engine!r}: local or dask")
+    return executors.DaskEngine(scheduler, workers) if engine == "dask" else executors.LocalEngine(workers)
+
+
+def sweep(file: str | Path, *, out: str | Path | None = None, engine: str = "local", workers: int | None = None,
+          scheduler: str | None = None, echo=None) -> SweepResult:
+    """`neuralpd sweep FILE`: every point over its seeds, resumable with the same `out` (default: a
+    temporary directory that lives as long as the result). `echo` receives the progress lines.
+
+    >>> s = neuralpd.sweep("examples/sweep-kp.yaml")
+    >>> list(s.points.columns[:3]), len(s.runs)
+    (['point', 'variant', 'controller.kp'], 6)
+    """
+    import pandas as pd
+
+    from neuralpd.studies.sweep import run_sweep
+
+    keep = None
+    if out is None:
+        keep, out = _temporary("sweep")
+    runner = _engine(engine, workers, scheduler)
+    try:
+        result = run_sweep(Path(file), Path(out), runner, echo or (lambda line: None), False)
+    finally:
+        runner.close()
+    return SweepResult(result.path, pd.read_csv(result.path / "runs.csv"), pd.read_csv(result.path / "points.csv"),
+                       keep)
+
+
+@dataclass
+class TuneResult:
+    """A tuning study's folder, `trials` (trials.csv) as a DataFrame, and the best objective and
+    parameters (None before a trial completes)."""
+
+    path: Path
+    trials: Any
+    best_value: float | None
+    best_params: dict | None
+    _keep: Any = field(default=None, repr=False)
+
+
+def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, engine: str = "local",
+         workers: int | None = None, scheduler: str | None = None, echo=None) -> TuneResult:
+    """`neuralpd tune FILE --trials N`: an Optuna study in out/study.db (resumed when it exists).
+
+    >>> t = neuralpd.tune("examples/tune-kp.yaml", trials=2, workers=1)
+    >>> len(t.trials), t.best_value is not None
+    (2, True)
+    """
+    import os
+
+    import optuna
+    import pandas as pd
+
+    from neuralpd.studies.tune import run_tune
+
+    keep = None
+    if out is None:
+        keep, out = _temporary("tune")
+    count = workers or len(os.sched_getaffinity(0))
+    runner = _engine(engine, count, scheduler)
+    try:
+        result = run_tune(Path(file), Path(out), trials, runner, echo or (lambda line: None), count)
+    finally:
+        runner.close()
+    params = None
+    if result.best_value is not None:
+        storage = f"sqlite:///{(result.path / 'study.db').resolve()}"
+        study = optuna.load_study(study_name=optuna.get_all_study_names(storage)[0], storage=storage)
+        params = dict(study.best_trial.params)
+    return TuneResult(result.path, pd.read_csv(result.path / "trials.csv"), result.best_value, params, keep)
+
+
+def compare(runs: list, *, out: str | Path | None = None, align: str = "own", reference: str | None = None,
+            until: float | None = None):
+    """`neuralpd compare RUN...`: runs (paths, Runs or RunGroups) side by side; returns comparison.csv
+    as a DataFrame and, with `out`, writes the whole comparison (tables, figures, report.html) there.
+
+    >>> a = neuralpd.run("configs/rose.yaml", duration=0.05)
+    >>> b = neuralpd.run("configs/rose.yaml", duration=0.05, set={"controller.kp": 1.0})
+    >>> neuralpd.compare([a, b]).shape[0] > 0
+    True
+    """
+    import io
+
+    import pandas as pd
+
+    from neuralpd.analysis.compare import compare as build, comparison_csv, write_comparison
+    from neuralpd.outputs import run_dir
+
+    paths = [Path(r.path) if isinstance(r, (Run, RunGroup)) else Path(r) for r in runs]
+    comparison = build(paths, align, reference, until)
+    if out is not None:
+        with run_dir.staged_dir(Path(out)) as staging:
+            write_comparison(comparison, staging)
+    return pd.read_csv(io.StringIO(comparison_csv(comparison)))
