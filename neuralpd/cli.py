@@ -36,9 +36,10 @@ def _options(version: Annotated[Optional[bool], typer.Option(
         "--version", callback=_version, is_eager=True, help="print the version and exit")] = None):
     """Run, compare and reproduce adaptive neural PD control experiments on a KUKA youBot."""
 
-ConfigArg = Annotated[Path, typer.Argument(help="experiment spec (YAML)", show_default=False)]
+ConfigArg = Annotated[Path, typer.Argument(metavar="SPEC.yaml", help="experiment spec (YAML)", show_default=False)]
 SetOpt = Annotated[Optional[list[str]], typer.Option(
-    "--set", help="override a spec value: dotted.key=value (repeatable; value read as YAML)")]
+    "--set", metavar="KEY=VALUE", help="override a spec value: dotted.key=value, list items by index "
+                                       "(disturbance.0.std=1e-4); repeatable; the value is read as YAML")]
 
 
 def _fail(lines: list[str], code: int = EXIT_BAD_INPUT):
@@ -58,6 +59,12 @@ def refused(source=None, writing=None):
         _fail([f"{source}: {line}" if source is not None else line for line in exc.lines])
     except NeuralpdError as exc:
         _fail(exc.lines)
+    except BrokenPipeError:  # `neuralpd export RUN | head`: the reader has what it wanted
+        import os
+        import sys
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no complaint at exit either
+        raise typer.Exit(0)
     except OSError as exc:
         if writing is None and exc.filename is None:
             _fail([str(exc)])
@@ -74,10 +81,10 @@ def run(
     config: ConfigArg,
     set_: SetOpt = None,
     out: Annotated[Optional[str], typer.Option(
-        "--out", help="run directory to write (must not exist or be empty); default runs/<UTC time>-<name>-<4 hex>",
-        show_default=False)] = None,
+        "--out", metavar="DIR", help="run directory to write (must not exist or be empty); default "
+                                     "runs/<UTC time>-<name>-<4 hex>", show_default=False)] = None,
     seeds: Annotated[Optional[str], typer.Option(
-        "--seeds", help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
+        "--seeds", metavar="N|a,b,c", help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
                         "with aggregate.csv")] = None,
     rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
     block_steps: Annotated[int, typer.Option(
@@ -122,16 +129,29 @@ def _size_line(spec) -> str:
 def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
     import sys
 
-    from rich.progress import Progress
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from neuralpd.studies.seeds import parse_seeds, run_seeds
 
     with refused():
         seeds = parse_seeds(seeds_text, spec.seed)
-    with Progress(disable=not sys.stderr.isatty(), transient=True) as bar:
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("ETA"),
+               TimeRemainingColumn())
+    with Progress(*columns, console=Console(stderr=True), disable=not sys.stderr.isatty(), transient=True) as bar:
         task = bar.add_task(f"{spec.name}: {len(seeds)} seeds", total=len(seeds))
         with refused(config, writing=out or spec.output.root):
             result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
+    aggregate = result.path / "aggregate.csv"
+    if aggregate.is_file():  # the answer first: the mean RMS over the seeds that finished, with its spread
+        from neuralpd.outputs import tables
+
+        rows = {(r[0], r[1]): r[2:] for r in (line.split(",") for line in aggregate.read_text().splitlines()[1:])}
+        mean, std = rows.get(("rms", "mean")), rows.get(("rms", "std"))
+        if mean:
+            spread = f" (std {', '.join(f'{float(v):.2e}' for v in std)})" if std else ""
+            typer.echo(f"{spec.name}: {len(seeds) - len(result.diverged)} of {len(seeds)} seeds finished; mean RMS e = "
+                       f"({', '.join(f'{float(v):.4e}' for v in mean)}) m{spread}", err=True)
     _finish_seeds(config, result.diverged, "aggregate.csv covers", result.path)
 
 

@@ -222,7 +222,8 @@ def test_a_plugin_that_raises_mid_run_leaves_readable_outputs(tmp_path, user_mod
     assert result.exit_code == 3, result.output
     assert "failed at step 251" in result.stderr and "the plugin's own failure" in result.stderr
     record = json.loads((out / "run.json").read_text())
-    assert record["status"] == "failed" and record["diverged_step"] == 251 and record["steps"] == 250
+    assert record["status"] == "failed" and record["stopped_step"] == 251 and record["steps"] == 250
+    assert record["diverged_step"] is None  # the name for a run that diverged
     assert "RuntimeError: the plugin's own failure" in record["reason"]
     assert len(mcap_log.read_log(out / "log.mcap")["t"]) == 250
     assert (out / "summary.csv").read_text().startswith("metric,e_x,e_y,e_z\nrms,")

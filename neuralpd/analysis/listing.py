@@ -24,10 +24,24 @@ def _rms(path: Path, stat: str | None) -> list[float | None]:
 
 
 def _duration(config: Path, steps) -> float | None:
+    """steps x dt from the spec, or else (logged timing, a robot's imported run) the time of the log's
+    last message, from its summary section."""
     try:
-        dt = yaml.safe_load(config.read_text()).get("dt")
-        return round(steps * dt, 9) if steps is not None and dt else None
+        data = yaml.safe_load(config.read_text())
+        timing = data.get("timing") or {}
+        fixed = not isinstance(timing, dict) or timing.get("kind", "fixed") == "fixed"
+        dt = data.get("dt") if fixed else None  # a logged timing's steps are the log's, not dt
+        if steps is not None and dt:
+            return round(steps * dt, 9)
     except (OSError, yaml.YAMLError, AttributeError):
+        pass
+    try:
+        from mcap.reader import make_reader
+
+        with open(config.parent / "log.mcap", "rb") as f:
+            stats = make_reader(f).get_summary().statistics
+        return round(stats.message_end_time / 1e9, 9) if stats and stats.message_count else None
+    except Exception:  # no log, or one cut short: the duration is unknown
         return None
 
 

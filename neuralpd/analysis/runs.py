@@ -139,7 +139,7 @@ def _status_note(record: dict) -> str:
     status = record.get("status", "ok")
     if status == "ok":
         return ""
-    step = record.get("diverged_step")
+    step = record.get("diverged_step") or record.get("stopped_step")
     return f"{status} at step {step}" if step else status
 
 

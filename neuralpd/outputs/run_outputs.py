@@ -79,7 +79,9 @@ class RunOutputs:
             "seed": spec.seed,
             "steps": self.steps,
             "steps_planned": last.steps_planned,
-            "diverged_step": last.diverged_step,
+            # the 1-based step a run stopped at: diverged_step when it diverged, stopped_step when it failed
+            "diverged_step": last.diverged_step if last.status == "diverged" else None,
+            **({"stopped_step": last.diverged_step} if last.status == "failed" else {}),
             "reason": last.reason,
             "sim_wall_s": round(self.loop_wall_s, 6),
             "backend": spec.backend,
