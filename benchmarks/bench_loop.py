@@ -90,6 +90,27 @@ def startup_costs():
           f"later runs loading numba's on-disk cache {load_s:.2f} s")
 
 
+def gym_step_costs():
+    """neuralpd/Tracking-v0: one env.step under the PID and SNPD policies, the policy's call included."""
+    import gymnasium
+
+    import neuralpd.gym as ng
+
+    for kind in ("pid", "snpd"):
+        spec = {"duration": 10.0, "trajectory": {"kind": "circle"}, "controller": {"kind": kind}}
+        env = gymnasium.make(ng.ENV_ID, spec=spec, disable_env_checker=True)
+        policy = ng.policy(kind, spec)
+        obs, _ = env.reset(seed=0)
+        start, steps = time.perf_counter(), 0
+        while True:
+            obs, _, terminated, truncated, _ = env.step(policy(obs))
+            steps += 1
+            if terminated or truncated:
+                break
+        per_step = (time.perf_counter() - start) / steps * 1e6
+        print(f"gym env.step with the {kind.upper()} policy: {per_step:.1f} us a step (target 10 us)")
+
+
 def main():
     startup_costs()
     print(f"{'controller':<10} {'backend':<12} {'us/step':>9} {'60 s run (s)':>13} {'target us/step':>15}")
@@ -104,6 +125,7 @@ def main():
         best = min(simulate_spec(spec).loop_wall_s for _ in range(3 if backend == "analytic" else 1))
         target_text = f"{target:15.1f}" if target else f"{'-':>15}"
         print(f"{label:<10} {backend:<12} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target_text}")
+    gym_step_costs()
     os.sched_setaffinity(0, ALL_CORES)
     print(f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
           f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 10 s)")

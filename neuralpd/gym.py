@@ -1,0 +1,184 @@
+"""A Gymnasium environment on neuralpd's plant: `gymnasium.make("neuralpd/Tracking-v0", spec=...)`.
+
+Any spec runs: its robot, trajectory, disturbance models (an identified real-robot plant too) and
+timing. One step of the environment is one step of the closed loop, with the same arithmetic as
+`neuralpd run`'s Python loop: the policy takes the place of the controller.
+
+- Action: u (3,) in m/s, the end effector's commanded velocity, resolved to joint velocities with the
+  spec's null-space term (`action="cartesian"`, the default); or the joint velocities themselves
+  (`action="joints"`, (n_joints,) in rad/s or m/s).
+- Observation: a Dict of `e` (x_ref - measured x, m), `x_ref` (m), `xdot_ref` (m/s, central
+  differences of the reference over the step times) and `q` (the joints). `FlatObservation` wraps it
+  into one Box.
+- Reward: -(w . e^2) - effort * |u|^2, with e the true tracking error x_ref - x at the step the action
+  answers (the error `summary.csv` measures; the observation's `e` is the measured one, noise and all,
+  as a controller sees it; `info["error"]` holds the true one), w the `weights` (default 1, 1, 1) and
+  `effort` 0 unless given.
+- `terminated` when the loop diverges (a non-finite state, or a joint faster than
+  divergence.max_joint_speed); `truncated` at the spec's duration.
+- Seeding: `reset(seed=s)` runs the spec with seed s (its noise, floor and the policies' initial
+  weights); `reset()` the first time runs the spec's own seed, later ones a seed drawn from the env's
+  generator.
+
+`policy(kind, spec)` gives a built-in controller as a policy, `policy(obs) -> u`, made afresh (its
+initial weights from the spec's seed, as in `neuralpd run`) for each episode.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from neuralpd import seeding
+from neuralpd.disturbances.registry import fresh_state
+from neuralpd.experiment import assemble, build_robot, initial_weights, times
+from neuralpd.simulation import loop
+from neuralpd.spec import timing
+from neuralpd.trajectories import reference
+
+ENV_ID = "neuralpd/Tracking-v0"
+
+
+def register_envs() -> None:
+    """Make ENV_ID known to gymnasium.make. Gymnasium 1.x loads no plugins from entry points, so this
+    runs when neuralpd.gym is imported; `gymnasium.make("neuralpd.gym:neuralpd/Tracking-v0")` imports
+    it by itself."""
+    if ENV_ID not in gymnasium.envs.registry:
+        gymnasium.register(id=ENV_ID, entry_point="neuralpd.gym:TrackingEnv")
+
+
+def _spec(spec):
+    from neuralpd.api import _spec_of
+
+    return _spec_of(spec, None, {})
+
+
+class TrackingEnv(gymnasium.Env):
+    """The end effector following the spec's trajectory under the policy's commands."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, spec, action: str = "cartesian", weights=(1.0, 1.0, 1.0), effort: float = 0.0):
+        if action not in ("cartesian", "joints"):
+            raise ValueError(f"action={action!r}: cartesian or joints")
+        self.run_spec = _spec(spec)
+        self.action_kind, self.weights, self.effort = action, np.asarray(weights, dtype=np.float64), float(effort)
+        robot = build_robot(self.run_spec.robot)
+        self.kin = robot.kinematics(self.run_spec.backend)
+        self.n_joints = robot.info.n_joints
+        box = lambda n: spaces.Box(-np.inf, np.inf, (n,), dtype=np.float64)  # noqa: E731
+        self.action_space = box(3 if action == "cartesian" else self.n_joints)
+        self.observation_space = spaces.Dict({"e": box(3), "x_ref": box(3), "xdot_ref": box(3),
+                                              "q": box(self.n_joints)})
+        self.params = loop.LoopParams(self.run_spec.dt, self.run_spec.redundancy.k0, self.run_spec.redundancy.gradient == "exact",
+                                      self.run_spec.redundancy.gradient_step, self.run_spec.divergence.max_joint_speed)
+        self.episode_spec, self._first = None, True
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is None:
+            seed = self.run_spec.seed if self._first else int(self.np_random.integers(0, 2**31 - 1))
+        self._first = False
+        spec = self.episode_spec = self.run_spec.model_copy(update={"seed": int(seed)})
+        exp = assemble(spec, path="python")
+        n = spec.steps
+        self.plant = exp.plant.block(n)  # the whole episode's draws, from the episode's seed
+        self.identity = not exp.disturbed
+        self.plant_state = fresh_state(exp.plant.fixed)
+        t = times(spec, 0, n)
+        self.x_ref = reference(t, spec.trajectory)
+        self.xdot_ref = np.gradient(self.x_ref, t, axis=0) if n > 1 else np.zeros_like(self.x_ref)
+        self.dts = timing.step_lengths(spec.timing, spec.dt, 0, n)
+        self.q = np.array(spec.robot.q0, dtype=np.float64)
+        self.k, self.n = 0, n
+        self.applied, self.saturated, self.at_limit = (np.zeros(self.n_joints), np.zeros(self.n_joints, np.bool_),
+                                                       np.zeros(self.n_joints, np.bool_))
+        return self._observe(), {"seed": int(seed), "error": self.error.copy()}
+
+    def _observe(self) -> dict:
+        k = min(self.k, self.n - 1)
+        x, J = self.kin.fk_and_jacobian(self.q)
+        if self.plant.jacobian_lever != 0.0:
+            J = J.copy()
+            J[1, 2] += self.plant.jacobian_lever
+        self.J = J
+        noise = self.plant.noise[k] if len(self.plant.noise) else 0.0
+        self.e = self.x_ref[k] - (x + noise)  # what a controller sees: the measured position
+        self.error = self.x_ref[k] - x  # what the run's summary measures: the true one
+        return {"e": self.e.copy(), "x_ref": self.x_ref[k].copy(), "xdot_ref": self.xdot_ref[k].copy(),
+                "q": self.q.copy()}
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float64)
+        if self.action_kind == "cartesian":
+            u = action
+            if self.params.exact_gradient:
+                grad = self.kin.manipulability_gradient_exact(self.q)
+            else:
+                grad = self.kin.manipulability_gradient(self.q, self.params.gradient_step)
+            qdot = loop.resolved_rate(self.J, u, grad, self.params.k0)
+        else:
+            qdot, u = action, self.J @ action
+        reward = -float(self.weights @ self.error**2) - self.effort * float(u @ u)
+        if loop._check(u, qdot, self.params.max_joint_speed) != loop.OK:
+            return self._observe(), reward, True, False, {"diverged": True, "error": self.error.copy()}
+        if self.identity:  # the Python loop's arithmetic with no plant model
+            self.q += self.dts[self.k] * qdot
+        else:
+            loop.plant_step(self.k, self.k, self.q, qdot, self.dts[self.k], self.plant, self.plant_state,
+                            self.applied, self.saturated, self.at_limit)
+        self.k += 1
+        observation = self._observe()  # info["error"]: the new observation's true error
+        return observation, reward, False, self.k >= self.n, {"error": self.error.copy()}
+
+
+class FlatObservation(gymnasium.ObservationWrapper):
+    """The Dict observation as one Box: e, x_ref, xdot_ref, q in that order."""
+
+    KEYS = ("e", "x_ref", "xdot_ref", "q")
+
+    def __init__(self, env):
+        super().__init__(env)
+        size = sum(env.observation_space[k].shape[0] for k in self.KEYS)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float64)
+
+    def observation(self, observation):
+        return np.concatenate([observation[k] for k in self.KEYS])
+
+
+class _ControllerPolicy:
+    def __init__(self, controller):
+        self.controller = controller
+
+    def __call__(self, observation) -> np.ndarray:
+        e = observation["e"] if isinstance(observation, dict) else np.asarray(observation)[:3]
+        return self.controller(np.ascontiguousarray(e, dtype=np.float64))
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self.controller.weights
+
+
+def policy(kind: str, spec, seed: int | None = None):
+    """A built-in controller (pid, snapid, snpd, mnpd) as a fresh policy for one episode: the spec's
+    controller section when it is of that kind (else that kind's defaults), its initial weights drawn
+    from `seed` (default the spec's) exactly as `neuralpd run` draws them."""
+    from neuralpd.controllers.instances import instantiate
+    from neuralpd.controllers.registry import BY_KIND
+
+    spec = _spec(spec)
+    if kind not in BY_KIND:
+        raise ValueError(f"{kind!r}: one of {', '.join(sorted(BY_KIND))}")
+    if spec.controller.kind != kind:
+        from neuralpd.spec.load import validate_spec
+
+        data = spec.model_dump(mode="json")
+        data["controller"] = {"kind": kind}
+        spec = validate_spec(data, "policy")
+    rng = seeding.stream(spec.seed if seed is None else seed, "controller.init")
+    weights = initial_weights(spec.controller, rng)
+    return _ControllerPolicy(instantiate(spec.controller, rng, spec.nominal_dt, weights))
+
+
+register_envs()
