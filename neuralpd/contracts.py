@@ -7,9 +7,27 @@ the one-line error.
 """
 
 import collections.abc
-from typing import Any, Callable, Protocol, get_origin, runtime_checkable
+import inspect
+from typing import Any, Callable, NamedTuple, Protocol, get_origin, runtime_checkable
 
 import numpy as np
+
+
+class Observation(NamedTuple):
+    """What a controller of contract v2 sees at each step (README, "Plugins").
+
+    t, dt: the step's time and length (s); e = x_ref - x (m), x the measured position (noise and all);
+    x_ref, xdot_ref: the reference and its velocity (m, m/s; analytic for the built-in trajectories,
+    central differences for csv, log and plugins); q: the joints (n,); J: the position Jacobian (3, n)
+    the loop resolves u with."""
+    t: float
+    dt: float
+    e: np.ndarray
+    x: np.ndarray
+    x_ref: np.ndarray
+    xdot_ref: np.ndarray
+    q: np.ndarray
+    J: np.ndarray
 
 
 @runtime_checkable
@@ -44,9 +62,24 @@ class DisturbanceKind(Protocol):
 
 @runtime_checkable
 class ControllerPlugin(Protocol):
-    """A user's controller class: made as Cls(params, rng, dt); step(e) -> u, e (3,) m, u (3,) m/s.
-    Optional: Params (a pydantic model for the parameters), weights ((3, n), logged like SNPD's)."""
+    """A user's controller class: made as Cls(params, rng, dt); step(e) -> u, e (3,) m, u (3,) m/s
+    (contract v1), or step(obs: Observation) -> u (contract v2, told by step's signature: see
+    observes()). Optional: Params (a pydantic model for the parameters), weights ((3, n), logged like
+    SNPD's)."""
     def step(self, e: np.ndarray) -> np.ndarray: ...
+
+
+def observes(cls) -> bool:
+    """Whether a controller class takes the v2 contract: its step's one parameter is annotated
+    Observation, or named obs (v1's is e)."""
+    try:
+        parameters = [p for p in inspect.signature(cls.step).parameters.values() if p.name != "self"]
+    except (TypeError, ValueError):
+        return False
+    if len(parameters) != 1:
+        return False
+    p = parameters[0]
+    return p.annotation is Observation or p.annotation == "Observation" or p.name in ("obs", "observation")
 
 
 @runtime_checkable

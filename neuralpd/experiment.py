@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import interrupts, plugins, record, seeding, trajectories
+from neuralpd.contracts import Observation
 from neuralpd.errors import FieldError
 from neuralpd.controllers.instances import PluginStepError, instantiate
 from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
@@ -112,7 +113,12 @@ def _probe_plugin(spec) -> None:
     any output exists, rather than as a run that stops at step 1."""
     try:
         probe = instantiate(spec.controller, np.random.default_rng(0), spec.nominal_dt, None)
-        u = probe(np.zeros(3))
+        observation = None
+        if probe.observes:  # contract v2: the observation of the start pose, with e = 0
+            q0 = np.array(spec.robot.q0, dtype=np.float64)
+            x0, J0 = build_robot(spec.robot).kinematics(spec.backend).fk_and_jacobian(q0)
+            observation = Observation(0.0, spec.nominal_dt, np.zeros(3), x0.copy(), x0.copy(), np.zeros(3), q0, J0.copy())
+        u = probe(np.zeros(3), observation)
         probe.weights
     except PluginStepError as exc:
         raise AssemblyError([("controller", str(exc))]) from None
@@ -164,8 +170,10 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
     The last block carries the run's status and extra["last"] = True."""
     spec, info = exp.spec, exp.robot.info
     n, nw = spec.steps, exp.controller.n_weights
+    feedforward = bool(getattr(spec.controller, "feedforward", False))
     params = loop.LoopParams(spec.dt, spec.redundancy.k0, spec.redundancy.gradient == "exact",
-                             spec.redundancy.gradient_step, spec.divergence.max_joint_speed)
+                             spec.redundancy.gradient_step, spec.divergence.max_joint_speed, feedforward)
+    wants_velocity = feedforward or getattr(exp.controller, "observes", False)
     q = np.array(spec.robot.q0, dtype=np.float64)
     plant_state = fresh_state(exp.plant.fixed)
     disturbed, limits = exp.disturbed, exp.limits
@@ -175,17 +183,18 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
         g = exp.robot.geometry
         empty = loop.allocate_rows(0, info.n_joints, nw)  # compiles or loads the cache, not inside the timing
         with interrupts.deferred():
-            loop.compiled_block(q.copy(), np.zeros((0, 3)), np.zeros(0), 0, g, params, exp.controller,
+            loop.compiled_block(q.copy(), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0, g, params, exp.controller,
                                 exp.plant.fixed, fresh_state(exp.plant.fixed), empty)
 
-        def block(x_ref, dts, k_first, plant, rows):
-            return loop.compiled_block(q, x_ref, dts, k_first, g, params, exp.controller, plant, plant_state, rows)
+        def block(t, x_ref, xdot_ref, dts, k_first, plant, rows):
+            return loop.compiled_block(q, x_ref, xdot_ref, dts, k_first, g, params, exp.controller, plant, plant_state,
+                                       rows)
     else:
         kin = exp.robot.kinematics(spec.backend)
 
-        def block(x_ref, dts, k_first, plant, rows):
-            return loop.python_block(kin, q, x_ref, dts, k_first, params, exp.controller, plant, plant_state,
-                                     not disturbed, rows)
+        def block(t, x_ref, xdot_ref, dts, k_first, plant, rows):
+            return loop.python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, params, exp.controller, plant,
+                                     plant_state, not disturbed, rows)
     final = exp.initial_weights
     for k_first in range(0, n, block_steps):
         size = min(block_steps, n - k_first)
@@ -198,7 +207,13 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
         rows = loop.allocate_rows(len(x_ref), info.n_joints, nw)
         start = time.perf_counter()
         dts = timing.step_lengths(spec.timing, spec.dt, k_first, len(x_ref))
-        done, reason, message = block(x_ref, dts, k_first, exp.plant.block(len(x_ref)), rows)
+        xdot_ref = np.zeros((0, 3))
+        if wants_velocity and len(x_ref):
+            try:
+                xdot_ref = trajectories.velocity(t[:len(x_ref)], spec.trajectory)
+            except PluginError:  # a plugin's reference that fails just past the block: differences of its rows
+                xdot_ref = np.gradient(x_ref, t[:len(x_ref)], axis=0) if len(x_ref) > 1 else np.zeros_like(x_ref)
+        done, reason, message = block(t, x_ref, xdot_ref, dts, k_first, exp.plant.block(len(x_ref)), rows)
         if failure and reason == loop.OK:  # the rows before the failure ran; a divergence among them comes first
             reason, message = loop.FAILED, failure
         wall = time.perf_counter() - start

@@ -27,7 +27,7 @@ GOLDEN = Path(__file__).parent / "golden"
 MAIN = GOLDEN / "main"
 EXPORT_SHA256 = {name: files["export.csv"] for name, files in json.loads((GOLDEN / "sha256.json").read_text()).items()}
 TOPICS_SHA256 = json.loads((GOLDEN / "topics.sha256.json").read_text())
-ADDED_KEYS = [("output", "max_log_bytes"), (None, "timing")]  # spec keys added since main
+ADDED_KEYS = [("output", "max_log_bytes"), (None, "timing"), ("controller", "feedforward")]  # spec keys added since main
 ADDED_COLUMNS = {"e_x", "e_y", "e_z"}  # export columns added since main
 
 

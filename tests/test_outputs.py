@@ -38,7 +38,8 @@ def test_run_directory_contents(tmp_path):
     out = run(tmp_path, "a", "--set", "controller.kp=[1.5, 1.4, 1.3]")
     assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "log.mcap", "run.json", "summary.csv"]
     config = yaml.safe_load((out / "config.yaml").read_text())
-    assert config["controller"] == {"kind": "pid", "kp": [1.5, 1.4, 1.3], "ki": [0.001] * 3, "kd": [0.5] * 3}
+    assert config["controller"] == {"kind": "pid", "feedforward": False, "kp": [1.5, 1.4, 1.3], "ki": [0.001] * 3,
+                                    "kd": [0.5] * 3}
     assert config["robot"]["d5"] == youbot.D5_PUBLISHED and config["redundancy"]["k0"] == 0.2
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "ok" and record["steps"] == 2000 and record["seed"] == 0

@@ -513,13 +513,14 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
         try:
             db = sqlite3.connect(f"file:{out / 'study.db'}?mode=ro", uri=True)
             try:
-                return db.execute("SELECT count(*) FROM trials WHERE state = 'RUNNING'").fetchone()[0]
+                return db.execute("SELECT count(DISTINCT t.trial_id) FROM trials t JOIN trial_params p ON "
+                                  "p.trial_id = t.trial_id WHERE t.state = 'RUNNING'").fetchone()[0]
             finally:
                 db.close()
         except sqlite3.Error:
             return 0
 
-    wait_for(lambda: running() == 2, what="two trials running")
+    wait_for(lambda: running() == 2, what="two trials running with their parameters")
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -3,6 +3,7 @@
 import numpy as np
 
 from neuralpd.controllers.registry import BY_KIND, CODES, controller_step
+from neuralpd.contracts import Observation, observes
 from neuralpd.errors import one_line
 from neuralpd.plugins import raised
 
@@ -49,6 +50,7 @@ class PluginController:
     def __init__(self, instance, kind: str):
         self.instance = instance
         self.kind_name = kind
+        self.observes = observes(type(instance))
         w = plugin_weights(instance)
         if w is not None and (w.ndim != 2 or w.shape[0] != 3):
             raise PluginStepError(f"weights has shape {w.shape}, expected (3, n)")
@@ -65,9 +67,13 @@ class PluginController:
                                   f"expected (3, {self.n_weights})")
         return w.copy()
 
-    def __call__(self, e: np.ndarray) -> np.ndarray:
+    def __call__(self, e: np.ndarray, observation=None) -> np.ndarray:
+        """u for this step: step(e) (contract v1), or step(observation) (v2) when the class observes."""
         try:
-            u = self.instance.step(np.array(e, dtype=np.float64))
+            if self.observes:
+                u = self.instance.step(observation if observation is not None else _bare(e))
+            else:
+                u = self.instance.step(np.array(e, dtype=np.float64))
         except (Exception, SystemExit) as exc:
             raise PluginStepError(f"step {raised(exc)}") from None
         try:
@@ -77,6 +83,12 @@ class PluginController:
         if u.shape != (3,):
             raise PluginStepError(f"step returned shape {u.shape}, expected (3,)")
         return u
+
+
+def _bare(e) -> Observation:
+    """The observation of a probe call (e only; the rest zeros), for a v2 controller's first check."""
+    z = np.zeros(3)
+    return Observation(0.0, 0.0, np.array(e, dtype=np.float64), z, z, z, np.zeros(0), np.zeros((3, 0)))
 
 
 def instantiate(spec, rng: np.random.Generator, dt: float, weights: np.ndarray | None):

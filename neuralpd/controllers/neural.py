@@ -49,6 +49,8 @@ class EKF(Strict):
 class Neural(Strict):
     init: Init = Field(UniformInit(kind="uniform"), description="initial weights (default U[0, 1) from the seed)")
     trainer: Literal["ekf", "gd"] = Field("ekf", description="ekf (the paper) or plain gradient descent")
+    feedforward: bool = Field(False, description="u += xdot_ref: the reference's velocity fed forward (off in the "
+                                                 "paper's controllers)")
 
     def n_weights(self) -> int:
         raise NotImplementedError

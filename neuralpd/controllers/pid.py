@@ -4,6 +4,7 @@ from typing import Literal
 
 import numpy as np
 from numba import njit
+from pydantic import Field
 
 from neuralpd.spec.types import PerAxis, Strict
 
@@ -17,6 +18,8 @@ class Spec(Strict):
     kp: PerAxis = 1.5
     ki: PerAxis = 0.001
     kd: PerAxis = 0.5
+    feedforward: bool = Field(False, description="u += xdot_ref: the reference's velocity fed forward (off in the "
+                                                 "paper's controllers)")
 
 
 # state columns, per axis

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from neuralpd import record
+from neuralpd.contracts import Observation
 from neuralpd.controllers.instances import PluginStepError
 from neuralpd.controllers.registry import controller_step
 from neuralpd.disturbances.registry import Plant, PlantState, plant_step
@@ -32,6 +33,7 @@ class LoopParams(NamedTuple):
     exact_gradient: bool  # the text's dm/dq instead of central differences
     gradient_step: float  # central-difference width
     max_joint_speed: float  # the divergence bound on |qdot_i| (not a saturation: that is a plant model)
+    feedforward: bool = False  # u += xdot_ref (a built-in controller's `feedforward: true`)
 
 
 class ControllerArrays(NamedTuple):
@@ -69,7 +71,7 @@ def _check(u, qdot, max_joint_speed):
 
 
 @njit(cache=True)
-def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows):
+def _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows):
     """Fill rows for the steps of x_ref, each dts[k] long (block-local k, run step k_first + k; the plant's
     sequences are the block's); q, the controller's and the plant's state carry over. Returns (steps
     completed, reason)."""
@@ -78,7 +80,7 @@ def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, ro
     # the bundles' fields taken out once: each access inside the loop would cost a refcount pair
     X, XM, U, Q, QD, QA, W, SAT, LIM = rows
     kind, params, state, w_at = ctrl
-    dt, k0, exact_gradient, gradient_step, max_joint_speed = loop
+    dt, k0, exact_gradient, gradient_step, max_joint_speed, feedforward = loop
     noise, lever = plant.noise, plant.jacobian_lever
     nw = W.shape[2]
     for k in range(x_ref.shape[0]):
@@ -87,6 +89,9 @@ def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, ro
             XM[k, a] = x[a] + noise[k, a]
             e[a] = x_ref[k, a] - XM[k, a]
         controller_step(kind, params, state, e, u)
+        if feedforward:
+            for a in range(3):
+                u[a] += xdot_ref[k, a]
         J = analytic.position_jacobian(q, g)
         if lever != 0.0:  # the controllers' Jacobian, not the robot's (disturbances/jacobian_error.py)
             J[1, 2] += lever
@@ -109,19 +114,29 @@ def _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, ro
     return x_ref.shape[0], OK
 
 
-def python_block(kin, q, x_ref, dts, k_first, loop: LoopParams, controller, plant: Plant, plant_state: PlantState,
-                 identity: bool, rows: Rows):
-    """_compiled_loop over any kinematics object and controller; returns (steps, reason, message)."""
+def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: Plant,
+                 plant_state: PlantState, identity: bool, rows: Rows):
+    """_compiled_loop over any kinematics object and controller; returns (steps, reason, message). A
+    controller that observes (contract v2) gets the Observation of the step; xdot_ref is read only then
+    and with loop.feedforward."""
+    observes = getattr(controller, "observes", False)
     for k in range(x_ref.shape[0]):
         x, J = kin.fk_and_jacobian(q)
         if plant.jacobian_lever != 0.0:
             J = J.copy()
             J[1, 2] += plant.jacobian_lever
         rows.x_measured[k] = x + plant.noise[k]
+        e = x_ref[k] - rows.x_measured[k]
         try:
-            u = controller(x_ref[k] - rows.x_measured[k])
+            if observes:
+                u = controller(e, Observation(float(t[k]), float(dts[k]), e, rows.x_measured[k].copy(), x_ref[k],
+                                              xdot_ref[k], q.copy(), J.copy()))
+            else:
+                u = controller(e)
         except PluginStepError as exc:
             return k, FAILED, f"controller: {exc}"
+        if loop.feedforward:
+            u = u + xdot_ref[k]
         if loop.exact_gradient:
             grad = kin.manipulability_gradient_exact(q)
         else:
@@ -154,9 +169,9 @@ def allocate_rows(steps: int, n_joints: int, n_weights: int) -> Rows:
 assert set(Rows._fields) == {f.name for f in record.FIELDS} - {"t", "x_ref", "e"}, "Rows and record.FIELDS differ"
 
 
-def compiled_block(q, x_ref, dts, k_first, g, loop, controller, plant, plant_state, rows):
+def compiled_block(q, x_ref, xdot_ref, dts, k_first, g, loop, controller, plant, plant_state, rows):
     """One block on the compiled path (a built-in controller on the youBot's closed form)."""
     ctrl = ControllerArrays(controller.kind, controller.params, controller.state, controller.weights_at)
-    done, reason = _compiled_loop(q, x_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
+    done, reason = _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
     return done, reason, REASONS.get(reason)
 

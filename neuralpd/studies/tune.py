@@ -290,10 +290,7 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers) 
     study = optuna.create_study(study_name=tune.name, storage=_storage(url), sampler=sampler, pruner=pruner,
                                 direction="minimize", load_if_exists=True)
     already = len([t for t in study.trials if t.state.is_finished()])
-    for stale in [t for t in study.trials if t.state == optuna.trial.TrialState.RUNNING]:
-        # a process killed before it could mark its trials (the lock says it is gone)
-        study._storage.set_trial_user_attr(stale._trial_id, "reason", INTERRUPTED)
-        study.tell(stale.number, state=optuna.trial.TrialState.FAIL)
+    mark_interrupted(study)  # a process killed before it could mark its trials (the lock says it is gone)
     retried = requeue_interrupted(study)
     if retried:
         echo(f"{tune.name}: {retried} trials interrupted before they finished are proposed again first")
@@ -306,7 +303,6 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers) 
             trials = max(left, 0)
     echo(f"{tune.name}: {already} trials already in {out / 'study.db'}, {trials} to run")
     done = 0
-    batch = []
     try:
         while done < trials:
             batch = []
@@ -337,11 +333,10 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers) 
                     trial.set_user_attr("reason", "a seed diverged")
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
             done += len(batch)
-            batch = []
             interrupts.check()
             echo(f"{tune.name}: {already + done} trials, best {_best_text(study)}")
     except BaseException:
-        mark_interrupted(study, [trial for trial, _ in batch])
+        mark_interrupted(study)
         raise
     finally:
         write_outputs(study, tune, base, base_dir, path, out)
@@ -354,17 +349,22 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers) 
 INTERRUPTED = "interrupted"  # the reason of a trial that a stop (SIGINT, SIGTERM, kill) left unfinished
 
 
-def mark_interrupted(study, trials) -> None:
+def mark_interrupted(study) -> None:
     """A stopped tune leaves no trial RUNNING: each unfinished one becomes FAIL with reason
-    "interrupted", which the next tune on the study proposes again (requeue_interrupted)."""
+    "interrupted", which the next tune on the study proposes again (requeue_interrupted). Every RUNNING
+    trial of the study is this process's (the folder's lock says so), those asked for but not yet in a
+    batch too (a signal can come between ask() and its parameters)."""
     import optuna
 
-    for trial in trials:
+    try:
+        running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
+    except Exception:  # the storage itself is what failed: the next run marks them instead
+        return
+    for trial in running:
         try:
-            if study._storage.get_trial(trial._trial_id).state == optuna.trial.TrialState.RUNNING:
-                trial.set_user_attr("reason", INTERRUPTED)
-                study.tell(trial, state=optuna.trial.TrialState.FAIL)
-        except Exception:  # the storage itself is what failed: the next run marks them instead
+            study._storage.set_trial_user_attr(trial._trial_id, "reason", INTERRUPTED)
+            study.tell(trial.number, state=optuna.trial.TrialState.FAIL)
+        except Exception:
             pass
 
 

@@ -2,4 +2,4 @@
 lists them. The paper writes them in the step index k; like the authors' code they are evaluated at
 t_k = k dt."""
 
-from neuralpd.trajectories.registry import reference  # noqa: E402,F401
+from neuralpd.trajectories.registry import reference, velocity  # noqa: E402,F401

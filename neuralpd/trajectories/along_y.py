@@ -16,3 +16,8 @@ class AlongY(Strict):
 def y_and_phase(t, s: AlongY):
     y = s.start[1] + s.speed * t
     return y, 2 * np.pi * y / s.wavelength
+
+
+def phase_rate(s: AlongY) -> float:
+    """d(phase)/dt (rad/s)."""
+    return 2 * np.pi * s.speed / s.wavelength

@@ -22,3 +22,9 @@ def position(t, s: Spec):
     cx, cy, cz = s.center
     wt = s.omega * t
     return np.column_stack([np.full_like(t, cx), cy + s.radius * np.cos(wt), cz + s.radius * np.sin(wt)])
+
+
+def velocity(t, s: Spec):
+    """dx_r/dt (m/s)."""
+    wt = s.omega * t
+    return np.column_stack([np.zeros_like(t), -s.radius * s.omega * np.sin(wt), s.radius * s.omega * np.cos(wt)])

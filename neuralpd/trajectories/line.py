@@ -18,3 +18,8 @@ class Spec(Strict):
 def position(t, s: Spec):
     y = s.start[1] + s.speed * t
     return np.column_stack([np.full_like(t, s.start[0]), y, np.full_like(t, s.start[2])])
+
+
+def velocity(t, s: Spec):
+    """dx_r/dt (m/s)."""
+    return np.column_stack([np.zeros_like(t), np.full_like(t, s.speed), np.zeros_like(t)])

@@ -16,3 +16,18 @@ def reference(t: np.ndarray, s) -> np.ndarray:
     t = np.asarray(t, dtype=np.float64)
     module = BY_KIND.get(s.kind, plugin)
     return module.position(t, s)
+
+
+DIFFERENCE_STEP = 1e-4  # s: the central difference of a trajectory without an analytic velocity
+
+
+def velocity(t: np.ndarray, s) -> np.ndarray:
+    """dx_r/dt at t for any trajectory spec: (N, 3) m/s. Analytic where the kind gives velocity(t, s)
+    (the built-in curves), else the central difference over +-DIFFERENCE_STEP (csv and log, whose
+    samples are joined by straight lines, and plugins)."""
+    t = np.asarray(t, dtype=np.float64)
+    module = BY_KIND.get(s.kind, plugin)
+    if hasattr(module, "velocity"):
+        return module.velocity(t, s)
+    h = DIFFERENCE_STEP
+    return (module.position(t + h, s) - module.position(np.maximum(t - h, 0.0), s)) / (t + h - np.maximum(t - h, 0.0))[:, None]

@@ -25,3 +25,12 @@ def position(t, s: Spec):
     r = s.radius + s.petal_amplitude * np.cos(s.petal_omega * t)
     wt = s.omega * t
     return np.column_stack([np.full_like(t, cx), cy + r * np.cos(wt), cz + r * np.sin(wt)])
+
+
+def velocity(t, s: Spec):
+    """dx_r/dt (m/s): the product rule on r(t) (cos, sin)(omega t)."""
+    r = s.radius + s.petal_amplitude * np.cos(s.petal_omega * t)
+    dr = -s.petal_amplitude * s.petal_omega * np.sin(s.petal_omega * t)
+    wt = s.omega * t
+    return np.column_stack([np.zeros_like(t), dr * np.cos(wt) - r * s.omega * np.sin(wt),
+                            dr * np.sin(wt) + r * s.omega * np.cos(wt)])

@@ -6,7 +6,7 @@ import numpy as np
 from pydantic import field_validator
 
 from neuralpd.spec.types import vector
-from neuralpd.trajectories.along_y import AlongY, y_and_phase
+from neuralpd.trajectories.along_y import AlongY, phase_rate, y_and_phase
 
 KIND = "trapezoid"
 
@@ -28,3 +28,12 @@ def position(t, s: Spec):
     y, phase = y_and_phase(t, s)
     z = np.clip(s.start[2] + s.amplitude * np.sin(phase), s.clip[0], s.clip[1])
     return np.column_stack([np.full_like(t, s.start[0]), y, z])
+
+
+def velocity(t, s: Spec):
+    """dx_r/dt (m/s): the sine's slope where it is not clipped, 0 on the flats."""
+    _, phase = y_and_phase(t, s)
+    z = s.start[2] + s.amplitude * np.sin(phase)
+    inside = (z > s.clip[0]) & (z < s.clip[1])
+    dz = np.where(inside, s.amplitude * phase_rate(s) * np.cos(phase), 0.0)
+    return np.column_stack([np.zeros_like(t), np.full_like(t, s.speed), dz])
