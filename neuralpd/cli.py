@@ -144,8 +144,6 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
             result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
     aggregate = result.path / "aggregate.csv"
     if aggregate.is_file():  # the answer first: the mean RMS over the seeds that finished, with its spread
-        from neuralpd.outputs import tables
-
         rows = {(r[0], r[1]): r[2:] for r in (line.split(",") for line in aggregate.read_text().splitlines()[1:])}
         mean, std = rows.get(("rms", "mean")), rows.get(("rms", "std"))
         if mean:
