@@ -3,6 +3,9 @@
 import numpy as np
 
 METRICS = ("rms", "mad", "medad", "max_abs", "iae", "mean", "settle_1mm")
+# what the command costs, after the tracking measures in summary.csv (README, "Outputs": units)
+EFFORT_METRICS = ("effort", "u_tv", "steady_rms", "qdot_peak_ratio", "limited_frac")
+ALL_METRICS = METRICS + EFFORT_METRICS
 
 
 def rms(e):
@@ -42,6 +45,26 @@ def settling_time(e, t, band=1e-3):
         else:
             out[a] = t[outside[-1] + 1]
     return out
+
+
+def effort(u, dt):
+    """Sum over steps of u_k^2 dt_k per axis ((m/s)^2 s = m^2/s)."""
+    return np.sum(u**2 * dt[:, None], axis=0)
+
+
+def total_variation(u, u_before=None):
+    """Sum of |u_k - u_{k-1}| per axis (m/s), from the second step (or from u_before)."""
+    if u_before is not None:
+        u = np.vstack([u_before[None], u])
+    return np.sum(np.abs(np.diff(u, axis=0)), axis=0)
+
+
+def steady_rms(e, t, seconds: float):
+    """RMS of e over the last `seconds` of t (t >= t_end - seconds), per axis; NaN without samples."""
+    if not len(t):
+        return np.full(3, np.nan)
+    keep = t >= t[-1] - seconds
+    return rms(e[keep])
 
 
 def summarize(e: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -116,9 +139,13 @@ class StreamingSummary:
         self.t_after = np.full(3, np.nan)  # t of the sample after it
         self.t_last = None
 
-    def update(self, e: np.ndarray, t: np.ndarray) -> None:
+    def update(self, e: np.ndarray, t: np.ndarray, t_before: float | None = None) -> None:
+        """Add the errors e at times t; t_before: the time of the step before t[0] when it is not the
+        last one added (a metrics window's first step), so iae weights it by its own step."""
         if not len(e):
             return
+        if t_before is not None:
+            self.t_prev = float(t_before)
         e = np.ascontiguousarray(e, dtype=np.float64)
         self.spill.write(e.tobytes())
         a = np.abs(e)
@@ -219,6 +246,84 @@ class StreamingSummary:
                 "iae": self.iae, "mean": mean, "settle_1mm": settle}
 
 
+class StreamingEffort:
+    """The EFFORT_METRICS of a run fed block by block (memory: one block and the last `steady` seconds).
+
+    effort and u_tv accumulate; steady_rms keeps the blocks that reach into the last `steady` seconds
+    of what has come so far; qdot_peak_ratio is the largest |qdot_i| / speed_limit_i over steps and
+    joints (one number, in every column); limited_frac is the share of steps with a joint saturated or
+    held at a limit (0 without such a model), in every column. Each equals its function above on the
+    concatenated blocks (tests/test_metrics.py)."""
+
+    def __init__(self, speed_limit: np.ndarray, steady: float):
+        self.speed_limit, self.steady = np.asarray(speed_limit, dtype=np.float64), float(steady)
+        self.effort, self.tv = np.zeros(3), np.zeros(3)
+        self.u_last = None
+        self.peak, self.limited, self.n = 0.0, 0, 0
+        self.tail: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def update(self, e, t, u, dt, qdot, limited=None) -> None:
+        if not len(t):
+            return
+        self.effort = _running_sum(self.effort, u**2 * dt[:, None])
+        self.tv = self.tv + total_variation(u, self.u_last)
+        self.u_last = u[-1].copy()
+        if qdot.shape[1]:
+            self.peak = max(self.peak, float(np.max(np.abs(qdot) / self.speed_limit)))
+        if limited is not None:
+            self.limited += int(np.count_nonzero(limited))
+        self.n += len(t)
+        self.tail.append((np.array(e, dtype=np.float64), np.array(t, dtype=np.float64)))
+        start = t[-1] - self.steady
+        while len(self.tail) > 1 and self.tail[0][1][-1] < start:
+            self.tail.pop(0)
+
+    def finish(self) -> dict[str, np.ndarray]:
+        if not self.n:
+            return {m: np.full(3, np.nan) for m in EFFORT_METRICS}
+        e = np.concatenate([b[0] for b in self.tail])
+        t = np.concatenate([b[1] for b in self.tail])
+        return {"effort": self.effort, "u_tv": self.tv, "steady_rms": steady_rms(e, t, self.steady),
+                "qdot_peak_ratio": np.full(3, self.peak), "limited_frac": np.full(3, self.limited / self.n)}
+
+
+class RunMeasures:
+    """Every measure of a run (METRICS and EFFORT_METRICS) over its metrics window, fed block by block:
+    what summary.csv holds. window: [t0, t1] s or None (the whole run)."""
+
+    def __init__(self, spill_path, speed_limit, window=None, steady: float = 10.0):
+        self.errors, self.costs = StreamingSummary(spill_path), StreamingEffort(speed_limit, steady)
+        self.window, self.t_seen = window, 0.0  # t_seen: the last step's time so far
+
+    def update(self, e, t, u, qdot, limited=None) -> None:
+        """One block: errors e, times t, commands u, joint velocities qdot and (or None) whether a
+        joint was saturated or held at a limit, per step."""
+        if not len(t):
+            return
+        keep, t_before = slice(None), None
+        if self.window is not None:
+            inside = np.flatnonzero((t >= self.window[0]) & (t <= self.window[1]))
+            if not len(inside):
+                self.t_seen = float(t[-1])
+                return
+            keep = slice(inside[0], inside[-1] + 1)
+            t_before = float(t[inside[0] - 1]) if inside[0] else self.t_seen
+        dt = np.diff(t, prepend=self.t_seen)
+        self.errors.update(e[keep], t[keep], t_before)
+        self.costs.update(e[keep], t[keep], u[keep], dt[keep], qdot[keep], None if limited is None else limited[keep])
+        self.t_seen = float(t[-1])
+
+    def partial(self) -> dict[str, np.ndarray]:
+        return {**self.errors.partial(), **self.costs.finish()}
+
+    def finish(self) -> dict[str, np.ndarray]:
+        return {**self.errors.finish(), **self.costs.finish()}
+
+    def close(self) -> None:
+        """Give up (the run failed): the spill file closed."""
+        self.errors.spill.close()
+
+
 # --- objectives: one number from a summary ------------------------------------------------------
 
 AXIS_NAMES = {"x": 0, "y": 1, "z": 2, "e_x": 0, "e_y": 1, "e_z": 2}
@@ -236,12 +341,12 @@ def parse_objective(text: str):
         reducer, metric = match.groups()
         if reducer not in REDUCERS:
             raise ValueError(f"{text!r}: {reducer} is not one of {', '.join(REDUCERS)}")
-        if metric not in METRICS:
-            raise ValueError(f"{text!r} names no metric: {metric} is not one of {', '.join(METRICS)}")
+        if metric not in ALL_METRICS:
+            raise ValueError(f"{text!r} names no metric: {metric} is not one of {', '.join(ALL_METRICS)}")
         return lambda summary: float(REDUCERS[reducer](summary[metric]))
     metric, _, axis = text.partition(".")
-    if metric not in METRICS:
-        raise ValueError(f"{text!r} names no metric: expected one of {', '.join(METRICS)}, as rms.e_y or mean(rms)")
+    if metric not in ALL_METRICS:
+        raise ValueError(f"{text!r} names no metric: expected one of {', '.join(ALL_METRICS)}, as rms.e_y or mean(rms)")
     if not axis:
         raise ValueError(f"{text!r}: give an axis (rms.e_y) or a reduction over the axes (mean(rms))")
     if axis not in AXIS_NAMES:

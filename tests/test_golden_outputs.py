@@ -27,11 +27,23 @@ GOLDEN = Path(__file__).parent / "golden"
 MAIN = GOLDEN / "main"
 EXPORT_SHA256 = {name: files["export.csv"] for name, files in json.loads((GOLDEN / "sha256.json").read_text()).items()}
 TOPICS_SHA256 = json.loads((GOLDEN / "topics.sha256.json").read_text())
-ADDED_KEYS = [("output", "max_log_bytes"), (None, "timing"), ("controller", "feedforward")]  # spec keys added since main
+ADDED_KEYS = [("output", "max_log_bytes"), (None, "timing"), ("controller", "feedforward"), (None, "metrics")]  # spec keys added since main
 ADDED_COLUMNS = {"e_x", "e_y", "e_z"}  # export columns added since main
 
 
 ADDED_MODEL_KEYS = {"delay": ("seconds",)}  # disturbance keys added since main
+
+
+ADDED_ROWS = ("effort", "u_tv", "steady_rms", "qdot_peak_ratio", "limited_frac")  # summary.csv rows added since
+
+
+def same_bytes(file: str, new: bytes, held: bytes) -> bool:
+    """The file byte for byte; summary.csv's rows held byte for byte, followed by the rows added since."""
+    if file != "summary.csv":
+        return new == held
+    old_lines, new_lines = held.splitlines(keepends=True), new.splitlines(keepends=True)
+    added = [line.split(b",")[0].decode() for line in new_lines[len(old_lines):]]
+    return new_lines[:len(old_lines)] == old_lines and tuple(added) == ADDED_ROWS
 
 
 def without_added_keys(config: dict) -> dict:
@@ -68,7 +80,7 @@ def test_outputs_equal_main(tmp_path, name, block_steps):
     for file in ("summary.csv", "weights.json"):
         assert (out / file).exists() == (MAIN / name / file).exists()
         if (out / file).exists():
-            assert (out / file).read_bytes() == (MAIN / name / file).read_bytes(), file
+            assert same_bytes(file, (out / file).read_bytes(), (MAIN / name / file).read_bytes()), file
     main_config = yaml.safe_load((MAIN / name / "config.yaml").read_text())
     assert without_added_keys(yaml.safe_load((out / "config.yaml").read_text())) == main_config
     logged = yaml.safe_load(mcap_log.read_metadata(out / "log.mcap")["neuralpd.spec"]["yaml"])
@@ -132,5 +144,5 @@ def test_outputs_equal_those_held_since_main(tmp_path, name, block_steps):
     for file in SINCE_FILES:
         assert (out / file).exists() == (held / file).exists(), file
         if (out / file).exists():
-            assert (out / file).read_bytes() == (held / file).read_bytes(), file
+            assert same_bytes(file, (out / file).read_bytes(), (held / file).read_bytes()), file
     assert digests == json.loads((held / "topics.sha256.json").read_text())

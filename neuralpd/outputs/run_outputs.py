@@ -10,12 +10,22 @@ from neuralpd import metrics
 from neuralpd.outputs import mcap_log, run_dir, tables, weights
 
 
+def speed_limits(spec, robot) -> np.ndarray:
+    """The joints' speed limits qdot_peak_ratio is measured against: a saturation model's, else the
+    robot's defaults (the ones that model would take)."""
+    for model in spec.disturbance:
+        if model.kind == "saturation" and getattr(model, "max_speed", None) is not None:
+            return np.broadcast_to(np.asarray(model.max_speed, dtype=np.float64), (robot.info.n_joints,))
+    return np.asarray(robot.info.max_speed, dtype=np.float64)
+
+
 class RunOutputs:
     def __init__(self, directory: Path, spec, spec_yaml: str, robot, n_weights: int, weight_names, disturbed: bool,
                  limits: bool):
         self.directory, self.spec = directory, spec
         (directory / "config.yaml").write_text(spec_yaml)
-        self.summary = metrics.StreamingSummary(directory / ".errors.f64")
+        self.summary = metrics.RunMeasures(directory / ".errors.f64", speed_limits(spec, robot), spec.metrics.window,
+                                           spec.metrics.steady)
         n_joints = robot.info.n_joints
         self.log = self.recording = None
         if spec.output.mcap:
@@ -36,7 +46,7 @@ class RunOutputs:
         self.last = None
 
     def add(self, block, last: bool) -> None:
-        self.summary.update(block.e, block.t)
+        self._measure(block)
         if self.log is not None:
             self.log.add(block, last)
         if self.recording is not None:
@@ -51,10 +61,16 @@ class RunOutputs:
         self.loop_wall_s += block.loop_wall_s
         self.last = block
 
+    def _measure(self, block) -> None:
+        limited = None
+        if block.saturated is not None:
+            limited = block.saturated.any(axis=1) | block.at_limit.any(axis=1)
+        self.summary.update(block.e, block.t, block.u, block.qdot, limited)
+
     def abort(self) -> None:
         """Close every open file without finishing it (the run failed, say the disk filled up): the staging
         directory is about to go, and an open descriptor would keep its space (and its filesystem) busy."""
-        self.summary.spill.close()
+        self.summary.close()
         if self.log is not None:
             self.log.file.close()
         if self.recording is not None:

@@ -3,6 +3,7 @@ disturbance models (each kind's model lives in its own file). Every default is t
 (reference.md); every model rejects unknown keys; a `kind:` (robots: `model:`) field chooses a variant.
 """
 
+import math
 from typing import Annotated, Literal, Union
 
 from pydantic import BeforeValidator, Field, ValidationInfo, field_validator
@@ -70,6 +71,20 @@ class Output(Strict):
                                                                 "is refused before it starts; raise it to allow one")
 
 
+class Metrics(Strict):
+    window: list[float] | None = Field(
+        None, min_length=2, max_length=2, description="[t0, t1] s: summary.csv covers the steps with t0 <= t <= t1 "
+                                                      "(default: the whole run)")
+    steady: Positive = Field(10.0, description="s: steady_rms is the RMS over the last `steady` seconds (of the window)")
+
+    @field_validator("window")
+    @classmethod
+    def _ordered(cls, v):
+        if v is not None and not (0 <= v[0] < v[1] and all(map(math.isfinite, v))):
+            raise ValueError(f"[t0, t1] with 0 <= t0 < t1, both finite (got {v})")
+        return v
+
+
 class Spec(Strict):
     name: str = Field("run", min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$",
                       description="run directory suffix: letters, digits, _ . - (at most 100)")
@@ -86,6 +101,7 @@ class Spec(Strict):
     controller: Controller
     disturbance: list[Disturbance] = Field(default_factory=list, description="disturbance models, each kind once")
     divergence: Divergence = Divergence()
+    metrics: Metrics = Metrics()
     output: Output = Output()
 
     @property

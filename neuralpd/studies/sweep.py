@@ -29,7 +29,7 @@ from neuralpd.studies import study_dir
 from neuralpd.studies.study_file import (MAX_RUNS, NAME, StudyError, StudyFile, dotted_keys, load_study_file,
                                          merge)
 
-RUN_METRICS = metrics.METRICS
+RUN_METRICS = metrics.ALL_METRICS
 
 
 class SweepSpec(StudyFile):
@@ -456,7 +456,7 @@ def point_runs(p: Point, out: Path) -> list[dict]:
                "sim_wall_s": record.get("sim_wall_s"), "reason": record.get("reason")}
         for m in RUN_METRICS:
             for a, axis in enumerate("xyz"):
-                row[f"{m}_{axis}"] = None if summary is None else float(summary[m][a])
+                row[f"{m}_{axis}"] = None if summary is None or m not in summary else float(summary[m][a])
         rows.append(row)
     return rows
 
@@ -500,6 +500,9 @@ def write_tables(grid: Grid, out: Path) -> Tables:
             for row in rows:
                 runs_csv.writerow([_cell(row.get(c)) for c in run_columns])
             ok = [r for r in rows if r["status"] == "ok" and r["rms_x"] is not None]
+            for r in ok:  # a run from before a measure existed: NaN there, not a missing cell
+                for key in [f"{m}_{a}" for m in RUN_METRICS for a in "xyz"]:
+                    r[key] = float("nan") if r[key] is None else r[key]
             counts = [sum(r["status"] == "diverged" for r in rows), sum(r["status"] == "failed" for r in rows)]
             summaries = [{m: np.array([r[f"{m}_{a}"] for a in "xyz"]) for m in RUN_METRICS} for r in ok]
             for s in summaries:  # the objective as one more measure, so that it gets the same statistics

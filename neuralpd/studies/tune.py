@@ -180,7 +180,8 @@ def run_trial(task: TrialTask):
     seeds after each (Optuna may prune there). Returns (state, objective, summary of the means)."""
     import optuna
 
-    from neuralpd.experiment import assemble, run_blocks
+    from neuralpd.experiment import assemble, build_robot, run_blocks
+    from neuralpd.outputs.run_outputs import speed_limits
 
     objective = metrics.parse_objective(task.objective)
     study = optuna.load_study(study_name=task.study, storage=_storage(task.storage))
@@ -190,7 +191,9 @@ def run_trial(task: TrialTask):
     import tempfile
 
     with tempfile.TemporaryDirectory() as spill:
-        accumulators = [metrics.StreamingSummary(Path(spill) / f"e{i}.f64") for i in range(len(task.specs))]
+        accumulators = [metrics.RunMeasures(Path(spill) / f"e{i}.f64", speed_limits(spec, build_robot(spec.robot)),
+                                            spec.metrics.window, spec.metrics.steady)
+                        for i, spec in enumerate(task.specs)]
         streams = [run_blocks(assemble(spec), every) for spec in task.specs]
         diverged = [False] * len(task.specs)
         for segment in range(0, steps, every):
@@ -200,7 +203,8 @@ def run_trial(task: TrialTask):
                 block = next(stream, None)
                 if block is None:
                     continue
-                accumulators[i].update(block.e, block.t)
+                limited = None if block.saturated is None else block.saturated.any(axis=1) | block.at_limit.any(axis=1)
+                accumulators[i].update(block.e, block.t, block.u, block.qdot, limited)
                 if block.status != "ok":
                     diverged[i] = True
             if any(diverged):

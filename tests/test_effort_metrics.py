@@ -1,0 +1,86 @@
+"""summary.csv's cost rows (effort, u_tv, steady_rms, qdot_peak_ratio, limited_frac) and the metrics
+window: streamed block by block, checked against the pure functions on whole arrays and against
+each run's own exported log (an independent path through the code)."""
+
+import numpy as np
+import pytest
+
+import neuralpd
+from neuralpd import metrics
+
+
+def test_streamed_costs_equal_the_functions_on_the_whole_arrays():
+    rng = np.random.default_rng(1)
+    n = 5000
+    t = np.cumsum(rng.uniform(0.0005, 0.0015, n))
+    e, u, qdot = rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 8))
+    limited = rng.random(n) < 0.1
+    limit = np.full(8, 2.0)
+    streamed = metrics.StreamingEffort(limit, steady=1.0)
+    for lo in range(0, n, 777):
+        block = slice(lo, lo + 777)
+        dt = np.diff(t[block], prepend=t[lo - 1] if lo else 0.0)
+        streamed.update(e[block], t[block], u[block], dt, qdot[block], limited[block])
+    got = streamed.finish()
+    dt = np.diff(t, prepend=0.0)
+    np.testing.assert_allclose(got["effort"], metrics.effort(u, dt), rtol=1e-12)
+    np.testing.assert_allclose(got["u_tv"], metrics.total_variation(u), rtol=1e-12)
+    np.testing.assert_array_equal(got["steady_rms"], metrics.steady_rms(e, t, 1.0))
+    assert got["qdot_peak_ratio"][0] == np.max(np.abs(qdot)) / 2.0
+    assert got["limited_frac"][0] == limited.mean()
+
+
+@pytest.fixture(scope="module")
+def saturated_run(tmp_path_factory):
+    spec = {"duration": 12.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"},
+            "disturbance": [{"kind": "saturation", "max_speed": 0.08}]}
+    return neuralpd.run(spec, out=tmp_path_factory.mktemp("m") / "run")
+
+
+def test_the_cost_rows_match_the_runs_own_log(saturated_run):
+    summary = saturated_run.summary.set_index("metric")
+    assert list(summary.index[-5:]) == list(metrics.EFFORT_METRICS)
+    table = saturated_run.table()
+    t = table["t"].to_numpy()
+    u = table[["u_x", "u_y", "u_z"]].to_numpy()
+    e = table[["e_x", "e_y", "e_z"]].to_numpy()
+    qdot = table[[c for c in table.columns if c.startswith("qdot") and c[4:].isdigit()]].to_numpy()
+    dt = np.diff(t, prepend=0.0)
+    np.testing.assert_allclose(summary.loc["effort"], np.sum(u**2 * dt[:, None], axis=0), rtol=1e-12)
+    np.testing.assert_allclose(summary.loc["u_tv"], np.sum(np.abs(np.diff(u, axis=0)), axis=0), rtol=1e-12)
+    steady = t >= t[-1] - 10.0
+    np.testing.assert_allclose(summary.loc["steady_rms"], np.sqrt(np.mean(e[steady] ** 2, axis=0)), rtol=1e-12)
+    np.testing.assert_allclose(summary.loc["qdot_peak_ratio"], np.max(np.abs(qdot)) / 0.08, rtol=1e-12)
+    record = saturated_run.record["limits"]
+    assert 0 < summary.loc["limited_frac"].iloc[0] <= 1
+    assert summary.loc["limited_frac"].iloc[0] >= max(record["saturated_steps"]) / len(t)
+
+
+def test_a_metrics_window_summarises_only_its_steps(tmp_path):
+    spec = {"duration": 6.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
+            "metrics": {"window": [2.0, 4.0], "steady": 0.5}}
+    windowed = neuralpd.run(spec, out=tmp_path / "w")
+    whole = neuralpd.run({**spec, "metrics": {}}, out=tmp_path / "all").table()
+    t, e = whole["t"].to_numpy(), whole[["e_x", "e_y", "e_z"]].to_numpy()
+    inside = (t >= 2.0) & (t <= 4.0)
+    s = windowed.summary.set_index("metric")
+    np.testing.assert_allclose(s.loc["rms"], np.sqrt(np.mean(e[inside] ** 2, axis=0)), rtol=1e-12)
+    np.testing.assert_allclose(s.loc["max_abs"], np.max(np.abs(e[inside]), axis=0), rtol=0)
+    np.testing.assert_allclose(s.loc["iae"], np.sum(np.abs(e[inside]) * 0.001, axis=0), rtol=1e-9)
+    tail = inside & (t >= 3.5 - 1e-12)
+    np.testing.assert_allclose(s.loc["steady_rms"], np.sqrt(np.mean(e[tail] ** 2, axis=0)), rtol=1e-12)
+
+
+@pytest.mark.parametrize("window, message", [([3.0, 1.0], "0 <= t0 < t1"), ([1.0], "at least 2 items"),
+                                             ([-1.0, 2.0], "0 <= t0 < t1")])
+def test_bad_windows_are_one_line(window, message):
+    with pytest.raises(neuralpd.errors.NeuralpdError) as err:
+        neuralpd.run({"duration": 1.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
+                      "metrics": {"window": window}})
+    assert len(err.value.lines) == 1 and "metrics.window" in err.value.lines[0] and message in err.value.lines[0]
+
+
+def test_objectives_take_every_measure():
+    summary = {m: np.array([1.0, 2.0, 3.0]) for m in metrics.ALL_METRICS}
+    assert metrics.parse_objective("mean(effort)")(summary) == 2.0
+    assert metrics.parse_objective("steady_rms.e_y")(summary) == 2.0
