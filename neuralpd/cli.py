@@ -231,13 +231,19 @@ def compare(
     reference: Annotated[Optional[str], typer.Option("--reference", help="with --align paper: the run whose x_ref "
                                                                          "every run is measured against")] = None,
     until: Annotated[Optional[float], typer.Option("--until", help="with --align paper: keep t <= T (s)")] = None,
+    alpha: Annotated[float, typer.Option("--alpha", help="significance level of the statistics over seeds (after Holm's "
+                                              "adjustment)")] = 0.05,
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
     from neuralpd.analysis.compare import compare as build, write_comparison
+    from neuralpd.analysis.runs import CompareError
     from neuralpd.outputs import run_dir
 
     with refused(writing=out or "runs"):
+        if not 0 < alpha < 1:
+            raise CompareError(f"--alpha {alpha:g}: a significance level between 0 and 1")
         comparison = build(runs, align.value, reference, until)
+        comparison.alpha = alpha
         final = out if out is not None else run_dir.default_run_dir(Path("runs"), "compare")
         with run_dir.staged_dir(final) as staging:
             write_comparison(comparison, staging)

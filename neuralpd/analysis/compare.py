@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import metrics
-from neuralpd.analysis import figures
+from neuralpd.analysis import figures, groups
 from neuralpd.analysis.alignment import paper_summaries
-from neuralpd.analysis.runs import CompareError, LoadedRun, load_run, log_facts
+from neuralpd.analysis.runs import CompareError, LoadedRun, expand, load_run, log_facts
 from neuralpd.outputs import html_page
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
@@ -28,6 +28,7 @@ class Comparison:
     stds: list[dict[str, np.ndarray] | None]
     alignment: str
     notes: list[str] = field(default_factory=list)
+    alpha: float = 0.05  # the significance level of the statistics' sentences
 
 
 def _find(runs: list[LoadedRun], key: str) -> int:
@@ -39,7 +40,7 @@ def _find(runs: list[LoadedRun], key: str) -> int:
 
 def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             until: float | None = None) -> Comparison:
-    runs = [load_run(p) for p in paths]
+    runs = [load_run(p) for p in expand(paths)]
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise CompareError(f"runs must have distinct directory names: {', '.join(names)}")
@@ -125,8 +126,12 @@ def _cell(value: float, std: float | None) -> str:
 
 
 def _best(values: list[dict], metric: str) -> np.ndarray:
-    """Index of the best run per axis: the smallest magnitude (a mean error is best near zero)."""
-    return np.argmin(np.abs(np.array([v[metric] for v in values])), axis=0)
+    """Index of the best run per axis: the smallest magnitude (a mean error is best near zero); -1
+    where the smallest is shared (a tie is nobody's best, and is not bolded)."""
+    magnitude = np.abs(np.array([v[metric] for v in values]))
+    best = np.argmin(magnitude, axis=0)
+    ties = np.sum(magnitude == magnitude.min(axis=0), axis=0) > 1
+    return np.where(ties, -1, best)
 
 
 def table_rows(c: Comparison, measures=TABLE_MEASURES):
@@ -153,7 +158,12 @@ def markdown(c: Comparison) -> str:
 
     out = ["# Comparison", "", f"Alignment: {c.alignment}.", ""]
     out += [f"- {n}" for n in c.notes] + ([""] if c.notes else [])
-    out += ["Best value per measure and axis in bold (smallest magnitude).", ""]
+    out += ["Best value per measure and axis in bold (smallest magnitude; a tie is not bolded).", ""]
+    if c.alignment.startswith("own"):
+        out += ["## Statistics over seeds", "",
+                f"Bold: significant at alpha = {c.alpha:g} after Holm's adjustment (stats.csv has every measure and "
+                "axis; groups.csv each group's 95 % interval).", ""]
+        out += groups.sentences(groups.build([groups.group_of(r) for r in c.runs], c.alpha), c.alpha) + [""]
     out += table(TABLE_MEASURES) + ["", "## Every measure", ""]
     out += table([m for m in metrics.METRICS if m not in TABLE_MEASURES]) + [""]
     out += ["## Runs", "", "| run | controller | trajectory | source | path |", "|---|---|---|---|---|"]
@@ -210,7 +220,11 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
     parts = [f"<p>Alignment: {html.escape(c.alignment)}.</p>"]
     if c.notes:
         parts.append("<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in c.notes) + "</ul>")
-    parts += ["<p>Best value per measure and axis in bold.</p>", table(TABLE_MEASURES),
+    if c.alignment.startswith("own"):
+        said = groups.sentences(groups.build([groups.group_of(r) for r in c.runs], c.alpha), c.alpha, markdown=False)
+        parts += [f"<h2>Statistics over seeds</h2><p>Bold: significant at alpha = {c.alpha:g} after Holm's "
+                  "adjustment.</p><ul>" + "".join(f"<li>{s[2:]}</li>" for s in said) + "</ul>"]
+    parts += ["<p>Best value per measure and axis in bold (a tie is not bolded).</p>", table(TABLE_MEASURES),
               "<h2>Every measure</h2>", table([m for m in metrics.METRICS if m not in TABLE_MEASURES]),
               "<h2>Runs</h2>", runs_table(c), "<h2>Figures</h2>"]
     shown = [html_page.figure(p, FIGURE_CAPTIONS.get(p.stem, p.stem)) for p in figure_paths if p.suffix == ".svg"]
@@ -227,6 +241,8 @@ FIGURE_CAPTIONS = {
 
 def write_comparison(c: Comparison, directory: Path) -> None:
     (directory / "comparison.csv").write_text(comparison_csv(c))
+    if c.alignment.startswith("own"):  # per-seed values come from each run's summary.csv
+        groups.write(directory, c.runs, c.alpha)
     (directory / "comparison.md").write_text(markdown(c))
     figure_paths = make_figures(c, directory)
     (directory / "report.html").write_text(html_report(c, figure_paths))

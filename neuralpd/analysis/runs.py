@@ -143,12 +143,38 @@ def _status_note(record: dict) -> str:
     return f"{status} at step {step}" if step else status
 
 
+def point_seeds(path: Path) -> dict[int, str] | None:
+    """A sweep point's directory (seed-N run directories, no seeds.json): seed -> status; else None."""
+    found = {}
+    for d in sorted(path.glob("seed-*")):
+        if d.name[5:].isdigit() and (d / "run.json").is_file():
+            found[int(d.name[5:])] = _run_record(d).get("status", "ok")
+    return dict(sorted(found.items())) or None
+
+
+def expand(paths: list[Path]) -> list[Path]:
+    """The entries of a comparison: a whole sweep's folder (sweep.yaml and points/) becomes one entry
+    per point, in the points' order; anything else stays as given."""
+    out = []
+    for p in map(Path, paths):
+        if (p / "sweep.yaml").is_file() and (p / "points").is_dir():
+            out += sorted(d for d in (p / "points").iterdir() if d.is_dir() and not d.name.startswith("."))
+        else:
+            out.append(p)
+    return out
+
+
 def load_run(path: Path) -> LoadedRun:
     path = Path(path)
     if (path / "seeds.json").is_file():
         return _load_seeds(path)
+    if not (path / "summary.csv").is_file() and point_seeds(path):
+        statuses = point_seeds(path)
+        return _load_seeds(path, {"seeds": list(statuses), "statuses": {str(s): v for s, v in statuses.items()},
+                                  "aggregated_over": [s for s, v in statuses.items() if v == "ok"]})
     if not (path / "summary.csv").is_file():
-        raise RunLoadError(f"{path}: not a run directory (needs summary.csv) nor a multi-seed one (seeds.json)")
+        raise RunLoadError(f"{path}: not a run directory (needs summary.csv), a multi-seed one (seeds.json) nor a "
+                           "sweep point's (seed-N run directories)")
     record = _run_record(path)
     return LoadedRun(name=path.name, path=path, controller=record.get("controller", "unknown"),
                      trajectory=record.get("trajectory", "unknown"), source=record.get("source", "simulated"),
@@ -156,11 +182,12 @@ def load_run(path: Path) -> LoadedRun:
                      status_note=_status_note(record))
 
 
-def _load_seeds(path: Path) -> LoadedRun:
-    try:
-        record = json.loads((path / "seeds.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise RunLoadError(f"{path / 'seeds.json'}: not readable ({exc})") from None
+def _load_seeds(path: Path, record: dict | None = None) -> LoadedRun:
+    if record is None:
+        try:
+            record = json.loads((path / "seeds.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise RunLoadError(f"{path / 'seeds.json'}: not readable ({exc})") from None
     seeds = [int(s) for s in record["aggregated_over"]]
     if not seeds:
         raise RunLoadError(f"{path}: no seed finished, nothing to compare")

@@ -1,0 +1,156 @@
+"""Statistics over seeds: against scipy.stats on fixed data, against hand cases (identical groups,
+n = 1, Holm by hand), the rate at which a known shift is found, and the tables and sentences of a
+real comparison of seed groups, a sweep's points and a whole sweep."""
+
+import csv
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+from typer.testing import CliRunner
+
+from neuralpd.analysis import groups, statistics
+from neuralpd.cli import app
+
+RNG = np.random.default_rng(7)
+A = RNG.normal(1.0, 0.1, 20)
+B = A * 0.85 + RNG.normal(0.0, 0.02, 20)
+
+
+def test_paired_against_scipy():
+    s = statistics.compare_groups(A, B, paired=True)
+    assert s.p_wilcoxon == stats.wilcoxon(B, A, alternative="two-sided").pvalue
+    assert s.p_t == stats.ttest_rel(B, A).pvalue
+    d = B - A
+    assert s.effect == pytest.approx(np.mean(d) / np.std(d, ddof=1), rel=1e-12)
+    assert s.diff == pytest.approx(np.mean(B) - np.mean(A)) and s.ratio == pytest.approx(np.mean(B) / np.mean(A))
+    boot = stats.bootstrap((d,), np.mean, method="BCa", n_resamples=statistics.BOOTSTRAP_RESAMPLES,
+                           rng=np.random.default_rng(statistics.BOOTSTRAP_SEED)).confidence_interval
+    assert (s.diff_low, s.diff_high) == (boot.low, boot.high)
+
+
+def test_unpaired_against_scipy():
+    a, b = A[:12], B[5:]
+    s = statistics.compare_groups(a, b, paired=False)
+    u = stats.mannwhitneyu(b, a, alternative="two-sided")
+    assert s.p_wilcoxon == u.pvalue and s.p_t == stats.ttest_ind(b, a, equal_var=False).pvalue
+    assert s.effect == pytest.approx(2 * u.statistic / (len(a) * len(b)) - 1)
+    welch = stats.ttest_ind(b, a, equal_var=False).confidence_interval(0.95)
+    assert (s.diff_low, s.diff_high) == pytest.approx((welch.low, welch.high), rel=1e-10)
+
+
+def test_intervals_t_below_ten_bootstrap_from_ten_unavailable_for_one():
+    low, high, method = statistics.mean_interval(A[:6])
+    ref = stats.t.interval(0.95, 5, loc=np.mean(A[:6]), scale=stats.sem(A[:6]))
+    assert method == "t" and (low, high) == pytest.approx(ref, rel=1e-12)
+    assert statistics.mean_interval(A)[2] == "bootstrap BCa"
+    one = statistics.group_stats(A[:1])
+    assert (one.ci_low, one.ci_high, one.ci_method) == (None, None, "unavailable (n = 1)") and np.isnan(one.std)
+
+
+def test_identical_groups_give_p_one():
+    for paired in (True, False):
+        s = statistics.compare_groups(A, A.copy(), paired)
+        assert s.p_wilcoxon == 1.0 and s.diff == 0.0
+
+
+def test_holm_by_hand():
+    np.testing.assert_allclose(statistics.holm([0.01, 0.04, 0.03, np.nan, 0.005]),
+                               [0.03, 0.06, 0.06, np.nan, 0.02])
+
+
+def test_a_known_shift_is_found_at_the_rate_it_should_be():
+    """d = 0.8 with 20 paired seeds: Wilcoxon's power is about 0.9; no shift: about 5 % false alarms."""
+    rng = np.random.default_rng(3)
+    found = alarms = 0
+    trials = 400
+    for _ in range(trials):
+        a = rng.normal(1.0, 0.1, 20)
+        found += statistics.compare_groups(a, a + rng.normal(0.08, 0.1, 20), True).p_wilcoxon < 0.05
+        alarms += statistics.compare_groups(a, a + rng.normal(0.0, 0.1, 20), True).p_wilcoxon < 0.05
+    assert found / trials > 0.8 and 0.01 < alarms / trials < 0.1
+
+
+# --- a comparison of real seed groups -------------------------------------------------------------
+
+SPEC = "name: {name}\nduration: 3\ntrajectory: {{kind: circle}}\ncontroller: {{kind: {kind}}}\n" \
+       "disturbance: [{{kind: measurement_noise, std: 0.0005}}]\n"
+
+
+def rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def seed_groups(tmp_path_factory):
+    root = tmp_path_factory.mktemp("groups")
+    for kind in ("pid", "snpd"):
+        (root / f"{kind}.yaml").write_text(SPEC.format(name=kind, kind=kind))
+        result = CliRunner().invoke(app, ["run", str(root / f"{kind}.yaml"), "--seeds", "4", "--out", str(root / kind)])
+        assert result.exit_code in (0, 3), result.output
+    return root
+
+
+def test_compare_writes_the_three_tables_of_paired_groups(seed_groups, tmp_path):
+    out = tmp_path / "cmp"
+    result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid"), str(seed_groups / "snpd"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    g, p, s = rows(out / "groups.csv"), rows(out / "per_seed.csv"), rows(out / "stats.csv")
+    assert list(g[0]) == groups.GROUPS_COLUMNS and list(p[0]) == groups.PER_SEED_COLUMNS
+    assert list(s[0]) == groups.STATS_COLUMNS
+    rms_y = next(r for r in s if r["metric"] == "rms" and r["axis"] == "y")
+    assert (rms_y["group_a"], rms_y["group_b"], rms_y["paired"], rms_y["n"]) == ("pid", "snpd", "true", "4")
+    per = {(r["group"], int(r["seed"])): float(r["value"]) for r in p if r["metric"] == "rms" and r["axis"] == "y"}
+    a, b = [per[("pid", k)] for k in range(4)], [per[("snpd", k)] for k in range(4)]
+    assert float(rms_y["p_wilcoxon"]) == pytest.approx(stats.wilcoxon(b, a).pvalue)
+    assert float(rms_y["diff"]) == pytest.approx(np.mean(b) - np.mean(a))
+    ci = next(r for r in g if r["group"] == "pid" and r["metric"] == "rms" and r["axis"] == "y")
+    assert ci["ci_method"] == "t" and float(ci["ci_low"]) < float(ci["mean"]) < float(ci["ci_high"])
+    report = (out / "comparison.md").read_text()
+    assert "snpd against pid (paired; they differ in controller (pid -> snpd)); Holm" in report
+    assert "4 paired seeds" in report and "Holm's family:" in report
+
+
+def test_identical_groups_bold_nothing(seed_groups, tmp_path):
+    shutil.copytree(seed_groups / "pid", tmp_path / "pid-again")
+    out = tmp_path / "cmp"
+    result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid"), str(tmp_path / "pid-again"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert all(r["significant"] == "false" and float(r["p_wilcoxon"]) == 1.0 for r in rows(out / "stats.csv"))
+    assert "**" not in (out / "comparison.md").read_text()  # ties in the tables are not bolded either
+    assert "they differ in nothing but the seeds" in (out / "comparison.md").read_text()
+
+
+def test_a_whole_sweep_and_its_point_folders_are_groups(tmp_path):
+    (tmp_path / "base.yaml").write_text(SPEC.format(name="b", kind="pid").replace("duration: 3", "duration: 1"))
+    (tmp_path / "sweep.yaml").write_text("name: kp\nbase: base.yaml\nseeds: 3\ngrid:\n  controller.kp: [1.0, 2.0]\n")
+    assert CliRunner().invoke(app, ["sweep", str(tmp_path / "sweep.yaml"), "--out", str(tmp_path / "s")]).exit_code == 0
+    out = tmp_path / "whole"
+    result = CliRunner().invoke(app, ["compare", str(tmp_path / "s"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert {r["group"] for r in rows(out / "groups.csv")} == {"kp1", "kp2"}
+    assert {(r["group_a"], r["group_b"], r["paired"]) for r in rows(out / "stats.csv")} == {("kp1", "kp2", "true")}
+    out = tmp_path / "points"
+    result = CliRunner().invoke(app, ["compare", str(tmp_path / "s" / "points" / "kp2"),
+                                      str(tmp_path / "s" / "points" / "kp1"), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert next(r for r in rows(out / "stats.csv"))["group_a"] == "kp2"  # the one given first
+
+
+def test_single_runs_are_groups_of_one(seed_groups, tmp_path):
+    out = tmp_path / "cmp"
+    result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid" / "seed-0"), str(seed_groups / "snpd" / "seed-1"),
+                                      "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    g = rows(out / "groups.csv")
+    assert all(r["n"] == "1" and r["ci_low"] == "" and r["ci_method"] == "unavailable (n = 1)" for r in g)
+    assert all(r["paired"] == "false" for r in rows(out / "stats.csv"))
+
+
+def test_alpha_out_of_range_is_one_line(seed_groups, tmp_path):
+    result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid"), str(seed_groups / "snpd"), "--alpha", "1.5",
+                                      "--out", str(tmp_path / "x")])
+    assert result.exit_code == 2 and result.stderr.strip() == "--alpha 1.5: a significance level between 0 and 1"
