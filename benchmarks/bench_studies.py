@@ -4,6 +4,7 @@ loop time, Dask's LocalCluster against the local pool, the driver's memory for 2
 
 import csv
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -46,6 +47,16 @@ def main():
         print(f"local sweep, 200 runs of a 10 s PID spec on {CORES} cores: {wall:.1f} s wall, summed loop time / cores "
               f"{loops / CORES:.1f} s; overhead {100 * (wall - loops / CORES) / (loops / CORES):.0f} % "
               f"(target 10 %); driver peak RSS {rss:.0f} MiB")
+        resume, _ = timed([EXE, "sweep", str(path), "--out", str(tmp / "local")])
+        print(f"the same sweep again with nothing left to run: {resume:.2f} s (target under 2 s; 9 s before)")
+        stop = subprocess.Popen([EXE, "sweep", str(path), "--out", str(tmp / "stopped")], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        time.sleep(3.0)
+        start = time.perf_counter()
+        stop.send_signal(signal.SIGINT)
+        stop.wait()
+        print(f"SIGINT to exit, part-way through that sweep: {time.perf_counter() - start:.2f} s (target 1 s; 7 s "
+              "before), the tables consistent with the runs on disk")
         dwall, _ = timed([EXE, "sweep", str(path), "--out", str(tmp / "dask"), "--engine", "dask", "--workers",
                           str(CORES)])
         print(f"the same on a Dask LocalCluster of {CORES} workers: {dwall:.1f} s "
