@@ -202,3 +202,18 @@ def test_unreachable_scheduler(tmp_path):
                                       "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and "no Dask scheduler answered within 10 s" in result.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_points_say_their_interval_and_whether_they_are_worse_than_the_best(tmp_path):
+    base = BASE.replace("controller: {kind: snpd}", "controller: {kind: pid}") + \
+        "disturbance: [{kind: measurement_noise, std: 0.0005}]\n"
+    sweep = write(tmp_path, "name: v\nbase: base.yaml\nset: {duration: 1.0}\nseeds: 8\ngrid:\n"
+                            "  controller.kp: [0.5, 2.0]\n", base)
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    rows = [r for r in table(tmp_path / "o" / "points.csv") if r["stat"] == "mean"]
+    verdict = {r["point"]: r["worse_than_best"] for r in rows}
+    assert verdict == {"kp0.5": "true", "kp2": "best"}  # 8 paired seeds, every one worse at kp 0.5
+    assert float(next(r for r in rows if r["point"] == "kp0.5")["p_vs_best"]) < 0.05
+    for r in rows:
+        assert r["ci_method"] == "t" and float(r["objective_ci_low"]) < float(r["objective"]) < float(r["objective_ci_high"])

@@ -465,7 +465,7 @@ def _cell(v) -> str:
     if v is None:
         return ""
     if isinstance(v, float):
-        return repr(v)
+        return repr(float(v))  # numpy's floats too, as plain numbers
     if isinstance(v, (list, dict)):
         return json.dumps(v)
     return str(v)
@@ -485,13 +485,15 @@ def write_tables(grid: Grid, out: Path) -> Tables:
     run_columns = ["point", "variant", *keys, "seed", "status", "sim_wall_s",
                    *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"], "reason"]
     point_columns = ["point", "variant", *keys, "stat", "runs", "finished", "objective",
-                     *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"], "diverged", "failed"]
+                     *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"], "diverged", "failed", *VERDICT_COLUMNS]
     objective = metrics.parse_objective(grid.sweep.objective)
-    point_rows, on_disk = [], 0
+    point_rows, on_disk, per_seed = [], 0, {}  # per_seed: point -> {seed: objective}, for the verdicts
     old = (out / "points.csv").read_bytes() if (out / "points.csv").is_file() else None
-    with files.replaced(out / "runs.csv", newline="") as runs_file, \
-            files.replaced(out / "points.csv", newline="") as points_file:
-        runs_csv, points_csv = csv.writer(runs_file, lineterminator="\n"), csv.writer(points_file, lineterminator="\n")
+    import tempfile
+
+    rows_file = tempfile.TemporaryFile("w+", newline="")  # points.csv's rows before their verdicts are known
+    with files.replaced(out / "runs.csv", newline="") as runs_file:
+        runs_csv, points_csv = csv.writer(runs_file, lineterminator="\n"), csv.writer(rows_file, lineterminator="\n")
         runs_csv.writerow(run_columns)
         points_csv.writerow(point_columns)
         for p in grid.named_points():
@@ -507,6 +509,7 @@ def write_tables(grid: Grid, out: Path) -> Tables:
             summaries = [{m: np.array([r[f"{m}_{a}"] for a in "xyz"]) for m in RUN_METRICS} for r in ok]
             for s in summaries:  # the objective as one more measure, so that it gets the same statistics
                 s["objective"] = np.array([objective(s)])
+            per_seed[p.id] = {r["seed"]: float(s["objective"][0]) for r, s in zip(ok, summaries)}
             stats = metrics.statistics(summaries) if ok else {}
             values = [_cell(p.values[k]) for k in keys]
             if ok:
@@ -524,7 +527,53 @@ def write_tables(grid: Grid, out: Path) -> Tables:
                                "objective_std": float(stats[("objective", "std")][0]) if len(ok) > 1 else None,
                                "stats": {stat: {m: stats[(m, stat)] for m in RUN_METRICS} for stat in ("mean", "std")
                                          if ok}})
+    verdicts = point_verdicts(per_seed)
+    try:  # the rows again, each with its point's verdict: one row in memory at a time
+        rows_file.seek(0)
+        with files.replaced(out / "points.csv", newline="") as points_file:
+            writer = csv.writer(points_file, lineterminator="\n")
+            for i, row in enumerate(csv.reader(rows_file)):
+                writer.writerow(row if i == 0 else row + [_cell(v) for v in verdicts.get(row[0], [None] * 5)])
+    finally:
+        rows_file.close()
     return Tables(point_rows, on_disk, (out / "points.csv").read_bytes() != old)
+
+
+VERDICT_COLUMNS = ["objective_ci_low", "objective_ci_high", "ci_method", "p_vs_best", "worse_than_best"]
+
+
+def point_verdicts(per_seed: dict[str, dict[int, float]], alpha: float = 0.05) -> dict[str, list]:
+    """Per point: the 95 % interval of its mean objective, and whether it is significantly worse than
+    the best point (the smallest mean objective): Wilcoxon signed-rank paired over the seeds they
+    share when they hold the same seeds, else Mann-Whitney; Holm over the points compared."""
+    from neuralpd.analysis import statistics
+
+    finite = {p: v for p, v in per_seed.items() if v and all(np.isfinite(list(v.values())))}
+    if not finite:
+        return {}
+    best = min(finite, key=lambda p: np.mean(list(finite[p].values())))
+    tests = {}
+    for point, by_seed in finite.items():
+        if point == best:
+            continue
+        paired = sorted(by_seed) == sorted(finite[best]) and len(by_seed) > 1
+        seeds = sorted(by_seed)
+        a = [finite[best][s] for s in seeds] if paired else list(finite[best].values())
+        s = statistics.compare_groups(a, [by_seed[k] for k in seeds], paired)
+        tests[point] = (s.p_wilcoxon, s.diff)
+    adjusted = dict(zip(tests, statistics.holm([p for p, _ in tests.values()])))
+    out = {}
+    for point, by_seed in per_seed.items():
+        low, high, method = statistics.mean_interval(list(by_seed.values())) if by_seed else (None, None, "")
+        if point == best:
+            verdict, p = "best", None
+        elif point in tests:
+            p = adjusted[point]
+            verdict = "true" if np.isfinite(p) and p < alpha and tests[point][1] > 0 else "false"
+        else:
+            verdict, p = "", None
+        out[point] = [low, high, method, p, verdict]
+    return out
 
 
 # --- the command -----------------------------------------------------------------------------------
