@@ -204,16 +204,28 @@ def export(
     format: Annotated[ExportFormat, typer.Option("--format", help="csv, or parquet (needs -o)")] = ExportFormat.csv,
     output: Annotated[Optional[Path], typer.Option("-o", "--output", help="file to write; default stdout")] = None,
 ):
-    """Read a run's log.mcap back into its per-step table, block by block (memory holds one block)."""
+    """Read a run's log.mcap back into its per-step table, block by block (memory holds one block); a
+    multi-seed or sweep point directory gives every seed's table, with a leading seed column."""
+    from neuralpd.analysis.runs import point_seeds
     from neuralpd.outputs import mcap_log, tables
 
     log_path = run_directory / "log.mcap"
+    seeds = None
     if not log_path.is_file():
-        _fail([f"{log_path}: no such file (is {run_directory} a run directory with output.mcap on?)"])
+        if (run_directory / "seeds.json").is_file():
+            seeds = json.loads((run_directory / "seeds.json").read_text()).get("seeds", [])
+        elif point_seeds(run_directory):
+            seeds = list(point_seeds(run_directory))
+        missing = [s for s in seeds or [] if not (run_directory / f"seed-{s}" / "log.mcap").is_file()]
+        if not seeds or missing:
+            where = f"{run_directory / f'seed-{missing[0]}' / 'log.mcap'}" if missing else str(log_path)
+            _fail([f"{where}: no such file (is {run_directory} a run directory with output.mcap on?)"])
+    blocks = (mcap_log.iter_log(log_path) if seeds is None else
+              ((s, block) for s in seeds for block in mcap_log.iter_log(run_directory / f"seed-{s}" / "log.mcap")))
     with refused(writing=output or "stdout"):  # the disk filled up, say: which file, not a traceback
         if output is not None:
             tables.check_destination(output)
-        tables.export(mcap_log.iter_log(log_path), format.value, output)
+        tables.export(blocks, format.value, output)
 
 
 class Alignment(str, Enum):

@@ -10,28 +10,10 @@ from pathlib import Path
 
 
 @contextmanager
-def replaced(path: Path, mode: str = "w", **open_kwargs):
-    """Open a new file that becomes `path` when the block ends without an error (and is removed when it
-    does not). mkstemp creates it with O_EXCL under a random name, so no planted link can be followed."""
-    path = Path(path)
-    fd, staging = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
-    try:
-        with os.fdopen(fd, mode, **open_kwargs) as f:
-            yield f
-        os.chmod(staging, 0o666 & ~_umask())
-        os.replace(staging, path)
-    except BaseException:
-        try:
-            os.unlink(staging)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-@contextmanager
 def replaced_path(path: Path):
-    """A fresh staging path for writers that take a file name (matplotlib's savefig): it becomes
-    `path` when the block ends without an error."""
+    """A fresh staging path (made by mkstemp, O_EXCL under a random name, so no planted link is
+    followed) that becomes `path` when the block ends without an error; writers that take a file name
+    (matplotlib's savefig) use it directly."""
     path = Path(path)
     fd, staging = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial" + path.suffix)
     os.close(fd)
@@ -45,6 +27,14 @@ def replaced_path(path: Path):
         except FileNotFoundError:
             pass
         raise
+
+
+@contextmanager
+def replaced(path: Path, mode: str = "w", **open_kwargs):
+    """An open file that becomes `path` when the block ends without an error (and is removed when it
+    does not): replaced_path's staging file, opened."""
+    with replaced_path(path) as staging, open(staging, mode, **open_kwargs) as f:
+        yield f
 
 
 def write_text(path: Path, text: str) -> None:

@@ -65,3 +65,23 @@ def test_export_destinations_that_cannot_be_used(run, tmp_path, case):
     finally:
         if mounted:
             subprocess.run(["umount", str(tmp_path / "ro")], check=True)
+
+
+def test_a_multi_seed_directory_exports_every_seed_with_a_seed_column(tmp_path):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("duration: 0.3\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n")
+    runner = CliRunner()
+    assert runner.invoke(app, ["run", str(spec), "--seeds", "2,5", "--out", str(tmp_path / "g")]).exit_code == 0
+    result = runner.invoke(app, ["export", str(tmp_path / "g"), "--format", "csv"])
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith("seed,t,x,") and len(lines) == 1 + 2 * 300
+    for seed in (2, 5):
+        alone = runner.invoke(app, ["export", str(tmp_path / "g" / f"seed-{seed}"), "--format", "csv"]).stdout
+        assert [line.split(",", 1)[1] for line in lines[1:] if line.startswith(f"{seed},")] == alone.splitlines()[1:]
+    import pyarrow.parquet as pq
+
+    assert runner.invoke(app, ["export", str(tmp_path / "g"), "--format", "parquet", "-o", str(tmp_path / "g.parquet")]
+                         ).exit_code == 0
+    table = pq.read_table(tmp_path / "g.parquet")
+    assert table.column("seed").to_pylist() == [2] * 300 + [5] * 300

@@ -49,9 +49,20 @@ def check_destination(path: Path) -> None:
         raise ExportError(f"{path}: not writable")
 
 
+def _csv(item, first: bool) -> str:
+    """A block's CSV text (its header first when first); a (seed, block) pair gets a seed column."""
+    seed, block = item if isinstance(item, tuple) else (None, item)
+    columns, rows = block.columns(), csv_rows(block)
+    if seed is not None:
+        columns = ["seed", *columns]
+        rows = "".join(f"{seed},{line}\n" for line in rows.splitlines())
+    return (",".join(columns) + "\n" if first else "") + rows
+
+
 def export(blocks, fmt: str, output: Path | None, stdout=None) -> None:
     """Write the per-step table of a run's log, block by block: CSV (to output or stdout) or Parquet
-    (one row group per block). A file appears whole or not at all."""
+    (one row group per block). A file appears whole or not at all. `blocks` are Traces, or (seed,
+    Trace) pairs for a group of seeds, whose table gets a leading seed column."""
     import sys
 
     if output is None:
@@ -59,7 +70,7 @@ def export(blocks, fmt: str, output: Path | None, stdout=None) -> None:
             raise ExportError(f"--format {fmt} writes a binary file: give -o FILE")
         stream = stdout or sys.stdout
         for i, block in enumerate(blocks):
-            stream.write((",".join(block.columns()) + "\n" if i == 0 else "") + csv_rows(block))
+            stream.write(_csv(block, i == 0))
         return
     check_destination(output)
     partial = output.with_name(f".{output.name}.partial-{os.getpid()}")
@@ -67,14 +78,17 @@ def export(blocks, fmt: str, output: Path | None, stdout=None) -> None:
         if fmt == "csv":
             with open(partial, "w") as f:
                 for i, block in enumerate(blocks):
-                    f.write((",".join(block.columns()) + "\n" if i == 0 else "") + csv_rows(block))
+                    f.write(_csv(block, i == 0))
         else:
             import pyarrow as pa
             import pyarrow.parquet as pq
 
             writer = None
-            for block in blocks:
+            for item in blocks:
+                seed, block = item if isinstance(item, tuple) else (None, item)
                 table = pa.Table.from_arrays(list(block.table().T), names=block.columns())
+                if seed is not None:
+                    table = table.add_column(0, "seed", pa.array([seed] * block.steps, type=pa.int64()))
                 if writer is None:
                     writer = pq.ParquetWriter(partial, table.schema, compression="zstd")
                 writer.write_table(table)
