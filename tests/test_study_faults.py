@@ -538,3 +538,13 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
     retries = [t for t in trials if "retry_of" in t.user_attrs]
     assert sorted(t.params["controller.kp"] for t in retries) == sorted(t.params["controller.kp"] for t in cut)
     assert all(t.state == optuna.trial.TrialState.COMPLETE for t in retries)
+
+
+def test_a_study_from_before_tune_yaml_was_kept_resumes(tmp_path):
+    tune = write(tmp_path, TUNE, "tune.yaml")
+    out = tmp_path / "study"
+    assert cli("tune", tune, "--out", out, "--trials", "1").exit_code == 0
+    (out / "tune.yaml").unlink()  # as a study made by the previous version left it
+    result = cli("tune", tune, "--out", out, "--trials", "1")
+    assert result.exit_code == 0, result.output
+    assert len(table(out / "trials.csv")) == 2 and (out / "tune.yaml").is_file()

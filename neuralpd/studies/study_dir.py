@@ -52,8 +52,8 @@ def check_folder(out: Path, kind: str, name: str) -> None:
         if found != name:
             raise StudyError(f"{out}: holds the {kind} {found!r}, not {name!r}; give {name!r} another --out")
         return
-    if kind == "tune" and entries <= {"study.db", *(f"study.db{s}" for s in ("-journal", "-wal", "-shm"))}:
-        return  # a study begun before tune.yaml was kept: study.db is checked on its own
+    if kind == "tune" and "study.db" in entries:
+        return  # a study begun before tune.yaml was kept: its study.db is checked on its own (check_study_db)
     shown = ", ".join(sorted(entries)[:4]) + (", ..." if len(entries) > 4 else "")
     raise StudyError(f"{out}: is not empty and is no {kind} of neuralpd's (it holds {shown}); give a new or empty "
                      "folder as --out")
