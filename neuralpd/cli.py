@@ -142,14 +142,10 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
         task = bar.add_task(f"{spec.name}: {len(seeds)} seeds", total=len(seeds))
         with refused(config, writing=out or spec.output.root):
             result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
-    aggregate = result.path / "aggregate.csv"
-    if aggregate.is_file():  # the answer first: the mean RMS over the seeds that finished, with its spread
-        rows = {(r[0], r[1]): r[2:] for r in (line.split(",") for line in aggregate.read_text().splitlines()[1:])}
-        mean, std = rows.get(("rms", "mean")), rows.get(("rms", "std"))
-        if mean:
-            spread = f" (std {', '.join(f'{float(v):.2e}' for v in std)})" if std else ""
-            typer.echo(f"{spec.name}: {len(seeds) - len(result.diverged)} of {len(seeds)} seeds finished; mean RMS e = "
-                       f"({', '.join(f'{float(v):.4e}' for v in mean)}) m{spread}", err=True)
+    if result.aggregate is not None:  # the answer first: the mean RMS over the seeds that finished, with its spread
+        mean, std = result.aggregate[("rms", "mean")], result.aggregate[("rms", "std")]
+        typer.echo(f"{spec.name}: {len(seeds) - len(result.diverged)} of {len(seeds)} seeds finished; mean RMS e = "
+                   f"({', '.join(f'{v:.4e}' for v in mean)}) m (std {', '.join(f'{v:.2e}' for v in std)})", err=True)
     _finish_seeds(config, result.diverged, "aggregate.csv covers", result.path)
 
 

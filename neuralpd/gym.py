@@ -98,13 +98,8 @@ class TrackingEnv(gymnasium.Env):
 
     def _observe(self) -> dict:
         k = min(self.k, self.n - 1)
-        x, J = self.kin.fk_and_jacobian(self.q)
-        if self.plant.jacobian_lever != 0.0:
-            J = J.copy()
-            J[1, 2] += self.plant.jacobian_lever
-        self.J = J
-        noise = self.plant.noise[k] if len(self.plant.noise) else 0.0
-        self.e = self.x_ref[k] - (x + noise)  # what a controller sees: the measured position
+        x, self.J, measured = loop.measure(self.kin, self.q, self.plant, k)  # the Python loop's own reading
+        self.e = self.x_ref[k] - measured  # what a controller sees: the measured position
         self.error = self.x_ref[k] - x  # what the run's summary measures: the true one
         return {"e": self.e.copy(), "x_ref": self.x_ref[k].copy(), "xdot_ref": self.xdot_ref[k].copy(),
                 "q": self.q.copy()}

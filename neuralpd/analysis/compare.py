@@ -29,6 +29,15 @@ class Comparison:
     alignment: str
     notes: list[str] = field(default_factory=list)
     alpha: float = 0.05  # the significance level of the statistics' sentences
+    _groups: object = field(default=None, repr=False)  # group_tables(), built once
+
+
+def group_tables(c: Comparison):
+    """The statistics over seeds of the comparison's entries, built once for the tables and both
+    reports (they read every seed's summary.csv and bootstrap each measure)."""
+    if c._groups is None:
+        c._groups = groups.build([groups.group_of(r) for r in c.runs], c.alpha)
+    return c._groups
 
 
 def _find(runs: list[LoadedRun], key: str) -> int:
@@ -163,7 +172,7 @@ def markdown(c: Comparison) -> str:
         out += ["## Statistics over seeds", "",
                 f"Bold: significant at alpha = {c.alpha:g} after Holm's adjustment (stats.csv has every measure and "
                 "axis; groups.csv each group's 95 % interval).", ""]
-        out += groups.sentences(groups.build([groups.group_of(r) for r in c.runs], c.alpha), c.alpha) + [""]
+        out += groups.sentences(group_tables(c), c.alpha) + [""]
     out += table(TABLE_MEASURES) + ["", "## Every measure", ""]
     out += table([m for m in metrics.METRICS if m not in TABLE_MEASURES]) + [""]
     out += ["## Runs", "", "| run | controller | trajectory | source | path |", "|---|---|---|---|---|"]
@@ -221,7 +230,7 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
     if c.notes:
         parts.append("<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in c.notes) + "</ul>")
     if c.alignment.startswith("own"):
-        said = groups.sentences(groups.build([groups.group_of(r) for r in c.runs], c.alpha), c.alpha, markdown=False)
+        said = groups.sentences(group_tables(c), c.alpha, markdown=False)
         parts += [f"<h2>Statistics over seeds</h2><p>Bold: significant at alpha = {c.alpha:g} after Holm's "
                   "adjustment.</p><ul>" + "".join(f"<li>{s[2:]}</li>" for s in said) + "</ul>"]
     parts += ["<p>Best value per measure and axis in bold (a tie is not bolded).</p>", table(TABLE_MEASURES),
@@ -242,7 +251,7 @@ FIGURE_CAPTIONS = {
 def write_comparison(c: Comparison, directory: Path) -> None:
     (directory / "comparison.csv").write_text(comparison_csv(c))
     if c.alignment.startswith("own"):  # per-seed values come from each run's summary.csv
-        groups.write(directory, c.runs, c.alpha)
+        groups.write(directory, group_tables(c))
     (directory / "comparison.md").write_text(markdown(c))
     figure_paths = make_figures(c, directory)
     (directory / "report.html").write_text(html_report(c, figure_paths))

@@ -189,10 +189,8 @@ def sentences(t: Tables, alpha: float, markdown: bool = True) -> list[str]:
     return out
 
 
-def write(directory: Path, runs, alpha: float) -> Tables:
-    """groups.csv, per_seed.csv and stats.csv for the comparison's entries."""
-    t = build([group_of(r) for r in runs], alpha)
+def write(directory: Path, t: Tables) -> None:
+    """groups.csv, per_seed.csv and stats.csv."""
     (directory / "groups.csv").write_text(to_csv(GROUPS_COLUMNS, t.groups))
     (directory / "per_seed.csv").write_text(to_csv(PER_SEED_COLUMNS, t.per_seed))
     (directory / "stats.csv").write_text(to_csv(STATS_COLUMNS, t.stats))
-    return t

@@ -114,6 +114,16 @@ def _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant
     return x_ref.shape[0], OK
 
 
+def measure(kin, q, plant: Plant, k: int):
+    """What the Python loop reads before a controller's step k (block row): x, the controllers'
+    Jacobian (a jacobian_error lever on it, not the robot's) and the measured x (noise and all)."""
+    x, J = kin.fk_and_jacobian(q)
+    if plant.jacobian_lever != 0.0:
+        J = J.copy()
+        J[1, 2] += plant.jacobian_lever
+    return x, J, x + plant.noise[k]
+
+
 def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: Plant,
                  plant_state: PlantState, identity: bool, rows: Rows):
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message). A
@@ -121,11 +131,7 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
     and with loop.feedforward."""
     observes = getattr(controller, "observes", False)
     for k in range(x_ref.shape[0]):
-        x, J = kin.fk_and_jacobian(q)
-        if plant.jacobian_lever != 0.0:
-            J = J.copy()
-            J[1, 2] += plant.jacobian_lever
-        rows.x_measured[k] = x + plant.noise[k]
+        x, J, rows.x_measured[k] = measure(kin, q, plant, k)
         e = x_ref[k] - rows.x_measured[k]
         try:
             if observes:

@@ -51,6 +51,7 @@ class SeedsResult:
     path: Path
     seeds: list[int]
     statuses: dict[int, str]
+    aggregate: dict | None = None  # aggregate.csv's numbers: (metric, stat) -> (3,), None if no seed finished
 
     @property
     def diverged(self) -> list[int]:
@@ -98,9 +99,10 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
             engine.close()
         (staging / "config.yaml").write_text(dump_spec(spec))
         finished = [results[s][1] for s in seeds if results[s][0] == "ok"]
+        aggregate = metrics.statistics(finished) if finished else None
         if finished:
             lines = ["metric,stat,e_x,e_y,e_z"]
-            for (metric, stat), values in metrics.statistics(finished).items():
+            for (metric, stat), values in aggregate.items():
                 lines.append(",".join([metric, stat, *(repr(float(v)) for v in values)]))
             (staging / "aggregate.csv").write_text("\n".join(lines) + "\n")
         statuses = {s: results[s][0] for s in seeds}
@@ -108,4 +110,4 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
             "seeds": seeds, "statuses": {str(s): v for s, v in statuses.items()},
             "aggregated_over": [s for s in seeds if statuses[s] == "ok"], **({"lost": reasons} if reasons else {}),
             **run_dir.provenance()})
-    return SeedsResult(final, seeds, statuses)
+    return SeedsResult(final, seeds, statuses, aggregate)

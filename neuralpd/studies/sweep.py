@@ -151,13 +151,17 @@ class Grid:
     def name(self) -> str:
         return self.sweep.name
 
+    def point_id(self, variant: str, values: dict) -> str:
+        """A point's folder name: its variant and each swept value (snpd-q0.1-eta0.2), or base."""
+        parts = [variant] + [f"{self.short[k]}{_value_text(v)}" for k, v in values.items()]
+        return "-".join(p for p in parts if p) or "base"
+
     def labels(self):
         """(point id, variant, swept values) of every point, in order; nothing validated."""
         for variant in self.variants:
             for combo in itertools.product(*self.sweep.grid.values()):
                 values = dict(zip(self.keys, combo))
-                parts = [variant] + [f"{self.short[k]}{_value_text(v)}" for k, v in values.items()]
-                yield "-".join(p for p in parts if p) or "base", variant, values
+                yield self.point_id(variant, values), variant, values
 
     def _data(self, variant: str, values: dict) -> dict:
         data = merge(self.base, self.variants[variant])
@@ -616,10 +620,8 @@ def dry_run(path: Path, workers: int, echo) -> None:
         first = {k: v[0] for k, v in grid.sweep.grid.items()}
         combos = [first] + [{**first, k: v} for k, values in grid.sweep.grid.items() for v in values[1:]]
         for values in combos:
-            point_id = "-".join(p for p in [variant] + [f"{grid.short[k]}{_value_text(v)}" for k, v in values.items()]
-                                if p) or "base"
             try:
-                probes.append(grid._point(point_id, variant, values))
+                probes.append(grid._point(grid.point_id(variant, values), variant, values))
             except StudyError as exc:
                 problems += exc.lines
     if problems:

@@ -180,7 +180,7 @@ def run_trial(task: TrialTask):
     seeds after each (Optuna may prune there). Returns (state, objective, summary of the means)."""
     import optuna
 
-    from neuralpd.experiment import assemble, build_robot, run_blocks
+    from neuralpd.experiment import assemble, run_blocks
     from neuralpd.outputs.run_outputs import speed_limits
 
     objective = metrics.parse_objective(task.objective)
@@ -191,10 +191,11 @@ def run_trial(task: TrialTask):
     import tempfile
 
     with tempfile.TemporaryDirectory() as spill:
-        accumulators = [metrics.RunMeasures(Path(spill) / f"e{i}.f64", speed_limits(spec, build_robot(spec.robot)),
-                                            spec.metrics.window, spec.metrics.steady)
-                        for i, spec in enumerate(task.specs)]
-        streams = [run_blocks(assemble(spec), every) for spec in task.specs]
+        experiments = [assemble(spec) for spec in task.specs]  # each robot built once, for the loop and its limits
+        accumulators = [metrics.RunMeasures(Path(spill) / f"e{i}.f64", speed_limits(exp.spec, exp.robot),
+                                            exp.spec.metrics.window, exp.spec.metrics.steady)
+                        for i, exp in enumerate(experiments)]
+        streams = [run_blocks(exp, every) for exp in experiments]
         diverged = [False] * len(task.specs)
         for segment in range(0, steps, every):
             for i, stream in enumerate(streams):
