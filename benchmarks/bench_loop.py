@@ -32,6 +32,7 @@ CASES = [  # (label, controller spec, backend, robot, target µs/step or None)
     ("PID", {"kind": "pid"}, "urdf panda", PANDA_OMNI, 40.0),  # 10 joints
     ("SNPD", {"kind": "snpd"}, "urdf panda", PANDA_OMNI, None),
     ("SMC", {"kind": "smc"}, "plugin", YOUBOT, None),  # a Python plugin on the Python loop
+    ("PID", {"kind": "python", "entry": "neuralpd_smc.compiled:CompiledPID"}, "compiled plugin", YOUBOT, None),
 ]
 
 
@@ -114,17 +115,23 @@ def gym_step_costs():
 def main():
     startup_costs()
     print(f"{'controller':<10} {'backend':<12} {'us/step':>9} {'60 s run (s)':>13} {'target us/step':>15}")
+    per_step = {}
     for label, controller, backend, robot, target in CASES:
         robot = dict(robot)
         redundancy = {"gradient": robot.pop("gradient")} if "gradient" in robot else {}
         fields = {"robot": robot, "trajectory": {"kind": "circle"}, "controller": controller, "redundancy": redundancy}
         if backend in ("analytic", "pinocchio"):
             fields["backend"] = backend
+        if backend == "compiled plugin" and target is None:  # at most 2x the built-in of the same arithmetic
+            target = 2 * per_step[(label, "analytic")]
         spec = validate_spec(fields, "bench")
         simulate_spec(validate_spec({**fields, "duration": 0.01}, "bench"))  # compile/load first
         best = min(simulate_spec(spec).loop_wall_s for _ in range(3 if backend == "analytic" else 1))
         target_text = f"{target:15.1f}" if target else f"{'-':>15}"
+        per_step[(label, backend)] = best / spec.steps * 1e6
         print(f"{label:<10} {backend:<12} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target_text}")
+    print(f"the PID as a compiled plugin: {per_step[('PID', 'compiled plugin')] / per_step[('PID', 'analytic')]:.2f}x "
+          f"the built-in PID (target at most 2x)")
     gym_step_costs()
     os.sched_setaffinity(0, ALL_CORES)
     print(f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "

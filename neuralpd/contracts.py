@@ -69,6 +69,16 @@ class ControllerPlugin(Protocol):
     def step(self, e: np.ndarray) -> np.ndarray: ...
 
 
+@runtime_checkable
+class CompiledControllerPlugin(Protocol):
+    """A user's compiled controller class (controllers/compiled.py): made as Cls(); init(params, rng,
+    dt) -> state, a tuple of floats and float64 arrays; step, a numba @njit function
+    step(state, obs: Observation) -> (state, u). Optional: Params, weights_in_state (the state's first
+    array is the (3, n) weights)."""
+    def init(self, params, rng: np.random.Generator, dt: float) -> tuple: ...
+    step: Callable
+
+
 def observes(cls) -> bool:
     """Whether a controller class takes the v2 contract: its step's one parameter is annotated
     Observation, or named obs (v1's is e)."""

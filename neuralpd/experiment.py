@@ -7,11 +7,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numba.core.errors import NumbaError
 
 from neuralpd import interrupts, plugins, record, seeding, trajectories
 from neuralpd.contracts import Observation
 from neuralpd.errors import FieldError
-from neuralpd.controllers.instances import PluginStepError, instantiate
+from neuralpd.controllers.compiled import numba_line
+from neuralpd.controllers.instances import CompiledController, PluginStepError, instantiate
 from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
 from neuralpd.disturbances.registry import BuildContext, PlantSource, build_plant, fresh_state, logged_groups
 from neuralpd.outputs import run_dir, weights
@@ -39,7 +41,7 @@ class Experiment:
 
     spec: Spec
     robot: object  # robots.model.Robot
-    controller: object  # controllers.instances.BuiltinController or PluginController
+    controller: object  # controllers.instances: BuiltinController, PluginController or CompiledController
     initial_weights: np.ndarray  # (3, n_weights)
     plant: PlantSource  # the disturbance models, their sequences drawn block by block
     path: str  # "compiled" or "python"
@@ -156,12 +158,35 @@ def assemble(spec: Spec, path: str = "auto") -> Experiment:
         raise AssemblyError(exc.fields) from None
     info = robot.info
     plant = PlantSource(spec.disturbance, build_context(spec, info))
-    can_compile = builtin and spec.backend == "analytic" and robot.geometry is not None
+    compiled_plugin = isinstance(controller, CompiledController)
+    can_compile = (builtin or compiled_plugin) and spec.backend == "analytic" and robot.geometry is not None
     if path == "auto":
         path = "compiled" if can_compile else "python"
     if path == "compiled" and not can_compile:
-        raise ValueError("the compiled loop runs the youBot's analytic backend with a built-in controller only")
+        raise ValueError("the compiled loop runs the youBot's analytic backend with a built-in or compiled controller "
+                         "only")
+    if path == "compiled" and compiled_plugin:
+        warm_up(spec, robot, controller, plant.fixed)
     return Experiment(spec, robot, controller, controller.weights, plant, path)
+
+
+def loop_params(spec: Spec) -> loop.LoopParams:
+    return loop.LoopParams(spec.dt, spec.redundancy.k0, spec.redundancy.gradient == "exact",
+                           spec.redundancy.gradient_step, spec.divergence.max_joint_speed,
+                           bool(getattr(spec.controller, "feedforward", False)))
+
+
+def warm_up(spec: Spec, robot, controller, plant) -> None:
+    """The compiled loop run over no steps: numba compiles it (or loads its cache) here. A compiled
+    plugin's step is compiled into it, and one that does not compile there is refused."""
+    empty = loop.allocate_rows(0, robot.info.n_joints, controller.n_weights)
+    q = np.array(spec.robot.q0, dtype=np.float64)
+    try:
+        with interrupts.deferred():
+            loop.compiled_block(q, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0, robot.geometry,
+                                loop_params(spec), controller, plant, fresh_state(plant), empty)
+    except NumbaError as exc:
+        raise AssemblyError([("controller", f"step does not compile in the loop: {numba_line(exc)}")]) from None
 
 
 def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
@@ -170,10 +195,8 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
     The last block carries the run's status and extra["last"] = True."""
     spec, info = exp.spec, exp.robot.info
     n, nw = spec.steps, exp.controller.n_weights
-    feedforward = bool(getattr(spec.controller, "feedforward", False))
-    params = loop.LoopParams(spec.dt, spec.redundancy.k0, spec.redundancy.gradient == "exact",
-                             spec.redundancy.gradient_step, spec.divergence.max_joint_speed, feedforward)
-    wants_velocity = feedforward or getattr(exp.controller, "observes", False)
+    params = loop_params(spec)
+    wants_velocity = params.feedforward or getattr(exp.controller, "observes", False)
     q = np.array(spec.robot.q0, dtype=np.float64)
     plant_state = fresh_state(exp.plant.fixed)
     disturbed, limits = exp.disturbed, exp.limits
@@ -181,13 +204,10 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
                 weight_names=tuple(exp.controller.weight_names))
     if exp.path == "compiled":
         g = exp.robot.geometry
-        empty = loop.allocate_rows(0, info.n_joints, nw)  # compiles or loads the cache, not inside the timing
-        with interrupts.deferred():
-            loop.compiled_block(q.copy(), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0, g, params, exp.controller,
-                                exp.plant.fixed, fresh_state(exp.plant.fixed), empty)
+        warm_up(spec, exp.robot, exp.controller, exp.plant.fixed)  # compiles or loads the cache, not inside the timing
 
         def block(t, x_ref, xdot_ref, dts, k_first, plant, rows):
-            return loop.compiled_block(q, x_ref, xdot_ref, dts, k_first, g, params, exp.controller, plant, plant_state,
+            return loop.compiled_block(q, t, x_ref, xdot_ref, dts, k_first, g, params, exp.controller, plant, plant_state,
                                        rows)
     else:
         kin = exp.robot.kinematics(spec.backend)
@@ -228,7 +248,7 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
             final = rows.weights[done - 1].copy()
         trace = Trace(data, final_weights=final, loop_wall_s=wall, **meta)
         if reason != loop.OK:
-            trace.status = "failed" if reason == loop.FAILED else "diverged"
+            trace.status = "failed" if reason in loop.FAILURES else "diverged"
             trace.diverged_step, trace.reason = k_first + done + 1, message
             trace.extra["last"] = True
             yield trace

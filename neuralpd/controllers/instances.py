@@ -2,6 +2,9 @@
 
 import numpy as np
 
+import numba
+
+from neuralpd.controllers import compiled
 from neuralpd.controllers.registry import BY_KIND, CODES, controller_step
 from neuralpd.contracts import Observation, observes
 from neuralpd.errors import one_line
@@ -85,6 +88,57 @@ class PluginController:
         return u
 
 
+class CompiledController:
+    """A compiled plugin's state between steps and blocks (controllers/compiled.py): the compiled loop
+    calls `step` itself, the Python loop and the probe through __call__, which checks every output."""
+
+    observes = True  # a compiled step always takes the Observation
+
+    def __init__(self, cls, params, rng: np.random.Generator, dt: float, kind: str):
+        self.kind_name = kind
+        self.step = compiled.step_of(cls)
+        try:
+            state = cls().init(params, rng, dt)
+        except (Exception, SystemExit) as exc:
+            raise PluginStepError(f"{cls.__name__}().init(params, rng, dt) {raised(exc)}") from None
+        self.weights_in_state = bool(getattr(cls, "weights_in_state", False))
+        try:
+            self.state = compiled.check_state(state, f"{cls.__name__}.init")
+            self.n_weights = compiled.state_weights(state, cls.__name__) if self.weights_in_state else 0
+        except ValueError as exc:
+            raise PluginStepError(str(exc)) from None
+        self.state_type = numba.typeof(self.state)
+        self.weight_names = [str(i) for i in range(1, self.n_weights + 1)]
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self.state[0].copy() if self.weights_in_state else np.zeros((3, 0))
+
+    def __call__(self, e, observation=None) -> np.ndarray:
+        """One step from Python: u; the state advances."""
+        try:
+            out = self.step(self.state, observation if observation is not None else _bare(e))
+        except numba.core.errors.NumbaError as exc:
+            raise PluginStepError(f"step does not compile: {compiled.numba_line(exc)}") from None
+        except (Exception, SystemExit) as exc:
+            raise PluginStepError(f"step {raised(exc)}") from None
+        if not (isinstance(out, tuple) and len(out) == 2):
+            raise PluginStepError(f"step returned {type(out).__name__}, expected (state, u)")
+        state, u = out
+        try:
+            compiled.check_state(state, "step")
+        except ValueError as exc:
+            raise PluginStepError(str(exc)) from None
+        if numba.typeof(state) != self.state_type:
+            raise PluginStepError(f"step returned a state of {numba.typeof(state)}, but init gave {self.state_type}; "
+                                  f"numba needs the same types")
+        if not isinstance(u, np.ndarray) or u.dtype != np.float64 or u.shape != (3,):
+            raise PluginStepError(f"step returned u of {type(u).__name__} {getattr(u, 'shape', '')}, expected a "
+                                  f"float64 array (3,)")
+        self.state = state
+        return u
+
+
 def _bare(e) -> Observation:
     """The observation of a probe call (e only; the rest zeros), for a v2 controller's first check."""
     z = np.zeros(3)
@@ -95,6 +149,8 @@ def instantiate(spec, rng: np.random.Generator, dt: float, weights: np.ndarray |
     """The controller of a controller spec: built-in (with its initial weights) or plugin (resolved)."""
     if spec.kind in BY_KIND:
         return BuiltinController(spec, weights)
+    if compiled.is_compiled(spec._cls):
+        return CompiledController(spec._cls, spec._params, rng, dt, spec.kind)
     try:
         instance = spec._cls(spec._params, rng, dt)
     except (Exception, SystemExit) as exc:

@@ -9,12 +9,15 @@ The contract (README, "Plugins"):
         def __init__(self, params, rng: numpy.random.Generator, dt: float): ...
         def step(self, e: numpy.ndarray) -> numpy.ndarray: ...   # e: (3,) m -> u: (3,) m/s
         weights: numpy.ndarray | None          # optional, (3, n): logged and exported like SNPD's
+
+or, for the compiled loop, a class whose `step` is a numba @njit function (controllers/compiled.py).
 """
 
 from typing import ClassVar
 
 from neuralpd import plugins
-from neuralpd.contracts import ControllerPlugin, missing
+from neuralpd.contracts import CompiledControllerPlugin, ControllerPlugin, missing
+from neuralpd.controllers.compiled import is_compiled
 
 GROUP = plugins.GROUPS["controller"]
 
@@ -23,6 +26,11 @@ def check_class(cls, field: str) -> None:
     """cls against contracts.ControllerPlugin."""
     if not isinstance(cls, type):
         raise plugins.PluginError([(field, f"{cls!r} is not a class")])
+    if is_compiled(cls):
+        if missing(cls, CompiledControllerPlugin):
+            raise plugins.PluginError([(field, f"{cls.__name__} has a compiled step but no init(params, rng, dt) "
+                                               f"method")])
+        return
     if missing(cls, ControllerPlugin):
         raise plugins.PluginError([(field, f"{cls.__name__} has no step(e) method")])
 

@@ -17,14 +17,18 @@ from numba import njit
 
 from neuralpd import record
 from neuralpd.contracts import Observation
-from neuralpd.controllers.instances import PluginStepError
+from neuralpd.controllers.instances import CompiledController, PluginStepError
 from neuralpd.controllers.registry import controller_step
 from neuralpd.disturbances.registry import Plant, PlantState, plant_step
 from neuralpd.robots import analytic
 from neuralpd.robots.redundancy import resolved_rate
 
-OK, NON_FINITE, TOO_FAST, FAILED = 0, 1, 2, 3
-REASONS = {NON_FINITE: "non-finite state", TOO_FAST: "joint speed above divergence.max_joint_speed"}
+OK, NON_FINITE, TOO_FAST, FAILED, STEP_RAISED, STEP_SHAPE = 0, 1, 2, 3, 4, 5
+REASONS = {NON_FINITE: "non-finite state", TOO_FAST: "joint speed above divergence.max_joint_speed",
+           STEP_RAISED: "controller: the compiled step raised an exception (numba keeps no message; the same spec "
+                        "with backend: pinocchio runs the step on the Python loop, which shows it)",
+           STEP_SHAPE: "controller: the compiled step returned u of a length other than 3"}
+FAILURES = (FAILED, STEP_RAISED, STEP_SHAPE)  # the run failed (its controller did), rather than diverged
 
 
 class LoopParams(NamedTuple):
@@ -70,6 +74,19 @@ def _check(u, qdot, max_joint_speed):
     return OK
 
 
+@njit(cache=True, inline="always")
+def _measure(q, g, noise_k, lever, x_measured):
+    """x = FK(q), the measured x written into x_measured (3,), and the Jacobian the controllers invert
+    (a jacobian_error lever on it, not the robot's: disturbances/jacobian_error.py)."""
+    x = analytic.fk_position(q, g)
+    for a in range(3):
+        x_measured[a] = x[a] + noise_k[a]
+    J = analytic.position_jacobian(q, g)
+    if lever != 0.0:
+        J[1, 2] += lever
+    return x, J
+
+
 @njit(cache=True)
 def _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows):
     """Fill rows for the steps of x_ref, each dts[k] long (block-local k, run step k_first + k; the plant's
@@ -84,17 +101,13 @@ def _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant
     noise, lever = plant.noise, plant.jacobian_lever
     nw = W.shape[2]
     for k in range(x_ref.shape[0]):
-        x = analytic.fk_position(q, g)
+        x, J = _measure(q, g, noise[k], lever, XM[k])
         for a in range(3):
-            XM[k, a] = x[a] + noise[k, a]
             e[a] = x_ref[k, a] - XM[k, a]
         controller_step(kind, params, state, e, u)
         if feedforward:
             for a in range(3):
                 u[a] += xdot_ref[k, a]
-        J = analytic.position_jacobian(q, g)
-        if lever != 0.0:  # the controllers' Jacobian, not the robot's (disturbances/jacobian_error.py)
-            J[1, 2] += lever
         if exact_gradient:
             grad = analytic.manipulability_gradient_closed_form(q, g)
         else:
@@ -112,6 +125,60 @@ def _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant
                 W[k, a, i] = state[a, w_at + i]
         plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, QA[k], SAT[k], LIM[k])
     return x_ref.shape[0], OK
+
+
+@njit
+def _no_weights(state, W_k):
+    pass
+
+
+@njit
+def _first_array_weights(state, W_k):
+    W_k[:, :] = state[0]
+
+
+@njit
+def _plugin_loop(step, write_weights, state, q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state,
+                 rows):
+    """_compiled_loop with a compiled plugin's step(state, obs) -> (state, u) in place of a built-in's;
+    returns (steps completed, reason, state). Its body repeats _compiled_loop's: a shared helper for the
+    steps after u cost the built-in loop 0.3 us a step (the compiled PID plugin's test holds the two
+    equal bit for bit). Not cached: numba does not cache a function of a dispatcher, so each process
+    compiles it once per plugin."""
+    X, XM, U, Q, QD, QA, W, SAT, LIM = rows
+    dt, k0, exact_gradient, gradient_step, max_joint_speed, feedforward = loop
+    noise, lever = plant.noise, plant.jacobian_lever
+    for k in range(x_ref.shape[0]):
+        x, J = _measure(q, g, noise[k], lever, XM[k])
+        e = np.empty(3)
+        for a in range(3):
+            e[a] = x_ref[k, a] - XM[k, a]
+        obs = Observation(t[k], dts[k], e, XM[k].copy(), x_ref[k], xdot_ref[k], q.copy(), J.copy())
+        try:
+            state, u = step(state, obs)
+        except Exception:  # noqa: BLE001 (numba catches no narrower class, and keeps no message)
+            return k, STEP_RAISED, state
+        if u.shape[0] != 3:
+            return k, STEP_SHAPE, state
+        u = u.copy()  # the plugin's array may be its state's: the feed-forward and the row must not alias it
+        if feedforward:
+            for a in range(3):
+                u[a] += xdot_ref[k, a]
+        if exact_gradient:
+            grad = analytic.manipulability_gradient_closed_form(q, g)
+        else:
+            grad = analytic.manipulability_gradient(q, g, gradient_step)
+        qdot = resolved_rate(J, u, grad, k0)
+        reason = _check(u, qdot, max_joint_speed)
+        if reason != OK:
+            return k, reason, state
+        X[k] = x
+        U[k] = u
+        Q[k] = q
+        QD[k] = qdot
+        write_weights(state, W[k])
+        plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, QA[k], SAT[k], LIM[k])
+    return x_ref.shape[0], OK, state
 
 
 def measure(kin, q, plant: Plant, k: int):
@@ -175,8 +242,13 @@ def allocate_rows(steps: int, n_joints: int, n_weights: int) -> Rows:
 assert set(Rows._fields) == {f.name for f in record.FIELDS} - {"t", "x_ref", "e"}, "Rows and record.FIELDS differ"
 
 
-def compiled_block(q, x_ref, xdot_ref, dts, k_first, g, loop, controller, plant, plant_state, rows):
-    """One block on the compiled path (a built-in controller on the youBot's closed form)."""
+def compiled_block(q, t, x_ref, xdot_ref, dts, k_first, g, loop, controller, plant, plant_state, rows):
+    """One block on the compiled path (a built-in or compiled plugin controller on the youBot's closed form)."""
+    if isinstance(controller, CompiledController):
+        write_weights = _first_array_weights if controller.weights_in_state else _no_weights
+        done, reason, controller.state = _plugin_loop(controller.step, write_weights, controller.state, q, t, x_ref,
+                                                      xdot_ref, dts, k_first, g, loop, plant, plant_state, rows)
+        return done, reason, REASONS.get(reason)
     ctrl = ControllerArrays(controller.kind, controller.params, controller.state, controller.weights_at)
     done, reason = _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
     return done, reason, REASONS.get(reason)
