@@ -31,3 +31,14 @@ def configure() -> None:
     import numba.core.config
 
     numba.core.config.CACHE_DIR = str(folder)
+
+
+def quiet_first_class_functions() -> None:
+    """The registries' chains (literal_unroll over the kinds' compiled steps and hooks) are typed as
+    numba's first-class functions, then inlined: no indirect call, and no warning worth showing."""
+    import warnings
+
+    from numba.core.errors import NumbaExperimentalFeatureWarning
+
+    warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
+                            category=NumbaExperimentalFeatureWarning)

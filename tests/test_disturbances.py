@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 from neuralpd.cli import app
 from neuralpd.experiment import simulate_spec
 from neuralpd.disturbances.floor import ornstein_uhlenbeck
-from neuralpd.disturbances.registry import Plant, PlantState, plant_step
+from neuralpd.disturbances.registry import BuildContext, PlantSource, active_flags, fresh_state, plant_step
 from neuralpd.experiment import plant_for as build_plant
 
 
@@ -54,14 +54,13 @@ def test_actuator_lag_step_response():
     lag = np.exp(-dt / tau)
     q, v = np.zeros(8), np.zeros(8)
     command = np.ones(8)
-    inf = np.full(8, np.inf)
     responses = []
     applied = np.empty(8)
+    neutral = PlantSource([], BuildContext(0, dt, 200, 8, 3)).block(200)  # every model's neutral fields
+    plant = neutral._replace(lag=np.full((1, 8), lag), gain=np.full(8, gain), active=active_flags(["actuator"]))
+    state = fresh_state(plant)._replace(v=v)
     for k in range(200):
-        plant = Plant(np.zeros((200, 3)), np.zeros((1, 8), dtype=np.int64), 0, inf, np.full((1, 8), lag),
-                      np.full(8, gain), False, 0.0, np.zeros((200, 3)), -inf, inf)
-        plant_step(k, k, q, command, dt, plant, PlantState(np.zeros((1, 8)), v), applied, np.zeros(8, bool),
-                   np.zeros(8, bool))
+        plant_step(k, k, q, command, dt, plant, state, applied, np.zeros(8, bool), np.zeros(8, bool))
         responses.append(applied[0])
     n = np.arange(1, 201)
     np.testing.assert_allclose(responses, gain * (1 - lag**n), rtol=1e-12)

@@ -11,6 +11,7 @@ import yaml
 
 from conftest import require_shared_data
 from neuralpd.experiment import run_experiment, simulate_spec
+from neuralpd.spec.load import validate_spec
 from neuralpd.realrobot import actuators, identify, replay
 from neuralpd.realrobot.logs import FILES, logs_root, read_run
 from neuralpd.spec.load import SpecError
@@ -118,13 +119,16 @@ def test_the_real_pid_runs_used_a_jacobian_off_by_the_arm_offset():
 
 
 def test_base_frame_rotates_the_base_command_by_the_heading():
-    from neuralpd.disturbances.base_frame import stage
+    from neuralpd.disturbances.registry import BuildContext, PlantSource, fresh_state, plant_step
 
+    plant = PlantSource([validate_spec({"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
+                                        "disturbance": [{"kind": "base_frame"}]}, "s").disturbance[0]],
+                        BuildContext(0, 0.001, 1, 8, 3)).block(1)
     q = np.zeros(8)
     q[2] = 0.7
-    c = np.array([1.0, 0.0, 0.3, 0, 0, 0, 0, 0])
-    stage(c, q)
-    np.testing.assert_allclose(c[:3], [np.cos(0.7), np.sin(0.7), 0.3], rtol=0, atol=1e-15)
+    c, applied = np.array([1.0, 0.0, 0.3, 0, 0, 0, 0, 0]), np.zeros(8)
+    plant_step(0, 0, q.copy(), c, 1.0, plant, fresh_state(plant), applied, np.zeros(8, bool), np.zeros(8, bool))
+    np.testing.assert_allclose(applied[:3], [np.cos(0.7), np.sin(0.7), 0.3], rtol=0, atol=1e-15)
 
 
 def test_identification_recovers_known_parameters(make_spec, rose_log, tmp_path):

@@ -7,11 +7,9 @@ state), step(params, state, e, u) compiled with numba, and initial_weights(spec)
 given by the spec rather than drawn.
 """
 
-import warnings
-
 from numba import literal_unroll, njit
-from numba.core.errors import NumbaExperimentalFeatureWarning
 
+from neuralpd._numba_cache import quiet_first_class_functions
 from neuralpd.contracts import ControllerKind, check_kinds
 from neuralpd.controllers import mnpd, pid, snapid, snpd
 
@@ -21,9 +19,7 @@ BY_KIND = {m.KIND: m for m in BUILTIN}
 CODES = {m.KIND: i for i, m in enumerate(BUILTIN)}
 _STEPS = tuple(m.step for m in BUILTIN)
 
-# literal_unroll over the steps is typed as first-class functions, then inlined: no indirect call
-warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
-                        category=NumbaExperimentalFeatureWarning)
+quiet_first_class_functions()
 
 
 @njit(cache=True)

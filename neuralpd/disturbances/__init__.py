@@ -1,2 +1,3 @@
 """Disturbance and unmodeled-dynamics models between the controller's command and the joints: one file
-per model (spec model, builder, compiled stage), listed and chained in registry.py."""
+per model (spec model, the plant fields it owns, its compiled hooks), listed and chained in registry.py;
+users' models in plugin.py."""

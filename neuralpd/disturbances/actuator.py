@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field, field_validator
 
+from neuralpd.disturbances.blocks import row
 from neuralpd.spec.types import Strict, any_length
 
 KIND = "actuator"
@@ -51,14 +52,32 @@ def lag_factors(dt: np.ndarray | float, tau: np.ndarray) -> np.ndarray:
     return out[0] if np.ndim(dt) == 0 else out
 
 
+FIELDS = {"lag": lambda ctx: np.zeros((1, ctx.n_joints)),  # (1, n) a = exp(-dt / tau) per joint, or (N, n)
+          "gain": lambda ctx: np.ones(ctx.n_joints)}
+STATE = {"v": lambda plant, n: np.zeros(n)}  # the actuators' velocities
+
+
 def build(m: Spec, ctx) -> dict:
-    tau = m.taus(ctx.n_joints)
-    return {"tau": tau, "lag": lag_factors(ctx.dt, tau)[None, :], "gain": np.asarray(m.gain, dtype=np.float64)}
+    return {"lag": lag_factors(ctx.dt, m.taus(ctx.n_joints))[None, :], "gain": np.asarray(m.gain, dtype=np.float64)}
+
+
+class Sequence:
+    """On a logged timing the lag over each step is its own: exp(-dt_k / tau), block by block."""
+
+    field = "lag"
+
+    def __init__(self, m: Spec, ctx):
+        self.tau = m.taus(ctx.n_joints)
+        self.fixed = lag_factors(ctx.dt, self.tau)[None, :]
+
+    def draw(self, n: int, dts: np.ndarray | None = None) -> np.ndarray:
+        return self.fixed if dts is None or not n else lag_factors(dts, self.tau)
 
 
 @njit(cache=True)
-def stage(c, lag, gain, v):
+def command(k, i_block, q, c, plant, state, saturated):
     """v <- lag v + (1 - lag) gain c, per joint, and c <- v (lag 0 and gain 1: c unchanged)."""
+    lag, gain, v = row(plant.lag, i_block), plant.gain, state.v
     for i in range(c.shape[0]):
         v[i] = lag[i] * v[i] + (1.0 - lag[i]) * (gain[i] * c[i])
         c[i] = v[i]

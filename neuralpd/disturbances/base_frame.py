@@ -21,11 +21,11 @@ class Spec(Strict):
 
 
 def build(m: Spec, ctx) -> dict:
-    return {"base_frame": True}
+    return {}  # no parameters: the model's presence (Plant.active) is the whole of it
 
 
 @njit(cache=True)
-def stage(c, q):
+def command(k, i_block, q, c, plant, state, saturated):
     """(c_0, c_1) <- R(q_2) (c_0, c_1): base-frame velocities into the world frame at the current heading."""
     cos, sin = np.cos(q[2]), np.sin(q[2])
     c0, c1 = c[0], c[1]

@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field, model_validator
 
+from neuralpd.disturbances.blocks import row
 from neuralpd.spec.types import Strict
 
 KIND = "delay"
@@ -48,7 +49,8 @@ def steps_behind(times: np.ndarray, delays: np.ndarray) -> np.ndarray:
     return (k - j).astype(np.int64)
 
 
-def build(m: Spec, ctx) -> dict:
+def build_behind(m: Spec, ctx) -> np.ndarray:
+    """(1, n) steps behind per joint, or (N, n) per step of a logged timing."""
     n = ctx.n_joints
     if m.steps is not None:
         behind = np.full((1, n), m.steps, dtype=np.int64)
@@ -56,12 +58,35 @@ def build(m: Spec, ctx) -> dict:
         behind = np.rint(m.delays_s(n) / ctx.dt).astype(np.int64)[None, :]
     else:  # a logged timing: a time delay, so the count of steps behind changes with the sampling
         behind = steps_behind(ctx.times, m.delays_s(n))
+    return behind
+
+
+def build(m: Spec, ctx) -> dict:
+    behind = build_behind(m, ctx)
     depth = int(behind.max()) + 1 if behind.max() > 0 else 0
-    return {"delay": behind, "delay_depth": depth}  # (1, n), or (N, n) per step of a logged timing
+    return {"delay": behind[:1], "delay_depth": depth}  # the per-step rows of a logged timing: Sequence
+
+
+FIELDS = {"delay": lambda ctx: np.zeros((1, ctx.n_joints), dtype=np.int64),  # steps behind per joint, (1, n) or (N, n)
+          "delay_depth": lambda ctx: 0}  # the delay line's length; 0 for no delay
+STATE = {"buffer": lambda plant, n: np.zeros((max(plant.delay_depth, 1), n))}  # the delay line
+
+
+class Sequence:
+    """The steps behind of each block: one row throughout, or on a logged timing the block's rows."""
+
+    field = "delay"
+
+    def __init__(self, m: Spec, ctx):
+        self.behind, self.k = build_behind(m, ctx), 0
+
+    def draw(self, n: int, dts: np.ndarray | None = None) -> np.ndarray:
+        k_first, self.k = self.k, self.k + n
+        return self.behind if len(self.behind) == 1 else self.behind[k_first:k_first + n]
 
 
 @njit(cache=True)
-def stage(k, c, behind, buffer):
+def shift(k, c, behind, buffer):
     """Store step k's command c in the ring buffer and replace c[i] by the command of step k - behind[i]
     (zero before the first step)."""
     depth = buffer.shape[0]
@@ -71,3 +96,10 @@ def stage(k, c, behind, buffer):
     for i in range(c.shape[0]):
         j = k - behind[i]
         c[i] = buffer[j % depth, i] if j >= 0 else 0.0
+
+
+@njit(cache=True)
+def command(k, i_block, q, c, plant, state, saturated):
+    """The command of k - behind[i] steps ago in place of c[i] (none without the model: depth 0)."""
+    if plant.delay_depth > 0:
+        shift(k, c, row(plant.delay, i_block), state.buffer)

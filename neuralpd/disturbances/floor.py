@@ -46,6 +46,9 @@ def ornstein_uhlenbeck(rng: np.random.Generator, n: int, std: np.ndarray, tau: f
     return _ou_unit(rng.standard_normal((n, len(std))), np.exp(-dt / tau), None) * np.asarray(std)
 
 
+STEP_FIELDS = {"floor": lambda ctx, n: np.zeros((n, 3 if ctx.base_joints == 3 else 0))}  # (n, 0) without a base
+
+
 def build(m: Spec, ctx) -> dict:
     return {}
 
@@ -71,7 +74,8 @@ class Sequence:
 
 
 @njit(cache=True)
-def stage(k, c, floor):
-    """Add step k's perturbation to the base joints' velocities c[0:3] (floor has 0 columns without a base)."""
+def command(k, i_block, q, c, plant, state, saturated):
+    """Add the block row's perturbation to the base joints' velocities c[0:3] (0 columns without a base)."""
+    floor = plant.floor  # taken once: each access of a bundle's array costs a refcount pair
     for i in range(floor.shape[1]):
-        c[i] = c[i] + floor[k, i]
+        c[i] = c[i] + floor[i_block, i]

@@ -8,6 +8,7 @@ true J(q) qdot, so the y command reaches the end effector scaled and mixed with 
 
 from typing import Literal
 
+from numba import njit
 from pydantic import Field
 
 from neuralpd.spec.types import Strict
@@ -24,5 +25,15 @@ class Spec(Strict):
         return [] if robot.base_joints == 3 else ["a yaw term needs a mobile base (robot.base: holonomic)"]
 
 
+FIELDS = {"jacobian_lever": lambda ctx: 0.0}  # m, added to dy/dtheta_b of the controllers' Jacobian
+
+
 def build(m: Spec, ctx) -> dict:
     return {"jacobian_lever": float(m.dy_dyaw)}
+
+
+@njit(cache=True)
+def observe(i, x_measured, J, plant):
+    """The Jacobian the controllers invert: the robot's, with the lever in its (y, theta_b) entry."""
+    if plant.jacobian_lever != 0.0:
+        J[1, 2] += plant.jacobian_lever

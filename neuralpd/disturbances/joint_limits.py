@@ -38,6 +38,10 @@ class Spec(Strict):
         return errors
 
 
+FIELDS = {"lower": lambda ctx: np.full(ctx.n_joints, -np.inf),  # joint position limits, -inf where none
+          "upper": lambda ctx: np.full(ctx.n_joints, np.inf)}
+
+
 def build(m: Spec, ctx) -> dict:
     lower, upper = np.full(ctx.n_joints, -np.inf), np.full(ctx.n_joints, np.inf)
     lower[ctx.base_joints:], upper[ctx.base_joints:] = m.lower, m.upper
@@ -45,8 +49,9 @@ def build(m: Spec, ctx) -> dict:
 
 
 @njit(cache=True)
-def stage(q, lower, upper, at_limit):
+def position(q, plant, at_limit):
     """Hold each joint inside [lower, upper]; at_limit[i] says whether joint i reached a limit."""
+    lower, upper = plant.lower, plant.upper
     for i in range(q.shape[0]):
         at_limit[i] = q[i] < lower[i] or q[i] > upper[i]
         if q[i] < lower[i]:

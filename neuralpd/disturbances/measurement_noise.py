@@ -3,6 +3,7 @@
 from typing import Literal
 
 import numpy as np
+from numba import njit
 from pydantic import Field
 
 from neuralpd import seeding
@@ -21,6 +22,9 @@ class Spec(Strict):
         return []
 
 
+STEP_FIELDS = {"noise": lambda ctx, n: np.zeros((n, 3))}  # (n, 3) m per step; zeros without the model
+
+
 def build(m: Spec, ctx) -> dict:
     return {}
 
@@ -37,3 +41,11 @@ class Sequence:
     def draw(self, n: int, dts: np.ndarray | None = None) -> np.ndarray:
         """(n, 3) m, the next n steps' noise."""
         return self.rng.standard_normal((n, 3)) * self.std
+
+
+@njit(cache=True)
+def observe(i, x_measured, J, plant):
+    """What the controllers see at block row i: the measured position x + n (x_measured holds x)."""
+    noise = plant.noise  # taken once: each access of a bundle's array costs a refcount pair
+    for a in range(3):
+        x_measured[a] += noise[i, a]

@@ -1,28 +1,70 @@
 """The disturbance models and the plant step that chains them.
 
-The command passes, in order: delay, saturation, actuator, base frame, floor; then the Euler step; then
-the joint position limits. Measurement noise is added to the position the controllers see, and the
-Jacobian they invert may be off (jacobian_error): those two act in the loop. Without a model every
-stage is an exact identity, so undisturbed runs are bit for bit what they were.
-
-A new model is one file (Spec with fit_robot, build, a compiled stage) plus, here, one entry in
-MODELS, its fields in Plant with their neutral values, and its stage's call in plant_step.
+MODELS is the chain's order. Each model file declares what it owns (contracts.DisturbanceKind):
+  - FIELDS and STEP_FIELDS: its Plant fields with their neutral values (fixed; per step of a block),
+    the values under which its hooks are exact identities, so undisturbed runs are bit for bit what
+    they were;
+  - STATE: what it carries from step to step (PlantState), made from the Plant;
+  - build(spec, ctx): its fields' values for a run; Sequence: values drawn or cut block by block;
+  - its compiled hooks, each of one signature:
+      observe(i, x_measured, J, plant)                 what the controllers see (measured x, their Jacobian)
+      command(k, i, q, c, plant, state, saturated)     the joint command c on its way to the joints
+      position(q, plant, at_limit)                     the joints after the Euler step
+A new model is one file plus its line in MODELS; Plant, PlantState and the chain are made from them.
+Plugin models (`kind: python`, disturbances/plugin.py) act on the Python loop, before this chain.
 """
 
+from collections import namedtuple
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import literal_unroll, njit
 
+from neuralpd._numba_cache import quiet_first_class_functions
 from neuralpd.contracts import DisturbanceKind, check_kinds
 from neuralpd.disturbances import (actuator, base_frame, delay, floor, jacobian_error, joint_limits,
-                                       measurement_noise, saturation)
+                                   measurement_noise, saturation)
 
-MODELS = (measurement_noise, floor, actuator, delay, saturation, joint_limits, base_frame, jacobian_error)
+MODELS = (measurement_noise, jacobian_error, delay, saturation, actuator, base_frame, floor, joint_limits)
 check_kinds(MODELS, DisturbanceKind)
+quiet_first_class_functions()
 BY_KIND = {m.KIND: m for m in MODELS}
 LOGS_LIMITS = ("saturation", "joint_limits")  # models whose steps at a limit are logged
+
+
+def _owned(attr: str) -> dict:
+    """Every model's declared fields of one sort, in MODELS order; a field has one owner."""
+    out = {}
+    for m in MODELS:
+        for name, neutral in getattr(m, attr, {}).items():
+            if name in out or name == "n_joints":
+                raise TypeError(f"{m.__name__} declares {attr} {name!r}, which another model (or the plant) owns")
+            out[name] = neutral
+    return out
+
+
+FIXED = _owned("FIELDS")  # name -> neutral(ctx)
+STEP = _owned("STEP_FIELDS")  # name -> neutral(ctx, n): (n, ...) per step of a block
+STATE = _owned("STATE")  # name -> initial(plant, n_joints)
+Plant = namedtuple("Plant", ["active", "n_joints", *FIXED, *STEP], module=__name__)
+Plant.__doc__ = "The models' parameters as the compiled plant step takes them (the fields' owners: MODELS)."
+PlantState = namedtuple("PlantState", list(STATE), module=__name__)
+PlantState.__doc__ = "What the models carry from step to step (the delay line, the actuators' velocities)."
+
+
+
+def _hooks(name: str):
+    """The models' hooks of one kind in chain order, and each one's position in MODELS (its `active` flag)."""
+    having = [i for i, m in enumerate(MODELS) if hasattr(m, name)]
+    assert having, f"no model has a {name} hook (literal_unroll takes no empty tuple)"
+    return tuple(getattr(MODELS[i], name) for i in having), np.array(having, dtype=np.int64)
+
+
+# A hook runs only where its model is in the spec: the test is here, in the chain, because inside the
+# hook it cost the loop 0.13 us a step (numba keeps the untaken call's setup in the step).
+_OBSERVE, _OBSERVE_AT = _hooks("observe")
+_COMMAND, _COMMAND_AT = _hooks("command")
+_POSITION, _POSITION_AT = _hooks("position")
 
 
 def logged_groups(models: list) -> tuple[bool, bool]:
@@ -30,25 +72,10 @@ def logged_groups(models: list) -> tuple[bool, bool]:
     return bool(models), any(m.kind in LOGS_LIMITS for m in models)
 
 
-class Plant(NamedTuple):
-    """The models' parameters as the compiled plant step takes them."""
-
-    noise: np.ndarray  # (N, 3) m, measurement noise per step
-    delay: np.ndarray  # (1, n) steps behind per joint, or (N, n) per step (a logged timing)
-    delay_depth: int  # the delay line's length; 0 for no delay
-    speed_limit: np.ndarray  # (n,) |qdot| limits, inf where unlimited
-    lag: np.ndarray  # (1, n) a = exp(-dt / tau) per joint (0 for no lag), or (N, n) per step (a logged timing)
-    gain: np.ndarray  # (n,) actuator gains
-    base_frame: bool  # the base's x, y commands are in its own frame
-    jacobian_lever: float  # m, added to dy/dtheta_b of the Jacobian the controllers invert (0: none)
-    floor: np.ndarray  # (N, 3) base velocity perturbation per step ((N, 0) without a mobile base)
-    lower: np.ndarray  # (n,) joint position limits, -inf where none
-    upper: np.ndarray  # (n,)
-
-
-class PlantState(NamedTuple):
-    buffer: np.ndarray  # (max(delay, 1), n) the delay line
-    v: np.ndarray  # (n,) the actuators' velocities
+def active_flags(kinds) -> np.ndarray:
+    """Plant.active: per model of MODELS, whether it is among these kinds (only then do its hooks run)."""
+    kinds = set(kinds)
+    return np.array([m.KIND in kinds for m in MODELS], dtype=np.bool_)
 
 
 @dataclass(frozen=True)
@@ -62,49 +89,37 @@ class BuildContext:
     dts: np.ndarray | None = None  # (steps,) its steps (s)
 
 
-def per_step(a: np.ndarray, k_first: int, n: int) -> np.ndarray:
-    """Rows k_first .. k_first + n of a per-step parameter, or its one row when it is constant."""
-    return a if len(a) == 1 else a[k_first:k_first + n]
-
-
-@njit(cache=True)
-def row(a, k):
-    """Row k of a per-step parameter block, or its one row when it is constant."""
-    return a[0] if a.shape[0] == 1 else a[k]
-
-
 class PlantSource:
-    """A spec's disturbance models for a run: the fixed parameters once, and the random sequences
-    (measurement noise, floor) drawn block by block from their own streams, so memory holds one block
-    and the numbers are those of one draw over the whole run."""
+    """A spec's disturbance models for a run: the fixed parameters once, and the per-step ones (the
+    measurement noise and the floor drawn from their own streams, a logged timing's rows) block by
+    block, so memory holds one block and the numbers are those of one draw over the whole run.
+    Plugin models are not here: they are not part of the compiled plant."""
 
     def __init__(self, models: list, ctx: BuildContext):
-        n, inf = ctx.n_joints, np.full(ctx.n_joints, np.inf)
-        self.floor_columns = 3 if ctx.base_joints == 3 else 0
-        fields = dict(noise=np.zeros((0, 3)), delay=np.zeros((1, n), dtype=np.int64), delay_depth=0,
-                      speed_limit=inf.copy(), lag=np.zeros((1, n)), gain=np.ones(n), base_frame=False,
-                      jacobian_lever=0.0, floor=np.zeros((0, self.floor_columns)), lower=-inf, upper=inf.copy())
+        self.ctx, self.dts, self.k = ctx, ctx.dts, 0
+        fields = {name: neutral(ctx) for name, neutral in FIXED.items()}
         self.sequences = []
         for m in models:
-            module = BY_KIND[m.kind]
-            fields.update(module.build(m, ctx))
+            module = BY_KIND.get(m.kind)
+            if module is None:  # a plugin model
+                continue
+            built = module.build(m, ctx)
+            foreign = set(built) - set(getattr(module, "FIELDS", {}))
+            if foreign:
+                raise TypeError(f"{module.__name__}.build sets {sorted(foreign)}, fields it does not declare")
+            fields.update(built)
             if hasattr(module, "Sequence"):
                 self.sequences.append(module.Sequence(m, ctx))
-        self.tau = fields.pop("tau", None)
-        self.dts, self.k = ctx.dts, 0
-        self.whole_delay = fields["delay"]
-        self.fixed = Plant(**fields)._replace(delay=self.whole_delay[:1])
+        self.fixed = Plant(active=active_flags(m.kind for m in models), n_joints=ctx.n_joints, **fields,
+                           **{name: neutral(ctx, 0) for name, neutral in STEP.items()})
 
     def block(self, n: int) -> Plant:
         """The Plant of the next n steps."""
         k_first, self.k = self.k, self.k + n
         dts = None if self.dts is None else self.dts[k_first:k_first + n]
-        drawn = {"noise": np.zeros((n, 3)), "floor": np.zeros((n, self.floor_columns)),
-                 "delay": per_step(self.whole_delay, k_first, n)}
+        drawn = {name: neutral(self.ctx, n) for name, neutral in STEP.items()}
         for sequence in self.sequences:
             drawn[sequence.field] = sequence.draw(n, dts)
-        if dts is not None and self.tau is not None and n:  # the lag over each logged step
-            drawn["lag"] = actuator.lag_factors(dts, self.tau)
         return self.fixed._replace(**drawn)
 
 
@@ -114,27 +129,38 @@ def build_plant(models: list, ctx: BuildContext) -> Plant:
 
 
 def fresh_state(plant: Plant) -> PlantState:
-    n = plant.gain.shape[0]
-    return PlantState(np.zeros((max(plant.delay_depth, 1), n)), np.zeros(n))
+    return PlantState(**{name: initial(plant, plant.n_joints) for name, initial in STATE.items()})
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def plant_observe(i, x_measured, J, plant):
+    """What the controllers see at block row i, in place: x_measured (holding x) and their Jacobian J."""
+    j = 0
+    for hook in literal_unroll(_OBSERVE):
+        if plant.active[_OBSERVE_AT[j]]:
+            hook(i, x_measured, J, plant)
+        j += 1
+
+
+@njit(cache=True, inline="always")
 def plant_step(k, i_block, q, qdot_cmd, dt, plant, state, applied, saturated, at_limit):
     """Advance the joints q (n,) one step (step k of the run, row i_block of the plant's block) under the
     models, in place.
 
     Writes applied (n,), the joint velocities that moved the joints, and this step's saturated and
-    at_limit (n,) flags; the delay line and the actuator state are updated in place.
+    at_limit (n,) flags; the models' state is updated in place.
     """
     for i in range(q.shape[0]):
         applied[i] = qdot_cmd[i]
-    if plant.delay_depth > 0:
-        delay.stage(k, applied, row(plant.delay, i_block), state.buffer)
-    saturation.stage(applied, plant.speed_limit, saturated)
-    actuator.stage(applied, row(plant.lag, i_block), plant.gain, state.v)
-    if plant.base_frame:
-        base_frame.stage(applied, q)
-    floor.stage(i_block, applied, plant.floor)
+    j = 0
+    for hook in literal_unroll(_COMMAND):
+        if plant.active[_COMMAND_AT[j]]:
+            hook(k, i_block, q, applied, plant, state, saturated)
+        j += 1
     for i in range(q.shape[0]):
         q[i] += dt * applied[i]
-    joint_limits.stage(q, plant.lower, plant.upper, at_limit)
+    j = 0
+    for hook in literal_unroll(_POSITION):
+        if plant.active[_POSITION_AT[j]]:
+            hook(q, plant, at_limit)
+        j += 1

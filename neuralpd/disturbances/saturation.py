@@ -2,6 +2,7 @@
 
 from typing import Literal
 
+import numpy as np
 from numba import njit
 from pydantic import Field
 
@@ -27,15 +28,17 @@ class Spec(Strict):
         return []
 
 
-def build(m: Spec, ctx) -> dict:
-    import numpy as np
+FIELDS = {"speed_limit": lambda ctx: np.full(ctx.n_joints, np.inf)}  # |qdot| limits, inf where unlimited
 
+
+def build(m: Spec, ctx) -> dict:
     return {"speed_limit": np.asarray(m.max_speed, dtype=np.float64)}
 
 
 @njit(cache=True)
-def stage(c, speed_limit, saturated):
+def command(k, i_block, q, c, plant, state, saturated):
     """Clip c to +-speed_limit per joint; saturated[i] says whether joint i was clipped."""
+    speed_limit = plant.speed_limit
     for i in range(c.shape[0]):
         saturated[i] = abs(c[i]) > speed_limit[i]
         if saturated[i]:

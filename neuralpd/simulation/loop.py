@@ -19,7 +19,7 @@ from neuralpd import record
 from neuralpd.contracts import Observation
 from neuralpd.controllers.instances import CompiledController, PluginStepError
 from neuralpd.controllers.registry import controller_step
-from neuralpd.disturbances.registry import Plant, PlantState, plant_step
+from neuralpd.disturbances.registry import Plant, PlantState, plant_observe, plant_step
 from neuralpd.robots import analytic
 from neuralpd.robots.redundancy import resolved_rate
 
@@ -75,15 +75,14 @@ def _check(u, qdot, max_joint_speed):
 
 
 @njit(cache=True, inline="always")
-def _measure(q, g, noise_k, lever, x_measured):
+def _measure(q, g, i, plant, x_measured):
     """x = FK(q), the measured x written into x_measured (3,), and the Jacobian the controllers invert
-    (a jacobian_error lever on it, not the robot's: disturbances/jacobian_error.py)."""
+    (the models' observe hooks: noise on x, a lever on J; disturbances/registry.py)."""
     x = analytic.fk_position(q, g)
     for a in range(3):
-        x_measured[a] = x[a] + noise_k[a]
+        x_measured[a] = x[a]
     J = analytic.position_jacobian(q, g)
-    if lever != 0.0:
-        J[1, 2] += lever
+    plant_observe(i, x_measured, J, plant)
     return x, J
 
 
@@ -98,10 +97,9 @@ def _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant
     X, XM, U, Q, QD, QA, W, SAT, LIM = rows
     kind, params, state, w_at = ctrl
     dt, k0, exact_gradient, gradient_step, max_joint_speed, feedforward = loop
-    noise, lever = plant.noise, plant.jacobian_lever
     nw = W.shape[2]
     for k in range(x_ref.shape[0]):
-        x, J = _measure(q, g, noise[k], lever, XM[k])
+        x, J = _measure(q, g, k, plant, XM[k])
         for a in range(3):
             e[a] = x_ref[k, a] - XM[k, a]
         controller_step(kind, params, state, e, u)
@@ -147,9 +145,8 @@ def _plugin_loop(step, write_weights, state, q, t, x_ref, xdot_ref, dts, k_first
     compiles it once per plugin."""
     X, XM, U, Q, QD, QA, W, SAT, LIM = rows
     dt, k0, exact_gradient, gradient_step, max_joint_speed, feedforward = loop
-    noise, lever = plant.noise, plant.jacobian_lever
     for k in range(x_ref.shape[0]):
-        x, J = _measure(q, g, noise[k], lever, XM[k])
+        x, J = _measure(q, g, k, plant, XM[k])
         e = np.empty(3)
         for a in range(3):
             e[a] = x_ref[k, a] - XM[k, a]
@@ -185,10 +182,9 @@ def measure(kin, q, plant: Plant, k: int):
     """What the Python loop reads before a controller's step k (block row): x, the controllers'
     Jacobian (a jacobian_error lever on it, not the robot's) and the measured x (noise and all)."""
     x, J = kin.fk_and_jacobian(q)
-    if plant.jacobian_lever != 0.0:
-        J = J.copy()
-        J[1, 2] += plant.jacobian_lever
-    return x, J, x + plant.noise[k]
+    J, measured = J.copy(), x.copy()
+    plant_observe(k, measured, J, plant)
+    return x, J, measured
 
 
 def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: Plant,
