@@ -94,6 +94,13 @@ def observes(cls) -> bool:
 
 
 @runtime_checkable
+class DisturbancePlugin(Protocol):
+    """A user's disturbance class: made as Cls(params, rng, dt); apply(obs: Observation, qdot_cmd) ->
+    qdot, the joints' commanded velocities (n,) in, the ones the plant receives out. Optional: Params."""
+    def apply(self, obs: Observation, qdot_cmd: np.ndarray) -> np.ndarray: ...
+
+
+@runtime_checkable
 class TrajectoryPlugin(Protocol):
     """A user's trajectory class: made as Cls(params); position(t) -> (N, 3) m for t (N,) s."""
     def position(self, t: np.ndarray) -> np.ndarray: ...

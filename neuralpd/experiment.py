@@ -3,7 +3,7 @@ through the closed loop block by block, written."""
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +15,7 @@ from neuralpd.errors import FieldError
 from neuralpd.controllers.compiled import numba_line
 from neuralpd.controllers.instances import CompiledController, PluginStepError, instantiate
 from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
+from neuralpd.disturbances import plugin as disturbance_plugin
 from neuralpd.disturbances.registry import BuildContext, PlantSource, build_plant, fresh_state, logged_groups
 from neuralpd.outputs import run_dir, weights
 from neuralpd.outputs.run_outputs import RunOutputs
@@ -45,6 +46,7 @@ class Experiment:
     initial_weights: np.ndarray  # (3, n_weights)
     plant: PlantSource  # the disturbance models, their sequences drawn block by block
     path: str  # "compiled" or "python"
+    disturbances: list = field(default_factory=list)  # plugin disturbance models (disturbances/plugin.py)
 
     @property
     def disturbed(self) -> bool:
@@ -110,17 +112,19 @@ def plant_for(spec: Spec, steps: int | None = None):
     return build_plant(spec.disturbance, build_context(spec, build_robot(spec.robot).info, steps))
 
 
+def start_observation(spec) -> Observation:
+    """The observation of the start pose with e = 0, for plugins' first (probe) calls."""
+    q0 = np.array(spec.robot.q0, dtype=np.float64)
+    x0, J0 = build_robot(spec.robot).kinematics(spec.backend).fk_and_jacobian(q0)
+    return Observation(0.0, spec.nominal_dt, np.zeros(3), x0.copy(), x0.copy(), np.zeros(3), q0, J0.copy())
+
+
 def _probe_plugin(spec) -> None:
     """A plugin controller's first step on a throwaway instance: wrong shapes and NaN fail here, before
     any output exists, rather than as a run that stops at step 1."""
     try:
         probe = instantiate(spec.controller, np.random.default_rng(0), spec.nominal_dt, None)
-        observation = None
-        if probe.observes:  # contract v2: the observation of the start pose, with e = 0
-            q0 = np.array(spec.robot.q0, dtype=np.float64)
-            x0, J0 = build_robot(spec.robot).kinematics(spec.backend).fk_and_jacobian(q0)
-            observation = Observation(0.0, spec.nominal_dt, np.zeros(3), x0.copy(), x0.copy(), np.zeros(3), q0, J0.copy())
-        u = probe(np.zeros(3), observation)
+        u = probe(np.zeros(3), start_observation(spec) if probe.observes else None)
         probe.weights
     except PluginStepError as exc:
         raise AssemblyError([("controller", str(exc))]) from None
@@ -128,14 +132,31 @@ def _probe_plugin(spec) -> None:
         raise AssemblyError([("controller", f"step returned a non-finite command {u.tolist()} for e = 0")])
 
 
+def _probe_disturbances(spec) -> list:
+    """The plugin disturbance models, made for the run, each applied once (on throwaway instances) to a
+    zero command at the start pose: a wrong shape or NaN is refused before any output exists."""
+    try:
+        probes = disturbance_plugin.instantiate(spec.disturbance, spec.seed, spec.nominal_dt)
+        if probes:
+            observation = start_observation(spec)
+            for probe in probes:
+                probe(observation, np.zeros(len(spec.robot.q0)))
+        return disturbance_plugin.instantiate(spec.disturbance, spec.seed, spec.nominal_dt)
+    except disturbance_plugin.DisturbanceStepError as exc:
+        label = probe.label if probes else "disturbance"
+        raise AssemblyError([(label, str(exc))]) from None
+
+
 def preflight(spec: Spec) -> None:
     """What assembling would refuse, without building the reference or the plant: the robot, the
-    initial weights from a run, a plugin controller's first step."""
+    initial weights from a run, a plugin controller's first step, plugin disturbances' first call."""
     build_robot(spec.robot)
     if spec.controller.kind in BUILTIN_CONTROLLERS:
         initial_weights(spec.controller, seeding.stream(spec.seed, "controller.init"))
     elif plugins.importing():
         _probe_plugin(spec)
+    if plugins.importing():
+        _probe_disturbances(spec)
 
 
 def assemble(spec: Spec, path: str = "auto") -> Experiment:
@@ -156,18 +177,20 @@ def assemble(spec: Spec, path: str = "auto") -> Experiment:
         raise AssemblyError([("controller", str(exc))]) from None
     except PluginError as exc:
         raise AssemblyError(exc.fields) from None
+    disturbances = _probe_disturbances(spec)
     info = robot.info
     plant = PlantSource(spec.disturbance, build_context(spec, info))
     compiled_plugin = isinstance(controller, CompiledController)
-    can_compile = (builtin or compiled_plugin) and spec.backend == "analytic" and robot.geometry is not None
+    can_compile = ((builtin or compiled_plugin) and not disturbances and spec.backend == "analytic"
+                   and robot.geometry is not None)
     if path == "auto":
         path = "compiled" if can_compile else "python"
     if path == "compiled" and not can_compile:
-        raise ValueError("the compiled loop runs the youBot's analytic backend with a built-in or compiled controller "
-                         "only")
+        raise ValueError("the compiled loop runs the youBot's analytic backend with a built-in or compiled controller, "
+                         "and no plugin disturbance, only")
     if path == "compiled" and compiled_plugin:
         warm_up(spec, robot, controller, plant.fixed)
-    return Experiment(spec, robot, controller, controller.weights, plant, path)
+    return Experiment(spec, robot, controller, controller.weights, plant, path, disturbances)
 
 
 def loop_params(spec: Spec) -> loop.LoopParams:
@@ -196,7 +219,7 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
     spec, info = exp.spec, exp.robot.info
     n, nw = spec.steps, exp.controller.n_weights
     params = loop_params(spec)
-    wants_velocity = params.feedforward or getattr(exp.controller, "observes", False)
+    wants_velocity = params.feedforward or getattr(exp.controller, "observes", False) or bool(exp.disturbances)
     q = np.array(spec.robot.q0, dtype=np.float64)
     plant_state = fresh_state(exp.plant.fixed)
     disturbed, limits = exp.disturbed, exp.limits
@@ -214,7 +237,7 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
 
         def block(t, x_ref, xdot_ref, dts, k_first, plant, rows):
             return loop.python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, params, exp.controller, plant,
-                                     plant_state, not disturbed, rows)
+                                     plant_state, not disturbed, rows, exp.disturbances)
     final = exp.initial_weights
     for k_first in range(0, n, block_steps):
         size = min(block_steps, n - k_first)

@@ -31,6 +31,7 @@ import numpy as np
 from gymnasium import spaces
 
 from neuralpd import seeding
+from neuralpd.contracts import Observation
 from neuralpd.disturbances.registry import fresh_state
 from neuralpd.experiment import assemble, build_robot, initial_weights, times
 from neuralpd.simulation import loop
@@ -85,8 +86,9 @@ class TrackingEnv(gymnasium.Env):
         n = spec.steps
         self.plant = exp.plant.block(n)  # the whole episode's draws, from the episode's seed
         self.identity = not exp.disturbed
+        self.disturbances = exp.disturbances  # plugin models: on the command, before the built-in chain
         self.plant_state = fresh_state(exp.plant.fixed)
-        t = times(spec, 0, n)
+        t = self.t = times(spec, 0, n)
         self.x_ref = reference(t, spec.trajectory)
         self.xdot_ref = np.gradient(self.x_ref, t, axis=0) if n > 1 else np.zeros_like(self.x_ref)
         self.dts = timing.step_lengths(spec.timing, spec.dt, 0, n)
@@ -121,6 +123,12 @@ class TrackingEnv(gymnasium.Env):
         if self.identity:  # the Python loop's arithmetic with no plant model
             self.q += self.dts[self.k] * qdot
         else:
+            if self.disturbances:
+                k = self.k
+                obs = Observation(float(self.t[k]), float(self.dts[k]), self.e.copy(), self.x_ref[k] - self.e,
+                                  self.x_ref[k], self.xdot_ref[k], self.q.copy(), self.J.copy())
+                for disturbance in self.disturbances:
+                    qdot = disturbance(obs, qdot)
             loop.plant_step(self.k, self.k, self.q, qdot, self.dts[self.k], self.plant, self.plant_state,
                             self.applied, self.saturated, self.at_limit)
         self.k += 1

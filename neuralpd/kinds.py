@@ -22,20 +22,20 @@ def listing() -> str:
     """Every controller, trajectory and disturbance kind with its parameters: built-ins from the
     registries, installed ones from their entry points (a broken one says why)."""
     lines = []
-    for part, builtin in (("controller", CONTROLLERS), ("trajectory", TRAJECTORIES)):
-        lines.append(f"{part} kinds:")
+    for part, builtin in (("controller", CONTROLLERS), ("trajectory", TRAJECTORIES), ("disturbance", DISTURBANCES)):
+        lines.append("disturbance kinds (a list: disturbance: [{kind: ..., ...}, ...]):" if part == "disturbance"
+                     else f"{part} kinds:")
+        width = 18 if part == "disturbance" else 14
         for m in builtin:
-            lines.append(f"  {m.KIND:<14} built-in  {fields_text(m.Spec)}")
-        lines.append(f"  {'python':<14} built-in  entry=\"package.module:Name\", params={{...}}")
+            lines.append(f"  {m.KIND:<{width}} built-in  {fields_text(m.Spec)}")
+        lines.append(f"  {'python':<{width}} built-in  entry=\"package.module:Name\", params={{...}}")
         for name, entry in sorted(installed(GROUPS[part]).items()):
             try:
                 cls = load_entry(entry, "kind")
                 text = describe(cls)
             except PluginError as exc:
                 text = f"(cannot load: {exc})"
-            lines.append(f"  {name:<14} {entry}  {text}")
-    lines.append("disturbance kinds (a list: disturbance: [{kind: ..., ...}, ...]):")
-    lines += [f"  {m.KIND:<18} built-in  {fields_text(m.Spec)}" for m in DISTURBANCES]
+            lines.append(f"  {name:<{width}} {entry}  {text}")
     return "\n".join(lines) + "\n"
 
 

@@ -1,7 +1,8 @@
 """User code as neuralpd kinds: `module:Name` entries and installed packages' entry points.
 
 Controllers come from the `neuralpd.controllers` entry-point group or `{kind: python, entry: ...}`;
-trajectories from `neuralpd.trajectories` or the same `python` kind. A class may declare `Params`, a
+trajectories from `neuralpd.trajectories`, disturbance models from `neuralpd.disturbances`, or the
+same `python` kind. A class may declare `Params`, a
 pydantic model that validates its parameters like a built-in's fields. Everything that can go wrong
 here is a PluginError with a one-line message, never a traceback.
 """
@@ -19,7 +20,8 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 from neuralpd.errors import FieldError
 from neuralpd.spec.types import Strict
 
-GROUPS = {"controller": "neuralpd.controllers", "trajectory": "neuralpd.trajectories"}
+GROUPS = {"controller": "neuralpd.controllers", "trajectory": "neuralpd.trajectories",
+          "disturbance": "neuralpd.disturbances"}
 _importing = contextvars.ContextVar("neuralpd_plugins_importing", default=True)
 
 

@@ -69,3 +69,17 @@ def test_joint_actions_and_divergence():
     np.testing.assert_allclose(obs["q"], q0 + 0.001 * 0.1, rtol=0, atol=1e-15)  # q += dt qdot
     _, _, terminated, _, info = env.step(np.full(8, 1e6))  # past divergence.max_joint_speed
     assert terminated and info["diverged"]
+
+
+def test_plugin_disturbances_act_in_the_env():
+    """A deadband wider than any arm command holds the arm still: the plugin acts on the env's steps."""
+    spec = {"duration": 0.5, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
+            "disturbance": [{"kind": "deadband", "width": [0, 0, 0, 100, 100, 100, 100, 100]}]}
+    env = gymnasium.make(ng.ENV_ID, spec=spec, disable_env_checker=True)
+    policy = ng.policy("pid", spec)
+    obs, _ = env.reset(seed=0)
+    q0 = obs["q"].copy()
+    for _ in range(100):
+        obs, *_ = env.step(policy(obs))
+    np.testing.assert_array_equal(obs["q"][3:], q0[3:])
+    assert np.abs(obs["q"][:3] - q0[:3]).max() > 1e-4  # the base, outside the band, moved

@@ -19,6 +19,7 @@ from neuralpd import record
 from neuralpd.contracts import Observation
 from neuralpd.controllers.instances import CompiledController, PluginStepError
 from neuralpd.controllers.registry import controller_step
+from neuralpd.disturbances.plugin import DisturbanceStepError
 from neuralpd.disturbances.registry import Plant, PlantState, plant_observe, plant_step
 from neuralpd.robots import analytic
 from neuralpd.robots.redundancy import resolved_rate
@@ -188,20 +189,21 @@ def measure(kin, q, plant: Plant, k: int):
 
 
 def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: Plant,
-                 plant_state: PlantState, identity: bool, rows: Rows):
+                 plant_state: PlantState, identity: bool, rows: Rows, disturbances=()):
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message). A
-    controller that observes (contract v2) gets the Observation of the step; xdot_ref is read only then
-    and with loop.feedforward."""
+    controller that observes (contract v2), and each plugin disturbance, gets the Observation of the
+    step; xdot_ref is read only then and with loop.feedforward. Plugin disturbances act on the joint
+    command, in order, before the built-in models' chain."""
     observes = getattr(controller, "observes", False)
     for k in range(x_ref.shape[0]):
         x, J, rows.x_measured[k] = measure(kin, q, plant, k)
         e = x_ref[k] - rows.x_measured[k]
+        obs = None
+        if observes or disturbances:
+            obs = Observation(float(t[k]), float(dts[k]), e, rows.x_measured[k].copy(), x_ref[k], xdot_ref[k],
+                              q.copy(), J.copy())
         try:
-            if observes:
-                u = controller(e, Observation(float(t[k]), float(dts[k]), e, rows.x_measured[k].copy(), x_ref[k],
-                                              xdot_ref[k], q.copy(), J.copy()))
-            else:
-                u = controller(e)
+            u = controller(e, obs) if observes else controller(e)
         except PluginStepError as exc:
             return k, FAILED, f"controller: {exc}"
         if loop.feedforward:
@@ -222,9 +224,15 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
         if identity:  # the same arithmetic as plant_step with no model, without a compiled call per step
             q += dts[k] * qdot
             rows.qdot_applied[k] = qdot
-        else:
-            plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
-                       rows.at_limit[k])
+            continue
+        command = qdot
+        for disturbance in disturbances:
+            try:
+                command = disturbance(obs, command)
+            except DisturbanceStepError as exc:
+                return k, FAILED, f"{disturbance.label}: {exc}"
+        plant_step(k_first + k, k, q, command, dts[k], plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
+                   rows.at_limit[k])
     return x_ref.shape[0], OK, None
 
 

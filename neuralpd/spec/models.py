@@ -11,6 +11,7 @@ from pydantic import BeforeValidator, Field, ValidationInfo, field_validator
 from neuralpd.controllers import plugin as controller_plugin
 from neuralpd.record import estimate_log_bytes
 from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
+from neuralpd.disturbances import plugin as disturbance_plugin
 from neuralpd.disturbances.registry import MODELS as DISTURBANCES
 from neuralpd.robots.registry import SPECS as ROBOTS
 from neuralpd.spec.timing import FixedTiming, LogTiming
@@ -43,10 +44,16 @@ def trajectory_models() -> list[type]:
     return builtin + [trajectory_plugin.PythonTrajectory] + trajectory_plugin.installed_models(reserved)
 
 
+def disturbance_models() -> list[type]:
+    builtin = [m.Spec for m in DISTURBANCES]
+    reserved = {m.KIND for m in DISTURBANCES} | {"python"}
+    return builtin + [disturbance_plugin.PythonDisturbance] + disturbance_plugin.installed_models(reserved)
+
+
 Robot = Annotated[_union(ROBOTS, "model"), BeforeValidator(_default_robot_model)]
 Trajectory = _union(trajectory_models(), "kind")
 Controller = _union(controller_models(), "kind")
-Disturbance = _union([m.Spec for m in DISTURBANCES], "kind")
+Disturbance = _union(disturbance_models(), "kind")
 
 
 class Redundancy(Strict):
@@ -145,7 +152,7 @@ class Spec(Strict):
     @field_validator("disturbance")
     @classmethod
     def _each_kind_once(cls, models):
-        kinds = [m.kind for m in models]
+        kinds = [m.kind if m.kind != "python" else f"python {m.entry}" for m in models]  # plugins: once per entry
         repeated = sorted({k for k in kinds if kinds.count(k) > 1})
         if repeated:
             raise ValueError(f"each disturbance kind may appear once; repeated: {', '.join(repeated)}")
@@ -210,8 +217,9 @@ def finish(spec: Spec) -> list[tuple[str, str]]:
                                                      " raise output.max_log_bytes or set output.mcap: false"))
     from neuralpd.plugins import importing
 
-    for part in ("trajectory", "controller"):
-        model = getattr(spec, part)
+    parts = [("trajectory", spec.trajectory), ("controller", spec.controller)]
+    parts += [(f"disturbance.{i}", m) for i, m in enumerate(spec.disturbance)]
+    for part, model in parts:
         if hasattr(model, "resolve") and importing():
             try:
                 model.resolve()
