@@ -7,8 +7,9 @@ timing. One step of the environment is one step of the closed loop, with the sam
 - Action: u (3,) in m/s, the end effector's commanded velocity, resolved to joint velocities with the
   spec's null-space term (`action="cartesian"`, the default); or the joint velocities themselves
   (`action="joints"`, (n_joints,) in rad/s or m/s).
-- Observation: a Dict of `e` (x_ref - measured x, m), `x_ref` (m), `xdot_ref` (m/s, central
-  differences of the reference over the step times) and `q` (the joints). `FlatObservation` wraps it
+- Observation: a Dict of `e` (x_ref - measured x, m), `x_ref` (m), `xdot_ref` (m/s, the reference's
+  velocity as a controller's Observation has it: analytic for the built-in curves, central differences
+  for csv, log and plugins) and `q` (the joints). `FlatObservation` wraps it
   into one Box.
 - Reward: -(w . e^2) - effort * |u|^2, with e the true tracking error x_ref - x at the step the action
   answers (the error `summary.csv` measures; the observation's `e` is the measured one, noise and all,
@@ -19,6 +20,13 @@ timing. One step of the environment is one step of the closed loop, with the sam
 - Seeding: `reset(seed=s)` runs the spec with seed s (its noise, floor and the policies' initial
   weights); `reset()` the first time runs the spec's own seed, later ones a seed drawn from the env's
   generator.
+
+`gymnasium.make_vec(ENV_ID, num_envs=n, spec=...)` gives n of them as one vector env (Gymnasium's
+own sync or async vectorisation; `reset(seed=[...])` seeds each).
+
+On the youBot's closed form with no plant model and Cartesian actions, a step is one compiled call
+(loop.resolved_step, the same arithmetic as the Python loop's): about 9 us with the PID policy and the
+policy's call included (`make bench`).
 
 `policy(kind, spec)` gives a built-in controller as a policy, `policy(obs) -> u`, made afresh (its
 initial weights from the spec's seed, as in `neuralpd run`) for each episode.
@@ -32,11 +40,12 @@ from gymnasium import spaces
 
 from neuralpd import seeding
 from neuralpd.contracts import Observation
-from neuralpd.disturbances.registry import fresh_state
+from neuralpd.disturbances.registry import fresh_state, observed
 from neuralpd.experiment import assemble, build_robot, initial_weights, times
+from neuralpd.robots.youbot_robot import AnalyticKinematics
 from neuralpd.simulation import loop
 from neuralpd.spec import timing
-from neuralpd.trajectories import reference
+from neuralpd.trajectories import reference, velocity
 
 ENV_ID = "neuralpd/Tracking-v0"
 
@@ -85,12 +94,14 @@ class TrackingEnv(gymnasium.Env):
         exp = assemble(spec, path="python")
         n = spec.steps
         self.plant = exp.plant.block(n)  # the whole episode's draws, from the episode's seed
+        self.observed = observed(self.plant)
         self.identity = not exp.disturbed
         self.disturbances = exp.disturbances  # plugin models: on the command, before the built-in chain
+        self.fast = self.identity and self.action_kind == "cartesian" and isinstance(self.kin, AnalyticKinematics)
         self.plant_state = fresh_state(exp.plant.fixed)
         t = self.t = times(spec, 0, n)
         self.x_ref = reference(t, spec.trajectory)
-        self.xdot_ref = np.gradient(self.x_ref, t, axis=0) if n > 1 else np.zeros_like(self.x_ref)
+        self.xdot_ref = velocity(t, spec.trajectory)  # as a v2 controller's Observation has it
         self.dts = timing.step_lengths(spec.timing, spec.dt, 0, n)
         self.q = np.array(spec.robot.q0, dtype=np.float64)
         self.k, self.n = 0, n
@@ -100,14 +111,28 @@ class TrackingEnv(gymnasium.Env):
 
     def _observe(self) -> dict:
         k = min(self.k, self.n - 1)
-        x, self.J, measured = loop.measure(self.kin, self.q, self.plant, k)  # the Python loop's own reading
+        x, self.J, measured = loop.measure(self.kin, self.q, self.plant, k, self.observed)  # the Python loop's own reading
         self.e = self.x_ref[k] - measured  # what a controller sees: the measured position
         self.error = self.x_ref[k] - x  # what the run's summary measures: the true one
         return {"e": self.e.copy(), "x_ref": self.x_ref[k].copy(), "xdot_ref": self.xdot_ref[k].copy(),
                 "q": self.q.copy()}
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float64)
+        action = np.ascontiguousarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:  # the compiled maths would read past a short one
+            raise ValueError(f"action of shape {action.shape}, expected {self.action_space.shape}")
+        if self.fast:  # the same arithmetic in one compiled call
+            reason, reward, x, J = loop.resolved_step(self.q, action, self.J, self.dts[self.k], self.kin.g, self.params,
+                                                      self.error, self.weights, self.effort)
+            if reason != loop.OK:
+                return self._observe(), reward, True, False, {"diverged": True, "error": self.error.copy()}
+            self.k += 1
+            k = min(self.k, self.n - 1)
+            self.J, self.e = J, self.x_ref[k] - x
+            self.error = self.e  # no measurement model: the measured error is the true one
+            observation = {"e": self.e.copy(), "x_ref": self.x_ref[k].copy(), "xdot_ref": self.xdot_ref[k].copy(),
+                           "q": self.q.copy()}
+            return observation, reward, False, self.k >= self.n, {"error": self.e.copy()}
         if self.action_kind == "cartesian":
             u = action
             if self.params.exact_gradient:

@@ -83,3 +83,24 @@ def test_plugin_disturbances_act_in_the_env():
         obs, *_ = env.step(policy(obs))
     np.testing.assert_array_equal(obs["q"][3:], q0[3:])
     assert np.abs(obs["q"][:3] - q0[:3]).max() > 1e-4  # the base, outside the band, moved
+
+
+def test_a_vector_env_runs_each_seed_as_its_own_env():
+    """gymnasium.make_vec over the registered id: each sub-env's episode is the single env's of its seed."""
+    spec = {"duration": 0.3, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
+            "disturbance": [{"kind": "measurement_noise", "std": 1e-4}]}
+    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=2, vectorization_mode="sync", spec=spec)
+    obs, _ = envs.reset(seed=[3, 4])
+    totals = np.zeros(2)
+    for _ in range(300):
+        obs, reward, terminated, truncated, _ = envs.step(1.5 * obs["e"])
+        totals += reward
+    for i, seed in enumerate((3, 4)):
+        env = gymnasium.make(ng.ENV_ID, spec=spec, disable_env_checker=True)
+        single, _ = env.reset(seed=seed)
+        total = 0.0
+        for _ in range(300):
+            single, reward, *_ = env.step(1.5 * single["e"])
+            total += reward
+        assert totals[i] == pytest.approx(total, rel=1e-12)
+    assert totals[0] != totals[1]  # the seeds' noise differs

@@ -132,6 +132,12 @@ def fresh_state(plant: Plant) -> PlantState:
     return PlantState(**{name: initial(plant, plant.n_joints) for name, initial in STATE.items()})
 
 
+def observed(plant: Plant) -> bool:
+    """Whether any model with an observe hook is active: the Python loop calls plant_observe only then
+    (a call with the bundle from Python costs about 2.5 us)."""
+    return bool(plant.active[_OBSERVE_AT].any())
+
+
 @njit(cache=True, inline="always")
 def plant_observe(i, x_measured, J, plant):
     """What the controllers see at block row i, in place: x_measured (holding x) and their Jacobian J."""

@@ -20,7 +20,7 @@ from neuralpd.contracts import Observation
 from neuralpd.controllers.instances import CompiledController, PluginStepError
 from neuralpd.controllers.registry import controller_step
 from neuralpd.disturbances.plugin import DisturbanceStepError
-from neuralpd.disturbances.registry import Plant, PlantState, plant_observe, plant_step
+from neuralpd.disturbances.registry import Plant, PlantState, observed, plant_observe, plant_step
 from neuralpd.robots import analytic
 from neuralpd.robots.redundancy import resolved_rate
 
@@ -179,12 +179,35 @@ def _plugin_loop(step, write_weights, state, q, t, x_ref, xdot_ref, dts, k_first
     return x_ref.shape[0], OK, state
 
 
-def measure(kin, q, plant: Plant, k: int):
+@njit(cache=True)
+def resolved_step(q, u, J, dt, g, loop, error, weights, effort):
+    """One step of the closed loop from a given u on the youBot's closed form with no plant model (the
+    Gym environment's fast path, one compiled call): the resolved rates, the divergence check, q += dt
+    qdot in place, the reward -(w . error^2) - effort |u|^2; then the new pose's x and Jacobian.
+    Returns (reason, reward, x, J); on a reason other than OK, q is left as it was."""
+    reward = -effort * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    for a in range(3):
+        reward -= weights[a] * error[a] * error[a]
+    if loop.exact_gradient:
+        grad = analytic.manipulability_gradient_closed_form(q, g)
+    else:
+        grad = analytic.manipulability_gradient(q, g, loop.gradient_step)
+    qdot = resolved_rate(J, u, grad, loop.k0)
+    reason = _check(u, qdot, loop.max_joint_speed)
+    if reason == OK:
+        for i in range(q.shape[0]):
+            q[i] += dt * qdot[i]
+    return reason, reward, analytic.fk_position(q, g), analytic.position_jacobian(q, g)
+
+
+def measure(kin, q, plant: Plant, k: int, observe: bool = True):
     """What the Python loop reads before a controller's step k (block row): x, the controllers'
-    Jacobian (a jacobian_error lever on it, not the robot's) and the measured x (noise and all)."""
+    Jacobian (a jacobian_error lever on it, not the robot's) and the measured x (noise and all).
+    observe: whether the plant has observe hooks (disturbances.registry.observed), when known."""
     x, J = kin.fk_and_jacobian(q)
     J, measured = J.copy(), x.copy()
-    plant_observe(k, measured, J, plant)
+    if observe:
+        plant_observe(k, measured, J, plant)
     return x, J, measured
 
 
@@ -194,9 +217,9 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
     controller that observes (contract v2), and each plugin disturbance, gets the Observation of the
     step; xdot_ref is read only then and with loop.feedforward. Plugin disturbances act on the joint
     command, in order, before the built-in models' chain."""
-    observes = getattr(controller, "observes", False)
+    observes, observe = getattr(controller, "observes", False), observed(plant)
     for k in range(x_ref.shape[0]):
-        x, J, rows.x_measured[k] = measure(kin, q, plant, k)
+        x, J, rows.x_measured[k] = measure(kin, q, plant, k, observe)
         e = x_ref[k] - rows.x_measured[k]
         obs = None
         if observes or disturbances:
