@@ -42,7 +42,7 @@ test: setup
 # The Python API's reference pages from its docstrings (pdoc: it reads the docstrings and type hints as
 # they are, with no site configuration to keep in step), in docs/api/ (not in git).
 docs: setup
-	$(BIN)/pdoc neuralpd.api neuralpd.errors --docformat restructuredtext -o docs/api
+	$(BIN)/pdoc neuralpd.api neuralpd.gym neuralpd.contracts neuralpd.errors --docformat restructuredtext -o docs/api
 	@echo docs/api/index.html
 
 bench: setup

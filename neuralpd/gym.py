@@ -65,7 +65,18 @@ def _spec(spec):
 
 
 class TrackingEnv(gymnasium.Env):
-    """The end effector following the spec's trajectory under the policy's commands."""
+    """The end effector following the spec's trajectory under the policy's commands.
+
+    >>> import gymnasium, neuralpd.gym
+    >>> spec = {"duration": 0.5, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
+    >>> env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
+    >>> obs, info = env.reset(seed=0)
+    >>> sorted(obs), obs["q"].shape
+    (['e', 'q', 'x_ref', 'xdot_ref'], (8,))
+    >>> obs, reward, terminated, truncated, info = env.step(1.5 * obs["e"])
+    >>> bool(reward < 0), terminated, truncated
+    (True, False, False)
+    """
 
     metadata = {"render_modes": []}
 
@@ -191,7 +202,24 @@ class _ControllerPolicy:
 def policy(kind: str, spec, seed: int | None = None):
     """A built-in controller (pid, snapid, snpd, mnpd) as a fresh policy for one episode: the spec's
     controller section when it is of that kind (else that kind's defaults), its initial weights drawn
-    from `seed` (default the spec's) exactly as `neuralpd run` draws them."""
+    from `seed` (default the spec's) exactly as `neuralpd run` draws them.
+
+    >>> import gymnasium, numpy as np, neuralpd, neuralpd.gym
+    >>> spec = {"duration": 1.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}
+    >>> env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
+    >>> act = neuralpd.gym.policy("snpd", spec)
+    >>> obs, info = env.reset(seed=0)
+    >>> errors = [info["error"]]
+    >>> while True:
+    ...     obs, reward, terminated, truncated, info = env.step(act(obs))
+    ...     if terminated or truncated:
+    ...         break
+    ...     errors.append(info["error"])
+    >>> rms = np.sqrt(np.mean(np.square(errors), axis=0))
+    >>> summary = neuralpd.run(spec).summary.set_index("metric")
+    >>> bool(np.allclose(rms, summary.loc["rms"].to_numpy(), rtol=0, atol=1e-12))
+    True
+    """
     from neuralpd.controllers.instances import instantiate
     from neuralpd.controllers.registry import BY_KIND
 

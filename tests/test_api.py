@@ -22,6 +22,13 @@ def test_the_examples_in_the_docstrings_run(monkeypatch):
     assert result.attempted >= 15 and result.failed == 0, result
 
 
+def test_the_gym_modules_examples_run():
+    import neuralpd.gym
+
+    result = doctest.testmod(neuralpd.gym, optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 15 and result.failed == 0, result
+
+
 def test_a_run_from_python_is_the_run_the_command_writes(tmp_path):
     spec = ROOT / "configs" / "rose.yaml"
     cli = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "cli"), "--set", "duration=0.5",
