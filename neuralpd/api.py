@@ -329,10 +329,11 @@ def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, e
 
 
 def compare(runs: list, *, out: str | Path | None = None, align: str = "own", reference: str | None = None,
-            until: float | None = None, alpha: float = 0.05):
+            until: float | None = None, alpha: float = 0.05, window: tuple[float, float] | None = None):
     """`neuralpd compare RUN...`: runs (paths, Runs or RunGroups) side by side; returns comparison.csv
     as a DataFrame and, with `out`, writes the whole comparison (tables, groups.csv, per_seed.csv,
-    stats.csv, figures, report.html) there.
+    stats.csv, figures, report.html) there. window=(t0, t1) measures every run over t0 <= t <= t1
+    from its log, as `--window t0,t1`.
 
     >>> a = neuralpd.run("configs/rose.yaml", duration=0.05)
     >>> b = neuralpd.run("configs/rose.yaml", duration=0.05, set={"controller.kp": 1.0})
@@ -347,7 +348,7 @@ def compare(runs: list, *, out: str | Path | None = None, align: str = "own", re
     from neuralpd.outputs import run_dir
 
     paths = [Path(r.path) if isinstance(r, (Run, RunGroup)) else Path(r) for r in runs]
-    comparison = build(paths, align, reference, until)
+    comparison = build(paths, align, reference, until, window)
     comparison.alpha = alpha
     if out is not None:
         with run_dir.staged_dir(Path(out)) as staging:

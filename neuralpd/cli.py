@@ -241,6 +241,8 @@ def compare(
     until: Annotated[Optional[float], typer.Option("--until", help="with --align paper: keep t <= T (s)")] = None,
     alpha: Annotated[float, typer.Option("--alpha", help="significance level of the statistics over seeds (after Holm's "
                                               "adjustment)")] = 0.05,
+    window: Annotated[Optional[str], typer.Option("--window", metavar="T0,T1", help="measure every run over "
+                                                  "t0 <= t <= t1 (s), from its log, instead of its summary.csv")] = None,
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
     from neuralpd.analysis.compare import compare as build, write_comparison
@@ -250,7 +252,14 @@ def compare(
     with refused(writing=out or "runs"):
         if not 0 < alpha < 1:
             raise CompareError(f"--alpha {alpha:g}: a significance level between 0 and 1")
-        comparison = build(runs, align.value, reference, until)
+        span = None
+        if window is not None:
+            try:
+                t0, t1 = (float(v) for v in window.split(","))
+            except ValueError:
+                raise CompareError(f"--window {window}: expected T0,T1 in seconds (--window 5,60)") from None
+            span = (t0, t1)
+        comparison = build(runs, align.value, reference, until, span)
         comparison.alpha = alpha
         final = out if out is not None else run_dir.default_run_dir(Path("runs"), "compare")
         with run_dir.staged_dir(final) as staging:

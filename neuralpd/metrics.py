@@ -6,6 +6,23 @@ METRICS = ("rms", "mad", "medad", "max_abs", "iae", "mean", "settle_1mm")
 # what the command costs, after the tracking measures in summary.csv (README, "Outputs": units)
 EFFORT_METRICS = ("effort", "u_tv", "steady_rms", "qdot_peak_ratio", "limited_frac")
 ALL_METRICS = METRICS + EFFORT_METRICS
+SETTLE_BAND = 1e-3  # m: metrics.settle_band's default, the row settle_1mm
+
+
+def settle_name(band: float = SETTLE_BAND) -> str:
+    """The settling time's row for a band (m): settle_1mm, settle_0.5mm, settle_2mm."""
+    return f"settle_{band * 1000:g}mm"
+
+
+def is_settle(name: str) -> bool:
+    import re
+
+    return re.fullmatch(r"settle_\d+(\.\d+)?(e-?\d+)?mm", name) is not None
+
+
+def names(band: float = SETTLE_BAND) -> tuple[str, ...]:
+    """ALL_METRICS with the settling row of this band: summary.csv's rows, in order."""
+    return tuple(settle_name(band) if m == "settle_1mm" else m for m in ALL_METRICS)
 
 
 def rms(e):
@@ -67,13 +84,13 @@ def steady_rms(e, t, seconds: float):
     return rms(e[keep])
 
 
-def summarize(e: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
-    """Every measure of METRICS, each (3,) for e_x, e_y, e_z, of errors e (N, 3) sampled at t (N,);
-    NaN rows for an empty e."""
+def summarize(e: np.ndarray, t: np.ndarray, band: float = SETTLE_BAND) -> dict[str, np.ndarray]:
+    """Every measure of METRICS (the settling time's row named by its band), each (3,) for e_x, e_y,
+    e_z, of errors e (N, 3) sampled at t (N,); NaN rows for an empty e."""
     if len(e) == 0:
-        return {m: np.full(3, np.nan) for m in METRICS}
+        return {m: np.full(3, np.nan) for m in names(band)[:len(METRICS)]}
     return {"rms": rms(e), "mad": mad(e), "medad": medad(e), "max_abs": max_abs(e), "iae": iae(e, t),
-            "mean": np.mean(e, axis=0), "settle_1mm": settling_time(e, t)}
+            "mean": np.mean(e, axis=0), settle_name(band): settling_time(e, t, band)}
 
 
 def mean_and_std(summaries: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -233,7 +250,7 @@ class StreamingSummary:
 
     def _measures(self) -> dict[str, np.ndarray]:
         if self.n == 0:
-            return {m: np.full(3, np.nan) for m in METRICS}
+            return {m: np.full(3, np.nan) for m in names(self.band)[:len(METRICS)]}
         mean = self.sum / self.n
         dev = np.zeros(3)
         for block in self._blocks():
@@ -243,7 +260,7 @@ class StreamingSummary:
         settle = np.where(self.last_outside < 0, self.t_first,
                           np.where(self.last_outside == self.n - 1, np.inf, self.t_after))
         return {"rms": np.sqrt(self.sum2 / self.n), "mad": dev / self.n, "medad": medad_, "max_abs": self.max_abs,
-                "iae": self.iae, "mean": mean, "settle_1mm": settle}
+                "iae": self.iae, "mean": mean, settle_name(self.band): settle}
 
 
 class StreamingEffort:
@@ -289,10 +306,11 @@ class StreamingEffort:
 
 class RunMeasures:
     """Every measure of a run (METRICS and EFFORT_METRICS) over its metrics window, fed block by block:
-    what summary.csv holds. window: [t0, t1] s or None (the whole run)."""
+    what summary.csv holds. window: [t0, t1] s or None (the whole run); settle_band: m, the settling
+    time's band (its row's name says it: settle_1mm)."""
 
-    def __init__(self, spill_path, speed_limit, window=None, steady: float = 10.0):
-        self.errors, self.costs = StreamingSummary(spill_path), StreamingEffort(speed_limit, steady)
+    def __init__(self, spill_path, speed_limit, window=None, steady: float = 10.0, settle_band: float = SETTLE_BAND):
+        self.errors, self.costs = StreamingSummary(spill_path, settle_band), StreamingEffort(speed_limit, steady)
         self.window, self.t_seen = window, 0.0  # t_seen: the last step's time so far
 
     def update(self, e, t, u, qdot, limited=None) -> None:
@@ -341,14 +359,21 @@ def parse_objective(text: str):
         reducer, metric = match.groups()
         if reducer not in REDUCERS:
             raise ValueError(f"{text!r}: {reducer} is not one of {', '.join(REDUCERS)}")
-        if metric not in ALL_METRICS:
+        if metric not in ALL_METRICS and not is_settle(metric):
             raise ValueError(f"{text!r} names no metric: {metric} is not one of {', '.join(ALL_METRICS)}")
-        return lambda summary: float(REDUCERS[reducer](summary[metric]))
+        return lambda summary: float(REDUCERS[reducer](_row(summary, metric)))
     metric, _, axis = text.partition(".")
-    if metric not in ALL_METRICS:
+    if metric not in ALL_METRICS and not is_settle(metric):
         raise ValueError(f"{text!r} names no metric: expected one of {', '.join(ALL_METRICS)}, as rms.e_y or mean(rms)")
     if not axis:
         raise ValueError(f"{text!r}: give an axis (rms.e_y) or a reduction over the axes (mean(rms))")
     if axis not in AXIS_NAMES:
         raise ValueError(f"{text!r}: {axis} is not an axis (x, y, z or e_x, e_y, e_z)")
-    return lambda summary: float(summary[metric][AXIS_NAMES[axis]])
+    return lambda summary: float(_row(summary, metric)[AXIS_NAMES[axis]])
+
+
+def _row(summary: dict, metric: str) -> np.ndarray:
+    if metric not in summary:  # a settling row of another band than the runs'
+        raise ValueError(f"the objective names {metric}, which the runs' summaries do not have (theirs: "
+                         f"{', '.join(m for m in summary if is_settle(m))}); set metrics.settle_band to match")
+    return summary[metric]

@@ -84,3 +84,43 @@ def test_objectives_take_every_measure():
     summary = {m: np.array([1.0, 2.0, 3.0]) for m in metrics.ALL_METRICS}
     assert metrics.parse_objective("mean(effort)")(summary) == 2.0
     assert metrics.parse_objective("steady_rms.e_y")(summary) == 2.0
+
+
+def test_compare_window_measures_as_a_windowed_run_does(tmp_path):
+    """compare --window t0,t1 on a whole run's log gives every measure a run made with that window
+    writes, bit for bit (the two paths: RunMeasures in the loop, RunMeasures over the log's blocks)."""
+    from typer.testing import CliRunner
+
+    from neuralpd.analysis.runs import windowed_summary
+    from neuralpd.cli import app
+
+    spec = {"duration": 5.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "metrics": {"steady": 1.0}}
+    whole = neuralpd.run(spec, out=tmp_path / "whole")
+    windowed = neuralpd.run({**spec, "metrics": {"steady": 1.0, "window": [1.5, 4.0]}}, out=tmp_path / "windowed")
+    expected = windowed.summary.set_index("metric")
+    got = windowed_summary(whole.path, (1.5, 4.0))
+    assert list(got) == list(expected.index)
+    for metric, row in expected.iterrows():
+        np.testing.assert_array_equal(got[metric], row.to_numpy(dtype=float), err_msg=metric)
+    result = CliRunner().invoke(app, ["compare", str(whole.path), "--window", "1.5,4", "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    groups = (tmp_path / "c" / "groups.csv").read_text().splitlines()
+    rms_x = next(line for line in groups if line.startswith("whole,rms,x,"))
+    assert float(rms_x.split(",")[4]) == expected.loc["rms"].iloc[0]
+    bad = CliRunner().invoke(app, ["compare", str(whole.path), "--window", "4,1", "--out", str(tmp_path / "d")])
+    assert bad.exit_code == 2 and "0 <= t0 < t1" in bad.stderr and not (tmp_path / "d").exists()
+
+
+def test_the_settle_band_names_its_row():
+    spec = {"duration": 6.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
+    rows = {band: neuralpd.run({**spec, "metrics": {"settle_band": band}}).summary.set_index("metric")
+            for band in (0.001, 0.02)}
+    assert "settle_1mm" in rows[0.001].index and "settle_20mm" in rows[0.02].index
+    assert "settle_1mm" not in rows[0.02].index
+    t = neuralpd.run(spec).table()
+    e, times = t[["e_x", "e_y", "e_z"]].to_numpy(), t["t"].to_numpy()
+    np.testing.assert_array_equal(rows[0.02].loc["settle_20mm"], metrics.settling_time(e, times, 0.02))
+    assert np.all(rows[0.02].loc["settle_20mm"].to_numpy() <= rows[0.001].loc["settle_1mm"].to_numpy())
+    assert metrics.parse_objective("settle_20mm.y")({"settle_20mm": np.array([1.0, 2.0, 3.0])}) == 2.0
+    with pytest.raises(ValueError, match="set metrics.settle_band to match"):
+        metrics.parse_objective("max(settle_5mm)")({"settle_20mm": np.array([1.0, 2.0, 3.0])})

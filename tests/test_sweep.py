@@ -169,6 +169,8 @@ BAD = {
     "variant named .": (SWEEP.replace("  snpd: {}", "  '.': {}"), "variants: '.': a variant's name becomes a folder"),
     "variant with a separator": (SWEEP.replace("  snpd: {}", "  a/b: {}"), "variants: 'a/b': a variant's name"),
     "no seeds": (SWEEP.replace("seeds: 2", "seeds: 0"), "seeds: a count of seeds from 1 to 10000"),
+    "settle band varies": (SWEEP.replace("  controller.ekf.q: [0.01, 0.1]", "  metrics.settle_band: [0.001, 0.002]"),
+                           "metrics.settle_band 0.002 differs from the other points' 0.001"),
     "too many seeds": (SWEEP.replace("seeds: 2", "seeds: [" + ", ".join(map(str, range(10001))) + "]"),
                        "seeds: a list of 1 to 10000 distinct seeds"),
 }
@@ -217,3 +219,15 @@ def test_points_say_their_interval_and_whether_they_are_worse_than_the_best(tmp_
     assert float(next(r for r in rows if r["point"] == "kp0.5")["p_vs_best"]) < 0.05
     for r in rows:
         assert r["ci_method"] == "t" and float(r["objective_ci_low"]) < float(r["objective"]) < float(r["objective_ci_high"])
+
+
+def test_the_tables_name_the_settle_column_by_the_band(tmp_path):
+    sweep = write(tmp_path, SWEEP.replace("set: {duration: 0.5}", "set: {duration: 0.5, metrics.settle_band: 0.05}")
+                  .replace("seeds: 2", "seeds: 1").replace("[0.1, 0.2]", "[0.2]").replace("[0.01, 0.1]", "[0.1]"))
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    runs = table(tmp_path / "o" / "runs.csv")
+    assert "settle_50mm_y" in runs[0] and "settle_1mm_y" not in runs[0]
+    summary = (tmp_path / "o" / "points" / runs[0]["point"] / "seed-0" / "summary.csv").read_text()
+    settle = next(line for line in summary.splitlines() if line.startswith("settle_50mm,")).split(",")
+    assert [float(v) for v in settle[1:]] == [float(runs[0][f"settle_50mm_{a}"]) for a in "xyz"]

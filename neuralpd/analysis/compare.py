@@ -18,7 +18,18 @@ from neuralpd.outputs import html_page
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables
 MEASURE_NAMES = {"rms": "RMS (m)", "mad": "MAD (m)", "medad": "MedAD (m)", "max_abs": "max abs e (m)",
-                 "iae": "IAE (m s)", "mean": "mean (m)", "settle_1mm": "settle 1 mm (s)"}
+                 "iae": "IAE (m s)", "mean": "mean (m)"}
+
+
+def measure_name(metric: str) -> str:
+    if metrics.is_settle(metric):
+        return f"settle {metric[7:-2]} mm (s)"
+    return MEASURE_NAMES[metric]
+
+
+def tracking_measures(c: "Comparison") -> list[str]:
+    """The tracking rows (METRICS, the settling row named by its band) every compared run has."""
+    return [m for m in c.values[0] if (m in metrics.METRICS or metrics.is_settle(m)) and all(m in v for v in c.values)]
 
 
 @dataclass
@@ -48,16 +59,23 @@ def _find(runs: list[LoadedRun], key: str) -> int:
 
 
 def compare(paths: list[Path], align: str = "own", reference: str | None = None,
-            until: float | None = None) -> Comparison:
-    runs = [load_run(p) for p in expand(paths)]
+            until: float | None = None, window: tuple[float, float] | None = None) -> Comparison:
+    """window: (t0, t1) s, every measure over the steps with t0 <= t <= t1, from the logs (align own)."""
+    if window is not None:
+        if align != "own":
+            raise CompareError("--window goes with --align own (--align paper cuts with --until)")
+        if not (0 <= window[0] < window[1] and all(map(np.isfinite, window))):
+            raise CompareError(f"--window {window[0]:g},{window[1]:g}: t0,t1 with 0 <= t0 < t1, both finite")
+    runs = [load_run(p, window) for p in expand(paths)]
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise CompareError(f"runs must have distinct directory names: {', '.join(names)}")
     if align == "own":
         if reference is not None or until is not None:
             raise CompareError("--reference and --until go with --align paper")
+        span = "whole log" if window is None else f"the steps with {window[0]:g} <= t <= {window[1]:g} s, from the logs"
         comparison = Comparison(runs, [r.summary for r in runs], [r.summary_std for r in runs],
-                                "own: each run's errors against its own reference, on its own time base, whole log")
+                                f"own: each run's errors against its own reference, on its own time base, {span}")
     elif align == "paper":
         if reference is None:
             raise CompareError("--align paper needs --reference RUN")
@@ -151,7 +169,7 @@ def table_rows(c: Comparison, measures=TABLE_MEASURES):
         for i, (run, v) in enumerate(zip(c.runs, c.values)):
             std = c.stds[i]
             cells = [_cell(v[metric][a], None if std is None else std[metric][a]) for a in range(3)]
-            rows.append((MEASURE_NAMES[metric], run.label, cells, [best[a] == i for a in range(3)]))
+            rows.append((measure_name(metric), run.label, cells, [best[a] == i for a in range(3)]))
     return rows
 
 
@@ -174,7 +192,7 @@ def markdown(c: Comparison) -> str:
                 "axis; groups.csv each group's 95 % interval).", ""]
         out += groups.sentences(group_tables(c), c.alpha) + [""]
     out += table(TABLE_MEASURES) + ["", "## Every measure", ""]
-    out += table([m for m in metrics.METRICS if m not in TABLE_MEASURES]) + [""]
+    out += table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]) + [""]
     out += ["## Runs", "", "| run | controller | trajectory | source | path |", "|---|---|---|---|---|"]
     out += [f"| {r.name} | {r.controller} | {r.trajectory} | {r.source} | {r.path} |" for r in c.runs]
     return "\n".join(out) + "\n"
@@ -184,7 +202,7 @@ def comparison_csv(c: Comparison) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(CSV_HEADER)
-    for metric in metrics.METRICS:
+    for metric in tracking_measures(c):
         for run, v, std in zip(c.runs, c.values, c.stds):
             stat = "value" if run.seeds is None else "mean"
             status = run.status_note or run.status
@@ -234,7 +252,7 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
         parts += [f"<h2>Statistics over seeds</h2><p>Bold: significant at alpha = {c.alpha:g} after Holm's "
                   "adjustment.</p><ul>" + "".join(f"<li>{s[2:]}</li>" for s in said) + "</ul>"]
     parts += ["<p>Best value per measure and axis in bold (a tie is not bolded).</p>", table(TABLE_MEASURES),
-              "<h2>Every measure</h2>", table([m for m in metrics.METRICS if m not in TABLE_MEASURES]),
+              "<h2>Every measure</h2>", table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]),
               "<h2>Runs</h2>", runs_table(c), "<h2>Figures</h2>"]
     shown = [html_page.figure(p, FIGURE_CAPTIONS.get(p.stem, p.stem)) for p in figure_paths if p.suffix == ".svg"]
     return html_page.page(title, "\n".join(parts), shown, heading=title)

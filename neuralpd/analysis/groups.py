@@ -40,7 +40,7 @@ def group_of(run) -> Group:
     """The group of a loaded comparison entry (analysis.runs.LoadedRun)."""
     paths = run.seed_paths if run.seeds is not None else [run.path]
     seeds = list(run.seeds) if run.seeds is not None else [_seed(run.path)]
-    summaries = [tables.read_summary(p / "summary.csv") for p in paths]
+    summaries = run.summaries or [tables.read_summary(p / "summary.csv") for p in paths]
     try:
         config = yaml.safe_load((paths[0] / "config.yaml").read_text()) or {}
     except (OSError, yaml.YAMLError):
@@ -59,7 +59,8 @@ def _seed(path: Path) -> int:
 
 def shared_metrics(groups: list[Group]) -> list[str]:
     """The summary rows every run of every group has, in summary.csv's order."""
-    return [m for m in metrics.ALL_METRICS if all(m in s for g in groups for s in g.summaries)]
+    first = groups[0].summaries[0] if groups and groups[0].summaries else {}
+    return [m for m in first if all(m in s for g in groups for s in g.summaries)]
 
 
 def values(group: Group, metric: str, axis: int) -> np.ndarray:

@@ -63,6 +63,7 @@ class LoadedRun:
     status: str = "ok"  # ok, diverged or failed (multi-seed: ok unless a seed did not finish)
     status_note: str = ""  # e.g. "diverged at t = 1.234 s", "2 of 20 seeds diverged"
     summary_std: dict[str, np.ndarray] | None = None
+    summaries: list[dict[str, np.ndarray]] = field(default_factory=list)  # each seed's (a single run: its own)
     seeds: list[int] | None = None
     representative: int | None = None
     seed_paths: list[Path] = field(default_factory=list)
@@ -164,8 +165,68 @@ def expand(paths: list[Path]) -> list[Path]:
     return out
 
 
-def load_run(path: Path) -> LoadedRun:
-    path = Path(path)
+def windowed_summary(directory: Path, window: tuple[float, float]) -> dict[str, np.ndarray]:
+    """A run's summary.csv measures over the steps with t0 <= t <= t1, from its log, streamed (the
+    measures a run with `metrics: {window: [t0, t1]}` would have written)."""
+    import tempfile
+
+    from neuralpd.outputs.run_outputs import speed_limits
+
+    path = Path(directory) / "log.mcap"
+    if not path.is_file():
+        raise RunLoadError(f"{path}: no such file; --window measures each run from its log (the run was made with "
+                           "output.mcap: false)")
+    spec, robot = _spec_and_robot(Path(directory))
+    steady = spec.metrics.steady if spec is not None else 10.0
+    band = spec.metrics.settle_band if spec is not None else metrics.SETTLE_BAND
+    limits = speed_limits(spec, robot) if spec is not None else np.asarray(robot.info.max_speed, dtype=np.float64)
+    with tempfile.TemporaryDirectory() as spill:
+        measures = metrics.RunMeasures(Path(spill) / "e.f64", limits, list(window), steady, band)
+        try:
+            for block in mcap_log.iter_log(path):
+                sat, lim = block.data.get("saturated"), block.data.get("at_limit")
+                limited = None if sat is None and lim is None else np.any(
+                    np.logical_or(sat if sat is not None else False, lim if lim is not None else False), axis=1)
+                measures.update(block.e, block.t, block.u, block.qdot, limited)
+        except mcap_log.LogReadError as exc:
+            measures.close()
+            raise RunLoadError(str(exc)) from None
+        return measures.finish()
+
+
+def _spec_and_robot(directory: Path):
+    """The run's resolved spec (config.yaml) and robot; (None, the youBot) where there is none (an
+    imported real-robot run)."""
+    from neuralpd.robots.registry import build_robot
+    from neuralpd.spec.load import load_spec
+
+    try:
+        from neuralpd import plugins
+
+        with plugins.not_imported():
+            spec = load_spec(directory / "config.yaml")
+        return spec, build_robot(spec.robot)
+    except Exception:  # noqa: BLE001 (no readable spec: the measures that need one take the youBot's)
+        from neuralpd.spec.models import Spec
+
+        return None, build_robot(Spec.model_fields["robot"].default_factory())
+
+
+def load_run(path: Path, window: tuple[float, float] | None = None) -> LoadedRun:
+    """A comparison entry; with window, its measures (each seed's) are taken from its log over
+    t0 <= t <= t1 instead of summary.csv."""
+    run = _load(Path(path))
+    if window is not None:
+        directories = run.seed_paths if run.seeds is not None else [run.path]
+        run.summaries = [windowed_summary(d, window) for d in directories]
+        if run.seeds is None:
+            run.summary = run.summaries[0]
+        else:
+            run.summary, run.summary_std = metrics.mean_and_std(run.summaries)
+    return run
+
+
+def _load(path: Path) -> LoadedRun:
     if (path / "seeds.json").is_file():
         return _load_seeds(path)
     if not (path / "summary.csv").is_file() and point_seeds(path):
@@ -176,10 +237,11 @@ def load_run(path: Path) -> LoadedRun:
         raise RunLoadError(f"{path}: not a run directory (needs summary.csv), a multi-seed one (seeds.json) nor a "
                            "sweep point's (seed-N run directories)")
     record = _run_record(path)
+    summary = _summary(path / "summary.csv")
     return LoadedRun(name=path.name, path=path, controller=record.get("controller", "unknown"),
                      trajectory=record.get("trajectory", "unknown"), source=record.get("source", "simulated"),
-                     summary=_summary(path / "summary.csv"), status=record.get("status", "ok"),
-                     status_note=_status_note(record))
+                     summary=summary, status=record.get("status", "ok"), status_note=_status_note(record),
+                     summaries=[summary])
 
 
 def _load_seeds(path: Path, record: dict | None = None) -> LoadedRun:
@@ -204,4 +266,5 @@ def _load_seeds(path: Path, record: dict | None = None) -> LoadedRun:
                      trajectory=first.get("trajectory", "unknown"), source="simulated", summary=mean,
                      status="ok" if not unfinished else "diverged",
                      status_note=f"{len(unfinished)} of {len(record.get('seeds', seeds))} seeds diverged" if unfinished
-                     else "", summary_std=std, seeds=seeds, representative=representative, seed_paths=paths)
+                     else "", summary_std=std, summaries=summaries, seeds=seeds, representative=representative,
+                     seed_paths=paths)

@@ -25,7 +25,7 @@ class RunOutputs:
         self.directory, self.spec = directory, spec
         (directory / "config.yaml").write_text(spec_yaml)
         self.summary = metrics.RunMeasures(directory / ".errors.f64", speed_limits(spec, robot), spec.metrics.window,
-                                           spec.metrics.steady)
+                                           spec.metrics.steady, spec.metrics.settle_band)
         n_joints = robot.info.n_joints
         self.log = self.recording = None
         if spec.output.mcap:

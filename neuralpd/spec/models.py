@@ -83,6 +83,8 @@ class Metrics(Strict):
         None, min_length=2, max_length=2, description="[t0, t1] s: summary.csv covers the steps with t0 <= t <= t1 "
                                                       "(default: the whole run)")
     steady: Positive = Field(10.0, description="s: steady_rms is the RMS over the last `steady` seconds (of the window)")
+    settle_band: Positive = Field(0.001, description="m: the settling time is when |e| enters this band for good; "
+                                                     "its row is named by it (settle_1mm, settle_0.5mm)")
 
     @field_validator("window")
     @classmethod

@@ -29,7 +29,7 @@ from neuralpd.studies import study_dir
 from neuralpd.studies.study_file import (MAX_RUNS, NAME, StudyError, StudyFile, dotted_keys, load_study_file,
                                          merge)
 
-RUN_METRICS = metrics.ALL_METRICS
+RUN_METRICS = metrics.ALL_METRICS  # the tables' measures at the default settle_band (Grid.run_metrics)
 
 
 class SweepSpec(StudyFile):
@@ -151,6 +151,20 @@ class Grid:
     def name(self) -> str:
         return self.sweep.name
 
+    @property
+    def settle_band(self) -> float:
+        """The points' metrics.settle_band, the first point's (check() holds every point to it)."""
+        if not hasattr(self, "_band"):
+            label = next(self.labels())
+            self._band = self._point(*label).spec.metrics.settle_band
+        return self._band
+
+    @property
+    def run_metrics(self) -> tuple[str, ...]:
+        """The measures of runs.csv and points.csv, in summary.csv's order (the settling row named by
+        the band)."""
+        return metrics.names(self.settle_band)
+
     def point_id(self, variant: str, values: dict) -> str:
         """A point's folder name: its variant and each swept value (snpd-q0.1-eta0.2), or base."""
         parts = [variant] + [f"{self.short[k]}{_value_text(v)}" for k, v in values.items()]
@@ -195,6 +209,10 @@ class Grid:
             seen.add(label[0])
             try:
                 point = self._point(*label)
+                if point.spec.metrics.settle_band != self.settle_band:
+                    raise StudyError(f"{self.path}: point {label[0]}: metrics.settle_band "
+                                     f"{point.spec.metrics.settle_band:g} differs from the other points' "
+                                     f"{self.settle_band:g}; the tables' settle column is named by it")
             except StudyError as exc:
                 if len(problems) < MAX_PROBLEM_LINES:
                     problems += exc.lines
@@ -445,8 +463,9 @@ def _summary(target: Path) -> dict | None:
         return None
 
 
-def point_runs(p: Point, out: Path) -> list[dict]:
-    """One row per run of the point whose folder holds a readable run.json, read from it."""
+def point_runs(p: Point, out: Path, names=RUN_METRICS) -> list[dict]:
+    """One row per run of the point whose folder holds a readable run.json, read from it; names: the
+    measures to take (Grid.run_metrics)."""
     rows = []
     for seed in p.seeds:
         target = out / "points" / p.id / f"seed-{seed}"
@@ -458,7 +477,7 @@ def point_runs(p: Point, out: Path) -> list[dict]:
         summary = _summary(target)
         row = {"point": p.id, "variant": p.variant, **p.values, "seed": seed, "status": status,
                "sim_wall_s": record.get("sim_wall_s"), "reason": record.get("reason")}
-        for m in RUN_METRICS:
+        for m in names:
             for a, axis in enumerate("xyz"):
                 row[f"{m}_{axis}"] = None if summary is None or m not in summary else float(summary[m][a])
         rows.append(row)
@@ -485,11 +504,11 @@ class Tables:
 def write_tables(grid: Grid, out: Path) -> Tables:
     """runs.csv and points.csv from the run directories, point by point (memory holds one point's runs).
     A point with no finished seed keeps its row in points.csv, with its status counts."""
-    keys = grid.keys
+    keys, names = grid.keys, grid.run_metrics
     run_columns = ["point", "variant", *keys, "seed", "status", "sim_wall_s",
-                   *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"], "reason"]
+                   *[f"{m}_{a}" for m in names for a in "xyz"], "reason"]
     point_columns = ["point", "variant", *keys, "stat", "runs", "finished", "objective",
-                     *[f"{m}_{a}" for m in RUN_METRICS for a in "xyz"], "diverged", "failed", *VERDICT_COLUMNS]
+                     *[f"{m}_{a}" for m in names for a in "xyz"], "diverged", "failed", *VERDICT_COLUMNS]
     objective = metrics.parse_objective(grid.sweep.objective)
     point_rows, on_disk, per_seed = [], 0, {}  # per_seed: point -> {seed: objective}, for the verdicts
     old = (out / "points.csv").read_bytes() if (out / "points.csv").is_file() else None
@@ -501,16 +520,16 @@ def write_tables(grid: Grid, out: Path) -> Tables:
         runs_csv.writerow(run_columns)
         points_csv.writerow(point_columns)
         for p in grid.named_points():
-            rows = point_runs(p, out)
+            rows = point_runs(p, out, names)
             on_disk += len(rows)
             for row in rows:
                 runs_csv.writerow([_cell(row.get(c)) for c in run_columns])
             ok = [r for r in rows if r["status"] == "ok" and r["rms_x"] is not None]
             for r in ok:  # a run from before a measure existed: NaN there, not a missing cell
-                for key in [f"{m}_{a}" for m in RUN_METRICS for a in "xyz"]:
+                for key in [f"{m}_{a}" for m in names for a in "xyz"]:
                     r[key] = float("nan") if r[key] is None else r[key]
             counts = [sum(r["status"] == "diverged" for r in rows), sum(r["status"] == "failed" for r in rows)]
-            summaries = [{m: np.array([r[f"{m}_{a}"] for a in "xyz"]) for m in RUN_METRICS} for r in ok]
+            summaries = [{m: np.array([r[f"{m}_{a}"] for a in "xyz"]) for m in names} for r in ok]
             for s in summaries:  # the objective as one more measure, so that it gets the same statistics
                 s["objective"] = np.array([objective(s)])
             per_seed[p.id] = {r["seed"]: float(s["objective"][0]) for r, s in zip(ok, summaries)}
@@ -520,16 +539,16 @@ def write_tables(grid: Grid, out: Path) -> Tables:
                 for stat in metrics.STATS:
                     points_csv.writerow([p.id, p.variant, *values, stat, len(rows), len(ok),
                                          repr(float(stats[("objective", stat)][0])),
-                                         *[repr(float(stats[(m, stat)][a])) for m in RUN_METRICS for a in range(3)],
+                                         *[repr(float(stats[(m, stat)][a])) for m in names for a in range(3)],
                                          *counts])
             else:  # kept, with its counts: a point where nothing finished is an answer too
                 points_csv.writerow([p.id, p.variant, *values, "mean", len(rows), 0, "",
-                                     *[""] * (3 * len(RUN_METRICS)), *counts])
+                                     *[""] * (3 * len(names)), *counts])
             point_rows.append({"point": p.id, "variant": p.variant, "values": p.values, "runs": len(rows),
                                "finished": len(ok), "diverged": counts[0], "failed": counts[1],
                                "objective": float(stats[("objective", "mean")][0]) if ok else None,
                                "objective_std": float(stats[("objective", "std")][0]) if len(ok) > 1 else None,
-                               "stats": {stat: {m: stats[(m, stat)] for m in RUN_METRICS} for stat in ("mean", "std")
+                               "stats": {stat: {m: stats[(m, stat)] for m in names} for stat in ("mean", "std")
                                          if ok}})
     verdicts = point_verdicts(per_seed)
     try:  # the rows again, each with its point's verdict: one row in memory at a time

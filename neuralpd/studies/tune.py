@@ -193,7 +193,8 @@ def run_trial(task: TrialTask):
     with tempfile.TemporaryDirectory() as spill:
         experiments = [assemble(spec) for spec in task.specs]  # each robot built once, for the loop and its limits
         accumulators = [metrics.RunMeasures(Path(spill) / f"e{i}.f64", speed_limits(exp.spec, exp.robot),
-                                            exp.spec.metrics.window, exp.spec.metrics.steady)
+                                            exp.spec.metrics.window, exp.spec.metrics.steady,
+                                            exp.spec.metrics.settle_band)
                         for i, exp in enumerate(experiments)]
         streams = [run_blocks(exp, every) for exp in experiments]
         diverged = [False] * len(task.specs)
