@@ -286,23 +286,28 @@ def sweep(file: str | Path, *, out: str | Path | None = None, engine: str = "loc
 
 @dataclass
 class TuneResult:
-    """A tuning study's folder, `trials` (trials.csv) as a DataFrame, and the best objective and
-    parameters (None before a trial completes)."""
+    """A tuning study's folder, `trials` (trials.csv) as a DataFrame, the best objective and
+    parameters (None before a trial completes), and `confirmation` (confirmation.csv, or None)."""
 
     path: Path
     trials: Any
     best_value: float | None
     best_params: dict | None
+    confirmation: Any = None
     _keep: Any = field(default=None, repr=False)
 
 
 def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, engine: str = "local",
-         workers: int | None = None, scheduler: str | None = None, echo=None) -> TuneResult:
-    """`neuralpd tune FILE --trials N`: an Optuna study in out/study.db (resumed when it exists).
+         workers: int | None = None, scheduler: str | None = None, echo=None, confirm: int = 20) -> TuneResult:
+    """`neuralpd tune FILE --trials N --confirm M`: an Optuna study in out/study.db (resumed when it
+    exists), then the best trial against the base spec on `confirm` fresh seeds.
 
-    >>> t = neuralpd.tune("examples/tune-kp.yaml", trials=2, workers=1)
+    >>> t = neuralpd.tune("examples/tune-kp.yaml", trials=2, workers=1, confirm=3)
     >>> len(t.trials), t.best_value is not None
     (2, True)
+    >>> row = t.confirmation.iloc[0]
+    >>> row["group_a"], row["group_b"], row["metric"], bool(row["paired"]), int(row["n"])
+    ('base', 'best', 'objective', True, 3)
     """
     import os
 
@@ -317,7 +322,7 @@ def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, e
     count = workers or len(os.sched_getaffinity(0))
     runner = _engine(engine, count, scheduler)
     try:
-        result = run_tune(Path(file), Path(out), trials, runner, echo or (lambda line: None), count)
+        result = run_tune(Path(file), Path(out), trials, runner, echo or (lambda line: None), count, confirm)
     finally:
         runner.close()
     params = None
@@ -325,7 +330,9 @@ def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, e
         storage = f"sqlite:///{(result.path / 'study.db').resolve()}"
         study = optuna.load_study(study_name=optuna.get_all_study_names(storage)[0], storage=storage)
         params = dict(study.best_trial.params)
-    return TuneResult(result.path, pd.read_csv(result.path / "trials.csv"), result.best_value, params, keep)
+    confirmation = result.path / "confirmation.csv"
+    return TuneResult(result.path, pd.read_csv(result.path / "trials.csv"), result.best_value, params,
+                      pd.read_csv(confirmation) if confirm and confirmation.is_file() else None, keep)
 
 
 def compare(runs: list, *, out: str | Path | None = None, align: str = "own", reference: str | None = None,

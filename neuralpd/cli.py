@@ -500,6 +500,8 @@ def tune(
     workers: Annotated[Optional[int], typer.Option("--workers", help=f"trials at once, 1 to {MAX_WORKERS} (default: every "
                                                                     "core)", show_default=False)] = None,
     resume: Annotated[bool, typer.Option("--resume", help="continue the study in --out (the same as giving it again)")] = False,
+    confirm: Annotated[int, typer.Option("--confirm", metavar="N", help="then run the best trial and the base spec on N "
+                                         "fresh seeds, paired: confirmation.csv (0: no confirmation)")] = 20,
 ):
     """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
     from neuralpd.studies.tune import run_tune
@@ -508,7 +510,7 @@ def tune(
         _fail(["--resume needs --out DIR, the study to continue"])
     count = _worker_count(workers)
     result = _on_engine(engine, scheduler, count, lambda runner: run_tune(
-        tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count))
+        tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count, confirm))
     best = "none" if result.best_value is None else f"{result.best_value:.4e}"
     typer.echo(f"{result.trials} trials ({result.complete} complete, {result.pruned} pruned, {result.failed} failed); "
                f"best objective {best}", err=True)

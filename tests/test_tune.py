@@ -145,3 +145,37 @@ def test_best_yaml_header_command_runs_for_a_one_seed_study(tmp_path):
     from neuralpd.outputs.tables import read_summary
 
     assert np.mean(read_summary(tmp_path / "again" / "summary.csv")["rms"]) == pytest.approx(claimed, rel=1e-6)
+
+
+def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
+    """--confirm 20 (the default): the best trial and the base spec on seeds the study never used, paired;
+    confirmation.csv's objective row is the mean over those runs' own summaries."""
+    out = tuned / "out"
+    rows = list(csv.DictReader(open(out / "confirmation.csv")))
+    head = rows[0]
+    assert list(head) == ["group_a", "group_b", "metric", "axis", "paired", "n", "mean_a", "mean_b", "diff", "diff_low",
+                          "diff_high", "ratio", "p_wilcoxon", "p_t", "p_holm", "effect", "effect_kind", "significant"]
+    assert (head["group_a"], head["group_b"], head["metric"], head["paired"], head["n"]) == (
+        "base", "best", "objective", "true", "20")
+    seeds = json.loads((out / "confirmation" / "best" / "seeds.json").read_text())["seeds"]
+    assert seeds == list(range(2, 22))  # the study's seeds were 0 and 1
+    objective = metrics.parse_objective("mean(rms)")
+    for group, column in (("best", "mean_b"), ("base", "mean_a")):
+        values = [objective(tables.read_summary(out / "confirmation" / group / f"seed-{s}" / "summary.csv"))
+                  for s in seeds]
+        assert float(head[column]) == pytest.approx(np.mean(values), rel=1e-12)
+    import yaml
+
+    base = yaml.safe_load((out / "confirmation" / "base" / "config.yaml").read_text())
+    assert base["controller"]["ekf"]["q"] == 0.1 and base["controller"]["ekf"]["eta"] == 0.2  # the spec's own values
+    assert {r["metric"] for r in rows[1:]} >= {"rms", "mad", "effort"}
+    assert "Confirmation on fresh seeds" in (out / "report.html").read_text()
+
+
+def test_confirm_zero_skips_it_and_a_bad_count_is_one_line(tmp_path):
+    path = write(tmp_path, TUNE.replace("seeds: 2", "seeds: 1").replace("duration: 3", "duration: 0.3"))
+    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 0 and not (tmp_path / "o" / "confirmation.csv").exists()
+    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "1", "--confirm", "-3", "--out", str(tmp_path / "p")])
+    assert result.exit_code == 2 and "--confirm -3: a number of fresh seeds from 0 to 10000" in result.stderr
+    assert not (tmp_path / "p").exists()

@@ -84,6 +84,14 @@ class PairStats:
 
 def compare_groups(a, b, paired: bool) -> PairStats:
     """Group b against group a (values in seed order; paired: the same seeds in the same order)."""
+    import warnings
+
+    with warnings.catch_warnings():  # near-constant differences (a deterministic plant): scipy's precision note
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _compare_groups(a, b, paired)
+
+
+def _compare_groups(a, b, paired: bool) -> PairStats:
     from scipy import stats
 
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)

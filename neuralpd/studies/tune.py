@@ -241,9 +241,10 @@ class TuneResult:
     best_value: float | None
 
 
-def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: int) -> "TuneResult":
+def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: int, confirm: int = 20) -> "TuneResult":
     """Check the file, the space's corners and --out (this study's folder, not in use, its study.db
-    Optuna's and whole, its tune file unchanged), then run `trials` more trials under the folder's lock."""
+    Optuna's and whole, its tune file unchanged), then run `trials` more trials under the folder's lock;
+    then the best trial and the base spec on `confirm` fresh seeds (studies/confirm.py; 0: none)."""
     from neuralpd.outputs import run_dir
 
     tune, base, base_dir = load_tune(path)
@@ -257,6 +258,8 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
                 problems.setdefault(line.removeprefix(source), line)
     if problems:
         raise StudyError(list(problems.values()))
+    if not 0 <= confirm <= 10_000:
+        raise StudyError(f"--confirm {confirm}: a number of fresh seeds from 0 to 10000")
     if trials * tune.seed_count > MAX_RUNS:
         raise StudyError(f"--trials {trials} x {tune.seed_count} seeds = {trials * tune.seed_count:,} runs, more than "
                          f"the {MAX_RUNS:,} a study may have")
@@ -270,10 +273,10 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
         out = run_dir.default_run_dir(Path("runs"), tune.name)
     out.mkdir(parents=True, exist_ok=True)
     with study_dir.FolderLock(out, "--out"):
-        return _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers)
+        return _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm)
 
 
-def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers) -> "TuneResult":
+def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm=0) -> "TuneResult":
     import optuna
 
     from neuralpd import interrupts
@@ -343,9 +346,20 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers) 
             echo(f"{tune.name}: {already + done} trials, best {_best_text(study)}")
     except BaseException:
         mark_interrupted(study)
-        raise
-    finally:
         write_outputs(study, tune, base, base_dir, path, out)
+        raise
+    write_outputs(study, tune, base, base_dir, path, out)  # first: a stop during the confirmation keeps them
+    confirmation = None
+    if confirm and _best_value(study) is not None:
+        from neuralpd.studies.confirm import confirm as run_confirmation
+
+        best_spec = build_spec(tune, base, base_dir, study.best_trial.params, f"{path}: best")
+        base_spec = build_spec(tune, base, base_dir, {}, f"{path}: base")
+        echo(f"{tune.name}: confirming the best trial against the base spec on {confirm} fresh seeds")
+        confirmation = run_confirmation(best_spec, base_spec, tune.seeds_of(best_spec.seed), confirm, tune.objective,
+                                        out, workers)
+        echo(f"{tune.name}: {confirmation['line']}")
+        write_outputs(study, tune, base, base_dir, path, out, confirmation)
     counts = {s: sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
     return TuneResult(out, len(study.trials), counts[optuna.trial.TrialState.COMPLETE],
                       counts[optuna.trial.TrialState.PRUNED], counts[optuna.trial.TrialState.FAIL],
@@ -486,8 +500,9 @@ def reproduce_command(spec_seed: int, seeds: list[int]) -> str:
     return f"neuralpd run best.yaml --seeds {','.join(map(str, seeds))}"
 
 
-def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path) -> None:
-    """trials.csv, best.yaml, the optimisation history and parameter importances, report.html."""
+def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confirmation: dict | None = None) -> None:
+    """trials.csv, best.yaml, the optimisation history and parameter importances, report.html (with
+    the confirmation's verdict, when there is one)."""
     import html
 
     import warnings
@@ -543,6 +558,10 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path) -> Non
         parts.append(f"<p>Best: trial {study.best_trial.number}, {best:.4e}, with "
                      + ", ".join(f"<code>{html.escape(k)}</code> = {html.escape(repr(v))}"
                                  for k, v in study.best_trial.params.items()) + ". <code>best.yaml</code> holds it.</p>")
+    if confirmation is not None:
+        parts.append(f"<h2>Confirmation on fresh seeds</h2><p>{html.escape(confirmation['line'])}. "
+                     "<code>confirmation.csv</code> has every measure; the runs are in <code>confirmation/</code>.</p>"
+                     "<ul>" + "".join(f"<li>{line[2:]}</li>" for line in confirmation["sentences"]) + "</ul>")
     from neuralpd.outputs import html_page
 
     captions = {"history": "The objective of every trial in order, and the best so far.",
