@@ -154,3 +154,67 @@ def test_alpha_out_of_range_is_one_line(seed_groups, tmp_path):
     result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid"), str(seed_groups / "snpd"), "--alpha", "1.5",
                                       "--out", str(tmp_path / "x")])
     assert result.exit_code == 2 and result.stderr.strip() == "--alpha 1.5: a significance level between 0 and 1"
+
+
+# --- across tasks --------------------------------------------------------------------------------
+
+def test_iqm_and_the_probability_of_improvement_against_scipy_and_by_hand():
+    assert statistics.iqm(np.arange(1.0, 9.0)) == 4.5  # the middle four of 1..8
+    x = np.random.default_rng(1).normal(size=(37, 4))
+    np.testing.assert_array_equal(statistics.iqm(x), stats.trim_mean(x, 0.25, axis=0))
+    # P(b < a) on a task is Mann-Whitney's U of (a, b) over |a| |b|, ties counting half
+    assert statistics.probability_of_improvement([[1.0, 2.0]], [[0.0, 3.0]]) == 0.5
+    assert statistics.probability_of_improvement([[1.0]], [[1.0]]) == 0.5
+    rng = np.random.default_rng(2)
+    a_tasks = [rng.normal(1.0, 0.2, 12), rng.normal(5.0, 1.0, 9)]
+    b_tasks = [rng.normal(0.9, 0.2, 10), rng.normal(4.0, 1.0, 11)]
+    expected = np.mean([stats.mannwhitneyu(a, b).statistic / (len(a) * len(b)) for a, b in zip(a_tasks, b_tasks)])
+    assert statistics.probability_of_improvement(a_tasks, b_tasks) == pytest.approx(expected, abs=1e-15)
+    p, low, high = statistics.improvement_interval(a_tasks, b_tasks)
+    assert low <= p <= high and 0 <= low and high <= 1
+
+
+def _group(name, kind, trajectory, values):
+    return groups.Group(name, list(range(len(values))), [f"seed-{i}" for i in range(len(values))],
+                        [{"rms": np.array([v, 2 * v, 3 * v])} for v in values],
+                        {"name": name, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": trajectory}})
+
+
+def test_methods_across_tasks():
+    """Two methods on three tasks whose scales differ a hundredfold; the second is half the first on
+    each: its normalised IQM is 0.5 and it always wins."""
+    from neuralpd.analysis import tasks
+
+    rng = np.random.default_rng(3)
+    entries = []
+    for scale, trajectory in ((1.0, "rose"), (10.0, "circle"), (100.0, "line")):
+        v = scale * rng.uniform(0.9, 1.1, 8)
+        entries += [_group(f"pid-{trajectory}", "pid", trajectory, v), _group(f"snpd-{trajectory}", "snpd", trajectory, v / 2)]
+    a = tasks.across(entries)
+    assert a.methods == ["pid", "snpd"] and len(a.tasks) == 3
+    row = {(r[0], r[2]): r for r in a.aggregate if r[1] == "rms"}
+    assert row[("snpd", "y")][5] == pytest.approx(0.5 * row[("pid", "y")][5], rel=1e-12)
+    assert row[("pid", "x")][3:5] == [3, 24] and row[("pid", "x")][6] <= 1.0 <= row[("pid", "x")][7] + 0.1
+    improvement = [r for r in a.improvement if r[2] == "rms"]
+    assert all(r[:2] == ["pid", "snpd"] and r[5] == 1.0 for r in improvement)
+    assert tasks.across(entries[:2]) is None  # one task: the pair's own statistics say it all
+    assert tasks.across([e for e in entries if e.name.startswith("pid")]) is None  # one method
+
+
+def test_compare_writes_the_aggregates_over_tasks(tmp_path):
+    for kind in ("pid", "snpd"):
+        for trajectory in ("rose", "circle"):
+            spec = tmp_path / f"{kind}-{trajectory}.yaml"
+            spec.write_text(f"name: {kind}-{trajectory}\nduration: 0.3\ntrajectory: {{kind: {trajectory}}}\n"
+                            f"controller: {{kind: {kind}}}\noutput: {{mcap: false}}\n")
+            result = CliRunner().invoke(app, ["run", str(spec), "--seeds", "3", "--out", str(tmp_path / spec.stem)])
+            assert result.exit_code == 0, result.output
+    names = ["pid-rose", "pid-circle", "snpd-rose", "snpd-circle"]
+    result = CliRunner().invoke(app, ["compare", *[str(tmp_path / n) for n in names], "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    aggregate = list(csv.DictReader(open(tmp_path / "c" / "aggregate.csv")))
+    improvement = list(csv.DictReader(open(tmp_path / "c" / "improvement.csv")))
+    assert list(aggregate[0]) == ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by"]
+    assert list(improvement[0]) == ["method_a", "method_b", "metric", "axis", "tasks", "p_improvement", "p_low", "p_high"]
+    assert {r["method"] for r in aggregate} == {"pid", "snpd"} and aggregate[0]["tasks"] == "2"
+    assert "## Across tasks" in (tmp_path / "c" / "comparison.md").read_text()

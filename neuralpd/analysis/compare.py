@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import metrics
-from neuralpd.analysis import figures, groups
+from neuralpd.analysis import figures, groups, tasks
 from neuralpd.analysis.alignment import paper_summaries
 from neuralpd.analysis.runs import CompareError, LoadedRun, expand, load_run, log_facts
 from neuralpd.outputs import html_page
@@ -41,6 +41,7 @@ class Comparison:
     notes: list[str] = field(default_factory=list)
     alpha: float = 0.05  # the significance level of the statistics' sentences
     _groups: object = field(default=None, repr=False)  # group_tables(), built once
+    _across: object = field(default=False, repr=False)  # across_tasks(), built once (None: not several tasks)
 
 
 def group_tables(c: Comparison):
@@ -49,6 +50,14 @@ def group_tables(c: Comparison):
     if c._groups is None:
         c._groups = groups.build([groups.group_of(r) for r in c.runs], c.alpha)
     return c._groups
+
+
+def across_tasks(c: Comparison):
+    """The methods' aggregates over tasks (analysis/tasks.py), when the groups are several methods on
+    several tasks; None otherwise, or for --align paper."""
+    if c._across is False:
+        c._across = tasks.across(group_tables(c).groups_in) if c.alignment.startswith("own") else None
+    return c._across
 
 
 def _find(runs: list[LoadedRun], key: str) -> int:
@@ -191,6 +200,10 @@ def markdown(c: Comparison) -> str:
                 f"Bold: significant at alpha = {c.alpha:g} after Holm's adjustment (stats.csv has every measure and "
                 "axis; groups.csv each group's 95 % interval).", ""]
         out += groups.sentences(group_tables(c), c.alpha) + [""]
+        if across_tasks(c) is not None:
+            out += ["## Across tasks", "", "aggregate.csv has each method's interquartile mean of every measure, "
+                    "improvement.csv the probability of improvement.", ""]
+            out += tasks.sentences(across_tasks(c)) + [""]
     out += table(TABLE_MEASURES) + ["", "## Every measure", ""]
     out += table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]) + [""]
     out += ["## Runs", "", "| run | controller | trajectory | source | path |", "|---|---|---|---|---|"]
@@ -251,6 +264,10 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
         said = groups.sentences(group_tables(c), c.alpha, markdown=False)
         parts += [f"<h2>Statistics over seeds</h2><p>Bold: significant at alpha = {c.alpha:g} after Holm's "
                   "adjustment.</p><ul>" + "".join(f"<li>{s[2:]}</li>" for s in said) + "</ul>"]
+        if across_tasks(c) is not None:
+            said = tasks.sentences(across_tasks(c))
+            parts += [f"<h2>Across tasks</h2><p>{html.escape(said[0])}</p><ul>"
+                      + "".join(f"<li>{html.escape(s[2:])}</li>" for s in said[1:]) + "</ul>"]
     parts += ["<p>Best value per measure and axis in bold (a tie is not bolded).</p>", table(TABLE_MEASURES),
               "<h2>Every measure</h2>", table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]),
               "<h2>Runs</h2>", runs_table(c), "<h2>Figures</h2>"]
@@ -270,6 +287,8 @@ def write_comparison(c: Comparison, directory: Path) -> None:
     (directory / "comparison.csv").write_text(comparison_csv(c))
     if c.alignment.startswith("own"):  # per-seed values come from each run's summary.csv
         groups.write(directory, group_tables(c))
+        if across_tasks(c) is not None:
+            tasks.write(directory, across_tasks(c))
     (directory / "comparison.md").write_text(markdown(c))
     figure_paths = make_figures(c, directory)
     (directory / "report.html").write_text(html_report(c, figure_paths))

@@ -94,6 +94,7 @@ class Tables:
     per_seed: list[list]
     stats: list[list]
     pairs: list[dict]  # per pair: group names, paired, family size, differing keys, its stats rows
+    groups_in: list = None  # the groups the tables are of
 
 
 def build(groups: list[Group], alpha: float) -> Tables:
@@ -129,7 +130,7 @@ def build(groups: list[Group], alpha: float) -> Tables:
             stat_rows += out
             pairs.append({"a": ga.name, "b": gb.name, "paired": paired, "family": family, "n": (len(ga.seeds), len(gb.seeds)),
                           "keys": differing_keys(ga, gb), "rows": out})
-    return Tables(group_rows, seed_rows, stat_rows, pairs)
+    return Tables(group_rows, seed_rows, stat_rows, pairs, groups)
 
 
 def _cell(v) -> str:

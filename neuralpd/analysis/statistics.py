@@ -137,3 +137,65 @@ def holm(p_values) -> np.ndarray:
         running = max(running, min(1.0, (m - rank) * p[i]))
         out[i] = running
     return out
+
+
+# --- across tasks: the interquartile mean and the probability of improvement ---------------------
+# The aggregates of Agarwal et al., "Deep RL at the edge of the statistical precipice" (NeurIPS 2021),
+# as the rliable package computes them, written here with numpy and scipy.stats.trim_mean: rliable would
+# bring arch, absl-py and seaborn for these four functions, and wants the same number of runs on every
+# task (a group here may have lost seeds). Intervals by the stratified bootstrap: runs resampled within
+# each task, the 95 % percentile interval (rliable's default).
+
+AGGREGATE_RESAMPLES = 2000
+
+
+def iqm(values) -> np.ndarray | float:
+    """The interquartile mean: the mean of the middle 50 % (scipy.stats.trim_mean, 25 % cut at each
+    end), over the first axis (one per column of a (runs, columns) array)."""
+    from scipy import stats
+
+    out = stats.trim_mean(np.asarray(values, dtype=np.float64), 0.25, axis=0)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def probability_of_improvement(a_by_task: list, b_by_task: list):
+    """P(b < a), lower being better: per task the share of (run of a, run of b) pairs where b's value is
+    below a's, ties counted half (the Mann-Whitney U statistic over |a| |b|), averaged over the tasks.
+    Each task's values are (runs,) or (runs, columns); the result is a number or one per column."""
+    shares = []
+    for a, b in zip(a_by_task, b_by_task):
+        a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+        below = b[None, :] < a[:, None]
+        ties = b[None, :] == a[:, None]
+        shares.append(np.mean(below + 0.5 * ties, axis=(0, 1)))
+    out = np.mean(shares, axis=0)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def _stratified(by_task: list, rng: np.random.Generator) -> list:
+    """One stratified-bootstrap draw: each task's runs resampled with replacement, within the task."""
+    return [np.asarray(v)[rng.integers(0, len(v), len(v))] for v in by_task]
+
+
+def _percentiles(draws):
+    low, high = np.percentile(np.asarray(draws), [50 * (1 - CONFIDENCE), 50 * (1 + CONFIDENCE)], axis=0)
+    return low, high
+
+
+def iqm_interval(by_task: list):
+    """(IQM, low, high) over every run of every task; the 95 % percentile interval of the stratified
+    bootstrap (a fixed seed). Per column for (runs, columns) values."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    point = iqm(np.concatenate([np.asarray(v, dtype=np.float64) for v in by_task]))
+    draws = [iqm(np.concatenate(_stratified(by_task, rng))) for _ in range(AGGREGATE_RESAMPLES)]
+    return (point, *_percentiles(draws))
+
+
+def improvement_interval(a_by_task: list, b_by_task: list):
+    """(P(b < a), low, high): the probability of improvement and its stratified-bootstrap 95 % interval
+    (each method's runs resampled within each task)."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    point = probability_of_improvement(a_by_task, b_by_task)
+    draws = [probability_of_improvement(_stratified(a_by_task, rng), _stratified(b_by_task, rng))
+             for _ in range(AGGREGATE_RESAMPLES)]
+    return (point, *_percentiles(draws))

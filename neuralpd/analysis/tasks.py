@@ -1,0 +1,112 @@
+"""Methods across tasks: when a comparison's groups are several methods (controller kinds) on several
+tasks or conditions (trajectories, Table 6's floors, a sweep's settings), the aggregate a
+learning-control paper now reports: each method's interquartile mean over every run of every task,
+normalised per task by the first method's mean there, and the probability that one method's run
+beats another's on the same task, both with stratified-bootstrap intervals (analysis/statistics.py).
+
+aggregate.csv and improvement.csv; their columns are a contract (README, "Comparing runs").
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from neuralpd.analysis import statistics
+from neuralpd.analysis.groups import NAMES, _flat, shared_metrics, to_csv, values
+
+METHOD_KEY = "controller.kind"
+AGGREGATE_COLUMNS = ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by"]
+IMPROVEMENT_COLUMNS = ["method_a", "method_b", "metric", "axis", "tasks", "p_improvement", "p_low", "p_high"]
+IGNORED = ("name", "seed")  # keys that tell runs apart, not tasks
+
+
+@dataclass
+class Across:
+    methods: list[str]  # in the order first given
+    tasks: list[str]  # each task's label: its groups' names
+    aggregate: list[list]
+    improvement: list[list]
+
+
+def _method_and_task(group, key: str) -> tuple[str, tuple]:
+    flat = _flat(group.config)
+    section = key[:-len(".kind")] + "." if key.endswith(".kind") else key
+    task = tuple(sorted((k, repr(v)) for k, v in flat.items()
+                        if k not in IGNORED and not k.startswith("output.") and k != key and not k.startswith(section)))
+    return str(flat.get(key, group.name)), task
+
+
+def across(groups: list, key: str = METHOD_KEY) -> Across | None:
+    """The aggregates over tasks, or None unless there are at least two methods and two tasks that the
+    first method and another share."""
+    labels = [_method_and_task(g, key) for g in groups]
+    methods = list(dict.fromkeys(m for m, _ in labels))
+    task_keys = list(dict.fromkeys(t for _, t in labels))
+    if len(methods) < 2 or len(task_keys) < 2:
+        return None
+    cell = {}  # (method, task) -> the groups there (their runs pooled)
+    for g, (m, t) in zip(groups, labels):
+        cell.setdefault((m, t), []).append(g)
+    reference = methods[0]
+    tasks = [t for t in task_keys if (reference, t) in cell]
+    if len(tasks) < 2 or not any((m, t) in cell for m in methods[1:] for t in tasks):
+        return None
+    shared = shared_metrics(groups)
+    columns = [(metric, a, axis) for metric in shared for a, axis in enumerate("xyz")]
+
+    def matrix(m, t) -> np.ndarray:  # (runs, columns) of one method on one task
+        return np.column_stack([np.concatenate([values(g, metric, a) for g in cell[(m, t)]]) for metric, a, _ in columns])
+
+    usable = np.ones(len(columns), dtype=bool)
+    data = {(m, t): matrix(m, t) for (m, t) in cell if t in tasks}
+    for v in data.values():
+        usable &= np.all(np.isfinite(v), axis=0)
+    scale = {t: np.mean(data[(reference, t)], axis=0) for t in tasks}
+    for s in scale.values():
+        usable &= s != 0
+    aggregate, improvement = [], []
+    for m in methods:
+        mine = [t for t in tasks if (m, t) in data]
+        if not mine:
+            continue
+        with np.errstate(divide="ignore", invalid="ignore"):
+            normalized = [data[(m, t)] / scale[t] for t in mine]
+        point, low, high = statistics.iqm_interval(normalized)
+        runs = sum(len(v) for v in normalized)
+        for j, (metric, _, axis) in enumerate(columns):
+            if usable[j]:
+                aggregate.append([m, metric, axis, len(mine), runs, point[j], low[j], high[j],
+                                  f"{reference}'s mean on each task"])
+    for m in methods[1:]:
+        both = [t for t in tasks if (m, t) in data]
+        if not both:
+            continue
+        point, low, high = statistics.improvement_interval([data[(reference, t)] for t in both],
+                                                           [data[(m, t)] for t in both])
+        for j, (metric, _, axis) in enumerate(columns):
+            if usable[j]:
+                improvement.append([reference, m, metric, axis, len(both), point[j], low[j], high[j]])
+    task_labels = [", ".join(g.name for m in methods for g in cell.get((m, t), [])) for t in tasks]
+    return Across(methods, task_labels, aggregate, improvement)
+
+
+def sentences(a: Across, metrics=("rms",)) -> list[str]:
+    """What the aggregates say, a line per method and measure (the report's "Across tasks")."""
+    out = [f"{len(a.tasks)} tasks: " + "; ".join(f"({t})" for t in a.tasks) + f". Normalised by {a.methods[0]}'s "
+           "mean on each task; 95 % stratified-bootstrap intervals."]
+    iqms = {(r[0], r[1], r[2]): r for r in a.aggregate}
+    for row in a.improvement:
+        ref, m, metric, axis = row[:4]
+        if metric not in metrics:
+            continue
+        mine = iqms.get((m, metric, axis))
+        iqm_text = (f"IQM of {NAMES.get(metric, metric)} on {axis} {mine[5]:.2f} of {ref}'s "
+                    f"[{mine[6]:.2f}, {mine[7]:.2f}]" if mine else "")
+        out.append(f"- {m}: {iqm_text}; P({m} better than {ref}) = {row[5]:.2f} [{row[6]:.2f}, {row[7]:.2f}] "
+                   f"over {row[4]} tasks")
+    return out
+
+
+def write(directory, a: Across) -> None:
+    (directory / "aggregate.csv").write_text(to_csv(AGGREGATE_COLUMNS, a.aggregate))
+    (directory / "improvement.csv").write_text(to_csv(IMPROVEMENT_COLUMNS, a.improvement))
