@@ -235,3 +235,33 @@ def test_import_logs_names_runs_of_the_same_name_apart(tmp_path):
     sources = [json.loads((tmp_path / "out" / n / "run.json").read_text())["imported_from"]
                for n in ("pid-Prueba_4", "pid-Prueba_4-2")]
     assert sources[0].endswith("a/pid/Prueba_4") and sources[1].endswith("b/pid/Prueba_4")
+
+
+def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatch):
+    """Every figure of a comparison of five trajectories and a multi-seed group, as saved: no two
+    neighbouring tick labels of an axis overlap (their drawn boxes, checked after layout)."""
+    from neuralpd.analysis import compare as compare_module, figures
+
+    runs = []
+    for kind in ("rose", "circle", "line", "zsine", "sinusoid"):
+        out = tmp_path / kind
+        result = CliRunner().invoke(app, ["run", "configs/rose.yaml", "--set", "duration=3", "--set",
+                                          f"trajectory.kind={kind}", "--set", f"name={kind}", "--out", str(out)])
+        assert result.exit_code == 0, result.output
+        runs.append(out)
+    result = CliRunner().invoke(app, ["run", "configs/circle-snpd.yaml", "--set", "duration=2", "--seeds", "4",
+                                      "--out", str(tmp_path / "snpd")])
+    assert result.exit_code == 0, result.output
+    runs.append(tmp_path / "snpd")
+    seen, save = {}, figures.save
+
+    def checked(fig, stem):
+        for ax in fig.axes:
+            figures._tidy_ticks(ax)  # what save does before it draws
+        seen[stem.name] = figures.tick_labels_overlap(fig)
+        return save(fig, stem)
+
+    monkeypatch.setattr(figures, "save", checked)
+    compare_module.make_figures(compare(runs), tmp_path / "figures")
+    assert set(seen) >= {"groups", "response", "tracking", "joint_velocities", "weights"}
+    assert not any(seen.values()), seen

@@ -228,11 +228,14 @@ def comparison_csv(c: Comparison) -> str:
 
 
 def make_figures(c: Comparison, directory: Path) -> list[Path]:
-    """The figures of the runs that have logs (none without any)."""
+    """The groups' figure (their seeds' values; from the summaries) and the figures of the runs that
+    have logs."""
+    written = []
+    if c.alignment.startswith("own"):
+        written += figures.groups_figure(group_tables(c), directory / "groups", groups.NAMES) or []
     runs = [r for r in c.runs if r.has_log and len(r.log["t"])]  # a run that diverged at step 1 has nothing to draw
     if not runs:
-        return []
-    written = []
+        return written
     written += figures.response(runs, directory / "response")
     written += figures.tracking(runs, directory / "tracking")
     written += figures.joint_velocities(runs, directory / "joint_velocities")
@@ -276,6 +279,8 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
 
 
 FIGURE_CAPTIONS = {
+    "groups": "Each group's seeds per measure and axis: the points, their box, the mean with its 95 % interval; "
+              "paired groups' seeds joined.",
     "response": "The end effector's position on each axis against its reference, over time.",
     "tracking": "The tracking error on each axis over time (log scale of |e|).",
     "joint_velocities": "The joint velocities the controllers commanded.",

@@ -33,7 +33,10 @@ def thin(log):
 
 
 def save(fig, stem: Path) -> list[Path]:
-    """stem.png and stem.svg (SVG without a creation date, so the same figure gives the same bytes)."""
+    """stem.png and stem.svg (SVG without a creation date, so the same figure gives the same bytes);
+    every axis gets a few ticks (tick_labels_overlap checks the result)."""
+    for ax in fig.axes:
+        _tidy_ticks(ax)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
     try:  # each through a staging file: a full disk leaves the old figure (or none), never half of one
@@ -214,3 +217,79 @@ def _distinct_references(runs):
         if not any(len(l["t"]) == len(log["t"]) and np.allclose(l["x_ref"], log["x_ref"]) for _, l in out):
             out.append(("reference" if not out else f"reference of {run.label}", log))
     return out
+
+
+def _tidy_ticks(ax, x_bins=5, y_bins=6):
+    """At most a few ticks per axis, so their labels never run into each other on a narrow panel (an
+    axis with fixed ticks, such as the groups' names, keeps them)."""
+    from matplotlib.ticker import FixedLocator, MaxNLocator
+
+    for axis, scale, bins in ((ax.xaxis, ax.get_xscale(), x_bins), (ax.yaxis, ax.get_yscale(), y_bins)):
+        if scale == "linear" and not isinstance(axis.get_major_locator(), FixedLocator):
+            axis.set_major_locator(MaxNLocator(nbins=bins))
+
+
+def tick_labels_overlap(fig) -> list[str]:
+    """Each pair of neighbouring tick labels on one axis whose boxes overlap, drawn as saved."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    out = []
+    for k, ax in enumerate(fig.axes):
+        for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in axis.get_ticklabels()
+                     if t.get_visible() and t.get_text()]
+            for (ta, a), (tb, b) in zip(boxes, boxes[1:]):
+                if a.overlaps(b):
+                    out.append(f"axes {k} ({ax.get_title(loc='left')}) {name}: {ta!r} and {tb!r}")
+    return out
+
+
+GROUP_METRICS = ("rms", "mad", "max_abs", "effort")
+
+
+def groups_figure(tables, stem: Path, names: dict | None = None) -> list[Path] | None:
+    """Per measure (rows) and axis (columns): each group's seeds as a strip of points over a box, its
+    mean with the 95 % interval of groups.csv as a bar, and for paired groups (the same seeds) a thin
+    line joining each seed across them. None when no group has more than one seed."""
+    from neuralpd.analysis.groups import GROUPS_COLUMNS
+
+    group_list = tables.groups_in
+    if not group_list or max(len(g.seeds) for g in group_list) < 2:
+        return None
+    shared = {row[1] for row in tables.groups}
+    shown = [m for m in GROUP_METRICS if m in shared]
+    if not shown:
+        return None
+    interval = {(r[0], r[1], r[2]): dict(zip(GROUPS_COLUMNS, r)) for r in tables.groups}
+    paired = len({tuple(g.seeds) for g in group_list}) == 1
+    n = len(group_list)
+    jitter = np.random.default_rng(0)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(shown), 3, figsize=(3 * max(3.2, 0.42 * n), 2.6 * len(shown) + 0.8),
+                                 squeeze=False, layout="constrained")
+        for row, metric in enumerate(shown):
+            for a, axis in enumerate(AXES):
+                ax = axes[row, a]
+                data = [np.array([s[metric][a] for s in g.summaries], dtype=np.float64) for g in group_list]
+                finite = [d[np.isfinite(d)] for d in data]
+                ax.boxplot([f if len(f) else [np.nan] for f in finite], positions=range(n), widths=0.5,
+                           showfliers=False, medianprops={"color": "0.3"}, boxprops={"color": "0.6"},
+                           whiskerprops={"color": "0.6"}, capprops={"color": "0.6"})
+                offsets = jitter.uniform(-0.12, 0.12, max(len(d) for d in data))
+                if paired:
+                    stacked = np.array(data)  # (groups, seeds)
+                    for s in range(stacked.shape[1]):
+                        ax.plot(np.arange(n) + offsets[s], stacked[:, s], color="0.75", lw=0.6, zorder=1)
+                for i, (g, d) in enumerate(zip(group_list, data)):
+                    ax.scatter(i + offsets[:len(d)], d, s=9, color=f"C{i}", alpha=0.7, zorder=2, linewidths=0)
+                    info = interval.get((g.name, metric, axis))
+                    if info and info["ci_low"] is not None:  # a bar from low to high (BCa's may not hold the mean)
+                        ax.vlines(i + 0.32, info["ci_low"], info["ci_high"], color="k", lw=1, zorder=3)
+                        ax.plot(i + 0.32, info["mean"], "D", ms=4, color="k", zorder=3)
+                ax.set_xticks(range(n))
+                ax.set_xticklabels([g.name for g in group_list], rotation=90 if n > 2 else 0)  # upright, they may touch
+                ax.set_xlim(-0.6, n - 0.3)
+                ax.set_title(f"{(names or {}).get(metric, metric)} on {axis}", loc="left")
+        fig.suptitle("Each seed (points, " + ("joined across the paired groups" if paired else "unpaired")
+                     + "), its box, and the mean with its 95 % interval (diamond)")
+        return save(fig, stem)
