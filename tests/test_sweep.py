@@ -231,3 +231,17 @@ def test_the_tables_name_the_settle_column_by_the_band(tmp_path):
     summary = (tmp_path / "o" / "points" / runs[0]["point"] / "seed-0" / "summary.csv").read_text()
     settle = next(line for line in summary.splitlines() if line.startswith("settle_50mm,")).split(",")
     assert [float(v) for v in settle[1:]] == [float(runs[0][f"settle_50mm_{a}"]) for a in "xyz"]
+
+
+def test_line_plots_say_their_slice_and_mark_points_where_nothing_finished(tmp_path):
+    sweep = write(tmp_path, "name: d\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.5, 3.0, 50000]\n"
+                            "  controller.kd: [0.5, 0.6]\n", BASE.replace("snpd", "pid"))
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    points = {r["point"]: r for r in table(tmp_path / "o" / "points.csv") if r["stat"] in ("mean", "")}
+    best = min((r for r in points.values() if r["objective"]), key=lambda r: float(r["objective"]))
+    figure = (tmp_path / "o" / "measures-controller_kp.svg").read_text()
+    assert f"held at the best point: controller.kd = {float(best['controller.kd']):g}" in figure
+    assert "no seed finished" in figure  # kp 50000 diverged: marked, not dropped
+    assert points["kp50000-kd0.5"]["finished"] == "0" and points["kp50000-kd0.5"]["diverged"] == "1"
+    assert "x where no seed finished" in (tmp_path / "o" / "report.html").read_text()

@@ -27,23 +27,32 @@ def _line_figure(sweep, rows, key: str, stem: Path, best) -> list[Path]:
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     with plt.rc_context(figures.STYLE):
         fig, axes = plt.subplots(len(MEASURES), 3, figsize=(11, 3.2 * len(MEASURES)), squeeze=False, layout="constrained")
+        # one line per variant: the other swept keys (a multi-key grid) held at the best point's values
+        others = {k: v for k, v in best["values"].items() if k != key} if best else {}
         for row_axes, measure in zip(axes, MEASURES):
             for a, ax in enumerate(row_axes):
                 for i, variant in enumerate(variants):
-                    pts = [r for r in rows if r["variant"] == variant and "mean" in r["stats"]]
-                    # one line per variant: other swept keys (a multi-key grid) at the best point's values
-                    others = {k: v for k, v in best["values"].items() if k != key} if best else {}
-                    pts = [r for r in pts if all(r["values"][k] == v for k, v in others.items())]
-                    pts.sort(key=lambda r: values.index(r["values"][key]))
-                    if not pts:
-                        continue
-                    xs = np.array([x[values.index(r["values"][key])] for r in pts])
-                    mean = np.array([r["stats"]["mean"][measure][a] for r in pts])
-                    std = np.array([r["stats"]["std"][measure][a] for r in pts])
+                    sliced = [r for r in rows if r["variant"] == variant
+                              and all(r["values"][k] == v for k, v in others.items())]
+                    sliced.sort(key=lambda r: values.index(r["values"][key]))
+                    pts = [r for r in sliced if "mean" in r["stats"]]
                     color = f"C{i}"
-                    ax.plot(xs, mean, "o-", color=color, label=variant or "points")
-                    ok = np.isfinite(std)
-                    ax.fill_between(xs[ok], (mean - std)[ok], (mean + std)[ok], color=color, alpha=0.2, lw=0)
+                    if pts:
+                        xs = np.array([x[values.index(r["values"][key])] for r in pts])
+                        mean = np.array([r["stats"]["mean"][measure][a] for r in pts])
+                        std = np.array([r["stats"]["std"][measure][a] for r in pts])
+                        ax.plot(xs, mean, "o-", color=color, label=variant or "points")
+                        ok = np.isfinite(std)
+                        ax.fill_between(xs[ok], (mean - std)[ok], (mean + std)[ok], color=color, alpha=0.2, lw=0)
+                        partly = [(xv, m) for xv, m, r in zip(xs, mean, pts) if r["finished"] < r["runs"]]
+                        if partly:  # the mean of the seeds that finished; the others diverged or failed
+                            ax.plot(*zip(*partly), "o", mfc="none", mec="r", ms=10, mew=1.2,
+                                    label="some seeds diverged or failed")
+                    lost = [x[values.index(r["values"][key])] for r in sliced if "mean" not in r["stats"]]
+                    for xv in lost:  # no seed finished: no value to draw, but the point is there
+                        ax.axvline(xv, color="r", ls=":", lw=1)
+                        ax.plot(xv, 0, "x", color="r", ms=9, mew=2, transform=ax.get_xaxis_transform(),
+                                clip_on=False, label="no seed finished")
                 if best is not None and best["values"].get(key) in values and "mean" in best["stats"]:
                     ax.plot(x[values.index(best["values"][key])], best["stats"]["mean"][measure][a], "*",
                             color="k", ms=12, label="best point")
@@ -54,11 +63,20 @@ def _line_figure(sweep, rows, key: str, stem: Path, best) -> list[Path]:
                 ax.set_xlabel(key)
                 ax.set_ylabel(f"{measure.upper()} e_{'xyz'[a]} (m)")
                 ax.set_title(f"{measure.upper()} e_{'xyz'[a]} against {key}", loc="left")
-        handles, labels = axes[0, 0].get_legend_handles_labels()
-        if handles:
-            fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5), frameon=False)
-        fig.suptitle(f"{sweep.name}: measures against {key} (mean ± std over seeds)")
+        unique = {}
+        for ax in axes.flat:  # each label once, from whichever panel drew it
+            for handle, label in zip(*ax.get_legend_handles_labels()):
+                unique.setdefault(label, handle)
+        if unique:
+            fig.legend(list(unique.values()), list(unique), loc="outside lower center", ncol=min(len(unique), 5),
+                       frameon=False)
+        held = ("; held at the best point: " + ", ".join(f"{k} = {_text(v)}" for k, v in others.items())) if others else ""
+        fig.suptitle(f"{sweep.name}: measures against {key} (mean ± std over finished seeds{held})")
         return figures.save(fig, stem)
+
+
+def _text(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 def _heatmaps(sweep, rows, stem: Path, best) -> list[Path]:
@@ -76,6 +94,9 @@ def _heatmaps(sweep, rows, stem: Path, best) -> list[Path]:
                     if r["variant"] == variant and "mean" in r["stats"]:
                         grid[vy.index(r["values"][ky]), vx.index(r["values"][kx])] = r["stats"]["mean"]["rms"][a]
                 image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+                for r in rows:  # a cell where no seed finished: marked, not left blank
+                    if r["variant"] == variant and "mean" not in r["stats"]:
+                        ax.plot(vx.index(r["values"][kx]), vy.index(r["values"][ky]), "x", color="r", ms=10, mew=2)
                 fig.colorbar(image, ax=ax, label=f"RMS e_{'xyz'[a]} (m)")
                 ax.set_xticks(range(len(vx)), [f"{v:g}" if isinstance(v, float) else str(v) for v in vx])
                 ax.set_yticks(range(len(vy)), [f"{v:g}" if isinstance(v, float) else str(v) for v in vy])
@@ -85,7 +106,11 @@ def _heatmaps(sweep, rows, stem: Path, best) -> list[Path]:
                 if best is not None and best["variant"] == variant:
                     ax.plot(vx.index(best["values"][kx]), vy.index(best["values"][ky]), "*", color="w", ms=14,
                             markeredgecolor="k")
-        fig.suptitle(f"{sweep.name}: mean RMS over seeds ({kx} x {ky}; the best point starred)")
+        held = [k for k in sweep.grid if k not in (kx, ky)]
+        held_text = ("; " + ", ".join(f"{k} = {_text(best['values'][k])}" for k in held) + " (the best point's)"
+                     if held and best is not None else "")
+        fig.suptitle(f"{sweep.name}: mean RMS over finished seeds ({kx} x {ky}{held_text}; the best point starred, "
+                     "x: no seed finished)")
         return figures.save(fig, stem)
 
 
@@ -95,11 +120,12 @@ def _caption(stem: str, sweep) -> str:
         if stem == f"measures-{key.replace('.', '_')}":
             others = [k for k in sweep.grid if k != key]
             held = f", the other keys ({', '.join(others)}) at the best point's values" if others else ""
-            return (f"RMS, MAD and max |e| per axis against {key} (mean ± std over each point's finished seeds{held}); "
-                    "the best point starred.")
+            return (f"RMS and MAD per axis against {key} (mean ± std over each point's finished seeds{held}); "
+                    "the best point starred, a point where some seeds diverged or failed ringed in red, one where "
+                    "none finished marked x on a dotted line.")
     if stem.startswith("heatmap"):
         a, b = list(sweep.grid)[:2]
-        return f"The objective over {a} and {b} (mean over finished seeds); the best point marked."
+        return f"RMS per axis over {a} and {b} (mean over finished seeds); the best point starred, x where no seed finished."
     return stem
 
 
