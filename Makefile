@@ -59,17 +59,20 @@ robustness: setup
 	done
 	$(BIN)/neuralpd compare $(addprefix runs/robustness/,$(ROBUSTNESS)) --out runs/robustness/report
 
-# Tuning studies: SNPD's EKF and the PID's gains tuned on the circle (100 trials each), then both
-# checked on the rose (held out, 20 seeds) against the paper's settings: runs/studies/report.
+# Tuning studies: SNPD's EKF and the PID's gains tuned on the circle (100 trials each), measured after the
+# start-up transient (metrics.window [5, 60] s: the start pose is some 10 cm off the path) and each
+# confirmed on 20 fresh seeds; then both checked on the rose (held out, 20 seeds, paired) against the
+# paper's settings: runs/studies/report (stats.csv, the sentences in comparison.md).
 STUDY := runs/studies
+WINDOW := --set 'metrics.window=[5, 60]'
 studies: setup
 	rm -rf $(STUDY)
 	$(BIN)/neuralpd tune configs/tune/snpd-ekf-circle.yaml --trials 100 --out $(STUDY)/tune-snpd-ekf
 	$(BIN)/neuralpd tune configs/tune/pid-circle.yaml --trials 100 --out $(STUDY)/tune-pid
 	$(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml --set trajectory.kind=rose --set output.mcap=false --seeds 20 --out $(STUDY)/rose-snpd-tuned > /dev/null
-	$(BIN)/neuralpd run configs/paper/table3-snpd.yaml --set output.mcap=false --seeds 20 --out $(STUDY)/rose-snpd-paper > /dev/null
-	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml --set trajectory.kind=rose --out $(STUDY)/rose-pid-tuned > /dev/null
-	$(BIN)/neuralpd run configs/paper/table3-pid.yaml --out $(STUDY)/rose-pid-paper > /dev/null
+	$(BIN)/neuralpd run configs/paper/table3-snpd.yaml $(WINDOW) --set output.mcap=false --seeds 20 --out $(STUDY)/rose-snpd-paper > /dev/null
+	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml --set trajectory.kind=rose --set output.mcap=false --seeds 20 --out $(STUDY)/rose-pid-tuned > /dev/null
+	$(BIN)/neuralpd run configs/paper/table3-pid.yaml $(WINDOW) --set output.mcap=false --seeds 20 --out $(STUDY)/rose-pid-paper > /dev/null
 	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-paper $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-paper $(STUDY)/rose-pid-tuned --out $(STUDY)/report
 
 # The paper's Tables 2-6 and Figures 7-16 into runs/paper (report.md, report.html beside them).

@@ -3,6 +3,7 @@
 name: tune-pid
 base: ../paper/table2-pid.yaml
 seeds: 1
+set: {metrics.window: [5, 60]}  # after the start-up transient (the start pose is ~10 cm off the path)
 objective: mean(rms)
 space:
   controller.kp: {low: 0.1, high: 100.0, log: true}

@@ -3,6 +3,7 @@
 name: tune-snpd-ekf
 base: ../circle-snpd.yaml
 seeds: 5
+set: {metrics.window: [5, 60]}  # after the start-up transient (the start pose is ~10 cm off the path)
 objective: mean(rms)
 space:
   controller.ekf.q: {low: 1.0e-4, high: 10.0, log: true}

@@ -175,6 +175,11 @@ def sentences(t: Tables, alpha: float, markdown: bool = True) -> list[str]:
             p = "" if np.isnan(s["p_holm"]) else f", {test} p = {s['p_holm']:.2g} (Holm)"
             if s["diff"] == 0:
                 text = f"{pair['b']}'s {NAMES[metric]} on {axis} equals {pair['a']}'s{p}, {seeds}"
+            elif s["mean_a"] and s["diff"] / s["mean_a"] >= 1:  # twice or more: a factor reads better than a percentage
+                ci = ""
+                if s["diff_low"] is not None:
+                    ci = f" [95 % CI {1 + s['diff_low'] / s['mean_a']:.3g}-{1 + s['diff_high'] / s['mean_a']:.3g} times]"
+                text = f"{pair['b']}'s {NAMES[metric]} on {axis} is {s['mean_b'] / s['mean_a']:.3g} times {pair['a']}'s{ci}{p}, {seeds}"
             else:
                 rel = s["diff"] / s["mean_a"] if s["mean_a"] else np.nan
                 word = "lower" if s["diff"] < 0 else "higher"
