@@ -568,7 +568,8 @@ VERDICT_COLUMNS = ["objective_ci_low", "objective_ci_high", "ci_method", "p_vs_b
 def point_verdicts(per_seed: dict[str, dict[int, float]], alpha: float = 0.05) -> dict[str, list]:
     """Per point: the 95 % interval of its mean objective, and whether it is significantly worse than
     the best point (the smallest mean objective): Wilcoxon signed-rank paired over the seeds they
-    share when they hold the same seeds, else Mann-Whitney; Holm over the points compared."""
+    share when they hold the same seeds, else Mann-Whitney; Holm over the points compared. With one
+    seed (either side) there is no test: the verdict is empty."""
     from neuralpd.analysis import statistics
 
     finite = {p: v for p, v in per_seed.items() if v and all(np.isfinite(list(v.values())))}
@@ -577,7 +578,7 @@ def point_verdicts(per_seed: dict[str, dict[int, float]], alpha: float = 0.05) -
     best = min(finite, key=lambda p: np.mean(list(finite[p].values())))
     tests = {}
     for point, by_seed in finite.items():
-        if point == best:
+        if point == best or min(len(by_seed), len(finite[best])) < 2:  # one seed: nothing a test could say
             continue
         paired = sorted(by_seed) == sorted(finite[best]) and len(by_seed) > 1
         seeds = sorted(by_seed)
