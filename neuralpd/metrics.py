@@ -127,6 +127,7 @@ def statistics(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], 
 # --- the same measures, accumulated block by block ----------------------------------------------
 
 EXACT_IN_MEMORY = 1_000_000  # rows up to which the median pass loads the spilled errors at once
+MEMORY_ROWS = 250_000  # rows of errors kept in memory (6 MB) before they go to the spill file
 
 
 def _running_sum(acc: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -139,15 +140,17 @@ class StreamingSummary:
     """summarize(e, t) for errors that arrive block by block, with memory bounded by a block.
 
     rms, mean, max_abs, iae and settle_1mm accumulate as the blocks come; mad (about the mean) and
-    medad (about the median) need the whole e, so e is spilled to a file and read back block by block
-    after the run: mad in one sequential pass, the medians exactly, either at once (up to
-    EXACT_IN_MEMORY rows) or by histogram passes that narrow to the median's bin. Every measure equals
-    summarize() on the concatenated blocks bit for bit.
+    medad (about the median) need the whole e, so e is kept: in memory up to MEMORY_ROWS rows (a
+    sweep's short runs write no file), beyond that spilled to a file and read back block by block after
+    the run: mad in one sequential pass, the medians exactly, either at once (up to EXACT_IN_MEMORY
+    rows) or by histogram passes that narrow to the median's bin. Every measure equals summarize() on
+    the concatenated blocks bit for bit.
     """
 
     def __init__(self, spill_path, band: float = 1e-3):
         self.spill_path = spill_path
-        self.spill = open(spill_path, "wb")
+        self.spill = None  # opened once the errors pass MEMORY_ROWS
+        self.memory: list[np.ndarray] = []
         self.n, self.band = 0, band
         self.sum, self.sum2, self.iae = np.zeros(3), np.zeros(3), np.zeros(3)
         self.max_abs = np.full(3, -np.inf)
@@ -164,7 +167,7 @@ class StreamingSummary:
         if t_before is not None:
             self.t_prev = float(t_before)
         e = np.ascontiguousarray(e, dtype=np.float64)
-        self.spill.write(e.tobytes())
+        self._keep(e)
         a = np.abs(e)
         self.sum = _running_sum(self.sum, e)
         self.sum2 = _running_sum(self.sum2, e**2)
@@ -183,7 +186,21 @@ class StreamingSummary:
         self.t_prev = float(t[-1])
         self.n += len(e)
 
+    def _keep(self, e: np.ndarray) -> None:
+        if self.spill is None and self.n + len(e) <= MEMORY_ROWS:
+            self.memory.append(e.copy())
+            return
+        if self.spill is None:
+            self.spill = open(self.spill_path, "wb")
+            for block in self.memory:
+                self.spill.write(block.tobytes())
+            self.memory = []
+        self.spill.write(e.tobytes())
+
     def _blocks(self, rows: int = 100_000):
+        if self.spill is None:  # blocks of other sizes than the file's: the sums are in row order either way
+            yield from self.memory
+            return
         with open(self.spill_path, "rb") as f:
             while True:
                 data = np.fromfile(f, dtype=np.float64, count=rows * 3)
@@ -194,7 +211,9 @@ class StreamingSummary:
     def _median(self, transform) -> np.ndarray:
         """np.median(transform(e), axis=0), exactly, reading e block by block."""
         if self.n <= EXACT_IN_MEMORY:
-            return np.median(transform(np.fromfile(self.spill_path, dtype=np.float64).reshape(-1, 3)), axis=0)
+            e = (np.concatenate(self.memory) if self.spill is None
+                 else np.fromfile(self.spill_path, dtype=np.float64).reshape(-1, 3))
+            return np.median(transform(e), axis=0)
         ranks = [self.n // 2] if self.n % 2 else [self.n // 2 - 1, self.n // 2]
         out = np.empty(3)
         for axis in range(3):
@@ -235,18 +254,25 @@ class StreamingSummary:
 
     def partial(self) -> dict[str, np.ndarray]:
         """The measures of the errors so far (a pruner's look part-way); accumulating goes on."""
-        self.spill.flush()
+        if self.spill is not None:
+            self.spill.flush()
         return self._measures()
 
     def finish(self) -> dict[str, np.ndarray]:
-        """The measures of summarize(); the spill file is removed."""
-        self.spill.close()
+        """The measures of summarize(); the spill file, if any, is removed."""
+        self.close()
         try:
             return self._measures()
         finally:
-            import os
+            self.memory = []
+            if self.spill is not None:
+                import os
 
-            os.unlink(self.spill_path)
+                os.unlink(self.spill_path)
+
+    def close(self) -> None:
+        if self.spill is not None:
+            self.spill.close()
 
     def _measures(self) -> dict[str, np.ndarray]:
         if self.n == 0:
@@ -339,7 +365,7 @@ class RunMeasures:
 
     def close(self) -> None:
         """Give up (the run failed): the spill file closed."""
-        self.errors.spill.close()
+        self.errors.close()
 
 
 # --- objectives: one number from a summary ------------------------------------------------------

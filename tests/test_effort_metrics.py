@@ -124,3 +124,21 @@ def test_the_settle_band_names_its_row():
     assert metrics.parse_objective("settle_20mm.y")({"settle_20mm": np.array([1.0, 2.0, 3.0])}) == 2.0
     with pytest.raises(ValueError, match="set metrics.settle_band to match"):
         metrics.parse_objective("max(settle_5mm)")({"settle_20mm": np.array([1.0, 2.0, 3.0])})
+
+
+@pytest.mark.parametrize("memory_rows, exact_rows", [(10**9, 10**9), (500, 10**9), (500, 700)])
+def test_streamed_errors_equal_summarize_in_memory_spilled_and_by_histogram(tmp_path, monkeypatch, memory_rows, exact_rows):
+    """The errors kept in memory, spilled to a file past MEMORY_ROWS, and their medians found by
+    histogram passes past EXACT_IN_MEMORY: each path gives summarize() of the whole array bit for bit."""
+    monkeypatch.setattr(metrics, "MEMORY_ROWS", memory_rows)
+    monkeypatch.setattr(metrics, "EXACT_IN_MEMORY", exact_rows)
+    rng = np.random.default_rng(5)
+    e = rng.standard_normal((2001, 3)) * [1e-3, 2e-3, 3e-3]
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, len(e)))
+    s = metrics.StreamingSummary(tmp_path / "spill.f64")
+    for lo in range(0, len(e), 333):
+        s.update(e[lo:lo + 333], t[lo:lo + 333])
+    got, expected = s.finish(), metrics.summarize(e, t)
+    for name in expected:
+        np.testing.assert_array_equal(got[name], expected[name], err_msg=name)
+    assert not (tmp_path / "spill.f64").exists()  # removed, or never written

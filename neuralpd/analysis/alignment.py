@@ -64,6 +64,5 @@ def paper_summaries(paths: list, reference: int, until: float, spill_dir) -> tup
         return [s.finish() for s in summaries], n
     finally:
         for s in summaries:
-            if not s.spill.closed:
-                s.spill.close()
-                Path(s.spill_path).unlink(missing_ok=True)
+            s.close()
+            Path(s.spill_path).unlink(missing_ok=True)

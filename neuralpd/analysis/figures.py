@@ -39,11 +39,14 @@ def save(fig, stem: Path) -> list[Path]:
         _tidy_ticks(ax)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
+    # a constrained layout already fits the titles and the legend outside: a tight bounding box would
+    # draw the figure twice more (0.4 s of a sweep's report)
+    tight = {} if fig.get_layout_engine() is not None else {"bbox_inches": "tight"}
     try:  # each through a staging file: a full disk leaves the old figure (or none), never half of one
         with files.replaced_path(paths[0]) as staging:
-            fig.savefig(staging, format="png", bbox_inches="tight", metadata={"Software": None})
+            fig.savefig(staging, format="png", metadata={"Software": None}, **tight)
         with files.replaced_path(paths[1]) as staging:
-            fig.savefig(staging, format="svg", bbox_inches="tight", metadata={"Date": None, "Creator": None})
+            fig.savefig(staging, format="svg", metadata={"Date": None, "Creator": None}, **tight)
     finally:
         plt.close(fig)
     return paths

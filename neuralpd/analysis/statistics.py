@@ -42,8 +42,6 @@ def _t_interval(values: np.ndarray) -> tuple[float, float]:
 
 def mean_interval(values) -> tuple[float | None, float | None, str]:
     """(low, high, method) of the mean's 95 % interval."""
-    from scipy import stats
-
     values = np.asarray(values, dtype=np.float64)
     n = len(values)
     if n < 2 or not np.all(np.isfinite(values)):
@@ -53,6 +51,7 @@ def mean_interval(values) -> tuple[float | None, float | None, str]:
     if n < BOOTSTRAP_FROM:
         low, high = _t_interval(values)
         return low, high, "t"
+    from scipy import stats  # here: a sweep of one-seed points never needs it (0.3 s to import)
     result = stats.bootstrap((values,), np.mean, confidence_level=CONFIDENCE, method="BCa",
                              n_resamples=BOOTSTRAP_RESAMPLES, rng=np.random.default_rng(BOOTSTRAP_SEED))
     return float(result.confidence_interval.low), float(result.confidence_interval.high), "bootstrap BCa"

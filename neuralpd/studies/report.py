@@ -41,7 +41,7 @@ def _line_figure(sweep, rows, key: str, stem: Path, best) -> list[Path]:
                         xs = np.array([x[values.index(r["values"][key])] for r in pts])
                         mean = np.array([r["stats"]["mean"][measure][a] for r in pts])
                         std = np.array([r["stats"]["std"][measure][a] for r in pts])
-                        ax.plot(xs, mean, "o-", color=color, label=variant or "points")
+                        ax.plot(xs, mean, "o-" if len(xs) <= 40 else "-", color=color, label=variant or "points")
                         ok = np.isfinite(std)
                         ax.fill_between(xs[ok], (mean - std)[ok], (mean + std)[ok], color=color, alpha=0.2, lw=0)
                         partly = [(xv, m) for xv, m, r in zip(xs, mean, pts) if r["finished"] < r["runs"]]
