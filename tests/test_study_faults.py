@@ -107,11 +107,11 @@ def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
 def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_path):
     tune = write(tmp_path, TUNE, "tune.yaml", base=BASE.replace("0.3", "1500"))
     out = tmp_path / "study"
-    first = subprocess.Popen([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "3", "--workers", "1"],
+    first = subprocess.Popen([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "3", "--confirm", "0", "--workers", "1"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for(lambda: (out / "study.db").is_file() and (out / ".neuralpd.lock").is_file()
              and (out / ".neuralpd.lock").read_text().strip(), what="the first tune's study")
-    second = subprocess.run([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2"], capture_output=True,
+    second = subprocess.run([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"], capture_output=True,
                             text=True)
     assert second.returncode == 2 and f"another neuralpd (PID {first.pid})" in second.stderr, second.stderr
     assert len(second.stderr.strip().splitlines()) == 1
@@ -133,7 +133,7 @@ def test_foreign_folders_are_refused_and_left_as_they_are(tmp_path):
     mine.mkdir()
     (mine / "runs.csv").write_text("my own table\n")
     tuned = tmp_path / "tuned"
-    assert cli("tune", write(tmp_path, TUNE, "tune.yaml"), "--out", tuned, "--trials", "1").exit_code == 0
+    assert cli("tune", write(tmp_path, TUNE, "tune.yaml"), "--out", tuned, "--trials", "1", "--confirm", "0").exit_code == 0
     for folder, message in [(done, f"{done}: holds the sweep 'another', not 'faults'"),
                             (mine, f"{mine}: is not empty and is no sweep of neuralpd's (it holds runs.csv)"),
                             (tuned, f"{tuned}: holds a tune study, not a sweep")]:
@@ -182,13 +182,13 @@ def test_symlinks_planted_in_out_are_never_written_through(tmp_path):
 def test_symlinks_in_a_tune_folder_are_never_written_through(tmp_path):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
-    assert cli("tune", tune, "--out", out, "--trials", "1").exit_code == 0
+    assert cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
     victim = tmp_path / "victim"
     victim.write_text("precious\n")
     for name in ("best.yaml", "trials.csv", "report.html"):
         (out / name).unlink()
         (out / name).symlink_to(victim)
-    assert cli("tune", tune, "--out", out, "--trials", "1").exit_code == 0
+    assert cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
     assert victim.read_text() == "precious\n"
     assert all((out / n).is_file() and not (out / n).is_symlink() for n in ("best.yaml", "trials.csv", "report.html"))
 
@@ -435,7 +435,7 @@ def test_a_grid_past_the_cap_is_refused_before_any_point_is_made(tmp_path):
     assert one_line(cli("sweep", more, "--out", tmp_path / "o")) == (
         f"{more}: seeds: 101 points x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have")
     tune = write(tmp_path, TUNE.replace("seeds: 1", "seeds: 10000"), "tune.yaml")
-    assert one_line(cli("tune", tune, "--trials", "101", "--out", tmp_path / "t")) == (
+    assert one_line(cli("tune", tune, "--trials", "101", "--confirm", "0", "--out", tmp_path / "t")) == (
         "--trials 101 x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have")
     assert not (tmp_path / "t").exists()
 
@@ -475,10 +475,10 @@ def _foreign(path):
 def test_a_damaged_or_foreign_study_db_is_one_line_and_left_unchanged(tmp_path, damage, message):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
-    assert cli("tune", tune, "--out", out, "--trials", "2").exit_code == 0
+    assert cli("tune", tune, "--out", out, "--trials", "2", "--confirm", "0").exit_code == 0
     damage(out / "study.db")
     before = (out / "study.db").read_bytes()
-    line = one_line(cli("tune", tune, "--out", out, "--trials", "1"))
+    line = one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0"))
     assert line.startswith(f"{out / 'study.db'}: ") and message in line, line
     assert (out / "study.db").read_bytes() == before
 
@@ -490,15 +490,15 @@ def test_a_damaged_or_foreign_study_db_is_one_line_and_left_unchanged(tmp_path, 
 def test_resuming_after_editing_the_tune_file_is_refused_naming_the_key(tmp_path, edit, key):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
-    assert cli("tune", tune, "--out", out, "--trials", "1").exit_code == 0
+    assert cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
     before = snapshot(out)
     tune.write_text(edit(TUNE))
-    line = one_line(cli("tune", tune, "--out", out, "--trials", "1"))
+    line = one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0"))
     assert line.startswith(f"{out}: the tune file changed {key} since this study began"), line
     assert snapshot(out) == before
     (tmp_path / "base.yaml").write_text(BASE.replace("0.3", "0.4"))  # the base spec is part of what trials mean
     tune.write_text(TUNE)
-    assert one_line(cli("tune", tune, "--out", out, "--trials", "1")).startswith(f"{out}: the tune file changed base")
+    assert one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0")).startswith(f"{out}: the tune file changed base")
 
 
 def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_path):
@@ -506,7 +506,7 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
 
     tune = write(tmp_path, TUNE, "tune.yaml", base=BASE.replace("0.3", "1500"))
     out = tmp_path / "study"
-    proc = subprocess.Popen([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "4", "--workers", "2"],
+    proc = subprocess.Popen([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "4", "--confirm", "0", "--workers", "2"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def running():
@@ -530,7 +530,7 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
     cut = [t for t in trials if t.user_attrs.get("reason") == "interrupted"]
     assert len(cut) == 2 and all(t.state == optuna.trial.TrialState.FAIL for t in cut)
     assert [r["reason"] for r in table(out / "trials.csv")].count("interrupted") == 2
-    result = subprocess.run([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2"], capture_output=True,
+    result = subprocess.run([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"], capture_output=True,
                             text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     assert "2 trials interrupted before they finished are proposed again first" in result.stderr
@@ -543,8 +543,8 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
 def test_a_study_from_before_tune_yaml_was_kept_resumes(tmp_path):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
-    assert cli("tune", tune, "--out", out, "--trials", "1").exit_code == 0
+    assert cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
     (out / "tune.yaml").unlink()  # as a study made by the previous version left it
-    result = cli("tune", tune, "--out", out, "--trials", "1")
+    result = cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0")
     assert result.exit_code == 0, result.output
     assert len(table(out / "trials.csv")) == 2 and (out / "tune.yaml").is_file()

@@ -38,6 +38,7 @@ def tuned(tmp_path_factory):
     root = tmp_path_factory.mktemp("tune")
     result = CliRunner().invoke(app, ["tune", str(write(root)), "--trials", "8", "--out", str(root / "out")])
     assert result.exit_code == 0, result.output
+    (root / "first-report.html").write_bytes((root / "out" / "report.html").read_bytes())  # later tests resume the study
     return root
 
 
@@ -63,7 +64,7 @@ def test_best_yaml_reproduces_the_best_objective(tuned, tmp_path):
 
 
 def test_resume_continues_the_study(tuned):
-    result = CliRunner().invoke(app, ["tune", str(tuned / "tune.yaml"), "--trials", "2", "--out", str(tuned / "out"),
+    result = CliRunner().invoke(app, ["tune", str(tuned / "tune.yaml"), "--trials", "2", "--confirm", "0", "--out", str(tuned / "out"),
                                       "--resume"])
     assert result.exit_code == 0, result.output
     assert "8 trials already in" in result.stderr and "10 trials" in result.stderr
@@ -71,7 +72,7 @@ def test_resume_continues_the_study(tuned):
 
 
 def test_dask_engine(tmp_path):
-    result = CliRunner().invoke(app, ["tune", str(write(tmp_path)), "--trials", "2", "--engine", "dask", "--workers", "2",
+    result = CliRunner().invoke(app, ["tune", str(write(tmp_path)), "--trials", "2", "--confirm", "0", "--engine", "dask", "--workers", "2",
                                       "--out", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
     assert len(list(csv.DictReader(open(tmp_path / "out" / "trials.csv")))) == 2
@@ -105,7 +106,7 @@ BAD = {
 def test_bad_tuning_files(tmp_path, case):
     text, message = BAD[case]
     path = write(tmp_path, text)
-    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "2", "--out", str(tmp_path / "out")])
+    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "out")])
     assert result.exit_code == 2, result.output
     assert any(message in line for line in result.stderr.splitlines()), result.stderr
     assert all(line.startswith(f"{path}: ") for line in result.stderr.strip().splitlines())
@@ -118,7 +119,7 @@ def test_grid_sampler_visits_every_combination_once(tmp_path):
             "space:\n  controller.kp: {choices: [1.0, 2.0]}\n  controller.kd: {low: 0.25, high: 0.75, step: 0.25}\n"
             "sampler: {kind: grid}\n")
     path = write(tmp_path, text)
-    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "6", "--workers", "1", "--out", str(tmp_path / "out")])
+    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "6", "--confirm", "0", "--workers", "1", "--out", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(open(tmp_path / "out" / "trials.csv")))
     visited = sorted((float(r["controller.kp"]), float(r["controller.kd"])) for r in rows)
@@ -134,7 +135,7 @@ def test_best_yaml_header_command_runs_for_a_one_seed_study(tmp_path):
     assert reproduce_command(0, [3, 7]) == "neuralpd run best.yaml --seeds 3,7"
     text = TUNE.replace("seeds: 2", "seeds: [5]").replace("pruner: {kind: median, every: 1.0}\n", "") + "set: {duration: 0.3}\n"
     path = write(tmp_path, text)
-    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "2", "--workers", "1", "--out", str(tmp_path / "out")])
+    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "2", "--confirm", "0", "--workers", "1", "--out", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
     best = tmp_path / "out" / "best.yaml"
     header = best.read_text().splitlines()[1]
@@ -169,7 +170,7 @@ def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
     base = yaml.safe_load((out / "confirmation" / "base" / "config.yaml").read_text())
     assert base["controller"]["ekf"]["q"] == 0.1 and base["controller"]["ekf"]["eta"] == 0.2  # the spec's own values
     assert {r["metric"] for r in rows[1:]} >= {"rms", "mad", "effort"}
-    assert "Confirmation on fresh seeds" in (out / "report.html").read_text()
+    assert "Confirmation on fresh seeds" in (tuned / "first-report.html").read_text()
 
 
 def test_confirm_zero_skips_it_and_a_bad_count_is_one_line(tmp_path):
