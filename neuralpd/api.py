@@ -197,7 +197,7 @@ def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = 
     >>> r.spec.controller.kp, r.status
     ([2.0, 2.0, 2.0], 'ok')
     """
-    from neuralpd.experiment import run_experiment
+    from neuralpd.outputs.run_writer import run_experiment
     from neuralpd.studies.seeds import parse_seeds, run_seeds
 
     spec = _spec_of(spec, set, overrides)

@@ -92,7 +92,8 @@ def run(
                                      "depend on it")] = 20_000,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
-    from neuralpd.experiment import run_experiment, times
+    from neuralpd.experiment import times
+    from neuralpd.outputs.run_writer import run_experiment
 
     spec = _load(config, [*(set_ or []), *(["output.rerun=true"] if rerun else [])])
     if out is not None and not out.strip():

@@ -1,10 +1,8 @@
-"""One experiment from spec to run directory: assembled (robot, reference, controller, plant), run
-through the closed loop block by block, written."""
+"""One experiment from a spec: assembled (robot, reference, controller, plant) and run through the closed
+loop block by block, yielding Traces. outputs/run_writer.py writes them to a run directory."""
 
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from numba.core.errors import NumbaError
@@ -17,14 +15,12 @@ from neuralpd.controllers.instances import CompiledController, PluginStepError, 
 from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
 from neuralpd.disturbances import plugin as disturbance_plugin
 from neuralpd.disturbances.registry import BuildContext, PlantSource, build_plant, fresh_state, logged_groups
-from neuralpd.outputs import run_dir, weights
-from neuralpd.outputs.run_outputs import RunOutputs
+from neuralpd.outputs import weights
 from neuralpd.plugins import PluginError
 from neuralpd.record import Trace
 from neuralpd.robots.registry import build_robot
 from neuralpd.simulation import loop
 from neuralpd.spec import timing
-from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
 
 BLOCK_STEPS = 20_000  # rows per block of the closed loop: 20 s at 1 kHz, 20 MB of MNPD weights
@@ -288,60 +284,3 @@ def simulate(exp: Experiment, block_steps: int = BLOCK_STEPS) -> Trace:
 def simulate_spec(spec: Spec, path: str = "auto", block_steps: int = BLOCK_STEPS) -> Trace:
     """The closed loop of a spec, every random draw from its seed."""
     return simulate(assemble(spec, path), block_steps)
-
-
-@dataclass
-class RunResult:
-    path: Path
-    status: str  # ok, diverged or failed
-    steps: int
-    steps_planned: int
-    loop_wall_s: float
-    summary: dict[str, np.ndarray]
-    diverged_step: int | None = None
-    reason: str | None = None
-    moved: bool = False  # the directory asked for was taken meanwhile: path is a fresh sibling
-
-
-@contextmanager
-def run_location(out: Path | None, root: Path, name: str):
-    """The run directory to fill: out (which the caller has checked) or a new one under root (reserved,
-    and removed again if the run never fills it)."""
-    if out is not None:
-        yield Path(out)
-        return
-    final = run_dir.default_run_dir(Path(root), name)
-    try:
-        yield final
-    except BaseException:
-        if final.is_dir() and not any(final.iterdir()):
-            final.rmdir()
-        raise
-
-
-def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK_STEPS, on_start=None) -> RunResult:
-    """Run `spec` and write its run directory (out, or a new one under spec.output.root), block by
-    block: memory holds one block, whatever the run's length. Every output location is checked, and
-    the experiment assembled, before the first step."""
-    if out is None:
-        run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
-    else:
-        run_dir.check_target(Path(out))
-    exp = assemble(spec)
-    on_start and on_start()  # every check passed: the simulation starts
-    with run_location(out, spec.output.root, spec.name) as final:
-        placed = run_dir.Placed(final)
-        with run_dir.staged_dir(final, placed) as staging:
-            outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
-                                 exp.controller.weight_names, exp.disturbed, exp.limits)
-            try:
-                for block in run_blocks(exp, block_steps):
-                    interrupts.check()  # a signal whose exception was lost (it came while numba compiled)
-                    outputs.add(block, last=block.extra["last"])
-                interrupts.check()
-                summary = outputs.close()
-            except BaseException:
-                outputs.abort()
-                raise
-    return RunResult(placed.path, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
-                     block.diverged_step, block.reason, placed.moved)

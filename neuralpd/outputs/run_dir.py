@@ -180,3 +180,19 @@ def staged_dir(final: Path, placed: Placed | None = None):
 
 def write_json(path: Path, record: dict) -> None:
     path.write_text(json.dumps(record, indent=2) + "\n")
+
+
+@contextmanager
+def run_location(out: Path | None, root: Path, name: str):
+    """The run directory to fill: out (which the caller has checked) or a new one under root (reserved,
+    and removed again if the run never fills it)."""
+    if out is not None:
+        yield Path(out)
+        return
+    final = default_run_dir(Path(root), name)
+    try:
+        yield final
+    except BaseException:
+        if final.is_dir() and not any(final.iterdir()):
+            final.rmdir()
+        raise

@@ -15,7 +15,8 @@ from neuralpd.realrobot import logs as robot_logs
 from neuralpd.analysis import figures
 from neuralpd.analysis.alignment import paper_errors
 from neuralpd.analysis.runs import load_run
-from neuralpd.experiment import run_experiment, simulate_spec
+from neuralpd.experiment import simulate_spec
+from neuralpd.outputs.run_writer import run_experiment
 from neuralpd.studies.seeds import run_seeds
 from neuralpd.outputs import mcap_log, tables
 from neuralpd.paper.published import TABLES as PUBLISHED, printed

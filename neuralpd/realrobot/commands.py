@@ -5,9 +5,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from neuralpd import interrupts
-from neuralpd.experiment import run_location, simulate_spec
+from neuralpd.experiment import simulate_spec
+from neuralpd.outputs.run_dir import run_location
 from neuralpd.outputs import run_dir, tables
-from neuralpd.realrobot import actuators, figures, identify, replay
+from neuralpd.realrobot import actuators, figures, identification_report, identify, replay
 from neuralpd.spec.load import validate_spec
 
 
@@ -44,12 +45,12 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
         actuators.load_kernels()
     result = identify.identify(fitted, held, per_run=True)
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
-        identify.write(staging, result)
+        identification_report.write(staging, result)
         models = identify.plant_models(result)
         lines = ["run,joint,rms_ideal,rms_identified"]  # the logged qp through each plant, open loop
         for r in held or fitted:
             ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, models)
-            lines += [f'"{r.name}",{j},{a!r},{b!r}' for j, a, b in zip(identify.JOINTS, ideal, identified)]
+            lines += [f'"{r.name}",{j},{float(a)!r},{float(b)!r}' for j, a, b in zip(identify.JOINTS, ideal, identified)]
         (staging / "open_loop.csv").write_text("\n".join(lines) + "\n")
         if figures_too:
             by_name = {r.name: r for r in [*fitted, *held]}

@@ -7,7 +7,9 @@ from pathlib import Path
 
 from neuralpd import metrics
 from neuralpd.errors import NeuralpdError
-from neuralpd.experiment import run_experiment, run_location, simulate_spec
+from neuralpd.experiment import simulate_spec
+from neuralpd.outputs.run_dir import run_location
+from neuralpd.outputs.run_writer import run_experiment
 from neuralpd.outputs import run_dir
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec

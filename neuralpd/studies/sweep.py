@@ -279,7 +279,7 @@ def run_task(task: Task) -> tuple[str, float]:
     """One run of a sweep, in a worker: exactly `neuralpd run` of the resolved spec into its folder."""
     import errno
 
-    from neuralpd.experiment import run_experiment
+    from neuralpd.outputs.run_writer import run_experiment
 
     if os.path.lexists(task.target):  # run already: Dask recomputes a task whose result died with its worker
         state, _ = run_state(task.target, dump_spec(task.spec))

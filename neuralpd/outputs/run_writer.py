@@ -1,0 +1,56 @@
+"""One experiment from spec to run directory: the checks of every output location, the experiment
+assembled, its blocks written as they come (memory holds one), the directory placed whole."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd import interrupts
+from neuralpd.experiment import BLOCK_STEPS, assemble, run_blocks
+from neuralpd.outputs import run_dir
+from neuralpd.outputs.run_dir import run_location
+from neuralpd.outputs.run_outputs import RunOutputs
+from neuralpd.spec.load import dump_spec
+from neuralpd.spec.models import Spec
+
+
+@dataclass
+class RunResult:
+    path: Path
+    status: str  # ok, diverged or failed
+    steps: int
+    steps_planned: int
+    loop_wall_s: float
+    summary: dict[str, np.ndarray]
+    diverged_step: int | None = None
+    reason: str | None = None
+    moved: bool = False  # the directory asked for was taken meanwhile: path is a fresh sibling
+
+
+def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK_STEPS, on_start=None) -> RunResult:
+    """Run `spec` and write its run directory (out, or a new one under spec.output.root), block by
+    block: memory holds one block, whatever the run's length. Every output location is checked, and
+    the experiment assembled, before the first step."""
+    if out is None:
+        run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
+    else:
+        run_dir.check_target(Path(out))
+    exp = assemble(spec)
+    on_start and on_start()  # every check passed: the simulation starts
+    with run_location(out, spec.output.root, spec.name) as final:
+        placed = run_dir.Placed(final)
+        with run_dir.staged_dir(final, placed) as staging:
+            outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
+                                 exp.controller.weight_names, exp.disturbed, exp.limits)
+            try:
+                for block in run_blocks(exp, block_steps):
+                    interrupts.check()  # a signal whose exception was lost (it came while numba compiled)
+                    outputs.add(block, last=block.extra["last"])
+                interrupts.check()
+                summary = outputs.close()
+            except BaseException:
+                outputs.abort()
+                raise
+    return RunResult(placed.path, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
+                     block.diverged_step, block.reason, placed.moved)

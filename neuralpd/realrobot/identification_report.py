@@ -1,0 +1,141 @@
+"""The files `neuralpd identify` writes from an Identification (realrobot/identify.py): plant.yaml,
+identification.csv, identification.md, controllers.csv and per_run.csv."""
+
+from pathlib import Path
+
+import numpy as np
+
+from neuralpd.realrobot.identify import WEIGHTS_WINDOW, Identification, plant_models
+
+UNITS = {"base_x": "m/s", "base_y": "m/s", "base_yaw": "rad/s"}
+
+
+def _g(v) -> str:
+    return "" if v is None or (isinstance(v, float) and np.isnan(v)) else repr(float(v))
+
+
+def identification_rows(ident: Identification) -> list[list[str]]:
+    """identification.csv: parameter, joint, value, unit, explained (on the runs fitted), held_out_explained,
+    runs (those it came from, ; separated)."""
+    fitted = ";".join(ident.fitted)
+    rows = [["parameter", "joint", "value", "unit", "explained", "held_out_explained", "runs"]]
+    for j in ident.joints:
+        f = j.fit
+        note = fitted if f.excited else f"{fitted} (not commanded: not identified)"
+        limit = f.limit if np.isfinite(f.limit) else None
+        for parameter, value, unit in (("delay", f.delay, "s"), ("tau", f.tau, "s"), ("gain", f.gain, ""),
+                                       ("limit", limit, UNITS.get(j.joint, "rad/s"))):
+            rows.append([parameter, j.joint, _g(value), unit, _g(f.explained), _g(j.held_out), note])
+    fl_runs = ";".join(ident.rough)
+    for fl in ident.floor:
+        rows.append(["floor_std", fl.joint, _g(fl.std), UNITS[fl.joint], "", "", fl_runs])
+        rows.append(["floor_tau", fl.joint, _g(fl.tau), "s", "", "", fl_runs])
+        rows.append(["residual_std_rough", fl.joint, _g(fl.residual_rough), UNITS[fl.joint], "", "", fl_runs])
+        rows.append(["residual_std_smooth", fl.joint, _g(fl.residual_smooth), UNITS[fl.joint], "", "", fitted])
+    for joint, off, on in ident.load:
+        rows.append(["gain_unloaded", joint, _g(off), "", "", "", fitted])
+        rows.append(["gain_under_load", joint, _g(on), "", "", "", fitted])
+    return rows
+
+
+def controller_rows(ident: Identification) -> list[list[str]]:
+    """controllers.csv: run, axis, kind, kp, ki, kd, explained (the contract), then dy_dyaw: the controllers'
+    Jacobian error the command was recovered with (0: the published chain's Jacobian)."""
+    lever = _g(ident.jacobian_lever or 0.0)
+    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained", "dy_dyaw"]]
+    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained), lever] for c in ident.controllers]
+    return rows
+
+
+def _csv(rows: list[list[str]]) -> str:
+    import csv
+    import io
+
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(rows)
+    return buf.getvalue()
+
+
+def markdown(ident: Identification) -> str:
+    """identification.md: the plant and the controllers, as tables, with where each number came from."""
+    out = ["# Identification", "", f"Fitted on: {', '.join(ident.fitted)}.",
+           f"Held out: {', '.join(ident.held_out) or 'none'}.", "",
+           "Model (what the simulation runs, `disturbances/delay.py`, `saturation.py` and `actuator.py`, on the log's "
+           "own times): the command reaches joint i `delay` seconds late, is clipped to +-`limit` (where a limit "
+           "explains the data better) and the joint's velocity follows it through a first-order lag of time constant "
+           "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
+           "q over the logged steps) against that response to the commanded qp.", "",
+           "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained |",
+           "|---|---|---|---|---|---|---|"]
+    for j in ident.joints:
+        f = j.fit
+        if not f.excited:
+            out.append(f"| {j.joint} | - | - | - | - | not commanded | - |")
+            continue
+        held = "-" if j.held_out is None else f"{j.held_out:.3f}"
+        limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
+        out.append(f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} |")
+    if ident.frame_explained:
+        (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
+        chosen = "its own frame" if ident.base_frame else "the world frame"
+        out += ["", f"The base's x, y velocity commands act in {chosen}: with them taken in the base's frame "
+                    f"(rotated by theta_b) the fit explains {bx:.3f} and {by:.3f} of base_x's and base_y's velocity, "
+                    f"taken as world-frame velocities (the paper's Jacobian) {wx:.3f} and {wy:.3f}."
+                    + (" The plant gets the `base_frame` model." if ident.base_frame else "")]
+    if ident.floor:
+        out += ["", "Rough floor (the base joints' residual after the actuator fit, beyond the smooth runs'):", "",
+                "| joint | floor std | correlation time (s) | residual std rough | residual std smooth |",
+                "|---|---|---|---|---|"]
+        for fl in ident.floor:
+            smooth = "-" if fl.residual_smooth is None else f"{fl.residual_smooth:.3e}"
+            out.append(f"| {fl.joint} | {fl.std:.3e} {UNITS[fl.joint]} | {fl.tau:.4f} | {fl.residual_rough:.3e} | {smooth} |")
+    if ident.load:
+        out += ["", "Arm gain under the 1.5 kg load (loaded runs against the unloaded rough-floor ones):", "",
+                "| joint | gain unloaded | gain under load |", "|---|---|---|"]
+        out += [f"| {j} | {off:.3f} | {on:.3f} |" for j, off, on in ident.load]
+    if ident.per_run:
+        out += ["", "Each run on its own (how the robot changes from run to run; the same model, fitted on one run):", "",
+                "| run | joint | delay (s) | tau (s) | gain | limit | explained |", "|---|---|---|---|---|---|---|"]
+        for run, joint, f in ident.per_run:
+            if f.excited:
+                limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
+                out.append(f"| {run} | {joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} |")
+    out += ["", "## Controllers", "",
+            "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
+            "running sum and its difference, gains per sample. SNPD: u = tanh(w_p e + w_d de), windowed least squares "
+            f"on atanh(u) over {WEIGHTS_WINDOW} samples; the medians over the run are listed, the weights over time are "
+            "in the figures.", "", "| run | axis | kind | kp (w_p) | ki | kd (w_d) | explained |", "|---|---|---|---|---|---|---|"]
+    for c in ident.controllers:
+        ki = "-" if np.isnan(c.ki) else f"{c.ki:.6g}"
+        out.append(f"| {c.run} | {c.axis} | {c.kind} | {c.kp:.6g} | {ki} | {c.kd:.6g} | {c.explained:.6f} |")
+    if ident.levers:
+        each = ", ".join(f"{name} {v:.8f} m" for name, v in ident.levers.items())
+        kept = (f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"
+                if ident.jacobian_lever is not None else "not kept (they disagree, or it is 0)")
+        out += ["", "The controllers' Jacobian. With the published chain's Jacobian, u = J(q) qp fits a PID on x and z "
+                    "exactly but not on y (below). Fitting u_y = kp e + ki sum e + kd de - c qp_yaw finds the "
+                    f"controller's dy/dtheta_b off by c: {each}; {kept}. With it, every axis is the same PID "
+                    "(the table above). c = 0.14 m is the arm-base offset: the robot's code differentiated the "
+                    "offset as if it turned with the platform at theta_b = 0, while the published chain (which its "
+                    "logged x matches to 1e-8 m) keeps it fixed.", "",
+                "| run | axis | kp | ki | kd | explained (published chain's Jacobian) |", "|---|---|---|---|---|---|"]
+        out += [f"| {c.run} | {c.axis} | {c.kp:.6g} | {c.ki:.6g} | {c.kd:.6g} | {c.explained:.8f} |"
+                for c in ident.uncorrected if c.axis == "y"]
+    return "\n".join(out) + "\n"
+
+
+def write(directory: Path, ident: Identification) -> None:
+    """plant.yaml, identification.csv, identification.md and controllers.csv into directory."""
+    import yaml
+
+    header = (f"# neuralpd identify: fitted on {', '.join(ident.fitted)}; a spec takes this list as its disturbance:\n")
+    (directory / "plant.yaml").write_text(header + yaml.safe_dump({"disturbance": plant_models(ident)},
+                                                                  sort_keys=False, default_flow_style=None))
+    (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
+    (directory / "identification.md").write_text(markdown(ident))
+    (directory / "controllers.csv").write_text(_csv(controller_rows(ident)))
+    if ident.per_run:
+        rows = [["run", "joint", "delay", "tau", "gain", "limit", "explained"]]
+        rows += [[run, joint, _g(f.delay), _g(f.tau), _g(f.gain), _g(f.limit if np.isfinite(f.limit) else None),
+                  _g(f.explained)] for run, joint, f in ident.per_run if f.excited]
+        (directory / "per_run.csv").write_text(_csv(rows))
