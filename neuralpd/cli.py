@@ -296,15 +296,21 @@ def view(run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a ru
 @app.command("import-logs")
 def import_logs(
     path: Annotated[Path, typer.Argument(help="one of the authors' run folders (t, x, xd, e, q, qp .dat files), "
-                                              "or a tree of them such as `Experimental results`", show_default=False)],
+                                              "a tree of them such as `Experimental results`, a ROS 2 bag (with "
+                                              "--map) or a CSV log", show_default=False)],
     out: Annotated[Optional[Path], typer.Option(
         "--out", help="directory to write; default runs/imported-<name> or runs/youbot-logs")] = None,
+    bag_map: Annotated[Optional[Path], typer.Option("--map", metavar="MAP.yaml", help="a ROS 2 bag's topics and "
+                                                    "joints (README, \"Any robot's logs\")")] = None,
+    controller: Annotated[Optional[str], typer.Option("--controller", help="the controller that made a bag's or "
+                                                      "CSV's run (pid, snpd, ...); default unknown")] = None,
 ):
-    """Import the authors' real youBot logs as run directories (measured, not simulated)."""
+    """Import logged runs as run directories (measured, not simulated): the authors' youBot logs, ROS 2
+    bags and CSV logs."""
     from neuralpd.realrobot import logs as robot_logs
 
     with refused(writing=out or "runs"):
-        written = robot_logs.import_logs(path, out)
+        written = robot_logs.import_logs(path, out, bag_map, controller)
     for directory in written:
         typer.echo(str(directory))
 

@@ -83,10 +83,10 @@ def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
     return check_run(run, where, min_samples)
 
 
-def check_run(run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
-    """What importing, identification and replay need of a logged run: the youBot's 8 joints, enough
-    samples, strictly increasing times; LogError naming `where` otherwise."""
-    if run.q.shape[1] != 8:
+def check_run(run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES, n_joints: int | None = 8) -> RobotRun:
+    """What importing, identification and replay need of a logged run: the youBot's 8 joints (n_joints;
+    None: any robot's), enough samples, strictly increasing times; LogError naming `where` otherwise."""
+    if n_joints is not None and run.q.shape[1] != n_joints:
         raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
     if len(run.t) < min_samples:
         raise LogError(f"{where}: {len(run.t)} samples, too short (at least {min_samples})")

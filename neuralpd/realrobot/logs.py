@@ -111,12 +111,14 @@ def as_trace(run: RobotRun):
                  joint_names=youbot.JOINT_NAMES)
 
 
-def write_imported(directory: Path, run: RobotRun) -> None:
+def write_imported(directory: Path, run: RobotRun, described: dict | None = None, note: str | None = None) -> None:
+    """A run directory of a logged run: log.mcap, summary.csv and run.json (source measured).
+    described: its controller and trajectory (default: from its place in the authors' tree)."""
     from neuralpd import metrics
     from neuralpd.outputs import mcap_log, run_dir, tables
 
     trace = as_trace(run)
-    source = {"source": "measured", "imported_from": str(run.folder.resolve()), **describe(run.folder)}
+    source = {"source": "measured", "imported_from": str(run.folder.resolve()), **(described or describe(run.folder))}
     tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
     from neuralpd.robots import youbot
     from neuralpd.robots.youbot_robot import YoubotRobot
@@ -126,20 +128,40 @@ def write_imported(directory: Path, run: RobotRun) -> None:
                        robot=robot)
     run_dir.write_json(directory / "run.json", {
         "status": "ok", "steps": trace.steps, **source,
-        "note": "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
+        "note": note or "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
         **run_dir.provenance()})
 
 
-def import_logs(path: Path, out: Path | None = None) -> list[Path]:
-    """Import one run folder, or every run folder below `path`, into run directories; returns them.
+def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None,
+                controller: str | None = None) -> list[Path]:
+    """Import one run folder, or every run folder below `path`, into run directories; returns them. A
+    ROS 2 bag (with its mapping file, bag_map) or a CSV log becomes one run directory (realrobot/bags.py).
 
     Everything is read and checked before anything is written; the output appears whole or not at all.
     """
     from neuralpd.outputs import run_dir
+    from neuralpd.realrobot import bags
 
     path = Path(path)
     if not path.exists():
         raise LogError(f"{path}: no such file or directory")
+    if bags.is_bag(path) or path.suffix == ".csv":
+        if bags.is_bag(path):
+            if bag_map is None:
+                raise LogError(f"{path}: a ROS 2 bag needs --map MAP.yaml, naming its topics and joints")
+            mapping = bags.load_map(bag_map)
+            run, robot = bags.read_bag(path, mapping, bag_map), mapping.robot
+        else:
+            run, robot = bags.read_csv_log(path, bags.load_map(bag_map).robot if bag_map else None), None
+        check_run(run, path, n_joints=8 if robot is None or robot.get("model", "youbot") == "youbot" else None)
+        final = Path(out) if out is not None else Path("runs") / f"imported-{path.stem}"
+        described = {"controller": controller or "unknown", "trajectory": "unknown"}
+        with run_dir.staged_dir(final) as staging:
+            write_imported(staging, run, described, note=f"imported from {path.name}; u is derived as J(q) qp")
+        return [final]
+    if bag_map is not None:
+        raise LogError(f"--map {bag_map}: goes with a ROS 2 bag; {path} is not one (a folder with metadata.yaml, "
+                       "or a .mcap or .db3 file)")
     folders = [path] if (path / "t.dat").exists() else run_folders(path)
     if not folders:
         raise LogError(f"{path}: no run folders (folders holding t.dat) below it")

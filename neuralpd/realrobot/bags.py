@@ -1,0 +1,220 @@
+"""Any robot's logs: ROS 2 bags (MCAP or SQLite storage, read by the rosbags library: no ROS install)
+and plain CSV logs, turned into the logged runs identification and replay read (logs/robot_runs.py).
+
+A bag needs a mapping file (`--map MAP.yaml`, a contract: README, "Sim-to-real"):
+
+    robot: {model: youbot}                 # a spec's robot part (default the youBot's published chain)
+    positions: {topic: /joint_states, joints: [x_b, y_b, theta_b, arm_1, arm_2, arm_3, arm_4, arm_5]}
+    commands: {topic: /joint_velocity_command, joints: [...]}
+    reference: {topic: /reference}         # geometry_msgs/msg/PointStamped or PoseStamped
+    measured: {topic: /end_effector}       # optional, the same types; default FK of the positions
+
+Each positions message is a sample; the latest command and reference at or before it go with it.
+Times are the messages' header stamps where they have one, else the bag's receive times.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+from pydantic import Field, ValidationError
+
+from neuralpd.errors import one_line
+from neuralpd.logs.robot_runs import LogError, RobotRun
+from neuralpd.spec.types import Strict
+
+
+# the youBot as its logs were made: the published chain (the authors' logged x matches it to 1e-8 m)
+DEFAULT_ROBOT = {"model": "youbot", "chain": "published"}
+
+
+class Topic(Strict):
+    topic: str = Field(min_length=1)
+
+
+class JointTopic(Topic):
+    joints: list[str] = Field(min_length=1, description="the joint names, in the robot's order")
+
+
+class BagMap(Strict):
+    robot: dict = Field(default_factory=lambda: dict(DEFAULT_ROBOT), description="a spec's robot part")
+    positions: JointTopic
+    commands: JointTopic
+    reference: Topic
+    measured: Topic | None = None
+
+
+def load_map(path: Path) -> BagMap:
+    """The mapping file, validated; LogError with one line per problem, naming the file and the field."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise LogError(f"{path}: not YAML ({one_line(str(exc))})") from None
+    try:
+        return BagMap.model_validate(data if data is not None else {})
+    except ValidationError as exc:
+        lines = [f"{path}: {'.'.join(map(str, e['loc'])) or 'map'}: "
+                 f"{'unknown key' if e['type'] == 'extra_forbidden' else e['msg']}" for e in exc.errors()]
+        raise LogError(lines) from None
+
+
+def is_bag(path: Path) -> bool:
+    """A ROS 2 bag: its folder (metadata.yaml beside the storage files) or a storage file itself."""
+    path = Path(path)
+    return (path / "metadata.yaml").is_file() or path.suffix in (".mcap", ".db3")
+
+
+def _stamp(msg, received_ns: int) -> int:
+    """ns: the header's stamp, else the receive time (integers, so that stamps and receive times of the
+    same instant compare equal)."""
+    header = getattr(msg, "header", None)
+    if header is not None and (header.stamp.sec or header.stamp.nanosec):
+        return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return int(received_ns)
+
+
+def _point(msg, where: str) -> np.ndarray:
+    if hasattr(msg, "point"):
+        p = msg.point
+    elif hasattr(msg, "pose"):
+        p = getattr(msg.pose, "position", None) or getattr(msg.pose.pose, "position")
+    else:
+        raise LogError(f"{where}: {type(msg).__name__} is neither PointStamped nor PoseStamped")
+    return np.array([p.x, p.y, p.z], dtype=np.float64)
+
+
+def _picker(names: list[str], wanted: list[str], where: str):
+    missing = [j for j in wanted if j not in names]
+    if missing:
+        raise LogError(f"{where}: no joint named {', '.join(missing)} (the message has {', '.join(names) or 'none'})")
+    return [names.index(j) for j in wanted]
+
+
+def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> RobotRun:
+    """The bag's samples as a logged run (the robot's joints in the map's order)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    topics = {"positions": bagmap.positions.topic, "commands": bagmap.commands.topic,
+              "reference": bagmap.reference.topic}
+    if bagmap.measured is not None:
+        topics["measured"] = bagmap.measured.topic
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        reader.open()
+    except Exception as exc:  # noqa: BLE001 (rosbags raises its own classes for each kind of bad bag)
+        raise LogError(f"{path}: not a readable ROS 2 bag ({one_line(str(exc)) or type(exc).__name__})") from None
+    try:
+        present = {c.topic for c in reader.connections}
+        absent = [f"{part}.topic {topic}" for part, topic in topics.items() if topic not in present]
+        if absent:
+            raise LogError(f"{path}: no {', '.join(absent)} in the bag (it has: {', '.join(sorted(present)) or 'nothing'};"
+                           f" the topics come from {map_path})")
+        series = {part: ([], []) for part in topics}  # times, values
+        by_topic = {topic: part for part, topic in topics.items()}
+        pick = {}
+        connections = [c for c in reader.connections if c.topic in by_topic]
+        for connection, received, raw in reader.messages(connections=connections):
+            part = by_topic[connection.topic]
+            msg = reader.deserialize(raw, connection.msgtype)
+            where = f"{path}: {connection.topic}"
+            if part in ("positions", "commands"):
+                wanted = (bagmap.positions if part == "positions" else bagmap.commands).joints
+                if hasattr(msg, "name"):
+                    key = (part, tuple(msg.name))
+                    if key not in pick:
+                        pick[key] = _picker(list(msg.name), wanted, where)
+                    values = np.asarray(msg.position if part == "positions" else msg.velocity, dtype=np.float64)
+                    if len(values) < len(msg.name):
+                        raise LogError(f"{where}: {len(values)} {'positions' if part == 'positions' else 'velocities'} "
+                                       f"for {len(msg.name)} joint names")
+                    values = values[pick[key]]
+                elif hasattr(msg, "data"):  # Float64MultiArray: in the listed order
+                    values = np.asarray(msg.data, dtype=np.float64)
+                    if len(values) != len(wanted):
+                        raise LogError(f"{where}: {len(values)} values, but the map lists {len(wanted)} joints")
+                else:
+                    raise LogError(f"{where}: {type(msg).__name__} is neither JointState nor Float64MultiArray")
+            else:
+                values = _point(msg, where)
+            series[part][0].append(_stamp(msg, received))
+            series[part][1].append(values)
+    finally:
+        reader.close()
+    if not series["positions"][0]:
+        raise LogError(f"{path}: {topics['positions']} has no messages")
+    return _samples(path, series, bagmap)
+
+
+def _latest(times: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """For each time of `at`, the index of the latest of `times` at or before it (-1: none yet)."""
+    order = np.argsort(times, kind="stable")
+    return order[np.searchsorted(times[order], at, side="right") - 1] if len(times) else np.full(len(at), -1)
+
+
+def _samples(path: Path, series: dict, bagmap: BagMap) -> RobotRun:
+    t = np.asarray(series["positions"][0], dtype=np.int64)
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise LogError(f"{path}: {bagmap.positions.topic}'s times go backwards or repeat at message {k + 2} "
+                       f"({t[k + 1] * 1e-9:.9f} s after {t[k] * 1e-9:.9f} s)")
+    q = np.array(series["positions"][1])
+    picked = {}
+    for part in [p for p in ("commands", "reference", "measured") if p in series]:
+        times = np.asarray(series[part][0], dtype=np.int64)
+        if not len(times):
+            raise LogError(f"{path}: {getattr(bagmap, part).topic} has no messages")
+        picked[part] = _latest(times, t)
+    keep = np.all(np.array([v >= 0 for v in picked.values()]), axis=0)  # a command and a reference known
+    if not np.any(keep):
+        raise LogError(f"{path}: no {bagmap.positions.topic} message comes after a command and a reference")
+    t, q = t[keep], q[keep]
+    values = {part: np.array(series[part][1])[idx[keep]] for part, idx in picked.items()}
+    x = values["measured"] if "measured" in values else _forward_kinematics(q, bagmap.robot)
+    return RobotRun(path, (t - t[0]) * 1e-9, x, values["reference"], values["reference"] - x, q, values["commands"])
+
+
+def _forward_kinematics(q: np.ndarray, robot: dict) -> np.ndarray:
+    from neuralpd.robots.registry import build_robot
+    from neuralpd.spec.load import validate_spec
+
+    spec = validate_spec({"robot": robot, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}, "--map")
+    kin = build_robot(spec.robot).kinematics(spec.backend)
+    return np.array([kin.fk_and_jacobian(row)[0] for row in q])
+
+
+CSV_COLUMNS = "t, q1..qn, qp1..qn, xd_x, xd_y, xd_z, optional x_x, x_y, x_z"
+
+
+def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
+    """A plain CSV log: a header naming t, q1..qn, qp1..qn, xd_x, xd_y, xd_z and optionally x_x, x_y,
+    x_z (else FK of q on the robot, default the youBot's published chain)."""
+    import csv
+
+    path = Path(path)
+    try:
+        with open(path, newline="") as f:
+            header = next(csv.reader(f), [])
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise LogError(f"{path}: not a numeric CSV log with a header ({one_line(str(exc))}); columns {CSV_COLUMNS}") from None
+    col = {name.strip(): i for i, name in enumerate(header)}
+    qs = sorted((int(n[1:]), i) for n, i in col.items() if n[:1] == "q" and n[1:].isdigit())
+    qps = sorted((int(n[2:]), i) for n, i in col.items() if n[:2] == "qp" and n[2:].isdigit())
+    missing = [n for n in ("t", "xd_x", "xd_y", "xd_z") if n not in col]
+    if missing or not qs or len(qs) != len(qps):
+        raise LogError(f"{path}: columns {', '.join(missing) or 'q1..qn and qp1..qn (as many of each)'} missing; "
+                       f"expected {CSV_COLUMNS}")
+    if not np.all(np.isfinite(data)):
+        raise LogError(f"{path}: a non-finite value")
+    q, qp = data[:, [i for _, i in qs]], data[:, [i for _, i in qps]]
+    xd = data[:, [col["xd_x"], col["xd_y"], col["xd_z"]]]
+    if all(n in col for n in ("x_x", "x_y", "x_z")):
+        x = data[:, [col["x_x"], col["x_y"], col["x_z"]]]
+    else:
+        x = _forward_kinematics(q, robot or DEFAULT_ROBOT)
+    return RobotRun(path, data[:, col["t"]], x, xd, xd - x, q, qp)
