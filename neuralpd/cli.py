@@ -335,7 +335,8 @@ def identify(
     from neuralpd.realrobot.commands import identify_runs
 
     with refused(writing=out or "runs"):
-        written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures)
+        written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures,
+                                warn=lambda line: typer.echo(f"warning: {line}", err=True))
     typer.echo(str(written))
 
 

@@ -149,3 +149,34 @@ def test_bad_bags_are_one_line(known_plant_run, tmp_path):
     result = CliRunner().invoke(app, ["import-logs", str(bag), "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and "needs --map MAP.yaml" in result.stderr
     shutil.rmtree(tmp_path / "ok")
+
+
+def test_identify_replays_each_runs_controller_and_warns_when_it_is_not_the_one_modelled(tmp_path):
+    """A simulated PID run, imported from a CSV once as PID and once claimed to be SNPD: the PID replayed
+    with its recovered gains explains its command (1 to 1e-9), the paper's SNPD does not, and identify
+    says so in a warning line and in identification.md."""
+    from neuralpd.spec.load import validate_spec
+
+    spec = validate_spec({"duration": 20.0, "robot": {"chain": "published"}, "trajectory": {"kind": "rose"},
+                          "controller": {"kind": "pid"}}, "s")
+    assert run_experiment(spec, tmp_path / "pid").status == "ok"
+    trace = read_log(tmp_path / "pid" / "log.mcap")
+    header = ["t", *[f"q{i}" for i in range(1, 9)], *[f"qp{i}" for i in range(1, 9)], "xd_x", "xd_y", "xd_z"]
+    rows = np.column_stack([trace.t, trace.q, trace.qdot, trace.x_ref])
+    (tmp_path / "run.csv").write_text(",".join(header) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()) + "\n")
+    for kind in ("pid", "snpd"):
+        result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "run.csv"), "--controller", kind,
+                                          "--out", str(tmp_path / f"as-{kind}")])
+        assert result.exit_code == 0, result.output
+    result = CliRunner().invoke(app, ["identify", str(tmp_path / "as-pid"), str(tmp_path / "as-snpd"), "--no-figures",
+                                      "--out", str(tmp_path / "identified")])
+    assert result.exit_code == 0, result.output
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "identified" / "controllers.csv")))
+    replayed = {(r["run"], r["axis"]): float(r["replay_explained"]) for r in rows}
+    assert all(abs(replayed[("as-pid", a)] - 1) < 1e-9 for a in "yz")
+    assert replayed[("as-snpd", "y")] < 0.95
+    warnings = [line for line in result.stderr.splitlines() if line.startswith("warning: as-snpd: the SNPD replayed")]
+    assert warnings and "below 95 %" in warnings[0]
+    assert warnings[0].removeprefix("warning: ") in (tmp_path / "identified" / "identification.md").read_text()

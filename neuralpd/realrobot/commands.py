@@ -32,9 +32,11 @@ def simulated_weights(run: identify.LoggedRun, disturbance: list[dict], seed: in
     return trace.t, trace.weights
 
 
-def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = (), figures_too: bool = True) -> Path:
+def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = (), figures_too: bool = True,
+                  warn=None) -> Path:
     """Identify the plant and the controllers from the logged runs, write them to out (or a new runs/
-    directory) whole or not at all; returns the directory."""
+    directory) whole or not at all; returns the directory. warn(line) hears each warning (also in
+    identification.md)."""
     fitted = identify.collect(paths)
     held = identify.collect(hold_out) if hold_out else []
     both = {r.name for r in fitted} & {r.name for r in held}
@@ -44,6 +46,8 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
         actuators.load_kernels()
     result = identify.identify(fitted, held, per_run=True)
+    for line in result.warnings:
+        warn and warn(line)
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
         identification_report.write(staging, result)
         models = identify.plant_models(result)

@@ -91,3 +91,33 @@ def recover_snpd_weights(e: np.ndarray, u: np.ndarray, alpha: float = 1.0, windo
             out[:, a, 0] = np.where(ok, (s22 * s1y - s12 * s2y) / det, np.nan)
             out[:, a, 1] = np.where(ok, (s11 * s2y - s12 * s1y) / det, np.nan)
     return out
+
+
+REPLAY_FROM = 5.0  # s after a log's start: the start-up motion, which any controller explains, left out
+REPLAY_WARNING = 0.95  # below this share of the logged command, the run's controller is not the one modelled
+
+
+def replay_command(controller: dict, e: np.ndarray, seed: int = 0) -> np.ndarray:
+    """(N, 3) the command a built-in controller (a controller spec's dict: `{kind: snpd}` for the
+    paper's SNPD, a PID with its gains) gives on the logged errors e, run open loop sample by sample
+    (the same compiled step as the simulation's; initial weights drawn from `seed`)."""
+    from neuralpd import seeding
+    from neuralpd.controllers.registry import BY_KIND
+    from neuralpd.experiment import controller_for
+
+    spec = BY_KIND[controller["kind"]].Spec.model_validate(controller)
+    step = controller_for(spec, seeding.stream(seed, "controller.init"))
+    e = np.ascontiguousarray(e, dtype=np.float64)
+    return np.array([step(row) for row in e]).reshape(-1, 3)
+
+
+def replay_explained(t: np.ndarray, u: np.ndarray, u_replay: np.ndarray, start: float = REPLAY_FROM) -> np.ndarray:
+    """(3,) the share of the logged command's variance the replayed command explains, per axis, over
+    t - t_0 >= start: 1 - sum (u - u_replay)^2 / sum (u - mean u)^2; NaN for an axis without variance."""
+    keep = np.asarray(t) - t[0] >= start
+    if keep.sum() < 3:
+        keep = np.ones(len(t), dtype=bool)
+    du = u[keep] - u_replay[keep]
+    spread = np.sum((u[keep] - u[keep].mean(axis=0)) ** 2, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(spread > 0, 1 - np.sum(du**2, axis=0) / spread, np.nan)

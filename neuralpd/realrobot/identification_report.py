@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuralpd.realrobot.controllers import REPLAY_FROM
 from neuralpd.realrobot.identify import WEIGHTS_WINDOW, Identification, plant_models
 
 UNITS = {"base_x": "m/s", "base_y": "m/s", "base_yaw": "rad/s"}
@@ -40,10 +41,13 @@ def identification_rows(ident: Identification) -> list[list[str]]:
 
 def controller_rows(ident: Identification) -> list[list[str]]:
     """controllers.csv: run, axis, kind, kp, ki, kd, explained (the contract), then dy_dyaw: the controllers'
-    Jacobian error the command was recovered with (0: the published chain's Jacobian)."""
+    Jacobian error the command was recovered with (0: the published chain's Jacobian), and
+    replay_explained: the share of the logged command the run's controller, replayed open loop on the
+    logged errors (the PID with its recovered gains, the SNPD with the paper's settings), explains."""
     lever = _g(ident.jacobian_lever or 0.0)
-    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained", "dy_dyaw"]]
-    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained), lever] for c in ident.controllers]
+    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained", "dy_dyaw", "replay_explained"]]
+    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained), lever, _g(c.replay_explained)]
+             for c in ident.controllers]
     return rows
 
 
@@ -59,7 +63,10 @@ def _csv(rows: list[list[str]]) -> str:
 def markdown(ident: Identification) -> str:
     """identification.md: the plant and the controllers, as tables, with where each number came from."""
     out = ["# Identification", "", f"Fitted on: {', '.join(ident.fitted)}.",
-           f"Held out: {', '.join(ident.held_out) or 'none'}.", "",
+           f"Held out: {', '.join(ident.held_out) or 'none'}.", ""]
+    if ident.warnings:
+        out += ["## Warnings", ""] + [f"- {w}" for w in ident.warnings] + [""]
+    out += [
            "Model (what the simulation runs, `disturbances/delay.py`, `saturation.py` and `actuator.py`, on the log's "
            "own times): the command reaches joint i `delay` seconds late, is clipped to +-`limit` (where a limit "
            "explains the data better) and the joint's velocity follows it through a first-order lag of time constant "
@@ -104,10 +111,14 @@ def markdown(ident: Identification) -> str:
             "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
             "running sum and its difference, gains per sample. SNPD: u = tanh(w_p e + w_d de), windowed least squares "
             f"on atanh(u) over {WEIGHTS_WINDOW} samples; the medians over the run are listed, the weights over time are "
-            "in the figures.", "", "| run | axis | kind | kp (w_p) | ki | kd (w_d) | explained |", "|---|---|---|---|---|---|---|"]
+            "in the figures. Replayed: the run's controller run open loop on its logged errors (the PID with the "
+            f"gains found, the SNPD with the paper's settings), the share of the logged command it explains after "
+            f"t = {REPLAY_FROM:g} s.", "",
+            "| run | axis | kind | kp (w_p) | ki | kd (w_d) | explained | replayed |", "|---|---|---|---|---|---|---|---|"]
     for c in ident.controllers:
         ki = "-" if np.isnan(c.ki) else f"{c.ki:.6g}"
-        out.append(f"| {c.run} | {c.axis} | {c.kind} | {c.kp:.6g} | {ki} | {c.kd:.6g} | {c.explained:.6f} |")
+        replayed = "-" if np.isnan(c.replay_explained) else f"{c.replay_explained:.4f}"
+        out.append(f"| {c.run} | {c.axis} | {c.kind} | {c.kp:.6g} | {ki} | {c.kd:.6g} | {c.explained:.6f} | {replayed} |")
     if ident.levers:
         each = ", ".join(f"{name} {v:.8f} m" for name, v in ident.levers.items())
         kept = (f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd.realrobot import actuators
-from neuralpd.realrobot.controllers import (commanded_velocity, recover_jacobian_lever, recover_pid,
-                                               recover_snpd_weights)
+from neuralpd.realrobot.controllers import (REPLAY_FROM, REPLAY_WARNING, commanded_velocity, recover_jacobian_lever,
+                                            recover_pid, recover_snpd_weights, replay_command, replay_explained)
 from neuralpd.realrobot.logs import LogError, RobotRun, condition, controller_of, read_logged, run_folders
 from neuralpd.robots import analytic, youbot
 
@@ -91,6 +91,7 @@ class ControllerResult:
     ki: float
     kd: float
     explained: float
+    replay_explained: float = float("nan")  # the controller run open loop on the logged errors (controllers.py)
 
 
 @dataclass
@@ -109,6 +110,7 @@ class Identification:
     levers: dict[str, float] = field(default_factory=dict)  # PID run -> its own estimate
     uncorrected: list[ControllerResult] = field(default_factory=list)  # PID fits with the published Jacobian
     weights: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # SNPD run -> (t, (N, 3, 2))
+    warnings: list[str] = field(default_factory=list)  # what the fits cannot vouch for, printed and in the report
 
 
 def _correlation_time(r: np.ndarray, dt: float) -> float:
@@ -191,10 +193,13 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
             fit = recover_pid(e, u)
         except ValueError as exc:
             raise LogError(f"{run.path}: {exc}") from None
-        rows = [ControllerResult(run.name, a, "pid", fit.kp[i], fit.ki[i], fit.kd[i], fit.explained[i])
+        replayed = replay_explained(run.run.t, u, replay_command(
+            {"kind": "pid", "kp": list(fit.kp), "ki": list(fit.ki), "kd": list(fit.kd)}, e))
+        rows = [ControllerResult(run.name, a, "pid", fit.kp[i], fit.ki[i], fit.kd[i], fit.explained[i], replayed[i])
                 for i, a in enumerate("xyz")]
         return rows, None
     if run.controller == "snpd":
+        replayed = replay_explained(run.run.t, u, replay_command({"kind": "snpd"}, e))  # the paper's settings
         w = recover_snpd_weights(e, u, window=WEIGHTS_WINDOW)
         de = np.diff(e, axis=0, prepend=np.zeros((1, 3)))
         for i, a in enumerate("xyz"):
@@ -203,7 +208,7 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
             fitted = w[ok, i, 0] * e[ok, i] + w[ok, i, 1] * de[ok, i]
             explained = float(1 - (v - fitted).var() / v.var()) if ok.sum() > 2 and v.var() > 0 else float("nan")
             rows.append(ControllerResult(run.name, a, "snpd", float(np.nanmedian(w[:, i, 0])), float("nan"),
-                                         float(np.nanmedian(w[:, i, 1])), explained))
+                                         float(np.nanmedian(w[:, i, 1])), explained, float(replayed[i])))
         return rows, w
     return [], None
 
@@ -255,7 +260,30 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
                     for j, name in enumerate(JOINTS)]
     return Identification([r.name for r in runs], [r.name for r in hold_out], joints,
                           _floor(runs, joints, base_frame), load, controllers, base_frame, explained_by,
-                          [r.name for r in runs if r.floor == "rough"], own, lever, levers, uncorrected, weights)
+                          [r.name for r in runs if r.floor == "rough"], own, lever, levers, uncorrected, weights,
+                          _warnings(joints, controllers))
+
+
+JOINT_WARNING = 0.5  # a joint's fit explaining less of its measured velocity than this is not a model of it
+
+
+def _warnings(joints: list[JointResult], controllers: list[ControllerResult]) -> list[str]:
+    """What the fits cannot vouch for: a joint whose actuator fit explains less than half of its
+    velocity, and a run whose controller, replayed on its logged errors, explains less than 95 % of
+    its logged command (after the first REPLAY_FROM s)."""
+    out = [f"joint {j.joint}: the actuator fit explains {_share(j.fit.explained)} of its measured velocity (below "
+           f"{JOINT_WARNING * 100:.0f} %); its delay, lag and gain are not a model of it" for j in joints
+           if j.fit.excited and np.isfinite(j.fit.explained) and j.fit.explained < JOINT_WARNING]
+    out += [f"{c.run}: the {c.kind.upper()} replayed on the logged errors explains {_share(c.replay_explained)} of "
+            f"the logged command on {c.axis} after t = {REPLAY_FROM:g} s (below {REPLAY_WARNING * 100:.0f} %): the "
+            f"run's controller is not the one modelled" for c in controllers
+            if np.isfinite(c.replay_explained) and c.replay_explained < REPLAY_WARNING]
+    return out
+
+
+def _share(explained: float) -> str:
+    """A share explained in words: a negative R^2 (worse than the mean) explains none of it."""
+    return f"{explained * 100:.1f} %" if explained >= 0 else f"none (R^2 = {explained:.3g})"
 
 
 def plant_models(ident: Identification) -> list[dict]:
