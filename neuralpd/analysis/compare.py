@@ -109,8 +109,30 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
                                 f"error against {runs[ref].name}'s reference sample by sample")
     else:
         raise CompareError(f"--align {align}: expected own or paper")
-    comparison.notes = _notes(runs)
+    comparison.notes = _notes(runs) + ([] if window is not None else _window_notes(runs))
     return comparison
+
+
+def _window_notes(runs: list[LoadedRun]) -> list[str]:
+    """What the summaries cover when runs were made with a metrics.window (their config.yaml says)."""
+    import yaml
+
+    windows = {}
+    for r in runs:
+        first = r.seed_paths[0] if r.seeds is not None else r.path
+        try:
+            config = yaml.safe_load((first / "config.yaml").read_text()) or {}
+        except (OSError, yaml.YAMLError):
+            continue
+        windows[r.name] = (config.get("metrics") or {}).get("window")
+    shown = {tuple(w) if w else None for w in windows.values()}
+    if shown == {None} or not windows:
+        return []
+    if len(shown) == 1:
+        t0, t1 = next(iter(shown))
+        return [f"Every run's measures cover {t0:g} <= t <= {t1:g} s, its spec's metrics.window."]
+    return ["The runs' measures cover different windows (their specs' metrics.window): " + ", ".join(
+        f"{k} {'[%g, %g] s' % tuple(w) if w else 'the whole run'}" for k, w in windows.items()) + "."]
 
 
 def _notes(runs: list[LoadedRun]) -> list[str]:

@@ -190,6 +190,8 @@ def sentences(t: Tables, alpha: float, markdown: bool = True) -> list[str]:
                     ci = (f" [95 % CI {lo * 100:.0f}-{hi * 100:.0f} %]" if same_side else
                           f" [95 % CI from {s['diff_low'] / s['mean_a'] * 100:+.0f} to {s['diff_high'] / s['mean_a'] * 100:+.0f} %]")
                 text = f"{pair['b']}'s {NAMES[metric]} on {axis} is {_percent(rel)} {word} than {pair['a']}'s{ci}{p}, {seeds}"
+            if s["paired"] and s["diff_low"] is not None and s["diff_low"] == s["diff_high"] and s["diff"] != 0:
+                text += " (the same difference on every seed: exact, not a sampled estimate)"
             if s["significant"]:
                 text = f"**{text}**" if markdown else f"<b>{text}</b>"
             out.append(f"- {text}")
