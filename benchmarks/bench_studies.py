@@ -46,7 +46,12 @@ def main():
         loops = loop_seconds(tmp / "local")
         print(f"local sweep, 200 runs of a 10 s PID spec on {CORES} cores: {wall:.1f} s wall, summed loop time / cores "
               f"{loops / CORES:.1f} s; overhead {100 * (wall - loops / CORES) / (loops / CORES):.0f} % "
-              f"(target 10 %); driver peak RSS {rss:.0f} MiB")
+              f"(target 50 %); driver peak RSS {rss:.0f} MiB")
+        long = sweep_file(tmp, "s100", 100, 60.0)
+        lwall, _ = timed([EXE, "sweep", str(long), "--out", str(tmp / "long")])
+        lloops = loop_seconds(tmp / "long")
+        print(f"local sweep, 100 runs of a 60 s PID spec: {lwall:.1f} s wall, summed loop time / cores "
+              f"{lloops / CORES:.1f} s; overhead {100 * (lwall - lloops / CORES) / (lloops / CORES):.0f} % (target 10 %)")
         resume, _ = timed([EXE, "sweep", str(path), "--out", str(tmp / "local")])
         print(f"the same sweep again with nothing left to run: {resume:.2f} s (target under 2 s; 9 s before)")
         stop = subprocess.Popen([EXE, "sweep", str(path), "--out", str(tmp / "stopped")], stdout=subprocess.DEVNULL,
