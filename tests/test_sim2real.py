@@ -408,3 +408,10 @@ def test_taken_or_impossible_output_places_are_refused_before_any_work(rose_log,
         assert len(lines) == 1 and named in lines[0] and "Traceback" not in done.stderr, done.stderr
     assert (taken / "keep.txt").read_text() == "someone's results" and sorted(p.name for p in taken.iterdir()) == ["keep.txt"]
     assert blocker.read_text() == "x"
+
+
+def test_the_base_frame_is_adopted_only_when_clearly_better():
+    assert identify.clearly_better(0.94, 0.61)  # the shared runs, pooled
+    assert not identify.clearly_better(0.955, 0.919)  # the real rose runs: the base hardly turns
+    assert identify.clearly_better(1 - 2e-11, 1 - 5e-5)  # a noise-free run made with the base frame
+    assert not identify.clearly_better(0.90, 0.92) and not identify.clearly_better(float("nan"), 0.5)

@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd.realrobot.controllers import REPLAY_FROM
-from neuralpd.realrobot.identify import WEIGHTS_WINDOW, Identification, plant_models
+from neuralpd.realrobot.identify import (BASE_FRAME_MARGIN, BASE_FRAME_RESIDUAL, WEIGHTS_WINDOW, Identification,
+                                        plant_models)
 
 UNITS = {"base_x": "m/s", "base_y": "m/s", "base_yaw": "rad/s"}
 
@@ -88,7 +89,10 @@ def markdown(ident: Identification) -> str:
         out += ["", f"The base's x, y velocity commands act in {chosen}: with them taken in the base's frame "
                     f"(rotated by theta_b) the fit explains {bx:.3f} and {by:.3f} of base_x's and base_y's velocity, "
                     f"taken as world-frame velocities (the paper's Jacobian) {wx:.3f} and {wy:.3f}."
-                    + (" The plant gets the `base_frame` model." if ident.base_frame else "")]
+                    + (" The plant gets the `base_frame` model." if ident.base_frame else
+                       f" The base frame is adopted only when it explains clearly more (the mean over x and y: "
+                       f"{BASE_FRAME_MARGIN:g} more of the variance, or leaving at most {BASE_FRAME_RESIDUAL:g} of the "
+                       "world frame's residual).")]
     if ident.floor:
         out += ["", "Rough floor (the base joints' residual after the actuator fit, beyond the smooth runs'):", "",
                 "| joint | floor std | correlation time (s) | residual std rough | residual std smooth |",

@@ -17,6 +17,8 @@ from neuralpd.robots import analytic, youbot
 
 JOINTS = youbot.JOINT_NAMES
 BASE_JOINTS = 3
+BASE_FRAME_MARGIN = 0.05  # of the variance explained (mean of base_x, base_y) the base frame must add to be adopted
+BASE_FRAME_RESIDUAL = 0.1  # ... or the share of the world frame's residual it may leave at most
 WEIGHTS_WINDOW = 101  # samples (about 0.35 s at the logs' rate) per windowed fit of the SNPD's weights
 
 
@@ -155,6 +157,16 @@ def _floor(runs: list[LoggedRun], joints: list[JointResult], base_frame: bool) -
     return out
 
 
+def clearly_better(base: float, world: float) -> bool:
+    """Whether the base frame explains clearly more than the world frame: BASE_FRAME_MARGIN more of the
+    variance, or at most BASE_FRAME_RESIDUAL of the world frame's residual. On runs whose base hardly
+    turns the two fit alike (the real rose runs: 0.955 against 0.919), and the plant stays as the
+    paper's Jacobian has it."""
+    if not (np.isfinite(base) and np.isfinite(world)):
+        return False
+    return bool(base > world + BASE_FRAME_MARGIN or (base > world and 1 - base <= BASE_FRAME_RESIDUAL * (1 - world)))
+
+
 def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
     """The controller's u of every sample: J(q) qp with the published chain's Jacobian, plus lever qp_yaw
     on y when the controller's Jacobian was off by lever in its (y, theta_b) entry."""
@@ -225,7 +237,7 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
         frames[frame] = [actuators.fit_actuator([actuators.segments(r.run, j, frame == "base") for r in runs])
                          for j in (0, 1)]
     explained_by = {f: tuple(fit.explained for fit in fits) for f, fits in frames.items()}
-    base_frame = bool(np.nanmean(explained_by["base"]) > np.nanmean(explained_by["world"]))
+    base_frame = clearly_better(np.nanmean(explained_by["base"]), np.nanmean(explained_by["world"]))
     joints = []
     for j, name in enumerate(JOINTS):
         fit = frames["base" if base_frame else "world"][j] if j < 2 else actuators.fit_actuator(
