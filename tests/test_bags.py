@@ -113,6 +113,10 @@ def test_a_csv_log_is_imported_too(known_plant_run, tmp_path):
     imported = read_log(tmp_path / "imported" / "log.mcap")
     np.testing.assert_array_equal(imported.q, trace.q[:n])
     np.testing.assert_allclose(imported.x, trace.x[:n], rtol=0, atol=1e-12)  # FK of q, the published chain's
+    (tmp_path / "map.yaml").write_text(yaml.safe_dump(MAP))
+    result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "run.csv"), "--map", str(tmp_path / "map.yaml"),
+                                      "--out", str(tmp_path / "again")])
+    assert result.exit_code == 2 and "goes with a ROS 2 bag" in result.stderr and not (tmp_path / "again").exists()
 
 
 def _refused(tmp_path, bag, mapping=MAP):

@@ -152,7 +152,10 @@ def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None
             mapping = bags.load_map(bag_map)
             run, robot = bags.read_bag(path, mapping, bag_map), mapping.robot
         else:
-            run, robot = bags.read_csv_log(path, bags.load_map(bag_map).robot if bag_map else None), None
+            if bag_map is not None:
+                raise LogError(f"--map {bag_map}: goes with a ROS 2 bag; a CSV log names its columns itself "
+                               f"({bags.CSV_COLUMNS})")
+            run, robot = bags.read_csv_log(path), None
         check_run(run, path, n_joints=8 if robot is None or robot.get("model", "youbot") == "youbot" else None)
         final = Path(out) if out is not None else Path("runs") / f"imported-{path.stem}"
         described = {"controller": controller or "unknown", "trajectory": "unknown"}
