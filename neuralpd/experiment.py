@@ -139,8 +139,7 @@ def _probe_disturbances(spec) -> list:
                 probe(observation, np.zeros(len(spec.robot.q0)))
         return disturbance_plugin.instantiate(spec.disturbance, spec.seed, spec.nominal_dt)
     except disturbance_plugin.DisturbanceStepError as exc:
-        label = probe.label if probes else "disturbance"
-        raise AssemblyError([(label, str(exc))]) from None
+        raise AssemblyError([(exc.label, str(exc))]) from None
 
 
 def preflight(spec: Spec) -> None:

@@ -51,6 +51,14 @@ class NotFinite:
         return qdot_cmd * np.nan
 
 
+class InitRaises:
+    def __init__(self, params, rng, dt):
+        raise KeyError("gap")
+
+    def apply(self, obs, qdot_cmd):
+        return qdot_cmd
+
+
 class FailsLater:
     def __init__(self, params, rng, dt):
         pass
@@ -126,6 +134,7 @@ REFUSED = {
     "NoApply": "disturbance.0.entry: NoApply has no apply(obs, qdot_cmd) method",
     "WrongShape": "disturbance.0: apply returned shape (3,), expected (8,) (one per joint)",
     "NotFinite": "disturbance.0: apply returned a non-finite velocity",
+    "InitRaises": "disturbance.0: InitRaises(params, rng, dt) raised KeyError: 'gap'",
 }
 
 

@@ -58,10 +58,12 @@ def installed_models(reserved: set[str]) -> list[type]:
 
 
 class DisturbanceStepError(RuntimeError):
-    """A plugin's apply misbehaved; the message is one line (it becomes the run's reason)."""
+    """A plugin could not be made or its apply misbehaved; the message is one line (it becomes the run's
+    reason), label the spec field of the plugin (disturbance.i)."""
 
-    def __init__(self, message: str):
+    def __init__(self, message: str, label: str = "disturbance"):
         super().__init__(one_line(message))
+        self.label = label
 
 
 class PluginDisturbance:
@@ -72,22 +74,23 @@ class PluginDisturbance:
         try:
             self.instance = spec._cls(spec._params, rng, dt)
         except (Exception, SystemExit) as exc:
-            raise DisturbanceStepError(f"{spec._cls.__name__}(params, rng, dt) {raised(exc)}") from None
+            raise DisturbanceStepError(f"{spec._cls.__name__}(params, rng, dt) {raised(exc)}", label) from None
 
     def __call__(self, obs, qdot_cmd: np.ndarray) -> np.ndarray:
         try:
             out = self.instance.apply(obs, qdot_cmd.copy())
         except (Exception, SystemExit) as exc:
-            raise DisturbanceStepError(f"apply {raised(exc)}") from None
+            raise DisturbanceStepError(f"apply {raised(exc)}", self.label) from None
         try:
             out = np.asarray(out, dtype=np.float64)
         except (TypeError, ValueError):
             raise DisturbanceStepError(f"apply returned {type(out).__name__}, not an array of "
-                                       f"{len(qdot_cmd)} numbers") from None
+                                       f"{len(qdot_cmd)} numbers", self.label) from None
         if out.shape != qdot_cmd.shape:
-            raise DisturbanceStepError(f"apply returned shape {out.shape}, expected {qdot_cmd.shape} (one per joint)")
+            raise DisturbanceStepError(f"apply returned shape {out.shape}, expected {qdot_cmd.shape} (one per joint)",
+                                       self.label)
         if not np.all(np.isfinite(out)):
-            raise DisturbanceStepError(f"apply returned a non-finite velocity {out.tolist()}")
+            raise DisturbanceStepError(f"apply returned a non-finite velocity {out.tolist()}", self.label)
         return out
 
 

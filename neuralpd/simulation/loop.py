@@ -253,7 +253,7 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
             try:
                 command = disturbance(obs, command)
             except DisturbanceStepError as exc:
-                return k, FAILED, f"{disturbance.label}: {exc}"
+                return k, FAILED, f"{exc.label}: {exc}"
         plant_step(k_first + k, k, q, command, dts[k], plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
                    rows.at_limit[k])
     return x_ref.shape[0], OK, None
