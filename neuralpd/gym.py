@@ -41,7 +41,7 @@ from gymnasium import spaces
 from neuralpd import seeding
 from neuralpd.contracts import Observation
 from neuralpd.disturbances.registry import fresh_state, observed
-from neuralpd.experiment import assemble, build_robot, initial_weights, times
+from neuralpd.experiment import assemble, build_robot, initial_weights, loop_params, times
 from neuralpd.robots.youbot_robot import AnalyticKinematics
 from neuralpd.simulation import loop
 from neuralpd.spec import timing
@@ -92,8 +92,7 @@ class TrackingEnv(gymnasium.Env):
         self.action_space = box(3 if action == "cartesian" else self.n_joints)
         self.observation_space = spaces.Dict({"e": box(3), "x_ref": box(3), "xdot_ref": box(3),
                                               "q": box(self.n_joints)})
-        self.params = loop.LoopParams(self.run_spec.dt, self.run_spec.redundancy.k0, self.run_spec.redundancy.gradient == "exact",
-                                      self.run_spec.redundancy.gradient_step, self.run_spec.divergence.max_joint_speed)
+        self.params = loop_params(self.run_spec)  # the run's own (its feedforward is the policy's business)
         self.episode_spec, self._first = None, True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -125,6 +124,9 @@ class TrackingEnv(gymnasium.Env):
         x, self.J, measured = loop.measure(self.kin, self.q, self.plant, k, self.observed)  # the Python loop's own reading
         self.e = self.x_ref[k] - measured  # what a controller sees: the measured position
         self.error = self.x_ref[k] - x  # what the run's summary measures: the true one
+        return self._observation(k)
+
+    def _observation(self, k: int) -> dict:
         return {"e": self.e.copy(), "x_ref": self.x_ref[k].copy(), "xdot_ref": self.xdot_ref[k].copy(),
                 "q": self.q.copy()}
 
@@ -141,9 +143,7 @@ class TrackingEnv(gymnasium.Env):
             k = min(self.k, self.n - 1)
             self.J, self.e = J, self.x_ref[k] - x
             self.error = self.e  # no measurement model: the measured error is the true one
-            observation = {"e": self.e.copy(), "x_ref": self.x_ref[k].copy(), "xdot_ref": self.xdot_ref[k].copy(),
-                           "q": self.q.copy()}
-            return observation, reward, False, self.k >= self.n, {"error": self.e.copy()}
+            return self._observation(k), reward, False, self.k >= self.n, {"error": self.e.copy()}
         if self.action_kind == "cartesian":
             u = action
             if self.params.exact_gradient:
