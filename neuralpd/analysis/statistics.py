@@ -35,9 +35,8 @@ class GroupStats:
 def _t_interval(values: np.ndarray) -> tuple[float, float]:
     from scipy import stats
 
-    n = len(values)
-    half = stats.t.ppf(0.5 + CONFIDENCE / 2, n - 1) * np.std(values, ddof=1) / np.sqrt(n)
-    return float(np.mean(values) - half), float(np.mean(values) + half)
+    low, high = stats.t.interval(CONFIDENCE, len(values) - 1, loc=np.mean(values), scale=stats.sem(values))
+    return float(low), float(high)
 
 
 def mean_interval(values) -> tuple[float | None, float | None, str]:
@@ -113,12 +112,12 @@ def _compare_groups(a, b, paired: bool) -> PairStats:
     u = stats.mannwhitneyu(b, a, alternative="two-sided")
     welch = stats.ttest_ind(b, a, equal_var=False) if min(len(a), len(b)) > 1 else None
     low = high = None
-    if min(len(a), len(b)) > 1:
-        va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
-        se = np.sqrt(va + vb)
-        dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1)) if se > 0 else np.inf
-        half = stats.t.ppf(0.5 + CONFIDENCE / 2, dof) * se
-        low, high = mean_b - mean_a - half, mean_b - mean_a + half
+    if welch is not None:
+        if np.var(a) == 0 and np.var(b) == 0:  # two constant groups: the difference is exact
+            low = high = mean_b - mean_a
+        else:  # Welch's interval of mean_b - mean_a, as scipy gives it
+            interval = welch.confidence_interval(CONFIDENCE)
+            low, high = float(interval.low), float(interval.high)
     rank_biserial = 2 * float(u.statistic) / (len(a) * len(b)) - 1  # > 0: b tends to be larger
     return PairStats(False, min(len(a), len(b)), mean_a, mean_b, mean_b - mean_a, low, high, ratio,
                      float(u.pvalue), float(welch.pvalue) if welch is not None else np.nan, rank_biserial,
