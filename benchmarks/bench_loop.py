@@ -71,9 +71,34 @@ def memory_against_duration():
             print(f"{f'{duration} s':<24} {rss:15.0f} {wall:9.1f} {size:9.0f}")
             if duration == 600:
                 rss, wall = peak_rss([exe, "export", out, "-o", os.path.join(tmp, "export.csv")])
-                print(f"{'export of the 600 s log':<24} {rss:15.0f} {wall:9.1f}")
+                print(f"{'export of the 600 s log':<24} {rss:15.0f} {wall:9.1f}   target <= 15 s")
             if duration != 600:
                 subprocess.run(["rm", "-rf", out], check=True)
+
+
+def command_wall(args: list[str]) -> float:
+    """Wall seconds of one neuralpd command, end to end (start-up and imports included)."""
+    start = time.perf_counter()
+    subprocess.run([os.path.join(os.path.dirname(sys.executable), "neuralpd"), *args], check=True, capture_output=True)
+    return time.perf_counter() - start
+
+
+def reading_costs():
+    """export and compare against the run that made their input: a 60 s SNPD run (whole command), the
+    CSV export of its log, and compare of 10 such runs (ten seeds' directories)."""
+    with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_TMP")) as tmp:
+        run = os.path.join(tmp, "run")
+        command_wall(["run", "configs/circle-snpd.yaml", "--out", os.path.join(tmp, "warm")])  # numba's cache
+        run_s = min(command_wall(["run", "configs/circle-snpd.yaml", "--out", f"{run}{i}"]) for i in range(3))
+        export_s = min(command_wall(["export", f"{run}0", "-o", os.path.join(tmp, f"e{i}.csv")]) for i in range(3))
+        print(f"60 s SNPD: the run takes {run_s:.2f} s (whole command); its CSV export {export_s:.2f} s = "
+              f"{100 * export_s / run_s:.0f} % of the run (target <= 30 %)")
+        seeds = os.path.join(tmp, "seeds")
+        command_wall(["run", "configs/circle-snpd.yaml", "--seeds", "10", "--out", seeds])
+        entries = [os.path.join(seeds, f"seed-{i}") for i in range(10)]
+        compare_s = command_wall(["compare", *entries, "--out", os.path.join(tmp, "compare")])
+        print(f"compare of 10 logged 60 s SNPD runs: {compare_s:.2f} s = {compare_s / run_s:.1f}x one run "
+              f"(target <= 3x)")
 
 
 def startup_costs():
@@ -135,7 +160,8 @@ def main():
     gym_step_costs()
     os.sched_setaffinity(0, ALL_CORES)
     print(f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
-          f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 10 s)")
+          f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 6 s)")
+    reading_costs()
     if os.environ.get("BENCH_MEMORY", "1") != "0":
         memory_against_duration()
 

@@ -8,6 +8,7 @@ user wins.
 
 import hashlib
 import os
+import sys
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
@@ -28,9 +29,10 @@ def configure() -> None:
     root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "neuralpd"
     folder = root / f"numba-{source_hash()}"
     os.environ["NUMBA_CACHE_DIR"] = str(folder)
-    import numba.core.config
+    if "numba" in sys.modules:  # else numba reads the variable when it is imported (commands that need no
+        import numba.core.config  # compiled code, like export, do not pay for importing it)
 
-    numba.core.config.CACHE_DIR = str(folder)
+        numba.core.config.CACHE_DIR = str(folder)
 
 
 def quiet_first_class_functions() -> None:

@@ -13,7 +13,6 @@ from typing import Annotated, Optional
 import typer
 
 from neuralpd.errors import FieldError, NeuralpdError, one_line
-from neuralpd.spec.load import dump_spec, load_spec
 
 EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
 
@@ -72,6 +71,8 @@ def refused(source=None, writing=None):
 
 
 def _load(config: Path, overrides):
+    from neuralpd.spec.load import load_spec  # here: export, list and compare need no spec models
+
     with refused(config):
         return load_spec(config, overrides or [])
 
@@ -173,6 +174,7 @@ def validate(
 
     from neuralpd.experiment import preflight
     from neuralpd.plugins import not_imported
+    from neuralpd.spec.load import dump_spec
 
     with not_imported() if no_plugins else nullcontext():
         spec = _load(config, set_)

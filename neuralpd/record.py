@@ -78,11 +78,14 @@ def logged_numbers(n_joints: int, n_weights: int, disturbed: bool) -> int:
 
 
 def estimate_log_bytes(steps: int, n_joints: int, n_weights: int, disturbed: bool) -> int:
-    """About how large a run's log.mcap will be: per step, after zstd, some 6 bytes per logged number,
-    56 for keys and record headers, and 9.5 per joint for the poses of its link in /tf and /scene at
-    50 Hz. Within about 20 % of the runs measured: the youBot with PID, SNPD and MNPD, with and without
-    disturbances, and URDF chains of 3 to 50 joints (tests/test_outputs.py)."""
-    return int(steps * (6 * logged_numbers(n_joints, n_weights, disturbed) + 56 + 9.5 * n_joints))
+    """About how large a run's log.mcap will be: per step, after zstd, some 6 bytes per number of the step
+    message and 8 per weight (the EKF's weights compress hardly at all), 40 for record headers and tags,
+    and 9.5 per joint for the poses of its link in /tf and /scene at 50 Hz. Within about 15 % of the runs
+    measured: the youBot with PID, SNPD and MNPD, with and without disturbances, and URDF chains of 3 to
+    50 joints (tests/test_outputs.py)."""
+    weights = 3 * n_weights + (1 if n_weights else 0)
+    step = logged_numbers(n_joints, n_weights, disturbed) - weights
+    return int(steps * (6 * step + 8 * weights + 40 + 9.5 * n_joints))
 
 
 @dataclass

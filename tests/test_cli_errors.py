@@ -39,7 +39,7 @@ CASES = {
     "long_name": (GOOD.replace("name: t", "name: " + "a" * 300), r": name: String should have at most 100 characters"),
     "empty_root": (GOOD + "output: {root: ''}\n", r": output\.root: String should have at least 1 character"),
     "log_too_large": (GOOD.replace("duration: 0.01", "duration: 36000").replace("kind: pid", "kind: mnpd"),
-                      r": output\.max_log_bytes: the log would take about 37\.\d GB \(36000000 steps\), over the limit of 4\.0 GB"),
+                      r": output\.max_log_bytes: the log would take about 46\.\d GB \(36000000 steps\), over the limit of 4\.0 GB"),
 }
 
 

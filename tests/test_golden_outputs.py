@@ -1,6 +1,7 @@
 """The redesigned, streaming core computes what main computed before it (tests/golden/main/, made by
 main at 79f8bdd): summary.csv and weights.json byte for byte, config.yaml and the log's spec equal but
-for keys added since, every message main's log.mcap had (topic, schema, stamp, bytes), and the export
+for keys added since, every message main's log.mcap had (topic, schema, stamp, bytes; the step and
+weights messages, protobuf since 0.3, as the JSON their values made then: topic_digests), and the export
 byte for byte but for columns added since; for PID, SNA-PID, SNPD, MNPD, Pinocchio and the six
 disturbance models main had (measurement noise, floor, actuator, delay in steps, saturation, joint limits),
 run whole or in blocks of 7 steps. The models and timing added since (base_frame, jacobian_error, per-joint
@@ -16,8 +17,10 @@ import numpy as np
 import pytest
 import yaml
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 from typer.testing import CliRunner
 
+import json_era
 from neuralpd.cli import app
 from neuralpd.experiment import simulate_spec
 from neuralpd.outputs import mcap_log
@@ -62,11 +65,24 @@ def main_export(text: str) -> bytes:
 
 
 def topic_digests(path: Path) -> dict[str, str]:
+    """sha256 per topic of every message's schema, stamp and bytes. The step and weights messages are
+    protobuf since 0.3: they are decoded by mcap_protobuf's own decoder and hashed as the JSON text and
+    schema 0.2 wrote for the same numbers, so a digest held since then still says the values are equal."""
     per_topic = {}
+    decoders = DecoderFactory()
     with open(path, "rb") as f:
         for schema, channel, m in make_reader(f).iter_messages(log_time_order=False):
             h = per_topic.setdefault(channel.topic, hashlib.sha256())
-            h.update(schema.name.encode() + b"\0" + schema.data + b"\0" + str(m.log_time).encode() + b"\0" + m.data)
+            data, schema_data = m.data, schema.data
+            if schema.encoding == "protobuf":
+                message = decoders.decoder_for("protobuf", schema)(m.data)
+                if schema.name == "neuralpd.Step":
+                    disturbed = "qdot_applied" in message.DESCRIPTOR.fields_by_name
+                    data, schema_data = json_era.step_json(message, disturbed), json_era.step_schema_bytes(
+                        len(message.q), disturbed)
+                else:
+                    data, schema_data = json_era.weights_json(message), json_era.weights_schema_bytes(len(message.x))
+            h.update(schema.name.encode() + b"\0" + schema_data + b"\0" + str(m.log_time).encode() + b"\0" + data)
     return {t: h.hexdigest() for t, h in per_topic.items()}
 
 

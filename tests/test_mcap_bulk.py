@@ -34,9 +34,7 @@ def test_bulk_and_library_writers_give_identical_files(tmp_path, make_spec, cont
 
 
 def test_empty_trace(tmp_path, make_spec):
-    trace = simulate_spec(make_spec(duration=0.001))
-    for field in ("t", "x", "x_ref", "u", "q", "qdot", "weights"):
-        setattr(trace, field, getattr(trace, field)[:0])
+    trace = simulate_spec(make_spec(duration=0.001)).take(slice(0, 0))
     with open(tmp_path / "bulk.mcap", "wb") as f:
         write_mcap(f, *mcap_log.encode_messages(trace), {}, library=mcap_log.LIBRARY)
     mcap_log.write_log(tmp_path / "library.mcap", trace, {}, bulk=False)

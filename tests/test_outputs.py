@@ -57,9 +57,13 @@ def test_mcap_is_self_describing(tmp_path):
         channels = {c.topic: c for c in summary.channels.values()}
         assert sorted(channels) == ["/neuralpd/step", "/scene", "/tf"]
         channel = channels["/neuralpd/step"]
-        assert channel.message_encoding == "json"
+        assert channel.message_encoding == "protobuf"
         schema = summary.schemas[channel.schema_id]
-        assert schema.encoding == "jsonschema" and "qdot" in json.loads(schema.data)["properties"]
+        assert schema.encoding == "protobuf" and schema.name == "neuralpd.Step"
+        from google.protobuf.descriptor_pb2 import FileDescriptorSet
+
+        (message,) = FileDescriptorSet.FromString(schema.data).file[0].message_type
+        assert [f.name for f in message.field] == ["t", "x", "x_ref", "e", "u", "q", "qdot"]
         assert summary.schemas[channels["/tf"].schema_id].name == "foxglove.FrameTransforms"
         assert summary.statistics.channel_message_counts[channel.id] == 2000
         assert summary.statistics.channel_message_counts[channels["/tf"].id] == 101  # 50 Hz over 2 s, and the last step
@@ -193,7 +197,7 @@ def chain_urdf(n: int) -> str:
 
 
 @pytest.mark.parametrize("case", ["pid", "snpd", "mnpd-disturbed", "urdf-12", "urdf-50"])
-def test_the_log_size_estimate_is_within_20_percent(tmp_path, case):
+def test_the_log_size_estimate_is_within_15_percent(tmp_path, case):
     """validate's `log.mcap about N MB` (and output.max_log_bytes) against what a run writes."""
     from neuralpd.spec.load import load_spec
     from neuralpd.spec.models import log_bytes
@@ -210,4 +214,4 @@ def test_the_log_size_estimate_is_within_20_percent(tmp_path, case):
     assert result.exit_code == 0, result.output
     written = (tmp_path / "o" / "log.mcap").stat().st_size
     estimate = log_bytes(load_spec(tmp_path / "spec.yaml", []))
-    assert 0.8 < estimate / written < 1.2, (estimate, written)
+    assert 0.85 < estimate / written < 1.15, (estimate, written)

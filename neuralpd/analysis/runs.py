@@ -9,7 +9,6 @@ import numpy as np
 
 from neuralpd import metrics
 from neuralpd.errors import NeuralpdError
-from neuralpd.controllers.registry import label as method_label
 from neuralpd.outputs import mcap_log, tables
 from neuralpd.record import Trace
 
@@ -72,6 +71,8 @@ class LoadedRun:
 
     @property
     def label(self) -> str:
+        from neuralpd.controllers.registry import label as method_label  # compiled code: import on use
+
         method = method_label(self.controller)
         text = self.name if self.name.startswith(method) else f"{method} ({self.name})"
         return text + (f" [{self.status_note}]" if self.status_note else "")

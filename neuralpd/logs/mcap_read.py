@@ -11,6 +11,7 @@ from mcap.reader import make_reader
 
 from neuralpd import record
 from neuralpd.errors import NeuralpdError
+from neuralpd.logs import step_codec
 from neuralpd.logs.mcap_schema import STEP_TOPIC, WEIGHTS_TOPIC
 
 
@@ -21,33 +22,67 @@ class LogReadError(NeuralpdError, ValueError):
 READ_STEPS = 5_000  # rows decoded at a time: MNPD's messages decode to some 50 MB of Python objects
 
 
-def _decode(steps: list[bytes], weights: list[bytes], joint_names, weight_names=None) -> record.Trace:
-    """One block of the log: step messages and (for adaptive controllers) weight messages, decoded in
-    one orjson call each."""
-    rows = orjson.loads(b"[" + b",".join(steps) + b"]")
-    w = orjson.loads(b"[" + b",".join(weights) + b"]")
+def _trace(step: dict[str, np.ndarray], weights: dict[str, np.ndarray] | None, joint_names,
+           weight_names=None) -> record.Trace:
+    """A block of the log from its step messages' columns and (for adaptive controllers) its weights'."""
+    n = len(step["t"])
+    out = {"t": np.asarray(step["t"], dtype=np.float64)}
+    for f in record.STEP_FIELDS + record.DISTURBED_FIELDS:
+        if f.name not in ("t", "e"):
+            out[f.name] = step.get(f.name)
+            if out[f.name] is None and f.group == "step":
+                raise ValueError(f"{STEP_TOPIC} messages without {f.name} of one width")
+    if weights is not None and n:
+        out["weights"] = np.stack([weights[a] for a in record.AXES], axis=1)
+    else:
+        out["weights"] = np.zeros((n, 3, 0))
+    out["saturated"] = out["at_limit"] = None
+    n_weights = out["weights"].shape[2]
+    first = out["weights"][0] if n else np.zeros((3, n_weights))
+    last = out["weights"][-1] if n else first
+    return record.Trace(out, initial_weights=first, final_weights=last, steps_planned=n,
+                        joint_names=joint_names, weight_names=weight_names)
+
+
+def _json_columns(messages: list[bytes], weights: bool) -> dict[str, np.ndarray]:
+    """JSON messages (the logs written before 0.3), decoded in one orjson call."""
+    rows = orjson.loads(b"[" + b",".join(messages) + b"]")
+    if weights:
+        return {"t": np.array([m["t"] for m in rows], dtype=np.float64),
+                **{a: np.array([m[a] for m in rows], dtype=np.float64).reshape(len(rows), -1) for a in record.AXES}}
     disturbed = bool(rows) and "qdot_applied" in rows[0]
     n_joints = len(rows[0]["q"]) if rows else 0
     out = {"t": np.array([r["t"] for r in rows], dtype=np.float64)}
     for f in record.STEP_FIELDS + record.DISTURBED_FIELDS:
-        if f.name in ("t", "e"):
-            continue
-        if f.group == "disturbed" and not disturbed:
-            out[f.name] = None
+        if f.name in ("t", "e") or f.group == "disturbed" and not disturbed:
             continue
         width = 3 if f.width == "3" else n_joints
         out[f.name] = np.array([r[f.name] for r in rows], dtype=np.float64).reshape(len(rows), width)
-    out["weights"] = (np.array([[m[a] for a in record.AXES] for m in w], dtype=np.float64) if w
-                      else np.zeros((len(rows), 3, 0)))
-    out["saturated"] = out["at_limit"] = None
-    n_weights = out["weights"].shape[2]
-    first = out["weights"][0] if len(rows) else np.zeros((3, n_weights))
-    last = out["weights"][-1] if len(rows) else first
-    return record.Trace(out, initial_weights=first, final_weights=last, steps_planned=len(rows),
-                        joint_names=joint_names, weight_names=weight_names)
+    return out
 
 
-MESSAGE_OPCODE = 0x05
+class _Pending:
+    """Columns of consecutive messages of one channel, taken off the front a block at a time."""
+
+    def __init__(self):
+        self.parts: list[dict[str, np.ndarray]] = []
+        self.rows = 0
+
+    def add(self, columns: dict[str, np.ndarray]) -> None:
+        n = len(columns["t"])
+        if n:
+            self.parts.append(columns)
+            self.rows += n
+
+    def take(self, n: int) -> dict[str, np.ndarray]:
+        joined = {k: np.concatenate([p[k] for p in self.parts]) for k in self.parts[0]} if self.parts else {}
+        head = {k: v[:n] for k, v in joined.items()}
+        rest = {k: v[n:] for k, v in joined.items()}
+        self.parts, self.rows = ([rest] if joined and len(rest["t"]) else []), max(0, self.rows - n)
+        return head
+
+
+MESSAGE_OPCODE, MESSAGE_INDEX_OPCODE = 0x05, 0x07
 _RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
 _CHANNEL_ID = struct.Struct("<H")
 MESSAGE_HEADER = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
@@ -71,21 +106,6 @@ def chunk_messages(records: bytes, wanted: dict[int, str]):
                 yield topic, bytes(view[body + MESSAGE_HEADER:at])
 
 
-def _messages_chunk_by_chunk(f, summary, topics):
-    """(topic, data) of the messages of `topics` in file order, one chunk decompressed at a time.
-    mcap's SeekingReader.iter_messages(log_time_order=False) queues every chunk's messages before it
-    yields the first, which holds the whole log in memory."""
-    from mcap.data_stream import ReadDataStream
-    from mcap.records import Chunk
-
-    wanted = {cid: c.topic for cid, c in summary.channels.items() if c.topic in topics}
-    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        if not any(cid in wanted for cid in index.message_index_offsets):
-            continue
-        f.seek(index.chunk_start_offset + 1 + 8)  # past the record's opcode and length
-        yield from chunk_messages(chunk_records(Chunk.read(ReadDataStream(f))), wanted)
-
-
 def chunk_records(chunk) -> bytes:
     """A chunk's records, decompressed and checked against its CRC (as mcap's reader does)."""
     import zlib
@@ -107,10 +127,129 @@ def chunk_records(chunk) -> bytes:
     return data
 
 
+def _message_offsets(f, index, channel_id: int) -> np.ndarray:
+    """Offsets in the decompressed chunk of a channel's Message records, from the chunk's MessageIndex."""
+    f.seek(index.message_index_offsets[channel_id])
+    opcode, length = _RECORD_HEAD.unpack(f.read(9))
+    body = f.read(length)
+    if opcode != MESSAGE_INDEX_OPCODE or len(body) != length:
+        raise ValueError("a chunk's message index is not where its chunk index says")
+    entries = np.frombuffer(body, dtype="<u8", offset=6, count=(length - 6) // 8).reshape(-1, 2)
+    return entries[:, 1].astype(np.int64)
+
+
+class _ProtobufChannel:
+    """Reads one protobuf channel's messages out of decompressed chunks: at fixed offsets when the
+    messages have neuralpd's layout (logs/step_codec.py), else one by one through the protobuf library."""
+
+    def __init__(self, channel_id: int, schema):
+        self.channel_id, self.schema = channel_id, schema
+        self.layout: step_codec.Layout | None = None
+        self.names = _field_names(schema)
+
+    def columns(self, data: np.ndarray, offsets: np.ndarray) -> dict[str, np.ndarray]:
+        if not len(offsets):
+            return {"t": np.zeros(0)}
+        if self.layout is None:
+            self.layout = _layout_of_message(self.schema.name, self.names, _message_at(data, offsets[0]))
+        if self.layout is not None:
+            size = self.layout.record_dtype.itemsize
+            if offsets[-1] + size <= len(data):
+                rows = data[offsets[:, None] + np.arange(size)].view(self.layout.record_dtype).ravel()
+                columns = self.layout.read(rows, self.channel_id)
+                if columns is not None:
+                    return columns
+        messages = [_message_at(data, o) for o in offsets.tolist()]
+        return step_codec.decode_with_library(self.schema, messages, list(self.names.values()))
+
+
+def _message_at(data: np.ndarray, offset: int) -> bytes:
+    opcode, length = _RECORD_HEAD.unpack_from(data, offset)
+    if opcode != MESSAGE_OPCODE or offset + 9 + length > len(data):
+        raise ValueError("a message index entry that does not point at a message")
+    return data[offset + 9 + MESSAGE_HEADER:offset + 9 + length].tobytes()
+
+
+def _field_names(schema) -> dict[int, str]:
+    """field number -> name, from a protobuf schema (a FileDescriptorSet)."""
+    from google.protobuf import descriptor_pb2
+
+    files = descriptor_pb2.FileDescriptorSet.FromString(schema.data).file
+    package, _, name = schema.name.rpartition(".")
+    for file in files:
+        for message in file.message_type:
+            if message.name == name and file.package == package:
+                return {field.number: field.name for field in message.field}
+    raise ValueError(f"the schema {schema.name} does not define its message")
+
+
+def _layout_of_message(name: str, names: dict[int, str], message: bytes) -> step_codec.Layout | None:
+    """The fixed layout a message was written in (each field: a double, or packed doubles), or None."""
+    fields, at = [], 0
+    while at < len(message):
+        key, at = _varint_at(message, at)
+        number, wire = key >> 3, key & 7
+        if number not in names:
+            return None
+        if wire == 1:
+            fields.append((names[number], number, None))
+            at += 8
+        elif wire == 2:
+            length, at = _varint_at(message, at)
+            if length % 8:
+                return None
+            fields.append((names[number], number, length // 8))
+            at += length
+        else:
+            return None
+    return step_codec.Layout(name, tuple(fields)) if at == len(message) else None
+
+
+def _varint_at(data: bytes, at: int) -> tuple[int, int]:
+    value = shift = 0
+    while True:
+        byte = data[at]
+        value |= (byte & 0x7F) << shift
+        at, shift = at + 1, shift + 7
+        if not byte & 0x80:
+            return value, at
+
+
+def _chunks(f, summary, channel_ids):
+    """(index, decompressed records) of the chunks holding any of channel_ids, in file order."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk
+
+    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        if any(cid in index.message_index_offsets for cid in channel_ids):
+            f.seek(index.chunk_start_offset + 1 + 8)  # past the record's opcode and length
+            yield index, chunk_records(Chunk.read(ReadDataStream(f)))
+
+
+def _column_blocks(f, summary, step_id: int, weights_id: int | None):
+    """(step columns, weights columns or None) per chunk, in file order."""
+    channels = summary.channels
+    ids = [step_id] + ([weights_id] if weights_id is not None else [])
+    if channels[step_id].message_encoding == "json":
+        wanted = {cid: channels[cid].topic for cid in ids}
+        for _, records in _chunks(f, summary, ids):
+            steps, weights = [], []
+            for topic, data in chunk_messages(records, wanted):
+                (steps if topic == STEP_TOPIC else weights).append(data)
+            yield _json_columns(steps, False), (_json_columns(weights, True) if weights_id is not None else None)
+        return
+    readers = {cid: _ProtobufChannel(cid, summary.schemas[channels[cid].schema_id]) for cid in ids}
+    for index, records in _chunks(f, summary, ids):
+        data = np.frombuffer(records, dtype=np.uint8)
+        columns = {cid: (readers[cid].columns(data, _message_offsets(f, index, cid))
+                         if cid in index.message_index_offsets else {"t": np.zeros(0)}) for cid in ids}
+        yield columns[step_id], (columns[weights_id] if weights_id is not None else None)
+
+
 def iter_log(path: Path, block_steps: int | None = None):
     """The log's steps as Traces of at most block_steps (default READ_STEPS) rows, read chunk by chunk:
-    memory holds a block, whatever the log's length. LogReadError for a file that is not a complete
-    MCAP log."""
+    memory holds a block, whatever the log's length. Protobuf logs and the JSON logs written before them
+    read alike. LogReadError for a file that is not a complete MCAP log."""
     block_steps = block_steps or READ_STEPS
     path = Path(path)
     if not path.is_file():
@@ -128,18 +267,28 @@ def iter_log(path: Path, block_steps: int | None = None):
             summary = reader.get_summary()
             if summary is None:
                 raise LogReadError(f"{path}: no summary section (the file was cut short?)")
-            has_weights = any(c.topic == WEIGHTS_TOPIC for c in summary.channels.values())
-            steps, weights, yielded = [], [], False
-            for topic, data in _messages_chunk_by_chunk(f, summary, (STEP_TOPIC, WEIGHTS_TOPIC)):
-                (steps if topic == STEP_TOPIC else weights).append(data)
-                if len(steps) >= block_steps and (not has_weights or len(weights) >= block_steps):
-                    yield _decode(steps[:block_steps], weights[:block_steps], names, weight_names)
-                    steps, weights, yielded = steps[block_steps:], weights[block_steps:], True
-            if steps or not yielded:
-                yield _decode(steps, weights, names, weight_names)
+            by_topic = {c.topic: cid for cid, c in summary.channels.items()}
+            if STEP_TOPIC not in by_topic:
+                raise LogReadError(f"{path}: no {STEP_TOPIC} messages (not a neuralpd log)")
+            weights_id = by_topic.get(WEIGHTS_TOPIC)
+            steps, weights, yielded = _Pending(), _Pending(), False
+            for step_columns, weight_columns in _column_blocks(f, summary, by_topic[STEP_TOPIC], weights_id):
+                steps.add(step_columns)
+                if weight_columns is not None:
+                    weights.add(weight_columns)
+                while steps.rows >= block_steps and (weights_id is None or weights.rows >= block_steps):
+                    yield _trace(steps.take(block_steps), weights.take(block_steps) if weights_id else None,
+                                 names, weight_names)
+                    yielded = True
+            if steps.rows or not yielded:
+                if not steps.rows:
+                    yield _trace(_json_columns([], False), None, names, weight_names)
+                else:
+                    yield _trace(steps.take(steps.rows), weights.take(weights.rows) if weights_id else None,
+                                 names, weight_names)
     except LogReadError:
         raise
-    except Exception as exc:  # the mcap reader's own errors for truncated or corrupted files, JSON errors
+    except Exception as exc:  # the mcap reader's own errors for truncated or corrupted files, decode errors
         raise LogReadError(f"{path}: not a readable MCAP log ({type(exc).__name__}: {exc})") from None
 
 

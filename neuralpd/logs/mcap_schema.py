@@ -1,5 +1,5 @@
-"""log.mcap's topics and JSON Schemas, made from the record's field table (record.FIELDS): what the
-writer declares and Foxglove plots by path."""
+"""log.mcap's topics, and the JSON Schemas of its JSON topics (limits, and Foxglove's /tf and /scene). The
+step and weights messages are protobuf, their schemas made from record.FIELDS by logs/step_codec.py."""
 
 from neuralpd import record
 
@@ -9,32 +9,6 @@ LIMITS_TOPIC = "/neuralpd/limits"
 TF_TOPIC = "/tf"
 SCENE_TOPIC = "/scene"
 TF_RATE = 50.0  # Hz: enough for the 3D panel, a fiftieth of the messages of 1 kHz
-YOUBOT_JOINTS = "joints x_b, y_b (m), theta_b, theta_1..5 (rad)"
-
-
-def _array(n: int, unit: str) -> dict:
-    return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n, "description": unit}
-
-
-def _property(f: record.Field, n_joints: int, joints: str) -> dict:
-    description = f.description.format(joints=joints)
-    if f.width == "1":
-        return {"type": "number", "description": description}
-    return _array(3 if f.width == "3" else n_joints, description)
-
-
-def step_schema(n_joints: int, disturbed: bool, joints: str = YOUBOT_JOINTS) -> dict:
-    """The JSON Schema of /neuralpd/step messages, from the record's field table."""
-    fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
-    return {"title": "neuralpd.Step", "type": "object",
-            "properties": {f.name: _property(f, n_joints, joints) for f in fields},
-            "required": [f.name for f in record.STEP_FIELDS]}
-
-
-def step_template(disturbed: bool) -> bytes:
-    """The message text with a %b per field: numbers for scalars, bracketed lists for vectors."""
-    fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
-    return ("{" + ",".join(f'"{f.name}":' + ("%b" if f.width == "1" else "[%b]") for f in fields) + "}").encode()
 
 
 LIMITS_SCHEMA = {
@@ -46,16 +20,6 @@ LIMITS_SCHEMA = {
                       for f in record.LIMIT_FIELDS}},
     "required": ["t", *(f.name for f in record.LIMIT_FIELDS)],
 }
-
-
-def _weights_schema(n: int) -> dict:
-    return {
-        "title": "neuralpd.Weights",
-        "type": "object",
-        "properties": {"t": {"type": "number", "description": "s"},
-                       **{axis: _array(n, f"adaptive weights of the {axis} controller") for axis in record.AXES}},
-        "required": ["t", *record.AXES],
-    }
 
 
 def _vector3(names: str) -> dict:

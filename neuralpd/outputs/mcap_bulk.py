@@ -11,7 +11,7 @@ offsets, CRCs); tests/test_mcap_bulk.py checks that both give identical files.
 import struct
 import zlib
 from collections import OrderedDict
-from typing import BinaryIO, Sequence
+from typing import BinaryIO, NamedTuple, Sequence
 
 import numpy as np
 import zstandard
@@ -26,6 +26,31 @@ from mcap.writer import MCAP0_MAGIC
 CHUNK_SIZE = 1024 * 1024  # mcap.writer.Writer's default
 LIBRARY_LEVEL = 3  # zstandard.compress's default level, which mcap.writer.Writer uses
 _MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log time, publish time
+
+
+class Records(NamedTuple):
+    """A block's Message records, already serialized: per record its channel id, log time and length
+    (bytes), and the records one after another in `data`."""
+
+    channels: np.ndarray
+    log_times: np.ndarray
+    lengths: np.ndarray
+    data: bytes
+
+
+def message_record(channel_id: int, sequence: int, log_time: int, data: bytes) -> bytes:
+    """A Message record (publish time = log time), as mcap.records.Message serializes it."""
+    return _MESSAGE_HEADER.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, log_time) + data
+
+
+def encode_records(records: Records) -> list[tuple[int, int, int, bytes]]:
+    """Records back as (channel id, sequence, log time, message data) per message."""
+    out, at, view = [], 0, memoryview(records.data)
+    for length in records.lengths.tolist():
+        _, _, channel, sequence, log_time, _ = _MESSAGE_HEADER.unpack_from(view, at)
+        out.append((channel, sequence, log_time, bytes(view[at + _MESSAGE_HEADER.size:at + length])))
+        at += length
+    return out
 
 
 def _records(*records) -> bytes:
@@ -99,32 +124,41 @@ class BulkWriter:
         self.pending, self.base, self.entries = [], 0, []
 
     def add(self, messages: Sequence[tuple[int, int, int, bytes]]) -> None:
-        """Append messages (channel_id, sequence, log_time, data) in log-time order; publish_time = log_time.
-        Chunks close as Writer closes them: after the message that takes their records past CHUNK_SIZE."""
+        """Append messages (channel_id, sequence, log_time, data) in log-time order; publish_time = log_time."""
         if not len(messages):
             return
-        channel_ids = np.array([m[0] for m in messages], dtype=np.int64)
-        log_times = np.array([m[2] for m in messages], dtype=np.uint64)
+        records = [message_record(*m) for m in messages]
+        self.add_records(Records(np.array([m[0] for m in messages], dtype=np.int64),
+                                 np.array([m[2] for m in messages], dtype=np.uint64),
+                                 np.fromiter(map(len, records), dtype=np.int64, count=len(records)),
+                                 b"".join(records)))
+
+    def add_records(self, block: Records) -> None:
+        """Append serialized Message records in log-time order. Chunks close as Writer closes them: after
+        the message that takes their records past CHUNK_SIZE."""
+        channel_ids, lengths = np.asarray(block.channels, dtype=np.int64), np.asarray(block.lengths, dtype=np.int64)
+        log_times = np.asarray(block.log_times).astype(np.uint64)
+        if not len(lengths):
+            return
         if np.any(np.diff(log_times.astype(np.int64)) < 0) or (
                 self.last_time is not None and int(log_times[0]) < self.last_time):
             raise ValueError("messages must be in log-time order")
-        records = [_MESSAGE_HEADER.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, log_time)
-                   + data for channel_id, sequence, log_time, data in messages]
-        lengths = np.fromiter(map(len, records), dtype=np.int64, count=len(records))
+        data = memoryview(block.data)
+        starts = np.concatenate([[0], np.cumsum(lengths)])  # byte offsets of the records in data
         first = 0
-        while first < len(records):
+        while first < len(lengths):
             ends = self.base + np.cumsum(lengths[first:])  # chunk size after each message
             last = first + min(int(np.searchsorted(ends, CHUNK_SIZE, side="right")), len(ends) - 1)
             offsets = (ends[: last - first + 1] - lengths[first:last + 1]).astype(np.uint64)
             self.entries.append((channel_ids[first:last + 1], log_times[first:last + 1], offsets))
-            self.pending += records[first:last + 1]
+            self.pending.append(data[starts[first]:starts[last + 1]])
             self.base = int(ends[last - first])
             if self.base > CHUNK_SIZE:
                 self._finalize()
             first = last + 1
         for c, n in zip(*np.unique(channel_ids, return_counts=True)):
             self.counts[int(c)] = self.counts.get(int(c), 0) + int(n)
-        self.message_count += len(messages)
+        self.message_count += len(lengths)
         self.first_time = int(log_times[0]) if self.first_time is None else self.first_time
         self.last_time = int(log_times[-1])
 

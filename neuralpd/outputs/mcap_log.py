@@ -14,9 +14,9 @@ from neuralpd import record
 from neuralpd.logs.mcap_read import (READ_STEPS, LogReadError, iter_log, read_log, read_metadata,  # noqa: F401
                                      read_thinned)
 from neuralpd.logs.mcap_schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,  # noqa: F401
-                                       SCENE_TOPIC, STEP_TOPIC, TF_RATE, TF_TOPIC, WEIGHTS_TOPIC, YOUBOT_JOINTS,
-                                       _weights_schema, step_schema, step_template)
-from neuralpd.outputs.mcap_bulk import BulkWriter
+                                       SCENE_TOPIC, STEP_TOPIC, TF_RATE, TF_TOPIC, WEIGHTS_TOPIC)
+from neuralpd.logs import step_codec
+from neuralpd.outputs.mcap_bulk import BulkWriter, Records, encode_records, message_record
 
 def stride_for(t: np.ndarray, rate: float) -> int:
     """Every how many steps of the time base t make about `rate` samples per second."""
@@ -65,45 +65,37 @@ def frame_transform_messages(trace, robot, stamps: list[int], steps: np.ndarray)
     return out
 
 
-def _json_rows(a: np.ndarray) -> list[bytes]:
-    """Each row of a (n, m) float array as JSON numbers without brackets, b"1.5,2.0,...".
-
-    One orjson call formats every number (shortest round-trip text, so reading back gives the same
-    doubles); splitting its output is much cheaper than encoding 60,000 messages one by one.
-    """
-    if a.shape[0] == 0:
-        return []
-    if a.shape[1] == 0:
-        return [b""] * a.shape[0]
-    text = orjson.dumps(np.ascontiguousarray(a, dtype=np.float64), option=orjson.OPT_SERIALIZE_NUMPY)
-    return text[2:-2].split(b"],[")
-
-
-def _json_numbers(v: np.ndarray) -> list[bytes]:
-    return [] if len(v) == 0 else orjson.dumps(np.ascontiguousarray(v, dtype=np.float64),
-                                               option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
-
-
 def _schema(channel: int, name: str, schema: dict) -> Schema:
     return Schema(id=channel, name=name, encoding="jsonschema", data=json.dumps(schema).encode())
 
 
+def _protobuf_schema(channel: int, layout: step_codec.Layout) -> Schema:
+    return Schema(id=channel, name=layout.name, encoding=step_codec.ENCODING, data=layout.file_descriptor_set())
+
+
 class LogEncoder:
     """A run's log messages, block by block: the channels (schema, topic, encoding) are fixed by the run's
-    kind; encode(block) gives its messages (channel id, sequence, log time ns, JSON) in time order: each
-    step's /neuralpd/step message, then its /neuralpd/weights message, then (at a limit) its
-    /neuralpd/limits message, then (at about 50 Hz, given a robot) /tf."""
+    kind; encode_records(block) gives its MCAP Message records in time order: each step's /neuralpd/step
+    message, then its /neuralpd/weights message (both protobuf, built as one array: logs/step_codec.py),
+    then (at a limit) its /neuralpd/limits message, then (at about 50 Hz, given a robot) /tf and /scene
+    (JSON, the schemas Foxglove's 3D panel knows)."""
 
     def __init__(self, n_joints: int, n_weights: int, disturbed: bool, limits: bool, robot=None,
                  tf_stride: int | None = None):
         self.disturbed, self.robot, self.tf_stride = disturbed, robot, tf_stride
-        joints = robot.info.joint_description if robot is not None else YOUBOT_JOINTS
-        self.topics = [(_schema(1, "neuralpd.Step", step_schema(n_joints, disturbed, joints)), STEP_TOPIC, "json")]
-        self.weights_channel = self.limits_channel = self.tf_channel = None
+        self.step_layout = step_codec.step_layout(n_joints, disturbed)
+        self.topics = [(_protobuf_schema(1, self.step_layout), STEP_TOPIC, step_codec.ENCODING)]
+        self.weights_layout = self.weights_channel = self.limits_channel = self.tf_channel = None
+        parts = [("step", self.step_layout.record_dtype)]
         if n_weights:
             self.weights_channel = len(self.topics) + 1
-            self.topics.append((_schema(self.weights_channel, "neuralpd.Weights", _weights_schema(n_weights)),
-                                WEIGHTS_TOPIC, "json"))
+            self.weights_layout = step_codec.weights_layout(n_weights)
+            self.topics.append((_protobuf_schema(self.weights_channel, self.weights_layout), WEIGHTS_TOPIC,
+                                step_codec.ENCODING))
+            parts.append(("weights", self.weights_layout.record_dtype))
+        self.per_step = np.dtype(parts)  # a step's own records, side by side: step, weights
+        self.per_step_channels = np.array([1] + ([self.weights_channel] if n_weights else []), dtype=np.int64)
+        self.per_step_lengths = np.array([dt.itemsize for _, dt in parts], dtype=np.int64)
         if limits:
             self.limits_channel = len(self.topics) + 1
             self.topics.append((_schema(self.limits_channel, "neuralpd.Limits", LIMITS_SCHEMA), LIMITS_TOPIC, "json"))
@@ -118,52 +110,83 @@ class LogEncoder:
             self.topics.append((_schema(self.scene_channel, "foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA),
                                 SCENE_TOPIC, "json"))
             self.scene = SceneEncoder(robot)
-        self.template = step_template(disturbed)
-        self.fields = [f for f in record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ()) if f.name != "t"]
         self.k_first = 0  # run step of the next block's first row
         self.sequence = {}  # per extra channel: messages so far
 
-    def encode(self, trace, last: bool = True) -> list[tuple[int, int, int, bytes]]:
-        k0 = self.k_first
-        t = _json_numbers(trace.t)
-        stamps = np.round(trace.t * 1e9).astype(np.int64).tolist()
-        columns = [_json_rows(getattr(trace, f.name)) for f in self.fields]
-        steps = [(1, k0 + k, stamps[k], self.template % row) for k, row in enumerate(zip(t, *columns))]
-        if self.weights_channel:
-            wx, wy, wz = (_json_rows(trace.weights[:, a, :]) for a in range(3))
-            weights = [(self.weights_channel, k0 + k, stamps[k], WEIGHTS_JSON % (t[k], wx[k], wy[k], wz[k]))
-                       for k in range(len(t))]
-            messages = [m for pair in zip(steps, weights) for m in pair]  # step, weights, step, weights, ...
-            per_step = 2
-        else:
-            messages, per_step = steps, 1
-        extras: dict[int, list] = {}  # step -> messages after the step's own
+    def _own_records(self, trace, stamps: np.ndarray) -> bytes:
+        """Every step's /neuralpd/step and /neuralpd/weights records, as one buffer."""
+        n = len(stamps)
+        rows = np.empty(n, self.per_step)
+        sequence = np.arange(self.k_first, self.k_first + n)
+        self.step_layout.fill(rows["step"], 1, sequence, stamps, {name: getattr(trace, name)
+                                                                  for name, _, _ in self.step_layout.fields})
+        if self.weights_layout is not None:
+            w = trace.weights
+            self.weights_layout.fill(rows["weights"], self.weights_channel, sequence, stamps,
+                                     {"t": trace.t, **{a: w[:, i, :] for i, a in enumerate(record.AXES)}})
+        return rows.tobytes()
+
+    def _extras(self, trace, stamps: list[int], last: bool) -> dict[int, list]:
+        """step -> the JSON messages (channel id, sequence, log time, data) that follow the step's own."""
+        k0, n = self.k_first, len(stamps)
+        extras: dict[int, list] = {}
         if self.limits_channel:
             at = np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1)).tolist()
-            n = self.sequence.get(self.limits_channel, 0)
+            first = self.sequence.get(self.limits_channel, 0)
             for i, k in enumerate(at):
-                extras.setdefault(k, []).append((self.limits_channel, n + i, stamps[k], orjson.dumps(
+                extras.setdefault(k, []).append((self.limits_channel, first + i, stamps[k], orjson.dumps(
                     {"t": float(trace.t[k]), **{f.name: getattr(trace, f.name)[k].tolist() for f in record.LIMIT_FIELDS}})))
-            self.sequence[self.limits_channel] = n + len(at)
+            self.sequence[self.limits_channel] = first + len(at)
         if self.tf_channel:
             stride = self.tf_stride or stride_for(trace.t, TF_RATE)
-            chosen = decimated(k0, len(t), stride, last)
-            n = self.sequence.get(self.tf_channel, 0)
+            chosen = decimated(k0, n, stride, last)
+            first = self.sequence.get(self.tf_channel, 0)
             for i, (k, data) in enumerate(frame_transform_messages(trace, self.robot, stamps, chosen).items()):
-                extras.setdefault(k, []).append((self.tf_channel, n + i, stamps[k], data))
-            self.sequence[self.tf_channel] = n + len(chosen)
-            n = self.sequence.get(self.scene_channel, 0)
+                extras.setdefault(k, []).append((self.tf_channel, first + i, stamps[k], data))
+            self.sequence[self.tf_channel] = first + len(chosen)
+            first = self.sequence.get(self.scene_channel, 0)
             for i, (k, data) in enumerate(self.scene.encode(trace, stamps, chosen).items()):
-                extras.setdefault(k, []).append((self.scene_channel, n + i, stamps[k], data))
-            self.sequence[self.scene_channel] = n + len(chosen)
-        if extras:
-            merged = []
-            for k in range(len(t)):
-                merged += messages[per_step * k:per_step * (k + 1)]
-                merged += extras.get(k, [])
-            messages = merged
-        self.k_first += len(t)
-        return messages
+                extras.setdefault(k, []).append((self.scene_channel, first + i, stamps[k], data))
+            self.sequence[self.scene_channel] = first + len(chosen)
+        return extras
+
+    def encode_records(self, trace, last: bool = True) -> Records:
+        """The block's Message records, in time order, as BulkWriter.add_records takes them."""
+        stamps = np.round(trace.t * 1e9).astype(np.int64)
+        own = self._own_records(trace, stamps)
+        extras = self._extras(trace, stamps.tolist(), last)
+        n, per = len(stamps), len(self.per_step_channels)
+        channels = np.tile(self.per_step_channels, n)
+        times = np.repeat(stamps, per)
+        lengths = np.tile(self.per_step_lengths, n)
+        self.k_first += n
+        if not extras:
+            return Records(channels, times, lengths, own)
+        width = int(self.per_step_lengths.sum())
+        blobs, channel_parts, time_parts, length_parts, previous = [], [], [], [], 0
+        view = memoryview(own)
+        for k in sorted(extras):
+            blobs.append(view[previous * width:(k + 1) * width])
+            channel_parts.append(channels[previous * per:(k + 1) * per])
+            time_parts.append(times[previous * per:(k + 1) * per])
+            length_parts.append(lengths[previous * per:(k + 1) * per])
+            messages = extras[k]
+            records = [message_record(*m) for m in messages]
+            blobs += records
+            channel_parts.append(np.array([m[0] for m in messages], dtype=np.int64))
+            time_parts.append(np.array([m[2] for m in messages], dtype=np.int64))
+            length_parts.append(np.array([len(r) for r in records], dtype=np.int64))
+            previous = k + 1
+        blobs.append(view[previous * width:])
+        channel_parts.append(channels[previous * per:])
+        time_parts.append(times[previous * per:])
+        length_parts.append(lengths[previous * per:])
+        return Records(np.concatenate(channel_parts), np.concatenate(time_parts), np.concatenate(length_parts),
+                       b"".join(blobs))
+
+    def encode(self, trace, last: bool = True) -> list[tuple[int, int, int, bytes]]:
+        """encode_records as (channel id, sequence, log time, message data) per message: for mcap's own Writer."""
+        return encode_records(self.encode_records(trace, last))
 
 
 def encode_messages(trace, robot=None) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
@@ -197,7 +220,7 @@ class LogWriter:
         n = block.steps
         for i in range(0, max(n, 1), ENCODE_STEPS):
             part = block.take(slice(i, i + ENCODE_STEPS))
-            self.writer.add(self.encoder.encode(part, last and i + ENCODE_STEPS >= n))
+            self.writer.add_records(self.encoder.encode_records(part, last and i + ENCODE_STEPS >= n))
 
     def close(self) -> None:
         self.writer.finish(self.metadata)
@@ -237,4 +260,3 @@ def write_with_library(stream, topics, messages, metadata) -> None:
 ENCODE_STEPS = 8192  # rows encoded at a time (the log's bytes do not depend on it)
 LIBRARY = "neuralpd"
 ZSTD_LEVEL = 1  # on these logs both faster (2.3x) and smaller than the library's level 3
-WEIGHTS_JSON = b'{"t":%b,"x":[%b],"y":[%b],"z":[%b]}'
