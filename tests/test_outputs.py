@@ -215,3 +215,16 @@ def test_the_log_size_estimate_is_within_15_percent(tmp_path, case):
     written = (tmp_path / "o" / "log.mcap").stat().st_size
     estimate = log_bytes(load_spec(tmp_path / "spec.yaml", []))
     assert 0.85 < estimate / written < 1.15, (estimate, written)
+
+
+def test_csv_numbers_are_reprs_text():
+    """tables.format_rows (orjson, with repr for magnitudes orjson writes otherwise) against repr itself,
+    over every decade from 1e-30 to 1e30, the edges of repr's exponent switches, and non-finite values."""
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((20000, 12)) * 10.0 ** rng.integers(-30, 31, (20000, 12))
+    a[0] = [0.0, -0.0, 1e-4, 1e-5, -1e-5, 9.999999999999999e-05, 1e-9, 1e-10, 1e16, 1e15, 0.1, 5e-324]
+    a[1, :4] = [1.5e-7, 1.5e-05, 123456789.0, -2.5e-06]
+    assert tables.format_rows(a) == tables.format_rows_reference(a)
+    a[2, 3], a[3, 1] = np.nan, -np.inf
+    assert tables.format_rows(a) == tables.format_rows_reference(a)
+    assert "nan" in tables.format_rows(a) and "-inf" in tables.format_rows(a)
