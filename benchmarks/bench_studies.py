@@ -17,10 +17,10 @@ BASE = "name: b\nduration: {d}\nrobot: {{chain: published}}\ntrajectory: {{kind:
 
 
 def sweep_file(tmp: Path, name: str, runs: int, duration: float, controller: str = "pid") -> Path:
-    (tmp / "base.yaml").write_text(BASE.format(d=duration, c=controller))
+    (tmp / f"{name}-base.yaml").write_text(BASE.format(d=duration, c=controller))  # its own: a resume must see it
     values = ", ".join(f"{1.0 + 0.001 * i:.3f}" for i in range(runs))
     path = tmp / f"{name}.yaml"
-    path.write_text(f"name: {name}\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [{values}]\n")
+    path.write_text(f"name: {name}\nbase: {name}-base.yaml\nseeds: 1\ngrid:\n  controller.kp: [{values}]\n")
     return path
 
 

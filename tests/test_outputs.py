@@ -228,3 +228,37 @@ def test_csv_numbers_are_reprs_text():
     a[2, 3], a[3, 1] = np.nan, -np.inf
     assert tables.format_rows(a) == tables.format_rows_reference(a)
     assert "nan" in tables.format_rows(a) and "-inf" in tables.format_rows(a)
+
+
+def test_scene_messages_from_the_template_are_orjsons_bytes(make_spec):
+    """SceneEncoder's templated messages against the message dicts built and dumped one by one."""
+    import orjson
+
+    from neuralpd.experiment import simulate_spec
+    from neuralpd.outputs import foxglove_scene as fs
+    from neuralpd.robots.registry import build_robot
+
+    spec = make_spec(duration=0.5)
+    trace = simulate_spec(spec)
+    robot = build_robot(spec.robot)
+    encoder = fs.SceneEncoder(robot)
+    stamps = np.round(trace.t * 1e9).astype(np.int64).tolist()
+    steps = np.arange(0, trace.steps, 20)
+    messages = encoder.encode(trace, stamps, steps)
+    links = robot.link_poses(trace.q[steps])[:, :, :3, 3]
+    for i, k in enumerate(steps.tolist()[1:], start=1):
+        sec, nsec = divmod(stamps[k], 1_000_000_000)
+        stamp = {"sec": sec, "nsec": nsec}
+        segment = np.array([trace.x[steps[i - 1]], trace.x[k]])
+        expected = {"deletions": [], "entities": [
+            fs._entity("robot", stamp, lines=[fs._line(links[i], fs.LINK_COLOR, 0.02)], cubes=encoder._platform(trace.q[k])),
+            fs._entity(f"path/actual/0/{k}", stamp, lines=[fs._line(segment, fs.ACTUAL_COLOR, 0.004)])]}
+        assert messages[k] == orjson.dumps(expected)
+
+
+def test_a_template_keeps_percent_signs_and_slot_order():
+    from neuralpd.outputs.json_template import Template
+
+    template = Template(lambda slot: {"b": slot(), "note": "100%", "a": [slot("int"), slot("text"), slot()]})
+    assert template.render(np.array([[1.5, -2e-7]]), np.array([[3]]), [[b"x/y"]]) == [
+        b'{"b":1.5,"note":"100%","a":[3,"x/y",-2e-7]}']

@@ -5,6 +5,8 @@ reference path (one entity per block of the run) and the actual path growing seg
 import numpy as np
 import orjson
 
+from neuralpd.outputs.json_template import Template
+
 
 def _xyz(v) -> dict:
     return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
@@ -53,6 +55,10 @@ def _line(points: np.ndarray, color: dict, thickness: float) -> dict:
             "points": [_xyz(p) for p in points], "color": color, "colors": [], "indices": []}
 
 
+def _slot_xyz(slot) -> dict:
+    return {"x": slot(), "y": slot(), "z": slot()}
+
+
 class SceneEncoder:
     """Scene messages for the decimated steps of each block (the /tf steps)."""
 
@@ -60,6 +66,27 @@ class SceneEncoder:
         self.robot = robot
         self.block = 0
         self.previous_tool = None  # the actual path's last drawn point
+        self.template = Template(self._moving)  # every message but a block's first, which draws its reference
+
+    def _moving(self, slot) -> dict:
+        """The shape of a message that moves the robot and draws one more segment of the actual path."""
+        def stamp():
+            return {"sec": slot("int"), "nsec": slot("int")}
+
+        robot_line = {"type": 0, "pose": IDENTITY, "thickness": 0.02, "scale_invariant": False,
+                      "points": [_slot_xyz(slot) for _ in self.robot.frame_names], "color": LINK_COLOR, "colors": [],
+                      "indices": []}
+        cubes = []
+        if self.robot.platform_half is not None:
+            hx, hy = self.robot.platform_half
+            pose = {"position": {"x": slot(), "y": slot(), "z": 0.05},
+                    "orientation": {"x": 0.0, "y": 0.0, "z": slot(), "w": slot()}}
+            cubes = [{"pose": pose, "size": {"x": 2 * hx, "y": 2 * hy, "z": 0.1}, "color": PLATFORM_COLOR}]
+        robot = _entity("robot", stamp(), lines=[robot_line], cubes=cubes)
+        path_stamp, path_id = stamp(), slot("text")
+        segment = {"type": 0, "pose": IDENTITY, "thickness": 0.004, "scale_invariant": False,
+                   "points": [_slot_xyz(slot), _slot_xyz(slot)], "color": ACTUAL_COLOR, "colors": [], "indices": []}
+        return {"deletions": [], "entities": [robot, _entity(path_id, path_stamp, lines=[segment])]}
 
     def encode(self, trace, stamps: list[int], steps: np.ndarray) -> dict[int, bytes]:
         """block-local step index -> SceneUpdate JSON, for the given steps of this block."""
@@ -68,23 +95,30 @@ class SceneEncoder:
             self.block += 1
             return out
         links = self.robot.link_poses(trace.q[steps])[:, :, :3, 3]
-        for i, k in enumerate(steps.tolist()):
-            sec, nsec = divmod(stamps[k], 1_000_000_000)
-            stamp = {"sec": sec, "nsec": nsec}
-            entities = [_entity("robot", stamp, lines=[_line(links[i], LINK_COLOR, 0.02)],
-                                cubes=self._platform(trace.q[k]))]
-            tool = trace.x[k]
-            if self.previous_tool is not None:
-                entities.append(_entity(f"path/actual/{self.block}/{k}", stamp,
-                                        lines=[_line(np.array([self.previous_tool, tool]), ACTUAL_COLOR, 0.004)]))
-            self.previous_tool = tool
-            if i == 0:  # the block's reference, drawn whole when the block starts
-                entities.append(_entity(f"path/reference/{self.block}", stamp,
-                                        lines=[_line(trace.x_ref[steps], REFERENCE_COLOR, 0.003)]))
-            out[k] = orjson.dumps({"deletions": [], "entities": entities})
+        k = int(steps[0])
+        sec, nsec = divmod(stamps[k], 1_000_000_000)
+        stamp = {"sec": sec, "nsec": nsec}
+        entities = [_entity("robot", stamp, lines=[_line(links[0], LINK_COLOR, 0.02)], cubes=self._platform(trace.q[k]))]
+        if self.previous_tool is not None:
+            entities.append(_entity(f"path/actual/{self.block}/{k}", stamp,
+                                    lines=[_line(np.array([self.previous_tool, trace.x[k]]), ACTUAL_COLOR, 0.004)]))
+        entities.append(_entity(f"path/reference/{self.block}", stamp,  # the block's reference, drawn whole
+                                lines=[_line(trace.x_ref[steps], REFERENCE_COLOR, 0.003)]))
+        out[k] = orjson.dumps({"deletions": [], "entities": entities})
+        rest = steps[1:]
+        if len(rest):
+            floats = [links[1:].reshape(len(rest), -1)]
+            if self.robot.platform_half is not None:
+                yaw = trace.q[rest, 2]
+                floats.append(np.column_stack([trace.q[rest, 0], trace.q[rest, 1], np.sin(yaw / 2), np.cos(yaw / 2)]))
+            floats += [trace.x[steps[:-1]], trace.x[rest]]
+            sec, nsec = np.divmod(np.asarray(stamps, dtype=np.int64)[rest], 1_000_000_000)
+            texts = [[f"path/actual/{self.block}/{k}".encode()] for k in rest.tolist()]
+            messages = self.template.render(np.column_stack(floats), np.column_stack([sec, nsec, sec, nsec]), texts)
+            out.update(zip(rest.tolist(), messages))
+        self.previous_tool = trace.x[int(steps[-1])]
         self.block += 1
         return out
-
     def _platform(self, q: np.ndarray) -> list[dict]:
         if self.robot.platform_half is None:
             return []

@@ -3,6 +3,7 @@ controllers), zstd chunks, the resolved spec as metadata. The topics and schemas
 the reader logs/mcap_read.py's (both re-exported here, where the writers' callers look for them)."""
 
 import json
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from neuralpd.logs.mcap_read import (READ_STEPS, LogReadError, iter_log, read_lo
 from neuralpd.logs.mcap_schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,  # noqa: F401
                                        SCENE_TOPIC, STEP_TOPIC, TF_RATE, TF_TOPIC, WEIGHTS_TOPIC)
 from neuralpd.logs import step_codec
+from neuralpd.outputs.json_template import Template
 from neuralpd.outputs.mcap_bulk import BulkWriter, Records, encode_records, message_record
 
 def stride_for(t: np.ndarray, rate: float) -> int:
@@ -52,17 +54,20 @@ def frame_transform_messages(trace, robot, stamps: list[int], steps: np.ndarray)
     eye = np.broadcast_to(np.eye(4), (len(steps), 4, 4))
     parents = np.stack([eye if p < 0 else world[:, p] for p in robot.frame_parents], axis=1)
     local = np.linalg.inv(parents) @ world
-    quats = Rotation.from_matrix(local[..., :3, :3].reshape(-1, 3, 3)).as_quat().reshape(len(steps), -1, 4)
-    names = robot.frame_names
-    pairs = [("world" if p < 0 else names[p], names[j]) for j, p in enumerate(robot.frame_parents)]
-    out = {}
-    for i, k in enumerate(steps.tolist()):
-        sec, nsec = divmod(stamps[k], 1_000_000_000)
-        out[k] = orjson.dumps({"transforms": [
-            {"timestamp": {"sec": sec, "nsec": nsec}, "parent_frame_id": parent, "child_frame_id": child,
-             "translation": dict(zip("xyz", local[i, j, :3, 3].tolist())),
-             "rotation": dict(zip("xyzw", quats[i, j].tolist()))} for j, (parent, child) in enumerate(pairs)]})
-    return out
+    m, frames = len(steps), len(robot.frame_parents)
+    quats = Rotation.from_matrix(local[..., :3, :3].reshape(-1, 3, 3)).as_quat().reshape(m, frames, 4)
+    floats = np.concatenate([local[..., :3, 3], quats], axis=2).reshape(m, frames * 7)
+    sec, nsec = np.divmod(np.asarray(stamps, dtype=np.int64)[steps], 1_000_000_000)
+    ints = np.tile(np.column_stack([sec, nsec]), frames)
+    return dict(zip(steps.tolist(), _frame_transforms_template(robot.frame_names, robot.frame_parents).render(floats, ints)))
+
+
+@lru_cache(maxsize=None)
+def _frame_transforms_template(names: tuple[str, ...], frame_parents: tuple[int, ...]) -> Template:
+    pairs = [("world" if p < 0 else names[p], names[j]) for j, p in enumerate(frame_parents)]
+    return Template(lambda slot: {"transforms": [
+        {"timestamp": {"sec": slot("int"), "nsec": slot("int")}, "parent_frame_id": parent, "child_frame_id": child,
+         "translation": {a: slot() for a in "xyz"}, "rotation": {a: slot() for a in "xyzw"}} for parent, child in pairs]})
 
 
 def _schema(channel: int, name: str, schema: dict) -> Schema:

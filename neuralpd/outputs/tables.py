@@ -6,7 +6,6 @@ are exact and the same run gives the same bytes.
 
 import csv
 import os
-import re
 from pathlib import Path
 
 import numpy as np
