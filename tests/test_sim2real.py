@@ -216,9 +216,26 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
                         "--out", str(tmp_path / name), cwd=tmp_path)
         assert done.returncode == 0, done.stderr
         lines = (tmp_path / name / "prediction.csv").read_text().splitlines()
-        assert lines[0] == "metric,axis,measured,predicted,ratio"
+        assert lines[0] == "metric,axis,measured,predicted,ratio,low,high,within"
         assert (tmp_path / name / "prediction.png").is_file() and (tmp_path / name / "seed-1" / "log.mcap").is_file()
         results[name] = replay.read_prediction(tmp_path / name / "prediction.csv")
+        for meas, pred, ratio, low, high, within in results[name].values():
+            assert low <= high and within == (low <= meas <= high)
+    # the plant's draws: each joint's lag and gain from one fitted run's own fit; seed s replays draw s
+    own = {}
+    for row in (out / "per_run.csv").read_text().splitlines()[1:]:
+        run_name, joint, _, tau, gain = row.split(",")[:5]
+        own.setdefault(joint, set()).add((float(tau), float(gain)))
+    assert len(plant["draws"]) == identify.DRAWS
+    pooled = next(m for m in plant["disturbance"] if m["kind"] == "actuator")
+    for draw in plant["draws"]:
+        for j, joint in enumerate(identify.JOINTS):
+            assert ((draw["tau"][j], draw["gain"][j]) in {(round(t, 6), round(g, 6)) for t, g in own.get(joint, ())}
+                    or (draw["tau"][j], draw["gain"][j]) == (pooled["tau"][j], pooled["gain"][j]))
+    assert len({tuple(d["tau"]) for d in plant["draws"]}) > 1  # three runs: a spread
+    for seed in (0, 1):
+        replayed = yaml.safe_load((tmp_path / "identified" / f"seed-{seed}" / "config.yaml").read_text())
+        assert next(m for m in replayed["disturbance"] if m["kind"] == "actuator")["tau"] == plant["draws"][seed]["tau"]
     measured = replay.measured_summary(identify.collect([rose_log])[0], int(np.sum(read_run(rose_log).t <= 20 + 1e-9)))
     for a, axis in enumerate("xyz"):
         assert results["ideal"][("rms", axis)][0] == pytest.approx(measured["rms"][a], rel=1e-12)
@@ -288,12 +305,27 @@ def test_a_corrupted_run_directory_log_and_bad_plant_files_are_refused(rose_log,
     for text, message in (("disturbance:\n- {kind: actuator, tau: -1}\n", "disturbance.0.tau"),
                           ("disturbance:\n- {kind: delay, seconds: [0.1, 0.2]}\n", "disturbance.0.seconds"),
                           ("other: 1\ndisturbance: []\n", "other: unknown key"),
+                          ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: 0.1}\n", "draws.0"),
+                          ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: -1, gain: 1}\n",
+                           "draws.0: disturbance.0.tau"),
+                          ("disturbance: []\ndraws:\n- {tau: 0.1, gain: 1}\n", "draws: the plant has no actuator"),
                           ("[1, 2\n", "not a YAML plant file")):
         plant.write_text(text)
         done = neuralpd("replay", str(rose_log), "--plant", str(plant), "--out", str(tmp_path / "out"), cwd=tmp_path)
         assert done.returncode == 2, done.stderr
         assert str(plant) in done.stderr and message in done.stderr and "Traceback" not in done.stderr
         assert not (tmp_path / "out").exists()
+
+
+def test_a_predictions_interval_is_the_central_90_percent_of_its_replays():
+    measured = {m: np.array([10.0, 25.0, 0.5]) for m in replay.PREDICTED_METRICS}
+    replays = [{m: np.array([float(v), float(v), float(v)]) for m in replay.PREDICTED_METRICS} for v in range(1, 21)]
+    rows = {(r[0], r[1]): r for r in replay.predict(measured, replays).rows}
+    _, _, meas, pred, ratio, low, high, within = rows[("rms", "x")]
+    assert (pred, low, high, within) == (10.5, pytest.approx(1.95), pytest.approx(19.05), True)
+    assert rows[("rms", "y")][7] is False and rows[("rms", "z")][7] is False  # above it, below it
+    point = replay.predict(measured, replays[9:10]).rows[0]  # one replay: the interval is that value
+    assert point[5] == point[6] == 10.0 and point[7] is True
 
 
 def test_recovered_needs_a_pid_log(rose_log):
@@ -362,7 +394,9 @@ def test_sim2real_on_two_short_runs(tmp_path):
     text = (out / "report.md").read_text()
     assert "## Targets" in text and "## What each identified model does" in text
     lines = (out / "prediction.csv").read_text().splitlines()
-    assert lines[0] == "run,table,plant,metric,axis,measured,predicted,ratio" and len(lines) == 1 + 2 * 2 * 9
+    assert lines[0] == "run,table,plant,metric,axis,measured,predicted,ratio,low,high,within"
+    assert len(lines) == 1 + 2 * 2 * 9
+    assert "Calibration, identified plant, leave one run out:" in text
     for r in results:
         for plant in sim2real.PLANTS:
             assert (out / r.directories[plant] / "prediction.png").is_file()

@@ -88,9 +88,10 @@ def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: li
     from neuralpd.studies.seeds import run_seeds
 
     run = replay.one_run(path)
-    spec, controller = replay.replay_spec(run, plant, controller, duration, name=f"replay-{safe_name(run.name)}")
-    seeds = seeds if seeds is not None else list(range(default_seeds(controller)))
-    result = run_seeds(spec, seeds, out, workers=workers)
+    spec, controller, spec_for_seed, draws = replay.replay_spec(run, plant, controller, duration,
+                                                                name=f"replay-{safe_name(run.name)}")
+    seeds = seeds if seeds is not None else list(range(max(default_seeds(controller), draws)))
+    result = run_seeds(spec, seeds, out, workers=workers, spec_for_seed=spec_for_seed)
     finished = [s for s in seeds if result.statuses[s] == "ok"]
     summaries = [tables.read_summary(result.path / f"seed-{s}" / "summary.csv") for s in finished]
     prediction = replay.predict(replay.measured_summary(run, spec.steps), summaries)
@@ -111,7 +112,8 @@ def prediction_table(prediction: replay.Prediction) -> list[str]:
     lines = []
     for m in ("rms", "mad"):
         rows = [r for r in prediction.rows if r[0] == m]
-        lines.append(f"{m.upper()} measured  " + "  ".join(f"{a} {meas:.3e}" for _, a, meas, _, _ in rows))
-        lines.append(f"{m.upper()} predicted " + "  ".join(f"{a} {pred:.3e} ({ratio:.2f}x)"
-                                                           for _, a, _, pred, ratio in rows))
+        lines.append(f"{m.upper()} measured  " + "  ".join(f"{row[1]} {row[2]:.3e}" for row in rows))
+        lines.append(f"{m.upper()} predicted " + "  ".join(
+            f"{a} {pred:.3e} ({ratio:.2f}x) [{low:.2e}, {high:.2e}]{'' if within else ' outside'}"
+            for _, a, _, pred, ratio, low, high, within in rows))
     return lines

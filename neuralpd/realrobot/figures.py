@@ -17,8 +17,8 @@ def _thin(t: np.ndarray, *arrays):
 
 def prediction(stem: Path, t: np.ndarray, measured: np.ndarray, predicted: list[tuple[np.ndarray, np.ndarray]],
                title: str = "", label: str = "simulated") -> list[Path]:
-    """Per axis, the measured error and the simulated one (the mean over seeds, a band from their min to
-    their max when there are several), on the log's time."""
+    """Per axis, the measured error and the simulated one (the mean over the replays, and when there are
+    several a band holding the central 90 % of them: seeds, crossed with plant draws), on the log's time."""
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True, layout="constrained")
         handles = []
@@ -28,12 +28,14 @@ def prediction(stem: Path, t: np.ndarray, measured: np.ndarray, predicted: list[
             if predicted:
                 n = min(len(p[0]) for p in predicted)
                 stack = np.array([p[1][:n, i] for p in predicted])
-                tp, mean, lo, hi = _thin(predicted[0][0][:n], stack.mean(0), stack.min(0), stack.max(0))
+                lo, hi = np.percentile(stack, [5, 95], axis=0)
+                tp, mean, lo, hi = _thin(predicted[0][0][:n], stack.mean(0), lo, hi)
                 line = ax.plot(tp, mean * 1e3, color="tab:red", lw=0.9,
-                               label=f"{label} (mean of {len(predicted)} seed{'s' if len(predicted) > 1 else ''})")[0]
+                               label=f"{label} (mean of {len(predicted)} replay{'s' if len(predicted) > 1 else ''})")[0]
                 handles.append(line)
                 if len(predicted) > 1:
-                    ax.fill_between(tp, lo * 1e3, hi * 1e3, color="tab:red", alpha=0.2, lw=0)
+                    handles.append(ax.fill_between(tp, lo * 1e3, hi * 1e3, color="tab:red", alpha=0.2, lw=0,
+                                                   label="central 90 % of the replays"))
             ax.set_ylabel(f"$e_{AXES[i]}$ (mm)")
         axes[-1].set_xlabel("t (s)")
         if title:

@@ -7,7 +7,7 @@ import numpy as np
 
 from neuralpd.realrobot.controllers import REPLAY_FROM
 from neuralpd.realrobot.identify import (BASE_FRAME_MARGIN, BASE_FRAME_RESIDUAL, WEIGHTS_WINDOW, Identification,
-                                        plant_models)
+                                        actuator_draws, plant_models)
 
 UNITS = {"base_x": "m/s", "base_y": "m/s", "base_yaw": "rad/s"}
 
@@ -139,13 +139,22 @@ def markdown(ident: Identification) -> str:
     return "\n".join(out) + "\n"
 
 
-def write(directory: Path, ident: Identification) -> None:
-    """plant.yaml, identification.csv, identification.md and controllers.csv into directory."""
+def plant_yaml(plant: list[dict], draws: list[dict]) -> str:
+    """A plant file: the `disturbance:` list a spec takes, and the actuator draws replay's intervals use."""
     import yaml
 
+    data = {"disturbance": plant}
+    if draws:
+        data["draws"] = draws
+    return ("# draws: the actuators' lags and gains, each from one identification run's own fit (a bootstrap\n"
+            "# over the runs): replay crosses its seeds with them for each prediction's interval\n" if draws else ""
+            ) + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+
+
+def write(directory: Path, ident: Identification) -> None:
+    """plant.yaml, identification.csv, identification.md and controllers.csv into directory."""
     header = (f"# neuralpd identify: fitted on {', '.join(ident.fitted)}; a spec takes this list as its disturbance:\n")
-    (directory / "plant.yaml").write_text(header + yaml.safe_dump({"disturbance": plant_models(ident)},
-                                                                  sort_keys=False, default_flow_style=None))
+    (directory / "plant.yaml").write_text(header + plant_yaml(plant_models(ident), actuator_draws(ident)))
     (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
     (directory / "identification.md").write_text(markdown(ident))
     (directory / "controllers.csv").write_text(_csv(controller_rows(ident)))

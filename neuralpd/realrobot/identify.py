@@ -298,6 +298,39 @@ def _share(explained: float) -> str:
     return f"{explained * 100:.1f} %" if explained >= 0 else f"none (R^2 = {explained:.3g})"
 
 
+DRAWS = 20  # plant draws for a prediction's interval (seed s replays draw s % DRAWS)
+
+
+def actuator_draws(ident: Identification, n: int = DRAWS, seed: int = 0) -> list[dict]:
+    """The identified actuators' uncertainty as n draws {tau, gain} (per joint), a bootstrap over the
+    identification runs: each draw takes every joint's lag and gain from the own fit of one of the runs
+    (drawn with replacement) that excites it; a joint no run excites keeps the pooled fit. One run
+    gives no spread. The delays, limits, floor and Jacobian error stay at the pooled fit. None without
+    the per-run fits (identify(..., per_run=True))."""
+    if not ident.per_run:
+        return []
+    rng = np.random.default_rng(seed)
+    own = {(r, name): fit for r, name, fit in ident.per_run}
+    names = ident.fitted
+    draws = []
+    for _ in range(n):
+        tau, gain = [], []
+        for joint in ident.joints:
+            fits = [own[(r, joint.joint)] for r in names if (r, joint.joint) in own and own[(r, joint.joint)].excited]
+            fit = fits[rng.integers(len(fits))] if joint.fit.excited and fits else joint.fit
+            tau.append(round(float(fit.tau), 6))
+            gain.append(round(float(fit.gain), 6))
+        draws.append({"tau": tau, "gain": gain})
+    return draws
+
+
+def with_draw(plant: list[dict], draw: dict | None) -> list[dict]:
+    """The plant with its actuator's lags and gains taken from one draw (as it is without a draw)."""
+    if draw is None:
+        return plant
+    return [{**m, "tau": draw["tau"], "gain": draw["gain"]} if m.get("kind") == "actuator" else m for m in plant]
+
+
 def plant_models(ident: Identification) -> list[dict]:
     """The identified plant as a spec's `disturbance:` list: per-joint delays and lags, and the rough
     floor when the runs fitted had one."""

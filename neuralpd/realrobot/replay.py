@@ -20,8 +20,13 @@ PREDICTED_METRICS = ("rms", "mad", "max_abs")
 def read_plant(path: Path | None) -> list[dict]:
     """The `disturbance:` list of a plant file (what `neuralpd identify` writes), checked as a spec would
     check it; None for the ideal plant. SpecError lines name the file and the field."""
+    return read_plant_file(path)[0]
+
+
+def read_plant_file(path: Path | None) -> tuple[list[dict], list[dict]]:
+    """A plant file's `disturbance:` list and its actuator `draws:` (empty when it has none)."""
     if path is None:
-        return []
+        return [], []
     path = Path(path)
     try:
         data = read_yaml(path.read_bytes().decode("utf-8"))
@@ -31,12 +36,27 @@ def read_plant(path: Path | None) -> list[dict]:
         raise SpecError([f"{path}: not a YAML plant file ({str(exc).splitlines()[0]})"]) from None
     if not isinstance(data, dict) or "disturbance" not in data:
         raise SpecError([f"{path}: disturbance: missing (a plant file holds a `disturbance:` list)"])
-    unknown = sorted(set(data) - {"disturbance"})
+    unknown = sorted(set(data) - {"disturbance", "draws"})
     if unknown:
         raise SpecError([f"{path}: {k}: unknown key" for k in unknown])
     probe = {"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": data["disturbance"]}
     validate_spec(probe, str(path))
-    return data["disturbance"]
+    draws = data.get("draws") or []
+    actuator = [m for m in data["disturbance"] if isinstance(m, dict) and m.get("kind") == "actuator"]
+    problems = []
+    if draws and not isinstance(draws, list):
+        problems.append(f"{path}: draws: a list of {{tau, gain}}")
+    elif draws and not actuator:
+        problems.append(f"{path}: draws: the plant has no actuator model to draw")
+    else:
+        for i, draw in enumerate(draws):
+            if not isinstance(draw, dict) or set(draw) != {"tau", "gain"}:
+                problems.append(f"{path}: draws.{i}: a mapping of tau and gain")
+                continue
+            validate_spec({**probe, "disturbance": [{"kind": "actuator", **draw}]}, f"{path}: draws.{i}")
+    if problems:
+        raise SpecError(problems)
+    return data["disturbance"], draws
 
 
 def recovered_gains(run: LoggedRun, disturbance: list[dict] = ()) -> dict:
@@ -87,34 +107,49 @@ def measured_summary(run: LoggedRun, steps: int) -> dict[str, np.ndarray]:
 
 @dataclass
 class Prediction:
-    rows: list[tuple[str, str, float, float, float]]  # metric, axis, measured, predicted, ratio
+    rows: list[tuple]  # metric, axis, measured, predicted, ratio, low, high, within
     seeds_used: int
 
 
+INTERVAL = 90.0  # %: low and high bound the central INTERVAL % of the seeds' (and plant draws') values
+
+
 def predict(measured: dict[str, np.ndarray], predicted: list[dict[str, np.ndarray]]) -> Prediction:
-    """prediction.csv's rows: per metric and axis, the log's value, the mean over the seeds' and their ratio."""
+    """prediction.csv's rows: per metric and axis, the log's value, the mean over the seeds' runs, their
+    ratio, and the central 90 % of the runs' values (low, high) with whether the measured value is in it.
+    One run (a PID on a plant without draws) gives the interval [value, value]."""
     rows = []
+    tail = (100 - INTERVAL) / 2
     for m in PREDICTED_METRICS:
-        mean = np.mean([p[m] for p in predicted], axis=0) if predicted else np.full(3, np.nan)
+        values = np.array([p[m] for p in predicted]) if predicted else np.full((1, 3), np.nan)
+        mean = values.mean(axis=0)
+        low, high = np.percentile(values, [tail, 100 - tail], axis=0)
         for i, a in enumerate("xyz"):
             ratio = mean[i] / measured[m][i] if measured[m][i] > 0 else float("nan")
-            rows.append((m, a, float(measured[m][i]), float(mean[i]), float(ratio)))
+            within = bool(low[i] <= measured[m][i] <= high[i])
+            rows.append((m, a, float(measured[m][i]), float(mean[i]), float(ratio), float(low[i]), float(high[i]),
+                         within))
     return Prediction(rows, len(predicted))
 
 
+PREDICTION_HEADER = "metric,axis,measured,predicted,ratio,low,high,within"
+
+
 def write_prediction(path: Path, prediction: Prediction) -> None:
-    lines = ["metric,axis,measured,predicted,ratio"]
-    lines += [f"{m},{a},{meas!r},{pred!r},{ratio!r}" for m, a, meas, pred, ratio in prediction.rows]
+    lines = [PREDICTION_HEADER]
+    lines += [f"{m},{a},{meas!r},{pred!r},{ratio!r},{low!r},{high!r},{str(within).lower()}"
+              for m, a, meas, pred, ratio, low, high, within in prediction.rows]
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text("\n".join(lines) + "\n")
     tmp.replace(path)
 
 
-def read_prediction(path: Path) -> dict[tuple[str, str], tuple[float, float, float]]:
+def read_prediction(path: Path) -> dict[tuple[str, str], tuple]:
+    """(metric, axis) -> (measured, predicted, ratio, low, high, within)."""
     out = {}
     for line in Path(path).read_text().splitlines()[1:]:
-        m, a, meas, pred, ratio = line.split(",")
-        out[(m, a)] = (float(meas), float(pred), float(ratio))
+        m, a, meas, pred, ratio, low, high, within = line.split(",")
+        out[(m, a)] = (float(meas), float(pred), float(ratio), float(low), float(high), within == "true")
     return out
 
 
@@ -127,13 +162,24 @@ def one_run(path: Path) -> LoggedRun:
 
 def replay_spec(run: LoggedRun, plant: Path | None, controller: str | None, duration: float | None = None,
                 name: str = "replay"):
-    """The validated spec replaying `run` (SpecError names the plant file or the log)."""
-    disturbance = read_plant(plant)
+    """The validated spec replaying `run` (SpecError names the plant file or the log), the controller, and
+    seed -> spec: seed s replays the plant file's draw s % (number of draws), or the plant itself."""
+    from neuralpd.realrobot.identify import with_draw
+
+    disturbance, draws = read_plant_file(plant)
     controller = controller or default_controller(run)
     if controller not in CONTROLLERS:
         raise SpecError([f"--controller: {controller!r} is not one of {', '.join(CONTROLLERS)}"])
     data = replay_data(run, disturbance, controller, duration, name=name)
-    return validate_spec(data, str(run.path)), controller
+    spec = validate_spec(data, str(run.path))
+
+    def spec_for_seed(seed: int):
+        if not draws:
+            return spec.model_copy(update={"seed": seed})
+        drawn = replay_data(run, with_draw(disturbance, draws[seed % len(draws)]), controller, duration, seed, name)
+        return validate_spec(drawn, str(run.path))
+
+    return spec, controller, spec_for_seed, len(draws)
 
 
 def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:

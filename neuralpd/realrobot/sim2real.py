@@ -13,10 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from neuralpd.outputs import run_dir
 from neuralpd.realrobot import commands, identify, replay
+from neuralpd.realrobot.identification_report import plant_yaml
 
 # run name (relative to `Experimental results`) -> (paper table, window on the log's clock in s)
 TABLE_RUNS = {"npd/Prueba_4": ("Table 4", 60.0), "pid/Prueba_4": ("Table 4", 60.0),
@@ -67,15 +67,17 @@ WHOLE_ROBOT = ("jacobian_error", "floor")
 ABLATION_SEEDS = 5  # seeds per SNPD replay with one model left out
 
 
-def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> list[dict]:
+def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> tuple[list[dict], list[dict]]:
     """The plant identified on the other runs: the actuators on those on the same floor (the rough floor
     slows the base: its lag is about twice the smooth floor's), and for a rough-floor run the floor's
-    noise, which needs smooth and rough runs to tell from the rest of the residual."""
+    noise, which needs smooth and rough runs to tell from the rest of the residual; and the actuators'
+    draws (identify.actuator_draws) over those same-floor runs."""
     same = [r for r in others if r.floor == run.floor] or others
-    models = [m for m in identify.plant_models(identify.identify(same)) if m["kind"] not in WHOLE_ROBOT]
+    actuators = identify.identify(same, per_run=True)
+    models = [m for m in identify.plant_models(actuators) if m["kind"] not in WHOLE_ROBOT]
     everything = identify.plant_models(identify.identify(others))
     models += [m for m in everything if m["kind"] == "jacobian_error" or (m["kind"] == "floor" and run.floor == "rough")]
-    return models
+    return models, identify.actuator_draws(actuators)
 
 
 
@@ -105,17 +107,16 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
             table, window = TABLE_RUNS.get(run.name, ("", float(run.run.t[-1])))
             duration = min(window, float(run.run.t[-1]))
             progress(f"{run.name}: identifying on the other runs")
-            plant = plant_for(run, [r for j, r in enumerate(runs) if j != i])
+            plant, draws = plant_for(run, [r for j, r in enumerate(runs) if j != i])
             safe = commands.safe_name(run.name)
             plant_path = staging / "plants" / f"{safe}.yaml"
             plant_path.parent.mkdir(exist_ok=True)
-            plant_path.write_text(f"# identified without {run.name} (leave one run out)\n"
-                                  + yaml.safe_dump({"disturbance": plant}, sort_keys=False, default_flow_style=None))
+            plant_path.write_text(f"# identified without {run.name} (leave one run out)\n" + plant_yaml(plant, draws))
             predictions, directories = {}, {}
             for kind in PLANTS:
                 progress(f"{run.name}: replay, {kind} plant")
                 controller = replay.default_controller(run)
-                n = seeds if commands.default_seeds(controller) > 1 else 1
+                n = seeds if commands.default_seeds(controller) > 1 or (kind == "identified" and draws) else 1
                 target = staging / "runs" / safe / kind
                 target.parent.mkdir(parents=True, exist_ok=True)
                 result = commands.replay_run(run.path, plant_path if kind == "identified" else None, None,
@@ -143,18 +144,26 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
 
 
 def _write_csv(path: Path, results: list[RunPrediction]) -> None:
-    lines = ["run,table,plant,metric,axis,measured,predicted,ratio"]
+    lines = ["run,table,plant,metric,axis,measured,predicted,ratio,low,high,within"]
     for r in results:
         for plant, rows in r.predictions.items():
-            for (metric, axis), (meas, pred, ratio) in rows.items():
-                lines.append(f'"{r.name}",{r.table},{plant},{metric},{axis},{meas!r},{pred!r},{ratio!r}')
+            for (metric, axis), (meas, pred, ratio, low, high, within) in rows.items():
+                lines.append(f'"{r.name}",{r.table},{plant},{metric},{axis},{meas!r},{pred!r},{ratio!r},{low!r},'
+                             f'{high!r},{str(within).lower()}')
     path.write_text("\n".join(lines) + "\n")
+
+
+def calibration(results: list[RunPrediction], plant: str = "identified") -> tuple[int, int]:
+    """(measured values inside their 90 % interval, values) over every run, metric and axis: each run
+    predicted by the plant identified without it (leave one run out)."""
+    rows = [row for r in results for row in r.predictions[plant].values()]
+    return sum(1 for row in rows if row[5]), len(rows)
 
 
 def targets(results: list[RunPrediction]) -> dict:
     """What the issue asks to measure: the worst |ratio - 1| of RMS on the Tables 4-5 runs per plant, and
     whether Table 6's three conditions come out in the measured order per axis."""
-    out = {}
+    out = {"calibration": {plant: calibration(results, plant) for plant in PLANTS}}
     t45 = [r for r in results if r.table in ("Table 4", "Table 5")]
     for plant in PLANTS:
         worst = max((abs(r.predictions[plant][("rms", a)][2] - 1), r.name, a) for r in t45 for a in "xyz") if t45 else None
@@ -189,6 +198,15 @@ def report_markdown(results: list[RunPrediction], seeds: int) -> str:
             ok = "met" if worst[0] <= TARGET else "not met"
             lines.append(f"- {plant} plant, Tables 4-5 runs: the worst predicted RMS is {worst[0] * 100:.0f} % off "
                          f"({worst[1]}, {worst[2]}); target 25 %: {ok}.")
+    inside, total = t["calibration"]["identified"]
+    ideal_inside, _ = t["calibration"]["ideal"]
+    lines.append(f"- Calibration, identified plant, leave one run out: {inside} of {total} measured values (RMS, MAD "
+                 f"and max |e|, every run and axis) fall inside their 90 % interval ({100 * inside / max(total, 1):.0f} "
+                 f"%; target 90 %: {'met' if inside >= 0.9 * total else 'not met'}). The ideal plant: {ideal_inside} "
+                 f"of {total}. An interval is the central 90 % of the replays: seeds (SNPD's random initial weights) "
+                 "crossed with the actuators' draws (each joint's lag and gain from one identification run's own fit, "
+                 "drawn with replacement: a bootstrap over the identification runs); the ideal plant's come from the "
+                 "seeds alone, so a PID's is a point.")
     if "table6_order" in t:
         names = ("test 1 (smooth)", "test 2 (rough)", "test 3 (rough, load)")
         for a, order in t["table6_order"].items():
@@ -197,6 +215,7 @@ def report_markdown(results: list[RunPrediction], seeds: int) -> str:
                      for p in PLANTS]
             lines.append(f"- Table 6, RMS e_{a}: measured {meas}; predicted: {'; '.join(parts)}.")
     lines += ["", "## Per run and axis", "",
+              "Predicted values with their 90 % interval; * marks a measured value outside it.", "",
               "| run | table | axis | RMS measured | ideal | ratio | identified | ratio | MAD measured | ideal | ratio | "
               "identified | ratio |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
@@ -205,8 +224,8 @@ def report_markdown(results: list[RunPrediction], seeds: int) -> str:
             for metric in ("rms", "mad"):
                 cells.append(f"{r.predictions['ideal'][(metric, a)][0]:.3e}")
                 for plant in PLANTS:
-                    _, pred, ratio = r.predictions[plant][(metric, a)]
-                    cells += [f"{pred:.3e}", f"{ratio:.2f}"]
+                    _, pred, ratio, low, high, within = r.predictions[plant][(metric, a)]
+                    cells += [f"{pred:.3e} [{low:.2e}, {high:.2e}]{'' if within else ' *'}", f"{ratio:.2f}"]
             lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "## What each identified model does", "",
               f"Predicted / measured RMS per axis with the whole identified plant and with one model left out "
