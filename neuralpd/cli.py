@@ -353,7 +353,8 @@ def replay(
         "--controller", help="snpd (the paper's settings), pid (the spec's default gains) or recovered (the gains "
                              "recovered from a PID log); default the one that ran", show_default=False)] = None,
     seeds: Annotated[Optional[str], typer.Option(
-        "--seeds", help="a count or a list, as for run --seeds; default 20 for SNPD, 1 for a PID")] = None,
+        "--seeds", help="a count or a list, as for run --seeds; default 20 for SNPD or a plant with draws, 1 for "
+                        "a PID on a plant without")] = None,
     out: Annotated[Optional[Path], typer.Option(
         "--out", help="directory to write (must not exist or be empty); default runs/<UTC time>-replay-...",
         show_default=False)] = None,

@@ -261,7 +261,18 @@ def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatc
         seen[stem.name] = figures.tick_labels_overlap(fig)
         return save(fig, stem)
 
-    monkeypatch.setattr(figures, "save", checked)
+    parallel = figures.draw_all
+    monkeypatch.setattr(figures, "draw_all", lambda jobs: [function(*args) for function, *args in jobs])  # here
     compare_module.make_figures(compare(runs), tmp_path / "figures")
+    monkeypatch.setattr(figures, "save", checked)
+    compare_module.make_figures(compare(runs), tmp_path / "checked")
     assert set(seen) >= {"groups", "response", "tracking", "joint_velocities", "weights"}
     assert not any(seen.values()), seen
+    # drawn in forked processes, one per core, the figures are the same files as drawn here
+    monkeypatch.setattr(figures, "save", save)
+    monkeypatch.setattr(figures, "draw_all", parallel)
+    written = compare_module.make_figures(compare(runs), tmp_path / "forked")
+    assert sorted(p.name for p in written) == sorted(p.name for p in (tmp_path / "figures").iterdir())
+    for path in written:
+        if path.suffix == ".svg":
+            assert path.read_bytes() == (tmp_path / "figures" / path.name).read_bytes(), path.name

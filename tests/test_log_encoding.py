@@ -107,3 +107,23 @@ def test_logs_written_as_json_still_read():
         np.testing.assert_array_equal(read[field], trace[field], err_msg=field)
     blocks = list(mcap_log.iter_log(JSON_LOG, block_steps=7))
     assert [b.steps for b in blocks] == [7] * 14 + [2]
+
+
+@pytest.mark.parametrize("source", ["protobuf", "json"])
+def test_thinned_reads_and_times_alone_are_the_whole_log_taken_apart(tmp_path, source):
+    """read_thinned decodes only every k-th step (and the last), read_times only t: both equal the
+    whole log's rows, for the protobuf logs and the JSON ones."""
+    if source == "json":
+        path = JSON_LOG
+    else:
+        path = tmp_path / "log.mcap"
+        mcap_log.write_log(path, simulate_spec(load_spec(GOLDEN / "snpd-disturbed.yaml")), {})
+    whole = mcap_log.read_log(path)
+    np.testing.assert_array_equal(mcap_log.read_times(path), whole.t)
+    for points in (7, 33, whole.steps, 10 * whole.steps):
+        thinned = mcap_log.read_thinned(path, points)
+        stride = max(1, int(np.ceil(whole.steps / points)))
+        rows = np.unique(np.r_[np.arange(0, whole.steps, stride), whole.steps - 1])
+        for field in whole.keys():
+            if field not in ("saturated", "at_limit"):
+                np.testing.assert_array_equal(thinned[field], whole[field][rows], err_msg=field)

@@ -251,18 +251,18 @@ def comparison_csv(c: Comparison) -> str:
 
 def make_figures(c: Comparison, directory: Path) -> list[Path]:
     """The groups' figure (their seeds' values; from the summaries) and the figures of the runs that
-    have logs."""
-    written = []
+    have logs, drawn side by side on the machine's cores."""
+    jobs = []
     if c.alignment.startswith("own"):
-        written += figures.groups_figure(group_tables(c), directory / "groups", groups.NAMES) or []
+        jobs.append((figures.groups_figure, group_tables(c), directory / "groups", groups.NAMES))
     runs = [r for r in c.runs if r.has_log and len(r.log["t"])]  # a run that diverged at step 1 has nothing to draw
-    if not runs:
-        return written
-    written += figures.response(runs, directory / "response")
-    written += figures.tracking(runs, directory / "tracking")
-    written += figures.joint_velocities(runs, directory / "joint_velocities")
-    written += figures.weights(runs, directory / "weights") or []
-    return written
+    if runs:
+        for r in runs:  # read once, here: the drawing processes share what was read
+            r.seed_logs
+        jobs += [(figures.response, runs, directory / "response"), (figures.tracking, runs, directory / "tracking"),
+                 (figures.joint_velocities, runs, directory / "joint_velocities"),
+                 (figures.weights, runs, directory / "weights")]
+    return [path for paths in figures.draw_all(jobs) for path in paths or []]
 
 
 def runs_table(c: Comparison) -> str:

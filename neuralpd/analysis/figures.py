@@ -52,6 +52,33 @@ def save(fig, stem: Path) -> list[Path]:
     return paths
 
 
+_JOBS: list = []  # draw_all's figures, for the forked processes to find (nothing is pickled but an index)
+
+
+def _draw_job(i: int):
+    function, *args = _JOBS[i]
+    return function(*args)
+
+
+def draw_all(jobs: list[tuple]) -> list:
+    """Each (function, *args) drawn, in order of the jobs, on up to one process per core: a figure of
+    many panels takes seconds of matplotlib's text layout, and the figures do not depend on each other.
+    The processes are forked, so they see the data already read."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = min(len(jobs), len(os.sched_getaffinity(0)))
+    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [function(*args) for function, *args in jobs]
+    _JOBS[:] = jobs
+    try:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_draw_job, range(len(jobs))))
+    finally:
+        _JOBS.clear()
+
+
 def _legend_below(fig, handles, labels, ncol=None):
     """One legend for the figure, under its axes: never on the data."""
     if handles:

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from neuralpd import metrics
 from neuralpd.analysis import statistics
 from neuralpd.outputs import tables
 

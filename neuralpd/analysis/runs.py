@@ -34,17 +34,12 @@ class LogFacts:
 
 
 def log_facts(path: Path) -> LogFacts:
-    n, last, median, lo, hi, t_prev = 0, 0.0, 0.0, np.inf, -np.inf, None
-    for block in mcap_log.iter_log(path):
-        if not block.steps:
-            continue
-        dt = np.diff(block.t if t_prev is None else np.r_[t_prev, block.t])
-        if n == 0 and len(dt):
-            median = float(np.median(dt))
-        if len(dt):
-            lo, hi = min(lo, dt.min()), max(hi, dt.max())
-        n, last, t_prev = n + block.steps, float(block.t[-1]), float(block.t[-1])
-    return LogFacts(n, last, median, bool(hi - lo < 1e-9) if n > 1 else True)
+    t = mcap_log.read_times(path)
+    if not len(t):
+        return LogFacts(0, 0.0, 0.0, True)
+    dt = np.diff(t)
+    median = float(np.median(dt[:mcap_log.READ_STEPS - 1])) if len(dt) else 0.0
+    return LogFacts(len(t), float(t[-1]), median, bool(np.ptp(dt) < 1e-9) if len(dt) else True)
 
 
 @dataclass

@@ -19,7 +19,7 @@ class LogReadError(NeuralpdError, ValueError):
     """A log.mcap that cannot be read (missing, empty, truncated, corrupted): one line naming the file."""
 
 
-READ_STEPS = 5_000  # rows decoded at a time: MNPD's messages decode to some 50 MB of Python objects
+READ_STEPS = 5_000  # rows decoded at a time (the Parquet export's row groups): MNPD's are some 16 MB of doubles
 
 
 def _trace(step: dict[str, np.ndarray], weights: dict[str, np.ndarray] | None, joint_names,
@@ -162,6 +162,19 @@ class _ProtobufChannel:
         messages = [_message_at(data, o) for o in offsets.tolist()]
         return step_codec.decode_with_library(self.schema, messages, list(self.names.values()))
 
+    def column(self, data: np.ndarray, offsets: np.ndarray, name: str) -> np.ndarray:
+        """One scalar field of the messages (t, say): its 8 bytes alone when the records are this layout's."""
+        if len(offsets) and self.layout is None:
+            self.layout = _layout_of_message(self.schema.name, self.names, _message_at(data, offsets[0]))
+        dtype = self.layout.record_dtype if self.layout is not None else None
+        if dtype is not None and len(offsets) and offsets[-1] + dtype.itemsize <= len(data):
+            head = data[offsets[:, None] + np.arange(11)]  # opcode, record length, channel id
+            where = dtype.fields["message"][1] + dtype.fields["message"][0].fields[name][1]
+            if (np.all(head[:, 0] == MESSAGE_OPCODE) and np.all(head[:, 1:9].copy().view("<u8") == dtype.itemsize - 9)
+                    and np.all(head[:, 9:11].copy().view("<u2") == self.channel_id)):
+                return data[offsets[:, None] + where + np.arange(8)].copy().view("<f8").ravel()
+        return self.columns(data, offsets)[name]
+
 
 def _message_at(data: np.ndarray, offset: int) -> bytes:
     opcode, length = _RECORD_HEAD.unpack_from(data, offset)
@@ -226,30 +239,62 @@ def _chunks(f, summary, channel_ids):
             yield index, chunk_records(Chunk.read(ReadDataStream(f)))
 
 
-def _column_blocks(f, summary, step_id: int, weights_id: int | None):
-    """(step columns, weights columns or None) per chunk, in file order."""
+def _column_blocks(f, summary, step_id: int, weights_id: int | None, keep=None):
+    """(step columns, weights columns or None) per chunk, in file order. keep(first, n): which of the n
+    messages from the channel's message number `first` on to read (default all); the others are not
+    decoded at all."""
     channels = summary.channels
     ids = [step_id] + ([weights_id] if weights_id is not None else [])
+    seen = dict.fromkeys(ids, 0)  # messages of each channel so far
+
+    def kept(cid: int, n: int) -> np.ndarray | slice:
+        rows = slice(None) if keep is None else keep(seen[cid], n)
+        seen[cid] += n
+        return rows
+
     if channels[step_id].message_encoding == "json":
         wanted = {cid: channels[cid].topic for cid in ids}
         for _, records in _chunks(f, summary, ids):
             steps, weights = [], []
             for topic, data in chunk_messages(records, wanted):
                 (steps if topic == STEP_TOPIC else weights).append(data)
-            yield _json_columns(steps, False), (_json_columns(weights, True) if weights_id is not None else None)
+            step_rows, weight_rows = kept(step_id, len(steps)), kept(weights_id, len(weights)) if weights_id else None
+            yield ({k: v[step_rows] for k, v in _json_columns(steps, False).items()},
+                   {k: v[weight_rows] for k, v in _json_columns(weights, True).items()} if weights_id else None)
         return
     readers = {cid: _ProtobufChannel(cid, summary.schemas[channels[cid].schema_id]) for cid in ids}
     for index, records in _chunks(f, summary, ids):
         data = np.frombuffer(records, dtype=np.uint8)
-        columns = {cid: (readers[cid].columns(data, _message_offsets(f, index, cid))
-                         if cid in index.message_index_offsets else {"t": np.zeros(0)}) for cid in ids}
+        columns = {}
+        for cid in ids:
+            offsets = _message_offsets(f, index, cid) if cid in index.message_index_offsets else np.zeros(0, np.int64)
+            columns[cid] = readers[cid].columns(data, offsets[kept(cid, len(offsets))])
         yield columns[step_id], (columns[weights_id] if weights_id is not None else None)
 
 
-def iter_log(path: Path, block_steps: int | None = None):
+def read_times(path: Path) -> np.ndarray:
+    """Every step's t, and nothing else decoded (LogReadError as iter_log's)."""
+    try:
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+            by_topic = {c.topic: cid for cid, c in summary.channels.items()} if summary else {}
+            step_id = by_topic.get(STEP_TOPIC)
+            if step_id is None or summary.channels[step_id].message_encoding != step_codec.ENCODING:
+                raise LookupError
+            reader = _ProtobufChannel(step_id, summary.schemas[summary.channels[step_id].schema_id])
+            parts = [reader.column(np.frombuffer(records, dtype=np.uint8), _message_offsets(f, index, step_id), "t")
+                     for index, records in _chunks(f, summary, [step_id])]
+            return np.concatenate(parts) if parts else np.zeros(0)
+    except Exception:  # a JSON log, or one that cannot be read: iter_log reads it, or names what is wrong
+        pass
+    return np.concatenate([b.t for b in iter_log(path)] or [np.zeros(0)])
+
+
+def iter_log(path: Path, block_steps: int | None = None, keep=None):
     """The log's steps as Traces of at most block_steps (default READ_STEPS) rows, read chunk by chunk:
     memory holds a block, whatever the log's length. Protobuf logs and the JSON logs written before them
-    read alike. LogReadError for a file that is not a complete MCAP log."""
+    read alike. keep(first, n): the steps to read of the n from step `first` on (local indices), for a
+    thinned read. LogReadError for a file that is not a complete MCAP log."""
     block_steps = block_steps or READ_STEPS
     path = Path(path)
     if not path.is_file():
@@ -272,7 +317,7 @@ def iter_log(path: Path, block_steps: int | None = None):
                 raise LogReadError(f"{path}: no {STEP_TOPIC} messages (not a neuralpd log)")
             weights_id = by_topic.get(WEIGHTS_TOPIC)
             steps, weights, yielded = _Pending(), _Pending(), False
-            for step_columns, weight_columns in _column_blocks(f, summary, by_topic[STEP_TOPIC], weights_id):
+            for step_columns, weight_columns in _column_blocks(f, summary, by_topic[STEP_TOPIC], weights_id, keep):
                 steps.add(step_columns)
                 if weight_columns is not None:
                     weights.add(weight_columns)
@@ -304,14 +349,14 @@ def read_thinned(path: Path, max_points: int) -> record.Trace:
         stats = make_reader(f).get_summary().statistics
     n = stats.channel_message_counts.get(1, 0) if stats else 0
     stride = max(1, int(np.ceil(n / max_points))) if n else 1
-    kept, k_first, last = [], 0, None
-    for block in iter_log(path):
-        rows = np.arange((-k_first) % stride, block.steps, stride)
-        kept.append(block.take(rows))
-        last, k_first = block, k_first + block.steps
-    if last is not None and last.steps and (n - 1) % stride:
-        kept.append(last.take(slice(last.steps - 1, last.steps)))
-    return record.concat(kept)
+
+    def keep(first: int, count: int) -> np.ndarray:  # every stride-th step and the last: only those decoded
+        rows = np.arange((-first) % stride, count, stride)
+        if first + count == n and count and (n - 1) % stride:
+            rows = np.r_[rows, count - 1]
+        return rows
+
+    return record.concat(list(iter_log(path, keep=keep)))
 
 
 def read_metadata(path: Path) -> dict[str, dict[str, str]]:

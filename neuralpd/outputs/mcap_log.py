@@ -13,7 +13,7 @@ from mcap.writer import CompressionType, Writer
 
 from neuralpd import record
 from neuralpd.logs.mcap_read import (READ_STEPS, LogReadError, iter_log, read_log, read_metadata,  # noqa: F401
-                                     read_thinned)
+                                     read_thinned, read_times)
 from neuralpd.logs.mcap_schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,  # noqa: F401
                                        SCENE_TOPIC, STEP_TOPIC, TF_RATE, TF_TOPIC, WEIGHTS_TOPIC)
 from neuralpd.logs import step_codec
