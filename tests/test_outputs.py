@@ -227,7 +227,7 @@ def test_csv_numbers_are_reprs_text():
     assert tables.format_rows(a) == tables.format_rows_reference(a)
     a[2, 3], a[3, 1] = np.nan, -np.inf
     assert tables.format_rows(a) == tables.format_rows_reference(a)
-    assert "nan" in tables.format_rows(a) and "-inf" in tables.format_rows(a)
+    assert b"nan" in tables.format_rows(a) and b"-inf" in tables.format_rows(a)
 
 
 def test_scene_messages_from_the_template_are_orjsons_bytes(make_spec):

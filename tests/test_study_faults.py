@@ -548,3 +548,25 @@ def test_a_study_from_before_tune_yaml_was_kept_resumes(tmp_path):
     result = cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0")
     assert result.exit_code == 0, result.output
     assert len(table(out / "trials.csv")) == 2 and (out / "tune.yaml").is_file()
+
+
+@pytest.mark.skipif(not _can_mount_tmpfs(), reason="needs unshare -rm and tmpfs (a user and mount namespace)")
+def test_an_export_onto_a_full_disk_is_one_line_and_leaves_no_file(tmp_path):
+    """The CSV is written on a thread behind the formatting: the disk filling up there is still one line,
+    exit 2, and neither the file nor its partial is left."""
+    run = tmp_path / "run"
+    done = CliRunner().invoke(app, ["run", "configs/circle-snpd.yaml", "--set", "duration=3", "--out", str(run)])
+    assert done.exit_code == 0, done.output
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    script = f"""
+mount -t tmpfs -o size=1m tmpfs {disk}
+{NEURALPD} export {run} -o {disk}/x.csv 2> {tmp_path}/err
+echo $? > {tmp_path}/rc
+ls -a {disk} > {tmp_path}/left
+"""
+    subprocess.run(["unshare", "-rm", "sh", "-c", script], timeout=300, check=True)
+    err = (tmp_path / "err").read_text()
+    assert (tmp_path / "rc").read_text().strip() == "2", err
+    assert len(err.splitlines()) == 1 and "No space left on device" in err and "x.csv" in err, err
+    assert (tmp_path / "left").read_text().split() == [".", ".."]

@@ -32,13 +32,13 @@ def read_summary(path: Path) -> dict[str, np.ndarray]:
     return {r["metric"]: np.array([float(r["e_x"]), float(r["e_y"]), float(r["e_z"])]) for r in rows}
 
 
-def csv_rows(trace) -> str:
+def csv_rows(trace) -> bytes:
     return format_rows(trace.table())
 
 
-def format_rows_reference(a: np.ndarray) -> str:
+def format_rows_reference(a: np.ndarray) -> bytes:
     """The rows of a float array as CSV lines, every number as repr() writes it (the reference path)."""
-    return "".join(",".join(map(repr, row)) + "\n" for row in a.tolist())
+    return "".join(",".join(map(repr, row)) + "\n" for row in a.tolist()).encode("ascii")
 
 
 # orjson writes the same shortest round-trip digits as repr(), in C, but with other exponent habits
@@ -47,21 +47,29 @@ def format_rows_reference(a: np.ndarray) -> str:
 _REPR_LOW, _REPR_HIGH = 1e-10, 1e-4
 
 
-def format_rows(a: np.ndarray) -> str:
+def format_rows(a: np.ndarray) -> bytes:
     """format_rows_reference's text, made by one orjson call over the whole array (10x faster)."""
     a = np.ascontiguousarray(a, dtype=np.float64)
-    if a.ndim != 2 or not a.size or not np.isfinite(a).all():  # orjson writes nan and inf as null
+    if a.ndim != 2 or not a.size:
         return format_rows_reference(a)
     magnitude = np.abs(a)
-    own = (magnitude >= _REPR_LOW) & (magnitude < _REPR_HIGH)
-    text = orjson.dumps(np.where(own, np.nan, a) if own.any() else a, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2]
-    if own.any():  # each null back to its number, in row-major order
+    own = magnitude < _REPR_HIGH
+    own &= magnitude >= _REPR_LOW
+    del magnitude
+    count = int(np.count_nonzero(own))
+    values, written = (a[own].tolist(), a.copy()) if count else ([], a)
+    if count:
+        written[own] = np.nan  # written as null, then replaced by its repr, in row-major order
+    text = orjson.dumps(written, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2]
+    if count or b"null" in text:
         pieces = text.split(b"null")
+        if len(pieces) - 1 != count:  # nan or inf in the table: orjson writes them as null too
+            return format_rows_reference(a)
         merged = [b""] * (2 * len(pieces) - 1)
         merged[::2] = pieces
-        merged[1::2] = [repr(v).encode() for v in a[own].tolist()]
+        merged[1::2] = [repr(v).encode() for v in values]
         text = b"".join(merged)
-    return text.replace(b"],[", b"\n").decode("ascii") + "\n"
+    return b"\n".join(text.split(b"],[")) + b"\n"
 
 
 class ExportError(NeuralpdError, ValueError):
@@ -78,15 +86,32 @@ def check_destination(path: Path) -> None:
         raise ExportError(f"{path}: not writable")
 
 
-def _csv(item, first: bool) -> str:
+def _csv(item, first: bool) -> bytes:
     """A block's CSV text (its header first when first); a (seed, block) pair gets a seed column."""
     seed, block = item if isinstance(item, tuple) else (None, item)
     columns, rows = block.columns(), csv_rows(block)
     if seed is not None:
         columns = ["seed", *columns]
-        prefix = f"{seed},"
-        rows = prefix + rows[:-1].replace("\n", "\n" + prefix) + "\n" if rows else rows
-    return (",".join(columns) + "\n" if first else "") + rows
+        prefix = f"{seed},".encode()
+        rows = prefix + rows[:-1].replace(b"\n", b"\n" + prefix) + b"\n" if rows else rows
+    return ((",".join(columns) + "\n").encode() if first else b"") + rows
+
+
+def _write_behind(f, chunks) -> None:
+    """Write the chunks in order on a thread of their own, which waits on the disk while the next block
+    is decoded and formatted (the write gives up the GIL); at most two chunks wait, so memory holds a few
+    blocks whatever the log's length. The thread's errors (a full disk) are raised here."""
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as writer:
+        waiting = deque()
+        for chunk in chunks:
+            waiting.append(writer.submit(f.write, chunk))
+            while len(waiting) > 2:
+                waiting.popleft().result()
+        while waiting:
+            waiting.popleft().result()
 
 
 def export(blocks, fmt: str, output: Path | None, stdout=None) -> None:
@@ -99,16 +124,21 @@ def export(blocks, fmt: str, output: Path | None, stdout=None) -> None:
         if fmt != "csv":
             raise ExportError(f"--format {fmt} writes a binary file: give -o FILE")
         stream = stdout or sys.stdout
+        binary = getattr(stream, "buffer", None)
+        if binary is not None:
+            stream.flush()
         for i, block in enumerate(blocks):
-            stream.write(_csv(block, i == 0))
+            text = _csv(block, i == 0)
+            binary.write(text) if binary is not None else stream.write(text.decode("ascii"))
+        if binary is not None:
+            binary.flush()
         return
     check_destination(output)
     partial = output.with_name(f".{output.name}.partial-{os.getpid()}")
     try:
         if fmt == "csv":
-            with open(partial, "w") as f:
-                for i, block in enumerate(blocks):
-                    f.write(_csv(block, i == 0))
+            with open(partial, "wb") as f:
+                _write_behind(f, (_csv(block, i == 0) for i, block in enumerate(blocks)))
         else:
             import pyarrow as pa
             import pyarrow.parquet as pq
