@@ -101,6 +101,18 @@ def reading_costs():
               f"(target <= 3x)")
 
 
+def paper_wall():
+    """`make paper`'s command: Tables 2-6 and Figures 7-16, end to end (needs the authors' logs)."""
+    from neuralpd.realrobot.logs import logs_root
+
+    if not (logs_root() / "Experimental results").is_dir():
+        print("make paper: the authors' logs are not here (YOUBOT_LOGS); not timed")
+        return
+    with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_TMP")) as tmp:
+        wall = command_wall(["paper", "--out", os.path.join(tmp, "paper")])
+    print(f"make paper (neuralpd paper): {wall:.1f} s (target 45 s; 56 s before)")
+
+
 def startup_costs():
     code = ("import time; t=time.perf_counter(); import neuralpd.experiment as e; t1=time.perf_counter(); "
             "from neuralpd.spec.load import validate_spec as v; "
@@ -162,6 +174,7 @@ def main():
     print(f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
           f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 6 s)")
     reading_costs()
+    paper_wall()
     if os.environ.get("BENCH_MEMORY", "1") != "0":
         memory_against_duration()
 

@@ -449,3 +449,26 @@ def test_the_base_frame_is_adopted_only_when_clearly_better():
     assert not identify.clearly_better(0.955, 0.919)  # the real rose runs: the base hardly turns
     assert identify.clearly_better(1 - 2e-11, 1 - 5e-5)  # a noise-free run made with the base frame
     assert not identify.clearly_better(0.90, 0.92) and not identify.clearly_better(float("nan"), 0.5)
+
+
+def test_a_joint_model_that_predicts_worse_than_the_ideal_plant_is_not_adopted(rose_log):
+    """A gain of 2.5 and a 50 ms delay on arm_1, which the real arm does not have: the logged commands through
+    them miss the logged positions by more than the ideal plant does, so arm_1 is made neutral, in the
+    draws too; arm_2's lag, which predicts it better than the ideal plant, is kept."""
+    run = identify.collect([rose_log])[0]
+    plant = [{"kind": "actuator", "tau": [0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0],
+              "gain": [1.0, 1.0, 1.0, 2.5, 0.8, 1.0, 1.0, 1.0]},
+             {"kind": "delay", "seconds": [0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0]}]
+    draws = [{"tau": [0.0, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0, 0.0], "gain": [1.0, 1.0, 1.0, 2.4, 0.8, 1.0, 1.0, 1.0]}]
+    ideal_rms = replay.open_loop_rms(run, [])
+    assert replay.open_loop_rms(run, plant)[4] < ideal_rms[4]  # arm_2's model is a better one
+    adopted, adopted_draws, verdicts = replay.adopted_plant(plant, [run], draws)
+    assert [(j, kept) for j, _, _, kept in verdicts] == [(3, False)]
+    j, ideal, identified, _ = verdicts[0]
+    assert identified > ideal == pytest.approx(ideal_rms[3])
+    assert adopted[0]["gain"][3] == 1.0 and adopted[1]["seconds"][3] == 0.0
+    assert adopted[0]["tau"][4] == 0.3 and adopted[0]["gain"][4] == 0.8  # kept
+    assert adopted_draws[0]["gain"][3] == 1.0 and adopted_draws[0]["tau"][4] == 0.25
+    np.testing.assert_allclose(replay.open_loop_rms(run, adopted)[3], ideal_rms[3], rtol=1e-12)
+    same, _, none = replay.adopted_plant([], [run])  # the ideal plant has nothing to leave out
+    assert same == [] and none == []

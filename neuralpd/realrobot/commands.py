@@ -48,13 +48,24 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     result = identify.identify(fitted, held, per_run=True)
     for line in result.warnings:
         warn and warn(line)
+    fitted_models = identify.plant_models(result)
+    scored = held or fitted  # a model that predicts these worse than the ideal plant is not adopted
+    models, draws, left_out = replay.adopted_plant(fitted_models, scored, identify.actuator_draws(result))
+    for j, ideal, identified, kept in left_out:
+        what = (f"{identify.JOINTS[j]}: its identified delay, lag, gain and limit predict the {'held-out' if held else 'fitted'} "
+                f"runs' logged positions worse than the ideal plant (open loop, RMS {identified:.3g} against {ideal:.3g})")
+        line = what + ("; kept: without them another joint is predicted worse (the base's joints move together)"
+                       if kept else "; not adopted: in plant.yaml it follows its command")
+        result.warnings.append(line)
+        warn and warn(line)
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
-        identification_report.write(staging, result)
-        models = identify.plant_models(result)
-        lines = ["run,joint,rms_ideal,rms_identified"]  # the logged qp through each plant, open loop
-        for r in held or fitted:
-            ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, models)
-            lines += [f'"{r.name}",{j},{float(a)!r},{float(b)!r}' for j, a, b in zip(identify.JOINTS, ideal, identified)]
+        identification_report.write(staging, result, models, draws)
+        lines = ["run,joint,rms_ideal,rms_identified,rms_adopted"]  # the logged qp through each plant, open loop
+        for r in scored:
+            ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, fitted_models)
+            adopted = identified if models == fitted_models else replay.open_loop_rms(r, models)
+            lines += [f'"{r.name}",{j},{float(a)!r},{float(b)!r},{float(c)!r}'
+                      for j, a, b, c in zip(identify.JOINTS, ideal, identified, adopted)]
         (staging / "open_loop.csv").write_text("\n".join(lines) + "\n")
         if figures_too:
             by_name = {r.name: r for r in [*fitted, *held]}

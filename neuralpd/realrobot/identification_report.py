@@ -151,10 +151,14 @@ def plant_yaml(plant: list[dict], draws: list[dict]) -> str:
             ) + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
 
 
-def write(directory: Path, ident: Identification) -> None:
-    """plant.yaml, identification.csv, identification.md and controllers.csv into directory."""
+def write(directory: Path, ident: Identification, plant: list[dict] | None = None,
+          draws: list[dict] | None = None) -> None:
+    """plant.yaml (the plant given, default the fitted one, and its draws), identification.csv,
+    identification.md and controllers.csv into directory."""
+    plant = plant_models(ident) if plant is None else plant
+    draws = actuator_draws(ident) if draws is None else draws
     header = (f"# neuralpd identify: fitted on {', '.join(ident.fitted)}; a spec takes this list as its disturbance:\n")
-    (directory / "plant.yaml").write_text(header + plant_yaml(plant_models(ident), actuator_draws(ident)))
+    (directory / "plant.yaml").write_text(header + plant_yaml(plant, draws))
     (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
     (directory / "identification.md").write_text(markdown(ident))
     (directory / "controllers.csv").write_text(_csv(controller_rows(ident)))

@@ -214,3 +214,42 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
 def open_loop_rms(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
     """(8,) RMS over the run of the open-loop joints against the logged ones (m, rad)."""
     return np.sqrt(np.mean((open_loop(run, disturbance) - run.run.q[:len(run.run.t)]) ** 2, axis=0))
+
+
+def neutral_joint(plant: list[dict], joint: int, max_speed) -> list[dict]:
+    """The plant with one joint's own models made neutral: no delay, no lag, unit gain, the robot's
+    speed limit (the other joints, and the models acting on several joints, as they were)."""
+    out = []
+    for m in plant:
+        m = dict(m)
+        for key, neutral in (("seconds", 0.0), ("tau", 0.0), ("gain", 1.0), ("max_speed", max_speed[joint])):
+            if key in m and m["kind"] in ("delay", "actuator", "saturation") and isinstance(m[key], list):
+                m[key] = [neutral if j == joint else v for j, v in enumerate(m[key])]
+        out.append(m)
+    return out
+
+
+def adopted_plant(plant: list[dict], runs: list[LoggedRun], draws: list[dict] = ()) -> tuple[list[dict], list[dict],
+                                                                                              list[tuple]]:
+    """The plant with the joints whose identified models predict the runs' logged positions worse than the
+    ideal plant does (open loop: the logged commands through each plant) made neutral, the draws alike;
+    and per such joint (joint index, RMS ideal, RMS identified, adopted): a joint's models stay when
+    leaving them out would predict another joint worse (the base's joints are coupled by base_frame)."""
+    from neuralpd.robots.youbot import MAX_SPEED
+
+    def rms(p):
+        return np.mean([open_loop_rms(r, p) for r in runs], axis=0)
+
+    ideal, current = rms([]), rms(plant)
+    verdicts = []
+    for j in sorted(np.flatnonzero(current > ideal), key=lambda j: -(current[j] / max(ideal[j], 1e-300))):
+        candidate = neutral_joint(plant, int(j), MAX_SPEED)
+        after = rms(candidate)
+        others = [i for i in range(len(after)) if i != j]
+        adopted = bool(after[j] < current[j] and all(after[i] <= current[i] * (1 + 1e-9) + 1e-15 for i in others))
+        verdicts.append((int(j), float(ideal[j]), float(current[j]), not adopted))
+        if adopted:
+            plant, current = candidate, after
+            draws = [{"tau": [0.0 if i == j else v for i, v in enumerate(d["tau"])],
+                      "gain": [1.0 if i == j else v for i, v in enumerate(d["gain"])]} for d in draws]
+    return plant, list(draws), verdicts

@@ -71,13 +71,16 @@ def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> tupl
     """The plant identified on the other runs: the actuators on those on the same floor (the rough floor
     slows the base: its lag is about twice the smooth floor's), and for a rough-floor run the floor's
     noise, which needs smooth and rough runs to tell from the rest of the residual; and the actuators'
-    draws (identify.actuator_draws) over those same-floor runs."""
+    draws (identify.actuator_draws) over those same-floor runs. The held-out run is never looked at: a
+    joint's models are kept only where they predict the fitted runs' positions better than the ideal plant."""
     same = [r for r in others if r.floor == run.floor] or others
     actuators = identify.identify(same, per_run=True)
     models = [m for m in identify.plant_models(actuators) if m["kind"] not in WHOLE_ROBOT]
     everything = identify.plant_models(identify.identify(others))
     models += [m for m in everything if m["kind"] == "jacobian_error" or (m["kind"] == "floor" and run.floor == "rough")]
-    return models, identify.actuator_draws(actuators)
+    # a joint whose models predict the fitted runs' positions worse than the ideal plant keeps none
+    models, draws, _ = replay.adopted_plant(models, same, identify.actuator_draws(actuators))
+    return models, draws
 
 
 
