@@ -205,12 +205,13 @@ def export(
 ):
     """Read a run's log.mcap back into its per-step table, block by block (memory holds one block); a
     multi-seed or sweep point directory gives every seed's table, with a leading seed column."""
-    from neuralpd.analysis.runs import point_seeds
     from neuralpd.outputs import mcap_log, tables
 
     log_path = run_directory / "log.mcap"
     seeds = None
     if not log_path.is_file():
+        from neuralpd.analysis.runs import point_seeds  # only here: a single run's export needs none of analysis
+
         if (run_directory / "seeds.json").is_file():
             seeds = json.loads((run_directory / "seeds.json").read_text()).get("seeds", [])
         elif point_seeds(run_directory):
