@@ -394,7 +394,7 @@ def test_sim2real_on_two_short_runs(tmp_path):
     text = (out / "report.md").read_text()
     assert "## Targets" in text and "## What each identified model does" in text
     lines = (out / "prediction.csv").read_text().splitlines()
-    assert lines[0] == "run,table,plant,metric,axis,measured,predicted,ratio,low,high,within"
+    assert lines[0] == "run,table,plant,metric,axis,measured,predicted,ratio,low,high,within,low_runs,high_runs,within_runs"
     assert len(lines) == 1 + 2 * 2 * 9
     assert "Calibration, identified plant, leave one run out:" in text
     for r in results:
@@ -472,3 +472,23 @@ def test_a_joint_model_that_predicts_worse_than_the_ideal_plant_is_not_adopted(r
     np.testing.assert_allclose(replay.open_loop_rms(run, adopted)[3], ideal_rms[3], rtol=1e-12)
     same, _, none = replay.adopted_plant([], [run])  # the ideal plant has nothing to leave out
     assert same == [] and none == []
+
+
+def test_the_runs_interval_is_the_other_runs_misses_applied_to_this_prediction():
+    """sim2real.run_intervals: run a's interval is its prediction times the spread of log(measured /
+    predicted) over runs b and c only; a's own miss, however large, does not widen it."""
+    from neuralpd.realrobot import sim2real
+
+    def run(name, ratios):  # measured / predicted per axis, rms only
+        rows = {("rms", a): (r * 2.0, 2.0, 1 / r, 0.0, 0.0, False) for a, r in zip("xyz", ratios)}
+        return sim2real.RunPrediction(name, "", "pid", 1.0, {"identified": rows}, {})
+
+    results = [run("a", [100.0, 100.0, 100.0]), run("b", [1.0, 1.1, 1.2]), run("c", [0.9, 1.0, 1.3])]
+    intervals = sim2real.run_intervals(results)
+    misses = np.log([1.0, 1.1, 1.2, 0.9, 1.0, 1.3])
+    low, high, within = intervals[("a", "rms", "x")]
+    assert (low, high) == (pytest.approx(2.0 * np.exp(np.percentile(misses, 5))),
+                           pytest.approx(2.0 * np.exp(np.percentile(misses, 95))))
+    assert within is False  # measured 200 against a prediction of 2
+    assert intervals[("b", "rms", "y")][2] is True  # b's miss lies inside a's and c's spread (a's is huge)
+    assert sim2real.calibration_across_runs(results) == (sum(v[2] for v in intervals.values()), 9)

@@ -147,12 +147,14 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
 
 
 def _write_csv(path: Path, results: list[RunPrediction]) -> None:
-    lines = ["run,table,plant,metric,axis,measured,predicted,ratio,low,high,within"]
-    for r in results:
-        for plant, rows in r.predictions.items():
-            for (metric, axis), (meas, pred, ratio, low, high, within) in rows.items():
+    lines = ["run,table,plant,metric,axis,measured,predicted,ratio,low,high,within,low_runs,high_runs,within_runs"]
+    for plant in PLANTS:
+        widened = run_intervals(results, plant)
+        for r in results:
+            for (metric, axis), (meas, pred, ratio, low, high, within) in r.predictions[plant].items():
+                low_r, high_r, within_r = widened[(r.name, metric, axis)]
                 lines.append(f'"{r.name}",{r.table},{plant},{metric},{axis},{meas!r},{pred!r},{ratio!r},{low!r},'
-                             f'{high!r},{str(within).lower()}')
+                             f'{high!r},{str(within).lower()},{low_r!r},{high_r!r},{str(within_r).lower()}')
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -163,10 +165,38 @@ def calibration(results: list[RunPrediction], plant: str = "identified") -> tupl
     return sum(1 for row in rows if row[5]), len(rows)
 
 
+def run_intervals(results: list[RunPrediction], plant: str = "identified",
+                  share: float = replay.INTERVAL) -> dict[tuple[str, str, str], tuple[float, float, bool]]:
+    """(run, metric, axis) -> (low, high, within): the prediction widened by how far the *other* runs'
+    predictions missed (leave one run out, as a jackknife+ interval): the central `share` % of
+    log(measured / predicted) over every other run and axis of the same metric, applied to this run's
+    prediction. It carries what the model misses, which the replays' own spread (seeds, plant draws)
+    does not; the run itself never enters its interval."""
+    tail = (100 - share) / 2
+    out = {}
+    for r in results:
+        for (metric, axis), (meas, pred, *_rest) in r.predictions[plant].items():
+            misses = [np.log(m / p) for o in results if o.name != r.name
+                      for (om, _), (m, p, *_x) in o.predictions[plant].items() if om == metric and m > 0 and p > 0]
+            if not misses or not pred > 0:
+                out[(r.name, metric, axis)] = (float("nan"), float("nan"), False)
+                continue
+            low, high = pred * np.exp(np.percentile(misses, [tail, 100 - tail]))
+            out[(r.name, metric, axis)] = (float(low), float(high), bool(low <= meas <= high))
+    return out
+
+
+def calibration_across_runs(results: list[RunPrediction], plant: str = "identified") -> tuple[int, int]:
+    """calibration() of run_intervals'."""
+    values = run_intervals(results, plant).values()
+    return sum(1 for *_, within in values if within), len(values)
+
+
 def targets(results: list[RunPrediction]) -> dict:
     """What the issue asks to measure: the worst |ratio - 1| of RMS on the Tables 4-5 runs per plant, and
     whether Table 6's three conditions come out in the measured order per axis."""
-    out = {"calibration": {plant: calibration(results, plant) for plant in PLANTS}}
+    out = {"calibration": {plant: calibration(results, plant) for plant in PLANTS},
+           "calibration_runs": {plant: calibration_across_runs(results, plant) for plant in PLANTS}}
     t45 = [r for r in results if r.table in ("Table 4", "Table 5")]
     for plant in PLANTS:
         worst = max((abs(r.predictions[plant][("rms", a)][2] - 1), r.name, a) for r in t45 for a in "xyz") if t45 else None
@@ -210,6 +240,12 @@ def report_markdown(results: list[RunPrediction], seeds: int) -> str:
                  "crossed with the actuators' draws (each joint's lag and gain from one identification run's own fit, "
                  "drawn with replacement: a bootstrap over the identification runs); the ideal plant's come from the "
                  "seeds alone, so a PID's is a point.")
+    inside, total = t["calibration_runs"]["identified"]
+    lines.append(f"- Calibration of the intervals widened by the other runs' misses (`low_runs`, `high_runs` in "
+                 f"prediction.csv: the prediction times the central 90 % of log(measured / predicted) over every "
+                 f"other run and axis of the metric, a jackknife+ interval; the run itself never enters its own): "
+                 f"{inside} of {total} ({100 * inside / max(total, 1):.0f} %); the ideal plant "
+                 f"{t['calibration_runs']['ideal'][0]} of {total}.")
     if "table6_order" in t:
         names = ("test 1 (smooth)", "test 2 (rough)", "test 3 (rough, load)")
         for a, order in t["table6_order"].items():
