@@ -226,14 +226,11 @@ def figure_title(number: int) -> str:
     return f"Figure {number}: {CAPTIONS[table][0].lower()}{CAPTIONS[table][1:]}"
 
 
-def make_figure(number: int, out: Path, cache: dict) -> Path:
-    kind, table = FIGURES[number]
-    if table not in cache:
-        cache[table] = figure_runs(out, table)
-    runs = cache[table]
-    title = figure_title(number)
+def figure_job(number: int, out: Path, runs) -> Path:
+    """Figure `number` of the paper from the runs it shows (figure_runs)."""
+    kind, _ = FIGURES[number]
     stem = out / "figures" / f"figure{number}"
-    (figures.response if kind == "response" else figures.tracking)(runs, stem, title=title)
+    (figures.response if kind == "response" else figures.tracking)(runs, stem, title=figure_title(number))
     return stem.with_suffix(".png")
 
 
@@ -346,9 +343,13 @@ def build(out: Path, targets: list[str], logs: Path | None, configs: Path = CONF
         write_table(out / "tables" / f"{table}.csv", rows)
     if "figures" in targets:
         runs = {}
-        for number in FIGURES:
-            progress(f"figure {number}")
-            make_figure(number, out, runs)
+        for number in FIGURES:  # the runs every figure shows, read (or simulated) once, here
+            kind, table = FIGURES[number]
+            if table not in runs:
+                progress(f"figure {number}: its runs")
+                runs[table] = figure_runs(out, table)
+        progress("figures 7-16")
+        figures.draw_all([(figure_job, number, out, runs[FIGURES[number][1]]) for number in FIGURES])
     progress("report")
     text = report_markdown(out)
     (out / "report.md").write_text(text)
