@@ -6,7 +6,7 @@ of the same names do, and hand back `Run`, `RunGroup` and pandas tables.
 
 from neuralpd import _numba_cache
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 _numba_cache.configure()
 

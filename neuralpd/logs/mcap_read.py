@@ -135,7 +135,7 @@ def _message_offsets(f, index, channel_id: int) -> np.ndarray:
     if opcode != MESSAGE_INDEX_OPCODE or len(body) != length:
         raise ValueError("a chunk's message index is not where its chunk index says")
     entries = np.frombuffer(body, dtype="<u8", offset=6, count=(length - 6) // 8).reshape(-1, 2)
-    return entries[:, 1].astype(np.int64)
+    return np.sort(entries[:, 1].astype(np.int64))  # file order (a writer may index them by time)
 
 
 class _ProtobufChannel:

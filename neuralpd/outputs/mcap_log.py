@@ -1,6 +1,7 @@
-"""Writing log.mcap: one JSON message per step on /neuralpd/step (and /neuralpd/weights for adaptive
-controllers), zstd chunks, the resolved spec as metadata. The topics and schemas are logs/mcap_schema.py's,
-the reader logs/mcap_read.py's (both re-exported here, where the writers' callers look for them)."""
+"""Writing log.mcap: one protobuf message per step on /neuralpd/step (and /neuralpd/weights for adaptive
+controllers; logs/step_codec.py), JSON on /neuralpd/limits, /tf and /scene, zstd chunks, the resolved
+spec as metadata. The topics are logs/mcap_schema.py's, the reader logs/mcap_read.py's (both
+re-exported here, where the writers' callers look for them)."""
 
 import json
 from functools import lru_cache
@@ -220,8 +221,8 @@ class LogWriter:
         self.writer = BulkWriter(self.file, self.encoder.topics, library=LIBRARY, level=ZSTD_LEVEL)
 
     def add(self, block, last: bool) -> None:
-        """Encode and write a block, ENCODE_STEPS rows at a time: the messages of MNPD's 123 weights
-        take about 3 kB a step as JSON, several copies of it while a batch is encoded."""
+        """Encode and write a block, ENCODE_STEPS rows at a time: the records of MNPD's 123 weights take
+        about 3 kB a step, several copies of them while a batch is built."""
         n = block.steps
         for i in range(0, max(n, 1), ENCODE_STEPS):
             part = block.take(slice(i, i + ENCODE_STEPS))
