@@ -557,6 +557,7 @@ def plugins_(markdown: Annotated[bool, typer.Option(
 
 
 def main():
+    import os
     import signal
     import sys
 
@@ -573,7 +574,11 @@ def main():
         sys.unraisablehook = lambda unraisable: None
         what = "interrupted" if stopped.signum == signal.SIGINT else "terminated"
         typer.echo(f"{what}: nothing half-written is left behind; finished runs are kept", err=True)
-        sys.exit(EXIT_INTERRUPTED if stopped.signum == signal.SIGINT else EXIT_TERMINATED)
+        # out at once: every output is whole or removed by now, and the interpreter's exit would join
+        # the process pools' threads, which can hang on a pool whose workers were just killed
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(EXIT_INTERRUPTED if stopped.signum == signal.SIGINT else EXIT_TERMINATED)
 
 
 def _stopped_by(exc: BaseException):
