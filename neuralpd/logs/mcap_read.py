@@ -147,11 +147,15 @@ class _ProtobufChannel:
         self.layout: step_codec.Layout | None = None
         self.names = _field_names(schema)
 
+    def _learn_layout(self, data: np.ndarray, offsets: np.ndarray) -> None:
+        """The fixed layout, from the channel's first message (None when it has none)."""
+        if self.layout is None and len(offsets):
+            self.layout = _layout_of_message(self.schema.name, self.names, _message_at(data, offsets[0]))
+
     def columns(self, data: np.ndarray, offsets: np.ndarray) -> dict[str, np.ndarray]:
         if not len(offsets):
             return {"t": np.zeros(0)}
-        if self.layout is None:
-            self.layout = _layout_of_message(self.schema.name, self.names, _message_at(data, offsets[0]))
+        self._learn_layout(data, offsets)
         if self.layout is not None:
             size = self.layout.record_dtype.itemsize
             if offsets[-1] + size <= len(data):
@@ -164,8 +168,7 @@ class _ProtobufChannel:
 
     def column(self, data: np.ndarray, offsets: np.ndarray, name: str) -> np.ndarray:
         """One scalar field of the messages (t, say): its 8 bytes alone when the records are this layout's."""
-        if len(offsets) and self.layout is None:
-            self.layout = _layout_of_message(self.schema.name, self.names, _message_at(data, offsets[0]))
+        self._learn_layout(data, offsets)
         dtype = self.layout.record_dtype if self.layout is not None else None
         if dtype is not None and len(offsets) and offsets[-1] + dtype.itemsize <= len(data):
             head = data[offsets[:, None] + np.arange(11)]  # opcode, record length, channel id

@@ -43,7 +43,7 @@ def message_record(channel_id: int, sequence: int, log_time: int, data: bytes) -
     return _MESSAGE_HEADER.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, log_time) + data
 
 
-def encode_records(records: Records) -> list[tuple[int, int, int, bytes]]:
+def split_records(records: Records) -> list[tuple[int, int, int, bytes]]:
     """Records back as (channel id, sequence, log time, message data) per message."""
     out, at, view = [], 0, memoryview(records.data)
     for length in records.lengths.tolist():

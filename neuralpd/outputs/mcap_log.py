@@ -19,7 +19,7 @@ from neuralpd.logs.mcap_schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, L
                                        SCENE_TOPIC, STEP_TOPIC, TF_RATE, TF_TOPIC, WEIGHTS_TOPIC)
 from neuralpd.logs import step_codec
 from neuralpd.outputs.json_template import Template
-from neuralpd.outputs.mcap_bulk import BulkWriter, Records, encode_records, message_record
+from neuralpd.outputs.mcap_bulk import BulkWriter, Records, message_record, split_records
 
 def stride_for(t: np.ndarray, rate: float) -> int:
     """Every how many steps of the time base t make about `rate` samples per second."""
@@ -192,7 +192,7 @@ class LogEncoder:
 
     def encode(self, trace, last: bool = True) -> list[tuple[int, int, int, bytes]]:
         """encode_records as (channel id, sequence, log time, message data) per message: for mcap's own Writer."""
-        return encode_records(self.encode_records(trace, last))
+        return split_records(self.encode_records(trace, last))
 
 
 def encode_messages(trace, robot=None) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
