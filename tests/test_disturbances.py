@@ -108,6 +108,40 @@ def test_saturation_clips_and_is_logged(make_spec, tmp_path):
     assert header.endswith("x_measured,y_measured,z_measured," + ",".join(f"qdot_applied{i}" for i in range(1, 9)))
 
 
+def test_rate_limit_ramps_each_command_from_rest(make_spec):
+    """The applied command is the commanded one ramped at max_acceleration (an independent loop over the
+    trace's own commands), and it does bind: the SNPD's first commands jump."""
+    accel = [0.5, 0.5, 1.0, 2.0, 2.0, 2.0, 2.0, 2.0]
+    spec, trace = run(make_spec, [{"kind": "rate_limit", "max_acceleration": accel}], duration=3.0)
+    step = np.array(accel) * spec.dt
+    expected, last = np.empty_like(trace.qdot), np.zeros(8)
+    for k, c in enumerate(trace.qdot):
+        last = last + np.clip(c - last, -step, step)
+        expected[k] = last
+    np.testing.assert_allclose(trace.qdot_applied, expected, rtol=0, atol=1e-15)
+    assert np.all(np.abs(np.diff(trace.qdot_applied, axis=0)) <= step + 1e-15)
+    assert np.any(np.abs(trace.qdot_applied - trace.qdot) > 1e-6)
+
+
+def test_stiction_holds_small_commands_still(make_spec):
+    breakaway = [0.0, 0.0, 0.0, 0.02, 0.02, 0.02, 0.02, 0.02]
+    _, trace = run(make_spec, [{"kind": "stiction", "breakaway": breakaway}], duration=3.0)
+    still = np.abs(trace.qdot) < np.array(breakaway)
+    np.testing.assert_array_equal(trace.qdot_applied, np.where(still, 0.0, trace.qdot))
+    assert still[:, 3:].any() and not still[:, :3].any()
+
+
+def test_rate_limit_and_stiction_refuse_bad_values(make_spec):
+    from neuralpd.spec.load import SpecError
+
+    for model, field in (({"kind": "rate_limit", "max_acceleration": [1.0, 2.0]}, "max_acceleration"),
+                         ({"kind": "rate_limit", "max_acceleration": 0.0}, "max_acceleration"),
+                         ({"kind": "stiction", "breakaway": -0.1}, "breakaway")):
+        with pytest.raises(SpecError) as err:
+            make_spec(robot={"chain": "published"}, disturbance=[model])
+        assert any(field in line for line in err.value.lines), err.value.lines
+
+
 def test_joint_limits_hold(make_spec):
     lower, upper = [-2.95, 1.2, -2.64, 0.6, -2.92], [2.95, 1.8, 2.55, 1.0, 2.92]
     _, trace = run(make_spec, [{"kind": "joint_limits", "lower": lower, "upper": upper}], duration=10.0)

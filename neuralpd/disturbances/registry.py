@@ -23,9 +23,10 @@ from numba import literal_unroll, njit
 from neuralpd._numba_cache import quiet_first_class_functions
 from neuralpd.contracts import DisturbanceKind, check_kinds
 from neuralpd.disturbances import (actuator, base_frame, delay, floor, jacobian_error, joint_limits,
-                                   measurement_noise, saturation)
+                                   measurement_noise, rate_limit, saturation, stiction)
 
-MODELS = (measurement_noise, jacobian_error, delay, saturation, actuator, base_frame, floor, joint_limits)
+MODELS = (measurement_noise, jacobian_error, delay, stiction, saturation, rate_limit, actuator, base_frame, floor,
+          joint_limits)
 check_kinds(MODELS, DisturbanceKind)
 quiet_first_class_functions()
 BY_KIND = {m.KIND: m for m in MODELS}
