@@ -332,14 +332,24 @@ def identify(
     hold_out: Annotated[Optional[list[Path]], typer.Option(
         "--hold-out", help="runs to validate on, not fit on (repeatable)")] = None,
     no_figures: Annotated[bool, typer.Option("--no-figures", help="skip the SNPD weights figures")] = False,
+    fit: Annotated[Optional[str], typer.Option(
+        "--fit", help="open: each joint's response to the logged commands; closed: then the model structures "
+                      "(latency, delays, lag scale, rate limit, stiction, base frame) that best predict the runs in "
+                      "closed loop, held out one at a time; default closed (README, \"Sim-to-real\")",
+        show_default=False)] = None,
+    controller: Annotated[Optional[str], typer.Option(
+        "--controller", help="pid or snpd: the controller of runs whose logs do not say (imported bags, CSV "
+                             "logs); the closed-loop fit needs it", show_default=False)] = None,
 ):
     """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
-    controllers that ran (plant.yaml, identification.csv/.md, controllers.csv)."""
+    controllers that ran (plant.yaml, identification.csv/.md, controllers.csv; closed_loop.csv with
+    --fit closed)."""
     from neuralpd.realrobot.commands import identify_runs
 
     with refused(writing=out or "runs"):
         written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures,
-                                warn=lambda line: typer.echo(f"warning: {line}", err=True))
+                                warn=lambda line: typer.echo(f"warning: {line}", err=True), fit=fit,
+                                controller=controller, progress=lambda msg: typer.echo(msg, err=True))
     typer.echo(str(written))
 
 

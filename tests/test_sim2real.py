@@ -195,8 +195,8 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     than the ideal one."""
     root = logs_root() / "Experimental results"
     fit = [str(root / f) for f in ("pid/Prueba_4", "npd/Prueba_5", "_Model test/Prueba_3 test 1")]
-    done = neuralpd("identify", *fit, "--hold-out", str(rose_log), "--out", str(tmp_path / "id"), "--no-figures",
-                    cwd=tmp_path)
+    done = neuralpd("identify", *fit, "--hold-out", str(rose_log), "--fit", "open", "--out", str(tmp_path / "id"),
+                    "--no-figures", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     out = tmp_path / "id"
     assert (out / "controllers.csv").read_text().splitlines()[0].startswith("run,axis,kind,kp,ki,kd,explained")
@@ -394,8 +394,9 @@ def test_sim2real_on_two_short_runs(tmp_path):
     text = (out / "report.md").read_text()
     assert "## Targets" in text and "## What each identified model does" in text
     lines = (out / "prediction.csv").read_text().splitlines()
-    assert lines[0] == "run,table,plant,metric,axis,measured,predicted,ratio,low,high,within,low_runs,high_runs,within_runs"
-    assert len(lines) == 1 + 2 * 2 * 9
+    assert lines[0] == ("run,table,plant,metric,axis,measured,predicted,ratio,low,high,within,low_runs,high_runs,"
+                        "within_runs,low_total,high_total,within_total")
+    assert len(lines) == 1 + len(sim2real.PLANTS) * 2 * 9
     assert "Calibration, identified plant, leave one run out:" in text
     for r in results:
         for plant in sim2real.PLANTS:
@@ -492,3 +493,87 @@ def test_the_runs_interval_is_the_other_runs_misses_applied_to_this_prediction()
     assert within is False  # measured 200 against a prediction of 2
     assert intervals[("b", "rms", "y")][2] is True  # b's miss lies inside a's and c's spread (a's is huge)
     assert sim2real.calibration_across_runs(results) == (sum(v[2] for v in intervals.values()), 9)
+    # around the replays' own band: its low and high each widened by the same spread
+    banded = [sim2real.RunPrediction(r.name, "", "pid", 1.0, {"identified": {
+        k: (m, p, ratio, 1.5, 3.0, w) for k, (m, p, ratio, _, _, w) in r.predictions["identified"].items()}}, {})
+        for r in results]
+    low, high, _ = sim2real.run_intervals(banded, around_band=True)[("a", "rms", "x")]
+    assert (low, high) == (pytest.approx(1.5 * np.exp(np.percentile(misses, 5))),
+                           pytest.approx(3.0 * np.exp(np.percentile(misses, 95))))
+
+
+def _closed_loop_runs(make_spec, rose_log, tmp_path, plant):
+    """Three PID runs neuralpd wrote under a known plant at the real log's rate (their own gains each)."""
+    paths = []
+    for i, gains in enumerate(({"kp": 2.0, "ki": 0.005, "kd": 0.5}, {"kp": 1.5, "ki": 0.002, "kd": 0.8},
+                               {"kp": 2.5, "ki": 0.0, "kd": 0.3})):
+        spec = logged_spec(make_spec, rose_log, duration=15.0, controller={"kind": "pid", **gains}, disturbance=plant)
+        assert run_experiment(spec, tmp_path / f"run-{i}").status == "ok"
+        paths.append(tmp_path / f"run-{i}")
+    return paths
+
+
+def test_the_closed_loop_fit_finds_the_lags_an_open_loop_fit_got_wrong(make_spec, rose_log, tmp_path):
+    """Runs made under a known plant, fitted in closed loop from a plant whose lags are twice the truth:
+    lag_scale 0.5 comes back (every run's held-out score improves, to the simulation's own agreement),
+    and from the true plant no structure is adopted (there is nothing left to explain)."""
+    from neuralpd.realrobot import closed_loop
+
+    truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
+    runs = identify.collect(_closed_loop_runs(make_spec, rose_log, tmp_path, truth))
+    wrong = [{"kind": "actuator", "tau": [2 * t for t in TAUS], "gain": GAINS}]
+    durations = [15.0] * len(runs)
+    fit = closed_loop.fit(runs, [wrong] * 3, durations)
+    assert fit.chosen == [("lag_scale", 0.5)], fit.chosen
+    assert all(f == [("lag_scale", 0.5)] for f in fit.fold_chosen.values())
+    assert np.all(fit.closed_held_out < 1e-3) and np.all(fit.open_scores > 0.01)
+    np.testing.assert_allclose(fit.plant(wrong)[0]["tau"], TAUS, rtol=1e-9)
+    assert closed_loop.fit(runs, [truth] * 3, durations).chosen == []
+
+
+def test_window_ratios_count_a_diverged_replay_as_far_off():
+    from neuralpd.realrobot import closed_loop
+
+    t = np.arange(0, 20, 0.01)
+    e = np.ones((len(t), 3)) * [1.0, 2.0, 4.0]
+    same = closed_loop.window_ratios(t, e, t, e, 20.0)
+    assert same.shape == (3, 3) and np.all(same == 0)  # windows [5, 10), [10, 15), [15, 20)
+    doubled = closed_loop.window_ratios(t, 2 * e, t, e, 20.0)
+    np.testing.assert_allclose(doubled, np.log(2))
+    cut = closed_loop.window_ratios(t[t < 12], e[t < 12], t, e, 20.0)  # a replay that stopped at 12 s
+    assert np.all(cut[0] == 0) and np.all(cut[1:] == closed_loop.RATIO_CAP)
+    assert closed_loop.window_score(doubled) == pytest.approx(np.log(2))
+
+
+def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, rose_log, tmp_path):
+    """`identify` (--fit closed by default) writes closed_loop.csv and the two fits side by side; runs whose controller
+    the log does not say get the open-loop fit and one warning line, until --controller names it."""
+    import json
+
+    truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
+    paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth)
+    done = neuralpd("identify", *map(str, paths), "--no-figures", "--out", str(tmp_path / "closed"), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    text = (tmp_path / "closed" / "identification.md").read_text()
+    assert "## Open-loop against closed-loop fit" in text and "plant.yaml holds the **closed-loop** fit" in text
+    rows = (tmp_path / "closed" / "closed_loop.csv").read_text().splitlines()
+    assert rows[0] == "round,structure,value,run,score,chosen,adopted" and len(rows) > 3 * 20
+    for p in paths:  # the logs no longer say which controller ran
+        (p / "config.yaml").unlink()
+        record = json.loads((p / "run.json").read_text())
+        record.pop("controller", None)
+        (p / "run.json").write_text(json.dumps(record))
+    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--no-figures", "--out", str(tmp_path / "open"),
+                    cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    warned = [line for line in done.stderr.splitlines() if "controller unknown" in line]
+    assert len(warned) == 1 and "give --controller" in warned[0]
+    assert "plant.yaml holds the **open-loop** fit" in (tmp_path / "open" / "identification.md").read_text()
+    assert not (tmp_path / "open" / "closed_loop.csv").exists()
+    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--controller", "pid", "--no-figures",
+                    "--out", str(tmp_path / "named"), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "named" / "closed_loop.csv").is_file()
+    bad = neuralpd("identify", str(paths[0]), "--fit", "sideways", "--out", str(tmp_path / "bad"), cwd=tmp_path)
+    assert bad.returncode == 2 and "--fit: 'sideways' is not one of open, closed" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (tmp_path / "bad").exists()

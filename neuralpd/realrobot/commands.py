@@ -8,7 +8,7 @@ from neuralpd import interrupts
 from neuralpd.experiment import simulate_spec
 from neuralpd.outputs.run_dir import run_location
 from neuralpd.outputs import run_dir, tables
-from neuralpd.realrobot import actuators, figures, identification_report, identify, replay
+from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, replay
 from neuralpd.spec.load import validate_spec
 
 
@@ -32,16 +32,30 @@ def simulated_weights(run: identify.LoggedRun, disturbance: list[dict], seed: in
     return trace.t, trace.weights
 
 
+FITS = ("open", "closed")
+DEFAULT_FIT = "closed"  # the fit that predicts held-out runs better on the shared logs (make sim2real; README)
+
+
 def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = (), figures_too: bool = True,
-                  warn=None) -> Path:
+                  warn=None, fit: str | None = None, controller: str | None = None, progress=None) -> Path:
     """Identify the plant and the controllers from the logged runs, write them to out (or a new runs/
     directory) whole or not at all; returns the directory. warn(line) hears each warning (also in
-    identification.md)."""
+    identification.md). fit: open (the joints' responses to the logged commands) or closed (then the
+    model structures that best predict the runs in closed loop); controller: the controller of the
+    runs whose logs do not say (an imported bag or CSV)."""
+    fit = fit or DEFAULT_FIT
+    if fit not in FITS:
+        raise replay.SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
+    if controller is not None and controller not in closed_loop.CONTROLLER_KINDS:
+        raise replay.SpecError([f"--controller: {controller!r} is not one of {', '.join(closed_loop.CONTROLLER_KINDS)}"])
     fitted = identify.collect(paths)
     held = identify.collect(hold_out) if hold_out else []
     both = {r.name for r in fitted} & {r.name for r in held}
     if both:
         raise identify.LogError(f"{', '.join(sorted(both))}: both fitted and held out")
+    for r in [*fitted, *held]:
+        if controller and r.controller == "unknown":
+            r.controller = controller
     _check_out(out)
     with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
         actuators.load_kernels()
@@ -58,8 +72,38 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
                        if kept else "; not adopted: in plant.yaml it follows its command")
         result.warnings.append(line)
         warn and warn(line)
+    closed, held_scores, why = None, None, ""
+    if fit == "closed":
+        unknown = [r.name for r in fitted if closed_loop.controller_for(r) is None]
+        if len(unknown) == len(fitted):
+            why = "no fitted run's log says which controller made it (give --controller); the closed-loop fit needs it"
+            line = f"{', '.join(unknown)}: controller unknown (an imported bag or CSV): the open-loop fit; give --controller"
+            result.warnings.append(line)
+            warn and warn(line)
+            fit = "open"
+        else:
+            if unknown:
+                line = f"{', '.join(unknown)}: controller unknown: left out of the closed-loop fit (give --controller)"
+                result.warnings.append(line)
+                warn and warn(line)
+            closed = closed_loop.fit(fitted, [models] * len(fitted), [float(r.run.t[-1]) for r in fitted],
+                                     progress or (lambda msg: None))
+            open_models = models
+            models = closed.plant(models)
+            draws = closed_loop.draws_with_structures(draws, closed.chosen)
+            why = (f"the structures {', '.join(n for n, _ in closed.chosen)} improve the held-out closed-loop score"
+                   if closed.chosen else "no structure improves the held-out closed-loop score: it equals the open-loop fit")
+            scored_held = [r for r in held if closed_loop.controller_for(r) is not None]
+            if scored_held:
+                durations = [float(r.run.t[-1]) for r in scored_held]
+                scores = closed_loop.score_all([(r, p, d) for p in (open_models, models)
+                                                for r, d in zip(scored_held, durations)])
+                k = len(scored_held)
+                held_scores = {r.name: (scores[i], scores[k + i]) for i, r in enumerate(scored_held)}
+    elif any(closed_loop.controller_for(r) is None for r in fitted):
+        why = "asked for (--fit open); a log whose controller is unknown gets it in any case"
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
-        identification_report.write(staging, result, models, draws)
+        identification_report.write(staging, result, models, draws, fit, closed, held_scores, why)
         lines = ["run,joint,rms_ideal,rms_identified,rms_adopted"]  # the logged qp through each plant, open loop
         for r in scored:
             ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, fitted_models)

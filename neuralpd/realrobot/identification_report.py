@@ -151,16 +151,42 @@ def plant_yaml(plant: list[dict], draws: list[dict]) -> str:
             ) + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
 
 
+def fit_section(fit: str, closed, held_scores: dict | None = None, why: str = "") -> str:
+    """identification.md's comparison of the open-loop and the closed-loop fit, and which plant.yaml holds."""
+    from neuralpd.realrobot import closed_loop
+
+    out = ["", "## Open-loop against closed-loop fit", "",
+           f"plant.yaml holds the **{fit}-loop** fit{': ' + why if why else ''}.", ""]
+    if closed is None:
+        return "\n".join(out) + "\n"
+    out += ["The open-loop fit is the table above. The closed-loop fit starts from it and adds, one at a time, the "
+            "model structures that bring the closed-loop simulations of the fitted runs (the controller that ran, "
+            "the logged reference and times) closest to the logged tracking errors, each only where it improves "
+            "the runs held out one at a time:", "", *closed_loop.report_lines(closed)]
+    if held_scores:
+        out += ["", "On the `--hold-out` runs (closed-loop score, lower is better):", "",
+                "| run | open-loop fit | closed-loop fit |", "|---|---|---|"]
+        out += [f"| {run} | {o:.3f} | {c:.3f} |" for run, (o, c) in held_scores.items()]
+    return "\n".join(out) + "\n"
+
+
 def write(directory: Path, ident: Identification, plant: list[dict] | None = None,
-          draws: list[dict] | None = None) -> None:
+          draws: list[dict] | None = None, fit: str = "open", closed=None, held_scores: dict | None = None,
+          why: str = "") -> None:
     """plant.yaml (the plant given, default the fitted one, and its draws), identification.csv,
-    identification.md and controllers.csv into directory."""
+    identification.md and controllers.csv into directory; with a closed-loop fit also closed_loop.csv
+    and the two fits side by side in identification.md."""
+    from neuralpd.realrobot import closed_loop
+
     plant = plant_models(ident) if plant is None else plant
     draws = actuator_draws(ident) if draws is None else draws
-    header = (f"# neuralpd identify: fitted on {', '.join(ident.fitted)}; a spec takes this list as its disturbance:\n")
+    header = (f"# neuralpd identify ({fit}-loop fit): fitted on {', '.join(ident.fitted)}; a spec takes this list "
+              "as its disturbance:\n")
     (directory / "plant.yaml").write_text(header + plant_yaml(plant, draws))
     (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
-    (directory / "identification.md").write_text(markdown(ident))
+    (directory / "identification.md").write_text(markdown(ident) + fit_section(fit, closed, held_scores, why))
+    if closed is not None:
+        closed_loop.write_csv(directory / "closed_loop.csv", closed)
     (directory / "controllers.csv").write_text(_csv(controller_rows(ident)))
     if ident.per_run:
         rows = [["run", "joint", "delay", "tau", "gain", "limit", "explained"]]

@@ -1,0 +1,370 @@
+"""Closed-loop (output-error) identification: the plant judged by what it does inside the loop.
+
+The open-loop fit (actuators.py) scores a plant by how well the logged commands, pushed through it,
+give the logged joint velocities: the large start-up motions dominate that score. Whether the closed
+loop settles or cycles depends on the small-signal dynamics near crossover instead. Here a candidate
+plant is simulated in closed loop against each logged run (its reference, start pose and sample times,
+the controller that ran: the paper's SNPD, or a PID with its recovered gains), and scored by how far
+the simulated tracking error's RMS is from the logged one, per axis, over windows of the run after the
+start-up (`window_score`).
+
+The fit starts from the open-loop plant and tries model structures that change the small-signal
+behaviour (`STRUCTURES`), each a one-parameter family whose first value leaves the plant as it is. A
+structure's value is chosen on a grid; every (structure, value, run) is simulated once, so the
+leave-one-run-out score of a structure costs nothing more: run r's held-out score is its own at the
+value the other runs choose. Structures are added greedily, the one that lowers the held-out score
+most first, and only while it does, and only when more than one run's held-out score improves (a
+structure one run justifies is reported as such, not adopted).
+"""
+
+import os
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from neuralpd.realrobot.controllers import REPLAY_FROM
+from neuralpd.realrobot.identify import LoggedRun
+from neuralpd.realrobot.logs import LogError
+
+WINDOW = 5.0  # s: the tracking error's RMS is compared window by window after REPLAY_FROM
+RATIO_CAP = np.log(100.0)  # |log(simulated / measured)| is counted at most this (a diverged window)
+MIN_RUNS_IMPROVED = 2  # a structure is adopted only when it improves more than one run's held-out score
+MAX_ROUNDS = 3  # structures added at most
+GAIN_MARGIN = 0.02  # a structure must lower the total held-out score by this share to be adopted
+SCORE_RESOLUTION = 0.005  # ... and by this much per run (0.5 % of RMS): below it, a change is the seeds' noise
+SEEDS = (0,)  # the SNPD's random initial weights of the fit's simulations
+CONTROLLER_KINDS = ("pid", "snpd")  # what `identify --controller` may name: a PID's gains are recovered from its log
+
+
+def _set(plant: list[dict], kind: str, key: str, values: list[float]) -> list[dict]:
+    """The plant with model `kind`'s `key` set to values (the model added when it has none)."""
+    out = [dict(m) for m in plant]
+    for m in out:
+        if m["kind"] == kind:
+            m[key] = values
+            return out
+    return [*out, {"kind": kind, key: values}]
+
+
+def _per_joint(plant: list[dict], kind: str, key: str, neutral: float, n: int) -> list[float]:
+    for m in plant:
+        if m["kind"] == kind:
+            v = m[key]
+            return list(v) if isinstance(v, list) else [float(v)] * n
+    return [neutral] * n
+
+
+N_JOINTS = 8
+BASE = 3
+
+
+def add_delay(joints: range) -> Callable[[list[dict], float], list[dict]]:
+    def apply(plant, d):
+        if d == 0:
+            return plant
+        seconds = _per_joint(plant, "delay", "seconds", 0.0, N_JOINTS)
+        return _set(plant, "delay", "seconds", [round(s + d, 6) if j in joints else s for j, s in enumerate(seconds)])
+    return apply
+
+
+def scale_lags(plant: list[dict], s: float) -> list[dict]:
+    if s == 1:
+        return plant
+    taus = _per_joint(plant, "actuator", "tau", 0.0, N_JOINTS)
+    gains = _per_joint(plant, "actuator", "gain", 1.0, N_JOINTS)
+    out = _set(plant, "actuator", "tau", [round(t * s, 6) for t in taus])
+    return _set(out, "actuator", "gain", gains)
+
+
+def limit_rate(plant: list[dict], a: float) -> list[dict]:
+    return plant if not np.isfinite(a) else _set(plant, "rate_limit", "max_acceleration", [float(a)] * N_JOINTS)
+
+
+def add_stiction(plant: list[dict], b: float) -> list[dict]:
+    return plant if b == 0 else _set(plant, "stiction", "breakaway", [float(b)] * N_JOINTS)
+
+
+def toggle_base_frame(plant: list[dict], on: float) -> list[dict]:
+    if not on:
+        return plant
+    if any(m["kind"] == "base_frame" for m in plant):
+        return [m for m in plant if m["kind"] != "base_frame"]
+    return [*plant, {"kind": "base_frame"}]
+
+
+@dataclass(frozen=True)
+class Structure:
+    name: str
+    what: str  # for the report: the family, and the unit of its value
+    values: tuple  # the grid; values[0] leaves the plant as it is
+    apply: Callable[[list[dict], float], list[dict]]
+    draws_too: bool = False  # it changes the actuators' lags, so the plant's draws change with it
+
+
+STRUCTURES = (
+    Structure("latency", "a computation latency and the command's hold: every joint's delay + L (s)",
+              (0.0, 0.004, 0.008, 0.016, 0.032, 0.064), add_delay(range(N_JOINTS))),
+    Structure("base_delay", "the base's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08), add_delay(range(BASE))),
+    Structure("arm_delay", "the arm's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08),
+              add_delay(range(BASE, N_JOINTS))),
+    Structure("lag_scale", "every joint's lag times s (the small-signal lag, not the start-up's)",
+              (1.0, 0.25, 0.5, 0.75, 1.5, 2.0), scale_lags, draws_too=True),
+    Structure("rate_limit", "every joint's acceleration limited to a (m/s^2, rad/s^2): rate_limit",
+              (np.inf, 8.0, 4.0, 2.0, 1.0), limit_rate),
+    Structure("stiction", "every joint still below a breakaway command b (m/s, rad/s): stiction",
+              (0.0, 0.001, 0.003, 0.01), add_stiction),
+    Structure("base_frame", "the base's x, y commands in its own frame, toggled from the open-loop choice (1: toggled)",
+              (0.0, 1.0), toggle_base_frame),
+)
+BY_NAME = {s.name: s for s in STRUCTURES}
+
+
+def with_structures(plant: list[dict], chosen: list[tuple[str, float]]) -> list[dict]:
+    for name, value in chosen:
+        plant = BY_NAME[name].apply(plant, value)
+    return plant
+
+
+def draws_with_structures(draws: list[dict], chosen: list[tuple[str, float]]) -> list[dict]:
+    """The actuators' draws under the structures that change the lags (lag_scale scales theirs too)."""
+    for name, value in chosen:
+        if name == "lag_scale" and value != 1:
+            draws = [{"tau": [round(t * value, 6) for t in d["tau"]], "gain": list(d["gain"])} for d in draws]
+    return list(draws)
+
+
+def window_ratios(t_sim: np.ndarray, e_sim: np.ndarray, t_log: np.ndarray, e_log: np.ndarray, end: float,
+                  window: float = WINDOW, start: float = REPLAY_FROM) -> np.ndarray:
+    """(windows, 3) log(simulated RMS / measured RMS) per window [start + i window, ...) up to end, per
+    axis; windows the simulation does not reach (it diverged) or where it is not finite count as
+    +RATIO_CAP, and every value is capped at +-RATIO_CAP. A run shorter than start + window has one
+    window, from its start."""
+    if end - start < window:
+        start = 0.0
+    edges = np.arange(start, end - 1e-9, window)
+    out = np.full((len(edges), 3), RATIO_CAP)
+    reached = float(t_sim[-1]) if len(t_sim) else -np.inf
+    for i, lo in enumerate(edges):
+        hi = min(lo + window, end)
+        if reached < hi - (hi - lo) * 0.05:
+            continue
+        sim = e_sim[(t_sim >= lo) & (t_sim < hi)]
+        log = e_log[(t_log >= lo) & (t_log < hi)]
+        if not len(sim) or not len(log):
+            continue
+        r_sim, r_log = np.sqrt(np.mean(sim ** 2, axis=0)), np.sqrt(np.mean(log ** 2, axis=0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.log(r_sim / r_log)
+        out[i] = np.where(np.isfinite(ratio), np.clip(ratio, -RATIO_CAP, RATIO_CAP), RATIO_CAP)
+    return out
+
+
+def window_score(ratios: np.ndarray) -> float:
+    """The mean |log ratio|: 0 when every window's RMS is matched, 0.22 at 25 % off. Not squared, so
+    that one run in a limit cycle (a ratio of 8) does not outweigh every other run's fit."""
+    return float(np.mean(np.abs(ratios)))
+
+
+def controller_for(run: LoggedRun) -> str | None:
+    """The controller a closed-loop replay of the run uses, or None when the log does not say which ran."""
+    from neuralpd.realrobot.replay import default_controller
+
+    try:
+        return default_controller(run)
+    except LogError:
+        return None
+
+
+def simulate_score(run: LoggedRun, plant: list[dict], duration: float, seeds=SEEDS) -> float:
+    """window_score of the run's closed-loop replay under the plant, averaged over seeds."""
+    from neuralpd.experiment import simulate_spec
+    from neuralpd.realrobot.replay import replay_data
+    from neuralpd.spec.load import validate_spec
+
+    controller = controller_for(run)
+    seeds = seeds if controller == "snpd" else seeds[:1]
+    duration = min(float(duration), float(run.run.t[-1]))
+    steps = int(np.searchsorted(run.run.t, duration + 1e-9, side="right"))
+    scores = []
+    for seed in seeds:
+        data = replay_data(run, plant, controller, duration, seed=seed)
+        data["output"] = {"mcap": False}
+        trace = simulate_spec(validate_spec(data, str(run.path)))
+        scores.append(window_score(window_ratios(trace.t, trace.e, run.run.t[:steps], run.run.e[:steps], duration)))
+    return float(np.mean(scores))
+
+
+_JOBS: list = []  # what forked workers read: (run, plant, duration) per job, set before the pool starts
+
+
+def _score_job(i: int) -> float:
+    run, plant, duration = _JOBS[i]
+    return simulate_score(run, plant, duration)
+
+
+def score_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | None = None) -> list[float]:
+    """simulate_score of every (run, plant, duration), on forked processes (one per core)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    global _JOBS
+    workers = min(workers or os.cpu_count() or 1, len(jobs))
+    if workers <= 1:
+        return [simulate_score(*job) for job in jobs]
+    _JOBS = jobs
+    try:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_score_job, range(len(jobs)), chunksize=1))
+    finally:
+        _JOBS = []
+
+
+@dataclass
+class StructureRound:
+    """One structure tried on top of the plant of its round."""
+    name: str
+    round: int
+    scores: np.ndarray  # (values, runs) window_score per grid value and run
+    chosen: float  # the value all the runs choose (lowest total score)
+    held_out: np.ndarray  # (runs,) each run's score at the value the other runs choose
+    fold_values: list[float]  # the value each run's fold chose
+    base_held_out: np.ndarray  # (runs,) the round's plant without the structure (the open-loop plant's at first)
+    adopted: bool = False
+    why: str = ""
+
+
+@dataclass
+class ClosedLoopFit:
+    runs: list[str]
+    chosen: list[tuple[str, float]]  # structures adopted, with the value all runs choose, in order
+    fold_chosen: dict[str, list[tuple[str, float]]]  # run -> the structures and values its fold chose
+    rounds: list[StructureRound] = field(default_factory=list)
+    open_scores: np.ndarray = None  # (runs,) the open-loop plant's score per run
+    closed_held_out: np.ndarray = None  # (runs,) the adopted structures' held-out score per run
+    left_out: list[str] = field(default_factory=list)  # runs without a known controller: not fitted
+
+    def plant(self, open_plant: list[dict]) -> list[dict]:
+        return with_structures(open_plant, self.chosen)
+
+
+def _choose(scores: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """The value index all runs choose, and per run the index its fold (the other runs) chooses and
+    its own score there. scores (values, runs)."""
+    total = scores.sum(axis=1)
+    best = int(np.argmin(total))
+    n = scores.shape[1]
+    folds = np.array([int(np.argmin(total - scores[:, r])) if n > 1 else best for r in range(n)])
+    return best, folds, scores[folds, np.arange(n)]
+
+
+def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], progress=lambda msg: None,
+        structures=STRUCTURES, workers: int | None = None) -> ClosedLoopFit:
+    """The closed-loop fit over runs, each simulated on its own starting plant (bases[r]: the open-loop
+    plant, the same for all in `identify`; each run's leave-one-out plant in sim2real). Runs whose
+    controller is unknown are left out (`left_out`)."""
+    known = [i for i, r in enumerate(runs) if controller_for(r) is not None]
+    left_out = [runs[i].name for i in range(len(runs)) if i not in known]
+    runs, bases, durations = [runs[i] for i in known], [bases[i] for i in known], [durations[i] for i in known]
+    if not runs:
+        raise LogError("closed-loop fit: no run says which controller made it (give --controller)")
+    n = len(runs)
+    chosen: list[tuple[str, float]] = []
+    folds: list[list[tuple[str, float]]] = [[] for _ in range(n)]
+    progress("closed-loop fit: the open-loop plant in closed loop")
+    open_scores = np.array(score_all([(r, bases[i], durations[i]) for i, r in enumerate(runs)], workers))
+    current = open_scores.copy()  # each run's held-out score under its fold's structures so far
+    pooled = open_scores.copy()  # ... under the structures all runs chose
+    rounds = []
+    for k in range(MAX_ROUNDS):
+        candidates = [s for s in structures if s.name not in {c for c, _ in chosen}]
+        if not candidates:
+            break
+        progress(f"closed-loop fit, round {k + 1}: {', '.join(s.name for s in candidates)}")
+        jobs, index = [], []
+        for s in candidates:
+            for v in s.values[1:]:
+                for i, r in enumerate(runs):
+                    jobs.append((r, s.apply(with_structures(bases[i], chosen), v), durations[i]))
+                    index.append((s.name, v, i))
+        flat = score_all(jobs, workers)
+        tried = []
+        for s in candidates:
+            scores = np.empty((len(s.values), n))
+            scores[0] = pooled
+            for (name, v, i), score in zip(index, flat):
+                if name == s.name:
+                    scores[s.values.index(v), i] = score
+            best, fold_idx, held = _choose(scores)
+            # the round's plant holds the earlier structures at the values all runs chose (an approximation
+            # after round 1: the held-out run had its say in those), and a structure is judged against it
+            tried.append(StructureRound(s.name, k + 1, scores, s.values[best], held, [s.values[j] for j in fold_idx],
+                                        pooled.copy()))
+        rounds += tried
+        best = min(tried, key=lambda t: t.held_out.sum())
+        gain = 1 - best.held_out.sum() / max(best.base_held_out.sum(), 1e-300)
+        improved = int(np.sum(best.held_out < best.base_held_out - SCORE_RESOLUTION))
+        lowered = best.base_held_out.sum() - best.held_out.sum()
+        if best.chosen == BY_NAME[best.name].values[0] or gain < GAIN_MARGIN or lowered < SCORE_RESOLUTION * n:
+            best.why = (f"lowers the held-out score by {gain * 100:.1f} % ({lowered:.4f}; needs {GAIN_MARGIN * 100:.0f} % "
+                        f"and {SCORE_RESOLUTION * n:.3f})")
+            break
+        if improved < MIN_RUNS_IMPROVED:
+            best.why = f"justified by {improved} run only (held-out score lower on {improved} of {n}): not adopted"
+            break
+        best.adopted = True
+        best.why = f"lowers the held-out score by {gain * 100:.1f} %, on {improved} of {n} runs"
+        chosen.append((best.name, best.chosen))
+        for i in range(n):
+            folds[i].append((best.name, best.fold_values[i]))
+        current = best.held_out.copy()
+        pooled = best.scores[BY_NAME[best.name].values.index(best.chosen)].copy()
+    for t in rounds:
+        if not t.why:
+            t.why = "not the round's best" if any(u.round == t.round and u.adopted for u in rounds) else "-"
+    return ClosedLoopFit([r.name for r in runs], chosen, {r.name: folds[i] for i, r in enumerate(runs)}, rounds,
+                         open_scores, current, left_out)
+
+
+def _value(v: float) -> str:
+    return "none" if not np.isfinite(v) else f"{v:g}"
+
+
+def report_lines(result: ClosedLoopFit) -> list[str]:
+    """Markdown: the open-loop plant's score against each structure's, round by round, held out."""
+    n = len(result.runs)
+    lines = [f"Score: the mean over windows of {WINDOW:g} s after t = {REPLAY_FROM:g} s and over axes of |log(simulated RMS "
+             f"/ measured RMS)| of the tracking error, the closed loop simulated at the logged times (0 is a perfect "
+             f"match; 0.22 is 25 % off), summed over the {n} runs. Held out: each run scored at the value the "
+             "other runs choose (leave one run out).", "",
+             f"- Open-loop plant in closed loop: {result.open_scores.sum():.3f} "
+             f"({', '.join(f'{r} {s:.3f}' for r, s in zip(result.runs, result.open_scores))})."]
+    if result.chosen:
+        lines.append(f"- Closed-loop fit: {' + '.join(f'{name} {_value(v)}' for name, v in result.chosen)}; held out "
+                     f"{result.closed_held_out.sum():.3f} ({', '.join(f'{r} {s:.3f}' for r, s in zip(result.runs, result.closed_held_out))}).")
+    else:
+        lines.append("- Closed-loop fit: no structure improves the held-out score; the plant stays the open-loop one.")
+    if result.left_out:
+        lines.append(f"- Not fitted (controller unknown): {', '.join(result.left_out)}.")
+    lines += ["", "| round | structure | what | value chosen | score, fitted | held out | round's plant, held out | "
+                  "runs improved | adopted |", "|---|---|---|---|---|---|---|---|---|"]
+    for t in result.rounds:
+        s = BY_NAME[t.name]
+        fitted = t.scores[list(s.values).index(t.chosen)].sum()
+        improved = int(np.sum(t.held_out < t.base_held_out - SCORE_RESOLUTION))
+        lines.append(f"| {t.round} | {t.name} | {s.what} | {_value(t.chosen)} | {fitted:.3f} | {t.held_out.sum():.3f} | "
+                     f"{t.base_held_out.sum():.3f} | {improved} of {n} | {'yes' if t.adopted else 'no'}: {t.why} |")
+    return lines
+
+
+def write_csv(path, result: ClosedLoopFit) -> None:
+    """closed_loop.csv: every simulation's score (round, structure, value, run, score), and per row
+    whether that value is the one all runs chose and the structure was adopted."""
+    lines = ["round,structure,value,run,score,chosen,adopted"]
+    lines += [f'0,open_loop,,"{r}",{float(sc)!r},true,true' for r, sc in zip(result.runs, result.open_scores)]
+    for t in result.rounds:
+        for vi, v in enumerate(BY_NAME[t.name].values):
+            for ri, r in enumerate(result.runs):
+                lines.append(f'{t.round},{t.name},{_value(v)},"{r}",{float(t.scores[vi, ri])!r},'
+                             f'{str(v == t.chosen).lower()},{str(t.adopted and v == t.chosen).lower()}')
+    path.write_text("\n".join(lines) + "\n")
