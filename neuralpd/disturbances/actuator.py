@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field, field_validator
 
+from neuralpd import portable
 from neuralpd.disturbances.blocks import row
 from neuralpd.spec.types import Strict, any_length
 
@@ -43,12 +44,12 @@ class Spec(Strict):
 
 def lag_factors(dt: np.ndarray | float, tau: np.ndarray) -> np.ndarray:
     """a = exp(-dt / tau) per joint (0 where tau = 0): (n,) for a scalar dt, (N, n) for N steps.
-    Each factor is numpy's scalar exp, the value fixed-step runs have always used."""
+    Each factor is the C library's exp (portable.exp), numpy's on most machines but not on AVX-512 ones."""
     dts = np.atleast_1d(np.asarray(dt, dtype=np.float64))
     out = np.zeros((len(dts), len(tau)))
     for i, t in enumerate(tau):
         if t > 0:
-            out[:, i] = np.exp(-dts / t) if len(dts) > 1 else float(np.exp(-float(dts[0]) / float(t)))
+            out[:, i] = portable.exp(-dts / t) if len(dts) > 1 else portable.exp(-float(dts[0]) / float(t))
     return out[0] if np.ndim(dt) == 0 else out
 
 

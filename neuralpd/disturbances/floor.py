@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from neuralpd import seeding
+from neuralpd import portable, seeding
 from neuralpd.spec.types import NonNegative, Positive, Strict, vector
 
 KIND = "floor"
@@ -43,7 +43,7 @@ def _ou_unit(w: np.ndarray, a, previous: np.ndarray | None) -> np.ndarray:
 def ornstein_uhlenbeck(rng: np.random.Generator, n: int, std: np.ndarray, tau: float, dt: float) -> np.ndarray:
     """(n, m) stationary OU samples: d_k = a d_{k-1} + sqrt(1 - a^2) std w_k, a = exp(-dt / tau),
     d_1 drawn from the stationary law N(0, std^2)."""
-    return _ou_unit(rng.standard_normal((n, len(std))), np.exp(-dt / tau), None) * np.asarray(std)
+    return _ou_unit(rng.standard_normal((n, len(std))), portable.exp(-dt / tau), None) * np.asarray(std)
 
 
 STEP_FIELDS = {"floor": lambda ctx, n: np.zeros((n, 3 if ctx.base_joints == 3 else 0))}  # (n, 0) without a base
@@ -61,12 +61,12 @@ class Sequence:
 
     def __init__(self, m: Spec, ctx):
         self.rng = seeding.stream(ctx.seed, "disturbance.floor")
-        self.std, self.a, self.tau = np.asarray(m.std), np.exp(-ctx.dt / m.tau), m.tau
+        self.std, self.a, self.tau = np.asarray(m.std), portable.exp(-ctx.dt / m.tau), m.tau
         self.previous = None  # the last unit-variance sample drawn
 
     def draw(self, n: int, dts: np.ndarray | None = None) -> np.ndarray:
         """(n, 3) the next n steps' perturbation (m/s, m/s, rad/s); dts: their lengths on a logged timing."""
-        a = self.a if dts is None else np.exp(-np.asarray(dts) / self.tau)
+        a = self.a if dts is None else portable.exp(-np.asarray(dts) / self.tau)
         d = _ou_unit(self.rng.standard_normal((n, len(self.std))), a, self.previous)
         if n:
             self.previous = d[-1]

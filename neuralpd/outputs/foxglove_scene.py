@@ -5,6 +5,7 @@ reference path (one entity per block of the run) and the actual path growing seg
 import numpy as np
 import orjson
 
+from neuralpd import portable
 from neuralpd.outputs.json_template import Template
 
 
@@ -110,7 +111,7 @@ class SceneEncoder:
             floats = [links[1:].reshape(len(rest), -1)]
             if self.robot.platform_half is not None:
                 yaw = trace.q[rest, 2]
-                floats.append(np.column_stack([trace.q[rest, 0], trace.q[rest, 1], np.sin(yaw / 2), np.cos(yaw / 2)]))
+                floats.append(np.column_stack([trace.q[rest, 0], trace.q[rest, 1], portable.sin(yaw / 2), portable.cos(yaw / 2)]))
             floats += [trace.x[steps[:-1]], trace.x[rest]]
             sec, nsec = np.divmod(np.asarray(stamps, dtype=np.int64)[rest], 1_000_000_000)
             texts = [[f"path/actual/{self.block}/{k}".encode()] for k in rest.tolist()]
@@ -125,5 +126,5 @@ class SceneEncoder:
         hx, hy = self.robot.platform_half
         yaw = float(q[2])
         pose = {"position": {"x": float(q[0]), "y": float(q[1]), "z": 0.05},
-                "orientation": {"x": 0.0, "y": 0.0, "z": float(np.sin(yaw / 2)), "w": float(np.cos(yaw / 2))}}
+                "orientation": {"x": 0.0, "y": 0.0, "z": float(portable.sin(yaw / 2)), "w": float(portable.cos(yaw / 2))}}
         return [{"pose": pose, "size": {"x": 2 * hx, "y": 2 * hy, "z": 0.1}, "color": PLATFORM_COLOR}]

@@ -12,7 +12,7 @@ import orjson
 from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
 
-from neuralpd import record
+from neuralpd import portable, record
 from neuralpd.logs.mcap_read import (READ_STEPS, LogReadError, iter_log, read_log, read_metadata,  # noqa: F401
                                      read_thinned, read_times)
 from neuralpd.logs.mcap_schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,  # noqa: F401
@@ -54,7 +54,7 @@ def frame_transform_messages(trace, robot, stamps: list[int], steps: np.ndarray)
     world = robot.link_poses(trace.q[steps])  # (m, L, 4, 4)
     eye = np.broadcast_to(np.eye(4), (len(steps), 4, 4))
     parents = np.stack([eye if p < 0 else world[:, p] for p in robot.frame_parents], axis=1)
-    local = np.linalg.inv(parents) @ world
+    local = portable.matmul(portable.rigid_inverse(parents), world)  # not LAPACK's inv: the same bits on every CPU
     m, frames = len(steps), len(robot.frame_parents)
     quats = Rotation.from_matrix(local[..., :3, :3].reshape(-1, 3, 3)).as_quat().reshape(m, frames, 4)
     floats = np.concatenate([local[..., :3, 3], quats], axis=2).reshape(m, frames * 7)

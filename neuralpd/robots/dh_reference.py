@@ -4,8 +4,11 @@ wTe = Trans(x_b, y_b, 0) . Rz(theta_b) . bTm . prod_i A_i (paper chain, Eq. 20),
 before Rz(theta_b) (published chain); A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i) (Table 1).
 """
 
+import math
+
 import numpy as np
 
+from neuralpd import portable
 from neuralpd.robots.youbot import CHAIN_PUBLISHED, G_CHAIN, G_OX, G_OY, G_OZ, dh_table
 
 
@@ -51,7 +54,7 @@ FRAME_NAMES = ("base_link", "arm_base", "arm_link_1", "arm_link_2", "arm_link_3"
 
 def _rot_z_batch(theta: np.ndarray) -> np.ndarray:
     T = np.zeros((len(theta), 4, 4))
-    c, s = np.cos(theta), np.sin(theta)
+    c, s = portable.cos(theta), portable.sin(theta)
     T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
     T[:, 2, 2] = T[:, 3, 3] = 1.0
     return T
@@ -66,12 +69,15 @@ def frame_poses_batch(Q: np.ndarray, g: np.ndarray) -> np.ndarray:
     to_base[:, 0, 3], to_base[:, 1, 3] = Q[:, 0], Q[:, 1]
     yaw = _rot_z_batch(Q[:, 2])
     offset = trans(g[G_OX], g[G_OY], g[G_OZ])
-    base = to_base @ yaw
-    arm = to_base @ offset @ yaw if g[G_CHAIN] == CHAIN_PUBLISHED else base @ offset
+    mm = portable.matmul  # the poses go into the logs: the same bits on every CPU
+    base = mm(to_base, yaw)
+    arm = mm(mm(to_base, offset), yaw) if g[G_CHAIN] == CHAIN_PUBLISHED else mm(base, offset)
     poses = [base, arm]
     T = arm
     for i, (a, alpha, d) in enumerate(dh_table(g)):
-        T = T @ _rot_z_batch(Q[:, 3 + i]) @ (trans(0, 0, d) @ trans(a, 0, 0) @ rot_x(alpha))
+        c, s = math.cos(alpha), math.sin(alpha)
+        link = mm(mm(trans(0, 0, d), trans(a, 0, 0)), np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]]))
+        T = mm(mm(T, _rot_z_batch(Q[:, 3 + i])), link)
         poses.append(T)
     return np.stack(poses, axis=1)
 
