@@ -577,3 +577,29 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
     bad = neuralpd("identify", str(paths[0]), "--fit", "sideways", "--out", str(tmp_path / "bad"), cwd=tmp_path)
     assert bad.returncode == 2 and "--fit: 'sideways' is not one of open, closed" in bad.stderr
     assert "Traceback" not in bad.stderr and not (tmp_path / "bad").exists()
+
+
+def test_sigint_during_the_closed_loop_fit_leaves_nothing(make_spec, rose_log, tmp_path):
+    """SIGINT while the closed-loop fit's workers simulate: exit 130, no traceback (the workers ignore
+    the signal; the command reports it once), no output, no staging, no worker left running."""
+    import os
+    import signal
+
+    truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
+    paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth)
+    proc = subprocess.Popen([sys.executable, "-m", "neuralpd", "identify", *map(str, paths), "--no-figures",
+                             "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=tmp_path, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    seen = []
+    for line in proc.stderr:
+        seen.append(line)
+        if "closed-loop fit, round 1" in line:
+            proc.send_signal(signal.SIGINT)
+            break
+    _, rest = proc.communicate(timeout=120)
+    err = "".join(seen) + rest
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists() and not list(tmp_path.glob(".out*"))
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert not children

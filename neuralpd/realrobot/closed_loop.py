@@ -213,11 +213,24 @@ def score_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | No
     if workers <= 1:
         return [simulate_score(*job) for job in jobs]
     _JOBS = jobs
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"), initializer=_quiet_worker)
     try:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-            return list(pool.map(_score_job, range(len(jobs)), chunksize=1))
+        scores = list(pool.map(_score_job, range(len(jobs)), chunksize=1))
+    except BaseException:  # an interrupt (the workers ignore it: the command reports it once) or a failure
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
     finally:
         _JOBS = []
+    pool.shutdown()
+    return scores
+
+
+def _quiet_worker() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 @dataclass
