@@ -502,12 +502,12 @@ def test_the_runs_interval_is_the_other_runs_misses_applied_to_this_prediction()
                            pytest.approx(3.0 * np.exp(np.percentile(misses, 95))))
 
 
-def _closed_loop_runs(make_spec, rose_log, tmp_path, plant):
+def _closed_loop_runs(make_spec, rose_log, tmp_path, plant, duration=15.0):
     """Three PID runs neuralpd wrote under a known plant at the real log's rate (their own gains each)."""
     paths = []
     for i, gains in enumerate(({"kp": 2.0, "ki": 0.005, "kd": 0.5}, {"kp": 1.5, "ki": 0.002, "kd": 0.8},
                                {"kp": 2.5, "ki": 0.0, "kd": 0.3})):
-        spec = logged_spec(make_spec, rose_log, duration=15.0, controller={"kind": "pid", **gains}, disturbance=plant)
+        spec = logged_spec(make_spec, rose_log, duration=duration, controller={"kind": "pid", **gains}, disturbance=plant)
         assert run_experiment(spec, tmp_path / f"run-{i}").status == "ok"
         paths.append(tmp_path / f"run-{i}")
     return paths
@@ -551,7 +551,7 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
     import json
 
     truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
-    paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth)
+    paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth, duration=10.0)
     done = neuralpd("identify", *map(str, paths), "--no-figures", "--out", str(tmp_path / "closed"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     text = (tmp_path / "closed" / "identification.md").read_text()
@@ -586,7 +586,7 @@ def test_sigint_during_the_closed_loop_fit_leaves_nothing(make_spec, rose_log, t
     import signal
 
     truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
-    paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth)
+    paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth, duration=10.0)
     proc = subprocess.Popen([sys.executable, "-m", "neuralpd", "identify", *map(str, paths), "--no-figures",
                              "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=tmp_path, env={**os.environ, "PYTHONUNBUFFERED": "1"})
