@@ -528,6 +528,9 @@ def test_the_closed_loop_fit_finds_the_lags_an_open_loop_fit_got_wrong(make_spec
     assert all(f == [("lag_scale", 0.5)] for f in fit.fold_chosen.values())
     assert np.all(fit.closed_held_out < 1e-3) and np.all(fit.open_scores > 0.01)
     np.testing.assert_allclose(fit.plant(wrong)[0]["tau"], TAUS, rtol=1e-9)
+    drawn = closed_loop.draws_with_structures([{"tau": [2 * t for t in TAUS], "gain": GAINS}], fit.chosen)
+    np.testing.assert_allclose(drawn[0]["tau"], TAUS, rtol=1e-9)
+    assert drawn[0]["gain"] == GAINS
     assert closed_loop.fit(runs, [truth] * 3, durations).chosen == []
 
 

@@ -127,11 +127,16 @@ def with_structures(plant: list[dict], chosen: list[tuple[str, float]]) -> list[
 
 
 def draws_with_structures(draws: list[dict], chosen: list[tuple[str, float]]) -> list[dict]:
-    """The actuators' draws under the structures that change the lags (lag_scale scales theirs too)."""
-    for name, value in chosen:
-        if name == "lag_scale" and value != 1:
-            draws = [{"tau": [round(t * value, 6) for t in d["tau"]], "gain": list(d["gain"])} for d in draws]
-    return list(draws)
+    """The actuators' draws under the structures that change the actuators (draws_too): each draw made
+    an actuator model, the structure applied to it as to the plant, its tau and gain read back."""
+    out = []
+    for d in draws:
+        actuator = [{"kind": "actuator", "tau": list(d["tau"]), "gain": list(d["gain"])}]
+        for name, value in chosen:
+            if BY_NAME[name].draws_too:
+                actuator = BY_NAME[name].apply(actuator, value)
+        out.append({"tau": actuator[0]["tau"], "gain": actuator[0]["gain"]})
+    return out
 
 
 def window_ratios(t_sim: np.ndarray, e_sim: np.ndarray, t_log: np.ndarray, e_log: np.ndarray, end: float,

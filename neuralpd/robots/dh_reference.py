@@ -4,8 +4,6 @@ wTe = Trans(x_b, y_b, 0) . Rz(theta_b) . bTm . prod_i A_i (paper chain, Eq. 20),
 before Rz(theta_b) (published chain); A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i) (Table 1).
 """
 
-import math
-
 import numpy as np
 
 from neuralpd import portable
@@ -13,12 +11,12 @@ from neuralpd.robots.youbot import CHAIN_PUBLISHED, G_CHAIN, G_OX, G_OY, G_OZ, d
 
 
 def rot_z(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
+    c, s = portable.cos(theta), portable.sin(theta)
     return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
 
 
 def rot_x(alpha: float) -> np.ndarray:
-    c, s = np.cos(alpha), np.sin(alpha)
+    c, s = portable.cos(alpha), portable.sin(alpha)
     return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
 
 
@@ -75,8 +73,7 @@ def frame_poses_batch(Q: np.ndarray, g: np.ndarray) -> np.ndarray:
     poses = [base, arm]
     T = arm
     for i, (a, alpha, d) in enumerate(dh_table(g)):
-        c, s = math.cos(alpha), math.sin(alpha)
-        link = mm(mm(trans(0, 0, d), trans(a, 0, 0)), np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]]))
+        link = mm(mm(trans(0, 0, d), trans(a, 0, 0)), rot_x(alpha))
         T = mm(mm(T, _rot_z_batch(Q[:, 3 + i])), link)
         poses.append(T)
     return np.stack(poses, axis=1)
