@@ -36,6 +36,8 @@ def _spec_of(spec, set: dict | None, overrides: dict):
     from neuralpd.spec.load import read_yaml, set_dotted, validate_spec
     from neuralpd.spec.models import Spec
 
+    if set is not None and not isinstance(set, dict):
+        raise ApiError(f"set={set!r}: a mapping of dotted keys to values ({{'controller.kp': 2.0}})")
     if isinstance(spec, Spec):
         data, source, base_dir = spec.model_dump(mode="json"), "spec", Path.cwd()
     elif isinstance(spec, dict):
@@ -68,6 +70,7 @@ class Run:
     spec: Any
     record: dict
     _keep: Any = field(default=None, repr=False)  # a temporary directory that lives as long as the Run
+    moved: bool = False  # `out` was filled by another call meanwhile: this run is in a fresh sibling, `path`
 
     @property
     def status(self) -> str:
@@ -200,19 +203,41 @@ def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = 
     from neuralpd.outputs.run_writer import run_experiment
     from neuralpd.studies.seeds import parse_seeds, run_seeds
 
+    seed_text = None if seeds is None else _seeds_text(seeds)
     spec = _spec_of(spec, set, overrides)
+    seed_list = None if seed_text is None else parse_seeds(seed_text, spec.seed)
     keep = None
     if out is None:
         keep, out = _temporary(spec.name)
     out = Path(out)
-    if seeds is None:
+    if seed_list is None:
         result = run_experiment(spec, out)
-        return _loaded(result.path, keep)
-    seed_list = parse_seeds(str(seeds) if isinstance(seeds, int) else ",".join(map(str, seeds)), spec.seed)
+        if result.moved:
+            import warnings
+
+            warnings.warn(f"{out} was filled by another run meanwhile; this run's results are in {result.path}",
+                          stacklevel=2)
+        loaded = _loaded(result.path, keep)
+        loaded.moved = result.moved
+        return loaded
     study = run_seeds(spec, seed_list, out)
     group = RunGroup(study.path, [_loaded(study.path / f"seed-{s}") for s in study.seeds])
     group._keep = keep
     return group
+
+
+def _seeds_text(seeds) -> str:
+    """seeds= as --seeds would read it: a count (an int) or a list of ints; anything else is refused
+    (a string "12" would otherwise be read as the seeds 1 and 2)."""
+    if isinstance(seeds, int) and not isinstance(seeds, bool):
+        return str(seeds)
+    if isinstance(seeds, (list, tuple)) and seeds and all(isinstance(s, int) and not isinstance(s, bool)
+                                                          for s in seeds):
+        return ",".join(map(str, seeds))
+    raise ApiError(f"seeds={seeds!r}: a count (20) or a list of seeds ([3, 7, 11])")
+
+
+RUN_KEYS = {"status": str, "steps": int}  # what every run.json holds, simulated or imported
 
 
 def _loaded(path: Path, keep=None) -> Run:
@@ -223,6 +248,12 @@ def _loaded(path: Path, keep=None) -> Run:
         record = json.loads((path / "run.json").read_text())
     except (OSError, ValueError):
         raise ApiError(f"{path}: not a run directory (no readable run.json)") from None
+    if not isinstance(record, dict):
+        raise ApiError(f"{path / 'run.json'}: not a mapping of keys to values")
+    for key, kind in RUN_KEYS.items():
+        if not isinstance(record.get(key), kind) or isinstance(record.get(key), bool):
+            what = "missing" if key not in record else f"{record[key]!r} is not {'a whole number' if kind is int else 'text'}"
+            raise ApiError(f"{path / 'run.json'}: {key}: {what}")
     spec = load_spec(path / "config.yaml") if (path / "config.yaml").is_file() else None
     return Run(path, spec, record, keep)
 
@@ -236,8 +267,15 @@ def load_run(path: str | Path) -> Run | RunGroup:
     """
     path = Path(path)
     if (path / "seeds.json").is_file():
-        seeds = json.loads((path / "seeds.json").read_text())["seeds"]
+        try:
+            seeds = json.loads((path / "seeds.json").read_text())["seeds"]
+            seeds = [int(s) for s in seeds]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ApiError(f"{path / 'seeds.json'}: unreadable ({type(exc).__name__}: {exc})") from None
         return RunGroup(path, [_loaded(path / f"seed-{s}") for s in seeds])
+    begun = sorted(int(d.name[5:]) for d in path.glob("seed-*") if d.name[5:].isdigit() and (d / "run.json").is_file())
+    if not (path / "run.json").is_file() and begun:  # a group stopped before its end: the seeds it kept
+        return RunGroup(path, [_loaded(path / f"seed-{s}") for s in begun])
     return _loaded(path)
 
 
@@ -270,8 +308,10 @@ def sweep(file: str | Path, *, out: str | Path | None = None, engine: str = "loc
     """
     import pandas as pd
 
+    from neuralpd.studies.executors import worker_count
     from neuralpd.studies.sweep import run_sweep
 
+    workers = worker_count(workers, "workers=") if workers is not None else None
     keep = None
     if out is None:
         keep, out = _temporary("sweep")
@@ -309,17 +349,20 @@ def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, e
     >>> row["group_a"], row["group_b"], row["metric"], bool(row["paired"]), int(row["n"])
     ('base', 'best', 'objective', True, 3)
     """
-    import os
-
     import optuna
     import pandas as pd
 
+    from neuralpd.studies.executors import worker_count
     from neuralpd.studies.tune import run_tune
 
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ApiError(f"trials={trials!r}: the trials to run, a whole number >= 1")
+    if isinstance(confirm, bool) or not isinstance(confirm, int) or confirm < 0:
+        raise ApiError(f"confirm={confirm!r}: fresh seeds for the confirmation, a whole number >= 0 (0: none)")
+    count = worker_count(workers, "workers=")
     keep = None
     if out is None:
         keep, out = _temporary("tune")
-    count = workers or len(os.sched_getaffinity(0))
     runner = _engine(engine, count, scheduler)
     try:
         result = run_tune(Path(file), Path(out), trials, runner, echo or (lambda line: None), count, confirm)
@@ -351,10 +394,15 @@ def compare(runs: list, *, out: str | Path | None = None, align: str = "own", re
 
     import pandas as pd
 
-    from neuralpd.analysis.compare import compare as build, comparison_csv, write_comparison
+    from neuralpd.analysis.compare import check_out, compare as build, comparison_csv, write_comparison
     from neuralpd.outputs import run_dir
 
+    if isinstance(runs, (str, Path, Run, RunGroup)) or not hasattr(runs, "__iter__"):
+        raise ApiError(f"runs={runs!r}: a list of runs (paths, Runs or RunGroups)")
     paths = [Path(r.path) if isinstance(r, (Run, RunGroup)) else Path(r) for r in runs]
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0 < alpha < 1:
+        raise ApiError(f"alpha={alpha!r}: a significance level between 0 and 1")
+    check_out(out)
     comparison = build(paths, align, reference, until, window)
     comparison.alpha = alpha
     if out is not None:

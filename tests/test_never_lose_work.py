@@ -186,20 +186,31 @@ def test_seed_workers_never_outlive_their_parent(tmp_path, signum):
     out = tmp_path / "seeds"
     proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "4", "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: len(children(proc.pid)) >= 2 and any(
-        len(staging_dirs(d)) >= 2 for d in staging_dirs(tmp_path)), "two workers running seeds")
+    # each seed stages inside the group's folder while it runs
+    wait_for(lambda: len(children(proc.pid)) >= 2 and len(staging_dirs(out)) >= 2, "two workers running seeds")
     workers = children(proc.pid)
     proc.send_signal(signum)
-    proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=60)
     wait_for(lambda: not any(alive(w) for w in workers), f"workers {workers} exiting after the parent")
-    assert not out.exists()
-    if signum == signal.SIGKILL:  # no chance to clean up: the next run in the same place does
-        assert staging_dirs(tmp_path)
-        short = tmp_path / "short.yaml"
-        short.write_text(SHORT)
-        done = subprocess.run([NEURALPD, "run", str(short), "--out", str(tmp_path / "next")], capture_output=True)
-        assert done.returncode == 0
-    assert staging_dirs(tmp_path) == []
+    if signum != signal.SIGKILL:  # no seed had finished: the folder this call made goes whole
+        assert f"{out}: no seed had finished; nothing is kept" in err
+        assert not out.exists() and staging_dirs(tmp_path) == []
+        return
+    # no chance to clean up: the folder stays, with the killed workers' staging in it
+    stale = staging_dirs(out)
+    assert stale and (out / "config.yaml").is_file() and not (out / "seeds.json").exists()
+    other = subprocess.run([NEURALPD, "run", str(spec), "--seeds", "4", "--set", "duration=1", "--out", str(out)],
+                           capture_output=True, text=True)
+    assert other.returncode == 2 and f"{out}: holds a seed group of another spec" in other.stderr
+    assert staging_dirs(out) == stale  # refused before it touched anything
+    # the same command takes the group over: the stale staging goes before the seeds run again
+    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "4", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: len(children(proc.pid)) >= 2 and len(staging_dirs(out)) >= 2, "the resumed group running")
+    assert not any(d.exists() for d in stale)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=60)
+    assert staging_dirs(out) == [] and (out / "config.yaml").is_file()  # a resumed folder keeps its spec
 
 
 def test_stale_staging_is_removed_only_when_its_process_is_gone(tmp_path):

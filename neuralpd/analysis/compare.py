@@ -67,9 +67,21 @@ def _find(runs: list[LoadedRun], key: str) -> int:
     raise CompareError(f"--reference {key}: not one of the compared runs ({', '.join(r.name for r in runs)})")
 
 
+def check_out(out: Path | None) -> None:
+    """A comparison's --out, checked before any run is read: a new or empty folder outside every run
+    directory (inside one of the runs compared, it would write into that run)."""
+    from neuralpd.outputs import run_dir
+
+    if out is not None:
+        run_dir.check_target(Path(out))
+        run_dir.refuse_inside_run(Path(out), "compare --out")
+
+
 def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             until: float | None = None, window: tuple[float, float] | None = None) -> Comparison:
     """window: (t0, t1) s, every measure over the steps with t0 <= t <= t1, from the logs (align own)."""
+    if not paths:
+        raise CompareError("compare: no runs given; name one run directory or more")
     if window is not None:
         if align != "own":
             raise CompareError("--window goes with --align own (--align paper cuts with --until)")

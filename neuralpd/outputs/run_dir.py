@@ -1,8 +1,8 @@
 """Run directories: made whole or not at all, with the provenance every result carries."""
 
-import json
 import os
 import platform
+import re
 import secrets
 import shutil
 import subprocess
@@ -13,6 +13,7 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
+from neuralpd import json_text
 from neuralpd.errors import NeuralpdError
 
 def _packages() -> tuple[str, ...]:
@@ -111,6 +112,34 @@ def check_location(path: Path, what: str = "--out", want_directory: bool = False
         raise RunDirError(f"{path}: {target} is not writable")
 
 
+def is_run_directory(folder: Path) -> bool:
+    """A folder neuralpd wrote a run, or a seed group, into: run.json or seeds.json inside, or a group
+    begun but not finished (its config.yaml beside seed-N run directories)."""
+    if (folder / "run.json").is_file() or (folder / "seeds.json").is_file():
+        return True
+    return (folder / "config.yaml").is_file() and any(
+        d.name[5:].isdigit() for d in folder.glob("seed-*") if d.is_dir())
+
+
+def run_directory_holding(path: Path) -> Path | None:
+    """The run directory that path lies in (or is), by its resolved path, so that a symlink or `..`
+    that leads into one counts too; None if it lies in none."""
+    resolved = Path(os.path.abspath(path)).resolve()
+    for folder in (resolved, *resolved.parents):
+        if folder.is_dir() and is_run_directory(folder):
+            return folder
+    return None
+
+
+def refuse_inside_run(path: Path, what: str) -> None:
+    """An output (a file or a folder) that would land inside a run directory, and could overwrite one of
+    its files (log.mcap, run.json, ...): one line."""
+    holder = run_directory_holding(path)
+    if holder is not None:
+        raise RunDirError(f"{path}: lies inside the run directory {holder}; {what} writes only outside run "
+                          "directories (a run's own files are never overwritten)")
+
+
 def check_target(path: Path) -> None:
     check_location(path)
     if path.exists() and (not path.is_dir() or any(path.iterdir())):
@@ -127,13 +156,24 @@ def _alive(pid: int) -> bool:
     return True
 
 
+_STAGING = re.compile(r"\.partial-(\d+)(?:-[0-9a-f]+)?$")
+
+
+def staging_name(final: Path) -> Path:
+    """A staging directory of its own for this call: .NAME.partial-PID-HEX. The PID tells a later run
+    whether its writer is gone; the random part keeps two threads (or two calls) of one process from
+    sharing, and so deleting, each other's staging."""
+    return final.parent / f".{final.name}.partial-{os.getpid()}-{secrets.token_hex(4)}"
+
+
 def remove_stale_staging(parent: Path) -> list[Path]:
-    """Staging directories (.NAME.partial-PID) left by processes that are gone (killed, say): removed."""
+    """Staging directories (.NAME.partial-PID[-HEX]) left by processes that are gone (killed, say): removed."""
     removed = []
     if not parent.is_dir():
         return removed
     for p in parent.glob(".*.partial-*"):
-        pid = p.name.rsplit("-", 1)[-1]
+        found = _STAGING.search(p.name)
+        pid = found.group(1) if found else ""
         if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
             shutil.rmtree(p, ignore_errors=True)
             removed.append(p)
@@ -154,8 +194,7 @@ def staged_dir(final: Path, placed: Placed | None = None):
     check_target(final)
     final.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_staging(final.parent)
-    staging = final.parent / f".{final.name}.partial-{os.getpid()}"
-    shutil.rmtree(staging, ignore_errors=True)
+    staging = staging_name(final)
     staging.mkdir()
     try:
         yield staging
@@ -170,7 +209,11 @@ def staged_dir(final: Path, placed: Placed | None = None):
                     break
                 except FileExistsError:
                     continue
-            os.replace(staging, sibling)
+            try:
+                os.replace(staging, sibling)
+            except BaseException:
+                sibling.rmdir()  # the reservation goes with the failure: no empty folder is left
+                raise
             if placed is not None:
                 placed.path, placed.moved = sibling, True
     except BaseException:
@@ -179,7 +222,7 @@ def staged_dir(final: Path, placed: Placed | None = None):
 
 
 def write_json(path: Path, record: dict) -> None:
-    path.write_text(json.dumps(record, indent=2) + "\n")
+    path.write_text(json_text.dumps(record, indent=2) + "\n")
 
 
 @contextmanager

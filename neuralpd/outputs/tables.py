@@ -77,7 +77,12 @@ class ExportError(NeuralpdError, ValueError):
 
 
 def check_destination(path: Path) -> None:
+    """Refuse an export's -o that is a folder, cannot be written, or lies inside a run directory (the
+    run's own log.mcap, say: the export would overwrite what it reads)."""
+    from neuralpd.outputs.run_dir import refuse_inside_run
+
     path = Path(path)
+    refuse_inside_run(path, "export -o")
     if path.is_dir():
         raise ExportError(f"{path}: is a directory; give a file name for -o")
     if not path.parent.is_dir():
@@ -134,7 +139,9 @@ def export(blocks, fmt: str, output: Path | None, stdout=None) -> None:
             binary.flush()
         return
     check_destination(output)
-    partial = output.with_name(f".{output.name}.partial-{os.getpid()}")
+    from neuralpd.outputs.run_dir import staging_name
+
+    partial = staging_name(output)  # this call's own: two exports to one name never share it
     try:
         if fmt == "csv":
             with open(partial, "wb") as f:

@@ -99,9 +99,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
     if out.exists() and not out.is_dir():
         raise run_dir.RunDirError(f"{out}: --out is a file, not a directory")
     run_dir.check_location(out.parent if out.parent != Path("") else Path("."), "--out", want_directory=True)
-    staging = out.with_name(f".{out.name}.partial-{os.getpid()}")
-    if staging.exists():
-        shutil.rmtree(staging)
+    staging = run_dir.staging_name(out)
     staging.mkdir(parents=True)
     results = []
     try:

@@ -6,6 +6,19 @@ from neuralpd import interrupts
 from neuralpd.errors import NeuralpdError
 
 
+MAX_WORKERS = 512  # processes of one study: more than a node has cores, fewer than would exhaust it
+
+
+def worker_count(workers, what: str = "--workers") -> int:
+    """The processes a study runs on: `workers` checked (a whole number from 1 to MAX_WORKERS), or every
+    core when it is None."""
+    if workers is None:
+        return len(os.sched_getaffinity(0))
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise EngineError(f"{what} {workers!r}: give a number of processes from 1 to {MAX_WORKERS}")
+    return workers
+
+
 class TaskExit(RuntimeError):
     """A task that called sys.exit() (user code in a plugin, say): as an error, so that the worker and
     the driver go on and the task is reported as failed."""

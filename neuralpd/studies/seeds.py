@@ -1,18 +1,18 @@
-"""One spec over many seeds: one run per seed in DIR/seed-N, in parallel, and aggregate.csv."""
+"""One spec over many seeds: one run per seed in DIR/seed-N, in parallel, and aggregate.csv; resumable."""
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-
-from neuralpd import metrics
+from neuralpd import files, json_text, metrics
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs.run_dir import run_location
+from neuralpd.outputs import run_dir, tables
 from neuralpd.outputs.run_writer import run_experiment
-from neuralpd.outputs import run_dir
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
+from neuralpd.studies import study_dir
 from neuralpd.studies.executors import LocalEngine
 
 MAX_SEEDS = 100_000  # runs of one study: more is a typo, not a study
@@ -54,6 +54,7 @@ class SeedsResult:
     seeds: list[int]
     statuses: dict[int, str]
     aggregate: dict | None = None  # aggregate.csv's numbers: (metric, stat) -> (3,), None if no seed finished
+    kept: int = 0  # seeds that were done already (an earlier call into the same folder) and were kept
 
     @property
     def diverged(self) -> list[int]:
@@ -62,54 +63,172 @@ class SeedsResult:
 
 def _run_one_seed(args) -> tuple[int, str, dict]:
     spec, target = args
-    result = run_experiment(spec, target)
+    with study_dir.disk_full_stops("seed group", target.parent):
+        result = run_experiment(spec, target)
     return spec.seed, result.status, result.summary
 
 
-def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: int | None = None,
-              progress=None, spec_for_seed=None) -> SeedsResult:
-    """One run per seed in `out`/seed-<seed>, in parallel, and aggregate.csv over the runs that finished.
+GROUP_FILES = ("config.yaml", "seeds.json", "aggregate.csv")
 
-    progress: optional callable advanced once per finished seed. spec_for_seed: optional seed -> spec,
-    for studies whose runs differ by more than the seed (default: spec with that seed).
+
+def check_group_folder(out: Path, config_text: str) -> None:
+    """Refuse an --out that is neither new, empty, nor this spec's own seed group (begun, interrupted or
+    whole: its config.yaml is this spec's); one line, nothing written."""
+    if not out.is_dir():
+        return
+    entries = {p.name for p in out.iterdir() if not p.name.startswith(".")}
+    if not entries:
+        return
+    if "run.json" in entries:
+        raise SeedsError(f"{out}: is a single run's directory, not a seed group; choose another --out")
+    config = out / "config.yaml"
+    if config.is_file() and not config.is_symlink():
+        try:
+            same = config.read_text() == config_text
+        except (OSError, UnicodeDecodeError):
+            same = False
+        if same:
+            return
+        raise SeedsError(f"{out}: holds a seed group of another spec (its config.yaml differs); give the same spec to "
+                         "resume it, or another --out")
+    raise SeedsError(f"{out}: exists and is not an empty directory; choose another --out")
+
+
+def _seed_states(final: Path, seeds: list[int], spec_for_seed) -> tuple[dict[int, str], list[int]]:
+    """The seeds already done in final (seed -> status, read from their run.json) and those still to
+    run; a damaged folder (a half-copied run, a worker that died) is removed, to be run again."""
+    import shutil
+
+    done, todo = {}, []
+    for seed in seeds:
+        target = final / f"seed-{seed}"
+        state, _ = study_dir.run_state(target, dump_spec(spec_for_seed(seed)))
+        if state == "done":
+            done[seed] = json.loads((target / "run.json").read_text())["status"]
+            continue
+        if state == "changed":
+            raise SeedsError(f"{target}: was run with another spec than this group's; remove it, or give another --out")
+        if state == "link":
+            raise SeedsError(f"{target}: a symlink; neuralpd writes runs only into folders it made (remove it)")
+        if os.path.lexists(target):
+            shutil.rmtree(target)
+        todo.append(seed)
+    return done, todo
+
+
+def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: int | None = None,
+              progress=None, spec_for_seed=None, echo=None) -> SeedsResult:
+    """One run per seed in `out`/seed-<seed>, in parallel, and, once every seed is done, aggregate.csv
+    and seeds.json. Resumable, as a sweep is: each seed's run directory is placed whole as it finishes
+    and kept however the group stops (a signal, a full disk); the same call with the same `out` runs
+    only the seeds still missing. One process at a time holds the folder (its .neuralpd.lock).
+
+    progress: optional callable advanced once per seed done (those kept from before first).
+    spec_for_seed: optional seed -> spec, for studies whose runs differ by more than the seed (default:
+    spec with that seed). echo: optional callable for the lines that say what was kept and where.
     """
+    spec_for_seed = spec_for_seed or (lambda s: spec.model_copy(update={"seed": s}))
+    echo = echo or (lambda line: None)
+    config_text = dump_spec(spec)
     if out is None:
         run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
     else:
-        run_dir.check_target(Path(out))
-    workers = workers or min(len(seeds), len(os.sched_getaffinity(0)))
+        out = Path(out)
+        run_dir.check_location(out, "--out", want_directory=True)
+        study_dir.check_no_links(out)
+        check_group_folder(out, config_text)
+    made = out is None or not out.exists()
+    final = out if out is not None else run_dir.default_run_dir(Path(spec.output.root), f"{spec.name}-seeds")
+    resumed = (final / "config.yaml").is_file()
+    statuses: dict[int, str] = {}
+    try:
+        with study_dir.disk_full_stops("seed group", final):
+            final.mkdir(parents=True, exist_ok=True)
+            with study_dir.FolderLock(final, "--out") as lock:
+                run_dir.remove_stale_staging(final)  # runs whose process was killed (kill -9)
+                done, todo = _seed_states(final, seeds, spec_for_seed)
+                statuses.update(done)
+                if not resumed:
+                    files.write_text(final / "config.yaml", config_text)  # first: the folder says what it holds
+                if done:
+                    echo(f"{final}: {len(done)} of {len(seeds)} seeds are done already and kept; " +
+                         (f"running the other {len(todo)}" if todo else "nothing left to run"))
+                for _ in done:
+                    progress and progress()
+                reasons = _run_todo(spec, todo, final, workers, progress, spec_for_seed, statuses)
+                result = _finish(final, spec, seeds, statuses, reasons, len(done))
+                lock.remove = True  # the group is whole: its folder holds only the group's files
+                return result
+    except BaseException as exc:
+        _stopped(exc, final, seeds, statuses, made, resumed, echo)
+        raise
+
+
+def _run_todo(spec, todo, final, workers, progress, spec_for_seed, statuses) -> dict[str, str]:
+    """Run the seeds still missing on a local pool; statuses fills in as each finishes. Returns why each
+    lost seed (its worker died, or it raised) was lost."""
+    if not todo:
+        return {}
+    workers = workers or min(len(todo), len(os.sched_getaffinity(0)))
     simulate_spec(spec.model_copy(update={"duration": spec.dt}))  # compile (or load) once, before forking
-    with run_location(out, spec.output.root, f"{spec.name}-seeds") as final, run_dir.staged_dir(final) as staging:
-        spec_for_seed = spec_for_seed or (lambda s: spec.model_copy(update={"seed": s}))
-        tasks = [(spec_for_seed(s), staging / f"seed-{s}") for s in seeds]
-        results, reasons = {}, {}
+    reasons = {}
 
-        def finished(task, result):
-            seed, status, summary = result
-            results[seed] = (status, summary)
-            progress and progress()
+    def finished(task, result):
+        seed, status, _ = result
+        statuses[seed] = status
+        progress and progress()
 
-        def lost(task, reason):  # its worker died: no run directory, the reason in seeds.json
-            results[task[0].seed] = ("failed", None)
-            reasons[str(task[0].seed)] = reason
-            progress and progress()
+    def lost(task, reason):  # no run directory: the seed runs again on a resume; why is in seeds.json
+        statuses[task[0].seed] = "failed"
+        reasons[str(task[0].seed)] = reason
+        progress and progress()
 
-        engine = LocalEngine(workers)
-        try:
-            engine.run(_run_one_seed, tasks, finished, lost)
-        finally:
-            engine.close()
-        (staging / "config.yaml").write_text(dump_spec(spec))
-        finished = [results[s][1] for s in seeds if results[s][0] == "ok"]
-        aggregate = metrics.statistics(finished) if finished else None
-        if finished:
-            lines = ["metric,stat,e_x,e_y,e_z"]
-            for (metric, stat), values in aggregate.items():
-                lines.append(",".join([metric, stat, *(repr(float(v)) for v in values)]))
-            (staging / "aggregate.csv").write_text("\n".join(lines) + "\n")
-        statuses = {s: results[s][0] for s in seeds}
-        run_dir.write_json(staging / "seeds.json", {
-            "seeds": seeds, "statuses": {str(s): v for s, v in statuses.items()},
-            "aggregated_over": [s for s in seeds if statuses[s] == "ok"], **({"lost": reasons} if reasons else {}),
-            **run_dir.provenance()})
-    return SeedsResult(final, seeds, statuses, aggregate)
+    engine = LocalEngine(workers)
+    try:
+        engine.run(_run_one_seed, [(spec_for_seed(s), final / f"seed-{s}") for s in todo], finished, lost)
+    finally:
+        engine.close()
+    return reasons
+
+
+def _finish(final: Path, spec, seeds: list[int], statuses: dict[int, str], reasons: dict, kept: int) -> SeedsResult:
+    """Every seed done: aggregate.csv over those that finished ok, and seeds.json, which marks the group
+    whole."""
+    ok = [s for s in seeds if statuses[s] == "ok"]
+    aggregate = metrics.statistics([tables.read_summary(final / f"seed-{s}" / "summary.csv") for s in ok]) if ok else None
+    if aggregate is not None:
+        lines = ["metric,stat,e_x,e_y,e_z"]
+        for (metric, stat), values in aggregate.items():
+            lines.append(",".join([metric, stat, *(repr(float(v)) for v in values)]))
+        files.write_text(final / "aggregate.csv", "\n".join(lines) + "\n")
+    ordered = {s: statuses[s] for s in seeds}
+    files.write_text(final / "seeds.json", json_text.dumps({
+        "seeds": seeds, "statuses": {str(s): v for s, v in ordered.items()}, "aggregated_over": ok,
+        **({"lost": reasons} if reasons else {}), **run_dir.provenance()}, indent=2) + "\n")
+    return SeedsResult(final, seeds, ordered, aggregate, kept)
+
+
+def _stopped(exc: BaseException, final: Path, seeds: list[int], statuses: dict, made: bool, resumed: bool,
+             echo) -> None:
+    """A group stopped before its end (a signal, a full disk, an error): the seeds whose runs are whole
+    stay, and the message says how many and where; a folder this call made and filled with nothing is
+    removed."""
+    import shutil
+
+    run_dir.remove_stale_staging(final)  # the killed workers' staging (the pool is gone by now)
+    kept = sorted(s for s in seeds if (final / f"seed-{s}" / "run.json").is_file())
+    if kept:
+        note = (f"{final}: {len(kept)} of {len(seeds)} seeds finished and are kept; the same command with --out "
+                f"{final} runs the other {len(seeds) - len(kept)}")
+    else:
+        note = f"{final}: no seed had finished; nothing is kept"
+        if not resumed and final.is_dir():
+            for name in (*GROUP_FILES, study_dir.LOCK):
+                (final / name).unlink(missing_ok=True)
+            if made:
+                shutil.rmtree(final, ignore_errors=True)
+    if isinstance(exc, NeuralpdError):
+        exc.lines = [f"{exc.lines[0]}; {note}", *exc.lines[1:]] if exc.lines else [note]
+    else:
+        echo(note)
+        exc.add_note(note)

@@ -11,8 +11,11 @@ neuralpd will not write through.
   (neuralpd.files).
 """
 
+import errno
 import fcntl
+import json
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import yaml
@@ -73,6 +76,7 @@ class FolderLock:
 
     def __init__(self, out: Path, what: str):
         self.path, self.what, self.fd = out / LOCK, what, None
+        self.remove = False  # set when the folder is done for good: the file goes too, still held as it goes
 
     def __enter__(self):
         try:
@@ -95,6 +99,62 @@ class FolderLock:
 
     def __exit__(self, *exc):
         if self.fd is not None:
-            os.close(self.fd)  # releases the lock; the file stays (removing it would race a waiting taker)
+            if self.remove:
+                self.path.unlink(missing_ok=True)
+            os.close(self.fd)  # releases the lock; the file stays unless asked (a taker may have it open)
             self.fd = None
         return False
+
+
+class DiskFull(StudyError):
+    """No room left where the runs go: the study stops (finished runs are kept) and says so."""
+
+
+@contextmanager
+def disk_full_stops(what: str, where: Path):
+    """A full disk (or quota) under a study's run: a DiskFull that stops the whole study in one line,
+    not a failed run after failed run."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise DiskFull(f"{exc.filename or where}: {exc.strerror}; the {what} stopped: free some space and run "
+                           "the same command again (finished runs are kept)") from None
+        raise
+
+
+def run_state(target: Path, spec_text: str) -> tuple[str, str | None]:
+    """What a run's folder holds: ("new", None), ("done", None), ("changed", None): another spec's run,
+    ("rerun", why): a run whose worker died, or ("damaged", why): a folder that is not a whole run."""
+    if os.path.islink(target):
+        return "link", None
+    if not os.path.lexists(target):
+        return "new", None
+    try:
+        config = (target / "config.yaml").read_text()
+    except (OSError, UnicodeDecodeError):
+        config = None
+    if config is not None and config != spec_text:
+        return "changed", None
+    try:
+        record = json.loads((target / "run.json").read_text())
+        status = record["status"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "damaged", "run.json is missing or unreadable"
+    if config is None:
+        return "damaged", "config.yaml is missing"
+    if record.get("lost"):
+        return "rerun", record.get("reason")
+    if status in ("ok", "diverged") and run_summary(target) is None:
+        return "damaged", "summary.csv is missing or unreadable"
+    return "done", None
+
+
+def run_summary(target: Path) -> dict | None:
+    """A run's summary.csv, or None where it is missing or unreadable."""
+    from neuralpd.outputs import tables
+
+    try:
+        return tables.read_summary(target / "summary.csv")
+    except (OSError, KeyError, ValueError):
+        return None

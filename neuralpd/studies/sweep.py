@@ -271,59 +271,21 @@ class Task:
     target: Path
 
 
-class DiskFull(StudyError):
-    """No room left where the runs go: the sweep stops (finished runs are kept) and says so."""
-
-
 def run_task(task: Task) -> tuple[str, float]:
     """One run of a sweep, in a worker: exactly `neuralpd run` of the resolved spec into its folder."""
-    import errno
-
     from neuralpd.outputs.run_writer import run_experiment
 
     if os.path.lexists(task.target):  # run already: Dask recomputes a task whose result died with its worker
-        state, _ = run_state(task.target, dump_spec(task.spec))
+        state, _ = study_dir.run_state(task.target, dump_spec(task.spec))
         if state == "done":
             return json.loads((task.target / "run.json").read_text())["status"], 0.0
-    try:
+    with study_dir.disk_full_stops("sweep", task.target.parent):
         result = run_experiment(task.spec, task.target)
-    except OSError as exc:
-        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-            raise DiskFull(f"{exc.filename or task.target.parent}: {exc.strerror}; the sweep stopped: free some space "
-                           "and run the same command again (finished runs are kept)") from None
-        raise
     return result.status, result.loop_wall_s
 
 
 def run_spec(spec, seed: int):
     return spec.model_copy(update={"seed": seed})
-
-
-def run_state(target: Path, spec_text: str) -> tuple[str, str | None]:
-    """What a run's folder holds: ("new", None), ("done", None), ("changed", None): another spec's run,
-    ("rerun", why): a run whose worker died, or ("damaged", why): a folder that is not a whole run."""
-    if os.path.islink(target):
-        return "link", None
-    if not os.path.lexists(target):
-        return "new", None
-    try:
-        config = (target / "config.yaml").read_text()
-    except (OSError, UnicodeDecodeError):
-        config = None
-    if config is not None and config != spec_text:
-        return "changed", None
-    try:
-        record = json.loads((target / "run.json").read_text())
-        status = record["status"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return "damaged", "run.json is missing or unreadable"
-    if config is None:
-        return "damaged", "config.yaml is missing"
-    if record.get("lost"):
-        return "rerun", record.get("reason")
-    if status in ("ok", "diverged") and _summary(target) is None:
-        return "damaged", "summary.csv is missing or unreadable"
-    return "done", None
 
 
 @dataclass
@@ -347,7 +309,7 @@ def survey(grid: Grid, out: Path) -> Survey:
             continue
         for seed in p.seeds:
             target = point_dir / f"seed-{seed}"
-            state, why = run_state(target, dump_spec(run_spec(p.spec, seed)))
+            state, why = study_dir.run_state(target, dump_spec(run_spec(p.spec, seed)))
             if state == "done":
                 result.done += 1
             elif state == "new":
@@ -381,7 +343,7 @@ def tasks(grid: Grid, out: Path):
             target = out / "points" / p.id / f"seed-{seed}"
             spec = run_spec(p.spec, seed)
             if os.path.lexists(target):
-                state, _ = run_state(target, dump_spec(spec))
+                state, _ = study_dir.run_state(target, dump_spec(spec))
                 if state not in ("damaged", "rerun"):
                     continue
                 shutil.rmtree(target)
@@ -454,15 +416,6 @@ class Progress:
 
 # --- tables --------------------------------------------------------------------------------------
 
-def _summary(target: Path) -> dict | None:
-    from neuralpd.outputs import tables
-
-    try:
-        return tables.read_summary(target / "summary.csv")
-    except (OSError, KeyError, ValueError):
-        return None
-
-
 def point_runs(p: Point, out: Path, names=RUN_METRICS) -> list[dict]:
     """One row per run of the point whose folder holds a readable run.json, read from it; names: the
     measures to take (Grid.run_metrics)."""
@@ -474,7 +427,7 @@ def point_runs(p: Point, out: Path, names=RUN_METRICS) -> list[dict]:
             status = record["status"]
         except (OSError, ValueError, KeyError, TypeError):
             continue
-        summary = _summary(target)
+        summary = study_dir.run_summary(target)
         row = {"point": p.id, "variant": p.variant, **p.values, "seed": seed, "status": status,
                "sim_wall_s": record.get("sim_wall_s"), "reason": record.get("reason")}
         for m in names:

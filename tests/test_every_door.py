@@ -1,0 +1,197 @@
+"""Never losing work at every door (issue 26): export, seed groups, the Python API from threads,
+plugins that write into what they are given, and the checks each door makes. Every case is provoked
+for real: subprocesses and signals, threads, files written wrong, plugins that misbehave."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import neuralpd
+from neuralpd.cli import app
+from neuralpd.errors import NeuralpdError
+from neuralpd.experiment import simulate_spec
+from neuralpd.spec.load import validate_spec
+
+NEURALPD = str(Path(sys.executable).parent / "neuralpd")
+SHORT = {"name": "t", "duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}
+
+
+def wait_for(condition, what: str, limit: float = 120.0):
+    """Poll until condition() holds (a bounded wait for a process to reach a state, not a timing check)."""
+    deadline = time.monotonic() + limit
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"never happened: {what}")
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope="module")
+def snpd_run(tmp_path_factory):
+    """A run with every file a run has (log.mcap, weights.json ...), and a seed group of two."""
+    root = tmp_path_factory.mktemp("door")
+    run = neuralpd.run(SHORT, out=root / "run")
+    group = neuralpd.run(SHORT, out=root / "group", seeds=2)
+    return run.path, group.path
+
+
+# --- export never writes into a run ---------------------------------------------------------------
+
+@pytest.mark.parametrize("target", ["log.mcap", "run.json", "config.yaml", "summary.csv", "weights.json",
+                                    "new.csv", "group/seed-0/log.mcap", "group/aggregate.csv", "link", "dotdot"])
+def test_export_refuses_every_file_inside_a_run_directory(snpd_run, tmp_path, target):
+    run, group = snpd_run
+    before = {p: p.read_bytes() for p in [*run.iterdir(), *group.rglob("*")] if p.is_file()}
+    if target == "link":  # a link outside that leads into the run
+        (tmp_path / "link.csv").symlink_to(run / "log.mcap")
+        output = tmp_path / "link.csv"
+    elif target == "dotdot":
+        output = run / "sub" / ".." / "log.mcap"
+    elif target.startswith("group/"):
+        output = group / target[len("group/"):]
+    else:
+        output = run / target
+    result = CliRunner().invoke(app, ["export", str(run), "-o", str(output)])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert "lies inside the run directory" in line and "Traceback" not in result.output
+    assert {p: p.read_bytes() for p in before} == before  # every file of both, byte for byte
+    assert not (run / "new.csv").exists()
+    assert neuralpd.load_run(run).table().shape[0] == 200  # still readable
+
+
+def test_export_next_to_a_run_is_fine(snpd_run, tmp_path):
+    run, _ = snpd_run
+    result = CliRunner().invoke(app, ["export", str(run), "-o", str(tmp_path / "t.csv")])
+    assert result.exit_code == 0, result.output
+    assert len((tmp_path / "t.csv").read_text().splitlines()) == 201
+
+
+def test_compare_out_inside_an_input_run_is_refused(snpd_run, tmp_path):
+    run, group = snpd_run
+    before = sorted(p.name for p in run.iterdir())
+    for out in (run / "cmp", group / "seed-1" / "cmp"):
+        result = CliRunner().invoke(app, ["compare", str(run), str(group), "--out", str(out)])
+        assert result.exit_code == 2 and "lies inside the run directory" in result.stderr, result.output
+        assert not out.exists()
+    assert sorted(p.name for p in run.iterdir()) == before
+    with pytest.raises(NeuralpdError, match="lies inside the run directory"):
+        neuralpd.compare([run, group], out=run / "cmp")
+
+
+# --- a seed group keeps its finished seeds ----------------------------------------------------------
+
+LONG_GROUP = "name: g\nduration: 40\ntrajectory: {kind: circle}\ncontroller: {kind: mnpd}\noutput: {mcap: false}\n"
+
+
+def finished_seeds(out: Path) -> list[int]:
+    return sorted(int(d.name[5:]) for d in out.glob("seed-*") if (d / "run.json").is_file())
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_an_interrupted_seed_group_keeps_its_finished_seeds_and_resumes(tmp_path, signum, code):
+    spec = tmp_path / "g.yaml"
+    spec.write_text(LONG_GROUP)
+    out = tmp_path / "g"
+    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: len(finished_seeds(out)) >= 2, "two seeds finishing")
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    kept = finished_seeds(out)
+    assert len(kept) >= 2 and "Traceback" not in err
+    assert f"{out}: {len(kept)} of 12 seeds finished and are kept; the same command with --out {out} runs the " \
+           f"other {12 - len(kept)}" in err
+    assert not (out / "aggregate.csv").exists() and not (out / "seeds.json").exists()  # not before every seed
+    assert not list(out.glob(".*.partial-*"))
+    stamps = {s: (out / f"seed-{s}" / "run.json").stat().st_mtime_ns for s in kept}
+    loaded = neuralpd.load_run(out)  # a group stopped part-way reads as the seeds it kept
+    assert loaded.seeds == kept
+    again = subprocess.run([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)], capture_output=True,
+                           text=True)
+    assert again.returncode == 0, again.stderr
+    assert f"{out}: {len(kept)} of 12 seeds are done already and kept; running the other {12 - len(kept)}" in again.stderr
+    assert {s: (out / f"seed-{s}" / "run.json").stat().st_mtime_ns for s in kept} == stamps  # not run again
+    assert finished_seeds(out) == list(range(12))
+    whole = subprocess.run([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(tmp_path / "whole")],
+                           capture_output=True, text=True)
+    assert whole.returncode == 0, whole.stderr
+    # resumed or not, the same seeds give the same numbers, to the byte
+    assert (out / "aggregate.csv").read_bytes() == (tmp_path / "whole" / "aggregate.csv").read_bytes()
+    assert json.loads((out / "seeds.json").read_text())["aggregated_over"] == list(range(12))
+
+
+def test_a_seed_group_through_the_api_resumes_the_same_way(tmp_path):
+    spec = {**SHORT, "controller": {"kind": "mnpd"}, "output": {"mcap": False}}
+    out = tmp_path / "g"
+    first = neuralpd.run(spec, seeds=2, out=out)
+    stamp = (out / "seed-0" / "run.json").stat().st_mtime_ns
+    more = neuralpd.run(spec, seeds=4, out=out)  # two more seeds into the same group
+    assert more.seeds == [0, 1, 2, 3] and first.seeds == [0, 1]
+    assert (out / "seed-0" / "run.json").stat().st_mtime_ns == stamp
+    assert json.loads((out / "seeds.json").read_text())["seeds"] == [0, 1, 2, 3]
+    with pytest.raises(NeuralpdError, match="holds a seed group of another spec"):
+        neuralpd.run({**spec, "duration": 0.1}, seeds=2, out=out)
+    with pytest.raises(NeuralpdError, match="is a single run's directory"):
+        neuralpd.run(spec, seeds=2, out=neuralpd.run(spec, out=tmp_path / "single").path)
+
+
+@pytest.fixture
+def full_dir(tmp_path):
+    """A directory on a 256 KiB tmpfs (as root; others cannot mount, and skip)."""
+    folder = tmp_path / "full"
+    folder.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("mounting a tiny tmpfs needs root")
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(folder)], check=True)
+    yield folder
+    subprocess.run(["umount", str(folder)], check=True)
+
+
+def test_a_full_disk_under_a_seed_group_is_one_line_and_keeps_nothing_half_written(tmp_path, full_dir):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: s\nduration: 3\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n")
+    result = CliRunner().invoke(app, ["run", str(spec), "--seeds", "2", "--out", str(full_dir / "g")])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert "No space left on device" in line and "the seed group stopped" in line and "diverged" not in line
+    assert "nothing is kept" in line and list(full_dir.iterdir()) == []
+
+
+# --- the API from threads ---------------------------------------------------------------------------
+
+def test_threads_running_into_one_out_never_mix_their_results(tmp_path):
+    out = tmp_path / "same"
+    results, errors = {}, []
+
+    def one(seed):
+        try:
+            results[seed] = neuralpd.run({**SHORT, "seed": seed}, out=out)
+        except Exception as exc:  # noqa: BLE001 (a NeuralpdError is allowed; any other kind is the defect)
+            errors.append((seed, exc))
+
+    threads = [threading.Thread(target=one, args=(s,)) for s in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(isinstance(exc, NeuralpdError) for _, exc in errors), errors
+    assert len(results) + len(errors) == 6 and results
+    at_out = [r for r in results.values() if r.path == out]
+    assert len(at_out) == 1 and all(r.moved == (r.path != out) for r in results.values())
+    reference = {s: simulate_spec(validate_spec({**SHORT, "seed": s}, "t")) for s in results}
+    for seed, run in results.items():
+        assert run.spec.seed == seed and run.record["seed"] == seed  # the Run describes its own call
+        np.testing.assert_array_equal(run.table(["e_x"])["e_x"].to_numpy(), reference[seed].e[:, 0])
+    leftovers = [p for p in tmp_path.iterdir() if p.is_dir() and not (p / "run.json").is_file()]
+    assert leftovers == []  # no empty sibling, no staging
