@@ -162,7 +162,7 @@ class TrackingEnv(gymnasium.Env):
             if self.disturbances:
                 k = self.k
                 obs = Observation(float(self.t[k]), float(self.dts[k]), self.e.copy(), self.x_ref[k] - self.e,
-                                  self.x_ref[k], self.xdot_ref[k], self.q.copy(), self.J.copy())
+                                  self.x_ref[k].copy(), self.xdot_ref[k].copy(), self.q.copy(), self.J.copy())
                 for disturbance in self.disturbances:
                     qdot = disturbance(obs, qdot)
             loop.plant_step(self.k, self.k, self.q, qdot, self.dts[self.k], self.plant, self.plant_state,

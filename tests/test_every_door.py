@@ -195,3 +195,127 @@ def test_threads_running_into_one_out_never_mix_their_results(tmp_path):
         np.testing.assert_array_equal(run.table(["e_x"])["e_x"].to_numpy(), reference[seed].e[:, 0])
     leftovers = [p for p in tmp_path.iterdir() if p.is_dir() and not (p / "run.json").is_file()]
     assert leftovers == []  # no empty sibling, no staging
+
+
+# --- plugins cannot rewrite the run -----------------------------------------------------------------
+
+WRITERS = '''
+import numpy as np
+from numba import njit
+
+FIELDS = ("e", "x", "x_ref", "xdot_ref", "q", "J")
+
+
+class Writes:
+    """A v2 PD on e; with params.write, it then overwrites one of the arrays it was given."""
+    def __init__(self, params, rng, dt):
+        self.write = params.get("write")
+
+    def step(self, obs):
+        u = 1.5 * obs.e.copy()
+        if self.write:
+            getattr(obs, self.write)[...] = 7.0
+        return u
+
+
+class Inspects:
+    """Records, for each array of each observation, whether it owns its data (a copy, not a view of
+    the run's own arrays)."""
+    seen = []
+
+    def __init__(self, params, rng, dt):
+        pass
+
+    def step(self, obs):
+        Inspects.seen.append({f: bool(getattr(obs, f).flags.owndata) for f in FIELDS})
+        return 1.5 * obs.e
+
+
+class WritesInDisturbance:
+    def __init__(self, params, rng, dt):
+        self.write = params.get("write")
+
+    def apply(self, obs, qdot_cmd):
+        if self.write:
+            getattr(obs, self.write)[...] = 7.0
+        return qdot_cmd
+
+
+@njit
+def _plain(state, obs):
+    return state, 1.5 * obs.e
+
+
+@njit
+def _writes_x_ref(state, obs):
+    u = 1.5 * obs.e
+    obs.x_ref[0] = 7.0
+    obs.xdot_ref[1] = 7.0
+    obs.x[2] = 7.0
+    obs.q[0] = 7.0
+    obs.J[0, 0] = 7.0
+    obs.e[0] = 7.0
+    return state, u
+
+
+class CompiledPlain:
+    step = _plain
+
+    def init(self, params, rng, dt):
+        return (np.zeros(3),)
+
+
+class CompiledWrites:
+    step = _writes_x_ref
+
+    def init(self, params, rng, dt):
+        return (np.zeros(3),)
+'''
+
+
+@pytest.fixture
+def writers(tmp_path, monkeypatch):
+    (tmp_path / "door_writers.py").write_text(WRITERS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return "door_writers"
+
+
+def _outcome(spec: dict):
+    trace = simulate_spec(validate_spec({"duration": 0.3, "trajectory": {"kind": "rose"}, **spec}, "w"))
+    return trace.x_ref, trace.x, trace.q
+
+
+@pytest.mark.parametrize("field", ["e", "x", "x_ref", "xdot_ref", "q", "J"])
+def test_a_python_plugin_that_writes_into_its_observation_changes_nothing(writers, field):
+    plain = _outcome({"controller": {"kind": "python", "entry": f"{writers}:Writes"}})
+    written = _outcome({"controller": {"kind": "python", "entry": f"{writers}:Writes", "params": {"write": field}}})
+    for a, b in zip(plain, written):
+        np.testing.assert_array_equal(a, b)
+    disturbed = _outcome({"controller": {"kind": "pid"}, "disturbance": [
+        {"kind": "python", "entry": f"{writers}:WritesInDisturbance", "params": {"write": field}}]})
+    undisturbed = _outcome({"controller": {"kind": "pid"}, "disturbance": [
+        {"kind": "python", "entry": f"{writers}:WritesInDisturbance"}]})
+    for a, b in zip(undisturbed, disturbed):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_every_array_a_plugin_sees_is_its_own_copy(writers):
+    """The write above to xdot_ref changes nothing observable (no later step reads that row), so the
+    property itself is checked: no array of an observation is a view of the run's."""
+    import importlib
+
+    module = importlib.import_module(writers)
+    module.Inspects.seen.clear()
+    _outcome({"controller": {"kind": "python", "entry": f"{writers}:Inspects"}})
+    assert len(module.Inspects.seen) == 301  # the probe step before the run, then its 300 steps
+    assert all(all(step.values()) for step in module.Inspects.seen), module.Inspects.seen[0]
+
+
+def test_a_compiled_plugin_that_writes_into_its_observation_changes_nothing(writers):
+    plain = _outcome({"controller": {"kind": "python", "entry": f"{writers}:CompiledPlain"}})
+    written = _outcome({"controller": {"kind": "python", "entry": f"{writers}:CompiledWrites"}})
+    for a, b in zip(plain, written):
+        np.testing.assert_array_equal(a, b)
+    reference = simulate_spec(validate_spec({"duration": 0.3, "trajectory": {"kind": "rose"},
+                                             "controller": {"kind": "pid", "ki": 0, "kd": 0}}, "w"))
+    np.testing.assert_array_equal(plain[0], reference.x_ref)  # the reference is the trajectory's, untouched

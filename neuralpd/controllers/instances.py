@@ -133,8 +133,8 @@ class CompiledController:
             raise PluginStepError(f"step returned a state of {numba.typeof(state)}, but init gave {self.state_type}; "
                                   f"numba needs the same types")
         if not isinstance(u, np.ndarray) or u.dtype != np.float64 or u.shape != (3,):
-            raise PluginStepError(f"step returned u of {type(u).__name__} {getattr(u, 'shape', '')}, expected a "
-                                  f"float64 array (3,)")
+            found = f"{u.dtype} array {u.shape}" if isinstance(u, np.ndarray) else type(u).__name__
+            raise PluginStepError(f"step returned u as {found}, expected a float64 array (3,)")
         self.state = state
         return u
 

@@ -151,7 +151,8 @@ def _plugin_loop(step, write_weights, state, q, t, x_ref, xdot_ref, dts, k_first
         e = np.empty(3)
         for a in range(3):
             e[a] = x_ref[k, a] - XM[k, a]
-        obs = Observation(t[k], dts[k], e, XM[k].copy(), x_ref[k], xdot_ref[k], q.copy(), J.copy())
+        # every array a copy: a plugin that writes into one must not rewrite the run's reference or state
+        obs = Observation(t[k], dts[k], e, XM[k].copy(), x_ref[k].copy(), xdot_ref[k].copy(), q.copy(), J.copy())
         try:
             state, u = step(state, obs)
         except Exception:  # noqa: BLE001 (numba catches no narrower class, and keeps no message)
@@ -223,8 +224,9 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
         e = x_ref[k] - rows.x_measured[k]
         obs = None
         if observes or disturbances:
-            obs = Observation(float(t[k]), float(dts[k]), e, rows.x_measured[k].copy(), x_ref[k], xdot_ref[k],
-                              q.copy(), J.copy())
+            # every array a copy: a plugin that writes into one must not rewrite the run's reference or state
+            obs = Observation(float(t[k]), float(dts[k]), e, rows.x_measured[k].copy(), x_ref[k].copy(),
+                              xdot_ref[k].copy(), q.copy(), J.copy())
         try:
             u = controller(e, obs) if observes else controller(e)
         except PluginStepError as exc:
