@@ -23,9 +23,11 @@ MAP = {"robot": {"model": "youbot"},
        "reference": {"topic": "/reference"}}
 
 
-def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip=()):
+def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip=(), names=JOINT_NAMES,
+              measured=None):
     """The run as a bag: JointState positions (names in another order than the robot's), commands as
-    Float64MultiArray (no header: the bag's receive time), the reference as PointStamped."""
+    Float64MultiArray (no header: the bag's receive time), the reference as PointStamped; measured: a
+    topic for the end effector's x as PointStamped too."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -35,13 +37,16 @@ def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip
     JointState, PointStamped, Point = T["sensor_msgs/msg/JointState"], T["geometry_msgs/msg/PointStamped"], T["geometry_msgs/msg/Point"]
     Array, Layout = T["std_msgs/msg/Float64MultiArray"], T["std_msgs/msg/MultiArrayLayout"]
     order = np.random.default_rng(0).permutation(8) if shuffle else np.arange(8)
-    names = [JOINT_NAMES[i] for i in order]
+    joint_names = names
+    names = [joint_names[i] for i in order]
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     with Writer(path, version=9, storage_plugin=plugin) as writer:
         joints = writer.add_connection("/joint_states", JointState.__msgtype__, typestore=ts)
         commands = writer.add_connection("/joint_velocity_command", Array.__msgtype__, typestore=ts)
         reference = (None if "/reference" in skip
                      else writer.add_connection("/reference", PointStamped.__msgtype__, typestore=ts))
+        end_effector = None if measured is None else writer.add_connection(measured, PointStamped.__msgtype__,
+                                                                            typestore=ts)
         for k, t in enumerate(trace.t):
             if backwards_at is not None and k == backwards_at:
                 t = trace.t[k - 2]
@@ -50,6 +55,10 @@ def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip
             if "/reference" not in skip:
                 point = Point(x=float(trace.x_ref[k, 0]), y=float(trace.x_ref[k, 1]), z=float(trace.x_ref[k, 2]))
                 writer.write(reference, ns, ts.serialize_cdr(PointStamped(header=header, point=point), PointStamped.__msgtype__))
+            if end_effector is not None:
+                point = Point(x=float(trace.x[k, 0]), y=float(trace.x[k, 1]), z=float(trace.x[k, 2]))
+                writer.write(end_effector, ns, ts.serialize_cdr(PointStamped(header=header, point=point),
+                                                                PointStamped.__msgtype__))
             command = Array(layout=Layout(dim=[], data_offset=0), data=np.asarray(trace.qdot[k], dtype=np.float64))
             writer.write(commands, ns, ts.serialize_cdr(command, Array.__msgtype__))
             state = JointState(header=header, name=names, position=np.asarray(trace.q[k][order], dtype=np.float64),
@@ -184,3 +193,142 @@ def test_identify_replays_each_runs_controller_and_warns_when_it_is_not_the_one_
     warnings = [line for line in result.stderr.splitlines() if line.startswith("warning: as-snpd: the SNPD replayed")]
     assert warnings and "below 95 %" in warnings[0]
     assert warnings[0].removeprefix("warning: ") in (tmp_path / "identified" / "identification.md").read_text()
+
+
+def _readme_map() -> str:
+    """The mapping file exactly as the README shows it."""
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    start = text.index("```yaml\nrobot: {model: youbot}")
+    return text[start + len("```yaml\n"):text.index("```", start + 7)]
+
+
+README_JOINTS = ("x_b", "y_b", "theta_b", "arm_1", "arm_2", "arm_3", "arm_4", "arm_5")
+
+
+def test_the_readmes_map_imports_a_published_chain_run_exactly(known_plant_run, tmp_path):
+    """Copied as it is, with its optional measured topic and without it: the youBot's chain a map gives
+    by default is the published one, so FK of the logged positions is the run's own x."""
+    root, trace = known_plant_run
+    short = trace.take(np.arange(400))
+    text = _readme_map()
+    assert "robot: {model: youbot}" in text and "measured: {topic: /end_effector}" in text
+    bag = write_bag(tmp_path / "bag", short, names=README_JOINTS, measured="/end_effector")
+    (tmp_path / "map.yaml").write_text(text)
+    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
+                                      "--out", str(tmp_path / "with")])
+    assert result.exit_code == 0, result.output
+    np.testing.assert_array_equal(read_log(tmp_path / "with" / "log.mcap").x, short.x)
+    without = "\n".join(line for line in text.splitlines() if not line.startswith("measured:")) + "\n"
+    (tmp_path / "map.yaml").write_text(without)
+    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
+                                      "--out", str(tmp_path / "fk")])
+    assert result.exit_code == 0, result.output
+    imported = read_log(tmp_path / "fk" / "log.mcap")
+    np.testing.assert_allclose(imported.x, short.x, rtol=0, atol=1e-12)  # the paper chain is 1e-4 m off
+    np.testing.assert_array_equal(imported.q, short.q)
+
+
+def _bag_with(trace, tmp_path, name, changes):
+    """The trace's first 300 steps as a bag, with some values replaced: (field, row, column) -> value."""
+    short = trace.take(np.arange(300))
+    short.data = {k: None if v is None else v.copy() for k, v in short.data.items()}
+    for (field, row, column), value in changes.items():
+        short.data[field][row, column] = value
+    return write_bag(tmp_path / name, short, shuffle=False)
+
+
+@pytest.mark.parametrize("field,topic,value", [("x_ref", "/reference", np.nan), ("qdot", "/joint_velocity_command",
+                                                                                 np.nan),
+                                               ("q", "/joint_states", np.inf), ("q", "/joint_states", -np.inf)])
+def test_a_non_finite_value_in_a_bag_is_one_line_naming_topic_message_and_time(known_plant_run, tmp_path, field,
+                                                                              topic, value):
+    root, trace = known_plant_run
+    bag = _bag_with(trace, tmp_path, "bad", {(field, 120, 2): value})
+    (line,) = _refused(tmp_path, bag)
+    assert line.startswith(f"{bag}: {topic}: message 120 (t = ") and "a non-finite value" in line, line
+    assert f"{trace.t[120] + 1:.9f}"[:8] in line  # the bag's clock starts 1 s in
+
+
+def test_positions_of_another_message_type_are_one_line(known_plant_run, tmp_path):
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    for kind, make in (("String", lambda k: T["std_msgs/msg/String"](data=f"{k}")),
+                       ("Float64", lambda k: T["std_msgs/msg/Float64"](data=float(k)))):
+        path = tmp_path / kind
+        msgtype = f"std_msgs/msg/{kind}"
+        with Writer(path, version=9) as writer:
+            positions = writer.add_connection("/joint_states", msgtype, typestore=ts)
+            commands = writer.add_connection("/joint_velocity_command", msgtype, typestore=ts)
+            reference = writer.add_connection("/reference", "geometry_msgs/msg/PointStamped", typestore=ts)
+            for k in range(60):
+                ns = 10**9 + k * 10**7
+                writer.write(positions, ns, ts.serialize_cdr(make(k), msgtype))
+                writer.write(commands, ns, ts.serialize_cdr(make(k), msgtype))
+                writer.write(reference, ns, ts.serialize_cdr(T["geometry_msgs/msg/PointStamped"](
+                    header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=1, nanosec=k),
+                                                    frame_id=""),
+                    point=T["geometry_msgs/msg/Point"](x=0.5, y=0.0, z=0.4)), "geometry_msgs/msg/PointStamped"))
+        (line,) = _refused(tmp_path, path)
+        assert f"{msgtype} is neither sensor_msgs/msg/JointState nor std_msgs/msg/Float64MultiArray" in line, line
+
+
+def test_bad_maps_are_refused_naming_the_file_and_the_field(known_plant_run, tmp_path):
+    root, trace = known_plant_run
+    bag = write_bag(tmp_path / "ok", trace.take(np.arange(200)))
+    twice = {**MAP, "positions": {"topic": "/joint_states", "joints": [*JOINT_NAMES[:4], "arm_1", *JOINT_NAMES[5:]]}}
+    (line,) = _refused(tmp_path, bag, twice)
+    assert line == f"{tmp_path / 'map.yaml'}: positions.joints: arm_1 named more than once (each joint's values " \
+                   "would be another's)"
+    bogus = {**MAP, "robot": {"model": "bogus", "whatever": 3}, "measured": {"topic": "/joint_states"}}
+    lines = _refused(tmp_path, bag, bogus)
+    assert lines and all(x.startswith(f"{tmp_path / 'map.yaml'}: robot") for x in lines), lines
+    same = {**MAP, "measured": {"topic": "/reference"}}
+    (line,) = _refused(tmp_path, bag, same)
+    assert "measured.topic: /reference is reference.topic too" in line
+    (tmp_path / "dup.yaml").write_text(yaml.safe_dump(MAP) + "reference: {topic: /other}\n")
+    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "dup.yaml"),
+                                      "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "reference" in result.stderr and "Traceback" not in result.output
+    assert str(tmp_path / "dup.yaml") in result.stderr and not (tmp_path / "o").exists()
+    (tmp_path / "map.yaml").write_text(yaml.safe_dump(MAP))
+    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
+                                      "--controller", "bogus", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "--controller 'bogus': not a controller kind" in result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def _csv(path, header, rows, prefix=b""):
+    path.write_bytes(prefix + (",".join(header) + "\n" + "".join(",".join(map(repr, r)) + "\n" for r in rows)).encode())
+    return path
+
+
+@pytest.mark.parametrize("case", ["bom", "header only", "negative times", "nan", "capitals"])
+def test_csv_logs_that_are_odd_or_wrong(known_plant_run, tmp_path, case):
+    root, trace = known_plant_run
+    n = 200
+    header = ["t", *[f"q{i}" for i in range(1, 9)], *[f"qp{i}" for i in range(1, 9)], "xd_x", "xd_y", "xd_z"]
+    rows = np.column_stack([trace.t[:n], trace.q[:n], trace.qdot[:n], trace.x_ref[:n]])
+    name = "run.CSV" if case == "capitals" else "run.csv"
+    if case == "header only":
+        rows = rows[:0]
+    if case == "negative times":
+        rows[:, 0] -= 1.0
+    if case == "nan":
+        rows[50, 10] = np.nan
+    path = _csv(tmp_path / name, header, rows.tolist(), b"\xef\xbb\xbf" if case == "bom" else b"")
+    result = CliRunner().invoke(app, ["import-logs", str(path), "--out", str(tmp_path / "o")])
+    assert "Traceback" not in result.output and "Warning" not in result.output
+    if case in ("bom", "capitals"):
+        assert result.exit_code == 0, result.output
+        np.testing.assert_array_equal(read_log(tmp_path / "o" / "log.mcap").q, trace.q[:n])
+        return
+    assert result.exit_code == 2 and not (tmp_path / "o").exists(), result.output
+    (line,) = result.stderr.strip().splitlines()
+    expected = {"header only": "a header and no rows", "negative times": "below 0",
+                "nan": f"column qp2, row 51 (t = {trace.t[50]:g} s): a non-finite value"}[case]
+    assert expected in line, line

@@ -86,10 +86,18 @@ def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
 def check_run(run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES, n_joints: int | None = 8) -> RobotRun:
     """What importing, identification and replay need of a logged run: the youBot's 8 joints (n_joints;
     None: any robot's), enough samples, strictly increasing times; LogError naming `where` otherwise."""
-    if n_joints is not None and run.q.shape[1] != n_joints:
-        raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
     if len(run.t) < min_samples:
         raise LogError(f"{where}: {len(run.t)} samples, too short (at least {min_samples})")
+    if n_joints is not None and run.q.shape[1] != n_joints:
+        raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
+    for name in ("t", "x", "xd", "q", "qp"):
+        values = getattr(run, name)
+        bad = ~np.isfinite(values.reshape(len(values), -1))
+        if bad.any():
+            k = int(np.argwhere(bad)[0][0])
+            raise LogError(f"{where}: {name} at sample {k + 1}: a non-finite value; nothing was imported")
+    if run.t[0] < 0:
+        raise LogError(f"{where}: times start at {run.t[0]:g} s, below 0 (a log's clock starts at 0 or later)")
     if np.any(np.diff(run.t) <= 0):
         k = int(np.argmax(np.diff(run.t) <= 0))
         what = "repeat" if run.t[k + 1] == run.t[k] else "go backwards"

@@ -3,7 +3,7 @@ and plain CSV logs, turned into the logged runs identification and replay read (
 
 A bag needs a mapping file (`--map MAP.yaml`, a contract: README, "Sim-to-real"):
 
-    robot: {model: youbot}                 # a spec's robot part (default the youBot's published chain)
+    robot: {model: youbot}                 # a spec's robot part; the youBot's chain defaults to published here
     positions: {topic: /joint_states, joints: [x_b, y_b, theta_b, arm_1, arm_2, arm_3, arm_4, arm_5]}
     commands: {topic: /joint_velocity_command, joints: [...]}
     reference: {topic: /reference}         # geometry_msgs/msg/PointStamped or PoseStamped
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from neuralpd.errors import one_line
 from neuralpd.logs.robot_runs import LogError, RobotRun
@@ -35,6 +35,14 @@ class Topic(Strict):
 class JointTopic(Topic):
     joints: list[str] = Field(min_length=1, description="the joint names, in the robot's order")
 
+    @field_validator("joints")
+    @classmethod
+    def _each_once(cls, joints):
+        twice = sorted({j for j in joints if joints.count(j) > 1})
+        if twice:
+            raise ValueError(f"{', '.join(twice)} named more than once (each joint's values would be another's)")
+        return joints
+
 
 class BagMap(Strict):
     robot: dict = Field(default_factory=lambda: dict(DEFAULT_ROBOT), description="a spec's robot part")
@@ -43,28 +51,61 @@ class BagMap(Strict):
     reference: Topic
     measured: Topic | None = None
 
+    @model_validator(mode="after")
+    def _measured_is_its_own_topic(self):
+        if self.measured is not None and self.measured.topic == self.reference.topic:
+            raise ValueError(f"measured.topic: {self.measured.topic} is reference.topic too; the measured end "
+                             "effector needs a topic of its own (or leave measured out: FK of the positions)")
+        return self
+
+
+def map_robot(robot: dict) -> dict:
+    """A map's robot part as a spec takes it: the youBot's chain is the published one unless the map
+    names another (the chain its logs were made on; a spec's own default is the paper's)."""
+    robot = dict(robot)
+    if robot.get("model", "youbot") == "youbot":
+        robot.setdefault("chain", DEFAULT_ROBOT["chain"])
+    return robot
+
 
 def load_map(path: Path) -> BagMap:
-    """The mapping file, validated; LogError with one line per problem, naming the file and the field."""
+    """The mapping file, validated, its robot part as a spec's robot is; LogError with one line per
+    problem, naming the file and the field."""
+    from neuralpd.spec.load import SpecError, read_yaml, validate_spec
+
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = read_yaml(path.read_bytes().decode("utf-8-sig"))  # the spec's reader: a key given twice is an error
     except OSError as exc:
         raise LogError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise LogError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     except yaml.YAMLError as exc:
         raise LogError(f"{path}: not YAML ({one_line(str(exc))})") from None
     try:
-        return BagMap.model_validate(data if data is not None else {})
+        bagmap = BagMap.model_validate(data if data is not None else {})
     except ValidationError as exc:
         lines = [f"{path}: {'.'.join(map(str, e['loc'])) or 'map'}: "
-                 f"{'unknown key' if e['type'] == 'extra_forbidden' else e['msg']}" for e in exc.errors()]
+                 f"{'unknown key' if e['type'] == 'extra_forbidden' else _message(e)}" for e in exc.errors()]
         raise LogError(lines) from None
+    try:
+        spec = validate_spec({"robot": map_robot(bagmap.robot), "trajectory": {"kind": "circle"},
+                              "controller": {"kind": "pid"}}, str(path), base_dir=path.parent)
+    except SpecError as exc:
+        raise LogError(exc.lines) from None
+    bagmap.robot = spec.robot.model_dump(mode="json")  # resolved: a URDF's path made absolute, defaults filled in
+    return bagmap
+
+
+def _message(err: dict) -> str:
+    msg = err["msg"]
+    return msg[len("Value error, "):] if msg.startswith("Value error, ") else msg
 
 
 def is_bag(path: Path) -> bool:
     """A ROS 2 bag: its folder (metadata.yaml beside the storage files) or a storage file itself."""
     path = Path(path)
-    return (path / "metadata.yaml").is_file() or path.suffix in (".mcap", ".db3")
+    return (path / "metadata.yaml").is_file() or path.suffix.lower() in (".mcap", ".db3")
 
 
 def _stamp(msg, received_ns: int) -> int:
@@ -118,9 +159,14 @@ def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> Robo
         by_topic = {topic: part for part, topic in topics.items()}
         pick = {}
         connections = [c for c in reader.connections if c.topic in by_topic]
+        counts = {part: 0 for part in topics}
         for connection, received, raw in reader.messages(connections=connections):
             part = by_topic[connection.topic]
-            msg = reader.deserialize(raw, connection.msgtype)
+            try:
+                msg = reader.deserialize(raw, connection.msgtype)
+            except Exception as exc:  # noqa: BLE001 (a message whose bytes are cut or flipped)
+                raise LogError(f"{path}: {connection.topic}: message {counts[part]} cannot be read "
+                               f"({type(exc).__name__})") from None
             where = f"{path}: {connection.topic}"
             if part in ("positions", "commands"):
                 wanted = (bagmap.positions if part == "positions" else bagmap.commands).joints
@@ -133,15 +179,22 @@ def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> Robo
                         raise LogError(f"{where}: {len(values)} {'positions' if part == 'positions' else 'velocities'} "
                                        f"for {len(msg.name)} joint names")
                     values = values[pick[key]]
-                elif hasattr(msg, "data"):  # Float64MultiArray: in the listed order
-                    values = np.asarray(msg.data, dtype=np.float64)
+                elif isinstance(getattr(msg, "data", None), np.ndarray) and msg.data.ndim == 1:
+                    values = np.asarray(msg.data, dtype=np.float64)  # Float64MultiArray: in the listed order
                     if len(values) != len(wanted):
                         raise LogError(f"{where}: {len(values)} values, but the map lists {len(wanted)} joints")
                 else:
-                    raise LogError(f"{where}: {type(msg).__name__} is neither JointState nor Float64MultiArray")
+                    raise LogError(f"{where}: {connection.msgtype} is neither sensor_msgs/msg/JointState nor "
+                                   "std_msgs/msg/Float64MultiArray")
             else:
                 values = _point(msg, where)
-            series[part][0].append(_stamp(msg, received))
+            stamp = _stamp(msg, received)
+            if not np.all(np.isfinite(values)):
+                raise LogError(f"{where}: message {counts[part]} (t = {stamp * 1e-9:.9f} s): a non-finite value "
+                               f"({', '.join(sorted({str(v) for v in values[~np.isfinite(values)]}))}); nothing "
+                               "was imported")
+            counts[part] += 1
+            series[part][0].append(stamp)
             series[part][1].append(values)
     finally:
         reader.close()
@@ -182,7 +235,8 @@ def _forward_kinematics(q: np.ndarray, robot: dict) -> np.ndarray:
     from neuralpd.robots.registry import build_robot
     from neuralpd.spec.load import validate_spec
 
-    spec = validate_spec({"robot": robot, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}, "--map")
+    spec = validate_spec({"robot": map_robot(robot), "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}},
+                         "--map")
     kin = build_robot(spec.robot).kinematics(spec.backend)
     return np.array([kin.fk_and_jacobian(row)[0] for row in q])
 
@@ -192,16 +246,20 @@ CSV_COLUMNS = "t, q1..qn, qp1..qn, xd_x, xd_y, xd_z, optional x_x, x_y, x_z"
 
 def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
     """A plain CSV log: a header naming t, q1..qn, qp1..qn, xd_x, xd_y, xd_z and optionally x_x, x_y,
-    x_z (else FK of q on the robot, default the youBot's published chain)."""
+    x_z (else FK of q on the robot, default the youBot's published chain). UTF-8, a byte-order mark
+    allowed; every value finite."""
     import csv
+    import io
+    import warnings
 
     path = Path(path)
     try:
-        with open(path, newline="") as f:
-            header = next(csv.reader(f), [])
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise LogError(f"{path}: not a numeric CSV log with a header ({one_line(str(exc))}); columns {CSV_COLUMNS}") from None
+        text = path.read_bytes().decode("utf-8-sig")  # a spreadsheet's BOM is not part of the first column's name
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise LogError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    header = next(csv.reader(io.StringIO(text)), [])
     col = {name.strip(): i for i, name in enumerate(header)}
     qs = sorted((int(n[1:]), i) for n, i in col.items() if n[:1] == "q" and n[1:].isdigit())
     qps = sorted((int(n[2:]), i) for n, i in col.items() if n[:2] == "qp" and n[2:].isdigit())
@@ -209,8 +267,21 @@ def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
     if missing or not qs or len(qs) != len(qps):
         raise LogError(f"{path}: columns {', '.join(missing) or 'q1..qn and qp1..qn (as many of each)'} missing; "
                        f"expected {CSV_COLUMNS}")
-    if not np.all(np.isfinite(data)):
-        raise LogError(f"{path}: a non-finite value")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy's "input contained no data": said below in one line
+            data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise LogError(f"{path}: not a numeric CSV log ({one_line(str(exc))}); columns {CSV_COLUMNS}") from None
+    if data.shape[0] == 0:
+        raise LogError(f"{path}: a header and no rows; a log needs its samples")
+    if data.shape[1] != len(header):
+        raise LogError(f"{path}: {data.shape[1]} values a row, but the header names {len(header)} columns")
+    bad = ~np.isfinite(data)
+    if bad.any():
+        row, column = (int(v) for v in np.argwhere(bad)[0])
+        raise LogError(f"{path}: column {header[column].strip()}, row {row + 1} (t = {data[row, col['t']]:g} s): a "
+                       f"non-finite value ({data[row, column]}); nothing was imported")
     q, qp = data[:, [i for _, i in qs]], data[:, [i for _, i in qps]]
     xd = data[:, [col["xd_x"], col["xd_y"], col["xd_z"]]]
     if all(n in col for n in ("x_x", "x_y", "x_z")):

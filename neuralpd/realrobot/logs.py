@@ -142,10 +142,14 @@ def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None
     from neuralpd.outputs import run_dir
     from neuralpd.realrobot import bags
 
+    from neuralpd.controllers.registry import BY_KIND
+
     path = Path(path)
+    if controller is not None and controller not in BY_KIND:
+        raise LogError(f"--controller {controller!r}: not a controller kind; one of {', '.join(BY_KIND)}")
     if not path.exists():
         raise LogError(f"{path}: no such file or directory")
-    if bags.is_bag(path) or path.suffix == ".csv":
+    if bags.is_bag(path) or path.suffix.lower() == ".csv":
         if bags.is_bag(path):
             if bag_map is None:
                 raise LogError(f"{path}: a ROS 2 bag needs --map MAP.yaml, naming its topics and joints")
