@@ -10,9 +10,10 @@ here is a PluginError with a one-line message, never a traceback.
 import contextvars
 import importlib
 import sys
-from contextlib import contextmanager
+from contextlib import contextmanager, redirect_stdout
 from functools import lru_cache
 from importlib import metadata
+from pathlib import Path
 from typing import ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, create_model, field_validator
@@ -58,13 +59,28 @@ def raised(exc: BaseException) -> str:
     return f"raised {type(exc).__name__}: {exc}"
 
 
-def load_entry(entry: str, field: str = "entry"):
-    """The object named by "package.module:Name"."""
+def importable(folders=()) -> None:
+    """The current directory and `folders` (a spec's own) on the import path, after what is there (a
+    module beside the spec never shadows an installed package); kept, so that worker processes forked
+    later find the same modules."""
+    for folder in (Path.cwd(), *folders):
+        text = str(Path(folder).resolve())
+        if text not in sys.path:
+            sys.path.append(text)
+
+
+def load_entry(entry: str, field: str = "entry", folders=()):
+    """The object named by "package.module:Name", importable from the current directory and `folders`
+    too. What the module prints while it imports goes to stderr: stdout may be machine-read
+    (`validate --resolved`, `ls --json`, an export)."""
     module_name, sep, attr = entry.partition(":")
     if not sep or not module_name or not attr:
         raise PluginError([(field, f"{entry!r}: expected package.module:Name")])
+    importable(folders)
     try:
-        module = importlib.import_module(module_name)
+        sys.stdout.flush()
+        with redirect_stdout(sys.stderr):
+            module = importlib.import_module(module_name)
     except (Exception, SystemExit) as exc:  # ImportError, the module's own error, or its sys.exit()
         raise PluginError([(field, f"cannot import {module_name}: {raised(exc).removeprefix('raised ')}")]) from None
     obj = module
@@ -137,9 +153,10 @@ class PythonKind(Strict):
     def check_class(self, cls, field: str) -> None:  # each part checks its contract
         raise NotImplementedError
 
-    def resolve(self) -> None:
-        """Import the class and validate the parameters; PluginError lines name the fields."""
-        self._cls = load_entry(self.entry, "entry")
+    def resolve(self, folders=()) -> None:
+        """Import the class (its module may sit in `folders`, the spec's) and validate the parameters;
+        PluginError lines name the fields."""
+        self._cls = load_entry(self.entry, "entry", folders)
         self.check_class(self._cls, "entry")
         self._params = validate_params(self._cls, self.params, "params")
         self.params = dump_params(self._params)
@@ -155,8 +172,8 @@ class InstalledKind(Strict):
     def check_class(self, cls, field: str) -> None:
         raise NotImplementedError
 
-    def resolve(self) -> None:
-        self._cls = load_entry(installed(self.group)[self.kind], "kind")
+    def resolve(self, folders=()) -> None:
+        self._cls = load_entry(installed(self.group)[self.kind], "kind", folders)
         self.check_class(self._cls, "kind")
         self._params = validate_params(self._cls, dict(self.__pydantic_extra__ or {}), "")
         self.__pydantic_extra__ = dump_params(self._params)

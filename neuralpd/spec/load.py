@@ -11,6 +11,7 @@ from pydantic import ValidationError
 
 from neuralpd.errors import NeuralpdError
 from neuralpd.spec.models import Spec, finish
+from neuralpd.spec.types import BOOL_AS_NUMBER
 
 
 class SpecLoader(yaml.SafeLoader):
@@ -105,10 +106,58 @@ def _field_path(loc: tuple, data) -> str:
         if isinstance(node, dict) and item not in node and (item in (node.get("kind"), node.get("model"))
                                                             or implied_robot):
             continue  # the union member's tag, not a key of the file
+        if isinstance(item, str) and not isinstance(node, dict) and node is not None:
+            continue  # a union member's tag (float, list[float]) below a list or a number: not a key either
         parts.append(str(item))
         node = node.get(item) if isinstance(node, dict) else (
             node[item] if isinstance(node, list) and isinstance(item, int) and item < len(node) else None)
     return ".".join(parts) or "spec"
+
+
+def _error_lines(errors: list[dict], data) -> list[tuple[str, str]]:
+    """(field, message) per problem: a union's other members' mismatches dropped where one member got
+    further (a list given where a number or a list is allowed), and the items of one list with the same
+    problem joined in one line (eight NaN in `tau` are one problem, not eight)."""
+    located = [(_field_path(_loc(e), data), tuple(_loc(e)), _message(e)) for e in errors]
+    fields = [field for field, _, _ in located]
+
+    def union_tag_mismatch(field, loc) -> bool:  # its last step was a member's tag, dropped from the path
+        return bool(loc) and isinstance(loc[-1], str) and field == _field_path(loc[:-1], data)
+
+    kept = [(field, msg) for field, loc, msg in located
+            if not (union_tag_mismatch(field, loc) and any(f.startswith(field + ".") for f in fields))]
+    lines, items = [], {}
+    for field, msg in kept:
+        head, _, last = field.rpartition(".")
+        if head and last.isdigit():
+            key = (head, msg)
+            if key not in items:
+                items[key] = []
+                lines.append(key)
+            items[key].append(int(last))
+        else:
+            lines.append((field, msg))
+    out = []
+    for line in lines:
+        if line in items:
+            head, msg = line
+            index = items[line]
+            out.append((f"{head}.{index[0]}" if len(index) == 1 else f"{head} (items {_ranges(index)})", msg))
+        else:
+            out.append(line)
+    return out
+
+
+def _ranges(values: list[int]) -> str:
+    """[0, 1, 2, 5] -> '0-2, 5'."""
+    values, parts, start = sorted(values), [], None
+    for i, v in enumerate(values):
+        if start is None:
+            start = v
+        if i + 1 == len(values) or values[i + 1] != v + 1:
+            parts.append(str(start) if start == v else f"{start}-{v}")
+            start = None
+    return ", ".join(parts)
 
 
 def _message(err: dict) -> str:
@@ -121,14 +170,21 @@ def _message(err: dict) -> str:
     return msg
 
 
+def _loc(err: dict) -> tuple:
+    """The error's location; a model-level check that names its field (types.BOOL_AS_NUMBER) gets it added."""
+    if err["type"] == BOOL_AS_NUMBER:
+        return (*err["loc"], err["ctx"]["field"])
+    return err["loc"]
+
+
 def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
     if not isinstance(data, dict):
         raise SpecError([f"{source}: spec: the top level must be a mapping of keys to values"])
     try:
         spec = Spec.model_validate(data, context={"base_dir": str(base_dir)})
     except ValidationError as exc:
-        raise SpecError([f"{source}: {_field_path(e['loc'], data)}: {_message(e)}" for e in exc.errors()]) from None
-    problems = finish(spec)
+        raise SpecError([f"{source}: {field}: {msg}" for field, msg in _error_lines(exc.errors(), data)]) from None
+    problems = finish(spec, (base_dir,))
     if problems:
         raise SpecError([f"{source}: {field}: {message}" for field, message in problems])
     return spec

@@ -189,7 +189,7 @@ def log_bytes(spec: Spec) -> int:
     return estimate_log_bytes(spec.steps, spec.robot.info().n_joints, n_weights, bool(spec.disturbance))
 
 
-def finish(spec: Spec) -> list[tuple[str, str]]:
+def finish(spec: Spec, folders=()) -> list[tuple[str, str]]:
     """What needs the whole spec: the backend and disturbance defaults for its robot, plugin classes
     and their parameters. Fills them in place; returns (field, message) per problem."""
     from neuralpd.plugins import PluginError
@@ -224,7 +224,7 @@ def finish(spec: Spec) -> list[tuple[str, str]]:
     for part, model in parts:
         if hasattr(model, "resolve") and importing():
             try:
-                model.resolve()
+                model.resolve(folders)  # a plugin module may sit beside the spec (folders)
             except PluginError as exc:
                 problems += [(".".join(p for p in (part, f) if p), msg) for f, msg in exc.fields]
     return problems

@@ -5,13 +5,48 @@ from these, and spec/models.py assembles the Spec from their registries.
 """
 
 from pathlib import Path
-from typing import Annotated
+from types import UnionType
+from typing import Annotated, Union, get_args, get_origin
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, WithJsonSchema
+from pydantic_core import PydanticCustomError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, WithJsonSchema, model_validator
+
+
+BOOL_AS_NUMBER = "bool_as_number"  # the error's type; its context names the field (the loc is the model's)
+
+
+def bool_where_number(annotation, value) -> bool:
+    """Whether value holds a true/false where annotation wants a number (float or int, bare, in a
+    list or optional). Pydantic's lax mode would read true as 1: `duration: true` would run 1 s."""
+    origin, args = get_origin(annotation), get_args(annotation)
+    if origin is Annotated:
+        return bool_where_number(args[0], value)
+    if origin in (Union, UnionType):
+        alternatives = [a for a in args if a is not type(None)]
+        return bool(alternatives) and all(bool_where_number(a, value) for a in alternatives)
+    if annotation in (float, int):
+        return isinstance(value, bool)
+    if origin in (list, tuple) and isinstance(value, (list, tuple)) and args:
+        return any(bool_where_number(args[0], v) for v in value)
+    return False
 
 
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _numbers_are_not_booleans(cls, data):
+        # a model validator, not a field one: pydantic allows no before-validator on a discriminator (kind)
+        if isinstance(data, dict):
+            for name, field in cls.model_fields.items():
+                key = field.alias or name
+                if key in data and bool_where_number(field.annotation, data[key]):
+                    value = data[key]
+                    raise PydanticCustomError(BOOL_AS_NUMBER, "{message}", {"field": key, "message": (
+                        f"expected a number, got {str(value).lower()}" if isinstance(value, bool)
+                        else "expected numbers, got true or false among them")})
+        return data
 
 
 Positive = Annotated[float, Field(gt=0)]
