@@ -89,13 +89,15 @@ def run(
                         "with aggregate.csv")] = None,
     rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
     block_steps: Annotated[int, typer.Option(
-        "--block-steps", min=1, help="steps the loop runs between writes (memory holds one block); results do not "
-                                     "depend on it")] = 20_000,
+        "--block-steps", help="steps the loop runs between writes (memory holds one block, >= 1); results do not "
+                              "depend on it")] = 20_000,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
     from neuralpd.experiment import times
     from neuralpd.outputs.run_writer import run_experiment
 
+    if block_steps < 1:
+        _fail([f"--block-steps {block_steps}: the steps between writes, a whole number >= 1"])
     spec = _load(config, [*(set_ or []), *(["output.rerun=true"] if rerun else [])])
     if out is not None and not out.strip():
         _fail(["--out: an empty path; name a directory"])
@@ -143,7 +145,8 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
     with Progress(*columns, console=Console(stderr=True), disable=not sys.stderr.isatty(), transient=True) as bar:
         task = bar.add_task(f"{spec.name}: {len(seeds)} seeds", total=len(seeds))
         with refused(config, writing=out or spec.output.root):
-            result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task))
+            result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task),
+                               echo=lambda line: typer.echo(line, err=True))  # rich's bar redirects stderr above itself
     if result.aggregate is not None:  # the answer first: the mean RMS over the seeds that finished, with its spread
         mean, std = result.aggregate[("rms", "mean")], result.aggregate[("rms", "std")]
         typer.echo(f"{spec.name}: {len(seeds) - len(result.diverged)} of {len(seeds)} seeds finished; mean RMS e = "
@@ -192,21 +195,21 @@ def schema():
     typer.echo(json.dumps(json_schema(), indent=2))
 
 
-class ExportFormat(str, Enum):
-    csv = "csv"
-    parquet = "parquet"
+EXPORT_FORMATS = ("csv", "parquet")
 
 
 @app.command()
 def export(
     run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a run directory", show_default=False)],
-    format: Annotated[ExportFormat, typer.Option("--format", help="csv, or parquet (needs -o)")] = ExportFormat.csv,
+    format: Annotated[str, typer.Option("--format", help="csv, or parquet (needs -o)")] = "csv",
     output: Annotated[Optional[Path], typer.Option("-o", "--output", help="file to write; default stdout")] = None,
 ):
     """Read a run's log.mcap back into its per-step table, block by block (memory holds one block); a
     multi-seed or sweep point directory gives every seed's table, with a leading seed column."""
     from neuralpd.outputs import mcap_log, tables
 
+    if format not in EXPORT_FORMATS:
+        _fail([f"--format {format}: expected one of {', '.join(EXPORT_FORMATS)}"])
     log_path = run_directory / "log.mcap"
     seeds = None
     if not log_path.is_file():
@@ -225,7 +228,7 @@ def export(
     with refused(writing=output or "stdout"):  # the disk filled up, say: which file, not a traceback
         if output is not None:
             tables.check_destination(output)
-        tables.export(blocks, format.value, output)
+        tables.export(blocks, format, output)
 
 
 class Alignment(str, Enum):
@@ -249,11 +252,12 @@ def compare(
                                                   "t0 <= t <= t1 (s), from its log, instead of its summary.csv")] = None,
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
-    from neuralpd.analysis.compare import compare as build, write_comparison
+    from neuralpd.analysis.compare import check_out, compare as build, write_comparison
     from neuralpd.analysis.runs import CompareError
     from neuralpd.outputs import run_dir
 
     with refused(writing=out or "runs"):
+        check_out(out)
         if not 0 < alpha < 1:
             raise CompareError(f"--alpha {alpha:g}: a significance level between 0 and 1")
         span = None
@@ -371,6 +375,9 @@ def replay(
         show_default=False)] = None,
     duration: Annotated[Optional[float], typer.Option(
         "--duration", help="replay up to this time on the log's clock (s); default the whole log")] = None,
+    no_plugins: Annotated[bool, typer.Option(
+        "--no-plugins", help="import no code the plant file names: a model of kind python or an installed kind is "
+                             "refused (a plant file is as trusted as a script)")] = False,
 ):
     """Replay a logged experiment in simulation (its reference, start pose and sample times) and write how
     well it predicts the measured errors: prediction.csv and prediction.png beside the seeds' runs."""
@@ -379,7 +386,7 @@ def replay(
 
     with refused(writing=out or "runs"):
         seed_list = None if seeds is None else parse_seeds(seeds, 0)
-        result = replay_run(log_run, plant, controller, seed_list, out, duration)
+        result = replay_run(log_run, plant, controller, seed_list, out, duration, no_plugins=no_plugins)
     for line in prediction_table(result.prediction):
         typer.echo(line, err=True)
     _finish_seeds(log_run, result.diverged, "the prediction covers", result.path)
@@ -392,7 +399,9 @@ def sim2real(
                        "else ../shared/data/youbot-experiments")] = None,
     out: Annotated[Path, typer.Option("--out", help="the report's directory (replaced whole when done)")] = Path(
         "runs/sim2real"),
-    seeds: Annotated[int, typer.Option("--seeds", min=1, help="seeds per SNPD replay")] = 20,
+    seeds: Annotated[int, typer.Option("--seeds", help="seeds per SNPD replay (>= 1)")] = 20,
+    no_plugins: Annotated[bool, typer.Option(
+        "--no-plugins", help="import no code any spec or plant names (sim2real's own plants name none)")] = False,
 ):
     """Replay every real run under the ideal plant and under a plant identified on the other runs; report
     measured against predicted RMS and MAD (report.md, report.html, prediction.csv, figures)."""
@@ -404,10 +413,16 @@ def sim2real(
     from neuralpd.realrobot import logs as robot_logs
     from neuralpd.realrobot.sim2real import build
 
+    from contextlib import nullcontext
+
+    from neuralpd.plugins import not_imported
+
+    if seeds < 1:
+        _fail([f"--seeds {seeds}: seeds per SNPD replay, a whole number >= 1"])
     logs = logs if logs is not None else robot_logs.logs_root()
     console = Console(stderr=True)
     start = time.perf_counter()
-    with refused(writing=out):
+    with refused(writing=out), not_imported() if no_plugins else nullcontext():
         with console.status("sim2real") as status:
             progress = ((lambda msg: status.update(f"sim2real: {msg}")) if sys.stderr.isatty()
                         else (lambda msg: typer.echo(f"sim2real: {msg}", err=True)))
@@ -447,18 +462,12 @@ def paper(
     typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
 
 
-MAX_WORKERS = 512  # processes of one study: more than a node has cores, fewer than would exhaust it
-
-
 def _worker_count(workers: Optional[int]) -> int:
     """--workers, checked (one line of our own, not the option parser's box), or every core."""
-    import os
+    from neuralpd.studies.executors import worker_count
 
-    if workers is None:
-        return len(os.sched_getaffinity(0))
-    if not 1 <= workers <= MAX_WORKERS:
-        _fail([f"--workers {workers}: give a number of processes from 1 to {MAX_WORKERS}"])
-    return workers
+    with refused():
+        return worker_count(workers)
 
 
 class Engine(str, Enum):
@@ -489,7 +498,7 @@ def sweep(
     engine: Annotated[Engine, typer.Option("--engine", help="local: a process pool here; dask: dask.distributed")] = Engine.local,
     scheduler: Annotated[Optional[str], typer.Option(
         "--scheduler", help="with --engine dask: an existing scheduler, tcp://HOST:8786 (default: a LocalCluster)")] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", help=f"processes, 1 to {MAX_WORKERS} (default: every core)",
+    workers: Annotated[Optional[int], typer.Option("--workers", help="processes, 1 to 512 (default: every core)",
                                                    show_default=False)] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="say what would run and about how long; write nothing")] = False,
 ):
@@ -514,13 +523,12 @@ def sweep(
 @app.command()
 def tune(
     tune_file: Annotated[Path, typer.Argument(metavar="TUNE.yaml", help="a tuning file", show_default=False)],
-    trials: Annotated[int, typer.Option("--trials", min=1, help="trials to run in this invocation")] = 20,
+    trials: Annotated[int, typer.Option("--trials", help="trials to run in this invocation (>= 1)")] = 20,
     out: Annotated[Optional[Path], typer.Option(
         "--out", help="study directory (with study.db); default runs/<UTC time>-<name>-<4 hex>")] = None,
     engine: Annotated[Engine, typer.Option("--engine", help="local or dask")] = Engine.local,
     scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="with --engine dask: tcp://HOST:8786")] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", help=f"trials at once, 1 to {MAX_WORKERS} (default: every "
-                                                                    "core)", show_default=False)] = None,
+    workers: Annotated[Optional[int], typer.Option("--workers", help="trials at once, 1 to 512 (default: every core)", show_default=False)] = None,
     resume: Annotated[bool, typer.Option("--resume", help="continue the study in --out (the same as giving it again)")] = False,
     confirm: Annotated[int, typer.Option("--confirm", metavar="N", help="then run the best trial and the base spec on N "
                                          "fresh seeds, paired: confirmation.csv (0: no confirmation)")] = 20,
@@ -530,6 +538,9 @@ def tune(
 
     if resume and out is None:
         _fail(["--resume needs --out DIR, the study to continue"])
+    if trials < 1 or confirm < 0:
+        _fail([f"--trials {trials}: the trials to run, a whole number >= 1" if trials < 1 else
+               f"--confirm {confirm}: fresh seeds for the confirmation, a whole number >= 0 (0: none)"])
     count = _worker_count(workers)
     result = _on_engine(engine, scheduler, count, lambda runner: run_tune(
         tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count, confirm))
@@ -552,7 +563,9 @@ def ls(
         _fail([f"{root}: no such directory"])
     entries = list_runs(root)
     if as_json:
-        typer.echo(json.dumps(entries, indent=1))
+        from neuralpd import json_text
+
+        typer.echo(json_text.dumps(entries, indent=1))  # a diverged run's NaN RMS is null: strict parsers read it
     else:
         typer.echo(table(entries), nl=False)
 

@@ -319,3 +319,163 @@ def test_a_compiled_plugin_that_writes_into_its_observation_changes_nothing(writ
     reference = simulate_spec(validate_spec({"duration": 0.3, "trajectory": {"kind": "rose"},
                                              "controller": {"kind": "pid", "ki": 0, "kd": 0}}, "w"))
     np.testing.assert_array_equal(plain[0], reference.x_ref)  # the reference is the trajectory's, untouched
+
+
+# --- the API checks its arguments as the commands do -------------------------------------------------
+
+@pytest.mark.parametrize("call,message", [
+    (lambda: neuralpd.run(SHORT, seeds="12"), "seeds='12': a count"),
+    (lambda: neuralpd.run(SHORT, seeds=True), "seeds=True: a count"),
+    (lambda: neuralpd.run(SHORT, seeds=[1, "2"]), "a count (20) or a list"),
+    (lambda: neuralpd.run(SHORT, duration=True), "duration: expected a number, got true"),
+    (lambda: neuralpd.run(SHORT, set=["controller.kp=2"]), "set=['controller.kp=2']: a mapping"),
+    (lambda: neuralpd.tune("examples/tune-kp.yaml", trials=0), "trials=0"),
+    (lambda: neuralpd.tune("examples/tune-kp.yaml", trials=-1), "trials=-1"),
+    (lambda: neuralpd.tune("examples/tune-kp.yaml", workers=-1), "workers=-1: give a number of processes"),
+    (lambda: neuralpd.tune("examples/tune-kp.yaml", confirm=-2), "confirm=-2"),
+    (lambda: neuralpd.sweep("examples/sweep-kp.yaml", workers=0), "workers=0: give a number of processes"),
+    (lambda: neuralpd.sweep("examples/sweep-kp.yaml", workers=-3), "workers=-3"),
+    (lambda: neuralpd.compare([], alpha=0.05), "no runs given"),
+    (lambda: neuralpd.compare("runs/x"), "a list of runs"),
+])
+def test_each_api_function_refuses_what_its_command_refuses(tmp_path, monkeypatch, call, message):
+    monkeypatch.chdir(Path(__file__).parent.parent)
+    before = set(Path(tempfile_root()).iterdir())
+    with pytest.raises(NeuralpdError) as raised:
+        call()
+    assert message in str(raised.value)
+    assert set(Path(tempfile_root()).iterdir()) == before  # nothing written, not even a temporary study
+
+
+def tempfile_root() -> str:
+    import tempfile
+
+    return tempfile.gettempdir()
+
+
+def test_compare_refuses_a_bad_alpha_before_reading_anything(snpd_run):
+    run, group = snpd_run
+    for alpha in (5, 0, 1.0, True):
+        with pytest.raises(NeuralpdError, match="a significance level between 0 and 1"):
+            neuralpd.compare([run, group], alpha=alpha)
+
+
+@pytest.mark.parametrize("content,message", [
+    ('{"seeds": [0, 1', "seeds.json: unreadable"), ('{"seeds": "all"}', "seeds.json: unreadable"),
+    ("[1, 2]", "seeds.json: unreadable")])
+def test_load_run_of_a_bad_seeds_json_is_one_line(snpd_run, tmp_path, content, message):
+    import shutil
+
+    _, group = snpd_run
+    copy = tmp_path / "g"
+    shutil.copytree(group, copy)
+    (copy / "seeds.json").write_text(content)
+    with pytest.raises(NeuralpdError, match=message):
+        neuralpd.load_run(copy)
+
+
+@pytest.mark.parametrize("drop,message", [("steps", "run.json: steps: missing"), ("status", "run.json: status: missing")])
+def test_load_run_of_a_run_json_without_a_key_names_it(snpd_run, tmp_path, drop, message):
+    import shutil
+
+    run, _ = snpd_run
+    copy = tmp_path / "r"
+    shutil.copytree(run, copy)
+    record = json.loads((copy / "run.json").read_text())
+    del record[drop]
+    (copy / "run.json").write_text(json.dumps(record))
+    with pytest.raises(NeuralpdError, match=message):
+        neuralpd.load_run(copy)
+
+
+@pytest.mark.parametrize("content", ["", "metric,e_x,e_y,e_z\n", "metric,e_x,e_y,e_z\nmad,1,2,3\n", "a,b\n1,2\n"])
+def test_compare_of_a_broken_summary_is_one_line(snpd_run, tmp_path, content):
+    import shutil
+
+    run, _ = snpd_run
+    copy = tmp_path / "broken"
+    shutil.copytree(run, copy)
+    (copy / "summary.csv").write_text(content)
+    result = CliRunner().invoke(app, ["compare", str(run), str(copy), "--out", str(tmp_path / "cmp")])
+    assert result.exit_code == 2 and "Traceback" not in result.output, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith(f"{copy / 'summary.csv'}: not a readable summary") and not (tmp_path / "cmp").exists()
+
+
+# --- machine-readable output stays machine-readable -------------------------------------------------
+
+def _strict_json(text: str):
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_outputs_hold_null_where_a_number_is_not_finite(tmp_path):
+    spec = tmp_path / "d.yaml"
+    spec.write_text("name: d\nduration: 0.1\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
+                    "divergence: {max_joint_speed: 1.0e-9}\n")
+    result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "runs" / "d")])
+    assert result.exit_code == 3, result.output  # diverged at step 1: no finite RMS
+    entries = _strict_json(CliRunner().invoke(app, ["ls", str(tmp_path / "runs"), "--json"]).stdout)
+    assert entries[0]["status"] == "diverged" and entries[0]["rms_x"] is None
+    _strict_json((tmp_path / "runs" / "d" / "run.json").read_text())
+    from neuralpd.outputs import weights
+
+    nan = np.full((3, 2), np.nan)
+    weights.write_weights(tmp_path, "snpd", nan, np.zeros((3, 2)))
+    stored = _strict_json((tmp_path / "weights.json").read_text())
+    assert stored["weights"] == [[None, None]] * 3
+    with pytest.raises(ValueError, match="weights must be 3 finite rows"):
+        weights.read_weights(tmp_path)
+
+
+CHATTY = '''
+print("hello from a chatty plugin")
+
+
+class Loud:
+    def __init__(self, params, rng, dt):
+        pass
+
+    def step(self, e):
+        return 1.5 * e
+'''
+
+
+def test_a_plugin_that_prints_at_import_leaves_machine_readable_output_alone(tmp_path):
+    """Its module sits beside the spec, which is run from another folder: the spec's folder is
+    importable (the console script does not put the current directory on the path)."""
+    import yaml
+
+    folder = tmp_path / "specs"
+    folder.mkdir()
+    (folder / "chatty_plugin.py").write_text(CHATTY)
+    spec = folder / "spec.yaml"
+    spec.write_text("name: loud\nduration: 0.05\ntrajectory: {kind: circle}\n"
+                    "controller: {kind: python, entry: 'chatty_plugin:Loud'}\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    done = subprocess.run([NEURALPD, "validate", str(spec), "--resolved"], capture_output=True, text=True,
+                          cwd=elsewhere)
+    assert done.returncode == 0, done.stderr
+    assert yaml.safe_load(done.stdout)["controller"]["entry"] == "chatty_plugin:Loud"
+    assert "hello from a chatty plugin" in done.stderr and "hello" not in done.stdout
+    ran = subprocess.run([NEURALPD, "run", str(spec), "--out", str(tmp_path / "r")], capture_output=True, text=True,
+                         cwd=elsewhere)
+    assert ran.returncode == 0 and ran.stdout == f"{tmp_path / 'r'}\n", ran.stdout
+    export = subprocess.run([NEURALPD, "export", str(tmp_path / "r")], capture_output=True, text=True, cwd=elsewhere)
+    assert export.stdout.startswith("t,") and len(export.stdout.splitlines()) == 51
+
+
+def test_a_plugin_module_in_the_current_directory_is_importable(tmp_path):
+    here = tmp_path / "here"
+    here.mkdir()
+    (here / "here_plugin.py").write_text(CHATTY)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("name: here\nduration: 0.05\ntrajectory: {kind: circle}\n"
+                    "controller: {kind: python, entry: 'here_plugin:Loud'}\n")
+    done = subprocess.run([NEURALPD, "validate", str(spec)], capture_output=True, text=True, cwd=here)
+    assert done.returncode == 0, done.stderr
+    elsewhere = subprocess.run([NEURALPD, "validate", str(spec)], capture_output=True, text=True, cwd=tmp_path)
+    assert elsewhere.returncode == 2 and "cannot import here_plugin" in elsewhere.stderr  # found nowhere else

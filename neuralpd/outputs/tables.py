@@ -27,9 +27,20 @@ def write_summary(path: Path, summary: dict[str, np.ndarray]) -> None:
 
 
 def read_summary(path: Path) -> dict[str, np.ndarray]:
+    """summary.csv's measures, metric -> (x, y, z); ValueError, saying what is wrong, for a file that is
+    empty, has another header, lacks the rms row every run has, or holds a value that is not a number."""
     with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return {r["metric"]: np.array([float(r["e_x"]), float(r["e_y"]), float(r["e_z"])]) for r in rows}
+        reader = csv.DictReader(f)
+        if reader.fieldnames is None or list(reader.fieldnames) != list(SUMMARY_HEADER):
+            raise ValueError(f"expected the header {','.join(SUMMARY_HEADER)}, found "
+                             f"{','.join(reader.fieldnames) if reader.fieldnames else 'an empty file'}")
+        try:
+            summary = {r["metric"]: np.array([float(r["e_x"]), float(r["e_y"]), float(r["e_z"])]) for r in reader}
+        except (TypeError, ValueError):
+            raise ValueError("a row whose values are not three numbers") from None
+    if "rms" not in summary:
+        raise ValueError("no rms row (every run's summary has one)")
+    return summary
 
 
 def csv_rows(trace) -> bytes:

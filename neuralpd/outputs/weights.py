@@ -5,13 +5,15 @@ from pathlib import Path
 
 import numpy as np
 
+from neuralpd import json_text
+
 WEIGHTS_FILE = "weights.json"
 
 
 def write_weights(directory: Path, controller: str, weights: np.ndarray, initial: np.ndarray) -> None:
     record = {"controller": controller, "axes": ["x", "y", "z"], "weights": weights.tolist(),
               "initial_weights": initial.tolist()}
-    (directory / WEIGHTS_FILE).write_text(json.dumps(record, indent=1) + "\n")
+    (directory / WEIGHTS_FILE).write_text(json_text.dumps(record, indent=1) + "\n")  # a NaN weight: null
 
 
 def read_weights(run_directory: str | Path) -> dict:

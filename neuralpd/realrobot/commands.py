@@ -137,17 +137,21 @@ def default_seeds(controller: str) -> int:
 
 
 def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: list[int] | None, out: Path | None,
-               duration: float | None = None, workers: int | None = None) -> ReplayResult:
+               duration: float | None = None, workers: int | None = None, no_plugins: bool = False) -> ReplayResult:
     """Replay one logged run in simulation over seeds and say how well it predicts the measured errors:
     the seeds' run directories, prediction.csv and the figure in out."""
     from neuralpd.studies.seeds import run_seeds
 
     run = replay.one_run(path)
     spec, controller, spec_for_seed, draws = replay.replay_spec(run, plant, controller, duration,
-                                                                name=f"replay-{safe_name(run.name)}")
+                                                                name=f"replay-{safe_name(run.name)}",
+                                                                no_plugins=no_plugins)
     seeds = seeds if seeds is not None else list(range(max(default_seeds(controller), draws)))
     result = run_seeds(spec, seeds, out, workers=workers, spec_for_seed=spec_for_seed)
     finished = [s for s in seeds if result.statuses[s] == "ok"]
+    if not finished:  # a prediction of nothing would be all NaN: say so instead
+        raise identify.LogError(f"{result.path}: no seed's replay finished ({', '.join(sorted(set(result.statuses.values())))}); "
+                       "no prediction is written (the seeds' run directories say why)")
     summaries = [tables.read_summary(result.path / f"seed-{s}" / "summary.csv") for s in finished]
     prediction = replay.predict(replay.measured_summary(run, spec.steps), summaries)
     replay.write_prediction(result.path / "prediction.csv", prediction)

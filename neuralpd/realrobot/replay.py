@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from neuralpd import metrics
+from neuralpd import files, metrics
 from neuralpd.realrobot.controllers import recover_pid
 from neuralpd.realrobot.identify import LoggedRun, collect
 from neuralpd.realrobot.logs import LogError
@@ -17,14 +17,12 @@ CONTROLLERS = ("snpd", "pid", "recovered")
 PREDICTED_METRICS = ("rms", "mad", "max_abs")
 
 
-def read_plant(path: Path | None) -> list[dict]:
-    """The `disturbance:` list of a plant file (what `neuralpd identify` writes), checked as a spec would
-    check it; None for the ideal plant. SpecError lines name the file and the field."""
-    return read_plant_file(path)[0]
+def read_plant_file(path: Path | None, no_plugins: bool = False) -> tuple[list[dict], list[dict]]:
+    """A plant file's `disturbance:` list and its actuator `draws:` (empty when it has none), checked as a
+    spec would check it. no_plugins: a model that names code (kind python, an installed kind) is refused
+    instead of imported (`replay --no-plugins`: a plant file is as trusted as a script)."""
+    from neuralpd.disturbances.registry import BY_KIND
 
-
-def read_plant_file(path: Path | None) -> tuple[list[dict], list[dict]]:
-    """A plant file's `disturbance:` list and its actuator `draws:` (empty when it has none)."""
     if path is None:
         return [], []
     path = Path(path)
@@ -39,6 +37,12 @@ def read_plant_file(path: Path | None) -> tuple[list[dict], list[dict]]:
     unknown = sorted(set(data) - {"disturbance", "draws"})
     if unknown:
         raise SpecError([f"{path}: {k}: unknown key" for k in unknown])
+    if no_plugins and isinstance(data["disturbance"], list):
+        code = [(i, m.get("kind")) for i, m in enumerate(data["disturbance"])
+                if isinstance(m, dict) and m.get("kind") not in BY_KIND]
+        if code:
+            raise SpecError([f"{path}: disturbance.{i}: kind {kind!r} names code, and --no-plugins imports none"
+                             for i, kind in code])
     probe = {"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": data["disturbance"]}
     validate_spec(probe, str(path))
     draws = data.get("draws") or []
@@ -139,9 +143,7 @@ def write_prediction(path: Path, prediction: Prediction) -> None:
     lines = [PREDICTION_HEADER]
     lines += [f"{m},{a},{meas!r},{pred!r},{ratio!r},{low!r},{high!r},{str(within).lower()}"
               for m, a, meas, pred, ratio, low, high, within in prediction.rows]
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)
+    files.write_text(path, "\n".join(lines) + "\n")  # whole or not at all (a full disk leaves no part)
 
 
 def read_prediction(path: Path) -> dict[tuple[str, str], tuple]:
@@ -161,12 +163,12 @@ def one_run(path: Path) -> LoggedRun:
 
 
 def replay_spec(run: LoggedRun, plant: Path | None, controller: str | None, duration: float | None = None,
-                name: str = "replay"):
+                name: str = "replay", no_plugins: bool = False):
     """The validated spec replaying `run` (SpecError names the plant file or the log), the controller, and
     seed -> spec: seed s replays the plant file's draw s % (number of draws), or the plant itself."""
     from neuralpd.realrobot.identify import with_draw
 
-    disturbance, draws = read_plant_file(plant)
+    disturbance, draws = read_plant_file(plant, no_plugins)
     controller = controller or default_controller(run)
     if controller not in CONTROLLERS:
         raise SpecError([f"--controller: {controller!r} is not one of {', '.join(CONTROLLERS)}"])

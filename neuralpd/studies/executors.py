@@ -15,7 +15,8 @@ def worker_count(workers, what: str = "--workers") -> int:
     if workers is None:
         return len(os.sched_getaffinity(0))
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
-        raise EngineError(f"{what} {workers!r}: give a number of processes from 1 to {MAX_WORKERS}")
+        named = f"{what}{workers!r}" if what.endswith("=") else f"{what} {workers!r}"  # workers=-1, --workers -1
+        raise EngineError(f"{named}: give a number of processes from 1 to {MAX_WORKERS}")
     return workers
 
 
