@@ -16,7 +16,11 @@ timing. One step of the environment is one step of the closed loop, with the sam
   as a controller sees it; `info["error"]` holds the true one), w the `weights` (default 1, 1, 1) and
   `effort` 0 unless given.
 - `terminated` when the loop diverges (a non-finite state, or a joint faster than
-  divergence.max_joint_speed); `truncated` at the spec's duration.
+  divergence.max_joint_speed: a huge action does that), with `info["diverged"]`; `truncated` at the
+  spec's duration. An action with a NaN or an infinity is refused (ValueError: the policy's bug, not
+  the plant's divergence); a step after the episode ended raises gymnasium.error.ResetNeeded.
+- Memory holds one block of the reference and of the plant's draws (20,000 steps), whatever the
+  episode's length; the numbers are those of one draw over the whole episode.
 - Seeding: `reset(seed=s)` runs the spec with seed s (its noise, floor and the policies' initial
   weights); `reset()` the first time runs the spec's own seed, later ones a seed drawn from the env's
   generator.
@@ -80,11 +84,18 @@ class TrackingEnv(gymnasium.Env):
 
     metadata = {"render_modes": []}
 
+    BLOCK_STEPS = 20_000  # the reference and the plant's draws are made a block at a time, as the run's
+
     def __init__(self, spec, action: str = "cartesian", weights=(1.0, 1.0, 1.0), effort: float = 0.0):
         if action not in ("cartesian", "joints"):
             raise ValueError(f"action={action!r}: cartesian or joints")
+        weights = np.asarray(weights, dtype=np.float64)
+        if weights.shape != (3,) or not np.all(np.isfinite(weights)):  # the compiled reward reads three
+            raise ValueError(f"weights={weights.tolist()!r}: three finite numbers, one per axis (x, y, z)")
+        if not (np.isfinite(effort) and effort >= 0):
+            raise ValueError(f"effort={effort!r}: a finite number >= 0")
         self.run_spec = _spec(spec)
-        self.action_kind, self.weights, self.effort = action, np.asarray(weights, dtype=np.float64), float(effort)
+        self.action_kind, self.weights, self.effort = action, weights, float(effort)
         robot = build_robot(self.run_spec.robot)
         self.kin = robot.kinematics(self.run_spec.backend)
         self.n_joints = robot.info.n_joints
@@ -93,7 +104,7 @@ class TrackingEnv(gymnasium.Env):
         self.observation_space = spaces.Dict({"e": box(3), "x_ref": box(3), "xdot_ref": box(3),
                                               "q": box(self.n_joints)})
         self.params = loop_params(self.run_spec)  # the run's own (its feedforward is the policy's business)
-        self.episode_spec, self._first = None, True
+        self.episode_spec, self._first, self.over = None, True, True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -102,25 +113,34 @@ class TrackingEnv(gymnasium.Env):
         self._first = False
         spec = self.episode_spec = self.run_spec.model_copy(update={"seed": int(seed)})
         exp = assemble(spec, path="python")
-        n = spec.steps
-        self.plant = exp.plant.block(n)  # the whole episode's draws, from the episode's seed
-        self.observed = observed(self.plant)
+        self.source = exp.plant  # the episode's draws, from its seed, made block by block
+        self.observed = observed(self.source.fixed)
         self.identity = not exp.disturbed
         self.disturbances = exp.disturbances  # plugin models: on the command, before the built-in chain
         self.fast = self.identity and self.action_kind == "cartesian" and isinstance(self.kin, AnalyticKinematics)
-        self.plant_state = fresh_state(exp.plant.fixed)
-        t = self.t = times(spec, 0, n)
-        self.x_ref = reference(t, spec.trajectory)
-        self.xdot_ref = velocity(t, spec.trajectory)  # as a v2 controller's Observation has it
-        self.dts = timing.step_lengths(spec.timing, spec.dt, 0, n)
+        self.plant_state = fresh_state(self.source.fixed)
         self.q = np.array(spec.robot.q0, dtype=np.float64)
-        self.k, self.n = 0, n
+        self.k, self.n, self.block_start, self.block_end, self.over = 0, spec.steps, 0, 0, False
         self.applied, self.saturated, self.at_limit = (np.zeros(self.n_joints), np.zeros(self.n_joints, np.bool_),
                                                        np.zeros(self.n_joints, np.bool_))
         return self._observe(), {"seed": int(seed), "error": self.error.copy()}
 
+    def _row(self, k: int) -> int:
+        """Step k's row in the current block, the next block made first when k has left this one (steps
+        come in order, so memory holds one block whatever the episode's length)."""
+        if k >= self.block_end and self.block_end < self.n:
+            spec, start = self.episode_spec, self.block_end
+            size = min(self.BLOCK_STEPS, self.n - start)
+            self.t = times(spec, start, size)
+            self.x_ref = reference(self.t, spec.trajectory)
+            self.xdot_ref = velocity(self.t, spec.trajectory)  # as a v2 controller's Observation has it
+            self.dts = timing.step_lengths(spec.timing, spec.dt, start, size)
+            self.plant = self.source.block(size)
+            self.block_start, self.block_end = start, start + size
+        return k - self.block_start
+
     def _observe(self) -> dict:
-        k = min(self.k, self.n - 1)
+        k = self._row(min(self.k, self.n - 1))
         x, self.J, measured = loop.measure(self.kin, self.q, self.plant, k, self.observed)  # the Python loop's own reading
         self.e = self.x_ref[k] - measured  # what a controller sees: the measured position
         self.error = self.x_ref[k] - x  # what the run's summary measures: the true one
@@ -131,19 +151,27 @@ class TrackingEnv(gymnasium.Env):
                 "q": self.q.copy()}
 
     def step(self, action):
+        if self.over:  # Gymnasium's rule: an episode that ended is reset before its next step
+            raise gymnasium.error.ResetNeeded("the episode has ended (terminated or truncated), or was never "
+                                              "started: call reset() before step()")
         action = np.ascontiguousarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:  # the compiled maths would read past a short one
             raise ValueError(f"action of shape {action.shape}, expected {self.action_space.shape}")
+        if not np.all(np.isfinite(action)):  # the policy's bug, not the plant's divergence: refused
+            raise ValueError(f"action {action.tolist()}: a non-finite value; the env takes finite actions only")
+        row = self._row(self.k)
         if self.fast:  # the same arithmetic in one compiled call
-            reason, reward, x, J = loop.resolved_step(self.q, action, self.J, self.dts[self.k], self.kin.g, self.params,
+            reason, reward, x, J = loop.resolved_step(self.q, action, self.J, self.dts[row], self.kin.g, self.params,
                                                       self.error, self.weights, self.effort)
             if reason != loop.OK:
+                self.over = True
                 return self._observe(), reward, True, False, {"diverged": True, "error": self.error.copy()}
             self.k += 1
-            k = min(self.k, self.n - 1)
+            k = self._row(min(self.k, self.n - 1))
             self.J, self.e = J, self.x_ref[k] - x
             self.error = self.e  # no measurement model: the measured error is the true one
-            return self._observation(k), reward, False, self.k >= self.n, {"error": self.e.copy()}
+            self.over = self.k >= self.n
+            return self._observation(k), reward, False, self.over, {"error": self.e.copy()}
         if self.action_kind == "cartesian":
             u = action
             if self.params.exact_gradient:
@@ -153,23 +181,24 @@ class TrackingEnv(gymnasium.Env):
             qdot = loop.resolved_rate(self.J, u, grad, self.params.k0)
         else:
             qdot, u = action, self.J @ action
-        reward = -float(self.weights @ self.error**2) - self.effort * float(u @ u)
-        if loop._check(u, qdot, self.params.max_joint_speed) != loop.OK:
+        reward = -float(self.weights @ self.error**2) - (self.effort * float(u @ u) if self.effort else 0.0)
+        if loop.check(u, qdot, self.params.max_joint_speed) != loop.OK:
+            self.over = True
             return self._observe(), reward, True, False, {"diverged": True, "error": self.error.copy()}
         if self.identity:  # the Python loop's arithmetic with no plant model
-            self.q += self.dts[self.k] * qdot
+            self.q += self.dts[row] * qdot
         else:
             if self.disturbances:
-                k = self.k
-                obs = Observation(float(self.t[k]), float(self.dts[k]), self.e.copy(), self.x_ref[k] - self.e,
-                                  self.x_ref[k].copy(), self.xdot_ref[k].copy(), self.q.copy(), self.J.copy())
+                obs = Observation(float(self.t[row]), float(self.dts[row]), self.e.copy(), self.x_ref[row] - self.e,
+                                  self.x_ref[row].copy(), self.xdot_ref[row].copy(), self.q.copy(), self.J.copy())
                 for disturbance in self.disturbances:
                     qdot = disturbance(obs, qdot)
-            loop.plant_step(self.k, self.k, self.q, qdot, self.dts[self.k], self.plant, self.plant_state,
+            loop.plant_step(self.k, row, self.q, qdot, self.dts[row], self.plant, self.plant_state,
                             self.applied, self.saturated, self.at_limit)
         self.k += 1
         observation = self._observe()  # info["error"]: the new observation's true error
-        return observation, reward, False, self.k >= self.n, {"error": self.error.copy()}
+        self.over = self.k >= self.n
+        return observation, reward, False, self.over, {"error": self.error.copy()}
 
 
 class FlatObservation(gymnasium.ObservationWrapper):
@@ -192,7 +221,10 @@ class _ControllerPolicy:
 
     def __call__(self, observation) -> np.ndarray:
         e = observation["e"] if isinstance(observation, dict) else np.asarray(observation)[:3]
-        return self.controller(np.ascontiguousarray(e, dtype=np.float64))
+        e = np.ascontiguousarray(e, dtype=np.float64)
+        if e.shape != (3,):  # the compiled step reads three, whatever it is given
+            raise ValueError(f"observation's e of shape {e.shape}, expected (3,): x, y, z")
+        return self.controller(e)
 
     @property
     def weights(self) -> np.ndarray:

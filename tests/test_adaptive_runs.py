@@ -119,12 +119,12 @@ def test_divergence_stops_the_run_and_keeps_readable_outputs(tmp_path):
 
 
 def test_non_finite_states_count_as_divergence():
-    from neuralpd.simulation.loop import NON_FINITE, OK, TOO_FAST, _check
+    from neuralpd.simulation.loop import NON_FINITE, OK, TOO_FAST, check
 
-    assert _check(np.zeros(3), np.zeros(8), 1.0) == OK
-    assert _check(np.array([0, np.nan, 0]), np.zeros(8), 1.0) == NON_FINITE
-    assert _check(np.zeros(3), np.r_[np.zeros(7), np.inf], 1.0) == NON_FINITE
-    assert _check(np.zeros(3), np.r_[np.zeros(7), -1.5], 1.0) == TOO_FAST
+    assert check(np.zeros(3), np.zeros(8), 1.0) == OK
+    assert check(np.array([0, np.nan, 0]), np.zeros(8), 1.0) == NON_FINITE
+    assert check(np.zeros(3), np.r_[np.zeros(7), np.inf], 1.0) == NON_FINITE
+    assert check(np.zeros(3), np.r_[np.zeros(7), -1.5], 1.0) == TOO_FAST
 
 
 def test_seeds_make_subruns_and_an_aggregate(tmp_path):

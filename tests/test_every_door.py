@@ -479,3 +479,112 @@ def test_a_plugin_module_in_the_current_directory_is_importable(tmp_path):
     assert done.returncode == 0, done.stderr
     elsewhere = subprocess.run([NEURALPD, "validate", str(spec)], capture_output=True, text=True, cwd=tmp_path)
     assert elsewhere.returncode == 2 and "cannot import here_plugin" in elsewhere.stderr  # found nowhere else
+
+
+# --- the Gym env's door -----------------------------------------------------------------------------
+
+GYM_SPEC = {"duration": 0.5, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
+
+
+def _episode(spec, act, seed=3):
+    import gymnasium
+
+    import neuralpd.gym  # noqa: F401 (registers the env)
+
+    env = gymnasium.make("neuralpd/Tracking-v0", spec=spec).unwrapped
+    obs, info = env.reset(seed=seed)
+    rewards, errors = [], [info["error"]]
+    while True:
+        obs, reward, terminated, truncated, info = env.step(act(obs))
+        rewards.append(reward)
+        errors.append(info["error"])
+        if terminated or truncated:
+            return env, np.array(rewards), np.array(errors)
+
+
+@pytest.mark.parametrize("disturbance", [[], [{"kind": "measurement_noise", "std": 1e-4},
+                                              {"kind": "actuator", "tau": 0.02}]])
+def test_the_env_in_small_blocks_is_the_env_in_one(monkeypatch, disturbance):
+    """The reference and the plant's draws come a block at a time (memory holds one block): an episode
+    in blocks of 7 steps equals one in a single block, bit for bit."""
+    from neuralpd import gym
+
+    spec = {**GYM_SPEC, "disturbance": disturbance}
+    act = lambda obs: 1.5 * obs["e"]  # noqa: E731
+    _, whole_rewards, whole_errors = _episode(spec, act)
+    monkeypatch.setattr(gym.TrackingEnv, "BLOCK_STEPS", 7)
+    env, rewards, errors = _episode(spec, act)
+    np.testing.assert_array_equal(rewards, whole_rewards)
+    np.testing.assert_array_equal(errors, whole_errors)
+    assert env.block_end - env.block_start <= 7 and len(rewards) == 500
+
+
+def test_a_long_episode_holds_one_block_in_memory():
+    import tracemalloc
+
+    import gymnasium
+
+    import neuralpd.gym  # noqa: F401
+
+    env = gymnasium.make("neuralpd/Tracking-v0", spec={**GYM_SPEC, "duration": 1e5,
+                                                        "disturbance": [{"kind": "measurement_noise", "std": 1e-4}],
+                                                        "output": {"mcap": False}}).unwrapped
+    tracemalloc.start()
+    obs, _ = env.reset(seed=0)
+    for _ in range(100):
+        obs, *_ = env.step(1.5 * obs["e"])
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 64 * 2**20, peak  # 1e8 steps of reference alone would be 2.4 GB
+
+
+def test_the_env_refuses_what_would_read_past_its_arrays():
+    import gymnasium
+
+    import neuralpd.gym  # noqa: F401
+
+    for weights in ((), (1.0,), (1.0, 2.0, np.nan)):
+        with pytest.raises(ValueError, match="three finite numbers"):
+            gymnasium.make("neuralpd/Tracking-v0", spec=GYM_SPEC, weights=weights)
+    with pytest.raises(ValueError, match="effort"):
+        gymnasium.make("neuralpd/Tracking-v0", spec=GYM_SPEC, effort=-1.0)
+    act = neuralpd.gym.policy("pid", GYM_SPEC)
+    for e in (np.zeros(1), np.zeros(4), np.zeros((3, 1))):
+        with pytest.raises(ValueError, match=r"expected \(3,\)"):
+            act({"e": e})
+    assert act({"e": np.full(3, 0.01)}).shape == (3,)
+
+
+def test_non_finite_actions_are_refused_and_huge_ones_end_the_episode_as_diverged():
+    import gymnasium
+
+    import neuralpd.gym  # noqa: F401
+
+    for backend in ("analytic", "pinocchio"):  # the compiled step and the Python one
+        env = gymnasium.make("neuralpd/Tracking-v0", spec={**GYM_SPEC, "backend": backend}).unwrapped
+        env.reset(seed=0)
+        for bad in ([np.nan, 0, 0], [0, np.inf, 0], [0, 0, -np.inf]):
+            with pytest.raises(ValueError, match="a non-finite value"):
+                env.step(np.array(bad))
+        obs, reward, terminated, truncated, info = env.step(np.array([1e300, 0, 0]))
+        assert terminated and not truncated and info["diverged"] and np.isfinite(reward), (backend, reward)
+        with pytest.raises(gymnasium.error.ResetNeeded, match="call reset"):
+            env.step(np.zeros(3))
+
+
+def test_stepping_past_the_end_says_to_reset():
+    import gymnasium
+
+    import neuralpd.gym  # noqa: F401
+
+    env = gymnasium.make("neuralpd/Tracking-v0", spec={**GYM_SPEC, "duration": 0.01}).unwrapped
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.step(np.zeros(3))  # before the first reset
+    env.reset(seed=0)
+    for k in range(10):
+        *_, truncated, _ = env.step(np.zeros(3))
+    assert truncated
+    with pytest.raises(gymnasium.error.ResetNeeded, match="call reset"):
+        env.step(np.zeros(3))
+    env.reset(seed=1)
+    env.step(np.zeros(3))  # a reset opens the next episode

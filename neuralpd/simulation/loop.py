@@ -63,7 +63,8 @@ class Rows(NamedTuple):
 
 
 @njit(cache=True)
-def _check(u, qdot, max_joint_speed):
+def check(u, qdot, max_joint_speed):
+    """OK, or why the step diverged: a non-finite u or qdot, or a joint faster than max_joint_speed."""
     for v in u:
         if not np.isfinite(v):
             return NON_FINITE
@@ -112,7 +113,7 @@ def _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant
         else:
             grad = analytic.manipulability_gradient(q, g, gradient_step)
         qdot = resolved_rate(J, u, grad, k0)
-        reason = _check(u, qdot, max_joint_speed)
+        reason = check(u, qdot, max_joint_speed)
         if reason != OK:
             return k, reason
         X[k] = x
@@ -168,7 +169,7 @@ def _plugin_loop(step, write_weights, state, q, t, x_ref, xdot_ref, dts, k_first
         else:
             grad = analytic.manipulability_gradient(q, g, gradient_step)
         qdot = resolved_rate(J, u, grad, k0)
-        reason = _check(u, qdot, max_joint_speed)
+        reason = check(u, qdot, max_joint_speed)
         if reason != OK:
             return k, reason, state
         X[k] = x
@@ -186,7 +187,9 @@ def resolved_step(q, u, J, dt, g, loop, error, weights, effort):
     Gym environment's fast path, one compiled call): the resolved rates, the divergence check, q += dt
     qdot in place, the reward -(w . error^2) - effort |u|^2; then the new pose's x and Jacobian.
     Returns (reason, reward, x, J); on a reason other than OK, q is left as it was."""
-    reward = -effort * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    reward = 0.0
+    if effort != 0.0:  # 0 * inf would be NaN for a huge action
+        reward = -effort * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
     for a in range(3):
         reward -= weights[a] * error[a] * error[a]
     if loop.exact_gradient:
@@ -194,7 +197,7 @@ def resolved_step(q, u, J, dt, g, loop, error, weights, effort):
     else:
         grad = analytic.manipulability_gradient(q, g, loop.gradient_step)
     qdot = resolved_rate(J, u, grad, loop.k0)
-    reason = _check(u, qdot, loop.max_joint_speed)
+    reason = check(u, qdot, loop.max_joint_speed)
     if reason == OK:
         for i in range(q.shape[0]):
             q[i] += dt * qdot[i]
@@ -238,7 +241,7 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
         else:
             grad = kin.manipulability_gradient(q, loop.gradient_step)
         qdot = resolved_rate(J, u, grad, loop.k0)
-        reason = _check(u, qdot, loop.max_joint_speed)
+        reason = check(u, qdot, loop.max_joint_speed)
         if reason != OK:
             return k, reason, REASONS[reason]
         rows.x[k], rows.u[k], rows.q[k], rows.qdot[k] = x, u, q, qdot
