@@ -588,3 +588,52 @@ def test_stepping_past_the_end_says_to_reset():
         env.step(np.zeros(3))
     env.reset(seed=1)
     env.step(np.zeros(3))  # a reset opens the next episode
+
+
+# --- a compiled step that never returns is still stopped -------------------------------------------
+
+FOREVER = '''
+import numpy as np
+from numba import njit
+
+
+@njit
+def _forever(state, obs):
+    # from t = 0.01 s on, a loop that never ends (the state changes, so it cannot be optimised away)
+    while obs.t > 0.01 and state[0][0] >= 0.0:
+        state[0][0] += 1.0
+    return state, 1.5 * obs.e
+
+
+class Forever:
+    step = _forever
+
+    def init(self, params, rng, dt):
+        return (np.zeros(3),)
+'''
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_compiled_step_that_never_returns_is_stopped_by_a_signal(tmp_path, signum, code):
+    (tmp_path / "forever_plugin.py").write_text(FOREVER)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("name: forever\nduration: 5\ntrajectory: {kind: circle}\n"
+                    "controller: {kind: python, entry: 'forever_plugin:Forever'}\n")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--out", str(out)], stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)
+    wait_for(lambda: list(tmp_path.glob(".out.partial-*")), "the run starting")
+    started = _cpu_seconds(proc.pid)  # the loop is under way; its step spins from t = 0.01 s
+    wait_for(lambda: _cpu_seconds(proc.pid) > started + 1.0, "the step spinning for a second of CPU")
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == code, err
+    assert time.monotonic() - sent < 5.0  # it ignored signals for good before; the README promises 130 and 143
+    assert not out.exists() and not list(tmp_path.glob(".out.partial-*")) and "Traceback" not in err
+
+
+def _cpu_seconds(pid: int) -> float:
+    """The process's user and system CPU time so far (s)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")

@@ -10,6 +10,7 @@ state (q, the controller's and the plant's) between blocks, so a run of any leng
 Parameters, state and rows travel as the NamedTuple bundles below (numba caches functions of them).
 """
 
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -137,7 +138,7 @@ def _first_array_weights(state, W_k):
     W_k[:, :] = state[0]
 
 
-@njit
+@njit(nogil=True)  # released: the loop runs on a thread of its own, so that signals still reach Python
 def _plugin_loop(step, write_weights, state, q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state,
                  rows):
     """_compiled_loop with a compiled plugin's step(state, obs) -> (state, u) in place of a built-in's;
@@ -274,12 +275,37 @@ def allocate_rows(steps: int, n_joints: int, n_weights: int) -> Rows:
 assert set(Rows._fields) == {f.name for f in record.FIELDS} - {"t", "x_ref", "e"}, "Rows and record.FIELDS differ"
 
 
+def interruptible(fn, *args):
+    """fn(*args) (a compiled function that releases the GIL) on a thread of its own while this thread
+    waits in short joins, where Python's signal handlers run: a user's compiled step that never returns
+    holds only its own thread, and Ctrl-C or SIGTERM still stop the run within a join's wait (the
+    command exits with the thread still in it). Exceptions come back here."""
+    outcome = {}
+
+    def target():
+        try:
+            outcome["value"] = fn(*args)
+        except BaseException as exc:  # noqa: BLE001 (raised again in the caller's thread)
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=target, name="neuralpd-compiled-plugin", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.05)
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["value"]
+
+
 def compiled_block(q, t, x_ref, xdot_ref, dts, k_first, g, loop, controller, plant, plant_state, rows):
-    """One block on the compiled path (a built-in or compiled plugin controller on the youBot's closed form)."""
+    """One block on the compiled path (a built-in or compiled plugin controller on the youBot's closed form).
+    A compiled plugin's block runs interruptibly (its step is user code that may never return); the
+    built-in loop, whose steps always return, runs here and checks for signals between blocks."""
     if isinstance(controller, CompiledController):
         write_weights = _first_array_weights if controller.weights_in_state else _no_weights
-        done, reason, controller.state = _plugin_loop(controller.step, write_weights, controller.state, q, t, x_ref,
-                                                      xdot_ref, dts, k_first, g, loop, plant, plant_state, rows)
+        done, reason, controller.state = interruptible(_plugin_loop, controller.step, write_weights, controller.state,
+                                                       q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state,
+                                                       rows)
         return done, reason, REASONS.get(reason)
     ctrl = ControllerArrays(controller.kind, controller.params, controller.state, controller.weights_at)
     done, reason = _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
