@@ -637,3 +637,73 @@ def _cpu_seconds(pid: int) -> float:
     """The process's user and system CPU time so far (s)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def test_identify_of_a_log_with_a_nan_is_one_line_and_prints_nothing_on_stdout(tmp_path):
+    """A NaN command once reached LAPACK (DLASCL lines on stdout) and gave gain 0.0; every reader now
+    refuses it first, naming the file."""
+    import shutil
+
+    from neuralpd.realrobot.logs import logs_root
+
+    source = logs_root() / "Experimental results" / "pid" / "Prueba_4"
+    if not source.is_dir():
+        pytest.skip("the authors' logs are not here")
+    run = tmp_path / "pid" / "Prueba_4"
+    shutil.copytree(source, run)
+    rows = (run / "qp.dat").read_text().splitlines()
+    values = rows[2].split()
+    values[100] = "NaN"
+    rows[2] = "  ".join(values)
+    (run / "qp.dat").write_text("\n".join(rows) + "\n")
+    done = subprocess.run([NEURALPD, "identify", str(run), "--no-figures", "--out", str(tmp_path / "id")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and done.stdout == "", (done.stdout, done.stderr)
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith(f"{run / 'qp.dat'}: non-finite value") and not (tmp_path / "id").exists()
+
+
+def _authors_run(name="pid/Prueba_4") -> Path:
+    from neuralpd.realrobot.logs import logs_root
+
+    run = logs_root() / "Experimental results" / name
+    if not run.is_dir():
+        pytest.skip("the authors' logs are not here")
+    return run
+
+
+def test_replay_on_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, full_dir):
+    result = CliRunner().invoke(app, ["replay", str(_authors_run()), "--seeds", "2", "--duration", "5",
+                                      "--out", str(full_dir / "rp")])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert "No space left on device" in line and "Traceback" not in result.output
+    assert list(full_dir.iterdir()) == []  # no prediction.csv of NaN, no seed half-written
+
+
+def test_replay_no_plugins_refuses_a_plant_that_names_code(tmp_path):
+    marker = tmp_path / "imported.txt"
+    (tmp_path / "sneaky_plant.py").write_text(f"import pathlib\npathlib.Path({str(marker)!r}).write_text('ran')\n"
+                                              "class Model:\n    def __init__(self, params, rng, dt): pass\n"
+                                              "    def apply(self, obs, qdot): return qdot\n")
+    plant = tmp_path / "plant.yaml"
+    plant.write_text("disturbance:\n  - {kind: delay, seconds: 0.01}\n  - {kind: python, entry: 'sneaky_plant:Model'}\n")
+    result = CliRunner().invoke(app, ["replay", str(_authors_run()), "--plant", str(plant), "--no-plugins",
+                                      "--seeds", "1", "--duration", "2", "--out", str(tmp_path / "rp")])
+    assert result.exit_code == 2, result.output
+    assert result.stderr.strip() == f"{plant}: disturbance.1: kind 'python' names code, and --no-plugins imports none"
+    assert not marker.exists() and not (tmp_path / "rp").exists()
+
+
+@pytest.mark.parametrize("args,line", [
+    (["sim2real", "--seeds", "0"], "--seeds 0: seeds per SNPD replay, a whole number >= 1"),
+    (["export", "runs/none", "--format", "xlsx"], "--format xlsx: expected one of csv, parquet"),
+    (["run", "configs/rose.yaml", "--block-steps", "0"], "--block-steps 0: the steps between writes"),
+    (["tune", "examples/tune-kp.yaml", "--trials", "0"], "--trials 0: the trials to run"),
+    (["sweep", "examples/sweep-kp.yaml", "--workers", "0"], "--workers 0: give a number of processes"),
+])
+def test_bad_option_values_are_one_line_of_our_own(monkeypatch, args, line):
+    monkeypatch.chdir(Path(__file__).parent.parent)
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2 and result.stderr.strip().startswith(line), result.output
+    assert len(result.stderr.strip().splitlines()) == 1 and "Usage" not in result.output
