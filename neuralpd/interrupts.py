@@ -45,3 +45,23 @@ def check() -> None:
     """Raise Stopped if a signal came and its exception was lost."""
     if _requested:
         raise Stopped(_requested[0])
+
+
+def become_worker(parent: int) -> None:
+    """In a forked worker process: leave Ctrl-C to the parent (which stops the workers itself), let
+    SIGTERM end it (the parent's handler is inherited, and would only remember it), forget the parent's
+    remembered signals, and die with the parent however it dies (a parent-death signal: no orphan keeps
+    running, or holds the parent's pipes open)."""
+    import ctypes
+    import os
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _requested.clear()
+    _deferring[0] = False
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)

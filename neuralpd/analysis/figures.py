@@ -68,12 +68,15 @@ def draw_all(jobs: list[tuple]) -> list:
     import os
     from concurrent.futures import ProcessPoolExecutor
 
+    from neuralpd import interrupts
+
     workers = min(len(jobs), len(os.sched_getaffinity(0)))
     if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return [function(*args) for function, *args in jobs]
     _JOBS[:] = jobs
     try:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                 initializer=interrupts.become_worker, initargs=(os.getpid(),)) as pool:
             return list(pool.map(_draw_job, range(len(jobs))))
     finally:
         _JOBS.clear()

@@ -211,31 +211,36 @@ def _score_job(i: int) -> float:
 def score_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | None = None) -> list[float]:
     """simulate_score of every (run, plant, duration), on forked processes (one per core)."""
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import ProcessPoolExecutor, wait
+
+    from neuralpd import interrupts
 
     global _JOBS
     workers = min(workers or os.cpu_count() or 1, len(jobs))
     if workers <= 1:
         return [simulate_score(*job) for job in jobs]
     _JOBS = jobs
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"), initializer=_quiet_worker)
-    try:
-        scores = list(pool.map(_score_job, range(len(jobs)), chunksize=1))
-    except BaseException:  # an interrupt (the workers ignore it: the command reports it once) or a failure
-        for process in list(getattr(pool, "_processes", {}).values()):
-            process.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    finally:
-        _JOBS = []
-    pool.shutdown()
+    # Signals only remembered while the pool runs, and checked between short waits: raised where they
+    # land, one could come inside the pool's fork hooks (logging's lock), where Python swallows it (the
+    # fit ran on to exit 0) or leaves the pool half-made (it hung).
+    with interrupts.deferred():
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=interrupts.become_worker, initargs=(os.getpid(),))
+        try:
+            futures = [pool.submit(_score_job, i) for i in range(len(jobs))]
+            while wait(futures, timeout=0.1).not_done:
+                interrupts.check()
+            interrupts.check()
+            scores = [f.result() for f in futures]
+        except BaseException:  # an interrupt (the workers ignore it: the command reports it once) or a failure
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        finally:
+            _JOBS = []
+        pool.shutdown()
     return scores
-
-
-def _quiet_worker() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 @dataclass

@@ -46,18 +46,7 @@ _tasks: list = [None]
 def _worker_start(parent: int, pids, tasks) -> None:
     """In a worker: exit when the parent does, however it dies (SIGKILL included), leave Ctrl-C to the
     parent (which stops the workers itself), and take a slot in the shared arrays."""
-    import ctypes
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    interrupts._requested.clear()  # the parent's, inherited by the fork
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (Linux)
-    except (OSError, AttributeError):
-        pass
-    if os.getppid() != parent:  # the parent died before prctl took effect
-        os._exit(1)
+    interrupts.become_worker(parent)
     with pids.get_lock():
         for i in range(len(pids)):
             if pids[i] == 0:
