@@ -357,8 +357,8 @@ def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, e
 
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ApiError(f"trials={trials!r}: the trials to run, a whole number >= 1")
-    if isinstance(confirm, bool) or not isinstance(confirm, int) or confirm < 0:
-        raise ApiError(f"confirm={confirm!r}: fresh seeds for the confirmation, a whole number >= 0 (0: none)")
+    if isinstance(confirm, bool) or not isinstance(confirm, int) or not 0 <= confirm <= 10_000:
+        raise ApiError(f"confirm={confirm!r}: a number of fresh seeds from 0 to 10000")  # as --confirm says
     count = worker_count(workers, "workers=")
     keep = None
     if out is None:

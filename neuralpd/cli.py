@@ -538,9 +538,8 @@ def tune(
 
     if resume and out is None:
         _fail(["--resume needs --out DIR, the study to continue"])
-    if trials < 1 or confirm < 0:
-        _fail([f"--trials {trials}: the trials to run, a whole number >= 1" if trials < 1 else
-               f"--confirm {confirm}: fresh seeds for the confirmation, a whole number >= 0 (0: none)"])
+    if trials < 1:  # --confirm is checked by the study itself, with the other values of the tune file
+        _fail([f"--trials {trials}: the trials to run, a whole number >= 1"])
     count = _worker_count(workers)
     result = _on_engine(engine, scheduler, count, lambda runner: run_tune(
         tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count, confirm))

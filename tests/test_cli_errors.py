@@ -23,7 +23,7 @@ CASES = {
     "unknown_key": (GOOD + "colour: red\n", r": colour: unknown key"),
     "unknown_nested_key": (GOOD.replace("kind: pid", "kind: pid\n  kq: 1"), r": controller\.kq: unknown key"),
     "wrong_type": (GOOD.replace("duration: 0.01", "duration: soon"), r": duration: Input should be a valid number"),
-    "non_finite": (GOOD.replace("kind: pid", "kind: pid\n  kp: .nan"), r": controller\.kp\.0: Input should be a finite number"),
+    "non_finite": (GOOD.replace("kind: pid", "kind: pid\n  kp: .nan"), r": controller\.kp \(items 0-2\): Input should be a finite number"),
     "vector_length": (GOOD.replace("kind: pid", "kind: pid\n  kd: [1, 2]"), r": controller\.kd: expected 3 values \(x, y, z\), got 2"),
     "q0_length": (GOOD + "robot:\n  q0: [0, 0, 0]\n", r": robot\.q0: expected 8 values .*got 3"),
     "negative_dt": (GOOD + "dt: -0.001\n", r": dt: Input should be greater than 0"),

@@ -707,3 +707,68 @@ def test_bad_option_values_are_one_line_of_our_own(monkeypatch, args, line):
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 2 and result.stderr.strip().startswith(line), result.output
     assert len(result.stderr.strip().splitlines()) == 1 and "Usage" not in result.output
+
+
+# --- messages that say what is wrong ------------------------------------------------------------------
+
+def test_a_run_of_no_steps_given_to_identify_says_it_is_too_short(tmp_path):
+    spec = tmp_path / "d.yaml"
+    spec.write_text("name: d\nduration: 0.1\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
+                    "divergence: {max_joint_speed: 1.0e-9}\n")
+    assert CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "d")]).exit_code == 3
+    result = CliRunner().invoke(app, ["identify", str(tmp_path / "d"), "--no-figures", "--out", str(tmp_path / "i")])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert "0 samples, too short" in line and "joints" not in line
+
+
+WRONG_DTYPES = '''
+import numpy as np
+from numba import njit
+
+
+@njit
+def _as_int(state, obs):
+    return state, np.zeros(3, dtype=np.int64)
+
+
+@njit
+def _as_float32(state, obs):
+    return state, np.zeros(3, dtype=np.float32)
+
+
+class AsInt:
+    step = _as_int
+
+    def init(self, params, rng, dt):
+        return (np.zeros(3),)
+
+
+class AsFloat32:
+    step = _as_float32
+
+    def init(self, params, rng, dt):
+        return (np.zeros(3),)
+'''
+
+
+@pytest.mark.parametrize("cls,dtype", [("AsInt", "int64"), ("AsFloat32", "float32")])
+def test_a_compiled_step_of_another_dtype_is_named(tmp_path, monkeypatch, cls, dtype):
+    (tmp_path / "dtype_plugins.py").write_text(WRONG_DTYPES)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(f"duration: 0.05\ntrajectory: {{kind: circle}}\ncontroller: {{kind: python, entry: "
+                    f"'dtype_plugins:{cls}'}}\n")
+    result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "r")])
+    assert result.exit_code == 2, result.output
+    assert f"step returned u as {dtype} array (3,), expected a float64 array (3,)" in result.stderr
+
+
+def test_a_nan_list_in_a_plant_file_is_one_line(tmp_path):
+    plant = tmp_path / "plant.yaml"
+    plant.write_text("disturbance: [{kind: actuator, tau: [.nan, .nan, .nan, .nan, .nan, .nan, .nan, .nan]}]\n")
+    result = CliRunner().invoke(app, ["replay", str(_authors_run()), "--plant", str(plant), "--seeds", "1",
+                                      "--out", str(tmp_path / "rp")])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert line == f"{plant}: disturbance.0.tau (items 0-7): Input should be a finite number"

@@ -8,7 +8,8 @@ import neuralpd
 
 # lowest first; a module belongs to the longest prefix that names it
 LAYERS = [
-    ["errors", "files", "contracts", "record", "seeding", "interrupts", "_numba_cache", "metrics", "logs", "portable"],  # arrays, files read back
+    ["errors", "files", "json_text", "contracts", "record", "seeding", "interrupts", "_numba_cache", "metrics", "logs",
+     "portable"],  # arrays, files read back
     ["spec.types", "spec.timing", "plugins"],  # spec parts the kinds are made of, the plugin loader
     ["robots", "controllers", "disturbances", "trajectories"],  # the kinds, each with its registry
     ["spec", "simulation"],  # the Spec assembled from the registries; the closed loop
