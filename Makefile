@@ -36,8 +36,10 @@ lock:
 run: setup
 	$(BIN)/neuralpd run $(CONFIG)
 
+# On every core (pytest-xdist): the tests are safe side by side (each writes under its own tmp_path; Dask
+# clusters are made per test, on free ports).
 test: setup
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 # The Python API's reference pages from its docstrings (pdoc: it reads the docstrings and type hints as
 # they are, with no site configuration to keep in step), in docs/api/ (not in git).

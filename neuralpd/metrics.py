@@ -157,7 +157,6 @@ class StreamingSummary:
         self.t_prev, self.t_first = 0.0, None
         self.last_outside = np.full(3, -1, dtype=np.int64)  # run index of the last sample with |e| >= band
         self.t_after = np.full(3, np.nan)  # t of the sample after it
-        self.t_last = None
 
     def update(self, e: np.ndarray, t: np.ndarray, t_before: float | None = None) -> None:
         """Add the errors e at times t; t_before: the time of the step before t[0] when it is not the

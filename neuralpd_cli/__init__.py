@@ -2,7 +2,7 @@
 
 `import neuralpd_cli` and `import neuralpd_cli.X` keep working for this release and warn once. Each
 `neuralpd_cli.X` is a thin view of `neuralpd.X`: its attributes are the very objects of `neuralpd.X`, so
-classes, registries and numba's cache are shared, and nothing is imported twice. The alias goes in 0.3.
+classes, registries and numba's cache are shared, and nothing is imported twice. The alias goes in 0.4.
 """
 
 import importlib
@@ -14,7 +14,7 @@ import warnings
 
 import neuralpd as _target
 
-warnings.warn("neuralpd_cli is renamed neuralpd: import neuralpd instead (the alias goes in neuralpd 0.3)",
+warnings.warn("neuralpd_cli is renamed neuralpd: import neuralpd instead (the alias goes in neuralpd 0.4)",
               DeprecationWarning, stacklevel=2)
 
 _OLD, _NEW = __name__, _target.__name__

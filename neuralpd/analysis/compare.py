@@ -187,7 +187,7 @@ def _number(v: float) -> str:
     return f"{v:.4e}" if np.isfinite(v) else str(v)
 
 
-def _cell(value: float, std: float | None) -> str:
+def _mean_and_spread(value: float, std: float | None) -> str:
     text = _number(value)
     if std is not None and np.isfinite(std):
         # identical seeds give a std of rounding noise (1e-18): show it as the 0 it is
@@ -211,7 +211,7 @@ def table_rows(c: Comparison, measures=TABLE_MEASURES):
         best = _best(c.values, metric)
         for i, (run, v) in enumerate(zip(c.runs, c.values)):
             std = c.stds[i]
-            cells = [_cell(v[metric][a], None if std is None else std[metric][a]) for a in range(3)]
+            cells = [_mean_and_spread(v[metric][a], None if std is None else std[metric][a]) for a in range(3)]
             rows.append((measure_name(metric), run.label, cells, [best[a] == i for a in range(3)]))
     return rows
 

@@ -132,7 +132,7 @@ def build(groups: list[Group], alpha: float) -> Tables:
     return Tables(group_rows, seed_rows, stat_rows, pairs, groups)
 
 
-def _cell(v) -> str:
+def _stats_csv_cell(v) -> str:
     if v is None:
         return ""
     if isinstance(v, (bool, np.bool_)):
@@ -146,7 +146,7 @@ def to_csv(columns: list[str], rows: list[list]) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(columns)
-    writer.writerows([_cell(v) for v in row] for row in rows)
+    writer.writerows([_stats_csv_cell(v) for v in row] for row in rows)
     return out.getvalue()
 
 

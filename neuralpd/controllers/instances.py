@@ -24,7 +24,6 @@ class BuiltinController:
 
     def __init__(self, spec, weights: np.ndarray):
         module = BY_KIND[spec.kind]
-        self.kind_name = spec.kind
         self.kind = CODES[spec.kind]
         self.n_weights = module.n_weights(spec)
         self.weight_names = module.weight_names(spec)
@@ -52,7 +51,6 @@ class PluginController:
 
     def __init__(self, instance, kind: str):
         self.instance = instance
-        self.kind_name = kind
         self.observes = observes(type(instance))
         w = plugin_weights(instance)
         if w is not None and (w.ndim != 2 or w.shape[0] != 3):
@@ -95,7 +93,6 @@ class CompiledController:
     observes = True  # a compiled step always takes the Observation
 
     def __init__(self, cls, params, rng: np.random.Generator, dt: float, kind: str):
-        self.kind_name = kind
         self.step = compiled.step_of(cls)
         try:
             state = cls().init(params, rng, dt)

@@ -29,7 +29,7 @@ class Spec(Neural):
     hidden: int = Field(10, ge=1, le=200, description="hidden tanh nodes")
     output: Literal["tanh", "linear"] = Field("tanh", description="tanh (published code) or linear (Eq. 9)")
     ekf: MNPDEKF = MNPDEKF()
-    lr: Positive = Field(1.0, description="learning rate of trainer: gd (10 diverges; studies/ekf_vs_gd.py)")
+    lr: Positive = Field(1.0, description="learning rate of trainer: gd (10 diverges; examples/ekf_vs_gd.py)")
 
     def n_weights(self) -> int:
         return 4 * self.hidden + 1

@@ -25,7 +25,7 @@ class Spec(Neural):
     ekf: SNPDEKF = SNPDEKF()
     alpha: Positive = Field(1.0, description="output scale: u = alpha tanh(v)")
     clip_weights: bool = Field(True, description="set negative weights to 0 after each update (published code)")
-    lr: Positive = Field(1000.0, description="learning rate of trainer: gd (studies/ekf_vs_gd.py)")
+    lr: Positive = Field(1000.0, description="learning rate of trainer: gd (examples/ekf_vs_gd.py)")
 
     def n_weights(self) -> int:
         return N_WEIGHTS

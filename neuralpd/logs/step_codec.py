@@ -138,10 +138,6 @@ def weights_layout(n_weights: int) -> Layout:
     return Layout("neuralpd.Weights", (("t", 1, None), *((axis, i, n_weights) for i, axis in enumerate(record.AXES, 2))))
 
 
-def layout_of(schema_name: str, n: int, disturbed: bool) -> Layout:
-    return step_layout(n, disturbed) if schema_name == "neuralpd.Step" else weights_layout(n)
-
-
 def decode_with_library(schema, messages: list[bytes], fields: list[str]) -> dict[str, np.ndarray]:
     """Messages decoded one by one by the protobuf library from the log's schema: the reader for messages
     that do not fit the fixed layout, and the reference the fast path is tested against."""

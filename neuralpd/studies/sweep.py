@@ -437,7 +437,7 @@ def point_runs(p: Point, out: Path, names=RUN_METRICS) -> list[dict]:
     return rows
 
 
-def _cell(v) -> str:
+def _table_csv_cell(v) -> str:
     if v is None:
         return ""
     if isinstance(v, float):
@@ -476,7 +476,7 @@ def write_tables(grid: Grid, out: Path) -> Tables:
             rows = point_runs(p, out, names)
             on_disk += len(rows)
             for row in rows:
-                runs_csv.writerow([_cell(row.get(c)) for c in run_columns])
+                runs_csv.writerow([_table_csv_cell(row.get(c)) for c in run_columns])
             ok = [r for r in rows if r["status"] == "ok" and r["rms_x"] is not None]
             for r in ok:  # a run from before a measure existed: NaN there, not a missing cell
                 for key in [f"{m}_{a}" for m in names for a in "xyz"]:
@@ -487,7 +487,7 @@ def write_tables(grid: Grid, out: Path) -> Tables:
                 s["objective"] = np.array([objective(s)])
             per_seed[p.id] = {r["seed"]: float(s["objective"][0]) for r, s in zip(ok, summaries)}
             stats = metrics.statistics(summaries) if ok else {}
-            values = [_cell(p.values[k]) for k in keys]
+            values = [_table_csv_cell(p.values[k]) for k in keys]
             if ok:
                 for stat in metrics.STATS:
                     points_csv.writerow([p.id, p.variant, *values, stat, len(rows), len(ok),
@@ -509,7 +509,7 @@ def write_tables(grid: Grid, out: Path) -> Tables:
         with files.replaced(out / "points.csv", newline="") as points_file:
             writer = csv.writer(points_file, lineterminator="\n")
             for i, row in enumerate(csv.reader(rows_file)):
-                writer.writerow(row if i == 0 else row + [_cell(v) for v in verdicts.get(row[0], [None] * 5)])
+                writer.writerow(row if i == 0 else row + [_table_csv_cell(v) for v in verdicts.get(row[0], [None] * 5)])
     finally:
         rows_file.close()
     return Tables(point_rows, on_disk, (out / "points.csv").read_bytes() != old)

@@ -1,7 +1,7 @@
 """EKF against plain gradient descent on the same networks: RMS and the time from which |e| stays
 under 1 mm, over seeds, for circle and rose on the published chain. Prints a Markdown table.
 
-    .venv/bin/python studies/ekf_vs_gd.py [--seeds 10]
+    .venv/bin/python examples/ekf_vs_gd.py [--seeds 10]
 """
 
 import argparse
