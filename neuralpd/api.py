@@ -237,25 +237,17 @@ def _seeds_text(seeds) -> str:
     raise ApiError(f"seeds={seeds!r}: a count (20) or a list of seeds ([3, 7, 11])")
 
 
-RUN_KEYS = {"status": str, "steps": int}  # what every run.json holds, simulated or imported
-
-
 def _loaded(path: Path, keep=None) -> Run:
+    from neuralpd import rundir
     from neuralpd.spec.load import load_spec
 
     path = Path(path)
     try:
-        record = json.loads((path / "run.json").read_text())
-    except (OSError, ValueError):
-        raise ApiError(f"{path}: not a run directory (no readable run.json)") from None
-    if not isinstance(record, dict):
-        raise ApiError(f"{path / 'run.json'}: not a mapping of keys to values")
-    for key, kind in RUN_KEYS.items():
-        if not isinstance(record.get(key), kind) or isinstance(record.get(key), bool):
-            what = "missing" if key not in record else f"{record[key]!r} is not {'a whole number' if kind is int else 'text'}"
-            raise ApiError(f"{path / 'run.json'}: {key}: {what}")
-    spec = load_spec(path / "config.yaml") if (path / "config.yaml").is_file() else None
-    return Run(path, spec, record, keep)
+        record = rundir.read_record(path)  # one line naming the file and the key, never a KeyError
+    except rundir.RunRecordError as exc:
+        raise ApiError(exc.lines) from None
+    spec = load_spec(path / rundir.CONFIG) if (path / rundir.CONFIG).is_file() else None
+    return Run(path, spec, record.as_dict(), keep)
 
 
 def load_run(path: str | Path) -> Run | RunGroup:

@@ -48,11 +48,11 @@ def group_of(run) -> Group:
 
 
 def _seed(path: Path) -> int:
-    import json
+    from neuralpd import rundir
 
     try:
-        return int(json.loads((path / "run.json").read_text()).get("seed", 0))
-    except (OSError, ValueError, TypeError):
+        return rundir.read_record(path).seed or 0
+    except rundir.RunRecordError:
         return 0
 
 

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import yaml
 
+from neuralpd import rundir
+
 COLUMNS = ("path", "kind", "status", "controller", "trajectory", "duration_s", "rms_x", "rms_y", "rms_z", "date")
 
 
@@ -55,24 +57,24 @@ def _entry(directory: Path, root: Path) -> dict | None:
         bad = sum(1 for s in statuses.values() if s != "ok")
         first = directory / f"seed-{record['seeds'][0]}" if record.get("seeds") else directory
         try:
-            run = json.loads((first / "run.json").read_text())
-        except (OSError, ValueError):
-            run = {}
+            run = rundir.read_record(first)
+        except rundir.RunRecordError:
+            run = None
         return {"kind": f"{len(statuses)} seeds", "status": "ok" if not bad else f"{bad} diverged",
-                "controller": run.get("controller"), "trajectory": run.get("trajectory"),
-                "duration_s": _duration(directory / "config.yaml", run.get("steps_planned")),
+                "controller": run and run.controller, "trajectory": run and run.trajectory,
+                "duration_s": _duration(directory / rundir.CONFIG, run and run.steps_planned),
                 **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / "aggregate.csv", "mean"))),
                 "_time": (directory / "seeds.json").stat().st_mtime, "path": str(directory.relative_to(root))}
-    if (directory / "run.json").is_file():
+    if (directory / rundir.RUN_JSON).is_file():
         try:
-            run = json.loads((directory / "run.json").read_text())
-        except (OSError, ValueError):
+            run = rundir.read_record(directory)
+        except rundir.RunRecordError:
             return None
-        return {"kind": run.get("source", "simulated"), "status": run.get("status"),
-                "controller": run.get("controller"), "trajectory": run.get("trajectory"),
-                "duration_s": _duration(directory / "config.yaml", run.get("steps")),
-                **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / "summary.csv", None))),
-                "_time": (directory / "run.json").stat().st_mtime, "path": str(directory.relative_to(root))}
+        return {"kind": run.source or "simulated", "status": run.status,
+                "controller": run.controller, "trajectory": run.trajectory,
+                "duration_s": _duration(directory / rundir.CONFIG, run.steps),
+                **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / rundir.SUMMARY, None))),
+                "_time": (directory / rundir.RUN_JSON).stat().st_mtime, "path": str(directory.relative_to(root))}
     return None
 
 

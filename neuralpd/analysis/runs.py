@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import metrics
+from neuralpd import metrics, rundir
 from neuralpd.errors import NeuralpdError
 from neuralpd.outputs import mcap_log, tables
 from neuralpd.record import Trace
@@ -118,11 +118,11 @@ def read_run_log(directory: Path, thinned: bool = False) -> Trace:
 
 
 def _run_record(directory: Path) -> dict:
-    path = directory / "run.json"
+    """run.json as its mapping (the keys it holds), through the one reader."""
     try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise RunLoadError(f"{path}: not readable ({exc})") from None
+        return rundir.read_record(directory).as_dict()
+    except rundir.RunRecordError as exc:
+        raise RunLoadError(exc.lines) from None
 
 
 def _summary(path: Path) -> dict[str, np.ndarray]:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import metrics
+from neuralpd import metrics, rundir
 from neuralpd.outputs import mcap_log, run_dir, tables, weights
 
 
@@ -21,9 +21,9 @@ def speed_limits(spec, robot) -> np.ndarray:
 
 class RunOutputs:
     def __init__(self, directory: Path, spec, spec_yaml: str, robot, n_weights: int, weight_names, disturbed: bool,
-                 limits: bool):
-        self.directory, self.spec = directory, spec
-        (directory / "config.yaml").write_text(spec_yaml)
+                 limits: bool, loop: str | None = None):
+        self.directory, self.spec, self.loop = directory, spec, loop  # loop: which one runs (run.json says)
+        (directory / rundir.CONFIG).write_text(spec_yaml)
         self.summary = metrics.RunMeasures(directory / ".errors.f64", speed_limits(spec, robot), spec.metrics.window,
                                            spec.metrics.steady, spec.metrics.settle_band)
         n_joints = robot.info.n_joints
@@ -90,20 +90,21 @@ class RunOutputs:
         limits = {} if self.saturated is None else {"limits": {
             "saturated_steps": self.saturated.tolist(), "at_limit_steps": self.at_limit.tolist(),
             "first_t": self.first_limit_t}}
-        run_dir.write_json(self.directory / "run.json", {
-            "status": last.status,
-            "seed": spec.seed,
-            "steps": self.steps,
-            "steps_planned": last.steps_planned,
+        rundir.write_record(self.directory, rundir.new_record(
+            status=last.status,
+            seed=spec.seed,
+            steps=self.steps,
+            steps_planned=last.steps_planned,
             # the 1-based step a run stopped at: diverged_step when it diverged, stopped_step when it failed
-            "diverged_step": last.diverged_step if last.status == "diverged" else None,
+            diverged_step=last.diverged_step if last.status == "diverged" else None,
             **({"stopped_step": last.diverged_step} if last.status == "failed" else {}),
-            "reason": last.reason,
-            "sim_wall_s": round(self.loop_wall_s, 6),
-            "backend": spec.backend,
-            "controller": spec.controller.kind,
-            "trajectory": spec.trajectory.kind,
+            reason=last.reason,
+            sim_wall_s=round(self.loop_wall_s, 6),
+            backend=spec.backend,
+            loop=self.loop,
+            controller=spec.controller.kind,
+            trajectory=spec.trajectory.kind,
             **limits,
             **run_dir.provenance(),
-        })
+        ))
         return summary

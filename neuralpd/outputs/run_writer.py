@@ -28,6 +28,15 @@ class RunResult:
     moved: bool = False  # the directory asked for was taken meanwhile: path is a fresh sibling
 
 
+def loop_name(exp) -> str:
+    """Which loop runs the experiment, as run.json says it: compiled, compiled-plugin or python."""
+    from neuralpd.controllers.instances import CompiledController
+
+    if exp.path != "compiled":
+        return "python"
+    return "compiled-plugin" if isinstance(exp.controller, CompiledController) else "compiled"
+
+
 def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK_STEPS, on_start=None) -> RunResult:
     """Run `spec` and write its run directory (out, or a new one under spec.output.root), block by
     block: memory holds one block, whatever the run's length. Every output location is checked, and
@@ -42,7 +51,7 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
         placed = run_dir.Placed(final)
         with run_dir.staged_dir(final, placed) as staging:
             outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
-                                 exp.controller.weight_names, exp.disturbed, exp.limits)
+                                 exp.controller.weight_names, exp.disturbed, exp.limits, loop_name(exp))
             try:
                 for block in run_blocks(exp, block_steps):
                     interrupts.check()  # a signal whose exception was lost (it came while numba compiled)

@@ -22,9 +22,9 @@ def logs_root() -> Path:
 def controller_of(path: Path) -> str:
     """The controller kind that made a logged run: from its place in the authors' tree, or from the run
     directory's run.json (imported) or config.yaml (simulated); 'unknown' when neither says."""
-    import json
-
     import yaml
+
+    from neuralpd import rundir
 
     path = Path(path)
     if (path / "t.dat").is_file():
@@ -32,9 +32,9 @@ def controller_of(path: Path) -> str:
     try:
         if (path / "config.yaml").is_file():
             return str(yaml.safe_load((path / "config.yaml").read_text())["controller"]["kind"])
-        if (path / "run.json").is_file():
-            return str(json.loads((path / "run.json").read_text()).get("controller", "unknown"))
-    except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError):
+        if (path / rundir.RUN_JSON).is_file():
+            return rundir.read_record(path).controller or "unknown"
+    except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError):  # RunRecordError is a ValueError
         pass
     return "unknown"
 
@@ -114,7 +114,7 @@ def as_trace(run: RobotRun):
 def write_imported(directory: Path, run: RobotRun, described: dict | None = None, note: str | None = None) -> None:
     """A run directory of a logged run: log.mcap, summary.csv and run.json (source measured).
     described: its controller and trajectory (default: from its place in the authors' tree)."""
-    from neuralpd import metrics
+    from neuralpd import metrics, rundir
     from neuralpd.outputs import mcap_log, run_dir, tables
 
     trace = as_trace(run)
@@ -126,10 +126,10 @@ def write_imported(directory: Path, run: RobotRun, described: dict | None = None
     robot = YoubotRobot(youbot.Spec(chain="published"))
     mcap_log.write_log(directory / "log.mcap", trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
                        robot=robot)
-    run_dir.write_json(directory / "run.json", {
-        "status": "ok", "steps": trace.steps, **source,
-        "note": note or "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
-        **run_dir.provenance()})
+    rundir.write_record(directory, rundir.new_record(
+        status="ok", steps=trace.steps, **source,
+        note=note or "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
+        **run_dir.provenance()))
 
 
 def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None,

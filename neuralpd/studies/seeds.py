@@ -1,11 +1,10 @@
 """One spec over many seeds: one run per seed in DIR/seed-N, in parallel, and aggregate.csv; resumable."""
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from neuralpd import files, json_text, metrics
+from neuralpd import files, json_text, metrics, rundir
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
 from neuralpd.outputs import run_dir, tables
@@ -104,7 +103,7 @@ def _seed_states(final: Path, seeds: list[int], spec_for_seed) -> tuple[dict[int
         target = final / f"seed-{seed}"
         state, _ = study_dir.run_state(target, dump_spec(spec_for_seed(seed)))
         if state == "done":
-            done[seed] = json.loads((target / "run.json").read_text())["status"]
+            done[seed] = rundir.read_record(target).status
             continue
         if state == "changed":
             raise SeedsError(f"{target}: was run with another spec than this group's; remove it, or give another --out")
@@ -216,7 +215,7 @@ def _stopped(exc: BaseException, final: Path, seeds: list[int], statuses: dict, 
     import shutil
 
     run_dir.remove_stale_staging(final)  # the killed workers' staging (the pool is gone by now)
-    kept = sorted(s for s in seeds if (final / f"seed-{s}" / "run.json").is_file())
+    kept = sorted(s for s in seeds if (final / f"seed-{s}" / rundir.RUN_JSON).is_file())
     if kept:
         note = (f"{final}: {len(kept)} of {len(seeds)} seeds finished and are kept; the same command with --out "
                 f"{final} runs the other {len(seeds) - len(kept)}")

@@ -13,13 +13,13 @@ neuralpd will not write through.
 
 import errno
 import fcntl
-import json
 import os
 from contextlib import contextmanager
 from pathlib import Path
 
 import yaml
 
+from neuralpd import rundir
 from neuralpd.studies.study_file import StudyError
 
 LOCK = ".neuralpd.lock"
@@ -131,21 +131,20 @@ def run_state(target: Path, spec_text: str) -> tuple[str, str | None]:
     if not os.path.lexists(target):
         return "new", None
     try:
-        config = (target / "config.yaml").read_text()
+        config = (target / rundir.CONFIG).read_text()
     except (OSError, UnicodeDecodeError):
         config = None
     if config is not None and config != spec_text:
         return "changed", None
     try:
-        record = json.loads((target / "run.json").read_text())
-        status = record["status"]
-    except (OSError, ValueError, KeyError, TypeError):
+        record = rundir.read_record(target)
+    except rundir.RunRecordError:
         return "damaged", "run.json is missing or unreadable"
     if config is None:
         return "damaged", "config.yaml is missing"
-    if record.get("lost"):
-        return "rerun", record.get("reason")
-    if status in ("ok", "diverged") and run_summary(target) is None:
+    if record.lost:
+        return "rerun", record.reason
+    if record.status in ("ok", "diverged") and run_summary(target) is None:
         return "damaged", "summary.csv is missing or unreadable"
     return "done", None
 

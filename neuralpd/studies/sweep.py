@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 from pydantic import Field, field_validator, model_validator
 
-from neuralpd import files, metrics
+from neuralpd import files, metrics, rundir
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.studies import study_dir
 from neuralpd.studies.study_file import (MAX_RUNS, NAME, StudyError, StudyFile, dotted_keys, load_study_file,
@@ -278,7 +278,7 @@ def run_task(task: Task) -> tuple[str, float]:
     if os.path.lexists(task.target):  # run already: Dask recomputes a task whose result died with its worker
         state, _ = study_dir.run_state(task.target, dump_spec(task.spec))
         if state == "done":
-            return json.loads((task.target / "run.json").read_text())["status"], 0.0
+            return rundir.read_record(task.target).status, 0.0
     with study_dir.disk_full_stops("sweep", task.target.parent):
         result = run_experiment(task.spec, task.target)
     return result.status, result.loop_wall_s
@@ -324,7 +324,7 @@ def survey(grid: Grid, out: Path) -> Survey:
         if point_dir.is_dir():
             wanted = {f"seed-{s}" for s in p.seeds}
             result.beyond += sum(1 for d in point_dir.iterdir() if d.name.startswith("seed-") and d.name not in wanted
-                                 and (d / "run.json").is_file())
+                                 and (d / rundir.RUN_JSON).is_file())
     result.problems += [f"{out}: point {pid}: seed(s) {', '.join(map(str, seeds))} were run with another spec; the "
                         "sweep file changed what this point means (use another --out, or remove those runs)"
                         for pid, seeds in changed.items()]
@@ -359,9 +359,9 @@ def write_lost(task: Task, reason: str) -> None:
         return
     with run_dir.staged_dir(task.target) as staging:
         (staging / "config.yaml").write_text(dump_spec(task.spec))
-        run_dir.write_json(staging / "run.json", {"status": "failed", "seed": task.seed, "steps": 0,
-                                                  "steps_planned": task.spec.steps, "reason": reason, "lost": True,
-                                                  **run_dir.provenance()})
+        rundir.write_record(staging, rundir.new_record(status="failed", seed=task.seed, steps=0,
+                                                      steps_planned=task.spec.steps, reason=reason, lost=True,
+                                                      **run_dir.provenance()))
 
 
 def warm_up(grid: Grid) -> None:
@@ -423,13 +423,12 @@ def point_runs(p: Point, out: Path, names=RUN_METRICS) -> list[dict]:
     for seed in p.seeds:
         target = out / "points" / p.id / f"seed-{seed}"
         try:
-            record = json.loads((target / "run.json").read_text())
-            status = record["status"]
-        except (OSError, ValueError, KeyError, TypeError):
+            record = rundir.read_record(target)
+        except rundir.RunRecordError:
             continue
         summary = study_dir.run_summary(target)
-        row = {"point": p.id, "variant": p.variant, **p.values, "seed": seed, "status": status,
-               "sim_wall_s": record.get("sim_wall_s"), "reason": record.get("reason")}
+        row = {"point": p.id, "variant": p.variant, **p.values, "seed": seed, "status": record.status,
+               "sim_wall_s": record.sim_wall_s, "reason": record.reason}
         for m in names:
             for a, axis in enumerate("xyz"):
                 row[f"{m}_{axis}"] = None if summary is None or m not in summary else float(summary[m][a])

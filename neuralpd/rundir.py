@@ -1,0 +1,99 @@
+"""A run directory's layout and its record (run.json): the names of its files, and the one reader and
+the one writer of run.json. Every writer (a simulated run, an imported log, a sweep's lost run) and
+every reader (the API, comparisons, listings, studies, the real-robot code) goes through here.
+
+A run directory holds:
+- config.yaml: the resolved spec (simulated runs)
+- run.json: the RunRecord below
+- summary.csv: the measures per axis
+- log.mcap: every step (unless output.mcap: false)
+- weights.json: an adaptive controller's initial and final weights
+- recording.rrd: the rerun recording (output.rerun: true)
+A seed group's directory holds config.yaml, seed-N run directories and, once every seed is done,
+seeds.json and aggregate.csv.
+"""
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from neuralpd import files, json_text
+from neuralpd.errors import NeuralpdError
+
+RUN_JSON, CONFIG, SUMMARY, LOG, WEIGHTS, RECORDING = (
+    "run.json", "config.yaml", "summary.csv", "log.mcap", "weights.json", "recording.rrd")
+SEEDS, AGGREGATE = "seeds.json", "aggregate.csv"
+
+RECORD_VERSION = 1  # run.json's layout; files written before it had no version (read as 0)
+
+
+class RunRecordError(NeuralpdError, ValueError):
+    """A run.json that is missing, unreadable or lacks a key: one line naming the file and the key."""
+
+
+class RunRecord(BaseModel):
+    """run.json. The keys a writer gives are the keys written, in this order (a simulated run's, an
+    imported log's and a lost run's differ); keys of a later version are kept, not refused."""
+
+    model_config = ConfigDict(extra="allow")
+
+    version: int = Field(0, description="run.json's layout (RECORD_VERSION when written; 0: written before it)")
+    status: Literal["ok", "diverged", "failed"] = Field(description="how the run ended")
+    seed: int | None = Field(None, description="the spec's seed (simulated runs)")
+    steps: int = Field(ge=0, description="steps made (fewer than planned when the run stopped early)")
+    steps_planned: int | None = Field(None, description="the spec's steps")
+    diverged_step: int | None = Field(None, description="the 1-based step a diverged run stopped at")
+    stopped_step: int | None = Field(None, description="the 1-based step a failed run stopped at")
+    reason: str | None = Field(None, description="why the run stopped early")
+    lost: bool | None = Field(None, description="a sweep's run whose worker died: run again on a resume")
+    sim_wall_s: float | None = Field(None, description="seconds in the closed loop")
+    backend: str | None = Field(None, description="the kinematics backend (analytic, pinocchio)")
+    loop: Literal["compiled", "compiled-plugin", "python"] | None = Field(
+        None, description="which loop ran: the built-in compiled one, the compiled loop specialised to a compiled "
+                          "plugin, or the Python loop")
+    source: str | None = Field(None, description="measured for an imported log (absent: simulated)")
+    imported_from: str | None = Field(None, description="the log an imported run came from")
+    controller: str | None = Field(None, description="the controller's kind (unknown for a log that does not say)")
+    trajectory: str | None = Field(None, description="the trajectory's kind")
+    note: str | None = Field(None, description="what an imported run is, in words")
+    limits: dict | None = Field(None, description="steps at saturation and joint limits per joint, and the first time")
+    versions: dict | None = Field(None, description="python's, neuralpd's and every required package's version")
+    git: dict | None = Field(None, description="the checkout's revision and whether it had local changes")
+    command: list[str] | None = Field(None, description="the command line")
+
+    def as_dict(self) -> dict:
+        """The mapping run.json holds: the keys that were given (or read), in the record's order."""
+        return self.model_dump(exclude_unset=True)
+
+
+def new_record(**keys) -> RunRecord:
+    """A record to write: the given keys (checked), with this version's number."""
+    return RunRecord(version=RECORD_VERSION, **keys)
+
+
+def write_record(directory: Path, record: RunRecord) -> None:
+    """run.json, whole or not at all; a non-finite number is written null."""
+    files.write_text(Path(directory) / RUN_JSON, json_text.dumps(record.as_dict(), indent=2) + "\n")
+
+
+def read_record(directory: Path) -> RunRecord:
+    """A run directory's run.json; RunRecordError, one line naming the file and what is wrong."""
+    import json
+
+    path = Path(directory) / RUN_JSON
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise RunRecordError(f"{path.parent}: not a run directory (no {RUN_JSON})") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise RunRecordError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
+    if not isinstance(data, dict):
+        raise RunRecordError(f"{path}: not a mapping of keys to values")
+    try:
+        return RunRecord.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        key = ".".join(map(str, first["loc"])) or "run.json"
+        what = "missing" if first["type"] == "missing" else f"{first['msg']} (found {first.get('input')!r})"
+        raise RunRecordError(f"{path}: {key}: {what}") from None
