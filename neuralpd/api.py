@@ -14,7 +14,6 @@ Signals stay the caller's: nothing here installs a handler.
 
 from __future__ import annotations
 
-import copy
 import json
 import tempfile
 from dataclasses import dataclass, field
@@ -22,41 +21,13 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from neuralpd.errors import NeuralpdError
+from neuralpd.spec.load import spec_from
 
 __all__ = ["run", "load_run", "sweep", "tune", "compare", "Run", "RunGroup", "SweepResult", "TuneResult"]
 
 
 class ApiError(NeuralpdError, ValueError):
     """A call the API cannot carry out (a missing run directory, a run that kept no log): one line."""
-
-
-def _spec_of(spec, set: dict | None, overrides: dict):
-    """A validated Spec from a path, a mapping or a Spec, with `set` (dotted keys) and keyword overrides
-    (top-level keys) applied in that order, as `--set` would."""
-    from neuralpd.spec.load import read_yaml, set_dotted, validate_spec
-    from neuralpd.spec.models import Spec
-
-    if set is not None and not isinstance(set, dict):
-        raise ApiError(f"set={set!r}: a mapping of dotted keys to values ({{'controller.kp': 2.0}})")
-    if isinstance(spec, Spec):
-        data, source, base_dir = spec.model_dump(mode="json"), "spec", Path.cwd()
-    elif isinstance(spec, dict):
-        data, source, base_dir = copy.deepcopy(spec), "spec", Path.cwd()
-    else:
-        path = Path(spec)
-        try:
-            data = read_yaml(path.read_bytes().decode("utf-8"))
-        except OSError as exc:
-            raise ApiError(f"{path}: cannot read: {exc.strerror or exc}") from None
-        source, base_dir = str(path), path.parent
-    if not isinstance(data, dict):
-        raise ApiError(f"{source}: spec: the top level must be a mapping of keys to values")
-    try:
-        for key, value in [*(set or {}).items(), *overrides.items()]:
-            set_dotted(data, key.split("."), copy.deepcopy(value), key)
-    except ValueError as exc:
-        raise ApiError(f"{source}: {exc}") from None
-    return validate_spec(data, source, base_dir=base_dir)
 
 
 @dataclass
@@ -200,11 +171,11 @@ def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = 
     >>> r.spec.controller.kp, r.status
     ([2.0, 2.0, 2.0], 'ok')
     """
-    from neuralpd.outputs.run_writer import run_experiment
+    from neuralpd.runner import run_experiment
     from neuralpd.studies.seeds import parse_seeds, run_seeds
 
     seed_text = None if seeds is None else _seeds_text(seeds)
-    spec = _spec_of(spec, set, overrides)
+    spec = spec_from(spec, set, overrides)
     seed_list = None if seed_text is None else parse_seeds(seed_text, spec.seed)
     keep = None
     if out is None:

@@ -94,7 +94,7 @@ def run(
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
     from neuralpd.experiment import times
-    from neuralpd.outputs.run_writer import run_experiment
+    from neuralpd.runner import run_experiment
 
     if block_steps < 1:
         _fail([f"--block-steps {block_steps}: the steps between writes, a whole number >= 1"])

@@ -1,5 +1,5 @@
 """One experiment from a spec: assembled (robot, reference, controller, plant) and run through the closed
-loop block by block, yielding Traces. outputs/run_writer.py writes them to a run directory."""
+loop block by block, yielding Traces. runner.py writes them to a run directory."""
 
 import time
 from dataclasses import dataclass, field
@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba.core.errors import NumbaError
 
-from neuralpd import interrupts, plugins, record, seeding, trajectories
+from neuralpd import interrupts, plugins, record, rundir, seeding, trajectories
 from neuralpd.contracts import Observation
 from neuralpd.errors import FieldError
 from neuralpd.controllers.compiled import numba_line
@@ -15,7 +15,6 @@ from neuralpd.controllers.instances import CompiledController, PluginStepError, 
 from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
 from neuralpd.disturbances import plugin as disturbance_plugin
 from neuralpd.disturbances.registry import BuildContext, PlantSource, build_plant, fresh_state, logged_groups
-from neuralpd.outputs import weights
 from neuralpd.plugins import PluginError
 from neuralpd.record import Trace
 from neuralpd.robots.registry import build_robot
@@ -89,7 +88,7 @@ def initial_weights(spec, rng: np.random.Generator) -> np.ndarray:
     if init.kind == "values":
         return np.array(init.weights, dtype=np.float64)
     try:  # init.kind == "run": the one place weights.json is read
-        stored = weights.read_weights(init.path)
+        stored = rundir.read_weights(init.path)
     except ValueError as exc:
         raise AssemblyError([("controller.init.path", str(exc))]) from None
     if stored["controller"] != spec.kind or stored["weights"].shape[1] != n:

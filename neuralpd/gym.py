@@ -63,9 +63,9 @@ def register_envs() -> None:
 
 
 def _spec(spec):
-    from neuralpd.api import _spec_of
+    from neuralpd.spec.load import spec_from
 
-    return _spec_of(spec, None, {})
+    return spec_from(spec)
 
 
 class TrackingEnv(gymnasium.Env):

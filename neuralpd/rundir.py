@@ -97,3 +97,23 @@ def read_record(directory: Path) -> RunRecord:
         key = ".".join(map(str, first["loc"])) or "run.json"
         what = "missing" if first["type"] == "missing" else f"{first['msg']} (found {first.get('input')!r})"
         raise RunRecordError(f"{path}: {key}: {what}") from None
+
+
+def read_weights(run_directory: str | Path) -> dict:
+    """{"controller": kind, "weights": (3, n) array}; ValueError naming the file if unusable."""
+    import json
+
+    import numpy as np
+
+    path = Path(run_directory) / WEIGHTS
+    if not path.is_file():
+        raise ValueError(f"no {WEIGHTS} in {run_directory} (is it the run directory of an adaptive controller?)")
+    try:
+        record = json.loads(path.read_text())
+        weights = np.array(record["weights"], dtype=np.float64)
+        controller = str(record["controller"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: unreadable weights ({exc})") from None
+    if weights.ndim != 2 or weights.shape[0] != 3 or not np.all(np.isfinite(weights)):
+        raise ValueError(f"{path}: weights must be 3 finite rows (x, y, z)")
+    return {"controller": controller, "weights": weights}

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.logs.mcap_read import read_log
-from neuralpd.outputs.run_writer import run_experiment
+from neuralpd.runner import run_experiment
 from neuralpd.realrobot import identify
 from neuralpd.robots.youbot import JOINT_NAMES
 from test_sim2real import DELAYS, GAINS, TAUS, logged_spec, rose_log  # noqa: F401 (a fixture)

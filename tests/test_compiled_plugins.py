@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.experiment import assemble, simulate_spec
-from neuralpd.outputs import weights
+from neuralpd import rundir
 from neuralpd.spec.load import validate_spec
 
 COMPILED_PID = {"kind": "python", "entry": "neuralpd_smc.compiled:CompiledPID"}
@@ -57,7 +57,7 @@ def test_weights_in_state_are_logged_and_match_the_python_plugin(tmp_path):
     out = tmp_path / "run"
     result = CliRunner().invoke(app, ["run", str(write_spec(tmp_path, COMPILED_SMC)), "--out", str(out)])
     assert result.exit_code == 0, result.output
-    stored = weights.read_weights(out)
+    stored = rundir.read_weights(out)
     assert stored["weights"].shape == (3, 1) and np.all(stored["weights"] > 0.01)
 
 

@@ -420,6 +420,7 @@ def test_json_outputs_hold_null_where_a_number_is_not_finite(tmp_path):
     entries = _strict_json(CliRunner().invoke(app, ["ls", str(tmp_path / "runs"), "--json"]).stdout)
     assert entries[0]["status"] == "diverged" and entries[0]["rms_x"] is None
     _strict_json((tmp_path / "runs" / "d" / "run.json").read_text())
+    from neuralpd import rundir
     from neuralpd.outputs import weights
 
     nan = np.full((3, 2), np.nan)
@@ -427,7 +428,7 @@ def test_json_outputs_hold_null_where_a_number_is_not_finite(tmp_path):
     stored = _strict_json((tmp_path / "weights.json").read_text())
     assert stored["weights"] == [[None, None]] * 3
     with pytest.raises(ValueError, match="weights must be 3 finite rows"):
-        weights.read_weights(tmp_path)
+        rundir.read_weights(tmp_path)
 
 
 CHATTY = '''

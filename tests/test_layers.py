@@ -13,7 +13,9 @@ LAYERS = [
     ["spec.types", "spec.timing", "plugins"],  # spec parts the kinds are made of, the plugin loader
     ["robots", "controllers", "disturbances", "trajectories"],  # the kinds, each with its registry
     ["spec", "simulation"],  # the Spec assembled from the registries; the closed loop
-    ["outputs", "experiment"],  # run directories; one experiment from spec to directory
+    ["outputs"],  # the writers of a run directory's files
+    ["experiment"],  # one experiment assembled from its spec and run block by block
+    ["runner"],  # one experiment from spec to run directory: the experiment's blocks through the writers
     ["studies", "analysis", "realrobot", "paper", "kinds"],  # what works over runs
     ["cli", "__main__", "__init__", "api", "gym"],  # the doors
 ]

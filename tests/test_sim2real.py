@@ -11,7 +11,7 @@ import yaml
 
 from conftest import require_shared_data
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs.run_writer import run_experiment
+from neuralpd.runner import run_experiment
 from neuralpd.spec.load import validate_spec
 from neuralpd.realrobot import actuators, identify, replay
 from neuralpd.realrobot.logs import FILES, logs_root, read_run

@@ -16,7 +16,7 @@ from neuralpd.analysis import figures
 from neuralpd.analysis.alignment import paper_errors
 from neuralpd.analysis.runs import load_run
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs.run_writer import run_experiment
+from neuralpd.runner import run_experiment
 from neuralpd.studies.seeds import run_seeds
 from neuralpd.outputs import mcap_log, tables
 from neuralpd.paper.published import TABLES as PUBLISHED, printed

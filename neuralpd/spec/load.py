@@ -9,7 +9,7 @@ from pathlib import Path
 import yaml
 from pydantic import ValidationError
 
-from neuralpd.errors import NeuralpdError
+from neuralpd.errors import NeuralpdError, one_line
 from neuralpd.spec.models import Spec, finish
 from neuralpd.spec.types import BOOL_AS_NUMBER
 
@@ -188,6 +188,39 @@ def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
     if problems:
         raise SpecError([f"{source}: {field}: {message}" for field, message in problems])
     return spec
+
+
+def spec_from(source, set: dict | None = None, overrides: dict | None = None) -> Spec:
+    """A validated Spec from a path, a mapping or a Spec, with `set` (dotted keys, as `--set` gives them)
+    and keyword overrides (top-level keys) applied in that order: the one way in for the Python API and
+    the Gym env (the command line's `--set KEY=VALUE` strings go through load_spec)."""
+    import copy
+
+    if set is not None and not isinstance(set, dict):
+        raise SpecError([f"set={set!r}: a mapping of dotted keys to values ({{'controller.kp': 2.0}})"])
+    if isinstance(source, Spec):
+        data, name, base_dir = source.model_dump(mode="json"), "spec", Path.cwd()
+    elif isinstance(source, dict):
+        data, name, base_dir = copy.deepcopy(source), "spec", Path.cwd()
+    else:
+        path = Path(source)
+        try:
+            data = read_yaml(path.read_bytes().decode("utf-8"))
+        except OSError as exc:
+            raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+        except UnicodeDecodeError as exc:
+            raise SpecError([f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the spec as UTF-8"]) from None
+        except yaml.YAMLError as exc:
+            raise SpecError([f"{path}: yaml: {one_line(str(exc))}"]) from None
+        name, base_dir = str(path), path.parent
+    if not isinstance(data, dict):
+        raise SpecError([f"{name}: spec: the top level must be a mapping of keys to values"])
+    try:
+        for key, value in [*(set or {}).items(), *(overrides or {}).items()]:
+            set_dotted(data, key.split("."), copy.deepcopy(value), key)
+    except ValueError as exc:
+        raise SpecError([f"{name}: {exc}"]) from None
+    return validate_spec(data, name, base_dir=base_dir)
 
 
 def load_spec(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Spec:

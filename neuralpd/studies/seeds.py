@@ -8,7 +8,7 @@ from neuralpd import files, json_text, metrics, rundir
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
 from neuralpd.outputs import run_dir, tables
-from neuralpd.outputs.run_writer import run_experiment
+from neuralpd.runner import run_experiment
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
 from neuralpd.studies import study_dir

@@ -273,7 +273,7 @@ class Task:
 
 def run_task(task: Task) -> tuple[str, float]:
     """One run of a sweep, in a worker: exactly `neuralpd run` of the resolved spec into its folder."""
-    from neuralpd.outputs.run_writer import run_experiment
+    from neuralpd.runner import run_experiment
 
     if os.path.lexists(task.target):  # run already: Dask recomputes a task whose result died with its worker
         state, _ = study_dir.run_state(task.target, dump_spec(task.spec))
