@@ -112,8 +112,8 @@ def run(
     typer.echo(f"{spec.name}: {result.steps} steps, {result.loop_wall_s:.2f} s in the loop; "
                f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
     if result.status != "ok":
-        typer.echo(f"{config}: {result.status} at step {result.diverged_step} "
-                   f"(t = {float(times(spec, result.diverged_step - 1, 1)[0]):g} s): {result.reason}; outputs cover the {result.steps} "
+        typer.echo(f"{config}: {result.status} at step {result.stop_step} "
+                   f"(t = {float(times(spec, result.stop_step - 1, 1)[0]):g} s): {result.reason}; outputs cover the {result.steps} "
                    "steps before it", err=True)
     if result.moved:
         typer.echo(f"note: {out} was filled by another run meanwhile; this run's results are in {result.path}",

@@ -54,7 +54,7 @@ class TrajectoryKind(Protocol):
 @runtime_checkable
 class DisturbanceKind(Protocol):
     """A built-in disturbance model's module: its Spec (with fit_robot(robot) -> problems) and
-    build(spec, ctx) -> the Plant fields it sets. Optional (disturbances/registry.py): FIELDS,
+    build(spec, ctx) -> the DisturbanceParams fields it sets. Optional (disturbances/registry.py): FIELDS,
     STEP_FIELDS, STATE, Sequence and the hooks observe, command, position."""
     KIND: str
     Spec: type

@@ -103,7 +103,7 @@ def controller_for(spec, rng: np.random.Generator | None = None):
 
 
 def plant_for(spec: Spec, steps: int | None = None):
-    """The Plant of a spec's disturbance models for `steps` steps (default the spec's)."""
+    """The DisturbanceParams of a spec's disturbance models for `steps` steps (default the spec's)."""
     return build_plant(spec.disturbance, build_context(spec, build_robot(spec.robot).info, steps))
 
 
@@ -266,11 +266,11 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
         trace = Trace(data, final_weights=final, loop_wall_s=wall, **meta)
         if reason != loop.OK:
             trace.status = "failed" if reason in loop.FAILURES else "diverged"
-            trace.diverged_step, trace.reason = k_first + done + 1, message
-            trace.extra["last"] = True
+            trace.stop_step, trace.reason = k_first + done + 1, message
+            trace.last_block = True
             yield trace
             return
-        trace.extra["last"] = k_first + size >= n
+        trace.last_block = k_first + size >= n
         yield trace
 
 

@@ -5,7 +5,7 @@ schemas and messages, the CSV export header, the rerun series, the readers and t
 from it. The simulation produces a Trace; read_log returns one.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -102,9 +102,9 @@ class Trace:
     weight_names: tuple[str, ...] | None = None
     loop_wall_s: float = 0.0  # seconds inside the closed loop (compilation and cache loading excluded)
     status: str = "ok"  # ok, diverged, or failed (a plugin raised or misbehaved)
-    diverged_step: int | None = None  # 1-based step at which the run stopped
+    stop_step: int | None = None  # 1-based step at which the run stopped (it diverged or failed there)
     reason: str | None = None
-    extra: dict = field(default_factory=dict)
+    last_block: bool = False  # the run's last block: run_blocks sets it, and the writers finish their files
 
     def __getattr__(self, name):
         if name == "e":
@@ -174,7 +174,7 @@ class Trace:
         """The trace at some rows only (a slice or an index array), e.g. thinned for a figure."""
         return Trace({k: None if v is None else v[rows] for k, v in self.data.items()}, self.initial_weights,
                      self.final_weights, self.steps_planned, self.joint_names, self.weight_names, self.loop_wall_s,
-                     self.status, self.diverged_step, self.reason, dict(self.extra))
+                     self.status, self.stop_step, self.reason, self.last_block)
 
 
 def concat(blocks: list[Trace]) -> Trace:
@@ -182,5 +182,5 @@ def concat(blocks: list[Trace]) -> Trace:
     last = blocks[-1]
     data = {k: (None if v is None else np.concatenate([b.data[k] for b in blocks])) for k, v in last.data.items()}
     return Trace(data, blocks[0].initial_weights, last.final_weights, last.steps_planned, last.joint_names,
-                 last.weight_names, sum(b.loop_wall_s for b in blocks), last.status, last.diverged_step, last.reason,
-                 dict(last.extra))
+                 last.weight_names, sum(b.loop_wall_s for b in blocks), last.status, last.stop_step, last.reason,
+                 last.last_block)

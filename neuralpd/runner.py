@@ -23,7 +23,7 @@ class RunResult:
     steps_planned: int
     loop_wall_s: float
     summary: dict[str, np.ndarray]
-    diverged_step: int | None = None
+    stop_step: int | None = None  # 1-based: where it diverged or failed
     reason: str | None = None
     moved: bool = False  # the directory asked for was taken meanwhile: path is a fresh sibling
 
@@ -48,18 +48,18 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
     exp = assemble(spec)
     on_start and on_start()  # every check passed: the simulation starts
     with run_location(out, spec.output.root, spec.name) as final:
-        placed = run_dir.Placed(final)
+        placed = run_dir.Placement(final)
         with run_dir.staged_dir(final, placed) as staging:
             outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
                                  exp.controller.weight_names, exp.disturbed, exp.limits, loop_name(exp))
             try:
                 for block in run_blocks(exp, block_steps):
                     interrupts.check()  # a signal whose exception was lost (it came while numba compiled)
-                    outputs.add(block, last=block.extra["last"])
+                    outputs.add(block, last=block.last_block)
                 interrupts.check()
                 summary = outputs.close()
             except BaseException:
                 outputs.abort()
                 raise
     return RunResult(placed.path, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
-                     block.diverged_step, block.reason, placed.moved)
+                     block.stop_step, block.reason, placed.moved)

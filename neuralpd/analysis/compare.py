@@ -12,7 +12,7 @@ import numpy as np
 from neuralpd import metrics
 from neuralpd.analysis import figures, groups, tasks
 from neuralpd.analysis.alignment import paper_summaries
-from neuralpd.analysis.runs import CompareError, LoadedRun, expand, load_run, log_facts
+from neuralpd.analysis.runs import CompareError, LoadedRun, expand, load_entry, log_facts
 from neuralpd.outputs import html_page
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
@@ -87,7 +87,7 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             raise CompareError("--window goes with --align own (--align paper cuts with --until)")
         if not (0 <= window[0] < window[1] and all(map(np.isfinite, window))):
             raise CompareError(f"--window {window[0]:g},{window[1]:g}: t0,t1 with 0 <= t0 < t1, both finite")
-    runs = [load_run(p, window) for p in expand(paths)]
+    runs = [load_entry(p, window) for p in expand(paths)]
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise CompareError(f"runs must have distinct directory names: {', '.join(names)}")

@@ -208,7 +208,7 @@ def _spec_and_robot(directory: Path):
         return None, build_robot(Spec.model_fields["robot"].default_factory())
 
 
-def load_run(path: Path, window: tuple[float, float] | None = None) -> LoadedRun:
+def load_entry(path: Path, window: tuple[float, float] | None = None) -> LoadedRun:
     """A comparison entry; with window, its measures (each seed's) are taken from its log over
     t0 <= t <= t1 instead of summary.csv."""
     run = _load(Path(path))

@@ -21,7 +21,7 @@ class Spec(Strict):
 
 
 def build(m: Spec, ctx) -> dict:
-    return {}  # no parameters: the model's presence (Plant.active) is the whole of it
+    return {}  # no parameters: the model's presence (DisturbanceParams.active) is the whole of it
 
 
 @njit(cache=True)

@@ -34,19 +34,19 @@ def check_class(cls, field: str) -> None:
         raise plugins.PluginError([(field, f"{cls.__name__} has no apply(obs, qdot_cmd) method")])
 
 
-class _Fits:
+class _ChecksNoRobot:
     def fit_robot(self, robot) -> list[str]:  # a plugin checks its robot itself (apply sees q and J)
         return []
 
 
-class PythonDisturbance(_Fits, plugins.PythonKind):
+class PythonDisturbance(_ChecksNoRobot, plugins.PythonKind):
     """A disturbance class named by its import path."""
 
     def check_class(self, cls, field):
         check_class(cls, field)
 
 
-class InstalledDisturbance(_Fits, plugins.InstalledKind):
+class InstalledDisturbance(_ChecksNoRobot, plugins.InstalledKind):
     group: ClassVar[str] = GROUP
 
     def check_class(self, cls, field):

@@ -1,16 +1,16 @@
 """The disturbance models and the plant step that chains them.
 
 MODELS is the chain's order. Each model file declares what it owns (contracts.DisturbanceKind):
-  - FIELDS and STEP_FIELDS: its Plant fields with their neutral values (fixed; per step of a block),
+  - FIELDS and STEP_FIELDS: its DisturbanceParams fields with their neutral values (fixed; per step of a block),
     the values under which its hooks are exact identities, so undisturbed runs are bit for bit what
     they were;
-  - STATE: what it carries from step to step (PlantState), made from the Plant;
+  - STATE: what it carries from step to step (PlantState), made from the DisturbanceParams;
   - build(spec, ctx): its fields' values for a run; Sequence: values drawn or cut block by block;
   - its compiled hooks, each of one signature:
       observe(i, x_measured, J, plant)                 what the controllers see (measured x, their Jacobian)
       command(k, i, q, c, plant, state, saturated)     the joint command c on its way to the joints
       position(q, plant, at_limit)                     the joints after the Euler step
-A new model is one file plus its line in MODELS; Plant, PlantState and the chain are made from them.
+A new model is one file plus its line in MODELS; DisturbanceParams, PlantState and the chain are made from them.
 Plugin models (`kind: python`, disturbances/plugin.py) act on the Python loop, before this chain.
 """
 
@@ -47,8 +47,8 @@ def _owned(attr: str) -> dict:
 FIXED = _owned("FIELDS")  # name -> neutral(ctx)
 STEP = _owned("STEP_FIELDS")  # name -> neutral(ctx, n): (n, ...) per step of a block
 STATE = _owned("STATE")  # name -> initial(plant, n_joints)
-Plant = namedtuple("Plant", ["active", "n_joints", *FIXED, *STEP], module=__name__)
-Plant.__doc__ = "The models' parameters as the compiled plant step takes them (the fields' owners: MODELS)."
+DisturbanceParams = namedtuple("DisturbanceParams", ["active", "n_joints", *FIXED, *STEP], module=__name__)
+DisturbanceParams.__doc__ = "The models' parameters as the compiled plant step takes them (the fields' owners: MODELS)."
 PlantState = namedtuple("PlantState", list(STATE), module=__name__)
 PlantState.__doc__ = "What the models carry from step to step (the delay line, the actuators' velocities)."
 
@@ -74,7 +74,7 @@ def logged_groups(models: list) -> tuple[bool, bool]:
 
 
 def active_flags(kinds) -> np.ndarray:
-    """Plant.active: per model of MODELS, whether it is among these kinds (only then do its hooks run)."""
+    """DisturbanceParams.active: per model of MODELS, whether it is among these kinds (only then do its hooks run)."""
     kinds = set(kinds)
     return np.array([m.KIND in kinds for m in MODELS], dtype=np.bool_)
 
@@ -111,11 +111,11 @@ class PlantSource:
             fields.update(built)
             if hasattr(module, "Sequence"):
                 self.sequences.append(module.Sequence(m, ctx))
-        self.fixed = Plant(active=active_flags(m.kind for m in models), n_joints=ctx.n_joints, **fields,
+        self.fixed = DisturbanceParams(active=active_flags(m.kind for m in models), n_joints=ctx.n_joints, **fields,
                            **{name: neutral(ctx, 0) for name, neutral in STEP.items()})
 
-    def block(self, n: int) -> Plant:
-        """The Plant of the next n steps."""
+    def block(self, n: int) -> DisturbanceParams:
+        """The DisturbanceParams of the next n steps."""
         k_first, self.k = self.k, self.k + n
         dts = None if self.dts is None else self.dts[k_first:k_first + n]
         drawn = {name: neutral(self.ctx, n) for name, neutral in STEP.items()}
@@ -124,16 +124,16 @@ class PlantSource:
         return self.fixed._replace(**drawn)
 
 
-def build_plant(models: list, ctx: BuildContext) -> Plant:
-    """The Plant of a spec's disturbance list for all ctx.steps steps at once."""
+def build_plant(models: list, ctx: BuildContext) -> DisturbanceParams:
+    """The DisturbanceParams of a spec's disturbance list for all ctx.steps steps at once."""
     return PlantSource(models, ctx).block(ctx.steps)
 
 
-def fresh_state(plant: Plant) -> PlantState:
+def fresh_state(plant: DisturbanceParams) -> PlantState:
     return PlantState(**{name: initial(plant, plant.n_joints) for name, initial in STATE.items()})
 
 
-def observed(plant: Plant) -> bool:
+def observed(plant: DisturbanceParams) -> bool:
     """Whether any model with an observe hook is active: the Python loop calls plant_observe only then
     (a call with the bundle from Python costs about 2.5 us)."""
     return bool(plant.active[_OBSERVE_AT].any())

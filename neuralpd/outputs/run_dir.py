@@ -180,7 +180,7 @@ def remove_stale_staging(parent: Path) -> list[Path]:
     return removed
 
 
-class Placed:
+class Placement:
     """Where a staged run ended up: its path, and whether that is not the one asked for."""
 
     def __init__(self, final: Path):
@@ -188,7 +188,7 @@ class Placed:
 
 
 @contextmanager
-def staged_dir(final: Path, placed: Placed | None = None):
+def staged_dir(final: Path, placed: Placement | None = None):
     """Yield a hidden sibling directory to write into; on success it becomes `final` (or, when another
     process took `final` meanwhile, a fresh sibling, reported in `placed`); on error it goes."""
     check_target(final)

@@ -96,8 +96,8 @@ class RunOutputs:
             steps=self.steps,
             steps_planned=last.steps_planned,
             # the 1-based step a run stopped at: diverged_step when it diverged, stopped_step when it failed
-            diverged_step=last.diverged_step if last.status == "diverged" else None,
-            **({"stopped_step": last.diverged_step} if last.status == "failed" else {}),
+            diverged_step=last.stop_step if last.status == "diverged" else None,
+            **({"stopped_step": last.stop_step} if last.status == "failed" else {}),
             reason=last.reason,
             sim_wall_s=round(self.loop_wall_s, 6),
             backend=spec.backend,

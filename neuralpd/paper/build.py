@@ -14,7 +14,7 @@ from neuralpd.errors import NeuralpdError
 from neuralpd.realrobot import logs as robot_logs
 from neuralpd.analysis import figures
 from neuralpd.analysis.alignment import paper_errors
-from neuralpd.analysis.runs import load_run
+from neuralpd.analysis.runs import load_entry
 from neuralpd.experiment import simulate_spec
 from neuralpd.runner import run_experiment
 from neuralpd.studies.seeds import run_seeds
@@ -210,7 +210,7 @@ def figure_runs(out: Path, table: str):
     for r in rows:
         if r.measure != "rms":
             continue
-        run = load_run(out / r.run)
+        run = load_entry(out / r.run)
         if run.seeds is not None:
             run.representative = r.closest_seed
         run.name = r.method if run.seeds is None else f"{r.method}, seed {r.closest_seed}"

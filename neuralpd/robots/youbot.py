@@ -77,7 +77,7 @@ class Spec(Strict):
     @model_validator(mode="wrap")
     @classmethod
     def _q0_log(cls, data, handler):
-        """q0: log stands for the logged timing's first pose, filled in once the spec is whole (spec.models.finish)."""
+        """q0: log stands for the logged timing's first pose, filled in once the spec is whole (spec.models.fill_in_and_resolve)."""
         from_log = isinstance(data, dict) and data.get("q0") == "log"
         model = handler({**data, "q0": list(Q0)} if from_log else data)
         model._q0_from_log = from_log

@@ -21,7 +21,7 @@ from neuralpd.contracts import Observation
 from neuralpd.controllers.instances import CompiledController, PluginStepError
 from neuralpd.controllers.registry import controller_step
 from neuralpd.disturbances.plugin import DisturbanceStepError
-from neuralpd.disturbances.registry import Plant, PlantState, observed, plant_observe, plant_step
+from neuralpd.disturbances.registry import DisturbanceParams, PlantState, observed, plant_observe, plant_step
 from neuralpd.robots import analytic
 from neuralpd.robots.redundancy import resolved_rate
 
@@ -205,7 +205,7 @@ def resolved_step(q, u, J, dt, g, loop, error, weights, effort):
     return reason, reward, analytic.fk_position(q, g), analytic.position_jacobian(q, g)
 
 
-def measure(kin, q, plant: Plant, k: int, observe: bool = True):
+def measure(kin, q, plant: DisturbanceParams, k: int, observe: bool = True):
     """What the Python loop reads before a controller's step k (block row): x, the controllers'
     Jacobian (a jacobian_error lever on it, not the robot's) and the measured x (noise and all).
     observe: whether the plant has observe hooks (disturbances.registry.observed), when known."""
@@ -216,7 +216,7 @@ def measure(kin, q, plant: Plant, k: int, observe: bool = True):
     return x, J, measured
 
 
-def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: Plant,
+def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: DisturbanceParams,
                  plant_state: PlantState, identity: bool, rows: Rows, disturbances=()):
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message). A
     controller that observes (contract v2), and each plugin disturbance, gets the Observation of the

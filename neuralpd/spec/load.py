@@ -10,7 +10,7 @@ import yaml
 from pydantic import ValidationError
 
 from neuralpd.errors import NeuralpdError, one_line
-from neuralpd.spec.models import Spec, finish
+from neuralpd.spec.models import Spec, fill_in_and_resolve
 from neuralpd.spec.types import BOOL_AS_NUMBER
 
 
@@ -184,7 +184,7 @@ def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
         spec = Spec.model_validate(data, context={"base_dir": str(base_dir)})
     except ValidationError as exc:
         raise SpecError([f"{source}: {field}: {msg}" for field, msg in _error_lines(exc.errors(), data)]) from None
-    problems = finish(spec, (base_dir,))
+    problems = fill_in_and_resolve(spec, (base_dir,))
     if problems:
         raise SpecError([f"{source}: {field}: {message}" for field, message in problems])
     return spec

@@ -189,7 +189,7 @@ def log_bytes(spec: Spec) -> int:
     return estimate_log_bytes(spec.steps, spec.robot.info().n_joints, n_weights, bool(spec.disturbance))
 
 
-def finish(spec: Spec, folders=()) -> list[tuple[str, str]]:
+def fill_in_and_resolve(spec: Spec, folders=()) -> list[tuple[str, str]]:
     """What needs the whole spec: the backend and disturbance defaults for its robot, plugin classes
     and their parameters. Fills them in place; returns (field, message) per problem."""
     from neuralpd.plugins import PluginError

@@ -12,7 +12,7 @@ import numpy as np
 
 from neuralpd import files, metrics
 from neuralpd.analysis import groups, statistics
-from neuralpd.analysis.runs import load_run
+from neuralpd.analysis.runs import load_entry
 from neuralpd.studies.seeds import run_seeds
 
 CONFIRMATION_COLUMNS = groups.STATS_COLUMNS  # the objective's row first (axis empty), then stats.csv's rows
@@ -39,7 +39,7 @@ def confirm(best_spec, base_spec, used_seeds: list[int], n: int, objective: str,
         for name, spec in (("base", base_spec), ("best", best_spec)):
             spec = spec.model_copy(update={"output": spec.output.model_copy(update={"mcap": False})})
             run_seeds(spec, seeds, staging / name, workers)
-            entries.append(groups.group_of(load_run(staging / name)))
+            entries.append(groups.group_of(load_entry(staging / name)))
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

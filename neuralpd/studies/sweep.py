@@ -289,7 +289,7 @@ def run_spec(spec, seed: int):
 
 
 @dataclass
-class Survey:
+class SweepPlan:
     done: int = 0
     todo: int = 0
     rerun: list = None  # lines: runs that are run again, and why
@@ -297,10 +297,10 @@ class Survey:
     beyond: int = 0  # run folders of seeds the sweep file no longer has
 
 
-def survey(grid: Grid, out: Path) -> Survey:
+def survey(grid: Grid, out: Path) -> SweepPlan:
     """One pass over the points and their folders: what is done, what is to run, what is damaged (and
     will be run again), and what another spec made (which refuses the sweep)."""
-    result, changed, links = Survey(rerun=[], problems=[]), {}, []
+    result, changed, links = SweepPlan(rerun=[], problems=[]), {}, []
     points_dir = out / "points"
     for p in grid.points():
         point_dir = points_dir / p.id
@@ -555,7 +555,9 @@ def point_verdicts(per_seed: dict[str, dict[int, float]], alpha: float = 0.05) -
 # --- the command -----------------------------------------------------------------------------------
 
 @dataclass
-class SweepResult:
+class SweepCounts:
+    """What one sweep command did: its folder, and how many points and runs, run now, already done, not ok
+    (api.SweepResult holds the tables)."""
     path: Path
     points: int
     runs: int
@@ -610,7 +612,7 @@ def dry_run(path: Path, workers: int, echo) -> None:
          f"{per_step * total_steps / workers:.0f} s of loop on {workers} workers, plus about 0.1 s a run of overhead")
 
 
-def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepResult:
+def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCounts:
     """Check the grid's size and every point, refuse a folder that is not this sweep's (or is in use),
     refuse a changed sweep, run what is not done yet on the engine, and rewrite runs.csv and points.csv
     from the run directories (always, even when stopped) and the report (when its inputs changed)."""
@@ -680,4 +682,4 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepRes
                 held = written.on_disk if written else "?"
                 echo(f"{grid.name}: stopped; {ran} runs finished now, {held} of {grid.runs} in {out}; "
                      "the same command resumes")
-    return SweepResult(out, grid.count, grid.runs, ran, plan.done, not_ok)
+    return SweepCounts(out, grid.count, grid.runs, ran, plan.done, not_ok)

@@ -232,7 +232,9 @@ def _storage(url: str):
 
 
 @dataclass
-class TuneResult:
+class TuneCounts:
+    """What one tune command did: its folder, the trials by state and the best objective (api.TuneResult
+    holds the tables)."""
     path: Path
     trials: int
     complete: int
@@ -241,7 +243,7 @@ class TuneResult:
     best_value: float | None
 
 
-def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: int, confirm: int = 20) -> "TuneResult":
+def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: int, confirm: int = 20) -> "TuneCounts":
     """Check the file, the space's corners and --out (this study's folder, not in use, its study.db
     Optuna's and whole, its tune file unchanged), then run `trials` more trials under the folder's lock;
     then the best trial and the base spec on `confirm` fresh seeds (studies/confirm.py; 0: none)."""
@@ -276,7 +278,7 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
         return _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm)
 
 
-def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm=0) -> "TuneResult":
+def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm=0) -> "TuneCounts":
     import optuna
 
     from neuralpd import interrupts
@@ -361,7 +363,7 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
         echo(f"{tune.name}: {confirmation['line']}")
         write_outputs(study, tune, base, base_dir, path, out, confirmation)
     counts = {s: sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
-    return TuneResult(out, len(study.trials), counts[optuna.trial.TrialState.COMPLETE],
+    return TuneCounts(out, len(study.trials), counts[optuna.trial.TrialState.COMPLETE],
                       counts[optuna.trial.TrialState.PRUNED], counts[optuna.trial.TrialState.FAIL],
                       _best_value(study))
 
