@@ -55,7 +55,8 @@ class TrajectoryKind(Protocol):
 class DisturbanceKind(Protocol):
     """A built-in disturbance model's module: its Spec (with fit_robot(robot) -> problems) and
     build(spec, ctx) -> the DisturbanceParams fields it sets. Optional (disturbances/registry.py): FIELDS,
-    STEP_FIELDS, STATE, Sequence and the hooks observe, command, position."""
+    STEP_FIELDS, STATE, Sequence, the hooks observe, command, position, and speed_limits(spec, n_joints)
+    (the joint speeds the model holds the run to)."""
     KIND: str
     Spec: type
     build: Callable[[Any, Any], dict]

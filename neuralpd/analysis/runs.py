@@ -166,7 +166,7 @@ def windowed_summary(directory: Path, window: tuple[float, float]) -> dict[str, 
     measures a run with `metrics: {window: [t0, t1]}` would have written)."""
     import tempfile
 
-    from neuralpd.outputs.run_outputs import speed_limits
+    from neuralpd.disturbances.registry import speed_limits
 
     path = Path(directory) / "log.mcap"
     if not path.is_file():
@@ -175,7 +175,7 @@ def windowed_summary(directory: Path, window: tuple[float, float]) -> dict[str, 
     spec, robot = _spec_and_robot(Path(directory))
     steady = spec.metrics.steady if spec is not None else 10.0
     band = spec.metrics.settle_band if spec is not None else metrics.SETTLE_BAND
-    limits = speed_limits(spec, robot) if spec is not None else np.asarray(robot.info.max_speed, dtype=np.float64)
+    limits = speed_limits(spec.disturbance, robot.info) if spec is not None else np.asarray(robot.info.max_speed, dtype=np.float64)
     with tempfile.TemporaryDirectory() as spill:
         measures = metrics.RunMeasures(Path(spill) / "e.f64", limits, list(window), steady, band)
         try:

@@ -10,6 +10,8 @@ MODELS is the chain's order. Each model file declares what it owns (contracts.Di
       observe(i, x_measured, J, plant)                 what the controllers see (measured x, their Jacobian)
       command(k, i, q, c, plant, state, saturated)     the joint command c on its way to the joints
       position(q, plant, at_limit)                     the joints after the Euler step
+  - speed_limits(spec, n_joints), optional: the joint speeds it holds the run to (the measures'
+    qdot_peak_ratio is against them; saturation declares its own), None when it sets none.
 A new model is one file plus its line in MODELS; DisturbanceParams, PlantState and the chain are made from them.
 Plugin models (`kind: python`, disturbances/plugin.py) act on the Python loop, before this chain.
 """
@@ -127,6 +129,17 @@ class PlantSource:
 def build_plant(models: list, ctx: BuildContext) -> DisturbanceParams:
     """The DisturbanceParams of a spec's disturbance list for all ctx.steps steps at once."""
     return PlantSource(models, ctx).block(ctx.steps)
+
+
+def speed_limits(models: list, robot_info) -> np.ndarray:
+    """The joints' speed limits a run is held to: the first model that declares some (its optional hook
+    speed_limits(spec, n_joints) -> (n_joints,) or None; saturation's), else the robot's own."""
+    for m in models:
+        hook = getattr(BY_KIND.get(m.kind), "speed_limits", None)
+        limits = None if hook is None else hook(m, robot_info.n_joints)
+        if limits is not None:
+            return limits
+    return np.asarray(robot_info.max_speed, dtype=np.float64)
 
 
 def fresh_state(plant: DisturbanceParams) -> PlantState:

@@ -35,6 +35,14 @@ def build(m: Spec, ctx) -> dict:
     return {"speed_limit": np.asarray(m.max_speed, dtype=np.float64)}
 
 
+def speed_limits(m: Spec, n_joints: int) -> np.ndarray | None:
+    """The joint speeds this model limits the run to (qdot_peak_ratio is measured against them); None
+    before fit_robot has filled them in."""
+    if m.max_speed is None:
+        return None
+    return np.broadcast_to(np.asarray(m.max_speed, dtype=np.float64), (n_joints,))
+
+
 @njit(cache=True)
 def command(k, i_block, q, c, plant, state, saturated):
     """Clip c to +-speed_limit per joint; saturated[i] says whether joint i was clipped."""

@@ -7,16 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import metrics, rundir
+from neuralpd.disturbances.registry import speed_limits
 from neuralpd.outputs import mcap_log, run_dir, tables, weights
-
-
-def speed_limits(spec, robot) -> np.ndarray:
-    """The joints' speed limits qdot_peak_ratio is measured against: a saturation model's, else the
-    robot's defaults (the ones that model would take)."""
-    for model in spec.disturbance:
-        if model.kind == "saturation" and getattr(model, "max_speed", None) is not None:
-            return np.broadcast_to(np.asarray(model.max_speed, dtype=np.float64), (robot.info.n_joints,))
-    return np.asarray(robot.info.max_speed, dtype=np.float64)
 
 
 class RunOutputs:
@@ -24,7 +16,8 @@ class RunOutputs:
                  limits: bool, loop: str | None = None):
         self.directory, self.spec, self.loop = directory, spec, loop  # loop: which one runs (run.json says)
         (directory / rundir.CONFIG).write_text(spec_yaml)
-        self.summary = metrics.RunMeasures(directory / ".errors.f64", speed_limits(spec, robot), spec.metrics.window,
+        self.summary = metrics.RunMeasures(directory / ".errors.f64", speed_limits(spec.disturbance, robot.info),
+                                           spec.metrics.window,
                                            spec.metrics.steady, spec.metrics.settle_band)
         n_joints = robot.info.n_joints
         self.log = self.recording = None

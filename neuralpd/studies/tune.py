@@ -181,7 +181,7 @@ def run_trial(task: TrialTask):
     import optuna
 
     from neuralpd.experiment import assemble, run_blocks
-    from neuralpd.outputs.run_outputs import speed_limits
+    from neuralpd.disturbances.registry import speed_limits
 
     objective = metrics.parse_objective(task.objective)
     study = optuna.load_study(study_name=task.study, storage=_storage(task.storage))
@@ -192,7 +192,7 @@ def run_trial(task: TrialTask):
 
     with tempfile.TemporaryDirectory() as spill:
         experiments = [assemble(spec) for spec in task.specs]  # each robot built once, for the loop and its limits
-        accumulators = [metrics.RunMeasures(Path(spill) / f"e{i}.f64", speed_limits(exp.spec, exp.robot),
+        accumulators = [metrics.RunMeasures(Path(spill) / f"e{i}.f64", speed_limits(exp.spec.disturbance, exp.robot.info),
                                             exp.spec.metrics.window, exp.spec.metrics.steady,
                                             exp.spec.metrics.settle_band)
                         for i, exp in enumerate(experiments)]
