@@ -3,7 +3,9 @@ importing them as run directories. Reading a run folder is logs/robot_runs.py's 
 
 import os
 import re
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -132,55 +134,100 @@ def write_imported(directory: Path, run: RobotRun, described: dict | None = None
         **run_dir.provenance()))
 
 
+@dataclass
+class ReadLogs:
+    """What a log format's reader found: the runs (checked), each with its name in the output folder (None:
+    the only run, written as the folder itself), the output's default name under runs/, and whether the
+    runs' controller and trajectory come from their place in the authors' tree (else --controller's)."""
+    runs: list[tuple[str | None, RobotRun]]
+    default_name: str
+    from_tree: bool = False
+    note: str | None = None
+
+
+@dataclass(frozen=True)
+class LogFormat:
+    """One format import-logs reads: whether a path is of it, and its reader (path, --map) -> ReadLogs."""
+    name: str
+    matches: Callable[[Path], bool]
+    read: Callable[[Path, Path | None], ReadLogs]
+
+
+def _no_map(path: Path, bag_map: Path | None, what: str) -> None:
+    if bag_map is not None:
+        raise LogError(f"--map {bag_map}: goes with a ROS 2 bag; {what}")
+
+
+def _read_bag(path: Path, bag_map: Path | None) -> ReadLogs:
+    from neuralpd.realrobot import bags
+
+    if bag_map is None:
+        raise LogError(f"{path}: a ROS 2 bag needs --map MAP.yaml, naming its topics and joints")
+    mapping = bags.load_map(bag_map)
+    run = bags.read_bag(path, mapping, bag_map)
+    youbot = mapping.robot.get("model", "youbot") == "youbot"
+    check_run(run, path, n_joints=8 if youbot else None)
+    return ReadLogs([(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp")
+
+
+def _read_csv(path: Path, bag_map: Path | None) -> ReadLogs:
+    from neuralpd.realrobot import bags
+
+    _no_map(path, bag_map, f"a CSV log names its columns itself ({bags.CSV_COLUMNS})")
+    run = check_run(bags.read_csv_log(path), path)
+    return ReadLogs([(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp")
+
+
+def _read_authors(path: Path, bag_map: Path | None) -> ReadLogs:
+    _no_map(path, bag_map, f"{path} is not one (a folder with metadata.yaml, or a .mcap or .db3 file)")
+    folders = [path] if (path / "t.dat").exists() else run_folders(path)
+    if not folders:
+        raise LogError(f"{path}: no run folders (folders holding t.dat) below it")
+    runs = [check_run(read_run(f), f / "t.dat") for f in folders]  # as identify and replay check them
+    if folders == [path]:
+        return ReadLogs([(None, runs[0])], f"imported-{run_name(path)}", from_tree=True)
+    return ReadLogs(list(zip(distinct_names([run_name(f) for f in folders]), runs)), "youbot-logs", from_tree=True)
+
+
+def _is_bag(path: Path) -> bool:
+    from neuralpd.realrobot import bags
+
+    return bags.is_bag(path)
+
+
+# Tried in this order; the authors' folders last, as the format of any other folder.
+LOG_FORMATS = (
+    LogFormat("ROS 2 bag", _is_bag, _read_bag),
+    LogFormat("CSV log", lambda p: p.suffix.lower() == ".csv", _read_csv),
+    LogFormat("the authors' run folders", lambda p: p.is_dir(), _read_authors),
+)
+
+
 def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None,
                 controller: str | None = None) -> list[Path]:
-    """Import one run folder, or every run folder below `path`, into run directories; returns them. A
-    ROS 2 bag (with its mapping file, bag_map) or a CSV log becomes one run directory (realrobot/bags.py).
+    """Import the logged runs at `path` into run directories; returns them. The format is the first of
+    LOG_FORMATS that takes the path: a ROS 2 bag (with its mapping file, bag_map), a CSV log, or one of
+    the authors' run folders or a tree of them.
 
     Everything is read and checked before anything is written; the output appears whole or not at all.
     """
-    from neuralpd.outputs import run_dir
-    from neuralpd.realrobot import bags
-
     from neuralpd.controllers.registry import BY_KIND
+    from neuralpd.outputs import run_dir
 
     path = Path(path)
     if controller is not None and controller not in BY_KIND:
         raise LogError(f"--controller {controller!r}: not a controller kind; one of {', '.join(BY_KIND)}")
     if not path.exists():
         raise LogError(f"{path}: no such file or directory")
-    if bags.is_bag(path) or path.suffix.lower() == ".csv":
-        if bags.is_bag(path):
-            if bag_map is None:
-                raise LogError(f"{path}: a ROS 2 bag needs --map MAP.yaml, naming its topics and joints")
-            mapping = bags.load_map(bag_map)
-            run, robot = bags.read_bag(path, mapping, bag_map), mapping.robot
-        else:
-            if bag_map is not None:
-                raise LogError(f"--map {bag_map}: goes with a ROS 2 bag; a CSV log names its columns itself "
-                               f"({bags.CSV_COLUMNS})")
-            run, robot = bags.read_csv_log(path), None
-        check_run(run, path, n_joints=8 if robot is None or robot.get("model", "youbot") == "youbot" else None)
-        final = Path(out) if out is not None else Path("runs") / f"imported-{path.stem}"
-        described = {"controller": controller or "unknown", "trajectory": "unknown"}
-        with run_dir.staged_dir(final) as staging:
-            write_imported(staging, run, described, note=f"imported from {path.name}; u is derived as J(q) qp")
-        return [final]
-    if bag_map is not None:
-        raise LogError(f"--map {bag_map}: goes with a ROS 2 bag; {path} is not one (a folder with metadata.yaml, "
-                       "or a .mcap or .db3 file)")
-    folders = [path] if (path / "t.dat").exists() else run_folders(path)
-    if not folders:
-        raise LogError(f"{path}: no run folders (folders holding t.dat) below it")
-    runs = [check_run(read_run(f), f / "t.dat") for f in folders]  # as identify and replay check them
-    single = folders == [path]
-    final = Path(out) if out is not None else Path("runs") / (f"imported-{run_name(path)}" if single else "youbot-logs")
+    log_format = next((f for f in LOG_FORMATS if f.matches(path)), None)
+    if log_format is None:
+        raise LogError(f"{path}: not a log neuralpd reads ({', '.join(f.name for f in LOG_FORMATS)})")
+    found = log_format.read(path, bag_map)
+    described = None if found.from_tree else {"controller": controller or "unknown", "trajectory": "unknown"}
+    final = Path(out) if out is not None else Path("runs") / found.default_name
     with run_dir.staged_dir(final) as staging:
-        if single:
-            write_imported(staging, runs[0])
-            return [final]
-        names = distinct_names([run_name(f) for f in folders])
-        for name, run in zip(names, runs):
-            (staging / name).mkdir()
-            write_imported(staging / name, run)
-    return [final / name for name in names]
+        for name, run in found.runs:
+            target = staging if name is None else staging / name
+            target.mkdir(exist_ok=True)
+            write_imported(target, run, described, note=found.note)
+    return [final if name is None else final / name for name, _ in found.runs]
