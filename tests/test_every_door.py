@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 import threading
 import time
 from pathlib import Path
@@ -21,18 +20,10 @@ from neuralpd.cli import app
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
 from neuralpd.spec.load import validate_spec
+from test_never_lose_work import wait_for
 
 NEURALPD = str(Path(sys.executable).parent / "neuralpd")
 SHORT = {"name": "t", "duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}
-
-
-def wait_for(condition, what: str, limit: float = 120.0):
-    """Poll until condition() holds (a bounded wait for a process to reach a state, not a timing check)."""
-    deadline = time.monotonic() + limit
-    while not condition():
-        if time.monotonic() > deadline:
-            pytest.fail(f"never happened: {what}")
-        time.sleep(0.05)
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +95,7 @@ def test_an_interrupted_seed_group_keeps_its_finished_seeds_and_resumes(tmp_path
     out = tmp_path / "g"
     proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: len(finished_seeds(out)) >= 2, "two seeds finishing")
+    wait_for(lambda: len(finished_seeds(out)) >= 2, "two seeds finishing", limit=120)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
@@ -131,6 +122,24 @@ def test_an_interrupted_seed_group_keeps_its_finished_seeds_and_resumes(tmp_path
     assert json.loads((out / "seeds.json").read_text())["aggregated_over"] == list(range(12))
 
 
+def test_a_whole_group_given_more_seeds_is_whole_again_only_when_they_are_done(tmp_path):
+    spec = tmp_path / "g.yaml"
+    spec.write_text(LONG_GROUP)
+    out = tmp_path / "g"
+    first = subprocess.run([NEURALPD, "run", str(spec), "--seeds", "2", "--out", str(out)], capture_output=True,
+                           text=True)
+    assert first.returncode == 0 and (out / "seeds.json").is_file(), first.stderr
+    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: len(finished_seeds(out)) >= 3, "a new seed finishing", limit=120)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    # neither the two-seed group's seeds.json nor its aggregate stand for the folder now
+    assert not (out / "seeds.json").exists() and not (out / "aggregate.csv").exists()
+    assert neuralpd.load_run(out).seeds == finished_seeds(out)
+
+
 def test_a_seed_group_through_the_api_resumes_the_same_way(tmp_path):
     spec = {**SHORT, "controller": {"kind": "mnpd"}, "output": {"mcap": False}}
     out = tmp_path / "g"
@@ -144,18 +153,6 @@ def test_a_seed_group_through_the_api_resumes_the_same_way(tmp_path):
         neuralpd.run({**spec, "duration": 0.1}, seeds=2, out=out)
     with pytest.raises(NeuralpdError, match="is a single run's directory"):
         neuralpd.run(spec, seeds=2, out=neuralpd.run(spec, out=tmp_path / "single").path)
-
-
-@pytest.fixture
-def full_dir(tmp_path):
-    """A directory on a 256 KiB tmpfs (as root; others cannot mount, and skip)."""
-    folder = tmp_path / "full"
-    folder.mkdir()
-    if os.geteuid() != 0:
-        pytest.skip("mounting a tiny tmpfs needs root")
-    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(folder)], check=True)
-    yield folder
-    subprocess.run(["umount", str(folder)], check=True)
 
 
 def test_a_full_disk_under_a_seed_group_is_one_line_and_keeps_nothing_half_written(tmp_path, full_dir):

@@ -229,18 +229,6 @@ def test_stale_staging_is_removed_only_when_its_process_is_gone(tmp_path):
         living.kill()
 
 
-@pytest.fixture
-def full_dir(tmp_path):
-    """A directory on a 64 KiB tmpfs: a run's log does not fit (as root; skipped for others, who cannot mount)."""
-    folder = tmp_path / "full"
-    folder.mkdir()
-    if os.geteuid() != 0:
-        pytest.skip("mounting a tiny tmpfs needs root")
-    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(folder)], check=True)
-    yield folder
-    subprocess.run(["umount", str(folder)], check=True)
-
-
 def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, full_dir):
     spec = tmp_path / "spec.yaml"
     spec.write_text(SHORT.replace("duration: 0.05", "duration: 2"))

@@ -147,13 +147,19 @@ def check_target(path: Path) -> None:
 
 
 def _alive(pid: int) -> bool:
+    """Whether the process still runs: a zombie (killed, not yet reaped by whoever adopted it) writes
+    nothing more, so its staging is stale too."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True  # no /proc here: kill(0) is all there is to go by
+    return state not in ("Z", "X")
 
 
 _STAGING = re.compile(r"\.partial-(\d+)(?:-[0-9a-f]+)?$")

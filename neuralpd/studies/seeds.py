@@ -149,6 +149,9 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
                 statuses.update(done)
                 if not resumed:
                     files.write_text(final / "config.yaml", config_text)  # first: the folder says what it holds
+                elif todo:  # more seeds for a group that was whole: it is whole again only when they are done
+                    for name in ("seeds.json", "aggregate.csv"):
+                        (final / name).unlink(missing_ok=True)
                 if done:
                     echo(f"{final}: {len(done)} of {len(seeds)} seeds are done already and kept; " +
                          (f"running the other {len(todo)}" if todo else "nothing left to run"))
