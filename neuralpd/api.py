@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from neuralpd.errors import NeuralpdError
-from neuralpd.spec.load import spec_from
 
 __all__ = ["run", "load_run", "sweep", "tune", "compare", "Run", "RunGroup", "SweepResult", "TuneResult"]
 
@@ -173,6 +172,8 @@ def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = 
     """
     from neuralpd.runner import run_experiment
     from neuralpd.studies.seeds import parse_seeds, run_seeds
+
+    from neuralpd.spec.load import spec_from  # here: `import neuralpd` loads no spec models (and no numba)
 
     seed_text = None if seeds is None else _seeds_text(seeds)
     spec = spec_from(spec, set, overrides)

@@ -100,3 +100,15 @@ def test_make_docs_builds_the_reference_from_the_docstrings(tmp_path):
     for name in api.__all__:
         assert f'id="{name}"' in page, name
     assert "neuralpd.run(&#34;configs/rose.yaml&#34;" in page or 'neuralpd.run("configs/rose.yaml"' in page
+
+
+def test_importing_neuralpd_loads_no_spec_models_and_no_numba():
+    """Every command imports the package; what a command does not need is imported where it is used
+    (a module-level import in api.py once made `import neuralpd` ten times slower)."""
+    import subprocess
+    import sys
+
+    probe = ("import sys, neuralpd; "
+             "print(sorted(m for m in ('numba', 'neuralpd.spec.models', 'neuralpd.experiment') if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]", done.stdout

@@ -13,7 +13,7 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
-from neuralpd import json_text
+from neuralpd import json_text, rundir
 from neuralpd.errors import NeuralpdError
 
 def _packages() -> tuple[str, ...]:
@@ -115,9 +115,9 @@ def check_location(path: Path, what: str = "--out", want_directory: bool = False
 def is_run_directory(folder: Path) -> bool:
     """A folder neuralpd wrote a run, or a seed group, into: run.json or seeds.json inside, or a group
     begun but not finished (its config.yaml beside seed-N run directories)."""
-    if (folder / "run.json").is_file() or (folder / "seeds.json").is_file():
+    if (folder / rundir.RUN_JSON).is_file() or (folder / rundir.SEEDS).is_file():
         return True
-    return (folder / "config.yaml").is_file() and any(
+    return (folder / rundir.CONFIG).is_file() and any(
         d.name[5:].isdigit() for d in folder.glob("seed-*") if d.is_dir())
 
 

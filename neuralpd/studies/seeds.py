@@ -67,7 +67,7 @@ def _run_one_seed(args) -> tuple[int, str, dict]:
     return spec.seed, result.status, result.summary
 
 
-GROUP_FILES = ("config.yaml", "seeds.json", "aggregate.csv")
+GROUP_FILES = (rundir.CONFIG, rundir.SEEDS, rundir.AGGREGATE)
 
 
 def check_group_folder(out: Path, config_text: str) -> None:
@@ -150,7 +150,7 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
                 if not resumed:
                     files.write_text(final / "config.yaml", config_text)  # first: the folder says what it holds
                 elif todo:  # more seeds for a group that was whole: it is whole again only when they are done
-                    for name in ("seeds.json", "aggregate.csv"):
+                    for name in (rundir.SEEDS, rundir.AGGREGATE):
                         (final / name).unlink(missing_ok=True)
                 if done:
                     echo(f"{final}: {len(done)} of {len(seeds)} seeds are done already and kept; " +
