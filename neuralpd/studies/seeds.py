@@ -101,6 +101,9 @@ def _seed_states(final: Path, seeds: list[int], spec_for_seed) -> tuple[dict[int
     done, todo = {}, []
     for seed in seeds:
         target = final / f"seed-{seed}"
+        if not os.path.lexists(target):  # the common case, and no spec to dump for it (100,000 seeds)
+            todo.append(seed)
+            continue
         state, _ = study_dir.run_state(target, dump_spec(spec_for_seed(seed)))
         if state == "done":
             done[seed] = rundir.read_record(target).status
