@@ -45,7 +45,7 @@ from gymnasium import spaces
 from neuralpd import seeding
 from neuralpd.contracts import Observation
 from neuralpd.disturbances.registry import fresh_state, observed
-from neuralpd.experiment import assemble, build_robot, initial_weights, loop_params, times
+from neuralpd.experiment import BLOCK_STEPS, assemble, build_robot, initial_weights, loop_params, times
 from neuralpd.robots.youbot_robot import AnalyticKinematics
 from neuralpd.simulation import loop
 from neuralpd.spec import timing
@@ -84,7 +84,7 @@ class TrackingEnv(gymnasium.Env):
 
     metadata = {"render_modes": []}
 
-    BLOCK_STEPS = 20_000  # the reference and the plant's draws are made a block at a time, as the run's
+    BLOCK_STEPS = BLOCK_STEPS  # the reference and the plant's draws are made a block at a time, as the run's
 
     def __init__(self, spec, action: str = "cartesian", weights=(1.0, 1.0, 1.0), effort: float = 0.0):
         if action not in ("cartesian", "joints"):

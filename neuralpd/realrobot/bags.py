@@ -71,7 +71,7 @@ def map_robot(robot: dict) -> dict:
 def load_map(path: Path) -> BagMap:
     """The mapping file, validated, its robot part as a spec's robot is; LogError with one line per
     problem, naming the file and the field."""
-    from neuralpd.spec.load import SpecError, read_yaml, validate_spec
+    from neuralpd.spec.load import SpecError, error_message, read_yaml, validate_spec
 
     path = Path(path)
     try:
@@ -86,7 +86,7 @@ def load_map(path: Path) -> BagMap:
         bagmap = BagMap.model_validate(data if data is not None else {})
     except ValidationError as exc:
         lines = [f"{path}: {'.'.join(map(str, e['loc'])) or 'map'}: "
-                 f"{'unknown key' if e['type'] == 'extra_forbidden' else _message(e)}" for e in exc.errors()]
+                 f"{error_message(e)}" for e in exc.errors()]
         raise LogError(lines) from None
     try:
         spec = validate_spec({"robot": map_robot(bagmap.robot), "trajectory": {"kind": "circle"},
@@ -96,10 +96,6 @@ def load_map(path: Path) -> BagMap:
     bagmap.robot = spec.robot.model_dump(mode="json")  # resolved: a URDF's path made absolute, defaults filled in
     return bagmap
 
-
-def _message(err: dict) -> str:
-    msg = err["msg"]
-    return msg[len("Value error, "):] if msg.startswith("Value error, ") else msg
 
 
 def is_bag(path: Path) -> bool:

@@ -9,7 +9,7 @@ from pathlib import Path
 import yaml
 from pydantic import ValidationError
 
-from neuralpd.errors import NeuralpdError, one_line
+from neuralpd.errors import NeuralpdError
 from neuralpd.spec.models import Spec, fill_in_and_resolve
 from neuralpd.spec.types import BOOL_AS_NUMBER
 
@@ -118,7 +118,7 @@ def _error_lines(errors: list[dict], data) -> list[tuple[str, str]]:
     """(field, message) per problem: a union's other members' mismatches dropped where one member got
     further (a list given where a number or a list is allowed), and the items of one list with the same
     problem joined in one line (eight NaN in `tau` are one problem, not eight)."""
-    located = [(_field_path(_loc(e), data), tuple(_loc(e)), _message(e)) for e in errors]
+    located = [(_field_path(_loc(e), data), tuple(_loc(e)), error_message(e)) for e in errors]
     fields = [field for field, _, _ in located]
 
     def union_tag_mismatch(field, loc) -> bool:  # its last step was a member's tag, dropped from the path
@@ -160,7 +160,8 @@ def _ranges(values: list[int]) -> str:
     return ", ".join(parts)
 
 
-def _message(err: dict) -> str:
+def error_message(err: dict) -> str:
+    """A pydantic error's message without its 'Value error, ' prefix (unknown keys said so)."""
     msg = err["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
         if msg.startswith(prefix):
@@ -190,6 +191,25 @@ def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
     return spec
 
 
+def read_spec_file(path: Path):
+    """A spec file's YAML data (an empty file is {}); SpecError naming the file for one that cannot be
+    read, is not UTF-8, or is not YAML (with the line and column)."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    except UnicodeDecodeError as exc:
+        raise SpecError([f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the spec as UTF-8"]) from None
+    try:
+        data = read_yaml(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise SpecError([f"{path}: yaml: {where}{problem}"]) from None
+    return {} if data is None else data
+
+
 def spec_from(source, set: dict | None = None, overrides: dict | None = None) -> Spec:
     """A validated Spec from a path, a mapping or a Spec, with `set` (dotted keys, as `--set` gives them)
     and keyword overrides (top-level keys) applied in that order: the one way in for the Python API and
@@ -204,15 +224,7 @@ def spec_from(source, set: dict | None = None, overrides: dict | None = None) ->
         data, name, base_dir = copy.deepcopy(source), "spec", Path.cwd()
     else:
         path = Path(source)
-        try:
-            data = read_yaml(path.read_bytes().decode("utf-8"))
-        except OSError as exc:
-            raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
-        except UnicodeDecodeError as exc:
-            raise SpecError([f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the spec as UTF-8"]) from None
-        except yaml.YAMLError as exc:
-            raise SpecError([f"{path}: yaml: {one_line(str(exc))}"]) from None
-        name, base_dir = str(path), path.parent
+        data, name, base_dir = read_spec_file(path), str(path), path.parent
     if not isinstance(data, dict):
         raise SpecError([f"{name}: spec: the top level must be a mapping of keys to values"])
     try:
@@ -225,21 +237,7 @@ def spec_from(source, set: dict | None = None, overrides: dict | None = None) ->
 
 def load_spec(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Spec:
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
-    except UnicodeDecodeError as exc:
-        raise SpecError([f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the spec as UTF-8"]) from None
-    try:
-        data = read_yaml(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise SpecError([f"{path}: yaml: {where}{problem}"]) from None
-    if data is None:
-        data = {}
+    data = read_spec_file(path)
     if isinstance(data, dict):
         try:
             apply_overrides(data, overrides)
