@@ -151,6 +151,10 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
         mean, std = result.aggregate[("rms", "mean")], result.aggregate[("rms", "std")]
         typer.echo(f"{spec.name}: {len(seeds) - len(result.diverged)} of {len(seeds)} seeds finished; mean RMS e = "
                    f"({', '.join(f'{v:.4e}' for v in mean)}) m (std {', '.join(f'{v:.2e}' for v in std)})", err=True)
+    if result.identical:
+        from neuralpd import stats
+
+        typer.echo(f"{spec.name}: {stats.identical_runs_note([s for s in seeds if s not in result.diverged])}", err=True)
     _finish_seeds(config, result.diverged, "aggregate.csv covers", result.path)
 
 
@@ -250,16 +254,33 @@ def compare(
                                               "adjustment)")] = 0.05,
     window: Annotated[Optional[str], typer.Option("--window", metavar="T0,T1", help="measure every run over "
                                                   "t0 <= t <= t1 (s), from its log, instead of its summary.csv")] = None,
+    primary: Annotated[Optional[list[str]], typer.Option(
+        "--primary", metavar="MEASURE[.AXIS]", help="the measures the question is about (repeatable or a comma list: "
+        "rms is every axis, rms.y one axis); Holm corrects over these only; default: the specs' metrics.primary, "
+        "else rms")] = None,
+    test: Annotated[str, typer.Option("--test", help="wilcoxon (Mann-Whitney unpaired), t (Welch unpaired), or auto: "
+                                                    "the t test where Shapiro-Wilk does not reject and n >= 8")] = "wilcoxon",
+    min_effect: Annotated[str, typer.Option("--min-effect", metavar="FRACTION", help="differences below this share of "
+                                            "the first group's mean are practically equal, never bold")] = "1%",
+    detect: Annotated[Optional[str], typer.Option("--detect", metavar="FRACTION", help="also the seeds needed to detect "
+                                                  "this relative difference (5%) at 80 % power")] = None,
+    across_tasks: Annotated[bool, typer.Option("--across-tasks", help="also test pairs on different trajectories, "
+                                                                     "robots or durations")] = False,
+    all_pairs: Annotated[bool, typer.Option("--all-pairs", help="also test pairs whose specs differ in more than one "
+                                                               "factor")] = False,
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
+    from neuralpd.analysis import groups
     from neuralpd.analysis.compare import check_out, compare as build, write_comparison
     from neuralpd.analysis.runs import CompareError
     from neuralpd.outputs import run_dir
 
     with refused(writing=out or "runs"):
         check_out(out)
-        if not 0 < alpha < 1:
-            raise CompareError(f"--alpha {alpha:g}: a significance level between 0 and 1")
+        try:
+            asked = groups.question(alpha, primary, test, min_effect, detect, across_tasks, all_pairs)
+        except ValueError as e:
+            raise CompareError(str(e)) from None
         span = None
         if window is not None:
             try:
@@ -267,8 +288,7 @@ def compare(
             except ValueError:
                 raise CompareError(f"--window {window}: expected T0,T1 in seconds (--window 5,60)") from None
             span = (t0, t1)
-        comparison = build(runs, align.value, reference, until, span)
-        comparison.alpha = alpha
+        comparison = build(runs, align.value, reference, until, span, asked)
         final = out if out is not None else run_dir.default_run_dir(Path("runs"), "compare")
         with run_dir.staged_dir(final) as staging:
             write_comparison(comparison, staging)

@@ -1,12 +1,111 @@
-"""Tracking-error measures per axis: pure functions of e (N, 3) m."""
+"""Tracking-error and effort measures: pure functions of arrays, and MEASURES, the table every report,
+comparison and statistic reads them from.
+
+A measure is one entry of MEASURES: its name (summary.csv's row), its words and unit, its direction
+(lower is better, or a signed value whose best is zero), whether it has one value per axis or one for
+the run, its batch form (a function of a run's arrays) and its streamed form (the accumulator that
+gives the same value block by block). The tuples below, the reports' labels and the statistics' choices
+derive from it; a new measure is one entry (tests/test_metrics.py adds one and follows it through).
+"""
+
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
-METRICS = ("rms", "mad", "medad", "max_abs", "iae", "mean", "settle_1mm")
-# what the command costs, after the tracking measures in summary.csv (README, "Outputs": units)
-EFFORT_METRICS = ("effort", "u_tv", "steady_rms", "qdot_peak_ratio", "limited_frac")
-ALL_METRICS = METRICS + EFFORT_METRICS
 SETTLE_BAND = 1e-3  # m: metrics.settle_band's default, the row settle_1mm
+LOWER, TWO_SIDED = "lower", "two-sided"  # a measure's direction: lower is better; signed, best at zero
+
+
+@dataclass
+class RunArrays:
+    """What a measure is a function of: errors e (N, 3) m at times t (N,) s, and for the effort
+    measures the commands u (N, 3) m/s, the step lengths dt (N,) s, the joint velocities qdot (N, n),
+    whether a joint was held at a limit per step (N, n) or None, the joints' speed limits (n,), the
+    steady window (s) and the settling band (m)."""
+    e: np.ndarray
+    t: np.ndarray
+    u: np.ndarray | None = None
+    dt: np.ndarray | None = None
+    qdot: np.ndarray | None = None
+    limited: np.ndarray | None = None
+    speed_limit: np.ndarray | None = None
+    steady: float = 10.0
+    band: float = SETTLE_BAND
+
+
+@dataclass(frozen=True)
+class Measure:
+    name: str  # summary.csv's row (the settling time's is named by its band: settle_name)
+    label: str  # in sentences: "RMS", "max |e|"
+    heading: str  # in tables, with the unit: "RMS (m)"
+    unit: str
+    direction: str  # LOWER or TWO_SIDED
+    batch: Callable[[RunArrays], np.ndarray]  # (3,) from a whole run's arrays
+    # its streamed form: "errors" or "costs" (StreamingSummary or StreamingEffort computes it with the
+    # others), or a factory of an accumulator, f(RunArrays of the run's settings) -> object with
+    # update(RunArrays of a block) and finish() -> (3,)
+    streamed: object = "errors"
+    per_axis: bool = True  # False: one number for the run, written in every axis' column
+    group: str = "tracking"  # "tracking": of e and t alone; "effort": of the command and joints too
+    headline: bool = False  # said in the comparison's sentences and drawn in its groups figure
+
+    def row(self, band: float = SETTLE_BAND) -> str:
+        return settle_name(band) if self.name == "settle_1mm" else self.name
+
+
+def _qdot_peak_ratio(r: RunArrays) -> np.ndarray:
+    peak = float(np.max(np.abs(r.qdot) / r.speed_limit)) if r.qdot.shape[1] and len(r.qdot) else 0.0
+    return np.full(3, max(peak, 0.0))
+
+
+def _limited_frac(r: RunArrays) -> np.ndarray:
+    count = 0 if r.limited is None else int(np.count_nonzero(r.limited))
+    return np.full(3, count / len(r.t))
+
+
+MEASURES: tuple[Measure, ...] = (
+    Measure("rms", "RMS", "RMS (m)", "m", LOWER, lambda r: rms(r.e), headline=True),
+    Measure("mad", "MAD", "MAD (m)", "m", LOWER, lambda r: mad(r.e), headline=True),
+    Measure("medad", "MedAD", "MedAD (m)", "m", LOWER, lambda r: medad(r.e)),
+    Measure("max_abs", "max |e|", "max abs e (m)", "m", LOWER, lambda r: max_abs(r.e), headline=True),
+    Measure("iae", "IAE", "IAE (m s)", "m s", LOWER, lambda r: iae(r.e, r.t)),
+    Measure("mean", "mean error", "mean (m)", "m", TWO_SIDED, lambda r: np.mean(r.e, axis=0)),
+    Measure("settle_1mm", "settling time", "settle 1 mm (s)", "s", LOWER,
+            lambda r: settling_time(r.e, r.t, r.band)),
+    Measure("effort", "effort", "effort (m^2/s)", "m^2/s", LOWER, lambda r: effort(r.u, r.dt), "costs",
+            group="effort", headline=True),
+    Measure("u_tv", "command variation", "u total variation (m/s)", "m/s", LOWER, lambda r: total_variation(r.u),
+            "costs", group="effort"),
+    Measure("steady_rms", "steady RMS", "steady RMS (m)", "m", LOWER, lambda r: steady_rms(r.e, r.t, r.steady),
+            "costs", group="effort"),
+    Measure("qdot_peak_ratio", "peak joint-speed ratio", "peak |qdot| / limit", "1", LOWER, _qdot_peak_ratio,
+            "costs", per_axis=False, group="effort"),
+    Measure("limited_frac", "time at limits", "share of steps at a limit", "1", LOWER, _limited_frac, "costs",
+            per_axis=False, group="effort"),
+)
+BY_NAME = {m.name: m for m in MEASURES}
+# per unit, the difference below which two values are practically equal whatever --min-effect says
+# (a nanometre of error, a microsecond): compare's "practically equal"
+PRACTICAL_FLOOR = {"m": 1e-9, "m s": 1e-9, "s": 1e-6, "m^2/s": 1e-12, "m/s": 1e-9, "1": 1e-6}
+
+METRICS = tuple(m.name for m in MEASURES if m.group == "tracking")
+# what the command costs, after the tracking measures in summary.csv (README, "Outputs": units)
+EFFORT_METRICS = tuple(m.name for m in MEASURES if m.group == "effort")
+ALL_METRICS = tuple(m.name for m in MEASURES)  # summary.csv's order
+
+
+def measure(row: str) -> Measure:
+    """The table's entry of a summary row (settle_0.5mm is settle_1mm's measure at another band);
+    KeyError for a row no measure makes."""
+    return BY_NAME["settle_1mm"] if is_settle(row) else BY_NAME[row]
+
+
+def heading(row: str) -> str:
+    """A row's table heading: its measure's, the settling band from the row's name."""
+    if is_settle(row):
+        return f"settle {row[7:-2]} mm (s)"
+    return measure(row).heading
 
 
 def settle_name(band: float = SETTLE_BAND) -> str:
@@ -22,7 +121,7 @@ def is_settle(name: str) -> bool:
 
 def names(band: float = SETTLE_BAND) -> tuple[str, ...]:
     """ALL_METRICS with the settling row of this band: summary.csv's rows, in order."""
-    return tuple(settle_name(band) if m == "settle_1mm" else m for m in ALL_METRICS)
+    return tuple(m.row(band) for m in MEASURES)
 
 
 def rms(e):
@@ -85,43 +184,18 @@ def steady_rms(e, t, seconds: float):
 
 
 def summarize(e: np.ndarray, t: np.ndarray, band: float = SETTLE_BAND) -> dict[str, np.ndarray]:
-    """Every measure of METRICS (the settling time's row named by its band), each (3,) for e_x, e_y,
-    e_z, of errors e (N, 3) sampled at t (N,); NaN rows for an empty e."""
-    if len(e) == 0:
-        return {m: np.full(3, np.nan) for m in names(band)[:len(METRICS)]}
-    return {"rms": rms(e), "mad": mad(e), "medad": medad(e), "max_abs": max_abs(e), "iae": iae(e, t),
-            "mean": np.mean(e, axis=0), settle_name(band): settling_time(e, t, band)}
+    """Every tracking measure (METRICS, the settling time's row named by its band), each (3,) for e_x,
+    e_y, e_z, of errors e (N, 3) sampled at t (N,); NaN rows for an empty e."""
+    return measure_all(RunArrays(e, t, band=band), "tracking")
 
 
-def mean_and_std(summaries: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Per metric, the mean and the sample standard deviation (ddof 1; NaN for one run) over runs.
-    settle_1mm is inf for a run that never settles, which makes its std NaN."""
-    mean, std = {}, {}
-    with np.errstate(invalid="ignore"):
-        for metric in summaries[0]:
-            values = np.array([s[metric] for s in summaries])
-            mean[metric] = values.mean(axis=0)
-            std[metric] = values.std(axis=0, ddof=1) if len(values) > 1 else np.full(values.shape[1], np.nan)
-    return mean, std
-
-
-
-STATS = ("mean", "std", "min", "median", "max")
-
-
-def statistics(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], np.ndarray]:
-    """(metric, stat) -> values over runs, stat one of STATS; std is the sample standard deviation
-    (mean_and_std's: NaN for one run)."""
-    mean, std = mean_and_std(summaries)
-    out = {}
-    for metric in summaries[0]:
-        values = np.array([s[metric] for s in summaries])
-        out[(metric, "mean")] = mean[metric]
-        out[(metric, "std")] = std[metric]
-        out[(metric, "min")] = values.min(axis=0)
-        out[(metric, "median")] = np.median(values, axis=0)
-        out[(metric, "max")] = values.max(axis=0)
-    return out
+def measure_all(r: RunArrays, group: str | None = None) -> dict[str, np.ndarray]:
+    """Every measure of MEASURES (or of one group) by its batch form, in summary.csv's order; NaN rows
+    for a run without samples. The reference the streamed forms are tested against."""
+    chosen = [m for m in MEASURES if group is None or m.group == group]
+    if len(r.e) == 0:
+        return {m.row(r.band): np.full(3, np.nan) for m in chosen}
+    return {m.row(r.band): m.batch(r) for m in chosen}
 
 
 # --- the same measures, accumulated block by block ----------------------------------------------
@@ -275,7 +349,7 @@ class StreamingSummary:
 
     def _measures(self) -> dict[str, np.ndarray]:
         if self.n == 0:
-            return {m: np.full(3, np.nan) for m in names(self.band)[:len(METRICS)]}
+            return {m.row(self.band): np.full(3, np.nan) for m in MEASURES if m.streamed == "errors"}
         mean = self.sum / self.n
         dev = np.zeros(3)
         for block in self._blocks():
@@ -289,7 +363,7 @@ class StreamingSummary:
 
 
 class StreamingEffort:
-    """The EFFORT_METRICS of a run fed block by block (memory: one block and the last `steady` seconds).
+    """The effort measures of a run fed block by block (memory: one block and the last `steady` seconds).
 
     effort and u_tv accumulate; steady_rms keeps the blocks that reach into the last `steady` seconds
     of what has come so far; qdot_peak_ratio is the largest |qdot_i| / speed_limit_i over steps and
@@ -322,7 +396,7 @@ class StreamingEffort:
 
     def finish(self) -> dict[str, np.ndarray]:
         if not self.n:
-            return {m: np.full(3, np.nan) for m in EFFORT_METRICS}
+            return {m.name: np.full(3, np.nan) for m in MEASURES if m.streamed == "costs"}
         e = np.concatenate([b[0] for b in self.tail])
         t = np.concatenate([b[1] for b in self.tail])
         return {"effort": self.effort, "u_tv": self.tv, "steady_rms": steady_rms(e, t, self.steady),
@@ -330,13 +404,18 @@ class StreamingEffort:
 
 
 class RunMeasures:
-    """Every measure of a run (METRICS and EFFORT_METRICS) over its metrics window, fed block by block:
-    what summary.csv holds. window: [t0, t1] s or None (the whole run); settle_band: m, the settling
-    time's band (its row's name says it: settle_1mm)."""
+    """Every measure of MEASURES over a run's metrics window, fed block by block: what summary.csv
+    holds, in its order. window: [t0, t1] s or None (the whole run); settle_band: m, the settling
+    time's band (its row's name says it: settle_1mm). The built-in measures come from the two shared
+    accumulators; a measure with its own streamed form gets its own."""
 
     def __init__(self, spill_path, speed_limit, window=None, steady: float = 10.0, settle_band: float = SETTLE_BAND):
         self.errors, self.costs = StreamingSummary(spill_path, settle_band), StreamingEffort(speed_limit, steady)
         self.window, self.t_seen = window, 0.0  # t_seen: the last step's time so far
+        self.band = settle_band
+        settings = RunArrays(np.empty((0, 3)), np.empty(0), speed_limit=np.asarray(speed_limit, dtype=np.float64),
+                             steady=float(steady), band=settle_band)
+        self.own = {m.row(settle_band): m.streamed(settings) for m in MEASURES if callable(m.streamed)}
 
     def update(self, e, t, u, qdot, limited=None) -> None:
         """One block: errors e, times t, commands u, joint velocities qdot and (or None) whether a
@@ -352,19 +431,54 @@ class RunMeasures:
             keep = slice(inside[0], inside[-1] + 1)
             t_before = float(t[inside[0] - 1]) if inside[0] else self.t_seen
         dt = np.diff(t, prepend=self.t_seen)
+        limited = None if limited is None else limited[keep]
         self.errors.update(e[keep], t[keep], t_before)
-        self.costs.update(e[keep], t[keep], u[keep], dt[keep], qdot[keep], None if limited is None else limited[keep])
+        self.costs.update(e[keep], t[keep], u[keep], dt[keep], qdot[keep], limited)
+        if self.own:
+            block = RunArrays(e[keep], t[keep], u[keep], dt[keep], qdot[keep], limited, self.costs.speed_limit,
+                              self.costs.steady, self.band)
+            for accumulator in self.own.values():
+                accumulator.update(block)
         self.t_seen = float(t[-1])
 
+    def _in_order(self, values: dict) -> dict[str, np.ndarray]:
+        for row, accumulator in self.own.items():
+            values[row] = accumulator.finish() if self.costs.n else np.full(3, np.nan)
+        return {m.row(self.band): values[m.row(self.band)] for m in MEASURES}
+
     def partial(self) -> dict[str, np.ndarray]:
-        return {**self.errors.partial(), **self.costs.finish()}
+        return self._in_order({**self.errors.partial(), **self.costs.finish()})
 
     def finish(self) -> dict[str, np.ndarray]:
-        return {**self.errors.finish(), **self.costs.finish()}
+        return self._in_order({**self.errors.finish(), **self.costs.finish()})
 
     def close(self) -> None:
         """Give up (the run failed): the spill file closed."""
         self.errors.close()
+
+
+def parse_primary(items, where: str = "metrics.primary") -> tuple[str, ...]:
+    """The primary measures of a question (compare --primary, a spec's metrics.primary): rms, rms.y,mad
+    (repeatable or comma lists), each a measure (every axis) or measure.axis; ValueError with a one-line
+    reason, naming `where`, for a name no measure has."""
+    out = []
+    for item in items:
+        for text in str(item).split(","):
+            text = text.strip()
+            if not text:
+                continue
+            metric, _, axis = text.partition(".")
+            if metric not in ALL_METRICS and not is_settle(metric):
+                raise ValueError(f"{where} {text}: {metric} is not a measure (one of {', '.join(ALL_METRICS)})")
+            if axis:
+                axis = axis.removeprefix("e_")
+                if axis not in "xyz" or len(axis) != 1:
+                    raise ValueError(f"{where} {text}: {axis} is not an axis (x, y or z)")
+                text = f"{metric}.{axis}"
+            out.append(text)
+    if not out:
+        raise ValueError(f"{where}: name a measure (rms) or a measure on one axis (rms.y)")
+    return tuple(dict.fromkeys(out))
 
 
 # --- objectives: one number from a summary ------------------------------------------------------

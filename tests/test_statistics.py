@@ -11,7 +11,8 @@ import pytest
 from scipy import stats
 from typer.testing import CliRunner
 
-from neuralpd.analysis import groups, statistics
+from neuralpd import stats as statistics  # scipy is imported as stats here
+from neuralpd.analysis import groups
 from neuralpd.cli import app
 
 RNG = np.random.default_rng(7)

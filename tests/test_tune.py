@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd import metrics
+from neuralpd.analysis import groups
 from neuralpd.cli import app
 from neuralpd.outputs import tables
 
@@ -154,8 +155,10 @@ def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
     out = tuned / "out"
     rows = list(csv.DictReader(open(out / "confirmation.csv")))
     head = rows[0]
-    assert list(head) == ["group_a", "group_b", "metric", "axis", "paired", "n", "mean_a", "mean_b", "diff", "diff_low",
-                          "diff_high", "ratio", "p_wilcoxon", "p_t", "p_holm", "effect", "effect_kind", "significant"]
+    assert list(head)[:18] == ["group_a", "group_b", "metric", "axis", "paired", "n", "mean_a", "mean_b", "diff",
+                               "diff_low", "diff_high", "ratio", "p_wilcoxon", "p_t", "p_holm", "effect", "effect_kind",
+                               "significant"]  # the contract's columns first, then the ones added since (test, family, ...)
+    assert list(head) == groups.STATS_COLUMNS
     assert (head["group_a"], head["group_b"], head["metric"], head["paired"], head["n"]) == (
         "base", "best", "objective", "true", "20")
     seeds = json.loads((out / "confirmation" / "best" / "seeds.json").read_text())["seeds"]

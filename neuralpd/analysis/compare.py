@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import metrics
+from neuralpd import metrics, stats
 from neuralpd.analysis import figures, groups, tasks
 from neuralpd.analysis.alignment import paper_summaries
 from neuralpd.analysis.runs import CompareError, LoadedRun, expand, load_entry, log_facts
@@ -17,14 +17,10 @@ from neuralpd.outputs import html_page
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables
-MEASURE_NAMES = {"rms": "RMS (m)", "mad": "MAD (m)", "medad": "MedAD (m)", "max_abs": "max abs e (m)",
-                 "iae": "IAE (m s)", "mean": "mean (m)"}
 
 
 def measure_name(metric: str) -> str:
-    if metrics.is_settle(metric):
-        return f"settle {metric[7:-2]} mm (s)"
-    return MEASURE_NAMES[metric]
+    return metrics.heading(metric)
 
 
 def tracking_measures(c: "Comparison") -> list[str]:
@@ -39,7 +35,7 @@ class Comparison:
     stds: list[dict[str, np.ndarray] | None]
     alignment: str
     notes: list[str] = field(default_factory=list)
-    alpha: float = 0.05  # the significance level of the statistics' sentences
+    question: groups.Question = field(default_factory=groups.Question)  # the statistics' family, test, effects
     _groups: object = field(default=None, repr=False)  # group_tables(), built once
     _across: object = field(default=False, repr=False)  # across_tasks(), built once (None: not several tasks)
 
@@ -48,7 +44,10 @@ def group_tables(c: Comparison):
     """The statistics over seeds of the comparison's entries, built once for the tables and both
     reports (they read every seed's summary.csv and bootstrap each measure)."""
     if c._groups is None:
-        c._groups = groups.build([groups.group_of(r) for r in c.runs], c.alpha)
+        found = [groups.group_of(r) for r in c.runs]
+        if c.question.primary is None:  # not asked: the specs' metrics.primary, if they agree
+            c.question.primary = groups.primary_of(found) or groups.DEFAULT_PRIMARY
+        c._groups = groups.build(found, c.question)
     return c._groups
 
 
@@ -78,8 +77,10 @@ def check_out(out: Path | None) -> None:
 
 
 def compare(paths: list[Path], align: str = "own", reference: str | None = None,
-            until: float | None = None, window: tuple[float, float] | None = None) -> Comparison:
-    """window: (t0, t1) s, every measure over the steps with t0 <= t <= t1, from the logs (align own)."""
+            until: float | None = None, window: tuple[float, float] | None = None,
+            question: groups.Question | None = None) -> Comparison:
+    """window: (t0, t1) s, every measure over the steps with t0 <= t <= t1, from the logs (align own);
+    question: the statistics' primary family, test and effects (groups.question)."""
     if not paths:
         raise CompareError("compare: no runs given; name one run directory or more")
     if window is not None:
@@ -102,17 +103,17 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             raise CompareError("--align paper needs --reference RUN")
         ref = _find(runs, reference)
         until = np.inf if until is None else until
-        groups = [r.log_paths() for r in runs]
+        log_groups = [r.log_paths() for r in runs]
         # one cut for every log compared (each seed of a multi-seed run too); a multi-seed reference
         # contributes its representative seed's x_ref. Streamed: a block of each log at a time.
-        flat = [runs[ref].log_path] + [p for paths in groups for p in paths]
+        flat = [runs[ref].log_path] + [p for paths in log_groups for p in paths]
         import tempfile
 
         with tempfile.TemporaryDirectory() as spill:
             summaries, n = paper_summaries(flat, 0, until, spill)
         values, stds, k = [], [], 1
-        for run, paths in zip(runs, groups):
-            mean, std = metrics.mean_and_std(summaries[k:k + len(paths)])
+        for run, paths in zip(runs, log_groups):
+            mean, std = stats.mean_and_std(summaries[k:k + len(paths)])
             k += len(paths)
             values.append(mean)
             stds.append(std if run.seeds is not None else None)  # a single run has no spread
@@ -122,6 +123,7 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
     else:
         raise CompareError(f"--align {align}: expected own or paper")
     comparison.notes = _notes(runs) + ([] if window is not None else _window_notes(runs))
+    comparison.question = question or groups.Question()
     return comparison
 
 
@@ -196,9 +198,10 @@ def _mean_and_spread(value: float, std: float | None) -> str:
 
 
 def _best(values: list[dict], metric: str) -> np.ndarray:
-    """Index of the best run per axis: the smallest magnitude (a mean error is best near zero); -1
-    where the smallest is shared (a tie is nobody's best, and is not bolded)."""
-    magnitude = np.abs(np.array([v[metric] for v in values]))
+    """Index of the best run per axis: the smallest magnitude (a mean error is best near zero) as
+    printed; -1 where the smallest is shared (a tie, or a difference the printed digits do not show,
+    is nobody's best, and is not bolded)."""
+    magnitude = np.abs(np.array([[float(_number(x)) for x in v[metric]] for v in values]))
     best = np.argmin(magnitude, axis=0)
     ties = np.sum(magnitude == magnitude.min(axis=0), axis=0) > 1
     return np.where(ties, -1, best)
@@ -216,6 +219,17 @@ def table_rows(c: Comparison, measures=TABLE_MEASURES):
     return rows
 
 
+def _statistics_preamble(c: Comparison) -> str:
+    q = group_tables(c).question  # the family resolved (the specs' metrics.primary)
+    test = {"wilcoxon": "Wilcoxon signed-rank (Mann-Whitney U unpaired)", "t": "the paired t (Welch's t unpaired)",
+            "auto": "the paired t where Shapiro-Wilk does not reject normal differences and n >= 8, else Wilcoxon"}[q.test]
+    return (f"Primary measures: {', '.join(q.primary)} (--primary); test: {test}; Holm's adjustment over the primary "
+            f"family of each pair, alpha = {q.alpha:g}. Bold: significant there and at least {q.min_effect * 100:g} % of "
+            "the first group's mean (--min-effect). Every other measure is exploratory: unadjusted p, never bold. "
+            "stats.csv has every measure and axis, with the seeds 80 % power needs (n_needed); groups.csv each "
+            "group's 95 % interval.")
+
+
 def markdown(c: Comparison) -> str:
     def table(measures):
         lines = ["| Measure | Method | e_x | e_y | e_z |", "|---|---|---|---|---|"]
@@ -230,10 +244,8 @@ def markdown(c: Comparison) -> str:
     out += [f"- {n}" for n in c.notes] + ([""] if c.notes else [])
     out += ["Best value per measure and axis in bold (smallest magnitude; a tie is not bolded).", ""]
     if c.alignment.startswith("own"):
-        out += ["## Statistics over seeds", "",
-                f"Bold: significant at alpha = {c.alpha:g} after Holm's adjustment (stats.csv has every measure and "
-                "axis; groups.csv each group's 95 % interval).", ""]
-        out += groups.sentences(group_tables(c), c.alpha) + [""]
+        out += ["## Statistics over seeds", "", _statistics_preamble(c), ""]
+        out += groups.sentences(group_tables(c)) + [""]
         if across_tasks(c) is not None:
             out += ["## Across tasks", "", "aggregate.csv has each method's interquartile mean of every measure, "
                     "improvement.csv the probability of improvement.", ""]
@@ -266,7 +278,7 @@ def make_figures(c: Comparison, directory: Path) -> list[Path]:
     have logs, drawn side by side on the machine's cores."""
     jobs = []
     if c.alignment.startswith("own"):
-        jobs.append((figures.groups_figure, group_tables(c), directory / "groups", groups.NAMES))
+        jobs.append((figures.groups_figure, group_tables(c), directory / "groups"))
     runs = [r for r in c.runs if r.has_log and len(r.log["t"])]  # a run that diverged at step 1 has nothing to draw
     if runs:
         for r in runs:  # read once, here: the drawing processes share what was read
@@ -298,9 +310,9 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
     if c.notes:
         parts.append("<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in c.notes) + "</ul>")
     if c.alignment.startswith("own"):
-        said = groups.sentences(group_tables(c), c.alpha, markdown=False)
-        parts += [f"<h2>Statistics over seeds</h2><p>Bold: significant at alpha = {c.alpha:g} after Holm's "
-                  "adjustment.</p><ul>" + "".join(f"<li>{s[2:]}</li>" for s in said) + "</ul>"]
+        said = groups.sentences(group_tables(c), markdown=False)
+        parts += [f"<h2>Statistics over seeds</h2><p>{html.escape(_statistics_preamble(c))}</p><ul>"
+                  + "".join(f"<li>{s[2:] if s.startswith('- ') else s}</li>" for s in said) + "</ul>"]
         if across_tasks(c) is not None:
             said = tasks.sentences(across_tasks(c))
             parts += [f"<h2>Across tasks</h2><p>{html.escape(said[0])}</p><ul>"

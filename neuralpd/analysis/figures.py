@@ -277,20 +277,19 @@ def tick_labels_overlap(fig) -> list[str]:
     return out
 
 
-GROUP_METRICS = ("rms", "mad", "max_abs", "effort")
-
-
-def groups_figure(tables, stem: Path, names: dict | None = None) -> list[Path] | None:
+def groups_figure(tables, stem: Path) -> list[Path] | None:
     """Per measure (rows) and axis (columns): each group's seeds as a strip of points over a box, its
     mean with the 95 % interval of groups.csv as a bar, and for paired groups (the same seeds) a thin
     line joining each seed across them. None when no group has more than one seed."""
+    from neuralpd import metrics
     from neuralpd.analysis.groups import GROUPS_COLUMNS
 
     group_list = tables.groups_in
     if not group_list or max(len(g.seeds) for g in group_list) < 2:
         return None
     shared = {row[1] for row in tables.groups}
-    shown = [m for m in GROUP_METRICS if m in shared]
+    primary = {p.partition(".")[0] for p in (tables.question.primary or ())}
+    shown = [m.name for m in metrics.MEASURES if (m.headline or m.name in primary) and m.name in shared]
     if not shown:
         return None
     interval = {(r[0], r[1], r[2]): dict(zip(GROUPS_COLUMNS, r)) for r in tables.groups}
@@ -301,8 +300,12 @@ def groups_figure(tables, stem: Path, names: dict | None = None) -> list[Path] |
         fig, axes = plt.subplots(len(shown), 3, figsize=(3 * max(3.2, 0.42 * n), 2.6 * len(shown) + 0.8),
                                  squeeze=False, layout="constrained")
         for row, metric in enumerate(shown):
+            measure = metrics.measure(metric)
             for a, axis in enumerate(AXES):
                 ax = axes[row, a]
+                if a and not measure.per_axis:  # one value per run: one panel
+                    ax.set_visible(False)
+                    continue
                 data = [np.array([s[metric][a] for s in g.summaries], dtype=np.float64) for g in group_list]
                 finite = [d[np.isfinite(d)] for d in data]
                 ax.boxplot([f if len(f) else [np.nan] for f in finite], positions=range(n), widths=0.5,
@@ -315,14 +318,19 @@ def groups_figure(tables, stem: Path, names: dict | None = None) -> list[Path] |
                         ax.plot(np.arange(n) + offsets[s], stacked[:, s], color="0.75", lw=0.6, zorder=1)
                 for i, (g, d) in enumerate(zip(group_list, data)):
                     ax.scatter(i + offsets[:len(d)], d, s=9, color=f"C{i}", alpha=0.7, zorder=2, linewidths=0)
-                    info = interval.get((g.name, metric, axis))
+                    info = interval.get((g.name, metric, axis if measure.per_axis else ""))
                     if info and info["ci_low"] is not None:  # a bar from low to high (BCa's may not hold the mean)
                         ax.vlines(i + 0.32, info["ci_low"], info["ci_high"], color="k", lw=1, zorder=3)
                         ax.plot(i + 0.32, info["mean"], "D", ms=4, color="k", zorder=3)
                 ax.set_xticks(range(n))
                 ax.set_xticklabels([g.name for g in group_list], rotation=90 if n > 2 else 0)  # upright, they may touch
                 ax.set_xlim(-0.6, n - 0.3)
-                ax.set_title(f"{(names or {}).get(metric, metric)} on {axis}", loc="left")
+                every = np.concatenate(finite) if finite else np.array([])
+                if len(every) and every.min() > 0 and every.max() / every.min() > 10:  # one group would flatten the rest
+                    ax.set_yscale("log")
+                unit = "" if measure.unit == "1" else f" ({measure.unit})"
+                ax.set_ylabel(f"{measure.label}{unit}" + (", log" if ax.get_yscale() == "log" else ""))
+                ax.set_title(f"{measure.label}{' on ' + axis if measure.per_axis else ''}", loc="left")
         fig.suptitle("Each seed (points, " + ("joined across the paired groups" if paired else "unpaired")
                      + "), its box, and the mean with its 95 % interval (diamond)")
         return save(fig, stem)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import metrics, rundir
+from neuralpd import metrics, rundir, stats
 from neuralpd.errors import NeuralpdError
 from neuralpd.outputs import mcap_log, tables
 from neuralpd.record import Trace
@@ -218,7 +218,7 @@ def load_entry(path: Path, window: tuple[float, float] | None = None) -> LoadedR
         if run.seeds is None:
             run.summary = run.summaries[0]
         else:
-            run.summary, run.summary_std = metrics.mean_and_std(run.summaries)
+            run.summary, run.summary_std = stats.mean_and_std(run.summaries)
     return run
 
 
@@ -251,7 +251,7 @@ def _load_seeds(path: Path, record: dict | None = None) -> LoadedRun:
         raise RunLoadError(f"{path}: no seed finished, nothing to compare")
     paths = [path / f"seed-{s}" for s in seeds]
     summaries = [_summary(p / "summary.csv") for p in paths]
-    mean, std = metrics.mean_and_std(summaries)
+    mean, std = stats.mean_and_std(summaries)
     closest = int(np.argmin([np.linalg.norm(s["rms"] - mean["rms"]) for s in summaries]))
     with_logs = [s for s, p in zip(seeds, paths) if (p / "log.mcap").is_file()]
     representative = seeds[closest] if seeds[closest] in with_logs or not with_logs else min(

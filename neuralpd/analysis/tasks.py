@@ -2,7 +2,7 @@
 tasks or conditions (trajectories, Table 6's floors, a sweep's settings), the aggregate a
 learning-control paper now reports: each method's interquartile mean over every run of every task,
 normalised per task by the first method's mean there, and the probability that one method's run
-beats another's on the same task, both with stratified-bootstrap intervals (analysis/statistics.py).
+beats another's on the same task, both with stratified-bootstrap intervals (analysis/stats.py).
 
 aggregate.csv and improvement.csv; their columns are a contract (README, "Comparing runs").
 """
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from neuralpd.analysis import statistics
-from neuralpd.analysis.groups import NAMES, _flat, shared_metrics, to_csv, values
+from neuralpd import metrics, stats
+from neuralpd.analysis.groups import _flat, _measure, axes_of, shared_metrics, to_csv, values
 
 METHOD_KEY = "controller.kind"
 AGGREGATE_COLUMNS = ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by"]
@@ -51,8 +51,10 @@ def across(groups: list, key: str = METHOD_KEY) -> Across | None:
     tasks = [t for t in task_keys if (reference, t) in cell]
     if len(tasks) < 2 or not any((m, t) in cell for m in methods[1:] for t in tasks):
         return None
-    shared = shared_metrics(groups)
-    columns = [(metric, a, axis) for metric in shared for a, axis in enumerate("xyz")]
+    # only measures with a direction (lower is better): a signed mean error normalised by another
+    # method's is no score
+    shared = [m for m in shared_metrics(groups) if _measure(m).direction == metrics.LOWER]
+    columns = [(metric, a, axis) for metric in shared for a, axis in axes_of(metric)]
 
     def matrix(m, t) -> np.ndarray:  # (runs, columns) of one method on one task
         return np.column_stack([np.concatenate([values(g, metric, a) for g in cell[(m, t)]]) for metric, a, _ in columns])
@@ -71,7 +73,7 @@ def across(groups: list, key: str = METHOD_KEY) -> Across | None:
             continue
         with np.errstate(divide="ignore", invalid="ignore"):
             normalized = [data[(m, t)] / scale[t] for t in mine]
-        point, low, high = statistics.iqm_interval(normalized)
+        point, low, high = stats.iqm_interval(normalized)
         runs = sum(len(v) for v in normalized)
         for j, (metric, _, axis) in enumerate(columns):
             if usable[j]:
@@ -81,7 +83,7 @@ def across(groups: list, key: str = METHOD_KEY) -> Across | None:
         both = [t for t in tasks if (m, t) in data]
         if not both:
             continue
-        point, low, high = statistics.improvement_interval([data[(reference, t)] for t in both],
+        point, low, high = stats.improvement_interval([data[(reference, t)] for t in both],
                                                            [data[(m, t)] for t in both])
         for j, (metric, _, axis) in enumerate(columns):
             if usable[j]:
@@ -100,7 +102,7 @@ def sentences(a: Across, metrics=("rms",)) -> list[str]:
         if metric not in metrics:
             continue
         mine = iqms.get((m, metric, axis))
-        iqm_text = (f"IQM of {NAMES.get(metric, metric)} on {axis} {mine[5]:.2f} of {ref}'s "
+        iqm_text = (f"IQM of {_measure(metric).label} on {axis} {mine[5]:.2f} of {ref}'s "
                     f"[{mine[6]:.2f}, {mine[7]:.2f}]" if mine else "")
         out.append(f"- {m}: {iqm_text}; P({m} better than {ref}) = {row[5]:.2f} [{row[6]:.2f}, {row[7]:.2f}] "
                    f"over {row[4]} tasks")

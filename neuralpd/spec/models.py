@@ -85,6 +85,18 @@ class Metrics(Strict):
     steady: Positive = Field(10.0, description="s: steady_rms is the RMS over the last `steady` seconds (of the window)")
     settle_band: Positive = Field(0.001, description="m: the settling time is when |e| enters this band for good; "
                                                      "its row is named by it (settle_1mm, settle_0.5mm)")
+    primary: list[str] | None = Field(
+        None, description="the measures a comparison of these runs is about: rms (every axis) or rms.y, ...; compare "
+                          "corrects over these only (Holm) and reports the rest as exploratory (default: rms)")
+
+    @field_validator("primary")
+    @classmethod
+    def _measures(cls, v):
+        from neuralpd import metrics
+
+        if v is not None:
+            v = list(metrics.parse_primary(v, "a primary measure"))
+        return v
 
     @field_validator("window")
     @classmethod

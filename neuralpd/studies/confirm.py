@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import files, metrics
-from neuralpd.analysis import groups, statistics
+from neuralpd import files, metrics, stats
+from neuralpd.analysis import groups
 from neuralpd.analysis.runs import load_entry
 from neuralpd.studies.seeds import run_seeds
 
@@ -48,17 +48,29 @@ def confirm(best_spec, base_spec, used_seeds: list[int], n: int, objective: str,
     for g, name in zip(entries, ("base", "best")):
         g.name = name
         g.runs = [f"{name}/{r}" for r in g.runs]
-    tables = groups.build(entries, alpha)
+    tables = groups.build(entries, groups.Question(alpha=alpha, primary=objective_primary(objective)))
     score = metrics.parse_objective(objective)
     base_values, best_values = ([score(s) for s in g.summaries] for g in entries)
     paired = entries[0].seeds == entries[1].seeds and len(seeds) > 1
-    s = statistics.compare_groups(base_values, best_values, paired)
-    significant = bool(np.isfinite(s.p_wilcoxon) and s.p_wilcoxon < alpha and s.diff != 0)
-    head = ["base", "best", "objective", "", s.paired, s.n, s.mean_a, s.mean_b, s.diff, s.diff_low, s.diff_high,
-            s.ratio, s.p_wilcoxon, s.p_t, s.p_wilcoxon, s.effect, s.effect_kind, significant]
+    s = stats.compare_groups(base_values, best_values, paired)
+    significant = bool(s.tested and np.isfinite(s.p) and s.p < alpha and s.diff != 0)
+    head = groups.StatsRow("base", "best", "objective", "", s.paired, s.n, s.mean_a, s.mean_b, s.diff, s.diff_low,
+                           s.diff_high, s.ratio, s.p_wilcoxon, s.p_t, s.p, s.effect, s.effect_kind, significant, s.test,
+                           s.p, "primary", 1)
     files.write_text(out / "confirmation.csv", groups.to_csv(CONFIRMATION_COLUMNS, [head, *tables.stats]))
     return {"seeds": seeds, "objective": s, "significant": significant, "sentences": groups.sentences(tables, alpha, False),
             "line": _line(objective, s, seeds, significant, alpha)}
+
+
+def objective_primary(objective: str) -> tuple[str, ...]:
+    """The primary family a tune objective asks about: rms.e_y -> rms.y, mean(rms) -> rms (every axis)."""
+    import re
+
+    match = re.fullmatch(r"\s*\w+\((\w+)\)\s*", objective)
+    if match:
+        return (match.group(1),)
+    metric, _, axis = objective.strip().partition(".")
+    return (f"{metric}.{axis.removeprefix('e_')}" if axis else metric,)
 
 
 def _line(objective: str, s, seeds: list[int], significant: bool, alpha: float) -> str:
@@ -68,8 +80,11 @@ def _line(objective: str, s, seeds: list[int], significant: bool, alpha: float) 
         return f"confirmation on {len(seeds)} fresh {seeds_text}: best and base give the same {objective}"
     rel = s.diff / s.mean_a if s.mean_a else np.nan
     word = "lower" if s.diff < 0 else "higher"
-    p = "" if not np.isfinite(s.p_wilcoxon) else (f", {'Wilcoxon' if s.paired else 'Mann-Whitney'} p = "
-                                                 f"{s.p_wilcoxon:.2g}")
+    if not s.tested:  # no spread in either group: the difference is exact, and nothing to test
+        return (f"confirmation on {len(seeds)} fresh {seeds_text}: best's {objective} {s.mean_b:.4e} against the base "
+                f"spec's {s.mean_a:.4e}, {abs(rel) * 100:.3g} % {word} on every seed (no spread: the difference is "
+                "exact, no test)")
+    p = "" if not np.isfinite(s.p) else f", {groups.TEST_NAMES[s.test]} p = {s.p:.2g}"
     verdict = "significant" if significant else "not significant"
     return (f"confirmation on {len(seeds)} fresh {seeds_text} (paired): best's {objective} {s.mean_b:.4e} against the "
-            f"base spec's {s.mean_a:.4e}, {abs(rel) * 100:.0f} % {word}{p} ({verdict} at alpha = {alpha:g})")
+            f"base spec's {s.mean_a:.4e}, {abs(rel) * 100:.3g} % {word}{p} ({verdict} at alpha = {alpha:g})")

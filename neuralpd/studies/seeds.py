@@ -4,7 +4,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from neuralpd import files, json_text, metrics, rundir
+from neuralpd import files, json_text, rundir, stats
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
 from neuralpd.outputs import run_dir, tables
@@ -54,6 +54,7 @@ class SeedsResult:
     statuses: dict[int, str]
     aggregate: dict | None = None  # aggregate.csv's numbers: (metric, stat) -> (3,), None if no seed finished
     kept: int = 0  # seeds that were done already (an earlier call into the same folder) and were kept
+    identical: bool = False  # every seed that finished gave the same summary
 
     @property
     def diverged(self) -> list[int]:
@@ -200,7 +201,8 @@ def _finish(final: Path, spec, seeds: list[int], statuses: dict[int, str], reaso
     """Every seed done: aggregate.csv over those that finished ok, and seeds.json, which marks the group
     whole."""
     ok = [s for s in seeds if statuses[s] == "ok"]
-    aggregate = metrics.statistics([tables.read_summary(final / f"seed-{s}" / "summary.csv") for s in ok]) if ok else None
+    summaries = [tables.read_summary(final / f"seed-{s}" / "summary.csv") for s in ok]
+    aggregate = stats.aggregate(summaries) if ok else None
     if aggregate is not None:
         lines = ["metric,stat,e_x,e_y,e_z"]
         for (metric, stat), values in aggregate.items():
@@ -210,7 +212,7 @@ def _finish(final: Path, spec, seeds: list[int], statuses: dict[int, str], reaso
     files.write_text(final / "seeds.json", json_text.dumps({
         "seeds": seeds, "statuses": {str(s): v for s, v in ordered.items()}, "aggregated_over": ok,
         **({"lost": reasons} if reasons else {}), **run_dir.provenance()}, indent=2) + "\n")
-    return SeedsResult(final, seeds, ordered, aggregate, kept)
+    return SeedsResult(final, seeds, ordered, aggregate, kept, stats.identical(summaries))
 
 
 def _stopped(exc: BaseException, final: Path, seeds: list[int], statuses: dict, made: bool, resumed: bool,

@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 from pydantic import Field, field_validator, model_validator
 
-from neuralpd import files, metrics, rundir
+from neuralpd import files, metrics, rundir, stats
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.studies import study_dir
 from neuralpd.studies.study_file import (MAX_RUNS, NAME, StudyError, StudyFile, dotted_keys, load_study_file,
@@ -485,22 +485,22 @@ def write_tables(grid: Grid, out: Path) -> Tables:
             for s in summaries:  # the objective as one more measure, so that it gets the same statistics
                 s["objective"] = np.array([objective(s)])
             per_seed[p.id] = {r["seed"]: float(s["objective"][0]) for r, s in zip(ok, summaries)}
-            stats = metrics.statistics(summaries) if ok else {}
+            aggregate = stats.aggregate(summaries) if ok else {}
             values = [_table_csv_cell(p.values[k]) for k in keys]
             if ok:
-                for stat in metrics.STATS:
+                for stat in stats.STATS:
                     points_csv.writerow([p.id, p.variant, *values, stat, len(rows), len(ok),
-                                         repr(float(stats[("objective", stat)][0])),
-                                         *[repr(float(stats[(m, stat)][a])) for m in names for a in range(3)],
+                                         repr(float(aggregate[("objective", stat)][0])),
+                                         *[repr(float(aggregate[(m, stat)][a])) for m in names for a in range(3)],
                                          *counts])
             else:  # kept, with its counts: a point where nothing finished is an answer too
                 points_csv.writerow([p.id, p.variant, *values, "mean", len(rows), 0, "",
                                      *[""] * (3 * len(names)), *counts])
             point_rows.append({"point": p.id, "variant": p.variant, "values": p.values, "runs": len(rows),
                                "finished": len(ok), "diverged": counts[0], "failed": counts[1],
-                               "objective": float(stats[("objective", "mean")][0]) if ok else None,
-                               "objective_std": float(stats[("objective", "std")][0]) if len(ok) > 1 else None,
-                               "stats": {stat: {m: stats[(m, stat)] for m in names} for stat in ("mean", "std")
+                               "objective": float(aggregate[("objective", "mean")][0]) if ok else None,
+                               "objective_std": float(aggregate[("objective", "std")][0]) if len(ok) > 1 else None,
+                               "stats": {stat: {m: aggregate[(m, stat)] for m in names} for stat in ("mean", "std")
                                          if ok}})
     verdicts = point_verdicts(per_seed)
     try:  # the rows again, each with its point's verdict: one row in memory at a time
@@ -522,7 +522,7 @@ def point_verdicts(per_seed: dict[str, dict[int, float]], alpha: float = 0.05) -
     the best point (the smallest mean objective): Wilcoxon signed-rank paired over the seeds they
     share when they hold the same seeds, else Mann-Whitney; Holm over the points compared. With one
     seed (either side) there is no test: the verdict is empty."""
-    from neuralpd.analysis import statistics
+
 
     finite = {p: v for p, v in per_seed.items() if v and all(np.isfinite(list(v.values())))}
     if not finite:
@@ -535,12 +535,12 @@ def point_verdicts(per_seed: dict[str, dict[int, float]], alpha: float = 0.05) -
         paired = sorted(by_seed) == sorted(finite[best]) and len(by_seed) > 1
         seeds = sorted(by_seed)
         a = [finite[best][s] for s in seeds] if paired else list(finite[best].values())
-        s = statistics.compare_groups(a, [by_seed[k] for k in seeds], paired)
+        s = stats.compare_groups(a, [by_seed[k] for k in seeds], paired)
         tests[point] = (s.p_wilcoxon, s.diff)
-    adjusted = dict(zip(tests, statistics.holm([p for p, _ in tests.values()])))
+    adjusted = dict(zip(tests, stats.holm([p for p, _ in tests.values()])))
     out = {}
     for point, by_seed in per_seed.items():
-        low, high, method = statistics.mean_interval(list(by_seed.values())) if by_seed else (None, None, "")
+        low, high, method = stats.mean_interval(list(by_seed.values())) if by_seed else (None, None, "")
         if point == best:
             verdict, p = "best", None
         elif point in tests:

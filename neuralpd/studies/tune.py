@@ -351,6 +351,9 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
         write_outputs(study, tune, base, base_dir, path, out)
         raise
     write_outputs(study, tune, base, base_dir, path, out)  # first: a stop during the confirmation keeps them
+    if _best_value(study) is not None:
+        for line in at_edges(tune.space, study.best_trial.params):
+            echo(f"{tune.name}: {line}")
     confirmation = None
     if confirm and _best_value(study) is not None:
         from neuralpd.studies.confirm import confirm as run_confirmation
@@ -481,6 +484,26 @@ def grid_sampler(space: dict[str, list], seed: int):
     return GridSampler(space, seed=seed)
 
 
+EDGE = 0.02  # a best value within this share of its range's span (its log span on a log scale) is at an edge
+
+
+def at_edges(space: dict, params: dict) -> list[str]:
+    """The sentences for the best values that lie at an edge of their ranges: "controller.ki: the best
+    value 0.0995 lies at the edge of its range [0, 0.1]: widen it"."""
+    out = []
+    for key, d in space.items():
+        if not isinstance(d, Range) or key not in params:
+            continue
+        v = float(params[key])
+        lo, hi = (math.log(d.low), math.log(d.high)) if d.log else (d.low, d.high)
+        x = math.log(v) if d.log else v
+        span = hi - lo
+        if x - lo <= EDGE * span or hi - x <= EDGE * span:
+            out.append(f"{key}: the best value {v:.4g} lies at the edge of its range [{d.low:g}, {d.high:g}]"
+                       f"{' (log scale)' if d.log else ''}: widen it")
+    return out
+
+
 def _best_value(study):
     try:
         return study.best_value
@@ -539,13 +562,18 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
         spec = spec.model_copy(update={"output": spec.output.model_copy(update={"mcap": True})})
         if len(seeds) == 1:  # the spec's own seed is the study's one seed
             spec = spec.model_copy(update={"seed": seeds[0]})
+        edges = "".join(f"# {line}\n" for line in at_edges(tune.space, study.best_trial.params))
         files.write_text(out / "best.yaml",
             f"# The best of {len(study.trials)} trials of {tune.name}: {tune.objective} = {best:.6e}, the mean over\n"
-            f"# seeds {seeds}: `{reproduce_command(spec.seed, seeds)}` reproduces it.\n"
+            f"# seeds {seeds}: `{reproduce_command(spec.seed, seeds)}` reproduces it.\n" + edges
             + dump_spec(spec))
         complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
         with plt.rc_context(figures.STYLE):
             ax = optuna.visualization.matplotlib.plot_optimization_history(study)
+            values = [t.value for t in complete if t.value is not None]
+            if values and min(values) > 0:  # trials span decades: on a linear axis 90 trials look flat
+                ax.set_yscale("log")
+            ax.set_ylabel(f"{tune.objective} (log scale)" if values and min(values) > 0 else tune.objective)
             paths += figures.save(ax.figure, out / "history")
             if len(complete) >= 2 and len(keys) >= 1:
                 try:
@@ -560,6 +588,7 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
         parts.append(f"<p>Best: trial {study.best_trial.number}, {best:.4e}, with "
                      + ", ".join(f"<code>{html.escape(k)}</code> = {html.escape(repr(v))}"
                                  for k, v in study.best_trial.params.items()) + ". <code>best.yaml</code> holds it.</p>")
+        parts += [f"<p><b>{html.escape(line)}</b>.</p>" for line in at_edges(tune.space, study.best_trial.params)]
     if confirmation is not None:
         parts.append(f"<h2>Confirmation on fresh seeds</h2><p>{html.escape(confirmation['line'])}. "
                      "<code>confirmation.csv</code> has every measure; the runs are in <code>confirmation/</code>.</p>"

@@ -1,0 +1,463 @@
+"""Statistics, in one place: pure functions of arrays, through scipy.stats (tests/test_statistics.py
+checks them against scipy, statsmodels and hand cases).
+
+- Over a seed group's summaries: each measure's mean, sample std, min, median and max
+  (aggregate.csv, a sweep's points.csv).
+- A group's 95 % interval of the mean: bootstrap BCa (scipy.stats.bootstrap, a fixed seed) from 10
+  seeds up, Student's t below; unavailable for one seed.
+- Two groups: paired (the same list of seeds: the same seed gives the same initial weights and
+  disturbance draws) get the Wilcoxon signed-rank test and the paired t-test, with Cohen's d_z;
+  unpaired get Mann-Whitney U and Welch's t, with the rank-biserial correlation. diff = mean_b -
+  mean_a with its 95 % interval, ratio = mean_b / mean_a.
+- Holm's step-down adjustment over a family of p-values.
+- Across tasks: the interquartile mean and the probability of improvement (rliable's).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+# --- a seed group's aggregate: aggregate.csv and points.csv --------------------------------------
+
+def mean_and_std(summaries: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Per metric, the mean and the sample standard deviation (ddof 1; NaN for one run) over runs.
+    settle_1mm is inf for a run that never settles, which makes its std NaN."""
+    mean, std = {}, {}
+    with np.errstate(invalid="ignore"):
+        for metric in summaries[0]:
+            values = np.array([s[metric] for s in summaries])
+            mean[metric] = values.mean(axis=0)
+            std[metric] = values.std(axis=0, ddof=1) if len(values) > 1 else np.full(values.shape[1], np.nan)
+    return mean, std
+
+
+STATS = ("mean", "std", "min", "median", "max")
+
+
+def identical_runs_note(seeds: list[int]) -> str:
+    span = (f"seeds {seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+            else "seeds " + ", ".join(map(str, seeds)))
+    return f"{span} gave identical runs: the controller and plant have no randomness here; one run is the answer"
+
+
+def identical(summaries: list[dict[str, np.ndarray]]) -> bool:
+    """Two or more summaries, every measure equal in all: seeds that gave the same run (nothing random
+    in the controller or the plant)."""
+    if len(summaries) < 2:
+        return False
+    first = summaries[0]
+    return all(s.keys() == first.keys() and all(np.array_equal(s[m], first[m], equal_nan=True) for m in first)
+               for s in summaries[1:])
+
+
+def aggregate(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], np.ndarray]:
+    """(metric, stat) -> values over runs, stat one of STATS; std is the sample standard deviation
+    (mean_and_std's: NaN for one run)."""
+    mean, std = mean_and_std(summaries)
+    out = {}
+    for metric in summaries[0]:
+        values = np.array([s[metric] for s in summaries])
+        out[(metric, "mean")] = mean[metric]
+        out[(metric, "std")] = std[metric]
+        out[(metric, "min")] = values.min(axis=0)
+        out[(metric, "median")] = np.median(values, axis=0)
+        out[(metric, "max")] = values.max(axis=0)
+    return out
+
+
+# --- a group's interval, two groups compared ---------------------------------------------------
+
+CONFIDENCE = 0.95
+BOOTSTRAP_FROM = 10  # seeds: below this, Student's t
+BOOTSTRAP_RESAMPLES = 9999
+BOOTSTRAP_SEED = 20211  # one fixed seed: the same data give the same interval
+
+
+@dataclass
+class GroupStats:
+    n: int
+    mean: float
+    std: float  # sample standard deviation (NaN for n = 1)
+    median: float
+    ci_low: float | None  # None: unavailable (n = 1, or no spread to resample)
+    ci_high: float | None
+    ci_method: str
+
+
+def _t_interval(values: np.ndarray, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    from scipy import stats
+
+    low, high = stats.t.interval(confidence, len(values) - 1, loc=np.mean(values), scale=stats.sem(values))
+    return float(low), float(high)
+
+
+def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float | None, float | None, str]:
+    """(low, high, method) of the mean's interval (95 % unless told)."""
+    values = np.asarray(values, dtype=np.float64)
+    n = len(values)
+    if n < 2 or not np.all(np.isfinite(values)):
+        return None, None, f"unavailable (n = {n})" if n < 2 else "unavailable (non-finite values)"
+    if np.ptp(values) == 0:
+        return float(values[0]), float(values[0]), "exact (no spread)"
+    if n < BOOTSTRAP_FROM:
+        low, high = _t_interval(values, confidence)
+        return low, high, "t"
+    from scipy import stats  # here: a sweep of one-seed points never needs it (0.3 s to import)
+    result = stats.bootstrap((values,), np.mean, confidence_level=confidence, method="BCa",
+                             n_resamples=BOOTSTRAP_RESAMPLES, rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return float(result.confidence_interval.low), float(result.confidence_interval.high), "bootstrap BCa"
+
+
+def group_stats(values) -> GroupStats:
+    values = np.asarray(values, dtype=np.float64)
+    low, high, method = mean_interval(values)
+    with np.errstate(invalid="ignore"):  # a run that never settles: inf, whose spread is NaN
+        std = float(np.std(values, ddof=1)) if len(values) > 1 else np.nan
+    return GroupStats(len(values), float(np.mean(values)), std, float(np.median(values)), low, high, method)
+
+
+TESTS = ("wilcoxon", "t", "auto")  # compare --test: the rank tests, the t tests, or Shapiro-Wilk's choice
+AUTO_FROM = 8  # seeds: --test auto considers the t test from this many
+NORMALITY_ALPHA = 0.05  # --test auto: Shapiro-Wilk's level
+
+
+@dataclass
+class PairStats:
+    paired: bool
+    n: int  # pairs when paired, else the smaller group's size
+    mean_a: float
+    mean_b: float
+    diff: float  # mean_b - mean_a
+    diff_low: float | None  # its 95 % interval (None: unavailable)
+    diff_high: float | None
+    ratio: float  # mean_b / mean_a
+    p_wilcoxon: float  # Wilcoxon signed-rank (paired) or Mann-Whitney U (unpaired), two-sided; NaN: no test
+    p_t: float  # paired t or Welch's t, two-sided; NaN: no test
+    effect: float  # Cohen's d_z (paired) or the rank-biserial correlation (unpaired); NaN: no test
+    effect_kind: str
+    test: str = ""  # the test the verdict uses: wilcoxon, mann-whitney, t, welch; "none" without spread
+    p: float = np.nan  # that test's p
+
+    @property
+    def tested(self) -> bool:
+        return self.test != "none"
+
+
+def test_name(paired: bool, rank: bool) -> str:
+    return ("wilcoxon" if paired else "mann-whitney") if rank else ("t" if paired else "welch")
+
+
+def choose_test(a, b, paired: bool, test: str = "wilcoxon") -> str:
+    """The test a comparison uses: wilcoxon (Mann-Whitney unpaired), t (Welch unpaired), or for auto
+    the t test when Shapiro-Wilk does not reject normality at 0.05 (on the differences when paired, on
+    each group when not) and there are at least AUTO_FROM seeds, else the rank test."""
+    if test not in TESTS:
+        raise ValueError(f"--test {test}: one of {', '.join(TESTS)}")
+    if test != "auto":
+        return test_name(paired, test == "wilcoxon")
+    from scipy import stats
+
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    samples = [b - a] if paired else [a, b]
+    if min(len(x) for x in samples) < AUTO_FROM or any(np.ptp(x) == 0 for x in samples):
+        return test_name(paired, True)
+    normal = all(stats.shapiro(x).pvalue >= NORMALITY_ALPHA for x in samples)
+    return test_name(paired, not normal)
+
+
+def compare_groups(a, b, paired: bool, test: str = "wilcoxon") -> PairStats:
+    """Group b against group a (values in seed order; paired: the same seeds in the same order), the
+    verdict's test chosen by choose_test. Two groups without spread (each seed gives the same value:
+    a deterministic plant) get their exact difference and no test, p or effect size."""
+    import warnings
+
+    with warnings.catch_warnings():  # near-constant differences (a deterministic plant): scipy's precision note
+        warnings.simplefilter("ignore", RuntimeWarning)
+        s = _compare_groups(a, b, paired)
+        if not s.tested:
+            return s
+        s.test = choose_test(a, b, paired, test)
+        s.p = s.p_wilcoxon if s.test in ("wilcoxon", "mann-whitney") else s.p_t
+        return s
+
+
+def _no_spread(a: np.ndarray, b: np.ndarray, paired: bool) -> PairStats:
+    mean_a, mean_b = float(a[0]), float(b[0])
+    diff = mean_b - mean_a
+    return PairStats(paired, len(a) if paired else min(len(a), len(b)), mean_a, mean_b, diff, diff, diff,
+                     mean_b / mean_a if mean_a != 0 else np.nan, np.nan, np.nan, np.nan,
+                     "Cohen's d_z" if paired else "rank-biserial", "none", np.nan)
+
+
+def _compare_groups(a, b, paired: bool) -> PairStats:
+    from scipy import stats
+
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if len(a) > 1 and len(b) > 1 and np.ptp(a) == 0 and np.ptp(b) == 0:
+        return _no_spread(a, b, paired)
+    mean_a, mean_b = float(np.mean(a)), float(np.mean(b))
+    ratio = mean_b / mean_a if mean_a != 0 else np.nan
+    if paired:
+        d = b - a
+        if np.all(d == 0):  # identical groups: no difference at all, and nothing to test
+            return PairStats(True, len(d), mean_a, mean_b, 0.0, 0.0, 0.0, ratio, 1.0, 1.0, 0.0, "Cohen's d_z")
+        low, high, _ = mean_interval(d)
+        p_w = float(stats.wilcoxon(b, a, alternative="two-sided").pvalue) if len(d) > 1 else np.nan
+        p_t = float(stats.ttest_rel(b, a).pvalue) if len(d) > 1 else np.nan
+        sd = np.std(d, ddof=1) if len(d) > 1 else np.nan
+        effect = float(np.mean(d) / sd) if sd and np.isfinite(sd) else (np.inf * np.sign(np.mean(d)) if sd == 0 else np.nan)
+        return PairStats(True, len(d), mean_a, mean_b, float(np.mean(d)), low, high, ratio, p_w, p_t, effect,
+                         "Cohen's d_z")
+    if np.array_equal(np.sort(a), np.sort(b)):
+        return PairStats(False, min(len(a), len(b)), mean_a, mean_b, 0.0, 0.0, 0.0, ratio, 1.0, 1.0, 0.0,
+                         "rank-biserial")
+    u = stats.mannwhitneyu(b, a, alternative="two-sided")
+    welch = stats.ttest_ind(b, a, equal_var=False) if min(len(a), len(b)) > 1 else None
+    low = high = None
+    if welch is not None:
+        interval = welch.confidence_interval(CONFIDENCE)  # Welch's interval of mean_b - mean_a, as scipy gives it
+        low, high = float(interval.low), float(interval.high)
+    rank_biserial = 2 * float(u.statistic) / (len(a) * len(b)) - 1  # > 0: b tends to be larger
+    return PairStats(False, min(len(a), len(b)), mean_a, mean_b, mean_b - mean_a, low, high, ratio,
+                     float(u.pvalue), float(welch.pvalue) if welch is not None else np.nan, rank_biserial,
+                     "rank-biserial")
+
+
+def diff_interval(a, b, paired: bool, confidence: float) -> tuple[float | None, float | None]:
+    """The interval of mean_b - mean_a at another confidence (a family's Bonferroni-adjusted one): the
+    paired differences' mean interval (mean_interval's method), or Welch's."""
+    from scipy import stats
+
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if paired:
+        low, high, _ = mean_interval(b - a, confidence)
+        return low, high
+    if min(len(a), len(b)) < 2:
+        return None, None
+    if np.var(a) == 0 and np.var(b) == 0:
+        return float(b[0] - a[0]), float(b[0] - a[0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        interval = stats.ttest_ind(b, a, equal_var=False).confidence_interval(confidence)
+    return float(interval.low), float(interval.high)
+
+
+# --- what a family of tests can reach, and the seeds a claim needs ------------------------------
+
+POWER = 0.8  # the power n_needed is computed for
+POWER_DRAWS = 1000  # resamples per seed count in the rank tests' simulated power
+POWER_SEED = 20212
+MAX_SEEDS = 10_000  # n_needed beyond this is reported as more than it
+
+
+def smallest_p(n_a: int, n_b: int, paired: bool, test: str) -> float:
+    """The smallest two-sided p the test can give with these group sizes: the rank tests' p for the most
+    extreme ranking (exact Wilcoxon: 2 / 2^n; Mann-Whitney as scipy computes it for these sizes), by
+    the test itself; 0 for the t tests, whose statistic is unbounded."""
+    from scipy import stats
+
+    if test in ("t", "welch"):
+        return 0.0
+    if paired:
+        if n_a < 2:
+            return np.nan
+        return float(stats.wilcoxon(np.arange(1.0, n_a + 1)).pvalue)
+    if min(n_a, n_b) < 1:
+        return np.nan
+    return float(stats.mannwhitneyu(np.arange(float(n_a)), np.arange(float(n_b)) + n_a).pvalue)
+
+
+def seeds_to_reach(alpha: float, paired: bool, test: str, start: int = 2) -> int | None:
+    """The fewest seeds per group whose smallest p is below alpha (None for the t tests: any n can)."""
+    if test in ("t", "welch"):
+        return None
+    n = max(start, 2)
+    while smallest_p(n, n, paired, test) >= alpha:
+        n += 1
+    return n
+
+
+@dataclass
+class Power:
+    power: float  # at the groups' own n, of the effect
+    n_needed: int | None  # seeds (pairs, or per group) for POWER at alpha; None: no effect to detect
+    method: str  # how: statsmodels' closed form for the t tests, or a seeded simulation
+
+
+def power_of(a, b, paired: bool, test: str, alpha: float, shift: float | None = None) -> Power:
+    """The power of the comparison's test at alpha for the observed effect (shift None) or for a
+    difference of `shift` in the means (the same spread), and the seeds needed for 80 %.
+
+    t tests: statsmodels' TTestPower (paired, effect d_z) or TTestIndPower (Welch's effect as Cohen's
+    d with the pooled sd, equal groups). Rank tests: a seeded simulation, n differences (paired) or
+    two groups of n (unpaired) resampled from the observed ones, centred and shifted by the effect,
+    each tested as the comparison is."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if test in ("t", "welch"):
+        return _t_power(a, b, paired, alpha, shift)
+    return _simulated_power(a, b, paired, test, alpha, shift)
+
+
+def _t_power(a, b, paired, alpha, shift) -> Power:
+    from statsmodels.stats.power import TTestIndPower, TTestPower
+
+    if paired:
+        d = b - a
+        sd = np.std(d, ddof=1)
+        delta = np.mean(d) if shift is None else shift
+        engine, n = TTestPower(), len(d)
+    else:
+        sd = np.sqrt((np.var(a, ddof=1) * (len(a) - 1) + np.var(b, ddof=1) * (len(b) - 1)) / (len(a) + len(b) - 2))
+        delta = np.mean(b) - np.mean(a) if shift is None else shift
+        engine, n = TTestIndPower(), min(len(a), len(b))
+    method = f"statsmodels {type(engine).__name__}"
+    if not (sd > 0 and np.isfinite(sd)) or delta == 0:
+        return Power(np.nan, None, method)
+    effect = abs(delta) / sd
+
+    def power_at(n: int) -> float:  # statsmodels' noncentral t gives NaN far out in the tail, where power is 1
+        value = float(engine.power(effect, n, alpha, alternative="two-sided"))
+        return value if np.isfinite(value) else (1.0 if effect * np.sqrt(n) > 10 else np.nan)
+
+    # the smallest n with power_at(n) >= POWER: ceil of statsmodels' solve_power, found on the integers
+    # (its root finder gives up for effects far larger than the spread)
+    low, high = 1, 2
+    while not power_at(high) >= POWER:
+        low, high = high, high * 2
+        if high > MAX_SEEDS:
+            return Power(power_at(n), None, method)
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (low, mid) if power_at(mid) >= POWER else (mid, high)
+    return Power(power_at(n), high, method)
+
+
+def _wilcoxon_rows(draws: np.ndarray) -> np.ndarray:
+    """scipy's two-sided Wilcoxon p of each row; rows with ties or zeros by its normal approximation
+    (its exact form for ties is a permutation test, 0.4 s a row)."""
+    from scipy import stats
+
+    magnitude = np.sort(np.abs(draws), axis=1)
+    tied = (magnitude[:, 0] == 0) | np.any(magnitude[:, 1:] == magnitude[:, :-1], axis=1)
+    p = np.ones(len(draws))
+    if np.any(~tied):
+        p[~tied] = stats.wilcoxon(draws[~tied], axis=1).pvalue
+    if np.any(tied):
+        p[tied] = stats.wilcoxon(draws[tied], axis=1, method="approx").pvalue
+    return np.nan_to_num(p, nan=1.0)  # a resample of zeros only: nothing found
+
+
+def _simulated_power(a, b, paired, test, alpha, shift) -> Power:
+    from scipy import stats
+
+    method = (f"simulation ({POWER_DRAWS} resamples of the observed {'differences' if paired else 'groups'} per seed "
+              f"count, seed {POWER_SEED}; scipy's p, its normal approximation where a resample has ties)")
+    rng = np.random.default_rng(POWER_SEED)
+    if paired:
+        d = b - a
+        delta = np.mean(d) if shift is None else shift
+        centred = d - np.mean(d)
+        if delta == 0 or len(d) < 2:
+            return Power(np.nan, None, method)
+
+        def rate(n):
+            draws = centred[rng.integers(0, len(d), (POWER_DRAWS, n))] + delta
+            return float(np.mean(_wilcoxon_rows(draws) < alpha))
+    else:
+        delta = np.mean(b) - np.mean(a) if shift is None else shift
+        ca, cb = a - np.mean(a), b - np.mean(b)
+        if delta == 0 or min(len(a), len(b)) < 2:
+            return Power(np.nan, None, method)
+
+        def rate(n):
+            xa = ca[rng.integers(0, len(a), (POWER_DRAWS, n))]
+            xb = cb[rng.integers(0, len(b), (POWER_DRAWS, n))] + delta
+            p = stats.mannwhitneyu(xb, xa, axis=1, alternative="two-sided").pvalue
+            return float(np.mean(p < alpha))
+
+    power = rate(len(d) if paired else min(len(a), len(b)))
+    floor = seeds_to_reach(alpha, paired, test)  # below it no ranking can reach alpha
+    low, high = floor - 1, floor
+    while rate(high) < POWER:  # doubling, then bisection: the power grows with n (up to resampling noise)
+        low, high = high, high * 2
+        if high > MAX_SEEDS:
+            return Power(power, None, method)
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (low, mid) if rate(mid) >= POWER else (mid, high)
+    return Power(power, high, method)
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjusted p-values, in the given order (NaN stays NaN and is not counted)."""
+    p = np.asarray(p_values, dtype=np.float64)
+    out = np.full(len(p), np.nan)
+    valid = np.flatnonzero(np.isfinite(p))
+    order = valid[np.argsort(p[valid], kind="stable")]
+    m, running = len(order), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        out[i] = running
+    return out
+
+
+# --- across tasks: the interquartile mean and the probability of improvement ---------------------
+# The aggregates of Agarwal et al., "Deep RL at the edge of the statistical precipice" (NeurIPS 2021),
+# as the rliable package computes them, written here with numpy and scipy.stats.trim_mean: rliable would
+# bring arch, absl-py and seaborn for these four functions, and wants the same number of runs on every
+# task (a group here may have lost seeds). Intervals by the stratified bootstrap: runs resampled within
+# each task, the 95 % percentile interval (rliable's default).
+
+AGGREGATE_RESAMPLES = 2000
+
+
+def iqm(values) -> np.ndarray | float:
+    """The interquartile mean: the mean of the middle 50 % (scipy.stats.trim_mean, 25 % cut at each
+    end), over the first axis (one per column of a (runs, columns) array)."""
+    from scipy import stats
+
+    out = stats.trim_mean(np.asarray(values, dtype=np.float64), 0.25, axis=0)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def probability_of_improvement(a_by_task: list, b_by_task: list):
+    """P(b < a), lower being better: per task the share of (run of a, run of b) pairs where b's value is
+    below a's, ties counted half (the Mann-Whitney U statistic over |a| |b|), averaged over the tasks.
+    Each task's values are (runs,) or (runs, columns); the result is a number or one per column."""
+    shares = []
+    for a, b in zip(a_by_task, b_by_task):
+        a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+        below = b[None, :] < a[:, None]
+        ties = b[None, :] == a[:, None]
+        shares.append(np.mean(below + 0.5 * ties, axis=(0, 1)))
+    out = np.mean(shares, axis=0)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def _stratified(by_task: list, rng: np.random.Generator) -> list:
+    """One stratified-bootstrap draw: each task's runs resampled with replacement, within the task."""
+    return [np.asarray(v)[rng.integers(0, len(v), len(v))] for v in by_task]
+
+
+def _percentiles(draws):
+    low, high = np.percentile(np.asarray(draws), [50 * (1 - CONFIDENCE), 50 * (1 + CONFIDENCE)], axis=0)
+    return low, high
+
+
+def iqm_interval(by_task: list):
+    """(IQM, low, high) over every run of every task; the 95 % percentile interval of the stratified
+    bootstrap (a fixed seed). Per column for (runs, columns) values."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    point = iqm(np.concatenate([np.asarray(v, dtype=np.float64) for v in by_task]))
+    draws = [iqm(np.concatenate(_stratified(by_task, rng))) for _ in range(AGGREGATE_RESAMPLES)]
+    return (point, *_percentiles(draws))
+
+
+def improvement_interval(a_by_task: list, b_by_task: list):
+    """(P(b < a), low, high): the probability of improvement and its stratified-bootstrap 95 % interval
+    (each method's runs resampled within each task)."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    point = probability_of_improvement(a_by_task, b_by_task)
+    draws = [probability_of_improvement(_stratified(a_by_task, rng), _stratified(b_by_task, rng))
+             for _ in range(AGGREGATE_RESAMPLES)]
+    return (point, *_percentiles(draws))

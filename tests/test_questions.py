@@ -1,0 +1,287 @@
+"""Answers that can conclude: the primary family Holm corrects over, what a family can reach with its
+seeds, the seeds a claim needs (against statsmodels), the test's choice (against scipy's Shapiro-Wilk),
+one row per measure, pairs within a task and one factor, deterministic groups without p-values, the
+smallest effect that matters, and a tuned value at its range's edge said in words."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from scipy import stats as scipy_stats
+from typer.testing import CliRunner
+
+from neuralpd import metrics, stats
+from neuralpd.analysis import groups
+from neuralpd.cli import app
+
+RNG = np.random.default_rng(11)
+
+
+def summary(rms, **rows):
+    """A summary.csv's measures: rms (3,) and any other rows; steady_rms equals rms, as without a window."""
+    rms = np.asarray(rms, dtype=np.float64)
+    out = {"rms": rms, "mad": 0.8 * rms, "medad": 0.7 * rms, "max_abs": 3 * rms, "iae": 5 * rms, "mean": 0.1 * rms,
+           "steady_rms": rms.copy(),
+           "qdot_peak_ratio": np.full(3, 0.5), "limited_frac": np.zeros(3)}
+    out.update({k: np.asarray(v, dtype=np.float64) for k, v in rows.items()})
+    return out
+
+
+def group(name, summaries, config=None, seeds=None):
+    seeds = list(range(len(summaries))) if seeds is None else seeds
+    config = config or {"name": name, "seed": 0, "controller": {"kind": name}, "trajectory": {"kind": "circle"}}
+    return groups.Group(name, seeds, [f"seed-{s}" for s in seeds], summaries, config)
+
+
+def winner_on_every_seed(n=10):
+    a = RNG.uniform(1.0, 1.2, (n, 3)) * 1e-3
+    b = a * 0.34 + RNG.uniform(0, 1e-6, (n, 3))
+    return group("pid", [summary(v) for v in a]), group("snpd", [summary(v) for v in b])
+
+
+def rows_of(t, **match):
+    return [r for r in t.stats if all(getattr(r, k) == v for k, v in match.items())]
+
+
+def test_a_winner_on_every_seed_is_significant_with_a_primary_family_of_one():
+    pid, snpd = winner_on_every_seed()
+    t = groups.build([pid, snpd], groups.Question(primary=("rms.y",)))
+    (row,) = rows_of(t, metric="rms", axis="y")
+    assert row.family == "primary" and row.family_size == 1 and row.test == "wilcoxon"
+    assert row.p == 2 / 1024 == scipy_stats.wilcoxon(np.array([s["rms"][1] for s in snpd.summaries]),
+                                                     np.array([s["rms"][1] for s in pid.summaries])).pvalue
+    assert row.p_holm == 2 / 1024 and row.significant
+    others = [r for r in t.stats if r is not row]
+    assert others and all(r.family == "exploratory" and not r.significant and np.isnan(r.p_holm) for r in others)
+    said = "\n".join(groups.sentences(t))
+    assert "**snpd's RMS on y is" in said and "(Holm, primary)" in said
+    assert "unadjusted, exploratory" in said and said.count("**") == 2  # only the primary row in bold
+
+
+def test_a_family_that_cannot_conclude_says_so_and_how_many_seeds_would():
+    pid, snpd = winner_on_every_seed()
+    family = ("rms", "mad", "steady_rms", "mean")  # steady_rms equals rms: tested once, so 9 tests
+    t = groups.build([pid, snpd], groups.Question(primary=family))
+    (pair,) = t.pairs
+    assert pair.family == 9
+    assert pair.unreachable is None  # 2/1024 times 9 is 0.018: this family can conclude with 10 seeds
+    assert all(r.significant for r in t.stats if r.family == "primary")
+    # 6 paired seeds and the default family (RMS on three axes): 2/64 times 3 is above 0.05
+    pid, snpd = winner_on_every_seed(6)
+    t = groups.build([pid, snpd], groups.Question())
+    (pair,) = t.pairs
+    assert pair.family == 3 and scipy_stats.wilcoxon(np.arange(1.0, 7)).pvalue * 3 >= 0.05
+    need = next(n for n in range(2, 40) if scipy_stats.wilcoxon(np.arange(1.0, n + 1)).pvalue < 0.05 / 3)
+    assert need == 7 and pair.unreachable.endswith(f"use at least {need} seeds or fewer primary measures")
+    said = "\n".join(groups.sentences(t))
+    assert ("- With 6 paired seeds and 3 tests in the primary family, no difference can reach alpha = 0.05 (the "
+            "smallest Wilcoxon p is 0.031, times 3 is 0.094); use at least 7 seeds") in said
+    assert not any(r.significant for r in t.stats) and "**" not in said
+
+
+def test_seeds_needed_for_the_t_test_match_statsmodels():
+    from statsmodels.stats.power import TTestIndPower, TTestPower
+
+    a = RNG.normal(1.0, 0.1, 10)
+    b = a + RNG.normal(-0.05, 0.08, 10)
+    for m in (1, 3):
+        p = stats.power_of(a, b, True, "t", 0.05 / m)
+        d = b - a
+        effect = abs(np.mean(d)) / np.std(d, ddof=1)
+        assert p.n_needed == math.ceil(TTestPower().solve_power(effect, alpha=0.05 / m, power=0.8))
+        assert p.power == pytest.approx(TTestPower().power(effect, 10, 0.05 / m))
+    c = RNG.normal(0.9, 0.1, 10)
+    p = stats.power_of(a, c, False, "welch", 0.05)
+    pooled = np.sqrt((np.var(a, ddof=1) + np.var(c, ddof=1)) / 2)
+    assert p.n_needed == math.ceil(TTestIndPower().solve_power(abs(np.mean(c) - np.mean(a)) / pooled, alpha=0.05,
+                                                              power=0.8))
+    # --detect: a given relative difference instead of the observed one
+    p = stats.power_of(a, b, True, "t", 0.05, shift=-0.05 * np.mean(a))
+    assert p.n_needed == math.ceil(TTestPower().solve_power(0.05 * np.mean(a) / np.std(b - a, ddof=1), alpha=0.05,
+                                                            power=0.8))
+
+
+def test_the_rank_tests_power_is_a_seeded_simulation_that_finds_a_known_answer():
+    """A shift of 3 sd of the differences: about 6-8 pairs reach 80 % power at 0.05 with Wilcoxon (the
+    exact test needs 6 to reach 0.05 at all); no shift, no seeds number."""
+    d = RNG.normal(0, 1, 30)
+    a = RNG.normal(10, 1, 30)
+    p = stats.power_of(a, a + d - d.mean() + 3.0, True, "wilcoxon", 0.05)
+    assert 6 <= p.n_needed <= 8 and p.power > 0.99 and "simulation" in p.method
+    assert stats.power_of(a, a + d - d.mean() + 3.0, True, "wilcoxon", 0.05) == p  # seeded: the same answer
+    assert stats.power_of(a, a.copy(), True, "wilcoxon", 0.05).n_needed is None
+    assert stats.seeds_to_reach(0.05, True, "wilcoxon") == 6  # 2/2^5 = 0.0625, 2/2^6 = 0.031
+
+
+def test_stats_csv_has_the_power_columns_for_primary_rows(tmp_path):
+    pid, snpd = winner_on_every_seed()
+    t = groups.build([pid, snpd], groups.Question(primary=("rms",), test="t", detect=0.05))
+    groups.write(tmp_path, t)
+    table = list(csv.DictReader(open(tmp_path / "stats.csv")))
+    assert list(table[0]) == groups.STATS_COLUMNS
+    primary = [r for r in table if r["family"] == "primary"]
+    assert len(primary) == 3 and all(r["n_needed"] and r["power"] and r["n_needed_detect"] for r in primary)
+    assert all(r["power_method"] == "statsmodels TTestPower" and r["test"] == "t" for r in primary)
+    assert all(r["n_needed"] == "" for r in table if r["family"] == "exploratory")
+    y = next(r for r in primary if r["axis"] == "y")
+    a, b = (np.array([s["rms"][1] for s in g.summaries]) for g in (pid, snpd))
+    assert float(y["p"]) == scipy_stats.ttest_rel(b, a).pvalue
+    assert (float(y["diff_low_adj"]), float(y["diff_high_adj"])) == pytest.approx(
+        stats.mean_interval(b - a, 1 - 0.05 / 3)[:2], rel=1e-12)
+    assert float(y["diff_low_adj"]) < float(y["diff_low"])  # Bonferroni's interval is the wider
+
+
+def test_auto_picks_the_t_test_only_for_normal_differences_and_enough_seeds():
+    a = RNG.normal(1.0, 0.1, 12)
+    normal = a + RNG.normal(-0.05, 0.02, 12)
+    skewed = a - RNG.exponential(0.02, 12) ** 3 * 50
+    assert scipy_stats.shapiro(normal - a).pvalue >= 0.05 and scipy_stats.shapiro(skewed - a).pvalue < 0.05
+    assert stats.choose_test(a, normal, True, "auto") == "t"
+    assert stats.choose_test(a, skewed, True, "auto") == "wilcoxon"
+    assert stats.choose_test(a[:7], normal[:7], True, "auto") == "wilcoxon"  # n < 8
+    assert stats.compare_groups(a, normal, True, "auto").p == scipy_stats.ttest_rel(normal, a).pvalue
+    assert stats.choose_test(a, normal, False, "t") == "welch"
+    with pytest.raises(ValueError, match="--test z: one of wilcoxon, t, auto"):
+        stats.choose_test(a, normal, True, "z")
+
+
+def test_one_measure_one_row_and_constant_measures_get_a_line():
+    pid, snpd = winner_on_every_seed()
+    t = groups.build([pid, snpd], groups.Question())
+    measured = {(r.metric, r.axis) for r in t.stats}
+    assert not any(m == "steady_rms" for m, _ in measured)  # equal to rms here: tested once
+    assert [a for m, a in measured if m == "qdot_peak_ratio"] == []  # 0.5 on every seed of both: no test
+    assert not any(m == "limited_frac" for m, _ in measured)
+    (pair,) = t.pairs
+    assert any(d.startswith("steady_rms.y equals rms.y") for d in pair.duplicates)
+    assert "qdot_peak_ratio (0.5)" in pair.equal and "limited_frac (0)" in pair.equal
+    said = "\n".join(groups.sentences(t))
+    assert "equal in both groups, on every seed: " in said and "tested once: steady_rms.x equals rms.x" in said
+    # a per-run scalar that differs has one row, with an empty axis, in stats.csv and groups.csv
+    snpd.summaries = [dict(s, qdot_peak_ratio=np.full(3, 0.3 + 0.01 * i)) for i, s in enumerate(snpd.summaries)]
+    t = groups.build([pid, snpd], groups.Question())
+    assert [r.axis for r in t.stats if r.metric == "qdot_peak_ratio"] == [""]
+    assert [r[2] for r in t.groups if r[0] == "pid" and r[1] == "qdot_peak_ratio"] == [""]
+
+
+def test_groups_without_spread_get_their_exact_difference_and_no_test(tmp_path):
+    pid = group("pid", [summary([1e-3, 2e-3, 3e-3]) for _ in range(20)])
+    snpd = group("snpd", [summary([5e-4, 2e-3, 4e-3]) for _ in range(20)])
+    t = groups.build([pid, snpd], groups.Question())
+    (x,) = rows_of(t, metric="rms", axis="x")
+    assert x.test == "none" and x.diff == 5e-4 - 1e-3 and x.diff_low == x.diff_high == x.diff
+    assert all(np.isnan(v) for v in (x.p, x.p_wilcoxon, x.p_t, x.p_holm, x.effect)) and not x.significant
+    groups.write(tmp_path, t)
+    row = next(r for r in csv.DictReader(open(tmp_path / "stats.csv")) if r["metric"] == "rms" and r["axis"] == "x")
+    assert (row["p_wilcoxon"], row["p_t"], row["p_holm"], row["effect"], row["p"]) == ("", "", "", "", "")
+    said = "\n".join(groups.sentences(t))
+    assert "pid: seeds 0-19 gave identical runs: the controller and plant have no randomness here; one run is the " \
+           "answer" in said
+    assert "the difference is exact, and there is nothing to test" in said and "**" not in said
+    # the confirmation's objective row too
+    s = stats.compare_groups([1.0] * 20, [0.5] * 20, True)
+    assert s.test == "none" and np.isnan(s.p) and np.isnan(s.effect)
+
+
+def test_pairs_within_a_task_and_one_factor_unless_asked():
+    def g(name, kind, trajectory, condition, shift):
+        config = {"name": name, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": trajectory},
+                  "disturbance": [{"kind": condition}], "output": {"mcap": name.endswith("0")}}
+        return group(name, [summary(np.full(3, 1e-3 * (1 + shift + 0.01 * i))) for i in range(6)], config)
+
+    entries = [g("pid-ideal", "pid", "circle", "none", 0), g("snpd-ideal", "snpd", "circle", "none", -0.5),
+               g("pid-load", "pid", "circle", "load", 0.3), g("snpd-load", "snpd", "circle", "load", -0.2),
+               g("pid-rose", "pid", "rose", "none", 0.1)]
+    t = groups.build(entries, groups.Question())
+    tested = {(p.a, p.b) for p in t.pairs}
+    assert tested == {("pid-ideal", "snpd-ideal"), ("pid-ideal", "pid-load"), ("snpd-ideal", "snpd-load"),
+                      ("pid-load", "snpd-load")}
+    assert "4 pairs of groups on different tasks" in t.notes[0] and "2 pairs of groups that differ in more than one " \
+                                                                     "factor" in t.notes[1]
+    keys = next(p.keys for p in t.pairs if p.b == "pid-load")
+    assert keys == ["disturbance"]  # output.mcap differs too, and is no difference of the simulation
+    assert len(groups.build(entries, groups.Question(all_pairs=True)).pairs) == 6
+    assert len(groups.build(entries, groups.Question(all_pairs=True, across_tasks=True)).pairs) == 10
+
+
+def test_bold_needs_the_smallest_effect_that_matters():
+    a = RNG.uniform(1.0, 1.2, (10, 3)) * 1e-3
+    pid = group("pid", [summary(v) for v in a])
+    tiny = group("snpd", [summary(v * 1.0009) for v in a])  # 0.09 % higher on every seed
+    t = groups.build([pid, tiny], groups.Question(primary=("rms.x",)))
+    (row,) = rows_of(t, metric="rms", axis="x")
+    assert row.p_holm == 2 / 1024 and row.practically_equal and not row.significant
+    said = "\n".join(groups.sentences(t))
+    assert "is practically equal to pid's (0.09 % higher" in said and "**" not in said
+    t = groups.build([pid, tiny], groups.Question(primary=("rms.x",), min_effect=0.0005))
+    assert rows_of(t, metric="rms", axis="x")[0].significant
+
+
+def test_a_reversal_on_another_measure_is_said():
+    a = RNG.uniform(1.0, 1.2, (10, 3)) * 1e-3
+    pid = group("pid", [summary(v, steady_rms=v * 0.01) for v in a])
+    snpd = group("snpd", [summary(v * 0.3, steady_rms=v * 0.5) for v in a])
+    said = "\n".join(groups.sentences(groups.build([pid, snpd], groups.Question())))
+    assert "- but pid is better on steady RMS on y (" in said and "unadjusted, exploratory" in said
+
+
+def test_percentages_show_the_digits_that_tell_them_apart():
+    assert groups._percent(-0.999) == "99.9" and groups._percent(1.0) == "100" and groups._percent(0.0009) == "0.09"
+    assert groups._interval_text(-0.9991, -0.9995, "95 % CI") == "95 % CI 99.91-99.95 %"
+    assert groups._interval_text(-0.00002, 0.00003, "95 % CI") == "95 % CI from -0.002 to +0.003 %"
+
+
+def test_the_specs_primary_is_the_default_and_a_bad_one_is_one_line(tmp_path):
+    from neuralpd.spec.load import SpecError, load_spec
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text("trajectory: {kind: circle}\ncontroller: {kind: pid}\nmetrics: {primary: [rms.y, mad]}\n")
+    assert load_spec(spec).metrics.primary == ["rms.y", "mad"]
+    spec.write_text("trajectory: {kind: circle}\ncontroller: {kind: pid}\nmetrics: {primary: [rmss]}\n")
+    with pytest.raises(SpecError) as e:
+        load_spec(spec)
+    assert "metrics.primary" in str(e.value) and "rmss is not a measure" in str(e.value)
+    pid, snpd = winner_on_every_seed()
+    for g in (pid, snpd):
+        g.config["metrics"] = {"primary": ["mad.z"]}
+    assert groups.primary_of([pid, snpd]) == ("mad.z",)
+    result = CliRunner().invoke(app, ["compare", str(tmp_path), "--primary", "rms.w", "--out", str(tmp_path / "c")])
+    assert result.exit_code == 2 and result.stderr.strip() == "--primary rms.w: w is not an axis (x, y or z)"
+    result = CliRunner().invoke(app, ["compare", str(tmp_path), "--min-effect", "abc", "--out", str(tmp_path / "c")])
+    assert result.exit_code == 2 and result.stderr.strip() == "--min-effect abc: a fraction such as 5% or 0.05"
+    assert not (tmp_path / "c").exists()
+    assert metrics.parse_primary(["rms.e_y,mad", "rms.y"], "--primary") == ("rms.y", "mad")
+
+
+def test_a_best_value_at_its_ranges_edge_is_said_in_those_words():
+    from neuralpd.studies.tune import Range, at_edges
+
+    space = {"controller.ki": Range(low=0, high=0.1), "controller.kp": Range(low=0.1, high=10, log=True),
+             "controller.kd": Range(low=0, high=1)}
+    lines = at_edges(space, {"controller.ki": 0.0995, "controller.kp": 9.2, "controller.kd": 0.5})
+    assert lines == ["controller.ki: the best value 0.0995 lies at the edge of its range [0, 0.1]: widen it",
+                     "controller.kp: the best value 9.2 lies at the edge of its range [0.1, 10] (log scale): widen it"]
+    assert at_edges(space, {"controller.ki": 0.05, "controller.kp": 8.0, "controller.kd": 0.99}) == [
+        "controller.kd: the best value 0.99 lies at the edge of its range [0, 1]: widen it"]
+
+
+def test_the_tables_bold_only_what_the_printed_digits_show():
+    from neuralpd.analysis.compare import _best
+
+    values = [{"rms": np.array([5.00001e-2, 1e-3, 2e-3])}, {"rms": np.array([5.00002e-2, 2e-3, 2e-3])}]
+    assert list(_best(values, "rms")) == [-1, 0, -1]
+
+
+def test_aggregates_across_tasks_leave_signed_measures_out():
+    from neuralpd.analysis import tasks
+
+    entries = []
+    for trajectory in ("rose", "circle"):
+        for kind, scale in (("pid", 1.0), ("snpd", 0.5)):
+            config = {"name": kind, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": trajectory}}
+            entries.append(group(f"{kind}-{trajectory}", [summary(np.full(3, scale * (1 + 0.01 * i))) for i in range(5)],
+                                 config))
+    a = tasks.across(entries)
+    # not the signed mean; limited_frac is 0 everywhere, nothing to normalise by
+    assert {r[1] for r in a.aggregate} == {"rms", "mad", "medad", "max_abs", "iae", "steady_rms", "qdot_peak_ratio"}
