@@ -345,12 +345,13 @@ def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, e
 def compare(runs: list, *, out: str | Path | None = None, align: str = "own", reference: str | None = None,
             until: float | None = None, alpha: float = 0.05, window: tuple[float, float] | None = None,
             primary: list[str] | str | None = None, test: str = "wilcoxon", min_effect: float | str = 0.01,
-            detect: float | str | None = None, across_tasks: bool = False, all_pairs: bool = False):
+            detect: float | str | None = None, across_tasks: bool = False, all_pairs: bool = False,
+            target: dict | None = None):
     """`neuralpd compare RUN...`: runs (paths, Runs or RunGroups) side by side; returns comparison.csv
     as a DataFrame and, with `out`, writes the whole comparison (tables, groups.csv, per_seed.csv,
     stats.csv, figures, report.html) there. window=(t0, t1) measures every run over t0 <= t <= t1
-    from its log, as `--window t0,t1`; primary, test, min_effect, detect, across_tasks and all_pairs
-    are compare's options of those names (README, "Asking a question well").
+    from its log, as `--window t0,t1`; primary, test, min_effect, detect, across_tasks, all_pairs and
+    target ({"rms": 1e-3}) are compare's options of those names (README, "Asking a question well").
 
     >>> a = neuralpd.run("configs/rose.yaml", duration=0.05)
     >>> b = neuralpd.run("configs/rose.yaml", duration=0.05, set={"controller.kp": 1.0})
@@ -373,7 +374,7 @@ def compare(runs: list, *, out: str | Path | None = None, align: str = "own", re
         raise ApiError(f"alpha={alpha!r}: a significance level between 0 and 1")
     try:  # the options' own words: "--primary rmss: rmss is not a measure (...)"
         asked = groups.question(alpha, [primary] if isinstance(primary, str) else primary, test, min_effect, detect,
-                                across_tasks, all_pairs)
+                                across_tasks, all_pairs, [f"{k}={v}" for k, v in (target or {}).items()])
     except ValueError as e:
         raise ApiError(str(e)) from None
     check_out(out)

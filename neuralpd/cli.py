@@ -268,6 +268,8 @@ def compare(
                                                                      "robots or durations")] = False,
     all_pairs: Annotated[bool, typer.Option("--all-pairs", help="also test pairs whose specs differ in more than one "
                                                                "factor")] = False,
+    target: Annotated[Optional[list[str]], typer.Option("--target", metavar="MEASURE=VALUE", help="across tasks: the "
+                                                        "optimality gap to this value (repeatable: --target rms=1e-3)")] = None,
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
     from neuralpd.analysis import groups
@@ -278,7 +280,7 @@ def compare(
     with refused(writing=out or "runs"):
         check_out(out)
         try:
-            asked = groups.question(alpha, primary, test, min_effect, detect, across_tasks, all_pairs)
+            asked = groups.question(alpha, primary, test, min_effect, detect, across_tasks, all_pairs, target)
         except ValueError as e:
             raise CompareError(str(e)) from None
         span = None

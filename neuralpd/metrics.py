@@ -49,6 +49,7 @@ class Measure:
     per_axis: bool = True  # False: one number for the run, written in every axis' column
     group: str = "tracking"  # "tracking": of e and t alone; "effort": of the command and joints too
     headline: bool = False  # said in the comparison's sentences and drawn in its groups figure
+    safety: bool = False  # also over the whole run when a window is set (its row: NAME_whole_run)
 
     def row(self, band: float = SETTLE_BAND) -> str:
         return settle_name(band) if self.name == "settle_1mm" else self.name
@@ -68,7 +69,7 @@ MEASURES: tuple[Measure, ...] = (
     Measure("rms", "RMS", "RMS (m)", "m", LOWER, lambda r: rms(r.e), headline=True),
     Measure("mad", "MAD", "MAD (m)", "m", LOWER, lambda r: mad(r.e), headline=True),
     Measure("medad", "MedAD", "MedAD (m)", "m", LOWER, lambda r: medad(r.e)),
-    Measure("max_abs", "max |e|", "max abs e (m)", "m", LOWER, lambda r: max_abs(r.e), headline=True),
+    Measure("max_abs", "max |e|", "max abs e (m)", "m", LOWER, lambda r: max_abs(r.e), headline=True, safety=True),
     Measure("iae", "IAE", "IAE (m s)", "m s", LOWER, lambda r: iae(r.e, r.t)),
     Measure("mean", "mean error", "mean (m)", "m", TWO_SIDED, lambda r: np.mean(r.e, axis=0)),
     Measure("settle_1mm", "settling time", "settle 1 mm (s)", "s", LOWER,
@@ -80,9 +81,9 @@ MEASURES: tuple[Measure, ...] = (
     Measure("steady_rms", "steady RMS", "steady RMS (m)", "m", LOWER, lambda r: steady_rms(r.e, r.t, r.steady),
             "costs", group="effort"),
     Measure("qdot_peak_ratio", "peak joint-speed ratio", "peak |qdot| / limit", "1", LOWER, _qdot_peak_ratio,
-            "costs", per_axis=False, group="effort"),
+            "costs", per_axis=False, group="effort", safety=True),
     Measure("limited_frac", "time at limits", "share of steps at a limit", "1", LOWER, _limited_frac, "costs",
-            per_axis=False, group="effort"),
+            per_axis=False, group="effort", safety=True),
 )
 BY_NAME = {m.name: m for m in MEASURES}
 # per unit, the difference below which two values are practically equal whatever --min-effect says
@@ -95,9 +96,16 @@ EFFORT_METRICS = tuple(m.name for m in MEASURES if m.group == "effort")
 ALL_METRICS = tuple(m.name for m in MEASURES)  # summary.csv's order
 
 
+WHOLE_RUN = "_whole_run"  # the suffix of a safety measure's row over the whole run (when a window is set)
+
+
 def measure(row: str) -> Measure:
-    """The table's entry of a summary row (settle_0.5mm is settle_1mm's measure at another band);
-    KeyError for a row no measure makes."""
+    """The table's entry of a summary row (settle_0.5mm is settle_1mm's measure at another band;
+    max_abs_whole_run is max_abs over the whole run); KeyError for a row no measure makes."""
+    if row.endswith(WHOLE_RUN) and BY_NAME.get(row[:-len(WHOLE_RUN)], None) is not None:
+        m = BY_NAME[row[:-len(WHOLE_RUN)]]
+        return Measure(row, f"{m.label} over the whole run", f"{m.heading}, whole run", m.unit, m.direction, m.batch,
+                       m.streamed, m.per_axis, m.group, False, True)
     return BY_NAME["settle_1mm"] if is_settle(row) else BY_NAME[row]
 
 
@@ -403,6 +411,41 @@ class StreamingEffort:
                 "qdot_peak_ratio": np.full(3, self.peak), "limited_frac": np.full(3, self.limited / self.n)}
 
 
+class WholeRunSafety:
+    """The safety measures (Measure.safety) over every step of a run, whatever its window: rows
+    NAME_whole_run. max |e| as a running maximum, the effort group's through StreamingEffort (its
+    steady tail is bounded), a measure with its own streamed form through its own."""
+
+    def __init__(self, settings: RunArrays):
+        self.chosen = [m for m in MEASURES if m.safety]
+        self.peak = np.full(3, -np.inf)
+        self.costs = StreamingEffort(settings.speed_limit, settings.steady)
+        self.own = {m.name: m.streamed(settings) for m in self.chosen if callable(m.streamed)}
+        self.n = 0
+
+    def update(self, r: RunArrays) -> None:
+        self.peak = np.maximum(self.peak, np.max(np.abs(r.e), axis=0))
+        self.costs.update(r.e, r.t, r.u, r.dt, r.qdot, r.limited)
+        for accumulator in self.own.values():
+            accumulator.update(r)
+        self.n += len(r.t)
+
+    def finish(self) -> dict[str, np.ndarray]:
+        costs = self.costs.finish()
+        out = {}
+        for m in self.chosen:
+            if not self.n:
+                value = np.full(3, np.nan)
+            elif m.name in self.own:
+                value = self.own[m.name].finish()
+            elif m.name == "max_abs":
+                value = self.peak.copy()
+            else:
+                value = costs[m.name]
+            out[m.name + WHOLE_RUN] = value
+        return out
+
+
 class RunMeasures:
     """Every measure of MEASURES over a run's metrics window, fed block by block: what summary.csv
     holds, in its order. window: [t0, t1] s or None (the whole run); settle_band: m, the settling
@@ -416,12 +459,16 @@ class RunMeasures:
         settings = RunArrays(np.empty((0, 3)), np.empty(0), speed_limit=np.asarray(speed_limit, dtype=np.float64),
                              steady=float(steady), band=settle_band)
         self.own = {m.row(settle_band): m.streamed(settings) for m in MEASURES if callable(m.streamed)}
+        # a window hides the start-up: the safety measures are kept over the whole run as well
+        self.whole = WholeRunSafety(settings) if window is not None else None
 
     def update(self, e, t, u, qdot, limited=None) -> None:
         """One block: errors e, times t, commands u, joint velocities qdot and (or None) whether a
         joint was saturated or held at a limit, per step."""
         if not len(t):
             return
+        if self.whole is not None:
+            self.whole.update(RunArrays(e, t, u, np.diff(t, prepend=self.t_seen), qdot, limited))
         keep, t_before = slice(None), None
         if self.window is not None:
             inside = np.flatnonzero((t >= self.window[0]) & (t <= self.window[1]))
@@ -444,7 +491,10 @@ class RunMeasures:
     def _in_order(self, values: dict) -> dict[str, np.ndarray]:
         for row, accumulator in self.own.items():
             values[row] = accumulator.finish() if self.costs.n else np.full(3, np.nan)
-        return {m.row(self.band): values[m.row(self.band)] for m in MEASURES}
+        out = {m.row(self.band): values[m.row(self.band)] for m in MEASURES}
+        if self.whole is not None:
+            out.update(self.whole.finish())
+        return out
 
     def partial(self) -> dict[str, np.ndarray]:
         return self._in_order({**self.errors.partial(), **self.costs.finish()})

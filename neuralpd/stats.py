@@ -461,3 +461,33 @@ def improvement_interval(a_by_task: list, b_by_task: list):
     draws = [probability_of_improvement(_stratified(a_by_task, rng), _stratified(b_by_task, rng))
              for _ in range(AGGREGATE_RESAMPLES)]
     return (point, *_percentiles(draws))
+
+
+def optimality_gap(values, target: float) -> np.ndarray | float:
+    """rliable's optimality gap for a measure where lower is better: the mean over runs of how far each
+    run's value lies above the target, max(x - target, 0) (0: every run reaches it)."""
+    out = np.mean(np.maximum(np.asarray(values, dtype=np.float64) - target, 0.0), axis=0)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def gap_interval(by_task: list, target):
+    """(gap, low, high) over every run of every task, with the stratified bootstrap's 95 % interval."""
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    point = optimality_gap(np.concatenate([np.asarray(v, dtype=np.float64) for v in by_task]), target)
+    draws = [optimality_gap(np.concatenate(_stratified(by_task, rng)), target) for _ in range(AGGREGATE_RESAMPLES)]
+    return (point, *_percentiles(draws))
+
+
+def performance_profile(by_task: list, thresholds: np.ndarray):
+    """rliable's performance profile for lower-is-better values: at each threshold tau the share of
+    runs (every task pooled) with a value <= tau, and its stratified-bootstrap 95 % band; (share, low,
+    high), each (len(thresholds),)."""
+    thresholds = np.asarray(thresholds, dtype=np.float64)
+
+    def share(runs):
+        pooled = np.concatenate([np.asarray(v, dtype=np.float64) for v in runs])
+        return np.mean(pooled[:, None] <= thresholds[None, :], axis=0)
+
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    draws = [share(_stratified(by_task, rng)) for _ in range(AGGREGATE_RESAMPLES)]
+    return (share(by_task), *_percentiles(draws))

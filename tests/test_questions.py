@@ -285,3 +285,60 @@ def test_aggregates_across_tasks_leave_signed_measures_out():
     a = tasks.across(entries)
     # not the signed mean; limited_frac is 0 everywhere, nothing to normalise by
     assert {r[1] for r in a.aggregate} == {"rms", "mad", "medad", "max_abs", "iae", "steady_rms", "qdot_peak_ratio"}
+
+
+def test_a_window_keeps_the_safety_measures_over_the_whole_run(tmp_path):
+    """With metrics.window the summary's max |e|, peak joint-speed ratio and time at limits also cover
+    the whole run (*_whole_run rows, equal to the log's), and a settling time at the window's start
+    reads "<= t0" in the comparison."""
+    from neuralpd.logs.mcap_read import read_log
+    from neuralpd.outputs import tables
+
+    spec = tmp_path / "w.yaml"
+    spec.write_text("name: w\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
+                    "disturbance: [{kind: saturation, max_speed: [0.05, 0.05, 0.05, 1, 1, 1, 1, 1]}]\n"
+                    "metrics: {window: [0.25, 0.5], settle_band: 1.0}\n")
+    result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "w")])
+    assert result.exit_code == 0, result.output
+    summary = tables.read_summary(tmp_path / "w" / "summary.csv")
+    trace = read_log(tmp_path / "w" / "log.mcap")
+    np.testing.assert_array_equal(summary["max_abs_whole_run"], np.max(np.abs(trace.e), axis=0))
+    inside = trace.t >= 0.25
+    np.testing.assert_array_equal(summary["max_abs"], np.max(np.abs(trace.e[inside]), axis=0))
+    limits = np.array([0.05, 0.05, 0.05, 1, 1, 1, 1, 1])
+    assert summary["qdot_peak_ratio_whole_run"][0] == np.max(np.abs(trace.qdot) / limits)
+    assert summary["qdot_peak_ratio_whole_run"][0] >= summary["qdot_peak_ratio"][0]
+    assert summary["settle_1000mm"][0] == 0.25
+    result = CliRunner().invoke(app, ["compare", str(tmp_path / "w"), "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    report = (tmp_path / "c" / "comparison.md").read_text()
+    assert "| settle 1000 mm (s) | PID (w) | **<= 0.25** | **<= 0.25** | **<= 0.25** |" in report
+    assert "max abs e (m), whole run" in report and "whole log" not in report
+
+
+def test_performance_profiles_and_the_optimality_gap_by_hand():
+    by_task = [np.array([1.0, 2.0, 3.0]), np.array([0.5, 4.0])]
+    share, low, high = stats.performance_profile(by_task, np.array([0.4, 1.0, 2.5, 10.0]))
+    np.testing.assert_array_equal(share, [0.0, 0.4, 0.6, 1.0])
+    assert np.all(low <= share) and np.all(share <= high)
+    assert stats.optimality_gap(np.concatenate(by_task), 2.0) == pytest.approx((0 + 0 + 1 + 0 + 2) / 5)
+    with pytest.raises(ValueError, match="--target mean=0: mean is not a measure whose lower values are better"):
+        groups.parse_targets(["mean=0"])
+    assert groups.parse_targets(["rms=1e-3", "mad=2e-3"]) == {"rms": 1e-3, "mad": 2e-3}
+
+
+def test_the_ranking_across_tasks_is_said_and_its_reversal_named():
+    from neuralpd.analysis import tasks
+
+    def g(kind, condition, scale):
+        config = {"name": kind, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": "rose"},
+                  "disturbance": [{"kind": condition}]}
+        return group(f"{kind}-{condition}", [summary(np.full(3, scale * (1 + 0.01 * i))) for i in range(5)], config)
+
+    entries = [g("pid", "ideal", 1.0), g("snpd", "ideal", 2.0), g("pid", "lag", 9.0), g("snpd", "lag", 2.5)]
+    said = tasks.sentences(tasks.across(entries, primary=("rms.y",)), ("rms",))
+    assert any(s.startswith("- the ranking on RMS on y (pid < snpd on the first task) changes on 1 of 2 tasks: (")
+               and s.endswith(": snpd < pid)") for s in said), said
+    entries[2] = g("pid", "lag", 1.5)
+    said = tasks.sentences(tasks.across(entries, primary=("rms.y",)), ("rms",))
+    assert "- the ranking on RMS on y (pid < snpd, lower is better) holds on every task (2)" in said

@@ -211,11 +211,22 @@ def test_compare_writes_the_aggregates_over_tasks(tmp_path):
             result = CliRunner().invoke(app, ["run", str(spec), "--seeds", "3", "--out", str(tmp_path / spec.stem)])
             assert result.exit_code == 0, result.output
     names = ["pid-rose", "pid-circle", "snpd-rose", "snpd-circle"]
-    result = CliRunner().invoke(app, ["compare", *[str(tmp_path / n) for n in names], "--out", str(tmp_path / "c")])
+    result = CliRunner().invoke(app, ["compare", *[str(tmp_path / n) for n in names], "--target", "rms=0.002",
+                                      "--out", str(tmp_path / "c")])
     assert result.exit_code == 0, result.output
     aggregate = list(csv.DictReader(open(tmp_path / "c" / "aggregate.csv")))
     improvement = list(csv.DictReader(open(tmp_path / "c" / "improvement.csv")))
-    assert list(aggregate[0]) == ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by"]
+    assert list(aggregate[0]) == ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by",
+                                  "target", "optimality_gap", "gap_low", "gap_high"]
+    gap = next(r for r in aggregate if r["method"] == "pid" and r["metric"] == "rms" and r["axis"] == "y")
+    per_seed = [r for r in csv.DictReader(open(tmp_path / "c" / "per_seed.csv"))
+                if r["group"].startswith("pid-") and r["metric"] == "rms" and r["axis"] == "y"]
+    assert len(per_seed) == 6 and float(gap["target"]) == 0.002
+    assert float(gap["optimality_gap"]) == pytest.approx(np.mean([max(float(r["value"]) - 0.002, 0) for r in per_seed]),
+                                                         rel=1e-12)
+    assert all(r["optimality_gap"] == "" for r in aggregate if r["metric"] != "rms")
+    assert (tmp_path / "c" / "profiles.png").is_file() and "optimality gap of RMS on y" in (
+        tmp_path / "c" / "comparison.md").read_text()
     assert list(improvement[0]) == ["method_a", "method_b", "metric", "axis", "tasks", "p_improvement", "p_low", "p_high"]
     assert {r["method"] for r in aggregate} == {"pid", "snpd"} and aggregate[0]["tasks"] == "2"
     assert "## Across tasks" in (tmp_path / "c" / "comparison.md").read_text()

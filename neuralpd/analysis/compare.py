@@ -24,8 +24,15 @@ def measure_name(metric: str) -> str:
 
 
 def tracking_measures(c: "Comparison") -> list[str]:
-    """The tracking rows (METRICS, the settling row named by its band) every compared run has."""
-    return [m for m in c.values[0] if (m in metrics.METRICS or metrics.is_settle(m)) and all(m in v for v in c.values)]
+    """The tracking rows (the settling row named by its band, max |e| over the whole run when a window
+    hides the start-up) every compared run has."""
+    def tracking(m: str) -> bool:
+        try:
+            return metrics.measure(m).group == "tracking"
+        except KeyError:
+            return False
+
+    return [m for m in c.values[0] if tracking(m) and all(m in v for v in c.values)]
 
 
 @dataclass
@@ -36,6 +43,7 @@ class Comparison:
     alignment: str
     notes: list[str] = field(default_factory=list)
     question: groups.Question = field(default_factory=groups.Question)  # the statistics' family, test, effects
+    windows: dict = field(default_factory=dict)  # run name -> its spec's metrics.window ([t0, t1] or None)
     _groups: object = field(default=None, repr=False)  # group_tables(), built once
     _across: object = field(default=False, repr=False)  # across_tasks(), built once (None: not several tasks)
 
@@ -55,7 +63,9 @@ def across_tasks(c: Comparison):
     """The methods' aggregates over tasks (analysis/tasks.py), when the groups are several methods on
     several tasks; None otherwise, or for --align paper."""
     if c._across is False:
-        c._across = tasks.across(group_tables(c).groups_in) if c.alignment.startswith("own") else None
+        t = group_tables(c) if c.alignment.startswith("own") else None
+        c._across = (tasks.across(t.groups_in, targets=c.question.targets, primary=c.question.primary)
+                     if t is not None else None)
     return c._across
 
 
@@ -95,7 +105,13 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
     if align == "own":
         if reference is not None or until is not None:
             raise CompareError("--reference and --until go with --align paper")
-        span = "whole log" if window is None else f"the steps with {window[0]:g} <= t <= {window[1]:g} s, from the logs"
+        windows = _windows(runs)
+        if window is not None:
+            span = f"the steps with {window[0]:g} <= t <= {window[1]:g} s, from the logs"
+        elif any(windows.values()):
+            span = "over each run's metrics.window (its summary.csv; see the note)"
+        else:
+            span = "whole log"
         comparison = Comparison(runs, [r.summary for r in runs], [r.summary_std for r in runs],
                                 f"own: each run's errors against its own reference, on its own time base, {span}")
     elif align == "paper":
@@ -122,13 +138,14 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
                                 f"error against {runs[ref].name}'s reference sample by sample")
     else:
         raise CompareError(f"--align {align}: expected own or paper")
-    comparison.notes = _notes(runs) + ([] if window is not None else _window_notes(runs))
+    comparison.windows = {} if window is not None else _windows(runs)
+    comparison.notes = _notes(runs) + _window_notes(comparison.windows)
     comparison.question = question or groups.Question()
     return comparison
 
 
-def _window_notes(runs: list[LoadedRun]) -> list[str]:
-    """What the summaries cover when runs were made with a metrics.window (their config.yaml says)."""
+def _windows(runs: list[LoadedRun]) -> dict:
+    """Each run's metrics.window, from its (first seed's) config.yaml; runs without one are left out."""
     import yaml
 
     windows = {}
@@ -136,15 +153,22 @@ def _window_notes(runs: list[LoadedRun]) -> list[str]:
         first = r.seed_paths[0] if r.seeds is not None else r.path
         try:
             config = yaml.safe_load((first / "config.yaml").read_text()) or {}
-        except (OSError, yaml.YAMLError):
+        except (OSError, yaml.YAMLError, AttributeError):
             continue
-        windows[r.name] = (config.get("metrics") or {}).get("window")
+        windows[r.name] = ((config.get("metrics") or {}) if isinstance(config, dict) else {}).get("window")
+    return windows
+
+
+def _window_notes(windows: dict) -> list[str]:
+    """What the summaries cover when runs were made with a metrics.window (their config.yaml says)."""
     shown = {tuple(w) if w else None for w in windows.values()}
     if shown == {None} or not windows:
         return []
     if len(shown) == 1:
         t0, t1 = next(iter(shown))
-        return [f"Every run's measures cover {t0:g} <= t <= {t1:g} s, its spec's metrics.window."]
+        return [f"Every run's measures cover {t0:g} <= t <= {t1:g} s, its spec's metrics.window; the safety measures "
+                "(max |e|, the peak joint-speed ratio, the time at limits) also over the whole run, in their "
+                "*_whole_run rows, and a settling time at the window's start reads <= t0."]
     return ["The runs' measures cover different windows (their specs' metrics.window): " + ", ".join(
         f"{k} {'[%g, %g] s' % tuple(w) if w else 'the whole run'}" for k, w in windows.items()) + "."]
 
@@ -178,10 +202,12 @@ def _notes(runs: list[LoadedRun]) -> list[str]:
     if len(sources) > 1:
         notes.append("Simulated and measured (real-robot) runs are compared.")
     for r in runs:
-        if r.seeds is not None:
+        if r.seeds is not None and r.has_log:
             notes.append(f"{r.name}: mean ± sample std over {len(r.seeds)} seeds; the response figure draws the "
                          f"seeds' mean ± std, the tracking, joint velocity and weight figures seed {r.representative}, "
                          "the one closest to the mean RMS.")
+        elif r.seeds is not None:
+            notes.append(f"{r.name}: mean ± sample std over {len(r.seeds)} seeds.")
     return notes
 
 
@@ -215,6 +241,9 @@ def table_rows(c: Comparison, measures=TABLE_MEASURES):
         for i, (run, v) in enumerate(zip(c.runs, c.values)):
             std = c.stds[i]
             cells = [_mean_and_spread(v[metric][a], None if std is None else std[metric][a]) for a in range(3)]
+            window = c.windows.get(run.name)
+            if metrics.is_settle(metric) and window:  # settled by the window's start: it says when, at most
+                cells = [f"<= {window[0]:g}" if v[metric][a] == window[0] else cell for a, cell in enumerate(cells)]
             rows.append((measure_name(metric), run.label, cells, [best[a] == i for a in range(3)]))
     return rows
 
@@ -249,7 +278,7 @@ def markdown(c: Comparison) -> str:
         if across_tasks(c) is not None:
             out += ["## Across tasks", "", "aggregate.csv has each method's interquartile mean of every measure, "
                     "improvement.csv the probability of improvement.", ""]
-            out += tasks.sentences(across_tasks(c)) + [""]
+            out += tasks.sentences(across_tasks(c), c.question.measures) + [""]
     out += table(TABLE_MEASURES) + ["", "## Every measure", ""]
     out += table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]) + [""]
     out += ["## Runs", "", "| run | controller | trajectory | source | path |", "|---|---|---|---|---|"]
@@ -279,6 +308,8 @@ def make_figures(c: Comparison, directory: Path) -> list[Path]:
     jobs = []
     if c.alignment.startswith("own"):
         jobs.append((figures.groups_figure, group_tables(c), directory / "groups"))
+        if across_tasks(c) is not None and across_tasks(c).normalized:
+            jobs.append((figures.profiles_figure, across_tasks(c), directory / "profiles"))
     runs = [r for r in c.runs if r.has_log and len(r.log["t"])]  # a run that diverged at step 1 has nothing to draw
     if runs:
         for r in runs:  # read once, here: the drawing processes share what was read
@@ -314,7 +345,7 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
         parts += [f"<h2>Statistics over seeds</h2><p>{html.escape(_statistics_preamble(c))}</p><ul>"
                   + "".join(f"<li>{s[2:] if s.startswith('- ') else s}</li>" for s in said) + "</ul>"]
         if across_tasks(c) is not None:
-            said = tasks.sentences(across_tasks(c))
+            said = tasks.sentences(across_tasks(c), c.question.measures)
             parts += [f"<h2>Across tasks</h2><p>{html.escape(said[0])}</p><ul>"
                       + "".join(f"<li>{html.escape(s[2:])}</li>" for s in said[1:]) + "</ul>"]
     parts += ["<p>Best value per measure and axis in bold (a tie is not bolded).</p>", table(TABLE_MEASURES),
@@ -327,6 +358,8 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
 FIGURE_CAPTIONS = {
     "groups": "Each group's seeds per measure and axis: the points, their box, the mean with its 95 % interval; "
               "paired groups' seeds joined.",
+    "profiles": "Performance profiles across tasks, per primary measure: the share of runs whose value (divided by the "
+                "first method's mean on its task) is at most each threshold, with 95 % stratified-bootstrap bands.",
     "response": "The end effector's position on each axis against its reference, over time.",
     "tracking": "The tracking error on each axis over time (log scale of |e|).",
     "joint_velocities": "The joint velocities the controllers commanded.",

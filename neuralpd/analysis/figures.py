@@ -334,3 +334,37 @@ def groups_figure(tables, stem: Path) -> list[Path] | None:
         fig.suptitle("Each seed (points, " + ("joined across the paired groups" if paired else "unpaired")
                      + "), its box, and the mean with its 95 % interval (diamond)")
         return save(fig, stem)
+
+
+def profiles_figure(across, stem: Path) -> list[Path] | None:
+    """rliable's performance profiles for each primary measure and axis across tasks: per method the
+    share of runs at or below each threshold of the normalised value, with its bootstrap band; higher
+    and further left is better (lower values)."""
+    from neuralpd import metrics, stats
+
+    shown = list(across.normalized.items())
+    if not shown:
+        return None
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(shown), figsize=(3.6 * len(shown), 3.2), squeeze=False, layout="constrained")
+        for ax, ((metric, axis), by_method) in zip(axes[0], shown):
+            pooled = np.concatenate([np.concatenate(v) for v in by_method.values() if v])
+            pooled = pooled[np.isfinite(pooled) & (pooled > 0)]
+            if not len(pooled):
+                ax.set_visible(False)
+                continue
+            taus = np.geomspace(pooled.min() * 0.9, pooled.max() * 1.1, 200)
+            for i, (method, by_task) in enumerate(by_method.items()):
+                if not by_task:
+                    continue
+                share, low, high = stats.performance_profile(by_task, taus)
+                ax.plot(taus, share, color=f"C{i}", label=method)
+                ax.fill_between(taus, low, high, color=f"C{i}", alpha=0.2, lw=0)
+            ax.set_xscale("log")
+            ax.set_ylim(0, 1.02)
+            label = metrics.measure(metric).label
+            ax.set_xlabel(f"{label}{' on ' + axis if axis else ''} / {across.methods[0]}'s mean on the task")
+            ax.set_ylabel("share of runs at or below")
+            ax.set_title(f"{label}{' on ' + axis if axis else ''}", loc="left")
+            ax.legend(fontsize="small")
+        return save(fig, stem)

@@ -133,6 +133,12 @@ class Question:
     detect: float | None = None  # a relative difference to plan seeds for (--detect 5%)
     across_tasks: bool = False
     all_pairs: bool = False  # also pairs that differ in more than one factor
+    targets: dict = field(default_factory=dict)  # measure -> a target value (--target rms=1e-3): the optimality gap
+
+    @property
+    def measures(self) -> tuple[str, ...]:
+        """The primary family's measures, without their axes."""
+        return tuple(dict.fromkeys(p.partition(".")[0] for p in self.primary or DEFAULT_PRIMARY))
 
     def is_primary(self, metric: str, axis: str) -> bool:
         return any(p in (metric, f"{metric}.{axis}") or (axis == RUN_AXIS and p.partition(".")[0] == metric)
@@ -143,7 +149,7 @@ DEFAULT_PRIMARY = ("rms",)  # RMS on every axis: the paper's measure
 
 
 def question(alpha=0.05, primary=None, test="wilcoxon", min_effect="1%", detect=None, across_tasks=False,
-             all_pairs=False) -> Question:
+             all_pairs=False, targets=None) -> Question:
     """A Question from compare's options as given (text or numbers); ValueError naming the option."""
     if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0 < alpha < 1:
         raise ValueError(f"--alpha {alpha}: a significance level between 0 and 1")
@@ -153,7 +159,27 @@ def question(alpha=0.05, primary=None, test="wilcoxon", min_effect="1%", detect=
     if detect == 0:
         raise ValueError("--detect 0: an effect larger than 0 (5% for a 5 % difference)")
     return Question(float(alpha), metrics.parse_primary(primary, '--primary') if primary else None, test,
-                    parse_fraction(min_effect, "--min-effect"), detect, bool(across_tasks), bool(all_pairs))
+                    parse_fraction(min_effect, "--min-effect"), detect, bool(across_tasks), bool(all_pairs),
+                    parse_targets(targets or []))
+
+
+def parse_targets(items) -> dict[str, float]:
+    """--target rms=1e-3 (repeatable) -> {"rms": 0.001}; ValueError naming what is wrong."""
+    out = {}
+    for item in items:
+        name, sep, value = str(item).partition("=")
+        name = name.strip()
+        if not sep:
+            raise ValueError(f"--target {item}: MEASURE=VALUE, as rms=1e-3")
+        if name not in metrics.ALL_METRICS or metrics.measure(name).direction != metrics.LOWER:
+            raise ValueError(f"--target {item}: {name} is not a measure whose lower values are better")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--target {item}: {value} is not a number") from None
+        if not np.isfinite(out[name]):
+            raise ValueError(f"--target {item}: a finite number")
+    return out
 
 
 def parse_fraction(text: str, option: str) -> float:

@@ -15,7 +15,8 @@ from neuralpd import metrics, stats
 from neuralpd.analysis.groups import _flat, _measure, axes_of, shared_metrics, to_csv, values
 
 METHOD_KEY = "controller.kind"
-AGGREGATE_COLUMNS = ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by"]
+AGGREGATE_COLUMNS = ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by",
+                     "target", "optimality_gap", "gap_low", "gap_high"]  # the gap: with compare --target, in the unit
 IMPROVEMENT_COLUMNS = ["method_a", "method_b", "metric", "axis", "tasks", "p_improvement", "p_low", "p_high"]
 IGNORED = ("name", "seed")  # keys that tell runs apart, not tasks
 
@@ -26,6 +27,10 @@ class Across:
     tasks: list[str]  # each task's label: its groups' names
     aggregate: list[list]
     improvement: list[list]
+    # per (metric, axis) of the primary measures: method -> its runs by task, normalised (the profiles)
+    normalized: dict = None
+    # per (metric, axis) of the primary measures: per task, the methods there from best to worst mean
+    rankings: dict = None
 
 
 def _method_and_task(group, key: str) -> tuple[str, tuple]:
@@ -36,7 +41,8 @@ def _method_and_task(group, key: str) -> tuple[str, tuple]:
     return str(flat.get(key, group.name)), task
 
 
-def across(groups: list, key: str = METHOD_KEY) -> Across | None:
+def across(groups: list, key: str = METHOD_KEY, targets: dict | None = None,
+           primary: tuple = ("rms",)) -> Across | None:
     """The aggregates over tasks, or None unless there are at least two methods and two tasks that the
     first method and another share."""
     labels = [_method_and_task(g, key) for g in groups]
@@ -75,10 +81,13 @@ def across(groups: list, key: str = METHOD_KEY) -> Across | None:
             normalized = [data[(m, t)] / scale[t] for t in mine]
         point, low, high = stats.iqm_interval(normalized)
         runs = sum(len(v) for v in normalized)
+        raw = [data[(m, t)] for t in mine]
         for j, (metric, _, axis) in enumerate(columns):
             if usable[j]:
+                target = (targets or {}).get(metric)
+                gap = stats.gap_interval([r[:, j] for r in raw], target) if target is not None else (None, None, None)
                 aggregate.append([m, metric, axis, len(mine), runs, point[j], low[j], high[j],
-                                  f"{reference}'s mean on each task"])
+                                  f"{reference}'s mean on each task", target, *gap])
     for m in methods[1:]:
         both = [t for t in tasks if (m, t) in data]
         if not both:
@@ -89,23 +98,52 @@ def across(groups: list, key: str = METHOD_KEY) -> Across | None:
             if usable[j]:
                 improvement.append([reference, m, metric, axis, len(both), point[j], low[j], high[j]])
     task_labels = [", ".join(g.name for m in methods for g in cell.get((m, t), [])) for t in tasks]
-    return Across(methods, task_labels, aggregate, improvement)
+    profiles = {}
+    for j, (metric, _, axis) in enumerate(columns):
+        if usable[j] and any(p in (metric, f"{metric}.{axis}") for p in primary):
+            profiles[(metric, axis)] = {m: [data[(m, t)][:, j] / scale[t][j] for t in tasks if (m, t) in data]
+                                        for m in methods}
+    rankings = {}
+    for j, (metric, _, axis) in enumerate(columns):
+        if any(p in (metric, f"{metric}.{axis}") for p in primary):
+            rankings[(metric, axis)] = [sorted((m for m in methods if (m, t) in data),
+                                               key=lambda m: float(np.mean(data[(m, t)][:, j]))) for t in tasks]
+    return Across(methods, task_labels, aggregate, improvement, profiles, rankings)
 
 
-def sentences(a: Across, metrics=("rms",)) -> list[str]:
+def sentences(a: Across, measures=("rms",)) -> list[str]:
     """What the aggregates say, a line per method and measure (the report's "Across tasks")."""
     out = [f"{len(a.tasks)} tasks: " + "; ".join(f"({t})" for t in a.tasks) + f". Normalised by {a.methods[0]}'s "
            "mean on each task; 95 % stratified-bootstrap intervals."]
     iqms = {(r[0], r[1], r[2]): r for r in a.aggregate}
     for row in a.improvement:
         ref, m, metric, axis = row[:4]
-        if metric not in metrics:
+        if metric not in measures:
             continue
         mine = iqms.get((m, metric, axis))
         iqm_text = (f"IQM of {_measure(metric).label} on {axis} {mine[5]:.2f} of {ref}'s "
                     f"[{mine[6]:.2f}, {mine[7]:.2f}]" if mine else "")
         out.append(f"- {m}: {iqm_text}; P({m} better than {ref}) = {row[5]:.2f} [{row[6]:.2f}, {row[7]:.2f}] "
                    f"over {row[4]} tasks")
+    for (metric, axis), per_task in (a.rankings or {}).items():
+        orders = [" < ".join(order) for order in per_task if len(order) > 1]
+        if not orders:
+            continue
+        first = orders[0]
+        same = sum(o == first for o in orders)
+        name = f"{_measure(metric).label}{' on ' + axis if axis else ''}"
+        if same == len(orders):
+            out.append(f"- the ranking on {name} ({first}, lower is better) holds on every task ({len(orders)})")
+        else:
+            changed = [f"({label}: {o})" for label, o in zip(a.tasks, orders) if o != first]
+            out.append(f"- the ranking on {name} ({first} on the first task) changes on {len(orders) - same} of "
+                       f"{len(orders)} tasks: " + "; ".join(changed))
+    for r in a.aggregate:
+        if r[9] is not None and r[1] in measures:
+            unit = _measure(r[1]).unit
+            out.append(f"- {r[0]}: optimality gap of {_measure(r[1]).label} on {r[2]} to the target {r[9]:g} {unit}: "
+                       f"{r[10]:.3g} {unit} [{r[11]:.3g}, {r[12]:.3g}] (the mean excess over the target; 0: every run "
+                       "reaches it)")
     return out
 
 
