@@ -43,6 +43,13 @@ class Run:
     moved: bool = False  # `out` was filled by another call meanwhile: this run is in a fresh sibling, `path`
 
     @property
+    def dir(self):
+        """The run directory's layout and readers (rundir.RunDir)."""
+        from neuralpd.rundir import RunDir
+
+        return RunDir(self.path)
+
+    @property
     def status(self) -> str:
         return self.record["status"]
 
@@ -60,7 +67,7 @@ class Run:
         """
         import pandas as pd
 
-        path = self.path / "summary.csv"
+        path = self.dir.summary_csv
         if not path.is_file():
             raise ApiError(f"{path}: no summary (the run stopped before its first step)")
         return pd.read_csv(path)
@@ -68,11 +75,11 @@ class Run:
     @property
     def weights(self) -> dict | None:
         """weights.json (initial and final adaptive weights), or None for fixed-gain controllers."""
-        path = self.path / "weights.json"
+        path = self.dir.weights_json
         return json.loads(path.read_text()) if path.is_file() else None
 
     def _log(self) -> Path:
-        path = self.path / "log.mcap"
+        path = self.dir.log
         if not path.is_file():
             raise ApiError(f"{self.path}: this run kept no log (output.mcap: false), so it has no per-step table")
         return path
@@ -126,6 +133,13 @@ class RunGroup:
         return [r.spec.seed for r in self.runs]
 
     @property
+    def dir(self):
+        """The group's directory: its layout and readers (rundir.RunDir)."""
+        from neuralpd.rundir import RunDir
+
+        return RunDir(self.path)
+
+    @property
     def summary(self):
         """Every seed's summary.csv stacked, with a seed column first.
 
@@ -135,7 +149,7 @@ class RunGroup:
         """
         import pandas as pd
 
-        frames = [r.summary.assign(seed=r.spec.seed) for r in self.runs if (r.path / "summary.csv").is_file()]
+        frames = [r.summary.assign(seed=r.spec.seed) for r in self.runs if r.dir.summary_csv.is_file()]
         table = pd.concat(frames, ignore_index=True)
         return table[["seed", *[c for c in table.columns if c != "seed"]]]
 
@@ -144,7 +158,7 @@ class RunGroup:
         """aggregate.csv (metric, stat, e_x, e_y, e_z over the seeds that finished) as a DataFrame."""
         import pandas as pd
 
-        return pd.read_csv(self.path / "aggregate.csv")
+        return pd.read_csv(self.dir.aggregate_csv)
 
 
 def _temporary(name: str):
@@ -229,17 +243,17 @@ def load_run(path: str | Path) -> Run | RunGroup:
     >>> neuralpd.load_run(first.path).summary.equals(first.summary)
     True
     """
+    from neuralpd.rundir import RunDir, RunRecordError
+
     path = Path(path)
-    if (path / "seeds.json").is_file():
+    directory = RunDir(path)
+    if directory.is_group or not directory.is_run:  # a whole group, or one stopped part-way: the seeds it kept
         try:
-            seeds = json.loads((path / "seeds.json").read_text())["seeds"]
-            seeds = [int(s) for s in seeds]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ApiError(f"{path / 'seeds.json'}: unreadable ({type(exc).__name__}: {exc})") from None
-        return RunGroup(path, [_loaded(path / f"seed-{s}") for s in seeds])
-    begun = sorted(int(d.name[5:]) for d in path.glob("seed-*") if d.name[5:].isdigit() and (d / "run.json").is_file())
-    if not (path / "run.json").is_file() and begun:  # a group stopped before its end: the seeds it kept
-        return RunGroup(path, [_loaded(path / f"seed-{s}") for s in begun])
+            seeds = directory.seeds()
+        except RunRecordError as exc:
+            raise ApiError(str(exc)) from None
+        if seeds:
+            return RunGroup(path, [_loaded(directory.seed(s).path) for s in seeds])
     return _loaded(path)
 
 

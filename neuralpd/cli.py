@@ -12,6 +12,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from neuralpd import rundir
 from neuralpd.errors import FieldError, NeuralpdError, one_line
 
 EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
@@ -214,21 +215,21 @@ def export(
 
     if format not in EXPORT_FORMATS:
         _fail([f"--format {format}: expected one of {', '.join(EXPORT_FORMATS)}"])
-    log_path = run_directory / "log.mcap"
+    log_path = run_directory / rundir.LOG
     seeds = None
     if not log_path.is_file():
         from neuralpd.analysis.runs import point_seeds  # only here: a single run's export needs none of analysis
 
-        if (run_directory / "seeds.json").is_file():
-            seeds = json.loads((run_directory / "seeds.json").read_text()).get("seeds", [])
+        if (run_directory / rundir.SEEDS).is_file():
+            seeds = json.loads((run_directory / rundir.SEEDS).read_text()).get("seeds", [])
         elif point_seeds(run_directory):
             seeds = list(point_seeds(run_directory))
-        missing = [s for s in seeds or [] if not (run_directory / f"seed-{s}" / "log.mcap").is_file()]
+        missing = [s for s in seeds or [] if not (run_directory / f"seed-{s}" / rundir.LOG).is_file()]
         if not seeds or missing:
             where = f"{run_directory / f'seed-{missing[0]}' / 'log.mcap'}" if missing else str(log_path)
             _fail([f"{where}: no such file (is {run_directory} a run directory with output.mcap on?)"])
     blocks = (mcap_log.iter_log(log_path) if seeds is None else
-              ((s, block) for s in seeds for block in mcap_log.iter_log(run_directory / f"seed-{s}" / "log.mcap")))
+              ((s, block) for s in seeds for block in mcap_log.iter_log(run_directory / f"seed-{s}" / rundir.LOG)))
     with refused(writing=output or "stdout"):  # the disk filled up, say: which file, not a traceback
         if output is not None:
             tables.check_destination(output)
@@ -308,7 +309,7 @@ def view(run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a ru
     import subprocess
     import sys
 
-    recording = run_directory / "recording.rrd"
+    recording = run_directory / rundir.RECORDING
     if not recording.is_file():
         _fail([f"{recording}: no such file; run with --rerun (or output.rerun: true) to record one"])
     viewer = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")

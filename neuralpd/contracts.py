@@ -30,6 +30,24 @@ class Observation(NamedTuple):
     J: np.ndarray
 
 
+class Advance(Protocol):
+    """The closed loop's step from a command, as the Python paths take it (simulation/loop.advance:
+    python_block and the Gym env call the one function; the compiled loops, _compiled_loop and
+    _plugin_loop, carry the same arithmetic where the speed needs it, and tests/test_backends.py holds
+    the paths to each other).
+
+    Given the joints q (changed in place), a Cartesian command u (m/s) and the Jacobian J at q: the
+    resolved rates qdot = J+ u + k0 (I - J+ J) grad m(q) (or a given joint-space qdot), the divergence
+    check on u and qdot, the plugin disturbances in order on the joint command, then the plant's chain
+    (delays, lags, saturation, limits) or q += dt qdot without a model. Only a passing check moves q and
+    writes the row's applied rates, saturated and at_limit flags. Returns (reason, qdot)."""
+
+    def __call__(self, kin: Any, q: np.ndarray, u: np.ndarray, J: np.ndarray, k: int, row: int, dt: float,
+                 loop: Any, plant: Any, plant_state: Any, identity: bool, disturbances: Any, obs: Any,
+                 applied: np.ndarray, saturated: np.ndarray, at_limit: np.ndarray,
+                 qdot: np.ndarray | None = None) -> tuple[int, np.ndarray]: ...
+
+
 @runtime_checkable
 class ControllerKind(Protocol):
     """A built-in controller's module (controllers/pid.py and its siblings)."""

@@ -172,29 +172,19 @@ class TrackingEnv(gymnasium.Env):
             self.error = self.e  # no measurement model: the measured error is the true one
             self.over = self.k >= self.n
             return self._observation(k), reward, False, self.over, {"error": self.e.copy()}
-        if self.action_kind == "cartesian":
-            u = action
-            if self.params.exact_gradient:
-                grad = self.kin.manipulability_gradient_exact(self.q)
-            else:
-                grad = self.kin.manipulability_gradient(self.q, self.params.gradient_step)
-            qdot = loop.resolved_rate(self.J, u, grad, self.params.k0)
-        else:
-            qdot, u = action, self.J @ action
+        joints = self.action_kind != "cartesian"
+        u = self.J @ action if joints else action
         reward = -float(self.weights @ self.error**2) - (self.effort * float(u @ u) if self.effort else 0.0)
-        if loop.check(u, qdot, self.params.max_joint_speed) != loop.OK:
+        obs = None
+        if self.disturbances:
+            obs = Observation(float(self.t[row]), float(self.dts[row]), self.e.copy(), self.x_ref[row] - self.e,
+                              self.x_ref[row].copy(), self.xdot_ref[row].copy(), self.q.copy(), self.J.copy())
+        reason, _ = loop.advance(self.kin, self.q, u, self.J, self.k, row, self.dts[row], self.params, self.plant,
+                                 self.plant_state, self.identity, self.disturbances, obs, self.applied, self.saturated,
+                                 self.at_limit, qdot=action if joints else None)  # the Python loop's own step
+        if reason != loop.OK:
             self.over = True
             return self._observe(), reward, True, False, {"diverged": True, "error": self.error.copy()}
-        if self.identity:  # the Python loop's arithmetic with no plant model
-            self.q += self.dts[row] * qdot
-        else:
-            if self.disturbances:
-                obs = Observation(float(self.t[row]), float(self.dts[row]), self.e.copy(), self.x_ref[row] - self.e,
-                                  self.x_ref[row].copy(), self.xdot_ref[row].copy(), self.q.copy(), self.J.copy())
-                for disturbance in self.disturbances:
-                    qdot = disturbance(obs, qdot)
-            loop.plant_step(self.k, row, self.q, qdot, self.dts[row], self.plant, self.plant_state,
-                            self.applied, self.saturated, self.at_limit)
         self.k += 1
         observation = self._observe()  # info["error"]: the new observation's true error
         self.over = self.k >= self.n

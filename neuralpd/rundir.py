@@ -117,3 +117,104 @@ def read_weights(run_directory: str | Path) -> dict:
     if weights.ndim != 2 or weights.shape[0] != 3 or not np.all(np.isfinite(weights)):
         raise ValueError(f"{path}: weights must be 3 finite rows (x, y, z)")
     return {"controller": controller, "weights": weights}
+
+
+SUMMARY_HEADER = ("metric", "e_x", "e_y", "e_z")
+
+
+def write_summary(path: Path, summary: dict) -> None:
+    """summary.csv: metric,e_x,e_y,e_z, every number as repr() writes it (exact, the same bytes)."""
+    lines = [",".join(SUMMARY_HEADER)]
+    lines += [",".join([metric, *(repr(float(v)) for v in values)]) for metric, values in summary.items()]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def read_summary(path: Path) -> dict:
+    """summary.csv's measures, metric -> (x, y, z); ValueError, saying what is wrong, for a file that is
+    empty, has another header, lacks the rms row every run has, or holds a value that is not a number."""
+    import csv
+
+    import numpy as np
+
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        if reader.fieldnames is None or list(reader.fieldnames) != list(SUMMARY_HEADER):
+            raise ValueError(f"expected the header {','.join(SUMMARY_HEADER)}, found "
+                             f"{','.join(reader.fieldnames) if reader.fieldnames else 'an empty file'}")
+        try:
+            summary = {r["metric"]: np.array([float(r["e_x"]), float(r["e_y"]), float(r["e_z"])]) for r in reader}
+        except (TypeError, ValueError):
+            raise ValueError("a row whose values are not three numbers") from None
+    if "rms" not in summary:
+        raise ValueError("no rms row (every run's summary has one)")
+    return summary
+
+
+
+class RunDir:
+    """A run directory (or a seed group's) by its path: the layout's files as paths, and their typed
+    readers. It holds no state beyond the path: what it reads is read when asked."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.path)!r})"
+
+    def __truediv__(self, name: str) -> Path:
+        return self.path / name
+
+    run_json = property(lambda self: self.path / RUN_JSON)
+    config = property(lambda self: self.path / CONFIG)
+    summary_csv = property(lambda self: self.path / SUMMARY)
+    log = property(lambda self: self.path / LOG)
+    weights_json = property(lambda self: self.path / WEIGHTS)
+    recording = property(lambda self: self.path / RECORDING)
+    seeds_json = property(lambda self: self.path / SEEDS)
+    aggregate_csv = property(lambda self: self.path / AGGREGATE)
+
+    @property
+    def is_run(self) -> bool:
+        """A single run's directory: it has its run.json."""
+        return self.run_json.is_file()
+
+    @property
+    def is_group(self) -> bool:
+        """A whole seed group: seeds.json says it is done."""
+        return self.seeds_json.is_file()
+
+    def seed(self, seed: int) -> "RunDir":
+        return RunDir(self.path / f"seed-{seed}")
+
+    def record(self) -> RunRecord:
+        return read_record(self.path)
+
+    def summary(self) -> dict:
+        """summary.csv's measures (outputs.tables' reader: ValueError saying what is wrong)."""
+        return read_summary(self.summary_csv)
+
+    def spec_dict(self) -> dict:
+        """config.yaml as a mapping ({} when absent or unreadable: an imported run has none)."""
+        import yaml
+
+        try:
+            data = yaml.safe_load(self.config.read_text())
+        except (OSError, yaml.YAMLError, UnicodeDecodeError):
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def weights(self) -> dict:
+        return read_weights(self.path)
+
+    def seeds(self) -> list[int]:
+        """A group's seeds: seeds.json's when the group is whole, else those whose run directories are
+        whole (a group stopped part-way), in order."""
+        import json
+
+        if self.is_group:
+            try:
+                return [int(s) for s in json.loads(self.seeds_json.read_text())["seeds"]]
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                raise RunRecordError(f"{self.seeds_json}: unreadable ({exc})") from None
+        return sorted(int(d.name[5:]) for d in self.path.glob("seed-*")
+                      if d.name[5:].isdigit() and (d / RUN_JSON).is_file())

@@ -4,6 +4,8 @@ writes, in the record's order; a missing or wrong key is one line naming it, at 
 import json
 import shutil
 
+import numpy as np
+
 import pytest
 from typer.testing import CliRunner
 
@@ -55,3 +57,31 @@ def test_a_bad_run_json_is_one_line_at_every_door(tmp_path, content, line):
     assert result.stderr.strip().startswith(f"{bad}/{line}"), result.stderr
     listed = json.loads(CliRunner().invoke(app, ["ls", str(tmp_path), "--json"]).stdout)
     assert [e["path"] for e in listed] == ["good"]  # an unreadable record is left out of the list
+
+
+def test_the_run_directory_view_names_and_reads_the_layout(tmp_path):
+    """RunDir: the layout's files by name, summary.csv, config.yaml (empty when absent or not a mapping),
+    and a group's seeds, from seeds.json when whole, else from its whole seed directories."""
+    from neuralpd import rundir
+
+    d = rundir.RunDir(tmp_path)
+    assert (d.run_json, d.config, d.summary_csv, d.log, d.weights_json, d.recording, d.seeds_json, d.aggregate_csv) == tuple(
+        tmp_path / n for n in ("run.json", "config.yaml", "summary.csv", "log.mcap", "weights.json", "recording.rrd",
+                               "seeds.json", "aggregate.csv"))
+    assert d.spec_dict() == {} and not d.is_run and not d.is_group and d.seeds() == []
+    d.config.write_text("- a list\n")
+    assert d.spec_dict() == {}
+    d.config.write_text("name: x\nmetrics: {window: [1, 2]}\n")
+    assert d.spec_dict()["metrics"]["window"] == [1, 2]
+    rundir.write_summary(d.summary_csv, {"rms": np.array([1e-3, 2e-3, 0.1 + 0.2])})
+    assert d.summary()["rms"][2] == 0.1 + 0.2  # repr's digits read back exactly
+    for s in (3, 1):
+        (tmp_path / f"seed-{s}").mkdir()
+        rundir.write_record(tmp_path / f"seed-{s}", rundir.new_record(status="ok", steps=1, seed=s))
+    (tmp_path / "seed-7").mkdir()  # begun, never whole: not a seed the group kept
+    assert d.seeds() == [1, 3] and d.seed(3).is_run
+    d.seeds_json.write_text('{"seeds": [3, 1, 7]}')
+    assert d.is_group and d.seeds() == [3, 1, 7]
+    d.seeds_json.write_text('{"seeds": "x"}')
+    with pytest.raises(rundir.RunRecordError, match="seeds.json: unreadable"):
+        d.seeds()

@@ -146,16 +146,11 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
 
 def _windows(runs: list[LoadedRun]) -> dict:
     """Each run's metrics.window, from its (first seed's) config.yaml; runs without one are left out."""
-    import yaml
-
     windows = {}
     for r in runs:
-        first = r.seed_paths[0] if r.seeds is not None else r.path
-        try:
-            config = yaml.safe_load((first / "config.yaml").read_text()) or {}
-        except (OSError, yaml.YAMLError, AttributeError):
-            continue
-        windows[r.name] = ((config.get("metrics") or {}) if isinstance(config, dict) else {}).get("window")
+        config = r.seed_dirs[0].spec_dict()
+        if config:
+            windows[r.name] = (config.get("metrics") or {}).get("window")
     return windows
 
 

@@ -13,10 +13,8 @@ from dataclasses import astuple, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from neuralpd import metrics, stats
-from neuralpd.outputs import tables
+from neuralpd import metrics, rundir, stats
 
 GROUPS_COLUMNS = ["group", "metric", "axis", "n", "mean", "std", "median", "ci_low", "ci_high", "ci_method"]
 PER_SEED_COLUMNS = ["group", "seed", "run", "metric", "axis", "value"]
@@ -34,19 +32,13 @@ class Group:
 
 def group_of(run) -> Group:
     """The group of a loaded comparison entry (analysis.runs.LoadedRun)."""
-    paths = run.seed_paths if run.seeds is not None else [run.path]
+    dirs = run.seed_dirs
     seeds = list(run.seeds) if run.seeds is not None else [_seed(run.path)]
-    summaries = run.summaries or [tables.read_summary(p / "summary.csv") for p in paths]
-    try:
-        config = yaml.safe_load((paths[0] / "config.yaml").read_text()) or {}
-    except (OSError, yaml.YAMLError):
-        config = {}
-    return Group(run.name, seeds, [p.name for p in paths], summaries, config)
+    summaries = run.summaries or [d.summary() for d in dirs]
+    return Group(run.name, seeds, [d.path.name for d in dirs], summaries, dirs[0].spec_dict())
 
 
 def _seed(path: Path) -> int:
-    from neuralpd import rundir
-
     try:
         return rundir.read_record(path).seed or 0
     except rundir.RunRecordError:

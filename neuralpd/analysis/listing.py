@@ -40,7 +40,7 @@ def _duration(config: Path, steps) -> float | None:
     try:
         from mcap.reader import make_reader
 
-        with open(config.parent / "log.mcap", "rb") as f:
+        with open(config.parent / rundir.LOG, "rb") as f:
             stats = make_reader(f).get_summary().statistics
         return round(stats.message_end_time / 1e9, 9) if stats and stats.message_count else None
     except Exception:  # no log, or one cut short: the duration is unknown
@@ -48,9 +48,9 @@ def _duration(config: Path, steps) -> float | None:
 
 
 def _entry(directory: Path, root: Path) -> dict | None:
-    if (directory / "seeds.json").is_file():
+    if (directory / rundir.SEEDS).is_file():
         try:
-            record = json.loads((directory / "seeds.json").read_text())
+            record = json.loads((directory / rundir.SEEDS).read_text())
         except (OSError, ValueError):
             return None
         statuses = record.get("statuses", {})
@@ -63,8 +63,8 @@ def _entry(directory: Path, root: Path) -> dict | None:
         return {"kind": f"{len(statuses)} seeds", "status": "ok" if not bad else f"{bad} diverged",
                 "controller": run and run.controller, "trajectory": run and run.trajectory,
                 "duration_s": _duration(directory / rundir.CONFIG, run and run.steps_planned),
-                **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / "aggregate.csv", "mean"))),
-                "_time": (directory / "seeds.json").stat().st_mtime, "path": str(directory.relative_to(root))}
+                **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / rundir.AGGREGATE, "mean"))),
+                "_time": (directory / rundir.SEEDS).stat().st_mtime, "path": str(directory.relative_to(root))}
     if (directory / rundir.RUN_JSON).is_file():
         try:
             run = rundir.read_record(directory)

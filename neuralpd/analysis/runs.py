@@ -73,9 +73,19 @@ class LoadedRun:
         return text + (f" [{self.status_note}]" if self.status_note else "")
 
     @property
+    def dir(self) -> rundir.RunDir:
+        """The entry's directory (a run's or a group's): its layout and readers."""
+        return rundir.RunDir(self.path)
+
+    @property
+    def seed_dirs(self) -> list[rundir.RunDir]:
+        """Each seed's run directory (a single run: its own)."""
+        return [rundir.RunDir(p) for p in self.seed_paths] if self.seeds is not None else [self.dir]
+
+    @property
     def log_path(self) -> Path:
         directory = self.path if self.seeds is None else self.seed_paths[self.seeds.index(self.representative)]
-        return directory / "log.mcap"
+        return rundir.RunDir(directory).log
 
     @property
     def has_log(self) -> bool:
@@ -91,7 +101,7 @@ class LoadedRun:
     @property
     def seed_logs(self) -> list[Trace] | None:
         """Every seed's log, thinned, when each seed has one (for the bands); None otherwise."""
-        if self.seeds is None or not all((p / "log.mcap").is_file() for p in self.seed_paths):
+        if self.seeds is None or not all((p / rundir.LOG).is_file() for p in self.seed_paths):
             return None
         if self._seed_logs is None:
             self._seed_logs = [read_run_log(p, thinned=True) for p in self.seed_paths]
@@ -99,7 +109,7 @@ class LoadedRun:
 
     def log_paths(self) -> list[Path]:
         """Every log the run's measures come from (each seed's), checked to exist."""
-        paths = [self.path / "log.mcap"] if self.seeds is None else [p / "log.mcap" for p in self.seed_paths]
+        paths = [d.log for d in self.seed_dirs]
         missing = [p for p in paths if not p.is_file()]
         if missing:
             raise RunLoadError(f"{missing[0]}: no such file ({len(missing)} of {len(paths)} logs missing: the run was "
@@ -108,7 +118,7 @@ class LoadedRun:
 
 
 def read_run_log(directory: Path, thinned: bool = False) -> Trace:
-    path = directory / "log.mcap"
+    path = directory / rundir.LOG
     if not path.is_file():
         raise RunLoadError(f"{path}: no such file (the run was made with output.mcap: false)")
     try:
@@ -144,7 +154,7 @@ def point_seeds(path: Path) -> dict[int, str] | None:
     """A sweep point's directory (seed-N run directories, no seeds.json): seed -> status; else None."""
     found = {}
     for d in sorted(path.glob("seed-*")):
-        if d.name[5:].isdigit() and (d / "run.json").is_file():
+        if d.name[5:].isdigit() and (d / rundir.RUN_JSON).is_file():
             found[int(d.name[5:])] = _run_record(d).get("status", "ok")
     return dict(sorted(found.items())) or None
 
@@ -168,7 +178,7 @@ def windowed_summary(directory: Path, window: tuple[float, float]) -> dict[str, 
 
     from neuralpd.disturbances.registry import speed_limits
 
-    path = Path(directory) / "log.mcap"
+    path = Path(directory) / rundir.LOG
     if not path.is_file():
         raise RunLoadError(f"{path}: no such file; --window measures each run from its log (the run was made with "
                            "output.mcap: false)")
@@ -200,7 +210,7 @@ def _spec_and_robot(directory: Path):
         from neuralpd import plugins
 
         with plugins.not_imported():
-            spec = load_spec(directory / "config.yaml")
+            spec = load_spec(directory / rundir.CONFIG)
         return spec, build_robot(spec.robot)
     except Exception:  # noqa: BLE001 (no readable spec: the measures that need one take the youBot's)
         from neuralpd.spec.models import Spec
@@ -223,17 +233,17 @@ def load_entry(path: Path, window: tuple[float, float] | None = None) -> LoadedR
 
 
 def _load(path: Path) -> LoadedRun:
-    if (path / "seeds.json").is_file():
+    if (path / rundir.SEEDS).is_file():
         return _load_seeds(path)
-    if not (path / "summary.csv").is_file() and point_seeds(path):
+    if not (path / rundir.SUMMARY).is_file() and point_seeds(path):
         statuses = point_seeds(path)
         return _load_seeds(path, {"seeds": list(statuses), "statuses": {str(s): v for s, v in statuses.items()},
                                   "aggregated_over": [s for s, v in statuses.items() if v == "ok"]})
-    if not (path / "summary.csv").is_file():
+    if not (path / rundir.SUMMARY).is_file():
         raise RunLoadError(f"{path}: not a run directory (needs summary.csv), a multi-seed one (seeds.json) nor a "
                            "sweep point's (seed-N run directories)")
     record = _run_record(path)
-    summary = _summary(path / "summary.csv")
+    summary = _summary(path / rundir.SUMMARY)
     return LoadedRun(name=path.name, path=path, controller=record.get("controller", "unknown"),
                      trajectory=record.get("trajectory", "unknown"), source=record.get("source", "simulated"),
                      summary=summary, status=record.get("status", "ok"), status_note=_status_note(record),
@@ -243,17 +253,17 @@ def _load(path: Path) -> LoadedRun:
 def _load_seeds(path: Path, record: dict | None = None) -> LoadedRun:
     if record is None:
         try:
-            record = json.loads((path / "seeds.json").read_text())
+            record = json.loads((path / rundir.SEEDS).read_text())
         except (OSError, ValueError) as exc:
             raise RunLoadError(f"{path / 'seeds.json'}: not readable ({exc})") from None
     seeds = [int(s) for s in record["aggregated_over"]]
     if not seeds:
         raise RunLoadError(f"{path}: no seed finished, nothing to compare")
     paths = [path / f"seed-{s}" for s in seeds]
-    summaries = [_summary(p / "summary.csv") for p in paths]
+    summaries = [_summary(p / rundir.SUMMARY) for p in paths]
     mean, std = stats.mean_and_std(summaries)
     closest = int(np.argmin([np.linalg.norm(s["rms"] - mean["rms"]) for s in summaries]))
-    with_logs = [s for s, p in zip(seeds, paths) if (p / "log.mcap").is_file()]
+    with_logs = [s for s, p in zip(seeds, paths) if (p / rundir.LOG).is_file()]
     representative = seeds[closest] if seeds[closest] in with_logs or not with_logs else min(
         with_logs, key=lambda s: np.linalg.norm(summaries[seeds.index(s)]["rms"] - mean["rms"]))
     first = _run_record(paths[0])

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuralpd import rundir
 from neuralpd.errors import NeuralpdError
 from neuralpd.logs.mcap_read import LogReadError, read_log
 
@@ -68,8 +69,8 @@ def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
     if (path / "t.dat").is_file():
         run = read_run(path)
         where = path / "t.dat"
-    elif (path / "log.mcap").is_file():
-        where = path / "log.mcap"
+    elif (path / rundir.LOG).is_file():
+        where = path / rundir.LOG
         try:
             trace = read_log(where)
         except LogReadError as exc:

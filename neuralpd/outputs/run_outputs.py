@@ -23,13 +23,13 @@ class RunOutputs:
         self.log = self.recording = None
         if spec.output.mcap:
             meta = {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}}
-            self.log = mcap_log.LogWriter(directory / "log.mcap", meta, n_joints, n_weights, disturbed, limits, robot,
+            self.log = mcap_log.LogWriter(directory / rundir.LOG, meta, n_joints, n_weights, disturbed, limits, robot,
                                           tf_stride=mcap_log.stride_for_dt(spec.nominal_dt, mcap_log.TF_RATE),
                                           weight_names=weight_names)
         if spec.output.rerun:
             from neuralpd.outputs.recording import VIEW_RATE, RecordingWriter
 
-            self.recording = RecordingWriter(directory / "recording.rrd", robot, spec.name,
+            self.recording = RecordingWriter(directory / rundir.RECORDING, robot, spec.name,
                                              f"{spec.name}-seed-{spec.seed}", robot.info.joint_names, weight_names,
                                              mcap_log.stride_for_dt(spec.nominal_dt, VIEW_RATE))
         self.steps, self.loop_wall_s = 0, 0.0
@@ -77,7 +77,7 @@ class RunOutputs:
         if self.recording is not None:
             self.recording.close()
         summary = self.summary.finish()
-        tables.write_summary(self.directory / "summary.csv", summary)
+        tables.write_summary(self.directory / rundir.SUMMARY, summary)
         if last.final_weights.size:
             weights.write_weights(self.directory, spec.controller.kind, last.final_weights, last.initial_weights)
         limits = {} if self.saturated is None else {"limits": {

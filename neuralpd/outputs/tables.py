@@ -1,4 +1,4 @@
-"""CSV tables: summary.csv (metric,e_x,e_y,e_z) and the per-step export of log.mcap.
+"""CSV tables: the per-step export of log.mcap (summary.csv's reader and writer are rundir's).
 
 Numbers are written with repr(), the shortest text that reads back to the same double, so tables
 are exact and the same run gives the same bytes.
@@ -12,35 +12,7 @@ import numpy as np
 import orjson
 
 from neuralpd.errors import NeuralpdError
-
-SUMMARY_HEADER = ("metric", "e_x", "e_y", "e_z")
-
-
-def _num(v: float) -> str:
-    return repr(float(v))
-
-
-def write_summary(path: Path, summary: dict[str, np.ndarray]) -> None:
-    lines = [",".join(SUMMARY_HEADER)]
-    lines += [",".join([metric, *map(_num, values)]) for metric, values in summary.items()]
-    path.write_text("\n".join(lines) + "\n")
-
-
-def read_summary(path: Path) -> dict[str, np.ndarray]:
-    """summary.csv's measures, metric -> (x, y, z); ValueError, saying what is wrong, for a file that is
-    empty, has another header, lacks the rms row every run has, or holds a value that is not a number."""
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        if reader.fieldnames is None or list(reader.fieldnames) != list(SUMMARY_HEADER):
-            raise ValueError(f"expected the header {','.join(SUMMARY_HEADER)}, found "
-                             f"{','.join(reader.fieldnames) if reader.fieldnames else 'an empty file'}")
-        try:
-            summary = {r["metric"]: np.array([float(r["e_x"]), float(r["e_y"]), float(r["e_z"])]) for r in reader}
-        except (TypeError, ValueError):
-            raise ValueError("a row whose values are not three numbers") from None
-    if "rms" not in summary:
-        raise ValueError("no rms row (every run's summary has one)")
-    return summary
+from neuralpd.rundir import SUMMARY_HEADER, read_summary, write_summary  # noqa: F401  (summary.csv: the layout's)
 
 
 def csv_rows(trace) -> bytes:

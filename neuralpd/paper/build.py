@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import metrics
+from neuralpd import metrics, rundir
 from neuralpd.errors import NeuralpdError
 from neuralpd.realrobot import logs as robot_logs
 from neuralpd.analysis import figures
@@ -121,7 +121,7 @@ def simulate_table(table: str, out: Path, configs: Path, progress) -> list[Row]:
         run = str(target.relative_to(out))
         if kind not in SEEDED:
             run_experiment(spec, target)
-            summary = tables.read_summary(target / "summary.csv")
+            summary = tables.read_summary(target / rundir.SUMMARY)
             for m in rows:
                 rows[m].append(Row(m, method, summary[m], run, table=table))
             continue
@@ -150,7 +150,7 @@ def _seed_study(table, method, spec, no_log, target, out, measures, spec_for_see
     """N_SEEDS runs without logs, then the seed closest to the published row again with its log."""
     result = run_seeds(no_log, list(range(spec.seed, spec.seed + N_SEEDS)), target, spec_for_seed=spec_for_seed)
     seeds = [s for s in result.seeds if result.statuses[s] == "ok"]
-    summaries = {s: tables.read_summary(target / f"seed-{s}" / "summary.csv") for s in seeds}
+    summaries = {s: tables.read_summary(target / f"seed-{s}" / rundir.SUMMARY) for s in seeds}
     published = {m: published_row(table, method, m) for m in measures}
     # the seed closest to the published row: least squares in log ratio over its six numbers
     distance = {s: sum(np.sum(np.log(summaries[s][m] / published[m]) ** 2) for m in measures) for s in seeds}
@@ -181,7 +181,7 @@ def import_real(out: Path, logs: Path, progress) -> Path:
 def real_table(table: str, out: Path, real: Path) -> list[Row]:
     spec = REAL_TABLES[table]
     names = [robot_logs.run_name(Path(folder)) for _, folder in spec["runs"]]
-    logs = [mcap_log.read_log(real / n / "log.mcap") for n in names]
+    logs = [mcap_log.read_log(real / n / rundir.LOG) for n in names]
     errors, t = paper_errors(logs, 0, spec["until"])
     n = len(t)
     rows = {"rms": [], "mad": []}
@@ -200,7 +200,7 @@ def real_table(table: str, out: Path, real: Path) -> list[Row]:
 def _simulated_log(run_directory: Path):
     """A simulated run's per-step arrays, by running its resolved spec again: the same spec and seed
     give the same run, and simulating is faster than decoding its log."""
-    return simulate_spec(load_spec(run_directory / "config.yaml"))
+    return simulate_spec(load_spec(run_directory / rundir.CONFIG))
 
 
 def figure_runs(out: Path, table: str):

@@ -4,7 +4,7 @@ and file read and checked, and the output location checked, before anything is c
 from dataclasses import dataclass
 from pathlib import Path
 
-from neuralpd import interrupts
+from neuralpd import interrupts, rundir
 from neuralpd.experiment import simulate_spec
 from neuralpd.outputs.run_dir import run_location
 from neuralpd.outputs import run_dir, tables
@@ -152,14 +152,14 @@ def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: li
     if not finished:  # a prediction of nothing would be all NaN: say so instead
         raise identify.LogError(f"{result.path}: no seed's replay finished ({', '.join(sorted(set(result.statuses.values())))}); "
                        "no prediction is written (the seeds' run directories say why)")
-    summaries = [tables.read_summary(result.path / f"seed-{s}" / "summary.csv") for s in finished]
+    summaries = [tables.read_summary(result.path / f"seed-{s}" / rundir.SUMMARY) for s in finished]
     prediction = replay.predict(replay.measured_summary(run, spec.steps), summaries)
     replay.write_prediction(result.path / "prediction.csv", prediction)
     predicted = []
     from neuralpd.outputs.mcap_log import read_log
 
     for s in finished:
-        trace = read_log(result.path / f"seed-{s}" / "log.mcap")
+        trace = read_log(result.path / f"seed-{s}" / rundir.LOG)
         predicted.append((trace.t, trace.e))
     label = f"simulated, {'identified' if plant else 'ideal'} plant"
     figures.prediction(result.path / "prediction", run.run.t[:spec.steps], run.run.e[:spec.steps], predicted,

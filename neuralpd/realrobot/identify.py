@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuralpd import rundir
 from neuralpd.realrobot import actuators
 from neuralpd.realrobot.controllers import (REPLAY_FROM, REPLAY_WARNING, commanded_velocity, recover_jacobian_lever,
                                             recover_pid, recover_snpd_weights, replay_command, replay_explained)
@@ -39,7 +40,7 @@ class LoggedRun:
 
 
 def _is_run(path: Path) -> bool:
-    return (path / "t.dat").is_file() or (path / "log.mcap").is_file()
+    return (path / "t.dat").is_file() or (path / rundir.LOG).is_file()
 
 
 def collect(paths: list[Path]) -> list[LoggedRun]:
@@ -53,7 +54,7 @@ def collect(paths: list[Path]) -> list[LoggedRun]:
             name = f"{given.parent.name}/{given.name}" if (given / "t.dat").is_file() else given.name
             found.append((name, given))
             continue
-        below = sorted(set(run_folders(given)) | {p.parent for p in given.rglob("log.mcap")})
+        below = sorted(set(run_folders(given)) | {p.parent for p in given.rglob(rundir.LOG)})
         if not below:
             raise LogError(f"{given}: no logged runs (folders holding t.dat, or run directories with log.mcap) below it")
         found += [(p.relative_to(given).as_posix(), p) for p in below]

@@ -32,8 +32,8 @@ def controller_of(path: Path) -> str:
     if (path / "t.dat").is_file():
         return describe(path)["controller"]
     try:
-        if (path / "config.yaml").is_file():
-            return str(yaml.safe_load((path / "config.yaml").read_text())["controller"]["kind"])
+        if (path / rundir.CONFIG).is_file():
+            return str(yaml.safe_load((path / rundir.CONFIG).read_text())["controller"]["kind"])
         if (path / rundir.RUN_JSON).is_file():
             return rundir.read_record(path).controller or "unknown"
     except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError):  # RunRecordError is a ValueError
@@ -121,12 +121,12 @@ def write_imported(directory: Path, run: RobotRun, described: dict | None = None
 
     trace = as_trace(run)
     source = {"source": "measured", "imported_from": str(run.folder.resolve()), **(described or describe(run.folder))}
-    tables.write_summary(directory / "summary.csv", metrics.summarize(trace.e, trace.t))
+    tables.write_summary(directory / rundir.SUMMARY, metrics.summarize(trace.e, trace.t))
     from neuralpd.robots import youbot
     from neuralpd.robots.youbot_robot import YoubotRobot
 
     robot = YoubotRobot(youbot.Spec(chain="published"))
-    mcap_log.write_log(directory / "log.mcap", trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
+    mcap_log.write_log(directory / rundir.LOG, trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
                        robot=robot)
     rundir.write_record(directory, rundir.new_record(
         status="ok", steps=trace.steps, **source,

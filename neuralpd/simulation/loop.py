@@ -216,6 +216,35 @@ def measure(kin, q, plant: DisturbanceParams, k: int, observe: bool = True):
     return x, J, measured
 
 
+def advance(kin, q, u, J, k: int, row: int, dt: float, loop: LoopParams, plant: DisturbanceParams,
+            plant_state: PlantState, identity: bool, disturbances, obs, applied, saturated, at_limit,
+            qdot=None) -> tuple[int, np.ndarray | None]:
+    """The Python paths' step from a command (contracts.Advance): the resolved rates of u (unless qdot,
+    a joint-space command, is given), the divergence check, the plugin disturbances in order (each
+    sees obs), then the plant's chain (or q += dt qdot without a model). q changes in place, and
+    applied, saturated and at_limit (the row's) are written, only when the check passes. Returns
+    (reason, qdot): OK or the divergence's reason, and the rates before the disturbances. A plugin
+    disturbance's DisturbanceStepError propagates (the caller says whose)."""
+    if qdot is None:
+        if loop.exact_gradient:
+            grad = kin.manipulability_gradient_exact(q)
+        else:
+            grad = kin.manipulability_gradient(q, loop.gradient_step)
+        qdot = resolved_rate(J, u, grad, loop.k0)
+    reason = check(u, qdot, loop.max_joint_speed)
+    if reason != OK:
+        return reason, qdot
+    if identity:  # the same arithmetic as plant_step with no model, without a compiled call per step
+        q += dt * qdot
+        applied[:] = qdot
+        return OK, qdot
+    command = qdot
+    for disturbance in disturbances:
+        command = disturbance(obs, command)
+    plant_step(k, row, q, command, dt, plant, plant_state, applied, saturated, at_limit)
+    return OK, qdot
+
+
 def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: DisturbanceParams,
                  plant_state: PlantState, identity: bool, rows: Rows, disturbances=()):
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message). A
@@ -237,31 +266,18 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
             return k, FAILED, f"controller: {exc}"
         if loop.feedforward:
             u = u + xdot_ref[k]
-        if loop.exact_gradient:
-            grad = kin.manipulability_gradient_exact(q)
-        else:
-            grad = kin.manipulability_gradient(q, loop.gradient_step)
-        qdot = resolved_rate(J, u, grad, loop.k0)
-        reason = check(u, qdot, loop.max_joint_speed)
+        rows.x[k], rows.u[k], rows.q[k] = x, u, q  # q before the step (a divergence leaves the row unused)
+        try:
+            reason, rows.qdot[k] = advance(kin, q, u, J, k_first + k, k, dts[k], loop, plant, plant_state, identity,
+                                           disturbances, obs, rows.qdot_applied[k], rows.saturated[k], rows.at_limit[k])
+        except DisturbanceStepError as exc:
+            return k, FAILED, f"{exc.label}: {exc}"
         if reason != OK:
             return k, reason, REASONS[reason]
-        rows.x[k], rows.u[k], rows.q[k], rows.qdot[k] = x, u, q, qdot
         try:
             rows.weights[k] = controller.weights
         except PluginStepError as exc:
             return k, FAILED, f"controller: {exc}"
-        if identity:  # the same arithmetic as plant_step with no model, without a compiled call per step
-            q += dts[k] * qdot
-            rows.qdot_applied[k] = qdot
-            continue
-        command = qdot
-        for disturbance in disturbances:
-            try:
-                command = disturbance(obs, command)
-            except DisturbanceStepError as exc:
-                return k, FAILED, f"{exc.label}: {exc}"
-        plant_step(k_first + k, k, q, command, dts[k], plant, plant_state, rows.qdot_applied[k], rows.saturated[k],
-                   rows.at_limit[k])
     return x_ref.shape[0], OK, None
 
 

@@ -79,9 +79,9 @@ def check_group_folder(out: Path, config_text: str) -> None:
     entries = {p.name for p in out.iterdir() if not p.name.startswith(".")}
     if not entries:
         return
-    if "run.json" in entries:
+    if rundir.RUN_JSON in entries:
         raise SeedsError(f"{out}: is a single run's directory, not a seed group; choose another --out")
-    config = out / "config.yaml"
+    config = out / rundir.CONFIG
     if config.is_file() and not config.is_symlink():
         try:
             same = config.read_text() == config_text
@@ -142,7 +142,7 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
         check_group_folder(out, config_text)
     made = out is None or not out.exists()
     final = out if out is not None else run_dir.default_run_dir(Path(spec.output.root), f"{spec.name}-seeds")
-    resumed = (final / "config.yaml").is_file()
+    resumed = (final / rundir.CONFIG).is_file()
     statuses: dict[int, str] = {}
     try:
         with study_dir.disk_full_stops("seed group", final):
@@ -152,7 +152,7 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
                 done, todo = _seed_states(final, seeds, spec_for_seed)
                 statuses.update(done)
                 if not resumed:
-                    files.write_text(final / "config.yaml", config_text)  # first: the folder says what it holds
+                    files.write_text(final / rundir.CONFIG, config_text)  # first: the folder says what it holds
                 elif todo:  # more seeds for a group that was whole: it is whole again only when they are done
                     for name in (rundir.SEEDS, rundir.AGGREGATE):
                         (final / name).unlink(missing_ok=True)
@@ -201,15 +201,15 @@ def _finish(final: Path, spec, seeds: list[int], statuses: dict[int, str], reaso
     """Every seed done: aggregate.csv over those that finished ok, and seeds.json, which marks the group
     whole."""
     ok = [s for s in seeds if statuses[s] == "ok"]
-    summaries = [tables.read_summary(final / f"seed-{s}" / "summary.csv") for s in ok]
+    summaries = [tables.read_summary(final / f"seed-{s}" / rundir.SUMMARY) for s in ok]
     aggregate = stats.aggregate(summaries) if ok else None
     if aggregate is not None:
         lines = ["metric,stat,e_x,e_y,e_z"]
         for (metric, stat), values in aggregate.items():
             lines.append(",".join([metric, stat, *(repr(float(v)) for v in values)]))
-        files.write_text(final / "aggregate.csv", "\n".join(lines) + "\n")
+        files.write_text(final / rundir.AGGREGATE, "\n".join(lines) + "\n")
     ordered = {s: statuses[s] for s in seeds}
-    files.write_text(final / "seeds.json", json_text.dumps({
+    files.write_text(final / rundir.SEEDS, json_text.dumps({
         "seeds": seeds, "statuses": {str(s): v for s, v in ordered.items()}, "aggregated_over": ok,
         **({"lost": reasons} if reasons else {}), **run_dir.provenance()}, indent=2) + "\n")
     return SeedsResult(final, seeds, ordered, aggregate, kept, stats.identical(summaries))

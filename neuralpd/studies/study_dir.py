@@ -154,6 +154,6 @@ def run_summary(target: Path) -> dict | None:
     from neuralpd.outputs import tables
 
     try:
-        return tables.read_summary(target / "summary.csv")
+        return tables.read_summary(target / rundir.SUMMARY)
     except (OSError, KeyError, ValueError):
         return None

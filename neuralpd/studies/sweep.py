@@ -358,7 +358,7 @@ def write_lost(task: Task, reason: str) -> None:
     if os.path.lexists(task.target):
         return
     with run_dir.staged_dir(task.target) as staging:
-        (staging / "config.yaml").write_text(dump_spec(task.spec))
+        (staging / rundir.CONFIG).write_text(dump_spec(task.spec))
         rundir.write_record(staging, rundir.new_record(status="failed", seed=task.seed, steps=0,
                                                       steps_planned=task.spec.steps, reason=reason, lost=True,
                                                       **run_dir.provenance()))
