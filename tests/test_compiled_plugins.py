@@ -193,3 +193,67 @@ def test_on_the_python_loop_the_exception_is_named(bad_module):
     trace = simulate_spec(validate_spec({"duration": 0.5, "backend": "pinocchio", "trajectory": {"kind": "circle"},
                                          "controller": {"kind": "python", "entry": f"{bad_module}:RaisesLater"}}, "s"))
     assert trace.status == "failed" and "ValueError: the plugin's own failure" in trace.reason
+
+
+CACHED_PLUGIN = '''
+import numpy as np
+from numba import njit
+
+
+@njit
+def gain(obs):
+    return {gain} * obs.e
+
+
+@njit
+def proportional(state, obs):
+    return state, gain(obs)
+
+
+class Proportional:
+    step = proportional
+
+    def init(self, params, rng, dt):
+        return (np.zeros(3),)
+'''
+
+CACHE_PROBE = '''
+import sys
+from neuralpd.experiment import simulate_spec
+from neuralpd.simulation import loop
+from neuralpd.spec.load import validate_spec
+spec = validate_spec({"duration": 0.05, "trajectory": {"kind": "circle"},
+                      "controller": {"kind": "python", "entry": "cached_plugin:Proportional"}}, "test")
+trace = simulate_spec(spec)
+(compiled,) = loop._PLUGIN_LOOPS.values()
+print(sum(compiled.stats.cache_hits.values()), sum(compiled.stats.cache_misses.values()), repr(float(trace.e[-1, 1])))
+'''
+
+
+def test_a_compiled_plugins_loop_is_cached_across_processes(tmp_path):
+    """The loop specialised to a compiled plugin is compiled in the first process and loaded from the
+    cache in the next (numba's own counters say so); an edit to the plugin's module, or to a compiled
+    function its step calls, makes a loop of its own rather than running the old one."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "cached_plugin.py").write_text(CACHED_PLUGIN.format(gain=1.5))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(tmp_path)}
+
+    def probe():
+        done = subprocess.run([sys.executable, "-c", CACHE_PROBE], env=env, capture_output=True, text=True,
+                              cwd=tmp_path, timeout=300)
+        assert done.returncode == 0, done.stderr
+        hits, misses, e_y = done.stdout.split()
+        return int(hits), int(misses), float(e_y)
+
+    hits, misses, first = probe()
+    assert (hits, misses) == (0, 1)
+    assert [p.suffix for p in (tmp_path / "cache" / "plugin_loops").iterdir()] == [".py"]
+    hits, misses, again = probe()
+    assert (hits, misses) == (1, 0) and again == first
+    (tmp_path / "cached_plugin.py").write_text(CACHED_PLUGIN.format(gain=3.0))
+    hits, misses, edited = probe()
+    assert (hits, misses) == (0, 1) and edited != first  # a new loop, with the new gain
+    assert len(list((tmp_path / "cache" / "plugin_loops").glob("*.py"))) == 2

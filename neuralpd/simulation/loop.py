@@ -11,6 +11,7 @@ Parameters, state and rows travel as the NamedTuple bundles below (numba caches 
 """
 
 import threading
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -138,14 +139,28 @@ def _first_array_weights(state, W_k):
     W_k[:, :] = state[0]
 
 
-@njit(nogil=True)  # released: the loop runs on a thread of its own, so that signals still reach Python
-def _plugin_loop(step, write_weights, state, q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state,
-                 rows):
-    """_compiled_loop with a compiled plugin's step(state, obs) -> (state, u) in place of a built-in's;
-    returns (steps completed, reason, state). Its body repeats _compiled_loop's: a shared helper for the
-    steps after u cost the built-in loop 0.3 us a step (the compiled PID plugin's test holds the two
-    equal bit for bit). Not cached: numba does not cache a function of a dispatcher, so each process
-    compiles it once per plugin."""
+# _compiled_loop with a compiled plugin's step(state, obs) -> (state, u) in place of a built-in's. Its
+# body repeats _compiled_loop's: a shared helper for the steps after u cost the built-in loop 0.3 us a
+# step (the compiled PID plugin's test holds the two equal bit for bit). numba does not cache a
+# function that takes a dispatcher as an argument, so the loop is generated per plugin with its step
+# as a global (plugin_loop): a module written once under the numba cache, named by a hash of the
+# plugin's module source, numba's version and this package's compiled source, and cached like the
+# built-in loop; a step that no module names (made in __main__ or a function) gets an uncached loop.
+PLUGIN_LOOP = """
+import numpy as np
+from numba import njit
+
+from neuralpd.contracts import Observation
+from neuralpd.disturbances.registry import plant_step
+from neuralpd.robots import analytic
+from neuralpd.robots.redundancy import resolved_rate
+from neuralpd.simulation.loop import OK, STEP_RAISED, STEP_SHAPE, _measure, check
+{imports}
+
+
+@njit(nogil=True, cache={cache})  # released: the loop runs on a thread of its own, so that signals reach Python
+def plugin_loop(state, q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state, rows):
+    # returns (steps completed, reason, state)
     X, XM, U, Q, QD, QA, W, SAT, LIM = rows
     dt, k0, exact_gradient, gradient_step, max_joint_speed, feedforward = loop
     for k in range(x_ref.shape[0]):
@@ -180,6 +195,73 @@ def _plugin_loop(step, write_weights, state, q, t, x_ref, xdot_ref, dts, k_first
         write_weights(state, W[k])
         plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, QA[k], SAT[k], LIM[k])
     return x_ref.shape[0], OK, state
+"""
+_PLUGIN_LOOPS: dict = {}  # (step, write_weights) -> the compiled loop, once per process
+
+
+def _step_sources(func, source_file: str) -> list[str]:
+    """The files a compiled step's code comes from: its module's, and those of the compiled functions it
+    calls by name (one level: numba would not notice their edits in a cached caller)."""
+    import inspect
+
+    from numba.core.dispatcher import Dispatcher
+
+    out = [source_file]
+    for name in func.__code__.co_names:
+        callee = func.__globals__.get(name)
+        if isinstance(callee, Dispatcher):
+            try:
+                out.append(inspect.getfile(callee.py_func))
+            except TypeError:
+                continue
+    return sorted(set(out))
+
+
+def plugin_loop(step, write_weights):
+    """The compiled loop specialised to a compiled plugin's step (and its weights' writer), cached on
+    disk when the step is a module's function."""
+    import importlib.util
+    import os
+    import sys
+
+    key = (step, write_weights)
+    if key in _PLUGIN_LOOPS:
+        return _PLUGIN_LOOPS[key]
+    func = step.py_func
+    module = sys.modules.get(func.__module__)
+    source_file = getattr(module, "__file__", None)
+    importable = (module is not None and source_file is not None and func.__module__ != "__main__"
+                  and getattr(module, func.__name__, None) is step and os.environ.get("NUMBA_CACHE_DIR"))
+    weights_name = write_weights.__name__
+    if not importable:
+        namespace = {}
+        exec(PLUGIN_LOOP.format(imports=f"from neuralpd.simulation.loop import {weights_name} as write_weights",
+                                cache=False), namespace)
+        namespace["step"] = step
+        compiled = namespace["plugin_loop"]
+    else:
+        import hashlib
+
+        import numba
+
+        from neuralpd import _numba_cache, files
+
+        imports = (f"from neuralpd.simulation.loop import {weights_name} as write_weights\n"
+                   f"from {func.__module__} import {func.__name__} as step")
+        text = PLUGIN_LOOP.format(imports=imports, cache=True)
+        digest = hashlib.sha256("\0".join([text, numba.__version__, _numba_cache.source_hash()]).encode()
+                                + b"".join(Path(f).read_bytes() for f in _step_sources(func, source_file))).hexdigest()[:20]
+        path = Path(os.environ["NUMBA_CACHE_DIR"]) / "plugin_loops" / f"plugin_loop_{digest}.py"
+        if not path.is_file():  # written once and never again: numba's cache is keyed on its mtime
+            path.parent.mkdir(parents=True, exist_ok=True)
+            files.write_text(path, text)
+        spec = importlib.util.spec_from_file_location(f"neuralpd_plugin_loop_{digest}", path)
+        generated = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = generated  # numba's cache names the module it rebuilds the loop's globals from
+        spec.loader.exec_module(generated)
+        compiled = generated.plugin_loop
+    _PLUGIN_LOOPS[key] = compiled
+    return compiled
 
 
 @njit(cache=True)
@@ -319,7 +401,7 @@ def compiled_block(q, t, x_ref, xdot_ref, dts, k_first, g, loop, controller, pla
     built-in loop, whose steps always return, runs here and checks for signals between blocks."""
     if isinstance(controller, CompiledController):
         write_weights = _first_array_weights if controller.weights_in_state else _no_weights
-        done, reason, controller.state = interruptible(_plugin_loop, controller.step, write_weights, controller.state,
+        done, reason, controller.state = interruptible(plugin_loop(controller.step, write_weights), controller.state,
                                                        q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state,
                                                        rows)
         return done, reason, REASONS.get(reason)
