@@ -342,3 +342,25 @@ def test_the_ranking_across_tasks_is_said_and_its_reversal_named():
     entries[2] = g("pid", "lag", 1.5)
     said = tasks.sentences(tasks.across(entries, primary=("rms.y",)), ("rms",))
     assert "- the ranking on RMS on y (pid < snpd, lower is better) holds on every task (2)" in said
+
+
+def test_a_group_whose_every_seed_diverged_is_an_answer_not_a_refusal(tmp_path):
+    """compare leaves a group none of whose seeds finished out of the tables, says so, and ranks it
+    last across tasks; given only such groups it refuses in one line."""
+    base = "duration: 0.3\ntrajectory: {kind: circle}\noutput: {mcap: false}\n"
+    specs = {"pid-ideal": "controller: {kind: pid, kp: 26, ki: 300, kd: 7}\n", "snpd-ideal": "controller: {kind: snpd}\n",
+             "pid-lag": "controller: {kind: pid, kp: 26, ki: 300, kd: 7}\ndisturbance: [{kind: actuator, tau: 0.1}]\n",
+             "snpd-lag": "controller: {kind: snpd}\ndisturbance: [{kind: actuator, tau: 0.1}]\n"}
+    for name, text in specs.items():
+        (tmp_path / f"{name}.yaml").write_text(f"name: {name}\n" + base + text)
+        done = CliRunner().invoke(app, ["run", str(tmp_path / f"{name}.yaml"), "--seeds", "2", "--out", str(tmp_path / name)])
+        assert done.exit_code == (3 if name == "pid-lag" else 0), done.output
+    result = CliRunner().invoke(app, ["compare", *[str(tmp_path / n) for n in specs], "--primary", "rms.y",
+                                      "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    report = (tmp_path / "c" / "comparison.md").read_text()
+    assert "pid-lag: none of its 2 seeds finished (each diverged or failed): left out of the tables" in report
+    assert "pid-lag" not in (tmp_path / "c" / "groups.csv").read_text()
+    assert "changes on 1 of 2 tasks: (snpd-lag, pid-lag: snpd < pid (no seed finished))" in report, report
+    result = CliRunner().invoke(app, ["compare", str(tmp_path / "pid-lag"), "--out", str(tmp_path / "d")])
+    assert result.exit_code == 2 and "pid-lag: no seed finished, nothing to compare" in result.stderr

@@ -7,7 +7,7 @@ set: {metrics.window: [5, 60]}  # after the start-up transient (the start pose i
 objective: mean(rms)
 space:
   controller.kp: {low: 0.1, high: 100.0, log: true}
-  controller.ki: {low: 1.0e-6, high: 30.0, log: true}  # 0.1 held the best on its edge (0.0995)
+  controller.ki: {low: 1.0e-6, high: 1.0e4, log: true}  # 0.1, then 30, held the best on their edges: it grows to the stability limit
   controller.kd: {low: 0.0, high: 20.0}
 sampler: {kind: tpe, seed: 0}
 pruner: {kind: median, every: 10.0, warmup: 1}

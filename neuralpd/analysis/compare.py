@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import metrics, stats
+from neuralpd import metrics, rundir, stats
 from neuralpd.analysis import figures, groups, tasks
 from neuralpd.analysis.alignment import paper_summaries
-from neuralpd.analysis.runs import CompareError, LoadedRun, expand, load_entry, log_facts
+from neuralpd.analysis.runs import CompareError, LoadedRun, NothingFinished, expand, load_entry, log_facts
 from neuralpd.outputs import html_page
 
 CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status")
@@ -44,6 +44,7 @@ class Comparison:
     notes: list[str] = field(default_factory=list)
     question: groups.Question = field(default_factory=groups.Question)  # the statistics' family, test, effects
     windows: dict = field(default_factory=dict)  # run name -> its spec's metrics.window ([t0, t1] or None)
+    nothing_finished: list = field(default_factory=list)  # (name, config) of groups none of whose seeds finished
     _groups: object = field(default=None, repr=False)  # group_tables(), built once
     _across: object = field(default=False, repr=False)  # across_tasks(), built once (None: not several tasks)
 
@@ -64,8 +65,8 @@ def across_tasks(c: Comparison):
     several tasks; None otherwise, or for --align paper."""
     if c._across is False:
         t = group_tables(c) if c.alignment.startswith("own") else None
-        c._across = (tasks.across(t.groups_in, targets=c.question.targets, primary=c.question.primary)
-                     if t is not None else None)
+        c._across = (tasks.across(t.groups_in, targets=c.question.targets, primary=c.question.primary,
+                                  nothing_finished=c.nothing_finished) if t is not None else None)
     return c._across
 
 
@@ -98,7 +99,14 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             raise CompareError("--window goes with --align own (--align paper cuts with --until)")
         if not (0 <= window[0] < window[1] and all(map(np.isfinite, window))):
             raise CompareError(f"--window {window[0]:g},{window[1]:g}: t0,t1 with 0 <= t0 < t1, both finite")
-    runs = [load_entry(p, window) for p in expand(paths)]
+    runs, nothing = [], []
+    for p in expand(paths):
+        try:
+            runs.append(load_entry(p, window))
+        except NothingFinished as exc:  # every seed diverged: an answer the report gives, not a refusal
+            nothing.append(exc)
+    if not runs:
+        raise CompareError(str(nothing[0]))
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise CompareError(f"runs must have distinct directory names: {', '.join(names)}")
@@ -141,6 +149,9 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
     comparison.windows = {} if window is not None else _windows(runs)
     comparison.notes = _notes(runs) + _window_notes(comparison.windows)
     comparison.question = question or groups.Question()
+    comparison.nothing_finished = [(exc.path.name, rundir.RunDir(exc.path).spec_dict()) for exc in nothing]
+    comparison.notes += [f"{exc.path.name}: none of its {exc.seeds} seeds finished (each diverged or failed): left out "
+                         "of the tables and the statistics; across tasks it ranks last" for exc in nothing]
     return comparison
 
 

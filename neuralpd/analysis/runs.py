@@ -159,6 +159,15 @@ def point_seeds(path: Path) -> dict[int, str] | None:
     return dict(sorted(found.items())) or None
 
 
+class NothingFinished(RunLoadError):
+    """A seed group none of whose seeds finished (each diverged or failed): an answer, not a run to
+    measure. compare leaves it out of the tables with a note, and ranks it last across tasks."""
+
+    def __init__(self, path: Path, seeds: int):
+        self.path, self.seeds = Path(path), seeds
+        super().__init__(f"{path}: no seed finished, nothing to compare")
+
+
 def expand(paths: list[Path]) -> list[Path]:
     """The entries of a comparison: a whole sweep's folder (sweep.yaml and points/) becomes one entry
     per point, in the points' order; anything else stays as given."""
@@ -258,7 +267,7 @@ def _load_seeds(path: Path, record: dict | None = None) -> LoadedRun:
             raise RunLoadError(f"{path / 'seeds.json'}: not readable ({exc})") from None
     seeds = [int(s) for s in record["aggregated_over"]]
     if not seeds:
-        raise RunLoadError(f"{path}: no seed finished, nothing to compare")
+        raise NothingFinished(path, len(record.get("seeds", [])))
     paths = [path / f"seed-{s}" for s in seeds]
     summaries = [_summary(p / rundir.SUMMARY) for p in paths]
     mean, std = stats.mean_and_std(summaries)

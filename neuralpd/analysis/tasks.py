@@ -33,30 +33,35 @@ class Across:
     rankings: dict = None
 
 
-def _method_and_task(group, key: str) -> tuple[str, tuple]:
-    flat = _flat(group.config)
+def _method_and_task(config: dict, name: str, key: str) -> tuple[str, tuple]:
+    flat = _flat(config)
     section = key[:-len(".kind")] + "." if key.endswith(".kind") else key
     task = tuple(sorted((k, repr(v)) for k, v in flat.items()
                         if k not in IGNORED and not k.startswith("output.") and k != key and not k.startswith(section)))
-    return str(flat.get(key, group.name)), task
+    return str(flat.get(key, name)), task
 
 
 def across(groups: list, key: str = METHOD_KEY, targets: dict | None = None,
-           primary: tuple = ("rms",)) -> Across | None:
+           primary: tuple = ("rms",), nothing_finished: list = ()) -> Across | None:
     """The aggregates over tasks, or None unless there are at least two methods and two tasks that the
     first method and another share."""
-    labels = [_method_and_task(g, key) for g in groups]
-    methods = list(dict.fromkeys(m for m, _ in labels))
-    task_keys = list(dict.fromkeys(t for _, t in labels))
+    labels = [_method_and_task(g.config, g.name, key) for g in groups]
+    # groups none of whose seeds finished: (method, task) where the method has no value, ranked last
+    failed = [_method_and_task(config, name, key) for name, config in nothing_finished]
+    failed_names = dict(zip(failed, (name for name, _ in nothing_finished)))
+    methods = list(dict.fromkeys([m for m, _ in labels] + [m for m, _ in failed]))
+    task_keys = list(dict.fromkeys([t for _, t in labels] + [t for _, t in failed]))
     if len(methods) < 2 or len(task_keys) < 2:
         return None
     cell = {}  # (method, task) -> the groups there (their runs pooled)
     for g, (m, t) in zip(groups, labels):
         cell.setdefault((m, t), []).append(g)
     reference = methods[0]
-    tasks = [t for t in task_keys if (reference, t) in cell]
+    tasks = [t for t in task_keys if (reference, t) in cell]  # normalised by the reference's mean there
     if len(tasks) < 2 or not any((m, t) in cell for m in methods[1:] for t in tasks):
-        return None
+        tasks = []  # no aggregates: the rankings below may still be said (a method failed on a task)
+        if not failed:
+            return None
     # only measures with a direction (lower is better): a signed mean error normalised by another
     # method's is no score
     shared = [m for m in shared_metrics(groups) if _measure(m).direction == metrics.LOWER]
@@ -100,21 +105,30 @@ def across(groups: list, key: str = METHOD_KEY, targets: dict | None = None,
     task_labels = [", ".join(g.name for m in methods for g in cell.get((m, t), [])) for t in tasks]
     profiles = {}
     for j, (metric, _, axis) in enumerate(columns):
-        if usable[j] and any(p in (metric, f"{metric}.{axis}") for p in primary):
+        if tasks and usable[j] and any(p in (metric, f"{metric}.{axis}") for p in primary):
             profiles[(metric, axis)] = {m: [data[(m, t)][:, j] / scale[t][j] for t in tasks if (m, t) in data]
                                         for m in methods}
-    rankings = {}
-    for j, (metric, _, axis) in enumerate(columns):
+    rankings = {}  # every task with a value or a failure, the reference's or not
+    columns = columns or [(metric, a, axis) for metric in shared for a, axis in axes_of(metric)]
+    ranked = [t for t in task_keys if any((m, t) in cell or (m, t) in failed for m in methods)]
+    ranked_labels = [", ".join([g.name for m in methods for g in cell.get((m, t), [])]
+                               + [failed_names[(m, t)] for m in methods if (m, t) in failed_names]) for t in ranked]
+    for metric, a, axis in columns:
         if any(p in (metric, f"{metric}.{axis}") for p in primary):
-            rankings[(metric, axis)] = [sorted((m for m in methods if (m, t) in data),
-                                               key=lambda m: float(np.mean(data[(m, t)][:, j]))) for t in tasks]
+            rankings[(metric, axis)] = (ranked_labels, [
+                sorted((m for m in methods if (m, t) in cell),
+                       key=lambda m: float(np.mean(np.concatenate([values(g, metric, a) for g in cell[(m, t)]]))))
+                + [f"{m} (no seed finished)" for m in methods if (m, t) in failed_names] for t in ranked])
     return Across(methods, task_labels, aggregate, improvement, profiles, rankings)
 
 
 def sentences(a: Across, measures=("rms",)) -> list[str]:
     """What the aggregates say, a line per method and measure (the report's "Across tasks")."""
-    out = [f"{len(a.tasks)} tasks: " + "; ".join(f"({t})" for t in a.tasks) + f". Normalised by {a.methods[0]}'s "
-           "mean on each task; 95 % stratified-bootstrap intervals."]
+    if a.tasks:
+        out = [f"{len(a.tasks)} tasks: " + "; ".join(f"({t})" for t in a.tasks) + f". Normalised by {a.methods[0]}'s "
+               "mean on each task; 95 % stratified-bootstrap intervals."]
+    else:
+        out = [f"No aggregates: {a.methods[0]} has values on fewer than two tasks; the methods' rankings per task follow."]
     iqms = {(r[0], r[1], r[2]): r for r in a.aggregate}
     for row in a.improvement:
         ref, m, metric, axis = row[:4]
@@ -125,17 +139,18 @@ def sentences(a: Across, measures=("rms",)) -> list[str]:
                     f"[{mine[6]:.2f}, {mine[7]:.2f}]" if mine else "")
         out.append(f"- {m}: {iqm_text}; P({m} better than {ref}) = {row[5]:.2f} [{row[6]:.2f}, {row[7]:.2f}] "
                    f"over {row[4]} tasks")
-    for (metric, axis), per_task in (a.rankings or {}).items():
-        orders = [" < ".join(order) for order in per_task if len(order) > 1]
-        if not orders:
+    for (metric, axis), (labels, per_task) in (a.rankings or {}).items():
+        shown = [(label, " < ".join(order)) for label, order in zip(labels, per_task) if len(order) > 1]
+        if not shown:
             continue
-        first = orders[0]
-        same = sum(o == first for o in orders)
+        first = shown[0][1]
+        same = sum(o == first for _, o in shown)
+        orders = [o for _, o in shown]
         name = f"{_measure(metric).label}{' on ' + axis if axis else ''}"
         if same == len(orders):
             out.append(f"- the ranking on {name} ({first}, lower is better) holds on every task ({len(orders)})")
         else:
-            changed = [f"({label}: {o})" for label, o in zip(a.tasks, orders) if o != first]
+            changed = [f"({label}: {o})" for label, o in shown if o != first]
             out.append(f"- the ranking on {name} ({first} on the first task) changes on {len(orders) - same} of "
                        f"{len(orders)} tasks: " + "; ".join(changed))
     for r in a.aggregate:
