@@ -51,6 +51,7 @@ bench: setup
 	$(BIN)/python benchmarks/bench_loop.py
 	$(BIN)/python benchmarks/bench_studies.py
 	$(BIN)/python benchmarks/bench_sim2real.py
+	$(BIN)/python benchmarks/bench_overheads.py
 
 # SNPD against PID under the three conditions of Table 6, in simulation: 20 seeds each, then a
 # comparison report (runs/robustness/report).

@@ -301,6 +301,9 @@ def power_of(a, b, paired: bool, test: str, alpha: float, shift: float | None = 
 def _t_power(a, b, paired, alpha, shift) -> Power:
     from statsmodels.stats.power import TTestIndPower, TTestPower
 
+    if min(len(a), len(b)) < 2:  # no spread to plan with
+        return Power(np.nan, None, f"statsmodels {'TTestPower' if paired else 'TTestIndPower'}")
+
     if paired:
         d = b - a
         sd = np.std(d, ddof=1)

@@ -364,3 +364,16 @@ def test_a_group_whose_every_seed_diverged_is_an_answer_not_a_refusal(tmp_path):
     assert "changes on 1 of 2 tasks: (snpd-lag, pid-lag: snpd < pid (no seed finished))" in report, report
     result = CliRunner().invoke(app, ["compare", str(tmp_path / "pid-lag"), "--out", str(tmp_path / "d")])
     assert result.exit_code == 2 and "pid-lag: no seed finished, nothing to compare" in result.stderr
+
+
+def test_the_apis_compare_takes_the_same_question_and_refuses_the_same_way(tmp_path):
+    import neuralpd
+    from neuralpd.errors import NeuralpdError
+
+    with pytest.raises(NeuralpdError, match="--test z: one of wilcoxon, t, auto"):
+        neuralpd.compare([tmp_path], test="z")
+    with pytest.raises(NeuralpdError, match="--primary rms.q: q is not an axis"):
+        neuralpd.compare([tmp_path], primary="rms.q")
+    with pytest.raises(NeuralpdError, match="--target mean=1: mean is not a measure whose lower values are better"):
+        neuralpd.compare([tmp_path], target={"mean": 1})
+    assert stats.power_of([1.0], [2.0], False, "welch", 0.05).n_needed is None  # one seed: nothing to plan with
