@@ -48,6 +48,9 @@ class RunRecord(BaseModel):
     reason: str | None = Field(None, description="why the run stopped early")
     lost: bool | None = Field(None, description="a sweep's run whose worker died: run again on a resume")
     sim_wall_s: float | None = Field(None, description="seconds in the closed loop")
+    stages_s: dict | None = Field(None, description="wall seconds per stage of the run: assembly (spec to experiment, "
+                                                    "the loop compiled or loaded), loop, blocks (references and plant "
+                                                    "draws), measures, files (log, recording, tables)")
     backend: str | None = Field(None, description="the kinematics backend (analytic, pinocchio)")
     loop: Literal["compiled", "compiled-plugin", "python"] | None = Field(
         None, description="which loop ran: the built-in compiled one, the compiled loop specialised to a compiled "

@@ -1,6 +1,7 @@
 """One experiment from spec to run directory: the checks of every output location, the experiment
 assembled, its blocks written as they come (memory holds one), the directory placed whole."""
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,7 +46,9 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
         run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
     else:
         run_dir.check_target(Path(out))
+    started = time.perf_counter()
     exp = assemble(spec)
+    assembly_s = time.perf_counter() - started
     on_start and on_start()  # every check passed: the simulation starts
     with run_location(out, spec.output.root, spec.name) as final:
         placed = run_dir.Placement(final)
@@ -53,11 +56,14 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
             outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
                                  exp.controller.weight_names, exp.disturbed, exp.limits, loop_name(exp))
             try:
+                blocks_s, before = 0.0, time.perf_counter()
                 for block in run_blocks(exp, block_steps):
+                    blocks_s += time.perf_counter() - before  # the block's making, its loop included
                     interrupts.check()  # a signal whose exception was lost (it came while numba compiled)
                     outputs.add(block, last=block.last_block)
+                    before = time.perf_counter()
                 interrupts.check()
-                summary = outputs.close()
+                summary = outputs.close(assembly_s, blocks_s)
             except BaseException:
                 outputs.abort()
                 raise

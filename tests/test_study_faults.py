@@ -209,7 +209,7 @@ def test_damaged_run_folders_are_reported_and_run_again(tmp_path):
     assert f"{out}: point kp1.5: seed 1: summary.csv is missing or unreadable; it is run again" in result.stderr
     assert "2 run now" in result.stderr and "Traceback" not in result.output
     after = table(out / "runs.csv")
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "sim_wall_s"} for r in rows]  # noqa: E731
+    strip = lambda rows: [{k: v for k, v in r.items() if not k.endswith("_s")} for r in rows]  # noqa: E731 (timings)
     assert strip(after) == strip(before)  # the same runs, the same numbers
 
 

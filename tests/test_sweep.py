@@ -42,7 +42,7 @@ def table(path):
 
 
 def without_wall(rows):
-    return [{k: v for k, v in r.items() if k != "sim_wall_s"} for r in rows]
+    return [{k: v for k, v in r.items() if not k.endswith("_s")} for r in rows]  # the timings (sim_wall_s, the stages)
 
 
 @pytest.fixture(scope="module")
@@ -245,3 +245,24 @@ def test_line_plots_say_their_slice_and_mark_points_where_nothing_finished(tmp_p
     assert "no seed finished" in figure  # kp 50000 diverged: marked, not dropped
     assert points["kp50000-kd0.5"]["finished"] == "0" and points["kp50000-kd0.5"]["diverged"] == "1"
     assert "x where no seed finished" in (tmp_path / "o" / "report.html").read_text()
+
+
+def test_a_sweep_says_where_its_time_goes(tmp_path):
+    """run.json's stages_s per run (assembly, loop, blocks, measures, files), runs.csv's columns of them,
+    and the sweep's line on stderr and in report.html summing them over the runs."""
+    import csv
+    import json
+
+    (tmp_path / "base.yaml").write_text("name: b\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n")
+    (tmp_path / "s.yaml").write_text("name: s\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.0, 2.0]\n")
+    result = CliRunner().invoke(app, ["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    record = json.loads(next((tmp_path / "o" / "points").rglob("run.json")).read_text())
+    assert list(record["stages_s"]) == ["assembly", "loop", "blocks", "measures", "files"]
+    assert record["stages_s"]["loop"] == record["sim_wall_s"] and all(v >= 0 for v in record["stages_s"].values())
+    assert record["stages_s"]["files"] > 0  # a log was written
+    rows = list(csv.DictReader(open(tmp_path / "o" / "runs.csv")))
+    total = sum(float(r["files_s"]) for r in rows)
+    assert "time per stage, summed over the 2 runs on disk (1 workers): assembly " in result.stderr
+    assert f"files {total:.2f} s; in the driver, the tables " in result.stderr and "; the report " in result.stderr
+    assert "Time per stage, summed over the 2 runs on disk" in (tmp_path / "o" / "report.html").read_text()

@@ -2,6 +2,7 @@
 first, then log.mcap and recording.rrd streamed, the measures accumulated, and at the end
 summary.csv, weights.json and run.json."""
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -33,17 +34,22 @@ class RunOutputs:
                                              f"{spec.name}-seed-{spec.seed}", robot.info.joint_names, weight_names,
                                              mcap_log.stride_for_dt(spec.nominal_dt, VIEW_RATE))
         self.steps, self.loop_wall_s = 0, 0.0
+        self.measures_s = self.files_s = 0.0  # the stages run.json reports (stages_s)
         self.saturated = np.zeros(n_joints, dtype=np.int64) if limits else None
         self.at_limit = np.zeros(n_joints, dtype=np.int64) if limits else None
         self.first_limit_t = None
         self.last = None
 
     def add(self, block, last: bool) -> None:
+        start = time.perf_counter()
         self._measure(block)
+        measured = time.perf_counter()
         if self.log is not None:
             self.log.add(block, last)
         if self.recording is not None:
             self.recording.add(block, last)
+        self.measures_s += measured - start
+        self.files_s += time.perf_counter() - measured
         if self.saturated is not None:
             self.saturated += block.saturated.sum(axis=0)
             self.at_limit += block.at_limit.sum(axis=0)
@@ -69,14 +75,18 @@ class RunOutputs:
         if self.recording is not None:
             self.recording.rec.disconnect()
 
-    def close(self) -> dict[str, np.ndarray]:
-        """Finish every file; returns the run's measures."""
+    def close(self, assembly_s: float = 0.0, blocks_s: float = 0.0) -> dict[str, np.ndarray]:
+        """Finish every file; returns the run's measures. assembly_s, blocks_s: the stages before and
+        around the loop that the caller timed (run.json's stages_s)."""
         spec, last = self.spec, self.last
+        start = time.perf_counter()
         if self.log is not None:
             self.log.close()
         if self.recording is not None:
             self.recording.close()
+        files_done = time.perf_counter()
         summary = self.summary.finish()
+        self.measures_s += time.perf_counter() - files_done
         tables.write_summary(self.directory / rundir.SUMMARY, summary)
         if last.final_weights.size:
             weights.write_weights(self.directory, spec.controller.kind, last.final_weights, last.initial_weights)
@@ -93,6 +103,9 @@ class RunOutputs:
             **({"stopped_step": last.stop_step} if last.status == "failed" else {}),
             reason=last.reason,
             sim_wall_s=round(self.loop_wall_s, 6),
+            stages_s={"assembly": round(assembly_s, 6), "loop": round(self.loop_wall_s, 6),
+                      "blocks": round(max(blocks_s - self.loop_wall_s, 0.0), 6), "measures": round(self.measures_s, 6),
+                      "files": round(self.files_s + (files_done - start), 6)},
             backend=spec.backend,
             loop=self.loop,
             controller=spec.controller.kind,

@@ -133,7 +133,8 @@ DRAWN = "<!-- neuralpd: figures drawn -->"  # in a report whose figures match it
 TABLE_ROWS = 500  # the ranked table's rows in the report (points.csv has them all)
 
 
-def write_report(sweep, rows: list[dict], out: Path, draw: bool = True, changed: bool = True) -> Path:
+def write_report(sweep, rows: list[dict], out: Path, draw: bool = True, changed: bool = True,
+                 timing: str | None = None) -> Path:
     """report.html and its figures. draw=False (a stopped sweep): the table only, said so; an
     unchanged points.csv under a report whose figures were drawn: nothing to do."""
     report = out / "report.html"
@@ -152,6 +153,8 @@ def write_report(sweep, rows: list[dict], out: Path, draw: bool = True, changed:
     parts = [f"<p>{len(rows)} points, {sum(r['runs'] for r in rows)} runs, {diverged} diverged or failed. Objective: "
              f"<code>{html.escape(sweep.objective)}</code>, the mean over each point's finished seeds; smaller is "
              "better.</p>"]
+    if timing:
+        parts.append(f"<p>{html.escape(timing[0].upper() + timing[1:])}.</p>")
     if best is not None:
         parts.append(f"<p>Best point: <b>{html.escape(best['point'])}</b> (objective {best['objective']:.4e}).</p>")
     header = ["rank", "point", "variant", *keys, "objective (mean ± std)", "finished", "RMS e_x (m)", "RMS e_y (m)",

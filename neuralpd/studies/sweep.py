@@ -428,7 +428,8 @@ def point_runs(p: Point, out: Path, names=RUN_METRICS) -> list[dict]:
             continue
         summary = study_dir.run_summary(target)
         row = {"point": p.id, "variant": p.variant, **p.values, "seed": seed, "status": record.status,
-               "sim_wall_s": record.sim_wall_s, "reason": record.reason}
+               "sim_wall_s": record.sim_wall_s, "reason": record.reason,
+               **{f"{stage}_s": (record.stages_s or {}).get(stage) for stage in STAGES if stage != "loop"}}
         for m in names:
             for a, axis in enumerate("xyz"):
                 row[f"{m}_{axis}"] = None if summary is None or m not in summary else float(summary[m][a])
@@ -446,11 +447,15 @@ def _table_csv_cell(v) -> str:
     return str(v)
 
 
+STAGES = ("assembly", "loop", "blocks", "measures", "files")  # a run's stages (run.json's stages_s)
+
+
 @dataclass
 class Tables:
     points: list[dict]  # a small row per point, for the report
     on_disk: int  # runs with a folder: what the tables hold
     changed: bool  # points.csv differs from the one before
+    stages: dict = None  # seconds per stage, summed over the runs on disk
 
 
 def write_tables(grid: Grid, out: Path) -> Tables:
@@ -458,11 +463,13 @@ def write_tables(grid: Grid, out: Path) -> Tables:
     A point with no finished seed keeps its row in points.csv, with its status counts."""
     keys, names = grid.keys, grid.run_metrics
     run_columns = ["point", "variant", *keys, "seed", "status", "sim_wall_s",
-                   *[f"{m}_{a}" for m in names for a in "xyz"], "reason"]
+                   *[f"{m}_{a}" for m in names for a in "xyz"], "reason",
+                   *[f"{stage}_s" for stage in STAGES if stage != "loop"]]
     point_columns = ["point", "variant", *keys, "stat", "runs", "finished", "objective",
                      *[f"{m}_{a}" for m in names for a in "xyz"], "diverged", "failed", *VERDICT_COLUMNS]
     objective = metrics.parse_objective(grid.sweep.objective)
     point_rows, on_disk, per_seed = [], 0, {}  # per_seed: point -> {seed: objective}, for the verdicts
+    stage_totals = dict.fromkeys(STAGES, 0.0)
     old = (out / "points.csv").read_bytes() if (out / "points.csv").is_file() else None
     import tempfile
 
@@ -476,6 +483,8 @@ def write_tables(grid: Grid, out: Path) -> Tables:
             on_disk += len(rows)
             for row in rows:
                 runs_csv.writerow([_table_csv_cell(row.get(c)) for c in run_columns])
+                for stage in STAGES:
+                    stage_totals[stage] += row.get("sim_wall_s" if stage == "loop" else f"{stage}_s") or 0.0
             ok = [r for r in rows if r["status"] == "ok" and r["rms_x"] is not None]
             for r in ok:  # a run from before a measure existed: NaN there, not a missing cell
                 for key in [f"{m}_{a}" for m in names for a in "xyz"]:
@@ -511,7 +520,7 @@ def write_tables(grid: Grid, out: Path) -> Tables:
                 writer.writerow(row if i == 0 else row + [_table_csv_cell(v) for v in verdicts.get(row[0], [None] * 5)])
     finally:
         rows_file.close()
-    return Tables(point_rows, on_disk, (out / "points.csv").read_bytes() != old)
+    return Tables(point_rows, on_disk, (out / "points.csv").read_bytes() != old, stage_totals)
 
 
 VERDICT_COLUMNS = ["objective_ci_low", "objective_ci_high", "ci_method", "p_vs_best", "worse_than_best"]
@@ -612,6 +621,14 @@ def dry_run(path: Path, workers: int, echo) -> None:
          f"{per_step * total_steps / workers:.0f} s of loop on {workers} workers, plus about 0.1 s a run of overhead")
 
 
+def stage_line(t: Tables, tables_s: float, engine) -> str:
+    """Where a sweep's time goes: each stage summed over its runs (in the workers), then the driver's."""
+    workers = getattr(engine, "workers", None)
+    stages = ", ".join(f"{stage} {t.stages[stage]:.2f} s" for stage in STAGES)
+    return (f"time per stage, summed over the {t.on_disk} runs on disk{f' ({workers} workers)' if workers else ''}: "
+            f"{stages}; in the driver, the tables {tables_s:.2f} s")
+
+
 def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCounts:
     """Check the grid's size and every point, refuse a folder that is not this sweep's (or is in use),
     refuse a changed sweep, run what is not done yet on the engine, and rewrite runs.csv and points.csv
@@ -669,9 +686,14 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCou
             for p in grid.named_points():  # the staging of runs whose workers were stopped
                 remove_stale_staging(out / "points" / p.id)
             try:
+                began = time.perf_counter()
                 written = write_tables(grid, out)
+                tabled = time.perf_counter()
+                timing = stage_line(written, tabled - began, engine)
                 # figures take seconds: on a stop the report keeps its table only; unchanged tables keep it all
-                write_report(grid.sweep, written.points, out, draw=not stopped, changed=written.changed)
+                write_report(grid.sweep, written.points, out, draw=not stopped, changed=written.changed, timing=timing)
+                if plan.todo:
+                    echo(f"{grid.name}: {timing}; the report {time.perf_counter() - tabled:.2f} s")
             except OSError as exc:  # a full disk, say: the tables from before stay whole, the runs are kept
                 if in_flight is None:
                     raise
