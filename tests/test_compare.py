@@ -145,8 +145,8 @@ def test_imported_run_is_measured_and_its_own_summary(imported):
     log = mcap_log.read_log(run / "log.mcap")
     original = robot_logs.read_run(robot_logs.logs_root() / "Experimental results" / "pid" / "Prueba_5")
     np.testing.assert_array_equal(log["q"], original.q)
-    np.testing.assert_array_equal(log["x_ref"], original.xd)
-    rms = metrics.rms(original.xd - original.x)
+    np.testing.assert_array_equal(log["x_ref"], original.x_ref)
+    rms = metrics.rms(original.x_ref - original.x)
     assert rms[1] == pytest.approx(6.1e-3, rel=0.05)  # own reference, whole log: not Table 5's 5.5684e-2
     result = CliRunner().invoke(app, ["export", str(run), "--format", "csv"])
     assert result.exit_code == 0 and len(result.stdout.splitlines()) == len(original.t) + 1

@@ -40,7 +40,7 @@ def test_the_real_pid_gains():
     g = youbot.geometry("published")
     for folder in ("pid/Prueba_4", "pid/Prueba_5"):
         run = robot_logs.read_run(root / "Experimental results" / folder)
-        u = commanded_velocity(run.q, run.qp, lambda q: analytic.position_jacobian(q, g))
-        fit = recover_pid(run.xd - run.x, u)
+        u = commanded_velocity(run.q, run.qdot, lambda q: analytic.position_jacobian(q, g))
+        fit = recover_pid(run.x_ref - run.x, u)
         for a in (0, 2):
             assert fit.kp[a] == pytest.approx(2.0, rel=0.02) and fit.explained[a] > 0.999

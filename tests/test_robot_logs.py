@@ -19,7 +19,7 @@ def test_fk_reproduces_every_logged_position():
         run = robot_logs.read_run(folder)
         x = np.array([analytic.fk_position(q, g) for q in run.q])
         assert np.abs(x - run.x).max() < 1e-6, folder
-        np.testing.assert_allclose(run.e, run.xd - run.x, atol=1e-9)
+        np.testing.assert_allclose(run.e, run.x_ref - run.x, atol=1e-9)
 
 
 def test_paper_chain_does_not_fit_the_logs():

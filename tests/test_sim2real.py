@@ -48,7 +48,7 @@ def test_the_loop_steps_at_the_logged_times(make_spec, rose_log):
     n = int(np.sum(run.t <= 10.0 + 1e-9))
     assert trace.steps == spec.steps == n
     np.testing.assert_array_equal(trace.t, run.t[:n])
-    np.testing.assert_array_equal(trace.x_ref, run.xd[:n])
+    np.testing.assert_array_equal(trace.x_ref, run.x_ref[:n])
     dt = np.diff(run.t[:n])
     np.testing.assert_allclose(np.diff(trace.q, axis=0), trace.qdot[:-1] * dt[:, None], rtol=0, atol=1e-15)
     assert np.ptp(dt) > 1e-3  # irregular: the real loop's jitter
@@ -175,7 +175,7 @@ def test_open_loop_through_the_plants(rose_log):
     run = identify.collect([rose_log])[0]
     q = replay.open_loop(run, [])
     dt = np.diff(run.run.t)
-    direct = run.run.q[0] + np.vstack([np.zeros((1, 8)), np.cumsum(run.run.qp[:-1] * dt[:, None], axis=0)])
+    direct = run.run.q[0] + np.vstack([np.zeros((1, 8)), np.cumsum(run.run.qdot[:-1] * dt[:, None], axis=0)])
     np.testing.assert_allclose(q, direct, rtol=0, atol=1e-12)
     root = logs_root() / "Experimental results"
     models = identify.plant_models(identify.identify(identify.collect([root / "npd/Prueba_5", root / "pid/Prueba_4"])))

@@ -147,3 +147,16 @@ def test_urdf_errors_that_need_the_whole_spec(tmp_path):
     broken.write_text("<robot name='x'><link name='a'>")
     with pytest.raises(SpecError, match="not a readable URDF"):
         spec({"model": "urdf", "path": str(broken)})
+
+
+def test_the_robot_registry_is_the_one_place_a_model_is_named():
+    from neuralpd.robots import registry
+    from neuralpd.spec.load import validate_spec
+
+    assert [m.model for m in registry.MODELS] == ["youbot", "urdf"] and registry.DEFAULT == "youbot"
+    assert validate_spec({"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}, "t").backend == "analytic"
+    spec = validate_spec({"robot": {"model": "urdf", "path": "panda_omni"}, "trajectory": {"kind": "circle"},
+                          "controller": {"kind": "pid"}}, "t")
+    assert spec.backend == "pinocchio" and type(registry.build_robot(spec.robot)).__name__ == "UrdfRobot"
+    assert registry.backend_problem("urdf", "analytic").startswith("analytic is the youBot's closed form")
+    assert registry.backend_problem("youbot", "pinocchio") is None

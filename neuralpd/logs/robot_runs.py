@@ -20,13 +20,15 @@ class LogError(NeuralpdError, ValueError):
 
 @dataclass
 class RobotRun:
+    """A logged run's samples, named as the loop's field table (record.FIELDS) names them: the
+    authors' xd.dat is x_ref, their qp.dat (the commanded joint velocities) qdot."""
     folder: Path
     t: np.ndarray  # (N,) s
     x: np.ndarray  # (N, 3) measured end effector (m)
-    xd: np.ndarray  # (N, 3) reference (m)
+    x_ref: np.ndarray  # (N, 3) reference (m)
     e: np.ndarray  # (N, 3)
     q: np.ndarray  # (N, 8)
-    qp: np.ndarray  # (N, 8) commanded joint velocities
+    qdot: np.ndarray  # (N, 8) commanded joint velocities
 
 
 def run_folders(root: Path) -> list[Path]:
@@ -91,7 +93,7 @@ def check_run(run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES, n_join
         raise LogError(f"{where}: {len(run.t)} samples, too short (at least {min_samples})")
     if n_joints is not None and run.q.shape[1] != n_joints:
         raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
-    for name in ("t", "x", "xd", "q", "qp"):
+    for name in ("t", "x", "x_ref", "q", "qdot"):
         values = getattr(run, name)
         bad = ~np.isfinite(values.reshape(len(values), -1))
         if bad.any():

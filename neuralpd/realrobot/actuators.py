@@ -42,7 +42,7 @@ def segments(run, joint: int, base_frame: bool = False) -> Segment:
         vx, vy = np.diff(run.q[:, 0]) / dt, np.diff(run.q[:, 1]) / dt
         th = run.q[:-1, 2]
         measured = np.cos(th) * vx + np.sin(th) * vy if joint == 0 else -np.sin(th) * vx + np.cos(th) * vy
-    return Segment(run.t, dt, run.qp[:-1, joint], measured)
+    return Segment(run.t, dt, run.qdot[:-1, joint], measured)
 
 
 @njit(cache=True)

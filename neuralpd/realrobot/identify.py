@@ -36,7 +36,7 @@ class LoggedRun:
     def published_command(self) -> np.ndarray:
         """(N, 3) J(q) qp with the published chain's Jacobian, made once per run."""
         g = youbot.geometry("published")
-        return commanded_velocity(self.run.q, self.run.qp, lambda q: analytic.position_jacobian(q, g))
+        return commanded_velocity(self.run.q, self.run.qdot, lambda q: analytic.position_jacobian(q, g))
 
 
 def _is_run(path: Path) -> bool:
@@ -172,7 +172,7 @@ def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
     """The controller's u of every sample: J(q) qp with the published chain's Jacobian, plus lever qp_yaw
     on y when the controller's Jacobian was off by lever in its (y, theta_b) entry."""
     u = run.published_command.copy()
-    u[:, 1] += lever * run.run.qp[:, 2]
+    u[:, 1] += lever * run.run.qdot[:, 2]
     return u
 
 
@@ -186,7 +186,7 @@ def _lever(runs: list[LoggedRun]) -> tuple[float | None, dict[str, float]]:
     for r in runs:
         if r.controller == "pid":
             try:
-                levers[r.name] = recover_jacobian_lever(r.run.e, logged_command(r), r.run.qp[:, 2])[0]
+                levers[r.name] = recover_jacobian_lever(r.run.e, logged_command(r), r.run.qdot[:, 2])[0]
             except ValueError:
                 continue
     if not levers or np.ptp(list(levers.values())) > LEVER_AGREEMENT:

@@ -206,7 +206,7 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
     q = run.run.q[0].astype(np.float64).copy()
     out = np.empty((n, len(q)))
     applied, saturated, at_limit = np.empty(len(q)), np.zeros(len(q), bool), np.zeros(len(q), bool)
-    commands = np.ascontiguousarray(run.run.qp[:n], dtype=np.float64)
+    commands = np.ascontiguousarray(run.run.qdot[:n], dtype=np.float64)
     for k in range(n):
         out[k] = q
         plant_step(k, k, q, commands[k], dts[k], plant, state, applied, saturated, at_limit)

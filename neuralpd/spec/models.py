@@ -13,6 +13,7 @@ from neuralpd.record import estimate_log_bytes
 from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
 from neuralpd.disturbances import plugin as disturbance_plugin
 from neuralpd.disturbances.registry import MODELS as DISTURBANCES
+from neuralpd.robots import registry as robot_registry
 from neuralpd.robots.registry import SPECS as ROBOTS
 from neuralpd.spec.timing import FixedTiming, LogTiming
 from neuralpd.spec.types import Positive, Strict
@@ -28,7 +29,7 @@ def _union(models, tag: str):
 
 def _default_robot_model(v):
     if isinstance(v, dict) and "model" not in v:
-        return {"model": "youbot", **v}
+        return {"model": robot_registry.DEFAULT, **v}
     return v
 
 
@@ -213,9 +214,9 @@ def fill_in_and_resolve(spec: Spec, folders=()) -> list[tuple[str, str]]:
         spec.robot.q0 = [float(v) for v in spec.timing.first_pose()]
     robot = spec.robot.info()
     if spec.backend is None:
-        spec.backend = "analytic" if spec.robot.model == "youbot" else "pinocchio"
-    elif spec.backend == "analytic" and spec.robot.model != "youbot":
-        problems.append(("backend", "analytic is the youBot's closed form; robots from a URDF run on pinocchio"))
+        spec.backend = robot_registry.BY_MODEL[spec.robot.model].backends[0]
+    elif robot_registry.backend_problem(spec.robot.model, spec.backend):
+        problems.append(("backend", robot_registry.backend_problem(spec.robot.model, spec.backend)))
     for i, m in enumerate(spec.disturbance):
         problems += [(f"disturbance.{i}", msg) if not msg.split(":")[0].isidentifier() or ":" not in msg
                      else (f"disturbance.{i}.{msg.split(':')[0]}", msg.split(":", 1)[1].strip())

@@ -20,4 +20,4 @@ class Spec(LogReference):
 
 
 def position(t, s: Spec):
-    return np.column_stack([np.interp(t, s._run.t, s._run.xd[:, i]) for i in range(3)])
+    return np.column_stack([np.interp(t, s._run.t, s._run.x_ref[:, i]) for i in range(3)])
