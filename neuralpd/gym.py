@@ -1,42 +1,32 @@
 """A Gymnasium environment on neuralpd's plant: `gymnasium.make("neuralpd/Tracking-v0", spec=...)`.
 
 Any spec runs: its robot, trajectory, disturbance models (an identified real-robot plant too) and
-timing. One step of the environment is one step of the closed loop, with the same arithmetic as
-`neuralpd run`'s Python loop: the policy takes the place of the controller.
+timing. One step of the environment is one step of the closed loop (frame_skip=k: k of them, the
+action held), with the same arithmetic as `neuralpd run`'s Python loop: the policy takes the place of
+the controller (README, "A Gymnasium environment").
 
-- Action: u (3,) in m/s, the end effector's commanded velocity, resolved to joint velocities with the
-  spec's null-space term (`action="cartesian"`, the default); or the joint velocities themselves
-  (`action="joints"`, (n_joints,) in rad/s or m/s).
-- Observation: a Dict of `e` (x_ref - measured x, m), `x_ref` (m), `xdot_ref` (m/s, the reference's
-  velocity as a controller's Observation has it: analytic for the built-in curves, central differences
-  for csv, log and plugins) and `q` (the joints). `FlatObservation` wraps it
-  into one Box.
-- Reward: -(w . e^2) - effort * |u|^2, with e the true tracking error x_ref - x at the step the action
-  answers (the error `summary.csv` measures; the observation's `e` is the measured one, noise and all,
-  as a controller sees it; `info["error"]` holds the true one), w the `weights` (default 1, 1, 1) and
-  `effort` 0 unless given.
-- `terminated` when the loop diverges (a non-finite state, or a joint faster than
-  divergence.max_joint_speed: a huge action does that), with `info["diverged"]`; `truncated` at the
-  spec's duration. An action with a NaN or an infinity is refused (ValueError: the policy's bug, not
-  the plant's divergence); a step after the episode ended raises gymnasium.error.ResetNeeded.
+- Action: u (3,) in m/s within +-u_max (default 1 m/s), the end effector's commanded velocity,
+  resolved to joint velocities with the spec's null-space term (`action="cartesian"`); or the joint
+  velocities within the spec's joint speed limits (`action="joints"`). Outside the box: clipped, and
+  info["clipped"] says so. NaN or infinity: refused (ValueError).
+- Observation: a Dict of e (x_ref - measured x), x_ref, xdot_ref, q and t (`observation="default"`),
+  or the v2 controller's Observation: t, dt, e, x, x_ref, xdot_ref, q, J (`"full"`); every bound
+  finite (joint limits for q, +-BOUND otherwise). `FlatObservation` makes it one Box.
+- Reward of a step: -(w . e_true(t_{k+1})^2) - effort |u_k|^2, the true error after the action
+  (info["error"]); at the episode's end info["summary"] is the run's summary.csv, by its own streaming
+  measures.
+- terminated on divergence (info["diverged"]), truncated at the spec's duration; env.spec's
+  max_episode_steps from the spec's steps and frame_skip. A step after the end raises ResetNeeded.
 - Memory holds one block of the reference and of the plant's draws (20,000 steps), whatever the
   episode's length; the numbers are those of one draw over the whole episode.
-- Seeding: `reset(seed=s)` runs the spec with seed s (its noise, floor and the policies' initial
-  weights); `reset()` the first time runs the spec's own seed, later ones a seed drawn from the env's
-  generator.
-
-`gymnasium.make_vec(ENV_ID, num_envs=n, spec=...)` gives n of them as one vector env (Gymnasium's
-own sync or async vectorisation; `reset(seed=[...])` seeds each).
-
-On the youBot's closed form with no plant model and Cartesian actions, a step is one compiled call
-(loop.resolved_step, the same arithmetic as the Python loop's): about 9 us with the PID policy and the
-policy's call included (`make bench`).
-
-`policy(kind, spec)` gives a built-in controller as a policy, `policy(obs) -> u`, made afresh (its
-initial weights from the spec's seed, as in `neuralpd run`) for each episode.
+- Seeding: reset(seed=s) runs the spec with seed s; reset() the first time runs the spec's own seed,
+  later ones a seed drawn from the env's generator. `policy(kind, spec)` gives a built-in controller as
+  a policy whose reset(seed) draws its initial weights as `neuralpd run` does.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -68,6 +58,16 @@ def _spec(spec):
     return spec_from(spec)
 
 
+U_MAX = 1.0  # m/s: the Cartesian action's bound by default: no built-in controller reaches it on the shipped configs (MNPD's tanh output peaks at 0.9996 m/s, SNPD at 0.79, the PID at 0.2), and it is the [-1, 1] learners want
+BOUND = 1.0e3  # m, m/s, rad: the finite bound of an observation nothing physical bounds (a workspace is metres)
+OBSERVATIONS = ("default", "full")
+
+
+def _box(low, high, shape) -> spaces.Box:
+    return spaces.Box(np.broadcast_to(np.asarray(low, dtype=np.float64), shape).copy(),
+                      np.broadcast_to(np.asarray(high, dtype=np.float64), shape).copy(), shape, dtype=np.float64)
+
+
 class TrackingEnv(gymnasium.Env):
     """The end effector following the spec's trajectory under the policy's commands.
 
@@ -75,8 +75,8 @@ class TrackingEnv(gymnasium.Env):
     >>> spec = {"duration": 0.5, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
     >>> env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
     >>> obs, info = env.reset(seed=0)
-    >>> sorted(obs), obs["q"].shape
-    (['e', 'q', 'x_ref', 'xdot_ref'], (8,))
+    >>> sorted(obs), obs["q"].shape, env.spec.max_episode_steps
+    (['e', 'q', 't', 'x_ref', 'xdot_ref'], (8,), 500)
     >>> obs, reward, terminated, truncated, info = env.step(1.5 * obs["e"])
     >>> bool(reward < 0), terminated, truncated
     (True, False, False)
@@ -86,27 +86,76 @@ class TrackingEnv(gymnasium.Env):
 
     BLOCK_STEPS = BLOCK_STEPS  # the reference and the plant's draws are made a block at a time, as the run's
 
-    def __init__(self, spec, action: str = "cartesian", weights=(1.0, 1.0, 1.0), effort: float = 0.0):
+    def __init__(self, spec, action: str = "cartesian", weights=(1.0, 1.0, 1.0), effort: float = 0.0, *,
+                 set: dict | None = None, frame_skip: int = 1, observation: str = "default", u_max: float = U_MAX,
+                 **overrides):
+        from neuralpd.disturbances.registry import speed_limits
+        from neuralpd.spec.load import spec_from
+
         if action not in ("cartesian", "joints"):
             raise ValueError(f"action={action!r}: cartesian or joints")
         weights = np.asarray(weights, dtype=np.float64)
-        if weights.shape != (3,) or not np.all(np.isfinite(weights)):  # the compiled reward reads three
+        if weights.shape != (3,) or not np.all(np.isfinite(weights)):
             raise ValueError(f"weights={weights.tolist()!r}: three finite numbers, one per axis (x, y, z)")
         if not (np.isfinite(effort) and effort >= 0):
             raise ValueError(f"effort={effort!r}: a finite number >= 0")
-        self.run_spec = _spec(spec)
+        if isinstance(frame_skip, bool) or not isinstance(frame_skip, (int, np.integer)) or frame_skip < 1:
+            raise ValueError(f"frame_skip={frame_skip!r}: a whole number of plant steps per env step, 1 or more")
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"observation={observation!r}: one of {', '.join(OBSERVATIONS)}")
+        if isinstance(u_max, bool) or not (isinstance(u_max, (int, float)) and np.isfinite(u_max) and u_max > 0):
+            raise ValueError(f"u_max={u_max!r}: a finite speed > 0 (m/s)")
+        self.run_spec = spec_from(spec, set, overrides)
         self.action_kind, self.weights, self.effort = action, weights, float(effort)
+        self.frame_skip, self.observation_kind = int(frame_skip), observation
         robot = build_robot(self.run_spec.robot)
         self.kin = robot.kinematics(self.run_spec.backend)
-        self.n_joints = robot.info.n_joints
-        box = lambda n: spaces.Box(-np.inf, np.inf, (n,), dtype=np.float64)  # noqa: E731
-        self.action_space = box(3 if action == "cartesian" else self.n_joints)
-        self.observation_space = spaces.Dict({"e": box(3), "x_ref": box(3), "xdot_ref": box(3),
-                                              "q": box(self.n_joints)})
+        info = robot.info
+        self.n_joints = n = info.n_joints
+        self.speed_limit = speed_limits(self.run_spec.disturbance, info)
+        if action == "cartesian":
+            self.action_space = _box(-u_max, u_max, (3,))
+        else:  # the spec's joint speed limits (a joint without one: BOUND)
+            limit = np.where(np.isfinite(self.speed_limit), self.speed_limit, BOUND)
+            self.action_space = _box(-limit, limit, (n,))
+        lower = np.concatenate([np.full(info.base_joints, -BOUND), np.asarray(info.arm_lower, dtype=np.float64)])
+        upper = np.concatenate([np.full(info.base_joints, BOUND), np.asarray(info.arm_upper, dtype=np.float64)])
+        q_low = np.where(np.isfinite(lower), lower, -BOUND)
+        q_high = np.where(np.isfinite(upper), upper, BOUND)
+        self.q_bounds = (q_low, q_high)
+        duration = float(self.run_spec.steps * self.run_spec.nominal_dt) * 2 + 1.0  # a logged timing's end, with room
+        keys = {"t": _box(0.0, duration, (1,)), "dt": _box(0.0, duration, (1,)), "e": _box(-BOUND, BOUND, (3,)),
+                "x": _box(-BOUND, BOUND, (3,)), "x_ref": _box(-BOUND, BOUND, (3,)),
+                "xdot_ref": _box(-BOUND, BOUND, (3,)), "q": _box(q_low, q_high, (n,)), "J": _box(-BOUND, BOUND, (3, n))}
+        shown = ("e", "x_ref", "xdot_ref", "q", "t") if observation == "default" else (
+            "t", "dt", "e", "x", "x_ref", "xdot_ref", "q", "J")
+        self.observation_space = spaces.Dict({k: keys[k] for k in shown})
         self.params = loop_params(self.run_spec)  # the run's own (its feedforward is the policy's business)
-        self.episode_spec, self._first, self.over = None, True, True
+        self.episode_steps = -(-self.run_spec.steps // self.frame_skip)
+        self.episode_spec, self._first, self.over, self.measures = None, True, True, None
+        import os
+        import tempfile
+        import uuid
+
+        # where the measures spill the errors past RunMeasures' memory (an episode over 250,000 steps):
+        # made only then, removed when the measures finish or the env closes
+        self._spill = Path(tempfile.gettempdir()) / f"neuralpd-env-{os.getpid()}-{uuid.uuid4().hex[:8]}.f64"
+
+    @property
+    def spec(self):
+        return getattr(self, "_env_spec", None)
+
+    @spec.setter
+    def spec(self, value):  # gymnasium.make sets it: its max_episode_steps comes from the spec's duration
+        import dataclasses
+
+        if value is not None and value.max_episode_steps is None and hasattr(self, "episode_steps"):
+            value = dataclasses.replace(value, max_episode_steps=self.episode_steps)
+        self._env_spec = value
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        from neuralpd import metrics
+
         super().reset(seed=seed)
         if seed is None:
             seed = self.run_spec.seed if self._first else int(self.np_random.integers(0, 2**31 - 1))
@@ -115,7 +164,7 @@ class TrackingEnv(gymnasium.Env):
         exp = assemble(spec, path="python")
         self.source = exp.plant  # the episode's draws, from its seed, made block by block
         self.observed = observed(self.source.fixed)
-        self.identity = not exp.disturbed
+        self.identity, self.limits = not exp.disturbed, exp.limits
         self.disturbances = exp.disturbances  # plugin models: on the command, before the built-in chain
         self.fast = self.identity and self.action_kind == "cartesian" and isinstance(self.kin, AnalyticKinematics)
         self.plant_state = fresh_state(self.source.fixed)
@@ -123,7 +172,25 @@ class TrackingEnv(gymnasium.Env):
         self.k, self.n, self.block_start, self.block_end, self.over = 0, spec.steps, 0, 0, False
         self.applied, self.saturated, self.at_limit = (np.zeros(self.n_joints), np.zeros(self.n_joints, np.bool_),
                                                        np.zeros(self.n_joints, np.bool_))
+        # the run's own streaming measures, fed a block at a time: info["summary"] at the episode's end
+        self._drop_measures()
+        self.measures = metrics.RunMeasures(self._spill, self.speed_limit, spec.metrics.window, spec.metrics.steady,
+                                            spec.metrics.settle_band)
+        size = min(self.BLOCK_STEPS, self.n)
+        self.rows = {"e": np.empty((size, 3)), "t": np.empty(size), "u": np.empty((size, 3)),
+                     "qdot": np.empty((size, self.n_joints)), "limited": np.zeros(size, np.bool_)}
+        self.filled = 0
         return self._observe(), {"seed": int(seed), "error": self.error.copy()}
+
+    def _drop_measures(self) -> None:
+        if self.measures is not None:  # an episode left unfinished: its spill, if any, goes
+            self.measures.close()
+            self.measures = None
+            self._spill.unlink(missing_ok=True)
+
+    def close(self):
+        self._drop_measures()
+        super().close()
 
     def _row(self, k: int) -> int:
         """Step k's row in the current block, the next block made first when k has left this one (steps
@@ -142,13 +209,87 @@ class TrackingEnv(gymnasium.Env):
     def _observe(self) -> dict:
         k = self._row(min(self.k, self.n - 1))
         x, self.J, measured = loop.measure(self.kin, self.q, self.plant, k, self.observed)  # the Python loop's own reading
-        self.e = self.x_ref[k] - measured  # what a controller sees: the measured position
+        self.x, self.e = measured, self.x_ref[k] - measured  # what a controller sees: the measured position
         self.error = self.x_ref[k] - x  # what the run's summary measures: the true one
         return self._observation(k)
 
-    def _observation(self, k: int) -> dict:
-        return {"e": self.e.copy(), "x_ref": self.x_ref[k].copy(), "xdot_ref": self.xdot_ref[k].copy(),
-                "q": self.q.copy()}
+    def _observation(self, k: int, t=None, x_ref=None, xdot_ref=None) -> dict:
+        t = float(self.t[k]) if t is None else t
+        x_ref = self.x_ref[k] if x_ref is None else x_ref
+        xdot_ref = self.xdot_ref[k] if xdot_ref is None else xdot_ref
+        q = np.clip(self.q, *self.q_bounds)  # inside the space; the plant's own q is what moves
+        if self.observation_kind == "default":
+            return {"e": self.e.copy(), "x_ref": x_ref.copy(), "xdot_ref": xdot_ref.copy(), "q": q,
+                    "t": np.array([t])}
+        return {"t": np.array([t]), "dt": np.array([float(self.dts[min(k, len(self.dts) - 1)])]), "e": self.e.copy(),
+                "x": np.clip(self.x, -BOUND, BOUND), "x_ref": x_ref.copy(), "xdot_ref": xdot_ref.copy(), "q": q,
+                "J": np.clip(self.J, -BOUND, BOUND)}
+
+    def _record(self, row: int, u, qdot) -> None:
+        """The step's error, time, command and rates into the block the measures are fed."""
+        i = self.filled
+        r = self.rows
+        r["e"][i], r["t"][i], r["u"][i], r["qdot"][i] = self.error, self.t[row], u, qdot
+        r["limited"][i] = self.limits and bool(self.saturated.any() or self.at_limit.any())
+        self.filled += 1
+        if self.filled == len(r["t"]):
+            self._feed()
+
+    def _feed(self) -> None:
+        n, r = self.filled, self.rows
+        if n:
+            self.measures.update(r["e"][:n], r["t"][:n], r["u"][:n], r["qdot"][:n], r["limited"][:n] if self.limits
+                                 else None)
+        self.filled = 0
+
+    def _summary(self) -> dict:
+        self._feed()
+        summary = self.measures.finish()
+        self.measures = None
+        return summary
+
+    def _after_last_step(self, row: int) -> dict:
+        """The observation after the episode's last action: the pose at t_n + dt, its true error against
+        the reference there (one sample past the run's, which its measures never see)."""
+        t = np.array([float(self.t[row] + self.dts[row])])
+        x_ref = reference(t, self.episode_spec.trajectory)[0]
+        xdot_ref = velocity(t, self.episode_spec.trajectory)[0]
+        x, self.J = self.kin.fk_and_jacobian(self.q)
+        self.x, self.error = x, x_ref - x
+        self.e = self.error.copy()  # no draw past the run: the true error
+        return self._observation(row, float(t[0]), x_ref, xdot_ref)
+
+    def _plant_step(self, action) -> tuple[int, float, np.ndarray | None]:
+        """One plant step under the held action: (reason, reward after it, observation or None)."""
+        row = self._row(self.k)
+        joints = self.action_kind != "cartesian"
+        u = self.J @ action if joints else action
+        if self.fast:  # the same arithmetic in one compiled call
+            reason, qdot, x, J = loop.resolved_step(self.q, action, self.J, self.dts[row], self.kin.g, self.params)
+        else:
+            obs = None
+            if self.disturbances:
+                obs = Observation(float(self.t[row]), float(self.dts[row]), self.e.copy(), self.x_ref[row] - self.e,
+                                  self.x_ref[row].copy(), self.xdot_ref[row].copy(), self.q.copy(), self.J.copy())
+            reason, qdot = loop.advance(self.kin, self.q, u, self.J, self.k, row, self.dts[row], self.params,
+                                        self.plant, self.plant_state, self.identity, self.disturbances, obs,
+                                        self.applied, self.saturated, self.at_limit,
+                                        qdot=action if joints else None)  # the Python loop's own step
+        if reason != loop.OK:
+            return reason, 0.0, None
+        self._record(row, u, qdot)
+        self.k += 1
+        if self.k >= self.n:
+            observation = self._after_last_step(row)
+        elif self.fast:
+            k = self._row(self.k)
+            self.J, self.x, self.e = J, x, self.x_ref[k] - x
+            self.error = self.e  # no measurement model: the measured error is the true one
+            observation = self._observation(k)
+        else:
+            observation = self._observe()
+        cost = float(self.weights @ self.error**2) + (self.effort * float(u @ u) if self.effort else 0.0)
+        return loop.OK, -cost, observation
 
     def step(self, action):
         if self.over:  # Gymnasium's rule: an episode that ended is reset before its next step
@@ -159,55 +300,57 @@ class TrackingEnv(gymnasium.Env):
             raise ValueError(f"action of shape {action.shape}, expected {self.action_space.shape}")
         if not np.all(np.isfinite(action)):  # the policy's bug, not the plant's divergence: refused
             raise ValueError(f"action {action.tolist()}: a non-finite value; the env takes finite actions only")
-        row = self._row(self.k)
-        if self.fast:  # the same arithmetic in one compiled call
-            reason, reward, x, J = loop.resolved_step(self.q, action, self.J, self.dts[row], self.kin.g, self.params,
-                                                      self.error, self.weights, self.effort)
+        clipped = bool(np.any(action < self.action_space.low) or np.any(action > self.action_space.high))
+        if clipped:  # Gymnasium's convention: an action outside the box is clipped to it
+            action = np.clip(action, self.action_space.low, self.action_space.high)
+        reward, observation = 0.0, None
+        for _ in range(self.frame_skip):  # the action held for frame_skip plant steps, their rewards summed
+            reason, r, observation = self._plant_step(action)
             if reason != loop.OK:
                 self.over = True
-                return self._observe(), reward, True, False, {"diverged": True, "error": self.error.copy()}
-            self.k += 1
-            k = self._row(min(self.k, self.n - 1))
-            self.J, self.e = J, self.x_ref[k] - x
-            self.error = self.e  # no measurement model: the measured error is the true one
-            self.over = self.k >= self.n
-            return self._observation(k), reward, False, self.over, {"error": self.e.copy()}
-        joints = self.action_kind != "cartesian"
-        u = self.J @ action if joints else action
-        reward = -float(self.weights @ self.error**2) - (self.effort * float(u @ u) if self.effort else 0.0)
-        obs = None
-        if self.disturbances:
-            obs = Observation(float(self.t[row]), float(self.dts[row]), self.e.copy(), self.x_ref[row] - self.e,
-                              self.x_ref[row].copy(), self.xdot_ref[row].copy(), self.q.copy(), self.J.copy())
-        reason, _ = loop.advance(self.kin, self.q, u, self.J, self.k, row, self.dts[row], self.params, self.plant,
-                                 self.plant_state, self.identity, self.disturbances, obs, self.applied, self.saturated,
-                                 self.at_limit, qdot=action if joints else None)  # the Python loop's own step
-        if reason != loop.OK:
-            self.over = True
-            return self._observe(), reward, True, False, {"diverged": True, "error": self.error.copy()}
-        self.k += 1
-        observation = self._observe()  # info["error"]: the new observation's true error
+                info = {"diverged": True, "error": self.error.copy(), "clipped": clipped, "summary": self._summary()}
+                return self._observation(self._row(min(self.k, self.n - 1))), reward, True, False, info
+            reward += r
+            if self.k >= self.n:
+                break
         self.over = self.k >= self.n
-        return observation, reward, False, self.over, {"error": self.error.copy()}
+        info = {"error": self.error.copy(), "clipped": clipped}
+        if self.over:
+            info["summary"] = self._summary()
+        return observation, reward, False, self.over, info
 
 
 class FlatObservation(gymnasium.ObservationWrapper):
-    """The Dict observation as one Box: e, x_ref, xdot_ref, q in that order."""
-
-    KEYS = ("e", "x_ref", "xdot_ref", "q")
+    """The Dict observation as one Box, its keys in the Dict's order (default: e, x_ref, xdot_ref, q, t;
+    full: t, dt, e, x, x_ref, xdot_ref, q, J row by row), with the Dict's bounds."""
 
     def __init__(self, env):
         super().__init__(env)
-        size = sum(env.observation_space[k].shape[0] for k in self.KEYS)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float64)
+        self.keys = list(env.observation_space.keys())
+        parts = [env.observation_space[k] for k in self.keys]
+        self.observation_space = spaces.Box(np.concatenate([b.low.ravel() for b in parts]),
+                                            np.concatenate([b.high.ravel() for b in parts]), dtype=np.float64)
 
     def observation(self, observation):
-        return np.concatenate([observation[k] for k in self.KEYS])
+        return np.concatenate([np.ravel(observation[k]) for k in self.keys])
 
 
-class _ControllerPolicy:
-    def __init__(self, controller):
-        self.controller = controller
+class BuiltinPolicy:
+    """A built-in controller as a policy: `policy(obs) -> u`, and `reset(seed=None)` to start an
+    episode afresh, its state and initial weights drawn from that seed (the one it was made with when
+    None) exactly as `neuralpd run` draws them."""
+
+    def __init__(self, spec, seed: int):
+        self.spec, self.seed = spec, int(seed)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        from neuralpd.controllers.instances import instantiate
+
+        seed = self.seed if seed is None else int(seed)
+        rng = seeding.stream(seed, "controller.init")
+        weights = initial_weights(self.spec.controller, rng)
+        self.controller = instantiate(self.spec.controller, rng, self.spec.nominal_dt, weights)
 
     def __call__(self, observation) -> np.ndarray:
         e = observation["e"] if isinstance(observation, dict) else np.asarray(observation)[:3]
@@ -221,28 +364,26 @@ class _ControllerPolicy:
         return self.controller.weights
 
 
-def policy(kind: str, spec, seed: int | None = None):
-    """A built-in controller (pid, snapid, snpd, mnpd) as a fresh policy for one episode: the spec's
-    controller section when it is of that kind (else that kind's defaults), its initial weights drawn
-    from `seed` (default the spec's) exactly as `neuralpd run` draws them.
+def policy(kind: str, spec, seed: int | None = None) -> BuiltinPolicy:
+    """A built-in controller (pid, snapid, snpd, mnpd) as a policy: the spec's controller section when
+    it is of that kind (else that kind's defaults), its initial weights drawn from `seed` (default the
+    spec's) exactly as `neuralpd run` draws them; `reset(seed)` starts it afresh for an episode. At the
+    episode's end `info["summary"]` holds the run's measures, equal to `neuralpd run`'s summary.csv.
 
     >>> import gymnasium, numpy as np, neuralpd, neuralpd.gym
     >>> spec = {"duration": 1.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}
     >>> env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
     >>> act = neuralpd.gym.policy("snpd", spec)
     >>> obs, info = env.reset(seed=0)
-    >>> errors = [info["error"]]
+    >>> act.reset(seed=0)
     >>> while True:
     ...     obs, reward, terminated, truncated, info = env.step(act(obs))
     ...     if terminated or truncated:
     ...         break
-    ...     errors.append(info["error"])
-    >>> rms = np.sqrt(np.mean(np.square(errors), axis=0))
     >>> summary = neuralpd.run(spec).summary.set_index("metric")
-    >>> bool(np.allclose(rms, summary.loc["rms"].to_numpy(), rtol=0, atol=1e-12))
+    >>> bool(np.allclose(info["summary"]["rms"], summary.loc["rms"].to_numpy(), rtol=0, atol=1e-12))
     True
     """
-    from neuralpd.controllers.instances import instantiate
     from neuralpd.controllers.registry import BY_KIND
 
     spec = _spec(spec)
@@ -254,9 +395,7 @@ def policy(kind: str, spec, seed: int | None = None):
         data = spec.model_dump(mode="json")
         data["controller"] = {"kind": kind}
         spec = validate_spec(data, "policy")
-    rng = seeding.stream(spec.seed if seed is None else seed, "controller.init")
-    weights = initial_weights(spec.controller, rng)
-    return _ControllerPolicy(instantiate(spec.controller, rng, spec.nominal_dt, weights))
+    return BuiltinPolicy(spec, spec.seed if seed is None else seed)
 
 
 register_envs()

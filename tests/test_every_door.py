@@ -561,6 +561,10 @@ def test_non_finite_actions_are_refused_and_huge_ones_end_the_episode_as_diverge
     for backend in ("analytic", "pinocchio"):  # the compiled step and the Python one
         env = gymnasium.make("neuralpd/Tracking-v0", spec={**GYM_SPEC, "backend": backend}).unwrapped
         env.reset(seed=0)
+        obs, reward, terminated, truncated, info = env.step(np.array([1e300, 0, 0]))  # clipped to u_max: no harm
+        assert info["clipped"] and not terminated
+        env = gymnasium.make("neuralpd/Tracking-v0", spec={**GYM_SPEC, "backend": backend}, u_max=1e300).unwrapped
+        env.reset(seed=0)
         for bad in ([np.nan, 0, 0], [0, np.inf, 0], [0, 0, -np.inf]):
             with pytest.raises(ValueError, match="a non-finite value"):
                 env.step(np.array(bad))

@@ -265,16 +265,11 @@ def plugin_loop(step, write_weights):
 
 
 @njit(cache=True)
-def resolved_step(q, u, J, dt, g, loop, error, weights, effort):
+def resolved_step(q, u, J, dt, g, loop):
     """One step of the closed loop from a given u on the youBot's closed form with no plant model (the
     Gym environment's fast path, one compiled call): the resolved rates, the divergence check, q += dt
-    qdot in place, the reward -(w . error^2) - effort |u|^2; then the new pose's x and Jacobian.
-    Returns (reason, reward, x, J); on a reason other than OK, q is left as it was."""
-    reward = 0.0
-    if effort != 0.0:  # 0 * inf would be NaN for a huge action
-        reward = -effort * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-    for a in range(3):
-        reward -= weights[a] * error[a] * error[a]
+    qdot in place; then the new pose's x and Jacobian. Returns (reason, qdot, x, J); on a reason other
+    than OK, q is left as it was."""
     if loop.exact_gradient:
         grad = analytic.manipulability_gradient_closed_form(q, g)
     else:
@@ -284,7 +279,7 @@ def resolved_step(q, u, J, dt, g, loop, error, weights, effort):
     if reason == OK:
         for i in range(q.shape[0]):
             q[i] += dt * qdot[i]
-    return reason, reward, analytic.fk_position(q, g), analytic.position_jacobian(q, g)
+    return reason, qdot, analytic.fk_position(q, g), analytic.position_jacobian(q, g)
 
 
 def measure(kin, q, plant: DisturbanceParams, k: int, observe: bool = True):
