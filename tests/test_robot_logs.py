@@ -40,3 +40,18 @@ def test_malformed_log_names_the_file(tmp_path):
     np.savetxt(tmp_path / "q.dat", np.zeros((8, 4)))
     with pytest.raises(robot_logs.LogError, match=r"q\.dat: 4 samples, but t\.dat has 5"):
         robot_logs.read_run(tmp_path)
+
+
+def test_a_logged_run_is_a_trace_of_the_field_tables_names():
+    """RobotRun is a record.Trace (t, x, x_ref, q, qdot by the field table), keeping the log's own e; a
+    run directory's log reads back with e = x_ref - x."""
+    from neuralpd.logs.robot_runs import RobotRun
+    from neuralpd.record import Trace
+
+    t = np.arange(1, 4) * 0.01
+    x, x_ref = np.zeros((3, 3)), np.ones((3, 3))
+    logged_e = x_ref - x + 1e-15
+    run = RobotRun("somewhere", t, x, x_ref, logged_e, np.zeros((3, 8)), np.full((3, 8), 0.1))
+    assert isinstance(run, Trace) and run.folder.name == "somewhere"
+    assert run.e is logged_e and np.array_equal(run.qdot, np.full((3, 8), 0.1)) and run["x_ref"] is x_ref
+    assert set(run.keys()) >= {"t", "x", "x_ref", "e", "q", "qdot"}

@@ -2,7 +2,6 @@
 one column per sample: ../shared/data/youbot-experiments/README.md), or a neuralpd run directory (its
 log.mcap). What a logged timing, a logged trajectory, identification and replay read."""
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +9,7 @@ import numpy as np
 from neuralpd import rundir
 from neuralpd.errors import NeuralpdError
 from neuralpd.logs.mcap_read import LogReadError, read_log
+from neuralpd.record import Trace
 
 FILES = {"t": 1, "x": 3, "xd": 3, "e": 3, "q": 8, "qp": 8}  # file stem -> rows
 
@@ -18,17 +18,22 @@ class LogError(NeuralpdError, ValueError):
     pass
 
 
-@dataclass
-class RobotRun:
-    """A logged run's samples, named as the loop's field table (record.FIELDS) names them: the
-    authors' xd.dat is x_ref, their qp.dat (the commanded joint velocities) qdot."""
-    folder: Path
-    t: np.ndarray  # (N,) s
-    x: np.ndarray  # (N, 3) measured end effector (m)
-    x_ref: np.ndarray  # (N, 3) reference (m)
-    e: np.ndarray  # (N, 3)
-    q: np.ndarray  # (N, 8)
-    qdot: np.ndarray  # (N, 8) commanded joint velocities
+class RobotRun(Trace):
+    """A logged run: a Trace of the loop's field table (record.FIELDS: t, x, x_ref, q, qdot; the authors'
+    xd.dat is x_ref, their qp.dat, the commanded joint velocities, qdot) with the folder it came from.
+    Its e is the log's own where the log has one (the authors' e.dat, which differs from x_ref - x by
+    up to 1e-14 m of rounding, and which the identification fits); the other fields are the Trace's."""
+
+    def __init__(self, folder: Path, t, x, x_ref, e, q, qdot, u=None):
+        n = len(t)
+        super().__init__({"t": t, "x": x, "x_ref": x_ref, "q": q, "qdot": qdot, "u": u,
+                          "weights": np.zeros((n, 3, 0))}, np.zeros((3, 0)), np.zeros((3, 0)), n)
+        self.folder, self.logged_e = Path(folder), e
+
+    def __getattr__(self, name):
+        if name == "e":
+            return self.logged_e
+        return super().__getattr__(name)
 
 
 def run_folders(root: Path) -> list[Path]:

@@ -97,8 +97,9 @@ def distinct_names(names: list[str]) -> list[str]:
 
 
 def as_trace(run: RobotRun):
-    """The log as a Trace: its fields as they are, and u = J(q) qdot, the end-effector velocity the
-    commanded joint velocities give on the published chain (J J+ = I makes it the controllers' u)."""
+    """The log (a RobotRun: already a Trace) as the Trace a run directory's log.mcap holds: its fields, u =
+    J(q) qdot (the end-effector velocity the commanded joint velocities give on the published chain; J
+    J+ = I makes it the controllers' u), e as x_ref - x."""
     from neuralpd.record import Trace
     from neuralpd.realrobot.controllers import commanded_velocity
     from neuralpd.robots import analytic, youbot
@@ -106,9 +107,7 @@ def as_trace(run: RobotRun):
     g = youbot.geometry("published")
     u = commanded_velocity(run.q, run.qdot, lambda q: analytic.position_jacobian(q, g))
     empty = np.zeros((3, 0))
-    data = {"t": run.t, "x": run.x, "x_ref": run.x_ref, "u": u, "q": run.q, "qdot": run.qdot,
-            "weights": np.zeros((len(run.t), 3, 0)), "x_measured": None, "qdot_applied": None,
-            "saturated": None, "at_limit": None}
+    data = {**run.data, "u": u, "x_measured": None, "qdot_applied": None, "saturated": None, "at_limit": None}
     return Trace(data, initial_weights=empty, final_weights=empty, steps_planned=len(run.t),
                  joint_names=youbot.JOINT_NAMES)
 
