@@ -31,6 +31,7 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from neuralpd import seeding
 from neuralpd.contracts import Observation
@@ -61,6 +62,48 @@ def _spec(spec):
 U_MAX = 1.0  # m/s: the Cartesian action's bound by default: no built-in controller reaches it on the shipped configs (MNPD's tanh output peaks at 0.9996 m/s, SNPD at 0.79, the PID at 0.2), and it is the [-1, 1] learners want
 BOUND = 1.0e3  # m, m/s, rad: the finite bound of an observation nothing physical bounds (a workspace is metres)
 OBSERVATIONS = ("default", "full")
+
+
+@njit(cache=True)
+def _action_check(a, low, high):
+    """0: inside the box; 1: a NaN or an infinity; 2: finite, outside the box (to be clipped). One
+    compiled call: the step's checks cost less than the numpy calls they replace."""
+    outside = False
+    for i in range(a.shape[0]):
+        if not np.isfinite(a[i]):
+            return 1
+        if a[i] < low[i] or a[i] > high[i]:
+            outside = True
+    return 2 if outside else 0
+
+
+@njit(cache=True)
+def _into_rows(rows_e, rows_t, rows_u, rows_qdot, i, error, t, u, qdot):
+    """The step's row into the block the measures are fed (one compiled call for four numpy writes)."""
+    rows_e[i] = error
+    rows_t[i] = t
+    rows_u[i] = u
+    rows_qdot[i] = qdot
+
+
+@njit(cache=True)
+def _cost(error, u, weights, effort):
+    """w . error^2 + effort |u|^2: the reward's cost on the error after the step."""
+    cost = 0.0
+    for a in range(3):
+        cost += weights[a] * error[a] * error[a]
+    if effort != 0.0:  # 0 * inf would be NaN for a huge action
+        cost += effort * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    return cost
+
+
+@njit(cache=True)
+def _inside(q, low, high):
+    """q within the observation's bounds (the plant's own q is what moves)."""
+    out = np.empty_like(q)
+    for i in range(q.shape[0]):
+        out[i] = min(max(q[i], low[i]), high[i])
+    return out
 
 
 def _box(low, high, shape) -> spaces.Box:
@@ -217,7 +260,7 @@ class TrackingEnv(gymnasium.Env):
         t = float(self.t[k]) if t is None else t
         x_ref = self.x_ref[k] if x_ref is None else x_ref
         xdot_ref = self.xdot_ref[k] if xdot_ref is None else xdot_ref
-        q = np.clip(self.q, *self.q_bounds)  # inside the space; the plant's own q is what moves
+        q = _inside(self.q, *self.q_bounds)
         if self.observation_kind == "default":
             return {"e": self.e.copy(), "x_ref": x_ref.copy(), "xdot_ref": xdot_ref.copy(), "q": q,
                     "t": np.array([t])}
@@ -226,11 +269,12 @@ class TrackingEnv(gymnasium.Env):
                 "J": np.clip(self.J, -BOUND, BOUND)}
 
     def _record(self, row: int, u, qdot) -> None:
-        """The step's error, time, command and rates into the block the measures are fed."""
-        i = self.filled
-        r = self.rows
-        r["e"][i], r["t"][i], r["u"][i], r["qdot"][i] = self.error, self.t[row], u, qdot
-        r["limited"][i] = self.limits and bool(self.saturated.any() or self.at_limit.any())
+        """The step's error (the one its action answered: the step's own), time, command and rates into
+        the block the measures are fed."""
+        i, r = self.filled, self.rows
+        _into_rows(r["e"], r["t"], r["u"], r["qdot"], i, self.error, float(self.t[row]), u, qdot)
+        if self.limits:
+            r["limited"][i] = bool(self.saturated.any() or self.at_limit.any())
         self.filled += 1
         if self.filled == len(r["t"]):
             self._feed()
@@ -288,8 +332,7 @@ class TrackingEnv(gymnasium.Env):
             observation = self._observation(k)
         else:
             observation = self._observe()
-        cost = float(self.weights @ self.error**2) + (self.effort * float(u @ u) if self.effort else 0.0)
-        return loop.OK, -cost, observation
+        return loop.OK, -_cost(self.error, u, self.weights, self.effort), observation
 
     def step(self, action):
         if self.over:  # Gymnasium's rule: an episode that ended is reset before its next step
@@ -298,9 +341,10 @@ class TrackingEnv(gymnasium.Env):
         action = np.ascontiguousarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:  # the compiled maths would read past a short one
             raise ValueError(f"action of shape {action.shape}, expected {self.action_space.shape}")
-        if not np.all(np.isfinite(action)):  # the policy's bug, not the plant's divergence: refused
+        state = _action_check(action, self.action_space.low, self.action_space.high)
+        if state == 1:  # the policy's bug, not the plant's divergence: refused
             raise ValueError(f"action {action.tolist()}: a non-finite value; the env takes finite actions only")
-        clipped = bool(np.any(action < self.action_space.low) or np.any(action > self.action_space.high))
+        clipped = state == 2
         if clipped:  # Gymnasium's convention: an action outside the box is clipped to it
             action = np.clip(action, self.action_space.low, self.action_space.high)
         reward, observation = 0.0, None
