@@ -332,3 +332,25 @@ def test_csv_logs_that_are_odd_or_wrong(known_plant_run, tmp_path, case):
     expected = {"header only": "a header and no rows", "negative times": "below 0",
                 "nan": f"column qp2, row 51 (t = {trace.t[50]:g} s): a non-finite value"}[case]
     assert expected in line, line
+
+
+def test_an_exported_run_imports_back_equal(tmp_path):
+    """neuralpd export's own columns (t, x, y, z, x_ref, ..., q1.., qdot1..) are a CSV log import-logs
+    takes: the imported run's times, positions, reference, joints and commands equal the run's."""
+    (tmp_path / "s.yaml").write_text("name: s\nduration: 0.3\ntrajectory: {kind: rose}\ncontroller: {kind: snpd}\n")
+    assert CliRunner().invoke(app, ["run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "run")]).exit_code == 0
+    result = CliRunner().invoke(app, ["export", str(tmp_path / "run"), "-o", str(tmp_path / "run.csv")])
+    assert result.exit_code == 0, result.output
+    result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "run.csv"), "--out", str(tmp_path / "back")])
+    assert result.exit_code == 0, result.output
+    original, back = read_log(tmp_path / "run" / "log.mcap"), read_log(tmp_path / "back" / "log.mcap")
+    for field in ("t", "x", "x_ref", "q", "qdot"):
+        np.testing.assert_array_equal(back[field], original[field], err_msg=field)
+
+
+def test_a_csv_log_without_its_columns_names_each_form(tmp_path):
+    (tmp_path / "bad.csv").write_text("t,q1,q2,x,y,z\n0.1,0,0,0,0,0\n")
+    result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "bad.csv"), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and not (tmp_path / "o").exists()
+    assert ("columns x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z); qdot1..qdotn (or qp1..qpn) missing"
+            in result.stderr), result.stderr

@@ -237,13 +237,23 @@ def _forward_kinematics(q: np.ndarray, robot: dict) -> np.ndarray:
     return np.array([kin.fk_and_jacobian(row)[0] for row in q])
 
 
-CSV_COLUMNS = "t, q1..qn, qp1..qn, xd_x, xd_y, xd_z, optional x_x, x_y, x_z"
+CSV_COLUMNS = ("t, q1..qn, qdot1..qdotn (or qp1..qpn), x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z), optional x, y, z "
+               "(or x_x, x_y, x_z): neuralpd export's own columns, or the authors' names")
+# each series' columns as neuralpd export writes them, then the authors' names (xd, qp)
+REFERENCE_COLUMNS = (("x_ref", "y_ref", "z_ref"), ("xd_x", "xd_y", "xd_z"))
+POSITION_COLUMNS = (("x", "y", "z"), ("x_x", "x_y", "x_z"))
+COMMAND_PREFIXES = ("qdot", "qp")
+
+
+def _numbered(col: dict, prefix: str) -> list[tuple[int, int]]:
+    return sorted((int(n[len(prefix):]), i) for n, i in col.items() if n.startswith(prefix) and n[len(prefix):].isdigit())
 
 
 def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
-    """A plain CSV log: a header naming t, q1..qn, qp1..qn, xd_x, xd_y, xd_z and optionally x_x, x_y,
-    x_z (else FK of q on the robot, default the youBot's published chain). UTF-8, a byte-order mark
-    allowed; every value finite."""
+    """A plain CSV log: a header naming t, q1..qn, qdot1..qdotn, x_ref, y_ref, z_ref and optionally x, y,
+    z (neuralpd export's own columns, so an exported run imports back equal; the authors' qp1..,
+    xd_x.. and x_x.. are taken too), else x is FK of q on the robot (default the youBot's published
+    chain). UTF-8, a byte-order mark allowed; every value finite."""
     import csv
     import io
     import warnings
@@ -257,12 +267,20 @@ def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
         raise LogError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     header = next(csv.reader(io.StringIO(text)), [])
     col = {name.strip(): i for i, name in enumerate(header)}
-    qs = sorted((int(n[1:]), i) for n, i in col.items() if n[:1] == "q" and n[1:].isdigit())
-    qps = sorted((int(n[2:]), i) for n, i in col.items() if n[:2] == "qp" and n[2:].isdigit())
-    missing = [n for n in ("t", "xd_x", "xd_y", "xd_z") if n not in col]
-    if missing or not qs or len(qs) != len(qps):
-        raise LogError(f"{path}: columns {', '.join(missing) or 'q1..qn and qp1..qn (as many of each)'} missing; "
-                       f"expected {CSV_COLUMNS}")
+    qs = _numbered(col, "q")
+    qps = next((found for found in (_numbered(col, p) for p in COMMAND_PREFIXES) if found), [])
+    reference = next((names for names in REFERENCE_COLUMNS if all(n in col for n in names)), None)
+    position = next((names for names in POSITION_COLUMNS if all(n in col for n in names)), None)
+    missing = (["t"] if "t" not in col else []) + (["x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z)"] if reference is None
+                                                    else [])
+    if not qs:
+        missing.append("q1..qn")
+    if not qps:
+        missing.append("qdot1..qdotn (or qp1..qpn)")
+    if missing:
+        raise LogError(f"{path}: columns {'; '.join(missing)} missing; expected {CSV_COLUMNS}")
+    if len(qs) != len(qps):
+        raise LogError(f"{path}: {len(qs)} joint columns (q1..) but {len(qps)} command columns; expected as many of each")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # numpy's "input contained no data": said below in one line
@@ -278,10 +296,10 @@ def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
         row, column = (int(v) for v in np.argwhere(bad)[0])
         raise LogError(f"{path}: column {header[column].strip()}, row {row + 1} (t = {data[row, col['t']]:g} s): a "
                        f"non-finite value ({data[row, column]}); nothing was imported")
-    q, qp = data[:, [i for _, i in qs]], data[:, [i for _, i in qps]]
-    xd = data[:, [col["xd_x"], col["xd_y"], col["xd_z"]]]
-    if all(n in col for n in ("x_x", "x_y", "x_z")):
-        x = data[:, [col["x_x"], col["x_y"], col["x_z"]]]
+    q, qdot = data[:, [i for _, i in qs]], data[:, [i for _, i in qps]]
+    x_ref = data[:, [col[n] for n in reference]]
+    if position is not None:
+        x = data[:, [col[n] for n in position]]
     else:
         x = _forward_kinematics(q, robot or DEFAULT_ROBOT)
-    return RobotRun(path, data[:, col["t"]], x, xd, xd - x, q, qp)
+    return RobotRun(path, data[:, col["t"]], x, x_ref, x_ref - x, q, qdot)
