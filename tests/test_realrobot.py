@@ -44,3 +44,17 @@ def test_the_real_pid_gains():
         fit = recover_pid(run.x_ref - run.x, u)
         for a in (0, 2):
             assert fit.kp[a] == pytest.approx(2.0, rel=0.02) and fit.explained[a] > 0.999
+
+
+def test_a_prediction_without_spread_says_why_its_intervals_have_no_width():
+    from neuralpd.realrobot import replay
+    from neuralpd.realrobot.commands import prediction_table
+
+    measured = {m: np.array([1.0, 2.0, 3.0]) for m in replay.PREDICTED_METRICS}
+    same = [{m: np.array([1.1, 2.0, 2.9]) for m in replay.PREDICTED_METRICS} for _ in range(20)]
+    p = replay.predict(measured, same)
+    assert p.without_spread and "have no width" in p.spread_note()
+    lines = prediction_table(p)
+    assert "no spread" in lines[1] and " outside" not in lines[1] and lines[-1].startswith("note: the 20 replays")
+    spread = same[:-1] + [{m: np.array([1.3, 2.2, 3.1]) for m in replay.PREDICTED_METRICS}]
+    assert not replay.predict(measured, spread).without_spread and replay.predict(measured, spread).spread_note() is None

@@ -173,6 +173,8 @@ def prediction_table(prediction: replay.Prediction) -> list[str]:
         rows = [r for r in prediction.rows if r[0] == m]
         lines.append(f"{m.upper()} measured  " + "  ".join(f"{row[1]} {row[2]:.3e}" for row in rows))
         lines.append(f"{m.upper()} predicted " + "  ".join(
-            f"{a} {pred:.3e} ({ratio:.2f}x) [{low:.2e}, {high:.2e}]{'' if within else ' outside'}"
+            f"{a} {pred:.3e} ({ratio:.2f}x) [{low:.2e}, {high:.2e}]"
+            f"{'' if within else (' no spread' if low == high else ' outside')}"
             for _, a, _, pred, ratio, low, high, within in rows))
-    return lines
+    note = prediction.spread_note()
+    return lines + ([f"note: {note}"] if note else [])

@@ -114,6 +114,19 @@ class Prediction:
     rows: list[tuple]  # metric, axis, measured, predicted, ratio, low, high, within
     seeds_used: int
 
+    @property
+    def without_spread(self) -> bool:
+        """Every interval has zero width: the runs gave one value (one seed, or a plant identified on one
+        run whose draws are all the same, under a controller with no randomness)."""
+        return bool(self.rows) and all(low == high for *_, low, high, _ in self.rows)
+
+    def spread_note(self) -> str | None:
+        if not self.without_spread:
+            return None
+        return (f"the {self.seeds_used} replays gave the same values (a plant identified on one run has identical "
+                "draws, and this controller no randomness): the 90 % intervals have no width, and a measured value "
+                "outside one says only that the prediction is not exact; identify on two or more runs for intervals")
+
 
 INTERVAL = 90.0  # %: low and high bound the central INTERVAL % of the seeds' (and plant draws') values
 
