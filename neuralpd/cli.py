@@ -334,11 +334,20 @@ def import_logs(
                                                     "joints (README, \"Any robot's logs\")")] = None,
     controller: Annotated[Optional[str], typer.Option("--controller", help="the controller that made a bag's or "
                                                       "CSV's run (pid, snpd, ...); default unknown")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="print what the log holds (a bag's topics, types, counts, "
+                                                         "rates, time range, joint names; with --map what it would "
+                                                         "take) and write nothing")] = False,
 ):
     """Import logged runs as run directories (measured, not simulated): the authors' youBot logs, ROS 2
     bags and CSV logs."""
     from neuralpd.realrobot import logs as robot_logs
 
+    if dry_run:
+        with refused():
+            lines = robot_logs.preview(path, bag_map)
+        for line in lines:
+            typer.echo(line)
+        return
     with refused(writing=out or "runs"):
         written = robot_logs.import_logs(path, out, bag_map, controller)
     for directory in written:

@@ -354,3 +354,33 @@ def test_a_csv_log_without_its_columns_names_each_form(tmp_path):
     assert result.exit_code == 2 and not (tmp_path / "o").exists()
     assert ("columns x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z); qdot1..qdotn (or qp1..qpn) missing"
             in result.stderr), result.stderr
+
+
+def test_a_dry_run_says_what_a_bag_holds_and_what_the_map_takes_writing_nothing(tmp_path, monkeypatch):
+    from neuralpd.experiment import simulate_spec
+    from neuralpd.spec.load import validate_spec
+
+    trace = simulate_spec(validate_spec({"duration": 0.2, "trajectory": {"kind": "circle"},
+                                         "controller": {"kind": "pid"}}, "t"))
+    bag = write_bag(tmp_path / "bag", trace)
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(app, ["import-logs", str(bag), "--dry-run"])
+    assert result.exit_code == 0, result.output
+    out = result.output
+    assert f"{bag}: 3 topics, 600 messages, from 1.001000000 s to 1.200000000 s (0.199 s)" in out
+    assert "  /joint_states  sensor_msgs/msg/JointState  200 messages  1000.0 Hz" in out
+    assert "  /joint_velocity_command  std_msgs/msg/Float64MultiArray  200 messages" in out
+    assert "/joint_states: joints " in out and all(name in out for name in JOINT_NAMES)
+    (tmp_path / "map.yaml").write_text(yaml.safe_dump(MAP))
+    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"), "--dry-run"])
+    assert result.exit_code == 0, result.output
+    assert ("bag: 200 samples kept, t from 0.000000 to 0.199000 s, 8 joints, sample period 1 ms; 0 dropped before "
+            "the first command and reference; 0 gaps over 5 sample periods") in result.output
+    assert not (tmp_path / "runs").exists()
+
+
+def test_import_logs_checks_its_out_before_reading(tmp_path):
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "something").write_text("mine")
+    result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "no-such-log.csv"), "--out", str(tmp_path / "taken")])
+    assert result.exit_code == 2 and "taken" in result.stderr and "no-such-log" not in result.stderr, result.stderr

@@ -130,6 +130,42 @@ def _picker(names: list[str], wanted: list[str], where: str):
     return [names.index(j) for j in wanted]
 
 
+def survey(path: Path) -> tuple[list[str], dict[str, int]]:
+    """What a bag holds, before any map: per topic its type, message count and rate, the time range,
+    and the joint names its JointState messages carry (from each such topic's first message). Returns
+    the lines and the message count per topic."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        reader.open()
+    except Exception as exc:  # noqa: BLE001 (rosbags raises its own classes for each kind of bad bag)
+        raise LogError(f"{path}: not a readable ROS 2 bag ({one_line(str(exc)) or type(exc).__name__})") from None
+    try:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        start, end = reader.start_time, reader.end_time - (1 if sum(counts.values()) else 0)  # rosbags' end: past the last
+        span = max((end - start) * 1e-9, 0.0)
+        lines = [f"{path}: {len(counts)} topics, {sum(counts.values())} messages, from {start * 1e-9:.9f} s to "
+                 f"{end * 1e-9:.9f} s ({span:.3f} s)"]
+        for c in sorted(reader.connections, key=lambda c: c.topic):
+            rate = f"{(c.msgcount - 1) / span:.1f} Hz" if span > 0 and c.msgcount > 1 else "-"
+            lines.append(f"  {c.topic}  {c.msgtype}  {c.msgcount} messages  {rate}")
+        for c in reader.connections:
+            if c.msgtype.endswith("JointState") and c.msgcount:
+                for _, _, raw in reader.messages(connections=[c]):
+                    try:
+                        names = list(reader.deserialize(raw, c.msgtype).name)
+                    except Exception:  # noqa: BLE001 (a cut message: the import would say which)
+                        names = ["(unreadable first message)"]
+                    lines.append(f"  {c.topic}: joints {', '.join(names) or '(none named)'}")
+                    break
+    finally:
+        reader.close()
+    return lines, counts
+
+
 def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> RobotRun:
     """The bag's samples as a logged run (the robot's joints in the map's order)."""
     from rosbags.highlevel import AnyReader

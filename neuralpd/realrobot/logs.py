@@ -202,6 +202,53 @@ LOG_FORMATS = (
 )
 
 
+def _format_of(path: Path) -> LogFormat:
+    if not path.exists():
+        raise LogError(f"{path}: no such file or directory")
+    log_format = next((f for f in LOG_FORMATS if f.matches(path)), None)
+    if log_format is None:
+        raise LogError(f"{path}: not a log neuralpd reads ({', '.join(f.name for f in LOG_FORMATS)})")
+    return log_format
+
+
+GAP_PERIODS = 5  # a gap longer than this many sample periods (the median) is said by --dry-run
+
+
+def preview(path: Path, bag_map: Path | None = None) -> list[str]:
+    """What import-logs would take, writing nothing (--dry-run): a bag's topics, types, counts, rates,
+    time range and joint names; with its map (or for a CSV log or the authors' runs) the samples each
+    run keeps, those dropped before the first command and reference, and the gaps over GAP_PERIODS
+    sample periods."""
+    path = Path(path)
+    log_format = _format_of(path)
+    lines, counts = [], {}
+    if log_format.name == "ROS 2 bag":
+        from neuralpd.realrobot import bags
+
+        lines, counts = bags.survey(path)
+        if bag_map is None:
+            return lines + ["with --map MAP.yaml, what the map would take"]
+    found = log_format.read(path, bag_map)
+    for name, run in found.runs:
+        kept = len(run.t)
+        dt = np.diff(run.t)
+        period = float(np.median(dt)) if len(dt) else 0.0
+        gaps = np.flatnonzero(dt > GAP_PERIODS * period) if period > 0 else np.array([], dtype=int)
+        line = (f"{name or path.name}: {kept} samples kept, t from {run.t[0]:.6f} to {run.t[-1]:.6f} s, "
+                f"{run.q.shape[1]} joints, sample period {period * 1e3:.3g} ms")
+        if log_format.name == "ROS 2 bag":
+            from neuralpd.realrobot import bags
+
+            positions = counts.get(bags.load_map(bag_map).positions.topic, kept)
+            line += f"; {positions - kept} dropped before the first command and reference"
+        line += f"; {len(gaps)} gap{'s' if len(gaps) != 1 else ''} over {GAP_PERIODS} sample periods"
+        if len(gaps):
+            line += " (" + ", ".join(f"{run.t[k]:.3f}-{run.t[k + 1]:.3f} s" for k in gaps[:5]) + (
+                ", ..." if len(gaps) > 5 else "") + ")"
+        lines.append(line)
+    return lines
+
+
 def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None,
                 controller: str | None = None) -> list[Path]:
     """Import the logged runs at `path` into run directories; returns them. The format is the first of
@@ -216,11 +263,9 @@ def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None
     path = Path(path)
     if controller is not None and controller not in BY_KIND:
         raise LogError(f"--controller {controller!r}: not a controller kind; one of {', '.join(BY_KIND)}")
-    if not path.exists():
-        raise LogError(f"{path}: no such file or directory")
-    log_format = next((f for f in LOG_FORMATS if f.matches(path)), None)
-    if log_format is None:
-        raise LogError(f"{path}: not a log neuralpd reads ({', '.join(f.name for f in LOG_FORMATS)})")
+    if out is not None:  # before anything is read: a taken --out is said first
+        run_dir.check_target(Path(out))
+    log_format = _format_of(path)
     found = log_format.read(path, bag_map)
     described = None if found.from_tree else {"controller": controller or "unknown", "trajectory": "unknown"}
     final = Path(out) if out is not None else Path("runs") / found.default_name
