@@ -196,6 +196,11 @@ def _compare_groups(a, b, paired: bool) -> PairStats:
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if len(a) > 1 and len(b) > 1 and np.ptp(a) == 0 and np.ptp(b) == 0:
         return _no_spread(a, b, paired)
+    if not paired and min(len(a), len(b)) < 2:  # a single run on one side: the difference, and no test to make
+        mean_a, mean_b = float(np.mean(a)), float(np.mean(b))
+        return PairStats(False, min(len(a), len(b)), mean_a, mean_b, mean_b - mean_a, None, None,
+                         mean_b / mean_a if mean_a != 0 else np.nan, np.nan, np.nan, np.nan, "rank-biserial", "none",
+                         np.nan)
     mean_a, mean_b = float(np.mean(a)), float(np.mean(b))
     ratio = mean_b / mean_a if mean_a != 0 else np.nan
     if paired:

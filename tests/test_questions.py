@@ -377,3 +377,12 @@ def test_the_apis_compare_takes_the_same_question_and_refuses_the_same_way(tmp_p
     with pytest.raises(NeuralpdError, match="--target mean=1: mean is not a measure whose lower values are better"):
         neuralpd.compare([tmp_path], target={"mean": 1})
     assert stats.power_of([1.0], [2.0], False, "welch", 0.05).n_needed is None  # one seed: nothing to plan with
+
+
+def test_single_runs_get_their_difference_and_no_test():
+    """A group of one on either side (unpaired): the difference, no p and no effect (Mann-Whitney of one
+    against one always says p = 1, which reads as an answer)."""
+    s = stats.compare_groups([1.0], [0.5], False)
+    assert s.test == "none" and s.diff == -0.5 and np.isnan(s.p) and np.isnan(s.p_wilcoxon) and np.isnan(s.effect)
+    assert stats.compare_groups([1.0, 1.2], [0.5], False).test == "none"
+    assert stats.compare_groups([1.0, 1.2, 0.9], [0.5, 0.6, 0.4], False).test == "mann-whitney"
