@@ -7,7 +7,6 @@ directions come from the table."""
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import numpy as np
 
@@ -34,7 +33,6 @@ MEASURES: tuple[Measure, ...] = ('''
 
 SCRIPT = '''
 import importlib.util, sys
-from pathlib import Path
 import neuralpd
 source = (Path(neuralpd.__file__).parent / "metrics.py").read_text()
 assert source.count("MEASURES: tuple[Measure, ...] = (") == 1 and source.count("\\n)\\nBY_NAME") == 1

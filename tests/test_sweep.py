@@ -250,9 +250,6 @@ def test_line_plots_say_their_slice_and_mark_points_where_nothing_finished(tmp_p
 def test_a_sweep_says_where_its_time_goes(tmp_path):
     """run.json's stages_s per run (assembly, loop, blocks, measures, files), runs.csv's columns of them,
     and the sweep's line on stderr and in report.html summing them over the runs."""
-    import csv
-    import json
-
     (tmp_path / "base.yaml").write_text("name: b\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n")
     (tmp_path / "s.yaml").write_text("name: s\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.0, 2.0]\n")
     result = CliRunner().invoke(app, ["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--workers", "1"])

@@ -4,7 +4,6 @@ Numbers are written with repr(), the shortest text that reads back to the same d
 are exact and the same run gives the same bytes.
 """
 
-import csv
 import os
 from pathlib import Path
 
