@@ -33,6 +33,7 @@ MEASURES: tuple[Measure, ...] = ('''
 
 SCRIPT = '''
 import importlib.util, sys
+from pathlib import Path
 import neuralpd
 source = (Path(neuralpd.__file__).parent / "metrics.py").read_text()
 assert source.count("MEASURES: tuple[Measure, ...] = (") == 1 and source.count("\\n)\\nBY_NAME") == 1
