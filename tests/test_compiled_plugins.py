@@ -2,6 +2,7 @@
 against the built-in of the same arithmetic, on the Python loop, and every way one can be wrong."""
 
 import json
+from pathlib import Path
 import textwrap
 
 import numpy as np
@@ -226,34 +227,37 @@ spec = validate_spec({"duration": 0.05, "trajectory": {"kind": "circle"},
                       "controller": {"kind": "python", "entry": "cached_plugin:Proportional"}}, "test")
 trace = simulate_spec(spec)
 (compiled,) = loop._PLUGIN_LOOPS.values()
-print(sum(compiled.stats.cache_hits.values()), sum(compiled.stats.cache_misses.values()), repr(float(trace.e[-1, 1])))
+print(sum(compiled.stats.cache_hits.values()), sum(compiled.stats.cache_misses.values()), repr(float(trace.e[-1, 1])),
+      sys.modules[compiled.py_func.__module__].__file__)
 '''
 
 
 def test_a_compiled_plugins_loop_is_cached_across_processes(tmp_path):
     """The loop specialised to a compiled plugin is compiled in the first process and loaded from the
-    cache in the next (numba's own counters say so); an edit to the plugin's module, or to a compiled
-    function its step calls, makes a loop of its own rather than running the old one."""
+    cache in the next (numba's own counters say so); an edit to the plugin's module makes a loop of its
+    own rather than running the old one. The machine's numba cache serves the built-in functions; the
+    plugin's source carries a token of this test run, so its loop is new to the cache."""
     import os
     import subprocess
     import sys
+    import uuid
 
-    (tmp_path / "cached_plugin.py").write_text(CACHED_PLUGIN.format(gain=1.5))
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(tmp_path)}
+    token = uuid.uuid4().hex
+    source = lambda gain: f"# {token}\n" + CACHED_PLUGIN.format(gain=gain)  # noqa: E731
+    (tmp_path / "cached_plugin.py").write_text(source(1.5))
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
 
     def probe():
         done = subprocess.run([sys.executable, "-c", CACHE_PROBE], env=env, capture_output=True, text=True,
                               cwd=tmp_path, timeout=300)
         assert done.returncode == 0, done.stderr
-        hits, misses, e_y = done.stdout.split()
-        return int(hits), int(misses), float(e_y)
+        hits, misses, e_y, generated = done.stdout.split()
+        return int(hits), int(misses), float(e_y), generated
 
-    hits, misses, first = probe()
-    assert (hits, misses) == (0, 1)
-    assert [p.suffix for p in (tmp_path / "cache" / "plugin_loops").iterdir()] == [".py"]
-    hits, misses, again = probe()
-    assert (hits, misses) == (1, 0) and again == first
-    (tmp_path / "cached_plugin.py").write_text(CACHED_PLUGIN.format(gain=3.0))
-    hits, misses, edited = probe()
-    assert (hits, misses) == (0, 1) and edited != first  # a new loop, with the new gain
-    assert len(list((tmp_path / "cache" / "plugin_loops").glob("*.py"))) == 2
+    hits, misses, first, generated = probe()
+    assert (hits, misses) == (0, 1) and f"from cached_plugin import proportional as step" in Path(generated).read_text()
+    hits, misses, again, same = probe()
+    assert (hits, misses) == (1, 0) and again == first and same == generated
+    (tmp_path / "cached_plugin.py").write_text(source(3.0))
+    hits, misses, edited, other = probe()
+    assert (hits, misses) == (0, 1) and edited != first and other != generated  # a new loop, with the new gain
