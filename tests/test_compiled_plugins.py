@@ -2,16 +2,16 @@
 against the built-in of the same arithmetic, on the Python loop, and every way one can be wrong."""
 
 import json
-from pathlib import Path
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from neuralpd import rundir
 from neuralpd.cli import app
 from neuralpd.experiment import assemble, simulate_spec
-from neuralpd import rundir
 from neuralpd.spec.load import validate_spec
 
 COMPILED_PID = {"kind": "python", "entry": "neuralpd_smc.compiled:CompiledPID"}
@@ -255,7 +255,7 @@ def test_a_compiled_plugins_loop_is_cached_across_processes(tmp_path):
         return int(hits), int(misses), float(e_y), generated
 
     hits, misses, first, generated = probe()
-    assert (hits, misses) == (0, 1) and f"from cached_plugin import proportional as step" in Path(generated).read_text()
+    assert (hits, misses) == (0, 1) and "from cached_plugin import proportional as step" in Path(generated).read_text()
     hits, misses, again, same = probe()
     assert (hits, misses) == (1, 0) and again == first and same == generated
     (tmp_path / "cached_plugin.py").write_text(source(3.0))
