@@ -130,19 +130,25 @@ def _picker(names: list[str], wanted: list[str], where: str):
     return [names.index(j) for j in wanted]
 
 
-def survey(path: Path) -> tuple[list[str], dict[str, int]]:
-    """What a bag holds, before any map: per topic its type, message count and rate, the time range,
-    and the joint names its JointState messages carry (from each such topic's first message). Returns
-    the lines and the message count per topic."""
+def _open(path: Path):
+    """A bag opened with rosbags' reader (ROS 2 Humble's message types); one line for any unreadable one."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    path = Path(path)
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
         reader.open()
     except Exception as exc:  # noqa: BLE001 (rosbags raises its own classes for each kind of bad bag)
         raise LogError(f"{path}: not a readable ROS 2 bag ({one_line(str(exc)) or type(exc).__name__})") from None
+    return reader
+
+
+def survey(path: Path) -> tuple[list[str], dict[str, int]]:
+    """What a bag holds, before any map: per topic its type, message count and rate, the time range,
+    and the joint names its JointState messages carry (from each such topic's first message). Returns
+    the lines and the message count per topic."""
+    path = Path(path)
+    reader = _open(path)
     try:
         counts = {c.topic: c.msgcount for c in reader.connections}
         start, end = reader.start_time, reader.end_time - (1 if sum(counts.values()) else 0)  # rosbags' end: past the last
@@ -168,19 +174,12 @@ def survey(path: Path) -> tuple[list[str], dict[str, int]]:
 
 def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> RobotRun:
     """The bag's samples as a logged run (the robot's joints in the map's order)."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
     path = Path(path)
     topics = {"positions": bagmap.positions.topic, "commands": bagmap.commands.topic,
               "reference": bagmap.reference.topic}
     if bagmap.measured is not None:
         topics["measured"] = bagmap.measured.topic
-    try:
-        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
-        reader.open()
-    except Exception as exc:  # noqa: BLE001 (rosbags raises its own classes for each kind of bad bag)
-        raise LogError(f"{path}: not a readable ROS 2 bag ({one_line(str(exc)) or type(exc).__name__})") from None
+    reader = _open(path)
     try:
         present = {c.topic for c in reader.connections}
         absent = [f"{part}.topic {topic}" for part, topic in topics.items() if topic not in present]
