@@ -37,9 +37,11 @@ run: setup
 	$(BIN)/neuralpd run $(CONFIG)
 
 # On every core (pytest-xdist): the tests are safe side by side (each writes under its own tmp_path; Dask
-# clusters are made per test, on free ports).
+# clusters are made per test, on free ports). worksteal: a worker that runs dry takes tests queued on the
+# other (their lengths run from milliseconds to 30 s; 5 min 15 s here against 5 min 36 s handed out in
+# chunks); the expensive ones are queued first (tests/conftest.py).
 test: setup
-	$(BIN)/python -m pytest -q -n auto
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
 
 # The Python API's reference pages from its docstrings (pdoc: it reads the docstrings and type hints as
 # they are, with no site configuration to keep in step), in docs/api/ (not in git).

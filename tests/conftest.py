@@ -43,3 +43,14 @@ def full_dir(tmp_path):
     subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(folder)], check=True)
     yield folder
     subprocess.run(["umount", str(folder)], check=True)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "expensive: a test of 10 s or more (a whole study, identification end to end, "
+                                       "a fresh compilation); run first, so that the workers finish together")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The expensive tests first (stable otherwise): pytest-xdist hands the tests out in this order, and
+    a long test handed out last keeps one worker busy after the other is done."""
+    items.sort(key=lambda item: item.get_closest_marker("expensive") is None)

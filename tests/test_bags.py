@@ -164,6 +164,7 @@ def test_bad_bags_are_one_line(known_plant_run, tmp_path):
     shutil.rmtree(tmp_path / "ok")
 
 
+@pytest.mark.expensive
 def test_identify_replays_each_runs_controller_and_warns_when_it_is_not_the_one_modelled(tmp_path):
     """A simulated PID run, imported from a CSV once as PID and once claimed to be SNPD: the PID replayed
     with its recovered gains explains its command (1 to 1e-9), the paper's SNPD does not, and identify

@@ -237,6 +237,7 @@ def test_import_logs_names_runs_of_the_same_name_apart(tmp_path):
     assert sources[0].endswith("a/pid/Prueba_4") and sources[1].endswith("b/pid/Prueba_4")
 
 
+@pytest.mark.expensive
 def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatch):
     """Every figure of a comparison of five trajectories and a multi-seed group, as saved: no two
     neighbouring tick labels of an axis overlap (their drawn boxes, checked after layout)."""

@@ -232,6 +232,7 @@ print(sum(compiled.stats.cache_hits.values()), sum(compiled.stats.cache_misses.v
 '''
 
 
+@pytest.mark.expensive
 def test_a_compiled_plugins_loop_is_cached_across_processes(tmp_path):
     """The loop specialised to a compiled plugin is compiled in the first process and loaded from the
     cache in the next (numba's own counters say so); an edit to the plugin's module makes a loop of its

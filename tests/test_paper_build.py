@@ -40,6 +40,7 @@ def vec(r, prefix=""):
     return np.array([float(r[f"{prefix}e_{a}"]) for a in "xyz"])
 
 
+@pytest.mark.expensive
 def test_outputs_exist(built):
     assert sorted(p.name for p in (built / "tables").iterdir()) == [f"table{i}.csv" for i in range(2, 7)]
     for n in range(7, 17):

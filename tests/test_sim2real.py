@@ -189,6 +189,7 @@ def neuralpd(*args, cwd):
     return subprocess.run([sys.executable, "-m", "neuralpd", *args], capture_output=True, text=True, cwd=cwd)
 
 
+@pytest.mark.expensive
 def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     """identify writes the plant a spec takes as is and the contracts' columns; replay with it writes
     prediction.csv and its figure beside the seeds' runs; the identified plant predicts this run better
@@ -294,6 +295,7 @@ def test_bad_logs_are_refused(rose_log, tmp_path, damage, message):
         assert not list(tmp_path.glob(".out*"))
 
 
+@pytest.mark.expensive
 def test_a_corrupted_run_directory_log_and_bad_plant_files_are_refused(rose_log, tmp_path):
     run_dir = tmp_path / "run"
     run_dir.mkdir()
@@ -371,6 +373,7 @@ def test_identify_interrupted_leaves_nothing(tmp_path, cache):
     assert not (tmp_path / "out").exists() and not list(tmp_path.glob(".out*"))
 
 
+@pytest.mark.expensive
 def test_sim2real_on_two_short_runs(tmp_path):
     """The leave-one-run-out study end to end on two runs cut to 15 s: each run's plant comes from the
     other, both plants are replayed, the report and its tables are written, an old report is replaced."""
@@ -548,6 +551,7 @@ def test_window_ratios_count_a_diverged_replay_as_far_off():
     assert closed_loop.window_score(doubled) == pytest.approx(np.log(2))
 
 
+@pytest.mark.expensive
 def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, rose_log, tmp_path):
     """`identify` (--fit closed by default) writes closed_loop.csv and the two fits side by side; runs whose controller
     the log does not say get the open-loop fit and one warning line, until --controller names it."""

@@ -104,6 +104,7 @@ def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
     assert len(table(out / "runs.csv")) == 4
 
 
+@pytest.mark.expensive
 def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_path):
     tune = write(tmp_path, TUNE, "tune.yaml", base=BASE.replace("0.3", "1500"))
     out = tmp_path / "study"
@@ -263,6 +264,7 @@ def killer_sweep(tmp_path, controller):
                  base=base)
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("engine", ["local", "dask"])
 def test_a_worker_killed_mid_run_fails_that_run_only(tmp_path, engine):
     sweep = killer_sweep(tmp_path, "DiesOnSeedOne")
@@ -283,6 +285,7 @@ def test_a_worker_killed_mid_run_fails_that_run_only(tmp_path, engine):
     assert again.returncode == 0 and "1 run now" in again.stderr, again.stderr
 
 
+@pytest.mark.expensive
 def test_a_worker_killed_from_outside_costs_one_run(tmp_path):
     """kill -9 of a pool worker while runs are in flight: the run it held fails with its reason, the
     others go on, and the sweep finishes."""
@@ -501,6 +504,7 @@ def test_resuming_after_editing_the_tune_file_is_refused_naming_the_key(tmp_path
     assert one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0")).startswith(f"{out}: the tune file changed base")
 
 
+@pytest.mark.expensive
 def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_path):
     import optuna
 
