@@ -364,12 +364,14 @@ class TrackingEnv(gymnasium.Env):
         return observation, reward, False, self.over, info
 
 
-class FlatObservation(gymnasium.ObservationWrapper):
+class FlatObservation(gymnasium.ObservationWrapper, gymnasium.utils.RecordConstructorArgs):
     """The Dict observation as one Box, its keys in the Dict's order (default: e, x_ref, xdot_ref, q, t;
-    full: t, dt, e, x, x_ref, xdot_ref, q, J row by row), with the Dict's bounds."""
+    full: t, dt, e, x, x_ref, xdot_ref, q, J row by row), with the Dict's bounds. It records its
+    arguments, as Gymnasium's own wrappers do, so that check_env can make the env again."""
 
     def __init__(self, env):
-        super().__init__(env)
+        gymnasium.utils.RecordConstructorArgs.__init__(self)
+        gymnasium.ObservationWrapper.__init__(self, env)
         self.keys = list(env.observation_space.keys())
         parts = [env.observation_space[k] for k in self.keys]
         self.observation_space = spaces.Box(np.concatenate([b.low.ravel() for b in parts]),

@@ -41,6 +41,10 @@ def test_gymnasiums_checker_passes_without_a_warning():
         obs, _ = learner.reset(seed=0)
     assert [str(w.message) for w in caught] == []
     assert obs.shape == (3 + 3 + 3 + 8 + 1,) and learner.observation_space.contains(obs)
+    with warnings.catch_warnings(record=True) as caught:  # the learner's set-up: only the note that it is wrapped
+        warnings.simplefilter("always")
+        check_env(learner, skip_render_check=True)
+    assert [str(w.message) for w in caught if "is different from the unwrapped version" not in str(w.message)] == []
     assert np.all(np.isfinite(learner.observation_space.low)) and np.all(np.isfinite(learner.observation_space.high))
     assert (env.action_space.low.tolist(), env.action_space.high.tolist()) == ([-1.0] * 3, [1.0] * 3)
     assert env.spec.max_episode_steps == 50
