@@ -19,10 +19,6 @@ CSV_HEADER = ("metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", 
 TABLE_MEASURES = ("rms", "mad")  # the paper's tables
 
 
-def measure_name(metric: str) -> str:
-    return metrics.heading(metric)
-
-
 def tracking_measures(c: "Comparison") -> list[str]:
     """The tracking rows (the settling row named by its band, max |e| over the whole run when a window
     hides the start-up) every compared run has."""
@@ -110,10 +106,10 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise CompareError(f"runs must have distinct directory names: {', '.join(names)}")
+    windows = {} if window is not None else _windows(runs)  # each run's metrics.window, its config read once
     if align == "own":
         if reference is not None or until is not None:
             raise CompareError("--reference and --until go with --align paper")
-        windows = _windows(runs)
         if window is not None:
             span = f"the steps with {window[0]:g} <= t <= {window[1]:g} s, from the logs"
         elif any(windows.values()):
@@ -146,7 +142,7 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
                                 f"error against {runs[ref].name}'s reference sample by sample")
     else:
         raise CompareError(f"--align {align}: expected own or paper")
-    comparison.windows = {} if window is not None else _windows(runs)
+    comparison.windows = windows
     comparison.notes = _notes(runs) + _window_notes(comparison.windows)
     comparison.question = question or groups.Question()
     comparison.nothing_finished = [(exc.path.name, rundir.RunDir(exc.path).spec_dict()) for exc in nothing]
@@ -250,7 +246,7 @@ def table_rows(c: Comparison, measures=TABLE_MEASURES):
             window = c.windows.get(run.name)
             if metrics.is_settle(metric) and window:  # settled by the window's start: it says when, at most
                 cells = [f"<= {window[0]:g}" if v[metric][a] == window[0] else cell for a, cell in enumerate(cells)]
-            rows.append((measure_name(metric), run.label, cells, [best[a] == i for a in range(3)]))
+            rows.append((metrics.heading(metric), run.label, cells, [best[a] == i for a in range(3)]))
     return rows
 
 

@@ -102,17 +102,20 @@ def across(groups: list, key: str = METHOD_KEY, targets: dict | None = None,
         for j, (metric, _, axis) in enumerate(columns):
             if usable[j]:
                 improvement.append([reference, m, metric, axis, len(both), point[j], low[j], high[j]])
-    task_labels = [", ".join(g.name for m in methods for g in cell.get((m, t), [])) for t in tasks]
+
+    def label(t, failures: bool = False) -> str:  # a task by its groups' names (and those that never finished)
+        names = [g.name for m in methods for g in cell.get((m, t), [])]
+        return ", ".join(names + ([failed_names[(m, t)] for m in methods if (m, t) in failed_names] if failures else []))
+
+    task_labels = [label(t) for t in tasks]
     profiles = {}
     for j, (metric, _, axis) in enumerate(columns):
         if tasks and usable[j] and any(p in (metric, f"{metric}.{axis}") for p in primary):
             profiles[(metric, axis)] = {m: [data[(m, t)][:, j] / scale[t][j] for t in tasks if (m, t) in data]
                                         for m in methods}
     rankings = {}  # every task with a value or a failure, the reference's or not
-    columns = columns or [(metric, a, axis) for metric in shared for a, axis in axes_of(metric)]
-    ranked = [t for t in task_keys if any((m, t) in cell or (m, t) in failed for m in methods)]
-    ranked_labels = [", ".join([g.name for m in methods for g in cell.get((m, t), [])]
-                               + [failed_names[(m, t)] for m in methods if (m, t) in failed_names]) for t in ranked]
+    ranked = [t for t in task_keys if any((m, t) in cell or (m, t) in failed_names for m in methods)]
+    ranked_labels = [label(t, failures=True) for t in ranked]
     for metric, a, axis in columns:
         if any(p in (metric, f"{metric}.{axis}") for p in primary):
             rankings[(metric, axis)] = (ranked_labels, [
