@@ -207,6 +207,13 @@ def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = 
         loaded.moved = result.moved
         return loaded
     study = run_seeds(spec, seed_list, out)
+    if study.identical:  # as `neuralpd run --seeds` says it
+        import warnings
+
+        from neuralpd import stats
+
+        finished = [s for s in study.seeds if s not in study.diverged]
+        warnings.warn(f"{spec.name}: {stats.identical_runs_note(finished)}", stacklevel=2)
     group = RunGroup(study.path, [_loaded(study.path / f"seed-{s}") for s in study.seeds])
     group._keep = keep
     return group

@@ -386,3 +386,17 @@ def test_single_runs_get_their_difference_and_no_test():
     assert s.test == "none" and s.diff == -0.5 and np.isnan(s.p) and np.isnan(s.p_wilcoxon) and np.isnan(s.effect)
     assert stats.compare_groups([1.0, 1.2], [0.5], False).test == "none"
     assert stats.compare_groups([1.0, 1.2, 0.9], [0.5, 0.6, 0.4], False).test == "mann-whitney"
+
+
+def test_identical_seeds_are_named_on_the_command_line_and_in_the_api(tmp_path):
+    import neuralpd
+
+    spec = {"name": "det", "duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
+            "output": {"mcap": False}}
+    with pytest.warns(UserWarning, match="det: seeds 0-2 gave identical runs: the controller and plant have no "
+                                         "randomness here; one run is the answer"):
+        neuralpd.run(spec, seeds=3, out=tmp_path / "api")
+    (tmp_path / "det.yaml").write_text("name: det\nduration: 0.05\ntrajectory: {kind: circle}\n"
+                                        "controller: {kind: pid}\noutput: {mcap: false}\n")
+    result = CliRunner().invoke(app, ["run", str(tmp_path / "det.yaml"), "--seeds", "3", "--out", str(tmp_path / "cli")])
+    assert result.exit_code == 0 and "det: seeds 0-2 gave identical runs" in result.stderr
