@@ -349,9 +349,7 @@ def import_logs(
             typer.echo(line)
         return
     with refused(writing=out or "runs"):
-        written = robot_logs.import_logs(path, out, bag_map, controller)
-    for directory in written:
-        typer.echo(str(directory))
+        robot_logs.import_logs(path, out, bag_map, controller, report=typer.echo)
 
 
 LogRunsArg = Annotated[list[Path], typer.Argument(
@@ -376,6 +374,9 @@ def identify(
     controller: Annotated[Optional[str], typer.Option(
         "--controller", help="pid or snpd: the controller of runs whose logs do not say (imported bags, CSV "
                              "logs); the closed-loop fit needs it", show_default=False)] = None,
+    misses: Annotated[bool, typer.Option(
+        "--misses/--no-misses", help="replay each fitted run under the plant identified without it, for "
+                                     "plant.yaml's misses: (what replay widens its interval by)")] = True,
 ):
     """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
     controllers that ran (plant.yaml, identification.csv/.md, controllers.csv; closed_loop.csv with
@@ -385,7 +386,8 @@ def identify(
     with refused(writing=out or "runs"):
         written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures,
                                 warn=lambda line: typer.echo(f"warning: {line}", err=True), fit=fit,
-                                controller=controller, progress=lambda msg: typer.echo(msg, err=True))
+                                controller=controller, progress=lambda msg: typer.echo(msg, err=True),
+                                loo_misses=misses)
     typer.echo(str(written))
 
 

@@ -60,6 +60,8 @@ class RunRecord(BaseModel):
     controller: str | None = Field(None, description="the controller's kind (unknown for a log that does not say)")
     trajectory: str | None = Field(None, description="the trajectory's kind")
     note: str | None = Field(None, description="what an imported run is, in words")
+    robot: dict | None = Field(None, description="the robot part an imported log was made on (a spec's robot: "
+                                                 "identify and replay read it)")
     limits: dict | None = Field(None, description="steps at saturation and joint limits per joint, and the first time")
     versions: dict | None = Field(None, description="python's, neuralpd's and every required package's version")
     git: dict | None = Field(None, description="the checkout's revision and whether it had local changes")

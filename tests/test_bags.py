@@ -125,7 +125,7 @@ def test_a_csv_log_is_imported_too(known_plant_run, tmp_path):
     (tmp_path / "map.yaml").write_text(yaml.safe_dump(MAP))
     result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "run.csv"), "--map", str(tmp_path / "map.yaml"),
                                       "--out", str(tmp_path / "again")])
-    assert result.exit_code == 2 and "goes with a ROS 2 bag" in result.stderr and not (tmp_path / "again").exists()
+    assert result.exit_code == 2 and "holds only robot:" in result.stderr and not (tmp_path / "again").exists()
 
 
 def _refused(tmp_path, bag, mapping=MAP):
@@ -145,7 +145,8 @@ def test_bad_bags_are_one_line(known_plant_run, tmp_path):
     assert _refused(tmp_path, bag) == [f"{bag}: no reference.topic /reference in the bag (it has: /joint_state"
                                        f"s, /joint_velocity_command; the topics come from {tmp_path / 'map.yaml'})"]
     bag = write_bag(tmp_path / "ok", short)
-    unknown = {**MAP, "positions": {"topic": "/joint_states", "joints": [*JOINT_NAMES[:7], "wrist"]}}
+    unknown = {**MAP, "positions": {"topic": "/joint_states", "joints": {**{j: j for j in JOINT_NAMES[:7]},
+                                                                         "arm_5": "wrist"}}}
     (line,) = _refused(tmp_path, bag, unknown)
     assert line.startswith(f"{bag}: /joint_states: no joint named wrist (the message has ")
     bag = write_bag(tmp_path / "backwards", short, backwards_at=120)
@@ -205,7 +206,7 @@ def _readme_map() -> str:
     return text[start + len("```yaml\n"):text.index("```", start + 7)]
 
 
-README_JOINTS = ("x_b", "y_b", "theta_b", "arm_1", "arm_2", "arm_3", "arm_4", "arm_5")
+README_JOINTS = JOINT_NAMES  # the map names the robot's own joints
 
 
 def test_the_readmes_map_imports_a_published_chain_run_exactly(known_plant_run, tmp_path):

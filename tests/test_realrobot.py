@@ -55,6 +55,17 @@ def test_a_prediction_without_spread_says_why_its_intervals_have_no_width():
     p = replay.predict(measured, same)
     assert p.without_spread and "have no width" in p.spread_note()
     lines = prediction_table(p)
-    assert "no spread" in lines[1] and " outside" not in lines[1] and lines[-1].startswith("note: the 20 replays")
+    assert "outside (seeds only: a zero-width interval)" in lines[1] and lines[-1].startswith("note: the 20 replays")
+    assert [row[8] for row in p.rows] == ["seeds only"] * 9 and [row[9] for row in p.rows] == [row[5] for row in p.rows]
     spread = same[:-1] + [{m: np.array([1.3, 2.2, 3.1]) for m in replay.PREDICTED_METRICS}]
-    assert not replay.predict(measured, spread).without_spread and replay.predict(measured, spread).spread_note() is None
+    with_draws = replay.predict(measured, spread, draws=True)
+    assert not with_draws.without_spread and {row[8] for row in with_draws.rows} == {"draws"}
+    assert "no leave-one-run-out misses" in with_draws.spread_note()
+    # the misses widen the replays' interval: low times exp(low miss), high times exp(high miss)
+    misses = {(m, a): (-0.2, 0.1) for m in replay.PREDICTED_METRICS for a in "xyz"}
+    widened = replay.predict(measured, spread, draws=True, misses=misses, miss_runs=4)
+    for row in widened.rows:
+        assert row[8] == "widened" and row[9] == pytest.approx(row[5] * np.exp(-0.2)) and row[10] == pytest.approx(
+            row[6] * np.exp(0.1))
+        assert row[11] == (row[9] <= row[2] <= row[10])
+    assert "over 4 runs" in widened.spread_note()

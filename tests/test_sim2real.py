@@ -217,7 +217,7 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
                         "--out", str(tmp_path / name), cwd=tmp_path)
         assert done.returncode == 0, done.stderr
         lines = (tmp_path / name / "prediction.csv").read_text().splitlines()
-        assert lines[0] == "metric,axis,measured,predicted,ratio,low,high,within"
+        assert lines[0] == "metric,axis,measured,predicted,ratio,low,high,within,interval,low_total,high_total,within_total"
         assert (tmp_path / name / "prediction.png").is_file() and (tmp_path / name / "seed-1" / "log.mcap").is_file()
         results[name] = replay.read_prediction(tmp_path / name / "prediction.csv")
         for meas, pred, ratio, low, high, within in results[name].values():
@@ -323,7 +323,8 @@ def test_a_predictions_interval_is_the_central_90_percent_of_its_replays():
     measured = {m: np.array([10.0, 25.0, 0.5]) for m in replay.PREDICTED_METRICS}
     replays = [{m: np.array([float(v), float(v), float(v)]) for m in replay.PREDICTED_METRICS} for v in range(1, 21)]
     rows = {(r[0], r[1]): r for r in replay.predict(measured, replays).rows}
-    _, _, meas, pred, ratio, low, high, within = rows[("rms", "x")]
+    _, _, meas, pred, ratio, low, high, within, kind, low_t, high_t, within_t = rows[("rms", "x")]
+    assert (kind, low_t, high_t, within_t) == ("seeds only", low, high, within)  # no misses: nothing widens it
     assert (pred, low, high, within) == (10.5, pytest.approx(1.95), pytest.approx(19.05), True)
     assert rows[("rms", "y")][7] is False and rows[("rms", "z")][7] is False  # above it, below it
     point = replay.predict(measured, replays[9:10]).rows[0]  # one replay: the interval is that value
@@ -531,7 +532,7 @@ def test_the_closed_loop_fit_finds_the_lags_an_open_loop_fit_got_wrong(make_spec
     assert all(f == [("lag_scale", 0.5)] for f in fit.fold_chosen.values())
     assert np.all(fit.closed_held_out < 1e-3) and np.all(fit.open_scores > 0.01)
     np.testing.assert_allclose(fit.plant(wrong)[0]["tau"], TAUS, rtol=1e-9)
-    drawn = closed_loop.draws_with_structures([{"tau": [2 * t for t in TAUS], "gain": GAINS}], fit.chosen)
+    drawn = closed_loop.draws_with_structures([{"tau": [2 * t for t in TAUS], "gain": GAINS}], fit.chosen, fit.info)
     np.testing.assert_allclose(drawn[0]["tau"], TAUS, rtol=1e-9)
     assert drawn[0]["gain"] == GAINS
     assert closed_loop.fit(runs, [truth] * 3, durations).chosen == []

@@ -71,7 +71,8 @@ def read_run(folder: Path) -> RobotRun:
 def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
     """A logged run in either form: one of the authors' run folders (t.dat ...), or a neuralpd run
     directory (its log.mcap: imported from their logs, or simulated, whose qdot is the command).
-    Checks what identification and replay need: the youBot's 8 joints, enough samples, increasing times."""
+    Checks what identification and replay need: enough samples, increasing times (the joints are the
+    robot's own: realrobot/logged_robot.py says which robot)."""
     path = Path(path)
     if (path / "t.dat").is_file():
         run = read_run(path)
@@ -91,13 +92,14 @@ def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
     return check_run(run, where, min_samples)
 
 
-def check_run(run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES, n_joints: int | None = 8) -> RobotRun:
-    """What importing, identification and replay need of a logged run: the youBot's 8 joints (n_joints;
-    None: any robot's), enough samples, strictly increasing times; LogError naming `where` otherwise."""
+def check_run(run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES, n_joints: int | None = None,
+              robot: str = "the robot") -> RobotRun:
+    """What importing, identification and replay need of a logged run: the robot's n_joints (None: not
+    checked here), enough samples, strictly increasing times; LogError naming `where` otherwise."""
     if len(run.t) < min_samples:
         raise LogError(f"{where}: {len(run.t)} samples, too short (at least {min_samples})")
     if n_joints is not None and run.q.shape[1] != n_joints:
-        raise LogError(f"{where}: {run.q.shape[1]} joints; the youBot's logs have 8")
+        raise LogError(f"{where}: {run.q.shape[1]} joints; {robot} has {n_joints}")
     for name in ("t", "x", "x_ref", "q", "qdot"):
         values = getattr(run, name)
         bad = ~np.isfinite(values.reshape(len(values), -1))

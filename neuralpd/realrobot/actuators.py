@@ -209,6 +209,44 @@ def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -
                        explained(segs, best_d, best_tau, float(gain[i, j])))
 
 
+INTERPOLATION_POINTS = 61  # delays tried between one sample period below the fit's delay and two above
+
+
+def sample_period(segs: list[Segment]) -> float:
+    """The logs' median sample period (s): the resolution of the fitted delay."""
+    return float(np.median(np.concatenate([s.dt for s in segs])))
+
+
+def interpolated_delay(segs: list[Segment], fit: ActuatorFit) -> float:
+    """The delay below the sample period, where the data allow: the fitted delay takes whole samples
+    (the command of the last sample at or before t_k - delay, as the simulation at the log's rate does),
+    so at 100 Hz it is a multiple of 10 ms. Here the command is interpolated linearly between samples
+    at t_k less the delay, through the fit's lag; the delay whose response fits best (gain refitted),
+    searched from one sample period below the fitted delay to two above. The fit's own delay when the
+    joint is not excited."""
+    if not fit.excited:
+        return fit.delay
+    period = sample_period(segs)
+    candidates = np.clip(np.linspace(fit.delay - period, fit.delay + 2 * period, INTERPOLATION_POINTS), 0.0, MAX_DELAY)
+    measured = np.concatenate([s.measured for s in segs])
+    best, best_sse = fit.delay, np.inf
+    for d in np.unique(candidates):
+        ys = []
+        for s in segs:
+            command = np.clip(s.command, -fit.limit, fit.limit) if np.isfinite(fit.limit) else s.command
+            at = s.t[:-1] - d
+            arriving = np.where(at >= s.t[0], np.interp(at, s.t[:-1], command), 0.0)
+            ys.append(lag_response(arriving, s.dt, fit.tau, np.empty(len(command))))
+        y = np.concatenate(ys)
+        yy = float(y @ y)
+        if yy <= 0:
+            continue
+        sse = float(measured @ measured) - float(y @ measured) ** 2 / yy
+        if sse < best_sse:
+            best, best_sse = float(d), sse
+    return best
+
+
 def residuals(seg: Segment, fit: ActuatorFit) -> np.ndarray:
     if np.isfinite(fit.limit):
         seg = clipped([seg], fit.limit)[0]

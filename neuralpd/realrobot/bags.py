@@ -1,13 +1,16 @@
 """Any robot's logs: ROS 2 bags (MCAP or SQLite storage, read by the rosbags library: no ROS install)
 and plain CSV logs, turned into the logged runs identification and replay read (logs/robot_runs.py).
 
-A bag needs a mapping file (`--map MAP.yaml`, a contract: README, "Sim-to-real"):
+A bag needs a mapping file (`--map MAP.yaml`, a contract: README, "Your own robot's logs"):
 
-    robot: {model: youbot}                 # a spec's robot part; the youBot's chain defaults to published here
-    positions: {topic: /joint_states, joints: [x_b, y_b, theta_b, arm_1, arm_2, arm_3, arm_4, arm_5]}
-    commands: {topic: /joint_velocity_command, joints: [...]}
+    robot: {model: urdf, path: arm.urdf, base: fixed}   # a spec's robot part (default: the youBot, published chain)
+    positions: {topic: /joint_states, joints: [joint_2, joint_1, joint_3]}   # the robot's joints, by name, any order
+    commands: {topic: /joint_velocity_command, joints: [joint_1, joint_2, joint_3]}
     reference: {topic: /reference}         # geometry_msgs/msg/PointStamped or PoseStamped
     measured: {topic: /end_effector}       # optional, the same types; default FK of the positions
+    fixed: {joint_4: 0.0}                  # optional: robot joints held still (m or rad), in no topic
+
+Every robot joint is in both lists or in `fixed`; the run's joints come out in the robot's order.
 
 Each positions message is a sample; the latest command and reference at or before it go with it.
 Times are the messages' header stamps where they have one, else the bag's receive times.
@@ -21,11 +24,8 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from neuralpd.errors import one_line
 from neuralpd.logs.robot_runs import LogError, RobotRun
+from neuralpd.realrobot.logged_robot import DEFAULT_ROBOT, map_robot
 from neuralpd.spec.types import Strict
-
-
-# the youBot as its logs were made: the published chain (the authors' logged x matches it to 1e-8 m)
-DEFAULT_ROBOT = {"model": "youbot", "chain": "published"}
 
 
 class Topic(Strict):
@@ -33,15 +33,26 @@ class Topic(Strict):
 
 
 class JointTopic(Topic):
-    joints: list[str] = Field(min_length=1, description="the joint names, in the robot's order")
+    joints: list[str] | dict[str, str] = Field(
+        min_length=1, description="the robot's joints by name (in the message's order for a Float64MultiArray, in any "
+                                  "order for a JointState), or robot joint -> the name the messages give it")
 
     @field_validator("joints")
     @classmethod
     def _each_once(cls, joints):
-        twice = sorted({j for j in joints if joints.count(j) > 1})
+        names = list(joints.values()) if isinstance(joints, dict) else joints
+        twice = sorted({j for j in names if names.count(j) > 1})
         if twice:
             raise ValueError(f"{', '.join(twice)} named more than once (each joint's values would be another's)")
         return joints
+
+    @property
+    def robot_names(self) -> list[str]:
+        return list(self.joints)
+
+    @property
+    def message_names(self) -> list[str]:
+        return list(self.joints.values()) if isinstance(self.joints, dict) else list(self.joints)
 
 
 class BagMap(Strict):
@@ -50,6 +61,8 @@ class BagMap(Strict):
     commands: JointTopic
     reference: Topic
     measured: Topic | None = None
+    fixed: dict[str, float] = Field(default_factory=dict, description="robot joints held still: joint -> its "
+                                                                      "position (m or rad)")
 
     @model_validator(mode="after")
     def _measured_is_its_own_topic(self):
@@ -57,15 +70,6 @@ class BagMap(Strict):
             raise ValueError(f"measured.topic: {self.measured.topic} is reference.topic too; the measured end "
                              "effector needs a topic of its own (or leave measured out: FK of the positions)")
         return self
-
-
-def map_robot(robot: dict) -> dict:
-    """A map's robot part as a spec takes it: the youBot's chain is the published one unless the map
-    names another (the chain its logs were made on; a spec's own default is the paper's)."""
-    robot = dict(robot)
-    if robot.get("model", "youbot") == "youbot":
-        robot.setdefault("chain", DEFAULT_ROBOT["chain"])
-    return robot
 
 
 def load_map(path: Path) -> BagMap:
@@ -93,8 +97,59 @@ def load_map(path: Path) -> BagMap:
                               "controller": {"kind": "pid"}}, str(path), base_dir=path.parent)
     except SpecError as exc:
         raise LogError(exc.lines) from None
-    bagmap.robot = spec.robot.model_dump(mode="json")  # resolved: a URDF's path made absolute, defaults filled in
+    bagmap.robot = map_robot(spec.robot.model_dump(mode="json"))  # resolved: a URDF's path made absolute
+    names = spec.robot.info().joint_names
+    problems = []
+    for part in ("positions", "commands"):
+        listed = getattr(bagmap, part).robot_names
+        strangers = [j for j in listed if j not in names]
+        if strangers:
+            problems.append(f"{path}: {part}.joints: {', '.join(strangers)}: not a joint of the robot (its joints: "
+                            f"{', '.join(names)})")
+        unmapped = [j for j in names if j not in listed and j not in bagmap.fixed]
+        if unmapped:
+            problems.append(f"{path}: {part}.joints: {', '.join(unmapped)} missing: map every robot joint, or hold it "
+                            "still with fixed: {joint: value}")
+        both = [j for j in listed if j in bagmap.fixed]
+        if both:
+            problems.append(f"{path}: fixed: {', '.join(both)} also in {part}.joints; a joint is mapped or fixed")
+    strangers = [j for j in bagmap.fixed if j not in names]
+    if strangers:
+        problems.append(f"{path}: fixed: {', '.join(strangers)}: not a joint of the robot (its joints: {', '.join(names)})")
+    if problems:
+        raise LogError(problems)
     return bagmap
+
+
+def load_robot_map(path: Path) -> dict:
+    """A CSV log's map: a file holding only `robot:` (a spec's robot part), resolved; LogError otherwise."""
+    from neuralpd.realrobot.logged_robot import resolve
+    from neuralpd.spec.load import SpecError, read_yaml
+
+    path = Path(path)
+    try:
+        data = read_yaml(path.read_bytes().decode("utf-8-sig"))
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read ({exc.strerror})") from None
+    except (UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise LogError(f"{path}: not YAML ({one_line(str(exc))})") from None
+    if not isinstance(data, dict) or set(data) != {"robot"} or not isinstance(data["robot"], dict):
+        raise LogError(f"{path}: a CSV log's --map holds only robot: (a spec's robot part); the CSV names its columns "
+                       f"itself ({CSV_COLUMNS})")
+    try:
+        return resolve(data["robot"], str(path), path.parent)
+    except SpecError as exc:
+        raise LogError(exc.lines) from None
+
+
+def robot_order(values: np.ndarray, listed: list[str], names: tuple[str, ...], fixed: dict[str, float],
+                moving: bool) -> np.ndarray:
+    """(N, len(names)) a map's columns (in its `listed` order) in the robot's joint order, a fixed joint's
+    column its position (moving: False) or 0 (its velocity, moving: True)."""
+    out = np.empty((len(values), len(names)))
+    for j, name in enumerate(names):
+        out[:, j] = values[:, listed.index(name)] if name in listed else (0.0 if moving else fixed[name])
+    return out
 
 
 
@@ -200,7 +255,7 @@ def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> Robo
                                f"({type(exc).__name__})") from None
             where = f"{path}: {connection.topic}"
             if part in ("positions", "commands"):
-                wanted = (bagmap.positions if part == "positions" else bagmap.commands).joints
+                wanted = (bagmap.positions if part == "positions" else bagmap.commands).message_names
                 if hasattr(msg, "name"):
                     key = (part, tuple(msg.name))
                     if key not in pick:
@@ -258,18 +313,13 @@ def _samples(path: Path, series: dict, bagmap: BagMap) -> RobotRun:
         raise LogError(f"{path}: no {bagmap.positions.topic} message comes after a command and a reference")
     t, q = t[keep], q[keep]
     values = {part: np.array(series[part][1])[idx[keep]] for part, idx in picked.items()}
-    x = values["measured"] if "measured" in values else _forward_kinematics(q, bagmap.robot)
-    return RobotRun(path, (t - t[0]) * 1e-9, x, values["reference"], values["reference"] - x, q, values["commands"])
+    from neuralpd.realrobot import logged_robot
 
-
-def _forward_kinematics(q: np.ndarray, robot: dict) -> np.ndarray:
-    from neuralpd.robots.registry import build_robot
-    from neuralpd.spec.load import validate_spec
-
-    spec = validate_spec({"robot": map_robot(robot), "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}},
-                         "--map")
-    kin = build_robot(spec.robot).kinematics(spec.backend)
-    return np.array([kin.fk_and_jacobian(row)[0] for row in q])
+    names = logged_robot.info(bagmap.robot).joint_names
+    q = robot_order(q, bagmap.positions.robot_names, names, bagmap.fixed, moving=False)
+    qdot = robot_order(values["commands"], bagmap.commands.robot_names, names, bagmap.fixed, moving=True)
+    x = values["measured"] if "measured" in values else logged_robot.forward_kinematics(q, bagmap.robot)
+    return RobotRun(path, (t - t[0]) * 1e-9, x, values["reference"], values["reference"] - x, q, qdot)
 
 
 CSV_COLUMNS = ("t, q1..qn, qdot1..qdotn (or qp1..qpn), x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z), optional x, y, z "
@@ -336,5 +386,7 @@ def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
     if position is not None:
         x = data[:, [col[n] for n in position]]
     else:
-        x = _forward_kinematics(q, robot or DEFAULT_ROBOT)
+        from neuralpd.realrobot import logged_robot
+
+        x = logged_robot.forward_kinematics(q, robot or DEFAULT_ROBOT)
     return RobotRun(path, data[:, col["t"]], x, x_ref, x_ref - x, q, qdot)

@@ -55,37 +55,36 @@ def _per_joint(plant: list[dict], kind: str, key: str, neutral: float, n: int) -
     return [neutral] * n
 
 
-N_JOINTS = 8
-BASE = 3
-
-
-def add_delay(joints: range) -> Callable[[list[dict], float], list[dict]]:
-    def apply(plant, d):
+def add_delay(which: str) -> Callable[[list[dict], float, object], list[dict]]:
+    """Every joint's delay + d (which: all), the base's (base) or the arm's, the joints after the base (arm)."""
+    def apply(plant, d, info):
         if d == 0:
             return plant
-        seconds = _per_joint(plant, "delay", "seconds", 0.0, N_JOINTS)
+        n, base = info.n_joints, info.base_joints
+        joints = {"all": range(n), "base": range(base), "arm": range(base, n)}[which]
+        seconds = _per_joint(plant, "delay", "seconds", 0.0, n)
         return _set(plant, "delay", "seconds", [round(s + d, 6) if j in joints else s for j, s in enumerate(seconds)])
     return apply
 
 
-def scale_lags(plant: list[dict], s: float) -> list[dict]:
+def scale_lags(plant: list[dict], s: float, info) -> list[dict]:
     if s == 1:
         return plant
-    taus = _per_joint(plant, "actuator", "tau", 0.0, N_JOINTS)
-    gains = _per_joint(plant, "actuator", "gain", 1.0, N_JOINTS)
+    taus = _per_joint(plant, "actuator", "tau", 0.0, info.n_joints)
+    gains = _per_joint(plant, "actuator", "gain", 1.0, info.n_joints)
     out = _set(plant, "actuator", "tau", [round(t * s, 6) for t in taus])
     return _set(out, "actuator", "gain", gains)
 
 
-def limit_rate(plant: list[dict], a: float) -> list[dict]:
-    return plant if not np.isfinite(a) else _set(plant, "rate_limit", "max_acceleration", [float(a)] * N_JOINTS)
+def limit_rate(plant: list[dict], a: float, info) -> list[dict]:
+    return plant if not np.isfinite(a) else _set(plant, "rate_limit", "max_acceleration", [float(a)] * info.n_joints)
 
 
-def add_stiction(plant: list[dict], b: float) -> list[dict]:
-    return plant if b == 0 else _set(plant, "stiction", "breakaway", [float(b)] * N_JOINTS)
+def add_stiction(plant: list[dict], b: float, info) -> list[dict]:
+    return plant if b == 0 else _set(plant, "stiction", "breakaway", [float(b)] * info.n_joints)
 
 
-def toggle_base_frame(plant: list[dict], on: float) -> list[dict]:
+def toggle_base_frame(plant: list[dict], on: float, info) -> list[dict]:
     if not on:
         return plant
     if any(m["kind"] == "base_frame" for m in plant):
@@ -98,16 +97,18 @@ class Structure:
     name: str
     what: str  # for the report: the family, and the unit of its value
     values: tuple  # the grid; values[0] leaves the plant as it is
-    apply: Callable[[list[dict], float], list[dict]]
+    apply: Callable[[list[dict], float, object], list[dict]]  # (plant, value, the robot's RobotInfo) -> plant
     draws_too: bool = False  # it changes the actuators' lags, so the plant's draws change with it
+    base_only: bool = False  # it needs a mobile base (on a fixed base it is nothing, or latency again)
 
 
 STRUCTURES = (
     Structure("latency", "a computation latency and the command's hold: every joint's delay + L (s)",
-              (0.0, 0.004, 0.008, 0.016, 0.032, 0.064), add_delay(range(N_JOINTS))),
-    Structure("base_delay", "the base's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08), add_delay(range(BASE))),
-    Structure("arm_delay", "the arm's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08),
-              add_delay(range(BASE, N_JOINTS))),
+              (0.0, 0.004, 0.008, 0.016, 0.032, 0.064), add_delay("all")),
+    Structure("base_delay", "the base's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08), add_delay("base"),
+              base_only=True),
+    Structure("arm_delay", "the arm's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08), add_delay("arm"),
+              base_only=True),
     Structure("lag_scale", "every joint's lag times s (the small-signal lag, not the start-up's)",
               (1.0, 0.25, 0.5, 0.75, 1.5, 2.0), scale_lags, draws_too=True),
     Structure("rate_limit", "every joint's acceleration limited to a (m/s^2, rad/s^2): rate_limit",
@@ -115,18 +116,23 @@ STRUCTURES = (
     Structure("stiction", "every joint still below a breakaway command b (m/s, rad/s): stiction",
               (0.0, 0.001, 0.003, 0.01), add_stiction),
     Structure("base_frame", "the base's x, y commands in its own frame, toggled from the open-loop choice (1: toggled)",
-              (0.0, 1.0), toggle_base_frame),
+              (0.0, 1.0), toggle_base_frame, base_only=True),
 )
 BY_NAME = {s.name: s for s in STRUCTURES}
 
 
-def with_structures(plant: list[dict], chosen: list[tuple[str, float]]) -> list[dict]:
+def structures_for(info) -> tuple[Structure, ...]:
+    """The structures a robot can have: the base's only where it has a mobile base."""
+    return tuple(s for s in STRUCTURES if info.base_joints or not s.base_only)
+
+
+def with_structures(plant: list[dict], chosen: list[tuple[str, float]], info) -> list[dict]:
     for name, value in chosen:
-        plant = BY_NAME[name].apply(plant, value)
+        plant = BY_NAME[name].apply(plant, value, info)
     return plant
 
 
-def draws_with_structures(draws: list[dict], chosen: list[tuple[str, float]]) -> list[dict]:
+def draws_with_structures(draws: list[dict], chosen: list[tuple[str, float]], info) -> list[dict]:
     """The actuators' draws under the structures that change the actuators (draws_too): each draw made
     an actuator model, the structure applied to it as to the plant, its tau and gain read back."""
     out = []
@@ -134,7 +140,7 @@ def draws_with_structures(draws: list[dict], chosen: list[tuple[str, float]]) ->
         actuator = [{"kind": "actuator", "tau": list(d["tau"]), "gain": list(d["gain"])}]
         for name, value in chosen:
             if BY_NAME[name].draws_too:
-                actuator = BY_NAME[name].apply(actuator, value)
+                actuator = BY_NAME[name].apply(actuator, value, info)
         out.append({"tau": actuator[0]["tau"], "gain": actuator[0]["gain"]})
     return out
 
@@ -145,9 +151,7 @@ def window_ratios(t_sim: np.ndarray, e_sim: np.ndarray, t_log: np.ndarray, e_log
     axis; windows the simulation does not reach (it diverged) or where it is not finite count as
     +RATIO_CAP, and every value is capped at +-RATIO_CAP. A run shorter than start + window has one
     window, from its start."""
-    if end - start < window:
-        start = 0.0
-    edges = np.arange(start, end - 1e-9, window)
+    edges = window_starts(end, window, start)
     out = np.full((len(edges), 3), RATIO_CAP)
     reached = float(t_sim[-1]) if len(t_sim) else -np.inf
     for i, lo in enumerate(edges):
@@ -163,6 +167,13 @@ def window_ratios(t_sim: np.ndarray, e_sim: np.ndarray, t_log: np.ndarray, e_log
             ratio = np.log(r_sim / r_log)
         out[i] = np.where(np.isfinite(ratio), np.clip(ratio, -RATIO_CAP, RATIO_CAP), RATIO_CAP)
     return out
+
+
+def window_starts(end: float, window: float = WINDOW, start: float = REPLAY_FROM) -> np.ndarray:
+    """The windows' starts up to end: from start every window, or one window from 0 for a short run."""
+    if end - start < window:
+        start = 0.0
+    return np.arange(start, end - 1e-9, window)
 
 
 def window_score(ratios: np.ndarray) -> float:
@@ -183,6 +194,12 @@ def controller_for(run: LoggedRun) -> str | None:
 
 def simulate_score(run: LoggedRun, plant: list[dict], duration: float, seeds=SEEDS) -> float:
     """window_score of the run's closed-loop replay under the plant, averaged over seeds."""
+    return float(np.mean(simulate_windows(run, plant, duration, seeds)))
+
+
+def simulate_windows(run: LoggedRun, plant: list[dict], duration: float, seeds=SEEDS) -> np.ndarray:
+    """(windows,) each window's mean over axes and seeds of |log(simulated RMS / measured RMS)| of the
+    run's closed-loop replay under the plant (window_ratios' windows): their mean is simulate_score."""
     from neuralpd.experiment import simulate_spec
     from neuralpd.realrobot.replay import replay_data
     from neuralpd.spec.load import validate_spec
@@ -191,25 +208,31 @@ def simulate_score(run: LoggedRun, plant: list[dict], duration: float, seeds=SEE
     seeds = seeds if controller == "snpd" else seeds[:1]
     duration = min(float(duration), float(run.run.t[-1]))
     steps = int(np.searchsorted(run.run.t, duration + 1e-9, side="right"))
-    scores = []
+    windows = []
     for seed in seeds:
         data = replay_data(run, plant, controller, duration, seed=seed)
         data["output"] = {"mcap": False}
         trace = simulate_spec(validate_spec(data, str(run.path)))
-        scores.append(window_score(window_ratios(trace.t, trace.e, run.run.t[:steps], run.run.e[:steps], duration)))
-    return float(np.mean(scores))
+        ratios = window_ratios(trace.t, trace.e, run.run.t[:steps], run.run.e[:steps], duration)
+        windows.append(np.mean(np.abs(ratios), axis=1))
+    return np.mean(windows, axis=0)
 
 
 _JOBS: list = []  # what forked workers read: (run, plant, duration) per job, set before the pool starts
 
 
-def _score_job(i: int) -> float:
+def _score_job(i: int) -> np.ndarray:
     run, plant, duration = _JOBS[i]
-    return simulate_score(run, plant, duration)
+    return simulate_windows(run, plant, duration)
 
 
 def score_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | None = None) -> list[float]:
     """simulate_score of every (run, plant, duration), on forked processes (one per core)."""
+    return [float(np.mean(w)) for w in windows_all(jobs, workers)]
+
+
+def windows_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | None = None) -> list[np.ndarray]:
+    """simulate_windows of every (run, plant, duration), on forked processes (one per core)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, wait
 
@@ -218,7 +241,7 @@ def score_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | No
     global _JOBS
     workers = min(workers or os.cpu_count() or 1, len(jobs))
     if workers <= 1:
-        return [simulate_score(*job) for job in jobs]
+        return [simulate_windows(*job) for job in jobs]
     _JOBS = jobs
     # Signals only remembered while the pool runs, and checked between short waits: raised where they
     # land, one could come inside the pool's fork hooks (logging's lock), where Python swallows it (the
@@ -259,21 +282,28 @@ class StructureRound:
 
 @dataclass
 class ClosedLoopFit:
-    runs: list[str]
+    runs: list[str]  # the columns scored: the runs, or for a single run its first two thirds and its last third
     chosen: list[tuple[str, float]]  # structures adopted, with the value all runs choose, in order
     fold_chosen: dict[str, list[tuple[str, float]]]  # run -> the structures and values its fold chose
     rounds: list[StructureRound] = field(default_factory=list)
-    open_scores: np.ndarray = None  # (runs,) the open-loop plant's score per run
-    closed_held_out: np.ndarray = None  # (runs,) the adopted structures' held-out score per run
+    open_scores: np.ndarray = None  # (columns,) the open-loop plant's score
+    closed_held_out: np.ndarray = None  # (columns,) the adopted structures' held-out score
     left_out: list[str] = field(default_factory=list)  # runs without a known controller: not fitted
+    info: object = None  # the robot's RobotInfo (its joints, its base)
+    single: bool = False  # one run: the value chosen on its first two thirds, judged on its last third
+    why_nothing: str = ""  # why nothing could be adopted (nothing to hold out), when so
 
     def plant(self, open_plant: list[dict]) -> list[dict]:
-        return with_structures(open_plant, self.chosen)
+        return with_structures(open_plant, self.chosen, self.info)
 
 
-def _choose(scores: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+def _choose(scores: np.ndarray, single: bool = False) -> tuple[int, np.ndarray, np.ndarray]:
     """The value index all runs choose, and per run the index its fold (the other runs) chooses and
-    its own score there. scores (values, runs)."""
+    its own score there. scores (values, runs). single: the columns are one run's fitted part and its
+    held-out part; the value is the fitted part's choice, and the held-out part is scored at it."""
+    if single:
+        best = int(np.argmin(scores[:, 0]))
+        return best, np.array([best, best]), scores[best]
     total = scores.sum(axis=1)
     best = int(np.argmin(total))
     n = scores.shape[1]
@@ -281,23 +311,54 @@ def _choose(scores: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     return best, folds, scores[folds, np.arange(n)]
 
 
+def _columns(windows: list[np.ndarray], starts: np.ndarray | None) -> np.ndarray:
+    """Each job's score: its windows' mean, or with starts (a single run: [0, cut]) the mean over the
+    windows before the cut and over those from it, as two columns."""
+    if starts is None:
+        return np.array([float(np.mean(w)) for w in windows])
+    cut = starts[1]
+    return np.array([[float(np.mean(w[:cut])), float(np.mean(w[cut:]))] for w in windows]).ravel()
+
+
 def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], progress=lambda msg: None,
-        structures=STRUCTURES, workers: int | None = None) -> ClosedLoopFit:
+        structures=None, workers: int | None = None) -> ClosedLoopFit:
     """The closed-loop fit over runs, each simulated on its own starting plant (bases[r]: the open-loop
     plant, the same for all in `identify`; each run's leave-one-out plant in sim2real). Runs whose
-    controller is unknown are left out (`left_out`)."""
+    controller is unknown are left out (`left_out`). With one run, its last third is held out: a
+    structure's value is chosen on the windows before it and judged on the windows from it; when the
+    run is too short for windows on both sides, nothing is adopted (`why_nothing`)."""
+    from neuralpd.realrobot.identify import HELD_SHARE, same_robot
+
     known = [i for i, r in enumerate(runs) if controller_for(r) is not None]
     left_out = [runs[i].name for i in range(len(runs)) if i not in known]
     runs, bases, durations = [runs[i] for i in known], [bases[i] for i in known], [durations[i] for i in known]
     if not runs:
         raise LogError("closed-loop fit: no run says which controller made it (give --controller)")
+    same_robot(runs, "closed-loop fit")
+    info = runs[0].info
+    structures = structures_for(info) if structures is None else structures
     n = len(runs)
+    single = n == 1
+    starts, names = None, [r.name for r in runs]
+    if single:
+        edges = window_starts(min(float(durations[0]), float(runs[0].run.t[-1])))
+        cut = int(np.searchsorted(edges, edges[0] + (edges[-1] + WINDOW - edges[0]) * (1 - HELD_SHARE) - 1e-9))
+        if len(edges) < 2 or cut < 1 or cut >= len(edges):
+            progress("closed-loop fit: one run, too short to hold out its last third: nothing adopted")
+            opened = np.array(score_all([(runs[0], bases[0], durations[0])], workers))
+            return ClosedLoopFit(names, [], {names[0]: []}, [], opened, opened, left_out, info, True,
+                                 f"one run of {len(edges)} window(s) of {WINDOW:g} s: too short to hold out its last "
+                                 "third, so no structure can be judged on data it was not chosen on")
+        starts = np.array([0, cut])
+        names = [f"{names[0]} (first two thirds)", f"{names[0]} (last third, held out)"]
+    columns = len(names)
     chosen: list[tuple[str, float]] = []
     folds: list[list[tuple[str, float]]] = [[] for _ in range(n)]
     progress("closed-loop fit: the open-loop plant in closed loop")
-    open_scores = np.array(score_all([(r, bases[i], durations[i]) for i, r in enumerate(runs)], workers))
-    current = open_scores.copy()  # each run's held-out score under its fold's structures so far
+    open_scores = _columns(windows_all([(r, bases[i], durations[i]) for i, r in enumerate(runs)], workers), starts)
+    current = open_scores.copy()  # each column's held-out score under its fold's structures so far
     pooled = open_scores.copy()  # ... under the structures all runs chose
+    held = np.arange(columns) if not single else np.array([1])  # the columns whose scores are held out
     rounds = []
     for k in range(MAX_ROUNDS):
         candidates = [s for s in structures if s.name not in {c for c, _ in chosen}]
@@ -308,35 +369,38 @@ def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], 
         for s in candidates:
             for v in s.values[1:]:
                 for i, r in enumerate(runs):
-                    jobs.append((r, s.apply(with_structures(bases[i], chosen), v), durations[i]))
+                    jobs.append((r, s.apply(with_structures(bases[i], chosen, info), v, info), durations[i]))
                     index.append((s.name, v, i))
-        flat = score_all(jobs, workers)
+        flat = _columns(windows_all(jobs, workers), starts).reshape(len(jobs), -1)
         tried = []
         for s in candidates:
-            scores = np.empty((len(s.values), n))
+            scores = np.empty((len(s.values), columns))
             scores[0] = pooled
             for (name, v, i), score in zip(index, flat):
                 if name == s.name:
-                    scores[s.values.index(v), i] = score
-            best, fold_idx, held = _choose(scores)
+                    scores[s.values.index(v), i * len(score):(i + 1) * len(score)] = score
+            best, fold_idx, held_scores = _choose(scores, single)
             # the round's plant holds the earlier structures at the values all runs chose (an approximation
             # after round 1: the held-out run had its say in those), and a structure is judged against it
-            tried.append(StructureRound(s.name, k + 1, scores, s.values[best], held, [s.values[j] for j in fold_idx],
-                                        pooled.copy()))
+            tried.append(StructureRound(s.name, k + 1, scores, s.values[best], held_scores,
+                                        [s.values[j] for j in fold_idx], pooled.copy()))
         rounds += tried
-        best = min(tried, key=lambda t: t.held_out.sum())
-        gain = 1 - best.held_out.sum() / max(best.base_held_out.sum(), 1e-300)
-        improved = int(np.sum(best.held_out < best.base_held_out - SCORE_RESOLUTION))
-        lowered = best.base_held_out.sum() - best.held_out.sum()
-        if best.chosen == BY_NAME[best.name].values[0] or gain < GAIN_MARGIN or lowered < SCORE_RESOLUTION * n:
+        best = min(tried, key=lambda t: t.held_out[held].sum())
+        after, before = best.held_out[held], best.base_held_out[held]
+        gain = 1 - after.sum() / max(before.sum(), 1e-300)
+        improved = int(np.sum(after < before - SCORE_RESOLUTION))
+        lowered = before.sum() - after.sum()
+        if best.chosen == BY_NAME[best.name].values[0] or gain < GAIN_MARGIN or lowered < SCORE_RESOLUTION * len(held):
             best.why = (f"lowers the held-out score by {gain * 100:.1f} % ({lowered:.4f}; needs {GAIN_MARGIN * 100:.0f} % "
-                        f"and {SCORE_RESOLUTION * n:.3f})")
+                        f"and {SCORE_RESOLUTION * len(held):.3f})")
             break
-        if improved < MIN_RUNS_IMPROVED:
+        needed = 1 if single else MIN_RUNS_IMPROVED
+        if improved < needed:
             best.why = f"justified by {improved} run only (held-out score lower on {improved} of {n}): not adopted"
             break
         best.adopted = True
-        best.why = f"lowers the held-out score by {gain * 100:.1f} %, on {improved} of {n} runs"
+        best.why = (f"lowers the held-out score by {gain * 100:.1f} %, on the held-out last third" if single
+                    else f"lowers the held-out score by {gain * 100:.1f} %, on {improved} of {n} runs")
         chosen.append((best.name, best.chosen))
         for i in range(n):
             folds[i].append((best.name, best.fold_values[i]))
@@ -345,8 +409,8 @@ def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], 
     for t in rounds:
         if not t.why:
             t.why = "not the round's best" if any(u.round == t.round and u.adopted for u in rounds) else "-"
-    return ClosedLoopFit([r.name for r in runs], chosen, {r.name: folds[i] for i, r in enumerate(runs)}, rounds,
-                         open_scores, current, left_out)
+    return ClosedLoopFit(names, chosen, {r.name: folds[i] for i, r in enumerate(runs)}, rounds,
+                         open_scores, current, left_out, info, single)
 
 
 def _value(v: float) -> str:
@@ -369,6 +433,9 @@ def report_lines(result: ClosedLoopFit) -> list[str]:
         lines.append("- Closed-loop fit: no structure improves the held-out score; the plant stays the open-loop one.")
     if result.left_out:
         lines.append(f"- Not fitted (controller unknown): {', '.join(result.left_out)}.")
+    if result.single:
+        lines.append("- One run: each structure's value is chosen on its first two thirds and judged on its last third "
+                     "(held out)." if not result.why_nothing else f"- Nothing adopted: {result.why_nothing}.")
     lines += ["", "| round | structure | what | value chosen | score, fitted | held out | round's plant, held out | "
                   "runs improved | adopted |", "|---|---|---|---|---|---|---|---|---|"]
     for t in result.rounds:

@@ -8,7 +8,7 @@ from neuralpd import interrupts, rundir
 from neuralpd.experiment import simulate_spec
 from neuralpd.outputs.run_dir import run_location
 from neuralpd.outputs import run_dir, tables
-from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, replay
+from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
 from neuralpd.spec.load import validate_spec
 
 
@@ -37,12 +37,14 @@ DEFAULT_FIT = "closed"  # the fit that predicts held-out runs better on the shar
 
 
 def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = (), figures_too: bool = True,
-                  warn=None, fit: str | None = None, controller: str | None = None, progress=None) -> Path:
+                  warn=None, fit: str | None = None, controller: str | None = None, progress=None,
+                  loo_misses: bool = True) -> Path:
     """Identify the plant and the controllers from the logged runs, write them to out (or a new runs/
     directory) whole or not at all; returns the directory. warn(line) hears each warning (also in
     identification.md). fit: open (the joints' responses to the logged commands) or closed (then the
     model structures that best predict the runs in closed loop); controller: the controller of the
-    runs whose logs do not say (an imported bag or CSV)."""
+    runs whose logs do not say (an imported bag or CSV). loo_misses: replay each fitted run under the
+    plant identified without it, for plant.yaml's `misses:` (what `replay` widens its interval by)."""
     fit = fit or DEFAULT_FIT
     if fit not in FITS:
         raise replay.SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
@@ -59,6 +61,7 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     _check_out(out)
     with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
         actuators.load_kernels()
+    identify.same_robot([*fitted, *held])
     result = identify.identify(fitted, held, per_run=True)
     for line in result.warnings:
         warn and warn(line)
@@ -66,7 +69,7 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     scored = held or fitted  # a model that predicts these worse than the ideal plant is not adopted
     models, draws, left_out = replay.adopted_plant(fitted_models, scored, identify.actuator_draws(result))
     for j, ideal, identified, kept in left_out:
-        what = (f"{identify.JOINTS[j]}: its identified delay, lag, gain and limit predict the {'held-out' if held else 'fitted'} "
+        what = (f"{result.info.joint_names[j]}: its identified delay, lag, gain and limit predict the {'held-out' if held else 'fitted'} "
                 f"runs' logged positions worse than the ideal plant (open loop, RMS {identified:.3g} against {ideal:.3g})")
         line = what + ("; kept: without them another joint is predicted worse (the base's joints move together)"
                        if kept else "; not adopted: in plant.yaml it follows its command")
@@ -90,7 +93,9 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
                                      progress or (lambda msg: None))
             open_models = models
             models = closed.plant(models)
-            draws = closed_loop.draws_with_structures(draws, closed.chosen)
+            draws = closed_loop.draws_with_structures(draws, closed.chosen, result.info)
+            if closed.why_nothing:
+                result.adoption["closed-loop structures"] = f"nothing adopted: {closed.why_nothing}"
             why = (f"the structures {', '.join(n for n, _ in closed.chosen)} improve the held-out closed-loop score"
                    if closed.chosen else "no structure improves the held-out closed-loop score: it equals the open-loop fit")
             scored_held = [r for r in held if closed_loop.controller_for(r) is not None]
@@ -102,14 +107,21 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
                 held_scores = {r.name: (scores[i], scores[k + i]) for i, r in enumerate(scored_held)}
     elif any(closed_loop.controller_for(r) is None for r in fitted):
         why = "asked for (--fit open); a log whose controller is unknown gets it in any case"
+    spread = None
+    if loo_misses:
+        spread = misses.leave_one_run_out(fitted, closed, progress or (lambda msg: None))
+        if spread is None:
+            result.adoption["misses"] = ("fewer than 2 fitted runs of a known controller: no run can be predicted by a "
+                                         "plant identified without it, so plant.yaml has no misses and replay's "
+                                         "interval carries the seeds and draws only")
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
-        identification_report.write(staging, result, models, draws, fit, closed, held_scores, why)
+        identification_report.write(staging, result, models, draws, fit, closed, held_scores, why, spread)
         lines = ["run,joint,rms_ideal,rms_identified,rms_adopted"]  # the logged qp through each plant, open loop
         for r in scored:
             ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, fitted_models)
             adopted = identified if models == fitted_models else replay.open_loop_rms(r, models)
             lines += [f'"{r.name}",{j},{float(a)!r},{float(b)!r},{float(c)!r}'
-                      for j, a, b, c in zip(identify.JOINTS, ideal, identified, adopted)]
+                      for j, a, b, c in zip(result.info.joint_names, ideal, identified, adopted)]
         (staging / "open_loop.csv").write_text("\n".join(lines) + "\n")
         if figures_too:
             by_name = {r.name: r for r in [*fitted, *held]}
@@ -143,17 +155,20 @@ def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: li
     from neuralpd.studies.seeds import run_seeds
 
     run = replay.one_run(path)
-    spec, controller, spec_for_seed, draws = replay.replay_spec(run, plant, controller, duration,
-                                                                name=f"replay-{safe_name(run.name)}",
-                                                                no_plugins=no_plugins)
-    seeds = seeds if seeds is not None else list(range(max(default_seeds(controller), draws)))
+    spec, controller, spec_for_seed, plant_file = replay.replay_spec(run, plant, controller, duration,
+                                                                     name=f"replay-{safe_name(run.name)}",
+                                                                     no_plugins=no_plugins)
+    draws = plant_file.draws
+    seeds = seeds if seeds is not None else list(range(max(default_seeds(controller), len(draws))))
     result = run_seeds(spec, seeds, out, workers=workers, spec_for_seed=spec_for_seed)
     finished = [s for s in seeds if result.statuses[s] == "ok"]
     if not finished:  # a prediction of nothing would be all NaN: say so instead
         raise identify.LogError(f"{result.path}: no seed's replay finished ({', '.join(sorted(set(result.statuses.values())))}); "
                        "no prediction is written (the seeds' run directories say why)")
     summaries = [tables.read_summary(result.path / f"seed-{s}" / rundir.SUMMARY) for s in finished]
-    prediction = replay.predict(replay.measured_summary(run, spec.steps), summaries)
+    distinct = len({repr(d) for d in draws}) > 1  # one run's draws are all alike: the seeds are all they carry
+    prediction = replay.predict(replay.measured_summary(run, spec.steps), summaries, draws=distinct,
+                                misses=plant_file.misses, miss_runs=plant_file.miss_runs)
     replay.write_prediction(result.path / "prediction.csv", prediction)
     predicted = []
     from neuralpd.outputs.mcap_log import read_log
@@ -169,12 +184,15 @@ def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: li
 
 def prediction_table(prediction: replay.Prediction) -> list[str]:
     lines = []
+    widened = prediction.interval == "widened"
     for m in ("rms", "mad"):
         rows = [r for r in prediction.rows if r[0] == m]
         lines.append(f"{m.upper()} measured  " + "  ".join(f"{row[1]} {row[2]:.3e}" for row in rows))
-        lines.append(f"{m.upper()} predicted " + "  ".join(
-            f"{a} {pred:.3e} ({ratio:.2f}x) [{low:.2e}, {high:.2e}]"
-            f"{'' if within else (' no spread' if low == high else ' outside')}"
-            for _, a, _, pred, ratio, low, high, within in rows))
+        cells = []
+        for _, a, _, pred, ratio, low, high, within, kind, low_t, high_t, within_t in rows:
+            lo, hi, inside = (low_t, high_t, within_t) if widened else (low, high, within)
+            verdict = "" if inside else (f" outside ({kind}: a zero-width interval)" if lo == hi else " outside")
+            cells.append(f"{a} {pred:.3e} ({ratio:.2f}x) [{lo:.2e}, {hi:.2e}]{verdict}")
+        lines.append(f"{m.upper()} predicted " + "  ".join(cells))
     note = prediction.spread_note()
     return lines + ([f"note: {note}"] if note else [])

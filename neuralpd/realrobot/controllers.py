@@ -45,6 +45,58 @@ def recover_pid(e: np.ndarray, u: np.ndarray) -> PIDFit:
     return PIDFit(gains[:, 0], gains[:, 1], gains[:, 2], explained)
 
 
+GAIN_BLOCKS = 20  # contiguous blocks of a run the gains' bootstrap resamples (the errors are correlated in time)
+GAIN_DRAWS = 1000
+
+
+def pid_gain_intervals(e: np.ndarray, u: np.ndarray, share: float = 90.0, seed: int = 0) -> np.ndarray:
+    """(3 axes, 3 gains kp ki kd, 2) the central `share` % of the PID's gains over a moving-block bootstrap
+    of the run: the least-squares rows are cut into GAIN_BLOCKS contiguous blocks, each draw fits on as
+    many blocks drawn with replacement (by summing the blocks' normal equations: a draw costs a 3 x 3
+    solve). Zero width when the gains fit exactly. NaN on an axis too short for blocks."""
+    e, u = np.asarray(e, dtype=np.float64), np.asarray(u, dtype=np.float64)
+    out = np.full((3, 3, 2), np.nan)
+    n = len(e)
+    if n < 3 * GAIN_BLOCKS:
+        return out
+    edges = np.linspace(0, n, GAIN_BLOCKS + 1).astype(int)
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(GAIN_BLOCKS, size=(GAIN_DRAWS, GAIN_BLOCKS))
+    tail = (100 - share) / 2
+    for a in range(3):
+        A = np.column_stack([e[:, a], np.cumsum(e[:, a]), np.diff(e[:, a], prepend=0.0)])
+        AtA = np.array([A[lo:hi].T @ A[lo:hi] for lo, hi in zip(edges[:-1], edges[1:])])
+        Atu = np.array([A[lo:hi].T @ u[lo:hi, a] for lo, hi in zip(edges[:-1], edges[1:])])
+        gains = []
+        for pick in picks:
+            M, b = AtA[pick].sum(axis=0), Atu[pick].sum(axis=0)
+            try:
+                gains.append(np.linalg.solve(M, b))
+            except np.linalg.LinAlgError:
+                continue
+        if gains:
+            out[a, :, 0], out[a, :, 1] = np.percentile(np.array(gains), [tail, 100 - tail], axis=0)
+    return out
+
+
+def disagreeing_axes(gains: np.ndarray, intervals: np.ndarray, rel: float = 1e-6) -> list[tuple[int, int, int]]:
+    """(gain, axis a, axis b) for each gain whose value on one axis lies outside the other's interval and
+    the two intervals do not overlap (beyond `rel` of the gain: exact fits differ by rounding only).
+    gains (3 axes, 3), intervals (3 axes, 3, 2)."""
+    out = []
+    for g in range(3):
+        for a in range(3):
+            for b in range(a + 1, 3):
+                lo_a, hi_a = intervals[a, g]
+                lo_b, hi_b = intervals[b, g]
+                if not np.all(np.isfinite([lo_a, hi_a, lo_b, hi_b])):
+                    continue
+                slack = rel * max(abs(gains[a, g]), abs(gains[b, g]), 1e-300)
+                if lo_a > hi_b + slack or lo_b > hi_a + slack:
+                    out.append((g, a, b))
+    return out
+
+
 def recover_jacobian_lever(e: np.ndarray, u: np.ndarray, yaw_rate: np.ndarray) -> tuple[float, PIDFit]:
     """A PID log whose y command was made with a Jacobian off by c in its (y, theta_b) entry: the
     controller's u_y is J_y(q) qp + c qp_yaw, so u_y = kp e + ki sum e + kd de - c qp_yaw in the logged

@@ -26,7 +26,9 @@ def identification_rows(ident: Identification) -> list[list[str]]:
         note = fitted if f.excited else f"{fitted} (not commanded: not identified)"
         limit = f.limit if np.isfinite(f.limit) else None
         for parameter, value, unit in (("delay", f.delay, "s"), ("tau", f.tau, "s"), ("gain", f.gain, ""),
-                                       ("limit", limit, UNITS.get(j.joint, "rad/s"))):
+                                       ("limit", limit, UNITS.get(j.joint, "rad/s")),
+                                       ("delay_interpolated", j.interpolated_delay, "s"),
+                                       ("delay_resolution", j.resolution, "s")):
             rows.append([parameter, j.joint, _g(value), unit, _g(f.explained), _g(j.held_out), note])
     fl_runs = ";".join(ident.rough)
     for fl in ident.floor:
@@ -46,8 +48,10 @@ def controller_rows(ident: Identification) -> list[list[str]]:
     replay_explained: the share of the logged command the run's controller, replayed open loop on the
     logged errors (the PID with its recovered gains, the SNPD with the paper's settings), explains."""
     lever = _g(ident.jacobian_lever or 0.0)
-    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained", "dy_dyaw", "replay_explained"]]
-    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained), lever, _g(c.replay_explained)]
+    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained", "dy_dyaw", "replay_explained",
+             "kp_low", "kp_high", "ki_low", "ki_high", "kd_low", "kd_high"]]
+    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained), lever, _g(c.replay_explained),
+              *[_g(v) for band in (c.intervals or ((None, None),) * 3) for v in band]]
              for c in ident.controllers]
     return rows
 
@@ -73,16 +77,21 @@ def markdown(ident: Identification) -> str:
            "explains the data better) and the joint's velocity follows it through a first-order lag of time constant "
            "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
            "q over the logged steps) against that response to the commanded qp.", "",
-           "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained |",
-           "|---|---|---|---|---|---|---|"]
+           "The fitted delay takes whole samples (the command of the last sample at or before t - delay, as the "
+           "simulation at the log's rate does): its resolution is the logs' sample period. *Interpolated*: the "
+           "command interpolated between samples, the delay below that resolution where the data allow (plant.yaml "
+           "keeps the fitted one, which the simulation at the log's times reproduces).", "",
+           "| joint | delay (s) | interpolated (s) | resolution (s) | tau (s) | gain | limit | explained | held-out explained |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for j in ident.joints:
         f = j.fit
         if not f.excited:
-            out.append(f"| {j.joint} | - | - | - | - | not commanded | - |")
+            out.append(f"| {j.joint} | - | - | - | - | - | - | not commanded | - |")
             continue
         held = "-" if j.held_out is None else f"{j.held_out:.3f}"
         limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
-        out.append(f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} |")
+        out.append(f"| {j.joint} | {f.delay:.4f} | {j.interpolated_delay:.4f} | {j.resolution:.4f} | {f.tau:.4f} | "
+                   f"{f.gain:.3f} | {limit} | {f.explained:.3f} | {held} |")
     if ident.frame_explained:
         (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
         chosen = "its own frame" if ident.base_frame else "the world frame"
@@ -111,6 +120,9 @@ def markdown(ident: Identification) -> str:
             if f.excited:
                 limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
                 out.append(f"| {run} | {joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} |")
+    if ident.adoption:
+        out += ["", "## Levers: adopted only where they predict held-out data better", ""]
+        out += [f"- `{name}`: {why}" for name, why in ident.adoption.items()]
     out += ["", "## Controllers", "",
             "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
             "running sum and its difference, gains per sample. SNPD: u = tanh(w_p e + w_d de), windowed least squares "
@@ -122,7 +134,14 @@ def markdown(ident: Identification) -> str:
     for c in ident.controllers:
         ki = "-" if np.isnan(c.ki) else f"{c.ki:.6g}"
         replayed = "-" if np.isnan(c.replay_explained) else f"{c.replay_explained:.4f}"
-        out.append(f"| {c.run} | {c.axis} | {c.kind} | {c.kp:.6g} | {ki} | {c.kd:.6g} | {c.explained:.6f} | {replayed} |")
+        kp, kd = f"{c.kp:.6g}", f"{c.kd:.6g}"
+        if c.intervals and np.all(np.isfinite(c.intervals)):
+            (a, b), (c_lo, c_hi), (d, e) = c.intervals
+            kp, ki, kd = kp + f" [{a:.4g}, {b:.4g}]", ki + f" [{c_lo:.4g}, {c_hi:.4g}]", kd + f" [{d:.4g}, {e:.4g}]"
+        out.append(f"| {c.run} | {c.axis} | {c.kind} | {kp} | {ki} | {kd} | {c.explained:.6f} | {replayed} |")
+    if any(c.intervals for c in ident.controllers):
+        out += ["", "A PID's gains carry their 90 % interval: a moving-block bootstrap over 20 contiguous blocks of the "
+                    "run (1000 draws). Axes whose gains disagree beyond it are a warning above."]
     if ident.levers:
         each = ", ".join(f"{name} {v:.8f} m" for name, v in ident.levers.items())
         kept = (f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"
@@ -139,13 +158,17 @@ def markdown(ident: Identification) -> str:
     return "\n".join(out) + "\n"
 
 
-def plant_yaml(plant: list[dict], draws: list[dict]) -> str:
-    """A plant file: the `disturbance:` list a spec takes, and the actuator draws replay's intervals use."""
+def plant_yaml(plant: list[dict], draws: list[dict], robot: dict | None = None, misses: dict | None = None) -> str:
+    """A plant file: the robot it was identified on, the `disturbance:` list a spec takes, the actuator
+    draws replay's intervals use and the leave-one-run-out misses replay widens them by."""
     import yaml
 
-    data = {"disturbance": plant}
+    data = {"robot": robot} if robot is not None else {}
+    data["disturbance"] = plant
     if draws:
         data["draws"] = draws
+    if misses:
+        data["misses"] = misses
     return ("# draws: the actuators' lags and gains, each from one identification run's own fit (a bootstrap\n"
             "# over the runs): replay crosses its seeds with them for each prediction's interval\n" if draws else ""
             ) + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
@@ -172,7 +195,7 @@ def fit_section(fit: str, closed, held_scores: dict | None = None, why: str = ""
 
 def write(directory: Path, ident: Identification, plant: list[dict] | None = None,
           draws: list[dict] | None = None, fit: str = "open", closed=None, held_scores: dict | None = None,
-          why: str = "") -> None:
+          why: str = "", misses: dict | None = None) -> None:
     """plant.yaml (the plant given, default the fitted one, and its draws), identification.csv,
     identification.md and controllers.csv into directory; with a closed-loop fit also closed_loop.csv
     and the two fits side by side in identification.md."""
@@ -182,7 +205,7 @@ def write(directory: Path, ident: Identification, plant: list[dict] | None = Non
     draws = actuator_draws(ident) if draws is None else draws
     header = (f"# neuralpd identify ({fit}-loop fit): fitted on {', '.join(ident.fitted)}; a spec takes this list "
               "as its disturbance:\n")
-    (directory / "plant.yaml").write_text(header + plant_yaml(plant, draws))
+    (directory / "plant.yaml").write_text(header + plant_yaml(plant, draws, ident.robot, misses))
     (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
     (directory / "identification.md").write_text(markdown(ident) + fit_section(fit, closed, held_scores, why))
     if closed is not None:

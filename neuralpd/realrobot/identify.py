@@ -10,14 +10,12 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import rundir
-from neuralpd.realrobot import actuators
-from neuralpd.realrobot.controllers import (REPLAY_FROM, REPLAY_WARNING, commanded_velocity, recover_jacobian_lever,
-                                            recover_pid, recover_snpd_weights, replay_command, replay_explained)
-from neuralpd.realrobot.logs import LogError, RobotRun, condition, controller_of, read_logged, run_folders
-from neuralpd.robots import analytic, youbot
+from neuralpd.realrobot import actuators, logged_robot
+from neuralpd.realrobot.controllers import (REPLAY_FROM, REPLAY_WARNING, commanded_velocity, disagreeing_axes,
+                                            pid_gain_intervals, recover_jacobian_lever, recover_pid,
+                                            recover_snpd_weights, replay_command, replay_explained)
+from neuralpd.realrobot.logs import LogError, RobotRun, check_run, condition, controller_of, read_logged, run_folders
 
-JOINTS = youbot.JOINT_NAMES
-BASE_JOINTS = 3
 BASE_FRAME_MARGIN = 0.05  # of the variance explained (mean of base_x, base_y) the base frame must add to be adopted
 BASE_FRAME_RESIDUAL = 0.1  # ... or the share of the world frame's residual it may leave at most
 WEIGHTS_WINDOW = 101  # samples (about 0.35 s at the logs' rate) per windowed fit of the SNPD's weights
@@ -31,12 +29,25 @@ class LoggedRun:
     controller: str  # snpd, pid, ... or unknown
     floor: str  # smooth or rough
     loaded: bool
+    robot: dict = field(default_factory=lambda: dict(logged_robot.DEFAULT_ROBOT))  # a spec's robot part
 
     @cached_property
-    def published_command(self) -> np.ndarray:
-        """(N, 3) J(q) qp with the published chain's Jacobian, made once per run."""
-        g = youbot.geometry("published")
-        return commanded_velocity(self.run.q, self.run.qdot, lambda q: analytic.position_jacobian(q, g))
+    def info(self):
+        """The robot's RobotInfo: its joints by name, its base joints (3 or 0), its speed limits."""
+        return logged_robot.info(self.robot)
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        return self.info.joint_names
+
+    @property
+    def has_base(self) -> bool:
+        return self.info.base_joints > 0
+
+    @cached_property
+    def command(self) -> np.ndarray:
+        """(N, 3) J(q) qp with the robot's own Jacobian (the youBot's: the published chain's), made once."""
+        return commanded_velocity(self.run.q, self.run.qdot, logged_robot.jacobian(self.robot))
 
 
 def _is_run(path: Path) -> bool:
@@ -65,8 +76,23 @@ def collect(paths: list[Path]) -> list[LoggedRun]:
     runs = []
     for name, path in found:
         floor, loaded = condition(path)
-        runs.append(LoggedRun(name, path, read_logged(path), controller_of(path), floor, loaded))
+        robot = logged_robot.robot_of(path)
+        info = logged_robot.info(robot)
+        run = check_run(read_logged(path), path, n_joints=info.n_joints, robot=logged_robot.describe(robot))
+        runs.append(LoggedRun(name, path, run, controller_of(path), floor, loaded, robot))
     return runs
+
+
+def same_robot(runs: list[LoggedRun], what: str = "identify") -> dict:
+    """The one robot the runs were made on; LogError naming the runs of each when they differ."""
+    by_robot: dict[str, list[str]] = {}
+    for r in runs:
+        by_robot.setdefault(logged_robot.describe(r.robot), []).append(r.name)
+    if len(by_robot) > 1:
+        raise LogError(f"{what}: the runs were made on {len(by_robot)} robots ("
+                       + "; ".join(f"{robot}: {', '.join(names)}" for robot, names in by_robot.items())
+                       + "); one plant is one robot's")
+    return runs[0].robot
 
 
 @dataclass
@@ -74,6 +100,8 @@ class JointResult:
     joint: str
     fit: actuators.ActuatorFit
     held_out: float | None  # explained variance on the held-out runs
+    interpolated_delay: float = float("nan")  # s: below the sample period (actuators.interpolated_delay)
+    resolution: float = float("nan")  # s: the logs' sample period, the fitted delay's resolution
 
 
 @dataclass
@@ -95,6 +123,7 @@ class ControllerResult:
     kd: float
     explained: float
     replay_explained: float = float("nan")  # the controller run open loop on the logged errors (controllers.py)
+    intervals: tuple = ()  # a PID's ((kp_low, kp_high), (ki_low, ki_high), (kd_low, kd_high)): 90 %, block bootstrap
 
 
 @dataclass
@@ -114,6 +143,12 @@ class Identification:
     uncorrected: list[ControllerResult] = field(default_factory=list)  # PID fits with the published Jacobian
     weights: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # SNPD run -> (t, (N, 3, 2))
     warnings: list[str] = field(default_factory=list)  # what the fits cannot vouch for, printed and in the report
+    adoption: dict[str, str] = field(default_factory=dict)  # lever or structure -> why it was or was not adopted
+    robot: dict = field(default_factory=lambda: dict(logged_robot.DEFAULT_ROBOT))  # the runs' robot part
+
+    @property
+    def info(self):
+        return logged_robot.info(self.robot)
 
 
 def _correlation_time(r: np.ndarray, dt: float) -> float:
@@ -141,10 +176,10 @@ def _floor(runs: list[LoggedRun], joints: list[JointResult], base_frame: bool) -
     error), and the rough residual's correlation time."""
     rough = [r for r in runs if r.floor == "rough"]
     smooth = [r for r in runs if r.floor == "smooth"]
-    if not rough:
+    if not rough or not runs[0].has_base:
         return []
     out = []
-    for j in range(BASE_JOINTS):
+    for j in range(runs[0].info.base_joints):
         fit = joints[j].fit
         res_rough = [actuators.residuals(actuators.segments(r.run, j, base_frame), fit) for r in rough]
         var_rough = float(np.mean(np.concatenate(res_rough) ** 2))
@@ -153,7 +188,7 @@ def _floor(runs: list[LoggedRun], joints: list[JointResult], base_frame: bool) -
         excess = var_rough - (var_smooth or 0.0)
         dt = float(np.median(np.concatenate([np.diff(r.run.t) for r in rough])))
         tau = float(np.median([_correlation_time(res, dt) for res in res_rough]))
-        out.append(FloorResult(JOINTS[j], float(np.sqrt(max(excess, 0.0))), tau, float(np.sqrt(var_rough)),
+        out.append(FloorResult(runs[0].joints[j], float(np.sqrt(max(excess, 0.0))), tau, float(np.sqrt(var_rough)),
                                None if var_smooth is None else float(np.sqrt(var_smooth))))
     return out
 
@@ -169,30 +204,130 @@ def clearly_better(base: float, world: float) -> bool:
 
 
 def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
-    """The controller's u of every sample: J(q) qp with the published chain's Jacobian, plus lever qp_yaw
-    on y when the controller's Jacobian was off by lever in its (y, theta_b) entry."""
-    u = run.published_command.copy()
-    u[:, 1] += lever * run.run.qdot[:, 2]
+    """The controller's u of every sample: J(q) qp with the robot's Jacobian, plus lever qp_yaw on y when
+    the controller's Jacobian was off by lever in its (y, theta_b) entry (a mobile base's yaw only)."""
+    u = run.command.copy()
+    if lever and run.has_base:
+        u[:, 1] += lever * run.run.qdot[:, 2]
     return u
 
 
 LEVER_AGREEMENT = 1e-3  # m: the PID runs' estimates of the lever must agree this well to be the robot's
+HELD_SHARE = 1 / 3  # with no run to hold out, the last third of each run is held out
 
 
-def _lever(runs: list[LoggedRun]) -> tuple[float | None, dict[str, float]]:
-    """The controllers' Jacobian error from every PID run (exact there: the PID is linear), and the
-    estimate kept when they agree."""
+@dataclass
+class Part:
+    """A stretch of a logged run (what actuators.segments and the PID fit read): its samples lo..hi."""
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+
+
+def split(run: LoggedRun) -> tuple[Part, Part] | None:
+    """The run's first two thirds and its last third (held out), or None when the last third is shorter
+    than a run can be (MIN_SAMPLES)."""
+    from neuralpd.logs.robot_runs import MIN_SAMPLES
+
+    n = len(run.run.t)
+    cut = int(round(n * (1 - HELD_SHARE)))
+    if n - cut < MIN_SAMPLES or cut < MIN_SAMPLES:
+        return None
+    r = run.run
+    return Part(r.t[:cut], r.q[:cut], r.qdot[:cut]), Part(r.t[cut:], r.q[cut:], r.qdot[cut:])
+
+
+def held_out_frames(runs: list[LoggedRun], hold_out: list[LoggedRun]) -> tuple[dict, str]:
+    """The base's x, y explained in each frame on held-out data: the --hold-out runs under a fit on the
+    fitted runs, or else each run's last third under a fit on the first two thirds of every run (the
+    response run through the whole log, so the lag and delay enter the last third warm). ({}, why)
+    when nothing can be held out."""
+    parts = None
+    if not hold_out:
+        parts = [split(r) for r in runs]
+        if any(p is None for p in parts):
+            short = [r.name for r, p in zip(runs, parts) if p is None]
+            return {}, (f"nothing can be held out ({', '.join(short)}: too short to hold out its last third): the "
+                        "world frame")
+    out = {}
+    for frame in ("world", "base"):
+        own = frame == "base"
+        out[frame] = []
+        for j in (0, 1):
+            fitted = [actuators.segments(p[0], j, own) for p in parts] if parts else [
+                actuators.segments(r.run, j, own) for r in runs]
+            fit = actuators.fit_actuator(fitted)
+            if not fit.excited:
+                out[frame].append(float("nan"))
+                continue
+            whole = [actuators.segments(r.run, j, own) for r in (runs if parts else hold_out)]
+            cuts = [len(p[0].t) - 1 for p in parts] if parts else [0] * len(whole)
+            residual = np.concatenate([actuators.residuals(s, fit)[c:] for s, c in zip(whole, cuts)])
+            measured = np.concatenate([s.measured[c:] for s, c in zip(whole, cuts)])
+            out[frame].append(float(1 - residual.var() / measured.var()) if measured.var() > 0 else float("nan"))
+        out[frame] = tuple(out[frame])
+    where = ("on the held-out runs" if hold_out else
+             "on each run's last third, fitted on the first two thirds")
+    return out, where
+
+
+def _lever(runs: list[LoggedRun]) -> tuple[float | None, dict[str, float], str]:
+    """The controllers' Jacobian error from the fitted PID runs (exact there: the PID is linear): the
+    candidate when the runs agree (judge_lever then decides), each run's estimate and why."""
     levers = {}
     for r in runs:
-        if r.controller == "pid":
+        if r.controller == "pid" and r.has_base:
             try:
                 levers[r.name] = recover_jacobian_lever(r.run.e, logged_command(r), r.run.qdot[:, 2])[0]
             except ValueError:
                 continue
-    if not levers or np.ptp(list(levers.values())) > LEVER_AGREEMENT:
-        return None, levers
+    if not levers:
+        return None, levers, "no PID run with a mobile base to recover it from"
+    if np.ptp(list(levers.values())) > LEVER_AGREEMENT:
+        return None, levers, f"the PID runs' estimates disagree by more than {LEVER_AGREEMENT:g} m: not adopted"
     lever = float(np.median(list(levers.values())))
-    return (lever if abs(lever) > 1e-4 else None), levers
+    if abs(lever) <= 1e-4:
+        return None, levers, f"{lever:.3g} m: none"
+    return lever, levers, ""
+
+
+def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], plant: list[dict]) -> tuple[float | None, str]:
+    """The lever kept only where the closed loop it makes predicts held-out data better, by the closed-loop
+    fit's margins (closed_loop.GAIN_MARGIN of the score and SCORE_RESOLUTION a run): the --hold-out PID
+    runs replayed (PID with recovered gains) under the plant with and without `jacobian_error`, or else
+    each fitted PID run's windows in its last third. A spurious lever (a PID logged at a tenth of its
+    rate: its integral and difference terms no longer the log's) makes a loop the log does not show."""
+    from neuralpd.realrobot import closed_loop
+
+    with_lever = [*plant, {"kind": "jacobian_error", "dy_dyaw": round(lever, 8)}]
+    held = [r for r in hold_out if r.controller == "pid" and r.has_base]
+    whole = bool(held)
+    where = "the held-out PID runs" if whole else "each PID run's last third"
+    if not held:
+        held = [r for r in runs if r.controller == "pid" and r.has_base]
+    durations = [float(r.run.t[-1]) for r in held]
+    windows = closed_loop.windows_all([(r, p, d) for p in (plant, with_lever) for r, d in zip(held, durations)])
+    k = len(held)
+    before, after = [], []
+    for i, (r, d) in enumerate(zip(held, durations)):
+        w0, w1 = windows[i], windows[k + i]
+        if not whole:
+            starts = closed_loop.window_starts(d)
+            last = starts >= starts[0] + (starts[-1] + closed_loop.WINDOW - starts[0]) * (1 - HELD_SHARE) - 1e-9
+            if len(starts) < 2 or not last.any() or last.all():
+                return None, (f"{lever:.4g} m from the PID runs, but nothing can be held out ({r.name}: "
+                              f"{len(starts)} window(s) of {closed_loop.WINDOW:g} s): not adopted")
+            w0, w1 = w0[last], w1[last]
+        before.append(float(np.mean(w0)))
+        after.append(float(np.mean(w1)))
+    gain = 1 - sum(after) / max(sum(before), 1e-300)
+    lowered = sum(before) - sum(after)
+    scores = f"closed-loop score on {where} {sum(before):.4f} without it, {sum(after):.4f} with it"
+    if gain < closed_loop.GAIN_MARGIN or lowered < closed_loop.SCORE_RESOLUTION * k:
+        return None, (f"{lever:.4g} m from the PID runs' commands; {scores}: lowers it by {gain * 100:.1f} % "
+                      f"(needs {closed_loop.GAIN_MARGIN * 100:.0f} % and {closed_loop.SCORE_RESOLUTION * k:.3f}): "
+                      "not adopted")
+    return lever, f"{lever:.4g} m; {scores}: lowers it by {gain * 100:.1f} %: adopted"
 
 
 def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerResult], np.ndarray | None]:
@@ -208,7 +343,9 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
             raise LogError(f"{run.path}: {exc}") from None
         replayed = replay_explained(run.run.t, u, replay_command(
             {"kind": "pid", "kp": list(fit.kp), "ki": list(fit.ki), "kd": list(fit.kd)}, e))
-        rows = [ControllerResult(run.name, a, "pid", fit.kp[i], fit.ki[i], fit.kd[i], fit.explained[i], replayed[i])
+        bands = pid_gain_intervals(e, u)
+        rows = [ControllerResult(run.name, a, "pid", fit.kp[i], fit.ki[i], fit.kd[i], fit.explained[i], replayed[i],
+                                 tuple(tuple(float(v) for v in band) for band in bands[i]))
                 for i, a in enumerate("xyz")]
         return rows, None
     if run.controller == "snpd":
@@ -226,38 +363,60 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
     return [], None
 
 
-def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False) -> Identification:
+def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False,
+             judge_levers: bool = True) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
     and recover the controller of every run given (fitted and held out). per_run: also fit each run on
-    its own (how much the robot changes from run to run)."""
+    its own (how much the robot changes from run to run). judge_levers: recover the controllers'
+    Jacobian error and keep it where it predicts held-out data better (closed-loop replays; False: none)."""
     if not runs:
         raise LogError("identify: no runs to fit")
-    # the base's x, y: fitted in the world frame and in the base's own; the better one is the plant's
-    frames = {}
-    for frame in ("world", "base"):
-        frames[frame] = [actuators.fit_actuator([actuators.segments(r.run, j, frame == "base") for r in runs])
-                         for j in (0, 1)]
-    explained_by = {f: tuple(fit.explained for fit in fits) for f, fits in frames.items()}
-    base_frame = clearly_better(np.nanmean(explained_by["base"]), np.nanmean(explained_by["world"]))
+    same_robot([*runs, *hold_out])
+    names = runs[0].joints
+    base = runs[0].info.base_joints
+    # a mobile base's x, y: fitted in the world frame and in the base's own; the base's own frame is the
+    # plant's only when it explains clearly more, on the fitted runs and on held-out data (held_out_frames)
+    frames, explained_by, held_by, base_frame, frame_why = {}, {}, {}, False, ""
+    if base:
+        for frame in ("world", "base"):
+            frames[frame] = [actuators.fit_actuator([actuators.segments(r.run, j, frame == "base") for r in runs])
+                             for j in (0, 1)]
+        explained_by = {f: tuple(fit.explained for fit in fits) for f, fits in frames.items()}
+        if clearly_better(np.nanmean(explained_by["base"]), np.nanmean(explained_by["world"])):
+            held_by, frame_why = held_out_frames(runs, hold_out)
+            base_frame = bool(held_by) and clearly_better(np.nanmean(held_by["base"]), np.nanmean(held_by["world"]))
+            if held_by and not base_frame:
+                frame_why = (f"the base's own frame explains more on the fitted runs but not clearly more {frame_why} "
+                             f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f}): not adopted")
+            elif base_frame:
+                frame_why = (f"adopted: clearly better on the fitted runs and {frame_why} "
+                             f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f})")
+        else:
+            frame_why = "the base's own frame does not explain clearly more on the fitted runs: the world frame"
     joints = []
-    for j, name in enumerate(JOINTS):
-        fit = frames["base" if base_frame else "world"][j] if j < 2 else actuators.fit_actuator(
-            [actuators.segments(r.run, j) for r in runs])
+    for j, name in enumerate(names):
+        segs = [actuators.segments(r.run, j, base_frame) for r in runs]
+        fit = frames["base" if base_frame else "world"][j] if base and j < 2 else actuators.fit_actuator(segs)
         held = None
         if hold_out and fit.excited:
             held = actuators.explained([actuators.segments(r.run, j, base_frame) for r in hold_out], fit.delay,
                                        fit.tau, fit.gain, fit.limit)
-        joints.append(JointResult(name, fit, held))
+        joints.append(JointResult(name, fit, held, actuators.interpolated_delay(segs, fit), actuators.sample_period(segs)))
     load = []
     loaded = [r for r in runs if r.loaded]
     unloaded = [r for r in runs if not r.loaded and r.floor == "rough"] or [r for r in runs if not r.loaded]
     if loaded and unloaded:
-        for j in range(BASE_JOINTS, len(JOINTS)):
+        for j in range(base, len(names)):
             on = actuators.fit_actuator([actuators.segments(r.run, j) for r in loaded])
             off = actuators.fit_actuator([actuators.segments(r.run, j) for r in unloaded])
             if on.excited and off.excited:
-                load.append((JOINTS[j], off.gain, on.gain))
-    lever, levers = _lever([*runs, *hold_out])
+                load.append((names[j], off.gain, on.gain))
+    lever, levers, lever_why = _lever(runs) if judge_levers else (None, {}, "not judged here")
+    if lever is not None:
+        # the lever is the controllers' Jacobian: judged by the closed loop it makes, on held-out windows
+        models = plant_models(Identification([r.name for r in runs], [], joints, [], [], [], base_frame,
+                                             robot=logged_robot.resolve(runs[0].robot)))
+        lever, lever_why = judge_lever(lever, runs, hold_out, models)
     controllers, weights, uncorrected = [], {}, []
     for r in [*runs, *hold_out]:
         rows, w = _controllers(r, lever or 0.0)
@@ -270,11 +429,13 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
     if per_run:
         for r in [*runs, *hold_out]:
             own += [(r.name, name, actuators.fit_actuator([actuators.segments(r.run, j, base_frame)]))
-                    for j, name in enumerate(JOINTS)]
+                    for j, name in enumerate(names)]
     return Identification([r.name for r in runs], [r.name for r in hold_out], joints,
                           _floor(runs, joints, base_frame), load, controllers, base_frame, explained_by,
                           [r.name for r in runs if r.floor == "rough"], own, lever, levers, uncorrected, weights,
-                          _warnings(joints, controllers))
+                          _warnings(joints, controllers),
+                          {"base_frame": frame_why, "jacobian_error": lever_why} if base else {},
+                          logged_robot.resolve(runs[0].robot))
 
 
 JOINT_WARNING = 0.5  # a joint's fit explaining less of its measured velocity than this is not a model of it
@@ -291,6 +452,20 @@ def _warnings(joints: list[JointResult], controllers: list[ControllerResult]) ->
             f"the logged command on {c.axis} after t = {REPLAY_FROM:g} s (below {REPLAY_WARNING * 100:.0f} %): the "
             f"run's controller is not the one modelled" for c in controllers
             if np.isfinite(c.replay_explained) and c.replay_explained < REPLAY_WARNING]
+    for run in dict.fromkeys(c.run for c in controllers if c.kind == "pid" and c.intervals):
+        rows = [c for c in controllers if c.run == run and c.kind == "pid"]
+        if len(rows) != 3:
+            continue
+        gains = np.array([[c.kp, c.ki, c.kd] for c in rows])
+        bands = np.array([c.intervals for c in rows])
+        pairs = disagreeing_axes(gains, bands)
+        if pairs:
+            parts = [f"{('kp', 'ki', 'kd')[g]} {'xyz'[a]} {gains[a, g]:.4g} [{bands[a, g, 0]:.4g}, {bands[a, g, 1]:.4g}] "
+                     f"against {'xyz'[b]} {gains[b, g]:.4g} [{bands[b, g, 0]:.4g}, {bands[b, g, 1]:.4g}]"
+                     for g, a, b in pairs]
+            out.append(f"{run}: the PID's gains differ between axes beyond their 90 % intervals ({'; '.join(parts)}): "
+                       "one gain on every axis does not explain this log (gains set per axis, another controller, a "
+                       "log slower than the loop, or a model the fit lacks)")
     return out
 
 
@@ -340,7 +515,7 @@ def plant_models(ident: Identification) -> list[dict]:
               {"kind": "actuator", "tau": [round(f.tau, 6) for f in fits], "gain": [round(f.gain, 6) for f in fits]}]
     if any(np.isfinite(f.limit) for f in fits):
         models.append({"kind": "saturation", "max_speed": [round(f.limit, 6) if np.isfinite(f.limit) else limit
-                                                           for f, limit in zip(fits, youbot.MAX_SPEED)]})
+                                                           for f, limit in zip(fits, ident.info.max_speed)]})
     if ident.base_frame:
         models.append({"kind": "base_frame"})
     if ident.jacobian_lever is not None:

@@ -96,41 +96,41 @@ def distinct_names(names: list[str]) -> list[str]:
     return out
 
 
-def as_trace(run: RobotRun):
+def as_trace(run: RobotRun, robot: dict | None = None):
     """The log (a RobotRun: already a Trace) as the Trace a run directory's log.mcap holds: its fields, u =
-    J(q) qdot (the end-effector velocity the commanded joint velocities give on the published chain; J
-    J+ = I makes it the controllers' u), e as x_ref - x."""
+    J(q) qdot (the end-effector velocity the commanded joint velocities give on the robot, default the
+    youBot's published chain; J J+ = I makes it the controllers' u), e as x_ref - x."""
     from neuralpd.record import Trace
+    from neuralpd.realrobot import logged_robot
     from neuralpd.realrobot.controllers import commanded_velocity
-    from neuralpd.robots import analytic, youbot
 
-    g = youbot.geometry("published")
-    u = commanded_velocity(run.q, run.qdot, lambda q: analytic.position_jacobian(q, g))
+    u = commanded_velocity(run.q, run.qdot, logged_robot.jacobian(robot))
     empty = np.zeros((3, 0))
     data = {**run.data, "u": u, "x_measured": None, "qdot_applied": None, "saturated": None, "at_limit": None}
     return Trace(data, initial_weights=empty, final_weights=empty, steps_planned=len(run.t),
-                 joint_names=youbot.JOINT_NAMES)
+                 joint_names=logged_robot.info(robot).joint_names)
 
 
-def write_imported(directory: Path, run: RobotRun, described: dict | None = None, note: str | None = None) -> None:
-    """A run directory of a logged run: log.mcap, summary.csv and run.json (source measured).
-    described: its controller and trajectory (default: from its place in the authors' tree)."""
+def write_imported(directory: Path, run: RobotRun, described: dict | None = None, note: str | None = None,
+                   robot: dict | None = None) -> None:
+    """A run directory of a logged run: log.mcap, summary.csv and run.json (source measured, and the robot
+    part it was made on: identify and replay read it). described: its controller and trajectory
+    (default: from its place in the authors' tree); robot: default the youBot's published chain."""
     from neuralpd import metrics, rundir
     from neuralpd.outputs import mcap_log, run_dir, tables
+    from neuralpd.realrobot import logged_robot
+    from neuralpd.robots.registry import build_robot
 
-    trace = as_trace(run)
+    robot = logged_robot.resolve(robot)
+    trace = as_trace(run, robot)
     source = {"source": "measured", "imported_from": str(run.folder.resolve()), **(described or describe(run.folder))}
     tables.write_summary(directory / rundir.SUMMARY, metrics.summarize(trace.e, trace.t))
-    from neuralpd.robots import youbot
-    from neuralpd.robots.youbot_robot import YoubotRobot
-
-    robot = YoubotRobot(youbot.Spec(chain="published"))
     mcap_log.write_log(directory / rundir.LOG, trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
-                       robot=robot)
+                       robot=build_robot(logged_robot.robot_spec(robot).robot))
     rundir.write_record(directory, rundir.new_record(
         status="ok", steps=trace.steps, **source,
         note=note or "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
-        **run_dir.provenance()))
+        robot=robot, **run_dir.provenance()))
 
 
 @dataclass
@@ -142,6 +142,7 @@ class ReadLogs:
     default_name: str
     from_tree: bool = False
     note: str | None = None
+    robot: dict | None = None  # the robot part the runs were made on (None: the youBot's published chain)
 
 
 @dataclass(frozen=True)
@@ -164,17 +165,25 @@ def _read_bag(path: Path, bag_map: Path | None) -> ReadLogs:
         raise LogError(f"{path}: a ROS 2 bag needs --map MAP.yaml, naming its topics and joints")
     mapping = bags.load_map(bag_map)
     run = bags.read_bag(path, mapping, bag_map)
-    youbot = mapping.robot.get("model", "youbot") == "youbot"
-    check_run(run, path, n_joints=8 if youbot else None)
-    return ReadLogs([(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp")
+    check_run(run, path)
+    return ReadLogs([(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp",
+                    robot=mapping.robot)
 
 
 def _read_csv(path: Path, bag_map: Path | None) -> ReadLogs:
     from neuralpd.realrobot import bags
 
-    _no_map(path, bag_map, f"a CSV log names its columns itself ({bags.CSV_COLUMNS})")
-    run = check_run(bags.read_csv_log(path), path)
-    return ReadLogs([(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp")
+    robot = bags.load_robot_map(bag_map) if bag_map is not None else None
+    run = bags.read_csv_log(path, robot)
+    from neuralpd.realrobot import logged_robot
+
+    n = logged_robot.info(robot).n_joints
+    if run.q.shape[1] != n:
+        raise LogError(f"{path}: {run.q.shape[1]} joints (q1..), but {logged_robot.describe(robot)} has {n} "
+                       f"({', '.join(logged_robot.info(robot).joint_names)}); name the robot with --map (robot: ...)")
+    check_run(run, path)
+    return ReadLogs([(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp",
+                    robot=robot)
 
 
 def _read_authors(path: Path, bag_map: Path | None) -> ReadLogs:
@@ -249,13 +258,21 @@ def preview(path: Path, bag_map: Path | None = None) -> list[str]:
     return lines
 
 
+def summary_line(directory: Path, run: RobotRun) -> str:
+    """After an import, one line per run: where it was written, its samples, duration and mean rate."""
+    span = float(run.t[-1] - run.t[0])
+    rate = f"{(len(run.t) - 1) / span:.1f} Hz" if span > 0 else "-"
+    return f"{directory}: {len(run.t)} samples, {span:.3f} s, mean rate {rate}, {run.q.shape[1]} joints"
+
+
 def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None,
-                controller: str | None = None) -> list[Path]:
+                controller: str | None = None, report=None) -> list[Path]:
     """Import the logged runs at `path` into run directories; returns them. The format is the first of
     LOG_FORMATS that takes the path: a ROS 2 bag (with its mapping file, bag_map), a CSV log, or one of
     the authors' run folders or a tree of them.
 
     Everything is read and checked before anything is written; the output appears whole or not at all.
+    report(line) hears summary_line of each run written.
     """
     from neuralpd.controllers.registry import BY_KIND
     from neuralpd.outputs import run_dir
@@ -273,5 +290,8 @@ def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None
         for name, run in found.runs:
             target = staging if name is None else staging / name
             target.mkdir(exist_ok=True)
-            write_imported(target, run, described, note=found.note)
-    return [final if name is None else final / name for name, _ in found.runs]
+            write_imported(target, run, described, note=found.note, robot=found.robot)
+    written = [final if name is None else final / name for name, _ in found.runs]
+    for directory, (_, run) in zip(written, found.runs):
+        report and report(summary_line(directory, run))
+    return written

@@ -17,14 +17,31 @@ CONTROLLERS = ("snpd", "pid", "recovered")
 PREDICTED_METRICS = ("rms", "mad", "max_abs")
 
 
-def read_plant_file(path: Path | None, no_plugins: bool = False) -> tuple[list[dict], list[dict]]:
+@dataclass
+class PlantFile:
+    """plant.yaml: the disturbance list, the actuators' draws, the robot it was identified on (None: a file
+    written before plants named their robot, the youBot's), and the spread of identification's
+    leave-one-run-out misses: (metric, axis) -> (low, high) of log(measured / predicted)."""
+    disturbance: list[dict]
+    draws: list[dict]
+    robot: dict | None = None
+    misses: dict | None = None
+    miss_runs: int = 0
+
+
+PLANT_KEYS = ("robot", "disturbance", "draws", "misses")
+
+
+def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | None = None) -> PlantFile:
     """A plant file's `disturbance:` list and its actuator `draws:` (empty when it has none), checked as a
-    spec would check it. no_plugins: a model that names code (kind python, an installed kind) is refused
-    instead of imported (`replay --no-plugins`: a plant file is as trusted as a script)."""
+    spec would check it on `robot` (default the plant's own robot). no_plugins: a model that names code
+    (kind python, an installed kind) is refused instead of imported (`replay --no-plugins`: a plant file
+    is as trusted as a script)."""
     from neuralpd.disturbances.registry import BY_KIND
+    from neuralpd.realrobot import logged_robot
 
     if path is None:
-        return [], []
+        return PlantFile([], [])
     path = Path(path)
     try:
         data = read_yaml(path.read_bytes().decode("utf-8"))
@@ -34,7 +51,7 @@ def read_plant_file(path: Path | None, no_plugins: bool = False) -> tuple[list[d
         raise SpecError([f"{path}: not a YAML plant file ({str(exc).splitlines()[0]})"]) from None
     if not isinstance(data, dict) or "disturbance" not in data:
         raise SpecError([f"{path}: disturbance: missing (a plant file holds a `disturbance:` list)"])
-    unknown = sorted(set(data) - {"disturbance", "draws"})
+    unknown = sorted(set(data) - set(PLANT_KEYS))
     if unknown:
         raise SpecError([f"{path}: {k}: unknown key" for k in unknown])
     if no_plugins and isinstance(data["disturbance"], list):
@@ -43,7 +60,19 @@ def read_plant_file(path: Path | None, no_plugins: bool = False) -> tuple[list[d
         if code:
             raise SpecError([f"{path}: disturbance.{i}: kind {kind!r} names code, and --no-plugins imports none"
                              for i, kind in code])
-    probe = {"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": data["disturbance"]}
+    own = data.get("robot")
+    if own is not None and not isinstance(own, dict):
+        raise SpecError([f"{path}: robot: a spec's robot part (the robot the plant was identified on)"])
+    if own is not None:
+        try:
+            own = logged_robot.resolve(own, f"{path}: robot", Path(path).parent)
+        except SpecError as exc:
+            raise SpecError([f"{path}: robot: {line}" for line in exc.lines]) from None
+    if robot is not None and logged_robot.identity(own) != logged_robot.identity(robot):
+        raise SpecError([f"{path}: robot: the plant was identified on {logged_robot.describe(own)}, but the run is "
+                         f"{logged_robot.describe(robot)}; identify this robot's own plant"])
+    probe = {"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": data["disturbance"],
+             "robot": logged_robot.map_robot(own)}
     validate_spec(probe, str(path))
     draws = data.get("draws") or []
     actuator = [m for m in data["disturbance"] if isinstance(m, dict) and m.get("kind") == "actuator"]
@@ -58,9 +87,18 @@ def read_plant_file(path: Path | None, no_plugins: bool = False) -> tuple[list[d
                 problems.append(f"{path}: draws.{i}: a mapping of tau and gain")
                 continue
             validate_spec({**probe, "disturbance": [{"kind": "actuator", **draw}]}, f"{path}: draws.{i}")
+    misses = data.get("misses")
+    parsed, miss_runs = None, 0
+    if misses is not None:
+        try:
+            miss_runs = int(misses["runs"])
+            parsed = {(m, a): (float(v[0]), float(v[1])) for m, axes in misses["log_ratio"].items()
+                      for a, v in axes.items()}
+        except (KeyError, TypeError, ValueError, IndexError):
+            problems.append(f"{path}: misses: {{runs: N, log_ratio: {{metric: {{axis: [low, high]}}}}}}")
     if problems:
         raise SpecError(problems)
-    return data["disturbance"], draws
+    return PlantFile(data["disturbance"], draws, own, parsed, miss_runs)
 
 
 def recovered_gains(run: LoggedRun, disturbance: list[dict] = ()) -> dict:
@@ -100,7 +138,7 @@ def replay_data(run: LoggedRun, disturbance: list[dict], controller: str, durati
     return {"name": name, "seed": seed, "duration": last if duration is None else duration,
             "timing": {"kind": "log", "path": str(run.path.resolve())},
             "trajectory": {"kind": "log", "path": str(run.path.resolve())},
-            "robot": {"chain": "published", "q0": "log"},
+            "robot": {**run.robot, "q0": "log"},
             "controller": ctrl, "disturbance": disturbance, "output": {"mcap": True}}
 
 
@@ -111,32 +149,47 @@ def measured_summary(run: LoggedRun, steps: int) -> dict[str, np.ndarray]:
 
 @dataclass
 class Prediction:
-    rows: list[tuple]  # metric, axis, measured, predicted, ratio, low, high, within
+    rows: list[tuple]  # metric, axis, measured, predicted, ratio, low, high, within, interval, low_total, high_total, within_total
     seeds_used: int
+    interval: str = "seeds only"  # what low_total and high_total carry: INTERVAL_KINDS
+    miss_runs: int = 0  # the runs whose leave-one-run-out misses widened them
 
     @property
     def without_spread(self) -> bool:
         """Every interval has zero width: the runs gave one value (one seed, or a plant identified on one
         run whose draws are all the same, under a controller with no randomness)."""
-        return bool(self.rows) and all(low == high for *_, low, high, _ in self.rows)
+        return bool(self.rows) and all(row[9] == row[10] for row in self.rows)
 
     def spread_note(self) -> str | None:
+        if self.interval == "widened":
+            return (f"low_total and high_total: the replays' interval widened by the spread of identification's "
+                    f"leave-one-run-out misses over {self.miss_runs} runs (plant.yaml's misses)")
         if not self.without_spread:
-            return None
-        return (f"the {self.seeds_used} replays gave the same values (a plant identified on one run has identical "
-                "draws, and this controller no randomness): the 90 % intervals have no width, and a measured value "
-                "outside one says only that the prediction is not exact; identify on two or more runs for intervals")
+            return (f"the intervals carry the {self.interval} ({self.seeds_used} replays); the plant has no "
+                    "leave-one-run-out misses to widen them by (identified on fewer than 2 runs)")
+        return (f"the {self.seeds_used} replays gave the same values (a plant identified on fewer than 2 runs has no "
+                "draws to differ, and this controller no randomness): the 90 % intervals have no width, and a measured "
+                "value outside one says only that the prediction is not exact; identify on two or more runs for "
+                "intervals")
 
 
 INTERVAL = 90.0  # %: low and high bound the central INTERVAL % of the seeds' (and plant draws') values
+# what an interval carries: the plant's draws (identified on 2 or more runs) and the seeds; the seeds
+# alone (fewer than 2 runs to draw from: one plant); widened by the leave-one-run-out misses too
+INTERVAL_KINDS = ("draws", "seeds only", "widened")
 
 
-def predict(measured: dict[str, np.ndarray], predicted: list[dict[str, np.ndarray]]) -> Prediction:
+def predict(measured: dict[str, np.ndarray], predicted: list[dict[str, np.ndarray]], draws: bool = False,
+            misses: dict | None = None, miss_runs: int = 0) -> Prediction:
     """prediction.csv's rows: per metric and axis, the log's value, the mean over the seeds' runs, their
-    ratio, and the central 90 % of the runs' values (low, high) with whether the measured value is in it.
-    One run (a PID on a plant without draws) gives the interval [value, value]."""
+    ratio, and the central 90 % of the runs' values (low, high) with whether the measured value is in it;
+    then what the interval carries (draws: the plant's draws crossed with the seeds; seeds only) and the
+    interval widened by the plant's leave-one-run-out misses (low_total, high_total: low times the
+    misses' low exp, high times their high; low and high again when the plant has none). One run (a
+    PID on a plant without draws) gives the interval [value, value]."""
     rows = []
     tail = (100 - INTERVAL) / 2
+    kind = "widened" if misses else ("draws" if draws else "seeds only")
     for m in PREDICTED_METRICS:
         values = np.array([p[m] for p in predicted]) if predicted else np.full((1, 3), np.nan)
         mean = values.mean(axis=0)
@@ -144,18 +197,21 @@ def predict(measured: dict[str, np.ndarray], predicted: list[dict[str, np.ndarra
         for i, a in enumerate("xyz"):
             ratio = mean[i] / measured[m][i] if measured[m][i] > 0 else float("nan")
             within = bool(low[i] <= measured[m][i] <= high[i])
+            below, above = (misses or {}).get((m, a), (0.0, 0.0))
+            low_t, high_t = float(low[i] * np.exp(min(below, 0.0))), float(high[i] * np.exp(max(above, 0.0)))
             rows.append((m, a, float(measured[m][i]), float(mean[i]), float(ratio), float(low[i]), float(high[i]),
-                         within))
-    return Prediction(rows, len(predicted))
+                         within, kind, low_t, high_t, bool(low_t <= measured[m][i] <= high_t)))
+    return Prediction(rows, len(predicted), kind, miss_runs)
 
 
-PREDICTION_HEADER = "metric,axis,measured,predicted,ratio,low,high,within"
+PREDICTION_HEADER = "metric,axis,measured,predicted,ratio,low,high,within,interval,low_total,high_total,within_total"
 
 
 def write_prediction(path: Path, prediction: Prediction) -> None:
     lines = [PREDICTION_HEADER]
-    lines += [f"{m},{a},{meas!r},{pred!r},{ratio!r},{low!r},{high!r},{str(within).lower()}"
-              for m, a, meas, pred, ratio, low, high, within in prediction.rows]
+    lines += [f"{m},{a},{meas!r},{pred!r},{ratio!r},{low!r},{high!r},{str(within).lower()},{kind},{low_t!r},"
+              f"{high_t!r},{str(within_t).lower()}"
+              for m, a, meas, pred, ratio, low, high, within, kind, low_t, high_t, within_t in prediction.rows]
     files.write_text(path, "\n".join(lines) + "\n")  # whole or not at all (a full disk leaves no part)
 
 
@@ -163,7 +219,7 @@ def read_prediction(path: Path) -> dict[tuple[str, str], tuple]:
     """(metric, axis) -> (measured, predicted, ratio, low, high, within)."""
     out = {}
     for line in Path(path).read_text().splitlines()[1:]:
-        m, a, meas, pred, ratio, low, high, within = line.split(",")
+        m, a, meas, pred, ratio, low, high, within = line.split(",")[:8]
         out[(m, a)] = (float(meas), float(pred), float(ratio), float(low), float(high), within == "true")
     return out
 
@@ -177,11 +233,13 @@ def one_run(path: Path) -> LoggedRun:
 
 def replay_spec(run: LoggedRun, plant: Path | None, controller: str | None, duration: float | None = None,
                 name: str = "replay", no_plugins: bool = False):
-    """The validated spec replaying `run` (SpecError names the plant file or the log), the controller, and
-    seed -> spec: seed s replays the plant file's draw s % (number of draws), or the plant itself."""
+    """The validated spec replaying `run` (SpecError names the plant file or the log), the controller,
+    seed -> spec (seed s replays the plant file's draw s % (number of draws), or the plant itself) and
+    the plant file read (a plant identified on another robot is refused)."""
     from neuralpd.realrobot.identify import with_draw
 
-    disturbance, draws = read_plant_file(plant, no_plugins)
+    plant_file = read_plant_file(plant, no_plugins, robot=run.robot if plant is not None else None)
+    disturbance, draws = plant_file.disturbance, plant_file.draws
     controller = controller or default_controller(run)
     if controller not in CONTROLLERS:
         raise SpecError([f"--controller: {controller!r} is not one of {', '.join(CONTROLLERS)}"])
@@ -194,11 +252,11 @@ def replay_spec(run: LoggedRun, plant: Path | None, controller: str | None, dura
         drawn = replay_data(run, with_draw(disturbance, draws[seed % len(draws)]), controller, duration, seed, name)
         return validate_spec(drawn, str(run.path))
 
-    return spec, controller, spec_for_seed, len(draws)
+    return spec, controller, spec_for_seed, plant_file
 
 
 def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
-    """The joints (N, 8) the log's own commanded qp gives through a plant, at the logged times, from the
+    """The joints (N, n) the log's own commanded qp gives through a plant, at the logged times, from the
     logged first pose: the simulation's own plant step (disturbances/registry.py), no controller. The
     rough floor's noise is left out (a draw of it is not this run's floor)."""
     from neuralpd.disturbances.registry import PlantSource, fresh_state, plant_step
@@ -227,7 +285,7 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
 
 
 def open_loop_rms(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
-    """(8,) RMS over the run of the open-loop joints against the logged ones (m, rad)."""
+    """(n,) RMS over the run of the open-loop joints against the logged ones (m, rad)."""
     return np.sqrt(np.mean((open_loop(run, disturbance) - run.run.q[:len(run.run.t)]) ** 2, axis=0))
 
 
@@ -250,7 +308,7 @@ def adopted_plant(plant: list[dict], runs: list[LoggedRun], draws: list[dict] = 
     ideal plant does (open loop: the logged commands through each plant) made neutral, the draws alike;
     and per such joint (joint index, RMS ideal, RMS identified, adopted): a joint's models stay when
     leaving them out would predict another joint worse (the base's joints are coupled by base_frame)."""
-    from neuralpd.robots.youbot import MAX_SPEED
+    max_speed = runs[0].info.max_speed if runs else ()
 
     def rms(p):
         return np.mean([open_loop_rms(r, p) for r in runs], axis=0)
@@ -258,7 +316,7 @@ def adopted_plant(plant: list[dict], runs: list[LoggedRun], draws: list[dict] = 
     ideal, current = rms([]), rms(plant)
     verdicts = []
     for j in sorted(np.flatnonzero(current > ideal), key=lambda j: -(current[j] / max(ideal[j], 1e-300))):
-        candidate = neutral_joint(plant, int(j), MAX_SPEED)
+        candidate = neutral_joint(plant, int(j), max_speed)
         after = rms(candidate)
         others = [i for i in range(len(after)) if i != j]
         adopted = bool(after[j] < current[j] and all(after[i] <= current[i] * (1 + 1e-9) + 1e-15 for i in others))

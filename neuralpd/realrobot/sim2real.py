@@ -104,7 +104,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
     results = []
     try:
         progress("identification on every run")
-        commands.identify_runs([_root(logs)], staging / "identification", figures_too=True)
+        commands.identify_runs([_root(logs)], staging / "identification", figures_too=True, loo_misses=False)
         durations, plants = [], []
         for i, run in enumerate(runs):
             durations.append(min(TABLE_RUNS.get(run.name, ("", float(run.run.t[-1])))[1], float(run.run.t[-1])))
@@ -124,11 +124,12 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
                            "closed": staging / "plants" / f"{safe}-closed.yaml"}
             plant_paths["identified"].parent.mkdir(exist_ok=True)
             plant_paths["identified"].write_text(f"# identified without {run.name} (leave one run out)\n"
-                                                 + plant_yaml(plant, draws))
+                                                 + plant_yaml(plant, draws, run.robot))
             structures = ", ".join(f"{name} {v:g}" for name, v in chosen) or "none"
             plant_paths["closed"].write_text(
                 f"# identified without {run.name}, then fitted in closed loop on the other runs ({structures})\n"
-                + plant_yaml(closed_loop.with_structures(plant, chosen), closed_loop.draws_with_structures(draws, chosen)))
+                + plant_yaml(closed_loop.with_structures(plant, chosen, run.info),
+                             closed_loop.draws_with_structures(draws, chosen, run.info), run.robot))
             predictions, directories = {}, {}
             controller = replay.default_controller(run)
             for kind in PLANTS:

@@ -8,10 +8,10 @@ effector and, from it, the manipulability gradient of the null-space term.
 
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
+from pydantic import Field, PrivateAttr, ValidationInfo, WithJsonSchema, field_validator, model_validator
 
 from neuralpd.robots.model import Robot, RobotInfo
 from neuralpd.robots.pinocchio_backend import ModelKinematics
@@ -64,9 +64,21 @@ class Spec(Strict):
                                                        "URDF's only chain")
     base: Literal["holonomic", "fixed"] = Field(
         "holonomic", description="holonomic: planar x, y, yaw joints before the URDF's root link; fixed: none")
-    q0: list[float] | None = Field(None, description="start configuration; default the paper's for the shipped "
-                                                     "youBot, zeros otherwise")
+    q0: Annotated[list[float] | None, WithJsonSchema(
+        {"anyOf": [{"type": "array", "items": {"type": "number"}}, {"const": "log"}, {"type": "null"}]})] = Field(
+        None, description="start configuration; default the paper's for the shipped youBot, zeros otherwise; `log`: a "
+                          "logged timing's first sample")
     _file: Path | None = PrivateAttr(None)
+    _q0_from_log: bool = PrivateAttr(False)
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _q0_log(cls, data, handler):
+        """q0: log stands for the logged timing's first pose, filled in once the spec is whole (spec.models.fill_in_and_resolve)."""
+        from_log = isinstance(data, dict) and data.get("q0") == "log"
+        model = handler({**data, "q0": None} if from_log else data)
+        model._q0_from_log = from_log
+        return model
     _info: RobotInfo | None = PrivateAttr(None)
 
     @field_validator("path")

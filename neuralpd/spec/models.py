@@ -214,7 +214,11 @@ def fill_in_and_resolve(spec: Spec, folders=()) -> list[tuple[str, str]]:
     if getattr(spec.robot, "_q0_from_log", False):  # q0: log, the pose the logged run started from
         if spec.timing.kind != "log":
             return [("robot.q0", "log takes the first sample of a logged timing; set timing: {kind: log, path: ...}")]
-        spec.robot.q0 = [float(v) for v in spec.timing.first_pose()]
+        pose = spec.timing.first_pose()
+        if len(pose) != spec.robot.info().n_joints:
+            return [("robot.q0", f"log: the log {spec.timing.path} has {len(pose)} joints, the robot "
+                                 f"{spec.robot.info().n_joints} ({', '.join(spec.robot.info().joint_names)})")]
+        spec.robot.q0 = [float(v) for v in pose]
     robot = spec.robot.info()
     if spec.backend is None:
         spec.backend = robot_registry.BY_MODEL[spec.robot.model].backends[0]
