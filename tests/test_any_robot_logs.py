@@ -19,8 +19,7 @@ PANDA_Q0 = [0, 0, 0, 0.06, -0.27, 0.07, -2.53, 0.05, 1.9, 0.79]
 PANDA_JOINTS = ["base_x", "base_y", "base_yaw", *[f"panda_joint{i}" for i in range(1, 8)]]
 # the known plant: per-joint delays (s), lags (s) and gains, and one rate-limited joint (panda_joint2)
 PANDA_DELAYS = [0.02, 0.03, 0.01, 0.04, 0.02, 0.03, 0.05, 0.02, 0.03, 0.01]
-# lags of 8 samples or more at 100 Hz: a lag of 6 (60 ms) comes back 17 % short there (README)
-PANDA_TAUS = [0.08, 0.1, 0.09, 0.15, 0.12, 0.1, 0.2, 0.1, 0.08, 0.09]
+PANDA_TAUS = [0.08, 0.1, 0.06, 0.15, 0.12, 0.1, 0.2, 0.1, 0.08, 0.06]
 PANDA_GAINS = [1.0, 0.95, 1.05, 0.9, 0.85, 0.95, 0.8, 0.9, 1.0, 0.95]
 RATE_LIMITED = 4  # panda_joint2: its velocity changes at most 5 rad/s^2
 
@@ -120,15 +119,16 @@ def check_identified(directory, joints, delays, taus, gains, period):
         if "not commanded" in rows[("delay", name)]["runs"]:
             continue
         checked += 1
-        # the interpolated delay within one sample period (and the delay grid's finest step, 0.03 ms, beside
-        # it); the fitted one takes whole samples, within two
-        interpolated, fitted = (float(rows[(p, name)]["value"]) for p in ("delay_interpolated", "delay"))
-        assert abs(interpolated - delays[j]) <= period + 1e-4, (name, interpolated)
-        assert abs(fitted - delays[j]) <= 2 * period + 1e-4, (name, fitted)
+        # in continuous time (the command interpolated between samples, the joint integrated within each
+        # step) the delay within one sample period, the lag and gain within 5 %; the log-rate fit, which
+        # takes whole samples and is the plant's, within two sample periods
+        delay, tau, gain = (float(rows[(p, name)]["value"]) for p in ("delay_continuous", "tau_continuous",
+                                                                      "gain_continuous"))
+        assert abs(delay - delays[j]) <= period + 1e-9, (name, delay)
+        assert tau == pytest.approx(taus[j], rel=0.05), (name, tau)
+        assert gain == pytest.approx(gains[j], rel=0.05), (name, gain)
+        assert abs(float(rows[("delay", name)]["value"]) - delays[j]) <= 2 * period + 1e-4, name
         assert float(rows[("delay_resolution", name)]["value"]) == pytest.approx(period, rel=1e-6)
-        # a log slower than the loop biases the lag (the issue asks 5 %; 10 % is what this fit reaches, README)
-        assert float(rows[("tau", name)]["value"]) == pytest.approx(taus[j], rel=0.10), name
-        assert float(rows[("gain", name)]["value"]) == pytest.approx(gains[j], rel=0.05), name
     return checked
 
 
@@ -258,3 +258,21 @@ def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
     assert ident.levers and abs(next(iter(ident.levers.values()))) > 1e-3  # the commands alone suggest one
     assert ident.jacobian_lever is None and "not adopted" in ident.adoption["jacobian_error"]
     assert not any(m["kind"] == "jacobian_error" for m in identify.plant_models(ident))
+
+
+def test_the_readmes_urdf_map_imports_a_run_exactly(panda_runs, tmp_path):
+    """The map of the README's "Your own robot's logs", copied as it is."""
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    start = text.index("```yaml\nrobot: {model: urdf, path: panda_omni}")
+    (tmp_path / "map.yaml").write_text(text[start + len("```yaml\n"):text.index("```", start + 7)])
+    _, (rose, _) = panda_runs
+    bag = write_bag(tmp_path / "bag", rose, PANDA_JOINTS, 10)
+    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
+                                      "--out", str(tmp_path / "run")])
+    assert result.exit_code == 0, result.output
+    imported = read_log(tmp_path / "run" / "log.mcap")
+    np.testing.assert_array_equal(imported.q, rose.q[::10])
+    np.testing.assert_array_equal(imported.qdot, rose.qdot[::10])
+    np.testing.assert_allclose(imported.x, rose.x[::10], rtol=0, atol=1e-12)  # FK of the positions

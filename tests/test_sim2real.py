@@ -16,6 +16,7 @@ from neuralpd.spec.load import validate_spec
 from neuralpd.realrobot import actuators, identify, replay
 from neuralpd.realrobot.logs import FILES, logs_root, read_run
 from neuralpd.spec.load import SpecError
+from neuralpd.robots.youbot import JOINT_NAMES
 
 ROSE_LOG = "Experimental results/npd/Prueba_4"
 DELAYS = [0.02, 0.035, 0.01, 0.04, 0.025, 0.05, 0.03, 0.0]
@@ -230,7 +231,7 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     assert len(plant["draws"]) == identify.DRAWS
     pooled = next(m for m in plant["disturbance"] if m["kind"] == "actuator")
     for draw in plant["draws"]:
-        for j, joint in enumerate(identify.JOINTS):
+        for j, joint in enumerate(JOINT_NAMES):
             assert ((draw["tau"][j], draw["gain"][j]) in {(round(t, 6), round(g, 6)) for t, g in own.get(joint, ())}
                     or (draw["tau"][j], draw["gain"][j]) == (pooled["tau"][j], pooled["gain"][j]))
     assert len({tuple(d["tau"]) for d in plant["draws"]}) > 1  # three runs: a spread

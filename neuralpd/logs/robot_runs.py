@@ -68,7 +68,46 @@ def read_run(folder: Path) -> RobotRun:
     return RobotRun(folder, data["t"][:, 0], data["x"], data["xd"], data["e"], data["q"], data["qp"])
 
 
+_READ: "OrderedDict[tuple, RobotRun]" = None  # the last CACHED runs read, by path and their files' stamps
+CACHED = 16
+
+
+def _stamp(path: Path) -> tuple | None:
+    """What identifies a logged run's bytes on disk: each file's (mtime_ns, size), or None (not a run)."""
+    names = [f"{stem}.dat" for stem in FILES] if (path / "t.dat").is_file() else [rundir.LOG]
+    try:
+        return tuple((name, (path / name).stat().st_mtime_ns, (path / name).stat().st_size) for name in names)
+    except OSError:
+        return None
+
+
 def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
+    """read_logged_uncached, remembered: a closed-loop fit replays each run hundreds of times, and half of
+    a replay's time was reading its log again. A run is read again when any of its files changes."""
+    from collections import OrderedDict
+
+    global _READ
+    path = Path(path)
+    stamp = _stamp(path)
+    if stamp is None:
+        return read_logged_uncached(path, min_samples)
+    key = (str(path.resolve()), stamp, min_samples)
+    if _READ is None:
+        _READ = OrderedDict()
+    if key in _READ:
+        _READ.move_to_end(key)
+        return _READ[key]
+    run = read_logged_uncached(path, min_samples)
+    for values in (*run.data.values(), run.logged_e):  # shared by every reader now: none may change it
+        if isinstance(values, np.ndarray):
+            values.flags.writeable = False
+    _READ[key] = run
+    while len(_READ) > CACHED:
+        _READ.popitem(last=False)
+    return run
+
+
+def read_logged_uncached(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
     """A logged run in either form: one of the authors' run folders (t.dat ...), or a neuralpd run
     directory (its log.mcap: imported from their logs, or simulated, whose qdot is the command).
     Checks what identification and replay need: enough samples, increasing times (the joints are the

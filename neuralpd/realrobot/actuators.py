@@ -209,7 +209,7 @@ def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -
                        explained(segs, best_d, best_tau, float(gain[i, j])))
 
 
-INTERPOLATION_POINTS = 61  # delays tried between one sample period below the fit's delay and two above
+SUBSTEPS = 8  # sub-steps per logged step of the continuous-time model
 
 
 def sample_period(segs: list[Segment]) -> float:
@@ -217,34 +217,82 @@ def sample_period(segs: list[Segment]) -> float:
     return float(np.median(np.concatenate([s.dt for s in segs])))
 
 
-def interpolated_delay(segs: list[Segment], fit: ActuatorFit) -> float:
-    """The delay below the sample period, where the data allow: the fitted delay takes whole samples
-    (the command of the last sample at or before t_k - delay, as the simulation at the log's rate does),
-    so at 100 Hz it is a multiple of 10 ms. Here the command is interpolated linearly between samples
-    at t_k less the delay, through the fit's lag; the delay whose response fits best (gain refitted),
-    searched from one sample period below the fitted delay to two above. The fit's own delay when the
-    joint is not excited."""
+@njit(cache=True)
+def continuous_response(t, command, delay, tau, substeps, out):
+    """The measured velocity a continuous-time joint gives over each logged step: the command linearly
+    interpolated between the logged samples (0 before the first) reaches the joint `delay` seconds late
+    and passes a first-order lag of time constant tau (unit gain), integrated over `substeps` per step;
+    out_k is the mean velocity over [t_k, t_{k+1}), what a difference of logged positions measures."""
+    n = t.shape[0] - 1
+    v = 0.0
+    j = 0
+    for k in range(n):
+        h = (t[k + 1] - t[k]) / substeps
+        a = np.exp(-h / tau) if tau > 0 else 0.0
+        total = 0.0
+        for i in range(substeps):
+            at = t[k] + (i + 0.5) * h - delay
+            if at < t[0]:
+                c = 0.0
+            else:
+                while j + 1 < t.shape[0] and t[j + 1] <= at:
+                    j += 1
+                if j + 1 < t.shape[0]:
+                    c = command[j] + (at - t[j]) / (t[j + 1] - t[j]) * (command[j + 1] - command[j])
+                else:
+                    c = command[j]
+            v = a * v + (1.0 - a) * c
+            total += v
+        out[k] = total / substeps
+    return out
+
+
+def _continuous_sse(segs: list[Segment], delay: float, tau: float, limit: float) -> tuple[float, float]:
+    """(squared error, gain) of the continuous-time model over the runs, the gain by least squares."""
+    ym = yy = mm = 0.0
+    for s in segs:
+        command = np.concatenate([s.command, s.command[-1:]])  # a command per sample time
+        if np.isfinite(limit):
+            command = np.clip(command, -limit, limit)
+        y = continuous_response(s.t, command, delay, tau, SUBSTEPS, np.empty(len(s.command)))
+        ym, yy, mm = ym + float(y @ s.measured), yy + float(y @ y), mm + float(s.measured @ s.measured)
+    gain = ym / yy if yy > 0 else 0.0
+    return (mm - ym * ym / yy if yy > 0 else mm), gain
+
+
+@dataclass
+class ContinuousFit:
+    delay: float  # s, below the sample period
+    tau: float  # s
+    gain: float
+
+
+def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
+    """The joint as a continuous-time system, for logs slower than the loop that made them: the fitted
+    delay takes whole samples (the command of the last sample at or before t_k - delay, as the
+    simulation at the log's rate does), so at 100 Hz it is a multiple of 10 ms, and the lag absorbs
+    what the step's averaging and the command's changes within it do. Here the command is interpolated
+    between samples and the joint integrated within each step (continuous_response); delay, lag and
+    gain by least squares on a grid around the fit's (the delay from one sample period below to two
+    above), refined twice. The fit itself when the joint is not excited."""
     if not fit.excited:
-        return fit.delay
+        return ContinuousFit(fit.delay, fit.tau, fit.gain)
     period = sample_period(segs)
-    candidates = np.clip(np.linspace(fit.delay - period, fit.delay + 2 * period, INTERPOLATION_POINTS), 0.0, MAX_DELAY)
-    measured = np.concatenate([s.measured for s in segs])
-    best, best_sse = fit.delay, np.inf
-    for d in np.unique(candidates):
-        ys = []
-        for s in segs:
-            command = np.clip(s.command, -fit.limit, fit.limit) if np.isfinite(fit.limit) else s.command
-            at = s.t[:-1] - d
-            arriving = np.where(at >= s.t[0], np.interp(at, s.t[:-1], command), 0.0)
-            ys.append(lag_response(arriving, s.dt, fit.tau, np.empty(len(command))))
-        y = np.concatenate(ys)
-        yy = float(y @ y)
-        if yy <= 0:
-            continue
-        sse = float(measured @ measured) - float(y @ measured) ** 2 / yy
-        if sse < best_sse:
-            best, best_sse = float(d), sse
-    return best
+    delays = np.linspace(fit.delay - period, fit.delay + 2 * period, 16)
+    low = max(fit.tau, 1e-3)
+    taus = np.concatenate([[0.0] if fit.tau < 2e-3 else [], low * 1.6 ** np.linspace(-1, 1, 9)])
+    best = (np.inf, fit.delay, fit.tau, fit.gain)
+    for _ in range(3):
+        for d in np.unique(np.clip(delays, 0.0, MAX_DELAY)):
+            for tau in np.unique(np.clip(taus, 0.0, MAX_TAU)):
+                sse, gain = _continuous_sse(segs, float(d), float(tau), fit.limit)
+                if sse < best[0]:
+                    best = (sse, float(d), float(tau), gain)
+        step_d, ratio = (delays[1] - delays[0]), (taus[-1] / taus[-2]) if len(taus) > 1 and taus[-2] > 0 else 1.1
+        delays = best[1] + step_d / 2 * np.arange(-3, 4)
+        centre = max(best[2], 1e-3)
+        taus = centre * np.sqrt(ratio) ** np.arange(-3, 4)
+    return ContinuousFit(best[1], best[2], best[3])
 
 
 def residuals(seg: Segment, fit: ActuatorFit) -> np.ndarray:
@@ -268,6 +316,7 @@ def load_kernels() -> None:
 
     one, index = np.zeros(1), np.zeros((1, 1), dtype=np.int64)
     lag_response(one, one, 0.1, np.empty(1))
+    continuous_response(np.zeros(2), np.zeros(2), 0.0, 0.1, 1, np.empty(1))
     _accumulate(one, one, one, index, np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)))
     plant = build_plant([], BuildContext(0, 0.001, 1, 8, 3))
     q, flags = np.zeros(8), np.zeros(8, dtype=np.bool_)

@@ -27,7 +27,9 @@ def identification_rows(ident: Identification) -> list[list[str]]:
         limit = f.limit if np.isfinite(f.limit) else None
         for parameter, value, unit in (("delay", f.delay, "s"), ("tau", f.tau, "s"), ("gain", f.gain, ""),
                                        ("limit", limit, UNITS.get(j.joint, "rad/s")),
-                                       ("delay_interpolated", j.interpolated_delay, "s"),
+                                       ("delay_continuous", j.continuous.delay if j.continuous else None, "s"),
+                                       ("tau_continuous", j.continuous.tau if j.continuous else None, "s"),
+                                       ("gain_continuous", j.continuous.gain if j.continuous else None, ""),
                                        ("delay_resolution", j.resolution, "s")):
             rows.append([parameter, j.joint, _g(value), unit, _g(f.explained), _g(j.held_out), note])
     fl_runs = ";".join(ident.rough)
@@ -78,11 +80,12 @@ def markdown(ident: Identification) -> str:
            "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
            "q over the logged steps) against that response to the commanded qp.", "",
            "The fitted delay takes whole samples (the command of the last sample at or before t - delay, as the "
-           "simulation at the log's rate does): its resolution is the logs' sample period. *Interpolated*: the "
-           "command interpolated between samples, the delay below that resolution where the data allow (plant.yaml "
-           "keeps the fitted one, which the simulation at the log's times reproduces).", "",
-           "| joint | delay (s) | interpolated (s) | resolution (s) | tau (s) | gain | limit | explained | held-out explained |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "simulation at the log's rate does): its resolution is the logs' sample period, and plant.yaml keeps it "
+           "(what a replay at the log's times reproduces). *Continuous*: the command interpolated between samples "
+           "and the joint integrated within each step: the delay below that resolution, and the lag and gain of a "
+           "loop faster than its log (what a simulation at a finer dt wants).", "",
+           "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained | resolution (s) | "
+           "continuous: delay (s), tau (s), gain |", "|---|---|---|---|---|---|---|---|---|"]
     for j in ident.joints:
         f = j.fit
         if not f.excited:
@@ -90,8 +93,9 @@ def markdown(ident: Identification) -> str:
             continue
         held = "-" if j.held_out is None else f"{j.held_out:.3f}"
         limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
-        out.append(f"| {j.joint} | {f.delay:.4f} | {j.interpolated_delay:.4f} | {j.resolution:.4f} | {f.tau:.4f} | "
-                   f"{f.gain:.3f} | {limit} | {f.explained:.3f} | {held} |")
+        cont = (f"{j.continuous.delay:.4f}, {j.continuous.tau:.4f}, {j.continuous.gain:.3f}" if j.continuous else "-")
+        out.append(f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} | "
+                   f"{j.resolution:.4f} | {cont} |")
     if ident.frame_explained:
         (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
         chosen = "its own frame" if ident.base_frame else "the world frame"

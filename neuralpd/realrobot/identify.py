@@ -100,7 +100,7 @@ class JointResult:
     joint: str
     fit: actuators.ActuatorFit
     held_out: float | None  # explained variance on the held-out runs
-    interpolated_delay: float = float("nan")  # s: below the sample period (actuators.interpolated_delay)
+    continuous: actuators.ContinuousFit | None = None  # the joint in continuous time (actuators.continuous_fit)
     resolution: float = float("nan")  # s: the logs' sample period, the fitted delay's resolution
 
 
@@ -214,6 +214,7 @@ def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
 
 LEVER_AGREEMENT = 1e-3  # m: the PID runs' estimates of the lever must agree this well to be the robot's
 HELD_SHARE = 1 / 3  # with no run to hold out, the last third of each run is held out
+LEVER_AXES = 0.05  # x's and z's gains within 5 % (or their intervals overlapping): one PID design, y's yardstick
 
 
 @dataclass
@@ -291,43 +292,102 @@ def _lever(runs: list[LoggedRun]) -> tuple[float | None, dict[str, float], str]:
     return lever, levers, ""
 
 
+def _pid_rows(e: np.ndarray, axis: int) -> np.ndarray:
+    """(N, 3) the discrete PID's regressors on one axis: e, its running sum, its first difference."""
+    return np.column_stack([e[:, axis], np.cumsum(e[:, axis]), np.diff(e[:, axis], prepend=0.0)])
+
+
+def _command_sse(run: LoggedRun, lever: float, fit_rows: slice, held_rows: slice) -> float:
+    """The squared error of y's logged command on held_rows when the PID's gains (with the y command
+    corrected by lever) are fitted on fit_rows: how well the controller model predicts data it did not see."""
+    A = _pid_rows(run.run.e, 1)
+    u = run.command[:, 1] + lever * run.run.qdot[:, 2]
+    gains = np.linalg.lstsq(A[fit_rows], u[fit_rows], rcond=None)[0]
+    return float(np.sum((u[held_rows] - A[held_rows] @ gains) ** 2))
+
+
+def _gain_gap(run: LoggedRun, lever: float, bands: np.ndarray) -> float | None:
+    """How far y's PID gains are from x's and z's with the y command corrected by lever: the largest over
+    kp, ki, kd of |y - mean(x, z)| in units of x's and z's 90 % half-widths (bands, from
+    pid_gain_intervals; at least LEVER_AXES / 10 of the gain, for exact fits). None when x and z
+    themselves differ (their intervals apart and more than LEVER_AXES: gains set per axis, no yardstick)."""
+    fit = recover_pid(run.run.e, logged_command(run, lever))
+    gains = np.array([fit.kp, fit.ki, fit.kd])  # (3 gains, 3 axes)
+    out = 0.0
+    for g in range(3):
+        x, z = gains[g, 0], gains[g, 2]
+        (x_lo, x_hi), (z_lo, z_hi) = bands[0, g], bands[2, g]
+        apart = x_lo > z_hi or z_lo > x_hi
+        if apart and abs(x - z) > LEVER_AXES * max(abs(x), abs(z), 1e-300):
+            return None
+        mean = (x + z) / 2
+        width = max((x_hi - x_lo + z_hi - z_lo) / 4, LEVER_AXES / 10 * abs(mean), 1e-300)
+        out = max(out, abs(gains[g, 1] - mean) / width)
+    return float(out)
+
+
 def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], plant: list[dict]) -> tuple[float | None, str]:
-    """The lever kept only where the closed loop it makes predicts held-out data better, by the closed-loop
-    fit's margins (closed_loop.GAIN_MARGIN of the score and SCORE_RESOLUTION a run): the --hold-out PID
-    runs replayed (PID with recovered gains) under the plant with and without `jacobian_error`, or else
-    each fitted PID run's windows in its last third. A spurious lever (a PID logged at a tenth of its
-    rate: its integral and difference terms no longer the log's) makes a loop the log does not show."""
+    """The lever kept only where it predicts held-out data better, by the closed-loop fit's margins:
+    (1) the y commands: with gains fitted on the fitted data (or, with no --hold-out PID run, each PID
+    run's first two thirds), the held-out commands' squared error falls by closed_loop.GAIN_MARGIN;
+    (2) the closed loop it makes (the PID with its recovered gains, replayed under the plant with and
+    without `jacobian_error`) is not clearly worse on the held-out windows (worse by GAIN_MARGIN and
+    SCORE_RESOLUTION a run); (3) where x's and z's gains agree (one PID design), y's come closer to
+    them with it. A PID logged at a tenth of its rate fits a lever from its commands alone (its
+    integral and difference terms are no longer the log's); the loop it makes and y's gains say no."""
     from neuralpd.realrobot import closed_loop
 
-    with_lever = [*plant, {"kind": "jacobian_error", "dy_dyaw": round(lever, 8)}]
+    margin, resolution = closed_loop.GAIN_MARGIN, closed_loop.SCORE_RESOLUTION
     held = [r for r in hold_out if r.controller == "pid" and r.has_base]
     whole = bool(held)
     where = "the held-out PID runs" if whole else "each PID run's last third"
-    if not held:
-        held = [r for r in runs if r.controller == "pid" and r.has_base]
-    durations = [float(r.run.t[-1]) for r in held]
-    windows = closed_loop.windows_all([(r, p, d) for p in (plant, with_lever) for r, d in zip(held, durations)])
-    k = len(held)
+    fitted = [r for r in runs if r.controller == "pid" and r.has_base]
+    if whole:
+        held_sse = [_command_sse(r, c, slice(None), slice(None)) for c in (0.0, lever) for r in held]
+    else:
+        cuts = [split(r) for r in fitted]
+        if any(c is None for c in cuts):
+            return None, f"{lever:.4g} m from the PID runs, but nothing can be held out (a run too short): not adopted"
+        held_sse = [_command_sse(r, c, slice(None, len(cut[0].t)), slice(len(cut[0].t), None))
+                    for c in (0.0, lever) for r, cut in zip(fitted, cuts)]
+    scored = held if whole else fitted
+    k = len(scored)
+    command_gain = 1 - sum(held_sse[k:]) / max(sum(held_sse[:k]), 1e-300)
+    if command_gain < margin:
+        return None, (f"{lever:.4g} m from the PID runs' commands lowers the squared error of {where}' y commands by "
+                      f"{command_gain * 100:.1f} % (needs {margin * 100:.0f} %): not adopted")
+    with_lever = [*plant, {"kind": "jacobian_error", "dy_dyaw": round(lever, 8)}]
+    durations = [float(r.run.t[-1]) for r in scored]
+    windows = closed_loop.windows_all([(r, p, d) for p in (plant, with_lever) for r, d in zip(scored, durations)])
     before, after = [], []
-    for i, (r, d) in enumerate(zip(held, durations)):
+    for i, d in enumerate(durations):
         w0, w1 = windows[i], windows[k + i]
         if not whole:
             starts = closed_loop.window_starts(d)
             last = starts >= starts[0] + (starts[-1] + closed_loop.WINDOW - starts[0]) * (1 - HELD_SHARE) - 1e-9
-            if len(starts) < 2 or not last.any() or last.all():
-                return None, (f"{lever:.4g} m from the PID runs, but nothing can be held out ({r.name}: "
-                              f"{len(starts)} window(s) of {closed_loop.WINDOW:g} s): not adopted")
-            w0, w1 = w0[last], w1[last]
+            if last.any() and not last.all():
+                w0, w1 = w0[last], w1[last]
         before.append(float(np.mean(w0)))
         after.append(float(np.mean(w1)))
-    gain = 1 - sum(after) / max(sum(before), 1e-300)
-    lowered = sum(before) - sum(after)
-    scores = f"closed-loop score on {where} {sum(before):.4f} without it, {sum(after):.4f} with it"
-    if gain < closed_loop.GAIN_MARGIN or lowered < closed_loop.SCORE_RESOLUTION * k:
-        return None, (f"{lever:.4g} m from the PID runs' commands; {scores}: lowers it by {gain * 100:.1f} % "
-                      f"(needs {closed_loop.GAIN_MARGIN * 100:.0f} % and {closed_loop.SCORE_RESOLUTION * k:.3f}): "
+    worse = sum(after) / max(sum(before), 1e-300) - 1
+    loop = f"closed-loop score on {where} {sum(before):.4f} without it, {sum(after):.4f} with it"
+    said = f"{lever:.4g} m: lowers the held-out y commands' squared error by {command_gain * 100:.1f} %; {loop}"
+    if worse > margin and sum(after) - sum(before) > resolution * k:
+        return None, f"{said}: the loop it makes is worse by {worse * 100:.1f} %: not adopted"
+    gaps = []
+    for r in fitted:
+        bands = pid_gain_intervals(r.run.e, logged_command(r))  # x's and z's do not depend on the lever
+        if np.all(np.isfinite(bands[[0, 2]])):
+            gaps.append((_gain_gap(r, 0.0, bands), _gain_gap(r, lever, bands)))
+    judged = [(a, b) for a, b in gaps if a is not None and b is not None]
+    if judged and sum(b for _, b in judged) >= sum(a for a, _ in judged):
+        return None, (f"{said}; but y's gains move away from x's and z's with it (largest gap, in their 90 % "
+                      f"half-widths: {max(a for a, _ in judged):.3g} without, {max(b for _, b in judged):.3g} with): "
                       "not adopted")
-    return lever, f"{lever:.4g} m; {scores}: lowers it by {gain * 100:.1f} %: adopted"
+    agree = (f"; y's gains come to x's and z's (largest gap, in their 90 % half-widths: {max(a for a, _ in judged):.3g}"
+             f" -> {max(b for _, b in judged):.3g})"
+             if judged else "")
+    return lever, f"{said}{agree}: adopted"
 
 
 def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerResult], np.ndarray | None]:
@@ -364,11 +424,13 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
 
 
 def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False,
-             judge_levers: bool = True) -> Identification:
+             judge_levers: bool = True, continuous: bool = True) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
     and recover the controller of every run given (fitted and held out). per_run: also fit each run on
     its own (how much the robot changes from run to run). judge_levers: recover the controllers'
-    Jacobian error and keep it where it predicts held-out data better (closed-loop replays; False: none)."""
+    Jacobian error and keep it where it predicts held-out data better (closed-loop replays; False: none).
+    continuous: also fit each joint in continuous time (delay below the sample period, the lag of a
+    loop faster than its log; reported, the plant keeps the log-rate fit)."""
     if not runs:
         raise LogError("identify: no runs to fit")
     same_robot([*runs, *hold_out])
@@ -401,7 +463,8 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
         if hold_out and fit.excited:
             held = actuators.explained([actuators.segments(r.run, j, base_frame) for r in hold_out], fit.delay,
                                        fit.tau, fit.gain, fit.limit)
-        joints.append(JointResult(name, fit, held, actuators.interpolated_delay(segs, fit), actuators.sample_period(segs)))
+        joints.append(JointResult(name, fit, held, actuators.continuous_fit(segs, fit) if continuous else None,
+                                  actuators.sample_period(segs)))
     load = []
     loaded = [r for r in runs if r.loaded]
     unloaded = [r for r in runs if not r.loaded and r.floor == "rough"] or [r for r in runs if not r.loaded]

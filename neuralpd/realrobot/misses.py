@@ -18,7 +18,7 @@ SHARE = 90.0  # %: the central share of the misses the stored spread covers
 def fold_plant(others: list[identify.LoggedRun]) -> list[dict]:
     """The open-loop plant identified on `others`, each joint's models kept only where they predict
     those runs' positions better than the ideal plant."""
-    models = identify.plant_models(identify.identify(others))
+    models = identify.plant_models(identify.identify(others, continuous=False))
     return replay.adopted_plant(models, others)[0]
 
 

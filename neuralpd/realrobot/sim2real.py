@@ -75,9 +75,9 @@ def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> tupl
     draws (identify.actuator_draws) over those same-floor runs. The held-out run is never looked at: a
     joint's models are kept only where they predict the fitted runs' positions better than the ideal plant."""
     same = [r for r in others if r.floor == run.floor] or others
-    actuators = identify.identify(same, per_run=True)
+    actuators = identify.identify(same, per_run=True, judge_levers=False, continuous=False)
     models = [m for m in identify.plant_models(actuators) if m["kind"] not in WHOLE_ROBOT]
-    everything = identify.plant_models(identify.identify(others))
+    everything = identify.plant_models(identify.identify(others, continuous=False))
     models += [m for m in everything if m["kind"] == "jacobian_error" or (m["kind"] == "floor" and run.floor == "rough")]
     # a joint whose models predict the fitted runs' positions worse than the ideal plant keeps none
     models, draws, _ = replay.adopted_plant(models, same, identify.actuator_draws(actuators))
