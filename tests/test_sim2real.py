@@ -243,6 +243,19 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
         assert results["ideal"][("rms", axis)][0] == pytest.approx(measured["rms"][a], rel=1e-12)
     off = {p: max(abs(np.log(results[p][("rms", a)][2])) for a in "xyz") for p in results}
     assert off["identified"] < off["ideal"]
+    # the three fitted runs' leave-one-run-out misses: in plant.yaml, and what replay widens its interval by
+    assert plant["robot"] == {"model": "youbot", "chain": "published", "d5": 0.2174}
+    assert plant["misses"]["runs"] == 3 and set(plant["misses"]["log_ratio"]) == set(replay.PREDICTED_METRICS)
+    import csv
+
+    for row in csv.DictReader(open(tmp_path / "identified" / "prediction.csv")):
+        low, high = plant["misses"]["log_ratio"][row["metric"]][row["axis"]]
+        assert low <= high and row["interval"] == "widened"
+        assert float(row["low_total"]) == pytest.approx(float(row["low"]) * np.exp(min(low, 0)), rel=1e-12)
+        assert float(row["high_total"]) == pytest.approx(float(row["high"]) * np.exp(max(high, 0)), rel=1e-12)
+        assert (row["within_total"] == "true") == (float(row["low_total"]) <= float(row["measured"]) <= float(row["high_total"]))
+    for row in csv.DictReader(open(tmp_path / "ideal" / "prediction.csv")):
+        assert row["interval"] == "seeds only" and row["low_total"] == row["low"]  # no plant: nothing widens it
     # the plant file is a spec's disturbance list as it stands
     from neuralpd.spec.load import validate_spec
 
@@ -561,7 +574,7 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
 
     truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
     paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth, duration=10.0)
-    done = neuralpd("identify", *map(str, paths), "--no-figures", "--out", str(tmp_path / "closed"), cwd=tmp_path)
+    done = neuralpd("identify", *map(str, paths), "--no-figures", "--no-misses", "--out", str(tmp_path / "closed"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     text = (tmp_path / "closed" / "identification.md").read_text()
     assert "## Open-loop against closed-loop fit" in text and "plant.yaml holds the **closed-loop** fit" in text
@@ -572,14 +585,14 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
         record = json.loads((p / "run.json").read_text())
         record.pop("controller", None)
         (p / "run.json").write_text(json.dumps(record))
-    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--no-figures", "--out", str(tmp_path / "open"),
+    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--no-figures", "--no-misses", "--out", str(tmp_path / "open"),
                     cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     warned = [line for line in done.stderr.splitlines() if "controller unknown" in line]
     assert len(warned) == 1 and "give --controller" in warned[0]
     assert "plant.yaml holds the **open-loop** fit" in (tmp_path / "open" / "identification.md").read_text()
     assert not (tmp_path / "open" / "closed_loop.csv").exists()
-    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--controller", "pid", "--no-figures",
+    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--controller", "pid", "--no-figures", "--no-misses",
                     "--out", str(tmp_path / "named"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "named" / "closed_loop.csv").is_file()

@@ -210,6 +210,25 @@ def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -
 
 
 SUBSTEPS = 8  # sub-steps per logged step of the continuous-time model
+GOLDEN_STEPS = 14  # golden-section steps per search: 0.618^14 = 0.1 % of the range searched
+
+
+def _golden(f, lo: float, hi: float, steps: int) -> float:
+    """The minimiser of f on [lo, hi] by golden-section search (f unimodal there)."""
+    g = (np.sqrt(5) - 1) / 2
+    a, b = lo, hi
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(steps):
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+    return float(c if fc <= fd else d)
 
 
 def sample_period(segs: list[Segment]) -> float:
@@ -273,25 +292,33 @@ def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
     simulation at the log's rate does), so at 100 Hz it is a multiple of 10 ms, and the lag absorbs
     what the step's averaging and the command's changes within it do. Here the command is interpolated
     between samples and the joint integrated within each step (continuous_response); delay, lag and
-    gain by least squares on a grid around the fit's (the delay from one sample period below to two
-    above), refined twice. The fit itself when the joint is not excited."""
+    gain by least squares: each delay scored at its best lag (golden-section search within a factor 3
+    of the fit's lag), on 7 delays from one sample period below the fit's to two above, then a
+    golden-section search between the best one's neighbours. The fit itself when the joint is not
+    excited."""
     if not fit.excited:
         return ContinuousFit(fit.delay, fit.tau, fit.gain)
     period = sample_period(segs)
-    delays = np.linspace(fit.delay - period, fit.delay + 2 * period, 16)
-    low = max(fit.tau, 1e-3)
-    taus = np.concatenate([[0.0] if fit.tau < 2e-3 else [], low * 1.6 ** np.linspace(-1, 1, 9)])
-    best = (np.inf, fit.delay, fit.tau, fit.gain)
-    for _ in range(3):
-        for d in np.unique(np.clip(delays, 0.0, MAX_DELAY)):
-            for tau in np.unique(np.clip(taus, 0.0, MAX_TAU)):
-                sse, gain = _continuous_sse(segs, float(d), float(tau), fit.limit)
-                if sse < best[0]:
-                    best = (sse, float(d), float(tau), gain)
-        step_d, ratio = (delays[1] - delays[0]), (taus[-1] / taus[-2]) if len(taus) > 1 and taus[-2] > 0 else 1.1
-        delays = best[1] + step_d / 2 * np.arange(-3, 4)
-        centre = max(best[2], 1e-3)
-        taus = centre * np.sqrt(ratio) ** np.arange(-3, 4)
+    if fit.tau >= 1e-3:  # the lag searched in log space within a factor 3 of the fit's, else from none
+        lo, hi, to_tau = np.log(fit.tau / 3), np.log(fit.tau * 3), np.exp
+    else:
+        lo, hi, to_tau = 0.0, 3 * max(period, 1e-3), float
+
+    def profile(d: float) -> tuple[float, float, float]:
+        """(squared error, tau, gain) at delay d, the lag at its best for it: delay and lag trade along a
+        valley, so each delay is scored at its own best lag."""
+        tau = to_tau(_golden(lambda x: _continuous_sse(segs, d, float(to_tau(x)), fit.limit)[0], lo, hi,
+                             GOLDEN_STEPS))
+        sse, gain = _continuous_sse(segs, d, float(tau), fit.limit)
+        return sse, float(tau), gain
+
+    grid = np.unique(np.clip(np.linspace(fit.delay - period, fit.delay + 2 * period, 7), 0.0, MAX_DELAY))
+    scored = [(profile(float(d)), float(d)) for d in grid]
+    (_, _, _), d0 = min(scored, key=lambda x: x[0][0])
+    step = grid[1] - grid[0] if len(grid) > 1 else period
+    d = _golden(lambda x: profile(x)[0], max(d0 - step, 0.0), min(d0 + step, MAX_DELAY), GOLDEN_STEPS)
+    sse, tau, gain = profile(d)
+    best = min([(sse, d, tau, gain)] + [(p[0], dd, p[1], p[2]) for p, dd in scored])
     return ContinuousFit(best[1], best[2], best[3])
 
 

@@ -423,6 +423,23 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
     return [], None
 
 
+_OWN: dict = {}  # (id of the logged run, joint, base frame) -> (the run, its own fit); the run kept so its id stays its
+
+
+def own_fit(run: LoggedRun, joint: int, base_frame: bool) -> actuators.ActuatorFit:
+    """One run's own fit of one joint, made once per process: sim2real's folds ask each run's again and
+    again (every fold but its own), and it depends on nothing but the run."""
+    key = (id(run.run), joint, base_frame)
+    hit = _OWN.get(key)
+    if hit is not None and hit[0] is run.run:
+        return hit[1]
+    fit = actuators.fit_actuator([actuators.segments(run.run, joint, base_frame)])
+    if len(_OWN) > 512:
+        _OWN.clear()
+    _OWN[key] = (run.run, fit)
+    return fit
+
+
 def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False,
              judge_levers: bool = True, continuous: bool = True) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
@@ -491,8 +508,7 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
     own = []
     if per_run:
         for r in [*runs, *hold_out]:
-            own += [(r.name, name, actuators.fit_actuator([actuators.segments(r.run, j, base_frame)]))
-                    for j, name in enumerate(names)]
+            own += [(r.name, name, own_fit(r, j, base_frame)) for j, name in enumerate(names)]
     return Identification([r.name for r in runs], [r.name for r in hold_out], joints,
                           _floor(runs, joints, base_frame), load, controllers, base_frame, explained_by,
                           [r.name for r in runs if r.floor == "rough"], own, lever, levers, uncorrected, weights,

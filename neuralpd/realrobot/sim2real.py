@@ -9,6 +9,8 @@ on the same floor; a rough-floor run's plant also has the rough floor's noise.
 
 import os
 import shutil
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,6 +87,28 @@ def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> tupl
 
 
 
+class Stages:
+    """Wall seconds per stage of the study, said as each ends (progress) and in the report."""
+
+    def __init__(self, progress):
+        self.progress, self.seconds = progress, {}
+
+    @contextmanager
+    def __call__(self, name: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
+            self.progress(f"{name}: {self.seconds[name]:.0f} s so far")
+
+    def markdown(self) -> str:
+        total = sum(self.seconds.values())
+        lines = ["", "## Where the time went", "", "| stage | wall s | share |", "|---|---|---|"]
+        lines += [f"| {name} | {s:.0f} | {100 * s / max(total, 1e-9):.0f} % |" for name, s in self.seconds.items()]
+        return "\n".join(lines + [f"| total | {total:.0f} | |", ""])
+
+
 def _root(logs: Path) -> Path:
     inner = Path(logs) / "Experimental results"
     return inner if inner.is_dir() else Path(logs)
@@ -102,17 +126,21 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
     staging = run_dir.staging_name(out)
     staging.mkdir(parents=True)
     results = []
+    stages = Stages(progress)
     try:
-        progress("identification on every run")
-        commands.identify_runs([_root(logs)], staging / "identification", figures_too=True, loo_misses=False)
+        with stages("identification on every run"):
+            commands.identify_runs([_root(logs)], staging / "identification", figures_too=True, loo_misses=False,
+                                   progress=progress)
         durations, plants = [], []
-        for i, run in enumerate(runs):
-            durations.append(min(TABLE_RUNS.get(run.name, ("", float(run.run.t[-1])))[1], float(run.run.t[-1])))
-            progress(f"{run.name}: identifying on the other runs")
-            plants.append(plant_for(run, [r for j, r in enumerate(runs) if j != i]))
+        with stages("each run's plant, identified on the other runs"):
+            for i, run in enumerate(runs):
+                durations.append(min(TABLE_RUNS.get(run.name, ("", float(run.run.t[-1])))[1], float(run.run.t[-1])))
+                progress(f"{run.name}: identifying on the other runs")
+                plants.append(plant_for(run, [r for j, r in enumerate(runs) if j != i]))
         # the closed-loop fit: each run simulated on its own leave-one-out plant; run r's plant takes the
         # structures and values the other runs choose
-        closed = closed_loop.fit(runs, [p for p, _ in plants], durations, progress)
+        with stages("the closed-loop fit on the leave-one-out plants"):
+            closed = closed_loop.fit(runs, [p for p, _ in plants], durations, progress)
         closed_loop.write_csv(staging / "closed_loop.csv", closed)
         for i, run in enumerate(runs):
             table = TABLE_RUNS.get(run.name, ("", 0.0))[0]
@@ -132,18 +160,22 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
                              closed_loop.draws_with_structures(draws, chosen, run.info), run.robot))
             predictions, directories = {}, {}
             controller = replay.default_controller(run)
-            for kind in PLANTS:
-                progress(f"{run.name}: replay, {kind} plant")
-                n = seeds if commands.default_seeds(controller) > 1 or (kind != "ideal" and draws) else 1
-                target = staging / "runs" / safe / kind
-                target.parent.mkdir(parents=True, exist_ok=True)
-                result = commands.replay_run(run.path, plant_paths.get(kind), None, list(range(n)), target, duration)
-                predictions[kind] = replay.read_prediction(result.path / "prediction.csv")
-                directories[kind] = result.path.relative_to(staging)
-            progress(f"{run.name}: each identified model left out in turn")
-            results.append(RunPrediction(run.name, table, controller, duration, predictions, directories,
-                                         ablation(run, plant, duration, min(seeds, ABLATION_SEEDS)), chosen))
-        text = report_markdown(results, seeds, closed)
+            with stages("the replays (every run under each plant, over the seeds)"):
+                for kind in PLANTS:
+                    progress(f"{run.name}: replay, {kind} plant")
+                    n = seeds if commands.default_seeds(controller) > 1 or (kind != "ideal" and draws) else 1
+                    target = staging / "runs" / safe / kind
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    result = commands.replay_run(run.path, plant_paths.get(kind), None, list(range(n)), target,
+                                                 duration)
+                    predictions[kind] = replay.read_prediction(result.path / "prediction.csv")
+                    directories[kind] = result.path.relative_to(staging)
+            with stages("each identified model left out in turn"):
+                progress(f"{run.name}: each identified model left out in turn")
+                left_out = ablation(run, plant, duration, min(seeds, ABLATION_SEEDS))
+            results.append(RunPrediction(run.name, table, controller, duration, predictions, directories, left_out,
+                                         chosen))
+        text = report_markdown(results, seeds, closed) + stages.markdown()
         (staging / "report.md").write_text(text)
         (staging / "report.html").write_text(report_html(text))
         _write_csv(staging / "prediction.csv", results)
