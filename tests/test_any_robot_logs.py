@@ -276,3 +276,18 @@ def test_the_readmes_urdf_map_imports_a_run_exactly(panda_runs, tmp_path):
     np.testing.assert_array_equal(imported.q, rose.q[::10])
     np.testing.assert_array_equal(imported.qdot, rose.qdot[::10])
     np.testing.assert_allclose(imported.x, rose.x[::10], rtol=0, atol=1e-12)  # FK of the positions
+
+
+def test_the_fits_source_samples_are_the_delay_models_own():
+    """The actuator fit's compiled search for each step's source sample (one forward pass per delay)
+    against the delay model's own (disturbances/delay.py, searchsorted) on irregular times."""
+    from neuralpd.disturbances.delay import steps_behind
+    from neuralpd.realrobot import actuators
+
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.001, 0.012, 4000))
+    t = np.concatenate([[0.0], t, t[-1:] + 0.004])  # a repeated step length too
+    seg = actuators.Segment(t, np.diff(t), rng.normal(size=len(t) - 1), rng.normal(size=len(t) - 1))
+    delays = np.concatenate([[0.0], rng.uniform(0, 0.3, 40), np.diff(t)[:5], [0.004]])
+    reference = (np.arange(len(t) - 1)[:, None] - steps_behind(t[:-1], delays)).T
+    np.testing.assert_array_equal(actuators._sources(seg, delays), reference)

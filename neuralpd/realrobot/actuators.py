@@ -91,17 +91,57 @@ def _accumulate(command, measured, dt, sources, taus, ym, yy):
             yy[d, j] += s_yy
 
 
+@njit(cache=True)
+def _last_at_or_before(t, delays, out):
+    """out[d, k]: the last sample j with t_j <= t_k - delays[d] (-1: none yet), as steps_behind finds it
+    (the same comparison, 1e-12 s of slack), by one forward pass per delay: t increases."""
+    n = t.shape[0]
+    for d in range(delays.shape[0]):
+        j = -1
+        for k in range(n):
+            target = t[k] - delays[d] + 1e-12
+            while j + 1 < n and t[j + 1] <= target:
+                j += 1
+            out[d, k] = j
+    return out
+
+
 def _sources(seg: Segment, delays: np.ndarray) -> np.ndarray:
     """(D, N - 1) the sample whose command reaches the joint at each step, per delay (-1: none yet)."""
-    behind = steps_behind(seg.t[:-1], delays)  # (N - 1, D)
-    return (np.arange(len(seg.command))[:, None] - behind).T.copy()
+    delays = np.ascontiguousarray(delays, dtype=np.float64)
+    return _last_at_or_before(np.ascontiguousarray(seg.t[:-1]), delays,
+                              np.empty((len(delays), len(seg.command)), dtype=np.int64))
 
 
-def _grid(segs: list[Segment], delays: np.ndarray, taus: np.ndarray):
-    """(gain, squared error) over the delay x tau grid, summed over the runs."""
+_COARSE: dict = {}  # a run's sums over the coarse grid, by the bytes of its data: sim2real's folds pool
+# the same runs again and again, and the coarse grid is the same for every fit
+
+
+def _run_sums(seg: Segment, delays: np.ndarray, taus: np.ndarray, reuse: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(ym, yy) of one run over the grid (_accumulate), remembered for the coarse grid (reuse)."""
+    key = None
+    if reuse:
+        key = (hash(seg.command.tobytes()), hash(seg.measured.tobytes()), hash(seg.dt.tobytes()), len(seg.command),
+               hash(delays.tobytes()), hash(taus.tobytes()))
+        if key in _COARSE:
+            return _COARSE[key]
+    ym, yy = np.zeros((len(delays), len(taus))), np.zeros((len(delays), len(taus)))
+    _accumulate(seg.command, seg.measured, seg.dt, _sources(seg, delays), taus, ym, yy)
+    if reuse:
+        if len(_COARSE) > 256:
+            _COARSE.clear()
+        _COARSE[key] = (ym, yy)
+    return ym, yy
+
+
+def _grid(segs: list[Segment], delays: np.ndarray, taus: np.ndarray, reuse: bool = False):
+    """(gain, squared error) over the delay x tau grid, summed over the runs (in their order, so a
+    remembered run's sums add up to the same bits)."""
     ym, yy = np.zeros((len(delays), len(taus))), np.zeros((len(delays), len(taus)))
     for s in segs:
-        _accumulate(s.command, s.measured, s.dt, _sources(s, delays), taus, ym, yy)
+        run_ym, run_yy = _run_sums(s, delays, taus, reuse)
+        ym += run_ym
+        yy += run_yy
     mm = sum(float(s.measured @ s.measured) for s in segs)
     with np.errstate(invalid="ignore", divide="ignore"):
         gain = np.where(yy > 0, ym / yy, 0.0)
@@ -199,8 +239,8 @@ def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -
     else:  # a refit near a known answer: begin two halvings down, where a start moves little
         width_d, ratio = DELAY_GRID, coarse_ratio ** 0.25
         delays, taus = _around(*start, width_d, ratio)
-    for _ in range(REFINEMENTS + 1):
-        gain, sse = _grid(segs, delays, taus)
+    for refinement in range(REFINEMENTS + 1):
+        gain, sse = _grid(segs, delays, taus, reuse=start is None and refinement == 0)
         i, j = np.unravel_index(np.argmin(sse), sse.shape)
         best_d, best_tau = delays[i], taus[j]
         width_d, ratio = width_d / 2, np.sqrt(ratio)  # halving: the delay and the lag trade off along a valley
@@ -345,6 +385,7 @@ def load_kernels() -> None:
     lag_response(one, one, 0.1, np.empty(1))
     continuous_response(np.zeros(2), np.zeros(2), 0.0, 0.1, 1, np.empty(1))
     _accumulate(one, one, one, index, np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)))
+    _last_at_or_before(one, one, np.empty((1, 1), dtype=np.int64))
     plant = build_plant([], BuildContext(0, 0.001, 1, 8, 3))
     q, flags = np.zeros(8), np.zeros(8, dtype=np.bool_)
     plant_step(0, 0, q, np.zeros(8), 0.001, plant, fresh_state(plant), np.zeros(8), flags, flags.copy())

@@ -38,13 +38,14 @@ DEFAULT_FIT = "closed"  # the fit that predicts held-out runs better on the shar
 
 def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = (), figures_too: bool = True,
                   warn=None, fit: str | None = None, controller: str | None = None, progress=None,
-                  loo_misses: bool = True) -> Path:
+                  loo_misses: bool = True, continuous: bool = True) -> Path:
     """Identify the plant and the controllers from the logged runs, write them to out (or a new runs/
     directory) whole or not at all; returns the directory. warn(line) hears each warning (also in
     identification.md). fit: open (the joints' responses to the logged commands) or closed (then the
     model structures that best predict the runs in closed loop); controller: the controller of the
     runs whose logs do not say (an imported bag or CSV). loo_misses: replay each fitted run under the
-    plant identified without it, for plant.yaml's `misses:` (what `replay` widens its interval by)."""
+    plant identified without it, for plant.yaml's `misses:` (what `replay` widens its interval by).
+    continuous: also each joint's continuous-time fit (identification.csv's *_continuous rows)."""
     fit = fit or DEFAULT_FIT
     if fit not in FITS:
         raise replay.SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
@@ -61,8 +62,7 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     _check_out(out)
     with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
         actuators.load_kernels()
-    identify.same_robot([*fitted, *held])
-    result = identify.identify(fitted, held, per_run=True)
+    result = identify.identify(fitted, held, per_run=True, continuous=continuous)
     for line in result.warnings:
         warn and warn(line)
     fitted_models = identify.plant_models(result)

@@ -24,6 +24,11 @@ class PIDFit:
     explained: np.ndarray  # (3,) fraction of u's variance the fit explains
 
 
+def pid_regressors(e: np.ndarray, axis: int) -> np.ndarray:
+    """(N, 3) the discrete PID's regressors on one axis: e, its running sum (e_0 = 0) and its first difference."""
+    return np.column_stack([e[:, axis], np.cumsum(e[:, axis]), np.diff(e[:, axis], prepend=0.0)])
+
+
 def recover_pid(e: np.ndarray, u: np.ndarray) -> PIDFit:
     """Least squares of u_k = kp e_k + ki sum_{j<=k} e_j + kd (e_k - e_{k-1}), e_0 = 0, per axis.
 
@@ -35,7 +40,7 @@ def recover_pid(e: np.ndarray, u: np.ndarray) -> PIDFit:
     gains = np.empty((3, 3))
     explained = np.empty(3)
     for a in range(3):
-        A = np.column_stack([e[:, a], np.cumsum(e[:, a]), np.diff(e[:, a], prepend=0.0)])
+        A = pid_regressors(e, a)
         coef, _, rank, _ = np.linalg.lstsq(A, u[:, a], rcond=None)
         if rank < 3:
             raise ValueError(f"axis {'xyz'[a]}: the error does not excite all three terms (rank {rank})")
@@ -64,7 +69,7 @@ def pid_gain_intervals(e: np.ndarray, u: np.ndarray, share: float = 90.0, seed: 
     picks = rng.integers(GAIN_BLOCKS, size=(GAIN_DRAWS, GAIN_BLOCKS))
     tail = (100 - share) / 2
     for a in range(3):
-        A = np.column_stack([e[:, a], np.cumsum(e[:, a]), np.diff(e[:, a], prepend=0.0)])
+        A = pid_regressors(e, a)
         AtA = np.array([A[lo:hi].T @ A[lo:hi] for lo, hi in zip(edges[:-1], edges[1:])])
         Atu = np.array([A[lo:hi].T @ u[lo:hi, a] for lo, hi in zip(edges[:-1], edges[1:])])
         gains = []
@@ -103,8 +108,7 @@ def recover_jacobian_lever(e: np.ndarray, u: np.ndarray, yaw_rate: np.ndarray) -
     u = J(q) qp, still linear in (kp, ki, kd, c). Returns c (m) and the PID fit of every axis with the
     y command corrected by it."""
     e, u, yaw_rate = (np.asarray(a, dtype=np.float64) for a in (e, u, yaw_rate))
-    y = e[:, 1]
-    A = np.column_stack([y, np.cumsum(y), np.diff(y, prepend=0.0), -yaw_rate])
+    A = np.column_stack([pid_regressors(e, 1), -yaw_rate])
     coef, _, rank, _ = np.linalg.lstsq(A, u[:, 1], rcond=None)
     if rank < 4:
         raise ValueError(f"axis y: the error and the yaw rate do not excite all four terms (rank {rank})")

@@ -12,7 +12,7 @@ import numpy as np
 from neuralpd import rundir
 from neuralpd.realrobot import actuators, logged_robot
 from neuralpd.realrobot.controllers import (REPLAY_FROM, REPLAY_WARNING, commanded_velocity, disagreeing_axes,
-                                            pid_gain_intervals, recover_jacobian_lever, recover_pid,
+                                            pid_gain_intervals, pid_regressors, recover_jacobian_lever, recover_pid,
                                             recover_snpd_weights, replay_command, replay_explained)
 from neuralpd.realrobot.logs import LogError, RobotRun, check_run, condition, controller_of, read_logged, run_folders
 
@@ -292,15 +292,10 @@ def _lever(runs: list[LoggedRun]) -> tuple[float | None, dict[str, float], str]:
     return lever, levers, ""
 
 
-def _pid_rows(e: np.ndarray, axis: int) -> np.ndarray:
-    """(N, 3) the discrete PID's regressors on one axis: e, its running sum, its first difference."""
-    return np.column_stack([e[:, axis], np.cumsum(e[:, axis]), np.diff(e[:, axis], prepend=0.0)])
-
-
 def _command_sse(run: LoggedRun, lever: float, fit_rows: slice, held_rows: slice) -> float:
     """The squared error of y's logged command on held_rows when the PID's gains (with the y command
     corrected by lever) are fitted on fit_rows: how well the controller model predicts data it did not see."""
-    A = _pid_rows(run.run.e, 1)
+    A = pid_regressors(run.run.e, 1)
     u = run.command[:, 1] + lever * run.run.qdot[:, 2]
     gains = np.linalg.lstsq(A[fit_rows], u[fit_rows], rcond=None)[0]
     return float(np.sum((u[held_rows] - A[held_rows] @ gains) ** 2))

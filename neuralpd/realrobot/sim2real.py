@@ -129,8 +129,9 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
     stages = Stages(progress)
     try:
         with stages("identification on every run"):
+            # its own leave-one-out study below is what the misses and the continuous-time fit would repeat
             commands.identify_runs([_root(logs)], staging / "identification", figures_too=True, loo_misses=False,
-                                   progress=progress)
+                                   continuous=False, progress=progress)
         durations, plants = [], []
         with stages("each run's plant, identified on the other runs"):
             for i, run in enumerate(runs):
