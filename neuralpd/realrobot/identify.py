@@ -214,6 +214,7 @@ def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
 
 LEVER_AGREEMENT = 1e-3  # m: the PID runs' estimates of the lever must agree this well to be the robot's
 HELD_SHARE = 1 / 3  # with no run to hold out, the last third of each run is held out
+LOOP_JUDGES = np.log(2.0)  # a closed loop whose windows the plant misses by more than 2 times (mean |log|) judges nothing
 LEVER_AXES = 0.05  # x's and z's gains within 5 % (or their intervals overlapping): one PID design, y's yardstick
 
 
@@ -327,7 +328,7 @@ def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], 
     run's first two thirds), the held-out commands' squared error falls by closed_loop.GAIN_MARGIN;
     (2) the closed loop it makes (the PID with its recovered gains, replayed under the plant with and
     without `jacobian_error`) is not clearly worse on the held-out windows (worse by GAIN_MARGIN and
-    SCORE_RESOLUTION a run); (3) where x's and z's gains agree (one PID design), y's come closer to
+    SCORE_RESOLUTION a run), where the plant predicts those windows at all (LOOP_JUDGES); (3) where x's and z's gains agree (one PID design), y's come closer to
     them with it. A PID logged at a tenth of its rate fits a lever from its commands alone (its
     integral and difference terms are no longer the log's); the loop it makes and y's gains say no."""
     from neuralpd.realrobot import closed_loop
@@ -367,8 +368,11 @@ def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], 
     worse = sum(after) / max(sum(before), 1e-300) - 1
     loop = f"closed-loop score on {where} {sum(before):.4f} without it, {sum(after):.4f} with it"
     said = f"{lever:.4g} m: lowers the held-out y commands' squared error by {command_gain * 100:.1f} %; {loop}"
-    if worse > margin and sum(after) - sum(before) > resolution * k:
+    judges = sum(before) / k <= LOOP_JUDGES
+    if judges and worse > margin and sum(after) - sum(before) > resolution * k:
         return None, f"{said}: the loop it makes is worse by {worse * 100:.1f} %: not adopted"
+    if not judges:
+        said += f" (the plant's closed loop misses these windows by more than {np.exp(LOOP_JUDGES):.0f} times: it cannot judge)"
     gaps = []
     for r in fitted:
         bands = pid_gain_intervals(r.run.e, logged_command(r))  # x's and z's do not depend on the lever
