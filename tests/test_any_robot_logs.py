@@ -153,7 +153,8 @@ def test_panda_omni_bags_identify_and_predict_a_held_out_run(panda_runs, tmp_pat
     imported = read_log(fitted / "log.mcap")
     np.testing.assert_array_equal(imported.q, rose.q[::every])  # the robot's order, the gripper dropped
     np.testing.assert_array_equal(imported.qdot, rose.qdot[::every])
-    result = CliRunner().invoke(app, ["identify", str(fitted), "--out", str(tmp_path / "id"), "--no-figures"])
+    result = CliRunner().invoke(app, ["identify", str(fitted), "--fit", "open", "--out", str(tmp_path / "id"),
+                                      "--no-figures"])
     assert result.exit_code == 0, result.output
     checked = check_identified(tmp_path / "id", PANDA_JOINTS, PANDA_DELAYS, PANDA_TAUS, PANDA_GAINS, every * 1e-3)
     assert checked >= 8
@@ -254,9 +255,19 @@ def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
     result = CliRunner().invoke(app, ["import-logs", str(csv), "--controller", "pid", "--out", str(tmp_path / "run")])
     assert result.exit_code == 0, result.output
     runs = identify.collect([tmp_path / "run"])
-    ident = identify.identify(runs)
+    ident = identify.identify(runs, continuous=False)
     assert ident.levers and abs(next(iter(ident.levers.values()))) > 1e-3  # the commands alone suggest one
     assert ident.jacobian_lever is None and "not adopted" in ident.adoption["jacobian_error"]
+    # through the command, with the closed-loop fit of one run: its last third held out
+    result = CliRunner().invoke(app, ["identify", str(tmp_path / "run"), "--no-figures", "--out", str(tmp_path / "id")])
+    assert result.exit_code == 0, result.output
+    report = (tmp_path / "id" / "identification.md").read_text()
+    assert "One run: each structure's value is chosen on its first two thirds and judged on its last third" in report
+    assert "`jacobian_error`:" in report and "not adopted" in report.split("`jacobian_error`:")[1].splitlines()[0]
+    plant = yaml.safe_load((tmp_path / "id" / "plant.yaml").read_text())
+    assert not any(m["kind"] == "jacobian_error" for m in plant["disturbance"]) and "misses" not in plant
+    rows = (tmp_path / "id" / "closed_loop.csv").read_text().splitlines()
+    assert rows[1].startswith('0,open_loop,,"run (first two thirds)"') and '"run (last third, held out)"' in rows[2]
     assert not any(m["kind"] == "jacobian_error" for m in identify.plant_models(ident))
 
 
@@ -291,3 +302,29 @@ def test_the_fits_source_samples_are_the_delay_models_own():
     delays = np.concatenate([[0.0], rng.uniform(0, 0.3, 40), np.diff(t)[:5], [0.004]])
     reference = (np.arange(len(t) - 1)[:, None] - steps_behind(t[:-1], delays)).T
     np.testing.assert_array_equal(actuators._sources(seg, delays), reference)
+
+
+def test_the_pids_gains_come_with_intervals_and_axes_that_disagree_are_one_warning(tmp_path):
+    """A PID with its own gains per axis: each axis' gains come back inside their 90 % intervals, and one
+    warning line says the axes disagree; the same PID with one set of gains: no warning."""
+    import csv
+
+    from neuralpd.realrobot import identify
+
+    kp = [1.5, 2.0, 0.8]
+    simulate(tmp_path / "per-axis", {"chain": "published"}, {"kind": "rose"}, [], 8.0,
+             controller={"kind": "pid", "kp": kp, "ki": 0.004, "kd": 0.5})
+    result = CliRunner().invoke(app, ["identify", str(tmp_path / "per-axis"), "--fit", "open", "--no-misses",
+                                      "--no-figures", "--out", str(tmp_path / "id")])
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(open(tmp_path / "id" / "controllers.csv")))
+    for row, want in zip(rows, kp):
+        assert float(row["kp_low"]) <= float(row["kp"]) <= float(row["kp_high"])
+        assert float(row["kp"]) == pytest.approx(want, abs=1e-6)
+    (warned,) = [line for line in result.stderr.splitlines() if "differ between axes" in line]
+    assert "kp x 1.5" in warned and "against y 2" in warned
+    simulate(tmp_path / "one", {"chain": "published"}, {"kind": "rose"}, [], 8.0,
+             controller={"kind": "pid", "kp": 2.0, "ki": 0.004, "kd": 0.5})
+    run = identify.collect([tmp_path / "one"])[0]
+    rows = identify._controllers(run)[0]
+    assert not identify._warnings([], rows) and all(r.intervals[0][0] <= r.kp <= r.intervals[0][1] for r in rows)

@@ -264,8 +264,9 @@ def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatc
 
     parallel = figures.draw_all
     monkeypatch.setattr(figures, "draw_all", lambda jobs: [function(*args) for function, *args in jobs])  # here
-    monkeypatch.setattr(figures, "save", checked)  # (save tidies the ticks again: a second time changes nothing)
     compare_module.make_figures(compare(runs), tmp_path / "figures")
+    monkeypatch.setattr(figures, "save", checked)
+    compare_module.make_figures(compare(runs), tmp_path / "checked")
     assert set(seen) >= {"groups", "response", "tracking", "joint_velocities", "weights"}
     assert not any(seen.values()), seen
     # drawn in forked processes, one per core, the figures are the same files as drawn here

@@ -198,7 +198,7 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     root = logs_root() / "Experimental results"
     fit = [str(root / f) for f in ("pid/Prueba_4", "npd/Prueba_5", "_Model test/Prueba_3 test 1")]
     done = neuralpd("identify", *fit, "--hold-out", str(rose_log), "--fit", "open", "--out", str(tmp_path / "id"),
-                    "--no-figures", cwd=tmp_path)
+                    "--no-figures", "--no-misses", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     out = tmp_path / "id"
     assert (out / "controllers.csv").read_text().splitlines()[0].startswith("run,axis,kind,kp,ki,kd,explained")
@@ -243,19 +243,9 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
         assert results["ideal"][("rms", axis)][0] == pytest.approx(measured["rms"][a], rel=1e-12)
     off = {p: max(abs(np.log(results[p][("rms", a)][2])) for a in "xyz") for p in results}
     assert off["identified"] < off["ideal"]
-    # the three fitted runs' leave-one-run-out misses: in plant.yaml, and what replay widens its interval by
-    assert plant["robot"] == {"model": "youbot", "chain": "published", "d5": 0.2174}
-    assert plant["misses"]["runs"] == 3 and set(plant["misses"]["log_ratio"]) == set(replay.PREDICTED_METRICS)
-    import csv
-
-    for row in csv.DictReader(open(tmp_path / "identified" / "prediction.csv")):
-        low, high = plant["misses"]["log_ratio"][row["metric"]][row["axis"]]
-        assert low <= high and row["interval"] == "widened"
-        assert float(row["low_total"]) == pytest.approx(float(row["low"]) * np.exp(min(low, 0)), rel=1e-12)
-        assert float(row["high_total"]) == pytest.approx(float(row["high"]) * np.exp(max(high, 0)), rel=1e-12)
-        assert (row["within_total"] == "true") == (float(row["low_total"]) <= float(row["measured"]) <= float(row["high_total"]))
-    for row in csv.DictReader(open(tmp_path / "ideal" / "prediction.csv")):
-        assert row["interval"] == "seeds only" and row["low_total"] == row["low"]  # no plant: nothing widens it
+    assert plant["robot"] == {"model": "youbot", "chain": "published", "d5": 0.2174} and "misses" not in plant
+    for row in (tmp_path / "identified" / "prediction.csv").read_text().splitlines()[1:]:
+        assert row.split(",")[8] == "draws"  # three runs' draws, no misses (--no-misses)
     # the plant file is a spec's disturbance list as it stands
     from neuralpd.spec.load import validate_spec
 
@@ -625,3 +615,37 @@ def test_sigint_during_the_closed_loop_fit_leaves_nothing(make_spec, rose_log, t
     assert not (tmp_path / "out").exists() and not list(tmp_path.glob(".out*"))
     children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
     assert not children
+
+
+def test_identify_stores_its_leave_one_run_out_misses_and_replay_widens_by_them(make_spec, rose_log, tmp_path):
+    """Three runs under a known plant: each is predicted by the plant identified on the other two, and
+    plant.yaml's misses hold their spread per measure and axis; replay of a fourth run widens the
+    replays' interval by it (low_total, high_total), says so, and marks the interval `widened`."""
+    import csv
+
+    truth = [{"kind": "delay", "seconds": DELAYS}, {"kind": "actuator", "tau": TAUS, "gain": GAINS}]
+    paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth, duration=10.0)
+    spec = logged_spec(make_spec, rose_log, duration=10.0, disturbance=truth,
+                       controller={"kind": "pid", "kp": 1.8, "ki": 0.003, "kd": 0.6})
+    assert run_experiment(spec, tmp_path / "new").status == "ok"
+    done = neuralpd("identify", *map(str, paths), "--fit", "open", "--no-figures", "--out", str(tmp_path / "id"),
+                    cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert sum("predicted by the plant identified without it" in line for line in done.stderr.splitlines()) == 3
+    misses = yaml.safe_load((tmp_path / "id" / "plant.yaml").read_text())["misses"]
+    assert misses["runs"] == 3 and misses["share"] == 90.0
+    for metric in replay.PREDICTED_METRICS:
+        for axis in "xyz":
+            low, high = misses["log_ratio"][metric][axis]
+            assert low <= high and abs(low) < 0.5 and abs(high) < 0.5  # the plant is the truth: small misses
+    done = neuralpd("replay", str(tmp_path / "new"), "--plant", str(tmp_path / "id" / "plant.yaml"),
+                    "--out", str(tmp_path / "replay"), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "widened by the spread of identification's leave-one-run-out misses over 3 runs" in done.stderr
+    for row in csv.DictReader(open(tmp_path / "replay" / "prediction.csv")):
+        low, high = misses["log_ratio"][row["metric"]][row["axis"]]
+        assert row["interval"] == "widened"
+        assert float(row["low_total"]) == pytest.approx(float(row["low"]) * np.exp(min(low, 0)), rel=1e-12)
+        assert float(row["high_total"]) == pytest.approx(float(row["high"]) * np.exp(max(high, 0)), rel=1e-12)
+        inside = float(row["low_total"]) <= float(row["measured"]) <= float(row["high_total"])
+        assert (row["within_total"] == "true") == inside and inside  # a run of the same plant: inside
