@@ -250,7 +250,7 @@ def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -
 
 
 SUBSTEPS = 8  # sub-steps per logged step of the continuous-time model
-GOLDEN_STEPS = 14  # golden-section steps per search: 0.618^14 = 0.1 % of the range searched
+GOLDEN_STEPS = 12  # golden-section steps per search: 0.618^12 = 0.3 % of the range searched
 
 
 def _golden(f, lo: float, hi: float, steps: int) -> float:
@@ -333,7 +333,7 @@ def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
     what the step's averaging and the command's changes within it do. Here the command is interpolated
     between samples and the joint integrated within each step (continuous_response); delay, lag and
     gain by least squares: each delay scored at its best lag (golden-section search within a factor 3
-    of the fit's lag), on 7 delays from one sample period below the fit's to two above, then a
+    of the fit's lag), on 5 delays from one sample period below the fit's to two above, then a
     golden-section search between the best one's neighbours. The fit itself when the joint is not
     excited."""
     if not fit.excited:
@@ -352,7 +352,7 @@ def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
         sse, gain = _continuous_sse(segs, d, float(tau), fit.limit)
         return sse, float(tau), gain
 
-    grid = np.unique(np.clip(np.linspace(fit.delay - period, fit.delay + 2 * period, 7), 0.0, MAX_DELAY))
+    grid = np.unique(np.clip(np.linspace(fit.delay - period, fit.delay + 2 * period, 5), 0.0, MAX_DELAY))
     scored = [(profile(float(d)), float(d)) for d in grid]
     (_, _, _), d0 = min(scored, key=lambda x: x[0][0])
     step = grid[1] - grid[0] if len(grid) > 1 else period

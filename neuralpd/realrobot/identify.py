@@ -354,7 +354,9 @@ def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], 
                       f"{command_gain * 100:.1f} % (needs {margin * 100:.0f} %): not adopted")
     with_lever = [*plant, {"kind": "jacobian_error", "dy_dyaw": round(lever, 8)}]
     durations = [float(r.run.t[-1]) for r in scored]
-    windows = closed_loop.windows_all([(r, p, d) for p in (plant, with_lever) for r, d in zip(scored, durations)])
+    # in this process: a handful of replays, where forked workers would each load the loop's kernels again
+    windows = closed_loop.windows_all([(r, p, d) for p in (plant, with_lever) for r, d in zip(scored, durations)],
+                                      workers=1)
     before, after = [], []
     for i, d in enumerate(durations):
         w0, w1 = windows[i], windows[k + i]
@@ -440,7 +442,7 @@ def own_fit(run: LoggedRun, joint: int, base_frame: bool) -> actuators.ActuatorF
 
 
 def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False,
-             judge_levers: bool = True, continuous: bool = True) -> Identification:
+             judge_levers: bool = True, continuous: bool = False) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
     and recover the controller of every run given (fitted and held out). per_run: also fit each run on
     its own (how much the robot changes from run to run). judge_levers: recover the controllers'
