@@ -377,6 +377,10 @@ def identify(
     misses: Annotated[bool, typer.Option(
         "--misses/--no-misses", help="replay each fitted run under the plant identified without it, for "
                                      "plant.yaml's misses: (what replay widens its interval by)")] = True,
+    continuous: Annotated[bool, typer.Option(
+        "--continuous/--no-continuous", help="also fit each joint in continuous time (delays below the sample "
+                                             "period; the lag of a loop faster than its log): identification.csv's "
+                                             "*_continuous rows")] = True,
 ):
     """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
     controllers that ran (plant.yaml, identification.csv/.md, controllers.csv; closed_loop.csv with
@@ -387,7 +391,7 @@ def identify(
         written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures,
                                 warn=lambda line: typer.echo(f"warning: {line}", err=True), fit=fit,
                                 controller=controller, progress=lambda msg: typer.echo(msg, err=True),
-                                loo_misses=misses)
+                                loo_misses=misses, continuous=continuous)
     typer.echo(str(written))
 
 

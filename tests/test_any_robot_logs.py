@@ -259,7 +259,8 @@ def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
     assert ident.levers and abs(next(iter(ident.levers.values()))) > 1e-3  # the commands alone suggest one
     assert ident.jacobian_lever is None and "not adopted" in ident.adoption["jacobian_error"]
     # through the command, with the closed-loop fit of one run: its last third held out
-    result = CliRunner().invoke(app, ["identify", str(tmp_path / "run"), "--no-figures", "--out", str(tmp_path / "id")])
+    result = CliRunner().invoke(app, ["identify", str(tmp_path / "run"), "--no-figures", "--no-continuous", "--out",
+                                      str(tmp_path / "id")])
     assert result.exit_code == 0, result.output
     report = (tmp_path / "id" / "identification.md").read_text()
     assert "One run: each structure's value is chosen on its first two thirds and judged on its last third" in report

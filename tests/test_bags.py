@@ -184,7 +184,7 @@ def test_identify_replays_each_runs_controller_and_warns_when_it_is_not_the_one_
                                           "--out", str(tmp_path / f"as-{kind}")])
         assert result.exit_code == 0, result.output
     result = CliRunner().invoke(app, ["identify", str(tmp_path / "as-pid"), str(tmp_path / "as-snpd"), "--no-figures",
-                                      "--fit", "open", "--no-misses",
+                                      "--fit", "open", "--no-misses", "--no-continuous",
                                       "--out", str(tmp_path / "identified")])
     assert result.exit_code == 0, result.output
     import csv

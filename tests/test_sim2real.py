@@ -198,7 +198,7 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     root = logs_root() / "Experimental results"
     fit = [str(root / f) for f in ("pid/Prueba_4", "npd/Prueba_5", "_Model test/Prueba_3 test 1")]
     done = neuralpd("identify", *fit, "--hold-out", str(rose_log), "--fit", "open", "--out", str(tmp_path / "id"),
-                    "--no-figures", "--no-misses", cwd=tmp_path)
+                    "--no-figures", "--no-misses", "--no-continuous", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     out = tmp_path / "id"
     assert (out / "controllers.csv").read_text().splitlines()[0].startswith("run,axis,kind,kp,ki,kd,explained")
@@ -564,7 +564,7 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
 
     truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
     paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth, duration=10.0)
-    done = neuralpd("identify", *map(str, paths), "--no-figures", "--no-misses", "--out", str(tmp_path / "closed"), cwd=tmp_path)
+    done = neuralpd("identify", *map(str, paths), "--no-figures", "--no-misses", "--no-continuous", "--out", str(tmp_path / "closed"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     text = (tmp_path / "closed" / "identification.md").read_text()
     assert "## Open-loop against closed-loop fit" in text and "plant.yaml holds the **closed-loop** fit" in text
@@ -575,14 +575,14 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
         record = json.loads((p / "run.json").read_text())
         record.pop("controller", None)
         (p / "run.json").write_text(json.dumps(record))
-    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--no-figures", "--no-misses", "--out", str(tmp_path / "open"),
+    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--no-figures", "--no-misses", "--no-continuous", "--out", str(tmp_path / "open"),
                     cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     warned = [line for line in done.stderr.splitlines() if "controller unknown" in line]
     assert len(warned) == 1 and "give --controller" in warned[0]
     assert "plant.yaml holds the **open-loop** fit" in (tmp_path / "open" / "identification.md").read_text()
     assert not (tmp_path / "open" / "closed_loop.csv").exists()
-    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--controller", "pid", "--no-figures", "--no-misses",
+    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--controller", "pid", "--no-figures", "--no-misses", "--no-continuous",
                     "--out", str(tmp_path / "named"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "named" / "closed_loop.csv").is_file()
@@ -628,8 +628,8 @@ def test_identify_stores_its_leave_one_run_out_misses_and_replay_widens_by_them(
     spec = logged_spec(make_spec, rose_log, duration=10.0, disturbance=truth,
                        controller={"kind": "pid", "kp": 1.8, "ki": 0.003, "kd": 0.6})
     assert run_experiment(spec, tmp_path / "new").status == "ok"
-    done = neuralpd("identify", *map(str, paths), "--fit", "open", "--no-figures", "--out", str(tmp_path / "id"),
-                    cwd=tmp_path)
+    done = neuralpd("identify", *map(str, paths), "--fit", "open", "--no-figures", "--no-continuous", "--out",
+                    str(tmp_path / "id"), cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert sum("predicted by the plant identified without it" in line for line in done.stderr.splitlines()) == 3
     misses = yaml.safe_load((tmp_path / "id" / "plant.yaml").read_text())["misses"]
