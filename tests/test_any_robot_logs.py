@@ -120,14 +120,17 @@ def check_identified(directory, joints, delays, taus, gains, period):
             continue
         checked += 1
         # in continuous time (the command interpolated between samples, the joint integrated within each
-        # step) the delay within one sample period, the lag and gain within 5 %; the log-rate fit, which
-        # takes whole samples and is the plant's, within two sample periods
-        delay, tau, gain = (float(rows[(p, name)]["value"]) for p in ("delay_continuous", "tau_continuous",
-                                                                      "gain_continuous"))
-        assert abs(delay - delays[j]) <= period + 1e-9, (name, delay)
-        assert tau == pytest.approx(taus[j], rel=0.05), (name, tau)
-        assert gain == pytest.approx(gains[j], rel=0.05), (name, gain)
-        assert abs(float(rows[("delay", name)]["value"]) - delays[j]) <= 2 * period + 1e-4, name
+        # step) the delay within one sample period, the lag and gain within 5 %; a log slower than its loop
+        # is explained clearly better so, and the plant takes those values; the log-rate fit, which takes
+        # whole samples, within two sample periods
+        continuous = [float(rows[(p, name)]["value"]) for p in ("delay_continuous", "tau_continuous", "gain_continuous")]
+        plant = [float(rows[(p, name)]["value"]) for p in ("delay", "tau", "gain")]
+        for delay, tau, gain in (continuous, plant):
+            assert abs(delay - delays[j]) <= period + 1e-9, (name, delay)
+            assert tau == pytest.approx(taus[j], rel=0.05), (name, tau)
+            assert gain == pytest.approx(gains[j], rel=0.05), (name, gain)
+        assert plant == continuous, name
+        assert abs(float(rows[("delay_log_rate", name)]["value"]) - delays[j]) <= 2 * period + 1e-4, name
         assert float(rows[("delay_resolution", name)]["value"]) == pytest.approx(period, rel=1e-6)
     return checked
 

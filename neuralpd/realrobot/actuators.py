@@ -324,6 +324,7 @@ class ContinuousFit:
     delay: float  # s, below the sample period
     tau: float  # s
     gain: float
+    explained: float = float("nan")  # 1 - var(residual) / var(measured) under the continuous-time model
 
 
 def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
@@ -337,7 +338,7 @@ def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
     golden-section search between the best one's neighbours. The fit itself when the joint is not
     excited."""
     if not fit.excited:
-        return ContinuousFit(fit.delay, fit.tau, fit.gain)
+        return ContinuousFit(fit.delay, fit.tau, fit.gain, fit.explained)
     period = sample_period(segs)
     if fit.tau >= 1e-3:  # the lag searched in log space within a factor 3 of the fit's, else from none
         lo, hi, to_tau = np.log(fit.tau / 3), np.log(fit.tau * 3), np.exp
@@ -359,7 +360,9 @@ def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
     d = _golden(lambda x: profile(x)[0], max(d0 - step, 0.0), min(d0 + step, MAX_DELAY), GOLDEN_STEPS)
     sse, tau, gain = profile(d)
     best = min([(sse, d, tau, gain)] + [(p[0], dd, p[1], p[2]) for p, dd in scored])
-    return ContinuousFit(best[1], best[2], best[3])
+    measured = np.concatenate([s.measured for s in segs])
+    spread = float(np.sum((measured - measured.mean()) ** 2))
+    return ContinuousFit(best[1], best[2], best[3], float(1 - best[0] / spread) if spread > 0 else float("nan"))
 
 
 def residuals(seg: Segment, fit: ActuatorFit) -> np.ndarray:

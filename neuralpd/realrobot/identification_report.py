@@ -22,11 +22,13 @@ def identification_rows(ident: Identification) -> list[list[str]]:
     fitted = ";".join(ident.fitted)
     rows = [["parameter", "joint", "value", "unit", "explained", "held_out_explained", "runs"]]
     for j in ident.joints:
-        f = j.fit
+        f, log_rate = j.plant_fit, j.fit
         note = fitted if f.excited else f"{fitted} (not commanded: not identified)"
         limit = f.limit if np.isfinite(f.limit) else None
         for parameter, value, unit in (("delay", f.delay, "s"), ("tau", f.tau, "s"), ("gain", f.gain, ""),
                                        ("limit", limit, UNITS.get(j.joint, "rad/s")),
+                                       ("delay_log_rate", log_rate.delay, "s"), ("tau_log_rate", log_rate.tau, "s"),
+                                       ("gain_log_rate", log_rate.gain, ""),
                                        ("delay_continuous", j.continuous.delay if j.continuous else None, "s"),
                                        ("tau_continuous", j.continuous.tau if j.continuous else None, "s"),
                                        ("gain_continuous", j.continuous.gain if j.continuous else None, ""),
@@ -80,20 +82,23 @@ def markdown(ident: Identification) -> str:
            "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
            "q over the logged steps) against that response to the commanded qp.", "",
            "The fitted delay takes whole samples (the command of the last sample at or before t - delay, as the "
-           "simulation at the log's rate does): its resolution is the logs' sample period, and plant.yaml keeps it "
-           "(what a replay at the log's times reproduces). *Continuous*: the command interpolated between samples "
-           "and the joint integrated within each step: the delay below that resolution, and the lag and gain of a "
-           "loop faster than its log (what a simulation at a finer dt wants).", "",
+           "simulation at the log's rate does): its resolution is the logs' sample period. *Continuous*: the "
+           "command interpolated between samples and the joint integrated within each step: the delay below that "
+           "resolution, and the lag and gain of a loop faster than its log. When it leaves at most a tenth of the "
+           "log-rate fit's unexplained variance on most joints, the log is slower than its loop, and the table "
+           "and plant.yaml hold the continuous values (marked *); else the log-rate fit (identification.csv has "
+           "both: *_log_rate, *_continuous).", "",
            "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained | resolution (s) | "
            "continuous: delay (s), tau (s), gain |", "|---|---|---|---|---|---|---|---|---|"]
     for j in ident.joints:
-        f = j.fit
+        f = j.plant_fit
         if not f.excited:
             out.append(f"| {j.joint} | - | - | - | - | - | - | not commanded | - |")
             continue
         held = "-" if j.held_out is None else f"{j.held_out:.3f}"
         limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
-        cont = (f"{j.continuous.delay:.4f}, {j.continuous.tau:.4f}, {j.continuous.gain:.3f}" if j.continuous else "-")
+        cont = (f"{j.continuous.delay:.4f}, {j.continuous.tau:.4f}, {j.continuous.gain:.3f}"
+                f"{' *' if j.use_continuous else ''}" if j.continuous else "-")
         out.append(f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} | "
                    f"{j.resolution:.4f} | {cont} |")
     if ident.frame_explained:

@@ -103,6 +103,25 @@ class JointResult:
     continuous: actuators.ContinuousFit | None = None  # the joint in continuous time (actuators.continuous_fit)
     resolution: float = float("nan")  # s: the logs' sample period, the fitted delay's resolution
 
+    use_continuous: bool = False  # the log is slower than its loop (slower_than_its_loop): the plant takes those values
+
+    @property
+    def unexplained_ratio(self) -> float:
+        """The continuous-time model's unexplained share of the joint's velocity over the log-rate fit's."""
+        c = self.continuous
+        if c is None or not self.fit.excited or not (np.isfinite(c.explained) and np.isfinite(self.fit.explained)):
+            return float("nan")
+        return float((1 - c.explained) / max(1 - self.fit.explained, 1e-300))
+
+    @property
+    def plant_fit(self) -> actuators.ActuatorFit:
+        """The joint's model as plant.yaml takes it: the continuous-time values when the log is slower than its
+        loop, else the log-rate fit (which a replay at the log's times reproduces exactly)."""
+        if not (self.use_continuous and self.continuous is not None and self.fit.excited):
+            return self.fit
+        c = self.continuous
+        return actuators.ActuatorFit(c.delay, c.tau, c.gain, c.explained, True, self.fit.limit)
+
 
 @dataclass
 class FloorResult:
@@ -441,6 +460,14 @@ def own_fit(run: LoggedRun, joint: int, base_frame: bool) -> actuators.ActuatorF
     return fit
 
 
+def slower_than_its_loop(joints: list[JointResult]) -> bool:
+    """Whether the logs are slower than the loop that made them: on most commanded joints the continuous-time
+    model leaves at most BASE_FRAME_RESIDUAL of the log-rate fit's unexplained variance (the median over
+    them). A log at its loop's rate is the log-rate model's own (the authors' runs: the ratio is 1.003)."""
+    ratios = [j.unexplained_ratio for j in joints if np.isfinite(j.unexplained_ratio)]
+    return bool(ratios) and float(np.median(ratios)) <= BASE_FRAME_RESIDUAL
+
+
 def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False,
              judge_levers: bool = True, continuous: bool = False) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
@@ -492,6 +519,9 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
             off = actuators.fit_actuator([actuators.segments(r.run, j) for r in unloaded])
             if on.excited and off.excited:
                 load.append((names[j], off.gain, on.gain))
+    slower = slower_than_its_loop(joints)
+    for j in joints:
+        j.use_continuous = slower
     lever, levers, lever_why = _lever(runs) if judge_levers else (None, {}, "not judged here")
     if lever is not None:
         # the lever is the controllers' Jacobian: judged by the closed loop it makes, on held-out windows
@@ -509,7 +539,12 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
     own = []
     if per_run:
         for r in [*runs, *hold_out]:
-            own += [(r.name, name, own_fit(r, j, base_frame)) for j, name in enumerate(names)]
+            for j, name in enumerate(names):
+                fit = own_fit(r, j, base_frame)
+                if joints[j].use_continuous and fit.excited:  # the run's own, in the plant's model
+                    c = actuators.continuous_fit([actuators.segments(r.run, j, base_frame)], fit)
+                    fit = actuators.ActuatorFit(c.delay, c.tau, c.gain, c.explained, True, fit.limit)
+                own.append((r.name, name, fit))
     return Identification([r.name for r in runs], [r.name for r in hold_out], joints,
                           _floor(runs, joints, base_frame), load, controllers, base_frame, explained_by,
                           [r.name for r in runs if r.floor == "rough"], own, lever, levers, uncorrected, weights,
@@ -590,7 +625,7 @@ def with_draw(plant: list[dict], draw: dict | None) -> list[dict]:
 def plant_models(ident: Identification) -> list[dict]:
     """The identified plant as a spec's `disturbance:` list: per-joint delays and lags, and the rough
     floor when the runs fitted had one."""
-    fits = [j.fit for j in ident.joints]
+    fits = [j.plant_fit for j in ident.joints]
     models = [{"kind": "delay", "seconds": [round(f.delay, 6) for f in fits]},
               {"kind": "actuator", "tau": [round(f.tau, 6) for f in fits], "gain": [round(f.gain, 6) for f in fits]}]
     if any(np.isfinite(f.limit) for f in fits):
