@@ -102,7 +102,6 @@ class JointResult:
     held_out: float | None  # explained variance on the held-out runs
     continuous: actuators.ContinuousFit | None = None  # the joint in continuous time (actuators.continuous_fit)
     resolution: float = float("nan")  # s: the logs' sample period, the fitted delay's resolution
-
     use_continuous: bool = False  # the log is slower than its loop (slower_than_its_loop): the plant takes those values
 
     @property
