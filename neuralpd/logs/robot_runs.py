@@ -2,6 +2,7 @@
 one column per sample: ../shared/data/youbot-experiments/README.md), or a neuralpd run directory (its
 log.mcap). What a logged timing, a logged trajectory, identification and replay read."""
 
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -68,7 +69,7 @@ def read_run(folder: Path) -> RobotRun:
     return RobotRun(folder, data["t"][:, 0], data["x"], data["xd"], data["e"], data["q"], data["qp"])
 
 
-_READ: "OrderedDict[tuple, RobotRun]" = None  # the last CACHED runs read, by path and their files' stamps
+_READ: OrderedDict = OrderedDict()  # the last CACHED runs read, by path and their files' stamps
 CACHED = 16
 
 
@@ -84,16 +85,11 @@ def _stamp(path: Path) -> tuple | None:
 def read_logged(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun:
     """read_logged_uncached, remembered: a closed-loop fit replays each run hundreds of times, and half of
     a replay's time was reading its log again. A run is read again when any of its files changes."""
-    from collections import OrderedDict
-
-    global _READ
     path = Path(path)
     stamp = _stamp(path)
     if stamp is None:
         return read_logged_uncached(path, min_samples)
     key = (str(path.resolve()), stamp, min_samples)
-    if _READ is None:
-        _READ = OrderedDict()
     if key in _READ:
         _READ.move_to_end(key)
         return _READ[key]

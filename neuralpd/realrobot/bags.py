@@ -75,7 +75,8 @@ class BagMap(Strict):
 def load_map(path: Path) -> BagMap:
     """The mapping file, validated, its robot part as a spec's robot is; LogError with one line per
     problem, naming the file and the field."""
-    from neuralpd.spec.load import SpecError, error_message, read_yaml, validate_spec
+    from neuralpd.realrobot.logged_robot import robot_spec
+    from neuralpd.spec.load import SpecError, error_message, read_yaml
 
     path = Path(path)
     try:
@@ -93,8 +94,7 @@ def load_map(path: Path) -> BagMap:
                  f"{error_message(e)}" for e in exc.errors()]
         raise LogError(lines) from None
     try:
-        spec = validate_spec({"robot": map_robot(bagmap.robot), "trajectory": {"kind": "circle"},
-                              "controller": {"kind": "pid"}}, str(path), base_dir=path.parent)
+        spec = robot_spec(bagmap.robot, str(path), path.parent)
     except SpecError as exc:
         raise LogError(exc.lines) from None
     bagmap.robot = map_robot(spec.robot.model_dump(mode="json"))  # resolved: a URDF's path made absolute

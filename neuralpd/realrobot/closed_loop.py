@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 
 from neuralpd.realrobot.controllers import REPLAY_FROM
-from neuralpd.realrobot.identify import LoggedRun
+from neuralpd.realrobot.identify import HELD_SHARE, LoggedRun
 from neuralpd.realrobot.logs import LogError
 
 WINDOW = 5.0  # s: the tracking error's RMS is compared window by window after REPLAY_FROM
@@ -176,6 +176,13 @@ def window_starts(end: float, window: float = WINDOW, start: float = REPLAY_FROM
     return np.arange(start, end - 1e-9, window)
 
 
+def held_out_from(starts: np.ndarray) -> int:
+    """The first of a run's windows (their starts) in the last third (HELD_SHARE) of the time they span:
+    with no run to hold out, the windows from it are the held-out ones."""
+    span = starts[-1] + WINDOW - starts[0]
+    return int(np.searchsorted(starts, starts[0] + span * (1 - HELD_SHARE) - 1e-9))
+
+
 def window_score(ratios: np.ndarray) -> float:
     """The mean |log ratio|: 0 when every window's RMS is matched, 0.22 at 25 % off. Not squared, so
     that one run in a limit cycle (a ratio of 8) does not outweigh every other run's fit."""
@@ -200,9 +207,7 @@ def simulate_score(run: LoggedRun, plant: list[dict], duration: float, seeds=SEE
 def simulate_windows(run: LoggedRun, plant: list[dict], duration: float, seeds=SEEDS) -> np.ndarray:
     """(windows,) each window's mean over axes and seeds of |log(simulated RMS / measured RMS)| of the
     run's closed-loop replay under the plant (window_ratios' windows): their mean is simulate_score."""
-    from neuralpd.experiment import simulate_spec
-    from neuralpd.realrobot.replay import replay_data
-    from neuralpd.spec.load import validate_spec
+    from neuralpd.realrobot.replay import simulate_replay
 
     controller = controller_for(run)
     seeds = seeds if controller == "snpd" else seeds[:1]
@@ -210,9 +215,7 @@ def simulate_windows(run: LoggedRun, plant: list[dict], duration: float, seeds=S
     steps = int(np.searchsorted(run.run.t, duration + 1e-9, side="right"))
     windows = []
     for seed in seeds:
-        data = replay_data(run, plant, controller, duration, seed=seed)
-        data["output"] = {"mcap": False}
-        trace = simulate_spec(validate_spec(data, str(run.path)))
+        trace = simulate_replay(run, plant, controller, duration, seed)
         ratios = window_ratios(trace.t, trace.e, run.run.t[:steps], run.run.e[:steps], duration)
         windows.append(np.mean(np.abs(ratios), axis=1))
     return np.mean(windows, axis=0)
@@ -327,7 +330,7 @@ def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], 
     controller is unknown are left out (`left_out`). With one run, its last third is held out: a
     structure's value is chosen on the windows before it and judged on the windows from it; when the
     run is too short for windows on both sides, nothing is adopted (`why_nothing`)."""
-    from neuralpd.realrobot.identify import HELD_SHARE, same_robot
+    from neuralpd.realrobot.identify import same_robot
 
     known = [i for i, r in enumerate(runs) if controller_for(r) is not None]
     left_out = [runs[i].name for i in range(len(runs)) if i not in known]
@@ -342,7 +345,7 @@ def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], 
     starts, names = None, [r.name for r in runs]
     if single:
         edges = window_starts(min(float(durations[0]), float(runs[0].run.t[-1])))
-        cut = int(np.searchsorted(edges, edges[0] + (edges[-1] + WINDOW - edges[0]) * (1 - HELD_SHARE) - 1e-9))
+        cut = held_out_from(edges)
         if len(edges) < 2 or cut < 1 or cut >= len(edges):
             progress("closed-loop fit: one run, too short to hold out its last third: nothing adopted")
             opened = np.array(score_all([(runs[0], bases[0], durations[0])], workers))

@@ -5,11 +5,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from neuralpd import interrupts, rundir
-from neuralpd.experiment import simulate_spec
 from neuralpd.outputs.run_dir import run_location
 from neuralpd.outputs import run_dir, tables
 from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
-from neuralpd.spec.load import validate_spec
 
 
 def safe_name(name: str) -> str:
@@ -26,9 +24,7 @@ def _check_out(out: Path | None) -> None:
 
 def simulated_weights(run: identify.LoggedRun, disturbance: list[dict], seed: int = 0):
     """(t, (N, 3, 2)) the weights of an SNPD replay of the run (seed 0), for the weights figure."""
-    data = replay.replay_data(run, disturbance, "snpd", seed=seed)
-    data["output"] = {"mcap": False}
-    trace = simulate_spec(validate_spec(data, str(run.path)))
+    trace = replay.simulate_replay(run, disturbance, "snpd", seed=seed)
     return trace.t, trace.weights
 
 
@@ -143,11 +139,6 @@ class ReplayResult:
     diverged: list[int]
 
 
-def default_seeds(controller: str) -> int:
-    """20 seeds for a controller with random initial weights, 1 for a deterministic one."""
-    return 20 if controller in ("snpd", "mnpd") else 1
-
-
 def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: list[int] | None, out: Path | None,
                duration: float | None = None, workers: int | None = None, no_plugins: bool = False) -> ReplayResult:
     """Replay one logged run in simulation over seeds and say how well it predicts the measured errors:
@@ -159,7 +150,7 @@ def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: li
                                                                      name=f"replay-{safe_name(run.name)}",
                                                                      no_plugins=no_plugins)
     draws = plant_file.draws
-    seeds = seeds if seeds is not None else list(range(max(default_seeds(controller), len(draws))))
+    seeds = seeds if seeds is not None else list(range(max(replay.default_seeds(controller), len(draws))))
     result = run_seeds(spec, seeds, out, workers=workers, spec_for_seed=spec_for_seed)
     finished = [s for s in seeds if result.statuses[s] == "ok"]
     if not finished:  # a prediction of nothing would be all NaN: say so instead

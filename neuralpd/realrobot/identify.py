@@ -379,10 +379,9 @@ def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], 
     for i, d in enumerate(durations):
         w0, w1 = windows[i], windows[k + i]
         if not whole:
-            starts = closed_loop.window_starts(d)
-            last = starts >= starts[0] + (starts[-1] + closed_loop.WINDOW - starts[0]) * (1 - HELD_SHARE) - 1e-9
-            if last.any() and not last.all():
-                w0, w1 = w0[last], w1[last]
+            cut = closed_loop.held_out_from(closed_loop.window_starts(d))
+            if 0 < cut < len(w0):
+                w0, w1 = w0[cut:], w1[cut:]
         before.append(float(np.mean(w0)))
         after.append(float(np.mean(w1)))
     worse = sum(after) / max(sum(before), 1e-300) - 1

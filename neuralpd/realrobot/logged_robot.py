@@ -39,18 +39,14 @@ def robot_spec(robot: dict | None, where: str = "robot", base_dir: str | Path = 
 
 
 def resolve(robot: dict | None, where: str = "robot", base_dir: str | Path = ".") -> dict:
-    """The robot part as data, resolved: a URDF's path made absolute, defaults filled in, q0 left out."""
+    """The robot part as data, resolved: a URDF's path made absolute, defaults filled in, q0 left out: what a
+    plant identified on the robot is tied to (its model and geometry, not its start pose)."""
     return map_robot(robot_spec(robot, where, base_dir).robot.model_dump(mode="json"))
 
 
 def info(robot: dict | None):
     """The RobotInfo of a robot part: joint names, base joints, speed limits."""
     return robot_spec(robot).robot.info()
-
-
-def identity(robot: dict | None) -> dict:
-    """What a plant identified on a robot is tied to: its model and geometry, not its start pose."""
-    return resolve(robot)
 
 
 def describe(robot: dict | None) -> str:

@@ -26,16 +26,12 @@ def run_miss(run: identify.LoggedRun, plant: list[dict], seeds: int = MISS_SEEDS
     """(metric, axis) -> log(measured / predicted) of the run's closed-loop replay under the plant (the mean
     over seeds for a controller with random initial weights, one replay otherwise)."""
     from neuralpd import metrics
-    from neuralpd.experiment import simulate_spec
-    from neuralpd.spec.load import validate_spec
 
     controller = replay.default_controller(run)
-    n = seeds if controller in ("snpd", "mnpd") else 1
+    n = seeds if replay.default_seeds(controller) > 1 else 1
     predicted = []
     for seed in range(n):
-        data = replay.replay_data(run, plant, controller, seed=seed)
-        data["output"] = {"mcap": False}
-        trace = simulate_spec(validate_spec(data, str(run.path)))
+        trace = replay.simulate_replay(run, plant, controller, seed=seed)
         predicted.append(metrics.summarize(trace.e, trace.t))
     measured = replay.measured_summary(run, len(run.run.t))
     out = {}

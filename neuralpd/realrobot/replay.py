@@ -68,7 +68,7 @@ def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | N
             own = logged_robot.resolve(own, f"{path}: robot", Path(path).parent)
         except SpecError as exc:
             raise SpecError([f"{path}: robot: {line}" for line in exc.lines]) from None
-    if robot is not None and logged_robot.identity(own) != logged_robot.identity(robot):
+    if robot is not None and logged_robot.resolve(own) != logged_robot.resolve(robot):
         raise SpecError([f"{path}: robot: the plant was identified on {logged_robot.describe(own)}, but the run is "
                          f"{logged_robot.describe(robot)}; identify this robot's own plant"])
     probe = {"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": data["disturbance"],
@@ -140,6 +140,21 @@ def replay_data(run: LoggedRun, disturbance: list[dict], controller: str, durati
             "trajectory": {"kind": "log", "path": str(run.path.resolve())},
             "robot": {**run.robot, "q0": "log"},
             "controller": ctrl, "disturbance": disturbance, "output": {"mcap": True}}
+
+
+def simulate_replay(run: LoggedRun, disturbance: list[dict], controller: str, duration: float | None = None,
+                    seed: int = 0):
+    """The replay of a log (replay_data) simulated in memory, no files: its Trace."""
+    from neuralpd.experiment import simulate_spec
+
+    data = replay_data(run, disturbance, controller, duration, seed=seed)
+    data["output"] = {"mcap": False}
+    return simulate_spec(validate_spec(data, str(run.path)))
+
+
+def default_seeds(controller: str) -> int:
+    """20 seeds for a controller with random initial weights, 1 for a deterministic one."""
+    return 20 if controller in ("snpd", "mnpd") else 1
 
 
 def measured_summary(run: LoggedRun, steps: int) -> dict[str, np.ndarray]:

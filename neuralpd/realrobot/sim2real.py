@@ -45,20 +45,16 @@ def ablation(run: identify.LoggedRun, plant: list[dict], duration: float, seeds:
     """What each identified model does to the prediction: the predicted / measured RMS per axis with the
     whole identified plant ("none" left out) and with each model left out in turn (in memory, no logs)."""
     from neuralpd import metrics
-    from neuralpd.experiment import simulate_spec
-    from neuralpd.spec.load import validate_spec
 
     controller = replay.default_controller(run)
-    n = seeds if commands.default_seeds(controller) > 1 else 1
+    n = seeds if replay.default_seeds(controller) > 1 else 1
     measured = replay.measured_summary(run, int(np.searchsorted(run.run.t, duration + 1e-9, side="right")))["rms"]
     out = {}
     for left_out in ["none", *[m["kind"] for m in plant]]:
         models = [m for m in plant if m["kind"] != left_out]
         rms = []
         for seed in range(n):
-            data = replay.replay_data(run, models, controller, duration, seed=seed)
-            data["output"] = {"mcap": False}
-            trace = simulate_spec(validate_spec(data, str(run.path)))
+            trace = replay.simulate_replay(run, models, controller, duration, seed)
             rms.append(metrics.summarize(trace.e, trace.t)["rms"])
         out[left_out] = np.mean(rms, axis=0) / measured
     return out
@@ -164,7 +160,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
             with stages("the replays (every run under each plant, over the seeds)"):
                 for kind in PLANTS:
                     progress(f"{run.name}: replay, {kind} plant")
-                    n = seeds if commands.default_seeds(controller) > 1 or (kind != "ideal" and draws) else 1
+                    n = seeds if replay.default_seeds(controller) > 1 or (kind != "ideal" and draws) else 1
                     target = staging / "runs" / safe / kind
                     target.parent.mkdir(parents=True, exist_ok=True)
                     result = commands.replay_run(run.path, plant_paths.get(kind), None, list(range(n)), target,

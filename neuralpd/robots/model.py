@@ -4,6 +4,9 @@ its kinematics on a backend and the poses of its links (Robot)."""
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import PrivateAttr, model_validator
+
+from neuralpd.spec.types import Strict
 
 
 @dataclass(frozen=True)
@@ -19,6 +22,24 @@ class RobotInfo:
     @property
     def n_joints(self) -> int:
         return len(self.joint_names)
+
+
+class LogPoseSpec(Strict):
+    """A robot spec whose q0 may be `log`: the logged timing's first pose, filled in once the spec is
+    whole (spec.models.fill_in_and_resolve); until then q0 validates as q0_stand_in()."""
+    _q0_from_log: bool = PrivateAttr(False)
+
+    @classmethod
+    def q0_stand_in(cls):
+        return None
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _q0_log(cls, data, handler):
+        from_log = isinstance(data, dict) and data.get("q0") == "log"
+        model = handler({**data, "q0": cls.q0_stand_in()} if from_log else data)
+        model._q0_from_log = from_log
+        return model
 
 
 class Robot:

@@ -13,9 +13,8 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, PrivateAttr, ValidationInfo, WithJsonSchema, field_validator, model_validator
 
-from neuralpd.robots.model import Robot, RobotInfo
+from neuralpd.robots.model import LogPoseSpec, Robot, RobotInfo
 from neuralpd.robots.pinocchio_backend import ModelKinematics
-from neuralpd.spec.types import Strict
 
 SHIPPED_DIR = Path(__file__).resolve().parent
 SHIPPED = {"youbot": SHIPPED_DIR / "youbot.urdf", "panda_omni": SHIPPED_DIR / "panda_omni.urdf"}
@@ -56,7 +55,7 @@ def _finite(v: np.ndarray, fill: float) -> list[float]:
     return [fill if abs(x) >= 1e300 or (fill > 0 and x <= 0) else float(x) for x in v]
 
 
-class Spec(Strict):
+class Spec(LogPoseSpec):
     """Any robot from a URDF, loaded by Pinocchio (backend pinocchio)."""
     model: Literal["urdf"]
     path: str = Field(description="a URDF file (relative to the spec) or a shipped robot: youbot, panda_omni")
@@ -69,16 +68,6 @@ class Spec(Strict):
         None, description="start configuration; default the paper's for the shipped youBot, zeros otherwise; `log`: a "
                           "logged timing's first sample")
     _file: Path | None = PrivateAttr(None)
-    _q0_from_log: bool = PrivateAttr(False)
-
-    @model_validator(mode="wrap")
-    @classmethod
-    def _q0_log(cls, data, handler):
-        """q0: log stands for the logged timing's first pose, filled in once the spec is whole (spec.models.fill_in_and_resolve)."""
-        from_log = isinstance(data, dict) and data.get("q0") == "log"
-        model = handler({**data, "q0": None} if from_log else data)
-        model._q0_from_log = from_log
-        return model
     _info: RobotInfo | None = PrivateAttr(None)
 
     @field_validator("path")

@@ -6,9 +6,10 @@ Joint vector q = [x_b, y_b, theta_b, theta_1 .. theta_5] (m, m, rad, rad ...), 8
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, PrivateAttr, WithJsonSchema, model_validator
+from pydantic import Field, WithJsonSchema, model_validator
 
-from neuralpd.spec.types import Strict, vector, vector_schema
+from neuralpd.robots.model import LogPoseSpec
+from neuralpd.spec.types import vector, vector_schema
 
 N_JOINTS = 8
 JOINT_NAMES = ("base_x", "base_y", "base_yaw", "arm_1", "arm_2", "arm_3", "arm_4", "arm_5")
@@ -63,7 +64,7 @@ ARM_UPPER = (2.95, 3.14, 2.55, 3.36, 2.92)
 JOINT_DESCRIPTION = "joints x_b, y_b (m), theta_b, theta_1..5 (rad)"
 
 
-class Spec(Strict):
+class Spec(LogPoseSpec):
     """The KUKA youBot of the paper, in closed form (analytic backend) or built in Pinocchio from its DH table."""
     model: Literal["youbot"] = "youbot"
     chain: Literal["paper", "published"] = Field(
@@ -72,16 +73,10 @@ class Spec(Strict):
     q0: Annotated[vector(8, "x_b, y_b, theta_b, theta_1..theta_5"), WithJsonSchema(
         {"anyOf": [vector_schema(8, "x_b, y_b, theta_b, theta_1..theta_5", False, float), {"const": "log"}]})] = Field(
         list(Q0), description="start configuration; `log`: a logged timing's first sample")
-    _q0_from_log: bool = PrivateAttr(False)
 
-    @model_validator(mode="wrap")
     @classmethod
-    def _q0_log(cls, data, handler):
-        """q0: log stands for the logged timing's first pose, filled in once the spec is whole (spec.models.fill_in_and_resolve)."""
-        from_log = isinstance(data, dict) and data.get("q0") == "log"
-        model = handler({**data, "q0": list(Q0)} if from_log else data)
-        model._q0_from_log = from_log
-        return model
+    def q0_stand_in(cls):
+        return list(Q0)
 
     @model_validator(mode="after")
     def _default_d5(self):
