@@ -332,3 +332,74 @@ def test_the_pids_gains_come_with_intervals_and_axes_that_disagree_are_one_warni
     run = identify.collect([tmp_path / "one"])[0]
     rows = identify._controllers(run)[0]
     assert not identify._warnings([], rows) and all(r.intervals[0][0] <= r.kp <= r.intervals[0][1] for r in rows)
+
+
+def test_maps_that_do_not_fit_the_robot_are_one_line_each_naming_the_file_and_field(panda_runs, tmp_path):
+    _, (rose, _) = panda_runs
+    bag = write_bag(tmp_path / "bag", rose.take(np.arange(400)), PANDA_JOINTS, 4)
+    robot = {"model": "urdf", "path": "panda_omni"}
+    good = bag_map(robot, PANDA_JOINTS)
+    cases = {
+        "stranger": ({**good, "positions": {"topic": "/joint_states", "joints": [*PANDA_JOINTS, "gripper_finger"]}},
+                     ["positions.joints: gripper_finger: not a joint of the robot (its joints: base_x, base_y"]),
+        "unmapped": ({**good, "commands": {"topic": "/velocity_command", "joints": PANDA_JOINTS[:-1]}},
+                     ["commands.joints: panda_joint7 missing: map every robot joint, or hold it still with fixed"]),
+        "both": ({**good, "fixed": {"panda_joint7": 0.0}},
+                 ["fixed: panda_joint7 also in positions.joints", "fixed: panda_joint7 also in commands.joints"]),
+        "fixed stranger": ({**good, "fixed": {"wrist": 0.0}}, ["fixed: wrist: not a joint of the robot"]),
+    }
+    for name, (the_map, expected) in cases.items():
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(the_map))
+        result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(path), "--out", str(tmp_path / name)])
+        assert result.exit_code == 2, (name, result.output)
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == len(expected) and "Traceback" not in result.stderr, (name, lines)
+        for line, want in zip(lines, expected):
+            assert line.startswith(f"{path}: ") and want in line, (name, line)
+        assert not (tmp_path / name).exists()
+
+
+def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
+    from neuralpd.realrobot import replay
+    from neuralpd.spec.load import SpecError
+
+    simulate(tmp_path / "run", {"chain": "published"}, {"kind": "circle"}, [], 2.0)
+    for name, extra, want in [
+            ("robot-text", {"robot": "panda"}, "robot: a spec's robot part"),
+            ("robot-bad", {"robot": {"model": "urdf", "path": "no-such.urdf"}}, "robot: "),
+            ("misses", {"misses": {"runs": 3, "log_ratio": {"rms": {"x": 0.1}}}}, "misses: {runs: N, log_ratio:")]:
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump({"disturbance": [{"kind": "delay", "seconds": 0.01}], **extra}))
+        with pytest.raises(SpecError) as caught:
+            replay.read_plant_file(path)
+        (line,) = caught.value.lines[:1]
+        assert line.startswith(f"{path}: ") and want in line, line
+        result = CliRunner().invoke(app, ["replay", str(tmp_path / "run"), "--plant", str(path), "--out",
+                                          str(tmp_path / f"out-{name}")])
+        assert result.exit_code == 2 and "Traceback" not in result.stderr and str(path) in result.stderr
+        assert not (tmp_path / f"out-{name}").exists()
+
+
+def test_the_gains_bootstrap_by_summed_normal_equations_is_the_least_squares_one_on_the_drawn_rows():
+    """pid_gain_intervals' fast path (each draw a 3 x 3 solve of its blocks' summed normal equations)
+    against the reference: each draw's blocks' rows stacked and fitted by numpy's least squares."""
+    from neuralpd.realrobot import controllers
+
+    rng = np.random.default_rng(5)
+    e = np.cumsum(rng.normal(size=(3000, 3)), axis=0) * 1e-3
+    u = np.column_stack([controllers.pid_regressors(e, a) @ [1.5 + a, 0.01, 0.3] for a in range(3)])
+    u += rng.normal(scale=1e-4, size=u.shape)
+    bands = controllers.pid_gain_intervals(e, u)
+    edges = np.linspace(0, len(e), controllers.GAIN_BLOCKS + 1).astype(int)
+    picks = np.random.default_rng(0).integers(controllers.GAIN_BLOCKS, size=(controllers.GAIN_DRAWS,
+                                                                            controllers.GAIN_BLOCKS))
+    for a in range(3):
+        A = controllers.pid_regressors(e, a)
+        draws = []
+        for pick in picks:
+            rows = np.concatenate([np.arange(edges[b], edges[b + 1]) for b in pick])
+            draws.append(np.linalg.lstsq(A[rows], u[rows, a], rcond=None)[0])
+        reference = np.percentile(np.array(draws), [5, 95], axis=0).T
+        np.testing.assert_allclose(bands[a], reference, rtol=1e-7)
+        assert bands[a, 0, 0] < 1.5 + a < bands[a, 0, 1]  # the true kp inside its interval
