@@ -152,6 +152,13 @@ def preflight(spec: Spec) -> None:
         _probe_plugin(spec)
     if plugins.importing():
         _probe_disturbances(spec)
+    if spec.dynamics is not None:  # the MuJoCo model run would build: its refusals here too
+        from neuralpd.dynamics.plant import DynamicsError, build
+
+        try:
+            build(spec, build_robot(spec.robot))
+        except DynamicsError as exc:
+            raise AssemblyError(exc.problems) from None
 
 
 def assemble(spec: Spec, path: str = "auto") -> Experiment:
@@ -192,7 +199,7 @@ def assemble(spec: Spec, path: str = "auto") -> Experiment:
         try:
             dynamics = MujocoPlant(build(spec, robot), spec.robot.q0)
         except DynamicsError as exc:
-            raise AssemblyError([(exc.field, str(exc))]) from None
+            raise AssemblyError(exc.problems) from None
     return Experiment(spec, robot, controller, controller.weights, plant, path, disturbances, dynamics)
 
 

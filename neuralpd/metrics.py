@@ -435,7 +435,9 @@ class StreamingEffort:
         if not len(t):
             return
         self.effort = _running_sum(self.effort, u**2 * dt[:, None])
-        self.tv = self.tv + total_variation(u, self.u_last)
+        # |u_k - u_{k-1}| summed row by row onto the total: the same additions whatever the block size
+        steps = np.abs(np.diff(u, axis=0, prepend=u[:1] if self.u_last is None else self.u_last[None]))
+        self.tv = _running_sum(self.tv, steps)
         self.u_last = u[-1].copy()
         if qdot.shape[1]:
             self.peak = max(self.peak, float(np.max(np.abs(qdot) / self.speed_limit)))
@@ -504,14 +506,18 @@ class StreamingTorques:
         self.steps, self.energy = 0, 0.0
 
     def update(self, tau, qvel, tau_limited, dt) -> None:
+        # Each step's sums over its joints, then added step by step onto the totals (_running_sum): the
+        # totals are the same bits whatever the block size (a block's np.sum would pair its own way).
         for group, part in (("base", slice(0, self.base_joints)), ("arm", slice(self.base_joints, None))):
             values = tau[:, part]
-            self.sq[group] += float(np.sum(values ** 2))
+            per_step = np.sum(values ** 2, axis=1, keepdims=True)
+            self.sq[group] = float(_running_sum(np.array([self.sq[group]]), per_step)[0])
             self.count[group] += values.size
             self.peak[group] = max(self.peak[group], float(np.max(np.abs(values), initial=0.0)))
             self.limited[group] += int(np.count_nonzero(tau_limited[:, part].any(axis=1)))
         self.steps += len(tau)
-        self.energy += float(np.sum(np.abs(tau * qvel).sum(axis=1) * dt))
+        power = (np.abs(tau * qvel).sum(axis=1) * dt)[:, None]
+        self.energy = float(_running_sum(np.array([self.energy]), power)[0])
 
     def finish(self) -> dict[str, np.ndarray]:
         out = {}

@@ -202,8 +202,10 @@ class RunDir:
         """config.yaml as a mapping ({} when absent or unreadable: an imported run has none)."""
         import yaml
 
+        from neuralpd.core import bounded_yaml
+
         try:
-            data = yaml.safe_load(self.config.read_text())
+            data = bounded_yaml.safe_load(self.config.read_text())
         except (OSError, yaml.YAMLError, UnicodeDecodeError):
             return {}
         return data if isinstance(data, dict) else {}

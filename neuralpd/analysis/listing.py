@@ -10,6 +10,7 @@ from pathlib import Path
 import yaml
 
 from neuralpd import rundir
+from neuralpd.core import bounded_yaml
 
 COLUMNS = ("path", "kind", "status", "controller", "trajectory", "duration_s", "rms_x", "rms_y", "rms_z", "date")
 
@@ -29,7 +30,7 @@ def _duration(config: Path, steps) -> float | None:
     """steps x dt from the spec, or else (logged timing, a robot's imported run) the time of the log's
     last message, from its summary section."""
     try:
-        data = yaml.safe_load(config.read_text())
+        data = bounded_yaml.safe_load(config.read_text())
         timing = data.get("timing") or {}
         fixed = not isinstance(timing, dict) or timing.get("kind", "fixed") == "fixed"
         dt = data.get("dt") if fixed else None  # a logged timing's steps are the log's, not dt

@@ -17,6 +17,7 @@ from neuralpd.dynamics import mjcf, youbot
 from neuralpd.dynamics.spec import per_joint
 
 SERVO_PERIODS = 3.0  # the default servo's time constant, in control periods
+OK, UNSTABLE, TOO_FAST, NON_FINITE = "ok", "unstable", "too fast", "non-finite"  # how a physics step ended
 
 
 class DynamicsError(ValueError):
@@ -25,6 +26,7 @@ class DynamicsError(ValueError):
     def __init__(self, field: str, message: str):
         super().__init__(message)
         self.field = field
+        self.problems = [(field, line) for line in message.splitlines()]  # one line per problem
 
 
 @dataclass
@@ -34,6 +36,7 @@ class Built:
     torque_limit: np.ndarray  # (n,) inf where unlimited
     substeps: int
     tool_site: int
+    dt: float  # s, the control period the substeps make up (the spec's nominal dt)
 
 
 def _tree(spec, robot):
@@ -42,6 +45,9 @@ def _tree(spec, robot):
         return youbot.tree(robot.geometry, payload.mass, payload.com), list(youbot.TORQUE_LIMITS)
     from neuralpd.dynamics import urdf
 
+    problems = urdf.inertial_problems(spec.robot._file)
+    if problems:
+        raise DynamicsError("robot.path", "\n".join(problems))
     try:
         return urdf.tree(robot, spec.robot._file, payload.mass, payload.com)
     except ValueError as exc:
@@ -62,7 +68,10 @@ def build(spec, robot) -> Built:
     xml = mjcf.model_xml("neuralpd", root, timestep=d.timestep,
                          gravity=d.gravity, kv=kv, torque_limit=torque_limit, damping=per_joint(d.damping, n, zeros),
                          armature=per_joint(d.armature, n, zeros), friction=per_joint(d.friction, n, zeros))
-    model = mujoco.MjModel.from_xml_string(xml)
+    try:
+        model = mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:  # what the checks before could not foresee: MuJoCo's own words, one line
+        raise DynamicsError("dynamics", f"MuJoCo refused the model: {str(exc).strip().splitlines()[0]}") from None
     if not kv_given:  # the rule: a time constant of SERVO_PERIODS control periods at q0
         data = mujoco.MjData(model)
         data.qpos[:] = spec.robot.q0
@@ -73,7 +82,8 @@ def build(spec, robot) -> Built:
         model.actuator_gainprm[:, 0] = kv
         model.actuator_biasprm[:, 2] = -kv
     substeps = int(round(spec.nominal_dt / d.timestep))
-    return Built(model, kv, torque_limit, substeps, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool"))
+    return Built(model, kv, torque_limit, substeps, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool"),
+                 spec.nominal_dt)
 
 
 class MujocoPlant:
@@ -93,13 +103,41 @@ class MujocoPlant:
         self.tau, self.qvel = self.data.actuator_force, self.data.qvel
         self.limited = np.zeros(self.model.nu, np.bool_)
         self._bound = built.torque_limit * (1 - 1e-9)
+        self.timestep = float(built.model.opt.timestep)
+        self.nominal_dt = built.dt
+        warn = mujoco.mjtWarning
+        self._unstable = [int(warn.mjWARN_BADQACC), int(warn.mjWARN_BADQVEL), int(warn.mjWARN_BADQPOS)]
 
-    def step(self, q: np.ndarray, command: np.ndarray) -> None:
-        data = self.data
+    def step(self, q: np.ndarray, command: np.ndarray, dt: float, max_joint_speed: float = np.inf) -> int:
+        """Hold the servos' command for dt seconds of physics; q (in place) where the physics took it.
+        Returns OK, UNSTABLE where MuJoCo found the physics unstable (it then resets the state, so the
+        step is not one to go on from), or TOO_FAST / NON_FINITE for the measured joint speeds."""
+        data, model = self.data, self.model
         data.ctrl[:] = command
-        self.mujoco.mj_step(self.model, data, self.built.substeps)
+        before = self._warnings()
+        if dt == self.nominal_dt:
+            self.mujoco.mj_step(model, data, self.built.substeps)
+        else:  # a logged step of its own length: whole physics steps of about the spec's timestep, dt in all
+            substeps = max(1, int(round(dt / self.timestep)))
+            model.opt.timestep = dt / substeps
+            try:
+                self.mujoco.mj_step(model, data, substeps)
+            finally:
+                model.opt.timestep = self.timestep
+        if self._warnings() != before:
+            return UNSTABLE
         q[:] = data.qpos
         np.greater_equal(np.abs(self.tau), self._bound, out=self.limited)
+        if not np.all(np.isfinite(self.qvel)):
+            return NON_FINITE
+        if np.any(np.abs(self.qvel) > max_joint_speed):
+            return TOO_FAST
+        return OK
+
+    def _warnings(self) -> tuple[int, ...]:
+        """MuJoCo's counts of the warnings that come with an automatic reset (bad qacc, qvel, qpos)."""
+        w = self.data.warning
+        return tuple(int(w[i].number) for i in self._unstable)
 
     def tool_position(self) -> np.ndarray:
         """MuJoCo's own tool position at the current pose (the site's world position)."""

@@ -6,6 +6,9 @@ from pydantic import Field, field_validator
 
 from neuralpd.spec.types import NonNegative, Strict, Vec3, any_length
 
+MIN_TIMESTEP = 1e-6  # s: MuJoCo's own models step at 0.1-10 ms; below 1 us a second is a million physics steps
+MAX_SUBSTEPS = 10_000  # physics steps per control step
+
 PerJoint = any_length("one per joint (base x, y in N or N s/m; the rest in N m or N m s/rad)", broadcast=True,
                       item=NonNegative)
 PositivePerJoint = any_length("one per joint, each > 0", broadcast=True, item=NonNegative)
@@ -24,6 +27,14 @@ class Servo(Strict):
             raise ValueError(f"every kv must be > 0 (got {v})")
         return v
 
+    @field_validator("torque_limit")
+    @classmethod
+    def _holds(cls, v):
+        if v is not None and any(k <= 0 for k in v):
+            raise ValueError(f"every torque limit must be > 0: a servo limited to 0 holds nothing, and MuJoCo refuses "
+                             f"a force range of zero width (got {v}; leave the key out for the robot's own limits)")
+        return v
+
 
 class Payload(Strict):
     mass: NonNegative = Field(0.0, description="kg, at com in the tool frame")
@@ -32,13 +43,23 @@ class Payload(Strict):
 
 class Mujoco(Strict):
     kind: Literal["mujoco"]
-    timestep: float = Field(0.001, gt=0, description="physics step (s); the control period dt is a whole number of them")
+    timestep: float = Field(0.001, gt=0, json_schema_extra={"minimum": MIN_TIMESTEP}, description="physics step (s); the control period dt is a whole "
+                            f"number of them, at most {MAX_SUBSTEPS} (a finer step asks for more physics steps than "
+                            "a run can make)")
     gravity: bool = True
     servo: Servo = Servo()
     damping: PerJoint | None = Field(None, description="joint damping per joint (default 0)")
     armature: PerJoint | None = Field(None, description="rotor inertia per joint, kg m^2 or kg (default 0)")
     friction: PerJoint | None = Field(None, description="dry friction per joint, MuJoCo's frictionloss (default 0)")
     payload: Payload = Payload()
+
+    @field_validator("timestep")
+    @classmethod
+    def _steppable(cls, v):
+        if not MIN_TIMESTEP <= v < float("inf"):
+            raise ValueError(f"{v:g} s is below {MIN_TIMESTEP:g} s: every second of the run would be over a million "
+                             "MuJoCo steps (its own models step at 0.1 to 10 ms)")
+        return v
 
     def fit_robot(self, robot, dt: float) -> list[tuple[str, str]]:
         """(field, message) for each list that does not have one value per joint, and a timestep that
@@ -54,6 +75,10 @@ class Mujoco(Strict):
         if abs(substeps - round(substeps)) > 1e-9 * max(1.0, substeps) or round(substeps) < 1:
             problems.append(("dynamics.timestep", f"{self.timestep:g} s does not divide dt = {dt:g} s into whole "
                                                   "physics steps"))
+        elif round(substeps) > MAX_SUBSTEPS:
+            problems.append(("dynamics.timestep", f"{self.timestep:g} s makes {round(substeps):g} physics steps per "
+                                                  f"control step (dt = {dt:g} s), more than {MAX_SUBSTEPS}: a run "
+                                                  "would never end; take a longer timestep"))
         return problems
 
 

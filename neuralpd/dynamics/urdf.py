@@ -33,11 +33,74 @@ def _links_without_inertial(path) -> tuple[list[str], bool]:
     return [name for name in moved if name not in inertial], not roots or roots[0] not in inertial
 
 
-def _inertial(inertia) -> Inertial:
+INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+TRIANGLE_SLACK = 1e-9  # relative: principal moments computed from rounded URDF values
+
+
+def principal_moments(ixx, ixy, ixz, iyy, iyz, izz) -> np.ndarray:
+    """The inertia tensor's eigenvalues (kg m^2), ascending."""
+    return np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=np.float64))
+
+
+def inertia_problem(moments: np.ndarray) -> str | None:
+    """Why principal moments (ascending) are no rigid body's: a negative one, or one above the sum of
+    the other two (the triangle inequality); None when they are."""
+    a, b, c = moments
+    scale = max(abs(c), 1e-300)
+    if a < -TRIANGLE_SLACK * scale:
+        return "has a negative principal moment"
+    if c > (a + b) * (1 + TRIANGLE_SLACK) + TRIANGLE_SLACK * scale:
+        return "breaks the triangle inequality (each principal moment at most the sum of the other two)"
+    return None
+
+
+def inertial_problems(path) -> list[str]:
+    """One line per link whose <inertial> no rigid body has: a mass that is not a finite number >= 0, an
+    inertia entry that is not finite, or principal moments that are negative or break the triangle
+    inequality (MuJoCo refuses these, or, for a negative mass, would make the link massless)."""
+    problems = []
+    for link in ET.parse(path).getroot().iter("link"):
+        inertial, name = link.find("inertial"), link.get("name")
+        if inertial is None:
+            continue
+        mass_tag, inertia_tag = inertial.find("mass"), inertial.find("inertia")
+        try:
+            mass = float(mass_tag.get("value")) if mass_tag is not None else 0.0
+        except (TypeError, ValueError):
+            mass = float("nan")
+        if not (np.isfinite(mass) and mass >= 0):
+            problems.append(f"{path}: link {name}: mass {mass_tag.get('value')!r} is not a finite number >= 0 (kg)")
+            continue
+        if inertia_tag is None:
+            continue
+        try:
+            values = [float(inertia_tag.get(k, "0")) for k in INERTIA_KEYS]
+        except ValueError:
+            values = [float("nan")]
+        if not all(np.isfinite(values)):
+            problems.append(f"{path}: link {name}: an inertia entry ({', '.join(INERTIA_KEYS)}) is not a finite number")
+            continue
+        moments = principal_moments(*values)
+        why = inertia_problem(moments)
+        if why:
+            problems.append(f"{path}: link {name}: its inertia (principal moments {', '.join(f'{m:.4g}' for m in moments)}"
+                            f" kg m^2) {why}: no rigid body has it")
+    return problems
+
+
+def _inertial(inertia, link: str, path) -> Inertial:
+    """MuJoCo's inertial of a moving body from Pinocchio's (the link's and those fixed to it). A body
+    with no mass at all (a link that only carries a joint) takes a token one, as MuJoCo needs mass on a
+    moving body; mass without any inertia is refused, naming the link."""
     I = inertia.inertia
     mass = float(inertia.mass)
-    if mass <= 0:
+    if mass <= 0 and not np.any(I):
         return Inertial(1e-6, (0.0, 0.0, 0.0), (1e-9, 1e-9, 1e-9))
+    moments = np.linalg.eigvalsh(np.asarray(I, dtype=np.float64))
+    if mass <= 0 or moments[0] <= 1e-12 * max(moments[-1], 1e-300) or moments[-1] <= 0:
+        raise ValueError(f"{path}: link {link}: a moving link needs mass and inertia above 0 (with the links fixed to "
+                         f"it: mass {mass:g} kg, principal moments {', '.join(f'{m:.4g}' for m in moments)} kg m^2); "
+                         "MuJoCo cannot move a point or a rod of no inertia")
     return Inertial(mass, tuple(float(v) for v in inertia.lever),
                     fullinertia=(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
 
@@ -56,6 +119,11 @@ def tree(robot, path, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0)) ->
     if missing:
         raise ValueError(f"{path}: link {missing[0]} has no <inertial> (mass, centre of mass, inertia): the dynamics "
                          "plant needs one on every link a joint moves")
+    problems = inertial_problems(path)
+    if problems:
+        raise ValueError(problems[0])
+    child_link = {j.get("name"): j.find("child").get("link") for j in ET.parse(path).getroot().iter("joint")
+                  if j.find("child") is not None}
     model = robot.model
     bodies, limits = {}, []
     for j in range(1, model.njoints):
@@ -69,7 +137,7 @@ def tree(robot, path, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0)) ->
                 import pinocchio as pin
 
                 inertia = inertia + pin.Inertia(youbot.BASE_MASS, np.zeros(3), np.diag(youbot.BASE_INERTIA))
-            inertial = _inertial(inertia)
+            inertial = _inertial(inertia, "of the base (the root link)", path)
             tiny = Inertial(1e-6, (0.0, 0.0, 0.0), (1e-9, 1e-9, 1e-9))
             yaw = Body("base_link", (0.0, 0.0, 0.0), inertial, Joint("base_yaw", "hinge", AXES["Z"]))
             base_y = Body("base_y", (0.0, 0.0, 0.0), tiny, Joint("base_y", "slide", AXES["Y"]), children=[yaw])
@@ -84,7 +152,7 @@ def tree(robot, path, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0)) ->
             joint = Joint(name, "hinge" if "Revolute" in kind else "slide", axis)
         else:
             raise ValueError(f"{path}: joint {name} ({kind}): the dynamics plant takes revolute and prismatic joints")
-        body = Body(name, pos, _inertial(model.inertias[j]), joint, quat=quat)
+        body = Body(name, pos, _inertial(model.inertias[j], child_link.get(name, name), path), joint, quat=quat)
         bodies[j] = (body, body)
         effort = float(model.effortLimit[jm.idx_v])
         limits.append(effort if 0 < effort < 1e300 else np.inf)

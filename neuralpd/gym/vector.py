@@ -303,11 +303,15 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         if seed is None:  # the first reset: the spec's seed s, sub-env i s + i; later ones each env's generator's
             return [None] * self.num_envs if self._started else [self.run_spec.seed + i for i in range(self.num_envs)]
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            return [int(seed) + i for i in range(self.num_envs)]
-        seeds = list(seed)
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
         if len(seeds) != self.num_envs:
             raise ValueError(f"reset(seed=...): {len(seeds)} seeds for {self.num_envs} envs")
-        return seeds
+        for i, s in enumerate(seeds):  # all checked before any sub-env resets: a refused reset changes nothing
+            if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
+                raise ValueError(f"reset(seed=...): sub-env {i}'s seed {s!r} is not a whole number >= 0 (or None)")
+        return [None if s is None else int(s) for s in seeds]
 
     def reset(self, *, seed=None, options: dict | None = None):
         """Every sub-env afresh, or (options={"reset_mask": mask}) those where mask is True, the others
@@ -409,6 +413,7 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         joints = self.Q.shape[1]
         OBS = (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 1)), np.empty((n, 1)), np.empty((n, joints)))
         frames, done = np.where(active, self.frame_skip, 0), np.zeros(n, np.int64)
+        stepping = active.copy()  # `active` narrows as sub-envs finish their frames; these all stepped
         while True:
             needs[:] = STEPPED
             done[:] = 0
@@ -459,8 +464,8 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         for i, obs in special.items():
             for key in observations:
                 observations[key][i] = obs[key]
-        if self._last is not None:  # the inactive sub-envs keep their observations
-            for i in np.flatnonzero(~active):
+        if self._last is not None:  # the sub-envs that did not step (their episode ended) keep their observations
+            for i in np.flatnonzero(~stepping):
                 special.setdefault(int(i), {key: value[i] for key, value in self._last.items()})
         for i, obs in special.items():
             for key in observations:

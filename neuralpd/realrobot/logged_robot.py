@@ -87,12 +87,14 @@ def robot_of(path: Path) -> dict:
     chain; a run directory's config.yaml (simulated) or run.json (`robot`, imported) names its own."""
     import yaml
 
+    from neuralpd.core import bounded_yaml
+
     from neuralpd import rundir
 
     path = Path(path)
     try:
         if (path / rundir.CONFIG).is_file():
-            robot = (yaml.safe_load((path / rundir.CONFIG).read_text()) or {}).get("robot")
+            robot = (bounded_yaml.safe_load((path / rundir.CONFIG).read_text()) or {}).get("robot")
             if isinstance(robot, dict):
                 return map_robot(robot)
         if (path / rundir.RUN_JSON).is_file():

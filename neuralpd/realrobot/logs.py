@@ -26,6 +26,8 @@ def controller_of(path: Path) -> str:
     directory's run.json (imported) or config.yaml (simulated); 'unknown' when neither says."""
     import yaml
 
+    from neuralpd.core import bounded_yaml
+
     from neuralpd import rundir
 
     path = Path(path)
@@ -33,7 +35,7 @@ def controller_of(path: Path) -> str:
         return describe(path)["controller"]
     try:
         if (path / rundir.CONFIG).is_file():
-            return str(yaml.safe_load((path / rundir.CONFIG).read_text())["controller"]["kind"])
+            return str(bounded_yaml.safe_load((path / rundir.CONFIG).read_text())["controller"]["kind"])
         if (path / rundir.RUN_JSON).is_file():
             return rundir.read_record(path).controller or "unknown"
     except (OSError, ValueError, KeyError, TypeError, yaml.YAMLError):  # RunRecordError is a ValueError

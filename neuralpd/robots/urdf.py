@@ -6,7 +6,11 @@ yaw and the URDF's own joints follow in its order. Pinocchio gives the position 
 effector and, from it, the manipulability gradient of the null-space term.
 """
 
+import os
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -38,16 +42,33 @@ def tips(path: Path) -> list[str]:
     return [name for name in links if name not in parents]
 
 
+@contextmanager
+def _parser_stderr():
+    """urdfdom (C++, under Pinocchio's loader) prints its complaints to file descriptor 2 and goes on;
+    they are taken here, so a command's errors stay one line each (a malformed file is refused by the
+    checks that read it: the loader's exception, or the dynamics plant's inertial checks)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
 def load_model(path: Path, base: str):
     """The Pinocchio model of a URDF, with the planar base prepended for base: holonomic."""
     import pinocchio as pin
 
-    if base == "holonomic":
-        root = pin.JointModelComposite()
-        for joint in (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelRZ()):
-            root.addJoint(joint)
-        return pin.buildModelFromUrdf(str(path), root)
-    return pin.buildModelFromUrdf(str(path))
+    with _parser_stderr():
+        if base == "holonomic":
+            root = pin.JointModelComposite()
+            for joint in (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelRZ()):
+                root.addJoint(joint)
+            return pin.buildModelFromUrdf(str(path), root)
+        return pin.buildModelFromUrdf(str(path))
 
 
 def _finite(v: np.ndarray, fill: float) -> list[float]:

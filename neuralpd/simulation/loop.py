@@ -22,15 +22,22 @@ from neuralpd.contracts import Observation
 from neuralpd.controllers.instances import CompiledController, PluginStepError
 from neuralpd.controllers.registry import controller_step
 from neuralpd.disturbances.plugin import DisturbanceStepError
+from neuralpd.dynamics import plant as physics
 from neuralpd.disturbances.registry import DisturbanceParams, PlantState, observed, plant_observe, plant_step
 from neuralpd.robots import analytic
 from neuralpd.robots.redundancy import resolved_rate
 
-OK, NON_FINITE, TOO_FAST, FAILED, STEP_RAISED, STEP_SHAPE = 0, 1, 2, 3, 4, 5
+OK, NON_FINITE, TOO_FAST, FAILED, STEP_RAISED, STEP_SHAPE, UNSTABLE, MEASURED_TOO_FAST = 0, 1, 2, 3, 4, 5, 6, 7
 REASONS = {NON_FINITE: "non-finite state", TOO_FAST: "joint speed above divergence.max_joint_speed",
+           UNSTABLE: "dynamics: MuJoCo found the physics unstable (a huge or non-finite acceleration, velocity or "
+                     "position, where it would reset every joint to 0): stiffer servos, a larger payload or a longer "
+                     "dynamics.timestep than the model can take",
+           MEASURED_TOO_FAST: "measured joint speed (the dynamics plant's) above divergence.max_joint_speed",
            STEP_RAISED: "controller: the compiled step raised an exception (numba keeps no message; the same spec "
                         "with backend: pinocchio runs the step on the Python loop, which shows it)",
            STEP_SHAPE: "controller: the compiled step returned u of a length other than 3"}
+PHYSICS_REASONS = {physics.OK: OK, physics.UNSTABLE: UNSTABLE, physics.TOO_FAST: MEASURED_TOO_FAST,
+                   physics.NON_FINITE: NON_FINITE}  # the dynamics plant's step, as the loop's reasons
 FAILURES = (FAILED, STEP_RAISED, STEP_SHAPE)  # the run failed (its controller did), rather than diverged
 
 
@@ -325,8 +332,7 @@ def advance(kin, q, u, J, k: int, row: int, dt: float, loop: LoopParams, plant: 
         applied[:] = command
     else:  # the chain's command models on the servos' command; the physics, not an Euler step, moves q
         plant_step(k, row, q.copy(), command, dt, plant, plant_state, applied, saturated, at_limit)
-    dynamics.step(q, applied)
-    return OK, qdot
+    return PHYSICS_REASONS[dynamics.step(q, applied, dt, loop.max_joint_speed)], qdot
 
 
 def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: DisturbanceParams,

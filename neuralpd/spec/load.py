@@ -9,6 +9,7 @@ from pathlib import Path
 import yaml
 from pydantic import ValidationError
 
+from neuralpd.core import bounded_yaml
 from neuralpd.errors import NeuralpdError
 from neuralpd.spec.models import Spec, fill_in_and_resolve
 from neuralpd.spec.types import BOOL_AS_NUMBER
@@ -40,7 +41,8 @@ SpecLoader.add_implicit_resolver(  # YAML 1.2's float, which also has 1e-3 and 1
 
 
 def read_yaml(text: str):
-    return yaml.load(text, Loader=SpecLoader)
+    """The document of text by SpecLoader, within bounded_yaml's bounds (alias bombs, nesting)."""
+    return bounded_yaml.load(text, SpecLoader)
 
 
 class SpecError(NeuralpdError):

@@ -20,6 +20,7 @@ from pathlib import Path
 import yaml
 
 from neuralpd import rundir
+from neuralpd.core import bounded_yaml
 from neuralpd.studies.study_file import StudyError
 
 LOCK = ".neuralpd.lock"
@@ -29,7 +30,7 @@ TUNE_FILES = ("tune.yaml", "study.db")
 
 def _study_name(marker: Path) -> str | None:
     try:
-        data = yaml.safe_load(marker.read_text())
+        data = bounded_yaml.safe_load(marker.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return None
     return data.get("name") if isinstance(data, dict) and isinstance(data.get("name"), str) else None

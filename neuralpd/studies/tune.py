@@ -17,6 +17,7 @@ from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 import yaml
 
 from neuralpd import files, metrics
+from neuralpd.core import bounded_yaml
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.spec.types import Positive, Strict
 from neuralpd.studies import study_dir
@@ -425,10 +426,10 @@ def check_unchanged(record: Path, tune: TuneSpec, base: dict) -> None:
     if not record.is_file():
         return
     try:
-        before = yaml.safe_load(record.read_text())
+        before = bounded_yaml.safe_load(record.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
         raise StudyError(f"{record}: unreadable, so this study's tune file cannot be checked; give another --out") from None
-    now = yaml.safe_load(study_record(tune, base))
+    now = bounded_yaml.safe_load(study_record(tune, base))
     changed = [k for k in STUDY_KEYS if not isinstance(before, dict) or before.get(k) != now.get(k)]
     if changed:
         raise StudyError(f"{record.parent}: the tune file changed {', '.join(changed)} since this study began "
