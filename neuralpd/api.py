@@ -226,7 +226,7 @@ def _seeds_text(seeds) -> str:
         return str(seeds)
     if isinstance(seeds, (list, tuple)) and seeds and all(isinstance(s, int) and not isinstance(s, bool)
                                                           for s in seeds):
-        return ",".join(map(str, seeds))
+        return ",".join(map(str, seeds)) + ","  # the comma: a list even of one seed ([3] is seed 3, not a count)
     raise ApiError(f"seeds={seeds!r}: a count (20) or a list of seeds ([3, 7, 11])")
 
 
@@ -401,6 +401,6 @@ def compare(runs: list, *, out: str | Path | None = None, align: str = "own", re
     check_out(out)
     comparison = build(paths, align, reference, until, window, asked)
     if out is not None:
-        with run_dir.staged_dir(Path(out)) as staging:
+        with run_dir.staged_dir(Path(out), kind="compare") as staging:
             write_comparison(comparison, staging)
     return pd.read_csv(io.StringIO(comparison_csv(comparison)))

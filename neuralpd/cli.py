@@ -293,7 +293,7 @@ def compare(
             span = (t0, t1)
         comparison = build(runs, align.value, reference, until, span, asked)
         final = out if out is not None else run_dir.default_run_dir(Path("runs"), "compare")
-        with run_dir.staged_dir(final) as staging:
+        with run_dir.staged_dir(final, kind="compare") as staging:
             write_comparison(comparison, staging)
     for note in comparison.notes:
         typer.echo(f"note: {note}", err=True)

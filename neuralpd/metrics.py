@@ -169,6 +169,16 @@ def is_settle(name: str) -> bool:
     return re.fullmatch(r"settle_\d+(\.\d+)?(e-?\d+)?mm", name) is not None
 
 
+def split_measure(text: str) -> tuple[str, str]:
+    """'rms.y' -> ('rms', 'y'), 'settle_0.5mm' -> ('settle_0.5mm', ''), 'settle_0.5mm.x' -> ('settle_0.5mm',
+    'x'): a measure's name may hold a dot (a settle band's decimal), so the axis is what follows the
+    last dot, and only where the whole text is not a measure's name already."""
+    if text in ALL_METRICS + DYNAMICS_METRICS or is_settle(text):
+        return text, ""
+    metric, dot, axis = text.rpartition(".")
+    return (metric, axis) if dot else (text, "")
+
+
 def names(band: float = SETTLE_BAND) -> tuple[str, ...]:
     """ALL_METRICS with the settling row of this band: summary.csv's rows, in order."""
     return tuple(m.row(band) for m in MEASURES)
@@ -609,7 +619,7 @@ def parse_primary(items, where: str = "metrics.primary") -> tuple[str, ...]:
             text = text.strip()
             if not text:
                 continue
-            metric, _, axis = text.partition(".")
+            metric, axis = split_measure(text)
             if metric not in ALL_METRICS + DYNAMICS_METRICS and not is_settle(metric):
                 raise ValueError(f"{where} {text}: {metric} is not a measure (one of {', '.join(ALL_METRICS)})")
             if axis:
@@ -635,7 +645,7 @@ def parse_objective(text: str):
     import re
 
     text = text.strip()
-    match = re.fullmatch(r"(\w+)\((\w+)\)", text)
+    match = re.fullmatch(r"(\w+)\(([\w.]+)\)", text)  # max(settle_0.5mm): a band's name holds a dot
     if match:
         reducer, metric = match.groups()
         if reducer not in REDUCERS:
@@ -643,7 +653,7 @@ def parse_objective(text: str):
         if metric not in ALL_METRICS and not is_settle(metric):
             raise ValueError(f"{text!r} names no metric: {metric} is not one of {', '.join(ALL_METRICS)}")
         return lambda summary: float(REDUCERS[reducer](_row(summary, metric)))
-    metric, _, axis = text.partition(".")
+    metric, axis = split_measure(text)
     if metric not in ALL_METRICS and not is_settle(metric):
         raise ValueError(f"{text!r} names no metric: expected one of {', '.join(ALL_METRICS)}, as rms.e_y or mean(rms)")
     if not axis:

@@ -180,7 +180,7 @@ class Trace:
         for f in self.present():
             if f.exported:
                 a = getattr(self, f.name)
-                parts.append(a.reshape(len(a), -1))
+                parts.append(a.reshape(len(a), int(np.prod(a.shape[1:], dtype=np.int64))))  # -1 fails at 0 rows
         return np.column_stack(parts) if parts else np.zeros((0, 0))
 
     def take(self, rows) -> "Trace":

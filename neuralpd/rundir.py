@@ -13,6 +13,8 @@ A seed group's directory holds config.yaml, seed-N run directories and, once eve
 seeds.json and aggregate.csv.
 """
 
+import json
+import os
 from pathlib import Path
 from typing import Literal
 
@@ -26,6 +28,45 @@ RUN_JSON, CONFIG, SUMMARY, LOG, WEIGHTS, RECORDING = (
 SEEDS, AGGREGATE = "seeds.json", "aggregate.csv"
 
 RECORD_VERSION = 1  # run.json's layout; files written before it had no version (read as 0)
+
+# Every folder a neuralpd command writes is recognised as its, so that no other output lands inside it
+# (export -o GROUP/config.yaml, compare --out TUNE/...). A study or group holds LOCK from its first byte
+# (kept by sweeps and tunes); a command's staged folder (identify, sim2real, compare, paper) carries
+# MARK; folders written before MARK are known by the files only neuralpd writes in them.
+LOCK = ".neuralpd.lock"
+MARK = ".neuralpd"
+KINDS = {"run": "the run directory", "group": "the seed group", "study": "the study folder", "sweep": "the sweep",
+         "tune": "the tuning study", "identify": "the identification", "sim2real": "the sim-to-real study",
+         "compare": "the comparison", "paper": "the paper's report"}
+_SIGNATURES = (("run", (RUN_JSON,)), ("group", (SEEDS,)), ("sweep", ("sweep.yaml", "points")),
+               ("tune", ("tune.yaml", "study.db")), ("tune", ("study.db", "trials.csv")),
+               ("identify", ("identify.json",)), ("sim2real", ("report.md", "prediction.csv", "plants")),
+               ("compare", ("comparison.csv", "comparison.md")))
+
+
+def mark_folder(folder: Path, kind: str) -> None:
+    """Say in folder that neuralpd wrote it, and as what (a key of KINDS)."""
+    (Path(folder) / MARK).write_text(json_text.dumps({"kind": kind}) + "\n")
+
+
+def folder_kind(folder: Path) -> str | None:
+    """The KINDS key of a folder neuralpd wrote (or is writing), None for any other folder."""
+    folder = Path(folder)
+    mark = folder / MARK
+    if mark.is_file():
+        try:
+            kind = json.loads(mark.read_text()).get("kind")
+        except (OSError, ValueError, AttributeError):
+            kind = None
+        return kind if kind in KINDS else "study"
+    for kind, names in _SIGNATURES:
+        if all(os.path.lexists(folder / name) for name in names):
+            return kind
+    if (folder / LOCK).is_file():  # a group or study begun: its lock is its first file
+        return "group" if (folder / CONFIG).is_file() or any(folder.glob("seed-*")) else "study"
+    if (folder / CONFIG).is_file() and any(d.name[5:].isdigit() for d in folder.glob("seed-*") if d.is_dir()):
+        return "group"  # begun before groups held their lock to the end
+    return None
 
 
 class RunRecordError(NeuralpdError, ValueError):

@@ -368,7 +368,7 @@ def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
     for name, extra, want in [
             ("robot-text", {"robot": "panda"}, "robot: a spec's robot part"),
             ("robot-bad", {"robot": {"model": "urdf", "path": "no-such.urdf"}}, "robot: "),
-            ("misses", {"misses": {"runs": 3, "log_ratio": {"rms": {"x": 0.1}}}}, "misses: {runs: N, log_ratio:")]:
+            ("misses", {"misses": {"runs": 3, "log_ratio": {"rms": {"x": 0.1}}}}, "misses.log_ratio.rms.x: ")]:
         path = tmp_path / f"{name}.yaml"
         path.write_text(yaml.safe_dump({"disturbance": [{"kind": "delay", "seconds": 0.01}], **extra}))
         with pytest.raises(SpecError) as caught:

@@ -9,11 +9,14 @@ neuralpd.gym.sb3.sb3_vec_env), then writes into --out:
   learned.yaml   the spec with the policy as its controller (kind python, LearnedPolicy), to run with
                  `neuralpd run learned.yaml --seeds 20` and compare beside SNPD and the PID;
   training.json  env-steps, plant steps, wall time, the algorithm and its settings.
-Needs the rl extra: `pip install -e '.[rl]'` (make rl installs it with constraints-rl.txt's pins).
+Needs the rl extra: `pip install -c constraints.txt -c constraints-rl.txt -e '.[rl]'` (torch's CPU build; make rl
+installs it the same way).
 """
 
 import argparse
+import importlib.util
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -25,7 +28,7 @@ from gymnasium.wrappers.vector import RescaleAction
 import neuralpd.gym as ng
 from neuralpd.gym.learned import save_mlp
 from neuralpd.gym.sb3 import sb3_vec_env
-from neuralpd.spec.load import load_spec
+from neuralpd.spec.load import SpecError, load_spec
 
 
 def layers_of(model, algo: str) -> tuple[list, str]:
@@ -44,26 +47,62 @@ def layers_of(model, algo: str) -> tuple[list, str]:
             for m in linear], activation
 
 
-def main():
+RL_EXTRA = "pip install -c constraints.txt -c constraints-rl.txt -e '.[rl]'"
+
+
+def _number(kind, low, strict: bool):
+    """An argparse type: a finite number of `kind` above `low` (at or above it unless strict)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {'whole ' if kind is int else ''}number") from None
+        if not np.isfinite(value) or value < low or (strict and value == low):
+            raise argparse.ArgumentTypeError(f"{text}: expected a finite number {'>' if strict else '>='} {low:g}")
+        return value
+    return parse
+
+
+def _fail(*lines: str) -> None:
+    """One line per problem on stderr and exit 2, as neuralpd's commands do."""
+    print("\n".join(lines), file=sys.stderr)
+    sys.exit(2)
+
+
+def arguments(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("spec")
     parser.add_argument("--set", action="append", default=[], help="dotted=value, as neuralpd run takes it")
     parser.add_argument("--out", required=True)
     parser.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
-    parser.add_argument("--env-steps", type=int, default=1_000_000, help="env-steps to train for (all envs)")
-    parser.add_argument("--envs", type=int, default=64)
-    parser.add_argument("--frame-skip", type=int, default=10, help="plant steps an action is held for")
-    parser.add_argument("--u-max", type=float, default=0.25, help="m/s: the action box's bound")
-    parser.add_argument("--weight", type=float, default=1e4, help="the reward's weight on each axis's squared error")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+    parser.add_argument("--env-steps", type=_number(int, 1, False), default=1_000_000,
+                        help="env-steps to train for (all envs)")
+    parser.add_argument("--envs", type=_number(int, 1, False), default=64)
+    parser.add_argument("--frame-skip", type=_number(int, 1, False), default=10,
+                        help="plant steps an action is held for")
+    parser.add_argument("--u-max", type=_number(float, 0, True), default=0.25, help="m/s: the action box's bound")
+    parser.add_argument("--weight", type=_number(float, 0, False), default=1e4,
+                        help="the reward's weight on each axis's squared error")
+    parser.add_argument("--seed", type=_number(int, 0, False), default=0)
+    return parser.parse_args(argv)
+
+
+def main():
+    args = arguments()  # every argument checked before anything is imported or run
+    if importlib.util.find_spec("stable_baselines3") is None:
+        _fail(f"train.py: needs the rl extra (stable-baselines3 and torch's CPU build); install it with {RL_EXTRA}")
+    try:
+        spec = load_spec(args.spec, args.set)  # --set as neuralpd run reads it
+    except SpecError as exc:
+        _fail(*exc.lines)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        _fail(f"{out}: is a file, not a directory (--out)")
 
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    spec = load_spec(args.spec, args.set)  # --set as neuralpd run reads it
     inner = gymnasium.make_vec(ng.ENV_ID, num_envs=args.envs, vectorization_mode="vector_entry_point", spec=spec,
                                frame_skip=args.frame_skip, u_max=args.u_max,
                                weights=(args.weight,) * 3, autoreset_mode="disabled")

@@ -288,7 +288,7 @@ def groups_figure(tables, stem: Path) -> list[Path] | None:
     if not group_list or max(len(g.seeds) for g in group_list) < 2:
         return None
     shared = {row[1] for row in tables.groups}
-    primary = {p.partition(".")[0] for p in (tables.question.primary or ())}
+    primary = {metrics.split_measure(p)[0] for p in (tables.question.primary or ())}
     shown = [m.name for m in metrics.MEASURES if (m.headline or m.name in primary) and m.name in shared]
     if not shown:
         return None

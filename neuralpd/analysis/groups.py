@@ -130,10 +130,10 @@ class Question:
     @property
     def measures(self) -> tuple[str, ...]:
         """The primary family's measures, without their axes."""
-        return tuple(dict.fromkeys(p.partition(".")[0] for p in self.primary or DEFAULT_PRIMARY))
+        return tuple(dict.fromkeys(metrics.split_measure(p)[0] for p in self.primary or DEFAULT_PRIMARY))
 
     def is_primary(self, metric: str, axis: str) -> bool:
-        return any(p in (metric, f"{metric}.{axis}") or (axis == RUN_AXIS and p.partition(".")[0] == metric)
+        return any(p in (metric, f"{metric}.{axis}") or (axis == RUN_AXIS and metrics.split_measure(p)[0] == metric)
                    for p in self.primary or DEFAULT_PRIMARY)
 
 

@@ -44,14 +44,15 @@ def _trace(step: dict[str, np.ndarray], weights: dict[str, np.ndarray] | None, j
                         joint_names=joint_names, weight_names=weight_names)
 
 
-def _json_columns(messages: list[bytes], weights: bool) -> dict[str, np.ndarray]:
-    """JSON messages (the logs written before 0.3), decoded in one orjson call."""
+def _json_columns(messages: list[bytes], weights: bool, n_joints: int = 0) -> dict[str, np.ndarray]:
+    """JSON messages (the logs written before 0.3), decoded in one orjson call; n_joints: the joint
+    columns' width when there are no messages to tell it (a run that stopped at its first step)."""
     rows = orjson.loads(b"[" + b",".join(messages) + b"]")
     if weights:
         return {"t": np.array([m["t"] for m in rows], dtype=np.float64),
                 **{a: np.array([m[a] for m in rows], dtype=np.float64).reshape(len(rows), -1) for a in record.AXES}}
     disturbed = bool(rows) and "qdot_applied" in rows[0]
-    n_joints = len(rows[0]["q"]) if rows else 0
+    n_joints = len(rows[0]["q"]) if rows else n_joints
     out = {"t": np.array([r["t"] for r in rows], dtype=np.float64)}
     for f in record.STEP_FIELDS + record.DISTURBED_FIELDS:
         if f.name in ("t", "e") or f.group == "disturbed" and not disturbed:
@@ -330,7 +331,7 @@ def iter_log(path: Path, block_steps: int | None = None, keep=None):
                     yielded = True
             if steps.rows or not yielded:
                 if not steps.rows:
-                    yield _trace(_json_columns([], False), None, names, weight_names)
+                    yield _trace(_json_columns([], False, len(names or ())), None, names, weight_names)
                 else:
                     yield _trace(steps.take(steps.rows), weights.take(weights.rows) if weights_id else None,
                                  names, weight_names)

@@ -114,30 +114,36 @@ def check_location(path: Path, what: str = "--out", want_directory: bool = False
 
 def is_run_directory(folder: Path) -> bool:
     """A folder neuralpd wrote a run, or a seed group, into: run.json or seeds.json inside, or a group
-    begun but not finished (its config.yaml beside seed-N run directories)."""
-    if (folder / rundir.RUN_JSON).is_file() or (folder / rundir.SEEDS).is_file():
-        return True
-    return (folder / rundir.CONFIG).is_file() and any(
-        d.name[5:].isdigit() for d in folder.glob("seed-*") if d.is_dir())
+    begun but not finished (its lock, or its config.yaml beside seed-N run directories)."""
+    return rundir.folder_kind(folder) in ("run", "group")
 
 
-def run_directory_holding(path: Path) -> Path | None:
-    """The run directory that path lies in (or is), by its resolved path, so that a symlink or `..`
-    that leads into one counts too; None if it lies in none."""
+def neuralpd_folder_holding(path: Path) -> tuple[Path, str] | None:
+    """(the folder, its rundir.KINDS key) of the folder neuralpd wrote that path lies in (or is), by its
+    resolved path, so that a symlink or `..` that leads into one counts too; None if it lies in none."""
     resolved = Path(os.path.abspath(path)).resolve()
     for folder in (resolved, *resolved.parents):
-        if folder.is_dir() and is_run_directory(folder):
-            return folder
+        kind = rundir.folder_kind(folder) if folder.is_dir() else None
+        if kind is not None:
+            return folder, kind
     return None
 
 
+def run_directory_holding(path: Path) -> Path | None:
+    """The run directory or seed group that path lies in (or is); None if it lies in none."""
+    found = neuralpd_folder_holding(path)
+    return found[0] if found is not None and found[1] in ("run", "group") else None
+
+
 def refuse_inside_run(path: Path, what: str) -> None:
-    """An output (a file or a folder) that would land inside a run directory, and could overwrite one of
-    its files (log.mcap, run.json, ...): one line."""
-    holder = run_directory_holding(path)
-    if holder is not None:
-        raise RunDirError(f"{path}: lies inside the run directory {holder}; {what} writes only outside run "
-                          "directories (a run's own files are never overwritten)")
+    """An output (a file or a folder) that would land inside any folder neuralpd wrote or is writing (a
+    run, a seed group, a sweep, a tuning study, an identification, a replay, a sim-to-real study, a
+    comparison), and could overwrite one of its files (log.mcap, config.yaml, study.db, ...): one line."""
+    found = neuralpd_folder_holding(path)
+    if found is not None:
+        holder, kind = found
+        raise RunDirError(f"{path}: lies inside {rundir.KINDS[kind]} {holder}; {what} writes only outside the folders "
+                          "neuralpd writes (their files are never overwritten)")
 
 
 def check_target(path: Path) -> None:
@@ -194,14 +200,17 @@ class Placement:
 
 
 @contextmanager
-def staged_dir(final: Path, placed: Placement | None = None):
+def staged_dir(final: Path, placed: Placement | None = None, kind: str | None = None):
     """Yield a hidden sibling directory to write into; on success it becomes `final` (or, when another
-    process took `final` meanwhile, a fresh sibling, reported in `placed`); on error it goes."""
+    process took `final` meanwhile, a fresh sibling, reported in `placed`); on error it goes. kind: a
+    rundir.KINDS key the folder is marked with (a run directory needs none: its run.json says it)."""
     check_target(final)
     final.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_staging(final.parent)
     staging = staging_name(final)
     staging.mkdir()
+    if kind is not None:
+        rundir.mark_folder(staging, kind)
     try:
         yield staging
         try:

@@ -326,6 +326,7 @@ class MissingLogs(NeuralpdError, FileNotFoundError):
 def build(out: Path, targets: list[str], logs: Path | None, configs: Path = CONFIGS, progress=lambda msg: None):
     """Rebuild the requested targets (table2 .. table6, figures) into out; then the report."""
     out.mkdir(parents=True, exist_ok=True)
+    rundir.mark_folder(out, "paper")
     (out / "tables").mkdir(exist_ok=True)
     wanted_tables = [t for t in targets if t != "figures"]
     if "figures" in targets:  # figures need the runs of every table

@@ -110,7 +110,7 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
             result.adoption["misses"] = ("fewer than 2 fitted runs of a known controller: no run can be predicted by a "
                                          "plant identified without it, so plant.yaml has no misses and replay's "
                                          "interval carries the seeds and draws only")
-    with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final) as staging:
+    with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final, kind="identify") as staging:
         identification_report.write(staging, result, models, draws, fit, closed, held_scores, why, spread)
         lines = ["run,joint,rms_ideal,rms_identified,rms_adopted"]  # the logged qp through each plant, open loop
         for r in scored:

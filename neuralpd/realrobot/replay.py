@@ -3,15 +3,18 @@ times, under a plant: ideal, or identified) and how well the simulation predicts
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 import yaml
+from pydantic import AfterValidator, Field, FiniteFloat, ValidationError
 
 from neuralpd import files, metrics
 from neuralpd.realrobot.controllers import recover_pid
 from neuralpd.realrobot.identify import LoggedRun, collect
 from neuralpd.realrobot.logs import LogError
 from neuralpd.spec.load import SpecError, read_yaml, validate_spec
+from neuralpd.spec.types import Strict
 
 CONTROLLERS = ("snpd", "pid", "recovered")
 PREDICTED_METRICS = ("rms", "mad", "max_abs")
@@ -30,6 +33,28 @@ class PlantFile:
 
 
 PLANT_KEYS = ("robot", "disturbance", "draws", "misses")
+MAX_LOG_RATIO = 30.0  # |log(measured / predicted)|: e^30 (1e13) either way is no prediction at all
+
+
+def _log_ratios(v):
+    low, high = v
+    if not (abs(low) <= MAX_LOG_RATIO and abs(high) <= MAX_LOG_RATIO):
+        raise ValueError(f"[{low:g}, {high:g}]: log ratios within +-{MAX_LOG_RATIO:g} (a factor of e^{MAX_LOG_RATIO:g}"
+                         " either way widens the interval to everything)")
+    if low > high:
+        raise ValueError(f"[{low:g}, {high:g}]: low above high")
+    return v
+
+
+LogRatios = Annotated[tuple[FiniteFloat, FiniteFloat], AfterValidator(_log_ratios)]
+
+
+class Misses(Strict):
+    """plant.yaml's `misses:` (misses.spread writes it): the leave-one-run-out spread of log(measured /
+    predicted) per measure and axis, over `runs` runs."""
+    runs: int = Field(ge=2, description="the runs each predicted by a plant identified without it")
+    share: float = Field(90.0, gt=0, le=100, description="% of the misses the spread covers")
+    log_ratio: dict[Literal[PREDICTED_METRICS], dict[Literal["x", "y", "z"], LogRatios]]
 
 
 def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | None = None) -> PlantFile:
@@ -87,15 +112,15 @@ def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | N
                 problems.append(f"{path}: draws.{i}: a mapping of tau and gain")
                 continue
             validate_spec({**probe, "disturbance": [{"kind": "actuator", **draw}]}, f"{path}: draws.{i}")
-    misses = data.get("misses")
     parsed, miss_runs = None, 0
-    if misses is not None:
+    if data.get("misses") is not None:
         try:
-            miss_runs = int(misses["runs"])
-            parsed = {(m, a): (float(v[0]), float(v[1])) for m, axes in misses["log_ratio"].items()
-                      for a, v in axes.items()}
-        except (KeyError, TypeError, ValueError, IndexError):
-            problems.append(f"{path}: misses: {{runs: N, log_ratio: {{metric: {{axis: [low, high]}}}}}}")
+            misses = Misses.model_validate(data["misses"])
+            miss_runs = misses.runs
+            parsed = {(m, a): tuple(v) for m, axes in misses.log_ratio.items() for a, v in axes.items()}
+        except ValidationError as exc:
+            problems += [f"{path}: misses.{'.'.join(map(str, e['loc']))}: {e['msg'].removeprefix('Value error, ')}"
+                         if e["loc"] else f"{path}: misses: {e['msg']}" for e in exc.errors()]
     if problems:
         raise SpecError(problems)
     return PlantFile(data["disturbance"], draws, own, parsed, miss_runs)

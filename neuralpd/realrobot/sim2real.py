@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuralpd import rundir
 from neuralpd.outputs import run_dir
 from neuralpd.realrobot import closed_loop, commands, identify, replay
 from neuralpd.realrobot.identification_report import plant_yaml
@@ -121,6 +122,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
     run_dir.check_location(out.parent if out.parent != Path("") else Path("."), "--out", want_directory=True)
     staging = run_dir.staging_name(out)
     staging.mkdir(parents=True)
+    rundir.mark_folder(staging, "sim2real")
     results = []
     stages = Stages(progress)
     try:

@@ -66,10 +66,12 @@ def objective_primary(objective: str) -> tuple[str, ...]:
     """The primary family a tune objective asks about: rms.e_y -> rms.y, mean(rms) -> rms (every axis)."""
     import re
 
-    match = re.fullmatch(r"\s*\w+\((\w+)\)\s*", objective)
+    from neuralpd.metrics import split_measure
+
+    match = re.fullmatch(r"\s*\w+\(([\w.]+)\)\s*", objective)
     if match:
         return (match.group(1),)
-    metric, _, axis = objective.strip().partition(".")
+    metric, axis = split_measure(objective.strip())
     return (f"{metric}.{axis.removeprefix('e_')}" if axis else metric,)
 
 

@@ -94,9 +94,10 @@ def check_group_folder(out: Path, config_text: str) -> None:
     raise SeedsError(f"{out}: exists and is not an empty directory; choose another --out")
 
 
-def _seed_states(final: Path, seeds: list[int], spec_for_seed) -> tuple[dict[int, str], list[int]]:
+def _seed_states(final: Path, seeds: list[int], spec_for_seed, statuses: dict) -> tuple[dict[int, str], list[int]]:
     """The seeds already done in final (seed -> status, read from their run.json) and those still to
-    run; a damaged folder (a half-copied run, a worker that died) is removed, to be run again."""
+    run; a damaged folder (a half-copied run, a worker that died) is removed, to be run again. Each done
+    seed goes into statuses as it is found, so a refusal part-way (a foreign seed-N) still knows them."""
     import shutil
 
     done, todo = {}, []
@@ -107,7 +108,7 @@ def _seed_states(final: Path, seeds: list[int], spec_for_seed) -> tuple[dict[int
             continue
         state, _ = study_dir.run_state(target, dump_spec(spec_for_seed(seed)))
         if state == "done":
-            done[seed] = rundir.read_record(target).status
+            done[seed] = statuses[seed] = rundir.read_record(target).status
             continue
         if state == "changed":
             raise SeedsError(f"{target}: was run with another spec than this group's; remove it, or give another --out")
@@ -149,8 +150,7 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
             final.mkdir(parents=True, exist_ok=True)
             with study_dir.FolderLock(final, "--out") as lock:
                 run_dir.remove_stale_staging(final)  # runs whose process was killed (kill -9)
-                done, todo = _seed_states(final, seeds, spec_for_seed)
-                statuses.update(done)
+                done, todo = _seed_states(final, seeds, spec_for_seed, statuses)
                 if not resumed:
                     files.write_text(final / rundir.CONFIG, config_text)  # first: the folder says what it holds
                 elif todo:  # more seeds for a group that was whole: it is whole again only when they are done
@@ -223,7 +223,10 @@ def _stopped(exc: BaseException, final: Path, seeds: list[int], statuses: dict, 
     import shutil
 
     run_dir.remove_stale_staging(final)  # the killed workers' staging (the pool is gone by now)
-    kept = sorted(s for s in seeds if (final / f"seed-{s}" / rundir.RUN_JSON).is_file())
+    # this group's own finished seeds only: those it ran or found done under its spec (a symlinked or
+    # foreign seed-N is no run of the group's, whatever it holds)
+    kept = sorted(s for s in statuses if not os.path.islink(final / f"seed-{s}")
+                  and (final / f"seed-{s}" / rundir.RUN_JSON).is_file())
     if kept:
         note = (f"{final}: {len(kept)} of {len(seeds)} seeds finished and are kept; the same command with --out "
                 f"{final} runs the other {len(seeds) - len(kept)}")

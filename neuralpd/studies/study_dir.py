@@ -23,7 +23,7 @@ from neuralpd import rundir
 from neuralpd.core import bounded_yaml
 from neuralpd.studies.study_file import StudyError
 
-LOCK = ".neuralpd.lock"
+LOCK = rundir.LOCK
 MARKERS = {"sweep": "sweep.yaml", "tune": "tune.yaml"}
 TUNE_FILES = ("tune.yaml", "study.db")
 
