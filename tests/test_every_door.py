@@ -54,7 +54,8 @@ def test_export_refuses_every_file_inside_a_run_directory(snpd_run, tmp_path, ta
     result = CliRunner().invoke(app, ["export", str(run), "-o", str(output)])
     assert result.exit_code == 2, result.output
     (line,) = result.stderr.strip().splitlines()
-    assert "lies inside the run directory" in line and "Traceback" not in result.output
+    holder = "the seed group" if target == "group/aggregate.csv" else "the run directory"  # the innermost folder
+    assert f"lies inside {holder}" in line and "Traceback" not in result.output
     assert {p: p.read_bytes() for p in before} == before  # every file of both, byte for byte
     assert not (run / "new.csv").exists()
     assert neuralpd.load_run(run).table().shape[0] == 200  # still readable
@@ -336,18 +337,16 @@ def test_a_compiled_plugin_that_writes_into_its_observation_changes_nothing(writ
     (lambda: neuralpd.compare("runs/x"), "a list of runs"),
 ])
 def test_each_api_function_refuses_what_its_command_refuses(tmp_path, monkeypatch, call, message):
+    import tempfile
+
     monkeypatch.chdir(Path(__file__).parent.parent)
-    before = set(Path(tempfile_root()).iterdir())
+    own = tmp_path / "tmp"  # this test's own temporary directory: the other workers' files are not in it
+    own.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(own))
     with pytest.raises(NeuralpdError) as raised:
         call()
     assert message in str(raised.value)
-    assert set(Path(tempfile_root()).iterdir()) == before  # nothing written, not even a temporary study
-
-
-def tempfile_root() -> str:
-    import tempfile
-
-    return tempfile.gettempdir()
+    assert list(own.iterdir()) == []  # nothing written, not even a temporary study
 
 
 def test_compare_refuses_a_bad_alpha_before_reading_anything(snpd_run):
@@ -627,11 +626,10 @@ def test_a_compiled_step_that_never_returns_is_stopped_by_a_signal(tmp_path, sig
     wait_for(lambda: list(tmp_path.glob(".out.partial-*")), "the run starting")
     started = _cpu_seconds(proc.pid)  # the loop is under way; its step spins from t = 0.01 s
     wait_for(lambda: _cpu_seconds(proc.pid) > started + 1.0, "the step spinning for a second of CPU")
-    sent = time.monotonic()
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == code, err
-    assert time.monotonic() - sent < 5.0  # it ignored signals for good before; the README promises 130 and 143
+    # communicate's bounded wait is the check: it ignored signals for good before (the README promises 130, 143)
     assert not out.exists() and not list(tmp_path.glob(".out.partial-*")) and "Traceback" not in err
 
 

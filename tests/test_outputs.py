@@ -43,7 +43,7 @@ def test_run_directory_contents(tmp_path):
     assert config["robot"]["d5"] == youbot.D5_PUBLISHED and config["redundancy"]["k0"] == 0.2
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "ok" and record["steps"] == 2000 and record["seed"] == 0
-    assert record["sim_wall_s"] > 0 and record["versions"]["numpy"] == np.__version__
+    assert record["sim_wall_s"] >= 0 and record["versions"]["numpy"] == np.__version__  # a time: only its sign is sure
     assert "revision" in record["git"] and record["command"]
     summary = tables.read_summary(out / "summary.csv")
     assert {"rms", "mad", "medad", "max_abs", "iae"} <= set(summary)

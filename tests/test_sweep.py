@@ -250,14 +250,18 @@ def test_line_plots_say_their_slice_and_mark_points_where_nothing_finished(tmp_p
 def test_a_sweep_says_where_its_time_goes(tmp_path):
     """run.json's stages_s per run (assembly, loop, blocks, measures, files), runs.csv's columns of them,
     and the sweep's line on stderr and in report.html summing them over the runs."""
-    (tmp_path / "base.yaml").write_text("name: b\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n")
+    (tmp_path / "base.yaml").write_text("name: b\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
+                                        "output: {mcap: true}\n")
     (tmp_path / "s.yaml").write_text("name: s\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.0, 2.0]\n")
     result = CliRunner().invoke(app, ["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--workers", "1"])
     assert result.exit_code == 0, result.output
-    record = json.loads(next((tmp_path / "o" / "points").rglob("run.json")).read_text())
+    record_path = next((tmp_path / "o" / "points").rglob("run.json"))
+    record = json.loads(record_path.read_text())
     assert list(record["stages_s"]) == ["assembly", "loop", "blocks", "measures", "files"]
     assert record["stages_s"]["loop"] == record["sim_wall_s"] and all(v >= 0 for v in record["stages_s"].values())
-    assert record["stages_s"]["files"] > 0  # a log was written
+    # the contract: every stage's key, each >= 0 (a stage of microseconds rounds to 0.0 at 6 decimals);
+    # writing a log takes milliseconds, so with one written the files' stage is above 0
+    assert (record_path.parent / "log.mcap").stat().st_size > 0 and record["stages_s"]["files"] > 0
     rows = list(csv.DictReader(open(tmp_path / "o" / "runs.csv")))
     total = sum(float(r["files_s"]) for r in rows)
     assert "time per stage, summed over the 2 runs on disk (1 workers): assembly " in result.stderr

@@ -14,7 +14,7 @@ installs it the same way).
 """
 
 import argparse
-import importlib.util
+import importlib
 import json
 import sys
 import time
@@ -89,7 +89,9 @@ def arguments(argv=None) -> argparse.Namespace:
 
 def main():
     args = arguments()  # every argument checked before anything is imported or run
-    if importlib.util.find_spec("stable_baselines3") is None:
+    try:
+        importlib.import_module("stable_baselines3")  # the rl extra is installed, and imports
+    except ImportError:
         _fail(f"train.py: needs the rl extra (stable-baselines3 and torch's CPU build); install it with {RL_EXTRA}")
     try:
         spec = load_spec(args.spec, args.set)  # --set as neuralpd run reads it

@@ -119,8 +119,9 @@ def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | N
             miss_runs = misses.runs
             parsed = {(m, a): tuple(v) for m, axes in misses.log_ratio.items() for a, v in axes.items()}
         except ValidationError as exc:
-            problems += [f"{path}: misses.{'.'.join(map(str, e['loc']))}: {e['msg'].removeprefix('Value error, ')}"
-                         if e["loc"] else f"{path}: misses: {e['msg']}" for e in exc.errors()]
+            for e in exc.errors():  # a mapping's key that is wrong: its own name is the field
+                where = ".".join(str(part) for part in ("misses", *e["loc"]) if part != "[key]")
+                problems.append(f"{path}: {where}: {e['msg'].removeprefix('Value error, ')}")
     if problems:
         raise SpecError(problems)
     return PlantFile(data["disturbance"], draws, own, parsed, miss_runs)

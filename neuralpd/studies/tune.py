@@ -571,10 +571,12 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
         complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
         with plt.rc_context(figures.STYLE):
             ax = optuna.visualization.matplotlib.plot_optimization_history(study)
-            values = [t.value for t in complete if t.value is not None]
-            if values and min(values) > 0:  # trials span decades: on a linear axis 90 trials look flat
+            # the finite values only: a trial whose runs never settled (inf) has no place on any axis
+            values = [t.value for t in complete if t.value is not None and math.isfinite(t.value)]
+            log = bool(values) and min(values) > 0  # trials span decades: on a linear axis 90 trials look flat
+            if log:
                 ax.set_yscale("log")
-            ax.set_ylabel(f"{tune.objective} (log scale)" if values and min(values) > 0 else tune.objective)
+            ax.set_ylabel(f"{tune.objective} (log scale)" if log else tune.objective)
             paths += figures.save(ax.figure, out / "history")
             if len(complete) >= 2 and len(keys) >= 1:
                 try:
