@@ -166,7 +166,7 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
                 lock.remove = True  # the group is whole: its folder holds only the group's files
                 return result
     except BaseException as exc:
-        _stopped(exc, final, seeds, statuses, made, resumed, echo)
+        _stopped(exc, final, seeds, statuses, made, resumed, echo, spec_for_seed)
         raise
 
 
@@ -215,18 +215,24 @@ def _finish(final: Path, spec, seeds: list[int], statuses: dict[int, str], reaso
     return SeedsResult(final, seeds, ordered, aggregate, kept, stats.identical(summaries))
 
 
+def _own_finished(target: Path, reported: bool, spec_for_seed, seed: int) -> bool:
+    """Whether target is a finished run of this group's: not a symlink, whole, and reported done by its
+    worker or made by this group's spec for the seed (a worker may finish as the group is stopped, before
+    it says so). A symlinked or foreign seed-N is no run of the group's, whatever it holds."""
+    if os.path.islink(target) or not (target / rundir.RUN_JSON).is_file():
+        return False
+    return reported or study_dir.run_state(target, dump_spec(spec_for_seed(seed)))[0] == "done"
+
+
 def _stopped(exc: BaseException, final: Path, seeds: list[int], statuses: dict, made: bool, resumed: bool,
-             echo) -> None:
+             echo, spec_for_seed) -> None:
     """A group stopped before its end (a signal, a full disk, an error): the seeds whose runs are whole
     stay, and the message says how many and where; a folder this call made and filled with nothing is
     removed."""
     import shutil
 
     run_dir.remove_stale_staging(final)  # the killed workers' staging (the pool is gone by now)
-    # this group's own finished seeds only: those it ran or found done under its spec (a symlinked or
-    # foreign seed-N is no run of the group's, whatever it holds)
-    kept = sorted(s for s in statuses if not os.path.islink(final / f"seed-{s}")
-                  and (final / f"seed-{s}" / rundir.RUN_JSON).is_file())
+    kept = sorted(s for s in seeds if _own_finished(final / f"seed-{s}", s in statuses, spec_for_seed, s))
     if kept:
         note = (f"{final}: {len(kept)} of {len(seeds)} seeds finished and are kept; the same command with --out "
                 f"{final} runs the other {len(seeds) - len(kept)}")
