@@ -154,7 +154,7 @@ robot-logs:
 	@test -n "$(YOUBOT_LOGS)" -a -d "$(YOUBOT_LOGS)/Experimental results" || { \
 	  echo "YOUBOT_LOGS: set it to a folder holding 'Experimental results': clone the authors' GitHub repository JesusHernandezBarragan/Adaptive-neural-PD-controllers-for-mobile-manipulator-trajectory-tracking"; exit 2; }
 
-# numba's compiled closed loop, keyed on a hash of the source (neuralpd/_numba_cache.py)
+# numba's compiled closed loop, keyed on a hash of the source (neuralpd/core/numba_cache.py)
 clean-cache:
 	rm -rf $${XDG_CACHE_HOME:-$$HOME/.cache}/neuralpd
 

@@ -4,11 +4,11 @@ The Python API (neuralpd.api): `run`, `load_run`, `sweep`, `tune` and `compare` 
 of the same names do, and hand back `Run`, `RunGroup` and pandas tables.
 """
 
-from neuralpd import _numba_cache
+from neuralpd.core import numba_cache
 
 __version__ = "0.3.0"
 
-_numba_cache.configure()
+numba_cache.configure()
 
 from neuralpd.api import (Run, RunGroup, SweepResult, TuneResult, compare, load_run, run, sweep,  # noqa: E402
                           tune)

@@ -600,7 +600,7 @@ def ls(
         _fail([f"{root}: no such directory"])
     entries = list_runs(root)
     if as_json:
-        from neuralpd import json_text
+        from neuralpd.core import json_text
 
         typer.echo(json_text.dumps(entries, indent=1))  # a diverged run's NaN RMS is null: strict parsers read it
     else:
@@ -621,7 +621,7 @@ def main():
     import signal
     import sys
 
-    from neuralpd.interrupts import install
+    from neuralpd.core.interrupts import install
 
     install()
     try:
@@ -644,7 +644,7 @@ def main():
 def _stopped_by(exc: BaseException):
     """The Stopped behind exc: itself, or the cause of the SystemError numba raises when a signal's
     exception comes out of a compiled function's dispatch (its first call compiling or loading the cache)."""
-    from neuralpd.interrupts import Stopped
+    from neuralpd.core.interrupts import Stopped
 
     while exc is not None:
         if isinstance(exc, Stopped):

@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba.core.errors import NumbaError
 
-from neuralpd import interrupts, plugins, record, rundir, seeding, trajectories
+from neuralpd import plugins, record, rundir, trajectories
+from neuralpd.core import interrupts, seeding
 from neuralpd.contracts import Observation
 from neuralpd.errors import FieldError
 from neuralpd.controllers.compiled import numba_line

@@ -268,7 +268,7 @@ def _running_sum(acc: np.ndarray, x: np.ndarray) -> np.ndarray:
     """acc + x[0] + x[1] + ... in row order, so the sum over blocks equals the sum over the whole array
     bit for bit. numpy's np.add.reduce of (N, 3) along axis 0 adds the same rows in the same order, and
     gives the same bits (tests/test_effort_metrics.py); compiled, a feed of the measures costs half."""
-    from neuralpd.row_sums import rows_in_order  # numba, for the commands that sum
+    from neuralpd.core.row_sums import rows_in_order  # numba, for the commands that sum
 
     return rows_in_order(np.ascontiguousarray(acc, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64))
 

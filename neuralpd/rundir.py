@@ -20,7 +20,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from neuralpd import files, json_text
+from neuralpd.core import files, json_text
 from neuralpd.errors import NeuralpdError
 
 RUN_JSON, CONFIG, SUMMARY, LOG, WEIGHTS, RECORDING = (

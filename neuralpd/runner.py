@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import interrupts
+from neuralpd.core import interrupts
 from neuralpd.experiment import BLOCK_STEPS, assemble, run_blocks
 from neuralpd.outputs import run_dir
 from neuralpd.outputs.run_dir import run_location

@@ -96,7 +96,7 @@ def test_snpd_sends_the_output_before_its_update_and_clips():
 
 
 def test_uniform_init_comes_from_the_stream():
-    from neuralpd.seeding import stream
+    from neuralpd.core.seeding import stream
 
     spec = controller_spec(kind="mnpd", init={"kind": "uniform", "low": -0.5, "high": 0.5})
     a = Controller(spec, stream(3, "controller.init")).weights

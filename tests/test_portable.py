@@ -1,4 +1,4 @@
-"""neuralpd.portable: CPU-independent arithmetic for what runs write, against numpy's own (equal to a
+"""neuralpd.core.portable: CPU-independent arithmetic for what runs write, against numpy's own (equal to a
 few ULP) and against the C library's scalar functions (equal bit for bit)."""
 
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from neuralpd import portable
+from neuralpd.core import portable
 
 
 def test_elementwise_functions_are_the_c_librarys_bit_for_bit():

@@ -10,7 +10,7 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from neuralpd import files  # noqa: E402
+from neuralpd.core import files# noqa: E402
 from neuralpd.robots.youbot import JOINT_NAMES  # noqa: E402
 
 AXES = ("x", "y", "z")
@@ -68,7 +68,7 @@ def draw_all(jobs: list[tuple]) -> list:
     import os
     from concurrent.futures import ProcessPoolExecutor
 
-    from neuralpd import interrupts
+    from neuralpd.core import interrupts
 
     workers = min(len(jobs), len(os.sched_getaffinity(0)))
     if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():

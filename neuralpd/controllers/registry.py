@@ -9,7 +9,7 @@ given by the spec rather than drawn.
 
 from numba import literal_unroll, njit
 
-from neuralpd._numba_cache import quiet_first_class_functions
+from neuralpd.core.numba_cache import quiet_first_class_functions
 from neuralpd.contracts import ControllerKind, check_kinds
 from neuralpd.controllers import mnpd, pid, snapid, snpd
 

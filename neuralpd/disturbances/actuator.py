@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field, field_validator
 
-from neuralpd import portable
+from neuralpd.core import portable
 from neuralpd.disturbances.blocks import row
 from neuralpd.spec.types import Strict, any_length
 

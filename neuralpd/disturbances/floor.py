@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from neuralpd import portable, seeding
+from neuralpd.core import portable, seeding
 from neuralpd.spec.types import NonNegative, Positive, Strict, vector
 
 KIND = "floor"

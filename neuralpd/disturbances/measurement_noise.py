@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from neuralpd import seeding
+from neuralpd.core import seeding
 from neuralpd.spec.types import NonNegative, Strict, vector
 
 KIND = "measurement_noise"

@@ -96,7 +96,7 @@ class PluginDisturbance:
 
 def instantiate(models: list, seed: int, dt: float) -> list[PluginDisturbance]:
     """The plugin models of a spec's disturbance list, each with its own stream (disturbance.i.plugin)."""
-    from neuralpd import seeding
+    from neuralpd.core import seeding
 
     return [PluginDisturbance(m, seeding.stream(seed, f"disturbance.{i}.plugin"), dt, f"disturbance.{i}")
             for i, m in enumerate(models) if hasattr(m, "resolve")]

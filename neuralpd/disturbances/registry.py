@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import literal_unroll, njit
 
-from neuralpd._numba_cache import quiet_first_class_functions
+from neuralpd.core.numba_cache import quiet_first_class_functions
 from neuralpd.contracts import DisturbanceKind, check_kinds
 from neuralpd.disturbances import (actuator, base_frame, delay, floor, jacobian_error, joint_limits,
                                    measurement_noise, rate_limit, saturation, stiction)

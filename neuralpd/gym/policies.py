@@ -3,7 +3,7 @@
 
 import numpy as np
 
-from neuralpd import seeding
+from neuralpd.core import seeding
 from neuralpd.experiment import initial_weights
 from neuralpd.gym.single import _spec
 

@@ -5,7 +5,7 @@ reference path (one entity per block of the run) and the actual path growing seg
 import numpy as np
 import orjson
 
-from neuralpd import portable
+from neuralpd.core import portable
 from neuralpd.outputs.json_template import Template
 
 

@@ -12,7 +12,8 @@ import orjson
 from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
 
-from neuralpd import portable, record
+from neuralpd import record
+from neuralpd.core import portable
 from neuralpd.logs.mcap_read import (READ_STEPS, LogReadError, iter_log, read_log, read_metadata,  # noqa: F401
                                      read_thinned, read_times)
 from neuralpd.logs.mcap_schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,  # noqa: F401

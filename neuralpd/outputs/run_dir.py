@@ -13,7 +13,8 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
-from neuralpd import json_text, rundir
+from neuralpd import rundir
+from neuralpd.core import json_text
 from neuralpd.errors import NeuralpdError
 
 def _packages() -> tuple[str, ...]:

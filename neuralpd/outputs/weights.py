@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import json_text
+from neuralpd.core import json_text
 from neuralpd.rundir import WEIGHTS as WEIGHTS_FILE
 
 

@@ -239,7 +239,7 @@ def windows_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | 
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, wait
 
-    from neuralpd import interrupts
+    from neuralpd.core import interrupts
 
     global _JOBS
     workers = min(workers or os.cpu_count() or 1, len(jobs))

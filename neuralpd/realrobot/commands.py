@@ -4,7 +4,8 @@ and file read and checked, and the output location checked, before anything is c
 from dataclasses import dataclass
 from pathlib import Path
 
-from neuralpd import interrupts, rundir
+from neuralpd import rundir
+from neuralpd.core import interrupts
 from neuralpd.outputs.run_dir import run_location
 from neuralpd.outputs import run_dir, tables
 from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay

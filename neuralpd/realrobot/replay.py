@@ -9,7 +9,8 @@ import numpy as np
 import yaml
 from pydantic import AfterValidator, Field, FiniteFloat, ValidationError
 
-from neuralpd import files, metrics
+from neuralpd import metrics
+from neuralpd.core import files
 from neuralpd.realrobot.controllers import recover_pid
 from neuralpd.realrobot.identify import LoggedRun, collect
 from neuralpd.realrobot.logs import LogError

@@ -6,7 +6,7 @@ before Rz(theta_b) (published chain); A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha
 
 import numpy as np
 
-from neuralpd import portable
+from neuralpd.core import portable
 from neuralpd.robots.youbot import CHAIN_PUBLISHED, G_CHAIN, G_OX, G_OY, G_OZ, dh_table
 
 

@@ -255,12 +255,12 @@ def plugin_loop(step, write_weights):
 
         import numba
 
-        from neuralpd import _numba_cache, files
+        from neuralpd.core import numba_cache, files
 
         imports = (f"from neuralpd.simulation.loop import {weights_name} as write_weights\n"
                    f"from {func.__module__} import {func.__name__} as step")
         text = PLUGIN_LOOP.format(imports=imports, cache=True)
-        digest = hashlib.sha256("\0".join([text, numba.__version__, _numba_cache.source_hash()]).encode()
+        digest = hashlib.sha256("\0".join([text, numba.__version__, numba_cache.source_hash()]).encode()
                                 + b"".join(Path(f).read_bytes() for f in _step_sources(func, source_file))).hexdigest()[:20]
         path = Path(os.environ["NUMBA_CACHE_DIR"]) / "plugin_loops" / f"plugin_loop_{digest}.py"
         if not path.is_file():  # written once and never again: numba's cache is keyed on its mtime

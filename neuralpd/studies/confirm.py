@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import files, metrics, stats
+from neuralpd import metrics, stats
+from neuralpd.core import files
 from neuralpd.analysis import groups
 from neuralpd.analysis.runs import load_entry
 from neuralpd.studies.seeds import run_seeds

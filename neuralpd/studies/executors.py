@@ -2,7 +2,7 @@
 picklable tasks and yield results as they finish; neither lets a worker outlive the driver."""
 
 import os
-from neuralpd import interrupts
+from neuralpd.core import interrupts
 from neuralpd.errors import NeuralpdError
 
 

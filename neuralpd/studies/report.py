@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import files
+from neuralpd.core import files
 from neuralpd.analysis import figures
 from neuralpd.outputs import html_page
 

@@ -4,7 +4,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from neuralpd import files, json_text, rundir, stats
+from neuralpd import rundir, stats
+from neuralpd.core import files, json_text
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
 from neuralpd.outputs import run_dir, tables

@@ -8,7 +8,7 @@ neuralpd will not write through.
   lets go of it when its holder dies (kill -9 included), so a stale lock is simply taken over.
 - neuralpd writes into folders it made. A symlink where it would make one (points/, a point's folder)
   is refused; a symlink planted at a file's name is replaced by the file, never written through
-  (neuralpd.files).
+  (neuralpd.core.files).
 """
 
 import errno

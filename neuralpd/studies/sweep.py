@@ -23,7 +23,8 @@ import numpy as np
 import yaml
 from pydantic import Field, field_validator, model_validator
 
-from neuralpd import files, metrics, rundir, stats
+from neuralpd import metrics, rundir, stats
+from neuralpd.core import files
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.studies import study_dir
 from neuralpd.studies.study_file import (MAX_RUNS, NAME, StudyError, StudyFile, dotted_keys, load_study_file,
@@ -633,7 +634,7 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCou
     """Check the grid's size and every point, refuse a folder that is not this sweep's (or is in use),
     refuse a changed sweep, run what is not done yet on the engine, and rewrite runs.csv and points.csv
     from the run directories (always, even when stopped) and the report (when its inputs changed)."""
-    from neuralpd import interrupts
+    from neuralpd.core import interrupts
     from neuralpd.studies.report import write_report
 
     grid = Grid(path)

@@ -16,7 +16,8 @@ from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
 import yaml
 
-from neuralpd import files, metrics
+from neuralpd import metrics
+from neuralpd.core import files
 from neuralpd.core import bounded_yaml
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.spec.types import Positive, Strict
@@ -282,7 +283,7 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
 def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm=0) -> "TuneCounts":
     import optuna
 
-    from neuralpd import interrupts
+    from neuralpd.core import interrupts
 
     check_study_db(out / "study.db")  # again, now that no other tune can be writing it
     check_unchanged(out / "tune.yaml", tune, base)

@@ -11,8 +11,9 @@ import os
 import sys
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent
-COMPILED = ("robots", "controllers", "disturbances", "simulation", "realrobot")  # folders with numba-compiled functions
+PACKAGE = Path(__file__).resolve().parents[1]
+# the folders with numba-compiled functions (the gym's steps call the kinematics' and the disturbances')
+COMPILED = ("core", "robots", "controllers", "disturbances", "simulation", "realrobot", "gym")
 
 
 def source_hash() -> str:
