@@ -11,7 +11,7 @@ export YOUBOT_LOGS
 
 ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
 
-.PHONY: rl dynamics setup lock run test docs bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
+.PHONY: rl dynamics setup lock run test test-fast lint docs bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
 
 setup: $(STAMP)
 
@@ -42,6 +42,18 @@ run: setup
 # chunks); the expensive ones are queued first (tests/conftest.py).
 test: setup
 	$(BIN)/python -m pytest -q -n auto --dist worksteal
+
+# The fast tier: every test but the expensive ones (a whole study, identification end to end, a fresh
+# compilation: marked `expensive`), for the edit-test loop.
+test-fast: setup
+	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not expensive"
+
+# ruff (lint and format, the rules in pyproject.toml) over the package, tests, examples and benchmarks;
+# mypy over the typed core ([tool.mypy] files).
+lint: setup
+	$(BIN)/ruff check neuralpd neuralpd_cli tests examples benchmarks
+	$(BIN)/ruff format --check neuralpd neuralpd_cli tests examples benchmarks
+	$(BIN)/mypy
 
 # The Python API's reference pages from its docstrings (pdoc: it reads the docstrings and type hints as
 # they are, with no site configuration to keep in step), in docs/api/ (not in git).

@@ -95,7 +95,7 @@ class Run:
         import numpy as np
         import pandas as pd
 
-        from neuralpd.logs.mcap_read import iter_log
+        from neuralpd.log.reader import iter_log
 
         if every < 1:
             raise ApiError(f"every={every}: keep every k-th step, k >= 1")

@@ -211,7 +211,8 @@ def export(
 ):
     """Read a run's log.mcap back into its per-step table, block by block (memory holds one block); a
     multi-seed or sweep point directory gives every seed's table, with a leading seed column."""
-    from neuralpd.outputs import mcap_log, tables
+    from neuralpd.outputs import tables
+    from neuralpd.log.reader import iter_log
 
     if format not in EXPORT_FORMATS:
         _fail([f"--format {format}: expected one of {', '.join(EXPORT_FORMATS)}"])
@@ -228,8 +229,8 @@ def export(
         if not seeds or missing:
             where = f"{run_directory / f'seed-{missing[0]}' / 'log.mcap'}" if missing else str(log_path)
             _fail([f"{where}: no such file (is {run_directory} a run directory with output.mcap on?)"])
-    blocks = (mcap_log.iter_log(log_path) if seeds is None else
-              ((s, block) for s in seeds for block in mcap_log.iter_log(run_directory / f"seed-{s}" / rundir.LOG)))
+    blocks = (iter_log(log_path) if seeds is None else
+              ((s, block) for s in seeds for block in iter_log(run_directory / f"seed-{s}" / rundir.LOG)))
     with refused(writing=output or "stdout"):  # the disk filled up, say: which file, not a traceback
         if output is not None:
             tables.check_destination(output)

@@ -10,7 +10,8 @@ from typer.testing import CliRunner
 from neuralpd import metrics
 from neuralpd.cli import app
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs import tables
+from neuralpd import rundir
+
 from neuralpd.paper.published import TABLES, printed
 
 
@@ -113,7 +114,7 @@ def test_divergence_stops_the_run_and_keeps_readable_outputs(tmp_path):
     assert record["steps"] == step - 1 and 1 <= step < 3000
     export = runner.invoke(app, ["export", str(out), "--format", "csv"])
     assert export.exit_code == 0 and len(export.stdout.splitlines()) == step  # header + steps before it
-    summary = tables.read_summary(out / "summary.csv")
+    summary = rundir.read_summary(out / "summary.csv")
     assert np.all(np.isfinite(summary["rms"]))
     assert json.loads((out / "weights.json").read_text())["weights"]  # the last finite weights
 
@@ -135,7 +136,7 @@ def test_seeds_make_subruns_and_an_aggregate(tmp_path):
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in out.iterdir()) == ["aggregate.csv", "config.yaml", "seed-11", "seed-3", "seed-7",
                                                      "seeds.json"]
-    rms = np.array([tables.read_summary(out / f"seed-{s}" / "summary.csv")["rms"] for s in (3, 7, 11)])
+    rms = np.array([rundir.read_summary(out / f"seed-{s}" / "summary.csv")["rms"] for s in (3, 7, 11)])
     assert json.loads((out / "seed-7" / "run.json").read_text())["seed"] == 7
     assert len({tuple(r) for r in rms}) == 3  # each seed its own draw
     rows = {(r[0], r[1]): np.array(r[2:], dtype=float)

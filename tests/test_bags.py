@@ -11,7 +11,7 @@ import yaml
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.logs.mcap_read import read_log
+from neuralpd.log.reader import read_log
 from neuralpd.runner import run_experiment
 from neuralpd.realrobot import identify
 from neuralpd.robots.youbot import JOINT_NAMES

@@ -11,10 +11,11 @@ from typer.testing import CliRunner
 from conftest import require_shared_data
 from neuralpd import metrics
 from neuralpd.realrobot import logs as robot_logs
+from neuralpd.log import robot_runs
 from neuralpd.analysis.alignment import paper_errors
 from neuralpd.analysis.compare import compare, markdown
 from neuralpd.cli import app
-from neuralpd.outputs import mcap_log
+from neuralpd.log.reader import read_log
 from neuralpd.paper.published import TABLES, printed
 
 SPEC = """\
@@ -50,11 +51,11 @@ def test_compare_tables_match_hand_computation(small_runs, tmp_path):
     rows = list(csv.DictReader(open(out / "comparison.csv")))
     assert list(rows[0]) == ["metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status"]
     by = {(r["metric"], r["run"], r["stat"]): np.array([float(r[k]) for k in ("e_x", "e_y", "e_z")]) for r in rows}
-    log = mcap_log.read_log(small_runs / "pid" / "log.mcap")
+    log = read_log(small_runs / "pid" / "log.mcap")
     e = log["x_ref"] - log["x"]
     np.testing.assert_array_equal(by[("rms", "pid", "value")], np.sqrt(np.mean(e**2, axis=0)))
     np.testing.assert_array_equal(by[("mad", "pid", "value")], np.mean(np.abs(e - e.mean(axis=0)), axis=0))
-    seeds = [mcap_log.read_log(small_runs / "snpd3" / f"seed-{s}" / "log.mcap") for s in range(3)]
+    seeds = [read_log(small_runs / "snpd3" / f"seed-{s}" / "log.mcap") for s in range(3)]
     rms = np.array([metrics.rms(s["x_ref"] - s["x"]) for s in seeds])
     np.testing.assert_allclose(by[("rms", "snpd3", "mean")], rms.mean(axis=0), rtol=1e-14)
     np.testing.assert_allclose(by[("rms", "snpd3", "std")], rms.std(axis=0, ddof=1), rtol=1e-12)
@@ -142,8 +143,8 @@ def test_imported_run_is_measured_and_its_own_summary(imported):
     run = imported / "pid-Prueba_5"
     record = json.loads((run / "run.json").read_text())
     assert record["source"] == "measured" and record["controller"] == "pid" and record["trajectory"] == "trapezoid"
-    log = mcap_log.read_log(run / "log.mcap")
-    original = robot_logs.read_run(robot_logs.logs_root() / "Experimental results" / "pid" / "Prueba_5")
+    log = read_log(run / "log.mcap")
+    original = robot_runs.read_run(robot_logs.logs_root() / "Experimental results" / "pid" / "Prueba_5")
     np.testing.assert_array_equal(log["q"], original.q)
     np.testing.assert_array_equal(log["x_ref"], original.x_ref)
     rms = metrics.rms(original.x_ref - original.x)
@@ -155,7 +156,7 @@ def test_imported_run_is_measured_and_its_own_summary(imported):
 def test_import_refuses_malformed_logs(tmp_path):
     folder = tmp_path / "pid" / "Prueba_4"
     folder.mkdir(parents=True)
-    for stem, rows in robot_logs.FILES.items():
+    for stem, rows in robot_runs.FILES.items():
         np.savetxt(folder / f"{stem}.dat", np.zeros((rows, 4)))
     (folder / "x.dat").write_text("1 2 three\n4 5 6\n7 8 9\n")
     out = tmp_path / "out"

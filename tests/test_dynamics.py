@@ -17,7 +17,7 @@ from typer.testing import CliRunner  # noqa: E402
 from neuralpd.cli import app  # noqa: E402
 from neuralpd.dynamics import mjcf, youbot as youbot_dynamics  # noqa: E402
 from neuralpd.experiment import assemble, simulate  # noqa: E402
-from neuralpd.logs.mcap_read import read_log  # noqa: E402
+from neuralpd.log.reader import read_log  # noqa: E402
 from neuralpd.robots import analytic, youbot  # noqa: E402
 from neuralpd.spec.load import validate_spec  # noqa: E402
 

@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.logs import mcap_read
-from neuralpd.outputs import mcap_log
+from neuralpd.log import reader
+from neuralpd.log.reader import read_log
 
 SPEC = "name: ex\nduration: 1.0\nrobot: {chain: published}\ntrajectory: {kind: rose}\ncontroller: {kind: snpd}\n"
 
@@ -26,7 +26,7 @@ def run(tmp_path_factory):
 def test_parquet_and_csv_hold_the_same_table(run, tmp_path, monkeypatch):
     import pyarrow.parquet as pq
 
-    monkeypatch.setattr(mcap_read, "READ_STEPS", 300)  # several blocks, several row groups
+    monkeypatch.setattr(reader, "READ_STEPS", 300)  # several blocks, several row groups
     for fmt in ("csv", "parquet"):
         result = CliRunner().invoke(app, ["export", str(run), "--format", fmt, "-o", str(tmp_path / f"t.{fmt}")])
         assert result.exit_code == 0, result.output
@@ -36,7 +36,7 @@ def test_parquet_and_csv_hold_the_same_table(run, tmp_path, monkeypatch):
     header = (tmp_path / "t.csv").read_text().splitlines()[0].split(",")
     assert table.column_names == header and header[7:10] == ["e_x", "e_y", "e_z"] and "w_x1" in header
     np.testing.assert_array_equal(np.column_stack([table[c].to_numpy() for c in header]), rows)
-    log = mcap_log.read_log(run / "log.mcap")
+    log = read_log(run / "log.mcap")
     np.testing.assert_array_equal(rows[:, 7:10], log["e"])
 
 

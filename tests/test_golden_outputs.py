@@ -23,7 +23,8 @@ from typer.testing import CliRunner
 import json_era
 from neuralpd.cli import app
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs import mcap_log
+from neuralpd.log.reader import read_metadata
+from neuralpd.log.schema import LIMITS_TOPIC, STEP_TOPIC, WEIGHTS_TOPIC
 from neuralpd.spec.load import load_spec
 
 GOLDEN = Path(__file__).parent / "golden"
@@ -99,7 +100,7 @@ def test_outputs_equal_main(tmp_path, name, block_steps):
             assert same_bytes(file, (out / file).read_bytes(), (MAIN / name / file).read_bytes()), file
     main_config = yaml.safe_load((MAIN / name / "config.yaml").read_text())
     assert without_added_keys(yaml.safe_load((out / "config.yaml").read_text())) == main_config
-    logged = yaml.safe_load(mcap_log.read_metadata(out / "log.mcap")["neuralpd.spec"]["yaml"])
+    logged = yaml.safe_load(read_metadata(out / "log.mcap")["neuralpd.spec"]["yaml"])
     assert without_added_keys(logged) == main_config
     digests = topic_digests(out / "log.mcap")
     assert {t: digests.get(t) for t in TOPICS_SHA256[name]} == TOPICS_SHA256[name]
@@ -124,7 +125,7 @@ def test_blocks_of_any_size_give_the_same_run(name, path):
 
 SINCE = GOLDEN / "since"
 SINCE_FILES = ("summary.csv", "weights.json")
-SINCE_TOPICS = (mcap_log.STEP_TOPIC, mcap_log.WEIGHTS_TOPIC, mcap_log.LIMITS_TOPIC)
+SINCE_TOPICS = (STEP_TOPIC, WEIGHTS_TOPIC, LIMITS_TOPIC)
 
 
 def _since_args(name: str) -> list[str]:

@@ -8,7 +8,7 @@ import neuralpd
 
 # lowest first; a module belongs to the longest prefix that names it
 LAYERS = [
-    ["core", "errors", "rundir", "contracts", "record", "metrics", "stats", "logs"],  # arrays, files read back
+    ["core", "errors", "rundir", "contracts", "record", "metrics", "stats", "log"],  # arrays, files read back
     ["spec.types", "spec.timing", "plugins"],  # spec parts the kinds are made of, the plugin loader
     ["robots", "controllers", "disturbances", "trajectories", "dynamics"],  # the kinds, each with its registry; the physics
     ["spec", "simulation"],  # the Spec assembled from the registries; the closed loop

@@ -6,7 +6,8 @@ import os
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.outputs import tables
+from neuralpd import rundir
+
 
 SPEC = "name: {name}\nduration: 0.5\nrobot: {{chain: published}}\ntrajectory: {{kind: circle}}\ncontroller: {controller}\n"
 
@@ -25,7 +26,7 @@ def test_ls_lists_runs_and_studies_newest_first(tmp_path):
     entries = json.loads(result.stdout)
     assert [e["path"] for e in entries] == ["sub/c", "sub/b", "sub/a"]  # seed-N folders are not runs of their own
     assert [e["status"] for e in entries] == ["diverged", "ok", "ok"] and entries[1]["kind"] == "2 seeds"
-    assert entries[2]["rms_x"] == tables.read_summary(tmp_path / "runs" / "sub" / "a" / "summary.csv")["rms"][0]
+    assert entries[2]["rms_x"] == rundir.read_summary(tmp_path / "runs" / "sub" / "a" / "summary.csv")["rms"][0]
     assert entries[2]["duration_s"] == 0.5 and entries[2]["controller"] == "pid" and entries[2]["date"] == "1970-01-12 13:46:40"
     text = runner.invoke(app, ["ls", str(tmp_path / "runs")]).stdout.splitlines()
     assert text[0].split() == ["path", "kind", "status", "controller", "trajectory", "duration_s", "rms_x", "rms_y",

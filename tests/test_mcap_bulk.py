@@ -5,25 +5,26 @@ import pytest
 from mcap.reader import make_reader
 
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs import mcap_log
-from neuralpd.outputs.mcap_bulk import write_mcap
+from neuralpd.log.reader import read_log, read_metadata
+from neuralpd.log.writer import LIBRARY, encode_messages, write_log, write_with_library
+from neuralpd.log.bulk import write_mcap
 
 
 @pytest.mark.parametrize("controller,duration", [("pid", 3.0), ("snpd", 8.0), ("mnpd", 0.001)])
 def test_bulk_and_library_writers_give_identical_files(tmp_path, make_spec, controller, duration):
     trace = simulate_spec(make_spec(duration=duration, controller={"kind": controller}))
     meta = {"neuralpd.spec": {"yaml": "a: 1\n"}, "neuralpd.run": {"seed": "0"}}
-    mcap_log.write_log(tmp_path / "library.mcap", trace, meta, bulk=False)
-    topics, messages = mcap_log.encode_messages(trace)
+    write_log(tmp_path / "library.mcap", trace, meta, bulk=False)
+    topics, messages = encode_messages(trace)
     with open(tmp_path / "bulk.mcap", "wb") as f:  # at the library's zstd level
-        write_mcap(f, topics, messages, meta, library=mcap_log.LIBRARY)
+        write_mcap(f, topics, messages, meta, library=LIBRARY)
     bulk, library = (tmp_path / "bulk.mcap").read_bytes(), (tmp_path / "library.mcap").read_bytes()
     assert len(bulk) == len(library) and bulk == library
     # what runs write: the same file but for the chunks' compression level, so the same content
-    mcap_log.write_log(tmp_path / "fast.mcap", trace, meta, bulk=True)
-    fast, ref = mcap_log.read_log(tmp_path / "fast.mcap"), mcap_log.read_log(tmp_path / "library.mcap")
+    write_log(tmp_path / "fast.mcap", trace, meta, bulk=True)
+    fast, ref = read_log(tmp_path / "fast.mcap"), read_log(tmp_path / "library.mcap")
     assert fast.keys() == ref.keys() and all(np.array_equal(fast[k], ref[k]) for k in fast)
-    assert mcap_log.read_metadata(tmp_path / "fast.mcap") == meta
+    assert read_metadata(tmp_path / "fast.mcap") == meta
     with open(tmp_path / "bulk.mcap", "rb") as f:
         reader = make_reader(f, validate_crcs=True)
         stats = reader.get_summary().statistics
@@ -36,17 +37,17 @@ def test_bulk_and_library_writers_give_identical_files(tmp_path, make_spec, cont
 def test_empty_trace(tmp_path, make_spec):
     trace = simulate_spec(make_spec(duration=0.001)).take(slice(0, 0))
     with open(tmp_path / "bulk.mcap", "wb") as f:
-        write_mcap(f, *mcap_log.encode_messages(trace), {}, library=mcap_log.LIBRARY)
-    mcap_log.write_log(tmp_path / "library.mcap", trace, {}, bulk=False)
+        write_mcap(f, *encode_messages(trace), {}, library=LIBRARY)
+    write_log(tmp_path / "library.mcap", trace, {}, bulk=False)
     assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "library.mcap").read_bytes()
-    assert len(mcap_log.read_log(tmp_path / "bulk.mcap")["t"]) == 0
+    assert len(read_log(tmp_path / "bulk.mcap")["t"]) == 0
 
 
 def library_bytes(topics, messages, metadata):
     import io
 
     f = io.BytesIO()
-    mcap_log.write_with_library(f, topics, messages, metadata)
+    write_with_library(f, topics, messages, metadata)
     return f.getvalue()
 
 
@@ -80,17 +81,17 @@ def test_the_compared_mcap_writer_is_the_pinned_one():
 
 @pytest.mark.parametrize("controller", ["pid", "mnpd"])
 def test_the_chunk_walker_reads_what_the_library_reads(tmp_path, make_spec, controller):
-    """mcap_read.chunk_messages (the fast path) against mcap's own breakup_chunk (the reference), on
+    """reader.chunk_messages (the fast path) against mcap's own breakup_chunk (the reference), on
     every chunk of a written log: the same messages of the same channels in the same order."""
     from mcap.data_stream import ReadDataStream
     from mcap.reader import breakup_chunk
     from mcap.records import Chunk, Message
 
-    from neuralpd.logs.mcap_read import chunk_messages, chunk_records
+    from neuralpd.log.reader import chunk_messages, chunk_records
 
     trace = simulate_spec(make_spec(duration=8.0, controller={"kind": controller}))
     path = tmp_path / "log.mcap"
-    mcap_log.write_log(path, trace, {"neuralpd.run": {"seed": "0"}}, bulk=True)
+    write_log(path, trace, {"neuralpd.run": {"seed": "0"}}, bulk=True)
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
         topics = {cid: c.topic for cid, c in summary.channels.items()}

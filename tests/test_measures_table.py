@@ -66,10 +66,11 @@ def test_a_new_measure_is_one_entry(tmp_path):
             """))
         done = neuralpd_with_the_new_measure("run", f"{kind}.yaml", "--seeds", "4", "--out", kind, cwd=tmp_path)
         assert done.returncode == 0, done.stderr
-    from neuralpd.logs.mcap_read import read_log
-    from neuralpd.outputs import tables
+    from neuralpd.log.reader import read_log
+    from neuralpd import rundir
 
-    summary = tables.read_summary(tmp_path / "snpd" / "seed-1" / "summary.csv")
+
+    summary = rundir.read_summary(tmp_path / "snpd" / "seed-1" / "summary.csv")
     assert list(summary)[-1] == "peak_u" and list(summary)[:-1] == list(metrics.names())
     trace = read_log(tmp_path / "snpd" / "seed-1" / "log.mcap")
     np.testing.assert_array_equal(summary["peak_u"], np.max(np.abs(trace.u), axis=0))  # streamed = batch

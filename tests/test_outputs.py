@@ -10,7 +10,9 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.robots import analytic, youbot
-from neuralpd.outputs import mcap_log, tables
+from neuralpd import rundir
+from neuralpd.outputs import tables
+from neuralpd.log.reader import read_log, read_metadata
 
 SPEC = """\
 name: out-test
@@ -45,7 +47,7 @@ def test_run_directory_contents(tmp_path):
     assert record["status"] == "ok" and record["steps"] == 2000 and record["seed"] == 0
     assert record["sim_wall_s"] >= 0 and record["versions"]["numpy"] == np.__version__  # a time: only its sign is sure
     assert "revision" in record["git"] and record["command"]
-    summary = tables.read_summary(out / "summary.csv")
+    summary = rundir.read_summary(out / "summary.csv")
     assert {"rms", "mad", "medad", "max_abs", "iae"} <= set(summary)
 
 
@@ -70,7 +72,7 @@ def test_mcap_is_self_describing(tmp_path):
         assert summary.schemas[channels["/scene"].schema_id].name == "foxglove.SceneUpdate"
         assert summary.statistics.channel_message_counts[channels["/scene"].id] == 101
         assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
-    meta = mcap_log.read_metadata(out / "log.mcap")
+    meta = read_metadata(out / "log.mcap")
     assert yaml.safe_load(meta["neuralpd.spec"]["yaml"]) == yaml.safe_load((out / "config.yaml").read_text())
 
 
@@ -78,7 +80,7 @@ def test_frame_transforms_compose_to_the_tool_point(tmp_path):
     from scipy.spatial.transform import Rotation
 
     out = run(tmp_path, "a")
-    log = mcap_log.read_log(out / "log.mcap")
+    log = read_log(out / "log.mcap")
     with open(out / "log.mcap", "rb") as f:
         tf = [(m.log_time, json.loads(m.data)) for _, _, m in make_reader(f).iter_messages(topics=["/tf"])]
     for log_time, message in tf[::10]:
@@ -148,7 +150,7 @@ def test_scene_shows_the_robot_and_its_paths(tmp_path):
     from scipy.spatial.transform import Rotation
 
     out = run(tmp_path, "a", "--set", "trajectory.kind=line", "--block-steps", "700")
-    log = mcap_log.read_log(out / "log.mcap")
+    log = read_log(out / "log.mcap")
     stamps = np.round(log["t"] * 1e9).astype(np.int64)
     with open(out / "log.mcap", "rb") as f:
         reader = make_reader(f)
@@ -235,7 +237,7 @@ def test_scene_messages_from_the_template_are_orjsons_bytes(make_spec):
     import orjson
 
     from neuralpd.experiment import simulate_spec
-    from neuralpd.outputs import foxglove_scene as fs
+    from neuralpd.log import scene as fs
     from neuralpd.robots.registry import build_robot
 
     spec = make_spec(duration=0.5)
@@ -257,7 +259,7 @@ def test_scene_messages_from_the_template_are_orjsons_bytes(make_spec):
 
 
 def test_a_template_keeps_percent_signs_and_slot_order():
-    from neuralpd.outputs.json_template import Template
+    from neuralpd.log.json_template import Template
 
     template = Template(lambda slot: {"b": slot(), "note": "100%", "a": [slot("int"), slot("text"), slot()]})
     assert template.render(np.array([[1.5, -2e-7]]), np.array([[3]]), [[b"x/y"]]) == [

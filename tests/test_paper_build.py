@@ -8,7 +8,8 @@ import yaml
 
 from conftest import require_shared_data
 from neuralpd.realrobot import logs as robot_logs
-from neuralpd.outputs import tables
+from neuralpd import rundir
+
 from neuralpd.paper import build as paper
 from neuralpd.paper.published import TABLES, printed
 
@@ -69,11 +70,11 @@ def test_pid_trapezoid_against_its_own_reference(built):
 
 def test_simulated_rows(built):
     table = rows(built, "table2")
-    pid = tables.read_summary(built / table[("rms", "PID")]["run"] / "summary.csv")
+    pid = rundir.read_summary(built / table[("rms", "PID")]["run"] / "summary.csv")
     np.testing.assert_array_equal(vec(table[("rms", "PID")]), pid["rms"])
     snpd = table[("rms", "SNPD")]
     seeds_dir = built / snpd["run"]
-    rms = np.array([tables.read_summary(seeds_dir / f"seed-{s}" / "summary.csv")["rms"] for s in range(3)])
+    rms = np.array([rundir.read_summary(seeds_dir / f"seed-{s}" / "summary.csv")["rms"] for s in range(3)])
     np.testing.assert_allclose(vec(snpd), rms.mean(axis=0), rtol=1e-15)
     np.testing.assert_allclose(vec(snpd, "std_"), rms.std(axis=0, ddof=1), rtol=1e-12)
     published = np.array(TABLES["table2"]["SNPD"]["rms"])

@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs import mcap_log
+from neuralpd.log.reader import read_log
 from neuralpd.spec.load import SpecError, validate_spec
 
 PLUGIN = '''
@@ -225,7 +225,7 @@ def test_a_plugin_that_raises_mid_run_leaves_readable_outputs(tmp_path, user_mod
     assert record["status"] == "failed" and record["stopped_step"] == 251 and record["steps"] == 250
     assert record["diverged_step"] is None  # the name for a run that diverged
     assert "RuntimeError: the plugin's own failure" in record["reason"]
-    assert len(mcap_log.read_log(out / "log.mcap")["t"]) == 250
+    assert len(read_log(out / "log.mcap")["t"]) == 250
     assert (out / "summary.csv").read_text().startswith("metric,e_x,e_y,e_z\nrms,")
 
 
@@ -269,7 +269,7 @@ def test_a_trajectory_that_turns_nan_keeps_the_finite_steps_before_it(tmp_path, 
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "failed" and record["steps"] == 300, record
     assert record["reason"] == "trajectory: position(t) returned a non-finite value at t = 0.301 s"
-    log = mcap_log.read_log(out / "log.mcap")
+    log = read_log(out / "log.mcap")
     assert len(log["t"]) == 300 and np.isfinite(log["x_ref"]).all()
 
 

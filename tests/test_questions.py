@@ -291,8 +291,9 @@ def test_a_window_keeps_the_safety_measures_over_the_whole_run(tmp_path):
     """With metrics.window the summary's max |e|, peak joint-speed ratio and time at limits also cover
     the whole run (*_whole_run rows, equal to the log's), and a settling time at the window's start
     reads "<= t0" in the comparison."""
-    from neuralpd.logs.mcap_read import read_log
-    from neuralpd.outputs import tables
+    from neuralpd.log.reader import read_log
+    from neuralpd import rundir
+
 
     spec = tmp_path / "w.yaml"
     spec.write_text("name: w\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
@@ -300,7 +301,7 @@ def test_a_window_keeps_the_safety_measures_over_the_whole_run(tmp_path):
                     "metrics: {window: [0.25, 0.5], settle_band: 1.0}\n")
     result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "w")])
     assert result.exit_code == 0, result.output
-    summary = tables.read_summary(tmp_path / "w" / "summary.csv")
+    summary = rundir.read_summary(tmp_path / "w" / "summary.csv")
     trace = read_log(tmp_path / "w" / "log.mcap")
     np.testing.assert_array_equal(summary["max_abs_whole_run"], np.max(np.abs(trace.e), axis=0))
     inside = trace.t >= 0.25

@@ -5,6 +5,7 @@ import pytest
 
 from conftest import require_shared_data
 from neuralpd.realrobot import logs as robot_logs
+from neuralpd.log import robot_runs
 from neuralpd.experiment import simulate_spec
 from neuralpd.realrobot.controllers import commanded_velocity, recover_pid
 from neuralpd.robots import analytic, youbot
@@ -39,7 +40,7 @@ def test_the_real_pid_gains():
     require_shared_data(root)
     g = youbot.geometry("published")
     for folder in ("pid/Prueba_4", "pid/Prueba_5"):
-        run = robot_logs.read_run(root / "Experimental results" / folder)
+        run = robot_runs.read_run(root / "Experimental results" / folder)
         u = commanded_velocity(run.q, run.qdot, lambda q: analytic.position_jacobian(q, g))
         fit = recover_pid(run.x_ref - run.x, u)
         for a in (0, 2):

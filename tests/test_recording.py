@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.outputs import mcap_log
+from neuralpd.log.reader import read_log
 
 SPEC = "name: rec\nduration: 2.0\nrobot: {chain: published}\ntrajectory: {kind: rose}\ncontroller: {kind: snpd}\n"
 
@@ -33,7 +33,7 @@ def chunks_by_entity(path):
 
 
 def test_recording_contents(recorded):
-    log = mcap_log.read_log(recorded / "log.mcap")
+    log = read_log(recorded / "log.mcap")
     entities = chunks_by_entity(recorded / "recording.rrd")
     assert {"/robot/links", "/robot/joints", "/robot/platform", "/robot/tool", "/paths/reference", "/paths/actual",
             "/errors", "/control", "/joint_velocities", "/weights/x", "/weights/y", "/weights/z"} <= set(entities)

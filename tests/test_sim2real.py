@@ -14,7 +14,8 @@ from neuralpd.experiment import simulate_spec
 from neuralpd.runner import run_experiment
 from neuralpd.spec.load import validate_spec
 from neuralpd.realrobot import actuators, identify, replay
-from neuralpd.realrobot.logs import FILES, logs_root, read_run
+from neuralpd.realrobot.logs import logs_root
+from neuralpd.log.robot_runs import FILES, read_run
 from neuralpd.spec.load import SpecError
 from neuralpd.robots.youbot import JOINT_NAMES
 

@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 from typer.testing import CliRunner
 
-from neuralpd import stats as statistics# scipy is imported as stats here
+from neuralpd import stats as statistics  # scipy is imported as stats here
 from neuralpd.analysis import groups
 from neuralpd.cli import app
 

@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 from neuralpd import metrics
 from neuralpd.analysis import groups
 from neuralpd.cli import app
-from neuralpd.outputs import tables
+from neuralpd import rundir
+
 
 BASE = "name: base\nduration: 3\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
 TUNE = """\
@@ -60,7 +61,7 @@ def test_best_yaml_reproduces_the_best_objective(tuned, tmp_path):
                                       "--set", "output.mcap=false", "--out", str(tmp_path / "best")])
     assert result.exit_code == 0, result.output
     objective = metrics.parse_objective("mean(rms)")
-    values = [objective(tables.read_summary(tmp_path / "best" / f"seed-{s}" / "summary.csv")) for s in (0, 1)]
+    values = [objective(rundir.read_summary(tmp_path / "best" / f"seed-{s}" / "summary.csv")) for s in (0, 1)]
     assert float(np.mean(values)) == pytest.approx(best, rel=1e-12)
 
 
@@ -165,7 +166,7 @@ def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
     assert seeds == list(range(2, 22))  # the study's seeds were 0 and 1
     objective = metrics.parse_objective("mean(rms)")
     for group, column in (("best", "mean_b"), ("base", "mean_a")):
-        values = [objective(tables.read_summary(out / "confirmation" / group / f"seed-{s}" / "summary.csv"))
+        values = [objective(rundir.read_summary(out / "confirmation" / group / f"seed-{s}" / "summary.csv"))
                   for s in seeds]
         assert float(head[column]) == pytest.approx(np.mean(values), rel=1e-12)
     import yaml

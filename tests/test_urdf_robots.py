@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs import mcap_log
+from neuralpd.log.reader import read_log
 from neuralpd.robots import analytic, youbot
 from neuralpd.robots.registry import build_robot
 from neuralpd.spec.load import SpecError, load_spec, validate_spec
@@ -68,7 +68,7 @@ def test_panda_on_an_omni_base_tracks_the_rose(tmp_path, kind):
     out = tmp_path / kind
     result = CliRunner().invoke(app, ["run", PANDA.format(kind), "--set", "duration=20", "--out", str(out)])
     assert result.exit_code == 0, result.output
-    log = mcap_log.read_log(out / "log.mcap")
+    log = read_log(out / "log.mcap")
     assert log["q"].shape == (20000, 10) and log.joint_names[3] == "panda_joint1"
     assert np.abs(log["e"][-5000:]).max() < {"pid": 0.03, "snpd": 0.01}[kind]
     header = CliRunner().invoke(app, ["export", str(out)]).stdout.splitlines()[0].split(",")

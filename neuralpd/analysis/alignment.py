@@ -28,7 +28,7 @@ def paper_summaries(paths: list, reference: int, until: float, spill_dir) -> tup
     from pathlib import Path
 
     from neuralpd import metrics
-    from neuralpd.outputs.mcap_log import iter_log
+    from neuralpd.log.reader import iter_log
 
     streams = [iter_log(p) for p in paths]
     buffers = [[np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))] for _ in paths]  # t, x, x_ref not yet used

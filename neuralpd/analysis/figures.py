@@ -4,14 +4,11 @@ Legends sit outside the data; multi-seed runs are drawn as their mean with a ban
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt  # Agg: the package's __init__ chose it, before pyplot is imported
+import numpy as np
 
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from neuralpd.core import files# noqa: E402
-from neuralpd.robots.youbot import JOINT_NAMES  # noqa: E402
+from neuralpd.core import files
+from neuralpd.robots.youbot import JOINT_NAMES
 
 AXES = ("x", "y", "z")
 JOINTS = ("$x_b$", "$y_b$", r"$\theta_b$", r"$\theta_1$", r"$\theta_2$", r"$\theta_3$", r"$\theta_4$", r"$\theta_5$")

@@ -9,7 +9,8 @@ import numpy as np
 
 from neuralpd import metrics, rundir, stats
 from neuralpd.errors import NeuralpdError
-from neuralpd.outputs import mcap_log, tables
+
+from neuralpd.log.reader import LogReadError, READ_STEPS, iter_log, read_log, read_thinned, read_times
 from neuralpd.record import Trace
 
 FIGURE_POINTS = 6000  # samples per line in a figure: a 60 s run at 1 kHz is drawn from every 10th
@@ -34,11 +35,11 @@ class LogFacts:
 
 
 def log_facts(path: Path) -> LogFacts:
-    t = mcap_log.read_times(path)
+    t = read_times(path)
     if not len(t):
         return LogFacts(0, 0.0, 0.0, True)
     dt = np.diff(t)
-    median = float(np.median(dt[:mcap_log.READ_STEPS - 1])) if len(dt) else 0.0
+    median = float(np.median(dt[:READ_STEPS - 1])) if len(dt) else 0.0
     return LogFacts(len(t), float(t[-1]), median, bool(np.ptp(dt) < 1e-9) if len(dt) else True)
 
 
@@ -122,8 +123,8 @@ def read_run_log(directory: Path, thinned: bool = False) -> Trace:
     if not path.is_file():
         raise RunLoadError(f"{path}: no such file (the run was made with output.mcap: false)")
     try:
-        return mcap_log.read_thinned(path, FIGURE_POINTS) if thinned else mcap_log.read_log(path)
-    except mcap_log.LogReadError as exc:
+        return read_thinned(path, FIGURE_POINTS) if thinned else read_log(path)
+    except LogReadError as exc:
         raise RunLoadError(str(exc)) from None
 
 
@@ -137,7 +138,7 @@ def _run_record(directory: Path) -> dict:
 
 def _summary(path: Path) -> dict[str, np.ndarray]:
     try:
-        return tables.read_summary(path)
+        return rundir.read_summary(path)
     except (OSError, ValueError, KeyError) as exc:
         raise RunLoadError(f"{path}: not a readable summary ({exc})") from None
 
@@ -198,12 +199,12 @@ def windowed_summary(directory: Path, window: tuple[float, float]) -> dict[str, 
     with tempfile.TemporaryDirectory() as spill:
         measures = metrics.RunMeasures(Path(spill) / "e.f64", limits, list(window), steady, band)
         try:
-            for block in mcap_log.iter_log(path):
+            for block in iter_log(path):
                 sat, lim = block.data.get("saturated"), block.data.get("at_limit")
                 limited = None if sat is None and lim is None else np.any(
                     np.logical_or(sat if sat is not None else False, lim if lim is not None else False), axis=1)
                 measures.update(block.e, block.t, block.u, block.qdot, limited)
-        except mcap_log.LogReadError as exc:
+        except LogReadError as exc:
             measures.close()
             raise RunLoadError(str(exc)) from None
         return measures.finish()

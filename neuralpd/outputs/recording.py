@@ -73,7 +73,7 @@ class RecordingWriter:
             scalars=values.ravel()).partition(np.full(len(values), values.shape[1])))
 
     def add(self, trace, last: bool) -> None:
-        from neuralpd.outputs.mcap_log import decimated
+        from neuralpd.log.writer import decimated
 
         rr, rec, n = self.rr, self.rec, trace.steps
         if n == 0:

@@ -9,7 +9,9 @@ import numpy as np
 
 from neuralpd import metrics, rundir
 from neuralpd.disturbances.registry import speed_limits
-from neuralpd.outputs import mcap_log, run_dir, tables, weights
+from neuralpd.outputs import run_dir, weights
+from neuralpd.log.schema import TF_RATE
+from neuralpd.log.writer import LogWriter, stride_for_dt
 
 
 class RunOutputs:
@@ -25,15 +27,15 @@ class RunOutputs:
         self.log = self.recording = None
         if spec.output.mcap:
             meta = {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}}
-            self.log = mcap_log.LogWriter(directory / rundir.LOG, meta, n_joints, n_weights, disturbed, limits, robot,
-                                          tf_stride=mcap_log.stride_for_dt(spec.nominal_dt, mcap_log.TF_RATE),
+            self.log = LogWriter(directory / rundir.LOG, meta, n_joints, n_weights, disturbed, limits, robot,
+                                          tf_stride=stride_for_dt(spec.nominal_dt, TF_RATE),
                                           weight_names=weight_names, dynamic=spec.dynamics is not None)
         if spec.output.rerun:
             from neuralpd.outputs.recording import VIEW_RATE, RecordingWriter
 
             self.recording = RecordingWriter(directory / rundir.RECORDING, robot, spec.name,
                                              f"{spec.name}-seed-{spec.seed}", robot.info.joint_names, weight_names,
-                                             mcap_log.stride_for_dt(spec.nominal_dt, VIEW_RATE))
+                                             stride_for_dt(spec.nominal_dt, VIEW_RATE))
         self.steps, self.loop_wall_s = 0, 0.0
         self.measures_s = self.files_s = 0.0  # the stages run.json reports (stages_s)
         self.saturated = np.zeros(n_joints, dtype=np.int64) if limits else None
@@ -89,7 +91,7 @@ class RunOutputs:
         files_done = time.perf_counter()
         summary = self.summary.finish()
         self.measures_s += time.perf_counter() - files_done
-        tables.write_summary(self.directory / rundir.SUMMARY, summary)
+        rundir.write_summary(self.directory / rundir.SUMMARY, summary)
         if last.final_weights.size:
             weights.write_weights(self.directory, spec.controller.kind, last.final_weights, last.initial_weights)
         limits = {} if self.saturated is None else {"limits": {

@@ -11,7 +11,6 @@ import numpy as np
 import orjson
 
 from neuralpd.errors import NeuralpdError
-from neuralpd.rundir import SUMMARY_HEADER, read_summary, write_summary  # noqa: F401  (summary.csv: the layout's)
 
 
 def csv_rows(trace) -> bytes:

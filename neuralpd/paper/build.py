@@ -18,7 +18,8 @@ from neuralpd.analysis.runs import load_entry
 from neuralpd.experiment import simulate_spec
 from neuralpd.runner import run_experiment
 from neuralpd.studies.seeds import run_seeds
-from neuralpd.outputs import mcap_log, tables
+
+from neuralpd.log.reader import read_log
 from neuralpd.paper.published import TABLES as PUBLISHED, printed
 from neuralpd.spec.load import load_spec
 from neuralpd.controllers.neural import RunInit
@@ -121,7 +122,7 @@ def simulate_table(table: str, out: Path, configs: Path, progress) -> list[Row]:
         run = str(target.relative_to(out))
         if kind not in SEEDED:
             run_experiment(spec, target)
-            summary = tables.read_summary(target / rundir.SUMMARY)
+            summary = rundir.read_summary(target / rundir.SUMMARY)
             for m in rows:
                 rows[m].append(Row(m, method, summary[m], run, table=table))
             continue
@@ -150,7 +151,7 @@ def _seed_study(table, method, spec, no_log, target, out, measures, spec_for_see
     """N_SEEDS runs without logs, then the seed closest to the published row again with its log."""
     result = run_seeds(no_log, list(range(spec.seed, spec.seed + N_SEEDS)), target, spec_for_seed=spec_for_seed)
     seeds = [s for s in result.seeds if result.statuses[s] == "ok"]
-    summaries = {s: tables.read_summary(target / f"seed-{s}" / rundir.SUMMARY) for s in seeds}
+    summaries = {s: rundir.read_summary(target / f"seed-{s}" / rundir.SUMMARY) for s in seeds}
     published = {m: published_row(table, method, m) for m in measures}
     # the seed closest to the published row: least squares in log ratio over its six numbers
     distance = {s: sum(np.sum(np.log(summaries[s][m] / published[m]) ** 2) for m in measures) for s in seeds}
@@ -181,7 +182,7 @@ def import_real(out: Path, logs: Path, progress) -> Path:
 def real_table(table: str, out: Path, real: Path) -> list[Row]:
     spec = REAL_TABLES[table]
     names = [robot_logs.run_name(Path(folder)) for _, folder in spec["runs"]]
-    logs = [mcap_log.read_log(real / n / rundir.LOG) for n in names]
+    logs = [read_log(real / n / rundir.LOG) for n in names]
     errors, t = paper_errors(logs, 0, spec["until"])
     n = len(t)
     rows = {"rms": [], "mad": []}

@@ -23,7 +23,7 @@ import yaml
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from neuralpd.errors import one_line
-from neuralpd.logs.robot_runs import LogError, RobotRun
+from neuralpd.log.robot_runs import LogError, RobotRun
 from neuralpd.realrobot.logged_robot import DEFAULT_ROBOT, map_robot
 from neuralpd.spec.types import Strict
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from neuralpd.realrobot.controllers import REPLAY_FROM
 from neuralpd.realrobot.identify import HELD_SHARE, LoggedRun
-from neuralpd.realrobot.logs import LogError
+from neuralpd.log.robot_runs import LogError
 
 WINDOW = 5.0  # s: the tracking error's RMS is compared window by window after REPLAY_FROM
 RATIO_CAP = np.log(100.0)  # |log(simulated / measured)| is counted at most this (a diverged window)

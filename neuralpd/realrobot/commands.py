@@ -7,7 +7,7 @@ from pathlib import Path
 from neuralpd import rundir
 from neuralpd.core import interrupts
 from neuralpd.outputs.run_dir import run_location
-from neuralpd.outputs import run_dir, tables
+from neuralpd.outputs import run_dir
 from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
 
 
@@ -157,13 +157,13 @@ def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: li
     if not finished:  # a prediction of nothing would be all NaN: say so instead
         raise identify.LogError(f"{result.path}: no seed's replay finished ({', '.join(sorted(set(result.statuses.values())))}); "
                        "no prediction is written (the seeds' run directories say why)")
-    summaries = [tables.read_summary(result.path / f"seed-{s}" / rundir.SUMMARY) for s in finished]
+    summaries = [rundir.read_summary(result.path / f"seed-{s}" / rundir.SUMMARY) for s in finished]
     distinct = len({repr(d) for d in draws}) > 1  # one run's draws are all alike: the seeds are all they carry
     prediction = replay.predict(replay.measured_summary(run, spec.steps), summaries, draws=distinct,
                                 misses=plant_file.misses, miss_runs=plant_file.miss_runs)
     replay.write_prediction(result.path / "prediction.csv", prediction)
     predicted = []
-    from neuralpd.outputs.mcap_log import read_log
+    from neuralpd.log.reader import read_log
 
     for s in finished:
         trace = read_log(result.path / f"seed-{s}" / rundir.LOG)

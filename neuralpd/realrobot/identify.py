@@ -14,7 +14,8 @@ from neuralpd.realrobot import actuators, logged_robot
 from neuralpd.realrobot.controllers import (REPLAY_FROM, REPLAY_WARNING, commanded_velocity, disagreeing_axes,
                                             pid_gain_intervals, pid_regressors, recover_jacobian_lever, recover_pid,
                                             recover_snpd_weights, replay_command, replay_explained)
-from neuralpd.realrobot.logs import LogError, RobotRun, check_run, condition, controller_of, read_logged, run_folders
+from neuralpd.realrobot.logs import condition, controller_of
+from neuralpd.log.robot_runs import LogError, RobotRun, check_run, read_logged, run_folders
 
 BASE_FRAME_MARGIN = 0.05  # of the variance explained (mean of base_x, base_y) the base frame must add to be adopted
 BASE_FRAME_RESIDUAL = 0.1  # ... or the share of the world frame's residual it may leave at most
@@ -247,7 +248,7 @@ class Part:
 def split(run: LoggedRun) -> tuple[Part, Part] | None:
     """The run's first two thirds and its last third (held out), or None when the last third is shorter
     than a run can be (MIN_SAMPLES)."""
-    from neuralpd.logs.robot_runs import MIN_SAMPLES
+    from neuralpd.log.robot_runs import MIN_SAMPLES
 
     n = len(run.run.t)
     cut = int(round(n * (1 - HELD_SHARE)))

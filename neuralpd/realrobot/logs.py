@@ -9,8 +9,8 @@ from typing import Callable
 
 import numpy as np
 
-from neuralpd.logs.robot_runs import (FILES, MIN_SAMPLES, LogError, RobotRun, check_run,  # noqa: F401
-                                     read_logged, read_run, run_folders)
+from neuralpd.log.robot_runs import (LogError, RobotRun, check_run,
+                                     read_run, run_folders)
 
 DEFAULT_LOGS = Path(__file__).resolve().parent.parent.parent.parent / "shared" / "data" / "youbot-experiments"
 
@@ -119,15 +119,16 @@ def write_imported(directory: Path, run: RobotRun, described: dict | None = None
     part it was made on: identify and replay read it). described: its controller and trajectory
     (default: from its place in the authors' tree); robot: default the youBot's published chain."""
     from neuralpd import metrics, rundir
-    from neuralpd.outputs import mcap_log, run_dir, tables
+    from neuralpd.outputs import run_dir
+    from neuralpd.log.writer import write_log
     from neuralpd.realrobot import logged_robot
     from neuralpd.robots.registry import build_robot
 
     robot = logged_robot.resolve(robot)
     trace = as_trace(run, robot)
     source = {"source": "measured", "imported_from": str(run.folder.resolve()), **(described or describe(run.folder))}
-    tables.write_summary(directory / rundir.SUMMARY, metrics.summarize(trace.e, trace.t))
-    mcap_log.write_log(directory / rundir.LOG, trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
+    rundir.write_summary(directory / rundir.SUMMARY, metrics.summarize(trace.e, trace.t))
+    write_log(directory / rundir.LOG, trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
                        robot=build_robot(logged_robot.robot_spec(robot).robot))
     rundir.write_record(directory, rundir.new_record(
         status="ok", steps=trace.steps, **source,

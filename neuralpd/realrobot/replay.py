@@ -13,7 +13,7 @@ from neuralpd import metrics
 from neuralpd.core import files
 from neuralpd.realrobot.controllers import recover_pid
 from neuralpd.realrobot.identify import LoggedRun, collect
-from neuralpd.realrobot.logs import LogError
+from neuralpd.log.robot_runs import LogError
 from neuralpd.spec.load import SpecError, read_yaml, validate_spec
 from neuralpd.spec.types import Strict
 

@@ -12,7 +12,7 @@ from neuralpd.spec.types import Strict, spec_relative
 
 def logged_run(path: str, info: ValidationInfo | None):
     """A logged run read once per validation (a spec's trajectory and timing may name the same one)."""
-    from neuralpd.logs.robot_runs import read_logged
+    from neuralpd.log.robot_runs import read_logged
 
     cache = (info.context or {}).setdefault("logged_runs", {}) if info is not None and info.context is not None else {}
     if path not in cache:

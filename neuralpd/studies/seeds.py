@@ -8,7 +8,7 @@ from neuralpd import rundir, stats
 from neuralpd.core import files, json_text
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs import run_dir, tables
+from neuralpd.outputs import run_dir
 from neuralpd.runner import run_experiment
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
@@ -202,7 +202,7 @@ def _finish(final: Path, spec, seeds: list[int], statuses: dict[int, str], reaso
     """Every seed done: aggregate.csv over those that finished ok, and seeds.json, which marks the group
     whole."""
     ok = [s for s in seeds if statuses[s] == "ok"]
-    summaries = [tables.read_summary(final / f"seed-{s}" / rundir.SUMMARY) for s in ok]
+    summaries = [rundir.read_summary(final / f"seed-{s}" / rundir.SUMMARY) for s in ok]
     aggregate = stats.aggregate(summaries) if ok else None
     if aggregate is not None:
         lines = ["metric,stat,e_x,e_y,e_z"]

@@ -152,9 +152,9 @@ def run_state(target: Path, spec_text: str) -> tuple[str, str | None]:
 
 def run_summary(target: Path) -> dict | None:
     """A run's summary.csv, or None where it is missing or unreadable."""
-    from neuralpd.outputs import tables
+
 
     try:
-        return tables.read_summary(target / rundir.SUMMARY)
+        return rundir.read_summary(target / rundir.SUMMARY)
     except (OSError, KeyError, ValueError):
         return None

@@ -5,7 +5,6 @@ boundary meanwhile; under every autoreset mode. And a refused reset changes noth
 import gymnasium
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode
 
 import neuralpd.gym as ng
 from neuralpd.gym.single import FEED_ROWS

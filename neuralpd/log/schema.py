@@ -1,5 +1,5 @@
 """log.mcap's topics, and the JSON Schemas of its JSON topics (limits, and Foxglove's /tf and /scene). The
-step and weights messages are protobuf, their schemas made from record.FIELDS by logs/step_codec.py."""
+step and weights messages are protobuf, their schemas made from record.FIELDS by log/codec.py."""
 
 from neuralpd import record
 

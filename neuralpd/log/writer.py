@@ -1,7 +1,6 @@
 """Writing log.mcap: one protobuf message per step on /neuralpd/step (and /neuralpd/weights for adaptive
-controllers; logs/step_codec.py), JSON on /neuralpd/limits, /tf and /scene, zstd chunks, the resolved
-spec as metadata. The topics are logs/mcap_schema.py's, the reader logs/mcap_read.py's (both
-re-exported here, where the writers' callers look for them)."""
+controllers; log/codec.py), JSON on /neuralpd/limits, /tf and /scene, zstd chunks, the resolved
+spec as metadata. The topics are log/schema.py's; log/reader.py reads the file back."""
 
 import json
 from functools import lru_cache
@@ -14,13 +13,11 @@ from mcap.writer import CompressionType, Writer
 
 from neuralpd import record
 from neuralpd.core import portable
-from neuralpd.logs.mcap_read import (READ_STEPS, LogReadError, iter_log, read_log, read_metadata,  # noqa: F401
-                                     read_thinned, read_times)
-from neuralpd.logs.mcap_schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,  # noqa: F401
+from neuralpd.log.schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,
                                        SCENE_TOPIC, STEP_TOPIC, TF_RATE, TF_TOPIC, WEIGHTS_TOPIC)
-from neuralpd.logs import step_codec
-from neuralpd.outputs.json_template import Template
-from neuralpd.outputs.mcap_bulk import BulkWriter, Records, message_record, split_records
+from neuralpd.log import codec
+from neuralpd.log.json_template import Template
+from neuralpd.log.bulk import BulkWriter, Records, message_record, split_records
 
 def stride_for(t: np.ndarray, rate: float) -> int:
     """Every how many steps of the time base t make about `rate` samples per second."""
@@ -76,29 +73,29 @@ def _schema(channel: int, name: str, schema: dict) -> Schema:
     return Schema(id=channel, name=name, encoding="jsonschema", data=json.dumps(schema).encode())
 
 
-def _protobuf_schema(channel: int, layout: step_codec.Layout) -> Schema:
-    return Schema(id=channel, name=layout.name, encoding=step_codec.ENCODING, data=layout.file_descriptor_set())
+def _protobuf_schema(channel: int, layout: codec.Layout) -> Schema:
+    return Schema(id=channel, name=layout.name, encoding=codec.ENCODING, data=layout.file_descriptor_set())
 
 
 class LogEncoder:
     """A run's log messages, block by block: the channels (schema, topic, encoding) are fixed by the run's
     kind; encode_records(block) gives its MCAP Message records in time order: each step's /neuralpd/step
-    message, then its /neuralpd/weights message (both protobuf, built as one array: logs/step_codec.py),
+    message, then its /neuralpd/weights message (both protobuf, built as one array: logs/codec.py),
     then (at a limit) its /neuralpd/limits message, then (at about 50 Hz, given a robot) /tf and /scene
     (JSON, the schemas Foxglove's 3D panel knows)."""
 
     def __init__(self, n_joints: int, n_weights: int, disturbed: bool, limits: bool, robot=None,
                  tf_stride: int | None = None, dynamic: bool = False):
         self.disturbed, self.robot, self.tf_stride = disturbed, robot, tf_stride
-        self.step_layout = step_codec.step_layout(n_joints, disturbed, dynamic)
-        self.topics = [(_protobuf_schema(1, self.step_layout), STEP_TOPIC, step_codec.ENCODING)]
+        self.step_layout = codec.step_layout(n_joints, disturbed, dynamic)
+        self.topics = [(_protobuf_schema(1, self.step_layout), STEP_TOPIC, codec.ENCODING)]
         self.weights_layout = self.weights_channel = self.limits_channel = self.tf_channel = None
         parts = [("step", self.step_layout.record_dtype)]
         if n_weights:
             self.weights_channel = len(self.topics) + 1
-            self.weights_layout = step_codec.weights_layout(n_weights)
+            self.weights_layout = codec.weights_layout(n_weights)
             self.topics.append((_protobuf_schema(self.weights_channel, self.weights_layout), WEIGHTS_TOPIC,
-                                step_codec.ENCODING))
+                                codec.ENCODING))
             parts.append(("weights", self.weights_layout.record_dtype))
         self.per_step = np.dtype(parts)  # a step's own records, side by side: step, weights
         self.per_step_channels = np.array([1] + ([self.weights_channel] if n_weights else []), dtype=np.int64)
@@ -108,7 +105,7 @@ class LogEncoder:
             self.topics.append((_schema(self.limits_channel, "neuralpd.Limits", LIMITS_SCHEMA), LIMITS_TOPIC, "json"))
         self.scene_channel, self.scene = None, None
         if robot is not None:
-            from neuralpd.outputs.foxglove_scene import SCENE_UPDATE_SCHEMA, SceneEncoder
+            from neuralpd.log.scene import SCENE_UPDATE_SCHEMA, SceneEncoder
 
             self.tf_channel = len(self.topics) + 1
             self.topics.append((_schema(self.tf_channel, "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA),

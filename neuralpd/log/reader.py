@@ -11,8 +11,8 @@ from mcap.reader import make_reader
 
 from neuralpd import record
 from neuralpd.errors import NeuralpdError
-from neuralpd.logs import step_codec
-from neuralpd.logs.mcap_schema import STEP_TOPIC, WEIGHTS_TOPIC
+from neuralpd.log import codec
+from neuralpd.log.schema import STEP_TOPIC, WEIGHTS_TOPIC
 
 
 class LogReadError(NeuralpdError, ValueError):
@@ -141,11 +141,11 @@ def _message_offsets(f, index, channel_id: int) -> np.ndarray:
 
 class _ProtobufChannel:
     """Reads one protobuf channel's messages out of decompressed chunks: at fixed offsets when the
-    messages have neuralpd's layout (logs/step_codec.py), else one by one through the protobuf library."""
+    messages have neuralpd's layout (logs/codec.py), else one by one through the protobuf library."""
 
     def __init__(self, channel_id: int, schema):
         self.channel_id, self.schema = channel_id, schema
-        self.layout: step_codec.Layout | None = None
+        self.layout: codec.Layout | None = None
         self.names = _field_names(schema)
 
     def _learn_layout(self, data: np.ndarray, offsets: np.ndarray) -> None:
@@ -165,7 +165,7 @@ class _ProtobufChannel:
                 if columns is not None:
                     return columns
         messages = [_message_at(data, o) for o in offsets.tolist()]
-        return step_codec.decode_with_library(self.schema, messages, list(self.names.values()))
+        return codec.decode_with_library(self.schema, messages, list(self.names.values()))
 
     def column(self, data: np.ndarray, offsets: np.ndarray, name: str) -> np.ndarray:
         """One scalar field of the messages (t, say): its 8 bytes alone when the records are this layout's."""
@@ -200,7 +200,7 @@ def _field_names(schema) -> dict[int, str]:
     raise ValueError(f"the schema {schema.name} does not define its message")
 
 
-def _layout_of_message(name: str, names: dict[int, str], message: bytes) -> step_codec.Layout | None:
+def _layout_of_message(name: str, names: dict[int, str], message: bytes) -> codec.Layout | None:
     """The fixed layout a message was written in (each field: a double, or packed doubles), or None."""
     fields, at = [], 0
     while at < len(message):
@@ -219,7 +219,7 @@ def _layout_of_message(name: str, names: dict[int, str], message: bytes) -> step
             at += length
         else:
             return None
-    return step_codec.Layout(name, tuple(fields)) if at == len(message) else None
+    return codec.Layout(name, tuple(fields)) if at == len(message) else None
 
 
 def _varint_at(data: bytes, at: int) -> tuple[int, int]:
@@ -283,7 +283,7 @@ def read_times(path: Path) -> np.ndarray:
             summary = make_reader(f).get_summary()
             by_topic = {c.topic: cid for cid, c in summary.channels.items()} if summary else {}
             step_id = by_topic.get(STEP_TOPIC)
-            if step_id is None or summary.channels[step_id].message_encoding != step_codec.ENCODING:
+            if step_id is None or summary.channels[step_id].message_encoding != codec.ENCODING:
                 raise LookupError
             reader = _ProtobufChannel(step_id, summary.schemas[summary.channels[step_id].schema_id])
             parts = [reader.column(np.frombuffer(records, dtype=np.uint8), _message_offsets(f, index, step_id), "t")

@@ -6,7 +6,7 @@ import numpy as np
 import orjson
 
 from neuralpd.core import portable
-from neuralpd.outputs.json_template import Template
+from neuralpd.log.json_template import Template
 
 
 def _xyz(v) -> dict:
