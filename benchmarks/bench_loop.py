@@ -42,9 +42,22 @@ def seeds_wall_time(mcap: bool) -> float:
     """Wall time of `neuralpd run configs/circle-snpd.yaml --seeds 20` on every core, end to end."""
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
-        subprocess.run([os.path.join(os.path.dirname(sys.executable), "neuralpd"), "run", "configs/circle-snpd.yaml",
-                        "--seeds", "20", "--out", os.path.join(tmp, "s"), "--set", f"output.mcap={str(mcap).lower()}"],
-                       check=True, capture_output=True, env={k: v for k, v in os.environ.items()})
+        subprocess.run(
+            [
+                os.path.join(os.path.dirname(sys.executable), "neuralpd"),
+                "run",
+                "configs/circle-snpd.yaml",
+                "--seeds",
+                "20",
+                "--out",
+                os.path.join(tmp, "s"),
+                "--set",
+                f"output.mcap={str(mcap).lower()}",
+            ],
+            check=True,
+            capture_output=True,
+            env={k: v for k, v in os.environ.items()},
+        )
         return time.perf_counter() - start
 
 
@@ -66,9 +79,21 @@ def memory_against_duration():
     with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_TMP")) as tmp:
         for duration in (60, 600, 3600):
             out = os.path.join(tmp, f"mnpd-{duration}")
-            rss, wall = peak_rss([exe, "run", "configs/circle-snpd.yaml", "--set", "controller.kind=mnpd",
-                                  "--set", f"duration={duration}", "--set", "output.max_log_bytes=20000000000",
-                                  "--out", out])
+            rss, wall = peak_rss(
+                [
+                    exe,
+                    "run",
+                    "configs/circle-snpd.yaml",
+                    "--set",
+                    "controller.kind=mnpd",
+                    "--set",
+                    f"duration={duration}",
+                    "--set",
+                    "output.max_log_bytes=20000000000",
+                    "--out",
+                    out,
+                ]
+            )
             size = os.path.getsize(os.path.join(out, "log.mcap")) / 1e6
             print(f"{f'{duration} s':<24} {rss:15.0f} {wall:9.1f} {size:9.0f}")
             if duration == 600:
@@ -93,14 +118,17 @@ def reading_costs():
         command_wall(["run", "configs/circle-snpd.yaml", "--out", os.path.join(tmp, "warm")])  # numba's cache
         run_s = min(command_wall(["run", "configs/circle-snpd.yaml", "--out", f"{run}{i}"]) for i in range(3))
         export_s = min(command_wall(["export", f"{run}0", "-o", os.path.join(tmp, f"e{i}.csv")]) for i in range(3))
-        print(f"60 s SNPD: the run takes {run_s:.2f} s (whole command); its CSV export {export_s:.2f} s = "
-              f"{100 * export_s / run_s:.0f} % of the run (target <= 30 %)")
+        print(
+            f"60 s SNPD: the run takes {run_s:.2f} s (whole command); its CSV export {export_s:.2f} s = "
+            f"{100 * export_s / run_s:.0f} % of the run (target <= 30 %)"
+        )
         seeds = os.path.join(tmp, "seeds")
         command_wall(["run", "configs/circle-snpd.yaml", "--seeds", "10", "--out", seeds])
         entries = [os.path.join(seeds, f"seed-{i}") for i in range(10)]
         compare_s = command_wall(["compare", *entries, "--out", os.path.join(tmp, "compare")])
-        print(f"compare of 10 logged 60 s SNPD runs: {compare_s:.2f} s = {compare_s / run_s:.1f}x one run "
-              f"(target <= 3x)")
+        print(
+            f"compare of 10 logged 60 s SNPD runs: {compare_s:.2f} s = {compare_s / run_s:.1f}x one run (target <= 3x)"
+        )
 
 
 def paper_wall():
@@ -116,18 +144,22 @@ def paper_wall():
 
 
 def startup_costs():
-    code = ("import time; t=time.perf_counter(); import neuralpd.experiment as e; t1=time.perf_counter(); "
-            "from neuralpd.spec.load import validate_spec as v; "
-            "s=v({'duration':0.001,'trajectory':{'kind':'circle'},'controller':{'kind':'pid'}},'b'); "
-            "e.simulate_spec(s); print(t1-t, time.perf_counter()-t1)")
+    code = (
+        "import time; t=time.perf_counter(); import neuralpd.experiment as e; t1=time.perf_counter(); "
+        "from neuralpd.spec.load import validate_spec as v; "
+        "s=v({'duration':0.001,'trajectory':{'kind':'circle'},'controller':{'kind':'pid'}},'b'); "
+        "e.simulate_spec(s); print(t1-t, time.perf_counter()-t1)"
+    )
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         cold = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         warm = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     imp, compile_s = map(float, cold.stdout.split())
     _, load_s = map(float, warm.stdout.split())
-    print(f"start-up: import {imp:.2f} s; first run compiling the loop {compile_s:.1f} s; "
-          f"later runs loading numba's on-disk cache {load_s:.2f} s")
+    print(
+        f"start-up: import {imp:.2f} s; first run compiling the loop {compile_s:.1f} s; "
+        f"later runs loading numba's on-disk cache {load_s:.2f} s"
+    )
 
 
 def gym_step_costs():
@@ -183,10 +215,12 @@ def vector_env_costs(loop_us: float):
             figures[cores] = min(figures[cores], (time.perf_counter() - start) / 1000 / 1024 * 1e6)
     os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
     numba.set_num_threads(1)
-    print(f"vector env, 1024 PID-driven envs: {figures[1]:.2f} us an env-step on one core = {figures[1] / loop_us:.2f}x "
-          f"the run loop's {loop_us:.2f} (target at most 2x), {1e6 / figures[1]:,.0f} env-steps/s; "
-          f"{len(ALL_CORES)} cores: {1e6 / figures[len(ALL_CORES)]:,.0f} env-steps/s = "
-          f"{figures[1] / figures[len(ALL_CORES)]:.2f}x one core (target at least 1.6x)")
+    print(
+        f"vector env, 1024 PID-driven envs: {figures[1]:.2f} us an env-step on one core = {figures[1] / loop_us:.2f}x "
+        f"the run loop's {loop_us:.2f} (target at most 2x), {1e6 / figures[1]:,.0f} env-steps/s; "
+        f"{len(ALL_CORES)} cores: {1e6 / figures[len(ALL_CORES)]:,.0f} env-steps/s = "
+        f"{figures[1] / figures[len(ALL_CORES)]:.2f}x one core (target at least 1.6x)"
+    )
 
 
 def dynamics_costs(kinematic_us: float):
@@ -202,8 +236,10 @@ def dynamics_costs(kinematic_us: float):
     exp = assemble(validate_spec({**base, "dynamics": {"kind": "mujoco"}}, "bench"))
     steps = exp.spec.steps
     simulate(assemble(validate_spec({**base, "duration": 0.1, "dynamics": {"kind": "mujoco"}}, "bench")))
-    wall = min(simulate(assemble(validate_spec({**base, "dynamics": {"kind": "mujoco"}}, "bench"))).loop_wall_s
-               for _ in range(2))
+    wall = min(
+        simulate(assemble(validate_spec({**base, "dynamics": {"kind": "mujoco"}}, "bench"))).loop_wall_s
+        for _ in range(2)
+    )
     model, data = exp.dynamics.model, exp.dynamics.data
     start = time.perf_counter()
     for _ in range(20000):
@@ -214,10 +250,12 @@ def dynamics_costs(kinematic_us: float):
     for _ in range(20000):
         exp.dynamics.step(q, command)
     plant = (time.perf_counter() - start) / 20000 * 1e6
-    print(f"youBot PID under dynamics (MuJoCo, gravity): {wall / steps * 1e6:.1f} us a step (target 20) beside the "
-          f"kinematic loop's {kinematic_us:.2f} (compiled) and {python / steps * 1e6:.1f} (the Python loop, which "
-          f"dynamics runs on); of a step: MuJoCo's physics {physics:.1f} us, the plant's calls across the Python "
-          f"boundary {plant - physics:.1f}, the Python loop and the controller {wall / steps * 1e6 - plant:.1f}")
+    print(
+        f"youBot PID under dynamics (MuJoCo, gravity): {wall / steps * 1e6:.1f} us a step (target 20) beside the "
+        f"kinematic loop's {kinematic_us:.2f} (compiled) and {python / steps * 1e6:.1f} (the Python loop, which "
+        f"dynamics runs on); of a step: MuJoCo's physics {physics:.1f} us, the plant's calls across the Python "
+        f"boundary {plant - physics:.1f}, the Python loop and the controller {wall / steps * 1e6 - plant:.1f}"
+    )
 
 
 def main():
@@ -238,14 +276,18 @@ def main():
         target_text = f"{target:15.1f}" if target else f"{'-':>15}"
         per_step[(label, backend)] = best / spec.steps * 1e6
         print(f"{label:<10} {backend:<12} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target_text}")
-    print(f"the PID as a compiled plugin: {per_step[('PID', 'compiled plugin')] / per_step[('PID', 'analytic')]:.2f}x "
-          f"the built-in PID (target at most 2x)")
+    print(
+        f"the PID as a compiled plugin: {per_step[('PID', 'compiled plugin')] / per_step[('PID', 'analytic')]:.2f}x "
+        f"the built-in PID (target at most 2x)"
+    )
     gym_step_costs()
     vector_env_costs(per_step[("PID", "analytic")])
     dynamics_costs(per_step[("PID", "analytic")])
     os.sched_setaffinity(0, ALL_CORES)
-    print(f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
-          f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 6 s)")
+    print(
+        f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
+        f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 6 s)"
+    )
     reading_costs()
     paper_wall()
     if os.environ.get("BENCH_MEMORY", "1") != "0":

@@ -15,8 +15,10 @@ EXE = os.path.join(os.path.dirname(sys.executable), "neuralpd")
 CORES = len(os.sched_getaffinity(0))
 PID = "name: b\nduration: {d}\ntrajectory: {{kind: circle}}\ncontroller: {{kind: pid}}\n"
 SNPD = "name: s\nduration: 60\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
-PLUGIN = ("name: p\nduration: 1\ntrajectory: {kind: circle}\noutput: {mcap: false}\n"
-          "controller: {kind: python, entry: 'neuralpd_smc.compiled:CompiledPID'}\n")
+PLUGIN = (
+    "name: p\nduration: 1\ntrajectory: {kind: circle}\noutput: {mcap: false}\n"
+    "controller: {kind: python, entry: 'neuralpd_smc.compiled:CompiledPID'}\n"
+)
 BUILTIN = "name: q\nduration: 1\ntrajectory: {kind: circle}\noutput: {mcap: false}\ncontroller: {kind: pid}\n"
 
 
@@ -36,18 +38,35 @@ def main():
         (tmp / "sweep.yaml").write_text(f"name: s\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [{values}]\n")
         wall = timed([EXE, "sweep", str(tmp / "sweep.yaml"), "--out", str(tmp / "local")])
         loops = sum(float(r["sim_wall_s"]) for r in csv.DictReader(open(tmp / "local" / "runs.csv"))) / CORES
-        print(f"sweep of 100 runs of a 20 s PID on {CORES} cores: {wall:.1f} s against {loops:.1f} s of loop over the "
-              f"cores, overhead {100 * (wall - loops) / loops:.0f} % (target 50 %)")
-        dwall = timed([EXE, "sweep", str(tmp / "sweep.yaml"), "--out", str(tmp / "dask"), "--engine", "dask",
-                       "--workers", str(CORES)])
-        print(f"the same sweep on a Dask LocalCluster of {CORES} workers: {dwall:.1f} s, {100 * (dwall - wall) / wall:+.0f} % "
-              "against local (target +20 %)")
+        print(
+            f"sweep of 100 runs of a 20 s PID on {CORES} cores: {wall:.1f} s against {loops:.1f} s of loop over the "
+            f"cores, overhead {100 * (wall - loops) / loops:.0f} % (target 50 %)"
+        )
+        dwall = timed(
+            [
+                EXE,
+                "sweep",
+                str(tmp / "sweep.yaml"),
+                "--out",
+                str(tmp / "dask"),
+                "--engine",
+                "dask",
+                "--workers",
+                str(CORES),
+            ]
+        )
+        print(
+            f"the same sweep on a Dask LocalCluster of {CORES} workers: {dwall:.1f} s, "
+            f"{100 * (dwall - wall) / wall:+.0f} % against local (target +20 %)"
+        )
         (tmp / "snpd.yaml").write_text(SNPD)
         timed([EXE, "run", str(tmp / "snpd.yaml"), "--out", str(tmp / "warm")])  # the compiled loop's cache
         run = timed([EXE, "run", str(tmp / "snpd.yaml"), "--out", str(tmp / "snpd")])
         export = timed([EXE, "export", str(tmp / "snpd"), "-o", str(tmp / "snpd.csv")])
-        print(f"CSV export of a 60 s SNPD run: {export:.2f} s against the run's {run:.2f} s, {100 * export / run:.0f} % "
-              "(target 30 %)")
+        print(
+            f"CSV export of a 60 s SNPD run: {export:.2f} s against the run's {run:.2f} s, {100 * export / run:.0f} % "
+            "(target 30 %)"
+        )
         for i in range(10):
             timed([EXE, "run", str(tmp / "snpd.yaml"), "--set", f"seed={i}", "--out", str(tmp / f"r{i}")])
         compare = timed([EXE, "compare", *[str(tmp / f"r{i}") for i in range(10)], "--out", str(tmp / "cmp")])
@@ -59,8 +78,10 @@ def main():
         first = timed([EXE, "run", str(tmp / "plugin.yaml"), "--out", str(tmp / "p1")], env)
         second = timed([EXE, "run", str(tmp / "plugin.yaml"), "--out", str(tmp / "p2")], env)
         builtin = timed([EXE, "run", str(tmp / "builtin.yaml"), "--out", str(tmp / "b1")], env)
-        print(f"a compiled plugin's 1 s run: first process {first:.1f} s, the next {second:.2f} s against "
-              f"{builtin:.2f} s built in, +{second - builtin:.2f} s (target within 1.5 s)")
+        print(
+            f"a compiled plugin's 1 s run: first process {first:.1f} s, the next {second:.2f} s against "
+            f"{builtin:.2f} s built in, +{second - builtin:.2f} s (target within 1.5 s)"
+        )
 
 
 if __name__ == "__main__":

@@ -34,8 +34,9 @@ def main():
         simulate_spec(spec)  # compile or load first
         best = min(simulate_spec(spec).loop_wall_s for _ in range(3))
         print(f"SNPD on the logged timing, {label}: {best / spec.steps * 1e6:.2f} us/step ({spec.steps} steps)")
-    fixed = validate_spec({"trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "output": {"mcap": False}},
-                          "bench")
+    fixed = validate_spec(
+        {"trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "output": {"mcap": False}}, "bench"
+    )
     simulate_spec(fixed)
     best = min(simulate_spec(fixed).loop_wall_s for _ in range(3))
     print(f"SNPD at a fixed dt (the same loop): {best / fixed.steps * 1e6:.2f} us/step")
@@ -43,8 +44,21 @@ def main():
         plant_file = Path(tmp) / "plant.yaml"
         plant_file.write_text(yaml.safe_dump({"disturbance": plant}))
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "neuralpd", "replay", str(rose.path), "--plant", str(plant_file),
-                        "--out", str(Path(tmp) / "replay")], check=True, capture_output=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "neuralpd",
+                "replay",
+                str(rose.path),
+                "--plant",
+                str(plant_file),
+                "--out",
+                str(Path(tmp) / "replay"),
+            ],
+            check=True,
+            capture_output=True,
+        )
         print(f"neuralpd replay npd/Prueba_4, 20 seeds with logs and the figure: {time.perf_counter() - start:.1f} s")
 
 

@@ -15,17 +15,32 @@ from neuralpd.experiment import simulate_spec
 from neuralpd.spec.load import validate_spec
 
 TRAINERS = {  # label -> controller fields
-    "snpd": [("EKF", {}), ("GD lr=10", {"trainer": "gd", "lr": 10}), ("GD lr=100", {"trainer": "gd", "lr": 100}),
-             ("GD lr=1000", {"trainer": "gd", "lr": 1000})],
-    "mnpd": [("EKF", {}), ("GD lr=0.3", {"trainer": "gd", "lr": 0.3}), ("GD lr=1", {"trainer": "gd", "lr": 1}),
-             ("GD lr=3", {"trainer": "gd", "lr": 3})],
+    "snpd": [
+        ("EKF", {}),
+        ("GD lr=10", {"trainer": "gd", "lr": 10}),
+        ("GD lr=100", {"trainer": "gd", "lr": 100}),
+        ("GD lr=1000", {"trainer": "gd", "lr": 1000}),
+    ],
+    "mnpd": [
+        ("EKF", {}),
+        ("GD lr=0.3", {"trainer": "gd", "lr": 0.3}),
+        ("GD lr=1", {"trainer": "gd", "lr": 1}),
+        ("GD lr=3", {"trainer": "gd", "lr": 3}),
+    ],
 }
 
 
 def one(args):
     trajectory, kind, fields, seed = args
-    spec = validate_spec({"seed": seed, "robot": {"chain": "published"}, "trajectory": {"kind": trajectory},
-                          "controller": {"kind": kind, **fields}}, "study")
+    spec = validate_spec(
+        {
+            "seed": seed,
+            "robot": {"chain": "published"},
+            "trajectory": {"kind": trajectory},
+            "controller": {"kind": kind, **fields},
+        },
+        "study",
+    )
     trace = simulate_spec(spec)
     if trace.status != "ok":
         return None
@@ -37,7 +52,10 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=10)
     n = parser.parse_args().seeds
-    print("| trajectory | controller | trainer | diverged | RMS e_x | RMS e_y | RMS e_z | settle x (s) | settle y (s) | settle z (s) |")
+    print(
+        "| trajectory | controller | trainer | diverged | RMS e_x | RMS e_y | RMS e_z "
+        "| settle x (s) | settle y (s) | settle z (s) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     with ProcessPoolExecutor(len(os.sched_getaffinity(0))) as pool:
         for trajectory in ("circle", "rose"):
@@ -53,7 +71,9 @@ def main():
                         cells += [f"{np.median(v):.2f}" for v in settle.T]  # median: inf-safe
                     else:
                         cells = ["-"] * 6
-                    print(f"| {trajectory} | {kind.upper()} | {label} | {n - len(ok)}/{n} | " + " | ".join(cells) + " |")
+                    print(
+                        f"| {trajectory} | {kind.upper()} | {label} | {n - len(ok)}/{n} | " + " | ".join(cells) + " |"
+                    )
 
 
 if __name__ == "__main__":

@@ -6,11 +6,17 @@ of the same names do, and hand back `Run`, `RunGroup` and pandas tables.
 
 from neuralpd.core import numba_cache
 
+numba_cache.configure()  # first: numba's cache folder is chosen before anything loads numba
+
 __version__ = "0.3.0"
 
-numba_cache.configure()
-
-from neuralpd.api import (Run, RunGroup, SweepResult, TuneResult, compare, load_run, run, sweep,  # noqa: E402
-                          tune)
-
 __all__ = ["run", "load_run", "sweep", "tune", "compare", "Run", "RunGroup", "SweepResult", "TuneResult"]
+
+
+def __getattr__(name: str):
+    """The API's names, imported at their first use (PEP 562): `neuralpd.run`, `from neuralpd import run`."""
+    if name in __all__:
+        from neuralpd import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'neuralpd' has no attribute {name!r}")

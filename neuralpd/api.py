@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import json
 import tempfile
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from neuralpd.errors import NeuralpdError
 
@@ -170,8 +171,9 @@ def _temporary(name: str):
     return holder, Path(holder.name) / f"{name}-{secrets.token_hex(2)}"
 
 
-def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = None, set: dict | None = None,
-        **overrides) -> Run | RunGroup:
+def run(
+    spec, *, seeds: int | list[int] | None = None, out: str | Path | None = None, set: dict | None = None, **overrides
+) -> Run | RunGroup:
     """Run a spec: a path, a mapping or a Spec. `set` takes dotted keys as `--set` does
     (`{"controller.kp": 2.0}`); keyword overrides set top-level keys (`seed=3`, `duration=5.0`).
 
@@ -185,9 +187,8 @@ def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = 
     ([2.0, 2.0, 2.0], 'ok')
     """
     from neuralpd.runner import run_experiment
-    from neuralpd.studies.seeds import parse_seeds, run_seeds
-
     from neuralpd.spec.load import spec_from  # here: `import neuralpd` loads no spec models (and no numba)
+    from neuralpd.studies.seeds import parse_seeds, run_seeds
 
     seed_text = None if seeds is None else _seeds_text(seeds)
     spec = spec_from(spec, set, overrides)
@@ -201,8 +202,9 @@ def run(spec, *, seeds: int | list[int] | None = None, out: str | Path | None = 
         if result.moved:
             import warnings
 
-            warnings.warn(f"{out} was filled by another run meanwhile; this run's results are in {result.path}",
-                          stacklevel=2)
+            warnings.warn(
+                f"{out} was filled by another run meanwhile; this run's results are in {result.path}", stacklevel=2
+            )
         loaded = _loaded(result.path, keep)
         loaded.moved = result.moved
         return loaded
@@ -224,8 +226,11 @@ def _seeds_text(seeds) -> str:
     (a string "12" would otherwise be read as the seeds 1 and 2)."""
     if isinstance(seeds, int) and not isinstance(seeds, bool):
         return str(seeds)
-    if isinstance(seeds, (list, tuple)) and seeds and all(isinstance(s, int) and not isinstance(s, bool)
-                                                          for s in seeds):
+    if (
+        isinstance(seeds, (list, tuple))
+        and seeds
+        and all(isinstance(s, int) and not isinstance(s, bool) for s in seeds)
+    ):
         return ",".join(map(str, seeds)) + ","  # the comma: a list even of one seed ([3] is seed 3, not a count)
     raise ApiError(f"seeds={seeds!r}: a count (20) or a list of seeds ([3, 7, 11])")
 
@@ -282,8 +287,15 @@ def _engine(engine: str, workers: int | None, scheduler: str | None):
     return executors.DaskEngine(scheduler, workers) if engine == "dask" else executors.LocalEngine(workers)
 
 
-def sweep(file: str | Path, *, out: str | Path | None = None, engine: str = "local", workers: int | None = None,
-          scheduler: str | None = None, echo=None) -> SweepResult:
+def sweep(
+    file: str | Path,
+    *,
+    out: str | Path | None = None,
+    engine: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    echo=None,
+) -> SweepResult:
     """`neuralpd sweep FILE`: every point over its seeds, resumable with the same `out` (default: a
     temporary directory that lives as long as the result). `echo` receives the progress lines.
 
@@ -305,8 +317,9 @@ def sweep(file: str | Path, *, out: str | Path | None = None, engine: str = "loc
         result = run_sweep(Path(file), Path(out), runner, echo or (lambda line: None), False)
     finally:
         runner.close()
-    return SweepResult(result.path, pd.read_csv(result.path / "runs.csv"), pd.read_csv(result.path / "points.csv"),
-                       keep)
+    return SweepResult(
+        result.path, pd.read_csv(result.path / "runs.csv"), pd.read_csv(result.path / "points.csv"), keep
+    )
 
 
 @dataclass
@@ -322,8 +335,17 @@ class TuneResult:
     _keep: Any = field(default=None, repr=False)
 
 
-def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, engine: str = "local",
-         workers: int | None = None, scheduler: str | None = None, echo=None, confirm: int = 20) -> TuneResult:
+def tune(
+    file: str | Path,
+    *,
+    trials: int = 20,
+    out: str | Path | None = None,
+    engine: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    echo=None,
+    confirm: int = 20,
+) -> TuneResult:
     """`neuralpd tune FILE --trials N --confirm M`: an Optuna study in out/study.db (resumed when it
     exists), then the best trial against the base spec on `confirm` fresh seeds.
 
@@ -359,15 +381,33 @@ def tune(file: str | Path, *, trials: int = 20, out: str | Path | None = None, e
         study = optuna.load_study(study_name=optuna.get_all_study_names(storage)[0], storage=storage)
         params = dict(study.best_trial.params)
     confirmation = result.path / "confirmation.csv"
-    return TuneResult(result.path, pd.read_csv(result.path / "trials.csv"), result.best_value, params,
-                      pd.read_csv(confirmation) if confirm and confirmation.is_file() else None, keep)
+    return TuneResult(
+        result.path,
+        pd.read_csv(result.path / "trials.csv"),
+        result.best_value,
+        params,
+        pd.read_csv(confirmation) if confirm and confirmation.is_file() else None,
+        keep,
+    )
 
 
-def compare(runs: list, *, out: str | Path | None = None, align: str = "own", reference: str | None = None,
-            until: float | None = None, alpha: float = 0.05, window: tuple[float, float] | None = None,
-            primary: list[str] | str | None = None, test: str = "wilcoxon", min_effect: float | str = 0.01,
-            detect: float | str | None = None, across_tasks: bool = False, all_pairs: bool = False,
-            target: dict | None = None):
+def compare(
+    runs: list,
+    *,
+    out: str | Path | None = None,
+    align: str = "own",
+    reference: str | None = None,
+    until: float | None = None,
+    alpha: float = 0.05,
+    window: tuple[float, float] | None = None,
+    primary: list[str] | str | None = None,
+    test: str = "wilcoxon",
+    min_effect: float | str = 0.01,
+    detect: float | str | None = None,
+    across_tasks: bool = False,
+    all_pairs: bool = False,
+    target: dict | None = None,
+):
     """`neuralpd compare RUN...`: runs (paths, Runs or RunGroups) side by side; returns comparison.csv
     as a DataFrame and, with `out`, writes the whole comparison (tables, groups.csv, per_seed.csv,
     stats.csv, figures, report.html) there. window=(t0, t1) measures every run over t0 <= t <= t1
@@ -383,7 +423,8 @@ def compare(runs: list, *, out: str | Path | None = None, align: str = "own", re
 
     import pandas as pd
 
-    from neuralpd.analysis.compare import check_out, compare as build, comparison_csv, write_comparison
+    from neuralpd.analysis.compare import check_out, comparison_csv, write_comparison
+    from neuralpd.analysis.compare import compare as build
     from neuralpd.outputs import run_dir
 
     if isinstance(runs, (str, Path, Run, RunGroup)) or not hasattr(runs, "__iter__"):
@@ -394,8 +435,16 @@ def compare(runs: list, *, out: str | Path | None = None, align: str = "own", re
     if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0 < alpha < 1:
         raise ApiError(f"alpha={alpha!r}: a significance level between 0 and 1")
     try:  # the options' own words: "--primary rmss: rmss is not a measure (...)"
-        asked = groups.question(alpha, [primary] if isinstance(primary, str) else primary, test, min_effect, detect,
-                                across_tasks, all_pairs, [f"{k}={v}" for k, v in (target or {}).items()])
+        asked = groups.question(
+            alpha,
+            [primary] if isinstance(primary, str) else primary,
+            test,
+            min_effect,
+            detect,
+            across_tasks,
+            all_pairs,
+            [f"{k}={v}" for k, v in (target or {}).items()],
+        )
     except ValueError as e:
         raise ApiError(str(e)) from None
     check_out(out)

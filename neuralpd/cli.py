@@ -6,9 +6,9 @@ are written), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): nothing half-w
 
 import json
 from contextlib import contextmanager
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -19,7 +19,9 @@ EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 14
 
 app = typer.Typer(
     help="Run, compare and reproduce adaptive neural PD control experiments on a KUKA youBot.",
-    no_args_is_help=True, add_completion=True, pretty_exceptions_enable=False,
+    no_args_is_help=True,
+    add_completion=True,
+    pretty_exceptions_enable=False,
 )
 
 
@@ -32,14 +34,24 @@ def _version(value: bool):
 
 
 @app.callback()
-def _options(version: Annotated[Optional[bool], typer.Option(
-        "--version", callback=_version, is_eager=True, help="print the version and exit")] = None):
+def _options(
+    version: Annotated[
+        bool | None, typer.Option("--version", callback=_version, is_eager=True, help="print the version and exit")
+    ] = None,
+):
     """Run, compare and reproduce adaptive neural PD control experiments on a KUKA youBot."""
 
+
 ConfigArg = Annotated[Path, typer.Argument(metavar="SPEC.yaml", help="experiment spec (YAML)", show_default=False)]
-SetOpt = Annotated[Optional[list[str]], typer.Option(
-    "--set", metavar="KEY=VALUE", help="override a spec value: dotted.key=value, list items by index "
-                                       "(disturbance.0.std=1e-4); repeatable; the value is read as YAML")]
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        metavar="KEY=VALUE",
+        help="override a spec value: dotted.key=value, list items by index "
+        "(disturbance.0.std=1e-4); repeatable; the value is read as YAML",
+    ),
+]
 
 
 def _fail(lines: list[str], code: int = EXIT_BAD_INPUT):
@@ -64,7 +76,7 @@ def refused(source=None, writing=None):
         import sys
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no complaint at exit either
-        raise typer.Exit(0)
+        raise typer.Exit(0) from None
     except OSError as exc:
         if writing is None and exc.filename is None:
             _fail([str(exc)])
@@ -82,16 +94,34 @@ def _load(config: Path, overrides):
 def run(
     config: ConfigArg,
     set_: SetOpt = None,
-    out: Annotated[Optional[str], typer.Option(
-        "--out", metavar="DIR", help="run directory to write (must not exist or be empty); default "
-                                     "runs/<UTC time>-<name>-<4 hex>", show_default=False)] = None,
-    seeds: Annotated[Optional[str], typer.Option(
-        "--seeds", metavar="N|a,b,c", help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
-                        "with aggregate.csv")] = None,
-    rerun: Annotated[bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")] = False,
-    block_steps: Annotated[int, typer.Option(
-        "--block-steps", help="steps the loop runs between writes (memory holds one block, >= 1); results do not "
-                              "depend on it")] = 20_000,
+    out: Annotated[
+        str | None,
+        typer.Option(
+            "--out",
+            metavar="DIR",
+            help="run directory to write (must not exist or be empty); default runs/<UTC time>-<name>-<4 hex>",
+            show_default=False,
+        ),
+    ] = None,
+    seeds: Annotated[
+        str | None,
+        typer.Option(
+            "--seeds",
+            metavar="N|a,b,c",
+            help="a count (20: seeds seed..seed+19) or a list (3,7,11): one run per seed under --out, "
+            "with aggregate.csv",
+        ),
+    ] = None,
+    rerun: Annotated[
+        bool, typer.Option("--rerun", help="also write recording.rrd (same as output.rerun: true)")
+    ] = False,
+    block_steps: Annotated[
+        int,
+        typer.Option(
+            "--block-steps",
+            help="steps the loop runs between writes (memory holds one block, >= 1); results do not depend on it",
+        ),
+    ] = 20_000,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
     from neuralpd.experiment import times
@@ -107,18 +137,29 @@ def run(
         _run_seeds(config, spec, seeds, out)
         return
     with refused(config, writing=out or spec.output.root):  # a full disk: the staging is gone, say where
-        result = run_experiment(spec, out, block_steps=block_steps,
-                                on_start=lambda: typer.echo(f"{spec.name}: {_size_line(spec)}", err=True))
+        result = run_experiment(
+            spec,
+            out,
+            block_steps=block_steps,
+            on_start=lambda: typer.echo(f"{spec.name}: {_size_line(spec)}", err=True),
+        )
     rms = result.summary["rms"]
-    typer.echo(f"{spec.name}: {result.steps} steps, {result.loop_wall_s:.2f} s in the loop; "
-               f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m", err=True)
+    typer.echo(
+        f"{spec.name}: {result.steps} steps, {result.loop_wall_s:.2f} s in the loop; "
+        f"RMS e = ({rms[0]:.4e}, {rms[1]:.4e}, {rms[2]:.4e}) m",
+        err=True,
+    )
     if result.status != "ok":
-        typer.echo(f"{config}: {result.status} at step {result.stop_step} "
-                   f"(t = {float(times(spec, result.stop_step - 1, 1)[0]):g} s): {result.reason}; outputs cover the {result.steps} "
-                   "steps before it", err=True)
+        typer.echo(
+            f"{config}: {result.status} at step {result.stop_step} "
+            f"(t = {float(times(spec, result.stop_step - 1, 1)[0]):g} s): {result.reason}; "
+            f"outputs cover the {result.steps} steps before it",
+            err=True,
+        )
     if result.moved:
-        typer.echo(f"note: {out} was filled by another run meanwhile; this run's results are in {result.path}",
-                   err=True)
+        typer.echo(
+            f"note: {out} was filled by another run meanwhile; this run's results are in {result.path}", err=True
+        )
     typer.echo(str(result.path))
     if result.status != "ok":
         raise typer.Exit(EXIT_DIVERGED)
@@ -131,7 +172,7 @@ def _size_line(spec) -> str:
     return f"{spec.steps} steps, {log}"
 
 
-def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
+def _run_seeds(config: Path, spec, seeds_text: str, out: Path | None):
     import sys
 
     from rich.console import Console
@@ -141,21 +182,32 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Optional[Path]):
 
     with refused():
         seeds = parse_seeds(seeds_text, spec.seed)
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("ETA"),
-               TimeRemainingColumn())
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+    )
     with Progress(*columns, console=Console(stderr=True), disable=not sys.stderr.isatty(), transient=True) as bar:
         task = bar.add_task(f"{spec.name}: {len(seeds)} seeds", total=len(seeds))
         with refused(config, writing=out or spec.output.root):
-            result = run_seeds(spec, seeds, out, progress=lambda: bar.advance(task),
-                               echo=lambda line: typer.echo(line, err=True))  # rich's bar redirects stderr above itself
+            result = run_seeds(
+                spec, seeds, out, progress=lambda: bar.advance(task), echo=lambda line: typer.echo(line, err=True)
+            )  # rich's bar redirects stderr above itself
     if result.aggregate is not None:  # the answer first: the mean RMS over the seeds that finished, with its spread
         mean, std = result.aggregate[("rms", "mean")], result.aggregate[("rms", "std")]
-        typer.echo(f"{spec.name}: {len(seeds) - len(result.diverged)} of {len(seeds)} seeds finished; mean RMS e = "
-                   f"({', '.join(f'{v:.4e}' for v in mean)}) m (std {', '.join(f'{v:.2e}' for v in std)})", err=True)
+        typer.echo(
+            f"{spec.name}: {len(seeds) - len(result.diverged)} of {len(seeds)} seeds finished; mean RMS e = "
+            f"({', '.join(f'{v:.4e}' for v in mean)}) m (std {', '.join(f'{v:.2e}' for v in std)})",
+            err=True,
+        )
     if result.identical:
         from neuralpd import stats
 
-        typer.echo(f"{spec.name}: {stats.identical_runs_note([s for s in seeds if s not in result.diverged])}", err=True)
+        typer.echo(
+            f"{spec.name}: {stats.identical_runs_note([s for s in seeds if s not in result.diverged])}", err=True
+        )
     _finish_seeds(config, result.diverged, "aggregate.csv covers", result.path)
 
 
@@ -173,9 +225,14 @@ def validate(
     config: ConfigArg,
     set_: SetOpt = None,
     resolved: Annotated[bool, typer.Option("--resolved", help="print the resolved spec")] = False,
-    no_plugins: Annotated[bool, typer.Option(
-        "--no-plugins", help="import no code the spec names: python and installed kinds are checked by name only "
-                             "(a spec may name any Python code; this checks one you do not trust yet)")] = False,
+    no_plugins: Annotated[
+        bool,
+        typer.Option(
+            "--no-plugins",
+            help="import no code the spec names: python and installed kinds are checked by name only "
+            "(a spec may name any Python code; this checks one you do not trust yet)",
+        ),
+    ] = False,
 ):
     """Check a spec; exit 0 if it is valid, 2 with one line per problem if not."""
     from contextlib import nullcontext
@@ -207,12 +264,12 @@ EXPORT_FORMATS = ("csv", "parquet")
 def export(
     run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a run directory", show_default=False)],
     format: Annotated[str, typer.Option("--format", help="csv, or parquet (needs -o)")] = "csv",
-    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="file to write; default stdout")] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="file to write; default stdout")] = None,
 ):
     """Read a run's log.mcap back into its per-step table, block by block (memory holds one block); a
     multi-seed or sweep point directory gives every seed's table, with a leading seed column."""
-    from neuralpd.outputs import tables
     from neuralpd.log.reader import iter_log
+    from neuralpd.outputs import tables
 
     if format not in EXPORT_FORMATS:
         _fail([f"--format {format}: expected one of {', '.join(EXPORT_FORMATS)}"])
@@ -229,53 +286,104 @@ def export(
         if not seeds or missing:
             where = f"{run_directory / f'seed-{missing[0]}' / 'log.mcap'}" if missing else str(log_path)
             _fail([f"{where}: no such file (is {run_directory} a run directory with output.mcap on?)"])
-    blocks = (iter_log(log_path) if seeds is None else
-              ((s, block) for s in seeds for block in iter_log(run_directory / f"seed-{s}" / rundir.LOG)))
+    blocks = (
+        iter_log(log_path)
+        if seeds is None
+        else ((s, block) for s in seeds for block in iter_log(run_directory / f"seed-{s}" / rundir.LOG))
+    )
     with refused(writing=output or "stdout"):  # the disk filled up, say: which file, not a traceback
         if output is not None:
             tables.check_destination(output)
         tables.export(blocks, format, output)
 
 
-class Alignment(str, Enum):
+class Alignment(StrEnum):
     own = "own"
     paper = "paper"
 
 
 @app.command()
 def compare(
-    runs: Annotated[list[Path], typer.Argument(metavar="RUN...", help="run directories or multi-seed directories",
-                                               show_default=False)],
-    out: Annotated[Optional[Path], typer.Option("--out", help="directory to write; default runs/<UTC time>-compare")] = None,
-    align: Annotated[Alignment, typer.Option("--align", help="own: each run against its own reference; paper: the "
-                                                             "published tables' way")] = Alignment.own,
-    reference: Annotated[Optional[str], typer.Option("--reference", help="with --align paper: the run whose x_ref "
-                                                                         "every run is measured against")] = None,
-    until: Annotated[Optional[float], typer.Option("--until", help="with --align paper: keep t <= T (s)")] = None,
-    alpha: Annotated[float, typer.Option("--alpha", help="significance level of the statistics over seeds (after Holm's "
-                                              "adjustment)")] = 0.05,
-    window: Annotated[Optional[str], typer.Option("--window", metavar="T0,T1", help="measure every run over "
-                                                  "t0 <= t <= t1 (s), from its log, instead of its summary.csv")] = None,
-    primary: Annotated[Optional[list[str]], typer.Option(
-        "--primary", metavar="MEASURE[.AXIS]", help="the measures the question is about (repeatable or a comma list: "
-        "rms is every axis, rms.y one axis); Holm corrects over these only; default: the specs' metrics.primary, "
-        "else rms")] = None,
-    test: Annotated[str, typer.Option("--test", help="wilcoxon (Mann-Whitney unpaired), t (Welch unpaired), or auto: "
-                                                    "the t test where Shapiro-Wilk does not reject and n >= 8")] = "wilcoxon",
-    min_effect: Annotated[str, typer.Option("--min-effect", metavar="FRACTION", help="differences below this share of "
-                                            "the first group's mean are practically equal, never bold")] = "1%",
-    detect: Annotated[Optional[str], typer.Option("--detect", metavar="FRACTION", help="also the seeds needed to detect "
-                                                  "this relative difference (5%) at 80 % power")] = None,
-    across_tasks: Annotated[bool, typer.Option("--across-tasks", help="also test pairs on different trajectories, "
-                                                                     "robots or durations")] = False,
-    all_pairs: Annotated[bool, typer.Option("--all-pairs", help="also test pairs whose specs differ in more than one "
-                                                               "factor")] = False,
-    target: Annotated[Optional[list[str]], typer.Option("--target", metavar="MEASURE=VALUE", help="across tasks: the "
-                                                        "optimality gap to this value (repeatable: --target rms=1e-3)")] = None,
+    runs: Annotated[
+        list[Path],
+        typer.Argument(metavar="RUN...", help="run directories or multi-seed directories", show_default=False),
+    ],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="directory to write; default runs/<UTC time>-compare")
+    ] = None,
+    align: Annotated[
+        Alignment,
+        typer.Option("--align", help="own: each run against its own reference; paper: the published tables' way"),
+    ] = Alignment.own,
+    reference: Annotated[
+        str | None,
+        typer.Option("--reference", help="with --align paper: the run whose x_ref every run is measured against"),
+    ] = None,
+    until: Annotated[float | None, typer.Option("--until", help="with --align paper: keep t <= T (s)")] = None,
+    alpha: Annotated[
+        float, typer.Option("--alpha", help="significance level of the statistics over seeds (after Holm's adjustment)")
+    ] = 0.05,
+    window: Annotated[
+        str | None,
+        typer.Option(
+            "--window",
+            metavar="T0,T1",
+            help="measure every run over t0 <= t <= t1 (s), from its log, instead of its summary.csv",
+        ),
+    ] = None,
+    primary: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--primary",
+            metavar="MEASURE[.AXIS]",
+            help="the measures the question is about (repeatable or a comma list: "
+            "rms is every axis, rms.y one axis); Holm corrects over these only; default: the specs' metrics.primary, "
+            "else rms",
+        ),
+    ] = None,
+    test: Annotated[
+        str,
+        typer.Option(
+            "--test",
+            help="wilcoxon (Mann-Whitney unpaired), t (Welch unpaired), or auto: "
+            "the t test where Shapiro-Wilk does not reject and n >= 8",
+        ),
+    ] = "wilcoxon",
+    min_effect: Annotated[
+        str,
+        typer.Option(
+            "--min-effect",
+            metavar="FRACTION",
+            help="differences below this share of the first group's mean are practically equal, never bold",
+        ),
+    ] = "1%",
+    detect: Annotated[
+        str | None,
+        typer.Option(
+            "--detect",
+            metavar="FRACTION",
+            help="also the seeds needed to detect this relative difference (5%) at 80 % power",
+        ),
+    ] = None,
+    across_tasks: Annotated[
+        bool, typer.Option("--across-tasks", help="also test pairs on different trajectories, robots or durations")
+    ] = False,
+    all_pairs: Annotated[
+        bool, typer.Option("--all-pairs", help="also test pairs whose specs differ in more than one factor")
+    ] = False,
+    target: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--target",
+            metavar="MEASURE=VALUE",
+            help="across tasks: the optimality gap to this value (repeatable: --target rms=1e-3)",
+        ),
+    ] = None,
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
     from neuralpd.analysis import groups
-    from neuralpd.analysis.compare import check_out, compare as build, write_comparison
+    from neuralpd.analysis.compare import check_out, write_comparison
+    from neuralpd.analysis.compare import compare as build
     from neuralpd.analysis.runs import CompareError
     from neuralpd.outputs import run_dir
 
@@ -302,8 +410,11 @@ def compare(
 
 
 @app.command()
-def view(run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a run directory with recording.rrd",
-                                                       show_default=False)]):
+def view(
+    run_directory: Annotated[
+        Path, typer.Argument(metavar="RUN", help="a run directory with recording.rrd", show_default=False)
+    ],
+):
     """Open a run's recording.rrd in the rerun viewer (or, without a display, print the command)."""
     import os
     import shutil
@@ -326,18 +437,40 @@ def view(run_directory: Annotated[Path, typer.Argument(metavar="RUN", help="a ru
 
 @app.command("import-logs")
 def import_logs(
-    path: Annotated[Path, typer.Argument(help="one of the authors' run folders (t, x, xd, e, q, qp .dat files), "
-                                              "a tree of them such as `Experimental results`, a ROS 2 bag (with "
-                                              "--map) or a CSV log", show_default=False)],
-    out: Annotated[Optional[Path], typer.Option(
-        "--out", help="directory to write; default runs/imported-<name> or runs/youbot-logs")] = None,
-    bag_map: Annotated[Optional[Path], typer.Option("--map", metavar="MAP.yaml", help="a ROS 2 bag's topics and "
-                                                    "joints (README, \"Any robot's logs\")")] = None,
-    controller: Annotated[Optional[str], typer.Option("--controller", help="the controller that made a bag's or "
-                                                      "CSV's run (pid, snpd, ...); default unknown")] = None,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="print what the log holds (a bag's topics, types, counts, "
-                                                         "rates, time range, joint names; with --map what it would "
-                                                         "take) and write nothing")] = False,
+    path: Annotated[
+        Path,
+        typer.Argument(
+            help="one of the authors' run folders (t, x, xd, e, q, qp .dat files), "
+            "a tree of them such as `Experimental results`, a ROS 2 bag (with "
+            "--map) or a CSV log",
+            show_default=False,
+        ),
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="directory to write; default runs/imported-<name> or runs/youbot-logs"),
+    ] = None,
+    bag_map: Annotated[
+        Path | None,
+        typer.Option(
+            "--map", metavar="MAP.yaml", help="a ROS 2 bag's topics and joints (README, \"Any robot's logs\")"
+        ),
+    ] = None,
+    controller: Annotated[
+        str | None,
+        typer.Option(
+            "--controller", help="the controller that made a bag's or CSV's run (pid, snpd, ...); default unknown"
+        ),
+    ] = None,
+    dry_run: Annotated[
+        bool,
+        typer.Option(
+            "--dry-run",
+            help="print what the log holds (a bag's topics, types, counts, "
+            "rates, time range, joint names; with --map what it would "
+            "take) and write nothing",
+        ),
+    ] = False,
 ):
     """Import logged runs as run directories (measured, not simulated): the authors' youBot logs, ROS 2
     bags and CSV logs."""
@@ -353,35 +486,67 @@ def import_logs(
         robot_logs.import_logs(path, out, bag_map, controller, report=typer.echo)
 
 
-LogRunsArg = Annotated[list[Path], typer.Argument(
-    help="logged runs: run folders of the authors' logs (t.dat ...), run directories (log.mcap), or folders "
-         "holding them, such as `Experimental results`", show_default=False)]
+LogRunsArg = Annotated[
+    list[Path],
+    typer.Argument(
+        help="logged runs: run folders of the authors' logs (t.dat ...), run directories (log.mcap), or folders "
+        "holding them, such as `Experimental results`",
+        show_default=False,
+    ),
+]
 
 
 @app.command()
 def identify(
     logs: LogRunsArg,
-    out: Annotated[Optional[Path], typer.Option(
-        "--out", help="directory to write (must not exist or be empty); default runs/<UTC time>-identify-<4 hex>",
-        show_default=False)] = None,
-    hold_out: Annotated[Optional[list[Path]], typer.Option(
-        "--hold-out", help="runs to validate on, not fit on (repeatable)")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            help="directory to write (must not exist or be empty); default runs/<UTC time>-identify-<4 hex>",
+            show_default=False,
+        ),
+    ] = None,
+    hold_out: Annotated[
+        list[Path] | None, typer.Option("--hold-out", help="runs to validate on, not fit on (repeatable)")
+    ] = None,
     no_figures: Annotated[bool, typer.Option("--no-figures", help="skip the SNPD weights figures")] = False,
-    fit: Annotated[Optional[str], typer.Option(
-        "--fit", help="open: each joint's response to the logged commands; closed: then the model structures "
-                      "(latency, delays, lag scale, rate limit, stiction, base frame) that best predict the runs in "
-                      "closed loop, held out one at a time; default closed (README, \"Sim-to-real\")",
-        show_default=False)] = None,
-    controller: Annotated[Optional[str], typer.Option(
-        "--controller", help="pid or snpd: the controller of runs whose logs do not say (imported bags, CSV "
-                             "logs); the closed-loop fit needs it", show_default=False)] = None,
-    misses: Annotated[bool, typer.Option(
-        "--misses/--no-misses", help="replay each fitted run under the plant identified without it, for "
-                                     "plant.yaml's misses: (what replay widens its interval by)")] = True,
-    continuous: Annotated[bool, typer.Option(
-        "--continuous/--no-continuous", help="also fit each joint in continuous time (delays below the sample "
-                                             "period; the lag of a loop faster than its log): identification.csv's "
-                                             "*_continuous rows")] = True,
+    fit: Annotated[
+        str | None,
+        typer.Option(
+            "--fit",
+            help="open: each joint's response to the logged commands; closed: then the model structures "
+            "(latency, delays, lag scale, rate limit, stiction, base frame) that best predict the runs in "
+            'closed loop, held out one at a time; default closed (README, "Sim-to-real")',
+            show_default=False,
+        ),
+    ] = None,
+    controller: Annotated[
+        str | None,
+        typer.Option(
+            "--controller",
+            help="pid or snpd: the controller of runs whose logs do not say (imported bags, CSV "
+            "logs); the closed-loop fit needs it",
+            show_default=False,
+        ),
+    ] = None,
+    misses: Annotated[
+        bool,
+        typer.Option(
+            "--misses/--no-misses",
+            help="replay each fitted run under the plant identified without it, for "
+            "plant.yaml's misses: (what replay widens its interval by)",
+        ),
+    ] = True,
+    continuous: Annotated[
+        bool,
+        typer.Option(
+            "--continuous/--no-continuous",
+            help="also fit each joint in continuous time (delays below the sample "
+            "period; the lag of a loop faster than its log): identification.csv's "
+            "*_continuous rows",
+        ),
+    ] = True,
 ):
     """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
     controllers that ran (plant.yaml, identification.csv/.md, controllers.csv; closed_loop.csv with
@@ -389,34 +554,73 @@ def identify(
     from neuralpd.realrobot.commands import identify_runs
 
     with refused(writing=out or "runs"):
-        written = identify_runs(logs, out, hold_out or [], figures_too=not no_figures,
-                                warn=lambda line: typer.echo(f"warning: {line}", err=True), fit=fit,
-                                controller=controller, progress=lambda msg: typer.echo(msg, err=True),
-                                loo_misses=misses, continuous=continuous)
+        written = identify_runs(
+            logs,
+            out,
+            hold_out or [],
+            figures_too=not no_figures,
+            warn=lambda line: typer.echo(f"warning: {line}", err=True),
+            fit=fit,
+            controller=controller,
+            progress=lambda msg: typer.echo(msg, err=True),
+            loo_misses=misses,
+            continuous=continuous,
+        )
     typer.echo(str(written))
 
 
 @app.command()
 def replay(
-    log_run: Annotated[Path, typer.Argument(help="one logged run: a run folder of the authors' logs or a run "
-                                                 "directory (log.mcap)", show_default=False)],
-    plant: Annotated[Optional[Path], typer.Option(
-        "--plant", help="plant file (`neuralpd identify` writes plant.yaml): a disturbance: list; default the ideal "
-                        "plant")] = None,
-    controller: Annotated[Optional[str], typer.Option(
-        "--controller", help="snpd (the paper's settings), pid (the spec's default gains) or recovered (the gains "
-                             "recovered from a PID log); default the one that ran", show_default=False)] = None,
-    seeds: Annotated[Optional[str], typer.Option(
-        "--seeds", help="a count or a list, as for run --seeds; default 20 for SNPD or a plant with draws, 1 for "
-                        "a PID on a plant without")] = None,
-    out: Annotated[Optional[Path], typer.Option(
-        "--out", help="directory to write (must not exist or be empty); default runs/<UTC time>-replay-...",
-        show_default=False)] = None,
-    duration: Annotated[Optional[float], typer.Option(
-        "--duration", help="replay up to this time on the log's clock (s); default the whole log")] = None,
-    no_plugins: Annotated[bool, typer.Option(
-        "--no-plugins", help="import no code the plant file names: a model of kind python or an installed kind is "
-                             "refused (a plant file is as trusted as a script)")] = False,
+    log_run: Annotated[
+        Path,
+        typer.Argument(
+            help="one logged run: a run folder of the authors' logs or a run directory (log.mcap)", show_default=False
+        ),
+    ],
+    plant: Annotated[
+        Path | None,
+        typer.Option(
+            "--plant",
+            help="plant file (`neuralpd identify` writes plant.yaml): a disturbance: list; default the ideal plant",
+        ),
+    ] = None,
+    controller: Annotated[
+        str | None,
+        typer.Option(
+            "--controller",
+            help="snpd (the paper's settings), pid (the spec's default gains) or recovered (the gains "
+            "recovered from a PID log); default the one that ran",
+            show_default=False,
+        ),
+    ] = None,
+    seeds: Annotated[
+        str | None,
+        typer.Option(
+            "--seeds",
+            help="a count or a list, as for run --seeds; default 20 for SNPD or a plant with draws, 1 for "
+            "a PID on a plant without",
+        ),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            help="directory to write (must not exist or be empty); default runs/<UTC time>-replay-...",
+            show_default=False,
+        ),
+    ] = None,
+    duration: Annotated[
+        float | None,
+        typer.Option("--duration", help="replay up to this time on the log's clock (s); default the whole log"),
+    ] = None,
+    no_plugins: Annotated[
+        bool,
+        typer.Option(
+            "--no-plugins",
+            help="import no code the plant file names: a model of kind python or an installed kind is "
+            "refused (a plant file is as trusted as a script)",
+        ),
+    ] = False,
 ):
     """Replay a logged experiment in simulation (its reference, start pose and sample times) and write how
     well it predicts the measured errors: prediction.csv and prediction.png beside the seeds' runs."""
@@ -433,28 +637,34 @@ def replay(
 
 @app.command()
 def sim2real(
-    logs: Annotated[Optional[Path], typer.Option(
-        "--logs", help="folder holding `Experimental results` (or a tree of run folders); default $YOUBOT_LOGS, "
-                       "else ../shared/data/youbot-experiments")] = None,
+    logs: Annotated[
+        Path | None,
+        typer.Option(
+            "--logs",
+            help="folder holding `Experimental results` (or a tree of run folders); default $YOUBOT_LOGS, "
+            "else ../shared/data/youbot-experiments",
+        ),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", help="the report's directory (replaced whole when done)")] = Path(
-        "runs/sim2real"),
+        "runs/sim2real"
+    ),
     seeds: Annotated[int, typer.Option("--seeds", help="seeds per SNPD replay (>= 1)")] = 20,
-    no_plugins: Annotated[bool, typer.Option(
-        "--no-plugins", help="import no code any spec or plant names (sim2real's own plants name none)")] = False,
+    no_plugins: Annotated[
+        bool,
+        typer.Option("--no-plugins", help="import no code any spec or plant names (sim2real's own plants name none)"),
+    ] = False,
 ):
     """Replay every real run under the ideal plant and under a plant identified on the other runs; report
     measured against predicted RMS and MAD (report.md, report.html, prediction.csv, figures)."""
     import sys
     import time
+    from contextlib import nullcontext
 
     from rich.console import Console
 
+    from neuralpd.plugins import not_imported
     from neuralpd.realrobot import logs as robot_logs
     from neuralpd.realrobot.sim2real import build
-
-    from contextlib import nullcontext
-
-    from neuralpd.plugins import not_imported
 
     if seeds < 1:
         _fail([f"--seeds {seeds}: seeds per SNPD replay, a whole number >= 1"])
@@ -463,20 +673,30 @@ def sim2real(
     start = time.perf_counter()
     with refused(writing=out), not_imported() if no_plugins else nullcontext():
         with console.status("sim2real") as status:
-            progress = ((lambda msg: status.update(f"sim2real: {msg}")) if sys.stderr.isatty()
-                        else (lambda msg: typer.echo(f"sim2real: {msg}", err=True)))
+            progress = (
+                (lambda msg: status.update(f"sim2real: {msg}"))
+                if sys.stderr.isatty()
+                else (lambda msg: typer.echo(f"sim2real: {msg}", err=True))
+            )
             build(logs, out, seeds, progress=progress)
     typer.echo(f"{out}: report.md, report.html in {time.perf_counter() - start:.0f} s")
 
 
 @app.command()
 def paper(
-    only: Annotated[Optional[str], typer.Option(
-        "--only", help="comma-separated targets among table2..table6 and figures (default: all)")] = None,
+    only: Annotated[
+        str | None,
+        typer.Option("--only", help="comma-separated targets among table2..table6 and figures (default: all)"),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", help="where the tables, figures and report go")] = Path("runs/paper"),
-    logs: Annotated[Optional[Path], typer.Option(
-        "--logs", help="folder holding `Experimental results` (the authors' youBot logs); default $YOUBOT_LOGS, "
-                       "else ../shared/data/youbot-experiments")] = None,
+    logs: Annotated[
+        Path | None,
+        typer.Option(
+            "--logs",
+            help="folder holding `Experimental results` (the authors' youBot logs); default $YOUBOT_LOGS, "
+            "else ../shared/data/youbot-experiments",
+        ),
+    ] = None,
 ):
     """Rebuild the paper's Tables 2-6 and Figures 7-16, each number beside the published one."""
     import sys
@@ -484,8 +704,8 @@ def paper(
 
     from rich.console import Console
 
-    from neuralpd.realrobot import logs as robot_logs
     from neuralpd.paper.build import TARGETS, build
+    from neuralpd.realrobot import logs as robot_logs
 
     targets = TARGETS if only is None else [t.strip() for t in only.split(",") if t.strip()]
     unknown = [t for t in targets if t not in TARGETS]
@@ -501,7 +721,7 @@ def paper(
     typer.echo(f"{out}: {', '.join(targets)} in {time.perf_counter() - start:.0f} s")
 
 
-def _worker_count(workers: Optional[int]) -> int:
+def _worker_count(workers: int | None) -> int:
     """--workers, checked (one line of our own, not the option parser's box), or every core."""
     from neuralpd.studies.executors import worker_count
 
@@ -509,12 +729,12 @@ def _worker_count(workers: Optional[int]) -> int:
         return worker_count(workers)
 
 
-class Engine(str, Enum):
+class Engine(StrEnum):
     local = "local"
     dask = "dask"
 
 
-def _on_engine(engine: "Engine", scheduler: Optional[str], workers: int, study):
+def _on_engine(engine: "Engine", scheduler: str | None, workers: int, study):
     """study(runner) on the chosen engine, closed afterwards; bad input and engines that cannot start
     become one line and exit 2."""
     from neuralpd.studies import executors
@@ -532,30 +752,51 @@ def _on_engine(engine: "Engine", scheduler: Optional[str], workers: int, study):
 @app.command()
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(metavar="SWEEP.yaml", help="a sweep file", show_default=False)],
-    out: Annotated[Optional[Path], typer.Option(
-        "--out", help="sweep directory (again with the same one: resume); default runs/<UTC time>-<name>-<4 hex>")] = None,
-    engine: Annotated[Engine, typer.Option("--engine", help="local: a process pool here; dask: dask.distributed")] = Engine.local,
-    scheduler: Annotated[Optional[str], typer.Option(
-        "--scheduler", help="with --engine dask: an existing scheduler, tcp://HOST:8786 (default: a LocalCluster)")] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", help="processes, 1 to 512 (default: every core)",
-                                                   show_default=False)] = None,
-    dry_run: Annotated[bool, typer.Option("--dry-run", help="say what would run and about how long; write nothing")] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", help="sweep directory (again with the same one: resume); default runs/<UTC time>-<name>-<4 hex>"
+        ),
+    ] = None,
+    engine: Annotated[
+        Engine, typer.Option("--engine", help="local: a process pool here; dask: dask.distributed")
+    ] = Engine.local,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler", help="with --engine dask: an existing scheduler, tcp://HOST:8786 (default: a LocalCluster)"
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="processes, 1 to 512 (default: every core)", show_default=False)
+    ] = None,
+    dry_run: Annotated[
+        bool, typer.Option("--dry-run", help="say what would run and about how long; write nothing")
+    ] = False,
 ):
     """Run a grid of specs over seeds, resumably: points/<point>/seed-N run directories, runs.csv,
     points.csv and report.html."""
     import sys
 
-    from neuralpd.studies.sweep import dry_run as show_plan, run_sweep
+    from neuralpd.studies.sweep import dry_run as show_plan
+    from neuralpd.studies.sweep import run_sweep
 
     count = _worker_count(workers)
     if dry_run:
         with refused():
             show_plan(sweep_file, count, typer.echo)
         return
-    result = _on_engine(engine, scheduler, count, lambda runner: run_sweep(
-        sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty()))
-    typer.echo(f"{result.points} points, {result.runs} runs: {result.ran} run now ({result.not_ok} diverged or failed), "
-               f"{result.skipped} already done", err=True)
+    result = _on_engine(
+        engine,
+        scheduler,
+        count,
+        lambda runner: run_sweep(sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty()),
+    )
+    typer.echo(
+        f"{result.points} points, {result.runs} runs: {result.ran} run now ({result.not_ok} diverged or failed), "
+        f"{result.skipped} already done",
+        err=True,
+    )
     typer.echo(str(result.path))
 
 
@@ -563,14 +804,28 @@ def sweep(
 def tune(
     tune_file: Annotated[Path, typer.Argument(metavar="TUNE.yaml", help="a tuning file", show_default=False)],
     trials: Annotated[int, typer.Option("--trials", help="trials to run in this invocation (>= 1)")] = 20,
-    out: Annotated[Optional[Path], typer.Option(
-        "--out", help="study directory (with study.db); default runs/<UTC time>-<name>-<4 hex>")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="study directory (with study.db); default runs/<UTC time>-<name>-<4 hex>"),
+    ] = None,
     engine: Annotated[Engine, typer.Option("--engine", help="local or dask")] = Engine.local,
-    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="with --engine dask: tcp://HOST:8786")] = None,
-    workers: Annotated[Optional[int], typer.Option("--workers", help="trials at once, 1 to 512 (default: every core)", show_default=False)] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="continue the study in --out (the same as giving it again)")] = False,
-    confirm: Annotated[int, typer.Option("--confirm", metavar="N", help="then run the best trial and the base spec on N "
-                                         "fresh seeds, paired: confirmation.csv (0: no confirmation)")] = 20,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="with --engine dask: tcp://HOST:8786")] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", help="trials at once, 1 to 512 (default: every core)", show_default=False),
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="continue the study in --out (the same as giving it again)")
+    ] = False,
+    confirm: Annotated[
+        int,
+        typer.Option(
+            "--confirm",
+            metavar="N",
+            help="then run the best trial and the base spec on N "
+            "fresh seeds, paired: confirmation.csv (0: no confirmation)",
+        ),
+    ] = 20,
 ):
     """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
     from neuralpd.studies.tune import run_tune
@@ -580,11 +835,20 @@ def tune(
     if trials < 1:  # --confirm is checked by the study itself, with the other values of the tune file
         _fail([f"--trials {trials}: the trials to run, a whole number >= 1"])
     count = _worker_count(workers)
-    result = _on_engine(engine, scheduler, count, lambda runner: run_tune(
-        tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count, confirm))
+    result = _on_engine(
+        engine,
+        scheduler,
+        count,
+        lambda runner: run_tune(
+            tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count, confirm
+        ),
+    )
     best = "none" if result.best_value is None else f"{result.best_value:.4e}"
-    typer.echo(f"{result.trials} trials ({result.complete} complete, {result.pruned} pruned, {result.failed} failed); "
-               f"best objective {best}", err=True)
+    typer.echo(
+        f"{result.trials} trials ({result.complete} complete, {result.pruned} pruned, {result.failed} failed); "
+        f"best objective {best}",
+        err=True,
+    )
     typer.echo(str(result.path))
 
 
@@ -609,8 +873,12 @@ def ls(
 
 
 @app.command("plugins")
-def plugins_(markdown: Annotated[bool, typer.Option(
-        "--markdown", help="the README's tables of built-in kinds instead (made from the registries)")] = False):
+def plugins_(
+    markdown: Annotated[
+        bool,
+        typer.Option("--markdown", help="the README's tables of built-in kinds instead (made from the registries)"),
+    ] = False,
+):
     """List the controller and trajectory kinds available (built-in and installed) with their parameters."""
     from neuralpd.kinds import kinds_markdown, listing
 

@@ -8,7 +8,8 @@ the one-line error.
 
 import collections.abc
 import inspect
-from typing import Any, Callable, NamedTuple, Protocol, get_origin, runtime_checkable
+from collections.abc import Callable
+from typing import Any, NamedTuple, Protocol, get_origin, runtime_checkable
 
 import numpy as np
 
@@ -20,6 +21,7 @@ class Observation(NamedTuple):
     x_ref, xdot_ref: the reference and its velocity (m, m/s; analytic for the built-in trajectories,
     central differences for csv, log and plugins); q: the joints (n,); J: the position Jacobian (3, n)
     the loop resolves u with."""
+
     t: float
     dt: float
     e: np.ndarray
@@ -42,15 +44,32 @@ class Advance(Protocol):
     (delays, lags, saturation, limits) or q += dt qdot without a model. Only a passing check moves q and
     writes the row's applied rates, saturated and at_limit flags. Returns (reason, qdot)."""
 
-    def __call__(self, kin: Any, q: np.ndarray, u: np.ndarray, J: np.ndarray, k: int, row: int, dt: float,
-                 loop: Any, plant: Any, plant_state: Any, identity: bool, disturbances: Any, obs: Any,
-                 applied: np.ndarray, saturated: np.ndarray, at_limit: np.ndarray,
-                 qdot: np.ndarray | None = None) -> tuple[int, np.ndarray]: ...
+    def __call__(
+        self,
+        kin: Any,
+        q: np.ndarray,
+        u: np.ndarray,
+        J: np.ndarray,
+        k: int,
+        row: int,
+        dt: float,
+        loop: Any,
+        plant: Any,
+        plant_state: Any,
+        identity: bool,
+        disturbances: Any,
+        obs: Any,
+        applied: np.ndarray,
+        saturated: np.ndarray,
+        at_limit: np.ndarray,
+        qdot: np.ndarray | None = None,
+    ) -> tuple[int, np.ndarray]: ...
 
 
 @runtime_checkable
 class ControllerKind(Protocol):
     """A built-in controller's module (controllers/pid.py and its siblings)."""
+
     KIND: str
     LABEL: str
     Spec: type  # pydantic model with kind: Literal[KIND]
@@ -64,6 +83,7 @@ class ControllerKind(Protocol):
 @runtime_checkable
 class TrajectoryKind(Protocol):
     """A built-in trajectory's module: position(t, spec) -> (N, 3) m."""
+
     KIND: str
     Spec: type
     position: Callable[[np.ndarray, Any], np.ndarray]
@@ -75,6 +95,7 @@ class DisturbanceKind(Protocol):
     build(spec, ctx) -> the DisturbanceParams fields it sets. Optional (disturbances/registry.py): FIELDS,
     STEP_FIELDS, STATE, Sequence, the hooks observe, command, position, and speed_limits(spec, n_joints)
     (the joint speeds the model holds the run to)."""
+
     KIND: str
     Spec: type
     build: Callable[[Any, Any], dict]
@@ -86,6 +107,7 @@ class ControllerPlugin(Protocol):
     (contract v1), or step(obs: Observation) -> u (contract v2, told by step's signature: see
     observes()). Optional: Params (a pydantic model for the parameters), weights ((3, n), logged like
     SNPD's)."""
+
     def step(self, e: np.ndarray) -> np.ndarray: ...
 
 
@@ -95,7 +117,9 @@ class CompiledControllerPlugin(Protocol):
     dt) -> state, a tuple of floats and float64 arrays; step, a numba @njit function
     step(state, obs: Observation) -> (state, u). Optional: Params, weights_in_state (the state's first
     array is the (3, n) weights)."""
+
     def init(self, params, rng: np.random.Generator, dt: float) -> tuple: ...
+
     step: Callable
 
 
@@ -116,12 +140,14 @@ def observes(cls) -> bool:
 class DisturbancePlugin(Protocol):
     """A user's disturbance class: made as Cls(params, rng, dt); apply(obs: Observation, qdot_cmd) ->
     qdot, the joints' commanded velocities (n,) in, the ones the plant receives out. Optional: Params."""
+
     def apply(self, obs: Observation, qdot_cmd: np.ndarray) -> np.ndarray: ...
 
 
 @runtime_checkable
 class TrajectoryPlugin(Protocol):
     """A user's trajectory class: made as Cls(params); position(t) -> (N, 3) m for t (N,) s."""
+
     def position(self, t: np.ndarray) -> np.ndarray: ...
 
 
@@ -140,8 +166,11 @@ def _called(protocol: type, name: str) -> bool:
 
 def missing(obj, protocol: type) -> list[str]:
     """The members of `protocol` that obj lacks (or has but cannot call, where the protocol calls them)."""
-    return [name for name in members(protocol)
-            if getattr(obj, name, None) is None or (_called(protocol, name) and not callable(getattr(obj, name)))]
+    return [
+        name
+        for name in members(protocol)
+        if getattr(obj, name, None) is None or (_called(protocol, name) and not callable(getattr(obj, name)))
+    ]
 
 
 def check_kinds(modules, protocol: type) -> None:

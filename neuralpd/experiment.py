@@ -8,14 +8,14 @@ import numpy as np
 from numba.core.errors import NumbaError
 
 from neuralpd import plugins, record, rundir, trajectories
-from neuralpd.core import interrupts, seeding
 from neuralpd.contracts import Observation
-from neuralpd.errors import FieldError
 from neuralpd.controllers.compiled import numba_line
 from neuralpd.controllers.instances import CompiledController, PluginStepError, instantiate
 from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
+from neuralpd.core import interrupts, seeding
 from neuralpd.disturbances import plugin as disturbance_plugin
 from neuralpd.disturbances.registry import BuildContext, PlantSource, build_plant, fresh_state, logged_groups
+from neuralpd.errors import FieldError
 from neuralpd.plugins import PluginError
 from neuralpd.record import Trace
 from neuralpd.robots.registry import build_robot
@@ -65,9 +65,15 @@ def build_context(spec: Spec, info, steps: int | None = None) -> BuildContext:
     """What the disturbance models are built from: the seed, the steps and, on a logged timing, its times."""
     steps = spec.steps if steps is None else steps
     logged = spec.timing.kind == "log"
-    return BuildContext(spec.seed, spec.nominal_dt, steps, info.n_joints, info.base_joints,
-                        times(spec, 0, steps) if logged else None,
-                        timing.step_lengths(spec.timing, spec.dt, 0, steps) if logged else None)
+    return BuildContext(
+        spec.seed,
+        spec.nominal_dt,
+        steps,
+        info.n_joints,
+        info.base_joints,
+        times(spec, 0, steps) if logged else None,
+        timing.step_lengths(spec.timing, spec.dt, 0, steps) if logged else None,
+    )
 
 
 def reference_for(spec: Spec, k_first: int = 0, n: int | None = None) -> np.ndarray:
@@ -94,8 +100,15 @@ def initial_weights(spec, rng: np.random.Generator) -> np.ndarray:
     except ValueError as exc:
         raise AssemblyError([("controller.init.path", str(exc))]) from None
     if stored["controller"] != spec.kind or stored["weights"].shape[1] != n:
-        raise AssemblyError([("controller", f"init.path: {init.path} holds {stored['controller']} weights of "
-                                            f"{stored['weights'].shape[1]} per axis, not {spec.kind} weights of {n}")])
+        raise AssemblyError(
+            [
+                (
+                    "controller",
+                    f"init.path: {init.path} holds {stored['controller']} weights of "
+                    f"{stored['weights'].shape[1]} per axis, not {spec.kind} weights of {n}",
+                )
+            ]
+        )
     return stored["weights"]
 
 
@@ -122,7 +135,7 @@ def _probe_plugin(spec) -> None:
     try:
         probe = instantiate(spec.controller, np.random.default_rng(0), spec.nominal_dt, None)
         u = probe(np.zeros(3), start_observation(spec) if probe.observes else None)
-        probe.weights
+        _ = probe.weights  # a plugin's weights property runs its code too
     except PluginStepError as exc:
         raise AssemblyError([("controller", str(exc))]) from None
     if not np.all(np.isfinite(u)):
@@ -184,13 +197,20 @@ def assemble(spec: Spec, path: str = "auto") -> Experiment:
     info = robot.info
     plant = PlantSource(spec.disturbance, build_context(spec, info))
     compiled_plugin = isinstance(controller, CompiledController)
-    can_compile = ((builtin or compiled_plugin) and not disturbances and spec.backend == "analytic"
-                   and robot.geometry is not None and spec.dynamics is None)
+    can_compile = (
+        (builtin or compiled_plugin)
+        and not disturbances
+        and spec.backend == "analytic"
+        and robot.geometry is not None
+        and spec.dynamics is None
+    )
     if path == "auto":
         path = "compiled" if can_compile else "python"
     if path == "compiled" and not can_compile:
-        raise ValueError("the compiled loop runs the youBot's analytic backend with a built-in or compiled controller, "
-                         "and no plugin disturbance, only")
+        raise ValueError(
+            "the compiled loop runs the youBot's analytic backend with a built-in or compiled controller, "
+            "and no plugin disturbance, only"
+        )
     if path == "compiled" and compiled_plugin:
         warm_up(spec, robot, controller, plant.fixed)
     dynamics = None
@@ -205,9 +225,14 @@ def assemble(spec: Spec, path: str = "auto") -> Experiment:
 
 
 def loop_params(spec: Spec) -> loop.LoopParams:
-    return loop.LoopParams(spec.dt, spec.redundancy.k0, spec.redundancy.gradient == "exact",
-                           spec.redundancy.gradient_step, spec.divergence.max_joint_speed,
-                           bool(getattr(spec.controller, "feedforward", False)))
+    return loop.LoopParams(
+        spec.dt,
+        spec.redundancy.k0,
+        spec.redundancy.gradient == "exact",
+        spec.redundancy.gradient_step,
+        spec.divergence.max_joint_speed,
+        bool(getattr(spec.controller, "feedforward", False)),
+    )
 
 
 def warm_up(spec: Spec, robot, controller, plant) -> None:
@@ -217,8 +242,20 @@ def warm_up(spec: Spec, robot, controller, plant) -> None:
     q = np.array(spec.robot.q0, dtype=np.float64)
     try:
         with interrupts.deferred():
-            loop.compiled_block(q, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0, robot.geometry,
-                                loop_params(spec), controller, plant, fresh_state(plant), empty)
+            loop.compiled_block(
+                q,
+                np.zeros(0),
+                np.zeros((0, 3)),
+                np.zeros((0, 3)),
+                np.zeros(0),
+                0,
+                robot.geometry,
+                loop_params(spec),
+                controller,
+                plant,
+                fresh_state(plant),
+                empty,
+            )
     except NumbaError as exc:
         raise AssemblyError([("controller", f"step does not compile in the loop: {numba_line(exc)}")]) from None
 
@@ -234,21 +271,42 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
     q = np.array(spec.robot.q0, dtype=np.float64)
     plant_state = fresh_state(exp.plant.fixed)
     disturbed, limits = exp.disturbed, exp.limits
-    meta = dict(initial_weights=exp.initial_weights, steps_planned=n, joint_names=info.joint_names,
-                weight_names=tuple(exp.controller.weight_names))
+    meta = dict(
+        initial_weights=exp.initial_weights,
+        steps_planned=n,
+        joint_names=info.joint_names,
+        weight_names=tuple(exp.controller.weight_names),
+    )
     if exp.path == "compiled":
         g = exp.robot.geometry
         warm_up(spec, exp.robot, exp.controller, exp.plant.fixed)  # compiles or loads the cache, not inside the timing
 
         def block(t, x_ref, xdot_ref, dts, k_first, plant, rows):
-            return loop.compiled_block(q, t, x_ref, xdot_ref, dts, k_first, g, params, exp.controller, plant, plant_state,
-                                       rows)
+            return loop.compiled_block(
+                q, t, x_ref, xdot_ref, dts, k_first, g, params, exp.controller, plant, plant_state, rows
+            )
     else:
         kin = exp.robot.kinematics(spec.backend)
 
         def block(t, x_ref, xdot_ref, dts, k_first, plant, rows):
-            return loop.python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, params, exp.controller, plant,
-                                     plant_state, not disturbed, rows, exp.disturbances, exp.dynamics)
+            return loop.python_block(
+                kin,
+                q,
+                t,
+                x_ref,
+                xdot_ref,
+                dts,
+                k_first,
+                params,
+                exp.controller,
+                plant,
+                plant_state,
+                not disturbed,
+                rows,
+                exp.disturbances,
+                exp.dynamics,
+            )
+
     final = exp.initial_weights
     for k_first in range(0, n, block_steps):
         size = min(block_steps, n - k_first)
@@ -264,9 +322,9 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
         xdot_ref = np.zeros((0, 3))
         if wants_velocity and len(x_ref):
             try:
-                xdot_ref = trajectories.velocity(t[:len(x_ref)], spec.trajectory)
+                xdot_ref = trajectories.velocity(t[: len(x_ref)], spec.trajectory)
             except PluginError:  # a plugin's reference that fails just past the block: differences of its rows
-                xdot_ref = np.gradient(x_ref, t[:len(x_ref)], axis=0) if len(x_ref) > 1 else np.zeros_like(x_ref)
+                xdot_ref = np.gradient(x_ref, t[: len(x_ref)], axis=0) if len(x_ref) > 1 else np.zeros_like(x_ref)
         done, reason, message = block(t, x_ref, xdot_ref, dts, k_first, exp.plant.block(len(x_ref)), rows)
         if failure and reason == loop.OK:  # the rows before the failure ran; a divergence among them comes first
             reason, message = loop.FAILED, failure

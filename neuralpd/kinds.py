@@ -23,12 +23,15 @@ def listing() -> str:
     registries, installed ones from their entry points (a broken one says why)."""
     lines = []
     for part, builtin in (("controller", CONTROLLERS), ("trajectory", TRAJECTORIES), ("disturbance", DISTURBANCES)):
-        lines.append("disturbance kinds (a list: disturbance: [{kind: ..., ...}, ...]):" if part == "disturbance"
-                     else f"{part} kinds:")
+        lines.append(
+            "disturbance kinds (a list: disturbance: [{kind: ..., ...}, ...]):"
+            if part == "disturbance"
+            else f"{part} kinds:"
+        )
         width = 18 if part == "disturbance" else 14
         for m in builtin:
             lines.append(f"  {m.KIND:<{width}} built-in  {fields_text(m.Spec)}")
-        lines.append(f"  {'python':<{width}} built-in  entry=\"package.module:Name\", params={{...}}")
+        lines.append(f'  {"python":<{width}} built-in  entry="package.module:Name", params={{...}}')
         for name, entry in sorted(installed(GROUPS[part]).items()):
             try:
                 cls = load_entry(entry, "kind")
@@ -41,8 +44,11 @@ def listing() -> str:
 
 def _what(module) -> str:
     """A kind's description: the first paragraph of its spec model's docstring, else of its module's."""
-    doc = (module.Spec.__doc__ if module.Spec.__doc__ and module.Spec.__doc__ != module.Spec.__base__.__doc__
-           else module.__doc__) or ""
+    doc = (
+        module.Spec.__doc__
+        if module.Spec.__doc__ and module.Spec.__doc__ != module.Spec.__base__.__doc__
+        else module.__doc__
+    ) or ""
     return " ".join(doc.strip().split("\n\n")[0].split()).rstrip(".")
 
 
@@ -63,8 +69,11 @@ def kinds_markdown() -> str:
         return ", ".join(f"`{name}` {text(name, default, required)}" for name, default, required in defaults(model))
 
     out = []
-    for title, modules in (("controller.kind", CONTROLLERS), ("disturbance[].kind", DISTURBANCES),
-                           ("trajectory.kind", TRAJECTORIES)):
+    for title, modules in (
+        ("controller.kind", CONTROLLERS),
+        ("disturbance[].kind", DISTURBANCES),
+        ("trajectory.kind", TRAJECTORIES),
+    ):
         out += [f"| `{title}` | what | parameters (defaults) |", "|---|---|---|"]
         out += [f"| `{m.KIND}` | {_what(m)} | {params(m.Spec)} |" for m in modules]
         out.append("")

@@ -8,8 +8,8 @@ gives the same value block by block). The tuples below, the reports' labels and 
 derive from it; a new measure is one entry (tests/test_metrics.py adds one and follows it through).
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -23,6 +23,7 @@ class RunArrays:
     measures the commands u (N, 3) m/s, the step lengths dt (N,) s, the joint velocities qdot (N, n),
     whether a joint was held at a limit per step (N, n) or None, the joints' speed limits (n,), the
     steady window (s) and the settling band (m)."""
+
     e: np.ndarray
     t: np.ndarray
     u: np.ndarray | None = None
@@ -76,24 +77,67 @@ MEASURES: tuple[Measure, ...] = (
     Measure("max_abs", "max |e|", "max abs e (m)", "m", LOWER, lambda r: max_abs(r.e), headline=True, safety=True),
     Measure("iae", "IAE", "IAE (m s)", "m s", LOWER, lambda r: iae(r.e, r.t)),
     Measure("mean", "mean error", "mean (m)", "m", TWO_SIDED, lambda r: np.mean(r.e, axis=0)),
-    Measure("settle_1mm", "settling time", "settle 1 mm (s)", "s", LOWER,
-            lambda r: settling_time(r.e, r.t, r.band)),
-    Measure("effort", "effort", "effort (m^2/s)", "m^2/s", LOWER, lambda r: effort(r.u, r.dt), "costs",
-            group="effort", headline=True),
-    Measure("u_tv", "command variation", "u total variation (m/s)", "m/s", LOWER, lambda r: total_variation(r.u),
-            "costs", group="effort"),
-    Measure("steady_rms", "steady RMS", "steady RMS (m)", "m", LOWER, lambda r: steady_rms(r.e, r.t, r.steady),
-            "costs", group="effort"),
-    Measure("qdot_peak_ratio", "peak joint-speed ratio", "peak |qdot| / limit", "1", LOWER, _qdot_peak_ratio,
-            "costs", per_axis=False, group="effort", safety=True),
-    Measure("limited_frac", "time at limits", "share of steps at a limit", "1", LOWER, _limited_frac, "costs",
-            per_axis=False, group="effort", safety=True),
+    Measure("settle_1mm", "settling time", "settle 1 mm (s)", "s", LOWER, lambda r: settling_time(r.e, r.t, r.band)),
+    Measure(
+        "effort",
+        "effort",
+        "effort (m^2/s)",
+        "m^2/s",
+        LOWER,
+        lambda r: effort(r.u, r.dt),
+        "costs",
+        group="effort",
+        headline=True,
+    ),
+    Measure(
+        "u_tv",
+        "command variation",
+        "u total variation (m/s)",
+        "m/s",
+        LOWER,
+        lambda r: total_variation(r.u),
+        "costs",
+        group="effort",
+    ),
+    Measure(
+        "steady_rms",
+        "steady RMS",
+        "steady RMS (m)",
+        "m",
+        LOWER,
+        lambda r: steady_rms(r.e, r.t, r.steady),
+        "costs",
+        group="effort",
+    ),
+    Measure(
+        "qdot_peak_ratio",
+        "peak joint-speed ratio",
+        "peak |qdot| / limit",
+        "1",
+        LOWER,
+        _qdot_peak_ratio,
+        "costs",
+        per_axis=False,
+        group="effort",
+        safety=True,
+    ),
+    Measure(
+        "limited_frac",
+        "time at limits",
+        "share of steps at a limit",
+        "1",
+        LOWER,
+        _limited_frac,
+        "costs",
+        per_axis=False,
+        group="effort",
+        safety=True,
+    ),
 )
 BY_NAME = {m.name: m for m in MEASURES}
 # per unit, the difference below which two values are practically equal whatever --min-effect says
 # (a nanometre of error, a microsecond): compare's "practically equal"
-PRACTICAL_FLOOR = {"m": 1e-9, "m s": 1e-9, "s": 1e-6, "m^2/s": 1e-12, "m/s": 1e-9, "1": 1e-6, "N m": 1e-9,
-                   "J": 1e-9}
+PRACTICAL_FLOOR = {"m": 1e-9, "m s": 1e-9, "s": 1e-6, "m^2/s": 1e-12, "m/s": 1e-9, "1": 1e-6, "N m": 1e-9, "J": 1e-9}
 
 METRICS = tuple(m.name for m in MEASURES if m.group == "tracking")
 # what the command costs, after the tracking measures in summary.csv (README, "Outputs": units)
@@ -124,16 +168,56 @@ def _energy(r):
 # The dynamics plant's measures (summary.csv's last rows, only in runs with `dynamics`), per joint group:
 # the base's x, y (N) and yaw (N m) together, the arm's joints (N m).
 DYNAMICS_MEASURES: tuple[Measure, ...] = tuple(
-    m for group in ("base", "arm") for m in (
-        Measure(f"torque_rms_{group}", f"{group} torque RMS", f"{group} torque RMS (N, N m)", "N m", LOWER,
-                _torque_rms(group), "torques", per_axis=False, group="dynamics"),
-        Measure(f"torque_peak_{group}", f"{group} peak torque", f"{group} peak torque (N, N m)", "N m", LOWER,
-                _torque_peak(group), "torques", per_axis=False, group="dynamics"),
-        Measure(f"torque_limited_frac_{group}", f"{group} time at the torque limit",
-                f"share of steps a {group} servo was at its torque limit", "1", LOWER, _torque_limited(group),
-                "torques", per_axis=False, group="dynamics"))
-) + (Measure("energy", "mechanical energy", "mechanical energy sum |tau qdot| dt (J)", "J", LOWER, _energy, "torques",
-             per_axis=False, group="dynamics"),)
+    m
+    for group in ("base", "arm")
+    for m in (
+        Measure(
+            f"torque_rms_{group}",
+            f"{group} torque RMS",
+            f"{group} torque RMS (N, N m)",
+            "N m",
+            LOWER,
+            _torque_rms(group),
+            "torques",
+            per_axis=False,
+            group="dynamics",
+        ),
+        Measure(
+            f"torque_peak_{group}",
+            f"{group} peak torque",
+            f"{group} peak torque (N, N m)",
+            "N m",
+            LOWER,
+            _torque_peak(group),
+            "torques",
+            per_axis=False,
+            group="dynamics",
+        ),
+        Measure(
+            f"torque_limited_frac_{group}",
+            f"{group} time at the torque limit",
+            f"share of steps a {group} servo was at its torque limit",
+            "1",
+            LOWER,
+            _torque_limited(group),
+            "torques",
+            per_axis=False,
+            group="dynamics",
+        ),
+    )
+) + (
+    Measure(
+        "energy",
+        "mechanical energy",
+        "mechanical energy sum |tau qdot| dt (J)",
+        "J",
+        LOWER,
+        _energy,
+        "torques",
+        per_axis=False,
+        group="dynamics",
+    ),
+)
 DYNAMICS_METRICS = tuple(m.name for m in DYNAMICS_MEASURES)
 BY_NAME.update({m.name: m for m in DYNAMICS_MEASURES})
 
@@ -144,10 +228,21 @@ WHOLE_RUN = "_whole_run"  # the suffix of a safety measure's row over the whole 
 def measure(row: str) -> Measure:
     """The table's entry of a summary row (settle_0.5mm is settle_1mm's measure at another band;
     max_abs_whole_run is max_abs over the whole run); KeyError for a row no measure makes."""
-    if row.endswith(WHOLE_RUN) and BY_NAME.get(row[:-len(WHOLE_RUN)], None) is not None:
-        m = BY_NAME[row[:-len(WHOLE_RUN)]]
-        return Measure(row, f"{m.label} over the whole run", f"{m.heading}, whole run", m.unit, m.direction, m.batch,
-                       m.streamed, m.per_axis, m.group, False, True)
+    if row.endswith(WHOLE_RUN) and BY_NAME.get(row[: -len(WHOLE_RUN)], None) is not None:
+        m = BY_NAME[row[: -len(WHOLE_RUN)]]
+        return Measure(
+            row,
+            f"{m.label} over the whole run",
+            f"{m.heading}, whole run",
+            m.unit,
+            m.direction,
+            m.batch,
+            m.streamed,
+            m.per_axis,
+            m.group,
+            False,
+            True,
+        )
     return BY_NAME["settle_1mm"] if is_settle(row) else BY_NAME[row]
 
 
@@ -347,13 +442,16 @@ class StreamingSummary:
     def _median(self, transform) -> np.ndarray:
         """np.median(transform(e), axis=0), exactly, reading e block by block."""
         if self.n <= EXACT_IN_MEMORY:
-            e = (np.concatenate(self.memory) if self.spill is None
-                 else np.fromfile(self.spill_path, dtype=np.float64).reshape(-1, 3))
+            e = (
+                np.concatenate(self.memory)
+                if self.spill is None
+                else np.fromfile(self.spill_path, dtype=np.float64).reshape(-1, 3)
+            )
             return np.median(transform(e), axis=0)
         ranks = [self.n // 2] if self.n % 2 else [self.n // 2 - 1, self.n // 2]
         out = np.empty(3)
         for axis in range(3):
-            values = [self._kth(lambda b: transform(b)[:, axis], k) for k in ranks]
+            values = [self._kth(lambda b, axis=axis: transform(b)[:, axis], k) for k in ranks]
             out[axis] = values[0] if len(values) == 1 else np.mean(values)
         return out
 
@@ -419,10 +517,18 @@ class StreamingSummary:
             dev = _running_sum(dev, np.abs(block - mean))
         med = self._median(lambda b: b)
         medad_ = self._median(lambda b: np.abs(b - med))
-        settle = np.where(self.last_outside < 0, self.t_first,
-                          np.where(self.last_outside == self.n - 1, np.inf, self.t_after))
-        return {"rms": np.sqrt(self.sum2 / self.n), "mad": dev / self.n, "medad": medad_, "max_abs": self.max_abs,
-                "iae": self.iae, "mean": mean, settle_name(self.band): settle}
+        settle = np.where(
+            self.last_outside < 0, self.t_first, np.where(self.last_outside == self.n - 1, np.inf, self.t_after)
+        )
+        return {
+            "rms": np.sqrt(self.sum2 / self.n),
+            "mad": dev / self.n,
+            "medad": medad_,
+            "max_abs": self.max_abs,
+            "iae": self.iae,
+            "mean": mean,
+            settle_name(self.band): settle,
+        }
 
 
 class StreamingEffort:
@@ -464,8 +570,13 @@ class StreamingEffort:
             return {m.name: np.full(3, np.nan) for m in MEASURES if m.streamed == "costs"}
         e = np.concatenate([b[0] for b in self.tail])
         t = np.concatenate([b[1] for b in self.tail])
-        return {"effort": self.effort, "u_tv": self.tv, "steady_rms": steady_rms(e, t, self.steady),
-                "qdot_peak_ratio": np.full(3, self.peak), "limited_frac": np.full(3, self.limited / self.n)}
+        return {
+            "effort": self.effort,
+            "u_tv": self.tv,
+            "steady_rms": steady_rms(e, t, self.steady),
+            "qdot_peak_ratio": np.full(3, self.peak),
+            "limited_frac": np.full(3, self.limited / self.n),
+        }
 
 
 class WholeRunSafety:
@@ -520,7 +631,7 @@ class StreamingTorques:
         # totals are the same bits whatever the block size (a block's np.sum would pair its own way).
         for group, part in (("base", slice(0, self.base_joints)), ("arm", slice(self.base_joints, None))):
             values = tau[:, part]
-            per_step = np.sum(values ** 2, axis=1, keepdims=True)
+            per_step = np.sum(values**2, axis=1, keepdims=True)
             self.sq[group] = float(_running_sum(np.array([self.sq[group]]), per_step)[0])
             self.count[group] += values.size
             self.peak[group] = max(self.peak[group], float(np.max(np.abs(values), initial=0.0)))
@@ -546,15 +657,27 @@ class RunMeasures:
     time's band (its row's name says it: settle_1mm). The built-in measures come from the two shared
     accumulators; a measure with its own streamed form gets its own."""
 
-    def __init__(self, spill_path, speed_limit, window=None, steady: float = 10.0, settle_band: float = SETTLE_BAND,
-                 base_joints: int | None = None):
+    def __init__(
+        self,
+        spill_path,
+        speed_limit,
+        window=None,
+        steady: float = 10.0,
+        settle_band: float = SETTLE_BAND,
+        base_joints: int | None = None,
+    ):
         self.errors, self.costs = StreamingSummary(spill_path, settle_band), StreamingEffort(speed_limit, steady)
         # with a dynamics plant (base_joints given): its torque rows, after the others
         self.torques = None if base_joints is None else StreamingTorques(base_joints)
         self.window, self.t_seen = window, 0.0  # t_seen: the last step's time so far
         self.band = settle_band
-        settings = RunArrays(np.empty((0, 3)), np.empty(0), speed_limit=np.asarray(speed_limit, dtype=np.float64),
-                             steady=float(steady), band=settle_band)
+        settings = RunArrays(
+            np.empty((0, 3)),
+            np.empty(0),
+            speed_limit=np.asarray(speed_limit, dtype=np.float64),
+            steady=float(steady),
+            band=settle_band,
+        )
         self.own = {m.row(settle_band): m.streamed(settings) for m in MEASURES if callable(m.streamed)}
         # a window hides the start-up: the safety measures are kept over the whole run as well
         self.whole = WholeRunSafety(settings) if window is not None else None
@@ -582,8 +705,17 @@ class RunMeasures:
         self.errors.update(e[keep], t[keep], t_before)
         self.costs.update(e[keep], t[keep], u[keep], dt[keep], qdot[keep], limited)
         if self.own:
-            block = RunArrays(e[keep], t[keep], u[keep], dt[keep], qdot[keep], limited, self.costs.speed_limit,
-                              self.costs.steady, self.band)
+            block = RunArrays(
+                e[keep],
+                t[keep],
+                u[keep],
+                dt[keep],
+                qdot[keep],
+                limited,
+                self.costs.speed_limit,
+                self.costs.steady,
+                self.band,
+            )
             for accumulator in self.own.values():
                 accumulator.update(block)
         self.t_seen = float(t[-1])
@@ -665,6 +797,8 @@ def parse_objective(text: str):
 
 def _row(summary: dict, metric: str) -> np.ndarray:
     if metric not in summary:  # a settling row of another band than the runs'
-        raise ValueError(f"the objective names {metric}, which the runs' summaries do not have (theirs: "
-                         f"{', '.join(m for m in summary if is_settle(m))}); set metrics.settle_band to match")
+        raise ValueError(
+            f"the objective names {metric}, which the runs' summaries do not have (theirs: "
+            f"{', '.join(m for m in summary if is_settle(m))}); set metrics.settle_band to match"
+        )
     return summary[metric]

@@ -11,7 +11,7 @@ import contextvars
 import importlib
 import sys
 from contextlib import contextmanager, redirect_stdout
-from functools import lru_cache
+from functools import cache
 from importlib import metadata
 from pathlib import Path
 from typing import ClassVar, Literal
@@ -21,8 +21,11 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
 from neuralpd.errors import FieldError
 from neuralpd.spec.types import Strict
 
-GROUPS = {"controller": "neuralpd.controllers", "trajectory": "neuralpd.trajectories",
-          "disturbance": "neuralpd.disturbances"}
+GROUPS = {
+    "controller": "neuralpd.controllers",
+    "trajectory": "neuralpd.trajectories",
+    "disturbance": "neuralpd.disturbances",
+}
 _importing = contextvars.ContextVar("neuralpd_plugins_importing", default=True)
 
 
@@ -46,7 +49,7 @@ class PluginError(FieldError, ValueError):
     spec field that names the plugin)."""
 
 
-@lru_cache(maxsize=None)
+@cache
 def installed(group: str) -> dict[str, str]:
     """kind name -> "module:attr" for every installed entry point of the group (nothing is imported)."""
     return {ep.name: ep.value for ep in metadata.entry_points(group=group)}
@@ -120,8 +123,9 @@ def defaults(model, skip=("kind",)) -> list[tuple[str, object, bool]]:
         if name in skip:
             continue
         default = None if f.is_required() else f.get_default(call_default_factory=True)
-        out.append((name, default.model_dump(mode="json") if isinstance(default, BaseModel) else default,
-                    f.is_required()))
+        out.append(
+            (name, default.model_dump(mode="json") if isinstance(default, BaseModel) else default, f.is_required())
+        )
     return out
 
 
@@ -129,13 +133,16 @@ def fields_text(model) -> str:
     """A model's fields with their defaults, `name=default` (JSON), for `neuralpd plugins`."""
     import json
 
-    parts = [f"{name}=(required)" if required else f"{name}={json.dumps(default, separators=(',', ':'))}"
-             for name, default, required in defaults(model)]
+    parts = [
+        f"{name}=(required)" if required else f"{name}={json.dumps(default, separators=(',', ':'))}"
+        for name, default, required in defaults(model)
+    ]
     return ", ".join(parts) or "(none)"
 
 
 class PythonKind(Strict):
     """A kind named by import path: `{kind: python, entry: "package.module:Name", params: {...}}`."""
+
     kind: Literal["python"]
     entry: str = Field(description='"package.module:Name" of a class with the contract of its part (README, "Plugins")')
     params: dict = Field(default_factory=dict, description="its parameters (validated by its Params model)")
@@ -164,6 +171,7 @@ class PythonKind(Strict):
 
 class InstalledKind(Strict):
     """Base of the models made for installed kinds: their parameters sit beside `kind`."""
+
     model_config = ConfigDict(extra="allow")
     group: ClassVar[str] = ""  # the entry-point group, set by each part's subclass
     _cls: type | None = PrivateAttr(None)
@@ -187,8 +195,12 @@ def installed_models(base: type, reserved: set[str], module_name: str) -> list[t
         if name in reserved:
             continue
         cls_name = f"{base.__name__}_" + "".join(c if c.isalnum() else "_" for c in name)
-        model = create_model(cls_name, __base__=base, __module__=module_name,
-                             kind=(Literal[name], Field(description=f"installed kind ({installed(base.group)[name]})")))
+        model = create_model(
+            cls_name,
+            __base__=base,
+            __module__=module_name,
+            kind=(Literal[name], Field(description=f"installed kind ({installed(base.group)[name]})")),
+        )
         setattr(module, cls_name, model)
         models.append(model)
     return models

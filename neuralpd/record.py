@@ -5,8 +5,8 @@ schemas and messages, the CSV export header, the rerun series, the readers and t
 from it. The simulation produces a Trace; read_log returns one.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -41,23 +41,76 @@ FIELDS = (
     Field("u", "3", "m/s", "commanded end-effector velocity (m/s)", _per_axis("u_{}")),
     Field("q", "joints", "m, rad", "{joints} at which x was measured", _numbered("q")),
     Field("qdot", "joints", "m/s, rad/s", "joint velocities (m/s, rad/s)", _numbered("qdot")),
-    Field("weights", "weights", "1", "adaptive weights after the step's update",
-          lambda n: [f"w_{a}{i}" for a in AXES for i in range(1, n + 1)], group="weights"),
-    Field("x_measured", "3", "m", "the position the controllers saw (m): x plus measurement noise",
-          _per_axis("{}_measured"), group="disturbed"),
-    Field("qdot_applied", "joints", "m/s, rad/s",
-          "joint velocities that moved the joints, after delay, saturation, actuator, floor",
-          _numbered("qdot_applied"), group="disturbed"),
-    Field("saturated", "joints", "", "the command passed a speed limit", _numbered("saturated"), group="limits",
-          exported=False, dtype=np.bool_),
-    Field("at_limit", "joints", "", "the joint reached a position limit", _numbered("at_limit"), group="limits",
-          exported=False, dtype=np.bool_),
-    Field("tau", "joints", "N, N m", "the servos' joint torques (forces for a base's x, y) at the step's end",
-          _numbered("tau"), group="dynamics"),
-    Field("qdot_measured", "joints", "m/s, rad/s", "the joint velocities the physics gave at the step's end",
-          _numbered("qdot_measured"), group="dynamics"),
-    Field("torque_limited", "joints", "", "the servo was at its torque limit", _numbered("torque_limited"),
-          group="dynamics", exported=False, dtype=np.bool_),
+    Field(
+        "weights",
+        "weights",
+        "1",
+        "adaptive weights after the step's update",
+        lambda n: [f"w_{a}{i}" for a in AXES for i in range(1, n + 1)],
+        group="weights",
+    ),
+    Field(
+        "x_measured",
+        "3",
+        "m",
+        "the position the controllers saw (m): x plus measurement noise",
+        _per_axis("{}_measured"),
+        group="disturbed",
+    ),
+    Field(
+        "qdot_applied",
+        "joints",
+        "m/s, rad/s",
+        "joint velocities that moved the joints, after delay, saturation, actuator, floor",
+        _numbered("qdot_applied"),
+        group="disturbed",
+    ),
+    Field(
+        "saturated",
+        "joints",
+        "",
+        "the command passed a speed limit",
+        _numbered("saturated"),
+        group="limits",
+        exported=False,
+        dtype=np.bool_,
+    ),
+    Field(
+        "at_limit",
+        "joints",
+        "",
+        "the joint reached a position limit",
+        _numbered("at_limit"),
+        group="limits",
+        exported=False,
+        dtype=np.bool_,
+    ),
+    Field(
+        "tau",
+        "joints",
+        "N, N m",
+        "the servos' joint torques (forces for a base's x, y) at the step's end",
+        _numbered("tau"),
+        group="dynamics",
+    ),
+    Field(
+        "qdot_measured",
+        "joints",
+        "m/s, rad/s",
+        "the joint velocities the physics gave at the step's end",
+        _numbered("qdot_measured"),
+        group="dynamics",
+    ),
+    Field(
+        "torque_limited",
+        "joints",
+        "",
+        "the servo was at its torque limit",
+        _numbered("torque_limited"),
+        group="dynamics",
+        exported=False,
+        dtype=np.bool_,
+    ),
 )
 BY_NAME = {f.name: f for f in FIELDS}
 STEP_FIELDS = tuple(f for f in FIELDS if f.group == "step")
@@ -74,8 +127,12 @@ def shape(f: Field, steps: int, n_joints: int, n_weights: int) -> tuple[int, ...
 def groups(disturbed: bool, limits: bool, n_weights: int) -> frozenset[str]:
     """The field groups a run fills: step always, weights for adaptive controllers, disturbed with any
     disturbance model, limits with a model that can hold a joint at a limit."""
-    return frozenset({"step"} | ({"weights"} if n_weights else set()) | ({"disturbed"} if disturbed else set())
-                     | ({"limits"} if limits else set()))
+    return frozenset(
+        {"step"}
+        | ({"weights"} if n_weights else set())
+        | ({"disturbed"} if disturbed else set())
+        | ({"limits"} if limits else set())
+    )
 
 
 def logged_numbers(n_joints: int, n_weights: int, disturbed: bool) -> int:
@@ -185,15 +242,35 @@ class Trace:
 
     def take(self, rows) -> "Trace":
         """The trace at some rows only (a slice or an index array), e.g. thinned for a figure."""
-        return Trace({k: None if v is None else v[rows] for k, v in self.data.items()}, self.initial_weights,
-                     self.final_weights, self.steps_planned, self.joint_names, self.weight_names, self.loop_wall_s,
-                     self.status, self.stop_step, self.reason, self.last_block)
+        return Trace(
+            {k: None if v is None else v[rows] for k, v in self.data.items()},
+            self.initial_weights,
+            self.final_weights,
+            self.steps_planned,
+            self.joint_names,
+            self.weight_names,
+            self.loop_wall_s,
+            self.status,
+            self.stop_step,
+            self.reason,
+            self.last_block,
+        )
 
 
 def concat(blocks: list[Trace]) -> Trace:
     """One trace of consecutive blocks (the metadata of the last)."""
     last = blocks[-1]
     data = {k: (None if v is None else np.concatenate([b.data[k] for b in blocks])) for k, v in last.data.items()}
-    return Trace(data, blocks[0].initial_weights, last.final_weights, last.steps_planned, last.joint_names,
-                 last.weight_names, sum(b.loop_wall_s for b in blocks), last.status, last.stop_step, last.reason,
-                 last.last_block)
+    return Trace(
+        data,
+        blocks[0].initial_weights,
+        last.final_weights,
+        last.steps_planned,
+        last.joint_names,
+        last.weight_names,
+        sum(b.loop_wall_s for b in blocks),
+        last.status,
+        last.stop_step,
+        last.reason,
+        last.last_block,
+    )

@@ -24,7 +24,13 @@ from neuralpd.core import files, json_text
 from neuralpd.errors import NeuralpdError
 
 RUN_JSON, CONFIG, SUMMARY, LOG, WEIGHTS, RECORDING = (
-    "run.json", "config.yaml", "summary.csv", "log.mcap", "weights.json", "recording.rrd")
+    "run.json",
+    "config.yaml",
+    "summary.csv",
+    "log.mcap",
+    "weights.json",
+    "recording.rrd",
+)
 SEEDS, AGGREGATE = "seeds.json", "aggregate.csv"
 
 RECORD_VERSION = 1  # run.json's layout; files written before it had no version (read as 0)
@@ -35,13 +41,27 @@ RECORD_VERSION = 1  # run.json's layout; files written before it had no version 
 # MARK; folders written before MARK are known by the files only neuralpd writes in them.
 LOCK = ".neuralpd.lock"
 MARK = ".neuralpd"
-KINDS = {"run": "the run directory", "group": "the seed group", "study": "the study folder", "sweep": "the sweep",
-         "tune": "the tuning study", "identify": "the identification", "sim2real": "the sim-to-real study",
-         "compare": "the comparison", "paper": "the paper's report"}
-_SIGNATURES = (("run", (RUN_JSON,)), ("group", (SEEDS,)), ("sweep", ("sweep.yaml", "points")),
-               ("tune", ("tune.yaml", "study.db")), ("tune", ("study.db", "trials.csv")),
-               ("identify", ("identify.json",)), ("sim2real", ("report.md", "prediction.csv", "plants")),
-               ("compare", ("comparison.csv", "comparison.md")))
+KINDS = {
+    "run": "the run directory",
+    "group": "the seed group",
+    "study": "the study folder",
+    "sweep": "the sweep",
+    "tune": "the tuning study",
+    "identify": "the identification",
+    "sim2real": "the sim-to-real study",
+    "compare": "the comparison",
+    "paper": "the paper's report",
+}
+_SIGNATURES = (
+    ("run", (RUN_JSON,)),
+    ("group", (SEEDS,)),
+    ("sweep", ("sweep.yaml", "points")),
+    ("tune", ("tune.yaml", "study.db")),
+    ("tune", ("study.db", "trials.csv")),
+    ("identify", ("identify.json",)),
+    ("sim2real", ("report.md", "prediction.csv", "plants")),
+    ("compare", ("comparison.csv", "comparison.md")),
+)
 
 
 def mark_folder(folder: Path, kind: str) -> None:
@@ -89,20 +109,26 @@ class RunRecord(BaseModel):
     reason: str | None = Field(None, description="why the run stopped early")
     lost: bool | None = Field(None, description="a sweep's run whose worker died: run again on a resume")
     sim_wall_s: float | None = Field(None, description="seconds in the closed loop")
-    stages_s: dict | None = Field(None, description="wall seconds per stage of the run: assembly (spec to experiment, "
-                                                    "the loop compiled or loaded), loop, blocks (references and plant "
-                                                    "draws), measures, files (log, recording, tables)")
+    stages_s: dict | None = Field(
+        None,
+        description="wall seconds per stage of the run: assembly (spec to experiment, "
+        "the loop compiled or loaded), loop, blocks (references and plant "
+        "draws), measures, files (log, recording, tables)",
+    )
     backend: str | None = Field(None, description="the kinematics backend (analytic, pinocchio)")
     loop: Literal["compiled", "compiled-plugin", "python"] | None = Field(
-        None, description="which loop ran: the built-in compiled one, the compiled loop specialised to a compiled "
-                          "plugin, or the Python loop")
+        None,
+        description="which loop ran: the built-in compiled one, the compiled loop specialised to a compiled "
+        "plugin, or the Python loop",
+    )
     source: str | None = Field(None, description="measured for an imported log (absent: simulated)")
     imported_from: str | None = Field(None, description="the log an imported run came from")
     controller: str | None = Field(None, description="the controller's kind (unknown for a log that does not say)")
     trajectory: str | None = Field(None, description="the trajectory's kind")
     note: str | None = Field(None, description="what an imported run is, in words")
-    robot: dict | None = Field(None, description="the robot part an imported log was made on (a spec's robot: "
-                                                 "identify and replay read it)")
+    robot: dict | None = Field(
+        None, description="the robot part an imported log was made on (a spec's robot: identify and replay read it)"
+    )
     limits: dict | None = Field(None, description="steps at saturation and joint limits per joint, and the first time")
     versions: dict | None = Field(None, description="python's, neuralpd's and every required package's version")
     git: dict | None = Field(None, description="the checkout's revision and whether it had local changes")
@@ -185,8 +211,10 @@ def read_summary(path: Path) -> dict:
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
         if reader.fieldnames is None or list(reader.fieldnames) != list(SUMMARY_HEADER):
-            raise ValueError(f"expected the header {','.join(SUMMARY_HEADER)}, found "
-                             f"{','.join(reader.fieldnames) if reader.fieldnames else 'an empty file'}")
+            raise ValueError(
+                f"expected the header {','.join(SUMMARY_HEADER)}, found "
+                f"{','.join(reader.fieldnames) if reader.fieldnames else 'an empty file'}"
+            )
         try:
             summary = {r["metric"]: np.array([float(r["e_x"]), float(r["e_y"]), float(r["e_z"])]) for r in reader}
         except (TypeError, ValueError):
@@ -194,7 +222,6 @@ def read_summary(path: Path) -> dict:
     if "rms" not in summary:
         raise ValueError("no rms row (every run's summary has one)")
     return summary
-
 
 
 class RunDir:
@@ -264,5 +291,6 @@ class RunDir:
                 return [int(s) for s in json.loads(self.seeds_json.read_text())["seeds"]]
             except (OSError, ValueError, KeyError, TypeError) as exc:
                 raise RunRecordError(f"{self.seeds_json}: unreadable ({exc})") from None
-        return sorted(int(d.name[5:]) for d in self.path.glob("seed-*")
-                      if d.name[5:].isdigit() and (d / RUN_JSON).is_file())
+        return sorted(
+            int(d.name[5:]) for d in self.path.glob("seed-*") if d.name[5:].isdigit() and (d / RUN_JSON).is_file()
+        )

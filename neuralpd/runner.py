@@ -53,8 +53,17 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
     with run_location(out, spec.output.root, spec.name) as final:
         placed = run_dir.Placement(final)
         with run_dir.staged_dir(final, placed) as staging:
-            outputs = RunOutputs(staging, spec, dump_spec(spec), exp.robot, exp.controller.n_weights,
-                                 exp.controller.weight_names, exp.disturbed, exp.limits, loop_name(exp))
+            outputs = RunOutputs(
+                staging,
+                spec,
+                dump_spec(spec),
+                exp.robot,
+                exp.controller.n_weights,
+                exp.controller.weight_names,
+                exp.disturbed,
+                exp.limits,
+                loop_name(exp),
+            )
             try:
                 blocks_s, before = 0.0, time.perf_counter()
                 for block in run_blocks(exp, block_steps):
@@ -67,5 +76,14 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
             except BaseException:
                 outputs.abort()
                 raise
-    return RunResult(placed.path, block.status, outputs.steps, block.steps_planned, outputs.loop_wall_s, summary,
-                     block.stop_step, block.reason, placed.moved)
+    return RunResult(
+        placed.path,
+        block.status,
+        outputs.steps,
+        block.steps_planned,
+        outputs.loop_wall_s,
+        summary,
+        block.stop_step,
+        block.reason,
+        placed.moved,
+    )

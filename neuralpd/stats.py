@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
 # --- a seed group's aggregate: aggregate.csv and points.csv --------------------------------------
+
 
 def mean_and_std(summaries: list[dict[str, np.ndarray]]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Per metric, the mean and the sample standard deviation (ddof 1; NaN for one run) over runs.
@@ -36,8 +36,11 @@ STATS = ("mean", "std", "min", "median", "max")
 
 
 def identical_runs_note(seeds: list[int]) -> str:
-    span = (f"seeds {seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[0] + len(seeds)))
-            else "seeds " + ", ".join(map(str, seeds)))
+    span = (
+        f"seeds {seeds[0]}-{seeds[-1]}"
+        if seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+        else "seeds " + ", ".join(map(str, seeds))
+    )
     return f"{span} gave identical runs: the controller and plant have no randomness here; one run is the answer"
 
 
@@ -47,8 +50,10 @@ def identical(summaries: list[dict[str, np.ndarray]]) -> bool:
     if len(summaries) < 2:
         return False
     first = summaries[0]
-    return all(s.keys() == first.keys() and all(np.array_equal(s[m], first[m], equal_nan=True) for m in first)
-               for s in summaries[1:])
+    return all(
+        s.keys() == first.keys() and all(np.array_equal(s[m], first[m], equal_nan=True) for m in first)
+        for s in summaries[1:]
+    )
 
 
 def aggregate(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], np.ndarray]:
@@ -104,8 +109,15 @@ def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float | None,
         low, high = _t_interval(values, confidence)
         return low, high, "t"
     from scipy import stats  # here: a sweep of one-seed points never needs it (0.3 s to import)
-    result = stats.bootstrap((values,), np.mean, confidence_level=confidence, method="BCa",
-                             n_resamples=BOOTSTRAP_RESAMPLES, rng=np.random.default_rng(BOOTSTRAP_SEED))
+
+    result = stats.bootstrap(
+        (values,),
+        np.mean,
+        confidence_level=confidence,
+        method="BCa",
+        n_resamples=BOOTSTRAP_RESAMPLES,
+        rng=np.random.default_rng(BOOTSTRAP_SEED),
+    )
     return float(result.confidence_interval.low), float(result.confidence_interval.high), "bootstrap BCa"
 
 
@@ -185,9 +197,22 @@ def compare_groups(a, b, paired: bool, test: str = "wilcoxon") -> PairStats:
 def _no_spread(a: np.ndarray, b: np.ndarray, paired: bool) -> PairStats:
     mean_a, mean_b = float(a[0]), float(b[0])
     diff = mean_b - mean_a
-    return PairStats(paired, len(a) if paired else min(len(a), len(b)), mean_a, mean_b, diff, diff, diff,
-                     mean_b / mean_a if mean_a != 0 else np.nan, np.nan, np.nan, np.nan,
-                     "Cohen's d_z" if paired else "rank-biserial", "none", np.nan)
+    return PairStats(
+        paired,
+        len(a) if paired else min(len(a), len(b)),
+        mean_a,
+        mean_b,
+        diff,
+        diff,
+        diff,
+        mean_b / mean_a if mean_a != 0 else np.nan,
+        np.nan,
+        np.nan,
+        np.nan,
+        "Cohen's d_z" if paired else "rank-biserial",
+        "none",
+        np.nan,
+    )
 
 
 def _compare_groups(a, b, paired: bool) -> PairStats:
@@ -198,9 +223,22 @@ def _compare_groups(a, b, paired: bool) -> PairStats:
         return _no_spread(a, b, paired)
     if not paired and min(len(a), len(b)) < 2:  # a single run on one side: the difference, and no test to make
         mean_a, mean_b = float(np.mean(a)), float(np.mean(b))
-        return PairStats(False, min(len(a), len(b)), mean_a, mean_b, mean_b - mean_a, None, None,
-                         mean_b / mean_a if mean_a != 0 else np.nan, np.nan, np.nan, np.nan, "rank-biserial", "none",
-                         np.nan)
+        return PairStats(
+            False,
+            min(len(a), len(b)),
+            mean_a,
+            mean_b,
+            mean_b - mean_a,
+            None,
+            None,
+            mean_b / mean_a if mean_a != 0 else np.nan,
+            np.nan,
+            np.nan,
+            np.nan,
+            "rank-biserial",
+            "none",
+            np.nan,
+        )
     mean_a, mean_b = float(np.mean(a)), float(np.mean(b))
     ratio = mean_b / mean_a if mean_a != 0 else np.nan
     if paired:
@@ -211,12 +249,16 @@ def _compare_groups(a, b, paired: bool) -> PairStats:
         p_w = float(stats.wilcoxon(b, a, alternative="two-sided").pvalue) if len(d) > 1 else np.nan
         p_t = float(stats.ttest_rel(b, a).pvalue) if len(d) > 1 else np.nan
         sd = np.std(d, ddof=1) if len(d) > 1 else np.nan
-        effect = float(np.mean(d) / sd) if sd and np.isfinite(sd) else (np.inf * np.sign(np.mean(d)) if sd == 0 else np.nan)
-        return PairStats(True, len(d), mean_a, mean_b, float(np.mean(d)), low, high, ratio, p_w, p_t, effect,
-                         "Cohen's d_z")
+        effect = (
+            float(np.mean(d) / sd) if sd and np.isfinite(sd) else (np.inf * np.sign(np.mean(d)) if sd == 0 else np.nan)
+        )
+        return PairStats(
+            True, len(d), mean_a, mean_b, float(np.mean(d)), low, high, ratio, p_w, p_t, effect, "Cohen's d_z"
+        )
     if np.array_equal(np.sort(a), np.sort(b)):
-        return PairStats(False, min(len(a), len(b)), mean_a, mean_b, 0.0, 0.0, 0.0, ratio, 1.0, 1.0, 0.0,
-                         "rank-biserial")
+        return PairStats(
+            False, min(len(a), len(b)), mean_a, mean_b, 0.0, 0.0, 0.0, ratio, 1.0, 1.0, 0.0, "rank-biserial"
+        )
     u = stats.mannwhitneyu(b, a, alternative="two-sided")
     welch = stats.ttest_ind(b, a, equal_var=False) if min(len(a), len(b)) > 1 else None
     low = high = None
@@ -224,9 +266,20 @@ def _compare_groups(a, b, paired: bool) -> PairStats:
         interval = welch.confidence_interval(CONFIDENCE)  # Welch's interval of mean_b - mean_a, as scipy gives it
         low, high = float(interval.low), float(interval.high)
     rank_biserial = 2 * float(u.statistic) / (len(a) * len(b)) - 1  # > 0: b tends to be larger
-    return PairStats(False, min(len(a), len(b)), mean_a, mean_b, mean_b - mean_a, low, high, ratio,
-                     float(u.pvalue), float(welch.pvalue) if welch is not None else np.nan, rank_biserial,
-                     "rank-biserial")
+    return PairStats(
+        False,
+        min(len(a), len(b)),
+        mean_a,
+        mean_b,
+        mean_b - mean_a,
+        low,
+        high,
+        ratio,
+        float(u.pvalue),
+        float(welch.pvalue) if welch is not None else np.nan,
+        rank_biserial,
+        "rank-biserial",
+    )
 
 
 def diff_interval(a, b, paired: bool, confidence: float) -> tuple[float | None, float | None]:
@@ -358,8 +411,10 @@ def _wilcoxon_rows(draws: np.ndarray) -> np.ndarray:
 def _simulated_power(a, b, paired, test, alpha, shift) -> Power:
     from scipy import stats
 
-    method = (f"simulation ({POWER_DRAWS} resamples of the observed {'differences' if paired else 'groups'} per seed "
-              f"count, seed {POWER_SEED}; scipy's p, its normal approximation where a resample has ties)")
+    method = (
+        f"simulation ({POWER_DRAWS} resamples of the observed {'differences' if paired else 'groups'} per seed "
+        f"count, seed {POWER_SEED}; scipy's p, its normal approximation where a resample has ties)"
+    )
     rng = np.random.default_rng(POWER_SEED)
     if paired:
         d = b - a
@@ -466,8 +521,10 @@ def improvement_interval(a_by_task: list, b_by_task: list):
     (each method's runs resampled within each task)."""
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     point = probability_of_improvement(a_by_task, b_by_task)
-    draws = [probability_of_improvement(_stratified(a_by_task, rng), _stratified(b_by_task, rng))
-             for _ in range(AGGREGATE_RESAMPLES)]
+    draws = [
+        probability_of_improvement(_stratified(a_by_task, rng), _stratified(b_by_task, rng))
+        for _ in range(AGGREGATE_RESAMPLES)
+    ]
     return (point, *_percentiles(draws))
 
 

@@ -14,8 +14,11 @@ import warnings
 
 import neuralpd as _target
 
-warnings.warn("neuralpd_cli is renamed neuralpd: import neuralpd instead (the alias goes in neuralpd 0.4)",
-              DeprecationWarning, stacklevel=2)
+warnings.warn(
+    "neuralpd_cli is renamed neuralpd: import neuralpd instead (the alias goes in neuralpd 0.4)",
+    DeprecationWarning,
+    stacklevel=2,
+)
 
 _OLD, _NEW = __name__, _target.__name__
 
@@ -43,7 +46,7 @@ class _Finder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return None
 
     def create_module(self, spec):
-        return _View(spec.name, importlib.import_module(_NEW + spec.name[len(_OLD):]))
+        return _View(spec.name, importlib.import_module(_NEW + spec.name[len(_OLD) :]))
 
     def exec_module(self, module):
         pass

@@ -63,11 +63,26 @@ def full_dir(tmp_path):
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", "expensive: a test of 10 s or more (a whole study, identification end to end, "
-                                       "a fresh compilation); run first, so that the workers finish together")
+    config.addinivalue_line(
+        "markers",
+        "expensive: a test of 10 s or more (a whole study, identification end to end, "
+        "a fresh compilation); run first, so that the workers finish together",
+    )
 
 
 def pytest_collection_modifyitems(config, items):
     """The expensive tests first (stable otherwise): pytest-xdist hands the tests out in this order, and
     a long test handed out last keeps one worker busy after the other is done."""
     items.sort(key=lambda item: item.get_closest_marker("expensive") is None)
+
+
+ROSE_LOG = "Experimental results/npd/Prueba_4"  # the authors' SNPD run on the rose
+
+
+@pytest.fixture(scope="module")
+def rose_log():
+    from neuralpd.realrobot.logs import logs_root
+
+    root = logs_root()
+    require_shared_data(root)
+    return root / ROSE_LOG

@@ -24,17 +24,22 @@ def _property(f: record.Field, n_joints: int, joints: str) -> dict:
 def step_schema(n_joints: int, disturbed: bool, joints: str = YOUBOT_JOINTS) -> dict:
     """The JSON Schema of /neuralpd/step messages, from the record's field table."""
     fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
-    return {"title": "neuralpd.Step", "type": "object",
-            "properties": {f.name: _property(f, n_joints, joints) for f in fields},
-            "required": [f.name for f in record.STEP_FIELDS]}
+    return {
+        "title": "neuralpd.Step",
+        "type": "object",
+        "properties": {f.name: _property(f, n_joints, joints) for f in fields},
+        "required": [f.name for f in record.STEP_FIELDS],
+    }
 
 
 def _weights_schema(n: int) -> dict:
     return {
         "title": "neuralpd.Weights",
         "type": "object",
-        "properties": {"t": {"type": "number", "description": "s"},
-                       **{axis: _array(n, f"adaptive weights of the {axis} controller") for axis in record.AXES}},
+        "properties": {
+            "t": {"type": "number", "description": "s"},
+            **{axis: _array(n, f"adaptive weights of the {axis} controller") for axis in record.AXES},
+        },
         "required": ["t", *record.AXES],
     }
 
@@ -49,8 +54,9 @@ def weights_schema_bytes(n: int) -> bytes:
 
 def step_json(message, disturbed: bool) -> bytes:
     fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
-    return orjson.dumps({f.name: (getattr(message, f.name) if f.width == "1" else list(getattr(message, f.name)))
-                         for f in fields})
+    return orjson.dumps(
+        {f.name: (getattr(message, f.name) if f.width == "1" else list(getattr(message, f.name))) for f in fields}
+    )
 
 
 def weights_json(message) -> bytes:

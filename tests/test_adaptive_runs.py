@@ -7,11 +7,9 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from neuralpd import metrics
+from neuralpd import metrics, rundir
 from neuralpd.cli import app
 from neuralpd.experiment import simulate_spec
-from neuralpd import rundir
-
 from neuralpd.paper.published import TABLES, printed
 
 
@@ -28,9 +26,18 @@ def test_published_snpd_circle_row_within_20_seeds(make_spec):
     """reference.md: the SNPD rows are one draw of U[0,1) weights. Seeds 0..19 bracket the published
     e_y and e_z RMS; the published e_x (7.8284e-4) sits at the top of the distribution (1 of 100 of
     our seeds exceeds it), so it is checked against the 20-seed maximum with a 1 % margin."""
-    rms = np.array([metrics.rms(simulate_spec(make_spec(seed=s, robot={"chain": "published"},
-                                                        trajectory={"kind": "circle"},
-                                                        controller={"kind": "snpd"})).e) for s in range(20)])
+    rms = np.array(
+        [
+            metrics.rms(
+                simulate_spec(
+                    make_spec(
+                        seed=s, robot={"chain": "published"}, trajectory={"kind": "circle"}, controller={"kind": "snpd"}
+                    )
+                ).e
+            )
+            for s in range(20)
+        ]
+    )
     published = np.array(TABLES["table2"]["SNPD"]["rms"])
     lo, hi = rms.min(axis=0), rms.max(axis=0)
     assert np.all(lo[1:] <= published[1:]) and np.all(published[1:] <= hi[1:])
@@ -38,13 +45,20 @@ def test_published_snpd_circle_row_within_20_seeds(make_spec):
     assert np.all(hi / lo < 1.2)  # a tight spread: the EKF forgets the initial weights quickly
 
 
-@pytest.mark.parametrize("kind,weights", [
-    ("snpd", [[0.3, 0.6], [0.9, 0.1], [0.5, 0.5]]),
-    ("mnpd", np.random.default_rng(7).uniform(0, 1, (3, 41)).tolist()),
-])
+@pytest.mark.parametrize(
+    "kind,weights",
+    [
+        ("snpd", [[0.3, 0.6], [0.9, 0.1], [0.5, 0.5]]),
+        ("mnpd", np.random.default_rng(7).uniform(0, 1, (3, 41)).tolist()),
+    ],
+)
 def test_given_weights_are_deterministic_and_backend_independent(make_spec, kind, weights):
-    base = dict(duration=5.0, robot={"chain": "published"}, trajectory={"kind": "circle"},
-                controller={"kind": kind, "init": {"kind": "values", "weights": weights}})
+    base = dict(
+        duration=5.0,
+        robot={"chain": "published"},
+        trajectory={"kind": "circle"},
+        controller={"kind": kind, "init": {"kind": "values", "weights": weights}},
+    )
     a = simulate_spec(make_spec(seed=1, **base))
     b = simulate_spec(make_spec(seed=2, **base))  # the seed does not matter when weights are given
     p = simulate_spec(make_spec(backend="pinocchio", **base))
@@ -82,7 +96,9 @@ def test_weights_are_logged_exported_and_reusable(tmp_path):
     last = np.array(export[-1].split(","), dtype=float)
     np.testing.assert_array_equal(last[-6:], np.array(record["weights"]).ravel())
     # a second run starting from the first one's final weights
-    spec2 = write_spec(tmp_path, SNPD.replace("{kind: snpd}", "{kind: snpd, init: {kind: run, path: first}}"), "s2.yaml")
+    spec2 = write_spec(
+        tmp_path, SNPD.replace("{kind: snpd}", "{kind: snpd, init: {kind: run, path: first}}"), "s2.yaml"
+    )
     second = tmp_path / "second"
     assert runner.invoke(app, ["run", str(spec2), "--out", str(second)]).exit_code == 0
     record2 = json.loads((second / "weights.json").read_text())
@@ -92,7 +108,9 @@ def test_weights_are_logged_exported_and_reusable(tmp_path):
 
 def test_bad_initial_weights_are_refused(tmp_path):
     runner = CliRunner()
-    spec = write_spec(tmp_path, SNPD.replace("{kind: snpd}", "{kind: snpd, init: {kind: values, weights: [[1, 2], [3]]}}"))
+    spec = write_spec(
+        tmp_path, SNPD.replace("{kind: snpd}", "{kind: snpd, init: {kind: values, weights: [[1, 2], [3]]}}")
+    )
     result = runner.invoke(app, ["validate", str(spec)])
     assert result.exit_code == 2 and "init.weights must be 3 lists (x, y, z) of 2 numbers" in result.stderr
     spec = write_spec(tmp_path, SNPD.replace("{kind: snpd}", "{kind: mnpd, init: {kind: run, path: nowhere}}"))
@@ -102,8 +120,10 @@ def test_bad_initial_weights_are_refused(tmp_path):
 
 def test_divergence_stops_the_run_and_keeps_readable_outputs(tmp_path):
     runner = CliRunner()
-    spec = write_spec(tmp_path, SNPD.replace("{kind: snpd}", "{kind: snpd, alpha: 5, ekf: {eta: 5}}")
-                      + "divergence: {max_joint_speed: 3}\n")
+    spec = write_spec(
+        tmp_path,
+        SNPD.replace("{kind: snpd}", "{kind: snpd, alpha: 5, ekf: {eta: 5}}") + "divergence: {max_joint_speed: 3}\n",
+    )
     out = tmp_path / "div"
     result = runner.invoke(app, ["run", str(spec), "--out", str(out)])
     assert result.exit_code == 3, result.output
@@ -134,13 +154,21 @@ def test_seeds_make_subruns_and_an_aggregate(tmp_path):
     out = tmp_path / "seeds"
     result = runner.invoke(app, ["run", str(spec), "--seeds", "3,7,11", "--out", str(out)])
     assert result.exit_code == 0, result.output
-    assert sorted(p.name for p in out.iterdir()) == ["aggregate.csv", "config.yaml", "seed-11", "seed-3", "seed-7",
-                                                     "seeds.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "aggregate.csv",
+        "config.yaml",
+        "seed-11",
+        "seed-3",
+        "seed-7",
+        "seeds.json",
+    ]
     rms = np.array([rundir.read_summary(out / f"seed-{s}" / "summary.csv")["rms"] for s in (3, 7, 11)])
     assert json.loads((out / "seed-7" / "run.json").read_text())["seed"] == 7
     assert len({tuple(r) for r in rms}) == 3  # each seed its own draw
-    rows = {(r[0], r[1]): np.array(r[2:], dtype=float)
-            for r in (line.split(",") for line in (out / "aggregate.csv").read_text().splitlines()[1:])}
+    rows = {
+        (r[0], r[1]): np.array(r[2:], dtype=float)
+        for r in (line.split(",") for line in (out / "aggregate.csv").read_text().splitlines()[1:])
+    }
     assert (out / "aggregate.csv").read_text().splitlines()[0] == "metric,stat,e_x,e_y,e_z"
     np.testing.assert_allclose(rows[("rms", "mean")], rms.mean(axis=0), rtol=1e-15)
     np.testing.assert_allclose(rows[("rms", "std")], rms.std(axis=0, ddof=1), rtol=1e-12)

@@ -3,8 +3,6 @@ writer from neuralpd runs of panda_omni (a Panda on a holonomic base) under a kn
 of a user's URDF arm on a fixed base, logged at 100 Hz and 250 Hz from a 1 kHz loop, joints shuffled
 and an extra gripper joint in the messages; imported through a map, identified, replayed."""
 
-import shutil
-
 import numpy as np
 import pytest
 import yaml
@@ -49,15 +47,25 @@ ARM_GAINS = [0.9, 1.0, 0.85, 1.0]
 def known_plant(delays, taus, gains, rate_limited=None, n=None):
     models = [{"kind": "delay", "seconds": list(delays)}, {"kind": "actuator", "tau": list(taus), "gain": list(gains)}]
     if rate_limited is not None:
-        models.append({"kind": "rate_limit", "max_acceleration": [1e6 if j != rate_limited else 5.0
-                                                                  for j in range(len(delays))]})
+        models.append(
+            {"kind": "rate_limit", "max_acceleration": [1e6 if j != rate_limited else 5.0 for j in range(len(delays))]}
+        )
     return models
 
 
 def simulate(folder, robot, trajectory, plant, duration, seed=0, controller=None):
-    spec = validate_spec({"name": folder.name, "seed": seed, "duration": duration, "robot": robot,
-                          "trajectory": trajectory, "disturbance": plant,
-                          "controller": controller or {"kind": "pid", "kp": 2.0, "ki": 0.002, "kd": 0.5}}, "test")
+    spec = validate_spec(
+        {
+            "name": folder.name,
+            "seed": seed,
+            "duration": duration,
+            "robot": robot,
+            "trajectory": trajectory,
+            "disturbance": plant,
+            "controller": controller or {"kind": "pid", "kp": 2.0, "ki": 0.002, "kd": 0.5},
+        },
+        "test",
+    )
     assert run_experiment(spec, folder).status == "ok"
     return read_log(folder / "log.mcap")
 
@@ -72,7 +80,11 @@ def write_bag(path, trace, joints, every, seed=0):
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
-    JointState, PointStamped, Point = T["sensor_msgs/msg/JointState"], T["geometry_msgs/msg/PointStamped"], T["geometry_msgs/msg/Point"]
+    JointState, PointStamped, Point = (
+        T["sensor_msgs/msg/JointState"],
+        T["geometry_msgs/msg/PointStamped"],
+        T["geometry_msgs/msg/Point"],
+    )
     rng = np.random.default_rng(seed)
     order, command_order = rng.permutation(len(joints)), rng.permutation(len(joints))
     with Writer(path, version=9) as writer:
@@ -83,27 +95,58 @@ def write_bag(path, trace, joints, every, seed=0):
             ns = int(round(trace.t[k] * 1e9)) + 5 * 10**9
             header = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="")
             p = trace.x_ref[k]
-            writer.write(reference, ns, ts.serialize_cdr(PointStamped(header=header, point=Point(
-                x=float(p[0]), y=float(p[1]), z=float(p[2]))), PointStamped.__msgtype__))
-            command = JointState(header=header, name=[joints[i] for i in command_order], position=np.zeros(0),
-                                 velocity=np.asarray(trace.qdot[k][command_order], dtype=np.float64), effort=np.zeros(0))
+            writer.write(
+                reference,
+                ns,
+                ts.serialize_cdr(
+                    PointStamped(header=header, point=Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))),
+                    PointStamped.__msgtype__,
+                ),
+            )
+            command = JointState(
+                header=header,
+                name=[joints[i] for i in command_order],
+                position=np.zeros(0),
+                velocity=np.asarray(trace.qdot[k][command_order], dtype=np.float64),
+                effort=np.zeros(0),
+            )
             writer.write(commands, ns, ts.serialize_cdr(command, JointState.__msgtype__))
             names = [joints[i] for i in order] + ["gripper_finger"]
-            state = JointState(header=header, name=names, position=np.append(trace.q[k][order], 0.01),
-                               velocity=np.zeros(len(names)), effort=np.zeros(0))
+            state = JointState(
+                header=header,
+                name=names,
+                position=np.append(trace.q[k][order], 0.01),
+                velocity=np.zeros(len(names)),
+                effort=np.zeros(0),
+            )
             writer.write(states, ns, ts.serialize_cdr(state, JointState.__msgtype__))
     return path
 
 
 def bag_map(robot, joints):
-    return {"robot": robot, "positions": {"topic": "/joint_states", "joints": list(reversed(joints))},
-            "commands": {"topic": "/velocity_command", "joints": list(joints)}, "reference": {"topic": "/reference"}}
+    return {
+        "robot": robot,
+        "positions": {"topic": "/joint_states", "joints": list(reversed(joints))},
+        "commands": {"topic": "/velocity_command", "joints": list(joints)},
+        "reference": {"topic": "/reference"},
+    }
 
 
 def import_bag(tmp_path, bag, robot, joints, name):
     (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump(bag_map(robot, joints)))
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / f"{name}.yaml"),
-                                      "--controller", "pid", "--out", str(tmp_path / name)])
+    result = CliRunner().invoke(
+        app,
+        [
+            "import-logs",
+            str(bag),
+            "--map",
+            str(tmp_path / f"{name}.yaml"),
+            "--controller",
+            "pid",
+            "--out",
+            str(tmp_path / name),
+        ],
+    )
     assert result.exit_code == 0, result.output
     return tmp_path / name
 
@@ -123,7 +166,9 @@ def check_identified(directory, joints, delays, taus, gains, period):
         # step) the delay within one sample period, the lag and gain within 5 %; a log slower than its loop
         # is explained clearly better so, and the plant takes those values; the log-rate fit, which takes
         # whole samples, within two sample periods
-        continuous = [float(rows[(p, name)]["value"]) for p in ("delay_continuous", "tau_continuous", "gain_continuous")]
+        continuous = [
+            float(rows[(p, name)]["value"]) for p in ("delay_continuous", "tau_continuous", "gain_continuous")
+        ]
         plant = [float(rows[(p, name)]["value"]) for p in ("delay", "tau", "gain")]
         for delay, tau, gain in (continuous, plant):
             assert abs(delay - delays[j]) <= period + 1e-9, (name, delay)
@@ -140,8 +185,10 @@ def panda_runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("panda")
     robot = {"model": "urdf", "path": "panda_omni", "q0": PANDA_Q0}
     plant = known_plant(PANDA_DELAYS, PANDA_TAUS, PANDA_GAINS, RATE_LIMITED)
-    return root, (simulate(root / "rose", robot, {"kind": "rose"}, plant, 24.0),
-                  simulate(root / "circle", robot, {"kind": "circle"}, plant, 24.0, seed=1))
+    return root, (
+        simulate(root / "rose", robot, {"kind": "rose"}, plant, 24.0),
+        simulate(root / "circle", robot, {"kind": "circle"}, plant, 24.0, seed=1),
+    )
 
 
 @pytest.mark.expensive
@@ -149,15 +196,18 @@ def panda_runs(tmp_path_factory):
 def test_panda_omni_bags_identify_and_predict_a_held_out_run(panda_runs, tmp_path, every):
     root, (rose, circle) = panda_runs
     robot = {"model": "urdf", "path": "panda_omni"}
-    fitted = import_bag(tmp_path, write_bag(tmp_path / "rose-bag", rose, PANDA_JOINTS, every), robot, PANDA_JOINTS,
-                        "rose")
-    held = import_bag(tmp_path, write_bag(tmp_path / "circle-bag", circle, PANDA_JOINTS, every, seed=1), robot,
-                      PANDA_JOINTS, "circle")
+    fitted = import_bag(
+        tmp_path, write_bag(tmp_path / "rose-bag", rose, PANDA_JOINTS, every), robot, PANDA_JOINTS, "rose"
+    )
+    held = import_bag(
+        tmp_path, write_bag(tmp_path / "circle-bag", circle, PANDA_JOINTS, every, seed=1), robot, PANDA_JOINTS, "circle"
+    )
     imported = read_log(fitted / "log.mcap")
     np.testing.assert_array_equal(imported.q, rose.q[::every])  # the robot's order, the gripper dropped
     np.testing.assert_array_equal(imported.qdot, rose.qdot[::every])
-    result = CliRunner().invoke(app, ["identify", str(fitted), "--fit", "open", "--out", str(tmp_path / "id"),
-                                      "--no-figures"])
+    result = CliRunner().invoke(
+        app, ["identify", str(fitted), "--fit", "open", "--out", str(tmp_path / "id"), "--no-figures"]
+    )
     assert result.exit_code == 0, result.output
     checked = check_identified(tmp_path / "id", PANDA_JOINTS, PANDA_DELAYS, PANDA_TAUS, PANDA_GAINS, every * 1e-3)
     assert checked >= 8
@@ -166,8 +216,9 @@ def test_panda_omni_bags_identify_and_predict_a_held_out_run(panda_runs, tmp_pat
     assert not any(m["kind"] == "jacobian_error" for m in plant["disturbance"])  # made without one
     report = (tmp_path / "id" / "identification.md").read_text()
     assert "`jacobian_error`" in report and "not adopted" in report  # and it says why
-    result = CliRunner().invoke(app, ["replay", str(held), "--plant", str(tmp_path / "id" / "plant.yaml"),
-                                      "--out", str(tmp_path / "replay")])
+    result = CliRunner().invoke(
+        app, ["replay", str(held), "--plant", str(tmp_path / "id" / "plant.yaml"), "--out", str(tmp_path / "replay")]
+    )
     assert result.exit_code == 0, result.output
     for (metric, axis), (measured, predicted, ratio, *_x) in replay_rows(tmp_path / "replay").items():
         if metric == "rms":
@@ -189,35 +240,63 @@ def test_a_user_urdf_arm_on_a_fixed_base_from_its_bag(tmp_path):
     (tmp_path / "arm.urdf").write_text(ARM_URDF)
     robot = {"model": "urdf", "path": str(tmp_path / "arm.urdf"), "base": "fixed", "q0": ARM_Q0}
     plant = known_plant(ARM_DELAYS, ARM_TAUS, ARM_GAINS)
-    trace = simulate(tmp_path / "sim", robot, {"kind": "circle", "center": [0.55, 0.1, 0.45], "radius": 0.05},
-                     plant, 20.0)
+    trace = simulate(
+        tmp_path / "sim", robot, {"kind": "circle", "center": [0.55, 0.1, 0.45], "radius": 0.05}, plant, 20.0
+    )
     assert np.ptp(trace.q[:, 3]) < 1e-9  # the roll joint does not move the tool: it stays still
     bag = write_bag(tmp_path / "arm-bag", trace.take(np.arange(trace.steps)), ARM_JOINTS + ["tool_roll"], 4)
-    the_map = {**bag_map({"model": "urdf", "path": "arm.urdf", "base": "fixed"}, ARM_JOINTS),
-               "fixed": {"tool_roll": 0.0}}
+    the_map = {
+        **bag_map({"model": "urdf", "path": "arm.urdf", "base": "fixed"}, ARM_JOINTS),
+        "fixed": {"tool_roll": 0.0},
+    }
     (tmp_path / "map.yaml").write_text(yaml.safe_dump(the_map))
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"), "--controller",
-                                      "pid", "--out", str(tmp_path / "imported")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "import-logs",
+            str(bag),
+            "--map",
+            str(tmp_path / "map.yaml"),
+            "--controller",
+            "pid",
+            "--out",
+            str(tmp_path / "imported"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "samples" in result.output and "mean rate 250.0 Hz" in result.output and "4 joints" in result.output
     imported = read_log(tmp_path / "imported" / "log.mcap")
     np.testing.assert_array_equal(imported.q, trace.q[::4])
     np.testing.assert_array_equal(imported.qdot[:, :3], trace.qdot[::4, :3])
     assert np.all(imported.qdot[:, 3] == 0)
-    result = CliRunner().invoke(app, ["identify", str(tmp_path / "imported"), "--out", str(tmp_path / "id"),
-                                      "--no-figures"])
+    result = CliRunner().invoke(
+        app, ["identify", str(tmp_path / "imported"), "--out", str(tmp_path / "id"), "--no-figures"]
+    )
     assert result.exit_code == 0, result.output
     assert check_identified(tmp_path / "id", ARM_JOINTS + ["tool_roll"], ARM_DELAYS, ARM_TAUS, ARM_GAINS, 4e-3) == 3
     plant_file = yaml.safe_load((tmp_path / "id" / "plant.yaml").read_text())
-    assert plant_file["robot"] == {"model": "urdf", "path": str((tmp_path / "arm.urdf").resolve()),
-                                   "end_effector": "tool", "base": "fixed"}
+    assert plant_file["robot"] == {
+        "model": "urdf",
+        "path": str((tmp_path / "arm.urdf").resolve()),
+        "end_effector": "tool",
+        "base": "fixed",
+    }
     kinds = {m["kind"] for m in plant_file["disturbance"]}
     assert not kinds & {"base_frame", "floor", "jacobian_error"}
     # a youBot run replayed under the arm's plant: one line naming the plant file and both robots
     youbot_run = simulate(tmp_path / "youbot", {"chain": "published"}, {"kind": "circle"}, [], 6.0)
     assert youbot_run.steps
-    result = CliRunner().invoke(app, ["replay", str(tmp_path / "youbot"), "--plant", str(tmp_path / "id" / "plant.yaml"),
-                                      "--out", str(tmp_path / "wrong")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "replay",
+            str(tmp_path / "youbot"),
+            "--plant",
+            str(tmp_path / "id" / "plant.yaml"),
+            "--out",
+            str(tmp_path / "wrong"),
+        ],
+    )
     assert result.exit_code == 2
     (line,) = result.stderr.strip().splitlines()
     assert line.endswith("identify this robot's own plant") and "urdf" in line and "youbot" in line
@@ -232,8 +311,17 @@ def test_an_exported_urdf_run_imports_back_equal(tmp_path):
     result = CliRunner().invoke(app, ["export", str(tmp_path / "run"), "--output", str(tmp_path / "run.csv")])
     assert result.exit_code == 0, result.output
     (tmp_path / "robot.yaml").write_text(yaml.safe_dump({"robot": {"model": "urdf", "path": "panda_omni"}}))
-    result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "run.csv"), "--map", str(tmp_path / "robot.yaml"),
-                                      "--out", str(tmp_path / "back")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "import-logs",
+            str(tmp_path / "run.csv"),
+            "--map",
+            str(tmp_path / "robot.yaml"),
+            "--out",
+            str(tmp_path / "back"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     original, back = read_log(tmp_path / "run" / "log.mcap"), read_log(tmp_path / "back" / "log.mcap")
     np.testing.assert_array_equal(back.q, original.q)
@@ -252,8 +340,17 @@ def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
     trace = simulate(tmp_path / "sim", {"chain": "published"}, {"kind": "rose"}, [], 30.0)
     csv = tmp_path / "log.csv"
     rows = np.column_stack([trace.t, trace.q, trace.qdot, trace.x_ref, trace.x])[::10]
-    header = ["t", *[f"q{i}" for i in range(1, 9)], *[f"qdot{i}" for i in range(1, 9)], "x_ref", "y_ref", "z_ref",
-              "x", "y", "z"]
+    header = [
+        "t",
+        *[f"q{i}" for i in range(1, 9)],
+        *[f"qdot{i}" for i in range(1, 9)],
+        "x_ref",
+        "y_ref",
+        "z_ref",
+        "x",
+        "y",
+        "z",
+    ]
     csv.write_text(",".join(header) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()) + "\n")
     result = CliRunner().invoke(app, ["import-logs", str(csv), "--controller", "pid", "--out", str(tmp_path / "run")])
     assert result.exit_code == 0, result.output
@@ -262,8 +359,9 @@ def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
     assert ident.levers and abs(next(iter(ident.levers.values()))) > 1e-3  # the commands alone suggest one
     assert ident.jacobian_lever is None and "not adopted" in ident.adoption["jacobian_error"]
     # through the command, with the closed-loop fit of one run: its last third held out
-    result = CliRunner().invoke(app, ["identify", str(tmp_path / "run"), "--no-figures", "--no-continuous", "--out",
-                                      str(tmp_path / "id")])
+    result = CliRunner().invoke(
+        app, ["identify", str(tmp_path / "run"), "--no-figures", "--no-continuous", "--out", str(tmp_path / "id")]
+    )
     assert result.exit_code == 0, result.output
     report = (tmp_path / "id" / "identification.md").read_text()
     assert "One run: each structure's value is chosen on its first two thirds and judged on its last third" in report
@@ -281,11 +379,12 @@ def test_the_readmes_urdf_map_imports_a_run_exactly(panda_runs, tmp_path):
 
     text = (Path(__file__).parent.parent / "README.md").read_text()
     start = text.index("```yaml\nrobot: {model: urdf, path: panda_omni}")
-    (tmp_path / "map.yaml").write_text(text[start + len("```yaml\n"):text.index("```", start + 7)])
+    (tmp_path / "map.yaml").write_text(text[start + len("```yaml\n") : text.index("```", start + 7)])
     _, (rose, _) = panda_runs
     bag = write_bag(tmp_path / "bag", rose, PANDA_JOINTS, 10)
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
-                                      "--out", str(tmp_path / "run")])
+    result = CliRunner().invoke(
+        app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"), "--out", str(tmp_path / "run")]
+    )
     assert result.exit_code == 0, result.output
     imported = read_log(tmp_path / "run" / "log.mcap")
     np.testing.assert_array_equal(imported.q, rose.q[::10])
@@ -316,10 +415,27 @@ def test_the_pids_gains_come_with_intervals_and_axes_that_disagree_are_one_warni
     from neuralpd.realrobot import identify
 
     kp = [1.5, 2.0, 0.8]
-    simulate(tmp_path / "per-axis", {"chain": "published"}, {"kind": "rose"}, [], 8.0,
-             controller={"kind": "pid", "kp": kp, "ki": 0.004, "kd": 0.5})
-    result = CliRunner().invoke(app, ["identify", str(tmp_path / "per-axis"), "--fit", "open", "--no-misses",
-                                      "--no-figures", "--out", str(tmp_path / "id")])
+    simulate(
+        tmp_path / "per-axis",
+        {"chain": "published"},
+        {"kind": "rose"},
+        [],
+        8.0,
+        controller={"kind": "pid", "kp": kp, "ki": 0.004, "kd": 0.5},
+    )
+    result = CliRunner().invoke(
+        app,
+        [
+            "identify",
+            str(tmp_path / "per-axis"),
+            "--fit",
+            "open",
+            "--no-misses",
+            "--no-figures",
+            "--out",
+            str(tmp_path / "id"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(open(tmp_path / "id" / "controllers.csv")))
     for row, want in zip(rows, kp):
@@ -327,8 +443,14 @@ def test_the_pids_gains_come_with_intervals_and_axes_that_disagree_are_one_warni
         assert float(row["kp"]) == pytest.approx(want, abs=1e-6)
     (warned,) = [line for line in result.stderr.splitlines() if "differ between axes" in line]
     assert "kp x 1.5" in warned and "against y 2" in warned
-    simulate(tmp_path / "one", {"chain": "published"}, {"kind": "rose"}, [], 8.0,
-             controller={"kind": "pid", "kp": 2.0, "ki": 0.004, "kd": 0.5})
+    simulate(
+        tmp_path / "one",
+        {"chain": "published"},
+        {"kind": "rose"},
+        [],
+        8.0,
+        controller={"kind": "pid", "kp": 2.0, "ki": 0.004, "kd": 0.5},
+    )
     run = identify.collect([tmp_path / "one"])[0]
     rows = identify._controllers(run)[0]
     assert not identify._warnings([], rows) and all(r.intervals[0][0] <= r.kp <= r.intervals[0][1] for r in rows)
@@ -340,12 +462,18 @@ def test_maps_that_do_not_fit_the_robot_are_one_line_each_naming_the_file_and_fi
     robot = {"model": "urdf", "path": "panda_omni"}
     good = bag_map(robot, PANDA_JOINTS)
     cases = {
-        "stranger": ({**good, "positions": {"topic": "/joint_states", "joints": [*PANDA_JOINTS, "gripper_finger"]}},
-                     ["positions.joints: gripper_finger: not a joint of the robot (its joints: base_x, base_y"]),
-        "unmapped": ({**good, "commands": {"topic": "/velocity_command", "joints": PANDA_JOINTS[:-1]}},
-                     ["commands.joints: panda_joint7 missing: map every robot joint, or hold it still with fixed"]),
-        "both": ({**good, "fixed": {"panda_joint7": 0.0}},
-                 ["fixed: panda_joint7 also in positions.joints", "fixed: panda_joint7 also in commands.joints"]),
+        "stranger": (
+            {**good, "positions": {"topic": "/joint_states", "joints": [*PANDA_JOINTS, "gripper_finger"]}},
+            ["positions.joints: gripper_finger: not a joint of the robot (its joints: base_x, base_y"],
+        ),
+        "unmapped": (
+            {**good, "commands": {"topic": "/velocity_command", "joints": PANDA_JOINTS[:-1]}},
+            ["commands.joints: panda_joint7 missing: map every robot joint, or hold it still with fixed"],
+        ),
+        "both": (
+            {**good, "fixed": {"panda_joint7": 0.0}},
+            ["fixed: panda_joint7 also in positions.joints", "fixed: panda_joint7 also in commands.joints"],
+        ),
         "fixed stranger": ({**good, "fixed": {"wrist": 0.0}}, ["fixed: wrist: not a joint of the robot"]),
     }
     for name, (the_map, expected) in cases.items():
@@ -366,17 +494,19 @@ def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
 
     simulate(tmp_path / "run", {"chain": "published"}, {"kind": "circle"}, [], 2.0)
     for name, extra, want in [
-            ("robot-text", {"robot": "panda"}, "robot: a spec's robot part"),
-            ("robot-bad", {"robot": {"model": "urdf", "path": "no-such.urdf"}}, "robot: "),
-            ("misses", {"misses": {"runs": 3, "log_ratio": {"rms": {"x": 0.1}}}}, "misses.log_ratio.rms.x: ")]:
+        ("robot-text", {"robot": "panda"}, "robot: a spec's robot part"),
+        ("robot-bad", {"robot": {"model": "urdf", "path": "no-such.urdf"}}, "robot: "),
+        ("misses", {"misses": {"runs": 3, "log_ratio": {"rms": {"x": 0.1}}}}, "misses.log_ratio.rms.x: "),
+    ]:
         path = tmp_path / f"{name}.yaml"
         path.write_text(yaml.safe_dump({"disturbance": [{"kind": "delay", "seconds": 0.01}], **extra}))
         with pytest.raises(SpecError) as caught:
             replay.read_plant_file(path)
         (line,) = caught.value.lines[:1]
         assert line.startswith(f"{path}: ") and want in line, line
-        result = CliRunner().invoke(app, ["replay", str(tmp_path / "run"), "--plant", str(path), "--out",
-                                          str(tmp_path / f"out-{name}")])
+        result = CliRunner().invoke(
+            app, ["replay", str(tmp_path / "run"), "--plant", str(path), "--out", str(tmp_path / f"out-{name}")]
+        )
         assert result.exit_code == 2 and "Traceback" not in result.stderr and str(path) in result.stderr
         assert not (tmp_path / f"out-{name}").exists()
 
@@ -392,8 +522,9 @@ def test_the_gains_bootstrap_by_summed_normal_equations_is_the_least_squares_one
     u += rng.normal(scale=1e-4, size=u.shape)
     bands = controllers.pid_gain_intervals(e, u)
     edges = np.linspace(0, len(e), controllers.GAIN_BLOCKS + 1).astype(int)
-    picks = np.random.default_rng(0).integers(controllers.GAIN_BLOCKS, size=(controllers.GAIN_DRAWS,
-                                                                            controllers.GAIN_BLOCKS))
+    picks = np.random.default_rng(0).integers(
+        controllers.GAIN_BLOCKS, size=(controllers.GAIN_DRAWS, controllers.GAIN_BLOCKS)
+    )
     for a in range(3):
         A = controllers.pid_regressors(e, a)
         draws = []

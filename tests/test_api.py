@@ -2,7 +2,6 @@
 examples' paths start), and what it returns is what the command writes."""
 
 import doctest
-import os
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +35,9 @@ def test_the_gym_modules_examples_run():
 
 def test_a_run_from_python_is_the_run_the_command_writes(tmp_path):
     spec = ROOT / "configs" / "rose.yaml"
-    cli = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "cli"), "--set", "duration=0.5",
-                                   "--set", "controller.kp=2.0"])
+    cli = CliRunner().invoke(
+        app, ["run", str(spec), "--out", str(tmp_path / "cli"), "--set", "duration=0.5", "--set", "controller.kp=2.0"]
+    )
     assert cli.exit_code == 0, cli.output
     run = neuralpd.run(spec, out=tmp_path / "api", duration=0.5, set={"controller.kp": 2.0})
     for name in ("summary.csv", "config.yaml"):
@@ -79,14 +79,21 @@ def test_seeds_give_a_group_of_runs(tmp_path):
     assert isinstance(neuralpd.load_run(tmp_path / "g"), neuralpd.RunGroup)
 
 
-@pytest.mark.parametrize("call, message", [
-    (lambda: neuralpd.run({"duration": -1, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}),
-     "spec: duration: Input should be greater than 0"),
-    (lambda: neuralpd.run("no-such.yaml"), "no-such.yaml: cannot read"),
-    (lambda: neuralpd.load_run("."), ": not a run directory"),
-    (lambda: neuralpd.run(ROOT / "configs" / "rose.yaml", duration=0.05, set={"output.mcap": False}).table(),
-     "this run kept no log"),
-])
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (
+            lambda: neuralpd.run({"duration": -1, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}),
+            "spec: duration: Input should be greater than 0",
+        ),
+        (lambda: neuralpd.run("no-such.yaml"), "no-such.yaml: cannot read"),
+        (lambda: neuralpd.load_run("."), ": not a run directory"),
+        (
+            lambda: neuralpd.run(ROOT / "configs" / "rose.yaml", duration=0.05, set={"output.mcap": False}).table(),
+            "this run kept no log",
+        ),
+    ],
+)
 def test_bad_calls_raise_one_neuralpd_error(call, message):
     with pytest.raises(neuralpd.errors.NeuralpdError) as err:
         call()
@@ -99,8 +106,12 @@ def test_make_docs_builds_the_reference_from_the_docstrings(tmp_path):
     import sys
 
     pdoc = Path(sys.executable).parent / "pdoc"
-    subprocess.run([str(pdoc), "neuralpd.api", "neuralpd.errors", "--docformat", "restructuredtext", "-o",
-                    str(tmp_path)], check=True, capture_output=True, cwd=ROOT)
+    subprocess.run(
+        [str(pdoc), "neuralpd.api", "neuralpd.errors", "--docformat", "restructuredtext", "-o", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+    )
     page = (tmp_path / "neuralpd" / "api.html").read_text()
     for name in api.__all__:
         assert f'id="{name}"' in page, name
@@ -113,7 +124,9 @@ def test_importing_neuralpd_loads_no_spec_models_and_no_numba():
     import subprocess
     import sys
 
-    probe = ("import sys, neuralpd; "
-             "print(sorted(m for m in ('numba', 'neuralpd.spec.models', 'neuralpd.experiment') if m in sys.modules))")
+    probe = (
+        "import sys, neuralpd; "
+        "print(sorted(m for m in ('numba', 'neuralpd.spec.models', 'neuralpd.experiment') if m in sys.modules))"
+    )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "[]", done.stdout

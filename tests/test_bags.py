@@ -8,23 +8,24 @@ import shutil
 import numpy as np
 import pytest
 import yaml
+from test_sim2real import DELAYS, GAINS, TAUS, logged_spec
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.log.reader import read_log
-from neuralpd.runner import run_experiment
 from neuralpd.realrobot import identify
 from neuralpd.robots.youbot import JOINT_NAMES
-from test_sim2real import DELAYS, GAINS, TAUS, logged_spec, rose_log  # noqa: F401 (a fixture)
+from neuralpd.runner import run_experiment
 
-MAP = {"robot": {"model": "youbot"},
-       "positions": {"topic": "/joint_states", "joints": list(JOINT_NAMES)},
-       "commands": {"topic": "/joint_velocity_command", "joints": list(JOINT_NAMES)},
-       "reference": {"topic": "/reference"}}
+MAP = {
+    "robot": {"model": "youbot"},
+    "positions": {"topic": "/joint_states", "joints": list(JOINT_NAMES)},
+    "commands": {"topic": "/joint_velocity_command", "joints": list(JOINT_NAMES)},
+    "reference": {"topic": "/reference"},
+}
 
 
-def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip=(), names=JOINT_NAMES,
-              measured=None):
+def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip=(), names=JOINT_NAMES, measured=None):
     """The run as a bag: JointState positions (names in another order than the robot's), commands as
     Float64MultiArray (no header: the bag's receive time), the reference as PointStamped; measured: a
     topic for the end effector's x as PointStamped too."""
@@ -34,7 +35,11 @@ def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
-    JointState, PointStamped, Point = T["sensor_msgs/msg/JointState"], T["geometry_msgs/msg/PointStamped"], T["geometry_msgs/msg/Point"]
+    JointState, PointStamped, Point = (
+        T["sensor_msgs/msg/JointState"],
+        T["geometry_msgs/msg/PointStamped"],
+        T["geometry_msgs/msg/Point"],
+    )
     Array, Layout = T["std_msgs/msg/Float64MultiArray"], T["std_msgs/msg/MultiArrayLayout"]
     order = np.random.default_rng(0).permutation(8) if shuffle else np.arange(8)
     joint_names = names
@@ -43,10 +48,14 @@ def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip
     with Writer(path, version=9, storage_plugin=plugin) as writer:
         joints = writer.add_connection("/joint_states", JointState.__msgtype__, typestore=ts)
         commands = writer.add_connection("/joint_velocity_command", Array.__msgtype__, typestore=ts)
-        reference = (None if "/reference" in skip
-                     else writer.add_connection("/reference", PointStamped.__msgtype__, typestore=ts))
-        end_effector = None if measured is None else writer.add_connection(measured, PointStamped.__msgtype__,
-                                                                            typestore=ts)
+        reference = (
+            None
+            if "/reference" in skip
+            else writer.add_connection("/reference", PointStamped.__msgtype__, typestore=ts)
+        )
+        end_effector = (
+            None if measured is None else writer.add_connection(measured, PointStamped.__msgtype__, typestore=ts)
+        )
         for k, t in enumerate(trace.t):
             if backwards_at is not None and k == backwards_at:
                 t = trace.t[k - 2]
@@ -54,15 +63,25 @@ def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip
             header = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="")
             if "/reference" not in skip:
                 point = Point(x=float(trace.x_ref[k, 0]), y=float(trace.x_ref[k, 1]), z=float(trace.x_ref[k, 2]))
-                writer.write(reference, ns, ts.serialize_cdr(PointStamped(header=header, point=point), PointStamped.__msgtype__))
+                writer.write(
+                    reference, ns, ts.serialize_cdr(PointStamped(header=header, point=point), PointStamped.__msgtype__)
+                )
             if end_effector is not None:
                 point = Point(x=float(trace.x[k, 0]), y=float(trace.x[k, 1]), z=float(trace.x[k, 2]))
-                writer.write(end_effector, ns, ts.serialize_cdr(PointStamped(header=header, point=point),
-                                                                PointStamped.__msgtype__))
+                writer.write(
+                    end_effector,
+                    ns,
+                    ts.serialize_cdr(PointStamped(header=header, point=point), PointStamped.__msgtype__),
+                )
             command = Array(layout=Layout(dim=[], data_offset=0), data=np.asarray(trace.qdot[k], dtype=np.float64))
             writer.write(commands, ns, ts.serialize_cdr(command, Array.__msgtype__))
-            state = JointState(header=header, name=names, position=np.asarray(trace.q[k][order], dtype=np.float64),
-                               velocity=np.zeros(8), effort=np.zeros(0))
+            state = JointState(
+                header=header,
+                name=names,
+                position=np.asarray(trace.q[k][order], dtype=np.float64),
+                velocity=np.zeros(8),
+                effort=np.zeros(0),
+            )
             writer.write(joints, ns, ts.serialize_cdr(state, JointState.__msgtype__))
     return path
 
@@ -70,8 +89,12 @@ def write_bag(path, trace, storage="mcap", shuffle=True, backwards_at=None, skip
 @pytest.fixture(scope="module")
 def known_plant_run(make_spec_module, rose_log, tmp_path_factory):
     root = tmp_path_factory.mktemp("bags")
-    spec = logged_spec(make_spec_module, rose_log, duration=30.0,
-                       disturbance=[{"kind": "delay", "seconds": DELAYS}, {"kind": "actuator", "tau": TAUS, "gain": GAINS}])
+    spec = logged_spec(
+        make_spec_module,
+        rose_log,
+        duration=30.0,
+        disturbance=[{"kind": "delay", "seconds": DELAYS}, {"kind": "actuator", "tau": TAUS, "gain": GAINS}],
+    )
     assert run_experiment(spec, root / "run").status == "ok"
     return root, read_log(root / "run" / "log.mcap")
 
@@ -81,8 +104,16 @@ def make_spec_module():
     from neuralpd.spec.load import validate_spec
 
     def make(**fields):
-        return validate_spec({"robot": {"chain": "published"}, "trajectory": {"kind": "rose"},
-                              "controller": {"kind": "pid", "kp": 2.0, "ki": 0.005, "kd": 0.5}, **fields}, "bag-spec")
+        return validate_spec(
+            {
+                "robot": {"chain": "published"},
+                "trajectory": {"kind": "rose"},
+                "controller": {"kind": "pid", "kp": 2.0, "ki": 0.005, "kd": 0.5},
+                **fields,
+            },
+            "bag-spec",
+        )
+
     return make
 
 
@@ -91,8 +122,19 @@ def test_a_bag_of_a_known_plant_gives_the_plant_back(known_plant_run, tmp_path, 
     root, trace = known_plant_run
     bag = write_bag(tmp_path / "bag", trace, storage)
     (tmp_path / "map.yaml").write_text(yaml.safe_dump(MAP))
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
-                                      "--controller", "pid", "--out", str(tmp_path / "imported")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "import-logs",
+            str(bag),
+            "--map",
+            str(tmp_path / "map.yaml"),
+            "--controller",
+            "pid",
+            "--out",
+            str(tmp_path / "imported"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     imported = read_log(tmp_path / "imported" / "log.mcap")
     np.testing.assert_allclose(imported.q, trace.q, rtol=0, atol=1e-15)  # picked by name from the shuffled order
@@ -116,22 +158,34 @@ def test_a_csv_log_is_imported_too(known_plant_run, tmp_path):
     n = 500
     header = ["t", *[f"q{i}" for i in range(1, 9)], *[f"qp{i}" for i in range(1, 9)], "xd_x", "xd_y", "xd_z"]
     rows = np.column_stack([trace.t[:n], trace.q[:n], trace.qdot[:n], trace.x_ref[:n]])
-    (tmp_path / "run.csv").write_text(",".join(header) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()) + "\n")
+    (tmp_path / "run.csv").write_text(
+        ",".join(header) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()) + "\n"
+    )
     result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "run.csv"), "--out", str(tmp_path / "imported")])
     assert result.exit_code == 0, result.output
     imported = read_log(tmp_path / "imported" / "log.mcap")
     np.testing.assert_array_equal(imported.q, trace.q[:n])
     np.testing.assert_allclose(imported.x, trace.x[:n], rtol=0, atol=1e-12)  # FK of q, the published chain's
     (tmp_path / "map.yaml").write_text(yaml.safe_dump(MAP))
-    result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "run.csv"), "--map", str(tmp_path / "map.yaml"),
-                                      "--out", str(tmp_path / "again")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "import-logs",
+            str(tmp_path / "run.csv"),
+            "--map",
+            str(tmp_path / "map.yaml"),
+            "--out",
+            str(tmp_path / "again"),
+        ],
+    )
     assert result.exit_code == 2 and "holds only robot:" in result.stderr and not (tmp_path / "again").exists()
 
 
 def _refused(tmp_path, bag, mapping=MAP):
     (tmp_path / "map.yaml").write_text(yaml.safe_dump(mapping))
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
-                                      "--out", str(tmp_path / "o")])
+    result = CliRunner().invoke(
+        app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"), "--out", str(tmp_path / "o")]
+    )
     assert result.exit_code == 2, result.output
     lines = result.stderr.strip().splitlines()
     assert "Traceback" not in result.output and not (tmp_path / "o").exists()
@@ -142,11 +196,15 @@ def test_bad_bags_are_one_line(known_plant_run, tmp_path):
     root, trace = known_plant_run
     short = trace.take(np.arange(200))
     bag = write_bag(tmp_path / "no-reference", short, skip=("/reference",))
-    assert _refused(tmp_path, bag) == [f"{bag}: no reference.topic /reference in the bag (it has: /joint_state"
-                                       f"s, /joint_velocity_command; the topics come from {tmp_path / 'map.yaml'})"]
+    assert _refused(tmp_path, bag) == [
+        f"{bag}: no reference.topic /reference in the bag (it has: /joint_state"
+        f"s, /joint_velocity_command; the topics come from {tmp_path / 'map.yaml'})"
+    ]
     bag = write_bag(tmp_path / "ok", short)
-    unknown = {**MAP, "positions": {"topic": "/joint_states", "joints": {**{j: j for j in JOINT_NAMES[:7]},
-                                                                         "arm_5": "wrist"}}}
+    unknown = {
+        **MAP,
+        "positions": {"topic": "/joint_states", "joints": {**{j: j for j in JOINT_NAMES[:7]}, "arm_5": "wrist"}},
+    }
     (line,) = _refused(tmp_path, bag, unknown)
     assert line.startswith(f"{bag}: /joint_states: no joint named wrist (the message has ")
     bag = write_bag(tmp_path / "backwards", short, backwards_at=120)
@@ -172,20 +230,42 @@ def test_identify_replays_each_runs_controller_and_warns_when_it_is_not_the_one_
     says so in a warning line and in identification.md."""
     from neuralpd.spec.load import validate_spec
 
-    spec = validate_spec({"duration": 20.0, "robot": {"chain": "published"}, "trajectory": {"kind": "rose"},
-                          "controller": {"kind": "pid"}}, "s")
+    spec = validate_spec(
+        {
+            "duration": 20.0,
+            "robot": {"chain": "published"},
+            "trajectory": {"kind": "rose"},
+            "controller": {"kind": "pid"},
+        },
+        "s",
+    )
     assert run_experiment(spec, tmp_path / "pid").status == "ok"
     trace = read_log(tmp_path / "pid" / "log.mcap")
     header = ["t", *[f"q{i}" for i in range(1, 9)], *[f"qp{i}" for i in range(1, 9)], "xd_x", "xd_y", "xd_z"]
     rows = np.column_stack([trace.t, trace.q, trace.qdot, trace.x_ref])
-    (tmp_path / "run.csv").write_text(",".join(header) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()) + "\n")
+    (tmp_path / "run.csv").write_text(
+        ",".join(header) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()) + "\n"
+    )
     for kind in ("pid", "snpd"):
-        result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "run.csv"), "--controller", kind,
-                                          "--out", str(tmp_path / f"as-{kind}")])
+        result = CliRunner().invoke(
+            app, ["import-logs", str(tmp_path / "run.csv"), "--controller", kind, "--out", str(tmp_path / f"as-{kind}")]
+        )
         assert result.exit_code == 0, result.output
-    result = CliRunner().invoke(app, ["identify", str(tmp_path / "as-pid"), str(tmp_path / "as-snpd"), "--no-figures",
-                                      "--fit", "open", "--no-misses", "--no-continuous",
-                                      "--out", str(tmp_path / "identified")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "identify",
+            str(tmp_path / "as-pid"),
+            str(tmp_path / "as-snpd"),
+            "--no-figures",
+            "--fit",
+            "open",
+            "--no-misses",
+            "--no-continuous",
+            "--out",
+            str(tmp_path / "identified"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     import csv
 
@@ -204,7 +284,7 @@ def _readme_map() -> str:
 
     text = (Path(__file__).parent.parent / "README.md").read_text()
     start = text.index("```yaml\nrobot: {model: youbot}")
-    return text[start + len("```yaml\n"):text.index("```", start + 7)]
+    return text[start + len("```yaml\n") : text.index("```", start + 7)]
 
 
 README_JOINTS = JOINT_NAMES  # the map names the robot's own joints
@@ -219,14 +299,16 @@ def test_the_readmes_map_imports_a_published_chain_run_exactly(known_plant_run, 
     assert "robot: {model: youbot}" in text and "measured: {topic: /end_effector}" in text
     bag = write_bag(tmp_path / "bag", short, names=README_JOINTS, measured="/end_effector")
     (tmp_path / "map.yaml").write_text(text)
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
-                                      "--out", str(tmp_path / "with")])
+    result = CliRunner().invoke(
+        app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"), "--out", str(tmp_path / "with")]
+    )
     assert result.exit_code == 0, result.output
     np.testing.assert_array_equal(read_log(tmp_path / "with" / "log.mcap").x, short.x)
     without = "\n".join(line for line in text.splitlines() if not line.startswith("measured:")) + "\n"
     (tmp_path / "map.yaml").write_text(without)
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
-                                      "--out", str(tmp_path / "fk")])
+    result = CliRunner().invoke(
+        app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"), "--out", str(tmp_path / "fk")]
+    )
     assert result.exit_code == 0, result.output
     imported = read_log(tmp_path / "fk" / "log.mcap")
     np.testing.assert_allclose(imported.x, short.x, rtol=0, atol=1e-12)  # the paper chain is 1e-4 m off
@@ -242,11 +324,18 @@ def _bag_with(trace, tmp_path, name, changes):
     return write_bag(tmp_path / name, short, shuffle=False)
 
 
-@pytest.mark.parametrize("field,topic,value", [("x_ref", "/reference", np.nan), ("qdot", "/joint_velocity_command",
-                                                                                 np.nan),
-                                               ("q", "/joint_states", np.inf), ("q", "/joint_states", -np.inf)])
-def test_a_non_finite_value_in_a_bag_is_one_line_naming_topic_message_and_time(known_plant_run, tmp_path, field,
-                                                                              topic, value):
+@pytest.mark.parametrize(
+    "field,topic,value",
+    [
+        ("x_ref", "/reference", np.nan),
+        ("qdot", "/joint_velocity_command", np.nan),
+        ("q", "/joint_states", np.inf),
+        ("q", "/joint_states", -np.inf),
+    ],
+)
+def test_a_non_finite_value_in_a_bag_is_one_line_naming_topic_message_and_time(
+    known_plant_run, tmp_path, field, topic, value
+):
     root, trace = known_plant_run
     bag = _bag_with(trace, tmp_path, "bad", {(field, 120, 2): value})
     (line,) = _refused(tmp_path, bag)
@@ -260,8 +349,10 @@ def test_positions_of_another_message_type_are_one_line(known_plant_run, tmp_pat
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
-    for kind, make in (("String", lambda k: T["std_msgs/msg/String"](data=f"{k}")),
-                       ("Float64", lambda k: T["std_msgs/msg/Float64"](data=float(k)))):
+    for kind, make in (
+        ("String", lambda k: T["std_msgs/msg/String"](data=f"{k}")),
+        ("Float64", lambda k: T["std_msgs/msg/Float64"](data=float(k))),
+    ):
         path = tmp_path / kind
         msgtype = f"std_msgs/msg/{kind}"
         with Writer(path, version=9) as writer:
@@ -272,10 +363,19 @@ def test_positions_of_another_message_type_are_one_line(known_plant_run, tmp_pat
                 ns = 10**9 + k * 10**7
                 writer.write(positions, ns, ts.serialize_cdr(make(k), msgtype))
                 writer.write(commands, ns, ts.serialize_cdr(make(k), msgtype))
-                writer.write(reference, ns, ts.serialize_cdr(T["geometry_msgs/msg/PointStamped"](
-                    header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=1, nanosec=k),
-                                                    frame_id=""),
-                    point=T["geometry_msgs/msg/Point"](x=0.5, y=0.0, z=0.4)), "geometry_msgs/msg/PointStamped"))
+                writer.write(
+                    reference,
+                    ns,
+                    ts.serialize_cdr(
+                        T["geometry_msgs/msg/PointStamped"](
+                            header=T["std_msgs/msg/Header"](
+                                stamp=T["builtin_interfaces/msg/Time"](sec=1, nanosec=k), frame_id=""
+                            ),
+                            point=T["geometry_msgs/msg/Point"](x=0.5, y=0.0, z=0.4),
+                        ),
+                        "geometry_msgs/msg/PointStamped",
+                    ),
+                )
         (line,) = _refused(tmp_path, path)
         assert f"{msgtype} is neither sensor_msgs/msg/JointState nor std_msgs/msg/Float64MultiArray" in line, line
 
@@ -285,8 +385,10 @@ def test_bad_maps_are_refused_naming_the_file_and_the_field(known_plant_run, tmp
     bag = write_bag(tmp_path / "ok", trace.take(np.arange(200)))
     twice = {**MAP, "positions": {"topic": "/joint_states", "joints": [*JOINT_NAMES[:4], "arm_1", *JOINT_NAMES[5:]]}}
     (line,) = _refused(tmp_path, bag, twice)
-    assert line == f"{tmp_path / 'map.yaml'}: positions.joints: arm_1 named more than once (each joint's values " \
-                   "would be another's)"
+    assert (
+        line == f"{tmp_path / 'map.yaml'}: positions.joints: arm_1 named more than once (each joint's values "
+        "would be another's)"
+    )
     bogus = {**MAP, "robot": {"model": "bogus", "whatever": 3}, "measured": {"topic": "/joint_states"}}
     lines = _refused(tmp_path, bag, bogus)
     assert lines and all(x.startswith(f"{tmp_path / 'map.yaml'}: robot") for x in lines), lines
@@ -294,13 +396,25 @@ def test_bad_maps_are_refused_naming_the_file_and_the_field(known_plant_run, tmp
     (line,) = _refused(tmp_path, bag, same)
     assert "measured.topic: /reference is reference.topic too" in line
     (tmp_path / "dup.yaml").write_text(yaml.safe_dump(MAP) + "reference: {topic: /other}\n")
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "dup.yaml"),
-                                      "--out", str(tmp_path / "o")])
+    result = CliRunner().invoke(
+        app, ["import-logs", str(bag), "--map", str(tmp_path / "dup.yaml"), "--out", str(tmp_path / "o")]
+    )
     assert result.exit_code == 2 and "reference" in result.stderr and "Traceback" not in result.output
     assert str(tmp_path / "dup.yaml") in result.stderr and not (tmp_path / "o").exists()
     (tmp_path / "map.yaml").write_text(yaml.safe_dump(MAP))
-    result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"),
-                                      "--controller", "bogus", "--out", str(tmp_path / "o")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "import-logs",
+            str(bag),
+            "--map",
+            str(tmp_path / "map.yaml"),
+            "--controller",
+            "bogus",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+    )
     assert result.exit_code == 2 and "--controller 'bogus': not a controller kind" in result.stderr
     assert not (tmp_path / "o").exists()
 
@@ -332,8 +446,11 @@ def test_csv_logs_that_are_odd_or_wrong(known_plant_run, tmp_path, case):
         return
     assert result.exit_code == 2 and not (tmp_path / "o").exists(), result.output
     (line,) = result.stderr.strip().splitlines()
-    expected = {"header only": "a header and no rows", "negative times": "below 0",
-                "nan": f"column qp2, row 51 (t = {trace.t[50]:g} s): a non-finite value"}[case]
+    expected = {
+        "header only": "a header and no rows",
+        "negative times": "below 0",
+        "nan": f"column qp2, row 51 (t = {trace.t[50]:g} s): a non-finite value",
+    }[case]
     assert expected in line, line
 
 
@@ -355,16 +472,18 @@ def test_a_csv_log_without_its_columns_names_each_form(tmp_path):
     (tmp_path / "bad.csv").write_text("t,q1,q2,x,y,z\n0.1,0,0,0,0,0\n")
     result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "bad.csv"), "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and not (tmp_path / "o").exists()
-    assert ("columns x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z); qdot1..qdotn (or qp1..qpn) missing"
-            in result.stderr), result.stderr
+    assert "columns x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z); qdot1..qdotn (or qp1..qpn) missing" in result.stderr, (
+        result.stderr
+    )
 
 
 def test_a_dry_run_says_what_a_bag_holds_and_what_the_map_takes_writing_nothing(tmp_path, monkeypatch):
     from neuralpd.experiment import simulate_spec
     from neuralpd.spec.load import validate_spec
 
-    trace = simulate_spec(validate_spec({"duration": 0.2, "trajectory": {"kind": "circle"},
-                                         "controller": {"kind": "pid"}}, "t"))
+    trace = simulate_spec(
+        validate_spec({"duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}, "t")
+    )
     bag = write_bag(tmp_path / "bag", trace)
     monkeypatch.chdir(tmp_path)
     result = CliRunner().invoke(app, ["import-logs", str(bag), "--dry-run"])
@@ -377,13 +496,17 @@ def test_a_dry_run_says_what_a_bag_holds_and_what_the_map_takes_writing_nothing(
     (tmp_path / "map.yaml").write_text(yaml.safe_dump(MAP))
     result = CliRunner().invoke(app, ["import-logs", str(bag), "--map", str(tmp_path / "map.yaml"), "--dry-run"])
     assert result.exit_code == 0, result.output
-    assert ("bag: 200 samples kept, t from 0.000000 to 0.199000 s, 8 joints, sample period 1 ms; 0 dropped before "
-            "the first command and reference; 0 gaps over 5 sample periods") in result.output
+    assert (
+        "bag: 200 samples kept, t from 0.000000 to 0.199000 s, 8 joints, sample period 1 ms; 0 dropped before "
+        "the first command and reference; 0 gaps over 5 sample periods"
+    ) in result.output
     assert not (tmp_path / "runs").exists()
 
 
 def test_import_logs_checks_its_out_before_reading(tmp_path):
     (tmp_path / "taken").mkdir()
     (tmp_path / "taken" / "something").write_text("mine")
-    result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "no-such-log.csv"), "--out", str(tmp_path / "taken")])
+    result = CliRunner().invoke(
+        app, ["import-logs", str(tmp_path / "no-such-log.csv"), "--out", str(tmp_path / "taken")]
+    )
     assert result.exit_code == 2 and "taken" in result.stderr and "no-such-log" not in result.stderr, result.stderr

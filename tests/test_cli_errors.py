@@ -23,23 +23,49 @@ CASES = {
     "unknown_key": (GOOD + "colour: red\n", r": colour: unknown key"),
     "unknown_nested_key": (GOOD.replace("kind: pid", "kind: pid\n  kq: 1"), r": controller\.kq: unknown key"),
     "wrong_type": (GOOD.replace("duration: 0.01", "duration: soon"), r": duration: Input should be a valid number"),
-    "non_finite": (GOOD.replace("kind: pid", "kind: pid\n  kp: .nan"), r": controller\.kp \(items 0-2\): Input should be a finite number"),
-    "vector_length": (GOOD.replace("kind: pid", "kind: pid\n  kd: [1, 2]"), r": controller\.kd: expected 3 values \(x, y, z\), got 2"),
+    "non_finite": (
+        GOOD.replace("kind: pid", "kind: pid\n  kp: .nan"),
+        r": controller\.kp \(items 0-2\): Input should be a finite number",
+    ),
+    "vector_length": (
+        GOOD.replace("kind: pid", "kind: pid\n  kd: [1, 2]"),
+        r": controller\.kd: expected 3 values \(x, y, z\), got 2",
+    ),
     "q0_length": (GOOD + "robot:\n  q0: [0, 0, 0]\n", r": robot\.q0: expected 8 values .*got 3"),
     "negative_dt": (GOOD + "dt: -0.001\n", r": dt: Input should be greater than 0"),
-    "non_whole_steps": (GOOD.replace("duration: 0.01", "duration: 0.0105"), r": dt: duration / dt = 10\.5 is not a whole number"),
-    "missing_csv": (GOOD.replace("kind: circle", "kind: csv\n  path: nowhere.csv"), r": trajectory\.path: no such file: .*nowhere\.csv"),
-    "unknown_trajectory": (GOOD.replace("kind: circle", "kind: spiral"), r": trajectory: Input tag 'spiral' .* does not match"),
+    "non_whole_steps": (
+        GOOD.replace("duration: 0.01", "duration: 0.0105"),
+        r": dt: duration / dt = 10\.5 is not a whole number",
+    ),
+    "missing_csv": (
+        GOOD.replace("kind: circle", "kind: csv\n  path: nowhere.csv"),
+        r": trajectory\.path: no such file: .*nowhere\.csv",
+    ),
+    "unknown_trajectory": (
+        GOOD.replace("kind: circle", "kind: spiral"),
+        r": trajectory: Input tag 'spiral' .* does not match",
+    ),
     "unknown_controller": (GOOD.replace("kind: pid", "kind: lqr"), r": controller: Input tag 'lqr' .* does not match"),
     "unknown_backend": (GOOD + "backend: mujoco\n", r": backend: Input should be 'analytic' or 'pinocchio'"),
     "negative_seed": (GOOD + "seed: -1\n", r": seed: Input should be greater than or equal to 0"),
-    "duplicate_key": (GOOD + "duration: 2\n", r": yaml: line 7, column 1: key 'duration' appears twice \(first on line 2\)"),
-    "zero_steps": (GOOD.replace("duration: 0.01", "duration: 1.0e-15"), r": dt: duration / dt = 1e-12: a run needs at least one step"),
-    "too_many_steps": (GOOD.replace("duration: 0.01", "duration: 1.0e7"), r": dt: duration / dt = 1e\+10 steps, more than the 1e\+09"),
+    "duplicate_key": (
+        GOOD + "duration: 2\n",
+        r": yaml: line 7, column 1: key 'duration' appears twice \(first on line 2\)",
+    ),
+    "zero_steps": (
+        GOOD.replace("duration: 0.01", "duration: 1.0e-15"),
+        r": dt: duration / dt = 1e-12: a run needs at least one step",
+    ),
+    "too_many_steps": (
+        GOOD.replace("duration: 0.01", "duration: 1.0e7"),
+        r": dt: duration / dt = 1e\+10 steps, more than the 1e\+09",
+    ),
     "long_name": (GOOD.replace("name: t", "name: " + "a" * 300), r": name: String should have at most 100 characters"),
     "empty_root": (GOOD + "output: {root: ''}\n", r": output\.root: String should have at least 1 character"),
-    "log_too_large": (GOOD.replace("duration: 0.01", "duration: 36000").replace("kind: pid", "kind: mnpd"),
-                      r": output\.max_log_bytes: the log would take about 46\.\d GB \(36000000 steps\), over the limit of 4\.0 GB"),
+    "log_too_large": (
+        GOOD.replace("duration: 0.01", "duration: 36000").replace("kind: pid", "kind: mnpd"),
+        r": output\.max_log_bytes: the log would take about 46\.\d GB \(36000000 steps\), over the limit of 4\.0 GB",
+    ),
 }
 
 
@@ -119,7 +145,9 @@ def test_non_utf8_spec(tmp_path, runner):
     spec.write_bytes(GOOD.replace("name: t", "name: caf\xe9").encode("latin-1"))
     result = runner.invoke(app, ["run", str(spec), "--out", str(tmp_path / "run")])
     assert result.exit_code == 2
-    assert result.stderr.strip() == f"{spec}: not UTF-8 text (byte 9: invalid continuation byte); save the spec as UTF-8"
+    assert (
+        result.stderr.strip() == f"{spec}: not UTF-8 text (byte 9: invalid continuation byte); save the spec as UTF-8"
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.yaml"]
 
 
@@ -153,8 +181,9 @@ def test_set_below_a_number(tmp_path, runner):
     spec.write_text(GOOD + "robot:\n  q0: [0, 0, 0, 0, 1.5, -0.7, 0.7, 0]\n")
     result = runner.invoke(app, ["validate", str(spec), "--set", "robot.q0.0.x=1"])
     assert result.exit_code == 2
-    assert result.stderr.strip() == (f"{spec}: --set 'robot.q0.0.x=1': robot.q0.0 is int 0 in the file, "
-                                     "not a mapping with keys")
+    assert result.stderr.strip() == (
+        f"{spec}: --set 'robot.q0.0.x=1': robot.q0.0 is int 0 in the file, not a mapping with keys"
+    )
 
 
 def test_huge_seed_count(tmp_path, runner):

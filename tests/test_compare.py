@@ -6,17 +6,17 @@ import json
 
 import numpy as np
 import pytest
+from conftest import require_shared_data
 from typer.testing import CliRunner
 
-from conftest import require_shared_data
 from neuralpd import metrics
-from neuralpd.realrobot import logs as robot_logs
-from neuralpd.log import robot_runs
 from neuralpd.analysis.alignment import paper_errors
 from neuralpd.analysis.compare import compare, markdown
 from neuralpd.cli import app
+from neuralpd.log import robot_runs
 from neuralpd.log.reader import read_log
 from neuralpd.paper.published import TABLES, printed
+from neuralpd.realrobot import logs as robot_logs
 
 SPEC = """\
 name: {name}
@@ -32,8 +32,11 @@ def small_runs(tmp_path_factory):
     """A PID run, an SNPD run and a 3-seed SNPD directory, 1 s each."""
     root = tmp_path_factory.mktemp("runs")
     runner = CliRunner()
-    for name, controller, extra in [("pid", "{kind: pid}", []), ("snpd", "{kind: snpd}", []),
-                                    ("snpd3", "{kind: snpd}", ["--seeds", "3"])]:
+    for name, controller, extra in [
+        ("pid", "{kind: pid}", []),
+        ("snpd", "{kind: snpd}", []),
+        ("snpd3", "{kind: snpd}", ["--seeds", "3"]),
+    ]:
         spec = root / f"{name}.yaml"
         spec.write_text(SPEC.format(name=name, controller=controller))
         result = runner.invoke(app, ["run", str(spec), "--out", str(root / name), *extra])
@@ -43,11 +46,21 @@ def small_runs(tmp_path_factory):
 
 def test_compare_tables_match_hand_computation(small_runs, tmp_path):
     out = tmp_path / "cmp"
-    result = CliRunner().invoke(app, ["compare", str(small_runs / "pid"), str(small_runs / "snpd"),
-                                      str(small_runs / "snpd3"), "--out", str(out)])
+    result = CliRunner().invoke(
+        app,
+        ["compare", str(small_runs / "pid"), str(small_runs / "snpd"), str(small_runs / "snpd3"), "--out", str(out)],
+    )
     assert result.exit_code == 0, result.output
-    assert {p.name for p in out.iterdir()} >= {"comparison.csv", "comparison.md", "report.html", "response.png",
-                                              "response.svg", "tracking.png", "tracking.svg", "weights.svg"}
+    assert {p.name for p in out.iterdir()} >= {
+        "comparison.csv",
+        "comparison.md",
+        "report.html",
+        "response.png",
+        "response.svg",
+        "tracking.png",
+        "tracking.svg",
+        "weights.svg",
+    }
     rows = list(csv.DictReader(open(out / "comparison.csv")))
     assert list(rows[0]) == ["metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status"]
     by = {(r["metric"], r["run"], r["stat"]): np.array([float(r[k]) for k in ("e_x", "e_y", "e_z")]) for r in rows}
@@ -88,8 +101,11 @@ def test_paper_alignment_by_hand():
 
 def test_notes_for_different_runs(small_runs, tmp_path):
     spec = tmp_path / "rose.yaml"
-    spec.write_text(SPEC.format(name="rose", controller="{kind: pid}").replace("circle", "rose")
-                    .replace("duration: 1.0", "duration: 0.5\ndt: 0.0005"))
+    spec.write_text(
+        SPEC.format(name="rose", controller="{kind: pid}")
+        .replace("circle", "rose")
+        .replace("duration: 1.0", "duration: 0.5\ndt: 0.0005")
+    )
     assert CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "rose")]).exit_code == 0
     notes = " ".join(compare([small_runs / "pid", tmp_path / "rose"]).notes)
     assert "different trajectories (circle, rose)" in notes and "last different times" in notes
@@ -109,8 +125,15 @@ def test_compare_refuses_bad_input(small_runs, tmp_path):
 REAL_TABLES = {  # table: ([(method, folder)], reference index, until)
     "table4": ([("SNPD", "npd/Prueba_4"), ("PID", "pid/Prueba_4")], 0, 60.0),
     "table5": ([("SNPD", "npd/Prueba_5"), ("PID", "pid/Prueba_5")], 0, 60.0),
-    "table6": ([("Test 1", "_Model test/Prueba_3 test 1"), ("Test 2", "_Model test/Prueba_3 test 2"),
-                ("Test 3", "_Model test/Prueba_3 test 3")], 0, 20.0),
+    "table6": (
+        [
+            ("Test 1", "_Model test/Prueba_3 test 1"),
+            ("Test 2", "_Model test/Prueba_3 test 2"),
+            ("Test 3", "_Model test/Prueba_3 test 3"),
+        ],
+        0,
+        20.0,
+    ),
 }
 
 
@@ -129,11 +152,26 @@ def test_real_robot_tables_in_every_printed_digit(imported, table, tmp_path):
     entries, ref, until = REAL_TABLES[table]
     names = [robot_logs.run_name(robot_logs.logs_root() / "Experimental results" / f) for _, f in entries]
     out = tmp_path / "cmp"
-    result = CliRunner().invoke(app, ["compare", *(str(imported / n) for n in names), "--align", "paper",
-                                      "--reference", names[ref], "--until", str(until), "--out", str(out)])
+    result = CliRunner().invoke(
+        app,
+        [
+            "compare",
+            *(str(imported / n) for n in names),
+            "--align",
+            "paper",
+            "--reference",
+            names[ref],
+            "--until",
+            str(until),
+            "--out",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
-    rows = {(r["metric"], r["run"]): [float(r[k]) for k in ("e_x", "e_y", "e_z")]
-            for r in csv.DictReader(open(out / "comparison.csv"))}
+    rows = {
+        (r["metric"], r["run"]): [float(r[k]) for k in ("e_x", "e_y", "e_z")]
+        for r in csv.DictReader(open(out / "comparison.csv"))
+    }
     for (method, _), name in zip(entries, names):
         for measure in ("rms", "mad"):
             assert [printed(v) for v in rows[(measure, name)]] == [printed(v) for v in TABLES[table][method][measure]]
@@ -182,8 +220,20 @@ def test_runs_without_logs_compare_from_their_summaries(tmp_path, small_runs):
     seeds = [json.loads((tmp_path / "s" / f"seed-{s}" / "run.json").read_text()) for s in (0, 1)]
     assert {r["run"] for r in rows} == {"s", "pid"} and all(s["status"] == "ok" for s in seeds)
     assert (tmp_path / "c" / "response.svg").exists()  # pid's log alone
-    result = runner.invoke(app, ["compare", str(tmp_path / "s"), str(small_runs / "pid"), "--align", "paper",
-                                 "--reference", "pid", "--out", str(tmp_path / "c2")])
+    result = runner.invoke(
+        app,
+        [
+            "compare",
+            str(tmp_path / "s"),
+            str(small_runs / "pid"),
+            "--align",
+            "paper",
+            "--reference",
+            "pid",
+            "--out",
+            str(tmp_path / "c2"),
+        ],
+    )
     assert result.exit_code == 2 and "log.mcap: no such file (2 of 2 logs missing" in result.stderr
     assert not (tmp_path / "c2").exists() and "Traceback" not in result.output
 
@@ -196,10 +246,13 @@ def test_damaged_logs_are_named(tmp_path, small_runs, damage):
     shutil.copytree(small_runs / "pid", run)
     log = run / "log.mcap"
     data = log.read_bytes()
-    log.write_bytes({"empty": b"", "truncated": data[: len(data) // 2],
-                     "corrupted": data[:2000] + bytes(200) + data[2200:]}[damage])
-    for command in (["compare", str(run), str(small_runs / "snpd"), "--out", str(tmp_path / "c")],
-                    ["export", str(run), "-o", str(tmp_path / "e.csv")]):
+    log.write_bytes(
+        {"empty": b"", "truncated": data[: len(data) // 2], "corrupted": data[:2000] + bytes(200) + data[2200:]}[damage]
+    )
+    for command in (
+        ["compare", str(run), str(small_runs / "snpd"), "--out", str(tmp_path / "c")],
+        ["export", str(run), "-o", str(tmp_path / "e.csv")],
+    ):
         result = CliRunner().invoke(app, command)
         assert result.exit_code == 2, (command, result.output)
         assert result.stderr.startswith(f"{log}: ") and len(result.stderr.strip().splitlines()) == 1, result.stderr
@@ -212,14 +265,17 @@ def test_diverged_runs_are_marked(tmp_path, small_runs):
     spec = tmp_path / "d.yaml"
     spec.write_text(SPEC.format(name="div", controller="{kind: pid, kp: 50000}"))
     assert CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "div")]).exit_code == 3
-    result = CliRunner().invoke(app, ["compare", str(tmp_path / "div"), str(small_runs / "pid"),
-                                      "--out", str(tmp_path / "c")])
+    result = CliRunner().invoke(
+        app, ["compare", str(tmp_path / "div"), str(small_runs / "pid"), "--out", str(tmp_path / "c")]
+    )
     assert result.exit_code == 0, result.output
     record = json.loads((tmp_path / "div" / "run.json").read_text())
     mark = f"diverged at step {record['diverged_step']}"
     statuses = {r["run"]: r["status"] for r in csv.DictReader(open(tmp_path / "c" / "comparison.csv"))}
     assert statuses == {"div": mark, "pid": "ok"}
-    assert mark in (tmp_path / "c" / "comparison.md").read_text() and mark in (tmp_path / "c" / "report.html").read_text()
+    assert (
+        mark in (tmp_path / "c" / "comparison.md").read_text() and mark in (tmp_path / "c" / "report.html").read_text()
+    )
     assert f"div: {mark}; its measures cover the steps before it stopped." in result.stderr
 
 
@@ -229,12 +285,16 @@ def test_import_logs_names_runs_of_the_same_name_apart(tmp_path):
     logs = robot_logs.logs_root()
     require_shared_data(logs)
     for tree in ("a", "b"):
-        shutil.copytree(logs / "Experimental results" / "pid" / "Prueba_4", tmp_path / "tree" / tree / "pid" / "Prueba_4")
+        shutil.copytree(
+            logs / "Experimental results" / "pid" / "Prueba_4", tmp_path / "tree" / tree / "pid" / "Prueba_4"
+        )
     result = CliRunner().invoke(app, ["import-logs", str(tmp_path / "tree"), "--out", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["pid-Prueba_4", "pid-Prueba_4-2"]
-    sources = [json.loads((tmp_path / "out" / n / "run.json").read_text())["imported_from"]
-               for n in ("pid-Prueba_4", "pid-Prueba_4-2")]
+    sources = [
+        json.loads((tmp_path / "out" / n / "run.json").read_text())["imported_from"]
+        for n in ("pid-Prueba_4", "pid-Prueba_4-2")
+    ]
     assert sources[0].endswith("a/pid/Prueba_4") and sources[1].endswith("b/pid/Prueba_4")
 
 
@@ -242,17 +302,32 @@ def test_import_logs_names_runs_of_the_same_name_apart(tmp_path):
 def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatch):
     """Every figure of a comparison of five trajectories and a multi-seed group, as saved: no two
     neighbouring tick labels of an axis overlap (their drawn boxes, checked after layout)."""
-    from neuralpd.analysis import compare as compare_module, figures
+    from neuralpd.analysis import compare as compare_module
+    from neuralpd.analysis import figures
 
     runs = []
     for kind in ("rose", "circle", "line", "zsine", "sinusoid"):
         out = tmp_path / kind
-        result = CliRunner().invoke(app, ["run", "configs/rose.yaml", "--set", "duration=3", "--set",
-                                          f"trajectory.kind={kind}", "--set", f"name={kind}", "--out", str(out)])
+        result = CliRunner().invoke(
+            app,
+            [
+                "run",
+                "configs/rose.yaml",
+                "--set",
+                "duration=3",
+                "--set",
+                f"trajectory.kind={kind}",
+                "--set",
+                f"name={kind}",
+                "--out",
+                str(out),
+            ],
+        )
         assert result.exit_code == 0, result.output
         runs.append(out)
-    result = CliRunner().invoke(app, ["run", "configs/circle-snpd.yaml", "--set", "duration=2", "--seeds", "4",
-                                      "--out", str(tmp_path / "snpd")])
+    result = CliRunner().invoke(
+        app, ["run", "configs/circle-snpd.yaml", "--set", "duration=2", "--seeds", "4", "--out", str(tmp_path / "snpd")]
+    )
     assert result.exit_code == 0, result.output
     runs.append(tmp_path / "snpd")
     seen, save = {}, figures.save

@@ -19,8 +19,16 @@ COMPILED_SMC = {"kind": "python", "entry": "neuralpd_smc.compiled:CompiledAdapti
 
 
 def spec_with(controller, **fields):
-    return validate_spec({"duration": fields.pop("duration", 3.0), "robot": {"chain": "published"},
-                          "trajectory": {"kind": "rose"}, "controller": controller, **fields}, "compiled-spec")
+    return validate_spec(
+        {
+            "duration": fields.pop("duration", 3.0),
+            "robot": {"chain": "published"},
+            "trajectory": {"kind": "rose"},
+            "controller": controller,
+            **fields,
+        },
+        "compiled-spec",
+    )
 
 
 def test_a_compiled_pid_equals_the_builtin_pid_bit_for_bit():
@@ -62,7 +70,7 @@ def test_weights_in_state_are_logged_and_match_the_python_plugin(tmp_path):
     assert stored["weights"].shape == (3, 1) and np.all(stored["weights"] > 0.01)
 
 
-BAD_PLUGINS = '''
+BAD_PLUGINS = """
 import numpy as np
 from numba import njit
 
@@ -141,7 +149,7 @@ class ShortLater:
 
     def init(self, params, rng, dt):
         return (0.0,)
-'''
+"""
 
 
 @pytest.fixture
@@ -153,8 +161,10 @@ def bad_module(tmp_path, monkeypatch):
 
 def write_spec(tmp_path, controller: dict):
     spec = tmp_path / "spec.yaml"
-    spec.write_text(f"duration: 0.5\nrobot: {{chain: published}}\ntrajectory: {{kind: circle}}\n"
-                    f"controller: {json.dumps(controller)}\n")
+    spec.write_text(
+        f"duration: 0.5\nrobot: {{chain: published}}\ntrajectory: {{kind: circle}}\n"
+        f"controller: {json.dumps(controller)}\n"
+    )
     return spec
 
 
@@ -178,8 +188,13 @@ def test_a_compiled_plugin_that_cannot_run_is_refused_in_one_line(tmp_path, bad_
     assert "Traceback" not in result.output and not out.exists() and not list(tmp_path.glob(".out*"))
 
 
-@pytest.mark.parametrize("name, reason", [("RaisesLater", "the compiled step raised an exception"),
-                                          ("ShortLater", "the compiled step returned u of a length other than 3")])
+@pytest.mark.parametrize(
+    "name, reason",
+    [
+        ("RaisesLater", "the compiled step raised an exception"),
+        ("ShortLater", "the compiled step returned u of a length other than 3"),
+    ],
+)
 def test_a_compiled_step_that_fails_mid_run_leaves_readable_outputs(tmp_path, bad_module, name, reason):
     spec = write_spec(tmp_path, {"kind": "python", "entry": f"{bad_module}:{name}"})
     out = tmp_path / "out"
@@ -191,12 +206,21 @@ def test_a_compiled_step_that_fails_mid_run_leaves_readable_outputs(tmp_path, ba
 
 
 def test_on_the_python_loop_the_exception_is_named(bad_module):
-    trace = simulate_spec(validate_spec({"duration": 0.5, "backend": "pinocchio", "trajectory": {"kind": "circle"},
-                                         "controller": {"kind": "python", "entry": f"{bad_module}:RaisesLater"}}, "s"))
+    trace = simulate_spec(
+        validate_spec(
+            {
+                "duration": 0.5,
+                "backend": "pinocchio",
+                "trajectory": {"kind": "circle"},
+                "controller": {"kind": "python", "entry": f"{bad_module}:RaisesLater"},
+            },
+            "s",
+        )
+    )
     assert trace.status == "failed" and "ValueError: the plugin's own failure" in trace.reason
 
 
-CACHED_PLUGIN = '''
+CACHED_PLUGIN = """
 import numpy as np
 from numba import njit
 
@@ -216,9 +240,9 @@ class Proportional:
 
     def init(self, params, rng, dt):
         return (np.zeros(3),)
-'''
+"""
 
-CACHE_PROBE = '''
+CACHE_PROBE = """
 import sys
 from neuralpd.experiment import simulate_spec
 from neuralpd.simulation import loop
@@ -229,7 +253,7 @@ trace = simulate_spec(spec)
 (compiled,) = loop._PLUGIN_LOOPS.values()
 print(sum(compiled.stats.cache_hits.values()), sum(compiled.stats.cache_misses.values()), repr(float(trace.e[-1, 1])),
       sys.modules[compiled.py_func.__module__].__file__)
-'''
+"""
 
 
 @pytest.mark.expensive
@@ -249,8 +273,9 @@ def test_a_compiled_plugins_loop_is_cached_across_processes(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(tmp_path)}
 
     def probe():
-        done = subprocess.run([sys.executable, "-c", CACHE_PROBE], env=env, capture_output=True, text=True,
-                              cwd=tmp_path, timeout=300)
+        done = subprocess.run(
+            [sys.executable, "-c", CACHE_PROBE], env=env, capture_output=True, text=True, cwd=tmp_path, timeout=300
+        )
         assert done.returncode == 0, done.stderr
         hits, misses, e_y, generated = done.stdout.split()
         return int(hits), int(misses), float(e_y), generated

@@ -12,9 +12,14 @@ from neuralpd.plugins import PluginError
 from neuralpd.trajectories.registry import BUILTIN as TRAJECTORIES
 
 
-@pytest.mark.parametrize("modules,protocol", [(CONTROLLERS, contracts.ControllerKind),
-                                              (TRAJECTORIES, contracts.TrajectoryKind),
-                                              (DISTURBANCES, contracts.DisturbanceKind)])
+@pytest.mark.parametrize(
+    "modules,protocol",
+    [
+        (CONTROLLERS, contracts.ControllerKind),
+        (TRAJECTORIES, contracts.TrajectoryKind),
+        (DISTURBANCES, contracts.DisturbanceKind),
+    ],
+)
 def test_every_builtin_kind_meets_its_contract(modules, protocol):
     for module in modules:
         assert isinstance(module, protocol) and contracts.missing(module, protocol) == [], module.__name__

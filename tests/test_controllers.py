@@ -60,7 +60,9 @@ def test_snpd_derivative_matches_finite_differences(rng):
         u, H = snpd.forward(w, x, alpha)
         assert u == pytest.approx(alpha * np.tanh(w @ x))
         h = 1e-6
-        fd = [(snpd.forward(w + h * d, x, alpha)[0] - snpd.forward(w - h * d, x, alpha)[0]) / (2 * h) for d in np.eye(2)]
+        fd = [
+            (snpd.forward(w + h * d, x, alpha)[0] - snpd.forward(w - h * d, x, alpha)[0]) / (2 * h) for d in np.eye(2)
+        ]
         np.testing.assert_allclose(H, fd, atol=1e-9)
 
 
@@ -77,8 +79,11 @@ def test_mnpd_derivative_matches_finite_differences(rng, linear):
         v = w[30] + w[31:] @ sigma
         assert y == pytest.approx(v if linear else np.tanh(v), rel=1e-12)
         h = 1e-6
-        fd = [(mnpd.forward(w + h * d, e, de, hidden, linear)[0] - mnpd.forward(w - h * d, e, de, hidden, linear)[0])
-              / (2 * h) for d in np.eye(n)]
+        fd = [
+            (mnpd.forward(w + h * d, e, de, hidden, linear)[0] - mnpd.forward(w - h * d, e, de, hidden, linear)[0])
+            / (2 * h)
+            for d in np.eye(n)
+        ]
         np.testing.assert_allclose(H, fd, atol=1e-9)
 
 

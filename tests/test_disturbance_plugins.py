@@ -119,13 +119,18 @@ def test_each_entry_once_but_several_plugins_may_run(user_module):
     with pytest.raises(SpecError) as err:
         spec_with([kicks, kicks])
     assert "each disturbance kind may appear once; repeated: python my_disturbances:Kicks" in err.value.lines[0]
-    assert simulate_spec(spec_with([kicks, {"kind": "python", "entry": "neuralpd_smc.disturbances:Deadband"}])).status == "ok"
+    assert (
+        simulate_spec(spec_with([kicks, {"kind": "python", "entry": "neuralpd_smc.disturbances:Deadband"}])).status
+        == "ok"
+    )
 
 
 def run_cli(tmp_path, disturbance):
     spec = tmp_path / "spec.yaml"
-    spec.write_text(f"duration: 0.5\nrobot: {{chain: published}}\ntrajectory: {{kind: circle}}\n"
-                    f"controller: {{kind: pid}}\ndisturbance: {json.dumps(disturbance)}\n")
+    spec.write_text(
+        f"duration: 0.5\nrobot: {{chain: published}}\ntrajectory: {{kind: circle}}\n"
+        f"controller: {{kind: pid}}\ndisturbance: {json.dumps(disturbance)}\n"
+    )
     out = tmp_path / "out"
     return spec, out, CliRunner().invoke(app, ["run", str(spec), "--out", str(out)])
 
@@ -140,7 +145,9 @@ REFUSED = {
 
 @pytest.mark.parametrize("name", sorted(REFUSED))
 def test_a_bad_plugin_is_refused_in_one_line(tmp_path, user_module, name):
-    spec, out, result = run_cli(tmp_path, [{"kind": "saturation"}, {"kind": "python", "entry": f"{user_module}:{name}"}])
+    spec, out, result = run_cli(
+        tmp_path, [{"kind": "saturation"}, {"kind": "python", "entry": f"{user_module}:{name}"}]
+    )
     message = REFUSED[name].replace("disturbance.0", "disturbance.1")
     assert result.exit_code == 2, result.output
     lines = result.stderr.strip().splitlines()

@@ -7,15 +7,21 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.experiment import simulate_spec
 from neuralpd.disturbances.floor import ornstein_uhlenbeck
 from neuralpd.disturbances.registry import BuildContext, PlantSource, active_flags, fresh_state, plant_step
 from neuralpd.experiment import plant_for as build_plant
+from neuralpd.experiment import simulate_spec
 
 
 def run(make_spec, disturbance, duration=10.0, path="auto", **fields):
-    spec = make_spec(duration=duration, robot={"chain": "published"}, trajectory={"kind": "sinusoid"},
-                     controller=fields.pop("controller", {"kind": "snpd"}), disturbance=disturbance, **fields)
+    spec = make_spec(
+        duration=duration,
+        robot={"chain": "published"},
+        trajectory={"kind": "sinusoid"},
+        controller=fields.pop("controller", {"kind": "snpd"}),
+        disturbance=disturbance,
+        **fields,
+    )
     return spec, simulate_spec(spec, path=path)
 
 
@@ -26,8 +32,11 @@ def test_measurement_noise_statistics_and_true_metrics(make_spec):
     assert np.all(np.abs(n.mean(axis=0)) < 3 * np.array([1e-3, 2e-3, 1e-9]) / np.sqrt(len(n)))
     assert abs(np.corrcoef(n[:-1, 0], n[1:, 0])[0, 1]) < 0.02  # white
     # the controllers saw the noise (the run differs from the clean one) but the metrics use the truth
-    clean = simulate_spec(make_spec(duration=30.0, robot={"chain": "published"}, trajectory={"kind": "sinusoid"},
-                                    controller={"kind": "snpd"}))
+    clean = simulate_spec(
+        make_spec(
+            duration=30.0, robot={"chain": "published"}, trajectory={"kind": "sinusoid"}, controller={"kind": "snpd"}
+        )
+    )
     assert not np.array_equal(clean.x, trace.x)
     np.testing.assert_array_equal(trace.e, trace.x_ref - trace.x)
 
@@ -93,8 +102,10 @@ def test_saturation_clips_and_is_logged(make_spec, tmp_path):
     np.testing.assert_array_equal(trace.saturated, np.abs(trace.qdot) > np.array(limits))
     assert trace.saturated.any()
     spec = tmp_path / "s.yaml"
-    spec.write_text("duration: 3.0\nrobot: {chain: published}\ntrajectory: {kind: sinusoid}\ncontroller: {kind: snpd}\n"
-                    f"disturbance: [{{kind: saturation, max_speed: {limits}}}]\n")
+    spec.write_text(
+        "duration: 3.0\nrobot: {chain: published}\ntrajectory: {kind: sinusoid}\ncontroller: {kind: snpd}\n"
+        f"disturbance: [{{kind: saturation, max_speed: {limits}}}]\n"
+    )
     result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "r")])
     assert result.exit_code == 0, result.output
     record = json.loads((tmp_path / "r" / "run.json").read_text())
@@ -134,9 +145,11 @@ def test_stiction_holds_small_commands_still(make_spec):
 def test_rate_limit_and_stiction_refuse_bad_values(make_spec):
     from neuralpd.spec.load import SpecError
 
-    for model, field in (({"kind": "rate_limit", "max_acceleration": [1.0, 2.0]}, "max_acceleration"),
-                         ({"kind": "rate_limit", "max_acceleration": 0.0}, "max_acceleration"),
-                         ({"kind": "stiction", "breakaway": -0.1}, "breakaway")):
+    for model, field in (
+        ({"kind": "rate_limit", "max_acceleration": [1.0, 2.0]}, "max_acceleration"),
+        ({"kind": "rate_limit", "max_acceleration": 0.0}, "max_acceleration"),
+        ({"kind": "stiction", "breakaway": -0.1}, "breakaway"),
+    ):
         with pytest.raises(SpecError) as err:
             make_spec(robot={"chain": "published"}, disturbance=[model])
         assert any(field in line for line in err.value.lines), err.value.lines
@@ -154,13 +167,20 @@ def test_each_model_has_its_own_stream(make_spec):
     spec_a = make_spec(disturbance=[floor])
     spec_b = make_spec(disturbance=[{"kind": "measurement_noise", "std": 1e-3}, floor])
     np.testing.assert_array_equal(build_plant(spec_a, 100).floor, build_plant(spec_b, 100).floor)
-    assert not np.array_equal(build_plant(make_spec(seed=1, disturbance=[floor]), 100).floor, build_plant(spec_a, 100).floor)
+    assert not np.array_equal(
+        build_plant(make_spec(seed=1, disturbance=[floor]), 100).floor, build_plant(spec_a, 100).floor
+    )
 
 
 def test_compiled_and_python_loops_agree_under_every_model(make_spec):
-    everything = [{"kind": "measurement_noise", "std": 5e-4}, {"kind": "floor", "std": [0.01, 0.01, 0.02]},
-                  {"kind": "actuator", "tau": 0.01, "gain": 0.9}, {"kind": "delay", "steps": 3},
-                  {"kind": "saturation"}, {"kind": "joint_limits"}]
+    everything = [
+        {"kind": "measurement_noise", "std": 5e-4},
+        {"kind": "floor", "std": [0.01, 0.01, 0.02]},
+        {"kind": "actuator", "tau": 0.01, "gain": 0.9},
+        {"kind": "delay", "steps": 3},
+        {"kind": "saturation"},
+        {"kind": "joint_limits"},
+    ]
     _, fast = run(make_spec, everything, duration=3.0, path="compiled")
     _, ref = run(make_spec, everything, duration=3.0, path="python")
     _, pin = run(make_spec, everything, duration=3.0, backend="pinocchio")

@@ -6,17 +6,16 @@ values are one line each."""
 import subprocess
 import sys
 
+import mujoco
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
-mujoco = pytest.importorskip("mujoco")
-
-import neuralpd  # noqa: E402
-from typer.testing import CliRunner  # noqa: E402
-
-from neuralpd.cli import app  # noqa: E402
-from neuralpd.dynamics import mjcf, youbot as youbot_dynamics  # noqa: E402
-from neuralpd.experiment import assemble, simulate  # noqa: E402
+import neuralpd
+from neuralpd.cli import app
+from neuralpd.dynamics import mjcf
+from neuralpd.dynamics import youbot as youbot_dynamics
+from neuralpd.experiment import assemble, simulate
 from neuralpd.log.reader import read_log  # noqa: E402
 from neuralpd.robots import analytic, youbot  # noqa: E402
 from neuralpd.spec.load import validate_spec  # noqa: E402
@@ -35,8 +34,17 @@ def rms(trace, start=0):
 @pytest.mark.parametrize("chain", ["published", "paper"])
 def test_mujocos_tool_is_the_closed_forms_over_random_poses(chain):
     g = youbot.geometry(chain)
-    xml = mjcf.model_xml("t", youbot_dynamics.tree(g, 0.7, (0.01, 0, 0.05)), timestep=0.001, gravity=True, kv=[1] * 8,
-                         torque_limit=[1] * 8, damping=[0] * 8, armature=[0] * 8, friction=[0] * 8)
+    xml = mjcf.model_xml(
+        "t",
+        youbot_dynamics.tree(g, 0.7, (0.01, 0, 0.05)),
+        timestep=0.001,
+        gravity=True,
+        kv=[1] * 8,
+        torque_limit=[1] * 8,
+        damping=[0] * 8,
+        armature=[0] * 8,
+        friction=[0] * 8,
+    )
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool")
@@ -54,8 +62,16 @@ def test_stiff_servos_without_gravity_give_the_kinematic_plants_errors(trajector
     kinematic = rms(run(spec))
     dynamic = run({**spec, "dynamics": {"kind": "mujoco", "gravity": False, "servo": STIFF}})
     np.testing.assert_allclose(rms(dynamic), kinematic, rtol=0.01)
-    weak = run({**spec, "dynamics": {"kind": "mujoco", "gravity": False, "servo": {"kv": [30, 30, 3, 0.3, 0.3, 0.3, 0.3,
-                                                                                         0.3], "torque_limit": [1e12]}}})
+    weak = run(
+        {
+            **spec,
+            "dynamics": {
+                "kind": "mujoco",
+                "gravity": False,
+                "servo": {"kv": [30, 30, 3, 0.3, 0.3, 0.3, 0.3, 0.3], "torque_limit": [1e12]},
+            },
+        }
+    )
     assert np.max(np.abs(rms(weak) / kinematic - 1)) > 0.01  # the limit is a limit: weak servos are not it
 
 
@@ -81,10 +97,16 @@ def test_a_payload_under_gravity_sags_as_the_static_balance_says():
     kv = np.array([4000, 4000, 400, 60, 60, 60, 60, 60.0])
     q0 = youbot.Q0
     x0 = analytic.fk_position(np.array(q0), youbot.geometry("published"))
-    spec = {"duration": 6.0, "trajectory": {"kind": "line", "start": x0.tolist(), "speed": 0.0},
-            "controller": {"kind": "pid", "kp": 1.5, "ki": 0.0, "kd": 0.0},
-            "dynamics": {"kind": "mujoco", "servo": {"kv": kv.tolist(), "torque_limit": [1e12]},
-                         "payload": {"mass": 1.0, "com": [0.0, 0.0, 0.02]}}}
+    spec = {
+        "duration": 6.0,
+        "trajectory": {"kind": "line", "start": x0.tolist(), "speed": 0.0},
+        "controller": {"kind": "pid", "kp": 1.5, "ki": 0.0, "kd": 0.0},
+        "dynamics": {
+            "kind": "mujoco",
+            "servo": {"kv": kv.tolist(), "torque_limit": [1e12]},
+            "payload": {"mass": 1.0, "com": [0.0, 0.0, 0.02]},
+        },
+    }
     exp = assemble(validate_spec(spec, "test"))
     trace = simulate(exp)
     q = trace.q[-1]
@@ -97,8 +119,12 @@ def test_a_payload_under_gravity_sags_as_the_static_balance_says():
 
 
 def test_a_torque_limit_below_the_gravity_torque_saturates_and_the_run_says_how_often(tmp_path):
-    spec = {"duration": 1.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-            "dynamics": {"kind": "mujoco", "servo": {"torque_limit": [180, 180, 50, 9.5, 0.5, 0.5, 2.0, 1.0]}}}
+    spec = {
+        "duration": 1.0,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+        "dynamics": {"kind": "mujoco", "servo": {"torque_limit": [180, 180, 50, 9.5, 0.5, 0.5, 2.0, 1.0]}},
+    }
     result = neuralpd.run(spec, out=tmp_path / "weak")
     summary = result.summary.set_index("metric")
     assert summary.loc["torque_limited_frac_arm", "e_x"] > 0.5
@@ -110,16 +136,23 @@ def test_a_torque_limit_below_the_gravity_torque_saturates_and_the_run_says_how_
 
 
 def test_the_same_spec_and_seed_give_the_same_bytes_and_the_outputs_carry_the_torques(tmp_path):
-    spec = {"duration": 0.5, "trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"},
-            "disturbance": [{"kind": "measurement_noise", "std": 1e-4}, {"kind": "delay", "steps": 2}],
-            "dynamics": {"kind": "mujoco", "payload": {"mass": 0.5}}}
+    spec = {
+        "duration": 0.5,
+        "trajectory": {"kind": "rose"},
+        "controller": {"kind": "snpd"},
+        "disturbance": [{"kind": "measurement_noise", "std": 1e-4}, {"kind": "delay", "steps": 2}],
+        "dynamics": {"kind": "mujoco", "payload": {"mass": 0.5}},
+    }
     first = neuralpd.run(spec, out=tmp_path / "a")
     second = neuralpd.run(spec, out=tmp_path / "b")
     for name in ("summary.csv", "log.mcap", "config.yaml"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     assert "energy" in first.summary["metric"].tolist() and "torque_rms_base" in second.summary["metric"].tolist()
-    subprocess.run([sys.executable, "-m", "neuralpd", "export", str(tmp_path / "a"), "-o", str(tmp_path / "a.csv")],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "neuralpd", "export", str(tmp_path / "a"), "-o", str(tmp_path / "a.csv")],
+        check=True,
+        capture_output=True,
+    )
     header = (tmp_path / "a.csv").read_text().splitlines()[0].split(",")
     assert [c for c in header if c.startswith("tau")] == [f"tau{i}" for i in range(1, 9)]
     assert "qdot_measured8" in header
@@ -132,18 +165,24 @@ def test_without_dynamics_the_config_has_no_dynamics_key(tmp_path):
     assert "dynamics" not in (tmp_path / "k" / "config.yaml").read_text()
 
 
-@pytest.mark.parametrize("dynamics, field, words", [
-    ({"kind": "mujoco", "payload": {"mass": -1.0}}, "dynamics.payload.mass", "greater than or equal to 0"),
-    ({"kind": "mujoco", "servo": {"kv": [10, 0, 1, 1, 1, 1, 1, 1]}}, "dynamics.servo.kv", "every kv must be > 0"),
-    ({"kind": "mujoco", "timestep": 0.0003}, "dynamics.timestep", "does not divide dt"),
-    ({"kind": "mujoco", "damping": [1, 2, 3]}, "dynamics.damping", "expected 8 values"),
-])
+@pytest.mark.parametrize(
+    "dynamics, field, words",
+    [
+        ({"kind": "mujoco", "payload": {"mass": -1.0}}, "dynamics.payload.mass", "greater than or equal to 0"),
+        ({"kind": "mujoco", "servo": {"kv": [10, 0, 1, 1, 1, 1, 1, 1]}}, "dynamics.servo.kv", "every kv must be > 0"),
+        ({"kind": "mujoco", "timestep": 0.0003}, "dynamics.timestep", "does not divide dt"),
+        ({"kind": "mujoco", "damping": [1, 2, 3]}, "dynamics.damping", "expected 8 values"),
+    ],
+)
 def test_bad_values_are_one_line_each_naming_the_field(tmp_path, dynamics, field, words):
     spec = tmp_path / "bad.yaml"
     import yaml
 
-    spec.write_text(yaml.safe_dump({"duration": 0.1, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-                                    "dynamics": dynamics}))
+    spec.write_text(
+        yaml.safe_dump(
+            {"duration": 0.1, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}, "dynamics": dynamics}
+        )
+    )
     done = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "out")])  # the command, in-process
     assert done.exit_code == 2, done.output
     lines = [line for line in done.stderr.splitlines() if line.strip()]
@@ -156,8 +195,13 @@ def test_the_gym_env_takes_a_dynamics_spec_and_its_summary_is_the_runs(tmp_path)
 
     import neuralpd.gym as ng
 
-    spec = {"duration": 0.6, "seed": 2, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-            "dynamics": {"kind": "mujoco", "payload": {"mass": 0.5}}}
+    spec = {
+        "duration": 0.6,
+        "seed": 2,
+        "trajectory": {"kind": "rose"},
+        "controller": {"kind": "pid"},
+        "dynamics": {"kind": "mujoco", "payload": {"mass": 0.5}},
+    }
     env = gymnasium.make(ng.ENV_ID, spec=spec)
     policy = ng.policy("pid", spec)
     obs, _ = env.reset(seed=2)
@@ -178,8 +222,13 @@ PANDA = {"model": "urdf", "path": "panda_omni", "q0": [0, 0, 0, 0.06, -0.27, 0.0
 
 
 def test_a_urdf_robots_tool_in_mujoco_is_pinocchios_and_it_tracks_under_gravity(tmp_path):
-    spec = {"robot": PANDA, "duration": 2.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-            "dynamics": {"kind": "mujoco", "payload": {"mass": 0.3}}}
+    spec = {
+        "robot": PANDA,
+        "duration": 2.0,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+        "dynamics": {"kind": "mujoco", "payload": {"mass": 0.3}},
+    }
     exp = assemble(validate_spec(spec, "test"))
     model = exp.dynamics.model
     data = mujoco.MjData(model)
@@ -188,24 +237,37 @@ def test_a_urdf_robots_tool_in_mujoco_is_pinocchios_and_it_tracks_under_gravity(
     for q in np.random.default_rng(2).uniform(-2.5, 2.5, (200, 10)):
         data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
-        worst = max(worst, float(np.abs(data.site_xpos[exp.dynamics.built.tool_site] - kin.fk_and_jacobian(q)[0]).max()))
+        worst = max(
+            worst, float(np.abs(data.site_xpos[exp.dynamics.built.tool_site] - kin.fk_and_jacobian(q)[0]).max())
+        )
     assert worst < 1e-12
     # the URDF's own limits: Franka's efforts (87 N m, 12 N m); the platform's the documented defaults
     np.testing.assert_array_equal(exp.dynamics.built.torque_limit, [180, 180, 50, 87, 87, 87, 87, 12, 12, 12])
     assert model.body_subtreemass[1] == pytest.approx(youbot_dynamics.BASE_MASS + 16.6919 + 0.3, abs=1e-3)
     trace = simulate(exp)
-    assert np.sqrt(np.mean(trace.e ** 2)) < 0.05 and trace.status == "ok"
+    assert np.sqrt(np.mean(trace.e**2)) < 0.05 and trace.status == "ok"
 
 
 def test_a_urdf_without_inertials_is_one_line_naming_the_link(tmp_path):
     import yaml
 
     spec = tmp_path / "urdf.yaml"
-    spec.write_text(yaml.safe_dump({"duration": 0.1, "robot": {"model": "urdf", "path": "youbot"},
-                                    "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-                                    "dynamics": {"kind": "mujoco"}}))
-    done = subprocess.run([sys.executable, "-m", "neuralpd", "run", str(spec), "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True)
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "duration": 0.1,
+                "robot": {"model": "urdf", "path": "youbot"},
+                "trajectory": {"kind": "rose"},
+                "controller": {"kind": "pid"},
+                "dynamics": {"kind": "mujoco"},
+            }
+        )
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "neuralpd", "run", str(spec), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+    )
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert done.returncode == 2 and len(lines) == 1, done.stderr
     assert "robot.path" in lines[0] and "has no <inertial>" in lines[0] and "link " in lines[0]
@@ -217,7 +279,8 @@ def test_a_sweep_takes_dynamics_specs_unchanged(tmp_path):
     root = __import__("pathlib").Path(__file__).resolve().parents[1]
     (tmp_path / "payload.yaml").write_text(
         f"name: payload\nbase: {root / 'configs' / 'rose.yaml'}\n"
-        "set: {duration: 0.3, dynamics: {kind: mujoco}}\nseeds: 1\ngrid:\n  dynamics.payload.mass: [0.0, 1.0]\n")
+        "set: {duration: 0.3, dynamics: {kind: mujoco}}\nseeds: 1\ngrid:\n  dynamics.payload.mass: [0.0, 1.0]\n"
+    )
     result = neuralpd.sweep(tmp_path / "payload.yaml", out=tmp_path / "sweep")
     means = result.points[result.points["stat"] == "mean"]
     rms = {row["dynamics.payload.mass"]: row["rms_z"] for _, row in means.iterrows()}
@@ -231,12 +294,23 @@ def test_a_dynamics_run_that_diverges_says_so_and_leaves_readable_outputs(tmp_pa
 
     import yaml
 
-    spec.write_text(yaml.safe_dump({"duration": 30.0, "trajectory": {"kind": "rose"}, "robot": {"chain": "published"},
-                                    "controller": {"kind": "pid", "kp": 1.5, "ki": 0.001, "kd": 0.5},
-                                    "dynamics": {"kind": "mujoco", "payload": {"mass": 1.0}},
-                                    "output": {"mcap": False}}))
-    done = subprocess.run([sys.executable, "-m", "neuralpd", "run", str(spec), "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True)
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "duration": 30.0,
+                "trajectory": {"kind": "rose"},
+                "robot": {"chain": "published"},
+                "controller": {"kind": "pid", "kp": 1.5, "ki": 0.001, "kd": 0.5},
+                "dynamics": {"kind": "mujoco", "payload": {"mass": 1.0}},
+                "output": {"mcap": False},
+            }
+        )
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "neuralpd", "run", str(spec), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 3, done.stderr
     assert "diverged" in done.stderr and "max_joint_speed" in done.stderr
     run = json.loads((tmp_path / "out" / "run.json").read_text())
@@ -249,9 +323,21 @@ def test_a_refused_output_location_spends_no_physics(tmp_path, read_only_dir):
     import yaml
 
     spec = tmp_path / "spec.yaml"
-    spec.write_text(yaml.safe_dump({"duration": 5.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-                                    "dynamics": {"kind": "mujoco"}}))
-    done = subprocess.run([sys.executable, "-m", "neuralpd", "run", str(spec), "--out", str(read_only_dir / "run")],
-                          capture_output=True, text=True, timeout=120)
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "duration": 5.0,
+                "trajectory": {"kind": "rose"},
+                "controller": {"kind": "pid"},
+                "dynamics": {"kind": "mujoco"},
+            }
+        )
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "neuralpd", "run", str(spec), "--out", str(read_only_dir / "run")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 2 and str(read_only_dir) in done.stderr and "Traceback" not in done.stderr, done.stderr
     assert list(read_only_dir.iterdir()) == []

@@ -32,8 +32,12 @@ def test_streamed_costs_equal_the_functions_on_the_whole_arrays():
 
 @pytest.fixture(scope="module")
 def saturated_run(tmp_path_factory):
-    spec = {"duration": 12.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"},
-            "disturbance": [{"kind": "saturation", "max_speed": 0.08}]}
+    spec = {
+        "duration": 12.0,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "snpd"},
+        "disturbance": [{"kind": "saturation", "max_speed": 0.08}],
+    }
     return neuralpd.run(spec, out=tmp_path_factory.mktemp("m") / "run")
 
 
@@ -57,8 +61,12 @@ def test_the_cost_rows_match_the_runs_own_log(saturated_run):
 
 
 def test_a_metrics_window_summarises_only_its_steps(tmp_path):
-    spec = {"duration": 6.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-            "metrics": {"window": [2.0, 4.0], "steady": 0.5}}
+    spec = {
+        "duration": 6.0,
+        "trajectory": {"kind": "rose"},
+        "controller": {"kind": "pid"},
+        "metrics": {"window": [2.0, 4.0], "steady": 0.5},
+    }
     windowed = neuralpd.run(spec, out=tmp_path / "w")
     whole = neuralpd.run({**spec, "metrics": {}}, out=tmp_path / "all").table()
     t, e = whole["t"].to_numpy(), whole[["e_x", "e_y", "e_z"]].to_numpy()
@@ -71,12 +79,19 @@ def test_a_metrics_window_summarises_only_its_steps(tmp_path):
     np.testing.assert_allclose(s.loc["steady_rms"], np.sqrt(np.mean(e[tail] ** 2, axis=0)), rtol=1e-12)
 
 
-@pytest.mark.parametrize("window, message", [([3.0, 1.0], "0 <= t0 < t1"), ([1.0], "at least 2 items"),
-                                             ([-1.0, 2.0], "0 <= t0 < t1")])
+@pytest.mark.parametrize(
+    "window, message", [([3.0, 1.0], "0 <= t0 < t1"), ([1.0], "at least 2 items"), ([-1.0, 2.0], "0 <= t0 < t1")]
+)
 def test_bad_windows_are_one_line(window, message):
     with pytest.raises(neuralpd.errors.NeuralpdError) as err:
-        neuralpd.run({"duration": 1.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-                      "metrics": {"window": window}})
+        neuralpd.run(
+            {
+                "duration": 1.0,
+                "trajectory": {"kind": "circle"},
+                "controller": {"kind": "pid"},
+                "metrics": {"window": window},
+            }
+        )
     assert len(err.value.lines) == 1 and "metrics.window" in err.value.lines[0] and message in err.value.lines[0]
 
 
@@ -112,14 +127,18 @@ def test_compare_window_measures_as_a_windowed_run_does(tmp_path):
     no_log = neuralpd.run({**spec, "duration": 1.0, "output": {"mcap": False}}, out=tmp_path / "no-log")
     bad = CliRunner().invoke(app, ["compare", str(no_log.path), "--window", "0.2,0.8", "--out", str(tmp_path / "e")])
     assert bad.exit_code == 2 and "Traceback" not in bad.output and not (tmp_path / "e").exists()
-    assert bad.stderr.strip() == f"{no_log.path / 'log.mcap'}: no such file; --window measures each run from its log " \
-                                 "(the run was made with output.mcap: false)"
+    assert (
+        bad.stderr.strip() == f"{no_log.path / 'log.mcap'}: no such file; --window measures each run from its log "
+        "(the run was made with output.mcap: false)"
+    )
 
 
 def test_the_settle_band_names_its_row():
     spec = {"duration": 6.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
-    rows = {band: neuralpd.run({**spec, "metrics": {"settle_band": band}}).summary.set_index("metric")
-            for band in (0.001, 0.02)}
+    rows = {
+        band: neuralpd.run({**spec, "metrics": {"settle_band": band}}).summary.set_index("metric")
+        for band in (0.001, 0.02)
+    }
     assert "settle_1mm" in rows[0.001].index and "settle_20mm" in rows[0.02].index
     assert "settle_1mm" not in rows[0.02].index
     t = neuralpd.run(spec).table()
@@ -132,7 +151,9 @@ def test_the_settle_band_names_its_row():
 
 
 @pytest.mark.parametrize("memory_rows, exact_rows", [(10**9, 10**9), (500, 10**9), (500, 700)])
-def test_streamed_errors_equal_summarize_in_memory_spilled_and_by_histogram(tmp_path, monkeypatch, memory_rows, exact_rows):
+def test_streamed_errors_equal_summarize_in_memory_spilled_and_by_histogram(
+    tmp_path, monkeypatch, memory_rows, exact_rows
+):
     """The errors kept in memory, spilled to a file past MEMORY_ROWS, and their medians found by
     histogram passes past EXACT_IN_MEMORY: each path gives summarize() of the whole array bit for bit."""
     monkeypatch.setattr(metrics, "MEMORY_ROWS", memory_rows)
@@ -142,7 +163,7 @@ def test_streamed_errors_equal_summarize_in_memory_spilled_and_by_histogram(tmp_
     t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, len(e)))
     s = metrics.StreamingSummary(tmp_path / "spill.f64")
     for lo in range(0, len(e), 333):
-        s.update(e[lo:lo + 333], t[lo:lo + 333])
+        s.update(e[lo : lo + 333], t[lo : lo + 333])
     got, expected = s.finish(), metrics.summarize(e, t)
     for name in expected:
         np.testing.assert_array_equal(got[name], expected[name], err_msg=name)
@@ -158,5 +179,6 @@ def test_the_compiled_running_sum_is_numpys_row_by_row_reduction_bit_for_bit():
         x = rng.normal(size=(rows, cols)) * rng.choice([1e-9, 1.0, 1e6], size=(rows, cols))
         np.testing.assert_array_equal(_running_sum(acc, x), np.add.reduce(np.concatenate([acc[None], x]), axis=0))
         if rows > 10:  # block by block: the same bits as at once
-            np.testing.assert_array_equal(_running_sum(_running_sum(acc, x[:rows // 3]), x[rows // 3:]),
-                                          _running_sum(acc, x))
+            np.testing.assert_array_equal(
+                _running_sum(_running_sum(acc, x[: rows // 3]), x[rows // 3 :]), _running_sum(acc, x)
+            )

@@ -8,11 +8,11 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from test_never_lose_work import wait_for
 from typer.testing import CliRunner
 
 import neuralpd
@@ -20,7 +20,6 @@ from neuralpd.cli import app
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
 from neuralpd.spec.load import validate_spec
-from test_never_lose_work import wait_for
 
 NEURALPD = str(Path(sys.executable).parent / "neuralpd")
 SHORT = {"name": "t", "duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}
@@ -37,8 +36,22 @@ def snpd_run(tmp_path_factory):
 
 # --- export never writes into a run ---------------------------------------------------------------
 
-@pytest.mark.parametrize("target", ["log.mcap", "run.json", "config.yaml", "summary.csv", "weights.json",
-                                    "new.csv", "group/seed-0/log.mcap", "group/aggregate.csv", "link", "dotdot"])
+
+@pytest.mark.parametrize(
+    "target",
+    [
+        "log.mcap",
+        "run.json",
+        "config.yaml",
+        "summary.csv",
+        "weights.json",
+        "new.csv",
+        "group/seed-0/log.mcap",
+        "group/aggregate.csv",
+        "link",
+        "dotdot",
+    ],
+)
 def test_export_refuses_every_file_inside_a_run_directory(snpd_run, tmp_path, target):
     run, group = snpd_run
     before = {p: p.read_bytes() for p in [*run.iterdir(), *group.rglob("*")] if p.is_file()}
@@ -48,7 +61,7 @@ def test_export_refuses_every_file_inside_a_run_directory(snpd_run, tmp_path, ta
     elif target == "dotdot":
         output = run / "sub" / ".." / "log.mcap"
     elif target.startswith("group/"):
-        output = group / target[len("group/"):]
+        output = group / target[len("group/") :]
     else:
         output = run / target
     result = CliRunner().invoke(app, ["export", str(run), "-o", str(output)])
@@ -94,29 +107,39 @@ def test_an_interrupted_seed_group_keeps_its_finished_seeds_and_resumes(tmp_path
     spec = tmp_path / "g.yaml"
     spec.write_text(LONG_GROUP)
     out = tmp_path / "g"
-    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     wait_for(lambda: len(finished_seeds(out)) >= 2, "two seeds finishing", limit=120)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
     kept = finished_seeds(out)
     assert len(kept) >= 2 and "Traceback" not in err
-    assert f"{out}: {len(kept)} of 12 seeds finished and are kept; the same command with --out {out} runs the " \
-           f"other {12 - len(kept)}" in err
+    assert (
+        f"{out}: {len(kept)} of 12 seeds finished and are kept; the same command with --out {out} runs the "
+        f"other {12 - len(kept)}" in err
+    )
     assert not (out / "aggregate.csv").exists() and not (out / "seeds.json").exists()  # not before every seed
     assert not list(out.glob(".*.partial-*"))
     stamps = {s: (out / f"seed-{s}" / "run.json").stat().st_mtime_ns for s in kept}
     loaded = neuralpd.load_run(out)  # a group stopped part-way reads as the seeds it kept
     assert loaded.seeds == kept
-    again = subprocess.run([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)], capture_output=True,
-                           text=True)
+    again = subprocess.run(
+        [NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)], capture_output=True, text=True
+    )
     assert again.returncode == 0, again.stderr
-    assert f"{out}: {len(kept)} of 12 seeds are done already and kept; running the other {12 - len(kept)}" in again.stderr
+    assert (
+        f"{out}: {len(kept)} of 12 seeds are done already and kept; running the other {12 - len(kept)}" in again.stderr
+    )
     assert {s: (out / f"seed-{s}" / "run.json").stat().st_mtime_ns for s in kept} == stamps  # not run again
     assert finished_seeds(out) == list(range(12))
-    whole = subprocess.run([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(tmp_path / "whole")],
-                           capture_output=True, text=True)
+    whole = subprocess.run(
+        [NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(tmp_path / "whole")], capture_output=True, text=True
+    )
     assert whole.returncode == 0, whole.stderr
     # resumed or not, the same seeds give the same numbers, to the byte
     assert (out / "aggregate.csv").read_bytes() == (tmp_path / "whole" / "aggregate.csv").read_bytes()
@@ -127,11 +150,16 @@ def test_a_whole_group_given_more_seeds_is_whole_again_only_when_they_are_done(t
     spec = tmp_path / "g.yaml"
     spec.write_text(LONG_GROUP)
     out = tmp_path / "g"
-    first = subprocess.run([NEURALPD, "run", str(spec), "--seeds", "2", "--out", str(out)], capture_output=True,
-                           text=True)
+    first = subprocess.run(
+        [NEURALPD, "run", str(spec), "--seeds", "2", "--out", str(out)], capture_output=True, text=True
+    )
     assert first.returncode == 0 and (out / "seeds.json").is_file(), first.stderr
-    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     wait_for(lambda: len(finished_seeds(out)) >= 3, "a new seed finishing", limit=120)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -167,6 +195,7 @@ def test_a_full_disk_under_a_seed_group_is_one_line_and_keeps_nothing_half_writt
 
 
 # --- the API from threads ---------------------------------------------------------------------------
+
 
 def test_threads_running_into_one_out_never_mix_their_results(tmp_path):
     out = tmp_path / "same"
@@ -289,10 +318,15 @@ def test_a_python_plugin_that_writes_into_its_observation_changes_nothing(writer
     written = _outcome({"controller": {"kind": "python", "entry": f"{writers}:Writes", "params": {"write": field}}})
     for a, b in zip(plain, written):
         np.testing.assert_array_equal(a, b)
-    disturbed = _outcome({"controller": {"kind": "pid"}, "disturbance": [
-        {"kind": "python", "entry": f"{writers}:WritesInDisturbance", "params": {"write": field}}]})
-    undisturbed = _outcome({"controller": {"kind": "pid"}, "disturbance": [
-        {"kind": "python", "entry": f"{writers}:WritesInDisturbance"}]})
+    disturbed = _outcome(
+        {
+            "controller": {"kind": "pid"},
+            "disturbance": [{"kind": "python", "entry": f"{writers}:WritesInDisturbance", "params": {"write": field}}],
+        }
+    )
+    undisturbed = _outcome(
+        {"controller": {"kind": "pid"}, "disturbance": [{"kind": "python", "entry": f"{writers}:WritesInDisturbance"}]}
+    )
     for a, b in zip(undisturbed, disturbed):
         np.testing.assert_array_equal(a, b)
 
@@ -314,28 +348,35 @@ def test_a_compiled_plugin_that_writes_into_its_observation_changes_nothing(writ
     written = _outcome({"controller": {"kind": "python", "entry": f"{writers}:CompiledWrites"}})
     for a, b in zip(plain, written):
         np.testing.assert_array_equal(a, b)
-    reference = simulate_spec(validate_spec({"duration": 0.3, "trajectory": {"kind": "rose"},
-                                             "controller": {"kind": "pid", "ki": 0, "kd": 0}}, "w"))
+    reference = simulate_spec(
+        validate_spec(
+            {"duration": 0.3, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid", "ki": 0, "kd": 0}}, "w"
+        )
+    )
     np.testing.assert_array_equal(plain[0], reference.x_ref)  # the reference is the trajectory's, untouched
 
 
 # --- the API checks its arguments as the commands do -------------------------------------------------
 
-@pytest.mark.parametrize("call,message", [
-    (lambda: neuralpd.run(SHORT, seeds="12"), "seeds='12': a count"),
-    (lambda: neuralpd.run(SHORT, seeds=True), "seeds=True: a count"),
-    (lambda: neuralpd.run(SHORT, seeds=[1, "2"]), "a count (20) or a list"),
-    (lambda: neuralpd.run(SHORT, duration=True), "duration: expected a number, got true"),
-    (lambda: neuralpd.run(SHORT, set=["controller.kp=2"]), "set=['controller.kp=2']: a mapping"),
-    (lambda: neuralpd.tune("examples/tune-kp.yaml", trials=0), "trials=0"),
-    (lambda: neuralpd.tune("examples/tune-kp.yaml", trials=-1), "trials=-1"),
-    (lambda: neuralpd.tune("examples/tune-kp.yaml", workers=-1), "workers=-1: give a number of processes"),
-    (lambda: neuralpd.tune("examples/tune-kp.yaml", confirm=-2), "confirm=-2"),
-    (lambda: neuralpd.sweep("examples/sweep-kp.yaml", workers=0), "workers=0: give a number of processes"),
-    (lambda: neuralpd.sweep("examples/sweep-kp.yaml", workers=-3), "workers=-3"),
-    (lambda: neuralpd.compare([], alpha=0.05), "no runs given"),
-    (lambda: neuralpd.compare("runs/x"), "a list of runs"),
-])
+
+@pytest.mark.parametrize(
+    "call,message",
+    [
+        (lambda: neuralpd.run(SHORT, seeds="12"), "seeds='12': a count"),
+        (lambda: neuralpd.run(SHORT, seeds=True), "seeds=True: a count"),
+        (lambda: neuralpd.run(SHORT, seeds=[1, "2"]), "a count (20) or a list"),
+        (lambda: neuralpd.run(SHORT, duration=True), "duration: expected a number, got true"),
+        (lambda: neuralpd.run(SHORT, set=["controller.kp=2"]), "set=['controller.kp=2']: a mapping"),
+        (lambda: neuralpd.tune("examples/tune-kp.yaml", trials=0), "trials=0"),
+        (lambda: neuralpd.tune("examples/tune-kp.yaml", trials=-1), "trials=-1"),
+        (lambda: neuralpd.tune("examples/tune-kp.yaml", workers=-1), "workers=-1: give a number of processes"),
+        (lambda: neuralpd.tune("examples/tune-kp.yaml", confirm=-2), "confirm=-2"),
+        (lambda: neuralpd.sweep("examples/sweep-kp.yaml", workers=0), "workers=0: give a number of processes"),
+        (lambda: neuralpd.sweep("examples/sweep-kp.yaml", workers=-3), "workers=-3"),
+        (lambda: neuralpd.compare([], alpha=0.05), "no runs given"),
+        (lambda: neuralpd.compare("runs/x"), "a list of runs"),
+    ],
+)
 def test_each_api_function_refuses_what_its_command_refuses(tmp_path, monkeypatch, call, message):
     import tempfile
 
@@ -356,9 +397,14 @@ def test_compare_refuses_a_bad_alpha_before_reading_anything(snpd_run):
             neuralpd.compare([run, group], alpha=alpha)
 
 
-@pytest.mark.parametrize("content,message", [
-    ('{"seeds": [0, 1', "seeds.json: unreadable"), ('{"seeds": "all"}', "seeds.json: unreadable"),
-    ("[1, 2]", "seeds.json: unreadable")])
+@pytest.mark.parametrize(
+    "content,message",
+    [
+        ('{"seeds": [0, 1', "seeds.json: unreadable"),
+        ('{"seeds": "all"}', "seeds.json: unreadable"),
+        ("[1, 2]", "seeds.json: unreadable"),
+    ],
+)
 def test_load_run_of_a_bad_seeds_json_is_one_line(snpd_run, tmp_path, content, message):
     import shutil
 
@@ -370,7 +416,9 @@ def test_load_run_of_a_bad_seeds_json_is_one_line(snpd_run, tmp_path, content, m
         neuralpd.load_run(copy)
 
 
-@pytest.mark.parametrize("drop,message", [("steps", "run.json: steps: missing"), ("status", "run.json: status: missing")])
+@pytest.mark.parametrize(
+    "drop,message", [("steps", "run.json: steps: missing"), ("status", "run.json: status: missing")]
+)
 def test_load_run_of_a_run_json_without_a_key_names_it(snpd_run, tmp_path, drop, message):
     import shutil
 
@@ -400,6 +448,7 @@ def test_compare_of_a_broken_summary_is_one_line(snpd_run, tmp_path, content):
 
 # --- machine-readable output stays machine-readable -------------------------------------------------
 
+
 def _strict_json(text: str):
     def refuse(constant):
         raise ValueError(f"not JSON: {constant}")
@@ -409,8 +458,10 @@ def _strict_json(text: str):
 
 def test_json_outputs_hold_null_where_a_number_is_not_finite(tmp_path):
     spec = tmp_path / "d.yaml"
-    spec.write_text("name: d\nduration: 0.1\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
-                    "divergence: {max_joint_speed: 1.0e-9}\n")
+    spec.write_text(
+        "name: d\nduration: 0.1\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
+        "divergence: {max_joint_speed: 1.0e-9}\n"
+    )
     result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "runs" / "d")])
     assert result.exit_code == 3, result.output  # diverged at step 1: no finite RMS
     entries = _strict_json(CliRunner().invoke(app, ["ls", str(tmp_path / "runs"), "--json"]).stdout)
@@ -427,7 +478,7 @@ def test_json_outputs_hold_null_where_a_number_is_not_finite(tmp_path):
         rundir.read_weights(tmp_path)
 
 
-CHATTY = '''
+CHATTY = """
 print("hello from a chatty plugin")
 
 
@@ -437,7 +488,7 @@ class Loud:
 
     def step(self, e):
         return 1.5 * e
-'''
+"""
 
 
 def test_a_plugin_that_prints_at_import_leaves_machine_readable_output_alone(tmp_path):
@@ -449,17 +500,21 @@ def test_a_plugin_that_prints_at_import_leaves_machine_readable_output_alone(tmp
     folder.mkdir()
     (folder / "chatty_plugin.py").write_text(CHATTY)
     spec = folder / "spec.yaml"
-    spec.write_text("name: loud\nduration: 0.05\ntrajectory: {kind: circle}\n"
-                    "controller: {kind: python, entry: 'chatty_plugin:Loud'}\n")
+    spec.write_text(
+        "name: loud\nduration: 0.05\ntrajectory: {kind: circle}\n"
+        "controller: {kind: python, entry: 'chatty_plugin:Loud'}\n"
+    )
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    done = subprocess.run([NEURALPD, "validate", str(spec), "--resolved"], capture_output=True, text=True,
-                          cwd=elsewhere)
+    done = subprocess.run(
+        [NEURALPD, "validate", str(spec), "--resolved"], capture_output=True, text=True, cwd=elsewhere
+    )
     assert done.returncode == 0, done.stderr
     assert yaml.safe_load(done.stdout)["controller"]["entry"] == "chatty_plugin:Loud"
     assert "hello from a chatty plugin" in done.stderr and "hello" not in done.stdout
-    ran = subprocess.run([NEURALPD, "run", str(spec), "--out", str(tmp_path / "r")], capture_output=True, text=True,
-                         cwd=elsewhere)
+    ran = subprocess.run(
+        [NEURALPD, "run", str(spec), "--out", str(tmp_path / "r")], capture_output=True, text=True, cwd=elsewhere
+    )
     assert ran.returncode == 0 and ran.stdout == f"{tmp_path / 'r'}\n", ran.stdout
     export = subprocess.run([NEURALPD, "export", str(tmp_path / "r")], capture_output=True, text=True, cwd=elsewhere)
     assert export.stdout.startswith("t,") and len(export.stdout.splitlines()) == 51
@@ -470,8 +525,10 @@ def test_a_plugin_module_in_the_current_directory_is_importable(tmp_path):
     here.mkdir()
     (here / "here_plugin.py").write_text(CHATTY)
     spec = tmp_path / "spec.yaml"
-    spec.write_text("name: here\nduration: 0.05\ntrajectory: {kind: circle}\n"
-                    "controller: {kind: python, entry: 'here_plugin:Loud'}\n")
+    spec.write_text(
+        "name: here\nduration: 0.05\ntrajectory: {kind: circle}\n"
+        "controller: {kind: python, entry: 'here_plugin:Loud'}\n"
+    )
     done = subprocess.run([NEURALPD, "validate", str(spec)], capture_output=True, text=True, cwd=here)
     assert done.returncode == 0, done.stderr
     elsewhere = subprocess.run([NEURALPD, "validate", str(spec)], capture_output=True, text=True, cwd=tmp_path)
@@ -499,8 +556,9 @@ def _episode(spec, act, seed=3):
             return env, np.array(rewards), np.array(errors)
 
 
-@pytest.mark.parametrize("disturbance", [[], [{"kind": "measurement_noise", "std": 1e-4},
-                                              {"kind": "actuator", "tau": 0.02}]])
+@pytest.mark.parametrize(
+    "disturbance", [[], [{"kind": "measurement_noise", "std": 1e-4}, {"kind": "actuator", "tau": 0.02}]]
+)
 def test_the_env_in_small_blocks_is_the_env_in_one(monkeypatch, disturbance):
     """The reference and the plant's draws come a block at a time (memory holds one block): an episode
     in blocks of 7 steps equals one in a single block, bit for bit."""
@@ -523,9 +581,15 @@ def test_a_long_episode_holds_one_block_in_memory():
 
     import neuralpd.gym  # noqa: F401
 
-    env = gymnasium.make("neuralpd/Tracking-v0", spec={**GYM_SPEC, "duration": 1e5,
-                                                        "disturbance": [{"kind": "measurement_noise", "std": 1e-4}],
-                                                        "output": {"mcap": False}}).unwrapped
+    env = gymnasium.make(
+        "neuralpd/Tracking-v0",
+        spec={
+            **GYM_SPEC,
+            "duration": 1e5,
+            "disturbance": [{"kind": "measurement_noise", "std": 1e-4}],
+            "output": {"mcap": False},
+        },
+    ).unwrapped
     tracemalloc.start()
     obs, _ = env.reset(seed=0)
     for _ in range(100):
@@ -582,7 +646,7 @@ def test_stepping_past_the_end_says_to_reset():
     with pytest.raises(gymnasium.error.ResetNeeded):
         env.step(np.zeros(3))  # before the first reset
     env.reset(seed=0)
-    for k in range(10):
+    for _ in range(10):
         *_, truncated, _ = env.step(np.zeros(3))
     assert truncated
     with pytest.raises(gymnasium.error.ResetNeeded, match="call reset"):
@@ -593,7 +657,7 @@ def test_stepping_past_the_end_says_to_reset():
 
 # --- a compiled step that never returns is still stopped -------------------------------------------
 
-FOREVER = '''
+FOREVER = """
 import numpy as np
 from numba import njit
 
@@ -611,18 +675,21 @@ class Forever:
 
     def init(self, params, rng, dt):
         return (np.zeros(3),)
-'''
+"""
 
 
 @pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_compiled_step_that_never_returns_is_stopped_by_a_signal(tmp_path, signum, code):
     (tmp_path / "forever_plugin.py").write_text(FOREVER)
     spec = tmp_path / "spec.yaml"
-    spec.write_text("name: forever\nduration: 5\ntrajectory: {kind: circle}\n"
-                    "controller: {kind: python, entry: 'forever_plugin:Forever'}\n")
+    spec.write_text(
+        "name: forever\nduration: 5\ntrajectory: {kind: circle}\n"
+        "controller: {kind: python, entry: 'forever_plugin:Forever'}\n"
+    )
     out = tmp_path / "out"
-    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--out", str(out)], stderr=subprocess.PIPE, text=True,
-                            cwd=tmp_path)
+    proc = subprocess.Popen(
+        [NEURALPD, "run", str(spec), "--out", str(out)], stderr=subprocess.PIPE, text=True, cwd=tmp_path
+    )
     wait_for(lambda: list(tmp_path.glob(".out.partial-*")), "the run starting")
     started = _cpu_seconds(proc.pid)  # the loop is under way; its step spins from t = 0.01 s
     wait_for(lambda: _cpu_seconds(proc.pid) > started + 1.0, "the step spinning for a second of CPU")
@@ -656,8 +723,9 @@ def test_identify_of_a_log_with_a_nan_is_one_line_and_prints_nothing_on_stdout(t
     values[100] = "NaN"
     rows[2] = "  ".join(values)
     (run / "qp.dat").write_text("\n".join(rows) + "\n")
-    done = subprocess.run([NEURALPD, "identify", str(run), "--no-figures", "--out", str(tmp_path / "id")],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [NEURALPD, "identify", str(run), "--no-figures", "--out", str(tmp_path / "id")], capture_output=True, text=True
+    )
     assert done.returncode == 2 and done.stdout == "", (done.stdout, done.stderr)
     (line,) = done.stderr.strip().splitlines()
     assert line.startswith(f"{run / 'qp.dat'}: non-finite value") and not (tmp_path / "id").exists()
@@ -673,8 +741,9 @@ def _authors_run(name="pid/Prueba_4") -> Path:
 
 
 def test_replay_on_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, full_dir):
-    result = CliRunner().invoke(app, ["replay", str(_authors_run()), "--seeds", "2", "--duration", "5",
-                                      "--out", str(full_dir / "rp")])
+    result = CliRunner().invoke(
+        app, ["replay", str(_authors_run()), "--seeds", "2", "--duration", "5", "--out", str(full_dir / "rp")]
+    )
     assert result.exit_code == 2, result.output
     (line,) = result.stderr.strip().splitlines()
     assert "No space left on device" in line and "Traceback" not in result.output
@@ -683,25 +752,46 @@ def test_replay_on_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, full_dir
 
 def test_replay_no_plugins_refuses_a_plant_that_names_code(tmp_path):
     marker = tmp_path / "imported.txt"
-    (tmp_path / "sneaky_plant.py").write_text(f"import pathlib\npathlib.Path({str(marker)!r}).write_text('ran')\n"
-                                              "class Model:\n    def __init__(self, params, rng, dt): pass\n"
-                                              "    def apply(self, obs, qdot): return qdot\n")
+    (tmp_path / "sneaky_plant.py").write_text(
+        f"import pathlib\npathlib.Path({str(marker)!r}).write_text('ran')\n"
+        "class Model:\n    def __init__(self, params, rng, dt): pass\n"
+        "    def apply(self, obs, qdot): return qdot\n"
+    )
     plant = tmp_path / "plant.yaml"
-    plant.write_text("disturbance:\n  - {kind: delay, seconds: 0.01}\n  - {kind: python, entry: 'sneaky_plant:Model'}\n")
-    result = CliRunner().invoke(app, ["replay", str(_authors_run()), "--plant", str(plant), "--no-plugins",
-                                      "--seeds", "1", "--duration", "2", "--out", str(tmp_path / "rp")])
+    plant.write_text(
+        "disturbance:\n  - {kind: delay, seconds: 0.01}\n  - {kind: python, entry: 'sneaky_plant:Model'}\n"
+    )
+    result = CliRunner().invoke(
+        app,
+        [
+            "replay",
+            str(_authors_run()),
+            "--plant",
+            str(plant),
+            "--no-plugins",
+            "--seeds",
+            "1",
+            "--duration",
+            "2",
+            "--out",
+            str(tmp_path / "rp"),
+        ],
+    )
     assert result.exit_code == 2, result.output
     assert result.stderr.strip() == f"{plant}: disturbance.1: kind 'python' names code, and --no-plugins imports none"
     assert not marker.exists() and not (tmp_path / "rp").exists()
 
 
-@pytest.mark.parametrize("args,line", [
-    (["sim2real", "--seeds", "0"], "--seeds 0: seeds per SNPD replay, a whole number >= 1"),
-    (["export", "runs/none", "--format", "xlsx"], "--format xlsx: expected one of csv, parquet"),
-    (["run", "configs/rose.yaml", "--block-steps", "0"], "--block-steps 0: the steps between writes"),
-    (["tune", "examples/tune-kp.yaml", "--trials", "0"], "--trials 0: the trials to run"),
-    (["sweep", "examples/sweep-kp.yaml", "--workers", "0"], "--workers 0: give a number of processes"),
-])
+@pytest.mark.parametrize(
+    "args,line",
+    [
+        (["sim2real", "--seeds", "0"], "--seeds 0: seeds per SNPD replay, a whole number >= 1"),
+        (["export", "runs/none", "--format", "xlsx"], "--format xlsx: expected one of csv, parquet"),
+        (["run", "configs/rose.yaml", "--block-steps", "0"], "--block-steps 0: the steps between writes"),
+        (["tune", "examples/tune-kp.yaml", "--trials", "0"], "--trials 0: the trials to run"),
+        (["sweep", "examples/sweep-kp.yaml", "--workers", "0"], "--workers 0: give a number of processes"),
+    ],
+)
 def test_bad_option_values_are_one_line_of_our_own(monkeypatch, args, line):
     monkeypatch.chdir(Path(__file__).parent.parent)
     result = CliRunner().invoke(app, args)
@@ -711,10 +801,13 @@ def test_bad_option_values_are_one_line_of_our_own(monkeypatch, args, line):
 
 # --- messages that say what is wrong ------------------------------------------------------------------
 
+
 def test_a_run_of_no_steps_given_to_identify_says_it_is_too_short(tmp_path):
     spec = tmp_path / "d.yaml"
-    spec.write_text("name: d\nduration: 0.1\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
-                    "divergence: {max_joint_speed: 1.0e-9}\n")
+    spec.write_text(
+        "name: d\nduration: 0.1\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
+        "divergence: {max_joint_speed: 1.0e-9}\n"
+    )
     assert CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "d")]).exit_code == 3
     result = CliRunner().invoke(app, ["identify", str(tmp_path / "d"), "--no-figures", "--out", str(tmp_path / "i")])
     assert result.exit_code == 2, result.output
@@ -722,7 +815,7 @@ def test_a_run_of_no_steps_given_to_identify_says_it_is_too_short(tmp_path):
     assert "0 samples, too short" in line and "joints" not in line
 
 
-WRONG_DTYPES = '''
+WRONG_DTYPES = """
 import numpy as np
 from numba import njit
 
@@ -749,7 +842,7 @@ class AsFloat32:
 
     def init(self, params, rng, dt):
         return (np.zeros(3),)
-'''
+"""
 
 
 @pytest.mark.parametrize("cls,dtype", [("AsInt", "int64"), ("AsFloat32", "float32")])
@@ -757,8 +850,9 @@ def test_a_compiled_step_of_another_dtype_is_named(tmp_path, monkeypatch, cls, d
     (tmp_path / "dtype_plugins.py").write_text(WRONG_DTYPES)
     monkeypatch.syspath_prepend(str(tmp_path))
     spec = tmp_path / "spec.yaml"
-    spec.write_text(f"duration: 0.05\ntrajectory: {{kind: circle}}\ncontroller: {{kind: python, entry: "
-                    f"'dtype_plugins:{cls}'}}\n")
+    spec.write_text(
+        f"duration: 0.05\ntrajectory: {{kind: circle}}\ncontroller: {{kind: python, entry: 'dtype_plugins:{cls}'}}\n"
+    )
     result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "r")])
     assert result.exit_code == 2, result.output
     assert f"step returned u as {dtype} array (3,), expected a float64 array (3,)" in result.stderr
@@ -767,8 +861,9 @@ def test_a_compiled_step_of_another_dtype_is_named(tmp_path, monkeypatch, cls, d
 def test_a_nan_list_in_a_plant_file_is_one_line(tmp_path):
     plant = tmp_path / "plant.yaml"
     plant.write_text("disturbance: [{kind: actuator, tau: [.nan, .nan, .nan, .nan, .nan, .nan, .nan, .nan]}]\n")
-    result = CliRunner().invoke(app, ["replay", str(_authors_run()), "--plant", str(plant), "--seeds", "1",
-                                      "--out", str(tmp_path / "rp")])
+    result = CliRunner().invoke(
+        app, ["replay", str(_authors_run()), "--plant", str(plant), "--seeds", "1", "--out", str(tmp_path / "rp")]
+    )
     assert result.exit_code == 2, result.output
     (line,) = result.stderr.strip().splitlines()
     assert line == f"{plant}: disturbance.0.tau (items 0-7): Input should be a finite number"

@@ -42,12 +42,23 @@ def test_parquet_and_csv_hold_the_same_table(run, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("case", ["directory", "missing parent", "read-only", "parquet to stdout"])
 def test_export_destinations_that_cannot_be_used(run, tmp_path, case):
-    target = {"directory": tmp_path, "missing parent": tmp_path / "nowhere" / "t.csv",
-              "read-only": tmp_path / "ro" / "t.csv", "parquet to stdout": None}[case]
-    message = {"directory": "is a directory; give a file name for -o", "missing parent": "no such directory",
-               "read-only": "not writable", "parquet to stdout": "--format parquet writes a binary file: give -o FILE"}
-    args = ["export", str(run)] + (["-o", str(target)] if target else []) + (
-        ["--format", "parquet"] if case == "parquet to stdout" else [])
+    target = {
+        "directory": tmp_path,
+        "missing parent": tmp_path / "nowhere" / "t.csv",
+        "read-only": tmp_path / "ro" / "t.csv",
+        "parquet to stdout": None,
+    }[case]
+    message = {
+        "directory": "is a directory; give a file name for -o",
+        "missing parent": "no such directory",
+        "read-only": "not writable",
+        "parquet to stdout": "--format parquet writes a binary file: give -o FILE",
+    }
+    args = (
+        ["export", str(run)]
+        + (["-o", str(target)] if target else [])
+        + (["--format", "parquet"] if case == "parquet to stdout" else [])
+    )
     mounted = False
     if case == "read-only":
         (tmp_path / "ro").mkdir()
@@ -81,7 +92,11 @@ def test_a_multi_seed_directory_exports_every_seed_with_a_seed_column(tmp_path):
         assert [line.split(",", 1)[1] for line in lines[1:] if line.startswith(f"{seed},")] == alone.splitlines()[1:]
     import pyarrow.parquet as pq
 
-    assert runner.invoke(app, ["export", str(tmp_path / "g"), "--format", "parquet", "-o", str(tmp_path / "g.parquet")]
-                         ).exit_code == 0
+    assert (
+        runner.invoke(
+            app, ["export", str(tmp_path / "g"), "--format", "parquet", "-o", str(tmp_path / "g.parquet")]
+        ).exit_code
+        == 0
+    )
     table = pq.read_table(tmp_path / "g.parquet")
     assert table.column("seed").to_pylist() == [2] * 300 + [5] * 300

@@ -13,6 +13,7 @@ import io
 import json
 from pathlib import Path
 
+import json_era
 import numpy as np
 import pytest
 import yaml
@@ -20,7 +21,6 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from typer.testing import CliRunner
 
-import json_era
 from neuralpd.cli import app
 from neuralpd.experiment import simulate_spec
 from neuralpd.log.reader import read_metadata
@@ -31,7 +31,12 @@ GOLDEN = Path(__file__).parent / "golden"
 MAIN = GOLDEN / "main"
 EXPORT_SHA256 = {name: files["export.csv"] for name, files in json.loads((GOLDEN / "sha256.json").read_text()).items()}
 TOPICS_SHA256 = json.loads((GOLDEN / "topics.sha256.json").read_text())
-ADDED_KEYS = [("output", "max_log_bytes"), (None, "timing"), ("controller", "feedforward"), (None, "metrics")]  # spec keys added since main
+ADDED_KEYS = [
+    ("output", "max_log_bytes"),
+    (None, "timing"),
+    ("controller", "feedforward"),
+    (None, "metrics"),
+]  # spec keys added since main
 ADDED_COLUMNS = {"e_x", "e_y", "e_z"}  # export columns added since main
 
 
@@ -46,8 +51,8 @@ def same_bytes(file: str, new: bytes, held: bytes) -> bool:
     if file != "summary.csv":
         return new == held
     old_lines, new_lines = held.splitlines(keepends=True), new.splitlines(keepends=True)
-    added = [line.split(b",")[0].decode() for line in new_lines[len(old_lines):]]
-    return new_lines[:len(old_lines)] == old_lines and tuple(added) == ADDED_ROWS
+    added = [line.split(b",")[0].decode() for line in new_lines[len(old_lines) :]]
+    return new_lines[: len(old_lines)] == old_lines and tuple(added) == ADDED_ROWS
 
 
 def without_added_keys(config: dict) -> dict:
@@ -79,8 +84,10 @@ def topic_digests(path: Path) -> dict[str, str]:
                 message = decoders.decoder_for("protobuf", schema)(m.data)
                 if schema.name == "neuralpd.Step":
                     disturbed = "qdot_applied" in message.DESCRIPTOR.fields_by_name
-                    data, schema_data = json_era.step_json(message, disturbed), json_era.step_schema_bytes(
-                        len(message.q), disturbed)
+                    data, schema_data = (
+                        json_era.step_json(message, disturbed),
+                        json_era.step_schema_bytes(len(message.q), disturbed),
+                    )
                 else:
                     data, schema_data = json_era.weights_json(message), json_era.weights_schema_bytes(len(message.x))
             h.update(schema.name.encode() + b"\0" + schema_data + b"\0" + str(m.log_time).encode() + b"\0" + data)
@@ -91,8 +98,9 @@ def topic_digests(path: Path) -> dict[str, str]:
 @pytest.mark.parametrize("block_steps", [20_000, 7])
 def test_outputs_equal_main(tmp_path, name, block_steps):
     out = tmp_path / name
-    result = CliRunner().invoke(app, ["run", str(GOLDEN / f"{name}.yaml"), "--out", str(out),
-                                      "--block-steps", str(block_steps)])
+    result = CliRunner().invoke(
+        app, ["run", str(GOLDEN / f"{name}.yaml"), "--out", str(out), "--block-steps", str(block_steps)]
+    )
     assert result.exit_code == 0, result.output
     for file in ("summary.csv", "weights.json"):
         assert (out / file).exists() == (MAIN / name / file).exists()
@@ -109,8 +117,9 @@ def test_outputs_equal_main(tmp_path, name, block_steps):
     assert hashlib.sha256(main_export(export.stdout)).hexdigest() == EXPORT_SHA256[name]
 
 
-@pytest.mark.parametrize("name,path", [("snpd-disturbed", "compiled"), ("snpd-disturbed", "python"),
-                                       ("mnpd-circle", "compiled")])
+@pytest.mark.parametrize(
+    "name,path", [("snpd-disturbed", "compiled"), ("snpd-disturbed", "python"), ("mnpd-circle", "compiled")]
+)
 def test_blocks_of_any_size_give_the_same_run(name, path):
     spec = load_spec(GOLDEN / f"{name}.yaml")
     whole = simulate_spec(spec, path=path)
@@ -147,8 +156,10 @@ def test_outputs_equal_those_held_since_main(tmp_path, name, block_steps):
     import os
 
     out = tmp_path / name
-    result = CliRunner().invoke(app, ["run", str(SINCE / f"{name}.yaml"), *_since_args(name), "--out", str(out),
-                                      "--block-steps", str(block_steps)])
+    result = CliRunner().invoke(
+        app,
+        ["run", str(SINCE / f"{name}.yaml"), *_since_args(name), "--out", str(out), "--block-steps", str(block_steps)],
+    )
     assert result.exit_code == 0, result.output
     held = SINCE / name
     digests = {t: d for t, d in topic_digests(out / "log.mcap").items() if t in SINCE_TOPICS}

@@ -32,8 +32,9 @@ def episode(env, policy, seed=None):
 def test_gymnasiums_checker_passes_without_a_warning():
     import warnings
 
-    env = gymnasium.make(ng.ENV_ID, spec={"duration": 0.05, "trajectory": {"kind": "circle"},
-                                          "controller": {"kind": "pid"}})
+    env = gymnasium.make(
+        ng.ENV_ID, spec={"duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=True)
@@ -50,19 +51,29 @@ def test_gymnasiums_checker_passes_without_a_warning():
     assert env.spec.max_episode_steps == 50
 
 
-@pytest.mark.parametrize("spec, kind", [
-    ({"duration": 5.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}, "snpd"),
-    ({"duration": 3.0, "seed": 4, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-      "disturbance": [{"kind": "measurement_noise", "std": 2e-4}]}, "pid"),
-])
+@pytest.mark.parametrize(
+    "spec, kind",
+    [
+        ({"duration": 5.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}, "snpd"),
+        (
+            {
+                "duration": 3.0,
+                "seed": 4,
+                "trajectory": {"kind": "rose"},
+                "controller": {"kind": "pid"},
+                "disturbance": [{"kind": "measurement_noise", "std": 2e-4}],
+            },
+            "pid",
+        ),
+    ],
+)
 def test_the_episodes_summary_is_neuralpd_runs_and_the_reward_follows_the_action(spec, kind, tmp_path):
     env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
     errors, rewards, terminated, summary = episode(env, ng.policy(kind, spec), seed=spec.get("seed", 0))
     assert not terminated and len(errors) == int(round(spec["duration"] / 0.001))
     run = neuralpd.run(spec, out=tmp_path / "run").summary.set_index("metric")
     for metric in run.index:
-        np.testing.assert_allclose(summary[metric], run.loc[metric].to_numpy(), rtol=1e-12, atol=1e-15,
-                                   err_msg=metric)
+        np.testing.assert_allclose(summary[metric], run.loc[metric].to_numpy(), rtol=1e-12, atol=1e-15, err_msg=metric)
     # the reward of step k is on the error after its action, the one info["error"] gives
     np.testing.assert_allclose(rewards, -np.sum(errors**2, axis=1), rtol=1e-12)
     # errors[k] is e(t_{k+1}): the run's errors from its second step on (its log's e), one past its last
@@ -90,16 +101,24 @@ def test_make_takes_the_specs_overrides_and_refuses_bad_options():
     assert env.unwrapped.run_spec.duration == 0.2 and env.unwrapped.run_spec.controller.kp == [2.0] * 3
     assert env.spec.max_episode_steps == 200
     assert gymnasium.make(ng.ENV_ID, spec=spec, frame_skip=3).spec.max_episode_steps == 167  # ceil(500 / 3)
-    for options, message in (({"frame_skip": 0}, "frame_skip=0"), ({"observation": "some"}, "observation='some'"),
-                             ({"u_max": -1.0}, "u_max=-1.0"), ({"u_max": 1e300}, "u_max=1e\+300: at most")):
+    for options, message in (
+        ({"frame_skip": 0}, "frame_skip=0"),
+        ({"observation": "some"}, "observation='some'"),
+        ({"u_max": -1.0}, "u_max=-1.0"),
+        ({"u_max": 1e300}, r"u_max=1e\+300: at most"),
+    ):
         with pytest.raises(ValueError, match=message):
             ng.TrackingEnv(spec, **options)
 
 
 def test_frame_skip_holds_the_action_and_sums_the_rewards():
     """frame_skip=3 against the single-step env driven by hand with the action held three steps."""
-    spec = {"duration": 0.1, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-            "disturbance": [{"kind": "measurement_noise", "std": 1e-4}]}
+    spec = {
+        "duration": 0.1,
+        "trajectory": {"kind": "rose"},
+        "controller": {"kind": "pid"},
+        "disturbance": [{"kind": "measurement_noise", "std": 1e-4}],
+    }
     skipping = ng.TrackingEnv(spec, frame_skip=3)
     single = ng.TrackingEnv(spec)
     obs, _ = skipping.reset(seed=2)
@@ -142,8 +161,12 @@ def test_the_full_observation_is_a_v2_controllers():
 
 
 def test_seeding_follows_reset_seed():
-    spec = {"duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-            "disturbance": [{"kind": "measurement_noise", "std": 1e-3}]}
+    spec = {
+        "duration": 0.2,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+        "disturbance": [{"kind": "measurement_noise", "std": 1e-3}],
+    }
     env = gymnasium.make(ng.ENV_ID, spec=spec)
     first = episode(env, ng.policy("pid", spec), seed=3)[0]
     again = episode(env, ng.policy("pid", spec), seed=3)[0]
@@ -153,8 +176,12 @@ def test_seeding_follows_reset_seed():
 
 
 def test_joint_actions_and_divergence():
-    spec = {"duration": 0.1, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-            "divergence": {"max_joint_speed": 0.5}}
+    spec = {
+        "duration": 0.1,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+        "divergence": {"max_joint_speed": 0.5},
+    }
     env = gymnasium.make(ng.ENV_ID, spec=spec, action="joints")
     limits = np.array([0.8, 0.8, 1.0, 1.57, 1.57, 1.57, 1.57, 1.57])  # the youBot's
     high = env.action_space.high.astype(np.float64)  # float32, as stable-baselines3 wants: never past a limit
@@ -170,8 +197,12 @@ def test_joint_actions_and_divergence():
 
 def test_plugin_disturbances_act_in_the_env():
     """A deadband wider than any arm command holds the arm still: the plugin acts on the env's steps."""
-    spec = {"duration": 0.5, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-            "disturbance": [{"kind": "deadband", "width": [0, 0, 0, 100, 100, 100, 100, 100]}]}
+    spec = {
+        "duration": 0.5,
+        "trajectory": {"kind": "rose"},
+        "controller": {"kind": "pid"},
+        "disturbance": [{"kind": "deadband", "width": [0, 0, 0, 100, 100, 100, 100, 100]}],
+    }
     env = gymnasium.make(ng.ENV_ID, spec=spec, disable_env_checker=True)
     policy = ng.policy("pid", spec)
     obs, _ = env.reset(seed=0)
@@ -184,8 +215,12 @@ def test_plugin_disturbances_act_in_the_env():
 
 def test_a_vector_env_runs_each_seed_as_its_own_env():
     """gymnasium.make_vec over the registered id: each sub-env's episode is the single env's of its seed."""
-    spec = {"duration": 0.3, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-            "disturbance": [{"kind": "measurement_noise", "std": 1e-4}]}
+    spec = {
+        "duration": 0.3,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+        "disturbance": [{"kind": "measurement_noise", "std": 1e-4}],
+    }
     envs = gymnasium.make_vec(ng.ENV_ID, num_envs=2, vectorization_mode="sync", spec=spec)
     obs, _ = envs.reset(seed=[3, 4])
     totals = np.zeros(2)

@@ -18,16 +18,29 @@ def random_mlp(rng, n_in, hidden=(16, 16)):
 
 @pytest.mark.parametrize("frame_skip, normalizes", [(1, False), (4, True)])
 def test_the_saved_policy_runs_as_the_env_ran_it(tmp_path, frame_skip, normalizes):
-    spec = {"duration": 1.5, "seed": 3, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-            "disturbance": [{"kind": "measurement_noise", "std": 1e-4}]}
+    spec = {
+        "duration": 1.5,
+        "seed": 3,
+        "trajectory": {"kind": "rose"},
+        "controller": {"kind": "pid"},
+        "disturbance": [{"kind": "measurement_noise", "std": 1e-4}],
+    }
     env = gymnasium.make(ng.ENV_ID, spec=spec, frame_skip=frame_skip, u_max=0.2).unwrapped
     keys = list(env.observation_space.keys())
     layers = random_mlp(np.random.default_rng(0), ng.FlatObservation(env).observation_space.shape[0])
     path = tmp_path / "policy.npz"
     size = layers[0][0].shape[1]
     normalize = (np.linspace(-0.1, 0.5, size), np.linspace(1e-4, 2.0, size), 5.0, 1e-8) if normalizes else None
-    save_mlp(path, layers, activation="tanh", keys=keys, u_max=0.2, frame_skip=frame_skip, q_bounds=env.q_bounds,
-             normalize=normalize)
+    save_mlp(
+        path,
+        layers,
+        activation="tanh",
+        keys=keys,
+        u_max=0.2,
+        frame_skip=frame_skip,
+        q_bounds=env.q_bounds,
+        normalize=normalize,
+    )
     loaded, meta, _ = load_mlp(path)
     assert meta["keys"] == keys and all(np.array_equal(W, W2) for (W, _), (W2, _) in zip(layers, loaded))
     flat = ng.FlatObservation(env)
@@ -37,8 +50,17 @@ def test_the_saved_policy_runs_as_the_env_ran_it(tmp_path, frame_skip, normalize
         obs, _, terminated, truncated, info = flat.step(0.2 * mlp_action(layers, "tanh", x))
         if terminated or truncated:
             break
-    run = neuralpd.run({**spec, "controller": {"kind": "python", "entry": "neuralpd.gym.learned:LearnedPolicy",
-                                               "params": {"path": str(path)}}}, out=tmp_path / "run")
+    run = neuralpd.run(
+        {
+            **spec,
+            "controller": {
+                "kind": "python",
+                "entry": "neuralpd.gym.learned:LearnedPolicy",
+                "params": {"path": str(path)},
+            },
+        },
+        out=tmp_path / "run",
+    )
     summary = run.summary.set_index("metric")
     for metric in ("rms", "mad", "max_abs"):
         np.testing.assert_allclose(info["summary"][metric], summary.loc[metric].to_numpy(), rtol=1e-10, atol=1e-12)
@@ -48,8 +70,14 @@ def test_the_saved_policy_runs_as_the_env_ran_it(tmp_path, frame_skip, normalize
 def test_a_missing_policy_file_or_a_bad_activation_is_refused(tmp_path):
     with pytest.raises(ValueError, match="activation 'swish'"):
         save_mlp(tmp_path / "p.npz", [], activation="swish", keys=[], u_max=1, frame_skip=1, q_bounds=([], []))
-    spec = {"duration": 0.1, "trajectory": {"kind": "rose"},
-            "controller": {"kind": "python", "entry": "neuralpd.gym.learned:LearnedPolicy",
-                           "params": {"path": str(tmp_path / "none.npz")}}}
+    spec = {
+        "duration": 0.1,
+        "trajectory": {"kind": "rose"},
+        "controller": {
+            "kind": "python",
+            "entry": "neuralpd.gym.learned:LearnedPolicy",
+            "params": {"path": str(tmp_path / "none.npz")},
+        },
+    }
     with pytest.raises(Exception, match="none.npz: no such policy file"):
         neuralpd.run(spec, out=tmp_path / "run")

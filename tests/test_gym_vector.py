@@ -11,8 +11,11 @@ import neuralpd.gym as ng
 from neuralpd.gym.sb3 import sb3_step
 from neuralpd.gym.single import FEED_ROWS
 
-NOISY = [{"kind": "measurement_noise", "std": 1e-4}, {"kind": "delay", "steps": 3},
-         {"kind": "saturation", "max_speed": 0.3}]
+NOISY = [
+    {"kind": "measurement_noise", "std": 1e-4},
+    {"kind": "delay", "steps": 3},
+    {"kind": "saturation", "max_speed": 0.3},
+]
 
 
 def single_episode(spec, seed, policy, **options):
@@ -37,17 +40,27 @@ def joints(obs):  # a joint-space action from the full observation's Jacobian
     return 0.5 * np.einsum("...ij,...i->...j", J, np.asarray(obs["e"]))
 
 
-@pytest.mark.parametrize("spec, options, policy", [
-    ({"duration": 2.3, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}, {}, pid),
-    ({"duration": 2.1, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": NOISY},
-     {"frame_skip": 3}, pid),
-    ({"duration": 0.9, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"},
-      "disturbance": NOISY[:1]}, {"action": "joints", "observation": "full", "frame_skip": 2}, joints),
-])
+@pytest.mark.parametrize(
+    "spec, options, policy",
+    [
+        ({"duration": 2.3, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}, {}, pid),
+        (
+            {"duration": 2.1, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": NOISY},
+            {"frame_skip": 3},
+            pid,
+        ),
+        (
+            {"duration": 0.9, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}, "disturbance": NOISY[:1]},
+            {"action": "joints", "observation": "full", "frame_skip": 2},
+            joints,
+        ),
+    ],
+)
 def test_each_sub_env_is_the_single_env_of_its_seed_bit_for_bit(spec, options, policy):
     seeds = [3, 11, 4]
-    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", spec=spec,
-                              autoreset_mode="same_step", **options)
+    envs = gymnasium.make_vec(
+        ng.ENV_ID, num_envs=3, vectorization_mode="vector_entry_point", spec=spec, autoreset_mode="same_step", **options
+    )
     assert isinstance(envs, ng.TrackingVectorEnv) and envs.path == "compiled"
     assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     assert envs.action_space.shape == (3, *envs.single_action_space.shape)
@@ -67,7 +80,9 @@ def test_each_sub_env_is_the_single_env_of_its_seed_bit_for_bit(spec, options, p
         single_rewards, single_obs, single_info, _ = single_episode(spec, seed, policy, **options)
         np.testing.assert_array_equal(rewards[:, i], single_rewards)
         for k in single_obs[0]:
-            np.testing.assert_array_equal(np.stack([o[k][i] for o in observations]), np.stack([o[k] for o in single_obs]))
+            np.testing.assert_array_equal(
+                np.stack([o[k][i] for o in observations]), np.stack([o[k] for o in single_obs])
+            )
         summary = {k: v[i] for k, v in info["final_info"]["summary"].items() if not k.startswith("_")}
         assert summary.keys() == single_info["summary"].keys()
         for k in summary:
@@ -76,8 +91,7 @@ def test_each_sub_env_is_the_single_env_of_its_seed_bit_for_bit(spec, options, p
 
 
 def test_next_step_autoreset_starts_the_next_episode_with_the_sub_envs_own_next_seed():
-    spec = {"duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-            "disturbance": NOISY[:1]}
+    spec = {"duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": NOISY[:1]}
     envs = ng.TrackingVectorEnv(2, spec)
     assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP  # Gymnasium's default
     obs, _ = envs.reset(seed=7)  # sub-env i gets 7 + i, as Gymnasium's own vector envs give it
@@ -120,8 +134,12 @@ def test_disabled_autoreset_resets_by_mask_and_refuses_a_step_first():
 
 
 def test_a_divergence_ends_one_sub_env_and_the_others_go_on():
-    spec = {"duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-            "divergence": {"max_joint_speed": 0.5}}
+    spec = {
+        "duration": 0.2,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+        "divergence": {"max_joint_speed": 0.5},
+    }
     envs = ng.TrackingVectorEnv(2, spec, action="joints")
     obs, _ = envs.reset(seed=0)
     actions = np.zeros((2, 8))
@@ -185,8 +203,9 @@ def test_with_autoreset_disabled_the_bridge_resets_the_ended_sub_envs_through_gy
     from gymnasium.wrappers.vector import FlattenObservation, RescaleAction
 
     spec = {"duration": 0.01, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
-    inner = gymnasium.make_vec(ng.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", spec=spec,
-                               autoreset_mode="disabled")
+    inner = gymnasium.make_vec(
+        ng.ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", spec=spec, autoreset_mode="disabled"
+    )
     envs = FlattenObservation(RescaleAction(inner, np.float32(-1), np.float32(1)))  # float32: no precision warning
     assert envs.single_observation_space.shape == (18,) and envs.single_action_space.high.tolist() == [1.0] * 3
     obs, _ = envs.reset(seed=0)
@@ -216,8 +235,9 @@ def test_stable_baselines3_checks_and_trains_on_both_envs_without_an_adapter_of_
         check_env(learner)
     assert [str(w.message) for w in caught] == []
     PPO("MlpPolicy", learner, n_steps=32, batch_size=32, seed=0).learn(64)
-    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=4, vectorization_mode="vector_entry_point", spec=spec,
-                              autoreset_mode="disabled")
+    envs = gymnasium.make_vec(
+        ng.ENV_ID, num_envs=4, vectorization_mode="vector_entry_point", spec=spec, autoreset_mode="disabled"
+    )
     vec = sb3_vec_env(ng.FlatVectorObservation(RescaleAction(envs, np.float32(-1), np.float32(1))))
     model = PPO("MlpPolicy", vec, n_steps=32, batch_size=64, seed=0).learn(256)
     assert model.num_timesteps >= 256

@@ -40,9 +40,13 @@ def test_jacobian_is_the_derivative_of_fk(chain, rng):
     h = 1e-6
     for q in random_configs(rng, 20):
         J = analytic.position_jacobian(q, g)
-        J_fd = np.column_stack([
-            (dh_reference.fk_position(q + h * np.eye(8)[i], g) - dh_reference.fk_position(q - h * np.eye(8)[i], g))
-            / (2 * h) for i in range(8)])
+        J_fd = np.column_stack(
+            [
+                (dh_reference.fk_position(q + h * np.eye(8)[i], g) - dh_reference.fk_position(q - h * np.eye(8)[i], g))
+                / (2 * h)
+                for i in range(8)
+            ]
+        )
         np.testing.assert_allclose(J, J_fd, rtol=0, atol=1e-8)
         assert np.all(J[:, 7] == 0.0)  # theta_5 turns about the tool axis
 
@@ -76,11 +80,13 @@ def test_manipulability_closed_form_and_gradient(chain, rng):
         assert m == pytest.approx(np.sqrt(np.linalg.det(J @ J.T)), rel=1e-12)
         assert redundancy.manipulability(J) == pytest.approx(m, rel=1e-12)
         grad = analytic.manipulability_gradient(q, g, step)
+
         # every one of the 8 joints differenced, on Pinocchio's Jacobian with numpy's determinant:
         # the joints the fast path skips have zero partials
         def m_np(qq):
             Jq = pin_kin.position_jacobian(qq)
             return np.sqrt(np.linalg.det(Jq @ Jq.T))
+
         full = np.array([(m_np(q + step / 2 * e) - m_np(q - step / 2 * e)) / step for e in np.eye(8)])
         np.testing.assert_allclose(grad, full, atol=1e-11)
         np.testing.assert_allclose(grad, pin_kin.manipulability_gradient(q, step), atol=1e-11)
@@ -93,7 +99,6 @@ def test_published_chain_manipulability_ignores_base_and_theta1(rng):
     g = youbot.geometry("published")
     grad = analytic.manipulability_gradient(random_configs(rng, 1)[0], g, 1e-3)
     assert np.all(np.abs(grad[[0, 1, 2, 3, 7]]) < 1e-12)  # reference.md: only theta_2..theta_4 matter
-
 
 
 @pytest.mark.parametrize("chain", CHAINS)
@@ -128,8 +133,9 @@ def test_fast_gradient_is_the_reference_bit_for_bit(chain, rng):
     very bits of the one that evaluates every m(q +- h e_i) from scratch."""
     g = youbot.geometry(chain)
     for q in random_configs(rng, 2000):
-        np.testing.assert_array_equal(analytic.manipulability_gradient(q, g, 1e-3),
-                                      analytic.manipulability_gradient_reference(q, g, 1e-3))
+        np.testing.assert_array_equal(
+            analytic.manipulability_gradient(q, g, 1e-3), analytic.manipulability_gradient_reference(q, g, 1e-3)
+        )
 
 
 @pytest.mark.parametrize("chain", CHAINS)
@@ -139,5 +145,9 @@ def test_closed_form_gradient_is_the_complex_step_one(chain, rng):
     g = youbot.geometry(chain)
     for q in random_configs(rng, 2000):
         exact = analytic.manipulability_gradient_exact(q, g)
-        np.testing.assert_allclose(analytic.manipulability_gradient_closed_form(q, g), exact, rtol=0,
-                                   atol=1e-13 * max(1.0, np.abs(exact).max()))
+        np.testing.assert_allclose(
+            analytic.manipulability_gradient_closed_form(q, g),
+            exact,
+            rtol=0,
+            atol=1e-13 * max(1.0, np.abs(exact).max()),
+        )

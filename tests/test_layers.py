@@ -10,7 +10,13 @@ import neuralpd
 LAYERS = [
     ["core", "errors", "rundir", "contracts", "record", "metrics", "stats", "log"],  # arrays, files read back
     ["spec.types", "spec.timing", "plugins"],  # spec parts the kinds are made of, the plugin loader
-    ["robots", "controllers", "disturbances", "trajectories", "dynamics"],  # the kinds, each with its registry; the physics
+    [
+        "robots",
+        "controllers",
+        "disturbances",
+        "trajectories",
+        "dynamics",
+    ],  # the kinds, each with its registry; the physics
     ["spec", "simulation"],  # the Spec assembled from the registries; the closed loop
     ["outputs"],  # the writers of a run directory's files
     ["experiment"],  # one experiment assembled from its spec and run block by block
@@ -49,8 +55,11 @@ def test_no_module_imports_a_layer_above_its_own():
         if layer(module) is None:
             unplaced.append(module)
             continue
-        upward += [f"{module} imports {name}" for name in imports(path)
-                   if name and layer(name) is not None and layer(name) > layer(module)]
+        upward += [
+            f"{module} imports {name}"
+            for name in imports(path)
+            if name and layer(name) is not None and layer(name) > layer(module)
+        ]
     assert not unplaced, f"modules in no layer (add them to LAYERS): {unplaced}"
     assert not upward, upward
 

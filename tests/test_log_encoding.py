@@ -24,8 +24,12 @@ JSON_LOG = Path(__file__).parent / "data" / "json-log-0.2.mcap"  # written by 0.
 def library_messages(path: Path, topic: str) -> list:
     """The topic's messages as mcap_protobuf's decoder makes them (the reference reader)."""
     with open(path, "rb") as f:
-        return [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-            topics=[topic], log_time_order=False)]
+        return [
+            m
+            for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=[topic], log_time_order=False
+            )
+        ]
 
 
 @pytest.mark.parametrize("name", ["snpd-disturbed", "mnpd-circle", "pid-rose"])
@@ -35,9 +39,14 @@ def test_the_protobuf_library_reads_what_the_fast_path_wrote(tmp_path, name):
     write_log(tmp_path / "log.mcap", trace, {})
     steps = library_messages(tmp_path / "log.mcap", STEP_TOPIC)
     assert len(steps) == trace.steps
-    for field in ("t", "x", "x_ref", "e", "u", "q", "qdot") + (("x_measured", "qdot_applied") if trace.disturbed else ()):
-        got = np.array([getattr(m, field) for m in steps]) if field == "t" else np.array(
-            [list(getattr(m, field)) for m in steps])
+    for field in ("t", "x", "x_ref", "e", "u", "q", "qdot") + (
+        ("x_measured", "qdot_applied") if trace.disturbed else ()
+    ):
+        got = (
+            np.array([getattr(m, field) for m in steps])
+            if field == "t"
+            else np.array([list(getattr(m, field)) for m in steps])
+        )
         np.testing.assert_array_equal(got, getattr(trace, field), err_msg=field)
     if trace.n_weights:
         weights = library_messages(tmp_path / "log.mcap", WEIGHTS_TOPIC)
@@ -59,9 +68,11 @@ def test_the_fast_bytes_are_the_library_serialization():
         columns["t"][1] = 0.0  # a default value is still written
         rows = np.empty(4, layout.record_dtype)
         layout.fill(rows, 3, np.arange(4), np.arange(4) * 1000, columns)
-        decode = DecoderFactory().decoder_for("protobuf", Schema(id=1, name=layout.name, encoding="protobuf", data=layout.file_descriptor_set()))
+        decode = DecoderFactory().decoder_for(
+            "protobuf", Schema(id=1, name=layout.name, encoding="protobuf", data=layout.file_descriptor_set())
+        )
         for k in range(4):
-            message = decode(rows[k:k + 1].tobytes()[codec.RECORD_HEADER_BYTES:])
+            message = decode(rows[k : k + 1].tobytes()[codec.RECORD_HEADER_BYTES :])
             assert message.SerializeToString() == rows[k]["message"].tobytes()
             assert message.t == columns["t"][k]
 
@@ -72,14 +83,16 @@ def write_foreign(path: Path, trace, drop_e_every: int) -> None:
     data = layout.file_descriptor_set()
     from mcap.records import Schema
 
-    cls = type(DecoderFactory().decoder_for("protobuf", Schema(id=1, name=layout.name, encoding="protobuf", data=data))(b""))
+    cls = type(
+        DecoderFactory().decoder_for("protobuf", Schema(id=1, name=layout.name, encoding="protobuf", data=data))(b"")
+    )
     with open(path, "wb") as f:
         writer = Writer(f)
         writer.start()
         channel = writer.register_channel(STEP_TOPIC, "protobuf", writer.register_schema(layout.name, "protobuf", data))
         for k in range(trace.steps):
             message = cls(t=float(trace.t[k]))
-            for name, _, width in layout.fields[1:]:
+            for name, _, _width in layout.fields[1:]:
                 if name == "e" and k % drop_e_every == 0:
                     continue
                 getattr(message, name).extend(getattr(trace, name)[k].tolist())

@@ -5,9 +5,9 @@ import pytest
 from mcap.reader import make_reader
 
 from neuralpd.experiment import simulate_spec
+from neuralpd.log.bulk import write_mcap
 from neuralpd.log.reader import read_log, read_metadata
 from neuralpd.log.writer import LIBRARY, encode_messages, write_log, write_with_library
-from neuralpd.log.bulk import write_mcap
 
 
 @pytest.mark.parametrize("controller,duration", [("pid", 3.0), ("snpd", 8.0), ("mnpd", 0.001)])
@@ -57,8 +57,10 @@ def test_chunk_boundaries_match_the_library_writer():
 
     from mcap.records import Schema
 
-    topics = [(Schema(id=1, name="a", encoding="jsonschema", data=b"{}"), "/a", "json"),
-              (Schema(id=2, name="b", encoding="jsonschema", data=b"{}"), "/b", "json")]
+    topics = [
+        (Schema(id=1, name="a", encoding="jsonschema", data=b"{}"), "/a", "json"),
+        (Schema(id=2, name="b", encoding="jsonschema", data=b"{}"), "/b", "json"),
+    ]
     payload = b"x" * 1000
     per_chunk = (1024 * 1024) // (22 + 9 + 1000) + 1
     for n in (0, 1, per_chunk - 1, per_chunk, per_chunk + 1, 2 * per_chunk + 3):
@@ -74,8 +76,9 @@ def test_the_compared_mcap_writer_is_the_pinned_one():
     from importlib import metadata
     from pathlib import Path
 
-    pins = dict(line.split("==") for line in (Path(__file__).parents[1] / "constraints.txt").read_text().split()
-                if "==" in line)
+    pins = dict(
+        line.split("==") for line in (Path(__file__).parents[1] / "constraints.txt").read_text().split() if "==" in line
+    )
     assert metadata.version("mcap") == pins["mcap"]
 
 
@@ -98,8 +101,11 @@ def test_the_chunk_walker_reads_what_the_library_reads(tmp_path, make_spec, cont
         for index in summary.chunk_indexes:
             f.seek(index.chunk_start_offset + 9)
             chunk = Chunk.read(ReadDataStream(f))
-            reference = [(topics[m.channel_id], m.data) for m in breakup_chunk(chunk, validate_crc=True)
-                         if isinstance(m, Message)]
+            reference = [
+                (topics[m.channel_id], m.data)
+                for m in breakup_chunk(chunk, validate_crc=True)
+                if isinstance(m, Message)
+            ]
             assert list(chunk_messages(chunk_records(chunk), topics)) == reference
             assert reference
         broken = chunk.__class__(**{**chunk.__dict__, "uncompressed_crc": chunk.uncompressed_crc ^ 1})

@@ -12,9 +12,9 @@ import numpy as np
 
 from neuralpd import metrics
 
-ENTRY = '''    Measure("peak_u", "peak command", "peak |u| (m/s)", "m/s", LOWER, lambda r: np.max(np.abs(r.u), axis=0),
+ENTRY = """    Measure("peak_u", "peak command", "peak |u| (m/s)", "m/s", LOWER, lambda r: np.max(np.abs(r.u), axis=0),
             PeakCommand, group="effort", headline=True),
-'''
+"""
 
 ACCUMULATOR = '''class PeakCommand:
     """max |u| per axis, block by block (the new measure's streamed form)."""
@@ -31,13 +31,14 @@ ACCUMULATOR = '''class PeakCommand:
 
 MEASURES: tuple[Measure, ...] = ('''
 
-SCRIPT = '''
+SCRIPT = """
 import importlib.util, sys
 from pathlib import Path
 import neuralpd
 source = (Path(neuralpd.__file__).parent / "metrics.py").read_text()
 assert source.count("MEASURES: tuple[Measure, ...] = (") == 1 and source.count("\\n)\\nBY_NAME") == 1
-source = source.replace("MEASURES: tuple[Measure, ...] = (", {accumulator!r}).replace("\\n)\\nBY_NAME", "\\n" + {entry!r} + ")\\nBY_NAME")
+source = source.replace("MEASURES: tuple[Measure, ...] = (", {accumulator!r})
+source = source.replace("\\n)\\nBY_NAME", "\\n" + {entry!r} + ")\\nBY_NAME")
 spec = importlib.util.spec_from_loader("neuralpd.metrics", loader=None)
 module = importlib.util.module_from_spec(spec)
 module.__file__ = "metrics.py"
@@ -47,7 +48,7 @@ neuralpd.metrics = module
 from neuralpd.cli import main
 sys.argv = ["neuralpd", *sys.argv[1:]]
 main()
-'''
+"""
 
 
 def neuralpd_with_the_new_measure(*args, cwd):
@@ -57,18 +58,19 @@ def neuralpd_with_the_new_measure(*args, cwd):
 
 def test_a_new_measure_is_one_entry(tmp_path):
     for kind in ("pid", "snpd"):
-        (tmp_path / f"{kind}.yaml").write_text(textwrap.dedent(f"""\
+        (tmp_path / f"{kind}.yaml").write_text(
+            textwrap.dedent(f"""\
             name: {kind}
             duration: 0.4
             trajectory: {{kind: circle}}
             controller: {{kind: {kind}}}
             disturbance: [{{kind: measurement_noise, std: 0.0005}}]
-            """))
+            """)
+        )
         done = neuralpd_with_the_new_measure("run", f"{kind}.yaml", "--seeds", "4", "--out", kind, cwd=tmp_path)
         assert done.returncode == 0, done.stderr
-    from neuralpd.log.reader import read_log
     from neuralpd import rundir
-
+    from neuralpd.log.reader import read_log
 
     summary = rundir.read_summary(tmp_path / "snpd" / "seed-1" / "summary.csv")
     assert list(summary)[-1] == "peak_u" and list(summary)[:-1] == list(metrics.names())
@@ -86,12 +88,23 @@ def test_the_derived_names_come_from_the_table():
     assert metrics.ALL_METRICS == tuple(m.name for m in metrics.MEASURES) == metrics.names()
     assert metrics.METRICS == ("rms", "mad", "medad", "max_abs", "iae", "mean", "settle_1mm")
     assert metrics.heading("max_abs") == "max abs e (m)" and metrics.heading("settle_0.5mm") == "settle 0.5 mm (s)"
-    assert metrics.measure("settle_2mm").direction == metrics.LOWER and metrics.measure("mean").direction == metrics.TWO_SIDED
+    assert (
+        metrics.measure("settle_2mm").direction == metrics.LOWER
+        and metrics.measure("mean").direction == metrics.TWO_SIDED
+    )
     assert not metrics.measure("qdot_peak_ratio").per_axis and metrics.measure("rms").per_axis
     rng = np.random.default_rng(0)
     n = 500
-    r = metrics.RunArrays(rng.normal(size=(n, 3)) * 1e-3, np.arange(1, n + 1) * 1e-3, rng.normal(size=(n, 3)),
-                          np.full(n, 1e-3), rng.normal(size=(n, 8)), rng.random((n, 8)) < 0.1, np.full(8, 2.0), 0.2)
+    r = metrics.RunArrays(
+        rng.normal(size=(n, 3)) * 1e-3,
+        np.arange(1, n + 1) * 1e-3,
+        rng.normal(size=(n, 3)),
+        np.full(n, 1e-3),
+        rng.normal(size=(n, 8)),
+        rng.random((n, 8)) < 0.1,
+        np.full(8, 2.0),
+        0.2,
+    )
     batch = metrics.measure_all(r)
     streamed = metrics.RunMeasures(None, r.speed_limit, steady=0.2)
     for k in range(0, n, 77):  # blocks of another size than any

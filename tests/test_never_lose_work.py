@@ -21,7 +21,7 @@ LONG = "name: long\nduration: 600\ntrajectory: {kind: circle}\ncontroller: {kind
 
 # A controller that says when the experiment was assembled (simulation about to start), and one that
 # fills a directory while it runs, as another run taking the same --out would.
-PLUGIN = '''
+PLUGIN = """
 import pathlib
 import numpy as np
 
@@ -40,7 +40,7 @@ class Squatter:
             self.target.mkdir(exist_ok=True)
             (self.target / "other-run.txt").write_text("taken")
         return 1.5 * e
-'''
+"""
 
 
 @pytest.fixture
@@ -56,9 +56,11 @@ def marker_spec(tmp_path, **output) -> tuple[Path, Path]:
     marker = tmp_path / "assembled.txt"
     spec = tmp_path / "spec.yaml"
     extra = "".join(f"  {k}: {v!r}\n" for k, v in output.items())
-    spec.write_text("name: t\nduration: 0.05\ntrajectory: {kind: circle}\n"
-                    f"controller: {{kind: python, entry: 'lose_work_plugins:Marker', params: {{marker: '{marker}'}}}}\n"
-                    + (f"output:\n{extra}" if extra else ""))
+    spec.write_text(
+        "name: t\nduration: 0.05\ntrajectory: {kind: circle}\n"
+        f"controller: {{kind: python, entry: 'lose_work_plugins:Marker', params: {{marker: '{marker}'}}}}\n"
+        + (f"output:\n{extra}" if extra else "")
+    )
     return spec, marker
 
 
@@ -88,8 +90,12 @@ def test_bad_out_locations(tmp_path, plugin_dir, monkeypatch, case):
 
 def test_read_only_out_and_root(tmp_path, plugin_dir, read_only_dir):
     spec, marker = marker_spec(tmp_path)
-    refused(CliRunner().invoke(app, ["run", str(spec), "--out", str(read_only_dir / "run")]), tmp_path, marker,
-            "is not writable")
+    refused(
+        CliRunner().invoke(app, ["run", str(spec), "--out", str(read_only_dir / "run")]),
+        tmp_path,
+        marker,
+        "is not writable",
+    )
     spec, marker = marker_spec(tmp_path, root=str(read_only_dir))
     refused(CliRunner().invoke(app, ["run", str(spec)]), tmp_path, marker, "is not writable")
     spec, marker = marker_spec(tmp_path, root=str(tmp_path / "spec.yaml"))
@@ -99,8 +105,10 @@ def test_read_only_out_and_root(tmp_path, plugin_dir, read_only_dir):
 def test_default_run_directories_are_unique(tmp_path):
     spec = tmp_path / "spec.yaml"
     spec.write_text(SHORT + f"output: {{root: {tmp_path / 'runs'}}}\n")
-    procs = [subprocess.Popen([NEURALPD, "run", str(spec)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for _ in range(4)]  # started together: the same second
+    procs = [
+        subprocess.Popen([NEURALPD, "run", str(spec)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for _ in range(4)
+    ]  # started together: the same second
     outs = [p.communicate()[0].strip().splitlines()[-1] for p in procs]
     assert all(p.returncode == 0 for p in procs)
     assert len(set(outs)) == 4 and sorted(os.listdir(tmp_path / "runs")) == sorted(Path(o).name for o in outs)
@@ -110,8 +118,10 @@ def test_default_run_directories_are_unique(tmp_path):
 def test_a_taken_out_keeps_the_finished_run(tmp_path, plugin_dir):
     out = tmp_path / "out"
     spec = tmp_path / "spec.yaml"
-    spec.write_text("name: t\nduration: 0.05\ntrajectory: {kind: circle}\ncontroller: {kind: python, "
-                    f"entry: 'lose_work_plugins:Squatter', params: {{target: '{out}'}}}}\n")
+    spec.write_text(
+        "name: t\nduration: 0.05\ntrajectory: {kind: circle}\ncontroller: {kind: python, "
+        f"entry: 'lose_work_plugins:Squatter', params: {{target: '{out}'}}}}\n"
+    )
     result = CliRunner().invoke(app, ["run", str(spec), "--out", str(out)])
     assert result.exit_code == 0, result.output
     kept = Path(result.stdout.strip().splitlines()[-1])
@@ -167,8 +177,12 @@ def test_seed_workers_never_outlive_their_parent(tmp_path, signum):
     spec = tmp_path / "spec.yaml"
     spec.write_text(LONG)
     out = tmp_path / "seeds"
-    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "4", "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [NEURALPD, "run", str(spec), "--seeds", "4", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     # each seed stages inside the group's folder while it runs
     wait_for(lambda: len(children(proc.pid)) >= 2 and len(staging_dirs(out)) >= 2, "two workers running seeds")
     workers = children(proc.pid)
@@ -182,13 +196,20 @@ def test_seed_workers_never_outlive_their_parent(tmp_path, signum):
     # no chance to clean up: the folder stays, with the killed workers' staging in it
     stale = staging_dirs(out)
     assert stale and (out / "config.yaml").is_file() and not (out / "seeds.json").exists()
-    other = subprocess.run([NEURALPD, "run", str(spec), "--seeds", "4", "--set", "duration=1", "--out", str(out)],
-                           capture_output=True, text=True)
+    other = subprocess.run(
+        [NEURALPD, "run", str(spec), "--seeds", "4", "--set", "duration=1", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert other.returncode == 2 and f"{out}: holds a seed group of another spec" in other.stderr
     assert staging_dirs(out) == stale  # refused before it touched anything
     # the same command takes the group over: the stale staging goes before the seeds run again
-    proc = subprocess.Popen([NEURALPD, "run", str(spec), "--seeds", "4", "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [NEURALPD, "run", str(spec), "--seeds", "4", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     wait_for(lambda: len(children(proc.pid)) >= 2 and len(staging_dirs(out)) >= 2, "the resumed group running")
     assert not any(d.exists() for d in stale)
     proc.send_signal(signal.SIGINT)

@@ -31,8 +31,9 @@ def test_the_analytic_velocity_is_the_derivative_of_the_position(kind):
 def test_a_csv_trajectory_gets_the_slopes_of_its_segments(tmp_path):
     path = tmp_path / "ref.csv"
     path.write_text("t,x,y,z\n0,0.5,0,0.45\n1,0.5,0.1,0.45\n2,0.5,0.1,0.65\n")
-    s = validate_spec({"duration": 1, "trajectory": {"kind": "csv", "path": str(path)},
-                       "controller": {"kind": "pid"}}, "v").trajectory
+    s = validate_spec(
+        {"duration": 1, "trajectory": {"kind": "csv", "path": str(path)}, "controller": {"kind": "pid"}}, "v"
+    ).trajectory
     np.testing.assert_allclose(velocity(np.array([0.5, 1.5]), s), [[0, 0.1, 0], [0, 0, 0.2]], atol=1e-9)
 
 
@@ -87,29 +88,38 @@ def test_the_contract_is_told_by_the_signature(plugins):
 
 
 def test_a_v2_plugin_sees_the_loops_own_quantities(plugins):
-    spec = validate_spec({"duration": 0.5, "trajectory": {"kind": "circle"},
-                          "controller": {"kind": "python", "entry": "v2_plugins:Recorder", "params": {"kp": 1.5}}}, "v2")
+    spec = validate_spec(
+        {
+            "duration": 0.5,
+            "trajectory": {"kind": "circle"},
+            "controller": {"kind": "python", "entry": "v2_plugins:Recorder", "params": {"kp": 1.5}},
+        },
+        "v2",
+    )
     plugins.Recorder.seen.clear()
     trace = simulate_spec(spec)
-    seen = plugins.Recorder.seen[-trace.steps:]  # the probe's call comes first
+    seen = plugins.Recorder.seen[-trace.steps :]  # the probe's call comes first
     assert len(seen) == trace.steps and all(isinstance(o, Observation) for o in seen)
     kin = build_robot(spec.robot).kinematics(spec.backend)  # the Jacobian the loop resolves u with
     np.testing.assert_allclose([o.t for o in seen], trace.t, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(np.array([o.q for o in seen]), trace.q)
     np.testing.assert_array_equal(np.array([o.e for o in seen]), trace.e)
     np.testing.assert_array_equal(np.array([o.x_ref for o in seen]), trace.x_ref)
-    np.testing.assert_allclose(np.array([o.J for o in seen]),
-                               np.array([kin.fk_and_jacobian(q)[1] for q in trace.q]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        np.array([o.J for o in seen]), np.array([kin.fk_and_jacobian(q)[1] for q in trace.q]), rtol=0, atol=1e-15
+    )
     np.testing.assert_allclose(np.array([o.xdot_ref for o in seen]), velocity(trace.t, spec.trajectory), atol=1e-15)
     assert all(o.dt == 0.001 for o in seen)
 
 
 def test_feedforward_on_a_builtin_equals_the_same_law_in_a_plugin(plugins):
     base = {"duration": 10.0, "trajectory": {"kind": "rose"}}
-    builtin = validate_spec({**base, "controller": {"kind": "pid", "kp": 1.5, "ki": 0, "kd": 0, "feedforward": True}},
-                            "ff")
-    plugin = validate_spec({**base, "controller": {"kind": "python", "entry": "v2_plugins:Recorder",
-                                                   "params": {"kp": 1.5}}}, "ff")
+    builtin = validate_spec(
+        {**base, "controller": {"kind": "pid", "kp": 1.5, "ki": 0, "kd": 0, "feedforward": True}}, "ff"
+    )
+    plugin = validate_spec(
+        {**base, "controller": {"kind": "python", "entry": "v2_plugins:Recorder", "params": {"kp": 1.5}}}, "ff"
+    )
     compiled, python = simulate_spec(builtin), simulate_spec(builtin, path="python")
     by_plugin = simulate_spec(plugin)
     np.testing.assert_allclose(python.x, compiled.x, rtol=0, atol=1e-12)  # the fast path against the reference
@@ -133,7 +143,13 @@ def test_the_readmes_v2_example_runs_as_a_plugin(tmp_path, monkeypatch):
     block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "class PDWithFeedforward" in b)
     (tmp_path / "readme_v2.py").write_text(block)
     monkeypatch.syspath_prepend(str(tmp_path))
-    spec = validate_spec({"duration": 2.0, "trajectory": {"kind": "circle"},
-                          "controller": {"kind": "python", "entry": "readme_v2:PDWithFeedforward"}}, "readme")
+    spec = validate_spec(
+        {
+            "duration": 2.0,
+            "trajectory": {"kind": "circle"},
+            "controller": {"kind": "python", "entry": "readme_v2:PDWithFeedforward"},
+        },
+        "readme",
+    )
     trace = simulate_spec(spec)
     assert trace.status == "ok" and np.sqrt(np.mean(trace.e[-500:] ** 2)) < 0.01

@@ -8,11 +8,11 @@ import yaml
 from mcap.reader import make_reader
 from typer.testing import CliRunner
 
-from neuralpd.cli import app
-from neuralpd.robots import analytic, youbot
 from neuralpd import rundir
-from neuralpd.outputs import tables
+from neuralpd.cli import app
 from neuralpd.log.reader import read_log, read_metadata
+from neuralpd.outputs import tables
+from neuralpd.robots import analytic, youbot
 
 SPEC = """\
 name: out-test
@@ -40,8 +40,13 @@ def test_run_directory_contents(tmp_path):
     out = run(tmp_path, "a", "--set", "controller.kp=[1.5, 1.4, 1.3]")
     assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "log.mcap", "run.json", "summary.csv"]
     config = yaml.safe_load((out / "config.yaml").read_text())
-    assert config["controller"] == {"kind": "pid", "feedforward": False, "kp": [1.5, 1.4, 1.3], "ki": [0.001] * 3,
-                                    "kd": [0.5] * 3}
+    assert config["controller"] == {
+        "kind": "pid",
+        "feedforward": False,
+        "kp": [1.5, 1.4, 1.3],
+        "ki": [0.001] * 3,
+        "kd": [0.5] * 3,
+    }
     assert config["robot"]["d5"] == youbot.D5_PUBLISHED and config["redundancy"]["k0"] == 0.2
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "ok" and record["steps"] == 2000 and record["seed"] == 0
@@ -105,8 +110,11 @@ def test_export_rows_are_fk_of_their_joints(tmp_path):
     result = CliRunner().invoke(app, ["export", str(out), "--format", "csv", "-o", str(csv_path)])
     assert result.exit_code == 0, result.output
     header = csv_path.read_text().splitlines()[0].split(",")
-    assert header == (["t", "x", "y", "z", "x_ref", "y_ref", "z_ref", "e_x", "e_y", "e_z", "u_x", "u_y", "u_z"]
-                      + [f"q{i}" for i in range(1, 9)] + [f"qdot{i}" for i in range(1, 9)])
+    assert header == (
+        ["t", "x", "y", "z", "x_ref", "y_ref", "z_ref", "e_x", "e_y", "e_z", "u_x", "u_y", "u_z"]
+        + [f"q{i}" for i in range(1, 9)]
+        + [f"qdot{i}" for i in range(1, 9)]
+    )
     rows = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     assert rows.shape == (2000, 29)
     np.testing.assert_allclose(rows[:, 0], np.arange(1, 2001) * 0.001, rtol=0, atol=1e-15)
@@ -184,17 +192,22 @@ def test_scene_shows_the_robot_and_its_paths(tmp_path):
 def chain_urdf(n: int) -> str:
     """A chain of n revolute joints (axes z, y, x in turn) ending in a tool link."""
     links, joints, parent = ['<link name="base_link"/>'], [], "base_link"
-    inertial = ('<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
-                '</inertial>')
+    inertial = (
+        '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+    )
     for i in range(n):
         links.append(f'<link name="l{i}">{inertial}</link>')
-        joints.append(f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>'
-                      f'<origin xyz="0 0 {0.6 / n:.5f}"/><axis xyz="{["0 0 1", "0 1 0", "1 0 0"][i % 3]}"/>'
-                      '<limit lower="-3" upper="3" velocity="2" effort="1"/></joint>')
+        joints.append(
+            f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>'
+            f'<origin xyz="0 0 {0.6 / n:.5f}"/><axis xyz="{["0 0 1", "0 1 0", "1 0 0"][i % 3]}"/>'
+            '<limit lower="-3" upper="3" velocity="2" effort="1"/></joint>'
+        )
         parent = f"l{i}"
     links.append('<link name="tool"/>')
-    joints.append(f'<joint name="tool_joint" type="fixed"><parent link="{parent}"/><child link="tool"/>'
-                  '<origin xyz="0.1 0 0"/></joint>')
+    joints.append(
+        f'<joint name="tool_joint" type="fixed"><parent link="{parent}"/><child link="tool"/>'
+        '<origin xyz="0.1 0 0"/></joint>'
+    )
     return f'<robot name="chain{n}">{"".join(links + joints)}</robot>'
 
 
@@ -204,8 +217,12 @@ def test_the_log_size_estimate_is_within_15_percent(tmp_path, case):
     from neuralpd.spec.load import load_spec
     from neuralpd.spec.models import log_bytes
 
-    data = {"name": case, "duration": 4.0, "trajectory": {"kind": "circle"},
-            "controller": {"kind": case.split("-")[0] if not case.startswith("urdf") else "snpd"}}
+    data = {
+        "name": case,
+        "duration": 4.0,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": case.split("-")[0] if not case.startswith("urdf") else "snpd"},
+    }
     if case == "mnpd-disturbed":
         data["disturbance"] = [{"kind": "measurement_noise", "std": 1e-4}]
     if case.startswith("urdf"):
@@ -252,9 +269,15 @@ def test_scene_messages_from_the_template_are_orjsons_bytes(make_spec):
         sec, nsec = divmod(stamps[k], 1_000_000_000)
         stamp = {"sec": sec, "nsec": nsec}
         segment = np.array([trace.x[steps[i - 1]], trace.x[k]])
-        expected = {"deletions": [], "entities": [
-            fs._entity("robot", stamp, lines=[fs._line(links[i], fs.LINK_COLOR, 0.02)], cubes=encoder._platform(trace.q[k])),
-            fs._entity(f"path/actual/0/{k}", stamp, lines=[fs._line(segment, fs.ACTUAL_COLOR, 0.004)])]}
+        expected = {
+            "deletions": [],
+            "entities": [
+                fs._entity(
+                    "robot", stamp, lines=[fs._line(links[i], fs.LINK_COLOR, 0.02)], cubes=encoder._platform(trace.q[k])
+                ),
+                fs._entity(f"path/actual/0/{k}", stamp, lines=[fs._line(segment, fs.ACTUAL_COLOR, 0.004)]),
+            ],
+        }
         assert messages[k] == orjson.dumps(expected)
 
 
@@ -263,4 +286,5 @@ def test_a_template_keeps_percent_signs_and_slot_order():
 
     template = Template(lambda slot: {"b": slot(), "note": "100%", "a": [slot("int"), slot("text"), slot()]})
     assert template.render(np.array([[1.5, -2e-7]]), np.array([[3]]), [[b"x/y"]]) == [
-        b'{"b":1.5,"note":"100%","a":[3,"x/y",-2e-7]}']
+        b'{"b":1.5,"note":"100%","a":[3,"x/y",-2e-7]}'
+    ]

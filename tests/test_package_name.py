@@ -16,16 +16,18 @@ def _python(code: str, *flags: str):
 
 
 def test_old_import_name_warns_and_gives_the_same_objects():
-    code = ("import warnings\n"
-            "with warnings.catch_warnings(record=True) as w:\n"
-            "    warnings.simplefilter('always')\n"
-            "    from neuralpd_cli.spec.load import load_spec\n"
-            "    import neuralpd_cli.controllers.registry as old\n"
-            "import neuralpd.spec.load, neuralpd.controllers.registry as new, sys\n"
-            "assert load_spec is neuralpd.spec.load.load_spec\n"
-            "assert old.BY_KIND is new.BY_KIND\n"
-            "assert not [m for m in sys.modules if m.startswith('neuralpd.') and m.count('neuralpd') > 1]\n"
-            "print([str(x.message) for x in w if x.category is DeprecationWarning])\n")
+    code = (
+        "import warnings\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    from neuralpd_cli.spec.load import load_spec\n"
+        "    import neuralpd_cli.controllers.registry as old\n"
+        "import neuralpd.spec.load, neuralpd.controllers.registry as new, sys\n"
+        "assert load_spec is neuralpd.spec.load.load_spec\n"
+        "assert old.BY_KIND is new.BY_KIND\n"
+        "assert not [m for m in sys.modules if m.startswith('neuralpd.') and m.count('neuralpd') > 1]\n"
+        "print([str(x.message) for x in w if x.category is DeprecationWarning])\n"
+    )
     result = _python(code)
     assert result.returncode == 0, result.stderr
     assert "neuralpd_cli is renamed neuralpd" in result.stdout

@@ -5,13 +5,12 @@ import csv
 import numpy as np
 import pytest
 import yaml
-
 from conftest import require_shared_data
-from neuralpd.realrobot import logs as robot_logs
-from neuralpd import rundir
 
+from neuralpd import rundir
 from neuralpd.paper import build as paper
 from neuralpd.paper.published import TABLES, printed
+from neuralpd.realrobot import logs as robot_logs
 
 
 @pytest.fixture(scope="module")
@@ -96,5 +95,5 @@ def test_clock_offset_explains_the_trapezoid(built):
 def test_report_marks_the_exact_rows(built):
     report = (built / "report.md").read_text()
     assert "| RMS | PID | e_y | 5.5684e-02 | 5.5684e-02 | " in report
-    table5 = report[report.index("## Table 5"):report.index("## Table 6")]
+    table5 = report[report.index("## Table 5") : report.index("## Table 6")]
     assert table5.count("| equal |") == 12 and "| differ |" not in table5

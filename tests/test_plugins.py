@@ -135,16 +135,24 @@ def user_module(tmp_path, monkeypatch):
 
 
 def spec_with(controller, **fields):
-    return validate_spec({"duration": fields.pop("duration", 2.0), "robot": {"chain": "published"},
-                          "trajectory": fields.pop("trajectory", {"kind": "rose"}), "controller": controller,
-                          **fields}, "plugin-spec")
+    return validate_spec(
+        {
+            "duration": fields.pop("duration", 2.0),
+            "robot": {"chain": "published"},
+            "trajectory": fields.pop("trajectory", {"kind": "rose"}),
+            "controller": controller,
+            **fields,
+        },
+        "plugin-spec",
+    )
 
 
 def test_a_numpy_pid_plugin_equals_the_compiled_pid(user_module):
     """An independent path: the same law written by a user, run on the Python loop, against the
     compiled built-in; its weights attribute is logged."""
-    plugin = simulate_spec(spec_with({"kind": "python", "entry": f"{user_module}:NumpyPID",
-                                      "params": {"kp": 1.5, "ki": 0.001, "kd": 0.5}}))
+    plugin = simulate_spec(
+        spec_with({"kind": "python", "entry": f"{user_module}:NumpyPID", "params": {"kp": 1.5, "ki": 0.001, "kd": 0.5}})
+    )
     builtin = simulate_spec(spec_with({"kind": "pid"}))
     np.testing.assert_allclose(plugin.x, builtin.x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(plugin.u, builtin.u, rtol=0, atol=1e-12)
@@ -156,8 +164,10 @@ def test_params_are_validated_and_defaults_filled(user_module):
     assert spec.controller.params == {"kp": 2.0, "ki": 0.001, "kd": 0.5}  # the resolved spec has every default
     with pytest.raises(SpecError) as err:
         spec_with({"kind": "python", "entry": f"{user_module}:NumpyPID", "params": {"kp": -1, "gain": 2}})
-    assert err.value.lines == ["plugin-spec: controller.params.kp: Input should be greater than 0",
-                               "plugin-spec: controller.params.gain: unknown key"]
+    assert err.value.lines == [
+        "plugin-spec: controller.params.kp: Input should be greater than 0",
+        "plugin-spec: controller.params.gain: unknown key",
+    ]
     # without a Params model the class gets the plain dict
     spec = spec_with({"kind": "python", "entry": f"{user_module}:NoParams", "params": {"gain": 0.5}})
     assert simulate_spec(spec.model_copy(update={"duration": 0.01})).steps == 10
@@ -165,23 +175,30 @@ def test_params_are_validated_and_defaults_filled(user_module):
 
 def test_installed_kind_by_name_equals_its_import_path():
     by_name = simulate_spec(spec_with({"kind": "smc", "K": 0.2}))
-    by_path = simulate_spec(spec_with({"kind": "python", "entry": "neuralpd_smc.controllers:SlidingMode",
-                                       "params": {"K": 0.2}}))
+    by_path = simulate_spec(
+        spec_with({"kind": "python", "entry": "neuralpd_smc.controllers:SlidingMode", "params": {"K": 0.2}})
+    )
     np.testing.assert_array_equal(by_name.x, by_path.x)
     assert spec_with({"kind": "smc"}).controller.model_dump() == {"kind": "smc", "lam": 2.0, "K": 0.1, "phi": 0.005}
 
 
 def test_trajectory_plugins(user_module):
-    trace = simulate_spec(spec_with({"kind": "pid"}, trajectory={"kind": "python", "entry": f"{user_module}:Helix",
-                                                                 "params": {"radius": 0.04}}))
+    trace = simulate_spec(
+        spec_with(
+            {"kind": "pid"}, trajectory={"kind": "python", "entry": f"{user_module}:Helix", "params": {"radius": 0.04}}
+        )
+    )
     t = trace.t
-    np.testing.assert_allclose(trace.x_ref, np.column_stack([0.5 + 0.01 * t, 0.04 * np.cos(t), 0.45 + 0.04 * np.sin(t)]))
+    np.testing.assert_allclose(
+        trace.x_ref, np.column_stack([0.5 + 0.01 * t, 0.04 * np.cos(t), 0.45 + 0.04 * np.sin(t)])
+    )
 
 
 def run_cli(tmp_path, controller_yaml, trajectory_yaml="{kind: rose}"):
     spec = tmp_path / "spec.yaml"
-    spec.write_text(f"duration: 0.5\nrobot: {{chain: published}}\ntrajectory: {trajectory_yaml}\n"
-                    f"controller: {controller_yaml}\n")
+    spec.write_text(
+        f"duration: 0.5\nrobot: {{chain: published}}\ntrajectory: {trajectory_yaml}\ncontroller: {controller_yaml}\n"
+    )
     out = tmp_path / "out"
     result = CliRunner().invoke(app, ["run", str(spec), "--out", str(out)])
     return spec, out, result
@@ -189,12 +206,20 @@ def run_cli(tmp_path, controller_yaml, trajectory_yaml="{kind: rose}"):
 
 BAD = {
     "missing module": ("{kind: python, entry: 'no_such_module:X'}", "controller.entry: cannot import no_such_module"),
-    "wrong attribute": ("{kind: python, entry: 'my_plugins:Nope'}", "controller.entry: my_plugins has no attribute 'Nope'"),
+    "wrong attribute": (
+        "{kind: python, entry: 'my_plugins:Nope'}",
+        "controller.entry: my_plugins has no attribute 'Nope'",
+    ),
     "no step": ("{kind: python, entry: 'my_plugins:NoStep'}", "controller.entry: NoStep has no step(e) method"),
     "not module:name": ("{kind: python, entry: 'my_plugins'}", "expected package.module:Name"),
-    "params rejected": ("{kind: python, entry: 'my_plugins:NumpyPID', params: {kp: 0}}",
-                        "controller.params.kp: Input should be greater than 0"),
-    "wrong shape": ("{kind: python, entry: 'my_plugins:WrongShape'}", "controller: step returned shape (2,), expected (3,)"),
+    "params rejected": (
+        "{kind: python, entry: 'my_plugins:NumpyPID', params: {kp: 0}}",
+        "controller.params.kp: Input should be greater than 0",
+    ),
+    "wrong shape": (
+        "{kind: python, entry: 'my_plugins:WrongShape'}",
+        "controller: step returned shape (2,), expected (3,)",
+    ),
     "nan": ("{kind: python, entry: 'my_plugins:NotFinite'}", "controller: step returned a non-finite command"),
     "installed kind's params": ("{kind: smc, K: -1}", "controller.K: Input should be greater than 0"),
 }
@@ -259,8 +284,9 @@ def test_a_plugin_that_calls_sys_exit_at_import_is_a_refused_spec(tmp_path, user
 def test_a_multi_line_message_is_one_line(tmp_path, user_module):
     spec, out, result = run_cli(tmp_path, "{kind: python, entry: 'my_plugins:SaysTwoLines'}")
     assert result.exit_code == 2, result.output
-    assert result.stderr.splitlines() == [f"{spec}: controller: SaysTwoLines(params, rng, dt) raised ValueError: "
-                                          "first line; second line"]
+    assert result.stderr.splitlines() == [
+        f"{spec}: controller: SaysTwoLines(params, rng, dt) raised ValueError: first line; second line"
+    ]
 
 
 def test_a_trajectory_that_turns_nan_keeps_the_finite_steps_before_it(tmp_path, user_module):
@@ -285,9 +311,16 @@ def test_validate_no_plugins_imports_nothing(tmp_path):
     neuralpd = str(Path(sys.executable).parent / "neuralpd")
     env = {"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"}
     safe = subprocess.run([neuralpd, "validate", str(spec), "--no-plugins"], capture_output=True, text=True, env=env)
-    assert safe.returncode == 0 and safe.stdout.strip() == f"{spec}: ok (500 steps, log.mcap about 0 MB; plugins not imported)"
+    assert (
+        safe.returncode == 0
+        and safe.stdout.strip() == f"{spec}: ok (500 steps, log.mcap about 0 MB; plugins not imported)"
+    )
     trusting = subprocess.run([neuralpd, "validate", str(spec)], capture_output=True, text=True, env=env)
     assert trusting.returncode == 0 and trusting.stdout == ""  # the module ran, and ended the process
-    bad = subprocess.run([neuralpd, "validate", str(spec), "--no-plugins", "--set", "controller.entry=nocolon"],
-                         capture_output=True, text=True, env=env)
+    bad = subprocess.run(
+        [neuralpd, "validate", str(spec), "--no-plugins", "--set", "controller.entry=nocolon"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert bad.returncode == 2 and "expected package.module:Name" in bad.stderr

@@ -16,8 +16,9 @@ def test_elementwise_functions_are_the_c_librarys_bit_for_bit():
         assert got.shape == x.shape and got.dtype == np.float64
         assert np.array_equal(got, np.vectorize(libm)(x))
         assert ours(0.5) == libm(0.5) and isinstance(ours(0.5), float)
-        np.testing.assert_allclose(got, {math.sin: np.sin, math.cos: np.cos, math.exp: np.exp}[libm](x),
-                                   rtol=1e-15, atol=0)
+        np.testing.assert_allclose(
+            got, {math.sin: np.sin, math.cos: np.cos, math.exp: np.exp}[libm](x), rtol=1e-15, atol=0
+        )
 
 
 def test_matmul_and_rigid_inverse_against_numpy_and_lapack():

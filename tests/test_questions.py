@@ -21,9 +21,17 @@ RNG = np.random.default_rng(11)
 def summary(rms, **rows):
     """A summary.csv's measures: rms (3,) and any other rows; steady_rms equals rms, as without a window."""
     rms = np.asarray(rms, dtype=np.float64)
-    out = {"rms": rms, "mad": 0.8 * rms, "medad": 0.7 * rms, "max_abs": 3 * rms, "iae": 5 * rms, "mean": 0.1 * rms,
-           "steady_rms": rms.copy(),
-           "qdot_peak_ratio": np.full(3, 0.5), "limited_frac": np.zeros(3)}
+    out = {
+        "rms": rms,
+        "mad": 0.8 * rms,
+        "medad": 0.7 * rms,
+        "max_abs": 3 * rms,
+        "iae": 5 * rms,
+        "mean": 0.1 * rms,
+        "steady_rms": rms.copy(),
+        "qdot_peak_ratio": np.full(3, 0.5),
+        "limited_frac": np.zeros(3),
+    }
     out.update({k: np.asarray(v, dtype=np.float64) for k, v in rows.items()})
     return out
 
@@ -49,8 +57,13 @@ def test_a_winner_on_every_seed_is_significant_with_a_primary_family_of_one():
     t = groups.build([pid, snpd], groups.Question(primary=("rms.y",)))
     (row,) = rows_of(t, metric="rms", axis="y")
     assert row.family == "primary" and row.family_size == 1 and row.test == "wilcoxon"
-    assert row.p == 2 / 1024 == scipy_stats.wilcoxon(np.array([s["rms"][1] for s in snpd.summaries]),
-                                                     np.array([s["rms"][1] for s in pid.summaries])).pvalue
+    assert (
+        row.p
+        == 2 / 1024
+        == scipy_stats.wilcoxon(
+            np.array([s["rms"][1] for s in snpd.summaries]), np.array([s["rms"][1] for s in pid.summaries])
+        ).pvalue
+    )
     assert row.p_holm == 2 / 1024 and row.significant
     others = [r for r in t.stats if r is not row]
     assert others and all(r.family == "exploratory" and not r.significant and np.isnan(r.p_holm) for r in others)
@@ -75,8 +88,10 @@ def test_a_family_that_cannot_conclude_says_so_and_how_many_seeds_would():
     need = next(n for n in range(2, 40) if scipy_stats.wilcoxon(np.arange(1.0, n + 1)).pvalue < 0.05 / 3)
     assert need == 7 and pair.unreachable.endswith(f"use at least {need} seeds or fewer primary measures")
     said = "\n".join(groups.sentences(t))
-    assert ("- With 6 paired seeds and 3 tests in the primary family, no difference can reach alpha = 0.05 (the "
-            "smallest Wilcoxon p is 0.031, times 3 is 0.094); use at least 7 seeds") in said
+    assert (
+        "- With 6 paired seeds and 3 tests in the primary family, no difference can reach alpha = 0.05 (the "
+        "smallest Wilcoxon p is 0.031, times 3 is 0.094); use at least 7 seeds"
+    ) in said
     assert not any(r.significant for r in t.stats) and "**" not in said
 
 
@@ -94,12 +109,14 @@ def test_seeds_needed_for_the_t_test_match_statsmodels():
     c = RNG.normal(0.9, 0.1, 10)
     p = stats.power_of(a, c, False, "welch", 0.05)
     pooled = np.sqrt((np.var(a, ddof=1) + np.var(c, ddof=1)) / 2)
-    assert p.n_needed == math.ceil(TTestIndPower().solve_power(abs(np.mean(c) - np.mean(a)) / pooled, alpha=0.05,
-                                                              power=0.8))
+    assert p.n_needed == math.ceil(
+        TTestIndPower().solve_power(abs(np.mean(c) - np.mean(a)) / pooled, alpha=0.05, power=0.8)
+    )
     # --detect: a given relative difference instead of the observed one
     p = stats.power_of(a, b, True, "t", 0.05, shift=-0.05 * np.mean(a))
-    assert p.n_needed == math.ceil(TTestPower().solve_power(0.05 * np.mean(a) / np.std(b - a, ddof=1), alpha=0.05,
-                                                            power=0.8))
+    assert p.n_needed == math.ceil(
+        TTestPower().solve_power(0.05 * np.mean(a) / np.std(b - a, ddof=1), alpha=0.05, power=0.8)
+    )
 
 
 def test_the_rank_tests_power_is_a_seeded_simulation_that_finds_a_known_answer():
@@ -128,7 +145,8 @@ def test_stats_csv_has_the_power_columns_for_primary_rows(tmp_path):
     a, b = (np.array([s["rms"][1] for s in g.summaries]) for g in (pid, snpd))
     assert float(y["p"]) == scipy_stats.ttest_rel(b, a).pvalue
     assert (float(y["diff_low_adj"]), float(y["diff_high_adj"])) == pytest.approx(
-        stats.mean_interval(b - a, 1 - 0.05 / 3)[:2], rel=1e-12)
+        stats.mean_interval(b - a, 1 - 0.05 / 3)[:2], rel=1e-12
+    )
     assert float(y["diff_low_adj"]) < float(y["diff_low"])  # Bonferroni's interval is the wider
 
 
@@ -176,8 +194,10 @@ def test_groups_without_spread_get_their_exact_difference_and_no_test(tmp_path):
     row = next(r for r in csv.DictReader(open(tmp_path / "stats.csv")) if r["metric"] == "rms" and r["axis"] == "x")
     assert (row["p_wilcoxon"], row["p_t"], row["p_holm"], row["effect"], row["p"]) == ("", "", "", "", "")
     said = "\n".join(groups.sentences(t))
-    assert "pid: seeds 0-19 gave identical runs: the controller and plant have no randomness here; one run is the " \
-           "answer" in said
+    assert (
+        "pid: seeds 0-19 gave identical runs: the controller and plant have no randomness here; one run is the "
+        "answer" in said
+    )
     assert "the difference is exact, and there is nothing to test" in said and "**" not in said
     # the confirmation's objective row too
     s = stats.compare_groups([1.0] * 20, [0.5] * 20, True)
@@ -186,19 +206,35 @@ def test_groups_without_spread_get_their_exact_difference_and_no_test(tmp_path):
 
 def test_pairs_within_a_task_and_one_factor_unless_asked():
     def g(name, kind, trajectory, condition, shift):
-        config = {"name": name, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": trajectory},
-                  "disturbance": [{"kind": condition}], "output": {"mcap": name.endswith("0")}}
+        config = {
+            "name": name,
+            "seed": 0,
+            "controller": {"kind": kind},
+            "trajectory": {"kind": trajectory},
+            "disturbance": [{"kind": condition}],
+            "output": {"mcap": name.endswith("0")},
+        }
         return group(name, [summary(np.full(3, 1e-3 * (1 + shift + 0.01 * i))) for i in range(6)], config)
 
-    entries = [g("pid-ideal", "pid", "circle", "none", 0), g("snpd-ideal", "snpd", "circle", "none", -0.5),
-               g("pid-load", "pid", "circle", "load", 0.3), g("snpd-load", "snpd", "circle", "load", -0.2),
-               g("pid-rose", "pid", "rose", "none", 0.1)]
+    entries = [
+        g("pid-ideal", "pid", "circle", "none", 0),
+        g("snpd-ideal", "snpd", "circle", "none", -0.5),
+        g("pid-load", "pid", "circle", "load", 0.3),
+        g("snpd-load", "snpd", "circle", "load", -0.2),
+        g("pid-rose", "pid", "rose", "none", 0.1),
+    ]
     t = groups.build(entries, groups.Question())
     tested = {(p.a, p.b) for p in t.pairs}
-    assert tested == {("pid-ideal", "snpd-ideal"), ("pid-ideal", "pid-load"), ("snpd-ideal", "snpd-load"),
-                      ("pid-load", "snpd-load")}
-    assert "4 pairs of groups on different tasks" in t.notes[0] and "2 pairs of groups that differ in more than one " \
-                                                                     "factor" in t.notes[1]
+    assert tested == {
+        ("pid-ideal", "snpd-ideal"),
+        ("pid-ideal", "pid-load"),
+        ("snpd-ideal", "snpd-load"),
+        ("pid-load", "snpd-load"),
+    }
+    assert (
+        "4 pairs of groups on different tasks" in t.notes[0]
+        and "2 pairs of groups that differ in more than one factor" in t.notes[1]
+    )
     keys = next(p.keys for p in t.pairs if p.b == "pid-load")
     assert keys == ["disturbance"]  # output.mcap differs too, and is no difference of the simulation
     assert len(groups.build(entries, groups.Question(all_pairs=True)).pairs) == 6
@@ -257,13 +293,19 @@ def test_the_specs_primary_is_the_default_and_a_bad_one_is_one_line(tmp_path):
 def test_a_best_value_at_its_ranges_edge_is_said_in_those_words():
     from neuralpd.studies.tune import Range, at_edges
 
-    space = {"controller.ki": Range(low=0, high=0.1), "controller.kp": Range(low=0.1, high=10, log=True),
-             "controller.kd": Range(low=0, high=1)}
+    space = {
+        "controller.ki": Range(low=0, high=0.1),
+        "controller.kp": Range(low=0.1, high=10, log=True),
+        "controller.kd": Range(low=0, high=1),
+    }
     lines = at_edges(space, {"controller.ki": 0.0995, "controller.kp": 9.2, "controller.kd": 0.5})
-    assert lines == ["controller.ki: the best value 0.0995 lies at the edge of its range [0, 0.1]: widen it",
-                     "controller.kp: the best value 9.2 lies at the edge of its range [0.1, 10] (log scale): widen it"]
+    assert lines == [
+        "controller.ki: the best value 0.0995 lies at the edge of its range [0, 0.1]: widen it",
+        "controller.kp: the best value 9.2 lies at the edge of its range [0.1, 10] (log scale): widen it",
+    ]
     assert at_edges(space, {"controller.ki": 0.05, "controller.kp": 8.0, "controller.kd": 0.99}) == [
-        "controller.kd: the best value 0.99 lies at the edge of its range [0, 1]: widen it"]
+        "controller.kd: the best value 0.99 lies at the edge of its range [0, 1]: widen it"
+    ]
 
 
 def test_the_tables_bold_only_what_the_printed_digits_show():
@@ -280,8 +322,9 @@ def test_aggregates_across_tasks_leave_signed_measures_out():
     for trajectory in ("rose", "circle"):
         for kind, scale in (("pid", 1.0), ("snpd", 0.5)):
             config = {"name": kind, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": trajectory}}
-            entries.append(group(f"{kind}-{trajectory}", [summary(np.full(3, scale * (1 + 0.01 * i))) for i in range(5)],
-                                 config))
+            entries.append(
+                group(f"{kind}-{trajectory}", [summary(np.full(3, scale * (1 + 0.01 * i))) for i in range(5)], config)
+            )
     a = tasks.across(entries)
     # not the signed mean; limited_frac is 0 everywhere, nothing to normalise by
     assert {r[1] for r in a.aggregate} == {"rms", "mad", "medad", "max_abs", "iae", "steady_rms", "qdot_peak_ratio"}
@@ -291,14 +334,15 @@ def test_a_window_keeps_the_safety_measures_over_the_whole_run(tmp_path):
     """With metrics.window the summary's max |e|, peak joint-speed ratio and time at limits also cover
     the whole run (*_whole_run rows, equal to the log's), and a settling time at the window's start
     reads "<= t0" in the comparison."""
-    from neuralpd.log.reader import read_log
     from neuralpd import rundir
-
+    from neuralpd.log.reader import read_log
 
     spec = tmp_path / "w.yaml"
-    spec.write_text("name: w\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
-                    "disturbance: [{kind: saturation, max_speed: [0.05, 0.05, 0.05, 1, 1, 1, 1, 1]}]\n"
-                    "metrics: {window: [0.25, 0.5], settle_band: 1.0}\n")
+    spec.write_text(
+        "name: w\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
+        "disturbance: [{kind: saturation, max_speed: [0.05, 0.05, 0.05, 1, 1, 1, 1, 1]}]\n"
+        "metrics: {window: [0.25, 0.5], settle_band: 1.0}\n"
+    )
     result = CliRunner().invoke(app, ["run", str(spec), "--out", str(tmp_path / "w")])
     assert result.exit_code == 0, result.output
     summary = rundir.read_summary(tmp_path / "w" / "summary.csv")
@@ -332,14 +376,22 @@ def test_the_ranking_across_tasks_is_said_and_its_reversal_named():
     from neuralpd.analysis import tasks
 
     def g(kind, condition, scale):
-        config = {"name": kind, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": "rose"},
-                  "disturbance": [{"kind": condition}]}
+        config = {
+            "name": kind,
+            "seed": 0,
+            "controller": {"kind": kind},
+            "trajectory": {"kind": "rose"},
+            "disturbance": [{"kind": condition}],
+        }
         return group(f"{kind}-{condition}", [summary(np.full(3, scale * (1 + 0.01 * i))) for i in range(5)], config)
 
     entries = [g("pid", "ideal", 1.0), g("snpd", "ideal", 2.0), g("pid", "lag", 9.0), g("snpd", "lag", 2.5)]
     said = tasks.sentences(tasks.across(entries, primary=("rms.y",)), ("rms",))
-    assert any(s.startswith("- the ranking on RMS on y (pid < snpd on the first task) changes on 1 of 2 tasks: (")
-               and s.endswith(": snpd < pid)") for s in said), said
+    assert any(
+        s.startswith("- the ranking on RMS on y (pid < snpd on the first task) changes on 1 of 2 tasks: (")
+        and s.endswith(": snpd < pid)")
+        for s in said
+    ), said
     entries[2] = g("pid", "lag", 1.5)
     said = tasks.sentences(tasks.across(entries, primary=("rms.y",)), ("rms",))
     assert "- the ranking on RMS on y (pid < snpd, lower is better) holds on every task (2)" in said
@@ -349,15 +401,21 @@ def test_a_group_whose_every_seed_diverged_is_an_answer_not_a_refusal(tmp_path):
     """compare leaves a group none of whose seeds finished out of the tables, says so, and ranks it
     last across tasks; given only such groups it refuses in one line."""
     base = "duration: 0.3\ntrajectory: {kind: circle}\noutput: {mcap: false}\n"
-    specs = {"pid-ideal": "controller: {kind: pid, kp: 26, ki: 300, kd: 7}\n", "snpd-ideal": "controller: {kind: snpd}\n",
-             "pid-lag": "controller: {kind: pid, kp: 26, ki: 300, kd: 7}\ndisturbance: [{kind: actuator, tau: 0.1}]\n",
-             "snpd-lag": "controller: {kind: snpd}\ndisturbance: [{kind: actuator, tau: 0.1}]\n"}
+    specs = {
+        "pid-ideal": "controller: {kind: pid, kp: 26, ki: 300, kd: 7}\n",
+        "snpd-ideal": "controller: {kind: snpd}\n",
+        "pid-lag": "controller: {kind: pid, kp: 26, ki: 300, kd: 7}\ndisturbance: [{kind: actuator, tau: 0.1}]\n",
+        "snpd-lag": "controller: {kind: snpd}\ndisturbance: [{kind: actuator, tau: 0.1}]\n",
+    }
     for name, text in specs.items():
         (tmp_path / f"{name}.yaml").write_text(f"name: {name}\n" + base + text)
-        done = CliRunner().invoke(app, ["run", str(tmp_path / f"{name}.yaml"), "--seeds", "2", "--out", str(tmp_path / name)])
+        done = CliRunner().invoke(
+            app, ["run", str(tmp_path / f"{name}.yaml"), "--seeds", "2", "--out", str(tmp_path / name)]
+        )
         assert done.exit_code == (3 if name == "pid-lag" else 0), done.output
-    result = CliRunner().invoke(app, ["compare", *[str(tmp_path / n) for n in specs], "--primary", "rms.y",
-                                      "--out", str(tmp_path / "c")])
+    result = CliRunner().invoke(
+        app, ["compare", *[str(tmp_path / n) for n in specs], "--primary", "rms.y", "--out", str(tmp_path / "c")]
+    )
     assert result.exit_code == 0, result.output
     report = (tmp_path / "c" / "comparison.md").read_text()
     assert "pid-lag: none of its 2 seeds finished (each diverged or failed): left out of the tables" in report
@@ -392,12 +450,23 @@ def test_single_runs_get_their_difference_and_no_test():
 def test_identical_seeds_are_named_on_the_command_line_and_in_the_api(tmp_path):
     import neuralpd
 
-    spec = {"name": "det", "duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-            "output": {"mcap": False}}
-    with pytest.warns(UserWarning, match="det: seeds 0-2 gave identical runs: the controller and plant have no "
-                                         "randomness here; one run is the answer"):
+    spec = {
+        "name": "det",
+        "duration": 0.05,
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+        "output": {"mcap": False},
+    }
+    with pytest.warns(
+        UserWarning,
+        match="det: seeds 0-2 gave identical runs: the controller and plant have no "
+        "randomness here; one run is the answer",
+    ):
         neuralpd.run(spec, seeds=3, out=tmp_path / "api")
-    (tmp_path / "det.yaml").write_text("name: det\nduration: 0.05\ntrajectory: {kind: circle}\n"
-                                        "controller: {kind: pid}\noutput: {mcap: false}\n")
-    result = CliRunner().invoke(app, ["run", str(tmp_path / "det.yaml"), "--seeds", "3", "--out", str(tmp_path / "cli")])
+    (tmp_path / "det.yaml").write_text(
+        "name: det\nduration: 0.05\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\noutput: {mcap: false}\n"
+    )
+    result = CliRunner().invoke(
+        app, ["run", str(tmp_path / "det.yaml"), "--seeds", "3", "--out", str(tmp_path / "cli")]
+    )
     assert result.exit_code == 0 and "det: seeds 0-2 gave identical runs" in result.stderr

@@ -9,6 +9,8 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 def test_readme_kinds_tables_come_from_the_registries():
     text = README.read_text()
-    start = text.index("<!-- kinds: neuralpd plugins --markdown -->\n") + len("<!-- kinds: neuralpd plugins --markdown -->\n")
+    start = text.index("<!-- kinds: neuralpd plugins --markdown -->\n") + len(
+        "<!-- kinds: neuralpd plugins --markdown -->\n"
+    )
     end = text.index("<!-- /kinds -->")
     assert text[start:end] == kinds_markdown(), "run `neuralpd plugins --markdown` and paste it into the README"

@@ -2,19 +2,23 @@
 
 import numpy as np
 import pytest
-
 from conftest import require_shared_data
-from neuralpd.realrobot import logs as robot_logs
-from neuralpd.log import robot_runs
+
 from neuralpd.experiment import simulate_spec
+from neuralpd.log import robot_runs
+from neuralpd.realrobot import logs as robot_logs
 from neuralpd.realrobot.controllers import commanded_velocity, recover_pid
 from neuralpd.robots import analytic, youbot
 
 
 def test_pid_gains_come_back_from_a_simulated_run(make_spec):
     """u = J(q) qdot removes the null-space term exactly; the fit returns the spec's gains."""
-    spec = make_spec(duration=10.0, robot={"chain": "published"}, trajectory={"kind": "rose"},
-                     controller={"kind": "pid", "kp": [1.5, 2.0, 0.8], "ki": [0.001, 0.004, 0.0], "kd": [0.5, 0.2, 1.0]})
+    spec = make_spec(
+        duration=10.0,
+        robot={"chain": "published"},
+        trajectory={"kind": "rose"},
+        controller={"kind": "pid", "kp": [1.5, 2.0, 0.8], "ki": [0.001, 0.004, 0.0], "kd": [0.5, 0.2, 1.0]},
+    )
     trace = simulate_spec(spec)
     g = youbot.geometry("published")
     u = commanded_velocity(trace.q, trace.qdot, lambda q: analytic.position_jacobian(q, g))
@@ -66,7 +70,10 @@ def test_a_prediction_without_spread_says_why_its_intervals_have_no_width():
     misses = {(m, a): (-0.2, 0.1) for m in replay.PREDICTED_METRICS for a in "xyz"}
     widened = replay.predict(measured, spread, draws=True, misses=misses, miss_runs=4)
     for row in widened.rows:
-        assert row[8] == "widened" and row[9] == pytest.approx(row[5] * np.exp(-0.2)) and row[10] == pytest.approx(
-            row[6] * np.exp(0.1))
+        assert (
+            row[8] == "widened"
+            and row[9] == pytest.approx(row[5] * np.exp(-0.2))
+            and row[10] == pytest.approx(row[6] * np.exp(0.1))
+        )
         assert row[11] == (row[9] <= row[2] <= row[10])
     assert "over 4 runs" in widened.spread_note()

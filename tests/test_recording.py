@@ -35,8 +35,20 @@ def chunks_by_entity(path):
 def test_recording_contents(recorded):
     log = read_log(recorded / "log.mcap")
     entities = chunks_by_entity(recorded / "recording.rrd")
-    assert {"/robot/links", "/robot/joints", "/robot/platform", "/robot/tool", "/paths/reference", "/paths/actual",
-            "/errors", "/control", "/joint_velocities", "/weights/x", "/weights/y", "/weights/z"} <= set(entities)
+    assert {
+        "/robot/links",
+        "/robot/joints",
+        "/robot/platform",
+        "/robot/tool",
+        "/paths/reference",
+        "/paths/actual",
+        "/errors",
+        "/control",
+        "/joint_velocities",
+        "/weights/x",
+        "/weights/y",
+        "/weights/z",
+    } <= set(entities)
 
     def rows(entity, column):
         values, times = [], []
@@ -63,8 +75,9 @@ def test_recording_contents(recorded):
 
 def test_rrd_verify_accepts_it(recorded):
     rerun = Path(sys.executable).parent / "rerun"
-    result = subprocess.run([str(rerun), "rrd", "verify", str(recorded / "recording.rrd")],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [str(rerun), "rrd", "verify", str(recorded / "recording.rrd")], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 0, result.stderr
     assert "verified without error" in result.stdout + result.stderr
 

@@ -3,10 +3,10 @@ logged end-effector positions."""
 
 import numpy as np
 import pytest
-
 from conftest import require_shared_data
-from neuralpd.realrobot import logs as robot_logs
+
 from neuralpd.log import robot_runs
+from neuralpd.realrobot import logs as robot_logs
 from neuralpd.robots import analytic, youbot
 
 

@@ -5,7 +5,6 @@ import json
 import shutil
 
 import numpy as np
-
 import pytest
 from typer.testing import CliRunner
 
@@ -16,9 +15,14 @@ from neuralpd.cli import app
 RUN = {"duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
 
 
-@pytest.mark.parametrize("fields,loop", [({}, "compiled"), ({"backend": "pinocchio"}, "python"),
-                                         ({"controller": {"kind": "python", "entry":
-                                                          "neuralpd_smc.compiled:CompiledPID"}}, "compiled-plugin")])
+@pytest.mark.parametrize(
+    "fields,loop",
+    [
+        ({}, "compiled"),
+        ({"backend": "pinocchio"}, "python"),
+        ({"controller": {"kind": "python", "entry": "neuralpd_smc.compiled:CompiledPID"}}, "compiled-plugin"),
+    ],
+)
 def test_a_simulated_run_says_which_loop_ran(tmp_path, fields, loop):
     run = neuralpd.run({**RUN, **fields}, out=tmp_path / "r")
     stored = json.loads((tmp_path / "r" / "run.json").read_text())
@@ -34,14 +38,17 @@ def test_an_old_run_json_reads_as_version_0_with_its_own_keys(tmp_path):
     assert record.as_dict() == {"status": "ok", "steps": 10, "controller": "pid", "extra": 1}
 
 
-@pytest.mark.parametrize("content,line", [
-    ('{"steps": 3}', "run.json: status: missing"),
-    ('{"status": "ok"}', "run.json: steps: missing"),
-    ('{"status": "fine", "steps": 3}', "run.json: status: Input should be 'ok', 'diverged' or 'failed'"),
-    ('{"status": "ok", "steps": -1}', "run.json: steps: Input should be greater than or equal to 0"),
-    ('{"status": "ok", "steps": 3', "run.json: unreadable (JSONDecodeError"),
-    ("[1, 2]", "run.json: not a mapping"),
-])
+@pytest.mark.parametrize(
+    "content,line",
+    [
+        ('{"steps": 3}', "run.json: status: missing"),
+        ('{"status": "ok"}', "run.json: steps: missing"),
+        ('{"status": "fine", "steps": 3}', "run.json: status: Input should be 'ok', 'diverged' or 'failed'"),
+        ('{"status": "ok", "steps": -1}', "run.json: steps: Input should be greater than or equal to 0"),
+        ('{"status": "ok", "steps": 3', "run.json: unreadable (JSONDecodeError"),
+        ("[1, 2]", "run.json: not a mapping"),
+    ],
+)
 def test_a_bad_run_json_is_one_line_at_every_door(tmp_path, content, line):
     good = neuralpd.run(RUN, out=tmp_path / "good")
     bad = tmp_path / "bad"
@@ -65,9 +72,28 @@ def test_the_run_directory_view_names_and_reads_the_layout(tmp_path):
     from neuralpd import rundir
 
     d = rundir.RunDir(tmp_path)
-    assert (d.run_json, d.config, d.summary_csv, d.log, d.weights_json, d.recording, d.seeds_json, d.aggregate_csv) == tuple(
-        tmp_path / n for n in ("run.json", "config.yaml", "summary.csv", "log.mcap", "weights.json", "recording.rrd",
-                               "seeds.json", "aggregate.csv"))
+    assert (
+        d.run_json,
+        d.config,
+        d.summary_csv,
+        d.log,
+        d.weights_json,
+        d.recording,
+        d.seeds_json,
+        d.aggregate_csv,
+    ) == tuple(
+        tmp_path / n
+        for n in (
+            "run.json",
+            "config.yaml",
+            "summary.csv",
+            "log.mcap",
+            "weights.json",
+            "recording.rrd",
+            "seeds.json",
+            "aggregate.csv",
+        )
+    )
     assert d.spec_dict() == {} and not d.is_run and not d.is_group and d.seeds() == []
     d.config.write_text("- a list\n")
     assert d.spec_dict() == {}

@@ -33,10 +33,15 @@ def test_every_config_validates_against_the_schema(schema, config):
 def test_numbers_or_vectors(schema):
     validator = jsonschema.Draft202012Validator(schema)
     base = {"trajectory": {"kind": "rose"}}
-    for controller in ({"kind": "pid", "kp": 1.5}, {"kind": "pid", "kp": [1, 2, 3]}, {"kind": "snapid", "K": 2, "eta": 1e-5}):
+    for controller in (
+        {"kind": "pid", "kp": 1.5},
+        {"kind": "pid", "kp": [1, 2, 3]},
+        {"kind": "snapid", "K": 2, "eta": 1e-5},
+    ):
         validator.validate({**base, "controller": controller})
     for controller in ({"kind": "pid", "kp": [1, 2]}, {"kind": "pid", "kq": 1}, {"kind": "nope"}):
         assert not validator.is_valid({**base, "controller": controller})
     validator.validate({**base, "controller": {"kind": "pid"}, "disturbance": [{"kind": "actuator", "gain": 0.8}]})
-    assert not validator.is_valid({**base, "controller": {"kind": "pid"},
-                                   "disturbance": [{"kind": "measurement_noise", "std": -1}]})
+    assert not validator.is_valid(
+        {**base, "controller": {"kind": "pid"}, "disturbance": [{"kind": "measurement_noise", "std": -1}]}
+    )

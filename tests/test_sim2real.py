@@ -8,37 +8,32 @@ import sys
 import numpy as np
 import pytest
 import yaml
-
 from conftest import require_shared_data
+
 from neuralpd.experiment import simulate_spec
-from neuralpd.runner import run_experiment
-from neuralpd.spec.load import validate_spec
+from neuralpd.log.robot_runs import FILES, read_run
 from neuralpd.realrobot import actuators, identify, replay
 from neuralpd.realrobot.logs import logs_root
-from neuralpd.log.robot_runs import FILES, read_run
-from neuralpd.spec.load import SpecError
 from neuralpd.robots.youbot import JOINT_NAMES
+from neuralpd.runner import run_experiment
+from neuralpd.spec.load import SpecError, validate_spec
 
-ROSE_LOG = "Experimental results/npd/Prueba_4"
 DELAYS = [0.02, 0.035, 0.01, 0.04, 0.025, 0.05, 0.03, 0.0]
 TAUS = [0.1, 0.12, 0.08, 0.3, 0.2, 0.15, 0.1, 0.05]
 GAINS = [1.0, 0.95, 1.05, 0.9, 0.8, 0.7, 0.85, 1.0]
 
 
-@pytest.fixture(scope="module")
-def rose_log():
-    root = logs_root()
-    require_shared_data(root)
-    return root / ROSE_LOG
-
-
 def logged_spec(make_spec, log, duration=20.0, disturbance=(), controller=None, **fields):
     run = read_run(log)
-    return make_spec(duration=duration, timing={"kind": "log", "path": str(log)},
-                     trajectory={"kind": "log", "path": str(log)},
-                     robot={"chain": "published", "q0": run.q[0].tolist()},
-                     controller=controller or {"kind": "pid", "kp": 2.0, "ki": 0.005, "kd": 0.5},
-                     disturbance=list(disturbance), **fields)
+    return make_spec(
+        duration=duration,
+        timing={"kind": "log", "path": str(log)},
+        trajectory={"kind": "log", "path": str(log)},
+        robot={"chain": "published", "q0": run.q[0].tolist()},
+        controller=controller or {"kind": "pid", "kp": 2.0, "ki": 0.005, "kd": 0.5},
+        disturbance=list(disturbance),
+        **fields,
+    )
 
 
 def test_the_loop_steps_at_the_logged_times(make_spec, rose_log):
@@ -57,9 +52,14 @@ def test_the_loop_steps_at_the_logged_times(make_spec, rose_log):
 
 
 def test_compiled_and_python_loops_agree_on_a_logged_timing(make_spec, rose_log):
-    models = [{"kind": "delay", "seconds": DELAYS}, {"kind": "actuator", "tau": TAUS, "gain": GAINS},
-              {"kind": "saturation", "max_speed": 0.3}, {"kind": "base_frame"}, {"kind": "jacobian_error", "dy_dyaw": 0.14},
-              {"kind": "floor", "std": [0.005, 0.005, 0.01], "tau": 0.05}]
+    models = [
+        {"kind": "delay", "seconds": DELAYS},
+        {"kind": "actuator", "tau": TAUS, "gain": GAINS},
+        {"kind": "saturation", "max_speed": 0.3},
+        {"kind": "base_frame"},
+        {"kind": "jacobian_error", "dy_dyaw": 0.14},
+        {"kind": "floor", "std": [0.005, 0.005, 0.01], "tau": 0.05},
+    ]
     spec = logged_spec(make_spec, rose_log, duration=5.0, disturbance=models)
     fast, ref = simulate_spec(spec, path="compiled"), simulate_spec(spec, path="python")
     np.testing.assert_allclose(ref.x, fast.x, rtol=0, atol=1e-12)
@@ -78,8 +78,12 @@ def test_delay_in_seconds_on_a_fixed_dt_is_the_delay_in_steps(make_spec):
 
 def test_per_joint_lags_follow_their_own_time_constants(make_spec):
     tau = [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08]
-    spec = make_spec(duration=2.0, robot={"chain": "published"}, controller={"kind": "snpd"},
-                     disturbance=[{"kind": "actuator", "tau": tau, "gain": GAINS}])
+    spec = make_spec(
+        duration=2.0,
+        robot={"chain": "published"},
+        controller={"kind": "snpd"},
+        disturbance=[{"kind": "actuator", "tau": tau, "gain": GAINS}],
+    )
     trace = simulate_spec(spec)
     a = np.exp(-spec.dt / np.array(tau))
     v, expected = np.zeros(8), np.zeros_like(trace.qdot)
@@ -95,9 +99,13 @@ def test_the_controllers_jacobian_error_comes_back_from_a_pid_run(make_spec):
     from neuralpd.realrobot.controllers import commanded_velocity, recover_jacobian_lever, recover_pid
     from neuralpd.robots import analytic, youbot
 
-    spec = make_spec(duration=10.0, robot={"chain": "published"}, trajectory={"kind": "rose"},
-                     controller={"kind": "pid", "kp": [1.5, 2.0, 0.8], "ki": 0.002, "kd": 0.5},
-                     disturbance=[{"kind": "jacobian_error", "dy_dyaw": 0.1}])
+    spec = make_spec(
+        duration=10.0,
+        robot={"chain": "published"},
+        trajectory={"kind": "rose"},
+        controller={"kind": "pid", "kp": [1.5, 2.0, 0.8], "ki": 0.002, "kd": 0.5},
+        disturbance=[{"kind": "jacobian_error", "dy_dyaw": 0.1}],
+    )
     trace = simulate_spec(spec)
     g = youbot.geometry("published")
     u = commanded_velocity(trace.q, trace.qdot, lambda q: analytic.position_jacobian(q, g))
@@ -124,9 +132,19 @@ def test_the_real_pid_runs_used_a_jacobian_off_by_the_arm_offset():
 def test_base_frame_rotates_the_base_command_by_the_heading():
     from neuralpd.disturbances.registry import BuildContext, PlantSource, fresh_state, plant_step
 
-    plant = PlantSource([validate_spec({"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-                                        "disturbance": [{"kind": "base_frame"}]}, "s").disturbance[0]],
-                        BuildContext(0, 0.001, 1, 8, 3)).block(1)
+    plant = PlantSource(
+        [
+            validate_spec(
+                {
+                    "trajectory": {"kind": "circle"},
+                    "controller": {"kind": "pid"},
+                    "disturbance": [{"kind": "base_frame"}],
+                },
+                "s",
+            ).disturbance[0]
+        ],
+        BuildContext(0, 0.001, 1, 8, 3),
+    ).block(1)
     q = np.zeros(8)
     q[2] = 0.7
     c, applied = np.array([1.0, 0.0, 0.3, 0, 0, 0, 0, 0]), np.zeros(8)
@@ -137,9 +155,12 @@ def test_base_frame_rotates_the_base_command_by_the_heading():
 def test_identification_recovers_known_parameters(make_spec, rose_log, tmp_path):
     """A run neuralpd wrote with per-joint delays, lags and gains at the real log's irregular rate: its
     log gives them back within 5 % (delay, tau, gain) for every joint that was commanded."""
-    spec = logged_spec(make_spec, rose_log, duration=30.0,
-                       disturbance=[{"kind": "delay", "seconds": DELAYS},
-                                    {"kind": "actuator", "tau": TAUS, "gain": GAINS}])
+    spec = logged_spec(
+        make_spec,
+        rose_log,
+        duration=30.0,
+        disturbance=[{"kind": "delay", "seconds": DELAYS}, {"kind": "actuator", "tau": TAUS, "gain": GAINS}],
+    )
     result = run_experiment(spec, tmp_path / "synthetic")
     assert result.status == "ok"
     runs = identify.collect([tmp_path / "synthetic"])
@@ -161,9 +182,17 @@ def test_identification_recovers_known_parameters(make_spec, rose_log, tmp_path)
 
 
 def test_identification_finds_the_base_frame_and_a_velocity_limit(make_spec, rose_log, tmp_path):
-    spec = logged_spec(make_spec, rose_log, duration=30.0, controller={"kind": "snpd"},
-                       disturbance=[{"kind": "saturation", "max_speed": [0.8, 0.8, 1.0, 1.57, 0.2, 1.57, 1.57, 1.57]},
-                                    {"kind": "actuator", "tau": 0.1}, {"kind": "base_frame"}])
+    spec = logged_spec(
+        make_spec,
+        rose_log,
+        duration=30.0,
+        controller={"kind": "snpd"},
+        disturbance=[
+            {"kind": "saturation", "max_speed": [0.8, 0.8, 1.0, 1.57, 0.2, 1.57, 1.57, 1.57]},
+            {"kind": "actuator", "tau": 0.1},
+            {"kind": "base_frame"},
+        ],
+    )
     run_experiment(spec.model_copy(update={"seed": 3}), tmp_path / "run")
     ident = identify.identify(identify.collect([tmp_path / "run"]))
     assert ident.base_frame
@@ -198,8 +227,20 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     than the ideal one."""
     root = logs_root() / "Experimental results"
     fit = [str(root / f) for f in ("pid/Prueba_4", "npd/Prueba_5", "_Model test/Prueba_3 test 1")]
-    done = neuralpd("identify", *fit, "--hold-out", str(rose_log), "--fit", "open", "--out", str(tmp_path / "id"),
-                    "--no-figures", "--no-misses", "--no-continuous", cwd=tmp_path)
+    done = neuralpd(
+        "identify",
+        *fit,
+        "--hold-out",
+        str(rose_log),
+        "--fit",
+        "open",
+        "--out",
+        str(tmp_path / "id"),
+        "--no-figures",
+        "--no-misses",
+        "--no-continuous",
+        cwd=tmp_path,
+    )
     assert done.returncode == 0, done.stderr
     out = tmp_path / "id"
     assert (out / "controllers.csv").read_text().splitlines()[0].startswith("run,axis,kind,kp,ki,kd,explained")
@@ -215,14 +256,27 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     assert kinds[:2] == ["delay", "actuator"] and "base_frame" in kinds
     results = {}
     for name, extra in (("ideal", []), ("identified", ["--plant", str(out / "plant.yaml")])):
-        done = neuralpd("replay", str(rose_log), *extra, "--seeds", "2", "--duration", "20",
-                        "--out", str(tmp_path / name), cwd=tmp_path)
+        done = neuralpd(
+            "replay",
+            str(rose_log),
+            *extra,
+            "--seeds",
+            "2",
+            "--duration",
+            "20",
+            "--out",
+            str(tmp_path / name),
+            cwd=tmp_path,
+        )
         assert done.returncode == 0, done.stderr
         lines = (tmp_path / name / "prediction.csv").read_text().splitlines()
-        assert lines[0] == "metric,axis,measured,predicted,ratio,low,high,within,interval,low_total,high_total,within_total"
+        assert (
+            lines[0]
+            == "metric,axis,measured,predicted,ratio,low,high,within,interval,low_total,high_total,within_total"
+        )
         assert (tmp_path / name / "prediction.png").is_file() and (tmp_path / name / "seed-1" / "log.mcap").is_file()
         results[name] = replay.read_prediction(tmp_path / name / "prediction.csv")
-        for meas, pred, ratio, low, high, within in results[name].values():
+        for meas, _pred, _ratio, low, high, within in results[name].values():
             assert low <= high and within == (low <= meas <= high)
     # the plant's draws: each joint's lag and gain from one fitted run's own fit; seed s replays draw s
     own = {}
@@ -233,8 +287,10 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     pooled = next(m for m in plant["disturbance"] if m["kind"] == "actuator")
     for draw in plant["draws"]:
         for j, joint in enumerate(JOINT_NAMES):
-            assert ((draw["tau"][j], draw["gain"][j]) in {(round(t, 6), round(g, 6)) for t, g in own.get(joint, ())}
-                    or (draw["tau"][j], draw["gain"][j]) == (pooled["tau"][j], pooled["gain"][j]))
+            assert (draw["tau"][j], draw["gain"][j]) in {(round(t, 6), round(g, 6)) for t, g in own.get(joint, ())} or (
+                draw["tau"][j],
+                draw["gain"][j],
+            ) == (pooled["tau"][j], pooled["gain"][j])
     assert len({tuple(d["tau"]) for d in plant["draws"]}) > 1  # three runs: a spread
     for seed in (0, 1):
         replayed = yaml.safe_load((tmp_path / "identified" / f"seed-{seed}" / "config.yaml").read_text())
@@ -250,8 +306,15 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     # the plant file is a spec's disturbance list as it stands
     from neuralpd.spec.load import validate_spec
 
-    validate_spec({"trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "robot": {"chain": "published"},
-                   "disturbance": plant["disturbance"]}, "plant")
+    validate_spec(
+        {
+            "trajectory": {"kind": "rose"},
+            "controller": {"kind": "snpd"},
+            "robot": {"chain": "published"},
+            "disturbance": plant["disturbance"],
+        },
+        "plant",
+    )
 
 
 def _copy_run(src, dst):
@@ -261,15 +324,18 @@ def _copy_run(src, dst):
     return dst
 
 
-@pytest.mark.parametrize("damage, message", [
-    ("missing", r"qp\.dat: missing file"),
-    ("text", r"q\.dat: not a numeric matrix"),
-    ("rows", r"q\.dat: expected 8 row\(s\), found 7"),
-    ("short", r"t\.dat: 20 samples, too short \(at least 50\)"),
-    ("times", r"t\.dat: times repeat \(sample 30"),
-    ("backwards", r"t\.dat: times go backwards \(sample 30"),
-    ("one sample", r"t\.dat: 1 samples, too short \(at least 50\)"),
-])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("missing", r"qp\.dat: missing file"),
+        ("text", r"q\.dat: not a numeric matrix"),
+        ("rows", r"q\.dat: expected 8 row\(s\), found 7"),
+        ("short", r"t\.dat: 20 samples, too short \(at least 50\)"),
+        ("times", r"t\.dat: times repeat \(sample 30"),
+        ("backwards", r"t\.dat: times go backwards \(sample 30"),
+        ("one sample", r"t\.dat: 1 samples, too short \(at least 50\)"),
+    ],
+)
 def test_bad_logs_are_refused(rose_log, tmp_path, damage, message):
     """identify and replay on a damaged run folder: one line naming the file, exit 2, nothing written."""
     bad = _copy_run(rose_log, tmp_path / "logs" / "npd" / "Prueba_4")
@@ -282,14 +348,18 @@ def test_bad_logs_are_refused(rose_log, tmp_path, damage, message):
         (bad / "q.dat").write_text("\n".join(lines[:7]) + "\n")
     elif damage in ("short", "one sample"):
         for stem in FILES:
-            m = np.loadtxt(bad / f"{stem}.dat", ndmin=2)[:, :20 if damage == "short" else 1]
+            m = np.loadtxt(bad / f"{stem}.dat", ndmin=2)[:, : 20 if damage == "short" else 1]
             np.savetxt(bad / f"{stem}.dat", m, fmt="%.14e")
     elif damage in ("times", "backwards"):
         t = np.loadtxt(bad / "t.dat", ndmin=2)
         t[0, 30] = t[0, 29] if damage == "times" else t[0, 29] - 0.01
         np.savetxt(bad / "t.dat", t, fmt="%.14e")
-    for command in (["identify", str(bad)], ["replay", str(bad)], ["import-logs", str(bad)],
-                    ["import-logs", str(tmp_path / "logs")]):
+    for command in (
+        ["identify", str(bad)],
+        ["replay", str(bad)],
+        ["import-logs", str(bad)],
+        ["import-logs", str(tmp_path / "logs")],
+    ):
         done = neuralpd(*command, "--out", str(tmp_path / "out"), cwd=tmp_path)
         assert done.returncode == 2, done.stderr
         lines = done.stderr.strip().splitlines()
@@ -309,14 +379,15 @@ def test_a_corrupted_run_directory_log_and_bad_plant_files_are_refused(rose_log,
     assert done.returncode == 2 and "log.mcap" in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "out").exists()
     plant = tmp_path / "plant.yaml"
-    for text, message in (("disturbance:\n- {kind: actuator, tau: -1}\n", "disturbance.0.tau"),
-                          ("disturbance:\n- {kind: delay, seconds: [0.1, 0.2]}\n", "disturbance.0.seconds"),
-                          ("other: 1\ndisturbance: []\n", "other: unknown key"),
-                          ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: 0.1}\n", "draws.0"),
-                          ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: -1, gain: 1}\n",
-                           "draws.0: disturbance.0.tau"),
-                          ("disturbance: []\ndraws:\n- {tau: 0.1, gain: 1}\n", "draws: the plant has no actuator"),
-                          ("[1, 2\n", "not a YAML plant file")):
+    for text, message in (
+        ("disturbance:\n- {kind: actuator, tau: -1}\n", "disturbance.0.tau"),
+        ("disturbance:\n- {kind: delay, seconds: [0.1, 0.2]}\n", "disturbance.0.seconds"),
+        ("other: 1\ndisturbance: []\n", "other: unknown key"),
+        ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: 0.1}\n", "draws.0"),
+        ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: -1, gain: 1}\n", "draws.0: disturbance.0.tau"),
+        ("disturbance: []\ndraws:\n- {tau: 0.1, gain: 1}\n", "draws: the plant has no actuator"),
+        ("[1, 2\n", "not a YAML plant file"),
+    ):
         plant.write_text(text)
         done = neuralpd("replay", str(rose_log), "--plant", str(plant), "--out", str(tmp_path / "out"), cwd=tmp_path)
         assert done.returncode == 2, done.stderr
@@ -351,7 +422,9 @@ def test_actuator_fit_on_a_synthetic_segment_is_exact():
     command = np.sin(2 * np.pi * 0.5 * t) * 0.5 + 0.2 * rng.standard_normal(len(t)).cumsum() / 30
     seg = actuators.Segment(t, np.diff(t), command[:-1], np.zeros(len(t) - 1))
     truth = actuators.ActuatorFit(0.03, 0.12, 0.8, np.nan, limit=0.35)
-    seg.measured = truth.gain * actuators.unit_response(actuators.clipped([seg], truth.limit)[0], truth.delay, truth.tau)
+    seg.measured = truth.gain * actuators.unit_response(
+        actuators.clipped([seg], truth.limit)[0], truth.delay, truth.tau
+    )
     fit = actuators.fit_actuator([seg])
     assert fit.delay == pytest.approx(0.03, rel=0.05) and fit.tau == pytest.approx(0.12, rel=0.02)
     assert fit.gain == pytest.approx(0.8, rel=0.02) and fit.limit == pytest.approx(0.35, rel=0.05)
@@ -368,9 +441,22 @@ def test_identify_interrupted_leaves_nothing(tmp_path, cache):
     root = logs_root()
     require_shared_data(root)
     env = {**os.environ, **({"NUMBA_CACHE_DIR": str(tmp_path / "numba")} if cache == "cold" else {})}
-    proc = subprocess.Popen([sys.executable, "-m", "neuralpd", "identify", str(root / "Experimental results"),
-                             "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=tmp_path, env=env)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "neuralpd",
+            "identify",
+            str(root / "Experimental results"),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+    )
     time.sleep(6)  # imports and reading the logs done
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
@@ -403,14 +489,18 @@ def test_sim2real_on_two_short_runs(tmp_path):
     text = (out / "report.md").read_text()
     assert "## Targets" in text and "## What each identified model does" in text
     lines = (out / "prediction.csv").read_text().splitlines()
-    assert lines[0] == ("run,table,plant,metric,axis,measured,predicted,ratio,low,high,within,low_runs,high_runs,"
-                        "within_runs,low_total,high_total,within_total")
+    assert lines[0] == (
+        "run,table,plant,metric,axis,measured,predicted,ratio,low,high,within,low_runs,high_runs,"
+        "within_runs,low_total,high_total,within_total"
+    )
     assert len(lines) == 1 + len(sim2real.PLANTS) * 2 * 9
     assert "Calibration, identified plant, leave one run out:" in text
     for r in results:
         for plant in sim2real.PLANTS:
             assert (out / r.directories[plant] / "prediction.png").is_file()
-        assert r.predictions["ideal"][("rms", "x")][0] == r.predictions["identified"][("rms", "x")][0]  # one measurement
+        assert (
+            r.predictions["ideal"][("rms", "x")][0] == r.predictions["identified"][("rms", "x")][0]
+        )  # one measurement
     npd_plant = yaml.safe_load((out / "plants" / "npd-Prueba_4.yaml").read_text())["disturbance"]
     lever = next(m["dy_dyaw"] for m in npd_plant if m["kind"] == "jacobian_error")  # from the other run, the PID one
     assert lever == pytest.approx(0.14, abs=1e-6)
@@ -424,9 +514,13 @@ def test_q0_log_is_the_logged_first_pose(make_spec, rose_log):
     from neuralpd.spec.models import json_schema
 
     run = read_run(rose_log)
-    data = {"duration": 5.0, "timing": {"kind": "log", "path": str(rose_log)},
-            "trajectory": {"kind": "log", "path": str(rose_log)}, "robot": {"chain": "published", "q0": "log"},
-            "controller": {"kind": "snpd"}}
+    data = {
+        "duration": 5.0,
+        "timing": {"kind": "log", "path": str(rose_log)},
+        "trajectory": {"kind": "log", "path": str(rose_log)},
+        "robot": {"chain": "published", "q0": "log"},
+        "controller": {"kind": "snpd"},
+    }
     jsonschema.validate(data, json_schema())
     spec = make_spec(**data)
     assert spec.robot.q0 == run.q[0].tolist()
@@ -442,15 +536,19 @@ def test_taken_or_impossible_output_places_are_refused_before_any_work(rose_log,
     taken = tmp_path / "taken"
     taken.mkdir()
     (taken / "keep.txt").write_text("someone's results")
-    cases = [(["identify", str(rose_log), "--out", str(blocker / "out")], str(blocker)),
-             (["replay", str(rose_log), "--out", str(taken)], str(taken)),
-             (["sim2real", "--logs", str(logs_root()), "--out", str(blocker)], str(blocker))]
+    cases = [
+        (["identify", str(rose_log), "--out", str(blocker / "out")], str(blocker)),
+        (["replay", str(rose_log), "--out", str(taken)], str(taken)),
+        (["sim2real", "--logs", str(logs_root()), "--out", str(blocker)], str(blocker)),
+    ]
     for args, named in cases:
         done = neuralpd(*args, cwd=tmp_path)
         assert done.returncode == 2, (args, done.stderr)
         lines = done.stderr.strip().splitlines()
         assert len(lines) == 1 and named in lines[0] and "Traceback" not in done.stderr, done.stderr
-    assert (taken / "keep.txt").read_text() == "someone's results" and sorted(p.name for p in taken.iterdir()) == ["keep.txt"]
+    assert (taken / "keep.txt").read_text() == "someone's results" and sorted(p.name for p in taken.iterdir()) == [
+        "keep.txt"
+    ]
     assert blocker.read_text() == "x"
 
 
@@ -466,9 +564,14 @@ def test_a_joint_model_that_predicts_worse_than_the_ideal_plant_is_not_adopted(r
     them miss the logged positions by more than the ideal plant does, so arm_1 is made neutral, in the
     draws too; arm_2's lag, which predicts it better than the ideal plant, is kept."""
     run = identify.collect([rose_log])[0]
-    plant = [{"kind": "actuator", "tau": [0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0],
-              "gain": [1.0, 1.0, 1.0, 2.5, 0.8, 1.0, 1.0, 1.0]},
-             {"kind": "delay", "seconds": [0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0]}]
+    plant = [
+        {
+            "kind": "actuator",
+            "tau": [0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0],
+            "gain": [1.0, 1.0, 1.0, 2.5, 0.8, 1.0, 1.0, 1.0],
+        },
+        {"kind": "delay", "seconds": [0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0]},
+    ]
     draws = [{"tau": [0.0, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0, 0.0], "gain": [1.0, 1.0, 1.0, 2.4, 0.8, 1.0, 1.0, 1.0]}]
     ideal_rms = replay.open_loop_rms(run, [])
     assert replay.open_loop_rms(run, plant)[4] < ideal_rms[4]  # arm_2's model is a better one
@@ -497,26 +600,45 @@ def test_the_runs_interval_is_the_other_runs_misses_applied_to_this_prediction()
     intervals = sim2real.run_intervals(results)
     misses = np.log([1.0, 1.1, 1.2, 0.9, 1.0, 1.3])
     low, high, within = intervals[("a", "rms", "x")]
-    assert (low, high) == (pytest.approx(2.0 * np.exp(np.percentile(misses, 5))),
-                           pytest.approx(2.0 * np.exp(np.percentile(misses, 95))))
+    assert (low, high) == (
+        pytest.approx(2.0 * np.exp(np.percentile(misses, 5))),
+        pytest.approx(2.0 * np.exp(np.percentile(misses, 95))),
+    )
     assert within is False  # measured 200 against a prediction of 2
     assert intervals[("b", "rms", "y")][2] is True  # b's miss lies inside a's and c's spread (a's is huge)
     assert sim2real.calibration_across_runs(results) == (sum(v[2] for v in intervals.values()), 9)
     # around the replays' own band: its low and high each widened by the same spread
-    banded = [sim2real.RunPrediction(r.name, "", "pid", 1.0, {"identified": {
-        k: (m, p, ratio, 1.5, 3.0, w) for k, (m, p, ratio, _, _, w) in r.predictions["identified"].items()}}, {})
-        for r in results]
+    banded = [
+        sim2real.RunPrediction(
+            r.name,
+            "",
+            "pid",
+            1.0,
+            {
+                "identified": {
+                    k: (m, p, ratio, 1.5, 3.0, w) for k, (m, p, ratio, _, _, w) in r.predictions["identified"].items()
+                }
+            },
+            {},
+        )
+        for r in results
+    ]
     low, high, _ = sim2real.run_intervals(banded, around_band=True)[("a", "rms", "x")]
-    assert (low, high) == (pytest.approx(1.5 * np.exp(np.percentile(misses, 5))),
-                           pytest.approx(3.0 * np.exp(np.percentile(misses, 95))))
+    assert (low, high) == (
+        pytest.approx(1.5 * np.exp(np.percentile(misses, 5))),
+        pytest.approx(3.0 * np.exp(np.percentile(misses, 95))),
+    )
 
 
 def _closed_loop_runs(make_spec, rose_log, tmp_path, plant, duration=15.0):
     """Three PID runs neuralpd wrote under a known plant at the real log's rate (their own gains each)."""
     paths = []
-    for i, gains in enumerate(({"kp": 2.0, "ki": 0.005, "kd": 0.5}, {"kp": 1.5, "ki": 0.002, "kd": 0.8},
-                               {"kp": 2.5, "ki": 0.0, "kd": 0.3})):
-        spec = logged_spec(make_spec, rose_log, duration=duration, controller={"kind": "pid", **gains}, disturbance=plant)
+    for i, gains in enumerate(
+        ({"kp": 2.0, "ki": 0.005, "kd": 0.5}, {"kp": 1.5, "ki": 0.002, "kd": 0.8}, {"kp": 2.5, "ki": 0.0, "kd": 0.3})
+    ):
+        spec = logged_spec(
+            make_spec, rose_log, duration=duration, controller={"kind": "pid", **gains}, disturbance=plant
+        )
         assert run_experiment(spec, tmp_path / f"run-{i}").status == "ok"
         paths.append(tmp_path / f"run-{i}")
     return paths
@@ -565,7 +687,16 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
 
     truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
     paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth, duration=10.0)
-    done = neuralpd("identify", *map(str, paths), "--no-figures", "--no-misses", "--no-continuous", "--out", str(tmp_path / "closed"), cwd=tmp_path)
+    done = neuralpd(
+        "identify",
+        *map(str, paths),
+        "--no-figures",
+        "--no-misses",
+        "--no-continuous",
+        "--out",
+        str(tmp_path / "closed"),
+        cwd=tmp_path,
+    )
     assert done.returncode == 0, done.stderr
     text = (tmp_path / "closed" / "identification.md").read_text()
     assert "## Open-loop against closed-loop fit" in text and "plant.yaml holds the **closed-loop** fit" in text
@@ -576,15 +707,37 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
         record = json.loads((p / "run.json").read_text())
         record.pop("controller", None)
         (p / "run.json").write_text(json.dumps(record))
-    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--no-figures", "--no-misses", "--no-continuous", "--out", str(tmp_path / "open"),
-                    cwd=tmp_path)
+    done = neuralpd(
+        "identify",
+        *map(str, paths),
+        "--fit",
+        "closed",
+        "--no-figures",
+        "--no-misses",
+        "--no-continuous",
+        "--out",
+        str(tmp_path / "open"),
+        cwd=tmp_path,
+    )
     assert done.returncode == 0, done.stderr
     warned = [line for line in done.stderr.splitlines() if "controller unknown" in line]
     assert len(warned) == 1 and "give --controller" in warned[0]
     assert "plant.yaml holds the **open-loop** fit" in (tmp_path / "open" / "identification.md").read_text()
     assert not (tmp_path / "open" / "closed_loop.csv").exists()
-    done = neuralpd("identify", *map(str, paths), "--fit", "closed", "--controller", "pid", "--no-figures", "--no-misses", "--no-continuous",
-                    "--out", str(tmp_path / "named"), cwd=tmp_path)
+    done = neuralpd(
+        "identify",
+        *map(str, paths),
+        "--fit",
+        "closed",
+        "--controller",
+        "pid",
+        "--no-figures",
+        "--no-misses",
+        "--no-continuous",
+        "--out",
+        str(tmp_path / "named"),
+        cwd=tmp_path,
+    )
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "named" / "closed_loop.csv").is_file()
     bad = neuralpd("identify", str(paths[0]), "--fit", "sideways", "--out", str(tmp_path / "bad"), cwd=tmp_path)
@@ -600,9 +753,23 @@ def test_sigint_during_the_closed_loop_fit_leaves_nothing(make_spec, rose_log, t
 
     truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
     paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth, duration=10.0)
-    proc = subprocess.Popen([sys.executable, "-m", "neuralpd", "identify", *map(str, paths), "--no-figures",
-                             "--out", str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=tmp_path, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "neuralpd",
+            "identify",
+            *map(str, paths),
+            "--no-figures",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     seen = []
     for line in proc.stderr:
         seen.append(line)
@@ -626,11 +793,25 @@ def test_identify_stores_its_leave_one_run_out_misses_and_replay_widens_by_them(
 
     truth = [{"kind": "delay", "seconds": DELAYS}, {"kind": "actuator", "tau": TAUS, "gain": GAINS}]
     paths = _closed_loop_runs(make_spec, rose_log, tmp_path, truth, duration=10.0)
-    spec = logged_spec(make_spec, rose_log, duration=10.0, disturbance=truth,
-                       controller={"kind": "pid", "kp": 1.8, "ki": 0.003, "kd": 0.6})
+    spec = logged_spec(
+        make_spec,
+        rose_log,
+        duration=10.0,
+        disturbance=truth,
+        controller={"kind": "pid", "kp": 1.8, "ki": 0.003, "kd": 0.6},
+    )
     assert run_experiment(spec, tmp_path / "new").status == "ok"
-    done = neuralpd("identify", *map(str, paths), "--fit", "open", "--no-figures", "--no-continuous", "--out",
-                    str(tmp_path / "id"), cwd=tmp_path)
+    done = neuralpd(
+        "identify",
+        *map(str, paths),
+        "--fit",
+        "open",
+        "--no-figures",
+        "--no-continuous",
+        "--out",
+        str(tmp_path / "id"),
+        cwd=tmp_path,
+    )
     assert done.returncode == 0, done.stderr
     assert sum("predicted by the plant identified without it" in line for line in done.stderr.splitlines()) == 3
     misses = yaml.safe_load((tmp_path / "id" / "plant.yaml").read_text())["misses"]
@@ -639,8 +820,15 @@ def test_identify_stores_its_leave_one_run_out_misses_and_replay_widens_by_them(
         for axis in "xyz":
             low, high = misses["log_ratio"][metric][axis]
             assert low <= high and abs(low) < 0.5 and abs(high) < 0.5  # the plant is the truth: small misses
-    done = neuralpd("replay", str(tmp_path / "new"), "--plant", str(tmp_path / "id" / "plant.yaml"),
-                    "--out", str(tmp_path / "replay"), cwd=tmp_path)
+    done = neuralpd(
+        "replay",
+        str(tmp_path / "new"),
+        "--plant",
+        str(tmp_path / "id" / "plant.yaml"),
+        "--out",
+        str(tmp_path / "replay"),
+        cwd=tmp_path,
+    )
     assert done.returncode == 0, done.stderr
     assert "widened by the spread of identification's leave-one-run-out misses over 3 runs" in done.stderr
     for row in csv.DictReader(open(tmp_path / "replay" / "prediction.csv")):

@@ -4,7 +4,6 @@ real comparison of seed groups, a sweep's points and a whole sweep."""
 
 import csv
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,8 +26,13 @@ def test_paired_against_scipy():
     d = B - A
     assert s.effect == pytest.approx(np.mean(d) / np.std(d, ddof=1), rel=1e-12)
     assert s.diff == pytest.approx(np.mean(B) - np.mean(A)) and s.ratio == pytest.approx(np.mean(B) / np.mean(A))
-    boot = stats.bootstrap((d,), np.mean, method="BCa", n_resamples=statistics.BOOTSTRAP_RESAMPLES,
-                           rng=np.random.default_rng(statistics.BOOTSTRAP_SEED)).confidence_interval
+    boot = stats.bootstrap(
+        (d,),
+        np.mean,
+        method="BCa",
+        n_resamples=statistics.BOOTSTRAP_RESAMPLES,
+        rng=np.random.default_rng(statistics.BOOTSTRAP_SEED),
+    ).confidence_interval
     assert (s.diff_low, s.diff_high) == (boot.low, boot.high)
 
 
@@ -58,8 +62,7 @@ def test_identical_groups_give_p_one():
 
 
 def test_holm_by_hand():
-    np.testing.assert_allclose(statistics.holm([0.01, 0.04, 0.03, np.nan, 0.005]),
-                               [0.03, 0.06, 0.06, np.nan, 0.02])
+    np.testing.assert_allclose(statistics.holm([0.01, 0.04, 0.03, np.nan, 0.005]), [0.03, 0.06, 0.06, np.nan, 0.02])
 
 
 def test_a_known_shift_is_found_at_the_rate_it_should_be():
@@ -76,8 +79,10 @@ def test_a_known_shift_is_found_at_the_rate_it_should_be():
 
 # --- a comparison of real seed groups -------------------------------------------------------------
 
-SPEC = "name: {name}\nduration: 3\ntrajectory: {{kind: circle}}\ncontroller: {{kind: {kind}}}\n" \
-       "disturbance: [{{kind: measurement_noise, std: 0.0005}}]\n"
+SPEC = (
+    "name: {name}\nduration: 3\ntrajectory: {{kind: circle}}\ncontroller: {{kind: {kind}}}\n"
+    "disturbance: [{{kind: measurement_noise, std: 0.0005}}]\n"
+)
 
 
 def rows(path):
@@ -97,7 +102,9 @@ def seed_groups(tmp_path_factory):
 
 def test_compare_writes_the_three_tables_of_paired_groups(seed_groups, tmp_path):
     out = tmp_path / "cmp"
-    result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid"), str(seed_groups / "snpd"), "--out", str(out)])
+    result = CliRunner().invoke(
+        app, ["compare", str(seed_groups / "pid"), str(seed_groups / "snpd"), "--out", str(out)]
+    )
     assert result.exit_code == 0, result.output
     g, p, s = rows(out / "groups.csv"), rows(out / "per_seed.csv"), rows(out / "stats.csv")
     assert list(g[0]) == groups.GROUPS_COLUMNS and list(p[0]) == groups.PER_SEED_COLUMNS
@@ -118,7 +125,9 @@ def test_compare_writes_the_three_tables_of_paired_groups(seed_groups, tmp_path)
 def test_identical_groups_bold_nothing(seed_groups, tmp_path):
     shutil.copytree(seed_groups / "pid", tmp_path / "pid-again")
     out = tmp_path / "cmp"
-    result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid"), str(tmp_path / "pid-again"), "--out", str(out)])
+    result = CliRunner().invoke(
+        app, ["compare", str(seed_groups / "pid"), str(tmp_path / "pid-again"), "--out", str(out)]
+    )
     assert result.exit_code == 0, result.output
     assert all(r["significant"] == "false" and float(r["p_wilcoxon"]) == 1.0 for r in rows(out / "stats.csv"))
     assert "**" not in (out / "comparison.md").read_text()  # ties in the tables are not bolded either
@@ -135,16 +144,19 @@ def test_a_whole_sweep_and_its_point_folders_are_groups(tmp_path):
     assert {r["group"] for r in rows(out / "groups.csv")} == {"kp1", "kp2"}
     assert {(r["group_a"], r["group_b"], r["paired"]) for r in rows(out / "stats.csv")} == {("kp1", "kp2", "true")}
     out = tmp_path / "points"
-    result = CliRunner().invoke(app, ["compare", str(tmp_path / "s" / "points" / "kp2"),
-                                      str(tmp_path / "s" / "points" / "kp1"), "--out", str(out)])
+    result = CliRunner().invoke(
+        app,
+        ["compare", str(tmp_path / "s" / "points" / "kp2"), str(tmp_path / "s" / "points" / "kp1"), "--out", str(out)],
+    )
     assert result.exit_code == 0, result.output
     assert next(r for r in rows(out / "stats.csv"))["group_a"] == "kp2"  # the one given first
 
 
 def test_single_runs_are_groups_of_one(seed_groups, tmp_path):
     out = tmp_path / "cmp"
-    result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid" / "seed-0"), str(seed_groups / "snpd" / "seed-1"),
-                                      "--out", str(out)])
+    result = CliRunner().invoke(
+        app, ["compare", str(seed_groups / "pid" / "seed-0"), str(seed_groups / "snpd" / "seed-1"), "--out", str(out)]
+    )
     assert result.exit_code == 0, result.output
     g = rows(out / "groups.csv")
     assert all(r["n"] == "1" and r["ci_low"] == "" and r["ci_method"] == "unavailable (n = 1)" for r in g)
@@ -152,12 +164,23 @@ def test_single_runs_are_groups_of_one(seed_groups, tmp_path):
 
 
 def test_alpha_out_of_range_is_one_line(seed_groups, tmp_path):
-    result = CliRunner().invoke(app, ["compare", str(seed_groups / "pid"), str(seed_groups / "snpd"), "--alpha", "1.5",
-                                      "--out", str(tmp_path / "x")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "compare",
+            str(seed_groups / "pid"),
+            str(seed_groups / "snpd"),
+            "--alpha",
+            "1.5",
+            "--out",
+            str(tmp_path / "x"),
+        ],
+    )
     assert result.exit_code == 2 and result.stderr.strip() == "--alpha 1.5: a significance level between 0 and 1"
 
 
 # --- across tasks --------------------------------------------------------------------------------
+
 
 def test_iqm_and_the_probability_of_improvement_against_scipy_and_by_hand():
     assert statistics.iqm(np.arange(1.0, 9.0)) == 4.5  # the middle four of 1..8
@@ -176,9 +199,13 @@ def test_iqm_and_the_probability_of_improvement_against_scipy_and_by_hand():
 
 
 def _group(name, kind, trajectory, values):
-    return groups.Group(name, list(range(len(values))), [f"seed-{i}" for i in range(len(values))],
-                        [{"rms": np.array([v, 2 * v, 3 * v])} for v in values],
-                        {"name": name, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": trajectory}})
+    return groups.Group(
+        name,
+        list(range(len(values))),
+        [f"seed-{i}" for i in range(len(values))],
+        [{"rms": np.array([v, 2 * v, 3 * v])} for v in values],
+        {"name": name, "seed": 0, "controller": {"kind": kind}, "trajectory": {"kind": trajectory}},
+    )
 
 
 def test_methods_across_tasks():
@@ -190,7 +217,10 @@ def test_methods_across_tasks():
     entries = []
     for scale, trajectory in ((1.0, "rose"), (10.0, "circle"), (100.0, "line")):
         v = scale * rng.uniform(0.9, 1.1, 8)
-        entries += [_group(f"pid-{trajectory}", "pid", trajectory, v), _group(f"snpd-{trajectory}", "snpd", trajectory, v / 2)]
+        entries += [
+            _group(f"pid-{trajectory}", "pid", trajectory, v),
+            _group(f"snpd-{trajectory}", "snpd", trajectory, v / 2),
+        ]
     a = tasks.across(entries)
     assert a.methods == ["pid", "snpd"] and len(a.tasks) == 3
     row = {(r[0], r[2]): r for r in a.aggregate if r[1] == "rms"}
@@ -206,27 +236,57 @@ def test_compare_writes_the_aggregates_over_tasks(tmp_path):
     for kind in ("pid", "snpd"):
         for trajectory in ("rose", "circle"):
             spec = tmp_path / f"{kind}-{trajectory}.yaml"
-            spec.write_text(f"name: {kind}-{trajectory}\nduration: 0.3\ntrajectory: {{kind: {trajectory}}}\n"
-                            f"controller: {{kind: {kind}}}\noutput: {{mcap: false}}\n")
+            spec.write_text(
+                f"name: {kind}-{trajectory}\nduration: 0.3\ntrajectory: {{kind: {trajectory}}}\n"
+                f"controller: {{kind: {kind}}}\noutput: {{mcap: false}}\n"
+            )
             result = CliRunner().invoke(app, ["run", str(spec), "--seeds", "3", "--out", str(tmp_path / spec.stem)])
             assert result.exit_code == 0, result.output
     names = ["pid-rose", "pid-circle", "snpd-rose", "snpd-circle"]
-    result = CliRunner().invoke(app, ["compare", *[str(tmp_path / n) for n in names], "--target", "rms=0.002",
-                                      "--out", str(tmp_path / "c")])
+    result = CliRunner().invoke(
+        app, ["compare", *[str(tmp_path / n) for n in names], "--target", "rms=0.002", "--out", str(tmp_path / "c")]
+    )
     assert result.exit_code == 0, result.output
     aggregate = list(csv.DictReader(open(tmp_path / "c" / "aggregate.csv")))
     improvement = list(csv.DictReader(open(tmp_path / "c" / "improvement.csv")))
-    assert list(aggregate[0]) == ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by",
-                                  "target", "optimality_gap", "gap_low", "gap_high"]
+    assert list(aggregate[0]) == [
+        "method",
+        "metric",
+        "axis",
+        "tasks",
+        "runs",
+        "iqm",
+        "iqm_low",
+        "iqm_high",
+        "normalized_by",
+        "target",
+        "optimality_gap",
+        "gap_low",
+        "gap_high",
+    ]
     gap = next(r for r in aggregate if r["method"] == "pid" and r["metric"] == "rms" and r["axis"] == "y")
-    per_seed = [r for r in csv.DictReader(open(tmp_path / "c" / "per_seed.csv"))
-                if r["group"].startswith("pid-") and r["metric"] == "rms" and r["axis"] == "y"]
+    per_seed = [
+        r
+        for r in csv.DictReader(open(tmp_path / "c" / "per_seed.csv"))
+        if r["group"].startswith("pid-") and r["metric"] == "rms" and r["axis"] == "y"
+    ]
     assert len(per_seed) == 6 and float(gap["target"]) == 0.002
-    assert float(gap["optimality_gap"]) == pytest.approx(np.mean([max(float(r["value"]) - 0.002, 0) for r in per_seed]),
-                                                         rel=1e-12)
+    assert float(gap["optimality_gap"]) == pytest.approx(
+        np.mean([max(float(r["value"]) - 0.002, 0) for r in per_seed]), rel=1e-12
+    )
     assert all(r["optimality_gap"] == "" for r in aggregate if r["metric"] != "rms")
     assert (tmp_path / "c" / "profiles.png").is_file() and "optimality gap of RMS on y" in (
-        tmp_path / "c" / "comparison.md").read_text()
-    assert list(improvement[0]) == ["method_a", "method_b", "metric", "axis", "tasks", "p_improvement", "p_low", "p_high"]
+        tmp_path / "c" / "comparison.md"
+    ).read_text()
+    assert list(improvement[0]) == [
+        "method_a",
+        "method_b",
+        "metric",
+        "axis",
+        "tasks",
+        "p_improvement",
+        "p_low",
+        "p_high",
+    ]
     assert {r["method"] for r in aggregate} == {"pid", "snpd"} and aggregate[0]["tasks"] == "2"
     assert "## Across tasks" in (tmp_path / "c" / "comparison.md").read_text()

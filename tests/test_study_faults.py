@@ -4,7 +4,6 @@ are someone else's, planted symlinks, damaged run folders, dead workers, a full 
 tmpfs, listening sockets, a foreign SQLite file, an address-space limit."""
 
 import csv
-import json
 import os
 import resource
 import shutil
@@ -76,18 +75,27 @@ def wait_for(condition, timeout=120, what="the condition"):
 
 # --- two processes on one folder ----------------------------------------------------------------
 
+
 def test_a_second_sweep_on_the_same_out_is_refused_naming_the_holder(tmp_path):
     sweep = write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 6"), base=BASE.replace("0.3", "2000"))
     out = tmp_path / "out"
-    first = subprocess.Popen([NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "1"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen(
+        [NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        wait_for(lambda: (out / ".neuralpd.lock").is_file() and (out / ".neuralpd.lock").read_text().strip(),
-                 what="the first sweep's lock")
+        wait_for(
+            lambda: (out / ".neuralpd.lock").is_file() and (out / ".neuralpd.lock").read_text().strip(),
+            what="the first sweep's lock",
+        )
         second = subprocess.run([NEURALPD, "sweep", str(sweep), "--out", str(out)], capture_output=True, text=True)
         assert second.returncode == 2, second.stderr
-        assert second.stderr.strip() == (f"{out}: another neuralpd (PID {first.pid}) is running a study in this folder; "
-                                         "wait for it to finish, or give --out another folder")
+        assert second.stderr.strip() == (
+            f"{out}: another neuralpd (PID {first.pid}) is running a study in this folder; "
+            "wait for it to finish, or give --out another folder"
+        )
     finally:
         first.send_signal(signal.SIGINT)
         first.communicate(timeout=60)
@@ -108,12 +116,25 @@ def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
 def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_path):
     tune = write(tmp_path, TUNE, "tune.yaml", base=BASE.replace("0.3", "1500"))
     out = tmp_path / "study"
-    first = subprocess.Popen([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "3", "--confirm", "0", "--workers", "1"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: (out / "study.db").is_file() and (out / ".neuralpd.lock").is_file()
-             and (out / ".neuralpd.lock").read_text().strip(), what="the first tune's study")
-    second = subprocess.run([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"], capture_output=True,
-                            text=True)
+    first = subprocess.Popen(
+        [NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "3", "--confirm", "0", "--workers", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    wait_for(
+        lambda: (
+            (out / "study.db").is_file()
+            and (out / ".neuralpd.lock").is_file()
+            and (out / ".neuralpd.lock").read_text().strip()
+        ),
+        what="the first tune's study",
+    )
+    second = subprocess.run(
+        [NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
+        capture_output=True,
+        text=True,
+    )
     assert second.returncode == 2 and f"another neuralpd (PID {first.pid})" in second.stderr, second.stderr
     assert len(second.stderr.strip().splitlines()) == 1
     _, err = first.communicate(timeout=300)
@@ -125,6 +146,7 @@ def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_p
 
 # --- folders that are not this study's ----------------------------------------------------------
 
+
 def test_foreign_folders_are_refused_and_left_as_they_are(tmp_path):
     sweep = write(tmp_path)
     other = write(tmp_path, SWEEP.replace("name: faults", "name: another"), "other.yaml")
@@ -134,10 +156,15 @@ def test_foreign_folders_are_refused_and_left_as_they_are(tmp_path):
     mine.mkdir()
     (mine / "runs.csv").write_text("my own table\n")
     tuned = tmp_path / "tuned"
-    assert cli("tune", write(tmp_path, TUNE, "tune.yaml"), "--out", tuned, "--trials", "1", "--confirm", "0").exit_code == 0
-    for folder, message in [(done, f"{done}: holds the sweep 'another', not 'faults'"),
-                            (mine, f"{mine}: is not empty and is no sweep of neuralpd's (it holds runs.csv)"),
-                            (tuned, f"{tuned}: holds a tune study, not a sweep")]:
+    assert (
+        cli("tune", write(tmp_path, TUNE, "tune.yaml"), "--out", tuned, "--trials", "1", "--confirm", "0").exit_code
+        == 0
+    )
+    for folder, message in [
+        (done, f"{done}: holds the sweep 'another', not 'faults'"),
+        (mine, f"{mine}: is not empty and is no sweep of neuralpd's (it holds runs.csv)"),
+        (tuned, f"{tuned}: holds a tune study, not a sweep"),
+    ]:
         before = snapshot(folder)
         assert one_line(cli("sweep", sweep, "--out", folder)).startswith(message)
         assert snapshot(folder) == before
@@ -196,6 +223,7 @@ def test_symlinks_in_a_tune_folder_are_never_written_through(tmp_path):
 
 # --- resuming ---------------------------------------------------------------------------------------
 
+
 def test_damaged_run_folders_are_reported_and_run_again(tmp_path):
     sweep = write(tmp_path)
     out = tmp_path / "out"
@@ -221,8 +249,10 @@ def test_resume_with_fewer_seeds_says_what_is_left_out(tmp_path):
     write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 1"))
     result = cli("sweep", sweep, "--out", out)
     assert result.exit_code == 0, result.output
-    assert "faults: 2 runs in" in result.stderr and "are of seeds this sweep file no longer has; they are left out" \
-        in result.stderr
+    assert (
+        "faults: 2 runs in" in result.stderr
+        and "are of seeds this sweep file no longer has; they are left out" in result.stderr
+    )
     assert len(table(out / "runs.csv")) == 2
 
 
@@ -260,8 +290,9 @@ class Exits:
 def killer_sweep(tmp_path, controller):
     (tmp_path / "killer.py").write_text(KILLER)
     base = BASE.replace("controller: {kind: pid}", f"controller: {{kind: python, entry: 'killer:{controller}'}}")
-    return write(tmp_path, "name: killer\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.params.seed: [0, 1, 2, 3]\n",
-                 base=base)
+    return write(
+        tmp_path, "name: killer\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.params.seed: [0, 1, 2, 3]\n", base=base
+    )
 
 
 @pytest.mark.expensive
@@ -270,18 +301,33 @@ def test_a_worker_killed_mid_run_fails_that_run_only(tmp_path, engine):
     sweep = killer_sweep(tmp_path, "DiesOnSeedOne")
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(tmp_path)}
-    result = subprocess.run([NEURALPD, "sweep", str(sweep), "--out", str(out), "--engine", engine, "--workers", "2"],
-                            capture_output=True, text=True, env=env, timeout=300)
+    result = subprocess.run(
+        [NEURALPD, "sweep", str(sweep), "--out", str(out), "--engine", engine, "--workers", "2"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr
     rows = {r["point"]: r for r in table(out / "runs.csv")}
-    assert {p: r["status"] for p, r in rows.items()} == {"seed0": "ok", "seed1": "failed", "seed2": "ok", "seed3": "ok"}, rows
+    assert {p: r["status"] for p, r in rows.items()} == {
+        "seed0": "ok",
+        "seed1": "failed",
+        "seed2": "ok",
+        "seed3": "ok",
+    }, rows
     reason = rows["seed1"]["reason"]
     assert ("killed by SIGKILL" in reason) if engine == "local" else ("worker died" in reason), reason
     assert f"killer: point seed1: seed 0: {reason}" in result.stderr
     # the lost run is run again on resume (it fails the same way: the plugin kills it every time)
-    again = subprocess.run([NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "2"], capture_output=True,
-                           text=True, env=env, timeout=300)
+    again = subprocess.run(
+        [NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "2"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert again.returncode == 0 and "1 run now" in again.stderr, again.stderr
 
 
@@ -291,8 +337,13 @@ def test_a_worker_killed_from_outside_costs_one_run(tmp_path):
     others go on, and the sweep finishes."""
     sweep = write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 3"), base=BASE.replace("0.3", "1000"))
     out = tmp_path / "out"
-    proc = subprocess.Popen([NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
     def workers():  # forks of the driver (a resource tracker, say, would be another program)
         me = Path(f"/proc/{proc.pid}/cmdline").read_bytes()
         found = []
@@ -333,6 +384,7 @@ def test_a_plugin_calling_sys_exit_is_a_failed_run_and_the_sweep_goes_on(tmp_pat
 
 # --- a full disk --------------------------------------------------------------------------------------
 
+
 def _can_mount_tmpfs() -> bool:
     if not shutil.which("unshare"):
         return False
@@ -342,8 +394,9 @@ def _can_mount_tmpfs() -> bool:
 
 @pytest.mark.skipif(not _can_mount_tmpfs(), reason="needs unshare -rm and tmpfs (a user and mount namespace)")
 def test_a_full_disk_is_one_line_leaves_no_truncated_file_and_resumes(tmp_path):
-    sweep = write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 4") + "set: {output.mcap: true}\n",
-                  base=BASE.replace("0.3", "2"))
+    sweep = write(
+        tmp_path, SWEEP.replace("seeds: 2", "seeds: 4") + "set: {output.mcap: true}\n", base=BASE.replace("0.3", "2")
+    )
     disk = tmp_path / "disk"
     disk.mkdir()
     script = f"""
@@ -375,6 +428,7 @@ cp {disk}/out/runs.csv {tmp_path}/runs.csv
 
 # --- strangers at --scheduler ---------------------------------------------------------------------------
 
+
 class _Silent:
     def __init__(self):
         self.sock = socket.socket()
@@ -404,14 +458,21 @@ class _Answers:
 @pytest.mark.parametrize("stranger", ["silent", "http-400", "malformed", "bad port", "unknown scheme"])
 def test_scheduler_strangers_are_one_line_within_the_timeout(tmp_path, stranger):
     sweep = write(tmp_path)
-    address = {"silent": lambda: _Silent().address, "http-400": lambda: _Answers().address,
-               "malformed": lambda: "localhost:eighty", "bad port": lambda: "tcp://127.0.0.1:99999",
-               "unknown scheme": lambda: "http://127.0.0.1:8786"}[stranger]()
+    address = {
+        "silent": lambda: _Silent().address,
+        "http-400": lambda: _Answers().address,
+        "malformed": lambda: "localhost:eighty",
+        "bad port": lambda: "tcp://127.0.0.1:99999",
+        "unknown scheme": lambda: "http://127.0.0.1:8786",
+    }[stranger]()
     # a bounded wait far past the 10 s timeout (TimeoutExpired fails the test): a stranger that held the
     # sweep forever used to; how long it took is no part of the check
-    done = subprocess.run([NEURALPD, "sweep", str(sweep), "--engine", "dask",
-                           "--scheduler", address, "--out", str(tmp_path / "o")], capture_output=True, text=True,
-                          timeout=180)
+    done = subprocess.run(
+        [NEURALPD, "sweep", str(sweep), "--engine", "dask", "--scheduler", address, "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     lines = done.stderr.strip().splitlines()
     assert done.returncode == 2 and len(lines) == 1 and "Traceback" not in done.stderr, done.stderr
     line = lines[0]
@@ -422,44 +483,67 @@ def test_scheduler_strangers_are_one_line_within_the_timeout(tmp_path, stranger)
 
 # --- caps -------------------------------------------------------------------------------------------
 
+
 def _limited(gigabytes: float):
     def limit():
         resource.setrlimit(resource.RLIMIT_AS, (int(gigabytes * 2**30), int(gigabytes * 2**30)))
+
     return limit
 
 
 def test_a_grid_past_the_cap_is_refused_before_any_point_is_made(tmp_path):
     values = ", ".join(str(0.1 + i / 1000) for i in range(100))
-    sweep = write(tmp_path, f"name: huge\nbase: base.yaml\ngrid:\n  controller.kp: [{values}]\n"
-                            f"  controller.kd: [{values}]\n  controller.ki: [{values}]\n  seed: [{', '.join(map(str, range(10)))}]\n")
-    result = subprocess.run([NEURALPD, "sweep", str(sweep), "--out", str(tmp_path / "o")], capture_output=True,
-                            text=True, preexec_fn=_limited(3), timeout=120)
+    sweep = write(
+        tmp_path,
+        f"name: huge\nbase: base.yaml\ngrid:\n  controller.kp: [{values}]\n"
+        f"  controller.kd: [{values}]\n  controller.ki: [{values}]\n  seed: [{', '.join(map(str, range(10)))}]\n",
+    )
+    result = subprocess.run(
+        [NEURALPD, "sweep", str(sweep), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        preexec_fn=_limited(3),
+        timeout=120,
+    )
     assert result.returncode == 2, result.stderr
-    assert result.stderr.strip() == (f"{sweep}: grid: 100 controller.kp x 100 controller.kd x 100 controller.ki x 10 seed "
-                                     "= 10,000,000 points, more than the 100,000 a sweep may have; split it, or search "
-                                     "the space with `neuralpd tune`")
+    assert result.stderr.strip() == (
+        f"{sweep}: grid: 100 controller.kp x 100 controller.kd x 100 controller.ki x 10 seed "
+        "= 10,000,000 points, more than the 100,000 a sweep may have; split it, or search "
+        "the space with `neuralpd tune`"
+    )
     assert not (tmp_path / "o").exists()
     more = write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 10000").replace("[1.0, 1.5]", f"[{values}, 9.0]"))
     assert one_line(cli("sweep", more, "--out", tmp_path / "o")) == (
-        f"{more}: seeds: 101 points x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have")
+        f"{more}: seeds: 101 points x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have"
+    )
     tune = write(tmp_path, TUNE.replace("seeds: 1", "seeds: 10000"), "tune.yaml")
     assert one_line(cli("tune", tune, "--trials", "101", "--confirm", "0", "--out", tmp_path / "t")) == (
-        "--trials 101 x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have")
+        "--trials 101 x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have"
+    )
     assert not (tmp_path / "t").exists()
 
 
 def test_a_dry_run_of_a_hundred_thousand_points_is_flat_in_memory(tmp_path):
     values = ", ".join(str(0.5 + i / 100) for i in range(100))
-    sweep = write(tmp_path, f"name: big\nbase: base.yaml\ngrid:\n  controller.kp: [{values}]\n"
-                            f"  controller.kd: [{values}]\n  seed: [{', '.join(map(str, range(10)))}]\n")
-    result = subprocess.run([NEURALPD, "sweep", str(sweep), "--dry-run"], capture_output=True, text=True,
-                            preexec_fn=_limited(3), timeout=300)
+    sweep = write(
+        tmp_path,
+        f"name: big\nbase: base.yaml\ngrid:\n  controller.kp: [{values}]\n"
+        f"  controller.kd: [{values}]\n  seed: [{', '.join(map(str, range(10)))}]\n",
+    )
+    result = subprocess.run(
+        [NEURALPD, "sweep", str(sweep), "--dry-run"],
+        capture_output=True,
+        text=True,
+        preexec_fn=_limited(3),
+        timeout=300,
+    )
     assert result.returncode == 0, result.stderr
     assert f"{sweep}: 100000 points x seeds = 100000 runs" in result.stdout
     assert "checked 208 of 100000 points (every value of every key once)" in result.stdout
 
 
 # --- tune's study.db and tune file --------------------------------------------------------------------
+
 
 def _junk(path):
     path.write_bytes(os.urandom(4096))
@@ -478,8 +562,14 @@ def _foreign(path):
     db.close()
 
 
-@pytest.mark.parametrize("damage, message", [(_junk, "not an SQLite database"), (_truncated, "a damaged SQLite database"),
-                                             (_foreign, "not an Optuna study (it has measurements)")])
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (_junk, "not an SQLite database"),
+        (_truncated, "a damaged SQLite database"),
+        (_foreign, "not an Optuna study (it has measurements)"),
+    ],
+)
 def test_a_damaged_or_foreign_study_db_is_one_line_and_left_unchanged(tmp_path, damage, message):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
@@ -491,10 +581,15 @@ def test_a_damaged_or_foreign_study_db_is_one_line_and_left_unchanged(tmp_path, 
     assert (out / "study.db").read_bytes() == before
 
 
-@pytest.mark.parametrize("edit, key", [(lambda t: t.replace("seeds: 1", "seeds: 2"), "seeds"),
-                                       (lambda t: t.replace("high: 2.0", "high: 3.0"), "space"),
-                                       (lambda t: t + "set: {controller.kd: 0.4}\n", "set"),
-                                       (lambda t: t + "objective: max(rms)\n", "objective")])
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        (lambda t: t.replace("seeds: 1", "seeds: 2"), "seeds"),
+        (lambda t: t.replace("high: 2.0", "high: 3.0"), "space"),
+        (lambda t: t + "set: {controller.kd: 0.4}\n", "set"),
+        (lambda t: t + "objective: max(rms)\n", "objective"),
+    ],
+)
 def test_resuming_after_editing_the_tune_file_is_refused_naming_the_key(tmp_path, edit, key):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
@@ -506,7 +601,9 @@ def test_resuming_after_editing_the_tune_file_is_refused_naming_the_key(tmp_path
     assert snapshot(out) == before
     (tmp_path / "base.yaml").write_text(BASE.replace("0.3", "0.4"))  # the base spec is part of what trials mean
     tune.write_text(TUNE)
-    assert one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0")).startswith(f"{out}: the tune file changed base")
+    assert one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0")).startswith(
+        f"{out}: the tune file changed base"
+    )
 
 
 @pytest.mark.expensive
@@ -515,15 +612,21 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
 
     tune = write(tmp_path, TUNE, "tune.yaml", base=BASE.replace("0.3", "1500"))
     out = tmp_path / "study"
-    proc = subprocess.Popen([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "4", "--confirm", "0", "--workers", "2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "4", "--confirm", "0", "--workers", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
     def running():
         try:
             db = sqlite3.connect(f"file:{out / 'study.db'}?mode=ro", uri=True)
             try:
-                return db.execute("SELECT count(DISTINCT t.trial_id) FROM trials t JOIN trial_params p ON "
-                                  "p.trial_id = t.trial_id WHERE t.state = 'RUNNING'").fetchone()[0]
+                return db.execute(
+                    "SELECT count(DISTINCT t.trial_id) FROM trials t JOIN trial_params p ON "
+                    "p.trial_id = t.trial_id WHERE t.state = 'RUNNING'"
+                ).fetchone()[0]
             finally:
                 db.close()
         except sqlite3.Error:
@@ -539,8 +642,12 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
     cut = [t for t in trials if t.user_attrs.get("reason") == "interrupted"]
     assert len(cut) == 2 and all(t.state == optuna.trial.TrialState.FAIL for t in cut)
     assert [r["reason"] for r in table(out / "trials.csv")].count("interrupted") == 2
-    result = subprocess.run([NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"], capture_output=True,
-                            text=True, timeout=600)
+    result = subprocess.run(
+        [NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert result.returncode == 0, result.stderr
     assert "2 trials interrupted before they finished are proposed again first" in result.stderr
     trials = optuna.load_study(study_name="faults-tune", storage=storage).trials

@@ -55,13 +55,28 @@ def swept(tmp_path_factory):
 
 def test_outputs(swept):
     out = swept / "local"
-    assert {p.name for p in out.iterdir()} >= {"sweep.yaml", "points", "runs.csv", "points.csv", "report.html",
-                                              "heatmap.svg", "measures-controller_ekf_q.svg"}
+    assert {p.name for p in out.iterdir()} >= {
+        "sweep.yaml",
+        "points",
+        "runs.csv",
+        "points.csv",
+        "report.html",
+        "heatmap.svg",
+        "measures-controller_ekf_q.svg",
+    }
     ids = sorted(p.name for p in (out / "points").iterdir())
     assert ids == sorted(f"{v}-q{q}-eta{e}" for v in ("snpd", "mnpd") for q in ("0.01", "0.1") for e in ("0.1", "0.2"))
     rows = table(out / "runs.csv")
-    assert list(rows[0])[:8] == ["point", "variant", "controller.ekf.q", "controller.ekf.eta", "seed", "status",
-                                 "sim_wall_s", "rms_x"]
+    assert list(rows[0])[:8] == [
+        "point",
+        "variant",
+        "controller.ekf.q",
+        "controller.ekf.eta",
+        "seed",
+        "status",
+        "sim_wall_s",
+        "rms_x",
+    ]
     assert len(rows) == 16 and {r["status"] for r in rows} == {"ok"}
     points = table(out / "points.csv")
     assert len(points) == 8 * 5 and {r["stat"] for r in points} == {"mean", "std", "min", "median", "max"}
@@ -82,8 +97,9 @@ def test_each_run_is_what_neuralpd_run_writes(swept, tmp_path):
 
 
 def test_dask_local_cluster_gives_the_same_tables(swept):
-    result = CliRunner().invoke(app, ["sweep", str(swept / "sweep.yaml"), "--out", str(swept / "dask"),
-                                      "--engine", "dask", "--workers", "2"])
+    result = CliRunner().invoke(
+        app, ["sweep", str(swept / "sweep.yaml"), "--out", str(swept / "dask"), "--engine", "dask", "--workers", "2"]
+    )
     assert result.exit_code == 0, result.output
     assert without_wall(table(swept / "dask" / "runs.csv")) == without_wall(table(swept / "local" / "runs.csv"))
     assert table(swept / "dask" / "points.csv") == table(swept / "local" / "points.csv")
@@ -102,13 +118,17 @@ def test_resume_runs_only_what_is_missing_and_refuses_a_changed_sweep(swept, tmp
     assert (out / "points" / "mnpd-q0.01-eta0.1" / "seed-0" / "run.json").stat().st_mtime_ns == before
     assert without_wall(table(out / "runs.csv")) == without_wall(table(swept / "local" / "runs.csv"))
     changed = tmp_path / "changed.yaml"
-    changed.write_text(SWEEP.replace("base: base.yaml", f"base: {swept / 'base.yaml'}").replace(
-        "set: {duration: 0.5}", "set: {duration: 0.4}"))
+    changed.write_text(
+        SWEEP.replace("base: base.yaml", f"base: {swept / 'base.yaml'}").replace(
+            "set: {duration: 0.5}", "set: {duration: 0.4}"
+        )
+    )
     result = CliRunner().invoke(app, ["sweep", str(changed), "--out", str(out)])
     assert result.exit_code == 2
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 8 and all("were run with another spec; the sweep file changed what this point means" in l
-                                   for l in lines)
+    assert len(lines) == 8 and all(
+        "were run with another spec; the sweep file changed what this point means" in l for l in lines
+    )
 
 
 def test_dry_run_writes_nothing(swept, tmp_path):
@@ -119,8 +139,11 @@ def test_dry_run_writes_nothing(swept, tmp_path):
 
 
 def test_a_sweep_that_asks_for_logs_gets_them_and_diverged_runs_are_counted(tmp_path):
-    sweep = write(tmp_path, "name: d\nbase: base.yaml\nseeds: 1\nset: {output.mcap: true}\n"
-                            "grid:\n  controller.kp: [1.5, 50000]\n", BASE.replace("snpd", "pid"))
+    sweep = write(
+        tmp_path,
+        "name: d\nbase: base.yaml\nseeds: 1\nset: {output.mcap: true}\ngrid:\n  controller.kp: [1.5, 50000]\n",
+        BASE.replace("snpd", "pid"),
+    )
     result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
     assert result.exit_code == 0, result.output
     assert "2 points, 2 runs: 2 run now (1 diverged or failed)" in result.stderr
@@ -132,10 +155,13 @@ def test_a_sweep_that_asks_for_logs_gets_them_and_diverged_runs_are_counted(tmp_
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_signals_keep_finished_runs(tmp_path, signum):
-    sweep = write(tmp_path, SWEEP.replace("set: {duration: 0.5}", "set: {duration: 30}").replace("seeds: 2", "seeds: 4"))
+    sweep = write(
+        tmp_path, SWEEP.replace("set: {duration: 0.5}", "set: {duration: 30}").replace("seeds: 2", "seeds: 4")
+    )
     out = tmp_path / "out"
-    proc = subprocess.Popen([NEURALPD, "sweep", str(sweep), "--out", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [NEURALPD, "sweep", str(sweep), "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     deadline = time.monotonic() + 120
     while not list((out / "points").glob("*/seed-*/run.json")) if (out / "points").exists() else True:
         assert time.monotonic() < deadline, "no run finished"
@@ -156,23 +182,36 @@ def test_signals_keep_finished_runs(tmp_path, signum):
 
 BAD = {
     "unknown key": (SWEEP + "colour: red\n", "colour: unknown key"),
-    "empty grid values": (SWEEP.replace("[0.01, 0.1]", "[]"), "grid.controller.ekf.q: List should have at least 1 item"),
-    "key not in the spec": (SWEEP.replace("controller.ekf.eta", "controller.ekf.zeta"),
-                            "point snpd-q0.01-zeta0.1: controller.ekf.zeta: unknown key"),
-    "value refused at a point": (SWEEP.replace("[0.1, 0.2]", "[0.1, -1]"),
-                                 "point mnpd-q0.1-eta-1: controller.ekf.eta: Input should be greater than 0"),
-    "variant lacks the key": (SWEEP.replace("controller.ekf.eta", "controller.alpha").replace("[0.1, 0.2]", "[1, 2]"),
-                              "point mnpd-q0.01-alpha1: controller.alpha: unknown key"),
+    "empty grid values": (
+        SWEEP.replace("[0.01, 0.1]", "[]"),
+        "grid.controller.ekf.q: List should have at least 1 item",
+    ),
+    "key not in the spec": (
+        SWEEP.replace("controller.ekf.eta", "controller.ekf.zeta"),
+        "point snpd-q0.01-zeta0.1: controller.ekf.zeta: unknown key",
+    ),
+    "value refused at a point": (
+        SWEEP.replace("[0.1, 0.2]", "[0.1, -1]"),
+        "point mnpd-q0.1-eta-1: controller.ekf.eta: Input should be greater than 0",
+    ),
+    "variant lacks the key": (
+        SWEEP.replace("controller.ekf.eta", "controller.alpha").replace("[0.1, 0.2]", "[1, 2]"),
+        "point mnpd-q0.01-alpha1: controller.alpha: unknown key",
+    ),
     "missing base": (SWEEP.replace("base.yaml", "nowhere.yaml"), "base: cannot read"),
     "objective without a metric": (SWEEP + "objective: mean(speed)\n", "names no metric"),
     "variant named ..": (SWEEP.replace("  snpd: {}", "  ..: {}"), "variants: '..': a variant's name becomes a folder"),
     "variant named .": (SWEEP.replace("  snpd: {}", "  '.': {}"), "variants: '.': a variant's name becomes a folder"),
     "variant with a separator": (SWEEP.replace("  snpd: {}", "  a/b: {}"), "variants: 'a/b': a variant's name"),
     "no seeds": (SWEEP.replace("seeds: 2", "seeds: 0"), "seeds: a count of seeds from 1 to 10000"),
-    "settle band varies": (SWEEP.replace("  controller.ekf.q: [0.01, 0.1]", "  metrics.settle_band: [0.001, 0.002]"),
-                           "metrics.settle_band 0.002 differs from the other points' 0.001"),
-    "too many seeds": (SWEEP.replace("seeds: 2", "seeds: [" + ", ".join(map(str, range(10001))) + "]"),
-                       "seeds: a list of 1 to 10000 distinct seeds"),
+    "settle band varies": (
+        SWEEP.replace("  controller.ekf.q: [0.01, 0.1]", "  metrics.settle_band: [0.001, 0.002]"),
+        "metrics.settle_band 0.002 differs from the other points' 0.001",
+    ),
+    "too many seeds": (
+        SWEEP.replace("seeds: 2", "seeds: [" + ", ".join(map(str, range(10001))) + "]"),
+        "seeds: a list of 1 to 10000 distinct seeds",
+    ),
 }
 
 
@@ -200,17 +239,21 @@ def test_worker_counts_out_of_range_are_one_line(tmp_path, workers):
 
 def test_unreachable_scheduler(tmp_path):
     sweep = write(tmp_path)
-    result = CliRunner().invoke(app, ["sweep", str(sweep), "--engine", "dask", "--scheduler", "tcp://127.0.0.1:9",
-                                      "--out", str(tmp_path / "o")])
+    result = CliRunner().invoke(
+        app, ["sweep", str(sweep), "--engine", "dask", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]
+    )
     assert result.exit_code == 2 and "no Dask scheduler answered within 10 s" in result.stderr
     assert not (tmp_path / "o").exists()
 
 
 def test_points_say_their_interval_and_whether_they_are_worse_than_the_best(tmp_path):
-    base = BASE.replace("controller: {kind: snpd}", "controller: {kind: pid}") + \
-        "disturbance: [{kind: measurement_noise, std: 0.0005}]\n"
-    sweep = write(tmp_path, "name: v\nbase: base.yaml\nset: {duration: 1.0}\nseeds: 8\ngrid:\n"
-                            "  controller.kp: [0.5, 2.0]\n", base)
+    base = (
+        BASE.replace("controller: {kind: snpd}", "controller: {kind: pid}")
+        + "disturbance: [{kind: measurement_noise, std: 0.0005}]\n"
+    )
+    sweep = write(
+        tmp_path, "name: v\nbase: base.yaml\nset: {duration: 1.0}\nseeds: 8\ngrid:\n  controller.kp: [0.5, 2.0]\n", base
+    )
     result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
     assert result.exit_code == 0, result.output
     rows = [r for r in table(tmp_path / "o" / "points.csv") if r["stat"] == "mean"]
@@ -218,12 +261,19 @@ def test_points_say_their_interval_and_whether_they_are_worse_than_the_best(tmp_
     assert verdict == {"kp0.5": "true", "kp2": "best"}  # 8 paired seeds, every one worse at kp 0.5
     assert float(next(r for r in rows if r["point"] == "kp0.5")["p_vs_best"]) < 0.05
     for r in rows:
-        assert r["ci_method"] == "t" and float(r["objective_ci_low"]) < float(r["objective"]) < float(r["objective_ci_high"])
+        assert r["ci_method"] == "t" and float(r["objective_ci_low"]) < float(r["objective"]) < float(
+            r["objective_ci_high"]
+        )
 
 
 def test_the_tables_name_the_settle_column_by_the_band(tmp_path):
-    sweep = write(tmp_path, SWEEP.replace("set: {duration: 0.5}", "set: {duration: 0.5, metrics.settle_band: 0.05}")
-                  .replace("seeds: 2", "seeds: 1").replace("[0.1, 0.2]", "[0.2]").replace("[0.01, 0.1]", "[0.1]"))
+    sweep = write(
+        tmp_path,
+        SWEEP.replace("set: {duration: 0.5}", "set: {duration: 0.5, metrics.settle_band: 0.05}")
+        .replace("seeds: 2", "seeds: 1")
+        .replace("[0.1, 0.2]", "[0.2]")
+        .replace("[0.01, 0.1]", "[0.1]"),
+    )
     result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
     assert result.exit_code == 0, result.output
     runs = table(tmp_path / "o" / "runs.csv")
@@ -234,8 +284,11 @@ def test_the_tables_name_the_settle_column_by_the_band(tmp_path):
 
 
 def test_line_plots_say_their_slice_and_mark_points_where_nothing_finished(tmp_path):
-    sweep = write(tmp_path, "name: d\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.5, 3.0, 50000]\n"
-                            "  controller.kd: [0.5, 0.6]\n", BASE.replace("snpd", "pid"))
+    sweep = write(
+        tmp_path,
+        "name: d\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.5, 3.0, 50000]\n  controller.kd: [0.5, 0.6]\n",
+        BASE.replace("snpd", "pid"),
+    )
     result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
     assert result.exit_code == 0, result.output
     points = {r["point"]: r for r in table(tmp_path / "o" / "points.csv") if r["stat"] in ("mean", "")}
@@ -250,10 +303,13 @@ def test_line_plots_say_their_slice_and_mark_points_where_nothing_finished(tmp_p
 def test_a_sweep_says_where_its_time_goes(tmp_path):
     """run.json's stages_s per run (assembly, loop, blocks, measures, files), runs.csv's columns of them,
     and the sweep's line on stderr and in report.html summing them over the runs."""
-    (tmp_path / "base.yaml").write_text("name: b\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
-                                        "output: {mcap: true}\n")
+    (tmp_path / "base.yaml").write_text(
+        "name: b\nduration: 0.5\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\noutput: {mcap: true}\n"
+    )
     (tmp_path / "s.yaml").write_text("name: s\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.0, 2.0]\n")
-    result = CliRunner().invoke(app, ["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--workers", "1"])
+    result = CliRunner().invoke(
+        app, ["sweep", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--workers", "1"]
+    )
     assert result.exit_code == 0, result.output
     record_path = next((tmp_path / "o" / "points").rglob("run.json"))
     record = json.loads(record_path.read_text())

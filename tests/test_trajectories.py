@@ -35,11 +35,15 @@ def test_trapezoid_is_clipped():
 
 def test_sinusoid_line_zsine():
     y = 0.1 * T
-    np.testing.assert_allclose(ref("sinusoid"), np.column_stack(
-        [0.5 + 0.05 * np.cos(2 * PI * y), y, 0.45 + 0.05 * np.sin(2 * PI * y)]), atol=1e-15)
+    np.testing.assert_allclose(
+        ref("sinusoid"),
+        np.column_stack([0.5 + 0.05 * np.cos(2 * PI * y), y, 0.45 + 0.05 * np.sin(2 * PI * y)]),
+        atol=1e-15,
+    )
     np.testing.assert_allclose(ref("line"), np.column_stack([np.full_like(T, 0.5), y, np.full_like(T, 0.45)]))
-    np.testing.assert_allclose(ref("zsine"), np.column_stack(
-        [np.full_like(T, 0.5), y, 0.45 + 0.05 * np.sin(2 * PI * y)]), atol=1e-15)
+    np.testing.assert_allclose(
+        ref("zsine"), np.column_stack([np.full_like(T, 0.5), y, 0.45 + 0.05 * np.sin(2 * PI * y)]), atol=1e-15
+    )
 
 
 def test_parameters_change_the_curve():
@@ -48,24 +52,29 @@ def test_parameters_change_the_curve():
 
 def test_csv_is_linear_in_time(tmp_path):
     (tmp_path / "ref.csv").write_text("t,x,y,z\n0,0.5,0.0,0.45\n10,0.5,1.0,0.45\n70,0.5,1.0,0.75\n")
-    spec = validate_spec({"trajectory": {"kind": "csv", "path": "ref.csv"}, "controller": {"kind": "pid"}},
-                         "t", base_dir=tmp_path)
+    spec = validate_spec(
+        {"trajectory": {"kind": "csv", "path": "ref.csv"}, "controller": {"kind": "pid"}}, "t", base_dir=tmp_path
+    )
     got = trajectories.reference(np.array([5.0, 10.0, 40.0]), spec.trajectory)
     np.testing.assert_allclose(got, [[0.5, 0.5, 0.45], [0.5, 1.0, 0.45], [0.5, 1.0, 0.6]])
 
 
-@pytest.mark.parametrize("body,message", [
-    ("x,y,z,t\n0,0,0,0\n1,0,0,0\n", "header must be t,x,y,z"),
-    ("t,x,y,z\n0,0,0,0\n0,0,0,0\n", "times must increase"),
-    ("t,x,y,z\n0,0,0\n1,0,0\n", "at least two rows of 4 numbers"),
-])
+@pytest.mark.parametrize(
+    "body,message",
+    [
+        ("x,y,z,t\n0,0,0,0\n1,0,0,0\n", "header must be t,x,y,z"),
+        ("t,x,y,z\n0,0,0,0\n0,0,0,0\n", "times must increase"),
+        ("t,x,y,z\n0,0,0\n1,0,0\n", "at least two rows of 4 numbers"),
+    ],
+)
 def test_bad_csv_files(tmp_path, body, message):
     from neuralpd.spec.load import SpecError
 
     (tmp_path / "ref.csv").write_text(body)
     with pytest.raises(SpecError, match=message):
-        validate_spec({"trajectory": {"kind": "csv", "path": "ref.csv"}, "controller": {"kind": "pid"}},
-                      "t", base_dir=tmp_path)
+        validate_spec(
+            {"trajectory": {"kind": "csv", "path": "ref.csv"}, "controller": {"kind": "pid"}}, "t", base_dir=tmp_path
+        )
 
 
 def test_metrics_by_hand():

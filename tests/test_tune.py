@@ -9,11 +9,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from neuralpd import metrics
+from neuralpd import metrics, rundir
 from neuralpd.analysis import groups
 from neuralpd.cli import app
-from neuralpd import rundir
-
 
 BASE = "name: base\nduration: 3\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
 TUNE = """\
@@ -40,7 +38,9 @@ def tuned(tmp_path_factory):
     root = tmp_path_factory.mktemp("tune")
     result = CliRunner().invoke(app, ["tune", str(write(root)), "--trials", "8", "--out", str(root / "out")])
     assert result.exit_code == 0, result.output
-    (root / "first-report.html").write_bytes((root / "out" / "report.html").read_bytes())  # later tests resume the study
+    (root / "first-report.html").write_bytes(
+        (root / "out" / "report.html").read_bytes()
+    )  # later tests resume the study
     return root
 
 
@@ -48,7 +48,11 @@ def test_outputs_and_storage(tuned):
     out = tuned / "out"
     assert {p.name for p in out.iterdir()} >= {"study.db", "trials.csv", "best.yaml", "history.svg", "report.html"}
     rows = list(csv.DictReader(open(out / "trials.csv")))
-    assert len(rows) == 8 and {r["state"] for r in rows} <= {"complete", "pruned"} and "complete" in {r["state"] for r in rows}
+    assert (
+        len(rows) == 8
+        and {r["state"] for r in rows} <= {"complete", "pruned"}
+        and "complete" in {r["state"] for r in rows}
+    )
     assert list(rows[0])[:5] == ["number", "state", "objective", "controller.ekf.q", "controller.ekf.eta"]
     with sqlite3.connect(out / "study.db") as db:  # a real database, as optuna-dashboard opens it
         assert db.execute("select count(*) from trials").fetchone()[0] == 8
@@ -57,8 +61,19 @@ def test_outputs_and_storage(tuned):
 def test_best_yaml_reproduces_the_best_objective(tuned, tmp_path):
     rows = [r for r in csv.DictReader(open(tuned / "out" / "trials.csv")) if r["state"] == "complete"]
     best = min(float(r["objective"]) for r in rows)
-    result = CliRunner().invoke(app, ["run", str(tuned / "out" / "best.yaml"), "--seeds", "0,1",
-                                      "--set", "output.mcap=false", "--out", str(tmp_path / "best")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(tuned / "out" / "best.yaml"),
+            "--seeds",
+            "0,1",
+            "--set",
+            "output.mcap=false",
+            "--out",
+            str(tmp_path / "best"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     objective = metrics.parse_objective("mean(rms)")
     values = [objective(rundir.read_summary(tmp_path / "best" / f"seed-{s}" / "summary.csv")) for s in (0, 1)]
@@ -66,41 +81,75 @@ def test_best_yaml_reproduces_the_best_objective(tuned, tmp_path):
 
 
 def test_resume_continues_the_study(tuned):
-    result = CliRunner().invoke(app, ["tune", str(tuned / "tune.yaml"), "--trials", "2", "--confirm", "0", "--out", str(tuned / "out"),
-                                      "--resume"])
+    result = CliRunner().invoke(
+        app,
+        ["tune", str(tuned / "tune.yaml"), "--trials", "2", "--confirm", "0", "--out", str(tuned / "out"), "--resume"],
+    )
     assert result.exit_code == 0, result.output
     assert "8 trials already in" in result.stderr and "10 trials" in result.stderr
     assert len(list(csv.DictReader(open(tuned / "out" / "trials.csv")))) == 10
 
 
 def test_dask_engine(tmp_path):
-    result = CliRunner().invoke(app, ["tune", str(write(tmp_path)), "--trials", "2", "--confirm", "0", "--engine", "dask", "--workers", "2",
-                                      "--out", str(tmp_path / "out")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "tune",
+            str(write(tmp_path)),
+            "--trials",
+            "2",
+            "--confirm",
+            "0",
+            "--engine",
+            "dask",
+            "--workers",
+            "2",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert len(list(csv.DictReader(open(tmp_path / "out" / "trials.csv")))) == 2
 
 
 BAD = {
-    "low above high": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.8, high: 0.05}"),
-                       "space.controller.ekf.eta: low (0.8) must be below high (0.05)"),
-    "log range from 0": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0, high: 0.8, log: true}"),
-                         "space.controller.ekf.eta: a log range needs low > 0"),
-    "NaN bound": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: .nan, high: 0.8}"),
-                  "space.controller.ekf.eta.low: Input should be a finite number"),
-    "infinite bound": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.05, high: .inf}"),
-                       "space.controller.ekf.eta.high: Input should be a finite number"),
-    "int range without an integer": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.05, high: 0.8, int: true}"),
-                                     "no integer lies in [0.05, 0.8]"),
-    "grid over a continuous range": (TUNE.replace("sampler: {kind: tpe, seed: 3}", "sampler: {kind: grid}"),
-                                     "needs a step (or int: true)"),
+    "low above high": (
+        TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.8, high: 0.05}"),
+        "space.controller.ekf.eta: low (0.8) must be below high (0.05)",
+    ),
+    "log range from 0": (
+        TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0, high: 0.8, log: true}"),
+        "space.controller.ekf.eta: a log range needs low > 0",
+    ),
+    "NaN bound": (
+        TUNE.replace("{low: 0.05, high: 0.8}", "{low: .nan, high: 0.8}"),
+        "space.controller.ekf.eta.low: Input should be a finite number",
+    ),
+    "infinite bound": (
+        TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.05, high: .inf}"),
+        "space.controller.ekf.eta.high: Input should be a finite number",
+    ),
+    "int range without an integer": (
+        TUNE.replace("{low: 0.05, high: 0.8}", "{low: 0.05, high: 0.8, int: true}"),
+        "no integer lies in [0.05, 0.8]",
+    ),
+    "grid over a continuous range": (
+        TUNE.replace("sampler: {kind: tpe, seed: 3}", "sampler: {kind: grid}"),
+        "needs a step (or int: true)",
+    ),
     "no seeds": (TUNE.replace("seeds: 2", "seeds: 0"), "seeds: a count of seeds from 1 to 10000"),
     "negative seeds": (TUNE.replace("seeds: 2", "seeds: -3"), "seeds: a count of seeds from 1 to 10000"),
     "too many seeds": (TUNE.replace("seeds: 2", "seeds: 10001"), "seeds: a count of seeds from 1 to 10000"),
     "no metric": (TUNE.replace("mean(rms)", "mean(speed)"), "names no metric"),
-    "key not in the spec": (TUNE.replace("controller.ekf.eta", "controller.ekf.zeta"), "controller.ekf.zeta: unknown key"),
+    "key not in the spec": (
+        TUNE.replace("controller.ekf.eta", "controller.ekf.zeta"),
+        "controller.ekf.zeta: unknown key",
+    ),
     "unknown key": (TUNE + "colour: red\n", "colour: unknown key"),
-    "value the spec refuses": (TUNE.replace("{low: 0.05, high: 0.8}", "{low: -1, high: 0.8}"),
-                               "controller.ekf.eta: Input should be greater than 0"),
+    "value the spec refuses": (
+        TUNE.replace("{low: 0.05, high: 0.8}", "{low: -1, high: 0.8}"),
+        "controller.ekf.eta: Input should be greater than 0",
+    ),
 }
 
 
@@ -108,7 +157,9 @@ BAD = {
 def test_bad_tuning_files(tmp_path, case):
     text, message = BAD[case]
     path = write(tmp_path, text)
-    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "out")])
+    result = CliRunner().invoke(
+        app, ["tune", str(path), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "out")]
+    )
     assert result.exit_code == 2, result.output
     assert any(message in line for line in result.stderr.splitlines()), result.stderr
     assert all(line.startswith(f"{path}: ") for line in result.stderr.strip().splitlines())
@@ -117,11 +168,15 @@ def test_bad_tuning_files(tmp_path, case):
 
 
 def test_grid_sampler_visits_every_combination_once(tmp_path):
-    text = ("name: grid\nbase: base.yaml\nset: {duration: 0.2, controller.kind: pid}\nobjective: mean(rms)\n"
-            "space:\n  controller.kp: {choices: [1.0, 2.0]}\n  controller.kd: {low: 0.25, high: 0.75, step: 0.25}\n"
-            "sampler: {kind: grid}\n")
+    text = (
+        "name: grid\nbase: base.yaml\nset: {duration: 0.2, controller.kind: pid}\nobjective: mean(rms)\n"
+        "space:\n  controller.kp: {choices: [1.0, 2.0]}\n  controller.kd: {low: 0.25, high: 0.75, step: 0.25}\n"
+        "sampler: {kind: grid}\n"
+    )
     path = write(tmp_path, text)
-    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "6", "--confirm", "0", "--workers", "1", "--out", str(tmp_path / "out")])
+    result = CliRunner().invoke(
+        app, ["tune", str(path), "--trials", "6", "--confirm", "0", "--workers", "1", "--out", str(tmp_path / "out")]
+    )
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(open(tmp_path / "out" / "trials.csv")))
     visited = sorted((float(r["controller.kp"]), float(r["controller.kd"])) for r in rows)
@@ -135,9 +190,14 @@ def test_best_yaml_header_command_runs_for_a_one_seed_study(tmp_path):
     assert reproduce_command(0, [0]) == "neuralpd run best.yaml"
     assert reproduce_command(4, [4, 5, 6]) == "neuralpd run best.yaml --seeds 3"
     assert reproduce_command(0, [3, 7]) == "neuralpd run best.yaml --seeds 3,7"
-    text = TUNE.replace("seeds: 2", "seeds: [5]").replace("pruner: {kind: median, every: 1.0}\n", "") + "set: {duration: 0.3}\n"
+    text = (
+        TUNE.replace("seeds: 2", "seeds: [5]").replace("pruner: {kind: median, every: 1.0}\n", "")
+        + "set: {duration: 0.3}\n"
+    )
     path = write(tmp_path, text)
-    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "2", "--confirm", "0", "--workers", "1", "--out", str(tmp_path / "out")])
+    result = CliRunner().invoke(
+        app, ["tune", str(path), "--trials", "2", "--confirm", "0", "--workers", "1", "--out", str(tmp_path / "out")]
+    )
     assert result.exit_code == 0, result.output
     best = tmp_path / "out" / "best.yaml"
     header = best.read_text().splitlines()[1]
@@ -156,18 +216,41 @@ def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
     out = tuned / "out"
     rows = list(csv.DictReader(open(out / "confirmation.csv")))
     head = rows[0]
-    assert list(head)[:18] == ["group_a", "group_b", "metric", "axis", "paired", "n", "mean_a", "mean_b", "diff",
-                               "diff_low", "diff_high", "ratio", "p_wilcoxon", "p_t", "p_holm", "effect", "effect_kind",
-                               "significant"]  # the contract's columns first, then the ones added since (test, family, ...)
+    assert list(head)[:18] == [
+        "group_a",
+        "group_b",
+        "metric",
+        "axis",
+        "paired",
+        "n",
+        "mean_a",
+        "mean_b",
+        "diff",
+        "diff_low",
+        "diff_high",
+        "ratio",
+        "p_wilcoxon",
+        "p_t",
+        "p_holm",
+        "effect",
+        "effect_kind",
+        "significant",
+    ]  # the contract's columns first, then the ones added since (test, family, ...)
     assert list(head) == groups.STATS_COLUMNS
     assert (head["group_a"], head["group_b"], head["metric"], head["paired"], head["n"]) == (
-        "base", "best", "objective", "true", "20")
+        "base",
+        "best",
+        "objective",
+        "true",
+        "20",
+    )
     seeds = json.loads((out / "confirmation" / "best" / "seeds.json").read_text())["seeds"]
     assert seeds == list(range(2, 22))  # the study's seeds were 0 and 1
     objective = metrics.parse_objective("mean(rms)")
     for group, column in (("best", "mean_b"), ("base", "mean_a")):
-        values = [objective(rundir.read_summary(out / "confirmation" / group / f"seed-{s}" / "summary.csv"))
-                  for s in seeds]
+        values = [
+            objective(rundir.read_summary(out / "confirmation" / group / f"seed-{s}" / "summary.csv")) for s in seeds
+        ]
         assert float(head[column]) == pytest.approx(np.mean(values), rel=1e-12)
     import yaml
 
@@ -179,8 +262,12 @@ def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
 
 def test_confirm_zero_skips_it_and_a_bad_count_is_one_line(tmp_path):
     path = write(tmp_path, TUNE.replace("seeds: 2", "seeds: 1").replace("duration: 3", "duration: 0.3"))
-    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "o")])
+    result = CliRunner().invoke(
+        app, ["tune", str(path), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "o")]
+    )
     assert result.exit_code == 0 and not (tmp_path / "o" / "confirmation.csv").exists()
-    result = CliRunner().invoke(app, ["tune", str(path), "--trials", "1", "--confirm", "-3", "--out", str(tmp_path / "p")])
+    result = CliRunner().invoke(
+        app, ["tune", str(path), "--trials", "1", "--confirm", "-3", "--out", str(tmp_path / "p")]
+    )
     assert result.exit_code == 2 and "--confirm -3: a number of fresh seeds from 0 to 10000" in result.stderr
     assert not (tmp_path / "p").exists()

@@ -19,9 +19,16 @@ PANDA = "configs/robots/panda-omni-rose-{}.yaml"
 
 
 def spec(robot, **fields):
-    return validate_spec({"duration": fields.pop("duration", 2.0), "robot": robot,
-                          "trajectory": fields.pop("trajectory", {"kind": "rose"}),
-                          "controller": fields.pop("controller", {"kind": "snpd"}), **fields}, "urdf-spec")
+    return validate_spec(
+        {
+            "duration": fields.pop("duration", 2.0),
+            "robot": robot,
+            "trajectory": fields.pop("trajectory", {"kind": "rose"}),
+            "controller": fields.pop("controller", {"kind": "snpd"}),
+            **fields,
+        },
+        "urdf-spec",
+    )
 
 
 def test_shipped_youbot_urdf_is_the_paper_chain(rng):
@@ -33,10 +40,12 @@ def test_shipped_youbot_urdf_is_the_paper_chain(rng):
         x, J = kin.fk_and_jacobian(q)
         np.testing.assert_allclose(x, analytic.fk_position(q, g), rtol=0, atol=1e-12)
         np.testing.assert_allclose(J, analytic.position_jacobian(q, g), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(kin.manipulability_gradient(q, 1e-3), analytic.manipulability_gradient(q, g, 1e-3),
-                                   rtol=0, atol=1e-10)
-        np.testing.assert_allclose(kin.manipulability_gradient_exact(q), analytic.manipulability_gradient_exact(q, g),
-                                   rtol=0, atol=1e-10)
+        np.testing.assert_allclose(
+            kin.manipulability_gradient(q, 1e-3), analytic.manipulability_gradient(q, g, 1e-3), rtol=0, atol=1e-10
+        )
+        np.testing.assert_allclose(
+            kin.manipulability_gradient_exact(q), analytic.manipulability_gradient_exact(q, g), rtol=0, atol=1e-10
+        )
     assert kin.depends_on == youbot.JACOBIAN_DEPENDS_ON  # found numerically, as the closed form states it
 
 
@@ -49,8 +58,7 @@ def test_model_youbot_runs_equal_model_urdf_runs(controller):
     np.testing.assert_allclose(from_urdf.q, closed_form.q, rtol=0, atol=1e-11)
     np.testing.assert_allclose(from_urdf.weights, closed_form.weights, rtol=0, atol=1e-9)
     # the URDF's limits are the youBot's defaults
-    np.testing.assert_array_equal(spec(URDF_YOUBOT, disturbance=disturbance).disturbance[1].max_speed,
-                                  youbot.MAX_SPEED)
+    np.testing.assert_array_equal(spec(URDF_YOUBOT, disturbance=disturbance).disturbance[1].max_speed, youbot.MAX_SPEED)
 
 
 def test_urdf_defaults():
@@ -119,8 +127,10 @@ def test_bad_urdf_robots(case):
 
 def test_a_urdf_with_nothing_to_move_is_refused(tmp_path):
     urdf = tmp_path / "statue.urdf"
-    urdf.write_text('<robot name="statue"><link name="base"/><link name="tip"/>'
-                    '<joint name="weld" type="fixed"><parent link="base"/><child link="tip"/></joint></robot>')
+    urdf.write_text(
+        '<robot name="statue"><link name="base"/><link name="tip"/>'
+        '<joint name="weld" type="fixed"><parent link="base"/><child link="tip"/></joint></robot>'
+    )
     with pytest.raises(SpecError) as err:
         spec({"model": "urdf", "path": str(urdf), "base": "fixed"})
     assert any("no movable (revolute or prismatic) joint, and base: fixed" in line for line in err.value.lines)
@@ -136,11 +146,13 @@ def test_urdf_errors_that_need_the_whole_spec(tmp_path):
     with pytest.raises(SpecError, match=r"disturbance\.0\.gain: expected 10 values"):
         spec({"model": "urdf", "path": "panda_omni"}, disturbance=[{"kind": "actuator", "gain": [1, 2]}])
     two_tips = tmp_path / "fork.urdf"
-    two_tips.write_text('<robot name="fork"><link name="a"/><link name="b"/><link name="c"/>'
-                        '<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'
-                        '<limit lower="-1" upper="1" velocity="1" effort="1"/></joint>'
-                        '<joint name="j2" type="revolute"><parent link="a"/><child link="c"/><axis xyz="0 0 1"/>'
-                        '<limit lower="-1" upper="1" velocity="1" effort="1"/></joint></robot>')
+    two_tips.write_text(
+        '<robot name="fork"><link name="a"/><link name="b"/><link name="c"/>'
+        '<joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" velocity="1" effort="1"/></joint>'
+        '<joint name="j2" type="revolute"><parent link="a"/><child link="c"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" velocity="1" effort="1"/></joint></robot>'
+    )
     with pytest.raises(SpecError, match=r"several tips \(b, c\): set robot.end_effector"):
         spec({"model": "urdf", "path": str(two_tips)})
     broken = tmp_path / "broken.urdf"
@@ -155,8 +167,14 @@ def test_the_robot_registry_is_the_one_place_a_model_is_named():
 
     assert [m.model for m in registry.MODELS] == ["youbot", "urdf"] and registry.DEFAULT == "youbot"
     assert validate_spec({"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}, "t").backend == "analytic"
-    spec = validate_spec({"robot": {"model": "urdf", "path": "panda_omni"}, "trajectory": {"kind": "circle"},
-                          "controller": {"kind": "pid"}}, "t")
+    spec = validate_spec(
+        {
+            "robot": {"model": "urdf", "path": "panda_omni"},
+            "trajectory": {"kind": "circle"},
+            "controller": {"kind": "pid"},
+        },
+        "t",
+    )
     assert spec.backend == "pinocchio" and type(registry.build_robot(spec.robot)).__name__ == "UrdfRobot"
     assert registry.backend_problem("urdf", "analytic").startswith("analytic is the youBot's closed form")
     assert registry.backend_problem("youbot", "pinocchio") is None

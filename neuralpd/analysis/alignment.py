@@ -7,7 +7,9 @@ import numpy as np
 from neuralpd.analysis.runs import CompareError
 
 
-def paper_errors(logs: list[dict[str, np.ndarray]], reference: int, until: float) -> tuple[list[np.ndarray], np.ndarray]:
+def paper_errors(
+    logs: list[dict[str, np.ndarray]], reference: int, until: float
+) -> tuple[list[np.ndarray], np.ndarray]:
     """Errors (n, 3) of each log against logs[reference]'s x_ref, and the reference's times (n,).
 
     logs: dicts with t (N,), x (N, 3), x_ref (N, 3). n = the shortest count of samples with t <= until.
@@ -46,9 +48,11 @@ def paper_summaries(paths: list, reference: int, until: float, spill_dir) -> tup
                         break
                     keep = block.t <= until
                     cut = int(np.argmin(keep)) if not keep.all() else len(keep)  # t rises: a prefix
-                    buffers[i] = [np.concatenate([buffers[i][0], block.t[:cut]]),
-                                  np.concatenate([buffers[i][1], block.x[:cut]]),
-                                  np.concatenate([buffers[i][2], block.x_ref[:cut]])]
+                    buffers[i] = [
+                        np.concatenate([buffers[i][0], block.t[:cut]]),
+                        np.concatenate([buffers[i][1], block.x[:cut]]),
+                        np.concatenate([buffers[i][2], block.x_ref[:cut]]),
+                    ]
                     if cut < len(keep):
                         ended[i] = True
             take = min(len(b[0]) for b in buffers)

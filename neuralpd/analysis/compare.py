@@ -22,6 +22,7 @@ TABLE_MEASURES = ("rms", "mad")  # the paper's tables
 def tracking_measures(c: "Comparison") -> list[str]:
     """The tracking rows (the settling row named by its band, max |e| over the whole run when a window
     hides the start-up) every compared run has."""
+
     def tracking(m: str) -> bool:
         try:
             return metrics.measure(m).group == "tracking"
@@ -61,8 +62,13 @@ def across_tasks(c: Comparison):
     several tasks; None otherwise, or for --align paper."""
     if c._across is False:
         t = group_tables(c) if c.alignment.startswith("own") else None
-        c._across = (tasks.across(t.groups_in, targets=c.question.targets, primary=c.question.primary,
-                                  nothing_finished=c.nothing_finished) if t is not None else None)
+        c._across = (
+            tasks.across(
+                t.groups_in, targets=c.question.targets, primary=c.question.primary, nothing_finished=c.nothing_finished
+            )
+            if t is not None
+            else None
+        )
     return c._across
 
 
@@ -83,9 +89,14 @@ def check_out(out: Path | None) -> None:
         run_dir.refuse_inside_run(Path(out), "compare --out")
 
 
-def compare(paths: list[Path], align: str = "own", reference: str | None = None,
-            until: float | None = None, window: tuple[float, float] | None = None,
-            question: groups.Question | None = None) -> Comparison:
+def compare(
+    paths: list[Path],
+    align: str = "own",
+    reference: str | None = None,
+    until: float | None = None,
+    window: tuple[float, float] | None = None,
+    question: groups.Question | None = None,
+) -> Comparison:
     """window: (t0, t1) s, every measure over the steps with t0 <= t <= t1, from the logs (align own);
     question: the statistics' primary family, test and effects (groups.question)."""
     if not paths:
@@ -116,8 +127,12 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             span = "over each run's metrics.window (its summary.csv; see the note)"
         else:
             span = "whole log"
-        comparison = Comparison(runs, [r.summary for r in runs], [r.summary_std for r in runs],
-                                f"own: each run's errors against its own reference, on its own time base, {span}")
+        comparison = Comparison(
+            runs,
+            [r.summary for r in runs],
+            [r.summary_std for r in runs],
+            f"own: each run's errors against its own reference, on its own time base, {span}",
+        )
     elif align == "paper":
         if reference is None:
             raise CompareError("--align paper needs --reference RUN")
@@ -133,21 +148,28 @@ def compare(paths: list[Path], align: str = "own", reference: str | None = None,
             summaries, n = paper_summaries(flat, 0, until, spill)
         values, stds, k = [], [], 1
         for run, paths in zip(runs, log_groups):
-            mean, std = stats.mean_and_std(summaries[k:k + len(paths)])
+            mean, std = stats.mean_and_std(summaries[k : k + len(paths)])
             k += len(paths)
             values.append(mean)
             stds.append(std if run.seeds is not None else None)  # a single run has no spread
-        comparison = Comparison(runs, values, stds,
-                                f"paper: t <= {until:g} s, cut to the shortest run ({n} samples), every run's "
-                                f"error against {runs[ref].name}'s reference sample by sample")
+        comparison = Comparison(
+            runs,
+            values,
+            stds,
+            f"paper: t <= {until:g} s, cut to the shortest run ({n} samples), every run's "
+            f"error against {runs[ref].name}'s reference sample by sample",
+        )
     else:
         raise CompareError(f"--align {align}: expected own or paper")
     comparison.windows = windows
     comparison.notes = _notes(runs) + _window_notes(comparison.windows)
     comparison.question = question or groups.Question()
     comparison.nothing_finished = [(exc.path.name, rundir.RunDir(exc.path).spec_dict()) for exc in nothing]
-    comparison.notes += [f"{exc.path.name}: none of its {exc.seeds} seeds finished (each diverged or failed): left out "
-                         "of the tables and the statistics; across tasks it ranks last" for exc in nothing]
+    comparison.notes += [
+        f"{exc.path.name}: none of its {exc.seeds} seeds finished (each diverged or failed): left out "
+        "of the tables and the statistics; across tasks it ranks last"
+        for exc in nothing
+    ]
     return comparison
 
 
@@ -168,46 +190,64 @@ def _window_notes(windows: dict) -> list[str]:
         return []
     if len(shown) == 1:
         t0, t1 = next(iter(shown))
-        return [f"Every run's measures cover {t0:g} <= t <= {t1:g} s, its spec's metrics.window; the safety measures "
-                "(max |e|, the peak joint-speed ratio, the time at limits) also over the whole run, in their "
-                "*_whole_run rows, and a settling time at the window's start reads <= t0."]
-    return ["The runs' measures cover different windows (their specs' metrics.window): " + ", ".join(
-        f"{k} {'[%g, %g] s' % tuple(w) if w else 'the whole run'}" for k, w in windows.items()) + "."]
+        return [
+            f"Every run's measures cover {t0:g} <= t <= {t1:g} s, its spec's metrics.window; the safety measures "
+            "(max |e|, the peak joint-speed ratio, the time at limits) also over the whole run, in their "
+            "*_whole_run rows, and a settling time at the window's start reads <= t0."
+        ]
+    return [
+        "The runs' measures cover different windows (their specs' metrics.window): "
+        + ", ".join(f"{k} {f'[{w[0]:g}, {w[1]:g}] s' if w else 'the whole run'}" for k, w in windows.items())
+        + "."
+    ]
 
 
 def _notes(runs: list[LoadedRun]) -> list[str]:
     notes = []
     trajectories = sorted({r.trajectory for r in runs})
     if len(trajectories) > 1:
-        notes.append(f"The runs follow different trajectories ({', '.join(trajectories)}): their errors are not "
-                     "measured on the same task.")
+        notes.append(
+            f"The runs follow different trajectories ({', '.join(trajectories)}): their errors are not "
+            "measured on the same task."
+        )
     for r in runs:
         if r.status_note:
             notes.append(f"{r.name}: {r.status_note}; its measures cover the steps before it stopped.")
     without = [r.name for r in runs if not r.has_log]
     if without:
-        notes.append(f"No log.mcap for {', '.join(without)} (run with output.mcap: false): the tables come from the "
-                     "summaries; the figures (response, tracking, joint velocities, weights) need logs and leave "
-                     "these runs out.")
+        notes.append(
+            f"No log.mcap for {', '.join(without)} (run with output.mcap: false): the tables come from the "
+            "summaries; the figures (response, tracking, joint velocities, weights) need logs and leave "
+            "these runs out."
+        )
     facts = {r.name: log_facts(r.log_path) for r in runs if r.has_log}
     if len(facts) > 1:
         durations = {k: f.last_t for k, f in facts.items()}
         step = max(f.median_dt for f in facts.values())
         if max(durations.values()) - min(durations.values()) > max(step, 1e-9):  # more than a sample apart
-            notes.append("The runs last different times: " + ", ".join(f"{k} {v:.3f} s" for k, v in durations.items())
-                         + ".")
-        bases = {k: (f"dt {f.median_dt * 1e3:.3g} ms" if f.regular else f"irregular, median dt {f.median_dt * 1e3:.3g} ms")
-                 if f.samples > 1 else "one sample" for k, f in facts.items()}
+            notes.append(
+                "The runs last different times: " + ", ".join(f"{k} {v:.3f} s" for k, v in durations.items()) + "."
+            )
+        bases = {
+            k: (f"dt {f.median_dt * 1e3:.3g} ms" if f.regular else f"irregular, median dt {f.median_dt * 1e3:.3g} ms")
+            if f.samples > 1
+            else "one sample"
+            for k, f in facts.items()
+        }
         if len(set(bases.values())) > 1:
-            notes.append("The runs have different time bases: " + ", ".join(f"{k} ({v})" for k, v in bases.items()) + ".")
+            notes.append(
+                "The runs have different time bases: " + ", ".join(f"{k} ({v})" for k, v in bases.items()) + "."
+            )
     sources = {r.source for r in runs}
     if len(sources) > 1:
         notes.append("Simulated and measured (real-robot) runs are compared.")
     for r in runs:
         if r.seeds is not None and r.has_log:
-            notes.append(f"{r.name}: mean ± sample std over {len(r.seeds)} seeds; the response figure draws the "
-                         f"seeds' mean ± std, the tracking, joint velocity and weight figures seed {r.representative}, "
-                         "the one closest to the mean RMS.")
+            notes.append(
+                f"{r.name}: mean ± sample std over {len(r.seeds)} seeds; the response figure draws the "
+                f"seeds' mean ± std, the tracking, joint velocity and weight figures seed {r.representative}, "
+                "the one closest to the mean RMS."
+            )
         elif r.seeds is not None:
             notes.append(f"{r.name}: mean ± sample std over {len(r.seeds)} seeds.")
     return notes
@@ -252,13 +292,18 @@ def table_rows(c: Comparison, measures=TABLE_MEASURES):
 
 def _statistics_preamble(c: Comparison) -> str:
     q = group_tables(c).question  # the family resolved (the specs' metrics.primary)
-    test = {"wilcoxon": "Wilcoxon signed-rank (Mann-Whitney U unpaired)", "t": "the paired t (Welch's t unpaired)",
-            "auto": "the paired t where Shapiro-Wilk does not reject normal differences and n >= 8, else Wilcoxon"}[q.test]
-    return (f"Primary measures: {', '.join(q.primary)} (--primary); test: {test}; Holm's adjustment over the primary "
-            f"family of each pair, alpha = {q.alpha:g}. Bold: significant there and at least {q.min_effect * 100:g} % of "
-            "the first group's mean (--min-effect). Every other measure is exploratory: unadjusted p, never bold. "
-            "stats.csv has every measure and axis, with the seeds 80 % power needs (n_needed); groups.csv each "
-            "group's 95 % interval.")
+    test = {
+        "wilcoxon": "Wilcoxon signed-rank (Mann-Whitney U unpaired)",
+        "t": "the paired t (Welch's t unpaired)",
+        "auto": "the paired t where Shapiro-Wilk does not reject normal differences and n >= 8, else Wilcoxon",
+    }[q.test]
+    return (
+        f"Primary measures: {', '.join(q.primary)} (--primary); test: {test}; Holm's adjustment over the primary "
+        f"family of each pair, alpha = {q.alpha:g}. Bold: significant there and at least {q.min_effect * 100:g} % of "
+        "the first group's mean (--min-effect). Every other measure is exploratory: unadjusted p, never bold. "
+        "stats.csv has every measure and axis, with the seeds 80 % power needs (n_needed); groups.csv each "
+        "group's 95 % interval."
+    )
 
 
 def markdown(c: Comparison) -> str:
@@ -278,8 +323,13 @@ def markdown(c: Comparison) -> str:
         out += ["## Statistics over seeds", "", _statistics_preamble(c), ""]
         out += groups.sentences(group_tables(c)) + [""]
         if across_tasks(c) is not None:
-            out += ["## Across tasks", "", "aggregate.csv has each method's interquartile mean of every measure, "
-                    "improvement.csv the probability of improvement.", ""]
+            out += [
+                "## Across tasks",
+                "",
+                "aggregate.csv has each method's interquartile mean of every measure, "
+                "improvement.csv the probability of improvement.",
+                "",
+            ]
             out += tasks.sentences(across_tasks(c), c.question.measures) + [""]
     out += table(TABLE_MEASURES) + ["", "## Every measure", ""]
     out += table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]) + [""]
@@ -296,11 +346,21 @@ def comparison_csv(c: Comparison) -> str:
         for run, v, std in zip(c.runs, c.values, c.stds):
             stat = "value" if run.seeds is None else "mean"
             status = run.status_note or run.status
-            writer.writerow([metric, run.name, run.controller, run.trajectory, *map(repr, map(float, v[metric])), stat,
-                             status])
+            writer.writerow(
+                [metric, run.name, run.controller, run.trajectory, *map(repr, map(float, v[metric])), stat, status]
+            )
             if std is not None:
-                writer.writerow([metric, run.name, run.controller, run.trajectory, *map(repr, map(float, std[metric])),
-                                 "std", status])
+                writer.writerow(
+                    [
+                        metric,
+                        run.name,
+                        run.controller,
+                        run.trajectory,
+                        *map(repr, map(float, std[metric])),
+                        "std",
+                        status,
+                    ]
+                )
     return out.getvalue()
 
 
@@ -315,27 +375,37 @@ def make_figures(c: Comparison, directory: Path) -> list[Path]:
     runs = [r for r in c.runs if r.has_log and len(r.log["t"])]  # a run that diverged at step 1 has nothing to draw
     if runs:
         for r in runs:  # read once, here: the drawing processes share what was read
-            r.seed_logs
-        jobs += [(figures.response, runs, directory / "response"), (figures.tracking, runs, directory / "tracking"),
-                 (figures.joint_velocities, runs, directory / "joint_velocities"),
-                 (figures.weights, runs, directory / "weights")]
+            _ = r.seed_logs
+        jobs += [
+            (figures.response, runs, directory / "response"),
+            (figures.tracking, runs, directory / "tracking"),
+            (figures.joint_velocities, runs, directory / "joint_velocities"),
+            (figures.weights, runs, directory / "weights"),
+        ]
     return [path for paths in figures.draw_all(jobs) for path in paths or []]
 
 
 def runs_table(c: Comparison) -> str:
     """The HTML of the Markdown's Runs table: what each compared run is and where it lives."""
     rows = ["<table><tr><th>run</th><th>controller</th><th>trajectory</th><th>source</th><th>path</th></tr>"]
-    rows += ["<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in (r.name, r.controller, r.trajectory, r.source,
-                                                                          r.path)) + "</tr>" for r in c.runs]
+    rows += [
+        "<tr>"
+        + "".join(f"<td>{html.escape(str(v))}</td>" for v in (r.name, r.controller, r.trajectory, r.source, r.path))
+        + "</tr>"
+        for r in c.runs
+    ]
     return "\n".join(rows + ["</table>"])
 
 
 def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd comparison") -> str:
     """One self-contained page: the tables and the SVG figures inline."""
+
     def table(measures):
         rows = ["<table><tr><th>Measure</th><th>Method</th><th>e_x</th><th>e_y</th><th>e_z</th></tr>"]
         for measure, label, cells, bold in table_rows(c, measures):
-            tds = "".join(f"<td>{'<b>' + html.escape(t) + '</b>' if b else html.escape(t)}</td>" for t, b in zip(cells, bold))
+            tds = "".join(
+                f"<td>{'<b>' + html.escape(t) + '</b>' if b else html.escape(t)}</td>" for t, b in zip(cells, bold)
+            )
             rows.append(f"<tr><td>{html.escape(measure)}</td><td>{html.escape(label)}</td>{tds}</tr>")
         return "\n".join(rows + ["</table>"])
 
@@ -344,24 +414,36 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
         parts.append("<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in c.notes) + "</ul>")
     if c.alignment.startswith("own"):
         said = groups.sentences(group_tables(c), markdown=False)
-        parts += [f"<h2>Statistics over seeds</h2><p>{html.escape(_statistics_preamble(c))}</p><ul>"
-                  + "".join(f"<li>{s[2:] if s.startswith('- ') else s}</li>" for s in said) + "</ul>"]
+        parts += [
+            f"<h2>Statistics over seeds</h2><p>{html.escape(_statistics_preamble(c))}</p><ul>"
+            + "".join(f"<li>{s[2:] if s.startswith('- ') else s}</li>" for s in said)
+            + "</ul>"
+        ]
         if across_tasks(c) is not None:
             said = tasks.sentences(across_tasks(c), c.question.measures)
-            parts += [f"<h2>Across tasks</h2><p>{html.escape(said[0])}</p><ul>"
-                      + "".join(f"<li>{html.escape(s[2:])}</li>" for s in said[1:]) + "</ul>"]
-    parts += ["<p>Best value per measure and axis in bold (a tie is not bolded).</p>", table(TABLE_MEASURES),
-              "<h2>Every measure</h2>", table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]),
-              "<h2>Runs</h2>", runs_table(c), "<h2>Figures</h2>"]
+            parts += [
+                f"<h2>Across tasks</h2><p>{html.escape(said[0])}</p><ul>"
+                + "".join(f"<li>{html.escape(s[2:])}</li>" for s in said[1:])
+                + "</ul>"
+            ]
+    parts += [
+        "<p>Best value per measure and axis in bold (a tie is not bolded).</p>",
+        table(TABLE_MEASURES),
+        "<h2>Every measure</h2>",
+        table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]),
+        "<h2>Runs</h2>",
+        runs_table(c),
+        "<h2>Figures</h2>",
+    ]
     shown = [html_page.figure(p, FIGURE_CAPTIONS.get(p.stem, p.stem)) for p in figure_paths if p.suffix == ".svg"]
     return html_page.page(title, "\n".join(parts), shown, heading=title)
 
 
 FIGURE_CAPTIONS = {
     "groups": "Each group's seeds per measure and axis: the points, their box, the mean with its 95 % interval; "
-              "paired groups' seeds joined.",
+    "paired groups' seeds joined.",
     "profiles": "Performance profiles across tasks, per primary measure: the share of runs whose value (divided by the "
-                "first method's mean on its task) is at most each threshold, with 95 % stratified-bootstrap bands.",
+    "first method's mean on its task) is at most each threshold, with 95 % stratified-bootstrap bands.",
     "response": "The end effector's position on each axis against its reference, over time.",
     "tracking": "The tracking error on each axis over time (log scale of |e|).",
     "joint_velocities": "The joint velocities the controllers commanded.",

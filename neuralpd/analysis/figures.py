@@ -12,9 +12,18 @@ from neuralpd.robots.youbot import JOINT_NAMES
 
 AXES = ("x", "y", "z")
 JOINTS = ("$x_b$", "$y_b$", r"$\theta_b$", r"$\theta_1$", r"$\theta_2$", r"$\theta_3$", r"$\theta_4$", r"$\theta_5$")
-STYLE = {"figure.dpi": 110, "savefig.dpi": 150, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9,
-         "axes.titlesize": 10, "legend.fontsize": 8, "lines.linewidth": 1.2, "svg.hashsalt": "neuralpd",
-         "svg.fonttype": "none"}
+STYLE = {
+    "figure.dpi": 110,
+    "savefig.dpi": 150,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "legend.fontsize": 8,
+    "lines.linewidth": 1.2,
+    "svg.hashsalt": "neuralpd",
+    "svg.fonttype": "none",
+}
 MAX_POINTS = 6000  # per line: a 60 s run at 1 kHz is drawn from every 10th sample
 FLOOR = 1e-10  # m: |e| below this is drawn at it on the log scale
 
@@ -72,8 +81,12 @@ def draw_all(jobs: list[tuple]) -> list:
         return [function(*args) for function, *args in jobs]
     _JOBS[:] = jobs
     try:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                 initializer=interrupts.become_worker, initargs=(os.getpid(),)) as pool:
+        with ProcessPoolExecutor(
+            workers,
+            mp_context=multiprocessing.get_context("fork"),
+            initializer=interrupts.become_worker,
+            initargs=(os.getpid(),),
+        ) as pool:
             return list(pool.map(_draw_job, range(len(jobs))))
     finally:
         _JOBS.clear()
@@ -111,8 +124,7 @@ def response(runs, stem: Path, title: str = "") -> list[Path]:
             ax, err = axes[a, 0], axes[a, 1]
             for k, (label, log) in enumerate(references):
                 log = thin(log)
-                ax.plot(log["t"], log["x_ref"][:, a], "k--", lw=1.0, alpha=0.8 if k == 0 else 0.5,
-                        label=label)
+                ax.plot(log["t"], log["x_ref"][:, a], "k--", lw=1.0, alpha=0.8 if k == 0 else 0.5, label=label)
             for i, run in enumerate(runs):
                 color = f"C{i}"
                 log = thin(run.log)
@@ -163,15 +175,14 @@ def tracking(runs, stem: Path, title: str = "") -> list[Path]:
                 ax.set_title(f"({chr(65 + row * n + k)}) {run.label}: {AXES[i]}-{AXES[j]}", loc="left")
             ax = axes[2, k]
             for a in range(3):
-                line, = ax.plot(log["t"], log["u"][:, a], color=f"C{a + 3}")
+                (line,) = ax.plot(log["t"], log["u"][:, a], color=f"C{a + 3}")
                 handles[f"$u_{AXES[a]}$"] = line
             ax.set_ylim(-u_lim, u_lim)
             ax.set_xlabel("t (s)")
             ax.set_ylabel("u (m/s)")
             ax.set_title(f"({chr(65 + 2 * n + k)}) control signals", loc="left")
         ref_handles, ref_labels = axes[0, 0].get_legend_handles_labels() if runs else ([], [])
-        _legend_below(fig, ref_handles + list(handles.values()), ["reference", "actual path"] + list(handles),
-                      ncol=5)
+        _legend_below(fig, ref_handles + list(handles.values()), ["reference", "actual path"] + list(handles), ncol=5)
         fig.suptitle(title or "Trajectory following and control signals")
         return save(fig, stem)
 
@@ -187,8 +198,14 @@ def joint_labels(log) -> list[str]:
 def joint_velocities(runs, stem: Path) -> list[Path]:
     runs = _drawn(runs)
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(max(len(runs), 1), 1, figsize=(8, 2.4 * max(len(runs), 1) + 0.6), sharex=True,
-                                 squeeze=False, layout="constrained")
+        fig, axes = plt.subplots(
+            max(len(runs), 1),
+            1,
+            figsize=(8, 2.4 * max(len(runs), 1) + 0.6),
+            sharex=True,
+            squeeze=False,
+            layout="constrained",
+        )
         for ax, run in zip(axes[:, 0], runs):
             log = thin(run.log)
             names = joint_labels(log)
@@ -215,8 +232,9 @@ def weights(runs, stem: Path) -> list[Path] | None:
     if not adaptive:
         return None
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(len(adaptive), 3, figsize=(11, 2.7 * len(adaptive) + 0.8), sharex=True,
-                                 squeeze=False, layout="constrained")
+        fig, axes = plt.subplots(
+            len(adaptive), 3, figsize=(11, 2.7 * len(adaptive) + 0.8), sharex=True, squeeze=False, layout="constrained"
+        )
         for row, run in zip(axes, adaptive):
             log = thin(run.log)
             w = log["weights"]
@@ -225,14 +243,27 @@ def weights(runs, stem: Path) -> list[Path] | None:
             for a, ax in enumerate(row):
                 for i in range(w.shape[2]):
                     hidden = many and not names[i].startswith("out")
-                    ax.plot(log["t"], w[:, a, i], lw=0.5 if hidden else 0.9, alpha=0.35 if hidden else 1.0,
-                            color="0.5" if hidden else None, label=None if hidden else names[i])
+                    ax.plot(
+                        log["t"],
+                        w[:, a, i],
+                        lw=0.5 if hidden else 0.9,
+                        alpha=0.35 if hidden else 1.0,
+                        color="0.5" if hidden else None,
+                        label=None if hidden else names[i],
+                    )
                 ax.set_title(f"{run.label}: {AXES[a]} ({w.shape[2]} weights)", loc="left")
                 ax.set_ylabel("weight")
             handles, labels = row[0].get_legend_handles_labels()
             if handles:
-                row[-1].legend(handles, labels, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False,
-                               ncol=1 if len(labels) <= 12 else 2, title="hidden layer in grey" if many else None)
+                row[-1].legend(
+                    handles,
+                    labels,
+                    loc="center left",
+                    bbox_to_anchor=(1.02, 0.5),
+                    frameon=False,
+                    ncol=1 if len(labels) <= 12 else 2,
+                    title="hidden layer in grey" if many else None,
+                )
         for ax in axes[-1]:
             ax.set_xlabel("t (s)")
         fig.suptitle("Adaptive weights")
@@ -266,8 +297,11 @@ def tick_labels_overlap(fig) -> list[str]:
     out = []
     for k, ax in enumerate(fig.axes):
         for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
-            boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in axis.get_ticklabels()
-                     if t.get_visible() and t.get_text()]
+            boxes = [
+                (t.get_text(), t.get_window_extent(renderer))
+                for t in axis.get_ticklabels()
+                if t.get_visible() and t.get_text()
+            ]
             for (ta, a), (tb, b) in zip(boxes, boxes[1:]):
                 if a.overlaps(b):
                     out.append(f"axes {k} ({ax.get_title(loc='left')}) {name}: {ta!r} and {tb!r}")
@@ -294,8 +328,9 @@ def groups_figure(tables, stem: Path) -> list[Path] | None:
     n = len(group_list)
     jitter = np.random.default_rng(0)
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(len(shown), 3, figsize=(3 * max(3.2, 0.42 * n), 2.6 * len(shown) + 0.8),
-                                 squeeze=False, layout="constrained")
+        fig, axes = plt.subplots(
+            len(shown), 3, figsize=(3 * max(3.2, 0.42 * n), 2.6 * len(shown) + 0.8), squeeze=False, layout="constrained"
+        )
         for row, metric in enumerate(shown):
             measure = metrics.measure(metric)
             for a, axis in enumerate(AXES):
@@ -305,16 +340,23 @@ def groups_figure(tables, stem: Path) -> list[Path] | None:
                     continue
                 data = [np.array([s[metric][a] for s in g.summaries], dtype=np.float64) for g in group_list]
                 finite = [d[np.isfinite(d)] for d in data]
-                ax.boxplot([f if len(f) else [np.nan] for f in finite], positions=range(n), widths=0.5,
-                           showfliers=False, medianprops={"color": "0.3"}, boxprops={"color": "0.6"},
-                           whiskerprops={"color": "0.6"}, capprops={"color": "0.6"})
+                ax.boxplot(
+                    [f if len(f) else [np.nan] for f in finite],
+                    positions=range(n),
+                    widths=0.5,
+                    showfliers=False,
+                    medianprops={"color": "0.3"},
+                    boxprops={"color": "0.6"},
+                    whiskerprops={"color": "0.6"},
+                    capprops={"color": "0.6"},
+                )
                 offsets = jitter.uniform(-0.12, 0.12, max(len(d) for d in data))
                 if paired:
                     stacked = np.array(data)  # (groups, seeds)
                     for s in range(stacked.shape[1]):
                         ax.plot(np.arange(n) + offsets[s], stacked[:, s], color="0.75", lw=0.6, zorder=1)
                 for i, (g, d) in enumerate(zip(group_list, data)):
-                    ax.scatter(i + offsets[:len(d)], d, s=9, color=f"C{i}", alpha=0.7, zorder=2, linewidths=0)
+                    ax.scatter(i + offsets[: len(d)], d, s=9, color=f"C{i}", alpha=0.7, zorder=2, linewidths=0)
                     info = interval.get((g.name, metric, axis if measure.per_axis else ""))
                     if info and info["ci_low"] is not None:  # a bar from low to high (BCa's may not hold the mean)
                         ax.vlines(i + 0.32, info["ci_low"], info["ci_high"], color="k", lw=1, zorder=3)
@@ -323,13 +365,18 @@ def groups_figure(tables, stem: Path) -> list[Path] | None:
                 ax.set_xticklabels([g.name for g in group_list], rotation=90 if n > 2 else 0)  # upright, they may touch
                 ax.set_xlim(-0.6, n - 0.3)
                 every = np.concatenate(finite) if finite else np.array([])
-                if len(every) and every.min() > 0 and every.max() / every.min() > 10:  # one group would flatten the rest
+                if (
+                    len(every) and every.min() > 0 and every.max() / every.min() > 10
+                ):  # one group would flatten the rest
                     ax.set_yscale("log")
                 unit = "" if measure.unit == "1" else f" ({measure.unit})"
                 ax.set_ylabel(f"{measure.label}{unit}" + (", log" if ax.get_yscale() == "log" else ""))
                 ax.set_title(f"{measure.label}{' on ' + axis if measure.per_axis else ''}", loc="left")
-        fig.suptitle("Each seed (points, " + ("joined across the paired groups" if paired else "unpaired")
-                     + "), its box, and the mean with its 95 % interval (diamond)")
+        fig.suptitle(
+            "Each seed (points, "
+            + ("joined across the paired groups" if paired else "unpaired")
+            + "), its box, and the mean with its 95 % interval (diamond)"
+        )
         return save(fig, stem)
 
 

@@ -114,10 +114,12 @@ def factors(a: Group, b: Group) -> list[str]:
 
 # --- the question: which measures are primary, which test, what effect matters ------------------
 
+
 @dataclass
 class Question:
     """What a comparison asks (compare's options): the primary family Holm corrects over, the test,
     the smallest effect that matters, an effect to plan seeds for, and which pairs to test."""
+
     alpha: float = 0.05
     primary: tuple[str, ...] | None = None  # a measure (every axis) or measure.axis; None: not asked (DEFAULT_PRIMARY)
     test: str = "wilcoxon"
@@ -133,15 +135,25 @@ class Question:
         return tuple(dict.fromkeys(metrics.split_measure(p)[0] for p in self.primary or DEFAULT_PRIMARY))
 
     def is_primary(self, metric: str, axis: str) -> bool:
-        return any(p in (metric, f"{metric}.{axis}") or (axis == RUN_AXIS and metrics.split_measure(p)[0] == metric)
-                   for p in self.primary or DEFAULT_PRIMARY)
+        return any(
+            p in (metric, f"{metric}.{axis}") or (axis == RUN_AXIS and metrics.split_measure(p)[0] == metric)
+            for p in self.primary or DEFAULT_PRIMARY
+        )
 
 
 DEFAULT_PRIMARY = ("rms",)  # RMS on every axis: the paper's measure
 
 
-def question(alpha=0.05, primary=None, test="wilcoxon", min_effect="1%", detect=None, across_tasks=False,
-             all_pairs=False, targets=None) -> Question:
+def question(
+    alpha=0.05,
+    primary=None,
+    test="wilcoxon",
+    min_effect="1%",
+    detect=None,
+    across_tasks=False,
+    all_pairs=False,
+    targets=None,
+) -> Question:
     """A Question from compare's options as given (text or numbers); ValueError naming the option."""
     if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0 < alpha < 1:
         raise ValueError(f"--alpha {alpha}: a significance level between 0 and 1")
@@ -150,9 +162,16 @@ def question(alpha=0.05, primary=None, test="wilcoxon", min_effect="1%", detect=
     detect = None if detect is None else parse_fraction(detect, "--detect")
     if detect == 0:
         raise ValueError("--detect 0: an effect larger than 0 (5% for a 5 % difference)")
-    return Question(float(alpha), metrics.parse_primary(primary, '--primary') if primary else None, test,
-                    parse_fraction(min_effect, "--min-effect"), detect, bool(across_tasks), bool(all_pairs),
-                    parse_targets(targets or []))
+    return Question(
+        float(alpha),
+        metrics.parse_primary(primary, "--primary") if primary else None,
+        test,
+        parse_fraction(min_effect, "--min-effect"),
+        detect,
+        bool(across_tasks),
+        bool(all_pairs),
+        parse_targets(targets or []),
+    )
 
 
 def parse_targets(items) -> dict[str, float]:
@@ -194,10 +213,12 @@ def primary_of(groups: list[Group]) -> tuple[str, ...] | None:
 
 # --- the tables ----------------------------------------------------------------------------------
 
+
 @dataclass
 class StatsRow:
     """One row of stats.csv (its columns are these fields, in order): group b against group a on one
     measure and axis."""
+
     group_a: str
     group_b: str
     metric: str
@@ -283,12 +304,16 @@ def chosen_pairs(groups: list[Group], q: Question) -> tuple[list[tuple[int, int]
                 out.append((i, j))
     notes = []
     if across:
-        notes.append(f"{across} pair{'s' if across > 1 else ''} of groups on different tasks (trajectory, robot or "
-                     "duration) not tested (--across-tasks tests them; the aggregates across tasks compare methods "
-                     "there)")
+        notes.append(
+            f"{across} pair{'s' if across > 1 else ''} of groups on different tasks (trajectory, robot or "
+            "duration) not tested (--across-tasks tests them; the aggregates across tasks compare methods "
+            "there)"
+        )
     if several:
-        notes.append(f"{several} pair{'s' if several > 1 else ''} of groups that differ in more than one factor not "
-                     "tested (--all-pairs tests them)")
+        notes.append(
+            f"{several} pair{'s' if several > 1 else ''} of groups that differ in more than one factor not "
+            "tested (--all-pairs tests them)"
+        )
     return out, notes
 
 
@@ -325,10 +350,31 @@ def _compare_pair(ga: Group, gb: Group, shared: list[str], q: Question) -> Pair:
     for k, (metric, axis, s, primary, va, vb) in enumerate(rows):
         p_holm = adjusted.get(k, np.nan)
         small = _practically_equal(metric, s, q)
-        row = StatsRow(ga.name, gb.name, metric, axis, s.paired, s.n, s.mean_a, s.mean_b, s.diff, s.diff_low,
-                       s.diff_high, s.ratio, s.p_wilcoxon, s.p_t, p_holm, s.effect, s.effect_kind,
-                       bool(np.isfinite(p_holm) and p_holm < q.alpha and s.diff != 0 and not small), s.test, s.p,
-                       "primary" if primary else "exploratory", m if primary else 0, practically_equal=small)
+        row = StatsRow(
+            ga.name,
+            gb.name,
+            metric,
+            axis,
+            s.paired,
+            s.n,
+            s.mean_a,
+            s.mean_b,
+            s.diff,
+            s.diff_low,
+            s.diff_high,
+            s.ratio,
+            s.p_wilcoxon,
+            s.p_t,
+            p_holm,
+            s.effect,
+            s.effect_kind,
+            bool(np.isfinite(p_holm) and p_holm < q.alpha and s.diff != 0 and not small),
+            s.test,
+            s.p,
+            "primary" if primary else "exploratory",
+            m if primary else 0,
+            practically_equal=small,
+        )
         if primary and s.tested:
             row.diff_low_adj, row.diff_high_adj = stats.diff_interval(va, vb, paired, 1 - q.alpha / m)
             power = stats.power_of(va, vb, paired, s.test, q.alpha / m)
@@ -337,22 +383,30 @@ def _compare_pair(ga: Group, gb: Group, shared: list[str], q: Question) -> Pair:
                 shift = -q.detect * abs(s.mean_a) if s.diff <= 0 else q.detect * abs(s.mean_a)
                 row.n_needed_detect = stats.power_of(va, vb, paired, s.test, q.alpha / m, shift).n_needed
         out.append(row)
-    pair = Pair(ga.name, gb.name, paired, m, (len(ga.seeds), len(gb.seeds)), differing_keys(ga, gb), out, equal,
-                duplicates)
+    pair = Pair(
+        ga.name, gb.name, paired, m, (len(ga.seeds), len(gb.seeds)), differing_keys(ga, gb), out, equal, duplicates
+    )
     if m:
         test = next(rows[k][2].test for k in tested)
         floor = stats.smallest_p(len(ga.seeds), len(gb.seeds), paired, test)
         if np.isfinite(floor) and floor * m >= q.alpha:
             need = stats.seeds_to_reach(q.alpha / m, paired, test)
             seeds = f"{len(ga.seeds)} paired seeds" if paired else f"{len(ga.seeds)} and {len(gb.seeds)} unpaired seeds"
-            pair.unreachable = (f"with {seeds} and {m} test{'s' if m > 1 else ''} in the primary family, no difference "
-                                f"can reach alpha = {q.alpha:g} (the smallest {TEST_NAMES[test]} p is {floor:.2g}, times "
-                                f"{m} is {min(1.0, floor * m):.2g}); use at least {need} seeds or fewer primary measures")
+            pair.unreachable = (
+                f"with {seeds} and {m} test{'s' if m > 1 else ''} in the primary family, no difference "
+                f"can reach alpha = {q.alpha:g} (the smallest {TEST_NAMES[test]} p is {floor:.2g}, times "
+                f"{m} is {min(1.0, floor * m):.2g}); use at least {need} seeds or fewer primary measures"
+            )
     return pair
 
 
-TEST_NAMES = {"wilcoxon": "Wilcoxon", "mann-whitney": "Mann-Whitney", "t": "paired t", "welch": "Welch's t",
-              "none": "no test"}
+TEST_NAMES = {
+    "wilcoxon": "Wilcoxon",
+    "mann-whitney": "Mann-Whitney",
+    "t": "paired t",
+    "welch": "Welch's t",
+    "none": "no test",
+}
 
 
 def build(groups: list[Group], question: Question | float = None) -> Tables:
@@ -366,8 +420,9 @@ def build(groups: list[Group], question: Question | float = None) -> Tables:
             for a, axis in axes_of(metric):
                 v = values(g, metric, a)
                 s = stats.group_stats(v)
-                group_rows.append([g.name, metric, axis, s.n, s.mean, s.std, s.median, s.ci_low, s.ci_high,
-                                   s.ci_method])
+                group_rows.append(
+                    [g.name, metric, axis, s.n, s.mean, s.std, s.median, s.ci_low, s.ci_high, s.ci_method]
+                )
                 seed_rows += [[g.name, seed, run, metric, axis, float(x)] for seed, run, x in zip(g.seeds, g.runs, v)]
     chosen, notes = chosen_pairs(groups, q)
     notes = [identical_note(g) for g in groups if identical_seeds(g)] + notes
@@ -396,12 +451,16 @@ def to_csv(columns: list[str], rows: list) -> str:
 
 # --- the sentences -------------------------------------------------------------------------------
 
+
 def _percent(x: float, other: float | None = None) -> str:
     """|x| as a percentage with the digits that tell it from 0 and 100 % (and from `other`, an interval's
     other end); two significant digits below 1 %."""
     if 0 < abs(x) < 0.01 and (other is None or 0 < abs(other) < 0.01):
-        return f"{abs(x) * 100:.2g}" if other is None or f"{abs(x) * 100:.2g}" != f"{abs(other) * 100:.2g}" \
+        return (
+            f"{abs(x) * 100:.2g}"
+            if other is None or f"{abs(x) * 100:.2g}" != f"{abs(other) * 100:.2g}"
             else f"{abs(x) * 100:.4g}"
+        )
     for digits in range(0, 5):
         text = f"{abs(x) * 100:.{digits}f}"
         ok = (float(text) != 0 or x == 0) and (float(text) != 100 or abs(x) == 1)
@@ -442,14 +501,20 @@ def _sentence(pair: Pair, r: StatsRow, seeds: str, alpha: float, markdown: bool)
         p = f", {test} p = {r.p_holm:.2g} (Holm, primary)"
     else:
         p = f", {test} p = {r.p:.2g} (unadjusted, exploratory)"
-    effect = f", {'d_z' if r.paired else 'rank-biserial r'} = {r.effect:.2g}" if np.isfinite(r.effect) and r.test != "none" else ""
+    effect = (
+        f", {'d_z' if r.paired else 'rank-biserial r'} = {r.effect:.2g}"
+        if np.isfinite(r.effect) and r.test != "none"
+        else ""
+    )
     who = f"{pair.b}'s {_name(r.metric)}{_on(r.axis)}"
     if r.diff == 0:
         text = f"{who} equals {pair.a}'s ({_value(r.mean_a, unit)}){p}, {seeds}"
     elif r.practically_equal:
         rel = r.diff / r.mean_a if r.mean_a else np.nan
-        text = (f"{who} is practically equal to {pair.a}'s ({_percent(rel)} % {'lower' if r.diff < 0 else 'higher'}, "
-                f"below the smallest effect that matters; {absolute}){p}, {seeds}")
+        text = (
+            f"{who} is practically equal to {pair.a}'s ({_percent(rel)} % {'lower' if r.diff < 0 else 'higher'}, "
+            f"below the smallest effect that matters; {absolute}){p}, {seeds}"
+        )
     elif r.mean_a and r.diff / r.mean_a >= 1:  # twice or more: a factor reads better than a percentage
         ci = ""
         if r.diff_low is not None:
@@ -462,12 +527,17 @@ def _sentence(pair: Pair, r: StatsRow, seeds: str, alpha: float, markdown: bool)
         if r.diff_low is not None and r.mean_a:
             ci = " [" + _interval_text(r.diff_low / r.mean_a, r.diff_high / r.mean_a, "95 % CI")
             if r.diff_low_adj is not None:
-                ci += "; " + _interval_text(r.diff_low_adj / r.mean_a, r.diff_high_adj / r.mean_a,
-                                            f"{(1 - alpha / r.family_size) * 100:.4g} % Bonferroni")
+                ci += "; " + _interval_text(
+                    r.diff_low_adj / r.mean_a,
+                    r.diff_high_adj / r.mean_a,
+                    f"{(1 - alpha / r.family_size) * 100:.4g} % Bonferroni",
+                )
             ci += "]"
         text = f"{who} is {_percent(rel)} % {word} than {pair.a}'s{ci} ({absolute}{effect}){p}, {seeds}"
     if r.test == "none":
-        text += " (every seed gives the same value in both groups: the difference is exact, and there is nothing to test)"
+        text += (
+            " (every seed gives the same value in both groups: the difference is exact, and there is nothing to test)"
+        )
     elif r.paired and r.diff_low is not None and r.diff_low == r.diff_high and r.diff != 0:
         text += " (the same difference on every seed: exact, not a sampled estimate)"
     if r.n_needed is not None and r.family == "primary":
@@ -490,8 +560,11 @@ def _interval_text(lo: float, hi: float, name: str) -> str:
 
 def _winner(pair: Pair) -> int:
     """-1 when b is better on the primary measures (most of their rows lower), +1 when a is, 0 otherwise."""
-    signs = [np.sign(r.diff) for r in pair.rows if r.family == "primary" and r.diff != 0
-             and _measure(r.metric).direction == metrics.LOWER]
+    signs = [
+        np.sign(r.diff)
+        for r in pair.rows
+        if r.family == "primary" and r.diff != 0 and _measure(r.metric).direction == metrics.LOWER
+    ]
     total = sum(signs)
     return 0 if total == 0 else int(np.sign(total))
 
@@ -510,9 +583,11 @@ def sentences(t: Tables, alpha: float | None = None, markdown: bool = True) -> l
         seeds = f"{pair.n[0]} paired seeds" if pair.paired else f"{pair.n[0]} and {pair.n[1]} seeds, unpaired"
         keys = ", ".join(pair.keys) or "nothing but the seeds"
         family = ", ".join(q.primary or DEFAULT_PRIMARY)
-        out.append(f"{pair.b} against {pair.a} ({kind}; they differ in {keys}); Holm's family: the primary measures "
-                   f"({family}), {pair.family} tests, alpha = {alpha:g}; the other measures are exploratory "
-                   "(unadjusted p, never bold).")
+        out.append(
+            f"{pair.b} against {pair.a} ({kind}; they differ in {keys}); Holm's family: the primary measures "
+            f"({family}), {pair.family} tests, alpha = {alpha:g}; the other measures are exploratory "
+            "(unadjusted p, never bold)."
+        )
         if pair.unreachable:
             out.append(f"- {pair.unreachable[0].upper()}{pair.unreachable[1:]}.")
         for r in pair.rows:
@@ -524,12 +599,21 @@ def sentences(t: Tables, alpha: float | None = None, markdown: bool = True) -> l
         winner = _winner(pair)
         for r in pair.rows:  # a verdict that reverses on another measure is said beside the headline
             m = _measure(r.metric)
-            if (winner and m.direction == metrics.LOWER and np.sign(r.diff) == -winner and not r.practically_equal
-                    and np.isfinite(r.p) and r.p < alpha and r.family != "primary"):
+            if (
+                winner
+                and m.direction == metrics.LOWER
+                and np.sign(r.diff) == -winner
+                and not r.practically_equal
+                and np.isfinite(r.p)
+                and r.p < alpha
+                and r.family != "primary"
+            ):
                 better = pair.a if r.diff > 0 else pair.b
-                out.append(f"- but {better} is better on {m.label}{_on(r.axis)} ({_value(min(r.mean_a, r.mean_b), m.unit)} "
-                           f"against {_value(max(r.mean_a, r.mean_b), m.unit)}, {TEST_NAMES.get(r.test, r.test)} p = "
-                           f"{r.p:.2g}, unadjusted, exploratory)")
+                out.append(
+                    f"- but {better} is better on {m.label}{_on(r.axis)} ({_value(min(r.mean_a, r.mean_b), m.unit)} "
+                    f"against {_value(max(r.mean_a, r.mean_b), m.unit)}, {TEST_NAMES.get(r.test, r.test)} p = "
+                    f"{r.p:.2g}, unadjusted, exploratory)"
+                )
         if pair.equal:
             out.append(f"- equal in both groups, on every seed: {', '.join(pair.equal)}")
         if pair.duplicates:

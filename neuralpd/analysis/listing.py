@@ -4,7 +4,7 @@
 import csv
 import json
 import os
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import yaml
@@ -61,21 +61,31 @@ def _entry(directory: Path, root: Path) -> dict | None:
             run = rundir.read_record(first)
         except rundir.RunRecordError:
             run = None
-        return {"kind": f"{len(statuses)} seeds", "status": "ok" if not bad else f"{bad} diverged",
-                "controller": run and run.controller, "trajectory": run and run.trajectory,
-                "duration_s": _duration(directory / rundir.CONFIG, run and run.steps_planned),
-                **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / rundir.AGGREGATE, "mean"))),
-                "_time": (directory / rundir.SEEDS).stat().st_mtime, "path": str(directory.relative_to(root))}
+        return {
+            "kind": f"{len(statuses)} seeds",
+            "status": "ok" if not bad else f"{bad} diverged",
+            "controller": run and run.controller,
+            "trajectory": run and run.trajectory,
+            "duration_s": _duration(directory / rundir.CONFIG, run and run.steps_planned),
+            **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / rundir.AGGREGATE, "mean"))),
+            "_time": (directory / rundir.SEEDS).stat().st_mtime,
+            "path": str(directory.relative_to(root)),
+        }
     if (directory / rundir.RUN_JSON).is_file():
         try:
             run = rundir.read_record(directory)
         except rundir.RunRecordError:
             return None
-        return {"kind": run.source or "simulated", "status": run.status,
-                "controller": run.controller, "trajectory": run.trajectory,
-                "duration_s": _duration(directory / rundir.CONFIG, run.steps),
-                **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / rundir.SUMMARY, None))),
-                "_time": (directory / rundir.RUN_JSON).stat().st_mtime, "path": str(directory.relative_to(root))}
+        return {
+            "kind": run.source or "simulated",
+            "status": run.status,
+            "controller": run.controller,
+            "trajectory": run.trajectory,
+            "duration_s": _duration(directory / rundir.CONFIG, run.steps),
+            **dict(zip(("rms_x", "rms_y", "rms_z"), _rms(directory / rundir.SUMMARY, None))),
+            "_time": (directory / rundir.RUN_JSON).stat().st_mtime,
+            "path": str(directory.relative_to(root)),
+        }
     return None
 
 
@@ -90,7 +100,7 @@ def list_runs(root: Path) -> list[dict]:
             dirs[:] = []  # a run's own folders (seed-N) are part of it
     entries.sort(key=lambda e: e["_time"], reverse=True)
     for e in entries:
-        e["date"] = datetime.fromtimestamp(e.pop("_time"), timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
+        e["date"] = datetime.fromtimestamp(e.pop("_time"), UTC).strftime("%Y-%m-%d %H:%M:%S")
     return [{c: e.get(c) for c in COLUMNS} for e in entries]
 
 

@@ -9,8 +9,7 @@ import numpy as np
 
 from neuralpd import metrics, rundir, stats
 from neuralpd.errors import NeuralpdError
-
-from neuralpd.log.reader import LogReadError, READ_STEPS, iter_log, read_log, read_thinned, read_times
+from neuralpd.log.reader import READ_STEPS, LogReadError, iter_log, read_log, read_thinned, read_times
 from neuralpd.record import Trace
 
 FIGURE_POINTS = 6000  # samples per line in a figure: a 60 s run at 1 kHz is drawn from every 10th
@@ -39,7 +38,7 @@ def log_facts(path: Path) -> LogFacts:
     if not len(t):
         return LogFacts(0, 0.0, 0.0, True)
     dt = np.diff(t)
-    median = float(np.median(dt[:READ_STEPS - 1])) if len(dt) else 0.0
+    median = float(np.median(dt[: READ_STEPS - 1])) if len(dt) else 0.0
     return LogFacts(len(t), float(t[-1]), median, bool(np.ptp(dt) < 1e-9) if len(dt) else True)
 
 
@@ -113,8 +112,10 @@ class LoadedRun:
         paths = [d.log for d in self.seed_dirs]
         missing = [p for p in paths if not p.is_file()]
         if missing:
-            raise RunLoadError(f"{missing[0]}: no such file ({len(missing)} of {len(paths)} logs missing: the run was "
-                               "made with output.mcap: false); --align paper needs every log")
+            raise RunLoadError(
+                f"{missing[0]}: no such file ({len(missing)} of {len(paths)} logs missing: the run was "
+                "made with output.mcap: false); --align paper needs every log"
+            )
         return paths
 
 
@@ -190,19 +191,29 @@ def windowed_summary(directory: Path, window: tuple[float, float]) -> dict[str, 
 
     path = Path(directory) / rundir.LOG
     if not path.is_file():
-        raise RunLoadError(f"{path}: no such file; --window measures each run from its log (the run was made with "
-                           "output.mcap: false)")
+        raise RunLoadError(
+            f"{path}: no such file; --window measures each run from its log (the run was made with output.mcap: false)"
+        )
     spec, robot = _spec_and_robot(Path(directory))
     steady = spec.metrics.steady if spec is not None else 10.0
     band = spec.metrics.settle_band if spec is not None else metrics.SETTLE_BAND
-    limits = speed_limits(spec.disturbance, robot.info) if spec is not None else np.asarray(robot.info.max_speed, dtype=np.float64)
+    limits = (
+        speed_limits(spec.disturbance, robot.info)
+        if spec is not None
+        else np.asarray(robot.info.max_speed, dtype=np.float64)
+    )
     with tempfile.TemporaryDirectory() as spill:
         measures = metrics.RunMeasures(Path(spill) / "e.f64", limits, list(window), steady, band)
         try:
             for block in iter_log(path):
                 sat, lim = block.data.get("saturated"), block.data.get("at_limit")
-                limited = None if sat is None and lim is None else np.any(
-                    np.logical_or(sat if sat is not None else False, lim if lim is not None else False), axis=1)
+                limited = (
+                    None
+                    if sat is None and lim is None
+                    else np.any(
+                        np.logical_or(sat if sat is not None else False, lim if lim is not None else False), axis=1
+                    )
+                )
                 measures.update(block.e, block.t, block.u, block.qdot, limited)
         except LogReadError as exc:
             measures.close()
@@ -247,17 +258,32 @@ def _load(path: Path) -> LoadedRun:
         return _load_seeds(path)
     if not (path / rundir.SUMMARY).is_file() and point_seeds(path):
         statuses = point_seeds(path)
-        return _load_seeds(path, {"seeds": list(statuses), "statuses": {str(s): v for s, v in statuses.items()},
-                                  "aggregated_over": [s for s, v in statuses.items() if v == "ok"]})
+        return _load_seeds(
+            path,
+            {
+                "seeds": list(statuses),
+                "statuses": {str(s): v for s, v in statuses.items()},
+                "aggregated_over": [s for s, v in statuses.items() if v == "ok"],
+            },
+        )
     if not (path / rundir.SUMMARY).is_file():
-        raise RunLoadError(f"{path}: not a run directory (needs summary.csv), a multi-seed one (seeds.json) nor a "
-                           "sweep point's (seed-N run directories)")
+        raise RunLoadError(
+            f"{path}: not a run directory (needs summary.csv), a multi-seed one (seeds.json) nor a "
+            "sweep point's (seed-N run directories)"
+        )
     record = _run_record(path)
     summary = _summary(path / rundir.SUMMARY)
-    return LoadedRun(name=path.name, path=path, controller=record.get("controller", "unknown"),
-                     trajectory=record.get("trajectory", "unknown"), source=record.get("source", "simulated"),
-                     summary=summary, status=record.get("status", "ok"), status_note=_status_note(record),
-                     summaries=[summary])
+    return LoadedRun(
+        name=path.name,
+        path=path,
+        controller=record.get("controller", "unknown"),
+        trajectory=record.get("trajectory", "unknown"),
+        source=record.get("source", "simulated"),
+        summary=summary,
+        status=record.get("status", "ok"),
+        status_note=_status_note(record),
+        summaries=[summary],
+    )
 
 
 def _load_seeds(path: Path, record: dict | None = None) -> LoadedRun:
@@ -274,13 +300,25 @@ def _load_seeds(path: Path, record: dict | None = None) -> LoadedRun:
     mean, std = stats.mean_and_std(summaries)
     closest = int(np.argmin([np.linalg.norm(s["rms"] - mean["rms"]) for s in summaries]))
     with_logs = [s for s, p in zip(seeds, paths) if (p / rundir.LOG).is_file()]
-    representative = seeds[closest] if seeds[closest] in with_logs or not with_logs else min(
-        with_logs, key=lambda s: np.linalg.norm(summaries[seeds.index(s)]["rms"] - mean["rms"]))
+    representative = (
+        seeds[closest]
+        if seeds[closest] in with_logs or not with_logs
+        else min(with_logs, key=lambda s: np.linalg.norm(summaries[seeds.index(s)]["rms"] - mean["rms"]))
+    )
     first = _run_record(paths[0])
     unfinished = [s for s, status in record.get("statuses", {}).items() if status != "ok"]
-    return LoadedRun(name=path.name, path=path, controller=first.get("controller", "unknown"),
-                     trajectory=first.get("trajectory", "unknown"), source="simulated", summary=mean,
-                     status="ok" if not unfinished else "diverged",
-                     status_note=f"{len(unfinished)} of {len(record.get('seeds', seeds))} seeds diverged" if unfinished
-                     else "", summary_std=std, summaries=summaries, seeds=seeds, representative=representative,
-                     seed_paths=paths)
+    return LoadedRun(
+        name=path.name,
+        path=path,
+        controller=first.get("controller", "unknown"),
+        trajectory=first.get("trajectory", "unknown"),
+        source="simulated",
+        summary=mean,
+        status="ok" if not unfinished else "diverged",
+        status_note=f"{len(unfinished)} of {len(record.get('seeds', seeds))} seeds diverged" if unfinished else "",
+        summary_std=std,
+        summaries=summaries,
+        seeds=seeds,
+        representative=representative,
+        seed_paths=paths,
+    )

@@ -15,8 +15,21 @@ from neuralpd import metrics, stats
 from neuralpd.analysis.groups import _flat, _measure, axes_of, shared_metrics, to_csv, values
 
 METHOD_KEY = "controller.kind"
-AGGREGATE_COLUMNS = ["method", "metric", "axis", "tasks", "runs", "iqm", "iqm_low", "iqm_high", "normalized_by",
-                     "target", "optimality_gap", "gap_low", "gap_high"]  # the gap: with compare --target, in the unit
+AGGREGATE_COLUMNS = [
+    "method",
+    "metric",
+    "axis",
+    "tasks",
+    "runs",
+    "iqm",
+    "iqm_low",
+    "iqm_high",
+    "normalized_by",
+    "target",
+    "optimality_gap",
+    "gap_low",
+    "gap_high",
+]  # the gap: with compare --target, in the unit
 IMPROVEMENT_COLUMNS = ["method_a", "method_b", "metric", "axis", "tasks", "p_improvement", "p_low", "p_high"]
 IGNORED = ("name", "seed")  # keys that tell runs apart, not tasks
 
@@ -35,14 +48,24 @@ class Across:
 
 def _method_and_task(config: dict, name: str, key: str) -> tuple[str, tuple]:
     flat = _flat(config)
-    section = key[:-len(".kind")] + "." if key.endswith(".kind") else key
-    task = tuple(sorted((k, repr(v)) for k, v in flat.items()
-                        if k not in IGNORED and not k.startswith("output.") and k != key and not k.startswith(section)))
+    section = key[: -len(".kind")] + "." if key.endswith(".kind") else key
+    task = tuple(
+        sorted(
+            (k, repr(v))
+            for k, v in flat.items()
+            if k not in IGNORED and not k.startswith("output.") and k != key and not k.startswith(section)
+        )
+    )
     return str(flat.get(key, name)), task
 
 
-def across(groups: list, key: str = METHOD_KEY, targets: dict | None = None,
-           primary: tuple = ("rms",), nothing_finished: list = ()) -> Across | None:
+def across(
+    groups: list,
+    key: str = METHOD_KEY,
+    targets: dict | None = None,
+    primary: tuple = ("rms",),
+    nothing_finished: list = (),
+) -> Across | None:
     """The aggregates over tasks, or None unless there are at least two methods and two tasks that the
     first method and another share."""
     labels = [_method_and_task(g.config, g.name, key) for g in groups]
@@ -68,7 +91,9 @@ def across(groups: list, key: str = METHOD_KEY, targets: dict | None = None,
     columns = [(metric, a, axis) for metric in shared for a, axis in axes_of(metric)]
 
     def matrix(m, t) -> np.ndarray:  # (runs, columns) of one method on one task
-        return np.column_stack([np.concatenate([values(g, metric, a) for g in cell[(m, t)]]) for metric, a, _ in columns])
+        return np.column_stack(
+            [np.concatenate([values(g, metric, a) for g in cell[(m, t)]]) for metric, a, _ in columns]
+        )
 
     usable = np.ones(len(columns), dtype=bool)
     data = {(m, t): matrix(m, t) for (m, t) in cell if t in tasks}
@@ -91,57 +116,90 @@ def across(groups: list, key: str = METHOD_KEY, targets: dict | None = None,
             if usable[j]:
                 target = (targets or {}).get(metric)
                 gap = stats.gap_interval([r[:, j] for r in raw], target) if target is not None else (None, None, None)
-                aggregate.append([m, metric, axis, len(mine), runs, point[j], low[j], high[j],
-                                  f"{reference}'s mean on each task", target, *gap])
+                aggregate.append(
+                    [
+                        m,
+                        metric,
+                        axis,
+                        len(mine),
+                        runs,
+                        point[j],
+                        low[j],
+                        high[j],
+                        f"{reference}'s mean on each task",
+                        target,
+                        *gap,
+                    ]
+                )
     for m in methods[1:]:
         both = [t for t in tasks if (m, t) in data]
         if not both:
             continue
-        point, low, high = stats.improvement_interval([data[(reference, t)] for t in both],
-                                                           [data[(m, t)] for t in both])
+        point, low, high = stats.improvement_interval(
+            [data[(reference, t)] for t in both], [data[(m, t)] for t in both]
+        )
         for j, (metric, _, axis) in enumerate(columns):
             if usable[j]:
                 improvement.append([reference, m, metric, axis, len(both), point[j], low[j], high[j]])
 
     def label(t, failures: bool = False) -> str:  # a task by its groups' names (and those that never finished)
         names = [g.name for m in methods for g in cell.get((m, t), [])]
-        return ", ".join(names + ([failed_names[(m, t)] for m in methods if (m, t) in failed_names] if failures else []))
+        return ", ".join(
+            names + ([failed_names[(m, t)] for m in methods if (m, t) in failed_names] if failures else [])
+        )
 
     task_labels = [label(t) for t in tasks]
     profiles = {}
     for j, (metric, _, axis) in enumerate(columns):
         if tasks and usable[j] and any(p in (metric, f"{metric}.{axis}") for p in primary):
-            profiles[(metric, axis)] = {m: [data[(m, t)][:, j] / scale[t][j] for t in tasks if (m, t) in data]
-                                        for m in methods}
+            profiles[(metric, axis)] = {
+                m: [data[(m, t)][:, j] / scale[t][j] for t in tasks if (m, t) in data] for m in methods
+            }
     rankings = {}  # every task with a value or a failure, the reference's or not
     ranked = [t for t in task_keys if any((m, t) in cell or (m, t) in failed_names for m in methods)]
     ranked_labels = [label(t, failures=True) for t in ranked]
     for metric, a, axis in columns:
         if any(p in (metric, f"{metric}.{axis}") for p in primary):
-            rankings[(metric, axis)] = (ranked_labels, [
-                sorted((m for m in methods if (m, t) in cell),
-                       key=lambda m: float(np.mean(np.concatenate([values(g, metric, a) for g in cell[(m, t)]]))))
-                + [f"{m} (no seed finished)" for m in methods if (m, t) in failed_names] for t in ranked])
+            rankings[(metric, axis)] = (
+                ranked_labels,
+                [
+                    sorted(
+                        (m for m in methods if (m, t) in cell),
+                        key=lambda m: float(np.mean(np.concatenate([values(g, metric, a) for g in cell[(m, t)]]))),
+                    )
+                    + [f"{m} (no seed finished)" for m in methods if (m, t) in failed_names]
+                    for t in ranked
+                ],
+            )
     return Across(methods, task_labels, aggregate, improvement, profiles, rankings)
 
 
 def sentences(a: Across, measures=("rms",)) -> list[str]:
     """What the aggregates say, a line per method and measure (the report's "Across tasks")."""
     if a.tasks:
-        out = [f"{len(a.tasks)} tasks: " + "; ".join(f"({t})" for t in a.tasks) + f". Normalised by {a.methods[0]}'s "
-               "mean on each task; 95 % stratified-bootstrap intervals."]
+        out = [
+            f"{len(a.tasks)} tasks: " + "; ".join(f"({t})" for t in a.tasks) + f". Normalised by {a.methods[0]}'s "
+            "mean on each task; 95 % stratified-bootstrap intervals."
+        ]
     else:
-        out = [f"No aggregates: {a.methods[0]} has values on fewer than two tasks; the methods' rankings per task follow."]
+        out = [
+            f"No aggregates: {a.methods[0]} has values on fewer than two tasks; the methods' rankings per task follow."
+        ]
     iqms = {(r[0], r[1], r[2]): r for r in a.aggregate}
     for row in a.improvement:
         ref, m, metric, axis = row[:4]
         if metric not in measures:
             continue
         mine = iqms.get((m, metric, axis))
-        iqm_text = (f"IQM of {_measure(metric).label} on {axis} {mine[5]:.2f} of {ref}'s "
-                    f"[{mine[6]:.2f}, {mine[7]:.2f}]" if mine else "")
-        out.append(f"- {m}: {iqm_text}; P({m} better than {ref}) = {row[5]:.2f} [{row[6]:.2f}, {row[7]:.2f}] "
-                   f"over {row[4]} tasks")
+        iqm_text = (
+            f"IQM of {_measure(metric).label} on {axis} {mine[5]:.2f} of {ref}'s [{mine[6]:.2f}, {mine[7]:.2f}]"
+            if mine
+            else ""
+        )
+        out.append(
+            f"- {m}: {iqm_text}; P({m} better than {ref}) = {row[5]:.2f} [{row[6]:.2f}, {row[7]:.2f}] "
+            f"over {row[4]} tasks"
+        )
     for (metric, axis), (labels, per_task) in (a.rankings or {}).items():
         shown = [(label, " < ".join(order)) for label, order in zip(labels, per_task) if len(order) > 1]
         if not shown:
@@ -154,14 +212,18 @@ def sentences(a: Across, measures=("rms",)) -> list[str]:
             out.append(f"- the ranking on {name} ({first}, lower is better) holds on every task ({len(orders)})")
         else:
             changed = [f"({label}: {o})" for label, o in shown if o != first]
-            out.append(f"- the ranking on {name} ({first} on the first task) changes on {len(orders) - same} of "
-                       f"{len(orders)} tasks: " + "; ".join(changed))
+            out.append(
+                f"- the ranking on {name} ({first} on the first task) changes on {len(orders) - same} of "
+                f"{len(orders)} tasks: " + "; ".join(changed)
+            )
     for r in a.aggregate:
         if r[9] is not None and r[1] in measures:
             unit = _measure(r[1]).unit
-            out.append(f"- {r[0]}: optimality gap of {_measure(r[1]).label} on {r[2]} to the target {r[9]:g} {unit}: "
-                       f"{r[10]:.3g} {unit} [{r[11]:.3g}, {r[12]:.3g}] (the mean excess over the target; 0: every run "
-                       "reaches it)")
+            out.append(
+                f"- {r[0]}: optimality gap of {_measure(r[1]).label} on {r[2]} to the target {r[9]:g} {unit}: "
+                f"{r[10]:.3g} {unit} [{r[11]:.3g}, {r[12]:.3g}] (the mean excess over the target; 0: every run "
+                "reaches it)"
+            )
     return out
 
 

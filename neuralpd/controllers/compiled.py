@@ -46,8 +46,6 @@ def numba_line(exc: BaseException) -> str:
     return one_line(text) or type(exc).__name__
 
 
-
-
 def check_state(state, what: str) -> tuple:
     """state as a compiled plugin's init or step returned it: a tuple of floats and float64 arrays
     (ValueError naming the item that is not)."""
@@ -66,6 +64,7 @@ def state_weights(state, cls_name: str) -> int:
     """The number of weights per axis of a weights_in_state class's state (its first item, (3, n))."""
     w = state[0] if state else None
     if not isinstance(w, np.ndarray) or w.ndim != 2 or w.shape[0] != 3:
-        raise ValueError(f"{cls_name}: weights_in_state is set but the state's first item is not a (3, n) float64 "
-                         f"array")
+        raise ValueError(
+            f"{cls_name}: weights_in_state is set but the state's first item is not a (3, n) float64 array"
+        )
     return w.shape[1]

@@ -1,12 +1,11 @@
 """A controller for one run: parameters and state, called once per step with e, returning u."""
 
+import numba
 import numpy as np
 
-import numba
-
+from neuralpd.contracts import Observation, observes
 from neuralpd.controllers import compiled
 from neuralpd.controllers.registry import BY_KIND, CODES, controller_step
-from neuralpd.contracts import Observation, observes
 from neuralpd.errors import one_line
 from neuralpd.plugins import raised
 
@@ -33,7 +32,7 @@ class BuiltinController:
     @property
     def weights(self) -> np.ndarray:
         """(3, n_weights) adaptive weights, rows x, y, z (empty for fixed-gain controllers)."""
-        return self.state[:, self.weights_at:self.weights_at + self.n_weights].copy()
+        return self.state[:, self.weights_at : self.weights_at + self.n_weights].copy()
 
     def __call__(self, e: np.ndarray) -> np.ndarray:
         u = np.empty(3)
@@ -64,8 +63,9 @@ class PluginController:
             return np.zeros((3, 0))
         w = plugin_weights(self.instance)
         if w is None or w.shape != (3, self.n_weights):
-            raise PluginStepError(f"weights changed shape to {None if w is None else w.shape}, "
-                                  f"expected (3, {self.n_weights})")
+            raise PluginStepError(
+                f"weights changed shape to {None if w is None else w.shape}, expected (3, {self.n_weights})"
+            )
         return w.copy()
 
     def __call__(self, e: np.ndarray, observation=None) -> np.ndarray:
@@ -127,8 +127,10 @@ class CompiledController:
         except ValueError as exc:
             raise PluginStepError(str(exc)) from None
         if numba.typeof(state) != self.state_type:
-            raise PluginStepError(f"step returned a state of {numba.typeof(state)}, but init gave {self.state_type}; "
-                                  f"numba needs the same types")
+            raise PluginStepError(
+                f"step returned a state of {numba.typeof(state)}, but init gave {self.state_type}; "
+                f"numba needs the same types"
+            )
         if not isinstance(u, np.ndarray) or u.dtype != np.float64 or u.shape != (3,):
             found = f"{u.dtype} array {u.shape}" if isinstance(u, np.ndarray) else type(u).__name__
             raise PluginStepError(f"step returned u as {found}, expected a float64 array (3,)")

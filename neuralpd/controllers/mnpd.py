@@ -25,6 +25,7 @@ class MNPDEKF(EKF):
 
 class Spec(Neural):
     """Multilayer-network PD trained by an EKF (Eq. 6-9, 15-17): `hidden` tanh nodes over [1, e_k, e_k - e_{k-1}]."""
+
     kind: Literal["mnpd"]
     hidden: int = Field(10, ge=1, le=200, description="hidden tanh nodes")
     output: Literal["tanh", "linear"] = Field("tanh", description="tanh (published code) or linear (Eq. 9)")
@@ -33,6 +34,7 @@ class Spec(Neural):
 
     def n_weights(self) -> int:
         return 4 * self.hidden + 1
+
 
 E_PREV, W0 = 0, 1  # state columns: e_{k-1}, then w (n), then P (n x n) row-major
 HIDDEN, LINEAR, ETA, Q, R, TRAINER, LR = range(7)  # params columns
@@ -53,11 +55,12 @@ def weight_names(spec) -> list[str]:
 def initial(spec, weights: np.ndarray):
     n = spec.n_weights()
     e = spec.ekf
-    params = np.tile([spec.hidden, float(spec.output == "linear"), e.eta, e.q, e.r, TRAINERS[spec.trainer], spec.lr],
-                     (3, 1))
+    params = np.tile(
+        [spec.hidden, float(spec.output == "linear"), e.eta, e.q, e.r, TRAINERS[spec.trainer], spec.lr], (3, 1)
+    )
     state = np.zeros((3, W0 + n + n * n))
-    state[:, W0:W0 + n] = weights
-    state[:, W0 + n:] = (e.p0 * np.eye(n)).ravel()
+    state[:, W0 : W0 + n] = weights
+    state[:, W0 + n :] = (e.p0 * np.eye(n)).ravel()
     return params.astype(np.float64), state
 
 
@@ -94,8 +97,8 @@ def step(params, state, e, u):
         hidden = int(p[HIDDEN])
         n = 4 * hidden + 1
         row = state[a]
-        w = row[W0:W0 + n]
-        P = row[W0 + n:W0 + n + n * n].reshape((n, n))
+        w = row[W0 : W0 + n]
+        P = row[W0 + n : W0 + n + n * n].reshape((n, n))
         de = e[a] - row[E_PREV]
         row[E_PREV] = e[a]
         u[a], H = forward(w, e[a], de, hidden, p[LINEAR] != 0.0)

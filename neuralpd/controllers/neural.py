@@ -1,6 +1,6 @@
 """What the two neural PD controllers share: initial weights and the EKF's settings (spec models)."""
 
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
@@ -35,11 +35,12 @@ class RunInit(Strict):
         return str(spec_relative(v, info))
 
 
-Init = Annotated[Union[UniformInit, ValuesInit, RunInit], Field(discriminator="kind")]
+Init = Annotated[UniformInit | ValuesInit | RunInit, Field(discriminator="kind")]
 
 
 class EKF(Strict):
     """EKF training (Eq. 10-13): K = P H / (R + H^T P H), w += eta K e, P += -K H^T P + Q."""
+
     eta: Positive = Field(description="learning rate")
     p0: Positive = Field(1.0, description="P_0 = p0 I")
     q: float = Field(0.1, ge=0, description="Q = q I")
@@ -49,8 +50,9 @@ class EKF(Strict):
 class Neural(Strict):
     init: Init = Field(UniformInit(kind="uniform"), description="initial weights (default U[0, 1) from the seed)")
     trainer: Literal["ekf", "gd"] = Field("ekf", description="ekf (the paper) or plain gradient descent")
-    feedforward: bool = Field(False, description="u += xdot_ref: the reference's velocity fed forward (off in the "
-                                                 "paper's controllers)")
+    feedforward: bool = Field(
+        False, description="u += xdot_ref: the reference's velocity fed forward (off in the paper's controllers)"
+    )
 
     def n_weights(self) -> int:
         raise NotImplementedError

@@ -14,12 +14,14 @@ LABEL = "PID"
 
 class Spec(Strict):
     """Discrete PID, gains per sample (Eq. 28-30): u = Kp e + Ki sum e + Kd (e_k - e_{k-1})."""
+
     kind: Literal["pid"]
     kp: PerAxis = 1.5
     ki: PerAxis = 0.001
     kd: PerAxis = 0.5
-    feedforward: bool = Field(False, description="u += xdot_ref: the reference's velocity fed forward (off in the "
-                                                 "paper's controllers)")
+    feedforward: bool = Field(
+        False, description="u += xdot_ref: the reference's velocity fed forward (off in the paper's controllers)"
+    )
 
 
 # state columns, per axis

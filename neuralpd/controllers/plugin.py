@@ -28,8 +28,9 @@ def check_class(cls, field: str) -> None:
         raise plugins.PluginError([(field, f"{cls!r} is not a class")])
     if is_compiled(cls):
         if missing(cls, CompiledControllerPlugin):
-            raise plugins.PluginError([(field, f"{cls.__name__} has a compiled step but no init(params, rng, dt) "
-                                               f"method")])
+            raise plugins.PluginError(
+                [(field, f"{cls.__name__} has a compiled step but no init(params, rng, dt) method")]
+            )
         return
     if missing(cls, ControllerPlugin):
         raise plugins.PluginError([(field, f"{cls.__name__} has no step(e) method")])

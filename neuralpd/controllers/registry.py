@@ -9,9 +9,9 @@ given by the spec rather than drawn.
 
 from numba import literal_unroll, njit
 
-from neuralpd.core.numba_cache import quiet_first_class_functions
 from neuralpd.contracts import ControllerKind, check_kinds
 from neuralpd.controllers import mnpd, pid, snapid, snpd
+from neuralpd.core.numba_cache import quiet_first_class_functions
 
 BUILTIN = (pid, snapid, snpd, mnpd)  # the compiled step's kind code is the position here
 check_kinds(BUILTIN, ControllerKind)

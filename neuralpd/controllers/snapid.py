@@ -16,13 +16,16 @@ LABEL = "SNA-PID"
 
 class Spec(Strict):
     """Single-neuron adaptive PID (Tang et al. 2020) as the paper configures it."""
+
     kind: Literal["snapid"]
     K: PerAxis = Field(2.5, description="neuron gain (a number or per axis)")
     eta: vector(3, "one per input: de, e, d2e", broadcast=True) = Field(
-        1e-5, description="learning rates of the three weights (a number or a 3-vector)")
+        1e-5, description="learning rates of the three weights (a number or a 3-vector)"
+    )
     w0: Vec3 = Field([1.0, 0.0, 0.0], description="initial weights (the published code's; the text says random)")
-    feedforward: bool = Field(False, description="u += xdot_ref: the reference's velocity fed forward (off in the "
-                                                 "paper's controllers)")
+    feedforward: bool = Field(
+        False, description="u += xdot_ref: the reference's velocity fed forward (off in the paper's controllers)"
+    )
 
 
 N_WEIGHTS = 3

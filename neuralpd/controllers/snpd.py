@@ -21,6 +21,7 @@ class SNPDEKF(EKF):
 
 class Spec(Neural):
     """Single-neuron PD trained by an EKF (Eq. 1-5, 14): u = alpha tanh(w . [e_k, e_k - e_{k-1}]) per axis."""
+
     kind: Literal["snpd"]
     ekf: SNPDEKF = SNPDEKF()
     alpha: Positive = Field(1.0, description="output scale: u = alpha tanh(v)")
@@ -29,6 +30,7 @@ class Spec(Neural):
 
     def n_weights(self) -> int:
         return N_WEIGHTS
+
 
 N_WEIGHTS = 2
 E_PREV, W0 = 0, 1  # state columns: e_{k-1}, then w (2), then P (2 x 2) row-major
@@ -49,8 +51,8 @@ def initial(spec, weights: np.ndarray):
     e = spec.ekf
     params = np.tile([spec.alpha, e.eta, e.q, e.r, float(spec.clip_weights), TRAINERS[spec.trainer], spec.lr], (3, 1))
     state = np.zeros((3, W0 + N_WEIGHTS + N_WEIGHTS**2))
-    state[:, W0:W0 + N_WEIGHTS] = weights
-    state[:, W0 + N_WEIGHTS:] = (e.p0 * np.eye(N_WEIGHTS)).ravel()
+    state[:, W0 : W0 + N_WEIGHTS] = weights
+    state[:, W0 + N_WEIGHTS :] = (e.p0 * np.eye(N_WEIGHTS)).ravel()
     return params.astype(np.float64), state
 
 
@@ -72,8 +74,8 @@ def step(params, state, e, u):
     for a in range(3):
         p = params[a]
         row = state[a]
-        w = row[W0:W0 + 2]
-        P = row[W0 + 2:W0 + 6].reshape((2, 2))
+        w = row[W0 : W0 + 2]
+        P = row[W0 + 2 : W0 + 6].reshape((2, 2))
         x[0] = e[a]
         x[1] = e[a] - row[E_PREV]
         row[E_PREV] = e[a]

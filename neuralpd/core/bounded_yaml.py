@@ -40,16 +40,20 @@ def check_bounds(root) -> None:
             on_path.discard(key)
             size[key] = 1 + sum(size[id(child)] for child in _children(node))
             if size[key] > MAX_EXPANDED:
-                raise BoundsError(f"too many aliases: the document expands to more than {MAX_EXPANDED} nodes (an "
-                                  "alias bomb?); write the values out, or use fewer aliases")
+                raise BoundsError(
+                    f"too many aliases: the document expands to more than {MAX_EXPANDED} nodes (an "
+                    "alias bomb?); write the values out, or use fewer aliases"
+                )
             continue
         if key in size:
             continue
         if key in on_path:
             raise BoundsError(f"a recursive alias (line {node.start_mark.line + 1}): an anchor used inside itself")
         if depth > MAX_DEPTH:
-            raise BoundsError(f"nested deeper than {MAX_DEPTH} levels (line {node.start_mark.line + 1}); no neuralpd "
-                              "file nests so deep")
+            raise BoundsError(
+                f"nested deeper than {MAX_DEPTH} levels (line {node.start_mark.line + 1}); no neuralpd "
+                "file nests so deep"
+            )
         on_path.add(key)
         stack.append((node, depth, True))
         stack.extend((child, depth + 1, False) for child in _children(node) if id(child) not in size)
@@ -63,8 +67,10 @@ def load(text: str, loader=yaml.SafeLoader):
         try:
             root = reader.get_single_node()
         except RecursionError:
-            raise BoundsError(f"nested deeper than Python's stack allows (more than {MAX_DEPTH} levels); no neuralpd "
-                              "file nests so deep") from None
+            raise BoundsError(
+                f"nested deeper than Python's stack allows (more than {MAX_DEPTH} levels); no neuralpd "
+                "file nests so deep"
+            ) from None
         if root is None:
             return None
         check_bounds(root)

@@ -43,5 +43,6 @@ def quiet_first_class_functions() -> None:
 
     from numba.core.errors import NumbaExperimentalFeatureWarning
 
-    warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
-                            category=NumbaExperimentalFeatureWarning)
+    warnings.filterwarnings(
+        "ignore", message="First-class function type feature is experimental", category=NumbaExperimentalFeatureWarning
+    )

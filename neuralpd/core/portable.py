@@ -36,7 +36,7 @@ def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     out = a[..., :, 0:1] * b[..., 0:1, :]
     for k in range(1, a.shape[-1]):
-        out = out + a[..., :, k:k + 1] * b[..., k:k + 1, :]
+        out = out + a[..., :, k : k + 1] * b[..., k : k + 1, :]
     return out
 
 

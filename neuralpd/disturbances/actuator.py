@@ -15,9 +15,11 @@ KIND = "actuator"
 
 class Spec(Strict):
     """Unmodeled actuator dynamics: each joint follows gain * command through a first-order lag."""
+
     kind: Literal["actuator"]
-    tau: float | list[float] = Field(0.0, description="lag time constant (s), one for all joints or one per joint; "
-                                                      "0 for none")
+    tau: float | list[float] = Field(
+        0.0, description="lag time constant (s), one for all joints or one per joint; 0 for none"
+    )
     gain: any_length("one per joint", broadcast=True) = Field(1.0, description="steady-state gain per joint")
 
     @field_validator("tau")
@@ -53,8 +55,10 @@ def lag_factors(dt: np.ndarray | float, tau: np.ndarray) -> np.ndarray:
     return out[0] if np.ndim(dt) == 0 else out
 
 
-FIELDS = {"lag": lambda ctx: np.zeros((1, ctx.n_joints)),  # (1, n) a = exp(-dt / tau) per joint, or (N, n)
-          "gain": lambda ctx: np.ones(ctx.n_joints)}
+FIELDS = {
+    "lag": lambda ctx: np.zeros((1, ctx.n_joints)),  # (1, n) a = exp(-dt / tau) per joint, or (N, n)
+    "gain": lambda ctx: np.ones(ctx.n_joints),
+}
 STATE = {"v": lambda plant, n: np.zeros(n)}  # the actuators' velocities
 
 

@@ -14,6 +14,7 @@ KIND = "base_frame"
 
 class Spec(Strict):
     """The base executes its x, y velocity commands in its own frame (rotated by theta_b into the world)."""
+
     kind: Literal["base_frame"]
 
     def fit_robot(self, robot) -> list[str]:

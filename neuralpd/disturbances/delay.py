@@ -15,6 +15,7 @@ KIND = "delay"
 class Spec(Strict):
     """Commands reach the plant late (zero velocity until the first arrives): `steps` steps, or
     `seconds` (one for all joints or one per joint), which on a logged timing is a time, not a count."""
+
     DEFAULT_TEXT: ClassVar[dict] = {"steps": "(or `seconds`)", "seconds": "(or `steps`)"}
     kind: Literal["delay"]
     steps: int | None = Field(None, ge=1, le=100000)
@@ -67,8 +68,10 @@ def build(m: Spec, ctx) -> dict:
     return {"delay": behind[:1], "delay_depth": depth}  # the per-step rows of a logged timing: Sequence
 
 
-FIELDS = {"delay": lambda ctx: np.zeros((1, ctx.n_joints), dtype=np.int64),  # steps behind per joint, (1, n) or (N, n)
-          "delay_depth": lambda ctx: 0}  # the delay line's length; 0 for no delay
+FIELDS = {
+    "delay": lambda ctx: np.zeros((1, ctx.n_joints), dtype=np.int64),  # steps behind per joint, (1, n) or (N, n)
+    "delay_depth": lambda ctx: 0,
+}  # the delay line's length; 0 for no delay
 STATE = {"buffer": lambda plant, n: np.zeros((max(plant.delay_depth, 1), n))}  # the delay line
 
 
@@ -82,7 +85,7 @@ class Sequence:
 
     def draw(self, n: int, dts: np.ndarray | None = None) -> np.ndarray:
         k_first, self.k = self.k, self.k + n
-        return self.behind if len(self.behind) == 1 else self.behind[k_first:k_first + n]
+        return self.behind if len(self.behind) == 1 else self.behind[k_first : k_first + n]
 
 
 @njit(cache=True)

@@ -15,6 +15,7 @@ KIND = "floor"
 class Spec(Strict):
     """A rough floor: the base's velocities are perturbed by coloured noise, an Ornstein-Uhlenbeck
     process with stationary standard deviation `std` per base joint and correlation time `tau`."""
+
     kind: Literal["floor"]
     std: vector(3, "x_b, y_b, theta_b", broadcast=True, item=NonNegative) = Field(description="m/s, m/s, rad/s")
     tau: Positive = Field(0.2, description="correlation time (s)")

@@ -18,6 +18,7 @@ KIND = "jacobian_error"
 
 class Spec(Strict):
     """The controllers' Jacobian is off by dy_dyaw in its (y, theta_b) entry (the real youBot's code: 0.14 m)."""
+
     kind: Literal["jacobian_error"]
     dy_dyaw: float = Field(description="added to dy/dtheta_b of the Jacobian the controllers invert (m)")
 

@@ -13,9 +13,11 @@ KIND = "joint_limits"
 
 class Spec(Strict):
     """The arm's joint position limits; a joint reaching one stops there, and the step is logged."""
+
     kind: Literal["joint_limits"]
     lower: any_length("one per arm joint") | None = Field(
-        None, description="rad (m for prismatic joints); default the robot's (youBot: approximate datasheet ranges)")
+        None, description="rad (m for prismatic joints); default the robot's (youBot: approximate datasheet ranges)"
+    )
     upper: any_length("one per arm joint") | None = None
 
     @model_validator(mode="after")
@@ -38,13 +40,15 @@ class Spec(Strict):
         return errors
 
 
-FIELDS = {"lower": lambda ctx: np.full(ctx.n_joints, -np.inf),  # joint position limits, -inf where none
-          "upper": lambda ctx: np.full(ctx.n_joints, np.inf)}
+FIELDS = {
+    "lower": lambda ctx: np.full(ctx.n_joints, -np.inf),  # joint position limits, -inf where none
+    "upper": lambda ctx: np.full(ctx.n_joints, np.inf),
+}
 
 
 def build(m: Spec, ctx) -> dict:
     lower, upper = np.full(ctx.n_joints, -np.inf), np.full(ctx.n_joints, np.inf)
-    lower[ctx.base_joints:], upper[ctx.base_joints:] = m.lower, m.upper
+    lower[ctx.base_joints :], upper[ctx.base_joints :] = m.lower, m.upper
     return {"lower": lower, "upper": upper}
 
 

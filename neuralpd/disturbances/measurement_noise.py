@@ -15,6 +15,7 @@ KIND = "measurement_noise"
 class Spec(Strict):
     """Gaussian noise on the measured end-effector position: the controllers see x + n, the
     metrics the true x."""
+
     kind: Literal["measurement_noise"]
     std: vector(3, "x, y, z", broadcast=True, item=NonNegative) = Field(description="standard deviation per axis (m)")
 

@@ -84,11 +84,13 @@ class PluginDisturbance:
         try:
             out = np.asarray(out, dtype=np.float64)
         except (TypeError, ValueError):
-            raise DisturbanceStepError(f"apply returned {type(out).__name__}, not an array of "
-                                       f"{len(qdot_cmd)} numbers", self.label) from None
+            raise DisturbanceStepError(
+                f"apply returned {type(out).__name__}, not an array of {len(qdot_cmd)} numbers", self.label
+            ) from None
         if out.shape != qdot_cmd.shape:
-            raise DisturbanceStepError(f"apply returned shape {out.shape}, expected {qdot_cmd.shape} (one per joint)",
-                                       self.label)
+            raise DisturbanceStepError(
+                f"apply returned shape {out.shape}, expected {qdot_cmd.shape} (one per joint)", self.label
+            )
         if not np.all(np.isfinite(out)):
             raise DisturbanceStepError(f"apply returned a non-finite velocity {out.tolist()}", self.label)
         return out
@@ -98,5 +100,8 @@ def instantiate(models: list, seed: int, dt: float) -> list[PluginDisturbance]:
     """The plugin models of a spec's disturbance list, each with its own stream (disturbance.i.plugin)."""
     from neuralpd.core import seeding
 
-    return [PluginDisturbance(m, seeding.stream(seed, f"disturbance.{i}.plugin"), dt, f"disturbance.{i}")
-            for i, m in enumerate(models) if hasattr(m, "resolve")]
+    return [
+        PluginDisturbance(m, seeding.stream(seed, f"disturbance.{i}.plugin"), dt, f"disturbance.{i}")
+        for i, m in enumerate(models)
+        if hasattr(m, "resolve")
+    ]

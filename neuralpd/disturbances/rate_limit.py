@@ -14,6 +14,7 @@ KIND = "rate_limit"
 
 class Spec(Strict):
     """Acceleration limits: a joint's velocity command changes by at most max_acceleration * dt a step."""
+
     kind: Literal["rate_limit"]
     max_acceleration: any_length("one per joint", broadcast=True, item=Positive)
 
@@ -21,8 +22,9 @@ class Spec(Strict):
         if len(self.max_acceleration) == 1:
             self.max_acceleration = self.max_acceleration * robot.n_joints
         if len(self.max_acceleration) != robot.n_joints:
-            return [f"max_acceleration: expected {robot.n_joints} values (one per joint), "
-                    f"got {len(self.max_acceleration)}"]
+            return [
+                f"max_acceleration: expected {robot.n_joints} values (one per joint), got {len(self.max_acceleration)}"
+            ]
         return []
 
 

@@ -22,13 +22,33 @@ from dataclasses import dataclass
 import numpy as np
 from numba import literal_unroll, njit
 
-from neuralpd.core.numba_cache import quiet_first_class_functions
 from neuralpd.contracts import DisturbanceKind, check_kinds
-from neuralpd.disturbances import (actuator, base_frame, delay, floor, jacobian_error, joint_limits,
-                                   measurement_noise, rate_limit, saturation, stiction)
+from neuralpd.core.numba_cache import quiet_first_class_functions
+from neuralpd.disturbances import (
+    actuator,
+    base_frame,
+    delay,
+    floor,
+    jacobian_error,
+    joint_limits,
+    measurement_noise,
+    rate_limit,
+    saturation,
+    stiction,
+)
 
-MODELS = (measurement_noise, jacobian_error, delay, stiction, saturation, rate_limit, actuator, base_frame, floor,
-          joint_limits)
+MODELS = (
+    measurement_noise,
+    jacobian_error,
+    delay,
+    stiction,
+    saturation,
+    rate_limit,
+    actuator,
+    base_frame,
+    floor,
+    joint_limits,
+)
 check_kinds(MODELS, DisturbanceKind)
 quiet_first_class_functions()
 BY_KIND = {m.KIND: m for m in MODELS}
@@ -53,7 +73,6 @@ DisturbanceParams = namedtuple("DisturbanceParams", ["active", "n_joints", *FIXE
 DisturbanceParams.__doc__ = "The models' parameters as the compiled plant step takes them (the fields' owners: MODELS)."
 PlantState = namedtuple("PlantState", list(STATE), module=__name__)
 PlantState.__doc__ = "What the models carry from step to step (the delay line, the actuators' velocities)."
-
 
 
 def _hooks(name: str):
@@ -113,13 +132,17 @@ class PlantSource:
             fields.update(built)
             if hasattr(module, "Sequence"):
                 self.sequences.append(module.Sequence(m, ctx))
-        self.fixed = DisturbanceParams(active=active_flags(m.kind for m in models), n_joints=ctx.n_joints, **fields,
-                           **{name: neutral(ctx, 0) for name, neutral in STEP.items()})
+        self.fixed = DisturbanceParams(
+            active=active_flags(m.kind for m in models),
+            n_joints=ctx.n_joints,
+            **fields,
+            **{name: neutral(ctx, 0) for name, neutral in STEP.items()},
+        )
 
     def block(self, n: int) -> DisturbanceParams:
         """The DisturbanceParams of the next n steps."""
         k_first, self.k = self.k, self.k + n
-        dts = None if self.dts is None else self.dts[k_first:k_first + n]
+        dts = None if self.dts is None else self.dts[k_first : k_first + n]
         drawn = {name: neutral(self.ctx, n) for name, neutral in STEP.items()}
         for sequence in self.sequences:
             drawn[sequence.field] = sequence.draw(n, dts)

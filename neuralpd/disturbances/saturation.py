@@ -13,10 +13,13 @@ KIND = "saturation"
 
 class Spec(Strict):
     """Joint-velocity limits; a command past one is clipped to it, and the step is logged."""
+
     kind: Literal["saturation"]
     max_speed: any_length("one per joint", broadcast=True, item=Positive) | None = Field(
-        None, description="|qdot_i| limit (m/s, rad/s); default the robot's (youBot: 0.8 m/s base, 1.0 rad/s yaw, "
-                          "1.57 rad/s arm; URDF: its velocity limits)")
+        None,
+        description="|qdot_i| limit (m/s, rad/s); default the robot's (youBot: 0.8 m/s base, 1.0 rad/s yaw, "
+        "1.57 rad/s arm; URDF: its velocity limits)",
+    )
 
     def fit_robot(self, robot) -> list[str]:
         if self.max_speed is None:

@@ -13,6 +13,7 @@ KIND = "stiction"
 
 class Spec(Strict):
     """Stiction: a joint stays still while its command is below breakaway in size; above it the command passes."""
+
     kind: Literal["stiction"]
     breakaway: any_length("one per joint", broadcast=True, item=NonNegative)
 

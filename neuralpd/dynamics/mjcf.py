@@ -46,8 +46,9 @@ def _body(body: Body, indent: str) -> list[str]:
     lines.append(f'{inner}<inertial mass="{i.mass!r}" pos="{_v(i.pos)}" {moments}/>')
     if body.joint is not None:
         j = body.joint
-        lines.append(f'{inner}<joint name="{j.name}" type="{j.kind}" axis="{_v(j.axis)}" pos="{_v(j.pos)}" '
-                     'limited="false"/>')
+        lines.append(
+            f'{inner}<joint name="{j.name}" type="{j.kind}" axis="{_v(j.axis)}" pos="{_v(j.pos)}" limited="false"/>'
+        )
     for site, pos in body.sites:
         lines.append(f'{inner}<site name="{site}" pos="{_v(pos)}"/>')
     for child in body.children:
@@ -64,28 +65,43 @@ def joints_of(root: Body) -> list[Joint]:
     return out
 
 
-def model_xml(name: str, root: Body, *, timestep: float, gravity: bool, kv, torque_limit, damping, armature,
-              friction) -> str:
+def model_xml(
+    name: str, root: Body, *, timestep: float, gravity: bool, kv, torque_limit, damping, armature, friction
+) -> str:
     """The MJCF of a robot tree with one velocity servo per joint (force kv (command - qdot), clamped to
     +-torque_limit), the joints' damping, armature and dry friction, and gravity or none."""
     joints = joints_of(root)
     g = -9.81 if gravity else 0.0
-    lines = [f'<mujoco model="{name}">', '  <compiler angle="radian" autolimits="false"/>',
-             f'  <option timestep="{timestep!r}" gravity="0 0 {g!r}" integrator="implicitfast"/>',
-             "  <default>", '    <geom contype="0" conaffinity="0"/>', "  </default>", "  <worldbody>"]
+    lines = [
+        f'<mujoco model="{name}">',
+        '  <compiler angle="radian" autolimits="false"/>',
+        f'  <option timestep="{timestep!r}" gravity="0 0 {g!r}" integrator="implicitfast"/>',
+        "  <default>",
+        '    <geom contype="0" conaffinity="0"/>',
+        "  </default>",
+        "  <worldbody>",
+    ]
     lines += _body(root, "    ")
     lines.append("  </worldbody>")
     lines.append("  <actuator>")
     for j, k, limit in zip(joints, kv, torque_limit):
         bounded = np.isfinite(limit)
-        lines.append(f'    <velocity name="{j.name}_servo" joint="{j.name}" kv="{float(k)!r}" '
-                     + (f'forcelimited="true" forcerange="{-float(limit)!r} {float(limit)!r}"/>' if bounded
-                        else 'forcelimited="false"/>'))
+        lines.append(
+            f'    <velocity name="{j.name}_servo" joint="{j.name}" kv="{float(k)!r}" '
+            + (
+                f'forcelimited="true" forcerange="{-float(limit)!r} {float(limit)!r}"/>'
+                if bounded
+                else 'forcelimited="false"/>'
+            )
+        )
     lines.append("  </actuator>")
     lines.append("</mujoco>")
     xml = "\n".join(lines) + "\n"
     # joint properties set as attributes of each joint (damping, armature, frictionloss)
     for j, d, a, f in zip(joints, damping, armature, friction):
-        xml = xml.replace(f'<joint name="{j.name}" ', f'<joint name="{j.name}" damping="{float(d)!r}" '
-                                                      f'armature="{float(a)!r}" frictionloss="{float(f)!r}" ', 1)
+        xml = xml.replace(
+            f'<joint name="{j.name}" ',
+            f'<joint name="{j.name}" damping="{float(d)!r}" armature="{float(a)!r}" frictionloss="{float(f)!r}" ',
+            1,
+        )
     return xml

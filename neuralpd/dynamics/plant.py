@@ -65,9 +65,17 @@ def build(spec, robot) -> Built:
     zeros = [0.0] * n
     kv_given = d.servo.kv is not None
     kv = np.array(per_joint(d.servo.kv, n, [1.0] * n), dtype=np.float64)
-    xml = mjcf.model_xml("neuralpd", root, timestep=d.timestep,
-                         gravity=d.gravity, kv=kv, torque_limit=torque_limit, damping=per_joint(d.damping, n, zeros),
-                         armature=per_joint(d.armature, n, zeros), friction=per_joint(d.friction, n, zeros))
+    xml = mjcf.model_xml(
+        "neuralpd",
+        root,
+        timestep=d.timestep,
+        gravity=d.gravity,
+        kv=kv,
+        torque_limit=torque_limit,
+        damping=per_joint(d.damping, n, zeros),
+        armature=per_joint(d.armature, n, zeros),
+        friction=per_joint(d.friction, n, zeros),
+    )
     try:
         model = mujoco.MjModel.from_xml_string(xml)
     except ValueError as exc:  # what the checks before could not foresee: MuJoCo's own words, one line
@@ -82,8 +90,9 @@ def build(spec, robot) -> Built:
         model.actuator_gainprm[:, 0] = kv
         model.actuator_biasprm[:, 2] = -kv
     substeps = int(round(spec.nominal_dt / d.timestep))
-    return Built(model, kv, torque_limit, substeps, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool"),
-                 spec.nominal_dt)
+    return Built(
+        model, kv, torque_limit, substeps, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool"), spec.nominal_dt
+    )
 
 
 class MujocoPlant:

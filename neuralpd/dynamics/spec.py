@@ -9,16 +9,21 @@ from neuralpd.spec.types import NonNegative, Strict, Vec3, any_length
 MIN_TIMESTEP = 1e-6  # s: MuJoCo's own models step at 0.1-10 ms; below 1 us a second is a million physics steps
 MAX_SUBSTEPS = 10_000  # physics steps per control step
 
-PerJoint = any_length("one per joint (base x, y in N or N s/m; the rest in N m or N m s/rad)", broadcast=True,
-                      item=NonNegative)
+PerJoint = any_length(
+    "one per joint (base x, y in N or N s/m; the rest in N m or N m s/rad)", broadcast=True, item=NonNegative
+)
 PositivePerJoint = any_length("one per joint, each > 0", broadcast=True, item=NonNegative)
 
 
 class Servo(Strict):
-    kv: PositivePerJoint | None = Field(None, description="velocity-servo gain per joint: N s/m for the base's x, y; "
-                                                          "N m s/rad for the rest (default: the robot's rule, README)")
-    torque_limit: PerJoint | None = Field(None, description="per joint: N for the base's x, y; N m for the rest "
-                                                            "(default: the robot's, README)")
+    kv: PositivePerJoint | None = Field(
+        None,
+        description="velocity-servo gain per joint: N s/m for the base's x, y; "
+        "N m s/rad for the rest (default: the robot's rule, README)",
+    )
+    torque_limit: PerJoint | None = Field(
+        None, description="per joint: N for the base's x, y; N m for the rest (default: the robot's, README)"
+    )
 
     @field_validator("kv")
     @classmethod
@@ -31,8 +36,10 @@ class Servo(Strict):
     @classmethod
     def _holds(cls, v):
         if v is not None and any(k <= 0 for k in v):
-            raise ValueError(f"every torque limit must be > 0: a servo limited to 0 holds nothing, and MuJoCo refuses "
-                             f"a force range of zero width (got {v}; leave the key out for the robot's own limits)")
+            raise ValueError(
+                f"every torque limit must be > 0: a servo limited to 0 holds nothing, and MuJoCo refuses "
+                f"a force range of zero width (got {v}; leave the key out for the robot's own limits)"
+            )
         return v
 
 
@@ -43,9 +50,14 @@ class Payload(Strict):
 
 class Mujoco(Strict):
     kind: Literal["mujoco"]
-    timestep: float = Field(0.001, gt=0, json_schema_extra={"minimum": MIN_TIMESTEP}, description="physics step (s); the control period dt is a whole "
-                            f"number of them, at most {MAX_SUBSTEPS} (a finer step asks for more physics steps than "
-                            "a run can make)")
+    timestep: float = Field(
+        0.001,
+        gt=0,
+        json_schema_extra={"minimum": MIN_TIMESTEP},
+        description="physics step (s); the control period dt is a whole "
+        f"number of them, at most {MAX_SUBSTEPS} (a finer step asks for more physics steps than "
+        "a run can make)",
+    )
     gravity: bool = True
     servo: Servo = Servo()
     damping: PerJoint | None = Field(None, description="joint damping per joint (default 0)")
@@ -57,8 +69,10 @@ class Mujoco(Strict):
     @classmethod
     def _steppable(cls, v):
         if not MIN_TIMESTEP <= v < float("inf"):
-            raise ValueError(f"{v:g} s is below {MIN_TIMESTEP:g} s: every second of the run would be over a million "
-                             "MuJoCo steps (its own models step at 0.1 to 10 ms)")
+            raise ValueError(
+                f"{v:g} s is below {MIN_TIMESTEP:g} s: every second of the run would be over a million "
+                "MuJoCo steps (its own models step at 0.1 to 10 ms)"
+            )
         return v
 
     def fit_robot(self, robot, dt: float) -> list[tuple[str, str]]:
@@ -66,19 +80,34 @@ class Mujoco(Strict):
         does not divide dt."""
         problems = []
         n = robot.n_joints
-        for name, values in (("servo.kv", self.servo.kv), ("servo.torque_limit", self.servo.torque_limit),
-                             ("damping", self.damping), ("armature", self.armature), ("friction", self.friction)):
+        for name, values in (
+            ("servo.kv", self.servo.kv),
+            ("servo.torque_limit", self.servo.torque_limit),
+            ("damping", self.damping),
+            ("armature", self.armature),
+            ("friction", self.friction),
+        ):
             if values is not None and len(values) not in (1, n):
-                problems.append((f"dynamics.{name}", f"expected {n} values (one per joint: "
-                                                     f"{', '.join(robot.joint_names)}), got {len(values)}"))
+                problems.append(
+                    (
+                        f"dynamics.{name}",
+                        f"expected {n} values (one per joint: {', '.join(robot.joint_names)}), got {len(values)}",
+                    )
+                )
         substeps = dt / self.timestep
         if abs(substeps - round(substeps)) > 1e-9 * max(1.0, substeps) or round(substeps) < 1:
-            problems.append(("dynamics.timestep", f"{self.timestep:g} s does not divide dt = {dt:g} s into whole "
-                                                  "physics steps"))
+            problems.append(
+                ("dynamics.timestep", f"{self.timestep:g} s does not divide dt = {dt:g} s into whole physics steps")
+            )
         elif round(substeps) > MAX_SUBSTEPS:
-            problems.append(("dynamics.timestep", f"{self.timestep:g} s makes {round(substeps):g} physics steps per "
-                                                  f"control step (dt = {dt:g} s), more than {MAX_SUBSTEPS}: a run "
-                                                  "would never end; take a longer timestep"))
+            problems.append(
+                (
+                    "dynamics.timestep",
+                    f"{self.timestep:g} s makes {round(substeps):g} physics steps per "
+                    f"control step (dt = {dt:g} s), more than {MAX_SUBSTEPS}: a run "
+                    "would never end; take a longer timestep",
+                )
+            )
         return problems
 
 

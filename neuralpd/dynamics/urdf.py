@@ -6,8 +6,8 @@ gathered on it (a fixed link's merged into its parent's), the end effector as a 
   naming the link. Continuous joints (two coordinates in Pinocchio) are refused too.
 - A holonomic base (robot.base: holonomic) is slides along x and y and a hinge about z, as the youBot's.
   Its platform holds the URDF's root link's inertia and its fixed children's; where the root link has
-  none, the youBot's base beside them (youbot.BASE_MASS, BASE_INERTIA): the documented default. Its torque limits are the youBot's base
-  estimates (youbot.TORQUE_LIMITS[:3]).
+  none, the youBot's base beside them (youbot.BASE_MASS, BASE_INERTIA): the documented default. Its
+  torque limits are the youBot's base estimates (youbot.TORQUE_LIMITS[:3]).
 - The arm's torque limits are the joints' URDF effort limits (none given: unlimited).
 """
 
@@ -27,8 +27,11 @@ def _links_without_inertial(path) -> tuple[list[str], bool]:
     root = ET.parse(path).getroot()
     inertial = {link.get("name") for link in root.iter("link") if link.find("inertial") is not None}
     children = [j.find("child").get("link") for j in root.iter("joint") if j.find("child") is not None]
-    moved = [j.find("child").get("link") for j in root.iter("joint")
-             if j.get("type") in ("revolute", "prismatic", "continuous") and j.find("child") is not None]
+    moved = [
+        j.find("child").get("link")
+        for j in root.iter("joint")
+        if j.get("type") in ("revolute", "prismatic", "continuous") and j.find("child") is not None
+    ]
     roots = [link.get("name") for link in root.iter("link") if link.get("name") not in set(children)]
     return [name for name in moved if name not in inertial], not roots or roots[0] not in inertial
 
@@ -83,8 +86,10 @@ def inertial_problems(path) -> list[str]:
         moments = principal_moments(*values)
         why = inertia_problem(moments)
         if why:
-            problems.append(f"{path}: link {name}: its inertia (principal moments {', '.join(f'{m:.4g}' for m in moments)}"
-                            f" kg m^2) {why}: no rigid body has it")
+            problems.append(
+                f"{path}: link {name}: its inertia (principal moments {', '.join(f'{m:.4g}' for m in moments)}"
+                f" kg m^2) {why}: no rigid body has it"
+            )
     return problems
 
 
@@ -98,11 +103,14 @@ def _inertial(inertia, link: str, path) -> Inertial:
         return Inertial(1e-6, (0.0, 0.0, 0.0), (1e-9, 1e-9, 1e-9))
     moments = np.linalg.eigvalsh(np.asarray(I, dtype=np.float64))
     if mass <= 0 or moments[0] <= 1e-12 * max(moments[-1], 1e-300) or moments[-1] <= 0:
-        raise ValueError(f"{path}: link {link}: a moving link needs mass and inertia above 0 (with the links fixed to "
-                         f"it: mass {mass:g} kg, principal moments {', '.join(f'{m:.4g}' for m in moments)} kg m^2); "
-                         "MuJoCo cannot move a point or a rod of no inertia")
-    return Inertial(mass, tuple(float(v) for v in inertia.lever),
-                    fullinertia=(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
+        raise ValueError(
+            f"{path}: link {link}: a moving link needs mass and inertia above 0 (with the links fixed to "
+            f"it: mass {mass:g} kg, principal moments {', '.join(f'{m:.4g}' for m in moments)} kg m^2); "
+            "MuJoCo cannot move a point or a rod of no inertia"
+        )
+    return Inertial(
+        mass, tuple(float(v) for v in inertia.lever), fullinertia=(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])
+    )
 
 
 def _quat(rotation) -> tuple[float, float, float, float]:
@@ -117,13 +125,18 @@ def tree(robot, path, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0)) ->
     (one line, naming the link or joint) for what the plant cannot take."""
     missing, bare_root = _links_without_inertial(path)
     if missing:
-        raise ValueError(f"{path}: link {missing[0]} has no <inertial> (mass, centre of mass, inertia): the dynamics "
-                         "plant needs one on every link a joint moves")
+        raise ValueError(
+            f"{path}: link {missing[0]} has no <inertial> (mass, centre of mass, inertia): the dynamics "
+            "plant needs one on every link a joint moves"
+        )
     problems = inertial_problems(path)
     if problems:
         raise ValueError(problems[0])
-    child_link = {j.get("name"): j.find("child").get("link") for j in ET.parse(path).getroot().iter("joint")
-                  if j.find("child") is not None}
+    child_link = {
+        j.get("name"): j.find("child").get("link")
+        for j in ET.parse(path).getroot().iter("joint")
+        if j.find("child") is not None
+    }
     model = robot.model
     bodies, limits = {}, []
     for j in range(1, model.njoints):
@@ -168,7 +181,9 @@ def tree(robot, path, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0)) ->
         rotation = frame.placement.rotation
         at = tuple(float(v) for v in frame.placement.translation + rotation @ np.asarray(payload_com, dtype=float))
         holder.children.append(Body("payload", at, Inertial(payload_mass, (0.0, 0.0, 0.0), (1e-6, 1e-6, 1e-6))))
-    root = roots[0] if len(roots) == 1 else Body("root", (0.0, 0.0, 0.0), Inertial(1e-6, (0.0, 0.0, 0.0),
-                                                                                     (1e-9, 1e-9, 1e-9)),
-                                                 children=roots)
+    root = (
+        roots[0]
+        if len(roots) == 1
+        else Body("root", (0.0, 0.0, 0.0), Inertial(1e-6, (0.0, 0.0, 0.0), (1e-9, 1e-9, 1e-9)), children=roots)
+    )
     return root, limits

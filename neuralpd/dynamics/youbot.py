@@ -21,14 +21,19 @@ omnidirectional base's own controller drives it.
 import numpy as np
 
 from neuralpd.dynamics.mjcf import Body, Inertial, Joint
-from neuralpd.robots.youbot import (G_A1, G_A2, G_A3, G_CHAIN, G_D1, G_D5, G_OX, G_OY, G_OZ, JOINT_NAMES)
+from neuralpd.robots.youbot import G_A1, G_A2, G_A3, G_CHAIN, G_D1, G_D5, G_OX, G_OY, G_OZ, JOINT_NAMES
 
 BASE_MASS = 22.0 + 4 * 1.4 + 4 * 0.1 + 0.1  # kg: base_link, wheels, casters, footprint
 BASE_INERTIA = (5.652232699207, 5.669473158652, 3.683196351726)  # kg m^2, base_link's diagonal
 ARM_MASSES = (0.961, 1.390, 1.318, 0.821, 0.769, 0.687)  # kg, links 0..5
-ARM_INERTIAS = ((0.01, 0.01, 0.01), (0.0029525, 0.0060091, 0.0058821), (0.0031145, 0.0005843, 0.0031631),
-                (0.00172767, 0.00041967, 0.0018468), (0.0006764, 0.0010573, 0.0006610),
-                (0.0001934, 0.0001602, 0.0000689))
+ARM_INERTIAS = (
+    (0.01, 0.01, 0.01),
+    (0.0029525, 0.0060091, 0.0058821),
+    (0.0031145, 0.0005843, 0.0031631),
+    (0.00172767, 0.00041967, 0.0018468),
+    (0.0006764, 0.0010573, 0.0006610),
+    (0.0001934, 0.0001602, 0.0000689),
+)
 TORQUE_LIMITS = (180.0, 180.0, 50.0, 9.5, 9.5, 6.0, 2.0, 1.0)  # N (x, y), N m
 TINY = Inertial(1e-6, (0.0, 0.0, 0.0), (1e-9, 1e-9, 1e-9))  # the slides' carriers: the platform holds the mass
 
@@ -44,24 +49,53 @@ def tree(g: np.ndarray, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0)) 
     offset = (g[G_OX], g[G_OY], g[G_OZ])
     published = g[G_CHAIN] == 0.0
     tool_sites = (("tool", (0.0, 0.0, 0.0)),)
-    link5 = Body("arm_link_5", (0.0, 0.0, -d5), Inertial(ARM_MASSES[5], (0.0, 0.0, d5 - 0.1136 - 0.01648),
-                                                         ARM_INERTIAS[5]),
-                 Joint(JOINT_NAMES[7], "hinge", (0.0, 0.0, -1.0)), sites=tool_sites)
+    link5 = Body(
+        "arm_link_5",
+        (0.0, 0.0, -d5),
+        Inertial(ARM_MASSES[5], (0.0, 0.0, d5 - 0.1136 - 0.01648), ARM_INERTIAS[5]),
+        Joint(JOINT_NAMES[7], "hinge", (0.0, 0.0, -1.0)),
+        sites=tool_sites,
+    )
     if payload_mass > 0:
-        link5.children.append(Body("payload", tuple(payload_com), Inertial(payload_mass, (0.0, 0.0, 0.0),
-                                                                          (1e-6, 1e-6, 1e-6))))
-    link4 = Body("arm_link_4", (a3, 0.0, 0.0), Inertial(ARM_MASSES[4], (0.0, 0.0, -0.05353), ARM_INERTIAS[4]),
-                 Joint(JOINT_NAMES[6], "hinge", DOWN_Y), children=[link5])
-    link3 = Body("arm_link_3", (a2, 0.0, 0.0), Inertial(ARM_MASSES[3], (0.10441, 0.0, 0.0), ARM_INERTIAS[3]),
-                 Joint(JOINT_NAMES[5], "hinge", DOWN_Y), children=[link4])
-    link2 = Body("arm_link_2", (a1, 0.0, d1), Inertial(ARM_MASSES[2], (0.11397, 0.0, 0.0), ARM_INERTIAS[2]),
-                 Joint(JOINT_NAMES[4], "hinge", DOWN_Y), children=[link3])
-    link1 = Body("arm_link_1", offset, Inertial(ARM_MASSES[1], (0.01516, 0.0, d1 - 0.03105), ARM_INERTIAS[1]),
-                 Joint(JOINT_NAMES[3], "hinge", (0.0, 0.0, 1.0)), children=[link2])
+        link5.children.append(
+            Body("payload", tuple(payload_com), Inertial(payload_mass, (0.0, 0.0, 0.0), (1e-6, 1e-6, 1e-6)))
+        )
+    link4 = Body(
+        "arm_link_4",
+        (a3, 0.0, 0.0),
+        Inertial(ARM_MASSES[4], (0.0, 0.0, -0.05353), ARM_INERTIAS[4]),
+        Joint(JOINT_NAMES[6], "hinge", DOWN_Y),
+        children=[link5],
+    )
+    link3 = Body(
+        "arm_link_3",
+        (a2, 0.0, 0.0),
+        Inertial(ARM_MASSES[3], (0.10441, 0.0, 0.0), ARM_INERTIAS[3]),
+        Joint(JOINT_NAMES[5], "hinge", DOWN_Y),
+        children=[link4],
+    )
+    link2 = Body(
+        "arm_link_2",
+        (a1, 0.0, d1),
+        Inertial(ARM_MASSES[2], (0.11397, 0.0, 0.0), ARM_INERTIAS[2]),
+        Joint(JOINT_NAMES[4], "hinge", DOWN_Y),
+        children=[link3],
+    )
+    link1 = Body(
+        "arm_link_1",
+        offset,
+        Inertial(ARM_MASSES[1], (0.01516, 0.0, d1 - 0.03105), ARM_INERTIAS[1]),
+        Joint(JOINT_NAMES[3], "hinge", (0.0, 0.0, 1.0)),
+        children=[link2],
+    )
     link0 = Body("arm_link_0", offset, Inertial(ARM_MASSES[0], (0.0, 0.0, 0.0), ARM_INERTIAS[0]))
     yaw_at = (offset[0], offset[1], 0.0) if published else (0.0, 0.0, 0.0)
-    platform = Body("base_link", (0.0, 0.0, 0.0), Inertial(BASE_MASS, (0.0, 0.0, 0.0), BASE_INERTIA),
-                    Joint(JOINT_NAMES[2], "hinge", (0.0, 0.0, 1.0), yaw_at), children=[link0, link1])
-    base_y = Body("base_y", (0.0, 0.0, 0.0), TINY, Joint(JOINT_NAMES[1], "slide", (0.0, 1.0, 0.0)),
-                  children=[platform])
+    platform = Body(
+        "base_link",
+        (0.0, 0.0, 0.0),
+        Inertial(BASE_MASS, (0.0, 0.0, 0.0), BASE_INERTIA),
+        Joint(JOINT_NAMES[2], "hinge", (0.0, 0.0, 1.0), yaw_at),
+        children=[link0, link1],
+    )
+    base_y = Body("base_y", (0.0, 0.0, 0.0), TINY, Joint(JOINT_NAMES[1], "slide", (0.0, 1.0, 0.0)), children=[platform])
     return Body("base_x", (0.0, 0.0, 0.0), TINY, Joint(JOINT_NAMES[0], "slide", (1.0, 0.0, 0.0)), children=[base_y])

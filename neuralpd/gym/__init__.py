@@ -11,8 +11,19 @@ from neuralpd.gym.vector import TrackingVectorEnv
 
 ENV_ID = "neuralpd/Tracking-v0"
 
-__all__ = ["ENV_ID", "BOUND", "OBSERVATIONS", "U_MAX", "BuiltinPolicy", "FlatObservation", "FlatVectorObservation", "TrackingEnv", "TrackingVectorEnv",
-           "policy", "register_envs"]
+__all__ = [
+    "ENV_ID",
+    "BOUND",
+    "OBSERVATIONS",
+    "U_MAX",
+    "BuiltinPolicy",
+    "FlatObservation",
+    "FlatVectorObservation",
+    "TrackingEnv",
+    "TrackingVectorEnv",
+    "policy",
+    "register_envs",
+]
 
 
 def register_envs() -> None:
@@ -20,8 +31,9 @@ def register_envs() -> None:
     runs when neuralpd.gym is imported; `gymnasium.make("neuralpd.gym:neuralpd/Tracking-v0")` imports
     it by itself."""
     if ENV_ID not in gymnasium.envs.registry:
-        gymnasium.register(id=ENV_ID, entry_point="neuralpd.gym:TrackingEnv",
-                           vector_entry_point="neuralpd.gym:TrackingVectorEnv")
+        gymnasium.register(
+            id=ENV_ID, entry_point="neuralpd.gym:TrackingEnv", vector_entry_point="neuralpd.gym:TrackingVectorEnv"
+        )
 
 
 register_envs()

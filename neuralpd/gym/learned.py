@@ -22,9 +22,18 @@ from neuralpd.contracts import Observation
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda v: np.maximum(v, 0.0)}
 
 
-def save_mlp(path, layers: list[tuple[np.ndarray, np.ndarray]], *, activation: str, keys: list[str], u_max: float,
-             frame_skip: int, q_bounds: tuple[np.ndarray, np.ndarray], about: dict | None = None,
-             normalize: tuple[np.ndarray, np.ndarray, float, float] | None = None) -> None:
+def save_mlp(
+    path,
+    layers: list[tuple[np.ndarray, np.ndarray]],
+    *,
+    activation: str,
+    keys: list[str],
+    u_max: float,
+    frame_skip: int,
+    q_bounds: tuple[np.ndarray, np.ndarray],
+    about: dict | None = None,
+    normalize: tuple[np.ndarray, np.ndarray, float, float] | None = None,
+) -> None:
     """The policy's layers [(W (out, in), b (out,)), ...] (the last one linear, its output the action's
     mean in [-1, 1]) and what the env gave it, into one .npz. normalize: (mean, var, clip, epsilon) of
     the observations the policy was trained on (stable-baselines3's VecNormalize: (obs - mean) /
@@ -34,13 +43,27 @@ def save_mlp(path, layers: list[tuple[np.ndarray, np.ndarray]], *, activation: s
     arrays = {f"W{i}": np.asarray(W, np.float64) for i, (W, _) in enumerate(layers)}
     arrays.update({f"b{i}": np.asarray(b, np.float64) for i, (_, b) in enumerate(layers)})
     if normalize is not None:
-        arrays["obs_mean"], arrays["obs_var"] = np.asarray(normalize[0], np.float64), np.asarray(normalize[1], np.float64)
-    meta = {"activation": activation, "keys": list(keys), "u_max": float(u_max), "frame_skip": int(frame_skip),
-            "layers": len(layers), **(about or {})}
+        arrays["obs_mean"], arrays["obs_var"] = (
+            np.asarray(normalize[0], np.float64),
+            np.asarray(normalize[1], np.float64),
+        )
+    meta = {
+        "activation": activation,
+        "keys": list(keys),
+        "u_max": float(u_max),
+        "frame_skip": int(frame_skip),
+        "layers": len(layers),
+        **(about or {}),
+    }
     if normalize is not None:
         meta.update(clip_obs=float(normalize[2]), epsilon=float(normalize[3]))
-    np.savez(path, q_low=np.asarray(q_bounds[0], np.float64), q_high=np.asarray(q_bounds[1], np.float64),
-             meta=np.array(json.dumps(meta)), **arrays)
+    np.savez(
+        path,
+        q_low=np.asarray(q_bounds[0], np.float64),
+        q_high=np.asarray(q_bounds[1], np.float64),
+        meta=np.array(json.dumps(meta)),
+        **arrays,
+    )
 
 
 def load_mlp(path) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict, tuple[np.ndarray, np.ndarray]]:
@@ -89,9 +112,16 @@ class LearnedPolicy:
         self.frame_skip, self.k, self.u = self.meta["frame_skip"], 0, np.zeros(3)
 
     def observation(self, obs: Observation) -> np.ndarray:
-        parts = {"e": obs.e, "x_ref": obs.x_ref, "xdot_ref": obs.xdot_ref, "t": np.array([obs.t]),
-                 "q": np.minimum(np.maximum(obs.q, self.q_bounds[0]), self.q_bounds[1]), "dt": np.array([obs.dt]),
-                 "x": obs.x, "J": obs.J}
+        parts = {
+            "e": obs.e,
+            "x_ref": obs.x_ref,
+            "xdot_ref": obs.xdot_ref,
+            "t": np.array([obs.t]),
+            "q": np.minimum(np.maximum(obs.q, self.q_bounds[0]), self.q_bounds[1]),
+            "dt": np.array([obs.dt]),
+            "x": obs.x,
+            "J": obs.J,
+        }
         return np.concatenate([np.ravel(parts[k]) for k in self.keys])
 
     def step(self, obs: Observation) -> np.ndarray:

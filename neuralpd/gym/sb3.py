@@ -58,8 +58,10 @@ def sb3_vec_env(envs):
 
     mode = envs.metadata.get("autoreset_mode")
     if mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
-        raise ValueError(f"the vector env's autoreset_mode is {mode}: stable-baselines3's VecEnv takes same_step, "
-                         "or disabled (which Gymnasium's vector wrappers take)")
+        raise ValueError(
+            f"the vector env's autoreset_mode is {mode}: stable-baselines3's VecEnv takes same_step, "
+            "or disabled (which Gymnasium's vector wrappers take)"
+        )
 
     class GymnasiumVecEnv(VecEnv):
         def __init__(self, inner):

@@ -49,10 +49,14 @@ def _spec(spec):
     return spec_from(spec)
 
 
-U_MAX = 1.0  # m/s: the Cartesian action's bound by default: no built-in controller reaches it on the shipped configs (MNPD's tanh output peaks at 0.9996 m/s, SNPD at 0.79, the PID at 0.2), and it is the [-1, 1] learners want
+# m/s: the Cartesian action's bound by default: no built-in controller reaches it on the shipped configs (MNPD's
+# tanh output stays below 1 m/s), and it is the [-1, 1] learners want
+U_MAX = 1.0
 BOUND = 1.0e3  # m, m/s, rad: the finite bound of an observation nothing physical bounds (a workspace is metres)
 OBSERVATIONS = ("default", "full")
-FEED_ROWS = 1000  # steps per feed of the measures (the vector env's too: the same chunks give the same sums, bit for bit)
+FEED_ROWS = (
+    1000  # steps per feed of the measures (the vector env's too: the same chunks give the same sums, bit for bit)
+)
 ACTION_DTYPE = np.float32  # stable-baselines3 warns on float64 actions (cast errors); the plant computes in float64
 
 
@@ -90,8 +94,29 @@ def _cost(error, u, weights, effort):
 
 
 @njit(cache=True)
-def _fast_step(q, u, J, dt, g, k0, exact_gradient, gradient_step, max_joint_speed, x_ref_next, rows_e, rows_t,
-               rows_u, rows_qdot, i, error, t, weights, effort, x, e):
+def _fast_step(
+    q,
+    u,
+    J,
+    dt,
+    g,
+    k0,
+    exact_gradient,
+    gradient_step,
+    max_joint_speed,
+    x_ref_next,
+    rows_e,
+    rows_t,
+    rows_u,
+    rows_qdot,
+    i,
+    error,
+    t,
+    weights,
+    effort,
+    x,
+    e,
+):
     """The fast path's whole plant step in one call (resolved_step's arithmetic, then the step's row for
     the measures and the reward's cost): q, J, x and e (the next reading: the Jacobian, the position and
     the error, measured and true alike with no plant model) in place. Returns (reason, cost); on a reason
@@ -132,8 +157,12 @@ def joint_command(J, qdot):
 
 
 def _box(low, high, shape, dtype=np.float64) -> spaces.Box:
-    return spaces.Box(np.broadcast_to(np.asarray(low, dtype=dtype), shape).copy(),
-                      np.broadcast_to(np.asarray(high, dtype=dtype), shape).copy(), shape, dtype=dtype)
+    return spaces.Box(
+        np.broadcast_to(np.asarray(low, dtype=dtype), shape).copy(),
+        np.broadcast_to(np.asarray(high, dtype=dtype), shape).copy(),
+        shape,
+        dtype=dtype,
+    )
 
 
 class TrackingEnv(gymnasium.Env):
@@ -155,9 +184,19 @@ class TrackingEnv(gymnasium.Env):
     BLOCK_STEPS = BLOCK_STEPS  # the reference and the plant's draws are made a block at a time, as the run's
     reference_blocks = None  # a vector env's shared {block start: reference}: None, each env makes its own
 
-    def __init__(self, spec, action: str = "cartesian", weights=(1.0, 1.0, 1.0), effort: float = 0.0, *,
-                 set: dict | None = None, frame_skip: int = 1, observation: str = "default", u_max: float = U_MAX,
-                 **overrides):
+    def __init__(
+        self,
+        spec,
+        action: str = "cartesian",
+        weights=(1.0, 1.0, 1.0),
+        effort: float = 0.0,
+        *,
+        set: dict | None = None,
+        frame_skip: int = 1,
+        observation: str = "default",
+        u_max: float = U_MAX,
+        **overrides,
+    ):
         from neuralpd.disturbances.registry import speed_limits
         from neuralpd.spec.load import spec_from
 
@@ -175,8 +214,10 @@ class TrackingEnv(gymnasium.Env):
         if isinstance(u_max, bool) or not (isinstance(u_max, (int, float)) and np.isfinite(u_max) and u_max > 0):
             raise ValueError(f"u_max={u_max!r}: a finite speed > 0 (m/s)")
         if u_max > np.finfo(ACTION_DTYPE).max:
-            raise ValueError(f"u_max={u_max!r}: at most {np.finfo(ACTION_DTYPE).max:.3g} (the action box is float32, "
-                             "as stable-baselines3 wants it)")
+            raise ValueError(
+                f"u_max={u_max!r}: at most {np.finfo(ACTION_DTYPE).max:.3g} (the action box is float32, "
+                "as stable-baselines3 wants it)"
+            )
         self.run_spec = spec_from(spec, set, overrides)
         self.action_kind, self.weights, self.effort = action, weights, float(effort)
         self.frame_skip, self.observation_kind = int(frame_skip), observation
@@ -198,11 +239,21 @@ class TrackingEnv(gymnasium.Env):
         q_high = np.where(np.isfinite(upper), upper, BOUND)
         self.q_bounds = (q_low, q_high)
         duration = float(self.run_spec.steps * self.run_spec.nominal_dt) * 2 + 1.0  # a logged timing's end, with room
-        keys = {"t": _box(0.0, duration, (1,)), "dt": _box(0.0, duration, (1,)), "e": _box(-BOUND, BOUND, (3,)),
-                "x": _box(-BOUND, BOUND, (3,)), "x_ref": _box(-BOUND, BOUND, (3,)),
-                "xdot_ref": _box(-BOUND, BOUND, (3,)), "q": _box(q_low, q_high, (n,)), "J": _box(-BOUND, BOUND, (3, n))}
-        shown = ("e", "x_ref", "xdot_ref", "q", "t") if observation == "default" else (
-            "t", "dt", "e", "x", "x_ref", "xdot_ref", "q", "J")
+        keys = {
+            "t": _box(0.0, duration, (1,)),
+            "dt": _box(0.0, duration, (1,)),
+            "e": _box(-BOUND, BOUND, (3,)),
+            "x": _box(-BOUND, BOUND, (3,)),
+            "x_ref": _box(-BOUND, BOUND, (3,)),
+            "xdot_ref": _box(-BOUND, BOUND, (3,)),
+            "q": _box(q_low, q_high, (n,)),
+            "J": _box(-BOUND, BOUND, (3, n)),
+        }
+        shown = (
+            ("e", "x_ref", "xdot_ref", "q", "t")
+            if observation == "default"
+            else ("t", "dt", "e", "x", "x_ref", "xdot_ref", "q", "J")
+        )
         self.observation_space = spaces.Dict({k: keys[k] for k in shown})
         self.params = loop_params(self.run_spec)  # the run's own (its feedforward is the policy's business)
         self.episode_steps = -(-self.run_spec.steps // self.frame_skip)
@@ -241,24 +292,44 @@ class TrackingEnv(gymnasium.Env):
         self.identity, self.limits = not exp.disturbed, exp.limits
         self.disturbances = exp.disturbances  # plugin models: on the command, before the built-in chain
         self.dynamics = exp.dynamics  # MuJoCo moves the joints (dynamics: kind mujoco), else None
-        self.fast = (self.identity and self.action_kind == "cartesian" and isinstance(self.kin, AnalyticKinematics)
-                     and self.dynamics is None)
+        self.fast = (
+            self.identity
+            and self.action_kind == "cartesian"
+            and isinstance(self.kin, AnalyticKinematics)
+            and self.dynamics is None
+        )
         self.plant_state = fresh_state(self.source.fixed)
         self.q = np.array(spec.robot.q0, dtype=np.float64)
         self.k, self.n, self.block_start, self.block_end, self.over = 0, spec.steps, 0, 0, False
-        self.applied, self.saturated, self.at_limit = (np.zeros(self.n_joints), np.zeros(self.n_joints, np.bool_),
-                                                       np.zeros(self.n_joints, np.bool_))
+        self.applied, self.saturated, self.at_limit = (
+            np.zeros(self.n_joints),
+            np.zeros(self.n_joints, np.bool_),
+            np.zeros(self.n_joints, np.bool_),
+        )
         # the run's own streaming measures, fed a block at a time: info["summary"] at the episode's end
         self._drop_measures()
-        self.measures = metrics.RunMeasures(self._spill, self.speed_limit, spec.metrics.window, spec.metrics.steady,
-                                            spec.metrics.settle_band,
-                                            exp.robot.info.base_joints if self.dynamics is not None else None)
+        self.measures = metrics.RunMeasures(
+            self._spill,
+            self.speed_limit,
+            spec.metrics.window,
+            spec.metrics.steady,
+            spec.metrics.settle_band,
+            exp.robot.info.base_joints if self.dynamics is not None else None,
+        )
         size = min(FEED_ROWS, self.n)
-        self.rows = {"e": np.empty((size, 3)), "t": np.empty(size), "u": np.empty((size, 3)),
-                     "qdot": np.empty((size, self.n_joints)), "limited": np.zeros(size, np.bool_)}
+        self.rows = {
+            "e": np.empty((size, 3)),
+            "t": np.empty(size),
+            "u": np.empty((size, 3)),
+            "qdot": np.empty((size, self.n_joints)),
+            "limited": np.zeros(size, np.bool_),
+        }
         if self.dynamics is not None:  # the torques' rows, as the run's measures take them
-            self.rows.update(tau=np.empty((size, self.n_joints)), qvel=np.empty((size, self.n_joints)),
-                             tau_limited=np.zeros((size, self.n_joints), np.bool_))
+            self.rows.update(
+                tau=np.empty((size, self.n_joints)),
+                qvel=np.empty((size, self.n_joints)),
+                tau_limited=np.zeros((size, self.n_joints), np.bool_),
+            )
         self.filled = 0
         return self._observe(), {"seed": int(seed), "error": self.error.copy()}
 
@@ -296,7 +367,9 @@ class TrackingEnv(gymnasium.Env):
 
     def _observe(self) -> dict:
         k = self._row(min(self.k, self.n - 1))
-        x, self.J, measured = loop.measure(self.kin, self.q, self.plant, k, self.observed)  # the Python loop's own reading
+        x, self.J, measured = loop.measure(
+            self.kin, self.q, self.plant, k, self.observed
+        )  # the Python loop's own reading
         self.x, self.e = measured, self.x_ref[k] - measured  # what a controller sees: the measured position
         self.error = self.x_ref[k] - x  # what the run's summary measures: the true one
         return self._observation(k)
@@ -307,11 +380,17 @@ class TrackingEnv(gymnasium.Env):
         xdot_ref = self.xdot_ref[k] if xdot_ref is None else xdot_ref
         q = _inside(self.q, *self.q_bounds)
         if self.observation_kind == "default":
-            return {"e": self.e.copy(), "x_ref": x_ref.copy(), "xdot_ref": xdot_ref.copy(), "q": q,
-                    "t": np.array([t])}
-        return {"t": np.array([t]), "dt": np.array([float(self.dts[min(k, len(self.dts) - 1)])]), "e": self.e.copy(),
-                "x": np.clip(self.x, -BOUND, BOUND), "x_ref": x_ref.copy(), "xdot_ref": xdot_ref.copy(), "q": q,
-                "J": np.clip(self.J, -BOUND, BOUND)}
+            return {"e": self.e.copy(), "x_ref": x_ref.copy(), "xdot_ref": xdot_ref.copy(), "q": q, "t": np.array([t])}
+        return {
+            "t": np.array([t]),
+            "dt": np.array([float(self.dts[min(k, len(self.dts) - 1)])]),
+            "e": self.e.copy(),
+            "x": np.clip(self.x, -BOUND, BOUND),
+            "x_ref": x_ref.copy(),
+            "xdot_ref": xdot_ref.copy(),
+            "q": q,
+            "J": np.clip(self.J, -BOUND, BOUND),
+        }
 
     def _record(self, row: int, u, qdot) -> None:
         """The step's error (the one its action answered: the step's own), time, command and rates into
@@ -321,7 +400,11 @@ class TrackingEnv(gymnasium.Env):
         if self.limits:
             r["limited"][i] = bool(self.saturated.any() or self.at_limit.any())
         if self.dynamics is not None:
-            r["tau"][i], r["qvel"][i], r["tau_limited"][i] = self.dynamics.tau, self.dynamics.qvel, self.dynamics.limited
+            r["tau"][i], r["qvel"][i], r["tau_limited"][i] = (
+                self.dynamics.tau,
+                self.dynamics.qvel,
+                self.dynamics.limited,
+            )
         self.filled += 1
         if self.filled == len(r["t"]):
             self._feed()
@@ -333,8 +416,14 @@ class TrackingEnv(gymnasium.Env):
             # contiguous copies where the rows are a vector env's strided views (numpy's sums of the same
             # numbers along a strided axis take other paths)
             c = np.ascontiguousarray
-            self.measures.update(c(r["e"][:n]), c(r["t"][:n]), c(r["u"][:n]), c(r["qdot"][:n]),
-                                 c(r["limited"][:n]) if self.limits else None, torques)
+            self.measures.update(
+                c(r["e"][:n]),
+                c(r["t"][:n]),
+                c(r["u"][:n]),
+                c(r["qdot"][:n]),
+                c(r["limited"][:n]) if self.limits else None,
+                torques,
+            )
         self.filled = 0
 
     def _summary(self) -> dict:
@@ -360,10 +449,29 @@ class TrackingEnv(gymnasium.Env):
         if self.fast and row + 1 < len(self.t) and self.k + 1 < self.n and self.filled + 1 < len(self.rows["t"]):
             # within the block and the feed: the whole step in one compiled call, into the env's own buffers
             p = self.params
-            reason, cost = _fast_step(self.q, action, self.J, self.dts[row], self.kin.g, p.k0, p.exact_gradient,
-                                      p.gradient_step, p.max_joint_speed, self.x_ref[row + 1], self.rows["e"],
-                                      self.rows["t"], self.rows["u"], self.rows["qdot"], self.filled, self.error,
-                                      self.t[row], self.weights, self.effort, self.x, self.e)
+            reason, cost = _fast_step(
+                self.q,
+                action,
+                self.J,
+                self.dts[row],
+                self.kin.g,
+                p.k0,
+                p.exact_gradient,
+                p.gradient_step,
+                p.max_joint_speed,
+                self.x_ref[row + 1],
+                self.rows["e"],
+                self.rows["t"],
+                self.rows["u"],
+                self.rows["qdot"],
+                self.filled,
+                self.error,
+                self.t[row],
+                self.weights,
+                self.effort,
+                self.x,
+                self.e,
+            )
             if reason != loop.OK:
                 return reason, 0.0, None
             self.filled += 1
@@ -377,12 +485,36 @@ class TrackingEnv(gymnasium.Env):
         else:
             obs = None
             if self.disturbances:
-                obs = Observation(float(self.t[row]), float(self.dts[row]), self.e.copy(), self.x_ref[row] - self.e,
-                                  self.x_ref[row].copy(), self.xdot_ref[row].copy(), self.q.copy(), self.J.copy())
-            reason, qdot = loop.advance(self.kin, self.q, u, self.J, self.k, row, self.dts[row], self.params,
-                                        self.plant, self.plant_state, self.identity, self.disturbances, obs,
-                                        self.applied, self.saturated, self.at_limit,
-                                        qdot=action if joints else None, dynamics=self.dynamics)  # the loop's own
+                obs = Observation(
+                    float(self.t[row]),
+                    float(self.dts[row]),
+                    self.e.copy(),
+                    self.x_ref[row] - self.e,
+                    self.x_ref[row].copy(),
+                    self.xdot_ref[row].copy(),
+                    self.q.copy(),
+                    self.J.copy(),
+                )
+            reason, qdot = loop.advance(
+                self.kin,
+                self.q,
+                u,
+                self.J,
+                self.k,
+                row,
+                self.dts[row],
+                self.params,
+                self.plant,
+                self.plant_state,
+                self.identity,
+                self.disturbances,
+                obs,
+                self.applied,
+                self.saturated,
+                self.at_limit,
+                qdot=action if joints else None,
+                dynamics=self.dynamics,
+            )  # the loop's own
         if reason != loop.OK:
             return reason, 0.0, None
         self._record(row, u, qdot)
@@ -400,8 +532,9 @@ class TrackingEnv(gymnasium.Env):
 
     def step(self, action):
         if self.over:  # Gymnasium's rule: an episode that ended is reset before its next step
-            raise gymnasium.error.ResetNeeded("the episode has ended (terminated or truncated), or was never "
-                                              "started: call reset() before step()")
+            raise gymnasium.error.ResetNeeded(
+                "the episode has ended (terminated or truncated), or was never started: call reset() before step()"
+            )
         action = np.ascontiguousarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:  # the compiled maths would read past a short one
             raise ValueError(f"action of shape {action.shape}, expected {self.action_space.shape}")
@@ -438,8 +571,11 @@ class FlatObservation(gymnasium.ObservationWrapper, gymnasium.utils.RecordConstr
         gymnasium.ObservationWrapper.__init__(self, env)
         self.keys = list(env.observation_space.keys())
         parts = [env.observation_space[k] for k in self.keys]
-        self.observation_space = spaces.Box(np.concatenate([b.low.ravel() for b in parts]),
-                                            np.concatenate([b.high.ravel() for b in parts]), dtype=np.float64)
+        self.observation_space = spaces.Box(
+            np.concatenate([b.low.ravel() for b in parts]),
+            np.concatenate([b.high.ravel() for b in parts]),
+            dtype=np.float64,
+        )
 
     def observation(self, observation):
         return np.concatenate([np.ravel(observation[k]) for k in self.keys])
@@ -455,8 +591,11 @@ class FlatVectorObservation(gymnasium.vector.VectorObservationWrapper):
         super().__init__(env)
         self.keys = list(env.single_observation_space.keys())
         parts = [env.single_observation_space[k] for k in self.keys]
-        self.single_observation_space = spaces.Box(np.concatenate([b.low.ravel() for b in parts]),
-                                                   np.concatenate([b.high.ravel() for b in parts]), dtype=np.float64)
+        self.single_observation_space = spaces.Box(
+            np.concatenate([b.low.ravel() for b in parts]),
+            np.concatenate([b.high.ravel() for b in parts]),
+            dtype=np.float64,
+        )
         from gymnasium.vector.utils import batch_space
 
         self.observation_space = batch_space(self.single_observation_space, env.num_envs)
@@ -464,4 +603,3 @@ class FlatVectorObservation(gymnasium.vector.VectorObservationWrapper):
     def observations(self, observations):
         n = self.env.num_envs
         return np.concatenate([np.reshape(observations[k], (n, -1)) for k in self.keys], axis=1)
-

@@ -36,7 +36,8 @@ from gymnasium.vector.utils import batch_space
 from numba import njit, prange
 from numba.typed import List
 
-from neuralpd.disturbances.registry import BY_KIND as BUILTIN_MODELS, plant_observe_call, plant_step_call
+from neuralpd.disturbances.registry import BY_KIND as BUILTIN_MODELS
+from neuralpd.disturbances.registry import plant_observe_call, plant_step_call
 from neuralpd.gym.single import BOUND, FEED_ROWS, U_MAX, TrackingEnv, _cost, joint_command
 from neuralpd.robots import analytic
 from neuralpd.robots.youbot_robot import AnalyticKinematics
@@ -47,9 +48,49 @@ STEPPED, BLOCK_END, EPISODE_END = 0, 1, 2
 
 
 @njit(cache=True)
-def _plant_step_of(i, Q, A, JM, joints, K, ROW, n_steps, block_end, T, XR, XDR, DT, g, loop, plants, states,
-                   identity, observe, limits, APPLIED, SAT, LIM, FILLED, RE, RT, RU, RQD, RLIM, ERR, XM, E, U, weights,
-                   effort, REASON, NEEDS, REWARD, OBS, q_low, q_high):
+def _plant_step_of(
+    i,
+    Q,
+    A,
+    JM,
+    joints,
+    K,
+    ROW,
+    n_steps,
+    block_end,
+    T,
+    XR,
+    XDR,
+    DT,
+    g,
+    loop,
+    plants,
+    states,
+    identity,
+    observe,
+    limits,
+    APPLIED,
+    SAT,
+    LIM,
+    FILLED,
+    RE,
+    RT,
+    RU,
+    RQD,
+    RLIM,
+    ERR,
+    XM,
+    E,
+    U,
+    weights,
+    effort,
+    REASON,
+    NEEDS,
+    REWARD,
+    OBS,
+    q_low,
+    q_high,
+):
     """Sub-env i's plant step (_plant_steps says what it writes): a function of its own, so that the
     parallel loop's body has one exit."""
     r = ROW[i]
@@ -117,15 +158,97 @@ def _plant_step_of(i, Q, A, JM, joints, K, ROW, n_steps, block_end, T, XR, XDR, 
 
 
 @njit(cache=True)
-def _frames_of(i, frames, done, Q, A, JM, joints, K, ROW, n_steps, block_end, T, XR, XDR, DT, g, loop, plants, states,
-               identity, observe, limits, APPLIED, SAT, LIM, FILLED, RE, RT, RU, RQD, RLIM, ERR, XM, E, U, weights,
-               effort, REASON, NEEDS, REWARD, OBS, q_low, q_high):
+def _frames_of(
+    i,
+    frames,
+    done,
+    Q,
+    A,
+    JM,
+    joints,
+    K,
+    ROW,
+    n_steps,
+    block_end,
+    T,
+    XR,
+    XDR,
+    DT,
+    g,
+    loop,
+    plants,
+    states,
+    identity,
+    observe,
+    limits,
+    APPLIED,
+    SAT,
+    LIM,
+    FILLED,
+    RE,
+    RT,
+    RU,
+    RQD,
+    RLIM,
+    ERR,
+    XM,
+    E,
+    U,
+    weights,
+    effort,
+    REASON,
+    NEEDS,
+    REWARD,
+    OBS,
+    q_low,
+    q_high,
+):
     """Up to `frames` plant steps of sub-env i under its held action, counted in done[i]; it stops early
     where the Python side has something to do (NEEDS[i]) or the step diverged (REASON[i])."""
     for _ in range(frames):
-        _plant_step_of(i, Q, A, JM, joints, K, ROW, n_steps, block_end, T, XR, XDR, DT, g, loop, plants, states,
-                       identity, observe, limits, APPLIED, SAT, LIM, FILLED, RE, RT, RU, RQD, RLIM, ERR, XM, E, U,
-                       weights, effort, REASON, NEEDS, REWARD, OBS, q_low, q_high)
+        _plant_step_of(
+            i,
+            Q,
+            A,
+            JM,
+            joints,
+            K,
+            ROW,
+            n_steps,
+            block_end,
+            T,
+            XR,
+            XDR,
+            DT,
+            g,
+            loop,
+            plants,
+            states,
+            identity,
+            observe,
+            limits,
+            APPLIED,
+            SAT,
+            LIM,
+            FILLED,
+            RE,
+            RT,
+            RU,
+            RQD,
+            RLIM,
+            ERR,
+            XM,
+            E,
+            U,
+            weights,
+            effort,
+            REASON,
+            NEEDS,
+            REWARD,
+            OBS,
+            q_low,
+            q_high,
+        )
         if REASON[i] != OK:
             return
         done[i] += 1
@@ -134,9 +257,51 @@ def _frames_of(i, frames, done, Q, A, JM, joints, K, ROW, n_steps, block_end, T,
 
 
 @njit(parallel=True, cache=True)
-def _plant_steps(active, frames, done, Q, A, JM, joints, K, ROW, n_steps, block_end, T, XR, XDR, DT, g, loop, plants,
-                 states, identity, observe, limits, APPLIED, SAT, LIM, FILLED, RE, RT, RU, RQD, RLIM, ERR, XM, E, U,
-                 weights, effort, REASON, NEEDS, REWARD, OBS, q_low, q_high):
+def _plant_steps(
+    active,
+    frames,
+    done,
+    Q,
+    A,
+    JM,
+    joints,
+    K,
+    ROW,
+    n_steps,
+    block_end,
+    T,
+    XR,
+    XDR,
+    DT,
+    g,
+    loop,
+    plants,
+    states,
+    identity,
+    observe,
+    limits,
+    APPLIED,
+    SAT,
+    LIM,
+    FILLED,
+    RE,
+    RT,
+    RU,
+    RQD,
+    RLIM,
+    ERR,
+    XM,
+    E,
+    U,
+    weights,
+    effort,
+    REASON,
+    NEEDS,
+    REWARD,
+    OBS,
+    q_low,
+    q_high,
+):
     """Each active sub-env i's frames[i] plant steps under its held action A[i] (frame_skip's, in one
     call): the single env's _plant_step (single.py), the same calls in the same order. Writes the step's
     row for the measures, the joints and the plant's state in place, then (within the block) the next
@@ -146,9 +311,51 @@ def _plant_steps(active, frames, done, Q, A, JM, joints, K, ROW, n_steps, block_
     is the divergence check's, done[i] the steps made."""
     for i in prange(Q.shape[0]):
         if active[i]:  # prange's index is unsigned: the steps take a signed one
-            _frames_of(np.int64(i), frames[i], done, Q, A, JM, joints, K, ROW, n_steps, block_end, T, XR, XDR, DT, g,
-                       loop, plants, states, identity, observe, limits, APPLIED, SAT, LIM, FILLED, RE, RT, RU, RQD,
-                       RLIM, ERR, XM, E, U, weights, effort, REASON, NEEDS, REWARD, OBS, q_low, q_high)
+            _frames_of(
+                np.int64(i),
+                frames[i],
+                done,
+                Q,
+                A,
+                JM,
+                joints,
+                K,
+                ROW,
+                n_steps,
+                block_end,
+                T,
+                XR,
+                XDR,
+                DT,
+                g,
+                loop,
+                plants,
+                states,
+                identity,
+                observe,
+                limits,
+                APPLIED,
+                SAT,
+                LIM,
+                FILLED,
+                RE,
+                RT,
+                RU,
+                RQD,
+                RLIM,
+                ERR,
+                XM,
+                E,
+                U,
+                weights,
+                effort,
+                REASON,
+                NEEDS,
+                REWARD,
+                OBS,
+                q_low,
+                q_high,
+            )
 
 
 @njit(cache=True)
@@ -176,8 +383,11 @@ def python_path_reasons(env: TrackingEnv) -> list[str]:
     """Why a sub-env cannot take the compiled step: the spec's keys that need the Python path."""
     spec, reasons = env.run_spec, []
     if not isinstance(env.kin, AnalyticKinematics):
-        reasons.append("robot.urdf (a URDF robot)" if getattr(spec.robot, "urdf", None) else
-                       f"backend: {spec.backend} (the compiled step takes the youBot's closed form)")
+        reasons.append(
+            "robot.urdf (a URDF robot)"
+            if getattr(spec.robot, "urdf", None)
+            else f"backend: {spec.backend} (the compiled step takes the youBot's closed form)"
+        )
     for i, model in enumerate(spec.disturbance):
         if model.kind not in BUILTIN_MODELS:
             reasons.append(f"disturbance[{i}].kind: {model.kind} (a Python plugin model)")
@@ -206,14 +416,35 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # each env's own: its option
 
-    def __init__(self, num_envs: int, spec, action: str = "cartesian", weights=(1.0, 1.0, 1.0), effort: float = 0.0, *,
-                 set: dict | None = None, frame_skip: int = 1, observation: str = "default", u_max: float = U_MAX,
-                 compiled: bool | None = None, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-                 **overrides):
+    def __init__(
+        self,
+        num_envs: int,
+        spec,
+        action: str = "cartesian",
+        weights=(1.0, 1.0, 1.0),
+        effort: float = 0.0,
+        *,
+        set: dict | None = None,
+        frame_skip: int = 1,
+        observation: str = "default",
+        u_max: float = U_MAX,
+        compiled: bool | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        **overrides,
+    ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: a whole number of envs, 1 or more")
-        template = TrackingEnv(spec, action, weights, effort, set=set, frame_skip=frame_skip, observation=observation,
-                               u_max=u_max, **overrides)
+        template = TrackingEnv(
+            spec,
+            action,
+            weights,
+            effort,
+            set=set,
+            frame_skip=frame_skip,
+            observation=observation,
+            u_max=u_max,
+            **overrides,
+        )
         template.BLOCK_STEPS = FEED_ROWS  # a block per feed: N blocks in memory, not N of the run's 20,000 steps
         template.reference_blocks = {}  # shared by the sub-envs (their copies): one spec, one reference
         reasons = python_path_reasons(template)
@@ -236,11 +467,17 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         self.q_bounds = template.q_bounds
         self._started, self._last, self._ended = False, None, np.zeros(n, np.bool_)
         self.plants = self.states = None  # typed lists of the sub-envs' plant blocks and states, at the first reset
-        modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP,
-                 "disabled": AutoresetMode.DISABLED, **{m.value: m for m in AutoresetMode}}
+        modes = {
+            "next_step": AutoresetMode.NEXT_STEP,
+            "same_step": AutoresetMode.SAME_STEP,
+            "disabled": AutoresetMode.DISABLED,
+            **{m.value: m for m in AutoresetMode},
+        }
         mode = modes.get(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         if mode not in tuple(AutoresetMode):
-            raise ValueError(f"autoreset_mode={autoreset_mode!r}: next_step, same_step or disabled (or an AutoresetMode)")
+            raise ValueError(
+                f"autoreset_mode={autoreset_mode!r}: next_step, same_step or disabled (or an AutoresetMode)"
+            )
         self.autoreset_mode = mode
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         if self.path == "compiled":
@@ -264,8 +501,12 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         """Sub-env i's current block (its reference and plant draws) into the stacked arrays."""
         env = self.envs[i]
         size = env.block_end - env.block_start
-        self.T[:size, i], self.XR[:size, i], self.XDR[:size, i], self.DT[:size, i] = (env.t, env.x_ref, env.xdot_ref,
-                                                                                      env.dts)
+        self.T[:size, i], self.XR[:size, i], self.XDR[:size, i], self.DT[:size, i] = (
+            env.t,
+            env.x_ref,
+            env.xdot_ref,
+            env.dts,
+        )
         self.BLOCK_END[i] = env.block_end
         self.plants[i] = _contiguous(env.plant)
 
@@ -290,8 +531,13 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             stacked[i] = getattr(env, name)
             setattr(env, name, stacked[i])
         size = len(env.rows["t"])
-        env.rows = {"e": self.RE[:size, i], "t": self.RT[:size, i], "u": self.RU[:size, i],
-                    "qdot": self.RQD[:size, i], "limited": self.RLIM[:size, i]}  # strided views: the feed copies
+        env.rows = {
+            "e": self.RE[:size, i],
+            "t": self.RT[:size, i],
+            "u": self.RU[:size, i],
+            "qdot": self.RQD[:size, i],
+            "limited": self.RLIM[:size, i],
+        }  # strided views: the feed copies
         self.RLIM[:, i] = False
         self.K[i], self.FILLED[i] = 0, 0
         self._adopt_block(i)
@@ -361,8 +607,9 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         clipped = np.empty(self.num_envs, np.bool_)
         bad = _checked_actions(actions, self.low, self.high, clipped)
         if bad >= 0:
-            raise ValueError(f"action of env {bad} {actions[bad].tolist()}: a non-finite value; the env takes finite "
-                             "actions only")
+            raise ValueError(
+                f"action of env {bad} {actions[bad].tolist()}: a non-finite value; the env takes finite actions only"
+            )
         return actions, clipped
 
     def step(self, actions):
@@ -370,8 +617,10 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         mode, pending = self.autoreset_mode, self._ended.copy()
         if mode == AutoresetMode.DISABLED and pending.any():
-            raise gymnasium.error.ResetNeeded(f"sub-envs {np.flatnonzero(pending).tolist()} ended: reset them first "
-                                              "(reset(options={'reset_mask': mask}))")
+            raise gymnasium.error.ResetNeeded(
+                f"sub-envs {np.flatnonzero(pending).tolist()} ended: reset them first "
+                "(reset(options={'reset_mask': mask}))"
+            )
         actions, clipped = self._checked(actions)
         step = self._advance_python if self.path == "python" else self._advance_compiled
         observations, reward, terminated, truncated, finals = step(actions, clipped, ~pending)
@@ -384,8 +633,9 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
                 for key in observations:
                     observations[key][i] = obs[key]
                 infos["error"][i] = reset_info["error"]
-                infos = self._add_info(infos, {"seed": reset_info["seed"], "final_obs": final_obs, "final_info": info},
-                                       i)
+                infos = self._add_info(
+                    infos, {"seed": reset_info["seed"], "final_obs": final_obs, "final_info": info}, i
+                )
             else:
                 infos = self._add_info(infos, {k: v for k, v in info.items() if k not in ("error", "clipped")}, i)
         if mode == AutoresetMode.NEXT_STEP:  # the episodes that ended last step start now, their actions unused
@@ -417,12 +667,50 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         while True:
             needs[:] = STEPPED
             done[:] = 0
-            _plant_steps(active, frames, done, self.Q, actions, self.JM, self.joints, self.K, self.ROW, template.n,
-                         self.BLOCK_END, self.T, self.XR, self.XDR, self.DT, template.kin.g, template.params,
-                         self.plants, self.states, template.identity, template.observed, template.limits, self.APPLIED,
-                         self.SAT, self.LIM, self.FILLED, self.RE, self.RT, self.RU, self.RQD, self.RLIM, self.ERR,
-                         self.XM, self.E, self.U, template.weights, template.effort, reason, needs, reward, OBS,
-                         *self.q_bounds)
+            _plant_steps(
+                active,
+                frames,
+                done,
+                self.Q,
+                actions,
+                self.JM,
+                self.joints,
+                self.K,
+                self.ROW,
+                template.n,
+                self.BLOCK_END,
+                self.T,
+                self.XR,
+                self.XDR,
+                self.DT,
+                template.kin.g,
+                template.params,
+                self.plants,
+                self.states,
+                template.identity,
+                template.observed,
+                template.limits,
+                self.APPLIED,
+                self.SAT,
+                self.LIM,
+                self.FILLED,
+                self.RE,
+                self.RT,
+                self.RU,
+                self.RQD,
+                self.RLIM,
+                self.ERR,
+                self.XM,
+                self.E,
+                self.U,
+                template.weights,
+                template.effort,
+                reason,
+                needs,
+                reward,
+                OBS,
+                *self.q_bounds,
+            )
             frames -= done
             for i in [i for i in special if active[i] and done[i] and needs[i] == STEPPED and reason[i] == OK]:
                 del special[i]  # a later step's observation, which the compiled step wrote, replaces it

@@ -11,14 +11,24 @@ offsets, CRCs); tests/test_mcap_bulk.py checks that both give identical files.
 import struct
 import zlib
 from collections import OrderedDict
-from typing import BinaryIO, NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import BinaryIO, NamedTuple
 
 import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
-    Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex, Schema, Statistics,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
     SummaryOffset,
 )
 from mcap.writer import MCAP0_MAGIC
@@ -48,7 +58,7 @@ def split_records(records: Records) -> list[tuple[int, int, int, bytes]]:
     out, at, view = [], 0, memoryview(records.data)
     for length in records.lengths.tolist():
         _, _, channel, sequence, log_time, _ = _MESSAGE_HEADER.unpack_from(view, at)
-        out.append((channel, sequence, log_time, bytes(view[at + _MESSAGE_HEADER.size:at + length])))
+        out.append((channel, sequence, log_time, bytes(view[at + _MESSAGE_HEADER.size : at + length])))
         at += length
     return out
 
@@ -75,8 +85,13 @@ class BulkWriter:
     level: zstd level of the chunks; at LIBRARY_LEVEL the file is byte for byte mcap.writer.Writer's.
     """
 
-    def __init__(self, stream: BinaryIO, topics: Sequence[tuple[Schema, str, str]], library: str = "neuralpd",
-                 level: int = LIBRARY_LEVEL):
+    def __init__(
+        self,
+        stream: BinaryIO,
+        topics: Sequence[tuple[Schema, str, str]],
+        library: str = "neuralpd",
+        level: int = LIBRARY_LEVEL,
+    ):
         self.stream = stream
         self.compressor = zstandard.ZstdCompressor(level=level)
         head = MCAP0_MAGIC + _records(Header(profile="", library=library))
@@ -103,8 +118,16 @@ class BulkWriter:
         offsets = np.concatenate([e[2] for e in self.entries])
         compressed = self.compressor.compress(data)
         start, end = int(times[0]), int(times[-1])
-        chunk = _records(Chunk(compression="zstd", data=compressed, message_start_time=start, message_end_time=end,
-                               uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data)))
+        chunk = _records(
+            Chunk(
+                compression="zstd",
+                data=compressed,
+                message_start_time=start,
+                message_end_time=end,
+                uncompressed_crc=zlib.crc32(data),
+                uncompressed_size=len(data),
+            )
+        )
         chunk_start = self.offset
         self.offset += len(chunk)
         index_offsets, index_bytes, position = {}, [], self.offset
@@ -117,10 +140,19 @@ class BulkWriter:
         self.offset += len(index_blob)
         self.stream.write(chunk)
         self.stream.write(index_blob)
-        self.chunk_indexes.append(ChunkIndex(
-            message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start, chunk_length=len(chunk),
-            message_index_offsets=index_offsets, message_index_length=len(index_blob), compression="zstd",
-            compressed_size=len(compressed), uncompressed_size=len(data)))
+        self.chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=start,
+                message_end_time=end,
+                chunk_start_offset=chunk_start,
+                chunk_length=len(chunk),
+                message_index_offsets=index_offsets,
+                message_index_length=len(index_blob),
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(data),
+            )
+        )
         self.pending, self.base, self.entries = [], 0, []
 
     def add(self, messages: Sequence[tuple[int, int, int, bytes]]) -> None:
@@ -128,10 +160,14 @@ class BulkWriter:
         if not len(messages):
             return
         records = [message_record(*m) for m in messages]
-        self.add_records(Records(np.array([m[0] for m in messages], dtype=np.int64),
-                                 np.array([m[2] for m in messages], dtype=np.uint64),
-                                 np.fromiter(map(len, records), dtype=np.int64, count=len(records)),
-                                 b"".join(records)))
+        self.add_records(
+            Records(
+                np.array([m[0] for m in messages], dtype=np.int64),
+                np.array([m[2] for m in messages], dtype=np.uint64),
+                np.fromiter(map(len, records), dtype=np.int64, count=len(records)),
+                b"".join(records),
+            )
+        )
 
     def add_records(self, block: Records) -> None:
         """Append serialized Message records in log-time order. Chunks close as Writer closes them: after
@@ -141,7 +177,8 @@ class BulkWriter:
         if not len(lengths):
             return
         if np.any(np.diff(log_times.astype(np.int64)) < 0) or (
-                self.last_time is not None and int(log_times[0]) < self.last_time):
+            self.last_time is not None and int(log_times[0]) < self.last_time
+        ):
             raise ValueError("messages must be in log-time order")
         data = memoryview(block.data)
         starts = np.concatenate([[0], np.cumsum(lengths)])  # byte offsets of the records in data
@@ -149,9 +186,9 @@ class BulkWriter:
         while first < len(lengths):
             ends = self.base + np.cumsum(lengths[first:])  # chunk size after each message
             last = first + min(int(np.searchsorted(ends, CHUNK_SIZE, side="right")), len(ends) - 1)
-            offsets = (ends[: last - first + 1] - lengths[first:last + 1]).astype(np.uint64)
-            self.entries.append((channel_ids[first:last + 1], log_times[first:last + 1], offsets))
-            self.pending.append(data[starts[first]:starts[last + 1]])
+            offsets = (ends[: last - first + 1] - lengths[first : last + 1]).astype(np.uint64)
+            self.entries.append((channel_ids[first : last + 1], log_times[first : last + 1], offsets))
+            self.pending.append(data[starts[first] : starts[last + 1]])
             self.base = int(ends[last - first])
             if self.base > CHUNK_SIZE:
                 self._finalize()
@@ -181,13 +218,24 @@ class BulkWriter:
         summary_start = self.offset + len(data_end)
         counts = OrderedDict(sorted(self.counts.items()))
         statistics = Statistics(
-            message_count=self.message_count, schema_count=len(self.schemas), channel_count=len(self.channels),
-            attachment_count=0, metadata_count=len(metadata), chunk_count=len(self.chunk_indexes),
-            message_start_time=self.first_time or 0, message_end_time=self.last_time or 0,
-            channel_message_counts=counts)
-        groups = [(Opcode.SCHEMA, self.schemas), (Opcode.CHANNEL, self.channels), (Opcode.STATISTICS, [statistics]),
-                  (Opcode.CHUNK_INDEX, self.chunk_indexes), (Opcode.ATTACHMENT_INDEX, []),
-                  (Opcode.METADATA_INDEX, metadata_indexes)]
+            message_count=self.message_count,
+            schema_count=len(self.schemas),
+            channel_count=len(self.channels),
+            attachment_count=0,
+            metadata_count=len(metadata),
+            chunk_count=len(self.chunk_indexes),
+            message_start_time=self.first_time or 0,
+            message_end_time=self.last_time or 0,
+            channel_message_counts=counts,
+        )
+        groups = [
+            (Opcode.SCHEMA, self.schemas),
+            (Opcode.CHANNEL, self.channels),
+            (Opcode.STATISTICS, [statistics]),
+            (Opcode.CHUNK_INDEX, self.chunk_indexes),
+            (Opcode.ATTACHMENT_INDEX, []),
+            (Opcode.METADATA_INDEX, metadata_indexes),
+        ]
         summary, offsets, position = [], [], summary_start
         for opcode, records in groups:
             blob = _records(*records)
@@ -197,16 +245,24 @@ class BulkWriter:
         summary_offset_start = position
         summary.append(_records(*offsets))
         summary_data = b"".join(summary)
-        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start),
-                         zlib.crc32(summary_data))
-        self.stream.write(summary_data + _records(Footer(summary_start=summary_start,
-                                                         summary_offset_start=summary_offset_start,
-                                                         summary_crc=crc)) + MCAP0_MAGIC)
+        crc = zlib.crc32(
+            struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), zlib.crc32(summary_data)
+        )
+        self.stream.write(
+            summary_data
+            + _records(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc))
+            + MCAP0_MAGIC
+        )
 
 
-def write_mcap(stream: BinaryIO, topics: Sequence[tuple[Schema, str, str]],
-               messages: Sequence[tuple[int, int, int, bytes]], metadata: dict[str, dict[str, str]],
-               library: str = "neuralpd", level: int = LIBRARY_LEVEL) -> None:
+def write_mcap(
+    stream: BinaryIO,
+    topics: Sequence[tuple[Schema, str, str]],
+    messages: Sequence[tuple[int, int, int, bytes]],
+    metadata: dict[str, dict[str, str]],
+    library: str = "neuralpd",
+    level: int = LIBRARY_LEVEL,
+) -> None:
     """Write a whole MCAP file at once (BulkWriter with one block)."""
     writer = BulkWriter(stream, topics, library, level)
     writer.add(messages)

@@ -12,7 +12,7 @@ by the protobuf library from the log's own schema (mcap_protobuf's decoder): slo
 """
 
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cache, cached_property
 
 import numpy as np
 
@@ -20,8 +20,14 @@ from neuralpd import record
 
 ENCODING = "protobuf"  # the message and schema encoding MCAP and Foxglove know it by
 MESSAGE_OPCODE = 0x05
-RECORD_HEADER = [("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
-                 ("log_time", "<u8"), ("publish_time", "<u8")]
+RECORD_HEADER = [
+    ("opcode", "u1"),
+    ("length", "<u8"),
+    ("channel", "<u2"),
+    ("sequence", "<u4"),
+    ("log_time", "<u8"),
+    ("publish_time", "<u8"),
+]
 RECORD_HEADER_BYTES = 31
 _FIXED64, _LENGTH_DELIMITED = 1, 2
 
@@ -65,15 +71,24 @@ class Layout:
 
     @cached_property
     def heads(self) -> dict[str, np.ndarray]:
-        return {f"_head{i}": np.frombuffer(self._prefix(number, width), dtype=np.uint8)
-                for i, (name, number, width) in enumerate(self.fields) if width != 0}
+        return {
+            f"_head{i}": np.frombuffer(self._prefix(number, width), dtype=np.uint8)
+            for i, (name, number, width) in enumerate(self.fields)
+            if width != 0
+        }
 
     @property
     def size(self) -> int:
         return self.payload_dtype.itemsize
 
-    def fill(self, records: np.ndarray, channel: int, sequence: np.ndarray, stamps: np.ndarray,
-             columns: dict[str, np.ndarray]) -> None:
+    def fill(
+        self,
+        records: np.ndarray,
+        channel: int,
+        sequence: np.ndarray,
+        stamps: np.ndarray,
+        columns: dict[str, np.ndarray],
+    ) -> None:
         """Write a block's Message records into `records` (a record_dtype array, or a field of one)."""
         records["opcode"] = MESSAGE_OPCODE
         records["length"] = self.record_dtype.itemsize - 9
@@ -84,38 +99,46 @@ class Layout:
         message = records["message"]
         for head, value in self.heads.items():
             message[head] = value
-        for name, number, width in self.fields:
+        for name, _number, width in self.fields:
             if width != 0:
                 message[name] = columns[name].reshape(len(records), width) if width else columns[name]
 
     def read(self, records: np.ndarray, channel: int) -> dict[str, np.ndarray] | None:
         """The columns of record_dtype rows, or None when any row is not this layout's message."""
         message = records["message"]
-        if not (np.all(records["opcode"] == MESSAGE_OPCODE) and np.all(records["channel"] == channel)
-                and np.all(records["length"] == self.record_dtype.itemsize - 9)
-                and all(np.array_equal(message[h], np.broadcast_to(v, message[h].shape))
-                        for h, v in self.heads.items())):
+        if not (
+            np.all(records["opcode"] == MESSAGE_OPCODE)
+            and np.all(records["channel"] == channel)
+            and np.all(records["length"] == self.record_dtype.itemsize - 9)
+            and all(np.array_equal(message[h], np.broadcast_to(v, message[h].shape)) for h, v in self.heads.items())
+        ):
             return None
-        return {name: np.array(message[name]) if width != 0 else np.zeros((len(records), 0))
-                for name, number, width in self.fields}
+        return {
+            name: np.array(message[name]) if width != 0 else np.zeros((len(records), 0))
+            for name, number, width in self.fields
+        }
 
     def file_descriptor_set(self) -> bytes:
         """The schema MCAP stores for this message: a serialized google.protobuf.FileDescriptorSet."""
         return _descriptor_set(self.name, self.fields)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _descriptor_set(name: str, fields) -> bytes:
     from google.protobuf import descriptor_pb2
 
     package, message_name = name.rsplit(".", 1)
-    proto = descriptor_pb2.FileDescriptorProto(name=f"{package}/{message_name}.proto", package=package,
-                                               syntax="proto2")
+    proto = descriptor_pb2.FileDescriptorProto(name=f"{package}/{message_name}.proto", package=package, syntax="proto2")
     message = proto.message_type.add(name=message_name)
     for field_name, number, width in fields:
-        field = message.field.add(name=field_name, number=number, type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
-                                  label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL if width is None
-                                  else descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED)
+        field = message.field.add(
+            name=field_name,
+            number=number,
+            type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE,
+            label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL
+            if width is None
+            else descriptor_pb2.FieldDescriptorProto.LABEL_REPEATED,
+        )
         if width is not None:
             field.options.packed = True
     return descriptor_pb2.FileDescriptorSet(file=[proto]).SerializeToString(deterministic=True)
@@ -124,20 +147,25 @@ def _descriptor_set(name: str, fields) -> bytes:
 NUMBERS = {f.name: i for i, f in enumerate(record.FIELDS, start=1)}  # field numbers stay those of record.FIELDS
 
 
-@lru_cache(maxsize=None)
+@cache
 def step_layout(n_joints: int, disturbed: bool, dynamic: bool = False) -> Layout:
     """/neuralpd/step: the record's step fields (and disturbed fields, and the dynamics plant's torques and
     measured joint velocities), numbered as in record.FIELDS."""
-    fields = (record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
-              + (record.LOGGED_DYNAMICS_FIELDS if dynamic else ()))
+    fields = (
+        record.STEP_FIELDS
+        + (record.DISTURBED_FIELDS if disturbed else ())
+        + (record.LOGGED_DYNAMICS_FIELDS if dynamic else ())
+    )
     widths = {"1": None, "3": 3, "joints": n_joints}
     return Layout("neuralpd.Step", tuple((f.name, NUMBERS[f.name], widths[f.width]) for f in fields))
 
 
-@lru_cache(maxsize=None)
+@cache
 def weights_layout(n_weights: int) -> Layout:
     """/neuralpd/weights: t and each axis's weights after the step's update."""
-    return Layout("neuralpd.Weights", (("t", 1, None), *((axis, i, n_weights) for i, axis in enumerate(record.AXES, 2))))
+    return Layout(
+        "neuralpd.Weights", (("t", 1, None), *((axis, i, n_weights) for i, axis in enumerate(record.AXES, 2)))
+    )
 
 
 def decode_with_library(schema, messages: list[bytes], fields: list[str]) -> dict[str, np.ndarray]:

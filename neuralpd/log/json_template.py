@@ -36,8 +36,9 @@ class Template:
         self.text = text
         self.kinds = np.array([s.kind for s in self.slots])
 
-    def render(self, floats: np.ndarray, ints: np.ndarray | None = None, texts: list[list[bytes]] | None = None
-               ) -> list[bytes]:
+    def render(
+        self, floats: np.ndarray, ints: np.ndarray | None = None, texts: list[list[bytes]] | None = None
+    ) -> list[bytes]:
         """One message per row: floats (m, number of float slots), ints (m, int slots), texts per message
         (the text slots' bytes), each in slot order."""
         m = len(floats)

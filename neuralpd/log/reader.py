@@ -22,8 +22,9 @@ class LogReadError(NeuralpdError, ValueError):
 READ_STEPS = 5_000  # rows decoded at a time (the Parquet export's row groups): MNPD's are some 16 MB of doubles
 
 
-def _trace(step: dict[str, np.ndarray], weights: dict[str, np.ndarray] | None, joint_names,
-           weight_names=None) -> record.Trace:
+def _trace(
+    step: dict[str, np.ndarray], weights: dict[str, np.ndarray] | None, joint_names, weight_names=None
+) -> record.Trace:
     """A block of the log from its step messages' columns and (for adaptive controllers) its weights'."""
     n = len(step["t"])
     out = {"t": np.asarray(step["t"], dtype=np.float64)}
@@ -40,8 +41,14 @@ def _trace(step: dict[str, np.ndarray], weights: dict[str, np.ndarray] | None, j
     n_weights = out["weights"].shape[2]
     first = out["weights"][0] if n else np.zeros((3, n_weights))
     last = out["weights"][-1] if n else first
-    return record.Trace(out, initial_weights=first, final_weights=last, steps_planned=n,
-                        joint_names=joint_names, weight_names=weight_names)
+    return record.Trace(
+        out,
+        initial_weights=first,
+        final_weights=last,
+        steps_planned=n,
+        joint_names=joint_names,
+        weight_names=weight_names,
+    )
 
 
 def _json_columns(messages: list[bytes], weights: bool, n_joints: int = 0) -> dict[str, np.ndarray]:
@@ -49,8 +56,10 @@ def _json_columns(messages: list[bytes], weights: bool, n_joints: int = 0) -> di
     columns' width when there are no messages to tell it (a run that stopped at its first step)."""
     rows = orjson.loads(b"[" + b",".join(messages) + b"]")
     if weights:
-        return {"t": np.array([m["t"] for m in rows], dtype=np.float64),
-                **{a: np.array([m[a] for m in rows], dtype=np.float64).reshape(len(rows), -1) for a in record.AXES}}
+        return {
+            "t": np.array([m["t"] for m in rows], dtype=np.float64),
+            **{a: np.array([m[a] for m in rows], dtype=np.float64).reshape(len(rows), -1) for a in record.AXES},
+        }
     disturbed = bool(rows) and "qdot_applied" in rows[0]
     n_joints = len(rows[0]["q"]) if rows else n_joints
     out = {"t": np.array([r["t"] for r in rows], dtype=np.float64)}
@@ -104,7 +113,7 @@ def chunk_messages(records: bytes, wanted: dict[int, str]):
         if opcode == MESSAGE_OPCODE:
             topic = wanted.get(channel(view, body)[0])
             if topic is not None:
-                yield topic, bytes(view[body + MESSAGE_HEADER:at])
+                yield topic, bytes(view[body + MESSAGE_HEADER : at])
 
 
 def chunk_records(chunk) -> bytes:
@@ -174,8 +183,11 @@ class _ProtobufChannel:
         if dtype is not None and len(offsets) and offsets[-1] + dtype.itemsize <= len(data):
             head = data[offsets[:, None] + np.arange(11)]  # opcode, record length, channel id
             where = dtype.fields["message"][1] + dtype.fields["message"][0].fields[name][1]
-            if (np.all(head[:, 0] == MESSAGE_OPCODE) and np.all(head[:, 1:9].copy().view("<u8") == dtype.itemsize - 9)
-                    and np.all(head[:, 9:11].copy().view("<u2") == self.channel_id)):
+            if (
+                np.all(head[:, 0] == MESSAGE_OPCODE)
+                and np.all(head[:, 1:9].copy().view("<u8") == dtype.itemsize - 9)
+                and np.all(head[:, 9:11].copy().view("<u2") == self.channel_id)
+            ):
                 return data[offsets[:, None] + where + np.arange(8)].copy().view("<f8").ravel()
         return self.columns(data, offsets)[name]
 
@@ -184,7 +196,7 @@ def _message_at(data: np.ndarray, offset: int) -> bytes:
     opcode, length = _RECORD_HEAD.unpack_from(data, offset)
     if opcode != MESSAGE_OPCODE or offset + 9 + length > len(data):
         raise ValueError("a message index entry that does not point at a message")
-    return data[offset + 9 + MESSAGE_HEADER:offset + 9 + length].tobytes()
+    return data[offset + 9 + MESSAGE_HEADER : offset + 9 + length].tobytes()
 
 
 def _field_names(schema) -> dict[int, str]:
@@ -263,8 +275,10 @@ def _column_blocks(f, summary, step_id: int, weights_id: int | None, keep=None):
             for topic, data in chunk_messages(records, wanted):
                 (steps if topic == STEP_TOPIC else weights).append(data)
             step_rows, weight_rows = kept(step_id, len(steps)), kept(weights_id, len(weights)) if weights_id else None
-            yield ({k: v[step_rows] for k, v in _json_columns(steps, False).items()},
-                   {k: v[weight_rows] for k, v in _json_columns(weights, True).items()} if weights_id else None)
+            yield (
+                {k: v[step_rows] for k, v in _json_columns(steps, False).items()},
+                {k: v[weight_rows] for k, v in _json_columns(weights, True).items()} if weights_id else None,
+            )
         return
     readers = {cid: _ProtobufChannel(cid, summary.schemas[channels[cid].schema_id]) for cid in ids}
     for index, records in _chunks(f, summary, ids):
@@ -286,8 +300,10 @@ def read_times(path: Path) -> np.ndarray:
             if step_id is None or summary.channels[step_id].message_encoding != codec.ENCODING:
                 raise LookupError
             reader = _ProtobufChannel(step_id, summary.schemas[summary.channels[step_id].schema_id])
-            parts = [reader.column(np.frombuffer(records, dtype=np.uint8), _message_offsets(f, index, step_id), "t")
-                     for index, records in _chunks(f, summary, [step_id])]
+            parts = [
+                reader.column(np.frombuffer(records, dtype=np.uint8), _message_offsets(f, index, step_id), "t")
+                for index, records in _chunks(f, summary, [step_id])
+            ]
             return np.concatenate(parts) if parts else np.zeros(0)
     except Exception:  # a JSON log, or one that cannot be read: iter_log reads it, or names what is wrong
         pass
@@ -326,15 +342,17 @@ def iter_log(path: Path, block_steps: int | None = None, keep=None):
                 if weight_columns is not None:
                     weights.add(weight_columns)
                 while steps.rows >= block_steps and (weights_id is None or weights.rows >= block_steps):
-                    yield _trace(steps.take(block_steps), weights.take(block_steps) if weights_id else None,
-                                 names, weight_names)
+                    yield _trace(
+                        steps.take(block_steps), weights.take(block_steps) if weights_id else None, names, weight_names
+                    )
                     yielded = True
             if steps.rows or not yielded:
                 if not steps.rows:
                     yield _trace(_json_columns([], False, len(names or ())), None, names, weight_names)
                 else:
-                    yield _trace(steps.take(steps.rows), weights.take(weights.rows) if weights_id else None,
-                                 names, weight_names)
+                    yield _trace(
+                        steps.take(steps.rows), weights.take(weights.rows) if weights_id else None, names, weight_names
+                    )
     except LogReadError:
         raise
     except Exception as exc:  # the mcap reader's own errors for truncated or corrupted files, decode errors

@@ -27,8 +27,12 @@ class RobotRun(Trace):
 
     def __init__(self, folder: Path, t, x, x_ref, e, q, qdot, u=None):
         n = len(t)
-        super().__init__({"t": t, "x": x, "x_ref": x_ref, "q": q, "qdot": qdot, "u": u,
-                          "weights": np.zeros((n, 3, 0))}, np.zeros((3, 0)), np.zeros((3, 0)), n)
+        super().__init__(
+            {"t": t, "x": x, "x_ref": x_ref, "q": q, "qdot": qdot, "u": u, "weights": np.zeros((n, 3, 0))},
+            np.zeros((3, 0)),
+            np.zeros((3, 0)),
+            n,
+        )
         self.folder, self.logged_e = Path(folder), e
 
     def __getattr__(self, name):
@@ -127,8 +131,9 @@ def read_logged_uncached(path: Path, min_samples: int = MIN_SAMPLES) -> RobotRun
     return check_run(run, where, min_samples)
 
 
-def check_run(run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES, n_joints: int | None = None,
-              robot: str = "the robot") -> RobotRun:
+def check_run(
+    run: RobotRun, where: Path, min_samples: int = MIN_SAMPLES, n_joints: int | None = None, robot: str = "the robot"
+) -> RobotRun:
     """What importing, identification and replay need of a logged run: the robot's n_joints (None: not
     checked here), enough samples, strictly increasing times; LogError naming `where` otherwise."""
     if len(run.t) < min_samples:

@@ -15,9 +15,13 @@ LIMITS_SCHEMA = {
     "title": "neuralpd.Limits",
     "type": "object",
     "description": "one message per step at which a joint was at a speed or position limit",
-    "properties": {"t": {"type": "number", "description": "s"},
-                   **{f.name: {"type": "array", "items": {"type": "boolean"}, "description": "per joint"}
-                      for f in record.LIMIT_FIELDS}},
+    "properties": {
+        "t": {"type": "number", "description": "s"},
+        **{
+            f.name: {"type": "array", "items": {"type": "boolean"}, "description": "per joint"}
+            for f in record.LIMIT_FIELDS
+        },
+    },
     "required": ["t", *(f.name for f in record.LIMIT_FIELDS)],
 }
 
@@ -29,12 +33,24 @@ def _vector3(names: str) -> dict:
 FRAME_TRANSFORMS_SCHEMA = {  # Foxglove recognises the schema by its name, foxglove.FrameTransforms
     "title": "foxglove.FrameTransforms",
     "type": "object",
-    "properties": {"transforms": {"type": "array", "items": {
-        "type": "object",
-        "properties": {
-            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
-            "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
-            "translation": _vector3("xyz"), "rotation": _vector3("xyzw")},
-        "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"]}}},
+    "properties": {
+        "transforms": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "properties": {
+                    "timestamp": {
+                        "type": "object",
+                        "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}},
+                    },
+                    "parent_frame_id": {"type": "string"},
+                    "child_frame_id": {"type": "string"},
+                    "translation": _vector3("xyz"),
+                    "rotation": _vector3("xyzw"),
+                },
+                "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"],
+            },
+        }
+    },
     "required": ["transforms"],
 }

@@ -3,7 +3,7 @@ controllers; log/codec.py), JSON on /neuralpd/limits, /tf and /scene, zstd chunk
 spec as metadata. The topics are log/schema.py's; log/reader.py reads the file back."""
 
 import json
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -13,11 +13,20 @@ from mcap.writer import CompressionType, Writer
 
 from neuralpd import record
 from neuralpd.core import portable
-from neuralpd.log.schema import (FRAME_TRANSFORMS_SCHEMA, LIMITS_SCHEMA, LIMITS_TOPIC,
-                                       SCENE_TOPIC, STEP_TOPIC, TF_RATE, TF_TOPIC, WEIGHTS_TOPIC)
 from neuralpd.log import codec
-from neuralpd.log.json_template import Template
 from neuralpd.log.bulk import BulkWriter, Records, message_record, split_records
+from neuralpd.log.json_template import Template
+from neuralpd.log.schema import (
+    FRAME_TRANSFORMS_SCHEMA,
+    LIMITS_SCHEMA,
+    LIMITS_TOPIC,
+    SCENE_TOPIC,
+    STEP_TOPIC,
+    TF_RATE,
+    TF_TOPIC,
+    WEIGHTS_TOPIC,
+)
+
 
 def stride_for(t: np.ndarray, rate: float) -> int:
     """Every how many steps of the time base t make about `rate` samples per second."""
@@ -58,15 +67,28 @@ def frame_transform_messages(trace, robot, stamps: list[int], steps: np.ndarray)
     floats = np.concatenate([local[..., :3, 3], quats], axis=2).reshape(m, frames * 7)
     sec, nsec = np.divmod(np.asarray(stamps, dtype=np.int64)[steps], 1_000_000_000)
     ints = np.tile(np.column_stack([sec, nsec]), frames)
-    return dict(zip(steps.tolist(), _frame_transforms_template(robot.frame_names, robot.frame_parents).render(floats, ints)))
+    return dict(
+        zip(steps.tolist(), _frame_transforms_template(robot.frame_names, robot.frame_parents).render(floats, ints))
+    )
 
 
-@lru_cache(maxsize=None)
+@cache
 def _frame_transforms_template(names: tuple[str, ...], frame_parents: tuple[int, ...]) -> Template:
     pairs = [("world" if p < 0 else names[p], names[j]) for j, p in enumerate(frame_parents)]
-    return Template(lambda slot: {"transforms": [
-        {"timestamp": {"sec": slot("int"), "nsec": slot("int")}, "parent_frame_id": parent, "child_frame_id": child,
-         "translation": {a: slot() for a in "xyz"}, "rotation": {a: slot() for a in "xyzw"}} for parent, child in pairs]})
+    return Template(
+        lambda slot: {
+            "transforms": [
+                {
+                    "timestamp": {"sec": slot("int"), "nsec": slot("int")},
+                    "parent_frame_id": parent,
+                    "child_frame_id": child,
+                    "translation": {a: slot() for a in "xyz"},
+                    "rotation": {a: slot() for a in "xyzw"},
+                }
+                for parent, child in pairs
+            ]
+        }
+    )
 
 
 def _schema(channel: int, name: str, schema: dict) -> Schema:
@@ -84,8 +106,16 @@ class LogEncoder:
     then (at a limit) its /neuralpd/limits message, then (at about 50 Hz, given a robot) /tf and /scene
     (JSON, the schemas Foxglove's 3D panel knows)."""
 
-    def __init__(self, n_joints: int, n_weights: int, disturbed: bool, limits: bool, robot=None,
-                 tf_stride: int | None = None, dynamic: bool = False):
+    def __init__(
+        self,
+        n_joints: int,
+        n_weights: int,
+        disturbed: bool,
+        limits: bool,
+        robot=None,
+        tf_stride: int | None = None,
+        dynamic: bool = False,
+    ):
         self.disturbed, self.robot, self.tf_stride = disturbed, robot, tf_stride
         self.step_layout = codec.step_layout(n_joints, disturbed, dynamic)
         self.topics = [(_protobuf_schema(1, self.step_layout), STEP_TOPIC, codec.ENCODING)]
@@ -94,8 +124,9 @@ class LogEncoder:
         if n_weights:
             self.weights_channel = len(self.topics) + 1
             self.weights_layout = codec.weights_layout(n_weights)
-            self.topics.append((_protobuf_schema(self.weights_channel, self.weights_layout), WEIGHTS_TOPIC,
-                                codec.ENCODING))
+            self.topics.append(
+                (_protobuf_schema(self.weights_channel, self.weights_layout), WEIGHTS_TOPIC, codec.ENCODING)
+            )
             parts.append(("weights", self.weights_layout.record_dtype))
         self.per_step = np.dtype(parts)  # a step's own records, side by side: step, weights
         self.per_step_channels = np.array([1] + ([self.weights_channel] if n_weights else []), dtype=np.int64)
@@ -108,11 +139,13 @@ class LogEncoder:
             from neuralpd.log.scene import SCENE_UPDATE_SCHEMA, SceneEncoder
 
             self.tf_channel = len(self.topics) + 1
-            self.topics.append((_schema(self.tf_channel, "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA),
-                                TF_TOPIC, "json"))
+            self.topics.append(
+                (_schema(self.tf_channel, "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA), TF_TOPIC, "json")
+            )
             self.scene_channel = len(self.topics) + 1
-            self.topics.append((_schema(self.scene_channel, "foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA),
-                                SCENE_TOPIC, "json"))
+            self.topics.append(
+                (_schema(self.scene_channel, "foxglove.SceneUpdate", SCENE_UPDATE_SCHEMA), SCENE_TOPIC, "json")
+            )
             self.scene = SceneEncoder(robot)
         self.k_first = 0  # run step of the next block's first row
         self.sequence = {}  # per extra channel: messages so far
@@ -122,12 +155,18 @@ class LogEncoder:
         n = len(stamps)
         rows = np.empty(n, self.per_step)
         sequence = np.arange(self.k_first, self.k_first + n)
-        self.step_layout.fill(rows["step"], 1, sequence, stamps, {name: getattr(trace, name)
-                                                                  for name, _, _ in self.step_layout.fields})
+        self.step_layout.fill(
+            rows["step"], 1, sequence, stamps, {name: getattr(trace, name) for name, _, _ in self.step_layout.fields}
+        )
         if self.weights_layout is not None:
             w = trace.weights
-            self.weights_layout.fill(rows["weights"], self.weights_channel, sequence, stamps,
-                                     {"t": trace.t, **{a: w[:, i, :] for i, a in enumerate(record.AXES)}})
+            self.weights_layout.fill(
+                rows["weights"],
+                self.weights_channel,
+                sequence,
+                stamps,
+                {"t": trace.t, **{a: w[:, i, :] for i, a in enumerate(record.AXES)}},
+            )
         return rows.tobytes()
 
     def _extras(self, trace, stamps: list[int], last: bool) -> dict[int, list]:
@@ -138,8 +177,19 @@ class LogEncoder:
             at = np.flatnonzero(trace.saturated.any(axis=1) | trace.at_limit.any(axis=1)).tolist()
             first = self.sequence.get(self.limits_channel, 0)
             for i, k in enumerate(at):
-                extras.setdefault(k, []).append((self.limits_channel, first + i, stamps[k], orjson.dumps(
-                    {"t": float(trace.t[k]), **{f.name: getattr(trace, f.name)[k].tolist() for f in record.LIMIT_FIELDS}})))
+                extras.setdefault(k, []).append(
+                    (
+                        self.limits_channel,
+                        first + i,
+                        stamps[k],
+                        orjson.dumps(
+                            {
+                                "t": float(trace.t[k]),
+                                **{f.name: getattr(trace, f.name)[k].tolist() for f in record.LIMIT_FIELDS},
+                            }
+                        ),
+                    )
+                )
             self.sequence[self.limits_channel] = first + len(at)
         if self.tf_channel:
             stride = self.tf_stride or stride_for(trace.t, TF_RATE)
@@ -170,10 +220,10 @@ class LogEncoder:
         blobs, channel_parts, time_parts, length_parts, previous = [], [], [], [], 0
         view = memoryview(own)
         for k in sorted(extras):
-            blobs.append(view[previous * width:(k + 1) * width])
-            channel_parts.append(channels[previous * per:(k + 1) * per])
-            time_parts.append(times[previous * per:(k + 1) * per])
-            length_parts.append(lengths[previous * per:(k + 1) * per])
+            blobs.append(view[previous * width : (k + 1) * width])
+            channel_parts.append(channels[previous * per : (k + 1) * per])
+            time_parts.append(times[previous * per : (k + 1) * per])
+            length_parts.append(lengths[previous * per : (k + 1) * per])
             messages = extras[k]
             records = [message_record(*m) for m in messages]
             blobs += records
@@ -181,12 +231,13 @@ class LogEncoder:
             time_parts.append(np.array([m[2] for m in messages], dtype=np.int64))
             length_parts.append(np.array([len(r) for r in records], dtype=np.int64))
             previous = k + 1
-        blobs.append(view[previous * width:])
-        channel_parts.append(channels[previous * per:])
-        time_parts.append(times[previous * per:])
-        length_parts.append(lengths[previous * per:])
-        return Records(np.concatenate(channel_parts), np.concatenate(time_parts), np.concatenate(length_parts),
-                       b"".join(blobs))
+        blobs.append(view[previous * width :])
+        channel_parts.append(channels[previous * per :])
+        time_parts.append(times[previous * per :])
+        length_parts.append(lengths[previous * per :])
+        return Records(
+            np.concatenate(channel_parts), np.concatenate(time_parts), np.concatenate(length_parts), b"".join(blobs)
+        )
 
     def encode(self, trace, last: bool = True) -> list[tuple[int, int, int, bytes]]:
         """encode_records as (channel id, sequence, log time, message data) per message: for mcap's own Writer."""
@@ -195,8 +246,9 @@ class LogEncoder:
 
 def encode_messages(trace, robot=None) -> tuple[list[tuple[Schema, str, str]], list[tuple[int, int, int, bytes]]]:
     """A whole trace's channels and messages (LogEncoder with one block)."""
-    encoder = LogEncoder(trace.n_joints, trace.n_weights, trace.disturbed, trace.has_limits, robot,
-                         dynamic=trace.dynamic)
+    encoder = LogEncoder(
+        trace.n_joints, trace.n_weights, trace.disturbed, trace.has_limits, robot, dynamic=trace.dynamic
+    )
     return encoder.topics, encoder.encode(trace, last=True)
 
 
@@ -210,9 +262,19 @@ def robot_metadata(robot) -> dict[str, dict[str, str]]:
 class LogWriter:
     """log.mcap written block by block as the run goes: memory holds a block and one chunk."""
 
-    def __init__(self, path: Path, metadata: dict[str, dict[str, str]], n_joints: int, n_weights: int,
-                 disturbed: bool, limits: bool, robot=None, tf_stride: int | None = None, weight_names=None,
-                 dynamic: bool = False):
+    def __init__(
+        self,
+        path: Path,
+        metadata: dict[str, dict[str, str]],
+        n_joints: int,
+        n_weights: int,
+        disturbed: bool,
+        limits: bool,
+        robot=None,
+        tf_stride: int | None = None,
+        weight_names=None,
+        dynamic: bool = False,
+    ):
         self.encoder = LogEncoder(n_joints, n_weights, disturbed, limits, robot, tf_stride, dynamic)
         self.metadata = {**metadata, **robot_metadata(robot)}
         if n_weights and weight_names:  # how the figures and readers name them (MNPD's by layer)
@@ -241,8 +303,16 @@ def write_log(path: Path, trace, metadata: dict[str, dict[str, str]], bulk: bool
     (the two differ only in the zstd level of the chunks).
     """
     if bulk:
-        writer = LogWriter(path, metadata, trace.n_joints, trace.n_weights, trace.disturbed, trace.has_limits, robot,
-                           dynamic=trace.dynamic)
+        writer = LogWriter(
+            path,
+            metadata,
+            trace.n_joints,
+            trace.n_weights,
+            trace.disturbed,
+            trace.has_limits,
+            robot,
+            dynamic=trace.dynamic,
+        )
         writer.add(trace, last=True)
         writer.close()
         return

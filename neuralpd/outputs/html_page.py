@@ -18,15 +18,16 @@ class Figure:
 def _template():
     from jinja2 import Environment, FileSystemLoader, select_autoescape
 
-    env = Environment(loader=FileSystemLoader(TEMPLATES), autoescape=select_autoescape(["html"]),
-                      keep_trailing_newline=True)
+    env = Environment(
+        loader=FileSystemLoader(TEMPLATES), autoescape=select_autoescape(["html"]), keep_trailing_newline=True
+    )
     return env.get_template("page.html")
 
 
 def inline_svg(path: Path) -> str:
     """An SVG file's <svg> element (its XML prologue dropped), to put in a page."""
     text = Path(path).read_text()
-    return text[text.index("<svg"):]
+    return text[text.index("<svg") :]
 
 
 def figure(path: Path, caption: str = "") -> Figure:

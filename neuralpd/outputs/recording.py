@@ -38,12 +38,18 @@ def blueprint():
     """The default layout: the 3D scene beside the error and control plots."""
     import rerun.blueprint as rrb
 
-    return rrb.Blueprint(rrb.Horizontal(
-        rrb.Spatial3DView(origin="/", contents=["/robot/**", "/paths/**"], name="robot"),
-        rrb.Vertical(rrb.TimeSeriesView(origin="/errors", name="errors (m)"),
-                     rrb.TimeSeriesView(origin="/control", name="control u (m/s)"),
-                     rrb.TimeSeriesView(origin="/joint_velocities", name="joint velocities")),
-        column_shares=[3, 2]), collapse_panels=True)
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="/", contents=["/robot/**", "/paths/**"], name="robot"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/errors", name="errors (m)"),
+                rrb.TimeSeriesView(origin="/control", name="control u (m/s)"),
+                rrb.TimeSeriesView(origin="/joint_velocities", name="joint velocities"),
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
 
 
 class RecordingWriter:
@@ -69,8 +75,11 @@ class RecordingWriter:
         rr = self.rr
         if not self.series_declared:
             self.rec.log(entity, rr.SeriesLines(names=names), static=True)
-        self.rec.send_columns(entity, indexes=[every], columns=rr.Scalars.columns(
-            scalars=values.ravel()).partition(np.full(len(values), values.shape[1])))
+        self.rec.send_columns(
+            entity,
+            indexes=[every],
+            columns=rr.Scalars.columns(scalars=values.ravel()).partition(np.full(len(values), values.shape[1])),
+        )
 
     def add(self, trace, last: bool) -> None:
         from neuralpd.log.writer import decimated
@@ -86,11 +95,21 @@ class RecordingWriter:
             at_view = rr.TimeColumn("time", duration=ns[view])
             links = self.robot.link_poses(trace.q[view])[:, :, :3, 3]  # (m, frames, 3)
             rec.send_columns("robot/links", indexes=[at_view], columns=rr.LineStrips3D.columns(strips=list(links)))
-            rec.send_columns("robot/joints", indexes=[at_view], columns=rr.Points3D.columns(
-                positions=links.reshape(-1, 3)).partition(np.full(len(view), links.shape[1])))
+            rec.send_columns(
+                "robot/joints",
+                indexes=[at_view],
+                columns=rr.Points3D.columns(positions=links.reshape(-1, 3)).partition(
+                    np.full(len(view), links.shape[1])
+                ),
+            )
             if self.robot.platform_half is not None:
-                rec.send_columns("robot/platform", indexes=[at_view], columns=rr.LineStrips3D.columns(
-                    strips=list(platform_outline(trace.q[view], self.robot.platform_half))))
+                rec.send_columns(
+                    "robot/platform",
+                    indexes=[at_view],
+                    columns=rr.LineStrips3D.columns(
+                        strips=list(platform_outline(trace.q[view], self.robot.platform_half))
+                    ),
+                )
             rec.send_columns("robot/tool", indexes=[at_view], columns=rr.Points3D.columns(positions=trace.x[view]))
             self.paths["reference"].append(trace.x_ref[view])
             self.paths["actual"].append(trace.x[view])
@@ -100,8 +119,11 @@ class RecordingWriter:
         joints = display_joint_names(self.joint_names) if self.joint_names else labels["qdot"]
         self._series("joint_velocities", trace.qdot, joints, every)
         nw = trace.n_weights
-        names = list(self.weight_names) if self.weight_names and len(self.weight_names) == nw else [
-            str(i) for i in range(1, nw + 1)]
+        names = (
+            list(self.weight_names)
+            if self.weight_names and len(self.weight_names) == nw
+            else [str(i) for i in range(1, nw + 1)]
+        )
         for a, axis in enumerate(record.AXES):
             if nw:
                 self._series(f"weights/{axis}", trace.weights[:, a, :], [f"w_{axis} {w}" for w in names], every)
@@ -111,8 +133,8 @@ class RecordingWriter:
         rr = self.rr
         for key, color in (("reference", (40, 40, 40)), ("actual", (31, 119, 180))):
             if self.paths[key]:
-                self.rec.log(f"paths/{key}", rr.LineStrips3D([np.concatenate(self.paths[key])], colors=[color]),
-                             static=True)
+                self.rec.log(
+                    f"paths/{key}", rr.LineStrips3D([np.concatenate(self.paths[key])], colors=[color]), static=True
+                )
         self.rec.flush()
         self.rec.disconnect()
-

@@ -8,14 +8,15 @@ import shutil
 import subprocess
 import sys
 from contextlib import contextmanager
+from datetime import UTC, datetime
 from functools import lru_cache
-from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
 from neuralpd import rundir
 from neuralpd.core import json_text
 from neuralpd.errors import NeuralpdError
+
 
 def _packages() -> tuple[str, ...]:
     """neuralpd and every package it requires (its metadata's Requires-Dist, extras left out)."""
@@ -52,8 +53,13 @@ def git_revision() -> dict[str, object]:
         rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
         if rev.returncode != 0:
             return {"revision": None, "dirty": None}
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
         return {"revision": rev.stdout.strip(), "dirty": bool(dirty.stdout.strip())}
     except (OSError, subprocess.SubprocessError):
         return {"revision": None, "dirty": None}
@@ -69,7 +75,7 @@ def default_run_dir(root: Path, name: str) -> Path:
     """A new, unique run directory under root: <UTC time>-<name>-<4 hex>, reserved by creating it
     (atomically: two runs started in the same second never share one)."""
     check_location(root, "output.root", want_directory=True)
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     root.mkdir(parents=True, exist_ok=True)
     while True:
         path = root / f"{stamp}-{name}-{secrets.token_hex(2)}"
@@ -101,8 +107,10 @@ def check_location(path: Path, what: str = "--out", want_directory: bool = False
         raise RunDirError(f"{path}: a symlink to {os.readlink(path)}, which does not exist")
     for part in path.parts:
         if len(os.fsencode(part)) > 255:
-            raise RunDirError(f"{path}: the name {part[:40]}... is {len(os.fsencode(part))} bytes, longer than the "
-                              "255 a file name may be")
+            raise RunDirError(
+                f"{path}: the name {part[:40]}... is {len(os.fsencode(part))} bytes, longer than the "
+                "255 a file name may be"
+            )
     if path.exists() and not path.is_dir():
         raise RunDirError(f"{path}: is a file, not a directory ({what})")
     existing = _first_existing(path.resolve() if not os.path.islink(path) else path)
@@ -143,8 +151,10 @@ def refuse_inside_run(path: Path, what: str) -> None:
     found = neuralpd_folder_holding(path)
     if found is not None:
         holder, kind = found
-        raise RunDirError(f"{path}: lies inside {rundir.KINDS[kind]} {holder}; {what} writes only outside the folders "
-                          "neuralpd writes (their files are never overwritten)")
+        raise RunDirError(
+            f"{path}: lies inside {rundir.KINDS[kind]} {holder}; {what} writes only outside the folders "
+            "neuralpd writes (their files are never overwritten)"
+        )
 
 
 def check_target(path: Path) -> None:

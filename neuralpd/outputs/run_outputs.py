@@ -9,33 +9,62 @@ import numpy as np
 
 from neuralpd import metrics, rundir
 from neuralpd.disturbances.registry import speed_limits
-from neuralpd.outputs import run_dir, weights
 from neuralpd.log.schema import TF_RATE
 from neuralpd.log.writer import LogWriter, stride_for_dt
+from neuralpd.outputs import run_dir, weights
 
 
 class RunOutputs:
-    def __init__(self, directory: Path, spec, spec_yaml: str, robot, n_weights: int, weight_names, disturbed: bool,
-                 limits: bool, loop: str | None = None):
+    def __init__(
+        self,
+        directory: Path,
+        spec,
+        spec_yaml: str,
+        robot,
+        n_weights: int,
+        weight_names,
+        disturbed: bool,
+        limits: bool,
+        loop: str | None = None,
+    ):
         self.directory, self.spec, self.loop = directory, spec, loop  # loop: which one runs (run.json says)
         (directory / rundir.CONFIG).write_text(spec_yaml)
-        self.summary = metrics.RunMeasures(directory / ".errors.f64", speed_limits(spec.disturbance, robot.info),
-                                           spec.metrics.window,
-                                           spec.metrics.steady, spec.metrics.settle_band,
-                                           robot.info.base_joints if spec.dynamics is not None else None)
+        self.summary = metrics.RunMeasures(
+            directory / ".errors.f64",
+            speed_limits(spec.disturbance, robot.info),
+            spec.metrics.window,
+            spec.metrics.steady,
+            spec.metrics.settle_band,
+            robot.info.base_joints if spec.dynamics is not None else None,
+        )
         n_joints = robot.info.n_joints
         self.log = self.recording = None
         if spec.output.mcap:
             meta = {"neuralpd.spec": {"yaml": spec_yaml}, "neuralpd.run": {"seed": str(spec.seed)}}
-            self.log = LogWriter(directory / rundir.LOG, meta, n_joints, n_weights, disturbed, limits, robot,
-                                          tf_stride=stride_for_dt(spec.nominal_dt, TF_RATE),
-                                          weight_names=weight_names, dynamic=spec.dynamics is not None)
+            self.log = LogWriter(
+                directory / rundir.LOG,
+                meta,
+                n_joints,
+                n_weights,
+                disturbed,
+                limits,
+                robot,
+                tf_stride=stride_for_dt(spec.nominal_dt, TF_RATE),
+                weight_names=weight_names,
+                dynamic=spec.dynamics is not None,
+            )
         if spec.output.rerun:
             from neuralpd.outputs.recording import VIEW_RATE, RecordingWriter
 
-            self.recording = RecordingWriter(directory / rundir.RECORDING, robot, spec.name,
-                                             f"{spec.name}-seed-{spec.seed}", robot.info.joint_names, weight_names,
-                                             stride_for_dt(spec.nominal_dt, VIEW_RATE))
+            self.recording = RecordingWriter(
+                directory / rundir.RECORDING,
+                robot,
+                spec.name,
+                f"{spec.name}-seed-{spec.seed}",
+                robot.info.joint_names,
+                weight_names,
+                stride_for_dt(spec.nominal_dt, VIEW_RATE),
+            )
         self.steps, self.loop_wall_s = 0, 0.0
         self.measures_s = self.files_s = 0.0  # the stages run.json reports (stages_s)
         self.saturated = np.zeros(n_joints, dtype=np.int64) if limits else None
@@ -94,27 +123,42 @@ class RunOutputs:
         rundir.write_summary(self.directory / rundir.SUMMARY, summary)
         if last.final_weights.size:
             weights.write_weights(self.directory, spec.controller.kind, last.final_weights, last.initial_weights)
-        limits = {} if self.saturated is None else {"limits": {
-            "saturated_steps": self.saturated.tolist(), "at_limit_steps": self.at_limit.tolist(),
-            "first_t": self.first_limit_t}}
-        rundir.write_record(self.directory, rundir.new_record(
-            status=last.status,
-            seed=spec.seed,
-            steps=self.steps,
-            steps_planned=last.steps_planned,
-            # the 1-based step a run stopped at: diverged_step when it diverged, stopped_step when it failed
-            diverged_step=last.stop_step if last.status == "diverged" else None,
-            **({"stopped_step": last.stop_step} if last.status == "failed" else {}),
-            reason=last.reason,
-            sim_wall_s=round(self.loop_wall_s, 6),
-            stages_s={"assembly": round(assembly_s, 6), "loop": round(self.loop_wall_s, 6),
-                      "blocks": round(max(blocks_s - self.loop_wall_s, 0.0), 6), "measures": round(self.measures_s, 6),
-                      "files": round(self.files_s + (files_done - start), 6)},
-            backend=spec.backend,
-            loop=self.loop,
-            controller=spec.controller.kind,
-            trajectory=spec.trajectory.kind,
-            **limits,
-            **run_dir.provenance(),
-        ))
+        limits = (
+            {}
+            if self.saturated is None
+            else {
+                "limits": {
+                    "saturated_steps": self.saturated.tolist(),
+                    "at_limit_steps": self.at_limit.tolist(),
+                    "first_t": self.first_limit_t,
+                }
+            }
+        )
+        rundir.write_record(
+            self.directory,
+            rundir.new_record(
+                status=last.status,
+                seed=spec.seed,
+                steps=self.steps,
+                steps_planned=last.steps_planned,
+                # the 1-based step a run stopped at: diverged_step when it diverged, stopped_step when it failed
+                diverged_step=last.stop_step if last.status == "diverged" else None,
+                **({"stopped_step": last.stop_step} if last.status == "failed" else {}),
+                reason=last.reason,
+                sim_wall_s=round(self.loop_wall_s, 6),
+                stages_s={
+                    "assembly": round(assembly_s, 6),
+                    "loop": round(self.loop_wall_s, 6),
+                    "blocks": round(max(blocks_s - self.loop_wall_s, 0.0), 6),
+                    "measures": round(self.measures_s, 6),
+                    "files": round(self.files_s + (files_done - start), 6),
+                },
+                backend=spec.backend,
+                loop=self.loop,
+                controller=spec.controller.kind,
+                trajectory=spec.trajectory.kind,
+                **limits,
+                **run_dir.provenance(),
+            ),
+        )
         return summary

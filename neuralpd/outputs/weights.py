@@ -10,6 +10,10 @@ from neuralpd.rundir import WEIGHTS as WEIGHTS_FILE
 
 
 def write_weights(directory: Path, controller: str, weights: np.ndarray, initial: np.ndarray) -> None:
-    record = {"controller": controller, "axes": ["x", "y", "z"], "weights": weights.tolist(),
-              "initial_weights": initial.tolist()}
+    record = {
+        "controller": controller,
+        "axes": ["x", "y", "z"],
+        "weights": weights.tolist(),
+        "initial_weights": initial.tolist(),
+    }
     (directory / WEIGHTS_FILE).write_text(json_text.dumps(record, indent=1) + "\n")  # a NaN weight: null

@@ -10,19 +10,19 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import metrics, rundir
-from neuralpd.errors import NeuralpdError
-from neuralpd.realrobot import logs as robot_logs
 from neuralpd.analysis import figures
 from neuralpd.analysis.alignment import paper_errors
 from neuralpd.analysis.runs import load_entry
-from neuralpd.experiment import simulate_spec
-from neuralpd.runner import run_experiment
-from neuralpd.studies.seeds import run_seeds
-
-from neuralpd.log.reader import read_log
-from neuralpd.paper.published import TABLES as PUBLISHED, printed
-from neuralpd.spec.load import load_spec
 from neuralpd.controllers.neural import RunInit
+from neuralpd.errors import NeuralpdError
+from neuralpd.experiment import simulate_spec
+from neuralpd.log.reader import read_log
+from neuralpd.paper.published import TABLES as PUBLISHED
+from neuralpd.paper.published import printed
+from neuralpd.realrobot import logs as robot_logs
+from neuralpd.runner import run_experiment
+from neuralpd.spec.load import load_spec
+from neuralpd.studies.seeds import run_seeds
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "paper"
 N_SEEDS = 20
@@ -33,25 +33,62 @@ PRETRAINED = "MNPD (pretrained)"  # MNPD started from the final weights of its o
 REAL_TABLES = {  # runs (method, folder under `Experimental results`), the reference run, t <= until
     "table4": {"trajectory": "rose", "runs": [("SNPD", "npd/Prueba_4"), ("PID", "pid/Prueba_4")], "until": 60.0},
     "table5": {"trajectory": "trapezoid", "runs": [("SNPD", "npd/Prueba_5"), ("PID", "pid/Prueba_5")], "until": 60.0},
-    "table6": {"trajectory": "sinusoid", "until": 20.0, "runs": [
-        ("Test 1", "_Model test/Prueba_3 test 1"), ("Test 2", "_Model test/Prueba_3 test 2"),
-        ("Test 3", "_Model test/Prueba_3 test 3")]},
+    "table6": {
+        "trajectory": "sinusoid",
+        "until": 20.0,
+        "runs": [
+            ("Test 1", "_Model test/Prueba_3 test 1"),
+            ("Test 2", "_Model test/Prueba_3 test 2"),
+            ("Test 3", "_Model test/Prueba_3 test 3"),
+        ],
+    },
 }
 CAPTIONS = {
-    "table2": "Simulation, circular trajectory", "table3": "Simulation, rose curve",
-    "table4": "Real robot, rose curve (SNPD vs PID)", "table5": "Real robot, trapezoidal trajectory (SNPD vs PID)",
+    "table2": "Simulation, circular trajectory",
+    "table3": "Simulation, rose curve",
+    "table4": "Real robot, rose curve (SNPD vs PID)",
+    "table5": "Real robot, trapezoidal trajectory (SNPD vs PID)",
     "table6": "Real robot, sinusoid, SNPD: smooth floor (1), rough floor (2), rough floor with 1.5 kg load (3)",
 }
 FIGURES = {  # figure number: (kind, table whose runs it shows)
-    7: ("response", "table2"), 8: ("tracking", "table2"), 9: ("response", "table3"), 10: ("tracking", "table3"),
-    11: ("response", "table4"), 12: ("tracking", "table4"), 13: ("response", "table5"), 14: ("tracking", "table5"),
-    15: ("response", "table6"), 16: ("tracking", "table6"),
+    7: ("response", "table2"),
+    8: ("tracking", "table2"),
+    9: ("response", "table3"),
+    10: ("tracking", "table3"),
+    11: ("response", "table4"),
+    12: ("tracking", "table4"),
+    13: ("response", "table5"),
+    14: ("tracking", "table5"),
+    15: ("response", "table6"),
+    16: ("tracking", "table6"),
 }
 TARGETS = [*SIM_TABLES, *REAL_TABLES, "figures"]
-TABLE_HEADER = ["measure", "method", "e_x", "e_y", "e_z", "published_e_x", "published_e_y", "published_e_z",
-                "std_e_x", "std_e_y", "std_e_z", "seeds", "closest_seed", "closest_e_x", "closest_e_y", "closest_e_z",
-                "published_percentile_e_x", "published_percentile_e_y", "published_percentile_e_z",
-                "own_e_x", "own_e_y", "own_e_z", "clock_offset_s", "run"]
+TABLE_HEADER = [
+    "measure",
+    "method",
+    "e_x",
+    "e_y",
+    "e_z",
+    "published_e_x",
+    "published_e_y",
+    "published_e_z",
+    "std_e_x",
+    "std_e_y",
+    "std_e_z",
+    "seeds",
+    "closest_seed",
+    "closest_e_x",
+    "closest_e_y",
+    "closest_e_z",
+    "published_percentile_e_x",
+    "published_percentile_e_y",
+    "published_percentile_e_z",
+    "own_e_x",
+    "own_e_y",
+    "own_e_z",
+    "clock_offset_s",
+    "run",
+]
 
 
 @dataclass
@@ -89,10 +126,22 @@ def write_table(path: Path, rows: list[Row]) -> None:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(TABLE_HEADER)
         for r in rows:
-            writer.writerow([r.measure, r.method, *_cells(r.values), *_cells(r.published), *_cells(r.std),
-                             r.seeds or "", "" if r.closest_seed is None else r.closest_seed, *_cells(r.closest),
-                             *_cells(r.percentile), *_cells(r.own),
-                             "" if r.clock_offset is None else repr(r.clock_offset), r.run])
+            writer.writerow(
+                [
+                    r.measure,
+                    r.method,
+                    *_cells(r.values),
+                    *_cells(r.published),
+                    *_cells(r.std),
+                    r.seeds or "",
+                    "" if r.closest_seed is None else r.closest_seed,
+                    *_cells(r.closest),
+                    *_cells(r.percentile),
+                    *_cells(r.own),
+                    "" if r.clock_offset is None else repr(r.clock_offset),
+                    r.run,
+                ]
+            )
 
 
 def read_table(path: Path, table: str) -> list[Row]:
@@ -101,15 +150,27 @@ def read_table(path: Path, table: str) -> list[Row]:
 
     rows = []
     for rec in csv.DictReader(open(path)):
-        rows.append(Row(rec["measure"], rec["method"], vec(rec, ""), rec["run"], vec(rec, "std_"),
-                        int(rec["seeds"]) if rec["seeds"] else None,
-                        int(rec["closest_seed"]) if rec["closest_seed"] else None, vec(rec, "closest_"),
-                        vec(rec, "published_percentile_"), vec(rec, "own_"),
-                        float(rec["clock_offset_s"]) if rec["clock_offset_s"] else None, table=table))
+        rows.append(
+            Row(
+                rec["measure"],
+                rec["method"],
+                vec(rec, ""),
+                rec["run"],
+                vec(rec, "std_"),
+                int(rec["seeds"]) if rec["seeds"] else None,
+                int(rec["closest_seed"]) if rec["closest_seed"] else None,
+                vec(rec, "closest_"),
+                vec(rec, "published_percentile_"),
+                vec(rec, "own_"),
+                float(rec["clock_offset_s"]) if rec["clock_offset_s"] else None,
+                table=table,
+            )
+        )
     return rows
 
 
 # --- simulation tables -------------------------------------------------------------------------
+
 
 def simulate_table(table: str, out: Path, configs: Path, progress) -> list[Row]:
     rows = {"rms": [], "mad": []}
@@ -140,7 +201,9 @@ def simulate_table(table: str, out: Path, configs: Path, progress) -> list[Row]:
 
             def from_first_run(s, spec=no_log, first=target):
                 init = RunInit(kind="run", path=str((first / f"seed-{s}").resolve()))
-                return spec.model_copy(update={"seed": s, "controller": spec.controller.model_copy(update={"init": init})})
+                return spec.model_copy(
+                    update={"seed": s, "controller": spec.controller.model_copy(update={"init": init})}
+                )
 
             for m, row in _seed_study(table, PRETRAINED, spec, no_log, pretrained, out, rows, from_first_run).items():
                 rows[m].append(row)
@@ -164,12 +227,23 @@ def _seed_study(table, method, spec, no_log, target, out, measures, spec_for_see
     out_rows = {}
     for m in measures:
         values = np.array([summaries[s][m] for s in seeds])
-        out_rows[m] = Row(m, method, values.mean(axis=0), run, values.std(axis=0, ddof=1), len(seeds), closest,
-                          summaries[closest][m], 100.0 * np.mean(values < published[m], axis=0), table=table)
+        out_rows[m] = Row(
+            m,
+            method,
+            values.mean(axis=0),
+            run,
+            values.std(axis=0, ddof=1),
+            len(seeds),
+            closest,
+            summaries[closest][m],
+            100.0 * np.mean(values < published[m], axis=0),
+            table=table,
+        )
     return out_rows
 
 
 # --- real-robot tables -------------------------------------------------------------------------
+
 
 def import_real(out: Path, logs: Path, progress) -> Path:
     target = out / "real"
@@ -197,6 +271,7 @@ def real_table(table: str, out: Path, real: Path) -> list[Row]:
 
 
 # --- figures ---------------------------------------------------------------------------------------
+
 
 def _simulated_log(run_directory: Path):
     """A simulated run's per-step arrays, by running its resolved spec again: the same spec and seed
@@ -237,15 +312,20 @@ def figure_job(number: int, out: Path, runs) -> Path:
 
 # --- report --------------------------------------------------------------------------------------
 
+
 def _relative(a, b):
     return (a - b) / b
 
 
 def report_markdown(out: Path) -> str:
-    lines = ["# neuralpd: the paper reproduced", "",
-             "Hernandez-Barragan et al., PeerJ Computer Science 7:e393 (2021). Each reproduced number stands beside "
-             "the published one with the relative difference (reproduced - published) / published. Built by "
-             "`make paper`.", ""]
+    lines = [
+        "# neuralpd: the paper reproduced",
+        "",
+        "Hernandez-Barragan et al., PeerJ Computer Science 7:e393 (2021). Each reproduced number stands beside "
+        "the published one with the relative difference (reproduced - published) / published. Built by "
+        "`make paper`.",
+        "",
+    ]
     for table in [*SIM_TABLES, *REAL_TABLES]:
         path = out / "tables" / f"{table}.csv"
         if not path.exists():
@@ -253,32 +333,46 @@ def report_markdown(out: Path) -> str:
         rows = read_table(path, table)
         lines += [f"## Table {table[-1]}: {CAPTIONS[table]}", ""]
         if table in SIM_TABLES:
-            lines += [f"Published chain, 60 s at 1 kHz. PID and SNA-PID are deterministic; SNPD and MNPD start from "
-                      f"U[0, 1) weights, so their rows are the mean ± std over {N_SEEDS} seeds, with the seed closest "
-                      "to the published row and where the published value falls among the seeds.", ""]
+            lines += [
+                f"Published chain, 60 s at 1 kHz. PID and SNA-PID are deterministic; SNPD and MNPD start from "
+                f"U[0, 1) weights, so their rows are the mean ± std over {N_SEEDS} seeds, with the seed closest "
+                "to the published row and where the published value falls among the seeds.",
+                "",
+            ]
         else:
             spec = REAL_TABLES[table]
-            lines += [f"From the authors' logs, the published way: t <= {spec['until']:g} s, cut to the shortest run, "
-                      f"every run against {spec['runs'][0][0]}'s reference sample by sample.", ""]
-        lines += ["| measure | method | axis | reproduced (m) | published (m) | rel. diff | printed digits | notes |",
-                  "|---|---|---|---|---|---|---|---|"]
+            lines += [
+                f"From the authors' logs, the published way: t <= {spec['until']:g} s, cut to the shortest run, "
+                f"every run against {spec['runs'][0][0]}'s reference sample by sample.",
+                "",
+            ]
+        lines += [
+            "| measure | method | axis | reproduced (m) | published (m) | rel. diff | printed digits | notes |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for r in rows:
             for a, axis in enumerate("xyz"):
                 note = ""
                 if r.std is not None:
-                    note = (f"± {r.std[a]:.2e} over {r.seeds} seeds; closest seed {r.closest_seed}: "
-                            f"{r.closest[a]:.4e}; published above {r.percentile[a]:.0f} % of seeds")
+                    note = (
+                        f"± {r.std[a]:.2e} over {r.seeds} seeds; closest seed {r.closest_seed}: "
+                        f"{r.closest[a]:.4e}; published above {r.percentile[a]:.0f} % of seeds"
+                    )
                 elif r.own is not None:
                     note = f"own reference: {r.own[a]:.4e}"
                 same = "equal" if printed(r.values[a]) == printed(r.published[a]) else "differ"
-                lines.append(f"| {r.measure.upper()} | {r.method} | e_{axis} | {r.values[a]:.4e} | "
-                             f"{r.published[a]:.4e} | {_relative(r.values[a], r.published[a]):+.1e} | {same} | {note} |")
+                lines.append(
+                    f"| {r.measure.upper()} | {r.method} | e_{axis} | {r.values[a]:.4e} | "
+                    f"{r.published[a]:.4e} | {_relative(r.values[a], r.published[a]):+.1e} | {same} | {note} |"
+                )
         lines.append("")
         if table in REAL_TABLES:
             lines += _real_explanations(rows)
     figure_files = sorted((out / "figures").glob("figure*.png"), key=lambda p: int(p.stem[6:]))
     if figure_files:
-        lines += ["## Figures", ""] + [f"![{figure_title(int(p.stem[6:]))}](figures/{p.name})" for p in figure_files] + [""]
+        lines += (
+            ["## Figures", ""] + [f"![{figure_title(int(p.stem[6:]))}](figures/{p.name})" for p in figure_files] + [""]
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -289,11 +383,13 @@ def _real_explanations(rows: list[Row]) -> list[str]:
             if r.own is not None and abs(_relative(r.values[a], r.own[a])) > 0.5:
                 name = r.run.split("/")[-1]
                 lines.append(
-                    f"- {r.method} {r.measure.upper()} e_{axis}: {r.values[a]:.4e} published way, {r.own[a]:.4e} against "
-                    f"its own reference. The runs were sampled at different instants and the published tables pair "
+                    f"- {r.method} {r.measure.upper()} e_{axis}: {r.values[a]:.4e} published way, "
+                    f"{r.own[a]:.4e} against its own reference. The runs were sampled at different instants and "
+                    f"the published tables pair "
                     f"them sample by sample: by the last sample compared, {name}'s clock is {r.clock_offset:+.3f} s "
                     f"from the reference run's, so it is measured against where the reference was "
-                    f"{abs(r.clock_offset):.3f} s {'earlier' if r.clock_offset > 0 else 'later'}.")
+                    f"{abs(r.clock_offset):.3f} s {'earlier' if r.clock_offset > 0 else 'later'}."
+                )
     return lines + ([""] if lines else [])
 
 
@@ -320,6 +416,7 @@ def report_html(markdown_text: str, out: Path) -> str:
 
 # --- the whole build -----------------------------------------------------------------------------
 
+
 class MissingLogs(NeuralpdError, FileNotFoundError):
     """The real-robot tables need the authors' logs, which are not where they were looked for."""
 
@@ -338,7 +435,8 @@ def build(out: Path, targets: list[str], logs: Path | None, configs: Path = CONF
             raise MissingLogs(
                 f"no `Experimental results` folder in {logs}: set YOUBOT_LOGS to a folder that holds it (a clone of "
                 "the authors' GitHub repository JesusHernandezBarragan/Adaptive-neural-PD-controllers-for-mobile-"
-                "manipulator-trajectory-tracking works)")
+                "manipulator-trajectory-tracking works)"
+            )
         real = import_real(out, logs, progress)
     for table in wanted_tables:
         rows = simulate_table(table, out, configs, progress) if table in SIM_TABLES else real_table(table, out, real)

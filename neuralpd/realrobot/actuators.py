@@ -27,6 +27,7 @@ REFINEMENTS = 8  # finer grids around the best point, each half the last: down t
 @dataclass
 class Segment:
     """One run's data for one joint: what the fit compares."""
+
     t: np.ndarray  # (N,) sample times
     dt: np.ndarray  # (N - 1,) steps t_{k+1} - t_k
     command: np.ndarray  # (N - 1,) commanded velocity qp_k
@@ -109,8 +110,9 @@ def _last_at_or_before(t, delays, out):
 def _sources(seg: Segment, delays: np.ndarray) -> np.ndarray:
     """(D, N - 1) the sample whose command reaches the joint at each step, per delay (-1: none yet)."""
     delays = np.ascontiguousarray(delays, dtype=np.float64)
-    return _last_at_or_before(np.ascontiguousarray(seg.t[:-1]), delays,
-                              np.empty((len(delays), len(seg.command)), dtype=np.int64))
+    return _last_at_or_before(
+        np.ascontiguousarray(seg.t[:-1]), delays, np.empty((len(delays), len(seg.command)), dtype=np.int64)
+    )
 
 
 _COARSE: dict = {}  # a run's sums over the coarse grid, by the bytes of its data: sim2real's folds pool
@@ -121,8 +123,14 @@ def _run_sums(seg: Segment, delays: np.ndarray, taus: np.ndarray, reuse: bool) -
     """(ym, yy) of one run over the grid (_accumulate), remembered for the coarse grid (reuse)."""
     key = None
     if reuse:
-        key = (hash(seg.command.tobytes()), hash(seg.measured.tobytes()), hash(seg.dt.tobytes()), len(seg.command),
-               hash(delays.tobytes()), hash(taus.tobytes()))
+        key = (
+            hash(seg.command.tobytes()),
+            hash(seg.measured.tobytes()),
+            hash(seg.dt.tobytes()),
+            len(seg.command),
+            hash(delays.tobytes()),
+            hash(taus.tobytes()),
+        )
         if key in _COARSE:
             return _COARSE[key]
     ym, yy = np.zeros((len(delays), len(taus))), np.zeros((len(delays), len(taus)))
@@ -208,8 +216,9 @@ def _limit_scorer(segs: list[Segment], delay: float, tau: float):
     buffers = [np.empty(len(s.command)) for s in segs]
 
     def score(limit: float) -> float:
-        y = np.concatenate([lag_response(np.clip(a, -limit, limit), s.dt, tau, b)
-                            for a, s, b in zip(arriving, segs, buffers)])
+        y = np.concatenate(
+            [lag_response(np.clip(a, -limit, limit), s.dt, tau, b) for a, s, b in zip(arriving, segs, buffers)]
+        )
         yy = float(y @ y)
         gain = float(y @ measured) / yy if yy > 0 else 0.0
         return float(1.0 - (measured - gain * y).var() / measured.var()) if measured.var() > 0 else float("nan")
@@ -237,7 +246,7 @@ def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -
         taus = np.concatenate([[0.0], np.geomspace(1e-3, MAX_TAU, 30)])
         width_d, ratio = 4 * DELAY_GRID, coarse_ratio
     else:  # a refit near a known answer: begin two halvings down, where a start moves little
-        width_d, ratio = DELAY_GRID, coarse_ratio ** 0.25
+        width_d, ratio = DELAY_GRID, coarse_ratio**0.25
         delays, taus = _around(*start, width_d, ratio)
     for refinement in range(REFINEMENTS + 1):
         gain, sse = _grid(segs, delays, taus, reuse=start is None and refinement == 0)
@@ -245,8 +254,9 @@ def _fit_linear(segs: list[Segment], start: tuple[float, float] | None = None) -
         best_d, best_tau = delays[i], taus[j]
         width_d, ratio = width_d / 2, np.sqrt(ratio)  # halving: the delay and the lag trade off along a valley
         delays, taus = _around(best_d, best_tau, width_d, ratio)
-    return ActuatorFit(float(best_d), float(best_tau), float(gain[i, j]),
-                       explained(segs, best_d, best_tau, float(gain[i, j])))
+    return ActuatorFit(
+        float(best_d), float(best_tau), float(gain[i, j]), explained(segs, best_d, best_tau, float(gain[i, j]))
+    )
 
 
 SUBSTEPS = 8  # sub-steps per logged step of the continuous-time model
@@ -348,8 +358,7 @@ def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
     def profile(d: float) -> tuple[float, float, float]:
         """(squared error, tau, gain) at delay d, the lag at its best for it: delay and lag trade along a
         valley, so each delay is scored at its own best lag."""
-        tau = to_tau(_golden(lambda x: _continuous_sse(segs, d, float(to_tau(x)), fit.limit)[0], lo, hi,
-                             GOLDEN_STEPS))
+        tau = to_tau(_golden(lambda x: _continuous_sse(segs, d, float(to_tau(x)), fit.limit)[0], lo, hi, GOLDEN_STEPS))
         sse, gain = _continuous_sse(segs, d, float(tau), fit.limit)
         return sse, float(tau), gain
 

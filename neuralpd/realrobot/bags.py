@@ -34,8 +34,10 @@ class Topic(Strict):
 
 class JointTopic(Topic):
     joints: list[str] | dict[str, str] = Field(
-        min_length=1, description="the robot's joints by name (in the message's order for a Float64MultiArray, in any "
-                                  "order for a JointState), or robot joint -> the name the messages give it")
+        min_length=1,
+        description="the robot's joints by name (in the message's order for a Float64MultiArray, in any "
+        "order for a JointState), or robot joint -> the name the messages give it",
+    )
 
     @field_validator("joints")
     @classmethod
@@ -61,14 +63,17 @@ class BagMap(Strict):
     commands: JointTopic
     reference: Topic
     measured: Topic | None = None
-    fixed: dict[str, float] = Field(default_factory=dict, description="robot joints held still: joint -> its "
-                                                                      "position (m or rad)")
+    fixed: dict[str, float] = Field(
+        default_factory=dict, description="robot joints held still: joint -> its position (m or rad)"
+    )
 
     @model_validator(mode="after")
     def _measured_is_its_own_topic(self):
         if self.measured is not None and self.measured.topic == self.reference.topic:
-            raise ValueError(f"measured.topic: {self.measured.topic} is reference.topic too; the measured end "
-                             "effector needs a topic of its own (or leave measured out: FK of the positions)")
+            raise ValueError(
+                f"measured.topic: {self.measured.topic} is reference.topic too; the measured end "
+                "effector needs a topic of its own (or leave measured out: FK of the positions)"
+            )
         return self
 
 
@@ -90,8 +95,7 @@ def load_map(path: Path) -> BagMap:
     try:
         bagmap = BagMap.model_validate(data if data is not None else {})
     except ValidationError as exc:
-        lines = [f"{path}: {'.'.join(map(str, e['loc'])) or 'map'}: "
-                 f"{error_message(e)}" for e in exc.errors()]
+        lines = [f"{path}: {'.'.join(map(str, e['loc'])) or 'map'}: {error_message(e)}" for e in exc.errors()]
         raise LogError(lines) from None
     try:
         spec = robot_spec(bagmap.robot, str(path), path.parent)
@@ -104,18 +108,24 @@ def load_map(path: Path) -> BagMap:
         listed = getattr(bagmap, part).robot_names
         strangers = [j for j in listed if j not in names]
         if strangers:
-            problems.append(f"{path}: {part}.joints: {', '.join(strangers)}: not a joint of the robot (its joints: "
-                            f"{', '.join(names)})")
+            problems.append(
+                f"{path}: {part}.joints: {', '.join(strangers)}: not a joint of the robot (its joints: "
+                f"{', '.join(names)})"
+            )
         unmapped = [j for j in names if j not in listed and j not in bagmap.fixed]
         if unmapped:
-            problems.append(f"{path}: {part}.joints: {', '.join(unmapped)} missing: map every robot joint, or hold it "
-                            "still with fixed: {joint: value}")
+            problems.append(
+                f"{path}: {part}.joints: {', '.join(unmapped)} missing: map every robot joint, or hold it "
+                "still with fixed: {joint: value}"
+            )
         both = [j for j in listed if j in bagmap.fixed]
         if both:
             problems.append(f"{path}: fixed: {', '.join(both)} also in {part}.joints; a joint is mapped or fixed")
     strangers = [j for j in bagmap.fixed if j not in names]
     if strangers:
-        problems.append(f"{path}: fixed: {', '.join(strangers)}: not a joint of the robot (its joints: {', '.join(names)})")
+        problems.append(
+            f"{path}: fixed: {', '.join(strangers)}: not a joint of the robot (its joints: {', '.join(names)})"
+        )
     if problems:
         raise LogError(problems)
     return bagmap
@@ -134,23 +144,25 @@ def load_robot_map(path: Path) -> dict:
     except (UnicodeDecodeError, yaml.YAMLError) as exc:
         raise LogError(f"{path}: not YAML ({one_line(str(exc))})") from None
     if not isinstance(data, dict) or set(data) != {"robot"} or not isinstance(data["robot"], dict):
-        raise LogError(f"{path}: a CSV log's --map holds only robot: (a spec's robot part); the CSV names its columns "
-                       f"itself ({CSV_COLUMNS})")
+        raise LogError(
+            f"{path}: a CSV log's --map holds only robot: (a spec's robot part); the CSV names its columns "
+            f"itself ({CSV_COLUMNS})"
+        )
     try:
         return resolve(data["robot"], str(path), path.parent)
     except SpecError as exc:
         raise LogError(exc.lines) from None
 
 
-def robot_order(values: np.ndarray, listed: list[str], names: tuple[str, ...], fixed: dict[str, float],
-                moving: bool) -> np.ndarray:
+def robot_order(
+    values: np.ndarray, listed: list[str], names: tuple[str, ...], fixed: dict[str, float], moving: bool
+) -> np.ndarray:
     """(N, len(names)) a map's columns (in its `listed` order) in the robot's joint order, a fixed joint's
     column its position (moving: False) or 0 (its velocity, moving: True)."""
     out = np.empty((len(values), len(names)))
     for j, name in enumerate(names):
         out[:, j] = values[:, listed.index(name)] if name in listed else (0.0 if moving else fixed[name])
     return out
-
 
 
 def is_bag(path: Path) -> bool:
@@ -172,7 +184,7 @@ def _point(msg, where: str) -> np.ndarray:
     if hasattr(msg, "point"):
         p = msg.point
     elif hasattr(msg, "pose"):
-        p = getattr(msg.pose, "position", None) or getattr(msg.pose.pose, "position")
+        p = getattr(msg.pose, "position", None) or msg.pose.pose.position
     else:
         raise LogError(f"{where}: {type(msg).__name__} is neither PointStamped nor PoseStamped")
     return np.array([p.x, p.y, p.z], dtype=np.float64)
@@ -206,10 +218,15 @@ def survey(path: Path) -> tuple[list[str], dict[str, int]]:
     reader = _open(path)
     try:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        start, end = reader.start_time, reader.end_time - (1 if sum(counts.values()) else 0)  # rosbags' end: past the last
+        start, end = (
+            reader.start_time,
+            reader.end_time - (1 if sum(counts.values()) else 0),
+        )  # rosbags' end: past the last
         span = max((end - start) * 1e-9, 0.0)
-        lines = [f"{path}: {len(counts)} topics, {sum(counts.values())} messages, from {start * 1e-9:.9f} s to "
-                 f"{end * 1e-9:.9f} s ({span:.3f} s)"]
+        lines = [
+            f"{path}: {len(counts)} topics, {sum(counts.values())} messages, from {start * 1e-9:.9f} s to "
+            f"{end * 1e-9:.9f} s ({span:.3f} s)"
+        ]
         for c in sorted(reader.connections, key=lambda c: c.topic):
             rate = f"{(c.msgcount - 1) / span:.1f} Hz" if span > 0 and c.msgcount > 1 else "-"
             lines.append(f"  {c.topic}  {c.msgtype}  {c.msgcount} messages  {rate}")
@@ -230,8 +247,11 @@ def survey(path: Path) -> tuple[list[str], dict[str, int]]:
 def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> RobotRun:
     """The bag's samples as a logged run (the robot's joints in the map's order)."""
     path = Path(path)
-    topics = {"positions": bagmap.positions.topic, "commands": bagmap.commands.topic,
-              "reference": bagmap.reference.topic}
+    topics = {
+        "positions": bagmap.positions.topic,
+        "commands": bagmap.commands.topic,
+        "reference": bagmap.reference.topic,
+    }
     if bagmap.measured is not None:
         topics["measured"] = bagmap.measured.topic
     reader = _open(path)
@@ -239,8 +259,10 @@ def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> Robo
         present = {c.topic for c in reader.connections}
         absent = [f"{part}.topic {topic}" for part, topic in topics.items() if topic not in present]
         if absent:
-            raise LogError(f"{path}: no {', '.join(absent)} in the bag (it has: {', '.join(sorted(present)) or 'nothing'};"
-                           f" the topics come from {map_path})")
+            raise LogError(
+                f"{path}: no {', '.join(absent)} in the bag (it has: {', '.join(sorted(present)) or 'nothing'};"
+                f" the topics come from {map_path})"
+            )
         series = {part: ([], []) for part in topics}  # times, values
         by_topic = {topic: part for part, topic in topics.items()}
         pick = {}
@@ -251,8 +273,9 @@ def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> Robo
             try:
                 msg = reader.deserialize(raw, connection.msgtype)
             except Exception as exc:  # noqa: BLE001 (a message whose bytes are cut or flipped)
-                raise LogError(f"{path}: {connection.topic}: message {counts[part]} cannot be read "
-                               f"({type(exc).__name__})") from None
+                raise LogError(
+                    f"{path}: {connection.topic}: message {counts[part]} cannot be read ({type(exc).__name__})"
+                ) from None
             where = f"{path}: {connection.topic}"
             if part in ("positions", "commands"):
                 wanted = (bagmap.positions if part == "positions" else bagmap.commands).message_names
@@ -262,23 +285,29 @@ def read_bag(path: Path, bagmap: BagMap, map_path: Path | str = "--map") -> Robo
                         pick[key] = _picker(list(msg.name), wanted, where)
                     values = np.asarray(msg.position if part == "positions" else msg.velocity, dtype=np.float64)
                     if len(values) < len(msg.name):
-                        raise LogError(f"{where}: {len(values)} {'positions' if part == 'positions' else 'velocities'} "
-                                       f"for {len(msg.name)} joint names")
+                        raise LogError(
+                            f"{where}: {len(values)} {'positions' if part == 'positions' else 'velocities'} "
+                            f"for {len(msg.name)} joint names"
+                        )
                     values = values[pick[key]]
                 elif isinstance(getattr(msg, "data", None), np.ndarray) and msg.data.ndim == 1:
                     values = np.asarray(msg.data, dtype=np.float64)  # Float64MultiArray: in the listed order
                     if len(values) != len(wanted):
                         raise LogError(f"{where}: {len(values)} values, but the map lists {len(wanted)} joints")
                 else:
-                    raise LogError(f"{where}: {connection.msgtype} is neither sensor_msgs/msg/JointState nor "
-                                   "std_msgs/msg/Float64MultiArray")
+                    raise LogError(
+                        f"{where}: {connection.msgtype} is neither sensor_msgs/msg/JointState nor "
+                        "std_msgs/msg/Float64MultiArray"
+                    )
             else:
                 values = _point(msg, where)
             stamp = _stamp(msg, received)
             if not np.all(np.isfinite(values)):
-                raise LogError(f"{where}: message {counts[part]} (t = {stamp * 1e-9:.9f} s): a non-finite value "
-                               f"({', '.join(sorted({str(v) for v in values[~np.isfinite(values)]}))}); nothing "
-                               "was imported")
+                raise LogError(
+                    f"{where}: message {counts[part]} (t = {stamp * 1e-9:.9f} s): a non-finite value "
+                    f"({', '.join(sorted({str(v) for v in values[~np.isfinite(values)]}))}); nothing "
+                    "was imported"
+                )
             counts[part] += 1
             series[part][0].append(stamp)
             series[part][1].append(values)
@@ -299,8 +328,10 @@ def _samples(path: Path, series: dict, bagmap: BagMap) -> RobotRun:
     t = np.asarray(series["positions"][0], dtype=np.int64)
     if np.any(np.diff(t) <= 0):
         k = int(np.argmax(np.diff(t) <= 0))
-        raise LogError(f"{path}: {bagmap.positions.topic}'s times go backwards or repeat at message {k + 2} "
-                       f"({t[k + 1] * 1e-9:.9f} s after {t[k] * 1e-9:.9f} s)")
+        raise LogError(
+            f"{path}: {bagmap.positions.topic}'s times go backwards or repeat at message {k + 2} "
+            f"({t[k + 1] * 1e-9:.9f} s after {t[k] * 1e-9:.9f} s)"
+        )
     q = np.array(series["positions"][1])
     picked = {}
     for part in [p for p in ("commands", "reference", "measured") if p in series]:
@@ -322,8 +353,10 @@ def _samples(path: Path, series: dict, bagmap: BagMap) -> RobotRun:
     return RobotRun(path, (t - t[0]) * 1e-9, x, values["reference"], values["reference"] - x, q, qdot)
 
 
-CSV_COLUMNS = ("t, q1..qn, qdot1..qdotn (or qp1..qpn), x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z), optional x, y, z "
-               "(or x_x, x_y, x_z): neuralpd export's own columns, or the authors' names")
+CSV_COLUMNS = (
+    "t, q1..qn, qdot1..qdotn (or qp1..qpn), x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z), optional x, y, z "
+    "(or x_x, x_y, x_z): neuralpd export's own columns, or the authors' names"
+)
 # each series' columns as neuralpd export writes them, then the authors' names (xd, qp)
 REFERENCE_COLUMNS = (("x_ref", "y_ref", "z_ref"), ("xd_x", "xd_y", "xd_z"))
 POSITION_COLUMNS = (("x", "y", "z"), ("x_x", "x_y", "x_z"))
@@ -331,7 +364,9 @@ COMMAND_PREFIXES = ("qdot", "qp")
 
 
 def _numbered(col: dict, prefix: str) -> list[tuple[int, int]]:
-    return sorted((int(n[len(prefix):]), i) for n, i in col.items() if n.startswith(prefix) and n[len(prefix):].isdigit())
+    return sorted(
+        (int(n[len(prefix) :]), i) for n, i in col.items() if n.startswith(prefix) and n[len(prefix) :].isdigit()
+    )
 
 
 def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
@@ -356,8 +391,9 @@ def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
     qps = next((found for found in (_numbered(col, p) for p in COMMAND_PREFIXES) if found), [])
     reference = next((names for names in REFERENCE_COLUMNS if all(n in col for n in names)), None)
     position = next((names for names in POSITION_COLUMNS if all(n in col for n in names)), None)
-    missing = (["t"] if "t" not in col else []) + (["x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z)"] if reference is None
-                                                    else [])
+    missing = (["t"] if "t" not in col else []) + (
+        ["x_ref, y_ref, z_ref (or xd_x, xd_y, xd_z)"] if reference is None else []
+    )
     if not qs:
         missing.append("q1..qn")
     if not qps:
@@ -365,7 +401,9 @@ def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
     if missing:
         raise LogError(f"{path}: columns {'; '.join(missing)} missing; expected {CSV_COLUMNS}")
     if len(qs) != len(qps):
-        raise LogError(f"{path}: {len(qs)} joint columns (q1..) but {len(qps)} command columns; expected as many of each")
+        raise LogError(
+            f"{path}: {len(qs)} joint columns (q1..) but {len(qps)} command columns; expected as many of each"
+        )
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # numpy's "input contained no data": said below in one line
@@ -379,8 +417,10 @@ def read_csv_log(path: Path, robot: dict | None = None) -> RobotRun:
     bad = ~np.isfinite(data)
     if bad.any():
         row, column = (int(v) for v in np.argwhere(bad)[0])
-        raise LogError(f"{path}: column {header[column].strip()}, row {row + 1} (t = {data[row, col['t']]:g} s): a "
-                       f"non-finite value ({data[row, column]}); nothing was imported")
+        raise LogError(
+            f"{path}: column {header[column].strip()}, row {row + 1} (t = {data[row, col['t']]:g} s): a "
+            f"non-finite value ({data[row, column]}); nothing was imported"
+        )
     q, qdot = data[:, [i for _, i in qs]], data[:, [i for _, i in qps]]
     x_ref = data[:, [col[n] for n in reference]]
     if position is not None:

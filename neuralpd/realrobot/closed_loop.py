@@ -18,14 +18,14 @@ structure one run justifies is reported as such, not adopted).
 """
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
+from neuralpd.log.robot_runs import LogError
 from neuralpd.realrobot.controllers import REPLAY_FROM
 from neuralpd.realrobot.identify import HELD_SHARE, LoggedRun
-from neuralpd.log.robot_runs import LogError
 
 WINDOW = 5.0  # s: the tracking error's RMS is compared window by window after REPLAY_FROM
 RATIO_CAP = np.log(100.0)  # |log(simulated / measured)| is counted at most this (a diverged window)
@@ -57,6 +57,7 @@ def _per_joint(plant: list[dict], kind: str, key: str, neutral: float, n: int) -
 
 def add_delay(which: str) -> Callable[[list[dict], float, object], list[dict]]:
     """Every joint's delay + d (which: all), the base's (base) or the arm's, the joints after the base (arm)."""
+
     def apply(plant, d, info):
         if d == 0:
             return plant
@@ -64,6 +65,7 @@ def add_delay(which: str) -> Callable[[list[dict], float, object], list[dict]]:
         joints = {"all": range(n), "base": range(base), "arm": range(base, n)}[which]
         seconds = _per_joint(plant, "delay", "seconds", 0.0, n)
         return _set(plant, "delay", "seconds", [round(s + d, 6) if j in joints else s for j, s in enumerate(seconds)])
+
     return apply
 
 
@@ -103,20 +105,48 @@ class Structure:
 
 
 STRUCTURES = (
-    Structure("latency", "a computation latency and the command's hold: every joint's delay + L (s)",
-              (0.0, 0.004, 0.008, 0.016, 0.032, 0.064), add_delay("all")),
-    Structure("base_delay", "the base's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08), add_delay("base"),
-              base_only=True),
-    Structure("arm_delay", "the arm's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08), add_delay("arm"),
-              base_only=True),
-    Structure("lag_scale", "every joint's lag times s (the small-signal lag, not the start-up's)",
-              (1.0, 0.25, 0.5, 0.75, 1.5, 2.0), scale_lags, draws_too=True),
-    Structure("rate_limit", "every joint's acceleration limited to a (m/s^2, rad/s^2): rate_limit",
-              (np.inf, 8.0, 4.0, 2.0, 1.0), limit_rate),
-    Structure("stiction", "every joint still below a breakaway command b (m/s, rad/s): stiction",
-              (0.0, 0.001, 0.003, 0.01), add_stiction),
-    Structure("base_frame", "the base's x, y commands in its own frame, toggled from the open-loop choice (1: toggled)",
-              (0.0, 1.0), toggle_base_frame, base_only=True),
+    Structure(
+        "latency",
+        "a computation latency and the command's hold: every joint's delay + L (s)",
+        (0.0, 0.004, 0.008, 0.016, 0.032, 0.064),
+        add_delay("all"),
+    ),
+    Structure(
+        "base_delay",
+        "the base's joints' delay + d (s)",
+        (0.0, 0.01, 0.02, 0.04, 0.08),
+        add_delay("base"),
+        base_only=True,
+    ),
+    Structure(
+        "arm_delay", "the arm's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08), add_delay("arm"), base_only=True
+    ),
+    Structure(
+        "lag_scale",
+        "every joint's lag times s (the small-signal lag, not the start-up's)",
+        (1.0, 0.25, 0.5, 0.75, 1.5, 2.0),
+        scale_lags,
+        draws_too=True,
+    ),
+    Structure(
+        "rate_limit",
+        "every joint's acceleration limited to a (m/s^2, rad/s^2): rate_limit",
+        (np.inf, 8.0, 4.0, 2.0, 1.0),
+        limit_rate,
+    ),
+    Structure(
+        "stiction",
+        "every joint still below a breakaway command b (m/s, rad/s): stiction",
+        (0.0, 0.001, 0.003, 0.01),
+        add_stiction,
+    ),
+    Structure(
+        "base_frame",
+        "the base's x, y commands in its own frame, toggled from the open-loop choice (1: toggled)",
+        (0.0, 1.0),
+        toggle_base_frame,
+        base_only=True,
+    ),
 )
 BY_NAME = {s.name: s for s in STRUCTURES}
 
@@ -145,8 +175,15 @@ def draws_with_structures(draws: list[dict], chosen: list[tuple[str, float]], in
     return out
 
 
-def window_ratios(t_sim: np.ndarray, e_sim: np.ndarray, t_log: np.ndarray, e_log: np.ndarray, end: float,
-                  window: float = WINDOW, start: float = REPLAY_FROM) -> np.ndarray:
+def window_ratios(
+    t_sim: np.ndarray,
+    e_sim: np.ndarray,
+    t_log: np.ndarray,
+    e_log: np.ndarray,
+    end: float,
+    window: float = WINDOW,
+    start: float = REPLAY_FROM,
+) -> np.ndarray:
     """(windows, 3) log(simulated RMS / measured RMS) per window [start + i window, ...) up to end, per
     axis; windows the simulation does not reach (it diverged) or where it is not finite count as
     +RATIO_CAP, and every value is capped at +-RATIO_CAP. A run shorter than start + window has one
@@ -162,7 +199,7 @@ def window_ratios(t_sim: np.ndarray, e_sim: np.ndarray, t_log: np.ndarray, e_log
         log = e_log[(t_log >= lo) & (t_log < hi)]
         if not len(sim) or not len(log):
             continue
-        r_sim, r_log = np.sqrt(np.mean(sim ** 2, axis=0)), np.sqrt(np.mean(log ** 2, axis=0))
+        r_sim, r_log = np.sqrt(np.mean(sim**2, axis=0)), np.sqrt(np.mean(log**2, axis=0))
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.log(r_sim / r_log)
         out[i] = np.where(np.isfinite(ratio), np.clip(ratio, -RATIO_CAP, RATIO_CAP), RATIO_CAP)
@@ -250,8 +287,12 @@ def windows_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | 
     # land, one could come inside the pool's fork hooks (logging's lock), where Python swallows it (the
     # fit ran on to exit 0) or leaves the pool half-made (it hung).
     with interrupts.deferred():
-        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                   initializer=interrupts.become_worker, initargs=(os.getpid(),))
+        pool = ProcessPoolExecutor(
+            workers,
+            mp_context=multiprocessing.get_context("fork"),
+            initializer=interrupts.become_worker,
+            initargs=(os.getpid(),),
+        )
         try:
             futures = [pool.submit(_score_job, i) for i in range(len(jobs))]
             while wait(futures, timeout=0.1).not_done:
@@ -272,6 +313,7 @@ def windows_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | 
 @dataclass
 class StructureRound:
     """One structure tried on top of the plant of its round."""
+
     name: str
     round: int
     scores: np.ndarray  # (values, runs) window_score per grid value and run
@@ -323,8 +365,14 @@ def _columns(windows: list[np.ndarray], starts: np.ndarray | None) -> np.ndarray
     return np.array([[float(np.mean(w[:cut])), float(np.mean(w[cut:]))] for w in windows]).ravel()
 
 
-def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], progress=lambda msg: None,
-        structures=None, workers: int | None = None) -> ClosedLoopFit:
+def fit(
+    runs: list[LoggedRun],
+    bases: list[list[dict]],
+    durations: list[float],
+    progress=lambda msg: None,
+    structures=None,
+    workers: int | None = None,
+) -> ClosedLoopFit:
     """The closed-loop fit over runs, each simulated on its own starting plant (bases[r]: the open-loop
     plant, the same for all in `identify`; each run's leave-one-out plant in sim2real). Runs whose
     controller is unknown are left out (`left_out`). With one run, its last third is held out: a
@@ -349,9 +397,19 @@ def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], 
         if len(edges) < 2 or cut < 1 or cut >= len(edges):
             progress("closed-loop fit: one run, too short to hold out its last third: nothing adopted")
             opened = np.array(score_all([(runs[0], bases[0], durations[0])], workers))
-            return ClosedLoopFit(names, [], {names[0]: []}, [], opened, opened, left_out, info, True,
-                                 f"one run of {len(edges)} window(s) of {WINDOW:g} s: too short to hold out its last "
-                                 "third, so no structure can be judged on data it was not chosen on")
+            return ClosedLoopFit(
+                names,
+                [],
+                {names[0]: []},
+                [],
+                opened,
+                opened,
+                left_out,
+                info,
+                True,
+                f"one run of {len(edges)} window(s) of {WINDOW:g} s: too short to hold out its last "
+                "third, so no structure can be judged on data it was not chosen on",
+            )
         starts = np.array([0, cut])
         names = [f"{names[0]} (first two thirds)", f"{names[0]} (last third, held out)"]
     columns = len(names)
@@ -381,12 +439,15 @@ def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], 
             scores[0] = pooled
             for (name, v, i), score in zip(index, flat):
                 if name == s.name:
-                    scores[s.values.index(v), i * len(score):(i + 1) * len(score)] = score
+                    scores[s.values.index(v), i * len(score) : (i + 1) * len(score)] = score
             best, fold_idx, held_scores = _choose(scores, single)
             # the round's plant holds the earlier structures at the values all runs chose (an approximation
             # after round 1: the held-out run had its say in those), and a structure is judged against it
-            tried.append(StructureRound(s.name, k + 1, scores, s.values[best], held_scores,
-                                        [s.values[j] for j in fold_idx], pooled.copy()))
+            tried.append(
+                StructureRound(
+                    s.name, k + 1, scores, s.values[best], held_scores, [s.values[j] for j in fold_idx], pooled.copy()
+                )
+            )
         rounds += tried
         best = min(tried, key=lambda t: t.held_out[held].sum())
         after, before = best.held_out[held], best.base_held_out[held]
@@ -394,16 +455,21 @@ def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], 
         improved = int(np.sum(after < before - SCORE_RESOLUTION))
         lowered = before.sum() - after.sum()
         if best.chosen == BY_NAME[best.name].values[0] or gain < GAIN_MARGIN or lowered < SCORE_RESOLUTION * len(held):
-            best.why = (f"lowers the held-out score by {gain * 100:.1f} % ({lowered:.4f}; needs {GAIN_MARGIN * 100:.0f} % "
-                        f"and {SCORE_RESOLUTION * len(held):.3f})")
+            best.why = (
+                f"lowers the held-out score by {gain * 100:.1f} % ({lowered:.4f}; needs {GAIN_MARGIN * 100:.0f} % "
+                f"and {SCORE_RESOLUTION * len(held):.3f})"
+            )
             break
         needed = 1 if single else MIN_RUNS_IMPROVED
         if improved < needed:
             best.why = f"justified by {improved} run only (held-out score lower on {improved} of {n}): not adopted"
             break
         best.adopted = True
-        best.why = (f"lowers the held-out score by {gain * 100:.1f} %, on the held-out last third" if single
-                    else f"lowers the held-out score by {gain * 100:.1f} %, on {improved} of {n} runs")
+        best.why = (
+            f"lowers the held-out score by {gain * 100:.1f} %, on the held-out last third"
+            if single
+            else f"lowers the held-out score by {gain * 100:.1f} %, on {improved} of {n} runs"
+        )
         chosen.append((best.name, best.chosen))
         for i in range(n):
             folds[i].append((best.name, best.fold_values[i]))
@@ -412,8 +478,17 @@ def fit(runs: list[LoggedRun], bases: list[list[dict]], durations: list[float], 
     for t in rounds:
         if not t.why:
             t.why = "not the round's best" if any(u.round == t.round and u.adopted for u in rounds) else "-"
-    return ClosedLoopFit(names, chosen, {r.name: folds[i] for i, r in enumerate(runs)}, rounds,
-                         open_scores, current, left_out, info, single)
+    return ClosedLoopFit(
+        names,
+        chosen,
+        {r.name: folds[i] for i, r in enumerate(runs)},
+        rounds,
+        open_scores,
+        current,
+        left_out,
+        info,
+        single,
+    )
 
 
 def _value(v: float) -> str:
@@ -423,30 +498,46 @@ def _value(v: float) -> str:
 def report_lines(result: ClosedLoopFit) -> list[str]:
     """Markdown: the open-loop plant's score against each structure's, round by round, held out."""
     n = len(result.runs)
-    lines = [f"Score: the mean over windows of {WINDOW:g} s after t = {REPLAY_FROM:g} s and over axes of |log(simulated RMS "
-             f"/ measured RMS)| of the tracking error, the closed loop simulated at the logged times (0 is a perfect "
-             f"match; 0.22 is 25 % off), summed over the {n} runs. Held out: each run scored at the value the "
-             "other runs choose (leave one run out).", "",
-             f"- Open-loop plant in closed loop: {result.open_scores.sum():.3f} "
-             f"({', '.join(f'{r} {s:.3f}' for r, s in zip(result.runs, result.open_scores))})."]
+    lines = [
+        f"Score: the mean over windows of {WINDOW:g} s after t = {REPLAY_FROM:g} s and over axes of |log(simulated RMS "
+        f"/ measured RMS)| of the tracking error, the closed loop simulated at the logged times (0 is a perfect "
+        f"match; 0.22 is 25 % off), summed over the {n} runs. Held out: each run scored at the value the "
+        "other runs choose (leave one run out).",
+        "",
+        f"- Open-loop plant in closed loop: {result.open_scores.sum():.3f} "
+        f"({', '.join(f'{r} {s:.3f}' for r, s in zip(result.runs, result.open_scores))}).",
+    ]
     if result.chosen:
-        lines.append(f"- Closed-loop fit: {' + '.join(f'{name} {_value(v)}' for name, v in result.chosen)}; held out "
-                     f"{result.closed_held_out.sum():.3f} ({', '.join(f'{r} {s:.3f}' for r, s in zip(result.runs, result.closed_held_out))}).")
+        lines.append(
+            f"- Closed-loop fit: {' + '.join(f'{name} {_value(v)}' for name, v in result.chosen)}; held out "
+            f"{result.closed_held_out.sum():.3f} "
+            f"({', '.join(f'{r} {s:.3f}' for r, s in zip(result.runs, result.closed_held_out))})."
+        )
     else:
         lines.append("- Closed-loop fit: no structure improves the held-out score; the plant stays the open-loop one.")
     if result.left_out:
         lines.append(f"- Not fitted (controller unknown): {', '.join(result.left_out)}.")
     if result.single:
-        lines.append("- One run: each structure's value is chosen on its first two thirds and judged on its last third "
-                     "(held out)." if not result.why_nothing else f"- Nothing adopted: {result.why_nothing}.")
-    lines += ["", "| round | structure | what | value chosen | score, fitted | held out | round's plant, held out | "
-                  "runs improved | adopted |", "|---|---|---|---|---|---|---|---|---|"]
+        lines.append(
+            "- One run: each structure's value is chosen on its first two thirds and judged on its last third "
+            "(held out)."
+            if not result.why_nothing
+            else f"- Nothing adopted: {result.why_nothing}."
+        )
+    lines += [
+        "",
+        "| round | structure | what | value chosen | score, fitted | held out | round's plant, held out | "
+        "runs improved | adopted |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for t in result.rounds:
         s = BY_NAME[t.name]
         fitted = t.scores[list(s.values).index(t.chosen)].sum()
         improved = int(np.sum(t.held_out < t.base_held_out - SCORE_RESOLUTION))
-        lines.append(f"| {t.round} | {t.name} | {s.what} | {_value(t.chosen)} | {fitted:.3f} | {t.held_out.sum():.3f} | "
-                     f"{t.base_held_out.sum():.3f} | {improved} of {n} | {'yes' if t.adopted else 'no'}: {t.why} |")
+        lines.append(
+            f"| {t.round} | {t.name} | {s.what} | {_value(t.chosen)} | {fitted:.3f} | {t.held_out.sum():.3f} | "
+            f"{t.base_held_out.sum():.3f} | {improved} of {n} | {'yes' if t.adopted else 'no'}: {t.why} |"
+        )
     return lines
 
 
@@ -458,6 +549,8 @@ def write_csv(path, result: ClosedLoopFit) -> None:
     for t in result.rounds:
         for vi, v in enumerate(BY_NAME[t.name].values):
             for ri, r in enumerate(result.runs):
-                lines.append(f'{t.round},{t.name},{_value(v)},"{r}",{float(t.scores[vi, ri])!r},'
-                             f'{str(v == t.chosen).lower()},{str(t.adopted and v == t.chosen).lower()}')
+                lines.append(
+                    f'{t.round},{t.name},{_value(v)},"{r}",{float(t.scores[vi, ri])!r},'
+                    f"{str(v == t.chosen).lower()},{str(t.adopted and v == t.chosen).lower()}"
+                )
     path.write_text("\n".join(lines) + "\n")

@@ -6,8 +6,8 @@ from pathlib import Path
 
 from neuralpd import rundir
 from neuralpd.core import interrupts
-from neuralpd.outputs.run_dir import run_location
 from neuralpd.outputs import run_dir
+from neuralpd.outputs.run_dir import run_location
 from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
 
 
@@ -33,9 +33,18 @@ FITS = ("open", "closed")
 DEFAULT_FIT = "closed"  # the fit that predicts held-out runs better on the shared logs (make sim2real; README)
 
 
-def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = (), figures_too: bool = True,
-                  warn=None, fit: str | None = None, controller: str | None = None, progress=None,
-                  loo_misses: bool = True, continuous: bool = True) -> Path:
+def identify_runs(
+    paths: list[Path],
+    out: Path | None,
+    hold_out: list[Path] = (),
+    figures_too: bool = True,
+    warn=None,
+    fit: str | None = None,
+    controller: str | None = None,
+    progress=None,
+    loo_misses: bool = True,
+    continuous: bool = True,
+) -> Path:
     """Identify the plant and the controllers from the logged runs, write them to out (or a new runs/
     directory) whole or not at all; returns the directory. warn(line) hears each warning (also in
     identification.md). fit: open (the joints' responses to the logged commands) or closed (then the
@@ -47,7 +56,9 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     if fit not in FITS:
         raise replay.SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
     if controller is not None and controller not in closed_loop.CONTROLLER_KINDS:
-        raise replay.SpecError([f"--controller: {controller!r} is not one of {', '.join(closed_loop.CONTROLLER_KINDS)}"])
+        raise replay.SpecError(
+            [f"--controller: {controller!r} is not one of {', '.join(closed_loop.CONTROLLER_KINDS)}"]
+        )
     fitted = identify.collect(paths)
     held = identify.collect(hold_out) if hold_out else []
     both = {r.name for r in fitted} & {r.name for r in held}
@@ -66,10 +77,16 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     scored = held or fitted  # a model that predicts these worse than the ideal plant is not adopted
     models, draws, left_out = replay.adopted_plant(fitted_models, scored, identify.actuator_draws(result))
     for j, ideal, identified, kept in left_out:
-        what = (f"{result.info.joint_names[j]}: its identified delay, lag, gain and limit predict the {'held-out' if held else 'fitted'} "
-                f"runs' logged positions worse than the ideal plant (open loop, RMS {identified:.3g} against {ideal:.3g})")
-        line = what + ("; kept: without them another joint is predicted worse (the base's joints move together)"
-                       if kept else "; not adopted: in plant.yaml it follows its command")
+        what = (
+            f"{result.info.joint_names[j]}: its identified delay, lag, gain and limit predict the "
+            f"{'held-out' if held else 'fitted'} runs' logged positions worse than the ideal plant "
+            f"(open loop, RMS {identified:.3g} against {ideal:.3g})"
+        )
+        line = what + (
+            "; kept: without them another joint is predicted worse (the base's joints move together)"
+            if kept
+            else "; not adopted: in plant.yaml it follows its command"
+        )
         result.warnings.append(line)
         warn and warn(line)
     closed, held_scores, why = None, None, ""
@@ -77,7 +94,10 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
         unknown = [r.name for r in fitted if closed_loop.controller_for(r) is None]
         if len(unknown) == len(fitted):
             why = "no fitted run's log says which controller made it (give --controller); the closed-loop fit needs it"
-            line = f"{', '.join(unknown)}: controller unknown (an imported bag or CSV): the open-loop fit; give --controller"
+            line = (
+                f"{', '.join(unknown)}: controller unknown (an imported bag or CSV): the open-loop fit; "
+                "give --controller"
+            )
             result.warnings.append(line)
             warn and warn(line)
             fit = "open"
@@ -86,20 +106,25 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
                 line = f"{', '.join(unknown)}: controller unknown: left out of the closed-loop fit (give --controller)"
                 result.warnings.append(line)
                 warn and warn(line)
-            closed = closed_loop.fit(fitted, [models] * len(fitted), [float(r.run.t[-1]) for r in fitted],
-                                     progress or (lambda msg: None))
+            closed = closed_loop.fit(
+                fitted, [models] * len(fitted), [float(r.run.t[-1]) for r in fitted], progress or (lambda msg: None)
+            )
             open_models = models
             models = closed.plant(models)
             draws = closed_loop.draws_with_structures(draws, closed.chosen, result.info)
             if closed.why_nothing:
                 result.adoption["closed-loop structures"] = f"nothing adopted: {closed.why_nothing}"
-            why = (f"the structures {', '.join(n for n, _ in closed.chosen)} improve the held-out closed-loop score"
-                   if closed.chosen else "no structure improves the held-out closed-loop score: it equals the open-loop fit")
+            why = (
+                f"the structures {', '.join(n for n, _ in closed.chosen)} improve the held-out closed-loop score"
+                if closed.chosen
+                else "no structure improves the held-out closed-loop score: it equals the open-loop fit"
+            )
             scored_held = [r for r in held if closed_loop.controller_for(r) is not None]
             if scored_held:
                 durations = [float(r.run.t[-1]) for r in scored_held]
-                scores = closed_loop.score_all([(r, p, d) for p in (open_models, models)
-                                                for r, d in zip(scored_held, durations)])
+                scores = closed_loop.score_all(
+                    [(r, p, d) for p in (open_models, models) for r, d in zip(scored_held, durations)]
+                )
                 k = len(scored_held)
                 held_scores = {r.name: (scores[i], scores[k + i]) for i, r in enumerate(scored_held)}
     elif any(closed_loop.controller_for(r) is None for r in fitted):
@@ -108,27 +133,40 @@ def identify_runs(paths: list[Path], out: Path | None, hold_out: list[Path] = ()
     if loo_misses:
         spread = misses.leave_one_run_out(fitted, closed, progress or (lambda msg: None))
         if spread is None:
-            result.adoption["misses"] = ("fewer than 2 fitted runs of a known controller: no run can be predicted by a "
-                                         "plant identified without it, so plant.yaml has no misses and replay's "
-                                         "interval carries the seeds and draws only")
+            result.adoption["misses"] = (
+                "fewer than 2 fitted runs of a known controller: no run can be predicted by a "
+                "plant identified without it, so plant.yaml has no misses and replay's "
+                "interval carries the seeds and draws only"
+            )
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final, kind="identify") as staging:
         identification_report.write(staging, result, models, draws, fit, closed, held_scores, why, spread)
         lines = ["run,joint,rms_ideal,rms_identified,rms_adopted"]  # the logged qp through each plant, open loop
         for r in scored:
             ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, fitted_models)
             adopted = identified if models == fitted_models else replay.open_loop_rms(r, models)
-            lines += [f'"{r.name}",{j},{float(a)!r},{float(b)!r},{float(c)!r}'
-                      for j, a, b, c in zip(result.info.joint_names, ideal, identified, adopted)]
+            lines += [
+                f'"{r.name}",{j},{float(a)!r},{float(b)!r},{float(c)!r}'
+                for j, a, b, c in zip(result.info.joint_names, ideal, identified, adopted)
+            ]
         (staging / "open_loop.csv").write_text("\n".join(lines) + "\n")
         if figures_too:
             by_name = {r.name: r for r in [*fitted, *held]}
             for name, (t, w) in result.weights.items():
-                figures.weights(staging / "figures" / f"weights-{safe_name(name)}", t, w,
-                                simulated_weights(by_name[name], models),
-                                title=f"{name}: SNPD weights, recovered and simulated (identified plant, seed 0)")
-        run_dir.write_json(staging / "identify.json", {
-            "fitted": [str(r.path.resolve()) for r in fitted], "held_out": [str(r.path.resolve()) for r in held],
-            **run_dir.provenance()})
+                figures.weights(
+                    staging / "figures" / f"weights-{safe_name(name)}",
+                    t,
+                    w,
+                    simulated_weights(by_name[name], models),
+                    title=f"{name}: SNPD weights, recovered and simulated (identified plant, seed 0)",
+                )
+        run_dir.write_json(
+            staging / "identify.json",
+            {
+                "fitted": [str(r.path.resolve()) for r in fitted],
+                "held_out": [str(r.path.resolve()) for r in held],
+                **run_dir.provenance(),
+            },
+        )
     return final
 
 
@@ -140,27 +178,42 @@ class ReplayResult:
     diverged: list[int]
 
 
-def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: list[int] | None, out: Path | None,
-               duration: float | None = None, workers: int | None = None, no_plugins: bool = False) -> ReplayResult:
+def replay_run(
+    path: Path,
+    plant: Path | None,
+    controller: str | None,
+    seeds: list[int] | None,
+    out: Path | None,
+    duration: float | None = None,
+    workers: int | None = None,
+    no_plugins: bool = False,
+) -> ReplayResult:
     """Replay one logged run in simulation over seeds and say how well it predicts the measured errors:
     the seeds' run directories, prediction.csv and the figure in out."""
     from neuralpd.studies.seeds import run_seeds
 
     run = replay.one_run(path)
-    spec, controller, spec_for_seed, plant_file = replay.replay_spec(run, plant, controller, duration,
-                                                                     name=f"replay-{safe_name(run.name)}",
-                                                                     no_plugins=no_plugins)
+    spec, controller, spec_for_seed, plant_file = replay.replay_spec(
+        run, plant, controller, duration, name=f"replay-{safe_name(run.name)}", no_plugins=no_plugins
+    )
     draws = plant_file.draws
     seeds = seeds if seeds is not None else list(range(max(replay.default_seeds(controller), len(draws))))
     result = run_seeds(spec, seeds, out, workers=workers, spec_for_seed=spec_for_seed)
     finished = [s for s in seeds if result.statuses[s] == "ok"]
     if not finished:  # a prediction of nothing would be all NaN: say so instead
-        raise identify.LogError(f"{result.path}: no seed's replay finished ({', '.join(sorted(set(result.statuses.values())))}); "
-                       "no prediction is written (the seeds' run directories say why)")
+        raise identify.LogError(
+            f"{result.path}: no seed's replay finished ({', '.join(sorted(set(result.statuses.values())))}); "
+            "no prediction is written (the seeds' run directories say why)"
+        )
     summaries = [rundir.read_summary(result.path / f"seed-{s}" / rundir.SUMMARY) for s in finished]
     distinct = len({repr(d) for d in draws}) > 1  # one run's draws are all alike: the seeds are all they carry
-    prediction = replay.predict(replay.measured_summary(run, spec.steps), summaries, draws=distinct,
-                                misses=plant_file.misses, miss_runs=plant_file.miss_runs)
+    prediction = replay.predict(
+        replay.measured_summary(run, spec.steps),
+        summaries,
+        draws=distinct,
+        misses=plant_file.misses,
+        miss_runs=plant_file.miss_runs,
+    )
     replay.write_prediction(result.path / "prediction.csv", prediction)
     predicted = []
     from neuralpd.log.reader import read_log
@@ -169,8 +222,14 @@ def replay_run(path: Path, plant: Path | None, controller: str | None, seeds: li
         trace = read_log(result.path / f"seed-{s}" / rundir.LOG)
         predicted.append((trace.t, trace.e))
     label = f"simulated, {'identified' if plant else 'ideal'} plant"
-    figures.prediction(result.path / "prediction", run.run.t[:spec.steps], run.run.e[:spec.steps], predicted,
-                       title=f"{run.name}: measured and simulated tracking errors ({controller})", label=label)
+    figures.prediction(
+        result.path / "prediction",
+        run.run.t[: spec.steps],
+        run.run.e[: spec.steps],
+        predicted,
+        title=f"{run.name}: measured and simulated tracking errors ({controller})",
+        label=label,
+    )
     return ReplayResult(result.path, controller, prediction, result.diverged)
 
 

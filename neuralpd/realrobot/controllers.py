@@ -157,8 +157,8 @@ def replay_command(controller: dict, e: np.ndarray, seed: int = 0) -> np.ndarray
     """(N, 3) the command a built-in controller (a controller spec's dict: `{kind: snpd}` for the
     paper's SNPD, a PID with its gains) gives on the logged errors e, run open loop sample by sample
     (the same compiled step as the simulation's; initial weights drawn from `seed`)."""
-    from neuralpd.core import seeding
     from neuralpd.controllers.registry import BY_KIND
+    from neuralpd.core import seeding
     from neuralpd.experiment import controller_for
 
     spec = BY_KIND[controller["kind"]].Spec.model_validate(controller)

@@ -15,8 +15,14 @@ def _thin(t: np.ndarray, *arrays):
     return (t[::step], *(a[::step] for a in arrays))
 
 
-def prediction(stem: Path, t: np.ndarray, measured: np.ndarray, predicted: list[tuple[np.ndarray, np.ndarray]],
-               title: str = "", label: str = "simulated") -> list[Path]:
+def prediction(
+    stem: Path,
+    t: np.ndarray,
+    measured: np.ndarray,
+    predicted: list[tuple[np.ndarray, np.ndarray]],
+    title: str = "",
+    label: str = "simulated",
+) -> list[Path]:
     """Per axis, the measured error and the simulated one (the mean over the replays, and when there are
     several a band holding the central 90 % of them: seeds, crossed with plant draws), on the log's time."""
     with plt.rc_context(STYLE):
@@ -30,12 +36,26 @@ def prediction(stem: Path, t: np.ndarray, measured: np.ndarray, predicted: list[
                 stack = np.array([p[1][:n, i] for p in predicted])
                 lo, hi = np.percentile(stack, [5, 95], axis=0)
                 tp, mean, lo, hi = _thin(predicted[0][0][:n], stack.mean(0), lo, hi)
-                line = ax.plot(tp, mean * 1e3, color="tab:red", lw=0.9,
-                               label=f"{label} (mean of {len(predicted)} replay{'s' if len(predicted) > 1 else ''})")[0]
+                line = ax.plot(
+                    tp,
+                    mean * 1e3,
+                    color="tab:red",
+                    lw=0.9,
+                    label=f"{label} (mean of {len(predicted)} replay{'s' if len(predicted) > 1 else ''})",
+                )[0]
                 handles.append(line)
                 if len(predicted) > 1:
-                    handles.append(ax.fill_between(tp, lo * 1e3, hi * 1e3, color="tab:red", alpha=0.2, lw=0,
-                                                   label="central 90 % of the replays"))
+                    handles.append(
+                        ax.fill_between(
+                            tp,
+                            lo * 1e3,
+                            hi * 1e3,
+                            color="tab:red",
+                            alpha=0.2,
+                            lw=0,
+                            label="central 90 % of the replays",
+                        )
+                    )
             ax.set_ylabel(f"$e_{AXES[i]}$ (mm)")
         axes[-1].set_xlabel("t (s)")
         if title:
@@ -44,8 +64,9 @@ def prediction(stem: Path, t: np.ndarray, measured: np.ndarray, predicted: list[
         return save(fig, stem)
 
 
-def weights(stem: Path, t: np.ndarray, recovered: np.ndarray, simulated: tuple[np.ndarray, np.ndarray] | None,
-            title: str = "") -> list[Path]:
+def weights(
+    stem: Path, t: np.ndarray, recovered: np.ndarray, simulated: tuple[np.ndarray, np.ndarray] | None, title: str = ""
+) -> list[Path]:
     """The SNPD's weights w_p, w_d per axis: recovered from the log (windowed least squares on atanh u)
     and, when given, those of its simulation."""
     with plt.rc_context(STYLE):

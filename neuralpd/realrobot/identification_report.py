@@ -6,8 +6,14 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd.realrobot.controllers import REPLAY_FROM
-from neuralpd.realrobot.identify import (BASE_FRAME_MARGIN, BASE_FRAME_RESIDUAL, WEIGHTS_WINDOW, Identification,
-                                        actuator_draws, plant_models)
+from neuralpd.realrobot.identify import (
+    BASE_FRAME_MARGIN,
+    BASE_FRAME_RESIDUAL,
+    WEIGHTS_WINDOW,
+    Identification,
+    actuator_draws,
+    plant_models,
+)
 
 UNITS = {"base_x": "m/s", "base_y": "m/s", "base_yaw": "rad/s"}
 
@@ -25,14 +31,19 @@ def identification_rows(ident: Identification) -> list[list[str]]:
         f, log_rate = j.plant_fit, j.fit
         note = fitted if f.excited else f"{fitted} (not commanded: not identified)"
         limit = f.limit if np.isfinite(f.limit) else None
-        for parameter, value, unit in (("delay", f.delay, "s"), ("tau", f.tau, "s"), ("gain", f.gain, ""),
-                                       ("limit", limit, UNITS.get(j.joint, "rad/s")),
-                                       ("delay_log_rate", log_rate.delay, "s"), ("tau_log_rate", log_rate.tau, "s"),
-                                       ("gain_log_rate", log_rate.gain, ""),
-                                       ("delay_continuous", j.continuous.delay if j.continuous else None, "s"),
-                                       ("tau_continuous", j.continuous.tau if j.continuous else None, "s"),
-                                       ("gain_continuous", j.continuous.gain if j.continuous else None, ""),
-                                       ("delay_resolution", j.resolution, "s")):
+        for parameter, value, unit in (
+            ("delay", f.delay, "s"),
+            ("tau", f.tau, "s"),
+            ("gain", f.gain, ""),
+            ("limit", limit, UNITS.get(j.joint, "rad/s")),
+            ("delay_log_rate", log_rate.delay, "s"),
+            ("tau_log_rate", log_rate.tau, "s"),
+            ("gain_log_rate", log_rate.gain, ""),
+            ("delay_continuous", j.continuous.delay if j.continuous else None, "s"),
+            ("tau_continuous", j.continuous.tau if j.continuous else None, "s"),
+            ("gain_continuous", j.continuous.gain if j.continuous else None, ""),
+            ("delay_resolution", j.resolution, "s"),
+        ):
             rows.append([parameter, j.joint, _g(value), unit, _g(f.explained), _g(j.held_out), note])
     fl_runs = ";".join(ident.rough)
     for fl in ident.floor:
@@ -52,11 +63,40 @@ def controller_rows(ident: Identification) -> list[list[str]]:
     replay_explained: the share of the logged command the run's controller, replayed open loop on the
     logged errors (the PID with its recovered gains, the SNPD with the paper's settings), explains."""
     lever = _g(ident.jacobian_lever or 0.0)
-    rows = [["run", "axis", "kind", "kp", "ki", "kd", "explained", "dy_dyaw", "replay_explained",
-             "kp_low", "kp_high", "ki_low", "ki_high", "kd_low", "kd_high"]]
-    rows += [[c.run, c.axis, c.kind, _g(c.kp), _g(c.ki), _g(c.kd), _g(c.explained), lever, _g(c.replay_explained),
-              *[_g(v) for band in (c.intervals or ((None, None),) * 3) for v in band]]
-             for c in ident.controllers]
+    rows = [
+        [
+            "run",
+            "axis",
+            "kind",
+            "kp",
+            "ki",
+            "kd",
+            "explained",
+            "dy_dyaw",
+            "replay_explained",
+            "kp_low",
+            "kp_high",
+            "ki_low",
+            "ki_high",
+            "kd_low",
+            "kd_high",
+        ]
+    ]
+    rows += [
+        [
+            c.run,
+            c.axis,
+            c.kind,
+            _g(c.kp),
+            _g(c.ki),
+            _g(c.kd),
+            _g(c.explained),
+            lever,
+            _g(c.replay_explained),
+            *[_g(v) for band in (c.intervals or ((None, None),) * 3) for v in band],
+        ]
+        for c in ident.controllers
+    ]
     return rows
 
 
@@ -71,25 +111,34 @@ def _csv(rows: list[list[str]]) -> str:
 
 def markdown(ident: Identification) -> str:
     """identification.md: the plant and the controllers, as tables, with where each number came from."""
-    out = ["# Identification", "", f"Fitted on: {', '.join(ident.fitted)}.",
-           f"Held out: {', '.join(ident.held_out) or 'none'}.", ""]
+    out = [
+        "# Identification",
+        "",
+        f"Fitted on: {', '.join(ident.fitted)}.",
+        f"Held out: {', '.join(ident.held_out) or 'none'}.",
+        "",
+    ]
     if ident.warnings:
         out += ["## Warnings", ""] + [f"- {w}" for w in ident.warnings] + [""]
     out += [
-           "Model (what the simulation runs, `disturbances/delay.py`, `saturation.py` and `actuator.py`, on the log's "
-           "own times): the command reaches joint i `delay` seconds late, is clipped to +-`limit` (where a limit "
-           "explains the data better) and the joint's velocity follows it through a first-order lag of time constant "
-           "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
-           "q over the logged steps) against that response to the commanded qp.", "",
-           "The fitted delay takes whole samples (the command of the last sample at or before t - delay, as the "
-           "simulation at the log's rate does): its resolution is the logs' sample period. *Continuous*: the "
-           "command interpolated between samples and the joint integrated within each step: the delay below that "
-           "resolution, and the lag and gain of a loop faster than its log. When it leaves at most a tenth of the "
-           "log-rate fit's unexplained variance on most joints, the log is slower than its loop, and the table "
-           "and plant.yaml hold the continuous values (marked *); else the log-rate fit (identification.csv has "
-           "both: *_log_rate, *_continuous).", "",
-           "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained | resolution (s) | "
-           "continuous: delay (s), tau (s), gain |", "|---|---|---|---|---|---|---|---|---|"]
+        "Model (what the simulation runs, `disturbances/delay.py`, `saturation.py` and `actuator.py`, on the log's "
+        "own times): the command reaches joint i `delay` seconds late, is clipped to +-`limit` (where a limit "
+        "explains the data better) and the joint's velocity follows it through a first-order lag of time constant "
+        "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
+        "q over the logged steps) against that response to the commanded qp.",
+        "",
+        "The fitted delay takes whole samples (the command of the last sample at or before t - delay, as the "
+        "simulation at the log's rate does): its resolution is the logs' sample period. *Continuous*: the "
+        "command interpolated between samples and the joint integrated within each step: the delay below that "
+        "resolution, and the lag and gain of a loop faster than its log. When it leaves at most a tenth of the "
+        "log-rate fit's unexplained variance on most joints, the log is slower than its loop, and the table "
+        "and plant.yaml hold the continuous values (marked *); else the log-rate fit (identification.csv has "
+        "both: *_log_rate, *_continuous).",
+        "",
+        "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained | resolution (s) | "
+        "continuous: delay (s), tau (s), gain |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for j in ident.joints:
         f = j.plant_fit
         if not f.excited:
@@ -97,49 +146,85 @@ def markdown(ident: Identification) -> str:
             continue
         held = "-" if j.held_out is None else f"{j.held_out:.3f}"
         limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
-        cont = (f"{j.continuous.delay:.4f}, {j.continuous.tau:.4f}, {j.continuous.gain:.3f}"
-                f"{' *' if j.use_continuous else ''}" if j.continuous else "-")
-        out.append(f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} | "
-                   f"{j.resolution:.4f} | {cont} |")
+        cont = (
+            f"{j.continuous.delay:.4f}, {j.continuous.tau:.4f}, {j.continuous.gain:.3f}"
+            f"{' *' if j.use_continuous else ''}"
+            if j.continuous
+            else "-"
+        )
+        out.append(
+            f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} | "
+            f"{j.resolution:.4f} | {cont} |"
+        )
     if ident.frame_explained:
         (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
         chosen = "its own frame" if ident.base_frame else "the world frame"
-        out += ["", f"The base's x, y velocity commands act in {chosen}: with them taken in the base's frame "
-                    f"(rotated by theta_b) the fit explains {bx:.3f} and {by:.3f} of base_x's and base_y's velocity, "
-                    f"taken as world-frame velocities (the paper's Jacobian) {wx:.3f} and {wy:.3f}."
-                    + (" The plant gets the `base_frame` model." if ident.base_frame else
-                       f" The base frame is adopted only when it explains clearly more (the mean over x and y: "
-                       f"{BASE_FRAME_MARGIN:g} more of the variance, or leaving at most {BASE_FRAME_RESIDUAL:g} of the "
-                       "world frame's residual).")]
+        out += [
+            "",
+            f"The base's x, y velocity commands act in {chosen}: with them taken in the base's frame "
+            f"(rotated by theta_b) the fit explains {bx:.3f} and {by:.3f} of base_x's and base_y's velocity, "
+            f"taken as world-frame velocities (the paper's Jacobian) {wx:.3f} and {wy:.3f}."
+            + (
+                " The plant gets the `base_frame` model."
+                if ident.base_frame
+                else f" The base frame is adopted only when it explains clearly more (the mean over x and y: "
+                f"{BASE_FRAME_MARGIN:g} more of the variance, or leaving at most {BASE_FRAME_RESIDUAL:g} of the "
+                "world frame's residual)."
+            ),
+        ]
     if ident.floor:
-        out += ["", "Rough floor (the base joints' residual after the actuator fit, beyond the smooth runs'):", "",
-                "| joint | floor std | correlation time (s) | residual std rough | residual std smooth |",
-                "|---|---|---|---|---|"]
+        out += [
+            "",
+            "Rough floor (the base joints' residual after the actuator fit, beyond the smooth runs'):",
+            "",
+            "| joint | floor std | correlation time (s) | residual std rough | residual std smooth |",
+            "|---|---|---|---|---|",
+        ]
         for fl in ident.floor:
             smooth = "-" if fl.residual_smooth is None else f"{fl.residual_smooth:.3e}"
-            out.append(f"| {fl.joint} | {fl.std:.3e} {UNITS[fl.joint]} | {fl.tau:.4f} | {fl.residual_rough:.3e} | {smooth} |")
+            out.append(
+                f"| {fl.joint} | {fl.std:.3e} {UNITS[fl.joint]} | {fl.tau:.4f} | {fl.residual_rough:.3e} | {smooth} |"
+            )
     if ident.load:
-        out += ["", "Arm gain under the 1.5 kg load (loaded runs against the unloaded rough-floor ones):", "",
-                "| joint | gain unloaded | gain under load |", "|---|---|---|"]
+        out += [
+            "",
+            "Arm gain under the 1.5 kg load (loaded runs against the unloaded rough-floor ones):",
+            "",
+            "| joint | gain unloaded | gain under load |",
+            "|---|---|---|",
+        ]
         out += [f"| {j} | {off:.3f} | {on:.3f} |" for j, off, on in ident.load]
     if ident.per_run:
-        out += ["", "Each run on its own (how the robot changes from run to run; the same model, fitted on one run):", "",
-                "| run | joint | delay (s) | tau (s) | gain | limit | explained |", "|---|---|---|---|---|---|---|"]
+        out += [
+            "",
+            "Each run on its own (how the robot changes from run to run; the same model, fitted on one run):",
+            "",
+            "| run | joint | delay (s) | tau (s) | gain | limit | explained |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for run, joint, f in ident.per_run:
             if f.excited:
                 limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
-                out.append(f"| {run} | {joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} |")
+                out.append(
+                    f"| {run} | {joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} |"
+                )
     if ident.adoption:
         out += ["", "## Levers: adopted only where they predict held-out data better", ""]
         out += [f"- `{name}`: {why}" for name, why in ident.adoption.items()]
-    out += ["", "## Controllers", "",
-            "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
-            "running sum and its difference, gains per sample. SNPD: u = tanh(w_p e + w_d de), windowed least squares "
-            f"on atanh(u) over {WEIGHTS_WINDOW} samples; the medians over the run are listed, the weights over time are "
-            "in the figures. Replayed: the run's controller run open loop on its logged errors (the PID with the "
-            f"gains found, the SNPD with the paper's settings), the share of the logged command it explains after "
-            f"t = {REPLAY_FROM:g} s.", "",
-            "| run | axis | kind | kp (w_p) | ki | kd (w_d) | explained | replayed |", "|---|---|---|---|---|---|---|---|"]
+    out += [
+        "",
+        "## Controllers",
+        "",
+        "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
+        "running sum and its difference, gains per sample. SNPD: u = tanh(w_p e + w_d de), windowed least squares "
+        f"on atanh(u) over {WEIGHTS_WINDOW} samples; the medians over the run are listed, the weights over time are "
+        "in the figures. Replayed: the run's controller run open loop on its logged errors (the PID with the "
+        f"gains found, the SNPD with the paper's settings), the share of the logged command it explains after "
+        f"t = {REPLAY_FROM:g} s.",
+        "",
+        "| run | axis | kind | kp (w_p) | ki | kd (w_d) | explained | replayed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for c in ident.controllers:
         ki = "-" if np.isnan(c.ki) else f"{c.ki:.6g}"
         replayed = "-" if np.isnan(c.replay_explained) else f"{c.replay_explained:.4f}"
@@ -149,21 +234,35 @@ def markdown(ident: Identification) -> str:
             kp, ki, kd = kp + f" [{a:.4g}, {b:.4g}]", ki + f" [{c_lo:.4g}, {c_hi:.4g}]", kd + f" [{d:.4g}, {e:.4g}]"
         out.append(f"| {c.run} | {c.axis} | {c.kind} | {kp} | {ki} | {kd} | {c.explained:.6f} | {replayed} |")
     if any(c.intervals for c in ident.controllers):
-        out += ["", "A PID's gains carry their 90 % interval: a moving-block bootstrap over 20 contiguous blocks of the "
-                    "run (1000 draws). Axes whose gains disagree beyond it are a warning above."]
+        out += [
+            "",
+            "A PID's gains carry their 90 % interval: a moving-block bootstrap over 20 contiguous blocks of the "
+            "run (1000 draws). Axes whose gains disagree beyond it are a warning above.",
+        ]
     if ident.levers:
         each = ", ".join(f"{name} {v:.8f} m" for name, v in ident.levers.items())
-        kept = (f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"
-                if ident.jacobian_lever is not None else "not kept (they disagree, or it is 0)")
-        out += ["", "The controllers' Jacobian. With the published chain's Jacobian, u = J(q) qp fits a PID on x and z "
-                    "exactly but not on y (below). Fitting u_y = kp e + ki sum e + kd de - c qp_yaw finds the "
-                    f"controller's dy/dtheta_b off by c: {each}; {kept}. With it, every axis is the same PID "
-                    "(the table above). c = 0.14 m is the arm-base offset: the robot's code differentiated the "
-                    "offset as if it turned with the platform at theta_b = 0, while the published chain (which its "
-                    "logged x matches to 1e-8 m) keeps it fixed.", "",
-                "| run | axis | kp | ki | kd | explained (published chain's Jacobian) |", "|---|---|---|---|---|---|"]
-        out += [f"| {c.run} | {c.axis} | {c.kp:.6g} | {c.ki:.6g} | {c.kd:.6g} | {c.explained:.8f} |"
-                for c in ident.uncorrected if c.axis == "y"]
+        kept = (
+            f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"
+            if ident.jacobian_lever is not None
+            else "not kept (they disagree, or it is 0)"
+        )
+        out += [
+            "",
+            "The controllers' Jacobian. With the published chain's Jacobian, u = J(q) qp fits a PID on x and z "
+            "exactly but not on y (below). Fitting u_y = kp e + ki sum e + kd de - c qp_yaw finds the "
+            f"controller's dy/dtheta_b off by c: {each}; {kept}. With it, every axis is the same PID "
+            "(the table above). c = 0.14 m is the arm-base offset: the robot's code differentiated the "
+            "offset as if it turned with the platform at theta_b = 0, while the published chain (which its "
+            "logged x matches to 1e-8 m) keeps it fixed.",
+            "",
+            "| run | axis | kp | ki | kd | explained (published chain's Jacobian) |",
+            "|---|---|---|---|---|---|",
+        ]
+        out += [
+            f"| {c.run} | {c.axis} | {c.kp:.6g} | {c.ki:.6g} | {c.kd:.6g} | {c.explained:.8f} |"
+            for c in ident.uncorrected
+            if c.axis == "y"
+        ]
     return "\n".join(out) + "\n"
 
 
@@ -178,33 +277,58 @@ def plant_yaml(plant: list[dict], draws: list[dict], robot: dict | None = None, 
         data["draws"] = draws
     if misses:
         data["misses"] = misses
-    return ("# draws: the actuators' lags and gains, each from one identification run's own fit (a bootstrap\n"
-            "# over the runs): replay crosses its seeds with them for each prediction's interval\n" if draws else ""
-            ) + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    return (
+        "# draws: the actuators' lags and gains, each from one identification run's own fit (a bootstrap\n"
+        "# over the runs): replay crosses its seeds with them for each prediction's interval\n"
+        if draws
+        else ""
+    ) + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
 
 
 def fit_section(fit: str, closed, held_scores: dict | None = None, why: str = "") -> str:
     """identification.md's comparison of the open-loop and the closed-loop fit, and which plant.yaml holds."""
     from neuralpd.realrobot import closed_loop
 
-    out = ["", "## Open-loop against closed-loop fit", "",
-           f"plant.yaml holds the **{fit}-loop** fit{': ' + why if why else ''}.", ""]
+    out = [
+        "",
+        "## Open-loop against closed-loop fit",
+        "",
+        f"plant.yaml holds the **{fit}-loop** fit{': ' + why if why else ''}.",
+        "",
+    ]
     if closed is None:
         return "\n".join(out) + "\n"
-    out += ["The open-loop fit is the table above. The closed-loop fit starts from it and adds, one at a time, the "
-            "model structures that bring the closed-loop simulations of the fitted runs (the controller that ran, "
-            "the logged reference and times) closest to the logged tracking errors, each only where it improves "
-            "the runs held out one at a time:", "", *closed_loop.report_lines(closed)]
+    out += [
+        "The open-loop fit is the table above. The closed-loop fit starts from it and adds, one at a time, the "
+        "model structures that bring the closed-loop simulations of the fitted runs (the controller that ran, "
+        "the logged reference and times) closest to the logged tracking errors, each only where it improves "
+        "the runs held out one at a time:",
+        "",
+        *closed_loop.report_lines(closed),
+    ]
     if held_scores:
-        out += ["", "On the `--hold-out` runs (closed-loop score, lower is better):", "",
-                "| run | open-loop fit | closed-loop fit |", "|---|---|---|"]
+        out += [
+            "",
+            "On the `--hold-out` runs (closed-loop score, lower is better):",
+            "",
+            "| run | open-loop fit | closed-loop fit |",
+            "|---|---|---|",
+        ]
         out += [f"| {run} | {o:.3f} | {c:.3f} |" for run, (o, c) in held_scores.items()]
     return "\n".join(out) + "\n"
 
 
-def write(directory: Path, ident: Identification, plant: list[dict] | None = None,
-          draws: list[dict] | None = None, fit: str = "open", closed=None, held_scores: dict | None = None,
-          why: str = "", misses: dict | None = None) -> None:
+def write(
+    directory: Path,
+    ident: Identification,
+    plant: list[dict] | None = None,
+    draws: list[dict] | None = None,
+    fit: str = "open",
+    closed=None,
+    held_scores: dict | None = None,
+    why: str = "",
+    misses: dict | None = None,
+) -> None:
     """plant.yaml (the plant given, default the fitted one, and its draws), identification.csv,
     identification.md and controllers.csv into directory; with a closed-loop fit also closed_loop.csv
     and the two fits side by side in identification.md."""
@@ -212,8 +336,10 @@ def write(directory: Path, ident: Identification, plant: list[dict] | None = Non
 
     plant = plant_models(ident) if plant is None else plant
     draws = actuator_draws(ident) if draws is None else draws
-    header = (f"# neuralpd identify ({fit}-loop fit): fitted on {', '.join(ident.fitted)}; a spec takes this list "
-              "as its disturbance:\n")
+    header = (
+        f"# neuralpd identify ({fit}-loop fit): fitted on {', '.join(ident.fitted)}; a spec takes this list "
+        "as its disturbance:\n"
+    )
     (directory / "plant.yaml").write_text(header + plant_yaml(plant, draws, ident.robot, misses))
     (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
     (directory / "identification.md").write_text(markdown(ident) + fit_section(fit, closed, held_scores, why))
@@ -222,6 +348,17 @@ def write(directory: Path, ident: Identification, plant: list[dict] | None = Non
     (directory / "controllers.csv").write_text(_csv(controller_rows(ident)))
     if ident.per_run:
         rows = [["run", "joint", "delay", "tau", "gain", "limit", "explained"]]
-        rows += [[run, joint, _g(f.delay), _g(f.tau), _g(f.gain), _g(f.limit if np.isfinite(f.limit) else None),
-                  _g(f.explained)] for run, joint, f in ident.per_run if f.excited]
+        rows += [
+            [
+                run,
+                joint,
+                _g(f.delay),
+                _g(f.tau),
+                _g(f.gain),
+                _g(f.limit if np.isfinite(f.limit) else None),
+                _g(f.explained),
+            ]
+            for run, joint, f in ident.per_run
+            if f.excited
+        ]
         (directory / "per_run.csv").write_text(_csv(rows))

@@ -10,12 +10,22 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import rundir
-from neuralpd.realrobot import actuators, logged_robot
-from neuralpd.realrobot.controllers import (REPLAY_FROM, REPLAY_WARNING, commanded_velocity, disagreeing_axes,
-                                            pid_gain_intervals, pid_regressors, recover_jacobian_lever, recover_pid,
-                                            recover_snpd_weights, replay_command, replay_explained)
-from neuralpd.realrobot.logs import condition, controller_of
 from neuralpd.log.robot_runs import LogError, RobotRun, check_run, read_logged, run_folders
+from neuralpd.realrobot import actuators, logged_robot
+from neuralpd.realrobot.controllers import (
+    REPLAY_FROM,
+    REPLAY_WARNING,
+    commanded_velocity,
+    disagreeing_axes,
+    pid_gain_intervals,
+    pid_regressors,
+    recover_jacobian_lever,
+    recover_pid,
+    recover_snpd_weights,
+    replay_command,
+    replay_explained,
+)
+from neuralpd.realrobot.logs import condition, controller_of
 
 BASE_FRAME_MARGIN = 0.05  # of the variance explained (mean of base_x, base_y) the base frame must add to be adopted
 BASE_FRAME_RESIDUAL = 0.1  # ... or the share of the world frame's residual it may leave at most
@@ -68,7 +78,9 @@ def collect(paths: list[Path]) -> list[LoggedRun]:
             continue
         below = sorted(set(run_folders(given)) | {p.parent for p in given.rglob(rundir.LOG)})
         if not below:
-            raise LogError(f"{given}: no logged runs (folders holding t.dat, or run directories with log.mcap) below it")
+            raise LogError(
+                f"{given}: no logged runs (folders holding t.dat, or run directories with log.mcap) below it"
+            )
         found += [(p.relative_to(given).as_posix(), p) for p in below]
     names = [n for n, _ in found]
     repeated = sorted({n for n in names if names.count(n) > 1})
@@ -90,9 +102,11 @@ def same_robot(runs: list[LoggedRun], what: str = "identify") -> dict:
     for r in runs:
         by_robot.setdefault(logged_robot.describe(r.robot), []).append(r.name)
     if len(by_robot) > 1:
-        raise LogError(f"{what}: the runs were made on {len(by_robot)} robots ("
-                       + "; ".join(f"{robot}: {', '.join(names)}" for robot, names in by_robot.items())
-                       + "); one plant is one robot's")
+        raise LogError(
+            f"{what}: the runs were made on {len(by_robot)} robots ("
+            + "; ".join(f"{robot}: {', '.join(names)}" for robot, names in by_robot.items())
+            + "); one plant is one robot's"
+        )
     return runs[0].robot
 
 
@@ -202,13 +216,28 @@ def _floor(runs: list[LoggedRun], joints: list[JointResult], base_frame: bool) -
         fit = joints[j].fit
         res_rough = [actuators.residuals(actuators.segments(r.run, j, base_frame), fit) for r in rough]
         var_rough = float(np.mean(np.concatenate(res_rough) ** 2))
-        var_smooth = (float(np.mean(np.concatenate([actuators.residuals(actuators.segments(r.run, j, base_frame), fit)
-                                                    for r in smooth]) ** 2)) if smooth else None)
+        var_smooth = (
+            float(
+                np.mean(
+                    np.concatenate([actuators.residuals(actuators.segments(r.run, j, base_frame), fit) for r in smooth])
+                    ** 2
+                )
+            )
+            if smooth
+            else None
+        )
         excess = var_rough - (var_smooth or 0.0)
         dt = float(np.median(np.concatenate([np.diff(r.run.t) for r in rough])))
         tau = float(np.median([_correlation_time(res, dt) for res in res_rough]))
-        out.append(FloorResult(runs[0].joints[j], float(np.sqrt(max(excess, 0.0))), tau, float(np.sqrt(var_rough)),
-                               None if var_smooth is None else float(np.sqrt(var_smooth))))
+        out.append(
+            FloorResult(
+                runs[0].joints[j],
+                float(np.sqrt(max(excess, 0.0))),
+                tau,
+                float(np.sqrt(var_rough)),
+                None if var_smooth is None else float(np.sqrt(var_smooth)),
+            )
+        )
     return out
 
 
@@ -233,13 +262,16 @@ def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
 
 LEVER_AGREEMENT = 1e-3  # m: the PID runs' estimates of the lever must agree this well to be the robot's
 HELD_SHARE = 1 / 3  # with no run to hold out, the last third of each run is held out
-LOOP_JUDGES = np.log(2.0)  # a closed loop whose windows the plant misses by more than 2 times (mean |log|) judges nothing
+LOOP_JUDGES = np.log(
+    2.0
+)  # a closed loop whose windows the plant misses by more than 2 times (mean |log|) judges nothing
 LEVER_AXES = 0.05  # x's and z's gains within 5 % (or their intervals overlapping): one PID design, y's yardstick
 
 
 @dataclass
 class Part:
     """A stretch of a logged run (what actuators.segments and the PID fit read): its samples lo..hi."""
+
     t: np.ndarray
     q: np.ndarray
     qdot: np.ndarray
@@ -268,15 +300,19 @@ def held_out_frames(runs: list[LoggedRun], hold_out: list[LoggedRun]) -> tuple[d
         parts = [split(r) for r in runs]
         if any(p is None for p in parts):
             short = [r.name for r, p in zip(runs, parts) if p is None]
-            return {}, (f"nothing can be held out ({', '.join(short)}: too short to hold out its last third): the "
-                        "world frame")
+            return {}, (
+                f"nothing can be held out ({', '.join(short)}: too short to hold out its last third): the world frame"
+            )
     out = {}
     for frame in ("world", "base"):
         own = frame == "base"
         out[frame] = []
         for j in (0, 1):
-            fitted = [actuators.segments(p[0], j, own) for p in parts] if parts else [
-                actuators.segments(r.run, j, own) for r in runs]
+            fitted = (
+                [actuators.segments(p[0], j, own) for p in parts]
+                if parts
+                else [actuators.segments(r.run, j, own) for r in runs]
+            )
             fit = actuators.fit_actuator(fitted)
             if not fit.excited:
                 out[frame].append(float("nan"))
@@ -287,8 +323,7 @@ def held_out_frames(runs: list[LoggedRun], hold_out: list[LoggedRun]) -> tuple[d
             measured = np.concatenate([s.measured[c:] for s, c in zip(whole, cuts)])
             out[frame].append(float(1 - residual.var() / measured.var()) if measured.var() > 0 else float("nan"))
         out[frame] = tuple(out[frame])
-    where = ("on the held-out runs" if hold_out else
-             "on each run's last third, fitted on the first two thirds")
+    where = "on the held-out runs" if hold_out else "on each run's last third, fitted on the first two thirds"
     return out, where
 
 
@@ -341,15 +376,18 @@ def _gain_gap(run: LoggedRun, lever: float, bands: np.ndarray) -> float | None:
     return float(out)
 
 
-def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], plant: list[dict]) -> tuple[float | None, str]:
+def judge_lever(
+    lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], plant: list[dict]
+) -> tuple[float | None, str]:
     """The lever kept only where it predicts held-out data better, by the closed-loop fit's margins:
     (1) the y commands: with gains fitted on the fitted data (or, with no --hold-out PID run, each PID
     run's first two thirds), the held-out commands' squared error falls by closed_loop.GAIN_MARGIN;
     (2) the closed loop it makes (the PID with its recovered gains, replayed under the plant with and
     without `jacobian_error`) is not clearly worse on the held-out windows (worse by GAIN_MARGIN and
-    SCORE_RESOLUTION a run), where the plant predicts those windows at all (LOOP_JUDGES); (3) where x's and z's gains agree (one PID design), y's come closer to
-    them with it. A PID logged at a tenth of its rate fits a lever from its commands alone (its
-    integral and difference terms are no longer the log's); the loop it makes and y's gains say no."""
+    SCORE_RESOLUTION a run), where the plant predicts those windows at all (LOOP_JUDGES); (3) where x's
+    and z's gains agree (one PID design), y's come closer to them with it. A PID logged at a tenth of its
+    rate fits a lever from its commands alone (its integral and difference terms are no longer the
+    log's); the loop it makes and y's gains say no."""
     from neuralpd.realrobot import closed_loop
 
     margin, resolution = closed_loop.GAIN_MARGIN, closed_loop.SCORE_RESOLUTION
@@ -363,19 +401,25 @@ def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], 
         cuts = [split(r) for r in fitted]
         if any(c is None for c in cuts):
             return None, f"{lever:.4g} m from the PID runs, but nothing can be held out (a run too short): not adopted"
-        held_sse = [_command_sse(r, c, slice(None, len(cut[0].t)), slice(len(cut[0].t), None))
-                    for c in (0.0, lever) for r, cut in zip(fitted, cuts)]
+        held_sse = [
+            _command_sse(r, c, slice(None, len(cut[0].t)), slice(len(cut[0].t), None))
+            for c in (0.0, lever)
+            for r, cut in zip(fitted, cuts)
+        ]
     scored = held if whole else fitted
     k = len(scored)
     command_gain = 1 - sum(held_sse[k:]) / max(sum(held_sse[:k]), 1e-300)
     if command_gain < margin:
-        return None, (f"{lever:.4g} m from the PID runs' commands lowers the squared error of {where}' y commands by "
-                      f"{command_gain * 100:.1f} % (needs {margin * 100:.0f} %): not adopted")
+        return None, (
+            f"{lever:.4g} m from the PID runs' commands lowers the squared error of {where}' y commands by "
+            f"{command_gain * 100:.1f} % (needs {margin * 100:.0f} %): not adopted"
+        )
     with_lever = [*plant, {"kind": "jacobian_error", "dy_dyaw": round(lever, 8)}]
     durations = [float(r.run.t[-1]) for r in scored]
     # in this process: a handful of replays, where forked workers would each load the loop's kernels again
-    windows = closed_loop.windows_all([(r, p, d) for p in (plant, with_lever) for r, d in zip(scored, durations)],
-                                      workers=1)
+    windows = closed_loop.windows_all(
+        [(r, p, d) for p in (plant, with_lever) for r, d in zip(scored, durations)], workers=1
+    )
     before, after = [], []
     for i, d in enumerate(durations):
         w0, w1 = windows[i], windows[k + i]
@@ -392,7 +436,10 @@ def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], 
     if judges and worse > margin and sum(after) - sum(before) > resolution * k:
         return None, f"{said}: the loop it makes is worse by {worse * 100:.1f} %: not adopted"
     if not judges:
-        said += f" (the plant's closed loop misses these windows by more than {np.exp(LOOP_JUDGES):.0f} times: it cannot judge)"
+        said += (
+            f" (the plant's closed loop misses these windows by more than {np.exp(LOOP_JUDGES):.0f} times: "
+            "it cannot judge)"
+        )
     gaps = []
     for r in fitted:
         bands = pid_gain_intervals(r.run.e, logged_command(r))  # x's and z's do not depend on the lever
@@ -400,12 +447,17 @@ def judge_lever(lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], 
             gaps.append((_gain_gap(r, 0.0, bands), _gain_gap(r, lever, bands)))
     judged = [(a, b) for a, b in gaps if a is not None and b is not None]
     if judged and sum(b for _, b in judged) >= sum(a for a, _ in judged):
-        return None, (f"{said}; but y's gains move away from x's and z's with it (largest gap, in their 90 % "
-                      f"half-widths: {max(a for a, _ in judged):.3g} without, {max(b for _, b in judged):.3g} with): "
-                      "not adopted")
-    agree = (f"; y's gains come to x's and z's (largest gap, in their 90 % half-widths: {max(a for a, _ in judged):.3g}"
-             f" -> {max(b for _, b in judged):.3g})"
-             if judged else "")
+        return None, (
+            f"{said}; but y's gains move away from x's and z's with it (largest gap, in their 90 % "
+            f"half-widths: {max(a for a, _ in judged):.3g} without, {max(b for _, b in judged):.3g} with): "
+            "not adopted"
+        )
+    agree = (
+        f"; y's gains come to x's and z's (largest gap, in their 90 % half-widths: {max(a for a, _ in judged):.3g}"
+        f" -> {max(b for _, b in judged):.3g})"
+        if judged
+        else ""
+    )
     return lever, f"{said}{agree}: adopted"
 
 
@@ -420,12 +472,24 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
             fit = recover_pid(e, u)
         except ValueError as exc:
             raise LogError(f"{run.path}: {exc}") from None
-        replayed = replay_explained(run.run.t, u, replay_command(
-            {"kind": "pid", "kp": list(fit.kp), "ki": list(fit.ki), "kd": list(fit.kd)}, e))
+        replayed = replay_explained(
+            run.run.t, u, replay_command({"kind": "pid", "kp": list(fit.kp), "ki": list(fit.ki), "kd": list(fit.kd)}, e)
+        )
         bands = pid_gain_intervals(e, u)
-        rows = [ControllerResult(run.name, a, "pid", fit.kp[i], fit.ki[i], fit.kd[i], fit.explained[i], replayed[i],
-                                 tuple(tuple(float(v) for v in band) for band in bands[i]))
-                for i, a in enumerate("xyz")]
+        rows = [
+            ControllerResult(
+                run.name,
+                a,
+                "pid",
+                fit.kp[i],
+                fit.ki[i],
+                fit.kd[i],
+                fit.explained[i],
+                replayed[i],
+                tuple(tuple(float(v) for v in band) for band in bands[i]),
+            )
+            for i, a in enumerate("xyz")
+        ]
         return rows, None
     if run.controller == "snpd":
         replayed = replay_explained(run.run.t, u, replay_command({"kind": "snpd"}, e))  # the paper's settings
@@ -436,8 +500,18 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
             v = np.arctanh(u[ok, i])
             fitted = w[ok, i, 0] * e[ok, i] + w[ok, i, 1] * de[ok, i]
             explained = float(1 - (v - fitted).var() / v.var()) if ok.sum() > 2 and v.var() > 0 else float("nan")
-            rows.append(ControllerResult(run.name, a, "snpd", float(np.nanmedian(w[:, i, 0])), float("nan"),
-                                         float(np.nanmedian(w[:, i, 1])), explained, float(replayed[i])))
+            rows.append(
+                ControllerResult(
+                    run.name,
+                    a,
+                    "snpd",
+                    float(np.nanmedian(w[:, i, 0])),
+                    float("nan"),
+                    float(np.nanmedian(w[:, i, 1])),
+                    explained,
+                    float(replayed[i]),
+                )
+            )
         return rows, w
     return [], None
 
@@ -467,8 +541,13 @@ def slower_than_its_loop(joints: list[JointResult]) -> bool:
     return bool(ratios) and float(np.median(ratios)) <= BASE_FRAME_RESIDUAL
 
 
-def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: bool = False,
-             judge_levers: bool = True, continuous: bool = False) -> Identification:
+def identify(
+    runs: list[LoggedRun],
+    hold_out: list[LoggedRun] = (),
+    per_run: bool = False,
+    judge_levers: bool = True,
+    continuous: bool = False,
+) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
     and recover the controller of every run given (fitted and held out). per_run: also fit each run on
     its own (how much the robot changes from run to run). judge_levers: recover the controllers'
@@ -485,18 +564,23 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
     frames, explained_by, held_by, base_frame, frame_why = {}, {}, {}, False, ""
     if base:
         for frame in ("world", "base"):
-            frames[frame] = [actuators.fit_actuator([actuators.segments(r.run, j, frame == "base") for r in runs])
-                             for j in (0, 1)]
+            frames[frame] = [
+                actuators.fit_actuator([actuators.segments(r.run, j, frame == "base") for r in runs]) for j in (0, 1)
+            ]
         explained_by = {f: tuple(fit.explained for fit in fits) for f, fits in frames.items()}
         if clearly_better(np.nanmean(explained_by["base"]), np.nanmean(explained_by["world"])):
             held_by, frame_why = held_out_frames(runs, hold_out)
             base_frame = bool(held_by) and clearly_better(np.nanmean(held_by["base"]), np.nanmean(held_by["world"]))
             if held_by and not base_frame:
-                frame_why = (f"the base's own frame explains more on the fitted runs but not clearly more {frame_why} "
-                             f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f}): not adopted")
+                frame_why = (
+                    f"the base's own frame explains more on the fitted runs but not clearly more {frame_why} "
+                    f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f}): not adopted"
+                )
             elif base_frame:
-                frame_why = (f"adopted: clearly better on the fitted runs and {frame_why} "
-                             f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f})")
+                frame_why = (
+                    f"adopted: clearly better on the fitted runs and {frame_why} "
+                    f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f})"
+                )
         else:
             frame_why = "the base's own frame does not explain clearly more on the fitted runs: the world frame"
     joints = []
@@ -505,10 +589,18 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
         fit = frames["base" if base_frame else "world"][j] if base and j < 2 else actuators.fit_actuator(segs)
         held = None
         if hold_out and fit.excited:
-            held = actuators.explained([actuators.segments(r.run, j, base_frame) for r in hold_out], fit.delay,
-                                       fit.tau, fit.gain, fit.limit)
-        joints.append(JointResult(name, fit, held, actuators.continuous_fit(segs, fit) if continuous else None,
-                                  actuators.sample_period(segs)))
+            held = actuators.explained(
+                [actuators.segments(r.run, j, base_frame) for r in hold_out], fit.delay, fit.tau, fit.gain, fit.limit
+            )
+        joints.append(
+            JointResult(
+                name,
+                fit,
+                held,
+                actuators.continuous_fit(segs, fit) if continuous else None,
+                actuators.sample_period(segs),
+            )
+        )
     load = []
     loaded = [r for r in runs if r.loaded]
     unloaded = [r for r in runs if not r.loaded and r.floor == "rough"] or [r for r in runs if not r.loaded]
@@ -524,8 +616,11 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
     lever, levers, lever_why = _lever(runs) if judge_levers else (None, {}, "not judged here")
     if lever is not None:
         # the lever is the controllers' Jacobian: judged by the closed loop it makes, on held-out windows
-        models = plant_models(Identification([r.name for r in runs], [], joints, [], [], [], base_frame,
-                                             robot=logged_robot.resolve(runs[0].robot)))
+        models = plant_models(
+            Identification(
+                [r.name for r in runs], [], joints, [], [], [], base_frame, robot=logged_robot.resolve(runs[0].robot)
+            )
+        )
         lever, lever_why = judge_lever(lever, runs, hold_out, models)
     controllers, weights, uncorrected = [], {}, []
     for r in [*runs, *hold_out]:
@@ -544,12 +639,25 @@ def identify(runs: list[LoggedRun], hold_out: list[LoggedRun] = (), per_run: boo
                     c = actuators.continuous_fit([actuators.segments(r.run, j, base_frame)], fit)
                     fit = actuators.ActuatorFit(c.delay, c.tau, c.gain, c.explained, True, fit.limit)
                 own.append((r.name, name, fit))
-    return Identification([r.name for r in runs], [r.name for r in hold_out], joints,
-                          _floor(runs, joints, base_frame), load, controllers, base_frame, explained_by,
-                          [r.name for r in runs if r.floor == "rough"], own, lever, levers, uncorrected, weights,
-                          _warnings(joints, controllers),
-                          {"base_frame": frame_why, "jacobian_error": lever_why} if base else {},
-                          logged_robot.resolve(runs[0].robot))
+    return Identification(
+        [r.name for r in runs],
+        [r.name for r in hold_out],
+        joints,
+        _floor(runs, joints, base_frame),
+        load,
+        controllers,
+        base_frame,
+        explained_by,
+        [r.name for r in runs if r.floor == "rough"],
+        own,
+        lever,
+        levers,
+        uncorrected,
+        weights,
+        _warnings(joints, controllers),
+        {"base_frame": frame_why, "jacobian_error": lever_why} if base else {},
+        logged_robot.resolve(runs[0].robot),
+    )
 
 
 JOINT_WARNING = 0.5  # a joint's fit explaining less of its measured velocity than this is not a model of it
@@ -559,13 +667,19 @@ def _warnings(joints: list[JointResult], controllers: list[ControllerResult]) ->
     """What the fits cannot vouch for: a joint whose actuator fit explains less than half of its
     velocity, and a run whose controller, replayed on its logged errors, explains less than 95 % of
     its logged command (after the first REPLAY_FROM s)."""
-    out = [f"joint {j.joint}: the actuator fit explains {_share(j.fit.explained)} of its measured velocity (below "
-           f"{JOINT_WARNING * 100:.0f} %); its delay, lag and gain are not a model of it" for j in joints
-           if j.fit.excited and np.isfinite(j.fit.explained) and j.fit.explained < JOINT_WARNING]
-    out += [f"{c.run}: the {c.kind.upper()} replayed on the logged errors explains {_share(c.replay_explained)} of "
-            f"the logged command on {c.axis} after t = {REPLAY_FROM:g} s (below {REPLAY_WARNING * 100:.0f} %): the "
-            f"run's controller is not the one modelled" for c in controllers
-            if np.isfinite(c.replay_explained) and c.replay_explained < REPLAY_WARNING]
+    out = [
+        f"joint {j.joint}: the actuator fit explains {_share(j.fit.explained)} of its measured velocity (below "
+        f"{JOINT_WARNING * 100:.0f} %); its delay, lag and gain are not a model of it"
+        for j in joints
+        if j.fit.excited and np.isfinite(j.fit.explained) and j.fit.explained < JOINT_WARNING
+    ]
+    out += [
+        f"{c.run}: the {c.kind.upper()} replayed on the logged errors explains {_share(c.replay_explained)} of "
+        f"the logged command on {c.axis} after t = {REPLAY_FROM:g} s (below {REPLAY_WARNING * 100:.0f} %): the "
+        f"run's controller is not the one modelled"
+        for c in controllers
+        if np.isfinite(c.replay_explained) and c.replay_explained < REPLAY_WARNING
+    ]
     for run in dict.fromkeys(c.run for c in controllers if c.kind == "pid" and c.intervals):
         rows = [c for c in controllers if c.run == run and c.kind == "pid"]
         if len(rows) != 3:
@@ -574,12 +688,16 @@ def _warnings(joints: list[JointResult], controllers: list[ControllerResult]) ->
         bands = np.array([c.intervals for c in rows])
         pairs = disagreeing_axes(gains, bands)
         if pairs:
-            parts = [f"{('kp', 'ki', 'kd')[g]} {'xyz'[a]} {gains[a, g]:.4g} [{bands[a, g, 0]:.4g}, {bands[a, g, 1]:.4g}] "
-                     f"against {'xyz'[b]} {gains[b, g]:.4g} [{bands[b, g, 0]:.4g}, {bands[b, g, 1]:.4g}]"
-                     for g, a, b in pairs]
-            out.append(f"{run}: the PID's gains differ between axes beyond their 90 % intervals ({'; '.join(parts)}): "
-                       "one gain on every axis does not explain this log (gains set per axis, another controller, a "
-                       "log slower than the loop, or a model the fit lacks)")
+            parts = [
+                f"{('kp', 'ki', 'kd')[g]} {'xyz'[a]} {gains[a, g]:.4g} [{bands[a, g, 0]:.4g}, {bands[a, g, 1]:.4g}] "
+                f"against {'xyz'[b]} {gains[b, g]:.4g} [{bands[b, g, 0]:.4g}, {bands[b, g, 1]:.4g}]"
+                for g, a, b in pairs
+            ]
+            out.append(
+                f"{run}: the PID's gains differ between axes beyond their 90 % intervals ({'; '.join(parts)}): "
+                "one gain on every axis does not explain this log (gains set per axis, another controller, a "
+                "log slower than the loop, or a model the fit lacks)"
+            )
     return out
 
 
@@ -625,16 +743,29 @@ def plant_models(ident: Identification) -> list[dict]:
     """The identified plant as a spec's `disturbance:` list: per-joint delays and lags, and the rough
     floor when the runs fitted had one."""
     fits = [j.plant_fit for j in ident.joints]
-    models = [{"kind": "delay", "seconds": [round(f.delay, 6) for f in fits]},
-              {"kind": "actuator", "tau": [round(f.tau, 6) for f in fits], "gain": [round(f.gain, 6) for f in fits]}]
+    models = [
+        {"kind": "delay", "seconds": [round(f.delay, 6) for f in fits]},
+        {"kind": "actuator", "tau": [round(f.tau, 6) for f in fits], "gain": [round(f.gain, 6) for f in fits]},
+    ]
     if any(np.isfinite(f.limit) for f in fits):
-        models.append({"kind": "saturation", "max_speed": [round(f.limit, 6) if np.isfinite(f.limit) else limit
-                                                           for f, limit in zip(fits, ident.info.max_speed)]})
+        models.append(
+            {
+                "kind": "saturation",
+                "max_speed": [
+                    round(f.limit, 6) if np.isfinite(f.limit) else limit for f, limit in zip(fits, ident.info.max_speed)
+                ],
+            }
+        )
     if ident.base_frame:
         models.append({"kind": "base_frame"})
     if ident.jacobian_lever is not None:
         models.append({"kind": "jacobian_error", "dy_dyaw": round(ident.jacobian_lever, 8)})
     if ident.floor and any(f.std > 0 for f in ident.floor):
-        models.append({"kind": "floor", "std": [round(f.std, 8) for f in ident.floor],
-                       "tau": round(float(np.median([f.tau for f in ident.floor])), 6)})
+        models.append(
+            {
+                "kind": "floor",
+                "std": [round(f.std, 8) for f in ident.floor],
+                "tau": round(float(np.median([f.tau for f in ident.floor])), 6),
+            }
+        )
     return models

@@ -87,9 +87,8 @@ def robot_of(path: Path) -> dict:
     chain; a run directory's config.yaml (simulated) or run.json (`robot`, imported) names its own."""
     import yaml
 
-    from neuralpd.core import bounded_yaml
-
     from neuralpd import rundir
+    from neuralpd.core import bounded_yaml
 
     path = Path(path)
     try:

@@ -3,14 +3,13 @@ importing them as run directories. Reading a run folder is logs/robot_runs.py's 
 
 import os
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from neuralpd.log.robot_runs import (LogError, RobotRun, check_run,
-                                     read_run, run_folders)
+from neuralpd.log.robot_runs import LogError, RobotRun, check_run, read_run, run_folders
 
 DEFAULT_LOGS = Path(__file__).resolve().parent.parent.parent.parent / "shared" / "data" / "youbot-experiments"
 
@@ -26,9 +25,8 @@ def controller_of(path: Path) -> str:
     directory's run.json (imported) or config.yaml (simulated); 'unknown' when neither says."""
     import yaml
 
-    from neuralpd.core import bounded_yaml
-
     from neuralpd import rundir
+    from neuralpd.core import bounded_yaml
 
     path = Path(path)
     if (path / "t.dat").is_file():
@@ -102,25 +100,31 @@ def as_trace(run: RobotRun, robot: dict | None = None):
     """The log (a RobotRun: already a Trace) as the Trace a run directory's log.mcap holds: its fields, u =
     J(q) qdot (the end-effector velocity the commanded joint velocities give on the robot, default the
     youBot's published chain; J J+ = I makes it the controllers' u), e as x_ref - x."""
-    from neuralpd.record import Trace
     from neuralpd.realrobot import logged_robot
     from neuralpd.realrobot.controllers import commanded_velocity
+    from neuralpd.record import Trace
 
     u = commanded_velocity(run.q, run.qdot, logged_robot.jacobian(robot))
     empty = np.zeros((3, 0))
     data = {**run.data, "u": u, "x_measured": None, "qdot_applied": None, "saturated": None, "at_limit": None}
-    return Trace(data, initial_weights=empty, final_weights=empty, steps_planned=len(run.t),
-                 joint_names=logged_robot.info(robot).joint_names)
+    return Trace(
+        data,
+        initial_weights=empty,
+        final_weights=empty,
+        steps_planned=len(run.t),
+        joint_names=logged_robot.info(robot).joint_names,
+    )
 
 
-def write_imported(directory: Path, run: RobotRun, described: dict | None = None, note: str | None = None,
-                   robot: dict | None = None) -> None:
+def write_imported(
+    directory: Path, run: RobotRun, described: dict | None = None, note: str | None = None, robot: dict | None = None
+) -> None:
     """A run directory of a logged run: log.mcap, summary.csv and run.json (source measured, and the robot
     part it was made on: identify and replay read it). described: its controller and trajectory
     (default: from its place in the authors' tree); robot: default the youBot's published chain."""
     from neuralpd import metrics, rundir
-    from neuralpd.outputs import run_dir
     from neuralpd.log.writer import write_log
+    from neuralpd.outputs import run_dir
     from neuralpd.realrobot import logged_robot
     from neuralpd.robots.registry import build_robot
 
@@ -128,12 +132,23 @@ def write_imported(directory: Path, run: RobotRun, described: dict | None = None
     trace = as_trace(run, robot)
     source = {"source": "measured", "imported_from": str(run.folder.resolve()), **(described or describe(run.folder))}
     rundir.write_summary(directory / rundir.SUMMARY, metrics.summarize(trace.e, trace.t))
-    write_log(directory / rundir.LOG, trace, {"neuralpd.source": {k: str(v) for k, v in source.items()}},
-                       robot=build_robot(logged_robot.robot_spec(robot).robot))
-    rundir.write_record(directory, rundir.new_record(
-        status="ok", steps=trace.steps, **source,
-        note=note or "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
-        robot=robot, **run_dir.provenance()))
+    write_log(
+        directory / rundir.LOG,
+        trace,
+        {"neuralpd.source": {k: str(v) for k, v in source.items()}},
+        robot=build_robot(logged_robot.robot_spec(robot).robot),
+    )
+    rundir.write_record(
+        directory,
+        rundir.new_record(
+            status="ok",
+            steps=trace.steps,
+            **source,
+            note=note or "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
+            robot=robot,
+            **run_dir.provenance(),
+        ),
+    )
 
 
 @dataclass
@@ -141,6 +156,7 @@ class ReadLogs:
     """What a log format's reader found: the runs (checked), each with its name in the output folder (None:
     the only run, written as the folder itself), the output's default name under runs/, and whether the
     runs' controller and trajectory come from their place in the authors' tree (else --controller's)."""
+
     runs: list[tuple[str | None, RobotRun]]
     default_name: str
     from_tree: bool = False
@@ -151,6 +167,7 @@ class ReadLogs:
 @dataclass(frozen=True)
 class LogFormat:
     """One format import-logs reads: whether a path is of it, and its reader (path, --map) -> ReadLogs."""
+
     name: str
     matches: Callable[[Path], bool]
     read: Callable[[Path, Path | None], ReadLogs]
@@ -169,8 +186,12 @@ def _read_bag(path: Path, bag_map: Path | None) -> ReadLogs:
     mapping = bags.load_map(bag_map)
     run = bags.read_bag(path, mapping, bag_map)
     check_run(run, path)
-    return ReadLogs([(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp",
-                    robot=mapping.robot)
+    return ReadLogs(
+        [(None, run)],
+        f"imported-{path.stem}",
+        note=f"imported from {path.name}; u is derived as J(q) qp",
+        robot=mapping.robot,
+    )
 
 
 def _read_csv(path: Path, bag_map: Path | None) -> ReadLogs:
@@ -182,11 +203,14 @@ def _read_csv(path: Path, bag_map: Path | None) -> ReadLogs:
 
     n = logged_robot.info(robot).n_joints
     if run.q.shape[1] != n:
-        raise LogError(f"{path}: {run.q.shape[1]} joints (q1..), but {logged_robot.describe(robot)} has {n} "
-                       f"({', '.join(logged_robot.info(robot).joint_names)}); name the robot with --map (robot: ...)")
+        raise LogError(
+            f"{path}: {run.q.shape[1]} joints (q1..), but {logged_robot.describe(robot)} has {n} "
+            f"({', '.join(logged_robot.info(robot).joint_names)}); name the robot with --map (robot: ...)"
+        )
     check_run(run, path)
-    return ReadLogs([(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp",
-                    robot=robot)
+    return ReadLogs(
+        [(None, run)], f"imported-{path.stem}", note=f"imported from {path.name}; u is derived as J(q) qp", robot=robot
+    )
 
 
 def _read_authors(path: Path, bag_map: Path | None) -> ReadLogs:
@@ -246,8 +270,10 @@ def preview(path: Path, bag_map: Path | None = None) -> list[str]:
         dt = np.diff(run.t)
         period = float(np.median(dt)) if len(dt) else 0.0
         gaps = np.flatnonzero(dt > GAP_PERIODS * period) if period > 0 else np.array([], dtype=int)
-        line = (f"{name or path.name}: {kept} samples kept, t from {run.t[0]:.6f} to {run.t[-1]:.6f} s, "
-                f"{run.q.shape[1]} joints, sample period {period * 1e3:.3g} ms")
+        line = (
+            f"{name or path.name}: {kept} samples kept, t from {run.t[0]:.6f} to {run.t[-1]:.6f} s, "
+            f"{run.q.shape[1]} joints, sample period {period * 1e3:.3g} ms"
+        )
         if log_format.name == "ROS 2 bag":
             from neuralpd.realrobot import bags
 
@@ -255,8 +281,12 @@ def preview(path: Path, bag_map: Path | None = None) -> list[str]:
             line += f"; {positions - kept} dropped before the first command and reference"
         line += f"; {len(gaps)} gap{'s' if len(gaps) != 1 else ''} over {GAP_PERIODS} sample periods"
         if len(gaps):
-            line += " (" + ", ".join(f"{run.t[k]:.3f}-{run.t[k + 1]:.3f} s" for k in gaps[:5]) + (
-                ", ..." if len(gaps) > 5 else "") + ")"
+            line += (
+                " ("
+                + ", ".join(f"{run.t[k]:.3f}-{run.t[k + 1]:.3f} s" for k in gaps[:5])
+                + (", ..." if len(gaps) > 5 else "")
+                + ")"
+            )
         lines.append(line)
     return lines
 
@@ -268,8 +298,9 @@ def summary_line(directory: Path, run: RobotRun) -> str:
     return f"{directory}: {len(run.t)} samples, {span:.3f} s, mean rate {rate}, {run.q.shape[1]} joints"
 
 
-def import_logs(path: Path, out: Path | None = None, bag_map: Path | None = None,
-                controller: str | None = None, report=None) -> list[Path]:
+def import_logs(
+    path: Path, out: Path | None = None, bag_map: Path | None = None, controller: str | None = None, report=None
+) -> list[Path]:
     """Import the logged runs at `path` into run directories; returns them. The format is the first of
     LOG_FORMATS that takes the path: a ROS 2 bag (with its mapping file, bag_map), a CSV log, or one of
     the authors' run folders or a tree of them.

@@ -11,9 +11,9 @@ from pydantic import AfterValidator, Field, FiniteFloat, ValidationError
 
 from neuralpd import metrics
 from neuralpd.core import files
+from neuralpd.log.robot_runs import LogError
 from neuralpd.realrobot.controllers import recover_pid
 from neuralpd.realrobot.identify import LoggedRun, collect
-from neuralpd.log.robot_runs import LogError
 from neuralpd.spec.load import SpecError, read_yaml, validate_spec
 from neuralpd.spec.types import Strict
 
@@ -26,6 +26,7 @@ class PlantFile:
     """plant.yaml: the disturbance list, the actuators' draws, the robot it was identified on (None: a file
     written before plants named their robot, the youBot's), and the spread of identification's
     leave-one-run-out misses: (metric, axis) -> (low, high) of log(measured / predicted)."""
+
     disturbance: list[dict]
     draws: list[dict]
     robot: dict | None = None
@@ -40,8 +41,10 @@ MAX_LOG_RATIO = 30.0  # |log(measured / predicted)|: e^30 (1e13) either way is n
 def _log_ratios(v):
     low, high = v
     if not (abs(low) <= MAX_LOG_RATIO and abs(high) <= MAX_LOG_RATIO):
-        raise ValueError(f"[{low:g}, {high:g}]: log ratios within +-{MAX_LOG_RATIO:g} (a factor of e^{MAX_LOG_RATIO:g}"
-                         " either way widens the interval to everything)")
+        raise ValueError(
+            f"[{low:g}, {high:g}]: log ratios within +-{MAX_LOG_RATIO:g} (a factor of e^{MAX_LOG_RATIO:g}"
+            " either way widens the interval to everything)"
+        )
     if low > high:
         raise ValueError(f"[{low:g}, {high:g}]: low above high")
     return v
@@ -53,6 +56,7 @@ LogRatios = Annotated[tuple[FiniteFloat, FiniteFloat], AfterValidator(_log_ratio
 class Misses(Strict):
     """plant.yaml's `misses:` (misses.spread writes it): the leave-one-run-out spread of log(measured /
     predicted) per measure and axis, over `runs` runs."""
+
     runs: int = Field(ge=2, description="the runs each predicted by a plant identified without it")
     share: float = Field(90.0, gt=0, le=100, description="% of the misses the spread covers")
     log_ratio: dict[Literal[PREDICTED_METRICS], dict[Literal["x", "y", "z"], LogRatios]]
@@ -81,11 +85,18 @@ def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | N
     if unknown:
         raise SpecError([f"{path}: {k}: unknown key" for k in unknown])
     if no_plugins and isinstance(data["disturbance"], list):
-        code = [(i, m.get("kind")) for i, m in enumerate(data["disturbance"])
-                if isinstance(m, dict) and m.get("kind") not in BY_KIND]
+        code = [
+            (i, m.get("kind"))
+            for i, m in enumerate(data["disturbance"])
+            if isinstance(m, dict) and m.get("kind") not in BY_KIND
+        ]
         if code:
-            raise SpecError([f"{path}: disturbance.{i}: kind {kind!r} names code, and --no-plugins imports none"
-                             for i, kind in code])
+            raise SpecError(
+                [
+                    f"{path}: disturbance.{i}: kind {kind!r} names code, and --no-plugins imports none"
+                    for i, kind in code
+                ]
+            )
     own = data.get("robot")
     if own is not None and not isinstance(own, dict):
         raise SpecError([f"{path}: robot: a spec's robot part (the robot the plant was identified on)"])
@@ -95,10 +106,18 @@ def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | N
         except SpecError as exc:
             raise SpecError([f"{path}: robot: {line}" for line in exc.lines]) from None
     if robot is not None and logged_robot.resolve(own) != logged_robot.resolve(robot):
-        raise SpecError([f"{path}: robot: the plant was identified on {logged_robot.describe(own)}, but the run is "
-                         f"{logged_robot.describe(robot)}; identify this robot's own plant"])
-    probe = {"trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": data["disturbance"],
-             "robot": logged_robot.map_robot(own)}
+        raise SpecError(
+            [
+                f"{path}: robot: the plant was identified on {logged_robot.describe(own)}, but the run is "
+                f"{logged_robot.describe(robot)}; identify this robot's own plant"
+            ]
+        )
+    probe = {
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+        "disturbance": data["disturbance"],
+        "robot": logged_robot.map_robot(own),
+    }
     validate_spec(probe, str(path))
     draws = data.get("draws") or []
     actuator = [m for m in data["disturbance"] if isinstance(m, dict) and m.get("kind") == "actuator"]
@@ -148,12 +167,20 @@ def default_controller(run: LoggedRun) -> str:
         return "recovered"
     if run.controller == "snpd":
         return "snpd"
-    raise LogError(f"{run.path}: cannot tell which controller made this log (not under npd/ or pid/, no run.json "
-                   "or config.yaml saying); give --controller")
+    raise LogError(
+        f"{run.path}: cannot tell which controller made this log (not under npd/ or pid/, no run.json "
+        "or config.yaml saying); give --controller"
+    )
 
 
-def replay_data(run: LoggedRun, disturbance: list[dict], controller: str, duration: float | None = None,
-                seed: int = 0, name: str = "replay") -> dict:
+def replay_data(
+    run: LoggedRun,
+    disturbance: list[dict],
+    controller: str,
+    duration: float | None = None,
+    seed: int = 0,
+    name: str = "replay",
+) -> dict:
     """The spec (as data) that replays a log: its reference at its times, its first pose, the controller."""
     if controller == "recovered":
         if run.controller != "pid":
@@ -162,15 +189,22 @@ def replay_data(run: LoggedRun, disturbance: list[dict], controller: str, durati
     else:
         ctrl = {"kind": controller}
     last = float(run.run.t[-1])
-    return {"name": name, "seed": seed, "duration": last if duration is None else duration,
-            "timing": {"kind": "log", "path": str(run.path.resolve())},
-            "trajectory": {"kind": "log", "path": str(run.path.resolve())},
-            "robot": {**run.robot, "q0": "log"},
-            "controller": ctrl, "disturbance": disturbance, "output": {"mcap": True}}
+    return {
+        "name": name,
+        "seed": seed,
+        "duration": last if duration is None else duration,
+        "timing": {"kind": "log", "path": str(run.path.resolve())},
+        "trajectory": {"kind": "log", "path": str(run.path.resolve())},
+        "robot": {**run.robot, "q0": "log"},
+        "controller": ctrl,
+        "disturbance": disturbance,
+        "output": {"mcap": True},
+    }
 
 
-def simulate_replay(run: LoggedRun, disturbance: list[dict], controller: str, duration: float | None = None,
-                    seed: int = 0):
+def simulate_replay(
+    run: LoggedRun, disturbance: list[dict], controller: str, duration: float | None = None, seed: int = 0
+):
     """The replay of a log (replay_data) simulated in memory, no files: its Trace."""
     from neuralpd.experiment import simulate_spec
 
@@ -191,7 +225,9 @@ def measured_summary(run: LoggedRun, steps: int) -> dict[str, np.ndarray]:
 
 @dataclass
 class Prediction:
-    rows: list[tuple]  # metric, axis, measured, predicted, ratio, low, high, within, interval, low_total, high_total, within_total
+    rows: list[
+        tuple
+    ]  # metric, axis, measured, predicted, ratio, low, high, within, interval, low_total, high_total, within_total
     seeds_used: int
     interval: str = "seeds only"  # what low_total and high_total carry: INTERVAL_KINDS
     miss_runs: int = 0  # the runs whose leave-one-run-out misses widened them
@@ -204,15 +240,21 @@ class Prediction:
 
     def spread_note(self) -> str | None:
         if self.interval == "widened":
-            return (f"low_total and high_total: the replays' interval widened by the spread of identification's "
-                    f"leave-one-run-out misses over {self.miss_runs} runs (plant.yaml's misses)")
+            return (
+                f"low_total and high_total: the replays' interval widened by the spread of identification's "
+                f"leave-one-run-out misses over {self.miss_runs} runs (plant.yaml's misses)"
+            )
         if not self.without_spread:
-            return (f"the intervals carry the {self.interval} ({self.seeds_used} replays); the plant has no "
-                    "leave-one-run-out misses to widen them by (identified on fewer than 2 runs)")
-        return (f"the {self.seeds_used} replays gave the same values (a plant identified on fewer than 2 runs has no "
-                "draws to differ, and this controller no randomness): the 90 % intervals have no width, and a measured "
-                "value outside one says only that the prediction is not exact; identify on two or more runs for "
-                "intervals")
+            return (
+                f"the intervals carry the {self.interval} ({self.seeds_used} replays); the plant has no "
+                "leave-one-run-out misses to widen them by (identified on fewer than 2 runs)"
+            )
+        return (
+            f"the {self.seeds_used} replays gave the same values (a plant identified on fewer than 2 runs has no "
+            "draws to differ, and this controller no randomness): the 90 % intervals have no width, and a measured "
+            "value outside one says only that the prediction is not exact; identify on two or more runs for "
+            "intervals"
+        )
 
 
 INTERVAL = 90.0  # %: low and high bound the central INTERVAL % of the seeds' (and plant draws') values
@@ -221,8 +263,13 @@ INTERVAL = 90.0  # %: low and high bound the central INTERVAL % of the seeds' (a
 INTERVAL_KINDS = ("draws", "seeds only", "widened")
 
 
-def predict(measured: dict[str, np.ndarray], predicted: list[dict[str, np.ndarray]], draws: bool = False,
-            misses: dict | None = None, miss_runs: int = 0) -> Prediction:
+def predict(
+    measured: dict[str, np.ndarray],
+    predicted: list[dict[str, np.ndarray]],
+    draws: bool = False,
+    misses: dict | None = None,
+    miss_runs: int = 0,
+) -> Prediction:
     """prediction.csv's rows: per metric and axis, the log's value, the mean over the seeds' runs, their
     ratio, and the central 90 % of the runs' values (low, high) with whether the measured value is in it;
     then what the interval carries (draws: the plant's draws crossed with the seeds; seeds only) and the
@@ -241,8 +288,22 @@ def predict(measured: dict[str, np.ndarray], predicted: list[dict[str, np.ndarra
             within = bool(low[i] <= measured[m][i] <= high[i])
             below, above = (misses or {}).get((m, a), (0.0, 0.0))
             low_t, high_t = float(low[i] * np.exp(min(below, 0.0))), float(high[i] * np.exp(max(above, 0.0)))
-            rows.append((m, a, float(measured[m][i]), float(mean[i]), float(ratio), float(low[i]), float(high[i]),
-                         within, kind, low_t, high_t, bool(low_t <= measured[m][i] <= high_t)))
+            rows.append(
+                (
+                    m,
+                    a,
+                    float(measured[m][i]),
+                    float(mean[i]),
+                    float(ratio),
+                    float(low[i]),
+                    float(high[i]),
+                    within,
+                    kind,
+                    low_t,
+                    high_t,
+                    bool(low_t <= measured[m][i] <= high_t),
+                )
+            )
     return Prediction(rows, len(predicted), kind, miss_runs)
 
 
@@ -251,9 +312,11 @@ PREDICTION_HEADER = "metric,axis,measured,predicted,ratio,low,high,within,interv
 
 def write_prediction(path: Path, prediction: Prediction) -> None:
     lines = [PREDICTION_HEADER]
-    lines += [f"{m},{a},{meas!r},{pred!r},{ratio!r},{low!r},{high!r},{str(within).lower()},{kind},{low_t!r},"
-              f"{high_t!r},{str(within_t).lower()}"
-              for m, a, meas, pred, ratio, low, high, within, kind, low_t, high_t, within_t in prediction.rows]
+    lines += [
+        f"{m},{a},{meas!r},{pred!r},{ratio!r},{low!r},{high!r},{str(within).lower()},{kind},{low_t!r},"
+        f"{high_t!r},{str(within_t).lower()}"
+        for m, a, meas, pred, ratio, low, high, within, kind, low_t, high_t, within_t in prediction.rows
+    ]
     files.write_text(path, "\n".join(lines) + "\n")  # whole or not at all (a full disk leaves no part)
 
 
@@ -273,8 +336,14 @@ def one_run(path: Path) -> LoggedRun:
     return runs[0]
 
 
-def replay_spec(run: LoggedRun, plant: Path | None, controller: str | None, duration: float | None = None,
-                name: str = "replay", no_plugins: bool = False):
+def replay_spec(
+    run: LoggedRun,
+    plant: Path | None,
+    controller: str | None,
+    duration: float | None = None,
+    name: str = "replay",
+    no_plugins: bool = False,
+):
     """The validated spec replaying `run` (SpecError names the plant file or the log), the controller,
     seed -> spec (seed s replays the plant file's draw s % (number of draws), or the plant itself) and
     the plant file read (a plant identified on another robot is refused)."""
@@ -328,7 +397,7 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
 
 def open_loop_rms(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
     """(n,) RMS over the run of the open-loop joints against the logged ones (m, rad)."""
-    return np.sqrt(np.mean((open_loop(run, disturbance) - run.run.q[:len(run.run.t)]) ** 2, axis=0))
+    return np.sqrt(np.mean((open_loop(run, disturbance) - run.run.q[: len(run.run.t)]) ** 2, axis=0))
 
 
 def neutral_joint(plant: list[dict], joint: int, max_speed) -> list[dict]:
@@ -344,8 +413,9 @@ def neutral_joint(plant: list[dict], joint: int, max_speed) -> list[dict]:
     return out
 
 
-def adopted_plant(plant: list[dict], runs: list[LoggedRun], draws: list[dict] = ()) -> tuple[list[dict], list[dict],
-                                                                                              list[tuple]]:
+def adopted_plant(
+    plant: list[dict], runs: list[LoggedRun], draws: list[dict] = ()
+) -> tuple[list[dict], list[dict], list[tuple]]:
     """The plant with the joints whose identified models predict the runs' logged positions worse than the
     ideal plant does (open loop: the logged commands through each plant) made neutral, the draws alike;
     and per such joint (joint index, RMS ideal, RMS identified, adopted): a joint's models stay when
@@ -365,6 +435,11 @@ def adopted_plant(plant: list[dict], runs: list[LoggedRun], draws: list[dict] = 
         verdicts.append((int(j), float(ideal[j]), float(current[j]), not adopted))
         if adopted:
             plant, current = candidate, after
-            draws = [{"tau": [0.0 if i == j else v for i, v in enumerate(d["tau"])],
-                      "gain": [1.0 if i == j else v for i, v in enumerate(d["gain"])]} for d in draws]
+            draws = [
+                {
+                    "tau": [0.0 if i == j else v for i, v in enumerate(d["tau"])],
+                    "gain": [1.0 if i == j else v for i, v in enumerate(d["gain"])],
+                }
+                for d in draws
+            ]
     return plant, list(draws), verdicts

@@ -12,7 +12,17 @@ import numpy as np
 from numba import njit
 
 from neuralpd.robots.youbot import (
-    G_A1, G_A2, G_A3, G_CHAIN, G_D1, G_D5, G_OX, G_OY, G_OZ, JACOBIAN_DEPENDS_ON, N_JOINTS,
+    G_A1,
+    G_A2,
+    G_A3,
+    G_CHAIN,
+    G_D1,
+    G_D5,
+    G_OX,
+    G_OY,
+    G_OZ,
+    JACOBIAN_DEPENDS_ON,
+    N_JOINTS,
 )
 
 assert JACOBIAN_DEPENDS_ON == (2, 3, 4, 5, 6)  # unrolled in manipulability_gradient
@@ -68,8 +78,19 @@ def _jacobian_terms(q, g):
     t2, t3, t4 = q[4], q[5], q[6]
     phi = q[2] + q[3]
     cb, sb = (np.cos(q[2]), np.sin(q[2])) if g[G_CHAIN] != 0.0 else (1.0, 0.0)  # unused on the published chain
-    return _terms_from_trig(g, np.cos(t2), np.sin(t2), np.cos(t2 + t3), np.sin(t2 + t3), np.cos(t2 + t3 + t4),
-                            np.sin(t2 + t3 + t4), np.cos(phi), np.sin(phi), cb, sb)
+    return _terms_from_trig(
+        g,
+        np.cos(t2),
+        np.sin(t2),
+        np.cos(t2 + t3),
+        np.sin(t2 + t3),
+        np.cos(t2 + t3 + t4),
+        np.sin(t2 + t3 + t4),
+        np.cos(phi),
+        np.sin(phi),
+        cb,
+        sb,
+    )
 
 
 @njit(cache=True)
@@ -92,8 +113,18 @@ def _trig(q):
     """The sines and cosines _m_from_trig and _dm_from_trig take, at q (real or complex): of theta_2,
     theta_2 + theta_3, theta_2 + theta_3 + theta_4, phi = theta_b + theta_1 and theta_b."""
     t2, t3, t4, yaw, t1 = q[4], q[5], q[6], q[2], q[3]
-    return (np.cos(t2), np.sin(t2), np.cos(t2 + t3), np.sin(t2 + t3), np.cos(t2 + t3 + t4), np.sin(t2 + t3 + t4),
-            np.cos(yaw + t1), np.sin(yaw + t1), np.cos(yaw), np.sin(yaw))
+    return (
+        np.cos(t2),
+        np.sin(t2),
+        np.cos(t2 + t3),
+        np.sin(t2 + t3),
+        np.cos(t2 + t3 + t4),
+        np.sin(t2 + t3 + t4),
+        np.cos(yaw + t1),
+        np.sin(yaw + t1),
+        np.cos(yaw),
+        np.sin(yaw),
+    )
 
 
 @njit(cache=True)
@@ -127,8 +158,9 @@ def manipulability_gradient_reference(q, g, step):
 @njit(cache=True)
 def _m_from_trig(g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb):
     """manipulability_at from the configuration's sines and cosines, with no array allocated."""
-    cp, sp, j02, j12, j13, j23, dr2, dr3, dr4, dh2, dh3, dh4 = _terms_from_trig(g, c2, s2, c23, s23, c234, s234,
-                                                                                 cp, sp, cb, sb)
+    cp, sp, j02, j12, j13, j23, dr2, dr3, dr4, dh2, dh3, dh4 = _terms_from_trig(
+        g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb
+    )
     srr = dr2 * dr2 + dr3 * dr3 + dr4 * dr4
     srh = dr2 * dh2 + dr3 * dh3 + dr4 * dh4
     shh = dh2 * dh2 + dh3 * dh3 + dh4 * dh4
@@ -139,7 +171,7 @@ def _m_from_trig(g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb):
     A02 = cp * srh
     A12 = sp * srh
     A22 = shh
-    det = (A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02))
+    det = A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02)
     return np.sqrt(det)
 
 
@@ -164,13 +196,25 @@ def manipulability_gradient(q, g, step):
     grad[3] = (m[0] - m[1]) / step
     for k in range(2):
         a = t2 + h if k == 0 else t2 - h  # theta_2: every arm angle
-        m[k] = _m_from_trig(g, np.cos(a), np.sin(a), np.cos(a + t3), np.sin(a + t3), np.cos(a + t3 + t4),
-                            np.sin(a + t3 + t4), cp, sp, cb, sb)
+        m[k] = _m_from_trig(
+            g,
+            np.cos(a),
+            np.sin(a),
+            np.cos(a + t3),
+            np.sin(a + t3),
+            np.cos(a + t3 + t4),
+            np.sin(a + t3 + t4),
+            cp,
+            sp,
+            cb,
+            sb,
+        )
     grad[4] = (m[0] - m[1]) / step
     for k in range(2):
         a = t3 + h if k == 0 else t3 - h  # theta_3: t23 and t234
-        m[k] = _m_from_trig(g, c2, s2, np.cos(t2 + a), np.sin(t2 + a), np.cos(t2 + a + t4), np.sin(t2 + a + t4),
-                            cp, sp, cb, sb)
+        m[k] = _m_from_trig(
+            g, c2, s2, np.cos(t2 + a), np.sin(t2 + a), np.cos(t2 + a + t4), np.sin(t2 + a + t4), cp, sp, cb, sb
+        )
     grad[5] = (m[0] - m[1]) / step
     for k in range(2):
         a = t4 + h if k == 0 else t4 - h  # theta_4: t234 only
@@ -180,8 +224,9 @@ def manipulability_gradient(q, g, step):
 
 
 @njit(cache=True)
-def _dm_from_trig(g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb,
-                  dc2, ds2, dc23, ds23, dc234, ds234, dcp, dsp, dcb, dsb):
+def _dm_from_trig(
+    g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb, dc2, ds2, dc23, ds23, dc234, ds234, dcp, dsp, dcb, dsb
+):
     """d m / d q_i by forward-mode differentiation of _m_from_trig, given the derivatives of the sines
     and cosines along q_i: each intermediate carries its derivative (the product and chain rules)."""
     a2, a3, d5 = g[G_A2], g[G_A3], g[G_D5]
@@ -216,10 +261,15 @@ def _dm_from_trig(g, c2, s2, c23, s23, c234, s234, cp, sp, cb, sb,
     A02, dA02 = cp * srh, dcp * srh + cp * dsrh
     A12, dA12 = sp * srh, dsp * srh + sp * dsrh
     A22, dA22 = shh, dshh
-    det = (A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02))
-    ddet = (dA00 * (A11 * A22 - A12 * A12) + A00 * (dA11 * A22 + A11 * dA22 - 2.0 * A12 * dA12)
-            - dA01 * (A01 * A22 - A12 * A02) - A01 * (dA01 * A22 + A01 * dA22 - dA12 * A02 - A12 * dA02)
-            + dA02 * (A01 * A12 - A11 * A02) + A02 * (dA01 * A12 + A01 * dA12 - dA11 * A02 - A11 * dA02))
+    det = A00 * (A11 * A22 - A12 * A12) - A01 * (A01 * A22 - A12 * A02) + A02 * (A01 * A12 - A11 * A02)
+    ddet = (
+        dA00 * (A11 * A22 - A12 * A12)
+        + A00 * (dA11 * A22 + A11 * dA22 - 2.0 * A12 * dA12)
+        - dA01 * (A01 * A22 - A12 * A02)
+        - A01 * (dA01 * A22 + A01 * dA22 - dA12 * A02 - A12 * dA02)
+        + dA02 * (A01 * A12 - A11 * A02)
+        + A02 * (dA01 * A12 + A01 * dA12 - dA11 * A02 - A11 * dA02)
+    )
     return 0.5 * ddet / np.sqrt(det)  # m = sqrt(det)
 
 
@@ -255,4 +305,3 @@ def manipulability_gradient_exact(q, g):
         grad[i] = manipulability_at(qc, g).imag / COMPLEX_STEP
         qc[i] = q[i]
     return grad
-

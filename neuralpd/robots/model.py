@@ -27,6 +27,7 @@ class RobotInfo:
 class LogPoseSpec(Strict):
     """A robot spec whose q0 may be `log`: the logged timing's first pose, filled in once the spec is
     whole (spec.models.fill_in_and_resolve); until then q0 validates as q0_stand_in()."""
+
     _q0_from_log: bool = PrivateAttr(False)
 
     @classmethod

@@ -8,10 +8,18 @@ previous DH link's Tz(d) Tx(a) Rx(alpha); the end effector is an operational fra
 import numpy as np
 import pinocchio as pin
 
-from neuralpd.robots.youbot import (
-    CHAIN_PUBLISHED, G_CHAIN, G_OX, G_OY, G_OZ, JACOBIAN_DEPENDS_ON, JOINT_NAMES, N_JOINTS, dh_table,
-)
 from neuralpd.robots.redundancy import gram, manipulability
+from neuralpd.robots.youbot import (
+    CHAIN_PUBLISHED,
+    G_CHAIN,
+    G_OX,
+    G_OY,
+    G_OZ,
+    JACOBIAN_DEPENDS_ON,
+    JOINT_NAMES,
+    N_JOINTS,
+    dh_table,
+)
 
 EE_FRAME = "end_effector"
 

@@ -25,9 +25,11 @@ def gram(J):
 
 @njit(cache=True)
 def _det3(A):
-    return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
-            - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
-            + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
+    return (
+        A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+        - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    )
 
 
 @njit(cache=True)
@@ -45,8 +47,11 @@ def _inv3_symmetric(A):
     inv[1, 1] = A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]
     inv[1, 2] = A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2]
     inv[2, 2] = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-    det = A[0, 0] * inv[0, 0] + A[0, 1] * (A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]) + A[0, 2] * (
-        A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    det = (
+        A[0, 0] * inv[0, 0]
+        + A[0, 1] * (A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2])
+        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    )
     inv[1, 0], inv[2, 0], inv[2, 1] = inv[0, 1], inv[0, 2], inv[1, 2]
     return inv / det
 
@@ -78,6 +83,10 @@ def resolved_rate(J, u, grad_m, k0):
             Jg[i] += J[i, c] * grad_m[c]
     qdot = np.empty(n)
     for c in range(n):
-        qdot[c] = (Jp[c, 0] * u[0] + Jp[c, 1] * u[1] + Jp[c, 2] * u[2]
-                   + k0 * (grad_m[c] - (Jp[c, 0] * Jg[0] + Jp[c, 1] * Jg[1] + Jp[c, 2] * Jg[2])))
+        qdot[c] = (
+            Jp[c, 0] * u[0]
+            + Jp[c, 1] * u[1]
+            + Jp[c, 2] * u[2]
+            + k0 * (grad_m[c] - (Jp[c, 0] * Jg[0] + Jp[c, 1] * Jg[1] + Jp[c, 2] * Jg[2]))
+        )
     return qdot

@@ -78,16 +78,23 @@ def _finite(v: np.ndarray, fill: float) -> list[float]:
 
 class Spec(LogPoseSpec):
     """Any robot from a URDF, loaded by Pinocchio (backend pinocchio)."""
+
     model: Literal["urdf"]
     path: str = Field(description="a URDF file (relative to the spec) or a shipped robot: youbot, panda_omni")
-    end_effector: str | None = Field(None, description="frame whose position is controlled; default the tip of the "
-                                                       "URDF's only chain")
+    end_effector: str | None = Field(
+        None, description="frame whose position is controlled; default the tip of the URDF's only chain"
+    )
     base: Literal["holonomic", "fixed"] = Field(
-        "holonomic", description="holonomic: planar x, y, yaw joints before the URDF's root link; fixed: none")
-    q0: Annotated[list[float] | None, WithJsonSchema(
-        {"anyOf": [{"type": "array", "items": {"type": "number"}}, {"const": "log"}, {"type": "null"}]})] = Field(
-        None, description="start configuration; default the paper's for the shipped youBot, zeros otherwise; `log`: a "
-                          "logged timing's first sample")
+        "holonomic", description="holonomic: planar x, y, yaw joints before the URDF's root link; fixed: none"
+    )
+    q0: Annotated[
+        list[float] | None,
+        WithJsonSchema({"anyOf": [{"type": "array", "items": {"type": "number"}}, {"const": "log"}, {"type": "null"}]}),
+    ] = Field(
+        None,
+        description="start configuration; default the paper's for the shipped youBot, zeros otherwise; `log`: a "
+        "logged timing's first sample",
+    )
     _file: Path | None = PrivateAttr(None)
     _info: RobotInfo | None = PrivateAttr(None)
 
@@ -108,11 +115,15 @@ class Spec(LogPoseSpec):
         except Exception as exc:  # a malformed file: XML or URDF errors from the parsers
             raise ValueError(f"{self._file}: not a readable URDF ({type(exc).__name__}: {exc})") from None
         if model.nq != model.nv:
-            raise ValueError(f"{self._file}: continuous, planar or floating joints are not supported (nq {model.nq} "
-                             f"!= nv {model.nv}); use revolute or prismatic joints")
+            raise ValueError(
+                f"{self._file}: continuous, planar or floating joints are not supported (nq {model.nq} "
+                f"!= nv {model.nv}); use revolute or prismatic joints"
+            )
         if model.nv == 0:  # nothing moves the end effector: every "run" would only measure the reference
-            raise ValueError(f"{self._file}: no movable (revolute or prismatic) joint, and base: {self.base}; "
-                             "nothing can move the end effector")
+            raise ValueError(
+                f"{self._file}: no movable (revolute or prismatic) joint, and base: {self.base}; "
+                "nothing can move the end effector"
+            )
         if self.end_effector is None:
             if len(ends) != 1:
                 raise ValueError(f"{self._file} has several tips ({', '.join(ends)}): set robot.end_effector")
@@ -124,11 +135,14 @@ class Spec(LogPoseSpec):
         names = (BASE_JOINTS if holonomic else ()) + own
         first = 3 if holonomic else 0
         self._info = RobotInfo(
-            name=model.name, joint_names=names, base_joints=first,
+            name=model.name,
+            joint_names=names,
+            base_joints=first,
             max_speed=(BASE_MAX_SPEED if holonomic else ()) + tuple(_finite(model.velocityLimit[first:], np.inf)),
             arm_lower=tuple(_finite(model.lowerPositionLimit[first:], -np.inf)),
             arm_upper=tuple(_finite(model.upperPositionLimit[first:], np.inf)),
-            joint_description=f"joints {', '.join(names)} (m or rad)")
+            joint_description=f"joints {', '.join(names)} (m or rad)",
+        )
         if self.q0 is None:
             self.q0 = list(YOUBOT_Q0) if self.path == "youbot" and holonomic else [0.0] * len(names)
         if len(self.q0) != len(names):
@@ -146,8 +160,10 @@ class UrdfRobot(Robot):
         self.end_effector = spec.end_effector
         # the views' frames: every joint's frame (the composite base is the platform) and the end effector
         joints = list(self.model.names[1:])
-        self.frame_names = tuple(["base_link" if spec.base == "holonomic" and j == 0 else name
-                                  for j, name in enumerate(joints)] + [spec.end_effector])
+        self.frame_names = tuple(
+            ["base_link" if spec.base == "holonomic" and j == 0 else name for j, name in enumerate(joints)]
+            + [spec.end_effector]
+        )
         parents = [int(self.model.parents[j]) - 1 for j in range(1, self.model.njoints)]
         ee_parent = int(self.model.frames[self.model.getFrameId(spec.end_effector)].parentJoint) - 1
         self.frame_parents = tuple(parents + [ee_parent])

@@ -44,9 +44,7 @@ def geometry(chain: str = "paper", d5: float | None = None) -> np.ndarray:
         raise ValueError(f"unknown chain {chain!r}; expected one of {sorted(CHAINS)}")
     if d5 is None:
         d5 = D5_PUBLISHED if chain == "published" else D5_PAPER
-    return np.array(
-        [DH_A[0], DH_A[1], DH_A[2], DH_D[0], d5, *ARM_OFFSET, float(CHAINS[chain])], dtype=np.float64
-    )
+    return np.array([DH_A[0], DH_A[1], DH_A[2], DH_D[0], d5, *ARM_OFFSET, float(CHAINS[chain])], dtype=np.float64)
 
 
 def dh_table(g: np.ndarray) -> list[tuple[float, float, float]]:
@@ -66,13 +64,18 @@ JOINT_DESCRIPTION = "joints x_b, y_b (m), theta_b, theta_1..5 (rad)"
 
 class Spec(LogPoseSpec):
     """The KUKA youBot of the paper, in closed form (analytic backend) or built in Pinocchio from its DH table."""
+
     model: Literal["youbot"] = "youbot"
     chain: Literal["paper", "published"] = Field(
-        "paper", description="paper: Eq. 18-20; published: the authors' code and robot logs")
+        "paper", description="paper: Eq. 18-20; published: the authors' code and robot logs"
+    )
     d5: float | None = Field(None, gt=0, description="tool length (m); default 0.2175 paper, 0.2174 published")
-    q0: Annotated[vector(8, "x_b, y_b, theta_b, theta_1..theta_5"), WithJsonSchema(
-        {"anyOf": [vector_schema(8, "x_b, y_b, theta_b, theta_1..theta_5", False, float), {"const": "log"}]})] = Field(
-        list(Q0), description="start configuration; `log`: a logged timing's first sample")
+    q0: Annotated[
+        vector(8, "x_b, y_b, theta_b, theta_1..theta_5"),
+        WithJsonSchema(
+            {"anyOf": [vector_schema(8, "x_b, y_b, theta_b, theta_1..theta_5", False, float), {"const": "log"}]}
+        ),
+    ] = Field(list(Q0), description="start configuration; `log`: a logged timing's first sample")
 
     @classmethod
     def q0_stand_in(cls):
@@ -87,5 +90,12 @@ class Spec(LogPoseSpec):
     def info(self):
         from neuralpd.robots.model import RobotInfo
 
-        return RobotInfo(name="youbot", joint_names=JOINT_NAMES, base_joints=3, max_speed=MAX_SPEED,
-                         arm_lower=ARM_LOWER, arm_upper=ARM_UPPER, joint_description=JOINT_DESCRIPTION)
+        return RobotInfo(
+            name="youbot",
+            joint_names=JOINT_NAMES,
+            base_joints=3,
+            max_speed=MAX_SPEED,
+            arm_lower=ARM_LOWER,
+            arm_upper=ARM_UPPER,
+            joint_description=JOINT_DESCRIPTION,
+        )

@@ -22,22 +22,29 @@ from neuralpd.contracts import Observation
 from neuralpd.controllers.instances import CompiledController, PluginStepError
 from neuralpd.controllers.registry import controller_step
 from neuralpd.disturbances.plugin import DisturbanceStepError
-from neuralpd.dynamics import plant as physics
 from neuralpd.disturbances.registry import DisturbanceParams, PlantState, observed, plant_observe, plant_step
+from neuralpd.dynamics import plant as physics
 from neuralpd.robots import analytic
 from neuralpd.robots.redundancy import resolved_rate
 
 OK, NON_FINITE, TOO_FAST, FAILED, STEP_RAISED, STEP_SHAPE, UNSTABLE, MEASURED_TOO_FAST = 0, 1, 2, 3, 4, 5, 6, 7
-REASONS = {NON_FINITE: "non-finite state", TOO_FAST: "joint speed above divergence.max_joint_speed",
-           UNSTABLE: "dynamics: MuJoCo found the physics unstable (a huge or non-finite acceleration, velocity or "
-                     "position, where it would reset every joint to 0): stiffer servos, a larger payload or a longer "
-                     "dynamics.timestep than the model can take",
-           MEASURED_TOO_FAST: "measured joint speed (the dynamics plant's) above divergence.max_joint_speed",
-           STEP_RAISED: "controller: the compiled step raised an exception (numba keeps no message; the same spec "
-                        "with backend: pinocchio runs the step on the Python loop, which shows it)",
-           STEP_SHAPE: "controller: the compiled step returned u of a length other than 3"}
-PHYSICS_REASONS = {physics.OK: OK, physics.UNSTABLE: UNSTABLE, physics.TOO_FAST: MEASURED_TOO_FAST,
-                   physics.NON_FINITE: NON_FINITE}  # the dynamics plant's step, as the loop's reasons
+REASONS = {
+    NON_FINITE: "non-finite state",
+    TOO_FAST: "joint speed above divergence.max_joint_speed",
+    UNSTABLE: "dynamics: MuJoCo found the physics unstable (a huge or non-finite acceleration, velocity or "
+    "position, where it would reset every joint to 0): stiffer servos, a larger payload or a longer "
+    "dynamics.timestep than the model can take",
+    MEASURED_TOO_FAST: "measured joint speed (the dynamics plant's) above divergence.max_joint_speed",
+    STEP_RAISED: "controller: the compiled step raised an exception (numba keeps no message; the same spec "
+    "with backend: pinocchio runs the step on the Python loop, which shows it)",
+    STEP_SHAPE: "controller: the compiled step returned u of a length other than 3",
+}
+PHYSICS_REASONS = {
+    physics.OK: OK,
+    physics.UNSTABLE: UNSTABLE,
+    physics.TOO_FAST: MEASURED_TOO_FAST,
+    physics.NON_FINITE: NON_FINITE,
+}  # the dynamics plant's step, as the loop's reasons
 FAILURES = (FAILED, STEP_RAISED, STEP_SHAPE)  # the run failed (its controller did), rather than diverged
 
 
@@ -241,13 +248,22 @@ def plugin_loop(step, write_weights):
     func = step.py_func
     module = sys.modules.get(func.__module__)
     source_file = getattr(module, "__file__", None)
-    importable = (module is not None and source_file is not None and func.__module__ != "__main__"
-                  and getattr(module, func.__name__, None) is step and os.environ.get("NUMBA_CACHE_DIR"))
+    importable = (
+        module is not None
+        and source_file is not None
+        and func.__module__ != "__main__"
+        and getattr(module, func.__name__, None) is step
+        and os.environ.get("NUMBA_CACHE_DIR")
+    )
     weights_name = write_weights.__name__
     if not importable:
         namespace = {}
-        exec(PLUGIN_LOOP.format(imports=f"from neuralpd.simulation.loop import {weights_name} as write_weights",
-                                cache=False), namespace)
+        exec(
+            PLUGIN_LOOP.format(
+                imports=f"from neuralpd.simulation.loop import {weights_name} as write_weights", cache=False
+            ),
+            namespace,
+        )
         namespace["step"] = step
         compiled = namespace["plugin_loop"]
     else:
@@ -255,13 +271,17 @@ def plugin_loop(step, write_weights):
 
         import numba
 
-        from neuralpd.core import numba_cache, files
+        from neuralpd.core import files, numba_cache
 
-        imports = (f"from neuralpd.simulation.loop import {weights_name} as write_weights\n"
-                   f"from {func.__module__} import {func.__name__} as step")
+        imports = (
+            f"from neuralpd.simulation.loop import {weights_name} as write_weights\n"
+            f"from {func.__module__} import {func.__name__} as step"
+        )
         text = PLUGIN_LOOP.format(imports=imports, cache=True)
-        digest = hashlib.sha256("\0".join([text, numba.__version__, numba_cache.source_hash()]).encode()
-                                + b"".join(Path(f).read_bytes() for f in _step_sources(func, source_file))).hexdigest()[:20]
+        digest = hashlib.sha256(
+            "\0".join([text, numba.__version__, numba_cache.source_hash()]).encode()
+            + b"".join(Path(f).read_bytes() for f in _step_sources(func, source_file))
+        ).hexdigest()[:20]
         path = Path(os.environ["NUMBA_CACHE_DIR"]) / "plugin_loops" / f"plugin_loop_{digest}.py"
         if not path.is_file():  # written once and never again: numba's cache is keyed on its mtime
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -300,9 +320,26 @@ def measure(kin, q, plant: DisturbanceParams, k: int, observe: bool = True):
     return x, J, measured
 
 
-def advance(kin, q, u, J, k: int, row: int, dt: float, loop: LoopParams, plant: DisturbanceParams,
-            plant_state: PlantState, identity: bool, disturbances, obs, applied, saturated, at_limit,
-            qdot=None, dynamics=None) -> tuple[int, np.ndarray | None]:
+def advance(
+    kin,
+    q,
+    u,
+    J,
+    k: int,
+    row: int,
+    dt: float,
+    loop: LoopParams,
+    plant: DisturbanceParams,
+    plant_state: PlantState,
+    identity: bool,
+    disturbances,
+    obs,
+    applied,
+    saturated,
+    at_limit,
+    qdot=None,
+    dynamics=None,
+) -> tuple[int, np.ndarray | None]:
     """The Python paths' step from a command (contracts.Advance): the resolved rates of u (unless qdot,
     a joint-space command, is given), the divergence check, the plugin disturbances in order (each
     sees obs), then the plant's chain (or q += dt qdot without a model). q changes in place, and
@@ -335,8 +372,23 @@ def advance(kin, q, u, J, k: int, row: int, dt: float, loop: LoopParams, plant: 
     return PHYSICS_REASONS[dynamics.step(q, applied, dt, loop.max_joint_speed)], qdot
 
 
-def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, controller, plant: DisturbanceParams,
-                 plant_state: PlantState, identity: bool, rows: Rows, disturbances=(), dynamics=None):
+def python_block(
+    kin,
+    q,
+    t,
+    x_ref,
+    xdot_ref,
+    dts,
+    k_first,
+    loop: LoopParams,
+    controller,
+    plant: DisturbanceParams,
+    plant_state: PlantState,
+    identity: bool,
+    rows: Rows,
+    disturbances=(),
+    dynamics=None,
+):
     """_compiled_loop over any kinematics object and controller; returns (steps, reason, message). A
     controller that observes (contract v2), and each plugin disturbance, gets the Observation of the
     step; xdot_ref is read only then and with loop.feedforward. Plugin disturbances act on the joint
@@ -348,8 +400,16 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
         obs = None
         if observes or disturbances:
             # every array a copy: a plugin that writes into one must not rewrite the run's reference or state
-            obs = Observation(float(t[k]), float(dts[k]), e, rows.x_measured[k].copy(), x_ref[k].copy(),
-                              xdot_ref[k].copy(), q.copy(), J.copy())
+            obs = Observation(
+                float(t[k]),
+                float(dts[k]),
+                e,
+                rows.x_measured[k].copy(),
+                x_ref[k].copy(),
+                xdot_ref[k].copy(),
+                q.copy(),
+                J.copy(),
+            )
         try:
             u = controller(e, obs) if observes else controller(e)
         except PluginStepError as exc:
@@ -358,9 +418,25 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
             u = u + xdot_ref[k]
         rows.x[k], rows.u[k], rows.q[k] = x, u, q  # q before the step (a divergence leaves the row unused)
         try:
-            reason, rows.qdot[k] = advance(kin, q, u, J, k_first + k, k, dts[k], loop, plant, plant_state, identity,
-                                           disturbances, obs, rows.qdot_applied[k], rows.saturated[k], rows.at_limit[k],
-                                           dynamics=dynamics)
+            reason, rows.qdot[k] = advance(
+                kin,
+                q,
+                u,
+                J,
+                k_first + k,
+                k,
+                dts[k],
+                loop,
+                plant,
+                plant_state,
+                identity,
+                disturbances,
+                obs,
+                rows.qdot_applied[k],
+                rows.saturated[k],
+                rows.at_limit[k],
+                dynamics=dynamics,
+            )
         except DisturbanceStepError as exc:
             return k, FAILED, f"{exc.label}: {exc}"
         if reason != OK:
@@ -377,10 +453,12 @@ def python_block(kin, q, t, x_ref, xdot_ref, dts, k_first, loop: LoopParams, con
 def allocate_rows(steps: int, n_joints: int, n_weights: int, dynamic: bool = False) -> Rows:
     """Zeroed rows for a block, each field shaped and typed as record.FIELDS says (the dynamics plant's
     fields with no rows unless the run has one)."""
+
     def rows_of(name):
         f = record.BY_NAME[name]
-        return np.zeros(record.shape(f, steps if dynamic or f.group != "dynamics" else 0, n_joints, n_weights),
-                        dtype=f.dtype)
+        return np.zeros(
+            record.shape(f, steps if dynamic or f.group != "dynamics" else 0, n_joints, n_weights), dtype=f.dtype
+        )
 
     return Rows(*(rows_of(name) for name in Rows._fields))
 
@@ -417,11 +495,22 @@ def compiled_block(q, t, x_ref, xdot_ref, dts, k_first, g, loop, controller, pla
     built-in loop, whose steps always return, runs here and checks for signals between blocks."""
     if isinstance(controller, CompiledController):
         write_weights = _first_array_weights if controller.weights_in_state else _no_weights
-        done, reason, controller.state = interruptible(plugin_loop(controller.step, write_weights), controller.state,
-                                                       q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state,
-                                                       rows)
+        done, reason, controller.state = interruptible(
+            plugin_loop(controller.step, write_weights),
+            controller.state,
+            q,
+            t,
+            x_ref,
+            xdot_ref,
+            dts,
+            k_first,
+            g,
+            loop,
+            plant,
+            plant_state,
+            rows,
+        )
         return done, reason, REASONS.get(reason)
     ctrl = ControllerArrays(controller.kind, controller.params, controller.state, controller.weights_at)
     done, reason = _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
     return done, reason, REASONS.get(reason)
-

@@ -25,19 +25,24 @@ class SpecLoader(yaml.SafeLoader):
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 raise yaml.constructor.ConstructorError(
-                    None, None, f"key {key!r} appears twice (first on line {seen[key] + 1})", key_node.start_mark)
+                    None, None, f"key {key!r} appears twice (first on line {seen[key] + 1})", key_node.start_mark
+                )
             seen[key] = key_node.start_mark.line
         return super().construct_mapping(node, deep=deep)
 
 
 SpecLoader.add_implicit_resolver(  # YAML 1.2's float, which also has 1e-3 and 1E+3 without a dot
     "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
                   |[-+]?\.(?:inf|Inf|INF)
-                  |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."))
+                  |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
 
 
 def read_yaml(text: str):
@@ -83,12 +88,13 @@ def set_dotted(data: dict, keys: list[str], value, item: str) -> None:
                 node = node[int(k)]
             continue
         if k.isdigit():
-            raise ValueError(f"{item}: {'.'.join(keys[:depth])} is not a list in the file; "
-                             f"set the whole list ({'.'.join(keys[:depth])}=[...])")
+            raise ValueError(
+                f"{item}: {'.'.join(keys[:depth])} is not a list in the file; "
+                f"set the whole list ({'.'.join(keys[:depth])}=[...])"
+            )
         if not isinstance(node, dict):
             where = ".".join(keys[:depth])
-            raise ValueError(f"{item}: {where} is {type(node).__name__} {node!r} in the file, "
-                             f"not a mapping with keys")
+            raise ValueError(f"{item}: {where} is {type(node).__name__} {node!r} in the file, not a mapping with keys")
         if last:
             if k == "kind" and isinstance(node.get("kind"), str) and node["kind"] != value:
                 # kinds do not share keys: switching one drops the other's (its defaults come back)
@@ -105,14 +111,20 @@ def _field_path(loc: tuple, data) -> str:
     parts, node = [], data
     for item in loc:
         implied_robot = item == "youbot" and parts == ["robot"] and "model" not in node  # the default model
-        if isinstance(node, dict) and item not in node and (item in (node.get("kind"), node.get("model"))
-                                                            or implied_robot):
+        if (
+            isinstance(node, dict)
+            and item not in node
+            and (item in (node.get("kind"), node.get("model")) or implied_robot)
+        ):
             continue  # the union member's tag, not a key of the file
         if isinstance(item, str) and not isinstance(node, dict) and node is not None:
             continue  # a union member's tag (float, list[float]) below a list or a number: not a key either
         parts.append(str(item))
-        node = node.get(item) if isinstance(node, dict) else (
-            node[item] if isinstance(node, list) and isinstance(item, int) and item < len(node) else None)
+        node = (
+            node.get(item)
+            if isinstance(node, dict)
+            else (node[item] if isinstance(node, list) and isinstance(item, int) and item < len(node) else None)
+        )
     return ".".join(parts) or "spec"
 
 
@@ -126,8 +138,11 @@ def _error_lines(errors: list[dict], data) -> list[tuple[str, str]]:
     def union_tag_mismatch(field, loc) -> bool:  # its last step was a member's tag, dropped from the path
         return bool(loc) and isinstance(loc[-1], str) and field == _field_path(loc[:-1], data)
 
-    kept = [(field, msg) for field, loc, msg in located
-            if not (union_tag_mismatch(field, loc) and any(f.startswith(field + ".") for f in fields))]
+    kept = [
+        (field, msg)
+        for field, loc, msg in located
+        if not (union_tag_mismatch(field, loc) and any(f.startswith(field + ".") for f in fields))
+    ]
     lines, items = [], {}
     for field, msg in kept:
         head, _, last = field.rpartition(".")
@@ -167,7 +182,7 @@ def error_message(err: dict) -> str:
     msg = err["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
         if msg.startswith(prefix):
-            msg = msg[len(prefix):]
+            msg = msg[len(prefix) :]
     if err["type"] == "extra_forbidden":
         msg = "unknown key"
     return msg

@@ -4,16 +4,16 @@ disturbance models (each kind's model lives in its own file). Every default is t
 """
 
 import math
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import BeforeValidator, Field, ValidationInfo, field_validator
 
 from neuralpd.controllers import plugin as controller_plugin
-from neuralpd.record import estimate_log_bytes
 from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
 from neuralpd.disturbances import plugin as disturbance_plugin
 from neuralpd.disturbances.registry import MODELS as DISTURBANCES
 from neuralpd.dynamics.spec import Mujoco
+from neuralpd.record import estimate_log_bytes
 from neuralpd.robots import registry as robot_registry
 from neuralpd.robots.registry import SPECS as ROBOTS
 from neuralpd.spec.timing import FixedTiming, LogTiming
@@ -25,7 +25,7 @@ MAX_STEPS = 10**9  # beyond this a run is a mistake (a 7 TiB allocation), not an
 
 
 def _union(models, tag: str):
-    return Annotated[Union[tuple(models)], Field(discriminator=tag)]
+    return Annotated[tuple(models), Field(discriminator=tag)]
 
 
 def _default_robot_model(v):
@@ -61,35 +61,53 @@ Disturbance = _union(disturbance_models(), "kind")
 class Redundancy(Strict):
     k0: float = Field(0.2, ge=0, description="null-space gain on grad m(q) (Eq. 27)")
     gradient: Literal["central", "exact"] = Field(
-        "central", description="central: differences of width gradient_step, as the published code; "
-                               "exact: the true dm/dq of the paper's Eq. 27")
+        "central",
+        description="central: differences of width gradient_step, as the published code; "
+        "exact: the true dm/dq of the paper's Eq. 27",
+    )
     gradient_step: Positive = Field(
-        0.001, description="central-difference width for grad m (the published code's 0.001)")
+        0.001, description="central-difference width for grad m (the published code's 0.001)"
+    )
 
 
 class Divergence(Strict):
     max_joint_speed: Positive = Field(
-        100.0, description="a run whose |qdot_i| passes this (m/s or rad/s) stops as diverged")
+        100.0, description="a run whose |qdot_i| passes this (m/s or rad/s) stops as diverged"
+    )
 
 
 class Output(Strict):
     root: str = Field("runs", min_length=1, description="where run directories go when --out is not given")
     mcap: bool = Field(True, description="write log.mcap")
     rerun: bool = Field(False, description="write recording.rrd, a 3D recording for the rerun viewer")
-    max_log_bytes: int = Field(4_000_000_000, gt=0, description="a run whose log.mcap would be larger (estimated) "
-                                                                "is refused before it starts; raise it to allow one")
+    max_log_bytes: int = Field(
+        4_000_000_000,
+        gt=0,
+        description="a run whose log.mcap would be larger (estimated) "
+        "is refused before it starts; raise it to allow one",
+    )
 
 
 class Metrics(Strict):
     window: list[float] | None = Field(
-        None, min_length=2, max_length=2, description="[t0, t1] s: summary.csv covers the steps with t0 <= t <= t1 "
-                                                      "(default: the whole run)")
-    steady: Positive = Field(10.0, description="s: steady_rms is the RMS over the last `steady` seconds (of the window)")
-    settle_band: Positive = Field(0.001, description="m: the settling time is when |e| enters this band for good; "
-                                                     "its row is named by it (settle_1mm, settle_0.5mm)")
+        None,
+        min_length=2,
+        max_length=2,
+        description="[t0, t1] s: summary.csv covers the steps with t0 <= t <= t1 (default: the whole run)",
+    )
+    steady: Positive = Field(
+        10.0, description="s: steady_rms is the RMS over the last `steady` seconds (of the window)"
+    )
+    settle_band: Positive = Field(
+        0.001,
+        description="m: the settling time is when |e| enters this band for good; "
+        "its row is named by it (settle_1mm, settle_0.5mm)",
+    )
     primary: list[str] | None = Field(
-        None, description="the measures a comparison of these runs is about: rms (every axis) or rms.y, ...; compare "
-                          "corrects over these only (Holm) and reports the rest as exploratory (default: rms)")
+        None,
+        description="the measures a comparison of these runs is about: rms (every axis) or rms.y, ...; compare "
+        "corrects over these only (Holm) and reports the rest as exploratory (default: rms)",
+    )
 
     @field_validator("primary")
     @classmethod
@@ -109,22 +127,32 @@ class Metrics(Strict):
 
 
 class Spec(Strict):
-    name: str = Field("run", min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$",
-                      description="run directory suffix: letters, digits, _ . - (at most 100)")
+    name: str = Field(
+        "run",
+        min_length=1,
+        max_length=100,
+        pattern=r"^[A-Za-z0-9_.-]+$",
+        description="run directory suffix: letters, digits, _ . - (at most 100)",
+    )
     seed: int = Field(0, ge=0, description="every random draw comes from this")
     duration: Positive = 60.0
     timing: _union([FixedTiming, LogTiming], "kind") = Field(
-        default_factory=FixedTiming, description="fixed: a step every dt; log: at a logged run's sample times")
+        default_factory=FixedTiming, description="fixed: a step every dt; log: at a logged run's sample times"
+    )
     dt: Positive = 0.001
     robot: Robot = Field(default_factory=lambda: ROBOTS[0](), description="youbot (default) or urdf")
     backend: Literal["analytic", "pinocchio"] | None = Field(
-        None, description="analytic: the youBot's closed form, compiled (its default); pinocchio (URDF robots' only)")
+        None, description="analytic: the youBot's closed form, compiled (its default); pinocchio (URDF robots' only)"
+    )
     redundancy: Redundancy = Redundancy()
     trajectory: Trajectory
     controller: Controller
     disturbance: list[Disturbance] = Field(default_factory=list, description="disturbance models, each kind once")
-    dynamics: Mujoco | None = Field(None, description="the physics under the joints: null, the kinematic plant; "
-                                                      "{kind: mujoco, ...}: MuJoCo, with inertia, gravity, servos")
+    dynamics: Mujoco | None = Field(
+        None,
+        description="the physics under the joints: null, the kinematic plant; "
+        "{kind: mujoco, ...}: MuJoCo, with inertia, gravity, servos",
+    )
     divergence: Divergence = Divergence()
     metrics: Metrics = Metrics()
     output: Output = Output()
@@ -148,8 +176,9 @@ class Spec(Strict):
     def _log_covers_duration(cls, timing, info: ValidationInfo):
         duration = info.data.get("duration")
         if timing.kind == "log" and duration is not None and duration > timing.last_time + 1e-9:
-            raise ValueError(f"duration {duration:g} s is past the last sample of {timing.path} "
-                             f"(t = {timing.last_time:g} s)")
+            raise ValueError(
+                f"duration {duration:g} s is past the last sample of {timing.path} (t = {timing.last_time:g} s)"
+            )
         return timing
 
     @field_validator("dt")
@@ -194,8 +223,12 @@ def json_schema() -> dict:
     """The spec's JSON Schema (draft 2020-12), what `neuralpd schema` prints: numbers or vectors where
     the spec takes either, every kind (installed plugins' too)."""
     schema = Spec.model_json_schema()
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "$id": SCHEMA_ID,
-            "title": "neuralpd experiment spec", **{k: v for k, v in schema.items() if k != "title"}}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": SCHEMA_ID,
+        "title": "neuralpd experiment spec",
+        **{k: v for k, v in schema.items() if k != "title"},
+    }
 
 
 def log_bytes(spec: Spec) -> int:
@@ -216,8 +249,13 @@ def fill_in_and_resolve(spec: Spec, folders=()) -> list[tuple[str, str]]:
             return [("robot.q0", "log takes the first sample of a logged timing; set timing: {kind: log, path: ...}")]
         pose = spec.timing.first_pose()
         if len(pose) != spec.robot.info().n_joints:
-            return [("robot.q0", f"log: the log {spec.timing.path} has {len(pose)} joints, the robot "
-                                 f"{spec.robot.info().n_joints} ({', '.join(spec.robot.info().joint_names)})")]
+            return [
+                (
+                    "robot.q0",
+                    f"log: the log {spec.timing.path} has {len(pose)} joints, the robot "
+                    f"{spec.robot.info().n_joints} ({', '.join(spec.robot.info().joint_names)})",
+                )
+            ]
         spec.robot.q0 = [float(v) for v in pose]
     robot = spec.robot.info()
     if spec.backend is None:
@@ -225,20 +263,33 @@ def fill_in_and_resolve(spec: Spec, folders=()) -> list[tuple[str, str]]:
     elif robot_registry.backend_problem(spec.robot.model, spec.backend):
         problems.append(("backend", robot_registry.backend_problem(spec.robot.model, spec.backend)))
     for i, m in enumerate(spec.disturbance):
-        problems += [(f"disturbance.{i}", msg) if not msg.split(":")[0].isidentifier() or ":" not in msg
-                     else (f"disturbance.{i}.{msg.split(':')[0]}", msg.split(":", 1)[1].strip())
-                     for msg in m.fit_robot(robot)]
+        problems += [
+            (f"disturbance.{i}", msg)
+            if not msg.split(":")[0].isidentifier() or ":" not in msg
+            else (f"disturbance.{i}.{msg.split(':')[0]}", msg.split(":", 1)[1].strip())
+            for msg in m.fit_robot(robot)
+        ]
     if spec.dynamics is not None:
         problems += spec.dynamics.fit_robot(robot, spec.nominal_dt)
     if spec.trajectory.kind == "csv" and spec.trajectory.first_time > spec.dt + 1e-12:
-        problems.append(("trajectory.path", f"{spec.trajectory.path} starts at t = {spec.trajectory.first_time:g} s, "
-                                            f"after the run's first step (t = {spec.dt:g} s); give samples from t = 0"))
+        problems.append(
+            (
+                "trajectory.path",
+                f"{spec.trajectory.path} starts at t = {spec.trajectory.first_time:g} s, "
+                f"after the run's first step (t = {spec.dt:g} s); give samples from t = 0",
+            )
+        )
     if spec.output.mcap and not problems:
         estimate = log_bytes(spec)
         if estimate > spec.output.max_log_bytes:
-            problems.append(("output.max_log_bytes", f"the log would take about {estimate / 1e9:.1f} GB ({spec.steps} "
-                                                     f"steps), over the limit of {spec.output.max_log_bytes / 1e9:.1f} GB;"
-                                                     " raise output.max_log_bytes or set output.mcap: false"))
+            problems.append(
+                (
+                    "output.max_log_bytes",
+                    f"the log would take about {estimate / 1e9:.1f} GB ({spec.steps} "
+                    f"steps), over the limit of {spec.output.max_log_bytes / 1e9:.1f} GB;"
+                    " raise output.max_log_bytes or set output.mcap: false",
+                )
+            )
     from neuralpd.plugins import importing
 
     parts = [("trajectory", spec.trajectory), ("controller", spec.controller)]

@@ -22,8 +22,11 @@ def logged_run(path: str, info: ValidationInfo | None):
 
 class LogReference(Strict):
     """A spec part that names a logged run (read once, at validation): the timing and the trajectory."""
-    path: str = Field(description="a run folder of the authors' logs or a run directory (log.mcap); relative "
-                                  "paths are from the spec's folder")
+
+    path: str = Field(
+        description="a run folder of the authors' logs or a run directory (log.mcap); relative "
+        "paths are from the spec's folder"
+    )
     _run: object = PrivateAttr(None)  # realrobot.logs.RobotRun
 
     @field_validator("path")
@@ -45,11 +48,13 @@ class LogReference(Strict):
 
 class FixedTiming(Strict):
     """A step every `dt` seconds, t_k = k dt."""
+
     kind: Literal["fixed"] = "fixed"
 
 
 class LogTiming(LogReference):
     """The steps of a logged run: at its sample times, up to `duration` on the log's clock."""
+
     kind: Literal["log"]
 
     def steps(self, duration: float) -> int:
@@ -71,14 +76,14 @@ class LogTiming(LogReference):
 def step_times(timing, dt: float, k_first: int, n: int) -> np.ndarray:
     """The times of run steps k_first .. k_first + n - 1 (s): k dt from t_1 = dt, or the log's."""
     if timing.kind == "log":
-        return timing.times()[k_first:k_first + n]
+        return timing.times()[k_first : k_first + n]
     return np.arange(k_first + 1, k_first + n + 1) * dt
 
 
 def step_lengths(timing, dt: float, k_first: int, n: int) -> np.ndarray:
     """The Euler step of each of those steps (s)."""
     if timing.kind == "log":
-        return timing.dts()[k_first:k_first + n]
+        return timing.dts()[k_first : k_first + n]
     return np.full(n, dt)
 
 

@@ -8,9 +8,8 @@ from pathlib import Path
 from types import UnionType
 from typing import Annotated, Union, get_args, get_origin
 
-from pydantic_core import PydanticCustomError
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationInfo, WithJsonSchema, model_validator
-
+from pydantic_core import PydanticCustomError
 
 BOOL_AS_NUMBER = "bool_as_number"  # the error's type; its context names the field (the loc is the model's)
 
@@ -43,9 +42,18 @@ class Strict(BaseModel):
                 key = field.alias or name
                 if key in data and bool_where_number(field.annotation, data[key]):
                     value = data[key]
-                    raise PydanticCustomError(BOOL_AS_NUMBER, "{message}", {"field": key, "message": (
-                        f"expected a number, got {str(value).lower()}" if isinstance(value, bool)
-                        else "expected numbers, got true or false among them")})
+                    raise PydanticCustomError(
+                        BOOL_AS_NUMBER,
+                        "{message}",
+                        {
+                            "field": key,
+                            "message": (
+                                f"expected a number, got {str(value).lower()}"
+                                if isinstance(value, bool)
+                                else "expected numbers, got true or false among them"
+                            ),
+                        },
+                    )
         return data
 
 
@@ -56,7 +64,8 @@ NonNegative = Annotated[float, Field(ge=0)]
 def _number_schema(item) -> dict:
     """The JSON Schema of one number of type item (float, Positive, NonNegative)."""
     return {Positive: {"type": "number", "exclusiveMinimum": 0}, NonNegative: {"type": "number", "minimum": 0}}.get(
-        item, {"type": "number"})
+        item, {"type": "number"}
+    )
 
 
 def vector_schema(n: int | None, names: str, broadcast: bool, item) -> dict:
@@ -77,8 +86,12 @@ def vector(n: int, names: str, broadcast: bool = False, item=float):
             raise ValueError(f"expected {n} values ({names}), got {len(v)}")
         return v
 
-    return Annotated[list[item], BeforeValidator(check), Field(min_length=n, max_length=n),
-                     WithJsonSchema(vector_schema(n, names, broadcast, item))]
+    return Annotated[
+        list[item],
+        BeforeValidator(check),
+        Field(min_length=n, max_length=n),
+        WithJsonSchema(vector_schema(n, names, broadcast, item)),
+    ]
 
 
 def any_length(names: str, broadcast: bool = False, item=float):
@@ -90,8 +103,14 @@ def any_length(names: str, broadcast: bool = False, item=float):
             return [v]
         return v
 
-    return Annotated[list[item], BeforeValidator(check), Field(min_length=1, description=names),
-                     WithJsonSchema(vector_schema(None, names, broadcast, item))]
+    return Annotated[
+        list[item],
+        BeforeValidator(check),
+        Field(min_length=1, description=names),
+        WithJsonSchema(vector_schema(None, names, broadcast, item)),
+    ]
+
+
 Vec3 = vector(3, "x, y, z")
 PerAxis = vector(3, "x, y, z", broadcast=True)  # a number or an (x, y, z) vector
 

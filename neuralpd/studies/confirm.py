@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import metrics, stats
-from neuralpd.core import files
 from neuralpd.analysis import groups
 from neuralpd.analysis.runs import load_entry
+from neuralpd.core import files
 from neuralpd.studies.seeds import run_seeds
 
 CONFIRMATION_COLUMNS = groups.STATS_COLUMNS  # the objective's row first (axis empty), then stats.csv's rows
@@ -26,8 +26,9 @@ def fresh_seeds(used: list[int], n: int) -> list[int]:
     return list(range(start, start + n))
 
 
-def confirm(best_spec, base_spec, used_seeds: list[int], n: int, objective: str, out: Path, workers: int,
-            alpha: float = 0.05) -> dict:
+def confirm(
+    best_spec, base_spec, used_seeds: list[int], n: int, objective: str, out: Path, workers: int, alpha: float = 0.05
+) -> dict:
     """Run both specs on n fresh seeds into out/confirmation/{base,best} (replacing an older
     confirmation), write out/confirmation.csv; returns the objective's comparison and the sentences."""
     seeds = fresh_seeds(used_seeds, n)
@@ -55,12 +56,38 @@ def confirm(best_spec, base_spec, used_seeds: list[int], n: int, objective: str,
     paired = entries[0].seeds == entries[1].seeds and len(seeds) > 1
     s = stats.compare_groups(base_values, best_values, paired)
     significant = bool(s.tested and np.isfinite(s.p) and s.p < alpha and s.diff != 0)
-    head = groups.StatsRow("base", "best", "objective", "", s.paired, s.n, s.mean_a, s.mean_b, s.diff, s.diff_low,
-                           s.diff_high, s.ratio, s.p_wilcoxon, s.p_t, s.p, s.effect, s.effect_kind, significant, s.test,
-                           s.p, "primary", 1)
+    head = groups.StatsRow(
+        "base",
+        "best",
+        "objective",
+        "",
+        s.paired,
+        s.n,
+        s.mean_a,
+        s.mean_b,
+        s.diff,
+        s.diff_low,
+        s.diff_high,
+        s.ratio,
+        s.p_wilcoxon,
+        s.p_t,
+        s.p,
+        s.effect,
+        s.effect_kind,
+        significant,
+        s.test,
+        s.p,
+        "primary",
+        1,
+    )
     files.write_text(out / "confirmation.csv", groups.to_csv(CONFIRMATION_COLUMNS, [head, *tables.stats]))
-    return {"seeds": seeds, "objective": s, "significant": significant, "sentences": groups.sentences(tables, alpha, False),
-            "line": _line(objective, s, seeds, significant, alpha)}
+    return {
+        "seeds": seeds,
+        "objective": s,
+        "significant": significant,
+        "sentences": groups.sentences(tables, alpha, False),
+        "line": _line(objective, s, seeds, significant, alpha),
+    }
 
 
 def objective_primary(objective: str) -> tuple[str, ...]:
@@ -84,10 +111,14 @@ def _line(objective: str, s, seeds: list[int], significant: bool, alpha: float) 
     rel = s.diff / s.mean_a if s.mean_a else np.nan
     word = "lower" if s.diff < 0 else "higher"
     if not s.tested:  # no spread in either group: the difference is exact, and nothing to test
-        return (f"confirmation on {len(seeds)} fresh {seeds_text}: best's {objective} {s.mean_b:.4e} against the base "
-                f"spec's {s.mean_a:.4e}, {abs(rel) * 100:.3g} % {word} on every seed (no spread: the difference is "
-                "exact, no test)")
+        return (
+            f"confirmation on {len(seeds)} fresh {seeds_text}: best's {objective} {s.mean_b:.4e} against the base "
+            f"spec's {s.mean_a:.4e}, {abs(rel) * 100:.3g} % {word} on every seed (no spread: the difference is "
+            "exact, no test)"
+        )
     p = "" if not np.isfinite(s.p) else f", {groups.TEST_NAMES[s.test]} p = {s.p:.2g}"
     verdict = "significant" if significant else "not significant"
-    return (f"confirmation on {len(seeds)} fresh {seeds_text} (paired): best's {objective} {s.mean_b:.4e} against the "
-            f"base spec's {s.mean_a:.4e}, {abs(rel) * 100:.3g} % {word}{p} ({verdict} at alpha = {alpha:g})")
+    return (
+        f"confirmation on {len(seeds)} fresh {seeds_text} (paired): best's {objective} {s.mean_b:.4e} against the "
+        f"base spec's {s.mean_a:.4e}, {abs(rel) * 100:.3g} % {word}{p} ({verdict} at alpha = {alpha:g})"
+    )

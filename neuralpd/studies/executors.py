@@ -2,9 +2,9 @@
 picklable tasks and yield results as they finish; neither lets a worker outlive the driver."""
 
 import os
+
 from neuralpd.core import interrupts
 from neuralpd.errors import NeuralpdError
-
 
 MAX_WORKERS = 512  # processes of one study: more than a node has cores, fewer than would exhaust it
 
@@ -76,8 +76,9 @@ class _Pool:
         context = multiprocessing.get_context("fork")
         self.pids = context.Array("q", workers)  # a worker's PID per slot
         self.tasks = context.Array("q", [-1] * workers, lock=False)  # the task number it runs, -1 between
-        self.executor = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_start,
-                                            initargs=(os.getpid(), self.pids, self.tasks))
+        self.executor = ProcessPoolExecutor(
+            workers, mp_context=context, initializer=_worker_start, initargs=(os.getpid(), self.pids, self.tasks)
+        )
         self.processes: dict = {}
 
     def submit(self, fn, seq: int, task):
@@ -235,20 +236,27 @@ class DaskEngine:
         try:
             if scheduler:
                 self.client = Client(scheduler, timeout=f"{timeout}s")
-                self.workers = max(1, sum(w.get("nthreads", 1) for w in
-                                          self.client.scheduler_info().get("workers", {}).values()))
+                self.workers = max(
+                    1, sum(w.get("nthreads", 1) for w in self.client.scheduler_info().get("workers", {}).values())
+                )
             else:
                 import dask
 
                 # one task per worker at a time: a worker that dies takes only the task it was running
                 with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
-                    self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                                dashboard_address=None, silence_logs=logging.ERROR)
+                    self.cluster = LocalCluster(
+                        n_workers=self.workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        silence_logs=logging.ERROR,
+                    )
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError) as exc:
             if scheduler:
-                raise EngineError(f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s "
-                                  f"({exc})") from None
+                raise EngineError(
+                    f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s ({exc})"
+                ) from None
             raise EngineError(f"--engine dask: the LocalCluster did not start ({exc})") from None
         except RuntimeError as exc:
             raise EngineError(f"--engine dask: the LocalCluster did not start ({exc})") from None
@@ -286,8 +294,12 @@ class DaskEngine:
                         retried[id(task)] = task  # held, so that its id names it alone
                         again.append(task)
                     else:
-                        lost(task, "its worker died too often (Dask's KilledWorker)" if name == "KilledWorker"
-                             else f"{name}: {exc}")
+                        lost(
+                            task,
+                            "its worker died too often (Dask's KilledWorker)"
+                            if name == "KilledWorker"
+                            else f"{name}: {exc}",
+                        )
                 else:
                     on_result(task, future.result())
                 if submit():
@@ -336,12 +348,13 @@ def probe_scheduler(address: str, timeout: float) -> None:
 
     try:
         reply = asyncio.run(asyncio.wait_for(ask(), timeout))
-    except (asyncio.TimeoutError, TimeoutError):
+    except TimeoutError:
         raise EngineError(f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s") from None
     except OSError as exc:
         raise EngineError(f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s ({exc})") from None
     except (Exception, MemoryError) as exc:  # whatever a stranger's bytes make of Dask's reader
-        raise EngineError(f"--scheduler {address}: what answers there is not a Dask scheduler "
-                          f"({type(exc).__name__})") from None
+        raise EngineError(
+            f"--scheduler {address}: what answers there is not a Dask scheduler ({type(exc).__name__})"
+        ) from None
     if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
         raise EngineError(f"--scheduler {address}: what answers there is not a Dask scheduler")

@@ -90,8 +90,10 @@ def check_group_folder(out: Path, config_text: str) -> None:
             same = False
         if same:
             return
-        raise SeedsError(f"{out}: holds a seed group of another spec (its config.yaml differs); give the same spec to "
-                         "resume it, or another --out")
+        raise SeedsError(
+            f"{out}: holds a seed group of another spec (its config.yaml differs); give the same spec to "
+            "resume it, or another --out"
+        )
     raise SeedsError(f"{out}: exists and is not an empty directory; choose another --out")
 
 
@@ -121,8 +123,15 @@ def _seed_states(final: Path, seeds: list[int], spec_for_seed, statuses: dict) -
     return done, todo
 
 
-def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: int | None = None,
-              progress=None, spec_for_seed=None, echo=None) -> SeedsResult:
+def run_seeds(
+    spec: Spec,
+    seeds: list[int],
+    out: Path | None = None,
+    workers: int | None = None,
+    progress=None,
+    spec_for_seed=None,
+    echo=None,
+) -> SeedsResult:
     """One run per seed in `out`/seed-<seed>, in parallel, and, once every seed is done, aggregate.csv
     and seeds.json. Resumable, as a sweep is: each seed's run directory is placed whole as it finishes
     and kept however the group stops (a signal, a full disk); the same call with the same `out` runs
@@ -158,8 +167,10 @@ def run_seeds(spec: Spec, seeds: list[int], out: Path | None = None, workers: in
                     for name in (rundir.SEEDS, rundir.AGGREGATE):
                         (final / name).unlink(missing_ok=True)
                 if done:
-                    echo(f"{final}: {len(done)} of {len(seeds)} seeds are done already and kept; " +
-                         (f"running the other {len(todo)}" if todo else "nothing left to run"))
+                    echo(
+                        f"{final}: {len(done)} of {len(seeds)} seeds are done already and kept; "
+                        + (f"running the other {len(todo)}" if todo else "nothing left to run")
+                    )
                 for _ in done:
                     progress and progress()
                 reasons = _run_todo(spec, todo, final, workers, progress, spec_for_seed, statuses)
@@ -210,9 +221,20 @@ def _finish(final: Path, spec, seeds: list[int], statuses: dict[int, str], reaso
             lines.append(",".join([metric, stat, *(repr(float(v)) for v in values)]))
         files.write_text(final / rundir.AGGREGATE, "\n".join(lines) + "\n")
     ordered = {s: statuses[s] for s in seeds}
-    files.write_text(final / rundir.SEEDS, json_text.dumps({
-        "seeds": seeds, "statuses": {str(s): v for s, v in ordered.items()}, "aggregated_over": ok,
-        **({"lost": reasons} if reasons else {}), **run_dir.provenance()}, indent=2) + "\n")
+    files.write_text(
+        final / rundir.SEEDS,
+        json_text.dumps(
+            {
+                "seeds": seeds,
+                "statuses": {str(s): v for s, v in ordered.items()},
+                "aggregated_over": ok,
+                **({"lost": reasons} if reasons else {}),
+                **run_dir.provenance(),
+            },
+            indent=2,
+        )
+        + "\n",
+    )
     return SeedsResult(final, seeds, ordered, aggregate, kept, stats.identical(summaries))
 
 
@@ -225,8 +247,9 @@ def _own_finished(target: Path, reported: bool, spec_for_seed, seed: int) -> boo
     return reported or study_dir.run_state(target, dump_spec(spec_for_seed(seed)))[0] == "done"
 
 
-def _stopped(exc: BaseException, final: Path, seeds: list[int], statuses: dict, made: bool, resumed: bool,
-             echo, spec_for_seed) -> None:
+def _stopped(
+    exc: BaseException, final: Path, seeds: list[int], statuses: dict, made: bool, resumed: bool, echo, spec_for_seed
+) -> None:
     """A group stopped before its end (a signal, a full disk, an error): the seeds whose runs are whole
     stay, and the message says how many and where; a folder this call made and filled with nothing is
     removed."""
@@ -235,8 +258,10 @@ def _stopped(exc: BaseException, final: Path, seeds: list[int], statuses: dict, 
     run_dir.remove_stale_staging(final)  # the killed workers' staging (the pool is gone by now)
     kept = sorted(s for s in seeds if _own_finished(final / f"seed-{s}", s in statuses, spec_for_seed, s))
     if kept:
-        note = (f"{final}: {len(kept)} of {len(seeds)} seeds finished and are kept; the same command with --out "
-                f"{final} runs the other {len(seeds) - len(kept)}")
+        note = (
+            f"{final}: {len(kept)} of {len(seeds)} seeds finished and are kept; the same command with --out "
+            f"{final} runs the other {len(seeds) - len(kept)}"
+        )
     else:
         note = f"{final}: no seed had finished; nothing is kept"
         if not resumed and final.is_dir():

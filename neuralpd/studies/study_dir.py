@@ -59,16 +59,19 @@ def check_folder(out: Path, kind: str, name: str) -> None:
     if kind == "tune" and "study.db" in entries:
         return  # a study begun before tune.yaml was kept: its study.db is checked on its own (check_study_db)
     shown = ", ".join(sorted(entries)[:4]) + (", ..." if len(entries) > 4 else "")
-    raise StudyError(f"{out}: is not empty and is no {kind} of neuralpd's (it holds {shown}); give a new or empty "
-                     "folder as --out")
+    raise StudyError(
+        f"{out}: is not empty and is no {kind} of neuralpd's (it holds {shown}); give a new or empty folder as --out"
+    )
 
 
 def check_no_links(*folders: Path) -> None:
     """Refuse folders of a study's that are symlinks: neuralpd would write runs into their targets."""
     for folder in folders:
         if os.path.islink(folder):
-            raise StudyError(f"{folder}: a symlink (to {os.readlink(folder)}); neuralpd writes runs only into "
-                             "folders it made; remove the link")
+            raise StudyError(
+                f"{folder}: a symlink (to {os.readlink(folder)}); neuralpd writes runs only into "
+                "folders it made; remove the link"
+            )
 
 
 class FolderLock:
@@ -82,7 +85,7 @@ class FolderLock:
     def __enter__(self):
         try:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
-        except OSError as exc:
+        except OSError:
             if os.path.islink(self.path):
                 raise StudyError(f"{self.path}: a symlink; remove it (neuralpd's lock is a file of its own)") from None
             raise
@@ -91,8 +94,10 @@ class FolderLock:
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
             os.close(fd)
-            raise StudyError(f"{self.path.parent}: another neuralpd (PID {holder}) is running a study in this "
-                             f"folder; wait for it to finish, or give {self.what} another folder") from None
+            raise StudyError(
+                f"{self.path.parent}: another neuralpd (PID {holder}) is running a study in this "
+                f"folder; wait for it to finish, or give {self.what} another folder"
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self.fd = fd
@@ -119,8 +124,10 @@ def disk_full_stops(what: str, where: Path):
         yield
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-            raise DiskFull(f"{exc.filename or where}: {exc.strerror}; the {what} stopped: free some space and run "
-                           "the same command again (finished runs are kept)") from None
+            raise DiskFull(
+                f"{exc.filename or where}: {exc.strerror}; the {what} stopped: free some space and run "
+                "the same command again (finished runs are kept)"
+            ) from None
         raise
 
 
@@ -152,7 +159,6 @@ def run_state(target: Path, spec_text: str) -> tuple[str, str | None]:
 
 def run_summary(target: Path) -> dict | None:
     """A run's summary.csv, or None where it is missing or unreadable."""
-
 
     try:
         return rundir.read_summary(target / rundir.SUMMARY)

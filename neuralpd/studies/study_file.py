@@ -25,11 +25,15 @@ class StudyError(NeuralpdError):
 
 class StudyFile(Strict):
     """The keys of every study file."""
+
     name: str = Field(min_length=1, max_length=100, pattern=NAME)
     base: str | dict = Field(description="a spec file (relative to the study file) or an inline mapping")
     set: dict[str, Any] = Field(default_factory=dict, description="dotted keys set at every point")
-    seeds: int | list[int] = Field(1, description=f"a count (seed .. seed + n - 1 of each point's spec), 1 to "
-                                                  f"{MAX_SEEDS}, or a list of distinct seeds >= 0")
+    seeds: int | list[int] = Field(
+        1,
+        description=f"a count (seed .. seed + n - 1 of each point's spec), 1 to "
+        f"{MAX_SEEDS}, or a list of distinct seeds >= 0",
+    )
     objective: str = Field("mean(rms)", description="what ranks the points: rms.e_y, mean(rms), max(mad), ...")
 
     @field_validator("seeds")
@@ -103,7 +107,9 @@ def load_study_file(path: Path, model, what: str):
         try:
             base = read_yaml(base_path.read_bytes().decode("utf-8")) or {}
         except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-            raise StudyError([f"{path}: base: cannot read {base_path} ({getattr(exc, 'strerror', None) or exc})"]) from None
+            raise StudyError(
+                [f"{path}: base: cannot read {base_path} ({getattr(exc, 'strerror', None) or exc})"]
+            ) from None
         if not isinstance(base, dict):
             raise StudyError([f"{path}: base: {base_path} is not a mapping of keys to values"])
         return study, base, base_path.parent

@@ -27,18 +27,20 @@ from neuralpd import metrics, rundir, stats
 from neuralpd.core import files
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.studies import study_dir
-from neuralpd.studies.study_file import (MAX_RUNS, NAME, StudyError, StudyFile, dotted_keys, load_study_file,
-                                         merge)
+from neuralpd.studies.study_file import MAX_RUNS, NAME, StudyError, StudyFile, dotted_keys, load_study_file, merge
 
 RUN_METRICS = metrics.ALL_METRICS  # the tables' measures at the default settle_band (Grid.run_metrics)
 
 
 class SweepSpec(StudyFile):
     """A sweep file."""
+
     grid: dict[str, Annotated[list, Field(min_length=1)]] = Field(
-        default_factory=dict, description="dotted key -> values; the points are their cartesian product")
+        default_factory=dict, description="dotted key -> values; the points are their cartesian product"
+    )
     variants: dict[str, dict] = Field(
-        default_factory=dict, description="named alternatives merged into the base, crossed with the grid")
+        default_factory=dict, description="named alternatives merged into the base, crossed with the grid"
+    )
 
     @field_validator("grid")
     @classmethod
@@ -50,8 +52,10 @@ class SweepSpec(StudyFile):
     def _variant_names(cls, v):
         for name in v:  # a variant names a folder under points/: nothing that leaves it
             if not re.fullmatch(NAME, name):
-                raise ValueError(f"{name!r}: a variant's name becomes a folder name: letters, digits, _, - and . "
-                                 "(not starting with .), no separator")
+                raise ValueError(
+                    f"{name!r}: a variant's name becomes a folder name: letters, digits, _, - and . "
+                    "(not starting with .), no separator"
+                )
         return v
 
     @model_validator(mode="after")
@@ -123,29 +127,42 @@ class Grid:
         self.variants = sweep.variants or {"": {}}
         self.count = len(self.variants) * math.prod(len(v) for v in sweep.grid.values())
         self.runs = self.count * sweep.seed_count
-        sizes = " x ".join([*([f"{len(self.variants)} variants"] if sweep.variants else []),
-                            *(f"{len(v)} {k}" for k, v in sweep.grid.items())])
+        sizes = " x ".join(
+            [
+                *([f"{len(self.variants)} variants"] if sweep.variants else []),
+                *(f"{len(v)} {k}" for k, v in sweep.grid.items()),
+            ]
+        )
         if self.count > MAX_POINTS:
-            raise StudyError(f"{self.path}: grid: {sizes} = {self.count:,} points, more than the {MAX_POINTS:,} a sweep "
-                             "may have; split it, or search the space with `neuralpd tune`")
+            raise StudyError(
+                f"{self.path}: grid: {sizes} = {self.count:,} points, more than the {MAX_POINTS:,} a sweep "
+                "may have; split it, or search the space with `neuralpd tune`"
+            )
         if self.runs > MAX_RUNS:
-            raise StudyError(f"{self.path}: seeds: {self.count:,} points x {sweep.seed_count} seeds = {self.runs:,} runs, "
-                             f"more than the {MAX_RUNS:,} a study may have")
+            raise StudyError(
+                f"{self.path}: seeds: {self.count:,} points x {sweep.seed_count} seeds = {self.runs:,} runs, "
+                f"more than the {MAX_RUNS:,} a study may have"
+            )
         problems = []
         for key, values in sweep.grid.items():  # two values one name: two points one folder
             texts = {}
             for v in values:
                 other = texts.setdefault(_value_text(v), v)
                 if other is not v and other != v:
-                    problems.append(f"{self.path}: grid.{key}: {other!r} and {v!r} give the same point name "
-                                    f"({self.short[key]}{_value_text(v)}); give distinct values")
+                    problems.append(
+                        f"{self.path}: grid.{key}: {other!r} and {v!r} give the same point name "
+                        f"({self.short[key]}{_value_text(v)}); give distinct values"
+                    )
                 elif other is not v:
                     problems.append(f"{self.path}: grid.{key}: {v!r} is given twice")
         if problems:
             raise StudyError(problems)
-        self.logs_asked = (_mentions(self.base, ["output", "mcap"]) or "output.mcap" in sweep.set
-                           or "output.mcap" in sweep.grid or any(_mentions(v, ["output", "mcap"])
-                                                                 for v in self.variants.values()))
+        self.logs_asked = (
+            _mentions(self.base, ["output", "mcap"])
+            or "output.mcap" in sweep.set
+            or "output.mcap" in sweep.grid
+            or any(_mentions(v, ["output", "mcap"]) for v in self.variants.values())
+        )
         self._cached: list[Point] | None = None
 
     @property
@@ -211,9 +228,11 @@ class Grid:
             try:
                 point = self._point(*label)
                 if point.spec.metrics.settle_band != self.settle_band:
-                    raise StudyError(f"{self.path}: point {label[0]}: metrics.settle_band "
-                                     f"{point.spec.metrics.settle_band:g} differs from the other points' "
-                                     f"{self.settle_band:g}; the tables' settle column is named by it")
+                    raise StudyError(
+                        f"{self.path}: point {label[0]}: metrics.settle_band "
+                        f"{point.spec.metrics.settle_band:g} differs from the other points' "
+                        f"{self.settle_band:g}; the tables' settle column is named by it"
+                    )
             except StudyError as exc:
                 if len(problems) < MAX_PROBLEM_LINES:
                     problems += exc.lines
@@ -263,6 +282,7 @@ def resolved(sweep: SweepSpec, path: Path) -> str:
 
 
 # --- running -----------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Task:
@@ -324,13 +344,19 @@ def survey(grid: Grid, out: Path) -> SweepPlan:
                 result.rerun.append(f"{out}: point {p.id}: seed {seed}: {why}; it is run again")
         if point_dir.is_dir():
             wanted = {f"seed-{s}" for s in p.seeds}
-            result.beyond += sum(1 for d in point_dir.iterdir() if d.name.startswith("seed-") and d.name not in wanted
-                                 and (d / rundir.RUN_JSON).is_file())
-    result.problems += [f"{out}: point {pid}: seed(s) {', '.join(map(str, seeds))} were run with another spec; the "
-                        "sweep file changed what this point means (use another --out, or remove those runs)"
-                        for pid, seeds in changed.items()]
-    result.problems += [f"{link}: a symlink; neuralpd writes runs only into folders it made (remove it)"
-                        for link in links]
+            result.beyond += sum(
+                1
+                for d in point_dir.iterdir()
+                if d.name.startswith("seed-") and d.name not in wanted and (d / rundir.RUN_JSON).is_file()
+            )
+    result.problems += [
+        f"{out}: point {pid}: seed(s) {', '.join(map(str, seeds))} were run with another spec; the "
+        "sweep file changed what this point means (use another --out, or remove those runs)"
+        for pid, seeds in changed.items()
+    ]
+    result.problems += [
+        f"{link}: a symlink; neuralpd writes runs only into folders it made (remove it)" for link in links
+    ]
     return result
 
 
@@ -360,9 +386,18 @@ def write_lost(task: Task, reason: str) -> None:
         return
     with run_dir.staged_dir(task.target) as staging:
         (staging / rundir.CONFIG).write_text(dump_spec(task.spec))
-        rundir.write_record(staging, rundir.new_record(status="failed", seed=task.seed, steps=0,
-                                                      steps_planned=task.spec.steps, reason=reason, lost=True,
-                                                      **run_dir.provenance()))
+        rundir.write_record(
+            staging,
+            rundir.new_record(
+                status="failed",
+                seed=task.seed,
+                steps=0,
+                steps_planned=task.spec.steps,
+                reason=reason,
+                lost=True,
+                **run_dir.provenance(),
+            ),
+        )
 
 
 def warm_up(grid: Grid) -> None:
@@ -388,11 +423,17 @@ class Progress:
         self.start, self.next_tenth = time.perf_counter(), 1
         self.bar = None
         if tty:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeRemainingColumn
+            from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+            from rich.progress import Progress as Bar
 
-            self.bar = Bar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                           TextColumn("{task.fields[failed]} diverged/failed, {task.fields[rate]} runs/s"),
-                           TimeRemainingColumn(), transient=True)
+            self.bar = Bar(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[failed]} diverged/failed, {task.fields[rate]} runs/s"),
+                TimeRemainingColumn(),
+                transient=True,
+            )
             self.bar.start()
             self.task = self.bar.add_task(label, total=total, failed=0, rate="-")
         if already:
@@ -406,8 +447,10 @@ class Progress:
             self.bar.update(self.task, advance=1, failed=self.failed, rate=f"{rate:.2f}")
         elif self.total and self.done * 10 >= self.next_tenth * self.total:
             eta = (self.total - self.done) / rate
-            self.echo(f"{self.label}: {self.done}/{self.total} runs, {self.failed} diverged or failed, "
-                      f"{rate:.2f} runs/s, ETA {eta:.0f} s")
+            self.echo(
+                f"{self.label}: {self.done}/{self.total} runs, {self.failed} diverged or failed, "
+                f"{rate:.2f} runs/s, ETA {eta:.0f} s"
+            )
             self.next_tenth = self.done * 10 // self.total + 1
 
     def close(self) -> None:
@@ -416,6 +459,7 @@ class Progress:
 
 
 # --- tables --------------------------------------------------------------------------------------
+
 
 def point_runs(p: Point, out: Path, names=RUN_METRICS) -> list[dict]:
     """One row per run of the point whose folder holds a readable run.json, read from it; names: the
@@ -428,9 +472,16 @@ def point_runs(p: Point, out: Path, names=RUN_METRICS) -> list[dict]:
         except rundir.RunRecordError:
             continue
         summary = study_dir.run_summary(target)
-        row = {"point": p.id, "variant": p.variant, **p.values, "seed": seed, "status": record.status,
-               "sim_wall_s": record.sim_wall_s, "reason": record.reason,
-               **{f"{stage}_s": (record.stages_s or {}).get(stage) for stage in STAGES if stage != "loop"}}
+        row = {
+            "point": p.id,
+            "variant": p.variant,
+            **p.values,
+            "seed": seed,
+            "status": record.status,
+            "sim_wall_s": record.sim_wall_s,
+            "reason": record.reason,
+            **{f"{stage}_s": (record.stages_s or {}).get(stage) for stage in STAGES if stage != "loop"},
+        }
         for m in names:
             for a, axis in enumerate("xyz"):
                 row[f"{m}_{axis}"] = None if summary is None or m not in summary else float(summary[m][a])
@@ -463,11 +514,30 @@ def write_tables(grid: Grid, out: Path) -> Tables:
     """runs.csv and points.csv from the run directories, point by point (memory holds one point's runs).
     A point with no finished seed keeps its row in points.csv, with its status counts."""
     keys, names = grid.keys, grid.run_metrics
-    run_columns = ["point", "variant", *keys, "seed", "status", "sim_wall_s",
-                   *[f"{m}_{a}" for m in names for a in "xyz"], "reason",
-                   *[f"{stage}_s" for stage in STAGES if stage != "loop"]]
-    point_columns = ["point", "variant", *keys, "stat", "runs", "finished", "objective",
-                     *[f"{m}_{a}" for m in names for a in "xyz"], "diverged", "failed", *VERDICT_COLUMNS]
+    run_columns = [
+        "point",
+        "variant",
+        *keys,
+        "seed",
+        "status",
+        "sim_wall_s",
+        *[f"{m}_{a}" for m in names for a in "xyz"],
+        "reason",
+        *[f"{stage}_s" for stage in STAGES if stage != "loop"],
+    ]
+    point_columns = [
+        "point",
+        "variant",
+        *keys,
+        "stat",
+        "runs",
+        "finished",
+        "objective",
+        *[f"{m}_{a}" for m in names for a in "xyz"],
+        "diverged",
+        "failed",
+        *VERDICT_COLUMNS,
+    ]
     objective = metrics.parse_objective(grid.sweep.objective)
     point_rows, on_disk, per_seed = [], 0, {}  # per_seed: point -> {seed: objective}, for the verdicts
     stage_totals = dict.fromkeys(STAGES, 0.0)
@@ -499,19 +569,37 @@ def write_tables(grid: Grid, out: Path) -> Tables:
             values = [_table_csv_cell(p.values[k]) for k in keys]
             if ok:
                 for stat in stats.STATS:
-                    points_csv.writerow([p.id, p.variant, *values, stat, len(rows), len(ok),
-                                         repr(float(aggregate[("objective", stat)][0])),
-                                         *[repr(float(aggregate[(m, stat)][a])) for m in names for a in range(3)],
-                                         *counts])
+                    points_csv.writerow(
+                        [
+                            p.id,
+                            p.variant,
+                            *values,
+                            stat,
+                            len(rows),
+                            len(ok),
+                            repr(float(aggregate[("objective", stat)][0])),
+                            *[repr(float(aggregate[(m, stat)][a])) for m in names for a in range(3)],
+                            *counts,
+                        ]
+                    )
             else:  # kept, with its counts: a point where nothing finished is an answer too
-                points_csv.writerow([p.id, p.variant, *values, "mean", len(rows), 0, "",
-                                     *[""] * (3 * len(names)), *counts])
-            point_rows.append({"point": p.id, "variant": p.variant, "values": p.values, "runs": len(rows),
-                               "finished": len(ok), "diverged": counts[0], "failed": counts[1],
-                               "objective": float(aggregate[("objective", "mean")][0]) if ok else None,
-                               "objective_std": float(aggregate[("objective", "std")][0]) if len(ok) > 1 else None,
-                               "stats": {stat: {m: aggregate[(m, stat)] for m in names} for stat in ("mean", "std")
-                                         if ok}})
+                points_csv.writerow(
+                    [p.id, p.variant, *values, "mean", len(rows), 0, "", *[""] * (3 * len(names)), *counts]
+                )
+            point_rows.append(
+                {
+                    "point": p.id,
+                    "variant": p.variant,
+                    "values": p.values,
+                    "runs": len(rows),
+                    "finished": len(ok),
+                    "diverged": counts[0],
+                    "failed": counts[1],
+                    "objective": float(aggregate[("objective", "mean")][0]) if ok else None,
+                    "objective_std": float(aggregate[("objective", "std")][0]) if len(ok) > 1 else None,
+                    "stats": {stat: {m: aggregate[(m, stat)] for m in names} for stat in ("mean", "std") if ok},
+                }
+            )
     verdicts = point_verdicts(per_seed)
     try:  # the rows again, each with its point's verdict: one row in memory at a time
         rows_file.seek(0)
@@ -532,7 +620,6 @@ def point_verdicts(per_seed: dict[str, dict[int, float]], alpha: float = 0.05) -
     the best point (the smallest mean objective): Wilcoxon signed-rank paired over the seeds they
     share when they hold the same seeds, else Mann-Whitney; Holm over the points compared. With one
     seed (either side) there is no test: the verdict is empty."""
-
 
     finite = {p: v for p, v in per_seed.items() if v and all(np.isfinite(list(v.values())))}
     if not finite:
@@ -564,10 +651,12 @@ def point_verdicts(per_seed: dict[str, dict[int, float]], alpha: float = 0.05) -
 
 # --- the command -----------------------------------------------------------------------------------
 
+
 @dataclass
 class SweepCounts:
     """What one sweep command did: its folder, and how many points and runs, run now, already done, not ok
     (api.SweepResult holds the tables)."""
+
     path: Path
     points: int
     runs: int
@@ -610,24 +699,30 @@ def dry_run(path: Path, workers: int, echo) -> None:
                 problems += exc.lines
     if problems:
         raise StudyError(problems)
-    echo(f"checked {len(probes)} of {grid.count} points (every value of every key once); the sweep checks them all "
-         "before its first run")
+    echo(
+        f"checked {len(probes)} of {grid.count} points (every value of every key once); the sweep checks them all "
+        "before its first run"
+    )
     probe = probes[0].spec
     steps = min(probe.steps, int(round(1.0 / probe.dt)))  # a 1 s probe (or the whole run if shorter)
     simulate_spec(probe.model_copy(update={"duration": probe.dt}))  # compile first: not part of the estimate
     trace = simulate_spec(probe.model_copy(update={"duration": steps * probe.dt}))
     per_step = trace.loop_wall_s / max(trace.steps, 1)
     total_steps = probe.steps * grid.runs
-    echo(f"estimate: {per_step * 1e6:.1f} us a step (probe: {probes[0].id}), about {total_steps:.3g} steps, about "
-         f"{per_step * total_steps / workers:.0f} s of loop on {workers} workers, plus about 0.1 s a run of overhead")
+    echo(
+        f"estimate: {per_step * 1e6:.1f} us a step (probe: {probes[0].id}), about {total_steps:.3g} steps, about "
+        f"{per_step * total_steps / workers:.0f} s of loop on {workers} workers, plus about 0.1 s a run of overhead"
+    )
 
 
 def stage_line(t: Tables, tables_s: float, engine) -> str:
     """Where a sweep's time goes: each stage summed over its runs (in the workers), then the driver's."""
     workers = getattr(engine, "workers", None)
     stages = ", ".join(f"{stage} {t.stages[stage]:.2f} s" for stage in STAGES)
-    return (f"time per stage, summed over the {t.on_disk} runs on disk{f' ({workers} workers)' if workers else ''}: "
-            f"{stages}; in the driver, the tables {tables_s:.2f} s")
+    return (
+        f"time per stage, summed over the {t.on_disk} runs on disk{f' ({workers} workers)' if workers else ''}: "
+        f"{stages}; in the driver, the tables {tables_s:.2f} s"
+    )
 
 
 def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCounts:
@@ -650,8 +745,10 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCou
         for line in plan.rerun[:MAX_PROBLEM_LINES]:
             echo(line)
         if plan.beyond:
-            echo(f"{grid.name}: {plan.beyond} runs in {out / 'points'} are of seeds this sweep file no longer has; "
-                 "they are left out of the tables")
+            echo(
+                f"{grid.name}: {plan.beyond} runs in {out / 'points'} are of seeds this sweep file no longer has; "
+                "they are left out of the tables"
+            )
         (out / "points").mkdir(exist_ok=True)
         files.write_text(out / "sweep.yaml", resolved(grid.sweep, path))
         progress = Progress(plan.todo, plan.done, grid.name, tty, echo)
@@ -698,11 +795,15 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCou
             except OSError as exc:  # a full disk, say: the tables from before stay whole, the runs are kept
                 if in_flight is None:
                     raise
-                echo(f"{grid.name}: the tables could not be rewritten ({exc.strerror or exc}); the next run of this "
-                     "sweep writes them")
+                echo(
+                    f"{grid.name}: the tables could not be rewritten ({exc.strerror or exc}); the next run of this "
+                    "sweep writes them"
+                )
                 written = None
             if stopped:
                 held = written.on_disk if written else "?"
-                echo(f"{grid.name}: stopped; {ran} runs finished now, {held} of {grid.runs} in {out}; "
-                     "the same command resumes")
+                echo(
+                    f"{grid.name}: stopped; {ran} runs finished now, {held} of {grid.runs} in {out}; "
+                    "the same command resumes"
+                )
     return SweepCounts(out, grid.count, grid.runs, ran, plan.done, not_ok)

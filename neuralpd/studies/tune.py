@@ -6,19 +6,17 @@ runs advance in segments of simulated time and report the objective after each.
 
 import copy
 import csv
+import math
 from dataclasses import dataclass
 from pathlib import Path
-import math
-from typing import Annotated, ClassVar, Literal, Union
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
+import yaml
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
-import yaml
-
 from neuralpd import metrics
-from neuralpd.core import files
-from neuralpd.core import bounded_yaml
+from neuralpd.core import bounded_yaml, files
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
 from neuralpd.spec.types import Positive, Strict
 from neuralpd.studies import study_dir
@@ -27,6 +25,7 @@ from neuralpd.studies.study_file import MAX_RUNS, StudyError, StudyFile, dotted_
 
 class Range(Strict):
     """A range of numbers [low, high]: on a log scale, on a grid of `step`, or integers."""
+
     low: float = Field(allow_inf_nan=False)
     high: float = Field(allow_inf_nan=False)
     log: bool = False
@@ -63,6 +62,7 @@ class Range(Strict):
 
 class Choices(Strict):
     """A finite set of values (numbers, strings, lists)."""
+
     choices: list = Field(min_length=1)
 
 
@@ -71,8 +71,7 @@ def _space_kind(v) -> str:
     return "choices" if isinstance(v, Choices) or (isinstance(v, dict) and "choices" in v) else "range"
 
 
-SpaceEntry = Annotated[Union[Annotated[Range, Tag("range")], Annotated[Choices, Tag("choices")]],
-                       Discriminator(_space_kind)]
+SpaceEntry = Annotated[Annotated[Range, Tag("range")] | Annotated[Choices, Tag("choices")], Discriminator(_space_kind)]
 
 
 class Sampler(Strict):
@@ -89,6 +88,7 @@ class Pruner(Strict):
 
 class TuneSpec(StudyFile):
     """A tune file."""
+
     space: dict[str, SpaceEntry] = Field(min_length=1, description="dotted key -> a range or choices")
     sampler: Sampler = Sampler()
     pruner: Pruner | None = None
@@ -182,8 +182,8 @@ def run_trial(task: TrialTask):
     seeds after each (Optuna may prune there). Returns (state, objective, summary of the means)."""
     import optuna
 
-    from neuralpd.experiment import assemble, run_blocks
     from neuralpd.disturbances.registry import speed_limits
+    from neuralpd.experiment import assemble, run_blocks
 
     objective = metrics.parse_objective(task.objective)
     study = optuna.load_study(study_name=task.study, storage=_storage(task.storage))
@@ -194,10 +194,16 @@ def run_trial(task: TrialTask):
 
     with tempfile.TemporaryDirectory() as spill:
         experiments = [assemble(spec) for spec in task.specs]  # each robot built once, for the loop and its limits
-        accumulators = [metrics.RunMeasures(Path(spill) / f"e{i}.f64", speed_limits(exp.spec.disturbance, exp.robot.info),
-                                            exp.spec.metrics.window, exp.spec.metrics.steady,
-                                            exp.spec.metrics.settle_band)
-                        for i, exp in enumerate(experiments)]
+        accumulators = [
+            metrics.RunMeasures(
+                Path(spill) / f"e{i}.f64",
+                speed_limits(exp.spec.disturbance, exp.robot.info),
+                exp.spec.metrics.window,
+                exp.spec.metrics.steady,
+                exp.spec.metrics.settle_band,
+            )
+            for i, exp in enumerate(experiments)
+        ]
         streams = [run_blocks(exp, every) for exp in experiments]
         diverged = [False] * len(task.specs)
         for segment in range(0, steps, every):
@@ -237,6 +243,7 @@ def _storage(url: str):
 class TuneCounts:
     """What one tune command did: its folder, the trials by state and the best objective (api.TuneResult
     holds the tables)."""
+
     path: Path
     trials: int
     complete: int
@@ -265,8 +272,10 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
     if not 0 <= confirm <= 10_000:
         raise StudyError(f"--confirm {confirm}: a number of fresh seeds from 0 to 10000")
     if trials * tune.seed_count > MAX_RUNS:
-        raise StudyError(f"--trials {trials} x {tune.seed_count} seeds = {trials * tune.seed_count:,} runs, more than "
-                         f"the {MAX_RUNS:,} a study may have")
+        raise StudyError(
+            f"--trials {trials} x {tune.seed_count} seeds = {trials * tune.seed_count:,} runs, more than "
+            f"the {MAX_RUNS:,} a study may have"
+        )
     if out is not None:
         run_dir.check_location(Path(out), "--out", want_directory=True)
         out = Path(out)
@@ -293,26 +302,45 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
     if tune.sampler.kind == "grid":  # every combination once; grid_space() was checked at loading
         sampler = grid_sampler(tune.grid_space(), tune.sampler.seed)
     else:
-        sampler = {"tpe": optuna.samplers.TPESampler, "random": optuna.samplers.RandomSampler,
-                   "cmaes": optuna.samplers.CmaEsSampler}[tune.sampler.kind](seed=tune.sampler.seed)
+        sampler = {
+            "tpe": optuna.samplers.TPESampler,
+            "random": optuna.samplers.RandomSampler,
+            "cmaes": optuna.samplers.CmaEsSampler,
+        }[tune.sampler.kind](seed=tune.sampler.seed)
     pruner = optuna.pruners.NopPruner()
     if tune.pruner is not None and tune.pruner.kind != "none":
-        pruner = (optuna.pruners.MedianPruner(n_warmup_steps=tune.pruner.warmup) if tune.pruner.kind == "median" else
-                  optuna.pruners.PercentilePruner(tune.pruner.percentile, n_warmup_steps=tune.pruner.warmup))
+        pruner = (
+            optuna.pruners.MedianPruner(n_warmup_steps=tune.pruner.warmup)
+            if tune.pruner.kind == "median"
+            else optuna.pruners.PercentilePruner(tune.pruner.percentile, n_warmup_steps=tune.pruner.warmup)
+        )
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(study_name=tune.name, storage=_storage(url), sampler=sampler, pruner=pruner,
-                                direction="minimize", load_if_exists=True)
+    study = optuna.create_study(
+        study_name=tune.name,
+        storage=_storage(url),
+        sampler=sampler,
+        pruner=pruner,
+        direction="minimize",
+        load_if_exists=True,
+    )
     already = len([t for t in study.trials if t.state.is_finished()])
     mark_interrupted(study)  # a process killed before it could mark its trials (the lock says it is gone)
     retried = requeue_interrupted(study)
     if retried:
         echo(f"{tune.name}: {retried} trials interrupted before they finished are proposed again first")
     if tune.sampler.kind == "grid":  # a grid is done when every combination has been visited once
-        left = tune.grid_size - len([t for t in study.trials if t.user_attrs.get("reason") != INTERRUPTED
-                                     or t.state != optuna.trial.TrialState.FAIL])
+        left = tune.grid_size - len(
+            [
+                t
+                for t in study.trials
+                if t.user_attrs.get("reason") != INTERRUPTED or t.state != optuna.trial.TrialState.FAIL
+            ]
+        )
         if left < trials:
-            echo(f"{tune.name}: the grid has {tune.grid_size} combinations, {max(left, 0)} not yet visited; "
-                 f"running those")
+            echo(
+                f"{tune.name}: the grid has {tune.grid_size} combinations, {max(left, 0)} not yet visited; "
+                f"running those"
+            )
             trials = max(left, 0)
     echo(f"{tune.name}: {already} trials already in {out / 'study.db'}, {trials} to run")
     done = 0
@@ -323,13 +351,20 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
                 trial = study.ask()
                 params = suggest(trial, tune)
                 spec = build_spec(tune, base, base_dir, params, f"{path}: trial {trial.number}")
-                every = (max(1, int(round(tune.pruner.every / spec.nominal_dt)))
-                         if tune.pruner is not None and tune.pruner.kind != "none" else None)
+                every = (
+                    max(1, int(round(tune.pruner.every / spec.nominal_dt)))
+                    if tune.pruner is not None and tune.pruner.kind != "none"
+                    else None
+                )
                 specs = tuple(spec.model_copy(update={"seed": s}) for s in tune.seeds_of(spec.seed))
                 batch.append((trial, TrialTask(url, tune.name, trial._trial_id, specs, tune.objective, every)))
             results = {}
-            engine.run(run_trial, [task for _, task in batch], lambda task, result: results.__setitem__(task.trial_id, result),
-                       lambda task, reason: results.__setitem__(task.trial_id, ("lost", reason, None)))
+            engine.run(
+                run_trial,
+                [task for _, task in batch],
+                lambda task, result, into=results: into.__setitem__(task.trial_id, result),
+                lambda task, reason, into=results: into.__setitem__(task.trial_id, ("lost", reason, None)),
+            )
             for trial, task in batch:
                 state, value, mean = results[task.trial_id]
                 if state == "lost":
@@ -363,14 +398,20 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
         best_spec = build_spec(tune, base, base_dir, study.best_trial.params, f"{path}: best")
         base_spec = build_spec(tune, base, base_dir, {}, f"{path}: base")
         echo(f"{tune.name}: confirming the best trial against the base spec on {confirm} fresh seeds")
-        confirmation = run_confirmation(best_spec, base_spec, tune.seeds_of(best_spec.seed), confirm, tune.objective,
-                                        out, workers)
+        confirmation = run_confirmation(
+            best_spec, base_spec, tune.seeds_of(best_spec.seed), confirm, tune.objective, out, workers
+        )
         echo(f"{tune.name}: {confirmation['line']}")
         write_outputs(study, tune, base, base_dir, path, out, confirmation)
     counts = {s: sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
-    return TuneCounts(out, len(study.trials), counts[optuna.trial.TrialState.COMPLETE],
-                      counts[optuna.trial.TrialState.PRUNED], counts[optuna.trial.TrialState.FAIL],
-                      _best_value(study))
+    return TuneCounts(
+        out,
+        len(study.trials),
+        counts[optuna.trial.TrialState.COMPLETE],
+        counts[optuna.trial.TrialState.PRUNED],
+        counts[optuna.trial.TrialState.FAIL],
+        _best_value(study),
+    )
 
 
 INTERRUPTED = "interrupted"  # the reason of a trial that a stop (SIGINT, SIGTERM, kill) left unfinished
@@ -404,8 +445,12 @@ def requeue_interrupted(study) -> int:
     retried = {t.user_attrs.get("retry_of") for t in trials}
     count = 0
     for t in trials:
-        if t.state == optuna.trial.TrialState.FAIL and t.user_attrs.get("reason") == INTERRUPTED \
-                and t.number not in retried and t.params:
+        if (
+            t.state == optuna.trial.TrialState.FAIL
+            and t.user_attrs.get("reason") == INTERRUPTED
+            and t.number not in retried
+            and t.params
+        ):
             study.enqueue_trial(t.params, user_attrs={"retry_of": t.number})
             count += 1
     return count
@@ -429,13 +474,17 @@ def check_unchanged(record: Path, tune: TuneSpec, base: dict) -> None:
     try:
         before = bounded_yaml.safe_load(record.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        raise StudyError(f"{record}: unreadable, so this study's tune file cannot be checked; give another --out") from None
+        raise StudyError(
+            f"{record}: unreadable, so this study's tune file cannot be checked; give another --out"
+        ) from None
     now = bounded_yaml.safe_load(study_record(tune, base))
     changed = [k for k in STUDY_KEYS if not isinstance(before, dict) or before.get(k) != now.get(k)]
     if changed:
-        raise StudyError(f"{record.parent}: the tune file changed {', '.join(changed)} since this study began "
-                         f"({record.name} holds what it was); its trials would mean something else: give another "
-                         "--out, or another name")
+        raise StudyError(
+            f"{record.parent}: the tune file changed {', '.join(changed)} since this study began "
+            f"({record.name} holds what it was); its trials would mean something else: give another "
+            "--out, or another name"
+        )
 
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -452,8 +501,10 @@ def check_study_db(path: Path) -> None:
         raise StudyError(f"{path}: a symlink; a study's database is a file of its own")
     with open(path, "rb") as f:
         if f.read(16) != SQLITE_MAGIC:
-            raise StudyError(f"{path}: not an SQLite database (damaged, or some other file); left as it is: give "
-                             "another --out, or move it away")
+            raise StudyError(
+                f"{path}: not an SQLite database (damaged, or some other file); left as it is: give "
+                "another --out, or move it away"
+            )
     try:
         connection = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
         try:
@@ -467,8 +518,10 @@ def check_study_db(path: Path) -> None:
         raise StudyError(f"{path}: a damaged SQLite database ({check[0] if check else 'no answer'}); left as it is")
     if tables and not OPTUNA_TABLES <= tables:
         foreign = ", ".join(sorted(tables - OPTUNA_TABLES)[:4]) or ", ".join(sorted(tables)[:4])
-        raise StudyError(f"{path}: an SQLite database that is not an Optuna study (it has {foreign}); left as it is: "
-                         "give another --out")
+        raise StudyError(
+            f"{path}: an SQLite database that is not an Optuna study (it has {foreign}); left as it is: "
+            "give another --out"
+        )
 
 
 OPTUNA_TABLES = {"studies", "trials", "trial_params", "trial_values", "version_info"}
@@ -501,8 +554,10 @@ def at_edges(space: dict, params: dict) -> list[str]:
         x = math.log(v) if d.log else v
         span = hi - lo
         if x - lo <= EDGE * span or hi - x <= EDGE * span:
-            out.append(f"{key}: the best value {v:.4g} lies at the edge of its range [{d.low:g}, {d.high:g}]"
-                       f"{' (log scale)' if d.log else ''}: widen it")
+            out.append(
+                f"{key}: the best value {v:.4g} lies at the edge of its range [{d.low:g}, {d.high:g}]"
+                f"{' (log scale)' if d.log else ''}: widen it"
+            )
     return out
 
 
@@ -531,7 +586,6 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
     """trials.csv, best.yaml, the optimisation history and parameter importances, report.html (with
     the confirmation's verdict, when there is one)."""
     import html
-
     import warnings
 
     import matplotlib
@@ -545,17 +599,35 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
     from neuralpd.analysis import figures
 
     keys = list(tune.space)
-    columns = ["number", "state", "objective", *keys, *[f"{m}_{a}" for m in ("rms", "mad", "max_abs") for a in "xyz"],
-               "seconds", "reason"]
+    columns = [
+        "number",
+        "state",
+        "objective",
+        *keys,
+        *[f"{m}_{a}" for m in ("rms", "mad", "max_abs") for a in "xyz"],
+        "seconds",
+        "reason",
+    ]
     with files.replaced(out / "trials.csv", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(columns)
         for t in study.trials:
-            seconds = (t.datetime_complete - t.datetime_start).total_seconds() if t.datetime_complete and t.datetime_start else ""
-            writer.writerow([t.number, t.state.name.lower(), "" if t.value is None else repr(float(t.value)),
-                             *[t.params.get(k, "") for k in keys],
-                             *[repr(t.user_attrs[c]) if c in t.user_attrs else "" for c in columns[3 + len(keys):-2]],
-                             seconds, t.user_attrs.get("reason", "")])
+            seconds = (
+                (t.datetime_complete - t.datetime_start).total_seconds()
+                if t.datetime_complete and t.datetime_start
+                else ""
+            )
+            writer.writerow(
+                [
+                    t.number,
+                    t.state.name.lower(),
+                    "" if t.value is None else repr(float(t.value)),
+                    *[t.params.get(k, "") for k in keys],
+                    *[repr(t.user_attrs[c]) if c in t.user_attrs else "" for c in columns[3 + len(keys) : -2]],
+                    seconds,
+                    t.user_attrs.get("reason", ""),
+                ]
+            )
     best = _best_value(study)
     paths = []
     if best is not None:
@@ -565,10 +637,11 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
         if len(seeds) == 1:  # the spec's own seed is the study's one seed
             spec = spec.model_copy(update={"seed": seeds[0]})
         edges = "".join(f"# {line}\n" for line in at_edges(tune.space, study.best_trial.params))
-        files.write_text(out / "best.yaml",
+        files.write_text(
+            out / "best.yaml",
             f"# The best of {len(study.trials)} trials of {tune.name}: {tune.objective} = {best:.6e}, the mean over\n"
-            f"# seeds {seeds}: `{reproduce_command(spec.seed, seeds)}` reproduces it.\n" + edges
-            + dump_spec(spec))
+            f"# seeds {seeds}: `{reproduce_command(spec.seed, seeds)}` reproduces it.\n" + edges + dump_spec(spec),
+        )
         complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
         with plt.rc_context(figures.STYLE):
             ax = optuna.visualization.matplotlib.plot_optimization_history(study)
@@ -586,20 +659,32 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
                 except (ValueError, RuntimeError):  # importances need variation in the parameters
                     pass
     states = {s.name.lower(): sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
-    parts = [f"<p>Objective <code>{html.escape(tune.objective)}</code> "
-             f"(minimised), {len(study.trials)} trials: " + ", ".join(f"{n} {s}" for s, n in states.items() if n) + ".</p>"]
+    parts = [
+        f"<p>Objective <code>{html.escape(tune.objective)}</code> "
+        f"(minimised), {len(study.trials)} trials: " + ", ".join(f"{n} {s}" for s, n in states.items() if n) + ".</p>"
+    ]
     if best is not None:
-        parts.append(f"<p>Best: trial {study.best_trial.number}, {best:.4e}, with "
-                     + ", ".join(f"<code>{html.escape(k)}</code> = {html.escape(repr(v))}"
-                                 for k, v in study.best_trial.params.items()) + ". <code>best.yaml</code> holds it.</p>")
+        parts.append(
+            f"<p>Best: trial {study.best_trial.number}, {best:.4e}, with "
+            + ", ".join(
+                f"<code>{html.escape(k)}</code> = {html.escape(repr(v))}" for k, v in study.best_trial.params.items()
+            )
+            + ". <code>best.yaml</code> holds it.</p>"
+        )
         parts += [f"<p><b>{html.escape(line)}</b>.</p>" for line in at_edges(tune.space, study.best_trial.params)]
     if confirmation is not None:
-        parts.append(f"<h2>Confirmation on fresh seeds</h2><p>{html.escape(confirmation['line'])}. "
-                     "<code>confirmation.csv</code> has every measure; the runs are in <code>confirmation/</code>.</p>"
-                     "<ul>" + "".join(f"<li>{line[2:]}</li>" for line in confirmation["sentences"]) + "</ul>")
+        parts.append(
+            f"<h2>Confirmation on fresh seeds</h2><p>{html.escape(confirmation['line'])}. "
+            "<code>confirmation.csv</code> has every measure; the runs are in <code>confirmation/</code>.</p>"
+            "<ul>" + "".join(f"<li>{line[2:]}</li>" for line in confirmation["sentences"]) + "</ul>"
+        )
     from neuralpd.outputs import html_page
 
-    captions = {"history": "The objective of every trial in order, and the best so far.",
-                "importances": "How much each tuned key explains of the objective's variation (Optuna's fANOVA)."}
+    captions = {
+        "history": "The objective of every trial in order, and the best so far.",
+        "importances": "How much each tuned key explains of the objective's variation (Optuna's fANOVA).",
+    }
     shown = [html_page.figure(p, captions.get(p.stem, p.stem)) for p in paths if p.suffix == ".svg"]
-    files.write_text(out / "report.html", html_page.page(tune.name, "\n".join(parts), shown, heading=f"Tuning {tune.name}"))
+    files.write_text(
+        out / "report.html", html_page.page(tune.name, "\n".join(parts), shown, heading=f"Tuning {tune.name}")
+    )

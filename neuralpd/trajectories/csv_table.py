@@ -22,8 +22,10 @@ def read_trajectory_csv(path) -> np.ndarray:
         raise ValueError(f"no such file: {path}")
     size = path.stat().st_size
     if size > MAX_BYTES:
-        raise ValueError(f"{path} is {size / 1024**2:.0f} MiB, over the {MAX_BYTES // 1024**2} MiB a CSV trajectory "
-                         "may be; resample it")
+        raise ValueError(
+            f"{path} is {size / 1024**2:.0f} MiB, over the {MAX_BYTES // 1024**2} MiB a CSV trajectory "
+            "may be; resample it"
+        )
     with path.open(encoding="utf-8", errors="strict") as f:
         header = [c.strip() for c in f.readline().strip().split(",")]
         if header != ["t", "x", "y", "z"]:

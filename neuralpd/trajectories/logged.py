@@ -12,6 +12,7 @@ KIND = "log"
 
 class Spec(LogReference):
     """A logged run's reference (xd) at its logged times, linearly interpolated between them."""
+
     kind: Literal["log"]
 
     @property

@@ -65,6 +65,7 @@ def position(t, s) -> np.ndarray:
     finite = np.isfinite(x).all(axis=1)
     if not finite.all():
         first = int(np.argmin(finite))
-        raise PartialReference([("trajectory", f"position(t) returned a non-finite value at t = {t[first]:.6g} s")],
-                               x[:first])
+        raise PartialReference(
+            [("trajectory", f"position(t) returned a non-finite value at t = {t[first]:.6g} s")], x[:first]
+        )
     return x

@@ -30,4 +30,6 @@ def velocity(t: np.ndarray, s) -> np.ndarray:
     if hasattr(module, "velocity"):
         return module.velocity(t, s)
     h = DIFFERENCE_STEP
-    return (module.position(t + h, s) - module.position(np.maximum(t - h, 0.0), s)) / (t + h - np.maximum(t - h, 0.0))[:, None]
+    return (module.position(t + h, s) - module.position(np.maximum(t - h, 0.0), s)) / (t + h - np.maximum(t - h, 0.0))[
+        :, None
+    ]

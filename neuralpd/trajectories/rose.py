@@ -32,5 +32,6 @@ def velocity(t, s: Spec):
     r = s.radius + s.petal_amplitude * np.cos(s.petal_omega * t)
     dr = -s.petal_amplitude * s.petal_omega * np.sin(s.petal_omega * t)
     wt = s.omega * t
-    return np.column_stack([np.zeros_like(t), dr * np.cos(wt) - r * s.omega * np.sin(wt),
-                            dr * np.sin(wt) + r * s.omega * np.cos(wt)])
+    return np.column_stack(
+        [np.zeros_like(t), dr * np.cos(wt) - r * s.omega * np.sin(wt), dr * np.sin(wt) + r * s.omega * np.cos(wt)]
+    )

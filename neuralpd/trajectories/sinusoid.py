@@ -23,4 +23,6 @@ def velocity(t, s: Spec):
     """dx_r/dt (m/s)."""
     _, phase = y_and_phase(t, s)
     w = phase_rate(s)
-    return np.column_stack([-s.amplitude * w * np.sin(phase), np.full_like(t, s.speed), s.amplitude * w * np.cos(phase)])
+    return np.column_stack(
+        [-s.amplitude * w * np.sin(phase), np.full_like(t, s.speed), s.amplitude * w * np.cos(phase)]
+    )

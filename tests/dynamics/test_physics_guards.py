@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import require_shared_data
 
 import neuralpd
-from conftest import require_shared_data
 from neuralpd.realrobot.logs import logs_root
 from neuralpd.spec.load import validate_spec
 
@@ -76,14 +76,19 @@ def irregular_log():
 def test_each_logged_step_advances_the_physics_by_its_own_length(irregular_log):
     """Stiff servos without gravity follow the command: on a logged timing the dynamics plant's RMS is the
     kinematic plant's within 3 % on every axis (it was 15-25 % off when every step advanced the median dt)."""
-    base = {"duration": 5.0, "timing": {"kind": "log", "path": str(irregular_log)}, "trajectory": {"kind": "circle"},
-            "controller": {"kind": "pid"}}
+    base = {
+        "duration": 5.0,
+        "timing": {"kind": "log", "path": str(irregular_log)},
+        "trajectory": {"kind": "circle"},
+        "controller": {"kind": "pid"},
+    }
     nominal = validate_spec(base, "log").nominal_dt
     steps = np.diff(neuralpd.run(base).table()["t"].to_numpy())
     assert steps.max() > 5 * nominal  # the log is irregular indeed
     kinematic = rms(neuralpd.run(base))
-    dynamic = neuralpd.run({**base, "dynamics": {"kind": "mujoco", "gravity": False, "servo": {"kv": 5000.0},
-                                                 "timestep": nominal / 28}})
+    dynamic = neuralpd.run(
+        {**base, "dynamics": {"kind": "mujoco", "gravity": False, "servo": {"kv": 5000.0}, "timestep": nominal / 28}}
+    )
     assert dynamic.status == "ok"
     np.testing.assert_allclose(rms(dynamic), kinematic, rtol=0.03)
 
@@ -99,17 +104,31 @@ def broken_urdf(tmp_path: Path, name: str, old: str, new: str) -> Path:
 LINK3_INERTIA = 'ixx="0.037242" iyy="0.036155" izz="0.01083" ixy="-0.004761" ixz="-0.011396" iyz="-0.012805"'
 
 
-@pytest.mark.parametrize("name, old, new, said", [
-    ("nan-mass", '<mass value="3.228604"/>', '<mass value="nan"/>', "mass 'nan' is not a finite number"),
-    ("negative-mass", '<mass value="3.228604"/>', '<mass value="-1"/>', "mass '-1' is not a finite number"),
-    ("zero-inertia", LINK3_INERTIA, 'ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"', "needs mass and inertia above 0"),
-    ("triangle", LINK3_INERTIA, 'ixx="1" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"', "triangle inequality"),
-    ("negative-moment", LINK3_INERTIA, 'ixx="-0.1" iyy="0.05" izz="0.05" ixy="0" ixz="0" iyz="0"', "negative principal"),
-])
+@pytest.mark.parametrize(
+    "name, old, new, said",
+    [
+        ("nan-mass", '<mass value="3.228604"/>', '<mass value="nan"/>', "mass 'nan' is not a finite number"),
+        ("negative-mass", '<mass value="3.228604"/>', '<mass value="-1"/>', "mass '-1' is not a finite number"),
+        (
+            "zero-inertia",
+            LINK3_INERTIA,
+            'ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"',
+            "needs mass and inertia above 0",
+        ),
+        ("triangle", LINK3_INERTIA, 'ixx="1" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"', "triangle inequality"),
+        (
+            "negative-moment",
+            LINK3_INERTIA,
+            'ixx="-0.1" iyy="0.05" izz="0.05" ixy="0" ixz="0" iyz="0"',
+            "negative principal",
+        ),
+    ],
+)
 def test_urdf_inertials_no_rigid_body_has_are_one_line_naming_the_link(tmp_path, name, old, new, said):
     urdf = broken_urdf(tmp_path, name, old, new)
-    spec = spec_file(tmp_path, name, robot={"model": "urdf", "path": urdf.name, "q0": PANDA_Q0},
-                     dynamics={"kind": "mujoco"})
+    spec = spec_file(
+        tmp_path, name, robot={"model": "urdf", "path": urdf.name, "q0": PANDA_Q0}, dynamics={"kind": "mujoco"}
+    )
     for verb in ("validate", "run"):
         done = command(verb, spec, *(["--out", tmp_path / f"out-{name}"] if verb == "run" else []))
         lines = done.stderr.strip().splitlines()
@@ -122,18 +141,26 @@ def test_urdf_inertials_no_rigid_body_has_are_one_line_naming_the_link(tmp_path,
 
 
 def test_validate_refuses_a_link_without_inertial_as_run_does(tmp_path):
-    spec = spec_file(tmp_path, "bare", robot={"model": "urdf", "path": "youbot"}, trajectory={"kind": "rose"},
-                     dynamics={"kind": "mujoco"})
+    spec = spec_file(
+        tmp_path,
+        "bare",
+        robot={"model": "urdf", "path": "youbot"},
+        trajectory={"kind": "rose"},
+        dynamics={"kind": "mujoco"},
+    )
     done = command("validate", spec)
     assert done.returncode == 2 and "has no <inertial>" in done.stderr and len(done.stderr.strip().splitlines()) == 1
 
 
-@pytest.mark.parametrize("dynamics, field, said", [
-    ({"servo": {"torque_limit": 0}}, "dynamics.servo.torque_limit", "must be > 0"),
-    ({"servo": {"torque_limit": [1, 1, 1, 1, 0, 1, 1, 1]}}, "dynamics.servo.torque_limit", "must be > 0"),
-    ({"timestep": 1e-300}, "dynamics.timestep", "below 1e-06 s"),
-    ({"timestep": 1e-6, "servo": {}}, None, None),  # a thousand physics steps a control step: slow but fine
-])
+@pytest.mark.parametrize(
+    "dynamics, field, said",
+    [
+        ({"servo": {"torque_limit": 0}}, "dynamics.servo.torque_limit", "must be > 0"),
+        ({"servo": {"torque_limit": [1, 1, 1, 1, 0, 1, 1, 1]}}, "dynamics.servo.torque_limit", "must be > 0"),
+        ({"timestep": 1e-300}, "dynamics.timestep", "below 1e-06 s"),
+        ({"timestep": 1e-6, "servo": {}}, None, None),  # a thousand physics steps a control step: slow but fine
+    ],
+)
 def test_values_mujoco_cannot_take_are_bounded_in_the_schema(tmp_path, dynamics, field, said):
     spec = spec_file(tmp_path, "bounds", dynamics={"kind": "mujoco", **dynamics})
     done = command("validate", spec)
@@ -143,7 +170,9 @@ def test_values_mujoco_cannot_take_are_bounded_in_the_schema(tmp_path, dynamics,
     (line,) = done.stderr.strip().splitlines()
     assert done.returncode == 2 and f"{field}: " in line and said in line
     schema = json.loads(command("schema").stdout)
-    mujoco = next(s for s in schema["$defs"].values() if s.get("properties", {}).get("kind", {}).get("const") == "mujoco")
+    mujoco = next(
+        s for s in schema["$defs"].values() if s.get("properties", {}).get("kind", {}).get("const") == "mujoco"
+    )
     assert mujoco["properties"]["timestep"]["minimum"] == 1e-6
 
 

@@ -19,16 +19,26 @@ def summary_bytes(spec, tmp_path: Path, block_steps: int) -> bytes:
 
 @pytest.mark.expensive
 def test_an_snpd_run_has_the_same_summary_for_any_block_size(tmp_path):
-    spec = validate_spec({"duration": 30.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"},
-                          "output": {"mcap": False}}, "snpd")
+    spec = validate_spec(
+        {"duration": 30.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "output": {"mcap": False}},
+        "snpd",
+    )
     sizes = [BLOCK_STEPS, 7000, 997, 30000, 1]
     digests = {n: hashlib.sha256(summary_bytes(spec, tmp_path, n)).hexdigest() for n in sizes}
     assert len(set(digests.values())) == 1, digests
 
 
 def test_a_dynamics_run_has_the_same_summary_for_any_block_size(tmp_path):
-    spec = validate_spec({"duration": 1.5, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"},
-                          "dynamics": {"kind": "mujoco", "payload": {"mass": 0.2}}, "output": {"mcap": False},
-                          "metrics": {"window": [0.2, 1.5]}}, "dynamics")
+    spec = validate_spec(
+        {
+            "duration": 1.5,
+            "trajectory": {"kind": "circle"},
+            "controller": {"kind": "snpd"},
+            "dynamics": {"kind": "mujoco", "payload": {"mass": 0.2}},
+            "output": {"mcap": False},
+            "metrics": {"window": [0.2, 1.5]},
+        },
+        "dynamics",
+    )
     digests = {n: hashlib.sha256(summary_bytes(spec, tmp_path, n)).hexdigest() for n in (BLOCK_STEPS, 700, 333, 1)}
     assert len(set(digests.values())) == 1, digests

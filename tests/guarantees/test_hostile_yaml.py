@@ -54,7 +54,9 @@ def test_the_bounds_measure_the_node_graph_not_its_expansion():
 
 def test_a_spec_and_a_plugins_params(tmp_path):
     spec = tmp_path / "bomb.yaml"
-    spec.write_text(f"trajectory: {{kind: circle}}\ncontroller: {{kind: python, entry: 'x.y:Z', params: {{p: {bomb()}}}}}\n")
+    spec.write_text(
+        f"trajectory: {{kind: circle}}\ncontroller: {{kind: python, entry: 'x.y:Z', params: {{p: {bomb()}}}}}\n"
+    )
     line = refused("validate", spec, "--no-plugins", "--resolved")
     assert line.startswith(f"{spec}: ")
     refused("run", spec, "--out", tmp_path / "out")
@@ -74,8 +76,11 @@ def test_a_sweep_grid_value(tmp_path):
 
 def test_a_maps_and_a_plant_files_robot_part(tmp_path):
     run = tmp_path / "run"
-    subprocess.run([NEURALPD, "run", ROOT / "configs" / "rose.yaml", "--set", "duration=0.2", "--out", run],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [NEURALPD, "run", ROOT / "configs" / "rose.yaml", "--set", "duration=0.2", "--out", run],
+        check=True,
+        capture_output=True,
+    )
     log = tmp_path / "log.csv"
     subprocess.run([NEURALPD, "export", run, "-o", log], check=True, capture_output=True)
     robot_bomb = f"robot: {{chain: published, q0: {bomb()}}}\n"

@@ -10,8 +10,13 @@ import neuralpd.gym as ng
 from neuralpd.gym.single import FEED_ROWS
 
 # a low divergence bound: the PID's actions stay under it, a constant push toward the workspace's edge does not
-SPEC = {"duration": 1.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"},
-        "divergence": {"max_joint_speed": 1.0}, "disturbance": [{"kind": "measurement_noise", "std": 1e-4}]}
+SPEC = {
+    "duration": 1.2,
+    "trajectory": {"kind": "circle"},
+    "controller": {"kind": "pid"},
+    "divergence": {"max_joint_speed": 1.0},
+    "disturbance": [{"kind": "measurement_noise", "std": 1e-4}],
+}
 PUSH = np.array([0.45, -0.45, 0.45])
 
 
@@ -84,6 +89,7 @@ def pid_with_a_pusher(pusher: int, from_step: int):
         if step >= from_step:
             actions[pusher] = PUSH
         return actions
+
     return policy
 
 
@@ -104,8 +110,13 @@ def test_a_sub_env_reset_out_of_phase_while_another_reaches_its_feed_boundary():
     sub-env 0 is at its 700th; every observation of both is the single env's."""
     spec = {**SPEC, "duration": 2.5}
     steps = FEED_ROWS + 400
-    seen = drive("disabled", steps, lambda step, obs: 1.5 * np.asarray(obs["e"]), spec=spec,
-                 resets={300: ([True, False, False], [5, None, None])})
+    seen = drive(
+        "disabled",
+        steps,
+        lambda step, obs: 1.5 * np.asarray(obs["e"]),
+        spec=spec,
+        resets={300: ([True, False, False], [5, None, None])},
+    )
     assert seen == {"diverged": 0, "truncated": 0}
 
 

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from neuralpd_smc.controllers import AdaptiveSlidingMode, SlidingMode
 from neuralpd_smc.trajectories import Lissajous
 
@@ -44,11 +43,21 @@ def test_installed_kinds_run_in_neuralpd(neuralpd):
     """By entry-point name: the sliding mode tracks the rose on the youBot within a millimetre, its
     adaptive gain is logged as weights, and the Lissajous reference is what the plugin says."""
     validate_spec, simulate_spec = neuralpd
-    spec = validate_spec({"duration": 20.0, "robot": {"chain": "published"}, "trajectory": {"kind": "rose"},
-                          "controller": {"kind": "smc", "K": 0.15}}, "smc")
+    spec = validate_spec(
+        {
+            "duration": 20.0,
+            "robot": {"chain": "published"},
+            "trajectory": {"kind": "rose"},
+            "controller": {"kind": "smc", "K": 0.15},
+        },
+        "smc",
+    )
     trace = simulate_spec(spec)
     assert trace.status == "ok" and np.abs(trace.e[-5000:]).max() < 1e-3
-    adaptive = simulate_spec(validate_spec({"duration": 5.0, "trajectory": {"kind": "lissajous"},
-                                            "controller": {"kind": "adaptive_smc"}}, "asmc"))
+    adaptive = simulate_spec(
+        validate_spec(
+            {"duration": 5.0, "trajectory": {"kind": "lissajous"}, "controller": {"kind": "adaptive_smc"}}, "asmc"
+        )
+    )
     assert adaptive.weights.shape == (5000, 3, 1) and np.all(np.diff(adaptive.weights[:, :, 0], axis=0) >= 0)
     np.testing.assert_allclose(adaptive.x_ref, Lissajous(Lissajous.Params()).position(adaptive.t), rtol=0, atol=0)
