@@ -3,7 +3,9 @@ disturbance models (each kind's model lives in its own file). Every default is t
 (reference.md); every model rejects unknown keys; a `kind:` (robots: `model:`) field chooses a variant.
 """
 
+import functools
 import math
+import operator
 from typing import Annotated, Literal
 
 from pydantic import BeforeValidator, Field, ValidationInfo, field_validator
@@ -25,7 +27,8 @@ MAX_STEPS = 10**9  # beyond this a run is a mistake (a 7 TiB allocation), not an
 
 
 def _union(models, tag: str):
-    return Annotated[tuple(models), Field(discriminator=tag)]
+    """The discriminated union of a registry's models: models[0] | models[1] | ..., told apart by `tag`."""
+    return Annotated[functools.reduce(operator.or_, models), Field(discriminator=tag)]
 
 
 def _default_robot_model(v):
