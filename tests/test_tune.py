@@ -205,7 +205,7 @@ def test_best_yaml_header_command_runs_for_a_one_seed_study(tmp_path):
     claimed = float(best.read_text().split(" = ")[1].split(",")[0])
     run = CliRunner().invoke(app, ["run", str(best), "--out", str(tmp_path / "again")])
     assert run.exit_code == 0, run.output
-    from neuralpd.outputs.tables import read_summary
+    from neuralpd.rundir import read_summary
 
     assert np.mean(read_summary(tmp_path / "again" / "summary.csv")["rms"]) == pytest.approx(claimed, rel=1e-6)
 
