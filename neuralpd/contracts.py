@@ -35,7 +35,7 @@ class Observation(NamedTuple):
 class Advance(Protocol):
     """The closed loop's step from a command, as the Python paths take it (simulation/loop.advance:
     python_block and the Gym env call the one function; the compiled loops, _compiled_loop and
-    _plugin_loop, carry the same arithmetic where the speed needs it, and tests/test_backends.py holds
+    _plugin_loop, carry the same arithmetic where the speed needs it, and tests/robots/test_backends.py holds
     the paths to each other).
 
     Given the joints q (changed in place), a Cartesian command u (m/s) and the Jacobian J at q: the

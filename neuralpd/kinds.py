@@ -54,7 +54,7 @@ def _what(module) -> str:
 
 def kinds_markdown() -> str:
     """The README's tables of built-in kinds (controllers, disturbance models, trajectories), made
-    from the registries: tests/test_readme.py checks that the README holds exactly this text."""
+    from the registries: tests/e2e/test_readme.py checks that the README holds exactly this text."""
 
     def params(model) -> str:
         special = getattr(model, "DEFAULT_TEXT", {})  # what a None default means, where it is not the robot's

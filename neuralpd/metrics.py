@@ -5,7 +5,7 @@ A measure is one entry of MEASURES: its name (summary.csv's row), its words and 
 (lower is better, or a signed value whose best is zero), whether it has one value per axis or one for
 the run, its batch form (a function of a run's arrays) and its streamed form (the accumulator that
 gives the same value block by block). The tuples below, the reports' labels and the statistics' choices
-derive from it; a new measure is one entry (tests/test_metrics.py adds one and follows it through).
+derive from it; a new measure is one entry (tests/test_measures_table.py adds one and follows it through).
 """
 
 from collections.abc import Callable
@@ -362,7 +362,7 @@ MEMORY_ROWS = 250_000  # rows of errors kept in memory (6 MB) before they go to 
 def _running_sum(acc: np.ndarray, x: np.ndarray) -> np.ndarray:
     """acc + x[0] + x[1] + ... in row order, so the sum over blocks equals the sum over the whole array
     bit for bit. numpy's np.add.reduce of (N, 3) along axis 0 adds the same rows in the same order, and
-    gives the same bits (tests/test_effort_metrics.py); compiled, a feed of the measures costs half."""
+    gives the same bits (tests/test_metrics.py); compiled, a feed of the measures costs half."""
     from neuralpd.core.row_sums import rows_in_order  # numba, for the commands that sum
 
     return rows_in_order(np.ascontiguousarray(acc, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64))

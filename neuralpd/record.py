@@ -147,7 +147,7 @@ def estimate_log_bytes(steps: int, n_joints: int, n_weights: int, disturbed: boo
     message and 8 per weight (the EKF's weights compress hardly at all), 40 for record headers and tags,
     and 9.5 per joint for the poses of its link in /tf and /scene at 50 Hz. Within about 15 % of the runs
     measured: the youBot with PID, SNPD and MNPD, with and without disturbances, and URDF chains of 3 to
-    50 joints (tests/test_outputs.py)."""
+    50 joints (tests/outputs/test_outputs.py)."""
     weights = 3 * n_weights + (1 if n_weights else 0)
     step = logged_numbers(n_joints, n_weights, disturbed) - weights
     return int(steps * (6 * step + 8 * weights + 40 + 9.5 * n_joints))

@@ -1,4 +1,4 @@
-"""Statistics, in one place: pure functions of arrays, through scipy.stats (tests/test_statistics.py
+"""Statistics, in one place: pure functions of arrays, through scipy.stats (tests/analysis/test_statistics.py
 checks them against scipy, statsmodels and hand cases).
 
 - Over a seed group's summaries: each measure's mean, sample std, min, median and max

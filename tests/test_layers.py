@@ -1,4 +1,4 @@
-"""Nothing low in the tree imports anything above it (../shared/design.md): every `neuralpd` import,
+"""Nothing low in the tree imports anything above it (the layers below, lowest first): every `neuralpd` import,
 lazy ones inside functions included, goes to the module's own layer or one below."""
 
 import ast

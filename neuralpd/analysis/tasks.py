@@ -2,7 +2,7 @@
 tasks or conditions (trajectories, Table 6's floors, a sweep's settings), the aggregate a
 learning-control paper now reports: each method's interquartile mean over every run of every task,
 normalised per task by the first method's mean there, and the probability that one method's run
-beats another's on the same task, both with stratified-bootstrap intervals (analysis/stats.py).
+beats another's on the same task, both with stratified-bootstrap intervals (neuralpd/stats.py).
 
 aggregate.csv and improvement.csv; their columns are a contract (README, "Comparing runs").
 """

@@ -7,7 +7,7 @@ plant draws and streaming measures, made block by block as the single env makes 
 each plant step (the joints, the Jacobian, the plant's state, the errors, the rows fed to the measures)
 lives in arrays stacked over the sub-envs, which the sub-envs see as views; the compiled step
 `_plant_steps` advances them all with the single env's arithmetic, call for call, so sub-env i's
-episode is the single env's with the same seed, bit for bit (tests/test_gym_vector.py). The rare steps
+episode is the single env's with the same seed, bit for bit (tests/gym/test_gym_vector.py). The rare steps
 (a block's end, the episode's end, a divergence, a reset) go through the sub-env's own Python code.
 
 - Compiled path: the youBot's closed form with any built-in disturbance models, Cartesian or joint

@@ -5,7 +5,7 @@ weights (120,000 messages) costs more than the simulation. This writer takes mes
 time, builds each chunk with one join and writes it out when it closes, and reuses mcap's record
 classes for every other record. It follows
 Writer's layout step for step (zstd chunks of 1 MiB, message and chunk indexes, statistics, summary
-offsets, CRCs); tests/test_mcap_bulk.py checks that both give identical files.
+offsets, CRCs); tests/log/test_mcap_bulk.py checks that both give identical files.
 """
 
 import struct

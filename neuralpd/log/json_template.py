@@ -1,6 +1,6 @@
 """Many JSON messages of one shape, made at once: the message is serialized once with a slot where each
 number goes, and every message is that text with its numbers, formatted in bulk by orjson. The bytes
-are those of orjson.dumps of each message's dict (tests/test_outputs.py checks it), at a fraction of
+are those of orjson.dumps of each message's dict (tests/outputs/test_outputs.py checks it), at a fraction of
 the cost of building and dumping a dict per message (/tf and /scene carry 50 of them a second)."""
 
 import numpy as np

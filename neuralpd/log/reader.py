@@ -100,7 +100,7 @@ MESSAGE_HEADER = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
 
 def chunk_messages(records: bytes, wanted: dict[int, str]):
     """(topic, data) of the Message records of `wanted` channels in a chunk's decompressed records, in
-    order. The same walk as mcap's breakup_chunk (tests/test_mcap_bulk.py checks them against each
+    order. The same walk as mcap's breakup_chunk (tests/log/test_mcap_bulk.py checks them against each
     other), without building a record object per message: a tenth of the time."""
     view, n, at = memoryview(records), len(records), 0
     head, channel = _RECORD_HEAD.unpack_from, _CHANNEL_ID.unpack_from

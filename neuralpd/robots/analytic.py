@@ -4,7 +4,7 @@ With the standard DH table of reference.md the arm's tool point in the arm-base 
 (cos(theta_1) r, sin(theta_1) r, h), where
     r = a1 + a2 cos(t2) + a3 cos(t23) + d5 sin(t234),   h = d1 + a2 sin(t2) + a3 sin(t23) - d5 cos(t234)
 (t23 = theta_2 + theta_3, ...). The platform adds (x_b, y_b) and turns the arm by theta_b; on the paper
-chain it also turns the arm-base offset. tests/test_kinematics.py checks these against homogeneous DH
+chain it also turns the arm-base offset. tests/robots/test_kinematics.py checks these against homogeneous DH
 transforms and against Pinocchio.
 """
 

@@ -265,7 +265,7 @@ def load_spec(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> 
 
 def dump_spec(spec: Spec) -> str:
     """The resolved spec as YAML, every default filled in."""
-    # libyaml's emitter where PyYAML has it: the same text (tests/test_golden_outputs.py), a tenth of the time
+    # libyaml's emitter where PyYAML has it: the same text (tests/e2e/test_golden_outputs.py), a tenth of the time
     dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
     data = spec.model_dump(mode="json")
     if data.get("dynamics") is None:  # the kinematic plant: config.yaml as it was before the key existed

@@ -27,7 +27,7 @@ from neuralpd.log.reader import read_metadata
 from neuralpd.log.schema import LIMITS_TOPIC, STEP_TOPIC, WEIGHTS_TOPIC
 from neuralpd.spec.load import load_spec
 
-GOLDEN = Path(__file__).parent / "golden"
+GOLDEN = Path(__file__).parents[1] / "golden"
 MAIN = GOLDEN / "main"
 EXPORT_SHA256 = {name: files["export.csv"] for name, files in json.loads((GOLDEN / "sha256.json").read_text()).items()}
 TOPICS_SHA256 = json.loads((GOLDEN / "topics.sha256.json").read_text())

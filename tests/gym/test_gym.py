@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 import neuralpd
 import neuralpd.gym as ng
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def episode(env, policy, seed=None):

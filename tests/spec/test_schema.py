@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = sorted(p for p in (ROOT / "configs").rglob("*.yaml") if p.parent.name not in ("sweeps", "tune"))  # specs
 
 

@@ -139,7 +139,7 @@ def test_the_readmes_v2_example_runs_as_a_plugin(tmp_path, monkeypatch):
     import re
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "class PDWithFeedforward" in b)
     (tmp_path / "readme_v2.py").write_text(block)
     monkeypatch.syspath_prepend(str(tmp_path))

@@ -380,7 +380,7 @@ def test_a_compiled_plugin_that_writes_into_its_observation_changes_nothing(writ
 def test_each_api_function_refuses_what_its_command_refuses(tmp_path, monkeypatch, call, message):
     import tempfile
 
-    monkeypatch.chdir(Path(__file__).parent.parent)
+    monkeypatch.chdir(Path(__file__).parents[2])
     own = tmp_path / "tmp"  # this test's own temporary directory: the other workers' files are not in it
     own.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(own))
@@ -793,7 +793,7 @@ def test_replay_no_plugins_refuses_a_plant_that_names_code(tmp_path):
     ],
 )
 def test_bad_option_values_are_one_line_of_our_own(monkeypatch, args, line):
-    monkeypatch.chdir(Path(__file__).parent.parent)
+    monkeypatch.chdir(Path(__file__).parents[2])
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 2 and result.stderr.strip().startswith(line), result.output
     assert len(result.stderr.strip().splitlines()) == 1 and "Usage" not in result.output

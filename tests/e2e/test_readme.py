@@ -4,7 +4,7 @@ from pathlib import Path
 
 from neuralpd.kinds import kinds_markdown
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def test_readme_kinds_tables_come_from_the_registries():

@@ -282,7 +282,7 @@ def _readme_map() -> str:
     """The mapping file exactly as the README shows it."""
     from pathlib import Path
 
-    text = (Path(__file__).parent.parent / "README.md").read_text()
+    text = (Path(__file__).parents[2] / "README.md").read_text()
     start = text.index("```yaml\nrobot: {model: youbot}")
     return text[start + len("```yaml\n") : text.index("```", start + 7)]
 

@@ -77,7 +77,7 @@ def test_the_compared_mcap_writer_is_the_pinned_one():
     from pathlib import Path
 
     pins = dict(
-        line.split("==") for line in (Path(__file__).parents[1] / "constraints.txt").read_text().split() if "==" in line
+        line.split("==") for line in (Path(__file__).parents[2] / "constraints.txt").read_text().split() if "==" in line
     )
     assert metadata.version("mcap") == pins["mcap"]
 

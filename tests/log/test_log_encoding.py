@@ -17,8 +17,8 @@ from neuralpd.log.schema import STEP_TOPIC, WEIGHTS_TOPIC
 from neuralpd.log.writer import write_log
 from neuralpd.spec.load import load_spec
 
-GOLDEN = Path(__file__).parent / "golden"
-JSON_LOG = Path(__file__).parent / "data" / "json-log-0.2.mcap"  # written by 0.2 (JSON messages): 0.1 s of it
+GOLDEN = Path(__file__).parents[1] / "golden"
+JSON_LOG = Path(__file__).parents[1] / "data" / "json-log-0.2.mcap"  # written by 0.2 (JSON messages): 0.1 s of it
 
 
 def library_messages(path: Path, topic: str) -> list:

@@ -276,7 +276,7 @@ def test_a_urdf_without_inertials_is_one_line_naming_the_link(tmp_path):
 
 def test_a_sweep_takes_dynamics_specs_unchanged(tmp_path):
     """The study engines need nothing of their own: a sweep over the payload's mass under the dynamics plant."""
-    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    root = __import__("pathlib").Path(__file__).resolve().parents[2]
     (tmp_path / "payload.yaml").write_text(
         f"name: payload\nbase: {root / 'configs' / 'rose.yaml'}\n"
         "set: {duration: 0.3, dynamics: {kind: mujoco}}\nseeds: 1\ngrid:\n  dynamics.payload.mass: [0.0, 1.0]\n"

@@ -12,7 +12,7 @@ import neuralpd
 from neuralpd import api
 from neuralpd.cli import app
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_the_examples_in_the_docstrings_run(monkeypatch):
