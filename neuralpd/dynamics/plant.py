@@ -45,9 +45,6 @@ def _tree(spec, robot):
         return youbot.tree(robot.geometry, payload.mass, payload.com), list(youbot.TORQUE_LIMITS)
     from neuralpd.dynamics import urdf
 
-    problems = urdf.inertial_problems(spec.robot._file)
-    if problems:
-        raise DynamicsError("robot.path", "\n".join(problems))
     try:
         return urdf.tree(robot, spec.robot._file, payload.mass, payload.com)
     except ValueError as exc:

@@ -130,8 +130,8 @@ def tree(robot, path, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0)) ->
             "plant needs one on every link a joint moves"
         )
     problems = inertial_problems(path)
-    if problems:
-        raise ValueError(problems[0])
+    if problems:  # one line each (DynamicsError splits them)
+        raise ValueError("\n".join(problems))
     child_link = {
         j.get("name"): j.find("child").get("link")
         for j in ET.parse(path).getroot().iter("joint")
