@@ -15,13 +15,14 @@ ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
 
 setup: $(STAMP)
 
-# Re-installs only when a pyproject.toml or the lock changes; the package is installed editable, and so
-# is the example plugin package (examples/neuralpd-smc), whose entry points the plugin tests use.
+# Re-installs only when a pyproject.toml or the lock changes; the package is installed editable with
+# every extra but rl (test brings all; docs the site's tools; rl's torch comes with make rl), and so is
+# the example plugin package (examples/neuralpd-smc), whose entry points the plugin tests use.
 # constraints.txt pins every package the results depend on (make lock refreshes it).
 $(STAMP): pyproject.toml examples/neuralpd-smc/pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[test]" -e examples/neuralpd-smc
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[test,docs]" -e examples/neuralpd-smc
 	touch $(STAMP)
 
 # constraints.txt anew: the newest versions pyproject.toml allows, resolved in a fresh venv.
@@ -29,7 +30,7 @@ lock:
 	rm -rf .lock-venv
 	$(PYTHON) -m venv .lock-venv
 	.lock-venv/bin/python -m pip install --quiet --upgrade pip
-	.lock-venv/bin/python -m pip install --quiet -e ".[test]" -e examples/neuralpd-smc
+	.lock-venv/bin/python -m pip install --quiet -e ".[test,docs]" -e examples/neuralpd-smc
 	.lock-venv/bin/python -m pip freeze --exclude-editable | grep -vi '^neuralpd' > constraints.txt
 	rm -rf .lock-venv
 

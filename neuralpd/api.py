@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from neuralpd.core.extras import require
 from neuralpd.errors import NeuralpdError
 
 __all__ = ["run", "load_run", "sweep", "tune", "compare", "Run", "RunGroup", "SweepResult", "TuneResult"]
@@ -66,7 +67,7 @@ class Run:
         >>> neuralpd.run("configs/rose.yaml", duration=0.05).summary.iloc[0]["metric"]
         'rms'
         """
-        import pandas as pd
+        pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
         path = self.dir.summary_csv
         if not path.is_file():
@@ -94,7 +95,8 @@ class Run:
         (5, 2)
         """
         import numpy as np
-        import pandas as pd
+
+        pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
         from neuralpd.log.reader import iter_log
 
@@ -148,7 +150,7 @@ class RunGroup:
         >>> sorted(set(g.summary["seed"]))
         [0, 1]
         """
-        import pandas as pd
+        pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
         frames = [r.summary.assign(seed=r.spec.seed) for r in self.runs if r.dir.summary_csv.is_file()]
         table = pd.concat(frames, ignore_index=True)
@@ -157,7 +159,7 @@ class RunGroup:
     @property
     def aggregate(self):
         """aggregate.csv (metric, stat, e_x, e_y, e_z over the seeds that finished) as a DataFrame."""
-        import pandas as pd
+        pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
         return pd.read_csv(self.dir.aggregate_csv)
 
@@ -303,7 +305,7 @@ def sweep(
     >>> list(s.points.columns[:3]), len(s.runs)
     (['point', 'variant', 'controller.kp'], 6)
     """
-    import pandas as pd
+    pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
     from neuralpd.studies.executors import worker_count
     from neuralpd.studies.sweep import run_sweep
@@ -356,8 +358,8 @@ def tune(
     >>> row["group_a"], row["group_b"], row["metric"], bool(row["paired"]), int(row["n"])
     ('base', 'best', 'objective', True, 3)
     """
-    import optuna
-    import pandas as pd
+    optuna = require("optuna", "neuralpd.tune")
+    pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
     from neuralpd.studies.executors import worker_count
     from neuralpd.studies.tune import run_tune
@@ -421,7 +423,7 @@ def compare(
     """
     import io
 
-    import pandas as pd
+    pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
     from neuralpd.analysis.compare import check_out, comparison_csv, write_comparison
     from neuralpd.analysis.compare import compare as build

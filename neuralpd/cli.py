@@ -885,16 +885,32 @@ def plugins_(
     typer.echo(kinds_markdown() if markdown else listing(), nl=False)
 
 
+def _command_words(argv: list[str]) -> str:
+    """`neuralpd sweep --engine dask`: the command and the options that choose an optional part."""
+    words = ["neuralpd"] + [a for a in argv[:1] if not a.startswith("-")]
+    for option in ("--engine", "--format", "--fit"):
+        if option in argv[:-1]:
+            words += [option, argv[argv.index(option) + 1]]
+    return " ".join(words)
+
+
 def main():
     import os
     import signal
     import sys
 
+    from neuralpd.core.extras import missing_line
     from neuralpd.core.interrupts import install
 
     install()
     try:
         app(prog_name="neuralpd")
+    except ModuleNotFoundError as exc:
+        line = missing_line(exc, _command_words(sys.argv[1:]))
+        if line is None:
+            raise
+        typer.echo(line, err=True)
+        raise SystemExit(EXIT_BAD_INPUT) from None
     except BaseException as exc:
         stopped = _stopped_by(exc)
         if stopped is None:

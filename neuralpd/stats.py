@@ -339,15 +339,16 @@ def seeds_to_reach(alpha: float, paired: bool, test: str, start: int = 2) -> int
 class Power:
     power: float  # at the groups' own n, of the effect
     n_needed: int | None  # seeds (pairs, or per group) for POWER at alpha; None: no effect to detect
-    method: str  # how: statsmodels' closed form for the t tests, or a seeded simulation
+    method: str  # how: the noncentral t's closed form for the t tests, or a seeded simulation
 
 
 def power_of(a, b, paired: bool, test: str, alpha: float, shift: float | None = None) -> Power:
     """The power of the comparison's test at alpha for the observed effect (shift None) or for a
     difference of `shift` in the means (the same spread), and the seeds needed for 80 %.
 
-    t tests: statsmodels' TTestPower (paired, effect d_z) or TTestIndPower (Welch's effect as Cohen's
-    d with the pooled sd, equal groups). Rank tests: a seeded simulation, n differences (paired) or
+    t tests: the noncentral t's closed form of statsmodels' TTestPower (paired, effect d_z) or
+    TTestIndPower (Welch's effect as Cohen's d with the pooled sd, equal groups).
+    Rank tests: a seeded simulation, n differences (paired) or
     two groups of n (unpaired) resampled from the observed ones, centred and shifted by the effect,
     each tested as the comparison is."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
@@ -356,32 +357,54 @@ def power_of(a, b, paired: bool, test: str, alpha: float, shift: float | None = 
     return _simulated_power(a, b, paired, test, alpha, shift)
 
 
-def _t_power(a, b, paired, alpha, shift) -> Power:
-    from statsmodels.stats.power import TTestIndPower, TTestPower
+def t_test_power(effect: float, n: int, alpha: float, paired: bool) -> float:
+    """The two-sided t test's power for a standardised effect at n seeds (pairs, or per group).
 
+    Args:
+        effect: |mean difference| / sd (d_z paired; Cohen's d with the pooled sd unpaired).
+        n: pairs (paired) or the size of each of two equal groups.
+        alpha: the test's level.
+        paired: the one-sample t on the differences (df n - 1) or the two-sample t (df 2n - 2).
+
+    Returns:
+        P(|T| > t_crit) under the noncentral t, the closed form statsmodels' TTestPower and
+        TTestIndPower compute (tests/test_stats.py holds the two equal); scipy's, so `compare` needs no
+        statsmodels.
+    """
+    from scipy import stats
+
+    df, nc = (n - 1, effect * np.sqrt(n)) if paired else (2 * n - 2, effect * np.sqrt(n / 2))
+    if df < 1:
+        return float("nan")
+    crit = stats.t.isf(alpha / 2, df)
+    value = float(stats.nct.sf(crit, df, nc) + stats.nct.cdf(-crit, df, nc))
+    # scipy's noncentral t gives NaN far out in its tail, where the power is all but 1: the normal limit
+    return value if np.isfinite(value) else float(stats.norm.sf(crit - nc))
+
+
+def _t_power(a, b, paired, alpha, shift) -> Power:
+    method = "noncentral t (TTestPower)" if paired else "noncentral t (TTestIndPower)"
     if min(len(a), len(b)) < 2:  # no spread to plan with
-        return Power(np.nan, None, f"statsmodels {'TTestPower' if paired else 'TTestIndPower'}")
+        return Power(np.nan, None, method)
 
     if paired:
         d = b - a
         sd = np.std(d, ddof=1)
         delta = np.mean(d) if shift is None else shift
-        engine, n = TTestPower(), len(d)
+        n = len(d)
     else:
         sd = np.sqrt((np.var(a, ddof=1) * (len(a) - 1) + np.var(b, ddof=1) * (len(b) - 1)) / (len(a) + len(b) - 2))
         delta = np.mean(b) - np.mean(a) if shift is None else shift
-        engine, n = TTestIndPower(), min(len(a), len(b))
-    method = f"statsmodels {type(engine).__name__}"
+        n = min(len(a), len(b))
     if not (sd > 0 and np.isfinite(sd)) or delta == 0:
         return Power(np.nan, None, method)
     effect = abs(delta) / sd
 
-    def power_at(n: int) -> float:  # statsmodels' noncentral t gives NaN far out in the tail, where power is 1
-        value = float(engine.power(effect, n, alpha, alternative="two-sided"))
-        return value if np.isfinite(value) else (1.0 if effect * np.sqrt(n) > 10 else np.nan)
+    def power_at(n: int) -> float:
+        return t_test_power(effect, n, alpha, paired)
 
-    # the smallest n with power_at(n) >= POWER: ceil of statsmodels' solve_power, found on the integers
-    # (its root finder gives up for effects far larger than the spread)
+    # the smallest n with power_at(n) >= POWER, found on the integers (statsmodels' solve_power's root
+    # finder gives up for effects far larger than the spread)
     low, high = 1, 2
     while not power_at(high) >= POWER:
         low, high = high, high * 2

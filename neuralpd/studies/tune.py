@@ -256,8 +256,10 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
     """Check the file, the space's corners and --out (this study's folder, not in use, its study.db
     Optuna's and whole, its tune file unchanged), then run `trials` more trials under the folder's lock;
     then the best trial and the base spec on `confirm` fresh seeds (studies/confirm.py; 0: none)."""
+    from neuralpd.core.extras import require
     from neuralpd.outputs import run_dir
 
+    require("optuna", "neuralpd tune")  # before anything is checked or written
     tune, base, base_dir = load_tune(path)
     problems = {}  # one line per distinct problem, naming the first corner of the space that shows it
     for params in corners(tune):

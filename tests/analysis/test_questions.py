@@ -139,7 +139,7 @@ def test_stats_csv_has_the_power_columns_for_primary_rows(tmp_path):
     assert list(table[0]) == groups.STATS_COLUMNS
     primary = [r for r in table if r["family"] == "primary"]
     assert len(primary) == 3 and all(r["n_needed"] and r["power"] and r["n_needed_detect"] for r in primary)
-    assert all(r["power_method"] == "statsmodels TTestPower" and r["test"] == "t" for r in primary)
+    assert all(r["power_method"] == "noncentral t (TTestPower)" and r["test"] == "t" for r in primary)
     assert all(r["n_needed"] == "" for r in table if r["family"] == "exploratory")
     y = next(r for r in primary if r["axis"] == "y")
     a, b = (np.array([s["rms"][1] for s in g.summaries]) for g in (pid, snpd))

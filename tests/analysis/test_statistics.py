@@ -290,3 +290,21 @@ def test_compare_writes_the_aggregates_over_tasks(tmp_path):
     ]
     assert {r["method"] for r in aggregate} == {"pid", "snpd"} and aggregate[0]["tasks"] == "2"
     assert "## Across tasks" in (tmp_path / "c" / "comparison.md").read_text()
+
+
+@pytest.mark.parametrize("paired", [True, False])
+def test_the_t_tests_power_equals_statsmodels(paired):
+    """The closed form on scipy's noncentral t (compare needs no statsmodels) against statsmodels'
+    own TTestPower and TTestIndPower, the reference path, over effects, seed counts and levels."""
+    from statsmodels.stats.power import TTestIndPower, TTestPower
+
+    engine = TTestPower() if paired else TTestIndPower()
+    for effect in (0.05, 0.3, 1.0, 2.5):
+        for n in (2, 3, 5, 10, 20, 50):
+            for alpha in (0.05, 0.05 / 3, 0.01):
+                expected = engine.power(effect, n, alpha, alternative="two-sided")
+                got = statistics.t_test_power(effect, n, alpha, paired)
+                if np.isfinite(expected):
+                    assert got == pytest.approx(expected, rel=1e-9, abs=1e-12)
+                else:  # both noncentral t's give NaN far in the tail, where the power is all but 1
+                    assert got > max(0.9999, engine.power(effect / 2, n, alpha, alternative="two-sided"))
