@@ -106,44 +106,49 @@ class MujocoPlant:
         self.data.qpos[:] = q0
         mujoco.mj_forward(self.model, self.data)
         # views of MuJoCo's own arrays, current after every step (the loop copies them into its rows)
-        self.tau, self.qvel = self.data.actuator_force, self.data.qvel
+        self.tau, self.qvel, self.qpos, self.ctrl = (
+            self.data.actuator_force,
+            self.data.qvel,
+            self.data.qpos,
+            self.data.ctrl,
+        )
         self.limited = np.zeros(self.model.nu, np.bool_)
         self._bound = built.torque_limit * (1 - 1e-9)
         self.timestep = float(built.model.opt.timestep)
         self.nominal_dt = built.dt
-        warn = mujoco.mjtWarning
-        self._unstable = [int(warn.mjWARN_BADQACC), int(warn.mjWARN_BADQVEL), int(warn.mjWARN_BADQPOS)]
 
     def step(self, q: np.ndarray, command: np.ndarray, dt: float, max_joint_speed: float = np.inf) -> int:
         """Hold the servos' command for dt seconds of physics; q (in place) where the physics took it.
-        Returns OK, UNSTABLE where MuJoCo found the physics unstable (it then resets the state, so the
-        step is not one to go on from), or TOO_FAST / NON_FINITE for the measured joint speeds."""
+
+        Returns:
+            OK; UNSTABLE where MuJoCo found the physics unstable (bad accelerations, velocities or
+            positions: it then resets the state, so the step is not one to go on from); TOO_FAST or
+            NON_FINITE for the measured joint speeds.
+        """
         data, model = self.data, self.model
-        data.ctrl[:] = command
-        before = self._warnings()
+        self.ctrl[:] = command
+        start = data.time
         if dt == self.nominal_dt:
             self.mujoco.mj_step(model, data, self.built.substeps)
+            timestep = self.timestep
         else:  # a logged step of its own length: whole physics steps of about the spec's timestep, dt in all
             substeps = max(1, int(round(dt / self.timestep)))
-            model.opt.timestep = dt / substeps
+            timestep = model.opt.timestep = dt / substeps
             try:
                 self.mujoco.mj_step(model, data, substeps)
             finally:
                 model.opt.timestep = self.timestep
-        if self._warnings() != before:
+        # MuJoCo's automatic reset on a bad state (mj_checkPos/Vel/Acc) sets the time back to 0, so a step
+        # that reset ends at most dt - timestep after 0; one that did not ends dt after its start. One
+        # float read, where its warning counters cost a Python object each.
+        if data.time < start + dt - 0.5 * timestep:
             return UNSTABLE
-        q[:] = data.qpos
+        q[:] = self.qpos
         np.greater_equal(np.abs(self.tau), self._bound, out=self.limited)
-        if not np.all(np.isfinite(self.qvel)):
-            return NON_FINITE
-        if np.any(np.abs(self.qvel) > max_joint_speed):
-            return TOO_FAST
+        fastest = np.abs(self.qvel).max()
+        if not fastest <= max_joint_speed:  # NaN compares false
+            return NON_FINITE if not np.isfinite(fastest) else TOO_FAST
         return OK
-
-    def _warnings(self) -> tuple[int, ...]:
-        """MuJoCo's counts of the warnings that come with an automatic reset (bad qacc, qvel, qpos)."""
-        w = self.data.warning
-        return tuple(int(w[i].number) for i in self._unstable)
 
     def tool_position(self) -> np.ndarray:
         """MuJoCo's own tool position at the current pose (the site's world position)."""
