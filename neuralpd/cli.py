@@ -452,9 +452,7 @@ def import_logs(
     ] = None,
     bag_map: Annotated[
         Path | None,
-        typer.Option(
-            "--map", metavar="MAP.yaml", help="a ROS 2 bag's topics and joints (README, \"Any robot's logs\")"
-        ),
+        typer.Option("--map", metavar="MAP.yaml", help="a ROS 2 bag's topics and joints (docs: guides/robot-logs.md)"),
     ] = None,
     controller: Annotated[
         str | None,
@@ -517,7 +515,7 @@ def identify(
             "--fit",
             help="open: each joint's response to the logged commands; closed: then the model structures "
             "(latency, delays, lag scale, rate limit, stiction, base frame) that best predict the runs in "
-            'closed loop, held out one at a time; default closed (README, "Sim-to-real")',
+            "closed loop, held out one at a time; default closed (docs: guides/sim2real.md)",
             show_default=False,
         ),
     ] = None,
@@ -876,13 +874,29 @@ def ls(
 def plugins_(
     markdown: Annotated[
         bool,
-        typer.Option("--markdown", help="the README's tables of built-in kinds instead (made from the registries)"),
+        typer.Option("--markdown", help="the built-in kinds' tables in Markdown (from the registries)"),
     ] = False,
 ):
     """List the controller and trajectory kinds available (built-in and installed) with their parameters."""
     from neuralpd.kinds import kinds_markdown, listing
 
     typer.echo(kinds_markdown() if markdown else listing(), nl=False)
+
+
+def _warnings_on_one_line() -> None:
+    """Warnings meant for the user (FutureWarning: a file in an old form, say) as one `warning:` line on
+    stderr; the rest as Python shows them."""
+    import warnings
+
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, FutureWarning):
+            typer.echo(f"warning: {one_line(str(message))}", err=True)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
 
 
 def _command_words(argv: list[str]) -> str:
@@ -903,6 +917,7 @@ def main():
     from neuralpd.core.interrupts import install
 
     install()
+    _warnings_on_one_line()
     try:
         app(prog_name="neuralpd")
     except ModuleNotFoundError as exc:

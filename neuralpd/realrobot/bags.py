@@ -1,7 +1,7 @@
 """Any robot's logs: ROS 2 bags (MCAP or SQLite storage, read by the rosbags library: no ROS install)
 and plain CSV logs, turned into the logged runs identification and replay read (logs/robot_runs.py).
 
-A bag needs a mapping file (`--map MAP.yaml`, a contract: README, "Your own robot's logs"):
+A bag needs a mapping file (`--map MAP.yaml`, a contract: docs, guides/robot-logs.md and reference/files.md):
 
     robot: {model: urdf, path: arm.urdf, base: fixed}   # a spec's robot part (default: the youBot, published chain)
     positions: {topic: /joint_states, joints: [joint_2, joint_1, joint_3]}   # the robot's joints, by name, any order
@@ -16,6 +16,7 @@ Each positions message is a sample; the latest command and reference at or befor
 Times are the messages' header stamps where they have one, else the bag's receive times.
 """
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +78,20 @@ class BagMap(Strict):
         return self
 
 
+class FormatDeprecation(FutureWarning):
+    """A file in a form an earlier release wrote, read as it was meant, with one line naming the new form
+    (a FutureWarning: meant for the user, shown by default; the command line prints it as one line)."""
+
+
+def _in_old_form(joints, names: tuple[str, ...]) -> bool:
+    """0.3's map listed the bag's joint names in the robot's joint order. A list is read so when it has
+    the robot's joint count, is not all the robot's joint names, and any robot joint it names sits at
+    that joint's own place (so that reading it either way gives the same joint)."""
+    if not isinstance(joints, list) or len(joints) != len(names) or set(joints) <= set(names):
+        return False
+    return all(name == names[i] for i, name in enumerate(joints) if name in names)
+
+
 def load_map(path: Path) -> BagMap:
     """The mapping file, validated, its robot part as a spec's robot is; LogError with one line per
     problem, naming the file and the field."""
@@ -103,6 +118,18 @@ def load_map(path: Path) -> BagMap:
         raise LogError(exc.lines) from None
     bagmap.robot = map_robot(spec.robot.model_dump(mode="json"))  # resolved: a URDF's path made absolute
     names = spec.robot.info().joint_names
+    old_form = [part for part in ("positions", "commands") if _in_old_form(getattr(bagmap, part).joints, names)]
+    for part in old_form:  # 0.3's form: the bag's names, in the robot's joint order
+        getattr(bagmap, part).joints = dict(zip(names, getattr(bagmap, part).joints))
+    if old_form:
+        example = getattr(bagmap, old_form[0]).joints
+        warnings.warn(
+            f"{path}: {' and '.join(f'{p}.joints' for p in old_form)}: read in 0.3's form (the bag's joint names "
+            "in the robot's joint order), which 0.5 will refuse; name the robot's joints instead, as "
+            f"{{robot_joint: name_in_the_bag}}: {{{', '.join(f'{n}: {b}' for n, b in example.items())}}}",
+            FormatDeprecation,
+            stacklevel=2,
+        )
     problems = []
     for part in ("positions", "commands"):
         listed = getattr(bagmap, part).robot_names

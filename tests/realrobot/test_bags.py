@@ -279,10 +279,10 @@ def test_identify_replays_each_runs_controller_and_warns_when_it_is_not_the_one_
 
 
 def _readme_map() -> str:
-    """The mapping file exactly as the README shows it."""
+    """The mapping file exactly as the sim-to-real guide shows it."""
     from pathlib import Path
 
-    text = (Path(__file__).parents[2] / "README.md").read_text()
+    text = (Path(__file__).parents[2] / "docs" / "guides" / "sim2real.md").read_text()
     start = text.index("```yaml\nrobot: {model: youbot}")
     return text[start + len("```yaml\n") : text.index("```", start + 7)]
 
@@ -510,3 +510,67 @@ def test_import_logs_checks_its_out_before_reading(tmp_path):
         app, ["import-logs", str(tmp_path / "no-such-log.csv"), "--out", str(tmp_path / "taken")]
     )
     assert result.exit_code == 2 and "taken" in result.stderr and "no-such-log" not in result.stderr, result.stderr
+
+
+OLD_MAP = """# the README's youBot map of 0.3, as users wrote it: the bag's joint names in the robot's order
+positions: {topic: /joint_states, joints: [x_b, y_b, theta_b, arm_1, arm_2, arm_3, arm_4, arm_5]}
+commands: {topic: /joint_velocity_command, joints: [x_b, y_b, theta_b, arm_1, arm_2, arm_3, arm_4, arm_5]}
+reference: {topic: /reference}
+"""
+OLD_NAMES = ("x_b", "y_b", "theta_b", "arm_1", "arm_2", "arm_3", "arm_4", "arm_5")
+
+
+def test_a_map_written_for_0_3_imports_with_one_deprecation_line(known_plant_run, tmp_path):
+    """0.3's form (the bag's names in the robot's order) is read as it was meant: the same run as the new
+    form {robot_joint: name_in_the_bag} gives, with one `warning:` line naming the new form."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    _, trace = known_plant_run
+    short = trace.take(np.arange(300))
+    bag = write_bag(tmp_path / "bag", short, names=OLD_NAMES)
+    (tmp_path / "old.yaml").write_text(OLD_MAP)
+    neuralpd = str(Path(sys.executable).parent / "neuralpd")
+    done = subprocess.run(
+        [neuralpd, "import-logs", bag, "--map", tmp_path / "old.yaml", "--out", tmp_path / "old"],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    warnings = [line for line in done.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1, done.stderr
+    assert "positions.joints and commands.joints: read in 0.3's form" in warnings[0]
+    assert "{base_x: x_b, base_y: y_b, base_yaw: theta_b, arm_1: arm_1" in warnings[0]
+    new = OLD_MAP.replace(
+        "[x_b, y_b, theta_b, arm_1, arm_2, arm_3, arm_4, arm_5]",
+        "{base_x: x_b, base_y: y_b, base_yaw: theta_b, arm_1: arm_1, arm_2: arm_2, arm_3: arm_3, arm_4: arm_4, "
+        "arm_5: arm_5}",
+    )
+    (tmp_path / "new.yaml").write_text(new)
+    result = CliRunner().invoke(
+        app, ["import-logs", str(bag), "--map", str(tmp_path / "new.yaml"), "--out", str(tmp_path / "new")]
+    )
+    assert result.exit_code == 0, result.output
+    old, current = read_log(tmp_path / "old" / "log.mcap"), read_log(tmp_path / "new" / "log.mcap")
+    np.testing.assert_array_equal(old.q, current.q)
+    np.testing.assert_array_equal(old.qdot, current.qdot)
+    np.testing.assert_array_equal(old.q, short.q)
+
+
+@pytest.mark.parametrize(
+    "joints, why",
+    [
+        ("[x_b, y_b, theta_b, arm_1, arm_2, arm_3, arm_4]", "7 names for 8 joints"),
+        ("[x_b, y_b, theta_b, arm_2, arm_1, arm_3, arm_4, arm_5]", "a robot joint's name at another's place"),
+    ],
+)
+def test_a_list_that_is_not_0_3s_form_is_still_refused(tmp_path, joints, why):
+    from neuralpd.log.robot_runs import LogError
+    from neuralpd.realrobot.bags import load_map
+
+    (tmp_path / "map.yaml").write_text(
+        OLD_MAP.replace("[x_b, y_b, theta_b, arm_1, arm_2, arm_3, arm_4, arm_5]", joints)
+    )
+    with pytest.raises(LogError, match="not a joint of the robot"):
+        load_map(tmp_path / "map.yaml")
