@@ -10,6 +10,8 @@ import sys
 import tempfile
 import time
 
+from report import say  # benchmarks/report.py: what is printed is kept as JSON too
+
 ALL_CORES = os.sched_getaffinity(0)
 # numba sizes its thread pool from the affinity at import: every core's, for the vector env's figure
 os.environ.setdefault("NUMBA_NUM_THREADS", str(len(ALL_CORES)))
@@ -62,20 +64,22 @@ def seeds_wall_time(mcap: bool) -> float:
 
 
 def peak_rss(command: list[str]) -> tuple[float, float]:
-    """(peak RSS in MiB, wall seconds) of a command, from the kernel's accounting of that child."""
-    start = time.perf_counter()
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    if status != 0:
-        raise SystemExit(f"{' '.join(command)} failed: {proc.stderr.read().decode()}")
-    return usage.ru_maxrss / 1024, time.perf_counter() - start
+    """(peak RSS in MiB, wall seconds) of a command, from the kernel's accounting of that child, started
+    by a small launcher (benchmarks/peak_rss.py): a child forked from this process, which holds some
+    1 GB by now, would count this process's pages in its own peak."""
+    launcher = os.path.join(os.path.dirname(os.path.abspath(__file__)), "peak_rss.py")
+    done = subprocess.run([sys.executable, launcher, *command], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(done.stderr)
+    rss, wall = map(float, done.stdout.split())
+    return rss, wall
 
 
 def memory_against_duration():
     """Peak RSS of MNPD runs with their log against duration (it must not grow), and of exporting the
     600 s log: memory holds a block, whatever the length."""
     exe = os.path.join(os.path.dirname(sys.executable), "neuralpd")
-    print(f"{'MNPD run with log.mcap':<24} {'peak RSS (MiB)':>15} {'wall (s)':>9} {'log (MB)':>9}   target <= 500 MiB")
+    say(f"{'MNPD run with log.mcap':<24} {'peak RSS (MiB)':>15} {'wall (s)':>9} {'log (MB)':>9}   target <= 500 MiB")
     with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_TMP")) as tmp:
         for duration in (60, 600, 3600):
             out = os.path.join(tmp, f"mnpd-{duration}")
@@ -95,10 +99,17 @@ def memory_against_duration():
                 ]
             )
             size = os.path.getsize(os.path.join(out, "log.mcap")) / 1e6
-            print(f"{f'{duration} s':<24} {rss:15.0f} {wall:9.1f} {size:9.0f}")
+            say(
+                f"{f'{duration} s':<24} {rss:15.0f} {wall:9.1f} {size:9.0f}",
+                **{f"mnpd_{duration}s_peak_rss": (rss, "MiB", 500), f"mnpd_{duration}s_log": (size, "MB")},
+            )
             if duration == 600:
                 rss, wall = peak_rss([exe, "export", out, "-o", os.path.join(tmp, "export.csv")])
-                print(f"{'export of the 600 s log':<24} {rss:15.0f} {wall:9.1f}   target <= 15 s")
+                say(
+                    f"{'export of the 600 s log':<24} {rss:15.0f} {wall:9.1f}   target <= 15 s",
+                    export_600s_wall=(wall, "s", 15),
+                    export_600s_peak_rss=(rss, "MiB"),
+                )
             if duration != 600:
                 subprocess.run(["rm", "-rf", out], check=True)
 
@@ -118,16 +129,18 @@ def reading_costs():
         command_wall(["run", "configs/circle-snpd.yaml", "--out", os.path.join(tmp, "warm")])  # numba's cache
         run_s = min(command_wall(["run", "configs/circle-snpd.yaml", "--out", f"{run}{i}"]) for i in range(3))
         export_s = min(command_wall(["export", f"{run}0", "-o", os.path.join(tmp, f"e{i}.csv")]) for i in range(3))
-        print(
+        say(
             f"60 s SNPD: the run takes {run_s:.2f} s (whole command); its CSV export {export_s:.2f} s = "
-            f"{100 * export_s / run_s:.0f} % of the run (target <= 30 %)"
+            f"{100 * export_s / run_s:.0f} % of the run (target <= 30 %)",
+            export_share_of_run=(100 * export_s / run_s, "%", 30),
         )
         seeds = os.path.join(tmp, "seeds")
         command_wall(["run", "configs/circle-snpd.yaml", "--seeds", "10", "--out", seeds])
         entries = [os.path.join(seeds, f"seed-{i}") for i in range(10)]
         compare_s = command_wall(["compare", *entries, "--out", os.path.join(tmp, "compare")])
-        print(
-            f"compare of 10 logged 60 s SNPD runs: {compare_s:.2f} s = {compare_s / run_s:.1f}x one run (target <= 3x)"
+        say(
+            f"compare of 10 logged 60 s SNPD runs: {compare_s:.2f} s = {compare_s / run_s:.1f}x one run (target <= 3x)",
+            compare_10_against_one_run=(compare_s / run_s, "x", 3),
         )
 
 
@@ -136,11 +149,11 @@ def paper_wall():
     from neuralpd.realrobot.logs import logs_root
 
     if not (logs_root() / "Experimental results").is_dir():
-        print("make paper: the authors' logs are not here (YOUBOT_LOGS); not timed")
+        say("make paper: the authors' logs are not here (YOUBOT_LOGS); not timed")
         return
     with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_TMP")) as tmp:
         wall = command_wall(["paper", "--out", os.path.join(tmp, "paper")])
-    print(f"make paper (neuralpd paper): {wall:.1f} s (target 45 s; 56 s before)")
+    say(f"make paper (neuralpd paper): {wall:.1f} s (target 45 s; 56 s before)", make_paper=(wall, "s", 45))
 
 
 def startup_costs():
@@ -156,7 +169,7 @@ def startup_costs():
         warm = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     imp, compile_s = map(float, cold.stdout.split())
     _, load_s = map(float, warm.stdout.split())
-    print(
+    say(
         f"start-up: import {imp:.2f} s; first run compiling the loop {compile_s:.1f} s; "
         f"later runs loading numba's on-disk cache {load_s:.2f} s"
     )
@@ -184,7 +197,10 @@ def gym_step_costs():
                     break
             best = min(best, (time.perf_counter() - start) / steps * 1e6)
         per_step = best
-        print(f"gym env.step with the {kind.upper()} policy: {per_step:.1f} us a step (target 10 us)")
+        say(
+            f"gym env.step with the {kind.upper()} policy: {per_step:.1f} us a step (target 10 us)",
+            **{f"gym_step_{kind}": (per_step, "us", 10)},
+        )
 
 
 def vector_env_costs(loop_us: float):
@@ -215,11 +231,13 @@ def vector_env_costs(loop_us: float):
             figures[cores] = min(figures[cores], (time.perf_counter() - start) / 1000 / 1024 * 1e6)
     os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
     numba.set_num_threads(1)
-    print(
+    say(
         f"vector env, 1024 PID-driven envs: {figures[1]:.2f} us an env-step on one core = {figures[1] / loop_us:.2f}x "
         f"the run loop's {loop_us:.2f} (target at most 2x), {1e6 / figures[1]:,.0f} env-steps/s; "
         f"{len(ALL_CORES)} cores: {1e6 / figures[len(ALL_CORES)]:,.0f} env-steps/s = "
-        f"{figures[1] / figures[len(ALL_CORES)]:.2f}x one core (target at least 1.6x)"
+        f"{figures[1] / figures[len(ALL_CORES)]:.2f}x one core (target at least 1.6x)",
+        vector_env_step_one_core=(figures[1], "us", 2 * loop_us),
+        vector_env_all_cores_over_one=(figures[1] / figures[len(ALL_CORES)], "x", 1.6),
     )
 
 
@@ -248,19 +266,20 @@ def dynamics_costs(kinematic_us: float):
     q, command = np.array(exp.spec.robot.q0), np.zeros(len(exp.spec.robot.q0))
     start = time.perf_counter()
     for _ in range(20000):
-        exp.dynamics.step(q, command)
+        exp.dynamics.step(q, command, exp.spec.dt)
     plant = (time.perf_counter() - start) / 20000 * 1e6
-    print(
+    say(
         f"youBot PID under dynamics (MuJoCo, gravity): {wall / steps * 1e6:.1f} us a step (target 20) beside the "
         f"kinematic loop's {kinematic_us:.2f} (compiled) and {python / steps * 1e6:.1f} (the Python loop, which "
         f"dynamics runs on); of a step: MuJoCo's physics {physics:.1f} us, the plant's calls across the Python "
-        f"boundary {plant - physics:.1f}, the Python loop and the controller {wall / steps * 1e6 - plant:.1f}"
+        f"boundary {plant - physics:.1f}, the Python loop and the controller {wall / steps * 1e6 - plant:.1f}",
+        dynamics_step=(wall / steps * 1e6, "us", 20),
     )
 
 
 def main():
     startup_costs()
-    print(f"{'controller':<10} {'backend':<12} {'us/step':>9} {'60 s run (s)':>13} {'target us/step':>15}")
+    say(f"{'controller':<10} {'backend':<12} {'us/step':>9} {'60 s run (s)':>13} {'target us/step':>15}")
     per_step = {}
     for label, controller, backend, robot, target in CASES:
         robot = dict(robot)
@@ -275,8 +294,11 @@ def main():
         best = min(simulate_spec(spec).loop_wall_s for _ in range(3 if backend == "analytic" else 1))
         target_text = f"{target:15.1f}" if target else f"{'-':>15}"
         per_step[(label, backend)] = best / spec.steps * 1e6
-        print(f"{label:<10} {backend:<12} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target_text}")
-    print(
+        say(
+            f"{label:<10} {backend:<12} {best / spec.steps * 1e6:9.2f} {best:13.3f} {target_text}",
+            **{f"loop_{label}_{backend}".replace(" ", "_"): (best / spec.steps * 1e6, "us", target)},
+        )
+    say(
         f"the PID as a compiled plugin: {per_step[('PID', 'compiled plugin')] / per_step[('PID', 'analytic')]:.2f}x "
         f"the built-in PID (target at most 2x)"
     )
@@ -284,7 +306,7 @@ def main():
     vector_env_costs(per_step[("PID", "analytic")])
     dynamics_costs(per_step[("PID", "analytic")])
     os.sched_setaffinity(0, ALL_CORES)
-    print(
+    say(
         f"20 seeds of 60 s circle SNPD, {len(ALL_CORES)} cores, whole command: "
         f"{seeds_wall_time(False):.1f} s without logs, {seeds_wall_time(True):.1f} s with log.mcap (target 6 s)"
     )
@@ -297,4 +319,4 @@ def main():
 if __name__ == "__main__":
     t0 = time.perf_counter()
     main()
-    print(f"bench took {time.perf_counter() - t0:.0f} s")
+    say(f"bench took {time.perf_counter() - t0:.0f} s")

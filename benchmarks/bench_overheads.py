@@ -11,6 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from report import say  # benchmarks/report.py: what is printed is kept as JSON too
+
 EXE = os.path.join(os.path.dirname(sys.executable), "neuralpd")
 CORES = len(os.sched_getaffinity(0))
 PID = "name: b\nduration: {d}\ntrajectory: {{kind: circle}}\ncontroller: {{kind: pid}}\n"
@@ -38,7 +40,7 @@ def main():
         (tmp / "sweep.yaml").write_text(f"name: s\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [{values}]\n")
         wall = timed([EXE, "sweep", str(tmp / "sweep.yaml"), "--out", str(tmp / "local")])
         loops = sum(float(r["sim_wall_s"]) for r in csv.DictReader(open(tmp / "local" / "runs.csv"))) / CORES
-        print(
+        say(
             f"sweep of 100 runs of a 20 s PID on {CORES} cores: {wall:.1f} s against {loops:.1f} s of loop over the "
             f"cores, overhead {100 * (wall - loops) / loops:.0f} % (target 50 %)"
         )
@@ -55,7 +57,7 @@ def main():
                 str(CORES),
             ]
         )
-        print(
+        say(
             f"the same sweep on a Dask LocalCluster of {CORES} workers: {dwall:.1f} s, "
             f"{100 * (dwall - wall) / wall:+.0f} % against local (target +20 %)"
         )
@@ -63,14 +65,14 @@ def main():
         timed([EXE, "run", str(tmp / "snpd.yaml"), "--out", str(tmp / "warm")])  # the compiled loop's cache
         run = timed([EXE, "run", str(tmp / "snpd.yaml"), "--out", str(tmp / "snpd")])
         export = timed([EXE, "export", str(tmp / "snpd"), "-o", str(tmp / "snpd.csv")])
-        print(
+        say(
             f"CSV export of a 60 s SNPD run: {export:.2f} s against the run's {run:.2f} s, {100 * export / run:.0f} % "
             "(target 30 %)"
         )
         for i in range(10):
             timed([EXE, "run", str(tmp / "snpd.yaml"), "--set", f"seed={i}", "--out", str(tmp / f"r{i}")])
         compare = timed([EXE, "compare", *[str(tmp / f"r{i}") for i in range(10)], "--out", str(tmp / "cmp")])
-        print(f"compare of 10 logged 60 s SNPD runs: {compare:.1f} s, {compare / run:.1f}x one run (target 3x)")
+        say(f"compare of 10 logged 60 s SNPD runs: {compare:.1f} s, {compare / run:.1f}x one run (target 3x)")
         (tmp / "plugin.yaml").write_text(PLUGIN)
         (tmp / "builtin.yaml").write_text(BUILTIN)
         env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba")}  # a cold cache: the first process compiles
@@ -78,7 +80,7 @@ def main():
         first = timed([EXE, "run", str(tmp / "plugin.yaml"), "--out", str(tmp / "p1")], env)
         second = timed([EXE, "run", str(tmp / "plugin.yaml"), "--out", str(tmp / "p2")], env)
         builtin = timed([EXE, "run", str(tmp / "builtin.yaml"), "--out", str(tmp / "b1")], env)
-        print(
+        say(
             f"a compiled plugin's 1 s run: first process {first:.1f} s, the next {second:.2f} s against "
             f"{builtin:.2f} s built in, +{second - builtin:.2f} s (target within 1.5 s)"
         )

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import yaml
+from report import say  # benchmarks/report.py: what is printed is kept as JSON too
 
 from neuralpd.experiment import simulate_spec
 from neuralpd.realrobot import identify, logs, replay
@@ -20,26 +21,26 @@ ROOT = logs.logs_root() / "Experimental results"
 
 def main():
     if not ROOT.is_dir():
-        print(f"sim2real bench skipped: no logs at {ROOT} (set YOUBOT_LOGS)")
+        say(f"sim2real bench skipped: no logs at {ROOT} (set YOUBOT_LOGS)")
         return
     runs = identify.collect([ROOT])
     rose = next(r for r in runs if r.name == "npd/Prueba_4")
     start = time.perf_counter()
     plant = identify.plant_models(identify.identify([r for r in runs if r.name != rose.name]))
-    print(f"identify on 6 runs (about 17,000 samples each, 8 joints): {time.perf_counter() - start:.1f} s")
+    say(f"identify on 6 runs (about 17,000 samples each, 8 joints): {time.perf_counter() - start:.1f} s")
     for label, models in (("ideal plant", []), ("identified plant", plant)):
         data = replay.replay_data(rose, models, "snpd")
         data["output"] = {"mcap": False}
         spec = validate_spec(data, "bench")
         simulate_spec(spec)  # compile or load first
         best = min(simulate_spec(spec).loop_wall_s for _ in range(3))
-        print(f"SNPD on the logged timing, {label}: {best / spec.steps * 1e6:.2f} us/step ({spec.steps} steps)")
+        say(f"SNPD on the logged timing, {label}: {best / spec.steps * 1e6:.2f} us/step ({spec.steps} steps)")
     fixed = validate_spec(
         {"trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "output": {"mcap": False}}, "bench"
     )
     simulate_spec(fixed)
     best = min(simulate_spec(fixed).loop_wall_s for _ in range(3))
-    print(f"SNPD at a fixed dt (the same loop): {best / fixed.steps * 1e6:.2f} us/step")
+    say(f"SNPD at a fixed dt (the same loop): {best / fixed.steps * 1e6:.2f} us/step")
     with tempfile.TemporaryDirectory() as tmp:
         plant_file = Path(tmp) / "plant.yaml"
         plant_file.write_text(yaml.safe_dump({"disturbance": plant}))
@@ -59,7 +60,7 @@ def main():
             check=True,
             capture_output=True,
         )
-        print(f"neuralpd replay npd/Prueba_4, 20 seeds with logs and the figure: {time.perf_counter() - start:.1f} s")
+        say(f"neuralpd replay npd/Prueba_4, 20 seeds with logs and the figure: {time.perf_counter() - start:.1f} s")
 
 
 if __name__ == "__main__":

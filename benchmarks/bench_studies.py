@@ -11,6 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from report import say  # benchmarks/report.py: what is printed is kept as JSON too
+
 EXE = os.path.join(os.path.dirname(sys.executable), "neuralpd")
 CORES = len(os.sched_getaffinity(0))
 BASE = "name: b\nduration: {d}\nrobot: {{chain: published}}\ntrajectory: {{kind: circle}}\ncontroller: {{kind: {c}}}\n"
@@ -44,7 +46,7 @@ def main():
         path = sweep_file(tmp, "s200", 200, 10.0)
         wall, rss = timed([EXE, "sweep", str(path), "--out", str(tmp / "local")])
         loops = loop_seconds(tmp / "local")
-        print(
+        say(
             f"local sweep, 200 runs of a 10 s PID spec on {CORES} cores: {wall:.1f} s wall, summed loop time / cores "
             f"{loops / CORES:.1f} s; overhead {100 * (wall - loops / CORES) / (loops / CORES):.0f} % "
             f"(target 50 %); driver peak RSS {rss:.0f} MiB"
@@ -52,12 +54,12 @@ def main():
         long = sweep_file(tmp, "s100", 100, 60.0)
         lwall, _ = timed([EXE, "sweep", str(long), "--out", str(tmp / "long")])
         lloops = loop_seconds(tmp / "long")
-        print(
+        say(
             f"local sweep, 100 runs of a 60 s PID spec: {lwall:.1f} s wall, summed loop time / cores "
             f"{lloops / CORES:.1f} s; overhead {100 * (lwall - lloops / CORES) / (lloops / CORES):.0f} % (target 10 %)"
         )
         resume, _ = timed([EXE, "sweep", str(path), "--out", str(tmp / "local")])
-        print(f"the same sweep again with nothing left to run: {resume:.2f} s (target under 2 s; 9 s before)")
+        say(f"the same sweep again with nothing left to run: {resume:.2f} s (target under 2 s; 9 s before)")
         stop = subprocess.Popen(
             [EXE, "sweep", str(path), "--out", str(tmp / "stopped")],
             stdout=subprocess.DEVNULL,
@@ -67,14 +69,14 @@ def main():
         start = time.perf_counter()
         stop.send_signal(signal.SIGINT)
         stop.wait()
-        print(
+        say(
             f"SIGINT to exit, part-way through that sweep: {time.perf_counter() - start:.2f} s (target 1 s; 7 s "
             "before), the tables consistent with the runs on disk"
         )
         dwall, _ = timed(
             [EXE, "sweep", str(path), "--out", str(tmp / "dask"), "--engine", "dask", "--workers", str(CORES)]
         )
-        print(
+        say(
             f"the same on a Dask LocalCluster of {CORES} workers: {dwall:.1f} s "
             f"({100 * (dwall - wall) / wall:+.0f} % against local; target within 20 %)"
         )
@@ -82,7 +84,7 @@ def main():
         wall2000, rss2000 = timed([EXE, "sweep", str(path), "--out", str(tmp / "many")])
         path = sweep_file(tmp, "s200b", 200, 0.2)
         _, rss200 = timed([EXE, "sweep", str(path), "--out", str(tmp / "few")])
-        print(
+        say(
             f"driver peak RSS, sweeps of 0.2 s runs: 200 runs {rss200:.0f} MiB, 2000 runs {rss2000:.0f} MiB "
             f"({wall2000:.0f} s for the 2000)"
         )
@@ -94,7 +96,7 @@ def main():
             "pruner: {kind: median, every: 2.0}\n"
         )
         twall, _ = timed([EXE, "tune", str(tmp / "tune.yaml"), "--trials", "100", "--out", str(tmp / "tune")])
-        print(f"Optuna: 100 trials of a 10 s SNPD spec, 5 seeds each, median pruner, {CORES} cores: {twall:.0f} s")
+        say(f"Optuna: 100 trials of a 10 s SNPD spec, 5 seeds each, median pruner, {CORES} cores: {twall:.0f} s")
 
 
 if __name__ == "__main__":
