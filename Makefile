@@ -11,7 +11,7 @@ export YOUBOT_LOGS
 
 ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
 
-.PHONY: rl dynamics setup lock run test test-fast lint typecheck docs bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
+.PHONY: rl dynamics setup lock run test test-fast lint typecheck docs results bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
 
 setup: $(STAMP)
 
@@ -49,21 +49,27 @@ test: setup
 test-fast: setup
 	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not expensive"
 
-# ruff (lint and format, the rules in pyproject.toml) over the package, tests, examples and benchmarks;
+# ruff (lint and format, the rules in pyproject.toml) over the package, tests, examples, benchmarks and docs;
 # CI runs it. make typecheck: mypy over the typed core ([tool.mypy] files; not yet clean, so not in CI).
 lint: setup
-	$(BIN)/ruff check neuralpd neuralpd_cli tests examples benchmarks
-	$(BIN)/ruff format --check neuralpd neuralpd_cli tests examples benchmarks
+	$(BIN)/ruff check neuralpd neuralpd_cli tests examples benchmarks docs
+	$(BIN)/ruff format --check neuralpd neuralpd_cli tests examples benchmarks docs
 
 typecheck: setup
 	$(BIN)/mypy
 
-# The Python API's reference pages from its docstrings (pdoc: it reads the docstrings and type hints as
-# they are, with no site configuration to keep in step), in docs/api/ (not in git).
+# The documentation site (mkdocs-material; mkdocs.yml) into site/, strictly: a broken link, a missing page
+# or reference fails it. `.venv/bin/mkdocs serve` serves it while you edit. make results: the results
+# pages (docs/results/) and the README's headline, from the outputs of make paper, sim2real, studies,
+# robustness, dynamics, rl and bench under runs/.
 docs: setup
-	$(BIN)/pdoc neuralpd.api neuralpd.gym neuralpd.contracts neuralpd.errors --docformat restructuredtext -o docs/api
-	@echo docs/api/index.html
+	DISABLE_MKDOCS_2_WARNING=true NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+	@echo "file://$(CURDIR)/site/index.html"
 
+results: setup
+	$(BIN)/python docs/results/make_pages.py runs
+
+# Each script prints its figures and keeps them as JSON in runs/bench/ (the results pages read it).
 bench: setup
 	$(BIN)/python benchmarks/bench_loop.py
 	$(BIN)/python benchmarks/bench_studies.py

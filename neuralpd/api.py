@@ -4,12 +4,13 @@ Every function does what the command of the same name does, and writes the same 
 `neuralpd.errors.NeuralpdError` (its `.lines` hold one line per problem), never a process exit.
 Signals stay the caller's: nothing here installs a handler.
 
->>> import neuralpd
->>> run = neuralpd.run("configs/rose.yaml", duration=0.05)
->>> run.status, run.steps
-('ok', 50)
->>> list(run.summary.columns)
-['metric', 'e_x', 'e_y', 'e_z']
+Examples:
+    >>> import neuralpd
+    >>> run = neuralpd.run("configs/rose.yaml", duration=0.05)
+    >>> run.status, run.steps
+    ('ok', 50)
+    >>> list(run.summary.columns)
+    ['metric', 'e_x', 'e_y', 'e_z']
 """
 
 from __future__ import annotations
@@ -64,8 +65,9 @@ class Run:
     def summary(self):
         """summary.csv as a DataFrame (columns metric, e_x, e_y, e_z).
 
-        >>> neuralpd.run("configs/rose.yaml", duration=0.05).summary.iloc[0]["metric"]
-        'rms'
+        Examples:
+            >>> neuralpd.run("configs/rose.yaml", duration=0.05).summary.iloc[0]["metric"]
+            'rms'
         """
         pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
@@ -90,9 +92,10 @@ class Run:
         """The per-step table (`neuralpd export`'s columns) as a DataFrame, read block by block;
         `columns` keeps some, `every` keeps every k-th step.
 
-        >>> t = neuralpd.run("configs/rose.yaml", duration=0.05).table(["t", "e_x"], every=10)
-        >>> t.shape
-        (5, 2)
+        Examples:
+            >>> t = neuralpd.run("configs/rose.yaml", duration=0.05).table(["t", "e_x"], every=10)
+            >>> t.shape
+            (5, 2)
         """
         import numpy as np
 
@@ -146,9 +149,10 @@ class RunGroup:
     def summary(self):
         """Every seed's summary.csv stacked, with a seed column first.
 
-        >>> g = neuralpd.run("configs/rose.yaml", duration=0.05, seeds=2)
-        >>> sorted(set(g.summary["seed"]))
-        [0, 1]
+        Examples:
+            >>> g = neuralpd.run("configs/rose.yaml", duration=0.05, seeds=2)
+            >>> sorted(set(g.summary["seed"]))
+            [0, 1]
         """
         pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
@@ -183,10 +187,11 @@ def run(
     lands in runs/: the run goes to a temporary directory that lives as long as the returned object.
     `seeds` (a count from the spec's seed, or a list) gives a RunGroup, as `--seeds` does.
 
-    >>> r = neuralpd.run({"duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}},
-    ...                  set={"controller.kp": 2.0})
-    >>> r.spec.controller.kp, r.status
-    ([2.0, 2.0, 2.0], 'ok')
+    Examples:
+        >>> r = neuralpd.run({"duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}},
+        ...                  set={"controller.kp": 2.0})
+        >>> r.spec.controller.kp, r.status
+        ([2.0, 2.0, 2.0], 'ok')
     """
     from neuralpd.runner import run_experiment
     from neuralpd.spec.load import spec_from  # here: `import neuralpd` loads no spec models (and no numba)
@@ -253,9 +258,10 @@ def _loaded(path: Path, keep=None) -> Run:
 def load_run(path: str | Path) -> Run | RunGroup:
     """A run directory read back (a multi-seed directory gives a RunGroup).
 
-    >>> first = neuralpd.run("configs/rose.yaml", duration=0.05)
-    >>> neuralpd.load_run(first.path).summary.equals(first.summary)
-    True
+    Examples:
+        >>> first = neuralpd.run("configs/rose.yaml", duration=0.05)
+        >>> neuralpd.load_run(first.path).summary.equals(first.summary)
+        True
     """
     from neuralpd.rundir import RunDir, RunRecordError
 
@@ -301,9 +307,10 @@ def sweep(
     """`neuralpd sweep FILE`: every point over its seeds, resumable with the same `out` (default: a
     temporary directory that lives as long as the result). `echo` receives the progress lines.
 
-    >>> s = neuralpd.sweep("examples/sweep-kp.yaml")
-    >>> list(s.points.columns[:3]), len(s.runs)
-    (['point', 'variant', 'controller.kp'], 6)
+    Examples:
+        >>> s = neuralpd.sweep("examples/sweep-kp.yaml")
+        >>> list(s.points.columns[:3]), len(s.runs)
+        (['point', 'variant', 'controller.kp'], 6)
     """
     pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
 
@@ -351,12 +358,13 @@ def tune(
     """`neuralpd tune FILE --trials N --confirm M`: an Optuna study in out/study.db (resumed when it
     exists), then the best trial against the base spec on `confirm` fresh seeds.
 
-    >>> t = neuralpd.tune("examples/tune-kp.yaml", trials=2, workers=1, confirm=3)
-    >>> len(t.trials), t.best_value is not None
-    (2, True)
-    >>> row = t.confirmation.iloc[0]
-    >>> row["group_a"], row["group_b"], row["metric"], bool(row["paired"]), int(row["n"])
-    ('base', 'best', 'objective', True, 3)
+    Examples:
+        >>> t = neuralpd.tune("examples/tune-kp.yaml", trials=2, workers=1, confirm=3)
+        >>> len(t.trials), t.best_value is not None
+        (2, True)
+        >>> row = t.confirmation.iloc[0]
+        >>> row["group_a"], row["group_b"], row["metric"], bool(row["paired"]), int(row["n"])
+        ('base', 'best', 'objective', True, 3)
     """
     optuna = require("optuna", "neuralpd.tune")
     pd = require("pandas", "neuralpd's tables (pandas DataFrames)")
@@ -414,12 +422,13 @@ def compare(
     as a DataFrame and, with `out`, writes the whole comparison (tables, groups.csv, per_seed.csv,
     stats.csv, figures, report.html) there. window=(t0, t1) measures every run over t0 <= t <= t1
     from its log, as `--window t0,t1`; primary, test, min_effect, detect, across_tasks, all_pairs and
-    target ({"rms": 1e-3}) are compare's options of those names (README, "Asking a question well").
+    target ({"rms": 1e-3}) are compare's options of those names (docs: guides/statistics.md, "Asking a question well").
 
-    >>> a = neuralpd.run("configs/rose.yaml", duration=0.05)
-    >>> b = neuralpd.run("configs/rose.yaml", duration=0.05, set={"controller.kp": 1.0})
-    >>> neuralpd.compare([a, b]).shape[0] > 0
-    True
+    Examples:
+        >>> a = neuralpd.run("configs/rose.yaml", duration=0.05)
+        >>> b = neuralpd.run("configs/rose.yaml", duration=0.05, set={"controller.kp": 1.0})
+        >>> neuralpd.compare([a, b]).shape[0] > 0
+        True
     """
     import io
 

@@ -15,7 +15,7 @@ import numpy as np
 
 
 class Observation(NamedTuple):
-    """What a controller of contract v2 sees at each step (README, "Plugins").
+    """What a controller of contract v2 sees at each step (docs: guides/controllers.md).
 
     t, dt: the step's time and length (s); e = x_ref - x (m), x the measured position (noise and all);
     x_ref, xdot_ref: the reference and its velocity (m, m/s; analytic for the built-in trajectories,

@@ -1,4 +1,4 @@
-"""The catalogue of kinds, for people: `neuralpd plugins` and the README's tables, made from the
+"""The catalogue of kinds, for people: `neuralpd plugins` and the docs' kinds reference, made from the
 registries and the installed entry points. It sits above the registries and the plugin loader, which
 know nothing of it."""
 
@@ -53,8 +53,8 @@ def _what(module) -> str:
 
 
 def kinds_markdown() -> str:
-    """The README's tables of built-in kinds (controllers, disturbance models, trajectories), made
-    from the registries: tests/e2e/test_readme.py checks that the README holds exactly this text."""
+    """The tables of built-in kinds (controllers, disturbance models, trajectories), made from the
+    registries: the docs' kinds reference is this text (docs/gen_reference.py)."""
 
     def params(model) -> str:
         special = getattr(model, "DEFAULT_TEXT", {})  # what a None default means, where it is not the robot's

@@ -140,7 +140,7 @@ BY_NAME = {m.name: m for m in MEASURES}
 PRACTICAL_FLOOR = {"m": 1e-9, "m s": 1e-9, "s": 1e-6, "m^2/s": 1e-12, "m/s": 1e-9, "1": 1e-6, "N m": 1e-9, "J": 1e-9}
 
 METRICS = tuple(m.name for m in MEASURES if m.group == "tracking")
-# what the command costs, after the tracking measures in summary.csv (README, "Outputs": units)
+# what the command costs, after the tracking measures in summary.csv (docs: reference/files.md, summary.csv: units)
 EFFORT_METRICS = tuple(m.name for m in MEASURES if m.group == "effort")
 ALL_METRICS = tuple(m.name for m in MEASURES)  # summary.csv's order
 

@@ -144,7 +144,9 @@ class PythonKind(Strict):
     """A kind named by import path: `{kind: python, entry: "package.module:Name", params: {...}}`."""
 
     kind: Literal["python"]
-    entry: str = Field(description='"package.module:Name" of a class with the contract of its part (README, "Plugins")')
+    entry: str = Field(
+        description='"package.module:Name" of a class with the contract of its part (docs: guides/controllers.md)'
+    )
     params: dict = Field(default_factory=dict, description="its parameters (validated by its Params model)")
     _cls: type | None = PrivateAttr(None)
     _params: object = PrivateAttr(None)

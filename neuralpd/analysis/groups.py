@@ -4,7 +4,7 @@ and the report's sentences.
 A group is a set of runs that share a spec but not a seed: a `--seeds` directory, a sweep point's
 directory, or (given a whole sweep) each of its points; a single run is a group of one. Two groups are
 paired when they hold the same list of seeds. The columns of the three tables are a contract
-(README, "Comparing runs").
+(docs: guides/statistics.md).
 """
 
 import csv

@@ -4,7 +4,7 @@ learning-control paper now reports: each method's interquartile mean over every 
 normalised per task by the first method's mean there, and the probability that one method's run
 beats another's on the same task, both with stratified-bootstrap intervals (neuralpd/stats.py).
 
-aggregate.csv and improvement.csv; their columns are a contract (README, "Comparing runs").
+aggregate.csv and improvement.csv; their columns are a contract (docs: guides/statistics.md).
 """
 
 from dataclasses import dataclass

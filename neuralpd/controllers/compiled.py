@@ -1,5 +1,5 @@
 """Compiled plugin controllers: a class whose `step` is a numba @njit function runs on the compiled
-loop, at the speed of a built-in (README, "Compiled plugins").
+loop, at the speed of a built-in (docs: guides/controllers.md, "Compiled plugins").
 
     class MyController:
         Params: type[pydantic.BaseModel]             # optional, as for any plugin

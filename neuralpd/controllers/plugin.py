@@ -2,7 +2,7 @@
 and installed packages' kinds from the `neuralpd.controllers` entry-point group (`{kind: name, ...}`,
 their parameters beside `kind`).
 
-The contract (README, "Plugins"):
+The contract (docs: guides/controllers.md):
 
     class MyController:
         Params: type[pydantic.BaseModel]      # optional; validates the parameters

@@ -2,7 +2,7 @@
 in the `disturbance` list, and installed kinds of the `neuralpd.disturbances` entry-point group
 (parameters beside `kind`).
 
-The contract (README, "Plugins"):
+The contract (docs: guides/controllers.md):
 
     class MyDisturbance:
         Params: type[pydantic.BaseModel]      # optional; validates the parameters

@@ -19,10 +19,12 @@ class Servo(Strict):
     kv: PositivePerJoint | None = Field(
         None,
         description="velocity-servo gain per joint: N s/m for the base's x, y; "
-        "N m s/rad for the rest (default: the robot's rule, README)",
+        "N m s/rad for the rest (default: the robot's rule: docs, guides/dynamics.md)",
     )
     torque_limit: PerJoint | None = Field(
-        None, description="per joint: N for the base's x, y; N m for the rest (default: the robot's, README)"
+        None,
+        description="per joint: N for the base's x, y; N m for the rest (default: the robot's; docs: "
+        "guides/dynamics.md)",
     )
 
     @field_validator("kv")

@@ -43,19 +43,20 @@ def policy(kind: str, spec, seed: int | None = None) -> BuiltinPolicy:
     spec's) exactly as `neuralpd run` draws them; `reset(seed)` starts it afresh for an episode. At the
     episode's end `info["summary"]` holds the run's measures, equal to `neuralpd run`'s summary.csv.
 
-    >>> import gymnasium, numpy as np, neuralpd, neuralpd.gym
-    >>> spec = {"duration": 1.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}
-    >>> env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
-    >>> act = neuralpd.gym.policy("snpd", spec)
-    >>> obs, info = env.reset(seed=0)
-    >>> act.reset(seed=0)
-    >>> while True:
-    ...     obs, reward, terminated, truncated, info = env.step(act(obs))
-    ...     if terminated or truncated:
-    ...         break
-    >>> summary = neuralpd.run(spec).summary.set_index("metric")
-    >>> bool(np.allclose(info["summary"]["rms"], summary.loc["rms"].to_numpy(), rtol=0, atol=1e-12))
-    True
+    Examples:
+        >>> import gymnasium, numpy as np, neuralpd, neuralpd.gym
+        >>> spec = {"duration": 1.0, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}
+        >>> env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
+        >>> act = neuralpd.gym.policy("snpd", spec)
+        >>> obs, info = env.reset(seed=0)
+        >>> act.reset(seed=0)
+        >>> while True:
+        ...     obs, reward, terminated, truncated, info = env.step(act(obs))
+        ...     if terminated or truncated:
+        ...         break
+        >>> summary = neuralpd.run(spec).summary.set_index("metric")
+        >>> bool(np.allclose(info["summary"]["rms"], summary.loc["rms"].to_numpy(), rtol=0, atol=1e-12))
+        True
     """
     from neuralpd.controllers.registry import BY_KIND
 

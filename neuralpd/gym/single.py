@@ -3,7 +3,7 @@
 Any spec runs: its robot, trajectory, disturbance models (an identified real-robot plant too) and
 timing. One step of the environment is one step of the closed loop (frame_skip=k: k of them, the
 action held), with the same arithmetic as `neuralpd run`'s Python loop: the policy takes the place of
-the controller (README, "A Gymnasium environment").
+the controller (docs: guides/gym.md).
 
 - Action: u (3,) in m/s within +-u_max (default 1 m/s), the end effector's commanded velocity,
   resolved to joint velocities with the spec's null-space term (`action="cartesian"`); or the joint
@@ -168,15 +168,16 @@ def _box(low, high, shape, dtype=np.float64) -> spaces.Box:
 class TrackingEnv(gymnasium.Env):
     """The end effector following the spec's trajectory under the policy's commands.
 
-    >>> import gymnasium, neuralpd.gym
-    >>> spec = {"duration": 0.5, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
-    >>> env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
-    >>> obs, info = env.reset(seed=0)
-    >>> sorted(obs), obs["q"].shape, env.spec.max_episode_steps
-    (['e', 'q', 't', 'x_ref', 'xdot_ref'], (8,), 500)
-    >>> obs, reward, terminated, truncated, info = env.step(1.5 * obs["e"])
-    >>> bool(reward < 0), terminated, truncated
-    (True, False, False)
+    Examples:
+        >>> import gymnasium, neuralpd.gym
+        >>> spec = {"duration": 0.5, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
+        >>> env = gymnasium.make("neuralpd/Tracking-v0", spec=spec)
+        >>> obs, info = env.reset(seed=0)
+        >>> sorted(obs), obs["q"].shape, env.spec.max_episode_steps
+        (['e', 'q', 't', 'x_ref', 'xdot_ref'], (8,), 500)
+        >>> obs, reward, terminated, truncated, info = env.step(1.5 * obs["e"])
+        >>> bool(reward < 0), terminated, truncated
+        (True, False, False)
     """
 
     metadata = {"render_modes": []}

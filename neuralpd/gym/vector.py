@@ -402,16 +402,17 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
     effort, set, frame_skip, observation, u_max, overrides), `autoreset_mode` ("next_step", Gymnasium's
     default; "same_step"; "disabled") and `compiled=None` (True: refuse the Python path; False: take it).
 
-    >>> import gymnasium, numpy as np, neuralpd.gym
-    >>> spec = {"duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
-    >>> envs = gymnasium.make_vec("neuralpd/Tracking-v0", num_envs=4, vectorization_mode="vector_entry_point",
-    ...                           spec=spec)
-    >>> type(envs).__name__, envs.path, envs.observation_space["e"].shape
-    ('TrackingVectorEnv', 'compiled', (4, 3))
-    >>> obs, info = envs.reset(seed=[0, 1, 2, 3])
-    >>> obs, reward, terminated, truncated, info = envs.step(1.5 * obs["e"])
-    >>> reward.shape, bool(terminated.any())
-    ((4,), False)
+    Examples:
+        >>> import gymnasium, numpy as np, neuralpd.gym
+        >>> spec = {"duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
+        >>> envs = gymnasium.make_vec("neuralpd/Tracking-v0", num_envs=4, vectorization_mode="vector_entry_point",
+        ...                           spec=spec)
+        >>> type(envs).__name__, envs.path, envs.observation_space["e"].shape
+        ('TrackingVectorEnv', 'compiled', (4, 3))
+        >>> obs, info = envs.reset(seed=[0, 1, 2, 3])
+        >>> obs, reward, terminated, truncated, info = envs.step(1.5 * obs["e"])
+        >>> reward.shape, bool(terminated.any())
+        ((4,), False)
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # each env's own: its option

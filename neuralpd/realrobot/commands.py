@@ -30,7 +30,8 @@ def simulated_weights(run: identify.LoggedRun, disturbance: list[dict], seed: in
 
 
 FITS = ("open", "closed")
-DEFAULT_FIT = "closed"  # the fit that predicts held-out runs better on the shared logs (make sim2real; README)
+# the fit that predicts held-out runs better on the shared logs (make sim2real; docs: results/sim2real.md)
+DEFAULT_FIT = "closed"
 
 
 def identify_runs(

@@ -1,7 +1,7 @@
 """Trajectories from outside the package: `{kind: python, entry: "package.module:Name", params: {...}}`
 and installed kinds of the `neuralpd.trajectories` entry-point group (parameters beside `kind`).
 
-The contract (README, "Plugins"):
+The contract (docs: guides/controllers.md):
 
     class MyTrajectory:
         Params: type[pydantic.BaseModel]      # optional; validates the parameters

@@ -135,11 +135,11 @@ def test_feedforward_is_off_by_default_and_in_the_resolved_spec():
 
 
 def test_the_readmes_v2_example_runs_as_a_plugin(tmp_path, monkeypatch):
-    """The README's contract-v2 example, as written there, is a working controller."""
+    """The controllers guide's contract-v2 example, as written there, is a working controller."""
     import re
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[2] / "docs" / "guides" / "controllers.md").read_text()
     block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "class PDWithFeedforward" in b)
     (tmp_path / "readme_v2.py").write_text(block)
     monkeypatch.syspath_prepend(str(tmp_path))

@@ -374,10 +374,10 @@ def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
 
 
 def test_the_readmes_urdf_map_imports_a_run_exactly(panda_runs, tmp_path):
-    """The map of the README's "Your own robot's logs", copied as it is."""
+    """The map of the guide "Your own robot's logs", copied as it is."""
     from pathlib import Path
 
-    text = (Path(__file__).parents[2] / "README.md").read_text()
+    text = (Path(__file__).parents[2] / "docs" / "guides" / "robot-logs.md").read_text()
     start = text.index("```yaml\nrobot: {model: urdf, path: panda_omni}")
     (tmp_path / "map.yaml").write_text(text[start + len("```yaml\n") : text.index("```", start + 7)])
     _, (rose, _) = panda_runs

@@ -1,0 +1,284 @@
+"""The results pages, made from the make targets' outputs (`make results`): each page is its target's
+own report (Markdown), its figures (PNG) and the commit that made them. No number on these pages is
+typed by hand; a page whose outputs are absent is kept as it was, and the command says so.
+
+Usage: python docs/results/make_pages.py [RUNS]   (RUNS: where the targets wrote, default runs/)
+
+Also rewrites the README's headline block (between its `<!-- results -->` markers) from the same
+outputs.
+"""
+
+import csv
+import json
+import re
+import shutil
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+PAGES = ROOT / "docs" / "results"
+
+
+@dataclass(frozen=True)
+class Result:
+    page: str  # docs/results/<page>.md
+    title: str
+    command: str  # the make target that writes it
+    report: str  # the report's Markdown, under RUNS
+    intro: str  # what the target does, in a sentence (no numbers)
+    figures: tuple[str, ...] = ()  # PNGs under RUNS
+
+
+RESULTS = (
+    Result(
+        "paper",
+        "The paper",
+        "make paper",
+        "paper/report.md",
+        "The paper's Tables 2-6 and Figures 7-16 rebuilt, every number beside the published one.",
+        tuple(f"paper/figures/figure{i}.png" for i in range(7, 17)),
+    ),
+    Result(
+        "sim2real",
+        "Sim-to-real",
+        "make sim2real",
+        "sim2real/report.md",
+        "Every real run of the authors replayed under the ideal plant, the plant identified on the other "
+        "runs (open-loop fit) and the closed-loop fit, with calibrated intervals.",
+    ),
+    Result(
+        "studies",
+        "Tuning studies",
+        "make studies",
+        "studies/report/comparison.md",
+        "SNPD's EKF and the PID's gains tuned on the circle, then checked on the rose (held out) against the "
+        "paper's settings; the tuned pair under a 0.1 s actuator lag and the identified real plant follows "
+        "(its comparison is `runs/studies/robustness`).",
+        ("studies/report/groups.png",),
+    ),
+    Result(
+        "robustness",
+        "Robustness",
+        "make robustness",
+        "robustness/report/comparison.md",
+        "SNPD against the PID on the sinusoid under the paper's three conditions (ideal, rough floor, rough "
+        "floor and load), 20 seeds each.",
+        ("robustness/report/groups.png", "robustness/report/response.png", "robustness/report/tracking.png"),
+    ),
+    Result(
+        "dynamics",
+        "Dynamics",
+        "make dynamics",
+        "dynamics/report/comparison.md",
+        "SNPD against the PID on the rose under the dynamics plant (MuJoCo, gravity, the default servos) "
+        "with payloads at the tool point, 20 paired seeds each.",
+        ("dynamics/report/groups.png", "dynamics/report/profiles.png"),
+    ),
+    Result(
+        "rl",
+        "Reinforcement learning",
+        "make rl",
+        "rl/report/comparison.md",
+        "A PPO policy trained through the vector env against SNPD and the PID on the rose, 20 paired seeds.",
+        ("rl/report/groups.png",),
+    ),
+)
+
+
+def commit_of(folder: Path) -> str:
+    """The git revision the outputs were made at: the first run.json's under the folder."""
+    for record in sorted(folder.rglob("run.json")):
+        try:
+            git = json.loads(record.read_text()).get("git") or {}
+        except (OSError, ValueError):
+            continue
+        if git.get("revision"):
+            return git["revision"][:7] + (" (with uncommitted changes)" if git.get("dirty") else "")
+    return "unknown"
+
+
+def demoted(markdown: str) -> str:
+    """The report's headings one level down (the page has its own title), its first title dropped."""
+    lines = markdown.splitlines()
+    if lines and lines[0].startswith("# "):
+        lines = lines[1:]
+    out, fenced = [], False
+    for line in lines:
+        if line.startswith("```"):
+            fenced = not fenced
+        out.append("#" + line if not fenced and re.match(r"^#{1,5} ", line) else line)
+    return "\n".join(out).strip() + "\n"
+
+
+def make_page(result: Result, runs: Path, pages: Path = PAGES) -> str | None:
+    report = runs / result.report
+    if not report.is_file():
+        return None
+    folder = runs / result.report.split("/")[0]
+    images = pages / result.page
+    shutil.rmtree(images, ignore_errors=True)
+    images.mkdir(parents=True)
+    figure_lines = []
+    for figure in result.figures:
+        source = runs / figure
+        if source.is_file():
+            shutil.copyfile(source, images / source.name)
+            figure_lines.append(f"![{source.stem}]({result.page}/{source.name})")
+    body = demoted(report.read_text())
+    # links inside a report point into its own folder, which the site does not hold
+    body = re.sub(r"!\[([^\]]*)\]\((?!https?:)[^)]*\)", "", body)
+    body = re.sub(r"\[([^\]]+)\]\((?!https?:|#)[^)]*\)", r"\1", body)
+    text = [
+        f"# {result.title}",
+        "",
+        f"{result.intro}",
+        "",
+        f"Made by `{result.command}` at commit {commit_of(folder)}, from `runs/{result.report}`; "
+        "`make results` regenerates this page from it.",
+        "",
+    ]
+    if figure_lines:
+        text += ["## Figures", "", *figure_lines, ""]
+    text += ["## The report", "", body]
+    return "\n".join(text)
+
+
+def bench_page(runs: Path) -> str | None:
+    records = sorted((runs / "bench").glob("*.json"))
+    if not records:
+        return None
+    text = [
+        "# Speed",
+        "",
+        "What `make bench` printed, script by script, with the targets it prints beside its figures. "
+        "`make results` regenerates this page from `runs/bench/*.json`. Where the time goes, and why "
+        "missed targets stay missed: [Where the time goes](../design/performance.md).",
+        "",
+    ]
+    for path in records:
+        record = json.loads(path.read_text())
+        text += [
+            f"## {record['script']}",
+            "",
+            f"Commit {record['commit']}, {record['date']}, {record['machine']}.",
+            "",
+            "```text",
+            *(line["text"] for line in record["lines"]),
+            "```",
+            "",
+        ]
+    return "\n".join(text)
+
+
+def not_made(title: str, command: str, outputs: str) -> str:
+    return (
+        f"# {title}\n\nThis page is made from `{outputs}`, which `{command}` writes; it has not been made "
+        f"yet. Run `{command}`, then `make results`.\n"
+    )
+
+
+def index_page() -> str:
+    rows = ["| page | made by | outputs |", "|---|---|---|"]
+    for result in RESULTS:
+        rows.append(f"| [{result.title}]({result.page}.md) | `{result.command}` | `runs/{result.report}` |")
+    rows.append("| [Speed](bench.md) | `make bench` | `runs/bench/*.json` |")
+    return "\n".join(
+        [
+            "# Results",
+            "",
+            "Each page here is a make target's own output: its report, its figures and the commit that made "
+            "it. `make results` regenerates them (after the targets have run); nothing on them is typed by "
+            "hand.",
+            "",
+            *rows,
+            "",
+        ]
+    )
+
+
+def paper_digits(report: Path) -> tuple[int, int]:
+    """(equal, total): the deterministic rows' numbers (no seed study behind them) whose printed digits
+    equal the published ones, read from the paper report's tables."""
+    equal = total = 0
+    for line in report.read_text().splitlines():
+        cells = [c.strip() for c in line.split("|")]
+        if len(cells) < 10 or cells[1] in ("measure", "---") or cells[7] not in ("equal", "differ"):
+            continue
+        if "over 20 seeds" in cells[8]:
+            continue
+        total += 1
+        equal += cells[7] == "equal"
+    return equal, total
+
+
+def sim2real_figures(prediction: Path, plant: str = "closed") -> tuple[int, int, int, int]:
+    """(RMS ratios within 25 %, of how many; measured values inside the widened interval, of how many)
+    for one plant of sim2real's prediction.csv."""
+    rows = [r for r in csv.DictReader(prediction.open()) if r["plant"] == plant]
+    rms = [r for r in rows if r["metric"] == "rms"]
+    within = sum(abs(float(r["ratio"]) - 1) <= 0.25 for r in rms)
+    covered = sum(r["within_total"] == "true" for r in rows)
+    return within, len(rms), covered, len(rows)
+
+
+def headline(runs: Path) -> list[str]:
+    """The README's headline lines, each computed from a file the targets wrote."""
+    lines = []
+    report = runs / "paper" / "report.md"
+    if report.is_file():
+        equal, total = paper_digits(report)
+        lines.append(
+            f"- **The paper reproduced:** {equal} of {total} published numbers of its deterministic rows "
+            "equal in every printed digit; the seed studies' rows beside their seeds' spread "
+            "([results](docs/results/paper.md), `make paper`)."
+        )
+    prediction = runs / "sim2real" / "prediction.csv"
+    if prediction.is_file():
+        within, rms, covered, values = sim2real_figures(prediction)
+        lines.append(
+            f"- **The real youBot predicted:** held out, {within} of {rms} run-axes' RMS within 25 % under the "
+            f"closed-loop fit, its widened 90 % interval holding {covered} of {values} measured values "
+            "([results](docs/results/sim2real.md), `make sim2real`)."
+        )
+    for result in RESULTS[2:]:
+        if (runs / result.report).is_file():
+            lines.append(f"- [{result.title}](docs/results/{result.page}.md): `{result.command}`.")
+    return lines
+
+
+def main(runs: Path, pages: Path = PAGES, readme: Path = ROOT / "README.md") -> int:
+    made, kept = {}, []
+    for result in RESULTS:
+        page = make_page(result, runs, pages)
+        if page is None:
+            kept.append(f"{result.page}.md (no runs/{result.report}: run {result.command})")
+            if not (pages / f"{result.page}.md").exists():
+                made[result.page] = not_made(result.title, result.command, f"runs/{result.report}")
+        else:
+            made[result.page] = page
+    bench = bench_page(runs)
+    if bench is None:
+        kept.append("bench.md (no runs/bench/*.json: run make bench)")
+        if not (pages / "bench.md").exists():
+            made["bench"] = not_made("Speed", "make bench", "runs/bench/*.json")
+    else:
+        made["bench"] = bench
+    for name, text in made.items():
+        (pages / f"{name}.md").write_text(text)
+    (pages / "index.md").write_text(index_page())
+    text = readme.read_text()
+    start, end = "<!-- results -->\n", "<!-- /results -->"
+    if start in text and end in text:
+        before, rest = text.split(start, 1)
+        _, after = rest.split(end, 1)
+        readme.write_text(before + start + "\n".join(headline(runs)) + "\n" + end + after)
+    for name in made:
+        print(f"docs/results/{name}.md: made")
+    for line in kept:
+        print(f"docs/results/{line}: kept as it was")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "runs"))

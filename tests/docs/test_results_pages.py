@@ -1,0 +1,95 @@
+"""The results pages and the README's results block are made from the targets' outputs, not typed:
+a synthetic runs/ folder with known contents, and the pages and lines that come out of it."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+spec = importlib.util.spec_from_file_location("make_pages", ROOT / "docs" / "results" / "make_pages.py")
+make_pages = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(make_pages)
+
+PAPER = """# neuralpd: the paper reproduced
+
+## Table 2: Simulation, circular trajectory
+
+| measure | method | axis | reproduced (m) | published (m) | rel. diff | printed digits | notes |
+|---|---|---|---|---|---|---|---|
+| RMS | PID | e_x | 1.0547e-03 | 1.0547e-03 | -2.9e-05 | equal |  |
+| RMS | PID | e_y | 1.2872e-02 | 1.2871e-02 | +3.6e-05 | differ |  |
+| RMS | SNPD | e_x | 7.4451e-04 | 7.8284e-04 | -4.9e-02 | differ | ± 2.25e-05 over 20 seeds |
+| RMS | SNA-PID | e_x | 8.1755e-04 | 8.1755e-04 | -1.2e-06 | equal |  |
+
+![figure 7](figures/figure7.png) and [a table](tables/table2.csv)
+"""
+PREDICTION = """run,table,plant,metric,axis,measured,predicted,ratio,within_total
+a,Table 4,closed,rms,x,1,1,1.2,true
+a,Table 4,closed,rms,y,1,1,0.7,false
+a,Table 4,closed,mad,x,1,1,1.0,true
+a,Table 4,ideal,rms,x,1,1,0.3,false
+"""
+
+
+def fake_runs(tmp_path: Path) -> Path:
+    runs = tmp_path / "runs"
+    (runs / "paper" / "figures").mkdir(parents=True)
+    (runs / "paper" / "report.md").write_text(PAPER)
+    (runs / "paper" / "figures" / "figure7.png").write_bytes(b"\x89PNG fake")
+    (runs / "paper" / "sim" / "pid").mkdir(parents=True)
+    (runs / "paper" / "sim" / "pid" / "run.json").write_text(
+        json.dumps({"git": {"revision": "abcdef1234", "dirty": False}})
+    )
+    (runs / "sim2real").mkdir()
+    (runs / "sim2real" / "report.md").write_text("# Sim-to-real\n\n## Predicted\n\nratios\n")
+    (runs / "sim2real" / "prediction.csv").write_text(PREDICTION)
+    (runs / "bench").mkdir()
+    (runs / "bench" / "bench_loop.json").write_text(
+        json.dumps(
+            {
+                "script": "benchmarks/bench_loop.py",
+                "commit": "abc",
+                "date": "d",
+                "machine": "m",
+                "lines": [{"text": "PID analytic 1.42 us", "figures": {}}],
+            }
+        )  # fmt: skip
+    )
+    return runs
+
+
+def test_the_pages_come_from_the_outputs(tmp_path):
+    runs = fake_runs(tmp_path)
+    pages = tmp_path / "pages"
+    pages.mkdir()
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- results -->\nstale line typed by hand\n<!-- /results -->\nafter\n")
+    (pages / "dynamics.md").write_text("an earlier page, kept\n")
+    assert make_pages.main(runs, pages, readme) == 0
+
+    paper = (pages / "paper.md").read_text()
+    assert "Made by `make paper` at commit abcdef1" in paper
+    assert "### Table 2: Simulation, circular trajectory" in paper  # the report's headings, one level down
+    assert "![figure7](paper/figure7.png)" in paper and (pages / "paper" / "figure7.png").is_file()
+    assert "tables/table2.csv" not in paper and "figures/figure7.png" not in paper  # no links into runs/
+    assert "PID analytic 1.42 us" in (pages / "bench.md").read_text()
+    assert (pages / "dynamics.md").read_text() == "an earlier page, kept\n"
+    assert "has not been made yet" in (pages / "rl.md").read_text()
+
+    block = readme.read_text().split("<!-- results -->\n")[1].split("<!-- /results -->")[0]
+    assert "stale line" not in block
+    # by hand: PID e_x and SNA-PID e_x equal, PID e_y differs, SNPD's is a seed study's row
+    assert "2 of 3 published numbers" in block
+    # the closed plant's RMS ratios 1.2 and 0.7: one within 25 %; its three values, two inside
+    assert "1 of 2 run-axes' RMS within 25 %" in block and "holding 2 of 3 measured values" in block
+    assert readme.read_text().startswith("intro\n") and readme.read_text().endswith("after\n")
+
+
+def test_the_readme_is_a_front_page_whose_links_resolve():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250
+    import re
+
+    for target in re.findall(r"\]\(((?!https?:)[^)#]+)(?:#[^)]*)?\)", text):
+        assert (ROOT / target).exists(), target
+    assert "<!-- results -->" in text and "<!-- /results -->" in text
