@@ -74,7 +74,13 @@ def aggregate(summaries: list[dict[str, np.ndarray]]) -> dict[tuple[str, str], n
 # --- a group's interval, two groups compared ---------------------------------------------------
 
 CONFIDENCE = 0.95
-BOOTSTRAP_FROM = 10  # seeds: below this, Student's t
+# The mean's interval, chosen by coverage (tests/test_stats.py; docs: guides/statistics.md): from
+# BOOTSTRAP_FROM seeds, each end the wider of the bootstrap-t (percentile-t) and Student's t; below,
+# Student's t. Over normal, lognormal (sigma 0.5), gamma (shape 2) and exponential samples of 5, 10
+# and 20 seeds the 95 % interval holds the true mean 94-96 % of the time (2,500 samples each). Alone,
+# Student's t falls to 89-92 % on the skewed samples, the bootstrap-t to 92.8 % at 5 seeds, BCa to
+# 89 % at 10 (it under-covers at small n). A heavier skew (lognormal sigma 1) none covers at these n.
+BOOTSTRAP_FROM = 4  # seeds: with fewer, a resample has too few distinct values to studentize
 BOOTSTRAP_RESAMPLES = 9999
 BOOTSTRAP_SEED = 20211  # one fixed seed: the same data give the same interval
 
@@ -97,8 +103,38 @@ def _t_interval(values: np.ndarray, confidence: float = CONFIDENCE) -> tuple[flo
     return float(low), float(high)
 
 
+def bootstrap_t_interval(
+    values: np.ndarray, confidence: float = CONFIDENCE, resamples: int = BOOTSTRAP_RESAMPLES
+) -> tuple[float, float]:
+    """The bootstrap-t (studentized, percentile-t) interval of the mean.
+
+    Args:
+        values: (n,) the seeds' values, n >= 2 with some spread.
+        confidence: the interval's level.
+        resamples: bootstrap resamples (drawn with BOOTSTRAP_SEED: the same values give the same interval).
+
+    Returns:
+        (low, high): mean - t*_(1-a/2) se, mean - t*_(a/2) se, with t* the resamples' studentized means
+        (mean* - mean) / se* (Efron and Tibshirani 1993, ch. 12). scipy.stats.bootstrap offers no
+        studentized method; resamples without spread (se* = 0) are left out.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    n = len(values)
+    mean, se = values.mean(), values.std(ddof=1) / np.sqrt(n)
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    draws = values[rng.integers(0, n, size=(resamples, n))]
+    se_star = draws.std(axis=1, ddof=1) / np.sqrt(n)
+    spread = se_star > 0
+    t_star = (draws.mean(axis=1)[spread] - mean) / se_star[spread]
+    alpha = 1 - confidence
+    upper, lower = np.quantile(t_star, [1 - alpha / 2, alpha / 2])
+    return float(mean - upper * se), float(mean - lower * se)
+
+
 def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float | None, float | None, str]:
-    """(low, high, method) of the mean's interval (95 % unless told)."""
+    """(low, high, method) of the mean's interval (95 % unless told): from BOOTSTRAP_FROM seeds each end
+    the wider of the bootstrap-t's and Student's t's, below them Student's t; exact when every value is
+    the same."""
     values = np.asarray(values, dtype=np.float64)
     n = len(values)
     if n < 2 or not np.all(np.isfinite(values)):
@@ -108,17 +144,9 @@ def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float | None,
     if n < BOOTSTRAP_FROM:
         low, high = _t_interval(values, confidence)
         return low, high, "t"
-    from scipy import stats  # here: a sweep of one-seed points never needs it (0.3 s to import)
-
-    result = stats.bootstrap(
-        (values,),
-        np.mean,
-        confidence_level=confidence,
-        method="BCa",
-        n_resamples=BOOTSTRAP_RESAMPLES,
-        rng=np.random.default_rng(BOOTSTRAP_SEED),
-    )
-    return float(result.confidence_interval.low), float(result.confidence_interval.high), "bootstrap BCa"
+    low, high = bootstrap_t_interval(values, confidence)
+    t_low, t_high = _t_interval(values, confidence)
+    return min(low, t_low), max(high, t_high), "bootstrap-t, t where wider"
 
 
 def group_stats(values) -> GroupStats:

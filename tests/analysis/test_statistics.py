@@ -26,14 +26,10 @@ def test_paired_against_scipy():
     d = B - A
     assert s.effect == pytest.approx(np.mean(d) / np.std(d, ddof=1), rel=1e-12)
     assert s.diff == pytest.approx(np.mean(B) - np.mean(A)) and s.ratio == pytest.approx(np.mean(B) / np.mean(A))
-    boot = stats.bootstrap(
-        (d,),
-        np.mean,
-        method="BCa",
-        n_resamples=statistics.BOOTSTRAP_RESAMPLES,
-        rng=np.random.default_rng(statistics.BOOTSTRAP_SEED),
-    ).confidence_interval
-    assert (s.diff_low, s.diff_high) == (boot.low, boot.high)
+    # the differences' mean interval: each end the wider of the bootstrap-t's and scipy's Student t's
+    boot = statistics.bootstrap_t_interval(d)
+    t = stats.t.interval(0.95, len(d) - 1, loc=np.mean(d), scale=stats.sem(d))
+    assert (s.diff_low, s.diff_high) == pytest.approx((min(boot[0], t[0]), max(boot[1], t[1])), rel=1e-12)
 
 
 def test_unpaired_against_scipy():
@@ -46,11 +42,13 @@ def test_unpaired_against_scipy():
     assert (s.diff_low, s.diff_high) == pytest.approx((welch.low, welch.high), rel=1e-10)
 
 
-def test_intervals_t_below_ten_bootstrap_from_ten_unavailable_for_one():
+def test_intervals_t_below_four_the_wider_of_bootstrap_t_and_t_from_four_unavailable_for_one():
+    low, high, method = statistics.mean_interval(A[:3])
+    ref = stats.t.interval(0.95, 2, loc=np.mean(A[:3]), scale=stats.sem(A[:3]))
+    assert method == "t" and (low, high) == pytest.approx(ref, rel=1e-12)
     low, high, method = statistics.mean_interval(A[:6])
     ref = stats.t.interval(0.95, 5, loc=np.mean(A[:6]), scale=stats.sem(A[:6]))
-    assert method == "t" and (low, high) == pytest.approx(ref, rel=1e-12)
-    assert statistics.mean_interval(A)[2] == "bootstrap BCa"
+    assert method == "bootstrap-t, t where wider" and low <= ref[0] and high >= ref[1]
     one = statistics.group_stats(A[:1])
     assert (one.ci_low, one.ci_high, one.ci_method) == (None, None, "unavailable (n = 1)") and np.isnan(one.std)
 
@@ -116,7 +114,7 @@ def test_compare_writes_the_three_tables_of_paired_groups(seed_groups, tmp_path)
     assert float(rms_y["p_wilcoxon"]) == pytest.approx(stats.wilcoxon(b, a).pvalue)
     assert float(rms_y["diff"]) == pytest.approx(np.mean(b) - np.mean(a))
     ci = next(r for r in g if r["group"] == "pid" and r["metric"] == "rms" and r["axis"] == "y")
-    assert ci["ci_method"] == "t" and float(ci["ci_low"]) < float(ci["mean"]) < float(ci["ci_high"])
+    assert ci["ci_method"] == "bootstrap-t, t where wider" and float(ci["ci_low"]) < float(ci["mean"]) < float(ci["ci_high"])
     report = (out / "comparison.md").read_text()
     assert "snpd against pid (paired; they differ in controller (pid -> snpd)); Holm" in report
     assert "4 paired seeds" in report and "Holm's family:" in report
