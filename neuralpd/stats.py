@@ -178,6 +178,9 @@ class PairStats:
     effect_kind: str
     test: str = ""  # the test the verdict uses: wilcoxon, mann-whitney, t, welch; "none" without spread
     p: float = np.nan  # that test's p
+    constant: str = ""  # "a" or "b": the side whose seeds all gave one run (against_constant)
+    below: int | None = None  # the varying side's seeds below the constant's value
+    above: int | None = None  # and above it
 
     @property
     def tested(self) -> bool:
@@ -220,6 +223,48 @@ def compare_groups(a, b, paired: bool, test: str = "wilcoxon") -> PairStats:
         s.test = choose_test(a, b, paired, test)
         s.p = s.p_wilcoxon if s.test in ("wilcoxon", "mann-whitney") else s.p_t
         return s
+
+
+def against_constant(a, b, constant: str) -> PairStats:
+    """One side deterministic (every seed gave the same run: one value), the other varying. No test, p,
+    effect size or power: a rank or t test against a constant only restates the varying side's spread
+    (its p is the floor for n whatever the effect). What the data support instead: on how many of the
+    varying side's seeds it lies below and above the constant, and its mean's 95 % interval taken
+    against the constant (diff_low, diff_high are that interval minus the constant, b - a as always).
+
+    Args:
+        a, b: the two groups' values in seed order.
+        constant: "a" or "b", the deterministic side.
+    """
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    value, varying = (float(a[0]), b) if constant == "a" else (float(b[0]), a)
+    low, high, _ = mean_interval(varying)
+    mean_a, mean_b = (value, float(np.mean(b))) if constant == "a" else (float(np.mean(a)), value)
+    if low is None:
+        diff_low = diff_high = None
+    elif constant == "a":  # b varies: b - a is its interval less the constant
+        diff_low, diff_high = low - value, high - value
+    else:  # a varies: b - a is the constant less a's interval
+        diff_low, diff_high = value - high, value - low
+    return PairStats(
+        False,
+        len(varying),
+        mean_a,
+        mean_b,
+        mean_b - mean_a,
+        diff_low,
+        diff_high,
+        mean_b / mean_a if mean_a != 0 else np.nan,
+        np.nan,
+        np.nan,
+        np.nan,
+        "",
+        "none",
+        np.nan,
+        constant,
+        int(np.sum(varying < value)),
+        int(np.sum(varying > value)),
+    )
 
 
 def _no_spread(a: np.ndarray, b: np.ndarray, paired: bool) -> PairStats:

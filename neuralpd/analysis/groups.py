@@ -248,6 +248,9 @@ class StatsRow:
     n_needed: int | None = None  # seeds for 80 % power at alpha/m, observed effect
     n_needed_detect: int | None = None  # the same for --detect's effect
     power_method: str = ""
+    constant_group: str = ""  # the group whose seeds all gave one run, tested against: no p, no power
+    seeds_below: int | None = None  # the other group's seeds below that run's value
+    seeds_above: int | None = None  # and above it
 
     def cells(self) -> list:
         return list(astuple(self))
@@ -324,6 +327,10 @@ def _practically_equal(metric: str, s, q: Question) -> bool:
 
 def _compare_pair(ga: Group, gb: Group, shared: list[str], q: Question) -> Pair:
     paired = ga.seeds == gb.seeds and len(ga.seeds) > 1
+    # a side whose seeds all gave one run is one value: the other side is measured against it, untested
+    one_run = {"a": identical_seeds(ga), "b": identical_seeds(gb)}
+    constant = next((side for side, is_one in one_run.items() if is_one), "") if sum(one_run.values()) == 1 else ""
+    paired = paired and not constant  # one run against seeds: nothing to pair
     rows, tested, equal, duplicates = [], [], [], []
     seen = {}  # (axis, the values) -> the first measure that had them
     for metric in shared:
@@ -339,7 +346,11 @@ def _compare_pair(ga: Group, gb: Group, shared: list[str], q: Question) -> Pair:
             if len(va) > 1 and len(vb) > 1 and np.ptp(va) == 0 and np.ptp(vb) == 0 and va[0] == vb[0]:
                 equal.append(f"{metric}{' on ' + axis if axis else ''} ({va[0]:.4g})")
                 continue
-            s = stats.compare_groups(va, vb, paired, q.test)
+            varying = vb if constant == "a" else va
+            if constant and len(varying) > 1 and np.ptp(varying) > 0:
+                s = stats.against_constant(va, vb, constant)
+            else:
+                s = stats.compare_groups(va, vb, paired, q.test)
             primary = q.is_primary(metric, axis)
             rows.append((metric, axis, s, primary, va, vb))
             if primary and s.tested:
@@ -375,6 +386,9 @@ def _compare_pair(ga: Group, gb: Group, shared: list[str], q: Question) -> Pair:
             m if primary else 0,
             practically_equal=small,
         )
+        if s.constant:
+            row.constant_group = ga.name if s.constant == "a" else gb.name
+            row.seeds_below, row.seeds_above = s.below, s.above
         if primary and s.tested:
             row.diff_low_adj, row.diff_high_adj = stats.diff_interval(va, vb, paired, 1 - q.alpha / m)
             power = stats.power_of(va, vb, paired, s.test, q.alpha / m)
@@ -491,7 +505,33 @@ def _on(axis: str) -> str:
     return f" on {axis}" if axis else ""
 
 
+def _against_one_run(pair: Pair, r: StatsRow) -> str:
+    """ "snpd's RMS on y is below pid's single value (0.0122 m, its deterministic run) on 20 of 20 seeds;
+    snpd's 95 % interval [0.00497 m, 0.00512 m] lies wholly below it": the varying group against the
+    deterministic group's one run, with no test."""
+    unit = _measure(r.metric).unit
+    a_is_one_run = r.constant_group == pair.a
+    varying, value = (pair.b, r.mean_a) if a_is_one_run else (pair.a, r.mean_b)
+    where, count = ("below", r.seeds_below) if r.seeds_below >= r.seeds_above else ("above", r.seeds_above)
+    text = (
+        f"- {varying}'s {_name(r.metric)}{_on(r.axis)} is {where} {r.constant_group}'s single value "
+        f"({_value(value, unit)}, its deterministic run) on {count} of {r.n} seeds"
+    )
+    if r.diff_low is not None:  # diff = b - a: the varying side's interval, shifted by the one value
+        low, high = (
+            (value + r.diff_low, value + r.diff_high) if a_is_one_run else (value - r.diff_high, value - r.diff_low)
+        )
+        interval = f"{varying}'s 95 % interval [{_value(low, unit)}, {_value(high, unit)}]"
+        if high < value or low > value:
+            text += f"; {interval} lies wholly {'below' if high < value else 'above'} it"
+        else:
+            text += f"; {interval} holds it"
+    return text + " (no test: one run has no spread to test against)"
+
+
 def _sentence(pair: Pair, r: StatsRow, seeds: str, alpha: float, markdown: bool) -> str:
+    if r.constant_group:
+        return _against_one_run(pair, r)
     unit = _measure(r.metric).unit
     absolute = f"{_value(r.mean_b, unit)} against {_value(r.mean_a, unit)}"
     test = TEST_NAMES.get(r.test, r.test)

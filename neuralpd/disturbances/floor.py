@@ -10,6 +10,7 @@ from neuralpd.core import portable, seeding
 from neuralpd.spec.types import NonNegative, Positive, Strict, vector
 
 KIND = "floor"
+DRAWS_FROM_SEED = True  # its coloured noise: `run --seeds` varies with the seed
 
 
 class Spec(Strict):

@@ -10,6 +10,7 @@ from neuralpd.core import seeding
 from neuralpd.spec.types import NonNegative, Strict, vector
 
 KIND = "measurement_noise"
+DRAWS_FROM_SEED = True  # its noise: `run --seeds` varies with the seed
 
 
 class Spec(Strict):

@@ -22,6 +22,28 @@ class SeedsError(NeuralpdError, ValueError):
     """A --seeds value that names no seeds: one line."""
 
 
+def seed_draws(spec) -> list[str] | None:
+    """The parts of a spec that draw from its seed (controller.init, disturbance.i), so that seeds give
+    different runs; None when a plugin's part might (plugins get a generator of the seed's and may use
+    it). An empty list: every seed gives the same run."""
+    from neuralpd.controllers.registry import BY_KIND as CONTROLLERS
+    from neuralpd.disturbances.registry import BY_KIND as DISTURBANCES
+
+    if spec.controller.kind not in CONTROLLERS:
+        return None
+    parts = []
+    init = getattr(spec.controller, "init", None)
+    if init is not None and init.kind == "uniform":  # the neural controllers' random initial weights
+        parts.append("controller.init")
+    for i, model in enumerate(spec.disturbance):
+        module = DISTURBANCES.get(model.kind)
+        if module is None:
+            return None
+        if getattr(module, "DRAWS_FROM_SEED", False):
+            parts.append(f"disturbance.{i} ({model.kind})")
+    return parts
+
+
 def parse_seeds(text: str, base_seed: int) -> list[int]:
     """'20' -> the 20 seeds base_seed .. base_seed + 19; '3,7,11' -> those seeds."""
     text = text.strip()

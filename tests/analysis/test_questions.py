@@ -204,6 +204,73 @@ def test_groups_without_spread_get_their_exact_difference_and_no_test(tmp_path):
     assert s.test == "none" and np.isnan(s.p) and np.isnan(s.effect)
 
 
+def test_a_group_against_a_deterministic_one_gets_no_test_but_its_seeds_and_interval(tmp_path):
+    """The review's case: a noise-free PID (20 identical runs) against SNPD's 20 seeds. No Wilcoxon or t p,
+    no d_z, power or n_needed, no place in the Holm family; instead, from the rows' own sources: how many
+    SNPD seeds lie below the PID's one value, and SNPD's mean interval against it."""
+    pid = group("pid", [summary([1.2e-3, 1.2e-2, 1.5e-2]) for _ in range(20)])
+    y = RNG.uniform(4.8e-3, 5.2e-3, 20)  # every seed below the PID's value on y
+    x = RNG.uniform(1.0e-3, 1.4e-3, 20)  # around the PID's 1.2e-3 on x
+    snpd = group("snpd", [summary([x[i], y[i], 6e-3]) for i in range(20)])
+    t = groups.build([pid, snpd], groups.Question(primary=("rms",)))
+    for axis in ("x", "y"):
+        (row,) = rows_of(t, metric="rms", axis=axis)
+        assert row.constant_group == "pid" and row.test == "none" and not row.significant and not row.paired
+        assert all(np.isnan(v) for v in (row.p, row.p_wilcoxon, row.p_t, row.p_holm, row.effect, row.power))
+        assert row.n_needed is None and row.family_size == 0
+    (y_row,) = rows_of(t, metric="rms", axis="y")
+    assert (y_row.seeds_below, y_row.seeds_above) == (20, 0)
+    low, high, _ = stats.mean_interval(y)
+    assert (y_row.diff_low, y_row.diff_high) == pytest.approx((low - 1.2e-2, high - 1.2e-2), rel=1e-12)
+    assert y_row.mean_a == 1.2e-2 and y_row.mean_b == pytest.approx(np.mean(y))
+    (x_row,) = rows_of(t, metric="rms", axis="x")
+    assert x_row.seeds_below == int(np.sum(x < 1.2e-3)) and x_row.seeds_above == int(np.sum(x > 1.2e-3))
+    assert t.pairs[0].family == 0 and t.pairs[0].unreachable is None and not t.pairs[0].paired  # no Holm family
+    groups.write(tmp_path, t)
+    written = next(r for r in csv.DictReader(open(tmp_path / "stats.csv")) if r["metric"] == "rms" and r["axis"] == "y")
+    empty = ("p_wilcoxon", "p_t", "p_holm", "effect", "p", "power", "n_needed", "n_needed_detect")
+    assert all(written[c] == "" for c in empty)
+    assert (written["constant_group"], written["seeds_below"], written["seeds_above"]) == ("pid", "20", "0")
+    said = "\n".join(groups.sentences(t))
+    assert (
+        f"- snpd's RMS on y is below pid's single value (0.012 m, its deterministic run) on 20 of 20 seeds; "
+        f"snpd's 95 % interval [{groups._value(low, 'm')}, {groups._value(high, 'm')}] lies wholly below it"
+    ) in said
+    x_low, x_high, _ = stats.mean_interval(x)
+    assert x_low < 1.2e-3 < x_high
+    where, count = (
+        ("below", x_row.seeds_below) if x_row.seeds_below >= x_row.seeds_above else ("above", x_row.seeds_above)
+    )
+    assert (
+        f"- snpd's RMS on x is {where} pid's single value (0.0012 m, its deterministic run) on {count} of 20 seeds; "
+        f"snpd's 95 % interval [{groups._value(x_low, 'm')}, {groups._value(x_high, 'm')}] holds it"
+    ) in said
+    assert "p = " not in said.split("snpd against pid")[1].split("\n- ")[1] and "**" not in said
+
+
+def test_a_seed_group_with_no_random_draw_is_said_before_it_runs(tmp_path):
+    from neuralpd.spec.load import validate_spec
+    from neuralpd.studies.seeds import seed_draws
+
+    base = {"duration": 0.05, "trajectory": {"kind": "circle"}, "output": {"mcap": False}}
+    assert seed_draws(validate_spec({**base, "controller": {"kind": "pid"}}, "t")) == []
+    assert seed_draws(validate_spec({**base, "controller": {"kind": "snpd"}}, "t")) == ["controller.init"]
+    noisy = {**base, "controller": {"kind": "pid"}, "disturbance": [{"kind": "delay", "steps": 2},
+             {"kind": "measurement_noise", "std": 1e-4}]}  # fmt: skip
+    assert seed_draws(validate_spec(noisy, "t")) == ["disturbance.1 (measurement_noise)"]
+    fixed = {**base, "controller": {"kind": "snpd", "init": {"kind": "values", "weights": [[0.5, 0.1]] * 3}}}
+    assert seed_draws(validate_spec(fixed, "t")) == []
+    (tmp_path / "pid.yaml").write_text(
+        "name: det\nduration: 0.05\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
+    )
+    result = CliRunner().invoke(app, ["run", str(tmp_path / "pid.yaml"), "--seeds", "3", "--out", str(tmp_path / "g")])
+    first = result.stderr.splitlines()[0]
+    assert result.exit_code == 0 and first == (
+        "det: nothing in this spec draws from the seed (no random initial weights, no measurement noise or "
+        "floor): its 3 seeds will give one run 3 times"
+    )
+
+
 def test_pairs_within_a_task_and_one_factor_unless_asked():
     def g(name, kind, trajectory, condition, shift):
         config = {

@@ -261,9 +261,9 @@ def test_points_say_their_interval_and_whether_they_are_worse_than_the_best(tmp_
     assert verdict == {"kp0.5": "true", "kp2": "best"}  # 8 paired seeds, every one worse at kp 0.5
     assert float(next(r for r in rows if r["point"] == "kp0.5")["p_vs_best"]) < 0.05
     for r in rows:
-        assert r["ci_method"] == "t" and float(r["objective_ci_low"]) < float(r["objective"]) < float(
-            r["objective_ci_high"]
-        )
+        assert r["ci_method"] == "bootstrap-t, t where wider" and float(r["objective_ci_low"]) < float(
+            r["objective"]
+        ) < float(r["objective_ci_high"])
 
 
 def test_the_tables_name_the_settle_column_by_the_band(tmp_path):
