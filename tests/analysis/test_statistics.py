@@ -114,7 +114,8 @@ def test_compare_writes_the_three_tables_of_paired_groups(seed_groups, tmp_path)
     assert float(rms_y["p_wilcoxon"]) == pytest.approx(stats.wilcoxon(b, a).pvalue)
     assert float(rms_y["diff"]) == pytest.approx(np.mean(b) - np.mean(a))
     ci = next(r for r in g if r["group"] == "pid" and r["metric"] == "rms" and r["axis"] == "y")
-    assert ci["ci_method"] == "bootstrap-t, t where wider" and float(ci["ci_low"]) < float(ci["mean"]) < float(ci["ci_high"])
+    assert ci["ci_method"] == "bootstrap-t, t where wider"
+    assert float(ci["ci_low"]) < float(ci["mean"]) < float(ci["ci_high"])
     report = (out / "comparison.md").read_text()
     assert "snpd against pid (paired; they differ in controller (pid -> snpd)); Holm" in report
     assert "4 paired seeds" in report and "Holm's family:" in report
