@@ -112,8 +112,10 @@ studies: setup
 	  { $(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-snpd-tuned --out $(STUDY)/real-snpd-tuned > /dev/null || true; } && \
 	  { $(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-tuned --out $(STUDY)/real-pid-tuned > /dev/null || true; }; \
 	fi
+	@# the real-* runs exist only once the recipe has made them: listed by the shell then, not by make's
+	@# $$(wildcard), which is expanded before the recipe's first line runs
 	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-tuned $(STUDY)/lag-snpd-tuned $(STUDY)/lag-pid-tuned \
-	  $(wildcard $(STUDY)/real-snpd-tuned $(STUDY)/real-pid-tuned) --out $(STUDY)/robustness
+	  $$(ls -d $(STUDY)/real-snpd-tuned $(STUDY)/real-pid-tuned 2>/dev/null) --out $(STUDY)/robustness
 
 # A learned policy against SNPD and the PID on the rose, under the identified real-youBot plant where the
 # authors' logs are (else the ideal plant): PPO trained through the vector env (examples/rl/train.py),

@@ -7,9 +7,10 @@ runs advance in segments of simulated time and report the objective after each.
 import copy
 import csv
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 import yaml
@@ -86,13 +87,35 @@ class Pruner(Strict):
     percentile: float = Field(50.0, gt=0, lt=100)
 
 
+CONDITION_NAME = r"[A-Za-z0-9_-]+"  # a condition's name: a trials.csv column's suffix
+
+
 class TuneSpec(StudyFile):
     """A tune file."""
 
     space: dict[str, SpaceEntry] = Field(min_length=1, description="dotted key -> a range or choices")
     sampler: Sampler = Sampler()
     pruner: Pruner | None = None
+    conditions: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="name -> dotted spec keys and values applied over the base (after set): each trial is "
+        "scored under every condition (trials.csv: objective_<name>), and its objective is their aggregate",
+    )
+    aggregate: Literal["worst", "mean"] = Field(
+        "worst", description="the trial's objective over its conditions: the worst (largest) or their mean"
+    )
     MAX_GRID: ClassVar[int] = 1_000_000
+
+    @field_validator("conditions")
+    @classmethod
+    def _conditions(cls, v):
+        for name, keys in v.items():
+            if not re.fullmatch(CONDITION_NAME, name):
+                raise ValueError(f"{name!r}: a condition's name is letters, digits, _ and - (a trials.csv column)")
+            if not keys:
+                raise ValueError(f"{name}: a condition sets at least one key (the base alone needs no name)")
+            dotted_keys(keys)
+        return v
 
     @field_validator("space")
     @classmethod
@@ -124,13 +147,15 @@ def load_tune(path: Path) -> tuple[TuneSpec, dict, Path]:
     return load_study_file(path, TuneSpec, "tune")
 
 
-def build_spec(tune: TuneSpec, base: dict, base_dir: Path, params: dict, source: str):
-    """The spec of one set of parameters (the sweep's order: base, set, then the parameters)."""
+def build_spec(tune: TuneSpec, base: dict, base_dir: Path, params: dict, source: str, condition: str | None = None):
+    """The spec of one set of parameters (the sweep's order: base, set, then the parameters), under one
+    of the tune file's conditions when named (its keys after set, before the parameters)."""
     data = copy.deepcopy(base)
     kind = params.get("controller.kind")
     if kind is not None and kind != data.get("controller", {}).get("kind"):
         data = merge(data, {"controller": {"kind": kind}})
-    for key, value in [*tune.set.items(), *((k, v) for k, v in params.items() if k != "controller.kind")]:
+    under = tune.conditions[condition].items() if condition is not None else ()
+    for key, value in [*tune.set.items(), *under, *((k, v) for k, v in params.items() if k != "controller.kind")]:
         set_dotted(data, key.split("."), value, key)
     data.setdefault("output", {})["mcap"] = False
     return validate_spec(data, source, base_dir=base_dir)
@@ -172,14 +197,32 @@ class TrialTask:
     storage: str
     study: str
     trial_id: int
-    specs: tuple  # one per seed
+    specs: tuple  # one per seed, condition after condition
     objective: str
     every_steps: int | None  # steps between reports (None: no pruning)
+    conditions: tuple[str, ...] = ()  # the specs' condition names, condition-major (empty: the base alone)
+    aggregate: str = "worst"
+
+
+def aggregate_objective(per_condition: list[float], how: str) -> float:
+    """A trial's objective from its conditions' objectives (each the mean over the seeds): the worst,
+    the largest, since the objective is minimised; or their mean."""
+    return float(max(per_condition) if how == "worst" else np.mean(per_condition))
+
+
+def _objective(task: TrialTask, values: list[float]) -> tuple[float, dict[str, float]]:
+    """(the trial's objective, each condition's) from the runs' objectives in the task's spec order."""
+    if not task.conditions:
+        return float(np.mean(values)), {}
+    per_seed = len(values) // len(task.conditions)
+    each = {name: float(np.mean(values[i * per_seed : (i + 1) * per_seed])) for i, name in enumerate(task.conditions)}
+    return aggregate_objective(list(each.values()), task.aggregate), each
 
 
 def run_trial(task: TrialTask):
     """In a worker: the trial's runs side by side, segment by segment, reporting the objective over the
-    seeds after each (Optuna may prune there). Returns (state, objective, summary of the means)."""
+    seeds (and conditions) after each (Optuna may prune there). Returns (state, objective or the
+    diverged condition, summary of the means, each condition's objective)."""
     import optuna
 
     from neuralpd.disturbances.registry import speed_limits
@@ -220,17 +263,21 @@ def run_trial(task: TrialTask):
             if any(diverged):
                 break
             if task.every_steps and segment + every < steps:
-                value = float(np.mean([objective(a.partial()) for a in accumulators]))
+                value, _ = _objective(task, [objective(a.partial()) for a in accumulators])
                 trial.report(value, step=segment // every)
                 if trial.should_prune():
                     for a in accumulators:
                         a.finish()
-                    return "pruned", value, None
+                    return "pruned", value, None, None
         summaries = [a.finish() for a in accumulators]
     if any(diverged):
-        return "diverged", None, None
+        where = (
+            task.conditions[diverged.index(True) * len(task.conditions) // len(diverged)] if task.conditions else None
+        )
+        return "diverged", where, None, None
     mean = {m: np.mean([s[m] for s in summaries], axis=0) for m in summaries[0]}
-    return "complete", float(np.mean([objective(s) for s in summaries])), mean
+    value, each = _objective(task, [objective(s) for s in summaries])
+    return "complete", value, mean, each
 
 
 def _storage(url: str):
@@ -262,10 +309,10 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
     require("optuna", "neuralpd tune")  # before anything is checked or written
     tune, base, base_dir = load_tune(path)
     problems = {}  # one line per distinct problem, naming the first corner of the space that shows it
-    for params in corners(tune):
-        source = f"{path}: space at {params}"
+    for params, condition in [(p, c) for p in corners(tune) for c in (list(tune.conditions) or [None])]:
+        source = f"{path}: space at {params}" + (f" under {condition}" if condition else "")
         try:
-            build_spec(tune, base, base_dir, params, source)
+            build_spec(tune, base, base_dir, params, source, condition)
         except (SpecError, ValueError) as exc:
             for line in exc.lines if isinstance(exc, SpecError) else [f"{source}: {exc}"]:
                 problems.setdefault(line.removeprefix(source), line)
@@ -273,10 +320,12 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
         raise StudyError(list(problems.values()))
     if not 0 <= confirm <= 10_000:
         raise StudyError(f"--confirm {confirm}: a number of fresh seeds from 0 to 10000")
-    if trials * tune.seed_count > MAX_RUNS:
+    runs_per_trial = tune.seed_count * max(1, len(tune.conditions))
+    if trials * runs_per_trial > MAX_RUNS:
         raise StudyError(
-            f"--trials {trials} x {tune.seed_count} seeds = {trials * tune.seed_count:,} runs, more than "
-            f"the {MAX_RUNS:,} a study may have"
+            f"--trials {trials} x {tune.seed_count} seeds"
+            + (f" x {len(tune.conditions)} conditions" if tune.conditions else "")
+            + f" = {trials * runs_per_trial:,} runs, more than the {MAX_RUNS:,} a study may have"
         )
     if out is not None:
         run_dir.check_location(Path(out), "--out", want_directory=True)
@@ -358,17 +407,31 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
                     if tune.pruner is not None and tune.pruner.kind != "none"
                     else None
                 )
-                specs = tuple(spec.model_copy(update={"seed": s}) for s in tune.seeds_of(spec.seed))
-                batch.append((trial, TrialTask(url, tune.name, trial._trial_id, specs, tune.objective, every)))
+                names = tuple(tune.conditions)
+                under = (
+                    [spec]
+                    if not names
+                    else [
+                        build_spec(tune, base, base_dir, params, f"{path}: trial {trial.number}: {name}", name)
+                        for name in names
+                    ]
+                )
+                specs = tuple(c.model_copy(update={"seed": s}) for c in under for s in tune.seeds_of(spec.seed))
+                batch.append(
+                    (
+                        trial,
+                        TrialTask(url, tune.name, trial._trial_id, specs, tune.objective, every, names, tune.aggregate),
+                    )
+                )
             results = {}
             engine.run(
                 run_trial,
                 [task for _, task in batch],
                 lambda task, result, into=results: into.__setitem__(task.trial_id, result),
-                lambda task, reason, into=results: into.__setitem__(task.trial_id, ("lost", reason, None)),
+                lambda task, reason, into=results: into.__setitem__(task.trial_id, ("lost", reason, None, None)),
             )
             for trial, task in batch:
-                state, value, mean = results[task.trial_id]
+                state, value, mean, each = results[task.trial_id]
                 if state == "lost":
                     trial.set_user_attr("reason", value)
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
@@ -376,11 +439,13 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
                     for m in ("rms", "mad", "max_abs"):
                         for a, axis in enumerate("xyz"):
                             trial.set_user_attr(f"{m}_{axis}", float(mean[m][a]))
+                    for name, v in (each or {}).items():
+                        trial.set_user_attr(f"objective_{name}", v)
                     study.tell(trial, value)
                 elif state == "pruned":
                     study.tell(trial, state=optuna.trial.TrialState.PRUNED)
                 else:
-                    trial.set_user_attr("reason", "a seed diverged")
+                    trial.set_user_attr("reason", DIVERGED + (f" under {value}" if value else ""))
                     study.tell(trial, state=optuna.trial.TrialState.FAIL)
             done += len(batch)
             interrupts.check()
@@ -391,7 +456,7 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
         raise
     write_outputs(study, tune, base, base_dir, path, out)  # first: a stop during the confirmation keeps them
     if _best_value(study) is not None:
-        for line in at_edges(tune.space, study.best_trial.params):
+        for line in best_warnings(study, tune):
             echo(f"{tune.name}: {line}")
     confirmation = None
     if confirm and _best_value(study) is not None:
@@ -416,6 +481,7 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
     )
 
 
+DIVERGED = "a seed diverged"  # the reason of a trial one of whose runs diverged
 INTERRUPTED = "interrupted"  # the reason of a trial that a stop (SIGINT, SIGTERM, kill) left unfinished
 
 
@@ -458,7 +524,8 @@ def requeue_interrupted(study) -> int:
     return count
 
 
-STUDY_KEYS = ("base", "set", "seeds", "objective", "space")  # what a study's trials mean
+STUDY_KEYS = ("base", "set", "seeds", "objective", "space", "conditions", "aggregate")  # what its trials mean
+RECORD_DEFAULTS = {"conditions": {}, "aggregate": "worst"}  # what a tune.yaml written before a key meant
 
 
 def study_record(tune: TuneSpec, base: dict) -> str:
@@ -480,7 +547,11 @@ def check_unchanged(record: Path, tune: TuneSpec, base: dict) -> None:
             f"{record}: unreadable, so this study's tune file cannot be checked; give another --out"
         ) from None
     now = bounded_yaml.safe_load(study_record(tune, base))
-    changed = [k for k in STUDY_KEYS if not isinstance(before, dict) or before.get(k) != now.get(k)]
+    changed = [
+        k
+        for k in STUDY_KEYS
+        if not isinstance(before, dict) or before.get(k, RECORD_DEFAULTS.get(k)) != now.get(k, RECORD_DEFAULTS.get(k))
+    ]
     if changed:
         raise StudyError(
             f"{record.parent}: the tune file changed {', '.join(changed)} since this study began "
@@ -563,6 +634,42 @@ def at_edges(space: dict, params: dict) -> list[str]:
     return out
 
 
+def at_stability_edge(study, space: dict, params: dict) -> list[str]:
+    """The sentences for a best value whose neighbours diverged: on a range's key, every trial beyond the
+    best value on one side diverged (at least one did), so the best is the largest (or smallest) stable
+    value, not an interior optimum: "controller.ki = 561: every trial above 586 diverged; the best is
+    the largest stable value, not an interior optimum"."""
+    import optuna
+
+    finished = [
+        t
+        for t in study.trials
+        if t.state == optuna.trial.TrialState.COMPLETE
+        or (t.state == optuna.trial.TrialState.FAIL and str(t.user_attrs.get("reason", "")).startswith(DIVERGED))
+    ]
+    out = []
+    for key, d in space.items():
+        if not isinstance(d, Range) or key not in params:
+            continue
+        best = float(params[key])
+        for side, sign, nearest_of, largest in (("above", 1, min, "largest"), ("below", -1, max, "smallest")):
+            others = [t for t in finished if key in t.params and sign * (float(t.params[key]) - best) > 0]
+            if others and all(t.state == optuna.trial.TrialState.FAIL for t in others):
+                nearest = nearest_of(float(t.params[key]) for t in others)
+                out.append(
+                    f"{key} = {best:.4g}: every trial {side} {nearest:.4g} diverged; the best is the {largest} "
+                    "stable value, not an interior optimum"
+                )
+    return out
+
+
+def best_warnings(study, tune: TuneSpec) -> list[str]:
+    """What a best value's place says, for stdout, best.yaml's header and report.html: at a range's edge,
+    or at the edge of the stable values."""
+    params = study.best_trial.params
+    return at_edges(tune.space, params) + at_stability_edge(study, tune.space, params)
+
+
 def _best_value(study):
     try:
         return study.best_value
@@ -601,10 +708,12 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
     from neuralpd.analysis import figures
 
     keys = list(tune.space)
+    condition_columns = [f"objective_{name}" for name in tune.conditions]
     columns = [
         "number",
         "state",
         "objective",
+        *condition_columns,
         *keys,
         *[f"{m}_{a}" for m in ("rms", "mad", "max_abs") for a in "xyz"],
         "seconds",
@@ -624,8 +733,12 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
                     t.number,
                     t.state.name.lower(),
                     "" if t.value is None else repr(float(t.value)),
+                    *[repr(t.user_attrs[c]) if c in t.user_attrs else "" for c in condition_columns],
                     *[t.params.get(k, "") for k in keys],
-                    *[repr(t.user_attrs[c]) if c in t.user_attrs else "" for c in columns[3 + len(keys) : -2]],
+                    *[
+                        repr(t.user_attrs[c]) if c in t.user_attrs else ""
+                        for c in columns[3 + len(condition_columns) + len(keys) : -2]
+                    ],
                     seconds,
                     t.user_attrs.get("reason", ""),
                 ]
@@ -638,7 +751,7 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
         spec = spec.model_copy(update={"output": spec.output.model_copy(update={"mcap": True})})
         if len(seeds) == 1:  # the spec's own seed is the study's one seed
             spec = spec.model_copy(update={"seed": seeds[0]})
-        edges = "".join(f"# {line}\n" for line in at_edges(tune.space, study.best_trial.params))
+        edges = "".join(f"# {line}\n" for line in best_warnings(study, tune))
         files.write_text(
             out / "best.yaml",
             f"# The best of {len(study.trials)} trials of {tune.name}: {tune.objective} = {best:.6e}, the mean over\n"
@@ -673,7 +786,7 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
             )
             + ". <code>best.yaml</code> holds it.</p>"
         )
-        parts += [f"<p><b>{html.escape(line)}</b>.</p>" for line in at_edges(tune.space, study.best_trial.params)]
+        parts += [f"<p><b>{html.escape(line)}</b>.</p>" for line in best_warnings(study, tune)]
     if confirmation is not None:
         parts.append(
             f"<h2>Confirmation on fresh seeds</h2><p>{html.escape(confirmation['line'])}. "

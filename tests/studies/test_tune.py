@@ -271,3 +271,91 @@ def test_confirm_zero_skips_it_and_a_bad_count_is_one_line(tmp_path):
     )
     assert result.exit_code == 2 and "--confirm -3: a number of fresh seeds from 0 to 10000" in result.stderr
     assert not (tmp_path / "p").exists()
+
+
+CONDITIONS_BASE = (
+    "name: base\nduration: 0.5\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
+)
+CONDITIONS_TUNE = """\
+name: across
+base: base.yaml
+seeds: 1
+objective: mean(rms)
+space:
+  controller.kp: {low: 0.5, high: 3.0}
+sampler: {kind: random, seed: 1}
+conditions:
+  ideal: {dt: 0.001}
+  lag: {disturbance: [{kind: actuator, tau: 0.05}]}
+  slow: {disturbance: [{kind: actuator, gain: 0.6}]}
+aggregate: AGGREGATE
+"""
+
+
+@pytest.mark.parametrize("aggregate", ["worst", "mean"])
+def test_a_trial_is_scored_under_every_condition_and_aggregated(tmp_path, aggregate):
+    """trials.csv's objective_<condition> columns, each against an independent `neuralpd run` of the
+    trial's kp under that condition, and the objective their worst (largest) or mean."""
+    (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
+    (tmp_path / "tune.yaml").write_text(CONDITIONS_TUNE.replace("AGGREGATE", aggregate))
+    result = CliRunner().invoke(
+        app, ["tune", str(tmp_path / "tune.yaml"), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "o")]
+    )
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(open(tmp_path / "o" / "trials.csv")))
+    assert list(rows[0])[:6] == ["number", "state", "objective", "objective_ideal", "objective_lag", "objective_slow"]
+    under = {
+        "ideal": [],
+        "lag": ["disturbance=[{kind: actuator, tau: 0.05}]"],
+        "slow": ["disturbance=[{kind: actuator, gain: 0.6}]"],
+    }
+    for row in rows:
+        each = {}
+        for name, sets in under.items():
+            out = tmp_path / f"check-{row['number']}-{name}"
+            args = ["run", str(tmp_path / "base.yaml"), "--set", f"controller.kp={row['controller.kp']}"]
+            for s in sets:
+                args += ["--set", s]
+            assert CliRunner().invoke(app, [*args, "--set", "output.mcap=false", "--out", str(out)]).exit_code == 0
+            rms = next(r for r in csv.DictReader(open(out / "summary.csv")) if r["metric"] == "rms")
+            each[name] = np.mean([float(rms[a]) for a in ("e_x", "e_y", "e_z")])
+            assert float(row[f"objective_{name}"]) == pytest.approx(each[name], rel=1e-12)
+        expected = max(each.values()) if aggregate == "worst" else np.mean(list(each.values()))
+        assert float(row["objective"]) == pytest.approx(expected, rel=1e-12)
+    assert len({float(r["objective_slow"]) for r in rows} | {float(r["objective_ideal"]) for r in rows}) == 4
+
+
+def test_a_changed_condition_is_refused_on_resume_and_an_old_record_resumes(tmp_path):
+    (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
+    text = CONDITIONS_TUNE.replace("AGGREGATE", "worst")
+    (tmp_path / "tune.yaml").write_text(text)
+    args = ["tune", str(tmp_path / "tune.yaml"), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "o")]
+    assert CliRunner().invoke(app, args).exit_code == 0
+    (tmp_path / "tune.yaml").write_text(text.replace("tau: 0.05", "tau: 0.08"))
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2 and "the tune file changed conditions since this study began" in result.stderr
+
+
+def test_a_best_value_whose_neighbours_diverged_is_said_so():
+    """Optuna's own in-memory study: trials of ki above the best all diverged (FAIL with the divergence
+    reason), so the best is the largest stable value; a best with stable trials on both sides says nothing."""
+    import optuna
+
+    from neuralpd.studies import tune
+
+    space = {"controller.ki": tune.Range(low=1.0, high=1000.0, log=True)}
+    dist = {"controller.ki": optuna.distributions.FloatDistribution(1.0, 1000.0, log=True)}
+    study = optuna.create_study(direction="minimize")
+    for ki, value in [(10.0, 3e-3), (120.0, 1e-3), (561.0, 6e-8), (586.0, None), (800.0, None)]:
+        state = optuna.trial.TrialState.COMPLETE if value is not None else optuna.trial.TrialState.FAIL
+        attrs = {} if value is not None else {"reason": tune.DIVERGED + " under lag"}
+        study.add_trial(
+            optuna.trial.create_trial(
+                params={"controller.ki": ki}, distributions=dist, value=value, state=state, user_attrs=attrs
+            )
+        )
+    assert tune.at_stability_edge(study, space, study.best_trial.params) == [
+        "controller.ki = 561: every trial above 586 diverged; the best is the largest stable value, not an "
+        "interior optimum"
+    ]
+    assert tune.at_stability_edge(study, space, {"controller.ki": 120.0}) == []  # stable trials on both sides
