@@ -4,7 +4,9 @@ servos from the joint command the disturbance chain hands on, `substeps` physics
 build() makes the model of a spec (its robot, servo, joint properties, payload, gravity); MujocoPlant
 holds MuJoCo's state between steps (the one object here with state). The servo's default gain is one
 rule for every robot: kv_i = M_ii(q0) / (SERVO_PERIODS dt), a first-order time constant of three
-control periods on the joint's effective inertia at the start pose (M from MuJoCo, armature included).
+control periods on the joint's effective inertia at the start pose (M from MuJoCo, armature included),
+of the robot without its payload: a servo tuned for the robot, the same whatever it carries (a servo
+that knew its load would change with every payload row of a study).
 """
 
 from __future__ import annotations
@@ -39,29 +41,24 @@ class Built:
     dt: float  # s, the control period the substeps make up (the spec's nominal dt)
 
 
-def _tree(spec, robot):
-    payload = spec.dynamics.payload
+def _tree(spec, robot, payload: bool = True):
+    """The MuJoCo tree and torque limits of the spec's robot, with its payload or without."""
+    mass, com = (spec.dynamics.payload.mass, spec.dynamics.payload.com) if payload else (0.0, [0.0, 0.0, 0.0])
     if robot.geometry is not None:  # the youBot's closed-form chain
-        return youbot.tree(robot.geometry, payload.mass, payload.com), list(youbot.TORQUE_LIMITS)
+        return youbot.tree(robot.geometry, mass, com), list(youbot.TORQUE_LIMITS)
     from neuralpd.dynamics import urdf
 
     try:
-        return urdf.tree(robot, spec.robot._file, payload.mass, payload.com)
+        return urdf.tree(robot, spec.robot._file, mass, com)
     except ValueError as exc:
         raise DynamicsError("robot.path", str(exc)) from None
 
 
-def build(spec, robot) -> Built:
-    """The MuJoCo model of a spec with dynamics, its servo gains and torque limits resolved."""
+def _model(spec, root, kv, torque_limit):
     import mujoco
 
-    d = spec.dynamics
-    n = robot.info.n_joints
-    root, limits = _tree(spec, robot)
-    torque_limit = np.array(per_joint(d.servo.torque_limit, n, limits), dtype=np.float64)
+    d, n = spec.dynamics, len(kv)
     zeros = [0.0] * n
-    kv_given = d.servo.kv is not None
-    kv = np.array(per_joint(d.servo.kv, n, [1.0] * n), dtype=np.float64)
     xml = mjcf.model_xml(
         "neuralpd",
         root,
@@ -74,16 +71,46 @@ def build(spec, robot) -> Built:
         friction=per_joint(d.friction, n, zeros),
     )
     try:
-        model = mujoco.MjModel.from_xml_string(xml)
+        return mujoco.MjModel.from_xml_string(xml)
     except ValueError as exc:  # what the checks before could not foresee: MuJoCo's own words, one line
         raise DynamicsError("dynamics", f"MuJoCo refused the model: {str(exc).strip().splitlines()[0]}") from None
-    if not kv_given:  # the rule: a time constant of SERVO_PERIODS control periods at q0
-        data = mujoco.MjData(model)
-        data.qpos[:] = spec.robot.q0
-        mujoco.mj_forward(model, data)
-        M = np.zeros((model.nv, model.nv))
-        mujoco.mj_fullM(model, data, M)
-        kv = np.diag(M) / (SERVO_PERIODS * spec.nominal_dt)
+
+
+def servo_rule(model, q0, dt: float) -> np.ndarray:
+    """kv_i = M_ii(q0) / (SERVO_PERIODS dt): the default servos' gains from a model's mass matrix.
+
+    Args:
+        model: a mujoco.MjModel (the robot without its payload).
+        q0: (n,) the start pose.
+        dt: the control period (s).
+
+    Returns:
+        (n,) N s/m for prismatic joints, N m s/rad for revolute ones.
+    """
+    import mujoco
+
+    data = mujoco.MjData(model)
+    data.qpos[:] = q0
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    return np.diag(M) / (SERVO_PERIODS * dt)
+
+
+def build(spec, robot) -> Built:
+    """The MuJoCo model of a spec with dynamics, its servo gains and torque limits resolved."""
+    import mujoco
+
+    d = spec.dynamics
+    n = robot.info.n_joints
+    root, limits = _tree(spec, robot)
+    torque_limit = np.array(per_joint(d.servo.torque_limit, n, limits), dtype=np.float64)
+    kv_given = d.servo.kv is not None
+    kv = np.array(per_joint(d.servo.kv, n, [1.0] * n), dtype=np.float64)
+    model = _model(spec, root, kv, torque_limit)
+    if not kv_given:  # the rule, on the robot without its payload
+        bare = model if d.payload.mass == 0 else _model(spec, _tree(spec, robot, payload=False)[0], kv, torque_limit)
+        kv = servo_rule(bare, spec.robot.q0, spec.nominal_dt)
         model.actuator_gainprm[:, 0] = kv
         model.actuator_biasprm[:, 2] = -kv
     substeps = int(round(spec.nominal_dt / d.timestep))

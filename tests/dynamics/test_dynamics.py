@@ -288,7 +288,8 @@ def test_a_sweep_takes_dynamics_specs_unchanged(tmp_path):
 
 
 def test_a_dynamics_run_that_diverges_says_so_and_leaves_readable_outputs(tmp_path):
-    """A 1 kg payload on the default servos: the PID's arm falls and a joint passes max_joint_speed."""
+    """A 1 kg payload on the default servos: the PID's arm falls, and a joint passes a max_joint_speed of
+    0.5 rad/s (the falling wrist's speed; the servos hold the arm's commanded speeds far below it)."""
     spec = tmp_path / "heavy.yaml"
     import json
 
@@ -302,6 +303,7 @@ def test_a_dynamics_run_that_diverges_says_so_and_leaves_readable_outputs(tmp_pa
                 "robot": {"chain": "published"},
                 "controller": {"kind": "pid", "kp": 1.5, "ki": 0.001, "kd": 0.5},
                 "dynamics": {"kind": "mujoco", "payload": {"mass": 1.0}},
+                "divergence": {"max_joint_speed": 0.5},
                 "output": {"mcap": False},
             }
         )
@@ -341,3 +343,27 @@ def test_a_refused_output_location_spends_no_physics(tmp_path, read_only_dir):
     )
     assert done.returncode == 2 and str(read_only_dir) in done.stderr and "Traceback" not in done.stderr, done.stderr
     assert list(read_only_dir.iterdir()) == []
+
+
+@pytest.mark.parametrize("robot", [{"chain": "published"}, {"model": "urdf", "path": "panda_omni"}])
+def test_the_default_servos_are_the_robots_the_same_whatever_its_payload(robot):
+    """kv by the rule on the robot without its payload: equal for 0, 0.5 and 1.0 kg, and equal to the rule
+    computed by hand from MuJoCo's mass matrix of the payload-free model, M_ii(q0) / (3 dt)."""
+    base = {"duration": 0.01, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "robot": robot}
+    gains = []
+    for mass in (0.0, 0.5, 1.0):
+        exp = assemble(validate_spec({**base, "dynamics": {"kind": "mujoco", "payload": {"mass": mass}}}, "test"))
+        gains.append(exp.dynamics.built.kv)
+        np.testing.assert_array_equal(exp.dynamics.model.actuator_gainprm[:, 0], exp.dynamics.built.kv)
+    np.testing.assert_array_equal(gains[0], gains[1])
+    np.testing.assert_array_equal(gains[0], gains[2])
+    bare = assemble(validate_spec({**base, "dynamics": {"kind": "mujoco"}}, "test"))
+    data = mujoco.MjData(bare.dynamics.model)
+    data.qpos[:] = bare.spec.robot.q0
+    mujoco.mj_forward(bare.dynamics.model, data)
+    M = np.zeros((bare.dynamics.model.nv,) * 2)
+    mujoco.mj_fullM(bare.dynamics.model, data, M)
+    np.testing.assert_allclose(gains[1], np.diag(M) / (3 * 0.001), rtol=1e-12)
+    # the payload itself is in the model the run steps: its arm's mass matrix is heavier
+    loaded = assemble(validate_spec({**base, "dynamics": {"kind": "mujoco", "payload": {"mass": 1.0}}}, "test"))
+    assert loaded.dynamics.model.body_mass.sum() == pytest.approx(bare.dynamics.model.body_mass.sum() + 1.0)
