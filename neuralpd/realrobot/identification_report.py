@@ -266,11 +266,22 @@ def markdown(ident: Identification) -> str:
     return "\n".join(out) + "\n"
 
 
-def plant_yaml(plant: list[dict], draws: list[dict], robot: dict | None = None, misses: dict | None = None) -> str:
+def plant_yaml(
+    plant: list[dict],
+    draws: list[dict],
+    robot: dict | None = None,
+    misses: dict | None = None,
+    folder: Path | None = None,
+) -> str:
     """A plant file: the robot it was identified on, the `disturbance:` list a spec takes, the actuator
-    draws replay's intervals use and the leave-one-run-out misses replay widens them by."""
+    draws replay's intervals use and the leave-one-run-out misses replay widens them by. folder: where
+    the file goes, a user URDF's path then stored relative to it (the folder can move)."""
     import yaml
 
+    from neuralpd.realrobot import logged_robot
+
+    if folder is not None:
+        robot = logged_robot.portable(robot, folder)
     data = {"robot": robot} if robot is not None else {}
     data["disturbance"] = plant
     if draws:
@@ -340,7 +351,7 @@ def write(
         f"# neuralpd identify ({fit}-loop fit): fitted on {', '.join(ident.fitted)}; a spec takes this list "
         "as its disturbance:\n"
     )
-    (directory / "plant.yaml").write_text(header + plant_yaml(plant, draws, ident.robot, misses))
+    (directory / "plant.yaml").write_text(header + plant_yaml(plant, draws, ident.robot, misses, directory))
     (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
     (directory / "identification.md").write_text(markdown(ident) + fit_section(fit, closed, held_scores, why))
     if closed is not None:

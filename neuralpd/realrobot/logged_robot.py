@@ -44,6 +44,22 @@ def resolve(robot: dict | None, where: str = "robot", base_dir: str | Path = "."
     return map_robot(robot_spec(robot, where, base_dir).robot.model_dump(mode="json"))
 
 
+def portable(robot: dict | None, folder: Path) -> dict | None:
+    """A resolved robot part as a file in `folder` stores it: a URDF's absolute path made relative to the
+    folder, so that the folder can move with its URDF beside it (a reader resolves a relative path
+    against the file's own folder, as a spec's). A shipped robot's name, or a path on another drive,
+    stays as it is."""
+    import os
+
+    if robot is None or not os.path.isabs(str(robot.get("path", ""))):
+        return robot
+    try:
+        relative = os.path.relpath(robot["path"], Path(folder).resolve())
+    except ValueError:  # another drive (Windows): no relative path between them
+        return robot
+    return {**robot, "path": Path(relative).as_posix()}
+
+
 def info(robot: dict | None):
     """The RobotInfo of a robot part: joint names, base joints, speed limits."""
     return robot_spec(robot).robot.info()

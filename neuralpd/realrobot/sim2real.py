@@ -165,7 +165,8 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
             }
             plant_paths["identified"].parent.mkdir(exist_ok=True)
             plant_paths["identified"].write_text(
-                f"# identified without {run.name} (leave one run out)\n" + plant_yaml(plant, draws, run.robot)
+                f"# identified without {run.name} (leave one run out)\n"
+                + plant_yaml(plant, draws, run.robot, folder=plant_paths["identified"].parent)
             )
             structures = ", ".join(f"{name} {v:g}" for name, v in chosen) or "none"
             plant_paths["closed"].write_text(
@@ -174,6 +175,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
                     closed_loop.with_structures(plant, chosen, run.info),
                     closed_loop.draws_with_structures(draws, chosen, run.info),
                     run.robot,
+                    folder=plant_paths["closed"].parent,
                 )
             )
             predictions, directories = {}, {}

@@ -3,6 +3,8 @@ writer from neuralpd runs of panda_omni (a Panda on a holonomic base) under a kn
 of a user's URDF arm on a fixed base, logged at 100 Hz and 250 Hz from a 1 kHz loop, joints shuffled
 and an extra gripper joint in the messages; imported through a map, identified, replayed."""
 
+import shutil
+
 import numpy as np
 import pytest
 import yaml
@@ -275,12 +277,21 @@ def test_a_user_urdf_arm_on_a_fixed_base_from_its_bag(tmp_path):
     assert result.exit_code == 0, result.output
     assert check_identified(tmp_path / "id", ARM_JOINTS + ["tool_roll"], ARM_DELAYS, ARM_TAUS, ARM_GAINS, 4e-3) == 3
     plant_file = yaml.safe_load((tmp_path / "id" / "plant.yaml").read_text())
-    assert plant_file["robot"] == {
+    assert plant_file["robot"] == {  # the URDF's path relative to the plant's folder: the two can move together
         "model": "urdf",
-        "path": str((tmp_path / "arm.urdf").resolve()),
+        "path": "../arm.urdf",
         "end_effector": "tool",
         "base": "fixed",
     }
+    moved = tmp_path / "elsewhere" / "study"
+    shutil.copytree(tmp_path / "id", moved / "id")
+    shutil.copyfile(tmp_path / "arm.urdf", moved / "arm.urdf")
+    from neuralpd.realrobot import replay
+
+    assert replay.read_plant_file(moved / "id" / "plant.yaml").robot["path"] == str((moved / "arm.urdf").resolve())
+    old_form = dict(plant_file, robot={**plant_file["robot"], "path": str((tmp_path / "arm.urdf").resolve())})
+    (tmp_path / "absolute.yaml").write_text(yaml.safe_dump(old_form))  # an absolute path still reads
+    assert replay.read_plant_file(tmp_path / "absolute.yaml").robot["path"] == str((tmp_path / "arm.urdf").resolve())
     kinds = {m["kind"] for m in plant_file["disturbance"]}
     assert not kinds & {"base_frame", "floor", "jacobian_error"}
     # a youBot run replayed under the arm's plant: one line naming the plant file and both robots
