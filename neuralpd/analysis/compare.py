@@ -165,12 +165,35 @@ def compare(
     comparison.notes = _notes(runs) + _window_notes(comparison.windows)
     comparison.question = question or groups.Question()
     comparison.nothing_finished = [(exc.path.name, rundir.RunDir(exc.path).spec_dict()) for exc in nothing]
-    comparison.notes += [
-        f"{exc.path.name}: none of its {exc.seeds} seeds finished (each diverged or failed): left out "
-        "of the tables and the statistics; across tasks it ranks last"
-        for exc in nothing
-    ]
+    comparison.notes += [nothing_finished_note(exc.path, exc.seeds) for exc in nothing]
     return comparison
+
+
+def nothing_finished_note(path: Path, seeds: int) -> str:
+    """A group none of whose seeds finished. When every seed stopped at the same step for the same reason,
+    it is one deterministic run, said as one: "pid: its deterministic run diverged at t = 23.1 s (...)"."""
+    stops = set()
+    for seed_dir in sorted(Path(path).glob("seed-*")):
+        try:
+            record = rundir.read_record(seed_dir).as_dict()
+        except rundir.RunRecordError:
+            stops.add(None)
+            continue
+        step = record.get("diverged_step") or record.get("stopped_step")
+        stops.add((record.get("status"), step, record.get("reason")))
+    left_out = "left out of the tables and the statistics; across tasks it ranks last"
+    if len(stops) == 1 and seeds > 1 and None not in stops:
+        status, step, reason = next(iter(stops))
+        try:
+            dt = float(rundir.RunDir(path).spec_dict().get("dt", 0.001))
+        except Exception:  # a group's config unreadable: the step alone
+            dt = None
+        when = f"step {step} (t = {step * dt:.4g} s)" if dt and step else f"step {step}"
+        return (
+            f"{Path(path).name}: its deterministic run {status} at {when} ({reason}): every one of its "
+            f"{seeds} seeds stopped there for that reason, so this is one run, not {seeds}; {left_out}"
+        )
+    return f"{Path(path).name}: none of its {seeds} seeds finished (each diverged or failed): {left_out}"
 
 
 def _windows(runs: list[LoadedRun]) -> dict:

@@ -4,6 +4,7 @@ one row per measure, pairs within a task and one factor, deterministic groups wi
 smallest effect that matters, and a tuned value at its range's edge said in words."""
 
 import csv
+import json
 import math
 
 import numpy as np
@@ -485,7 +486,17 @@ def test_a_group_whose_every_seed_diverged_is_an_answer_not_a_refusal(tmp_path):
     )
     assert result.exit_code == 0, result.output
     report = (tmp_path / "c" / "comparison.md").read_text()
-    assert "pid-lag: none of its 2 seeds finished (each diverged or failed): left out of the tables" in report
+    # both seeds of the noise-free PID stopped at the same step for the same reason: one run, said as one
+    first = json.loads((tmp_path / "pid-lag" / "seed-0" / "run.json").read_text())
+    assert (
+        json.loads((tmp_path / "pid-lag" / "seed-1" / "run.json").read_text())["diverged_step"]
+        == first["diverged_step"]
+    )
+    step = first["diverged_step"]
+    assert (
+        f"pid-lag: its deterministic run diverged at step {step} (t = {step * 0.001:.4g} s) ({first['reason']}): "
+        "every one of its 2 seeds stopped there for that reason, so this is one run, not 2; left out of the tables"
+    ) in report
     assert "pid-lag" not in (tmp_path / "c" / "groups.csv").read_text()
     assert "changes on 1 of 2 tasks: (snpd-lag, pid-lag: snpd < pid (no seed finished))" in report, report
     result = CliRunner().invoke(app, ["compare", str(tmp_path / "pid-lag"), "--out", str(tmp_path / "d")])
