@@ -186,7 +186,9 @@ def test_a_seed_group_through_the_api_resumes_the_same_way(tmp_path):
 
 def test_a_full_disk_under_a_seed_group_is_one_line_and_keeps_nothing_half_written(tmp_path, full_dir):
     spec = tmp_path / "s.yaml"
-    spec.write_text("name: s\nduration: 3\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n")
+    # SNPD: its seeds draw initial weights, so the only line is the refusal (a PID's group first says its
+    # seeds give one run)
+    spec.write_text("name: s\nduration: 3\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n")
     result = CliRunner().invoke(app, ["run", str(spec), "--seeds", "2", "--out", str(full_dir / "g")])
     assert result.exit_code == 2, result.output
     (line,) = result.stderr.strip().splitlines()
