@@ -4,9 +4,10 @@ and the PID with the paired statistics.
 
 The policy is a multilayer perceptron saved as arrays (`save_mlp`), run in numpy: no torch at run time.
 It sees what the env showed it in training, the Tracking env's default observation flattened in the
-env's key order (e, x_ref, xdot_ref, q within the observation's bounds, t), normalized as in training
-when it was (stable-baselines3's VecNormalize statistics, saved with it), and its output in [-1, 1]
-(RescaleAction's) is u_max times that, held for frame_skip steps as the env held it.
+env's key order (Gymnasium's Dict sorts them: e, q, t, x_ref, xdot_ref; the keys are saved with the
+policy), normalized as in training when it was (stable-baselines3's VecNormalize statistics, saved
+with it), and its output in [-1, 1] (RescaleAction's) is u_max times that, held for frame_skip steps as
+the env held it.
 """
 
 from __future__ import annotations

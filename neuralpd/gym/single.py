@@ -563,8 +563,9 @@ class TrackingEnv(gymnasium.Env):
 
 
 class FlatObservation(gymnasium.ObservationWrapper, gymnasium.utils.RecordConstructorArgs):
-    """The Dict observation as one Box, its keys in the Dict's order (default: e, x_ref, xdot_ref, q, t;
-    full: t, dt, e, x, x_ref, xdot_ref, q, J row by row), with the Dict's bounds. It records its
+    """The Dict observation as one Box, its keys in the Dict's order, which Gymnasium's Dict sorts
+    (default: e, q, t, x_ref, xdot_ref; full: J row by row, dt, e, q, t, x, x_ref, xdot_ref), with the
+    Dict's bounds. It records its
     arguments, as Gymnasium's own wrappers do, so that check_env can make the env again."""
 
     def __init__(self, env):

@@ -236,3 +236,18 @@ def test_a_vector_env_runs_each_seed_as_its_own_env():
             total += reward
         assert totals[i] == pytest.approx(total, rel=1e-12)
     assert totals[0] != totals[1]  # the seeds' noise differs
+
+
+def test_the_flat_observation_is_the_dicts_sorted_key_order():
+    import gymnasium
+
+    import neuralpd.gym as ng
+
+    spec = {"duration": 0.1, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
+    for observation, keys in (("default", ["e", "q", "t", "x_ref", "xdot_ref"]),
+                              ("full", ["J", "dt", "e", "q", "t", "x", "x_ref", "xdot_ref"])):  # fmt: skip
+        env = gymnasium.make(ng.ENV_ID, spec=spec, observation=observation)
+        flat = ng.FlatObservation(env)
+        obs, _ = env.reset(seed=0)
+        assert list(env.observation_space.keys()) == keys == flat.keys
+        np.testing.assert_array_equal(flat.observation(obs), np.concatenate([np.ravel(obs[k]) for k in keys]))
