@@ -44,7 +44,11 @@ def test_the_site_builds_strictly_with_every_guide_and_reference(site):
     spec = (site / "reference" / "spec.html").read_text()
     assert "max_joint_speed" in spec and "measurement_noise" in spec  # generated from the JSON Schema
     api = (site / "reference" / "api.html").read_text()
-    assert "load_run" in api and "TrackingVectorEnv" in api  # mkdocstrings found them
+    from neuralpd import api as python_api
+
+    for name in python_api.__all__:  # a section per public name of the API, made from its docstring
+        assert f'id="neuralpd.api.{name}"' in api, name
+    assert "TrackingVectorEnv" in api and "configs/rose.yaml" in api  # the gym env, and the examples shown
 
 
 @pytest.mark.expensive

@@ -100,24 +100,6 @@ def test_bad_calls_raise_one_neuralpd_error(call, message):
     assert any(message in line for line in err.value.lines), err.value.lines
 
 
-def test_make_docs_builds_the_reference_from_the_docstrings(tmp_path):
-    """What `make docs` runs: a page per module, each public function with its example."""
-    import subprocess
-    import sys
-
-    pdoc = Path(sys.executable).parent / "pdoc"
-    subprocess.run(
-        [str(pdoc), "neuralpd.api", "neuralpd.errors", "--docformat", "restructuredtext", "-o", str(tmp_path)],
-        check=True,
-        capture_output=True,
-        cwd=ROOT,
-    )
-    page = (tmp_path / "neuralpd" / "api.html").read_text()
-    for name in api.__all__:
-        assert f'id="{name}"' in page, name
-    assert "neuralpd.run(&#34;configs/rose.yaml&#34;" in page or 'neuralpd.run("configs/rose.yaml"' in page
-
-
 def test_importing_neuralpd_loads_no_spec_models_and_no_numba():
     """Every command imports the package; what a command does not need is imported where it is used
     (a module-level import in api.py once made `import neuralpd` ten times slower)."""
