@@ -195,7 +195,7 @@ def run(
     """
     from neuralpd.runner import run_experiment
     from neuralpd.spec.load import spec_from  # here: `import neuralpd` loads no spec models (and no numba)
-    from neuralpd.studies.seeds import parse_seeds, run_seeds
+    from neuralpd.studies.seeds import no_draws_note, parse_seeds, run_seeds
 
     seed_text = None if seeds is None else _seeds_text(seeds)
     spec = spec_from(spec, set, overrides)
@@ -215,6 +215,11 @@ def run(
         loaded = _loaded(result.path, keep)
         loaded.moved = result.moved
         return loaded
+    note = no_draws_note(spec, len(seed_list))
+    if note:  # before it runs, as `neuralpd run --seeds` says it
+        import warnings
+
+        warnings.warn(note, stacklevel=2)
     study = run_seeds(spec, seed_list, out)
     if study.identical:  # as `neuralpd run --seeds` says it
         import warnings

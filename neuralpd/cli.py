@@ -178,16 +178,13 @@ def _run_seeds(config: Path, spec, seeds_text: str, out: Path | None):
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from neuralpd.studies.seeds import parse_seeds, run_seeds, seed_draws
+    from neuralpd.studies.seeds import no_draws_note, parse_seeds, run_seeds
 
     with refused():
         seeds = parse_seeds(seeds_text, spec.seed)
-    if len(seeds) > 1 and seed_draws(spec) == []:
-        typer.echo(
-            f"{spec.name}: nothing in this spec draws from the seed (no random initial weights, no measurement "
-            f"noise or floor): its {len(seeds)} seeds will give one run {len(seeds)} times",
-            err=True,
-        )
+    note = no_draws_note(spec, len(seeds))
+    if note:
+        typer.echo(note, err=True)
     columns = (
         TextColumn("{task.description}"),
         BarColumn(),

@@ -44,6 +44,17 @@ def seed_draws(spec) -> list[str] | None:
     return parts
 
 
+def no_draws_note(spec, seeds: int) -> str | None:
+    """What `run --seeds` (and neuralpd.run(seeds=...)) says before it runs a group of a spec in which
+    nothing draws from the seed; None where something does, or might (a plugin)."""
+    if seeds < 2 or seed_draws(spec) != []:
+        return None
+    return (
+        f"{spec.name}: nothing in this spec draws from the seed (no random initial weights, no measurement "
+        f"noise or floor): its {seeds} seeds will give one run {seeds} times"
+    )
+
+
 def parse_seeds(text: str, base_seed: int) -> list[int]:
     """'20' -> the 20 seeds base_seed .. base_seed + 19; '3,7,11' -> those seeds."""
     text = text.strip()

@@ -270,6 +270,11 @@ def test_a_seed_group_with_no_random_draw_is_said_before_it_runs(tmp_path):
         "det: nothing in this spec draws from the seed (no random initial weights, no measurement noise or "
         "floor): its 3 seeds will give one run 3 times"
     )
+    import neuralpd
+
+    with pytest.warns(UserWarning, match="det: nothing in this spec draws from the seed") as said:
+        neuralpd.run(str(tmp_path / "pid.yaml"), seeds=2, out=tmp_path / "api")
+    assert "its 2 seeds will give one run 2 times" in str(said[0].message)  # the API says it first too
 
 
 def test_pairs_within_a_task_and_one_factor_unless_asked():
