@@ -184,11 +184,8 @@ def nothing_finished_note(path: Path, seeds: int) -> str:
     left_out = "left out of the tables and the statistics; across tasks it ranks last"
     if len(stops) == 1 and seeds > 1 and None not in stops:
         status, step, reason = next(iter(stops))
-        try:
-            dt = float(rundir.RunDir(path).spec_dict().get("dt", 0.001))
-        except Exception:  # a group's config unreadable: the step alone
-            dt = None
-        when = f"step {step} (t = {step * dt:.4g} s)" if dt and step else f"step {step}"
+        dt = rundir.RunDir(path).spec_dict().get("dt")  # None where the group's config.yaml is unreadable
+        when = f"step {step} (t = {step * float(dt):.4g} s)" if dt and step else f"step {step}"
         return (
             f"{Path(path).name}: its deterministic run {status} at {when} ({reason}): every one of its "
             f"{seeds} seeds stopped there for that reason, so this is one run, not {seeds}; {left_out}"

@@ -328,8 +328,8 @@ def _practically_equal(metric: str, s, q: Question) -> bool:
 def _compare_pair(ga: Group, gb: Group, shared: list[str], q: Question) -> Pair:
     paired = ga.seeds == gb.seeds and len(ga.seeds) > 1
     # a side whose seeds all gave one run is one value: the other side is measured against it, untested
-    one_run = {"a": identical_seeds(ga), "b": identical_seeds(gb)}
-    constant = next((side for side, is_one in one_run.items() if is_one), "") if sum(one_run.values()) == 1 else ""
+    one_run = [side for side, g in (("a", ga), ("b", gb)) if identical_seeds(g)]
+    constant = one_run[0] if len(one_run) == 1 else ""
     paired = paired and not constant  # one run against seeds: nothing to pair
     rows, tested, equal, duplicates = [], [], [], []
     seen = {}  # (axis, the values) -> the first measure that had them
