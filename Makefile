@@ -75,6 +75,7 @@ bench: setup
 	$(BIN)/python benchmarks/bench_studies.py
 	$(BIN)/python benchmarks/bench_sim2real.py
 	$(BIN)/python benchmarks/bench_overheads.py
+	$(BIN)/python benchmarks/bench_rl.py
 
 # SNPD against PID under the three conditions of Table 6, in simulation: 20 seeds each, then a
 # comparison report (runs/robustness/report).
@@ -123,8 +124,9 @@ studies: setup
 # (stable-baselines3, torch's CPU build) with constraints-rl.txt's pins; make test never needs it.
 RL := runs/rl
 RL_STEPS ?= 2000000
+TORCH_CPU := https://download.pytorch.org/whl/cpu
 rl: setup
-	$(BIN)/python -m pip install --quiet -c constraints.txt -c constraints-rl.txt -e ".[rl]"
+	$(BIN)/python -m pip install --quiet --extra-index-url $(TORCH_CPU) -c constraints.txt -c constraints-rl.txt -e ".[rl]"
 	rm -rf $(RL)/identified $(RL)/policy $(RL)/rose-learned $(RL)/rose-snpd $(RL)/rose-pid $(RL)/report
 	@real='[]'; \
 	if [ -n "$(YOUBOT_LOGS)" ]; then \

@@ -10,6 +10,7 @@ import sys
 import tempfile
 import time
 
+import numpy as np
 from report import say  # benchmarks/report.py: what is printed is kept as JSON too
 
 ALL_CORES = os.sched_getaffinity(0)
@@ -207,30 +208,23 @@ def vector_env_costs(loop_us: float):
     """TrackingVectorEnv: 1024 PID-driven envs (the actions computed in numpy from the observations) on
     the rose, env-steps per second on one core and on every core, beside the run loop's figure."""
     import gymnasium
-    import numba
 
     import neuralpd.gym as ng
 
     spec = {"duration": 60.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
-    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=1024, vectorization_mode="vector_entry_point", spec=spec)
+    envs = gymnasium.make_vec(
+        ng.ENV_ID, num_envs=1024, vectorization_mode="vector_entry_point", spec=spec, threads="all"
+    )
     figures = {1: float("inf"), len(ALL_CORES): float("inf")}
     os.sched_setaffinity(0, ALL_CORES)  # numba's worker threads start now, free to run on every core
-    numba.set_num_threads(len(ALL_CORES))
     obs, _ = envs.reset(seed=0)
     obs, *_ = envs.step(1.5 * obs["e"])
-    e_prev = obs["e"]
     for _ in range(4):  # one core and every core in turn, the best of each: the machine's pace drifts
         for cores in figures:
             os.sched_setaffinity(0, set(sorted(ALL_CORES)[:cores]))
-            numba.set_num_threads(cores)
-            start = time.perf_counter()
-            for _ in range(1000):  # a block's feed of the measures in each stretch
-                u = 1.5 * obs["e"] + 0.5 * (obs["e"] - e_prev)  # the PD part of the shipped PID, in numpy
-                e_prev = obs["e"]
-                obs, *_ = envs.step(u)
-            figures[cores] = min(figures[cores], (time.perf_counter() - start) / 1000 / 1024 * 1e6)
+            envs.unwrapped.threads = cores
+            figures[cores] = min(figures[cores], _pd_driven_us(envs, 1000))
     os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
-    numba.set_num_threads(1)
     say(
         f"vector env, 1024 PID-driven envs: {figures[1]:.2f} us an env-step on one core = {figures[1] / loop_us:.2f}x "
         f"the run loop's {loop_us:.2f} (target at most 2x), {1e6 / figures[1]:,.0f} env-steps/s; "
@@ -238,6 +232,61 @@ def vector_env_costs(loop_us: float):
         f"{figures[1] / figures[len(ALL_CORES)]:.2f}x one core (target at least 1.6x)",
         vector_env_step_one_core=(figures[1], "us", 2 * loop_us),
         vector_env_all_cores_over_one=(figures[1] / figures[len(ALL_CORES)], "x", 1.6),
+    )
+
+
+def _pd_driven_us(envs, steps: int) -> float:
+    """Microseconds an env-step of `steps` steps under the PD part of the shipped PID, in numpy."""
+    obs = envs.step(np.zeros(envs.action_space.shape))[0]
+    e_prev = obs["e"]
+    start = time.perf_counter()
+    for _ in range(steps):  # a block's feed of the measures in each stretch
+        u = 1.5 * obs["e"] + 0.5 * (obs["e"] - e_prev)
+        e_prev = obs["e"]
+        obs, *_ = envs.step(u)
+    return (time.perf_counter() - start) / steps / envs.num_envs * 1e6
+
+
+def vector_env_contention():
+    """64 envs on every core, quiet and beside 2 busy processes (a learner's load): env-steps/s of the
+    default (one thread), of 1 thread and of every core's threads. The default must keep at least 0.6
+    of the 1-thread figure when the cores are taken."""
+    import gymnasium
+
+    import neuralpd.gym as ng
+
+    spec = {"duration": 60.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
+    os.sched_setaffinity(0, ALL_CORES)
+    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=64, vectorization_mode="vector_entry_point", spec=spec)
+    envs.reset(seed=0)
+    choices = {"default": envs.unwrapped.threads, "1 thread": 1, f"{len(ALL_CORES)} threads": len(ALL_CORES)}
+    rates = {}
+    for load in ("quiet", "beside 2 busy processes"):
+        busy = []
+        if load != "quiet":
+            busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+            time.sleep(0.5)
+        try:
+            for label, threads in choices.items():
+                envs.unwrapped.threads = threads
+                rates[load, label] = max(1e6 / _pd_driven_us(envs, 2000) for _ in range(3))
+        finally:
+            for process in busy:
+                process.kill()
+                process.wait()
+    os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
+    busy = "beside 2 busy processes"
+    ratio = rates[busy, "default"] / rates[busy, "1 thread"]
+    say(
+        "vector env, 64 envs, env-steps/s: "
+        + "; ".join(
+            f"{load}: " + ", ".join(f"{label} {rates[load, label]:,.0f}" for label in choices)
+            for load in ("quiet", busy)
+        )
+        + f"; under contention the default is {ratio:.2f}x the 1-thread figure (target at least 0.6x)",
+        vector_env_contended_default_over_one_thread=(ratio, "x", 0.6),
+        vector_env_contended_default=(rates[busy, "default"], "env-steps/s", None),
+        vector_env_quiet_all_threads=(rates["quiet", f"{len(ALL_CORES)} threads"], "env-steps/s", None),
     )
 
 
@@ -304,6 +353,7 @@ def main():
     )
     gym_step_costs()
     vector_env_costs(per_step[("PID", "analytic")])
+    vector_env_contention()
     dynamics_costs(per_step[("PID", "analytic")])
     os.sched_setaffinity(0, ALL_CORES)
     say(

@@ -94,15 +94,16 @@ def load_entry(entry: str, field: str = "entry", folders=()):
     return obj
 
 
-def validate_params(cls, params: dict, field: str):
-    """params through cls.Params when the class declares one (the validated model), else the dict."""
+def validate_params(cls, params: dict, field: str, base_dir=None):
+    """params through cls.Params when the class declares one (the validated model), else the dict.
+    base_dir, the spec file's folder, is the validation's context (a Params path relative to it)."""
     model = getattr(cls, "Params", None)
     if model is None:
         return dict(params)
     if not (isinstance(model, type) and issubclass(model, BaseModel)):
         raise PluginError([(field, f"{cls.__name__}.Params must be a pydantic BaseModel subclass")])
     try:
-        return model.model_validate(params)
+        return model.model_validate(params, context=None if base_dir is None else {"base_dir": str(base_dir)})
     except ValidationError as exc:
         lines = []
         for err in exc.errors():
@@ -167,7 +168,7 @@ class PythonKind(Strict):
         PluginError lines name the fields."""
         self._cls = load_entry(self.entry, "entry", folders)
         self.check_class(self._cls, "entry")
-        self._params = validate_params(self._cls, self.params, "params")
+        self._params = validate_params(self._cls, self.params, "params", folders[0] if folders else None)
         self.params = dump_params(self._params)
 
 
@@ -185,7 +186,9 @@ class InstalledKind(Strict):
     def resolve(self, folders=()) -> None:
         self._cls = load_entry(installed(self.group)[self.kind], "kind", folders)
         self.check_class(self._cls, "kind")
-        self._params = validate_params(self._cls, dict(self.__pydantic_extra__ or {}), "")
+        self._params = validate_params(
+            self._cls, dict(self.__pydantic_extra__ or {}), "", folders[0] if folders else None
+        )
         self.__pydantic_extra__ = dump_params(self._params)
 
 

@@ -5,12 +5,22 @@
 trains PPO (or --algo sac) through the batched vector env (neuralpd.gym.TrackingVectorEnv, autoreset
 disabled, neuralpd.gym.FlatVectorObservation and Gymnasium's RescaleAction, stable-baselines3's VecEnv by
 neuralpd.gym.sb3.sb3_vec_env), then writes into --out:
-  policy.npz     the policy's layers and what the env gave it (neuralpd.gym.learned.save_mlp);
-  learned.yaml   the spec with the policy as its controller (kind python, LearnedPolicy), to run with
-                 `neuralpd run learned.yaml --seeds 20` and compare beside SNPD and the PID;
-  training.json  env-steps, plant steps, wall time, the algorithm and its settings.
-Needs the rl extra: `pip install -c constraints.txt -c constraints-rl.txt -e '.[rl]'` (torch's CPU build; make rl
-installs it the same way).
+  policy.npz       the policy's layers and what the env gave it (neuralpd.gym.learned.from_sb3);
+  learned.yaml     the spec with the policy as its controller (kind python, LearnedPolicy, its path
+                   relative to the folder), to run with `neuralpd run learned.yaml --seeds 20`;
+  model.zip        stable-baselines3's own save (`PPO.load`, evaluate_policy), and
+  vecnormalize.pkl its VecNormalize statistics: `--resume` continues training from both;
+  training.json    env-steps, plant steps, wall time, the algorithm and its settings;
+  curve.csv        the return of each finished episode against the env-steps trained (the training curve).
+
+The reward weights each axis's squared error by --weight (1e4): at millimetre errors a unit weight gives
+rewards near 1e-6 a step, which PPO's value loss cannot tell from zero; 1e4 makes a 10 mm error cost 1 a
+step. VecNormalize then normalizes the observations (metres, seconds and millimetre errors side by side)
+and the rewards. The vector env steps on one thread (threads=1, its default), leaving the cores to torch.
+Needs the rl extra with torch's CPU build, as make rl installs it:
+    pip install --extra-index-url https://download.pytorch.org/whl/cpu \
+        -c constraints.txt -c constraints-rl.txt -e '.[rl]'
+
 """
 
 import argparse
@@ -22,33 +32,17 @@ from pathlib import Path
 
 import gymnasium
 import numpy as np
-import yaml
 from gymnasium.wrappers.vector import RescaleAction
 
 import neuralpd.gym as ng
-from neuralpd.gym.learned import save_mlp
+from neuralpd.gym.learned import from_sb3
 from neuralpd.gym.sb3 import sb3_vec_env
 from neuralpd.spec.load import SpecError, load_spec
 
-
-def layers_of(model, algo: str) -> tuple[list, str]:
-    """The actor's layers [(W, b)] as numpy, the last one the action's mean (SB3's MlpPolicy: Linear and
-    an activation per hidden layer, then action_net or mu)."""
-    import torch
-
-    if algo == "ppo":
-        hidden, head = model.policy.mlp_extractor.policy_net, model.policy.action_net
-    else:
-        hidden, head = model.policy.actor.latent_pi, model.policy.actor.mu
-    linear = [m for m in hidden if isinstance(m, torch.nn.Linear)] + [head]
-    activations = {type(m).__name__ for m in hidden if not isinstance(m, torch.nn.Linear)}
-    activation = {"Tanh": "tanh", "ReLU": "relu"}[activations.pop()]
-    return [
-        (m.weight.detach().numpy().astype(np.float64), m.bias.detach().numpy().astype(np.float64)) for m in linear
-    ], activation
-
-
-RL_EXTRA = "pip install -c constraints.txt -c constraints-rl.txt -e '.[rl]'"
+RL_EXTRA = (
+    "pip install --extra-index-url https://download.pytorch.org/whl/cpu "
+    "-c constraints.txt -c constraints-rl.txt -e '.[rl]'"
+)
 
 
 def _number(kind, low, strict: bool):
@@ -90,6 +84,16 @@ def arguments(argv=None) -> argparse.Namespace:
         "--weight", type=_number(float, 0, False), default=1e4, help="the reward's weight on each axis's squared error"
     )
     parser.add_argument("--seed", type=_number(int, 0, False), default=0)
+    parser.add_argument(
+        "--observation",
+        choices=("default", "memory"),
+        default="default",
+        help="memory: e_int and e_prev beside e (the integral and the last step's error)",
+    )
+    parser.add_argument(
+        "--residual", action="store_true", help="the action is added to the spec's own controller's command"
+    )
+    parser.add_argument("--resume", action="store_true", help="continue from --out's model.zip and vecnormalize.pkl")
     return parser.parse_args(argv)
 
 
@@ -110,6 +114,8 @@ def main():
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    if args.resume and not ((out / "model.zip").is_file() and (out / "vecnormalize.pkl").is_file()):
+        _fail(f"{out}: --resume needs model.zip and vecnormalize.pkl there (a training's --out)")
     out.mkdir(parents=True, exist_ok=True)
     inner = gymnasium.make_vec(
         ng.ENV_ID,
@@ -120,58 +126,83 @@ def main():
         u_max=args.u_max,
         weights=(args.weight,) * 3,
         autoreset_mode="disabled",
+        observation=args.observation,
+        residual=args.residual,
     )
     envs = ng.FlatVectorObservation(RescaleAction(inner, np.float32(-1), np.float32(1)))
-    # observations normalized by running statistics (saved with the policy, which applies them when it runs),
-    # rewards scaled: the errors are millimetres beside x_ref's metres and t's seconds
-    vec = VecNormalize(VecMonitor(sb3_vec_env(envs)), norm_obs=True, norm_reward=True, clip_obs=10.0)
-    if args.algo == "ppo":
-        model = PPO(
-            "MlpPolicy", vec, seed=args.seed, n_steps=512, batch_size=1024, learning_rate=3e-4, gamma=0.99, verbose=0
-        )
+    monitor = VecMonitor(sb3_vec_env(envs))
+    if args.resume:
+        vec = VecNormalize.load(str(out / "vecnormalize.pkl"), monitor)
+        model = (PPO if args.algo == "ppo" else SAC).load(str(out / "model.zip"), env=vec)
     else:
-        model = SAC("MlpPolicy", vec, seed=args.seed, verbose=0)
+        vec = VecNormalize(monitor, norm_obs=True, norm_reward=True, clip_obs=10.0)
+        if args.algo == "ppo":
+            model = PPO(
+                "MlpPolicy",
+                vec,
+                seed=args.seed,
+                n_steps=512,
+                batch_size=1024,
+                learning_rate=3e-4,
+                gamma=0.99,
+                verbose=0,
+            )
+        else:
+            model = SAC("MlpPolicy", vec, seed=args.seed, verbose=0)
+    curve = Curve(out / "curve.csv", append=args.resume)
     start = time.perf_counter()
-    model.learn(args.env_steps)
+    model.learn(args.env_steps, callback=curve, reset_num_timesteps=not args.resume)
     wall = time.perf_counter() - start
-    layers, activation = layers_of(model, args.algo)
+    model.save(str(out / "model.zip"))
+    vec.save(str(out / "vecnormalize.pkl"))
     training = {
         "algo": args.algo,
         "env_steps": int(model.num_timesteps),
         "plant_steps": int(model.num_timesteps) * args.frame_skip,
         "wall_s": round(wall, 1),
+        "env_steps_per_s": round(args.env_steps / wall),
         "envs": args.envs,
         "frame_skip": args.frame_skip,
         "u_max": args.u_max,
         "weight": args.weight,
+        "observation": args.observation,
+        "residual": args.residual,
         "seed": args.seed,
+        "resumed": args.resume,
         "spec": str(args.spec),
         "set": args.set,
     }
-    save_mlp(
-        out / "policy.npz",
-        layers,
-        activation=activation,
-        keys=list(inner.single_observation_space.keys()),
-        u_max=args.u_max,
-        frame_skip=args.frame_skip,
-        q_bounds=inner.q_bounds,
-        about={"training": training},
-        normalize=(vec.obs_rms.mean, vec.obs_rms.var, vec.clip_obs, vec.epsilon),
-    )
-    data = inner.run_spec.model_dump(mode="json")
-    data["name"] = f"{data['name']}-learned"
-    data["controller"] = {
-        "kind": "python",
-        "entry": "neuralpd.gym.learned:LearnedPolicy",
-        "params": {"path": str((out / "policy.npz").resolve())},
-    }
-    (out / "learned.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    learned = from_sb3(model, vec, out=out, name=f"{inner.run_spec.name}-learned")
     (out / "training.json").write_text(json.dumps(training, indent=2) + "\n")
     print(
         f"trained {args.algo.upper()} for {training['env_steps']} env-steps ({training['plant_steps']} plant steps) "
-        f"in {wall:.0f} s; the policy is {out / 'policy.npz'}, its spec {out / 'learned.yaml'}"
+        f"in {wall:.0f} s ({training['env_steps_per_s']} env-steps/s); the policy is {out / 'policy.npz'}, "
+        f"its spec {learned}"
     )
+
+
+def Curve(path: Path, append: bool):
+    """A stable-baselines3 callback writing each finished episode's return (VecMonitor's, before
+    normalization) against the env-steps trained, one CSV row each."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EpisodeReturns(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.file = path.open("a" if append else "w")
+            if not append:
+                self.file.write("env_steps,episode_return,episode_steps\n")
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                episode = info.get("episode")
+                if episode is not None:
+                    self.file.write(f"{self.num_timesteps},{episode['r']!r},{episode['l']}\n")
+            return True
+
+        def _on_training_end(self) -> None:
+            self.file.close()
+
+    return EpisodeReturns()
 
 
 if __name__ == "__main__":

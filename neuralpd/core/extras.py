@@ -29,7 +29,13 @@ EXTRA_OF = {
 SHOWN_AS = {"distributed": "dask.distributed", "stable_baselines3": "stable-baselines3"}
 
 
+# rl: torch's CPU build from PyTorch's index (PyPI's Linux torch brings about 20 CUDA packages)
+TORCH_CPU_INDEX = "https://download.pytorch.org/whl/cpu"
+
+
 def install_command(extra: str) -> str:
+    if extra == "rl":
+        return f"pip install --extra-index-url {TORCH_CPU_INDEX} 'neuralpd[rl]'"
     return f"pip install 'neuralpd[{extra}]'"
 
 

@@ -5,8 +5,16 @@ with the `rl` extra)."""
 
 import gymnasium
 
-from neuralpd.gym.policies import BuiltinPolicy, policy
-from neuralpd.gym.single import BOUND, OBSERVATIONS, U_MAX, FlatObservation, FlatVectorObservation, TrackingEnv
+from neuralpd.gym.policies import BatchedPolicy, BuiltinPolicy, policy
+from neuralpd.gym.single import (
+    BOUND,
+    OBSERVATIONS,
+    U_MAX,
+    EpisodeSummary,
+    FlatObservation,
+    FlatVectorObservation,
+    TrackingEnv,
+)
 from neuralpd.gym.vector import TrackingVectorEnv
 
 ENV_ID = "neuralpd/Tracking-v0"
@@ -16,7 +24,9 @@ __all__ = [
     "BOUND",
     "OBSERVATIONS",
     "U_MAX",
+    "BatchedPolicy",
     "BuiltinPolicy",
+    "EpisodeSummary",
     "FlatObservation",
     "FlatVectorObservation",
     "TrackingEnv",
@@ -32,7 +42,9 @@ def register_envs() -> None:
     it by itself."""
     if ENV_ID not in gymnasium.envs.registry:
         gymnasium.register(
-            id=ENV_ID, entry_point="neuralpd.gym:TrackingEnv", vector_entry_point="neuralpd.gym:TrackingVectorEnv"
+            id=ENV_ID,
+            entry_point="neuralpd.gym:TrackingEnv",
+            vector_entry_point="neuralpd.gym:TrackingVectorEnv",
         )
 
 

@@ -53,10 +53,16 @@ def _spec(spec):
 # tanh output stays below 1 m/s), and it is the [-1, 1] learners want
 U_MAX = 1.0
 BOUND = 1.0e3  # m, m/s, rad: the finite bound of an observation nothing physical bounds (a workspace is metres)
-OBSERVATIONS = ("default", "full")
+OBSERVATIONS = ("default", "full", "memory")
+RENDER_MODES = ("rgb_array", "human")
 FEED_ROWS = (
     1000  # steps per feed of the measures (the vector env's too: the same chunks give the same sums, bit for bit)
 )
+SHOWN = {  # the observation's keys; Gymnasium's Dict sorts them
+    "default": ("e", "x_ref", "xdot_ref", "q", "t"),
+    "full": ("t", "dt", "e", "x", "x_ref", "xdot_ref", "q", "J"),
+    "memory": ("e", "e_int", "e_prev", "x_ref", "xdot_ref", "q", "t"),
+}
 ACTION_DTYPE = np.float32  # stable-baselines3 warns on float64 actions (cast errors); the plant computes in float64
 
 
@@ -156,6 +162,28 @@ def joint_command(J, qdot):
     return u
 
 
+def _time_limit_of_make() -> int | None:
+    """The TimeLimit that gymnasium.make is about to put around the env being made, if any: make does not
+    pass its max_episode_steps to the env, which would otherwise truncate there without knowing it (and
+    without info["summary"]). Read from make's own frame; None when the env is not made by make."""
+    import inspect
+
+    from gymnasium.envs import registration
+
+    frame = inspect.currentframe()
+    try:
+        while frame is not None:
+            if frame.f_code is registration.make.__code__:
+                limit = frame.f_locals.get("max_episode_steps")
+                if limit is None:
+                    limit = getattr(frame.f_locals.get("env_spec"), "max_episode_steps", None)
+                return None if limit is None or limit == -1 else int(limit)
+            frame = frame.f_back
+        return None
+    finally:
+        del frame
+
+
 def _box(low, high, shape, dtype=np.float64) -> spaces.Box:
     return spaces.Box(
         np.broadcast_to(np.asarray(low, dtype=dtype), shape).copy(),
@@ -180,7 +208,7 @@ class TrackingEnv(gymnasium.Env):
         (True, False, False)
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}  # render_fps: each env's own, its env-step rate
 
     BLOCK_STEPS = BLOCK_STEPS  # the reference and the plant's draws are made a block at a time, as the run's
     reference_blocks = None  # a vector env's shared {block start: reference}: None, each env makes its own
@@ -196,6 +224,9 @@ class TrackingEnv(gymnasium.Env):
         frame_skip: int = 1,
         observation: str = "default",
         u_max: float = U_MAX,
+        residual: bool = False,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
         **overrides,
     ):
         from neuralpd.disturbances.registry import speed_limits
@@ -214,6 +245,22 @@ class TrackingEnv(gymnasium.Env):
             raise ValueError(f"observation={observation!r}: one of {', '.join(OBSERVATIONS)}")
         if isinstance(u_max, bool) or not (isinstance(u_max, (int, float)) and np.isfinite(u_max) and u_max > 0):
             raise ValueError(f"u_max={u_max!r}: a finite speed > 0 (m/s)")
+        if not isinstance(residual, (bool, np.bool_)):
+            raise ValueError(
+                f"residual={residual!r}: True (the action added to the spec's controller's command) or False"
+            )
+        if residual and action != "cartesian":
+            raise ValueError("residual=True takes action='cartesian': the action is added to the controller's u (m/s)")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps={max_episode_steps!r}: a whole number of env-steps, 1 or more (or None)"
+            )
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={render_mode!r}: one of {', '.join(RENDER_MODES)} (or None)")
         if u_max > np.finfo(ACTION_DTYPE).max:
             raise ValueError(
                 f"u_max={u_max!r}: at most {np.finfo(ACTION_DTYPE).max:.3g} (the action box is float32, "
@@ -222,7 +269,9 @@ class TrackingEnv(gymnasium.Env):
         self.run_spec = spec_from(spec, set, overrides)
         self.action_kind, self.weights, self.effort = action, weights, float(effort)
         self.frame_skip, self.observation_kind = int(frame_skip), observation
-        robot = build_robot(self.run_spec.robot)
+        self.residual, self.memory, self.u_max = bool(residual), observation == "memory", float(u_max)
+        self.render_mode = render_mode
+        self.robot = robot = build_robot(self.run_spec.robot)
         self.kin = robot.kinematics(self.run_spec.backend)
         info = robot.info
         self.n_joints = n = info.n_joints
@@ -249,15 +298,24 @@ class TrackingEnv(gymnasium.Env):
             "xdot_ref": _box(-BOUND, BOUND, (3,)),
             "q": _box(q_low, q_high, (n,)),
             "J": _box(-BOUND, BOUND, (3, n)),
+            "e_int": _box(-BOUND, BOUND, (3,)),
+            "e_prev": _box(-BOUND, BOUND, (3,)),
         }
-        shown = (
-            ("e", "x_ref", "xdot_ref", "q", "t")
-            if observation == "default"
-            else ("t", "dt", "e", "x", "x_ref", "xdot_ref", "q", "J")
-        )
-        self.observation_space = spaces.Dict({k: keys[k] for k in shown})
-        self.params = loop_params(self.run_spec)  # the run's own (its feedforward is the policy's business)
+        self.observation_space = spaces.Dict({k: keys[k] for k in SHOWN[observation]})
+        # the run's own; its feedforward is the controller's, so the residual's base takes it, a policy not
+        self.params = loop_params(self.run_spec)
         self.episode_steps = -(-self.run_spec.steps // self.frame_skip)
+        if max_episode_steps is None:
+            max_episode_steps = _time_limit_of_make()
+        if max_episode_steps is not None:
+            self.episode_steps = min(self.episode_steps, int(max_episode_steps))
+        self.step_limit = self.episode_steps  # env-steps: the spec's duration, or max_episode_steps when shorter
+        self.metadata = {**self.metadata, "render_fps": 1.0 / (self.frame_skip * self.run_spec.nominal_dt)}
+        self.figure = None
+        if render_mode == "human":
+            from neuralpd.gym.render import needs_display
+
+            needs_display()
         self.episode_spec, self._first, self.over, self.measures = None, True, True, None
         import os
         import tempfile
@@ -293,8 +351,11 @@ class TrackingEnv(gymnasium.Env):
         self.identity, self.limits = not exp.disturbed, exp.limits
         self.disturbances = exp.disturbances  # plugin models: on the command, before the built-in chain
         self.dynamics = exp.dynamics  # MuJoCo moves the joints (dynamics: kind mujoco), else None
+        # the residual's base: the spec's controller, its initial weights drawn as `neuralpd run` draws them
+        self.base = exp.controller if self.residual else None
         self.fast = (
             self.identity
+            and not self.residual
             and self.action_kind == "cartesian"
             and isinstance(self.kin, AnalyticKinematics)
             and self.dynamics is None
@@ -302,6 +363,9 @@ class TrackingEnv(gymnasium.Env):
         self.plant_state = fresh_state(self.source.fixed)
         self.q = np.array(spec.robot.q0, dtype=np.float64)
         self.k, self.n, self.block_start, self.block_end, self.over = 0, spec.steps, 0, 0, False
+        self.elapsed = 0  # env-steps of the episode
+        # memory: sum of e dt over the steps made, and the last step's e (zeros before the first)
+        self.e_int, self.e_prev = np.zeros(3), np.zeros(3)
         self.applied, self.saturated, self.at_limit = (
             np.zeros(self.n_joints),
             np.zeros(self.n_joints, np.bool_),
@@ -342,6 +406,9 @@ class TrackingEnv(gymnasium.Env):
 
     def close(self):
         self._drop_measures()
+        if self.figure is not None:
+            self.figure.close()
+            self.figure = None
         super().close()
 
     def _row(self, k: int) -> int:
@@ -382,6 +449,16 @@ class TrackingEnv(gymnasium.Env):
         q = _inside(self.q, *self.q_bounds)
         if self.observation_kind == "default":
             return {"e": self.e.copy(), "x_ref": x_ref.copy(), "xdot_ref": xdot_ref.copy(), "q": q, "t": np.array([t])}
+        if self.memory:
+            return {
+                "e": self.e.copy(),
+                "e_int": self.e_int.copy(),
+                "e_prev": self.e_prev.copy(),
+                "x_ref": x_ref.copy(),
+                "xdot_ref": xdot_ref.copy(),
+                "q": q,
+                "t": np.array([t]),
+            }
         return {
             "t": np.array([t]),
             "dt": np.array([float(self.dts[min(k, len(self.dts) - 1)])]),
@@ -447,6 +524,7 @@ class TrackingEnv(gymnasium.Env):
     def _plant_step(self, action) -> tuple[int, float, np.ndarray | None]:
         """One plant step under the held action: (reason, reward after it, observation or None)."""
         row = self._row(self.k)
+        before = self.e.copy() if self.memory else None  # the error this step answers, for the memory
         if self.fast and row + 1 < len(self.t) and self.k + 1 < self.n and self.filled + 1 < len(self.rows["t"]):
             # within the block and the feed: the whole step in one compiled call, into the env's own buffers
             p = self.params
@@ -478,24 +556,28 @@ class TrackingEnv(gymnasium.Env):
             self.filled += 1
             self.k += 1
             self.error = self.e  # no measurement model: the measured error is the true one
+            if before is not None:
+                self._remember(before, self.dts[row])
             return loop.OK, -cost, self._observation(row + 1)
         joints = self.action_kind != "cartesian"
         u = joint_command(self.J, action) if joints else action
+        obs = None
+        if self.disturbances or getattr(self.base, "observes", False):
+            obs = Observation(
+                float(self.t[row]),
+                float(self.dts[row]),
+                self.e.copy(),
+                self.x_ref[row] - self.e,
+                self.x_ref[row].copy(),
+                self.xdot_ref[row].copy(),
+                self.q.copy(),
+                self.J.copy(),
+            )
+        if self.base is not None:  # the spec's controller steps and adapts as in `neuralpd run`; the action adds to it
+            u = self._base_command(row, obs) + action
         if self.fast:  # the same arithmetic in one compiled call
             reason, qdot, x, J = loop.resolved_step(self.q, action, self.J, self.dts[row], self.kin.g, self.params)
         else:
-            obs = None
-            if self.disturbances:
-                obs = Observation(
-                    float(self.t[row]),
-                    float(self.dts[row]),
-                    self.e.copy(),
-                    self.x_ref[row] - self.e,
-                    self.x_ref[row].copy(),
-                    self.xdot_ref[row].copy(),
-                    self.q.copy(),
-                    self.J.copy(),
-                )
             reason, qdot = loop.advance(
                 self.kin,
                 self.q,
@@ -520,6 +602,8 @@ class TrackingEnv(gymnasium.Env):
             return reason, 0.0, None
         self._record(row, u, qdot)
         self.k += 1
+        if before is not None:
+            self._remember(before, self.dts[row])
         if self.k >= self.n:
             observation = self._after_last_step(row)
         elif self.fast:
@@ -530,6 +614,24 @@ class TrackingEnv(gymnasium.Env):
         else:
             observation = self._observe()
         return loop.OK, -_cost(self.error, u, self.weights, self.effort), observation
+
+    def _remember(self, e, dt) -> None:
+        """The memory after a step that answered e and lasted dt: in place (a vector env's views)."""
+        self.e_int += e * dt
+        self.e_prev[:] = e
+
+    def _base_command(self, row: int, obs) -> np.ndarray:
+        """The residual's base: the spec's controller's u for this step (its feedforward too), from the
+        measured error, as python_block computes it."""
+        from neuralpd.controllers.instances import PluginStepError
+
+        try:
+            u = self.base(self.e, obs) if getattr(self.base, "observes", False) else self.base(self.e)
+        except PluginStepError as exc:
+            raise RuntimeError(f"controller: {exc}") from None
+        if self.params.feedforward:
+            u = u + self.xdot_ref[row]
+        return u
 
     def step(self, action):
         if self.over:  # Gymnasium's rule: an episode that ended is reset before its next step
@@ -555,11 +657,53 @@ class TrackingEnv(gymnasium.Env):
             reward += r
             if self.k >= self.n:
                 break
-        self.over = self.k >= self.n
+        self.elapsed += 1
+        self.over = self.k >= self.n or self.elapsed >= self.step_limit
         info = {"error": self.error.copy(), "clipped": clipped}
         if self.over:
             info["summary"] = self._summary()
         return observation, reward, False, self.over, info
+
+    def summary_so_far(self) -> dict:
+        """The episode's measures over the steps made, ending it: what a TimeLimit wrapper's truncation
+        gets in info["summary"] (EpisodeSummary), as the env's own ending would."""
+        if self.measures is None:
+            raise gymnasium.error.ResetNeeded("no episode under way: call reset() first")
+        self.over = True
+        return self._summary()
+
+    def render(self):
+        """A frame of the robot (its links from forward kinematics), the end effector, the reference's
+        path and its point now, drawn with matplotlib's Agg: (H, W, 3) uint8 for "rgb_array"; "human"
+        shows it in a window. None without a render_mode."""
+        if self.render_mode is None:
+            return None
+        from neuralpd.gym import render
+
+        if self.figure is None:
+            self.figure = render.Scene(self.robot, self.run_spec)
+        k = self._row(min(self.k, self.n - 1))
+        frame = self.figure.draw(self.q, self.x_ref[k], float(self.t[k]))
+        if self.render_mode == "human":
+            self.figure.show(frame)
+            return None
+        return frame
+
+
+class EpisodeSummary(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
+    """info["summary"] on a truncation the env did not make itself: a TimeLimit wrapped by hand
+    (`EpisodeSummary(TimeLimit(env, N))`), which the env cannot see. gymnasium.make's max_episode_steps
+    needs no wrapper: the env truncates there itself."""
+
+    def __init__(self, env):
+        gymnasium.utils.RecordConstructorArgs.__init__(self)
+        gymnasium.Wrapper.__init__(self, env)
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        if (terminated or truncated) and "summary" not in info:
+            info = {**info, "summary": self.env.unwrapped.summary_so_far()}
+        return observation, reward, terminated, truncated, info
 
 
 class FlatObservation(gymnasium.ObservationWrapper, gymnasium.utils.RecordConstructorArgs):

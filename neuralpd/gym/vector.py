@@ -30,6 +30,7 @@ import uuid
 from pathlib import Path
 
 import gymnasium
+import numba
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
@@ -108,6 +109,10 @@ def _plant_step_of(
     if reason != OK:
         REASON[i] = reason
         return
+    o_xr, o_xdr, o_t, o_dt, o_q, e_int, e_prev = OBS  # the observation's rows, then the memory's (kept)
+    for a in range(3):  # the memory: the error this step answers, and its integral over the step
+        e_int[i, a] += E[i, a] * DT[r, i]
+        e_prev[i, a] = E[i, a]
     if identity:
         for c in range(q.shape[0]):
             q[c] += DT[r, i] * qdot[c]
@@ -147,8 +152,7 @@ def _plant_step_of(
         E[i, a] = XR[r, i, a] - XM[i, a]
         ERR[i, a] = XR[r, i, a] - x[a]
     REWARD[i] -= _cost(ERR[i], u, weights, effort)
-    o_xr, o_xdr, o_t, o_dt, o_q = OBS  # the observation's rows that the stacked state does not hold as they are
-    for a in range(3):
+    for a in range(3):  # the observation's rows that the stacked state does not hold as they are
         o_xr[i, a] = XR[r, i, a]
         o_xdr[i, a] = XDR[r, i, a]
     o_t[i, 0] = T[r, i]
@@ -307,8 +311,9 @@ def _plant_steps(
     row for the measures, the joints and the plant's state in place, then (within the block) the next
     reading: XM the measured x, JM the controllers' Jacobian, E the measured error, ERR the true one,
     subtracts the step's cost from REWARD[i], and writes the observation's reference, time and bounded q
-    into OBS. NEEDS[i] says what the Python side does next (a block's or the episode's end), REASON[i]
-    is the divergence check's, done[i] the steps made."""
+    into OBS, whose last two arrays are the memory observation's e_int and e_prev (updated at every
+    step). NEEDS[i] says what the Python side does next (a block's or the episode's end), REASON[i] is the
+    divergence check's, done[i] the steps made."""
     for i in prange(Q.shape[0]):
         if active[i]:  # prange's index is unsigned: the steps take a signed one
             _frames_of(
@@ -379,6 +384,22 @@ def _contiguous(bundle):
     return bundle._make(np.ascontiguousarray(v) if isinstance(v, np.ndarray) else v for v in bundle)
 
 
+def step_threads(threads: int | str) -> int:
+    """The compiled step's thread count: a whole number from 1 to numba's pool size, or "all" (the pool).
+
+    One by default: a learner beside the env (torch's own pool, or other processes) already holds the
+    cores, and two pools on them thrash (PPO beside 2 numba threads ran 10 times slower than beside 1).
+    An env alone on the machine steps faster with "all"."""
+    pool = numba.config.NUMBA_NUM_THREADS
+    if threads == "all":
+        return pool
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= pool:
+        raise ValueError(
+            f"threads={threads!r}: a whole number from 1 to {pool} (numba's thread pool, NUMBA_NUM_THREADS), or 'all'"
+        )
+    return int(threads)
+
+
 def python_path_reasons(env: TrackingEnv) -> list[str]:
     """Why a sub-env cannot take the compiled step: the spec's keys that need the Python path."""
     spec, reasons = env.run_spec, []
@@ -393,6 +414,8 @@ def python_path_reasons(env: TrackingEnv) -> list[str]:
             reasons.append(f"disturbance[{i}].kind: {model.kind} (a Python plugin model)")
     if spec.dynamics is not None:
         reasons.append(f"dynamics.kind: {spec.dynamics.kind} (the physics steps on the Python path)")
+    if env.residual:
+        reasons.append(f"residual=True (the spec's controller, {spec.controller.kind}, steps on the Python path)")
     return reasons
 
 
@@ -400,7 +423,10 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
     """N TrackingEnvs of one spec, stepped together: `step(actions)` with actions (N, 3) (or (N, joints)),
     observations as a Dict of (N, ...) arrays. Takes TrackingEnv's options (spec, action, weights,
     effort, set, frame_skip, observation, u_max, overrides), `autoreset_mode` ("next_step", Gymnasium's
-    default; "same_step"; "disabled") and `compiled=None` (True: refuse the Python path; False: take it).
+    default; "same_step"; "disabled"), `compiled=None` (True: refuse the Python path; False: take it) and
+    `threads=1`, the compiled step's thread count (step_threads: one by default, so that a learner's own
+    thread pool beside it keeps the cores; "all" for an env alone on the machine). The threads change the
+    speed, never the numbers: each sub-env's step is its own.
 
     Examples:
         >>> import gymnasium, numpy as np, neuralpd.gym
@@ -429,12 +455,16 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         frame_skip: int = 1,
         observation: str = "default",
         u_max: float = U_MAX,
+        residual: bool = False,
+        max_episode_steps: int | None = None,
         compiled: bool | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        threads: int | str = 1,
         **overrides,
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: a whole number of envs, 1 or more")
+        self.threads = step_threads(threads)
         template = TrackingEnv(
             spec,
             action,
@@ -444,6 +474,8 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             frame_skip=frame_skip,
             observation=observation,
             u_max=u_max,
+            residual=residual,
+            max_episode_steps=max_episode_steps,
             **overrides,
         )
         template.BLOCK_STEPS = FEED_ROWS  # a block per feed: N blocks in memory, not N of the run's 20,000 steps
@@ -497,6 +529,7 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         self.RE, self.RT, self.RU = z((block, n, 3)), z((block, n)), z((block, n, 3))
         self.RQD, self.RLIM = z((block, n, joints)), z((block, n), np.bool_)
         self.ERR, self.XM, self.E, self.U = z((n, 3)), z((n, 3)), z((n, 3)), z((n, 3))
+        self.E_INT, self.E_PREV, self.ELAPSED = z((n, 3)), z((n, 3)), z(n, np.int64)
 
     def _adopt_block(self, i: int) -> None:
         """Sub-env i's current block (its reference and plant draws) into the stacked arrays."""
@@ -528,7 +561,13 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         env = self.envs[i]
         self.Q[i] = env.q
         env.q = self.Q[i]
-        for name, stacked in (("applied", self.APPLIED), ("saturated", self.SAT), ("at_limit", self.LIM)):
+        for name, stacked in (
+            ("applied", self.APPLIED),
+            ("saturated", self.SAT),
+            ("at_limit", self.LIM),
+            ("e_int", self.E_INT),
+            ("e_prev", self.E_PREV),
+        ):
             stacked[i] = getattr(env, name)
             setattr(env, name, stacked[i])
         size = len(env.rows["t"])
@@ -540,7 +579,7 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             "limited": self.RLIM[:size, i],
         }  # strided views: the feed copies
         self.RLIM[:, i] = False
-        self.K[i], self.FILLED[i] = 0, 0
+        self.K[i], self.FILLED[i], self.ELAPSED[i] = 0, 0, 0
         self._adopt_block(i)
         self.states[i] = _contiguous(env.plant_state)
         self._adopt_reading(i)
@@ -662,56 +701,69 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         ended = {}  # sub-env -> its summary
         template = self.envs[0]
         joints = self.Q.shape[1]
-        OBS = (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 1)), np.empty((n, 1)), np.empty((n, joints)))
+        OBS = (
+            np.empty((n, 3)),
+            np.empty((n, 3)),
+            np.empty((n, 1)),
+            np.empty((n, 1)),
+            np.empty((n, joints)),
+            self.E_INT,
+            self.E_PREV,
+        )
         frames, done = np.where(active, self.frame_skip, 0), np.zeros(n, np.int64)
         stepping = active.copy()  # `active` narrows as sub-envs finish their frames; these all stepped
         while True:
             needs[:] = STEPPED
             done[:] = 0
-            _plant_steps(
-                active,
-                frames,
-                done,
-                self.Q,
-                actions,
-                self.JM,
-                self.joints,
-                self.K,
-                self.ROW,
-                template.n,
-                self.BLOCK_END,
-                self.T,
-                self.XR,
-                self.XDR,
-                self.DT,
-                template.kin.g,
-                template.params,
-                self.plants,
-                self.states,
-                template.identity,
-                template.observed,
-                template.limits,
-                self.APPLIED,
-                self.SAT,
-                self.LIM,
-                self.FILLED,
-                self.RE,
-                self.RT,
-                self.RU,
-                self.RQD,
-                self.RLIM,
-                self.ERR,
-                self.XM,
-                self.E,
-                self.U,
-                template.weights,
-                template.effort,
-                reason,
-                needs,
-                reward,
-                OBS,
-                *self.q_bounds,
-            )
+            pool = numba.get_num_threads()  # numba's setting is the calling thread's own: restored after
+            numba.set_num_threads(self.threads)
+            try:
+                _plant_steps(
+                    active,
+                    frames,
+                    done,
+                    self.Q,
+                    actions,
+                    self.JM,
+                    self.joints,
+                    self.K,
+                    self.ROW,
+                    template.n,
+                    self.BLOCK_END,
+                    self.T,
+                    self.XR,
+                    self.XDR,
+                    self.DT,
+                    template.kin.g,
+                    template.params,
+                    self.plants,
+                    self.states,
+                    template.identity,
+                    template.observed,
+                    template.limits,
+                    self.APPLIED,
+                    self.SAT,
+                    self.LIM,
+                    self.FILLED,
+                    self.RE,
+                    self.RT,
+                    self.RU,
+                    self.RQD,
+                    self.RLIM,
+                    self.ERR,
+                    self.XM,
+                    self.E,
+                    self.U,
+                    template.weights,
+                    template.effort,
+                    reason,
+                    needs,
+                    reward,
+                    OBS,
+                    *self.q_bounds,
+                )
+            finally:
+                numba.set_num_threads(pool)
             frames -= done
             for i in [i for i in special if active[i] and done[i] and needs[i] == STEPPED and reason[i] == OK]:
                 del special[i]  # a later step's observation, which the compiled step wrote, replaces it
@@ -745,11 +797,19 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             active &= frames > 0
             if not active.any():
                 break
-        o_xr, o_xdr, o_t, o_dt, o_q = OBS
+        self.ELAPSED[stepping] += 1
+        for i in np.flatnonzero(stepping & ~(terminated | truncated) & (self.ELAPSED >= template.step_limit)):
+            env = self.envs[i]  # max_episode_steps reached before the spec's end: truncated, its summary given
+            self._lend(i)
+            ended[i] = env._summary()
+            truncated[i] = True
+        o_xr, o_xdr, o_t, o_dt, o_q, e_int, e_prev = OBS
         observations = {"e": self.E.copy(), "x_ref": o_xr, "xdot_ref": o_xdr, "q": o_q, "t": o_t}
         if self.observation_kind == "full":
             observations.update(dt=o_dt, x=np.clip(self.XM, -BOUND, BOUND), J=np.clip(self.JM, -BOUND, BOUND))
-            observations = {key: observations[key] for key in self.single_observation_space}
+        elif self.observation_kind == "memory":
+            observations.update(e_int=e_int.copy(), e_prev=e_prev.copy())
+        observations = {key: observations[key] for key in self.single_observation_space}
         for i, obs in special.items():
             for key in observations:
                 observations[key][i] = obs[key]

@@ -81,3 +81,47 @@ def test_a_missing_policy_file_or_a_bad_activation_is_refused(tmp_path):
     }
     with pytest.raises(Exception, match="none.npz: no such policy file"):
         neuralpd.run(spec, out=tmp_path / "run")
+
+
+@pytest.mark.parametrize("algorithm", ["PPO", "SAC"])
+def test_from_sb3_writes_the_actor_that_stable_baselines3_runs(tmp_path, algorithm):
+    sb3 = pytest.importorskip("stable_baselines3", reason="from_sb3 needs the rl extra (stable-baselines3)")
+    from gymnasium.wrappers.vector import RescaleAction
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from neuralpd.gym.learned import env_action, from_sb3, mlp_output, normalized
+    from neuralpd.gym.sb3 import sb3_vec_env
+
+    spec = {"duration": 0.5, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}}
+    inner = gymnasium.make_vec(
+        ng.ENV_ID,
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        spec=spec,
+        frame_skip=5,
+        u_max=0.05,
+        autoreset_mode="disabled",
+        observation="memory",
+        residual=algorithm == "SAC",
+    )
+    envs = ng.FlatVectorObservation(RescaleAction(inner, np.float32(-1), np.float32(1)))
+    vec = VecNormalize(sb3_vec_env(envs))
+    options = {"n_steps": 32, "batch_size": 64} if algorithm == "PPO" else {"learning_starts": 10}
+    model = getattr(sb3, algorithm)("MlpPolicy", vec, seed=0, **options).learn(100)
+    learned = from_sb3(model, out=tmp_path / "policy")
+    layers, meta, _ = load_mlp(tmp_path / "policy" / "policy.npz")
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x = rng.normal(0, 0.3, envs.single_observation_space.shape)
+        sb3_action = 0.05 * model.predict(vec.normalize_obs(x[None]), deterministic=True)[0][0]  # RescaleAction's
+        ours = env_action(meta, mlp_output(layers, meta["activation"], normalized(meta, x)))
+        np.testing.assert_allclose(ours, sb3_action, rtol=0, atol=1e-6)
+    import yaml
+
+    data = yaml.safe_load(learned.read_text())
+    assert data["controller"]["params"]["path"] == "policy.npz"  # relative: the folder can move
+    assert ("base" in data["controller"]["params"]) == (algorithm == "SAC")
+    moved = tmp_path / "moved"
+    (tmp_path / "policy").rename(moved)
+    run = neuralpd.run(moved / "learned.yaml", duration=0.2)
+    assert run.summary.set_index("metric").loc["rms"].max() < 1.0

@@ -54,6 +54,11 @@ def joints(obs):  # a joint-space action from the full observation's Jacobian
             {"action": "joints", "observation": "full", "frame_skip": 2},
             joints,
         ),
+        (
+            {"duration": 2.2, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}, "disturbance": NOISY},
+            {"observation": "memory", "frame_skip": 3},
+            pid,
+        ),
     ],
 )
 def test_each_sub_env_is_the_single_env_of_its_seed_bit_for_bit(spec, options, policy):
@@ -250,3 +255,28 @@ def test_the_first_reset_without_a_seed_runs_the_specs_seed_plus_the_sub_envs_in
     assert info["seed"].tolist() == [7, 8, 9]
     _, info = envs.reset()  # later: each sub-env's own generator, seeded by its first seed
     assert len(set(info["seed"].tolist())) == 3 and info["seed"].tolist() != [7, 8, 9]
+
+
+def test_the_threads_change_the_speed_not_the_numbers():
+    import numba
+
+    spec = {"duration": 1.5, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}, "disturbance": NOISY}
+    pool = numba.get_num_threads()
+    runs = {}
+    for threads in (1, "all"):
+        envs = ng.TrackingVectorEnv(4, spec, threads=threads, observation="memory")
+        assert envs.threads == (1 if threads == 1 else numba.config.NUMBA_NUM_THREADS)
+        obs, _ = envs.reset(seed=0)
+        steps = []
+        for _ in range(1200):  # past a feed of the measures
+            obs, reward, *_ = envs.step(pid(obs))
+            steps.append((reward, obs["e"], obs["e_int"]))
+        assert numba.get_num_threads() == pool  # the env's setting is its own calls' only
+        runs[threads] = steps
+    for one, every in zip(runs[1], runs["all"]):
+        for a, b in zip(one, every):
+            np.testing.assert_array_equal(a, b)
+    assert ng.TrackingVectorEnv(2, spec).threads == 1  # the default leaves the cores to a learner
+    for bad in (0, 1.5, True, numba.config.NUMBA_NUM_THREADS + 1, "some"):
+        with pytest.raises(ValueError, match="threads="):
+            ng.TrackingVectorEnv(2, spec, threads=bad)
