@@ -37,6 +37,8 @@ from gymnasium.vector.utils import batch_space
 from numba import njit, prange
 from numba.typed import List
 
+from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
+from neuralpd.controllers.registry import CODES, controller_step
 from neuralpd.disturbances.registry import BY_KIND as BUILTIN_MODELS
 from neuralpd.disturbances.registry import plant_observe_call, plant_step_call
 from neuralpd.gym.single import BOUND, FEED_ROWS, U_MAX, TrackingEnv, _cost, joint_command
@@ -65,6 +67,8 @@ def _plant_step_of(
     DT,
     g,
     loop,
+    base_kind,
+    BASE,
     plants,
     states,
     identity,
@@ -102,8 +106,15 @@ def _plant_step_of(
         qdot = A[i].copy()
         u[:] = joint_command(J, qdot)
     else:
-        for a in range(3):
-            u[a] = A[i, a]
+        if base_kind >= 0:  # residual: the spec's controller's u (its feedforward too), the action added
+            controller_step(base_kind, BASE[0][i], BASE[1][i], E[i], u)
+            for a in range(3):
+                if loop.feedforward:
+                    u[a] = u[a] + XDR[r, i, a]
+                u[a] = u[a] + A[i, a]
+        else:
+            for a in range(3):
+                u[a] = A[i, a]
         qdot = resolved_rates(q, u, J, g, loop.exact_gradient, loop.gradient_step, loop.k0)
     reason = check(u, qdot, loop.max_joint_speed)
     if reason != OK:
@@ -180,6 +191,8 @@ def _frames_of(
     DT,
     g,
     loop,
+    base_kind,
+    BASE,
     plants,
     states,
     identity,
@@ -226,6 +239,8 @@ def _frames_of(
             DT,
             g,
             loop,
+            base_kind,
+            BASE,
             plants,
             states,
             identity,
@@ -279,6 +294,8 @@ def _plant_steps(
     DT,
     g,
     loop,
+    base_kind,
+    BASE,
     plants,
     states,
     identity,
@@ -334,6 +351,8 @@ def _plant_steps(
                 DT,
                 g,
                 loop,
+                base_kind,
+                BASE,
                 plants,
                 states,
                 identity,
@@ -414,8 +433,8 @@ def python_path_reasons(env: TrackingEnv) -> list[str]:
             reasons.append(f"disturbance[{i}].kind: {model.kind} (a Python plugin model)")
     if spec.dynamics is not None:
         reasons.append(f"dynamics.kind: {spec.dynamics.kind} (the physics steps on the Python path)")
-    if env.residual:
-        reasons.append(f"residual=True (the spec's controller, {spec.controller.kind}, steps on the Python path)")
+    if env.residual and spec.controller.kind not in BUILTIN_CONTROLLERS:
+        reasons.append(f"residual=True with controller.kind {spec.controller.kind} (a plugin steps on the Python path)")
     return reasons
 
 
@@ -530,6 +549,9 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         self.RQD, self.RLIM = z((block, n, joints)), z((block, n), np.bool_)
         self.ERR, self.XM, self.E, self.U = z((n, 3)), z((n, 3)), z((n, 3)), z((n, 3))
         self.E_INT, self.E_PREV, self.ELAPSED = z((n, 3)), z((n, 3)), z(n, np.int64)
+        # a residual's base controllers: their parameters and states stacked (made at the first reset)
+        self.base_kind = CODES[self.run_spec.controller.kind] if self.envs[0].residual else -1
+        self.BASE = (z((n, 1, 1)), z((n, 1, 1)))
 
     def _adopt_block(self, i: int) -> None:
         """Sub-env i's current block (its reference and plant draws) into the stacked arrays."""
@@ -579,6 +601,10 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             "limited": self.RLIM[:size, i],
         }  # strided views: the feed copies
         self.RLIM[:, i] = False
+        if self.base_kind >= 0:  # the base controller's arrays become views of the stacked ones
+            for stacked, name in zip(self.BASE, ("params", "state"), strict=True):
+                stacked[i] = getattr(env.base, name)
+                setattr(env.base, name, stacked[i])
         self.K[i], self.FILLED[i], self.ELAPSED[i] = 0, 0, 0
         self._adopt_block(i)
         self.states[i] = _contiguous(env.plant_state)
@@ -616,6 +642,12 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             if self.plants is None:  # typed lists of the plant blocks and states (one item type), made once
                 self.plants = List([_contiguous(env.plant) for env in self.envs])
                 self.states = List([_contiguous(env.plant_state) for env in self.envs])
+                if self.base_kind >= 0:
+                    base = self.envs[0].base
+                    self.BASE = (
+                        np.zeros((self.num_envs, *base.params.shape)),
+                        np.zeros((self.num_envs, *base.state.shape)),
+                    )
             for i in chosen:
                 self._adopt(i)
         observations = self._last if self._started else None
@@ -736,6 +768,8 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
                     self.DT,
                     template.kin.g,
                     template.params,
+                    self.base_kind,
+                    self.BASE,
                     self.plants,
                     self.states,
                     template.identity,

@@ -47,29 +47,47 @@ def test_the_residual_moves_the_command_by_the_action_and_is_bounded_by_its_own_
     np.testing.assert_allclose(row, base + [bound, 0.0, 0.0], rtol=0, atol=1e-15)
 
 
-def test_residual_takes_cartesian_actions_and_the_vector_env_takes_it_on_the_python_path():
-    spec = {"duration": 0.4, "trajectory": {"kind": "circle"}, "controller": {"kind": "snpd"}, "disturbance": NOISE}
+@pytest.mark.parametrize("controller", [{"kind": "snpd"}, {"kind": "pid", "feedforward": True}, {"kind": "mnpd"}])
+def test_the_vector_envs_compiled_residual_is_the_single_envs_bit_for_bit(controller):
+    spec = {"duration": 1.3, "trajectory": {"kind": "rose"}, "controller": controller, "disturbance": NOISE}
+    envs = ng.TrackingVectorEnv(2, spec, residual=True, frame_skip=2, autoreset_mode="same_step")
+    assert envs.path == "compiled"
+    obs, _ = envs.reset(seed=[7, 8])
+    rewards = []
+    while True:  # past a feed of the measures; a residual that depends on the observation
+        obs, reward, terminated, truncated, info = envs.step(0.05 * obs["e"])
+        rewards.append(reward)
+        if (terminated | truncated).any():
+            break
+    for i, seed in enumerate([7, 8]):
+        env = gymnasium.make(ng.ENV_ID, spec=spec, residual=True, frame_skip=2)
+        o, _ = env.reset(seed=seed)
+        single = []
+        while True:
+            o, r, te, tr, one = env.step(0.05 * o["e"])
+            single.append(r)
+            if te or tr:
+                break
+        np.testing.assert_array_equal(np.array(rewards)[:, i], single)
+        for metric, values in one["summary"].items():
+            np.testing.assert_array_equal(info["final_info"]["summary"][metric][i], values)
+
+
+def test_residual_takes_cartesian_actions_and_a_plugin_base_goes_the_python_way():
+    spec = {"duration": 0.4, "trajectory": {"kind": "circle"}, "controller": {"kind": "smc"}}
     with pytest.raises(ValueError, match="residual=True takes action='cartesian'"):
         gymnasium.make(ng.ENV_ID, spec=spec, residual=True, action="joints")
-    with pytest.raises(ValueError, match=r"residual=True \(the spec's controller, snpd"):
+    with pytest.raises(ValueError, match="residual=True with controller.kind smc"):
         ng.TrackingVectorEnv(2, spec, residual=True, compiled=True)
     envs = ng.TrackingVectorEnv(2, spec, residual=True, autoreset_mode="same_step")
     assert envs.path == "python"
     envs.reset(seed=[7, 8])
-    actions = np.full((2, 3), 0.002, np.float32)
     while True:
-        _, _, terminated, truncated, info = envs.step(actions)
+        _, _, terminated, truncated, info = envs.step(np.full((2, 3), 0.002, np.float32))
         if (terminated | truncated).any():
             break
-    for i, seed in enumerate([7, 8]):
-        env = gymnasium.make(ng.ENV_ID, spec=spec, residual=True)
-        env.reset(seed=seed)
-        while True:
-            _, _, te, tr, single = env.step(actions[i])
-            if te or tr:
-                break
-        for metric, values in single["summary"].items():
-            np.testing.assert_array_equal(info["final_info"]["summary"][metric][i], values)
+    single = zero_action_episode(spec, seed=8)
+    assert not np.array_equal(info["final_info"]["summary"]["rms"][1], single["summary"]["rms"])  # the action acted
 
 
 def test_a_learned_residual_runs_under_neuralpd_run_as_the_env_ran_it(tmp_path):
