@@ -118,29 +118,24 @@ studies: setup
 	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-tuned $(STUDY)/lag-snpd-tuned $(STUDY)/lag-pid-tuned \
 	  $$(ls -d $(STUDY)/real-snpd-tuned $(STUDY)/real-pid-tuned 2>/dev/null) --out $(STUDY)/robustness
 
-# A learned policy against SNPD and the PID on the rose, under the identified real-youBot plant where the
-# authors' logs are (else the ideal plant): PPO trained through the vector env (examples/rl/train.py),
-# then 20 paired seeds of each and neuralpd compare, into runs/rl/report. Installs the rl extra
-# (stable-baselines3, torch's CPU build) with constraints-rl.txt's pins; make test never needs it.
+# What learning adds to SNPD (examples/rl/study.py): PPO from scratch and PPO residuals on SNPD and on the
+# PID with feedforward, 3 training seeds each, trained on the rose under the identified real-youBot plant
+# where the authors' logs are (else the ideal plant), evaluated beside SNPD, the PID with feedforward and
+# the paper's PID on the rose and held-out trajectories, into runs/rl/report. Installs the rl extra
+# (stable-baselines3, torch's CPU build from PyTorch's index) with constraints-rl.txt's pins; make test
+# never needs it. RL_STEPS: env-steps per training.
 RL := runs/rl
-RL_STEPS ?= 2000000
+RL_STEPS ?= 500000
 TORCH_CPU := https://download.pytorch.org/whl/cpu
 rl: setup
 	$(BIN)/python -m pip install --quiet --extra-index-url $(TORCH_CPU) -c constraints.txt -c constraints-rl.txt -e ".[rl]"
-	rm -rf $(RL)/identified $(RL)/policy $(RL)/rose-learned $(RL)/rose-snpd $(RL)/rose-pid $(RL)/report
-	@real='[]'; \
+	rm -rf $(RL)
+	@plant=; \
 	if [ -n "$(YOUBOT_LOGS)" ]; then \
 	  $(BIN)/neuralpd identify "$(YOUBOT_LOGS)/Experimental results" --no-figures --out $(RL)/identified > /dev/null || exit 1; \
-	  real=$$($(BIN)/python -c "import sys, yaml; print(yaml.safe_dump(yaml.safe_load(open(sys.argv[1]))['disturbance'], default_flow_style=True, width=10**6).strip())" $(RL)/identified/plant.yaml) || exit 1; \
+	  plant="--plant $(RL)/identified/plant.yaml"; \
 	fi; \
-	$(BIN)/python examples/rl/train.py configs/rose.yaml $(WINDOW) --set "disturbance=$$real" --set name=rose \
-	  --env-steps $(RL_STEPS) --out $(RL)/policy && \
-	$(BIN)/neuralpd run $(RL)/policy/learned.yaml $(ROSE) --out $(RL)/rose-learned > /dev/null && \
-	$(BIN)/neuralpd run configs/rose.yaml $(WINDOW) $(ROSE) --set "disturbance=$$real" --set 'controller={kind: snpd}' \
-	  --set name=rose-snpd --out $(RL)/rose-snpd > /dev/null && \
-	$(BIN)/neuralpd run configs/rose.yaml $(WINDOW) $(ROSE) --set "disturbance=$$real" --set name=rose-pid \
-	  --out $(RL)/rose-pid > /dev/null
-	$(BIN)/neuralpd compare $(RL)/rose-learned $(RL)/rose-snpd $(RL)/rose-pid --out $(RL)/report
+	$(BIN)/python examples/rl/study.py --out $(RL) $$plant --env-steps $(RL_STEPS)
 
 # SNPD against the PID on the rose under the dynamics plant (MuJoCo, gravity, the default servos) with a
 # payload of 0, 0.5 and 1.0 kg at the tool point: 20 paired seeds each, metrics.window [5, 60], compared

@@ -79,9 +79,11 @@ RESULTS = (
         "rl",
         "Reinforcement learning",
         "make rl",
-        "rl/report/comparison.md",
-        "A PPO policy trained through the vector env against SNPD and the PID on the rose, 20 paired seeds.",
-        ("rl/report/groups.png",),
+        "rl/report/report.md",
+        "PPO from scratch and PPO residuals on SNPD and on the PID with feedforward, several training seeds "
+        "each, trained on the rose and evaluated beside SNPD, the PID with feedforward and the paper's PID on "
+        "the rose and held-out trajectories; the statistics are over training seeds.",
+        ("rl/report/training.png",),
     ),
 )
 

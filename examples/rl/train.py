@@ -94,7 +94,46 @@ def arguments(argv=None) -> argparse.Namespace:
         "--residual", action="store_true", help="the action is added to the spec's own controller's command"
     )
     parser.add_argument("--resume", action="store_true", help="continue from --out's model.zip and vecnormalize.pkl")
+    parser.add_argument(
+        "--exploration",
+        type=_number(float, 0, True),
+        default=None,
+        help="m/s: PPO's initial action noise (its std; default u_max, stable-baselines3's std of 1 in [-1, 1])",
+    )
+    parser.add_argument(
+        "--norm-warm-up",
+        action="store_true",
+        help="VecNormalize's observation statistics started from one episode of the plain controller (zero "
+        "actions, or u = e for a policy from scratch) inside the spec's metrics.window, not the start-up",
+    )
     return parser.parse_args(argv)
+
+
+def warm_up_statistics(vec, inner, residual: bool) -> int:
+    """VecNormalize's observation mean and variance from one episode of every sub-env under the plain
+    controller (zero residual, or u = e clipped for a policy from scratch), keeping only the
+    observations inside the spec's metrics.window: the 10 cm start-up would otherwise set the scale of
+    e for the whole training. Returns the observations counted."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    spec = inner.run_spec
+    start = spec.metrics.window[0] if spec.metrics.window else 0.0
+    stats = RunningMeanStd(shape=vec.observation_space.shape)
+    flat = inner.reset(seed=10_000)[0]  # seeds apart from the training's
+    keys = list(inner.single_observation_space.keys())
+    counted = 0
+    while True:
+        rows = np.concatenate([np.reshape(flat[k], (inner.num_envs, -1)) for k in keys], axis=1)
+        kept = rows[flat["t"][:, 0] >= start]
+        if len(kept):
+            stats.update(kept)
+            counted += len(kept)
+        actions = np.zeros((inner.num_envs, 3)) if residual else np.clip(flat["e"], -inner.low, inner.high)
+        flat, _, terminated, truncated, _ = inner.step(actions)
+        if (terminated | truncated).all():
+            break
+    vec.obs_rms = stats
+    return counted
 
 
 def main():
@@ -150,7 +189,7 @@ def main():
         else:
             model = SAC("MlpPolicy", vec, seed=args.seed, verbose=0)
     curve = Curve(out / "curve.csv", append=args.resume)
-    start = time.perf_counter()
+    before, start = model.num_timesteps, time.perf_counter()
     model.learn(args.env_steps, callback=curve, reset_num_timesteps=not args.resume)
     wall = time.perf_counter() - start
     model.save(str(out / "model.zip"))
@@ -160,13 +199,15 @@ def main():
         "env_steps": int(model.num_timesteps),
         "plant_steps": int(model.num_timesteps) * args.frame_skip,
         "wall_s": round(wall, 1),
-        "env_steps_per_s": round(args.env_steps / wall),
+        "env_steps_per_s": round((model.num_timesteps - before) / wall),
         "envs": args.envs,
         "frame_skip": args.frame_skip,
         "u_max": args.u_max,
         "weight": args.weight,
         "observation": args.observation,
         "residual": args.residual,
+        "exploration_m_per_s": args.u_max if args.exploration is None else args.exploration,
+        "norm_warm_up": args.norm_warm_up,
         "seed": args.seed,
         "resumed": args.resume,
         "spec": str(args.spec),

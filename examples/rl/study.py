@@ -1,0 +1,352 @@
+"""`make rl`: what learning adds to SNPD, asked fairly.
+
+    python examples/rl/study.py --out runs/rl [--plant runs/rl/identified/plant.yaml] [--env-steps N]
+
+Six methods on the rose under one plant (the identified real youBot's where --plant is given):
+  PPO            a policy from scratch (u = its action);
+  PPO + SNPD     a residual on SNPD (u = SNPD's u + its action), SNPD adapting as it runs;
+  PPO + PID-ff   a residual on the PID with velocity feedforward;
+  SNPD, PID-ff, PID (the paper's, no feedforward): no learning.
+Each learned method is trained (examples/rl/train.py) on the rose for --training-seeds seeds, with the
+memory observation (e, e_int, e_prev and the reference), observation statistics warmed up inside the
+metrics window, an exploration noise stated in m/s, control every --frame-skip plant steps. Every policy
+and baseline is then run with --eval-seeds evaluation seeds on the rose and on held-out trajectories
+(circle, zsine, sinusoid) under the same plant.
+
+The statistics are over training seeds: a learned method's value on a trajectory is, per training
+seed, its RMS averaged over the evaluation seeds; its difference from SNPD is paired by evaluation
+seed; the interval is Student's t over the training seeds. Writes OUT/report/report.md (the sentences
+first), table.csv, training.png (return against env-steps, a line per training seed) and the runs.
+"""
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+TRAJECTORIES = ("rose", "circle", "zsine", "sinusoid")  # the first is the training one
+LEARNED = {  # name -> (base controller, residual, u_max m/s, exploration m/s)
+    "PPO": ({"kind": "pid"}, False, 0.25, 0.05),
+    "PPO + SNPD": ({"kind": "snpd"}, True, 0.05, 0.01),
+    "PPO + PID-ff": ({"kind": "pid", "feedforward": True}, True, 0.05, 0.01),
+}
+BASELINES = {
+    "SNPD": {"kind": "snpd"},
+    "PID-ff": {"kind": "pid", "feedforward": True},
+    "PID": {"kind": "pid"},
+}
+AXES = ("x", "y", "z")
+
+
+def arguments(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--plant", help="a plant.yaml (neuralpd identify's): its disturbance is the plant")
+    parser.add_argument("--env-steps", type=int, default=1_000_000, help="per training")
+    parser.add_argument("--training-seeds", type=int, default=3)
+    parser.add_argument("--eval-seeds", type=int, default=5)
+    parser.add_argument("--frame-skip", type=int, default=10, help="plant steps an action is held for (1: 1 kHz)")
+    parser.add_argument("--envs", type=int, default=64)
+    args = parser.parse_args(argv)
+    if args.training_seeds < 2 or args.eval_seeds < 1 or args.env_steps < 1 or args.frame_skip < 1:
+        parser.error(
+            "--training-seeds at least 2 (an interval over them), --eval-seeds, --env-steps, --frame-skip >= 1"
+        )
+    return args
+
+
+def slug(name: str) -> str:
+    return name.lower().replace(" + ", "-").replace(" ", "-")
+
+
+def spec_sets(plant: list, trajectory: str) -> list[str]:
+    window = "metrics.window=[5, 60]"
+    flow = yaml.safe_dump(plant, default_flow_style=True, width=10**6).strip()
+    return [
+        "--set",
+        window,
+        "--set",
+        f"disturbance={flow}",
+        "--set",
+        f"trajectory={{kind: {trajectory}}}",
+        "--set",
+        "output.mcap=false",
+    ]
+
+
+DIVERGED = 3  # neuralpd run's exit code for a run that diverged: an answer, its outputs kept
+
+
+def call(command: list[str], answers=(0,)) -> None:
+    done = subprocess.run(command, cwd=ROOT)
+    if done.returncode not in answers:
+        raise SystemExit(f"study.py: {' '.join(command[:4])} ... exited {done.returncode}")
+
+
+def train(out: Path, args, plant: list) -> dict:
+    """Each learned method's policies: {name: [learned.yaml per training seed]}."""
+    policies = {}
+    for name, (base, residual, u_max, exploration) in LEARNED.items():
+        policies[name] = []
+        for seed in range(args.training_seeds):
+            folder = out / "train" / f"{slug(name)}-{seed}"
+            if not (folder / "learned.yaml").is_file():  # finished work is kept
+                flow = yaml.safe_dump(base, default_flow_style=True).strip()
+                call(
+                    [
+                        sys.executable,
+                        "examples/rl/train.py",
+                        "configs/rose.yaml",
+                        *spec_sets(plant, "rose"),
+                        "--set",
+                        f"controller={flow}",
+                        "--set",
+                        f"name=rose-{slug(name)}",
+                        "--out",
+                        str(folder),
+                        "--env-steps",
+                        str(args.env_steps),
+                        "--envs",
+                        str(args.envs),
+                        "--frame-skip",
+                        str(args.frame_skip),
+                        "--u-max",
+                        str(u_max),
+                        "--exploration",
+                        str(exploration),
+                        "--seed",
+                        str(seed),
+                        "--observation",
+                        "memory",
+                        "--norm-warm-up",
+                        *(["--residual"] if residual else []),
+                    ]
+                )
+            policies[name].append(folder / "learned.yaml")
+    return policies
+
+
+def evaluate(spec: str, sets: list[str], folder: Path, seeds: int) -> np.ndarray:
+    """(seeds, 3) RMS of each evaluation seed, from the group's own summaries; NaN for a seed whose run
+    diverged (run.json's status)."""
+    if not (folder / "aggregate.csv").is_file():
+        command = [sys.executable, "-m", "neuralpd", "run", spec, *sets, "--seeds", str(seeds), "--out", str(folder)]
+        call(command, answers=(0, DIVERGED))
+    rows = []
+    for seed in range(seeds):
+        run = folder / f"seed-{seed}"
+        if json.loads((run / "run.json").read_text()).get("status") != "ok":
+            rows.append([np.nan] * 3)
+            continue
+        with (run / "summary.csv").open() as f:
+            rms = next(r for r in csv.DictReader(f) if r["metric"] == "rms")
+        rows.append([float(rms[f"e_{a}"]) for a in AXES])
+    return np.array(rows)
+
+
+def t_interval(values: np.ndarray) -> tuple[float, float, float]:
+    """Mean and 95 % Student's t interval of the finite values (NaN where fewer than 2)."""
+    from scipy import stats
+
+    values = values[np.isfinite(values)]
+    n = len(values)
+    if n < 2:
+        mean = float(values[0]) if n else float("nan")
+        return mean, float("nan"), float("nan")
+    mean, half = float(np.mean(values)), float(stats.t.ppf(0.975, n - 1) * np.std(values, ddof=1) / np.sqrt(n))
+    return mean, mean - half, mean + half
+
+
+def norm(rms: np.ndarray) -> np.ndarray:
+    """The error's 3D RMS from the per-axis ones: sqrt(x^2 + y^2 + z^2)."""
+    return np.sqrt((rms**2).sum(axis=-1))
+
+
+def main():
+    args = arguments()
+    out = Path(args.out)
+    plant = yaml.safe_load(Path(args.plant).read_text())["disturbance"] if args.plant else []
+    policies = train(out, args, plant)
+    results = {}  # (method, trajectory) -> (training seeds or 1, eval seeds, 3)
+    for trajectory in TRAJECTORIES:
+        sets = spec_sets(plant, trajectory)
+        for name, controller in BASELINES.items():
+            flow = yaml.safe_dump(controller, default_flow_style=True).strip()
+            folder = out / "eval" / trajectory / slug(name)
+            results[name, trajectory] = evaluate(
+                "configs/rose.yaml",
+                [*sets, "--set", f"controller={flow}", "--set", f"name={trajectory}-{slug(name)}"],
+                folder,
+                args.eval_seeds,
+            )[None]
+        for name, learned in policies.items():
+            results[name, trajectory] = np.stack(
+                [
+                    evaluate(
+                        str(path),
+                        [*sets, "--set", f"name={trajectory}-{slug(name)}-{i}"],
+                        out / "eval" / trajectory / f"{slug(name)}-{i}",
+                        args.eval_seeds,
+                    )
+                    for i, path in enumerate(learned)
+                ]
+            )
+    report = out / "report"
+    report.mkdir(parents=True, exist_ok=True)
+    write_table(report / "table.csv", results)
+    training_figure(report / "training.png", out, policies)
+    speeds = {
+        name: [json.loads((p.parent / "training.json").read_text())["env_steps_per_s"] for p in paths]
+        for name, paths in policies.items()
+    }
+    (report / "report.md").write_text(markdown(results, args, bool(plant), speeds))
+    print(f"the report is {report / 'report.md'}")
+
+
+def write_table(path: Path, results: dict) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(
+            ["method", "trajectory", "training_seeds", "rms_x", "rms_y", "rms_z", "rms_3d", "rms_3d_low", "rms_3d_high"]
+        )
+        for (name, trajectory), values in results.items():
+            per_training = norm(np.nanmean(values, axis=1))  # each training seed's mean over the evaluation seeds
+            mean = np.nanmean(values, axis=(0, 1))
+            centre = float(np.nanmean(per_training))
+            if len(per_training) > 1:
+                _, low, high = t_interval(per_training)
+            else:
+                low = high = float(per_training[0])
+            w.writerow(
+                [
+                    name,
+                    trajectory,
+                    len(per_training),
+                    *(f"{v:.6g}" for v in mean),
+                    f"{centre:.6g}",
+                    f"{low:.6g}",
+                    f"{high:.6g}",
+                ]
+            )
+
+
+def training_figure(path: Path, out: Path, policies: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(policies), figsize=(4.2 * len(policies), 3.4), sharey=False)
+    for ax, (name, paths) in zip(np.atleast_1d(axes), policies.items(), strict=True):
+        for i, learned in enumerate(paths):
+            rows = list(csv.DictReader((learned.parent / "curve.csv").open()))
+            if rows:
+                ax.plot(
+                    [int(r["env_steps"]) for r in rows],
+                    [float(r["episode_return"]) for r in rows],
+                    label=f"training seed {i}",
+                    linewidth=1,
+                )
+        ax.set_title(name)
+        ax.set_xlabel("env-steps")
+        ax.set_ylabel("episode return")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def markdown(results: dict, args, identified: bool, speeds: dict) -> str:
+    plant = "the identified real-youBot plant" if identified else "the ideal plant (no YOUBOT_LOGS)"
+    lines = ["# What learning adds to SNPD", ""]
+    lines += [
+        f"PPO from scratch and PPO residuals on SNPD and on the PID with feedforward, trained on the rose under "
+        f"{plant} ({args.training_seeds} training seeds, {args.env_steps:,} env-steps each, an action every "
+        f"{args.frame_skip} plant steps), against SNPD, the PID with feedforward and the paper's PID; every "
+        f"policy and controller run with {args.eval_seeds} evaluation seeds on the rose and on the held-out "
+        "circle, zsine and sinusoid. RMS is over metrics.window [5, 60] s; 3D RMS is sqrt(x^2 + y^2 + z^2). "
+        "Intervals are 95 % Student's t over the training seeds (each seed's mean over the evaluation "
+        "seeds); the baselines have no training seeds.",
+        "",
+        "## The answers",
+        "",
+    ]
+    for name in LEARNED:
+        for trajectory in TRAJECTORIES:
+            lines.append("- " + sentence(results, name, trajectory))
+    lines += ["", "## RMS (mm)", ""]
+    header = "| method | " + " | ".join(f"{t} x, y, z (3D [95 % interval])" for t in TRAJECTORIES) + " |"
+    lines += [header, "|---|" + "---|" * len(TRAJECTORIES)]
+    for name in (*LEARNED, *BASELINES):
+        cells = []
+        for trajectory in TRAJECTORIES:
+            values = results[name, trajectory]
+            mean = np.nanmean(values, axis=(0, 1)) * 1e3
+            per_training = norm(np.nanmean(values, axis=1)) * 1e3
+            interval = ""
+            if len(per_training) > 1:
+                _, low, high = t_interval(per_training)
+                interval = f" [{low:.3g}, {high:.3g}]"
+            centre = float(np.nanmean(per_training))
+            cells.append(f"{mean[0]:.3g}, {mean[1]:.3g}, {mean[2]:.3g} ({centre:.3g}{interval})")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## How it was trained",
+        "",
+        "- Observation: the memory observation (e, e_int, e_prev, q, t, x_ref, xdot_ref), normalized by "
+        "VecNormalize with statistics warmed up on one episode of the plain controller inside the metrics "
+        "window (not the 10 cm start-up), updated as training goes.",
+        "- Actions: from scratch within +-0.25 m/s, its initial exploration noise 0.05 m/s; residuals within "
+        "+-0.05 m/s, noise 0.01 m/s (the rose's peak reference speed is about 0.04 m/s).",
+        "- Reward: -(1e4 . e^2) per plant step, summed over the frame skip.",
+        f"- Control every {args.frame_skip} plant steps; the base controllers of the residuals at every step "
+        "(1 kHz). `--frame-skip 1` trains at 1 kHz: ten times the env-steps for the same simulated time.",
+        "- Speed here (env-steps/s, per training seed): "
+        + "; ".join(f"{name} {', '.join(f'{v:,}' for v in values)}" for name, values in speeds.items())
+        + ".",
+        "- Training with torch is not bit-reproducible; each saved policy's evaluation is.",
+        "",
+        "![training](training.png)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def sentence(results: dict, name: str, trajectory: str) -> str:
+    """What a learned method adds to SNPD on one trajectory, over training seeds."""
+    learned, snpd = results[name, trajectory], results["SNPD", trajectory][0]
+    held = "" if trajectory == "rose" else " (held out)"
+    diverged = int(np.isnan(learned[..., 0]).sum())
+    runs = learned.shape[0] * learned.shape[1]
+    if diverged == runs:
+        return f"{name} on the {trajectory}{held}: every run diverged ({runs} of {runs})."
+    per_training = norm(np.nanmean(learned, axis=1)) * 1e3
+    base = float(norm(np.nanmean(snpd, axis=0)) * 1e3)
+    difference = np.nanmean(norm(learned) - norm(snpd)[None], axis=1) * 1e3  # paired by evaluation seed
+    mean, low, high = t_interval(difference)
+    better = int((difference < 0).sum())
+    if not np.isfinite(low):
+        verdict = "too few training seeds finished for an interval"
+    elif high < 0:
+        verdict = "better than SNPD"
+    elif low > 0:
+        verdict = "worse than SNPD"
+    else:
+        verdict = "not distinguishable from SNPD"
+    left_out = f"; {diverged} of its {runs} runs diverged and are left out" if diverged else ""
+    return (
+        f"{name} on the {trajectory}{held}: 3D RMS {np.nanmean(per_training):.3g} mm against SNPD's {base:.3g} mm, "
+        f"a difference of {mean:+.3g} mm [95 % interval {low:+.3g}, {high:+.3g}] over "
+        f"{int(np.isfinite(difference).sum())} training seeds, {better} of which are below SNPD: {verdict}{left_out}."
+    )
+
+
+if __name__ == "__main__":
+    main()
