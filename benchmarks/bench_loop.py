@@ -247,49 +247,6 @@ def _pd_driven_us(envs, steps: int) -> float:
     return (time.perf_counter() - start) / steps / envs.num_envs * 1e6
 
 
-def vector_env_contention():
-    """64 envs on every core, quiet and beside 2 busy processes (a learner's load): env-steps/s of the
-    default (one thread), of 1 thread and of every core's threads. The default must keep at least 0.6
-    of the 1-thread figure when the cores are taken."""
-    import gymnasium
-
-    import neuralpd.gym as ng
-
-    spec = {"duration": 60.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
-    os.sched_setaffinity(0, ALL_CORES)
-    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=64, vectorization_mode="vector_entry_point", spec=spec)
-    envs.reset(seed=0)
-    choices = {"default": envs.unwrapped.threads, "1 thread": 1, f"{len(ALL_CORES)} threads": len(ALL_CORES)}
-    rates = {}
-    for load in ("quiet", "beside 2 busy processes"):
-        busy = []
-        if load != "quiet":
-            busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
-            time.sleep(0.5)
-        try:
-            for label, threads in choices.items():
-                envs.unwrapped.threads = threads
-                rates[load, label] = max(1e6 / _pd_driven_us(envs, 2000) for _ in range(3))
-        finally:
-            for process in busy:
-                process.kill()
-                process.wait()
-    os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
-    busy = "beside 2 busy processes"
-    ratio = rates[busy, "default"] / rates[busy, "1 thread"]
-    say(
-        "vector env, 64 envs, env-steps/s: "
-        + "; ".join(
-            f"{load}: " + ", ".join(f"{label} {rates[load, label]:,.0f}" for label in choices)
-            for load in ("quiet", busy)
-        )
-        + f"; under contention the default is {ratio:.2f}x the 1-thread figure (target at least 0.6x)",
-        vector_env_contended_default_over_one_thread=(ratio, "x", 0.6),
-        vector_env_contended_default=(rates[busy, "default"], "env-steps/s", None),
-        vector_env_quiet_all_threads=(rates["quiet", f"{len(ALL_CORES)} threads"], "env-steps/s", None),
-    )
-
-
 def dynamics_costs(kinematic_us: float):
     """The youBot with the PID on the rose under the dynamics plant (gravity, the default servos), beside
     the kinematic loop in the same process, and where its step's time goes."""
@@ -353,7 +310,6 @@ def main():
     )
     gym_step_costs()
     vector_env_costs(per_step[("PID", "analytic")])
-    vector_env_contention()
     dynamics_costs(per_step[("PID", "analytic")])
     os.sched_setaffinity(0, ALL_CORES)
     say(

@@ -1,4 +1,5 @@
-"""The RL recipe's speed beside torch: the documentation's PPO recipe (docs/guides/gym.md, the block
+"""Learning beside the env: the vector env's env-steps/s quiet and beside 2 busy processes (its default
+thread count against 1 and every core's), and the documentation's PPO recipe (docs/guides/gym.md, the block
 after `<!-- recipe -->`) run as written for 65,536 env-steps, with the vector env's default threads (one)
 and with every core's threads (numba's pool beside torch's). Needs the rl extra; without it, says so.
 
@@ -6,7 +7,10 @@ Run with `make bench`. Figures, not assertions: the issue's target is printed be
 """
 
 import importlib.util
+import os
 import re
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -42,12 +46,67 @@ def run_recipe(code: str, threads, steps: int = STEPS) -> float:
         return steps / scope["wall"]
 
 
+def vector_env_contention():
+    """64 envs on every core, quiet and beside 2 busy processes (a learner's load): env-steps/s of the
+    default (one thread), of 1 thread and of every core's threads. The default must keep at least 0.6
+    of the 1-thread figure when the cores are taken."""
+    import gymnasium
+
+    import neuralpd.gym as ng
+
+    spec = {"duration": 60.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
+    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=64, vectorization_mode="vector_entry_point", spec=spec)
+    envs.reset(seed=0)
+    cores = len(os.sched_getaffinity(0))
+    choices = {"default": envs.unwrapped.threads, "1 thread": 1, f"{cores} threads": cores}
+    rates = {}
+    for load in ("quiet", "beside 2 busy processes"):
+        busy = []
+        if load != "quiet":
+            busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+            time.sleep(0.5)
+        try:
+            for label, threads in choices.items():
+                envs.unwrapped.threads = threads
+                rates[load, label] = max(1e6 / _pd_driven_us(envs, 2000) for _ in range(3))
+        finally:
+            for process in busy:
+                process.kill()
+                process.wait()
+    busy = "beside 2 busy processes"
+    ratio = rates[busy, "default"] / rates[busy, "1 thread"]
+    say(
+        "vector env, 64 envs, env-steps/s: "
+        + "; ".join(
+            f"{load}: " + ", ".join(f"{label} {rates[load, label]:,.0f}" for label in choices)
+            for load in ("quiet", busy)
+        )
+        + f"; under contention the default is {ratio:.2f}x the 1-thread figure (target at least 0.6x)",
+        vector_env_contended_default_over_one_thread=(ratio, "x", 0.6),
+        vector_env_contended_default=(rates[busy, "default"], "env-steps/s", None),
+        vector_env_quiet_all_threads=(rates["quiet", f"{cores} threads"], "env-steps/s", None),
+    )
+
+
+def _pd_driven_us(envs, steps: int) -> float:
+    """Microseconds an env-step of `steps` steps under the PD part of the shipped PID, in numpy."""
+    import numpy as np
+
+    obs = envs.step(np.zeros(envs.action_space.shape))[0]
+    e_prev = obs["e"]
+    start = time.perf_counter()
+    for _ in range(steps):
+        u = 1.5 * obs["e"] + 0.5 * (obs["e"] - e_prev)
+        e_prev = obs["e"]
+        obs, *_ = envs.step(u)
+    return (time.perf_counter() - start) / steps / envs.num_envs * 1e6
+
+
 def main():
+    vector_env_contention()
     if importlib.util.find_spec("stable_baselines3") is None:
         say("bench_rl: skipped, the rl extra is not installed (make rl installs it)")
         return
-    import os
-
     os.chdir(ROOT)  # the recipe's spec path is the repository's
     code = recipe()
     run_recipe(code, 1, steps=2048)  # numba's and torch's start-up

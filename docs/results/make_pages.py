@@ -224,6 +224,14 @@ def sim2real_figures(prediction: Path, plant: str = "closed") -> tuple[int, int,
     return within, len(rms), covered, len(rows)
 
 
+def bench_figures(path: Path) -> dict[str, float]:
+    """A bench script's named figures (runs/bench/<script>.json), {} when it has not run."""
+    if not path.is_file():
+        return {}
+    record = json.loads(path.read_text())
+    return {name: f["value"] for line in record["lines"] for name, f in line["figures"].items()}
+
+
 def headline(runs: Path) -> list[str]:
     """The README's headline lines, each computed from a file the targets wrote."""
     lines = []
@@ -242,6 +250,14 @@ def headline(runs: Path) -> list[str]:
             f"- **The real youBot predicted:** held out, {within} of {rms} run-axes' RMS within 25 % under the "
             f"closed-loop fit, its widened 90 % interval holding {covered} of {values} measured values "
             "([results](docs/results/sim2real.md), `make sim2real`)."
+        )
+    learning = bench_figures(runs / "bench" / "bench_rl.json")
+    if "ppo_recipe_env_steps_per_s" in learning:
+        lines.append(
+            f"- **Learning beside torch:** the PPO recipe trains at {learning['ppo_recipe_env_steps_per_s']:,.0f} "
+            "env-steps/s here; beside 2 busy processes the vector env's default keeps "
+            f"{learning['vector_env_contended_default_over_one_thread']:.2f} of its 1-thread speed "
+            "([speed](docs/results/bench.md), `make bench`)."
         )
     for result in RESULTS[2:]:
         if (runs / result.report).is_file():

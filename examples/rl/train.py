@@ -138,6 +138,9 @@ def warm_up_statistics(vec, inner, residual: bool) -> int:
 
 def main():
     args = arguments()  # every argument checked before anything is imported or run
+    out = Path(args.out)
+    if args.resume and not ((out / "model.zip").is_file() and (out / "vecnormalize.pkl").is_file()):
+        _fail(f"{out}: --resume needs model.zip and vecnormalize.pkl there (a training's --out)")
     try:
         importlib.import_module("stable_baselines3")  # the rl extra is installed, and imports
     except ImportError:
@@ -153,8 +156,6 @@ def main():
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    if args.resume and not ((out / "model.zip").is_file() and (out / "vecnormalize.pkl").is_file()):
-        _fail(f"{out}: --resume needs model.zip and vecnormalize.pkl there (a training's --out)")
     out.mkdir(parents=True, exist_ok=True)
     inner = gymnasium.make_vec(
         ng.ENV_ID,

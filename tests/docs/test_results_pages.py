@@ -55,6 +55,23 @@ def fake_runs(tmp_path: Path) -> Path:
             }
         )  # fmt: skip
     )
+    (runs / "bench" / "bench_rl.json").write_text(
+        json.dumps(
+            {
+                "script": "benchmarks/bench_rl.py",
+                "commit": "abc",
+                "date": "d",
+                "machine": "m",
+                "lines": [
+                    {
+                        "text": "contention",
+                        "figures": {"vector_env_contended_default_over_one_thread": {"value": 0.943}},
+                    },
+                    {"text": "recipe", "figures": {"ppo_recipe_env_steps_per_s": {"value": 10729.4}}},
+                ],
+            }
+        )  # fmt: skip
+    )
     return runs
 
 
@@ -82,6 +99,7 @@ def test_the_pages_come_from_the_outputs(tmp_path):
     assert "2 of 3 published numbers" in block
     # the closed plant's RMS ratios 1.2 and 0.7: one within 25 %; its three values, two inside
     assert "1 of 2 run-axes' RMS within 25 %" in block and "holding 2 of 3 measured values" in block
+    assert "trains at 10,729 env-steps/s" in block and "keeps 0.94 of its 1-thread speed" in block
     assert readme.read_text().startswith("intro\n") and readme.read_text().endswith("after\n")
 
 
