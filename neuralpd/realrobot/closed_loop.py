@@ -100,7 +100,7 @@ class Structure:
     what: str  # for the report: the family, and the unit of its value
     values: tuple  # the grid; values[0] leaves the plant as it is
     apply: Callable[[list[dict], float, object], list[dict]]  # (plant, value, the robot's RobotInfo) -> plant
-    draws_too: bool = False  # it changes the actuators' lags, so the plant's draws change with it
+    draws_too: bool = False  # it changes what the plant's draws hold (lags, delays), so they change with it
     base_only: bool = False  # it needs a mobile base (on a fixed base it is nothing, or latency again)
 
 
@@ -110,16 +110,23 @@ STRUCTURES = (
         "a computation latency and the command's hold: every joint's delay + L (s)",
         (0.0, 0.004, 0.008, 0.016, 0.032, 0.064),
         add_delay("all"),
+        draws_too=True,
     ),
     Structure(
         "base_delay",
         "the base's joints' delay + d (s)",
         (0.0, 0.01, 0.02, 0.04, 0.08),
         add_delay("base"),
+        draws_too=True,
         base_only=True,
     ),
     Structure(
-        "arm_delay", "the arm's joints' delay + d (s)", (0.0, 0.01, 0.02, 0.04, 0.08), add_delay("arm"), base_only=True
+        "arm_delay",
+        "the arm's joints' delay + d (s)",
+        (0.0, 0.01, 0.02, 0.04, 0.08),
+        add_delay("arm"),
+        draws_too=True,
+        base_only=True,
     ),
     Structure(
         "lag_scale",
@@ -163,15 +170,22 @@ def with_structures(plant: list[dict], chosen: list[tuple[str, float]], info) ->
 
 
 def draws_with_structures(draws: list[dict], chosen: list[tuple[str, float]], info) -> list[dict]:
-    """The actuators' draws under the structures that change the actuators (draws_too): each draw made
-    an actuator model, the structure applied to it as to the plant, its tau and gain read back."""
+    """The actuators' draws under the structures that change what they draw (draws_too: the lags, and
+    the delays where the draws have them): each draw made a delay and an actuator model, the structure
+    applied to them as to the plant, the values read back."""
     out = []
     for d in draws:
-        actuator = [{"kind": "actuator", "tau": list(d["tau"]), "gain": list(d["gain"])}]
+        plant = [{"kind": "actuator", "tau": list(d["tau"]), "gain": list(d["gain"])}]
+        if "delay" in d:
+            plant.insert(0, {"kind": "delay", "seconds": list(d["delay"])})
         for name, value in chosen:
             if BY_NAME[name].draws_too:
-                actuator = BY_NAME[name].apply(actuator, value, info)
-        out.append({"tau": actuator[0]["tau"], "gain": actuator[0]["gain"]})
+                plant = BY_NAME[name].apply(plant, value, info)
+        actuator = next(m for m in plant if m["kind"] == "actuator")
+        drawn = {"tau": actuator["tau"], "gain": actuator["gain"]}
+        if "delay" in d:
+            drawn = {"delay": next(m for m in plant if m["kind"] == "delay")["seconds"], **drawn}
+        out.append(drawn)
     return out
 
 

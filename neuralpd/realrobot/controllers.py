@@ -150,7 +150,10 @@ def recover_snpd_weights(e: np.ndarray, u: np.ndarray, alpha: float = 1.0, windo
 
 
 REPLAY_FROM = 5.0  # s after a log's start: the start-up motion, which any controller explains, left out
-REPLAY_WARNING = 0.95  # below this share of the logged command, the run's controller is not the one modelled
+REPLAY_WARNING = 0.95  # below this share of the logged command, the run's controller is not the one modelled...
+# ... unless what it leaves is white: the measurement noise the controller saw and its loop's steps between
+# the log's samples leave an uncorrelated residual, a controller of another form a smooth one
+WHITE = 0.5  # lag-1 autocorrelation of the replay's residual below which it is white
 
 
 def replay_command(controller: dict, e: np.ndarray, seed: int = 0) -> np.ndarray:
@@ -177,3 +180,19 @@ def replay_explained(t: np.ndarray, u: np.ndarray, u_replay: np.ndarray, start: 
     spread = np.sum((u[keep] - u[keep].mean(axis=0)) ** 2, axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(spread > 0, 1 - np.sum(du**2, axis=0) / spread, np.nan)
+
+
+def replay_residual_correlation(
+    t: np.ndarray, u: np.ndarray, u_replay: np.ndarray, start: float = REPLAY_FROM
+) -> np.ndarray:
+    """(3,) the lag-1 autocorrelation of the replay's residual u - u_replay per axis over t - t_0 >= start
+    (replay_explained's samples): near 0 for what noise leaves (white), near 1 for a structured miss
+    (a controller of another form). NaN for an axis whose residual is zero."""
+    keep = np.asarray(t) - t[0] >= start
+    if keep.sum() < 3:
+        keep = np.ones(len(t), dtype=bool)
+    r = u[keep] - u_replay[keep]
+    r = r - r.mean(axis=0)
+    energy = np.sum(r**2, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(energy > 0, np.sum(r[1:] * r[:-1], axis=0) / energy, np.nan)

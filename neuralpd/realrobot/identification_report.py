@@ -9,9 +9,11 @@ from neuralpd.realrobot.controllers import REPLAY_FROM
 from neuralpd.realrobot.identify import (
     BASE_FRAME_MARGIN,
     BASE_FRAME_RESIDUAL,
+    GAINS,
     WEIGHTS_WINDOW,
     Identification,
     actuator_draws,
+    not_identifiable,
     plant_models,
 )
 
@@ -61,7 +63,9 @@ def controller_rows(ident: Identification) -> list[list[str]]:
     """controllers.csv: run, axis, kind, kp, ki, kd, explained (the contract), then dy_dyaw: the controllers'
     Jacobian error the command was recovered with (0: the published chain's Jacobian), and
     replay_explained: the share of the logged command the run's controller, replayed open loop on the
-    logged errors (the PID with its recovered gains, the SNPD with the paper's settings), explains."""
+    logged errors (the PID with its recovered gains, the SNPD with the paper's settings), explains; the
+    gains' 90 % intervals; not_identifiable: the gains this log cannot pin down (identify.not_identifiable),
+    whose cells are left empty."""
     lever = _g(ident.jacobian_lever or 0.0)
     rows = [
         [
@@ -80,23 +84,25 @@ def controller_rows(ident: Identification) -> list[list[str]]:
             "ki_high",
             "kd_low",
             "kd_high",
+            "not_identifiable",
         ]
     ]
-    rows += [
-        [
-            c.run,
-            c.axis,
-            c.kind,
-            _g(c.kp),
-            _g(c.ki),
-            _g(c.kd),
-            _g(c.explained),
-            lever,
-            _g(c.replay_explained),
-            *[_g(v) for band in (c.intervals or ((None, None),) * 3) for v in band],
-        ]
-        for c in ident.controllers
-    ]
+    for c in ident.controllers:
+        unknown = not_identifiable(c)  # left empty: a number the log cannot vouch for is not given
+        gains = [None if name in unknown else getattr(c, name) for name in GAINS]
+        rows.append(
+            [
+                c.run,
+                c.axis,
+                c.kind,
+                *[_g(g) for g in gains],
+                _g(c.explained),
+                lever,
+                _g(c.replay_explained),
+                *[_g(v) for band in (c.intervals or ((None, None),) * 3) for v in band],
+                " ".join(unknown),
+            ]
+        )
     return rows
 
 
@@ -232,6 +238,11 @@ def markdown(ident: Identification) -> str:
         if c.intervals and np.all(np.isfinite(c.intervals)):
             (a, b), (c_lo, c_hi), (d, e) = c.intervals
             kp, ki, kd = kp + f" [{a:.4g}, {b:.4g}]", ki + f" [{c_lo:.4g}, {c_hi:.4g}]", kd + f" [{d:.4g}, {e:.4g}]"
+        unknown = not_identifiable(c)
+        kp, ki, kd = (
+            f"not identifiable from this log ({text.split(' ', 1)[1]})" if name in unknown else text
+            for name, text in zip(GAINS, (kp, ki, kd))
+        )
         out.append(f"| {c.run} | {c.axis} | {c.kind} | {kp} | {ki} | {kd} | {c.explained:.6f} | {replayed} |")
     if any(c.intervals for c in ident.controllers):
         out += [

@@ -15,6 +15,7 @@ from neuralpd.realrobot import actuators, logged_robot
 from neuralpd.realrobot.controllers import (
     REPLAY_FROM,
     REPLAY_WARNING,
+    WHITE,
     commanded_velocity,
     disagreeing_axes,
     pid_gain_intervals,
@@ -24,6 +25,7 @@ from neuralpd.realrobot.controllers import (
     recover_snpd_weights,
     replay_command,
     replay_explained,
+    replay_residual_correlation,
 )
 from neuralpd.realrobot.logs import condition, controller_of
 
@@ -157,6 +159,30 @@ class ControllerResult:
     explained: float
     replay_explained: float = float("nan")  # the controller run open loop on the logged errors (controllers.py)
     intervals: tuple = ()  # a PID's ((kp_low, kp_high), (ki_low, ki_high), (kd_low, kd_high)): 90 %, block bootstrap
+    replay_correlation: float = float("nan")  # the lag-1 autocorrelation of what the replay leaves
+
+
+GAINS = ("kp", "ki", "kd")
+EDGE = 0.02  # share of its interval's width within which an estimate sits at the interval's edge
+RESOLVED = 1e-3  # an interval narrower than this share of its gain pins the gain down, wherever it sits in it
+
+
+def not_identifiable(c: ControllerResult) -> list[str]:
+    """The PID gains a log cannot pin down: those whose 90 % interval spans zero, or is wider than
+    RESOLVED of the gain with the estimate outside it or at its edge (within EDGE of its width): the
+    bootstrap's spread is then the data's, not the gain's. A gain known to RESOLVED (an exact fit's
+    interval has a width of rounding) is identifiable."""
+    out = []
+    for name, (low, high) in zip(GAINS, c.intervals or ()):
+        value = getattr(c, name)
+        if not np.all(np.isfinite([low, high, value])):
+            continue
+        width = high - low
+        if width <= RESOLVED * abs(value):
+            continue
+        if low <= 0.0 <= high or not (low + EDGE * width < value < high - EDGE * width):
+            out.append(name)
+    return out
 
 
 @dataclass
@@ -472,9 +498,9 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
             fit = recover_pid(e, u)
         except ValueError as exc:
             raise LogError(f"{run.path}: {exc}") from None
-        replayed = replay_explained(
-            run.run.t, u, replay_command({"kind": "pid", "kp": list(fit.kp), "ki": list(fit.ki), "kd": list(fit.kd)}, e)
-        )
+        u_replay = replay_command({"kind": "pid", "kp": list(fit.kp), "ki": list(fit.ki), "kd": list(fit.kd)}, e)
+        replayed = replay_explained(run.run.t, u, u_replay)
+        white = replay_residual_correlation(run.run.t, u, u_replay)
         bands = pid_gain_intervals(e, u)
         rows = [
             ControllerResult(
@@ -487,12 +513,15 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
                 fit.explained[i],
                 replayed[i],
                 tuple(tuple(float(v) for v in band) for band in bands[i]),
+                float(white[i]),
             )
             for i, a in enumerate("xyz")
         ]
         return rows, None
     if run.controller == "snpd":
-        replayed = replay_explained(run.run.t, u, replay_command({"kind": "snpd"}, e))  # the paper's settings
+        u_replay = replay_command({"kind": "snpd"}, e)  # the paper's settings
+        replayed = replay_explained(run.run.t, u, u_replay)
+        white = replay_residual_correlation(run.run.t, u, u_replay)
         w = recover_snpd_weights(e, u, window=WEIGHTS_WINDOW)
         de = np.diff(e, axis=0, prepend=np.zeros((1, 3)))
         for i, a in enumerate("xyz"):
@@ -510,6 +539,7 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
                     float(np.nanmedian(w[:, i, 1])),
                     explained,
                     float(replayed[i]),
+                    replay_correlation=float(white[i]),
                 )
             )
         return rows, w
@@ -675,10 +705,11 @@ def _warnings(joints: list[JointResult], controllers: list[ControllerResult]) ->
     ]
     out += [
         f"{c.run}: the {c.kind.upper()} replayed on the logged errors explains {_share(c.replay_explained)} of "
-        f"the logged command on {c.axis} after t = {REPLAY_FROM:g} s (below {REPLAY_WARNING * 100:.0f} %): the "
-        f"run's controller is not the one modelled"
+        f"the logged command on {c.axis} after t = {REPLAY_FROM:g} s (below {REPLAY_WARNING * 100:.0f} %), and "
+        f"what it leaves is not noise (lag-1 autocorrelation {c.replay_correlation:.2f}): the run's controller "
+        "is not the one modelled"
         for c in controllers
-        if np.isfinite(c.replay_explained) and c.replay_explained < REPLAY_WARNING
+        if np.isfinite(c.replay_explained) and c.replay_explained < REPLAY_WARNING and not white_miss(c)
     ]
     for run in dict.fromkeys(c.run for c in controllers if c.kind == "pid" and c.intervals):
         rows = [c for c in controllers if c.run == run and c.kind == "pid"]
@@ -686,7 +717,8 @@ def _warnings(joints: list[JointResult], controllers: list[ControllerResult]) ->
             continue
         gains = np.array([[c.kp, c.ki, c.kd] for c in rows])
         bands = np.array([c.intervals for c in rows])
-        pairs = disagreeing_axes(gains, bands)
+        unknown = [not_identifiable(c) for c in rows]  # a gain the log cannot pin down disagrees with nothing
+        pairs = [(g, a, b) for g, a, b in disagreeing_axes(gains, bands) if GAINS[g] not in unknown[a] + unknown[b]]
         if pairs:
             parts = [
                 f"{('kp', 'ki', 'kd')[g]} {'xyz'[a]} {gains[a, g]:.4g} [{bands[a, g, 0]:.4g}, {bands[a, g, 1]:.4g}] "
@@ -701,6 +733,12 @@ def _warnings(joints: list[JointResult], controllers: list[ControllerResult]) ->
     return out
 
 
+def white_miss(c: ControllerResult) -> bool:
+    """A replay's shortfall that is white: what the measurement noise the controller saw, and its loop's
+    steps between the log's samples, leave (controllers.WHITE); not a sign of another controller."""
+    return bool(np.isfinite(c.replay_correlation) and c.replay_correlation < WHITE)
+
+
 def _share(explained: float) -> str:
     """A share explained in words: a negative R^2 (worse than the mean) explains none of it."""
     return f"{explained * 100:.1f} %" if explained >= 0 else f"none (R^2 = {explained:.3g})"
@@ -710,11 +748,12 @@ DRAWS = 20  # plant draws for a prediction's interval (seed s replays draw s % D
 
 
 def actuator_draws(ident: Identification, n: int = DRAWS, seed: int = 0) -> list[dict]:
-    """The identified actuators' uncertainty as n draws {tau, gain} (per joint), a bootstrap over the
-    identification runs: each draw takes every joint's lag and gain from the own fit of one of the runs
-    (drawn with replacement) that excites it; a joint no run excites keeps the pooled fit. One run
-    gives no spread. The delays, limits, floor and Jacobian error stay at the pooled fit. None without
-    the per-run fits (identify(..., per_run=True))."""
+    """The identified actuators' uncertainty as n draws {delay, tau, gain} (per joint), a bootstrap over
+    the identification runs: each draw takes every joint's delay, lag and gain together from the own
+    fit of one of the runs (drawn with replacement) that excites it, never a delay of one fit with the
+    lag of another (delay and lag trade off along a valley: a run's lag was fitted with its own delay);
+    a joint no run excites keeps the pooled fit. One run gives no spread. The limits, floor and Jacobian
+    error stay at the pooled fit. None without the per-run fits (identify(..., per_run=True))."""
     if not ident.per_run:
         return []
     rng = np.random.default_rng(seed)
@@ -722,21 +761,30 @@ def actuator_draws(ident: Identification, n: int = DRAWS, seed: int = 0) -> list
     names = ident.fitted
     draws = []
     for _ in range(n):
-        tau, gain = [], []
+        delay, tau, gain = [], [], []
         for joint in ident.joints:
             fits = [own[(r, joint.joint)] for r in names if (r, joint.joint) in own and own[(r, joint.joint)].excited]
-            fit = fits[rng.integers(len(fits))] if joint.fit.excited and fits else joint.fit
+            fit = fits[rng.integers(len(fits))] if joint.fit.excited and fits else joint.plant_fit
+            delay.append(round(float(fit.delay), 6))
             tau.append(round(float(fit.tau), 6))
             gain.append(round(float(fit.gain), 6))
-        draws.append({"tau": tau, "gain": gain})
+        draws.append({"delay": delay, "tau": tau, "gain": gain})
     return draws
 
 
 def with_draw(plant: list[dict], draw: dict | None) -> list[dict]:
-    """The plant with its actuator's lags and gains taken from one draw (as it is without a draw)."""
+    """The plant with its actuators' lags and gains, and its delays where the draw has them (plant.yaml
+    files of 0.3 draw lags and gains only), taken from one draw (as it is without a draw)."""
     if draw is None:
         return plant
-    return [{**m, "tau": draw["tau"], "gain": draw["gain"]} if m.get("kind") == "actuator" else m for m in plant]
+    out = []
+    for m in plant:
+        if m.get("kind") == "actuator":
+            m = {**m, "tau": draw["tau"], "gain": draw["gain"]}
+        elif m.get("kind") == "delay" and "delay" in draw:
+            m = {**{k: v for k, v in m.items() if k != "steps"}, "seconds": draw["delay"]}
+        out.append(m)
+    return out
 
 
 def plant_models(ident: Identification) -> list[dict]:

@@ -123,15 +123,18 @@ def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | N
     actuator = [m for m in data["disturbance"] if isinstance(m, dict) and m.get("kind") == "actuator"]
     problems = []
     if draws and not isinstance(draws, list):
-        problems.append(f"{path}: draws: a list of {{tau, gain}}")
+        problems.append(f"{path}: draws: a list of {{delay, tau, gain}}")
     elif draws and not actuator:
         problems.append(f"{path}: draws: the plant has no actuator model to draw")
     else:
-        for i, draw in enumerate(draws):
-            if not isinstance(draw, dict) or set(draw) != {"tau", "gain"}:
-                problems.append(f"{path}: draws.{i}: a mapping of tau and gain")
+        for i, draw in enumerate(draws):  # 0.3's draws hold tau and gain only: still read
+            if not isinstance(draw, dict) or set(draw) not in ({"tau", "gain"}, {"delay", "tau", "gain"}):
+                problems.append(f"{path}: draws.{i}: a mapping of delay, tau and gain")
                 continue
-            validate_spec({**probe, "disturbance": [{"kind": "actuator", **draw}]}, f"{path}: draws.{i}")
+            models = [{"kind": "actuator", "tau": draw["tau"], "gain": draw["gain"]}]
+            if "delay" in draw:
+                models.append({"kind": "delay", "seconds": draw["delay"]})
+            validate_spec({**probe, "disturbance": models}, f"{path}: draws.{i}")
     parsed, miss_runs = None, 0
     if data.get("misses") is not None:
         try:

@@ -545,3 +545,80 @@ def test_the_gains_bootstrap_by_summed_normal_equations_is_the_least_squares_one
         reference = np.percentile(np.array(draws), [5, 95], axis=0).T
         np.testing.assert_allclose(bands[a], reference, rtol=1e-7)
         assert bands[a, 0, 0] < 1.5 + a < bands[a, 0, 1]  # the true kp inside its interval
+
+
+NOISY_ARM_PLANT = known_plant([0.02, 0.03, 0.01, 0.04], [0.05, 0.08, 0.1, 0.06], [1.0, 0.9, 0.85, 0.95]) + [
+    {"kind": "measurement_noise", "std": 1e-4}
+]
+ROLLING_ARM = ARM_URDF.replace(  # the tool off the roll axis: every joint moves it
+    '<joint name="tool_joint" type="fixed"><parent link="link4"/><child link="tool"/>',
+    '<joint name="tool_joint" type="fixed"><parent link="link4"/><child link="tool"/><origin xyz="0 0 0.06"/>',
+)
+
+
+def _noisy_arm_identified(tmp_path, controller):
+    """A 1 kHz run of the rolling arm under 0.1 mm measurement noise, logged at 100 Hz as a bag, imported
+    as a PID's log and identified open loop: (the CLI's result, controllers.csv's rows)."""
+    import csv
+
+    (tmp_path / "arm.urdf").write_text(ROLLING_ARM)
+    joints = [*ARM_JOINTS, "tool_roll"]
+    robot = {"model": "urdf", "path": str(tmp_path / "arm.urdf"), "base": "fixed", "q0": [0.2, -0.4, 1.2, 0.3]}
+    circle = {"kind": "circle", "center": [0.55, 0.1, 0.45], "radius": 0.05, "omega": 0.63}
+    trace = simulate(tmp_path / "sim", robot, circle, NOISY_ARM_PLANT, 20.0, seed=5, controller=controller)
+    bag = write_bag(tmp_path / "bag", trace.take(np.arange(trace.steps)), joints, 10, seed=5)
+    run = import_bag(tmp_path, bag, {"model": "urdf", "path": "arm.urdf", "base": "fixed"}, joints, "run")
+    result = CliRunner().invoke(
+        app, ["identify", str(run), "--fit", "open", "--no-misses", "--no-figures", "--out", str(tmp_path / "id")]
+    )
+    assert result.exit_code == 0, result.output
+    return result, list(csv.DictReader(open(tmp_path / "id" / "controllers.csv")))
+
+
+def test_a_noisy_pid_logged_slower_than_its_loop_is_that_pid_with_kd_not_identifiable(tmp_path):
+    """The PID saw 0.1 mm of measurement noise at 1 kHz; its 100 Hz log cannot show the loop's own
+    differences: kd is 'not identifiable from this log' (its cell empty), the run is not said to be
+    another controller, and kp comes back on the axes the circle moves (y, z)."""
+    result, rows = _noisy_arm_identified(tmp_path, None)
+    assert "not the one modelled" not in result.stderr, result.stderr
+    assert all("kd" in row["not_identifiable"].split() and row["kd"] == "" for row in rows)
+    for row in rows[1:]:
+        assert float(row["kp"]) == pytest.approx(2.0, rel=0.02)
+    report = (tmp_path / "id" / "identification.md").read_text()
+    assert "not identifiable from this log" in report
+
+
+def test_another_controller_in_a_noisy_pid_log_is_said(tmp_path):
+    result, _ = _noisy_arm_identified(tmp_path, {"kind": "snpd"})
+    warned = [line for line in result.stderr.splitlines() if "not the one modelled" in line]
+    assert warned and all("what it leaves is not noise" in line for line in warned)
+
+
+def test_a_gain_the_log_cannot_pin_down_is_said_so():
+    from neuralpd.realrobot.identify import ControllerResult, not_identifiable
+
+    def row(kp, ki, kd, intervals):
+        return ControllerResult("r", "x", "pid", kp, ki, kd, 1.0, intervals=intervals)
+
+    exact = ((2.0, 2.0), (0.002, 0.002), (0.5, 0.5))  # a noise-free log: zero width, every gain known
+    assert not_identifiable(row(2.0, 0.002, 0.5, exact)) == []
+    inside = ((1.9, 2.1), (0.0019, 0.0021), (0.45, 0.55))
+    assert not_identifiable(row(2.0, 0.002, 0.5, inside)) == []
+    spans_zero = ((1.9, 2.1), (-0.001, 0.003), (0.45, 0.55))
+    assert not_identifiable(row(2.0, 0.002, 0.5, spans_zero)) == ["ki"]
+    at_the_edge = ((1.9, 2.1), (0.0019, 0.0021), (0.1, 0.5))  # kd 0.499: 0.25 % of the width from its end
+    assert not_identifiable(row(2.0, 0.002, 0.499, at_the_edge)) == ["kd"]
+    assert not_identifiable(ControllerResult("r", "x", "snpd", 1.0, float("nan"), 0.1, 1.0)) == []
+
+
+def test_what_a_replay_leaves_is_white_for_noise_and_not_for_a_missed_structure():
+    from neuralpd.realrobot.controllers import replay_residual_correlation
+
+    t = np.arange(0, 20, 0.01)
+    rng = np.random.default_rng(0)
+    u = np.column_stack([np.sin(t), np.cos(t), np.sin(2 * t)])
+    noisy = u + rng.normal(0, 0.1, u.shape)
+    white = replay_residual_correlation(t, noisy, u)
+    assert np.all(np.abs(white) < 0.1)  # white noise: lag-1 autocorrelation within its 0.02 spread
+    structured = replay_residual_correlation(t, u, 0.5 * u)  # half the command missed: smooth
+    assert np.all(structured > 0.99)

@@ -278,23 +278,25 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
         results[name] = replay.read_prediction(tmp_path / name / "prediction.csv")
         for meas, _pred, _ratio, low, high, within in results[name].values():
             assert low <= high and within == (low <= meas <= high)
-    # the plant's draws: each joint's lag and gain from one fitted run's own fit; seed s replays draw s
+    # the plant's draws: each joint's delay, lag and gain together from one fitted run's own fit, never a
+    # delay of one fit with the lag of another; seed s replays draw s
     own = {}
     for row in (out / "per_run.csv").read_text().splitlines()[1:]:
-        run_name, joint, _, tau, gain = row.split(",")[:5]
-        own.setdefault(joint, set()).add((float(tau), float(gain)))
+        run_name, joint, delay, tau, gain = row.split(",")[:5]
+        own.setdefault(joint, set()).add(tuple(round(float(v), 6) for v in (delay, tau, gain)))
     assert len(plant["draws"]) == identify.DRAWS
     pooled = next(m for m in plant["disturbance"] if m["kind"] == "actuator")
+    pooled_delay = next(m for m in plant["disturbance"] if m["kind"] == "delay")["seconds"]
     for draw in plant["draws"]:
         for j, joint in enumerate(JOINT_NAMES):
-            assert (draw["tau"][j], draw["gain"][j]) in {(round(t, 6), round(g, 6)) for t, g in own.get(joint, ())} or (
-                draw["tau"][j],
-                draw["gain"][j],
-            ) == (pooled["tau"][j], pooled["gain"][j])
+            triple = (draw["delay"][j], draw["tau"][j], draw["gain"][j])
+            assert triple in own.get(joint, ()) or triple == (pooled_delay[j], pooled["tau"][j], pooled["gain"][j])
     assert len({tuple(d["tau"]) for d in plant["draws"]}) > 1  # three runs: a spread
     for seed in (0, 1):
         replayed = yaml.safe_load((tmp_path / "identified" / f"seed-{seed}" / "config.yaml").read_text())
         assert next(m for m in replayed["disturbance"] if m["kind"] == "actuator")["tau"] == plant["draws"][seed]["tau"]
+        delays = next(m for m in replayed["disturbance"] if m["kind"] == "delay")["seconds"]
+        assert delays == plant["draws"][seed]["delay"]
     measured = replay.measured_summary(identify.collect([rose_log])[0], int(np.sum(read_run(rose_log).t <= 20 + 1e-9)))
     for a, axis in enumerate("xyz"):
         assert results["ideal"][("rms", axis)][0] == pytest.approx(measured["rms"][a], rel=1e-12)
@@ -386,6 +388,10 @@ def test_a_corrupted_run_directory_log_and_bad_plant_files_are_refused(rose_log,
         ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: 0.1}\n", "draws.0"),
         ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: -1, gain: 1}\n", "draws.0: disturbance.0.tau"),
         ("disturbance: []\ndraws:\n- {tau: 0.1, gain: 1}\n", "draws: the plant has no actuator"),
+        (
+            "disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {delay: -0.1, tau: 0.1, gain: 1}\n",
+            "draws.0: disturbance.1: seconds must be finite",
+        ),
         ("[1, 2\n", "not a YAML plant file"),
     ):
         plant.write_text(text)
@@ -661,7 +667,12 @@ def test_the_closed_loop_fit_finds_the_lags_an_open_loop_fit_got_wrong(make_spec
     np.testing.assert_allclose(fit.plant(wrong)[0]["tau"], TAUS, rtol=1e-9)
     drawn = closed_loop.draws_with_structures([{"tau": [2 * t for t in TAUS], "gain": GAINS}], fit.chosen, fit.info)
     np.testing.assert_allclose(drawn[0]["tau"], TAUS, rtol=1e-9)
-    assert drawn[0]["gain"] == GAINS
+    assert drawn[0]["gain"] == GAINS and "delay" not in drawn[0]  # 0.3's draws: lags and gains only
+    latency = closed_loop.draws_with_structures(
+        [{"delay": [0.01] * len(TAUS), "tau": TAUS, "gain": GAINS}], [("latency", 0.004)], fit.info
+    )
+    np.testing.assert_allclose(latency[0]["delay"], [0.014] * len(TAUS))  # a latency moves the drawn delays too
+    assert latency[0]["tau"] == TAUS
     assert closed_loop.fit(runs, [truth] * 3, durations).chosen == []
 
 

@@ -1,0 +1,55 @@
+"""realrobot/identify's plant draws: each draw takes a joint's delay, lag and gain together from one
+run's own fit (never the pooled delay with one run's lag), and with_draw puts them into the plant; a
+plant.yaml of 0.3, whose draws hold lags and gains only, keeps its delays."""
+
+import numpy as np
+
+from neuralpd.realrobot import actuators, identify
+
+
+def fit(delay, tau, gain):
+    return actuators.ActuatorFit(delay, tau, gain, 0.99, True)
+
+
+def identification():
+    joints = [
+        identify.JointResult("a", fit(0.02, 0.05, 1.0), None),
+        identify.JointResult("b", fit(0.03, 0.08, 0.9), None),
+        identify.JointResult("still", actuators.ActuatorFit(0.0, 0.0, 1.0, float("nan"), excited=False), None),
+    ]
+    per_run = [  # each run's own fits: the delay and the lag of a run go together
+        ("r1", "a", fit(0.01, 0.09, 1.01)),
+        ("r1", "b", fit(0.04, 0.05, 0.92)),
+        ("r2", "a", fit(0.03, 0.02, 0.99)),
+        ("r2", "b", fit(0.02, 0.11, 0.88)),
+    ]
+    return identify.Identification(["r1", "r2"], [], joints, [], [], [], per_run=per_run)
+
+
+def test_each_draw_takes_a_joints_delay_lag_and_gain_from_one_runs_own_fit():
+    ident = identification()
+    draws = identify.actuator_draws(ident, n=40, seed=3)
+    own = {name: {(f.delay, f.tau, f.gain) for r, n, f in ident.per_run if n == name} for name in ("a", "b")}
+    for draw in draws:
+        assert set(draw) == {"delay", "tau", "gain"}
+        for j, name in enumerate(("a", "b")):
+            assert (draw["delay"][j], draw["tau"][j], draw["gain"][j]) in own[name]
+        assert (draw["delay"][2], draw["tau"][2], draw["gain"][2]) == (0.0, 0.0, 1.0)  # not excited: the pooled
+    assert len({tuple(d["delay"]) for d in draws}) == 4  # two runs per joint, drawn with replacement
+
+
+def test_with_draw_sets_delays_lags_and_gains_and_reads_a_draw_of_lags_only():
+    plant = [
+        {"kind": "delay", "seconds": [0.02, 0.03, 0.0]},
+        {"kind": "actuator", "tau": [0.05, 0.08, 0.0], "gain": [1.0, 0.9, 1.0]},
+        {"kind": "saturation", "max_speed": [1.0, 1.0, 1.0]},
+    ]
+    draw = {"delay": [0.01, 0.04, 0.0], "tau": [0.09, 0.05, 0.0], "gain": [1.01, 0.92, 1.0]}
+    drawn = identify.with_draw(plant, draw)
+    assert drawn[0] == {"kind": "delay", "seconds": draw["delay"]}
+    assert drawn[1] == {"kind": "actuator", "tau": draw["tau"], "gain": draw["gain"]}
+    assert drawn[2] == plant[2]
+    old = identify.with_draw(plant, {"tau": draw["tau"], "gain": draw["gain"]})  # 0.3's draws
+    assert old[0] == plant[0] and old[1]["tau"] == draw["tau"]
+    assert identify.with_draw(plant, None) is plant
+    assert np.isclose(plant[0]["seconds"][0], 0.02)  # the plant itself untouched
