@@ -548,6 +548,15 @@ def identify(
             "*_continuous rows",
         ),
     ] = True,
+    loop_rate: Annotated[
+        float | None,
+        typer.Option(
+            "--loop-rate",
+            help="Hz: the rate the logged controller ran at, when its log is slower (a bag does not say): "
+            "controllers.csv gives a PID's gains per loop sample, as its spec takes them; default the log's rate",
+            show_default=False,
+        ),
+    ] = None,
 ):
     """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
     controllers that ran (plant.yaml, identification.csv/.md, controllers.csv; closed_loop.csv with
@@ -566,6 +575,7 @@ def identify(
             progress=lambda msg: typer.echo(msg, err=True),
             loo_misses=misses,
             continuous=continuous,
+            loop_rate=loop_rate,
         )
     typer.echo(str(written))
 

@@ -45,6 +45,7 @@ def identify_runs(
     progress=None,
     loo_misses: bool = True,
     continuous: bool = True,
+    loop_rate: float | None = None,
 ) -> Path:
     """Identify the plant and the controllers from the logged runs, write them to out (or a new runs/
     directory) whole or not at all; returns the directory. warn(line) hears each warning (also in
@@ -68,10 +69,12 @@ def identify_runs(
     for r in [*fitted, *held]:
         if controller and r.controller == "unknown":
             r.controller = controller
+    if loop_rate is not None:
+        identify.check_loop_rate(loop_rate, [*fitted, *held])
     _check_out(out)
     with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
         actuators.load_kernels()
-    result = identify.identify(fitted, held, per_run=True, continuous=continuous)
+    result = identify.identify(fitted, held, per_run=True, continuous=continuous, loop_rate=loop_rate)
     for line in result.warnings:
         warn and warn(line)
     fitted_models = identify.plant_models(result)

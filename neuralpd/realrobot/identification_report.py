@@ -65,7 +65,8 @@ def controller_rows(ident: Identification) -> list[list[str]]:
     replay_explained: the share of the logged command the run's controller, replayed open loop on the
     logged errors (the PID with its recovered gains, the SNPD with the paper's settings), explains; the
     gains' 90 % intervals; not_identifiable: the gains this log cannot pin down (identify.not_identifiable),
-    whose cells are left empty."""
+    whose cells are left empty; rate_hz: a PID's gains are per sample at this rate (the log's, or the loop's
+    given by --loop-rate)."""
     lever = _g(ident.jacobian_lever or 0.0)
     rows = [
         [
@@ -85,6 +86,7 @@ def controller_rows(ident: Identification) -> list[list[str]]:
             "kd_low",
             "kd_high",
             "not_identifiable",
+            "rate_hz",
         ]
     ]
     for c in ident.controllers:
@@ -101,6 +103,7 @@ def controller_rows(ident: Identification) -> list[list[str]]:
                 _g(c.replay_explained),
                 *[_g(v) for band in (c.intervals or ((None, None),) * 3) for v in band],
                 " ".join(unknown),
+                _g(c.rate_hz),
             ]
         )
     return rows
@@ -113,6 +116,11 @@ def _csv(rows: list[list[str]]) -> str:
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerows(rows)
     return buf.getvalue()
+
+
+def _rates(ident: Identification) -> str:
+    rates = sorted({round(c.rate_hz, 3) for c in ident.controllers if c.kind == "pid" and np.isfinite(c.rate_hz)})
+    return "per sample at " + ", ".join(f"{r:g} Hz" for r in rates) if rates else "no PID log"
 
 
 def markdown(ident: Identification) -> str:
@@ -222,7 +230,9 @@ def markdown(ident: Identification) -> str:
         "## Controllers",
         "",
         "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
-        "running sum and its difference, gains per sample. SNPD: u = tanh(w_p e + w_d de), windowed least squares "
+        "running sum and its difference, gains per sample: of the log, or of the loop at the rate --loop-rate gave "
+        f"({_rates(ident)}; ki over, kd times the loop samples per log sample). "
+        "SNPD: u = tanh(w_p e + w_d de), windowed least squares "
         f"on atanh(u) over {WEIGHTS_WINDOW} samples; the medians over the run are listed, the weights over time are "
         "in the figures. Replayed: the run's controller run open loop on its logged errors (the PID with the "
         f"gains found, the SNPD with the paper's settings), the share of the logged command it explains after "

@@ -160,6 +160,7 @@ class ControllerResult:
     replay_explained: float = float("nan")  # the controller run open loop on the logged errors (controllers.py)
     intervals: tuple = ()  # a PID's ((kp_low, kp_high), (ki_low, ki_high), (kd_low, kd_high)): 90 %, block bootstrap
     replay_correlation: float = float("nan")  # the lag-1 autocorrelation of what the replay leaves
+    rate_hz: float = float("nan")  # the rate the gains are per sample of: the log's, or the loop's when given
 
 
 GAINS = ("kp", "ki", "kd")
@@ -487,9 +488,39 @@ def judge_lever(
     return lever, f"{said}{agree}: adopted"
 
 
-def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerResult], np.ndarray | None]:
+def log_rate(run: LoggedRun) -> float:
+    """Hz: the log's own rate, from its median sample period."""
+    return float(1.0 / np.median(np.diff(run.run.t)))
+
+
+def check_loop_rate(loop_rate: float, runs: list[LoggedRun]) -> None:
+    """--loop-rate: a finite rate at or above every log's own (a loop is not slower than its log)."""
+    if not (np.isfinite(loop_rate) and loop_rate > 0):
+        raise LogError(f"--loop-rate {loop_rate:g}: a rate in Hz, above 0")
+    for run in runs:
+        if loop_rate < log_rate(run) * (1 - 1e-3):
+            raise LogError(
+                f"--loop-rate {loop_rate:g}: below {run.name}'s own rate ({log_rate(run):.4g} Hz): "
+                "a loop runs at least as fast as its log"
+            )
+
+
+def per_loop_sample(kp, ki, kd, intervals, steps: float):
+    """A PID's gains per log sample as the loop's, which ran `steps` times per log sample: the running
+    sum takes `steps` loop samples per log sample (ki / steps), a first difference a `steps`-th of the
+    log's (kd * steps, for an error smooth within a log step); kp unchanged."""
+    scale = (1.0, 1.0 / steps, steps)
+    gains = tuple(g * k for g, k in zip((kp, ki, kd), scale))
+    bands = tuple(tuple(v * k for v in band) for band, k in zip(intervals, scale)) if intervals else intervals
+    return gains, bands
+
+
+def _controllers(
+    run: LoggedRun, lever: float = 0.0, loop_rate: float | None = None
+) -> tuple[list[ControllerResult], np.ndarray | None]:
     """The controller of one log from its u (logged_command): a PID's gains, or an SNPD's weights (median
-    over the run in controllers.csv, every sample in the returned (N, 3, 2))."""
+    over the run in controllers.csv, every sample in the returned (N, 3, 2)). A PID's gains are per log
+    sample, or per loop sample at loop_rate (Hz) when given."""
     u = logged_command(run, lever)
     e = run.run.e
     rows = []
@@ -502,21 +533,26 @@ def _controllers(run: LoggedRun, lever: float = 0.0) -> tuple[list[ControllerRes
         replayed = replay_explained(run.run.t, u, u_replay)
         white = replay_residual_correlation(run.run.t, u, u_replay)
         bands = pid_gain_intervals(e, u)
-        rows = [
-            ControllerResult(
-                run.name,
-                a,
-                "pid",
-                fit.kp[i],
-                fit.ki[i],
-                fit.kd[i],
-                fit.explained[i],
-                replayed[i],
-                tuple(tuple(float(v) for v in band) for band in bands[i]),
-                float(white[i]),
+        rate = log_rate(run)
+        rows = []
+        for i, a in enumerate("xyz"):
+            gains = (fit.kp[i], fit.ki[i], fit.kd[i])
+            band = tuple(tuple(float(v) for v in b) for b in bands[i])
+            if loop_rate is not None:  # the replay above is the log's; the gains as the loop's spec takes them
+                gains, band = per_loop_sample(*gains, band, loop_rate / rate)
+            rows.append(
+                ControllerResult(
+                    run.name,
+                    a,
+                    "pid",
+                    *(float(g) for g in gains),
+                    fit.explained[i],
+                    replayed[i],
+                    band,
+                    float(white[i]),
+                    rate if loop_rate is None else float(loop_rate),
+                )
             )
-            for i, a in enumerate("xyz")
-        ]
         return rows, None
     if run.controller == "snpd":
         u_replay = replay_command({"kind": "snpd"}, e)  # the paper's settings
@@ -577,13 +613,15 @@ def identify(
     per_run: bool = False,
     judge_levers: bool = True,
     continuous: bool = False,
+    loop_rate: float | None = None,
 ) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
     and recover the controller of every run given (fitted and held out). per_run: also fit each run on
     its own (how much the robot changes from run to run). judge_levers: recover the controllers'
     Jacobian error and keep it where it predicts held-out data better (closed-loop replays; False: none).
     continuous: also fit each joint in continuous time (delay below the sample period, the lag of a
-    loop faster than its log; reported, the plant keeps the log-rate fit)."""
+    loop faster than its log; reported, the plant keeps the log-rate fit). loop_rate: the controllers'
+    own rate (Hz), when faster than their logs: a PID's gains per loop sample."""
     if not runs:
         raise LogError("identify: no runs to fit")
     same_robot([*runs, *hold_out])
@@ -654,7 +692,7 @@ def identify(
         lever, lever_why = judge_lever(lever, runs, hold_out, models)
     controllers, weights, uncorrected = [], {}, []
     for r in [*runs, *hold_out]:
-        rows, w = _controllers(r, lever or 0.0)
+        rows, w = _controllers(r, lever or 0.0, loop_rate)
         controllers += rows
         if lever and r.controller == "pid":
             uncorrected += _controllers(r, 0.0)[0]

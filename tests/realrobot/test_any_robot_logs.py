@@ -556,7 +556,7 @@ ROLLING_ARM = ARM_URDF.replace(  # the tool off the roll axis: every joint moves
 )
 
 
-def _noisy_arm_identified(tmp_path, controller):
+def _noisy_arm_identified(tmp_path, controller, *options):
     """A 1 kHz run of the rolling arm under 0.1 mm measurement noise, logged at 100 Hz as a bag, imported
     as a PID's log and identified open loop: (the CLI's result, controllers.csv's rows)."""
     import csv
@@ -569,7 +569,8 @@ def _noisy_arm_identified(tmp_path, controller):
     bag = write_bag(tmp_path / "bag", trace.take(np.arange(trace.steps)), joints, 10, seed=5)
     run = import_bag(tmp_path, bag, {"model": "urdf", "path": "arm.urdf", "base": "fixed"}, joints, "run")
     result = CliRunner().invoke(
-        app, ["identify", str(run), "--fit", "open", "--no-misses", "--no-figures", "--out", str(tmp_path / "id")]
+        app,
+        ["identify", str(run), "--fit", "open", "--no-misses", "--no-figures", "--out", str(tmp_path / "id"), *options],
     )
     assert result.exit_code == 0, result.output
     return result, list(csv.DictReader(open(tmp_path / "id" / "controllers.csv")))
@@ -579,13 +580,20 @@ def test_a_noisy_pid_logged_slower_than_its_loop_is_that_pid_with_kd_not_identif
     """The PID saw 0.1 mm of measurement noise at 1 kHz; its 100 Hz log cannot show the loop's own
     differences: kd is 'not identifiable from this log' (its cell empty), the run is not said to be
     another controller, and kp comes back on the axes the circle moves (y, z)."""
-    result, rows = _noisy_arm_identified(tmp_path, None)
+    result, rows = _noisy_arm_identified(tmp_path, None, "--loop-rate", "1000")
     assert "not the one modelled" not in result.stderr, result.stderr
     assert all("kd" in row["not_identifiable"].split() and row["kd"] == "" for row in rows)
-    for row in rows[1:]:
+    for row in rows[1:]:  # the spec's gains, per loop sample: kp 2.0, ki 0.002
         assert float(row["kp"]) == pytest.approx(2.0, rel=0.02)
+        assert float(row["ki"]) == pytest.approx(0.002, rel=0.02) and float(row["rate_hz"]) == 1000.0
+        assert float(row["ki_low"]) <= float(row["ki"]) <= float(row["ki_high"])
     report = (tmp_path / "id" / "identification.md").read_text()
-    assert "not identifiable from this log" in report
+    assert "not identifiable from this log" in report and "per sample at 1000 Hz" in report
+    slower = CliRunner().invoke(
+        app, ["identify", str(tmp_path / "run"), "--loop-rate", "50", "--out", str(tmp_path / "x")]
+    )
+    assert slower.exit_code == 2 and "a loop runs at least as fast as its log" in slower.stderr
+    assert not (tmp_path / "x").exists()
 
 
 def test_another_controller_in_a_noisy_pid_log_is_said(tmp_path):
