@@ -36,6 +36,9 @@ LEARNED = {  # name -> (base controller, residual, u_max m/s, exploration m/s)
     "PPO + SNPD": ({"kind": "snpd"}, True, 0.05, 0.01),
     "PPO + PID-ff": ({"kind": "pid", "feedforward": True}, True, 0.05, 0.01),
 }
+# what each learned method is measured against: a residual against its own base (what the learning adds to
+# it), a policy from scratch against SNPD (whether learning replaces it)
+AGAINST = {"PPO": "SNPD", "PPO + SNPD": "SNPD", "PPO + PID-ff": "PID-ff"}
 BASELINES = {
     "SNPD": {"kind": "snpd"},
     "PID-ff": {"kind": "pid", "feedforward": True},
@@ -245,17 +248,18 @@ def training_figure(path: Path, out: Path, policies: dict) -> None:
     fig, axes = plt.subplots(1, len(policies), figsize=(4.2 * len(policies), 3.4), sharey=False)
     for ax, (name, paths) in zip(np.atleast_1d(axes), policies.items(), strict=True):
         for i, learned in enumerate(paths):
-            rows = list(csv.DictReader((learned.parent / "curve.csv").open()))
+            rows = [r for r in csv.DictReader((learned.parent / "curve.csv").open()) if r["mean_reward_per_env_step"]]
             if rows:
                 ax.plot(
                     [int(r["env_steps"]) for r in rows],
-                    [float(r["episode_return"]) for r in rows],
+                    [float(r["mean_reward_per_env_step"]) for r in rows],
                     label=f"training seed {i}",
                     linewidth=1,
                 )
         ax.set_title(name)
         ax.set_xlabel("env-steps")
-        ax.set_ylabel("episode return")
+        ax.set_ylabel("mean reward per env-step (rollout)")
+        ax.set_yscale("symlog", linthresh=1.0)
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -277,9 +281,16 @@ def markdown(results: dict, args, identified: bool, speeds: dict) -> str:
         "## The answers",
         "",
     ]
-    for name in LEARNED:
-        for trajectory in TRAJECTORIES:
-            lines.append("- " + sentence(results, name, trajectory))
+    said = [sentence(results, name, trajectory, AGAINST[name]) for name in LEARNED for trajectory in TRAJECTORIES]
+    counts = {word: sum(f": {word}" in line for line in said) for word in ("better", "worse", "not distinguishable")}
+    lines.append(
+        f"In {len(said)} comparisons (each learned method against what it is measured against: a residual against "
+        f"its own base, PPO from scratch against SNPD, on {len(TRAJECTORIES)} trajectories), learning is better in "
+        f"{counts['better']}, worse in {counts['worse']} and not distinguishable in {counts['not distinguishable']}; "
+        "the rest have too few finished training seeds for an interval."
+    )
+    lines.append("")
+    lines += [f"- {line}" for line in said]
     lines += ["", "## RMS (mm)", ""]
     header = "| method | " + " | ".join(f"{t} x, y, z (3D [95 % interval])" for t in TRAJECTORIES) + " |"
     lines += [header, "|---|" + "---|" * len(TRAJECTORIES)]
@@ -319,9 +330,10 @@ def markdown(results: dict, args, identified: bool, speeds: dict) -> str:
     return "\n".join(lines)
 
 
-def sentence(results: dict, name: str, trajectory: str) -> str:
-    """What a learned method adds to SNPD on one trajectory, over training seeds."""
-    learned, snpd = results[name, trajectory], results["SNPD", trajectory][0]
+def sentence(results: dict, name: str, trajectory: str, against: str = "SNPD") -> str:
+    """What a learned method adds to a baseline (its residual's base, or SNPD) on one trajectory, over
+    training seeds, with SNPD's value beside it."""
+    learned, snpd = results[name, trajectory], results[against, trajectory][0]
     held = "" if trajectory == "rose" else " (held out)"
     diverged = int(np.isnan(learned[..., 0]).sum())
     runs = learned.shape[0] * learned.shape[1]
@@ -329,22 +341,26 @@ def sentence(results: dict, name: str, trajectory: str) -> str:
         return f"{name} on the {trajectory}{held}: every run diverged ({runs} of {runs})."
     per_training = norm(np.nanmean(learned, axis=1)) * 1e3
     base = float(norm(np.nanmean(snpd, axis=0)) * 1e3)
+    own_snpd = float(norm(np.nanmean(results["SNPD", trajectory][0], axis=0)) * 1e3)
+    beside = "" if against == "SNPD" else f" (SNPD's: {own_snpd:.3g} mm)"
     difference = np.nanmean(norm(learned) - norm(snpd)[None], axis=1) * 1e3  # paired by evaluation seed
     mean, low, high = t_interval(difference)
     better = int((difference < 0).sum())
     if not np.isfinite(low):
         verdict = "too few training seeds finished for an interval"
     elif high < 0:
-        verdict = "better than SNPD"
+        verdict = f"better than {against}"
     elif low > 0:
-        verdict = "worse than SNPD"
+        verdict = f"worse than {against}"
     else:
-        verdict = "not distinguishable from SNPD"
+        verdict = f"not distinguishable from {against}"
     left_out = f"; {diverged} of its {runs} runs diverged and are left out" if diverged else ""
     return (
-        f"{name} on the {trajectory}{held}: 3D RMS {np.nanmean(per_training):.3g} mm against SNPD's {base:.3g} mm, "
+        f"{name} on the {trajectory}{held}: 3D RMS {np.nanmean(per_training):.3g} mm "
+        f"against {against}'s {base:.3g} mm, "
         f"a difference of {mean:+.3g} mm [95 % interval {low:+.3g}, {high:+.3g}] over "
-        f"{int(np.isfinite(difference).sum())} training seeds, {better} of which are below SNPD: {verdict}{left_out}."
+        f"{int(np.isfinite(difference).sum())} training seeds, {better} of which are below {against}: "
+        f"{verdict}{left_out}{beside}."
     )
 
 

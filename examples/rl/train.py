@@ -11,7 +11,8 @@ neuralpd.gym.sb3.sb3_vec_env), then writes into --out:
   model.zip        stable-baselines3's own save (`PPO.load`, evaluate_policy), and
   vecnormalize.pkl its VecNormalize statistics: `--resume` continues training from both;
   training.json    env-steps, plant steps, wall time, the algorithm and its settings;
-  curve.csv        the return of each finished episode against the env-steps trained (the training curve).
+  curve.csv        the training curve: the mean reward per env-step of each rollout, and the return of each
+                   finished episode, against the env-steps trained.
 
 The reward weights each axis's squared error by --weight (1e4): at millimetre errors a unit weight gives
 rewards near 1e-6 a step, which PPO's value loss cannot tell from zero; 1e4 makes a 10 mm error cost 1 a
@@ -224,27 +225,37 @@ def main():
 
 
 def Curve(path: Path, append: bool):
-    """A stable-baselines3 callback writing each finished episode's return (VecMonitor's, before
-    normalization) against the env-steps trained, one CSV row each."""
+    """A stable-baselines3 callback writing the training curve: after each rollout, the env-steps trained
+    and the mean reward per env-step over the rollout (the raw reward, before VecNormalize scales it),
+    and each finished episode's return (VecMonitor's) where an episode ended. One CSV row each; the
+    rollout rows have an empty episode_steps."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class EpisodeReturns(BaseCallback):
+    class TrainingCurve(BaseCallback):
         def _on_training_start(self) -> None:
             self.file = path.open("a" if append else "w")
             if not append:
-                self.file.write("env_steps,episode_return,episode_steps\n")
+                self.file.write("env_steps,mean_reward_per_env_step,episode_return,episode_steps\n")
+            self.rewards = []
 
         def _on_step(self) -> bool:
+            original = getattr(self.training_env, "get_original_reward", None)
+            self.rewards.append(np.mean(original() if original else self.locals["rewards"]))
             for info in self.locals.get("infos", []):
                 episode = info.get("episode")
                 if episode is not None:
-                    self.file.write(f"{self.num_timesteps},{episode['r']!r},{episode['l']}\n")
+                    self.file.write(f"{self.num_timesteps},,{float(episode['r'])!r},{int(episode['l'])}\n")
             return True
+
+        def _on_rollout_end(self) -> None:
+            if self.rewards:
+                self.file.write(f"{self.num_timesteps},{float(np.mean(self.rewards))!r},,\n")
+            self.rewards = []
 
         def _on_training_end(self) -> None:
             self.file.close()
 
-    return EpisodeReturns()
+    return TrainingCurve()
 
 
 if __name__ == "__main__":

@@ -36,6 +36,14 @@ def test_train_saves_sb3s_model_and_resumes_it(tmp_path):
     for name in ("policy.npz", "learned.yaml", "model.zip", "vecnormalize.pkl", "curve.csv", "training.json"):
         assert (out / name).is_file(), name
     steps = json.loads((out / "training.json").read_text())["env_steps"]
+    import csv
+
+    rows = list(csv.DictReader((out / "curve.csv").open()))  # the training curve: numbers a reader parses
+    rollouts = [r for r in rows if r["mean_reward_per_env_step"]]
+    assert rollouts and all(int(r["env_steps"]) <= steps and float(r["mean_reward_per_env_step"]) < 0 for r in rollouts)
+    for r in rows:
+        if r["episode_return"]:
+            assert float(r["episode_return"]) < 0 and int(r["episode_steps"]) > 0
     again = train(out, "--residual", "--resume")
     assert again.returncode == 0, again.stderr
     resumed = json.loads((out / "training.json").read_text())
