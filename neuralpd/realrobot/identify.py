@@ -198,6 +198,8 @@ class Identification:
     frame_explained: dict[str, tuple[float, float]] = field(default_factory=dict)  # frame -> (base_x, base_y)
     rough: list[str] = field(default_factory=list)  # the rough-floor runs among those fitted
     per_run: list[tuple[str, str, actuators.ActuatorFit]] = field(default_factory=list)  # (run, joint, its own fit)
+    # (run, joint, its lag and gain at the plant's delay): what the plant's draws take, per run
+    at_plant_delay: list[tuple[str, str, actuators.ActuatorFit]] = field(default_factory=list)
     jacobian_lever: float | None = None  # m: the controllers' dy/dtheta_b error, from the PID runs
     levers: dict[str, float] = field(default_factory=dict)  # PID run -> its own estimate
     uncorrected: list[ControllerResult] = field(default_factory=list)  # PID fits with the published Jacobian
@@ -698,7 +700,7 @@ def identify(
             uncorrected += _controllers(r, 0.0)[0]
         if w is not None:
             weights[r.name] = (r.run.t, w)
-    own = []
+    own, at_delay = [], []
     if per_run:
         for r in [*runs, *hold_out]:
             for j, name in enumerate(names):
@@ -707,6 +709,11 @@ def identify(
                     c = actuators.continuous_fit([actuators.segments(r.run, j, base_frame)], fit)
                     fit = actuators.ActuatorFit(c.delay, c.tau, c.gain, c.explained, True, fit.limit)
                 own.append((r.name, name, fit))
+                if fit.excited and joints[j].fit.excited and r in runs:
+                    seg = [actuators.segments(r.run, j, base_frame)]
+                    at_delay.append(
+                        (r.name, name, actuators.lag_at(seg, joints[j].plant_fit, joints[j].use_continuous))
+                    )
     return Identification(
         [r.name for r in runs],
         [r.name for r in hold_out],
@@ -718,6 +725,7 @@ def identify(
         explained_by,
         [r.name for r in runs if r.floor == "rough"],
         own,
+        at_delay,
         lever,
         levers,
         uncorrected,
@@ -787,15 +795,16 @@ DRAWS = 20  # plant draws for a prediction's interval (seed s replays draw s % D
 
 def actuator_draws(ident: Identification, n: int = DRAWS, seed: int = 0) -> list[dict]:
     """The identified actuators' uncertainty as n draws {delay, tau, gain} (per joint), a bootstrap over
-    the identification runs: each draw takes every joint's delay, lag and gain together from the own
-    fit of one of the runs (drawn with replacement) that excites it, never a delay of one fit with the
-    lag of another (delay and lag trade off along a valley: a run's lag was fitted with its own delay);
-    a joint no run excites keeps the pooled fit. One run gives no spread. The limits, floor and Jacobian
-    error stay at the pooled fit. None without the per-run fits (identify(..., per_run=True))."""
+    the identification runs: each draw takes every joint's lag and gain from one of the runs (drawn with
+    replacement) that excites it, fitted there at the plant's own delay, so that delay, lag and gain go
+    together (a run's own lag, fitted with its own delay, would carry that delay's trade-off along the
+    delay-lag valley into a plant with another); a joint no run excites keeps the pooled fit. One run
+    gives no spread. The limits, floor and Jacobian error stay at the pooled fit. None without the
+    per-run fits (identify(..., per_run=True))."""
     if not ident.per_run:
         return []
     rng = np.random.default_rng(seed)
-    own = {(r, name): fit for r, name, fit in ident.per_run}
+    own = {(r, name): fit for r, name, fit in (ident.at_plant_delay or ident.per_run)}
     names = ident.fitted
     draws = []
     for _ in range(n):

@@ -3,6 +3,7 @@ run's own fit (never the pooled delay with one run's lag), and with_draw puts th
 plant.yaml of 0.3, whose draws hold lags and gains only, keeps its delays."""
 
 import numpy as np
+import pytest
 
 from neuralpd.realrobot import actuators, identify
 
@@ -53,3 +54,33 @@ def test_with_draw_sets_delays_lags_and_gains_and_reads_a_draw_of_lags_only():
     assert old[0] == plant[0] and old[1]["tau"] == draw["tau"]
     assert identify.with_draw(plant, None) is plant
     assert np.isclose(plant[0]["seconds"][0], 0.02)  # the plant itself untouched
+
+
+def test_draws_take_each_runs_lag_fitted_at_the_plants_delay_where_there_is_one():
+    ident = identification()
+    ident.at_plant_delay = [  # the runs' lags and gains refitted at the plant's delays 0.02 and 0.03
+        ("r1", "a", fit(0.02, 0.06, 1.0)),
+        ("r1", "b", fit(0.03, 0.07, 0.91)),
+        ("r2", "a", fit(0.02, 0.04, 0.98)),
+        ("r2", "b", fit(0.03, 0.09, 0.89)),
+    ]
+    draws = identify.actuator_draws(ident, n=40, seed=1)
+    for draw in draws:
+        assert draw["delay"] == [0.02, 0.03, 0.0]  # the plant's: no lag of one delay with another
+        assert draw["tau"][0] in (0.06, 0.04) and draw["tau"][1] in (0.07, 0.09)
+    assert {d["tau"][0] for d in draws} == {0.06, 0.04}
+
+
+def test_a_runs_lag_at_a_given_delay_is_its_true_lag_there():
+    """A joint with delay 30 ms, lag 80 ms and gain 0.9, logged every 10 ms: held at the true delay the
+    lag and gain come back; held at no delay the lag takes up the delay's share (the valley)."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 20, 0.01)
+    command = np.convolve(rng.normal(0, 0.2, len(t)), np.ones(30) / 30, mode="same")
+    seg = actuators.Segment(t, np.diff(t), command[:-1], np.zeros(len(t) - 1))
+    truth = actuators.ActuatorFit(0.03, 0.08, 0.9, 1.0, True)
+    seg.measured = 0.9 * actuators.unit_response(seg, 0.03, 0.08)
+    at_truth = actuators.lag_at([seg], truth, continuous=False)
+    assert at_truth.tau == pytest.approx(0.08, rel=0.01) and at_truth.gain == pytest.approx(0.9, rel=0.01)
+    at_none = actuators.lag_at([seg], actuators.ActuatorFit(0.0, 0.08, 0.9, 1.0, True), continuous=False)
+    assert at_none.tau > 0.09 and at_none.explained < at_truth.explained

@@ -1,6 +1,7 @@
 """Sim-to-real: the logged timing, the per-joint plant models, identification on logs neuralpd wrote
 (parameters known), open-loop replay, `identify` and `replay` end to end, and their refusals of bad logs."""
 
+import csv
 import shutil
 import subprocess
 import sys
@@ -278,19 +279,22 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
         results[name] = replay.read_prediction(tmp_path / name / "prediction.csv")
         for meas, _pred, _ratio, low, high, within in results[name].values():
             assert low <= high and within == (low <= meas <= high)
-    # the plant's draws: each joint's delay, lag and gain together from one fitted run's own fit, never a
-    # delay of one fit with the lag of another; seed s replays draw s
+    # the plant's draws: each joint's lag and gain from one fitted run, fitted there at the plant's own
+    # delay (per_run.csv's *_at_plant_delay), never a lag fitted with another delay; seed s replays draw s
     own = {}
-    for row in (out / "per_run.csv").read_text().splitlines()[1:]:
-        run_name, joint, delay, tau, gain = row.split(",")[:5]
-        own.setdefault(joint, set()).add(tuple(round(float(v), 6) for v in (delay, tau, gain)))
+    for row in csv.DictReader((out / "per_run.csv").open()):
+        if row["tau_at_plant_delay"]:
+            own.setdefault(row["joint"], set()).add(
+                (round(float(row["tau_at_plant_delay"]), 6), round(float(row["gain_at_plant_delay"]), 6))
+            )
     assert len(plant["draws"]) == identify.DRAWS
     pooled = next(m for m in plant["disturbance"] if m["kind"] == "actuator")
     pooled_delay = next(m for m in plant["disturbance"] if m["kind"] == "delay")["seconds"]
     for draw in plant["draws"]:
+        assert draw["delay"] == pooled_delay
         for j, joint in enumerate(JOINT_NAMES):
-            triple = (draw["delay"][j], draw["tau"][j], draw["gain"][j])
-            assert triple in own.get(joint, ()) or triple == (pooled_delay[j], pooled["tau"][j], pooled["gain"][j])
+            pair = (draw["tau"][j], draw["gain"][j])
+            assert pair in own.get(joint, ()) or pair == (pooled["tau"][j], pooled["gain"][j])
     assert len({tuple(d["tau"]) for d in plant["draws"]}) > 1  # three runs: a spread
     for seed in (0, 1):
         replayed = yaml.safe_load((tmp_path / "identified" / f"seed-{seed}" / "config.yaml").read_text())
