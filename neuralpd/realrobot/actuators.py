@@ -374,38 +374,6 @@ def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
     return ContinuousFit(best[1], best[2], best[3], float(1 - best[0] / spread) if spread > 0 else float("nan"))
 
 
-def _log_rate_sse(segs: list[Segment], delay: float, tau: float, limit: float) -> tuple[float, float]:
-    """(squared error, gain) of the log-rate model (whole-sample delay, discrete lag) over the runs."""
-    ym = yy = mm = 0.0
-    for s in segs:
-        arriving = delayed(s, delay)
-        if np.isfinite(limit):
-            arriving = np.clip(arriving, -limit, limit)
-        y = lag_response(arriving, s.dt, tau, np.empty(len(s.command)))
-        ym, yy, mm = ym + float(y @ s.measured), yy + float(y @ y), mm + float(s.measured @ s.measured)
-    gain = ym / yy if yy > 0 else 0.0
-    return (mm - ym * ym / yy if yy > 0 else mm), gain
-
-
-def lag_at(segs: list[Segment], fit: ActuatorFit, continuous: bool) -> ActuatorFit:
-    """The lag and gain of these runs with the delay (and limit) held at `fit`'s: a run's own lag
-    consistent with the plant's delay, for the plant's draws (a lag fitted with another delay would
-    carry that delay's trade-off). The lag searched by golden section within a factor 3 of fit's, in
-    the continuous-time model or the log-rate one."""
-    if not fit.excited:
-        return fit
-    sse = _continuous_sse if continuous else _log_rate_sse
-    if fit.tau >= 1e-3:
-        lo, hi, to_tau = np.log(fit.tau / 3), np.log(fit.tau * 3), np.exp
-    else:
-        lo, hi, to_tau = 0.0, 3 * max(sample_period(segs), 1e-3), float
-    tau = float(to_tau(_golden(lambda x: sse(segs, fit.delay, float(to_tau(x)), fit.limit)[0], lo, hi, GOLDEN_STEPS)))
-    error, gain = sse(segs, fit.delay, tau, fit.limit)
-    measured = np.concatenate([s.measured for s in segs])
-    spread = float(np.sum((measured - measured.mean()) ** 2))
-    return ActuatorFit(fit.delay, tau, gain, float(1 - error / spread) if spread > 0 else float("nan"), True, fit.limit)
-
-
 def residuals(seg: Segment, fit: ActuatorFit) -> np.ndarray:
     if np.isfinite(fit.limit):
         seg = clipped([seg], fit.limit)[0]

@@ -379,26 +379,18 @@ def write(
         closed_loop.write_csv(directory / "closed_loop.csv", closed)
     (directory / "controllers.csv").write_text(_csv(controller_rows(ident)))
     if ident.per_run:
-        # beside each run's own fit, its lag and gain at the plant's delay: what the plant's draws take
-        at_delay = {(run, joint): f for run, joint, f in ident.at_plant_delay}
-        rows = [
-            ["run", "joint", "delay", "tau", "gain", "limit", "explained", "tau_at_plant_delay", "gain_at_plant_delay"]
+        rows = [["run", "joint", "delay", "tau", "gain", "limit", "explained"]]
+        rows += [
+            [
+                run,
+                joint,
+                _g(f.delay),
+                _g(f.tau),
+                _g(f.gain),
+                _g(f.limit if np.isfinite(f.limit) else None),
+                _g(f.explained),
+            ]
+            for run, joint, f in ident.per_run
+            if f.excited
         ]
-        for run, joint, f in ident.per_run:
-            if not f.excited:
-                continue
-            c = at_delay.get((run, joint))
-            rows.append(
-                [
-                    run,
-                    joint,
-                    _g(f.delay),
-                    _g(f.tau),
-                    _g(f.gain),
-                    _g(f.limit if np.isfinite(f.limit) else None),
-                    _g(f.explained),
-                    _g(c.tau if c else None),
-                    _g(c.gain if c else None),
-                ]
-            )
         (directory / "per_run.csv").write_text(_csv(rows))

@@ -365,9 +365,8 @@ def report_markdown(results: list[RunPrediction], seeds: int, closed=None) -> st
     lines.append(
         f"  The ideal plant: {ideal_inside} "
         f"of {total}. An interval is the central 90 % of the replays: seeds (SNPD's random initial weights) "
-        "crossed with the actuators' draws (each joint's lag and gain from one identification run drawn with "
-        "replacement, fitted there at the plant's delay: a bootstrap over the identification runs); the ideal "
-        "plant's come from the "
+        "crossed with the actuators' draws (each joint's lag and gain from one identification run's own fit, "
+        "drawn with replacement: a bootstrap over the identification runs); the ideal plant's come from the "
         "seeds alone, so a PID's is a point."
     )
     inside, total = t["calibration_runs"]["identified"]

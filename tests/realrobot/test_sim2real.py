@@ -1,7 +1,6 @@
 """Sim-to-real: the logged timing, the per-joint plant models, identification on logs neuralpd wrote
 (parameters known), open-loop replay, `identify` and `replay` end to end, and their refusals of bad logs."""
 
-import csv
 import shutil
 import subprocess
 import sys
@@ -279,28 +278,23 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
         results[name] = replay.read_prediction(tmp_path / name / "prediction.csv")
         for meas, _pred, _ratio, low, high, within in results[name].values():
             assert low <= high and within == (low <= meas <= high)
-    # the plant's draws: each joint's lag and gain from one fitted run, fitted there at the plant's own
-    # delay (per_run.csv's *_at_plant_delay), never a lag fitted with another delay; seed s replays draw s
+    # the plant's draws: each joint's lag and gain from one fitted run's own fit; seed s replays draw s
     own = {}
-    for row in csv.DictReader((out / "per_run.csv").open()):
-        if row["tau_at_plant_delay"]:
-            own.setdefault(row["joint"], set()).add(
-                (round(float(row["tau_at_plant_delay"]), 6), round(float(row["gain_at_plant_delay"]), 6))
-            )
+    for row in (out / "per_run.csv").read_text().splitlines()[1:]:
+        run_name, joint, _, tau, gain = row.split(",")[:5]
+        own.setdefault(joint, set()).add((float(tau), float(gain)))
     assert len(plant["draws"]) == identify.DRAWS
     pooled = next(m for m in plant["disturbance"] if m["kind"] == "actuator")
-    pooled_delay = next(m for m in plant["disturbance"] if m["kind"] == "delay")["seconds"]
     for draw in plant["draws"]:
-        assert draw["delay"] == pooled_delay
         for j, joint in enumerate(JOINT_NAMES):
-            pair = (draw["tau"][j], draw["gain"][j])
-            assert pair in own.get(joint, ()) or pair == (pooled["tau"][j], pooled["gain"][j])
+            assert (draw["tau"][j], draw["gain"][j]) in {(round(t, 6), round(g, 6)) for t, g in own.get(joint, ())} or (
+                draw["tau"][j],
+                draw["gain"][j],
+            ) == (pooled["tau"][j], pooled["gain"][j])
     assert len({tuple(d["tau"]) for d in plant["draws"]}) > 1  # three runs: a spread
     for seed in (0, 1):
         replayed = yaml.safe_load((tmp_path / "identified" / f"seed-{seed}" / "config.yaml").read_text())
         assert next(m for m in replayed["disturbance"] if m["kind"] == "actuator")["tau"] == plant["draws"][seed]["tau"]
-        delays = next(m for m in replayed["disturbance"] if m["kind"] == "delay")["seconds"]
-        assert delays == plant["draws"][seed]["delay"]
     measured = replay.measured_summary(identify.collect([rose_log])[0], int(np.sum(read_run(rose_log).t <= 20 + 1e-9)))
     for a, axis in enumerate("xyz"):
         assert results["ideal"][("rms", axis)][0] == pytest.approx(measured["rms"][a], rel=1e-12)
@@ -671,7 +665,7 @@ def test_the_closed_loop_fit_finds_the_lags_an_open_loop_fit_got_wrong(make_spec
     np.testing.assert_allclose(fit.plant(wrong)[0]["tau"], TAUS, rtol=1e-9)
     drawn = closed_loop.draws_with_structures([{"tau": [2 * t for t in TAUS], "gain": GAINS}], fit.chosen, fit.info)
     np.testing.assert_allclose(drawn[0]["tau"], TAUS, rtol=1e-9)
-    assert drawn[0]["gain"] == GAINS and "delay" not in drawn[0]  # 0.3's draws: lags and gains only
+    assert drawn[0]["gain"] == GAINS and "delay" not in drawn[0]  # identify's draws: lags and gains
     latency = closed_loop.draws_with_structures(
         [{"delay": [0.01] * len(TAUS), "tau": TAUS, "gain": GAINS}], [("latency", 0.004)], fit.info
     )
