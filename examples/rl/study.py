@@ -322,7 +322,8 @@ def markdown(results: dict, args, identified: bool, speeds: dict) -> str:
         "- Speed here (env-steps/s, per training seed): "
         + "; ".join(f"{name} {', '.join(f'{v:,}' for v in values)}" for name, values in speeds.items())
         + ".",
-        "- Training with torch is not bit-reproducible; each saved policy's evaluation is.",
+        "- Training with torch is not guaranteed bit-reproducible (across machines and thread counts); each "
+        "saved policy's evaluation is.",
         "",
         "![training](training.png)",
         "",
