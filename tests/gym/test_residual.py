@@ -134,3 +134,37 @@ def test_a_learned_residual_runs_under_neuralpd_run_as_the_env_ran_it(tmp_path):
         np.testing.assert_allclose(info["summary"][metric], summary.loc[metric].to_numpy(), rtol=1e-10, atol=1e-13)
     base = neuralpd.run(spec).summary.set_index("metric")
     assert not np.allclose(base.loc["rms"].to_numpy(), summary.loc["rms"].to_numpy())  # the residual acted
+
+
+def test_bad_options_of_the_new_doors_are_one_clear_refusal(tmp_path):
+    spec = {"duration": 0.2, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}}
+    for options, said in (
+        ({"residual": "yes"}, "residual='yes'"),
+        ({"max_episode_steps": 0}, "max_episode_steps=0"),
+        ({"max_episode_steps": 2.5}, "max_episode_steps=2.5"),
+        ({"observation": "history"}, "observation='history'"),
+    ):
+        with pytest.raises(ValueError, match=said):
+            ng.TrackingEnv(spec, **options)
+    learned = {
+        **spec,
+        "controller": {
+            "kind": "python",
+            "entry": "neuralpd.gym.learned:LearnedPolicy",
+            "params": {"path": str(tmp_path / "none.npz"), "base": {"kind": "smc"}},
+        },
+    }
+    with pytest.raises(Exception, match="no such policy file"):
+        neuralpd.run(learned)
+    save_mlp(
+        tmp_path / "p.npz",
+        [(np.zeros((3, 15)), np.zeros(3))],
+        activation="tanh",
+        keys=["e", "q", "t", "x_ref", "xdot_ref"],
+        u_max=0.1,
+        frame_skip=1,
+        q_bounds=(np.zeros(8), np.ones(8)),
+    )
+    learned["controller"]["params"]["path"] = str(tmp_path / "p.npz")
+    with pytest.raises(Exception, match=r"params.base.kind: 'smc': a built-in controller"):
+        neuralpd.run(learned)
