@@ -177,19 +177,9 @@ def main():
         model = (PPO if args.algo == "ppo" else SAC).load(str(out / "model.zip"), env=vec)
     else:
         vec = VecNormalize(monitor, norm_obs=True, norm_reward=True, clip_obs=10.0)
-        if args.algo == "ppo":
-            model = PPO(
-                "MlpPolicy",
-                vec,
-                seed=args.seed,
-                n_steps=512,
-                batch_size=1024,
-                learning_rate=3e-4,
-                gamma=0.99,
-                verbose=0,
-            )
-        else:
-            model = SAC("MlpPolicy", vec, seed=args.seed, verbose=0)
+        if args.norm_warm_up:
+            warm_up_statistics(vec, inner, args.residual)
+        model = new_model(args, vec, PPO, SAC)
     curve = Curve(out / "curve.csv", append=args.resume)
     before, start = model.num_timesteps, time.perf_counter()
     model.learn(args.env_steps, callback=curve, reset_num_timesteps=not args.resume)
@@ -221,6 +211,25 @@ def main():
         f"trained {args.algo.upper()} for {training['env_steps']} env-steps ({training['plant_steps']} plant steps) "
         f"in {wall:.0f} s ({training['env_steps_per_s']} env-steps/s); the policy is {out / 'policy.npz'}, "
         f"its spec {learned}"
+    )
+
+
+def new_model(args, vec, PPO, SAC):
+    """The learner: PPO with its initial action noise set to --exploration (m/s, as a log std in the
+    [-1, 1] actions RescaleAction makes of +-u_max), or SAC."""
+    if args.algo != "ppo":
+        return SAC("MlpPolicy", vec, seed=args.seed, verbose=0)
+    exploration = args.u_max if args.exploration is None else args.exploration
+    return PPO(
+        "MlpPolicy",
+        vec,
+        seed=args.seed,
+        n_steps=512,
+        batch_size=1024,
+        learning_rate=3e-4,
+        gamma=0.99,
+        policy_kwargs={"log_std_init": float(np.log(exploration / args.u_max))},
+        verbose=0,
     )
 
 

@@ -184,6 +184,42 @@ def _time_limit_of_make() -> int | None:
         del frame
 
 
+def _checked_options(action, weights, effort, frame_skip, observation, u_max, residual, max_episode_steps, render_mode):
+    """TrackingEnv's options checked, one ValueError naming the option for the first that is wrong;
+    returns the weights as a float array."""
+    if action not in ("cartesian", "joints"):
+        raise ValueError(f"action={action!r}: cartesian or joints")
+    weights = np.asarray(weights, dtype=np.float64)
+    if weights.shape != (3,) or not np.all(np.isfinite(weights)):
+        raise ValueError(f"weights={weights.tolist()!r}: three finite numbers, one per axis (x, y, z)")
+    if not (np.isfinite(effort) and effort >= 0):
+        raise ValueError(f"effort={effort!r}: a finite number >= 0")
+    if isinstance(frame_skip, bool) or not isinstance(frame_skip, (int, np.integer)) or frame_skip < 1:
+        raise ValueError(f"frame_skip={frame_skip!r}: a whole number of plant steps per env step, 1 or more")
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"observation={observation!r}: one of {', '.join(OBSERVATIONS)}")
+    if isinstance(u_max, bool) or not (isinstance(u_max, (int, float)) and np.isfinite(u_max) and u_max > 0):
+        raise ValueError(f"u_max={u_max!r}: a finite speed > 0 (m/s)")
+    if not isinstance(residual, (bool, np.bool_)):
+        raise ValueError(f"residual={residual!r}: True (the action added to the spec's controller's command) or False")
+    if residual and action != "cartesian":
+        raise ValueError("residual=True takes action='cartesian': the action is added to the controller's u (m/s)")
+    if max_episode_steps is not None and (
+        isinstance(max_episode_steps, bool)
+        or not isinstance(max_episode_steps, (int, np.integer))
+        or max_episode_steps < 1
+    ):
+        raise ValueError(f"max_episode_steps={max_episode_steps!r}: a whole number of env-steps, 1 or more (or None)")
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode={render_mode!r}: one of {', '.join(RENDER_MODES)} (or None)")
+    if u_max > np.finfo(ACTION_DTYPE).max:
+        raise ValueError(
+            f"u_max={u_max!r}: at most {np.finfo(ACTION_DTYPE).max:.3g} (the action box is float32, "
+            "as stable-baselines3 wants it)"
+        )
+    return weights
+
+
 def _box(low, high, shape, dtype=np.float64) -> spaces.Box:
     return spaces.Box(
         np.broadcast_to(np.asarray(low, dtype=dtype), shape).copy(),
@@ -232,40 +268,9 @@ class TrackingEnv(gymnasium.Env):
         from neuralpd.disturbances.registry import speed_limits
         from neuralpd.spec.load import spec_from
 
-        if action not in ("cartesian", "joints"):
-            raise ValueError(f"action={action!r}: cartesian or joints")
-        weights = np.asarray(weights, dtype=np.float64)
-        if weights.shape != (3,) or not np.all(np.isfinite(weights)):
-            raise ValueError(f"weights={weights.tolist()!r}: three finite numbers, one per axis (x, y, z)")
-        if not (np.isfinite(effort) and effort >= 0):
-            raise ValueError(f"effort={effort!r}: a finite number >= 0")
-        if isinstance(frame_skip, bool) or not isinstance(frame_skip, (int, np.integer)) or frame_skip < 1:
-            raise ValueError(f"frame_skip={frame_skip!r}: a whole number of plant steps per env step, 1 or more")
-        if observation not in OBSERVATIONS:
-            raise ValueError(f"observation={observation!r}: one of {', '.join(OBSERVATIONS)}")
-        if isinstance(u_max, bool) or not (isinstance(u_max, (int, float)) and np.isfinite(u_max) and u_max > 0):
-            raise ValueError(f"u_max={u_max!r}: a finite speed > 0 (m/s)")
-        if not isinstance(residual, (bool, np.bool_)):
-            raise ValueError(
-                f"residual={residual!r}: True (the action added to the spec's controller's command) or False"
-            )
-        if residual and action != "cartesian":
-            raise ValueError("residual=True takes action='cartesian': the action is added to the controller's u (m/s)")
-        if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, (int, np.integer))
-            or max_episode_steps < 1
-        ):
-            raise ValueError(
-                f"max_episode_steps={max_episode_steps!r}: a whole number of env-steps, 1 or more (or None)"
-            )
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode={render_mode!r}: one of {', '.join(RENDER_MODES)} (or None)")
-        if u_max > np.finfo(ACTION_DTYPE).max:
-            raise ValueError(
-                f"u_max={u_max!r}: at most {np.finfo(ACTION_DTYPE).max:.3g} (the action box is float32, "
-                "as stable-baselines3 wants it)"
-            )
+        weights = _checked_options(
+            action, weights, effort, frame_skip, observation, u_max, residual, max_episode_steps, render_mode
+        )
         self.run_spec = spec_from(spec, set, overrides)
         self.action_kind, self.weights, self.effort = action, weights, float(effort)
         self.frame_skip, self.observation_kind = int(frame_skip), observation
@@ -526,39 +531,7 @@ class TrackingEnv(gymnasium.Env):
         row = self._row(self.k)
         before = self.e.copy() if self.memory else None  # the error this step answers, for the memory
         if self.fast and row + 1 < len(self.t) and self.k + 1 < self.n and self.filled + 1 < len(self.rows["t"]):
-            # within the block and the feed: the whole step in one compiled call, into the env's own buffers
-            p = self.params
-            reason, cost = _fast_step(
-                self.q,
-                action,
-                self.J,
-                self.dts[row],
-                self.kin.g,
-                p.k0,
-                p.exact_gradient,
-                p.gradient_step,
-                p.max_joint_speed,
-                self.x_ref[row + 1],
-                self.rows["e"],
-                self.rows["t"],
-                self.rows["u"],
-                self.rows["qdot"],
-                self.filled,
-                self.error,
-                self.t[row],
-                self.weights,
-                self.effort,
-                self.x,
-                self.e,
-            )
-            if reason != loop.OK:
-                return reason, 0.0, None
-            self.filled += 1
-            self.k += 1
-            self.error = self.e  # no measurement model: the measured error is the true one
-            if before is not None:
-                self._remember(before, self.dts[row])
-            return loop.OK, -cost, self._observation(row + 1)
+            return self._compiled_plant_step(row, action, before)
         joints = self.action_kind != "cartesian"
         u = joint_command(self.J, action) if joints else action
         obs = None
@@ -614,6 +587,42 @@ class TrackingEnv(gymnasium.Env):
         else:
             observation = self._observe()
         return loop.OK, -_cost(self.error, u, self.weights, self.effort), observation
+
+    def _compiled_plant_step(self, row: int, action, before) -> tuple[int, float, np.ndarray | None]:
+        """_plant_step within the block and the feed on the fast path: the whole step in one compiled
+        call, into the env's own buffers."""
+        p = self.params
+        reason, cost = _fast_step(
+            self.q,
+            action,
+            self.J,
+            self.dts[row],
+            self.kin.g,
+            p.k0,
+            p.exact_gradient,
+            p.gradient_step,
+            p.max_joint_speed,
+            self.x_ref[row + 1],
+            self.rows["e"],
+            self.rows["t"],
+            self.rows["u"],
+            self.rows["qdot"],
+            self.filled,
+            self.error,
+            self.t[row],
+            self.weights,
+            self.effort,
+            self.x,
+            self.e,
+        )
+        if reason != loop.OK:
+            return reason, 0.0, None
+        self.filled += 1
+        self.k += 1
+        self.error = self.e  # no measurement model: the measured error is the true one
+        if before is not None:
+            self._remember(before, self.dts[row])
+        return loop.OK, -cost, self._observation(row + 1)
 
     def _remember(self, e, dt) -> None:
         """The memory after a step that answered e and lasted dt: in place (a vector env's views)."""

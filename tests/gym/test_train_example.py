@@ -31,7 +31,7 @@ def test_resume_without_a_saved_model_is_one_line(tmp_path):
 def test_train_saves_sb3s_model_and_resumes_it(tmp_path):
     pytest.importorskip("stable_baselines3", reason="train.py needs the rl extra")
     out = tmp_path / "policy"
-    first = train(out, "--residual", "--norm-warm-up")
+    first = train(out, "--residual", "--norm-warm-up", "--exploration", "0.05")
     assert first.returncode == 0, first.stderr
     for name in ("policy.npz", "learned.yaml", "model.zip", "vecnormalize.pkl", "curve.csv", "training.json"):
         assert (out / name).is_file(), name
@@ -68,6 +68,14 @@ def test_train_saves_sb3s_model_and_resumes_it(tmp_path):
         RescaleAction(inner, np.float32(-1), np.float32(1)))))  # fmt: skip
     vec.training = False
     model = PPO.load(str(out / "model.zip"), env=vec)
+    fresh = train(tmp_path / "fresh", "--residual", "--norm-warm-up", "--exploration", "0.05", "--env-steps", "1")
+    assert fresh.returncode == 0, fresh.stderr
+    started = PPO.load(str(tmp_path / "fresh" / "model.zip"))
+    # the initial noise is --exploration: 0.05 m/s of u_max 0.25, log std log(0.2), before much training
+    np.testing.assert_allclose(started.policy.log_std.detach().numpy(), np.log(0.2), atol=0.02)
+    warmed = VecNormalize.load(str(tmp_path / "fresh" / "vecnormalize.pkl"), vec.venv)
+    trained = json.loads((tmp_path / "fresh" / "training.json").read_text())["env_steps"]
+    assert warmed.obs_rms.count >= trained + 2 * 100  # one warm-up episode of 2 envs x 100 steps, then training
     mean, _ = evaluate_policy(model, vec, n_eval_episodes=2)
     assert np.isfinite(mean)
     moved = tmp_path / "moved"
