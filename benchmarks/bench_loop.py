@@ -11,6 +11,7 @@ import tempfile
 import time
 
 import numpy as np
+from driving import pd_driven_us  # benchmarks/driving.py: the PD-driven vector env
 from report import say  # benchmarks/report.py: what is printed is kept as JSON too
 
 ALL_CORES = os.sched_getaffinity(0)
@@ -223,7 +224,7 @@ def vector_env_costs(loop_us: float):
         for cores in figures:
             os.sched_setaffinity(0, set(sorted(ALL_CORES)[:cores]))
             envs.unwrapped.threads = cores
-            figures[cores] = min(figures[cores], _pd_driven_us(envs, 1000))
+            figures[cores] = min(figures[cores], pd_driven_us(envs, 1000))
     os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
     say(
         f"vector env, 1024 PID-driven envs: {figures[1]:.2f} us an env-step on one core = {figures[1] / loop_us:.2f}x "
@@ -235,23 +236,10 @@ def vector_env_costs(loop_us: float):
     )
 
 
-def _pd_driven_us(envs, steps: int) -> float:
-    """Microseconds an env-step of `steps` steps under the PD part of the shipped PID, in numpy."""
-    obs = envs.step(np.zeros(envs.action_space.shape))[0]
-    e_prev = obs["e"]
-    start = time.perf_counter()
-    for _ in range(steps):  # a block's feed of the measures in each stretch
-        u = 1.5 * obs["e"] + 0.5 * (obs["e"] - e_prev)
-        e_prev = obs["e"]
-        obs, *_ = envs.step(u)
-    return (time.perf_counter() - start) / steps / envs.num_envs * 1e6
-
-
 def dynamics_costs(kinematic_us: float):
     """The youBot with the PID on the rose under the dynamics plant (gravity, the default servos), beside
     the kinematic loop in the same process, and where its step's time goes."""
     import mujoco
-    import numpy as np
 
     from neuralpd.experiment import assemble, simulate
 

@@ -15,6 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from driving import pd_driven_us  # benchmarks/driving.py: the PD-driven vector env
 from report import say  # benchmarks/report.py: what is printed is kept as JSON too
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,7 +69,7 @@ def vector_env_contention():
         try:
             for label, threads in choices.items():
                 envs.unwrapped.threads = threads
-                rates[load, label] = max(1e6 / _pd_driven_us(envs, 2000) for _ in range(3))
+                rates[load, label] = max(1e6 / pd_driven_us(envs, 2000) for _ in range(3))
         finally:
             for process in busy:
                 process.kill()
@@ -86,20 +87,6 @@ def vector_env_contention():
         vector_env_contended_default=(rates[busy, "default"], "env-steps/s", None),
         vector_env_quiet_all_threads=(rates["quiet", f"{cores} threads"], "env-steps/s", None),
     )
-
-
-def _pd_driven_us(envs, steps: int) -> float:
-    """Microseconds an env-step of `steps` steps under the PD part of the shipped PID, in numpy."""
-    import numpy as np
-
-    obs = envs.step(np.zeros(envs.action_space.shape))[0]
-    e_prev = obs["e"]
-    start = time.perf_counter()
-    for _ in range(steps):
-        u = 1.5 * obs["e"] + 0.5 * (obs["e"] - e_prev)
-        e_prev = obs["e"]
-        obs, *_ = envs.step(u)
-    return (time.perf_counter() - start) / steps / envs.num_envs * 1e6
 
 
 def main():
