@@ -316,6 +316,41 @@ def continuous_response(t, command, delay, tau, substeps, out):
     return out
 
 
+@njit(cache=True)
+def loop_response(t, command, delay, tau, gain, period, out):
+    """The measured velocity over each logged step of a joint run by a loop of `period` (s), as neuralpd's
+    plant runs it at that rate: at each loop step the command is the logged one linearly interpolated at
+    the step's time, it reaches the joint after the steps of the last step at or before t - delay, the
+    joint's velocity follows it through the lag tau with the gain, and the position adds period times
+    the velocity; out_k is the position's change over [t_k, t_{k+1}) over the step's length, the
+    positions read at the loop step at or before each logged time."""
+    steps = int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1
+    behind = int(np.ceil(delay / period - 1e-9)) if delay > 0 else 0
+    a = np.exp(-period / tau) if tau > 0 else 0.0
+    commands = np.empty(steps)
+    j = 0
+    for m in range(steps):
+        at = t[0] + m * period
+        while j + 1 < t.shape[0] and t[j + 1] <= at:
+            j += 1
+        if j + 1 < t.shape[0]:
+            commands[m] = command[j] + (at - t[j]) / (t[j + 1] - t[j]) * (command[j + 1] - command[j])
+        else:
+            commands[m] = command[j]
+    position = np.empty(steps + 1)
+    position[0] = 0.0
+    v = 0.0
+    for m in range(steps):
+        c = commands[m - behind] if m >= behind else 0.0
+        v = a * v + (1.0 - a) * gain * c
+        position[m + 1] = position[m] + period * v
+    for k in range(t.shape[0] - 1):
+        lo = int(np.floor((t[k] - t[0]) / period + 1e-9))
+        hi = int(np.floor((t[k + 1] - t[0]) / period + 1e-9))
+        out[k] = (position[min(hi, steps)] - position[min(lo, steps)]) / (t[k + 1] - t[k])
+    return out
+
+
 def _continuous_sse(segs: list[Segment], delay: float, tau: float, limit: float) -> tuple[float, float]:
     """(squared error, gain) of the continuous-time model over the runs, the gain by least squares."""
     ym = yy = mm = 0.0
@@ -374,6 +409,14 @@ def continuous_fit(segs: list[Segment], fit: ActuatorFit) -> ContinuousFit:
     return ContinuousFit(best[1], best[2], best[3], float(1 - best[0] / spread) if spread > 0 else float("nan"))
 
 
+def continuous_at(segs: list[Segment], delay: float, tau: float, limit: float = float("inf")) -> ContinuousFit:
+    """The continuous-time model at a given delay and lag, its gain by least squares."""
+    sse, gain = _continuous_sse(segs, delay, tau, limit)
+    measured = np.concatenate([s.measured for s in segs])
+    spread = float(np.sum((measured - measured.mean()) ** 2))
+    return ContinuousFit(float(delay), float(tau), float(gain), float(1 - sse / spread) if spread > 0 else float("nan"))
+
+
 def residuals(seg: Segment, fit: ActuatorFit) -> np.ndarray:
     if np.isfinite(fit.limit):
         seg = clipped([seg], fit.limit)[0]
@@ -396,6 +439,7 @@ def load_kernels() -> None:
     one, index = np.zeros(1), np.zeros((1, 1), dtype=np.int64)
     lag_response(one, one, 0.1, np.empty(1))
     continuous_response(np.zeros(2), np.zeros(2), 0.0, 0.1, 1, np.empty(1))
+    loop_response(np.array([0.0, 0.01]), np.zeros(2), 0.0, 0.1, 1.0, 0.001, np.empty(1))
     _accumulate(one, one, one, index, np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)))
     _last_at_or_before(one, one, np.empty((1, 1), dtype=np.int64))
     plant = build_plant([], BuildContext(0, 0.001, 1, 8, 3))

@@ -45,6 +45,7 @@ def identification_rows(ident: Identification) -> list[list[str]]:
             ("tau_continuous", j.continuous.tau if j.continuous else None, "s"),
             ("gain_continuous", j.continuous.gain if j.continuous else None, ""),
             ("delay_resolution", j.resolution, "s"),
+            *_interval_rows(j),
         ):
             rows.append([parameter, j.joint, _g(value), unit, _g(f.explained), _g(j.held_out), note])
     fl_runs = ";".join(ident.rough)
@@ -57,6 +58,29 @@ def identification_rows(ident: Identification) -> list[list[str]]:
         rows.append(["gain_unloaded", joint, _g(off), "", "", "", fitted])
         rows.append(["gain_under_load", joint, _g(on), "", "", "", fitted])
     return rows
+
+
+def _interval_rows(j) -> list[tuple[str, float | None, str]]:
+    """identification.csv's 90 % intervals of a joint's plant delay, lag and gain (empty cells without them),
+    the correlation of its delay and lag draws (near -1: they trade off along a valley), and how the
+    two fits replayed held-out positions (continuous_adopted 1: the plant takes the continuous fit)."""
+    iv = j.intervals
+    delay = j.delay_interval or (None, None)
+    tau, gain = (iv.tau, iv.gain) if iv else ((None, None), (None, None))
+    c = j.choice
+    unit = "m" if j.joint in ("base_x", "base_y") else "rad"
+    return [
+        ("delay_low", delay[0], "s"),
+        ("delay_high", delay[1], "s"),
+        ("tau_low", tau[0], "s"),
+        ("tau_high", tau[1], "s"),
+        ("gain_low", gain[0], ""),
+        ("gain_high", gain[1], ""),
+        ("delay_tau_correlation", iv.correlation if iv else None, ""),
+        ("held_out_miss_log_rate", c.miss_log_rate if c else None, unit),
+        ("held_out_miss_continuous", c.miss_continuous if c else None, unit),
+        ("continuous_adopted", float(j.use_continuous), ""),
+    ]
 
 
 def controller_rows(ident: Identification) -> list[list[str]]:
@@ -144,10 +168,10 @@ def markdown(ident: Identification) -> str:
         "The fitted delay takes whole samples (the command of the last sample at or before t - delay, as the "
         "simulation at the log's rate does): its resolution is the logs' sample period. *Continuous*: the "
         "command interpolated between samples and the joint integrated within each step: the delay below that "
-        "resolution, and the lag and gain of a loop faster than its log. When it leaves at most a tenth of the "
-        "log-rate fit's unexplained variance on most joints, the log is slower than its loop, and the table "
-        "and plant.yaml hold the continuous values (marked *); else the log-rate fit (identification.csv has "
-        "both: *_log_rate, *_continuous).",
+        "resolution, and the lag and gain of a loop faster than its log. Each joint takes the fit whose "
+        "replayed positions predict held-out data better (below); the table and plant.yaml hold the "
+        "continuous values where it is taken (marked *), its delay less the loop's hold, else the log-rate "
+        "fit (identification.csv has both: *_log_rate, *_continuous).",
         "",
         "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained | resolution (s) | "
         "continuous: delay (s), tau (s), gain |",
@@ -170,6 +194,7 @@ def markdown(ident: Identification) -> str:
             f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} | "
             f"{j.resolution:.4f} | {cont} |"
         )
+    out += uncertainty_section(ident)
     if ident.frame_explained:
         (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
         chosen = "its own frame" if ident.base_frame else "the world frame"
@@ -287,16 +312,65 @@ def markdown(ident: Identification) -> str:
     return "\n".join(out) + "\n"
 
 
+def _band(band, digits: int = 4) -> str:
+    return "-" if band is None or not np.all(np.isfinite(band)) else f"[{band[0]:.{digits}f}, {band[1]:.{digits}f}]"
+
+
+def uncertainty_section(ident: Identification) -> list[str]:
+    """identification.md's table of each joint's 90 % intervals and the fit it took, with why."""
+    joints = [j for j in ident.joints if j.plant_fit.excited]
+    if not any(j.intervals is not None or j.choice is not None for j in joints):
+        return []
+    several = len(ident.fitted) > 1
+    out = [
+        "",
+        "### How well each parameter is known, and which fit the plant took",
+        "",
+        "*Explained* says how much of the measured velocity the model reproduces on these runs, not how well "
+        "each number is known. The 90 % intervals say that: a block bootstrap, "
+        + ("the runs drawn with replacement and within each drawn run its " if several else "the run's ")
+        + "1 s blocks drawn with replacement, each draw refitted on a grid of delays and delay + lag "
+        "(along the valley where the two trade off), the ends moved out by the delays that give the same "
+        "run (a log period for the log-rate fit; for the continuous one, two of the loop's periods below, "
+        "its hold) and the continuous model's own error.",
+        "",
+        "| joint | delay 90 % (s) | tau 90 % (s) | gain 90 % | delay-lag correlation | fit taken, and why |",
+        "|---|---|---|---|---|---|",
+    ]
+    valleys = []
+    for j in joints:
+        iv = j.intervals
+        r = "-" if iv is None or not np.isfinite(iv.correlation) else f"{iv.correlation:+.2f}"
+        why = j.choice.why if j.choice is not None else "log-rate fit: no continuous-time fit to compare"
+        out.append(
+            f"| {j.joint} | {_band(j.delay_interval)} | {_band(iv.tau if iv else None)} | "
+            f"{_band(iv.gain if iv else None, 3)} | {r} | {why} |"
+        )
+        if iv is not None and iv.valley:
+            valleys.append(f"{j.joint} ({iv.correlation:+.2f})")
+    if valleys:
+        out += [
+            "",
+            f"Delay and lag trade off along a valley on {', '.join(valleys)}: a longer delay with a shorter lag "
+            "fits about as well, so the draws move along it together and the pair (their sum, the response's "
+            "centroid) is known better than either alone. plant.yaml's draws keep each draw's delay, lag and "
+            "gain together.",
+        ]
+    return out
+
+
 def plant_yaml(
     plant: list[dict],
     draws: list[dict],
     robot: dict | None = None,
     misses: dict | None = None,
     folder: Path | None = None,
+    loop_rate: float | None = None,
 ) -> str:
     """A plant file: the robot it was identified on, the `disturbance:` list a spec takes, the actuator
     draws replay's intervals use and the leave-one-run-out misses replay widens them by. folder: where
-    the file goes, a user URDF's path then stored relative to it (the folder can move)."""
+    the file goes, a user URDF's path then stored relative to it (the folder can move). loop_rate: the
+    controllers' loop (Hz), which replay then steps at for logs slower than it."""
     import yaml
 
     from neuralpd.realrobot import logged_robot
@@ -309,9 +383,17 @@ def plant_yaml(
         data["draws"] = draws
     if misses:
         data["misses"] = misses
+    if loop_rate is not None:
+        data["loop_rate"] = float(loop_rate)
+    together = draws and "delay" in draws[0]
     return (
-        "# draws: the actuators' lags and gains, each from one identification run's own fit (a bootstrap\n"
-        "# over the runs): replay crosses its seeds with them for each prediction's interval\n"
+        (
+            "# draws: the actuators' delays, lags and gains, each draw from one block-bootstrap draw of the\n"
+            "# identification (identification.md): replay crosses its seeds with them for each prediction's interval\n"
+            if together
+            else "# draws: the actuators' lags and gains, each from one identification run's own fit (a bootstrap\n"
+            "# over the runs): replay crosses its seeds with them for each prediction's interval\n"
+        )
         if draws
         else ""
     ) + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
@@ -372,7 +454,9 @@ def write(
         f"# neuralpd identify ({fit}-loop fit): fitted on {', '.join(ident.fitted)}; a spec takes this list "
         "as its disturbance:\n"
     )
-    (directory / "plant.yaml").write_text(header + plant_yaml(plant, draws, ident.robot, misses, directory))
+    (directory / "plant.yaml").write_text(
+        header + plant_yaml(plant, draws, ident.robot, misses, directory, ident.loop_rate)
+    )
     (directory / "identification.csv").write_text(_csv(identification_rows(ident)))
     (directory / "identification.md").write_text(markdown(ident) + fit_section(fit, closed, held_scores, why))
     if closed is not None:

@@ -11,7 +11,7 @@ import numpy as np
 
 from neuralpd import rundir
 from neuralpd.log.robot_runs import LogError, RobotRun, check_run, read_logged, run_folders
-from neuralpd.realrobot import actuators, logged_robot
+from neuralpd.realrobot import actuator_intervals, actuators, fit_choice, logged_robot
 from neuralpd.realrobot.controllers import (
     REPLAY_FROM,
     REPLAY_WARNING,
@@ -119,7 +119,10 @@ class JointResult:
     held_out: float | None  # explained variance on the held-out runs
     continuous: actuators.ContinuousFit | None = None  # the joint in continuous time (actuators.continuous_fit)
     resolution: float = float("nan")  # s: the logs' sample period, the fitted delay's resolution
-    use_continuous: bool = False  # the log is slower than its loop (slower_than_its_loop): the plant takes those values
+    use_continuous: bool = False  # the continuous fit predicts held-out data better (fit_choice): the plant takes it
+    choice: fit_choice.FitChoice | None = None  # how the two fits predicted held-out data, and why one was taken
+    hold: float = 0.0  # s: the loop's period, whose hold the continuous fit's delay includes (plant_fit removes it)
+    intervals: actuator_intervals.ActuatorIntervals | None = None  # 90 %, of the plant's fit (identify(intervals=True))
 
     @property
     def unexplained_ratio(self) -> float:
@@ -131,12 +134,29 @@ class JointResult:
 
     @property
     def plant_fit(self) -> actuators.ActuatorFit:
-        """The joint's model as plant.yaml takes it: the continuous-time values when the log is slower than its
-        loop, else the log-rate fit (which a replay at the log's times reproduces exactly)."""
+        """The joint's model as plant.yaml takes it: the continuous-time values when they predict held-out data
+        better (use_continuous), else the log-rate fit (which a replay at the log's times reproduces exactly).
+        The continuous fit's delay includes the loop's hold of each command for a period (up to one loop
+        period; one in neuralpd's own loop, measured on its noise-free runs), which the simulation at
+        the loop's rate makes itself: the plant's delay is without it."""
         if not (self.use_continuous and self.continuous is not None and self.fit.excited):
             return self.fit
         c = self.continuous
-        return actuators.ActuatorFit(c.delay, c.tau, c.gain, c.explained, True, self.fit.limit)
+        return actuators.ActuatorFit(max(c.delay - self.hold, 0.0), c.tau, c.gain, c.explained, True, self.fit.limit)
+
+    @property
+    def delay_interval(self) -> tuple[float, float] | None:
+        """The plant delay's 90 % interval: the bootstrap's, widened by the delays that give the same run. For
+        the log-rate fit every delay within a log period gives the same samples (the one at or before
+        t - delay), and the fit's search lands anywhere among them: both ends move out by a period. For
+        the continuous fit the low end moves out by two of the loop's periods: its hold adds between none
+        and one to what the fit sees, and the realised delay is a whole number of them."""
+        if self.intervals is None:
+            return None
+        low, high = self.intervals.delay
+        if self.use_continuous:
+            return max(low - 2 * self.hold, 0.0), high
+        return max(low - self.resolution, 0.0), high + self.resolution
 
 
 @dataclass
@@ -205,6 +225,7 @@ class Identification:
     warnings: list[str] = field(default_factory=list)  # what the fits cannot vouch for, printed and in the report
     adoption: dict[str, str] = field(default_factory=dict)  # lever or structure -> why it was or was not adopted
     robot: dict = field(default_factory=lambda: dict(logged_robot.DEFAULT_ROBOT))  # the runs' robot part
+    loop_rate: float | None = None  # Hz: the controllers' loop, when --loop-rate gave it
 
     @property
     def info(self):
@@ -607,6 +628,111 @@ def slower_than_its_loop(joints: list[JointResult]) -> bool:
     return bool(ratios) and float(np.median(ratios)) <= BASE_FRAME_RESIDUAL
 
 
+DEFAULT_LOOP_PERIOD = 1e-3  # s: the loop the paper and neuralpd run, the hold of a log slower than its loop
+# when --loop-rate does not say its rate
+
+
+def choose_fits(
+    joints: list[JointResult],
+    runs: list[LoggedRun],
+    hold_out: list[LoggedRun],
+    base_frame: bool,
+    loop_rate: float | None,
+) -> None:
+    """Each joint's plant fit, the log-rate or the continuous-time one, by which predicts held-out data
+    better (fit_choice): the held-out runs under the fits of the fitted runs, or each run's last third
+    under fits of every run's first two thirds. With nothing to hold out (a run too short), every
+    joint by slower_than_its_loop."""
+    parts = None if hold_out else [split(r) for r in runs]
+    if parts is not None and any(p is None for p in parts):
+        slower = slower_than_its_loop(joints)
+        for joint in joints:
+            joint.use_continuous = slower and joint.continuous is not None
+    else:
+        where = (
+            "on the held-out runs (fitted on the fitted runs)"
+            if hold_out
+            else "on each run's last third (fitted on every run's first two thirds)"
+        )
+        for i, joint in enumerate(joints):
+            loop_period = _loop_period(joint, loop_rate)
+            if hold_out:
+                held, starts = [actuators.segments(r.run, i, base_frame) for r in hold_out], [0] * len(hold_out)
+                choose_fit(joint, None, held, starts, where, loop_period)
+            else:
+                first = [actuators.segments(p[0], i, base_frame) for p in parts]
+                held = [actuators.segments(r.run, i, base_frame) for r in runs]
+                choose_fit(joint, first, held, [len(p[0].t) - 1 for p in parts], where, loop_period)
+        follow_the_decisive(joints)
+    for joint in joints:
+        if joint.use_continuous:
+            joint.hold = 1.0 / loop_rate if loop_rate else min(DEFAULT_LOOP_PERIOD, joint.resolution)
+
+
+def _loop_period(joint: JointResult, loop_rate: float | None) -> float | None:
+    """The loop's period when --loop-rate gives one faster than the joint's log (replays then run at it)."""
+    if loop_rate is None or not np.isfinite(joint.resolution) or 1.0 / loop_rate >= joint.resolution / 1.5:
+        return None
+    return 1.0 / loop_rate
+
+
+def follow_the_decisive(joints: list[JointResult]) -> None:
+    """A joint whose replays cannot tell its two fits apart takes the fit most joints that can tell took:
+    whether the log is slower than its loop is the robot's, not one joint's (a joint commanded smoothly
+    at a delay near a whole sample fits both ways). With no joint able to tell, the log-rate fit."""
+    decided = [j.choice.continuous for j in joints if j.choice is not None and j.choice.decisive]
+    majority = bool(decided) and sum(decided) > len(decided) / 2
+    agreeing = sum(decided) if majority else len(decided) - sum(decided)
+    for j in joints:
+        if j.choice is not None and not j.choice.decisive and j.use_continuous != majority:
+            j.use_continuous = majority
+            j.choice.why += (
+                f"; the replays do not tell the fits apart, so the joint takes the "
+                f"{'continuous-time' if majority else 'log-rate'} fit as {agreeing} of the {len(decided)} "
+                "joints that can tell did"
+            )
+
+
+def choose_fit(
+    joint: JointResult,
+    first: list[actuators.Segment] | None,
+    held: list[actuators.Segment],
+    starts: list[int],
+    where: str,
+    loop_period: float | None = None,
+) -> None:
+    """One joint's plant fit by fit_choice: both fits replay `held` from `starts` (at the loop's period when
+    given), the fits of the joint (held-out runs) or, given `first` (every run's first two thirds), fits
+    of those."""
+    if joint.continuous is None or not joint.fit.excited:
+        return
+    log_rate, continuous = joint.fit, joint.continuous
+    if first is not None:
+        log_rate = actuators.fit_actuator(first)
+        if not log_rate.excited:
+            return
+        continuous = actuators.continuous_fit(first, log_rate)
+    joint.choice = fit_choice.choose(log_rate, continuous, held, starts, where, loop_period)
+    joint.use_continuous = joint.choice.continuous
+
+
+def joint_intervals(joint: JointResult, segs: list[actuators.Segment]) -> actuator_intervals.ActuatorIntervals | None:
+    """The 90 % intervals of the joint's plant fit (of the continuous-time model when the plant takes it),
+    from the runs fitted; the same seed for every joint, so a draw resamples the same blocks of every
+    joint. None for a joint not commanded."""
+    f = joint.fit
+    if not f.excited:
+        return None
+    if joint.use_continuous and joint.continuous is not None:
+        c = joint.continuous
+        found = actuator_intervals.intervals(segs, c.delay, c.tau, f.limit, "continuous")
+        better = actuators.continuous_at(segs, *found.best[:2], f.limit)
+        if better.explained > c.explained:  # the grid found a lower point of the valley than the fit's search
+            joint.continuous = better
+        return found
+    return actuator_intervals.intervals(segs, f.delay, f.tau, f.limit, "log_rate")
+
+
 def identify(
     runs: list[LoggedRun],
     hold_out: list[LoggedRun] = (),
@@ -614,6 +740,7 @@ def identify(
     judge_levers: bool = True,
     continuous: bool = False,
     loop_rate: float | None = None,
+    intervals: bool = False,
 ) -> Identification:
     """Fit every joint's actuator over `runs`, score it on `hold_out`, estimate the floor and the load,
     and recover the controller of every run given (fitted and held out). per_run: also fit each run on
@@ -621,7 +748,8 @@ def identify(
     Jacobian error and keep it where it predicts held-out data better (closed-loop replays; False: none).
     continuous: also fit each joint in continuous time (delay below the sample period, the lag of a
     loop faster than its log; reported, the plant keeps the log-rate fit). loop_rate: the controllers'
-    own rate (Hz), when faster than their logs: a PID's gains per loop sample."""
+    own rate (Hz), when faster than their logs: a PID's gains per loop sample. intervals: each joint's
+    90 % intervals on its delay, lag and gain (actuator_intervals)."""
     if not runs:
         raise LogError("identify: no runs to fit")
     same_robot([*runs, *hold_out])
@@ -678,9 +806,11 @@ def identify(
             off = actuators.fit_actuator([actuators.segments(r.run, j) for r in unloaded])
             if on.excited and off.excited:
                 load.append((names[j], off.gain, on.gain))
-    slower = slower_than_its_loop(joints)
-    for j in joints:
-        j.use_continuous = slower
+    if continuous:
+        choose_fits(joints, runs, hold_out, base_frame, loop_rate)
+    if intervals:
+        for j, joint in enumerate(joints):
+            joint.intervals = joint_intervals(joint, [actuators.segments(r.run, j, base_frame) for r in runs])
     lever, levers, lever_why = _lever(runs) if judge_levers else (None, {}, "not judged here")
     if lever is not None:
         # the lever is the controllers' Jacobian: judged by the closed loop it makes, on held-out windows
@@ -705,7 +835,8 @@ def identify(
                 fit = own_fit(r, j, base_frame)
                 if joints[j].use_continuous and fit.excited:  # the run's own, in the plant's model
                     c = actuators.continuous_fit([actuators.segments(r.run, j, base_frame)], fit)
-                    fit = actuators.ActuatorFit(c.delay, c.tau, c.gain, c.explained, True, fit.limit)
+                    delay = max(c.delay - joints[j].hold, 0.0)  # as plant_fit
+                    fit = actuators.ActuatorFit(delay, c.tau, c.gain, c.explained, True, fit.limit)
                 own.append((r.name, name, fit))
     return Identification(
         [r.name for r in runs],
@@ -725,6 +856,7 @@ def identify(
         _warnings(joints, controllers),
         {"base_frame": frame_why, "jacobian_error": lever_why} if base else {},
         logged_robot.resolve(runs[0].robot),
+        loop_rate,
     )
 
 
@@ -785,7 +917,43 @@ def _share(explained: float) -> str:
 DRAWS = 20  # plant draws for a prediction's interval (seed s replays draw s % DRAWS)
 
 
-def actuator_draws(ident: Identification, n: int = DRAWS, seed: int = 0) -> list[dict]:
+DRAW_KINDS = ("runs", "bootstrap")
+
+
+def actuator_draws(ident: Identification, n: int = DRAWS, seed: int = 0, kind: str = "runs") -> list[dict]:
+    """The identified actuators' uncertainty as n draws per joint. kind "runs" (per_run_draws): each joint's
+    lag and gain from one identification run's own fit, the run-to-run change a new run may bring.
+    kind "bootstrap": {delay, tau, gain}, each draw the joints' values from one draw of the block bootstrap
+    (actuator_intervals: one resampling of the runs and their blocks, the same for every joint), delay,
+    lag and gain together: how well the pooled plant is known (needs identify(..., intervals=True)).
+
+    On the authors' held-out runs the bootstrap's draws made sim2real's predictions clearly worse (16
+    of 21 run-axes within 25 % against 21, 11 of 63 values in their own interval against 28): a delay
+    drawn along the valley, which the joint's velocities cannot tell from a lag, changes the closed
+    loop a great deal; so "runs" is the default."""
+    if kind == "runs":
+        return per_run_draws(ident, n, seed)
+    joints = ident.joints
+    if not any(j.intervals is not None for j in joints):
+        return []
+    drawn = next(j.intervals.draws for j in joints if j.intervals is not None)
+    rows = np.random.default_rng(seed).choice(len(drawn), size=min(n, len(drawn)), replace=False)
+    draws = []
+    for row in rows:
+        delay, tau, gain = [], [], []
+        for j in joints:
+            f = j.plant_fit
+            d, t, g = (f.delay, f.tau, f.gain) if j.intervals is None else j.intervals.draws[row]
+            if j.intervals is not None and j.use_continuous:
+                d = max(d - j.hold, 0.0)  # as plant_fit: the loop's hold is the simulation's own
+            delay.append(round(float(d), 6))
+            tau.append(round(float(t), 6))
+            gain.append(round(float(g), 6))
+        draws.append({"delay": delay, "tau": tau, "gain": gain})
+    return draws
+
+
+def per_run_draws(ident: Identification, n: int = DRAWS, seed: int = 0) -> list[dict]:
     """The identified actuators' uncertainty as n draws {tau, gain} (per joint), a bootstrap over the
     identification runs: each draw takes every joint's lag and gain from the own fit of one of the runs
     (drawn with replacement) that excites it; a joint no run excites keeps the pooled fit. One run gives
@@ -794,8 +962,7 @@ def actuator_draws(ident: Identification, n: int = DRAWS, seed: int = 0) -> list
 
     Drawing each run's delay with its lag, or each run's lag refitted at the plant's delay, was tried:
     on the authors' held-out runs both made sim2real's predictions worse (the identified plant 19 of 21
-    run-axes within 25 % against 21, the intervals holding fewer measured values), so the draws keep
-    this form; a plant.yaml's draws may carry delays, which with_draw applies."""
+    run-axes within 25 % against 21, the intervals holding fewer measured values)."""
     if not ident.per_run:
         return []
     rng = np.random.default_rng(seed)
