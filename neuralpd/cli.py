@@ -553,10 +553,20 @@ def identify(
         typer.Option(
             "--loop-rate",
             help="Hz: the rate the logged controller ran at, when its log is slower (a bag does not say): "
-            "controllers.csv gives a PID's gains per loop sample, as its spec takes them; default the log's rate",
+            "controllers.csv gives a PID's gains per loop sample, as its spec takes them, the fits are compared "
+            "replayed at this rate, and plant.yaml's loop_rate makes replay step at it; default the log's rate",
             show_default=False,
         ),
     ] = None,
+    draws: Annotated[
+        str,
+        typer.Option(
+            "--draws",
+            help="plant.yaml's actuator draws: runs (each joint's lag and gain from one run's own fit: the "
+            "run-to-run change) or bootstrap (delay, lag and gain together from one block-bootstrap draw: "
+            "how well the pooled plant is known)",
+        ),
+    ] = "runs",
 ):
     """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
     controllers that ran (plant.yaml, identification.csv/.md, controllers.csv; closed_loop.csv with
@@ -576,6 +586,7 @@ def identify(
             loo_misses=misses,
             continuous=continuous,
             loop_rate=loop_rate,
+            draws=draws,
         )
     typer.echo(str(written))
 
@@ -632,6 +643,16 @@ def replay(
             "refused (a plant file is as trusted as a script)",
         ),
     ] = False,
+    loop_rate: Annotated[
+        float | None,
+        typer.Option(
+            "--loop-rate",
+            help="the controllers' loop rate (Hz), for a log slower than its loop: the replay steps at this rate "
+            "(the reference interpolated between the logged samples) and is measured at the log's times; default "
+            "the plant file's loop_rate (identify --loop-rate writes it), else the log's own times",
+            show_default=False,
+        ),
+    ] = None,
 ):
     """Replay a logged experiment in simulation (its reference, start pose and sample times) and write how
     well it predicts the measured errors: prediction.csv and prediction.png beside the seeds' runs."""
@@ -640,7 +661,9 @@ def replay(
 
     with refused(writing=out or "runs"):
         seed_list = None if seeds is None else parse_seeds(seeds, 0)
-        result = replay_run(log_run, plant, controller, seed_list, out, duration, no_plugins=no_plugins)
+        result = replay_run(
+            log_run, plant, controller, seed_list, out, duration, no_plugins=no_plugins, loop_rate=loop_rate
+        )
     for line in prediction_table(result.prediction):
         typer.echo(line, err=True)
     _finish_seeds(log_run, result.diverged, "the prediction covers", result.path)

@@ -47,3 +47,11 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def portable_path(path: str | Path, folder: str | Path) -> str:
+    """path relative to folder (POSIX separators), or absolute where no relative path leads (another drive)."""
+    try:
+        return Path(os.path.relpath(Path(path).resolve(), Path(folder).resolve())).as_posix()
+    except ValueError:
+        return str(Path(path).resolve())

@@ -4,8 +4,9 @@ and file read and checked, and the output location checked, before anything is c
 from dataclasses import dataclass
 from pathlib import Path
 
-from neuralpd import rundir
+from neuralpd import metrics, rundir
 from neuralpd.core import interrupts
+from neuralpd.core.files import portable_path
 from neuralpd.outputs import run_dir
 from neuralpd.outputs.run_dir import run_location
 from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
@@ -46,6 +47,7 @@ def identify_runs(
     loo_misses: bool = True,
     continuous: bool = True,
     loop_rate: float | None = None,
+    draws: str = "runs",
 ) -> Path:
     """Identify the plant and the controllers from the logged runs, write them to out (or a new runs/
     directory) whole or not at all; returns the directory. warn(line) hears each warning (also in
@@ -53,8 +55,11 @@ def identify_runs(
     model structures that best predict the runs in closed loop); controller: the controller of the
     runs whose logs do not say (an imported bag or CSV). loo_misses: replay each fitted run under the
     plant identified without it, for plant.yaml's `misses:` (what `replay` widens its interval by).
-    continuous: also each joint's continuous-time fit (identification.csv's *_continuous rows)."""
+    continuous: also each joint's continuous-time fit (identification.csv's *_continuous rows). draws:
+    plant.yaml's actuator draws, identify.DRAW_KINDS (identify.actuator_draws)."""
     fit = fit or DEFAULT_FIT
+    if draws not in identify.DRAW_KINDS:
+        raise replay.SpecError([f"--draws: {draws!r} is not one of {', '.join(identify.DRAW_KINDS)}"])
     if fit not in FITS:
         raise replay.SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
     if controller is not None and controller not in closed_loop.CONTROLLER_KINDS:
@@ -74,12 +79,12 @@ def identify_runs(
     _check_out(out)
     with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
         actuators.load_kernels()
-    result = identify.identify(fitted, held, per_run=True, continuous=continuous, loop_rate=loop_rate)
+    result = identify.identify(fitted, held, per_run=True, continuous=continuous, loop_rate=loop_rate, intervals=True)
     for line in result.warnings:
         warn and warn(line)
     fitted_models = identify.plant_models(result)
     scored = held or fitted  # a model that predicts these worse than the ideal plant is not adopted
-    models, draws, left_out = replay.adopted_plant(fitted_models, scored, identify.actuator_draws(result))
+    models, draws, left_out = replay.adopted_plant(fitted_models, scored, identify.actuator_draws(result, kind=draws))
     for j, ideal, identified, kept in left_out:
         what = (
             f"{result.info.joint_names[j]}: its identified delay, lag, gain and limit predict the "
@@ -166,8 +171,9 @@ def identify_runs(
         run_dir.write_json(
             staging / "identify.json",
             {
-                "fitted": [str(r.path.resolve()) for r in fitted],
-                "held_out": [str(r.path.resolve()) for r in held],
+                # relative to the identification's own folder, which can then move with its runs
+                "fitted": [portable_path(r.path, final) for r in fitted],
+                "held_out": [portable_path(r.path, final) for r in held],
                 **run_dir.provenance(),
             },
         )
@@ -191,14 +197,25 @@ def replay_run(
     duration: float | None = None,
     workers: int | None = None,
     no_plugins: bool = False,
+    loop_rate: float | None = None,
 ) -> ReplayResult:
     """Replay one logged run in simulation over seeds and say how well it predicts the measured errors:
-    the seeds' run directories, prediction.csv and the figure in out."""
+    the seeds' run directories, prediction.csv and the figure in out. loop_rate: the controllers' loop
+    (Hz; default the plant file's): a log slower than it is replayed at that rate, and the measures
+    compared at the log's times."""
     from neuralpd.studies.seeds import run_seeds
 
     run = replay.one_run(path)
+    if loop_rate is not None:
+        identify.check_loop_rate(loop_rate, [run])
     spec, controller, spec_for_seed, plant_file = replay.replay_spec(
-        run, plant, controller, duration, name=f"replay-{safe_name(run.name)}", no_plugins=no_plugins
+        run,
+        plant,
+        controller,
+        duration,
+        name=f"replay-{safe_name(run.name)}",
+        no_plugins=no_plugins,
+        loop_rate=loop_rate,
     )
     draws = plant_file.draws
     seeds = seeds if seeds is not None else list(range(max(replay.default_seeds(controller), len(draws))))
@@ -209,10 +226,20 @@ def replay_run(
             f"{result.path}: no seed's replay finished ({', '.join(sorted(set(result.statuses.values())))}); "
             "no prediction is written (the seeds' run directories say why)"
         )
-    summaries = [rundir.read_summary(result.path / f"seed-{s}" / rundir.SUMMARY) for s in finished]
+    from neuralpd.log.reader import read_log
+
+    steps = replay.logged_steps(run, spec)
+    if spec.timing.kind == "log":
+        summaries = [rundir.read_summary(result.path / f"seed-{s}" / rundir.SUMMARY) for s in finished]
+    else:  # a replay at the loop's rate: its errors where the log has samples, measured as the log's are
+        summaries = []
+        for s in finished:
+            trace = read_log(result.path / f"seed-{s}" / rundir.LOG)
+            log_t, e = replay.at_log_times(trace.t, trace.e, run.run.t[:steps])
+            summaries.append(metrics.summarize(e, log_t))
     distinct = len({repr(d) for d in draws}) > 1  # one run's draws are all alike: the seeds are all they carry
     prediction = replay.predict(
-        replay.measured_summary(run, spec.steps),
+        replay.measured_summary(run, steps),
         summaries,
         draws=distinct,
         misses=plant_file.misses,
@@ -220,16 +247,14 @@ def replay_run(
     )
     replay.write_prediction(result.path / "prediction.csv", prediction)
     predicted = []
-    from neuralpd.log.reader import read_log
-
     for s in finished:
         trace = read_log(result.path / f"seed-{s}" / rundir.LOG)
         predicted.append((trace.t, trace.e))
     label = f"simulated, {'identified' if plant else 'ideal'} plant"
     figures.prediction(
         result.path / "prediction",
-        run.run.t[: spec.steps],
-        run.run.e[: spec.steps],
+        run.run.t[:steps],
+        run.run.e[:steps],
         predicted,
         title=f"{run.name}: measured and simulated tracking errors ({controller})",
         label=label,

@@ -32,9 +32,10 @@ class PlantFile:
     robot: dict | None = None
     misses: dict | None = None
     miss_runs: int = 0
+    loop_rate: float | None = None  # Hz: the controllers' loop, for replays of logs slower than it
 
 
-PLANT_KEYS = ("robot", "disturbance", "draws", "misses")
+PLANT_KEYS = ("robot", "disturbance", "draws", "misses", "loop_rate")
 MAX_LOG_RATIO = 30.0  # |log(measured / predicted)|: e^30 (1e13) either way is no prediction at all
 
 
@@ -145,15 +146,36 @@ def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | N
             for e in exc.errors():  # a mapping's key that is wrong: its own name is the field
                 where = ".".join(str(part) for part in ("misses", *e["loc"]) if part != "[key]")
                 problems.append(f"{path}: {where}: {e['msg'].removeprefix('Value error, ')}")
+    loop_rate = data.get("loop_rate")
+    if loop_rate is not None and not (
+        isinstance(loop_rate, (int, float))
+        and not isinstance(loop_rate, bool)
+        and np.isfinite(loop_rate)
+        and loop_rate > 0
+    ):
+        problems.append(f"{path}: loop_rate: the controllers' loop rate in Hz, a positive number")
     if problems:
         raise SpecError(problems)
-    return PlantFile(data["disturbance"], draws, own, parsed, miss_runs)
+    return PlantFile(
+        data["disturbance"], draws, own, parsed, miss_runs, None if loop_rate is None else float(loop_rate)
+    )
 
 
-def recovered_gains(run: LoggedRun, disturbance: list[dict] = ()) -> dict:
+def recovered_gains(run: LoggedRun, disturbance: list[dict] = (), loop_rate: float | None = None) -> dict:
     """The PID gains that made a PID log (least squares on its u), as the spec's pid takes them: u as the
-    replay's controllers compute it, J(q) qp with the plant's jacobian_error when it has one."""
-    from neuralpd.realrobot.identify import logged_command
+    replay's controllers compute it, J(q) qp with the plant's jacobian_error when it has one. With a
+    loop_rate faster than the log (at_loop_rate), per loop sample (identify.per_loop_sample), and a gain
+    the log cannot pin down on an axis (identify.not_identifiable: its effect is not in the log) takes
+    the median of that gain over the axes that pin it down, or 0 where none does."""
+    from neuralpd.realrobot.controllers import pid_gain_intervals
+    from neuralpd.realrobot.identify import (
+        GAINS,
+        ControllerResult,
+        log_rate,
+        logged_command,
+        not_identifiable,
+        per_loop_sample,
+    )
 
     lever = next((m["dy_dyaw"] for m in disturbance if m.get("kind") == "jacobian_error"), 0.0)
     u = logged_command(run, float(lever))
@@ -161,7 +183,20 @@ def recovered_gains(run: LoggedRun, disturbance: list[dict] = ()) -> dict:
         fit = recover_pid(run.run.e, u)
     except ValueError as exc:
         raise LogError(f"{run.path}: {exc}") from None
-    return {"kind": "pid", "kp": fit.kp.tolist(), "ki": fit.ki.tolist(), "kd": fit.kd.tolist()}
+    if not at_loop_rate(run, loop_rate):
+        return {"kind": "pid", "kp": fit.kp.tolist(), "ki": fit.ki.tolist(), "kd": fit.kd.tolist()}
+    bands = pid_gain_intervals(run.run.e, u)
+    steps = loop_rate / log_rate(run)
+    gains, unknown = np.zeros((3, 3)), np.zeros((3, 3), dtype=bool)
+    for i in range(3):
+        axis, band = per_loop_sample(fit.kp[i], fit.ki[i], fit.kd[i], [tuple(b) for b in bands[i]], steps)
+        gains[i] = axis
+        c = ControllerResult(run.name, "xyz"[i], "pid", *axis, float("nan"), intervals=band)
+        unknown[i] = [name in not_identifiable(c) for name in GAINS]
+    for k in range(3):
+        known = gains[~unknown[:, k], k]
+        gains[unknown[:, k], k] = float(np.median(known)) if len(known) else 0.0
+    return {"kind": "pid", "kp": gains[:, 0].tolist(), "ki": gains[:, 1].tolist(), "kd": gains[:, 2].tolist()}
 
 
 def default_controller(run: LoggedRun) -> str:
@@ -176,6 +211,14 @@ def default_controller(run: LoggedRun) -> str:
     )
 
 
+def at_loop_rate(run: LoggedRun, loop_rate: float | None) -> bool:
+    """Whether a replay of the run steps at the loop's rate: one given, clearly faster than the log's."""
+    if loop_rate is None:
+        return False
+    period = float(np.median(np.diff(run.run.t)))
+    return 1.0 / loop_rate < period / 1.5
+
+
 def replay_data(
     run: LoggedRun,
     disturbance: list[dict],
@@ -183,16 +226,19 @@ def replay_data(
     duration: float | None = None,
     seed: int = 0,
     name: str = "replay",
+    loop_rate: float | None = None,
 ) -> dict:
-    """The spec (as data) that replays a log: its reference at its times, its first pose, the controller."""
+    """The spec (as data) that replays a log: its reference at its times, its first pose, the controller.
+    At the log's own times; or, for a log slower than its loop (at_loop_rate), at the loop's rate from the
+    log's first pose, the reference interpolated between the logged samples, as the run was made."""
     if controller == "recovered":
         if run.controller != "pid":
             raise LogError(f"{run.path}: --controller recovered needs a PID log; this one is {run.controller}")
-        ctrl = recovered_gains(run, disturbance)
+        ctrl = recovered_gains(run, disturbance, loop_rate)
     else:
         ctrl = {"kind": controller}
     last = float(run.run.t[-1])
-    return {
+    data = {
         "name": name,
         "seed": seed,
         "duration": last if duration is None else duration,
@@ -203,6 +249,28 @@ def replay_data(
         "disturbance": disturbance,
         "output": {"mcap": True},
     }
+    if at_loop_rate(run, loop_rate):
+        dt = 1.0 / loop_rate
+        data.pop("timing")
+        data["dt"] = dt
+        data["duration"] = max(np.floor(min(data["duration"], last) / dt + 1e-9), 1.0) * dt
+        data["robot"] = {**run.robot, "q0": [float(v) for v in run.run.q[0]]}
+    return data
+
+
+def at_log_times(t: np.ndarray, e: np.ndarray, log_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A loop-rate replay's errors where the log has samples: at the loop step at or before each logged
+    time within the replay (t: the replay's step times, increasing)."""
+    log_t = log_t[log_t <= t[-1] + 1e-9]
+    rows = np.clip(np.searchsorted(t, log_t + 1e-9, side="right") - 1, 0, len(t) - 1)
+    return log_t, e[rows]
+
+
+def logged_steps(run: LoggedRun, spec) -> int:
+    """The log's samples a replay covers: its steps at the log's times, or those up to its duration."""
+    if spec.timing.kind == "log":
+        return spec.steps
+    return int(np.searchsorted(run.run.t, spec.duration + 1e-9, side="right"))
 
 
 def simulate_replay(
@@ -346,10 +414,12 @@ def replay_spec(
     duration: float | None = None,
     name: str = "replay",
     no_plugins: bool = False,
+    loop_rate: float | None = None,
 ):
     """The validated spec replaying `run` (SpecError names the plant file or the log), the controller,
     seed -> spec (seed s replays the plant file's draw s % (number of draws), or the plant itself) and
-    the plant file read (a plant identified on another robot is refused)."""
+    the plant file read (a plant identified on another robot is refused). loop_rate: the controllers'
+    loop (Hz), default the plant file's: a log slower than it is replayed at its rate (replay_data)."""
     from neuralpd.realrobot.identify import with_draw
 
     plant_file = read_plant_file(plant, no_plugins, robot=run.robot if plant is not None else None)
@@ -357,14 +427,15 @@ def replay_spec(
     controller = controller or default_controller(run)
     if controller not in CONTROLLERS:
         raise SpecError([f"--controller: {controller!r} is not one of {', '.join(CONTROLLERS)}"])
-    data = replay_data(run, disturbance, controller, duration, name=name)
+    rate = loop_rate if loop_rate is not None else plant_file.loop_rate
+    data = replay_data(run, disturbance, controller, duration, name=name, loop_rate=rate)
     spec = validate_spec(data, str(run.path))
 
     def spec_for_seed(seed: int):
         if not draws:
             return spec.model_copy(update={"seed": seed})
-        drawn = replay_data(run, with_draw(disturbance, draws[seed % len(draws)]), controller, duration, seed, name)
-        return validate_spec(drawn, str(run.path))
+        drawn = with_draw(disturbance, draws[seed % len(draws)])
+        return validate_spec(replay_data(run, drawn, controller, duration, seed, name, rate), str(run.path))
 
     return spec, controller, spec_for_seed, plant_file
 

@@ -176,7 +176,13 @@ def check_identified(directory, joints, delays, taus, gains, period):
             assert abs(delay - delays[j]) <= period + 1e-9, (name, delay)
             assert tau == pytest.approx(taus[j], rel=0.05), (name, tau)
             assert gain == pytest.approx(gains[j], rel=0.05), (name, gain)
-        assert plant == continuous, name
+        # the plant takes the fit whose replays predict each run's last third better: the continuous one
+        # with its delay less the loop's hold (a 1 kHz loop's, the default), or the log-rate one
+        if rows[("continuous_adopted", name)]["value"] == "1.0":
+            assert plant[1:] == continuous[1:] and plant[0] == pytest.approx(max(continuous[0] - 1e-3, 0.0)), name
+        else:
+            log_rate = [float(rows[(p, name)]["value"]) for p in ("delay_log_rate", "tau_log_rate", "gain_log_rate")]
+            assert plant == log_rate, name
         assert abs(float(rows[("delay_log_rate", name)]["value"]) - delays[j]) <= 2 * period + 1e-4, name
         assert float(rows[("delay_resolution", name)]["value"]) == pytest.approx(period, rel=1e-6)
     return checked
@@ -508,6 +514,8 @@ def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
         ("robot-text", {"robot": "panda"}, "robot: a spec's robot part"),
         ("robot-bad", {"robot": {"model": "urdf", "path": "no-such.urdf"}}, "robot: "),
         ("misses", {"misses": {"runs": 3, "log_ratio": {"rms": {"x": 0.1}}}}, "misses.log_ratio.rms.x: "),
+        ("loop-rate", {"loop_rate": -1000}, "loop_rate: the controllers' loop rate in Hz"),
+        ("loop-rate-text", {"loop_rate": "fast"}, "loop_rate: "),
     ]:
         path = tmp_path / f"{name}.yaml"
         path.write_text(yaml.safe_dump({"disturbance": [{"kind": "delay", "seconds": 0.01}], **extra}))
@@ -520,6 +528,11 @@ def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
         )
         assert result.exit_code == 2 and "Traceback" not in result.stderr and str(path) in result.stderr
         assert not (tmp_path / f"out-{name}").exists()
+    slower = CliRunner().invoke(  # a loop slower than the run's own 1 kHz log
+        app, ["replay", str(tmp_path / "run"), "--loop-rate", "100", "--out", str(tmp_path / "out-slow")]
+    )
+    assert slower.exit_code == 2 and "a loop runs at least as fast as its log" in slower.stderr
+    assert not (tmp_path / "out-slow").exists()
 
 
 def test_the_gains_bootstrap_by_summed_normal_equations_is_the_least_squares_one_on_the_drawn_rows():
@@ -630,3 +643,104 @@ def test_what_a_replay_leaves_is_white_for_noise_and_not_for_a_missed_structure(
     assert np.all(np.abs(white) < 0.1)  # white noise: lag-1 autocorrelation within its 0.02 spread
     structured = replay_residual_correlation(t, u, 0.5 * u)  # half the command missed: smooth
     assert np.all(structured > 0.99)
+
+
+OFF_GRID = ([0.025, 0.033, 0.012, 0.047], [0.05, 0.08, 0.1, 0.06], [1.0, 0.9, 0.85, 0.95])
+
+
+@pytest.fixture(scope="module")
+def off_grid_arm_runs(tmp_path_factory):
+    """Three 20 s runs of the rolling arm's 1 kHz PID under 0.1 mm measurement noise, its delays off the
+    log's 10 ms grid, logged at 100 Hz as bags and imported."""
+    root = tmp_path_factory.mktemp("off_grid")
+    (root / "arm.urdf").write_text(ROLLING_ARM)
+    joints = [*ARM_JOINTS, "tool_roll"]
+    robot = {"model": "urdf", "path": str(root / "arm.urdf"), "base": "fixed", "q0": [0.2, -0.4, 1.2, 0.3]}
+    plant = known_plant(*OFF_GRID) + [{"kind": "measurement_noise", "std": 1e-4}]
+    runs = []
+    for k in range(3):
+        circle = {"kind": "circle", "center": [0.55, 0.1, 0.45], "radius": 0.05, "omega": 0.63 + 0.1 * k}
+        trace = simulate(root / f"sim{k}", robot, circle, plant, 20.0, seed=5 + k)
+        bag = write_bag(root / f"bag{k}", trace.take(np.arange(trace.steps)), joints, 10, seed=5 + k)
+        runs.append(import_bag(root, bag, {"model": "urdf", "path": "arm.urdf", "base": "fixed"}, joints, f"run{k}"))
+    return root, joints, runs
+
+
+def _identified(root, runs, out, *options):
+    import csv
+
+    result = CliRunner().invoke(
+        app, ["identify", *map(str, runs), "--fit", "open", "--no-misses", "--no-figures", "--out", str(out), *options]
+    )
+    assert result.exit_code == 0, result.output
+    return {(r["parameter"], r["joint"]): r["value"] for r in csv.DictReader(open(out / "identification.csv"))}
+
+
+@pytest.mark.expensive
+def test_off_grid_delays_at_100_hz_come_back_with_intervals_holding_them(off_grid_arm_runs, tmp_path):
+    """The issue's case: delays within 3 ms, lags within 5 %, gains within 2 %, each joint on the
+    continuous-time fit because its replayed positions predict each run's last third better (said in
+    identification.md), and the 90 % intervals hold the truth; identify.json's runs relative to its folder."""
+    import json
+
+    root, joints, runs = off_grid_arm_runs
+    rows = _identified(root, runs, tmp_path / "id")
+    held = 0
+    for j, name in enumerate(joints):
+        value = {p: float(rows[(p, name)]) for p in ("delay", "tau", "gain")}
+        assert abs(value["delay"] - OFF_GRID[0][j]) <= 3e-3, (name, value)
+        assert value["tau"] == pytest.approx(OFF_GRID[1][j], rel=0.05), (name, value)
+        assert value["gain"] == pytest.approx(OFF_GRID[2][j], rel=0.02), (name, value)
+        assert rows[("continuous_adopted", name)] == "1.0"
+        assert float(rows[("held_out_miss_continuous", name)]) < 0.5 * float(rows[("held_out_miss_log_rate", name)])
+        for p, truth in zip(("delay", "tau", "gain"), (OFF_GRID[k][j] for k in range(3))):
+            low, high = float(rows[(f"{p}_low", name)]), float(rows[(f"{p}_high", name)])
+            assert low <= value[p] <= high or p == "gain", (name, p)  # a gain's own least squares may sit at an edge
+            held += low <= truth <= high
+    assert held >= 11, held  # of 12: a 90 % interval may miss
+    report = (tmp_path / "id" / "identification.md").read_text()
+    assert report.count("continuous-time fit: replayed on each run's last third") == 4
+    assert "Delay and lag trade off along a valley" in report
+    fitted = json.loads((tmp_path / "id" / "identify.json").read_text())["fitted"]
+    assert all(not f.startswith("/") and (tmp_path / "id" / f).resolve() == r.resolve() for f, r in zip(fitted, runs))
+
+
+@pytest.mark.expensive
+def test_a_held_out_run_still_finds_the_delays_and_a_replay_at_the_loop_rate_predicts_the_run(
+    off_grid_arm_runs, tmp_path
+):
+    """Two runs fitted, the third held out (where main gave joint 2's delay as 10 ms for 30): the fits are
+    chosen on the held-out run, the delays within 3 ms. With --draws bootstrap each draw carries a delay
+    with its lag and gain; with --loop-rate the plant file carries the loop's rate, and replay steps at
+    it with the recovered PID per loop sample: the held-out run's RMS and MAD within 2 % on every axis."""
+    import csv
+
+    root, joints, runs = off_grid_arm_runs
+    rows = _identified(
+        root, runs[:2], tmp_path / "id", "--hold-out", str(runs[2]), "--loop-rate", "1000", "--draws", "bootstrap"
+    )
+    for j, name in enumerate(joints):
+        assert abs(float(rows[("delay", name)]) - OFF_GRID[0][j]) <= 3e-3, name
+    plant = yaml.safe_load((tmp_path / "id" / "plant.yaml").read_text())
+    assert plant["loop_rate"] == 1000.0 and set(plant["draws"][0]) == {"delay", "tau", "gain"}
+    result = CliRunner().invoke(
+        app,
+        [
+            "replay",
+            str(runs[2]),
+            "--plant",
+            str(tmp_path / "id" / "plant.yaml"),
+            "--controller",
+            "recovered",
+            "--seeds",
+            "2",
+            "--out",
+            str(tmp_path / "replay"),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    spec = yaml.safe_load((tmp_path / "replay" / "seed-0" / "config.yaml").read_text())
+    assert spec["dt"] == pytest.approx(0.001) and spec["timing"]["kind"] == "fixed"  # the loop's steps
+    for row in csv.DictReader(open(tmp_path / "replay" / "prediction.csv")):
+        if row["metric"] in ("rms", "mad"):
+            assert float(row["ratio"]) == pytest.approx(1.0, abs=0.02), row
