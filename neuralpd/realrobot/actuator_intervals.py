@@ -30,6 +30,7 @@ GRID = 21  # delays and lags per side of a grid
 EDGE_SHARE = 0.02  # draws on a grid's edge beyond this share: the grid is widened
 WIDENINGS = 3
 TAU_FLOOR, GAIN_FLOOR = 0.005, 0.0025  # the continuous model's own error, as a share of its lag and gain
+ROUNDING = 1e-6  # plant.yaml's rounding of every value: an interval is at least this either side
 VALLEY = 0.7  # |correlation| of the delay and lag draws from which they are said to trade off
 
 
@@ -223,9 +224,10 @@ def intervals(
         spread = drawn[:, :2].std(axis=0)
         correlation = float(np.corrcoef(drawn[:, 0], drawn[:, 1])[0, 1]) if np.all(spread > 0) else float("nan")
     tau_floor, gain_floor = (TAU_FLOOR * tau, GAIN_FLOOR * abs(float(bg[0]))) if model == "continuous" else (0.0, 0.0)
+    tau_floor, gain_floor = max(tau_floor, ROUNDING), max(gain_floor, ROUNDING)
     centre_t, centre_g = float(taus[bi[0], bj[0]]), float(bg[0])
     return ActuatorIntervals(
-        (float(max(dl - d_step, 0.0)), float(dh + d_step)),
+        (float(max(dl - d_step - ROUNDING, 0.0)), float(dh + d_step + ROUNDING)),
         (float(max(min(tl - t_step, centre_t - tau_floor), 0.0)), float(max(th + t_step, centre_t + tau_floor))),
         (float(min(gl - g_step, centre_g - gain_floor)), float(max(gh + g_step, centre_g + gain_floor))),
         drawn,
