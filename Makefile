@@ -50,7 +50,7 @@ test-fast: setup
 	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not expensive"
 
 # ruff (lint and format, the rules in pyproject.toml) over the package, tests, examples, benchmarks and docs;
-# CI runs it. make typecheck: mypy over the typed core ([tool.mypy] files; not yet clean, so not in CI).
+# CI runs it. make typecheck: mypy over the typed core ([tool.mypy] files), in CI too.
 lint: setup
 	$(BIN)/ruff check neuralpd neuralpd_cli tests examples benchmarks docs
 	$(BIN)/ruff format --check neuralpd neuralpd_cli tests examples benchmarks docs

@@ -463,7 +463,7 @@ def compare(
         )
     except ValueError as e:
         raise ApiError(str(e)) from None
-    check_out(out)
+    check_out(None if out is None else Path(out))
     comparison = build(paths, align, reference, until, window, asked)
     if out is not None:
         with run_dir.staged_dir(Path(out), kind="compare") as staging:

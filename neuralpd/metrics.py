@@ -10,6 +10,7 @@ derive from it; a new measure is one entry (tests/test_measures_table.py adds on
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, BinaryIO, cast
 
 import numpy as np
 
@@ -61,6 +62,7 @@ class Measure:
 
 
 def _qdot_peak_ratio(r: RunArrays) -> np.ndarray:
+    assert r.qdot is not None and r.speed_limit is not None, "an effort measure: the run's joints and limits"
     peak = float(np.max(np.abs(r.qdot) / r.speed_limit)) if r.qdot.shape[1] and len(r.qdot) else 0.0
     return np.full(3, max(peak, 0.0))
 
@@ -381,12 +383,12 @@ class StreamingSummary:
 
     def __init__(self, spill_path, band: float = 1e-3):
         self.spill_path = spill_path
-        self.spill = None  # opened once the errors pass MEMORY_ROWS
+        self.spill: BinaryIO | None = None  # opened once the errors pass MEMORY_ROWS
         self.memory: list[np.ndarray] = []
         self.n, self.band = 0, band
         self.sum, self.sum2, self.iae = np.zeros(3), np.zeros(3), np.zeros(3)
         self.max_abs = np.full(3, -np.inf)
-        self.t_prev, self.t_first = 0.0, None
+        self.t_prev, self.t_first = 0.0, cast(float | None, None)
         self.last_outside = np.full(3, -1, dtype=np.int64)  # run index of the last sample with |e| >= band
         self.t_after = np.full(3, np.nan)  # t of the sample after it
 
@@ -517,8 +519,9 @@ class StreamingSummary:
             dev = _running_sum(dev, np.abs(block - mean))
         med = self._median(lambda b: b)
         medad_ = self._median(lambda b: np.abs(b - med))
+        t_first = np.nan if self.t_first is None else self.t_first  # set by the first block (n > 0 here)
         settle = np.where(
-            self.last_outside < 0, self.t_first, np.where(self.last_outside == self.n - 1, np.inf, self.t_after)
+            self.last_outside < 0, t_first, np.where(self.last_outside == self.n - 1, np.inf, self.t_after)
         )
         return {
             "rms": np.sqrt(self.sum2 / self.n),
@@ -540,7 +543,7 @@ class StreamingEffort:
     held at a limit (0 without such a model), in every column. Each equals its function above on the
     concatenated blocks (tests/test_metrics.py)."""
 
-    def __init__(self, speed_limit: np.ndarray, steady: float):
+    def __init__(self, speed_limit: np.ndarray | None, steady: float):
         self.speed_limit, self.steady = np.asarray(speed_limit, dtype=np.float64), float(steady)
         self.effort, self.tv = np.zeros(3), np.zeros(3)
         self.u_last = None
@@ -701,7 +704,8 @@ class RunMeasures:
         dt = np.diff(t, prepend=self.t_seen)
         limited = None if limited is None else limited[keep]
         if self.torques is not None and torques is not None:
-            self.torques.update(*(a[keep] for a in torques), dt[keep])
+            tau, qvel, tau_limited = torques
+            self.torques.update(tau[keep], qvel[keep], tau_limited[keep], dt[keep])
         self.errors.update(e[keep], t[keep], t_before)
         self.costs.update(e[keep], t[keep], u[keep], dt[keep], qdot[keep], limited)
         if self.own:
@@ -768,7 +772,7 @@ def parse_primary(items, where: str = "metrics.primary") -> tuple[str, ...]:
 # --- objectives: one number from a summary ------------------------------------------------------
 
 AXIS_NAMES = {"x": 0, "y": 1, "z": 2, "e_x": 0, "e_y": 1, "e_z": 2}
-REDUCERS = {"mean": np.mean, "max": np.max, "min": np.min, "sum": np.sum}
+REDUCERS: dict[str, Callable[..., Any]] = {"mean": np.mean, "max": np.max, "min": np.min, "sum": np.sum}
 
 
 def parse_objective(text: str):

@@ -240,7 +240,7 @@ def against_constant(a, b, constant: str) -> PairStats:
     value, varying = (float(a[0]), b) if constant == "a" else (float(b[0]), a)
     low, high, _ = mean_interval(varying)
     mean_a, mean_b = (value, float(np.mean(b))) if constant == "a" else (float(np.mean(a)), value)
-    if low is None:
+    if low is None or high is None:
         diff_low = diff_high = None
     elif constant == "a":  # b varies: b - a is its interval less the constant
         diff_low, diff_high = low - value, high - value
@@ -536,6 +536,7 @@ def _simulated_power(a, b, paired, test, alpha, shift) -> Power:
 
     power = rate(len(d) if paired else min(len(a), len(b)))
     floor = seeds_to_reach(alpha, paired, test)  # below it no ranking can reach alpha
+    assert floor is not None, "a rank test's power (the t tests' is the closed form)"
     low, high = floor - 1, floor
     while rate(high) < POWER:  # doubling, then bisection: the power grows with n (up to resampling noise)
         low, high = high, high * 2

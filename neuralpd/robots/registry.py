@@ -9,6 +9,7 @@ pinocchio_backend.py: the reference paths it is tested against); a URDF robot ne
 
 from dataclasses import dataclass
 from importlib import import_module
+from typing import Literal
 
 from neuralpd.robots import urdf, youbot
 
@@ -18,7 +19,7 @@ class RobotModel:
     model: str  # robot.model in a spec
     Spec: type  # its pydantic model (with model: Literal[...])
     robot: str  # "module:Class" of its Robot
-    backends: tuple[str, ...]  # the kinematics backends it runs on, the default first
+    backends: tuple[Literal["analytic", "pinocchio"], ...]  # the kinematics backends it runs on, the default first
 
     def build(self, spec):
         module, _, name = self.robot.partition(":")

@@ -20,7 +20,7 @@ class SpecLoader(yaml.SafeLoader):
     numbers like 1e-3 are floats as in YAML 1.2 (PyYAML, following YAML 1.1, reads them as strings)."""
 
     def construct_mapping(self, node, deep=False):
-        seen = {}
+        seen: dict = {}
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
@@ -108,7 +108,8 @@ def set_dotted(data: dict, keys: list[str], value, item: str) -> None:
 
 def _field_path(loc: tuple, data) -> str:
     """Join a pydantic error location, dropping the discriminator tags pydantic inserts for unions."""
-    parts, node = [], data
+    parts: list[str] = []
+    node = data
     for item in loc:
         implied_robot = item == "youbot" and parts == ["robot"] and "model" not in node  # the default model
         if (
@@ -128,7 +129,7 @@ def _field_path(loc: tuple, data) -> str:
     return ".".join(parts) or "spec"
 
 
-def _error_lines(errors: list[dict], data) -> list[tuple[str, str]]:
+def _error_lines(errors: list, data) -> list[tuple[str, str]]:
     """(field, message) per problem: a union's other members' mismatches dropped where one member got
     further (a list given where a number or a list is allowed), and the items of one list with the same
     problem joined in one line (eight NaN in `tau` are one problem, not eight)."""
@@ -143,7 +144,8 @@ def _error_lines(errors: list[dict], data) -> list[tuple[str, str]]:
         for field, loc, msg in located
         if not (union_tag_mismatch(field, loc) and any(f.startswith(field + ".") for f in fields))
     ]
-    lines, items = [], {}
+    lines: list[tuple[str, str]] = []
+    items: dict = {}
     for field, msg in kept:
         head, _, last = field.rpartition(".")
         if head and last.isdigit():

@@ -6,7 +6,7 @@ disturbance models (each kind's model lives in its own file). Every default is t
 import functools
 import math
 import operator
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import BeforeValidator, Field, ValidationInfo, field_validator
 
@@ -55,10 +55,18 @@ def disturbance_models() -> list[type]:
     return builtin + [disturbance_plugin.PythonDisturbance] + disturbance_plugin.installed_models(reserved)
 
 
-Robot = Annotated[_union(ROBOTS, "model"), BeforeValidator(_default_robot_model)]
-Trajectory = _union(trajectory_models(), "kind")
-Controller = _union(controller_models(), "kind")
-Disturbance = _union(disturbance_models(), "kind")
+if TYPE_CHECKING:  # the unions are built from the registries at import, which a type checker cannot run
+    Robot = Any
+    Trajectory = Any
+    Controller = Any
+    Disturbance = Any
+    Timing = FixedTiming | LogTiming
+else:
+    Robot = Annotated[_union(ROBOTS, "model"), BeforeValidator(_default_robot_model)]
+    Trajectory = _union(trajectory_models(), "kind")
+    Controller = _union(controller_models(), "kind")
+    Disturbance = _union(disturbance_models(), "kind")
+    Timing = _union([FixedTiming, LogTiming], "kind")
 
 
 class Redundancy(Strict):
@@ -139,7 +147,7 @@ class Spec(Strict):
     )
     seed: int = Field(0, ge=0, description="every random draw comes from this")
     duration: Positive = 60.0
-    timing: _union([FixedTiming, LogTiming], "kind") = Field(
+    timing: Timing = Field(
         default_factory=FixedTiming, description="fixed: a step every dt; log: at a logged run's sample times"
     )
     dt: Positive = 0.001
@@ -246,7 +254,7 @@ def fill_in_and_resolve(spec: Spec, folders=()) -> list[tuple[str, str]]:
     and their parameters. Fills them in place; returns (field, message) per problem."""
     from neuralpd.plugins import PluginError
 
-    problems = []
+    problems: list[tuple[str, str]] = []
     if getattr(spec.robot, "_q0_from_log", False):  # q0: log, the pose the logged run started from
         if spec.timing.kind != "log":
             return [("robot.q0", "log takes the first sample of a logged timing; set timing: {kind: log, path: ...}")]
@@ -263,8 +271,8 @@ def fill_in_and_resolve(spec: Spec, folders=()) -> list[tuple[str, str]]:
     robot = spec.robot.info()
     if spec.backend is None:
         spec.backend = robot_registry.BY_MODEL[spec.robot.model].backends[0]
-    elif robot_registry.backend_problem(spec.robot.model, spec.backend):
-        problems.append(("backend", robot_registry.backend_problem(spec.robot.model, spec.backend)))
+    elif (problem := robot_registry.backend_problem(spec.robot.model, spec.backend)) is not None:
+        problems.append(("backend", problem))
     for i, m in enumerate(spec.disturbance):
         problems += [
             (f"disturbance.{i}", msg)

@@ -2,12 +2,16 @@
 youBot's loop ran at about 285 Hz with jitter). On a logged timing step k happens at the logged t_k and
 the Euler step spans t_{k+1} - t_k; the controllers stay per sample, as they were on the robot."""
 
-from typing import Literal
+from pathlib import Path
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 from neuralpd.spec.types import Strict, spec_relative
+
+if TYPE_CHECKING:
+    from neuralpd.log.robot_runs import RobotRun
 
 
 def logged_run(path: str, info: ValidationInfo | None):
@@ -16,7 +20,7 @@ def logged_run(path: str, info: ValidationInfo | None):
 
     cache = (info.context or {}).setdefault("logged_runs", {}) if info is not None and info.context is not None else {}
     if path not in cache:
-        cache[path] = read_logged(path)  # LogError is a ValueError: it lands on the field
+        cache[path] = read_logged(Path(path))  # LogError is a ValueError: it lands on the field
     return cache[path]
 
 
@@ -27,7 +31,7 @@ class LogReference(Strict):
         description="a run folder of the authors' logs or a run directory (log.mcap); relative "
         "paths are from the spec's folder"
     )
-    _run: object = PrivateAttr(None)  # realrobot.logs.RobotRun
+    _run: "RobotRun" = PrivateAttr(None)  # type: ignore[assignment]  # the run read at validation, set by _keep
 
     @field_validator("path")
     @classmethod

@@ -63,14 +63,16 @@ NonNegative = Annotated[float, Field(ge=0)]
 
 def _number_schema(item) -> dict:
     """The JSON Schema of one number of type item (float, Positive, NonNegative)."""
-    return {Positive: {"type": "number", "exclusiveMinimum": 0}, NonNegative: {"type": "number", "minimum": 0}}.get(
-        item, {"type": "number"}
-    )
+    schemas: dict[object, dict[str, object]] = {
+        Positive: {"type": "number", "exclusiveMinimum": 0},
+        NonNegative: {"type": "number", "minimum": 0},
+    }
+    return schemas.get(item, {"type": "number"})
 
 
 def vector_schema(n: int | None, names: str, broadcast: bool, item) -> dict:
     """What the file may hold: n numbers (at least one when n is None), or with broadcast one number."""
-    array = {"type": "array", "items": _number_schema(item), "description": names}
+    array: dict[str, object] = {"type": "array", "items": _number_schema(item), "description": names}
     array.update({"minItems": n, "maxItems": n} if n else {"minItems": 1})
     return {"anyOf": [_number_schema(item), array]} if broadcast else array
 
