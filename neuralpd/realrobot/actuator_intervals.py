@@ -98,7 +98,7 @@ def block_sums(
         sources = actuators._sources(seg, delays)
         _block_sums_log_rate(np.ascontiguousarray(command), seg.measured, seg.dt, sources, taus, block, ym, yy)
     else:
-        per_sample = np.concatenate([command, command[-1:]])  # a command per sample time
+        per_sample = actuators.per_sample(command)
         y = np.empty(n)
         for d, delay in enumerate(delays):
             for j, tau in enumerate(taus[d]):

@@ -351,11 +351,17 @@ def loop_response(t, command, delay, tau, gain, period, out):
     return out
 
 
+def per_sample(command: np.ndarray) -> np.ndarray:
+    """A segment's commands (one per step) as one per sample time, the last held: what the continuous-time
+    models interpolate between."""
+    return np.concatenate([command, command[-1:]])
+
+
 def _continuous_sse(segs: list[Segment], delay: float, tau: float, limit: float) -> tuple[float, float]:
     """(squared error, gain) of the continuous-time model over the runs, the gain by least squares."""
     ym = yy = mm = 0.0
     for s in segs:
-        command = np.concatenate([s.command, s.command[-1:]])  # a command per sample time
+        command = per_sample(s.command)
         if np.isfinite(limit):
             command = np.clip(command, -limit, limit)
         y = continuous_response(s.t, command, delay, tau, SUBSTEPS, np.empty(len(s.command)))

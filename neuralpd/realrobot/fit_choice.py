@@ -42,12 +42,12 @@ def predicted_velocity(
     (actuators.loop_response), whichever model the parameters came from."""
     command = np.clip(seg.command, -limit, limit) if np.isfinite(limit) else seg.command
     if loop_period is not None:
-        per_sample = np.concatenate([command, command[-1:]])
+        per_sample = actuators.per_sample(command)
         return actuators.loop_response(seg.t, per_sample, delay, tau, gain, loop_period, np.empty(len(command)))
     if model == "log_rate":
         shaped = Segment(seg.t, seg.dt, command, seg.measured)
         return gain * actuators.unit_response(shaped, delay, tau)
-    per_sample = np.concatenate([command, command[-1:]])
+    per_sample = actuators.per_sample(command)
     return gain * actuators.continuous_response(seg.t, per_sample, delay, tau, SUBSTEPS, np.empty(len(command)))
 
 
