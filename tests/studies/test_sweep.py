@@ -323,3 +323,33 @@ def test_a_sweep_says_where_its_time_goes(tmp_path):
     assert "time per stage, summed over the 2 runs on disk (1 workers): assembly " in result.stderr
     assert f"files {total:.2f} s; in the driver, the tables " in result.stderr and "; the report " in result.stderr
     assert "Time per stage, summed over the 2 runs on disk" in (tmp_path / "o" / "report.html").read_text()
+
+
+def test_each_point_is_tested_against_the_best_by_scipys_wilcoxon_with_holms_correction():
+    """studies.sweep.point_verdicts against scipy directly: the best point is the smallest mean; each other
+    point's p is scipy's paired Wilcoxon against it over their seeds, Holm-adjusted by hand (sorted p
+    times m, m - 1, ..., made non-decreasing); a single-seed point gets no test."""
+    import numpy as np
+    from scipy import stats as scipy_stats
+
+    from neuralpd.studies.sweep import _short_names, point_verdicts
+
+    rng = np.random.default_rng(4)
+    best = {s: 1.0 + 0.1 * rng.normal() for s in range(8)}
+    worse = {s: best[s] + 0.5 + 0.05 * rng.normal() for s in range(8)}
+    close = {s: best[s] + (0.02 if s % 2 else -0.015) for s in range(8)}  # above on the mean, not on every seed
+    verdicts = point_verdicts({"best": best, "worse": worse, "close": close, "one": {0: 3.0}})
+    p = {
+        k: scipy_stats.wilcoxon([v[s] for s in range(8)], [best[s] for s in range(8)]).pvalue
+        for k, v in (("worse", worse), ("close", close))
+    }
+    low, high = sorted(p.values())
+    holm = {k: min(1.0, max(low * 2, high) if v == high else low * 2) for k, v in p.items()}
+    assert verdicts["best"][4] == "best" and verdicts["one"][4] == "" and verdicts["one"][3] is None
+    assert verdicts["worse"][3] == pytest.approx(holm["worse"]) and verdicts["worse"][4] == "true"
+    assert verdicts["close"][3] == pytest.approx(holm["close"]) and verdicts["close"][4] == "false"
+    assert _short_names(["controller.ekf.q", "controller.kp", "disturbance.q"]) == {
+        "controller.ekf.q": "ekf_q",
+        "controller.kp": "kp",
+        "disturbance.q": "disturbance_q",
+    }
