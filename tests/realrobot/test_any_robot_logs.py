@@ -533,6 +533,11 @@ def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
     )
     assert slower.exit_code == 2 and "a loop runs at least as fast as its log" in slower.stderr
     assert not (tmp_path / "out-slow").exists()
+    draws = CliRunner().invoke(  # plant.yaml's draws: runs or bootstrap
+        app, ["identify", str(tmp_path / "run"), "--draws", "gaussian", "--out", str(tmp_path / "out-draws")]
+    )
+    assert draws.exit_code == 2 and "--draws: 'gaussian' is not one of runs, bootstrap" in draws.stderr
+    assert "Traceback" not in draws.stderr and not (tmp_path / "out-draws").exists()
 
 
 def test_the_gains_bootstrap_by_summed_normal_equations_is_the_least_squares_one_on_the_drawn_rows():
