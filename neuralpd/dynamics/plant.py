@@ -36,6 +36,7 @@ class Built:
     model: object  # mujoco.MjModel
     kv: np.ndarray  # (n,) the servos' gains
     torque_limit: np.ndarray  # (n,) inf where unlimited
+    ki: np.ndarray  # (n,) the servos' integral gains (0: proportional)
     substeps: int
     tool_site: int
     dt: float  # s, the control period the substeps make up (the spec's nominal dt)
@@ -114,9 +115,9 @@ def build(spec, robot) -> Built:
         model.actuator_gainprm[:, 0] = kv
         model.actuator_biasprm[:, 2] = -kv
     substeps = int(round(spec.nominal_dt / d.timestep))
-    return Built(
-        model, kv, torque_limit, substeps, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool"), spec.nominal_dt
-    )
+    ki = np.array(per_joint(d.servo.ki, n, [0.0] * n), dtype=np.float64)
+    tool = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool")
+    return Built(model, kv, torque_limit, ki, substeps, tool, spec.nominal_dt)
 
 
 class MujocoPlant:
@@ -141,6 +142,12 @@ class MujocoPlant:
         )
         self.limited = np.zeros(self.model.nu, np.bool_)
         self._bound = built.torque_limit * (1 - 1e-9)
+        # a PI servo: MuJoCo's velocity actuator gives kv (ctrl - qdot); a ctrl raised by ki / kv times the
+        # integrated velocity error (updated each control step, its force held within the torque limit)
+        # adds ki times that integral
+        self.integral = np.zeros(self.model.nu) if np.any(built.ki > 0) else None
+        self._ki_over_kv = built.ki / built.kv
+        self._integral_bound = np.where(built.ki > 0, built.torque_limit / np.where(built.ki > 0, built.ki, 1.0), 0.0)
         self.timestep = float(built.model.opt.timestep)
         self.nominal_dt = built.dt
 
@@ -153,7 +160,10 @@ class MujocoPlant:
             NON_FINITE for the measured joint speeds.
         """
         data, model = self.data, self.model
-        self.ctrl[:] = command
+        if self.integral is None:
+            self.ctrl[:] = command
+        else:
+            self.ctrl[:] = command + self._ki_over_kv * self.integral
         start = data.time
         if dt == self.nominal_dt:
             self.mujoco.mj_step(model, data, self.built.substeps)
@@ -171,6 +181,9 @@ class MujocoPlant:
         if data.time < start + dt - 0.5 * timestep:
             return UNSTABLE
         q[:] = self.qpos
+        if self.integral is not None:
+            self.integral += (command - self.qvel) * dt
+            np.clip(self.integral, -self._integral_bound, self._integral_bound, out=self.integral)
         np.greater_equal(np.abs(self.tau), self._bound, out=self.limited)
         fastest = np.abs(self.qvel).max()
         if not fastest <= max_joint_speed:  # NaN compares false

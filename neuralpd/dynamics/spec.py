@@ -26,6 +26,12 @@ class Servo(Strict):
         description="per joint: N for the base's x, y; N m for the rest (default: the robot's; docs: "
         "guides/dynamics.md)",
     )
+    ki: PerJoint | None = Field(
+        None,
+        description="the velocity servo's integral gain per joint: N/m for the base's x, y; N m/rad for the "
+        "rest (force ki times the integrated velocity error, limited to the torque limit); default 0, a "
+        "proportional servo (docs: guides/dynamics.md)",
+    )
 
     @field_validator("kv")
     @classmethod
@@ -85,6 +91,7 @@ class Mujoco(Strict):
         for name, values in (
             ("servo.kv", self.servo.kv),
             ("servo.torque_limit", self.servo.torque_limit),
+            ("servo.ki", self.servo.ki),
             ("damping", self.damping),
             ("armature", self.armature),
             ("friction", self.friction),

@@ -172,6 +172,8 @@ def test_without_dynamics_the_config_has_no_dynamics_key(tmp_path):
         ({"kind": "mujoco", "servo": {"kv": [10, 0, 1, 1, 1, 1, 1, 1]}}, "dynamics.servo.kv", "every kv must be > 0"),
         ({"kind": "mujoco", "timestep": 0.0003}, "dynamics.timestep", "does not divide dt"),
         ({"kind": "mujoco", "damping": [1, 2, 3]}, "dynamics.damping", "expected 8 values"),
+        ({"kind": "mujoco", "servo": {"ki": [1, 2]}}, "dynamics.servo.ki", "expected 8 values"),
+        ({"kind": "mujoco", "servo": {"ki": [-1.0]}}, "dynamics.servo.ki", "greater than or equal to 0"),
     ],
 )
 def test_bad_values_are_one_line_each_naming_the_field(tmp_path, dynamics, field, words):
@@ -343,6 +345,32 @@ def test_a_refused_output_location_spends_no_physics(tmp_path, read_only_dir):
     )
     assert done.returncode == 2 and str(read_only_dir) in done.stderr and "Traceback" not in done.stderr, done.stderr
     assert list(read_only_dir.iterdir()) == []
+
+
+def test_a_pi_servo_holds_the_payload_without_the_proportional_servos_sag():
+    """The static balance above with servo.ki: the integral carries the gravity torque, so at rest each
+    joint follows its command (no tau / kv lag) and the end effector's sag, J (tau / kv) / kp with the
+    proportional servo, is gone; the servos' torques are still the gravity torques."""
+    kv = np.array([4000, 4000, 400, 60, 60, 60, 60, 60.0])
+    x0 = analytic.fk_position(np.array(youbot.Q0), youbot.geometry("published"))
+    spec = {
+        "duration": 6.0,
+        "trajectory": {"kind": "line", "start": x0.tolist(), "speed": 0.0},
+        "controller": {"kind": "pid", "kp": 1.5, "ki": 0.0, "kd": 0.0},
+        "dynamics": {
+            "kind": "mujoco",
+            "servo": {"kv": kv.tolist(), "torque_limit": [1e12], "ki": (5 * kv).tolist()},
+            "payload": {"mass": 1.0, "com": [0.0, 0.0, 0.02]},
+        },
+    }
+    exp = assemble(validate_spec(spec, "test"))
+    trace = simulate(exp)
+    q = trace.q[-1]
+    tau = gravity_torque(exp.dynamics.model, q)
+    sag = analytic.position_jacobian(q, exp.robot.geometry) @ (tau / kv) / 1.5  # the proportional servo's
+    assert np.linalg.norm(sag) > 1e-3
+    assert np.linalg.norm(trace.e[-1]) < 0.02 * np.linalg.norm(sag)
+    np.testing.assert_allclose(trace.tau[-1][3:7], tau[3:7], rtol=0.05, atol=1e-3)
 
 
 @pytest.mark.parametrize("robot", [{"chain": "published"}, {"model": "urdf", "path": "panda_omni"}])
