@@ -7,9 +7,11 @@ from pathlib import Path
 from neuralpd import metrics, rundir
 from neuralpd.core import interrupts
 from neuralpd.core.files import portable_path
+from neuralpd.log.robot_runs import LogError
 from neuralpd.outputs import run_dir
 from neuralpd.outputs.run_dir import run_location
 from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
+from neuralpd.spec.load import SpecError
 
 
 def safe_name(name: str) -> str:
@@ -59,18 +61,16 @@ def identify_runs(
     plant.yaml's actuator draws, identify.DRAW_KINDS (identify.actuator_draws)."""
     fit = fit or DEFAULT_FIT
     if draws not in identify.DRAW_KINDS:
-        raise replay.SpecError([f"--draws: {draws!r} is not one of {', '.join(identify.DRAW_KINDS)}"])
+        raise SpecError([f"--draws: {draws!r} is not one of {', '.join(identify.DRAW_KINDS)}"])
     if fit not in FITS:
-        raise replay.SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
+        raise SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
     if controller is not None and controller not in closed_loop.CONTROLLER_KINDS:
-        raise replay.SpecError(
-            [f"--controller: {controller!r} is not one of {', '.join(closed_loop.CONTROLLER_KINDS)}"]
-        )
+        raise SpecError([f"--controller: {controller!r} is not one of {', '.join(closed_loop.CONTROLLER_KINDS)}"])
     fitted = identify.collect(paths)
     held = identify.collect(hold_out) if hold_out else []
     both = {r.name for r in fitted} & {r.name for r in held}
     if both:
-        raise identify.LogError(f"{', '.join(sorted(both))}: both fitted and held out")
+        raise LogError(f"{', '.join(sorted(both))}: both fitted and held out")
     for r in [*fitted, *held]:
         if controller and r.controller == "unknown":
             r.controller = controller
@@ -222,7 +222,7 @@ def replay_run(
     result = run_seeds(spec, seeds, out, workers=workers, spec_for_seed=spec_for_seed)
     finished = [s for s in seeds if result.statuses[s] == "ok"]
     if not finished:  # a prediction of nothing would be all NaN: say so instead
-        raise identify.LogError(
+        raise LogError(
             f"{result.path}: no seed's replay finished ({', '.join(sorted(set(result.statuses.values())))}); "
             "no prediction is written (the seeds' run directories say why)"
         )

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import rundir
+from neuralpd.log.robot_runs import LogError
 from neuralpd.outputs import run_dir
 from neuralpd.realrobot import closed_loop, commands, identify, replay
 from neuralpd.realrobot.identification_report import plant_yaml
@@ -121,7 +122,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
     """The whole study into out (replaced whole when done)."""
     runs = identify.collect([_root(logs)])
     if len(runs) < 2:
-        raise identify.LogError(f"{logs}: leave-one-run-out needs at least two runs, found {len(runs)}")
+        raise LogError(f"{logs}: leave-one-run-out needs at least two runs, found {len(runs)}")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise run_dir.RunDirError(f"{out}: --out is a file, not a directory")
