@@ -91,19 +91,21 @@ def gravity_torque(model, q, step=1e-6):
     return out
 
 
-def test_a_payload_under_gravity_sags_as_the_static_balance_says():
-    """A P controller holding a point: at rest each servo's torque kv (command - qdot) balances gravity,
-    so the joints lag their command by tau / kv, and the end effector by e = J (tau / kv) / kp."""
-    kv = np.array([4000, 4000, 400, 60, 60, 60, 60, 60.0])
-    q0 = youbot.Q0
-    x0 = analytic.fk_position(np.array(q0), youbot.geometry("published"))
+HOLDING_KV = np.array([4000, 4000, 400, 60, 60, 60, 60, 60.0])
+
+
+def holding_a_payload(**servo):
+    """A P controller (kp 1.5) holding the start pose's tool point for 6 s with 1 kg at the tool, under the
+    servos HOLDING_KV (and servo's other keys): (the trace, the gravity torques at its last pose, the
+    sag J (tau / kv) / kp the proportional servos' static balance predicts there)."""
+    x0 = analytic.fk_position(np.array(youbot.Q0), youbot.geometry("published"))
     spec = {
         "duration": 6.0,
         "trajectory": {"kind": "line", "start": x0.tolist(), "speed": 0.0},
         "controller": {"kind": "pid", "kp": 1.5, "ki": 0.0, "kd": 0.0},
         "dynamics": {
             "kind": "mujoco",
-            "servo": {"kv": kv.tolist(), "torque_limit": [1e12]},
+            "servo": {"kv": HOLDING_KV.tolist(), "torque_limit": [1e12], **servo},
             "payload": {"mass": 1.0, "com": [0.0, 0.0, 0.02]},
         },
     }
@@ -111,8 +113,13 @@ def test_a_payload_under_gravity_sags_as_the_static_balance_says():
     trace = simulate(exp)
     q = trace.q[-1]
     tau = gravity_torque(exp.dynamics.model, q)
-    J = analytic.position_jacobian(q, exp.robot.geometry)
-    predicted = J @ (tau / kv) / 1.5
+    return trace, tau, analytic.position_jacobian(q, exp.robot.geometry) @ (tau / HOLDING_KV) / 1.5
+
+
+def test_a_payload_under_gravity_sags_as_the_static_balance_says():
+    """A P controller holding a point: at rest each servo's torque kv (command - qdot) balances gravity,
+    so the joints lag their command by tau / kv, and the end effector by e = J (tau / kv) / kp."""
+    trace, tau, predicted = holding_a_payload()
     assert np.linalg.norm(predicted) > 1e-3  # a sag worth measuring: millimetres
     np.testing.assert_allclose(trace.e[-1], predicted, rtol=0.05, atol=0.05 * np.linalg.norm(predicted))
     np.testing.assert_allclose(trace.tau[-1][3:7], tau[3:7], rtol=0.05, atol=1e-3)  # the servos hold gravity
@@ -351,23 +358,7 @@ def test_a_pi_servo_holds_the_payload_without_the_proportional_servos_sag():
     """The static balance above with servo.ki: the integral carries the gravity torque, so at rest each
     joint follows its command (no tau / kv lag) and the end effector's sag, J (tau / kv) / kp with the
     proportional servo, is gone; the servos' torques are still the gravity torques."""
-    kv = np.array([4000, 4000, 400, 60, 60, 60, 60, 60.0])
-    x0 = analytic.fk_position(np.array(youbot.Q0), youbot.geometry("published"))
-    spec = {
-        "duration": 6.0,
-        "trajectory": {"kind": "line", "start": x0.tolist(), "speed": 0.0},
-        "controller": {"kind": "pid", "kp": 1.5, "ki": 0.0, "kd": 0.0},
-        "dynamics": {
-            "kind": "mujoco",
-            "servo": {"kv": kv.tolist(), "torque_limit": [1e12], "ki": (5 * kv).tolist()},
-            "payload": {"mass": 1.0, "com": [0.0, 0.0, 0.02]},
-        },
-    }
-    exp = assemble(validate_spec(spec, "test"))
-    trace = simulate(exp)
-    q = trace.q[-1]
-    tau = gravity_torque(exp.dynamics.model, q)
-    sag = analytic.position_jacobian(q, exp.robot.geometry) @ (tau / kv) / 1.5  # the proportional servo's
+    trace, tau, sag = holding_a_payload(ki=(5 * HOLDING_KV).tolist())  # sag: the proportional servo's
     assert np.linalg.norm(sag) > 1e-3
     assert np.linalg.norm(trace.e[-1]) < 0.02 * np.linalg.norm(sag)
     np.testing.assert_allclose(trace.tau[-1][3:7], tau[3:7], rtol=0.05, atol=1e-3)
