@@ -57,14 +57,12 @@ def position_miss(seg: Segment, velocity: np.ndarray, start: int = 0) -> np.ndar
     step = (velocity - seg.measured) * seg.dt
     t = seg.t[:-1]
     window = np.floor((t - t[start]) / WINDOW_SECONDS).astype(np.int64)
-    miss = np.empty(len(step) - start)
     kept = step[start:]
     windows = window[start:]
     total = np.cumsum(kept)
     firsts = np.flatnonzero(np.diff(windows, prepend=windows[0] - 1))  # each window's first step
     before = np.concatenate([[0.0], total])[firsts]  # the running sum where each window begins
-    miss[:] = total - np.repeat(before, np.diff(np.append(firsts, len(kept))))
-    return miss
+    return total - np.repeat(before, np.diff(np.append(firsts, len(kept))))
 
 
 def held_out_miss(

@@ -669,11 +669,15 @@ def choose_fits(
             joint.hold = 1.0 / loop_rate if loop_rate else min(DEFAULT_LOOP_PERIOD, joint.resolution)
 
 
+def faster_than_the_log(loop_rate: float | None, period: float) -> bool:
+    """Whether a loop rate (Hz, None: not given) is clearly faster than a log of sample period `period` (s):
+    a replay or a fit's comparison then runs at the loop's rate."""
+    return loop_rate is not None and bool(np.isfinite(period)) and 1.0 / loop_rate < period / 1.5
+
+
 def _loop_period(joint: JointResult, loop_rate: float | None) -> float | None:
     """The loop's period when --loop-rate gives one faster than the joint's log (replays then run at it)."""
-    if loop_rate is None or not np.isfinite(joint.resolution) or 1.0 / loop_rate >= joint.resolution / 1.5:
-        return None
-    return 1.0 / loop_rate
+    return 1.0 / loop_rate if loop_rate is not None and faster_than_the_log(loop_rate, joint.resolution) else None
 
 
 def follow_the_decisive(joints: list[JointResult]) -> None:

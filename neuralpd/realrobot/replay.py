@@ -13,7 +13,7 @@ from neuralpd import metrics
 from neuralpd.core import files
 from neuralpd.log.robot_runs import LogError
 from neuralpd.realrobot.controllers import recover_pid
-from neuralpd.realrobot.identify import LoggedRun, collect
+from neuralpd.realrobot.identify import LoggedRun, collect, faster_than_the_log
 from neuralpd.spec.load import SpecError, read_yaml, validate_spec
 from neuralpd.spec.types import Strict
 
@@ -213,10 +213,7 @@ def default_controller(run: LoggedRun) -> str:
 
 def at_loop_rate(run: LoggedRun, loop_rate: float | None) -> bool:
     """Whether a replay of the run steps at the loop's rate: one given, clearly faster than the log's."""
-    if loop_rate is None:
-        return False
-    period = float(np.median(np.diff(run.run.t)))
-    return 1.0 / loop_rate < period / 1.5
+    return faster_than_the_log(loop_rate, float(np.median(np.diff(run.run.t))))
 
 
 def replay_data(
