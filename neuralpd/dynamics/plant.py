@@ -43,10 +43,19 @@ class Built:
 
 
 def _tree(spec, robot, payload: bool = True):
-    """The MuJoCo tree and torque limits of the spec's robot, with its payload or without."""
-    mass, com = (spec.dynamics.payload.mass, spec.dynamics.payload.com) if payload else (0.0, [0.0, 0.0, 0.0])
+    """The MuJoCo tree and torque limits of the spec's robot, with its payload or without: the youBot's
+    named limits (servo.torque_limit: rated, the default, or description), a URDF robot's efforts."""
+    held = spec.dynamics.payload
+    mass, com = (held.mass, held.com) if payload else (0.0, [0.0, 0.0, 0.0])
+    named = spec.dynamics.servo.torque_limit if isinstance(spec.dynamics.servo.torque_limit, str) else "rated"
     if robot.geometry is not None:  # the youBot's closed-form chain
-        return youbot.tree(robot.geometry, mass, com), list(youbot.TORQUE_LIMITS)
+        return youbot.tree(robot.geometry, mass, com, held.at), list(youbot.TORQUE_LIMITS[named])
+    if held.at != "tool":
+        raise DynamicsError(
+            "dynamics.payload.at",
+            f"{held.at} is the youBot's gripper; a URDF robot's payload sits at its end-effector frame "
+            "(payload.com moves it from there)",
+        )
     from neuralpd.dynamics import urdf
 
     try:
@@ -105,7 +114,8 @@ def build(spec, robot) -> Built:
     d = spec.dynamics
     n = robot.info.n_joints
     root, limits = _tree(spec, robot)
-    torque_limit = np.array(per_joint(d.servo.torque_limit, n, limits), dtype=np.float64)
+    given = None if isinstance(d.servo.torque_limit, str) else d.servo.torque_limit
+    torque_limit = np.array(per_joint(given, n, limits), dtype=np.float64)
     kv_given = d.servo.kv is not None
     kv = np.array(per_joint(d.servo.kv, n, [1.0] * n), dtype=np.float64)
     model = _model(spec, root, kv, torque_limit)
@@ -118,6 +128,15 @@ def build(spec, robot) -> Built:
     ki = np.array(per_joint(d.servo.ki, n, [0.0] * n), dtype=np.float64)
     tool = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool")
     return Built(model, kv, torque_limit, ki, substeps, tool, spec.nominal_dt)
+
+
+def resolved_servo(spec) -> tuple[list[float], list[float]]:
+    """The servo gains and torque limits a spec's run uses, one per joint (the resolved config.yaml
+    records them: a rerun of it drives the same servos whatever the defaults become)."""
+    from neuralpd.robots.registry import build_robot
+
+    built = build(spec, build_robot(spec.robot))
+    return [float(k) for k in built.kv], [float(t) for t in built.torque_limit]
 
 
 class MujocoPlant:

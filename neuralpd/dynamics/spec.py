@@ -21,10 +21,11 @@ class Servo(Strict):
         description="velocity-servo gain per joint: N s/m for the base's x, y; "
         "N m s/rad for the rest (default: the robot's rule: docs, guides/dynamics.md)",
     )
-    torque_limit: PerJoint | None = Field(
+    torque_limit: PerJoint | Literal["rated", "description"] | None = Field(
         None,
-        description="per joint: N for the base's x, y; N m for the rest (default: the robot's; docs: "
-        "guides/dynamics.md)",
+        description="per joint: N for the base's x, y; N m for the rest; or the youBot's named limits: "
+        "rated (the motors' nominal torque times the gear ratio, the default) or description (the "
+        "youbot_description's efforts); a URDF robot's are its efforts (docs: guides/dynamics.md)",
     )
     ki: PerJoint | None = Field(
         None,
@@ -43,7 +44,7 @@ class Servo(Strict):
     @field_validator("torque_limit")
     @classmethod
     def _holds(cls, v):
-        if v is not None and any(k <= 0 for k in v):
+        if v is not None and not isinstance(v, str) and any(k <= 0 for k in v):
             raise ValueError(
                 f"every torque limit must be > 0: a servo limited to 0 holds nothing, and MuJoCo refuses "
                 f"a force range of zero width (got {v}; leave the key out for the robot's own limits)"
@@ -52,8 +53,13 @@ class Servo(Strict):
 
 
 class Payload(Strict):
-    mass: NonNegative = Field(0.0, description="kg, at com in the tool frame")
-    com: Vec3 = Field([0.0, 0.0, 0.0], description="m, in the tool frame")
+    mass: NonNegative = Field(0.0, description="kg, a point mass at com from its point `at`")
+    com: Vec3 = Field([0.0, 0.0, 0.0], description="m, from the point `at`, in the tool frame")
+    at: Literal["tool", "mid_finger"] = Field(
+        "tool",
+        description="where the payload sits: the tool point, or (the youBot) mid-finger, halfway between "
+        "the fingers' base and the tool point, where a grasped object's centre is",
+    )
 
 
 class Mujoco(Strict):
@@ -96,7 +102,7 @@ class Mujoco(Strict):
             ("armature", self.armature),
             ("friction", self.friction),
         ):
-            if values is not None and len(values) not in (1, n):
+            if values is not None and not isinstance(values, str) and len(values) not in (1, n):
                 problems.append(
                     (
                         f"dynamics.{name}",

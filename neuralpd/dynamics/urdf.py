@@ -7,7 +7,7 @@ gathered on it (a fixed link's merged into its parent's), the end effector as a 
 - A holonomic base (robot.base: holonomic) is slides along x and y and a hinge about z, as the youBot's.
   Its platform holds the URDF's root link's inertia and its fixed children's; where the root link has
   none, the youBot's base beside them (youbot.BASE_MASS, BASE_INERTIA): the documented default. Its
-  torque limits are the youBot's base estimates (youbot.TORQUE_LIMITS[:3]).
+  torque limits are the youBot's base estimates (youbot.BASE_TORQUE_LIMITS).
 - The arm's torque limits are the joints' URDF effort limits (none given: unlimited).
 """
 
@@ -156,7 +156,7 @@ def tree(robot, path, payload_mass: float = 0.0, payload_com=(0.0, 0.0, 0.0)) ->
             base_y = Body("base_y", (0.0, 0.0, 0.0), tiny, Joint("base_y", "slide", AXES["Y"]), children=[yaw])
             top = Body("base_x", pos, tiny, Joint("base_x", "slide", AXES["X"]), quat=quat, children=[base_y])
             bodies[j] = (top, yaw)
-            limits += list(youbot.TORQUE_LIMITS[:3])
+            limits += list(youbot.BASE_TORQUE_LIMITS)
             continue
         if kind[:-1] in ("JointModelR", "JointModelP") and kind[-1] in AXES:
             joint = Joint(name, "hinge" if kind[-2] == "R" else "slide", AXES[kind[-1]])

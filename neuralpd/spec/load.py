@@ -272,4 +272,13 @@ def dump_spec(spec: Spec) -> str:
     data = spec.model_dump(mode="json")
     if data.get("dynamics") is None:  # the kinematic plant: config.yaml as it was before the key existed
         data.pop("dynamics", None)
+    else:  # the servos as run: their gains and limits per joint, whatever rule or name gave them
+        from neuralpd.dynamics.plant import DynamicsError, resolved_servo
+
+        try:
+            kv, torque_limit = resolved_servo(spec)
+        except DynamicsError:  # a model that cannot be built: its run is refused before anything is written
+            pass
+        else:
+            data["dynamics"]["servo"].update(kv=kv, torque_limit=torque_limit)
     return yaml.dump(data, Dumper=dumper, sort_keys=False)

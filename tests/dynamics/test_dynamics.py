@@ -9,6 +9,7 @@ import sys
 import mujoco
 import numpy as np
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 import neuralpd
@@ -292,13 +293,29 @@ def test_a_sweep_takes_dynamics_specs_unchanged(tmp_path):
     )
     result = neuralpd.sweep(tmp_path / "payload.yaml", out=tmp_path / "sweep")
     means = result.points[result.points["stat"] == "mean"]
-    rms = {row["dynamics.payload.mass"]: row["rms_z"] for _, row in means.iterrows()}
-    assert len(rms) == 2 and rms[1.0] > rms[0.0]  # the heavier payload sags more
+    rms = {
+        row["dynamics.payload.mass"]: row[["rms_x", "rms_y", "rms_z"]].to_numpy(float) for _, row in means.iterrows()
+    }
+    assert len(rms) == 2 and not np.allclose(rms[0.0], rms[1.0])  # the payload tells
+    for mass, swept in rms.items():  # each point is the run of its spec
+        alone = neuralpd.run(
+            {
+                **yaml.safe_load((root / "configs" / "rose.yaml").read_text()),
+                "duration": 0.3,
+                "output": {"mcap": False},
+                "dynamics": {"kind": "mujoco", "payload": {"mass": mass}},
+            },
+            out=tmp_path / f"alone-{mass}",
+        )
+        np.testing.assert_allclose(
+            swept, alone.summary.set_index("metric").loc["rms", ["e_x", "e_y", "e_z"]], rtol=1e-12
+        )
 
 
 def test_a_dynamics_run_that_diverges_says_so_and_leaves_readable_outputs(tmp_path):
-    """A 1 kg payload on the default servos: the PID's arm falls, and a joint passes a max_joint_speed of
-    0.5 rad/s (the falling wrist's speed; the servos hold the arm's commanded speeds far below it)."""
+    """A 1 kg payload on the default servos held to the description's torque limits (its wrist's 2 N m is
+    below the 3.3 N m the load takes): the PID's arm falls, and a joint passes a max_joint_speed of 0.5
+    rad/s (the falling wrist's speed; the servos hold the arm's commanded speeds far below it)."""
     spec = tmp_path / "heavy.yaml"
     import json
 
@@ -311,7 +328,7 @@ def test_a_dynamics_run_that_diverges_says_so_and_leaves_readable_outputs(tmp_pa
                 "trajectory": {"kind": "rose"},
                 "robot": {"chain": "published"},
                 "controller": {"kind": "pid", "kp": 1.5, "ki": 0.001, "kd": 0.5},
-                "dynamics": {"kind": "mujoco", "payload": {"mass": 1.0}},
+                "dynamics": {"kind": "mujoco", "payload": {"mass": 1.0}, "servo": {"torque_limit": "description"}},
                 "divergence": {"max_joint_speed": 0.5},
                 "output": {"mcap": False},
             }

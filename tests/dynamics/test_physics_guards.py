@@ -86,8 +86,11 @@ def test_each_logged_step_advances_the_physics_by_its_own_length(irregular_log):
     steps = np.diff(neuralpd.run(base).table()["t"].to_numpy())
     assert steps.max() > 5 * nominal  # the log is irregular indeed
     kinematic = rms(neuralpd.run(base))
+    # servos this stiff held at the arm's torque limits fall into a limit cycle (saturated joints pushing
+    # against each other); the test is of the timing, so their limits are out of reach
+    servo = {"kv": 5000.0, "torque_limit": [1.0e4]}
     dynamic = neuralpd.run(
-        {**base, "dynamics": {"kind": "mujoco", "gravity": False, "servo": {"kv": 5000.0}, "timestep": nominal / 28}}
+        {**base, "dynamics": {"kind": "mujoco", "gravity": False, "servo": servo, "timestep": nominal / 28}}
     )
     assert dynamic.status == "ok"
     np.testing.assert_allclose(rms(dynamic), kinematic, rtol=0.03)
