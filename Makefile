@@ -137,20 +137,29 @@ rl: setup
 	fi; \
 	$(BIN)/python examples/rl/study.py --out $(RL) $$plant --env-steps $(RL_STEPS)
 
-# SNPD against the PID on the rose under the dynamics plant (MuJoCo, gravity, the default servos) with a
-# payload of 0, 0.5 and 1.0 kg at the tool point: 20 paired seeds each, metrics.window [5, 60], compared
-# into runs/dynamics/report. A run that diverges (exit 3: an arm that falls) is an answer: the comparison says so.
+# SNPD against two PIDs on the rose under the dynamics plant (MuJoCo, gravity, the default servos, the
+# youBot's rated torque limits) with a payload of 0, 0.25, 0.5, 0.75 and 1.0 kg at the tool point
+# (dynamics.payload.at: tool): the paper's PID (pid-paper) and the PID with velocity feedforward tuned by
+# the study itself under this plant (pid-ff: configs/tune/pid-ff-dynamics.yaml, on the circle, the worse
+# of no payload and 1 kg), 20 paired seeds each, metrics.window [5, 60], compared into runs/dynamics/report
+# (against-dynamics-payload-mass.png: RMS and the time at the torque limit against the payload). A run
+# that diverges (exit 3: an arm that falls) is an answer: the comparison says so.
 DYN := runs/dynamics
+PAYLOADS := 0 0.25 0.5 0.75 1.0
 dynamics: setup
 	rm -rf $(DYN)
-	for mass in 0 0.5 1.0; do \
-	  dyn="dynamics={kind: mujoco, payload: {mass: $$mass}}"; \
+	$(BIN)/neuralpd tune configs/tune/pid-ff-dynamics.yaml --trials 100 --confirm 0 --out $(DYN)/tune-pid-ff > /dev/null
+	for mass in $(PAYLOADS); do \
+	  dyn="dynamics={kind: mujoco, payload: {mass: $$mass, at: tool}}"; \
 	  $(BIN)/neuralpd run configs/rose.yaml $(WINDOW) $(ROSE) --set "$$dyn" --set 'controller={kind: snpd}' \
 	    --set name=rose-snpd-$${mass}kg --out $(DYN)/rose-snpd-$${mass}kg > /dev/null || [ $$? -eq 3 ] || exit 1; \
-	  $(BIN)/neuralpd run configs/rose.yaml $(WINDOW) $(ROSE) --set "$$dyn" --set name=rose-pid-$${mass}kg \
-	    --out $(DYN)/rose-pid-$${mass}kg > /dev/null || [ $$? -eq 3 ] || exit 1; \
+	  $(BIN)/neuralpd run configs/rose.yaml $(WINDOW) $(ROSE) --set "$$dyn" --set name=rose-pid-paper-$${mass}kg \
+	    --out $(DYN)/rose-pid-paper-$${mass}kg > /dev/null || [ $$? -eq 3 ] || exit 1; \
+	  $(BIN)/neuralpd run $(DYN)/tune-pid-ff/best.yaml $(ROSE) --set "$$dyn" --set name=rose-pid-ff-$${mass}kg \
+	    --out $(DYN)/rose-pid-ff-$${mass}kg > /dev/null || [ $$? -eq 3 ] || exit 1; \
 	done
-	$(BIN)/neuralpd compare $(foreach m,0 0.5 1.0,$(DYN)/rose-snpd-$(m)kg $(DYN)/rose-pid-$(m)kg) --out $(DYN)/report
+	$(BIN)/neuralpd compare $(foreach m,$(PAYLOADS),$(DYN)/rose-snpd-$(m)kg $(DYN)/rose-pid-ff-$(m)kg $(DYN)/rose-pid-paper-$(m)kg) \
+	  --out $(DYN)/report
 
 # The paper's Tables 2-6 and Figures 7-16 into runs/paper (report.md, report.html beside them).
 paper: setup robot-logs

@@ -71,9 +71,11 @@ RESULTS = (
         "Dynamics",
         "make dynamics",
         "dynamics/report/comparison.md",
-        "SNPD against the PID on the rose under the dynamics plant (MuJoCo, gravity, the default servos) "
-        "with payloads at the tool point, 20 paired seeds each.",
-        ("dynamics/report/groups.png", "dynamics/report/profiles.png"),
+        "SNPD against the paper's PID (pid-paper) and the PID with velocity feedforward tuned under this "
+        "plant by the study itself (pid-ff) on the rose under the dynamics plant (MuJoCo, gravity, the "
+        "default servos, the youBot's rated torque limits) with payloads from 0 to 1 kg at the tool point, "
+        "20 paired seeds each.",
+        ("dynamics/report/against-dynamics-payload-mass.png", "dynamics/report/groups.png"),
     ),
     Result(
         "rl",
@@ -232,6 +234,59 @@ def bench_figures(path: Path) -> dict[str, float]:
     return {name: f["value"] for line in record["lines"] for name, f in line["figures"].items()}
 
 
+DIVERGED = float("inf")  # a finished group none of whose seeds finished ok
+
+
+def _mean_rms(group: Path) -> float | None:
+    """A seed group's RMS averaged over its seeds and the three axes (m): DIVERGED where the group is done
+    (its seeds.json) but no seed finished, None where it has not been run."""
+    table = group / "aggregate.csv"
+    if not table.is_file():
+        return DIVERGED if (group / "seeds.json").is_file() else None
+    for row in csv.DictReader(table.open()):
+        if row["metric"] == "rms" and row["stat"] == "mean":
+            return sum(float(row[f"e_{a}"]) for a in "xyz") / 3
+    return None
+
+
+def dynamics_answer(runs: Path) -> str | None:
+    """make dynamics' answer in one sentence, from its groups (rose-<controller>-<mass>kg): against the
+    tuned PID with feedforward first, at how many payloads SNPD's mean RMS is below it."""
+    folder = runs / "dynamics"
+    name = {}  # mass -> how the folders spell it (1.0kg, 0.25kg)
+    for d in folder.glob("rose-snpd-*kg"):
+        if m := re.fullmatch(r"rose-snpd-([0-9.]+)kg", d.name):
+            name[float(m.group(1))] = m.group(1)
+    masses = sorted(name)
+    if not masses:
+        return None
+    rms = {c: {m: _mean_rms(folder / f"rose-{c}-{name[m]}kg") for m in masses} for c in ("snpd", "pid-ff", "pid-paper")}
+    for c in ("pid-ff", "pid-paper"):
+        if not any(v is not None for v in rms[c].values()):  # an older make dynamics without this group
+            rms[c] = {m: _mean_rms(folder / f"rose-pid-{name[m]}kg") for m in masses} if c == "pid-paper" else {}
+
+    def against(c: str) -> str:
+        pairs = [(m, rms["snpd"][m], rms[c].get(m)) for m in masses]
+        pairs = [(m, s, v) for m, s, v in pairs if s is not None and v is not None]  # both run
+        fell = [m for m, _, v in pairs if v == DIVERGED]
+        wins = sum(1 for _, s, v in pairs if s < v)  # a diverged PID counts as SNPD's
+        both = [(m, s, v) for m, s, v in pairs if s != DIVERGED and v != DIVERGED]
+        text = f"SNPD's mean RMS is below {c}'s at {wins} of {len(pairs)} payloads"
+        if both:
+            m, s, v = both[len(both) // 2]
+            text += f" ({s * 1e3:.3g} mm against {v * 1e3:.3g} mm at {m:g} kg)"
+        if fell:
+            text += f"; {c}'s deterministic run diverged at {', '.join(f'{m:g}' for m in fell)} kg"
+        return text
+
+    parts = [against(c) for c in ("pid-ff", "pid-paper") if rms[c]]
+    return (
+        f"- **Under dynamics** (MuJoCo, rated torque limits, {masses[0]:g}-{masses[-1]:g} kg at the tool): "
+        + "; ".join(parts)
+        + " ([results](docs/results/dynamics.md), `make dynamics`)."
+    )
+
+
 def headline(runs: Path) -> list[str]:
     """The README's headline lines, each computed from a file the targets wrote."""
     lines = []
@@ -259,8 +314,11 @@ def headline(runs: Path) -> list[str]:
             f"{learning['vector_env_contended_default_over_one_thread']:.2f} of its 1-thread speed "
             "([speed](docs/results/bench.md), `make bench`)."
         )
+    answer = dynamics_answer(runs)
+    if answer:
+        lines.append(answer)
     for result in RESULTS[2:]:
-        if (runs / result.report).is_file():
+        if (runs / result.report).is_file() and not (answer and result.page == "dynamics"):
             lines.append(f"- [{result.title}](docs/results/{result.page}.md): `{result.command}`.")
     return lines
 

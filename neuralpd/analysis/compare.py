@@ -12,6 +12,7 @@ import numpy as np
 from neuralpd import metrics, rundir, stats
 from neuralpd.analysis import figures, groups, tasks
 from neuralpd.analysis.alignment import paper_summaries
+from neuralpd.analysis.factor_curves import factor_series
 from neuralpd.analysis.runs import CompareError, LoadedRun, NothingFinished, expand, load_entry, log_facts
 from neuralpd.outputs import html_page
 
@@ -392,6 +393,10 @@ def make_figures(c: Comparison, directory: Path) -> list[Path]:
         jobs.append((figures.groups_figure, group_tables(c), directory / "groups"))
         if across_tasks(c) is not None and across_tasks(c).normalized:
             jobs.append((figures.profiles_figure, across_tasks(c), directory / "profiles"))
+        curves = factor_series(group_tables(c).groups_in, c.nothing_finished)
+        if curves is not None:  # the groups sweep one numeric key: each measure against it
+            key, series = curves
+            jobs.append((figures.factor_figure, key, series, directory / f"against-{key.replace('.', '-')}"))
     runs = [r for r in c.runs if r.has_log and len(r.log["t"])]  # a run that diverged at step 1 has nothing to draw
     if runs:
         for r in runs:  # read once, here: the drawing processes share what was read

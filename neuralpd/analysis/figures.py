@@ -412,3 +412,56 @@ def profiles_figure(across, stem: Path) -> list[Path] | None:
             ax.set_title(f"{label}{' on ' + axis if axis else ''}", loc="left")
             ax.legend(fontsize="small")
         return save(fig, stem)
+
+
+def factor_figure(key: str, series, stem: Path) -> list[Path] | None:
+    """Each measure against one swept spec key (analysis/factor_curves.py), a line per series: the mean
+    over its seeds with their range as a bar; a group none of whose seeds finished is a cross at the
+    panel's top, labelled. Panels: RMS per axis, then the time at a torque or speed limit where the
+    runs have it."""
+    from neuralpd.analysis.groups import _measure
+
+    done = [g for s in series for _, _, g in s.points if g is not None]
+    if not done:
+        return None
+    have = set(done[0].summaries[0])
+    panels = [("rms", a) for a in range(3)] + [
+        (m, 0) for m in ("torque_limited_frac_arm", "torque_limited_frac_base", "limited_frac") if m in have
+    ]
+    with plt.rc_context(STYLE):
+        cols = 3
+        rows = -(-len(panels) // cols)
+        fig, axes = plt.subplots(rows, cols, figsize=(10, 2.9 * rows + 0.9), squeeze=False, layout="constrained")
+        for ax in axes.flat[len(panels) :]:
+            ax.set_visible(False)
+        handles = []
+        for (metric, axis), ax in zip(panels, axes.flat):
+            measure = _measure(metric)
+            for i, s in enumerate(series):
+                xs, means, lows, highs, fell = [], [], [], [], []
+                for value, _, group in s.points:
+                    if group is None:
+                        fell.append(value)
+                        continue
+                    v = np.array([summary[metric][axis] for summary in group.summaries], dtype=np.float64)
+                    xs.append(value)
+                    means.append(np.mean(v))
+                    lows.append(np.min(v))
+                    highs.append(np.max(v))
+                (line,) = ax.plot(xs, means, "o-", color=f"C{i}", ms=4, label=s.label)
+                ax.vlines(xs, lows, highs, color=f"C{i}", lw=2, alpha=0.5)
+                for value in fell:
+                    ax.plot(
+                        value, 1.0, "x", color=f"C{i}", ms=7, mew=2, transform=ax.get_xaxis_transform(), clip_on=False
+                    )
+                if metric == "rms" and axis == 0:
+                    handles.append(line)
+            if metric == "rms" and ax.get_ylim()[0] > 0:
+                ax.set_yscale("log")
+            unit = "" if measure.unit == "1" else f" ({measure.unit})"
+            ax.set_title(f"{measure.label}{' on ' + AXES[axis] if measure.per_axis else ''}", loc="left")
+            ax.set_ylabel(f"{measure.label}{unit}")
+            ax.set_xlabel(key)
+        _legend_below(fig, handles, [h.get_label() for h in handles])
+        fig.suptitle(f"Against {key}: the mean over seeds (points) and their range (bars); x at the top: none finished")
+        return save(fig, stem)

@@ -111,3 +111,28 @@ def test_the_readme_is_a_front_page_whose_links_resolve():
     for target in re.findall(r"\]\(((?!https?:)[^)#]+)(?:#[^)]*)?\)", text):
         assert (ROOT / target).exists(), target
     assert "<!-- results -->" in text and "<!-- /results -->" in text
+
+
+def dynamics_group(runs: Path, name: str, rms: tuple[float, float, float] | None) -> None:
+    """A finished seed group: its aggregate.csv (absent: no seed finished) and seeds.json."""
+    folder = runs / "dynamics" / name
+    folder.mkdir(parents=True)
+    (folder / "seeds.json").write_text("{}")
+    if rms is not None:
+        (folder / "aggregate.csv").write_text(
+            "metric,stat,e_x,e_y,e_z\nrms,std,9,9,9\n" + "rms,mean," + ",".join(str(v) for v in rms) + "\n"
+        )
+
+
+def test_the_dynamics_answer_is_counted_from_its_groups_against_the_tuned_pid_first(tmp_path):
+    runs = tmp_path / "runs"
+    for mass, snpd, ff, paper in (("0", 3e-3, 1e-3, 9e-3), ("0.5", 2e-3, 3e-3, None), ("1.0", 6e-3, 3e-3, None)):
+        dynamics_group(runs, f"rose-snpd-{mass}kg", (snpd, snpd, snpd))
+        dynamics_group(runs, f"rose-pid-ff-{mass}kg", (ff, ff, ff))
+        dynamics_group(runs, f"rose-pid-paper-{mass}kg", None if paper is None else (paper, paper, paper))
+    answer = make_pages.dynamics_answer(runs)
+    assert answer.index("pid-ff") < answer.index("pid-paper")  # the strong baseline first
+    assert "below pid-ff's at 1 of 3 payloads (2 mm against 3 mm at 0.5 kg)" in answer
+    assert "below pid-paper's at 3 of 3 payloads" in answer  # a run that diverged is beaten
+    assert "pid-paper's deterministic run diverged at 0.5, 1 kg" in answer
+    assert make_pages.dynamics_answer(tmp_path / "nothing") is None
