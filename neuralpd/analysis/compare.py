@@ -4,6 +4,7 @@ a self-contained HTML report."""
 import csv
 import html
 import io
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -337,7 +338,33 @@ def markdown(c: Comparison) -> str:
             last = measure
         return lines
 
-    out = ["# Comparison", "", f"Alignment: {c.alignment}.", ""]
+    out = ["# Comparison", ""]
+    folded = c.alignment.startswith("own") and bool(answer := groups.answer_table(group_tables(c)))
+    if folded:  # the question and its answer first; every sentence after, folded
+        q = group_tables(c).question
+        out += [
+            "## The answer",
+            "",
+            f"The question: does each pair of groups that differ in one factor differ on the primary measures "
+            f"({', '.join(q.primary)}), Holm's adjustment over each pair's family at alpha = {q.alpha:g}? First "
+            "and second: the groups' means (a deterministic group's one run); the difference's 95 % interval. "
+            + (
+                "groups.png draws each seed's value."
+                if any(len(g.seeds) > 1 for g in group_tables(c).groups_in)
+                else ""
+            ),
+            "",
+            *answer,
+            "",
+        ]
+        stopped = [f"- {n}" for n in c.notes if "diverged" in n or "stopped" in n]
+        out += stopped + ([""] if stopped else [])
+        out += [
+            '<details markdown="1"><summary>Every sentence: the notes, the primary measures\' and the exploratory '
+            "ones</summary>",
+            "",
+        ]
+    out += [f"Alignment: {c.alignment}.", ""]
     out += [f"- {n}" for n in c.notes] + ([""] if c.notes else [])
     out += ["Best value per measure and axis in bold (smallest magnitude; a tie is not bolded).", ""]
     if c.alignment.startswith("own"):
@@ -352,6 +379,8 @@ def markdown(c: Comparison) -> str:
                 "",
             ]
             out += tasks.sentences(across_tasks(c), c.question.measures) + [""]
+    if folded:
+        out += ["</details>", ""]
     out += table(TABLE_MEASURES) + ["", "## Every measure", ""]
     out += table([m for m in tracking_measures(c) if m not in TABLE_MEASURES]) + [""]
     out += ["## Runs", "", "| run | controller | trajectory | source | path |", "|---|---|---|---|---|"]
@@ -434,7 +463,20 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
             rows.append(f"<tr><td>{html.escape(measure)}</td><td>{html.escape(label)}</td>{tds}</tr>")
         return "\n".join(rows + ["</table>"])
 
-    parts = [f"<p>Alignment: {html.escape(c.alignment)}.</p>"]
+    parts = []
+    answer = groups.answer_rows(group_tables(c)) if c.alignment.startswith("own") else []
+    if answer:  # the answer first, every sentence folded after it
+
+        def cell(text: str) -> str:
+            return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", html.escape(text))
+
+        parts += [
+            "<h2>The answer</h2><table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in groups.ANSWER_COLUMNS),
+            *("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in row) + "</tr>" for row in answer),
+            "</table>",
+            "<details><summary>Every sentence: the notes, the primary measures' and the exploratory ones</summary>",
+        ]
+    parts.append(f"<p>Alignment: {html.escape(c.alignment)}.</p>")
     if c.notes:
         parts.append("<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in c.notes) + "</ul>")
     if c.alignment.startswith("own"):
@@ -451,6 +493,8 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
                 + "".join(f"<li>{html.escape(s[2:])}</li>" for s in said[1:])
                 + "</ul>"
             ]
+    if answer:
+        parts.append("</details>")
     parts += [
         "<p>Best value per measure and axis in bold (a tie is not bolded).</p>",
         table(TABLE_MEASURES),

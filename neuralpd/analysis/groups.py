@@ -661,6 +661,57 @@ def sentences(t: Tables, alpha: float | None = None, markdown: bool = True) -> l
     return out
 
 
+ANSWER_COLUMNS = ("pair", "measure", "first", "second", "difference (second - first)", "verdict")
+
+
+def _verdict(pair: Pair, r: StatsRow) -> tuple[str, str]:
+    """(the difference, the verdict) of one primary row, in words a table cell holds."""
+    unit = _measure(r.metric).unit
+    if r.constant_group:  # one side is one run: counted, never tested
+        varying = pair.a if r.constant_group == pair.b else pair.b
+        below = r.seeds_below if r.seeds_below is not None else 0
+        return f"{_value(r.diff, unit)}", f"no test (one run): {varying} below it on {below} of {r.n} seeds"
+    interval = "" if r.diff_low is None else f" [{_value(r.diff_low, unit)}, {_value(r.diff_high, unit)}]"
+    if r.significant:
+        verdict = f"**{pair.b if r.diff < 0 else pair.a} lower** (Holm p = {r.p_holm:.2g})"
+    elif r.practically_equal:
+        verdict = "practically equal"
+    elif np.isfinite(r.p_holm):
+        verdict = f"no significant difference (Holm p = {r.p_holm:.2g})"
+    else:
+        verdict = "exact difference (no spread to test)"
+    return f"{_value(r.diff, unit)}{interval}", verdict
+
+
+def answer_rows(t: Tables) -> list[list[str]]:
+    """The primary family's result per pair, a row (ANSWER_COLUMNS) per measure and axis: what a
+    comparison answers, before any sentence; a significant verdict in **bold**."""
+    rows = []
+    for pair in t.pairs:
+        for r in pair.rows:
+            if r.family == "primary":
+                unit = _measure(r.metric).unit
+                difference, verdict = _verdict(pair, r)
+                rows.append(
+                    [
+                        f"{pair.b} against {pair.a}",
+                        f"{_name(r.metric)}{_on(r.axis)}",
+                        _value(r.mean_a, unit),
+                        _value(r.mean_b, unit),
+                        difference,
+                        verdict,
+                    ]
+                )
+    return rows
+
+
+def answer_table(t: Tables) -> list[str]:
+    """answer_rows as a Markdown table ([] when no pair was tested)."""
+    rows = answer_rows(t)
+    head = ["| " + " | ".join(ANSWER_COLUMNS) + " |", "|" + "---|" * len(ANSWER_COLUMNS)]
+    return head + ["| " + " | ".join(row) + " |" for row in rows] if rows else []
+
+
 def write(directory: Path, t: Tables) -> None:
     """groups.csv, per_seed.csv and stats.csv."""
     (directory / "groups.csv").write_text(to_csv(GROUPS_COLUMNS, t.groups))
