@@ -437,6 +437,7 @@ def factor_figure(key: str, series, stem: Path) -> list[Path] | None:
         handles = []
         for (metric, axis), ax in zip(panels, axes.flat):
             measure = _measure(metric)
+            drawn: list[float] = []
             for i, s in enumerate(series):
                 xs, means, lows, highs, fell = [], [], [], [], []
                 for value, _, group in s.points:
@@ -448,6 +449,7 @@ def factor_figure(key: str, series, stem: Path) -> list[Path] | None:
                     means.append(np.mean(v))
                     lows.append(np.min(v))
                     highs.append(np.max(v))
+                drawn += lows + highs
                 (line,) = ax.plot(xs, means, "o-", color=f"C{i}", ms=4, label=s.label)
                 ax.vlines(xs, lows, highs, color=f"C{i}", lw=2, alpha=0.5)
                 for value in fell:
@@ -456,7 +458,7 @@ def factor_figure(key: str, series, stem: Path) -> list[Path] | None:
                     )
                 if metric == "rms" and axis == 0:
                     handles.append(line)
-            if metric == "rms" and ax.get_ylim()[0] > 0:
+            if drawn and min(drawn) > 0 and max(drawn) / min(drawn) > 10:  # one series would flatten the rest
                 ax.set_yscale("log")
             unit = "" if measure.unit == "1" else f" ({measure.unit})"
             ax.set_title(f"{measure.label}{' on ' + AXES[axis] if measure.per_axis else ''}", loc="left")
