@@ -6,7 +6,7 @@ without logs still shows how its answer moves with the condition it swept."""
 import re
 from dataclasses import dataclass
 
-from neuralpd.analysis.groups import Group, _changes_the_simulation, _flat
+from neuralpd.analysis.groups import Group, changes_the_simulation, flat_spec
 
 MIN_POINTS = 3  # values of the key a series needs to be a curve
 
@@ -35,15 +35,15 @@ def factor_series(found: list[Group], unfinished=()) -> tuple[str, list[Series]]
         found: the compared groups (their resolved specs in .config).
         unfinished: (name, config) of groups none of whose seeds finished: points with no values.
     """
-    entries = [(g.name, _flat(g.config), g) for g in found] + [(n, _flat(c), None) for n, c in unfinished]
-    keys = sorted({k for _, flat, _ in entries for k in flat if _changes_the_simulation(k)})
+    entries = [(g.name, flat_spec(g.config), g) for g in found] + [(n, flat_spec(c), None) for n, c in unfinished]
+    keys = sorted({k for _, flat, _ in entries for k in flat if changes_the_simulation(k)})
     best: tuple[str, list[Series]] | None = None
     for key in keys:
         if not all(_number(flat.get(key)) for _, flat, _ in entries):
             continue
         curves: dict[tuple, list] = {}
         for name, flat, group in entries:
-            rest = tuple(sorted((k, repr(v)) for k, v in flat.items() if k != key and _changes_the_simulation(k)))
+            rest = tuple(sorted((k, repr(v)) for k, v in flat.items() if k != key and changes_the_simulation(k)))
             curves.setdefault(rest, []).append((float(flat[key]), name, group))
         series = [
             Series(_label([n for _, n, _ in pts]), sorted(pts, key=lambda p: p[0]))

@@ -419,7 +419,7 @@ def factor_figure(key: str, series, stem: Path) -> list[Path] | None:
     over its seeds with their range as a bar; a group none of whose seeds finished is a cross at the
     panel's top, labelled. Panels: RMS per axis, then the time at a torque or speed limit where the
     runs have it."""
-    from neuralpd.analysis.groups import _measure
+    from neuralpd.analysis.groups import measure_of
 
     done = [g for s in series for _, _, g in s.points if g is not None]
     if not done:
@@ -436,7 +436,7 @@ def factor_figure(key: str, series, stem: Path) -> list[Path] | None:
             ax.set_visible(False)
         handles = []
         for (metric, axis), ax in zip(panels, axes.flat):
-            measure = _measure(metric)
+            measure = measure_of(metric)
             drawn: list[float] = []
             for i, s in enumerate(series):
                 xs, means, lows, highs, fell = [], [], [], [], []

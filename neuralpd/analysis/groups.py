@@ -55,7 +55,7 @@ def values(group: Group, metric: str, axis: int) -> np.ndarray:
     return np.array([s[metric][axis] for s in group.summaries], dtype=np.float64)
 
 
-def _measure(metric: str):
+def measure_of(metric: str):
     """The table's entry of a summary row; a row no measure makes (an older run's) counts as a per-axis
     measure whose lower values are better."""
     try:
@@ -66,14 +66,14 @@ def _measure(metric: str):
 
 def axes_of(metric: str) -> list[tuple[int, str]]:
     """(column, axis label) of a measure's rows: x, y, z, or one row for a per-run scalar."""
-    return list(enumerate("xyz")) if _measure(metric).per_axis else [(0, RUN_AXIS)]
+    return list(enumerate("xyz")) if measure_of(metric).per_axis else [(0, RUN_AXIS)]
 
 
-def _flat(data, prefix="") -> dict:
+def flat_spec(data, prefix="") -> dict:
     out = {}
     if isinstance(data, dict):
         for k, v in data.items():
-            out.update(_flat(v, f"{prefix}{k}."))
+            out.update(flat_spec(v, f"{prefix}{k}."))
     else:
         out[prefix[:-1]] = data
     return out
@@ -82,15 +82,15 @@ def _flat(data, prefix="") -> dict:
 NOT_THE_SIMULATION = ("name", "seed")  # and output.*: keys that change no simulated number
 
 
-def _changes_the_simulation(key: str) -> bool:
+def changes_the_simulation(key: str) -> bool:
     return key not in NOT_THE_SIMULATION and not key.startswith("output.")
 
 
 def differing_keys(a: Group, b: Group) -> list[str]:
     """The spec keys in which two groups differ that change the simulation (not name, the seeds or
     output.*): what the comparison compares."""
-    fa, fb = _flat(a.config), _flat(b.config)
-    keys = sorted(k for k in set(fa) | set(fb) if _changes_the_simulation(k) and fa.get(k) != fb.get(k))
+    fa, fb = flat_spec(a.config), flat_spec(b.config)
+    keys = sorted(k for k in set(fa) | set(fb) if changes_the_simulation(k) and fa.get(k) != fb.get(k))
     # a section whose kind differs is one difference (controller: pid -> snpd), not each of its keys
     kinds = [k[:-5] for k in keys if k.endswith(".kind")]
     kinds = [k for k in kinds if not any(k.startswith(o + ".") for o in kinds)]  # inside a section that differs
@@ -102,14 +102,14 @@ TASK_SECTIONS = ("trajectory", "robot", "duration")  # what a task is: the refer
 
 
 def task_of(g: Group) -> tuple:
-    return tuple(sorted((k, repr(v)) for k, v in _flat(g.config).items() if k.split(".")[0] in TASK_SECTIONS))
+    return tuple(sorted((k, repr(v)) for k, v in flat_spec(g.config).items() if k.split(".")[0] in TASK_SECTIONS))
 
 
 def factors(a: Group, b: Group) -> list[str]:
     """The spec's parts in which two groups differ (controller, disturbance, kinematics, ...): a
     section's keys, or the disturbance list, are one factor."""
-    fa, fb = _flat(a.config), _flat(b.config)
-    return sorted({k.split(".")[0] for k in set(fa) | set(fb) if _changes_the_simulation(k) and fa.get(k) != fb.get(k)})
+    fa, fb = flat_spec(a.config), flat_spec(b.config)
+    return sorted({k.split(".")[0] for k in set(fa) | set(fb) if changes_the_simulation(k) and fa.get(k) != fb.get(k)})
 
 
 # --- the question: which measures are primary, which test, what effect matters ------------------
@@ -321,7 +321,7 @@ def chosen_pairs(groups: list[Group], q: Question) -> tuple[list[tuple[int, int]
 
 
 def _practically_equal(metric: str, s, q: Question) -> bool:
-    floor = metrics.PRACTICAL_FLOOR.get(_measure(metric).unit, 0.0)
+    floor = metrics.PRACTICAL_FLOOR.get(measure_of(metric).unit, 0.0)
     return abs(s.diff) < max(q.min_effect * abs(s.mean_a), floor)
 
 
@@ -498,7 +498,7 @@ def _value(v: float, unit: str) -> str:
 
 
 def _name(metric: str) -> str:
-    return _measure(metric).label
+    return measure_of(metric).label
 
 
 def _on(axis: str) -> str:
@@ -509,7 +509,7 @@ def _against_one_run(pair: Pair, r: StatsRow) -> str:
     """ "snpd's RMS on y is below pid's single value (0.0122 m, its deterministic run) on 20 of 20 seeds;
     snpd's 95 % interval [0.00497 m, 0.00512 m] lies wholly below it": the varying group against the
     deterministic group's one run, with no test."""
-    unit = _measure(r.metric).unit
+    unit = measure_of(r.metric).unit
     a_is_one_run = r.constant_group == pair.a
     varying, value = (pair.b, r.mean_a) if a_is_one_run else (pair.a, r.mean_b)
     where, count = ("below", r.seeds_below) if r.seeds_below >= r.seeds_above else ("above", r.seeds_above)
@@ -532,7 +532,7 @@ def _against_one_run(pair: Pair, r: StatsRow) -> str:
 def _sentence(pair: Pair, r: StatsRow, seeds: str, alpha: float, markdown: bool) -> str:
     if r.constant_group:
         return _against_one_run(pair, r)
-    unit = _measure(r.metric).unit
+    unit = measure_of(r.metric).unit
     absolute = f"{_value(r.mean_b, unit)} against {_value(r.mean_a, unit)}"
     test = TEST_NAMES.get(r.test, r.test)
     if not r.test or r.test == "none":
@@ -603,7 +603,7 @@ def _winner(pair: Pair) -> int:
     signs = [
         np.sign(r.diff)
         for r in pair.rows
-        if r.family == "primary" and r.diff != 0 and _measure(r.metric).direction == metrics.LOWER
+        if r.family == "primary" and r.diff != 0 and measure_of(r.metric).direction == metrics.LOWER
     ]
     total = sum(signs)
     return 0 if total == 0 else int(np.sign(total))
@@ -634,11 +634,11 @@ def sentences(t: Tables, alpha: float | None = None, markdown: bool = True) -> l
             if r.family == "primary":
                 out.append(_sentence(pair, r, seeds, alpha, markdown))
         for r in pair.rows:
-            if r.family != "primary" and _measure(r.metric).headline:
+            if r.family != "primary" and measure_of(r.metric).headline:
                 out.append(_sentence(pair, r, seeds, alpha, markdown))
         winner = _winner(pair)
         for r in pair.rows:  # a verdict that reverses on another measure is said beside the headline
-            m = _measure(r.metric)
+            m = measure_of(r.metric)
             if (
                 winner
                 and m.direction == metrics.LOWER
@@ -666,7 +666,7 @@ ANSWER_COLUMNS = ("pair", "measure", "first", "second", "difference (second - fi
 
 def _verdict(pair: Pair, r: StatsRow) -> tuple[str, str]:
     """(the difference, the verdict) of one primary row, in words a table cell holds."""
-    unit = _measure(r.metric).unit
+    unit = measure_of(r.metric).unit
     if r.constant_group:  # one side is one run: counted, never tested
         varying = pair.a if r.constant_group == pair.b else pair.b
         below = r.seeds_below if r.seeds_below is not None else 0
@@ -690,7 +690,7 @@ def answer_rows(t: Tables) -> list[list[str]]:
     for pair in t.pairs:
         for r in pair.rows:
             if r.family == "primary":
-                unit = _measure(r.metric).unit
+                unit = measure_of(r.metric).unit
                 difference, verdict = _verdict(pair, r)
                 rows.append(
                     [

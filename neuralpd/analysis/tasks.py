@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from neuralpd import metrics, stats
-from neuralpd.analysis.groups import _flat, _measure, axes_of, shared_metrics, to_csv, values
+from neuralpd.analysis.groups import axes_of, flat_spec, measure_of, shared_metrics, to_csv, values
 
 METHOD_KEY = "controller.kind"
 AGGREGATE_COLUMNS = [
@@ -47,7 +47,7 @@ class Across:
 
 
 def _method_and_task(config: dict, name: str, key: str) -> tuple[str, tuple]:
-    flat = _flat(config)
+    flat = flat_spec(config)
     section = key[: -len(".kind")] + "." if key.endswith(".kind") else key
     task = tuple(
         sorted(
@@ -87,7 +87,7 @@ def across(
             return None
     # only measures with a direction (lower is better): a signed mean error normalised by another
     # method's is no score
-    shared = [m for m in shared_metrics(groups) if _measure(m).direction == metrics.LOWER]
+    shared = [m for m in shared_metrics(groups) if measure_of(m).direction == metrics.LOWER]
     columns = [(metric, a, axis) for metric in shared for a, axis in axes_of(metric)]
 
     def matrix(m, t) -> np.ndarray:  # (runs, columns) of one method on one task
@@ -192,7 +192,7 @@ def sentences(a: Across, measures=("rms",)) -> list[str]:
             continue
         mine = iqms.get((m, metric, axis))
         iqm_text = (
-            f"IQM of {_measure(metric).label} on {axis} {mine[5]:.2f} of {ref}'s [{mine[6]:.2f}, {mine[7]:.2f}]"
+            f"IQM of {measure_of(metric).label} on {axis} {mine[5]:.2f} of {ref}'s [{mine[6]:.2f}, {mine[7]:.2f}]"
             if mine
             else ""
         )
@@ -207,7 +207,7 @@ def sentences(a: Across, measures=("rms",)) -> list[str]:
         first = shown[0][1]
         same = sum(o == first for _, o in shown)
         orders = [o for _, o in shown]
-        name = f"{_measure(metric).label}{' on ' + axis if axis else ''}"
+        name = f"{measure_of(metric).label}{' on ' + axis if axis else ''}"
         if same == len(orders):
             out.append(f"- the ranking on {name} ({first}, lower is better) holds on every task ({len(orders)})")
         else:
@@ -218,9 +218,9 @@ def sentences(a: Across, measures=("rms",)) -> list[str]:
             )
     for r in a.aggregate:
         if r[9] is not None and r[1] in measures:
-            unit = _measure(r[1]).unit
+            unit = measure_of(r[1]).unit
             out.append(
-                f"- {r[0]}: optimality gap of {_measure(r[1]).label} on {r[2]} to the target {r[9]:g} {unit}: "
+                f"- {r[0]}: optimality gap of {measure_of(r[1]).label} on {r[2]} to the target {r[9]:g} {unit}: "
                 f"{r[10]:.3g} {unit} [{r[11]:.3g}, {r[12]:.3g}] (the mean excess over the target; 0: every run "
                 "reaches it)"
             )
