@@ -1,8 +1,10 @@
 import os
 import subprocess
+import sys
 
 import numpy as np
 import pytest
+import yaml
 
 from neuralpd.spec.load import validate_spec
 
@@ -86,3 +88,23 @@ def rose_log():
     root = logs_root()
     require_shared_data(root)
     return root / ROSE_LOG
+
+
+@pytest.fixture
+def refused_run(tmp_path):
+    """`neuralpd run` of a spec (a mapping) that must be refused: exit 2, one line on stderr, no --out
+    folder left behind; returns that line."""
+
+    def refused(spec: dict, name: str = "refused") -> str:
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(spec))
+        out = tmp_path / f"out-{name}"
+        done = subprocess.run(
+            [sys.executable, "-m", "neuralpd", "run", str(path), "--out", str(out)], capture_output=True, text=True
+        )
+        lines = [line for line in done.stderr.splitlines() if line.strip()]
+        assert done.returncode == 2 and len(lines) == 1, done.stderr
+        assert not out.exists()
+        return lines[0]
+
+    return refused

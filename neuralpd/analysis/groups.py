@@ -670,7 +670,7 @@ def _verdict(pair: Pair, r: StatsRow) -> tuple[str, str]:
     if r.constant_group:  # one side is one run: counted, never tested
         varying = pair.a if r.constant_group == pair.b else pair.b
         below = r.seeds_below if r.seeds_below is not None else 0
-        return f"{_value(r.diff, unit)}", f"no test (one run): {varying} below it on {below} of {r.n} seeds"
+        return _value(r.diff, unit), f"no test (one run): {varying} below it on {below} of {r.n} seeds"
     interval = "" if r.diff_low is None else f" [{_value(r.diff_low, unit)}, {_value(r.diff_high, unit)}]"
     if r.significant:
         verdict = f"**{pair.b if r.diff < 0 else pair.a} lower** (Holm p = {r.p_holm:.2g})"

@@ -47,9 +47,9 @@ def _tree(spec, robot, payload: bool = True):
     named limits (servo.torque_limit: rated, the default, or description), a URDF robot's efforts."""
     held = spec.dynamics.payload
     mass, com = (held.mass, held.com) if payload else (0.0, [0.0, 0.0, 0.0])
-    named = spec.dynamics.servo.torque_limit if isinstance(spec.dynamics.servo.torque_limit, str) else "rated"
     if robot.geometry is not None:  # the youBot's closed-form chain
-        return youbot.tree(robot.geometry, mass, com, held.at), list(youbot.TORQUE_LIMITS[named])
+        named = youbot.TORQUE_LIMITS[spec.dynamics.servo.limits_named]
+        return youbot.tree(robot.geometry, mass, com, held.at), list(named)
     if held.at != "tool":
         raise DynamicsError(
             "dynamics.payload.at",
@@ -114,8 +114,7 @@ def build(spec, robot) -> Built:
     d = spec.dynamics
     n = robot.info.n_joints
     root, limits = _tree(spec, robot)
-    given = None if isinstance(d.servo.torque_limit, str) else d.servo.torque_limit
-    torque_limit = np.array(per_joint(given, n, limits), dtype=np.float64)
+    torque_limit = np.array(per_joint(d.servo.limits_given, n, limits), dtype=np.float64)
     kv_given = d.servo.kv is not None
     kv = np.array(per_joint(d.servo.kv, n, [1.0] * n), dtype=np.float64)
     model = _model(spec, root, kv, torque_limit)
@@ -127,16 +126,39 @@ def build(spec, robot) -> Built:
     substeps = int(round(spec.nominal_dt / d.timestep))
     ki = np.array(per_joint(d.servo.ki, n, [0.0] * n), dtype=np.float64)
     tool = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tool")
+    _record_servo(spec, kv, torque_limit)  # the run's config.yaml dumps them without building the model again
     return Built(model, kv, torque_limit, ki, substeps, tool, spec.nominal_dt)
+
+
+_RESOLVED: dict[tuple, tuple[list[float], list[float]]] = {}  # what a robot, dynamics and dt resolve to
+_RESOLVED_KEPT = 64  # entries; a sweep's points share a handful
 
 
 def resolved_servo(spec) -> tuple[list[float], list[float]]:
     """The servo gains and torque limits a spec's run uses, one per joint (the resolved config.yaml
-    records them: a rerun of it drives the same servos whatever the defaults become)."""
+    records them: a rerun of it drives the same servos whatever the defaults become). They depend on
+    the robot, the dynamics section and dt alone, so a seed group's or a sweep's specs, dumped again
+    and again to compare with their config.yaml, build the model once between them."""
     from neuralpd.robots.registry import build_robot
 
-    built = build(spec, build_robot(spec.robot))
-    return [float(k) for k in built.kv], [float(t) for t in built.torque_limit]
+    key = _servo_key(spec)
+    if key not in _RESOLVED:
+        build(spec, build_robot(spec.robot))  # which records them
+    kv, torque_limit = _RESOLVED[key]
+    return list(kv), list(torque_limit)
+
+
+def _servo_key(spec) -> tuple:
+    """What a spec's servos depend on: its robot (a URDF's file by path and version), dynamics and dt."""
+    urdf = getattr(spec.robot, "_file", None)
+    stamp = (str(urdf), urdf.stat().st_mtime_ns, urdf.stat().st_size) if urdf is not None and urdf.is_file() else None
+    return repr(spec.robot.model_dump(mode="json")), stamp, repr(spec.dynamics.model_dump(mode="json")), spec.nominal_dt
+
+
+def _record_servo(spec, kv: np.ndarray, torque_limit: np.ndarray) -> None:
+    if len(_RESOLVED) >= _RESOLVED_KEPT:
+        _RESOLVED.pop(next(iter(_RESOLVED)))
+    _RESOLVED[_servo_key(spec)] = [float(k) for k in kv], [float(t) for t in torque_limit]
 
 
 class MujocoPlant:

@@ -34,6 +34,16 @@ class Servo(Strict):
         "proportional servo (docs: guides/dynamics.md)",
     )
 
+    @property
+    def limits_named(self) -> str:
+        """The robot's limits the servos take where no list is given (rated unless description is named)."""
+        return self.torque_limit if isinstance(self.torque_limit, str) else "rated"
+
+    @property
+    def limits_given(self) -> list[float] | None:
+        """The per-joint torque limits given as a list, None where the robot's (named) ones apply."""
+        return None if isinstance(self.torque_limit, str) else self.torque_limit
+
     @field_validator("kv")
     @classmethod
     def _positive(cls, v):

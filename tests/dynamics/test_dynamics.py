@@ -258,30 +258,17 @@ def test_a_urdf_robots_tool_in_mujoco_is_pinocchios_and_it_tracks_under_gravity(
     assert np.sqrt(np.mean(trace.e**2)) < 0.05 and trace.status == "ok"
 
 
-def test_a_urdf_without_inertials_is_one_line_naming_the_link(tmp_path):
-    import yaml
-
-    spec = tmp_path / "urdf.yaml"
-    spec.write_text(
-        yaml.safe_dump(
-            {
-                "duration": 0.1,
-                "robot": {"model": "urdf", "path": "youbot"},
-                "trajectory": {"kind": "rose"},
-                "controller": {"kind": "pid"},
-                "dynamics": {"kind": "mujoco"},
-            }
-        )
+def test_a_urdf_without_inertials_is_one_line_naming_the_link(refused_run):
+    line = refused_run(
+        {
+            "duration": 0.1,
+            "robot": {"model": "urdf", "path": "youbot"},
+            "trajectory": {"kind": "rose"},
+            "controller": {"kind": "pid"},
+            "dynamics": {"kind": "mujoco"},
+        }
     )
-    done = subprocess.run(
-        [sys.executable, "-m", "neuralpd", "run", str(spec), "--out", str(tmp_path / "out")],
-        capture_output=True,
-        text=True,
-    )
-    lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert done.returncode == 2 and len(lines) == 1, done.stderr
-    assert "robot.path" in lines[0] and "has no <inertial>" in lines[0] and "link " in lines[0]
-    assert not (tmp_path / "out").exists()
+    assert "robot.path" in line and "has no <inertial>" in line and "link " in line
 
 
 def test_a_sweep_takes_dynamics_specs_unchanged(tmp_path):

@@ -2,9 +2,6 @@
 masses times their lever arms, it holds the rated 0.5 kg payload at the start pose and along the rose with no
 servo at its limit, the limits are named and recorded, and the payload sits where `payload.at` says."""
 
-import subprocess
-import sys
-
 import mujoco
 import numpy as np
 import pytest
@@ -140,25 +137,14 @@ def test_config_yaml_records_the_servos_and_limits_a_run_used(tmp_path):
         np.testing.assert_array_equal(again.torque_limit, built.torque_limit)
 
 
-def test_mid_finger_on_a_urdf_robot_is_one_line_naming_the_field(tmp_path):
-    spec = tmp_path / "panda.yaml"
-    spec.write_text(
-        yaml.safe_dump(
-            {
-                "duration": 0.1,
-                "robot": {"model": "urdf", "path": "panda_omni"},
-                "trajectory": {"kind": "circle"},
-                "controller": {"kind": "pid"},
-                "dynamics": {"kind": "mujoco", "payload": {"mass": 0.5, "at": "mid_finger"}},
-            }
-        )
+def test_mid_finger_on_a_urdf_robot_is_one_line_naming_the_field(refused_run):
+    line = refused_run(
+        {
+            "duration": 0.1,
+            "robot": {"model": "urdf", "path": "panda_omni"},
+            "trajectory": {"kind": "circle"},
+            "controller": {"kind": "pid"},
+            "dynamics": {"kind": "mujoco", "payload": {"mass": 0.5, "at": "mid_finger"}},
+        }
     )
-    done = subprocess.run(
-        [sys.executable, "-m", "neuralpd", "run", str(spec), "--out", str(tmp_path / "out")],
-        capture_output=True,
-        text=True,
-    )
-    lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert done.returncode == 2 and len(lines) == 1, done.stderr
-    assert "dynamics.payload.at" in lines[0] and "youBot" in lines[0]
-    assert not (tmp_path / "out").exists()
+    assert "dynamics.payload.at" in line and "youBot" in line
