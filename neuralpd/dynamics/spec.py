@@ -12,6 +12,7 @@ MAX_SUBSTEPS = 10_000  # physics steps per control step
 PerJoint = any_length(
     "one per joint (base x, y in N or N s/m; the rest in N m or N m s/rad)", broadcast=True, item=NonNegative
 )
+LIMIT_NAMES = ("rated", "description")  # the youBot's named torque limits (youbot.TORQUE_LIMITS)
 PositivePerJoint = any_length("one per joint, each > 0", broadcast=True, item=NonNegative)
 
 
@@ -49,6 +50,13 @@ class Servo(Strict):
     def _positive(cls, v):
         if v is not None and any(k <= 0 for k in v):
             raise ValueError(f"every kv must be > 0 (got {v})")
+        return v
+
+    @field_validator("torque_limit", mode="before")
+    @classmethod
+    def _named(cls, v):
+        if isinstance(v, str) and v not in LIMIT_NAMES:  # one line, not one per member of the union
+            raise ValueError(f"{v!r} names no limits: give {' or '.join(LIMIT_NAMES)}, or one value per joint")
         return v
 
     @field_validator("torque_limit")

@@ -182,6 +182,8 @@ def test_without_dynamics_the_config_has_no_dynamics_key(tmp_path):
         ({"kind": "mujoco", "damping": [1, 2, 3]}, "dynamics.damping", "expected 8 values"),
         ({"kind": "mujoco", "servo": {"ki": [1, 2]}}, "dynamics.servo.ki", "expected 8 values"),
         ({"kind": "mujoco", "servo": {"ki": [-1.0]}}, "dynamics.servo.ki", "greater than or equal to 0"),
+        ({"kind": "mujoco", "servo": {"torque_limit": "rate"}}, "dynamics.servo.torque_limit", "names no limits"),
+        ({"kind": "mujoco", "payload": {"at": "wrist"}}, "dynamics.payload.at", "'tool' or 'mid_finger'"),
     ],
 )
 def test_bad_values_are_one_line_each_naming_the_field(tmp_path, dynamics, field, words):
