@@ -9,8 +9,6 @@ CONFIG ?= configs/rose.yaml
 YOUBOT_LOGS ?= $(if $(wildcard ../shared/data/youbot-experiments/Experimental?results),../shared/data/youbot-experiments,)
 export YOUBOT_LOGS
 
-ROBUSTNESS := $(foreach c,pid snpd,$(foreach k,ideal floor load,$(c)-$(k)))
-
 .PHONY: rl dynamics setup lock run test test-fast lint typecheck docs results bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
 
 setup: $(STAMP)
@@ -77,14 +75,29 @@ bench: setup
 	$(BIN)/python benchmarks/bench_overheads.py
 	$(BIN)/python benchmarks/bench_rl.py
 
-# SNPD against PID under the three conditions of Table 6, in simulation: 20 seeds each, then a
-# comparison report (runs/robustness/report).
+# SNPD against two PIDs under the three conditions of Table 6, in simulation, on the sinusoid: the paper's
+# PID (pid-paper) and the PID with velocity feedforward tuned by the study itself (pid-ff:
+# configs/tune/pid-ff-robustness.yaml, 100 trials on the circle, each scored by the worst of the three
+# conditions), 20 seeds each, then a comparison report (runs/robustness/report).
+ROB := runs/robustness
+CONDITIONS := ideal floor load
+FLOOR := {kind: floor, std: [0.02, 0.02, 0.05], tau: 0.2}
+LOAD := {kind: actuator, tau: 0.05, gain: [1, 1, 1, 0.8, 0.8, 0.8, 0.8, 0.8]}
+DISTURBANCE_ideal := []
+DISTURBANCE_floor := [$(FLOOR)]
+DISTURBANCE_load := [$(FLOOR), $(LOAD)]
 robustness: setup
-	rm -rf runs/robustness
-	@for name in $(ROBUSTNESS); do \
-	  $(BIN)/neuralpd run configs/robustness/$$name.yaml --seeds 20 --out runs/robustness/$$name > /dev/null || exit $$?; \
+	rm -rf $(ROB)
+	$(BIN)/neuralpd tune configs/tune/pid-ff-robustness.yaml --trials 100 --confirm 0 --out $(ROB)/tune-pid-ff > /dev/null
+	@for k in $(CONDITIONS); do \
+	  $(BIN)/neuralpd run configs/robustness/snpd-$$k.yaml --seeds 20 --out $(ROB)/snpd-$$k > /dev/null || exit $$?; \
+	  $(BIN)/neuralpd run configs/robustness/pid-$$k.yaml --seeds 20 --set name=pid-paper-$$k --out $(ROB)/pid-paper-$$k \
+	    > /dev/null || exit $$?; \
 	done
-	$(BIN)/neuralpd compare $(addprefix runs/robustness/,$(ROBUSTNESS)) --out runs/robustness/report
+	$(foreach k,$(CONDITIONS),$(BIN)/neuralpd run $(ROB)/tune-pid-ff/best.yaml --seeds 20 --set 'trajectory={kind: sinusoid}' \
+	  --set metrics.window=null --set output.mcap=true --set 'disturbance=$(DISTURBANCE_$(k))' --set name=pid-ff-$(k) \
+	  --out $(ROB)/pid-ff-$(k) > /dev/null &&) true
+	$(BIN)/neuralpd compare $(foreach k,$(CONDITIONS),$(ROB)/snpd-$(k) $(ROB)/pid-ff-$(k) $(ROB)/pid-paper-$(k)) --out $(ROB)/report
 
 # Tuning studies: SNPD's EKF and the PID's gains tuned on the circle (100 trials each), measured after the
 # start-up transient (metrics.window [5, 60] s: the start pose is some 10 cm off the path) and each

@@ -62,8 +62,9 @@ RESULTS = (
         "Robustness",
         "make robustness",
         "robustness/report/comparison.md",
-        "SNPD against the PID on the sinusoid under the paper's three conditions (ideal, rough floor, rough "
-        "floor and load), 20 seeds each.",
+        "SNPD against the paper's PID (pid-paper) and the PID with velocity feedforward tuned by the study "
+        "itself across the three conditions (pid-ff) on the sinusoid under the paper's three conditions (ideal, "
+        "rough floor, rough floor and load), 20 seeds each.",
         ("robustness/report/groups.png", "robustness/report/response.png", "robustness/report/tracking.png"),
     ),
     Result(
@@ -249,9 +250,38 @@ def _mean_rms(group: Path) -> float | None:
     return None
 
 
+BASELINES = ("pid-ff", "pid-paper")  # the tuned PID with feedforward first, then the paper's
+
+
+def against_baselines(rms: dict[str, dict], conditions: list, said) -> list[str]:
+    """Per baseline, at how many conditions SNPD's mean RMS is below it, with the middle condition's two
+    values and where the baseline's deterministic run diverged; said(condition) names one ("0.5 kg").
+
+    Args:
+        rms: controller -> condition -> mean RMS (m), DIVERGED, or None (not run).
+        conditions: the conditions, in order.
+    """
+    out = []
+    for c in BASELINES:
+        pairs = [(k, rms["snpd"].get(k), rms.get(c, {}).get(k)) for k in conditions]
+        pairs = [(k, s, v) for k, s, v in pairs if s is not None and v is not None]  # both run
+        if not pairs:
+            continue
+        fell = [k for k, _, v in pairs if v == DIVERGED]
+        wins = sum(1 for _, s, v in pairs if s < v)  # a diverged PID counts as SNPD's
+        both = [(k, s, v) for k, s, v in pairs if s != DIVERGED and v != DIVERGED]
+        text = f"SNPD's mean RMS is below {c}'s at {wins} of {len(pairs)}"
+        if both:
+            k, s, v = both[len(both) // 2]
+            text += f" ({s * 1e3:.3g} mm against {v * 1e3:.3g} mm at {said(k)})"
+        if fell:
+            text += f"; {c}'s deterministic run diverged at {', '.join(said(k) for k in fell)}"
+        out.append(text)
+    return out
+
+
 def dynamics_answer(runs: Path) -> str | None:
-    """make dynamics' answer in one sentence, from its groups (rose-<controller>-<mass>kg): against the
-    tuned PID with feedforward first, at how many payloads SNPD's mean RMS is below it."""
+    """make dynamics' answer in one sentence, from its groups (rose-<controller>-<mass>kg)."""
     folder = runs / "dynamics"
     name = {}  # mass -> how the folders spell it (1.0kg, 0.25kg)
     for d in folder.glob("rose-snpd-*kg"):
@@ -260,30 +290,26 @@ def dynamics_answer(runs: Path) -> str | None:
     masses = sorted(name)
     if not masses:
         return None
-    rms = {c: {m: _mean_rms(folder / f"rose-{c}-{name[m]}kg") for m in masses} for c in ("snpd", "pid-ff", "pid-paper")}
-    for c in ("pid-ff", "pid-paper"):
-        if not any(v is not None for v in rms[c].values()):  # an older make dynamics without this group
-            rms[c] = {m: _mean_rms(folder / f"rose-pid-{name[m]}kg") for m in masses} if c == "pid-paper" else {}
-
-    def against(c: str) -> str:
-        pairs = [(m, rms["snpd"][m], rms[c].get(m)) for m in masses]
-        pairs = [(m, s, v) for m, s, v in pairs if s is not None and v is not None]  # both run
-        fell = [m for m, _, v in pairs if v == DIVERGED]
-        wins = sum(1 for _, s, v in pairs if s < v)  # a diverged PID counts as SNPD's
-        both = [(m, s, v) for m, s, v in pairs if s != DIVERGED and v != DIVERGED]
-        text = f"SNPD's mean RMS is below {c}'s at {wins} of {len(pairs)} payloads"
-        if both:
-            m, s, v = both[len(both) // 2]
-            text += f" ({s * 1e3:.3g} mm against {v * 1e3:.3g} mm at {m:g} kg)"
-        if fell:
-            text += f"; {c}'s deterministic run diverged at {', '.join(f'{m:g}' for m in fell)} kg"
-        return text
-
-    parts = [against(c) for c in ("pid-ff", "pid-paper") if rms[c]]
+    rms = {c: {m: _mean_rms(folder / f"rose-{c}-{name[m]}kg") for m in masses} for c in ("snpd", *BASELINES)}
+    parts = against_baselines(rms, masses, lambda m: f"{m:g} kg")
     return (
-        f"- **Under dynamics** (MuJoCo, rated torque limits, {masses[0]:g}-{masses[-1]:g} kg at the tool): "
+        f"- **Under dynamics** (MuJoCo, rated torque limits, {masses[0]:g}-{masses[-1]:g} kg at the tool, "
+        f"{len(masses)} payloads): " + "; ".join(parts) + " ([results](docs/results/dynamics.md), `make dynamics`)."
+    )
+
+
+def robustness_answer(runs: Path) -> str | None:
+    """make robustness' answer in one sentence, from its groups (<controller>-<condition>)."""
+    folder = runs / "robustness"
+    conditions = [k for k in ("ideal", "floor", "load") if (folder / f"snpd-{k}").is_dir()]
+    rms = {c: {k: _mean_rms(folder / f"{c}-{k}") for k in conditions} for c in ("snpd", *BASELINES)}
+    parts = against_baselines(rms, conditions, lambda k: k)
+    if not parts:
+        return None
+    return (
+        f"- **Robustness** (the sinusoid under {', '.join(conditions)}, {len(conditions)} conditions): "
         + "; ".join(parts)
-        + " ([results](docs/results/dynamics.md), `make dynamics`)."
+        + " ([results](docs/results/robustness.md), `make robustness`)."
     )
 
 
@@ -314,11 +340,13 @@ def headline(runs: Path) -> list[str]:
             f"{learning['vector_env_contended_default_over_one_thread']:.2f} of its 1-thread speed "
             "([speed](docs/results/bench.md), `make bench`)."
         )
-    answer = dynamics_answer(runs)
-    if answer:
-        lines.append(answer)
+    answered = {}
+    for page, answer in (("robustness", robustness_answer(runs)), ("dynamics", dynamics_answer(runs))):
+        if answer:
+            lines.append(answer)
+            answered[page] = answer
     for result in RESULTS[2:]:
-        if (runs / result.report).is_file() and not (answer and result.page == "dynamics"):
+        if (runs / result.report).is_file() and result.page not in answered:
             lines.append(f"- [{result.title}](docs/results/{result.page}.md): `{result.command}`.")
     return lines
 

@@ -132,7 +132,22 @@ def test_the_dynamics_answer_is_counted_from_its_groups_against_the_tuned_pid_fi
         dynamics_group(runs, f"rose-pid-paper-{mass}kg", None if paper is None else (paper, paper, paper))
     answer = make_pages.dynamics_answer(runs)
     assert answer.index("pid-ff") < answer.index("pid-paper")  # the strong baseline first
-    assert "below pid-ff's at 1 of 3 payloads (2 mm against 3 mm at 0.5 kg)" in answer
-    assert "below pid-paper's at 3 of 3 payloads" in answer  # a run that diverged is beaten
-    assert "pid-paper's deterministic run diverged at 0.5, 1 kg" in answer
+    assert "3 payloads" in answer
+    assert "below pid-ff's at 1 of 3 (2 mm against 3 mm at 0.5 kg)" in answer
+    assert "below pid-paper's at 3 of 3" in answer  # a run that diverged is beaten
+    assert "pid-paper's deterministic run diverged at 0.5 kg, 1 kg" in answer
     assert make_pages.dynamics_answer(tmp_path / "nothing") is None
+
+
+def test_the_robustness_answer_is_counted_per_condition(tmp_path):
+    runs = tmp_path / "runs"
+    for k, snpd, ff, paper in (("ideal", 4e-3, 1e-3, 9e-3), ("floor", 4e-3, 5e-3, 9e-3), ("load", 5e-3, 6e-3, 9e-3)):
+        for name, value in (("snpd", snpd), ("pid-ff", ff), ("pid-paper", paper)):
+            folder = runs / "robustness" / f"{name}-{k}"
+            folder.mkdir(parents=True)
+            (folder / "seeds.json").write_text("{}")
+            (folder / "aggregate.csv").write_text(f"metric,stat,e_x,e_y,e_z\nrms,mean,{value},{value},{value}\n")
+    answer = make_pages.robustness_answer(runs)
+    assert "below pid-ff's at 2 of 3 (4 mm against 5 mm at floor)" in answer
+    assert "below pid-paper's at 3 of 3" in answer
+    assert make_pages.robustness_answer(tmp_path / "none") is None
