@@ -20,7 +20,7 @@ conditions:
 aggregate: worst
 objective: mean(rms)
 space:
-  controller.kp: {low: 0.1, high: 100.0, log: true}
+  controller.kp: {low: 0.1, high: 1000.0, log: true}  # 0.1-100 held the best on its edge
   controller.ki: {low: 1.0e-6, high: 10.0, log: true}
   controller.kd: {low: 0.0, high: 20.0}
 sampler: {kind: tpe, seed: 0}
