@@ -99,12 +99,14 @@ robustness: setup
 	  --out $(ROB)/pid-ff-$(k) > /dev/null &&) true
 	$(BIN)/neuralpd compare $(foreach k,$(CONDITIONS),$(ROB)/snpd-$(k) $(ROB)/pid-ff-$(k) $(ROB)/pid-paper-$(k)) --out $(ROB)/report
 
-# Tuning studies: SNPD's EKF and the PID's gains tuned on the circle (100 trials each), measured after the
-# start-up transient (metrics.window [5, 60] s: the start pose is some 10 cm off the path) and each
-# confirmed on 20 fresh seeds; then both checked on the rose (held out, 20 seeds, paired) against the
-# paper's settings, and the tuned pair again under a 0.1 s actuator lag and, where YOUBOT_LOGS is set,
-# under the plant identified from the real youBot: runs/studies/report (stats.csv; the sentences, the
-# ranking across conditions, in comparison.md). The primary measure is RMS on every axis.
+# Tuning studies: SNPD's EKF and the PID's gains tuned on the circle (100 trials each), and the strong
+# baseline, the PID with velocity feedforward, tuned there across the ideal plant and a 0.1 s actuator lag
+# (the worse of the two), measured after the start-up transient (metrics.window [5, 60] s: the start pose
+# is some 10 cm off the path) and each confirmed on 20 fresh seeds; then all checked on the rose (held
+# out, 20 seeds, paired) against the paper's settings, and the tuned three again under a 0.1 s actuator
+# lag and, where YOUBOT_LOGS is set, under the plant identified from the real youBot: runs/studies/report
+# (stats.csv; the sentences, the ranking across conditions, in comparison.md). The primary measure is
+# RMS on every axis.
 STUDY := runs/studies
 WINDOW := --set 'metrics.window=[5, 60]'
 ROSE := --set trajectory.kind=rose --set output.mcap=false --seeds 20
@@ -113,23 +115,29 @@ studies: setup
 	rm -rf $(STUDY)
 	$(BIN)/neuralpd tune configs/tune/snpd-ekf-circle.yaml --trials 100 --out $(STUDY)/tune-snpd-ekf
 	$(BIN)/neuralpd tune configs/tune/pid-circle.yaml --trials 100 --out $(STUDY)/tune-pid
+	$(BIN)/neuralpd tune configs/tune/pid-ff-circle.yaml --trials 100 --out $(STUDY)/tune-pid-ff
 	$(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) --set name=rose-snpd-tuned --out $(STUDY)/rose-snpd-tuned > /dev/null
 	$(BIN)/neuralpd run configs/paper/table3-snpd.yaml $(WINDOW) $(ROSE) --set name=rose-snpd-paper --out $(STUDY)/rose-snpd-paper > /dev/null
 	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) --set name=rose-pid-tuned --out $(STUDY)/rose-pid-tuned > /dev/null
 	$(BIN)/neuralpd run configs/paper/table3-pid.yaml $(WINDOW) $(ROSE) --set name=rose-pid-paper --out $(STUDY)/rose-pid-paper > /dev/null
-	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-paper $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-paper $(STUDY)/rose-pid-tuned --out $(STUDY)/report
+	$(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) --set name=rose-pid-ff-tuned --out $(STUDY)/rose-pid-ff-tuned > /dev/null
+	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-paper $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-paper $(STUDY)/rose-pid-tuned \
+	  $(STUDY)/rose-pid-ff-tuned --out $(STUDY)/report
 	$(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) $(LAG) --set name=lag-snpd-tuned --out $(STUDY)/lag-snpd-tuned > /dev/null || true
 	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) $(LAG) --set name=lag-pid-tuned --out $(STUDY)/lag-pid-tuned > /dev/null || true
+	$(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) $(LAG) --set name=lag-pid-ff-tuned --out $(STUDY)/lag-pid-ff-tuned > /dev/null || true
 	@if [ -n "$(YOUBOT_LOGS)" ]; then \
 	  $(BIN)/neuralpd identify "$(YOUBOT_LOGS)/Experimental results" --no-figures --out $(STUDY)/identified > /dev/null && \
 	  real=$$($(BIN)/python -c "import sys, yaml; print(yaml.safe_dump(yaml.safe_load(open(sys.argv[1]))['disturbance'], default_flow_style=True, width=10**6).strip())" $(STUDY)/identified/plant.yaml) && \
 	  { $(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-snpd-tuned --out $(STUDY)/real-snpd-tuned > /dev/null || true; } && \
-	  { $(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-tuned --out $(STUDY)/real-pid-tuned > /dev/null || true; }; \
+	  { $(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-tuned --out $(STUDY)/real-pid-tuned > /dev/null || true; } && \
+	  { $(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-ff-tuned --out $(STUDY)/real-pid-ff-tuned > /dev/null || true; }; \
 	fi
 	@# the real-* runs exist only once the recipe has made them: listed by the shell then, not by make's
 	@# $$(wildcard), which is expanded before the recipe's first line runs
-	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-tuned $(STUDY)/lag-snpd-tuned $(STUDY)/lag-pid-tuned \
-	  $$(ls -d $(STUDY)/real-snpd-tuned $(STUDY)/real-pid-tuned 2>/dev/null) --out $(STUDY)/robustness
+	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-tuned $(STUDY)/rose-pid-ff-tuned \
+	  $(STUDY)/lag-snpd-tuned $(STUDY)/lag-pid-tuned $(STUDY)/lag-pid-ff-tuned \
+	  $$(ls -d $(STUDY)/real-snpd-tuned $(STUDY)/real-pid-tuned $(STUDY)/real-pid-ff-tuned 2>/dev/null) --out $(STUDY)/robustness
 
 # What learning adds to SNPD (examples/rl/study.py): PPO from scratch and PPO residuals on SNPD and on the
 # PID with feedforward, 3 training seeds each, trained on the rose under the identified real-youBot plant

@@ -52,9 +52,10 @@ RESULTS = (
         "Tuning studies",
         "make studies",
         "studies/report/comparison.md",
-        "SNPD's EKF and the PID's gains tuned on the circle, then checked on the rose (held out) against the "
-        "paper's settings; the tuned pair under a 0.1 s actuator lag and the identified real plant follows "
-        "(its comparison is `runs/studies/robustness`).",
+        "SNPD's EKF, the PID's gains and the PID with velocity feedforward's (pid-ff, tuned across the ideal "
+        "plant and a 0.1 s lag) tuned on the circle, then checked on the rose (held out) against the paper's "
+        "settings; the tuned three under a 0.1 s actuator lag and the identified real plant follow (their "
+        "comparison is `runs/studies/robustness`).",
         ("studies/report/groups.png",),
     ),
     Result(
