@@ -254,16 +254,17 @@ def _mean_rms(group: Path) -> float | None:
 BASELINES = ("pid-ff", "pid-paper")  # the tuned PID with feedforward first, then the paper's
 
 
-def against_baselines(rms: dict[str, dict], conditions: list, said) -> list[str]:
+def against_baselines(rms: dict[str, dict], conditions: list, said, baselines=BASELINES) -> list[str]:
     """Per baseline, at how many conditions SNPD's mean RMS is below it, with the middle condition's two
     values and where the baseline's deterministic run diverged; said(condition) names one ("0.5 kg").
 
     Args:
         rms: controller -> condition -> mean RMS (m), DIVERGED, or None (not run).
         conditions: the conditions, in order.
+        baselines: the controllers SNPD is counted against, the strong one first.
     """
     out = []
-    for c in BASELINES:
+    for c in baselines:
         pairs = [(k, rms["snpd"].get(k), rms.get(c, {}).get(k)) for k in conditions]
         pairs = [(k, s, v) for k, s, v in pairs if s is not None and v is not None]  # both run
         if not pairs:
@@ -296,6 +297,25 @@ def dynamics_answer(runs: Path) -> str | None:
     return (
         f"- **Under dynamics** (MuJoCo, rated torque limits, {masses[0]:g}-{masses[-1]:g} kg at the tool, "
         f"{len(masses)} payloads): " + "; ".join(parts) + " ([results](docs/results/dynamics.md), `make dynamics`)."
+    )
+
+
+def studies_answer(runs: Path) -> str | None:
+    """make studies' answer in one sentence, from its tuned groups (<condition>-<controller>-tuned): the
+    tuned SNPD against the tuned PID with feedforward first, then the tuned PID, on the rose, under the
+    lag and under the identified plant."""
+    folder = runs / "studies"
+    conditions = [k for k in ("rose", "lag", "real") if (folder / f"{k}-snpd-tuned").is_dir()]
+    names = {"snpd": "snpd", "tuned pid-ff": "pid-ff", "tuned pid": "pid"}
+    rms = {c: {k: _mean_rms(folder / f"{k}-{n}-tuned") for k in conditions} for c, n in names.items()}
+    said = {"rose": "the rose", "lag": "a 0.1 s lag", "real": "the identified plant"}
+    parts = against_baselines(rms, conditions, said.get, baselines=("tuned pid-ff", "tuned pid"))
+    if not parts:
+        return None
+    return (
+        f"- **Tuned against tuned** ({len(conditions)} conditions: {', '.join(said[k] for k in conditions)}): "
+        + "; ".join(parts).replace("SNPD's", "the tuned SNPD's")
+        + " ([results](docs/results/studies.md), `make studies`)."
     )
 
 
@@ -342,7 +362,11 @@ def headline(runs: Path) -> list[str]:
             "([speed](docs/results/bench.md), `make bench`)."
         )
     answered = {}
-    for page, answer in (("robustness", robustness_answer(runs)), ("dynamics", dynamics_answer(runs))):
+    for page, answer in (
+        ("studies", studies_answer(runs)),
+        ("robustness", robustness_answer(runs)),
+        ("dynamics", dynamics_answer(runs)),
+    ):
         if answer:
             lines.append(answer)
             answered[page] = answer

@@ -151,3 +151,23 @@ def test_the_robustness_answer_is_counted_per_condition(tmp_path):
     assert "below pid-ff's at 2 of 3 (4 mm against 5 mm at floor)" in answer
     assert "below pid-paper's at 3 of 3" in answer
     assert make_pages.robustness_answer(tmp_path / "none") is None
+
+
+def test_the_studies_answer_counts_the_tuned_snpd_against_the_tuned_pids(tmp_path):
+    runs = tmp_path / "runs"
+    values = {"rose": (2e-5, 1e-6, 1e-4), "lag": (1e-5, 5e-6, None), "real": (1e-3, 2e-3, None)}
+    for k, (snpd, ff, pid) in values.items():
+        for name, value in (("snpd", snpd), ("pid-ff", ff), ("pid", pid)):
+            folder = runs / "studies" / f"{k}-{name}-tuned"
+            folder.mkdir(parents=True)
+            (folder / "seeds.json").write_text("{}")
+            if value is not None:
+                (folder / "aggregate.csv").write_text(f"metric,stat,e_x,e_y,e_z\nrms,mean,{value},{value},{value}\n")
+    answer = make_pages.studies_answer(runs)
+    assert answer.index("tuned pid-ff") < answer.index("tuned pid's")
+    assert (
+        "the tuned SNPD's mean RMS is below tuned pid-ff's at 1 of 3 (0.01 mm against 0.005 mm at a 0.1 s lag)"
+        in answer
+    )
+    assert "tuned pid's deterministic run diverged at a 0.1 s lag, the identified plant" in answer
+    assert make_pages.studies_answer(tmp_path / "none") is None
