@@ -14,6 +14,8 @@ from report import say  # benchmarks/report.py: what is printed is kept as JSON 
 
 from neuralpd.experiment import simulate_spec
 from neuralpd.realrobot import identify, logs, replay
+from neuralpd.realrobot.plant import IDEAL
+from neuralpd.realrobot.runs import collect
 from neuralpd.spec.load import validate_spec
 
 ROOT = logs.logs_root() / "Experimental results"
@@ -23,12 +25,12 @@ def main():
     if not ROOT.is_dir():
         say(f"sim2real bench skipped: no logs at {ROOT} (set YOUBOT_LOGS)")
         return
-    runs = identify.collect([ROOT])
+    runs = collect([ROOT])
     rose = next(r for r in runs if r.name == "npd/Prueba_4")
     start = time.perf_counter()
     plant = identify.plant_models(identify.identify([r for r in runs if r.name != rose.name]))
     say(f"identify on 6 runs (about 17,000 samples each, 8 joints): {time.perf_counter() - start:.1f} s")
-    for label, models in (("ideal plant", []), ("identified plant", plant)):
+    for label, models in (("ideal plant", IDEAL), ("identified plant", plant)):
         data = replay.replay_data(rose, models, "snpd")
         data["output"] = {"mcap": False}
         spec = validate_spec(data, "bench")

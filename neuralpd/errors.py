@@ -16,12 +16,21 @@ def one_line(text: str) -> str:
 class NeuralpdError(Exception):
     """A problem in the user's input or files: `lines`, one per problem."""
 
-    def __init__(self, lines: str | list[str] = ()):
+    def __init__(self, lines: str | list[str] | tuple[str, ...] = ()):
         self.lines = [one_line(line) for line in ([lines] if isinstance(lines, str) else lines)]
         super().__init__("; ".join(self.lines))
 
     def __str__(self) -> str:
         return "; ".join(self.lines)
+
+
+class SpecError(NeuralpdError):
+    """A spec, or a file a spec is made from (a plant file, a bag's map), that cannot be used; .lines holds
+    one `FILE: field: message` line per problem."""
+
+
+class LogError(NeuralpdError, ValueError):
+    """A logged run that cannot be read or used: a missing or malformed file, runs of two robots."""
 
 
 class FieldError(NeuralpdError):

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba.core.errors import NumbaError
 
-from neuralpd import plugins, record, rundir, trajectories
+from neuralpd import plugins, record, rundir
 from neuralpd.contracts import Observation
 from neuralpd.controllers.compiled import numba_line
 from neuralpd.controllers.instances import CompiledController, PluginStepError, instantiate
@@ -22,6 +22,7 @@ from neuralpd.robots.registry import build_robot
 from neuralpd.simulation import loop
 from neuralpd.spec import timing
 from neuralpd.spec.models import Spec
+from neuralpd.trajectories import registry as trajectories
 
 BLOCK_STEPS = 20_000  # rows per block of the closed loop: 20 s at 1 kHz, 20 MB of MNPD weights
 

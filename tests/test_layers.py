@@ -1,8 +1,11 @@
-"""Nothing low in the tree imports anything above it (the layers below, lowest first): every `neuralpd` import,
-lazy ones inside functions included, goes to the module's own layer or one below."""
+"""The import graph of the package: nothing low in the tree imports anything above it (the layers below,
+lowest first), inside the packages that are chains of their own too (INNER), and no module reaches itself
+through others. Every `neuralpd` import counts, lazy ones inside functions included."""
 
 import ast
 from pathlib import Path
+
+import pytest
 
 import neuralpd
 
@@ -26,9 +29,30 @@ LAYERS = [
 ]
 
 
-def layer(module: str) -> int | None:
+# the packages whose modules are a chain themselves, lowest first: a module imports only its own rank or below
+INNER = {
+    "realrobot": [
+        ["logged_robot", "actuators", "controller_fits", "figures"],  # the robot, the fits' maths
+        ["bags"],
+        ["logs"],  # reading and importing logs
+        ["runs", "plant", "actuator_intervals", "fit_choice"],  # the logged runs; the Plant value and its file
+        ["replay"],
+        ["closed_loop"],
+        ["identify"],  # the open-loop fit, the lever judged by closed-loop replays
+        ["misses"],
+        ["identification_report"],
+        ["commands"],
+        ["sim2real"],
+    ],
+    "studies": [["executors", "study_file", "report"], ["study_dir"], ["seeds"], ["confirm", "sweep"], ["tune"]],
+    "gym": [["render", "sb3"], ["single"], ["policies", "vector"], ["learned"]],
+    "analysis": [["groups", "runs", "listing"], ["alignment", "factor_curves", "figures", "tasks"], ["compare"]],
+}
+
+
+def layer(module: str, layers=LAYERS) -> int | None:
     best = None
-    for i, names in enumerate(LAYERS):
+    for i, names in enumerate(layers):
         for name in names:
             if (module == name or module.startswith(name + ".")) and (best is None or len(name) > best[1]):
                 best = (i, len(name))
@@ -61,6 +85,86 @@ def test_no_module_imports_a_layer_above_its_own():
             if name and layer(name) is not None and layer(name) > layer(module)
         ]
     assert not unplaced, f"modules in no layer (add them to LAYERS): {unplaced}"
+    assert not upward, upward
+
+
+def modules() -> dict[str, Path]:
+    root = Path(neuralpd.__file__).parent
+    found = {}
+    for path in sorted(root.rglob("*.py")):
+        parts = path.relative_to(root).with_suffix("").parts
+        found[".".join(parts[:-1] if parts[-1] == "__init__" and len(parts) > 1 else parts)] = path
+    return found
+
+
+def graph() -> dict[str, set[str]]:
+    """module -> the package's modules it imports (a name imported from a package counts as its module
+    when it is one: `from neuralpd.realrobot import replay` is realrobot.replay)."""
+    found = modules()
+    out = {}
+    for module, path in found.items():
+        targets = set()
+        for name in imports(path):
+            while name and name not in found:
+                name = name.rpartition(".")[0]
+            if name and name != module:
+                targets.add(name)
+        out[module] = targets
+    return out
+
+
+def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan's algorithm), each sorted."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in edges.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_module_reaches_itself_through_others():
+    assert cycles(graph()) == []
+
+
+def test_the_cycle_check_sees_a_cycle_through_a_function_level_import():
+    edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert cycles(edges) == [["a", "b", "c"]] and cycles({"a": {"b"}, "b": set()}) == []
+
+
+@pytest.mark.parametrize("package", sorted(INNER))
+def test_inside_a_chained_package_no_module_imports_one_above_it(package):
+    inner = INNER[package]
+    named = {m for rank in inner for m in rank}
+    own = {m.removeprefix(package + "."): targets for m, targets in graph().items() if m.startswith(package + ".")}
+    assert set(own) - {package} == named - {package}, f"{package}: modules in no rank (add them to INNER)"
+    upward = [
+        f"{package}.{m} imports {package}.{t}"
+        for m, targets in own.items()
+        for t in (t.removeprefix(package + ".") for t in targets if t.startswith(package + "."))
+        if m in named and layer(t, inner) > layer(m, inner)
+    ]
     assert not upward, upward
 
 

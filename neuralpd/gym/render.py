@@ -8,7 +8,7 @@ import os
 
 import numpy as np
 
-from neuralpd.trajectories import reference
+from neuralpd.trajectories.registry import reference
 
 SIZE = (480, 480)  # pixels of a frame
 PATH_POINTS = 400  # samples of the reference's path over the episode

@@ -40,7 +40,7 @@ from neuralpd.robots import analytic
 from neuralpd.robots.youbot_robot import AnalyticKinematics
 from neuralpd.simulation import loop
 from neuralpd.spec import timing
-from neuralpd.trajectories import reference, velocity
+from neuralpd.trajectories.registry import reference, velocity
 
 
 def _spec(spec):

@@ -8,15 +8,11 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import rundir
-from neuralpd.errors import NeuralpdError
+from neuralpd.errors import LogError
 from neuralpd.log.reader import LogReadError, read_log
 from neuralpd.record import Trace
 
 FILES = {"t": 1, "x": 3, "xd": 3, "e": 3, "q": 8, "qp": 8}  # file stem -> rows
-
-
-class LogError(NeuralpdError, ValueError):
-    pass
 
 
 class RobotRun(Trace):

@@ -23,8 +23,8 @@ import numpy as np
 import yaml
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from neuralpd.errors import one_line
-from neuralpd.log.robot_runs import LogError, RobotRun
+from neuralpd.errors import LogError, one_line
+from neuralpd.log.robot_runs import RobotRun
 from neuralpd.realrobot.logged_robot import DEFAULT_ROBOT, map_robot
 from neuralpd.spec.types import Strict
 
@@ -95,8 +95,9 @@ def _in_old_form(joints, names: tuple[str, ...]) -> bool:
 def load_map(path: Path) -> BagMap:
     """The mapping file, validated, its robot part as a spec's robot is; LogError with one line per
     problem, naming the file and the field."""
+    from neuralpd.errors import SpecError
     from neuralpd.realrobot.logged_robot import robot_spec
-    from neuralpd.spec.load import SpecError, error_message, read_yaml
+    from neuralpd.spec.load import error_message, read_yaml
 
     path = Path(path)
     try:
@@ -160,8 +161,9 @@ def load_map(path: Path) -> BagMap:
 
 def load_robot_map(path: Path) -> dict:
     """A CSV log's map: a file holding only `robot:` (a spec's robot part), resolved; LogError otherwise."""
+    from neuralpd.errors import SpecError
     from neuralpd.realrobot.logged_robot import resolve
-    from neuralpd.spec.load import SpecError, read_yaml
+    from neuralpd.spec.load import read_yaml
 
     path = Path(path)
     try:

@@ -23,9 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from neuralpd.log.robot_runs import LogError
-from neuralpd.realrobot.controllers import REPLAY_FROM
-from neuralpd.realrobot.identify import HELD_SHARE, LoggedRun
+from neuralpd.errors import LogError
+from neuralpd.realrobot.controller_fits import REPLAY_FROM
+from neuralpd.realrobot.plant import Plant
+from neuralpd.realrobot.replay import default_controller, simulate_replay
+from neuralpd.realrobot.runs import HELD_SHARE, LoggedRun, same_robot
 
 WINDOW = 5.0  # s: the tracking error's RMS is compared window by window after REPLAY_FROM
 RATIO_CAP = np.log(100.0)  # |log(simulated / measured)| is counted at most this (a diverged window)
@@ -37,61 +39,35 @@ SEEDS = (0,)  # the SNPD's random initial weights of the fit's simulations
 CONTROLLER_KINDS = ("pid", "snpd")  # what `identify --controller` may name: a PID's gains are recovered from its log
 
 
-def _set(plant: list[dict], kind: str, key: str, values: list[float]) -> list[dict]:
-    """The plant with model `kind`'s `key` set to values (the model added when it has none)."""
-    out = [dict(m) for m in plant]
-    for m in out:
-        if m["kind"] == kind:
-            m[key] = values
-            return out
-    return [*out, {"kind": kind, key: values}]
-
-
-def _per_joint(plant: list[dict], kind: str, key: str, neutral: float, n: int) -> list[float]:
-    for m in plant:
-        if m["kind"] == kind:
-            v = m[key]
-            return list(v) if isinstance(v, list) else [float(v)] * n
-    return [neutral] * n
-
-
-def add_delay(which: str) -> Callable[[list[dict], float, object], list[dict]]:
+def add_delay(which: str) -> Callable[[Plant, float, object], Plant]:
     """Every joint's delay + d (which: all), the base's (base) or the arm's, the joints after the base (arm)."""
 
-    def apply(plant, d, info):
-        if d == 0:
-            return plant
+    def apply(plant: Plant, d: float, info) -> Plant:
         n, base = info.n_joints, info.base_joints
         joints = {"all": range(n), "base": range(base), "arm": range(base, n)}[which]
-        seconds = _per_joint(plant, "delay", "seconds", 0.0, n)
-        return _set(plant, "delay", "seconds", [round(s + d, 6) if j in joints else s for j, s in enumerate(seconds)])
+        return plant.with_delay(d, joints, n)
 
     return apply
 
 
-def scale_lags(plant: list[dict], s: float, info) -> list[dict]:
-    if s == 1:
-        return plant
-    taus = _per_joint(plant, "actuator", "tau", 0.0, info.n_joints)
-    gains = _per_joint(plant, "actuator", "gain", 1.0, info.n_joints)
-    out = _set(plant, "actuator", "tau", [round(t * s, 6) for t in taus])
-    return _set(out, "actuator", "gain", gains)
+def scale_lags(plant: Plant, s: float, info) -> Plant:
+    return plant.scale_lags(s, info.n_joints)
 
 
-def limit_rate(plant: list[dict], a: float, info) -> list[dict]:
-    return plant if not np.isfinite(a) else _set(plant, "rate_limit", "max_acceleration", [float(a)] * info.n_joints)
+def limit_rate(plant: Plant, a: float, info) -> Plant:
+    return (
+        plant if not np.isfinite(a) else plant.with_values("rate_limit", "max_acceleration", [float(a)] * info.n_joints)
+    )
 
 
-def add_stiction(plant: list[dict], b: float, info) -> list[dict]:
-    return plant if b == 0 else _set(plant, "stiction", "breakaway", [float(b)] * info.n_joints)
+def add_stiction(plant: Plant, b: float, info) -> Plant:
+    return plant if b == 0 else plant.with_values("stiction", "breakaway", [float(b)] * info.n_joints)
 
 
-def toggle_base_frame(plant: list[dict], on: float, info) -> list[dict]:
+def toggle_base_frame(plant: Plant, on: float, info) -> Plant:
     if not on:
         return plant
-    if any(m["kind"] == "base_frame" for m in plant):
-        return [m for m in plant if m["kind"] != "base_frame"]
-    return [*plant, {"kind": "base_frame"}]
+    return plant.without("base_frame") if "base_frame" in plant.kinds() else plant.with_model({"kind": "base_frame"})
 
 
 @dataclass(frozen=True)
@@ -99,7 +75,7 @@ class Structure:
     name: str
     what: str  # for the report: the family, and the unit of its value
     values: tuple  # the grid; values[0] leaves the plant as it is
-    apply: Callable[[list[dict], float, object], list[dict]]  # (plant, value, the robot's RobotInfo) -> plant
+    apply: Callable[[Plant, float, object], Plant]  # (plant, value, the robot's RobotInfo) -> plant
     draws_too: bool = False  # it changes what the plant's draws hold (lags, delays), so they change with it
     base_only: bool = False  # it needs a mobile base (on a fixed base it is nothing, or latency again)
 
@@ -163,7 +139,7 @@ def structures_for(info) -> tuple[Structure, ...]:
     return tuple(s for s in STRUCTURES if info.base_joints or not s.base_only)
 
 
-def with_structures(plant: list[dict], chosen: list[tuple[str, float]], info) -> list[dict]:
+def with_structures(plant: Plant, chosen: list[tuple[str, float]], info) -> Plant:
     for name, value in chosen:
         plant = BY_NAME[name].apply(plant, value, info)
     return plant
@@ -175,16 +151,17 @@ def draws_with_structures(draws: list[dict], chosen: list[tuple[str, float]], in
     applied to them as to the plant, the values read back."""
     out = []
     for d in draws:
-        plant = [{"kind": "actuator", "tau": list(d["tau"]), "gain": list(d["gain"])}]
+        models = [{"kind": "actuator", "tau": list(d["tau"]), "gain": list(d["gain"])}]
         if "delay" in d:
-            plant.insert(0, {"kind": "delay", "seconds": list(d["delay"])})
+            models.insert(0, {"kind": "delay", "seconds": list(d["delay"])})
+        plant = Plant(tuple(models))
         for name, value in chosen:
             if BY_NAME[name].draws_too:
                 plant = BY_NAME[name].apply(plant, value, info)
-        actuator = next(m for m in plant if m["kind"] == "actuator")
+        actuator = plant.model("actuator")
         drawn = {"tau": actuator["tau"], "gain": actuator["gain"]}
         if "delay" in d:
-            drawn = {"delay": next(m for m in plant if m["kind"] == "delay")["seconds"], **drawn}
+            drawn = {"delay": plant.model("delay")["seconds"], **drawn}
         out.append(drawn)
     return out
 
@@ -242,24 +219,20 @@ def window_score(ratios: np.ndarray) -> float:
 
 def controller_for(run: LoggedRun) -> str | None:
     """The controller a closed-loop replay of the run uses, or None when the log does not say which ran."""
-    from neuralpd.realrobot.replay import default_controller
-
     try:
         return default_controller(run)
     except LogError:
         return None
 
 
-def simulate_score(run: LoggedRun, plant: list[dict], duration: float, seeds=SEEDS) -> float:
+def simulate_score(run: LoggedRun, plant: Plant, duration: float, seeds=SEEDS) -> float:
     """window_score of the run's closed-loop replay under the plant, averaged over seeds."""
     return float(np.mean(simulate_windows(run, plant, duration, seeds)))
 
 
-def simulate_windows(run: LoggedRun, plant: list[dict], duration: float, seeds=SEEDS) -> np.ndarray:
+def simulate_windows(run: LoggedRun, plant: Plant, duration: float, seeds=SEEDS) -> np.ndarray:
     """(windows,) each window's mean over axes and seeds of |log(simulated RMS / measured RMS)| of the
     run's closed-loop replay under the plant (window_ratios' windows): their mean is simulate_score."""
-    from neuralpd.realrobot.replay import simulate_replay
-
     controller = controller_for(run)
     seeds = seeds if controller == "snpd" else seeds[:1]
     duration = min(float(duration), float(run.run.t[-1]))
@@ -280,12 +253,12 @@ def _score_job(i: int) -> np.ndarray:
     return simulate_windows(run, plant, duration)
 
 
-def score_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | None = None) -> list[float]:
+def score_all(jobs: list[tuple[LoggedRun, Plant, float]], workers: int | None = None) -> list[float]:
     """simulate_score of every (run, plant, duration), on forked processes (one per core)."""
     return [float(np.mean(w)) for w in windows_all(jobs, workers)]
 
 
-def windows_all(jobs: list[tuple[LoggedRun, list[dict], float]], workers: int | None = None) -> list[np.ndarray]:
+def windows_all(jobs: list[tuple[LoggedRun, Plant, float]], workers: int | None = None) -> list[np.ndarray]:
     """simulate_windows of every (run, plant, duration), on forked processes (one per core)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, wait
@@ -352,7 +325,7 @@ class ClosedLoopFit:
     single: bool = False  # one run: the value chosen on its first two thirds, judged on its last third
     why_nothing: str = ""  # why nothing could be adopted (nothing to hold out), when so
 
-    def plant(self, open_plant: list[dict]) -> list[dict]:
+    def plant(self, open_plant: Plant) -> Plant:
         return with_structures(open_plant, self.chosen, self.info)
 
 
@@ -381,7 +354,7 @@ def _columns(windows: list[np.ndarray], starts: np.ndarray | None) -> np.ndarray
 
 def fit(
     runs: list[LoggedRun],
-    bases: list[list[dict]],
+    bases: list[Plant],
     durations: list[float],
     progress=lambda msg: None,
     structures=None,
@@ -392,8 +365,6 @@ def fit(
     controller is unknown are left out (`left_out`). With one run, its last third is held out: a
     structure's value is chosen on the windows before it and judged on the windows from it; when the
     run is too short for windows on both sides, nothing is adopted (`why_nothing`)."""
-    from neuralpd.realrobot.identify import same_robot
-
     known = [i for i, r in enumerate(runs) if controller_for(r) is not None]
     left_out = [runs[i].name for i in range(len(runs)) if i not in known]
     runs, bases, durations = [runs[i] for i in known], [bases[i] for i in known], [durations[i] for i in known]

@@ -7,11 +7,12 @@ from pathlib import Path
 from neuralpd import metrics, rundir
 from neuralpd.core import interrupts
 from neuralpd.core.files import portable_path
-from neuralpd.log.robot_runs import LogError
+from neuralpd.errors import LogError, SpecError
 from neuralpd.outputs import run_dir
 from neuralpd.outputs.run_dir import run_location
 from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
-from neuralpd.spec.load import SpecError
+from neuralpd.realrobot.plant import IDEAL, Plant
+from neuralpd.realrobot.runs import LoggedRun, check_loop_rate, collect
 
 
 def safe_name(name: str) -> str:
@@ -26,9 +27,9 @@ def _check_out(out: Path | None) -> None:
         run_dir.check_target(Path(out))
 
 
-def simulated_weights(run: identify.LoggedRun, disturbance: list[dict], seed: int = 0):
+def simulated_weights(run: LoggedRun, plant: Plant, seed: int = 0):
     """(t, (N, 3, 2)) the weights of an SNPD replay of the run (seed 0), for the weights figure."""
-    trace = replay.simulate_replay(run, disturbance, "snpd", seed=seed)
+    trace = replay.simulate_replay(run, plant, "snpd", seed=seed)
     return trace.t, trace.weights
 
 
@@ -66,8 +67,8 @@ def identify_runs(
         raise SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
     if controller is not None and controller not in closed_loop.CONTROLLER_KINDS:
         raise SpecError([f"--controller: {controller!r} is not one of {', '.join(closed_loop.CONTROLLER_KINDS)}"])
-    fitted = identify.collect(paths)
-    held = identify.collect(hold_out) if hold_out else []
+    fitted = collect(paths)
+    held = collect(hold_out) if hold_out else []
     both = {r.name for r in fitted} & {r.name for r in held}
     if both:
         raise LogError(f"{', '.join(sorted(both))}: both fitted and held out")
@@ -75,7 +76,7 @@ def identify_runs(
         if controller and r.controller == "unknown":
             r.controller = controller
     if loop_rate is not None:
-        identify.check_loop_rate(loop_rate, [*fitted, *held])
+        check_loop_rate(loop_rate, [*fitted, *held])
     _check_out(out)
     with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
         actuators.load_kernels()
@@ -151,7 +152,7 @@ def identify_runs(
         identification_report.write(staging, result, models, draws, fit, closed, held_scores, why, spread)
         lines = ["run,joint,rms_ideal,rms_identified,rms_adopted"]  # the logged qp through each plant, open loop
         for r in scored:
-            ideal, identified = replay.open_loop_rms(r, []), replay.open_loop_rms(r, fitted_models)
+            ideal, identified = replay.open_loop_rms(r, IDEAL), replay.open_loop_rms(r, fitted_models)
             adopted = identified if models == fitted_models else replay.open_loop_rms(r, models)
             lines += [
                 f'"{r.name}",{j},{float(a)!r},{float(b)!r},{float(c)!r}'
@@ -207,7 +208,7 @@ def replay_run(
 
     run = replay.one_run(path)
     if loop_rate is not None:
-        identify.check_loop_rate(loop_rate, [run])
+        check_loop_rate(loop_rate, [run])
     spec, controller, spec_for_seed, plant_file = replay.replay_spec(
         run,
         plant,

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd.realrobot.controllers import REPLAY_FROM
+from neuralpd.outputs.markdown_page import render
+from neuralpd.realrobot.controller_fits import REPLAY_FROM
 from neuralpd.realrobot.identify import (
     BASE_FRAME_MARGIN,
     BASE_FRAME_RESIDUAL,
@@ -16,6 +17,7 @@ from neuralpd.realrobot.identify import (
     not_identifiable,
     plant_models,
 )
+from neuralpd.realrobot.plant import Plant, plant_yaml
 
 UNITS = {"base_x": "m/s", "base_y": "m/s", "base_yaw": "rad/s"}
 
@@ -88,7 +90,7 @@ def controller_rows(ident: Identification) -> list[list[str]]:
     Jacobian error the command was recovered with (0: the published chain's Jacobian), and
     replay_explained: the share of the logged command the run's controller, replayed open loop on the
     logged errors (the PID with its recovered gains, the SNPD with the paper's settings), explains; the
-    gains' 90 % intervals; not_identifiable: the gains this log cannot pin down (identify.not_identifiable),
+    gains' 90 % intervals; not_identifiable: the gains this log cannot pin down (controller_fits.not_identifiable),
     whose cells are left empty; rate_hz: a PID's gains are per sample at this rate (the log's, or the loop's
     given by --loop-rate)."""
     lever = _g(ident.jacobian_lever or 0.0)
@@ -147,169 +149,101 @@ def _rates(ident: Identification) -> str:
     return "per sample at " + ", ".join(f"{r:g} Hz" for r in rates) if rates else "no PID log"
 
 
+def _joint_row(j) -> str:
+    f = j.plant_fit
+    if not f.excited:
+        return f"| {j.joint} | - | - | - | - | - | - | not commanded | - |"
+    held = "-" if j.held_out is None else f"{j.held_out:.3f}"
+    cont = (
+        f"{j.continuous.delay:.4f}, {j.continuous.tau:.4f}, {j.continuous.gain:.3f}{' *' if j.use_continuous else ''}"
+        if j.continuous
+        else "-"
+    )
+    return (
+        f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {_limit(f)} | {f.explained:.3f} | {held} | "
+        f"{j.resolution:.4f} | {cont} |"
+    )
+
+
+def _limit(f) -> str:
+    return f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
+
+
+def _frame(ident: Identification) -> dict | None:
+    if not ident.frame_explained:
+        return None
+    (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
+    return {
+        "chosen": "its own frame" if ident.base_frame else "the world frame",
+        "adopted": ident.base_frame,
+        **{k: f"{v:.3f}" for k, v in (("wx", wx), ("wy", wy), ("bx", bx), ("by", by))},
+        "margin": f"{BASE_FRAME_MARGIN:g}",
+        "residual": f"{BASE_FRAME_RESIDUAL:g}",
+    }
+
+
+def _floor_row(fl) -> str:
+    smooth = "-" if fl.residual_smooth is None else f"{fl.residual_smooth:.3e}"
+    return f"| {fl.joint} | {fl.std:.3e} {UNITS[fl.joint]} | {fl.tau:.4f} | {fl.residual_rough:.3e} | {smooth} |"
+
+
+def _controller_row(c) -> str:
+    ki = "-" if np.isnan(c.ki) else f"{c.ki:.6g}"
+    replayed = "-" if np.isnan(c.replay_explained) else f"{c.replay_explained:.4f}"
+    kp, kd = f"{c.kp:.6g}", f"{c.kd:.6g}"
+    if c.intervals and np.all(np.isfinite(c.intervals)):
+        (a, b), (c_lo, c_hi), (d, e) = c.intervals
+        kp, ki, kd = kp + f" [{a:.4g}, {b:.4g}]", ki + f" [{c_lo:.4g}, {c_hi:.4g}]", kd + f" [{d:.4g}, {e:.4g}]"
+    unknown = not_identifiable(c)
+    kp, ki, kd = (
+        f"not identifiable from this log ({text.split(' ', 1)[1]})" if name in unknown else text
+        for name, text in zip(GAINS, (kp, ki, kd))
+    )
+    return f"| {c.run} | {c.axis} | {c.kind} | {kp} | {ki} | {kd} | {c.explained:.6f} | {replayed} |"
+
+
+def _levers(ident: Identification) -> dict | None:
+    if not ident.levers:
+        return None
+    kept = (
+        f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"
+        if ident.jacobian_lever is not None
+        else "not kept (they disagree, or it is 0)"
+    )
+    rows = [
+        f"| {c.run} | {c.axis} | {c.kp:.6g} | {c.ki:.6g} | {c.kd:.6g} | {c.explained:.8f} |"
+        for c in ident.uncorrected
+        if c.axis == "y"
+    ]
+    return {"each": ", ".join(f"{name} {v:.8f} m" for name, v in ident.levers.items()), "kept": kept, "rows": rows}
+
+
 def markdown(ident: Identification) -> str:
-    """identification.md: the plant and the controllers, as tables, with where each number came from."""
-    out = [
-        "# Identification",
-        "",
-        f"Fitted on: {', '.join(ident.fitted)}.",
-        f"Held out: {', '.join(ident.held_out) or 'none'}.",
-        "",
-    ]
-    if ident.warnings:
-        out += ["## Warnings", ""] + [f"- {w}" for w in ident.warnings] + [""]
-    out += [
-        "Model (what the simulation runs, `disturbances/delay.py`, `saturation.py` and `actuator.py`, on the log's "
-        "own times): the command reaches joint i `delay` seconds late, is clipped to +-`limit` (where a limit "
-        "explains the data better) and the joint's velocity follows it through a first-order lag of time constant "
-        "`tau` with steady-state `gain`. Fitted by least squares of the measured joint velocities (differences of "
-        "q over the logged steps) against that response to the commanded qp.",
-        "",
-        "The fitted delay takes whole samples (the command of the last sample at or before t - delay, as the "
-        "simulation at the log's rate does): its resolution is the logs' sample period. *Continuous*: the "
-        "command interpolated between samples and the joint integrated within each step: the delay below that "
-        "resolution, and the lag and gain of a loop faster than its log. Each joint takes the fit whose "
-        "replayed positions predict held-out data better (below); the table and plant.yaml hold the "
-        "continuous values where it is taken (marked *), its delay less the loop's hold, else the log-rate "
-        "fit (identification.csv has both: *_log_rate, *_continuous).",
-        "",
-        "| joint | delay (s) | tau (s) | gain | limit | explained | held-out explained | resolution (s) | "
-        "continuous: delay (s), tau (s), gain |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for j in ident.joints:
-        f = j.plant_fit
-        if not f.excited:
-            out.append(f"| {j.joint} | - | - | - | - | - | - | not commanded | - |")
-            continue
-        held = "-" if j.held_out is None else f"{j.held_out:.3f}"
-        limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
-        cont = (
-            f"{j.continuous.delay:.4f}, {j.continuous.tau:.4f}, {j.continuous.gain:.3f}"
-            f"{' *' if j.use_continuous else ''}"
-            if j.continuous
-            else "-"
-        )
-        out.append(
-            f"| {j.joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} | {held} | "
-            f"{j.resolution:.4f} | {cont} |"
-        )
-    out += uncertainty_section(ident)
-    if ident.frame_explained:
-        (wx, wy), (bx, by) = ident.frame_explained["world"], ident.frame_explained["base"]
-        chosen = "its own frame" if ident.base_frame else "the world frame"
-        out += [
-            "",
-            f"The base's x, y velocity commands act in {chosen}: with them taken in the base's frame "
-            f"(rotated by theta_b) the fit explains {bx:.3f} and {by:.3f} of base_x's and base_y's velocity, "
-            f"taken as world-frame velocities (the paper's Jacobian) {wx:.3f} and {wy:.3f}."
-            + (
-                " The plant gets the `base_frame` model."
-                if ident.base_frame
-                else f" The base frame is adopted only when it explains clearly more (the mean over x and y: "
-                f"{BASE_FRAME_MARGIN:g} more of the variance, or leaving at most {BASE_FRAME_RESIDUAL:g} of the "
-                "world frame's residual)."
-            ),
-        ]
-    if ident.floor:
-        out += [
-            "",
-            "Rough floor (the base joints' residual after the actuator fit, beyond the smooth runs'):",
-            "",
-            "| joint | floor std | correlation time (s) | residual std rough | residual std smooth |",
-            "|---|---|---|---|---|",
-        ]
-        for fl in ident.floor:
-            smooth = "-" if fl.residual_smooth is None else f"{fl.residual_smooth:.3e}"
-            out.append(
-                f"| {fl.joint} | {fl.std:.3e} {UNITS[fl.joint]} | {fl.tau:.4f} | {fl.residual_rough:.3e} | {smooth} |"
-            )
-    if ident.load:
-        out += [
-            "",
-            "Arm gain under the 1.5 kg load (loaded runs against the unloaded rough-floor ones):",
-            "",
-            "| joint | gain unloaded | gain under load |",
-            "|---|---|---|",
-        ]
-        out += [f"| {j} | {off:.3f} | {on:.3f} |" for j, off, on in ident.load]
-    if ident.per_run:
-        out += [
-            "",
-            "Each run on its own (how the robot changes from run to run; the same model, fitted on one run):",
-            "",
-            "| run | joint | delay (s) | tau (s) | gain | limit | explained |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for run, joint, f in ident.per_run:
-            if f.excited:
-                limit = f"{f.limit:.3f}" if np.isfinite(f.limit) else "none"
-                out.append(
-                    f"| {run} | {joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {limit} | {f.explained:.3f} |"
-                )
-    if ident.adoption:
-        out += ["", "## Levers: adopted only where they predict held-out data better", ""]
-        out += [f"- `{name}`: {why}" for name, why in ident.adoption.items()]
-    out += [
-        "",
-        "## Controllers",
-        "",
-        "u = J(q) qp per sample (exact: J J+ = I and J (I - J+ J) = 0). PID: least squares of u against e, its "
-        "running sum and its difference, gains per sample: of the log, or of the loop at the rate --loop-rate gave "
-        f"({_rates(ident)}; ki over, kd times the loop samples per log sample). "
-        "SNPD: u = tanh(w_p e + w_d de), windowed least squares "
-        f"on atanh(u) over {WEIGHTS_WINDOW} samples; the medians over the run are listed, the weights over time are "
-        "in the figures. Replayed: the run's controller run open loop on its logged errors (the PID with the "
-        f"gains found, the SNPD with the paper's settings), the share of the logged command it explains after "
-        f"t = {REPLAY_FROM:g} s.",
-        "",
-        "| run | axis | kind | kp (w_p) | ki | kd (w_d) | explained | replayed |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for c in ident.controllers:
-        ki = "-" if np.isnan(c.ki) else f"{c.ki:.6g}"
-        replayed = "-" if np.isnan(c.replay_explained) else f"{c.replay_explained:.4f}"
-        kp, kd = f"{c.kp:.6g}", f"{c.kd:.6g}"
-        if c.intervals and np.all(np.isfinite(c.intervals)):
-            (a, b), (c_lo, c_hi), (d, e) = c.intervals
-            kp, ki, kd = kp + f" [{a:.4g}, {b:.4g}]", ki + f" [{c_lo:.4g}, {c_hi:.4g}]", kd + f" [{d:.4g}, {e:.4g}]"
-        unknown = not_identifiable(c)
-        kp, ki, kd = (
-            f"not identifiable from this log ({text.split(' ', 1)[1]})" if name in unknown else text
-            for name, text in zip(GAINS, (kp, ki, kd))
-        )
-        out.append(f"| {c.run} | {c.axis} | {c.kind} | {kp} | {ki} | {kd} | {c.explained:.6f} | {replayed} |")
-    if any(c.intervals for c in ident.controllers):
-        out += [
-            "",
-            "A PID's gains carry their 90 % interval: a moving-block bootstrap over 20 contiguous blocks of the "
-            "run (1000 draws). Axes whose gains disagree beyond it are a warning above.",
-        ]
-    if ident.levers:
-        each = ", ".join(f"{name} {v:.8f} m" for name, v in ident.levers.items())
-        kept = (
-            f"kept: {ident.jacobian_lever:.8f} m (the plant gets the `jacobian_error` model)"
-            if ident.jacobian_lever is not None
-            else "not kept (they disagree, or it is 0)"
-        )
-        out += [
-            "",
-            "The controllers' Jacobian. With the published chain's Jacobian, u = J(q) qp fits a PID on x and z "
-            "exactly but not on y (below). Fitting u_y = kp e + ki sum e + kd de - c qp_yaw finds the "
-            f"controller's dy/dtheta_b off by c: {each}; {kept}. With it, every axis is the same PID "
-            "(the table above). c = 0.14 m is the arm-base offset: the robot's code differentiated the "
-            "offset as if it turned with the platform at theta_b = 0, while the published chain (which its "
-            "logged x matches to 1e-8 m) keeps it fixed.",
-            "",
-            "| run | axis | kp | ki | kd | explained (published chain's Jacobian) |",
-            "|---|---|---|---|---|---|",
-        ]
-        out += [
-            f"| {c.run} | {c.axis} | {c.kp:.6g} | {c.ki:.6g} | {c.kd:.6g} | {c.explained:.8f} |"
-            for c in ident.uncorrected
-            if c.axis == "y"
-        ]
-    return "\n".join(out) + "\n"
+    """identification.md: the plant and the controllers, as tables, with where each number came from
+    (outputs/templates/identification.md holds the text)."""
+    return render(
+        "identification.md",
+        fitted=", ".join(ident.fitted),
+        held_out=", ".join(ident.held_out) or "none",
+        warnings=ident.warnings,
+        joints=[_joint_row(j) for j in ident.joints],
+        uncertainty=uncertainty_section(ident),
+        frame=_frame(ident),
+        floor=[_floor_row(fl) for fl in ident.floor],
+        load=[f"| {j} | {off:.3f} | {on:.3f} |" for j, off, on in ident.load],
+        per_run=[
+            f"| {run} | {joint} | {f.delay:.4f} | {f.tau:.4f} | {f.gain:.3f} | {_limit(f)} | {f.explained:.3f} |"
+            for run, joint, f in ident.per_run
+            if f.excited
+        ],
+        adoption=list(ident.adoption.items()),
+        rates=_rates(ident),
+        weights_window=WEIGHTS_WINDOW,
+        replay_from=f"{REPLAY_FROM:g}",
+        controllers=[_controller_row(c) for c in ident.controllers],
+        intervals=any(c.intervals for c in ident.controllers),
+        levers=_levers(ident),
+    )
 
 
 def _band(band, digits: int = 4) -> str:
@@ -359,46 +293,6 @@ def uncertainty_section(ident: Identification) -> list[str]:
     return out
 
 
-def plant_yaml(
-    plant: list[dict],
-    draws: list[dict],
-    robot: dict | None = None,
-    misses: dict | None = None,
-    folder: Path | None = None,
-    loop_rate: float | None = None,
-) -> str:
-    """A plant file: the robot it was identified on, the `disturbance:` list a spec takes, the actuator
-    draws replay's intervals use and the leave-one-run-out misses replay widens them by. folder: where
-    the file goes, a user URDF's path then stored relative to it (the folder can move). loop_rate: the
-    controllers' loop (Hz), which replay then steps at for logs slower than it."""
-    import yaml
-
-    from neuralpd.realrobot import logged_robot
-
-    if folder is not None:
-        robot = logged_robot.portable(robot, folder)
-    data = {"robot": robot} if robot is not None else {}
-    data["disturbance"] = plant
-    if draws:
-        data["draws"] = draws
-    if misses:
-        data["misses"] = misses
-    if loop_rate is not None:
-        data["loop_rate"] = float(loop_rate)
-    together = draws and "delay" in draws[0]
-    return (
-        (
-            "# draws: the actuators' delays, lags and gains, each draw from one block-bootstrap draw of the\n"
-            "# identification (identification.md): replay crosses its seeds with them for each prediction's interval\n"
-            if together
-            else "# draws: the actuators' lags and gains, each from one identification run's own fit (a bootstrap\n"
-            "# over the runs): replay crosses its seeds with them for each prediction's interval\n"
-        )
-        if draws
-        else ""
-    ) + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
-
-
 def fit_section(fit: str, closed, held_scores: dict | None = None, why: str = "") -> str:
     """identification.md's comparison of the open-loop and the closed-loop fit, and which plant.yaml holds."""
     from neuralpd.realrobot import closed_loop
@@ -435,7 +329,7 @@ def fit_section(fit: str, closed, held_scores: dict | None = None, why: str = ""
 def write(
     directory: Path,
     ident: Identification,
-    plant: list[dict] | None = None,
+    plant: Plant | None = None,
     draws: list[dict] | None = None,
     fit: str = "open",
     closed=None,

@@ -1,23 +1,23 @@
 """`neuralpd identify`: a plant for the simulation from logged runs (each joint's delay, lag and gain;
 the rough floor's base-velocity noise; the arm's gain under load) and the controllers that made them
-(the PID's gains, the SNPD's weights over time). The fits are in actuators.py and controllers.py; this
+(the PID's gains, the SNPD's weights over time). The fits are in actuators.py and controller_fits.py; this
 module gathers the runs and applies them; identification_report.py writes the results."""
 
 from dataclasses import dataclass, field
-from functools import cached_property
-from pathlib import Path
 
 import numpy as np
 
-from neuralpd import rundir
-from neuralpd.log.robot_runs import LogError, RobotRun, check_run, read_logged, run_folders
-from neuralpd.realrobot import actuator_intervals, actuators, fit_choice, logged_robot
-from neuralpd.realrobot.controllers import (
+from neuralpd.errors import LogError
+from neuralpd.realrobot import actuator_intervals, actuators, closed_loop, fit_choice, logged_robot
+from neuralpd.realrobot.controller_fits import (
+    GAINS,
     REPLAY_FROM,
     REPLAY_WARNING,
     WHITE,
-    commanded_velocity,
+    ControllerResult,
     disagreeing_axes,
+    not_identifiable,
+    per_loop_sample,
     pid_gain_intervals,
     pid_regressors,
     recover_jacobian_lever,
@@ -27,89 +27,12 @@ from neuralpd.realrobot.controllers import (
     replay_explained,
     replay_residual_correlation,
 )
-from neuralpd.realrobot.logs import condition, controller_of
+from neuralpd.realrobot.plant import Plant
+from neuralpd.realrobot.runs import LoggedRun, faster_than_the_log, log_rate, logged_command, same_robot, split
 
 BASE_FRAME_MARGIN = 0.05  # of the variance explained (mean of base_x, base_y) the base frame must add to be adopted
 BASE_FRAME_RESIDUAL = 0.1  # ... or the share of the world frame's residual it may leave at most
 WEIGHTS_WINDOW = 101  # samples (about 0.35 s at the logs' rate) per windowed fit of the SNPD's weights
-
-
-@dataclass
-class LoggedRun:
-    name: str  # its folder relative to the root given (pid/Prueba_4), or the run directory's name
-    path: Path
-    run: RobotRun
-    controller: str  # snpd, pid, ... or unknown
-    floor: str  # smooth or rough
-    loaded: bool
-    robot: dict = field(default_factory=lambda: dict(logged_robot.DEFAULT_ROBOT))  # a spec's robot part
-
-    @cached_property
-    def info(self):
-        """The robot's RobotInfo: its joints by name, its base joints (3 or 0), its speed limits."""
-        return logged_robot.info(self.robot)
-
-    @property
-    def joints(self) -> tuple[str, ...]:
-        return self.info.joint_names
-
-    @property
-    def has_base(self) -> bool:
-        return self.info.base_joints > 0
-
-    @cached_property
-    def command(self) -> np.ndarray:
-        """(N, 3) J(q) qp with the robot's own Jacobian (the youBot's: the published chain's), made once."""
-        return commanded_velocity(self.run.q, self.run.qdot, logged_robot.jacobian(self.robot))
-
-
-def _is_run(path: Path) -> bool:
-    return (path / "t.dat").is_file() or (path / rundir.LOG).is_file()
-
-
-def collect(paths: list[Path]) -> list[LoggedRun]:
-    """Every logged run the paths name: a run folder or run directory itself, or each one below a folder
-    (named relative to it). Every file is read and checked here; a LogError names the first bad one."""
-    found = []
-    for given in map(Path, paths):
-        if not given.exists():
-            raise LogError(f"{given}: no such file or directory")
-        if _is_run(given):
-            name = f"{given.parent.name}/{given.name}" if (given / "t.dat").is_file() else given.name
-            found.append((name, given))
-            continue
-        below = sorted(set(run_folders(given)) | {p.parent for p in given.rglob(rundir.LOG)})
-        if not below:
-            raise LogError(
-                f"{given}: no logged runs (folders holding t.dat, or run directories with log.mcap) below it"
-            )
-        found += [(p.relative_to(given).as_posix(), p) for p in below]
-    names = [n for n, _ in found]
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise LogError(f"{', '.join(repeated)}: named twice; give each run once")
-    runs = []
-    for name, path in found:
-        floor, loaded = condition(path)
-        robot = logged_robot.robot_of(path)
-        info = logged_robot.info(robot)
-        run = check_run(read_logged(path), path, n_joints=info.n_joints, robot=logged_robot.describe(robot))
-        runs.append(LoggedRun(name, path, run, controller_of(path), floor, loaded, robot))
-    return runs
-
-
-def same_robot(runs: list[LoggedRun], what: str = "identify") -> dict:
-    """The one robot the runs were made on; LogError naming the runs of each when they differ."""
-    by_robot: dict[str, list[str]] = {}
-    for r in runs:
-        by_robot.setdefault(logged_robot.describe(r.robot), []).append(r.name)
-    if len(by_robot) > 1:
-        raise LogError(
-            f"{what}: the runs were made on {len(by_robot)} robots ("
-            + "; ".join(f"{robot}: {', '.join(names)}" for robot, names in by_robot.items())
-            + "); one plant is one robot's"
-        )
-    return runs[0].robot
 
 
 @dataclass
@@ -166,44 +89,6 @@ class FloorResult:
     tau: float  # s, its correlation time
     residual_rough: float  # std of the actuator fit's residual on the rough-floor runs
     residual_smooth: float | None  # ... and on the smooth ones (the part the floor does not explain)
-
-
-@dataclass
-class ControllerResult:
-    run: str
-    axis: str
-    kind: str
-    kp: float
-    ki: float
-    kd: float
-    explained: float
-    replay_explained: float = float("nan")  # the controller run open loop on the logged errors (controllers.py)
-    intervals: tuple = ()  # a PID's ((kp_low, kp_high), (ki_low, ki_high), (kd_low, kd_high)): 90 %, block bootstrap
-    replay_correlation: float = float("nan")  # the lag-1 autocorrelation of what the replay leaves
-    rate_hz: float = float("nan")  # the rate the gains are per sample of: the log's, or the loop's when given
-
-
-GAINS = ("kp", "ki", "kd")
-EDGE = 0.02  # share of its interval's width within which an estimate sits at the interval's edge
-RESOLVED = 1e-3  # an interval narrower than this share of its gain pins the gain down, wherever it sits in it
-
-
-def not_identifiable(c: ControllerResult) -> list[str]:
-    """The PID gains a log cannot pin down: those whose 90 % interval spans zero, or is wider than
-    RESOLVED of the gain with the estimate outside it or at its edge (within EDGE of its width): the
-    bootstrap's spread is then the data's, not the gain's. A gain known to RESOLVED (an exact fit's
-    interval has a width of rounding) is identifiable."""
-    out = []
-    for name, (low, high) in zip(GAINS, c.intervals or ()):
-        value = getattr(c, name)
-        if not np.all(np.isfinite([low, high, value])):
-            continue
-        width = high - low
-        if width <= RESOLVED * abs(value):
-            continue
-        if low <= 0.0 <= high or not (low + EDGE * width < value < high - EDGE * width):
-            out.append(name)
-    return out
 
 
 @dataclass
@@ -299,43 +184,11 @@ def clearly_better(base: float, world: float) -> bool:
     return bool(base > world + BASE_FRAME_MARGIN or (base > world and 1 - base <= BASE_FRAME_RESIDUAL * (1 - world)))
 
 
-def logged_command(run: LoggedRun, lever: float = 0.0) -> np.ndarray:
-    """The controller's u of every sample: J(q) qp with the robot's Jacobian, plus lever qp_yaw on y when
-    the controller's Jacobian was off by lever in its (y, theta_b) entry (a mobile base's yaw only)."""
-    u = run.command.copy()
-    if lever and run.has_base:
-        u[:, 1] += lever * run.run.qdot[:, 2]
-    return u
-
-
 LEVER_AGREEMENT = 1e-3  # m: the PID runs' estimates of the lever must agree this well to be the robot's
-HELD_SHARE = 1 / 3  # with no run to hold out, the last third of each run is held out
 LOOP_JUDGES = np.log(
     2.0
 )  # a closed loop whose windows the plant misses by more than 2 times (mean |log|) judges nothing
 LEVER_AXES = 0.05  # x's and z's gains within 5 % (or their intervals overlapping): one PID design, y's yardstick
-
-
-@dataclass
-class Part:
-    """A stretch of a logged run (what actuators.segments and the PID fit read): its samples lo..hi."""
-
-    t: np.ndarray
-    q: np.ndarray
-    qdot: np.ndarray
-
-
-def split(run: LoggedRun) -> tuple[Part, Part] | None:
-    """The run's first two thirds and its last third (held out), or None when the last third is shorter
-    than a run can be (MIN_SAMPLES)."""
-    from neuralpd.log.robot_runs import MIN_SAMPLES
-
-    n = len(run.run.t)
-    cut = int(round(n * (1 - HELD_SHARE)))
-    if n - cut < MIN_SAMPLES or cut < MIN_SAMPLES:
-        return None
-    r = run.run
-    return Part(r.t[:cut], r.q[:cut], r.qdot[:cut]), Part(r.t[cut:], r.q[cut:], r.qdot[cut:])
 
 
 def held_out_frames(runs: list[LoggedRun], hold_out: list[LoggedRun]) -> tuple[dict, str]:
@@ -425,7 +278,7 @@ def _gain_gap(run: LoggedRun, lever: float, bands: np.ndarray) -> float | None:
 
 
 def judge_lever(
-    lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], plant: list[dict]
+    lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], plant: Plant
 ) -> tuple[float | None, str]:
     """The lever kept only where it predicts held-out data better, by the closed-loop fit's margins:
     (1) the y commands: with gains fitted on the fitted data (or, with no --hold-out PID run, each PID
@@ -436,8 +289,6 @@ def judge_lever(
     and z's gains agree (one PID design), y's come closer to them with it. A PID logged at a tenth of its
     rate fits a lever from its commands alone (its integral and difference terms are no longer the
     log's); the loop it makes and y's gains say no."""
-    from neuralpd.realrobot import closed_loop
-
     margin, resolution = closed_loop.GAIN_MARGIN, closed_loop.SCORE_RESOLUTION
     held = [r for r in hold_out if r.controller == "pid" and r.has_base]
     whole = bool(held)
@@ -462,7 +313,7 @@ def judge_lever(
             f"{lever:.4g} m from the PID runs' commands lowers the squared error of {where}' y commands by "
             f"{command_gain * 100:.1f} % (needs {margin * 100:.0f} %): not adopted"
         )
-    with_lever = [*plant, {"kind": "jacobian_error", "dy_dyaw": round(lever, 8)}]
+    with_lever = plant.with_model({"kind": "jacobian_error", "dy_dyaw": round(lever, 8)})
     durations = [float(r.run.t[-1]) for r in scored]
     # in this process: a handful of replays, where forked workers would each load the loop's kernels again
     windows = closed_loop.windows_all(
@@ -507,33 +358,6 @@ def judge_lever(
         else ""
     )
     return lever, f"{said}{agree}: adopted"
-
-
-def log_rate(run: LoggedRun) -> float:
-    """Hz: the log's own rate, from its median sample period."""
-    return float(1.0 / np.median(np.diff(run.run.t)))
-
-
-def check_loop_rate(loop_rate: float, runs: list[LoggedRun]) -> None:
-    """--loop-rate: a finite rate at or above every log's own (a loop is not slower than its log)."""
-    if not (np.isfinite(loop_rate) and loop_rate > 0):
-        raise LogError(f"--loop-rate {loop_rate:g}: a rate in Hz, above 0")
-    for run in runs:
-        if loop_rate < log_rate(run) * (1 - 1e-3):
-            raise LogError(
-                f"--loop-rate {loop_rate:g}: below {run.name}'s own rate ({log_rate(run):.4g} Hz): "
-                "a loop runs at least as fast as its log"
-            )
-
-
-def per_loop_sample(kp, ki, kd, intervals, steps: float):
-    """A PID's gains per log sample as the loop's, which ran `steps` times per log sample: the running
-    sum takes `steps` loop samples per log sample (ki / steps), a first difference a `steps`-th of the
-    log's (kd * steps, for an error smooth within a log step); kp unchanged."""
-    scale = (1.0, 1.0 / steps, steps)
-    gains = tuple(g * k for g, k in zip((kp, ki, kd), scale))
-    bands = tuple(tuple(v * k for v in band) for band, k in zip(intervals, scale)) if intervals else intervals
-    return gains, bands
 
 
 def _controllers(
@@ -669,12 +493,6 @@ def choose_fits(
             joint.hold = 1.0 / loop_rate if loop_rate else min(DEFAULT_LOOP_PERIOD, joint.resolution)
 
 
-def faster_than_the_log(loop_rate: float | None, period: float) -> bool:
-    """Whether a loop rate (Hz, None: not given) is clearly faster than a log of sample period `period` (s):
-    a replay or a fit's comparison then runs at the loop's rate."""
-    return loop_rate is not None and bool(np.isfinite(period)) and 1.0 / loop_rate < period / 1.5
-
-
 def _loop_period(joint: JointResult, loop_rate: float | None) -> float | None:
     """The loop's period when --loop-rate gives one faster than the joint's log (replays then run at it)."""
     return 1.0 / loop_rate if loop_rate is not None and faster_than_the_log(loop_rate, joint.resolution) else None
@@ -737,6 +555,78 @@ def joint_intervals(joint: JointResult, segs: list[actuators.Segment]) -> actuat
     return actuator_intervals.intervals(segs, f.delay, f.tau, f.limit, "log_rate")
 
 
+def _base_frame(runs: list[LoggedRun], hold_out: list[LoggedRun]) -> tuple[dict, dict, bool, str]:
+    """A mobile base's x, y fitted in the world frame and in the base's own: (fits per frame, explained
+    per frame, whether the base frame is adopted, why). The base's own frame is the plant's only when it
+    explains clearly more, on the fitted runs and on held-out data (held_out_frames)."""
+    frames = {
+        frame: [actuators.fit_actuator([actuators.segments(r.run, j, frame == "base") for r in runs]) for j in (0, 1)]
+        for frame in ("world", "base")
+    }
+    explained_by = {f: tuple(fit.explained for fit in fits) for f, fits in frames.items()}
+    if not clearly_better(np.nanmean(explained_by["base"]), np.nanmean(explained_by["world"])):
+        why = "the base's own frame does not explain clearly more on the fitted runs: the world frame"
+        return frames, explained_by, False, why
+    held_by, why = held_out_frames(runs, hold_out)
+    adopted = bool(held_by) and clearly_better(np.nanmean(held_by["base"]), np.nanmean(held_by["world"]))
+    if held_by:
+        scores = f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f})"
+        why = (
+            f"adopted: clearly better on the fitted runs and {why} {scores}"
+            if adopted
+            else f"the base's own frame explains more on the fitted runs but not clearly more {why} {scores}: "
+            "not adopted"
+        )
+    return frames, explained_by, adopted, why
+
+
+def _joint_results(
+    runs: list[LoggedRun], hold_out: list[LoggedRun], frames: dict, base_frame: bool, continuous: bool
+) -> list[JointResult]:
+    """Each joint's fit over the runs (a mobile base's x, y in the frame taken), scored on the held-out runs."""
+    joints = []
+    for j, name in enumerate(runs[0].joints):
+        segs = [actuators.segments(r.run, j, base_frame) for r in runs]
+        fit = frames["base" if base_frame else "world"][j] if frames and j < 2 else actuators.fit_actuator(segs)
+        held = None
+        if hold_out and fit.excited:
+            held = actuators.explained(
+                [actuators.segments(r.run, j, base_frame) for r in hold_out], fit.delay, fit.tau, fit.gain, fit.limit
+            )
+        cont = actuators.continuous_fit(segs, fit) if continuous else None
+        joints.append(JointResult(name, fit, held, cont, actuators.sample_period(segs)))
+    return joints
+
+
+def _load(runs: list[LoggedRun]) -> list[tuple[str, float, float]]:
+    """(arm joint, gain unloaded, gain under load): the loaded runs against the unloaded rough-floor ones."""
+    names, base = runs[0].joints, runs[0].info.base_joints
+    loaded = [r for r in runs if r.loaded]
+    unloaded = [r for r in runs if not r.loaded and r.floor == "rough"] or [r for r in runs if not r.loaded]
+    out = []
+    if loaded and unloaded:
+        for j in range(base, len(names)):
+            on = actuators.fit_actuator([actuators.segments(r.run, j) for r in loaded])
+            off = actuators.fit_actuator([actuators.segments(r.run, j) for r in unloaded])
+            if on.excited and off.excited:
+                out.append((names[j], off.gain, on.gain))
+    return out
+
+
+def _per_run_fits(runs: list[LoggedRun], joints: list[JointResult], base_frame: bool) -> list[tuple]:
+    """(run, joint, its own fit) of every run and joint, in the plant's model (continuous where it took it)."""
+    own = []
+    for r in runs:
+        for j, joint in enumerate(joints):
+            fit = own_fit(r, j, base_frame)
+            if joint.use_continuous and fit.excited:
+                c = actuators.continuous_fit([actuators.segments(r.run, j, base_frame)], fit)
+                delay = max(c.delay - joint.hold, 0.0)  # as plant_fit
+                fit = actuators.ActuatorFit(delay, c.tau, c.gain, c.explained, True, fit.limit)
+            own.append((r.name, joint.joint, fit))
+    return own
+
+
 def identify(
     runs: list[LoggedRun],
     hold_out: list[LoggedRun] = (),
@@ -757,59 +647,10 @@ def identify(
     if not runs:
         raise LogError("identify: no runs to fit")
     same_robot([*runs, *hold_out])
-    names = runs[0].joints
+    robot = logged_robot.resolve(runs[0].robot)
     base = runs[0].info.base_joints
-    # a mobile base's x, y: fitted in the world frame and in the base's own; the base's own frame is the
-    # plant's only when it explains clearly more, on the fitted runs and on held-out data (held_out_frames)
-    frames, explained_by, held_by, base_frame, frame_why = {}, {}, {}, False, ""
-    if base:
-        for frame in ("world", "base"):
-            frames[frame] = [
-                actuators.fit_actuator([actuators.segments(r.run, j, frame == "base") for r in runs]) for j in (0, 1)
-            ]
-        explained_by = {f: tuple(fit.explained for fit in fits) for f, fits in frames.items()}
-        if clearly_better(np.nanmean(explained_by["base"]), np.nanmean(explained_by["world"])):
-            held_by, frame_why = held_out_frames(runs, hold_out)
-            base_frame = bool(held_by) and clearly_better(np.nanmean(held_by["base"]), np.nanmean(held_by["world"]))
-            if held_by and not base_frame:
-                frame_why = (
-                    f"the base's own frame explains more on the fitted runs but not clearly more {frame_why} "
-                    f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f}): not adopted"
-                )
-            elif base_frame:
-                frame_why = (
-                    f"adopted: clearly better on the fitted runs and {frame_why} "
-                    f"({np.nanmean(held_by['base']):.3f} against {np.nanmean(held_by['world']):.3f})"
-                )
-        else:
-            frame_why = "the base's own frame does not explain clearly more on the fitted runs: the world frame"
-    joints = []
-    for j, name in enumerate(names):
-        segs = [actuators.segments(r.run, j, base_frame) for r in runs]
-        fit = frames["base" if base_frame else "world"][j] if base and j < 2 else actuators.fit_actuator(segs)
-        held = None
-        if hold_out and fit.excited:
-            held = actuators.explained(
-                [actuators.segments(r.run, j, base_frame) for r in hold_out], fit.delay, fit.tau, fit.gain, fit.limit
-            )
-        joints.append(
-            JointResult(
-                name,
-                fit,
-                held,
-                actuators.continuous_fit(segs, fit) if continuous else None,
-                actuators.sample_period(segs),
-            )
-        )
-    load = []
-    loaded = [r for r in runs if r.loaded]
-    unloaded = [r for r in runs if not r.loaded and r.floor == "rough"] or [r for r in runs if not r.loaded]
-    if loaded and unloaded:
-        for j in range(base, len(names)):
-            on = actuators.fit_actuator([actuators.segments(r.run, j) for r in loaded])
-            off = actuators.fit_actuator([actuators.segments(r.run, j) for r in unloaded])
-            if on.excited and off.excited:
-                load.append((names[j], off.gain, on.gain))
+    frames, explained_by, base_frame, frame_why = _base_frame(runs, hold_out) if base else ({}, {}, False, "")
+    joints = _joint_results(runs, hold_out, frames, base_frame, continuous)
     if continuous:
         choose_fits(joints, runs, hold_out, base_frame, loop_rate)
     if intervals:
@@ -818,12 +659,8 @@ def identify(
     lever, levers, lever_why = _lever(runs) if judge_levers else (None, {}, "not judged here")
     if lever is not None:
         # the lever is the controllers' Jacobian: judged by the closed loop it makes, on held-out windows
-        models = plant_models(
-            Identification(
-                [r.name for r in runs], [], joints, [], [], [], base_frame, robot=logged_robot.resolve(runs[0].robot)
-            )
-        )
-        lever, lever_why = judge_lever(lever, runs, hold_out, models)
+        plant = plant_models(Identification([r.name for r in runs], [], joints, [], [], [], base_frame, robot=robot))
+        lever, lever_why = judge_lever(lever, runs, hold_out, plant)
     controllers, weights, uncorrected = [], {}, []
     for r in [*runs, *hold_out]:
         rows, w = _controllers(r, lever or 0.0, loop_rate)
@@ -832,35 +669,25 @@ def identify(
             uncorrected += _controllers(r, 0.0)[0]
         if w is not None:
             weights[r.name] = (r.run.t, w)
-    own = []
-    if per_run:
-        for r in [*runs, *hold_out]:
-            for j, name in enumerate(names):
-                fit = own_fit(r, j, base_frame)
-                if joints[j].use_continuous and fit.excited:  # the run's own, in the plant's model
-                    c = actuators.continuous_fit([actuators.segments(r.run, j, base_frame)], fit)
-                    delay = max(c.delay - joints[j].hold, 0.0)  # as plant_fit
-                    fit = actuators.ActuatorFit(delay, c.tau, c.gain, c.explained, True, fit.limit)
-                own.append((r.name, name, fit))
     return Identification(
-        [r.name for r in runs],
-        [r.name for r in hold_out],
-        joints,
-        _floor(runs, joints, base_frame),
-        load,
-        controllers,
-        base_frame,
-        explained_by,
-        [r.name for r in runs if r.floor == "rough"],
-        own,
-        lever,
-        levers,
-        uncorrected,
-        weights,
-        _warnings(joints, controllers),
-        {"base_frame": frame_why, "jacobian_error": lever_why} if base else {},
-        logged_robot.resolve(runs[0].robot),
-        loop_rate,
+        fitted=[r.name for r in runs],
+        held_out=[r.name for r in hold_out],
+        joints=joints,
+        floor=_floor(runs, joints, base_frame),
+        load=_load(runs),
+        controllers=controllers,
+        base_frame=base_frame,
+        frame_explained=explained_by,
+        rough=[r.name for r in runs if r.floor == "rough"],
+        per_run=_per_run_fits([*runs, *hold_out], joints, base_frame) if per_run else [],
+        jacobian_lever=lever,
+        levers=levers,
+        uncorrected=uncorrected,
+        weights=weights,
+        warnings=_warnings(joints, controllers),
+        adoption={"base_frame": frame_why, "jacobian_error": lever_why} if base else {},
+        robot=robot,
+        loop_rate=loop_rate,
     )
 
 
@@ -984,24 +811,9 @@ def per_run_draws(ident: Identification, n: int = DRAWS, seed: int = 0) -> list[
     return draws
 
 
-def with_draw(plant: list[dict], draw: dict | None) -> list[dict]:
-    """The plant with its actuators' lags and gains, and its delays where the draw has them (plant.yaml
-    files of 0.3 draw lags and gains only), taken from one draw (as it is without a draw)."""
-    if draw is None:
-        return plant
-    out = []
-    for m in plant:
-        if m.get("kind") == "actuator":
-            m = {**m, "tau": draw["tau"], "gain": draw["gain"]}
-        elif m.get("kind") == "delay" and "delay" in draw:
-            m = {**{k: v for k, v in m.items() if k != "steps"}, "seconds": draw["delay"]}
-        out.append(m)
-    return out
-
-
-def plant_models(ident: Identification) -> list[dict]:
-    """The identified plant as a spec's `disturbance:` list: per-joint delays and lags, and the rough
-    floor when the runs fitted had one."""
+def plant_models(ident: Identification) -> Plant:
+    """The identified plant: per-joint delays and lags (and speed limits where a fit found one), the base
+    frame and the controllers' Jacobian lever when adopted, and the rough floor when the runs fitted had one."""
     fits = [j.plant_fit for j in ident.joints]
     models = [
         {"kind": "delay", "seconds": [round(f.delay, 6) for f in fits]},
@@ -1028,4 +840,4 @@ def plant_models(ident: Identification) -> list[dict]:
                 "tau": round(float(np.median([f.tau for f in ident.floor])), 6),
             }
         )
-    return models
+    return Plant.checked(models, "identify")

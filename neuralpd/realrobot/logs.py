@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd.log.robot_runs import LogError, RobotRun, check_run, read_run, run_folders
+from neuralpd.errors import LogError
+from neuralpd.log.robot_runs import RobotRun, check_run, read_run, run_folders
 
 DEFAULT_LOGS = Path(__file__).resolve().parent.parent.parent.parent / "shared" / "data" / "youbot-experiments"
 
@@ -101,7 +102,7 @@ def as_trace(run: RobotRun, robot: dict | None = None):
     J(q) qdot (the end-effector velocity the commanded joint velocities give on the robot, default the
     youBot's published chain; J J+ = I makes it the controllers' u), e as x_ref - x."""
     from neuralpd.realrobot import logged_robot
-    from neuralpd.realrobot.controllers import commanded_velocity
+    from neuralpd.realrobot.controller_fits import commanded_velocity
     from neuralpd.record import Trace
 
     u = commanded_velocity(run.q, run.qdot, logged_robot.jacobian(robot))

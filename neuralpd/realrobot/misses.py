@@ -10,19 +10,21 @@ it (`low_total`, `high_total`), as sim2real widens by the other runs' misses.
 import numpy as np
 
 from neuralpd.realrobot import closed_loop, identify, replay
+from neuralpd.realrobot.plant import PREDICTED_METRICS, Plant
+from neuralpd.realrobot.runs import LoggedRun
 
 MISS_SEEDS = 5  # seeds per SNPD replay of a fold (the prediction's mean, not its spread)
 SHARE = 90.0  # %: the central share of the misses the stored spread covers
 
 
-def fold_plant(others: list[identify.LoggedRun]) -> list[dict]:
+def fold_plant(others: list[LoggedRun]) -> Plant:
     """The open-loop plant identified on `others`, each joint's models kept only where they predict
     those runs' positions better than the ideal plant."""
     models = identify.plant_models(identify.identify(others, continuous=False))
     return replay.adopted_plant(models, others)[0]
 
 
-def run_miss(run: identify.LoggedRun, plant: list[dict], seeds: int = MISS_SEEDS) -> dict[tuple[str, str], float]:
+def run_miss(run: LoggedRun, plant: Plant, seeds: int = MISS_SEEDS) -> dict[tuple[str, str], float]:
     """(metric, axis) -> log(measured / predicted) of the run's closed-loop replay under the plant (the mean
     over seeds for a controller with random initial weights, one replay otherwise)."""
     from neuralpd import metrics
@@ -35,7 +37,7 @@ def run_miss(run: identify.LoggedRun, plant: list[dict], seeds: int = MISS_SEEDS
         predicted.append(metrics.summarize(trace.e, trace.t))
     measured = replay.measured_summary(run, len(run.run.t))
     out = {}
-    for m in replay.PREDICTED_METRICS:
+    for m in PREDICTED_METRICS:
         mean = np.mean([p[m] for p in predicted], axis=0)
         for i, a in enumerate("xyz"):
             ok = measured[m][i] > 0 and mean[i] > 0 and np.isfinite(mean[i])
@@ -49,7 +51,7 @@ def spread(per_run: dict[str, dict[tuple[str, str], float]], share: float = SHAR
     least that axis' own extremes (so an axis the model misses more keeps its width)."""
     tail = (100 - share) / 2
     out = {}
-    for m in replay.PREDICTED_METRICS:
+    for m in PREDICTED_METRICS:
         pooled = [v[(m, a)] for v in per_run.values() for a in "xyz" if np.isfinite(v[(m, a)])]
         if not pooled:
             continue
@@ -62,7 +64,7 @@ def spread(per_run: dict[str, dict[tuple[str, str], float]], share: float = SHAR
     return {"runs": len(per_run), "share": share, "log_ratio": out}
 
 
-def leave_one_run_out(fitted: list[identify.LoggedRun], closed=None, progress=lambda msg: None) -> dict | None:
+def leave_one_run_out(fitted: list[LoggedRun], closed=None, progress=lambda msg: None) -> dict | None:
     """plant.yaml's `misses:` over the fitted runs whose controller is known, each predicted by the plant
     identified without it (with its fold's closed-loop structures when `closed` is given); None with
     fewer than 2 such runs (nothing to leave out)."""

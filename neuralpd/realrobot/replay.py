@@ -3,182 +3,36 @@ times, under a plant: ideal, or identified) and how well the simulation predicts
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal
 
 import numpy as np
-import yaml
-from pydantic import AfterValidator, Field, FiniteFloat, ValidationError
 
 from neuralpd import metrics
 from neuralpd.core import files
-from neuralpd.log.robot_runs import LogError
-from neuralpd.realrobot.controllers import recover_pid
-from neuralpd.realrobot.identify import LoggedRun, collect, faster_than_the_log
-from neuralpd.spec.load import SpecError, read_yaml, validate_spec
-from neuralpd.spec.types import Strict
+from neuralpd.errors import LogError, SpecError
+from neuralpd.realrobot.controller_fits import recover_pid
+from neuralpd.realrobot.plant import IDEAL, PREDICTED_METRICS, Plant, read_plant_file
+from neuralpd.realrobot.runs import LoggedRun, collect, faster_than_the_log
+from neuralpd.spec.load import validate_spec
 
 CONTROLLERS = ("snpd", "pid", "recovered")
-PREDICTED_METRICS = ("rms", "mad", "max_abs")
 
 
-@dataclass
-class PlantFile:
-    """plant.yaml: the disturbance list, the actuators' draws, the robot it was identified on (None: a file
-    written before plants named their robot, the youBot's), and the spread of identification's
-    leave-one-run-out misses: (metric, axis) -> (low, high) of log(measured / predicted)."""
-
-    disturbance: list[dict]
-    draws: list[dict]
-    robot: dict | None = None
-    misses: dict | None = None
-    miss_runs: int = 0
-    loop_rate: float | None = None  # Hz: the controllers' loop, for replays of logs slower than it
-
-
-PLANT_KEYS = ("robot", "disturbance", "draws", "misses", "loop_rate")
-MAX_LOG_RATIO = 30.0  # |log(measured / predicted)|: e^30 (1e13) either way is no prediction at all
-
-
-def _log_ratios(v):
-    low, high = v
-    if not (abs(low) <= MAX_LOG_RATIO and abs(high) <= MAX_LOG_RATIO):
-        raise ValueError(
-            f"[{low:g}, {high:g}]: log ratios within +-{MAX_LOG_RATIO:g} (a factor of e^{MAX_LOG_RATIO:g}"
-            " either way widens the interval to everything)"
-        )
-    if low > high:
-        raise ValueError(f"[{low:g}, {high:g}]: low above high")
-    return v
-
-
-LogRatios = Annotated[tuple[FiniteFloat, FiniteFloat], AfterValidator(_log_ratios)]
-
-
-class Misses(Strict):
-    """plant.yaml's `misses:` (misses.spread writes it): the leave-one-run-out spread of log(measured /
-    predicted) per measure and axis, over `runs` runs."""
-
-    runs: int = Field(ge=2, description="the runs each predicted by a plant identified without it")
-    share: float = Field(90.0, gt=0, le=100, description="% of the misses the spread covers")
-    log_ratio: dict[Literal[PREDICTED_METRICS], dict[Literal["x", "y", "z"], LogRatios]]
-
-
-def read_plant_file(path: Path | None, no_plugins: bool = False, robot: dict | None = None) -> PlantFile:
-    """A plant file's `disturbance:` list and its actuator `draws:` (empty when it has none), checked as a
-    spec would check it on `robot` (default the plant's own robot). no_plugins: a model that names code
-    (kind python, an installed kind) is refused instead of imported (`replay --no-plugins`: a plant file
-    is as trusted as a script)."""
-    from neuralpd.disturbances.registry import BY_KIND
-    from neuralpd.realrobot import logged_robot
-
-    if path is None:
-        return PlantFile([], [])
-    path = Path(path)
-    try:
-        data = read_yaml(path.read_bytes().decode("utf-8"))
-    except OSError as exc:
-        raise SpecError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
-    except (UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise SpecError([f"{path}: not a YAML plant file ({str(exc).splitlines()[0]})"]) from None
-    if not isinstance(data, dict) or "disturbance" not in data:
-        raise SpecError([f"{path}: disturbance: missing (a plant file holds a `disturbance:` list)"])
-    unknown = sorted(set(data) - set(PLANT_KEYS))
-    if unknown:
-        raise SpecError([f"{path}: {k}: unknown key" for k in unknown])
-    if no_plugins and isinstance(data["disturbance"], list):
-        code = [
-            (i, m.get("kind"))
-            for i, m in enumerate(data["disturbance"])
-            if isinstance(m, dict) and m.get("kind") not in BY_KIND
-        ]
-        if code:
-            raise SpecError(
-                [
-                    f"{path}: disturbance.{i}: kind {kind!r} names code, and --no-plugins imports none"
-                    for i, kind in code
-                ]
-            )
-    own = data.get("robot")
-    if own is not None and not isinstance(own, dict):
-        raise SpecError([f"{path}: robot: a spec's robot part (the robot the plant was identified on)"])
-    if own is not None:
-        try:
-            own = logged_robot.resolve(own, f"{path}: robot", Path(path).parent)
-        except SpecError as exc:
-            raise SpecError([f"{path}: robot: {line}" for line in exc.lines]) from None
-    if robot is not None and logged_robot.resolve(own) != logged_robot.resolve(robot):
-        raise SpecError(
-            [
-                f"{path}: robot: the plant was identified on {logged_robot.describe(own)}, but the run is "
-                f"{logged_robot.describe(robot)}; identify this robot's own plant"
-            ]
-        )
-    probe = {
-        "trajectory": {"kind": "circle"},
-        "controller": {"kind": "pid"},
-        "disturbance": data["disturbance"],
-        "robot": logged_robot.map_robot(own),
-    }
-    validate_spec(probe, str(path))
-    draws = data.get("draws") or []
-    actuator = [m for m in data["disturbance"] if isinstance(m, dict) and m.get("kind") == "actuator"]
-    problems = []
-    if draws and not isinstance(draws, list):
-        problems.append(f"{path}: draws: a list of {{delay, tau, gain}}")
-    elif draws and not actuator:
-        problems.append(f"{path}: draws: the plant has no actuator model to draw")
-    else:
-        for i, draw in enumerate(draws):  # 0.3's draws hold tau and gain only: still read
-            if not isinstance(draw, dict) or set(draw) not in ({"tau", "gain"}, {"delay", "tau", "gain"}):
-                problems.append(f"{path}: draws.{i}: a mapping of delay, tau and gain")
-                continue
-            models = [{"kind": "actuator", "tau": draw["tau"], "gain": draw["gain"]}]
-            if "delay" in draw:
-                models.append({"kind": "delay", "seconds": draw["delay"]})
-            validate_spec({**probe, "disturbance": models}, f"{path}: draws.{i}")
-    parsed, miss_runs = None, 0
-    if data.get("misses") is not None:
-        try:
-            misses = Misses.model_validate(data["misses"])
-            miss_runs = misses.runs
-            parsed = {(m, a): tuple(v) for m, axes in misses.log_ratio.items() for a, v in axes.items()}
-        except ValidationError as exc:
-            for e in exc.errors():  # a mapping's key that is wrong: its own name is the field
-                where = ".".join(str(part) for part in ("misses", *e["loc"]) if part != "[key]")
-                problems.append(f"{path}: {where}: {e['msg'].removeprefix('Value error, ')}")
-    loop_rate = data.get("loop_rate")
-    if loop_rate is not None and not (
-        isinstance(loop_rate, (int, float))
-        and not isinstance(loop_rate, bool)
-        and np.isfinite(loop_rate)
-        and loop_rate > 0
-    ):
-        problems.append(f"{path}: loop_rate: the controllers' loop rate in Hz, a positive number")
-    if problems:
-        raise SpecError(problems)
-    return PlantFile(
-        data["disturbance"], draws, own, parsed, miss_runs, None if loop_rate is None else float(loop_rate)
-    )
-
-
-def recovered_gains(run: LoggedRun, disturbance: list[dict] = (), loop_rate: float | None = None) -> dict:
+def recovered_gains(run: LoggedRun, plant: Plant = IDEAL, loop_rate: float | None = None) -> dict:
     """The PID gains that made a PID log (least squares on its u), as the spec's pid takes them: u as the
     replay's controllers compute it, J(q) qp with the plant's jacobian_error when it has one. With a
-    loop_rate faster than the log (at_loop_rate), per loop sample (identify.per_loop_sample), and a gain
-    the log cannot pin down on an axis (identify.not_identifiable: its effect is not in the log) takes
+    loop_rate faster than the log (at_loop_rate), per loop sample (controller_fits.per_loop_sample), and a gain
+    the log cannot pin down on an axis (controller_fits.not_identifiable: its effect is not in the log) takes
     the median of that gain over the axes that pin it down, or 0 where none does."""
-    from neuralpd.realrobot.controllers import pid_gain_intervals
-    from neuralpd.realrobot.identify import (
+    from neuralpd.realrobot.controller_fits import (
         GAINS,
         ControllerResult,
-        log_rate,
-        logged_command,
         not_identifiable,
         per_loop_sample,
+        pid_gain_intervals,
     )
+    from neuralpd.realrobot.runs import log_rate, logged_command
 
-    lever = next((m["dy_dyaw"] for m in disturbance if m.get("kind") == "jacobian_error"), 0.0)
-    u = logged_command(run, float(lever))
+    u = logged_command(run, plant.lever)
     try:
         fit = recover_pid(run.run.e, u)
     except ValueError as exc:
@@ -218,7 +72,7 @@ def at_loop_rate(run: LoggedRun, loop_rate: float | None) -> bool:
 
 def replay_data(
     run: LoggedRun,
-    disturbance: list[dict],
+    plant: Plant,
     controller: str,
     duration: float | None = None,
     seed: int = 0,
@@ -231,7 +85,7 @@ def replay_data(
     if controller == "recovered":
         if run.controller != "pid":
             raise LogError(f"{run.path}: --controller recovered needs a PID log; this one is {run.controller}")
-        ctrl = recovered_gains(run, disturbance, loop_rate)
+        ctrl = recovered_gains(run, plant, loop_rate)
     else:
         ctrl = {"kind": controller}
     last = float(run.run.t[-1])
@@ -243,7 +97,7 @@ def replay_data(
         "trajectory": {"kind": "log", "path": str(run.path.resolve())},
         "robot": {**run.robot, "q0": "log"},
         "controller": ctrl,
-        "disturbance": disturbance,
+        "disturbance": plant.as_list(),
         "output": {"mcap": True},
     }
     if at_loop_rate(run, loop_rate):
@@ -270,13 +124,11 @@ def logged_steps(run: LoggedRun, spec) -> int:
     return int(np.searchsorted(run.run.t, spec.duration + 1e-9, side="right"))
 
 
-def simulate_replay(
-    run: LoggedRun, disturbance: list[dict], controller: str, duration: float | None = None, seed: int = 0
-):
+def simulate_replay(run: LoggedRun, plant: Plant, controller: str, duration: float | None = None, seed: int = 0):
     """The replay of a log (replay_data) simulated in memory, no files: its Trace."""
     from neuralpd.experiment import simulate_spec
 
-    data = replay_data(run, disturbance, controller, duration, seed=seed)
+    data = replay_data(run, plant, controller, duration, seed=seed)
     data["output"] = {"mcap": False}
     return simulate_spec(validate_spec(data, str(run.path)))
 
@@ -417,27 +269,25 @@ def replay_spec(
     seed -> spec (seed s replays the plant file's draw s % (number of draws), or the plant itself) and
     the plant file read (a plant identified on another robot is refused). loop_rate: the controllers'
     loop (Hz), default the plant file's: a log slower than it is replayed at its rate (replay_data)."""
-    from neuralpd.realrobot.identify import with_draw
-
     plant_file = read_plant_file(plant, no_plugins, robot=run.robot if plant is not None else None)
-    disturbance, draws = plant_file.disturbance, plant_file.draws
+    identified, draws = plant_file.plant, plant_file.draws
     controller = controller or default_controller(run)
     if controller not in CONTROLLERS:
         raise SpecError([f"--controller: {controller!r} is not one of {', '.join(CONTROLLERS)}"])
     rate = loop_rate if loop_rate is not None else plant_file.loop_rate
-    data = replay_data(run, disturbance, controller, duration, name=name, loop_rate=rate)
+    data = replay_data(run, identified, controller, duration, name=name, loop_rate=rate)
     spec = validate_spec(data, str(run.path))
 
     def spec_for_seed(seed: int):
         if not draws:
             return spec.model_copy(update={"seed": seed})
-        drawn = with_draw(disturbance, draws[seed % len(draws)])
+        drawn = identified.with_draw(draws[seed % len(draws)])
         return validate_spec(replay_data(run, drawn, controller, duration, seed, name, rate), str(run.path))
 
     return spec, controller, spec_for_seed, plant_file
 
 
-def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
+def open_loop(run: LoggedRun, plant: Plant) -> np.ndarray:
     """The joints (N, n) the log's own commanded qp gives through a plant, at the logged times, from the
     logged first pose: the simulation's own plant step (disturbances/registry.py), no controller. The
     rough floor's noise is left out (a draw of it is not this run's floor)."""
@@ -446,15 +296,14 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
     from neuralpd.robots.registry import build_robot
     from neuralpd.spec.timing import step_lengths
 
-    models = [m for m in disturbance if m["kind"] != "floor"]
-    data = replay_data(run, models, "pid")
+    data = replay_data(run, plant.without("floor"), "pid")
     data["output"] = {"mcap": False}
     spec = validate_spec(data, str(run.path))
     info = build_robot(spec.robot).info
     n = spec.steps
     source = PlantSource(spec.disturbance, build_context(spec, info, n))
-    plant = source.block(n)
-    state = fresh_state(plant)
+    blocks = source.block(n)
+    state = fresh_state(blocks)
     dts = step_lengths(spec.timing, spec.dt, 0, n)
     q = run.run.q[0].astype(np.float64).copy()
     out = np.empty((n, len(q)))
@@ -462,31 +311,16 @@ def open_loop(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
     commands = np.ascontiguousarray(run.run.qdot[:n], dtype=np.float64)
     for k in range(n):
         out[k] = q
-        plant_step(k, k, q, commands[k], dts[k], plant, state, applied, saturated, at_limit)
+        plant_step(k, k, q, commands[k], dts[k], blocks, state, applied, saturated, at_limit)
     return out
 
 
-def open_loop_rms(run: LoggedRun, disturbance: list[dict]) -> np.ndarray:
+def open_loop_rms(run: LoggedRun, plant: Plant) -> np.ndarray:
     """(n,) RMS over the run of the open-loop joints against the logged ones (m, rad)."""
-    return np.sqrt(np.mean((open_loop(run, disturbance) - run.run.q[: len(run.run.t)]) ** 2, axis=0))
+    return np.sqrt(np.mean((open_loop(run, plant) - run.run.q[: len(run.run.t)]) ** 2, axis=0))
 
 
-def neutral_joint(plant: list[dict], joint: int, max_speed) -> list[dict]:
-    """The plant with one joint's own models made neutral: no delay, no lag, unit gain, the robot's
-    speed limit (the other joints, and the models acting on several joints, as they were)."""
-    out = []
-    for m in plant:
-        m = dict(m)
-        for key, neutral in (("seconds", 0.0), ("tau", 0.0), ("gain", 1.0), ("max_speed", max_speed[joint])):
-            if key in m and m["kind"] in ("delay", "actuator", "saturation") and isinstance(m[key], list):
-                m[key] = [neutral if j == joint else v for j, v in enumerate(m[key])]
-        out.append(m)
-    return out
-
-
-def adopted_plant(
-    plant: list[dict], runs: list[LoggedRun], draws: list[dict] = ()
-) -> tuple[list[dict], list[dict], list[tuple]]:
+def adopted_plant(plant: Plant, runs: list[LoggedRun], draws: list[dict] = ()) -> tuple[Plant, list[dict], list[tuple]]:
     """The plant with the joints whose identified models predict the runs' logged positions worse than the
     ideal plant does (open loop: the logged commands through each plant) made neutral, the draws alike;
     and per such joint (joint index, RMS ideal, RMS identified, adopted): a joint's models stay when
@@ -496,10 +330,10 @@ def adopted_plant(
     def rms(p):
         return np.mean([open_loop_rms(r, p) for r in runs], axis=0)
 
-    ideal, current = rms([]), rms(plant)
+    ideal, current = rms(IDEAL), rms(plant)
     verdicts = []
     for j in sorted(np.flatnonzero(current > ideal), key=lambda j: -(current[j] / max(ideal[j], 1e-300))):
-        candidate = neutral_joint(plant, int(j), max_speed)
+        candidate = plant.neutral_joint(int(j), max_speed)
         after = rms(candidate)
         others = [i for i in range(len(after)) if i != j]
         adopted = bool(after[j] < current[j] and all(after[i] <= current[i] * (1 + 1e-9) + 1e-15 for i in others))

@@ -17,10 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd import rundir
-from neuralpd.log.robot_runs import LogError
+from neuralpd.errors import LogError
 from neuralpd.outputs import run_dir
+from neuralpd.outputs.markdown_page import render
 from neuralpd.realrobot import closed_loop, commands, identify, replay
-from neuralpd.realrobot.identification_report import plant_yaml
+from neuralpd.realrobot.plant import Plant, plant_yaml
+from neuralpd.realrobot.runs import LoggedRun, collect
 
 # run name (relative to `Experimental results`) -> (paper table, window on the log's clock in s)
 TABLE_RUNS = {
@@ -48,7 +50,7 @@ class RunPrediction:
     structures: list = None  # the closed-loop fit's (structure, value) for this run (chosen by the other runs)
 
 
-def ablation(run: identify.LoggedRun, plant: list[dict], duration: float, seeds: int) -> dict[str, np.ndarray]:
+def ablation(run: LoggedRun, plant: Plant, duration: float, seeds: int) -> dict[str, np.ndarray]:
     """What each identified model does to the prediction: the predicted / measured RMS per axis with the
     whole identified plant ("none" left out) and with each model left out in turn (in memory, no logs)."""
     from neuralpd import metrics
@@ -57,8 +59,8 @@ def ablation(run: identify.LoggedRun, plant: list[dict], duration: float, seeds:
     n = seeds if replay.default_seeds(controller) > 1 else 1
     measured = replay.measured_summary(run, int(np.searchsorted(run.run.t, duration + 1e-9, side="right")))["rms"]
     out = {}
-    for left_out in ["none", *[m["kind"] for m in plant]]:
-        models = [m for m in plant if m["kind"] != left_out]
+    for left_out in ["none", *plant.kinds()]:
+        models = plant.without(left_out)
         rms = []
         for seed in range(n):
             trace = replay.simulate_replay(run, models, controller, duration, seed)
@@ -73,7 +75,7 @@ WHOLE_ROBOT = ("jacobian_error", "floor")
 ABLATION_SEEDS = 5  # seeds per SNPD replay with one model left out
 
 
-def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> tuple[list[dict], list[dict]]:
+def plant_for(run: LoggedRun, others: list[LoggedRun]) -> tuple[Plant, list[dict]]:
     """The plant identified on the other runs: the actuators on those on the same floor (the rough floor
     slows the base: its lag is about twice the smooth floor's), and for a rough-floor run the floor's
     noise, which needs smooth and rough runs to tell from the rest of the residual; and the actuators'
@@ -81,11 +83,11 @@ def plant_for(run: identify.LoggedRun, others: list[identify.LoggedRun]) -> tupl
     joint's models are kept only where they predict the fitted runs' positions better than the ideal plant."""
     same = [r for r in others if r.floor == run.floor] or others
     actuators = identify.identify(same, per_run=True, judge_levers=False, continuous=False)
-    models = [m for m in identify.plant_models(actuators) if m["kind"] not in WHOLE_ROBOT]
+    models = identify.plant_models(actuators).without(*WHOLE_ROBOT)
     everything = identify.plant_models(identify.identify(others, continuous=False))
-    models += [
-        m for m in everything if m["kind"] == "jacobian_error" or (m["kind"] == "floor" and run.floor == "rough")
-    ]
+    for kind in ("jacobian_error", "floor") if run.floor == "rough" else ("jacobian_error",):
+        model = everything.model(kind)
+        models = models if model is None else models.with_model(model)
     # a joint whose models predict the fitted runs' positions worse than the ideal plant keeps none
     models, draws, _ = replay.adopted_plant(models, same, identify.actuator_draws(actuators))
     return models, draws
@@ -120,7 +122,7 @@ def _root(logs: Path) -> Path:
 
 def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> list[RunPrediction]:
     """The whole study into out (replaced whole when done)."""
-    runs = identify.collect([_root(logs)])
+    runs = collect([_root(logs)])
     if len(runs) < 2:
         raise LogError(f"{logs}: leave-one-run-out needs at least two runs, found {len(runs)}")
     out = Path(out)
@@ -318,98 +320,82 @@ def fit_comparison(results: list[RunPrediction]) -> dict[str, tuple[float, int, 
     return out
 
 
-def report_markdown(results: list[RunPrediction], seeds: int, closed=None) -> str:
-    t = targets(results)
-    lines = [
-        "# Sim-to-real: predicting the real youBot's errors in simulation",
-        "",
-        "Every real run replayed at its logged sample times from its logged start pose, against its own "
-        "reference, under the **ideal** plant (the paper's: joints follow the commands exactly) and under the "
-        "**identified** plant (`neuralpd identify` on the *other* runs on the same floor: per-joint delay, lag, gain "
-        "and velocity limit, the base's own frame; for the rough-floor runs also the rough floor's noise, "
-        "identified on all the other runs; the *open-loop fit*), and under the **closed** plant (the identified "
-        "plant with the model structures the other runs' closed-loop simulations choose: the *closed-loop "
-        f"fit*, `neuralpd identify --fit closed`). SNPD over {seeds} seeds (random initial "
-        "weights, the paper's settings), PID with the gains recovered from its log. Windows: Tables 4-5 t <= 60 s, "
-        "Table 6 t <= 20 s. The published Tables 4-5 take the PID run's errors against the SNPD run's reference; "
-        "here each run is against its own (reference.md).",
-        "",
+def _percent(inside: int, total: int) -> str:
+    return f"{100 * inside / max(total, 1):.0f}"
+
+
+def _targets(t: dict, results: list[RunPrediction]) -> dict:
+    """The Targets section's figures, formatted: the worst prediction per plant, the open- against the
+    closed-loop fit, and each interval's calibration."""
+    worst = [
+        {
+            "plant": plant,
+            "percent": f"{w[0] * 100:.0f}",
+            "run": w[1],
+            "axis": w[2],
+            "verdict": "met" if w[0] <= TARGET else "not met",
+        }
+        for plant in PLANTS
+        if (w := t.get(f"worst_{plant}"))
     ]
-    lines += ["## Targets", ""]
-    for plant in PLANTS:
-        worst = t.get(f"worst_{plant}")
-        if worst:
-            ok = "met" if worst[0] <= TARGET else "not met"
-            lines.append(
-                f"- {plant} plant, Tables 4-5 runs: the worst predicted RMS is {worst[0] * 100:.0f} % off "
-                f"({worst[1]}, {worst[2]}); target 25 %: {ok}."
-            )
     comparison = fit_comparison(results)
     better = min(comparison, key=lambda p: comparison[p][0])
-    lines.append(
-        "- Open-loop against closed-loop fit, every run and axis held out: "
-        + "; ".join(
-            f"{'open loop' if p == 'identified' else 'closed loop'}: mean |log(predicted / measured RMS)| {sc:.3f}, "
-            f"{ok} of {n} within 25 %"
-            for p, (sc, ok, n) in comparison.items()
-        )
-        + f". The better here: **{'open' if better == 'identified' else 'closed'}**."
-    )
+    fits = [
+        {"name": "open loop" if p == "identified" else "closed loop", "score": f"{sc:.3f}", "within": ok, "total": n}
+        for p, (sc, ok, n) in comparison.items()
+    ]
+    calibration = []
     for plant in PLANTS[1:]:
         inside, total = t["calibration"][plant]
-        lines.append(
-            f"- Calibration, {plant} plant, leave one run out: {inside} of {total} measured values (RMS, "
-            f"MAD and max |e|, every run and axis) inside their 90 % interval "
-            f"({100 * inside / max(total, 1):.0f} %; target 90 %: {'met' if inside >= 0.9 * total else 'not met'})."
+        verdict = "met" if inside >= 0.9 * total else "not met"
+        calibration.append(
+            {"plant": plant, "inside": inside, "total": total, "percent": _percent(inside, total), "verdict": verdict}
         )
-    ideal_inside, total = t["calibration"]["ideal"]
-    lines.append(
-        f"  The ideal plant: {ideal_inside} "
-        f"of {total}. An interval is the central 90 % of the replays: seeds (SNPD's random initial weights) "
-        "crossed with the actuators' draws (each joint's lag and gain from one identification run's own fit, "
-        "drawn with replacement: a bootstrap over the identification runs); the ideal plant's come from the "
-        "seeds alone, so a PID's is a point."
-    )
+    ideal_inside, ideal_total = t["calibration"]["ideal"]
     inside, total = t["calibration_runs"]["identified"]
-    lines.append(
-        f"- Calibration of the intervals widened by the other runs' misses (`low_runs`, `high_runs` in "
-        f"prediction.csv: the prediction times the central 90 % of log(measured / predicted) over every "
-        f"other run and axis of the metric, a jackknife+ interval; the run itself never enters its own): "
-        f"identified {inside} of {total} ({100 * inside / max(total, 1):.0f} %), closed "
-        f"{t['calibration_runs']['closed'][0]} of {total}; the ideal plant "
-        f"{t['calibration_runs']['ideal'][0]} of {total}."
-    )
-    lines.append(
-        "- Calibration of the replays' own interval widened the same way (`low_total`, `high_total`: the "
-        "replays' central 90 % times the other runs' central 90 % of log(measured / predicted), so both the "
-        "seeds' and plant draws' spread and the model's misses): "
-        + "; ".join(
-            f"{p} {t['calibration_total'][p][0]} of {t['calibration_total'][p][1]} "
-            f"({100 * t['calibration_total'][p][0] / max(t['calibration_total'][p][1], 1):.0f} %)"
-            for p in PLANTS
-        )
-        + f"; target 90 %: {'met' if t['calibration_total']['closed'][0] >= 0.9 * total else 'not met'} "
-        "with the closed plant."
-    )
-    if "table6_order" in t:
-        names = ("test 1 (smooth)", "test 2 (rough)", "test 3 (rough, load)")
-        for a, order in t["table6_order"].items():
-            meas = " < ".join(names[i] for i in order["measured"])
-            parts = [
-                f"{p} {'same' if order[p] == order['measured'] else ' < '.join(names[i] for i in order[p])}"
+    runs = {
+        "identified": inside,
+        "total": total,
+        "percent": _percent(inside, total),
+        "closed": t["calibration_runs"]["closed"][0],
+        "ideal": t["calibration_runs"]["ideal"][0],
+    }
+    widened = t["calibration_total"]
+    return {
+        "worst": worst,
+        "fits": fits,
+        "better": "open" if better == "identified" else "closed",
+        "calibration": calibration,
+        "ideal": {"inside": ideal_inside, "total": ideal_total},
+        "runs": runs,
+        "total": {
+            "plants": [
+                {"plant": p, "inside": widened[p][0], "total": widened[p][1], "percent": _percent(*widened[p])}
                 for p in PLANTS
-            ]
-            lines.append(f"- Table 6, RMS e_{a}: measured {meas}; predicted: {'; '.join(parts)}.")
-    lines += [
-        "",
-        "## Per run and axis",
-        "",
-        "Predicted values with their 90 % interval; * marks a measured value outside it.",
-        "",
-        "| run | table | axis | RMS measured | ideal | ratio | identified | ratio | closed | ratio | MAD measured | "
-        "ideal | ratio | identified | ratio | closed | ratio |",
-        "|" + "---|" * 17,
-    ]
+            ],
+            "verdict": "met" if widened["closed"][0] >= 0.9 * total else "not met",
+        },
+    }
+
+
+TABLE6_RUNS = ("test 1 (smooth)", "test 2 (rough)", "test 3 (rough, load)")
+
+
+def _table6(t: dict) -> list[dict]:
+    """Per axis, the order of Table 6's three runs by RMS: measured, and as each plant predicts it."""
+    out = []
+    for a, order in t.get("table6_order", {}).items():
+        predicted = [
+            f"{p} {'same' if order[p] == order['measured'] else ' < '.join(TABLE6_RUNS[i] for i in order[p])}"
+            for p in PLANTS
+        ]
+        measured = " < ".join(TABLE6_RUNS[i] for i in order["measured"])
+        out.append({"axis": a, "measured": measured, "predicted": "; ".join(predicted)})
+    return out
+
+
+def _prediction_rows(results: list[RunPrediction]) -> list[str]:
+    rows = []
     for r in results:
         for a in "xyz":
             cells = [r.name, r.table or "-", a]
@@ -418,53 +404,35 @@ def report_markdown(results: list[RunPrediction], seeds: int, closed=None) -> st
                 for plant in PLANTS:
                     _, pred, ratio, low, high, within = r.predictions[plant][(metric, a)]
                     cells += [f"{pred:.3e} [{low:.2e}, {high:.2e}]{'' if within else ' *'}", f"{ratio:.2f}"]
-            lines.append("| " + " | ".join(cells) + " |")
-    if closed is not None:
-        lines += [
-            "",
-            "## The closed-loop fit",
-            "",
-            "Each run simulated in closed loop (its controller, reference and sample times) on its own "
-            "leave-one-out plant; each run's closed plant takes the structures and values the *other* runs "
-            "choose (the structures' values on a grid; `closed_loop.csv` holds every simulation's score). "
-            "The other runs' plants were identified with the held-out run among their data, so the choice is "
-            "not wholly blind to it; the replays above, on each run's own closed plant, are the test.",
-            "",
-            *closed_loop.report_lines(closed),
-            "",
-            "Per run, the structures its fold chose: "
-            + "; ".join(
-                f"{r.name}: {', '.join(f'{n} {v:g}' for n, v in (r.structures or [])) or 'none'}" for r in results
-            )
-            + ".",
-        ]
-    lines += [
-        "",
-        "## What each identified model does",
-        "",
-        f"Predicted / measured RMS per axis with the whole identified plant and with one model left out "
-        f"(SNPD over {ABLATION_SEEDS} seeds here): a model whose removal moves the ratios toward 1 is one the "
-        "robot does not have in that form; one whose removal moves them away is needed.",
-        "",
-        "| run | left out | x | y | z |",
-        "|---|---|---|---|---|",
-    ]
-    for r in results:
-        for left_out, ratio in (r.ablation or {}).items():
-            lines.append(f"| {r.name} | {left_out} | {ratio[0]:.2f} | {ratio[1]:.2f} | {ratio[2]:.2f} |")
-    lines += ["", "## Figures", "", "Measured and predicted errors over time, per run and plant:", ""]
-    for r in results:
-        links = ", ".join(f"[{p}]({(r.directories[p] / 'prediction.png').as_posix()})" for p in PLANTS)
-        lines.append(f"- {r.name}: {links}")
-    lines += [
-        "",
-        "The plant of each replay: `plants/<run>.yaml` (identified), `plants/<run>-closed.yaml` (closed). "
-        "The identification on every run (the plant, the recovered controllers, the SNPD weights recovered "
-        "beside simulated): "
-        "[identification/identification.md](identification/identification.md).",
-        "",
-    ]
-    return "\n".join(lines)
+            rows.append("| " + " | ".join(cells) + " |")
+    return rows
+
+
+def report_markdown(results: list[RunPrediction], seeds: int, closed=None) -> str:
+    """report.md: the targets, every prediction with its interval, the closed-loop fit, the ablation and the
+    figures (outputs/templates/sim2real.md holds the text)."""
+    structures = "; ".join(
+        f"{r.name}: {', '.join(f'{n} {v:g}' for n, v in (r.structures or [])) or 'none'}" for r in results
+    )
+    return render(
+        "sim2real.md",
+        seeds=seeds,
+        **_targets(targets(results), results),
+        table6=_table6(targets(results)),
+        rows=_prediction_rows(results),
+        closed_lines=None if closed is None else closed_loop.report_lines(closed),
+        structures=structures,
+        ablation_seeds=ABLATION_SEEDS,
+        ablation=[
+            f"| {r.name} | {left_out} | {ratio[0]:.2f} | {ratio[1]:.2f} | {ratio[2]:.2f} |"
+            for r in results
+            for left_out, ratio in (r.ablation or {}).items()
+        ],
+        figures=[
+            (r.name, ", ".join(f"[{p}]({(r.directories[p] / 'prediction.png').as_posix()})" for p in PLANTS))
+            for r in results
+        ],
+    )
 
 
 def report_html(text: str) -> str:

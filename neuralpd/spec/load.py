@@ -10,7 +10,7 @@ import yaml
 from pydantic import ValidationError
 
 from neuralpd.core import bounded_yaml
-from neuralpd.errors import NeuralpdError
+from neuralpd.errors import SpecError
 from neuralpd.spec.models import Spec, fill_in_and_resolve
 from neuralpd.spec.types import BOOL_AS_NUMBER
 
@@ -48,10 +48,6 @@ SpecLoader.add_implicit_resolver(  # YAML 1.2's float, which also has 1e-3 and 1
 def read_yaml(text: str):
     """The document of text by SpecLoader, within bounded_yaml's bounds (alias bombs, nesting)."""
     return bounded_yaml.load(text, SpecLoader)
-
-
-class SpecError(NeuralpdError):
-    """A spec that cannot be used; .lines holds one `FILE: field: message` line per problem."""
 
 
 def parse_override(item: str) -> tuple[list[str], object]:
@@ -129,7 +125,7 @@ def _field_path(loc: tuple, data) -> str:
     return ".".join(parts) or "spec"
 
 
-def _error_lines(errors: list, data) -> list[tuple[str, str]]:
+def error_lines(errors: list, data) -> list[tuple[str, str]]:
     """(field, message) per problem: a union's other members' mismatches dropped where one member got
     further (a list given where a number or a list is allowed), and the items of one list with the same
     problem joined in one line (eight NaN in `tau` are one problem, not eight)."""
@@ -203,7 +199,7 @@ def validate_spec(data, source: str, base_dir: Path | str = ".") -> Spec:
     try:
         spec = Spec.model_validate(data, context={"base_dir": str(base_dir)})
     except ValidationError as exc:
-        raise SpecError([f"{source}: {field}: {msg}" for field, msg in _error_lines(exc.errors(), data)]) from None
+        raise SpecError([f"{source}: {field}: {msg}" for field, msg in error_lines(exc.errors(), data)]) from None
     problems = fill_in_and_resolve(spec, (base_dir,))
     if problems:
         raise SpecError([f"{source}: {field}: {message}" for field, message in problems])

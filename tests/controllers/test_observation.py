@@ -10,7 +10,7 @@ import pytest
 from neuralpd.contracts import Observation, observes
 from neuralpd.experiment import build_robot, simulate_spec
 from neuralpd.spec.load import validate_spec
-from neuralpd.trajectories import reference, velocity
+from neuralpd.trajectories.registry import reference, velocity
 
 KINDS = ["circle", "rose", "line", "zsine", "sinusoid", "trapezoid"]
 

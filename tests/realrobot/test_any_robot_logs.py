@@ -12,6 +12,8 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.log.reader import read_log
+from neuralpd.realrobot.plant import read_plant_file
+from neuralpd.realrobot.runs import collect
 from neuralpd.runner import run_experiment
 from neuralpd.spec.load import validate_spec
 
@@ -292,12 +294,11 @@ def test_a_user_urdf_arm_on_a_fixed_base_from_its_bag(tmp_path):
     moved = tmp_path / "elsewhere" / "study"
     shutil.copytree(tmp_path / "id", moved / "id")
     shutil.copyfile(tmp_path / "arm.urdf", moved / "arm.urdf")
-    from neuralpd.realrobot import replay
 
-    assert replay.read_plant_file(moved / "id" / "plant.yaml").robot["path"] == str((moved / "arm.urdf").resolve())
+    assert read_plant_file(moved / "id" / "plant.yaml").robot["path"] == str((moved / "arm.urdf").resolve())
     old_form = dict(plant_file, robot={**plant_file["robot"], "path": str((tmp_path / "arm.urdf").resolve())})
     (tmp_path / "absolute.yaml").write_text(yaml.safe_dump(old_form))  # an absolute path still reads
-    assert replay.read_plant_file(tmp_path / "absolute.yaml").robot["path"] == str((tmp_path / "arm.urdf").resolve())
+    assert read_plant_file(tmp_path / "absolute.yaml").robot["path"] == str((tmp_path / "arm.urdf").resolve())
     kinds = {m["kind"] for m in plant_file["disturbance"]}
     assert not kinds & {"base_frame", "floor", "jacobian_error"}
     # a youBot run replayed under the arm's plant: one line naming the plant file and both robots
@@ -371,7 +372,7 @@ def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
     csv.write_text(",".join(header) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()) + "\n")
     result = CliRunner().invoke(app, ["import-logs", str(csv), "--controller", "pid", "--out", str(tmp_path / "run")])
     assert result.exit_code == 0, result.output
-    runs = identify.collect([tmp_path / "run"])
+    runs = collect([tmp_path / "run"])
     ident = identify.identify(runs, continuous=False)
     assert ident.levers and abs(next(iter(ident.levers.values()))) > 1e-3  # the commands alone suggest one
     assert ident.jacobian_lever is None and "not adopted" in ident.adoption["jacobian_error"]
@@ -468,7 +469,7 @@ def test_the_pids_gains_come_with_intervals_and_axes_that_disagree_are_one_warni
         8.0,
         controller={"kind": "pid", "kp": 2.0, "ki": 0.004, "kd": 0.5},
     )
-    run = identify.collect([tmp_path / "one"])[0]
+    run = collect([tmp_path / "one"])[0]
     rows = identify._controllers(run)[0]
     assert not identify._warnings([], rows) and all(r.intervals[0][0] <= r.kp <= r.intervals[0][1] for r in rows)
 
@@ -506,7 +507,6 @@ def test_maps_that_do_not_fit_the_robot_are_one_line_each_naming_the_file_and_fi
 
 
 def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
-    from neuralpd.realrobot import replay
     from neuralpd.spec.load import SpecError
 
     simulate(tmp_path / "run", {"chain": "published"}, {"kind": "circle"}, [], 2.0)
@@ -520,7 +520,7 @@ def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
         path = tmp_path / f"{name}.yaml"
         path.write_text(yaml.safe_dump({"disturbance": [{"kind": "delay", "seconds": 0.01}], **extra}))
         with pytest.raises(SpecError) as caught:
-            replay.read_plant_file(path)
+            read_plant_file(path)
         (line,) = caught.value.lines[:1]
         assert line.startswith(f"{path}: ") and want in line, line
         result = CliRunner().invoke(
@@ -543,7 +543,7 @@ def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
 def test_the_gains_bootstrap_by_summed_normal_equations_is_the_least_squares_one_on_the_drawn_rows():
     """pid_gain_intervals' fast path (each draw a 3 x 3 solve of its blocks' summed normal equations)
     against the reference: each draw's blocks' rows stacked and fitted by numpy's least squares."""
-    from neuralpd.realrobot import controllers
+    from neuralpd.realrobot import controller_fits as controllers
 
     rng = np.random.default_rng(5)
     e = np.cumsum(rng.normal(size=(3000, 3)), axis=0) * 1e-3
@@ -621,7 +621,7 @@ def test_another_controller_in_a_noisy_pid_log_is_said(tmp_path):
 
 
 def test_a_gain_the_log_cannot_pin_down_is_said_so():
-    from neuralpd.realrobot.identify import ControllerResult, not_identifiable
+    from neuralpd.realrobot.controller_fits import ControllerResult, not_identifiable
 
     def row(kp, ki, kd, intervals):
         return ControllerResult("r", "x", "pid", kp, ki, kd, 1.0, intervals=intervals)
@@ -638,7 +638,7 @@ def test_a_gain_the_log_cannot_pin_down_is_said_so():
 
 
 def test_what_a_replay_leaves_is_white_for_noise_and_not_for_a_missed_structure():
-    from neuralpd.realrobot.controllers import replay_residual_correlation
+    from neuralpd.realrobot.controller_fits import replay_residual_correlation
 
     t = np.arange(0, 20, 0.01)
     rng = np.random.default_rng(0)

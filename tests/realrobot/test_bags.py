@@ -14,6 +14,7 @@ from typer.testing import CliRunner
 from neuralpd.cli import app
 from neuralpd.log.reader import read_log
 from neuralpd.realrobot import identify
+from neuralpd.realrobot.runs import collect
 from neuralpd.robots.youbot import JOINT_NAMES
 from neuralpd.runner import run_experiment
 
@@ -142,7 +143,7 @@ def test_a_bag_of_a_known_plant_gives_the_plant_back(known_plant_run, tmp_path, 
     np.testing.assert_allclose(imported.t, trace.t - trace.t[0], rtol=0, atol=2e-9)  # nanosecond stamps
     record = json.loads((tmp_path / "imported" / "run.json").read_text())
     assert record["source"] == "measured" and record["controller"] == "pid"
-    ident = identify.identify(identify.collect([tmp_path / "imported"]))
+    ident = identify.identify(collect([tmp_path / "imported"]))
     checked = 0
     for j, joint in enumerate(ident.joints):
         if joint.fit.excited:

@@ -7,6 +7,7 @@ import pytest
 from neuralpd.realrobot import closed_loop
 from neuralpd.realrobot.closed_loop import RATIO_CAP, WINDOW
 from neuralpd.realrobot.logged_robot import info
+from neuralpd.realrobot.plant import IDEAL, Plant
 
 
 @pytest.fixture(scope="module")
@@ -15,20 +16,20 @@ def youbot():
 
 
 def test_a_delay_added_to_the_arm_leaves_the_base_and_adds_the_model_where_there_is_none(youbot):
-    plant = [{"kind": "delay", "seconds": [0.01] * 8}, {"kind": "actuator", "tau": [0.1] * 8, "gain": [1.0] * 8}]
+    plant = Plant(({"kind": "delay", "seconds": [0.01] * 8}, {"kind": "actuator", "tau": [0.1] * 8, "gain": [1.0] * 8}))
     arm = closed_loop.add_delay("arm")(plant, 0.02, youbot)
-    assert arm[0]["seconds"] == [0.01] * 3 + [0.03] * 5 and plant[0]["seconds"] == [0.01] * 8  # a copy
-    bare = closed_loop.add_delay("base")([], 0.005, youbot)
-    assert bare == [{"kind": "delay", "seconds": [0.005] * 3 + [0.0] * 5}]
+    assert arm.models[0]["seconds"] == [0.01] * 3 + [0.03] * 5 and plant.models[0]["seconds"] == [0.01] * 8  # a copy
+    bare = closed_loop.add_delay("base")(IDEAL, 0.005, youbot)
+    assert bare.as_list() == [{"kind": "delay", "seconds": [0.005] * 3 + [0.0] * 5}]
     assert closed_loop.add_delay("all")(plant, 0.0, youbot) is plant  # nothing to add
 
 
 def test_lags_scale_and_the_base_frame_toggles(youbot):
-    plant = [{"kind": "actuator", "tau": [0.1, 0.2] + [0.0] * 6, "gain": [0.9] * 8}]
+    plant = Plant(({"kind": "actuator", "tau": [0.1, 0.2] + [0.0] * 6, "gain": [0.9] * 8},))
     scaled = closed_loop.scale_lags(plant, 1.5, youbot)
-    assert scaled[0]["tau"][:2] == [0.15, 0.3] and scaled[0]["gain"] == [0.9] * 8
+    assert scaled.models[0]["tau"][:2] == [0.15, 0.3] and scaled.models[0]["gain"] == [0.9] * 8
     on = closed_loop.toggle_base_frame(plant, 1.0, youbot)
-    assert on[-1] == {"kind": "base_frame"} and closed_loop.toggle_base_frame(on, 1.0, youbot) == plant
+    assert on.models[-1] == {"kind": "base_frame"} and closed_loop.toggle_base_frame(on, 1.0, youbot) == plant
 
 
 def test_a_structure_moves_the_draws_it_draws_too(youbot):

@@ -1,5 +1,5 @@
 """realrobot/identify's plant draws: each draw takes a joint's delay, lag and gain together from one
-bootstrap draw (or, without intervals, its lag and gain from one run's own fit), and with_draw puts a
+bootstrap draw (or, without intervals, its lag and gain from one run's own fit), and Plant.with_draw puts a
 draw into the plant: its lags and gains, and its delays where it carries them."""
 
 import numpy as np
@@ -36,23 +36,6 @@ def test_without_intervals_each_draw_takes_a_joints_lag_and_gain_from_one_runs_o
             assert (draw["tau"][j], draw["gain"][j]) in own[name]
         assert (draw["tau"][2], draw["gain"][2]) == (0.0, 1.0)  # not excited: the pooled fit
     assert len({tuple(d["tau"]) for d in draws}) == 4  # two runs per joint, drawn with replacement
-
-
-def test_with_draw_sets_delays_lags_and_gains_and_reads_a_draw_of_lags_only():
-    plant = [
-        {"kind": "delay", "seconds": [0.02, 0.03, 0.0]},
-        {"kind": "actuator", "tau": [0.05, 0.08, 0.0], "gain": [1.0, 0.9, 1.0]},
-        {"kind": "saturation", "max_speed": [1.0, 1.0, 1.0]},
-    ]
-    draw = {"delay": [0.01, 0.04, 0.0], "tau": [0.09, 0.05, 0.0], "gain": [1.01, 0.92, 1.0]}
-    drawn = identify.with_draw(plant, draw)
-    assert drawn[0] == {"kind": "delay", "seconds": draw["delay"]}
-    assert drawn[1] == {"kind": "actuator", "tau": draw["tau"], "gain": draw["gain"]}
-    assert drawn[2] == plant[2]
-    old = identify.with_draw(plant, {"tau": draw["tau"], "gain": draw["gain"]})  # identify's draws
-    assert old[0] == plant[0] and old[1]["tau"] == draw["tau"]
-    assert identify.with_draw(plant, None) is plant
-    assert np.isclose(plant[0]["seconds"][0], 0.02)  # the plant itself untouched
 
 
 def test_with_intervals_each_draw_is_one_bootstrap_draw_of_every_joint_together():

@@ -14,6 +14,8 @@ from neuralpd.experiment import simulate_spec
 from neuralpd.log.robot_runs import FILES, read_run
 from neuralpd.realrobot import actuators, identify, replay
 from neuralpd.realrobot.logs import logs_root
+from neuralpd.realrobot.plant import IDEAL, Plant
+from neuralpd.realrobot.runs import collect
 from neuralpd.robots.youbot import JOINT_NAMES
 from neuralpd.runner import run_experiment
 from neuralpd.spec.load import SpecError, validate_spec
@@ -96,7 +98,7 @@ def test_per_joint_lags_follow_their_own_time_constants(make_spec):
 def test_the_controllers_jacobian_error_comes_back_from_a_pid_run(make_spec):
     """A PID run whose controllers invert a Jacobian off by 0.1 m in (y, theta_b): the lever and the
     gains come back exactly from u = J(q) qp (the published chain's), and without the lever y does not fit."""
-    from neuralpd.realrobot.controllers import commanded_velocity, recover_jacobian_lever, recover_pid
+    from neuralpd.realrobot.controller_fits import commanded_velocity, recover_jacobian_lever, recover_pid
     from neuralpd.robots import analytic, youbot
 
     spec = make_spec(
@@ -121,7 +123,7 @@ def test_the_real_pid_runs_used_a_jacobian_off_by_the_arm_offset():
     dy/dtheta_b is taken as the published chain's + 0.14 m (the arm-base offset)."""
     root = logs_root()
     require_shared_data(root)
-    runs = identify.collect([root / "Experimental results" / "pid"])
+    runs = collect([root / "Experimental results" / "pid"])
     ident = identify.identify(runs)
     assert ident.jacobian_lever == pytest.approx(0.14, abs=1e-6)
     for c in ident.controllers:
@@ -163,7 +165,7 @@ def test_identification_recovers_known_parameters(make_spec, rose_log, tmp_path)
     )
     result = run_experiment(spec, tmp_path / "synthetic")
     assert result.status == "ok"
-    runs = identify.collect([tmp_path / "synthetic"])
+    runs = collect([tmp_path / "synthetic"])
     assert runs[0].controller == "pid"
     ident = identify.identify(runs)
     checked = 0
@@ -194,7 +196,7 @@ def test_identification_finds_the_base_frame_and_a_velocity_limit(make_spec, ros
         ],
     )
     run_experiment(spec.model_copy(update={"seed": 3}), tmp_path / "run")
-    ident = identify.identify(identify.collect([tmp_path / "run"]))
+    ident = identify.identify(collect([tmp_path / "run"]))
     assert ident.base_frame
     assert ident.joints[4].fit.limit == pytest.approx(0.2, rel=0.05)
     assert all(np.isinf(j.fit.limit) for i, j in enumerate(ident.joints) if i != 4)
@@ -203,14 +205,14 @@ def test_identification_finds_the_base_frame_and_a_velocity_limit(make_spec, ros
 def test_open_loop_through_the_plants(rose_log):
     """The logged qp through a zero-lag, unit-gain plant is the cumulative sum of qp dt (1e-12); through
     a plant identified on two other runs it stays closer to the logged joints than through the ideal one."""
-    run = identify.collect([rose_log])[0]
-    q = replay.open_loop(run, [])
+    run = collect([rose_log])[0]
+    q = replay.open_loop(run, IDEAL)
     dt = np.diff(run.run.t)
     direct = run.run.q[0] + np.vstack([np.zeros((1, 8)), np.cumsum(run.run.qdot[:-1] * dt[:, None], axis=0)])
     np.testing.assert_allclose(q, direct, rtol=0, atol=1e-12)
     root = logs_root() / "Experimental results"
-    models = identify.plant_models(identify.identify(identify.collect([root / "npd/Prueba_5", root / "pid/Prueba_4"])))
-    ideal, identified = replay.open_loop_rms(run, []), replay.open_loop_rms(run, models)
+    models = identify.plant_models(identify.identify(collect([root / "npd/Prueba_5", root / "pid/Prueba_4"])))
+    ideal, identified = replay.open_loop_rms(run, IDEAL), replay.open_loop_rms(run, models)
     print("open-loop RMS of q per joint, ideal:", ideal.round(4), "identified:", identified.round(4))
     assert identified[:7].mean() < 0.2 * ideal[:7].mean()
     assert np.sum(identified[:7] < ideal[:7]) >= 5
@@ -295,7 +297,7 @@ def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     for seed in (0, 1):
         replayed = yaml.safe_load((tmp_path / "identified" / f"seed-{seed}" / "config.yaml").read_text())
         assert next(m for m in replayed["disturbance"] if m["kind"] == "actuator")["tau"] == plant["draws"][seed]["tau"]
-    measured = replay.measured_summary(identify.collect([rose_log])[0], int(np.sum(read_run(rose_log).t <= 20 + 1e-9)))
+    measured = replay.measured_summary(collect([rose_log])[0], int(np.sum(read_run(rose_log).t <= 20 + 1e-9)))
     for a, axis in enumerate("xyz"):
         assert results["ideal"][("rms", axis)][0] == pytest.approx(measured["rms"][a], rel=1e-12)
     off = {p: max(abs(np.log(results[p][("rms", a)][2])) for a in "xyz") for p in results}
@@ -412,7 +414,7 @@ def test_a_predictions_interval_is_the_central_90_percent_of_its_replays():
 
 
 def test_recovered_needs_a_pid_log(rose_log):
-    run = identify.collect([rose_log])[0]
+    run = collect([rose_log])[0]
     with pytest.raises(ValueError, match="recovered needs a PID log"):
         replay.replay_spec(run, None, "recovered")
     with pytest.raises(SpecError, match="--controller"):
@@ -567,28 +569,31 @@ def test_a_joint_model_that_predicts_worse_than_the_ideal_plant_is_not_adopted(r
     """A gain of 2.5 and a 50 ms delay on arm_1, which the real arm does not have: the logged commands through
     them miss the logged positions by more than the ideal plant does, so arm_1 is made neutral, in the
     draws too; arm_2's lag, which predicts it better than the ideal plant, is kept."""
-    run = identify.collect([rose_log])[0]
-    plant = [
-        {
-            "kind": "actuator",
-            "tau": [0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0],
-            "gain": [1.0, 1.0, 1.0, 2.5, 0.8, 1.0, 1.0, 1.0],
-        },
-        {"kind": "delay", "seconds": [0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0]},
-    ]
+    run = collect([rose_log])[0]
+    plant = Plant(
+        (
+            {
+                "kind": "actuator",
+                "tau": [0.0, 0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0],
+                "gain": [1.0, 1.0, 1.0, 2.5, 0.8, 1.0, 1.0, 1.0],
+            },
+            {"kind": "delay", "seconds": [0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0]},
+        )
+    )
     draws = [{"tau": [0.0, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0, 0.0], "gain": [1.0, 1.0, 1.0, 2.4, 0.8, 1.0, 1.0, 1.0]}]
-    ideal_rms = replay.open_loop_rms(run, [])
+    ideal_rms = replay.open_loop_rms(run, IDEAL)
     assert replay.open_loop_rms(run, plant)[4] < ideal_rms[4]  # arm_2's model is a better one
     adopted, adopted_draws, verdicts = replay.adopted_plant(plant, [run], draws)
     assert [(j, kept) for j, _, _, kept in verdicts] == [(3, False)]
     j, ideal, identified, _ = verdicts[0]
     assert identified > ideal == pytest.approx(ideal_rms[3])
-    assert adopted[0]["gain"][3] == 1.0 and adopted[1]["seconds"][3] == 0.0
-    assert adopted[0]["tau"][4] == 0.3 and adopted[0]["gain"][4] == 0.8  # kept
+    actuator, delay = adopted.models
+    assert actuator["gain"][3] == 1.0 and delay["seconds"][3] == 0.0
+    assert actuator["tau"][4] == 0.3 and actuator["gain"][4] == 0.8  # kept
     assert adopted_draws[0]["gain"][3] == 1.0 and adopted_draws[0]["tau"][4] == 0.25
     np.testing.assert_allclose(replay.open_loop_rms(run, adopted)[3], ideal_rms[3], rtol=1e-12)
-    same, _, none = replay.adopted_plant([], [run])  # the ideal plant has nothing to leave out
-    assert same == [] and none == []
+    same, _, none = replay.adopted_plant(IDEAL, [run])  # the ideal plant has nothing to leave out
+    assert same == IDEAL and none == []
 
 
 def test_the_runs_interval_is_the_other_runs_misses_applied_to_this_prediction():
@@ -654,15 +659,15 @@ def test_the_closed_loop_fit_finds_the_lags_an_open_loop_fit_got_wrong(make_spec
     and from the true plant no structure is adopted (there is nothing left to explain)."""
     from neuralpd.realrobot import closed_loop
 
-    truth = [{"kind": "actuator", "tau": TAUS, "gain": GAINS}]
-    runs = identify.collect(_closed_loop_runs(make_spec, rose_log, tmp_path, truth))
-    wrong = [{"kind": "actuator", "tau": [2 * t for t in TAUS], "gain": GAINS}]
+    truth = Plant(({"kind": "actuator", "tau": TAUS, "gain": GAINS},))
+    runs = collect(_closed_loop_runs(make_spec, rose_log, tmp_path, truth.as_list()))
+    wrong = Plant(({"kind": "actuator", "tau": [2 * t for t in TAUS], "gain": GAINS},))
     durations = [15.0] * len(runs)
     fit = closed_loop.fit(runs, [wrong] * 3, durations)
     assert fit.chosen == [("lag_scale", 0.5)], fit.chosen
     assert all(f == [("lag_scale", 0.5)] for f in fit.fold_chosen.values())
     assert np.all(fit.closed_held_out < 1e-3) and np.all(fit.open_scores > 0.01)
-    np.testing.assert_allclose(fit.plant(wrong)[0]["tau"], TAUS, rtol=1e-9)
+    np.testing.assert_allclose(fit.plant(wrong).model("actuator")["tau"], TAUS, rtol=1e-9)
     drawn = closed_loop.draws_with_structures([{"tau": [2 * t for t in TAUS], "gain": GAINS}], fit.chosen, fit.info)
     np.testing.assert_allclose(drawn[0]["tau"], TAUS, rtol=1e-9)
     assert drawn[0]["gain"] == GAINS and "delay" not in drawn[0]  # identify's draws: lags and gains

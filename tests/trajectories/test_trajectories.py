@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from neuralpd import trajectories
 from neuralpd.spec.load import validate_spec
+from neuralpd.trajectories import registry as trajectories
 
 T = np.array([0.0, 0.7, 2.5, 4.2, 7.5, 13.0, 59.999])
 PI = np.pi

@@ -196,3 +196,55 @@ def replay_residual_correlation(
     energy = np.sum(r**2, axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(energy > 0, np.sum(r[1:] * r[:-1], axis=0) / energy, np.nan)
+
+
+@dataclass
+class ControllerResult:
+    run: str
+    axis: str
+    kind: str
+    kp: float
+    ki: float
+    kd: float
+    explained: float
+    replay_explained: float = float("nan")  # the controller run open loop on the logged errors (controller_fits.py)
+    intervals: tuple = ()  # a PID's ((kp_low, kp_high), (ki_low, ki_high), (kd_low, kd_high)): 90 %, block bootstrap
+    replay_correlation: float = float("nan")  # the lag-1 autocorrelation of what the replay leaves
+    rate_hz: float = float("nan")  # the rate the gains are per sample of: the log's, or the loop's when given
+
+
+GAINS = ("kp", "ki", "kd")
+
+
+EDGE = 0.02  # share of its interval's width within which an estimate sits at the interval's edge
+
+
+RESOLVED = 1e-3  # an interval narrower than this share of its gain pins the gain down, wherever it sits in it
+
+
+def not_identifiable(c: ControllerResult) -> list[str]:
+    """The PID gains a log cannot pin down: those whose 90 % interval spans zero, or is wider than
+    RESOLVED of the gain with the estimate outside it or at its edge (within EDGE of its width): the
+    bootstrap's spread is then the data's, not the gain's. A gain known to RESOLVED (an exact fit's
+    interval has a width of rounding) is identifiable."""
+    out = []
+    for name, (low, high) in zip(GAINS, c.intervals or ()):
+        value = getattr(c, name)
+        if not np.all(np.isfinite([low, high, value])):
+            continue
+        width = high - low
+        if width <= RESOLVED * abs(value):
+            continue
+        if low <= 0.0 <= high or not (low + EDGE * width < value < high - EDGE * width):
+            out.append(name)
+    return out
+
+
+def per_loop_sample(kp, ki, kd, intervals, steps: float):
+    """A PID's gains per log sample as the loop's, which ran `steps` times per log sample: the running
+    sum takes `steps` loop samples per log sample (ki / steps), a first difference a `steps`-th of the
+    log's (kd * steps, for an error smooth within a log step); kp unchanged."""
+    scale = (1.0, 1.0 / steps, steps)
+    gains = tuple(g * k for g, k in zip((kp, ki, kd), scale))
+    bands = tuple(tuple(v * k for v in band) for band, k in zip(intervals, scale)) if intervals else intervals
+    return gains, bands
