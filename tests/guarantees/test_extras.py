@@ -175,6 +175,20 @@ def test_a_fresh_venv_with_the_base_install_runs_an_experiment(tmp_path):
     assert not installed & {"dask", "distributed", "optuna", "pandas", "mujoco", "gymnasium", "rosbags", "statsmodels"}
     command = venv / "bin" / "neuralpd"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    # the package's data files are in the wheel: the reports' templates, the robot descriptions
+    listed = subprocess.run(
+        [
+            venv / "bin" / "python",
+            "-c",
+            "import importlib.resources as r; t = r.files('neuralpd') / 'outputs' / "
+            "'templates'; print(sorted(p.name for p in t.iterdir()))",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+    )
+    assert listed.stdout.strip() == str(sorted(p.name for p in (ROOT / "neuralpd/outputs/templates").iterdir())), listed
     done = subprocess.run(
         [command, "run", ROOT / "configs" / "rose.yaml", "--set", "duration=1", "--out", "r"],
         capture_output=True,
