@@ -108,6 +108,8 @@ robustness: setup
 # (stats.csv; the sentences, the ranking across conditions, in comparison.md). The primary measure is
 # RMS on every axis.
 STUDY := runs/studies
+# a run that diverges (exit 3) is an answer the comparison reports; any other failure stops the campaign
+OR_DIVERGED := || [ $$? -eq 3 ]
 WINDOW := --set 'metrics.window=[5, 60]'
 ROSE := --set trajectory.kind=rose --set output.mcap=false --seeds 20
 LAG := --set 'disturbance=[{kind: actuator, tau: 0.1}]'
@@ -123,15 +125,15 @@ studies: setup
 	$(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) --set name=rose-pid-ff-tuned --out $(STUDY)/rose-pid-ff-tuned > /dev/null
 	$(BIN)/neuralpd compare $(STUDY)/rose-snpd-paper $(STUDY)/rose-snpd-tuned $(STUDY)/rose-pid-paper $(STUDY)/rose-pid-tuned \
 	  $(STUDY)/rose-pid-ff-tuned --out $(STUDY)/report
-	$(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) $(LAG) --set name=lag-snpd-tuned --out $(STUDY)/lag-snpd-tuned > /dev/null || true
-	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) $(LAG) --set name=lag-pid-tuned --out $(STUDY)/lag-pid-tuned > /dev/null || true
-	$(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) $(LAG) --set name=lag-pid-ff-tuned --out $(STUDY)/lag-pid-ff-tuned > /dev/null || true
+	$(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) $(LAG) --set name=lag-snpd-tuned --out $(STUDY)/lag-snpd-tuned > /dev/null $(OR_DIVERGED)
+	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) $(LAG) --set name=lag-pid-tuned --out $(STUDY)/lag-pid-tuned > /dev/null $(OR_DIVERGED)
+	$(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) $(LAG) --set name=lag-pid-ff-tuned --out $(STUDY)/lag-pid-ff-tuned > /dev/null $(OR_DIVERGED)
 	@if [ -n "$(YOUBOT_LOGS)" ]; then \
 	  $(BIN)/neuralpd identify "$(YOUBOT_LOGS)/Experimental results" --no-figures --out $(STUDY)/identified > /dev/null && \
 	  real=$$($(BIN)/python -c "import sys, yaml; print(yaml.safe_dump(yaml.safe_load(open(sys.argv[1]))['disturbance'], default_flow_style=True, width=10**6).strip())" $(STUDY)/identified/plant.yaml) && \
-	  { $(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-snpd-tuned --out $(STUDY)/real-snpd-tuned > /dev/null || true; } && \
-	  { $(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-tuned --out $(STUDY)/real-pid-tuned > /dev/null || true; } && \
-	  { $(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-ff-tuned --out $(STUDY)/real-pid-ff-tuned > /dev/null || true; }; \
+	  { $(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-snpd-tuned --out $(STUDY)/real-snpd-tuned > /dev/null $(OR_DIVERGED); } && \
+	  { $(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-tuned --out $(STUDY)/real-pid-tuned > /dev/null $(OR_DIVERGED); } && \
+	  { $(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-ff-tuned --out $(STUDY)/real-pid-ff-tuned > /dev/null $(OR_DIVERGED); }; \
 	fi
 	@# the real-* runs exist only once the recipe has made them: listed by the shell then, not by make's
 	@# $$(wildcard), which is expanded before the recipe's first line runs

@@ -45,7 +45,7 @@ INNER = {
         ["sim2real"],
     ],
     "studies": [["executors", "study_file", "report"], ["study_dir"], ["seeds"], ["confirm", "sweep"], ["tune"]],
-    "gym": [["render", "sb3"], ["single"], ["policies", "vector"], ["learned"]],
+    "gym": [["episode", "render", "sb3"], ["single"], ["policies", "vector"], ["learned"]],
     "analysis": [["groups", "runs", "listing"], ["alignment", "factor_curves", "figures", "tasks"], ["compare"]],
 }
 

@@ -5,11 +5,10 @@ with the `rl` extra)."""
 
 import gymnasium
 
+from neuralpd.gym.episode import BOUND, U_MAX
 from neuralpd.gym.policies import BatchedPolicy, BuiltinPolicy, policy
 from neuralpd.gym.single import (
-    BOUND,
     OBSERVATIONS,
-    U_MAX,
     EpisodeSummary,
     FlatObservation,
     FlatVectorObservation,

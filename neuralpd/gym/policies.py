@@ -8,7 +8,7 @@ from numba import njit
 from neuralpd.controllers.registry import controller_step
 from neuralpd.core import seeding
 from neuralpd.experiment import initial_weights
-from neuralpd.gym.single import _spec
+from neuralpd.gym.episode import spec_of
 
 
 class BuiltinPolicy:
@@ -122,7 +122,7 @@ def policy(kind: str, spec, seed: int | None = None, num_envs: int | None = None
     """
     from neuralpd.controllers.registry import BY_KIND
 
-    spec = _spec(spec)
+    spec = spec_of(spec)
     if kind not in BY_KIND:
         raise ValueError(f"{kind!r}: one of {', '.join(sorted(BY_KIND))}")
     if spec.controller.kind != kind:

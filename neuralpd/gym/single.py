@@ -35,29 +35,14 @@ from numba import njit
 
 from neuralpd.contracts import Observation
 from neuralpd.disturbances.registry import fresh_state, observed
-from neuralpd.experiment import BLOCK_STEPS, assemble, build_robot, loop_params, times
+from neuralpd.experiment import BLOCK_STEPS, assemble, build_robot, loop_params
+from neuralpd.gym.episode import BOUND, FEED_ROWS, U_MAX, Episode, cost, into_rows
 from neuralpd.robots import analytic
 from neuralpd.robots.youbot_robot import AnalyticKinematics
 from neuralpd.simulation import loop
-from neuralpd.spec import timing
-from neuralpd.trajectories.registry import reference, velocity
 
-
-def _spec(spec):
-    from neuralpd.spec.load import spec_from
-
-    return spec_from(spec)
-
-
-# m/s: the Cartesian action's bound by default: no built-in controller reaches it on the shipped configs (MNPD's
-# tanh output stays below 1 m/s), and it is the [-1, 1] learners want
-U_MAX = 1.0
-BOUND = 1.0e3  # m, m/s, rad: the finite bound of an observation nothing physical bounds (a workspace is metres)
 OBSERVATIONS = ("default", "full", "memory")
 RENDER_MODES = ("rgb_array", "human")
-FEED_ROWS = (
-    1000  # steps per feed of the measures (the vector env's too: the same chunks give the same sums, bit for bit)
-)
 SHOWN = {  # the observation's keys; Gymnasium's Dict sorts them
     "default": ("e", "x_ref", "xdot_ref", "q", "t"),
     "full": ("t", "dt", "e", "x", "x_ref", "xdot_ref", "q", "J"),
@@ -77,26 +62,6 @@ def _action_check(a, low, high):
         if a[i] < low[i] or a[i] > high[i]:
             outside = True
     return 2 if outside else 0
-
-
-@njit(cache=True)
-def _into_rows(rows_e, rows_t, rows_u, rows_qdot, i, error, t, u, qdot):
-    """The step's row into the block the measures are fed (one compiled call for four numpy writes)."""
-    rows_e[i] = error
-    rows_t[i] = t
-    rows_u[i] = u
-    rows_qdot[i] = qdot
-
-
-@njit(cache=True)
-def _cost(error, u, weights, effort):
-    """w . error^2 + effort |u|^2: the reward's cost on the error after the step."""
-    cost = 0.0
-    for a in range(3):
-        cost += weights[a] * error[a] * error[a]
-    if effort != 0.0:  # 0 * inf would be NaN for a huge action
-        cost += effort * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-    return cost
 
 
 @njit(cache=True)
@@ -133,22 +98,13 @@ def _fast_step(
         return reason, 0.0
     for c in range(q.shape[0]):
         q[c] += dt * qdot[c]
-    _into_rows(rows_e, rows_t, rows_u, rows_qdot, i, error, t, u, qdot)
+    into_rows(rows_e, rows_t, rows_u, rows_qdot, i, error, t, u, qdot)
     x_new = analytic.fk_position(q, g)
     J[:, :] = analytic.position_jacobian(q, g)
     for a in range(3):
         x[a] = x_new[a]
         e[a] = x_ref_next[a] - x_new[a]
-    return reason, _cost(e, u, weights, effort)
-
-
-@njit(cache=True)
-def _inside(q, low, high):
-    """q within the observation's bounds (the plant's own q is what moves)."""
-    out = np.empty_like(q)
-    for i in range(q.shape[0]):
-        out[i] = min(max(q[i], low[i]), high[i])
-    return out
+    return reason, cost(e, u, weights, effort)
 
 
 @njit(cache=True)
@@ -229,7 +185,7 @@ def _box(low, high, shape, dtype=np.float64) -> spaces.Box:
     )
 
 
-class TrackingEnv(gymnasium.Env):
+class TrackingEnv(Episode, gymnasium.Env):
     """The end effector following the spec's trajectory under the policy's commands.
 
     Examples:
@@ -328,7 +284,7 @@ class TrackingEnv(gymnasium.Env):
 
         # where the measures spill the errors past RunMeasures' memory (an episode over 250,000 steps):
         # made only then, removed when the measures finish or the env closes
-        self._spill = Path(tempfile.gettempdir()) / f"neuralpd-env-{os.getpid()}-{uuid.uuid4().hex[:8]}.f64"
+        self.spill_path = Path(tempfile.gettempdir()) / f"neuralpd-env-{os.getpid()}-{uuid.uuid4().hex[:8]}.f64"
 
     @property
     def spec(self):
@@ -377,9 +333,9 @@ class TrackingEnv(gymnasium.Env):
             np.zeros(self.n_joints, np.bool_),
         )
         # the run's own streaming measures, fed a block at a time: info["summary"] at the episode's end
-        self._drop_measures()
+        self.drop_measures()
         self.measures = metrics.RunMeasures(
-            self._spill,
+            self.spill_path,
             self.speed_limit,
             spec.metrics.window,
             spec.metrics.steady,
@@ -401,134 +357,18 @@ class TrackingEnv(gymnasium.Env):
                 tau_limited=np.zeros((size, self.n_joints), np.bool_),
             )
         self.filled = 0
-        return self._observe(), {"seed": int(seed), "error": self.error.copy()}
-
-    def _drop_measures(self) -> None:
-        if self.measures is not None:  # an episode left unfinished: its spill, if any, goes
-            self.measures.close()
-            self.measures = None
-            self._spill.unlink(missing_ok=True)
+        return self.observe(), {"seed": int(seed), "error": self.error.copy()}
 
     def close(self):
-        self._drop_measures()
+        self.drop_measures()
         if self.figure is not None:
             self.figure.close()
             self.figure = None
         super().close()
 
-    def _row(self, k: int) -> int:
-        """Step k's row in the current block, the next block made first when k has left this one (steps
-        come in order, so memory holds one block whatever the episode's length)."""
-        if k >= self.block_end and self.block_end < self.n:
-            spec, start = self.episode_spec, self.block_end
-            size = min(self.BLOCK_STEPS, self.n - start)
-            shared = self.reference_blocks
-            if shared is not None and start in shared:  # the vector env's sub-envs: one spec, one reference
-                self.t, self.x_ref, self.xdot_ref, self.dts = shared[start]
-            else:
-                self.t = times(spec, start, size)
-                self.x_ref = reference(self.t, spec.trajectory)
-                self.xdot_ref = velocity(self.t, spec.trajectory)  # as a v2 controller's Observation has it
-                self.dts = timing.step_lengths(spec.timing, spec.dt, start, size)
-                if shared is not None:
-                    while len(shared) >= 8:  # the few blocks the sub-envs are in (the oldest goes first)
-                        shared.pop(next(iter(shared)))
-                    shared[start] = (self.t, self.x_ref, self.xdot_ref, self.dts)
-            self.plant = self.source.block(size)
-            self.block_start, self.block_end = start, start + size
-        return k - self.block_start
-
-    def _observe(self) -> dict:
-        k = self._row(min(self.k, self.n - 1))
-        x, self.J, measured = loop.measure(
-            self.kin, self.q, self.plant, k, self.observed
-        )  # the Python loop's own reading
-        self.x, self.e = measured, self.x_ref[k] - measured  # what a controller sees: the measured position
-        self.error = self.x_ref[k] - x  # what the run's summary measures: the true one
-        return self._observation(k)
-
-    def _observation(self, k: int, t=None, x_ref=None, xdot_ref=None) -> dict:
-        t = float(self.t[k]) if t is None else t
-        x_ref = self.x_ref[k] if x_ref is None else x_ref
-        xdot_ref = self.xdot_ref[k] if xdot_ref is None else xdot_ref
-        q = _inside(self.q, *self.q_bounds)
-        if self.observation_kind == "default":
-            return {"e": self.e.copy(), "x_ref": x_ref.copy(), "xdot_ref": xdot_ref.copy(), "q": q, "t": np.array([t])}
-        if self.memory:
-            return {
-                "e": self.e.copy(),
-                "e_int": self.e_int.copy(),
-                "e_prev": self.e_prev.copy(),
-                "x_ref": x_ref.copy(),
-                "xdot_ref": xdot_ref.copy(),
-                "q": q,
-                "t": np.array([t]),
-            }
-        return {
-            "t": np.array([t]),
-            "dt": np.array([float(self.dts[min(k, len(self.dts) - 1)])]),
-            "e": self.e.copy(),
-            "x": np.clip(self.x, -BOUND, BOUND),
-            "x_ref": x_ref.copy(),
-            "xdot_ref": xdot_ref.copy(),
-            "q": q,
-            "J": np.clip(self.J, -BOUND, BOUND),
-        }
-
-    def _record(self, row: int, u, qdot) -> None:
-        """The step's error (the one its action answered: the step's own), time, command and rates into
-        the block the measures are fed."""
-        i, r = self.filled, self.rows
-        _into_rows(r["e"], r["t"], r["u"], r["qdot"], i, self.error, float(self.t[row]), u, qdot)
-        if self.limits:
-            r["limited"][i] = bool(self.saturated.any() or self.at_limit.any())
-        if self.dynamics is not None:
-            r["tau"][i], r["qvel"][i], r["tau_limited"][i] = (
-                self.dynamics.tau,
-                self.dynamics.qvel,
-                self.dynamics.limited,
-            )
-        self.filled += 1
-        if self.filled == len(r["t"]):
-            self._feed()
-
-    def _feed(self) -> None:
-        n, r = self.filled, self.rows
-        if n:
-            torques = None if self.dynamics is None else (r["tau"][:n], r["qvel"][:n], r["tau_limited"][:n])
-            # contiguous copies where the rows are a vector env's strided views (numpy's sums of the same
-            # numbers along a strided axis take other paths)
-            c = np.ascontiguousarray
-            self.measures.update(
-                c(r["e"][:n]),
-                c(r["t"][:n]),
-                c(r["u"][:n]),
-                c(r["qdot"][:n]),
-                c(r["limited"][:n]) if self.limits else None,
-                torques,
-            )
-        self.filled = 0
-
-    def _summary(self) -> dict:
-        self._feed()
-        summary = self.measures.finish()
-        self.measures = None
-        return summary
-
-    def _after_last_step(self, row: int) -> dict:
-        """The observation after the episode's last action: the pose at t_n + dt, its true error against
-        the reference there (one sample past the run's, which its measures never see)."""
-        t = np.array([float(self.t[row] + self.dts[row])])
-        x_ref = reference(t, self.episode_spec.trajectory)[0]
-        xdot_ref = velocity(t, self.episode_spec.trajectory)[0]
-        x, self.J = self.kin.fk_and_jacobian(self.q)
-        self.x, self.error = x, x_ref - x
-        self.e = self.error.copy()  # no draw past the run: the true error
-        return self._observation(row, float(t[0]), x_ref, xdot_ref)
-
     def _plant_step(self, action) -> tuple[int, float, np.ndarray | None]:
         """One plant step under the held action: (reason, reward after it, observation or None)."""
-        row = self._row(self.k)
+        row = self.block_row(self.k)
         before = self.e.copy() if self.memory else None  # the error this step answers, for the memory
         if self.fast and row + 1 < len(self.t) and self.k + 1 < self.n and self.filled + 1 < len(self.rows["t"]):
             return self._compiled_plant_step(row, action, before)
@@ -573,20 +413,20 @@ class TrackingEnv(gymnasium.Env):
             )  # the loop's own
         if reason != loop.OK:
             return reason, 0.0, None
-        self._record(row, u, qdot)
+        self.record_step(row, u, qdot)
         self.k += 1
         if before is not None:
             self._remember(before, self.dts[row])
         if self.k >= self.n:
-            observation = self._after_last_step(row)
+            observation = self.after_last_step(row)
         elif self.fast:
-            k = self._row(self.k)
+            k = self.block_row(self.k)
             self.J, self.x, self.e = J, x, self.x_ref[k] - x
             self.error = self.e  # no measurement model: the measured error is the true one
-            observation = self._observation(k)
+            observation = self.observation_at(k)
         else:
-            observation = self._observe()
-        return loop.OK, -_cost(self.error, u, self.weights, self.effort), observation
+            observation = self.observe()
+        return loop.OK, -cost(self.error, u, self.weights, self.effort), observation
 
     def _compiled_plant_step(self, row: int, action, before) -> tuple[int, float, np.ndarray | None]:
         """_plant_step within the block and the feed on the fast path: the whole step in one compiled
@@ -622,7 +462,7 @@ class TrackingEnv(gymnasium.Env):
         self.error = self.e  # no measurement model: the measured error is the true one
         if before is not None:
             self._remember(before, self.dts[row])
-        return loop.OK, -cost, self._observation(row + 1)
+        return loop.OK, -cost, self.observation_at(row + 1)
 
     def _remember(self, e, dt) -> None:
         """The memory after a step that answered e and lasted dt: in place (a vector env's views)."""
@@ -661,8 +501,13 @@ class TrackingEnv(gymnasium.Env):
             reason, r, observation = self._plant_step(action)
             if reason != loop.OK:
                 self.over = True
-                info = {"diverged": True, "error": self.error.copy(), "clipped": clipped, "summary": self._summary()}
-                return self._observation(self._row(min(self.k, self.n - 1))), reward, True, False, info
+                info = {
+                    "diverged": True,
+                    "error": self.error.copy(),
+                    "clipped": clipped,
+                    "summary": self.finish_summary(),
+                }
+                return self.observation_at(self.block_row(min(self.k, self.n - 1))), reward, True, False, info
             reward += r
             if self.k >= self.n:
                 break
@@ -670,7 +515,7 @@ class TrackingEnv(gymnasium.Env):
         self.over = self.k >= self.n or self.elapsed >= self.step_limit
         info = {"error": self.error.copy(), "clipped": clipped}
         if self.over:
-            info["summary"] = self._summary()
+            info["summary"] = self.finish_summary()
         return observation, reward, False, self.over, info
 
     def summary_so_far(self) -> dict:
@@ -679,7 +524,7 @@ class TrackingEnv(gymnasium.Env):
         if self.measures is None:
             raise gymnasium.error.ResetNeeded("no episode under way: call reset() first")
         self.over = True
-        return self._summary()
+        return self.finish_summary()
 
     def render(self):
         """A frame of the robot (its links from forward kinematics), the end effector, the reference's
@@ -691,7 +536,7 @@ class TrackingEnv(gymnasium.Env):
 
         if self.figure is None:
             self.figure = render.Scene(self.robot, self.run_spec)
-        k = self._row(min(self.k, self.n - 1))
+        k = self.block_row(min(self.k, self.n - 1))
         frame = self.figure.draw(self.q, self.x_ref[k], float(self.t[k]))
         if self.render_mode == "human":
             self.figure.show(frame)

@@ -41,7 +41,8 @@ from neuralpd.controllers.registry import BY_KIND as BUILTIN_CONTROLLERS
 from neuralpd.controllers.registry import CODES, controller_step
 from neuralpd.disturbances.registry import BY_KIND as BUILTIN_MODELS
 from neuralpd.disturbances.registry import plant_observe_call, plant_step_call
-from neuralpd.gym.single import BOUND, FEED_ROWS, U_MAX, TrackingEnv, _cost, joint_command
+from neuralpd.gym.episode import BOUND, FEED_ROWS, U_MAX, cost
+from neuralpd.gym.single import TrackingEnv, joint_command
 from neuralpd.robots import analytic
 from neuralpd.robots.youbot_robot import AnalyticKinematics
 from neuralpd.simulation.loop import OK, check, resolved_rates
@@ -162,7 +163,7 @@ def _plant_step_of(
     for a in range(3):
         E[i, a] = XR[r, i, a] - XM[i, a]
         ERR[i, a] = XR[r, i, a] - x[a]
-    REWARD[i] -= _cost(ERR[i], u, weights, effort)
+    REWARD[i] -= cost(ERR[i], u, weights, effort)
     for a in range(3):  # the observation's rows that the stacked state does not hold as they are
         o_xr[i, a] = XR[r, i, a]
         o_xdr[i, a] = XDR[r, i, a]
@@ -506,7 +507,7 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         self.num_envs = n = int(num_envs)
         self.envs = [template] + [copy.copy(template) for _ in range(n - 1)]
         for env in self.envs[1:]:  # each its own spill file for the measures (made only past 250,000 steps)
-            env._spill = Path(tempfile.gettempdir()) / f"neuralpd-env-{os.getpid()}-{uuid.uuid4().hex[:8]}.f64"
+            env.spill_path = Path(tempfile.gettempdir()) / f"neuralpd-env-{os.getpid()}-{uuid.uuid4().hex[:8]}.f64"
         self.single_observation_space = template.observation_space
         self.single_action_space = template.action_space
         self.observation_space = batch_space(self.single_observation_space, n)
@@ -806,28 +807,28 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             for i in np.flatnonzero(active & (reason != OK)):  # diverged: the single env's answer
                 env = self.envs[i]
                 self._lend(i)
-                special[i] = env._observation(env._row(min(env.k, env.n - 1)))
-                ended[i] = env._summary()
+                special[i] = env.observation_at(env.block_row(min(env.k, env.n - 1)))
+                ended[i] = env.finish_summary()
                 terminated[i], active[i] = True, False
             for i in np.flatnonzero(active & (needs == EPISODE_END)):
                 env = self.envs[i]
                 self._lend(i)
-                special[i] = env._after_last_step(int(self.ROW[i]))
-                reward[i] += -_cost(env.error, self.U[i], template.weights, template.effort)
+                special[i] = env.after_last_step(int(self.ROW[i]))
+                reward[i] += -cost(env.error, self.U[i], template.weights, template.effort)
                 self.ERR[i] = env.error
-                ended[i] = env._summary()
+                ended[i] = env.finish_summary()
                 truncated[i], active[i] = True, False
             for i in np.flatnonzero(active & (needs == BLOCK_END)):
                 env = self.envs[i]
                 self._lend(i)
                 if env.filled == len(env.rows["t"]):
-                    env._feed()
+                    env.feed_measures()
                     self.FILLED[i] = 0
-                special[i] = env._observe()  # loads the next block when k has left this one
+                special[i] = env.observe()  # loads the next block when k has left this one
                 if env.block_end != self.BLOCK_END[i]:
                     self._adopt_block(i)
                 self._adopt_reading(i)
-                reward[i] += -_cost(env.error, self.U[i], template.weights, template.effort)
+                reward[i] += -cost(env.error, self.U[i], template.weights, template.effort)
             active &= frames > 0
             if not active.any():
                 break
@@ -835,7 +836,7 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         for i in np.flatnonzero(stepping & ~(terminated | truncated) & (self.ELAPSED >= template.step_limit)):
             env = self.envs[i]  # max_episode_steps reached before the spec's end: truncated, its summary given
             self._lend(i)
-            ended[i] = env._summary()
+            ended[i] = env.finish_summary()
             truncated[i] = True
         o_xr, o_xdr, o_t, o_dt, o_q, e_int, e_prev = OBS
         observations = {"e": self.E.copy(), "x_ref": o_xr, "xdot_ref": o_xdr, "q": o_q, "t": o_t}

@@ -8,8 +8,8 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import neuralpd.gym as ng
+from neuralpd.gym.episode import FEED_ROWS
 from neuralpd.gym.sb3 import sb3_step
-from neuralpd.gym.single import FEED_ROWS
 
 NOISY = [
     {"kind": "measurement_noise", "std": 1e-4},

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import neuralpd.gym as ng
-from neuralpd.gym.single import FEED_ROWS
+from neuralpd.gym.episode import FEED_ROWS
 
 # a low divergence bound: the PID's actions stay under it, a constant push toward the workspace's edge does not
 SPEC = {
