@@ -92,7 +92,7 @@ def draw_all(jobs: list[tuple]) -> list:
         _JOBS.clear()
 
 
-def _legend_below(fig, handles, labels, ncol=None):
+def legend_below(fig, handles, labels, ncol=None):
     """One legend for the figure, under its axes: never on the data."""
     if handles:
         fig.legend(handles, labels, loc="outside lower center", ncol=ncol or min(len(labels), 4), frameon=False)
@@ -148,7 +148,7 @@ def response(runs, stem: Path, title: str = "") -> list[Path]:
             err.set_title(f"({'BDF'[a]}) tracking error, {AXES[a]}", loc="left")
         for ax in axes[-1]:
             ax.set_xlabel("t (s)")
-        _legend_below(fig, *axes[0, 0].get_legend_handles_labels())
+        legend_below(fig, *axes[0, 0].get_legend_handles_labels())
         fig.suptitle(title or "System response")
         return save(fig, stem)
 
@@ -182,7 +182,7 @@ def tracking(runs, stem: Path, title: str = "") -> list[Path]:
             ax.set_ylabel("u (m/s)")
             ax.set_title(f"({chr(65 + 2 * n + k)}) control signals", loc="left")
         ref_handles, ref_labels = axes[0, 0].get_legend_handles_labels() if runs else ([], [])
-        _legend_below(fig, ref_handles + list(handles.values()), ["reference", "actual path"] + list(handles), ncol=5)
+        legend_below(fig, ref_handles + list(handles.values()), ["reference", "actual path"] + list(handles), ncol=5)
         fig.suptitle(title or "Trajectory following and control signals")
         return save(fig, stem)
 
@@ -215,7 +215,7 @@ def joint_velocities(runs, stem: Path) -> list[Path]:
             ax.set_ylabel("qdot (m/s, rad/s)")
         axes[-1, 0].set_xlabel("t (s)")
         handles, labels = axes[0, 0].get_legend_handles_labels()
-        _legend_below(fig, handles, labels, ncol=min(len(labels), 8) or 1)
+        legend_below(fig, handles, labels, ncol=min(len(labels), 8) or 1)
         fig.suptitle("Joint velocities")
         return save(fig, stem)
 
@@ -464,6 +464,6 @@ def factor_figure(key: str, series, stem: Path) -> list[Path] | None:
             ax.set_title(f"{measure.label}{' on ' + AXES[axis] if measure.per_axis else ''}", loc="left")
             ax.set_ylabel(f"{measure.label}{unit}")
             ax.set_xlabel(key)
-        _legend_below(fig, handles, [h.get_label() for h in handles])
+        legend_below(fig, handles, [h.get_label() for h in handles])
         fig.suptitle(f"Against {key}: the mean over seeds (points) and their range (bars); x at the top: none finished")
         return save(fig, stem)

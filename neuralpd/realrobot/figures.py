@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd.analysis.figures import AXES, STYLE, _legend_below, plt, save
+from neuralpd.analysis.figures import AXES, STYLE, legend_below, plt, save
 
 MAX_POINTS = 4000
 
@@ -60,7 +60,7 @@ def prediction(
         axes[-1].set_xlabel("t (s)")
         if title:
             fig.suptitle(title)
-        _legend_below(fig, handles, [h.get_label() for h in handles])
+        legend_below(fig, handles, [h.get_label() for h in handles])
         return save(fig, stem)
 
 
@@ -91,5 +91,5 @@ def weights(
             ax.set_xlabel("t (s)")
         if title:
             fig.suptitle(title)
-        _legend_below(fig, handles, [h.get_label() for h in handles])
+        legend_below(fig, handles, [h.get_label() for h in handles])
         return save(fig, stem)
