@@ -305,83 +305,98 @@ class Alignment(StrEnum):
     paper = "paper"
 
 
+# the arguments and options of `neuralpd compare`
+CompareRuns = Annotated[
+    list[Path],
+    typer.Argument(metavar="RUN...", help="run directories or multi-seed directories", show_default=False),
+]
+CompareOut = Annotated[Path | None, typer.Option("--out", help="directory to write; default runs/<UTC time>-compare")]
+CompareAlign = Annotated[
+    Alignment,
+    typer.Option("--align", help="own: each run against its own reference; paper: the published tables' way"),
+]
+CompareReference = Annotated[
+    str | None,
+    typer.Option("--reference", help="with --align paper: the run whose x_ref every run is measured against"),
+]
+CompareUntil = Annotated[float | None, typer.Option("--until", help="with --align paper: keep t <= T (s)")]
+CompareAlpha = Annotated[
+    float, typer.Option("--alpha", help="significance level of the statistics over seeds (after Holm's adjustment)")
+]
+CompareWindow = Annotated[
+    str | None,
+    typer.Option(
+        "--window",
+        metavar="T0,T1",
+        help="measure every run over t0 <= t <= t1 (s), from its log, instead of its summary.csv",
+    ),
+]
+ComparePrimary = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--primary",
+        metavar="MEASURE[.AXIS]",
+        help="the measures the question is about (repeatable or a comma list: "
+        "rms is every axis, rms.y one axis); Holm corrects over these only; default: the specs' metrics.primary, "
+        "else rms",
+    ),
+]
+CompareTest = Annotated[
+    str,
+    typer.Option(
+        "--test",
+        help="wilcoxon (Mann-Whitney unpaired), t (Welch unpaired), or auto: "
+        "the t test where Shapiro-Wilk does not reject and n >= 8",
+    ),
+]
+CompareMinEffect = Annotated[
+    str,
+    typer.Option(
+        "--min-effect",
+        metavar="FRACTION",
+        help="differences below this share of the first group's mean are practically equal, never bold",
+    ),
+]
+CompareDetect = Annotated[
+    str | None,
+    typer.Option(
+        "--detect",
+        metavar="FRACTION",
+        help="also the seeds needed to detect this relative difference (5%) at 80 % power",
+    ),
+]
+CompareAcrossTasks = Annotated[
+    bool, typer.Option("--across-tasks", help="also test pairs on different trajectories, robots or durations")
+]
+CompareAllPairs = Annotated[
+    bool, typer.Option("--all-pairs", help="also test pairs whose specs differ in more than one factor")
+]
+CompareTarget = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--target",
+        metavar="MEASURE=VALUE",
+        help="across tasks: the optimality gap to this value (repeatable: --target rms=1e-3)",
+    ),
+]
+
+
 @app.command()
 def compare(
-    runs: Annotated[
-        list[Path],
-        typer.Argument(metavar="RUN...", help="run directories or multi-seed directories", show_default=False),
-    ],
-    out: Annotated[
-        Path | None, typer.Option("--out", help="directory to write; default runs/<UTC time>-compare")
-    ] = None,
-    align: Annotated[
-        Alignment,
-        typer.Option("--align", help="own: each run against its own reference; paper: the published tables' way"),
-    ] = Alignment.own,
-    reference: Annotated[
-        str | None,
-        typer.Option("--reference", help="with --align paper: the run whose x_ref every run is measured against"),
-    ] = None,
-    until: Annotated[float | None, typer.Option("--until", help="with --align paper: keep t <= T (s)")] = None,
-    alpha: Annotated[
-        float, typer.Option("--alpha", help="significance level of the statistics over seeds (after Holm's adjustment)")
-    ] = 0.05,
-    window: Annotated[
-        str | None,
-        typer.Option(
-            "--window",
-            metavar="T0,T1",
-            help="measure every run over t0 <= t <= t1 (s), from its log, instead of its summary.csv",
-        ),
-    ] = None,
-    primary: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--primary",
-            metavar="MEASURE[.AXIS]",
-            help="the measures the question is about (repeatable or a comma list: "
-            "rms is every axis, rms.y one axis); Holm corrects over these only; default: the specs' metrics.primary, "
-            "else rms",
-        ),
-    ] = None,
-    test: Annotated[
-        str,
-        typer.Option(
-            "--test",
-            help="wilcoxon (Mann-Whitney unpaired), t (Welch unpaired), or auto: "
-            "the t test where Shapiro-Wilk does not reject and n >= 8",
-        ),
-    ] = "wilcoxon",
-    min_effect: Annotated[
-        str,
-        typer.Option(
-            "--min-effect",
-            metavar="FRACTION",
-            help="differences below this share of the first group's mean are practically equal, never bold",
-        ),
-    ] = "1%",
-    detect: Annotated[
-        str | None,
-        typer.Option(
-            "--detect",
-            metavar="FRACTION",
-            help="also the seeds needed to detect this relative difference (5%) at 80 % power",
-        ),
-    ] = None,
-    across_tasks: Annotated[
-        bool, typer.Option("--across-tasks", help="also test pairs on different trajectories, robots or durations")
-    ] = False,
-    all_pairs: Annotated[
-        bool, typer.Option("--all-pairs", help="also test pairs whose specs differ in more than one factor")
-    ] = False,
-    target: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--target",
-            metavar="MEASURE=VALUE",
-            help="across tasks: the optimality gap to this value (repeatable: --target rms=1e-3)",
-        ),
-    ] = None,
+    runs: CompareRuns,
+    out: CompareOut = None,
+    align: CompareAlign = Alignment.own,
+    reference: CompareReference = None,
+    until: CompareUntil = None,
+    alpha: CompareAlpha = 0.05,
+    window: CompareWindow = None,
+    primary: ComparePrimary = None,
+    test: CompareTest = "wilcoxon",
+    min_effect: CompareMinEffect = "1%",
+    detect: CompareDetect = None,
+    across_tasks: CompareAcrossTasks = False,
+    all_pairs: CompareAllPairs = False,
+    target: CompareTarget = None,
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
     from neuralpd.analysis import groups
@@ -497,76 +512,88 @@ LogRunsArg = Annotated[
 ]
 
 
+# the arguments and options of `neuralpd identify`
+IdentifyOut = Annotated[
+    Path | None,
+    typer.Option(
+        "--out",
+        help="directory to write (must not exist or be empty); default runs/<UTC time>-identify-<4 hex>",
+        show_default=False,
+    ),
+]
+IdentifyHoldOut = Annotated[
+    list[Path] | None, typer.Option("--hold-out", help="runs to validate on, not fit on (repeatable)")
+]
+IdentifyNoFigures = Annotated[bool, typer.Option("--no-figures", help="skip the SNPD weights figures")]
+IdentifyFit = Annotated[
+    str | None,
+    typer.Option(
+        "--fit",
+        help="open: each joint's response to the logged commands; closed: then the model structures "
+        "(latency, delays, lag scale, rate limit, stiction, base frame) that best predict the runs in "
+        "closed loop, held out one at a time; default closed (docs: guides/sim2real.md)",
+        show_default=False,
+    ),
+]
+IdentifyController = Annotated[
+    str | None,
+    typer.Option(
+        "--controller",
+        help="pid or snpd: the controller of runs whose logs do not say (imported bags, CSV "
+        "logs); the closed-loop fit needs it",
+        show_default=False,
+    ),
+]
+IdentifyMisses = Annotated[
+    bool,
+    typer.Option(
+        "--misses/--no-misses",
+        help="replay each fitted run under the plant identified without it, for "
+        "plant.yaml's misses: (what replay widens its interval by)",
+    ),
+]
+IdentifyContinuous = Annotated[
+    bool,
+    typer.Option(
+        "--continuous/--no-continuous",
+        help="also fit each joint in continuous time (delays below the sample "
+        "period; the lag of a loop faster than its log): identification.csv's "
+        "*_continuous rows",
+    ),
+]
+IdentifyLoopRate = Annotated[
+    float | None,
+    typer.Option(
+        "--loop-rate",
+        help="Hz: the rate the logged controller ran at, when its log is slower (a bag does not say): "
+        "controllers.csv gives a PID's gains per loop sample, as its spec takes them, the fits are compared "
+        "replayed at this rate, and plant.yaml's loop_rate makes replay step at it; default the log's rate",
+        show_default=False,
+    ),
+]
+IdentifyDraws = Annotated[
+    str,
+    typer.Option(
+        "--draws",
+        help="plant.yaml's actuator draws: runs (each joint's lag and gain from one run's own fit: the "
+        "run-to-run change) or bootstrap (delay, lag and gain together from one block-bootstrap draw: "
+        "how well the pooled plant is known)",
+    ),
+]
+
+
 @app.command()
 def identify(
     logs: LogRunsArg,
-    out: Annotated[
-        Path | None,
-        typer.Option(
-            "--out",
-            help="directory to write (must not exist or be empty); default runs/<UTC time>-identify-<4 hex>",
-            show_default=False,
-        ),
-    ] = None,
-    hold_out: Annotated[
-        list[Path] | None, typer.Option("--hold-out", help="runs to validate on, not fit on (repeatable)")
-    ] = None,
-    no_figures: Annotated[bool, typer.Option("--no-figures", help="skip the SNPD weights figures")] = False,
-    fit: Annotated[
-        str | None,
-        typer.Option(
-            "--fit",
-            help="open: each joint's response to the logged commands; closed: then the model structures "
-            "(latency, delays, lag scale, rate limit, stiction, base frame) that best predict the runs in "
-            "closed loop, held out one at a time; default closed (docs: guides/sim2real.md)",
-            show_default=False,
-        ),
-    ] = None,
-    controller: Annotated[
-        str | None,
-        typer.Option(
-            "--controller",
-            help="pid or snpd: the controller of runs whose logs do not say (imported bags, CSV "
-            "logs); the closed-loop fit needs it",
-            show_default=False,
-        ),
-    ] = None,
-    misses: Annotated[
-        bool,
-        typer.Option(
-            "--misses/--no-misses",
-            help="replay each fitted run under the plant identified without it, for "
-            "plant.yaml's misses: (what replay widens its interval by)",
-        ),
-    ] = True,
-    continuous: Annotated[
-        bool,
-        typer.Option(
-            "--continuous/--no-continuous",
-            help="also fit each joint in continuous time (delays below the sample "
-            "period; the lag of a loop faster than its log): identification.csv's "
-            "*_continuous rows",
-        ),
-    ] = True,
-    loop_rate: Annotated[
-        float | None,
-        typer.Option(
-            "--loop-rate",
-            help="Hz: the rate the logged controller ran at, when its log is slower (a bag does not say): "
-            "controllers.csv gives a PID's gains per loop sample, as its spec takes them, the fits are compared "
-            "replayed at this rate, and plant.yaml's loop_rate makes replay step at it; default the log's rate",
-            show_default=False,
-        ),
-    ] = None,
-    draws: Annotated[
-        str,
-        typer.Option(
-            "--draws",
-            help="plant.yaml's actuator draws: runs (each joint's lag and gain from one run's own fit: the "
-            "run-to-run change) or bootstrap (delay, lag and gain together from one block-bootstrap draw: "
-            "how well the pooled plant is known)",
-        ),
-    ] = "runs",
+    out: IdentifyOut = None,
+    hold_out: IdentifyHoldOut = None,
+    no_figures: IdentifyNoFigures = False,
+    fit: IdentifyFit = None,
+    controller: IdentifyController = None,
+    misses: IdentifyMisses = True,
+    continuous: IdentifyContinuous = True,
+    loop_rate: IdentifyLoopRate = None,
+    draws: IdentifyDraws = "runs",
 ):
     """Identify the robot from its logs: each joint's delay, lag and gain, the floor, the load, and the
     controllers that ran (plant.yaml, identification.csv/.md, controllers.csv; closed_loop.csv with

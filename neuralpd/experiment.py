@@ -261,6 +261,30 @@ def warm_up(spec: Spec, robot, controller, plant) -> None:
         raise AssemblyError([("controller", f"step does not compile in the loop: {numba_line(exc)}")]) from None
 
 
+def _velocity(spec, t: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
+    """(N, 3) the reference's velocity at the block's times; for a plugin's reference that fails just past
+    the block, the differences of its rows."""
+    try:
+        return trajectories.velocity(t[: len(x_ref)], spec.trajectory)
+    except PluginError:
+        return np.gradient(x_ref, t[: len(x_ref)], axis=0) if len(x_ref) > 1 else np.zeros_like(x_ref)
+
+
+def _block_fields(t, x_ref, rows, done: int, disturbed: bool, limits: bool, dynamics: bool) -> dict:
+    """A block's Trace fields, its first `done` rows; None for the fields a run without disturbances,
+    limits or dynamics does not have."""
+    data = {"t": t[:done], "x_ref": x_ref[:done]}
+    for name in loop.Rows._fields:
+        data[name] = getattr(rows, name)[:done]
+    if not disturbed:
+        data["x_measured"] = data["qdot_applied"] = None
+    if not limits:
+        data["saturated"] = data["at_limit"] = None
+    if not dynamics:
+        data["tau"] = data["qdot_measured"] = data["torque_limited"] = None
+    return data
+
+
 def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
     """The closed loop of an assembled experiment, yielding one Trace per block of at most block_steps
     rows: its reference and disturbance sequences are made for the block, its state carries over.
@@ -320,25 +344,12 @@ def run_blocks(exp: Experiment, block_steps: int = BLOCK_STEPS):
         rows = loop.allocate_rows(len(x_ref), info.n_joints, nw, exp.dynamics is not None)
         start = time.perf_counter()
         dts = timing.step_lengths(spec.timing, spec.dt, k_first, len(x_ref))
-        xdot_ref = np.zeros((0, 3))
-        if wants_velocity and len(x_ref):
-            try:
-                xdot_ref = trajectories.velocity(t[: len(x_ref)], spec.trajectory)
-            except PluginError:  # a plugin's reference that fails just past the block: differences of its rows
-                xdot_ref = np.gradient(x_ref, t[: len(x_ref)], axis=0) if len(x_ref) > 1 else np.zeros_like(x_ref)
+        xdot_ref = _velocity(spec, t, x_ref) if wants_velocity and len(x_ref) else np.zeros((0, 3))
         done, reason, message = block(t, x_ref, xdot_ref, dts, k_first, exp.plant.block(len(x_ref)), rows)
         if failure and reason == loop.OK:  # the rows before the failure ran; a divergence among them comes first
             reason, message = loop.FAILED, failure
         wall = time.perf_counter() - start
-        data = {"t": t[:done], "x_ref": x_ref[:done]}
-        for name in loop.Rows._fields:
-            data[name] = getattr(rows, name)[:done]
-        if not disturbed:
-            data["x_measured"] = data["qdot_applied"] = None
-        if not limits:
-            data["saturated"] = data["at_limit"] = None
-        if exp.dynamics is None:
-            data["tau"] = data["qdot_measured"] = data["torque_limited"] = None
+        data = _block_fields(t, x_ref, rows, done, disturbed, limits, exp.dynamics is not None)
         if done:
             final = rows.weights[done - 1].copy()
         trace = Trace(data, final_weights=final, loop_wall_s=wall, **meta)

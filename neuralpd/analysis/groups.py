@@ -325,6 +325,48 @@ def _practically_equal(metric: str, s, q: Question) -> bool:
     return abs(s.diff) < max(q.min_effect * abs(s.mean_a), floor)
 
 
+def _stats_row(a: str, b: str, metric, axis, s, primary: bool, va, vb, p_holm: float, m: int, paired, q) -> StatsRow:
+    """One stats.csv row: the test's figures, significant after Holm over the m primary tests, and for a
+    primary tested measure its family-wise interval and power."""
+    small = _practically_equal(metric, s, q)
+    row = StatsRow(
+        a,
+        b,
+        metric,
+        axis,
+        s.paired,
+        s.n,
+        s.mean_a,
+        s.mean_b,
+        s.diff,
+        s.diff_low,
+        s.diff_high,
+        s.ratio,
+        s.p_wilcoxon,
+        s.p_t,
+        p_holm,
+        s.effect,
+        s.effect_kind,
+        bool(np.isfinite(p_holm) and p_holm < q.alpha and s.diff != 0 and not small),
+        s.test,
+        s.p,
+        "primary" if primary else "exploratory",
+        m if primary else 0,
+        practically_equal=small,
+    )
+    if s.constant:
+        row.constant_group = a if s.constant == "a" else b
+        row.seeds_below, row.seeds_above = s.below, s.above
+    if primary and s.tested:
+        row.diff_low_adj, row.diff_high_adj = stats.diff_interval(va, vb, paired, 1 - q.alpha / m)
+        power = stats.power_of(va, vb, paired, s.test, q.alpha / m)
+        row.power, row.n_needed, row.power_method = power.power, power.n_needed, power.method
+        if q.detect:
+            shift = -q.detect * abs(s.mean_a) if s.diff <= 0 else q.detect * abs(s.mean_a)
+            row.n_needed_detect = stats.power_of(va, vb, paired, s.test, q.alpha / m, shift).n_needed
+    return row
+
+
 def _compare_pair(ga: Group, gb: Group, shared: list[str], q: Question) -> Pair:
     paired = ga.seeds == gb.seeds and len(ga.seeds) > 1
     # a side whose seeds all gave one run is one value: the other side is measured against it, untested
@@ -359,44 +401,9 @@ def _compare_pair(ga: Group, gb: Group, shared: list[str], q: Question) -> Pair:
     adjusted = dict(zip(tested, stats.holm([rows[k][2].p for k in tested]))) if m else {}
     out = []
     for k, (metric, axis, s, primary, va, vb) in enumerate(rows):
-        p_holm = adjusted.get(k, np.nan)
-        small = _practically_equal(metric, s, q)
-        row = StatsRow(
-            ga.name,
-            gb.name,
-            metric,
-            axis,
-            s.paired,
-            s.n,
-            s.mean_a,
-            s.mean_b,
-            s.diff,
-            s.diff_low,
-            s.diff_high,
-            s.ratio,
-            s.p_wilcoxon,
-            s.p_t,
-            p_holm,
-            s.effect,
-            s.effect_kind,
-            bool(np.isfinite(p_holm) and p_holm < q.alpha and s.diff != 0 and not small),
-            s.test,
-            s.p,
-            "primary" if primary else "exploratory",
-            m if primary else 0,
-            practically_equal=small,
+        out.append(
+            _stats_row(ga.name, gb.name, metric, axis, s, primary, va, vb, adjusted.get(k, np.nan), m, paired, q)
         )
-        if s.constant:
-            row.constant_group = ga.name if s.constant == "a" else gb.name
-            row.seeds_below, row.seeds_above = s.below, s.above
-        if primary and s.tested:
-            row.diff_low_adj, row.diff_high_adj = stats.diff_interval(va, vb, paired, 1 - q.alpha / m)
-            power = stats.power_of(va, vb, paired, s.test, q.alpha / m)
-            row.power, row.n_needed, row.power_method = power.power, power.n_needed, power.method
-            if q.detect:
-                shift = -q.detect * abs(s.mean_a) if s.diff <= 0 else q.detect * abs(s.mean_a)
-                row.n_needed_detect = stats.power_of(va, vb, paired, s.test, q.alpha / m, shift).n_needed
-        out.append(row)
     pair = Pair(
         ga.name, gb.name, paired, m, (len(ga.seeds), len(gb.seeds)), differing_keys(ga, gb), out, equal, duplicates
     )

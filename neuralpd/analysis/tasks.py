@@ -59,6 +59,64 @@ def _method_and_task(config: dict, name: str, key: str) -> tuple[str, tuple]:
     return str(flat.get(key, name)), task
 
 
+def _aggregate_rows(methods, tasks, data, scale, columns, usable, targets, reference) -> list[list]:
+    """aggregate.csv's rows: per method and usable column, the IQM of its runs normalised by the reference's
+    mean on each task, with its interval, and the gap to a target where the measure has one."""
+    rows = []
+    for m in methods:
+        mine = [t for t in tasks if (m, t) in data]
+        if not mine:
+            continue
+        with np.errstate(divide="ignore", invalid="ignore"):
+            normalized = [data[(m, t)] / scale[t] for t in mine]
+        point, low, high = stats.iqm_interval(normalized)
+        runs = sum(len(v) for v in normalized)
+        raw = [data[(m, t)] for t in mine]
+        for j, (metric, _, axis) in enumerate(columns):
+            if usable[j]:
+                target = targets.get(metric)
+                gap = stats.gap_interval([r[:, j] for r in raw], target) if target is not None else (None, None, None)
+                basis = f"{reference}'s mean on each task"
+                rows.append([m, metric, axis, len(mine), runs, point[j], low[j], high[j], basis, target, *gap])
+    return rows
+
+
+def _improvement_rows(methods, tasks, data, columns, usable) -> list[list]:
+    """improvement.csv's rows: each other method against the first on the tasks both ran."""
+    reference, rows = methods[0], []
+    for m in methods[1:]:
+        both = [t for t in tasks if (m, t) in data]
+        if not both:
+            continue
+        point, low, high = stats.improvement_interval(
+            [data[(reference, t)] for t in both], [data[(m, t)] for t in both]
+        )
+        for j, (metric, _, axis) in enumerate(columns):
+            if usable[j]:
+                rows.append([reference, m, metric, axis, len(both), point[j], low[j], high[j]])
+    return rows
+
+
+def _rankings(methods, ranked, labels, cell, failed_names, columns, primary) -> dict:
+    """Per primary (measure, axis): the tasks' labels and, per task, the methods by their mean there (those
+    with no finished seed last)."""
+    rankings = {}
+    for metric, a, axis in columns:
+        if any(p in (metric, f"{metric}.{axis}") for p in primary):
+            rankings[(metric, axis)] = (
+                labels,
+                [
+                    sorted(
+                        (m for m in methods if (m, t) in cell),
+                        key=lambda m: float(np.mean(np.concatenate([values(g, metric, a) for g in cell[(m, t)]]))),
+                    )
+                    + [f"{m} (no seed finished)" for m in methods if (m, t) in failed_names]
+                    for t in ranked
+                ],
+            )
+    return rankings
+
+
 def across(
     groups: list,
     key: str = METHOD_KEY,
@@ -102,45 +160,8 @@ def across(
     scale = {t: np.mean(data[(reference, t)], axis=0) for t in tasks}
     for s in scale.values():
         usable &= s != 0
-    aggregate, improvement = [], []
-    for m in methods:
-        mine = [t for t in tasks if (m, t) in data]
-        if not mine:
-            continue
-        with np.errstate(divide="ignore", invalid="ignore"):
-            normalized = [data[(m, t)] / scale[t] for t in mine]
-        point, low, high = stats.iqm_interval(normalized)
-        runs = sum(len(v) for v in normalized)
-        raw = [data[(m, t)] for t in mine]
-        for j, (metric, _, axis) in enumerate(columns):
-            if usable[j]:
-                target = (targets or {}).get(metric)
-                gap = stats.gap_interval([r[:, j] for r in raw], target) if target is not None else (None, None, None)
-                aggregate.append(
-                    [
-                        m,
-                        metric,
-                        axis,
-                        len(mine),
-                        runs,
-                        point[j],
-                        low[j],
-                        high[j],
-                        f"{reference}'s mean on each task",
-                        target,
-                        *gap,
-                    ]
-                )
-    for m in methods[1:]:
-        both = [t for t in tasks if (m, t) in data]
-        if not both:
-            continue
-        point, low, high = stats.improvement_interval(
-            [data[(reference, t)] for t in both], [data[(m, t)] for t in both]
-        )
-        for j, (metric, _, axis) in enumerate(columns):
-            if usable[j]:
-                improvement.append([reference, m, metric, axis, len(both), point[j], low[j], high[j]])
+    aggregate = _aggregate_rows(methods, tasks, data, scale, columns, usable, targets or {}, reference)
+    improvement = _improvement_rows(methods, tasks, data, columns, usable)
 
     def label(t, failures: bool = False) -> str:  # a task by its groups' names (and those that never finished)
         names = [g.name for m in methods for g in cell.get((m, t), [])]
@@ -155,22 +176,11 @@ def across(
             profiles[(metric, axis)] = {
                 m: [data[(m, t)][:, j] / scale[t][j] for t in tasks if (m, t) in data] for m in methods
             }
-    rankings = {}  # every task with a value or a failure, the reference's or not
+    # every task with a value or a failure, the reference's or not
     ranked = [t for t in task_keys if any((m, t) in cell or (m, t) in failed_names for m in methods)]
-    ranked_labels = [label(t, failures=True) for t in ranked]
-    for metric, a, axis in columns:
-        if any(p in (metric, f"{metric}.{axis}") for p in primary):
-            rankings[(metric, axis)] = (
-                ranked_labels,
-                [
-                    sorted(
-                        (m for m in methods if (m, t) in cell),
-                        key=lambda m: float(np.mean(np.concatenate([values(g, metric, a) for g in cell[(m, t)]]))),
-                    )
-                    + [f"{m} (no seed finished)" for m in methods if (m, t) in failed_names]
-                    for t in ranked
-                ],
-            )
+    rankings = _rankings(
+        methods, ranked, [label(t, failures=True) for t in ranked], cell, failed_names, columns, primary
+    )
     return Across(methods, task_labels, aggregate, improvement, profiles, rankings)
 
 

@@ -352,6 +352,59 @@ def _columns(windows: list[np.ndarray], starts: np.ndarray | None) -> np.ndarray
     return np.array([[float(np.mean(w[:cut])), float(np.mean(w[cut:]))] for w in windows]).ravel()
 
 
+def _tried(s: Structure, round_: int, scored: list, pooled: np.ndarray, single: bool) -> StructureRound:
+    """A structure's round from its simulations' scores ((value, run, column scores) per job): its value
+    chosen by all runs and by each fold (_choose). The round's plant holds the earlier structures at the
+    values all runs chose (an approximation after round 1: the held-out run had its say in those), and a
+    structure is judged against it."""
+    scores = np.empty((len(s.values), len(pooled)))
+    scores[0] = pooled
+    for v, i, score in scored:
+        scores[s.values.index(v), i * len(score) : (i + 1) * len(score)] = score
+    best, fold_idx, held_scores = _choose(scores, single)
+    return StructureRound(
+        s.name, round_, scores, s.values[best], held_scores, [s.values[j] for j in fold_idx], pooled.copy()
+    )
+
+
+def _adopt(best: StructureRound, held: np.ndarray, single: bool, n: int) -> bool:
+    """Whether the round's best structure is adopted: it lowers the held-out score by GAIN_MARGIN and
+    SCORE_RESOLUTION a column, on more than one run (one run: its held-out last third); its `why` says."""
+    after, before = best.held_out[held], best.base_held_out[held]
+    gain = 1 - after.sum() / max(before.sum(), 1e-300)
+    improved = int(np.sum(after < before - SCORE_RESOLUTION))
+    lowered = before.sum() - after.sum()
+    if best.chosen == BY_NAME[best.name].values[0] or gain < GAIN_MARGIN or lowered < SCORE_RESOLUTION * len(held):
+        best.why = (
+            f"lowers the held-out score by {gain * 100:.1f} % ({lowered:.4f}; needs {GAIN_MARGIN * 100:.0f} % "
+            f"and {SCORE_RESOLUTION * len(held):.3f})"
+        )
+        return False
+    needed = 1 if single else MIN_RUNS_IMPROVED
+    if improved < needed:
+        best.why = f"justified by {improved} run only (held-out score lower on {improved} of {n}): not adopted"
+        return False
+    best.adopted = True
+    best.why = (
+        f"lowers the held-out score by {gain * 100:.1f} %, on the held-out last third"
+        if single
+        else f"lowers the held-out score by {gain * 100:.1f} %, on {improved} of {n} runs"
+    )
+    return True
+
+
+def _too_short(run: LoggedRun, base: Plant, duration: float, windows: int, left_out, workers) -> ClosedLoopFit:
+    """The fit of one run too short to hold out its last third: its open-loop score, nothing adopted."""
+    opened = np.array(score_all([(run, base, duration)], workers))
+    why = (
+        f"one run of {windows} window(s) of {WINDOW:g} s: too short to hold out its last third, so no structure "
+        "can be judged on data it was not chosen on"
+    )
+    return ClosedLoopFit(
+        [run.name], [], {run.name: []}, [], opened, opened, left_out, run.info, single=True, why_nothing=why
+    )
+
+
 def fit(
     runs: list[LoggedRun],
     bases: list[Plant],
@@ -381,20 +434,7 @@ def fit(
         cut = held_out_from(edges)
         if len(edges) < 2 or cut < 1 or cut >= len(edges):
             progress("closed-loop fit: one run, too short to hold out its last third: nothing adopted")
-            opened = np.array(score_all([(runs[0], bases[0], durations[0])], workers))
-            return ClosedLoopFit(
-                names,
-                [],
-                {names[0]: []},
-                [],
-                opened,
-                opened,
-                left_out,
-                info,
-                True,
-                f"one run of {len(edges)} window(s) of {WINDOW:g} s: too short to hold out its last "
-                "third, so no structure can be judged on data it was not chosen on",
-            )
+            return _too_short(runs[0], bases[0], durations[0], len(edges), left_out, workers)
         starts = np.array([0, cut])
         names = [f"{names[0]} (first two thirds)", f"{names[0]} (last third, held out)"]
     columns = len(names)
@@ -411,50 +451,21 @@ def fit(
         if not candidates:
             break
         progress(f"closed-loop fit, round {k + 1}: {', '.join(s.name for s in candidates)}")
-        jobs, index = [], []
-        for s in candidates:
-            for v in s.values[1:]:
-                for i, r in enumerate(runs):
-                    jobs.append((r, s.apply(with_structures(bases[i], chosen, info), v, info), durations[i]))
-                    index.append((s.name, v, i))
-        flat = _columns(windows_all(jobs, workers), starts).reshape(len(jobs), -1)
-        tried = []
-        for s in candidates:
-            scores = np.empty((len(s.values), columns))
-            scores[0] = pooled
-            for (name, v, i), score in zip(index, flat):
-                if name == s.name:
-                    scores[s.values.index(v), i * len(score) : (i + 1) * len(score)] = score
-            best, fold_idx, held_scores = _choose(scores, single)
-            # the round's plant holds the earlier structures at the values all runs chose (an approximation
-            # after round 1: the held-out run had its say in those), and a structure is judged against it
-            tried.append(
-                StructureRound(
-                    s.name, k + 1, scores, s.values[best], held_scores, [s.values[j] for j in fold_idx], pooled.copy()
-                )
-            )
+        jobs = [
+            (s, v, i, (r, s.apply(with_structures(bases[i], chosen, info), v, info), durations[i]))
+            for s in candidates
+            for v in s.values[1:]
+            for i, r in enumerate(runs)
+        ]
+        flat = _columns(windows_all([job for *_, job in jobs], workers), starts).reshape(len(jobs), -1)
+        tried = [
+            _tried(s, k + 1, [(v, i, f) for (c, v, i, _), f in zip(jobs, flat) if c is s], pooled, single)
+            for s in candidates
+        ]
         rounds += tried
         best = min(tried, key=lambda t: t.held_out[held].sum())
-        after, before = best.held_out[held], best.base_held_out[held]
-        gain = 1 - after.sum() / max(before.sum(), 1e-300)
-        improved = int(np.sum(after < before - SCORE_RESOLUTION))
-        lowered = before.sum() - after.sum()
-        if best.chosen == BY_NAME[best.name].values[0] or gain < GAIN_MARGIN or lowered < SCORE_RESOLUTION * len(held):
-            best.why = (
-                f"lowers the held-out score by {gain * 100:.1f} % ({lowered:.4f}; needs {GAIN_MARGIN * 100:.0f} % "
-                f"and {SCORE_RESOLUTION * len(held):.3f})"
-            )
+        if not _adopt(best, held, single, n):
             break
-        needed = 1 if single else MIN_RUNS_IMPROVED
-        if improved < needed:
-            best.why = f"justified by {improved} run only (held-out score lower on {improved} of {n}): not adopted"
-            break
-        best.adopted = True
-        best.why = (
-            f"lowers the held-out score by {gain * 100:.1f} %, on the held-out last third"
-            if single
-            else f"lowers the held-out score by {gain * 100:.1f} %, on {improved} of {n} runs"
-        )
         chosen.append((best.name, best.chosen))
         for i in range(n):
             folds[i].append((best.name, best.fold_values[i]))
@@ -464,15 +475,15 @@ def fit(
         if not t.why:
             t.why = "not the round's best" if any(u.round == t.round and u.adopted for u in rounds) else "-"
     return ClosedLoopFit(
-        names,
-        chosen,
-        {r.name: folds[i] for i, r in enumerate(runs)},
-        rounds,
-        open_scores,
-        current,
-        left_out,
-        info,
-        single,
+        runs=names,
+        chosen=chosen,
+        fold_chosen={r.name: folds[i] for i, r in enumerate(runs)},
+        rounds=rounds,
+        open_scores=open_scores,
+        closed_held_out=current,
+        left_out=left_out,
+        info=info,
+        single=single,
     )
 
 

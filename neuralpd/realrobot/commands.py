@@ -61,114 +61,53 @@ def identify_runs(
     continuous: also each joint's continuous-time fit (identification.csv's *_continuous rows). draws:
     plant.yaml's actuator draws, identify.DRAW_KINDS (identify.actuator_draws)."""
     fit = fit or DEFAULT_FIT
-    if draws not in identify.DRAW_KINDS:
-        raise SpecError([f"--draws: {draws!r} is not one of {', '.join(identify.DRAW_KINDS)}"])
-    if fit not in FITS:
-        raise SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
-    if controller is not None and controller not in closed_loop.CONTROLLER_KINDS:
-        raise SpecError([f"--controller: {controller!r} is not one of {', '.join(closed_loop.CONTROLLER_KINDS)}"])
+    _check_options(draws, fit, controller)
     fitted = collect(paths)
     held = collect(hold_out) if hold_out else []
     both = {r.name for r in fitted} & {r.name for r in held}
     if both:
         raise LogError(f"{', '.join(sorted(both))}: both fitted and held out")
-    for r in [*fitted, *held]:
-        if controller and r.controller == "unknown":
-            r.controller = controller
+    for r in [*fitted, *held] if controller else []:
+        r.controller = controller if r.controller == "unknown" else r.controller
     if loop_rate is not None:
         check_loop_rate(loop_rate, [*fitted, *held])
     _check_out(out)
     with interrupts.deferred():  # numba loading its kernels: a signal there is raised when it is done
         actuators.load_kernels()
     result = identify.identify(fitted, held, per_run=True, continuous=continuous, loop_rate=loop_rate, intervals=True)
+    say = _warner(result, warn)
     for line in result.warnings:
         warn and warn(line)
     fitted_models = identify.plant_models(result)
     scored = held or fitted  # a model that predicts these worse than the ideal plant is not adopted
     models, draws, left_out = replay.adopted_plant(fitted_models, scored, identify.actuator_draws(result, kind=draws))
     for j, ideal, identified, kept in left_out:
-        what = (
+        say(
             f"{result.info.joint_names[j]}: its identified delay, lag, gain and limit predict the "
             f"{'held-out' if held else 'fitted'} runs' logged positions worse than the ideal plant "
             f"(open loop, RMS {identified:.3g} against {ideal:.3g})"
+            + (
+                "; kept: without them another joint is predicted worse (the base's joints move together)"
+                if kept
+                else "; not adopted: in plant.yaml it follows its command"
+            )
         )
-        line = what + (
-            "; kept: without them another joint is predicted worse (the base's joints move together)"
-            if kept
-            else "; not adopted: in plant.yaml it follows its command"
-        )
-        result.warnings.append(line)
-        warn and warn(line)
     closed, held_scores, why = None, None, ""
     if fit == "closed":
-        unknown = [r.name for r in fitted if closed_loop.controller_for(r) is None]
-        if len(unknown) == len(fitted):
-            why = "no fitted run's log says which controller made it (give --controller); the closed-loop fit needs it"
-            line = (
-                f"{', '.join(unknown)}: controller unknown (an imported bag or CSV): the open-loop fit; "
-                "give --controller"
-            )
-            result.warnings.append(line)
-            warn and warn(line)
-            fit = "open"
-        else:
-            if unknown:
-                line = f"{', '.join(unknown)}: controller unknown: left out of the closed-loop fit (give --controller)"
-                result.warnings.append(line)
-                warn and warn(line)
-            closed = closed_loop.fit(
-                fitted, [models] * len(fitted), [float(r.run.t[-1]) for r in fitted], progress or (lambda msg: None)
-            )
-            open_models = models
-            models = closed.plant(models)
-            draws = closed_loop.draws_with_structures(draws, closed.chosen, result.info)
-            if closed.why_nothing:
-                result.adoption["closed-loop structures"] = f"nothing adopted: {closed.why_nothing}"
-            why = (
-                f"the structures {', '.join(n for n, _ in closed.chosen)} improve the held-out closed-loop score"
-                if closed.chosen
-                else "no structure improves the held-out closed-loop score: it equals the open-loop fit"
-            )
-            scored_held = [r for r in held if closed_loop.controller_for(r) is not None]
-            if scored_held:
-                durations = [float(r.run.t[-1]) for r in scored_held]
-                scores = closed_loop.score_all(
-                    [(r, p, d) for p in (open_models, models) for r, d in zip(scored_held, durations)]
-                )
-                k = len(scored_held)
-                held_scores = {r.name: (scores[i], scores[k + i]) for i, r in enumerate(scored_held)}
+        fit, models, draws, closed, held_scores, why = _closed_fit(result, fitted, held, models, draws, say, progress)
     elif any(closed_loop.controller_for(r) is None for r in fitted):
         why = "asked for (--fit open); a log whose controller is unknown gets it in any case"
-    spread = None
-    if loo_misses:
-        spread = misses.leave_one_run_out(fitted, closed, progress or (lambda msg: None))
-        if spread is None:
-            result.adoption["misses"] = (
-                "fewer than 2 fitted runs of a known controller: no run can be predicted by a "
-                "plant identified without it, so plant.yaml has no misses and replay's "
-                "interval carries the seeds and draws only"
-            )
+    spread = misses.leave_one_run_out(fitted, closed, progress or (lambda msg: None)) if loo_misses else None
+    if loo_misses and spread is None:
+        result.adoption["misses"] = (
+            "fewer than 2 fitted runs of a known controller: no run can be predicted by a plant identified "
+            "without it, so plant.yaml has no misses and replay's interval carries the seeds and draws only"
+        )
     with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final, kind="identify") as staging:
         identification_report.write(staging, result, models, draws, fit, closed, held_scores, why, spread)
-        lines = ["run,joint,rms_ideal,rms_identified,rms_adopted"]  # the logged qp through each plant, open loop
-        for r in scored:
-            ideal, identified = replay.open_loop_rms(r, IDEAL), replay.open_loop_rms(r, fitted_models)
-            adopted = identified if models == fitted_models else replay.open_loop_rms(r, models)
-            lines += [
-                f'"{r.name}",{j},{float(a)!r},{float(b)!r},{float(c)!r}'
-                for j, a, b, c in zip(result.info.joint_names, ideal, identified, adopted)
-            ]
-        (staging / "open_loop.csv").write_text("\n".join(lines) + "\n")
+        _open_loop_csv(staging / "open_loop.csv", scored, result, fitted_models, models)
         if figures_too:
-            by_name = {r.name: r for r in [*fitted, *held]}
-            for name, (t, w) in result.weights.items():
-                figures.weights(
-                    staging / "figures" / f"weights-{safe_name(name)}",
-                    t,
-                    w,
-                    simulated_weights(by_name[name], models),
-                    title=f"{name}: SNPD weights, recovered and simulated (identified plant, seed 0)",
-                )
+            _weights_figures(staging / "figures", result, [*fitted, *held], models)
         run_dir.write_json(
             staging / "identify.json",
             {
@@ -179,6 +118,87 @@ def identify_runs(
             },
         )
     return final
+
+
+def _check_options(draws: str, fit: str, controller: str | None) -> None:
+    if draws not in identify.DRAW_KINDS:
+        raise SpecError([f"--draws: {draws!r} is not one of {', '.join(identify.DRAW_KINDS)}"])
+    if fit not in FITS:
+        raise SpecError([f"--fit: {fit!r} is not one of {', '.join(FITS)}"])
+    if controller is not None and controller not in closed_loop.CONTROLLER_KINDS:
+        raise SpecError([f"--controller: {controller!r} is not one of {', '.join(closed_loop.CONTROLLER_KINDS)}"])
+
+
+def _warner(result: identify.Identification, warn):
+    """A warning said: kept in the identification's warnings (identification.md), and told to warn."""
+
+    def say(line: str) -> None:
+        result.warnings.append(line)
+        warn and warn(line)
+
+    return say
+
+
+def _closed_fit(result, fitted, held, models, draws, say, progress):
+    """identify --fit closed: the structures the runs' closed loops choose over the open-loop plant, and
+    the held-out runs' scores under both plants; the open-loop fit when no run's controller is known.
+    Returns (fit, plant, draws, the ClosedLoopFit or None, held-out scores or None, why)."""
+    unknown = [r.name for r in fitted if closed_loop.controller_for(r) is None]
+    if len(unknown) == len(fitted):
+        say(f"{', '.join(unknown)}: controller unknown (an imported bag or CSV): the open-loop fit; give --controller")
+        why = "no fitted run's log says which controller made it (give --controller); the closed-loop fit needs it"
+        return "open", models, draws, None, None, why
+    if unknown:
+        say(f"{', '.join(unknown)}: controller unknown: left out of the closed-loop fit (give --controller)")
+    closed = closed_loop.fit(
+        fitted, [models] * len(fitted), [float(r.run.t[-1]) for r in fitted], progress or (lambda msg: None)
+    )
+    open_models, models = models, closed.plant(models)
+    draws = closed_loop.draws_with_structures(draws, closed.chosen, result.info)
+    if closed.why_nothing:
+        result.adoption["closed-loop structures"] = f"nothing adopted: {closed.why_nothing}"
+    why = (
+        f"the structures {', '.join(n for n, _ in closed.chosen)} improve the held-out closed-loop score"
+        if closed.chosen
+        else "no structure improves the held-out closed-loop score: it equals the open-loop fit"
+    )
+    held_scores = None
+    scored_held = [r for r in held if closed_loop.controller_for(r) is not None]
+    if scored_held:
+        durations = [float(r.run.t[-1]) for r in scored_held]
+        scores = closed_loop.score_all(
+            [(r, p, d) for p in (open_models, models) for r, d in zip(scored_held, durations)]
+        )
+        k = len(scored_held)
+        held_scores = {r.name: (scores[i], scores[k + i]) for i, r in enumerate(scored_held)}
+    return "closed", models, draws, closed, held_scores, why
+
+
+def _weights_figures(folder: Path, result, runs: list[LoggedRun], plant: Plant) -> None:
+    """Per SNPD run, its weights recovered from the log beside those a replay under the plant gives."""
+    by_name = {r.name: r for r in runs}
+    for name, (t, w) in result.weights.items():
+        figures.weights(
+            folder / f"weights-{safe_name(name)}",
+            t,
+            w,
+            simulated_weights(by_name[name], plant),
+            title=f"{name}: SNPD weights, recovered and simulated (identified plant, seed 0)",
+        )
+
+
+def _open_loop_csv(path: Path, scored, result, fitted_models: Plant, models: Plant) -> None:
+    """open_loop.csv: per run and joint, the RMS of the logged qp through the ideal, the identified and the
+    adopted plant (open loop) against the logged joints."""
+    lines = ["run,joint,rms_ideal,rms_identified,rms_adopted"]
+    for r in scored:
+        ideal, identified = replay.open_loop_rms(r, IDEAL), replay.open_loop_rms(r, fitted_models)
+        adopted = identified if models == fitted_models else replay.open_loop_rms(r, models)
+        lines += [
+            f'"{r.name}",{j},{float(a)!r},{float(b)!r},{float(c)!r}'
+            for j, a, b, c in zip(result.info.joint_names, ideal, identified, adopted)
+        ]
+    path.write_text("\n".join(lines) + "\n")
 
 
 @dataclass

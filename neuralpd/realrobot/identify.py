@@ -277,6 +277,37 @@ def _gain_gap(run: LoggedRun, lever: float, bands: np.ndarray) -> float | None:
     return float(out)
 
 
+def _loop_scores(lever: float, scored: list[LoggedRun], plant: Plant, whole: bool) -> tuple[list, list]:
+    """Per run, the closed-loop replay's held-out window score under the plant without and with the lever
+    (whole: the runs are held out whole; else each run's last third of windows)."""
+    with_lever = plant.with_model({"kind": "jacobian_error", "dy_dyaw": round(lever, 8)})
+    durations = [float(r.run.t[-1]) for r in scored]
+    # in this process: a handful of replays, where forked workers would each load the loop's kernels again
+    windows = closed_loop.windows_all(
+        [(r, p, d) for p in (plant, with_lever) for r, d in zip(scored, durations)], workers=1
+    )
+    before, after = [], []
+    for i, d in enumerate(durations):
+        w0, w1 = windows[i], windows[len(scored) + i]
+        if not whole:
+            cut = closed_loop.held_out_from(closed_loop.window_starts(d))
+            if 0 < cut < len(w0):
+                w0, w1 = w0[cut:], w1[cut:]
+        before.append(float(np.mean(w0)))
+        after.append(float(np.mean(w1)))
+    return before, after
+
+
+def _gain_gaps(lever: float, fitted: list[LoggedRun]) -> list[tuple[float, float]]:
+    """Per PID run whose x and z gains are known, y's gap to them without and with the lever (_gain_gap)."""
+    gaps = []
+    for r in fitted:
+        bands = pid_gain_intervals(r.run.e, logged_command(r))  # x's and z's do not depend on the lever
+        if np.all(np.isfinite(bands[[0, 2]])):
+            gaps.append((_gain_gap(r, 0.0, bands), _gain_gap(r, lever, bands)))
+    return [(a, b) for a, b in gaps if a is not None and b is not None]
+
+
 def judge_lever(
     lever: float, runs: list[LoggedRun], hold_out: list[LoggedRun], plant: Plant
 ) -> tuple[float | None, str]:
@@ -313,21 +344,7 @@ def judge_lever(
             f"{lever:.4g} m from the PID runs' commands lowers the squared error of {where}' y commands by "
             f"{command_gain * 100:.1f} % (needs {margin * 100:.0f} %): not adopted"
         )
-    with_lever = plant.with_model({"kind": "jacobian_error", "dy_dyaw": round(lever, 8)})
-    durations = [float(r.run.t[-1]) for r in scored]
-    # in this process: a handful of replays, where forked workers would each load the loop's kernels again
-    windows = closed_loop.windows_all(
-        [(r, p, d) for p in (plant, with_lever) for r, d in zip(scored, durations)], workers=1
-    )
-    before, after = [], []
-    for i, d in enumerate(durations):
-        w0, w1 = windows[i], windows[k + i]
-        if not whole:
-            cut = closed_loop.held_out_from(closed_loop.window_starts(d))
-            if 0 < cut < len(w0):
-                w0, w1 = w0[cut:], w1[cut:]
-        before.append(float(np.mean(w0)))
-        after.append(float(np.mean(w1)))
+    before, after = _loop_scores(lever, scored, plant, whole)
     worse = sum(after) / max(sum(before), 1e-300) - 1
     loop = f"closed-loop score on {where} {sum(before):.4f} without it, {sum(after):.4f} with it"
     said = f"{lever:.4g} m: lowers the held-out y commands' squared error by {command_gain * 100:.1f} %; {loop}"
@@ -339,12 +356,7 @@ def judge_lever(
             f" (the plant's closed loop misses these windows by more than {np.exp(LOOP_JUDGES):.0f} times: "
             "it cannot judge)"
         )
-    gaps = []
-    for r in fitted:
-        bands = pid_gain_intervals(r.run.e, logged_command(r))  # x's and z's do not depend on the lever
-        if np.all(np.isfinite(bands[[0, 2]])):
-            gaps.append((_gain_gap(r, 0.0, bands), _gain_gap(r, lever, bands)))
-    judged = [(a, b) for a, b in gaps if a is not None and b is not None]
+    judged = _gain_gaps(lever, fitted)
     if judged and sum(b for _, b in judged) >= sum(a for a, _ in judged):
         return None, (
             f"{said}; but y's gains move away from x's and z's with it (largest gap, in their 90 % "

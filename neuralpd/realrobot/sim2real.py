@@ -120,6 +120,28 @@ def _root(logs: Path) -> Path:
     return inner if inner.is_dir() else Path(logs)
 
 
+def _write_plants(folder: Path, run: LoggedRun, plant: Plant, draws: list[dict], chosen: list) -> dict[str, Path]:
+    """The run's leave-one-out plant files: identified on the other runs, and with the structures the other
+    runs' closed loops chose (plant -> path)."""
+    safe = commands.safe_name(run.name)
+    paths = {"identified": folder / f"{safe}.yaml", "closed": folder / f"{safe}-closed.yaml"}
+    folder.mkdir(exist_ok=True)
+    paths["identified"].write_text(
+        f"# identified without {run.name} (leave one run out)\n" + plant_yaml(plant, draws, run.robot, folder=folder)
+    )
+    structures = ", ".join(f"{name} {v:g}" for name, v in chosen) or "none"
+    paths["closed"].write_text(
+        f"# identified without {run.name}, then fitted in closed loop on the other runs ({structures})\n"
+        + plant_yaml(
+            closed_loop.with_structures(plant, chosen, run.info),
+            closed_loop.draws_with_structures(draws, chosen, run.info),
+            run.robot,
+            folder=folder,
+        )
+    )
+    return paths
+
+
 def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> list[RunPrediction]:
     """The whole study into out (replaced whole when done)."""
     runs = collect([_root(logs)])
@@ -162,25 +184,7 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
             plant, draws = plants[i]
             chosen = closed.fold_chosen.get(run.name, [])
             safe = commands.safe_name(run.name)
-            plant_paths = {
-                "identified": staging / "plants" / f"{safe}.yaml",
-                "closed": staging / "plants" / f"{safe}-closed.yaml",
-            }
-            plant_paths["identified"].parent.mkdir(exist_ok=True)
-            plant_paths["identified"].write_text(
-                f"# identified without {run.name} (leave one run out)\n"
-                + plant_yaml(plant, draws, run.robot, folder=plant_paths["identified"].parent)
-            )
-            structures = ", ".join(f"{name} {v:g}" for name, v in chosen) or "none"
-            plant_paths["closed"].write_text(
-                f"# identified without {run.name}, then fitted in closed loop on the other runs ({structures})\n"
-                + plant_yaml(
-                    closed_loop.with_structures(plant, chosen, run.info),
-                    closed_loop.draws_with_structures(draws, chosen, run.info),
-                    run.robot,
-                    folder=plant_paths["closed"].parent,
-                )
-            )
+            plant_paths = _write_plants(staging / "plants", run, plant, draws, chosen)
             predictions, directories = {}, {}
             controller = replay.default_controller(run)
             with stages("the replays (every run under each plant, over the seeds)"):
@@ -204,17 +208,22 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
         (staging / "report.md").write_text(text)
         (staging / "report.html").write_text(report_html(text))
         _write_csv(staging / "prediction.csv", results)
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            out.rename(old)
-            staging.rename(out)
-            shutil.rmtree(old)
-        else:
-            staging.rename(out)
+        _replace(out, staging)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return results
+
+
+def _replace(out: Path, staging: Path) -> None:
+    """The finished study in place of out, an old one there removed only once the new one is in."""
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        out.rename(old)
+        staging.rename(out)
+        shutil.rmtree(old)
+    else:
+        staging.rename(out)
 
 
 def _write_csv(path: Path, results: list[RunPrediction]) -> None:

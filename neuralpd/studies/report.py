@@ -18,6 +18,46 @@ def _numeric(values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
 
+def _variant_line(ax, rows, variant, others: dict, key: str, values, x, measure: str, a: int, color: str) -> None:
+    """One variant's mean ± std of a measure on axis a against the key, the other keys held at `others`:
+    points where some seeds did not finish ringed, points where none did marked on the axis."""
+    sliced = [r for r in rows if r["variant"] == variant and all(r["values"][k] == v for k, v in others.items())]
+    sliced.sort(key=lambda r: values.index(r["values"][key]))
+    pts = [r for r in sliced if "mean" in r["stats"]]
+    if pts:
+        xs = np.array([x[values.index(r["values"][key])] for r in pts])
+        mean = np.array([r["stats"]["mean"][measure][a] for r in pts])
+        std = np.array([r["stats"]["std"][measure][a] for r in pts])
+        ax.plot(xs, mean, "o-" if len(xs) <= 40 else "-", color=color, label=variant or "points")
+        ok = np.isfinite(std)
+        ax.fill_between(xs[ok], (mean - std)[ok], (mean + std)[ok], color=color, alpha=0.2, lw=0)
+        partly = [(xv, m) for xv, m, r in zip(xs, mean, pts) if r["finished"] < r["runs"]]
+        if partly:  # the mean of the seeds that finished; the others diverged or failed
+            ax.plot(
+                *zip(*partly),
+                "o",
+                mfc="none",
+                mec="r",
+                ms=10,
+                mew=1.2,
+                label="some seeds diverged or failed",
+            )
+    lost = [x[values.index(r["values"][key])] for r in sliced if "mean" not in r["stats"]]
+    for xv in lost:  # no seed finished: no value to draw, but the point is there
+        ax.axvline(xv, color="r", ls=":", lw=1)
+        ax.plot(
+            xv,
+            0,
+            "x",
+            color="r",
+            ms=9,
+            mew=2,
+            transform=ax.get_xaxis_transform(),
+            clip_on=False,
+            label="no seed finished",
+        )
+
+
 def _line_figure(sweep, rows, key: str, stem: Path, best) -> list[Path]:
     import matplotlib.pyplot as plt
 
@@ -34,46 +74,7 @@ def _line_figure(sweep, rows, key: str, stem: Path, best) -> list[Path]:
         for row_axes, measure in zip(axes, MEASURES):
             for a, ax in enumerate(row_axes):
                 for i, variant in enumerate(variants):
-                    sliced = [
-                        r
-                        for r in rows
-                        if r["variant"] == variant and all(r["values"][k] == v for k, v in others.items())
-                    ]
-                    sliced.sort(key=lambda r: values.index(r["values"][key]))
-                    pts = [r for r in sliced if "mean" in r["stats"]]
-                    color = f"C{i}"
-                    if pts:
-                        xs = np.array([x[values.index(r["values"][key])] for r in pts])
-                        mean = np.array([r["stats"]["mean"][measure][a] for r in pts])
-                        std = np.array([r["stats"]["std"][measure][a] for r in pts])
-                        ax.plot(xs, mean, "o-" if len(xs) <= 40 else "-", color=color, label=variant or "points")
-                        ok = np.isfinite(std)
-                        ax.fill_between(xs[ok], (mean - std)[ok], (mean + std)[ok], color=color, alpha=0.2, lw=0)
-                        partly = [(xv, m) for xv, m, r in zip(xs, mean, pts) if r["finished"] < r["runs"]]
-                        if partly:  # the mean of the seeds that finished; the others diverged or failed
-                            ax.plot(
-                                *zip(*partly),
-                                "o",
-                                mfc="none",
-                                mec="r",
-                                ms=10,
-                                mew=1.2,
-                                label="some seeds diverged or failed",
-                            )
-                    lost = [x[values.index(r["values"][key])] for r in sliced if "mean" not in r["stats"]]
-                    for xv in lost:  # no seed finished: no value to draw, but the point is there
-                        ax.axvline(xv, color="r", ls=":", lw=1)
-                        ax.plot(
-                            xv,
-                            0,
-                            "x",
-                            color="r",
-                            ms=9,
-                            mew=2,
-                            transform=ax.get_xaxis_transform(),
-                            clip_on=False,
-                            label="no seed finished",
-                        )
+                    _variant_line(ax, rows, variant, others, key, values, x, measure, a, f"C{i}")
                 if best is not None and best["values"].get(key) in values and "mean" in best["stats"]:
                     ax.plot(
                         x[values.index(best["values"][key])],

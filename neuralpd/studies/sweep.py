@@ -510,6 +510,42 @@ class Tables:
     stages: dict = None  # seconds per stage, summed over the runs on disk
 
 
+def _finished(rows: list[dict], names, objective) -> tuple[list[dict], list[int], list[dict]]:
+    """A point's finished runs, its (diverged, failed) counts, and each finished run's measures with the
+    objective as one more measure (so that it gets the same statistics)."""
+    ok = [r for r in rows if r["status"] == "ok" and r["rms_x"] is not None]
+    for r in ok:  # a run from before a measure existed: NaN there, not a missing cell
+        for key in [f"{m}_{a}" for m in names for a in "xyz"]:
+            r[key] = float("nan") if r[key] is None else r[key]
+    counts = [sum(r["status"] == "diverged" for r in rows), sum(r["status"] == "failed" for r in rows)]
+    summaries = [{m: np.array([r[f"{m}_{a}"] for a in "xyz"]) for m in names} for r in ok]
+    for s in summaries:
+        s["objective"] = np.array([objective(s)])
+    return ok, counts, summaries
+
+
+def _points_csv_rows(p, keys, names, runs: int, finished: int, aggregate: dict, counts: list[int]) -> list[list]:
+    """A point's rows of points.csv before its verdict: one per statistic, or one with its counts only when
+    nothing finished (a point where nothing finished is an answer too)."""
+    values = [_table_csv_cell(p.values[k]) for k in keys]
+    if not finished:
+        return [[p.id, p.variant, *values, "mean", runs, 0, "", *[""] * (3 * len(names)), *counts]]
+    return [
+        [
+            p.id,
+            p.variant,
+            *values,
+            stat,
+            runs,
+            finished,
+            repr(float(aggregate[("objective", stat)][0])),
+            *[repr(float(aggregate[(m, stat)][a])) for m in names for a in range(3)],
+            *counts,
+        ]
+        for stat in stats.STATS
+    ]
+
+
 def write_tables(grid: Grid, out: Path) -> Tables:
     """runs.csv and points.csv from the run directories, point by point (memory holds one point's runs).
     A point with no finished seed keeps its row in points.csv, with its status counts."""
@@ -556,36 +592,11 @@ def write_tables(grid: Grid, out: Path) -> Tables:
                 runs_csv.writerow([_table_csv_cell(row.get(c)) for c in run_columns])
                 for stage in STAGES:
                     stage_totals[stage] += row.get("sim_wall_s" if stage == "loop" else f"{stage}_s") or 0.0
-            ok = [r for r in rows if r["status"] == "ok" and r["rms_x"] is not None]
-            for r in ok:  # a run from before a measure existed: NaN there, not a missing cell
-                for key in [f"{m}_{a}" for m in names for a in "xyz"]:
-                    r[key] = float("nan") if r[key] is None else r[key]
-            counts = [sum(r["status"] == "diverged" for r in rows), sum(r["status"] == "failed" for r in rows)]
-            summaries = [{m: np.array([r[f"{m}_{a}"] for a in "xyz"]) for m in names} for r in ok]
-            for s in summaries:  # the objective as one more measure, so that it gets the same statistics
-                s["objective"] = np.array([objective(s)])
+            ok, counts, summaries = _finished(rows, names, objective)
             per_seed[p.id] = {r["seed"]: float(s["objective"][0]) for r, s in zip(ok, summaries)}
             aggregate = stats.aggregate(summaries) if ok else {}
-            values = [_table_csv_cell(p.values[k]) for k in keys]
-            if ok:
-                for stat in stats.STATS:
-                    points_csv.writerow(
-                        [
-                            p.id,
-                            p.variant,
-                            *values,
-                            stat,
-                            len(rows),
-                            len(ok),
-                            repr(float(aggregate[("objective", stat)][0])),
-                            *[repr(float(aggregate[(m, stat)][a])) for m in names for a in range(3)],
-                            *counts,
-                        ]
-                    )
-            else:  # kept, with its counts: a point where nothing finished is an answer too
-                points_csv.writerow(
-                    [p.id, p.variant, *values, "mean", len(rows), 0, "", *[""] * (3 * len(names)), *counts]
-                )
+            for row in _points_csv_rows(p, keys, names, len(rows), len(ok), aggregate, counts):
+                points_csv.writerow(row)
             point_rows.append(
                 {
                     "point": p.id,
@@ -725,12 +736,36 @@ def stage_line(t: Tables, tables_s: float, engine) -> str:
     )
 
 
+def _rewrite_tables(grid, out: Path, engine, ran_some: bool, stopped: bool, in_flight, echo):
+    """runs.csv, points.csv and the report from the run directories; the tables written (None when a full
+    disk stops them while another error is in flight: the tables from before stay whole, the runs kept)."""
+    from neuralpd.studies.report import write_report
+
+    try:
+        began = time.perf_counter()
+        written = write_tables(grid, out)
+        tabled = time.perf_counter()
+        timing = stage_line(written, tabled - began, engine)
+        # figures take seconds: on a stop the report keeps its table only; unchanged tables keep it all
+        write_report(grid.sweep, written.points, out, draw=not stopped, changed=written.changed, timing=timing)
+        if ran_some:
+            echo(f"{grid.name}: {timing}; the report {time.perf_counter() - tabled:.2f} s")
+        return written
+    except OSError as exc:
+        if in_flight is None:
+            raise
+        echo(
+            f"{grid.name}: the tables could not be rewritten ({exc.strerror or exc}); the next run of this "
+            "sweep writes them"
+        )
+        return None
+
+
 def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCounts:
     """Check the grid's size and every point, refuse a folder that is not this sweep's (or is in use),
     refuse a changed sweep, run what is not done yet on the engine, and rewrite runs.csv and points.csv
     from the run directories (always, even when stopped) and the report (when its inputs changed)."""
     from neuralpd.core import interrupts
-    from neuralpd.studies.report import write_report
 
     grid = Grid(path)
     grid.check()
@@ -783,23 +818,7 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCou
 
             for p in grid.named_points():  # the staging of runs whose workers were stopped
                 remove_stale_staging(out / "points" / p.id)
-            try:
-                began = time.perf_counter()
-                written = write_tables(grid, out)
-                tabled = time.perf_counter()
-                timing = stage_line(written, tabled - began, engine)
-                # figures take seconds: on a stop the report keeps its table only; unchanged tables keep it all
-                write_report(grid.sweep, written.points, out, draw=not stopped, changed=written.changed, timing=timing)
-                if plan.todo:
-                    echo(f"{grid.name}: {timing}; the report {time.perf_counter() - tabled:.2f} s")
-            except OSError as exc:  # a full disk, say: the tables from before stay whole, the runs are kept
-                if in_flight is None:
-                    raise
-                echo(
-                    f"{grid.name}: the tables could not be rewritten ({exc.strerror or exc}); the next run of this "
-                    "sweep writes them"
-                )
-                written = None
+            written = _rewrite_tables(grid, out, engine, bool(plan.todo), stopped, in_flight, echo)
             if stopped:
                 held = written.on_disk if written else "?"
                 echo(

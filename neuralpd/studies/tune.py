@@ -340,16 +340,11 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
         return _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm)
 
 
-def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm=0) -> "TuneCounts":
+def _open_study(tune, url: str):
+    """The Optuna study in its SQLite storage (created, or loaded to resume) with the tune file's sampler and
+    pruner."""
     import optuna
 
-    from neuralpd.core import interrupts
-
-    check_study_db(out / "study.db")  # again, now that no other tune can be writing it
-    check_unchanged(out / "tune.yaml", tune, base)
-    if not (out / "tune.yaml").is_file():
-        files.write_text(out / "tune.yaml", study_record(tune, base))
-    url = f"sqlite:///{(out / 'study.db').resolve()}"
     if tune.sampler.kind == "grid":  # every combination once; grid_space() was checked at loading
         sampler = grid_sampler(tune.grid_space(), tune.sampler.seed)
     else:
@@ -366,7 +361,7 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
             else optuna.pruners.PercentilePruner(tune.pruner.percentile, n_warmup_steps=tune.pruner.warmup)
         )
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(
+    return optuna.create_study(
         study_name=tune.name,
         storage=_storage(url),
         sampler=sampler,
@@ -374,6 +369,60 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
         direction="minimize",
         load_if_exists=True,
     )
+
+
+def _ask(study, tune, base, base_dir, path, url: str):
+    """The next trial and its task: its spec under every condition, each on the tune's seeds."""
+    trial = study.ask()
+    params = suggest(trial, tune)
+    spec = build_spec(tune, base, base_dir, params, f"{path}: trial {trial.number}")
+    every = (
+        max(1, int(round(tune.pruner.every / spec.nominal_dt)))
+        if tune.pruner is not None and tune.pruner.kind != "none"
+        else None
+    )
+    names = tuple(tune.conditions)
+    under = (
+        [spec]
+        if not names
+        else [build_spec(tune, base, base_dir, params, f"{path}: trial {trial.number}: {name}", name) for name in names]
+    )
+    specs = tuple(c.model_copy(update={"seed": s}) for c in under for s in tune.seeds_of(spec.seed))
+    return trial, TrialTask(url, tune.name, trial._trial_id, specs, tune.objective, every, names, tune.aggregate)
+
+
+def _tell(study, trial, state: str, value, mean, each) -> None:
+    """A trial's outcome into the study: its objective and measures, pruned, or failed with why."""
+    import optuna
+
+    if state == "lost":
+        trial.set_user_attr("reason", value)
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+    elif state == "complete":
+        for m in ("rms", "mad", "max_abs"):
+            for a, axis in enumerate("xyz"):
+                trial.set_user_attr(f"{m}_{axis}", float(mean[m][a]))
+        for name, v in (each or {}).items():
+            trial.set_user_attr(f"objective_{name}", v)
+        study.tell(trial, value)
+    elif state == "pruned":
+        study.tell(trial, state=optuna.trial.TrialState.PRUNED)
+    else:
+        trial.set_user_attr("reason", DIVERGED + (f" under {value}" if value else ""))
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+
+
+def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm=0) -> "TuneCounts":
+    import optuna
+
+    from neuralpd.core import interrupts
+
+    check_study_db(out / "study.db")  # again, now that no other tune can be writing it
+    check_unchanged(out / "tune.yaml", tune, base)
+    if not (out / "tune.yaml").is_file():
+        files.write_text(out / "tune.yaml", study_record(tune, base))
+    url = f"sqlite:///{(out / 'study.db').resolve()}"
+    study = _open_study(tune, url)
     already = len([t for t in study.trials if t.state.is_finished()])
     mark_interrupted(study)  # a process killed before it could mark its trials (the lock says it is gone)
     retried = requeue_interrupted(study)
@@ -397,32 +446,7 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
     done = 0
     try:
         while done < trials:
-            batch = []
-            for _ in range(min(workers, trials - done)):
-                trial = study.ask()
-                params = suggest(trial, tune)
-                spec = build_spec(tune, base, base_dir, params, f"{path}: trial {trial.number}")
-                every = (
-                    max(1, int(round(tune.pruner.every / spec.nominal_dt)))
-                    if tune.pruner is not None and tune.pruner.kind != "none"
-                    else None
-                )
-                names = tuple(tune.conditions)
-                under = (
-                    [spec]
-                    if not names
-                    else [
-                        build_spec(tune, base, base_dir, params, f"{path}: trial {trial.number}: {name}", name)
-                        for name in names
-                    ]
-                )
-                specs = tuple(c.model_copy(update={"seed": s}) for c in under for s in tune.seeds_of(spec.seed))
-                batch.append(
-                    (
-                        trial,
-                        TrialTask(url, tune.name, trial._trial_id, specs, tune.objective, every, names, tune.aggregate),
-                    )
-                )
+            batch = [_ask(study, tune, base, base_dir, path, url) for _ in range(min(workers, trials - done))]
             results = {}
             engine.run(
                 run_trial,
@@ -431,22 +455,7 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
                 lambda task, reason, into=results: into.__setitem__(task.trial_id, ("lost", reason, None, None)),
             )
             for trial, task in batch:
-                state, value, mean, each = results[task.trial_id]
-                if state == "lost":
-                    trial.set_user_attr("reason", value)
-                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
-                elif state == "complete":
-                    for m in ("rms", "mad", "max_abs"):
-                        for a, axis in enumerate("xyz"):
-                            trial.set_user_attr(f"{m}_{axis}", float(mean[m][a]))
-                    for name, v in (each or {}).items():
-                        trial.set_user_attr(f"objective_{name}", v)
-                    study.tell(trial, value)
-                elif state == "pruned":
-                    study.tell(trial, state=optuna.trial.TrialState.PRUNED)
-                else:
-                    trial.set_user_attr("reason", DIVERGED + (f" under {value}" if value else ""))
-                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                _tell(study, trial, *results[task.trial_id])
             done += len(batch)
             interrupts.check()
             echo(f"{tune.name}: {already + done} trials, best {_best_text(study)}")
@@ -691,22 +700,8 @@ def reproduce_command(spec_seed: int, seeds: list[int]) -> str:
     return f"neuralpd run best.yaml --seeds {','.join(map(str, seeds))}"
 
 
-def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confirmation: dict | None = None) -> None:
-    """trials.csv, best.yaml, the optimisation history and parameter importances, report.html (with
-    the confirmation's verdict, when there is one)."""
-    import html
-    import warnings
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import optuna
-
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-
-    from neuralpd.analysis import figures
-
+def _trials_csv(path: Path, study, tune: TuneSpec) -> None:
+    """trials.csv: a row per trial, its state, objective (and each condition's), parameters and measures."""
     keys = list(tune.space)
     condition_columns = [f"objective_{name}" for name in tune.conditions]
     columns = [
@@ -719,7 +714,7 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
         "seconds",
         "reason",
     ]
-    with files.replaced(out / "trials.csv", newline="") as f:
+    with files.replaced(path, newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(columns)
         for t in study.trials:
@@ -743,6 +738,50 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
                     t.user_attrs.get("reason", ""),
                 ]
             )
+
+
+def _figures(study, tune: TuneSpec, out: Path, keys: list[str]) -> list[Path]:
+    """The optimisation history (log scale where the trials span decades) and, with two trials or more, the
+    parameters' importances: the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna
+
+    from neuralpd.analysis import figures
+
+    paths: list[Path] = []
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    with plt.rc_context(figures.STYLE):
+        ax = optuna.visualization.matplotlib.plot_optimization_history(study)
+        # the finite values only: a trial whose runs never settled (inf) has no place on any axis
+        values = [t.value for t in complete if t.value is not None and math.isfinite(t.value)]
+        log = bool(values) and min(values) > 0  # trials span decades: on a linear axis 90 trials look flat
+        if log:
+            ax.set_yscale("log")
+        ax.set_ylabel(f"{tune.objective} (log scale)" if log else tune.objective)
+        paths += figures.save(ax.figure, out / "history")
+        if len(complete) >= 2 and len(keys) >= 1:
+            try:
+                ax = optuna.visualization.matplotlib.plot_param_importances(study)
+                paths += figures.save(ax.figure, out / "importances")
+            except (ValueError, RuntimeError):  # importances need variation in the parameters
+                pass
+    return paths
+
+
+def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confirmation: dict | None = None) -> None:
+    """trials.csv, best.yaml, the optimisation history and parameter importances, report.html (with
+    the confirmation's verdict, when there is one)."""
+    import html
+    import warnings
+
+    import optuna
+
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    keys = list(tune.space)
+    _trials_csv(out / "trials.csv", study, tune)
     best = _best_value(study)
     paths = []
     if best is not None:
@@ -757,22 +796,7 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
             f"# The best of {len(study.trials)} trials of {tune.name}: {tune.objective} = {best:.6e}, the mean over\n"
             f"# seeds {seeds}: `{reproduce_command(spec.seed, seeds)}` reproduces it.\n" + edges + dump_spec(spec),
         )
-        complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-        with plt.rc_context(figures.STYLE):
-            ax = optuna.visualization.matplotlib.plot_optimization_history(study)
-            # the finite values only: a trial whose runs never settled (inf) has no place on any axis
-            values = [t.value for t in complete if t.value is not None and math.isfinite(t.value)]
-            log = bool(values) and min(values) > 0  # trials span decades: on a linear axis 90 trials look flat
-            if log:
-                ax.set_yscale("log")
-            ax.set_ylabel(f"{tune.objective} (log scale)" if log else tune.objective)
-            paths += figures.save(ax.figure, out / "history")
-            if len(complete) >= 2 and len(keys) >= 1:
-                try:
-                    ax = optuna.visualization.matplotlib.plot_param_importances(study)
-                    paths += figures.save(ax.figure, out / "importances")
-                except (ValueError, RuntimeError):  # importances need variation in the parameters
-                    pass
+        paths += _figures(study, tune, out, keys)
     states = {s.name.lower(): sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
     parts = [
         f"<p>Objective <code>{html.escape(tune.objective)}</code> "
