@@ -255,6 +255,37 @@ class StatsRow:
     def cells(self) -> list:
         return list(astuple(self))
 
+    @classmethod
+    def of(
+        cls, a: str, b: str, metric: str, axis: str, s, p_holm: float, significant: bool, family: str, size: int, **rest
+    ) -> "StatsRow":
+        """The row of b against a from their comparison `s` (stats.compare_groups, stats.against_constant)."""
+        return cls(
+            a,
+            b,
+            metric,
+            axis,
+            s.paired,
+            s.n,
+            s.mean_a,
+            s.mean_b,
+            s.diff,
+            s.diff_low,
+            s.diff_high,
+            s.ratio,
+            s.p_wilcoxon,
+            s.p_t,
+            p_holm,
+            s.effect,
+            s.effect_kind,
+            significant,
+            s.test,
+            s.p,
+            family,
+            size,
+            **rest,
+        )
+
 
 STATS_COLUMNS = [f.name for f in fields(StatsRow)]
 
@@ -329,31 +360,9 @@ def _stats_row(a: str, b: str, metric, axis, s, primary: bool, va, vb, p_holm: f
     """One stats.csv row: the test's figures, significant after Holm over the m primary tests, and for a
     primary tested measure its family-wise interval and power."""
     small = _practically_equal(metric, s, q)
-    row = StatsRow(
-        a,
-        b,
-        metric,
-        axis,
-        s.paired,
-        s.n,
-        s.mean_a,
-        s.mean_b,
-        s.diff,
-        s.diff_low,
-        s.diff_high,
-        s.ratio,
-        s.p_wilcoxon,
-        s.p_t,
-        p_holm,
-        s.effect,
-        s.effect_kind,
-        bool(np.isfinite(p_holm) and p_holm < q.alpha and s.diff != 0 and not small),
-        s.test,
-        s.p,
-        "primary" if primary else "exploratory",
-        m if primary else 0,
-        practically_equal=small,
-    )
+    significant = bool(np.isfinite(p_holm) and p_holm < q.alpha and s.diff != 0 and not small)
+    family = "primary" if primary else "exploratory"
+    row = StatsRow.of(a, b, metric, axis, s, p_holm, significant, family, m if primary else 0, practically_equal=small)
     if s.constant:
         row.constant_group = a if s.constant == "a" else b
         row.seeds_below, row.seeds_above = s.below, s.above

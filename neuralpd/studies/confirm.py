@@ -56,30 +56,7 @@ def confirm(
     paired = entries[0].seeds == entries[1].seeds and len(seeds) > 1
     s = stats.compare_groups(base_values, best_values, paired)
     significant = bool(s.tested and np.isfinite(s.p) and s.p < alpha and s.diff != 0)
-    head = groups.StatsRow(
-        "base",
-        "best",
-        "objective",
-        "",
-        s.paired,
-        s.n,
-        s.mean_a,
-        s.mean_b,
-        s.diff,
-        s.diff_low,
-        s.diff_high,
-        s.ratio,
-        s.p_wilcoxon,
-        s.p_t,
-        s.p,
-        s.effect,
-        s.effect_kind,
-        significant,
-        s.test,
-        s.p,
-        "primary",
-        1,
-    )
+    head = groups.StatsRow.of("base", "best", "objective", "", s, s.p, significant, "primary", 1)
     files.write_text(out / "confirmation.csv", groups.to_csv(CONFIRMATION_COLUMNS, [head, *tables.stats]))
     return {
         "seeds": seeds,
