@@ -441,7 +441,7 @@ def compare(
 
     from neuralpd.analysis.compare import check_out, comparison_csv, write_comparison
     from neuralpd.analysis.compare import compare as build
-    from neuralpd.outputs import run_dir
+    from neuralpd.rundir import making
 
     if isinstance(runs, (str, Path, Run, RunGroup)) or not hasattr(runs, "__iter__"):
         raise ApiError(f"runs={runs!r}: a list of runs (paths, Runs or RunGroups)")
@@ -466,6 +466,6 @@ def compare(
     check_out(None if out is None else Path(out))
     comparison = build(paths, align, reference, until, window, asked)
     if out is not None:
-        with run_dir.staged_dir(Path(out), kind="compare") as staging:
+        with making.staged_dir(Path(out), kind="compare") as staging:
             write_comparison(comparison, staging)
     return pd.read_csv(io.StringIO(comparison_csv(comparison)))

@@ -403,7 +403,7 @@ def compare(
     from neuralpd.analysis.compare import check_out, write_comparison
     from neuralpd.analysis.compare import compare as build
     from neuralpd.analysis.runs import CompareError
-    from neuralpd.outputs import run_dir
+    from neuralpd.rundir import making
 
     with refused(writing=out or "runs"):
         check_out(out)
@@ -419,8 +419,8 @@ def compare(
                 raise CompareError(f"--window {window}: expected T0,T1 in seconds (--window 5,60)") from None
             span = (t0, t1)
         comparison = build(runs, align.value, reference, until, span, asked)
-        final = out if out is not None else run_dir.default_run_dir(Path("runs"), "compare")
-        with run_dir.staged_dir(final, kind="compare") as staging:
+        final = out if out is not None else making.default_run_dir(Path("runs"), "compare")
+        with making.staged_dir(final, kind="compare") as staging:
             write_comparison(comparison, staging)
     for note in comparison.notes:
         typer.echo(f"note: {note}", err=True)

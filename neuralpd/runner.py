@@ -9,9 +9,9 @@ import numpy as np
 
 from neuralpd.core import interrupts
 from neuralpd.experiment import BLOCK_STEPS, assemble, run_blocks
-from neuralpd.outputs import run_dir
-from neuralpd.outputs.run_dir import run_location
 from neuralpd.outputs.run_outputs import RunOutputs
+from neuralpd.rundir import making
+from neuralpd.rundir.making import run_location
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
 
@@ -43,16 +43,16 @@ def run_experiment(spec: Spec, out: Path | None = None, block_steps: int = BLOCK
     block: memory holds one block, whatever the run's length. Every output location is checked, and
     the experiment assembled, before the first step."""
     if out is None:
-        run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
+        making.check_location(Path(spec.output.root), "output.root", want_directory=True)
     else:
-        run_dir.check_target(Path(out))
+        making.check_target(Path(out))
     started = time.perf_counter()
     exp = assemble(spec)
     assembly_s = time.perf_counter() - started
     on_start and on_start()  # every check passed: the simulation starts
     with run_location(out, spec.output.root, spec.name) as final:
-        placed = run_dir.Placement(final)
-        with run_dir.staged_dir(final, placed) as staging:
+        placed = making.Placement(final)
+        with making.staged_dir(final, placed) as staging:
             outputs = RunOutputs(
                 staging,
                 spec,

@@ -1,4 +1,4 @@
-"""run.json through its one reader and writer (neuralpd/rundir.py): what each writer gives is what it
+"""run.json through its one reader and writer (neuralpd/rundir/): what each writer gives is what it
 writes, in the record's order; a missing or wrong key is one line naming it, at every door."""
 
 import json

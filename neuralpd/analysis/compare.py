@@ -84,11 +84,11 @@ def _find(runs: list[LoadedRun], key: str) -> int:
 def check_out(out: Path | None) -> None:
     """A comparison's --out, checked before any run is read: a new or empty folder outside every run
     directory (inside one of the runs compared, it would write into that run)."""
-    from neuralpd.outputs import run_dir
+    from neuralpd.rundir import making
 
     if out is not None:
-        run_dir.check_target(Path(out))
-        run_dir.refuse_inside_run(Path(out), "compare --out")
+        making.check_target(Path(out))
+        making.refuse_inside_run(Path(out), "compare --out")
 
 
 def compare(

@@ -11,7 +11,8 @@ from neuralpd import metrics, rundir
 from neuralpd.disturbances.registry import speed_limits
 from neuralpd.log.schema import TF_RATE
 from neuralpd.log.writer import LogWriter, stride_for_dt
-from neuralpd.outputs import run_dir, weights
+from neuralpd.outputs import weights
+from neuralpd.rundir import making
 
 
 class RunOutputs:
@@ -158,7 +159,7 @@ class RunOutputs:
                 controller=spec.controller.kind,
                 trajectory=spec.trajectory.kind,
                 **limits,
-                **run_dir.provenance(),
+                **making.provenance(),
             ),
         )
         return summary

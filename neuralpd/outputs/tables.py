@@ -60,7 +60,7 @@ class ExportError(NeuralpdError, ValueError):
 def check_destination(path: Path) -> None:
     """Refuse an export's -o that is a folder, cannot be written, or lies inside a run directory (the
     run's own log.mcap, say: the export would overwrite what it reads)."""
-    from neuralpd.outputs.run_dir import refuse_inside_run
+    from neuralpd.rundir.making import refuse_inside_run
 
     path = Path(path)
     refuse_inside_run(path, "export -o")
@@ -120,7 +120,7 @@ def export(blocks, fmt: str, output: Path | None, stdout=None) -> None:
             binary.flush()
         return
     check_destination(output)
-    from neuralpd.outputs.run_dir import staging_name
+    from neuralpd.rundir.making import staging_name
 
     partial = staging_name(output)  # this call's own: two exports to one name never share it
     try:

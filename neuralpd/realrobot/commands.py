@@ -8,11 +8,11 @@ from neuralpd import metrics, rundir
 from neuralpd.core import interrupts
 from neuralpd.core.files import portable_path
 from neuralpd.errors import LogError, SpecError
-from neuralpd.outputs import run_dir
-from neuralpd.outputs.run_dir import run_location
 from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
 from neuralpd.realrobot.plant import IDEAL, Plant
 from neuralpd.realrobot.runs import LoggedRun, check_loop_rate, collect
+from neuralpd.rundir import making
+from neuralpd.rundir.making import run_location
 
 
 def safe_name(name: str) -> str:
@@ -22,9 +22,9 @@ def safe_name(name: str) -> str:
 
 def _check_out(out: Path | None) -> None:
     if out is None:
-        run_dir.check_location(Path("runs"), "--out", want_directory=True)
+        making.check_location(Path("runs"), "--out", want_directory=True)
     else:
-        run_dir.check_target(Path(out))
+        making.check_target(Path(out))
 
 
 def simulated_weights(run: LoggedRun, plant: Plant, seed: int = 0):
@@ -103,18 +103,18 @@ def identify_runs(
             "fewer than 2 fitted runs of a known controller: no run can be predicted by a plant identified "
             "without it, so plant.yaml has no misses and replay's interval carries the seeds and draws only"
         )
-    with run_location(out, Path("runs"), "identify") as final, run_dir.staged_dir(final, kind="identify") as staging:
+    with run_location(out, Path("runs"), "identify") as final, making.staged_dir(final, kind="identify") as staging:
         identification_report.write(staging, result, models, draws, fit, closed, held_scores, why, spread)
         _open_loop_csv(staging / "open_loop.csv", scored, result, fitted_models, models)
         if figures_too:
             _weights_figures(staging / "figures", result, [*fitted, *held], models)
-        run_dir.write_json(
+        making.write_json(
             staging / "identify.json",
             {
                 # relative to the identification's own folder, which can then move with its runs
                 "fitted": [portable_path(r.path, final) for r in fitted],
                 "held_out": [portable_path(r.path, final) for r in held],
-                **run_dir.provenance(),
+                **making.provenance(),
             },
         )
     return final

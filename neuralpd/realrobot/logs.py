@@ -125,9 +125,9 @@ def write_imported(
     (default: from its place in the authors' tree); robot: default the youBot's published chain."""
     from neuralpd import metrics, rundir
     from neuralpd.log.writer import write_log
-    from neuralpd.outputs import run_dir
     from neuralpd.realrobot import logged_robot
     from neuralpd.robots.registry import build_robot
+    from neuralpd.rundir import making
 
     robot = logged_robot.resolve(robot)
     trace = as_trace(run, robot)
@@ -147,7 +147,7 @@ def write_imported(
             **source,
             note=note or "measured on the real youBot by the paper's authors; u is derived as J(q) qp",
             robot=robot,
-            **run_dir.provenance(),
+            **making.provenance(),
         ),
     )
 
@@ -310,18 +310,18 @@ def import_logs(
     report(line) hears summary_line of each run written.
     """
     from neuralpd.controllers.registry import BY_KIND
-    from neuralpd.outputs import run_dir
+    from neuralpd.rundir import making
 
     path = Path(path)
     if controller is not None and controller not in BY_KIND:
         raise LogError(f"--controller {controller!r}: not a controller kind; one of {', '.join(BY_KIND)}")
     if out is not None:  # before anything is read: a taken --out is said first
-        run_dir.check_target(Path(out))
+        making.check_target(Path(out))
     log_format = _format_of(path)
     found = log_format.read(path, bag_map)
     described = None if found.from_tree else {"controller": controller or "unknown", "trajectory": "unknown"}
     final = Path(out) if out is not None else Path("runs") / found.default_name
-    with run_dir.staged_dir(final) as staging:
+    with making.staged_dir(final) as staging:
         for name, run in found.runs:
             target = staging if name is None else staging / name
             target.mkdir(exist_ok=True)

@@ -18,11 +18,11 @@ import numpy as np
 
 from neuralpd import rundir
 from neuralpd.errors import LogError
-from neuralpd.outputs import run_dir
 from neuralpd.outputs.markdown_page import render
 from neuralpd.realrobot import closed_loop, commands, identify, replay
 from neuralpd.realrobot.plant import Plant, plant_yaml
 from neuralpd.realrobot.runs import LoggedRun, collect
+from neuralpd.rundir import making
 
 # run name (relative to `Experimental results`) -> (paper table, window on the log's clock in s)
 TABLE_RUNS = {
@@ -149,9 +149,9 @@ def build(logs: Path, out: Path, seeds: int = 20, progress=lambda msg: None) -> 
         raise LogError(f"{logs}: leave-one-run-out needs at least two runs, found {len(runs)}")
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise run_dir.RunDirError(f"{out}: --out is a file, not a directory")
-    run_dir.check_location(out.parent if out.parent != Path("") else Path("."), "--out", want_directory=True)
-    staging = run_dir.staging_name(out)
+        raise making.RunDirError(f"{out}: --out is a file, not a directory")
+    making.check_location(out.parent if out.parent != Path("") else Path("."), "--out", want_directory=True)
+    staging = making.staging_name(out)
     staging.mkdir(parents=True)
     rundir.mark_folder(staging, "sim2real")
     results = []

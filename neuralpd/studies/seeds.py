@@ -8,7 +8,7 @@ from neuralpd import rundir, stats
 from neuralpd.core import files, json_text
 from neuralpd.errors import NeuralpdError
 from neuralpd.experiment import simulate_spec
-from neuralpd.outputs import run_dir
+from neuralpd.rundir import making
 from neuralpd.runner import run_experiment
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
@@ -178,21 +178,21 @@ def run_seeds(
     echo = echo or (lambda line: None)
     config_text = dump_spec(spec)
     if out is None:
-        run_dir.check_location(Path(spec.output.root), "output.root", want_directory=True)
+        making.check_location(Path(spec.output.root), "output.root", want_directory=True)
     else:
         out = Path(out)
-        run_dir.check_location(out, "--out", want_directory=True)
+        making.check_location(out, "--out", want_directory=True)
         study_dir.check_no_links(out)
         check_group_folder(out, config_text)
     made = out is None or not out.exists()
-    final = out if out is not None else run_dir.default_run_dir(Path(spec.output.root), f"{spec.name}-seeds")
+    final = out if out is not None else making.default_run_dir(Path(spec.output.root), f"{spec.name}-seeds")
     resumed = (final / rundir.CONFIG).is_file()
     statuses: dict[int, str] = {}
     try:
         with study_dir.disk_full_stops("seed group", final):
             final.mkdir(parents=True, exist_ok=True)
             with study_dir.FolderLock(final, "--out") as lock:
-                run_dir.remove_stale_staging(final)  # runs whose process was killed (kill -9)
+                making.remove_stale_staging(final)  # runs whose process was killed (kill -9)
                 done, todo = _seed_states(final, seeds, spec_for_seed, statuses)
                 if not resumed:
                     files.write_text(final / rundir.CONFIG, config_text)  # first: the folder says what it holds
@@ -262,7 +262,7 @@ def _finish(final: Path, spec, seeds: list[int], statuses: dict[int, str], reaso
                 "statuses": {str(s): v for s, v in ordered.items()},
                 "aggregated_over": ok,
                 **({"lost": reasons} if reasons else {}),
-                **run_dir.provenance(),
+                **making.provenance(),
             },
             indent=2,
         )
@@ -288,7 +288,7 @@ def _stopped(
     removed."""
     import shutil
 
-    run_dir.remove_stale_staging(final)  # the killed workers' staging (the pool is gone by now)
+    making.remove_stale_staging(final)  # the killed workers' staging (the pool is gone by now)
     kept = sorted(s for s in seeds if _own_finished(final / f"seed-{s}", s in statuses, spec_for_seed, s))
     if kept:
         note = (

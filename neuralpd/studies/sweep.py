@@ -380,11 +380,11 @@ def tasks(grid: Grid, out: Path):
 def write_lost(task: Task, reason: str) -> None:
     """The folder of a run whose worker died: its spec and a run.json that says why (lost: true, so
     that a resume runs it again)."""
-    from neuralpd.outputs import run_dir
+    from neuralpd.rundir import making
 
     if os.path.lexists(task.target):
         return
-    with run_dir.staged_dir(task.target) as staging:
+    with making.staged_dir(task.target) as staging:
         (staging / rundir.CONFIG).write_text(dump_spec(task.spec))
         rundir.write_record(
             staging,
@@ -395,7 +395,7 @@ def write_lost(task: Task, reason: str) -> None:
                 steps_planned=task.spec.steps,
                 reason=reason,
                 lost=True,
-                **run_dir.provenance(),
+                **making.provenance(),
             ),
         )
 
@@ -678,12 +678,12 @@ class SweepCounts:
 
 
 def sweep_out(sweep: SweepSpec, out: Path | None) -> Path:
-    from neuralpd.outputs import run_dir
+    from neuralpd.rundir import making
 
     if out is not None:
-        run_dir.check_location(Path(out), "--out", want_directory=True)
+        making.check_location(Path(out), "--out", want_directory=True)
         return Path(out)
-    return run_dir.default_run_dir(Path("runs"), sweep.name)
+    return making.default_run_dir(Path("runs"), sweep.name)
 
 
 def dry_run(path: Path, workers: int, echo) -> None:
@@ -814,7 +814,7 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCou
         finally:
             in_flight = sys.exc_info()[1]  # the error that stops the sweep, if one does
             progress.close()
-            from neuralpd.outputs.run_dir import remove_stale_staging
+            from neuralpd.rundir.making import remove_stale_staging
 
             for p in grid.named_points():  # the staging of runs whose workers were stopped
                 remove_stale_staging(out / "points" / p.id)

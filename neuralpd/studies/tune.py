@@ -304,7 +304,7 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
     Optuna's and whole, its tune file unchanged), then run `trials` more trials under the folder's lock;
     then the best trial and the base spec on `confirm` fresh seeds (studies/confirm.py; 0: none)."""
     from neuralpd.core.extras import require
-    from neuralpd.outputs import run_dir
+    from neuralpd.rundir import making
 
     require("optuna", "neuralpd tune")  # before anything is checked or written
     tune, base, base_dir = load_tune(path)
@@ -328,13 +328,13 @@ def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: i
             + f" = {trials * runs_per_trial:,} runs, more than the {MAX_RUNS:,} a study may have"
         )
     if out is not None:
-        run_dir.check_location(Path(out), "--out", want_directory=True)
+        making.check_location(Path(out), "--out", want_directory=True)
         out = Path(out)
         study_dir.check_folder(out, "tune", tune.name)
         check_study_db(out / "study.db")
         check_unchanged(out / "tune.yaml", tune, base)
     else:
-        out = run_dir.default_run_dir(Path("runs"), tune.name)
+        out = making.default_run_dir(Path("runs"), tune.name)
     out.mkdir(parents=True, exist_ok=True)
     with study_dir.FolderLock(out, "--out"):
         return _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm)

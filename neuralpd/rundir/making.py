@@ -36,7 +36,7 @@ class RunDirError(NeuralpdError):
 
 @lru_cache(maxsize=1)
 def package_versions() -> dict[str, str | None]:
-    versions = {"python": platform.python_version()}
+    versions: dict[str, str | None] = {"python": platform.python_version()}
     for name in _packages():
         try:
             versions[name] = metadata.version(name)
@@ -191,7 +191,7 @@ def staging_name(final: Path) -> Path:
 
 def remove_stale_staging(parent: Path) -> list[Path]:
     """Staging directories (.NAME.partial-PID[-HEX]) left by processes that are gone (killed, say): removed."""
-    removed = []
+    removed: list[Path] = []
     if not parent.is_dir():
         return removed
     for p in parent.glob(".*.partial-*"):
