@@ -423,11 +423,12 @@ def report_markdown(results: list[RunPrediction], seeds: int, closed=None) -> st
     structures = "; ".join(
         f"{r.name}: {', '.join(f'{n} {v:g}' for n, v in (r.structures or [])) or 'none'}" for r in results
     )
+    t = targets(results)
     return render(
         "sim2real.md",
         seeds=seeds,
-        **_targets(targets(results), results),
-        table6=_table6(targets(results)),
+        **_targets(t, results),
+        table6=_table6(t),
         rows=_prediction_rows(results),
         closed_lines=None if closed is None else closed_loop.report_lines(closed),
         structures=structures,
