@@ -432,7 +432,7 @@ class TrackingEnv(Episode, gymnasium.Env):
         """_plant_step within the block and the feed on the fast path: the whole step in one compiled
         call, into the env's own buffers."""
         p = self.params
-        reason, cost = _fast_step(
+        reason, step_cost = _fast_step(
             self.q,
             action,
             self.J,
@@ -462,7 +462,7 @@ class TrackingEnv(Episode, gymnasium.Env):
         self.error = self.e  # no measurement model: the measured error is the true one
         if before is not None:
             self._remember(before, self.dts[row])
-        return loop.OK, -cost, self.observation_at(row + 1)
+        return loop.OK, -step_cost, self.observation_at(row + 1)
 
     def _remember(self, e, dt) -> None:
         """The memory after a step that answered e and lasted dt: in place (a vector env's views)."""

@@ -67,8 +67,9 @@ def identify_runs(
     both = {r.name for r in fitted} & {r.name for r in held}
     if both:
         raise LogError(f"{', '.join(sorted(both))}: both fitted and held out")
-    for r in [*fitted, *held] if controller else []:
-        r.controller = controller if r.controller == "unknown" else r.controller
+    for r in [*fitted, *held]:
+        if controller and r.controller == "unknown":
+            r.controller = controller
     if loop_rate is not None:
         check_loop_rate(loop_rate, [*fitted, *held])
     _check_out(out)
