@@ -34,9 +34,9 @@ class Observation(NamedTuple):
 
 class Advance(Protocol):
     """The closed loop's step from a command, as the Python paths take it (simulation/loop.advance:
-    python_block and the Gym env call the one function; the compiled loops, _compiled_loop and
-    _plugin_loop, carry the same arithmetic where the speed needs it, and tests/robots/test_backends.py holds
-    the paths to each other).
+    python_block and the Gym env call the one function; the compiled loop, _compiled_loop, and the
+    plugin loop made from its source carry the same arithmetic where the speed needs it, and
+    tests/robots/test_backends.py holds the paths to each other).
 
     Given the joints q (changed in place), a Cartesian command u (m/s) and the Jacobian J at q: the
     resolved rates qdot = J+ u + k0 (I - J+ J) grad m(q) (or a given joint-space qdot), the divergence

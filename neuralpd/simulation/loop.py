@@ -119,38 +119,48 @@ def _measure(q, g, i, plant, x_measured):
 
 
 @njit(cache=True)
-def _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows):
-    """Fill rows for the steps of x_ref, each dts[k] long (block-local k, run step k_first + k; the plant's
-    sequences are the block's); q, the controller's and the plant's state carry over. Returns (steps
-    completed, reason)."""
+def _compiled_loop(ctrl, q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state, rows):
+    """Fill rows for the steps of x_ref at times t, each dts[k] long (block-local k, run step k_first + k;
+    the plant's sequences are the block's); q, the controller's and the plant's state carry over. ctrl:
+    the controller's arrays (a built-in's ControllerArrays, a compiled plugin's state). Returns (steps
+    completed, reason, the controller's state).
+
+    This body is the compiled plugin's loop too: plugin_loop_text makes that from this function's source,
+    each `# controller slot` block replaced by the plugin's lines (PLUGIN_SLOTS)."""
     e = np.empty(3)
     u = np.empty(3)
     # the bundles' fields taken out once: each access inside the loop would cost a refcount pair
     X, XM, U, Q, QD, QA, W, SAT, LIM = rows[:9]  # the dynamics plant's fields: the Python loop's only
-    kind, params, state, w_at = ctrl
     dt, k0, exact_gradient, gradient_step, max_joint_speed, feedforward = loop
+    # controller slot: state
+    kind, params, state, w_at = ctrl
     nw = W.shape[2]
+    # end slot
     for k in range(x_ref.shape[0]):
         x, J = _measure(q, g, k, plant, XM[k])
         for a in range(3):
             e[a] = x_ref[k, a] - XM[k, a]
+        # controller slot: step
         controller_step(kind, params, state, e, u)
+        # end slot
         if feedforward:
             for a in range(3):
                 u[a] += xdot_ref[k, a]
         qdot = resolved_rates(q, u, J, g, exact_gradient, gradient_step, k0)
         reason = check(u, qdot, max_joint_speed)
         if reason != OK:
-            return k, reason
+            return k, reason, state
         X[k] = x
         U[k] = u
         Q[k] = q
         QD[k] = qdot
+        # controller slot: weights
         for a in range(3):
             for i in range(nw):
                 W[k, a, i] = state[a, w_at + i]
+        # end slot
         plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, QA[k], SAT[k], LIM[k])
-    return x_ref.shape[0], OK
+    return x_ref.shape[0], OK, state
 
 
 @njit
@@ -163,15 +173,32 @@ def _first_array_weights(state, W_k):
     W_k[:, :] = state[0]
 
 
-# _compiled_loop with a compiled plugin's step(state, obs) -> (state, u) in place of a built-in's. Its
-# body repeats _compiled_loop's: a shared helper for the steps after u cost the built-in loop 0.3 us a
-# step (the compiled PID plugin's test holds the two equal bit for bit). numba does not cache a
-# function that takes a dispatcher as an argument, so the loop is generated per plugin with its step
-# as a global (plugin_loop): a module written once under the numba cache, named by a hash of the
-# plugin's module source, numba's version and this package's compiled source, and cached like the
-# built-in loop; a step that no module names (made in __main__ or a function) gets an uncached loop.
-PLUGIN_LOOP = """
-import numpy as np
+# The compiled plugin's loop is _compiled_loop's source with the plugin's step in the controller's slots:
+# one body for both (the compiled PID plugin's test holds the two equal bit for bit). A shared helper
+# for the steps after u cost the built-in loop 0.3 us a step, so the body is shared as text. numba does
+# not cache a function that takes a dispatcher as an argument, so the loop is generated per plugin with
+# its step as a global (plugin_loop): a module written once under the numba cache, named by a hash of
+# its text, the plugin's module source, numba's version and this package's compiled source, and cached
+# like the built-in loop; a step that no module names (made in __main__ or a function) gets an uncached
+# loop.
+PLUGIN_SLOTS = {
+    "state": """    state = ctrl
+""",
+    "step": """        # every array a copy: a plugin that writes into one must not rewrite the run's reference or state
+        obs = Observation(t[k], dts[k], e.copy(), XM[k].copy(), x_ref[k].copy(), xdot_ref[k].copy(), q.copy(), J.copy())
+        try:
+            state, out = step(state, obs)
+        except Exception:  # noqa: BLE001 (numba catches no narrower class, and keeps no message)
+            return k, STEP_RAISED, state
+        if out.shape[0] != 3:
+            return k, STEP_SHAPE, state
+        for a in range(3):  # into the loop's own u: the plugin's array may be its state's
+            u[a] = out[a]
+""",
+    "weights": """        write_weights(state, W[k])
+""",
+}
+PLUGIN_HEADER = """import numpy as np
 from numba import njit
 
 from neuralpd.contracts import Observation
@@ -180,40 +207,37 @@ from neuralpd.simulation.loop import OK, STEP_RAISED, STEP_SHAPE, _measure, chec
 {imports}
 
 
-@njit(nogil=True, cache={cache})  # released: the loop runs on a thread of its own, so that signals reach Python
-def plugin_loop(state, q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state, rows):
-    # returns (steps completed, reason, state)
-    X, XM, U, Q, QD, QA, W, SAT, LIM = rows[:9]  # the dynamics plant's fields: the Python loop's only
-    dt, k0, exact_gradient, gradient_step, max_joint_speed, feedforward = loop
-    for k in range(x_ref.shape[0]):
-        x, J = _measure(q, g, k, plant, XM[k])
-        e = np.empty(3)
-        for a in range(3):
-            e[a] = x_ref[k, a] - XM[k, a]
-        # every array a copy: a plugin that writes into one must not rewrite the run's reference or state
-        obs = Observation(t[k], dts[k], e, XM[k].copy(), x_ref[k].copy(), xdot_ref[k].copy(), q.copy(), J.copy())
-        try:
-            state, u = step(state, obs)
-        except Exception:  # noqa: BLE001 (numba catches no narrower class, and keeps no message)
-            return k, STEP_RAISED, state
-        if u.shape[0] != 3:
-            return k, STEP_SHAPE, state
-        u = u.copy()  # the plugin's array may be its state's: the feed-forward and the row must not alias it
-        if feedforward:
-            for a in range(3):
-                u[a] += xdot_ref[k, a]
-        qdot = resolved_rates(q, u, J, g, exact_gradient, gradient_step, k0)
-        reason = check(u, qdot, max_joint_speed)
-        if reason != OK:
-            return k, reason, state
-        X[k] = x
-        U[k] = u
-        Q[k] = q
-        QD[k] = qdot
-        write_weights(state, W[k])
-        plant_step(k_first + k, k, q, qdot, dts[k], plant, plant_state, QA[k], SAT[k], LIM[k])
-    return x_ref.shape[0], OK, state
+# nogil: the loop runs on a thread of its own, so that signals reach Python (interruptible)
+@njit(nogil=True, cache={cache})
 """
+
+
+def _with_slots(source: str, slots: dict[str, str]) -> str:
+    """source with each `# controller slot: NAME` ... `# end slot` block replaced by slots[NAME]."""
+    out, inside = [], None
+    for line in source.splitlines(keepends=True):
+        marker = line.strip()
+        if marker.startswith("# controller slot: "):
+            inside = marker.removeprefix("# controller slot: ")
+            out.append(slots[inside])
+        elif marker == "# end slot":
+            inside = None
+        elif inside is None:
+            out.append(line)
+    return "".join(out)
+
+
+def plugin_loop_text(imports: str, cache: bool) -> str:
+    """The source of a compiled plugin's loop: _compiled_loop's body with the plugin's slots, named
+    plugin_loop, under the header that imports what it calls."""
+    import inspect
+
+    source = inspect.getsource(_compiled_loop.py_func)
+    body = source[source.index("def _compiled_loop(") :].replace("def _compiled_loop(", "def plugin_loop(", 1)
+    header = PLUGIN_HEADER.replace("{imports}", imports).replace("{cache}", str(cache))
+    return header + _with_slots(body, PLUGIN_SLOTS)
+
+
 _PLUGIN_LOOPS: dict = {}  # (step, write_weights) -> the compiled loop, once per process
 
 
@@ -259,9 +283,7 @@ def plugin_loop(step, write_weights):
     if not importable:
         namespace = {}
         exec(
-            PLUGIN_LOOP.format(
-                imports=f"from neuralpd.simulation.loop import {weights_name} as write_weights", cache=False
-            ),
+            plugin_loop_text(f"from neuralpd.simulation.loop import {weights_name} as write_weights", cache=False),
             namespace,
         )
         namespace["step"] = step
@@ -277,7 +299,7 @@ def plugin_loop(step, write_weights):
             f"from neuralpd.simulation.loop import {weights_name} as write_weights\n"
             f"from {func.__module__} import {func.__name__} as step"
         )
-        text = PLUGIN_LOOP.format(imports=imports, cache=True)
+        text = plugin_loop_text(imports, cache=True)
         digest = hashlib.sha256(
             "\0".join([text, numba.__version__, numba_cache.source_hash()]).encode()
             + b"".join(Path(f).read_bytes() for f in _step_sources(func, source_file))
@@ -512,5 +534,5 @@ def compiled_block(q, t, x_ref, xdot_ref, dts, k_first, g, loop, controller, pla
         )
         return done, reason, REASONS.get(reason)
     ctrl = ControllerArrays(controller.kind, controller.params, controller.state, controller.weights_at)
-    done, reason = _compiled_loop(q, x_ref, xdot_ref, dts, k_first, g, loop, ctrl, plant, plant_state, rows)
+    done, reason, _ = _compiled_loop(ctrl, q, t, x_ref, xdot_ref, dts, k_first, g, loop, plant, plant_state, rows)
     return done, reason, REASONS.get(reason)
