@@ -99,25 +99,30 @@ robustness: setup
 	  --out $(ROB)/pid-ff-$(k) > /dev/null &&) true
 	$(BIN)/neuralpd compare $(foreach k,$(CONDITIONS),$(ROB)/snpd-$(k) $(ROB)/pid-ff-$(k) $(ROB)/pid-paper-$(k)) --out $(ROB)/report
 
-# Tuning studies: SNPD's EKF and the PID's gains tuned on the circle (100 trials each), and the strong
-# baseline, the PID with velocity feedforward, tuned there across the ideal plant and a 0.1 s actuator lag
-# (the worse of the two), measured after the start-up transient (metrics.window [5, 60] s: the start pose
-# is some 10 cm off the path) and each confirmed on 20 fresh seeds; then all checked on the rose (held
-# out, 20 seeds, paired) against the paper's settings, and the tuned three again under a 0.1 s actuator
-# lag and, where YOUBOT_LOGS is set, under the plant identified from the real youBot: runs/studies/report
-# (stats.csv; the sentences, the ranking across conditions, in comparison.md). The primary measure is
-# RMS on every axis.
+# Tuning studies: SNPD's EKF, the PID's gains and the strong baseline's, the PID with velocity
+# feedforward, tuned on the circle (100 trials each) across the conditions they are judged under: the
+# ideal plant, a 0.1 s actuator lag and, where YOUBOT_LOGS is set, the plant identified from the real
+# youBot (identified first; `tune --condition real=plant.yaml`), a trial scored by the worst of them,
+# measured after the start-up transient (metrics.window [5, 60] s: the start pose is some 10 cm off the
+# path) and each confirmed on 20 fresh seeds; then all checked on the rose (held out, 20 seeds, paired)
+# against the paper's settings, and the tuned three again under the lag and the identified plant:
+# runs/studies/report and runs/studies/robustness (stats.csv; the sentences, the ranking across
+# conditions, in comparison.md). The primary measure is RMS on every axis.
 STUDY := runs/studies
 # a run that diverges (exit 3) is an answer the comparison reports; any other failure stops the campaign
 OR_DIVERGED := || [ $$? -eq 3 ]
 WINDOW := --set 'metrics.window=[5, 60]'
 ROSE := --set trajectory.kind=rose --set output.mcap=false --seeds 20
 LAG := --set 'disturbance=[{kind: actuator, tau: 0.1}]'
+REAL := $(if $(YOUBOT_LOGS),--condition real=$(STUDY)/identified/plant.yaml)
 studies: setup
 	rm -rf $(STUDY)
-	$(BIN)/neuralpd tune configs/tune/snpd-ekf-circle.yaml --trials 100 --out $(STUDY)/tune-snpd-ekf
-	$(BIN)/neuralpd tune configs/tune/pid-circle.yaml --trials 100 --out $(STUDY)/tune-pid
-	$(BIN)/neuralpd tune configs/tune/pid-ff-circle.yaml --trials 100 --out $(STUDY)/tune-pid-ff
+	@if [ -n "$(YOUBOT_LOGS)" ]; then \
+	  $(BIN)/neuralpd identify "$(YOUBOT_LOGS)/Experimental results" --no-figures --out $(STUDY)/identified > /dev/null; \
+	fi
+	$(BIN)/neuralpd tune configs/tune/snpd-ekf-circle.yaml --trials 100 $(REAL) --out $(STUDY)/tune-snpd-ekf
+	$(BIN)/neuralpd tune configs/tune/pid-circle.yaml --trials 100 $(REAL) --out $(STUDY)/tune-pid
+	$(BIN)/neuralpd tune configs/tune/pid-ff-circle.yaml --trials 100 $(REAL) --out $(STUDY)/tune-pid-ff
 	$(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) --set name=rose-snpd-tuned --out $(STUDY)/rose-snpd-tuned > /dev/null
 	$(BIN)/neuralpd run configs/paper/table3-snpd.yaml $(WINDOW) $(ROSE) --set name=rose-snpd-paper --out $(STUDY)/rose-snpd-paper > /dev/null
 	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) --set name=rose-pid-tuned --out $(STUDY)/rose-pid-tuned > /dev/null
@@ -129,7 +134,6 @@ studies: setup
 	$(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) $(LAG) --set name=lag-pid-tuned --out $(STUDY)/lag-pid-tuned > /dev/null $(OR_DIVERGED)
 	$(BIN)/neuralpd run $(STUDY)/tune-pid-ff/best.yaml $(ROSE) $(LAG) --set name=lag-pid-ff-tuned --out $(STUDY)/lag-pid-ff-tuned > /dev/null $(OR_DIVERGED)
 	@if [ -n "$(YOUBOT_LOGS)" ]; then \
-	  $(BIN)/neuralpd identify "$(YOUBOT_LOGS)/Experimental results" --no-figures --out $(STUDY)/identified > /dev/null && \
 	  real=$$($(BIN)/python -c "import sys, yaml; print(yaml.safe_dump(yaml.safe_load(open(sys.argv[1]))['disturbance'], default_flow_style=True, width=10**6).strip())" $(STUDY)/identified/plant.yaml) && \
 	  { $(BIN)/neuralpd run $(STUDY)/tune-snpd-ekf/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-snpd-tuned --out $(STUDY)/real-snpd-tuned > /dev/null $(OR_DIVERGED); } && \
 	  { $(BIN)/neuralpd run $(STUDY)/tune-pid/best.yaml $(ROSE) --set "disturbance=$$real" --set name=real-pid-tuned --out $(STUDY)/real-pid-tuned > /dev/null $(OR_DIVERGED); } && \

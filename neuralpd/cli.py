@@ -887,6 +887,16 @@ def tune(
             "fresh seeds, paired: confirmation.csv (0: no confirmation)",
         ),
     ] = 20,
+    condition: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--condition",
+            metavar="NAME=PLANT.yaml",
+            help="one more condition, repeatable: the plant file's disturbance list (an identified robot's "
+            "plant.yaml) in place of the base's; trials.csv gets objective_NAME",
+            show_default=False,
+        ),
+    ] = None,
 ):
     """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
     from neuralpd.studies.tune import run_tune
@@ -895,13 +905,21 @@ def tune(
         _fail(["--resume needs --out DIR, the study to continue"])
     if trials < 1:  # --confirm is checked by the study itself, with the other values of the tune file
         _fail([f"--trials {trials}: the trials to run, a whole number >= 1"])
+    plants: dict[str, Path] = {}
+    for given in condition or []:
+        name, equals, file = given.partition("=")
+        if not equals or not name or not file:
+            _fail([f"--condition {given}: NAME=PLANT.yaml, a condition's name and a plant file"])
+        if name in plants:
+            _fail([f"--condition {name}: given twice"])
+        plants[name] = Path(file)
     count = _worker_count(workers)
     result = _on_engine(
         engine,
         scheduler,
         count,
         lambda runner: run_tune(
-            tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count, confirm
+            tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count, confirm, plants
         ),
     )
     best = "none" if result.best_value is None else f"{result.best_value:.4e}"

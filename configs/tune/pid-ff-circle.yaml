@@ -1,6 +1,7 @@
 # Study 3: the PID with velocity feedforward, the strong baseline, its gains tuned on the same circle under
-# the ideal plant and a 0.1 s actuator lag (the worse of the two scores a trial): is SNPD's advantage over
-# the PID still there against a PID that is given the reference's velocity and tuned for the lag it meets?
+# the ideal plant, a 0.1 s actuator lag and, from make studies, the identified real youBot (the worst
+# scores a trial): is SNPD's advantage over the PID still there against a PID that is given the
+# reference's velocity and tuned for the plants it meets?
 name: tune-pid-ff
 base: ../paper/table2-pid.yaml
 seeds: 1

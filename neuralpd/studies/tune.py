@@ -299,15 +299,50 @@ class TuneCounts:
     best_value: float | None
 
 
-def run_tune(path: Path, out: Path | None, trials: int, engine, echo, workers: int, confirm: int = 20) -> "TuneCounts":
+def with_plants(tune: TuneSpec, plants: dict[str, Path]) -> TuneSpec:
+    """The tune file's conditions and one more per plant file (`tune --condition NAME=PLANT.yaml`): the
+    plant's `disturbance:` list in place of the base's, the identified real robot as a condition. The
+    study's record (tune.yaml) holds them as it holds the file's own, so a resume must name them again."""
+    from neuralpd.realrobot.plant import read_plant_file
+
+    problems = []
+    conditions = dict(tune.conditions)
+    for name, file in plants.items():
+        if not re.fullmatch(CONDITION_NAME, name):
+            problems.append(f"--condition {name}={file}: a condition's name is letters, digits, _ and -")
+        elif name in tune.conditions:
+            problems.append(f"--condition {name}={file}: the tune file has a condition {name} already")
+        else:
+            try:
+                conditions[name] = {"disturbance": read_plant_file(Path(file)).plant.as_list()}
+            except SpecError as exc:
+                problems += [f"--condition {name}: {line}" for line in exc.lines]
+    if problems:
+        raise StudyError(problems)
+    return tune.model_copy(update={"conditions": conditions})
+
+
+def run_tune(
+    path: Path,
+    out: Path | None,
+    trials: int,
+    engine,
+    echo,
+    workers: int,
+    confirm: int = 20,
+    plants: dict[str, Path] | None = None,
+) -> "TuneCounts":
     """Check the file, the space's corners and --out (this study's folder, not in use, its study.db
     Optuna's and whole, its tune file unchanged), then run `trials` more trials under the folder's lock;
-    then the best trial and the base spec on `confirm` fresh seeds (studies/confirm.py; 0: none)."""
+    then the best trial and the base spec on `confirm` fresh seeds (studies/confirm.py; 0: none). plants:
+    conditions from plant files (with_plants)."""
     from neuralpd.core.extras import require
     from neuralpd.rundir import making
 
     require("optuna", "neuralpd tune")  # before anything is checked or written
     tune, base, base_dir = load_tune(path)
+    if plants:
+        tune = with_plants(tune, plants)
     problems = {}  # one line per distinct problem, naming the first corner of the space that shows it
     for params, condition in [(p, c) for p in corners(tune) for c in (list(tune.conditions) or [None])]:
         source = f"{path}: space at {params}" + (f" under {condition}" if condition else "")

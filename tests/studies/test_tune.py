@@ -359,3 +359,44 @@ def test_a_best_value_whose_neighbours_diverged_is_said_so():
         "interior optimum"
     ]
     assert tune.at_stability_edge(study, space, {"controller.ki": 120.0}) == []  # stable trials on both sides
+
+
+PLANT = "disturbance:\n- {kind: delay, steps: 20}\n- {kind: actuator, tau: 0.03, gain: 0.9}\n"
+
+
+def test_a_plant_file_is_a_condition_and_a_resume_must_name_it_again(tmp_path):
+    """--condition real=plant.yaml: trials.csv's objective_real is an independent `neuralpd run` of the
+    trial under the plant file's disturbance list; the study's record holds it, so a resume without it is
+    refused; and a malformed, clashing or unreadable condition is one line, exit 2, nothing made."""
+    (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
+    (tmp_path / "tune.yaml").write_text(CONDITIONS_TUNE.replace("AGGREGATE", "worst"))
+    (tmp_path / "plant.yaml").write_text(PLANT)
+    args = ["tune", str(tmp_path / "tune.yaml"), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "o")]
+    result = CliRunner().invoke(app, [*args, "--condition", f"real={tmp_path / 'plant.yaml'}"])
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader(open(tmp_path / "o" / "trials.csv")))
+    assert "objective_real" in rows[0]
+    for row in rows:
+        out = tmp_path / f"check-{row['number']}"
+        run = [
+            *["run", str(tmp_path / "base.yaml"), "--set", f"controller.kp={row['controller.kp']}"],
+            *["--set", "disturbance=[{kind: delay, steps: 20}, {kind: actuator, tau: 0.03, gain: 0.9}]"],
+            *["--set", "output.mcap=false", "--out", str(out)],
+        ]
+        assert CliRunner().invoke(app, run).exit_code == 0
+        rms = next(r for r in csv.DictReader(open(out / "summary.csv")) if r["metric"] == "rms")
+        assert float(row["objective_real"]) == pytest.approx(np.mean([float(rms[a]) for a in ("e_x", "e_y", "e_z")]))
+        each = [float(row[f"objective_{c}"]) for c in ("ideal", "lag", "slow", "real")]
+        assert float(row["objective"]) == max(each)
+    resumed = CliRunner().invoke(app, [*args[:3], "1", *args[4:]])
+    assert resumed.exit_code == 2 and "the tune file changed conditions" in resumed.stderr
+    for given, line in [
+        ("real", "--condition real: NAME=PLANT.yaml, a condition's name and a plant file"),
+        (f"lag={tmp_path / 'plant.yaml'}", "the tune file has a condition lag already"),
+        (f"a b={tmp_path / 'plant.yaml'}", "a condition's name is letters, digits, _ and -"),
+        (f"real={tmp_path / 'none.yaml'}", f"--condition real: {tmp_path / 'none.yaml'}: cannot read"),
+    ]:
+        out = tmp_path / "refused"
+        refused = CliRunner().invoke(app, [*args[:-1], str(out), "--condition", given])
+        assert refused.exit_code == 2 and line in refused.stderr and "Traceback" not in refused.output, given
+        assert not out.exists()
