@@ -70,6 +70,11 @@ def pytest_configure(config):
         "expensive: a test of 10 s or more (a whole study, identification end to end, "
         "a fresh compilation); run first, so that the workers finish together",
     )
+    config.addinivalue_line(
+        "markers",
+        "install: a fresh venv installed from the package registry (`make test-install`, which CI runs "
+        "beside make test): a check of the wheel and the base install, not of the code",
+    )
 
 
 def pytest_collection_modifyitems(config, items):

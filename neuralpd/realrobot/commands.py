@@ -8,7 +8,7 @@ from neuralpd import metrics, rundir
 from neuralpd.core import interrupts
 from neuralpd.core.files import portable_path
 from neuralpd.errors import LogError, SpecError
-from neuralpd.realrobot import actuators, closed_loop, figures, identification_report, identify, misses, replay
+from neuralpd.realrobot import actuators, closed_loop, identification_report, identify, misses, replay
 from neuralpd.realrobot.plant import IDEAL, Plant
 from neuralpd.realrobot.runs import LoggedRun, check_loop_rate, collect
 from neuralpd.rundir import making
@@ -177,6 +177,8 @@ def _closed_fit(result, fitted, held, models, draws, say, progress):
 
 def _weights_figures(folder: Path, result, runs: list[LoggedRun], plant: Plant) -> None:
     """Per SNPD run, its weights recovered from the log beside those a replay under the plant gives."""
+    from neuralpd.realrobot import figures  # matplotlib's pyplot: imported when drawing, not by every command
+
     by_name = {r.name: r for r in runs}
     for name, (t, w) in result.weights.items():
         figures.weights(
@@ -273,6 +275,8 @@ def replay_run(
         trace = read_log(result.path / f"seed-{s}" / rundir.LOG)
         predicted.append((trace.t, trace.e))
     label = f"simulated, {'identified' if plant else 'ideal'} plant"
+    from neuralpd.realrobot import figures  # matplotlib's pyplot: imported when drawing
+
     figures.prediction(
         result.path / "prediction",
         run.run.t[:steps],

@@ -158,7 +158,7 @@ def test_the_api_names_the_extra(without_extras, tmp_path):
     )
 
 
-@pytest.mark.expensive
+@pytest.mark.install
 def test_a_fresh_venv_with_the_base_install_runs_an_experiment(tmp_path):
     """`pip install .` in a new venv (the pins of constraints.txt, from the registry or pip's cache): an
     experiment runs, and `sweep --engine dask` says which extra to install, in one line."""
