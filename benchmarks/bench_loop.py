@@ -19,7 +19,7 @@ ALL_CORES = os.sched_getaffinity(0)
 os.environ.setdefault("NUMBA_NUM_THREADS", str(len(ALL_CORES)))
 os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})  # one core for the per-step figures
 
-from neuralpd.experiment import simulate_spec  # noqa: E402
+from neuralpd.pipeline.experiment import simulate_spec  # noqa: E402
 from neuralpd.spec.load import validate_spec  # noqa: E402
 
 YOUBOT = {"chain": "published"}
@@ -160,7 +160,7 @@ def paper_wall():
 
 def startup_costs():
     code = (
-        "import time; t=time.perf_counter(); import neuralpd.experiment as e; t1=time.perf_counter(); "
+        "import time; t=time.perf_counter(); import neuralpd.pipeline.experiment as e; t1=time.perf_counter(); "
         "from neuralpd.spec.load import validate_spec as v; "
         "s=v({'duration':0.001,'trajectory':{'kind':'circle'},'controller':{'kind':'pid'}},'b'); "
         "e.simulate_spec(s); print(t1-t, time.perf_counter()-t1)"
@@ -241,7 +241,7 @@ def dynamics_costs(kinematic_us: float):
     the kinematic loop in the same process, and where its step's time goes."""
     import mujoco
 
-    from neuralpd.experiment import assemble, simulate
+    from neuralpd.pipeline.experiment import assemble, simulate
 
     base = {"duration": 20.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
     python = min(simulate(assemble(validate_spec(base, "bench"), "python")).loop_wall_s for _ in range(2))

@@ -12,7 +12,7 @@ from pathlib import Path
 import yaml
 from report import say  # benchmarks/report.py: what is printed is kept as JSON too
 
-from neuralpd.experiment import simulate_spec
+from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.realrobot import identify, logs, replay
 from neuralpd.realrobot.plant import IDEAL
 from neuralpd.realrobot.runs import collect

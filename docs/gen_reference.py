@@ -1,6 +1,6 @@
 """The reference pages made from the code at build time (mkdocs-gen-files runs this): the command line
 from the Typer app, the spec from its JSON Schema, the kinds from the registries, and the files' field
-tables from the tables the writers use (record.FIELDS, metrics.MEASURES, groups.StatsRow,
+tables from the tables the writers use (step_record.FIELDS, metrics.MEASURES, groups.StatsRow,
 rundir.RunRecord). Nothing here is typed twice: a new option, key, measure or column appears on the next
 build."""
 
@@ -11,11 +11,12 @@ import mkdocs_gen_files
 import typer
 from typer.cli import get_docs_for_click
 
-from neuralpd import metrics, record, rundir
+from neuralpd import metrics, rundir
 from neuralpd.analysis import groups
 from neuralpd.cli import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED, app
 from neuralpd.kinds import kinds_markdown
 from neuralpd.log import schema as log_schema
+from neuralpd.log import step_record
 from neuralpd.spec.models import json_schema
 
 
@@ -157,13 +158,13 @@ def files_tables() -> str:
     out += [
         f"Topics: `{log_schema.STEP_TOPIC}` (every step), `{log_schema.WEIGHTS_TOPIC}` (adaptive controllers), "
         f"`{log_schema.LIMITS_TOPIC}` (steps at a limit), `{log_schema.TF_TOPIC}` and `{log_schema.SCENE_TOPIC}` "
-        f"({log_schema.TF_RATE:g} Hz). The fields (`record.FIELDS`), with their export columns for the youBot's "
+        f"({log_schema.TF_RATE:g} Hz). The fields (`step_record.FIELDS`), with their export columns for the youBot's "
         "8 joints:",
         "",
         "| field | group | width | unit | what | export columns |",
         "|---|---|---|---|---|---|",
     ]
-    for f in record.FIELDS:
+    for f in step_record.FIELDS:
         labels = f.labels(8) if f.width != "weights" else ["w_x1, w_x2, ..., w_y1, ..., w_z1, ..."]
         shown = ", ".join(labels) if len(labels) <= 4 else f"{labels[0]} .. {labels[-1]}"
         description = f.description.replace("{joints}", "joint positions")

@@ -11,7 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from neuralpd import metrics
-from neuralpd.experiment import simulate_spec
+from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.spec.load import validate_spec
 
 TRAINERS = {  # label -> controller fields

@@ -193,7 +193,7 @@ def run(
         >>> r.spec.controller.kp, r.status
         ([2.0, 2.0, 2.0], 'ok')
     """
-    from neuralpd.runner import run_experiment
+    from neuralpd.pipeline.runner import run_experiment
     from neuralpd.spec.load import spec_from  # here: `import neuralpd` loads no spec models (and no numba)
     from neuralpd.studies.seeds import no_draws_note, parse_seeds, run_seeds
 

@@ -124,8 +124,8 @@ def run(
     ] = 20_000,
 ):
     """Run one experiment (or one per seed) and write its run directory; prints the directory's path last."""
-    from neuralpd.experiment import times
-    from neuralpd.runner import run_experiment
+    from neuralpd.pipeline.experiment import times
+    from neuralpd.pipeline.runner import run_experiment
 
     if block_steps < 1:
         _fail([f"--block-steps {block_steps}: the steps between writes, a whole number >= 1"])
@@ -240,7 +240,7 @@ def validate(
     """Check a spec; exit 0 if it is valid, 2 with one line per problem if not."""
     from contextlib import nullcontext
 
-    from neuralpd.experiment import preflight
+    from neuralpd.pipeline.experiment import preflight
     from neuralpd.plugins import not_imported
     from neuralpd.spec.load import dump_spec
 

@@ -19,7 +19,7 @@ from typing import ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, create_model, field_validator
 
 from neuralpd.errors import FieldError
-from neuralpd.spec.types import Strict
+from neuralpd.params.types import Strict
 
 GROUPS = {
     "controller": "neuralpd.controllers",

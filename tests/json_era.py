@@ -5,7 +5,7 @@ import json
 
 import orjson
 
-from neuralpd import record
+from neuralpd.log import step_record
 
 YOUBOT_JOINTS = "joints x_b, y_b (m), theta_b, theta_1..5 (rad)"
 
@@ -14,7 +14,7 @@ def _array(n: int, unit: str) -> dict:
     return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n, "description": unit}
 
 
-def _property(f: record.Field, n_joints: int, joints: str) -> dict:
+def _property(f: step_record.Field, n_joints: int, joints: str) -> dict:
     description = f.description.format(joints=joints)
     if f.width == "1":
         return {"type": "number", "description": description}
@@ -23,12 +23,12 @@ def _property(f: record.Field, n_joints: int, joints: str) -> dict:
 
 def step_schema(n_joints: int, disturbed: bool, joints: str = YOUBOT_JOINTS) -> dict:
     """The JSON Schema of /neuralpd/step messages, from the record's field table."""
-    fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
+    fields = step_record.STEP_FIELDS + (step_record.DISTURBED_FIELDS if disturbed else ())
     return {
         "title": "neuralpd.Step",
         "type": "object",
         "properties": {f.name: _property(f, n_joints, joints) for f in fields},
-        "required": [f.name for f in record.STEP_FIELDS],
+        "required": [f.name for f in step_record.STEP_FIELDS],
     }
 
 
@@ -38,9 +38,9 @@ def _weights_schema(n: int) -> dict:
         "type": "object",
         "properties": {
             "t": {"type": "number", "description": "s"},
-            **{axis: _array(n, f"adaptive weights of the {axis} controller") for axis in record.AXES},
+            **{axis: _array(n, f"adaptive weights of the {axis} controller") for axis in step_record.AXES},
         },
-        "required": ["t", *record.AXES],
+        "required": ["t", *step_record.AXES],
     }
 
 
@@ -53,11 +53,11 @@ def weights_schema_bytes(n: int) -> bytes:
 
 
 def step_json(message, disturbed: bool) -> bytes:
-    fields = record.STEP_FIELDS + (record.DISTURBED_FIELDS if disturbed else ())
+    fields = step_record.STEP_FIELDS + (step_record.DISTURBED_FIELDS if disturbed else ())
     return orjson.dumps(
         {f.name: (getattr(message, f.name) if f.width == "1" else list(getattr(message, f.name))) for f in fields}
     )
 
 
 def weights_json(message) -> bytes:
-    return orjson.dumps({"t": message.t, **{a: list(getattr(message, a)) for a in record.AXES}})
+    return orjson.dumps({"t": message.t, **{a: list(getattr(message, a)) for a in step_record.AXES}})

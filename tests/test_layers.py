@@ -9,23 +9,17 @@ import pytest
 
 import neuralpd
 
-# lowest first; a module belongs to the longest prefix that names it
+# lowest first, folders (packages) but for the public modules at the top (errors, contracts, the doors)
+# and three single-module rooms (metrics, stats, plugins); a module belongs to the longest prefix that names it
 LAYERS = [
-    ["core", "errors", "rundir", "contracts", "record", "metrics", "stats", "log"],  # arrays, files read back
-    ["spec.types", "spec.timing", "plugins"],  # spec parts the kinds are made of, the plugin loader
-    [
-        "robots",
-        "controllers",
-        "disturbances",
-        "trajectories",
-        "dynamics",
-    ],  # the kinds, each with its registry; the physics
-    ["spec", "simulation"],  # the Spec assembled from the registries; the closed loop
+    ["core", "errors", "contracts", "log", "rundir", "metrics", "stats"],  # arrays, files read back, contracts
+    ["params", "plugins"],  # the typed parameters the kinds are made of; the plugin loader
+    ["robots", "controllers", "disturbances", "trajectories", "dynamics"],  # the kinds, each with its registry
+    ["spec"],  # the Spec assembled from the registries, loaded and checked
     ["outputs"],  # the writers of a run directory's files
-    ["experiment"],  # one experiment assembled from its spec and run block by block
-    ["runner"],  # one experiment from spec to run directory: the experiment's blocks through the writers
+    ["pipeline"],  # the closed loop, an experiment run block by block, the run directory written
     ["studies", "analysis", "realrobot", "paper", "kinds"],  # what works over runs
-    ["cli", "__main__", "__init__", "api", "gym"],  # the doors
+    ["cli", "__main__", "__init__", "api", "gym", "experiment"],  # the doors (experiment: a deprecated alias)
 ]
 
 
@@ -47,6 +41,9 @@ INNER = {
     "studies": [["executors", "study_file", "report"], ["study_dir"], ["seeds"], ["confirm", "sweep"], ["tune"]],
     "gym": [["episode", "render", "sb3"], ["single"], ["policies", "vector"], ["learned"]],
     "analysis": [["groups", "runs", "listing"], ["alignment", "factor_curves", "figures", "tasks"], ["compare"]],
+    "pipeline": [["loop"], ["experiment"], ["runner"]],
+    "spec": [["timing"], ["models"], ["load"]],
+    "params": [["types"], ["logged"]],
 }
 
 
@@ -169,6 +166,6 @@ def test_inside_a_chained_package_no_module_imports_one_above_it(package):
 
 
 def test_the_check_sees_an_upward_import(tmp_path):
-    low = tmp_path / "record.py"
+    low = tmp_path / "step_record.py"
     low.write_text("def f():\n    from neuralpd.studies import sweep\n")
-    assert [n for n in imports(low) if layer(n) > layer("record")] == ["studies.sweep"]
+    assert [n for n in imports(low) if layer(n) > layer("log.step_record")] == ["studies.sweep"]

@@ -9,8 +9,8 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.experiment import simulate_spec
 from neuralpd.log.reader import read_log
+from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.spec.load import SpecError, validate_spec
 
 PLUGIN = '''

@@ -10,7 +10,7 @@ import numpy as np
 from neuralpd import metrics, rundir, stats
 from neuralpd.errors import NeuralpdError
 from neuralpd.log.reader import READ_STEPS, LogReadError, iter_log, read_log, read_thinned, read_times
-from neuralpd.record import Trace
+from neuralpd.log.step_record import Trace
 
 FIGURE_POINTS = 6000  # samples per line in a figure: a 60 s run at 1 kHz is drawn from every 10th
 

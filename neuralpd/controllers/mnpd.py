@@ -13,7 +13,7 @@ from pydantic import Field
 
 from neuralpd.controllers.ekf import ekf_update, gradient_update
 from neuralpd.controllers.neural import EKF, Neural
-from neuralpd.spec.types import Positive
+from neuralpd.params.types import Positive
 
 KIND = "mnpd"
 LABEL = "MNPD"

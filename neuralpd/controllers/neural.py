@@ -4,7 +4,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from neuralpd.spec.types import Positive, Strict, spec_relative
+from neuralpd.params.types import Positive, Strict, spec_relative
 
 
 class UniformInit(Strict):

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from neuralpd.spec.types import PerAxis, Strict
+from neuralpd.params.types import PerAxis, Strict
 
 KIND = "pid"
 LABEL = "PID"

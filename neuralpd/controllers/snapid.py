@@ -8,7 +8,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from neuralpd.spec.types import PerAxis, Strict, Vec3, vector
+from neuralpd.params.types import PerAxis, Strict, Vec3, vector
 
 KIND = "snapid"
 LABEL = "SNA-PID"

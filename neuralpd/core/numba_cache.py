@@ -13,7 +13,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1]
 # the folders with numba-compiled functions (the gym's steps call the kinematics' and the disturbances')
-COMPILED = ("core", "robots", "controllers", "disturbances", "simulation", "realrobot", "gym")
+COMPILED = ("core", "robots", "controllers", "disturbances", "pipeline", "realrobot", "gym")
 
 
 def source_hash() -> str:

@@ -8,7 +8,7 @@ from pydantic import Field, field_validator
 
 from neuralpd.core import portable
 from neuralpd.disturbances.blocks import row
-from neuralpd.spec.types import Strict, any_length
+from neuralpd.params.types import Strict, any_length
 
 KIND = "actuator"
 

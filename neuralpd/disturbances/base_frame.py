@@ -7,7 +7,7 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
-from neuralpd.spec.types import Strict
+from neuralpd.params.types import Strict
 
 KIND = "base_frame"
 

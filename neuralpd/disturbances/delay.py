@@ -7,7 +7,7 @@ from numba import njit
 from pydantic import Field, model_validator
 
 from neuralpd.disturbances.blocks import row
-from neuralpd.spec.types import Strict
+from neuralpd.params.types import Strict
 
 KIND = "delay"
 

@@ -7,7 +7,7 @@ from numba import njit
 from pydantic import Field
 
 from neuralpd.core import portable, seeding
-from neuralpd.spec.types import NonNegative, Positive, Strict, vector
+from neuralpd.params.types import NonNegative, Positive, Strict, vector
 
 KIND = "floor"
 DRAWS_FROM_SEED = True  # its coloured noise: `run --seeds` varies with the seed

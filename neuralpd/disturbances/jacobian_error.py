@@ -11,7 +11,7 @@ from typing import Literal
 from numba import njit
 from pydantic import Field
 
-from neuralpd.spec.types import Strict
+from neuralpd.params.types import Strict
 
 KIND = "jacobian_error"
 

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field, model_validator
 
-from neuralpd.spec.types import Strict, any_length
+from neuralpd.params.types import Strict, any_length
 
 KIND = "joint_limits"
 

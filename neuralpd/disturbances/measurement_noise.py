@@ -7,7 +7,7 @@ from numba import njit
 from pydantic import Field
 
 from neuralpd.core import seeding
-from neuralpd.spec.types import NonNegative, Strict, vector
+from neuralpd.params.types import NonNegative, Strict, vector
 
 KIND = "measurement_noise"
 DRAWS_FROM_SEED = True  # its noise: `run --seeds` varies with the seed

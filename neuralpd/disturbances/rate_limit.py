@@ -7,7 +7,7 @@ import numpy as np
 from numba import njit
 
 from neuralpd.disturbances.blocks import row
-from neuralpd.spec.types import Positive, Strict, any_length
+from neuralpd.params.types import Positive, Strict, any_length
 
 KIND = "rate_limit"
 

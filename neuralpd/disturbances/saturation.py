@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from neuralpd.spec.types import Positive, Strict, any_length
+from neuralpd.params.types import Positive, Strict, any_length
 
 KIND = "saturation"
 

@@ -6,7 +6,7 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
-from neuralpd.spec.types import NonNegative, Strict, any_length
+from neuralpd.params.types import NonNegative, Strict, any_length
 
 KIND = "stiction"
 

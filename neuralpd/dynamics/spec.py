@@ -4,7 +4,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator
 
-from neuralpd.spec.types import NonNegative, Strict, Vec3, any_length
+from neuralpd.params.types import NonNegative, Strict, Vec3, any_length
 
 MIN_TIMESTEP = 1e-6  # s: MuJoCo's own models step at 0.1-10 ms; below 1 us a second is a million physics steps
 MAX_SUBSTEPS = 10_000  # physics steps per control step

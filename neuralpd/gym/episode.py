@@ -6,8 +6,8 @@ Episode holds the methods; the state they read (k, n, q, the block, the measures
 import numpy as np
 from numba import njit
 
-from neuralpd.experiment import times
-from neuralpd.simulation import loop
+from neuralpd.pipeline import loop
+from neuralpd.pipeline.experiment import times
 from neuralpd.spec import timing
 from neuralpd.trajectories.registry import reference, velocity
 

@@ -215,7 +215,7 @@ def base_controller(section: dict, rng, dt: float):
     controller stream, fresh)."""
     from neuralpd.controllers.instances import instantiate
     from neuralpd.controllers.registry import BY_KIND
-    from neuralpd.experiment import initial_weights
+    from neuralpd.pipeline.experiment import initial_weights
 
     kind = section.get("kind")
     if kind not in BY_KIND:

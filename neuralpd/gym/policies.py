@@ -7,8 +7,8 @@ from numba import njit
 
 from neuralpd.controllers.registry import controller_step
 from neuralpd.core import seeding
-from neuralpd.experiment import initial_weights
 from neuralpd.gym.episode import spec_of
+from neuralpd.pipeline.experiment import initial_weights
 
 
 class BuiltinPolicy:

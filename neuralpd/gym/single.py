@@ -35,11 +35,11 @@ from numba import njit
 
 from neuralpd.contracts import Observation
 from neuralpd.disturbances.registry import fresh_state, observed
-from neuralpd.experiment import BLOCK_STEPS, assemble, build_robot, loop_params
 from neuralpd.gym.episode import BOUND, FEED_ROWS, U_MAX, Episode, cost, into_rows
+from neuralpd.pipeline import loop
+from neuralpd.pipeline.experiment import BLOCK_STEPS, assemble, build_robot, loop_params
 from neuralpd.robots import analytic
 from neuralpd.robots.youbot_robot import AnalyticKinematics
-from neuralpd.simulation import loop
 
 OBSERVATIONS = ("default", "full", "memory")
 RENDER_MODES = ("rgb_array", "human")

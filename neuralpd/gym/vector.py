@@ -43,9 +43,9 @@ from neuralpd.disturbances.registry import BY_KIND as BUILTIN_MODELS
 from neuralpd.disturbances.registry import plant_observe_call, plant_step_call
 from neuralpd.gym.episode import BOUND, FEED_ROWS, U_MAX, cost
 from neuralpd.gym.single import TrackingEnv, joint_command
+from neuralpd.pipeline.loop import OK, check, resolved_rates
 from neuralpd.robots import analytic
 from neuralpd.robots.youbot_robot import AnalyticKinematics
-from neuralpd.simulation.loop import OK, check, resolved_rates
 
 # what the compiled step asks of the Python side for a sub-env, after its plant step
 STEPPED, BLOCK_END, EPISODE_END = 0, 1, 2

@@ -16,7 +16,7 @@ from functools import cache, cached_property
 
 import numpy as np
 
-from neuralpd import record
+from neuralpd.log import step_record
 
 ENCODING = "protobuf"  # the message and schema encoding MCAP and Foxglove know it by
 MESSAGE_OPCODE = 0x05
@@ -144,17 +144,18 @@ def _descriptor_set(name: str, fields) -> bytes:
     return descriptor_pb2.FileDescriptorSet(file=[proto]).SerializeToString(deterministic=True)
 
 
-NUMBERS = {f.name: i for i, f in enumerate(record.FIELDS, start=1)}  # field numbers stay those of record.FIELDS
+# field numbers stay those of step_record.FIELDS
+NUMBERS = {f.name: i for i, f in enumerate(step_record.FIELDS, start=1)}
 
 
 @cache
 def step_layout(n_joints: int, disturbed: bool, dynamic: bool = False) -> Layout:
     """/neuralpd/step: the record's step fields (and disturbed fields, and the dynamics plant's torques and
-    measured joint velocities), numbered as in record.FIELDS."""
+    measured joint velocities), numbered as in step_record.FIELDS."""
     fields = (
-        record.STEP_FIELDS
-        + (record.DISTURBED_FIELDS if disturbed else ())
-        + (record.LOGGED_DYNAMICS_FIELDS if dynamic else ())
+        step_record.STEP_FIELDS
+        + (step_record.DISTURBED_FIELDS if disturbed else ())
+        + (step_record.LOGGED_DYNAMICS_FIELDS if dynamic else ())
     )
     widths = {"1": None, "3": 3, "joints": n_joints}
     return Layout("neuralpd.Step", tuple((f.name, NUMBERS[f.name], widths[f.width]) for f in fields))
@@ -164,7 +165,7 @@ def step_layout(n_joints: int, disturbed: bool, dynamic: bool = False) -> Layout
 def weights_layout(n_weights: int) -> Layout:
     """/neuralpd/weights: t and each axis's weights after the step's update."""
     return Layout(
-        "neuralpd.Weights", (("t", 1, None), *((axis, i, n_weights) for i, axis in enumerate(record.AXES, 2)))
+        "neuralpd.Weights", (("t", 1, None), *((axis, i, n_weights) for i, axis in enumerate(step_record.AXES, 2)))
     )
 
 

@@ -9,9 +9,8 @@ import numpy as np
 import orjson
 from mcap.reader import make_reader
 
-from neuralpd import record
 from neuralpd.errors import NeuralpdError
-from neuralpd.log import codec
+from neuralpd.log import codec, step_record
 from neuralpd.log.schema import STEP_TOPIC, WEIGHTS_TOPIC
 
 
@@ -24,24 +23,24 @@ READ_STEPS = 5_000  # rows decoded at a time (the Parquet export's row groups): 
 
 def _trace(
     step: dict[str, np.ndarray], weights: dict[str, np.ndarray] | None, joint_names, weight_names=None
-) -> record.Trace:
+) -> step_record.Trace:
     """A block of the log from its step messages' columns and (for adaptive controllers) its weights'."""
     n = len(step["t"])
     out = {"t": np.asarray(step["t"], dtype=np.float64)}
-    for f in record.STEP_FIELDS + record.DISTURBED_FIELDS + record.LOGGED_DYNAMICS_FIELDS:
+    for f in step_record.STEP_FIELDS + step_record.DISTURBED_FIELDS + step_record.LOGGED_DYNAMICS_FIELDS:
         if f.name not in ("t", "e"):
             out[f.name] = step.get(f.name)
             if out[f.name] is None and f.group == "step":
                 raise ValueError(f"{STEP_TOPIC} messages without {f.name} of one width")
     if weights is not None and n:
-        out["weights"] = np.stack([weights[a] for a in record.AXES], axis=1)
+        out["weights"] = np.stack([weights[a] for a in step_record.AXES], axis=1)
     else:
         out["weights"] = np.zeros((n, 3, 0))
     out["saturated"] = out["at_limit"] = out["torque_limited"] = None
     n_weights = out["weights"].shape[2]
     first = out["weights"][0] if n else np.zeros((3, n_weights))
     last = out["weights"][-1] if n else first
-    return record.Trace(
+    return step_record.Trace(
         out,
         initial_weights=first,
         final_weights=last,
@@ -58,12 +57,12 @@ def _json_columns(messages: list[bytes], weights: bool, n_joints: int = 0) -> di
     if weights:
         return {
             "t": np.array([m["t"] for m in rows], dtype=np.float64),
-            **{a: np.array([m[a] for m in rows], dtype=np.float64).reshape(len(rows), -1) for a in record.AXES},
+            **{a: np.array([m[a] for m in rows], dtype=np.float64).reshape(len(rows), -1) for a in step_record.AXES},
         }
     disturbed = bool(rows) and "qdot_applied" in rows[0]
     n_joints = len(rows[0]["q"]) if rows else n_joints
     out = {"t": np.array([r["t"] for r in rows], dtype=np.float64)}
-    for f in record.STEP_FIELDS + record.DISTURBED_FIELDS:
+    for f in step_record.STEP_FIELDS + step_record.DISTURBED_FIELDS:
         if f.name in ("t", "e") or f.group == "disturbed" and not disturbed:
             continue
         width = 3 if f.width == "3" else n_joints
@@ -359,13 +358,13 @@ def iter_log(path: Path, block_steps: int | None = None, keep=None):
         raise LogReadError(f"{path}: not a readable MCAP log ({type(exc).__name__}: {exc})") from None
 
 
-def read_log(path: Path) -> record.Trace:
+def read_log(path: Path) -> step_record.Trace:
     """The whole Trace of a log.mcap (iter_log's blocks joined): every field the log carries, e derived
     from x_ref - x as it was written."""
-    return record.concat(list(iter_log(path, block_steps=10**12)))
+    return step_record.concat(list(iter_log(path, block_steps=10**12)))
 
 
-def read_thinned(path: Path, max_points: int) -> record.Trace:
+def read_thinned(path: Path, max_points: int) -> step_record.Trace:
     """The log at about max_points rows, every k-th step and the last (for figures), read block by block."""
     with open(path, "rb") as f:
         stats = make_reader(f).get_summary().statistics
@@ -378,7 +377,7 @@ def read_thinned(path: Path, max_points: int) -> record.Trace:
             rows = np.r_[rows, count - 1]
         return rows
 
-    return record.concat(list(iter_log(path, keep=keep)))
+    return step_record.concat(list(iter_log(path, keep=keep)))
 
 
 def read_metadata(path: Path) -> dict[str, dict[str, str]]:

@@ -10,13 +10,13 @@ import numpy as np
 from neuralpd import rundir
 from neuralpd.errors import LogError
 from neuralpd.log.reader import LogReadError, read_log
-from neuralpd.record import Trace
+from neuralpd.log.step_record import Trace
 
 FILES = {"t": 1, "x": 3, "xd": 3, "e": 3, "q": 8, "qp": 8}  # file stem -> rows
 
 
 class RobotRun(Trace):
-    """A logged run: a Trace of the loop's field table (record.FIELDS: t, x, x_ref, q, qdot; the authors'
+    """A logged run: a Trace of the loop's field table (step_record.FIELDS: t, x, x_ref, q, qdot; the authors'
     xd.dat is x_ref, their qp.dat, the commanded joint velocities, qdot) with the folder it came from.
     Its e is the log's own where the log has one (the authors' e.dat, which differs from x_ref - x by
     up to 1e-14 m of rounding, and which the identification fits); the other fields are the Trace's."""

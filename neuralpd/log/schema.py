@@ -1,7 +1,7 @@
 """log.mcap's topics, and the JSON Schemas of its JSON topics (limits, and Foxglove's /tf and /scene). The
-step and weights messages are protobuf, their schemas made from record.FIELDS by log/codec.py."""
+step and weights messages are protobuf, their schemas made from step_record.FIELDS by log/codec.py."""
 
-from neuralpd import record
+from neuralpd.log import step_record
 
 STEP_TOPIC = "/neuralpd/step"
 WEIGHTS_TOPIC = "/neuralpd/weights"
@@ -19,10 +19,10 @@ LIMITS_SCHEMA = {
         "t": {"type": "number", "description": "s"},
         **{
             f.name: {"type": "array", "items": {"type": "boolean"}, "description": "per joint"}
-            for f in record.LIMIT_FIELDS
+            for f in step_record.LIMIT_FIELDS
         },
     },
-    "required": ["t", *(f.name for f in record.LIMIT_FIELDS)],
+    "required": ["t", *(f.name for f in step_record.LIMIT_FIELDS)],
 }
 
 

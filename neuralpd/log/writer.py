@@ -11,9 +11,8 @@ import orjson
 from mcap.records import Schema
 from mcap.writer import CompressionType, Writer
 
-from neuralpd import record
 from neuralpd.core import portable
-from neuralpd.log import codec
+from neuralpd.log import codec, step_record
 from neuralpd.log.bulk import BulkWriter, Records, message_record, split_records
 from neuralpd.log.json_template import Template
 from neuralpd.log.schema import (
@@ -165,7 +164,7 @@ class LogEncoder:
                 self.weights_channel,
                 sequence,
                 stamps,
-                {"t": trace.t, **{a: w[:, i, :] for i, a in enumerate(record.AXES)}},
+                {"t": trace.t, **{a: w[:, i, :] for i, a in enumerate(step_record.AXES)}},
             )
         return rows.tobytes()
 
@@ -185,7 +184,7 @@ class LogEncoder:
                         orjson.dumps(
                             {
                                 "t": float(trace.t[k]),
-                                **{f.name: getattr(trace, f.name)[k].tolist() for f in record.LIMIT_FIELDS},
+                                **{f.name: getattr(trace, f.name)[k].tolist() for f in step_record.LIMIT_FIELDS},
                             }
                         ),
                     )

@@ -55,7 +55,7 @@ class RunOutputs:
                 dynamic=spec.dynamics is not None,
             )
         if spec.output.rerun:
-            from neuralpd.outputs.recording import VIEW_RATE, RecordingWriter
+            from neuralpd.outputs.rerun_file import VIEW_RATE, RecordingWriter
 
             self.recording = RecordingWriter(
                 directory / rundir.RECORDING,

@@ -15,12 +15,12 @@ from neuralpd.analysis.alignment import paper_errors
 from neuralpd.analysis.runs import load_entry
 from neuralpd.controllers.neural import RunInit
 from neuralpd.errors import NeuralpdError
-from neuralpd.experiment import simulate_spec
 from neuralpd.log.reader import read_log
 from neuralpd.paper.published import TABLES as PUBLISHED
 from neuralpd.paper.published import printed
+from neuralpd.pipeline.experiment import simulate_spec
+from neuralpd.pipeline.runner import run_experiment
 from neuralpd.realrobot import logs as robot_logs
-from neuralpd.runner import run_experiment
 from neuralpd.spec.load import load_spec
 from neuralpd.studies.seeds import run_seeds
 

@@ -25,8 +25,8 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from neuralpd.errors import LogError, one_line
 from neuralpd.log.robot_runs import RobotRun
+from neuralpd.params.types import Strict
 from neuralpd.realrobot.logged_robot import DEFAULT_ROBOT, map_robot
-from neuralpd.spec.types import Strict
 
 
 class Topic(Strict):

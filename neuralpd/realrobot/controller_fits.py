@@ -162,7 +162,7 @@ def replay_command(controller: dict, e: np.ndarray, seed: int = 0) -> np.ndarray
     (the same compiled step as the simulation's; initial weights drawn from `seed`)."""
     from neuralpd.controllers.registry import BY_KIND
     from neuralpd.core import seeding
-    from neuralpd.experiment import controller_for
+    from neuralpd.pipeline.experiment import controller_for
 
     spec = BY_KIND[controller["kind"]].Spec.model_validate(controller)
     step = controller_for(spec, seeding.stream(seed, "controller.init"))

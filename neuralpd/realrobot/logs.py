@@ -101,9 +101,9 @@ def as_trace(run: RobotRun, robot: dict | None = None):
     """The log (a RobotRun: already a Trace) as the Trace a run directory's log.mcap holds: its fields, u =
     J(q) qdot (the end-effector velocity the commanded joint velocities give on the robot, default the
     youBot's published chain; J J+ = I makes it the controllers' u), e as x_ref - x."""
+    from neuralpd.log.step_record import Trace
     from neuralpd.realrobot import logged_robot
     from neuralpd.realrobot.controller_fits import commanded_velocity
-    from neuralpd.record import Trace
 
     u = commanded_velocity(run.q, run.qdot, logged_robot.jacobian(robot))
     empty = np.zeros((3, 0))

@@ -16,8 +16,8 @@ import yaml
 from pydantic import AfterValidator, Field, FiniteFloat, TypeAdapter, ValidationError
 
 from neuralpd.errors import SpecError
+from neuralpd.params.types import Strict
 from neuralpd.spec.load import error_lines, read_yaml, validate_spec
-from neuralpd.spec.types import Strict
 
 
 @lru_cache(maxsize=1)

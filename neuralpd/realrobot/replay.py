@@ -126,7 +126,7 @@ def logged_steps(run: LoggedRun, spec) -> int:
 
 def simulate_replay(run: LoggedRun, plant: Plant, controller: str, duration: float | None = None, seed: int = 0):
     """The replay of a log (replay_data) simulated in memory, no files: its Trace."""
-    from neuralpd.experiment import simulate_spec
+    from neuralpd.pipeline.experiment import simulate_spec
 
     data = replay_data(run, plant, controller, duration, seed=seed)
     data["output"] = {"mcap": False}
@@ -292,7 +292,7 @@ def open_loop(run: LoggedRun, plant: Plant) -> np.ndarray:
     logged first pose: the simulation's own plant step (disturbances/registry.py), no controller. The
     rough floor's noise is left out (a draw of it is not this run's floor)."""
     from neuralpd.disturbances.registry import PlantSource, fresh_state, plant_step
-    from neuralpd.experiment import build_context
+    from neuralpd.pipeline.experiment import build_context
     from neuralpd.robots.registry import build_robot
     from neuralpd.spec.timing import step_lengths
 

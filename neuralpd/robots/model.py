@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import PrivateAttr, model_validator
 
-from neuralpd.spec.types import Strict
+from neuralpd.params.types import Strict
 
 
 @dataclass(frozen=True)

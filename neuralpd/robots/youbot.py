@@ -8,8 +8,8 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, WithJsonSchema, model_validator
 
+from neuralpd.params.types import vector, vector_schema
 from neuralpd.robots.model import LogPoseSpec
-from neuralpd.spec.types import vector, vector_schema
 
 N_JOINTS = 8
 JOINT_NAMES = ("base_x", "base_y", "base_yaw", "arm_1", "arm_2", "arm_3", "arm_4", "arm_5")

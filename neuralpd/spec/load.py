@@ -11,8 +11,8 @@ from pydantic import ValidationError
 
 from neuralpd.core import bounded_yaml
 from neuralpd.errors import SpecError
+from neuralpd.params.types import BOOL_AS_NUMBER
 from neuralpd.spec.models import Spec, fill_in_and_resolve
-from neuralpd.spec.types import BOOL_AS_NUMBER
 
 
 class SpecLoader(yaml.SafeLoader):

@@ -15,11 +15,11 @@ from neuralpd.controllers.registry import BUILTIN as CONTROLLERS
 from neuralpd.disturbances import plugin as disturbance_plugin
 from neuralpd.disturbances.registry import MODELS as DISTURBANCES
 from neuralpd.dynamics.spec import Mujoco
-from neuralpd.record import estimate_log_bytes
+from neuralpd.log.step_record import estimate_log_bytes
+from neuralpd.params.types import Positive, Strict
 from neuralpd.robots import registry as robot_registry
 from neuralpd.robots.registry import SPECS as ROBOTS
 from neuralpd.spec.timing import FixedTiming, LogTiming
-from neuralpd.spec.types import Positive, Strict
 from neuralpd.trajectories import plugin as trajectory_plugin
 from neuralpd.trajectories.registry import BUILTIN as TRAJECTORIES
 

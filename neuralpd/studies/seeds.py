@@ -7,9 +7,9 @@ from pathlib import Path
 from neuralpd import rundir, stats
 from neuralpd.core import files, json_text
 from neuralpd.errors import NeuralpdError
-from neuralpd.experiment import simulate_spec
+from neuralpd.pipeline.experiment import simulate_spec
+from neuralpd.pipeline.runner import run_experiment
 from neuralpd.rundir import making
-from neuralpd.runner import run_experiment
 from neuralpd.spec.load import dump_spec
 from neuralpd.spec.models import Spec
 from neuralpd.studies import study_dir

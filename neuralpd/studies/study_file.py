@@ -11,8 +11,8 @@ from pydantic import Field, ValidationError, field_validator
 
 from neuralpd import metrics
 from neuralpd.errors import NeuralpdError
+from neuralpd.params.types import Strict
 from neuralpd.spec.load import read_yaml
-from neuralpd.spec.types import Strict
 
 NAME = r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"  # a study's or variant's name: a path-safe folder name (no . or ..)
 MAX_SEEDS = 10_000  # seeds of one point or trial

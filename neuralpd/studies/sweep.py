@@ -294,7 +294,7 @@ class Task:
 
 def run_task(task: Task) -> tuple[str, float]:
     """One run of a sweep, in a worker: exactly `neuralpd run` of the resolved spec into its folder."""
-    from neuralpd.runner import run_experiment
+    from neuralpd.pipeline.runner import run_experiment
 
     if os.path.lexists(task.target):  # run already: Dask recomputes a task whose result died with its worker
         state, _ = study_dir.run_state(task.target, dump_spec(task.spec))
@@ -403,7 +403,7 @@ def write_lost(task: Task, reason: str) -> None:
 def warm_up(grid: Grid) -> None:
     """Compile (or load) the loop once in the driver for each kind of run, so that the workers only
     load numba's cache."""
-    from neuralpd.experiment import simulate_spec
+    from neuralpd.pipeline.experiment import simulate_spec
 
     seen = set()
     for i, p in enumerate(grid.points()):
@@ -690,7 +690,7 @@ def dry_run(path: Path, workers: int, echo) -> None:
     """What a sweep would do, and about how long it would take, from a short probe run; writes nothing.
     Quick whatever the grid's size: it checks each value of each key once (at the first point's other
     values), not every point, which the sweep itself does before its first run."""
-    from neuralpd.experiment import simulate_spec
+    from neuralpd.pipeline.experiment import simulate_spec
 
     grid = Grid(path)
     echo(f"{path}: {grid.count} points x seeds = {grid.runs} runs")

@@ -18,8 +18,8 @@ from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
 from neuralpd import metrics
 from neuralpd.core import bounded_yaml, files
+from neuralpd.params.types import Positive, Strict
 from neuralpd.spec.load import SpecError, dump_spec, set_dotted, validate_spec
-from neuralpd.spec.types import Positive, Strict
 from neuralpd.studies import study_dir
 from neuralpd.studies.study_file import MAX_RUNS, StudyError, StudyFile, dotted_keys, load_study_file, merge
 
@@ -226,7 +226,7 @@ def run_trial(task: TrialTask):
     import optuna
 
     from neuralpd.disturbances.registry import speed_limits
-    from neuralpd.experiment import assemble, run_blocks
+    from neuralpd.pipeline.experiment import assemble, run_blocks
 
     objective = metrics.parse_objective(task.objective)
     study = optuna.load_study(study_name=task.study, storage=_storage(task.storage))

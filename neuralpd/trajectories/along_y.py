@@ -4,7 +4,7 @@
 import numpy as np
 from pydantic import Field
 
-from neuralpd.spec.types import Positive, Strict, Vec3
+from neuralpd.params.types import Positive, Strict, Vec3
 
 
 class AlongY(Strict):

@@ -7,7 +7,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
-from neuralpd.spec.types import Strict, spec_relative
+from neuralpd.params.types import Strict, spec_relative
 
 KIND = "csv"
 

@@ -4,7 +4,7 @@ from typing import Literal
 
 import numpy as np
 
-from neuralpd.spec.types import Strict, Vec3
+from neuralpd.params.types import Strict, Vec3
 
 KIND = "line"
 

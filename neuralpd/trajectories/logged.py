@@ -5,7 +5,7 @@ from typing import Literal
 
 import numpy as np
 
-from neuralpd.spec.timing import LogReference
+from neuralpd.params.logged import LogReference
 
 KIND = "log"
 

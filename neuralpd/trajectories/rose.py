@@ -6,7 +6,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from neuralpd.spec.types import Positive, Strict, Vec3
+from neuralpd.params.types import Positive, Strict, Vec3
 
 KIND = "rose"
 

@@ -5,7 +5,7 @@ from typing import Literal
 import numpy as np
 from pydantic import field_validator
 
-from neuralpd.spec.types import vector
+from neuralpd.params.types import vector
 from neuralpd.trajectories.along_y import AlongY, phase_rate, y_and_phase
 
 KIND = "trapezoid"

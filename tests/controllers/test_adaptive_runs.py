@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 
 from neuralpd import metrics, rundir
 from neuralpd.cli import app
-from neuralpd.experiment import simulate_spec
 from neuralpd.paper.published import TABLES, printed
+from neuralpd.pipeline.experiment import simulate_spec
 
 
 @pytest.mark.parametrize("table,trajectory", [("table2", "circle"), ("table3", "rose")])
@@ -140,7 +140,7 @@ def test_divergence_stops_the_run_and_keeps_readable_outputs(tmp_path):
 
 
 def test_non_finite_states_count_as_divergence():
-    from neuralpd.simulation.loop import NON_FINITE, OK, TOO_FAST, check
+    from neuralpd.pipeline.loop import NON_FINITE, OK, TOO_FAST, check
 
     assert check(np.zeros(3), np.zeros(8), 1.0) == OK
     assert check(np.array([0, np.nan, 0]), np.zeros(8), 1.0) == NON_FINITE

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from neuralpd import rundir
 from neuralpd.cli import app
-from neuralpd.experiment import assemble, simulate_spec
+from neuralpd.pipeline.experiment import assemble, simulate_spec
 from neuralpd.spec.load import validate_spec
 
 COMPILED_PID = {"kind": "python", "entry": "neuralpd_smc.compiled:CompiledPID"}
@@ -244,8 +244,8 @@ class Proportional:
 
 CACHE_PROBE = """
 import sys
-from neuralpd.experiment import simulate_spec
-from neuralpd.simulation import loop
+from neuralpd.pipeline.experiment import simulate_spec
+from neuralpd.pipeline import loop
 from neuralpd.spec.load import validate_spec
 spec = validate_spec({"duration": 0.05, "trajectory": {"kind": "circle"},
                       "controller": {"kind": "python", "entry": "cached_plugin:Proportional"}}, "test")

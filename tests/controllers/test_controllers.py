@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from neuralpd.controllers import ekf, mnpd, snpd
-from neuralpd.experiment import controller_for as Controller
+from neuralpd.pipeline.experiment import controller_for as Controller
 from neuralpd.spec.load import validate_spec
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from neuralpd.contracts import Observation, observes
-from neuralpd.experiment import build_robot, simulate_spec
+from neuralpd.pipeline.experiment import build_robot, simulate_spec
 from neuralpd.spec.load import validate_spec
 from neuralpd.trajectories.registry import reference, velocity
 

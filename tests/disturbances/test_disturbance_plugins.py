@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.experiment import assemble, simulate_spec
+from neuralpd.pipeline.experiment import assemble, simulate_spec
 from neuralpd.spec.load import SpecError, validate_spec
 
 BASE = {"duration": 2.0, "robot": {"chain": "published"}, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}

@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 from neuralpd.cli import app
 from neuralpd.disturbances.floor import ornstein_uhlenbeck
 from neuralpd.disturbances.registry import BuildContext, PlantSource, active_flags, fresh_state, plant_step
-from neuralpd.experiment import plant_for as build_plant
-from neuralpd.experiment import simulate_spec
+from neuralpd.pipeline.experiment import plant_for as build_plant
+from neuralpd.pipeline.experiment import simulate_spec
 
 
 def run(make_spec, disturbance, duration=10.0, path="auto", **fields):

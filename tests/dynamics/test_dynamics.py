@@ -16,8 +16,8 @@ import neuralpd
 from neuralpd.cli import app
 from neuralpd.dynamics import mjcf
 from neuralpd.dynamics import youbot as youbot_dynamics
-from neuralpd.experiment import assemble, simulate
 from neuralpd.log.reader import read_log  # noqa: E402
+from neuralpd.pipeline.experiment import assemble, simulate
 from neuralpd.robots import analytic, youbot  # noqa: E402
 from neuralpd.spec.load import validate_spec  # noqa: E402
 

@@ -9,7 +9,7 @@ import yaml
 
 import neuralpd
 from neuralpd.dynamics.plant import build
-from neuralpd.experiment import assemble, simulate
+from neuralpd.pipeline.experiment import assemble, simulate
 from neuralpd.robots.registry import build_robot
 from neuralpd.spec.load import validate_spec
 

@@ -108,7 +108,19 @@ def test_importing_neuralpd_loads_no_spec_models_and_no_numba():
 
     probe = (
         "import sys, neuralpd; "
-        "print(sorted(m for m in ('numba', 'neuralpd.spec.models', 'neuralpd.experiment') if m in sys.modules))"
+        "heavy = ('numba', 'neuralpd.spec.models', 'neuralpd.pipeline.experiment'); "
+        "print(sorted(m for m in heavy if m in sys.modules))"
     )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "[]", done.stdout
+
+
+def test_the_old_experiment_module_still_gives_its_functions_with_a_warning():
+    """neuralpd.experiment moved to neuralpd.pipeline.experiment: the old name gives the same functions,
+    saying where they went."""
+    import neuralpd.experiment as old
+    from neuralpd.pipeline import experiment
+
+    with pytest.warns(DeprecationWarning, match="neuralpd.pipeline.experiment"):
+        simulate = old.simulate_spec
+    assert simulate is experiment.simulate_spec

@@ -22,9 +22,9 @@ from mcap_protobuf.decoder import DecoderFactory
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.experiment import simulate_spec
 from neuralpd.log.reader import read_metadata
 from neuralpd.log.schema import LIMITS_TOPIC, STEP_TOPIC, WEIGHTS_TOPIC
+from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.spec.load import load_spec
 
 GOLDEN = Path(__file__).parents[1] / "golden"

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from neuralpd.runner import BLOCK_STEPS, run_experiment
+from neuralpd.pipeline.runner import BLOCK_STEPS, run_experiment
 from neuralpd.spec.load import validate_spec
 
 

@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 import neuralpd
 from neuralpd.cli import app
 from neuralpd.errors import NeuralpdError
-from neuralpd.experiment import simulate_spec
+from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.spec.load import validate_spec
 
 NEURALPD = str(Path(sys.executable).parent / "neuralpd")

@@ -10,11 +10,11 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 from mcap_protobuf.decoder import DecoderFactory
 
-from neuralpd.experiment import simulate_spec
 from neuralpd.log import codec
 from neuralpd.log.reader import iter_log, read_log, read_thinned, read_times
 from neuralpd.log.schema import STEP_TOPIC, WEIGHTS_TOPIC
 from neuralpd.log.writer import write_log
+from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.spec.load import load_spec
 
 GOLDEN = Path(__file__).parents[1] / "golden"

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from neuralpd.experiment import simulate_spec
 from neuralpd.log.bulk import write_mcap
 from neuralpd.log.reader import read_log, read_metadata
 from neuralpd.log.writer import LIBRARY, encode_messages, write_log, write_with_library
+from neuralpd.pipeline.experiment import simulate_spec
 
 
 @pytest.mark.parametrize("controller,duration", [("pid", 3.0), ("snpd", 8.0), ("mnpd", 0.001)])

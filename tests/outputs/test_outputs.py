@@ -253,8 +253,8 @@ def test_scene_messages_from_the_template_are_orjsons_bytes(make_spec):
     """SceneEncoder's templated messages against the message dicts built and dumped one by one."""
     import orjson
 
-    from neuralpd.experiment import simulate_spec
     from neuralpd.log import scene as fs
+    from neuralpd.pipeline.experiment import simulate_spec
     from neuralpd.robots.registry import build_robot
 
     spec = make_spec(duration=0.5)

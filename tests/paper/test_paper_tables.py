@@ -3,8 +3,8 @@
 import pytest
 
 from neuralpd import metrics
-from neuralpd.experiment import simulate_spec
 from neuralpd.paper.published import TABLES, printed
+from neuralpd.pipeline.experiment import simulate_spec
 
 PAPER_PID = {"kind": "pid", "kp": 1.5, "ki": 0.001, "kd": 0.5}
 

@@ -12,9 +12,9 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.log.reader import read_log
+from neuralpd.pipeline.runner import run_experiment
 from neuralpd.realrobot.plant import read_plant_file
 from neuralpd.realrobot.runs import collect
-from neuralpd.runner import run_experiment
 from neuralpd.spec.load import validate_spec
 
 PANDA_Q0 = [0, 0, 0, 0.06, -0.27, 0.07, -2.53, 0.05, 1.9, 0.79]

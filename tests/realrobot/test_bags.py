@@ -13,10 +13,10 @@ from typer.testing import CliRunner
 
 from neuralpd.cli import app
 from neuralpd.log.reader import read_log
+from neuralpd.pipeline.runner import run_experiment
 from neuralpd.realrobot import identify
 from neuralpd.realrobot.runs import collect
 from neuralpd.robots.youbot import JOINT_NAMES
-from neuralpd.runner import run_experiment
 
 MAP = {
     "robot": {"model": "youbot"},
@@ -479,7 +479,7 @@ def test_a_csv_log_without_its_columns_names_each_form(tmp_path):
 
 
 def test_a_dry_run_says_what_a_bag_holds_and_what_the_map_takes_writing_nothing(tmp_path, monkeypatch):
-    from neuralpd.experiment import simulate_spec
+    from neuralpd.pipeline.experiment import simulate_spec
     from neuralpd.spec.load import validate_spec
 
     trace = simulate_spec(

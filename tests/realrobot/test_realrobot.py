@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from conftest import require_shared_data
 
-from neuralpd.experiment import simulate_spec
 from neuralpd.log import robot_runs
+from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.realrobot import logs as robot_logs
 from neuralpd.realrobot.controller_fits import commanded_velocity, recover_pid
 from neuralpd.robots import analytic, youbot

@@ -44,10 +44,10 @@ def test_malformed_log_names_the_file(tmp_path):
 
 
 def test_a_logged_run_is_a_trace_of_the_field_tables_names():
-    """RobotRun is a record.Trace (t, x, x_ref, q, qdot by the field table), keeping the log's own e; a
+    """RobotRun is a step_record.Trace (t, x, x_ref, q, qdot by the field table), keeping the log's own e; a
     run directory's log reads back with e = x_ref - x."""
     from neuralpd.log.robot_runs import RobotRun
-    from neuralpd.record import Trace
+    from neuralpd.log.step_record import Trace
 
     t = np.arange(1, 4) * 0.01
     x, x_ref = np.zeros((3, 3)), np.ones((3, 3))

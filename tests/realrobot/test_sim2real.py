@@ -10,14 +10,14 @@ import pytest
 import yaml
 from conftest import require_shared_data
 
-from neuralpd.experiment import simulate_spec
 from neuralpd.log.robot_runs import FILES, read_run
+from neuralpd.pipeline.experiment import simulate_spec
+from neuralpd.pipeline.runner import run_experiment
 from neuralpd.realrobot import actuators, identify, replay
 from neuralpd.realrobot.logs import logs_root
 from neuralpd.realrobot.plant import IDEAL, Plant
 from neuralpd.realrobot.runs import collect
 from neuralpd.robots.youbot import JOINT_NAMES
-from neuralpd.runner import run_experiment
 from neuralpd.spec.load import SpecError, validate_spec
 
 DELAYS = [0.02, 0.035, 0.01, 0.04, 0.025, 0.05, 0.03, 0.0]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from neuralpd.experiment import simulate_spec
+from neuralpd.pipeline.experiment import simulate_spec
 
 
 @pytest.mark.parametrize("chain", ["published", "paper"])

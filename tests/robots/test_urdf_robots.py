@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
-from neuralpd.experiment import simulate_spec
 from neuralpd.log.reader import read_log
+from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.robots import analytic, youbot
 from neuralpd.robots.registry import build_robot
 from neuralpd.spec.load import SpecError, load_spec, validate_spec

@@ -33,7 +33,7 @@ def test_lissajous():
 @pytest.fixture
 def neuralpd():
     pytest.importorskip("neuralpd")
-    from neuralpd.experiment import simulate_spec
+    from neuralpd.pipeline.experiment import simulate_spec
     from neuralpd.spec.load import validate_spec
 
     return validate_spec, simulate_spec

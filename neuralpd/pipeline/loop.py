@@ -17,13 +17,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from neuralpd import record
 from neuralpd.contracts import Observation
 from neuralpd.controllers.instances import CompiledController, PluginStepError
 from neuralpd.controllers.registry import controller_step
 from neuralpd.disturbances.plugin import DisturbanceStepError
 from neuralpd.disturbances.registry import DisturbanceParams, PlantState, observed, plant_observe, plant_step
 from neuralpd.dynamics import plant as physics
+from neuralpd.log import step_record
 from neuralpd.robots import analytic
 from neuralpd.robots.redundancy import resolved_rate
 
@@ -65,7 +65,7 @@ class ControllerArrays(NamedTuple):
 
 
 class Rows(NamedTuple):
-    """The block being filled, one row per step (record.FIELDS names them)."""
+    """The block being filled, one row per step (step_record.FIELDS names them)."""
 
     x: np.ndarray  # (n, 3)
     x_measured: np.ndarray  # (n, 3)
@@ -203,7 +203,7 @@ from numba import njit
 
 from neuralpd.contracts import Observation
 from neuralpd.disturbances.registry import plant_step
-from neuralpd.simulation.loop import OK, STEP_RAISED, STEP_SHAPE, _measure, check, resolved_rates
+from neuralpd.pipeline.loop import OK, STEP_RAISED, STEP_SHAPE, _measure, check, resolved_rates
 {imports}
 
 
@@ -283,7 +283,7 @@ def plugin_loop(step, write_weights):
     if not importable:
         namespace = {}
         exec(
-            plugin_loop_text(f"from neuralpd.simulation.loop import {weights_name} as write_weights", cache=False),
+            plugin_loop_text(f"from neuralpd.pipeline.loop import {weights_name} as write_weights", cache=False),
             namespace,
         )
         namespace["step"] = step
@@ -296,7 +296,7 @@ def plugin_loop(step, write_weights):
         from neuralpd.core import files, numba_cache
 
         imports = (
-            f"from neuralpd.simulation.loop import {weights_name} as write_weights\n"
+            f"from neuralpd.pipeline.loop import {weights_name} as write_weights\n"
             f"from {func.__module__} import {func.__name__} as step"
         )
         text = plugin_loop_text(imports, cache=True)
@@ -473,20 +473,21 @@ def python_block(
 
 
 def allocate_rows(steps: int, n_joints: int, n_weights: int, dynamic: bool = False) -> Rows:
-    """Zeroed rows for a block, each field shaped and typed as record.FIELDS says (the dynamics plant's
+    """Zeroed rows for a block, each field shaped and typed as step_record.FIELDS says (the dynamics plant's
     fields with no rows unless the run has one)."""
 
     def rows_of(name):
-        f = record.BY_NAME[name]
+        f = step_record.BY_NAME[name]
         return np.zeros(
-            record.shape(f, steps if dynamic or f.group != "dynamics" else 0, n_joints, n_weights), dtype=f.dtype
+            step_record.shape(f, steps if dynamic or f.group != "dynamics" else 0, n_joints, n_weights), dtype=f.dtype
         )
 
     return Rows(*(rows_of(name) for name in Rows._fields))
 
 
 # The loop fills every field of the record but those the block already has (t, x_ref) or derives (e).
-assert set(Rows._fields) == {f.name for f in record.FIELDS} - {"t", "x_ref", "e"}, "Rows and record.FIELDS differ"
+_FILLED = {f.name for f in step_record.FIELDS} - {"t", "x_ref", "e"}
+assert set(Rows._fields) == _FILLED, "Rows and step_record.FIELDS differ"
 
 
 def interruptible(fn, *args):

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from neuralpd.core import interrupts
-from neuralpd.experiment import BLOCK_STEPS, assemble, run_blocks
 from neuralpd.outputs.run_outputs import RunOutputs
+from neuralpd.pipeline.experiment import BLOCK_STEPS, assemble, run_blocks
 from neuralpd.rundir import making
 from neuralpd.rundir.making import run_location
 from neuralpd.spec.load import dump_spec

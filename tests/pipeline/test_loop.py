@@ -4,7 +4,7 @@ lines in the controller's slots (their equality in every bit: tests/controllers/
 import ast
 import inspect
 
-from neuralpd.simulation import loop
+from neuralpd.pipeline import loop
 
 
 def _lines_outside_slots(text: str) -> list[str]:
@@ -26,7 +26,7 @@ def test_the_plugin_loop_is_the_builtin_loop_with_the_plugins_lines_in_its_slots
         line.strip().removeprefix("# controller slot: ") for line in source.splitlines() if "controller slot:" in line
     ]
     assert named == list(loop.PLUGIN_SLOTS) and source.count("# end slot") == len(named)
-    text = loop.plugin_loop_text("from neuralpd.simulation.loop import _no_weights as write_weights", cache=False)
+    text = loop.plugin_loop_text("from neuralpd.pipeline.loop import _no_weights as write_weights", cache=False)
     ast.parse(text)  # the generated module is Python
     generated = text[text.index("def plugin_loop(") :].splitlines()
     slot_lines = {line for body in loop.PLUGIN_SLOTS.values() for line in body.splitlines()}

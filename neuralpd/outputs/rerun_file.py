@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuralpd import record
+from neuralpd.log import step_record
 
 VIEW_RATE = 50.0  # Hz, for the 3D entities; time series keep every step
 
@@ -113,7 +113,7 @@ class RecordingWriter:
             rec.send_columns("robot/tool", indexes=[at_view], columns=rr.Points3D.columns(positions=trace.x[view]))
             self.paths["reference"].append(trace.x_ref[view])
             self.paths["actual"].append(trace.x[view])
-        labels = {f.name: f.labels(trace.n_joints) for f in record.FIELDS if f.width != "weights"}
+        labels = {f.name: f.labels(trace.n_joints) for f in step_record.FIELDS if f.width != "weights"}
         self._series("errors", trace.e, labels["e"], every)
         self._series("control", trace.u, labels["u"], every)
         joints = display_joint_names(self.joint_names) if self.joint_names else labels["qdot"]
@@ -124,7 +124,7 @@ class RecordingWriter:
             if self.weight_names and len(self.weight_names) == nw
             else [str(i) for i in range(1, nw + 1)]
         )
-        for a, axis in enumerate(record.AXES):
+        for a, axis in enumerate(step_record.AXES):
             if nw:
                 self._series(f"weights/{axis}", trace.weights[:, a, :], [f"w_{axis} {w}" for w in names], every)
         self.series_declared = True
