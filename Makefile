@@ -151,7 +151,8 @@ studies: setup
 	  $$(ls -d $(STUDY)/real-snpd-tuned $(STUDY)/real-pid-tuned $(STUDY)/real-pid-ff-tuned 2>/dev/null) --out $(STUDY)/robustness
 
 # What learning adds to SNPD (examples/rl/study.py): PPO from scratch and PPO residuals on SNPD and on the
-# PID with feedforward, 3 training seeds each, trained on the rose under the identified real-youBot plant
+# PID with feedforward (its gains tuned by the study on the rose under the same plant,
+# configs/tune/pid-ff-rl.yaml), 3 training seeds each, trained on the rose under the identified real-youBot plant
 # where the authors' logs are (else the ideal plant), evaluated beside SNPD, the PID with feedforward and
 # the paper's PID on the rose and held-out trajectories, into runs/rl/report. Installs the rl extra
 # (stable-baselines3, torch's CPU build from PyTorch's index) with constraints-rl.txt's pins; make test
@@ -162,12 +163,13 @@ TORCH_CPU := https://download.pytorch.org/whl/cpu
 rl: setup
 	$(BIN)/python -m pip install --quiet --extra-index-url $(TORCH_CPU) -c constraints.txt -c constraints-rl.txt -e ".[rl]"
 	rm -rf $(RL)
-	@plant=; \
+	@plant=; condition=; \
 	if [ -n "$(YOUBOT_LOGS)" ]; then \
 	  $(BIN)/neuralpd identify "$(YOUBOT_LOGS)/Experimental results" --no-figures --out $(RL)/identified > /dev/null || exit 1; \
-	  plant="--plant $(RL)/identified/plant.yaml"; \
+	  plant="--plant $(RL)/identified/plant.yaml"; condition="--condition real=$(RL)/identified/plant.yaml"; \
 	fi; \
-	$(BIN)/python examples/rl/study.py --out $(RL) $$plant --env-steps $(RL_STEPS)
+	$(BIN)/neuralpd tune configs/tune/pid-ff-rl.yaml --trials 100 --confirm 0 $$condition --out $(RL)/tune-pid-ff > /dev/null || exit 1; \
+	$(BIN)/python examples/rl/study.py --out $(RL) $$plant --env-steps $(RL_STEPS) --pid-ff $(RL)/tune-pid-ff/best.yaml
 
 # SNPD against two PIDs on the rose under the dynamics plant (MuJoCo, gravity, the default servos, the
 # youBot's rated torque limits) with a payload of 0, 0.25, 0.5, 0.75 and 1.0 kg at the tool point

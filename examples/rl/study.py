@@ -1,12 +1,16 @@
 """`make rl`: what learning adds to SNPD, asked fairly.
 
     python examples/rl/study.py --out runs/rl [--plant runs/rl/identified/plant.yaml] [--env-steps N]
+        [--pid-ff runs/rl/tune-pid-ff/best.yaml]
 
 Six methods on the rose under one plant (the identified real youBot's where --plant is given):
   PPO            a policy from scratch (u = its action);
   PPO + SNPD     a residual on SNPD (u = SNPD's u + its action), SNPD adapting as it runs;
   PPO + PID-ff   a residual on the PID with velocity feedforward;
   SNPD, PID-ff, PID (the paper's, no feedforward): no learning.
+PID-ff's gains are the study's own (make rl tunes them on the rose under the same plant,
+configs/tune/pid-ff-rl.yaml; --pid-ff gives the tune's best.yaml), for the baseline and the residual's base
+alike; without --pid-ff they are the PID's defaults.
 Each learned method is trained (examples/rl/train.py) on the rose for --training-seeds seeds, with the
 memory observation (e, e_int, e_prev and the reference), observation statistics warmed up inside the
 metrics window, an exploration noise stated in m/s, control every --frame-skip plant steps. Every policy
@@ -56,12 +60,30 @@ def arguments(argv=None) -> argparse.Namespace:
     parser.add_argument("--eval-seeds", type=int, default=5)
     parser.add_argument("--frame-skip", type=int, default=10, help="plant steps an action is held for (1: 1 kHz)")
     parser.add_argument("--envs", type=int, default=64)
+    parser.add_argument(
+        "--pid-ff", help="a tune's best.yaml: its controller's kp, ki, kd are PID-ff's (the baseline and the base)"
+    )
     args = parser.parse_args(argv)
     if args.training_seeds < 2 or args.eval_seeds < 1 or args.env_steps < 1 or args.frame_skip < 1:
         parser.error(
             "--training-seeds at least 2 (an interval over them), --eval-seeds, --env-steps, --frame-skip >= 1"
         )
     return args
+
+
+def with_tuned_pid_ff(best: str | None) -> dict | None:
+    """PID-ff's controller from a tune's best.yaml (its kp, ki, kd, feedforward on), set as the PID-ff
+    baseline's and the PPO + PID-ff residual's base; None (the defaults kept) without one."""
+    if best is None:
+        return None
+    controller = yaml.safe_load(Path(best).read_text()).get("controller") or {}
+    if controller.get("kind") != "pid" or not all(k in controller for k in ("kp", "ki", "kd")):
+        raise SystemExit(f"study.py: --pid-ff {best}: not a tuned PID's best.yaml (controller kind pid, kp, ki, kd)")
+    tuned = {"kind": "pid", "feedforward": True, **{k: controller[k] for k in ("kp", "ki", "kd")}}  # per axis
+    BASELINES["PID-ff"] = tuned
+    base, residual, u_max, exploration = LEARNED["PPO + PID-ff"]
+    LEARNED["PPO + PID-ff"] = (tuned, residual, u_max, exploration)
+    return tuned
 
 
 def slug(name: str) -> str:
@@ -175,6 +197,7 @@ def main():
     args = arguments()
     out = Path(args.out)
     plant = yaml.safe_load(Path(args.plant).read_text())["disturbance"] if args.plant else []
+    tuned = with_tuned_pid_ff(args.pid_ff)
     policies = train(out, args, plant)
     results = {}  # (method, trajectory) -> (training seeds or 1, eval seeds, 3)
     for trajectory in TRAJECTORIES:
@@ -208,7 +231,7 @@ def main():
         name: [json.loads((p.parent / "training.json").read_text())["env_steps_per_s"] for p in paths]
         for name, paths in policies.items()
     }
-    (report / "report.md").write_text(markdown(results, args, bool(plant), speeds))
+    (report / "report.md").write_text(markdown(results, args, bool(plant), speeds, tuned))
     print(f"the report is {report / 'report.md'}")
 
 
@@ -266,8 +289,19 @@ def training_figure(path: Path, out: Path, policies: dict) -> None:
     plt.close(fig)
 
 
-def markdown(results: dict, args, identified: bool, speeds: dict) -> str:
+def markdown(results: dict, args, identified: bool, speeds: dict, tuned: dict | None = None) -> str:
     plant = "the identified real-youBot plant" if identified else "the ideal plant (no YOUBOT_LOGS)"
+
+    def gain(v) -> str:  # a gain per axis; the tune sets one for all three
+        values = v if isinstance(v, list) else [v]
+        return f"{values[0]:.4g}" if len(set(values)) == 1 else ", ".join(f"{x:.4g}" for x in values)
+
+    gains = (
+        f"PID-ff's gains are the study's own, tuned on the rose under the same plant (kp {gain(tuned['kp'])}, "
+        f"ki {gain(tuned['ki'])}, kd {gain(tuned['kd'])}), for the baseline and the residual's base alike."
+        if tuned
+        else "PID-ff's gains are the PID's defaults (kp 1.5, ki 0.001, kd 0.5): not tuned for this plant."
+    )
     lines = ["# What learning adds to SNPD", ""]
     lines += [
         f"PPO from scratch and PPO residuals on SNPD and on the PID with feedforward, trained on the rose under "
@@ -276,7 +310,7 @@ def markdown(results: dict, args, identified: bool, speeds: dict) -> str:
         f"policy and controller run with {args.eval_seeds} evaluation seeds on the rose and on the held-out "
         "circle, zsine and sinusoid. RMS is over metrics.window [5, 60] s; 3D RMS is sqrt(x^2 + y^2 + z^2). "
         "Intervals are 95 % Student's t over the training seeds (each seed's mean over the evaluation "
-        "seeds); the baselines have no training seeds.",
+        "seeds); the baselines have no training seeds. " + gains,
         "",
         "## The answers",
         "",
