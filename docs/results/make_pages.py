@@ -125,16 +125,24 @@ def make_page(result: Result, runs: Path, pages: Path = PAGES) -> str | None:
     images = pages / result.page
     shutil.rmtree(images, ignore_errors=True)
     images.mkdir(parents=True)
+    inline = set()  # the report's own images (the answer's figures): copied beside the page, shown where they are
+
+    def image(match: re.Match) -> str:
+        source = report.parent / match.group(2)
+        if source.suffix.lower() != ".png" or not source.is_file():
+            return ""  # a link into the report's folder that the site does not hold
+        shutil.copyfile(source, images / source.name)
+        inline.add(source.name)
+        return f"![{match.group(1)}]({result.page}/{source.name})"
+
+    body = re.sub(r"!\[([^\]]*)\]\(((?!https?:)[^)]*)\)", image, demoted(report.read_text()))
+    body = re.sub(r"(?<!!)\[([^\]]+)\]\((?!https?:|#|" + re.escape(result.page) + r"/)[^)]*\)", r"\1", body)
     figure_lines = []
     for figure in result.figures:
         source = runs / figure
-        if source.is_file():
+        if source.is_file() and source.name not in inline:
             shutil.copyfile(source, images / source.name)
             figure_lines.append(f"![{source.stem}]({result.page}/{source.name})")
-    body = demoted(report.read_text())
-    # links inside a report point into its own folder, which the site does not hold
-    body = re.sub(r"!\[([^\]]*)\]\((?!https?:)[^)]*\)", "", body)
-    body = re.sub(r"\[([^\]]+)\]\((?!https?:|#)[^)]*\)", r"\1", body)
     text = [
         f"# {result.title}",
         "",

@@ -346,15 +346,13 @@ def markdown(c: Comparison) -> str:
             "## The answer",
             "",
             f"The question: does each pair of groups that differ in one factor differ on the primary measures "
-            f"({', '.join(q.primary)}), Holm's adjustment over each pair's family at alpha = {q.alpha:g}? First "
-            "and second: the groups' means (a deterministic group's one run); the difference's 95 % interval. "
-            + (
-                "groups.png draws each seed's value."
-                if any(len(g.seeds) > 1 for g in group_tables(c).groups_in)
-                else ""
-            ),
+            f"({', '.join(q.primary)}), Holm's adjustment over each pair's family at alpha = {q.alpha:g}? A "
+            "and B: the pair's means (a deterministic group's one run); the difference's 95 % interval. "
+            + "Below, each primary measure's seeds per group (a deterministic group's one run dashed across).",
             "",
             *answer,
+            "",
+            *(f"![{m}: each seed; a deterministic group's run dashed]({stem}.png)" for m, stem in answer_figures(c)),
             "",
         ]
         stopped = [f"- {n}" for n in c.notes if "diverged" in n or "stopped" in n]
@@ -414,11 +412,22 @@ def comparison_csv(c: Comparison) -> str:
     return out.getvalue()
 
 
+def answer_figures(c: Comparison) -> list[tuple[str, str]]:
+    """(measure, file stem) of the answer's figures: one per primary measure the groups have, where the
+    report leads with an answer."""
+    if not c.alignment.startswith("own") or not groups.answer_rows(group_tables(c)):
+        return []
+    tables = group_tables(c)
+    present = {row[1] for row in tables.groups}
+    return [(m, f"answer-{m.replace('.', '-')}") for m in tables.question.measures if m in present]
+
+
 def make_figures(c: Comparison, directory: Path) -> list[Path]:
-    """The groups' figure (their seeds' values; from the summaries) and the figures of the runs that
-    have logs, drawn side by side on the machine's cores."""
+    """The answer's figures and the groups' figure (their seeds' values; from the summaries) and the
+    figures of the runs that have logs, drawn side by side on the machine's cores."""
     jobs = []
     if c.alignment.startswith("own"):
+        jobs += [(figures.answer_figure, group_tables(c), m, directory / stem) for m, stem in answer_figures(c)]
         jobs.append((figures.groups_figure, group_tables(c), directory / "groups"))
         if across_tasks(c) is not None and across_tasks(c).normalized:
             jobs.append((figures.profiles_figure, across_tasks(c), directory / "profiles"))
@@ -474,6 +483,12 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
             "<h2>The answer</h2><table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in groups.ANSWER_COLUMNS),
             *("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in row) + "</tr>" for row in answer),
             "</table>",
+            *(
+                f"<figure>{html_page.inline_svg(p)}<figcaption>{html.escape(FIGURE_CAPTIONS['answer'])}</figcaption>"
+                "</figure>"
+                for p in figure_paths
+                if p.suffix == ".svg" and p.stem.startswith("answer-")
+            ),
             "<details><summary>Every sentence: the notes, the primary measures' and the exploratory ones</summary>",
         ]
     parts.append(f"<p>Alignment: {html.escape(c.alignment)}.</p>")
@@ -504,11 +519,17 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
         runs_table(c),
         "<h2>Figures</h2>",
     ]
-    shown = [html_page.figure(p, FIGURE_CAPTIONS.get(p.stem, p.stem)) for p in figure_paths if p.suffix == ".svg"]
+    shown = [
+        html_page.figure(p, FIGURE_CAPTIONS.get(p.stem, p.stem))
+        for p in figure_paths
+        if p.suffix == ".svg" and not (answer and p.stem.startswith("answer-"))
+    ]
     return html_page.page(title, "\n".join(parts), shown, heading=title)
 
 
 FIGURE_CAPTIONS = {
+    "answer": "A primary measure per group: each seed's value, the mean with its 95 % interval (diamond and bar); "
+    "a deterministic group, whose seeds gave one run, dashed across at that run's value.",
     "groups": "Each group's seeds per measure and axis: the points, their box, the mean with its 95 % interval; "
     "paired groups' seeds joined.",
     "profiles": "Performance profiles across tasks, per primary measure: the share of runs whose value (divided by the "

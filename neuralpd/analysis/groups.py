@@ -677,7 +677,8 @@ def sentences(t: Tables, alpha: float | None = None, markdown: bool = True) -> l
     return out
 
 
-ANSWER_COLUMNS = ("pair", "measure", "first", "second", "difference (second - first)", "verdict")
+# the pair as its sentences name it, "B against A": B's difference from A
+ANSWER_COLUMNS = ("pair: B against A", "measure", "A", "B", "difference B - A", "verdict")
 
 
 def _verdict(pair: Pair, r: StatsRow) -> tuple[str, str]:

@@ -732,112 +732,132 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         terminated, truncated = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
         special = {}  # sub-env -> its observation, where its own Python code made it
         ended = {}  # sub-env -> its summary
-        template = self.envs[0]
-        joints = self.Q.shape[1]
-        OBS = (
-            np.empty((n, 3)),
-            np.empty((n, 3)),
-            np.empty((n, 1)),
-            np.empty((n, 1)),
-            np.empty((n, joints)),
-            self.E_INT,
-            self.E_PREV,
-        )
+        OBS = self._observation_rows()
         frames, done = np.where(active, self.frame_skip, 0), np.zeros(n, np.int64)
         stepping = active.copy()  # `active` narrows as sub-envs finish their frames; these all stepped
         while True:
             needs[:] = STEPPED
             done[:] = 0
-            pool = numba.get_num_threads()  # numba's setting is the calling thread's own: restored after
-            numba.set_num_threads(self.threads)
-            try:
-                _plant_steps(
-                    active,
-                    frames,
-                    done,
-                    self.Q,
-                    actions,
-                    self.JM,
-                    self.joints,
-                    self.K,
-                    self.ROW,
-                    template.n,
-                    self.BLOCK_END,
-                    self.T,
-                    self.XR,
-                    self.XDR,
-                    self.DT,
-                    template.kin.g,
-                    template.params,
-                    self.base_kind,
-                    self.BASE,
-                    self.plants,
-                    self.states,
-                    template.identity,
-                    template.observed,
-                    template.limits,
-                    self.APPLIED,
-                    self.SAT,
-                    self.LIM,
-                    self.FILLED,
-                    self.RE,
-                    self.RT,
-                    self.RU,
-                    self.RQD,
-                    self.RLIM,
-                    self.ERR,
-                    self.XM,
-                    self.E,
-                    self.U,
-                    template.weights,
-                    template.effort,
-                    reason,
-                    needs,
-                    reward,
-                    OBS,
-                    *self.q_bounds,
-                )
-            finally:
-                numba.set_num_threads(pool)
+            self._step_plants(active, frames, done, actions, reason, needs, reward, OBS)
             frames -= done
             for i in [i for i in special if active[i] and done[i] and needs[i] == STEPPED and reason[i] == OK]:
                 del special[i]  # a later step's observation, which the compiled step wrote, replaces it
             if not (reason.any() or needs.any()):  # the common step: nothing for the Python side
                 break
-            for i in np.flatnonzero(active & (reason != OK)):  # diverged: the single env's answer
-                env = self.envs[i]
-                self._lend(i)
-                special[i] = env.observation_at(env.block_row(min(env.k, env.n - 1)))
-                ended[i] = env.finish_summary()
-                terminated[i], active[i] = True, False
-            for i in np.flatnonzero(active & (needs == EPISODE_END)):
-                env = self.envs[i]
-                self._lend(i)
-                special[i] = env.after_last_step(int(self.ROW[i]))
-                reward[i] += -cost(env.error, self.U[i], template.weights, template.effort)
-                self.ERR[i] = env.error
-                ended[i] = env.finish_summary()
-                truncated[i], active[i] = True, False
-            for i in np.flatnonzero(active & (needs == BLOCK_END)):
-                env = self.envs[i]
-                self._lend(i)
-                if env.filled == len(env.rows["t"]):
-                    env.feed_measures()
-                    self.FILLED[i] = 0
-                special[i] = env.observe()  # loads the next block when k has left this one
-                if env.block_end != self.BLOCK_END[i]:
-                    self._adopt_block(i)
-                self._adopt_reading(i)
-                reward[i] += -cost(env.error, self.U[i], template.weights, template.effort)
+            self._python_side(active, reason, needs, reward, special, ended, terminated, truncated)
             active &= frames > 0
             if not active.any():
                 break
         self.ELAPSED[stepping] += 1
-        for i in np.flatnonzero(stepping & ~(terminated | truncated) & (self.ELAPSED >= template.step_limit)):
+        for i in np.flatnonzero(stepping & ~(terminated | truncated) & (self.ELAPSED >= self.envs[0].step_limit)):
             env = self.envs[i]  # max_episode_steps reached before the spec's end: truncated, its summary given
             self._lend(i)
             ended[i] = env.finish_summary()
             truncated[i] = True
+        observations = self._observations(OBS, special, stepping)
+        self.ERR_OUT = self.ERR.copy()
+        finals = {}
+        for i in ended:
+            finals[int(i)] = {"error": self.ERR[i].copy(), "clipped": bool(clipped[i]), "summary": ended[i]}
+            if terminated[i]:
+                finals[int(i)]["diverged"] = True
+        return observations, reward, terminated, truncated, finals
+
+    def _observation_rows(self) -> tuple:
+        """The observation's rows the compiled step writes (reference, its velocity, t, dt, bounded q),
+        then the memory observation's e_int and e_prev, which it keeps."""
+        n, joints = self.num_envs, self.Q.shape[1]
+        fresh = (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 1)), np.empty((n, 1)), np.empty((n, joints)))
+        return (*fresh, self.E_INT, self.E_PREV)
+
+    def _step_plants(self, active, frames, done, actions, reason, needs, reward, OBS) -> None:
+        """The compiled plant steps of the active sub-envs, on self.threads of numba's threads."""
+        template = self.envs[0]
+        pool = numba.get_num_threads()  # numba's setting is the calling thread's own: restored after
+        numba.set_num_threads(self.threads)
+        try:
+            _plant_steps(
+                active,
+                frames,
+                done,
+                self.Q,
+                actions,
+                self.JM,
+                self.joints,
+                self.K,
+                self.ROW,
+                template.n,
+                self.BLOCK_END,
+                self.T,
+                self.XR,
+                self.XDR,
+                self.DT,
+                template.kin.g,
+                template.params,
+                self.base_kind,
+                self.BASE,
+                self.plants,
+                self.states,
+                template.identity,
+                template.observed,
+                template.limits,
+                self.APPLIED,
+                self.SAT,
+                self.LIM,
+                self.FILLED,
+                self.RE,
+                self.RT,
+                self.RU,
+                self.RQD,
+                self.RLIM,
+                self.ERR,
+                self.XM,
+                self.E,
+                self.U,
+                template.weights,
+                template.effort,
+                reason,
+                needs,
+                reward,
+                OBS,
+                *self.q_bounds,
+            )
+        finally:
+            numba.set_num_threads(pool)
+
+    def _python_side(self, active, reason, needs, reward, special, ended, terminated, truncated) -> None:
+        """What the compiled step left to the sub-envs' own code: a divergence (terminated), the episode's
+        end (truncated) and a block's end (its measures fed, the next block loaded)."""
+        template = self.envs[0]
+        for i in np.flatnonzero(active & (reason != OK)):  # diverged: the single env's answer
+            env = self.envs[i]
+            self._lend(i)
+            special[i] = env.observation_at(env.block_row(min(env.k, env.n - 1)))
+            ended[i] = env.finish_summary()
+            terminated[i], active[i] = True, False
+        for i in np.flatnonzero(active & (needs == EPISODE_END)):
+            env = self.envs[i]
+            self._lend(i)
+            special[i] = env.after_last_step(int(self.ROW[i]))
+            reward[i] += -cost(env.error, self.U[i], template.weights, template.effort)
+            self.ERR[i] = env.error
+            ended[i] = env.finish_summary()
+            truncated[i], active[i] = True, False
+        for i in np.flatnonzero(active & (needs == BLOCK_END)):
+            env = self.envs[i]
+            self._lend(i)
+            if env.filled == len(env.rows["t"]):
+                env.feed_measures()
+                self.FILLED[i] = 0
+            special[i] = env.observe()  # loads the next block when k has left this one
+            if env.block_end != self.BLOCK_END[i]:
+                self._adopt_block(i)
+            self._adopt_reading(i)
+            reward[i] += -cost(env.error, self.U[i], template.weights, template.effort)
+
+    def _observations(self, OBS, special: dict, stepping) -> dict:
+        """The batched observation: the stacked state and the compiled step's rows, with the observations
+        the sub-envs' own code made (special) and, for those that did not step, their last ones."""
         o_xr, o_xdr, o_t, o_dt, o_q, e_int, e_prev = OBS
         observations = {"e": self.E.copy(), "x_ref": o_xr, "xdot_ref": o_xdr, "q": o_q, "t": o_t}
         if self.observation_kind == "full":
@@ -854,13 +874,7 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         for i, obs in special.items():
             for key in observations:
                 observations[key][i] = obs[key]
-        self.ERR_OUT = self.ERR.copy()
-        finals = {}
-        for i in ended:
-            finals[int(i)] = {"error": self.ERR[i].copy(), "clipped": bool(clipped[i]), "summary": ended[i]}
-            if terminated[i]:
-                finals[int(i)]["diverged"] = True
-        return observations, reward, terminated, truncated, finals
+        return observations
 
     def _advance_python(self, actions, clipped, active):
         """The same on the Python path: each active sub-env's own step."""

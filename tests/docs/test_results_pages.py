@@ -22,6 +22,8 @@ PAPER = """# neuralpd: the paper reproduced
 | RMS | SNA-PID | e_x | 8.1755e-04 | 8.1755e-04 | -1.2e-06 | equal |  |
 
 ![figure 7](figures/figure7.png) and [a table](tables/table2.csv)
+
+![the answer](answer-rms.png) ![not drawn](figures/missing.png)
 """
 PREDICTION = """run,table,plant,metric,axis,measured,predicted,ratio,within_total
 a,Table 4,closed,rms,x,1,1,1.2,true
@@ -36,6 +38,7 @@ def fake_runs(tmp_path: Path) -> Path:
     (runs / "paper" / "figures").mkdir(parents=True)
     (runs / "paper" / "report.md").write_text(PAPER)
     (runs / "paper" / "figures" / "figure7.png").write_bytes(b"\x89PNG fake")
+    (runs / "paper" / "answer-rms.png").write_bytes(b"\x89PNG answer")
     (runs / "paper" / "sim" / "pid").mkdir(parents=True)
     (runs / "paper" / "sim" / "pid" / "run.json").write_text(
         json.dumps({"git": {"revision": "abcdef1234", "dirty": False}})
@@ -87,8 +90,13 @@ def test_the_pages_come_from_the_outputs(tmp_path):
     paper = (pages / "paper.md").read_text()
     assert "Made by `make paper` at commit abcdef1" in paper
     assert "### Table 2: Simulation, circular trajectory" in paper  # the report's headings, one level down
-    assert "![figure7](paper/figure7.png)" in paper and (pages / "paper" / "figure7.png").is_file()
+    # the report's own images where the report shows them (each once), copied beside the page; links to
+    # what the site does not hold (a table, a figure never drawn) dropped
+    assert paper.count("](paper/figure7.png)") == 1 and (pages / "paper" / "figure7.png").is_file()
+    assert "![the answer](paper/answer-rms.png)" in paper
+    assert (pages / "paper" / "answer-rms.png").read_bytes() == b"\x89PNG answer"
     assert "tables/table2.csv" not in paper and "figures/figure7.png" not in paper  # no links into runs/
+    assert "missing.png" not in paper and "not drawn" not in paper
     assert "PID analytic 1.42 us" in (pages / "bench.md").read_text()
     assert (pages / "dynamics.md").read_text() == "an earlier page, kept\n"
     assert "has not been made yet" in (pages / "rl.md").read_text()
