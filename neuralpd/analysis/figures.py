@@ -381,11 +381,11 @@ def groups_figure(tables, stem: Path) -> list[Path] | None:
 
 
 def answer_figure(tables, metric: str, stem: Path) -> list[Path] | None:
-    """The answer's figure for one primary measure: a panel per axis of the primary family, each group's
-    value on each seed as points with its mean and 95 % interval (diamond and bar), and a deterministic
-    group, whose seeds all gave one run, as that run's value dashed across the panel: the constant the
-    other groups' seeds are counted against (the answer's "below it on k of n seeds"). None when no group
-    has the measure."""
+    """The answer's figure for one primary measure: a panel per axis of the primary family (stacked, the
+    groups along a shared x), each group's value on each seed as points with its mean and 95 % interval
+    (diamond and bar), and a deterministic group, whose seeds all gave one run, as that run's value, a
+    dashed bar: the constant the other groups' seeds are counted against (the answer's "below it on k
+    of n seeds"). None when no group has the measure."""
     from neuralpd import metrics
     from neuralpd.analysis.groups import GROUPS_COLUMNS, identical_seeds
 
@@ -401,39 +401,38 @@ def answer_figure(tables, metric: str, stem: Path) -> list[Path] | None:
     unit = "" if measure.unit == "1" else f" ({measure.unit})"
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
-            1, len(shown), figsize=(max(3.2, 0.5 * n + 1.6) * len(shown), 3.6), squeeze=False, layout="constrained"
+            len(shown),
+            1,
+            sharex=True,
+            squeeze=False,
+            figsize=(max(4.5, 0.42 * n + 2.4), 2.4 * len(shown) + 0.4 + 0.09 * max(len(g.name) for g in group_list)),
+            layout="constrained",
         )
-        handles, labels = [], []
         for k, axis in enumerate(shown):
-            ax = axes[0, k]
+            ax = axes[k, 0]
             a = AXES.index(axis) if axis else 0
             values = []
             for i, g in enumerate(group_list):
                 d = np.array([s[metric][a] for s in g.summaries], dtype=np.float64)
                 values.append(d[np.isfinite(d)])
-                if identical_seeds(g):
-                    line = ax.axhline(d[0], color=f"C{i}", ls="--", lw=1.2, zorder=1)
-                    ax.plot(i, d[0], "_", ms=14, mew=2, color=f"C{i}", zorder=2)
-                    if not k:
-                        handles.append(line)
-                        labels.append(f"{g.name}: one run ({len(g.seeds)} identical seeds)")
+                if identical_seeds(g):  # one run: its value, not n points on top of each other
+                    ax.plot([i - 0.35, i + 0.35], [d[0], d[0]], ls="--", lw=1.6, color=f"C{i % 10}", zorder=2)
                     continue
-                ax.scatter(i + jitter.uniform(-0.15, 0.15, len(d)), d, s=12, color=f"C{i}", alpha=0.75, zorder=2)
+                ax.scatter(i + jitter.uniform(-0.15, 0.15, len(d)), d, s=12, color=f"C{i % 10}", alpha=0.75, zorder=2)
                 info = interval.get((g.name, metric, axis))
                 if info and info["ci_low"] is not None:
                     ax.vlines(i + 0.3, info["ci_low"], info["ci_high"], color="k", lw=1, zorder=3)
                     ax.plot(i + 0.3, info["mean"], "D", ms=4, color="k", zorder=3)
-            ax.set_xticks(range(n))
-            ax.set_xticklabels([g.name for g in group_list], rotation=90 if n > 2 else 0)
-            ax.set_xlim(-0.6, n - 0.3)
             every = np.concatenate(values) if values else np.array([])
             if len(every) and every.min() > 0 and every.max() / every.min() > 10:
                 ax.set_yscale("log")
             ax.set_ylabel(f"{measure.label}{unit}" + (", log" if ax.get_yscale() == "log" else ""))
             ax.set_title(f"{measure.label}{' on ' + axis if axis else ''}", loc="left")
-        if handles:
-            legend_below(fig, handles, labels, ncol=1)
-        fig.suptitle("Each seed (points), the mean with its 95 % interval (diamond); a deterministic group dashed")
+        bottom = axes[-1, 0]
+        bottom.set_xticks(range(n))
+        bottom.set_xticklabels([g.name for g in group_list], rotation=90 if n > 2 else 0)
+        bottom.set_xlim(-0.6, n - 0.4)
+        fig.suptitle("Each seed (points), the mean with its 95 % interval (diamond); one deterministic run dashed")
         return save(fig, stem)
 
 
