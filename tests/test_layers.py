@@ -169,3 +169,14 @@ def test_the_check_sees_an_upward_import(tmp_path):
     low = tmp_path / "step_record.py"
     low.write_text("def f():\n    from neuralpd.studies import sweep\n")
     assert [n for n in imports(low) if layer(n) > layer("log.step_record")] == ["studies.sweep"]
+
+
+def test_no_function_runs_past_80_lines():
+    """A function longer than a screen is several steps: name them (the house's rule)."""
+    long = [
+        f"{path.relative_to(Path(neuralpd.__file__).parent)}:{node.lineno} {node.name} ({n} lines)"
+        for path in modules().values()
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and (n := node.end_lineno - node.lineno + 1) > 80
+    ]
+    assert not long, long

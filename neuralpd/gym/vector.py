@@ -28,6 +28,7 @@ import os
 import tempfile
 import uuid
 from pathlib import Path
+from typing import NamedTuple
 
 import gymnasium
 import numba
@@ -47,340 +48,193 @@ from neuralpd.pipeline.loop import OK, check, resolved_rates
 from neuralpd.robots import analytic
 from neuralpd.robots.youbot_robot import AnalyticKinematics
 
+
+class Stacked(NamedTuple):
+    """What changes at each plant step, stacked over the sub-envs (row i is sub-env i's; the sub-envs see
+    their rows as views): the compiled step's state."""
+
+    Q: np.ndarray  # (n, joints) the joints
+    JM: np.ndarray  # (n, 3, joints) the controllers' Jacobian
+    K: np.ndarray  # (n,) the run step
+    ROW: np.ndarray  # (n,) the step's row in the block
+    BLOCK_END: np.ndarray  # (n,) the run step the block ends before
+    FILLED: np.ndarray  # (n,) the feed's rows filled
+    XM: np.ndarray  # (n, 3) the measured x
+    E: np.ndarray  # (n, 3) the measured error
+    ERR: np.ndarray  # (n, 3) the true error
+    U: np.ndarray  # (n, 3) the command
+    APPLIED: np.ndarray  # (n, joints) the rates the plant applied
+    SAT: np.ndarray  # (n, joints) a saturation held the joint
+    LIM: np.ndarray  # (n, joints) a joint limit held it
+
+
+class Reference(NamedTuple):
+    """The block's rows, (rows, n[, 3]): the step times, the reference, its velocity, the step lengths."""
+
+    T: np.ndarray
+    XR: np.ndarray
+    XDR: np.ndarray
+    DT: np.ndarray
+
+
+class Feed(NamedTuple):
+    """The rows fed to the streamed measures, (rows, n[, ...]): the error each action answered, the time,
+    the command, the joint rates and whether a limit held a joint."""
+
+    RE: np.ndarray
+    RT: np.ndarray
+    RU: np.ndarray
+    RQD: np.ndarray
+    RLIM: np.ndarray
+
+
+class Outcome(NamedTuple):
+    """(n,) what an env-step's compiled call tells the Python side: the divergence check's reason, what it
+    needs next (STEPPED, BLOCK_END, EPISODE_END) and the reward."""
+
+    REASON: np.ndarray
+    NEEDS: np.ndarray
+    REWARD: np.ndarray
+
+
+class Setup(NamedTuple):
+    """What does not change within an episode: the action's kind, the episode's length, the robot, the
+    residual's base controller, the plant's shape and the reward's weights."""
+
+    joints: bool  # joint-space actions
+    n_steps: int
+    g: np.ndarray  # the robot's geometry (analytic)
+    base_kind: int  # the residual's base controller (CODES), -1: none
+    identity: bool  # no plant model: q += dt qdot
+    observe: bool  # a model changes what the controllers see
+    limits: bool  # a model can hold a joint (saturation, joint limits)
+    weights: np.ndarray  # the reward's error weights
+    effort: float  # the reward's effort weight
+    q_low: np.ndarray  # the observation's bounds on q
+    q_high: np.ndarray
+
+
 # what the compiled step asks of the Python side for a sub-env, after its plant step
 STEPPED, BLOCK_END, EPISODE_END = 0, 1, 2
 
 
 @njit(cache=True)
-def _plant_step_of(
-    i,
-    Q,
-    A,
-    JM,
-    joints,
-    K,
-    ROW,
-    n_steps,
-    block_end,
-    T,
-    XR,
-    XDR,
-    DT,
-    g,
-    loop,
-    base_kind,
-    BASE,
-    plants,
-    states,
-    identity,
-    observe,
-    limits,
-    APPLIED,
-    SAT,
-    LIM,
-    FILLED,
-    RE,
-    RT,
-    RU,
-    RQD,
-    RLIM,
-    ERR,
-    XM,
-    E,
-    U,
-    weights,
-    effort,
-    REASON,
-    NEEDS,
-    REWARD,
-    OBS,
-    q_low,
-    q_high,
-):
+def _plant_step_of(i, A, s, ref, feed, out, setup, loop, BASE, plants, states, OBS):
     """Sub-env i's plant step (_plant_steps says what it writes): a function of its own, so that the
     parallel loop's body has one exit."""
-    r = ROW[i]
-    q = Q[i]
-    J = JM[i]
-    u = U[i]
-    if joints:
+    r = s.ROW[i]
+    q = s.Q[i]
+    J = s.JM[i]
+    u = s.U[i]
+    if setup.joints:
         qdot = A[i].copy()
         u[:] = joint_command(J, qdot)
     else:
-        if base_kind >= 0:  # residual: the spec's controller's u (its feedforward too), the action added
-            controller_step(base_kind, BASE[0][i], BASE[1][i], E[i], u)
+        if setup.base_kind >= 0:  # residual: the spec's controller's u (its feedforward too), the action added
+            controller_step(setup.base_kind, BASE[0][i], BASE[1][i], s.E[i], u)
             for a in range(3):
                 if loop.feedforward:
-                    u[a] = u[a] + XDR[r, i, a]
+                    u[a] = u[a] + ref.XDR[r, i, a]
                 u[a] = u[a] + A[i, a]
         else:
             for a in range(3):
                 u[a] = A[i, a]
-        qdot = resolved_rates(q, u, J, g, loop.exact_gradient, loop.gradient_step, loop.k0)
+        qdot = resolved_rates(q, u, J, setup.g, loop.exact_gradient, loop.gradient_step, loop.k0)
     reason = check(u, qdot, loop.max_joint_speed)
     if reason != OK:
-        REASON[i] = reason
+        out.REASON[i] = reason
         return
     o_xr, o_xdr, o_t, o_dt, o_q, e_int, e_prev = OBS  # the observation's rows, then the memory's (kept)
     for a in range(3):  # the memory: the error this step answers, and its integral over the step
-        e_int[i, a] += E[i, a] * DT[r, i]
-        e_prev[i, a] = E[i, a]
-    if identity:
+        e_int[i, a] += s.E[i, a] * ref.DT[r, i]
+        e_prev[i, a] = s.E[i, a]
+    if setup.identity:
         for c in range(q.shape[0]):
-            q[c] += DT[r, i] * qdot[c]
-            APPLIED[i, c] = qdot[c]
+            q[c] += ref.DT[r, i] * qdot[c]
+            s.APPLIED[i, c] = qdot[c]
     else:
-        plant_step_call(K[i], r, q, qdot, DT[r, i], plants[i], states[i], APPLIED[i], SAT[i], LIM[i])
-    f = FILLED[i]  # the step's row: the error its action answered, its time, command and rates
+        plant_step_call(s.K[i], r, q, qdot, ref.DT[r, i], plants[i], states[i], s.APPLIED[i], s.SAT[i], s.LIM[i])
+    f = s.FILLED[i]  # the step's row: the error its action answered, its time, command and rates
     for a in range(3):
-        RE[f, i, a] = ERR[i, a]
-        RU[f, i, a] = u[a]
-    RT[f, i] = T[r, i]
+        feed.RE[f, i, a] = s.ERR[i, a]
+        feed.RU[f, i, a] = u[a]
+    feed.RT[f, i] = ref.T[r, i]
     for c in range(qdot.shape[0]):
-        RQD[f, i, c] = qdot[c]
-    if limits:
+        feed.RQD[f, i, c] = qdot[c]
+    if setup.limits:
         held = False
         for c in range(q.shape[0]):
-            held = held or SAT[i, c] or LIM[i, c]
-        RLIM[f, i] = held
-    FILLED[i] = f + 1
-    K[i] += 1
-    if K[i] >= n_steps:
-        NEEDS[i] = EPISODE_END
+            held = held or s.SAT[i, c] or s.LIM[i, c]
+        feed.RLIM[f, i] = held
+    s.FILLED[i] = f + 1
+    s.K[i] += 1
+    if s.K[i] >= setup.n_steps:
+        out.NEEDS[i] = EPISODE_END
         return
-    if K[i] >= block_end[i] or FILLED[i] == RE.shape[0]:
-        NEEDS[i] = BLOCK_END
+    if s.K[i] >= s.BLOCK_END[i] or s.FILLED[i] == feed.RE.shape[0]:
+        out.NEEDS[i] = BLOCK_END
         return
     r += 1
-    ROW[i] = r
-    x = analytic.fk_position(q, g)
-    Jn = analytic.position_jacobian(q, g)
+    s.ROW[i] = r
+    x = analytic.fk_position(q, setup.g)
+    Jn = analytic.position_jacobian(q, setup.g)
     for a in range(3):
-        XM[i, a] = x[a]
-    if observe:
-        plant_observe_call(r, XM[i], Jn, plants[i])
-    JM[i] = Jn
+        s.XM[i, a] = x[a]
+    if setup.observe:
+        plant_observe_call(r, s.XM[i], Jn, plants[i])
+    s.JM[i] = Jn
     for a in range(3):
-        E[i, a] = XR[r, i, a] - XM[i, a]
-        ERR[i, a] = XR[r, i, a] - x[a]
-    REWARD[i] -= cost(ERR[i], u, weights, effort)
+        s.E[i, a] = ref.XR[r, i, a] - s.XM[i, a]
+        s.ERR[i, a] = ref.XR[r, i, a] - x[a]
+    out.REWARD[i] -= cost(s.ERR[i], u, setup.weights, setup.effort)
     for a in range(3):  # the observation's rows that the stacked state does not hold as they are
-        o_xr[i, a] = XR[r, i, a]
-        o_xdr[i, a] = XDR[r, i, a]
-    o_t[i, 0] = T[r, i]
-    o_dt[i, 0] = DT[r, i]
+        o_xr[i, a] = ref.XR[r, i, a]
+        o_xdr[i, a] = ref.XDR[r, i, a]
+    o_t[i, 0] = ref.T[r, i]
+    o_dt[i, 0] = ref.DT[r, i]
     for c in range(q.shape[0]):
-        o_q[i, c] = min(max(q[c], q_low[c]), q_high[c])
+        o_q[i, c] = min(max(q[c], setup.q_low[c]), setup.q_high[c])
 
 
 @njit(cache=True)
-def _frames_of(
-    i,
-    frames,
-    done,
-    Q,
-    A,
-    JM,
-    joints,
-    K,
-    ROW,
-    n_steps,
-    block_end,
-    T,
-    XR,
-    XDR,
-    DT,
-    g,
-    loop,
-    base_kind,
-    BASE,
-    plants,
-    states,
-    identity,
-    observe,
-    limits,
-    APPLIED,
-    SAT,
-    LIM,
-    FILLED,
-    RE,
-    RT,
-    RU,
-    RQD,
-    RLIM,
-    ERR,
-    XM,
-    E,
-    U,
-    weights,
-    effort,
-    REASON,
-    NEEDS,
-    REWARD,
-    OBS,
-    q_low,
-    q_high,
-):
+def _frames_of(i, frames, done, A, s, ref, feed, out, setup, loop, BASE, plants, states, OBS):
     """Up to `frames` plant steps of sub-env i under its held action, counted in done[i]; it stops early
-    where the Python side has something to do (NEEDS[i]) or the step diverged (REASON[i])."""
+    where the Python side has something to do (out.NEEDS[i]) or the step diverged (out.REASON[i])."""
     for _ in range(frames):
-        _plant_step_of(
-            i,
-            Q,
-            A,
-            JM,
-            joints,
-            K,
-            ROW,
-            n_steps,
-            block_end,
-            T,
-            XR,
-            XDR,
-            DT,
-            g,
-            loop,
-            base_kind,
-            BASE,
-            plants,
-            states,
-            identity,
-            observe,
-            limits,
-            APPLIED,
-            SAT,
-            LIM,
-            FILLED,
-            RE,
-            RT,
-            RU,
-            RQD,
-            RLIM,
-            ERR,
-            XM,
-            E,
-            U,
-            weights,
-            effort,
-            REASON,
-            NEEDS,
-            REWARD,
-            OBS,
-            q_low,
-            q_high,
-        )
-        if REASON[i] != OK:
+        _plant_step_of(i, A, s, ref, feed, out, setup, loop, BASE, plants, states, OBS)
+        if out.REASON[i] != OK:
             return
         done[i] += 1
-        if NEEDS[i] != STEPPED:
+        if out.NEEDS[i] != STEPPED:
             return
 
 
 @njit(parallel=True, cache=True)
-def _plant_steps(
-    active,
-    frames,
-    done,
-    Q,
-    A,
-    JM,
-    joints,
-    K,
-    ROW,
-    n_steps,
-    block_end,
-    T,
-    XR,
-    XDR,
-    DT,
-    g,
-    loop,
-    base_kind,
-    BASE,
-    plants,
-    states,
-    identity,
-    observe,
-    limits,
-    APPLIED,
-    SAT,
-    LIM,
-    FILLED,
-    RE,
-    RT,
-    RU,
-    RQD,
-    RLIM,
-    ERR,
-    XM,
-    E,
-    U,
-    weights,
-    effort,
-    REASON,
-    NEEDS,
-    REWARD,
-    OBS,
-    q_low,
-    q_high,
-):
+def _plant_steps(active, frames, done, A, s, ref, feed, out, setup, loop, BASE, plants, states, OBS):
     """Each active sub-env i's frames[i] plant steps under its held action A[i] (frame_skip's, in one
-    call): the single env's _plant_step (single.py), the same calls in the same order. Writes the step's
-    row for the measures, the joints and the plant's state in place, then (within the block) the next
-    reading: XM the measured x, JM the controllers' Jacobian, E the measured error, ERR the true one,
-    subtracts the step's cost from REWARD[i], and writes the observation's reference, time and bounded q
-    into OBS, whose last two arrays are the memory observation's e_int and e_prev (updated at every
-    step). NEEDS[i] says what the Python side does next (a block's or the episode's end), REASON[i] is the
-    divergence check's, done[i] the steps made."""
-    for i in prange(Q.shape[0]):
+    call): the single env's _plant_step (single.py), the same calls in the same order.
+
+    Args:
+        active, frames, done: (n,) which sub-envs step, how many plant steps each, and (written) how many
+            each made.
+        A: (n, 3) the Cartesian actions, or (n, joints) the joint ones.
+        s: the stacked state (Stacked), changed in place: the joints and the plant's outputs, then
+            (within the block) the next reading: XM the measured x, JM the controllers' Jacobian, E the
+            measured error, ERR the true one.
+        ref: the block's reference rows (Reference); feed: the rows fed to the measures (Feed), the
+            step's row written at s.FILLED[i].
+        out: (Outcome) REWARD[i] less each step's cost; NEEDS[i] what the Python side does next (a
+            block's or the episode's end); REASON[i] the divergence check's.
+        setup: what does not change within an episode (Setup); loop: the loop's parameters (LoopParams);
+            BASE: the residual's base controller's (params, state) per sub-env; plants, states: each
+            sub-env's plant bundle and state (typed lists). (A tuple inside a bundle would not reach
+            prange's parallel body: numba's gufunc takes it for a scalar.)
+        OBS: the observation's rows the step writes (reference, its velocity, t, dt, bounded q), then the
+            memory observation's e_int and e_prev (updated at every step).
+    """
+    for i in prange(s.Q.shape[0]):
         if active[i]:  # prange's index is unsigned: the steps take a signed one
-            _frames_of(
-                np.int64(i),
-                frames[i],
-                done,
-                Q,
-                A,
-                JM,
-                joints,
-                K,
-                ROW,
-                n_steps,
-                block_end,
-                T,
-                XR,
-                XDR,
-                DT,
-                g,
-                loop,
-                base_kind,
-                BASE,
-                plants,
-                states,
-                identity,
-                observe,
-                limits,
-                APPLIED,
-                SAT,
-                LIM,
-                FILLED,
-                RE,
-                RT,
-                RU,
-                RQD,
-                RLIM,
-                ERR,
-                XM,
-                E,
-                U,
-                weights,
-                effort,
-                REASON,
-                NEEDS,
-                REWARD,
-                OBS,
-                q_low,
-                q_high,
-            )
+            _frames_of(np.int64(i), frames[i], done, A, s, ref, feed, out, setup, loop, BASE, plants, states, OBS)
 
 
 @njit(cache=True)
@@ -780,47 +634,42 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
                 active,
                 frames,
                 done,
-                self.Q,
                 actions,
-                self.JM,
-                self.joints,
-                self.K,
-                self.ROW,
-                template.n,
-                self.BLOCK_END,
-                self.T,
-                self.XR,
-                self.XDR,
-                self.DT,
-                template.kin.g,
+                Stacked(
+                    self.Q,
+                    self.JM,
+                    self.K,
+                    self.ROW,
+                    self.BLOCK_END,
+                    self.FILLED,
+                    self.XM,
+                    self.E,
+                    self.ERR,
+                    self.U,
+                    self.APPLIED,
+                    self.SAT,
+                    self.LIM,
+                ),
+                Reference(self.T, self.XR, self.XDR, self.DT),
+                Feed(self.RE, self.RT, self.RU, self.RQD, self.RLIM),
+                Outcome(reason, needs, reward),
+                Setup(
+                    self.joints,
+                    template.n,
+                    template.kin.g,
+                    self.base_kind,
+                    template.identity,
+                    template.observed,
+                    template.limits,
+                    template.weights,
+                    template.effort,
+                    *self.q_bounds,
+                ),
                 template.params,
-                self.base_kind,
                 self.BASE,
                 self.plants,
                 self.states,
-                template.identity,
-                template.observed,
-                template.limits,
-                self.APPLIED,
-                self.SAT,
-                self.LIM,
-                self.FILLED,
-                self.RE,
-                self.RT,
-                self.RU,
-                self.RQD,
-                self.RLIM,
-                self.ERR,
-                self.XM,
-                self.E,
-                self.U,
-                template.weights,
-                template.effort,
-                reason,
-                needs,
-                reward,
                 OBS,
-                *self.q_bounds,
             )
         finally:
             numba.set_num_threads(pool)

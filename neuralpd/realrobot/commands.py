@@ -38,6 +38,20 @@ FITS = ("open", "closed")
 DEFAULT_FIT = "closed"
 
 
+def _say_left_out(say, joint_names, left_out, which: str) -> None:
+    """A line per joint whose identified model predicted the runs worse than the ideal plant."""
+    for j, ideal, identified, kept in left_out:
+        say(
+            f"{joint_names[j]}: its identified delay, lag, gain and limit predict the {which} runs' logged "
+            f"positions worse than the ideal plant (open loop, RMS {identified:.3g} against {ideal:.3g})"
+            + (
+                "; kept: without them another joint is predicted worse (the base's joints move together)"
+                if kept
+                else "; not adopted: in plant.yaml it follows its command"
+            )
+        )
+
+
 def identify_runs(
     paths: list[Path],
     out: Path | None,
@@ -82,17 +96,7 @@ def identify_runs(
     fitted_models = identify.plant_models(result)
     scored = held or fitted  # a model that predicts these worse than the ideal plant is not adopted
     models, draws, left_out = replay.adopted_plant(fitted_models, scored, identify.actuator_draws(result, kind=draws))
-    for j, ideal, identified, kept in left_out:
-        say(
-            f"{result.info.joint_names[j]}: its identified delay, lag, gain and limit predict the "
-            f"{'held-out' if held else 'fitted'} runs' logged positions worse than the ideal plant "
-            f"(open loop, RMS {identified:.3g} against {ideal:.3g})"
-            + (
-                "; kept: without them another joint is predicted worse (the base's joints move together)"
-                if kept
-                else "; not adopted: in plant.yaml it follows its command"
-            )
-        )
+    _say_left_out(say, result.info.joint_names, left_out, "held-out" if held else "fitted")
     closed, held_scores, why = None, None, ""
     if fit == "closed":
         fit, models, draws, closed, held_scores, why = _closed_fit(result, fitted, held, models, draws, say, progress)
