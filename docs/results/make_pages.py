@@ -52,10 +52,11 @@ RESULTS = (
         "Tuning studies",
         "make studies",
         "studies/report/comparison.md",
-        "SNPD's EKF, the PID's gains and the PID with velocity feedforward's (pid-ff, tuned across the ideal "
-        "plant and a 0.1 s lag) tuned on the circle, then checked on the rose (held out) against the paper's "
-        "settings; the tuned three under a 0.1 s actuator lag and the identified real plant follow (their "
-        "comparison is `runs/studies/robustness`).",
+        "SNPD's EKF, the PID's gains and the PID with velocity feedforward's (pid-ff) tuned on the circle, "
+        "each across the ideal plant, a 0.1 s actuator lag and the plant identified from the real youBot (a "
+        "trial scored by the worst), then checked on the rose (held out) against the paper's settings; the "
+        "tuned three under the lag and the identified plant follow (their comparison is "
+        "`runs/studies/robustness`).",
         ("studies/report/groups.png",),
     ),
     Result(
