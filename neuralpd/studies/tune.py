@@ -659,9 +659,11 @@ def grid_sampler(space: dict[str, list], seed: int):
 EDGE = 0.02  # a best value within this share of its range's span (its log span on a log scale) is at an edge
 
 
-def at_edges(space: dict, params: dict) -> list[str]:
+def at_edges(space: dict, params: dict, bounded: frozenset = frozenset()) -> list[str]:
     """The sentences for the best values that lie at an edge of their ranges: "controller.ki: the best
-    value 0.0995 lies at the edge of its range [0, 0.1]: widen it"."""
+    value 0.0995 lies at the edge of its range [0, 0.1]: widen it". bounded: (key, "above" or "below")
+    where every trial beyond the best diverged: widening there would add diverged trials, so no
+    sentence (the stability edge's says why)."""
     out = []
     for key, d in space.items():
         if not isinstance(d, Range) or key not in params:
@@ -670,7 +672,8 @@ def at_edges(space: dict, params: dict) -> list[str]:
         lo, hi = (math.log(d.low), math.log(d.high)) if d.log else (d.low, d.high)
         x = math.log(v) if d.log else v
         span = hi - lo
-        if x - lo <= EDGE * span or hi - x <= EDGE * span:
+        side = "below" if x - lo <= EDGE * span else "above" if hi - x <= EDGE * span else None
+        if side is not None and (key, side) not in bounded:
             out.append(
                 f"{key}: the best value {v:.4g} lies at the edge of its range [{d.low:g}, {d.high:g}]"
                 f"{' (log scale)' if d.log else ''}: widen it"
@@ -683,6 +686,11 @@ def at_stability_edge(study, space: dict, params: dict) -> list[str]:
     best value on one side diverged (at least one did), so the best is the largest (or smallest) stable
     value, not an interior optimum: "controller.ki = 561: every trial above 586 diverged; the best is
     the largest stable value, not an interior optimum"."""
+    return [sentence for _, _, sentence in stability_edges(study, space, params)]
+
+
+def stability_edges(study, space: dict, params: dict) -> list[tuple[str, str, str]]:
+    """(key, side, sentence) of at_stability_edge."""
     import optuna
 
     finished = [
@@ -700,10 +708,11 @@ def at_stability_edge(study, space: dict, params: dict) -> list[str]:
             others = [t for t in finished if key in t.params and sign * (float(t.params[key]) - best) > 0]
             if others and all(t.state == optuna.trial.TrialState.FAIL for t in others):
                 nearest = nearest_of(float(t.params[key]) for t in others)
-                out.append(
+                sentence = (
                     f"{key} = {best:.4g}: every trial {side} {nearest:.4g} diverged; the best is the {largest} "
                     "stable value, not an interior optimum"
                 )
+                out.append((key, side, sentence))
     return out
 
 
@@ -711,7 +720,9 @@ def best_warnings(study, tune: TuneSpec) -> list[str]:
     """What a best value's place says, for stdout, best.yaml's header and report.html: at a range's edge,
     or at the edge of the stable values."""
     params = study.best_trial.params
-    return at_edges(tune.space, params) + at_stability_edge(study, tune.space, params)
+    edges = stability_edges(study, tune.space, params)
+    bounded = frozenset((key, side) for key, side, _ in edges)
+    return at_edges(tune.space, params, bounded) + [sentence for _, _, sentence in edges]
 
 
 def _best_value(study):

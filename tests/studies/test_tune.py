@@ -359,6 +359,13 @@ def test_a_best_value_whose_neighbours_diverged_is_said_so():
         "interior optimum"
     ]
     assert tune.at_stability_edge(study, space, {"controller.ki": 120.0}) == []  # stable trials on both sides
+    # at its range's top edge too: widening would only add diverged trials, so only the stability is said
+    near_top = {"controller.ki": tune.Range(low=1.0, high=570.0, log=True)}
+    assert tune.at_edges(near_top, study.best_trial.params) == [
+        "controller.ki: the best value 561 lies at the edge of its range [1, 570] (log scale): widen it"
+    ]
+    tuned = tune.TuneSpec.model_construct(space=near_top)
+    assert tune.best_warnings(study, tuned) == tune.at_stability_edge(study, near_top, study.best_trial.params)
 
 
 PLANT = "disturbance:\n- {kind: delay, steps: 20}\n- {kind: actuator, tau: 0.03, gain: 0.9}\n"
