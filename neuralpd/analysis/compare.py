@@ -347,8 +347,8 @@ def markdown(c: Comparison) -> str:
             "",
             f"The question: does each pair of groups that differ in one factor differ on the primary measures "
             f"({', '.join(q.primary)}), Holm's adjustment over each pair's family at alpha = {q.alpha:g}? A "
-            "and B: the pair's means (a deterministic group's one run); the difference's 95 % interval. "
-            + "Below, each primary measure's seeds per group (a deterministic group's one run dashed across).",
+            "and B: the pair's means (a deterministic group's one run); the difference's 95 % interval. Below, "
+            "each primary measure's seeds per group (a deterministic group's one run dashed).",
             "",
             *answer,
             "",
@@ -529,7 +529,7 @@ def html_report(c: Comparison, figure_paths: list[Path], title: str = "neuralpd 
 
 FIGURE_CAPTIONS = {
     "answer": "A primary measure per group: each seed's value, the mean with its 95 % interval (diamond and bar); "
-    "a deterministic group, whose seeds gave one run, dashed across at that run's value.",
+    "a deterministic group, whose seeds gave one run, as that run's value, dashed.",
     "groups": "Each group's seeds per measure and axis: the points, their box, the mean with its 95 % interval; "
     "paired groups' seeds joined.",
     "profiles": "Performance profiles across tasks, per primary measure: the share of runs whose value (divided by the "
