@@ -33,7 +33,7 @@ class Observation(NamedTuple):
 
 
 class Advance(Protocol):
-    """The closed loop's step from a command, as the Python paths take it (simulation/loop.advance:
+    """The closed loop's step from a command, as the Python paths take it (pipeline/loop.advance:
     python_block and the Gym env call the one function; the compiled loop, _compiled_loop, and the
     plugin loop made from its source carry the same arithmetic where the speed needs it, and
     tests/robots/test_backends.py holds the paths to each other).
