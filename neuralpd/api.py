@@ -359,9 +359,12 @@ def tune(
     scheduler: str | None = None,
     echo=None,
     confirm: int = 20,
+    conditions: dict[str, str | Path] | None = None,
 ) -> TuneResult:
-    """`neuralpd tune FILE --trials N --confirm M`: an Optuna study in out/study.db (resumed when it
-    exists), then the best trial against the base spec on `confirm` fresh seeds.
+    """`neuralpd tune FILE --trials N --confirm M [--condition NAME=PLANT.yaml]`: an Optuna study in
+    out/study.db (resumed when it exists), then the best trial against the base spec on `confirm` fresh
+    seeds. conditions: {name: a plant file}, each one more condition of the tune file's (its `disturbance:`
+    list in place of the base's), as --condition adds.
 
     Examples:
         >>> t = neuralpd.tune("examples/tune-kp.yaml", trials=2, workers=1, confirm=3)
@@ -387,7 +390,8 @@ def tune(
         keep, out = _temporary("tune")
     runner = _engine(engine, count, scheduler)
     try:
-        result = run_tune(Path(file), Path(out), trials, runner, echo or (lambda line: None), count, confirm)
+        plants = {str(name): Path(path) for name, path in (conditions or {}).items()}
+        result = run_tune(Path(file), Path(out), trials, runner, echo or (lambda line: None), count, confirm, plants)
     finally:
         runner.close()
     params = None

@@ -407,3 +407,21 @@ def test_a_plant_file_is_a_condition_and_a_resume_must_name_it_again(tmp_path):
         refused = CliRunner().invoke(app, [*args[:-1], str(out), "--condition", given])
         assert refused.exit_code == 2 and line in refused.stderr and "Traceback" not in refused.output, given
         assert not out.exists()
+
+
+def test_the_api_takes_plant_conditions_as_the_command_does(tmp_path):
+    """neuralpd.tune(conditions={"real": plant.yaml}) is `tune --condition real=plant.yaml`: the same
+    trials (the sampler's seed), the same objective_real to the last bit."""
+    import neuralpd
+
+    (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
+    (tmp_path / "tune.yaml").write_text(CONDITIONS_TUNE.replace("AGGREGATE", "mean"))
+    (tmp_path / "plant.yaml").write_text(PLANT)
+    command = ["tune", str(tmp_path / "tune.yaml"), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "c")]
+    assert CliRunner().invoke(app, [*command, "--condition", f"real={tmp_path / 'plant.yaml'}"]).exit_code == 0
+    api = neuralpd.tune(
+        tmp_path / "tune.yaml", trials=1, confirm=0, out=tmp_path / "a", conditions={"real": tmp_path / "plant.yaml"}
+    )
+    (row,) = csv.DictReader(open(tmp_path / "c" / "trials.csv"))
+    assert api.trials["objective_real"].iloc[0] == float(row["objective_real"])
+    assert api.trials["objective"].iloc[0] == float(row["objective"])
