@@ -88,6 +88,7 @@ class Pruner(Strict):
 
 
 CONDITION_NAME = r"[A-Za-z0-9_-]+"  # a condition's name: a trials.csv column's suffix
+CONDITION_NAME_RULE = "a condition's name is letters, digits, _ and - (a trials.csv column)"
 
 
 class TuneSpec(StudyFile):
@@ -111,7 +112,7 @@ class TuneSpec(StudyFile):
     def _conditions(cls, v):
         for name, keys in v.items():
             if not re.fullmatch(CONDITION_NAME, name):
-                raise ValueError(f"{name!r}: a condition's name is letters, digits, _ and - (a trials.csv column)")
+                raise ValueError(f"{name!r}: {CONDITION_NAME_RULE}")
             if not keys:
                 raise ValueError(f"{name}: a condition sets at least one key (the base alone needs no name)")
             dotted_keys(keys)
@@ -309,7 +310,7 @@ def with_plants(tune: TuneSpec, plants: dict[str, Path]) -> TuneSpec:
     conditions = dict(tune.conditions)
     for name, file in plants.items():
         if not re.fullmatch(CONDITION_NAME, name):
-            problems.append(f"--condition {name}={file}: a condition's name is letters, digits, _ and -")
+            problems.append(f"--condition {name}={file}: {CONDITION_NAME_RULE}")
         elif name in tune.conditions:
             problems.append(f"--condition {name}={file}: the tune file has a condition {name} already")
         else:
