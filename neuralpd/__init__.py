@@ -4,9 +4,10 @@ The Python API (neuralpd.api): `run`, `load_run`, `sweep`, `tune` and `compare` 
 of the same names do, and hand back `Run`, `RunGroup` and pandas tables.
 """
 
-from neuralpd.core import numba_cache
+from neuralpd.core import numba_cache, threads
 
 numba_cache.configure()  # first: numba's cache folder is chosen before anything loads numba
+threads.one_blas_thread()  # and BLAS's thread count before anything loads numpy
 
 __version__ = "0.3.0"
 

@@ -2,11 +2,10 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 import yaml
 
-from neuralpd.spec.load import validate_spec
+from neuralpd.spec.load import validate_spec  # first of all: neuralpd sets BLAS's threads before numpy loads
 
 
 @pytest.fixture
@@ -40,6 +39,8 @@ def read_only_dir(tmp_path):
 
 @pytest.fixture
 def rng():
+    import numpy as np
+
     return np.random.default_rng(20210208)
 
 
@@ -113,3 +114,29 @@ def refused_run(tmp_path):
         return lines[0]
 
     return refused
+
+
+def built_once(tmp_path_factory, name: str, build) -> "os.PathLike":
+    """A folder that `build(folder)` fills, made once for the whole session however many xdist workers
+    ask for it: the first takes its lock and builds, the others wait and read what it built (the
+    pattern pytest-xdist documents for session fixtures). Only for folders the tests read, never edit.
+    A build that fails leaves no folder, and the next asker builds again (and fails the same way)."""
+    import shutil
+
+    from filelock import FileLock
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the session's folder, shared by the workers
+    folder = root / f"shared-{name}"
+    with FileLock(f"{folder}.lock"):
+        if not (folder / ".built").is_file():
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
+            try:
+                build(folder)
+            except BaseException:
+                shutil.rmtree(folder, ignore_errors=True)
+                raise
+            (folder / ".built").touch()
+    return folder

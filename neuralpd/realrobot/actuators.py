@@ -57,6 +57,27 @@ def lag_response(c, dt, tau, out):
     return out
 
 
+@njit(cache=True)
+def lag_factors(dt, tau):
+    """a_k = exp(-dt_k / tau) (tau 0: 0), lag_response's factors, for a lag run many times."""
+    a = np.empty(dt.shape[0])
+    for k in range(dt.shape[0]):
+        a[k] = np.exp(-dt[k] / tau) if tau > 0 else 0.0
+    return a
+
+
+@njit(cache=True)
+def clipped_lag_response(c, limit, a, out):
+    """lag_response of c clipped to +-limit (as np.clip clips it), on factors from lag_factors: the
+    same numbers, without an exp or a clipped copy per call."""
+    v = 0.0
+    for k in range(c.shape[0]):
+        x = min(max(c[k], -limit), limit)
+        v = a[k] * v + (1.0 - a[k]) * x
+        out[k] = v
+    return out
+
+
 def delayed(seg: Segment, delay: float) -> np.ndarray:
     """The command reaching the joint at each step: qp of the last sample at or before t_k - delay."""
     behind = steps_behind(seg.t[:-1], np.array([delay]))[:, 0]
@@ -212,16 +233,18 @@ def _limit_scorer(segs: list[Segment], delay: float, tau: float):
     """limit -> the variance explained with the commands clipped to it (delay and lag fixed, gain fitted):
     the delayed commands are made once, and each limit costs one lag pass per run."""
     arriving = [delayed(s, delay) for s in segs]
+    factors = [lag_factors(s.dt, tau) for s in segs]
     measured = np.concatenate([s.measured for s in segs])
-    buffers = [np.empty(len(s.command)) for s in segs]
+    variance = measured.var()
+    y = np.empty(len(measured))
+    pieces = np.split(y, np.cumsum([len(s.command) for s in segs])[:-1])  # views: each run's stretch of y
 
     def score(limit: float) -> float:
-        y = np.concatenate(
-            [lag_response(np.clip(a, -limit, limit), s.dt, tau, b) for a, s, b in zip(arriving, segs, buffers)]
-        )
+        for a, factor, piece in zip(arriving, factors, pieces):
+            clipped_lag_response(a, limit, factor, piece)
         yy = float(y @ y)
         gain = float(y @ measured) / yy if yy > 0 else 0.0
-        return float(1.0 - (measured - gain * y).var() / measured.var()) if measured.var() > 0 else float("nan")
+        return float(1.0 - (measured - gain * y).var() / variance) if variance > 0 else float("nan")
 
     return score
 
@@ -444,6 +467,7 @@ def load_kernels() -> None:
 
     one, index = np.zeros(1), np.zeros((1, 1), dtype=np.int64)
     lag_response(one, one, 0.1, np.empty(1))
+    clipped_lag_response(one, 1.0, lag_factors(one, 0.1), np.empty(1))
     continuous_response(np.zeros(2), np.zeros(2), 0.0, 0.1, 1, np.empty(1))
     loop_response(np.array([0.0, 0.01]), np.zeros(2), 0.0, 0.1, 1.0, 0.001, np.empty(1))
     _accumulate(one, one, one, index, np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)))

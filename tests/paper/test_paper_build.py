@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 import yaml
-from conftest import require_shared_data
+from conftest import built_once, require_shared_data
 
 from neuralpd import rundir
 from neuralpd.paper import build as paper
@@ -13,10 +13,7 @@ from neuralpd.paper.published import TABLES, printed
 from neuralpd.realrobot import logs as robot_logs
 
 
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    require_shared_data(robot_logs.logs_root())
-    root = tmp_path_factory.mktemp("paper")
+def _build_short_paper(root):
     configs = root / "configs"
     configs.mkdir()
     for path in paper.CONFIGS.glob("*.yaml"):  # the real configs, 2 s long
@@ -29,7 +26,12 @@ def built(tmp_path_factory):
         paper.build(root / "out", paper.TARGETS, robot_logs.logs_root(), configs=configs)
     finally:
         paper.N_SEEDS = original
-    return root / "out"
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    require_shared_data(robot_logs.logs_root())
+    return built_once(tmp_path_factory, "paper", _build_short_paper) / "out"
 
 
 def rows(out, table):
