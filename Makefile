@@ -47,8 +47,8 @@ test: setup
 test-install: setup
 	$(BIN)/python -m pytest -q -m install
 
-# The fast tier: every test but the expensive ones (a whole study, identification end to end, a fresh
-# compilation: marked `expensive`), for the edit-test loop.
+# The fast tier, for the edit-test loop: the unit tests but the expensive ones (marked `expensive`: every
+# test in tests/e2e and tests/guarantees, and any test of a second or more; docs/design/testing.md).
 test-fast: setup
 	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not expensive and not install"
 

@@ -1,6 +1,7 @@
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -68,8 +69,9 @@ def full_dir(tmp_path):
 def pytest_configure(config):
     config.addinivalue_line(
         "markers",
-        "expensive: a test of 10 s or more (a whole study, identification end to end, "
-        "a fresh compilation); run first, so that the workers finish together",
+        "expensive: a test of a second or more (a whole study, identification end to end, a fresh "
+        "compilation, a command in a subprocess), and every test in tests/e2e and tests/guarantees; "
+        "make test-fast leaves them out, make test runs them first, so that the workers finish together",
     )
     config.addinivalue_line(
         "markers",
@@ -78,9 +80,18 @@ def pytest_configure(config):
     )
 
 
+END_TO_END = ("e2e", "guarantees")  # the commands end to end and the guarantees: expensive by nature
+
+
 def pytest_collection_modifyitems(config, items):
-    """The expensive tests first (stable otherwise): pytest-xdist hands the tests out in this order, and
-    a long test handed out last keeps one worker busy after the other is done."""
+    """The end-to-end folders' tests are expensive. The expensive tests go first (stable otherwise):
+    pytest-xdist hands the tests out in this order, and a long test handed out last keeps one worker
+    busy after the other is done."""
+    here = Path(__file__).parent
+    for item in items:
+        folder = Path(item.path).relative_to(here).parts[0] if Path(item.path).is_relative_to(here) else ""
+        if folder in END_TO_END:
+            item.add_marker(pytest.mark.expensive)
     items.sort(key=lambda item: item.get_closest_marker("expensive") is None)
 
 

@@ -67,6 +67,7 @@ def imports(path: Path):
             yield from (a.name.partition(".")[2] for a in node.names if a.name.startswith("neuralpd."))
 
 
+@pytest.mark.expensive
 def test_no_module_imports_a_layer_above_its_own():
     root = Path(neuralpd.__file__).parent
     upward, unplaced = [], []
@@ -141,6 +142,7 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
+@pytest.mark.expensive
 def test_no_module_reaches_itself_through_others():
     assert cycles(graph()) == []
 
@@ -150,6 +152,7 @@ def test_the_cycle_check_sees_a_cycle_through_a_function_level_import():
     assert cycles(edges) == [["a", "b", "c"]] and cycles({"a": {"b"}, "b": set()}) == []
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("package", sorted(INNER))
 def test_inside_a_chained_package_no_module_imports_one_above_it(package):
     inner = INNER[package]

@@ -9,6 +9,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 
 from neuralpd import metrics
 
@@ -56,6 +57,7 @@ def neuralpd_with_the_new_measure(*args, cwd):
     return subprocess.run([sys.executable, "-c", script, *args], cwd=cwd, capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.expensive
 def test_a_new_measure_is_one_entry(tmp_path):
     for kind in ("pid", "snpd"):
         (tmp_path / f"{kind}.yaml").write_text(

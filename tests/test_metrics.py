@@ -101,6 +101,7 @@ def test_objectives_take_every_measure():
     assert metrics.parse_objective("steady_rms.e_y")(summary) == 2.0
 
 
+@pytest.mark.expensive
 def test_compare_window_measures_as_a_windowed_run_does(tmp_path):
     """compare --window t0,t1 on a whole run's log gives every measure a run made with that window
     writes, bit for bit (the two paths: RunMeasures in the loop, RunMeasures over the log's blocks)."""

@@ -4,6 +4,8 @@ import subprocess
 import sys
 from importlib import metadata
 
+import pytest
+
 
 def test_distribution_and_command_are_neuralpd():
     assert metadata.version("neuralpd") == __import__("neuralpd").__version__
@@ -15,6 +17,7 @@ def _python(code: str, *flags: str):
     return subprocess.run([sys.executable, *flags, "-c", code], capture_output=True, text=True)
 
 
+@pytest.mark.expensive
 def test_old_import_name_warns_and_gives_the_same_objects():
     code = (
         "import warnings\n"

@@ -299,6 +299,7 @@ def test_a_trajectory_that_turns_nan_keeps_the_finite_steps_before_it(tmp_path, 
     assert len(log["t"]) == 300 and np.isfinite(log["x_ref"]).all()
 
 
+@pytest.mark.expensive
 def test_validate_no_plugins_imports_nothing(tmp_path):
     """A spec may name any code (the README says so); --no-plugins checks one without running it."""
     import subprocess

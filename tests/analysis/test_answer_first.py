@@ -3,11 +3,14 @@ pair in one table, checked against stats.csv's rows; every sentence after it, fo
 
 import csv
 
+import pytest
+
 import neuralpd
 
 BASE = {"duration": 2.0, "trajectory": {"kind": "circle"}, "output": {"mcap": False}}
 
 
+@pytest.mark.expensive
 def test_the_report_opens_with_the_primary_familys_answer_per_pair(tmp_path):
     neuralpd.run({**BASE, "name": "pid", "controller": {"kind": "pid"}}, seeds=4, out=tmp_path / "pid")
     neuralpd.run({**BASE, "name": "snpd", "controller": {"kind": "snpd"}}, seeds=4, out=tmp_path / "snpd")

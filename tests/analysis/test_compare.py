@@ -44,6 +44,7 @@ def small_runs(tmp_path_factory):
     return root
 
 
+@pytest.mark.expensive
 def test_compare_tables_match_hand_computation(small_runs, tmp_path):
     out = tmp_path / "cmp"
     result = CliRunner().invoke(
@@ -77,6 +78,7 @@ def test_compare_tables_match_hand_computation(small_runs, tmp_path):
     assert "3 seeds" in (out / "comparison.md").read_text()
 
 
+@pytest.mark.expensive
 def test_best_value_is_bold(small_runs):
     c = compare([small_runs / "pid", small_runs / "snpd"])
     md = markdown(c)
@@ -99,6 +101,7 @@ def test_paper_alignment_by_hand():
     np.testing.assert_array_equal(eb, a["x_ref"][:3] - 1.0)  # against a's reference, not b's
 
 
+@pytest.mark.expensive
 def test_notes_for_different_runs(small_runs, tmp_path):
     spec = tmp_path / "rose.yaml"
     spec.write_text(
@@ -112,6 +115,7 @@ def test_notes_for_different_runs(small_runs, tmp_path):
     assert "different time bases" in notes
 
 
+@pytest.mark.expensive
 def test_compare_refuses_bad_input(small_runs, tmp_path):
     runner = CliRunner()
     result = runner.invoke(app, ["compare", str(tmp_path), "--out", str(tmp_path / "o")])
@@ -147,6 +151,7 @@ def imported(tmp_path_factory):
     return out
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("table", sorted(REAL_TABLES))
 def test_real_robot_tables_in_every_printed_digit(imported, table, tmp_path):
     entries, ref, until = REAL_TABLES[table]
@@ -177,6 +182,7 @@ def test_real_robot_tables_in_every_printed_digit(imported, table, tmp_path):
             assert [printed(v) for v in rows[(measure, name)]] == [printed(v) for v in TABLES[table][method][measure]]
 
 
+@pytest.mark.expensive
 def test_imported_run_is_measured_and_its_own_summary(imported):
     run = imported / "pid-Prueba_5"
     record = json.loads((run / "run.json").read_text())
@@ -206,6 +212,7 @@ def test_import_refuses_malformed_logs(tmp_path):
     assert result.exit_code == 2 and "x.dat: missing file" in result.stderr and not out.exists()
 
 
+@pytest.mark.expensive
 def test_runs_without_logs_compare_from_their_summaries(tmp_path, small_runs):
     """As make paper's seed studies are (one seed of twenty has a log): tables from summary.csv, figures
     of the runs that have logs, and a note saying which do not; --align paper needs every log."""
@@ -238,6 +245,7 @@ def test_runs_without_logs_compare_from_their_summaries(tmp_path, small_runs):
     assert not (tmp_path / "c2").exists() and "Traceback" not in result.output
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("damage", ["empty", "truncated", "corrupted"])
 def test_damaged_logs_are_named(tmp_path, small_runs, damage):
     import shutil
@@ -261,6 +269,7 @@ def test_damaged_logs_are_named(tmp_path, small_runs, damage):
         assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no hidden partial file either
 
 
+@pytest.mark.expensive
 def test_diverged_runs_are_marked(tmp_path, small_runs):
     spec = tmp_path / "d.yaml"
     spec.write_text(SPEC.format(name="div", controller="{kind: pid, kp: 50000}"))
@@ -279,6 +288,7 @@ def test_diverged_runs_are_marked(tmp_path, small_runs):
     assert f"div: {mark}; its measures cover the steps before it stopped." in result.stderr
 
 
+@pytest.mark.expensive
 def test_import_logs_names_runs_of_the_same_name_apart(tmp_path):
     import shutil
 

@@ -2,6 +2,7 @@
 measure against it from the summaries alone."""
 
 import numpy as np
+import pytest
 
 import neuralpd
 from neuralpd.analysis.factor_curves import factor_series
@@ -31,6 +32,7 @@ def test_two_values_or_a_non_numeric_key_make_no_curve():
     assert factor_series([group(f"g{c}", c, 0.0) for c in ("snpd", "pid", "mnpd")]) is None
 
 
+@pytest.mark.expensive
 def test_a_compare_of_a_payload_sweep_without_logs_draws_its_measures_against_the_payload(tmp_path):
     paths = []
     for controller in ("snpd", "pid"):

@@ -73,6 +73,7 @@ def test_a_winner_on_every_seed_is_significant_with_a_primary_family_of_one():
     assert "unadjusted, exploratory" in said and said.count("**") == 2  # only the primary row in bold
 
 
+@pytest.mark.expensive
 def test_a_family_that_cannot_conclude_says_so_and_how_many_seeds_would():
     pid, snpd = winner_on_every_seed()
     family = ("rms", "mad", "steady_rms", "mean")  # steady_rms equals rms: tested once, so 9 tests
@@ -165,6 +166,7 @@ def test_auto_picks_the_t_test_only_for_normal_differences_and_enough_seeds():
         stats.choose_test(a, normal, True, "z")
 
 
+@pytest.mark.expensive
 def test_one_measure_one_row_and_constant_measures_get_a_line():
     pid, snpd = winner_on_every_seed()
     t = groups.build([pid, snpd], groups.Question())
@@ -277,6 +279,7 @@ def test_a_seed_group_with_no_random_draw_is_said_before_it_runs(tmp_path):
     assert "its 2 seeds will give one run 2 times" in str(said[0].message)  # the API says it first too
 
 
+@pytest.mark.expensive
 def test_pairs_within_a_task_and_one_factor_unless_asked():
     def g(name, kind, trajectory, condition, shift):
         config = {
@@ -388,6 +391,7 @@ def test_the_tables_bold_only_what_the_printed_digits_show():
     assert list(_best(values, "rms")) == [-1, 0, -1]
 
 
+@pytest.mark.expensive
 def test_aggregates_across_tasks_leave_signed_measures_out():
     from neuralpd.analysis import tasks
 
@@ -403,6 +407,7 @@ def test_aggregates_across_tasks_leave_signed_measures_out():
     assert {r[1] for r in a.aggregate} == {"rms", "mad", "medad", "max_abs", "iae", "steady_rms", "qdot_peak_ratio"}
 
 
+@pytest.mark.expensive
 def test_a_window_keeps_the_safety_measures_over_the_whole_run(tmp_path):
     """With metrics.window the summary's max |e|, peak joint-speed ratio and time at limits also cover
     the whole run (*_whole_run rows, equal to the log's), and a settling time at the window's start
@@ -445,6 +450,7 @@ def test_performance_profiles_and_the_optimality_gap_by_hand():
     assert groups.parse_targets(["rms=1e-3", "mad=2e-3"]) == {"rms": 1e-3, "mad": 2e-3}
 
 
+@pytest.mark.expensive
 def test_the_ranking_across_tasks_is_said_and_its_reversal_named():
     from neuralpd.analysis import tasks
 
@@ -470,6 +476,7 @@ def test_the_ranking_across_tasks_is_said_and_its_reversal_named():
     assert "- the ranking on RMS on y (pid < snpd, lower is better) holds on every task (2)" in said
 
 
+@pytest.mark.expensive
 def test_a_group_whose_every_seed_diverged_is_an_answer_not_a_refusal(tmp_path):
     """compare leaves a group none of whose seeds finished out of the tables, says so, and ranks it
     last across tasks; given only such groups it refuses in one line."""

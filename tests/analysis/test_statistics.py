@@ -63,6 +63,7 @@ def test_holm_by_hand():
     np.testing.assert_allclose(statistics.holm([0.01, 0.04, 0.03, np.nan, 0.005]), [0.03, 0.06, 0.06, np.nan, 0.02])
 
 
+@pytest.mark.expensive
 def test_a_known_shift_is_found_at_the_rate_it_should_be():
     """d = 0.8 with 20 paired seeds: Wilcoxon's power is about 0.9; no shift: about 5 % false alarms."""
     rng = np.random.default_rng(3)
@@ -98,6 +99,7 @@ def seed_groups(tmp_path_factory):
     return root
 
 
+@pytest.mark.expensive
 def test_compare_writes_the_three_tables_of_paired_groups(seed_groups, tmp_path):
     out = tmp_path / "cmp"
     result = CliRunner().invoke(
@@ -121,6 +123,7 @@ def test_compare_writes_the_three_tables_of_paired_groups(seed_groups, tmp_path)
     assert "4 paired seeds" in report and "Holm's family:" in report
 
 
+@pytest.mark.expensive
 def test_identical_groups_bold_nothing(seed_groups, tmp_path):
     shutil.copytree(seed_groups / "pid", tmp_path / "pid-again")
     out = tmp_path / "cmp"
@@ -133,6 +136,7 @@ def test_identical_groups_bold_nothing(seed_groups, tmp_path):
     assert "they differ in nothing but the seeds" in (out / "comparison.md").read_text()
 
 
+@pytest.mark.expensive
 def test_a_whole_sweep_and_its_point_folders_are_groups(tmp_path):
     (tmp_path / "base.yaml").write_text(SPEC.format(name="b", kind="pid").replace("duration: 3", "duration: 1"))
     (tmp_path / "sweep.yaml").write_text("name: kp\nbase: base.yaml\nseeds: 3\ngrid:\n  controller.kp: [1.0, 2.0]\n")
@@ -151,6 +155,7 @@ def test_a_whole_sweep_and_its_point_folders_are_groups(tmp_path):
     assert next(r for r in rows(out / "stats.csv"))["group_a"] == "kp2"  # the one given first
 
 
+@pytest.mark.expensive
 def test_single_runs_are_groups_of_one(seed_groups, tmp_path):
     out = tmp_path / "cmp"
     result = CliRunner().invoke(
@@ -162,6 +167,7 @@ def test_single_runs_are_groups_of_one(seed_groups, tmp_path):
     assert all(r["paired"] == "false" for r in rows(out / "stats.csv"))
 
 
+@pytest.mark.expensive
 def test_alpha_out_of_range_is_one_line(seed_groups, tmp_path):
     result = CliRunner().invoke(
         app,
@@ -207,6 +213,7 @@ def _group(name, kind, trajectory, values):
     )
 
 
+@pytest.mark.expensive
 def test_methods_across_tasks():
     """Two methods on three tasks whose scales differ a hundredfold; the second is half the first on
     each: its normalised IQM is 0.5 and it always wins."""
@@ -231,6 +238,7 @@ def test_methods_across_tasks():
     assert tasks.across([e for e in entries if e.name.startswith("pid")]) is None  # one method
 
 
+@pytest.mark.expensive
 def test_compare_writes_the_aggregates_over_tasks(tmp_path):
     for kind in ("pid", "snpd"):
         for trajectory in ("rose", "circle"):

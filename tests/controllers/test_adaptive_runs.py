@@ -22,6 +22,7 @@ def test_snapid_rows(make_spec, table, trajectory):
         assert [printed(v) for v in summary[measure]] == [printed(v) for v in TABLES[table]["SNA-PID"][measure]]
 
 
+@pytest.mark.expensive
 def test_published_snpd_circle_row_within_20_seeds(make_spec):
     """reference.md: the SNPD rows are one draw of U[0,1) weights. Seeds 0..19 bracket the published
     e_y and e_z RMS; the published e_x (7.8284e-4) sits at the top of the distribution (1 of 100 of

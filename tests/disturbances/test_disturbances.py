@@ -95,6 +95,7 @@ def test_delay_is_exact(make_spec):
     np.testing.assert_allclose(trace.q[1:], trace.q[:-1] + 0.001 * trace.qdot_applied[:-1], rtol=0, atol=1e-15)
 
 
+@pytest.mark.expensive
 def test_saturation_clips_and_is_logged(make_spec, tmp_path):
     limits = [0.05, 0.05, 0.2, 0.3, 0.3, 0.3, 0.3, 0.3]
     _, trace = run(make_spec, [{"kind": "saturation", "max_speed": limits}], duration=3.0)

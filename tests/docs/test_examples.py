@@ -49,6 +49,7 @@ def test_the_docs_have_examples_to_run():
     assert any(kind == "pycon" for p in PAGES for kind, _ in examples(p))
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(DOCS).as_posix())
 def test_a_pages_examples_print_what_it_says(page, tmp_path):
     for folder in ("configs", "examples"):

@@ -260,6 +260,7 @@ def test_a_urdf_robots_tool_in_mujoco_is_pinocchios_and_it_tracks_under_gravity(
     assert np.sqrt(np.mean(trace.e**2)) < 0.05 and trace.status == "ok"
 
 
+@pytest.mark.expensive
 def test_a_urdf_without_inertials_is_one_line_naming_the_link(refused_run):
     line = refused_run(
         {
@@ -273,6 +274,7 @@ def test_a_urdf_without_inertials_is_one_line_naming_the_link(refused_run):
     assert "robot.path" in line and "has no <inertial>" in line and "link " in line
 
 
+@pytest.mark.expensive
 def test_a_sweep_takes_dynamics_specs_unchanged(tmp_path):
     """The study engines need nothing of their own: a sweep over the payload's mass under the dynamics plant."""
     root = __import__("pathlib").Path(__file__).resolve().parents[2]
@@ -301,6 +303,7 @@ def test_a_sweep_takes_dynamics_specs_unchanged(tmp_path):
         )
 
 
+@pytest.mark.expensive
 def test_a_dynamics_run_that_diverges_says_so_and_leaves_readable_outputs(tmp_path):
     """A 1 kg payload on the default servos held to the description's torque limits (its wrist's 2 N m is
     below the 3.3 N m the load takes): the PID's arm falls, and a joint passes a max_joint_speed of 0.5
@@ -336,6 +339,7 @@ def test_a_dynamics_run_that_diverges_says_so_and_leaves_readable_outputs(tmp_pa
     assert "torque_limited_frac_arm" in summary and "energy" in summary
 
 
+@pytest.mark.expensive
 def test_a_refused_output_location_spends_no_physics(tmp_path, read_only_dir):
     import yaml
 

@@ -48,6 +48,7 @@ def assert_diverged(tmp_path: Path, spec: Path, reason: str) -> dict:
     return record
 
 
+@pytest.mark.expensive
 def test_mujocos_automatic_reset_is_a_divergence(tmp_path):
     """Servos of 1e12: MuJoCo warns of a huge qacc and resets every joint to 0; the run used to go on
     from the zero pose and end ok."""
@@ -56,6 +57,7 @@ def test_mujocos_automatic_reset_is_a_divergence(tmp_path):
     assert record["steps"] < 200
 
 
+@pytest.mark.expensive
 def test_measured_joint_speeds_are_checked_under_dynamics(tmp_path):
     """A 1e12 kg payload: the commanded rates stay small, the measured ones pass max_joint_speed."""
     spec = spec_file(tmp_path, "heavy", duration=2.0, dynamics={"kind": "mujoco", "payload": {"mass": 1e12}})
@@ -73,6 +75,7 @@ def irregular_log():
     return (root / "Experimental results" / "npd" / "Prueba_4").resolve()  # 285 Hz, steps of 1.6 to 40 ms
 
 
+@pytest.mark.expensive
 def test_each_logged_step_advances_the_physics_by_its_own_length(irregular_log):
     """Stiff servos without gravity follow the command: on a logged timing the dynamics plant's RMS is the
     kinematic plant's within 3 % on every axis (it was 15-25 % off when every step advanced the median dt)."""
@@ -107,6 +110,7 @@ def broken_urdf(tmp_path: Path, name: str, old: str, new: str) -> Path:
 LINK3_INERTIA = 'ixx="0.037242" iyy="0.036155" izz="0.01083" ixy="-0.004761" ixz="-0.011396" iyz="-0.012805"'
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize(
     "name, old, new, said",
     [
@@ -143,6 +147,7 @@ def test_urdf_inertials_no_rigid_body_has_are_one_line_naming_the_link(tmp_path,
     assert command("validate", fine).returncode == 0
 
 
+@pytest.mark.expensive
 def test_validate_refuses_a_link_without_inertial_as_run_does(tmp_path):
     spec = spec_file(
         tmp_path,
@@ -155,6 +160,7 @@ def test_validate_refuses_a_link_without_inertial_as_run_does(tmp_path):
     assert done.returncode == 2 and "has no <inertial>" in done.stderr and len(done.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize(
     "dynamics, field, said",
     [
@@ -179,6 +185,7 @@ def test_values_mujoco_cannot_take_are_bounded_in_the_schema(tmp_path, dynamics,
     assert mujoco["properties"]["timestep"]["minimum"] == 1e-6
 
 
+@pytest.mark.expensive
 def test_a_timestep_that_asks_too_many_physics_steps_is_refused(tmp_path):
     spec = spec_file(tmp_path, "fine", dt=0.02, dynamics={"kind": "mujoco", "timestep": 1e-6})
     done = command("validate", spec)

@@ -94,6 +94,7 @@ def test_the_rated_limits_hold_half_a_kilo_along_the_rose_and_the_descriptions_d
     assert worst[3] > DESCRIPTION[3]  # the wrist needs more than the description's effort limit allows
 
 
+@pytest.mark.expensive
 def test_the_model_tracks_the_rose_holding_half_a_kilo_with_no_servo_at_its_limit(tmp_path):
     """Dynamically too: SNPD on the rose under gravity with 0.5 kg at the tool and the default servos and
     limits, 20 s: no step with a servo at its torque limit, the arm's peak torque under the wrist's rated
@@ -137,6 +138,7 @@ def test_config_yaml_records_the_servos_and_limits_a_run_used(tmp_path):
         np.testing.assert_array_equal(again.torque_limit, built.torque_limit)
 
 
+@pytest.mark.expensive
 def test_mid_finger_on_a_urdf_robot_is_one_line_naming_the_field(refused_run):
     line = refused_run(
         {

@@ -29,6 +29,7 @@ def episode(env, policy, seed=None):
             return np.array(errors), np.array(rewards), terminated, info.get("summary")
 
 
+@pytest.mark.expensive
 def test_gymnasiums_checker_passes_without_a_warning():
     import warnings
 
@@ -51,6 +52,7 @@ def test_gymnasiums_checker_passes_without_a_warning():
     assert env.spec.max_episode_steps == 50
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize(
     "spec, kind",
     [

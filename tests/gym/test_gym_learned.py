@@ -83,6 +83,7 @@ def test_a_missing_policy_file_or_a_bad_activation_is_refused(tmp_path):
         neuralpd.run(spec, out=tmp_path / "run")
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("algorithm", ["PPO", "SAC"])
 def test_from_sb3_writes_the_actor_that_stable_baselines3_runs(tmp_path, algorithm):
     sb3 = pytest.importorskip("stable_baselines3", reason="from_sb3 needs the rl extra (stable-baselines3)")

@@ -40,6 +40,7 @@ def joints(obs):  # a joint-space action from the full observation's Jacobian
     return 0.5 * np.einsum("...ij,...i->...j", J, np.asarray(obs["e"]))
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize(
     "spec, options, policy",
     [
@@ -95,6 +96,7 @@ def test_each_sub_env_is_the_single_env_of_its_seed_bit_for_bit(spec, options, p
     assert not np.array_equal(rewards[:, 0], rewards[:, 1]) or "disturbance" not in spec
 
 
+@pytest.mark.expensive
 def test_next_step_autoreset_starts_the_next_episode_with_the_sub_envs_own_next_seed():
     spec = {"duration": 0.05, "trajectory": {"kind": "circle"}, "controller": {"kind": "pid"}, "disturbance": NOISY[:1]}
     envs = ng.TrackingVectorEnv(2, spec)
@@ -223,6 +225,7 @@ def test_with_autoreset_disabled_the_bridge_resets_the_ended_sub_envs_through_gy
     assert obs.shape == (2, 18)
 
 
+@pytest.mark.expensive
 def test_stable_baselines3_checks_and_trains_on_both_envs_without_an_adapter_of_the_users():
     pytest.importorskip("stable_baselines3", reason="the rl extra (pip install -e '.[rl]') is not installed")
     import warnings
@@ -257,6 +260,7 @@ def test_the_first_reset_without_a_seed_runs_the_specs_seed_plus_the_sub_envs_in
     assert len(set(info["seed"].tolist())) == 3 and info["seed"].tolist() != [7, 8, 9]
 
 
+@pytest.mark.expensive
 def test_the_threads_change_the_speed_not_the_numbers():
     import numba
 

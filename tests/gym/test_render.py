@@ -25,6 +25,7 @@ def test_frames_show_the_robot_where_its_joints_put_it():
     assert plain.render() is None  # no render_mode, no frame
 
 
+@pytest.mark.expensive
 def test_record_video_writes_two_seconds_of_an_episode(tmp_path):
     pytest.importorskip("moviepy", reason="the gym extra's moviepy writes RecordVideo's files")
     env = gymnasium.make(ng.ENV_ID, spec=SPEC, render_mode="rgb_array", frame_skip=40)

@@ -22,12 +22,14 @@ def train(out: Path, *extra: str) -> subprocess.CompletedProcess:
     )  # fmt: skip
 
 
+@pytest.mark.expensive
 def test_resume_without_a_saved_model_is_one_line(tmp_path):
     done = train(tmp_path / "none", "--resume")
     assert done.returncode == 2 and "--resume needs model.zip and vecnormalize.pkl" in done.stderr
     assert "Traceback" not in done.stderr
 
 
+@pytest.mark.expensive
 def test_train_saves_sb3s_model_and_resumes_it(tmp_path):
     pytest.importorskip("stable_baselines3", reason="train.py needs the rl extra")
     out = tmp_path / "policy"

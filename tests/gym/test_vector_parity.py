@@ -93,18 +93,21 @@ def pid_with_a_pusher(pusher: int, from_step: int):
     return policy
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
 def test_a_sibling_that_diverges_leaves_the_others_observations_fresh(mode):
     seen = drive(mode, 1300, pid_with_a_pusher(1, 200))
     assert seen["diverged"] >= 1
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("mode", ["next_step", "same_step"])
 def test_a_sibling_that_diverges_mid_frame_under_frame_skip(mode):
     seen = drive(mode, 420, pid_with_a_pusher(2, 61), frame_skip=3)
     assert seen["diverged"] >= 1 and seen["truncated"] >= 2
 
 
+@pytest.mark.expensive
 def test_a_sub_env_reset_out_of_phase_while_another_reaches_its_feed_boundary():
     """Sub-env 0 reset at step 300 (reset_mask): sub-env 1 reaches its 1000-step feed at step 1000, when
     sub-env 0 is at its 700th; every observation of both is the single env's."""

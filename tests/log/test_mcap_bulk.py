@@ -10,6 +10,7 @@ from neuralpd.log.writer import LIBRARY, encode_messages, write_log, write_with_
 from neuralpd.pipeline.experiment import simulate_spec
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("controller,duration", [("pid", 3.0), ("snpd", 8.0), ("mnpd", 0.001)])
 def test_bulk_and_library_writers_give_identical_files(tmp_path, make_spec, controller, duration):
     trace = simulate_spec(make_spec(duration=duration, controller={"kind": controller}))

@@ -211,6 +211,7 @@ def chain_urdf(n: int) -> str:
     return f'<robot name="chain{n}">{"".join(links + joints)}</robot>'
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("case", ["pid", "snpd", "mnpd-disturbed", "urdf-12", "urdf-50"])
 def test_the_log_size_estimate_is_within_15_percent(tmp_path, case):
     """validate's `log.mcap about N MB` (and output.max_log_bytes) against what a run writes."""
@@ -236,6 +237,7 @@ def test_the_log_size_estimate_is_within_15_percent(tmp_path, case):
     assert 0.85 < estimate / written < 1.15, (estimate, written)
 
 
+@pytest.mark.expensive
 def test_csv_numbers_are_reprs_text():
     """tables.format_rows (orjson, with repr for magnitudes orjson writes otherwise) against repr itself,
     over every decade from 1e-30 to 1e30, the edges of repr's exponent switches, and non-finite values."""

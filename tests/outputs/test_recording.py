@@ -32,6 +32,7 @@ def chunks_by_entity(path):
     return out
 
 
+@pytest.mark.expensive
 def test_recording_contents(recorded):
     log = read_log(recorded / "log.mcap")
     entities = chunks_by_entity(recorded / "recording.rrd")
@@ -73,6 +74,7 @@ def test_recording_contents(recorded):
     np.testing.assert_allclose(last_strip[-1], log["x"][-1], atol=1e-6)  # the chain ends at the tool (float32)
 
 
+@pytest.mark.expensive
 def test_rrd_verify_accepts_it(recorded):
     rerun = Path(sys.executable).parent / "rerun"
     result = subprocess.run(

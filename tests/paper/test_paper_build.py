@@ -54,6 +54,7 @@ def test_outputs_exist(built):
     assert header[:8] == ["measure", "method", "e_x", "e_y", "e_z", "published_e_x", "published_e_y", "published_e_z"]
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("table", ["table4", "table5", "table6"])
 def test_real_tables_exact(built, table):
     for (measure, method), r in rows(built, table).items():
@@ -61,6 +62,7 @@ def test_real_tables_exact(built, table):
         assert np.array_equal(vec(r, "published_"), TABLES[table][method][measure])
 
 
+@pytest.mark.expensive
 def test_pid_trapezoid_against_its_own_reference(built):
     r = rows(built, "table5")[("rms", "PID")]
     assert vec(r)[1] == pytest.approx(5.5684e-2, rel=1e-4)
@@ -69,6 +71,7 @@ def test_pid_trapezoid_against_its_own_reference(built):
     assert f"PID RMS e_y: 5.5684e-02 published way, {vec(r, 'own_')[1]:.4e} against its own reference" in report
 
 
+@pytest.mark.expensive
 def test_simulated_rows(built):
     table = rows(built, "table2")
     pid = rundir.read_summary(built / table[("rms", "PID")]["run"] / "summary.csv")
@@ -87,6 +90,7 @@ def test_simulated_rows(built):
     assert snpd["seeds"] == "3"
 
 
+@pytest.mark.expensive
 def test_clock_offset_explains_the_trapezoid(built):
     r = rows(built, "table5")[("rms", "PID")]
     assert float(r["clock_offset_s"]) == pytest.approx(0.992, abs=0.001)  # PID's samples run ahead of SNPD's
@@ -94,6 +98,7 @@ def test_clock_offset_explains_the_trapezoid(built):
     assert "clock is +0.992 s from the reference run's" in (built / "report.md").read_text()
 
 
+@pytest.mark.expensive
 def test_report_marks_the_exact_rows(built):
     report = (built / "report.md").read_text()
     assert "| RMS | PID | e_y | 5.5684e-02 | 5.5684e-02 | " in report

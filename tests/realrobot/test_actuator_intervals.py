@@ -89,6 +89,7 @@ def test_a_draw_resamples_runs_and_then_each_runs_blocks():
     assert np.all(one.sum(axis=1) == 5) and one.std() > 0
 
 
+@pytest.mark.expensive
 def test_the_intervals_cover_the_truth_over_seeded_synthetic_identifications():
     """20 joints with delays off the log's grid (5-50 ms), lags (40-150 ms) and gains (0.8-1.05) drawn from
     their seeds, logged at 100 Hz from the 1 kHz loop, and 10 logged at the loop's rate with delays of

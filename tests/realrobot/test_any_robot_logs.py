@@ -244,6 +244,7 @@ def replay_rows(directory):
     return replay.read_prediction(directory / "prediction.csv")
 
 
+@pytest.mark.expensive
 def test_a_user_urdf_arm_on_a_fixed_base_from_its_bag(tmp_path):
     """A fixed-base arm of the user's own: a joint the bag never carries is held still by `fixed:`, the
     plant has no base models, names its robot, and a plant of another robot is one line, exit 2."""
@@ -350,6 +351,7 @@ def test_an_exported_urdf_run_imports_back_equal(tmp_path):
     assert result.exit_code == 2 and "10 joints (q1..), but youbot (published chain) has 8" in result.stderr
 
 
+@pytest.mark.expensive
 def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
     """The youBot's PID at 1 kHz logged at 100 Hz: its commands fit a Jacobian error that is not there;
     judged on the closed loop of the run's last third, it is not adopted, and the report says why."""
@@ -391,6 +393,7 @@ def test_no_lever_from_a_single_100_hz_pid_log_made_without_one(tmp_path):
     assert not any(m["kind"] == "jacobian_error" for m in identify.plant_models(ident))
 
 
+@pytest.mark.expensive
 def test_the_readmes_urdf_map_imports_a_run_exactly(panda_runs, tmp_path):
     """The map of the guide "Your own robot's logs", copied as it is."""
     from pathlib import Path
@@ -425,6 +428,7 @@ def test_the_fits_source_samples_are_the_delay_models_own():
     np.testing.assert_array_equal(actuators._sources(seg, delays), reference)
 
 
+@pytest.mark.expensive
 def test_the_pids_gains_come_with_intervals_and_axes_that_disagree_are_one_warning(tmp_path):
     """A PID with its own gains per axis: each axis' gains come back inside their 90 % intervals, and one
     warning line says the axes disagree; the same PID with one set of gains: no warning."""
@@ -474,6 +478,7 @@ def test_the_pids_gains_come_with_intervals_and_axes_that_disagree_are_one_warni
     assert not identify._warnings([], rows) and all(r.intervals[0][0] <= r.kp <= r.intervals[0][1] for r in rows)
 
 
+@pytest.mark.expensive
 def test_maps_that_do_not_fit_the_robot_are_one_line_each_naming_the_file_and_field(panda_runs, tmp_path):
     _, (rose, _) = panda_runs
     bag = write_bag(tmp_path / "bag", rose.take(np.arange(400)), PANDA_JOINTS, 4)
@@ -540,6 +545,7 @@ def test_plant_files_with_a_bad_robot_or_misses_are_one_line(tmp_path):
     assert "Traceback" not in draws.stderr and not (tmp_path / "out-draws").exists()
 
 
+@pytest.mark.expensive
 def test_the_gains_bootstrap_by_summed_normal_equations_is_the_least_squares_one_on_the_drawn_rows():
     """pid_gain_intervals' fast path (each draw a 3 x 3 solve of its blocks' summed normal equations)
     against the reference: each draw's blocks' rows stacked and fitted by numpy's least squares."""
@@ -594,6 +600,7 @@ def _noisy_arm_identified(tmp_path, controller, *options):
     return result, list(csv.DictReader(open(tmp_path / "id" / "controllers.csv")))
 
 
+@pytest.mark.expensive
 def test_a_noisy_pid_logged_slower_than_its_loop_is_that_pid_with_kd_not_identifiable(tmp_path):
     """The PID saw 0.1 mm of measurement noise at 1 kHz; its 100 Hz log cannot show the loop's own
     differences: kd is 'not identifiable from this log' (its cell empty), the run is not said to be
@@ -614,6 +621,7 @@ def test_a_noisy_pid_logged_slower_than_its_loop_is_that_pid_with_kd_not_identif
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.expensive
 def test_another_controller_in_a_noisy_pid_log_is_said(tmp_path):
     result, _ = _noisy_arm_identified(tmp_path, {"kind": "snpd"})
     warned = [line for line in result.stderr.splitlines() if "not the one modelled" in line]

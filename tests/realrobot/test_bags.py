@@ -118,6 +118,7 @@ def make_spec_module():
     return make
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_a_bag_of_a_known_plant_gives_the_plant_back(known_plant_run, tmp_path, storage):
     root, trace = known_plant_run
@@ -154,6 +155,7 @@ def test_a_bag_of_a_known_plant_gives_the_plant_back(known_plant_run, tmp_path, 
     assert checked == 7
 
 
+@pytest.mark.expensive
 def test_a_csv_log_is_imported_too(known_plant_run, tmp_path):
     root, trace = known_plant_run
     n = 500
@@ -193,6 +195,7 @@ def _refused(tmp_path, bag, mapping=MAP):
     return lines
 
 
+@pytest.mark.expensive
 def test_bad_bags_are_one_line(known_plant_run, tmp_path):
     root, trace = known_plant_run
     short = trace.take(np.arange(200))
@@ -291,6 +294,7 @@ def _readme_map() -> str:
 README_JOINTS = JOINT_NAMES  # the map names the robot's own joints
 
 
+@pytest.mark.expensive
 def test_the_readmes_map_imports_a_published_chain_run_exactly(known_plant_run, tmp_path):
     """Copied as it is, with its optional measured topic and without it: the youBot's chain a map gives
     by default is the published one, so FK of the logged positions is the run's own x."""
@@ -325,6 +329,7 @@ def _bag_with(trace, tmp_path, name, changes):
     return write_bag(tmp_path / name, short, shuffle=False)
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize(
     "field,topic,value",
     [
@@ -344,6 +349,7 @@ def test_a_non_finite_value_in_a_bag_is_one_line_naming_topic_message_and_time(
     assert f"{trace.t[120] + 1:.9f}"[:8] in line  # the bag's clock starts 1 s in
 
 
+@pytest.mark.expensive
 def test_positions_of_another_message_type_are_one_line(known_plant_run, tmp_path):
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
@@ -381,6 +387,7 @@ def test_positions_of_another_message_type_are_one_line(known_plant_run, tmp_pat
         assert f"{msgtype} is neither sensor_msgs/msg/JointState nor std_msgs/msg/Float64MultiArray" in line, line
 
 
+@pytest.mark.expensive
 def test_bad_maps_are_refused_naming_the_file_and_the_field(known_plant_run, tmp_path):
     root, trace = known_plant_run
     bag = write_bag(tmp_path / "ok", trace.take(np.arange(200)))
@@ -425,6 +432,7 @@ def _csv(path, header, rows, prefix=b""):
     return path
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("case", ["bom", "header only", "negative times", "nan", "capitals"])
 def test_csv_logs_that_are_odd_or_wrong(known_plant_run, tmp_path, case):
     root, trace = known_plant_run
@@ -521,6 +529,7 @@ reference: {topic: /reference}
 OLD_NAMES = ("x_b", "y_b", "theta_b", "arm_1", "arm_2", "arm_3", "arm_4", "arm_5")
 
 
+@pytest.mark.expensive
 def test_a_map_written_for_0_3_imports_with_one_deprecation_line(known_plant_run, tmp_path):
     """0.3's form (the bag's names in the robot's order) is read as it was meant: the same run as the new
     form {robot_joint: name_in_the_bag} gives, with one `warning:` line naming the new form."""

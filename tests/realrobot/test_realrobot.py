@@ -37,6 +37,7 @@ def test_too_short_or_degenerate_logs_are_refused():
         recover_pid(np.zeros((10, 3)), np.ones((10, 3)))
 
 
+@pytest.mark.expensive
 def test_the_real_pid_gains():
     """The authors' PID runs: kp about 2 and ki about 0.005 on x and z, nearly all of u explained
     (the paper never states the real PID's gains)."""

@@ -10,6 +10,7 @@ from neuralpd.realrobot import logs as robot_logs
 from neuralpd.robots import analytic, youbot
 
 
+@pytest.mark.expensive
 def test_fk_reproduces_every_logged_position():
     root = robot_logs.logs_root()
     require_shared_data(root)

@@ -118,6 +118,7 @@ def test_the_controllers_jacobian_error_comes_back_from_a_pid_run(make_spec):
     assert recover_pid(trace.e, u).explained[1] < 1 - 1e-9 < fit.explained[1]
 
 
+@pytest.mark.expensive
 def test_the_real_pid_runs_used_a_jacobian_off_by_the_arm_offset():
     """The authors' PID logs: y fits kp 2, ki 0.005, kd 0.5 like x and z once the controller's
     dy/dtheta_b is taken as the published chain's + 0.14 m (the arm-base offset)."""
@@ -154,6 +155,7 @@ def test_base_frame_rotates_the_base_command_by_the_heading():
     np.testing.assert_allclose(applied[:3], [np.cos(0.7), np.sin(0.7), 0.3], rtol=0, atol=1e-15)
 
 
+@pytest.mark.expensive
 def test_identification_recovers_known_parameters(make_spec, rose_log, tmp_path):
     """A run neuralpd wrote with per-joint delays, lags and gains at the real log's irregular rate: its
     log gives them back within 5 % (delay, tau, gain) for every joint that was commanded."""
@@ -183,6 +185,7 @@ def test_identification_recovers_known_parameters(make_spec, rose_log, tmp_path)
     assert gains[("x", "kp")] == pytest.approx(2.0, abs=1e-6)
 
 
+@pytest.mark.expensive
 def test_identification_finds_the_base_frame_and_a_velocity_limit(make_spec, rose_log, tmp_path):
     spec = logged_spec(
         make_spec,
@@ -202,6 +205,7 @@ def test_identification_finds_the_base_frame_and_a_velocity_limit(make_spec, ros
     assert all(np.isinf(j.fit.limit) for i, j in enumerate(ident.joints) if i != 4)
 
 
+@pytest.mark.expensive
 def test_open_loop_through_the_plants(rose_log):
     """The logged qp through a zero-lag, unit-gain plant is the cumulative sum of qp dt (1e-12); through
     a plant identified on two other runs it stays closer to the logged joints than through the ideal one."""
@@ -326,6 +330,7 @@ def _copy_run(src, dst):
     return dst
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize(
     "damage, message",
     [
@@ -436,6 +441,7 @@ def test_actuator_fit_on_a_synthetic_segment_is_exact():
     assert fit.gain == pytest.approx(0.8, rel=0.02) and fit.limit == pytest.approx(0.35, rel=0.05)
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("cache", ["warm", "cold"])
 def test_identify_interrupted_leaves_nothing(tmp_path, cache):
     """SIGINT while identify works, with numba's cache warm and cold (wherever the signal lands: reading,
@@ -534,6 +540,7 @@ def test_q0_log_is_the_logged_first_pose(make_spec, rose_log):
         make_spec(robot={"q0": "log"})
 
 
+@pytest.mark.expensive
 def test_taken_or_impossible_output_places_are_refused_before_any_work(rose_log, tmp_path):
     """identify, replay and sim2real: an --out under a file, a non-empty --out, an --out that is a file:
     one line naming it, exit 2, nothing written."""
@@ -565,6 +572,7 @@ def test_the_base_frame_is_adopted_only_when_clearly_better():
     assert not identify.clearly_better(0.90, 0.92) and not identify.clearly_better(float("nan"), 0.5)
 
 
+@pytest.mark.expensive
 def test_a_joint_model_that_predicts_worse_than_the_ideal_plant_is_not_adopted(rose_log):
     """A gain of 2.5 and a 50 ms delay on arm_1, which the real arm does not have: the logged commands through
     them miss the logged positions by more than the ideal plant does, so arm_1 is made neutral, in the
@@ -653,6 +661,7 @@ def _closed_loop_runs(make_spec, rose_log, tmp_path, plant, duration=15.0):
     return paths
 
 
+@pytest.mark.expensive
 def test_the_closed_loop_fit_finds_the_lags_an_open_loop_fit_got_wrong(make_spec, rose_log, tmp_path):
     """Runs made under a known plant, fitted in closed loop from a plant whose lags are twice the truth:
     lag_scale 0.5 comes back (every run's held-out score improves, to the simulation's own agreement),
@@ -759,6 +768,7 @@ def test_identify_fit_closed_end_to_end_and_an_unknown_controller(make_spec, ros
     assert "Traceback" not in bad.stderr and not (tmp_path / "bad").exists()
 
 
+@pytest.mark.expensive
 def test_sigint_during_the_closed_loop_fit_leaves_nothing(make_spec, rose_log, tmp_path):
     """SIGINT while the closed-loop fit's workers simulate: exit 130, no traceback (the workers ignore
     the signal; the command reports it once), no output, no staging, no worker left running."""
@@ -799,6 +809,7 @@ def test_sigint_during_the_closed_loop_fit_leaves_nothing(make_spec, rose_log, t
     assert not children
 
 
+@pytest.mark.expensive
 def test_identify_stores_its_leave_one_run_out_misses_and_replay_widens_by_them(make_spec, rose_log, tmp_path):
     """Three runs under a known plant: each is predicted by the plant identified on the other two, and
     plant.yaml's misses hold their spread per measure and axis; replay of a fourth run widens the

@@ -6,6 +6,7 @@ import pytest
 from neuralpd.pipeline.experiment import simulate_spec
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("chain", ["published", "paper"])
 def test_compiled_python_and_pinocchio_runs_agree(make_spec, chain):
     base = dict(duration=10.0, robot={"chain": chain}, trajectory={"kind": "circle"}, controller={"kind": "pid"})
@@ -29,6 +30,7 @@ def test_runs_track_and_use_the_null_space(make_spec):
     np.testing.assert_allclose(no_null.x, trace.x, atol=5e-4)  # ... for nearly the same tool path
 
 
+@pytest.mark.expensive
 def test_exact_gradient_runs(make_spec):
     """The text's exact dm/dq: the same on both backends; against the published central differences the
     joints move by ~5e-8 rad and the tool path by ~1e-13 m, so the tables keep every digit."""

@@ -113,6 +113,7 @@ def test_link_frames_end_at_the_tool_point(chain, rng):
         np.testing.assert_allclose(poses[-1], dh_reference.end_effector_pose(q, g), atol=1e-12)
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("chain", CHAINS)
 def test_exact_manipulability_gradient_two_ways(chain, rng):
     """Complex step on the closed form against Pinocchio's Jacobian derivatives, and both against

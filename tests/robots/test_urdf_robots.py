@@ -71,6 +71,7 @@ def test_urdf_defaults():
     assert fixed.robot.q0 == [0.0] * 7 and fixed.robot.end_effector == "panda_tcp"
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("kind", ["pid", "snpd"])
 def test_panda_on_an_omni_base_tracks_the_rose(tmp_path, kind):
     out = tmp_path / kind

@@ -53,6 +53,7 @@ def swept(tmp_path_factory):
     return root
 
 
+@pytest.mark.expensive
 def test_outputs(swept):
     out = swept / "local"
     assert {p.name for p in out.iterdir()} >= {
@@ -88,6 +89,7 @@ def test_outputs(swept):
     assert "Points ranked by the objective" in html and html.count("<svg") == 3 and "class='best'" in html
 
 
+@pytest.mark.expensive
 def test_each_run_is_what_neuralpd_run_writes(swept, tmp_path):
     point = swept / "local" / "points" / "snpd-q0.01-eta0.2" / "seed-0"
     result = CliRunner().invoke(app, ["run", str(point / "config.yaml"), "--out", str(tmp_path / "again")])
@@ -96,6 +98,7 @@ def test_each_run_is_what_neuralpd_run_writes(swept, tmp_path):
         assert (tmp_path / "again" / name).read_bytes() == (point / name).read_bytes(), name
 
 
+@pytest.mark.expensive
 def test_dask_local_cluster_gives_the_same_tables(swept):
     result = CliRunner().invoke(
         app, ["sweep", str(swept / "sweep.yaml"), "--out", str(swept / "dask"), "--engine", "dask", "--workers", "2"]
@@ -105,6 +108,7 @@ def test_dask_local_cluster_gives_the_same_tables(swept):
     assert table(swept / "dask" / "points.csv") == table(swept / "local" / "points.csv")
 
 
+@pytest.mark.expensive
 def test_resume_runs_only_what_is_missing_and_refuses_a_changed_sweep(swept, tmp_path):
     import shutil
 
@@ -131,6 +135,7 @@ def test_resume_runs_only_what_is_missing_and_refuses_a_changed_sweep(swept, tmp
     )
 
 
+@pytest.mark.expensive
 def test_dry_run_writes_nothing(swept, tmp_path):
     result = CliRunner().invoke(app, ["sweep", str(swept / "sweep.yaml"), "--dry-run", "--out", str(tmp_path / "x")])
     assert result.exit_code == 0, result.output
@@ -138,6 +143,7 @@ def test_dry_run_writes_nothing(swept, tmp_path):
     assert "estimate:" in result.stdout and not (tmp_path / "x").exists()
 
 
+@pytest.mark.expensive
 def test_a_sweep_that_asks_for_logs_gets_them_and_diverged_runs_are_counted(tmp_path):
     sweep = write(
         tmp_path,
@@ -153,6 +159,7 @@ def test_a_sweep_that_asks_for_logs_gets_them_and_diverged_runs_are_counted(tmp_
     assert "1 diverged or failed" in (tmp_path / "o" / "report.html").read_text()
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_signals_keep_finished_runs(tmp_path, signum):
     sweep = write(
@@ -215,6 +222,7 @@ BAD = {
 }
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("case", sorted(BAD))
 def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, case):
     text, message = BAD[case]
@@ -237,6 +245,7 @@ def test_worker_counts_out_of_range_are_one_line(tmp_path, workers):
         assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.expensive
 def test_unreachable_scheduler(tmp_path):
     sweep = write(tmp_path)
     result = CliRunner().invoke(
@@ -246,6 +255,7 @@ def test_unreachable_scheduler(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.expensive
 def test_points_say_their_interval_and_whether_they_are_worse_than_the_best(tmp_path):
     base = (
         BASE.replace("controller: {kind: snpd}", "controller: {kind: pid}")
@@ -266,6 +276,7 @@ def test_points_say_their_interval_and_whether_they_are_worse_than_the_best(tmp_
         ) < float(r["objective_ci_high"])
 
 
+@pytest.mark.expensive
 def test_the_tables_name_the_settle_column_by_the_band(tmp_path):
     sweep = write(
         tmp_path,
@@ -283,6 +294,7 @@ def test_the_tables_name_the_settle_column_by_the_band(tmp_path):
     assert [float(v) for v in settle[1:]] == [float(runs[0][f"settle_50mm_{a}"]) for a in "xyz"]
 
 
+@pytest.mark.expensive
 def test_line_plots_say_their_slice_and_mark_points_where_nothing_finished(tmp_path):
     sweep = write(
         tmp_path,
@@ -300,6 +312,7 @@ def test_line_plots_say_their_slice_and_mark_points_where_nothing_finished(tmp_p
     assert "x where no seed finished" in (tmp_path / "o" / "report.html").read_text()
 
 
+@pytest.mark.expensive
 def test_a_sweep_says_where_its_time_goes(tmp_path):
     """run.json's stages_s per run (assembly, loop, blocks, measures, files), runs.csv's columns of them,
     and the sweep's line on stderr and in report.html summing them over the runs."""

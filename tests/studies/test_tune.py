@@ -44,6 +44,7 @@ def tuned(tmp_path_factory):
     return root
 
 
+@pytest.mark.expensive
 def test_outputs_and_storage(tuned):
     out = tuned / "out"
     assert {p.name for p in out.iterdir()} >= {"study.db", "trials.csv", "best.yaml", "history.svg", "report.html"}
@@ -58,6 +59,7 @@ def test_outputs_and_storage(tuned):
         assert db.execute("select count(*) from trials").fetchone()[0] == 8
 
 
+@pytest.mark.expensive
 def test_best_yaml_reproduces_the_best_objective(tuned, tmp_path):
     rows = [r for r in csv.DictReader(open(tuned / "out" / "trials.csv")) if r["state"] == "complete"]
     best = min(float(r["objective"]) for r in rows)
@@ -80,6 +82,7 @@ def test_best_yaml_reproduces_the_best_objective(tuned, tmp_path):
     assert float(np.mean(values)) == pytest.approx(best, rel=1e-12)
 
 
+@pytest.mark.expensive
 def test_resume_continues_the_study(tuned):
     result = CliRunner().invoke(
         app,
@@ -90,6 +93,7 @@ def test_resume_continues_the_study(tuned):
     assert len(list(csv.DictReader(open(tuned / "out" / "trials.csv")))) == 10
 
 
+@pytest.mark.expensive
 def test_dask_engine(tmp_path):
     result = CliRunner().invoke(
         app,
@@ -167,6 +171,7 @@ def test_bad_tuning_files(tmp_path, case):
     assert not (tmp_path / "out").exists() and "Traceback" not in result.output
 
 
+@pytest.mark.expensive
 def test_grid_sampler_visits_every_combination_once(tmp_path):
     text = (
         "name: grid\nbase: base.yaml\nset: {duration: 0.2, controller.kind: pid}\nobjective: mean(rms)\n"
@@ -184,6 +189,7 @@ def test_grid_sampler_visits_every_combination_once(tmp_path):
     assert all(r["state"] == "complete" for r in rows)
 
 
+@pytest.mark.expensive
 def test_best_yaml_header_command_runs_for_a_one_seed_study(tmp_path):
     from neuralpd.studies.tune import reproduce_command
 
@@ -210,6 +216,7 @@ def test_best_yaml_header_command_runs_for_a_one_seed_study(tmp_path):
     assert np.mean(read_summary(tmp_path / "again" / "summary.csv")["rms"]) == pytest.approx(claimed, rel=1e-6)
 
 
+@pytest.mark.expensive
 def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
     """--confirm 20 (the default): the best trial and the base spec on seeds the study never used, paired;
     confirmation.csv's objective row is the mean over those runs' own summaries."""
@@ -260,6 +267,7 @@ def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
     assert "Confirmation on fresh seeds" in (tuned / "first-report.html").read_text()
 
 
+@pytest.mark.expensive
 def test_confirm_zero_skips_it_and_a_bad_count_is_one_line(tmp_path):
     path = write(tmp_path, TUNE.replace("seeds: 2", "seeds: 1").replace("duration: 3", "duration: 0.3"))
     result = CliRunner().invoke(
@@ -292,6 +300,7 @@ aggregate: AGGREGATE
 """
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("aggregate", ["worst", "mean"])
 def test_a_trial_is_scored_under_every_condition_and_aggregated(tmp_path, aggregate):
     """trials.csv's objective_<condition> columns, each against an independent `neuralpd run` of the
@@ -325,6 +334,7 @@ def test_a_trial_is_scored_under_every_condition_and_aggregated(tmp_path, aggreg
     assert len({float(r["objective_slow"]) for r in rows} | {float(r["objective_ideal"]) for r in rows}) == 4
 
 
+@pytest.mark.expensive
 def test_a_changed_condition_is_refused_on_resume_and_an_old_record_resumes(tmp_path):
     (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
     text = CONDITIONS_TUNE.replace("AGGREGATE", "worst")
@@ -371,6 +381,7 @@ def test_a_best_value_whose_neighbours_diverged_is_said_so():
 PLANT = "disturbance:\n- {kind: delay, steps: 20}\n- {kind: actuator, tau: 0.03, gain: 0.9}\n"
 
 
+@pytest.mark.expensive
 def test_a_plant_file_is_a_condition_and_a_resume_must_name_it_again(tmp_path):
     """--condition real=plant.yaml: trials.csv's objective_real is an independent `neuralpd run` of the
     trial under the plant file's disturbance list; the study's record holds it, so a resume without it is
@@ -409,6 +420,7 @@ def test_a_plant_file_is_a_condition_and_a_resume_must_name_it_again(tmp_path):
         assert not out.exists()
 
 
+@pytest.mark.expensive
 def test_the_api_takes_plant_conditions_as_the_command_does(tmp_path):
     """neuralpd.tune(conditions={"real": plant.yaml}) is `tune --condition real=plant.yaml`: the same
     trials (the sampler's seed), the same objective_real to the last bit."""
