@@ -28,6 +28,7 @@ import csv
 import json
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,14 @@ BASELINES = {
     "PID": {"kind": "pid"},
 }
 AXES = ("x", "y", "z")
+
+
+def nanmean(values, axis=None):
+    """np.nanmean, where a training seed whose every evaluation diverged is NaN without a warning: the
+    report counts those seeds and says so."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=axis)
 
 
 def arguments(argv=None) -> argparse.Namespace:
@@ -242,9 +251,9 @@ def write_table(path: Path, results: dict) -> None:
             ["method", "trajectory", "training_seeds", "rms_x", "rms_y", "rms_z", "rms_3d", "rms_3d_low", "rms_3d_high"]
         )
         for (name, trajectory), values in results.items():
-            per_training = norm(np.nanmean(values, axis=1))  # each training seed's mean over the evaluation seeds
-            mean = np.nanmean(values, axis=(0, 1))
-            centre = float(np.nanmean(per_training))
+            per_training = norm(nanmean(values, axis=1))  # each training seed's mean over the evaluation seeds
+            mean = nanmean(values, axis=(0, 1))
+            centre = float(nanmean(per_training))
             if len(per_training) > 1:
                 _, low, high = t_interval(per_training)
             else:
@@ -332,13 +341,13 @@ def markdown(results: dict, args, identified: bool, speeds: dict, tuned: dict | 
         cells = []
         for trajectory in TRAJECTORIES:
             values = results[name, trajectory]
-            mean = np.nanmean(values, axis=(0, 1)) * 1e3
-            per_training = norm(np.nanmean(values, axis=1)) * 1e3
+            mean = nanmean(values, axis=(0, 1)) * 1e3
+            per_training = norm(nanmean(values, axis=1)) * 1e3
             interval = ""
             if len(per_training) > 1:
                 _, low, high = t_interval(per_training)
                 interval = f" [{low:.3g}, {high:.3g}]"
-            centre = float(np.nanmean(per_training))
+            centre = float(nanmean(per_training))
             cells.append(f"{mean[0]:.3g}, {mean[1]:.3g}, {mean[2]:.3g} ({centre:.3g}{interval})")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += [
@@ -374,11 +383,11 @@ def sentence(results: dict, name: str, trajectory: str, against: str = "SNPD") -
     runs = learned.shape[0] * learned.shape[1]
     if diverged == runs:
         return f"{name} on the {trajectory}{held}: every run diverged ({runs} of {runs})."
-    per_training = norm(np.nanmean(learned, axis=1)) * 1e3
-    base = float(norm(np.nanmean(snpd, axis=0)) * 1e3)
-    own_snpd = float(norm(np.nanmean(results["SNPD", trajectory][0], axis=0)) * 1e3)
+    per_training = norm(nanmean(learned, axis=1)) * 1e3
+    base = float(norm(nanmean(snpd, axis=0)) * 1e3)
+    own_snpd = float(norm(nanmean(results["SNPD", trajectory][0], axis=0)) * 1e3)
     beside = "" if against == "SNPD" else f" (SNPD's: {own_snpd:.3g} mm)"
-    difference = np.nanmean(norm(learned) - norm(snpd)[None], axis=1) * 1e3  # paired by evaluation seed
+    difference = nanmean(norm(learned) - norm(snpd)[None], axis=1) * 1e3  # paired by evaluation seed
     mean, low, high = t_interval(difference)
     better = int((difference < 0).sum())
     if not np.isfinite(low):
@@ -391,7 +400,7 @@ def sentence(results: dict, name: str, trajectory: str, against: str = "SNPD") -
         verdict = f"not distinguishable from {against}"
     left_out = f"; {diverged} of its {runs} runs diverged and are left out" if diverged else ""
     return (
-        f"{name} on the {trajectory}{held}: 3D RMS {np.nanmean(per_training):.3g} mm "
+        f"{name} on the {trajectory}{held}: 3D RMS {nanmean(per_training):.3g} mm "
         f"against {against}'s {base:.3g} mm, "
         f"a difference of {mean:+.3g} mm [95 % interval {low:+.3g}, {high:+.3g}] over "
         f"{int(np.isfinite(difference).sum())} training seeds, {better} of which are below {against}: "
