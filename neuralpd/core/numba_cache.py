@@ -43,6 +43,9 @@ def quiet_first_class_functions() -> None:
 
     from numba.core.errors import NumbaExperimentalFeatureWarning
 
+    # numba wraps the text in terminal highlighting (ESC[1m...), and a filter's message matches from the start
     warnings.filterwarnings(
-        "ignore", message="First-class function type feature is experimental", category=NumbaExperimentalFeatureWarning
+        "ignore",
+        message=".*First-class function type feature is experimental",
+        category=NumbaExperimentalFeatureWarning,
     )
