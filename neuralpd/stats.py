@@ -604,13 +604,40 @@ def _percentiles(draws):
     return low, high
 
 
-def iqm_interval(by_task: list):
-    """(IQM, low, high) over every run of every task; the 95 % percentile interval of the stratified
-    bootstrap (a fixed seed). Per column for (runs, columns) values."""
+def iqm_interval_reference(by_task: list):
+    """iqm_interval one resample at a time (the plain path iqm_interval is tested against)."""
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     point = iqm(np.concatenate([np.asarray(v, dtype=np.float64) for v in by_task]))
     draws = [iqm(np.concatenate(_stratified(by_task, rng))) for _ in range(AGGREGATE_RESAMPLES)]
     return (point, *_percentiles(draws))
+
+
+_CHUNK_VALUES = 1 << 20  # values of resampled runs held at once: memory stays bounded for any sweep
+
+
+def iqm_interval(by_task: list):
+    """(IQM, low, high) over every run of every task; the 95 % percentile interval of the stratified
+    bootstrap (a fixed seed). Per column for (runs, columns) values.
+
+    The resamples are _stratified's draws in the same order of the generator, as rows of indices into
+    the runs, and their IQMs one trim_mean over a block of rows: the same numbers as one resample at a
+    time (iqm_interval_reference), without scipy's per-call overhead 2000 times."""
+    from scipy import stats
+
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    values = np.concatenate([np.asarray(v, dtype=np.float64) for v in by_task])
+    point = iqm(values)
+    lengths = [len(v) for v in by_task]
+    offsets = np.cumsum([0, *lengths[:-1]])
+    rows = max(1, _CHUNK_VALUES // max(values.size, 1))
+    draws = []
+    for start in range(0, AGGREGATE_RESAMPLES, rows):
+        count = min(rows, AGGREGATE_RESAMPLES - start)
+        index = np.array(
+            [np.concatenate([o + rng.integers(0, n, n) for o, n in zip(offsets, lengths)]) for _ in range(count)]
+        )
+        draws.append(stats.trim_mean(values[index], 0.25, axis=1))
+    return (point, *_percentiles(np.concatenate(draws)))
 
 
 def improvement_interval(a_by_task: list, b_by_task: list):

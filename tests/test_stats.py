@@ -55,3 +55,27 @@ def test_few_seeds_take_students_t_and_no_spread_is_exact():
     assert stats.mean_interval([1.0, 2.0, 4.0])[2] == "t"
     assert stats.mean_interval([2.0, 2.0, 2.0, 2.0]) == (2.0, 2.0, "exact (no spread)")
     assert stats.mean_interval([1.0])[2] == "unavailable (n = 1)"
+
+
+def _runs_by_task(rng, columns):
+    return [
+        rng.lognormal(0.0, 1.0, (int(rng.integers(1, 15)), *columns)) * 10.0 ** rng.integers(-6, 2)
+        for _ in range(int(rng.integers(1, 5)))
+    ]
+
+
+@pytest.mark.expensive  # the reference path: 2000 scipy calls a case
+def test_the_iqm_interval_in_blocks_is_the_one_resample_at_a_time_path_to_the_bit():
+    rng = np.random.default_rng(7)
+    for columns in [(), (1,), (3,)]:
+        by_task = _runs_by_task(rng, columns)
+        for a, b in zip(stats.iqm_interval(by_task), stats.iqm_interval_reference(by_task)):
+            assert np.array_equal(a, b), columns
+
+
+def test_the_iqm_intervals_blocks_of_resamples_do_not_change_it(monkeypatch):
+    by_task = _runs_by_task(np.random.default_rng(8), (3,))
+    whole = stats.iqm_interval(by_task)
+    monkeypatch.setattr(stats, "_CHUNK_VALUES", 3000)  # blocks of some 30-300 resamples, the last one short
+    for a, b in zip(stats.iqm_interval(by_task), whole):
+        assert np.array_equal(a, b)
