@@ -630,14 +630,28 @@ def iqm_interval(by_task: list):
     lengths = [len(v) for v in by_task]
     offsets = np.cumsum([0, *lengths[:-1]])
     rows = max(1, _CHUNK_VALUES // max(values.size, 1))
+    has_nan = bool(np.isnan(values).any())  # scipy then takes the lanes one by one: so does _iqm_of_rows
     draws = []
     for start in range(0, AGGREGATE_RESAMPLES, rows):
         count = min(rows, AGGREGATE_RESAMPLES - start)
         index = np.array(
             [np.concatenate([o + rng.integers(0, n, n) for o, n in zip(offsets, lengths)]) for _ in range(count)]
         )
-        draws.append(stats.trim_mean(values[index], 0.25, axis=1))
+        draws.append(_iqm_of_rows(values[index]) if has_nan else stats.trim_mean(values[index], 0.25, axis=1))
     return (point, *_percentiles(np.concatenate(draws)))
+
+
+def _iqm_of_rows(block: np.ndarray) -> np.ndarray:
+    """trim_mean(block, 0.25, axis=1) as scipy computes it for an array holding NaN: lane by lane (each
+    lane's sum in numpy's order for a contiguous vector), NaN where the lane holds one; without
+    scipy's Python loop over the lanes."""
+    lanes = np.ascontiguousarray(np.moveaxis(block, 1, -1))
+    n = lanes.shape[-1]
+    low = int(0.25 * n)
+    middle = np.partition(lanes, (low, n - low - 1), axis=-1)[..., low : n - low]
+    out = np.mean(middle, axis=-1)
+    out[np.isnan(lanes).any(axis=-1)] = np.nan
+    return out
 
 
 def improvement_interval(a_by_task: list, b_by_task: list):

@@ -57,20 +57,24 @@ def test_few_seeds_take_students_t_and_no_spread_is_exact():
     assert stats.mean_interval([1.0])[2] == "unavailable (n = 1)"
 
 
-def _runs_by_task(rng, columns):
-    return [
-        rng.lognormal(0.0, 1.0, (int(rng.integers(1, 15)), *columns)) * 10.0 ** rng.integers(-6, 2)
-        for _ in range(int(rng.integers(1, 5)))
-    ]
+def _runs_by_task(rng, columns, missing=0.0):
+    """Runs' values on a few tasks, a share of them NaN (a measure a run did not reach)."""
+    by_task = []
+    for _ in range(int(rng.integers(1, 5))):
+        values = rng.lognormal(0.0, 1.0, (int(rng.integers(1, 40)), *columns)) * 10.0 ** rng.integers(-6, 2)
+        values[rng.random(values.shape) < missing] = np.nan
+        by_task.append(values)
+    return by_task
 
 
 @pytest.mark.expensive  # the reference path: 2000 scipy calls a case
-def test_the_iqm_interval_in_blocks_is_the_one_resample_at_a_time_path_to_the_bit():
+@pytest.mark.parametrize("missing", [0.0, 0.1])  # with NaN, scipy goes lane by lane: so must the blocks
+def test_the_iqm_interval_in_blocks_is_the_one_resample_at_a_time_path_to_the_bit(missing):
     rng = np.random.default_rng(7)
     for columns in [(), (1,), (3,)]:
-        by_task = _runs_by_task(rng, columns)
+        by_task = _runs_by_task(rng, columns, missing)
         for a, b in zip(stats.iqm_interval(by_task), stats.iqm_interval_reference(by_task)):
-            assert np.array_equal(a, b), columns
+            assert np.array_equal(a, b, equal_nan=True), columns
 
 
 def test_the_iqm_intervals_blocks_of_resamples_do_not_change_it(monkeypatch):
