@@ -127,7 +127,7 @@ def refused_run(tmp_path):
     return refused
 
 
-def built_once(tmp_path_factory, name: str, build) -> "os.PathLike":
+def built_once(tmp_path_factory, name: str, build) -> Path:
     """A folder that `build(folder)` fills, made once for the whole session however many xdist workers
     ask for it: the first takes its lock and builds, the others wait and read what it built (the
     pattern pytest-xdist documents for session fixtures). Only for folders the tests read, never edit.
