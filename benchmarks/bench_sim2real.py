@@ -9,7 +9,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
 from report import say  # benchmarks/report.py: what is printed is kept as JSON too
 
 from neuralpd.pipeline.experiment import simulate_spec
@@ -45,7 +44,7 @@ def main():
     say(f"SNPD at a fixed dt (the same loop): {best / fixed.steps * 1e6:.2f} us/step")
     with tempfile.TemporaryDirectory() as tmp:
         plant_file = Path(tmp) / "plant.yaml"
-        plant_file.write_text(yaml.safe_dump({"disturbance": plant}))
+        plant_file.write_text(plant.to_yaml())
         start = time.perf_counter()
         subprocess.run(
             [
