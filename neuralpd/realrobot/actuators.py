@@ -95,11 +95,8 @@ def _accumulate(command, measured, dt, sources, taus, ym, yy):
     constant taus[j], add this run's sums of y m and y y, y the unit-gain response: over runs, the
     least-squares gain is sum(ym) / sum(yy) and the squared error sum(mm) - sum(ym)^2 / sum(yy)."""
     n = command.shape[0]
-    a = np.empty(n)
     for j in range(taus.shape[0]):
-        tau = taus[j]
-        for k in range(n):  # the lag factors once per time constant, not once per delay
-            a[k] = np.exp(-dt[k] / tau) if tau > 0 else 0.0
+        a = lag_factors(dt, taus[j])  # once per time constant, not once per delay
         for d in range(sources.shape[0]):
             v = 0.0
             s_ym = 0.0
