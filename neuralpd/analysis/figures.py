@@ -47,7 +47,11 @@ def save(fig, stem: Path) -> list[Path]:
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
     # a constrained layout already fits the titles and the legend outside: a tight bounding box would
     # draw the figure twice more (0.4 s of a sweep's report)
-    tight = {} if fig.get_layout_engine() is not None else {"bbox_inches": "tight"}
+    engine = fig.get_layout_engine()
+    tight = {} if engine is not None else {"bbox_inches": "tight"}
+    if engine is not None:  # laid out once for both files: each savefig would redo it (a fifth of the time)
+        engine.execute(fig)
+        fig.set_layout_engine("none")
     try:  # each through a staging file: a full disk leaves the old figure (or none), never half of one
         with files.replaced_path(paths[0]) as staging:
             fig.savefig(staging, format="png", metadata={"Software": None}, **tight)

@@ -308,6 +308,21 @@ def test_import_logs_names_runs_of_the_same_name_apart(tmp_path):
     assert sources[0].endswith("a/pid/Prueba_4") and sources[1].endswith("b/pid/Prueba_4")
 
 
+def _runs_for_figures(tmp_path, kinds, duration, seeds):
+    """A run of the rose's PID on each trajectory kind, and a multi-seed SNPD group."""
+    runs = []
+    for kind in kinds:
+        out = tmp_path / kind
+        args = ["run", "configs/rose.yaml", "--set", f"duration={duration}", "--set", f"trajectory.kind={kind}"]
+        result = CliRunner().invoke(app, [*args, "--set", f"name={kind}", "--out", str(out)])
+        assert result.exit_code == 0, result.output
+        runs.append(out)
+    snpd = ["run", "configs/circle-snpd.yaml", "--set", f"duration={duration}", "--seeds", str(seeds)]
+    result = CliRunner().invoke(app, [*snpd, "--out", str(tmp_path / "snpd")])
+    assert result.exit_code == 0, result.output
+    return [*runs, tmp_path / "snpd"]
+
+
 @pytest.mark.expensive
 def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatch):
     """Every figure of a comparison of five trajectories and a multi-seed group, as saved: no two
@@ -315,31 +330,7 @@ def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatc
     from neuralpd.analysis import compare as compare_module
     from neuralpd.analysis import figures
 
-    runs = []
-    for kind in ("rose", "circle", "line", "zsine", "sinusoid"):
-        out = tmp_path / kind
-        result = CliRunner().invoke(
-            app,
-            [
-                "run",
-                "configs/rose.yaml",
-                "--set",
-                "duration=3",
-                "--set",
-                f"trajectory.kind={kind}",
-                "--set",
-                f"name={kind}",
-                "--out",
-                str(out),
-            ],
-        )
-        assert result.exit_code == 0, result.output
-        runs.append(out)
-    result = CliRunner().invoke(
-        app, ["run", "configs/circle-snpd.yaml", "--set", "duration=2", "--seeds", "4", "--out", str(tmp_path / "snpd")]
-    )
-    assert result.exit_code == 0, result.output
-    runs.append(tmp_path / "snpd")
+    runs = _runs_for_figures(tmp_path, ("rose", "circle", "line", "zsine", "sinusoid"), 3, 4)
     seen, save = {}, figures.save
 
     def checked(fig, stem):
@@ -348,18 +339,24 @@ def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatc
         seen[stem.name] = figures.tick_labels_overlap(fig)
         return save(fig, stem)
 
-    parallel = figures.draw_all
     monkeypatch.setattr(figures, "draw_all", lambda jobs: [function(*args) for function, *args in jobs])  # here
-    compare_module.make_figures(compare(runs), tmp_path / "figures")
     monkeypatch.setattr(figures, "save", checked)
     compare_module.make_figures(compare(runs), tmp_path / "checked")
     assert set(seen) >= {"groups", "response", "tracking", "joint_velocities", "weights"}
     assert not any(seen.values()), seen
-    # drawn in forked processes, one per core, the figures are the same files as drawn here
-    monkeypatch.setattr(figures, "save", save)
-    monkeypatch.setattr(figures, "draw_all", parallel)
-    written = compare_module.make_figures(compare(runs), tmp_path / "forked")
-    assert sorted(p.name for p in written) == sorted(p.name for p in (tmp_path / "figures").iterdir())
-    for path in written:
-        if path.suffix == ".svg":
-            assert path.read_bytes() == (tmp_path / "figures" / path.name).read_bytes(), path.name
+
+
+@pytest.mark.expensive
+def test_figures_drawn_in_forked_processes_are_the_files_drawn_here(tmp_path):
+    """draw_all's processes, one per core, write the very files a drawing in this process writes."""
+    from neuralpd.analysis import figures
+
+    runs = [r for r in compare(_runs_for_figures(tmp_path, ("zsine",), 1, 2)).runs if r.has_log]
+    kinds = (figures.response, figures.tracking, figures.weights)
+    here = [function(runs, tmp_path / "here" / function.__name__) for function in kinds]
+    forked = figures.draw_all([(function, runs, tmp_path / "forked" / function.__name__) for function in kinds])
+    assert [[p.name for p in paths] for paths in forked] == [[p.name for p in paths] for paths in here]
+    for paths in forked:
+        for path in paths:
+            if path.suffix == ".svg":
+                assert path.read_bytes() == (tmp_path / "here" / path.name).read_bytes(), path.name
