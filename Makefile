@@ -9,7 +9,7 @@ CONFIG ?= configs/rose.yaml
 YOUBOT_LOGS ?= $(if $(wildcard ../shared/data/youbot-experiments/Experimental?results),../shared/data/youbot-experiments,)
 export YOUBOT_LOGS
 
-.PHONY: rl dynamics setup lock run test test-fast test-install lint typecheck docs results bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
+.PHONY: rl dynamics setup lock run test test-fast test-bench test-install lint typecheck docs results bench studies robustness paper figures table2 table3 table4 table5 table6 sim2real robot-logs clean-cache clean
 
 setup: $(STAMP)
 
@@ -40,7 +40,7 @@ run: setup
 # other (their lengths run from milliseconds to 30 s; 5 min 15 s here against 5 min 36 s handed out in
 # chunks); the expensive ones are queued first (tests/conftest.py).
 test: setup
-	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not install"
+	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not install and not bench"
 
 # The install check (CI runs it after make test): `pip install .` into a fresh venv from the registry,
 # the wheel's files and an experiment on the base install, some 100 s of pip alone.
@@ -50,7 +50,12 @@ test-install: setup
 # The fast tier, for the edit-test loop: the unit tests but the expensive ones (marked `expensive`: every
 # test in tests/e2e and tests/guarantees, and any test of a second or more; docs/design/testing.md).
 test-fast: setup
-	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not expensive and not install"
+	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not expensive and not install and not bench"
+
+# Each benchmark script at smoke sizes (BENCH_SMOKE=1; tests/benchmarks): that make bench still runs, not
+# its figures. CI runs it after make test.
+test-bench: setup
+	$(BIN)/python -m pytest -q -n auto --dist worksteal -m bench
 
 # ruff (lint and format, the rules in pyproject.toml) over the package, tests, examples, benchmarks and docs;
 # CI runs it. make typecheck: mypy over the typed core ([tool.mypy] files), in CI too.

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 from driving import pd_driven_us  # benchmarks/driving.py: the PD-driven vector env
-from report import say  # benchmarks/report.py: what is printed is kept as JSON too
+from report import SMOKE, say, sized  # benchmarks/report.py: what is printed is kept as JSON too
 
 ALL_CORES = os.sched_getaffinity(0)
 # numba sizes its thread pool from the affinity at import: every core's, for the vector env's figure
@@ -21,6 +21,8 @@ os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})  # one core for the per-step fig
 
 from neuralpd.pipeline.experiment import simulate_spec  # noqa: E402
 from neuralpd.spec.load import validate_spec  # noqa: E402
+
+RUN_S = sized(60.0, 0.2)  # the runs' duration (s) where a figure is about a 60 s run
 
 YOUBOT = {"chain": "published"}
 YOUBOT_URDF = {"model": "urdf", "path": "youbot"}  # 8 joints
@@ -52,11 +54,13 @@ def seeds_wall_time(mcap: bool) -> float:
                 "run",
                 "configs/circle-snpd.yaml",
                 "--seeds",
-                "20",
+                str(sized(20, 2)),
                 "--out",
                 os.path.join(tmp, "s"),
                 "--set",
                 f"output.mcap={str(mcap).lower()}",
+                "--set",
+                f"duration={RUN_S}",
             ],
             check=True,
             capture_output=True,
@@ -83,7 +87,7 @@ def memory_against_duration():
     exe = os.path.join(os.path.dirname(sys.executable), "neuralpd")
     say(f"{'MNPD run with log.mcap':<24} {'peak RSS (MiB)':>15} {'wall (s)':>9} {'log (MB)':>9}   target <= 500 MiB")
     with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_TMP")) as tmp:
-        for duration in (60, 600, 3600):
+        for duration in sized((60, 600, 3600), (0.2,)):
             out = os.path.join(tmp, f"mnpd-{duration}")
             rss, wall = peak_rss(
                 [
@@ -105,14 +109,14 @@ def memory_against_duration():
                 f"{f'{duration} s':<24} {rss:15.0f} {wall:9.1f} {size:9.0f}",
                 **{f"mnpd_{duration}s_peak_rss": (rss, "MiB", 500), f"mnpd_{duration}s_log": (size, "MB")},
             )
-            if duration == 600:
+            if duration == sized(600, 0.2):
                 rss, wall = peak_rss([exe, "export", out, "-o", os.path.join(tmp, "export.csv")])
                 say(
                     f"{'export of the 600 s log':<24} {rss:15.0f} {wall:9.1f}   target <= 15 s",
                     export_600s_wall=(wall, "s", 15),
                     export_600s_peak_rss=(rss, "MiB"),
                 )
-            if duration != 600:
+            if duration != sized(600, 0.2):
                 subprocess.run(["rm", "-rf", out], check=True)
 
 
@@ -128,17 +132,20 @@ def reading_costs():
     CSV export of its log, and compare of 10 such runs (ten seeds' directories)."""
     with tempfile.TemporaryDirectory(dir=os.environ.get("BENCH_TMP")) as tmp:
         run = os.path.join(tmp, "run")
-        command_wall(["run", "configs/circle-snpd.yaml", "--out", os.path.join(tmp, "warm")])  # numba's cache
-        run_s = min(command_wall(["run", "configs/circle-snpd.yaml", "--out", f"{run}{i}"]) for i in range(3))
-        export_s = min(command_wall(["export", f"{run}0", "-o", os.path.join(tmp, f"e{i}.csv")]) for i in range(3))
+        snpd = ["run", "configs/circle-snpd.yaml", "--set", f"duration={RUN_S}"]
+        command_wall([*snpd, "--out", os.path.join(tmp, "warm")])  # numba's cache
+        run_s = min(command_wall([*snpd, "--out", f"{run}{i}"]) for i in range(sized(3, 1)))
+        export_s = min(
+            command_wall(["export", f"{run}0", "-o", os.path.join(tmp, f"e{i}.csv")]) for i in range(sized(3, 1))
+        )
         say(
             f"60 s SNPD: the run takes {run_s:.2f} s (whole command); its CSV export {export_s:.2f} s = "
             f"{100 * export_s / run_s:.0f} % of the run (target <= 30 %)",
             export_share_of_run=(100 * export_s / run_s, "%", 30),
         )
         seeds = os.path.join(tmp, "seeds")
-        command_wall(["run", "configs/circle-snpd.yaml", "--seeds", "10", "--out", seeds])
-        entries = [os.path.join(seeds, f"seed-{i}") for i in range(10)]
+        command_wall([*snpd, "--seeds", str(sized(10, 2)), "--out", seeds])
+        entries = [os.path.join(seeds, f"seed-{i}") for i in range(sized(10, 2))]
         compare_s = command_wall(["compare", *entries, "--out", os.path.join(tmp, "compare")])
         say(
             f"compare of 10 logged 60 s SNPD runs: {compare_s:.2f} s = {compare_s / run_s:.1f}x one run (target <= 3x)",
@@ -150,6 +157,9 @@ def paper_wall():
     """`make paper`'s command: Tables 2-6 and Figures 7-16, end to end (needs the authors' logs)."""
     from neuralpd.realrobot.logs import logs_root
 
+    if SMOKE:  # some 50 s however small the rest: the paper's own tests build it
+        say("make paper: not timed in a smoke run")
+        return
     if not (logs_root() / "Experimental results").is_dir():
         say("make paper: the authors' logs are not here (YOUBOT_LOGS); not timed")
         return
@@ -165,8 +175,8 @@ def startup_costs():
         "s=v({'duration':0.001,'trajectory':{'kind':'circle'},'controller':{'kind':'pid'}},'b'); "
         "e.simulate_spec(s); print(t1-t, time.perf_counter()-t1)"
     )
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    with tempfile.TemporaryDirectory() as cache:  # a smoke run keeps the warm cache: 25 s of compiling else
+        env = dict(os.environ) if SMOKE else dict(os.environ, NUMBA_CACHE_DIR=cache)
         cold = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         warm = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     imp, compile_s = map(float, cold.stdout.split())
@@ -184,7 +194,7 @@ def gym_step_costs():
     import neuralpd.gym as ng
 
     for kind in ("pid", "snpd"):
-        spec = {"duration": 10.0, "trajectory": {"kind": "circle"}, "controller": {"kind": kind}}
+        spec = {"duration": sized(10.0, 0.1), "trajectory": {"kind": "circle"}, "controller": {"kind": kind}}
         env = gymnasium.make(ng.ENV_ID, spec=spec, disable_env_checker=True)
         policy = ng.policy(kind, spec)
         best = float("inf")
@@ -212,19 +222,19 @@ def vector_env_costs(loop_us: float):
 
     import neuralpd.gym as ng
 
-    spec = {"duration": 60.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
+    spec = {"duration": RUN_S, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
     envs = gymnasium.make_vec(
-        ng.ENV_ID, num_envs=1024, vectorization_mode="vector_entry_point", spec=spec, threads="all"
+        ng.ENV_ID, num_envs=sized(1024, 8), vectorization_mode="vector_entry_point", spec=spec, threads="all"
     )
     figures = {1: float("inf"), len(ALL_CORES): float("inf")}
     os.sched_setaffinity(0, ALL_CORES)  # numba's worker threads start now, free to run on every core
     obs, _ = envs.reset(seed=0)
     obs, *_ = envs.step(1.5 * obs["e"])
-    for _ in range(4):  # one core and every core in turn, the best of each: the machine's pace drifts
+    for _ in range(sized(4, 1)):  # one core and every core in turn, the best of each: the machine's pace drifts
         for cores in figures:
             os.sched_setaffinity(0, set(sorted(ALL_CORES)[:cores]))
             envs.unwrapped.threads = cores
-            figures[cores] = min(figures[cores], pd_driven_us(envs, 1000))
+            figures[cores] = min(figures[cores], pd_driven_us(envs, sized(1000, 20)))
     os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
     say(
         f"vector env, 1024 PID-driven envs: {figures[1]:.2f} us an env-step on one core = {figures[1] / loop_us:.2f}x "
@@ -243,7 +253,7 @@ def dynamics_costs(kinematic_us: float):
 
     from neuralpd.pipeline.experiment import assemble, simulate
 
-    base = {"duration": 20.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
+    base = {"duration": sized(20.0, 0.2), "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
     python = min(simulate(assemble(validate_spec(base, "bench"), "python")).loop_wall_s for _ in range(2))
     exp = assemble(validate_spec({**base, "dynamics": {"kind": "mujoco"}}, "bench"))
     steps = exp.spec.steps
@@ -254,14 +264,15 @@ def dynamics_costs(kinematic_us: float):
     )
     model, data = exp.dynamics.model, exp.dynamics.data
     start = time.perf_counter()
-    for _ in range(20000):
+    calls = sized(20000, 200)
+    for _ in range(calls):
         mujoco.mj_step(model, data)
-    physics = (time.perf_counter() - start) / 20000 * exp.dynamics.built.substeps * 1e6
+    physics = (time.perf_counter() - start) / calls * exp.dynamics.built.substeps * 1e6
     q, command = np.array(exp.spec.robot.q0), np.zeros(len(exp.spec.robot.q0))
     start = time.perf_counter()
-    for _ in range(20000):
+    for _ in range(calls):
         exp.dynamics.step(q, command, exp.spec.dt)
-    plant = (time.perf_counter() - start) / 20000 * 1e6
+    plant = (time.perf_counter() - start) / calls * 1e6
     say(
         f"youBot PID under dynamics (MuJoCo, gravity): {wall / steps * 1e6:.1f} us a step (target 20) beside the "
         f"kinematic loop's {kinematic_us:.2f} (compiled) and {python / steps * 1e6:.1f} (the Python loop, which "
@@ -279,6 +290,7 @@ def main():
         robot = dict(robot)
         redundancy = {"gradient": robot.pop("gradient")} if "gradient" in robot else {}
         fields = {"robot": robot, "trajectory": {"kind": "circle"}, "controller": controller, "redundancy": redundancy}
+        fields["duration"] = RUN_S
         if backend in ("analytic", "pinocchio"):
             fields["backend"] = backend
         if backend == "compiled plugin" and target is None:  # at most 2x the built-in of the same arithmetic

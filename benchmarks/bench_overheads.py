@@ -11,12 +11,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from report import say  # benchmarks/report.py: what is printed is kept as JSON too
+from report import SMOKE, say, sized  # benchmarks/report.py: what is printed is kept as JSON too
 
 EXE = os.path.join(os.path.dirname(sys.executable), "neuralpd")
 CORES = len(os.sched_getaffinity(0))
 PID = "name: b\nduration: {d}\ntrajectory: {{kind: circle}}\ncontroller: {{kind: pid}}\n"
-SNPD = "name: s\nduration: 60\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
+SNPD = f"name: s\nduration: {sized(60, 0.2)}\ntrajectory: {{kind: circle}}\ncontroller: {{kind: snpd}}\n"
 PLUGIN = (
     "name: p\nduration: 1\ntrajectory: {kind: circle}\noutput: {mcap: false}\n"
     "controller: {kind: python, entry: 'neuralpd_smc.compiled:CompiledPID'}\n"
@@ -35,8 +35,8 @@ def timed(command: list[str], env=None) -> float:
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        (tmp / "base.yaml").write_text(PID.format(d=20.0))
-        values = ", ".join(f"{1.0 + 0.001 * i:.3f}" for i in range(100))
+        (tmp / "base.yaml").write_text(PID.format(d=sized(20.0, 0.2)))
+        values = ", ".join(f"{1.0 + 0.001 * i:.3f}" for i in range(sized(100, 4)))
         (tmp / "sweep.yaml").write_text(f"name: s\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [{values}]\n")
         wall = timed([EXE, "sweep", str(tmp / "sweep.yaml"), "--out", str(tmp / "local")])
         loops = sum(float(r["sim_wall_s"]) for r in csv.DictReader(open(tmp / "local" / "runs.csv"))) / CORES
@@ -69,13 +69,15 @@ def main():
             f"CSV export of a 60 s SNPD run: {export:.2f} s against the run's {run:.2f} s, {100 * export / run:.0f} % "
             "(target 30 %)"
         )
-        for i in range(10):
+        compared = range(sized(10, 2))
+        for i in compared:
             timed([EXE, "run", str(tmp / "snpd.yaml"), "--set", f"seed={i}", "--out", str(tmp / f"r{i}")])
-        compare = timed([EXE, "compare", *[str(tmp / f"r{i}") for i in range(10)], "--out", str(tmp / "cmp")])
+        compare = timed([EXE, "compare", *[str(tmp / f"r{i}") for i in compared], "--out", str(tmp / "cmp")])
         say(f"compare of 10 logged 60 s SNPD runs: {compare:.1f} s, {compare / run:.1f}x one run (target 3x)")
         (tmp / "plugin.yaml").write_text(PLUGIN)
         (tmp / "builtin.yaml").write_text(BUILTIN)
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba")}  # a cold cache: the first process compiles
+        # a cold cache: the first process compiles (a smoke run keeps the warm one: 8 s of compiling else)
+        env = dict(os.environ) if SMOKE else {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba")}
         timed([EXE, "run", str(tmp / "builtin.yaml"), "--out", str(tmp / "b0")], env)
         first = timed([EXE, "run", str(tmp / "plugin.yaml"), "--out", str(tmp / "p1")], env)
         second = timed([EXE, "run", str(tmp / "plugin.yaml"), "--out", str(tmp / "p2")], env)

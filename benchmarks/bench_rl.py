@@ -16,11 +16,11 @@ import time
 from pathlib import Path
 
 from driving import pd_driven_us  # benchmarks/driving.py: the PD-driven vector env
-from report import say  # benchmarks/report.py: what is printed is kept as JSON too
+from report import SMOKE, say, sized  # benchmarks/report.py: what is printed is kept as JSON too
 
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "docs" / "guides" / "gym.md"
-STEPS = 65_536
+STEPS = sized(65_536, 256)
 
 
 def recipe() -> str:
@@ -55,8 +55,8 @@ def vector_env_contention():
 
     import neuralpd.gym as ng
 
-    spec = {"duration": 60.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
-    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=64, vectorization_mode="vector_entry_point", spec=spec)
+    spec = {"duration": sized(60.0, 0.2), "trajectory": {"kind": "rose"}, "controller": {"kind": "pid"}}
+    envs = gymnasium.make_vec(ng.ENV_ID, num_envs=sized(64, 4), vectorization_mode="vector_entry_point", spec=spec)
     envs.reset(seed=0)
     cores = len(os.sched_getaffinity(0))
     choices = {"default": envs.unwrapped.threads, "1 thread": 1, f"{cores} threads": cores}
@@ -65,11 +65,11 @@ def vector_env_contention():
         busy = []
         if load != "quiet":
             busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
-            time.sleep(0.5)
+            time.sleep(sized(0.5, 0.1))
         try:
             for label, threads in choices.items():
                 envs.unwrapped.threads = threads
-                rates[load, label] = max(1e6 / pd_driven_us(envs, 2000) for _ in range(3))
+                rates[load, label] = max(1e6 / pd_driven_us(envs, sized(2000, 20)) for _ in range(sized(3, 1)))
         finally:
             for process in busy:
                 process.kill()
@@ -96,7 +96,8 @@ def main():
         return
     os.chdir(ROOT)  # the recipe's spec path is the repository's
     code = recipe()
-    run_recipe(code, 1, steps=2048)  # numba's and torch's start-up
+    if not SMOKE:
+        run_recipe(code, 1, steps=2048)  # numba's and torch's start-up
     default = run_recipe(code, 1)
     every = run_recipe(code, "all")
     say(

@@ -9,7 +9,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from report import say  # benchmarks/report.py: what is printed is kept as JSON too
+from report import say, sized  # benchmarks/report.py: what is printed is kept as JSON too
 
 from neuralpd.pipeline.experiment import simulate_spec
 from neuralpd.realrobot import identify, logs, replay
@@ -27,14 +27,15 @@ def main():
     runs = collect([ROOT])
     rose = next(r for r in runs if r.name == "npd/Prueba_4")
     start = time.perf_counter()
-    plant = identify.plant_models(identify.identify([r for r in runs if r.name != rose.name]))
-    say(f"identify on 6 runs (about 17,000 samples each, 8 joints): {time.perf_counter() - start:.1f} s")
+    fitted = [r for r in runs if r.name != rose.name][: sized(6, 1)]
+    plant = identify.plant_models(identify.identify(fitted))
+    say(f"identify on {len(fitted)} runs (about 17,000 samples each, 8 joints): {time.perf_counter() - start:.1f} s")
     for label, models in (("ideal plant", IDEAL), ("identified plant", plant)):
         data = replay.replay_data(rose, models, "snpd")
         data["output"] = {"mcap": False}
         spec = validate_spec(data, "bench")
         simulate_spec(spec)  # compile or load first
-        best = min(simulate_spec(spec).loop_wall_s for _ in range(3))
+        best = min(simulate_spec(spec).loop_wall_s for _ in range(sized(3, 1)))
         say(f"SNPD on the logged timing, {label}: {best / spec.steps * 1e6:.2f} us/step ({spec.steps} steps)")
     fixed = validate_spec(
         {"trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "output": {"mcap": False}}, "bench"
@@ -57,11 +58,13 @@ def main():
                 str(plant_file),
                 "--out",
                 str(Path(tmp) / "replay"),
+                *sized([], ["--seeds", "2", "--duration", "2"]),
             ],
             check=True,
             capture_output=True,
         )
-        say(f"neuralpd replay npd/Prueba_4, 20 seeds with logs and the figure: {time.perf_counter() - start:.1f} s")
+        wall = time.perf_counter() - start
+        say(f"neuralpd replay npd/Prueba_4, {sized(20, 2)} seeds with logs and the figure: {wall:.1f} s")
 
 
 if __name__ == "__main__":

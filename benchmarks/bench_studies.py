@@ -11,7 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from report import say  # benchmarks/report.py: what is printed is kept as JSON too
+from report import SMOKE, say, sized  # benchmarks/report.py: what is printed is kept as JSON too
 
 EXE = os.path.join(os.path.dirname(sys.executable), "neuralpd")
 CORES = len(os.sched_getaffinity(0))
@@ -43,7 +43,7 @@ def loop_seconds(out: Path) -> float:
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        path = sweep_file(tmp, "s200", 200, 10.0)
+        path = sweep_file(tmp, "s200", sized(200, 4), sized(10.0, 0.1))
         wall, rss = timed([EXE, "sweep", str(path), "--out", str(tmp / "local")])
         loops = loop_seconds(tmp / "local")
         say(
@@ -51,13 +51,15 @@ def main():
             f"{loops / CORES:.1f} s; overhead {100 * (wall - loops / CORES) / (loops / CORES):.0f} % "
             f"(target 50 %); driver peak RSS {rss:.0f} MiB"
         )
-        long = sweep_file(tmp, "s100", 100, 60.0)
-        lwall, _ = timed([EXE, "sweep", str(long), "--out", str(tmp / "long")])
-        lloops = loop_seconds(tmp / "long")
-        say(
-            f"local sweep, 100 runs of a 60 s PID spec: {lwall:.1f} s wall, summed loop time / cores "
-            f"{lloops / CORES:.1f} s; overhead {100 * (lwall - lloops / CORES) / (lloops / CORES):.0f} % (target 10 %)"
-        )
+        if not SMOKE:  # the same calls as the sweep above, at other sizes
+            long = sweep_file(tmp, "s100", 100, 60.0)
+            lwall, _ = timed([EXE, "sweep", str(long), "--out", str(tmp / "long")])
+            lloops = loop_seconds(tmp / "long")
+            say(
+                f"local sweep, 100 runs of a 60 s PID spec: {lwall:.1f} s wall, summed loop time / cores "
+                f"{lloops / CORES:.1f} s; overhead {100 * (lwall - lloops / CORES) / (lloops / CORES):.0f} % "
+                "(target 10 %)"
+            )
         resume, _ = timed([EXE, "sweep", str(path), "--out", str(tmp / "local")])
         say(f"the same sweep again with nothing left to run: {resume:.2f} s (target under 2 s; 9 s before)")
         stop = subprocess.Popen(
@@ -65,7 +67,7 @@ def main():
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        time.sleep(3.0)
+        time.sleep(sized(3.0, 1.0))
         start = time.perf_counter()
         stop.send_signal(signal.SIGINT)
         stop.wait()
@@ -80,22 +82,24 @@ def main():
             f"the same on a Dask LocalCluster of {CORES} workers: {dwall:.1f} s "
             f"({100 * (dwall - wall) / wall:+.0f} % against local; target within 20 %)"
         )
-        path = sweep_file(tmp, "s2000", 2000, 0.2)
-        wall2000, rss2000 = timed([EXE, "sweep", str(path), "--out", str(tmp / "many")])
-        path = sweep_file(tmp, "s200b", 200, 0.2)
-        _, rss200 = timed([EXE, "sweep", str(path), "--out", str(tmp / "few")])
-        say(
-            f"driver peak RSS, sweeps of 0.2 s runs: 200 runs {rss200:.0f} MiB, 2000 runs {rss2000:.0f} MiB "
-            f"({wall2000:.0f} s for the 2000)"
-        )
-        (tmp / "snpd.yaml").write_text(BASE.format(d=10.0, c="snpd"))
+        if not SMOKE:  # the same calls again
+            path = sweep_file(tmp, "s2000", 2000, 0.2)
+            wall2000, rss2000 = timed([EXE, "sweep", str(path), "--out", str(tmp / "many")])
+            path = sweep_file(tmp, "s200b", 200, 0.2)
+            _, rss200 = timed([EXE, "sweep", str(path), "--out", str(tmp / "few")])
+            say(
+                f"driver peak RSS, sweeps of 0.2 s runs: 200 runs {rss200:.0f} MiB, 2000 runs {rss2000:.0f} MiB "
+                f"({wall2000:.0f} s for the 2000)"
+            )
+        (tmp / "snpd.yaml").write_text(BASE.format(d=sized(10.0, 0.2), c="snpd"))
         (tmp / "tune.yaml").write_text(
-            "name: t\nbase: snpd.yaml\nseeds: 5\nspace:\n"
+            f"name: t\nbase: snpd.yaml\nseeds: {sized(5, 1)}\nspace:\n"
             "  controller.ekf.q: {low: 1.0e-3, high: 10.0, log: true}\n"
             "  controller.ekf.eta: {low: 0.01, high: 2.0, log: true}\n"
-            "pruner: {kind: median, every: 2.0}\n"
+            f"pruner: {{kind: median, every: {sized(2.0, 0.1)}}}\n"
         )
-        twall, _ = timed([EXE, "tune", str(tmp / "tune.yaml"), "--trials", "100", "--out", str(tmp / "tune")])
+        trials = str(sized(100, 2))
+        twall, _ = timed([EXE, "tune", str(tmp / "tune.yaml"), "--trials", trials, "--out", str(tmp / "tune")])
         say(f"Optuna: 100 trials of a 10 s SNPD spec, 5 seeds each, median pruner, {CORES} cores: {twall:.0f} s")
 
 

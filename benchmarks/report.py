@@ -1,6 +1,9 @@
 """What a benchmark prints, kept as JSON too: each line with its named figures, written to
 $BENCH_OUT/<script>.json (default runs/bench) when the script ends, with the commit, the date and the
-machine. The documentation's results pages read it (docs/results/make_pages.py)."""
+machine. The documentation's results pages read it (docs/results/make_pages.py).
+
+BENCH_SMOKE=1 runs a script at tiny sizes (`sized`): every path it measures, in seconds, so a test
+(tests/benchmarks) sees a script break when the code under it changes; its figures mean nothing."""
 
 import atexit
 import json
@@ -13,6 +16,12 @@ from pathlib import Path
 
 LINES: list[dict] = []
 SCRIPT = Path(sys.argv[0]).stem
+SMOKE = os.environ.get("BENCH_SMOKE") == "1"
+
+
+def sized(full, smoke):
+    """`full` when benchmarking, `smoke` under BENCH_SMOKE=1."""
+    return smoke if SMOKE else full
 
 
 def say(text: str, **figures) -> None:
@@ -35,13 +44,14 @@ def _commit() -> str:
 def _write() -> None:
     if not LINES:
         return
-    out = Path(os.environ.get("BENCH_OUT", "runs/bench"))
+    out = Path(os.environ.get("BENCH_OUT", "runs/bench-smoke" if SMOKE else "runs/bench"))  # never the pages' figures
     out.mkdir(parents=True, exist_ok=True)
     record = {
         "script": f"benchmarks/{SCRIPT}.py",
         "commit": _commit(),
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "machine": f"{os.cpu_count()} cores, {platform.machine()}, Python {platform.python_version()}",
+        "smoke": SMOKE,
         "lines": LINES,
     }
     (out / f"{SCRIPT}.json").write_text(json.dumps(record, indent=2) + "\n")

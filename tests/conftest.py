@@ -78,6 +78,11 @@ def pytest_configure(config):
         "install: a fresh venv installed from the package registry (`make test-install`, which CI runs "
         "beside make test): a check of the wheel and the base install, not of the code",
     )
+    config.addinivalue_line(
+        "markers",
+        "bench: every benchmark script run at smoke sizes (`make test-bench`, which CI runs beside make "
+        "test): a check that the scripts still run, some 2 minutes of subprocesses",
+    )
 
 
 END_TO_END = ("e2e", "guarantees")  # the commands end to end and the guarantees: expensive by nature
