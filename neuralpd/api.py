@@ -426,12 +426,14 @@ def compare(
     across_tasks: bool = False,
     all_pairs: bool = False,
     target: dict | None = None,
+    figures: bool = True,
 ):
     """`neuralpd compare RUN...`: runs (paths, Runs or RunGroups) side by side; returns comparison.csv
     as a DataFrame and, with `out`, writes the whole comparison (tables, groups.csv, per_seed.csv,
     stats.csv, figures, report.html) there. window=(t0, t1) measures every run over t0 <= t <= t1
     from its log, as `--window t0,t1`; primary, test, min_effect, detect, across_tasks, all_pairs and
-    target ({"rms": 1e-3}) are compare's options of those names (docs: guides/statistics.md, "Asking a question well").
+    target ({"rms": 1e-3}) are compare's options of those names (docs: guides/statistics.md, "Asking a question well");
+    figures=False writes the tables without the figures, as `--no-figures`.
 
     Examples:
         >>> a = neuralpd.run("configs/rose.yaml", duration=0.05)
@@ -471,5 +473,5 @@ def compare(
     comparison = build(paths, align, reference, until, window, asked)
     if out is not None:
         with making.staged_dir(Path(out), kind="compare") as staging:
-            write_comparison(comparison, staging)
+            write_comparison(comparison, staging, figures)
     return pd.read_csv(io.StringIO(comparison_csv(comparison)))

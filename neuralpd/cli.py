@@ -381,6 +381,11 @@ CompareTarget = Annotated[
 ]
 
 
+CompareNoFigures = Annotated[
+    bool, typer.Option("--no-figures", help="the tables and report.html without figures (most of compare's time)")
+]
+
+
 @app.command()
 def compare(
     runs: CompareRuns,
@@ -397,6 +402,7 @@ def compare(
     across_tasks: CompareAcrossTasks = False,
     all_pairs: CompareAllPairs = False,
     target: CompareTarget = None,
+    no_figures: CompareNoFigures = False,
 ):
     """Put runs side by side: comparison.csv, comparison.md, figures (PNG, SVG) and report.html."""
     from neuralpd.analysis import groups
@@ -421,7 +427,7 @@ def compare(
         comparison = build(runs, align.value, reference, until, span, asked)
         final = out if out is not None else making.default_run_dir(Path("runs"), "compare")
         with making.staged_dir(final, kind="compare") as staging:
-            write_comparison(comparison, staging)
+            write_comparison(comparison, staging, figures=not no_figures)
     for note in comparison.notes:
         typer.echo(f"note: {note}", err=True)
     typer.echo(str(final))

@@ -78,7 +78,9 @@ def test_a_new_measure_is_one_entry(tmp_path):
     assert list(summary)[-1] == "peak_u" and list(summary)[:-1] == list(metrics.names())
     trace = read_log(tmp_path / "snpd" / "seed-1" / "log.mcap")
     np.testing.assert_array_equal(summary["peak_u"], np.max(np.abs(trace.u), axis=0))  # streamed = batch
-    done = neuralpd_with_the_new_measure("compare", "pid", "snpd", "--primary", "peak_u.y", "--out", "c", cwd=tmp_path)
+    done = neuralpd_with_the_new_measure(
+        "compare", "--no-figures", "pid", "snpd", "--primary", "peak_u.y", "--out", "c", cwd=tmp_path
+    )
     assert done.returncode == 0, done.stderr
     stats_csv = (tmp_path / "c" / "stats.csv").read_text()
     assert "pid,snpd,peak_u,y," in stats_csv and ",primary,1," in stats_csv

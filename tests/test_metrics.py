@@ -118,15 +118,21 @@ def test_compare_window_measures_as_a_windowed_run_does(tmp_path):
     assert list(got) == list(expected.index)
     for metric, row in expected.iterrows():
         np.testing.assert_array_equal(got[metric], row.to_numpy(dtype=float), err_msg=metric)
-    result = CliRunner().invoke(app, ["compare", str(whole.path), "--window", "1.5,4", "--out", str(tmp_path / "c")])
+    result = CliRunner().invoke(
+        app, ["compare", "--no-figures", str(whole.path), "--window", "1.5,4", "--out", str(tmp_path / "c")]
+    )
     assert result.exit_code == 0, result.output
     groups = (tmp_path / "c" / "groups.csv").read_text().splitlines()
     rms_x = next(line for line in groups if line.startswith("whole,rms,x,"))
     assert float(rms_x.split(",")[4]) == expected.loc["rms"].iloc[0]
-    bad = CliRunner().invoke(app, ["compare", str(whole.path), "--window", "4,1", "--out", str(tmp_path / "d")])
+    bad = CliRunner().invoke(
+        app, ["compare", "--no-figures", str(whole.path), "--window", "4,1", "--out", str(tmp_path / "d")]
+    )
     assert bad.exit_code == 2 and "0 <= t0 < t1" in bad.stderr and not (tmp_path / "d").exists()
     no_log = neuralpd.run({**spec, "duration": 1.0, "output": {"mcap": False}}, out=tmp_path / "no-log")
-    bad = CliRunner().invoke(app, ["compare", str(no_log.path), "--window", "0.2,0.8", "--out", str(tmp_path / "e")])
+    bad = CliRunner().invoke(
+        app, ["compare", "--no-figures", str(no_log.path), "--window", "0.2,0.8", "--out", str(tmp_path / "e")]
+    )
     assert bad.exit_code == 2 and "Traceback" not in bad.output and not (tmp_path / "e").exists()
     assert (
         bad.stderr.strip() == f"{no_log.path / 'log.mcap'}: no such file; --window measures each run from its log "

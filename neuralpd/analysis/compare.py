@@ -328,7 +328,10 @@ def _statistics_preamble(c: Comparison) -> str:
     )
 
 
-def markdown(c: Comparison) -> str:
+def markdown(c: Comparison, figures: bool = True) -> str:
+    """comparison.md: the answer first (where there is a question), then every table; `figures`: the
+    answer's figures were drawn beside it, and are shown."""
+
     def table(measures):
         lines = ["| Measure | Method | e_x | e_y | e_z |", "|---|---|---|---|---|"]
         last = None
@@ -352,7 +355,10 @@ def markdown(c: Comparison) -> str:
             "",
             *answer,
             "",
-            *(f"![{m}: each seed; a deterministic group's run dashed]({stem}.png)" for m, stem in answer_figures(c)),
+            *(
+                f"![{m}: each seed; a deterministic group's run dashed]({stem}.png)"
+                for m, stem in (answer_figures(c) if figures else [])
+            ),
             "",
         ]
         stopped = [f"- {n}" for n in c.notes if "diverged" in n or "stopped" in n]
@@ -541,12 +547,14 @@ FIGURE_CAPTIONS = {
 }
 
 
-def write_comparison(c: Comparison, directory: Path) -> None:
+def write_comparison(c: Comparison, directory: Path, figures: bool = True) -> None:
+    """Every table, comparison.md and report.html into directory; the figures too, unless `figures` is
+    False (they are most of a comparison's time: tables alone for a script that reads only them)."""
     (directory / "comparison.csv").write_text(comparison_csv(c))
     if c.alignment.startswith("own"):  # per-seed values come from each run's summary.csv
         groups.write(directory, group_tables(c))
         if across_tasks(c) is not None:
             tasks.write(directory, across_tasks(c))
-    (directory / "comparison.md").write_text(markdown(c))
-    figure_paths = make_figures(c, directory)
+    (directory / "comparison.md").write_text(markdown(c, figures))
+    figure_paths = make_figures(c, directory) if figures else []
     (directory / "report.html").write_text(html_report(c, figure_paths))

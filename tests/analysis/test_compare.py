@@ -62,6 +62,16 @@ def test_compare_tables_match_hand_computation(small_runs, tmp_path):
         "tracking.svg",
         "weights.svg",
     }
+    bare = tmp_path / "bare"  # --no-figures: the same tables, no figure, and no link to one
+    entries = [str(small_runs / n) for n in ("pid", "snpd", "snpd3")]
+    result = CliRunner().invoke(app, ["compare", *entries, "--no-figures", "--out", str(bare)])
+    assert result.exit_code == 0, result.output
+    assert not list(bare.glob("*.png")) and not list(bare.glob("*.svg"))
+    assert "<svg" not in (bare / "report.html").read_text()
+    for name in ("comparison.csv", "groups.csv", "stats.csv", "per_seed.csv"):
+        assert (bare / name).read_bytes() == (out / name).read_bytes(), name
+    drawn = (out / "comparison.md").read_text()
+    assert (bare / "comparison.md").read_text() == "\n".join(l for l in drawn.split("\n") if not l.startswith("!["))
     rows = list(csv.DictReader(open(out / "comparison.csv")))
     assert list(rows[0]) == ["metric", "run", "controller", "trajectory", "e_x", "e_y", "e_z", "stat", "status"]
     by = {(r["metric"], r["run"], r["stat"]): np.array([float(r[k]) for k in ("e_x", "e_y", "e_z")]) for r in rows}
@@ -161,6 +171,7 @@ def test_real_robot_tables_in_every_printed_digit(imported, table, tmp_path):
         app,
         [
             "compare",
+            "--no-figures",
             *(str(imported / n) for n in names),
             "--align",
             "paper",

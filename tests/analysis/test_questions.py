@@ -432,7 +432,7 @@ def test_a_window_keeps_the_safety_measures_over_the_whole_run(tmp_path):
     assert summary["qdot_peak_ratio_whole_run"][0] == np.max(np.abs(trace.qdot) / limits)
     assert summary["qdot_peak_ratio_whole_run"][0] >= summary["qdot_peak_ratio"][0]
     assert summary["settle_1000mm"][0] == 0.25
-    result = CliRunner().invoke(app, ["compare", str(tmp_path / "w"), "--out", str(tmp_path / "c")])
+    result = CliRunner().invoke(app, ["compare", "--no-figures", str(tmp_path / "w"), "--out", str(tmp_path / "c")])
     assert result.exit_code == 0, result.output
     report = (tmp_path / "c" / "comparison.md").read_text()
     assert "| settle 1000 mm (s) | PID (w) | **<= 0.25** | **<= 0.25** | **<= 0.25** |" in report
@@ -494,7 +494,16 @@ def test_a_group_whose_every_seed_diverged_is_an_answer_not_a_refusal(tmp_path):
         )
         assert done.exit_code == (3 if name == "pid-lag" else 0), done.output
     result = CliRunner().invoke(
-        app, ["compare", *[str(tmp_path / n) for n in specs], "--primary", "rms.y", "--out", str(tmp_path / "c")]
+        app,
+        [
+            "compare",
+            "--no-figures",
+            *[str(tmp_path / n) for n in specs],
+            "--primary",
+            "rms.y",
+            "--out",
+            str(tmp_path / "c"),
+        ],
     )
     assert result.exit_code == 0, result.output
     report = (tmp_path / "c" / "comparison.md").read_text()
@@ -511,7 +520,9 @@ def test_a_group_whose_every_seed_diverged_is_an_answer_not_a_refusal(tmp_path):
     ) in report
     assert "pid-lag" not in (tmp_path / "c" / "groups.csv").read_text()
     assert "changes on 1 of 2 tasks: (snpd-lag, pid-lag: snpd < pid (no seed finished))" in report, report
-    result = CliRunner().invoke(app, ["compare", str(tmp_path / "pid-lag"), "--out", str(tmp_path / "d")])
+    result = CliRunner().invoke(
+        app, ["compare", "--no-figures", str(tmp_path / "pid-lag"), "--out", str(tmp_path / "d")]
+    )
     assert result.exit_code == 2 and "pid-lag: no seed finished, nothing to compare" in result.stderr
 
 

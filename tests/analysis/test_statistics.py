@@ -103,7 +103,7 @@ def seed_groups(tmp_path_factory):
 def test_compare_writes_the_three_tables_of_paired_groups(seed_groups, tmp_path):
     out = tmp_path / "cmp"
     result = CliRunner().invoke(
-        app, ["compare", str(seed_groups / "pid"), str(seed_groups / "snpd"), "--out", str(out)]
+        app, ["compare", "--no-figures", str(seed_groups / "pid"), str(seed_groups / "snpd"), "--out", str(out)]
     )
     assert result.exit_code == 0, result.output
     g, p, s = rows(out / "groups.csv"), rows(out / "per_seed.csv"), rows(out / "stats.csv")
@@ -128,7 +128,7 @@ def test_identical_groups_bold_nothing(seed_groups, tmp_path):
     shutil.copytree(seed_groups / "pid", tmp_path / "pid-again")
     out = tmp_path / "cmp"
     result = CliRunner().invoke(
-        app, ["compare", str(seed_groups / "pid"), str(tmp_path / "pid-again"), "--out", str(out)]
+        app, ["compare", "--no-figures", str(seed_groups / "pid"), str(tmp_path / "pid-again"), "--out", str(out)]
     )
     assert result.exit_code == 0, result.output
     assert all(r["significant"] == "false" and float(r["p_wilcoxon"]) == 1.0 for r in rows(out / "stats.csv"))
@@ -142,14 +142,21 @@ def test_a_whole_sweep_and_its_point_folders_are_groups(tmp_path):
     (tmp_path / "sweep.yaml").write_text("name: kp\nbase: base.yaml\nseeds: 3\ngrid:\n  controller.kp: [1.0, 2.0]\n")
     assert CliRunner().invoke(app, ["sweep", str(tmp_path / "sweep.yaml"), "--out", str(tmp_path / "s")]).exit_code == 0
     out = tmp_path / "whole"
-    result = CliRunner().invoke(app, ["compare", str(tmp_path / "s"), "--out", str(out)])
+    result = CliRunner().invoke(app, ["compare", "--no-figures", str(tmp_path / "s"), "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert {r["group"] for r in rows(out / "groups.csv")} == {"kp1", "kp2"}
     assert {(r["group_a"], r["group_b"], r["paired"]) for r in rows(out / "stats.csv")} == {("kp1", "kp2", "true")}
     out = tmp_path / "points"
     result = CliRunner().invoke(
         app,
-        ["compare", str(tmp_path / "s" / "points" / "kp2"), str(tmp_path / "s" / "points" / "kp1"), "--out", str(out)],
+        [
+            "compare",
+            "--no-figures",
+            str(tmp_path / "s" / "points" / "kp2"),
+            str(tmp_path / "s" / "points" / "kp1"),
+            "--out",
+            str(out),
+        ],
     )
     assert result.exit_code == 0, result.output
     assert next(r for r in rows(out / "stats.csv"))["group_a"] == "kp2"  # the one given first
@@ -159,7 +166,15 @@ def test_a_whole_sweep_and_its_point_folders_are_groups(tmp_path):
 def test_single_runs_are_groups_of_one(seed_groups, tmp_path):
     out = tmp_path / "cmp"
     result = CliRunner().invoke(
-        app, ["compare", str(seed_groups / "pid" / "seed-0"), str(seed_groups / "snpd" / "seed-1"), "--out", str(out)]
+        app,
+        [
+            "compare",
+            "--no-figures",
+            str(seed_groups / "pid" / "seed-0"),
+            str(seed_groups / "snpd" / "seed-1"),
+            "--out",
+            str(out),
+        ],
     )
     assert result.exit_code == 0, result.output
     g = rows(out / "groups.csv")

@@ -96,7 +96,17 @@ def test_a_settle_band_with_a_decimal_is_named_everywhere(tmp_path):
         set={"disturbance": [{"kind": "measurement_noise", "std": 1e-4}]},
     )
     result = CliRunner().invoke(
-        app, ["compare", str(a.path), str(b.path), "--primary", "settle_0.5mm.x,rms", "--out", str(tmp_path / "c")]
+        app,
+        [
+            "compare",
+            "--no-figures",
+            str(a.path),
+            str(b.path),
+            "--primary",
+            "settle_0.5mm.x,rms",
+            "--out",
+            str(tmp_path / "c"),
+        ],
     )
     assert result.exit_code == 0, result.output
     assert metrics.parse_primary(["settle_0.5mm", "settle_0.5mm.e_y"]) == ("settle_0.5mm", "settle_0.5mm.y")

@@ -61,7 +61,7 @@ def test_a_seed_group_is_protected_from_its_first_seed_and_resumes_after(tmp_pat
             (line,) = result.stderr.strip().splitlines()
             assert "lies inside the seed group" in line and str(group) in line
         assert (group / rundir.CONFIG).read_bytes() == config and not (group / "new.csv").exists()
-        result = CliRunner().invoke(app, ["compare", str(run_dir), "--out", str(group / "report")])
+        result = CliRunner().invoke(app, ["compare", "--no-figures", str(run_dir), "--out", str(group / "report")])
         assert result.exit_code == 2 and "lies inside the seed group" in result.stderr
     finally:
         os.killpg(proc.pid, signal.SIGCONT)
@@ -97,7 +97,7 @@ def make_study_folders(tmp_path: Path, run: Path) -> dict[str, Path]:
     for args in (
         ["sweep", str(tmp_path / "sweep-file.yaml"), "--out", str(folders["sweep"])],
         ["tune", str(tmp_path / "tune-file.yaml"), "--trials", "2", "--out", str(folders["tune"])],
-        ["compare", str(run), "--out", str(folders["compare"])],
+        ["compare", "--no-figures", str(run), "--out", str(folders["compare"])],
     ):
         result = runner.invoke(app, args)
         assert result.exit_code == 0, (args, result.output)
@@ -119,7 +119,9 @@ def test_study_folders_refuse_export_and_compare_outputs_inside_them(tmp_path, r
             assert result.exit_code == 2, (kind, name, result.output)
             (line,) = result.stderr.strip().splitlines()
             assert "lies inside" in line and str(folders[kind]) in line and "Traceback" not in result.output
-        result = CliRunner().invoke(app, ["compare", str(run_dir), "--out", str(folders[kind] / "report")])
+        result = CliRunner().invoke(
+            app, ["compare", "--no-figures", str(run_dir), "--out", str(folders[kind] / "report")]
+        )
         assert result.exit_code == 2 and "lies inside" in result.stderr, (kind, result.output)
         assert snapshot(folders[kind]) == before, kind
     # the tuning study still resumes, and the sweep is still whole
