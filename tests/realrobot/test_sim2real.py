@@ -226,6 +226,17 @@ def neuralpd(*args, cwd):
     return subprocess.run([sys.executable, "-m", "neuralpd", *args], capture_output=True, text=True, cwd=cwd)
 
 
+def in_process(*args):
+    """A command through the CLI in this process (CliRunner): the same refusal as `neuralpd` gives, a
+    second cheaper, for the checks beside one real process."""
+    from typer.testing import CliRunner
+
+    from neuralpd.cli import app
+
+    result = CliRunner().invoke(app, [str(a) for a in args])
+    return subprocess.CompletedProcess(args, result.exit_code, result.stdout, result.stderr)
+
+
 @pytest.mark.expensive
 def test_identify_and_replay_end_to_end(rose_log, tmp_path):
     """identify writes the plant a spec takes as is and the contracts' columns; replay with it writes
@@ -361,13 +372,16 @@ def test_bad_logs_are_refused(rose_log, tmp_path, damage, message):
         t = np.loadtxt(bad / "t.dat", ndmin=2)
         t[0, 30] = t[0, 29] if damage == "times" else t[0, 29] - 0.01
         np.savetxt(bad / "t.dat", t, fmt="%.14e")
-    for command in (
-        ["identify", str(bad)],
-        ["replay", str(bad)],
-        ["import-logs", str(bad)],
-        ["import-logs", str(tmp_path / "logs")],
-    ):
-        done = neuralpd(*command, "--out", str(tmp_path / "out"), cwd=tmp_path)
+    for i, command in enumerate(
+        (
+            ["identify", str(bad)],
+            ["replay", str(bad)],
+            ["import-logs", str(bad)],
+            ["import-logs", str(tmp_path / "logs")],
+        )
+    ):  # the first in a process of its own, the others through the same CLI in this one
+        run = (lambda *a: neuralpd(*a, cwd=tmp_path)) if i == 0 else in_process
+        done = run(*command, "--out", str(tmp_path / "out"))
         assert done.returncode == 2, done.stderr
         lines = done.stderr.strip().splitlines()
         assert len(lines) == 1 and str(bad) in lines[0], done.stderr
@@ -386,21 +400,27 @@ def test_a_corrupted_run_directory_log_and_bad_plant_files_are_refused(rose_log,
     assert done.returncode == 2 and "log.mcap" in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "out").exists()
     plant = tmp_path / "plant.yaml"
-    for text, message in (
-        ("disturbance:\n- {kind: actuator, tau: -1}\n", "disturbance.0.tau"),
-        ("disturbance:\n- {kind: delay, seconds: [0.1, 0.2]}\n", "disturbance.0.seconds"),
-        ("other: 1\ndisturbance: []\n", "other: unknown key"),
-        ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: 0.1}\n", "draws.0"),
-        ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: -1, gain: 1}\n", "draws.0: disturbance.0.tau"),
-        ("disturbance: []\ndraws:\n- {tau: 0.1, gain: 1}\n", "draws: the plant has no actuator"),
+    for i, (text, message) in enumerate(
         (
-            "disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {delay: -0.1, tau: 0.1, gain: 1}\n",
-            "draws.0: disturbance.1: seconds must be finite",
-        ),
-        ("[1, 2\n", "not a YAML plant file"),
+            ("disturbance:\n- {kind: actuator, tau: -1}\n", "disturbance.0.tau"),
+            ("disturbance:\n- {kind: delay, seconds: [0.1, 0.2]}\n", "disturbance.0.seconds"),
+            ("other: 1\ndisturbance: []\n", "other: unknown key"),
+            ("disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: 0.1}\n", "draws.0"),
+            (
+                "disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {tau: -1, gain: 1}\n",
+                "draws.0: disturbance.0.tau",
+            ),
+            ("disturbance: []\ndraws:\n- {tau: 0.1, gain: 1}\n", "draws: the plant has no actuator"),
+            (
+                "disturbance:\n- {kind: actuator, tau: 0.1}\ndraws:\n- {delay: -0.1, tau: 0.1, gain: 1}\n",
+                "draws.0: disturbance.1: seconds must be finite",
+            ),
+            ("[1, 2\n", "not a YAML plant file"),
+        )
     ):
         plant.write_text(text)
-        done = neuralpd("replay", str(rose_log), "--plant", str(plant), "--out", str(tmp_path / "out"), cwd=tmp_path)
+        run = (lambda *a: neuralpd(*a, cwd=tmp_path)) if i == 0 else in_process  # one real process
+        done = run("replay", str(rose_log), "--plant", str(plant), "--out", str(tmp_path / "out"))
         assert done.returncode == 2, done.stderr
         assert str(plant) in done.stderr and message in done.stderr and "Traceback" not in done.stderr
         assert not (tmp_path / "out").exists()
