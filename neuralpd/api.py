@@ -308,9 +308,11 @@ def sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     echo=None,
+    figures: bool = True,
 ) -> SweepResult:
     """`neuralpd sweep FILE`: every point over its seeds, resumable with the same `out` (default: a
-    temporary directory that lives as long as the result). `echo` receives the progress lines.
+    temporary directory that lives as long as the result). `echo` receives the progress lines;
+    figures=False writes report.html without its figures, as `--no-figures`.
 
     Examples:
         >>> s = neuralpd.sweep("examples/sweep-kp.yaml")
@@ -328,7 +330,7 @@ def sweep(
         keep, out = _temporary("sweep")
     runner = _engine(engine, workers, scheduler)
     try:
-        result = run_sweep(Path(file), Path(out), runner, echo or (lambda line: None), False)
+        result = run_sweep(Path(file), Path(out), runner, echo or (lambda line: None), False, figures)
     finally:
         runner.close()
     return SweepResult(
@@ -360,11 +362,13 @@ def tune(
     echo=None,
     confirm: int = 20,
     conditions: dict[str, str | Path] | None = None,
+    figures: bool = True,
 ) -> TuneResult:
     """`neuralpd tune FILE --trials N --confirm M [--condition NAME=PLANT.yaml]`: an Optuna study in
     out/study.db (resumed when it exists), then the best trial against the base spec on `confirm` fresh
     seeds. conditions: {name: a plant file}, each one more condition of the tune file's (its `disturbance:`
-    list in place of the base's), as --condition adds.
+    list in place of the base's), as --condition adds; figures=False writes report.html without its
+    figures, as --no-figures.
 
     Examples:
         >>> t = neuralpd.tune("examples/tune-kp.yaml", trials=2, workers=1, confirm=3)
@@ -391,7 +395,9 @@ def tune(
     runner = _engine(engine, count, scheduler)
     try:
         plants = {str(name): Path(path) for name, path in (conditions or {}).items()}
-        result = run_tune(Path(file), Path(out), trials, runner, echo or (lambda line: None), count, confirm, plants)
+        result = run_tune(
+            Path(file), Path(out), trials, runner, echo or (lambda line: None), count, confirm, plants, figures
+        )
     finally:
         runner.close()
     params = None

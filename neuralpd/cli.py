@@ -840,6 +840,9 @@ def sweep(
     dry_run: Annotated[
         bool, typer.Option("--dry-run", help="say what would run and about how long; write nothing")
     ] = False,
+    no_figures: Annotated[
+        bool, typer.Option("--no-figures", help="report.html without its figures (seconds of a small sweep)")
+    ] = False,
 ):
     """Run a grid of specs over seeds, resumably: points/<point>/seed-N run directories, runs.csv,
     points.csv and report.html."""
@@ -857,7 +860,9 @@ def sweep(
         engine,
         scheduler,
         count,
-        lambda runner: run_sweep(sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty()),
+        lambda runner: run_sweep(
+            sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty(), not no_figures
+        ),
     )
     typer.echo(
         f"{result.points} points, {result.runs} runs: {result.ran} run now ({result.not_ok} diverged or failed), "
@@ -903,6 +908,9 @@ def tune(
             show_default=False,
         ),
     ] = None,
+    no_figures: Annotated[
+        bool, typer.Option("--no-figures", help="report.html without the history and importance figures")
+    ] = False,
 ):
     """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
     from neuralpd.studies.tune import run_tune
@@ -925,7 +933,15 @@ def tune(
         scheduler,
         count,
         lambda runner: run_tune(
-            tune_file, out, trials, runner, lambda line: typer.echo(line, err=True), count, confirm, plants
+            tune_file,
+            out,
+            trials,
+            runner,
+            lambda line: typer.echo(line, err=True),
+            count,
+            confirm,
+            plants,
+            not no_figures,
         ),
     )
     best = "none" if result.best_value is None else f"{result.best_value:.4e}"

@@ -179,17 +179,29 @@ def _caption(stem: str, sweep) -> str:
 
 
 DRAWN = "<!-- neuralpd: figures drawn -->"  # in a report whose figures match its tables
+NOT_DRAWN = {  # why a report has no figures: asked not to (--no-figures), or the sweep was stopped
+    False: "<p>The figures were not drawn (--no-figures). The table above is up to date.</p>",
+    True: "<p>The sweep was stopped: the figures are drawn when it finishes (the same command resumes it). "
+    "The table above is up to date.</p>",
+}
 TABLE_ROWS = 500  # the ranked table's rows in the report (points.csv has them all)
 
 
 def write_report(
-    sweep, rows: list[dict], out: Path, draw: bool = True, changed: bool = True, timing: str | None = None
+    sweep,
+    rows: list[dict],
+    out: Path,
+    draw: bool = True,
+    changed: bool = True,
+    timing: str | None = None,
+    asked: bool = True,
 ) -> Path:
-    """report.html and its figures. draw=False (a stopped sweep): the table only, said so; an
-    unchanged points.csv under a report whose figures were drawn: nothing to do."""
+    """report.html and its figures. draw=False (a stopped sweep) or asked=False (--no-figures): the
+    table only, said so; an unchanged points.csv under a report whose figures were drawn: nothing to do."""
     report = out / "report.html"
-    if not changed and draw and report.is_file() and DRAWN in report.read_text(errors="replace"):
-        return report
+    if not changed and report.is_file() and DRAWN in report.read_text(errors="replace"):
+        return report  # its figures are of these very tables
+    draw = draw and asked
     ranked = sorted([r for r in rows if r["objective"] is not None], key=lambda r: r["objective"])
     best = ranked[0] if ranked else None
     paths = []
@@ -246,10 +258,7 @@ def write_report(
         parts.append(f"<p>The first {len(listed)} of {len(rows)} points; <code>points.csv</code> has them all.</p>")
     parts.append("<h2>Figures</h2>")
     if not draw:
-        parts.append(
-            "<p>The sweep was stopped: the figures are drawn when it finishes (the same command resumes "
-            "it). The table above is up to date.</p>"
-        )
+        parts.append(NOT_DRAWN[asked])
     shown = [html_page.figure(p, _caption(p.stem, sweep)) for p in paths if p.suffix == ".svg"]
     page = html_page.page(sweep.name, "\n".join(parts), shown, heading=f"Sweep {sweep.name}", width=1150)
     files.write_text(report, page + (DRAWN + "\n" if draw else ""))

@@ -736,7 +736,7 @@ def stage_line(t: Tables, tables_s: float, engine) -> str:
     )
 
 
-def _rewrite_tables(grid, out: Path, engine, ran_some: bool, stopped: bool, in_flight, echo):
+def _rewrite_tables(grid, out: Path, engine, ran_some: bool, stopped: bool, in_flight, echo, figures: bool = True):
     """runs.csv, points.csv and the report from the run directories; the tables written (None when a full
     disk stops them while another error is in flight: the tables from before stay whole, the runs kept)."""
     from neuralpd.studies.report import write_report
@@ -747,7 +747,9 @@ def _rewrite_tables(grid, out: Path, engine, ran_some: bool, stopped: bool, in_f
         tabled = time.perf_counter()
         timing = stage_line(written, tabled - began, engine)
         # figures take seconds: on a stop the report keeps its table only; unchanged tables keep it all
-        write_report(grid.sweep, written.points, out, draw=not stopped, changed=written.changed, timing=timing)
+        write_report(
+            grid.sweep, written.points, out, draw=not stopped, changed=written.changed, timing=timing, asked=figures
+        )
         if ran_some:
             echo(f"{grid.name}: {timing}; the report {time.perf_counter() - tabled:.2f} s")
         return written
@@ -761,10 +763,11 @@ def _rewrite_tables(grid, out: Path, engine, ran_some: bool, stopped: bool, in_f
         return None
 
 
-def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCounts:
+def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool, figures: bool = True) -> SweepCounts:
     """Check the grid's size and every point, refuse a folder that is not this sweep's (or is in use),
     refuse a changed sweep, run what is not done yet on the engine, and rewrite runs.csv and points.csv
-    from the run directories (always, even when stopped) and the report (when its inputs changed)."""
+    from the run directories (always, even when stopped) and the report (when its inputs changed; its
+    figures unless `figures` is False)."""
     from neuralpd.core import interrupts
 
     grid = Grid(path)
@@ -818,7 +821,7 @@ def run_sweep(path: Path, out: Path | None, engine, echo, tty: bool) -> SweepCou
 
             for p in grid.named_points():  # the staging of runs whose workers were stopped
                 remove_stale_staging(out / "points" / p.id)
-            written = _rewrite_tables(grid, out, engine, bool(plan.todo), stopped, in_flight, echo)
+            written = _rewrite_tables(grid, out, engine, bool(plan.todo), stopped, in_flight, echo, figures)
             if stopped:
                 held = written.on_disk if written else "?"
                 echo(

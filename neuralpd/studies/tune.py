@@ -332,11 +332,12 @@ def run_tune(
     workers: int,
     confirm: int = 20,
     plants: dict[str, Path] | None = None,
+    figures: bool = True,
 ) -> "TuneCounts":
     """Check the file, the space's corners and --out (this study's folder, not in use, its study.db
     Optuna's and whole, its tune file unchanged), then run `trials` more trials under the folder's lock;
     then the best trial and the base spec on `confirm` fresh seeds (studies/confirm.py; 0: none). plants:
-    conditions from plant files (with_plants)."""
+    conditions from plant files (with_plants). figures=False: report.html without its figures."""
     from neuralpd.core.extras import require
     from neuralpd.rundir import making
 
@@ -373,7 +374,7 @@ def run_tune(
         out = making.default_run_dir(Path("runs"), tune.name)
     out.mkdir(parents=True, exist_ok=True)
     with study_dir.FolderLock(out, "--out"):
-        return _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm)
+        return _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm, figures)
 
 
 def _open_study(tune, url: str):
@@ -448,7 +449,9 @@ def _tell(study, trial, state: str, value, mean, each) -> None:
         study.tell(trial, state=optuna.trial.TrialState.FAIL)
 
 
-def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, confirm=0) -> "TuneCounts":
+def _run_locked(
+    tune, base, base_dir, path, out, trials, engine, echo, workers, confirm=0, figures=True
+) -> "TuneCounts":
     import optuna
 
     from neuralpd.core import interrupts
@@ -497,9 +500,9 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
             echo(f"{tune.name}: {already + done} trials, best {_best_text(study)}")
     except BaseException:
         mark_interrupted(study)
-        write_outputs(study, tune, base, base_dir, path, out)
+        write_outputs(study, tune, base, base_dir, path, out, figures=figures)
         raise
-    write_outputs(study, tune, base, base_dir, path, out)  # first: a stop during the confirmation keeps them
+    write_outputs(study, tune, base, base_dir, path, out, figures=figures)  # first: a stop while confirming keeps them
     if _best_value(study) is not None:
         for line in best_warnings(study, tune):
             echo(f"{tune.name}: {line}")
@@ -514,7 +517,7 @@ def _run_locked(tune, base, base_dir, path, out, trials, engine, echo, workers, 
             best_spec, base_spec, tune.seeds_of(best_spec.seed), confirm, tune.objective, out, workers
         )
         echo(f"{tune.name}: {confirmation['line']}")
-        write_outputs(study, tune, base, base_dir, path, out, confirmation)
+        write_outputs(study, tune, base, base_dir, path, out, confirmation, figures)
     counts = {s: sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
     return TuneCounts(
         out,
@@ -818,7 +821,9 @@ def _figures(study, tune: TuneSpec, out: Path, keys: list[str]) -> list[Path]:
     return paths
 
 
-def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confirmation: dict | None = None) -> None:
+def write_outputs(
+    study, tune: TuneSpec, base, base_dir, path, out: Path, confirmation: dict | None = None, figures: bool = True
+) -> None:
     """trials.csv, best.yaml, the optimisation history and parameter importances, report.html (with
     the confirmation's verdict, when there is one)."""
     import html
@@ -843,7 +848,8 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
             f"# The best of {len(study.trials)} trials of {tune.name}: {tune.objective} = {best:.6e}, the mean over\n"
             f"# seeds {seeds}: `{reproduce_command(spec.seed, seeds)}` reproduces it.\n" + edges + dump_spec(spec),
         )
-        paths += _figures(study, tune, out, keys)
+        if figures:
+            paths += _figures(study, tune, out, keys)
     states = {s.name.lower(): sum(t.state == s for t in study.trials) for s in optuna.trial.TrialState}
     parts = [
         f"<p>Objective <code>{html.escape(tune.objective)}</code> "
@@ -870,6 +876,8 @@ def write_outputs(study, tune: TuneSpec, base, base_dir, path, out: Path, confir
         "history": "The objective of every trial in order, and the best so far.",
         "importances": "How much each tuned key explains of the objective's variation (Optuna's fANOVA).",
     }
+    if not figures:
+        parts.append("<p>The figures were not drawn (--no-figures).</p>")
     shown = [html_page.figure(p, captions.get(p.stem, p.stem)) for p in paths if p.suffix == ".svg"]
     files.write_text(
         out / "report.html", html_page.page(tune.name, "\n".join(parts), shown, heading=f"Tuning {tune.name}")

@@ -80,7 +80,7 @@ def test_a_second_sweep_on_the_same_out_is_refused_naming_the_holder(tmp_path):
     sweep = write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 6"), base=BASE.replace("0.3", "2000"))
     out = tmp_path / "out"
     first = subprocess.Popen(
-        [NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "1"],
+        [NEURALPD, "sweep", "--no-figures", str(sweep), "--out", str(out), "--workers", "1"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -90,7 +90,9 @@ def test_a_second_sweep_on_the_same_out_is_refused_naming_the_holder(tmp_path):
             lambda: (out / ".neuralpd.lock").is_file() and (out / ".neuralpd.lock").read_text().strip(),
             what="the first sweep's lock",
         )
-        second = subprocess.run([NEURALPD, "sweep", str(sweep), "--out", str(out)], capture_output=True, text=True)
+        second = subprocess.run(
+            [NEURALPD, "sweep", "--no-figures", str(sweep), "--out", str(out)], capture_output=True, text=True
+        )
         assert second.returncode == 2, second.stderr
         assert second.stderr.strip() == (
             f"{out}: another neuralpd (PID {first.pid}) is running a study in this folder; "
@@ -107,7 +109,7 @@ def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / ".neuralpd.lock").write_text("999999\n")  # a holder that died: flock(2) holds nothing for it
-    result = cli("sweep", sweep, "--out", out)
+    result = cli("sweep", "--no-figures", sweep, "--out", out)
     assert result.exit_code == 0, result.output
     assert len(table(out / "runs.csv")) == 4
 
@@ -117,7 +119,20 @@ def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_p
     tune = write(tmp_path, TUNE, "tune.yaml", base=BASE.replace("0.3", "1500"))
     out = tmp_path / "study"
     first = subprocess.Popen(
-        [NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "3", "--confirm", "0", "--workers", "1"],
+        [
+            NEURALPD,
+            "tune",
+            "--no-figures",
+            str(tune),
+            "--out",
+            str(out),
+            "--trials",
+            "3",
+            "--confirm",
+            "0",
+            "--workers",
+            "1",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -131,7 +146,7 @@ def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_p
         what="the first tune's study",
     )
     second = subprocess.run(
-        [NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
+        [NEURALPD, "tune", "--no-figures", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
         capture_output=True,
         text=True,
     )
@@ -151,13 +166,23 @@ def test_foreign_folders_are_refused_and_left_as_they_are(tmp_path):
     sweep = write(tmp_path)
     other = write(tmp_path, SWEEP.replace("name: faults", "name: another"), "other.yaml")
     done = tmp_path / "done"
-    assert cli("sweep", other, "--out", done).exit_code == 0
+    assert cli("sweep", "--no-figures", other, "--out", done).exit_code == 0
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "runs.csv").write_text("my own table\n")
     tuned = tmp_path / "tuned"
     assert (
-        cli("tune", write(tmp_path, TUNE, "tune.yaml"), "--out", tuned, "--trials", "1", "--confirm", "0").exit_code
+        cli(
+            "tune",
+            "--no-figures",
+            write(tmp_path, TUNE, "tune.yaml"),
+            "--out",
+            tuned,
+            "--trials",
+            "1",
+            "--confirm",
+            "0",
+        ).exit_code
         == 0
     )
     for folder, message in [
@@ -166,14 +191,16 @@ def test_foreign_folders_are_refused_and_left_as_they_are(tmp_path):
         (tuned, f"{tuned}: holds a tune study, not a sweep"),
     ]:
         before = snapshot(folder)
-        assert one_line(cli("sweep", sweep, "--out", folder)).startswith(message)
+        assert one_line(cli("sweep", "--no-figures", sweep, "--out", folder)).startswith(message)
         assert snapshot(folder) == before
     before = snapshot(done)
-    assert one_line(cli("tune", tmp_path / "tune.yaml", "--out", done)).startswith(f"{done}: holds a sweep study")
+    assert one_line(cli("tune", "--no-figures", tmp_path / "tune.yaml", "--out", done)).startswith(
+        f"{done}: holds a sweep study"
+    )
     assert snapshot(done) == before
     empty = tmp_path / "empty"
     empty.mkdir()
-    assert cli("sweep", sweep, "--out", empty).exit_code == 0  # an empty folder is fine
+    assert cli("sweep", "--no-figures", sweep, "--out", empty).exit_code == 0  # an empty folder is fine
 
 
 def test_symlinks_planted_in_out_are_never_written_through(tmp_path):
@@ -227,12 +254,12 @@ def test_symlinks_in_a_tune_folder_are_never_written_through(tmp_path):
 def test_damaged_run_folders_are_reported_and_run_again(tmp_path):
     sweep = write(tmp_path)
     out = tmp_path / "out"
-    assert cli("sweep", sweep, "--out", out).exit_code == 0
+    assert cli("sweep", "--no-figures", sweep, "--out", out).exit_code == 0
     before = table(out / "runs.csv")
     truncated = out / "points" / "kp1" / "seed-0" / "run.json"
     truncated.write_text(truncated.read_text()[:40])
     (out / "points" / "kp1.5" / "seed-1" / "summary.csv").unlink()
-    result = cli("sweep", sweep, "--out", out)
+    result = cli("sweep", "--no-figures", sweep, "--out", out)
     assert result.exit_code == 0, result.output
     assert f"{out}: point kp1: seed 0: run.json is missing or unreadable; it is run again" in result.stderr
     assert f"{out}: point kp1.5: seed 1: summary.csv is missing or unreadable; it is run again" in result.stderr
@@ -245,9 +272,9 @@ def test_damaged_run_folders_are_reported_and_run_again(tmp_path):
 def test_resume_with_fewer_seeds_says_what_is_left_out(tmp_path):
     sweep = write(tmp_path)
     out = tmp_path / "out"
-    assert cli("sweep", sweep, "--out", out).exit_code == 0
+    assert cli("sweep", "--no-figures", sweep, "--out", out).exit_code == 0
     write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 1"))
-    result = cli("sweep", sweep, "--out", out)
+    result = cli("sweep", "--no-figures", sweep, "--out", out)
     assert result.exit_code == 0, result.output
     assert (
         "faults: 2 runs in" in result.stderr
@@ -302,7 +329,7 @@ def test_a_worker_killed_mid_run_fails_that_run_only(tmp_path, engine):
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(tmp_path)}
     result = subprocess.run(
-        [NEURALPD, "sweep", str(sweep), "--out", str(out), "--engine", engine, "--workers", "2"],
+        [NEURALPD, "sweep", "--no-figures", str(sweep), "--out", str(out), "--engine", engine, "--workers", "2"],
         capture_output=True,
         text=True,
         env=env,
@@ -322,7 +349,7 @@ def test_a_worker_killed_mid_run_fails_that_run_only(tmp_path, engine):
     assert f"killer: point seed1: seed 0: {reason}" in result.stderr
     # the lost run is run again on resume (it fails the same way: the plugin kills it every time)
     again = subprocess.run(
-        [NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "2"],
+        [NEURALPD, "sweep", "--no-figures", str(sweep), "--out", str(out), "--workers", "2"],
         capture_output=True,
         text=True,
         env=env,
@@ -338,7 +365,7 @@ def test_a_worker_killed_from_outside_costs_one_run(tmp_path):
     sweep = write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 3"), base=BASE.replace("0.3", "1000"))
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [NEURALPD, "sweep", str(sweep), "--out", str(out), "--workers", "2"],
+        [NEURALPD, "sweep", "--no-figures", str(sweep), "--out", str(out), "--workers", "2"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -375,7 +402,7 @@ def test_a_worker_killed_from_outside_costs_one_run(tmp_path):
 def test_a_plugin_calling_sys_exit_is_a_failed_run_and_the_sweep_goes_on(tmp_path, monkeypatch):
     sweep = killer_sweep(tmp_path, "Exits")
     monkeypatch.syspath_prepend(str(tmp_path))
-    result = cli("sweep", sweep, "--out", tmp_path / "out", "--workers", "2")
+    result = cli("sweep", "--no-figures", sweep, "--out", tmp_path / "out", "--workers", "2")
     assert result.exit_code == 0, result.output
     rows = table(tmp_path / "out" / "runs.csv")
     assert [r["status"] for r in rows] == ["failed"] * 4
@@ -468,7 +495,18 @@ def test_scheduler_strangers_are_one_line_within_the_timeout(tmp_path, stranger)
     # a bounded wait far past the 10 s timeout (TimeoutExpired fails the test): a stranger that held the
     # sweep forever used to; how long it took is no part of the check
     done = subprocess.run(
-        [NEURALPD, "sweep", str(sweep), "--engine", "dask", "--scheduler", address, "--out", str(tmp_path / "o")],
+        [
+            NEURALPD,
+            "sweep",
+            "--no-figures",
+            str(sweep),
+            "--engine",
+            "dask",
+            "--scheduler",
+            address,
+            "--out",
+            str(tmp_path / "o"),
+        ],
         capture_output=True,
         text=True,
         timeout=180,
@@ -499,7 +537,7 @@ def test_a_grid_past_the_cap_is_refused_before_any_point_is_made(tmp_path):
         f"  controller.kd: [{values}]\n  controller.ki: [{values}]\n  seed: [{', '.join(map(str, range(10)))}]\n",
     )
     result = subprocess.run(
-        [NEURALPD, "sweep", str(sweep), "--out", str(tmp_path / "o")],
+        [NEURALPD, "sweep", "--no-figures", str(sweep), "--out", str(tmp_path / "o")],
         capture_output=True,
         text=True,
         preexec_fn=_limited(3),
@@ -513,13 +551,13 @@ def test_a_grid_past_the_cap_is_refused_before_any_point_is_made(tmp_path):
     )
     assert not (tmp_path / "o").exists()
     more = write(tmp_path, SWEEP.replace("seeds: 2", "seeds: 10000").replace("[1.0, 1.5]", f"[{values}, 9.0]"))
-    assert one_line(cli("sweep", more, "--out", tmp_path / "o")) == (
+    assert one_line(cli("sweep", "--no-figures", more, "--out", tmp_path / "o")) == (
         f"{more}: seeds: 101 points x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have"
     )
     tune = write(tmp_path, TUNE.replace("seeds: 1", "seeds: 10000"), "tune.yaml")
-    assert one_line(cli("tune", tune, "--trials", "101", "--confirm", "0", "--out", tmp_path / "t")) == (
-        "--trials 101 x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have"
-    )
+    assert one_line(
+        cli("tune", "--no-figures", tune, "--trials", "101", "--confirm", "0", "--out", tmp_path / "t")
+    ) == ("--trials 101 x 10000 seeds = 1,010,000 runs, more than the 1,000,000 a study may have")
     assert not (tmp_path / "t").exists()
 
 
@@ -531,7 +569,7 @@ def test_a_dry_run_of_a_hundred_thousand_points_is_flat_in_memory(tmp_path):
         f"  controller.kd: [{values}]\n  seed: [{', '.join(map(str, range(10)))}]\n",
     )
     result = subprocess.run(
-        [NEURALPD, "sweep", str(sweep), "--dry-run"],
+        [NEURALPD, "sweep", "--no-figures", str(sweep), "--dry-run"],
         capture_output=True,
         text=True,
         preexec_fn=_limited(3),
@@ -573,10 +611,10 @@ def _foreign(path):
 def test_a_damaged_or_foreign_study_db_is_one_line_and_left_unchanged(tmp_path, damage, message):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
-    assert cli("tune", tune, "--out", out, "--trials", "2", "--confirm", "0").exit_code == 0
+    assert cli("tune", "--no-figures", tune, "--out", out, "--trials", "2", "--confirm", "0").exit_code == 0
     damage(out / "study.db")
     before = (out / "study.db").read_bytes()
-    line = one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0"))
+    line = one_line(cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0"))
     assert line.startswith(f"{out / 'study.db'}: ") and message in line, line
     assert (out / "study.db").read_bytes() == before
 
@@ -593,15 +631,15 @@ def test_a_damaged_or_foreign_study_db_is_one_line_and_left_unchanged(tmp_path, 
 def test_resuming_after_editing_the_tune_file_is_refused_naming_the_key(tmp_path, edit, key):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
-    assert cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
+    assert cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
     before = snapshot(out)
     tune.write_text(edit(TUNE))
-    line = one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0"))
+    line = one_line(cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0"))
     assert line.startswith(f"{out}: the tune file changed {key} since this study began"), line
     assert snapshot(out) == before
     (tmp_path / "base.yaml").write_text(BASE.replace("0.3", "0.4"))  # the base spec is part of what trials mean
     tune.write_text(TUNE)
-    assert one_line(cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0")).startswith(
+    assert one_line(cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0")).startswith(
         f"{out}: the tune file changed base"
     )
 
@@ -613,7 +651,20 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
     tune = write(tmp_path, TUNE, "tune.yaml", base=BASE.replace("0.3", "1500"))
     out = tmp_path / "study"
     proc = subprocess.Popen(
-        [NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "4", "--confirm", "0", "--workers", "2"],
+        [
+            NEURALPD,
+            "tune",
+            "--no-figures",
+            str(tune),
+            "--out",
+            str(out),
+            "--trials",
+            "4",
+            "--confirm",
+            "0",
+            "--workers",
+            "2",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -643,7 +694,7 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
     assert len(cut) == 2 and all(t.state == optuna.trial.TrialState.FAIL for t in cut)
     assert [r["reason"] for r in table(out / "trials.csv")].count("interrupted") == 2
     result = subprocess.run(
-        [NEURALPD, "tune", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
+        [NEURALPD, "tune", "--no-figures", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
         capture_output=True,
         text=True,
         timeout=600,
@@ -659,9 +710,9 @@ def test_sigint_leaves_no_trial_running_and_the_resume_proposes_it_again(tmp_pat
 def test_a_study_from_before_tune_yaml_was_kept_resumes(tmp_path):
     tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
-    assert cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
+    assert cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
     (out / "tune.yaml").unlink()  # as a study made by the previous version left it
-    result = cli("tune", tune, "--out", out, "--trials", "1", "--confirm", "0")
+    result = cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0")
     assert result.exit_code == 0, result.output
     assert len(table(out / "trials.csv")) == 2 and (out / "tune.yaml").is_file()
 

@@ -116,7 +116,7 @@ def test_resume_runs_only_what_is_missing_and_refuses_a_changed_sweep(swept, tmp
     shutil.copytree(swept / "local", out)
     shutil.rmtree(out / "points" / "snpd-q0.1-eta0.1" / "seed-1")
     before = (out / "points" / "mnpd-q0.01-eta0.1" / "seed-0" / "run.json").stat().st_mtime_ns
-    result = CliRunner().invoke(app, ["sweep", str(swept / "sweep.yaml"), "--out", str(out)])
+    result = CliRunner().invoke(app, ["sweep", "--no-figures", str(swept / "sweep.yaml"), "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert "8 points, 16 runs: 1 run now (0 diverged or failed), 15 already done" in result.stderr
     assert (out / "points" / "mnpd-q0.01-eta0.1" / "seed-0" / "run.json").stat().st_mtime_ns == before
@@ -127,7 +127,7 @@ def test_resume_runs_only_what_is_missing_and_refuses_a_changed_sweep(swept, tmp
             "set: {duration: 0.5}", "set: {duration: 0.4}"
         )
     )
-    result = CliRunner().invoke(app, ["sweep", str(changed), "--out", str(out)])
+    result = CliRunner().invoke(app, ["sweep", "--no-figures", str(changed), "--out", str(out)])
     assert result.exit_code == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 8 and all(
@@ -227,7 +227,7 @@ BAD = {
 def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, case):
     text, message = BAD[case]
     sweep = write(tmp_path, text)
-    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
+    result = CliRunner().invoke(app, ["sweep", "--no-figures", str(sweep), "--out", str(tmp_path / "o")])
     assert result.exit_code == 2, result.output
     lines = result.stderr.strip().splitlines()
     assert lines and all(line.startswith(f"{sweep}: ") for line in lines), lines
@@ -249,7 +249,18 @@ def test_worker_counts_out_of_range_are_one_line(tmp_path, workers):
 def test_unreachable_scheduler(tmp_path):
     sweep = write(tmp_path)
     result = CliRunner().invoke(
-        app, ["sweep", str(sweep), "--engine", "dask", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]
+        app,
+        [
+            "sweep",
+            "--no-figures",
+            str(sweep),
+            "--engine",
+            "dask",
+            "--scheduler",
+            "tcp://127.0.0.1:9",
+            "--out",
+            str(tmp_path / "o"),
+        ],
     )
     assert result.exit_code == 2 and "no Dask scheduler answered within 10 s" in result.stderr
     assert not (tmp_path / "o").exists()
@@ -264,7 +275,7 @@ def test_points_say_their_interval_and_whether_they_are_worse_than_the_best(tmp_
     sweep = write(
         tmp_path, "name: v\nbase: base.yaml\nset: {duration: 1.0}\nseeds: 8\ngrid:\n  controller.kp: [0.5, 2.0]\n", base
     )
-    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
+    result = CliRunner().invoke(app, ["sweep", "--no-figures", str(sweep), "--out", str(tmp_path / "o")])
     assert result.exit_code == 0, result.output
     rows = [r for r in table(tmp_path / "o" / "points.csv") if r["stat"] == "mean"]
     verdict = {r["point"]: r["worse_than_best"] for r in rows}
@@ -285,7 +296,7 @@ def test_the_tables_name_the_settle_column_by_the_band(tmp_path):
         .replace("[0.1, 0.2]", "[0.2]")
         .replace("[0.01, 0.1]", "[0.1]"),
     )
-    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(tmp_path / "o")])
+    result = CliRunner().invoke(app, ["sweep", "--no-figures", str(sweep), "--out", str(tmp_path / "o")])
     assert result.exit_code == 0, result.output
     runs = table(tmp_path / "o" / "runs.csv")
     assert "settle_50mm_y" in runs[0] and "settle_1mm_y" not in runs[0]
@@ -366,3 +377,26 @@ def test_each_point_is_tested_against_the_best_by_scipys_wilcoxon_with_holms_cor
         "controller.kp": "kp",
         "disturbance.q": "disturbance_q",
     }
+
+
+@pytest.mark.expensive
+def test_no_figures_writes_the_report_without_them_and_the_next_run_draws_them(tmp_path):
+    """--no-figures: report.html with the table only, saying why; the same command without it, nothing
+    left to run, draws them (the report was not drawn); --no-figures again keeps the drawn report."""
+    sweep = write(
+        tmp_path,
+        "name: f\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.5, 3.0]\n",
+        BASE.replace("snpd", "pid"),
+    )
+    out = tmp_path / "o"
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(out), "--no-figures"])
+    assert result.exit_code == 0, result.output
+    report = (out / "report.html").read_text()
+    assert "not drawn (--no-figures)" in report and "<svg" not in report
+    assert not list(out.glob("measures-*"))
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(out)])
+    assert result.exit_code == 0 and "0 run now" in result.stderr, result.output
+    drawn = (out / "report.html").read_text()
+    assert (out / "measures-controller_kp.svg").is_file() and "<svg" in drawn and "not drawn" not in drawn
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(out), "--no-figures"])
+    assert result.exit_code == 0 and (out / "report.html").read_text() == drawn

@@ -86,7 +86,17 @@ def test_best_yaml_reproduces_the_best_objective(tuned, tmp_path):
 def test_resume_continues_the_study(tuned):
     result = CliRunner().invoke(
         app,
-        ["tune", str(tuned / "tune.yaml"), "--trials", "2", "--confirm", "0", "--out", str(tuned / "out"), "--resume"],
+        [
+            "tune",
+            str(tuned / "tune.yaml"),
+            "--trials",
+            "2",
+            "--confirm",
+            "0",
+            "--out",
+            str(tuned / "out"),
+            "--resume",
+        ],
     )
     assert result.exit_code == 0, result.output
     assert "8 trials already in" in result.stderr and "10 trials" in result.stderr
@@ -99,6 +109,7 @@ def test_dask_engine(tmp_path):
         app,
         [
             "tune",
+            "--no-figures",
             str(write(tmp_path)),
             "--trials",
             "2",
@@ -162,7 +173,7 @@ def test_bad_tuning_files(tmp_path, case):
     text, message = BAD[case]
     path = write(tmp_path, text)
     result = CliRunner().invoke(
-        app, ["tune", str(path), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "out")]
+        app, ["tune", "--no-figures", str(path), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "out")]
     )
     assert result.exit_code == 2, result.output
     assert any(message in line for line in result.stderr.splitlines()), result.stderr
@@ -180,7 +191,20 @@ def test_grid_sampler_visits_every_combination_once(tmp_path):
     )
     path = write(tmp_path, text)
     result = CliRunner().invoke(
-        app, ["tune", str(path), "--trials", "6", "--confirm", "0", "--workers", "1", "--out", str(tmp_path / "out")]
+        app,
+        [
+            "tune",
+            "--no-figures",
+            str(path),
+            "--trials",
+            "6",
+            "--confirm",
+            "0",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path / "out"),
+        ],
     )
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(open(tmp_path / "out" / "trials.csv")))
@@ -202,7 +226,20 @@ def test_best_yaml_header_command_runs_for_a_one_seed_study(tmp_path):
     )
     path = write(tmp_path, text)
     result = CliRunner().invoke(
-        app, ["tune", str(path), "--trials", "2", "--confirm", "0", "--workers", "1", "--out", str(tmp_path / "out")]
+        app,
+        [
+            "tune",
+            "--no-figures",
+            str(path),
+            "--trials",
+            "2",
+            "--confirm",
+            "0",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path / "out"),
+        ],
     )
     assert result.exit_code == 0, result.output
     best = tmp_path / "out" / "best.yaml"
@@ -271,11 +308,11 @@ def test_the_best_trial_is_confirmed_on_fresh_seeds(tuned):
 def test_confirm_zero_skips_it_and_a_bad_count_is_one_line(tmp_path):
     path = write(tmp_path, TUNE.replace("seeds: 2", "seeds: 1").replace("duration: 3", "duration: 0.3"))
     result = CliRunner().invoke(
-        app, ["tune", str(path), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "o")]
+        app, ["tune", "--no-figures", str(path), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "o")]
     )
     assert result.exit_code == 0 and not (tmp_path / "o" / "confirmation.csv").exists()
     result = CliRunner().invoke(
-        app, ["tune", str(path), "--trials", "1", "--confirm", "-3", "--out", str(tmp_path / "p")]
+        app, ["tune", "--no-figures", str(path), "--trials", "1", "--confirm", "-3", "--out", str(tmp_path / "p")]
     )
     assert result.exit_code == 2 and "--confirm -3: a number of fresh seeds from 0 to 10000" in result.stderr
     assert not (tmp_path / "p").exists()
@@ -308,7 +345,18 @@ def test_a_trial_is_scored_under_every_condition_and_aggregated(tmp_path, aggreg
     (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
     (tmp_path / "tune.yaml").write_text(CONDITIONS_TUNE.replace("AGGREGATE", aggregate))
     result = CliRunner().invoke(
-        app, ["tune", str(tmp_path / "tune.yaml"), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "o")]
+        app,
+        [
+            "tune",
+            "--no-figures",
+            str(tmp_path / "tune.yaml"),
+            "--trials",
+            "2",
+            "--confirm",
+            "0",
+            "--out",
+            str(tmp_path / "o"),
+        ],
     )
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(open(tmp_path / "o" / "trials.csv")))
@@ -339,7 +387,17 @@ def test_a_changed_condition_is_refused_on_resume_and_an_old_record_resumes(tmp_
     (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
     text = CONDITIONS_TUNE.replace("AGGREGATE", "worst")
     (tmp_path / "tune.yaml").write_text(text)
-    args = ["tune", str(tmp_path / "tune.yaml"), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "o")]
+    args = [
+        "tune",
+        "--no-figures",
+        str(tmp_path / "tune.yaml"),
+        "--trials",
+        "1",
+        "--confirm",
+        "0",
+        "--out",
+        str(tmp_path / "o"),
+    ]
     assert CliRunner().invoke(app, args).exit_code == 0
     (tmp_path / "tune.yaml").write_text(text.replace("tau: 0.05", "tau: 0.08"))
     result = CliRunner().invoke(app, args)
@@ -389,7 +447,17 @@ def test_a_plant_file_is_a_condition_and_a_resume_must_name_it_again(tmp_path):
     (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
     (tmp_path / "tune.yaml").write_text(CONDITIONS_TUNE.replace("AGGREGATE", "worst"))
     (tmp_path / "plant.yaml").write_text(PLANT)
-    args = ["tune", str(tmp_path / "tune.yaml"), "--trials", "2", "--confirm", "0", "--out", str(tmp_path / "o")]
+    args = [
+        "tune",
+        "--no-figures",
+        str(tmp_path / "tune.yaml"),
+        "--trials",
+        "2",
+        "--confirm",
+        "0",
+        "--out",
+        str(tmp_path / "o"),
+    ]
     result = CliRunner().invoke(app, [*args, "--condition", f"real={tmp_path / 'plant.yaml'}"])
     assert result.exit_code == 0, result.output
     rows = list(csv.DictReader(open(tmp_path / "o" / "trials.csv")))
@@ -406,7 +474,7 @@ def test_a_plant_file_is_a_condition_and_a_resume_must_name_it_again(tmp_path):
         assert float(row["objective_real"]) == pytest.approx(np.mean([float(rms[a]) for a in ("e_x", "e_y", "e_z")]))
         each = [float(row[f"objective_{c}"]) for c in ("ideal", "lag", "slow", "real")]
         assert float(row["objective"]) == max(each)
-    resumed = CliRunner().invoke(app, [*args[:3], "1", *args[4:]])
+    resumed = CliRunner().invoke(app, [*args[:4], "1", *args[5:]])
     assert resumed.exit_code == 2 and "the tune file changed conditions" in resumed.stderr
     for given, line in [
         ("real", "--condition real: NAME=PLANT.yaml, a condition's name and a plant file"),
@@ -429,7 +497,17 @@ def test_the_api_takes_plant_conditions_as_the_command_does(tmp_path):
     (tmp_path / "base.yaml").write_text(CONDITIONS_BASE)
     (tmp_path / "tune.yaml").write_text(CONDITIONS_TUNE.replace("AGGREGATE", "mean"))
     (tmp_path / "plant.yaml").write_text(PLANT)
-    command = ["tune", str(tmp_path / "tune.yaml"), "--trials", "1", "--confirm", "0", "--out", str(tmp_path / "c")]
+    command = [
+        "tune",
+        "--no-figures",
+        str(tmp_path / "tune.yaml"),
+        "--trials",
+        "1",
+        "--confirm",
+        "0",
+        "--out",
+        str(tmp_path / "c"),
+    ]
     assert CliRunner().invoke(app, [*command, "--condition", f"real={tmp_path / 'plant.yaml'}"]).exit_code == 0
     api = neuralpd.tune(
         tmp_path / "tune.yaml", trials=1, confirm=0, out=tmp_path / "a", conditions={"real": tmp_path / "plant.yaml"}
@@ -437,3 +515,17 @@ def test_the_api_takes_plant_conditions_as_the_command_does(tmp_path):
     (row,) = csv.DictReader(open(tmp_path / "c" / "trials.csv"))
     assert api.trials["objective_real"].iloc[0] == float(row["objective_real"])
     assert api.trials["objective"].iloc[0] == float(row["objective"])
+
+
+def test_no_figures_writes_the_report_without_the_history(tmp_path):
+    path = write(tmp_path, TUNE.replace("seeds: 2", "seeds: 1").replace("tpe", "random"))
+    (tmp_path / "base.yaml").write_text(BASE.replace("duration: 3", "duration: 0.3"))
+    out = tmp_path / "out"
+    args = ["tune", str(path), "--trials", "2", "--confirm", "0", "--workers", "1", "--out", str(out)]
+    result = CliRunner().invoke(app, [*args, "--no-figures"])
+    assert result.exit_code == 0, result.output
+    assert (out / "best.yaml").is_file() and len(list(csv.DictReader(open(out / "trials.csv")))) == 2
+    assert not list(out.glob("history.*")) and "not drawn (--no-figures)" in (out / "report.html").read_text()
+    result = CliRunner().invoke(app, args)  # two more trials, and the figures
+    assert result.exit_code == 0, result.output
+    assert (out / "history.svg").is_file() and "not drawn" not in (out / "report.html").read_text()
