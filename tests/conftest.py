@@ -45,6 +45,17 @@ def rng():
     return np.random.default_rng(20210208)
 
 
+def in_process(*args) -> subprocess.CompletedProcess:
+    """A neuralpd command through its CLI in this process (typer's CliRunner), as `neuralpd ARGS...` would
+    end: exit code, stdout, stderr. A second cheaper than a process: for the checks beside one real one."""
+    from typer.testing import CliRunner
+
+    from neuralpd.cli import app
+
+    result = CliRunner().invoke(app, [str(a) for a in args])
+    return subprocess.CompletedProcess(args, result.exit_code, result.stdout, result.stderr)
+
+
 def require_shared_data(path):
     """Skip (saying why) when the authors' logs are absent, except under CI=true where that fails."""
     if not (path / "Experimental results").is_dir():

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import require_shared_data
+from conftest import in_process, require_shared_data
 
 import neuralpd
 from neuralpd.realrobot.logs import logs_root
@@ -136,15 +136,15 @@ def test_urdf_inertials_no_rigid_body_has_are_one_line_naming_the_link(tmp_path,
     spec = spec_file(
         tmp_path, name, robot={"model": "urdf", "path": urdf.name, "q0": PANDA_Q0}, dynamics={"kind": "mujoco"}
     )
-    for verb in ("validate", "run"):
-        done = command(verb, spec, *(["--out", tmp_path / f"out-{name}"] if verb == "run" else []))
+    for verb, how in (("validate", command), ("run", in_process)):  # one real process, one through the CLI here
+        done = how(verb, spec, *(["--out", tmp_path / f"out-{name}"] if verb == "run" else []))
         lines = done.stderr.strip().splitlines()
         assert done.returncode == 2 and len(lines) == 1, (verb, done.stderr)
         assert "link panda_link3" in lines[0] and said in lines[0] and "robot.path" in lines[0], lines
     assert not (tmp_path / f"out-{name}").exists()
     # the same robot without dynamics is fine: the kinematics never read the inertials
     fine = spec_file(tmp_path, f"{name}-kinematic", robot={"model": "urdf", "path": urdf.name, "q0": PANDA_Q0})
-    assert command("validate", fine).returncode == 0
+    assert in_process("validate", fine).returncode == 0
 
 
 @pytest.mark.expensive

@@ -18,12 +18,16 @@ def summary_bytes(spec, tmp_path: Path, block_steps: int) -> bytes:
 
 
 @pytest.mark.expensive
-def test_an_snpd_run_has_the_same_summary_for_any_block_size(tmp_path):
-    spec = validate_spec(
-        {"duration": 30.0, "trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}, "output": {"mcap": False}},
-        "snpd",
-    )
-    sizes = [BLOCK_STEPS, 7000, 997, 30000, 1]
+@pytest.mark.parametrize(
+    "duration, sizes",
+    [
+        (30.0, [BLOCK_STEPS, 7000, 997, 30000, 41]),  # the default's two blocks, and others, over 30 s
+        (2.0, [BLOCK_STEPS, 1, 3]),  # blocks of one step (a quarter of a millisecond each: over a short run)
+    ],
+)
+def test_an_snpd_run_has_the_same_summary_for_any_block_size(tmp_path, duration, sizes):
+    fields = {"duration": duration, "trajectory": {"kind": "rose"}, "controller": {"kind": "snpd"}}
+    spec = validate_spec({**fields, "output": {"mcap": False}}, "snpd")
     digests = {n: hashlib.sha256(summary_bytes(spec, tmp_path, n)).hexdigest() for n in sizes}
     assert len(set(digests.values())) == 1, digests
 

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from conftest import require_shared_data
+from conftest import in_process, require_shared_data
 
 from neuralpd.log.robot_runs import FILES, read_run
 from neuralpd.pipeline.experiment import simulate_spec
@@ -224,17 +224,6 @@ def test_open_loop_through_the_plants(rose_log):
 
 def neuralpd(*args, cwd):
     return subprocess.run([sys.executable, "-m", "neuralpd", *args], capture_output=True, text=True, cwd=cwd)
-
-
-def in_process(*args):
-    """A command through the CLI in this process (CliRunner): the same refusal as `neuralpd` gives, a
-    second cheaper, for the checks beside one real process."""
-    from typer.testing import CliRunner
-
-    from neuralpd.cli import app
-
-    result = CliRunner().invoke(app, [str(a) for a in args])
-    return subprocess.CompletedProcess(args, result.exit_code, result.stdout, result.stderr)
 
 
 @pytest.mark.expensive
