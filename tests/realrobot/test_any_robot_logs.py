@@ -227,7 +227,11 @@ def test_panda_omni_bags_identify_and_predict_a_held_out_run(panda_runs, tmp_pat
     report = (tmp_path / "id" / "identification.md").read_text()
     assert "`jacobian_error`" in report and "not adopted" in report  # and it says why
     result = CliRunner().invoke(
-        app, ["replay", str(held), "--plant", str(tmp_path / "id" / "plant.yaml"), "--out", str(tmp_path / "replay")]
+        app,
+        [
+            *["replay", str(held), "--plant", str(tmp_path / "id" / "plant.yaml"), "--out", str(tmp_path / "replay")],
+            *["--duration", "12"],  # half the held-out run: the Python loop steps a URDF robot, at 65 us a step
+        ],
     )
     assert result.exit_code == 0, result.output
     for (metric, axis), (measured, predicted, ratio, *_x) in replay_rows(tmp_path / "replay").items():
