@@ -338,17 +338,20 @@ def _runs_for_figures(tmp_path, kinds, duration, seeds):
 def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatch):
     """Every figure of a comparison of five trajectories and a multi-seed group, as saved: no two
     neighbouring tick labels of an axis overlap (their drawn boxes, checked after layout)."""
+    import matplotlib.pyplot as plt
+
     from neuralpd.analysis import compare as compare_module
     from neuralpd.analysis import figures
 
     runs = _runs_for_figures(tmp_path, ("rose", "circle", "line", "zsine", "sinusoid"), 3, 4)
-    seen, save = {}, figures.save
+    seen = {}
 
-    def checked(fig, stem):
+    def checked(fig, stem):  # drawn as save draws it (its ticks tidied, laid out), and not written
         for ax in fig.axes:
-            figures._tidy_ticks(ax)  # what save does before it draws
+            figures._tidy_ticks(ax)
         seen[stem.name] = figures.tick_labels_overlap(fig)
-        return save(fig, stem)
+        plt.close(fig)
+        return []
 
     monkeypatch.setattr(figures, "draw_all", lambda jobs: [function(*args) for function, *args in jobs])  # here
     monkeypatch.setattr(figures, "save", checked)

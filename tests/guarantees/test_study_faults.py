@@ -127,7 +127,7 @@ def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_p
             "--out",
             str(out),
             "--trials",
-            "3",
+            "2",  # 1500 s each: the study is held for some 5 s, time for the second to be refused
             "--confirm",
             "0",
             "--workers",
@@ -155,8 +155,8 @@ def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_p
     _, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
     rows = table(out / "trials.csv")
-    assert [r["state"] for r in rows] == ["complete"] * 3
-    assert len({r["controller.kp"] for r in rows}) == 3  # no trial lost or repeated
+    assert [r["state"] for r in rows] == ["complete"] * 2
+    assert len({r["controller.kp"] for r in rows}) == 2  # no trial lost or repeated
 
 
 # --- folders that are not this study's ----------------------------------------------------------
