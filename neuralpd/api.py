@@ -292,12 +292,17 @@ class SweepResult:
     _keep: Any = field(default=None, repr=False)
 
 
-def _engine(engine: str, workers: int | None, scheduler: str | None):
+def _engine(engine: str, workers: int | None, scheduler: str | None, timeout: float = 10.0):
+    import math
+
     from neuralpd.studies import executors
 
     if engine not in ("local", "dask"):
         raise ApiError(f"engine={engine!r}: local or dask")
-    return executors.DaskEngine(scheduler, workers) if engine == "dask" else executors.LocalEngine(workers)
+    number = isinstance(timeout, (int, float)) and not isinstance(timeout, bool)
+    if not (number and math.isfinite(timeout) and timeout > 0):
+        raise ApiError(f"scheduler_timeout={timeout!r}: seconds above 0")
+    return executors.DaskEngine(scheduler, workers, timeout) if engine == "dask" else executors.LocalEngine(workers)
 
 
 def sweep(
@@ -309,10 +314,12 @@ def sweep(
     scheduler: str | None = None,
     echo=None,
     figures: bool = True,
+    scheduler_timeout: float = 10.0,
 ) -> SweepResult:
     """`neuralpd sweep FILE`: every point over its seeds, resumable with the same `out` (default: a
     temporary directory that lives as long as the result). `echo` receives the progress lines;
-    figures=False writes report.html without its figures, as `--no-figures`.
+    figures=False writes report.html without its figures, as `--no-figures`; scheduler_timeout: how
+    long a `scheduler` has to answer (s), as `--scheduler-timeout`.
 
     Examples:
         >>> s = neuralpd.sweep("examples/sweep-kp.yaml")
@@ -328,7 +335,7 @@ def sweep(
     keep = None
     if out is None:
         keep, out = _temporary("sweep")
-    runner = _engine(engine, workers, scheduler)
+    runner = _engine(engine, workers, scheduler, scheduler_timeout)
     try:
         result = run_sweep(Path(file), Path(out), runner, echo or (lambda line: None), False, figures)
     finally:
@@ -363,12 +370,13 @@ def tune(
     confirm: int = 20,
     conditions: dict[str, str | Path] | None = None,
     figures: bool = True,
+    scheduler_timeout: float = 10.0,
 ) -> TuneResult:
     """`neuralpd tune FILE --trials N --confirm M [--condition NAME=PLANT.yaml]`: an Optuna study in
     out/study.db (resumed when it exists), then the best trial against the base spec on `confirm` fresh
     seeds. conditions: {name: a plant file}, each one more condition of the tune file's (its `disturbance:`
     list in place of the base's), as --condition adds; figures=False writes report.html without its
-    figures, as --no-figures.
+    figures, as --no-figures; scheduler_timeout as --scheduler-timeout.
 
     Examples:
         >>> t = neuralpd.tune("examples/tune-kp.yaml", trials=2, workers=1, confirm=3)
@@ -392,7 +400,7 @@ def tune(
     keep = None
     if out is None:
         keep, out = _temporary("tune")
-    runner = _engine(engine, count, scheduler)
+    runner = _engine(engine, count, scheduler, scheduler_timeout)
     try:
         plants = {str(name): Path(path) for name, path in (conditions or {}).items()}
         result = run_tune(

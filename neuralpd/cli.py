@@ -801,15 +801,29 @@ class Engine(StrEnum):
     dask = "dask"
 
 
-def _on_engine(engine: "Engine", scheduler: str | None, workers: int, study):
+SCHEDULER_TIMEOUT = 10.0  # s: how long a --scheduler has to answer
+SchedulerTimeout = Annotated[
+    float,
+    typer.Option("--scheduler-timeout", metavar="SECONDS", help="with --scheduler: how long it has to answer"),
+]
+
+
+def _on_engine(engine: "Engine", scheduler: str | None, workers: int, study, timeout: float = SCHEDULER_TIMEOUT):
     """study(runner) on the chosen engine, closed afterwards; bad input and engines that cannot start
     become one line and exit 2."""
+    import math
+
     from neuralpd.studies import executors
 
     if scheduler and engine != Engine.dask:
         _fail(["--scheduler goes with --engine dask"])
+    if not (math.isfinite(timeout) and timeout > 0):
+        _fail([f"--scheduler-timeout {timeout:g}: seconds above 0"])
+    if timeout != SCHEDULER_TIMEOUT and not scheduler:
+        _fail(["--scheduler-timeout goes with --scheduler"])
     with refused():
-        runner = executors.DaskEngine(scheduler, workers) if engine == Engine.dask else executors.LocalEngine(workers)
+        dask = engine == Engine.dask
+        runner = executors.DaskEngine(scheduler, workers, timeout) if dask else executors.LocalEngine(workers)
         try:
             return study(runner)
         finally:
@@ -843,6 +857,7 @@ def sweep(
     no_figures: Annotated[
         bool, typer.Option("--no-figures", help="report.html without its figures (seconds of a small sweep)")
     ] = False,
+    scheduler_timeout: SchedulerTimeout = SCHEDULER_TIMEOUT,
 ):
     """Run a grid of specs over seeds, resumably: points/<point>/seed-N run directories, runs.csv,
     points.csv and report.html."""
@@ -863,6 +878,7 @@ def sweep(
         lambda runner: run_sweep(
             sweep_file, out, runner, lambda line: typer.echo(line, err=True), sys.stderr.isatty(), not no_figures
         ),
+        scheduler_timeout,
     )
     typer.echo(
         f"{result.points} points, {result.runs} runs: {result.ran} run now ({result.not_ok} diverged or failed), "
@@ -911,6 +927,7 @@ def tune(
     no_figures: Annotated[
         bool, typer.Option("--no-figures", help="report.html without the history and importance figures")
     ] = False,
+    scheduler_timeout: SchedulerTimeout = SCHEDULER_TIMEOUT,
 ):
     """Tune spec values with Optuna (SQLite storage in DIR/study.db): trials.csv, best.yaml, figures, report.html."""
     from neuralpd.studies.tune import run_tune
@@ -943,6 +960,7 @@ def tune(
             plants,
             not no_figures,
         ),
+        scheduler_timeout,
     )
     best = "none" if result.best_value is None else f"{result.best_value:.4e}"
     typer.echo(

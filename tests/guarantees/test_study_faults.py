@@ -492,7 +492,7 @@ def test_scheduler_strangers_are_one_line_within_the_timeout(tmp_path, stranger)
         "bad port": lambda: "tcp://127.0.0.1:99999",
         "unknown scheme": lambda: "http://127.0.0.1:8786",
     }[stranger]()
-    # a bounded wait far past the 10 s timeout (TimeoutExpired fails the test): a stranger that held the
+    # a bounded wait far past the 2 s timeout (TimeoutExpired fails the test): a stranger that held the
     # sweep forever used to; how long it took is no part of the check
     done = subprocess.run(
         [
@@ -504,6 +504,8 @@ def test_scheduler_strangers_are_one_line_within_the_timeout(tmp_path, stranger)
             "dask",
             "--scheduler",
             address,
+            "--scheduler-timeout",
+            "2",
             "--out",
             str(tmp_path / "o"),
         ],

@@ -258,12 +258,24 @@ def test_unreachable_scheduler(tmp_path):
             "dask",
             "--scheduler",
             "tcp://127.0.0.1:9",
+            "--scheduler-timeout",
+            "1.5",
             "--out",
             str(tmp_path / "o"),
         ],
     )
-    assert result.exit_code == 2 and "no Dask scheduler answered within 10 s" in result.stderr
+    assert result.exit_code == 2 and "no Dask scheduler answered within 1.5 s" in result.stderr
     assert not (tmp_path / "o").exists()
+    nowhere = ["--scheduler", "tcp://127.0.0.1:9"]
+    for given, line in [
+        (["--scheduler-timeout", "0", *nowhere], "--scheduler-timeout 0: seconds above 0"),
+        (["--scheduler-timeout", "nan", *nowhere], "--scheduler-timeout nan: seconds above 0"),
+        (["--scheduler-timeout", "3"], "--scheduler-timeout goes with --scheduler"),
+    ]:
+        args = ["sweep", str(sweep), "--engine", "dask", *given, "--out", str(tmp_path / "p")]
+        refused = CliRunner().invoke(app, args)
+        assert refused.exit_code == 2 and refused.stderr.strip() == line, refused.output
+        assert not (tmp_path / "p").exists()
 
 
 @pytest.mark.expensive
