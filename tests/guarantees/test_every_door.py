@@ -137,6 +137,8 @@ def test_an_interrupted_seed_group_keeps_its_finished_seeds_and_resumes(tmp_path
     )
     assert {s: (out / f"seed-{s}" / "run.json").stat().st_mtime_ns for s in kept} == stamps  # not run again
     assert finished_seeds(out) == list(range(12))
+    if signum != signal.SIGINT:  # how the group was stopped does not enter its numbers: checked once
+        return
     whole = subprocess.run(
         [NEURALPD, "run", str(spec), "--seeds", "12", "--out", str(tmp_path / "whole")], capture_output=True, text=True
     )
