@@ -17,6 +17,7 @@ from neuralpd.cli import app
 
 NEURALPD = str(Path(sys.executable).parent / "neuralpd")
 BASE = "name: base\nduration: 0.5\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: snpd}\n"
+PID_BASE = BASE.replace("snpd", "pid")
 SWEEP = """\
 name: small
 base: base.yaml
@@ -398,7 +399,7 @@ def test_no_figures_writes_the_report_without_them_and_the_next_run_draws_them(t
     sweep = write(
         tmp_path,
         "name: f\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.5, 3.0]\n",
-        BASE.replace("snpd", "pid"),
+        PID_BASE,
     )
     out = tmp_path / "o"
     result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(out), "--no-figures"])
@@ -412,3 +413,21 @@ def test_no_figures_writes_the_report_without_them_and_the_next_run_draws_them(t
     assert (out / "measures-controller_kp.svg").is_file() and "<svg" in drawn and "not drawn" not in drawn
     result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(out), "--no-figures"])
     assert result.exit_code == 0 and (out / "report.html").read_text() == drawn
+
+
+@pytest.mark.expensive
+def test_the_api_takes_no_figures_and_the_scheduler_timeout_as_the_command_does(tmp_path):
+    import neuralpd
+    from neuralpd.api import ApiError
+    from neuralpd.studies.executors import EngineError
+
+    sweep = write(tmp_path, "name: a\nbase: base.yaml\nseeds: 1\ngrid:\n  controller.kp: [1.5, 3.0]\n", PID_BASE)
+    done = neuralpd.sweep(sweep, out=tmp_path / "o", figures=False)
+    assert len(done.runs) == 2 and not list((tmp_path / "o").glob("measures-*"))
+    assert "not drawn (--no-figures)" in (tmp_path / "o" / "report.html").read_text()
+    with pytest.raises(EngineError, match="no Dask scheduler answered within 1.5 s"):
+        neuralpd.sweep(sweep, engine="dask", scheduler="tcp://127.0.0.1:9", scheduler_timeout=1.5, out=tmp_path / "d")
+    for bad in (0, -1.0, float("nan"), True, "2"):
+        with pytest.raises(ApiError, match="scheduler_timeout=.*: seconds above 0"):
+            neuralpd.sweep(sweep, engine="dask", scheduler="tcp://127.0.0.1:9", scheduler_timeout=bad)
+    assert not (tmp_path / "d").exists()
