@@ -824,8 +824,8 @@ def _figures(study, tune: TuneSpec, out: Path, keys: list[str]) -> list[Path]:
 def write_outputs(
     study, tune: TuneSpec, base, base_dir, path, out: Path, confirmation: dict | None = None, figures: bool = True
 ) -> None:
-    """trials.csv, best.yaml, the optimisation history and parameter importances, report.html (with
-    the confirmation's verdict, when there is one)."""
+    """trials.csv, best.yaml, the optimisation history and parameter importances (not with figures=False),
+    report.html (with the confirmation's verdict, when there is one)."""
     import html
     import warnings
 
