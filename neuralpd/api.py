@@ -24,6 +24,7 @@ from typing import Any
 
 from neuralpd.core.extras import require
 from neuralpd.errors import NeuralpdError
+from neuralpd.studies.executors import SCHEDULER_TIMEOUT  # the default (the module imports nothing big)
 
 __all__ = ["run", "load_run", "sweep", "tune", "compare", "Run", "RunGroup", "SweepResult", "TuneResult"]
 
@@ -292,16 +293,15 @@ class SweepResult:
     _keep: Any = field(default=None, repr=False)
 
 
-def _engine(engine: str, workers: int | None, scheduler: str | None, timeout: float = 10.0):
-    import math
-
+def _engine(engine: str, workers: int | None, scheduler: str | None, timeout: float):
     from neuralpd.studies import executors
 
     if engine not in ("local", "dask"):
         raise ApiError(f"engine={engine!r}: local or dask")
-    number = isinstance(timeout, (int, float)) and not isinstance(timeout, bool)
-    if not (number and math.isfinite(timeout) and timeout > 0):
-        raise ApiError(f"scheduler_timeout={timeout!r}: seconds above 0")
+    try:
+        timeout = executors.scheduler_timeout(timeout, "scheduler_timeout=")
+    except executors.EngineError as exc:  # a bad argument: the API's ValueError, as engine= above
+        raise ApiError(str(exc)) from None
     return executors.DaskEngine(scheduler, workers, timeout) if engine == "dask" else executors.LocalEngine(workers)
 
 
@@ -314,7 +314,7 @@ def sweep(
     scheduler: str | None = None,
     echo=None,
     figures: bool = True,
-    scheduler_timeout: float = 10.0,
+    scheduler_timeout: float = SCHEDULER_TIMEOUT,
 ) -> SweepResult:
     """`neuralpd sweep FILE`: every point over its seeds, resumable with the same `out` (default: a
     temporary directory that lives as long as the result). `echo` receives the progress lines;
@@ -370,7 +370,7 @@ def tune(
     confirm: int = 20,
     conditions: dict[str, str | Path] | None = None,
     figures: bool = True,
-    scheduler_timeout: float = 10.0,
+    scheduler_timeout: float = SCHEDULER_TIMEOUT,
 ) -> TuneResult:
     """`neuralpd tune FILE --trials N --confirm M [--condition NAME=PLANT.yaml]`: an Optuna study in
     out/study.db (resumed when it exists), then the best trial against the base spec on `confirm` fresh

@@ -14,6 +14,7 @@ import typer
 
 from neuralpd import rundir
 from neuralpd.errors import FieldError, NeuralpdError, one_line
+from neuralpd.studies.executors import SCHEDULER_TIMEOUT  # the options' default (the module imports nothing big)
 
 EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 2, 3, 130, 143
 
@@ -801,7 +802,6 @@ class Engine(StrEnum):
     dask = "dask"
 
 
-SCHEDULER_TIMEOUT = 10.0  # s: how long a --scheduler has to answer
 SchedulerTimeout = Annotated[
     float,
     typer.Option("--scheduler-timeout", metavar="SECONDS", help="with --scheduler: how long it has to answer"),
@@ -811,14 +811,12 @@ SchedulerTimeout = Annotated[
 def _on_engine(engine: "Engine", scheduler: str | None, workers: int, study, timeout: float = SCHEDULER_TIMEOUT):
     """study(runner) on the chosen engine, closed afterwards; bad input and engines that cannot start
     become one line and exit 2."""
-    import math
-
     from neuralpd.studies import executors
 
     if scheduler and engine != Engine.dask:
         _fail(["--scheduler goes with --engine dask"])
-    if not (math.isfinite(timeout) and timeout > 0):
-        _fail([f"--scheduler-timeout {timeout:g}: seconds above 0"])
+    with refused():
+        timeout = executors.scheduler_timeout(timeout)
     if timeout != SCHEDULER_TIMEOUT and not scheduler:
         _fail(["--scheduler-timeout goes with --scheduler"])
     with refused():

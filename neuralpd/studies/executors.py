@@ -7,6 +7,7 @@ from neuralpd.core import interrupts
 from neuralpd.errors import NeuralpdError
 
 MAX_WORKERS = 512  # processes of one study: more than a node has cores, fewer than would exhaust it
+SCHEDULER_TIMEOUT = 10.0  # s: how long a --scheduler has to answer unless told
 
 
 def worker_count(workers, what: str = "--workers") -> int:
@@ -18,6 +19,17 @@ def worker_count(workers, what: str = "--workers") -> int:
         named = f"{what}{workers!r}" if what.endswith("=") else f"{what} {workers!r}"  # workers=-1, --workers -1
         raise EngineError(f"{named}: give a number of processes from 1 to {MAX_WORKERS}")
     return workers
+
+
+def scheduler_timeout(seconds, what: str = "--scheduler-timeout") -> float:
+    """How long a scheduler has to answer: `seconds` checked (a finite number above 0)."""
+    import math
+
+    number = isinstance(seconds, (int, float)) and not isinstance(seconds, bool)
+    if not (number and math.isfinite(seconds) and seconds > 0):
+        named = f"{what}{seconds!r}" if what.endswith("=") else f"{what} {seconds:g}"  # timeout=0, --timeout 0
+        raise EngineError(f"{named}: seconds above 0")
+    return float(seconds)
 
 
 class TaskExit(RuntimeError):
@@ -224,7 +236,7 @@ class DaskEngine:
 
     name = "dask"
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None, timeout: float = 10.0):
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, timeout: float = SCHEDULER_TIMEOUT):
         import logging
 
         from distributed import Client, LocalCluster
