@@ -431,7 +431,7 @@ def answer_figures(c: Comparison) -> list[tuple[str, str]]:
 def make_figures(c: Comparison, directory: Path) -> list[Path]:
     """The answer's figures and the groups' figure (their seeds' values; from the summaries) and the
     figures of the runs that have logs, drawn side by side on the machine's cores."""
-    jobs = []
+    jobs = []  # (function, *args); their costs below are their panels, roughly
     if c.alignment.startswith("own"):
         jobs += [(figures.answer_figure, group_tables(c), m, directory / stem) for m, stem in answer_figures(c)]
         jobs.append((figures.groups_figure, group_tables(c), directory / "groups"))
@@ -451,7 +451,10 @@ def make_figures(c: Comparison, directory: Path) -> list[Path]:
             (figures.joint_velocities, runs, directory / "joint_velocities"),
             (figures.weights, runs, directory / "weights"),
         ]
-    return [path for paths in figures.draw_all(jobs) for path in paths or []]
+    panels = {figures.response: 6, figures.tracking: 3 * len(runs), figures.joint_velocities: len(runs)}
+    panels[figures.weights] = 3 * len(runs)
+    costs = [panels.get(function, 1) for function, *_ in jobs]
+    return [path for paths in figures.draw_all(jobs, costs) for path in paths or []]
 
 
 def runs_table(c: Comparison) -> str:

@@ -70,10 +70,19 @@ def _draw_job(i: int):
     return function(*args)
 
 
-def draw_all(jobs: list[tuple]) -> list:
-    """Each (function, *args) drawn, in order of the jobs, on up to one process per core: a figure of
-    many panels takes seconds of matplotlib's text layout, and the figures do not depend on each other.
-    The processes are forked, so they see the data already read."""
+def draw_all(jobs: list[tuple], costs: list[float] | None = None) -> list:
+    """Each (function, *args) drawn on up to one process per core: a figure of many panels takes seconds
+    of matplotlib's text layout, and the figures do not depend on each other. The processes are forked,
+    so they see the data already read.
+
+    Args:
+        jobs: (function, *args) per figure.
+        costs: a rough relative cost per job (its panels, say): the dearest are handed out first, so that
+            no long figure starts last while the other processes stand idle. None: in the jobs' order.
+
+    Returns:
+        Each job's result, in the order of the jobs.
+    """
     import multiprocessing
     import os
     from concurrent.futures import ProcessPoolExecutor
@@ -83,6 +92,9 @@ def draw_all(jobs: list[tuple]) -> list:
     workers = min(len(jobs), len(os.sched_getaffinity(0)))
     if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
         return [function(*args) for function, *args in jobs]
+    order = list(range(len(jobs)))
+    if costs is not None:
+        order.sort(key=lambda i: -costs[i])  # stable: equal costs keep the jobs' order
     _JOBS[:] = jobs
     try:
         with ProcessPoolExecutor(
@@ -91,7 +103,8 @@ def draw_all(jobs: list[tuple]) -> list:
             initializer=interrupts.become_worker,
             initargs=(os.getpid(),),
         ) as pool:
-            return list(pool.map(_draw_job, range(len(jobs))))
+            results = dict(zip(order, pool.map(_draw_job, order)))
+        return [results[i] for i in range(len(jobs))]
     finally:
         _JOBS.clear()
 

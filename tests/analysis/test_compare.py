@@ -353,7 +353,10 @@ def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatc
         plt.close(fig)
         return []
 
-    monkeypatch.setattr(figures, "draw_all", lambda jobs: [function(*args) for function, *args in jobs])  # here
+    def here(jobs, costs=None):  # in this process, so that the checking save above is the one called
+        return [function(*args) for function, *args in jobs]
+
+    monkeypatch.setattr(figures, "draw_all", here)
     monkeypatch.setattr(figures, "save", checked)
     compare_module.make_figures(compare(runs), tmp_path / "checked")
     assert set(seen) >= {"groups", "response", "tracking", "joint_velocities", "weights"}
@@ -362,13 +365,15 @@ def test_no_figure_has_tick_labels_that_run_into_each_other(tmp_path, monkeypatc
 
 @pytest.mark.expensive
 def test_figures_drawn_in_forked_processes_are_the_files_drawn_here(tmp_path):
-    """draw_all's processes, one per core, write the very files a drawing in this process writes."""
+    """draw_all's processes, one per core, write the very files a drawing in this process writes, and
+    hand them back in the jobs' order though the dearest job was given out first."""
     from neuralpd.analysis import figures
 
     runs = [r for r in compare(_runs_for_figures(tmp_path, ("zsine",), 1, 2)).runs if r.has_log]
     kinds = (figures.response, figures.tracking, figures.weights)
     here = [function(runs, tmp_path / "here" / function.__name__) for function in kinds]
-    forked = figures.draw_all([(function, runs, tmp_path / "forked" / function.__name__) for function in kinds])
+    jobs = [(function, runs, tmp_path / "forked" / function.__name__) for function in kinds]
+    forked = figures.draw_all(jobs, costs=[1, 2, 3])  # handed out last first
     assert [[p.name for p in paths] for paths in forked] == [[p.name for p in paths] for paths in here]
     for paths in forked:
         for path in paths:
