@@ -80,6 +80,9 @@ results: setup
 # Each script prints its figures and keeps them as JSON in runs/bench/ (the results pages read it).
 bench: setup
 	$(BIN)/python benchmarks/bench_loop.py
+	$(BIN)/python benchmarks/bench_gym.py
+	$(BIN)/python benchmarks/bench_dynamics.py
+	$(BIN)/python benchmarks/bench_memory.py
 	$(BIN)/python benchmarks/bench_studies.py
 	$(BIN)/python benchmarks/bench_sim2real.py
 	$(BIN)/python benchmarks/bench_overheads.py
