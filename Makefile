@@ -37,8 +37,8 @@ run: setup
 
 # On every core (pytest-xdist): the tests are safe side by side (each writes under its own tmp_path; Dask
 # clusters are made per test, on free ports). worksteal: a worker that runs dry takes tests queued on the
-# other (their lengths run from milliseconds to 30 s; 5 min 15 s here against 5 min 36 s handed out in
-# chunks); the expensive ones are queued first (tests/conftest.py).
+# other (their lengths run from milliseconds to 30 s, so chunks handed out in advance leave one worker
+# idle at the end); the expensive ones are queued first (tests/conftest.py).
 test: setup
 	$(BIN)/python -m pytest -q -n auto --dist worksteal -m "not install and not bench"
 
