@@ -159,31 +159,40 @@ def make_page(result: Result, runs: Path, pages: Path = PAGES) -> str | None:
     return "\n".join(text)
 
 
-def bench_page(runs: Path) -> str | None:
+def bench_sections(page: str) -> dict[str, str]:
+    """A Speed page's sections by script ("benchmarks/bench_loop.py": its Markdown, heading included)."""
+    parts = re.split(r"^(?=## )", page, flags=re.MULTILINE)[1:]
+    return {part.splitlines()[0][3:].strip(): part.rstrip("\n") + "\n\n" for part in parts}
+
+
+def bench_page(runs: Path, previous: str = "") -> str | None:
+    """The Speed page from runs/bench/*.json; a script with no record there keeps its section of the
+    previous page (a user who ran one script does not lose the others' figures)."""
     records = sorted((runs / "bench").glob("*.json"))
     if not records:
         return None
-    text = [
-        "# Speed",
-        "",
-        "What `make bench` printed, script by script, with the targets it prints beside its figures. "
-        "`make results` regenerates this page from `runs/bench/*.json`. Where the time goes, and why "
-        "missed targets stay missed: [Where the time goes](../design/performance.md).",
-        "",
-    ]
+    sections = bench_sections(previous)
     for path in records:
         record = json.loads(path.read_text())
-        text += [
-            f"## {record['script']}",
-            "",
-            f"Commit {record['commit']}, {record['date']}, {record['machine']}.",
-            "",
-            "```text",
-            *(line["text"] for line in record["lines"]),
-            "```",
-            "",
-        ]
-    return "\n".join(text)
+        sections[record["script"]] = "\n".join(
+            [
+                f"## {record['script']}",
+                "",
+                f"Commit {record['commit']}, {record['date']}, {record['machine']}.",
+                "",
+                "```text",
+                *(line["text"] for line in record["lines"]),
+                "```",
+                "",
+                "",
+            ]
+        )
+    intro = (
+        "# Speed\n\nWhat `make bench` printed, script by script, with the targets it prints beside its figures. "
+        "`make results` regenerates this page from `runs/bench/*.json`. Where the time goes, and why "
+        "missed targets stay missed: [Where the time goes](../design/performance.md).\n\n"
+    )
+    return (intro + "".join(sections[script] for script in sorted(sections))).rstrip("\n") + "\n"
 
 
 def not_made(title: str, command: str, outputs: str) -> str:
@@ -343,13 +352,26 @@ def robustness_answer(runs: Path) -> str | None:
     )
 
 
-def headline(runs: Path) -> list[str]:
-    """The README's headline lines, each computed from a file the targets wrote."""
+def headline(runs: Path, previous: list[str] = ()) -> list[str]:
+    """The README's headline lines, each computed from a file the targets wrote. A page whose outputs
+    are absent keeps its line from `previous` (the README's block as it was), as its page is kept."""
+    made = computed_lines(runs)
     lines = []
+    for page in (*(result.page for result in RESULTS[:2]), "bench", *(result.page for result in RESULTS[2:])):
+        link = f"(docs/results/{page}.md)"
+        line = made.get(page) or next((old for old in previous if link in old), None)
+        if line:
+            lines.append(line)
+    return lines
+
+
+def computed_lines(runs: Path) -> dict[str, str]:
+    """The headline lines the outputs in `runs` give, by the results page each links to."""
+    lines = {}
     report = runs / "paper" / "report.md"
     if report.is_file():
         equal, total = paper_digits(report)
-        lines.append(
+        lines["paper"] = (
             f"- **The paper reproduced:** {equal} of {total} published numbers of its deterministic rows "
             "equal in every printed digit; the seed studies' rows beside their seeds' spread "
             "([results](docs/results/paper.md), `make paper`)."
@@ -357,31 +379,29 @@ def headline(runs: Path) -> list[str]:
     prediction = runs / "sim2real" / "prediction.csv"
     if prediction.is_file():
         within, rms, covered, values = sim2real_figures(prediction)
-        lines.append(
+        lines["sim2real"] = (
             f"- **The real youBot predicted:** held out, {within} of {rms} run-axes' RMS within 25 % under the "
             f"closed-loop fit, its widened 90 % interval holding {covered} of {values} measured values "
             "([results](docs/results/sim2real.md), `make sim2real`)."
         )
     learning = bench_figures(runs / "bench" / "bench_rl.json")
     if "ppo_recipe_env_steps_per_s" in learning:
-        lines.append(
+        lines["bench"] = (
             f"- **Learning beside torch:** the PPO recipe trains at {learning['ppo_recipe_env_steps_per_s']:,.0f} "
             "env-steps/s here; beside 2 busy processes the vector env's default keeps "
             f"{learning['vector_env_contended_default_over_one_thread']:.2f} of its 1-thread speed "
             "([speed](docs/results/bench.md), `make bench`)."
         )
-    answered = {}
     for page, answer in (
         ("studies", studies_answer(runs)),
         ("robustness", robustness_answer(runs)),
         ("dynamics", dynamics_answer(runs)),
     ):
         if answer:
-            lines.append(answer)
-            answered[page] = answer
+            lines[page] = answer
     for result in RESULTS[2:]:
-        if (runs / result.report).is_file() and result.page not in answered:
-            lines.append(f"- [{result.title}](docs/results/{result.page}.md): `{result.command}`.")
+        if (runs / result.report).is_file() and result.page not in lines:
+            lines[result.page] = f"- [{result.title}](docs/results/{result.page}.md): `{result.command}`."
     return lines
 
 
@@ -395,7 +415,7 @@ def main(runs: Path, pages: Path = PAGES, readme: Path = ROOT / "README.md") -> 
                 made[result.page] = not_made(result.title, result.command, f"runs/{result.report}")
         else:
             made[result.page] = page
-    bench = bench_page(runs)
+    bench = bench_page(runs, (pages / "bench.md").read_text() if (pages / "bench.md").is_file() else "")
     if bench is None:
         kept.append("bench.md (no runs/bench/*.json: run make bench)")
         if not (pages / "bench.md").exists():
@@ -409,8 +429,8 @@ def main(runs: Path, pages: Path = PAGES, readme: Path = ROOT / "README.md") -> 
     start, end = "<!-- results -->\n", "<!-- /results -->"
     if start in text and end in text:
         before, rest = text.split(start, 1)
-        _, after = rest.split(end, 1)
-        readme.write_text(before + start + "\n".join(headline(runs)) + "\n" + end + after)
+        block, after = rest.split(end, 1)
+        readme.write_text(before + start + "\n".join(headline(runs, block.splitlines())) + "\n" + end + after)
     for name in made:
         print(f"docs/results/{name}.md: made")
     for line in kept:

@@ -179,3 +179,39 @@ def test_the_studies_answer_counts_the_tuned_snpd_against_the_tuned_pids(tmp_pat
     )
     assert "tuned pid's deterministic run diverged at a 0.1 s lag, the identified plant" in answer
     assert make_pages.studies_answer(tmp_path / "none") is None
+
+
+def test_a_page_whose_outputs_are_absent_keeps_its_readme_line_and_bench_section(tmp_path):
+    """make results after only some targets ran: the lines and Speed sections of the others stay as they
+    were (their pages are kept too); what the outputs give is rewritten, and a typed line still goes."""
+    runs = tmp_path / "runs"
+    (runs / "bench").mkdir(parents=True)
+    (runs / "bench" / "bench_loop.json").write_text(
+        json.dumps(
+            {
+                "script": "benchmarks/bench_loop.py",
+                "commit": "new",
+                "date": "d",
+                "machine": "m",
+                "lines": [{"text": "PID analytic 1.30 us", "figures": {}}],
+            }
+        )  # fmt: skip
+    )
+    pages = tmp_path / "pages"
+    pages.mkdir()
+    (pages / "bench.md").write_text(
+        "# Speed\n\nintro\n\n## benchmarks/bench_gym.py\n\nCommit old.\n\n```text\ngym 9.1 us\n```\n\n"
+        "## benchmarks/bench_loop.py\n\nCommit old.\n\n```text\nPID analytic 1.85 us\n```\n"
+    )
+    readme = tmp_path / "README.md"
+    paper_line = "- **The paper reproduced:** 66 of 66 ([results](docs/results/paper.md), `make paper`)."
+    rl_line = "- [Reinforcement learning](docs/results/rl.md): `make rl`."
+    readme.write_text(f"<!-- results -->\n{paper_line}\na line typed by hand\n{rl_line}\n<!-- /results -->\n")
+    assert make_pages.main(runs, pages, readme) == 0
+
+    speed = (pages / "bench.md").read_text()
+    assert "PID analytic 1.30 us" in speed and "1.85" not in speed  # the new record replaces its section
+    assert "## benchmarks/bench_gym.py\n\nCommit old.\n\n```text\ngym 9.1 us\n```\n" in speed  # kept
+    assert speed.index("bench_gym.py") < speed.index("bench_loop.py")
+    block = readme.read_text().split("<!-- results -->\n")[1].split("<!-- /results -->")[0]
+    assert block.splitlines() == [paper_line, rl_line]
