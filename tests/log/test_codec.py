@@ -1,4 +1,4 @@
-"""log.mcap's step and weights messages are protobuf: the fixed-layout fast path (logs/codec.py)
+"""log.mcap's step and weights messages are protobuf: the fixed-layout fast path (log/codec.py)
 writes the bytes the protobuf library serializes, reads back what mcap_protobuf's own decoder reads,
 falls back to that decoder for messages of another layout, and the JSON logs written before still read."""
 
