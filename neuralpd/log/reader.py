@@ -149,7 +149,7 @@ def _message_offsets(f, index, channel_id: int) -> np.ndarray:
 
 class _ProtobufChannel:
     """Reads one protobuf channel's messages out of decompressed chunks: at fixed offsets when the
-    messages have neuralpd's layout (logs/codec.py), else one by one through the protobuf library."""
+    messages have neuralpd's layout (log/codec.py), else one by one through the protobuf library."""
 
     def __init__(self, channel_id: int, schema):
         self.channel_id, self.schema = channel_id, schema

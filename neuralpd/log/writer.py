@@ -101,7 +101,7 @@ def _protobuf_schema(channel: int, layout: codec.Layout) -> Schema:
 class LogEncoder:
     """A run's log messages, block by block: the channels (schema, topic, encoding) are fixed by the run's
     kind; encode_records(block) gives its MCAP Message records in time order: each step's /neuralpd/step
-    message, then its /neuralpd/weights message (both protobuf, built as one array: logs/codec.py),
+    message, then its /neuralpd/weights message (both protobuf, built as one array: log/codec.py),
     then (at a limit) its /neuralpd/limits message, then (at about 50 Hz, given a robot) /tf and /scene
     (JSON, the schemas Foxglove's 3D panel knows)."""
 

@@ -1,5 +1,5 @@
 """Any robot's logs: ROS 2 bags (MCAP or SQLite storage, read by the rosbags library: no ROS install)
-and plain CSV logs, turned into the logged runs identification and replay read (logs/robot_runs.py).
+and plain CSV logs, turned into the logged runs identification and replay read (log/robot_runs.py).
 
 A bag needs a mapping file (`--map MAP.yaml`, a contract: docs, guides/robot-logs.md and reference/files.md):
 

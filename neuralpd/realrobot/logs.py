@@ -1,5 +1,5 @@
 """The authors' real youBot logs: where they are, what each run is (controller, trajectory, floor), and
-importing them as run directories. Reading a run folder is logs/robot_runs.py's (re-exported here)."""
+importing them as run directories. Reading a run folder is log/robot_runs.py's."""
 
 import os
 import re
