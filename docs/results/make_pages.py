@@ -13,6 +13,7 @@ import json
 import re
 import shutil
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -352,15 +353,18 @@ def robustness_answer(runs: Path) -> str | None:
     )
 
 
-def headline(runs: Path, previous: list[str] = ()) -> list[str]:
-    """The README's headline lines, each computed from a file the targets wrote. A page whose outputs
-    are absent keeps its line from `previous` (the README's block as it was), as its page is kept."""
+def headline(runs: Path, previous: Sequence[str] = ()) -> list[str]:
+    """The README's headline lines, each computed from a file the targets wrote. A line whose file is
+    absent keeps its line from `previous` (the README's block as it was), as its page is kept; one whose
+    file is there but says nothing to headline (bench_rl.json without the rl extra's figure) goes."""
     made = computed_lines(runs)
+    sources = {result.page: result.report for result in RESULTS} | {"sim2real": "sim2real/prediction.csv"}
+    sources["bench"] = "bench/bench_rl.json"
     lines = []
     for page in (*(result.page for result in RESULTS[:2]), "bench", *(result.page for result in RESULTS[2:])):
         link = f"(docs/results/{page}.md)"
-        line = made.get(page) or next((old for old in previous if link in old), None)
-        if line:
+        kept = None if (runs / sources[page]).is_file() else next((old for old in previous if link in old), None)
+        if line := made.get(page, kept):
             lines.append(line)
     return lines
 

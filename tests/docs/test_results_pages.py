@@ -215,3 +215,20 @@ def test_a_page_whose_outputs_are_absent_keeps_its_readme_line_and_bench_section
     assert speed.index("bench_gym.py") < speed.index("bench_loop.py")
     block = readme.read_text().split("<!-- results -->\n")[1].split("<!-- /results -->")[0]
     assert block.splitlines() == [paper_line, rl_line]
+
+    # bench_rl.json written without the rl extra: no PPO figure on the page, so none in the README
+    learning_line = "- **Learning beside torch:** 11,261 env-steps/s ([speed](docs/results/bench.md), `make bench`)."
+    readme.write_text(f"<!-- results -->\n{learning_line}\n<!-- /results -->\n")
+    (runs / "bench" / "bench_rl.json").write_text(
+        json.dumps(
+            {
+                "script": "benchmarks/bench_rl.py",
+                "commit": "new",
+                "date": "d",
+                "machine": "m",
+                "lines": [{"text": "bench_rl: skipped, the rl extra is not installed", "figures": {}}],
+            }
+        )  # fmt: skip
+    )
+    assert make_pages.main(runs, pages, readme) == 0
+    assert "Learning" not in readme.read_text()
