@@ -4,10 +4,9 @@ batched TrackingVectorEnv on one core and on every core, beside the run loop's o
 Run with `make bench`. Figures, not assertions: the issue's targets are printed beside them.
 """
 
-import os
 import time
 
-from cores import ALL_CORES, one_core, pid_loop_us  # benchmarks/cores.py
+from cores import ALL_CORES, on_cores, one_core, pid_loop_us  # benchmarks/cores.py
 from driving import pd_driven_us  # benchmarks/driving.py: the PD-driven vector env
 from report import say, sized  # benchmarks/report.py: what is printed is kept as JSON too
 
@@ -35,10 +34,9 @@ def gym_step_costs():
                 if terminated or truncated:
                     break
             best = min(best, (time.perf_counter() - start) / steps * 1e6)
-        per_step = best
         say(
-            f"gym env.step with the {kind.upper()} policy: {per_step:.1f} us a step (target 10 us)",
-            **{f"gym_step_{kind}": (per_step, "us", 10)},
+            f"gym env.step with the {kind.upper()} policy: {best:.1f} us a step (target 10 us)",
+            **{f"gym_step_{kind}": (best, "us", 10)},
         )
 
 
@@ -54,15 +52,15 @@ def vector_env_costs(loop_us: float):
         ng.ENV_ID, num_envs=sized(1024, 8), vectorization_mode="vector_entry_point", spec=spec, threads="all"
     )
     figures = {1: float("inf"), len(ALL_CORES): float("inf")}
-    os.sched_setaffinity(0, ALL_CORES)  # numba's worker threads start now, free to run on every core
+    on_cores(len(ALL_CORES))  # numba's worker threads start now, free to run on every core
     obs, _ = envs.reset(seed=0)
     obs, *_ = envs.step(1.5 * obs["e"])
     for _ in range(sized(4, 1)):  # one core and every core in turn, the best of each: the machine's pace drifts
         for cores in figures:
-            os.sched_setaffinity(0, set(sorted(ALL_CORES)[:cores]))
+            on_cores(cores)
             envs.unwrapped.threads = cores
             figures[cores] = min(figures[cores], pd_driven_us(envs, sized(1000, 20)))
-    os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
+    on_cores(1)
     say(
         f"vector env, 1024 PID-driven envs: {figures[1]:.2f} us an env-step on one core = {figures[1] / loop_us:.2f}x "
         f"the run loop's {loop_us:.2f} (target at most 2x), {1e6 / figures[1]:,.0f} env-steps/s; "

@@ -5,11 +5,16 @@ import os
 ALL_CORES = os.sched_getaffinity(0)
 
 
+def on_cores(count: int) -> None:
+    """This process on its first `count` cores from now on."""
+    os.sched_setaffinity(0, set(sorted(ALL_CORES)[:count]))
+
+
 def one_core() -> None:
     """This process on its first core from now on, numba's thread pool still sized for every core (numba
     reads the count when it is first imported, so call this before importing neuralpd)."""
     os.environ.setdefault("NUMBA_NUM_THREADS", str(len(ALL_CORES)))
-    os.sched_setaffinity(0, {sorted(ALL_CORES)[0]})
+    on_cores(1)
 
 
 def pid_loop_us(duration: float) -> float:
