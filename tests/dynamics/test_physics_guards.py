@@ -136,7 +136,9 @@ def test_urdf_inertials_no_rigid_body_has_are_one_line_naming_the_link(tmp_path,
     spec = spec_file(
         tmp_path, name, robot={"model": "urdf", "path": urdf.name, "q0": PANDA_Q0}, dynamics={"kind": "mujoco"}
     )
-    for verb, how in (("validate", command), ("run", in_process)):  # one real process, one through the CLI here
+    # one real process (the first case's validate), the rest through the same CLI here
+    first = name == "nan-mass"
+    for verb, how in (("validate", command if first else in_process), ("run", in_process)):
         done = how(verb, spec, *(["--out", tmp_path / f"out-{name}"] if verb == "run" else []))
         lines = done.stderr.strip().splitlines()
         assert done.returncode == 2 and len(lines) == 1, (verb, done.stderr)
@@ -172,13 +174,15 @@ def test_validate_refuses_a_link_without_inertial_as_run_does(tmp_path):
 )
 def test_values_mujoco_cannot_take_are_bounded_in_the_schema(tmp_path, dynamics, field, said):
     spec = spec_file(tmp_path, "bounds", dynamics={"kind": "mujoco", **dynamics})
-    done = command("validate", spec)
+    # the timestep's case in a real process, the others through the same CLI here (the one-line refusal is
+    # the command's; the real process shows it holds there, without a traceback)
+    done = (command if field == "dynamics.timestep" else in_process)("validate", spec)
     if field is None:
         assert done.returncode == 0, done.stderr
         return
     (line,) = done.stderr.strip().splitlines()
     assert done.returncode == 2 and f"{field}: " in line and said in line
-    schema = json.loads(command("schema").stdout)
+    schema = json.loads(in_process("schema").stdout)
     mujoco = next(
         s for s in schema["$defs"].values() if s.get("properties", {}).get("kind", {}).get("const") == "mujoco"
     )
