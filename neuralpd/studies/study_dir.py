@@ -74,6 +74,30 @@ def check_no_links(*folders: Path) -> None:
             )
 
 
+def _in_use(folder: Path, fd: int, what: str) -> StudyError:
+    holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+    return StudyError(
+        f"{folder}: another neuralpd (PID {holder}) is running a study in this folder; wait for it to "
+        f"finish, or give {what} another folder"
+    )
+
+
+def check_free(out: Path, what: str) -> None:
+    """Refuse a folder whose lock another neuralpd holds before anything in it is read: its files are
+    being written (a study.db mid-transaction reads as locked). Takes nothing and makes nothing: the lock
+    itself is FolderLock's."""
+    try:
+        fd = os.open(out / LOCK, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
+    except OSError:
+        return  # no lock file (a new folder) or a symlink, which FolderLock refuses in its own words
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)  # shared: two such checks never refuse each other
+    except BlockingIOError:
+        raise _in_use(out, fd, what) from None
+    finally:
+        os.close(fd)
+
+
 class FolderLock:
     """flock(2) on DIR/.neuralpd.lock for as long as the study runs; the holder's PID is written in it so
     that the one refused can say who holds it."""
@@ -92,12 +116,9 @@ class FolderLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            refused = _in_use(self.path.parent, fd, self.what)
             os.close(fd)
-            raise StudyError(
-                f"{self.path.parent}: another neuralpd (PID {holder}) is running a study in this "
-                f"folder; wait for it to finish, or give {self.what} another folder"
-            ) from None
+            raise refused from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self.fd = fd

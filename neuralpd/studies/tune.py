@@ -368,6 +368,7 @@ def run_tune(
         making.check_location(Path(out), "--out", want_directory=True)
         out = Path(out)
         study_dir.check_folder(out, "tune", tune.name)
+        study_dir.check_free(out, "--out")  # before its study.db is read: a running tune may be writing it
         check_study_db(out / "study.db")
         check_unchanged(out / "tune.yaml", tune, base)
     else:
@@ -627,12 +628,19 @@ def check_study_db(path: Path) -> None:
                 "another --out, or move it away"
             )
     try:
-        connection = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        # a write transaction of another program's still open after a second is that program at work
+        connection = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=1.0)
         try:
             check = connection.execute("PRAGMA quick_check").fetchone()
             tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         finally:
             connection.close()
+    except sqlite3.OperationalError as exc:
+        if "locked" not in str(exc):
+            raise StudyError(f"{path}: a damaged SQLite database ({exc}); left as it is") from None
+        raise StudyError(
+            f"{path}: another program is writing it ({exc}); left as it is: wait for it, or give another --out"
+        ) from None
     except sqlite3.DatabaseError as exc:
         raise StudyError(f"{path}: a damaged SQLite database ({exc}); left as it is") from None
     if not check or check[0] != "ok":

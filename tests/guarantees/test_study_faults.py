@@ -20,6 +20,7 @@ import pytest
 from typer.testing import CliRunner
 
 from neuralpd.cli import app
+from neuralpd.studies import study_dir
 
 NEURALPD = str(Path(sys.executable).parent / "neuralpd")
 BASE = "name: base\nduration: 0.3\nrobot: {chain: published}\ntrajectory: {kind: circle}\ncontroller: {kind: pid}\n"
@@ -116,40 +117,34 @@ def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
 
 @pytest.mark.expensive
 def test_a_second_tune_on_the_same_study_is_refused_and_the_first_finishes(tmp_path):
-    tune = write(tmp_path, TUNE, "tune.yaml", base=BASE.replace("0.3", "1500"))
+    """The first tune is held still by SIGSTOP once it holds the study (its lock written), so the second
+    certainly meets it at work; let go, the first finishes every trial."""
+    tune = write(tmp_path, TUNE, "tune.yaml")
     out = tmp_path / "study"
     first = subprocess.Popen(
-        [
-            NEURALPD,
-            "tune",
-            "--no-figures",
-            str(tune),
-            "--out",
-            str(out),
-            "--trials",
-            "2",  # 1500 s each: the study is held for some 5 s, time for the second to be refused
-            "--confirm",
-            "0",
-            "--workers",
-            "1",
-        ],
+        [NEURALPD, "tune", "--no-figures", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=True,
     )
-    wait_for(
-        lambda: (
-            (out / "study.db").is_file()
-            and (out / ".neuralpd.lock").is_file()
-            and (out / ".neuralpd.lock").read_text().strip()
-        ),
-        what="the first tune's study",
-    )
-    second = subprocess.run(
-        [NEURALPD, "tune", "--no-figures", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
-        capture_output=True,
-        text=True,
-    )
+    try:
+        wait_for(
+            lambda: (
+                (out / "study.db").is_file()
+                and (out / ".neuralpd.lock").is_file()
+                and (out / ".neuralpd.lock").read_text().strip()
+            ),
+            what="the first tune's study",
+        )
+        os.killpg(first.pid, signal.SIGSTOP)
+        second = subprocess.run(
+            [NEURALPD, "tune", "--no-figures", str(tune), "--out", str(out), "--trials", "2", "--confirm", "0"],
+            capture_output=True,
+            text=True,
+        )
+    finally:
+        os.killpg(first.pid, signal.SIGCONT)
     assert second.returncode == 2 and f"another neuralpd (PID {first.pid})" in second.stderr, second.stderr
     assert len(second.stderr.strip().splitlines()) == 1
     _, err = first.communicate(timeout=300)
@@ -618,6 +613,32 @@ def test_a_damaged_or_foreign_study_db_is_one_line_and_left_unchanged(tmp_path, 
     before = (out / "study.db").read_bytes()
     line = one_line(cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0"))
     assert line.startswith(f"{out / 'study.db'}: ") and message in line, line
+    assert (out / "study.db").read_bytes() == before
+
+
+def test_a_study_db_another_program_is_writing_is_said_so_and_left_unchanged(tmp_path):
+    """A study.db under another program's write transaction (here sqlite3's BEGIN EXCLUSIVE, as a tune
+    held mid-commit leaves it) is not damaged: one line says it is being written."""
+    tune = write(tmp_path, TUNE, "tune.yaml")
+    out = tmp_path / "study"
+    assert cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0").exit_code == 0
+    before = (out / "study.db").read_bytes()
+    writer = sqlite3.connect(out / "study.db", isolation_level=None)
+    try:
+        writer.execute("BEGIN EXCLUSIVE")
+        line = one_line(cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0"))
+        with study_dir.FolderLock(out, "--out"):  # the writer a neuralpd holding the folder: named first
+            held = one_line(cli("tune", "--no-figures", tune, "--out", out, "--trials", "1", "--confirm", "0"))
+    finally:
+        writer.close()
+    assert line == (
+        f"{out / 'study.db'}: another program is writing it (database is locked); left as it is: wait for it, "
+        "or give another --out"
+    )
+    assert held == (
+        f"{out}: another neuralpd (PID {os.getpid()}) is running a study in this folder; wait for it to finish, "
+        "or give --out another folder"
+    )
     assert (out / "study.db").read_bytes() == before
 
 
