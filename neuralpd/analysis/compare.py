@@ -451,8 +451,12 @@ def make_figures(c: Comparison, directory: Path) -> list[Path]:
             (figures.joint_velocities, runs, directory / "joint_velocities"),
             (figures.weights, runs, directory / "weights"),
         ]
-    panels = {figures.response: 6, figures.tracking: 3 * len(runs), figures.joint_velocities: len(runs)}
-    panels[figures.weights] = 3 * len(runs)
+    panels = {
+        figures.response: 6,
+        figures.tracking: 3 * len(runs),
+        figures.joint_velocities: len(runs),
+        figures.weights: 3 * len(runs),
+    }
     costs = [panels.get(function, 1) for function, *_ in jobs]
     return [path for paths in figures.draw_all(jobs, costs) for path in paths or []]
 

@@ -635,13 +635,11 @@ def check_study_db(path: Path) -> None:
             tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         finally:
             connection.close()
-    except sqlite3.OperationalError as exc:
-        if "locked" not in str(exc):
-            raise StudyError(f"{path}: a damaged SQLite database ({exc}); left as it is") from None
-        raise StudyError(
-            f"{path}: another program is writing it ({exc}); left as it is: wait for it, or give another --out"
-        ) from None
     except sqlite3.DatabaseError as exc:
+        if isinstance(exc, sqlite3.OperationalError) and "locked" in str(exc):
+            raise StudyError(
+                f"{path}: another program is writing it ({exc}); left as it is: wait for it, or give another --out"
+            ) from None
         raise StudyError(f"{path}: a damaged SQLite database ({exc}); left as it is") from None
     if not check or check[0] != "ok":
         raise StudyError(f"{path}: a damaged SQLite database ({check[0] if check else 'no answer'}); left as it is")
